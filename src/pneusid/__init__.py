@@ -1,0 +1,18 @@
+"""pneusid: from raw pneumatic-rig logs to an identified ARX model, a tuned
+PFC-O controller, and exported gains (after Osman et al., Arab J Sci Eng 2015).
+
+Stages, one module each: ``logs`` (raw experiment logs) → ``excitation``
+(continuous-step design, PWM comparator) → ``identify`` (ARX, validation) →
+``pfc`` / ``observer`` (design) → ``controllers`` (runtime objects) →
+``tuning`` (λ/n1 grid) → ``simulate`` / ``metrics`` → ``gains`` (JSON export) →
+``report``. ``rig`` is the simulated stand-in for a real DAQ.
+"""
+
+from importlib.metadata import PackageNotFoundError, version as _version
+
+try:
+    __version__ = _version("pneusid")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"
+
+__all__ = ["__version__"]

@@ -1,0 +1,3 @@
+from pneusid.cli import main
+import sys
+sys.exit(main())

@@ -1,0 +1,59 @@
+"""The project's exceptions, in one place.
+
+Every error pneusid raises on bad input subclasses :class:`PneusidError`, which
+subclasses :class:`ValueError`, so callers may catch either. Messages name the
+culprit (file, column, row or parameter), what was expected and what came.
+"""
+
+__all__ = [
+    "PneusidError",
+    "LogFormatError",
+    "ManifestError",
+    "ExcitationError",
+    "IdentificationError",
+    "ModelFormatError",
+    "RigParameterError",
+    "DesignError",
+    "GainsFormatError",
+    "SensorFaultWarning",
+]
+
+
+class PneusidError(ValueError):
+    """Base class of every pneusid input error."""
+
+
+class LogFormatError(PneusidError):
+    """A raw experiment log (CSV) is missing, malformed or physically impossible."""
+
+
+class ManifestError(PneusidError):
+    """The experiment manifest is malformed or disagrees with the logs it names."""
+
+
+class ExcitationError(PneusidError):
+    """An excitation design was asked for with parameters that cannot be met."""
+
+
+class IdentificationError(PneusidError):
+    """The data or the model structure do not allow a sound ARX estimate."""
+
+
+class ModelFormatError(PneusidError):
+    """A model JSON file is of the wrong format, version or schema."""
+
+
+class RigParameterError(PneusidError):
+    """A simulator parameter or command is outside its physical range."""
+
+
+class DesignError(PneusidError):
+    """A PFC / observer design was asked for with parameters that cannot work."""
+
+
+class GainsFormatError(PneusidError):
+    """A gains JSON file fails its schema or its format version."""
+
+
+class SensorFaultWarning(RuntimeWarning):
+    """A controller saw an impossible measurement and commanded the safe state."""
