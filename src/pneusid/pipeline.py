@@ -1,0 +1,232 @@
+"""Run the ordered notebooks headless and assemble the report (``make run``).
+
+The notebooks are the pipeline: ``01_excitation`` … ``05_paper_reproduction``, run
+in the order of their numeric prefix. Each reads its inputs (the raw-log folder and
+the report folder) from the environment variables :data:`ENV_DATA_DIR` and
+:data:`ENV_REPORT_DIR` in its first cell, so the same notebook runs in JupyterLab
+(defaults: the shipped logs, ``reports/``), under nbval, and here.
+
+Every file is written atomically (``pneusid._files``): an interrupted run leaves
+the previous report files whole, never a half-written one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterator
+
+from pneusid._files import atomic_write_text
+from pneusid.errors import PneusidError
+
+__all__ = [
+    "ENV_DATA_DIR",
+    "ENV_REPORT_DIR",
+    "ENV_SHORT",
+    "NOTEBOOK_GLOB",
+    "PipelineError",
+    "NotebookRun",
+    "PipelineResult",
+    "find_notebooks",
+    "run_notebook",
+    "run_pipeline",
+]
+
+ENV_DATA_DIR = "PNEUSID_DATA_DIR"
+ENV_REPORT_DIR = "PNEUSID_REPORT_DIR"
+#: Set to "1" to shorten simulation horizons (never to skip a stage).
+ENV_SHORT = "PNEUSID_SHORT"
+NOTEBOOK_GLOB = "[0-9][0-9]_*.ipynb"
+
+
+class PipelineError(PneusidError):
+    """A notebook of the pipeline failed; the message names notebook, cell and error."""
+
+
+@dataclass(frozen=True)
+class NotebookRun:
+    """One executed notebook: its name, wall time and the HTML written for it."""
+
+    name: str
+    seconds: float
+    html_path: Path
+
+
+@dataclass(frozen=True)
+class PipelineResult:
+    """The outcome of :func:`run_pipeline`."""
+
+    report_dir: Path
+    index_path: Path
+    notebooks: tuple[NotebookRun, ...]
+    seconds: float
+
+
+def find_notebooks(notebooks_dir: str | os.PathLike) -> tuple[Path, ...]:
+    """The pipeline's notebooks in ``notebooks_dir``, in numeric-prefix order.
+
+    Raises
+    ------
+    PipelineError
+        If the folder does not exist or holds no ``NN_*.ipynb`` notebook.
+    """
+    folder = Path(notebooks_dir)
+    if not folder.is_dir():
+        raise PipelineError(f"notebooks folder {folder} does not exist")
+    found = tuple(sorted(folder.glob(NOTEBOOK_GLOB)))
+    if not found:
+        raise PipelineError(f"notebooks folder {folder} holds no notebook named like {NOTEBOOK_GLOB}")
+    return found
+
+
+@contextlib.contextmanager
+def _environment(**values: str) -> Iterator[None]:
+    # The kernel inherits os.environ when it starts, which is how the notebooks
+    # learn where the data and the report are; restore it afterwards.
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _first_line(source: str) -> str:
+    for line in source.splitlines():
+        if line.strip():
+            return line.strip()[:80]
+    return "<empty cell>"
+
+
+def run_notebook(
+    path: str | os.PathLike,
+    *,
+    data_dir: str | os.PathLike,
+    report_dir: str | os.PathLike,
+    short: bool = False,
+    timeout_s: float = 600.0,
+):
+    """Execute one notebook in a fresh kernel and return the executed notebook node.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.ipynb`` file; it runs with its own folder as working directory.
+    data_dir, report_dir : path-like, keyword-only
+        Passed to the notebook as :data:`ENV_DATA_DIR` / :data:`ENV_REPORT_DIR`.
+    short : bool, keyword-only
+        Passed as :data:`ENV_SHORT`; notebooks shorten horizons only.
+    timeout_s : float, keyword-only
+        Per-cell time limit.
+
+    Raises
+    ------
+    PipelineError
+        Naming the notebook, the cell (index and first line) and the error.
+    """
+    import nbformat
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError, CellTimeoutError
+
+    path = Path(path)
+    nb = nbformat.read(path, as_version=4)
+    failed: dict[str, object] = {}
+
+    def on_cell_error(cell, cell_index, execute_reply):  # nbclient hook
+        failed["index"] = cell_index
+        failed["source"] = cell.source
+
+    client = NotebookClient(
+        nb,
+        timeout=timeout_s,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(path.parent)}},
+        on_cell_error=on_cell_error,
+    )
+    env = {
+        ENV_DATA_DIR: str(Path(data_dir).resolve()),
+        ENV_REPORT_DIR: str(Path(report_dir).resolve()),
+        ENV_SHORT: "1" if short else "0",
+    }
+    with _environment(**env):
+        try:
+            client.execute()
+        except (CellExecutionError, CellTimeoutError) as exc:
+            where = ""
+            if "index" in failed:
+                where = f" at cell {failed['index']} ({_first_line(str(failed['source']))!r})"
+            ename = getattr(exc, "ename", type(exc).__name__)
+            evalue = getattr(exc, "evalue", str(exc).strip().splitlines()[-1] if str(exc).strip() else "")
+            raise PipelineError(f"notebook {path.name} failed{where}: {ename}: {evalue}") from None
+    return nb
+
+
+def _export_html(nb, target: Path) -> Path:
+    from nbconvert import HTMLExporter
+
+    body, _ = HTMLExporter(template_name="lab").from_notebook_node(nb)
+    return atomic_write_text(target, body)
+
+
+def run_pipeline(
+    *,
+    notebooks_dir: str | os.PathLike = "notebooks",
+    data_dir: str | os.PathLike = "data/experiments",
+    report_dir: str | os.PathLike = "reports",
+    short: bool = False,
+    timeout_s: float = 600.0,
+    progress: Callable[[str], None] | None = print,
+) -> PipelineResult:
+    """Execute every notebook in order, export each as HTML, write ``index.html``.
+
+    Parameters
+    ----------
+    notebooks_dir, data_dir, report_dir : path-like, keyword-only
+        Where the notebooks are, where the raw logs are (read only), and where the
+        report goes (created if needed).
+    short : bool, keyword-only
+        Shorten simulation horizons (for CI); no stage is skipped.
+    timeout_s : float, keyword-only
+        Per-cell time limit.
+    progress : callable or None, keyword-only
+        Receives one line per notebook (start and finish with timing).
+
+    Returns
+    -------
+    PipelineResult
+
+    Raises
+    ------
+    PipelineError
+        If a notebook fails: which notebook, which cell, the error.
+    """
+    from pneusid.report import write_index
+
+    say = progress or (lambda line: None)
+    notebooks = find_notebooks(notebooks_dir)
+    data = Path(data_dir)
+    if not data.is_dir():
+        raise PipelineError(f"data folder {data} does not exist (expected raw logs and manifest.json)")
+    report = Path(report_dir)
+    report.mkdir(parents=True, exist_ok=True)
+    runs: list[NotebookRun] = []
+    start = time.perf_counter()
+    for i, path in enumerate(notebooks, 1):
+        say(f"[{i}/{len(notebooks)}] {path.name} …")
+        t0 = time.perf_counter()
+        nb = run_notebook(path, data_dir=data, report_dir=report, short=short, timeout_s=timeout_s)
+        html = _export_html(nb, report / "notebooks" / f"{path.stem}.html")
+        seconds = time.perf_counter() - t0
+        runs.append(NotebookRun(name=path.stem, seconds=seconds, html_path=html))
+        say(f"[{i}/{len(notebooks)}] {path.name} done in {seconds:.1f} s")
+    index = write_index(report, notebooks=tuple(runs))
+    total = time.perf_counter() - start
+    say(f"report written: {index.resolve()} ({total:.1f} s)")
+    return PipelineResult(report_dir=report, index_path=index, notebooks=tuple(runs), seconds=total)
