@@ -1,0 +1,84 @@
+"""Keep committed notebooks reviewable: strip outputs except the checked cells.
+
+A cell tagged ``keep_output`` holds a small text output that nbval compares
+(``# NBVAL_CHECK_OUTPUT``); every other output is removed before commit.
+``python -m pneusid.nbstrip notebooks/*.ipynb`` strips in place (atomically);
+``--check`` only reports, exiting 1 when a notebook carries stray output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from pneusid._files import atomic_write_text
+
+__all__ = ["KEEP_TAG", "stray_outputs", "strip_outputs", "main"]
+
+KEEP_TAG = "keep_output"
+
+
+def _keeps(cell) -> bool:
+    return KEEP_TAG in cell.get("metadata", {}).get("tags", [])
+
+
+def stray_outputs(path: str | os.PathLike) -> list[int]:
+    """Indices of code cells that carry outputs (or execution counts) but are not kept."""
+    import nbformat
+
+    nb = nbformat.read(path, as_version=4)
+    return [
+        i
+        for i, cell in enumerate(nb.cells)
+        if cell.cell_type == "code" and not _keeps(cell) and (cell.outputs or cell.execution_count)
+    ]
+
+
+def strip_outputs(path: str | os.PathLike) -> bool:
+    """Strip stray outputs in place; return True if the file changed."""
+    import nbformat
+
+    nb = nbformat.read(path, as_version=4)
+    changed = False
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        if _keeps(cell):
+            # Keep only plain-text stream/result output: images would bloat diffs.
+            kept = [o for o in cell.outputs if o.get("output_type") == "stream"
+                    or "text/plain" in o.get("data", {})]
+            for o in kept:
+                if "data" in o:
+                    o["data"] = {"text/plain": o["data"]["text/plain"]}
+                    o["metadata"] = {}
+            if kept != cell.outputs:
+                cell.outputs, changed = kept, True
+            continue
+        if cell.outputs or cell.execution_count:
+            cell.outputs, cell.execution_count, changed = [], None, True
+    if changed:
+        atomic_write_text(path, nbformat.writes(nb) + "\n")
+    return changed
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pneusid.nbstrip", description=__doc__.splitlines()[0])
+    parser.add_argument("paths", nargs="+", type=Path)
+    parser.add_argument("--check", action="store_true", help="report only; exit 1 on stray output")
+    args = parser.parse_args(argv)
+    bad = 0
+    for path in args.paths:
+        if args.check:
+            cells = stray_outputs(path)
+            if cells:
+                bad += 1
+                print(f"{path}: stray output in cells {cells}")
+        elif strip_outputs(path):
+            print(f"stripped {path}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""Atomic writes: a failure leaves neither a partial target nor a temp file."""
+
+import os
+
+import pytest
+
+from pneusid._files import atomic_path, atomic_write_text, sha256_of
+
+
+def test_atomic_write_replaces_whole(tmp_path):
+    target = tmp_path / "a.txt"
+    atomic_write_text(target, "old")
+    atomic_write_text(target, "new")
+    assert target.read_text() == "new"
+    assert os.listdir(tmp_path) == ["a.txt"]
+
+
+def test_failure_inside_keeps_old_content_and_no_temp(tmp_path):
+    target = tmp_path / "a.txt"
+    atomic_write_text(target, "old")
+    with pytest.raises(RuntimeError, match="boom"):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("boom")
+    assert target.read_text() == "old"
+    assert os.listdir(tmp_path) == ["a.txt"]
+
+
+def test_no_overwrite_refuses_existing(tmp_path):
+    target = tmp_path / "raw.csv"
+    atomic_write_text(target, "x", overwrite=False)
+    with pytest.raises(FileExistsError, match="raw.csv"):
+        atomic_write_text(target, "y", overwrite=False)
+    assert target.read_text() == "x"
+
+
+def test_sha256_matches_hashlib(tmp_path):
+    import hashlib
+
+    target = atomic_write_text(tmp_path / "b.bin", "payload")
+    assert sha256_of(target) == hashlib.sha256(b"payload").hexdigest()
