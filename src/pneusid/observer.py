@@ -1,0 +1,173 @@
+"""Full-order state observer by pole placement (section 4.2, eqs. 13-15).
+
+The observer of eq. (13), x̂(k+1) = A x̂(k) + B u(k) + Kob (y(k) - C x̂(k)), has
+error dynamics x̃(k+1) = (A - Kob C) x̃(k) (eq. 14); Kob places eig(A - Kob C)
+(eq. 15) by pole placement on the dual pair (Aᵀ, Cᵀ): A - Kob C has the
+eigenvalues of (Aᵀ - Cᵀ Kobᵀ)ᵀ.
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from pneusid.errors import DesignError
+
+__all__ = ["ObserverDesign", "design_observer", "PAPER_OBSERVER_POLES"]
+
+#: The observer poles chosen in section 4.2 of the paper.
+PAPER_OBSERVER_POLES = (0.05, 0.04, 0.001)
+
+# Relative tolerance for two requested poles to count as repeated, and for a
+# complex pole's partner to count as its conjugate.
+_POLE_RTOL = 1e-9
+# Relative singular-value tolerance for the observability matrix rank.
+_OBSV_RTOL = 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class ObserverDesign:
+    """Observer gain and its error-dynamics poles.
+
+    Attributes
+    ----------
+    Kob : ndarray, shape (n,)
+        Observer gain of eq. (13), state units per mm.
+    poles : ndarray, shape (n,)
+        Achieved eig(A - Kob C) (eq. 15), sorted by decreasing magnitude.
+    requested_poles : ndarray, shape (n,)
+        The poles asked for, in the order given.
+    method : str
+        "place" (python-control, Tits-Yang via scipy) or "acker" (Ackermann,
+        used when the requested poles repeat).
+    """
+
+    Kob: np.ndarray
+    poles: np.ndarray
+    requested_poles: np.ndarray
+    method: str
+
+
+def _as_system(A, C) -> tuple[np.ndarray, np.ndarray]:
+    A = np.asarray(A, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise DesignError(f"A must be a square matrix; got shape {A.shape}")
+    n = A.shape[0]
+    C = np.asarray(C, dtype=float)
+    if C.size != n:
+        raise DesignError(f"C must hold {n} entries (one output); got shape {C.shape}")
+    if not np.all(np.isfinite(A)) or not np.all(np.isfinite(C)):
+        raise DesignError("A and C must be finite")
+    C = C.reshape(1, n)
+    O = control.obsv(A, C)
+    sv = np.linalg.svd(O, compute_uv=False)
+    rank = int(np.sum(sv > _OBSV_RTOL * sv[0])) if sv[0] > 0 else 0
+    if rank < n:
+        raise DesignError(
+            f"the pair (A, C) is not observable: rank of the observability matrix "
+            f"control.obsv(A, C) is {rank}, expected {n}; no observer can place all poles"
+        )
+    return A, C
+
+
+def _as_poles(poles, n: int) -> np.ndarray:
+    if isinstance(poles, (str, bytes)):
+        raise TypeError(f"poles must be a sequence of numbers; got {type(poles).__name__}")
+    p = np.asarray(poles)
+    if p.ndim != 1 or not all(isinstance(v, numbers.Number) for v in p.tolist()):
+        raise TypeError(f"poles must be a 1-D sequence of numbers; got {poles!r}")
+    p = p.astype(complex)
+    if p.size != n:
+        raise DesignError(f"poles must hold {n} values (one per state); got {p.size}")
+    if not np.all(np.isfinite(p)):
+        raise DesignError(f"poles must be finite; got {p.tolist()}")
+    outside = p[np.abs(p) >= 1.0]
+    if outside.size:
+        raise DesignError(
+            "observer poles must lie strictly inside the unit circle (|p| < 1) for the "
+            f"estimation error to vanish (eq. 14); got {_fmt(outside)}"
+        )
+    # complex poles must come in conjugate pairs (real A, real Kob)
+    left = [v for v in p if v.imag != 0]
+    while left:
+        v = left.pop(0)
+        match = [i for i, w in enumerate(left) if abs(w - v.conjugate()) <= _POLE_RTOL * max(1.0, abs(v))]
+        if not match:
+            raise DesignError(
+                f"complex observer poles must come in conjugate pairs; {v} has no partner"
+            )
+        left.pop(match[0])
+    return p if np.any(p.imag != 0) else p.real
+
+
+def _fmt(values) -> str:
+    return ", ".join(f"{complex(v).real:g}" if complex(v).imag == 0 else f"{complex(v):g}" for v in values)
+
+
+def _has_repeats(p: np.ndarray) -> bool:
+    d = np.abs(p[:, None] - p[None, :])
+    scale = np.maximum(1.0, np.abs(p))[:, None]
+    np.fill_diagonal(d, np.inf)
+    return bool(np.any(d <= _POLE_RTOL * scale))
+
+
+def design_observer(A, C, poles) -> ObserverDesign:
+    """Observer gain Kob placing eig(A - Kob C) at `poles` (eqs. 13-15).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix of the realisation used by the controller.
+    C : array_like, shape (n,) or (1, n)
+        Output vector.
+    poles : sequence of n numbers
+        Requested observer poles, inside the unit circle; complex ones in
+        conjugate pairs. The paper uses 0.05, 0.04, 0.001
+        (:data:`PAPER_OBSERVER_POLES`).
+
+    Returns
+    -------
+    ObserverDesign
+
+    Raises
+    ------
+    DesignError
+        (A, C) unobservable, a pole with |p| >= 1, the wrong number of poles or
+        a complex pole without its conjugate.
+
+    Notes
+    -----
+    ``control.place`` (Tits-Yang, via ``scipy.signal.place_poles``) refuses a
+    pole repeated more than rank(Cᵀ) = 1 times, so requested poles that repeat
+    are placed by Ackermann's formula (``control.acker``) instead; it handles
+    repeated poles for a single output but is less well conditioned, and a
+    repeated pole is sensitive (its achieved value may differ from the request
+    by ~sqrt(machine epsilon)).
+
+    Examples
+    --------
+    >>> obs = design_observer([[0.5, 1.0], [0.0, 0.2]], [1.0, 0.0], [0.1, 0.05])
+    >>> obs.poles.round(12)
+    array([0.1 , 0.05])
+    """
+    A, C = _as_system(A, C)
+    p = _as_poles(poles, A.shape[0])
+    if _has_repeats(p):
+        method = "acker"
+        L = np.asarray(control.acker(A.T, C.T, p), dtype=float)
+    else:
+        method = "place"
+        L = np.asarray(control.place(A.T, C.T, p), dtype=float)
+    Kob = L.reshape(-1)
+    achieved = np.linalg.eigvals(A - np.outer(Kob, C))
+    achieved = achieved[np.lexsort((np.imag(achieved), -np.abs(achieved)))]
+    if np.all(np.imag(achieved) == 0):
+        achieved = achieved.real
+    Kob.setflags(write=False)
+    achieved.setflags(write=False)
+    p = np.array(p)
+    p.setflags(write=False)
+    return ObserverDesign(Kob=Kob, poles=achieved, requested_poles=p, method=method)
