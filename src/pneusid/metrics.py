@@ -1,0 +1,471 @@
+"""Step-response metrics: overshoot, rise and settling time, ess, IAE, ISE, effort.
+
+Definitions (the defaults follow ``control.step_info`` of python-control 0.10.2,
+which follows MATLAB's ``stepinfo``), for a step from ``y_initial`` to
+``r_final`` of size ``Δ = r_final − y_initial`` and the normalised response
+``z = (y − y_initial) / Δ``:
+
+overshoot_percent
+    ``max(0, max(z) − 1) · 100`` (step_info's ``Overshoot``).
+rise_time_s
+    Time from the first sample with ``z ≥ lo`` to the first sample with
+    ``z ≥ hi``, ``(lo, hi) = rise_limits`` (10–90 % by default). With
+    ``method="sample"`` (default) these are sample times, exactly as step_info;
+    with ``method="interpolate"`` the crossing instants are linearly
+    interpolated between samples.
+settling_time_s
+    Time, from the step instant ``time_s[0]``, of the first sample after the
+    last sample with ``|z − 1| ≥ settling_threshold`` (step_info's
+    ``SettlingTime`` is the same sample, as an absolute time). With
+    ``method="interpolate"`` the last exit from the band is interpolated.
+    NaN when the response has not settled by its last sample.
+steady_state_error_percent
+    ``|r_final − mean(y over the last ss_window samples)| / |Δ| · 100``
+    (the window is 10 samples, i.e. 0.1 s at Ts = 0.01 s, by default).
+iae_mm_s, ise
+    ``∫|r − y| dt`` (mm·s) and ``∫(r − y)² dt`` (mm²·s), by the trapezoid rule
+    over the samples (default) or the left rectangle rule
+    (``integration="rectangle"``, i.e. ``Ts·Σ|e_k|`` as a discrete-time
+    accumulator such as Simulink's forward-Euler integrator computes it).
+control_effort
+    ``Σ|u_k|·Ts`` (PWM counts · s): the input is held between samples
+    (zero-order hold), so the rectangle rule is exact for it.
+peak_abs_u
+    ``max |u_k|`` (PWM counts).
+
+The metrics are vectorised: :func:`batch_step_metrics` evaluates many
+responses (rows of a 2-D array) at once, as the tuning grid needs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from pneusid.errors import PneusidError
+
+__all__ = [
+    "StepMetrics",
+    "step_metrics",
+    "batch_step_metrics",
+    "multistep_metrics",
+    "find_steps",
+]
+
+_METHODS = ("sample", "interpolate")
+_INTEGRATIONS = ("trapezoid", "rectangle")
+_SS_WINDOW = 10  # default steady-state window: 10 samples = 0.1 s at Ts = 0.01 s
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Performance indices of one step response (floats) or of a batch (arrays).
+
+    Attributes
+    ----------
+    overshoot_percent : float or ndarray
+        Peak overshoot in percent of the step size (0 when none).
+    rise_time_s : float or ndarray
+        Rise time between the two `rise_limits` (s); NaN if never reached.
+    settling_time_s : float or ndarray
+        Settling time from the step instant (s); NaN if not settled.
+    steady_state_error_percent : float or ndarray
+        Final error in percent of the step size.
+    iae_mm_s : float or ndarray
+        Integral of the absolute error (mm·s).
+    ise : float or ndarray
+        Integral of the squared error (mm²·s).
+    control_effort : float or ndarray
+        ``Σ|u|·Ts`` (PWM counts·s); NaN when no input was given.
+    peak_abs_u : float or ndarray
+        ``max|u|`` (PWM counts); NaN when no input was given.
+    """
+
+    overshoot_percent: float | np.ndarray
+    rise_time_s: float | np.ndarray
+    settling_time_s: float | np.ndarray
+    steady_state_error_percent: float | np.ndarray
+    iae_mm_s: float | np.ndarray
+    ise: float | np.ndarray
+    control_effort: float | np.ndarray
+    peak_abs_u: float | np.ndarray
+
+    def as_dict(self) -> dict:
+        """The fields as a plain ``dict`` (e.g. for a DataFrame row or JSON)."""
+        return dataclasses.asdict(self)
+
+
+# --------------------------------------------------------------------------- checks
+def _as_time(time_s) -> np.ndarray:
+    t = np.asarray(time_s, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise PneusidError(f"time_s must be a 1-D array of at least 2 samples; got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise PneusidError("time_s must be finite; it contains NaN or inf")
+    if np.any(np.diff(t) <= 0):
+        row = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise PneusidError(f"time_s must be strictly increasing; sample {row} is not")
+    return t
+
+
+def _as_responses(name: str, y, n_samples: int, *, allow_1d: bool = True) -> np.ndarray:
+    arr = np.asarray(y, dtype=float)
+    if arr.ndim == 1 and allow_1d:
+        arr = arr[np.newaxis, :]
+    if arr.ndim != 2 or arr.shape[1] != n_samples:
+        raise PneusidError(
+            f"{name} must have shape (n_responses, {n_samples}) matching time_s; got {np.shape(y)}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise PneusidError(f"{name} must be finite; it contains NaN or inf")
+    return arr
+
+
+def _as_per_response(name: str, value, n_responses: int) -> np.ndarray:
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=float), (n_responses,))
+    except (ValueError, TypeError):
+        arr = None
+    if arr is None or not np.all(np.isfinite(arr)):
+        raise PneusidError(
+            f"{name} must be a finite scalar or {n_responses} values (one per response); got {value!r}"
+        )
+    return arr
+
+
+def _check_options(rise_limits, settling_threshold, method, integration, ss_window, n_samples):
+    lo, hi = (float(v) for v in rise_limits)
+    if not 0.0 <= lo < hi <= 1.0:
+        raise PneusidError(f"rise_limits must satisfy 0 <= lo < hi <= 1; got {rise_limits!r}")
+    if not 0.0 < float(settling_threshold) < 1.0:
+        raise PneusidError(f"settling_threshold must be in (0, 1); got {settling_threshold!r}")
+    if method not in _METHODS:
+        raise PneusidError(f"method must be one of {_METHODS}; got {method!r}")
+    if integration not in _INTEGRATIONS:
+        raise PneusidError(f"integration must be one of {_INTEGRATIONS}; got {integration!r}")
+    if ss_window is None:
+        ss_window = min(_SS_WINDOW, n_samples)
+    if int(ss_window) != ss_window or not 1 <= ss_window <= n_samples:
+        raise PneusidError(f"ss_window must be an integer in [1, {n_samples}]; got {ss_window!r}")
+    return lo, hi, float(settling_threshold), int(ss_window)
+
+
+# --------------------------------------------------------------------------- helpers
+def _first_at_or_above(z: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """Index of the first sample with z >= level per row, and whether there is one."""
+    hit = z >= level
+    return np.argmax(hit, axis=1), hit.any(axis=1)
+
+
+def _crossing_time(t, z, idx, found, level, interpolate):
+    rows = np.arange(z.shape[0])
+    t_cross = np.where(found, t[idx], np.nan)
+    if interpolate:
+        prev = np.maximum(idx - 1, 0)
+        z0, z1 = z[rows, prev], z[rows, idx]
+        frac = np.where((idx > 0) & (z1 != z0), (level - z0) / np.where(z1 != z0, z1 - z0, 1.0), 0.0)
+        t_cross = np.where(found & (idx > 0), t[prev] + frac * (t[idx] - t[prev]), t_cross)
+    return t_cross
+
+
+def _integrate(t, e, integration):
+    if integration == "trapezoid":
+        return np.trapezoid(e, t, axis=1)
+    return np.sum(e[:, :-1] * np.diff(t), axis=1) + e[:, -1] * (t[-1] - t[-2])
+
+
+# --------------------------------------------------------------------------- API
+def batch_step_metrics(
+    time_s,
+    y,
+    *,
+    r_final,
+    y_initial=0.0,
+    rise_limits=(0.1, 0.9),
+    settling_threshold=0.02,
+    u=None,
+    r=None,
+    method="sample",
+    integration="trapezoid",
+    ss_window=None,
+) -> StepMetrics:
+    """Step metrics of many responses at once (one per row).
+
+    Parameters
+    ----------
+    time_s : array_like, shape (n_samples,)
+        Sample times (s), strictly increasing; the step happens at ``time_s[0]``.
+    y : array_like, shape (n_responses, n_samples)
+        Responses (mm).
+    r_final : float or array_like, shape (n_responses,)
+        Setpoint after the step (mm).
+    y_initial : float or array_like, shape (n_responses,), keyword-only
+        Output before the step (mm); the step size is ``r_final − y_initial``.
+    rise_limits : (float, float), keyword-only
+        Fractions of the step between which the rise time is measured.
+    settling_threshold : float, keyword-only
+        Half-width of the settling band, as a fraction of the step size.
+    u : array_like, shape (n_responses, n_samples), optional
+        Control input (PWM counts) for `control_effort` and `peak_abs_u`.
+    r : array_like, shape (n_samples,) or (n_responses, n_samples), optional
+        Setpoint signal for the error integrals; default the constant `r_final`.
+    method : {"sample", "interpolate"}, keyword-only
+        Crossing times at samples (as ``control.step_info``) or interpolated.
+    integration : {"trapezoid", "rectangle"}, keyword-only
+        Quadrature for IAE and ISE (see the module docstring).
+    ss_window : int or None, keyword-only
+        Number of final samples averaged for the steady-state error; None
+        means 10 (0.1 s at Ts = 0.01 s), or all samples if fewer.
+
+    Returns
+    -------
+    StepMetrics
+        Each field an ndarray of shape (n_responses,).
+
+    Raises
+    ------
+    PneusidError
+        On shapes that do not match, non-finite data, a zero step, or options
+        out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0, 5, 0.01)
+    >>> y = np.vstack([100 * (1 - np.exp(-t / tau)) for tau in (0.2, 0.5)])
+    >>> m = batch_step_metrics(t, y, r_final=100.0)
+    >>> np.round(m.rise_time_s, 2)
+    array([0.44, 1.1 ])
+    """
+    t = _as_time(time_s)
+    n = t.size
+    Y = _as_responses("y", y, n)
+    m = Y.shape[0]
+    lo, hi, thr, ss_window = _check_options(
+        rise_limits, settling_threshold, method, integration, ss_window, n
+    )
+    rf = _as_per_response("r_final", r_final, m)
+    y0 = _as_per_response("y_initial", y_initial, m)
+    step = rf - y0
+    if np.any(step == 0):
+        raise PneusidError("r_final equals y_initial: a step of size 0 has no step metrics")
+    interpolate = method == "interpolate"
+    z = (Y - y0[:, None]) / step[:, None]
+
+    overshoot = np.maximum(z.max(axis=1) - 1.0, 0.0) * 100.0
+
+    i_lo, f_lo = _first_at_or_above(z, lo)
+    i_hi, f_hi = _first_at_or_above(z, hi)
+    rise = _crossing_time(t, z, i_hi, f_hi, hi, interpolate) - _crossing_time(
+        t, z, i_lo, f_lo, lo, interpolate
+    )
+
+    # Settling: the sample after the last one outside the band (step_info).
+    outside = np.abs(z - 1.0) >= thr
+    any_out = outside.any(axis=1)
+    last_out = n - 1 - np.argmax(outside[:, ::-1], axis=1)
+    settled_idx = np.where(any_out, last_out + 1, 0)
+    ok = settled_idx < n
+    rows = np.arange(m)
+    t_settle = np.where(ok, t[np.minimum(settled_idx, n - 1)], np.nan)
+    if interpolate:
+        # Interpolate the last exit between the last outside and the first inside sample.
+        j0, j1 = np.minimum(last_out, n - 1), np.minimum(last_out + 1, n - 1)
+        d0 = np.abs(z[rows, j0] - 1.0) - thr
+        d1 = np.abs(z[rows, j1] - 1.0) - thr
+        frac = np.where(d0 != d1, d0 / np.where(d0 != d1, d0 - d1, 1.0), 0.0)
+        t_interp = t[j0] + np.clip(frac, 0.0, 1.0) * (t[j1] - t[j0])
+        t_settle = np.where(any_out & ok, t_interp, t_settle)
+    settling = t_settle - t[0]
+
+    ess = np.abs(rf - Y[:, -ss_window:].mean(axis=1)) / np.abs(step) * 100.0
+
+    if r is None:
+        R = rf[:, None]
+    else:
+        R = np.asarray(r, dtype=float)
+        if R.ndim == 1:
+            R = R[np.newaxis, :]
+        if R.shape[-1] != n or R.shape[0] not in (1, m) or not np.all(np.isfinite(R)):
+            raise PneusidError(f"r must be finite with shape ({n},) or ({m}, {n}); got {np.shape(r)}")
+    e = R - Y
+    iae = _integrate(t, np.abs(e), integration)
+    ise = _integrate(t, e * e, integration)
+
+    if u is None:
+        effort = np.full(m, np.nan)
+        peak_u = np.full(m, np.nan)
+    else:
+        U = _as_responses("u", u, n)
+        if U.shape[0] != m:
+            raise PneusidError(f"u must have {m} rows like y; got {U.shape[0]}")
+        dt = np.append(np.diff(t), t[-1] - t[-2])
+        effort = np.abs(U) @ dt
+        peak_u = np.abs(U).max(axis=1)
+
+    return StepMetrics(
+        overshoot_percent=overshoot,
+        rise_time_s=rise,
+        settling_time_s=settling,
+        steady_state_error_percent=ess,
+        iae_mm_s=iae,
+        ise=ise,
+        control_effort=effort,
+        peak_abs_u=peak_u,
+    )
+
+
+def step_metrics(
+    time_s,
+    y,
+    *,
+    r_final,
+    y_initial=0.0,
+    rise_limits=(0.1, 0.9),
+    settling_threshold=0.02,
+    u=None,
+    r=None,
+    method="sample",
+    integration="trapezoid",
+    ss_window=None,
+) -> StepMetrics:
+    """Step metrics of one response (definitions in the module docstring).
+
+    Parameters
+    ----------
+    time_s : array_like, shape (n_samples,)
+        Sample times (s); the step happens at ``time_s[0]``.
+    y : array_like, shape (n_samples,)
+        Response (mm).
+    r_final : float
+        Setpoint after the step (mm).
+    y_initial, rise_limits, settling_threshold, method, integration, ss_window
+        As in :func:`batch_step_metrics`.
+    u : array_like, shape (n_samples,), optional
+        Control input (PWM counts).
+    r : array_like, shape (n_samples,), optional
+        Setpoint signal for IAE/ISE; default the constant `r_final`.
+
+    Returns
+    -------
+    StepMetrics
+        Fields are Python floats.
+
+    Raises
+    ------
+    PneusidError
+        As :func:`batch_step_metrics`; also if `y` is not 1-D.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0, 5, 0.01)
+    >>> m = step_metrics(t, 100 * (1 - np.exp(-t / 0.2)), r_final=100.0)
+    >>> round(m.rise_time_s, 2), m.overshoot_percent
+    (0.44, 0.0)
+    """
+    if np.ndim(y) != 1:
+        raise PneusidError(f"y must be 1-D for step_metrics (use batch_step_metrics); got shape {np.shape(y)}")
+    if u is not None and np.ndim(u) != 1:
+        raise PneusidError(f"u must be 1-D like y; got shape {np.shape(u)}")
+    batch = batch_step_metrics(
+        time_s, y, r_final=r_final, y_initial=y_initial, rise_limits=rise_limits,
+        settling_threshold=settling_threshold, u=u, r=r, method=method,
+        integration=integration, ss_window=ss_window,
+    )
+    return StepMetrics(**{k: float(v[0]) for k, v in batch.as_dict().items()})
+
+
+def find_steps(r) -> np.ndarray:
+    """Indices where a setpoint signal changes value (index 0 always included).
+
+    Parameters
+    ----------
+    r : array_like, shape (n_samples,)
+        Setpoint (mm).
+
+    Returns
+    -------
+    ndarray of int
+        Start index of each constant segment.
+
+    Examples
+    --------
+    >>> find_steps([0, 0, 5, 5, 5, 2])
+    array([0, 2, 5])
+    """
+    r = np.asarray(r, dtype=float)
+    if r.ndim != 1 or r.size == 0:
+        raise PneusidError(f"r must be a non-empty 1-D array; got shape {r.shape}")
+    return np.concatenate([[0], np.flatnonzero(np.diff(r) != 0) + 1])
+
+
+def multistep_metrics(time_s, y, r, *, u=None, **options) -> pd.DataFrame:
+    """Per-step metrics of a multi-step run, one row per setpoint step.
+
+    A step starts at each sample where `r` changes value (and at sample 0 when
+    ``r[0]`` differs from ``y[0]``); it runs until the next step. Each step is
+    measured from the output at its first sample (``y_initial = y[start]``) to
+    the new setpoint, with time counted from the step instant.
+
+    Parameters
+    ----------
+    time_s : array_like, shape (n_samples,)
+        Sample times (s).
+    y : array_like, shape (n_samples,)
+        Output (mm).
+    r : array_like, shape (n_samples,)
+        Setpoint (mm).
+    u : array_like, shape (n_samples,), optional
+        Control input (PWM counts).
+    **options
+        Keyword options of :func:`step_metrics` (rise_limits,
+        settling_threshold, method, integration, ss_window).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``step, start_time_s, end_time_s, r_from_mm, r_to_mm`` and the
+        :class:`StepMetrics` fields.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0, 4, 0.01)
+    >>> r = np.where(t < 2, 50.0, 20.0)
+    >>> y = np.where(t < 2, 50 * (1 - np.exp(-t / 0.1)), 20 + 30 * np.exp(-(t - 2) / 0.1))
+    >>> multistep_metrics(t, y, r)[["r_from_mm", "r_to_mm"]].to_numpy().tolist()
+    [[0.0, 50.0], [50.0, 20.0]]
+    """
+    t = _as_time(time_s)
+    y = _as_responses("y", y, t.size)[0] if np.ndim(y) == 1 else None
+    if y is None:
+        raise PneusidError(f"y must be 1-D; got shape {np.shape(y)}")
+    r = _as_responses("r", r, t.size)[0] if np.ndim(r) == 1 else None
+    if r is None:
+        raise PneusidError("r must be 1-D like time_s")
+    if u is not None:
+        u = _as_responses("u", u, t.size)[0]
+    starts = find_steps(r)
+    if r[0] == y[0]:
+        starts = starts[1:]
+    ends = np.append(starts[1:], t.size)
+    rows = []
+    for k, (i0, i1) in enumerate(zip(starts, ends)):  # a few steps: a loop is fine
+        if i1 - i0 < 2:
+            raise PneusidError(f"the step at sample {i0} lasts a single sample; steps need at least 2")
+        r_from = r[i0 - 1] if i0 > 0 else y[0]
+        m = step_metrics(
+            t[i0:i1], y[i0:i1], r_final=r[i0], y_initial=y[i0],
+            u=None if u is None else u[i0:i1], r=r[i0:i1],
+            **{key: val for key, val in options.items() if key != "ss_window"},
+            ss_window=min(options.get("ss_window") or _SS_WINDOW, i1 - i0),
+        )
+        rows.append({"step": k, "start_time_s": t[i0], "end_time_s": t[i1 - 1],
+                     "r_from_mm": float(r_from), "r_to_mm": float(r[i0]), **m.as_dict()})
+    columns = ["step", "start_time_s", "end_time_s", "r_from_mm", "r_to_mm",
+               *[f.name for f in dataclasses.fields(StepMetrics)]]
+    return pd.DataFrame(rows, columns=columns)
