@@ -1,0 +1,221 @@
+"""Tests of pneusid.pfc against an independent derivation of the PFC law."""
+
+import control
+import numpy as np
+import pytest
+
+from pneusid import pfc
+from pneusid.errors import DesignError
+from pneusid.pfc import FORMS, MAX_HORIZON, design_pfc, prediction_matrices, realize
+
+# The paper's model, eq. (1) (SPEC section 2).
+EQ1_NUM = [0, 0.001269, 0.0004517, -0.0003498]
+EQ1_DEN = [1, -1.932, 1.09, -0.1577]
+TS_S = 0.01
+
+
+@pytest.fixture
+def eq1():
+    return control.tf(EQ1_NUM, EQ1_DEN, TS_S)
+
+
+def _random_similarity(sys, seed):
+    """The same model in a random state basis x = T z."""
+    rng = np.random.default_rng(seed)
+    n = sys.nstates
+    T = rng.normal(size=(n, n)) + n * np.eye(n)
+    Ti = np.linalg.inv(T)
+    return control.ss(Ti @ sys.A @ T, Ti @ sys.B, sys.C @ T, sys.D, sys.dt)
+
+
+def _realisations(G):
+    out = {form: realize(G, form=form) for form in FORMS}
+    out["random"] = _random_similarity(realize(G, form="observable"), seed=3)
+    return out
+
+
+def _simulate_held(A, B, C, x, u, steps):
+    """y(k+steps) by stepping x(k+1) = A x + B u with u held (eq. 4, no matrices)."""
+    for _ in range(steps):
+        x = A @ x + B * u
+    return C @ x
+
+
+def _independent_u(A, B, C, x, r, lam, n1):
+    """Solve y(k+n1) = w(k+n1) (eqs. 7-9) for u by linearity of the prediction in u."""
+    y0 = _simulate_held(A, B, C, x, 0.0, n1)  # free response
+    y1 = _simulate_held(A, B, C, x, 1.0, n1)  # free + H_n1
+    w = r - (r - C @ x) * lam**n1
+    return (w - y0) / (y1 - y0)
+
+
+@pytest.mark.parametrize("lam", [0.3, 0.8, 0.95])
+@pytest.mark.parametrize("n1", [1, 2, 5, 12])
+def test_law_matches_independent_coincidence_solution(eq1, lam, n1):
+    rng = np.random.default_rng(n1)
+    for name, sys in _realisations(eq1).items():
+        d = design_pfc(sys, lam=lam, n1=n1, form=None)
+        A = np.asarray(sys.A)
+        B = np.asarray(sys.B).ravel()
+        C = np.asarray(sys.C).ravel()
+        for _ in range(4):
+            x = rng.normal(size=3) * 50
+            r = rng.uniform(-100, 100)
+            u_ref = _independent_u(A, B, C, x, r, lam, n1)
+            u = -d.K @ x + d.beta * r
+            assert u == pytest.approx(u_ref, rel=1e-9, abs=1e-9 * abs(d.beta) * 100), name
+        # with r only: beta
+        u_r = _independent_u(A, B, C, np.zeros(3), 1.0, lam, n1)
+        assert d.beta == pytest.approx(u_r, rel=1e-10)
+
+
+def test_two_point_law_is_least_squares_of_both_coincidences(eq1):
+    sys = realize(eq1, form="reachable")
+    A, B, C = np.asarray(sys.A), np.asarray(sys.B).ravel(), np.asarray(sys.C).ravel()
+    lam, n1, n2 = 0.9, 2, 7
+    d = design_pfc(sys, lam=lam, n1=n1, n2=n2, form=None)
+    rng = np.random.default_rng(0)
+    x, r = rng.normal(size=3) * 30, 40.0
+
+    def errors(u):
+        return np.array(
+            [_simulate_held(A, B, C, x, u, n) - (r - (r - C @ x) * lam**n) for n in (n1, n2)]
+        )
+
+    e0, e1 = errors(0.0), errors(1.0)
+    slope = e1 - e0
+    u_ls = -(slope @ e0) / (slope @ slope)  # minimiser of |e0 + slope u|^2
+    assert -d.K @ x + d.beta * r == pytest.approx(u_ls, rel=1e-9)
+
+
+@pytest.mark.parametrize("lam, n1", [(0.95, 2), (0.5, 1), (0.8, 6)])
+def test_closed_loop_poles_do_not_depend_on_the_realisation(eq1, lam, n1):
+    ref = design_pfc(eq1, lam=lam, n1=n1, form="observable").closed_loop_poles
+    for name, sys in _realisations(eq1).items():
+        poles = design_pfc(sys, lam=lam, n1=n1, form=None).closed_loop_poles
+        np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(ref), atol=1e-9, err_msg=name)
+        # and they are eig(A - B K) of that realisation
+        d = design_pfc(sys, lam=lam, n1=n1, form=None)
+        np.testing.assert_allclose(
+            np.sort_complex(np.linalg.eigvals(d.closed_loop_matrix)), np.sort_complex(poles), atol=1e-12
+        )
+
+
+def test_n1_one_first_order_places_the_pole_at_lambda():
+    # For a first-order model and n1 = 1 the law is deadbeat onto the
+    # trajectory: the closed-loop pole is lambda itself.
+    G = control.tf([0, 0.3], [1, -0.9], 0.01)
+    for lam in (0.2, 0.7):
+        d = design_pfc(G, lam=lam, n1=1)
+        assert d.closed_loop_poles[0] == pytest.approx(lam, abs=1e-12)
+
+
+def test_unit_dc_gain_on_the_exact_model(eq1):
+    d = design_pfc(eq1, lam=0.95, n1=2)
+    n = d.n_states
+    xs = np.linalg.solve(np.eye(n) - d.closed_loop_matrix, d.B * d.beta)
+    assert d.C @ xs == pytest.approx(1.0, rel=1e-9)
+
+
+def test_prediction_matrices_against_forced_response(eq1):
+    sys = realize(eq1, form="observable")
+    P, H = prediction_matrices(sys.A, sys.B, sys.C, 20)
+    assert P.shape == (20, 3) and H.shape == (20,)
+    # H is the step response y(1..20) of the model from rest
+    t = np.arange(21) * TS_S
+    resp = control.forced_response(sys, t, np.ones(21))
+    np.testing.assert_allclose(H, resp.outputs[1:], rtol=1e-12)
+    # P is the free response from each unit initial state
+    for i in range(3):
+        x0 = np.eye(3)[i]
+        free = control.forced_response(sys, t, np.zeros(21), X0=x0)
+        np.testing.assert_allclose(P[:, i], free.outputs[1:], rtol=1e-12, atol=1e-15)
+
+
+def test_eq1_design_attributes(eq1):
+    d = design_pfc(eq1, lam=0.95, n1=2)
+    assert d.ts_s == TS_S and d.n1 == 2 and d.n2 is None and d.form == "observable"
+    assert d.K.shape == (3,) and d.A.shape == (3, 3) and d.B.shape == (3,) and d.C.shape == (3,)
+    assert d.h_n1 == pytest.approx(EQ1_NUM[1] * (1 - EQ1_DEN[1]) + EQ1_NUM[2], rel=1e-12)
+    assert abs(d.dominant_pole) == pytest.approx(np.max(np.abs(d.closed_loop_poles)))
+    assert np.all(np.abs(d.closed_loop_poles) < 1)
+    with pytest.raises(ValueError):
+        d.K[0] = 1.0  # read-only
+    assert isinstance(d.statespace(), control.StateSpace)
+    # the paper's poles are kept for reporting only
+    assert len(pfc.PAPER_EQ1_CLOSED_LOOP_POLES) == 3
+
+
+def test_modelfile_like_is_accepted(eq1):
+    class FakeModelFile:
+        def transfer_function(self):
+            return eq1
+
+    a = design_pfc(FakeModelFile(), lam=0.9, n1=3)
+    b = design_pfc(eq1, lam=0.9, n1=3)
+    np.testing.assert_array_equal(a.K, b.K)
+
+
+# ----------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize("lam", [0.0, 1.0, -0.2, 1.5, float("nan"), float("inf")])
+def test_lambda_outside_open_unit_interval(eq1, lam):
+    with pytest.raises(DesignError, match=r"lam must lie in the open interval \(0, 1\)"):
+        design_pfc(eq1, lam=lam, n1=2)
+
+
+def test_lambda_wrong_type(eq1):
+    with pytest.raises(TypeError, match="lam must be a real number"):
+        design_pfc(eq1, lam="0.9", n1=2)
+
+
+@pytest.mark.parametrize("n1, msg", [(0, "n1 must be >= 1; got 0"), (-3, "n1 must be >= 1"),
+                                     (2.5, "n1 must be an integer"),
+                                     (MAX_HORIZON + 1, "n1 must be <= MAX_HORIZON")])
+def test_bad_n1(eq1, n1, msg):
+    with pytest.raises(DesignError, match=msg):
+        design_pfc(eq1, lam=0.9, n1=n1)
+
+
+def test_bad_n2(eq1):
+    with pytest.raises(DesignError, match="n2 must be greater than n1 = 3; got n2 = 3"):
+        design_pfc(eq1, lam=0.9, n1=3, n2=3)
+
+
+def test_no_control_authority_at_a_delay():
+    # two samples of dead time: u(k) does not reach y(k+1)
+    G = control.tf([0, 0, 0.5], [1, -0.5, 0], TS_S)
+    with pytest.raises(DesignError, match="no control authority at n1=1"):
+        design_pfc(G, lam=0.9, n1=1)
+    design_pfc(G, lam=0.9, n1=2)  # fine one sample later
+
+
+def test_no_control_authority_by_cancellation():
+    # y(k) = u(k-1) - u(k-2): the held input's effect vanishes from n = 2 on
+    G = control.tf([0, 1, -1], [1, 0, 0], TS_S)
+    with pytest.raises(DesignError, match="no control authority at n1=2"):
+        design_pfc(G, lam=0.9, n1=2)
+
+
+def test_rejects_continuous_mimo_and_biproper():
+    with pytest.raises(DesignError, match="discrete-time"):
+        design_pfc(control.tf([1], [1, 1]), lam=0.9, n1=1)
+    with pytest.raises(DesignError, match="strictly proper"):
+        design_pfc(control.tf([1, 0.2], [1, -0.5], TS_S), lam=0.9, n1=1)
+    with pytest.raises(DesignError, match=r"strictly proper \(D = 0\)"):
+        design_pfc(control.ss([[0.5]], [[1]], [[1]], [[0.3]], TS_S), lam=0.9, n1=1, form=None)
+    mimo = control.ss(np.diag([0.5, 0.2]), np.eye(2), np.eye(2), np.zeros((2, 2)), TS_S)
+    with pytest.raises(DesignError, match="must be SISO"):
+        design_pfc(mimo, lam=0.9, n1=1)
+    with pytest.raises(TypeError, match="model must be a control.TransferFunction"):
+        design_pfc([1, 2, 3], lam=0.9, n1=1)
+    with pytest.raises(DesignError, match="form must be one of"):
+        realize(control.tf([0, 1], [1, -0.5], TS_S), form="jordan")
+
+
+def test_design_rejects_unknown_keywords(eq1):
+    with pytest.raises(TypeError):
+        design_pfc(eq1, lam=0.9, n1=2, horizon=4)
+    with pytest.raises(TypeError):
+        design_pfc(eq1, 0.9, 2)  # options are keyword-only
