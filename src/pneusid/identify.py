@@ -1,0 +1,1245 @@
+"""SISO ARX identification with MATLAB System Identification Toolbox conventions.
+
+The model structure is MATLAB's ``arx`` (doc page "arx — Estimate parameters of
+ARX, ARIX, AR, or ARI model")::
+
+    A(q) y(t) = B(q) u(t) + e(t)
+    A(q) = 1 + a1 q^-1 + ... + a_na q^-na
+    B(q) = b1 q^-nk + ... + b_nb q^-(nk+nb-1)
+
+stored, as MATLAB stores them, as coefficient vectors in powers of ``q^-1``:
+``a = [1, a1, ..., a_na]`` and ``b = [0]*nk + [b1, ..., b_nb]``.
+
+Validation figures follow the toolbox definitions (``compare``, ``predict``,
+``fpe``, ``aic``, ``resid``, ``arxstruc``, ``selstruc``); each function below says
+which one it follows and where it departs from it.
+
+The estimate is the least-squares solution of the linear regression
+``y(t) = phi(t)^T theta + e(t)`` over the samples ``t = n0 .. N-1`` for which every
+regressor is inside the record (``n0 = max(na, nk + nb - 1)``), the same rows
+MATLAB and sysidentpy use. The solver is a QR factorisation of the augmented
+matrix ``[Phi | y]`` (never an inverse of the normal equations).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field
+from typing import Any
+
+import control
+import numpy as np
+import pandas as pd
+import scipy.linalg
+import scipy.signal
+import scipy.stats
+
+from pneusid.errors import IdentificationError
+
+__all__ = [
+    "ArxResult",
+    "Figures",
+    "InformationCriteria",
+    "ResidualTest",
+    "Trend",
+    "arx",
+    "arxstruc",
+    "selstruc",
+    "compare",
+    "fit_percent",
+    "information_criteria",
+    "predict",
+    "regressor_matrix",
+    "resid",
+    "simulate",
+]
+
+_INITIAL_CONDITIONS = ("estimate", "zero", "data")
+_DETREND_KINDS = (None, "none", "mean", "linear")
+
+
+# ---------------------------------------------------------------------------
+# Result types
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Trend:
+    """Offsets (and slopes) removed from the data before estimation.
+
+    The trend of a signal ``s`` is ``offset + slope * k`` at sample ``k`` (slope in
+    units per sample; zero for ``kind="mean"``; both zero for ``kind="none"``), as
+    MATLAB's ``detrend``/``getTrend`` keeps it so models can be retrended.
+
+    Examples
+    --------
+    >>> t = Trend("mean", u_offset=1.0, u_slope=0.0, y_offset=2.0, y_slope=0.0)
+    >>> t.retrend_output(np.zeros(3))
+    array([2., 2., 2.])
+    """
+
+    kind: str
+    u_offset: float
+    u_slope: float
+    y_offset: float
+    y_slope: float
+
+    def u_trend(self, n_samples: int, *, start: int = 0) -> np.ndarray:
+        """The input trend at samples ``start .. start + n_samples - 1``."""
+        k = np.arange(start, start + n_samples, dtype=float)
+        return self.u_offset + self.u_slope * k
+
+    def y_trend(self, n_samples: int, *, start: int = 0) -> np.ndarray:
+        """The output trend at samples ``start .. start + n_samples - 1``."""
+        k = np.arange(start, start + n_samples, dtype=float)
+        return self.y_offset + self.y_slope * k
+
+    def retrend_output(self, y_detrended: np.ndarray, *, start: int = 0) -> np.ndarray:
+        """Add the output trend back to a detrended output (e.g. a simulation)."""
+        y_detrended = np.asarray(y_detrended, dtype=float)
+        return y_detrended + self.y_trend(y_detrended.shape[0], start=start)
+
+
+@dataclass(frozen=True)
+class InformationCriteria:
+    """MATLAB's quality figures of a model from its loss ``V`` (see
+    :func:`information_criteria`)."""
+
+    loss: float
+    n_samples: int
+    n_parameters: int
+    fpe: float
+    aic: float
+    naic: float
+    aicc: float
+    bic: float
+
+
+@dataclass(frozen=True)
+class ResidualTest:
+    """Whiteness and independence tests of one-step prediction errors (``resid``).
+
+    ``lags`` runs from ``-max_lag`` to ``max_lag``. ``auto[i]`` is the normalised
+    auto-correlation of the residuals at ``lags[i]`` (symmetric; lag 0 is 1);
+    ``cross[i]`` the normalised cross-correlation of residual and input,
+    ``r_eu(tau) = E e(t + tau) u(t)`` / sqrt(r_e(0) r_u(0)): positive lags test
+    the influence of past inputs on the residual (what a model should have
+    captured), negative lags feedback.
+    """
+
+    lags: np.ndarray
+    auto: np.ndarray
+    cross: np.ndarray
+    auto_bound: float
+    cross_bound: float
+    confidence: float
+    auto_pass: bool
+    cross_pass: bool
+    n_samples: int
+
+
+@dataclass(frozen=True)
+class Figures:
+    """Validation figures of a model on one data set (estimation or validation).
+
+    ``fit_percent`` is the free-run simulation fit (``compare`` default),
+    ``prediction_fit_percent`` the ``prediction_horizon``-step-ahead prediction
+    fit (``compare(data, sys, k)``). ``loss`` and the information criteria use the
+    one-step prediction errors over the regression rows of this data set.
+    ``simulated`` and ``predicted`` are the model outputs (detrended units, the
+    same length as the data); ``residuals`` the one-step errors.
+    """
+
+    n_samples: int
+    fit_percent: float
+    prediction_fit_percent: float
+    prediction_horizon: int
+    initial: str
+    criteria: InformationCriteria
+    residual_test: ResidualTest
+    simulated: np.ndarray = field(repr=False)
+    predicted: np.ndarray = field(repr=False)
+    residuals: np.ndarray = field(repr=False)
+
+    @property
+    def loss(self) -> float:
+        """Loss function V = (1/N) sum e^2 of the one-step errors."""
+        return self.criteria.loss
+
+    @property
+    def fpe(self) -> float:
+        """Akaike's final prediction error."""
+        return self.criteria.fpe
+
+    @property
+    def aic(self) -> float:
+        """Raw AIC."""
+        return self.criteria.aic
+
+
+@dataclass(frozen=True)
+class ArxResult:
+    """An estimated ARX model and its figures (returned by :func:`arx`).
+
+    Attributes
+    ----------
+    a, b : ndarray
+        MATLAB-layout polynomials in ``z^-1``: ``a = [1, a1..ana]``,
+        ``b = [0]*nk + [b1..bnb]``.
+    na, nb, nk : int
+        The structure.
+    ts_s : float
+        Sample time in seconds.
+    model : control.TransferFunction
+        ``B(z^-1)/A(z^-1)`` as a discrete transfer function (dt = ts_s).
+    parameters : ndarray, shape (na + nb,)
+        ``theta = [a1..ana, b1..bnb]``.
+    covariance : ndarray, shape (na + nb, na + nb)
+        ``sigma^2 (Phi^T Phi)^-1`` with ``sigma^2 = noise_variance``.
+    noise_variance : float
+        ``V N / (N - d)``, the unbiased residual variance (MATLAB's
+        ``NoiseVariance`` for ``arx`` is this same bias-corrected value).
+    trend : Trend
+        What was removed from the estimation data.
+    estimation, validation : Figures, Figures or None
+        Figures on the estimation data and (when given) on the validation data
+        (detrended by its own trend of the same kind, as MATLAB's dryer2 demo does).
+    validation_trend : Trend or None
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    na: int
+    nb: int
+    nk: int
+    ts_s: float
+    model: control.TransferFunction = field(repr=False)
+    parameters: np.ndarray
+    covariance: np.ndarray = field(repr=False)
+    noise_variance: float
+    trend: Trend
+    estimation: Figures = field(repr=False)
+    validation: Figures | None = field(repr=False)
+    validation_trend: Trend | None = field(repr=False)
+
+    # -- structure & system properties --
+    @property
+    def n_parameters(self) -> int:
+        return self.na + self.nb
+
+    @property
+    def std_errors(self) -> np.ndarray:
+        """Standard deviations of ``parameters`` (sqrt of the covariance diagonal)."""
+        return np.sqrt(np.diag(self.covariance))
+
+    @property
+    def poles(self) -> np.ndarray:
+        """Poles in z: roots of ``z^n A(z^-1)``, ``n = max(na, nk + nb - 1)``
+        (delays beyond na add poles at the origin, as in ``model``)."""
+        num, den = _positive_power_coefficients(self.a, self.b)
+        return np.roots(den)
+
+    @property
+    def zeros(self) -> np.ndarray:
+        """Zeros in z: roots of ``z^n B(z^-1)``."""
+        num, den = _positive_power_coefficients(self.a, self.b)
+        return np.roots(num)
+
+    @property
+    def stable(self) -> bool:
+        """All poles strictly inside the unit circle."""
+        return bool(np.all(np.abs(self.poles) < 1.0))
+
+    @property
+    def integrator_like_poles(self) -> np.ndarray:
+        """Poles within 0.01 of z = 1 (a pneumatic position rig has one: the
+        near-integrator of the paper's eq. (1), pole 0.9987)."""
+        p = self.poles
+        return p[np.abs(p - 1.0) < 1e-2]
+
+    @property
+    def dc_gain(self) -> float:
+        """Steady-state gain ``B(1)/A(1)`` (inf for a pure integrator)."""
+        den = float(np.sum(self.a))
+        num = float(np.sum(self.b))
+        if den == 0.0:
+            return math.copysign(math.inf, num) if num != 0 else math.nan
+        return num / den
+
+    # -- the figures MATLAB reports: on validation data when given --
+    @property
+    def figures(self) -> Figures:
+        """The validation figures when validation data was given, else the
+        estimation figures."""
+        return self.validation if self.validation is not None else self.estimation
+
+    @property
+    def fit_percent(self) -> float:
+        """Free-run fit on the validation data (else the estimation data)."""
+        return self.figures.fit_percent
+
+    @property
+    def loss(self) -> float:
+        """Loss function on the estimation data (MATLAB ``Report.Fit.LossFcn``)."""
+        return self.estimation.criteria.loss
+
+    @property
+    def fpe(self) -> float:
+        """FPE on the estimation data (MATLAB ``fpe(sys)``)."""
+        return self.estimation.criteria.fpe
+
+    @property
+    def aic(self) -> float:
+        """Raw AIC on the estimation data (MATLAB ``aic(sys, 'aic')``)."""
+        return self.estimation.criteria.aic
+
+    @property
+    def naic(self) -> float:
+        return self.estimation.criteria.naic
+
+    @property
+    def aicc(self) -> float:
+        return self.estimation.criteria.aicc
+
+    @property
+    def bic(self) -> float:
+        return self.estimation.criteria.bic
+
+
+# ---------------------------------------------------------------------------
+# Input helpers (one per kind of input)
+# ---------------------------------------------------------------------------
+
+
+def _is_runlog(obj: Any) -> bool:
+    return hasattr(obj, "data") and hasattr(obj, "ts_s") and isinstance(
+        getattr(obj, "data"), pd.DataFrame
+    )
+
+
+def _as_signal(x: Any, name: str) -> np.ndarray:
+    if isinstance(x, (str, bytes)) or x is None:
+        raise TypeError(f"{name} must be a 1-D array of numbers; got {type(x).__name__}")
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a 1-D array of numbers; got {type(x).__name__}") from exc
+    if arr.ndim == 2 and 1 in arr.shape:
+        arr = arr.reshape(-1)
+    if arr.ndim != 1:
+        raise IdentificationError(f"{name} must be 1-D (SISO); got shape {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise IdentificationError(
+            f"{name} has {bad.size} non-finite value(s) (NaN or inf), first at sample {bad[0]}"
+        )
+    return arr
+
+
+def _as_order(value: Any, name: str, *, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, numbers.Real) and not isinstance(value, bool) and float(value).is_integer():
+            value = int(value)
+        else:
+            raise IdentificationError(
+                f"{name} must be an integer >= {minimum}; got {value!r}"
+            )
+    value = int(value)
+    if value < minimum:
+        raise IdentificationError(f"{name} must be an integer >= {minimum}; got {value}")
+    return value
+
+
+def _as_ts(ts: Any) -> float:
+    if isinstance(ts, bool) or not isinstance(ts, numbers.Real):
+        raise TypeError(f"ts must be a positive number of seconds; got {ts!r}")
+    ts = float(ts)
+    if not (math.isfinite(ts) and ts > 0):
+        raise IdentificationError(f"ts must be a positive finite number of seconds; got {ts}")
+    return ts
+
+
+def _as_pair(u: Any, y: Any, name: str) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """(u, y, ts or None) from a RunLog or two arrays; lengths checked."""
+    if _is_runlog(u):
+        if y is not None:
+            raise TypeError(f"{name}: pass either a RunLog or (u, y), not both")
+        data = u.data
+        for col in ("u_pwm", "position_mm"):
+            if col not in data.columns:
+                raise IdentificationError(f"{name}: log {getattr(u, 'path', '')} has no column {col!r}")
+        uu = _as_signal(data["u_pwm"].to_numpy(dtype=float), f"{name} u_pwm")
+        yy = _as_signal(data["position_mm"].to_numpy(dtype=float), f"{name} position_mm")
+        return uu, yy, float(u.ts_s)
+    if y is None:
+        raise TypeError(f"{name}: y is missing (give u and y arrays, or a RunLog)")
+    uu = _as_signal(u, "u" if name == "data" else f"{name} u")
+    yy = _as_signal(y, "y" if name == "data" else f"{name} y")
+    if uu.shape[0] != yy.shape[0]:
+        raise IdentificationError(
+            f"{name}: u and y must have the same length; got len(u)={uu.shape[0]}, len(y)={yy.shape[0]}"
+        )
+    return uu, yy, None
+
+
+def _check_excitation(u: np.ndarray, y: np.ndarray, name: str) -> None:
+    if np.ptp(u) == 0.0:
+        raise IdentificationError(
+            f"{name}: input u is constant (value {u[0]!r}): it is not persistently exciting"
+        )
+    if np.ptp(y) == 0.0:
+        raise IdentificationError(f"{name}: output y is constant (value {y[0]!r}): nothing to fit")
+
+
+def _check_initial(initial: str) -> str:
+    if initial not in _INITIAL_CONDITIONS:
+        raise IdentificationError(
+            f"initial must be one of {_INITIAL_CONDITIONS}; got {initial!r}"
+        )
+    return initial
+
+
+def _check_polynomials(a: Any, b: Any) -> tuple[np.ndarray, np.ndarray]:
+    a = np.atleast_1d(np.asarray(a, dtype=float))
+    b = np.atleast_1d(np.asarray(b, dtype=float))
+    if a.ndim != 1 or a.size == 0 or a[0] != 1.0:
+        raise IdentificationError(f"a must be a 1-D polynomial [1, a1, ...]; got {a!r}")
+    if b.ndim != 1 or b.size == 0:
+        raise IdentificationError(f"b must be a 1-D polynomial [0]*nk + [b1, ...]; got {b!r}")
+    return a, b
+
+
+# ---------------------------------------------------------------------------
+# Building blocks
+# ---------------------------------------------------------------------------
+
+
+def _first_row(na: int, nb: int, nk: int) -> int:
+    return max(na, nk + nb - 1)
+
+
+def regressor_matrix(u: np.ndarray, y: np.ndarray, na: int, nb: int, nk: int) -> np.ndarray:
+    """The ARX regression matrix ``Phi`` (MATLAB/Ljung eq. (4.11)).
+
+    Row ``t - n0`` is ``phi(t) = [-y(t-1) .. -y(t-na), u(t-nk) .. u(t-nk-nb+1)]``
+    for ``t = n0 .. N-1``, ``n0 = max(na, nk + nb - 1)``. Built one lag (column)
+    at a time; no loop over samples.
+
+    Parameters
+    ----------
+    u, y : ndarray, shape (N,)
+    na, nb, nk : int
+
+    Returns
+    -------
+    ndarray, shape (N - n0, na + nb)
+
+    Examples
+    --------
+    >>> regressor_matrix(np.arange(4.0), np.arange(10.0, 14.0), 1, 1, 1)
+    array([[-10.,   0.],
+           [-11.,   1.],
+           [-12.,   2.]])
+    """
+    n = y.shape[0]
+    n0 = _first_row(na, nb, nk)
+    phi = np.empty((n - n0, na + nb))
+    for i in range(1, na + 1):
+        phi[:, i - 1] = -y[n0 - i : n - i]
+    for j in range(nb):
+        lag = nk + j
+        phi[:, na + j] = u[n0 - lag : n - lag]
+    return phi
+
+
+def _positive_power_coefficients(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Multiply A(z^-1) and B(z^-1) by z^n (n the larger degree): coefficient
+    lists in descending positive powers, as python-control and np.roots want."""
+    n = max(a.size, b.size)
+    num = np.concatenate([b, np.zeros(n - b.size)])
+    den = np.concatenate([a, np.zeros(n - a.size)])
+    num = np.trim_zeros(num, "f")
+    return (num if num.size else np.zeros(1)), den
+
+
+def _transfer_function(a: np.ndarray, b: np.ndarray, ts_s: float) -> control.TransferFunction:
+    num, den = _positive_power_coefficients(a, b)
+    return control.tf(num, den, ts_s)
+
+
+def _detrend(u: np.ndarray, y: np.ndarray, kind: str | None) -> tuple[np.ndarray, np.ndarray, Trend]:
+    if kind not in _DETREND_KINDS:
+        raise IdentificationError(f"detrend must be one of None, 'mean', 'linear'; got {kind!r}")
+    if kind in (None, "none"):
+        return u, y, Trend("none", 0.0, 0.0, 0.0, 0.0)
+    if kind == "mean":
+        um, ym = float(u.mean()), float(y.mean())
+        return u - um, y - ym, Trend("mean", um, 0.0, ym, 0.0)
+    k = np.arange(u.shape[0], dtype=float)
+    (us, uo), (ys, yo) = np.polyfit(k, np.column_stack([u, y]), 1).T
+    trend = Trend("linear", float(uo), float(us), float(yo), float(ys))
+    return u - trend.u_trend(u.shape[0]), y - trend.y_trend(y.shape[0]), trend
+
+
+# ---------------------------------------------------------------------------
+# Figures
+# ---------------------------------------------------------------------------
+
+
+def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
+    """Normalised-RMSE fit in percent, MATLAB ``compare``/``goodnessOfFit('NRMSE')``:
+    ``100 (1 - ||y - y_hat|| / ||y - mean(y)||)``.
+
+    Parameters
+    ----------
+    y, y_hat : ndarray, shape (N,)
+        Measured and model output.
+
+    Returns
+    -------
+    float
+        100 for a perfect model; 0 for the mean; negative when worse.
+
+    Examples
+    --------
+    >>> fit_percent(np.array([1.0, 2.0, 3.0]), np.array([1.0, 2.0, 3.0]))
+    100.0
+    >>> fit_percent(np.array([1.0, 2.0, 3.0]), np.full(3, 2.0))
+    0.0
+    """
+    y = np.asarray(y, dtype=float)
+    y_hat = np.asarray(y_hat, dtype=float)
+    return float(100.0 * (1.0 - np.linalg.norm(y - y_hat) / np.linalg.norm(y - y.mean())))
+
+
+def information_criteria(loss: float, n_samples: int, n_parameters: int) -> InformationCriteria:
+    """MATLAB's model quality figures from the loss V, N and d.
+
+    Definitions (MATLAB doc pages ``fpe`` and ``aic``, Akaike 1969/1974):
+
+    - FPE = V (1 + d/N) / (1 - d/N)
+    - AIC = N log V + 2d + N (log 2 pi + 1)            (raw AIC)
+    - nAIC = log V + 2d/N                               (normalised AIC)
+    - AICc = AIC + 2d(d + 1)/(N - d - 1)                (small-sample corrected)
+    - BIC = N log V + N (log 2 pi + 1) + d log N
+
+    Parameters
+    ----------
+    loss : float
+        V = (1/N) sum e(t)^2 of the one-step prediction errors.
+    n_samples : int
+        N, the number of errors in the sum.
+    n_parameters : int
+        d, the number of estimated parameters.
+
+    Returns
+    -------
+    InformationCriteria
+
+    Examples
+    --------
+    MATLAB's documented example (``aic`` page: N = 300, V = 1.6575, d = 6):
+
+    >>> c = information_criteria(1.6575, 300, 6)
+    >>> round(c.aic, 1), round(c.naic, 4), round(c.bic, 1), round(c.fpe, 4)
+    (1015.0, 0.5453, 1037.2, 1.7252)
+
+    MATLAB prints AICc = 1.0153e+03; from V rounded to 1.6575 the formula gives
+    1015.24, and 1015.25 for V = 1.65754 (still 1.6575 when rounded).
+
+    >>> round(c.aicc, 2)
+    1015.24
+    """
+    v, n, d = float(loss), int(n_samples), int(n_parameters)
+    log_v = math.log(v) if v > 0 else -math.inf
+    const = n * (math.log(2.0 * math.pi) + 1.0)
+    aic = n * log_v + 2 * d + const
+    return InformationCriteria(
+        loss=v,
+        n_samples=n,
+        n_parameters=d,
+        fpe=v * (1 + d / n) / (1 - d / n) if d < n else math.inf,
+        aic=aic,
+        naic=log_v + 2 * d / n,
+        aicc=aic + 2 * d * (d + 1) / (n - d - 1) if n - d - 1 > 0 else math.inf,
+        bic=n * log_v + const + d * math.log(n),
+    )
+
+
+def simulate(a: Any, b: Any, u: Any, *, initial: str = "zero", y: Any = None) -> np.ndarray:
+    """Free-run simulation ``y_hat = B(q)/A(q) u`` (MATLAB ``sim``/``compare`` with k = inf).
+
+    Parameters
+    ----------
+    a, b : array_like
+        MATLAB-layout polynomials in ``q^-1``.
+    u : array_like, shape (N,)
+        Input.
+    initial : {"zero", "data", "estimate"}, keyword-only
+        Initial conditions. ``"zero"``: zero past (MATLAB ``'z'``).
+        ``"data"``: the first ``n0 = max(na, len(b) - 1)`` outputs are the measured
+        ones and the recursion starts from them (sysidentpy's free-run convention).
+        ``"estimate"``: the initial filter state is the least-squares fit of the
+        simulated to the measured output over the whole record (MATLAB's default
+        ``'e'``; the filter state spans all initial conditions of the order
+        ``max(na, nk + nb - 1)`` realisation MATLAB uses). ``"data"`` and
+        ``"estimate"`` need `y`.
+    y : array_like, shape (N,), optional, keyword-only
+        Measured output.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+
+    Examples
+    --------
+    >>> simulate([1.0, -0.5], [0.0, 1.0], np.ones(4))
+    array([0.  , 1.  , 1.5 , 1.75])
+    """
+    a, b = _check_polynomials(a, b)
+    u = _as_signal(u, "u")
+    _check_initial(initial)
+    if initial == "zero":
+        return scipy.signal.lfilter(b, a, u)
+    if y is None:
+        raise TypeError(f"simulate(initial={initial!r}) needs the measured output y")
+    y = _as_signal(y, "y")
+    if y.shape[0] != u.shape[0]:
+        raise IdentificationError(
+            f"u and y must have the same length; got len(u)={u.shape[0]}, len(y)={y.shape[0]}"
+        )
+    n = u.shape[0]
+    if initial == "data":
+        n0 = min(max(a.size - 1, b.size - 1), n)
+        out = y.copy()
+        if n0 < n:
+            zi = scipy.signal.lfiltic(b, a, y[n0 - 1 :: -1][: a.size - 1] if n0 else [],
+                                      u[n0 - 1 :: -1][: b.size - 1] if n0 else [])
+            out[n0:] = scipy.signal.lfilter(b, a, u[n0:], zi=zi)[0]
+        return out
+    # "estimate": y_hat = y_forced + F z0, F[:, i] the free response to unit state i.
+    n_state = max(a.size, b.size) - 1
+    forced = scipy.signal.lfilter(b, a, u)
+    if n_state == 0:
+        return forced
+    zero = np.zeros(n)
+    free = np.column_stack(
+        [scipy.signal.lfilter(b, a, zero, zi=np.eye(n_state)[i])[0] for i in range(n_state)]
+    )
+    z0, *_ = np.linalg.lstsq(free, y - forced, rcond=None)
+    return forced + free @ z0
+
+
+def predict(a: Any, b: Any, u: Any, y: Any, k: int = 1) -> np.ndarray:
+    """k-step-ahead prediction ``y_hat(t | t - k)`` of an ARX model (MATLAB
+    ``predict(sys, data, k)``; Ljung eq. (3.31)).
+
+    With ``y_hat_h(t) = y_hat(t | t - h)`` and ``y_hat_m = y`` for ``m <= 0``, the
+    ARX predictor obeys ``y_hat_h(t) = -sum_i a_i y_hat_{h-i}(t-i) + B(q) u(t)``:
+    k vectorised passes, one per horizon. The first ``n0 = max(na, len(b) - 1)``
+    samples, which have no full past in the record, are the measured ones (as in
+    :func:`simulate` with ``initial="data"``, which ``k >= N`` reproduces).
+
+    Parameters
+    ----------
+    a, b : array_like
+        MATLAB-layout polynomials in ``q^-1``.
+    u, y : array_like, shape (N,)
+        Input and measured output.
+    k : int
+        Prediction horizon >= 1.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+
+    Examples
+    --------
+    >>> predict([1.0, -0.5], [0.0, 1.0], np.ones(4), np.array([0.0, 1.0, 2.0, 3.0]))
+    array([0. , 1. , 1.5, 2. ])
+    """
+    a, b = _check_polynomials(a, b)
+    u, y, _ = _as_pair(u, y, "data")
+    k = _as_order(k, "k", minimum=1)
+    n = y.shape[0]
+    na = a.size - 1
+    n0 = min(max(na, b.size - 1), n)
+    forced = scipy.signal.lfilter(b, [1.0], u)  # B(q) u(t), exact for t >= n0
+    k = min(k, max(n - n0, 1))
+    history: dict[int, np.ndarray] = {}  # history[h] = y_hat_h; h <= 0 is the data
+    yh = y
+    for h in range(1, k + 1):
+        yh = y.copy()
+        acc = forced[n0:].copy()
+        for i in range(1, na + 1):
+            past = history[h - i] if h - i > 0 else y
+            acc -= a[i] * past[n0 - i : n - i]
+        yh[n0:] = acc
+        history[h] = yh
+        history.pop(h - na, None)  # only the last na horizons are read again
+    return yh
+
+
+def _correlation(x: np.ndarray, z: np.ndarray, max_lag: int) -> np.ndarray:
+    """Biased cross-covariance r_xz(tau) = (1/N) sum_t x(t + tau) z(t), tau = -M..M (FFT)."""
+    n = x.shape[0]
+    full = scipy.signal.correlate(x, z, mode="full", method="fft")
+    mid = n - 1
+    m = min(max_lag, n - 1)
+    out = np.zeros(2 * max_lag + 1)
+    out[max_lag - m : max_lag + m + 1] = full[mid - m : mid + m + 1] / n
+    return out
+
+
+def resid(e: Any, u: Any, *, max_lag: int = 25, confidence: float = 0.99) -> ResidualTest:
+    """Residual analysis: whiteness of ``e`` and independence from ``u`` (MATLAB ``resid``).
+
+    Auto-correlation ``r_e(tau)/r_e(0)``; cross-correlation
+    ``r_eu(tau)/sqrt(r_e(0) r_u(0))`` with ``r_eu(tau) = (1/N) sum e(t+tau) u(t)``,
+    both over ``tau = -max_lag .. max_lag``, FFT-computed. Bands at the
+    `confidence` level: ``z / sqrt(N)`` for the auto-correlation (white residuals);
+    for the cross-correlation Ljung's (System Identification, 2nd ed., eq. 16.66–
+    16.67): ``sqrt(N) r_eu(tau)`` is asymptotically normal with variance
+    ``P = sum_k r_e(k) r_u(k)``, estimated over ``|k| <= max_lag``, so the band
+    ``z sqrt(P / (N r_e(0) r_u(0)))`` widens with the input's own correlation,
+    as MATLAB's does. The auto test passes when every lag 1..max_lag is inside;
+    the cross test when every lag -max_lag..max_lag is.
+
+    Parameters
+    ----------
+    e : array_like, shape (N,)
+        One-step prediction errors.
+    u : array_like, shape (N,)
+        The input aligned with `e`.
+    max_lag : int, keyword-only
+        M (MATLAB default 25).
+    confidence : float, keyword-only
+        Two-sided confidence level of the bands (MATLAB's 99 %).
+
+    Returns
+    -------
+    ResidualTest
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> r = resid(rng.standard_normal(2000), rng.standard_normal(2000))
+    >>> r.auto_pass, r.cross_pass, round(r.auto_bound, 4)
+    (True, True, 0.0576)
+    """
+    e = _as_signal(e, "e")
+    u = _as_signal(u, "u")
+    if e.shape[0] != u.shape[0]:
+        raise IdentificationError(
+            f"e and u must have the same length; got len(e)={e.shape[0]}, len(u)={u.shape[0]}"
+        )
+    max_lag = _as_order(max_lag, "max_lag", minimum=1)
+    if not 0.0 < confidence < 1.0:
+        raise IdentificationError(f"confidence must be in (0, 1); got {confidence!r}")
+    n = e.shape[0]
+    z = float(scipy.stats.norm.ppf(0.5 + confidence / 2.0))
+    re = _correlation(e, e, max_lag)
+    ru = _correlation(u, u, max_lag)
+    reu = _correlation(e, u, max_lag)
+    re0, ru0 = re[max_lag], ru[max_lag]
+    if re0 <= 0.0 or ru0 <= 0.0:
+        raise IdentificationError("resid: residuals or input are identically zero")
+    auto = re / re0
+    cross = reu / math.sqrt(re0 * ru0)
+    p = float(np.sum(re * ru))
+    auto_bound = z / math.sqrt(n)
+    cross_bound = z * math.sqrt(max(p, 0.0) / (n * re0 * ru0))
+    lags = np.arange(-max_lag, max_lag + 1)
+    return ResidualTest(
+        lags=lags,
+        auto=auto,
+        cross=cross,
+        auto_bound=auto_bound,
+        cross_bound=cross_bound,
+        confidence=confidence,
+        auto_pass=bool(np.all(np.abs(auto[max_lag + 1 :]) <= auto_bound)),
+        cross_pass=bool(np.all(np.abs(cross) <= cross_bound)),
+        n_samples=n,
+    )
+
+
+def _figures(a, b, u, y, theta, na, nb, nk, *, horizon, initial, max_lag) -> Figures:
+    phi = regressor_matrix(u, y, na, nb, nk)
+    n0 = _first_row(na, nb, nk)
+    if phi.shape[0] <= na + nb:
+        raise IdentificationError(
+            f"data set has {y.shape[0]} samples, too few for na={na}, nb={nb}, nk={nk}"
+            f" ({phi.shape[0]} regression rows for {na + nb} parameters)"
+        )
+    e = y[n0:] - phi @ theta
+    crit = information_criteria(float(np.mean(e * e)), e.shape[0], na + nb)
+    sim = simulate(a, b, u, initial=initial, y=y)
+    pred = predict(a, b, u, y, horizon)
+    return Figures(
+        n_samples=int(y.shape[0]),
+        fit_percent=fit_percent(y, sim),
+        prediction_fit_percent=fit_percent(y, pred),
+        prediction_horizon=horizon,
+        initial=initial,
+        criteria=crit,
+        residual_test=resid(e, u[n0:], max_lag=max_lag),
+        simulated=sim,
+        predicted=pred,
+        residuals=e,
+    )
+
+
+def compare(model: ArxResult, u: Any, y: Any = None, *, k: int | None = None,
+            initial: str = "estimate", detrend: str | None = None) -> float:
+    """Fit percent of `model` on data (MATLAB ``compare``): free run (k None) or
+    k-step prediction.
+
+    Parameters
+    ----------
+    model : ArxResult
+    u, y : array_like, shape (N,), or a RunLog in `u`
+    k : int or None, keyword-only
+        Prediction horizon; None = free-run simulation.
+    initial : {"estimate", "zero", "data"}, keyword-only
+        Initial conditions of the free run (see :func:`simulate`).
+    detrend : {None, "mean", "linear"}, keyword-only
+        Remove this data set's own trend first.
+
+    Returns
+    -------
+    float
+        Fit in percent, :func:`fit_percent`.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal(500)
+    >>> y = simulate([1, -0.8], [0, 1.0], u)
+    >>> m = arx(u, y, 1, 1, 1, 0.01)
+    >>> round(compare(m, u, y), 6)
+    100.0
+    """
+    if not isinstance(model, ArxResult):
+        raise TypeError(f"model must be an ArxResult; got {type(model).__name__}")
+    uu, yy, _ = _as_pair(u, y, "data")
+    uu, yy, _ = _detrend(uu, yy, detrend)
+    _check_initial(initial)
+    if k is None:
+        return fit_percent(yy, simulate(model.a, model.b, uu, initial=initial, y=yy))
+    return fit_percent(yy, predict(model.a, model.b, uu, yy, k))
+
+
+# ---------------------------------------------------------------------------
+# Estimation
+# ---------------------------------------------------------------------------
+
+
+def _solve_qr(phi: np.ndarray, y: np.ndarray, name: str, orders: str):
+    """Least squares by QR of [Phi | y]: theta, R11 (for the covariance)."""
+    d = phi.shape[1]
+    r = scipy.linalg.qr(np.column_stack([phi, y]), mode="r", overwrite_a=True,
+                        check_finite=False)[0]
+    r11 = r[:d, :d]
+    # Rank check on the column-equilibrated R: scaling-free (u in PWM counts, y in mm).
+    col = np.linalg.norm(r11, axis=0)
+    if np.any(col == 0.0):
+        raise IdentificationError(
+            f"{name}: regression matrix for {orders} has an all-zero column: "
+            "the input is not persistently exciting"
+        )
+    s = np.linalg.svd(r11 / col, compute_uv=False)
+    rcond = s[-1] / s[0]
+    tol = max(phi.shape) * np.finfo(float).eps
+    if rcond < tol:
+        raise IdentificationError(
+            f"{name}: regression matrix for {orders} is rank-deficient (reciprocal "
+            f"condition number {rcond:.1e} < {tol:.1e}): the input u is not persistently "
+            "exciting for this order, or the order is too high for the data"
+        )
+    theta = scipy.linalg.solve_triangular(r11, r[:d, d])
+    return theta, r11
+
+
+def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
+        ts: Any = None, *, detrend: str | None = None, validation: Any = None,
+        split: float | None = None, prediction_horizon: int = 1,
+        initial: str = "estimate", max_lag: int = 25) -> ArxResult:
+    """Estimate a SISO ARX model by least squares (MATLAB ``arx(data, [na nb nk])``).
+
+    ``A(q) y(t) = B(q) u(t) + e(t)``, theta minimising ``sum e(t)^2`` over the rows
+    ``t = max(na, nk + nb - 1) .. N-1`` (no pre-sample zero padding, like MATLAB's
+    and sysidentpy's regressions). Solved by a QR factorisation; the covariance
+    ``sigma^2 (Phi^T Phi)^-1 = sigma^2 R^-1 R^-T`` comes from the same R factor,
+    with ``sigma^2 = V N / (N - d)`` (unbiased residual variance).
+
+    Parameters
+    ----------
+    u : array_like, shape (N,), or RunLog
+        Input (PWM counts for the rig), or a log from :func:`pneusid.logs.read_log`
+        whose ``u_pwm`` and ``position_mm`` columns and ``ts_s`` are used (then
+        leave `y` None and give the orders by keyword).
+    y : array_like, shape (N,)
+        Output (mm for the rig).
+    na : int
+        Number of poles, >= 1.
+    nb : int
+        Number of B coefficients, >= 1.
+    nk : int
+        Input delay in samples, >= 1 (MATLAB also allows 0 and na = 0 for FIR
+        models; pneusid's rig models are strictly proper ARX, so both are refused).
+    ts : float
+        Sample time in seconds (taken from the log for a RunLog).
+    detrend : {None, "mean", "linear"}, keyword-only
+        Remove the mean or a straight line from u and y first (MATLAB
+        ``detrend``); the trend is kept in ``ArxResult.trend``.
+    validation : RunLog or (u, y) pair, keyword-only
+        Validation data; figures are computed on it too (detrended with its own
+        trend of the same kind).
+    split : float in (0, 1), keyword-only
+        Instead of `validation`: estimate on the first `split` fraction of the
+        data and validate on the rest.
+    prediction_horizon : int, keyword-only
+        k of the k-step prediction fit (MATLAB ``compare(data, sys, k)``).
+    initial : {"estimate", "zero", "data"}, keyword-only
+        Initial conditions of the free-run fit (see :func:`simulate`); MATLAB's
+        ``compare`` default is ``"estimate"``.
+    max_lag : int, keyword-only
+        Lags of the residual tests (MATLAB ``resid`` default 25).
+
+    Returns
+    -------
+    ArxResult
+
+    Raises
+    ------
+    IdentificationError
+        u and y of different lengths; orders not integers >= 1; NaN/inf in the
+        data; too few samples (N - n0 <= na + nb); constant input or output;
+        rank-deficient regression (input not persistently exciting).
+    TypeError
+        Non-numeric data, missing ts or y.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal(2000)
+    >>> y = simulate([1.0, -0.9], [0.0, 0.5], u)
+    >>> m = arx(u, y, 1, 1, 1, 0.01)
+    >>> np.round(m.a, 6), np.round(m.b, 6)
+    (array([ 1. , -0.9]), array([0. , 0.5]))
+    >>> m.stable, round(m.dc_gain, 6)
+    (True, 5.0)
+    """
+    if _is_runlog(u) and y is not None and not hasattr(y, "__len__"):
+        raise TypeError("arx(log, ...): with a RunLog pass na, nb, nk by keyword")
+    uu, yy, log_ts = _as_pair(u, y, "data")
+    if na is None or nb is None or nk is None:
+        raise TypeError(f"arx needs na, nb and nk; got na={na!r}, nb={nb!r}, nk={nk!r}")
+    na = _as_order(na, "na", minimum=1)
+    nb = _as_order(nb, "nb", minimum=1)
+    nk = _as_order(nk, "nk", minimum=1)
+    if ts is None:
+        if log_ts is None:
+            raise TypeError("arx needs ts (sample time in seconds) with array data")
+        ts = log_ts
+    ts_s = _as_ts(ts)
+    if log_ts is not None and not math.isclose(ts_s, log_ts, rel_tol=1e-9):
+        raise IdentificationError(f"ts={ts_s} disagrees with the log's sample time {log_ts}")
+    prediction_horizon = _as_order(prediction_horizon, "prediction_horizon", minimum=1)
+    _check_initial(initial)
+
+    if validation is not None and split is not None:
+        raise TypeError("give either validation= or split=, not both")
+    val_pair = None
+    if split is not None:
+        if isinstance(split, bool) or not isinstance(split, numbers.Real) or not 0.0 < split < 1.0:
+            raise IdentificationError(f"split must be a fraction in (0, 1); got {split!r}")
+        cut = int(round(split * uu.shape[0]))
+        val_pair = (uu[cut:], yy[cut:])
+        uu, yy = uu[:cut], yy[:cut]
+    elif validation is not None:
+        if _is_runlog(validation):
+            vu, vy, vts = _as_pair(validation, None, "validation")
+            if not math.isclose(vts, ts_s, rel_tol=1e-6):
+                raise IdentificationError(
+                    f"validation log sample time {vts} s differs from the estimation ts {ts_s} s"
+                )
+        elif isinstance(validation, (tuple, list)) and len(validation) == 2:
+            vu, vy, _ = _as_pair(validation[0], validation[1], "validation")
+        else:
+            raise TypeError("validation must be a RunLog or a (u, y) pair")
+        val_pair = (vu, vy)
+
+    orders = f"na={na}, nb={nb}, nk={nk}"
+    n0 = _first_row(na, nb, nk)
+    d = na + nb
+    if uu.shape[0] - n0 <= d:
+        raise IdentificationError(
+            f"too few samples for {orders}: N={uu.shape[0]} gives {max(uu.shape[0] - n0, 0)} "
+            f"regression rows for {d} parameters (need more than {d})"
+        )
+    _check_excitation(uu, yy, "data")
+    uu, yy, trend = _detrend(uu, yy, detrend)
+
+    phi = regressor_matrix(uu, yy, na, nb, nk)
+    theta, r11 = _solve_qr(phi, yy[n0:], "data", orders)
+    a = np.concatenate([[1.0], theta[:na]])
+    b = np.concatenate([np.zeros(nk), theta[na:]])
+    n_rows = phi.shape[0]
+    e = yy[n0:] - phi @ theta
+    noise_variance = float(e @ e) / (n_rows - d)
+    r_inv = scipy.linalg.solve_triangular(r11, np.eye(d))
+    covariance = noise_variance * (r_inv @ r_inv.T)
+
+    fig_kw = dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag)
+    est = _figures(a, b, uu, yy, theta, na, nb, nk, **fig_kw)
+    val = val_trend = None
+    if val_pair is not None:
+        vu, vy = val_pair
+        if vu.shape[0] - n0 <= d:
+            raise IdentificationError(
+                f"validation data has {vu.shape[0]} samples, too few for {orders}"
+            )
+        _check_excitation(vu, vy, "validation")
+        vu, vy, val_trend = _detrend(vu, vy, detrend)
+        val = _figures(a, b, vu, vy, theta, na, nb, nk, **fig_kw)
+
+    return ArxResult(
+        a=a, b=b, na=na, nb=nb, nk=nk, ts_s=ts_s,
+        model=_transfer_function(a, b, ts_s),
+        parameters=theta, covariance=covariance, noise_variance=noise_variance,
+        trend=trend, estimation=est, validation=val, validation_trend=val_trend,
+    )
+
+
+# ---------------------------------------------------------------------------
+# Order selection
+# ---------------------------------------------------------------------------
+
+
+def _orders_range(values: Any, name: str, minimum: int) -> np.ndarray:
+    if isinstance(values, numbers.Integral) and not isinstance(values, bool):
+        values = [values]
+    vals = [_as_order(v, name, minimum=minimum) for v in values]
+    if not vals:
+        raise IdentificationError(f"{name} must list at least one order")
+    return np.array(sorted(set(vals)), dtype=int)
+
+
+def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1, 11),
+             nk: Any = range(1, 6), validation: Any = None, detrend: str | None = None,
+             free_run: bool = True) -> pd.DataFrame:
+    """Losses of every ARX structure in a grid (MATLAB ``arxstruc(ze, zv, NN)``).
+
+    All structures are computed from one data matrix: the regressors for the
+    largest lags and all delays, ``Phi = [-y(t-1..t-na_max), u(t-1..t-nk_max-nb_max+1)]``,
+    are formed once; their Gram matrix ``Phi^T Phi`` and ``Phi^T y`` once over the
+    rows every structure shares, plus a running sum of the few leading rows
+    (each structure keeps its own first row ``max(na, nk + nb - 1)``, so its
+    estimate is exactly that of :func:`arx`). Each structure then selects its
+    columns and solves its normal equations by Cholesky (scipy ``cho_factor``)
+    after equilibrating the columns (unit diagonal), which keeps the squared
+    condition number of the Gram route harmless for ARX orders up to ~20; losses
+    come from the same blocks, ``V = (y^T y - 2 theta^T c + theta^T G theta) / N``.
+    The cost per structure is O(d^3), independent of N.
+
+    Parameters
+    ----------
+    u, y : array_like, shape (N,), or a RunLog in `u`
+        Estimation data.
+    na, nb, nk : int or iterable of int, keyword-only
+        The grid (default MATLAB's usual 1..10, 1..10, 1..5).
+    validation : RunLog or (u, y) pair, keyword-only
+        Validation data: losses and fits on it (else on the estimation data).
+    detrend : {None, "mean", "linear"}, keyword-only
+        Applied to each data set with its own trend.
+    free_run : bool, keyword-only
+        Also compute each structure's free-run fit on the validation data
+        (``"data"`` initial conditions; one scipy lfilter per structure).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per structure: ``na, nb, nk, n_parameters, loss_estimation,
+        loss_validation, n_validation, prediction_fit_percent, fit_percent``
+        (NaN losses where a structure's regression is rank-deficient).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal(1000)
+    >>> a, b = [1, -1.2, 0.5], [0, 0, 1.0, 0.4]
+    >>> y = simulate(a, b, u) + simulate(a, [1.0], 0.1 * rng.standard_normal(1000))
+    >>> tab = arxstruc(u, y, na=range(1, 4), nb=range(1, 4), nk=range(1, 4))
+    >>> tuple(int(v) for v in selstruc(tab, "aic")[["na", "nb", "nk"]])
+    (2, 2, 2)
+    """
+    eu, ey, _ = _as_pair(u, y, "data")
+    if validation is None:
+        vu, vy = eu, ey
+    elif _is_runlog(validation):
+        vu, vy, _ = _as_pair(validation, None, "validation")
+    elif isinstance(validation, (tuple, list)) and len(validation) == 2:
+        vu, vy, _ = _as_pair(validation[0], validation[1], "validation")
+    else:
+        raise TypeError("validation must be a RunLog or a (u, y) pair")
+    na_v = _orders_range(na, "na", 1)
+    nb_v = _orders_range(nb, "nb", 1)
+    nk_v = _orders_range(nk, "nk", 1)
+    _check_excitation(eu, ey, "data")
+    _check_excitation(vu, vy, "validation")
+    eu, ey, _ = _detrend(eu, ey, detrend)
+    vu, vy, _ = _detrend(vu, vy, detrend)
+
+    na_max, lag_max = int(na_v.max()), int(nk_v.max() + nb_v.max() - 1)
+    n0_max = max(na_max, lag_max)
+    for name, n in (("data", ey.shape[0]), ("validation", vy.shape[0])):
+        if n - n0_max <= na_max + int(nb_v.max()):
+            raise IdentificationError(
+                f"{name}: {n} samples are too few for the largest structure"
+                f" (na={na_max}, nb={int(nb_v.max())}, nk={int(nk_v.max())})"
+            )
+
+    est = _GramBlocks(eu, ey, na_max, lag_max)
+    val = est if validation is None else _GramBlocks(vu, vy, na_max, lag_max)
+
+    rows = []
+    for ia in na_v:
+        for ib in nb_v:
+            for ik in nk_v:
+                cols = np.concatenate([np.arange(ia), na_max + ik - 1 + np.arange(ib)])
+                n0 = max(int(ia), int(ik + ib - 1))
+                g, c, yy, n_e = est.blocks(n0, cols)
+                theta = _cholesky_solve(g, c)
+                if theta is None:
+                    rows.append((ia, ib, ik, ia + ib, np.nan, np.nan, np.nan, np.nan, np.nan))
+                    continue
+                loss_e = (yy - 2 * theta @ c + theta @ g @ theta) / n_e
+                gv, cv, yyv, n_v = val.blocks(n0, cols)
+                sse_v = yyv - 2 * theta @ cv + theta @ gv @ theta
+                loss_v = sse_v / n_v
+                tail = vy[n0:]
+                pfit = 100.0 * (1.0 - math.sqrt(max(sse_v, 0.0)) / np.linalg.norm(tail - tail.mean()))
+                fit = np.nan
+                if free_run:
+                    a_s = np.concatenate([[1.0], theta[:ia]])
+                    b_s = np.concatenate([np.zeros(ik), theta[ia:]])
+                    with np.errstate(over="ignore", invalid="ignore"):
+                        fit = fit_percent(vy, simulate(a_s, b_s, vu, initial="data", y=vy))
+                    if not math.isfinite(fit):  # unstable structure: simulation diverged
+                        fit = -math.inf
+                rows.append((ia, ib, ik, ia + ib, loss_e, loss_v, n_v, pfit, fit))
+    return pd.DataFrame(
+        rows,
+        columns=["na", "nb", "nk", "n_parameters", "loss_estimation", "loss_validation",
+                 "n_validation", "prediction_fit_percent", "fit_percent"],
+    ).astype({"na": int, "nb": int, "nk": int, "n_parameters": int})
+
+
+class _GramBlocks:
+    """Phi^T Phi, Phi^T y, y^T y of the max-lag regressor matrix, over the rows
+    from any start n0 <= n0_max (tail over the shared rows + leading rows)."""
+
+    def __init__(self, u: np.ndarray, y: np.ndarray, na_max: int, lag_max: int):
+        n = y.shape[0]
+        self.n = n
+        self.n0_max = max(na_max, lag_max)
+        # Full regressor over all rows t = 0..N-1 with zero pre-sample values;
+        # a structure only reads rows t >= its n0, where its columns are exact.
+        phi = np.zeros((n, na_max + lag_max))
+        for i in range(1, na_max + 1):
+            phi[i:, i - 1] = -y[: n - i]
+        for lag in range(1, lag_max + 1):
+            phi[lag:, na_max + lag - 1] = u[: n - lag]
+        m = self.n0_max
+        tail, ytail = phi[m:], y[m:]
+        self.g_tail = tail.T @ tail
+        self.c_tail = tail.T @ ytail
+        self.yy_tail = float(ytail @ ytail)
+        self.head = phi[:m]
+        self.yhead = y[:m]
+
+    def blocks(self, n0: int, cols: np.ndarray):
+        h = self.head[n0:][:, cols]
+        g = self.g_tail[np.ix_(cols, cols)] + h.T @ h
+        c = self.c_tail[cols] + h.T @ self.yhead[n0:]
+        yy = self.yy_tail + float(self.yhead[n0:] @ self.yhead[n0:])
+        return g, c, yy, self.n - n0
+
+
+def _cholesky_solve(g: np.ndarray, c: np.ndarray) -> np.ndarray | None:
+    dg = np.diag(g)
+    if np.any(dg <= 0):
+        return None
+    s = 1.0 / np.sqrt(dg)
+    gs = g * s[:, None] * s[None, :]
+    try:
+        factor = scipy.linalg.cho_factor(gs, check_finite=False)
+    except np.linalg.LinAlgError:
+        return None
+    # reject (near) rank deficiency as arx does: smallest pivot of the scaled factor
+    piv = np.abs(np.diag(factor[0]))
+    if piv.min() ** 2 < g.shape[0] * 1e3 * np.finfo(float).eps:
+        return None
+    return s * scipy.linalg.cho_solve(factor, s * c, check_finite=False)
+
+
+def selstruc(table: pd.DataFrame, rule: str = "aic") -> pd.Series:
+    """Choose a structure from an :func:`arxstruc` table (MATLAB ``selstruc``).
+
+    Rules (MATLAB ``selstruc`` doc; V the validation loss, d the number of
+    parameters, N the number of validation errors):
+
+    - ``"aic"``: minimise ``log(V (1 + 2d/N))``;
+    - ``"mdl"``: minimise ``V (1 + d log(N) / N)`` (Rissanen's MDL);
+    - ``"fit"``: maximise the free-run validation fit (``fit_percent``);
+    - ``"loss"``: minimise V (MATLAB's ``selstruc(v, 0)``).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`arxstruc`.
+    rule : {"aic", "mdl", "fit", "loss"}
+
+    Returns
+    -------
+    pandas.Series
+        The chosen row, with the criterion value in ``criterion``.
+
+    Examples
+    --------
+    >>> tab = pd.DataFrame({"na": [1, 2], "nb": [1, 1], "nk": [1, 1], "n_parameters": [2, 3],
+    ...     "loss_validation": [1.0, 0.5], "n_validation": [100, 100], "fit_percent": [50.0, 70.0]})
+    >>> int(selstruc(tab, "aic")["na"])
+    2
+    """
+    if not isinstance(table, pd.DataFrame):
+        raise TypeError(f"table must be a DataFrame from arxstruc; got {type(table).__name__}")
+    need = {"na", "nb", "nk", "n_parameters", "loss_validation", "n_validation"}
+    missing = need - set(table.columns)
+    if missing:
+        raise IdentificationError(f"table lacks column(s) {sorted(missing)}; use arxstruc's output")
+    v = table["loss_validation"].to_numpy(dtype=float)
+    d = table["n_parameters"].to_numpy(dtype=float)
+    n = table["n_validation"].to_numpy(dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if rule == "aic":
+            crit = np.log(v * (1 + 2 * d / n))
+        elif rule == "mdl":
+            crit = v * (1 + d * np.log(n) / n)
+        elif rule == "loss":
+            crit = v
+        elif rule == "fit":
+            if "fit_percent" not in table.columns:
+                raise IdentificationError("rule 'fit' needs the fit_percent column")
+            crit = -table["fit_percent"].to_numpy(dtype=float)
+        else:
+            raise IdentificationError(f"rule must be 'aic', 'mdl', 'fit' or 'loss'; got {rule!r}")
+    crit = np.where(np.isfinite(crit), crit, np.inf)
+    if not np.isfinite(crit).any():
+        raise IdentificationError("no structure in the table has a finite criterion")
+    best = int(np.argmin(crit))
+    row = table.iloc[best].copy()
+    row["criterion"] = -crit[best] if rule == "fit" else crit[best]
+    return row
