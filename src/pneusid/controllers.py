@@ -1,0 +1,484 @@
+"""Runtime controllers: one ``step`` per sample, saturated, with a safe state.
+
+Each controller is a small object with ``reset(...)`` and
+``step(y_mm, r_mm) -> u_pwm``; the same objects run in simulation, against the
+rig simulator, and define what the gains JSON exports. ``step`` does plain
+float / 3-vector arithmetic, so it is cheap enough to run at Ts = 0.01 s.
+
+Saturation
+    The command is clipped to [-u_limit, +u_limit] (8-bit PWM: 255), and the
+    clipped value -- the one the valves actually receive -- is what feeds the
+    internal model or the observer.
+
+Sensor faults (the safe state)
+    A measurement that is not finite, or that moved further than the rod
+    physically can in the time since the last good measurement
+    (``max_speed_mm_s * ts_s`` per sample, 10 mm at the default 1000 mm/s and
+    Ts = 0.01 s -- several times the ~150 mm/s of full valve opening), is a
+    sensor fault. So is a non-finite setpoint or state, or a non-finite command.
+    The controller then commands 0.0 -- both valves shut, the rod holds --
+    never a full-open valve, records ``(sample index, reason)`` in ``.faults``,
+    and warns :class:`pneusid.errors.SensorFaultWarning`. The fault does not
+    latch: the next good measurement resumes control. During a fault the PI
+    integrator is frozen, and the internal model / observer advances with the
+    command actually applied (0) and without the (bad) measurement.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import warnings
+
+import numpy as np
+
+from pneusid.errors import DesignError, SensorFaultWarning
+
+__all__ = [
+    "PIController",
+    "PFCController",
+    "PFCOController",
+    "closed_loop_matrices",
+    "DISCRETISATIONS",
+    "ANTI_WINDUP",
+]
+
+#: Integral discretisations of :class:`PIController`.
+DISCRETISATIONS = ("backward-euler", "forward-euler", "tustin")
+#: Anti-windup schemes of :class:`PIController`.
+ANTI_WINDUP = ("conditional", "back-calculation", "none")
+
+
+def _check_positive(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number; got {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value) or value <= 0:
+        raise DesignError(f"{name} must be a positive finite number; got {value!r}")
+    return value
+
+
+def _check_finite(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number; got {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise DesignError(f"{name} must be finite; got {value!r}")
+    return value
+
+
+def _check_choice(value, name: str, choices) -> str:
+    if value not in choices:
+        raise DesignError(f"{name} must be one of {choices}; got {value!r}")
+    return value
+
+
+def _as_state(x, n: int, name: str) -> np.ndarray:
+    x = np.array(x, dtype=float).reshape(-1)
+    if x.size != n:
+        raise DesignError(f"{name} must hold {n} states; got {x.size}")
+    return x
+
+
+class _Guarded:
+    """Saturation, sensor-fault detection and fault bookkeeping shared by all."""
+
+    def __init__(self, *, ts_s: float, u_limit: float, max_speed_mm_s: float):
+        self.ts_s = _check_positive(ts_s, "ts_s")
+        self.u_limit = _check_positive(u_limit, "u_limit")
+        self.max_speed_mm_s = _check_positive(max_speed_mm_s, "max_speed_mm_s")
+        self._max_jump_mm = self.max_speed_mm_s * self.ts_s
+        self._reset_guard(None)
+
+    def _reset_guard(self, position_mm) -> None:
+        self._k = 0
+        self._faults: list[tuple[int, str]] = []
+        self._y_good = None if position_mm is None else _check_finite(position_mm, "position_mm")
+        self._since_good = 1
+        self.last_u = 0.0
+
+    @property
+    def faults(self) -> tuple[tuple[int, str], ...]:
+        """Sensor faults since the last reset, as (sample index, reason)."""
+        return tuple(self._faults)
+
+    @property
+    def n_samples(self) -> int:
+        """Number of ``step`` calls since the last reset."""
+        return self._k
+
+    def _measurement_fault(self, y: float, r: float) -> str | None:
+        if not math.isfinite(y):
+            return f"measurement y_mm={y!r} is not finite"
+        if not math.isfinite(r):
+            return f"setpoint r_mm={r!r} is not finite"
+        if self._y_good is not None:
+            allowed = self._max_jump_mm * self._since_good
+            if abs(y - self._y_good) > allowed:
+                return (
+                    f"measurement jumped {y - self._y_good:+.3f} mm in {self._since_good} "
+                    f"sample(s); at most {allowed:.3f} mm is physically possible "
+                    f"(max_speed_mm_s={self.max_speed_mm_s:g})"
+                )
+        return None
+
+    def _accept(self, y: float) -> None:
+        self._y_good = y
+        self._since_good = 1
+
+    def _fault(self, reason: str) -> float:
+        self._faults.append((self._k, reason))
+        self._since_good += 1
+        # stacklevel=3: the warning points at the caller of step(), not here
+        warnings.warn(
+            f"{type(self).__name__}: sensor fault at sample {self._k}: {reason}; "
+            "commanding 0 (both valves shut)",
+            SensorFaultWarning,
+            stacklevel=3,
+        )
+        return 0.0
+
+    def _saturate(self, u: float) -> float:
+        lim = self.u_limit
+        return lim if u > lim else (-lim if u < -lim else u)
+
+
+class PIController(_Guarded):
+    """Discrete PI controller, parallel form, with anti-windup.
+
+    u(k) = Kp e(k) + I(k), e = r - y, with the integral term I discretised as
+
+    - "backward-euler" (default): I(k) = I(k-1) + Ki Ts e(k)
+    - "forward-euler":            I(k) = I(k-1) + Ki Ts e(k-1)
+    - "tustin":                   I(k) = I(k-1) + Ki Ts (e(k) + e(k-1)) / 2
+
+    (MATLAB ``pid(Kp, Ki, 'Ts', Ts, 'IFormula', ...)`` names: BackwardEuler,
+    ForwardEuler, Trapezoidal).
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain, PWM counts per mm.
+    ki : float
+        Integral gain, PWM counts per (mm s).
+    ts_s : float, keyword-only
+        Sample time in seconds.
+    u_limit : float, keyword-only
+        Saturation: the command is clipped to [-u_limit, u_limit].
+    discretisation : {"backward-euler", "forward-euler", "tustin"}, keyword-only
+    anti_windup : {"conditional", "back-calculation", "none"}, keyword-only
+        "conditional" (default, conditional integration / clamping): the
+        integral is not updated in a sample where the unsaturated command
+        exceeds the limit and the error pushes further into it.
+        "back-calculation": I(k) += (Ts / Tt) (u_sat - u_unsat), tracking time
+        ``tracking_time_s`` (default Ti = Kp / Ki, or Ts when Kp = 0).
+        "none": the integral runs free (for comparison).
+    tracking_time_s : float or None, keyword-only
+        Tt of back-calculation.
+    max_speed_mm_s : float, keyword-only
+        Fastest physically possible rod speed; see the module docstring.
+
+    Examples
+    --------
+    >>> pi = PIController(2.0, 1.0, ts_s=0.01)
+    >>> pi.step(0.0, 100.0)  # 2*100 + 1*0.01*100
+    201.0
+    >>> pi.step(0.0, 200.0)  # saturated; the integral is held
+    255.0
+    """
+
+    def __init__(
+        self,
+        kp: float,
+        ki: float,
+        *,
+        ts_s: float,
+        u_limit: float = 255.0,
+        discretisation: str = "backward-euler",
+        anti_windup: str = "conditional",
+        tracking_time_s: float | None = None,
+        max_speed_mm_s: float = 1000.0,
+    ):
+        self.kp = _check_finite(kp, "kp")
+        self.ki = _check_finite(ki, "ki")
+        self.discretisation = _check_choice(discretisation, "discretisation", DISCRETISATIONS)
+        self.anti_windup = _check_choice(anti_windup, "anti_windup", ANTI_WINDUP)
+        super().__init__(ts_s=ts_s, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
+        if tracking_time_s is None:
+            tracking_time_s = self.kp / self.ki if self.kp > 0 and self.ki > 0 else self.ts_s
+        self.tracking_time_s = _check_positive(tracking_time_s, "tracking_time_s")
+        self.reset()
+
+    def reset(self, *, integral: float = 0.0, position_mm: float | None = None) -> None:
+        """Restart: integral term (PWM counts), last error 0, faults cleared.
+
+        `position_mm`, if given, is the current measurement, against which the
+        first sample's jump is checked.
+        """
+        self._integral = _check_finite(integral, "integral")
+        self._e_prev = 0.0
+        self._reset_guard(position_mm)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The integral term I(k), shape (1,), PWM counts."""
+        return np.array([self._integral])
+
+    def step(self, y_mm: float, r_mm: float) -> float:
+        """One sample: measurement and setpoint in mm → saturated command in PWM counts."""
+        y, r = float(y_mm), float(r_mm)
+        reason = self._measurement_fault(y, r)
+        if reason is not None:
+            u = self._fault(reason)
+        else:
+            self._accept(y)
+            e = r - y
+            ki_ts = self.ki * self.ts_s
+            if self.discretisation == "backward-euler":
+                candidate = self._integral + ki_ts * e
+            elif self.discretisation == "forward-euler":
+                candidate = self._integral + ki_ts * self._e_prev
+            else:
+                candidate = self._integral + 0.5 * ki_ts * (e + self._e_prev)
+            v = self.kp * e + candidate
+            u = self._saturate(v)
+            if self.anti_windup == "none":
+                self._integral = candidate
+            elif self.anti_windup == "conditional":
+                # integrate only if that does not drive further into saturation
+                if u == v or (v > 0) != (e > 0):
+                    self._integral = candidate
+                else:
+                    u = self._saturate(self.kp * e + self._integral)
+            else:  # back-calculation
+                self._integral = candidate + (self.ts_s / self.tracking_time_s) * (u - v)
+            self._e_prev = e
+        self._k += 1
+        self.last_u = u
+        return u
+
+
+class _StateFeedback(_Guarded):
+    """u = -K x + beta r on the design's realisation."""
+
+    def __init__(self, design, *, u_limit: float, max_speed_mm_s: float):
+        for attr in ("A", "B", "C", "K", "beta", "ts_s"):
+            if not hasattr(design, attr):
+                raise TypeError(
+                    f"design must be a pneusid.pfc.PfcDesign (missing {attr!r}); "
+                    f"got {type(design).__name__}"
+                )
+        self.design = design
+        self._A = np.array(design.A, dtype=float)
+        n = self._A.shape[0]
+        self._B = _as_state(design.B, n, "design.B")
+        self._C = _as_state(design.C, n, "design.C")
+        self._K = _as_state(design.K, n, "design.K")
+        self._beta = float(design.beta)
+        super().__init__(ts_s=design.ts_s, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
+
+    @property
+    def n_states(self) -> int:
+        return self._A.shape[0]
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state the next ``step`` uses (a copy), shape (n,)."""
+        return self._x.copy()
+
+    def _law(self, x: np.ndarray, r: float) -> float:
+        return self._beta * r - float(self._K @ x)
+
+
+class PFCController(_StateFeedback):
+    """PFC law u = -K x + beta r (eq. 12) with the state from a model or a sensor.
+
+    Parameters
+    ----------
+    design : pneusid.pfc.PfcDesign
+    state_source : {"model", "measured"}, keyword-only
+        "model" (the independent-model form of PFC): an internal model
+        x(k+1) = A x(k) + B u_sat(k) runs in parallel with the plant, and the
+        law uses its state. With ``offset_correction`` (default) the
+        process-model mismatch d = y - C x is fed back as in classical PFC: the
+        prediction becomes y(k+n1) = C A^n1 x + H_n1 u + d and the reference
+        trajectory starts from the measured y, which gives
+        u = -K x + beta (r - d). On an exact model d = 0 and the law is eq. (12).
+        "measured": the state is supplied to every ``step(y, r, x=...)``.
+    u_limit : float, keyword-only
+        Saturation limit, PWM counts.
+    offset_correction : bool, keyword-only
+        See above ("model" only).
+    max_speed_mm_s : float, keyword-only
+        Fastest physically possible rod speed; see the module docstring.
+
+    Examples
+    --------
+    >>> import control
+    >>> from pneusid.pfc import design_pfc
+    >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
+    >>> c = PFCController(d)
+    >>> round(c.step(0.0, 10.0), 9)  # beta * 10
+    4.0
+    """
+
+    def __init__(
+        self,
+        design,
+        *,
+        state_source: str = "model",
+        u_limit: float = 255.0,
+        offset_correction: bool = True,
+        max_speed_mm_s: float = 1000.0,
+    ):
+        self.state_source = _check_choice(state_source, "state_source", ("model", "measured"))
+        self.offset_correction = bool(offset_correction)
+        super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
+        self.reset()
+
+    def reset(self, *, x0=None, position_mm: float | None = None) -> None:
+        """Restart: internal model state `x0` (default zeros), faults cleared."""
+        self._x = np.zeros(self.n_states) if x0 is None else _as_state(x0, self.n_states, "x0")
+        self._reset_guard(position_mm)
+
+    def step(self, y_mm: float, r_mm: float, *, x=None) -> float:
+        """One sample → saturated command (PWM counts).
+
+        Parameters
+        ----------
+        y_mm, r_mm : float
+            Measured position and setpoint, mm.
+        x : array_like, shape (n,), keyword-only
+            The measured state; required when ``state_source="measured"`` and
+            refused otherwise.
+        """
+        y, r = float(y_mm), float(r_mm)
+        if self.state_source == "measured":
+            if x is None:
+                raise DesignError("state_source='measured': step() needs the state x=...")
+            self._x = _as_state(x, self.n_states, "x")
+        elif x is not None:
+            raise DesignError("state_source='model': step() takes no x (the model supplies it)")
+        reason = self._measurement_fault(y, r)
+        if reason is None and not np.all(np.isfinite(self._x)):
+            reason = f"state x={self._x.tolist()} is not finite"
+        if reason is None:
+            self._accept(y)
+            if self.state_source == "model" and self.offset_correction:
+                r = r - (y - float(self._C @ self._x))
+            v = self._law(self._x, r)
+            u = self._saturate(v) if math.isfinite(v) else self._fault(f"command {v!r} is not finite")
+        else:
+            u = self._fault(reason)
+        if self.state_source == "model":
+            self._x = self._A @ self._x + self._B * u
+        self._k += 1
+        self.last_u = u
+        return u
+
+
+class PFCOController(_StateFeedback):
+    """PFC with observer (PFC-O): u = -K x̂ + beta r (eq. 12), x̂ from eq. (13).
+
+    Per sample k: the command u(k) = sat(-K x̂(k) + beta r(k)) is computed from
+    the current estimate, then the estimate advances,
+    x̂(k+1) = A x̂(k) + B u(k) + Kob (y(k) - C x̂(k)), with the saturated u.
+
+    Parameters
+    ----------
+    design : pneusid.pfc.PfcDesign
+    observer : pneusid.observer.ObserverDesign
+        Designed on the same (A, C) as `design`.
+    u_limit : float, keyword-only
+        Saturation limit, PWM counts.
+    max_speed_mm_s : float, keyword-only
+        Fastest physically possible rod speed; see the module docstring.
+
+    Examples
+    --------
+    >>> import control
+    >>> from pneusid.pfc import design_pfc
+    >>> from pneusid.observer import design_observer
+    >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
+    >>> c = PFCOController(d, design_observer(d.A, d.C, [0.1]))
+    >>> round(c.step(0.0, 10.0), 9), c.state.round(9)
+    (4.0, array([2.]))
+    """
+
+    def __init__(self, design, observer, *, u_limit: float = 255.0, max_speed_mm_s: float = 1000.0):
+        super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
+        if not hasattr(observer, "Kob"):
+            raise TypeError(
+                f"observer must be a pneusid.observer.ObserverDesign; got {type(observer).__name__}"
+            )
+        self.observer = observer
+        self._Kob = _as_state(observer.Kob, self.n_states, "observer.Kob")
+        self.reset()
+
+    def reset(self, *, x0=None, position_mm: float | None = None) -> None:
+        """Restart: observer estimate `x0` (default zeros), faults cleared."""
+        self._x = np.zeros(self.n_states) if x0 is None else _as_state(x0, self.n_states, "x0")
+        self._reset_guard(position_mm)
+
+    def step(self, y_mm: float, r_mm: float) -> float:
+        """One sample: measured position, setpoint (mm) → saturated command (PWM counts)."""
+        y, r = float(y_mm), float(r_mm)
+        x = self._x
+        reason = self._measurement_fault(y, r)
+        if reason is None and not np.all(np.isfinite(x)):
+            reason = f"observer state {x.tolist()} is not finite"
+        if reason is None:
+            self._accept(y)
+            v = self._law(x, r)
+            if math.isfinite(v):
+                u = self._saturate(v)
+                self._x = self._A @ x + self._B * u + self._Kob * (y - float(self._C @ x))
+            else:
+                u = self._fault(f"command {v!r} is not finite")
+                self._x = self._A @ x
+        else:
+            # no trustworthy measurement: predict with the command applied (0)
+            u = self._fault(reason)
+            self._x = self._A @ x
+        self._k += 1
+        self.last_u = u
+        return u
+
+
+def closed_loop_matrices(design, observer=None):
+    """Unsaturated closed loop on the exact model, from r (mm) to y (mm).
+
+    Without `observer`: x(k+1) = (A - B K) x + B beta r, y = C x (PFC).
+    With `observer`: the augmented state [x; x̂] of plant and observer (PFC-O),
+
+        [x; x̂](k+1) = [[A, -B K], [Kob C, A - B K - Kob C]] [x; x̂] + [B; B] beta r.
+
+    Useful for batched linear analysis (the saturated loop is in
+    :mod:`pneusid.tuning`).
+
+    Returns
+    -------
+    Acl : ndarray, shape (n, n) or (2n, 2n)
+    Bcl : ndarray, shape (n,) or (2n,)
+    Ccl : ndarray, shape (n,) or (2n,)
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> from pneusid.pfc import design_pfc
+    >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
+    >>> Acl, Bcl, Ccl = closed_loop_matrices(d)
+    >>> np.round(Acl, 9), np.round(Bcl, 9), Ccl
+    (array([[0.8]]), array([0.2]), array([1.]))
+    """
+    A = np.asarray(design.A, dtype=float)
+    B = np.asarray(design.B, dtype=float).reshape(-1)
+    C = np.asarray(design.C, dtype=float).reshape(-1)
+    K = np.asarray(design.K, dtype=float).reshape(-1)
+    BK = np.outer(B, K)
+    if observer is None:
+        return A - BK, B * design.beta, C.copy()
+    L = np.asarray(observer.Kob, dtype=float).reshape(-1)
+    LC = np.outer(L, C)
+    Acl = np.block([[A, -BK], [LC, A - BK - LC]])
+    return Acl, np.concatenate([B, B]) * design.beta, np.concatenate([C, np.zeros_like(C)])
