@@ -1,0 +1,232 @@
+"""Tests of the runtime controllers in closed loop with the exact model."""
+
+import warnings
+
+import control
+import numpy as np
+import pytest
+
+from pneusid.controllers import PFCController, PFCOController, PIController, closed_loop_matrices
+from pneusid.errors import DesignError, SensorFaultWarning
+from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
+from pneusid.pfc import design_pfc
+
+EQ1 = control.tf([0, 0.001269, 0.0004517, -0.0003498], [1, -1.932, 1.09, -0.1577], 0.01)
+
+
+@pytest.fixture(scope="module")
+def design():
+    return design_pfc(EQ1, lam=0.95, n1=2)
+
+
+@pytest.fixture(scope="module")
+def observer(design):
+    return design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
+
+
+def _closed_loop(controller, design, r_mm, n, *, x0=None, y_of=None):
+    """Run `controller` against the exact model (the design's realisation)."""
+    A, B, C = design.A, design.B, design.C
+    x = np.zeros(3) if x0 is None else np.array(x0, float)
+    y_log, u_log = np.empty(n), np.empty(n)
+    r = np.broadcast_to(r_mm, (n,))
+    for k in range(n):
+        y = C @ x
+        y_meas = y if y_of is None else y_of(k, y)
+        u = controller.step(y_meas, r[k])
+        x = A @ x + B * u
+        y_log[k], u_log[k] = y, u
+    return y_log, u_log
+
+
+def test_pfc_reaches_setpoint_without_overshoot(design):
+    c = PFCController(design)
+    y, u = _closed_loop(c, design, 100.0, 500)
+    assert np.max(np.abs(u)) == 255.0  # the step saturates at first
+    assert np.max(y) <= 100.0 + 1e-9  # no overshoot
+    assert y[-1] == pytest.approx(100.0, abs=1e-6)
+    assert np.all(np.diff(y) >= -1e-9)  # monotone approach
+
+
+def test_pfc_matches_linear_closed_loop_when_unsaturated(design):
+    # a 1 mm step never saturates: the runtime loop equals eq. (12) closed on the model
+    c = PFCController(design)
+    y, u = _closed_loop(c, design, 1.0, 200)
+    assert np.max(np.abs(u)) < 255
+    Acl, Bcl, Ccl = closed_loop_matrices(design)
+    sys = control.ss(Acl, Bcl[:, None], Ccl[None, :], 0, 0.01)
+    ref = control.forced_response(sys, np.arange(200) * 0.01, np.ones(200)).outputs
+    np.testing.assert_allclose(y, ref, atol=1e-12)
+
+
+def test_pfco_matches_pfc_from_true_state(design, observer):
+    x0 = np.array([3.0, -1.0, 0.5])
+    pfc = PFCController(design)
+    pfc.reset(x0=x0)
+    pfco = PFCOController(design, observer)
+    pfco.reset(x0=x0)
+    r = np.where(np.arange(900) < 450, 100.0, 40.0)
+    y1, u1 = _closed_loop(pfc, design, r, 900, x0=x0)
+    y2, u2 = _closed_loop(pfco, design, r, 900, x0=x0)
+    np.testing.assert_allclose(u2, u1, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(y2, y1, rtol=0, atol=1e-9)
+
+
+def test_pfco_observer_converges_from_a_wrong_start(design, observer):
+    x_true = np.array([5.0, 2.0, -1.0])
+    c = PFCOController(design, observer)  # estimate starts at 0
+    A, B, C = design.A, design.B, design.C
+    x = x_true.copy()
+    for _ in range(10):
+        u = c.step(C @ x, 50.0)
+        x = A @ x + B * u
+    np.testing.assert_allclose(c.state, x, atol=1e-9)
+
+
+def test_measured_state_source(design):
+    c = PFCController(design, state_source="measured")
+    A, B, C = design.A, design.B, design.C
+    x = np.zeros(3)
+    for _ in range(300):
+        u = c.step(C @ x, 80.0, x=x)
+        assert u == pytest.approx(np.clip(design.beta * 80.0 - design.K @ x, -255, 255))
+        x = A @ x + B * u
+    assert C @ x == pytest.approx(80.0, abs=0.5)
+    with pytest.raises(DesignError, match="needs the state x="):
+        c.step(0.0, 1.0)
+    with pytest.raises(DesignError, match="takes no x"):
+        PFCController(design).step(0.0, 1.0, x=x)
+
+
+def test_independent_model_removes_offset_under_plant_mismatch(design):
+    # plant gain 20 % lower than the model: the correction d = y - C x_m is
+    # fed back, so PFC still reaches the setpoint
+    c = PFCController(design)
+    A, B, C = design.A, design.B, design.C
+    x = np.zeros(3)
+    for _ in range(3000):
+        u = c.step(C @ x, 60.0)
+        x = A @ x + 0.8 * B * u
+    assert C @ x == pytest.approx(60.0, abs=1e-3)
+
+
+def test_saturated_value_feeds_the_model(design):
+    c = PFCController(design)
+    u = c.step(0.0, 1000.0)
+    assert u == 255.0
+    np.testing.assert_allclose(c.state, design.B * 255.0)
+
+
+# ------------------------------------------------------------------------ PI
+
+
+def _run_pi(pi, n, r):
+    sys = control.ss(EQ1)
+    A, B, C = np.asarray(sys.A), np.asarray(sys.B).ravel(), np.asarray(sys.C).ravel()
+    x = np.zeros(3)
+    y_log, u_log = np.empty(n), np.empty(n)
+    for k in range(n):
+        y = C @ x
+        u = pi.step(y, r)
+        x = A @ x + B * u
+        y_log[k], u_log[k] = y, u
+    return y_log, u_log
+
+
+def test_pi_first_samples_by_hand():
+    kp, ki, ts = 2.0, 1.0, 0.01
+    be = PIController(kp, ki, ts_s=ts)
+    fe = PIController(kp, ki, ts_s=ts, discretisation="forward-euler")
+    tu = PIController(kp, ki, ts_s=ts, discretisation="tustin")
+    e = [10.0, 6.0]
+    assert be.step(0, e[0]) == kp * e[0] + ki * ts * e[0]
+    assert be.step(0, e[1]) == kp * e[1] + ki * ts * (e[0] + e[1])
+    assert fe.step(0, e[0]) == kp * e[0]
+    assert fe.step(0, e[1]) == kp * e[1] + ki * ts * e[0]
+    assert tu.step(0, e[0]) == pytest.approx(kp * e[0] + ki * ts * e[0] / 2)
+    assert tu.step(0, e[1]) == pytest.approx(kp * e[1] + ki * ts * (e[0] / 2 + (e[0] + e[1]) / 2))
+
+
+def test_pi_anti_windup_limits_overshoot_after_long_saturation():
+    # aggressive gains and a large step: the command sits at +255 for a long time
+    kp, ki, r = 3.0, 6.0, 150.0
+    y_free, u_free = _run_pi(PIController(kp, ki, ts_s=0.01, anti_windup="none"), 1500, r)
+    y_cond, _ = _run_pi(PIController(kp, ki, ts_s=0.01), 1500, r)
+    y_back, _ = _run_pi(PIController(kp, ki, ts_s=0.01, anti_windup="back-calculation"), 1500, r)
+    assert np.sum(u_free == 255.0) > 50  # long saturation
+    over_free = np.max(y_free) - r
+    assert over_free > 10.0  # wind-up blows the overshoot up
+    for y in (y_cond, y_back):
+        assert np.max(y) - r < 0.5 * over_free
+        assert y[-1] == pytest.approx(r, abs=0.5)
+
+
+def test_pi_rejects_bad_options():
+    with pytest.raises(DesignError, match="discretisation must be one of"):
+        PIController(1, 1, ts_s=0.01, discretisation="zoh")
+    with pytest.raises(DesignError, match="anti_windup must be one of"):
+        PIController(1, 1, ts_s=0.01, anti_windup="yes")
+    with pytest.raises(DesignError, match="u_limit must be a positive finite number; got -1.0"):
+        PIController(1, 1, ts_s=0.01, u_limit=-1)
+    with pytest.raises(TypeError):
+        PIController(1, 1, 0.01)  # ts_s keyword-only
+
+
+# -------------------------------------------------------------- sensor faults
+
+
+@pytest.mark.parametrize("make", ["pi", "pfc", "pfco"])
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), 55.0])
+def test_sensor_fault_commands_zero_and_warns(design, observer, make, bad):
+    c = {"pi": lambda: PIController(2.0, 1.0, ts_s=0.01),
+         "pfc": lambda: PFCController(design),
+         "pfco": lambda: PFCOController(design, observer)}[make]()
+    c.reset(position_mm=0.0)
+    assert c.step(0.0, 100.0) == 255.0 or make == "pi"
+    with pytest.warns(SensorFaultWarning, match="sensor fault at sample 1") as rec:
+        u = c.step(bad, 100.0)  # 55 mm in one sample: > 10 mm possible
+    assert u == 0.0
+    assert rec[0].filename == __file__  # stacklevel points at the caller
+    assert c.faults[0][0] == 1 and len(c.faults) == 1
+    assert ("not finite" in c.faults[0][1]) or ("jumped" in c.faults[0][1])
+    # a good sample resumes control
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert c.step(0.5, 100.0) > 0.0
+
+
+def test_fault_state_advances_with_zero_command(design, observer):
+    c = PFCOController(design, observer)
+    c.reset(x0=[1.0, 2.0, 3.0])
+    with pytest.warns(SensorFaultWarning):
+        c.step(float("nan"), 10.0)
+    np.testing.assert_allclose(c.state, design.A @ [1.0, 2.0, 3.0])
+
+
+def test_jump_allowance_grows_with_faulty_samples(design):
+    c = PFCController(design, max_speed_mm_s=100.0)  # 1 mm per sample
+    c.reset(position_mm=0.0)
+    c.step(0.0, 0.0)
+    with pytest.warns(SensorFaultWarning, match="jumped"):
+        c.step(1.5, 0.0)
+    with pytest.warns(SensorFaultWarning, match="not finite"):
+        c.step(float("nan"), 0.0)
+    # three samples since the last good one: 2.5 mm is possible again
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c.step(2.5, 0.0)
+    assert [k for k, _ in c.faults] == [1, 2]
+
+
+def test_nonfinite_setpoint_is_safe(design):
+    c = PFCController(design)
+    with pytest.warns(SensorFaultWarning, match="setpoint"):
+        assert c.step(0.0, float("nan")) == 0.0
+
+
+def test_reset_clears_faults(design):
+    c = PIController(1.0, 1.0, ts_s=0.01)
+    with pytest.warns(SensorFaultWarning):
+        c.step(float("nan"), 1.0)
+    c.reset()
+    assert c.faults == () and c.n_samples == 0
