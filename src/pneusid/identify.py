@@ -1062,8 +1062,9 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
     -------
     pandas.DataFrame
         One row per structure: ``na, nb, nk, n_parameters, loss_estimation,
-        loss_validation, n_validation, prediction_fit_percent, fit_percent``
-        (NaN losses where a structure's regression is rank-deficient).
+        loss_validation, n_validation, prediction_fit_percent, fit_percent,
+        parameters`` (theta as an array; NaN losses and None parameters where a
+        structure's regression is rank-deficient).
 
     Examples
     --------
@@ -1104,6 +1105,7 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
     est = _GramBlocks(eu, ey, na_max, lag_max)
     val = est if validation is None else _GramBlocks(vu, vy, na_max, lag_max)
 
+    v_spread = float(np.linalg.norm(vy - vy.mean()))
     rows = []
     for ia in na_v:
         for ib in nb_v:
@@ -1113,14 +1115,15 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
                 g, c, yy, n_e = est.blocks(n0, cols)
                 theta = _cholesky_solve(g, c)
                 if theta is None:
-                    rows.append((ia, ib, ik, ia + ib, np.nan, np.nan, np.nan, np.nan, np.nan))
+                    rows.append((ia, ib, ik, ia + ib, np.nan, np.nan, np.nan, np.nan, np.nan, None))
                     continue
                 loss_e = (yy - 2 * theta @ c + theta @ g @ theta) / n_e
                 gv, cv, yyv, n_v = val.blocks(n0, cols)
                 sse_v = yyv - 2 * theta @ cv + theta @ gv @ theta
                 loss_v = sse_v / n_v
-                tail = vy[n0:]
-                pfit = 100.0 * (1.0 - math.sqrt(max(sse_v, 0.0)) / np.linalg.norm(tail - tail.mean()))
+                # one-step fit over the whole record, the first n0 samples being
+                # the data themselves, exactly as predict() defines it
+                pfit = 100.0 * (1.0 - math.sqrt(max(sse_v, 0.0)) / v_spread)
                 fit = np.nan
                 if free_run:
                     a_s = np.concatenate([[1.0], theta[:ia]])
@@ -1129,11 +1132,11 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
                         fit = fit_percent(vy, simulate(a_s, b_s, vu, initial="data", y=vy))
                     if not math.isfinite(fit):  # unstable structure: simulation diverged
                         fit = -math.inf
-                rows.append((ia, ib, ik, ia + ib, loss_e, loss_v, n_v, pfit, fit))
+                rows.append((ia, ib, ik, ia + ib, loss_e, loss_v, n_v, pfit, fit, theta))
     return pd.DataFrame(
         rows,
         columns=["na", "nb", "nk", "n_parameters", "loss_estimation", "loss_validation",
-                 "n_validation", "prediction_fit_percent", "fit_percent"],
+                 "n_validation", "prediction_fit_percent", "fit_percent", "parameters"],
     ).astype({"na": int, "nb": int, "nk": int, "n_parameters": int})
 
 

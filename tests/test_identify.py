@@ -1,0 +1,507 @@
+"""Tests of pneusid.identify: round trips, sysidentpy / python-control peers,
+MATLAB's documented figures, the measured dryer data, and bad input."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+import scipy.signal
+
+from pneusid.errors import IdentificationError, PneusidError
+from pneusid.identify import (
+    ArxResult,
+    arx,
+    arxstruc,
+    compare,
+    fit_percent,
+    information_criteria,
+    predict,
+    regressor_matrix,
+    resid,
+    selstruc,
+    simulate,
+)
+
+DRYER = Path("/work/shared/data/dryer/dryer.dat")
+
+# A stable third-order system shaped like the paper's eq. (1) but better damped,
+# so that a few thousand samples identify it well.
+A_TRUE = np.array([1.0, -1.5, 0.7, -0.1])
+B_TRUE = np.array([0.0, 1.0, 0.5, -0.3])
+
+
+def _arx_data(seed, n=2000, a=A_TRUE, b=B_TRUE, noise=0.1):
+    """Equation-error data: A y = B u + e (e white, seeded)."""
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal(n)
+    e = noise * rng.standard_normal(n)
+    y = scipy.signal.lfilter(b, a, u) + scipy.signal.lfilter([1.0], a, e)
+    return u, y
+
+
+def _theta(a, b, nk):
+    return np.concatenate([a[1:], b[nk:]])
+
+
+# --------------------------------------------------------------------------- round trip
+
+
+def test_round_trip_within_covariance_over_seeds():
+    na, nb, nk = 3, 3, 1
+    theta_true = _theta(A_TRUE, B_TRUE, nk)
+    estimates, sigmas = [], []
+    for seed in range(30):
+        u, y = _arx_data(seed)
+        m = arx(u, y, na, nb, nk, 0.01)
+        assert np.all(np.abs(m.parameters - theta_true) < 4 * m.std_errors), seed
+        estimates.append(m.parameters)
+        sigmas.append(m.std_errors)
+    spread = np.std(estimates, axis=0, ddof=1)
+    predicted = np.mean(sigmas, axis=0)
+    # 30 draws: the empirical standard deviation is within ~±40 % of the truth
+    # with overwhelming probability; a wrong covariance (e.g. off by sqrt(N)) fails.
+    assert np.all(spread / predicted > 0.6) and np.all(spread / predicted < 1.4), spread / predicted
+
+
+def test_noise_free_recovers_exactly_and_layout_is_matlab():
+    u, y = _arx_data(0, noise=0.0)
+    m = arx(u, y, 3, 3, 1, 0.01)
+    np.testing.assert_allclose(m.a, A_TRUE, atol=1e-10)
+    np.testing.assert_allclose(m.b, B_TRUE, atol=1e-10)
+    assert m.a[0] == 1.0 and m.b[0] == 0.0 and m.b.size == 1 + 3
+    assert m.fit_percent == pytest.approx(100.0, abs=1e-6)
+
+
+def test_delay_layout_nk3():
+    a = np.array([1.0, -0.6])
+    b = np.array([0.0, 0.0, 0.0, 2.0, 1.0])
+    u, y = _arx_data(1, a=a, b=b, noise=0.0)
+    m = arx(u, y, 1, 2, 3, 0.5)
+    np.testing.assert_allclose(m.b, b, atol=1e-10)
+    np.testing.assert_allclose(m.a, a, atol=1e-10)
+
+
+def test_regressor_rows_match_definition():
+    rng = np.random.default_rng(2)
+    u, y = rng.standard_normal(20), rng.standard_normal(20)
+    phi = regressor_matrix(u, y, 2, 3, 2)
+    n0 = max(2, 2 + 3 - 1)
+    t = 7
+    expected = [-y[t - 1], -y[t - 2], u[t - 2], u[t - 3], u[t - 4]]
+    np.testing.assert_array_equal(phi[t - n0], expected)
+    assert phi.shape == (20 - n0, 5)
+
+
+def test_noise_variance_and_loss_relation():
+    u, y = _arx_data(4)
+    m = arx(u, y, 3, 3, 1, 0.01)
+    n = m.estimation.criteria.n_samples
+    assert m.noise_variance == pytest.approx(m.loss * n / (n - 6), rel=1e-12)
+    assert m.noise_variance == pytest.approx(0.1**2, rel=0.1)
+
+
+# --------------------------------------------------------------------------- sysidentpy
+
+
+def _sysidentpy_fit(u, y, na, nb, nk):
+    from sysidentpy.basis_function import Polynomial
+    from sysidentpy.model_structure_selection import FROLS
+    from sysidentpy.parameter_estimation import LeastSquares
+
+    model = FROLS(
+        order_selection=False,
+        n_terms=na + nb,
+        ylag=na,
+        xlag=list(range(nk, nk + nb)),
+        estimator=LeastSquares(),
+        basis_function=Polynomial(degree=1),
+    )
+    model.fit(X=u.reshape(-1, 1), y=y.reshape(-1, 1))
+    # sysidentpy codes y(k-i) as 1000 + i and u(k-j) as 2000 + j; code 0 is its
+    # constant term, which "all lags forced in" must leave out.
+    codes = [int(c) for c in model.final_model[:, 0]]
+    wanted = [1000 + i for i in range(1, na + 1)] + [2000 + j for j in range(nk, nk + nb)]
+    assert sorted(codes) == sorted(wanted), codes
+    theta = dict(zip(codes, model.theta.ravel()))
+    # its model is y = sum c_i y(k-i) + sum d_j u(k-j): a_i = -c_i, b_j = d_j
+    ours = np.array([-theta[1000 + i] for i in range(1, na + 1)]
+                    + [theta[2000 + j] for j in range(nk, nk + nb)])
+    return model, ours
+
+
+@pytest.mark.parametrize("orders", [(3, 3, 1), (2, 2, 3), (1, 3, 2)])
+def test_coefficients_equal_sysidentpy(orders):
+    na, nb, nk = orders
+    u, y = _arx_data(7, n=1500)
+    _, theirs = _sysidentpy_fit(u, y, na, nb, nk)
+    m = arx(u, y, na, nb, nk, 0.01)
+    np.testing.assert_allclose(m.parameters, theirs, rtol=1e-8)
+
+
+def test_fit_equals_sysidentpy_rrse():
+    from sysidentpy.metrics import root_relative_squared_error
+
+    u, y = _arx_data(8, n=1500, noise=0.5)
+    model, _ = _sysidentpy_fit(u, y, 3, 3, 1)
+    y_sid = model.predict(X=u.reshape(-1, 1), y=y.reshape(-1, 1))
+    theirs = 100 * (1 - root_relative_squared_error(y.reshape(-1, 1), y_sid))
+    m = arx(u, y, 3, 3, 1, 0.01, initial="data")
+    assert m.fit_percent == pytest.approx(theirs, rel=1e-10)
+    np.testing.assert_allclose(m.estimation.simulated, y_sid.ravel(), rtol=1e-9, atol=1e-9)
+
+
+# --------------------------------------------------------------------------- MATLAB figures
+
+
+def test_information_criteria_match_matlab_documented_example():
+    # MATLAB's `aic` page: N = 300, V = 1.6575 (printed to 5 digits), d = 6 gives
+    # AIC 1.0150e+03, AICc 1.0153e+03, nAIC 0.5453, BIC 1.0372e+03, FPE 1.7252.
+    # The true V lies in [1.65745, 1.65755]; each documented value must be within
+    # half a printed digit of our formula somewhere in that interval.
+    documented = {"aic": (1015.0, 0.05), "aicc": (1015.3, 0.05), "naic": (0.5453, 5e-5),
+                  "bic": (1037.2, 0.05), "fpe": (1.7252, 5e-5)}
+    v_grid = np.linspace(1.65745, 1.65755, 101)
+    for name, (value, half_digit) in documented.items():
+        ours = np.array([getattr(information_criteria(v, 300, 6), name) for v in v_grid])
+        assert np.any(np.abs(ours - value) <= half_digit), (name, ours.min(), ours.max())
+    c = information_criteria(1.6575, 300, 6)
+    assert c.aic == pytest.approx(1015.0, abs=0.05)
+    assert c.naic == pytest.approx(0.5453, abs=5e-5)
+    assert c.bic == pytest.approx(1037.2, abs=0.05)
+    assert c.fpe == pytest.approx(1.7252, abs=5e-5)
+
+
+def test_figures_on_result_use_these_formulas():
+    u, y = _arx_data(5)
+    m = arx(u, y, 3, 3, 1, 0.01)
+    e = m.estimation.residuals
+    c = information_criteria(float(np.mean(e**2)), e.size, 6)
+    assert m.loss == c.loss and m.fpe == c.fpe and m.aic == c.aic and m.bic == c.bic
+
+
+def test_fit_percent_definition():
+    y = np.array([1.0, 3.0, 2.0, 5.0])
+    yh = np.array([1.5, 2.5, 2.0, 4.0])
+    expected = 100 * (1 - math.sqrt(0.25 + 0.25 + 0 + 1) / math.sqrt(np.sum((y - 2.75) ** 2)))
+    assert fit_percent(y, yh) == pytest.approx(expected, rel=1e-14)
+
+
+# --------------------------------------------------------------------------- simulate / predict
+
+
+def test_simulate_zero_matches_python_control():
+    u, y = _arx_data(9, n=300, noise=0.0)
+    m = arx(u, y, 3, 3, 1, 0.01)
+    t = np.arange(u.size) * 0.01
+    resp = control.forced_response(m.model, T=t, U=u)
+    np.testing.assert_allclose(simulate(m.a, m.b, u, initial="zero"), resp.outputs, atol=1e-9)
+
+
+def test_estimated_initial_condition_recovers_offset_start():
+    # Start the system from a nonzero state: "estimate" fits it, "zero" cannot.
+    u, _ = _arx_data(10, n=400, noise=0.0)
+    zi = np.array([3.0, -1.0, 0.5])
+    y = scipy.signal.lfilter(B_TRUE, A_TRUE, u, zi=zi)[0]
+    assert fit_percent(y, simulate(A_TRUE, B_TRUE, u, initial="estimate", y=y)) == pytest.approx(100.0)
+    assert fit_percent(y, simulate(A_TRUE, B_TRUE, u, initial="zero")) < 99.9
+
+
+def test_predict_one_step_is_regression_and_long_horizon_is_free_run():
+    u, y = _arx_data(11, n=500)
+    m = arx(u, y, 3, 3, 1, 0.01)
+    p1 = predict(m.a, m.b, u, y, 1)
+    np.testing.assert_allclose(y[3:] - p1[3:], m.estimation.residuals, atol=1e-12)
+    p_long = predict(m.a, m.b, u, y, 10_000)
+    np.testing.assert_allclose(p_long, simulate(m.a, m.b, u, initial="data", y=y), atol=1e-9)
+    # k-step errors grow with k on noisy data
+    fits = [fit_percent(y, predict(m.a, m.b, u, y, k)) for k in (1, 3, 10)]
+    assert fits[0] > fits[1] > fits[2]
+
+
+def test_predict_k_step_equals_explicit_recursion():
+    u, y = _arx_data(12, n=60)
+    a, b, k = A_TRUE, B_TRUE, 4
+    n0 = 3
+    expected = y.copy()
+    for t in range(n0, y.size):
+        # start from measured data up to t-k, iterate the model to t
+        z = {s: y[s] for s in range(t - k - 3, t - k + 1) if s >= 0}
+        for s in range(max(t - k + 1, n0), t + 1):
+            z[s] = -sum(a[i] * z.get(s - i, y[s - i]) for i in range(1, 4)) + sum(
+                b[j] * u[s - j] for j in range(1, 4))
+        expected[t] = z[t]
+    np.testing.assert_allclose(predict(a, b, u, y, k), expected, atol=1e-12)
+
+
+def test_compare_k_and_free_run():
+    u, y = _arx_data(13, n=800)
+    m = arx(u, y, 3, 3, 1, 0.01, prediction_horizon=5)
+    assert compare(m, u, y) == pytest.approx(m.estimation.fit_percent)
+    assert compare(m, u, y, k=5) == pytest.approx(m.estimation.prediction_fit_percent)
+
+
+# --------------------------------------------------------------------------- resid
+
+
+def test_resid_white_passes_and_underfit_fails():
+    u, y = _arx_data(14, n=3000)
+    good = arx(u, y, 3, 3, 1, 0.01).estimation.residual_test
+    assert good.auto_pass and good.cross_pass
+    assert good.auto[25] == pytest.approx(1.0)
+    assert good.auto_bound == pytest.approx(2.5758 / math.sqrt(3000 - 3), rel=1e-4)
+    bad = arx(u, y, 1, 1, 1, 0.01).estimation.residual_test
+    assert not bad.auto_pass and not bad.cross_pass
+
+
+def test_resid_correlations_match_direct_sums():
+    rng = np.random.default_rng(15)
+    e, u = rng.standard_normal(200), rng.standard_normal(200)
+    r = resid(e, u, max_lag=5)
+    n = 200
+    for tau in (-3, 0, 2):
+        if tau >= 0:
+            reu = np.sum(e[tau:] * u[: n - tau]) / n
+        else:
+            reu = np.sum(e[: n + tau] * u[-tau:]) / n
+        assert r.cross[5 + tau] == pytest.approx(reu / math.sqrt(np.mean(e**2) * np.mean(u**2)))
+    assert r.auto[5 + 2] == pytest.approx(np.sum(e[2:] * e[:-2]) / np.sum(e * e))
+
+
+def test_cross_band_accounts_for_input_and_residual_correlation():
+    # Ljung eq. (16.66): var(sqrt(N) r_eu) = sum_k r_e(k) r_u(k). With white
+    # residuals the band equals the auto band; with e and u both coloured (but
+    # independent) it must widen so that still ~1 % of lags fall outside.
+    rng = np.random.default_rng(16)
+    n, trials = 2000, 300
+    colour = lambda x: scipy.signal.lfilter([1.0], [1.0, -0.9], x)  # noqa: E731
+    white = resid(rng.standard_normal(n), colour(rng.standard_normal(n)))
+    assert white.cross_bound == pytest.approx(white.auto_bound, rel=0.15)
+    outside, widths = 0, []
+    for _ in range(trials):
+        r = resid(colour(rng.standard_normal(n)), colour(rng.standard_normal(n)))
+        outside += abs(r.cross[25]) > r.cross_bound
+        widths.append(r.cross_bound / r.auto_bound)
+    # naive white band: var ratio (1 + 0.81)/(1 - 0.81) ~ 9.5, i.e. ~40 % outside
+    assert np.mean(widths) > 2.0
+    assert outside / trials < 0.04
+
+
+# --------------------------------------------------------------------------- python-control
+
+
+def test_model_poles_zeros_dcgain_match_python_control():
+    u, y = _arx_data(17, n=1000)
+    m = arx(u, y, 3, 3, 1, 0.01)
+    assert isinstance(m.model, control.TransferFunction) and m.model.dt == 0.01
+    # z^3 A(z^-1) and z^3 B(z^-1): the same coefficient lists in positive powers
+    np.testing.assert_allclose(np.sort_complex(m.model.poles()), np.sort_complex(np.roots(m.a)), atol=1e-10)
+    np.testing.assert_allclose(np.sort_complex(m.model.zeros()), np.sort_complex(np.roots(m.b[1:])), atol=1e-10)
+    np.testing.assert_allclose(np.sort_complex(m.poles), np.sort_complex(m.model.poles()), atol=1e-10)
+    assert m.dc_gain == pytest.approx(float(np.real(control.dcgain(m.model))), rel=1e-10)
+    assert m.stable == bool(np.all(np.abs(m.model.poles()) < 1))
+
+
+def test_delayed_model_has_origin_poles_and_same_response():
+    a, b = np.array([1.0, -0.6]), np.array([0.0, 0.0, 0.0, 2.0, 1.0])
+    u, y = _arx_data(18, a=a, b=b, noise=0.0, n=200)
+    m = arx(u, y, 1, 2, 3, 0.5)
+    poles = np.sort(np.abs(m.model.poles()))
+    np.testing.assert_allclose(poles, [0, 0, 0, 0.6], atol=1e-6)
+    resp = control.forced_response(m.model, T=np.arange(200) * 0.5, U=u)
+    np.testing.assert_allclose(resp.outputs, y, atol=1e-8)
+
+
+def test_paper_like_integrator_pole_is_reported():
+    a = np.array([1.0, -1.932, 1.09, -0.1577])
+    b = np.array([0.0, 0.001269, 0.0004517, -0.0003498])
+    rng = np.random.default_rng(19)
+    u = 255.0 * np.sign(rng.standard_normal(3000))
+    y = scipy.signal.lfilter(b, a, u) + scipy.signal.lfilter([1.0], a, 0.001 * rng.standard_normal(3000))
+    m = arx(u, y, 3, 3, 1, 0.01)
+    assert m.integrator_like_poles.size == 1
+    assert abs(m.integrator_like_poles[0] - max(np.roots(a).real)) < 2e-3
+
+
+# --------------------------------------------------------------------------- detrend, split, logs
+
+
+def test_detrend_mean_and_linear_keep_trend():
+    u, y = _arx_data(20, n=1000)
+    k = np.arange(1000)
+    m = arx(u + 5.0, y + 100.0, 3, 3, 1, 0.01, detrend="mean")
+    assert m.trend.kind == "mean"
+    assert m.trend.y_offset == pytest.approx(np.mean(y) + 100.0)
+    assert m.trend.u_offset == pytest.approx(np.mean(u) + 5.0)
+    # a mean-free estimate equals the estimate on the mean-removed data
+    m0 = arx(u - u.mean(), y - y.mean(), 3, 3, 1, 0.01)
+    np.testing.assert_allclose(m.parameters, m0.parameters, rtol=1e-9)
+
+    y_lin = y + 2.0 + 0.01 * k
+    m2 = arx(u + 0.001 * k, y_lin, 3, 3, 1, 0.01, detrend="linear")
+    slope, offset = np.polyfit(k, y_lin, 1)
+    np.testing.assert_allclose(m2.trend.y_trend(1000), offset + slope * k, rtol=1e-12)
+    detrended = y_lin - m2.trend.y_trend(1000)
+    np.testing.assert_allclose(m2.trend.retrend_output(detrended), y_lin, rtol=1e-12)
+    # retrending a detrended simulation returns to the data's units
+    sim = m.trend.retrend_output(m.estimation.simulated)
+    assert fit_percent(y + 100.0, sim) == pytest.approx(m.estimation.fit_percent, rel=1e-9)
+
+
+def test_split_and_validation_pair_agree():
+    u, y = _arx_data(21, n=1000)
+    m = arx(u, y, 3, 3, 1, 0.01, split=0.7)
+    m2 = arx(u[:700], y[:700], 3, 3, 1, 0.01, validation=(u[700:], y[700:]))
+    np.testing.assert_array_equal(m.parameters, m2.parameters)
+    assert m.validation.fit_percent == m2.validation.fit_percent
+    assert m.fit_percent == m.validation.fit_percent != m.estimation.fit_percent
+
+
+def test_runlog_accepted(tmp_path):
+    from pneusid.logs import make_frame, read_log
+
+    rng = np.random.default_rng(22)
+    n = 600
+    u = np.rint(255 * np.sign(rng.standard_normal(n)))
+    a = np.array([1.0, -1.5, 0.56])
+    b = np.array([0.0, 0.002, 0.001])
+    y = 100 + scipy.signal.lfilter(b, a, u) + scipy.signal.lfilter([1.0], a, 0.01 * rng.standard_normal(n))
+    frame = make_frame(time_s=np.arange(n) * 0.01, u_pwm=u, valve_a_duty=np.where(u > 0, u, 0),
+                       valve_b_duty=np.where(u < 0, -u, 0), position_mm=y, p1_mpa=np.full(n, 0.3))
+    path = tmp_path / "run.csv"
+    frame.to_csv(path, index=False)
+    log = read_log(path)
+    m = arx(log, na=2, nb=2, nk=1, detrend="mean", validation=log)
+    m_arr = arx(u, y, 2, 2, 1, log.ts_s, detrend="mean")
+    np.testing.assert_allclose(m.parameters, m_arr.parameters, rtol=1e-9)
+    assert m.ts_s == pytest.approx(0.01)
+    with pytest.raises(TypeError, match="keyword"):
+        arx(log, 2, 2, 1)
+
+
+# --------------------------------------------------------------------------- order selection
+
+
+def test_grid_rows_equal_from_scratch_arx():
+    u, y = _arx_data(23, n=1200)
+    uv, yv = _arx_data(24, n=800)
+    tab = arxstruc(u, y, na=range(1, 5), nb=range(1, 4), nk=range(1, 4), validation=(uv, yv))
+    assert len(tab) == 4 * 3 * 3
+    for _, row in tab.iloc[[0, 7, 20, 35]].iterrows():
+        m = arx(u, y, int(row.na), int(row.nb), int(row.nk), 0.01, validation=(uv, yv), initial="data")
+        np.testing.assert_allclose(row.parameters, m.parameters, rtol=1e-9)
+        assert row.loss_estimation == pytest.approx(m.loss, rel=1e-9)
+        assert row.loss_validation == pytest.approx(m.validation.loss, rel=1e-9)
+        assert row.fit_percent == pytest.approx(m.validation.fit_percent, rel=1e-9)
+        assert row.prediction_fit_percent == pytest.approx(m.validation.prediction_fit_percent, rel=1e-9)
+
+
+def test_selstruc_finds_true_structure():
+    a = np.array([1.0, -1.2, 0.5])
+    b = np.array([0.0, 0.0, 1.0, 0.4])
+    u, y = _arx_data(25, a=a, b=b, n=3000, noise=0.2)
+    uv, yv = _arx_data(26, a=a, b=b, n=3000, noise=0.2)
+    tab = arxstruc(u, y, na=range(1, 5), nb=range(1, 5), nk=range(1, 4), validation=(uv, yv))
+    for rule in ("aic", "mdl"):
+        best = selstruc(tab, rule)
+        assert (best.na, best.nb, best.nk) == (2, 2, 2), rule
+    v = tab.loss_validation.to_numpy()
+    d, n = tab.n_parameters.to_numpy(), tab.n_validation.to_numpy()
+    assert selstruc(tab, "aic").criterion == pytest.approx(np.min(np.log(v * (1 + 2 * d / n))))
+    assert selstruc(tab, "fit").fit_percent == tab.fit_percent.max()
+
+
+# --------------------------------------------------------------------------- measured data
+
+
+def _dryer():
+    data = np.loadtxt(DRYER)
+    return data[:, 0], data[:, 1]
+
+
+def test_dryer_matches_sysidentpy_and_fits_well():
+    u, y = _dryer()
+    # MATLAB's dryer2 demo: remove the means, estimate on the first half,
+    # validate on the second.
+    ue, ye = u[:500] - u[:500].mean(), y[:500] - y[:500].mean()
+    m = arx(u[:500], y[:500], 2, 2, 3, 0.08, detrend="mean", validation=(u[500:], y[500:]))
+    _, theirs = _sysidentpy_fit(ue, ye, 2, 2, 3)
+    np.testing.assert_allclose(m.parameters, theirs, rtol=1e-8)
+    print(f"dryer ARX(2,2,3): validation free-run fit {m.validation.fit_percent:.2f} %, "
+          f"estimation {m.estimation.fit_percent:.2f} %, 1-step {m.validation.prediction_fit_percent:.2f} %")
+    assert m.stable
+    assert m.validation.fit_percent > 80.0
+    assert m.validation.prediction_fit_percent > 90.0
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def test_bad_input_errors_name_the_culprit():
+    u, y = _arx_data(27, n=200)
+    with pytest.raises(IdentificationError, match=r"len\(u\)=200, len\(y\)=199"):
+        arx(u, y[:-1], 2, 2, 1, 0.01)
+    with pytest.raises(IdentificationError, match="too few samples.*6 parameters"):
+        arx(u[:8], y[:8], 3, 3, 1, 0.01)
+    with pytest.raises(IdentificationError, match="too few samples"):
+        arx(u[:9], y[:9], 3, 3, 1, 0.01)  # 6 rows for 6 parameters: N <= d
+    for name, args in (("na", (2.5, 2, 1)), ("nb", (2, 0, 1)), ("nk", (2, 2, -1)), ("na", (-1, 2, 1)),
+                       ("nk", (2, 2, 0)), ("na", ("3", 2, 1))):
+        with pytest.raises(IdentificationError, match=rf"{name} must be an integer >= 1"):
+            arx(u, y, *args, 0.01)
+    y_nan = y.copy()
+    y_nan[17] = np.nan
+    with pytest.raises(IdentificationError, match="y has 1 non-finite.*sample 17"):
+        arx(u, y_nan, 2, 2, 1, 0.01)
+    u_inf = u.copy()
+    u_inf[3] = np.inf
+    with pytest.raises(IdentificationError, match="u has 1 non-finite.*sample 3"):
+        arx(u_inf, y, 2, 2, 1, 0.01)
+    with pytest.raises(IdentificationError, match="input u is constant"):
+        arx(np.full(200, 255.0), y, 2, 2, 1, 0.01)
+    with pytest.raises(IdentificationError, match="output y is constant"):
+        arx(u, np.zeros(200), 2, 2, 1, 0.01)
+    with pytest.raises(TypeError, match="ts"):
+        arx(u, y, 2, 2, 1)
+    with pytest.raises(IdentificationError, match="ts must be a positive"):
+        arx(u, y, 2, 2, 1, -0.01)
+    with pytest.raises(TypeError, match="u must be a 1-D array"):
+        arx("abc", y, 2, 2, 1, 0.01)
+    with pytest.raises(IdentificationError, match="detrend must be"):
+        arx(u, y, 2, 2, 1, 0.01, detrend="quadratic")
+    with pytest.raises(IdentificationError, match="split must be"):
+        arx(u, y, 2, 2, 1, 0.01, split=1.5)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        arx(u, y, 2, 2, 1, 0.01, detrnd="mean")
+    assert issubclass(IdentificationError, PneusidError)
+
+
+def test_not_persistently_exciting_input_is_rank_deficient():
+    # A square wave of period 2 (u = ±1 alternating) excites only one frequency:
+    # persistently exciting of order 2, so nb = 4 cannot be identified.
+    n = 400
+    u = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+    rng = np.random.default_rng(28)
+    y = scipy.signal.lfilter([0, 1.0], [1, -0.5], u) + 0.01 * rng.standard_normal(n)
+    with pytest.raises(IdentificationError, match="na=1, nb=4, nk=1 is rank-deficient.*persistently exciting"):
+        arx(u, y, 1, 4, 1, 0.01)
+    # and the order it does support works
+    assert isinstance(arx(u, y, 1, 1, 1, 0.01), ArxResult)
+
+
+def test_other_functions_check_their_input():
+    with pytest.raises(IdentificationError, match="initial must be one of"):
+        simulate([1, -0.5], [0, 1], np.ones(5), initial="guess")
+    with pytest.raises(TypeError, match="needs the measured output y"):
+        simulate([1, -0.5], [0, 1], np.ones(5), initial="data")
+    with pytest.raises(IdentificationError, match="k must be an integer >= 1"):
+        predict([1, -0.5], [0, 1], np.ones(5), np.ones(5), 0)
+    with pytest.raises(IdentificationError, match=r"len\(e\)=5, len\(u\)=4"):
+        resid(np.ones(5), np.ones(4))
+    with pytest.raises(IdentificationError, match="rule must be"):
+        selstruc(arxstruc(*_arx_data(0, n=300), na=[1], nb=[1], nk=[1]), "bic?")
+    with pytest.raises(IdentificationError, match="a must be a 1-D polynomial"):
+        simulate([2.0, 1.0], [0, 1], np.ones(3))
