@@ -1,0 +1,500 @@
+"""Closed-loop simulation: a controller against the linear model or the rig.
+
+Two paths:
+
+* :func:`closed_loop` runs one runtime controller (``pneusid.controllers``:
+  PI, PFC, PFC-O) against a plant with the ``Plant`` shape -- ``reset(...)``,
+  ``step(u_pwm) -> Measurement``, ``ts_s`` -- which both :class:`LinearPlant`
+  (the identified model, eq. 1/2) and :class:`pneusid.rig.Rig` (the
+  simulator) have, the same shape a real DAQ adapter has. It returns a
+  :class:`pneusid.logs.RunLog` in the raw-log format (closed-loop kind,
+  provenance "simulated"), so reading and plotting code serves simulated and
+  measured runs alike.
+* :func:`pfco_batch` runs many PFC-O designs at once on the linear model
+  (numpy over designs, one loop over samples), for the tuning grid.
+
+Timing convention (both paths): at sample k the plant's output y(k) is
+measured, the controller computes the saturated u(k) from y(k) and r(k), and
+u(k) is applied over [k Ts, (k+1) Ts) (zero-order hold). Row k of a log holds
+time k Ts, u(k), the valve duties of u(k), y(k), p1(k) and r(k).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pneusid.errors import PneusidError
+from pneusid.rig import Measurement
+
+__all__ = [
+    "LinearPlant",
+    "BatchRun",
+    "single_step",
+    "multi_step",
+    "closed_loop",
+    "pfco_batch",
+    "MULTI_STEP_LEVELS_MM",
+    "NOMINAL_P1_MPA",
+]
+
+#: Setpoint levels of :func:`multi_step` (mm). The paper's figs. 13 and 15 show
+#: an 18 s multi-step profile but the text gives no levels; these cover the
+#: middle of the 200 mm stroke, up and down, in six 3 s segments.
+MULTI_STEP_LEVELS_MM = (50.0, 100.0, 150.0, 100.0, 50.0, 100.0)
+
+#: Chamber-1 pressure written in the ``p1_mpa`` column of runs on the linear
+#: model, which has no pressure state: the 0.6 MPa at which chamber 2 is held
+#: (SPEC §1), a constant placeholder so the log stays valid. Not a prediction.
+NOMINAL_P1_MPA = 0.6
+
+
+# --------------------------------------------------------------------------- checks
+def _as_ts(ts_s) -> float:
+    ts = float(ts_s)
+    if not np.isfinite(ts) or ts <= 0:
+        raise PneusidError(f"ts_s must be a positive number of seconds; got {ts_s!r}")
+    return ts
+
+
+def _n_samples(duration_s, ts_s) -> int:
+    d = float(duration_s)
+    if not np.isfinite(d) or d <= 0:
+        raise PneusidError(f"duration_s must be positive; got {duration_s!r}")
+    n = int(round(d / ts_s))
+    if n < 2:
+        raise PneusidError(f"duration_s = {d} s at ts_s = {ts_s} s gives fewer than 2 samples")
+    return n
+
+
+def _as_setpoint(setpoint_mm) -> np.ndarray:
+    r = np.asarray(setpoint_mm, dtype=float)
+    if r.ndim != 1 or r.size < 2:
+        raise PneusidError(f"setpoint_mm must be a 1-D array of at least 2 samples; got shape {r.shape}")
+    if not np.all(np.isfinite(r)):
+        raise PneusidError("setpoint_mm must be finite; it contains NaN or inf")
+    return r
+
+
+def _as_u_limit(u_limit) -> float:
+    ul = float(u_limit)
+    if not ul > 0 or not np.isfinite(ul):
+        raise PneusidError(f"u_limit must be a positive finite number of PWM counts; got {u_limit!r}")
+    return ul
+
+
+# --------------------------------------------------------------------------- profiles
+def single_step(amplitude_mm: float = 100.0, *, duration_s: float = 5.0, ts_s: float = 0.01,
+                initial_mm: float = 0.0) -> np.ndarray:
+    """Setpoint of a single step at t = 0 (the paper's 5 s step responses).
+
+    Parameters
+    ----------
+    amplitude_mm : float
+        Step size (mm); the setpoint is ``initial_mm + amplitude_mm`` throughout.
+    duration_s : float, keyword-only
+        Length of the run (s); ``round(duration_s / ts_s)`` samples.
+    ts_s : float, keyword-only
+        Sample time (s).
+    initial_mm : float, keyword-only
+        Position before the step (mm).
+
+    Returns
+    -------
+    ndarray, shape (n_samples,)
+        Setpoint (mm) per sample.
+
+    Examples
+    --------
+    >>> r = single_step(100.0, duration_s=0.05)
+    >>> r
+    array([100., 100., 100., 100., 100.])
+    """
+    ts = _as_ts(ts_s)
+    return np.full(_n_samples(duration_s, ts), float(initial_mm) + float(amplitude_mm))
+
+
+def multi_step(levels_mm=MULTI_STEP_LEVELS_MM, *, duration_s: float = 18.0,
+               ts_s: float = 0.01) -> np.ndarray:
+    """Setpoint of a multi-step run: `levels_mm` held for equal times.
+
+    Parameters
+    ----------
+    levels_mm : sequence of float
+        Successive setpoints (mm); default :data:`MULTI_STEP_LEVELS_MM`.
+    duration_s : float, keyword-only
+        Length of the whole run (s), 18 s as the paper's figs. 13 and 15.
+    ts_s : float, keyword-only
+        Sample time (s).
+
+    Returns
+    -------
+    ndarray, shape (n_samples,)
+        Setpoint (mm) per sample; segment j covers samples
+        ``[j n / L, (j + 1) n / L)`` for L levels.
+
+    Raises
+    ------
+    PneusidError
+        No levels, or fewer than 2 samples per level.
+
+    Examples
+    --------
+    >>> multi_step([10.0, 20.0], duration_s=0.04)
+    array([10., 10., 20., 20.])
+    """
+    ts = _as_ts(ts_s)
+    levels = np.asarray(levels_mm, dtype=float)
+    if levels.ndim != 1 or levels.size == 0 or not np.all(np.isfinite(levels)):
+        raise PneusidError(f"levels_mm must be a non-empty sequence of finite numbers; got {levels_mm!r}")
+    n = _n_samples(duration_s, ts)
+    seg = (np.arange(n) * levels.size) // n
+    if n < 2 * levels.size:
+        raise PneusidError(f"{levels.size} levels need at least {2 * levels.size} samples; got {n}")
+    return levels[seg]
+
+
+# --------------------------------------------------------------------------- plants
+def _duties(u: float) -> tuple[int, int]:
+    # The appendix comparator on one command: u > 0 opens valve A (inlet) with
+    # duty u, u < 0 valve B (outlet) with duty -u, 0 keeps both shut; duties
+    # are 8-bit integers (rounded as pneusid.rig does).
+    d = int(round(abs(u)))
+    return (d, 0) if u > 0 else ((0, d) if u < 0 else (0, 0))
+
+
+class LinearPlant:
+    """The identified linear model as a plant: x(k+1) = A x + B u, y = y0 + C x.
+
+    It has the rig's ``Plant`` shape: :meth:`reset` returns the first
+    :class:`pneusid.rig.Measurement`, :meth:`step` applies a command for one
+    sample and returns the reading at its end. The model describes motion
+    about the operating point it was identified at; :meth:`reset` sets that point (``position_mm``) as an output offset
+    with the state at rest (x = 0). It has no load and no pressure: load_kg
+    must be 0 (use the rig for load cases) and ``p1_mpa`` reads the constant
+    :data:`NOMINAL_P1_MPA`.
+
+    Parameters
+    ----------
+    model : control.TransferFunction, control.StateSpace or ModelFile
+        Discrete SISO model, u in PWM counts, y in mm.
+    u_limit : float, keyword-only
+        Commands are saturated to ±u_limit before they act (the 8-bit PWM).
+
+    Examples
+    --------
+    >>> import control
+    >>> plant = LinearPlant(control.tf([0, 0.5], [1, -0.5], 0.01))
+    >>> plant.reset(position_mm=0.0).position_mm
+    0.0
+    >>> plant.step(10.0).position_mm, plant.step(0.0).position_mm
+    (5.0, 2.5)
+    """
+
+    def __init__(self, model, *, u_limit: float = 255.0):
+        from pneusid.pfc import realize
+
+        sys = realize(model, form=None)
+        self.A = np.asarray(sys.A, dtype=float)
+        self.B = np.asarray(sys.B, dtype=float).reshape(-1)
+        self.C = np.asarray(sys.C, dtype=float).reshape(-1)
+        self.ts_s = float(sys.dt)
+        self.u_limit = _as_u_limit(u_limit)
+        self.reset()
+
+    def reset(self, *, position_mm: float = 0.0, load_kg: float = 0.0,
+              orientation: str = "horizontal") -> Measurement:
+        """Put the model at rest at `position_mm`; returns the sample at t = 0."""
+        if float(load_kg) != 0.0:
+            raise PneusidError(
+                f"load_kg must be 0 for the linear model (it has no load dynamics); got {load_kg!r}; "
+                "use pneusid.rig.Rig for load cases"
+            )
+        if orientation not in ("horizontal", "vertical"):
+            raise PneusidError(f"orientation must be 'horizontal' or 'vertical'; got {orientation!r}")
+        self._x = np.zeros_like(self.B)
+        self._y0 = float(position_mm)
+        self._k = 0
+        return Measurement(self._y0, NOMINAL_P1_MPA, 0, 0, 0.0)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The model state x(k), shape (n,) (a copy)."""
+        return self._x.copy()
+
+    def step(self, u_pwm: float) -> Measurement:
+        """Apply `u_pwm` (saturated) over one sample; return the reading at its end.
+
+        The model is driven by the (saturated) command itself; the returned
+        duties are the comparator's 8-bit duties of it, as on the rig.
+        """
+        u = float(np.clip(u_pwm, -self.u_limit, self.u_limit))
+        a, b = _duties(u)
+        self._x = self.A @ self._x + self.B * u
+        self._k += 1
+        return Measurement(self._y0 + float(self.C @ self._x), NOMINAL_P1_MPA, a, b,
+                           round(self._k * self.ts_s, 9))
+
+
+# --------------------------------------------------------------------------- one loop
+_CONTROLLER_NAMES = {"PIController": "PI", "PFCController": "PFC", "PFCOController": "PFC-O"}
+
+
+def closed_loop(
+    controller,
+    plant,
+    setpoint_mm,
+    *,
+    initial_position_mm: float = 0.0,
+    load_kg: float = 0.0,
+    orientation: str = "horizontal",
+    run_id: str = "sim-closed-loop",
+    controller_name: str | None = None,
+    description: str = "",
+    seed: int = 0,
+):
+    """Run `controller` against `plant` over the setpoint profile.
+
+    Parameters
+    ----------
+    controller : PIController, PFCController or PFCOController
+        A runtime controller: ``reset()`` and ``step(y_mm, r_mm) -> u_pwm``.
+    plant : LinearPlant or pneusid.rig.Rig
+        ``reset(*, position_mm, load_kg, orientation)`` returning the first
+        measurement, ``step(u_pwm)`` returning the next, ``ts_s``.
+    setpoint_mm : array_like, shape (n_samples,)
+        Setpoint per sample (mm), e.g. :func:`single_step`, :func:`multi_step`.
+    initial_position_mm : float, keyword-only
+        Rod position at t = 0 (mm).
+    load_kg : float, keyword-only
+        Load on the rod (kg); 0 for the linear model.
+    orientation : {"horizontal", "vertical"}, keyword-only
+    run_id : str, keyword-only
+        Id of the run in the manifest; the log's file name is ``run_id + ".csv"``.
+    controller_name : str, optional
+        Manifest controller label; default from the class ("PI", "PFC", "PFC-O").
+    description : str, keyword-only
+        Free text for the manifest.
+    seed : int, keyword-only
+        Recorded in the provenance; the rig's own seed when the plant has one.
+
+    Returns
+    -------
+    pneusid.logs.RunLog
+        Columns ``time_s, u_pwm, valve_a_duty, valve_b_duty, position_mm,
+        p1_mpa, setpoint_mm``, then ``xhat_1..xhat_n`` when the controller has
+        a state estimate, and ``force_n`` when the plant computes one (rig,
+        eq. 17). Its ``entry`` is a closed-loop :class:`ManifestEntry` with
+        provenance "simulated"; ``path`` is the bare file name
+        (``entry.file``) -- nothing is written; save it with
+        ``pneusid.logs.write_log(directory / log.entry.file, log.data, log.entry)``.
+
+    Raises
+    ------
+    PneusidError
+        Bad setpoint, load on the linear model, or bad manifest fields.
+
+    Notes
+    -----
+    The loop over samples is inherent: each command depends on the
+    measurement it produced one sample earlier through a plant that may be
+    nonlinear (the rig), so it cannot be vectorised over time. For many
+    designs on the linear model use :func:`pfco_batch`.
+    """
+    from pathlib import Path
+
+    from pneusid import __version__
+    from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
+
+    r = _as_setpoint(setpoint_mm)
+    n = r.size
+    ts = _as_ts(plant.ts_s)
+    name = controller_name or _CONTROLLER_NAMES.get(type(controller).__name__, type(controller).__name__)
+
+    meas = plant.reset(position_mm=float(initial_position_mm), load_kg=float(load_kg),
+                       orientation=orientation)
+    controller.reset()
+    # State-feedback controllers (PFC, PFC-O) expose the state their next
+    # step uses: the observer's / internal model's estimate x̂(k).
+    has_xhat = hasattr(controller, "design") and hasattr(controller, "state")
+    has_force = callable(getattr(plant, "force_n", None))
+    cols = {k: np.empty(n) for k in ("u_pwm", "position_mm", "p1_mpa")}
+    duty_a = np.empty(n, dtype=int)
+    duty_b = np.empty(n, dtype=int)
+    xhat = None
+    for k in range(n):
+        cols["position_mm"][k] = meas.position_mm
+        cols["p1_mpa"][k] = meas.p1_mpa
+        if has_xhat:
+            est = np.asarray(controller.state, dtype=float).reshape(-1)
+            if xhat is None:
+                xhat = np.empty((n, est.size))
+            xhat[k] = est  # the estimate u(k) is computed from
+        u = float(controller.step(meas.position_mm, r[k]))
+        cols["u_pwm"][k] = u
+        meas = plant.step(u)
+        duty_a[k], duty_b[k] = meas.valve_a_duty, meas.valve_b_duty
+    extra = {}
+    if xhat is not None:
+        extra.update({f"xhat_{i + 1}": xhat[:, i] for i in range(xhat.shape[1])})
+    if has_force:
+        extra["force_n"] = np.asarray(plant.force_n(cols["p1_mpa"]), dtype=float)
+    frame = make_frame(
+        time_s=np.arange(n) * ts, u_pwm=cols["u_pwm"], valve_a_duty=duty_a,
+        valve_b_duty=duty_b, position_mm=cols["position_mm"], p1_mpa=cols["p1_mpa"],
+        setpoint_mm=r, extra=extra,
+    )
+    if isinstance(plant, LinearPlant):
+        provenance = Provenance("simulated", simulator_version=f"pneusid {__version__} linear model",
+                                seed=int(seed))
+    else:
+        from pneusid.rig import SIMULATOR_VERSION, parameters_hash
+
+        params = getattr(plant, "params", None)
+        provenance = Provenance(
+            "simulated", simulator_version=SIMULATOR_VERSION,
+            seed=int(getattr(plant, "seed", seed)),
+            parameters_hash=None if params is None else parameters_hash(params),
+        )
+    entry = ManifestEntry(
+        id=run_id, file=f"{run_id}.csv", kind="closed-loop", ts_s=ts, load_kg=float(load_kg),
+        orientation=orientation, controller=name, provenance=provenance,
+        description=description or f"{name} on {type(plant).__name__}, simulated",
+    )
+    return RunLog(data=frame, ts_s=ts, path=Path(entry.file), entry=entry)
+
+
+# --------------------------------------------------------------------------- batch
+@dataclass(frozen=True)
+class BatchRun:
+    """Many closed-loop runs on the linear model (one row per design).
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (n_samples,)
+    setpoint_mm : ndarray, shape (n_samples,)
+    position_mm : ndarray, shape (n_designs, n_samples)
+        Model output y(k) (mm).
+    u_pwm : ndarray, shape (n_designs, n_samples)
+        Saturated command u(k) (PWM counts).
+    """
+
+    time_s: np.ndarray
+    setpoint_mm: np.ndarray
+    position_mm: np.ndarray
+    u_pwm: np.ndarray
+
+
+def _as_batch(name, value, m, n) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1:
+        arr = np.broadcast_to(arr, (m, n)) if arr.size == n else arr
+    if arr.shape != (m, n) or not np.all(np.isfinite(arr)):
+        raise PneusidError(f"{name} must be finite with shape ({n},) or ({m}, {n}); got {np.shape(value)}")
+    return arr
+
+
+def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = 0.01,
+               u_limit: float = 255.0, x0=None, xhat0=None) -> BatchRun:
+    """Saturated PFC-O closed loops of many designs on one linear model at once.
+
+    Per design i and sample k (eqs. 2, 12, 13 with the input saturated and the
+    saturated value fed to the observer)::
+
+        y(k)    = C x(k)
+        u(k)    = sat(-K_i x̂(k) + beta_i r(k))
+        x̂(k+1) = A x̂(k) + B u(k) + Kob_i (y(k) - C x̂(k))
+        x(k+1)  = A x(k) + B u(k)
+
+    The plant and the observer use the same realisation (A, B, C). The states
+    of all designs are held as one array of shape (n_designs, 2 n): one Python
+    loop over samples (the saturation makes the loop nonlinear, so it cannot
+    be a filter), numpy over designs.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B, C : array_like, shape (n,)
+    K : array_like, shape (n_designs, n)
+        Feedback gains.
+    beta : array_like, shape (n_designs,)
+        Setpoint gains.
+    Kob : array_like, shape (n,) or (n_designs, n)
+        Observer gain(s).
+    setpoint_mm : array_like, shape (n_samples,)
+    ts_s : float, keyword-only
+        Sample time (s), for ``time_s``.
+    u_limit : float, keyword-only
+        Saturation ±u_limit (PWM counts).
+    x0, xhat0 : array_like, shape (n,) or (n_designs, n), optional
+        Initial plant state and observer state (default 0, at rest).
+
+    Returns
+    -------
+    BatchRun
+
+    Raises
+    ------
+    PneusidError
+        Shapes that do not match, non-finite gains.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> run = pfco_batch([[0.5]], [0.5], [1.0], [[0.6], [0.3]], [0.4, 0.2], [0.5],
+    ...                  np.ones(3), u_limit=10.0)
+    >>> run.position_mm
+    array([[0.   , 0.2  , 0.24 ],
+           [0.   , 0.1  , 0.135]])
+    """
+    A = np.asarray(A, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or not np.all(np.isfinite(A)):
+        raise PneusidError(f"A must be a finite square matrix; got shape {A.shape}")
+    n = A.shape[0]
+    B = np.asarray(B, dtype=float).reshape(-1)
+    C = np.asarray(C, dtype=float).reshape(-1)
+    if B.size != n or C.size != n:
+        raise PneusidError(f"B and C must hold {n} entries each; got {B.size} and {C.size}")
+    K = np.atleast_2d(np.asarray(K, dtype=float))
+    m = K.shape[0]
+    if K.shape != (m, n) or not np.all(np.isfinite(K)):
+        raise PneusidError(f"K must be finite with shape (n_designs, {n}); got {K.shape}")
+    beta = np.asarray(beta, dtype=float).reshape(-1)
+    if beta.shape != (m,) or not np.all(np.isfinite(beta)):
+        raise PneusidError(f"beta must be finite with shape ({m},); got {np.shape(beta)}")
+    Kob = _as_batch("Kob", Kob, m, n)
+    x0 = np.zeros((m, n)) if x0 is None else _as_batch("x0", x0, m, n)
+    xhat0 = np.zeros((m, n)) if xhat0 is None else _as_batch("xhat0", xhat0, m, n)
+    r = _as_setpoint(setpoint_mm)
+    ul = _as_u_limit(u_limit)
+    ts = _as_ts(ts_s)
+    N = r.size
+
+    # Augmented state z = [x, x̂]: z(k+1) = z(k) F_i^T + u(k) G, with
+    # F_i = [[A, 0], [Kob_i C, A - Kob_i C]], G = [B, B], and the unsaturated
+    # command v(k) = L_i · z(k) + beta_i r(k), L_i = [0, -K_i].
+    Z = np.hstack([x0, xhat0])
+    G = np.concatenate([B, B])
+    L = np.hstack([np.zeros((m, n)), -K])
+    Cz = np.concatenate([C, np.zeros(n)])
+    shared = bool(np.all(Kob == Kob[0]))
+    if shared:
+        FT = np.block([[A, np.zeros((n, n))], [np.outer(Kob[0], C), A - np.outer(Kob[0], C)]]).T.copy()
+    else:
+        F = np.zeros((m, 2 * n, 2 * n))
+        F[:, :n, :n] = A
+        F[:, n:, :n] = Kob[:, :, None] * C[None, None, :]
+        F[:, n:, n:] = A[None] - F[:, n:, :n]
+        FT = np.ascontiguousarray(np.swapaxes(F, 1, 2))
+    Y = np.empty((N, m))
+    U = np.empty((N, m))
+    for k in range(N):
+        np.dot(Z, Cz, out=Y[k])
+        u = U[k]
+        np.einsum("ij,ij->i", Z, L, out=u)
+        u += beta * r[k]
+        np.clip(u, -ul, ul, out=u)
+        Z = Z @ FT if shared else np.einsum("ij,ijl->il", Z, FT)
+        Z += u[:, None] * G
+    return BatchRun(time_s=np.arange(N) * ts, setpoint_mm=r, position_mm=Y.T.copy(), u_pwm=U.T.copy())
