@@ -1,0 +1,480 @@
+"""Gains JSON: export and import of a tuned PFC-O design for a real-time target.
+
+The file holds everything a target needs to run eqs. (12)-(13) of Osman et al.
+(2015) -- the realisation (A, B, C), K, beta, Kob, the saturation limits, the
+sample time and the sensor-fault rule -- plus what it came from: the ARX model
+(a, b, Ts, units), lambda, n1 (n2), the closed-loop and observer poles, and
+provenance (log files with their SHA-256, creation date, pneusid version).
+
+The format is published as a JSON Schema (``pneusid/schemas/gains.schema.json``)
+and validated with :mod:`jsonschema` on both write and read. Numbers are written
+with Python's shortest round-trip ``repr``, so a float64 read back is
+bit-for-bit the one written, and a controller rebuilt from the file produces
+exactly (==) the same commands as the original. Poles are written as
+[real, imaginary] pairs.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+
+from pneusid._files import atomic_write_text, sha256_of
+from pneusid.errors import GainsFormatError
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "Gains", "write_gains", "read_gains", "gains_schema"]
+
+FORMAT = "pneusid-gains"
+FORMAT_VERSION = 1
+
+# Relative tolerance for the stored poles to agree with the stored matrices.
+_POLE_RTOL = 1e-6
+
+
+@lru_cache(maxsize=1)
+def _schema_text() -> str:
+    return resources.files("pneusid").joinpath("schemas/gains.schema.json").read_text("utf-8")
+
+
+def gains_schema() -> dict:
+    """The published JSON Schema of the gains file (a fresh dict)."""
+    return json.loads(_schema_text())
+
+
+@lru_cache(maxsize=1)
+def _validator() -> jsonschema.Draft202012Validator:
+    schema = gains_schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    return jsonschema.Draft202012Validator(schema)
+
+
+def _validate(doc, where) -> None:
+    error = jsonschema.exceptions.best_match(_validator().iter_errors(doc))
+    if error is not None:
+        raise GainsFormatError(f"{where}: {error.json_path}: {error.message}")
+
+
+@dataclass(frozen=True, eq=False)
+class Gains:
+    """A gains file's content.
+
+    Attributes
+    ----------
+    format_version : int
+    ts_s : float
+        Sample time, seconds.
+    model_a, model_b : ndarray
+        ARX polynomials (a = [1, a1..], b = [0]*nk + [b..]), u in PWM counts, y in mm.
+    model_ts_s : float
+    units : dict
+        {"input": ..., "output": ...}.
+    model_source : {"model", "realisation"}
+        Whether (a, b) came from the identified model or from the realisation.
+    form : str or None
+        The realisation's name.
+    A : ndarray, shape (n, n); B, C : ndarray, shape (n,)
+    lam : float; n1 : int; n2 : int or None
+    K : ndarray, shape (n,); beta : float; h_n1 : float
+    closed_loop_poles : ndarray, shape (n,)
+    Kob : ndarray, shape (n,)
+    observer_poles, requested_observer_poles : ndarray, shape (n,)
+    observer_method : str
+    u_min_pwm, u_max_pwm : float
+        Saturation limits (symmetric).
+    max_speed_mm_s : float
+        The sensor-fault rule (see :mod:`pneusid.controllers`).
+    provenance : dict
+    path : Path or None
+        The file it was read from.
+    """
+
+    format_version: int
+    ts_s: float
+    model_a: np.ndarray
+    model_b: np.ndarray
+    model_ts_s: float
+    units: dict
+    model_source: str
+    form: str | None
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    lam: float
+    n1: int
+    n2: int | None
+    K: np.ndarray
+    beta: float
+    h_n1: float
+    closed_loop_poles: np.ndarray
+    Kob: np.ndarray
+    observer_poles: np.ndarray
+    requested_observer_poles: np.ndarray
+    observer_method: str
+    u_min_pwm: float
+    u_max_pwm: float
+    max_speed_mm_s: float
+    provenance: dict = field(default_factory=dict)
+    path: Path | None = None
+
+    @property
+    def u_limit(self) -> float:
+        """The symmetric saturation limit, PWM counts."""
+        return self.u_max_pwm
+
+    def design(self):
+        """The PFC design as a :class:`pneusid.pfc.PfcDesign`."""
+        from pneusid.pfc import PfcDesign
+
+        poles = self.closed_loop_poles
+        return PfcDesign(
+            A=self.A, B=self.B, C=self.C, lam=self.lam, n1=self.n1, n2=self.n2, K=self.K,
+            beta=self.beta, h_n1=self.h_n1, closed_loop_poles=poles,
+            dominant_pole=poles[int(np.argmax(np.abs(poles)))].item(), ts_s=self.ts_s,
+            form=self.form,
+        )
+
+    def observer(self):
+        """The observer as a :class:`pneusid.observer.ObserverDesign`."""
+        from pneusid.observer import ObserverDesign
+
+        return ObserverDesign(
+            Kob=self.Kob, poles=self.observer_poles,
+            requested_poles=self.requested_observer_poles, method=self.observer_method,
+        )
+
+    def controller(self):
+        """A fresh :class:`pneusid.controllers.PFCOController` running these gains."""
+        from pneusid.controllers import PFCOController
+
+        return PFCOController(
+            self.design(), self.observer(), u_limit=self.u_limit, max_speed_mm_s=self.max_speed_mm_s
+        )
+
+
+# ---------------------------------------------------------------------- write
+
+
+def _floats(a) -> list:
+    return [float(v) for v in np.asarray(a, dtype=float).reshape(-1)]
+
+
+def _pole_pairs(p) -> list:
+    return [[float(np.real(v)), float(np.imag(v))] for v in np.asarray(p).reshape(-1)]
+
+
+def _model_polynomials(model, design) -> tuple[list, list, float, dict, str]:
+    units = {"input": "PWM counts", "output": "mm"}
+    if model is None:
+        import control
+
+        tf = control.ss2tf(design.statespace())
+        source = "realisation"
+    elif hasattr(model, "a") and hasattr(model, "b") and hasattr(model, "ts_s"):
+        # pneusid.modelfile.ModelFile (duck-typed)
+        units = {
+            "input": str(getattr(model, "input_unit", units["input"])),
+            "output": str(getattr(model, "output_unit", units["output"])),
+        }
+        return _floats(model.a), _floats(model.b), float(model.ts_s), units, "model"
+    else:
+        tf = model  # control.TransferFunction
+        source = "model"
+    try:
+        num = np.atleast_1d(np.squeeze(tf.num[0][0])).astype(float)
+        den = np.atleast_1d(np.squeeze(tf.den[0][0])).astype(float)
+        dt = float(tf.dt)
+    except (AttributeError, TypeError, IndexError) as exc:
+        raise TypeError(
+            f"model must be a ModelFile, a control.TransferFunction or None; got {type(model).__name__}"
+        ) from exc
+    den = np.trim_zeros(den, "f")
+    # z-polynomials -> ARX polynomials in z^-1: divide by z^deg(den)
+    a = den / den[0]
+    b = np.concatenate([np.zeros(len(den) - len(num)), num]) / den[0]
+    return _floats(a), _floats(b), dt, units, source
+
+
+def _file_entry(item, what: str) -> dict:
+    if isinstance(item, Mapping):
+        return {"file": str(item.get("file", "")), "sha256": str(item.get("sha256", ""))}
+    if isinstance(item, (str, os.PathLike)):
+        p = Path(item)
+        if not p.is_file():
+            raise FileNotFoundError(f"provenance {what} {str(p)!r} does not exist")
+        return {"file": str(p), "sha256": sha256_of(p)}
+    raise TypeError(f"provenance {what} must be a path or a {{'file', 'sha256'}} mapping; got {item!r}")
+
+
+def _provenance(provenance, model) -> dict:
+    from pneusid import __version__
+
+    given = dict(provenance or {})
+    logs = given.pop("logs", None)
+    if logs is None:
+        model_prov = getattr(model, "provenance", None)
+        logs = model_prov.get("logs", []) if isinstance(model_prov, Mapping) else []
+    out = {"logs": [_file_entry(item, "log") for item in logs]}
+    if "model_file" in given:
+        mf = given.pop("model_file")
+        out["model_file"] = None if mf is None else _file_entry(mf, "model_file")
+    out.update(given)  # "source", "notes"; anything else the schema refuses
+    now = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0)
+    out["created"] = now.strftime("%Y-%m-%dT%H:%M:%SZ")
+    out["pneusid_version"] = __version__
+    return out
+
+
+def write_gains(
+    path,
+    design,
+    observer,
+    *,
+    model=None,
+    provenance: Mapping | None = None,
+    u_limit: float = 255.0,
+    max_speed_mm_s: float = 1000.0,
+    overwrite: bool = True,
+) -> Path:
+    """Write a PFC-O design to a gains JSON file (validated, atomic).
+
+    Parameters
+    ----------
+    path : path-like
+        Target file.
+    design : pneusid.pfc.PfcDesign
+    observer : pneusid.observer.ObserverDesign
+        Designed on the same (A, C).
+    model : ModelFile, control.TransferFunction or None, keyword-only
+        The identified model the design came from. None: the (a, b)
+        polynomials are computed from the realisation (marked
+        ``"source": "realisation"``).
+    provenance : mapping, keyword-only
+        Optional ``"logs"`` (paths, hashed here with SHA-256, or
+        ``{"file", "sha256"}`` mappings; default: the model's own provenance
+        logs), ``"model_file"`` (path or mapping), ``"source"`` and
+        ``"notes"`` (strings). The date (UTC) and pneusid version are added.
+    u_limit : float, keyword-only
+        Symmetric saturation limit, PWM counts.
+    max_speed_mm_s : float, keyword-only
+        Sensor-fault rule: fastest physically possible rod speed.
+    overwrite : bool, keyword-only
+        If False, refuse to replace an existing file (FileExistsError).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    GainsFormatError
+        The document would fail the schema (the message names the JSON path),
+        or holds a non-finite number, or the design and observer disagree in size.
+    FileNotFoundError
+        A provenance log does not exist.
+
+    Examples
+    --------
+    >>> import control, tempfile, pathlib
+    >>> from pneusid.pfc import design_pfc
+    >>> from pneusid.observer import design_observer
+    >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
+    >>> o = design_observer(d.A, d.C, [0.1])
+    >>> p = write_gains(pathlib.Path(tempfile.mkdtemp()) / "g.json", d, o)
+    >>> g = read_gains(p)
+    >>> g.beta == d.beta, g.n1, g.u_limit
+    (True, 1, 255.0)
+    """
+    n = np.asarray(design.A).shape[0]
+    if np.asarray(observer.Kob).size != n:
+        raise GainsFormatError(
+            f"{path}: observer gain has {np.asarray(observer.Kob).size} entries; the design has {n} states"
+        )
+    a, b, model_ts_s, units, source = _model_polynomials(model, design)
+    doc = {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "ts_s": float(design.ts_s),
+        "model": {"a": a, "b": b, "ts_s": model_ts_s, "units": units, "source": source},
+        "realisation": {
+            "form": design.form,
+            "A": [_floats(row) for row in np.asarray(design.A, dtype=float)],
+            "B": _floats(design.B),
+            "C": _floats(design.C),
+        },
+        "pfc": {
+            "lam": float(design.lam),
+            "n1": int(design.n1),
+            "n2": None if design.n2 is None else int(design.n2),
+            "K": _floats(design.K),
+            "beta": float(design.beta),
+            "h_n1": float(design.h_n1),
+            "closed_loop_poles": _pole_pairs(design.closed_loop_poles),
+        },
+        "observer": {
+            "Kob": _floats(observer.Kob),
+            "poles": _pole_pairs(observer.poles),
+            "requested_poles": _pole_pairs(observer.requested_poles),
+            "method": observer.method,
+        },
+        "saturation": {"u_min_pwm": -float(u_limit), "u_max_pwm": float(u_limit)},
+        "sensor_fault": {"max_speed_mm_s": float(max_speed_mm_s), "safe_command_pwm": 0},
+        "provenance": _provenance(provenance, model),
+    }
+    try:
+        text = json.dumps(doc, indent=2, allow_nan=False, ensure_ascii=False) + "\n"
+    except ValueError as exc:
+        raise GainsFormatError(f"{path}: a gain or pole is not finite ({exc})") from None
+    _validate(doc, path)
+    _check_consistency(doc, path)
+    return atomic_write_text(path, text, overwrite=overwrite)
+
+
+# ----------------------------------------------------------------------- read
+
+
+def _poles(pairs) -> np.ndarray:
+    p = np.array([complex(re, im) for re, im in pairs])
+    out = p.real.copy() if np.all(p.imag == 0) else p
+    out.setflags(write=False)
+    return out
+
+
+def _ro(a, dtype=float) -> np.ndarray:
+    a = np.array(a, dtype=dtype)
+    a.setflags(write=False)
+    return a
+
+
+def _check_consistency(doc: dict, where) -> None:
+    """Cross-field checks the schema cannot express: sizes, symmetric limits, poles."""
+    real = doc["realisation"]
+    A = np.array(real["A"], dtype=float) if all(len(r) == len(real["A"]) for r in real["A"]) else None
+    if A is None:
+        raise GainsFormatError(f"{where}: $.realisation.A: must be a square matrix")
+    n = A.shape[0]
+    for json_path, vec in (
+        ("$.realisation.B", real["B"]),
+        ("$.realisation.C", real["C"]),
+        ("$.pfc.K", doc["pfc"]["K"]),
+        ("$.pfc.closed_loop_poles", doc["pfc"]["closed_loop_poles"]),
+        ("$.observer.Kob", doc["observer"]["Kob"]),
+        ("$.observer.poles", doc["observer"]["poles"]),
+        ("$.observer.requested_poles", doc["observer"]["requested_poles"]),
+    ):
+        if len(vec) != n:
+            raise GainsFormatError(f"{where}: {json_path}: expected {n} entries (states); got {len(vec)}")
+    sat = doc["saturation"]
+    if sat["u_min_pwm"] != -sat["u_max_pwm"]:
+        raise GainsFormatError(
+            f"{where}: $.saturation: limits must be symmetric; got u_min_pwm={sat['u_min_pwm']}, "
+            f"u_max_pwm={sat['u_max_pwm']}"
+        )
+    n2 = doc["pfc"]["n2"]
+    if n2 is not None and n2 <= doc["pfc"]["n1"]:
+        raise GainsFormatError(f"{where}: $.pfc.n2: must exceed n1 = {doc['pfc']['n1']}; got {n2}")
+    B, C = np.array(real["B"]), np.array(real["C"])
+    for json_path, M, stored in (
+        ("$.pfc.closed_loop_poles", A - np.outer(B, doc["pfc"]["K"]), doc["pfc"]["closed_loop_poles"]),
+        ("$.observer.poles", A - np.outer(doc["observer"]["Kob"], C), doc["observer"]["poles"]),
+    ):
+        got = np.sort_complex(np.linalg.eigvals(M))
+        want = np.sort_complex(_poles(stored).astype(complex))
+        if not np.allclose(got, want, rtol=_POLE_RTOL, atol=_POLE_RTOL):
+            raise GainsFormatError(
+                f"{where}: {json_path}: stored poles {want.tolist()} disagree with the "
+                f"eigenvalues {got.tolist()} of the stored matrices"
+            )
+
+
+def _refuse_constant(name: str):
+    # json.loads accepts NaN/Infinity by default; a gain that is not a finite
+    # number must not reach a real-time target
+    raise _NonFiniteNumber(name)
+
+
+class _NonFiniteNumber(ValueError):
+    pass
+
+
+def read_gains(path) -> Gains:
+    """Read and validate a gains JSON file.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    Gains
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    GainsFormatError
+        Not JSON, a wrong format or version, fails the schema (the message
+        names the file and the JSON path), or its parts disagree (sizes, or
+        poles that are not the eigenvalues of the stored matrices).
+
+    Examples
+    --------
+    See :func:`write_gains`.
+    """
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"), parse_constant=_refuse_constant)
+    except json.JSONDecodeError as exc:
+        raise GainsFormatError(f"{p}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+    except _NonFiniteNumber as exc:
+        raise GainsFormatError(f"{p}: non-finite number {exc} is not allowed in a gains file") from None
+    except UnicodeDecodeError as exc:
+        raise GainsFormatError(f"{p}: not UTF-8 text ({exc.reason})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise GainsFormatError(f"{p}: $.format: expected {FORMAT!r}; got {got!r}")
+    if doc.get("version") != FORMAT_VERSION:
+        raise GainsFormatError(
+            f"{p}: $.version: unsupported gains format version {doc.get('version')!r} "
+            f"(this pneusid reads version {FORMAT_VERSION})"
+        )
+    _validate(doc, p)
+    _check_consistency(doc, p)
+    model, real, law, obs = doc["model"], doc["realisation"], doc["pfc"], doc["observer"]
+    return Gains(
+        format_version=doc["version"],
+        ts_s=float(doc["ts_s"]),
+        model_a=_ro(model["a"]),
+        model_b=_ro(model["b"]),
+        model_ts_s=float(model["ts_s"]),
+        units=dict(model["units"]),
+        model_source=model["source"],
+        form=real["form"],
+        A=_ro(real["A"]),
+        B=_ro(real["B"]),
+        C=_ro(real["C"]),
+        lam=float(law["lam"]),
+        n1=int(law["n1"]),
+        n2=None if law["n2"] is None else int(law["n2"]),
+        K=_ro(law["K"]),
+        beta=float(law["beta"]),
+        h_n1=float(law["h_n1"]),
+        closed_loop_poles=_poles(law["closed_loop_poles"]),
+        Kob=_ro(obs["Kob"]),
+        observer_poles=_poles(obs["poles"]),
+        requested_observer_poles=_poles(obs["requested_poles"]),
+        observer_method=obs["method"],
+        u_min_pwm=float(doc["saturation"]["u_min_pwm"]),
+        u_max_pwm=float(doc["saturation"]["u_max_pwm"]),
+        max_speed_mm_s=float(doc["sensor_fault"]["max_speed_mm_s"]),
+        provenance=dict(doc["provenance"]),
+        path=p,
+    )
