@@ -1,0 +1,334 @@
+"""Identified models on disk: the JSON file later stages (design, tuning) read.
+
+One JSON object per model, validated against ``schemas/model.schema.json`` on
+write and on read::
+
+    {"format": "pneusid-model", "version": 1,
+     "a": [1, a1, ..., a_na], "b": [0, ..., 0, b1, ..., b_nb], "ts_s": 0.01,
+     "units": {"input": "PWM counts", "output": "mm"},
+     "structure": {"na": 3, "nb": 3, "nk": 1},
+     "figures": {"fit_percent": ..., "loss": ..., ...},
+     "provenance": {"logs": [{"file": ..., "sha256": ...}], "created": ..., "pneusid_version": ...}}
+
+``a`` and ``b`` are polynomials in ``z^-1`` (MATLAB's ``arx`` layout, see
+:mod:`pneusid.identify`).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import control
+import jsonschema
+import numpy as np
+
+from pneusid._files import atomic_write_text, sha256_of
+from pneusid.errors import ModelFormatError
+
+__all__ = ["FORMAT", "VERSION", "ModelFile", "PAPER_EQ1", "read_model", "write_model", "model_to_dict"]
+
+FORMAT = "pneusid-model"
+VERSION = 1
+_DEFAULT_UNITS = {"input": "PWM counts", "output": "mm"}
+
+
+@dataclass(frozen=True, eq=False)
+class ModelFile:
+    """A model as stored in a model JSON file.
+
+    Attributes
+    ----------
+    a : ndarray, shape (na + 1,)
+        ``[1, a1, ..., a_na]`` (powers of z^-1).
+    b : ndarray, shape (nk + nb,)
+        ``[0]*nk + [b1, ..., b_nb]``.
+    ts_s : float
+        Sample time in seconds.
+    input_unit, output_unit : str
+        Units of u and y (the rig: "PWM counts", "mm").
+    na, nb, nk : int
+        The structure.
+    figures : dict
+        Validation figures (fit_percent, loss, fpe, aic, ...).
+    provenance : dict
+        Where the model came from (logs with SHA-256, creation time, version, or
+        a literature source).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    ts_s: float
+    input_unit: str = "PWM counts"
+    output_unit: str = "mm"
+    na: int = 0
+    nb: int = 0
+    nk: int = 0
+    figures: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+
+    def transfer_function(self) -> control.TransferFunction:
+        """``B(z^-1)/A(z^-1)`` as a python-control discrete transfer function.
+
+        Both polynomials are multiplied by ``z^n`` (n the larger degree), giving
+        coefficient lists in positive powers of z as python-control expects.
+
+        Examples
+        --------
+        >>> tf = PAPER_EQ1.transfer_function()
+        >>> tf.dt, np.round(np.sort(tf.poles().real), 4).tolist()
+        (0.01, [0.222, 0.7113, 0.9987])
+        """
+        n = max(self.a.size, self.b.size)
+        num = np.trim_zeros(np.concatenate([self.b, np.zeros(n - self.b.size)]), "f")
+        den = np.concatenate([self.a, np.zeros(n - self.a.size)])
+        return control.tf(num if num.size else [0.0], den, self.ts_s)
+
+
+def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[str, Any] | None = None) -> dict:
+    """The JSON object (a dict) of `model`, as :func:`write_model` writes it.
+
+    Parameters
+    ----------
+    model : pneusid.identify.ArxResult, ModelFile or mapping
+        A mapping needs ``a``, ``b``, ``ts_s`` and may carry ``units``,
+        ``structure``, ``figures``, ``provenance``.
+    logs : iterable of path-like or RunLog, keyword-only
+        Logs the model was estimated (then validated) from; each is recorded
+        with its SHA-256. A RunLog contributes its ``path``.
+    provenance : mapping, keyword-only
+        Extra provenance entries (strings / numbers).
+
+    Returns
+    -------
+    dict
+    """
+    from pneusid import __version__
+    from pneusid.identify import ArxResult
+
+    if isinstance(model, ArxResult):
+        fig = model.figures
+        data = {
+            "a": model.a, "b": model.b, "ts_s": model.ts_s, "units": dict(_DEFAULT_UNITS),
+            "structure": {"na": model.na, "nb": model.nb, "nk": model.nk},
+            "figures": {
+                "data": "validation" if model.validation is not None else "estimation",
+                "fit_percent": fig.fit_percent,
+                "prediction_fit_percent": fig.prediction_fit_percent,
+                "prediction_horizon": fig.prediction_horizon,
+                "loss": fig.criteria.loss, "fpe": fig.criteria.fpe, "aic": fig.criteria.aic,
+                "naic": fig.criteria.naic, "aicc": fig.criteria.aicc, "bic": fig.criteria.bic,
+                "n_samples": fig.n_samples,
+                "residual_whiteness_pass": fig.residual_test.auto_pass,
+                "residual_independence_pass": fig.residual_test.cross_pass,
+                "estimation_loss": model.estimation.criteria.loss,
+                "estimation_fpe": model.estimation.criteria.fpe,
+                "noise_variance": model.noise_variance,
+                "stable": model.stable,
+                "detrend": model.trend.kind,
+            },
+            "provenance": {},
+        }
+    elif isinstance(model, ModelFile):
+        data = {
+            "a": model.a, "b": model.b, "ts_s": model.ts_s,
+            "units": {"input": model.input_unit, "output": model.output_unit},
+            "structure": {"na": model.na, "nb": model.nb, "nk": model.nk},
+            "figures": dict(model.figures), "provenance": dict(model.provenance),
+        }
+    elif isinstance(model, Mapping):
+        missing = [k for k in ("a", "b", "ts_s") if k not in model]
+        if missing:
+            raise ModelFormatError(f"model fields: missing {missing}; need a, b and ts_s")
+        a = np.asarray(model["a"], dtype=float)
+        b = np.asarray(model["b"], dtype=float)
+        structure = model.get("structure") or _structure_of(a, b)
+        data = {
+            "a": a, "b": b, "ts_s": model["ts_s"],
+            "units": dict(model.get("units") or _DEFAULT_UNITS),
+            "structure": dict(structure),
+            "figures": dict(model.get("figures") or {}),
+            "provenance": dict(model.get("provenance") or {}),
+        }
+    else:
+        raise TypeError(
+            f"model must be an ArxResult, a ModelFile or a mapping of fields; got {type(model).__name__}"
+        )
+    prov = data["provenance"]
+    log_entries = list(prov.get("logs", []))
+    for i, item in enumerate(logs):
+        path = Path(getattr(item, "path", item))
+        role = "estimation" if i == 0 else "validation"
+        log_entries.append({"file": path.name, "sha256": sha256_of(path), "role": role})
+    if log_entries:
+        prov["logs"] = log_entries
+    prov.setdefault("created", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
+    prov.setdefault("pneusid_version", __version__)
+    prov.update(dict(provenance or {}))
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "a": [float(v) for v in np.asarray(data["a"], dtype=float)],
+        "b": [float(v) for v in np.asarray(data["b"], dtype=float)],
+        "ts_s": float(data["ts_s"]),
+        "units": data["units"],
+        "structure": {k: int(v) for k, v in data["structure"].items()},
+        "figures": {k: _json_scalar(v) for k, v in data["figures"].items()},
+        "provenance": prov,
+    }
+
+
+def write_model(path: str | os.PathLike, model: Any, *, logs: Iterable[Any] = (),
+                provenance: Mapping[str, Any] | None = None, overwrite: bool = True) -> Path:
+    """Validate `model` against the schema and write it atomically as JSON.
+
+    Parameters
+    ----------
+    path : path-like
+        The model file (``.json``).
+    model : pneusid.identify.ArxResult, ModelFile or mapping
+        See :func:`model_to_dict`.
+    logs : iterable of path-like or RunLog, keyword-only
+        Estimation (first) and validation logs, recorded with SHA-256.
+    provenance : mapping, keyword-only
+        Extra provenance entries.
+    overwrite : bool, keyword-only
+        If False, refuse to replace an existing file (FileExistsError).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    ModelFormatError
+        The fields fail the schema or are inconsistent (names the field).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "model.json"
+    >>> _ = write_model(p, PAPER_EQ1)
+    >>> read_model(p).b.tolist()
+    [0.0, 0.001269, 0.0004517, -0.0003498]
+    """
+    target = Path(path)
+    doc = model_to_dict(model, logs=logs, provenance=provenance)
+    _validate(doc, f"{target} (being written)")
+    return atomic_write_text(target, json.dumps(doc, indent=2) + "\n", overwrite=overwrite)
+
+
+def read_model(path: str | os.PathLike) -> ModelFile:
+    """Read and validate a model JSON file.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    ModelFile
+
+    Raises
+    ------
+    ModelFormatError
+        Missing file, not JSON, wrong ``format`` or ``version``, a schema
+        violation, or inconsistent structure; the message names the file and
+        the failing field.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ModelFormatError(f"{p}: model file not found")
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ModelFormatError(f"{p}: not a JSON model file ({exc})") from None
+    if not isinstance(doc, dict):
+        raise ModelFormatError(f"{p}: expected a JSON object; got {type(doc).__name__}")
+    if doc.get("format") != FORMAT:
+        raise ModelFormatError(f"{p}: field 'format' must be {FORMAT!r}; got {doc.get('format')!r}")
+    if doc.get("version") != VERSION:
+        raise ModelFormatError(
+            f"{p}: field 'version' must be {VERSION} (this pneusid reads version {VERSION}); "
+            f"got {doc.get('version')!r}"
+        )
+    _validate(doc, str(p))
+    s = doc["structure"]
+    return ModelFile(
+        a=np.asarray(doc["a"], dtype=float), b=np.asarray(doc["b"], dtype=float),
+        ts_s=float(doc["ts_s"]), input_unit=doc["units"]["input"],
+        output_unit=doc["units"]["output"], na=int(s["na"]), nb=int(s["nb"]), nk=int(s["nk"]),
+        figures=dict(doc["figures"]), provenance=dict(doc["provenance"]),
+    )
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _json_scalar(v: Any) -> Any:
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return v if math.isfinite(v) else None  # JSON has no inf/NaN
+    return v
+
+
+def _structure_of(a: np.ndarray, b: np.ndarray) -> dict:
+    nz = np.flatnonzero(b)
+    nk = int(nz[0]) if nz.size else 1
+    return {"na": a.size - 1, "nb": b.size - nk, "nk": nk}
+
+
+@lru_cache(maxsize=1)
+def _validator() -> jsonschema.Draft202012Validator:
+    text = resources.files("pneusid").joinpath("schemas/model.schema.json").read_text("utf-8")
+    return jsonschema.Draft202012Validator(json.loads(text))
+
+
+def _validate(doc: dict, label: str) -> None:
+    error = jsonschema.exceptions.best_match(_validator().iter_errors(doc))
+    if error is not None:
+        where = "/".join(str(x) for x in error.absolute_path) or "(top level)"
+        raise ModelFormatError(f"{label}: field {where!r}: {error.message}")
+    s = doc["structure"]
+    na, nb, nk = s["na"], s["nb"], s["nk"]
+    if len(doc["a"]) != na + 1:
+        raise ModelFormatError(
+            f"{label}: field 'a' has {len(doc['a'])} coefficients; structure na={na} needs {na + 1}"
+        )
+    if len(doc["b"]) != nk + nb:
+        raise ModelFormatError(
+            f"{label}: field 'b' has {len(doc['b'])} coefficients; structure nb={nb}, nk={nk} "
+            f"needs {nk + nb}"
+        )
+    if any(v != 0 for v in doc["b"][:nk]):
+        raise ModelFormatError(f"{label}: field 'b' must start with nk={nk} zeros; got {doc['b'][:nk]}")
+    if not all(math.isfinite(v) for v in doc["a"] + doc["b"]):
+        raise ModelFormatError(f"{label}: fields 'a'/'b' must be finite numbers")
+
+
+PAPER_EQ1 = ModelFile(
+    a=np.array([1.0, -1.932, 1.09, -0.1577]),
+    b=np.array([0.0, 0.001269, 0.0004517, -0.0003498]),
+    ts_s=0.01,
+    input_unit="PWM counts",
+    output_unit="mm",
+    na=3,
+    nb=3,
+    nk=1,
+    # what the paper reports (its data are not available to recompute them)
+    figures={"paper_fit_percent": 90.7, "paper_loss": 0.0123, "paper_fpe": 0.0125},
+    provenance={"source": "Osman et al. 2015, eq. (1)"},
+)
+"""The paper's identified model, eq. (1) (Osman et al. 2015), with the figures
+it reports (fit 90.7 %, loss 0.0123, FPE 0.0125)."""
