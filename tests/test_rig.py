@@ -1,0 +1,389 @@
+"""Tests of the simulated rig: parameters, physics sanity, sensors, interface."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pneusid.errors import RigParameterError
+from pneusid.rig import Measurement, Plant, Rig, RigParameters, parameters_hash
+from pneusid.rig.physics import (
+    ANR_DENSITY_KG_M3,
+    iso6358_flow_kg_s,
+    stribeck_friction_n,
+)
+from pneusid.rig.simulator import _duties, _pwm_segments
+
+
+def _drive(rig: Rig, u, n: int) -> list[Measurement]:
+    return [rig.step(u) for _ in range(n)]
+
+
+def _multi_step(n_repeat: int = 3) -> np.ndarray:
+    """A slow manoeuvre that stays off the stops: extend, hold, retract, hold."""
+    pattern = [255] * 60 + [0] * 30 + [-200] * 45 + [0] * 30 + [150] * 50 + [-255] * 30 + [0] * 30
+    return np.array(pattern * n_repeat, dtype=float)
+
+
+# --------------------------------------------------------------- parameters
+class TestParameters:
+    def test_defaults_valid_and_geometry(self):
+        p = RigParameters()
+        assert p.area1_m2 == pytest.approx(math.pi * 0.04**2 / 4)
+        assert p.area2_m2 == pytest.approx(math.pi * (0.04**2 - 0.016**2) / 4)
+
+    @pytest.mark.parametrize(
+        "field, value, match",
+        [
+            ("piston_mass_kg", -1.0, r"piston_mass_kg must be in \(0.0, 100.0\]; got -1.0"),
+            ("bore_mm", 0.0, r"bore_mm must be in \[1.0, 500.0\]; got 0.0"),
+            ("supply_pressure_mpa", -0.05, r"supply_pressure_mpa must be in \(0.0, 2.0\]"),
+            ("stroke_mm", math.nan, r"stroke_mm must be in .*; got nan"),
+            ("inlet_critical_ratio", 1.0, r"inlet_critical_ratio must be in \[0.0, 1.0\)"),
+            ("substeps", 0, r"substeps must be in \[1, 1000\]; got 0"),
+        ],
+    )
+    def test_out_of_range_names_field_range_value(self, field, value, match):
+        with pytest.raises(RigParameterError, match=match):
+            RigParameters(**{field: value})
+
+    def test_cross_field_checks(self):
+        with pytest.raises(RigParameterError, match=r"rod_mm must be smaller than bore_mm=40.0; got 40.0"):
+            RigParameters(rod_mm=40.0)
+        with pytest.raises(RigParameterError, match=r"static_friction_n must be >= coulomb_friction_n=8.0; got 5.0"):
+            RigParameters(static_friction_n=5.0)
+
+    def test_wrong_types(self):
+        with pytest.raises(TypeError, match=r"bore_mm must be a real number; got str '40'"):
+            RigParameters(bore_mm="40")
+        with pytest.raises(TypeError, match=r"substeps must be an int; got float 10.0"):
+            RigParameters(substeps=10.0)
+        with pytest.raises(TypeError, match="unexpected keyword"):
+            RigParameters(bore=40.0)
+
+    def test_frozen_and_hash(self):
+        p = RigParameters()
+        with pytest.raises(AttributeError):
+            p.bore_mm = 50.0  # type: ignore[misc]
+        assert parameters_hash(RigParameters(bore_mm=40)) == parameters_hash(p)
+        assert parameters_hash(RigParameters(bore_mm=40.5)) != parameters_hash(p)
+
+
+# -------------------------------------------------------- physics functions
+class TestPhysicsFunctions:
+    kw = dict(conductance_dm3_s_bar=0.3, critical_ratio=0.3)
+
+    def test_iso6358_choked_value(self):
+        # Sonic flow: q = C rho0 p_u (ISO 6358), with C in m^3/(s Pa).
+        q = iso6358_flow_kg_s(6e5, 1e5, **self.kw)
+        assert q == pytest.approx(0.3e-8 * ANR_DENSITY_KG_M3 * 6e5, rel=1e-12)
+
+    def test_iso6358_subsonic_ellipse_and_continuity(self):
+        b = 0.3
+        qc = iso6358_flow_kg_s(5e5, 0.0, **self.kw)
+        r = 0.7
+        q = iso6358_flow_kg_s(5e5, r * 5e5, **self.kw)
+        assert q == pytest.approx(qc * math.sqrt(1 - ((r - b) / (1 - b)) ** 2), rel=1e-12)
+        # Continuous at the laminar switch, zero at equal pressures, antisymmetric.
+        lo = iso6358_flow_kg_s(5e5, 0.995 * 5e5 * (1 - 1e-12), **self.kw)
+        hi = iso6358_flow_kg_s(5e5, 0.995 * 5e5 * (1 + 1e-12), **self.kw)
+        assert lo == pytest.approx(hi, rel=1e-6)
+        assert iso6358_flow_kg_s(5e5, 5e5, **self.kw) == 0.0
+        assert iso6358_flow_kg_s(4e5, 5e5, **self.kw) == -iso6358_flow_kg_s(5e5, 4e5, **self.kw)
+
+    def test_stribeck(self):
+        kw = dict(coulomb_n=8.0, static_n=14.0, stribeck_m_s=0.005, viscous_n_s_m=60.0)
+        assert stribeck_friction_n(1.0, **kw) == pytest.approx(8.0 + 60.0, rel=1e-9)
+        assert stribeck_friction_n(-0.005, **kw) == pytest.approx(-(8 + 6 * math.exp(-1) + 0.3))
+
+
+# ------------------------------------------------------------ physics sanity
+class TestSanity:
+    def test_both_valves_shut_rod_stays_put(self):
+        rig = Rig()
+        first = rig.reset(position_mm=80.0)
+        out = _drive(rig, 0, 500)
+        assert {m.position_mm for m in out} == {first.position_mm}
+        assert rig.state["velocity_mm_s"] == 0.0
+
+    def test_stiction_holds_below_breakaway_and_slips_above(self):
+        p = RigParameters()
+        a1 = p.area1_m2
+        balance_mpa = p.chamber2_pressure_mpa * p.area2_m2 / a1
+        below = balance_mpa + 0.8 * p.static_friction_n / a1 * 1e-6
+        above = balance_mpa + 1.5 * p.static_friction_n / a1 * 1e-6
+        rig = Rig(replace_params(leakage_kg_s_mpa=0.0))
+        rig.reset(position_mm=100.0, p1_mpa=below)
+        assert {m.position_mm for m in _drive(rig, 0, 200)} == {100.0}
+        rig.reset(position_mm=100.0, p1_mpa=above)
+        out = _drive(rig, 0, 200)
+        # Slips, moves on the trapped air spring, and sticks again.
+        assert out[-1].position_mm > 100.0
+        assert out[-1].position_mm == out[-50].position_mm
+        assert rig.state["velocity_mm_s"] == 0.0
+
+    @pytest.mark.parametrize("mode", ["averaged", "switching"])
+    def test_inlet_open_extends_to_stop_and_stays(self, mode):
+        rig = Rig(valve_mode=mode)
+        rig.reset(position_mm=0.0)
+        out = _drive(rig, 255, 300)
+        stroke = rig.params.stroke_mm
+        assert [m.position_mm for m in out[-100:]] == [stroke] * 100
+        assert rig.state["velocity_mm_s"] == 0.0
+        # And retracting to the other stop.
+        out = _drive(rig, -255, 300)
+        assert [m.position_mm for m in out[-100:]] == [0.0] * 100
+
+    @pytest.mark.parametrize("mode", ["averaged", "switching"])
+    @pytest.mark.parametrize("load_kg, orientation", [(0.0, "horizontal"), (10.0, "vertical")])
+    def test_p1_stays_between_atmosphere_and_supply(self, mode, load_kg, orientation):
+        rig = Rig(valve_mode=mode)
+        rig.reset(position_mm=0.0, load_kg=load_kg, orientation=orientation)
+        supply = rig.params.supply_pressure_mpa
+        pressures = []
+        for u in np.r_[_multi_step(2), np.full(200, 255.0), np.full(200, -255.0)]:
+            rig.step(float(u))
+            pressures.append(rig.state["p1_mpa"])
+        assert min(pressures) >= 0.0
+        if orientation == "horizontal":
+            assert max(pressures) <= supply
+        else:
+            # A 10 kg load falling onto the air cushion near x = 0 compresses
+            # the trapped air above supply for a few ms; the poppet of valve 1
+            # then lifts (back flow), which caps the overshoot at a few %.
+            assert max(pressures) <= 1.05 * supply
+            assert np.mean(np.array(pressures) > supply) < 0.02
+
+    def test_mass_conserved_with_valves_shut_and_no_leak(self):
+        # Trapped air (valves shut, no leak): p V^alpha is the polytropic
+        # invariant (Richer & Hurmuzlu eq. 12 with no flow), i.e. the gas mass
+        # m = p V / (R T) with T = T_s (p/p_0)^((alpha-1)/alpha) is constant.
+        params = replace_params(leakage_kg_s_mpa=0.0)
+        alpha = params.polytropic_volume
+        rig = Rig(params)
+        # Vertical 1 kg on too little air: the load sinks and compresses it
+        # (staying below supply, so valve 1's poppet does not lift).
+        rig.reset(position_mm=150.0, load_kg=1.0, orientation="vertical", p1_mpa=0.45)
+
+        def mass_index():
+            s = rig.state
+            return s["p1_abs_pa"] ** (1 / alpha) * s["chamber1_volume_m3"]
+
+        m0 = mass_index()
+        x0 = rig.state["position_mm"]
+        _drive(rig, 0, 200)
+        assert rig.state["position_mm"] < x0 - 5.0  # it really moved
+        assert rig.state["p1_mpa"] > 0.5
+        assert mass_index() == pytest.approx(m0, rel=1e-4)
+
+    def test_leak_decays_exponentially_at_the_stop(self):
+        # Rod held at x = 0, valves shut: dp/dt = -alpha_out R T k (p - p_atm) / V0,
+        # so the gauge pressure decays as exp(-t / tau) exactly.
+        from pneusid.rig.physics import GAS_CONSTANT_J_KG_K
+
+        p = RigParameters()
+        rig = Rig(p)
+        rig.reset(position_mm=0.0, p1_mpa=0.3)
+        _drive(rig, 0, 300)
+        tau = p.dead_volume_cm3 * 1e-6 / (
+            p.polytropic_outflow * GAS_CONSTANT_J_KG_K * p.supply_temperature_k
+            * p.leakage_kg_s_mpa * 1e-6
+        )
+        assert rig.state["position_mm"] == 0.0
+        assert rig.state["p1_mpa"] == pytest.approx(0.3 * math.exp(-3.0 / tau), rel=1e-5)
+        assert 10.0 < tau  # "small" leak: seconds at the dead volume, minutes mid-stroke
+
+    def test_vertical_10kg_slower_than_horizontal_10kg(self):
+        def time_to(orientation, target_mm=100.0):
+            rig = Rig()
+            rig.reset(position_mm=0.0, load_kg=10.0, orientation=orientation)
+            for k in range(1, 1001):
+                if rig.step(255).position_mm >= target_mm:
+                    return k * rig.ts_s
+            return math.inf
+
+        horizontal, vertical = time_to("horizontal"), time_to("vertical")
+        assert vertical > 2 * horizontal
+        assert vertical < 10.0  # it still lifts 10 kg (near capacity, slowly)
+
+    def test_averaged_and_switching_agree_on_slow_manoeuvres(self):
+        # Equal open/close lags make the valve's mean opening equal to the
+        # duty, so the two modes differ only by the pressure ripple inside a
+        # carrier period, about 1.5 % in speed. Stated tolerance: 3 mm (1.5 % of
+        # the stroke) over 10 s of moderate duties.
+        rng = np.random.default_rng(5)
+        levels = rng.choice([-200.0, -120.0, 0.0, 90.0, 160.0, 230.0], size=20)
+        u = np.repeat(levels, 50)
+        paths = {}
+        for mode in ("averaged", "switching"):
+            rig = Rig(valve_mode=mode)
+            rig.reset(position_mm=100.0)
+            paths[mode] = np.array([rig.step(float(v)).position_mm for v in u])
+        assert np.ptp(paths["averaged"]) > 20.0  # it did move
+        assert np.max(np.abs(paths["averaged"] - paths["switching"])) < 3.0
+
+
+def replace_params(**changes) -> RigParameters:
+    import dataclasses
+
+    return dataclasses.replace(RigParameters(), **changes)
+
+
+# --------------------------------------------------------------- sensors
+class TestSensors:
+    def test_position_quantised_to_encoder_pitch(self):
+        rig = Rig()
+        rig.reset(position_mm=0.0)
+        pos = np.array([rig.step(180).position_mm for _ in range(80)])
+        counts = pos / rig.params.position_resolution_mm
+        assert np.allclose(counts, np.round(counts), rtol=0, atol=1e-6)
+        assert len(np.unique(pos)) > 50
+
+    def test_pressure_noise_and_daq_resolution(self):
+        rig = Rig(replace_params(leakage_kg_s_mpa=0.0), seed=4)
+        rig.reset(position_mm=100.0)
+        true = rig.state["p1_mpa"]
+        read = np.array([rig.step(0).p1_mpa for _ in range(2000)])
+        lsb = rig.params.pressure_full_scale_mpa / 2**rig.params.daq_bits
+        assert np.array_equal(read / lsb, np.round(read / lsb))
+        assert {m.position_mm for m in [rig.step(0)]} == {100.0}
+        assert np.std(read) * 1e3 == pytest.approx(rig.params.pressure_noise_kpa, rel=0.1)
+        assert np.mean(read) == pytest.approx(true, abs=2e-3)
+
+    def test_seeded_noise(self):
+        def readings(seed):
+            rig = Rig(seed=seed)
+            rig.reset(position_mm=0.0)
+            return [rig.step(200) for _ in range(50)]
+
+        a, b, c = readings(1), readings(1), readings(2)
+        assert a == b
+        assert [m.p1_mpa for m in a] != [m.p1_mpa for m in c]
+        assert [m.position_mm for m in a] == [m.position_mm for m in c]
+
+
+# ------------------------------------------------------------- interface
+class TestInterface:
+    def test_plant_protocol(self):
+        assert isinstance(Rig(), Plant)
+
+    def test_measurement_fields_and_time(self):
+        rig = Rig()
+        m0 = rig.reset(position_mm=10.0)
+        assert (m0.time_s, m0.valve_a_duty, m0.valve_b_duty) == (0.0, 0, 0)
+        m = rig.step(-100.4)
+        assert (m.valve_a_duty, m.valve_b_duty, m.time_s) == (0, 100, 0.01)
+        for _ in range(99):
+            m = rig.step(np.float64(30.0))
+        assert m.time_s == 1.0 and m.valve_a_duty == 30
+
+    def test_force_eq17(self):
+        rig = Rig()
+        p = rig.params
+        assert rig.force_n(0.0) == pytest.approx(-p.chamber2_pressure_mpa * 1e6 * p.area2_m2)
+        f = rig.force_n(np.array([0.0, p.supply_pressure_mpa]))
+        assert f.shape == (2,)
+        assert f[1] == pytest.approx(p.usable_force_n)
+        # The paper's rig: about -600 N empty, about 120 N usable.
+        assert -700 < f[0] < -550 and 100 < f[1] < 140
+
+    @pytest.mark.parametrize(
+        "bad, err, match",
+        [
+            (math.nan, RigParameterError, r"u_pwm must be a finite PWM command in -255..255; got nan"),
+            (256.0, RigParameterError, r"got 256.0"),
+            (-255.5, RigParameterError, r"got -255.5"),
+            (math.inf, RigParameterError, r"got inf"),
+            ("100", TypeError, r"u_pwm must be a real number; got str '100'"),
+            (None, TypeError, r"got NoneType"),
+            (True, TypeError, r"got bool"),
+        ],
+    )
+    def test_step_refuses_bad_commands_and_counts_them(self, bad, err, match):
+        rig = Rig()
+        rig.reset(position_mm=50.0)
+        rig.step(100)
+        before = rig.state
+        with pytest.raises(err, match=match):
+            rig.step(bad)
+        assert rig.rejected_commands == 1
+        assert rig.state == before
+        assert rig.step(0).time_s == 0.02  # the refused command used no sample
+
+    def test_step_before_reset(self):
+        with pytest.raises(RigParameterError, match="before Rig.reset"):
+            Rig().step(0)
+
+    @pytest.mark.parametrize(
+        "kwargs, err, match",
+        [
+            (dict(position_mm=-0.5), RigParameterError, r"position_mm must be within the stroke \[0, 200.0\] mm; got -0.5"),
+            (dict(position_mm=200.01), RigParameterError, r"got 200.01"),
+            (dict(position_mm=math.nan), RigParameterError, r"position_mm must be finite"),
+            (dict(load_kg=-1.0), RigParameterError, r"load_kg must be >= 0 kg; got -1.0"),
+            (dict(orientation="upside-down"), RigParameterError, r"orientation must be one of"),
+            (dict(p1_mpa=0.7), RigParameterError, r"p1_mpa must be within \[0, 0.6\] MPa"),
+            (dict(position_mm="5"), TypeError, r"position_mm must be a real number"),
+        ],
+    )
+    def test_reset_bad_input(self, kwargs, err, match):
+        with pytest.raises(err, match=match):
+            Rig().reset(**kwargs)
+
+    def test_constructor_bad_input(self):
+        with pytest.raises(RigParameterError, match=r"valve_mode must be one of \('averaged', 'switching'\); got 'pwm'"):
+            Rig(valve_mode="pwm")
+        with pytest.raises(TypeError, match="params must be a RigParameters"):
+            Rig({"bore_mm": 40})
+        with pytest.raises(TypeError, match="seed must be a non-negative int"):
+            Rig(seed=-1)
+        with pytest.raises(TypeError):
+            Rig(RigParameters(), "switching")  # options are keyword-only
+
+    def test_reset_defaults_empty_at_zero_balanced_elsewhere(self):
+        rig = Rig()
+        m = rig.reset(position_mm=0.0)
+        assert rig.state["p1_mpa"] == 0.0
+        assert rig.force_n(m.p1_mpa) < -550
+        rig.reset(position_mm=50.0, load_kg=5.0, orientation="vertical")
+        p = rig.params
+        f = rig.force_n(rig.state["p1_mpa"]) - (p.piston_mass_kg + 5.0) * p.gravity_m_s2
+        assert f == pytest.approx(0.0, abs=1e-6)
+
+
+# ----------------------------------------------------------- PWM helpers
+def test_pwm_segments_cover_the_sample():
+    for t0, frac in [(0.0, 0.5), (0.07, 0.2), (1.23, 1 / 255), (0.5, 254 / 255)]:
+        segs = list(_pwm_segments(t0, 0.01, 0.01, frac))
+        assert segs[0][0] == pytest.approx(t0) and segs[-1][1] == pytest.approx(t0 + 0.01)
+        on = sum(e - s for s, e, o in segs if o)
+        assert on == pytest.approx(frac * 0.01, abs=1e-12)
+    # A 250 Hz carrier: 2.5 periods per 10 ms sample, on for 30 % of each.
+    segs = list(_pwm_segments(0.0, 0.01, 0.004, 0.3))
+    assert [o for *_, o in segs] == [True, False, True, False, True, False]
+    assert sum(e - s for s, e, o in segs if o) == pytest.approx(3 * 0.0012)
+
+
+def test_scalar_duties_match_the_appendix_comparator():
+    excitation = pytest.importorskip("pneusid.excitation")
+    u = np.r_[np.arange(-255, 256), np.linspace(-255, 255, 2001)]
+    a, b = excitation.comparator(u)
+    mine = np.array([_duties(float(v)) for v in u])
+    assert np.array_equal(mine[:, 0], np.asarray(a)) and np.array_equal(mine[:, 1], np.asarray(b))
+
+
+def test_switching_mode_really_switches():
+    # At a 50 % duty the switching valve opening swings between nearly shut
+    # and nearly open inside each sample (2 ms lag, 10 ms period).
+    rig = Rig(valve_mode="switching")
+    rig.reset(position_mm=50.0)
+    rig.step(127.5)
+    opening_end = rig.state["valve_a_opening"]
+    assert opening_end < 0.2
+    rig_avg = Rig(valve_mode="averaged")
+    rig_avg.reset(position_mm=50.0)
+    for _ in range(5):
+        rig_avg.step(127.5)
+    assert rig_avg.state["valve_a_opening"] == pytest.approx(128 / 255, rel=1e-3)
