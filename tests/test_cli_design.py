@@ -1,0 +1,88 @@
+"""Tests of ``pneusid design`` through pneusid.cli.main."""
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from pneusid.cli import main
+from pneusid.gains import read_gains
+from pneusid.modelfile import PAPER_EQ1, write_model
+from pneusid.observer import design_observer
+from pneusid.pfc import design_pfc
+
+
+@pytest.fixture
+def model_json(tmp_path):
+    return write_model(tmp_path / "model.json", PAPER_EQ1)
+
+
+def test_design_writes_gains_and_prints_them(tmp_path, model_json, capsys):
+    out = tmp_path / "gains.json"
+    rc = main(["design", "--model", str(model_json), "--lam", "0.95", "--n1", "2", "-o", str(out)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    assert f"beta = {d.beta:.6g}" in text
+    assert f"K = [{', '.join(f'{v:.6g}' for v in d.K)}]" in text
+    assert "observer poles eig(A - Kob C) = 0.05, 0.04, 0.001" in text
+    g = read_gains(out)
+    assert np.array_equal(g.K, d.K) and g.beta == d.beta
+    assert g.provenance["model_file"]["file"] == str(model_json)
+    np.testing.assert_allclose(np.sort(g.observer_poles), [0.001, 0.04, 0.05], atol=1e-9)
+
+
+def test_design_json_output(model_json, capsys):
+    rc = main(["design", "--model", str(model_json), "--lam", "0.8", "--n1", "3", "--n2", "6",
+               "--observer-poles", "0.2", "0.1", "0.05", "--form", "reachable", "--json"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    d = design_pfc(PAPER_EQ1, lam=0.8, n1=3, n2=6, form="reachable")
+    o = design_observer(d.A, d.C, [0.2, 0.1, 0.05])
+    assert doc["K"] == d.K.tolist() and doc["beta"] == d.beta and doc["n2"] == 6
+    assert doc["Kob"] == o.Kob.tolist() and doc["gains_file"] is None
+    np.testing.assert_allclose([p[0] for p in doc["closed_loop_poles"]], d.closed_loop_poles)
+
+
+@pytest.mark.parametrize(
+    "extra, match",
+    [
+        (["--lam", "1.5", "--n1", "2"], r"lam must lie in the open interval \(0, 1\)"),
+        (["--lam", "0.9", "--n1", "0"], "n1 must be >= 1"),
+        (["--lam", "0.9", "--n1", "2", "--observer-poles", "0.1", "1.1", "0.2"], "inside the unit circle"),
+        (["--lam", "0.9", "--n1", "2", "--observer-poles", "0.1", "0.2"], "poles must hold 3 values"),
+    ],
+)
+def test_design_bad_parameters_exit_2(model_json, capsys, extra, match):
+    rc = main(["design", "--model", str(model_json), *extra])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pneusid design: error:")
+    assert re.search(match, err), err
+
+
+@pytest.mark.parametrize(
+    "mutation, match",
+    [
+        (lambda d: d.update(version=99), "version"),
+        (lambda d: d.update(format="pneusid-gains"), "format"),
+        (lambda d: d.pop("a"), "'a'"),
+    ],
+)
+def test_design_bad_model_json(tmp_path, model_json, capsys, mutation, match):
+    doc = json.loads(model_json.read_text())
+    mutation(doc)
+    bad = tmp_path / "bad_model.json"
+    bad.write_text(json.dumps(doc))
+    rc = main(["design", "--model", str(bad), "--lam", "0.9", "--n1", "2", "-o", str(tmp_path / "g.json")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "bad_model.json" in err and match in err
+    assert not (tmp_path / "g.json").exists()
+
+
+def test_design_missing_model(tmp_path, capsys):
+    rc = main(["design", "--model", str(tmp_path / "nope.json"), "--lam", "0.9", "--n1", "2"])
+    assert rc == 2
+    assert "nope.json" in capsys.readouterr().err
