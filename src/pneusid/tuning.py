@@ -1,0 +1,531 @@
+"""Tuning PFC-O: the paper's λ/n1 grid, selection rules, and a global optimiser.
+
+Section 4.1 of Osman et al. (2015): choose λ; for n1 = 1, 2, ... find the law;
+keep the n1 whose closed-loop dynamics are closest to the chosen λ; simulate;
+otherwise re-choose λ, searched in 0.05 increments (the paper's alternative to
+a PSO global search).
+
+Every design of the grid is evaluated by simulating the *saturated* closed
+loop -- PFC-O with its observer, the command clipped to ±u_limit and the
+clipped value fed to the observer -- on the linear model, all designs in one
+batch (:func:`pneusid.simulate.pfco_batch`), and measured with
+:func:`pneusid.metrics.batch_step_metrics`.
+
+"Closest to the chosen λ" is read as: the dominant closed-loop pole (largest
+modulus) of eig(A − B K) nearest λ, ``|p_dom − λ|`` (a first-order reference
+trajectory w(k+i) = r − (r − y) λ^i, eq. 7, is the dynamics of a pole at λ).
+The grid gives it per row against the row's own λ (``dist_to_lam``: the
+paper's loop "choose λ, search n1" run for every λ of the grid) and against
+the one chosen λ (``dist_to_chosen_lam``).
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+import scipy.optimize
+
+from pneusid.errors import DesignError
+from pneusid.metrics import StepMetrics, batch_step_metrics
+from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
+from pneusid.pfc import prediction_matrices, realize
+from pneusid.simulate import pfco_batch
+
+__all__ = [
+    "DEFAULT_LAM_VALUES",
+    "RULES",
+    "OBJECTIVES",
+    "tune_grid",
+    "evaluate",
+    "select",
+    "objective_values",
+    "optimise",
+    "OptimiseResult",
+]
+
+#: The paper's λ grid: 0.05 to 0.95 in 0.05 increments (section 4.1).
+DEFAULT_LAM_VALUES = np.round(np.arange(0.05, 0.951, 0.05), 2)
+#: Named selection rules of :func:`select`.
+RULES = ("paper", "min_iae_no_overshoot")
+#: Named objectives of :func:`optimise` and :func:`objective_values`.
+OBJECTIVES = ("iae", "iae_no_overshoot")
+
+# Objective penalties: mm·s per percent of overshoot, and for an unstable loop.
+_OVERSHOOT_PENALTY = 1000.0
+_UNSTABLE_PENALTY = 1e9
+# Overshoot below this (percent) counts as none (round-off of a monotone response).
+_OVERSHOOT_TOL = 1e-6
+# |H_n1| below this fraction of max |H| means no control authority (as pfc.design_pfc).
+_AUTHORITY_RTOL = 1e-8
+
+
+# --------------------------------------------------------------------------- checks
+def _check_lam_values(lam_values) -> np.ndarray:
+    lam = np.asarray(lam_values, dtype=float).reshape(-1)
+    if lam.size == 0 or not np.all((lam > 0) & (lam < 1)):
+        raise DesignError(f"lam_values must lie in the open interval (0, 1) (eq. 7); got {lam_values!r}")
+    return lam
+
+
+def _check_int(value, name, *, minimum=1) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or float(value) != int(value):
+        raise DesignError(f"{name} must be an integer; got {value!r}")
+    if int(value) < minimum:
+        raise DesignError(f"{name} must be >= {minimum}; got {value!r}")
+    return int(value)
+
+
+def _check_positive(value, name) -> float:
+    v = float(value)
+    if not np.isfinite(v) or v <= 0:
+        raise DesignError(f"{name} must be a positive finite number; got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class _Setup:
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    Kob: np.ndarray
+    ts_s: float
+    n_samples: int
+
+
+def _setup(model, observer_poles, duration_s, form) -> _Setup:
+    sys = realize(model, form=form)
+    A = np.asarray(sys.A, dtype=float)
+    B = np.asarray(sys.B, dtype=float).reshape(-1)
+    C = np.asarray(sys.C, dtype=float).reshape(-1)
+    ts = float(sys.dt)
+    n_samples = int(round(_check_positive(duration_s, "duration_s") / ts))
+    if n_samples < 2:
+        raise DesignError(f"duration_s = {duration_s} s is shorter than 2 samples of {ts} s")
+    Kob = np.asarray(design_observer(A, C, observer_poles).Kob, dtype=float)
+    return _Setup(A, B, C, Kob, ts, n_samples)
+
+
+# --------------------------------------------------------------------------- core
+def _gains(s: _Setup, lam: np.ndarray, n1: np.ndarray):
+    """K (m, n), beta (m,), H_n1 (m,) for designs (lam[i], n1[i]), vectorised.
+
+    K = (C A^n1 − λ^n1 C) / H_n1, β = (1 − λ^n1) / H_n1 (SPEC §3, from eqs. 6–9).
+    """
+    P, H = prediction_matrices(s.A, s.B, s.C, int(n1.max()))
+    lp = lam ** n1
+    h = H[n1 - 1]
+    authority = np.abs(h) > _AUTHORITY_RTOL * np.abs(H).max()
+    h_safe = np.where(authority, h, 1.0)
+    K = (P[n1 - 1] - lp[:, None] * s.C[None, :]) / h_safe[:, None]
+    beta = (1.0 - lp) / h_safe
+    return K, beta, h, authority
+
+
+def _poles(s: _Setup, K: np.ndarray) -> np.ndarray:
+    """eig(A − B K) per design (eq. 16), sorted by decreasing modulus."""
+    p = np.linalg.eigvals(s.A[None] - s.B[None, :, None] * K[:, None, :])
+    order = np.lexsort((np.imag(p), -np.abs(p)), axis=-1)
+    return np.take_along_axis(p, order, axis=1)
+
+
+def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, metric_options) -> pd.DataFrame:
+    lam = np.asarray(lam, dtype=float)
+    n1 = np.asarray(n1, dtype=int)
+    K, beta, h, authority = _gains(s, lam, n1)
+    poles = np.where(authority[:, None], _poles(s, K), np.nan)  # no law without authority
+    dominant = poles[:, 0]
+    n = s.A.shape[0]
+    r = np.full(s.n_samples, float(step_mm))
+    metrics = {f: np.full(lam.size, np.nan) for f in StepMetrics.__dataclass_fields__}
+    if authority.any():
+        run = pfco_batch(s.A, s.B, s.C, K[authority], beta[authority], s.Kob, r,
+                         ts_s=s.ts_s, u_limit=u_limit)
+        m = batch_step_metrics(run.time_s, run.position_mm, r_final=float(step_mm),
+                               u=run.u_pwm, **(metric_options or {}))
+        for f, v in m.as_dict().items():
+            metrics[f][authority] = v
+    cols = {"lam": lam, "n1": n1}
+    cols.update({f"K_{i + 1}": np.where(authority, K[:, i], np.nan) for i in range(n)})
+    cols["beta"] = np.where(authority, beta, np.nan)
+    cols["h_n1"] = h
+    cols.update({f"pole_{i + 1}": poles[:, i] for i in range(n)})
+    cols["dominant_pole"] = dominant
+    cols["dominant_abs"] = np.abs(dominant)
+    cols["dist_to_lam"] = np.abs(dominant - lam)
+    cols["dist_to_chosen_lam"] = np.abs(dominant - chosen_lam)
+    cols["stable"] = authority & (np.abs(poles).max(axis=1) < 1.0)
+    cols["authority"] = authority
+    cols.update(metrics)
+    df = pd.DataFrame(cols)
+    df.attrs.update({"chosen_lam": float(chosen_lam), "step_mm": float(step_mm),
+                     "u_limit": float(u_limit), "duration_s": s.n_samples * s.ts_s,
+                     "ts_s": s.ts_s, "observer_Kob": s.Kob.tolist()})
+    return df
+
+
+# --------------------------------------------------------------------------- API
+def evaluate(
+    model,
+    lam,
+    n1,
+    *,
+    chosen_lam: float = 0.95,
+    observer_poles=PAPER_OBSERVER_POLES,
+    step_mm: float = 100.0,
+    duration_s: float = 18.0,
+    u_limit: float = 255.0,
+    form: str | None = "observable",
+    metric_options: dict | None = None,
+) -> pd.DataFrame:
+    """Evaluate arbitrary PFC-O designs ``(lam[i], n1[i])`` in one batch.
+
+    Parameters and columns as :func:`tune_grid`, for a list of designs
+    instead of a grid.
+
+    Parameters
+    ----------
+    model : control.TransferFunction, control.StateSpace or ModelFile
+    lam : array_like, shape (m,)
+        λ of each design, in (0, 1).
+    n1 : array_like of int, shape (m,)
+        Coincidence point of each design, >= 1.
+    chosen_lam, observer_poles, step_mm, duration_s, u_limit, form, metric_options
+        See :func:`tune_grid`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per design.
+
+    Examples
+    --------
+    >>> import control
+    >>> G = control.tf([0, 0.5], [1, -0.5], 0.01)
+    >>> df = evaluate(G, [0.8], [1], observer_poles=[0.1], step_mm=1.0, duration_s=1.0)
+    >>> round(float(df.loc[0, "dominant_pole"].real), 6), bool(df.loc[0, "stable"])
+    (0.8, True)
+    """
+    lam = _check_lam_values(lam)
+    n1 = np.asarray(n1).reshape(-1)
+    if n1.shape != lam.shape:
+        raise DesignError(f"lam and n1 must have the same length; got {lam.size} and {n1.size}")
+    n1 = np.array([_check_int(v, "n1") for v in n1], dtype=int)
+    s = _setup(model, observer_poles, duration_s, form)
+    return _evaluate(s, lam, n1, chosen_lam=float(chosen_lam), step_mm=float(step_mm),
+                     u_limit=_check_positive(u_limit, "u_limit"), metric_options=metric_options)
+
+
+def tune_grid(
+    model,
+    *,
+    lam_values=DEFAULT_LAM_VALUES,
+    n1_max: int = 30,
+    chosen_lam: float = 0.95,
+    observer_poles=PAPER_OBSERVER_POLES,
+    step_mm: float = 100.0,
+    duration_s: float = 18.0,
+    u_limit: float = 255.0,
+    form: str | None = "observable",
+    metric_options: dict | None = None,
+) -> pd.DataFrame:
+    """The paper's λ/n1 grid (section 4.1), every design simulated saturated.
+
+    Parameters
+    ----------
+    model : control.TransferFunction, control.StateSpace or ModelFile
+        The identified model (u in PWM counts, y in mm).
+    lam_values : array_like, keyword-only
+        λ values; default 0.05, 0.10, ..., 0.95.
+    n1_max : int, keyword-only
+        Coincidence points n1 = 1..n1_max.
+    chosen_lam : float, keyword-only
+        The λ of the paper's selection rule (0.95 in the paper).
+    observer_poles : sequence of float, keyword-only
+        eig(A − Kob C); default the paper's 0.05, 0.04, 0.001.
+    step_mm : float, keyword-only
+        Step size of the evaluation (mm), from rest at 0.
+    duration_s : float, keyword-only
+        Simulated time (s); 18 s = 1800 samples at Ts = 0.01 s.
+    u_limit : float, keyword-only
+        Saturation ±u_limit (PWM counts).
+    form : str or None, keyword-only
+        Realisation (:func:`pneusid.pfc.realize`); poles and responses do not
+        depend on it, K does.
+    metric_options : dict, optional
+        Keyword options of :func:`pneusid.metrics.batch_step_metrics`
+        (rise_limits, settling_threshold, method, integration, ss_window).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (λ, n1), λ-major: ``lam, n1, K_1..K_n, beta, h_n1,
+        pole_1..pole_n`` (complex, by decreasing modulus), ``dominant_pole,
+        dominant_abs, dist_to_lam`` (``|p_dom − λ|``), ``dist_to_chosen_lam``
+        (``|p_dom − chosen_lam|``), ``stable`` (all ``|p| < 1``),
+        ``authority`` (H_n1 not ~0; K, beta, poles and metrics NaN without), and the :class:`StepMetrics` fields of the
+        saturated PFC-O step response (``overshoot_percent, rise_time_s,
+        settling_time_s, steady_state_error_percent, iae_mm_s, ise,
+        control_effort, peak_abs_u``). ``df.attrs`` holds the conditions.
+
+    Raises
+    ------
+    DesignError
+        λ outside (0, 1), n1_max < 1, bad observer poles, a bad model.
+
+    Examples
+    --------
+    >>> import control
+    >>> G = control.tf([0, 0.5], [1, -0.5], 0.01)
+    >>> df = tune_grid(G, lam_values=[0.5, 0.8], n1_max=2, observer_poles=[0.1],
+    ...                duration_s=1.0)
+    >>> df[["lam", "n1"]].to_numpy().tolist()
+    [[0.5, 1.0], [0.5, 2.0], [0.8, 1.0], [0.8, 2.0]]
+    """
+    lam = _check_lam_values(lam_values)
+    n1_max = _check_int(n1_max, "n1_max")
+    L, N1 = np.meshgrid(lam, np.arange(1, n1_max + 1), indexing="ij")
+    s = _setup(model, observer_poles, duration_s, form)
+    return _evaluate(s, L.ravel(), N1.ravel(), chosen_lam=float(chosen_lam),
+                     step_mm=float(step_mm), u_limit=_check_positive(u_limit, "u_limit"),
+                     metric_options=metric_options)
+
+
+def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: float | None = None,
+           max_overshoot_percent: float = 0.0) -> pd.Series:
+    """Pick one design of a :func:`tune_grid` table.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        From :func:`tune_grid` or :func:`evaluate`.
+    rule : {"paper", "min_iae_no_overshoot"} or callable
+        "paper" (section 4.1): among the stable designs with λ = `chosen_lam`,
+        the n1 whose dominant closed-loop pole is nearest λ (smallest
+        ``dist_to_lam``; ties to the smaller n1).
+        "min_iae_no_overshoot": the stable design of least IAE whose overshoot
+        is at most `max_overshoot_percent`.
+        A callable gets `df` and returns the index label of its choice.
+    chosen_lam : float, keyword-only
+        For "paper"; default ``df.attrs["chosen_lam"]``.
+    max_overshoot_percent : float, keyword-only
+        For "min_iae_no_overshoot" (overshoot below 1e-6 % counts as none).
+
+    Returns
+    -------
+    pandas.Series
+        The selected row (its name is the row's index label).
+
+    Raises
+    ------
+    DesignError
+        Unknown rule, no design satisfies the rule, or the callable returned
+        a label not in `df`.
+
+    Examples
+    --------
+    >>> import control
+    >>> G = control.tf([0, 0.5], [1, -0.5], 0.01)
+    >>> df = tune_grid(G, lam_values=[0.5, 0.8], n1_max=3, observer_poles=[0.1],
+    ...                duration_s=1.0, chosen_lam=0.8)
+    >>> row = select(df, "paper")
+    >>> float(row["lam"]), int(row["n1"])
+    (0.8, 1)
+    """
+    if callable(rule):
+        label = rule(df)
+        if label not in df.index:
+            raise DesignError(f"the selection rule returned {label!r}, which is not a row label of df")
+        return df.loc[label]
+    if rule == "paper":
+        lam = float(df.attrs.get("chosen_lam", np.nan) if chosen_lam is None else chosen_lam)
+        cand = df[np.isclose(df["lam"], lam, rtol=0, atol=1e-9) & df["stable"]]
+        if cand.empty:
+            raise DesignError(
+                f"rule 'paper': no stable design with lam = {lam} in the table "
+                f"(lam values {sorted(set(df['lam'].round(6)))})"
+            )
+        return cand.sort_values(["dist_to_lam", "n1"], kind="stable").iloc[0]
+    if rule == "min_iae_no_overshoot":
+        cand = df[df["stable"] & (df["overshoot_percent"] <= max_overshoot_percent + _OVERSHOOT_TOL)]
+        if cand.empty:
+            raise DesignError(
+                f"rule 'min_iae_no_overshoot': no stable design with overshoot <= "
+                f"{max_overshoot_percent} %"
+            )
+        return cand.sort_values(["iae_mm_s", "n1"], kind="stable").iloc[0]
+    raise DesignError(f"rule must be one of {RULES} or a callable; got {rule!r}")
+
+
+def objective_values(df: pd.DataFrame, objective: str | Callable = "iae_no_overshoot") -> np.ndarray:
+    """The optimiser's objective for each row of an evaluation table.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        From :func:`tune_grid` or :func:`evaluate`.
+    objective : {"iae", "iae_no_overshoot"} or callable
+        "iae": IAE (mm·s); "iae_no_overshoot": IAE + 1000 mm·s per percent of
+        overshoot. Unstable designs or designs without authority get 1e9.
+        A callable maps the DataFrame to an array of values (lower is better).
+
+    Returns
+    -------
+    ndarray, shape (len(df),)
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> df = pd.DataFrame({"iae_mm_s": [40.0, 30.0], "overshoot_percent": [0.0, 1.0],
+    ...                    "stable": [True, True]})
+    >>> objective_values(df).tolist()
+    [40.0, 1030.0]
+    """
+    if callable(objective):
+        values = np.asarray(objective(df), dtype=float).reshape(-1)
+        if values.size != len(df):
+            raise DesignError(f"the objective returned {values.size} values for {len(df)} designs")
+    elif objective == "iae":
+        values = df["iae_mm_s"].to_numpy(dtype=float)
+    elif objective == "iae_no_overshoot":
+        values = (df["iae_mm_s"].to_numpy(dtype=float)
+                  + _OVERSHOOT_PENALTY * df["overshoot_percent"].to_numpy(dtype=float))
+    else:
+        raise DesignError(f"objective must be one of {OBJECTIVES} or a callable; got {objective!r}")
+    bad = ~df["stable"].to_numpy(dtype=bool) | ~np.isfinite(values)
+    return np.where(bad, _UNSTABLE_PENALTY, values)
+
+
+@dataclass(frozen=True)
+class OptimiseResult:
+    """Result of :func:`optimise`.
+
+    Attributes
+    ----------
+    lam : float
+        Best λ found.
+    n1 : int
+        Best coincidence point.
+    objective : float
+        Its objective value.
+    row : pandas.Series
+        Its evaluation (columns of :func:`tune_grid`).
+    n_evaluations : int
+        Designs simulated.
+    scipy_result : scipy.optimize.OptimizeResult
+        The optimiser's own result.
+    """
+
+    lam: float
+    n1: int
+    objective: float
+    row: pd.Series
+    n_evaluations: int
+    scipy_result: scipy.optimize.OptimizeResult
+
+
+def optimise(
+    model,
+    *,
+    objective: str | Callable = "iae_no_overshoot",
+    lam_bounds=(0.05, 0.95),
+    n1_max: int = 30,
+    observer_poles=PAPER_OBSERVER_POLES,
+    step_mm: float = 100.0,
+    duration_s: float = 18.0,
+    u_limit: float = 255.0,
+    form: str | None = "observable",
+    metric_options: dict | None = None,
+    seed: int = 0,
+    maxiter: int = 60,
+    tol: float = 1e-10,
+    popsize: int = 15,
+    progress: Callable | bool | None = None,
+) -> OptimiseResult:
+    """Global search over continuous λ and integer n1 (the paper's PSO remark).
+
+    Uses ``scipy.optimize.differential_evolution`` with
+    ``integrality=[False, True]``, seeded, and ``vectorized=True``: each
+    generation's whole population is simulated in one batch like the grid.
+
+    Parameters
+    ----------
+    model : control.TransferFunction, control.StateSpace or ModelFile
+    objective : {"iae", "iae_no_overshoot"} or callable, keyword-only
+        See :func:`objective_values`.
+    lam_bounds : (float, float), keyword-only
+        Search interval of λ, inside (0, 1).
+    n1_max : int, keyword-only
+        n1 is searched in 1..n1_max.
+    observer_poles, step_mm, duration_s, u_limit, form, metric_options
+        As :func:`tune_grid`.
+    seed : int, keyword-only
+        Seed of the optimiser's ``np.random.default_rng``.
+    maxiter, popsize : int, keyword-only
+        Passed to ``differential_evolution``.
+    progress : callable, bool or None, keyword-only
+        Called after each generation as ``progress(generation, lam, n1,
+        objective)``; ``True`` prints one line per generation.
+
+    Returns
+    -------
+    OptimiseResult
+
+    Raises
+    ------
+    DesignError
+        Bounds outside (0, 1), bad n1_max, unknown objective.
+
+    Examples
+    --------
+    >>> import control
+    >>> G = control.tf([0, 0.5], [1, -0.5], 0.01)
+    >>> res = optimise(G, observer_poles=[0.1], n1_max=3, duration_s=1.0, maxiter=5)
+    >>> 0.05 <= res.lam <= 0.95, 1 <= res.n1 <= 3
+    (True, True)
+    """
+    lo, hi = (float(v) for v in lam_bounds)
+    if not 0.0 < lo < hi < 1.0:
+        raise DesignError(f"lam_bounds must satisfy 0 < lo < hi < 1; got {lam_bounds!r}")
+    n1_max = _check_int(n1_max, "n1_max")
+    if not (callable(objective) or objective in OBJECTIVES):
+        raise DesignError(f"objective must be one of {OBJECTIVES} or a callable; got {objective!r}")
+    s = _setup(model, observer_poles, duration_s, form)
+    ul = _check_positive(u_limit, "u_limit")
+    count = [0]
+
+    def evaluate_population(x):
+        x = np.atleast_2d(np.asarray(x, dtype=float).T).T  # (2, S)
+        lam = np.clip(x[0], lo, hi)
+        n1 = np.clip(np.round(x[1]), 1, n1_max).astype(int)
+        df = _evaluate(s, lam, n1, chosen_lam=float(lam[0]), step_mm=step_mm, u_limit=ul,
+                       metric_options=metric_options)
+        count[0] += lam.size
+        return objective_values(df, objective)
+
+    generation = [0]
+
+    def callback(intermediate_result):
+        generation[0] += 1
+        lam_b, n1_b = intermediate_result.x
+        f_b = float(intermediate_result.fun)
+        if progress is True:
+            print(f"generation {generation[0]}: lam={lam_b:.4f} n1={int(round(n1_b))} objective={f_b:.4f}",
+                  flush=True)
+        elif callable(progress):
+            progress(generation[0], float(lam_b), int(round(n1_b)), f_b)
+
+    res = scipy.optimize.differential_evolution(
+        evaluate_population, bounds=[(lo, hi), (1, n1_max)], integrality=[False, True],
+        vectorized=True, updating="deferred", polish=False, maxiter=int(maxiter),
+        popsize=int(popsize), tol=float(tol), rng=np.random.default_rng(seed),
+        callback=callback if progress else None,
+    )
+    lam_best, n1_best = float(res.x[0]), int(round(res.x[1]))
+    row = _evaluate(s, np.array([lam_best]), np.array([n1_best]), chosen_lam=lam_best,
+                    step_mm=step_mm, u_limit=ul, metric_options=metric_options).iloc[0]
+    return OptimiseResult(lam=lam_best, n1=n1_best, objective=float(res.fun), row=row,
+                          n_evaluations=count[0], scipy_result=res)

@@ -1,0 +1,130 @@
+"""Tests of pneusid.tuning: the batched grid against single designs, rules, optimiser."""
+
+import control
+import numpy as np
+import pytest
+
+from pneusid.controllers import PFCOController
+from pneusid.errors import DesignError
+from pneusid.metrics import step_metrics
+from pneusid.observer import design_observer
+from pneusid.pfc import design_pfc
+from pneusid.simulate import LinearPlant, closed_loop
+from pneusid.tuning import DEFAULT_LAM_VALUES, evaluate, objective_values, optimise, select, tune_grid
+
+EQ1 = control.tf([0, 0.001269, 0.0004517, -0.0003498], [1, -1.932, 1.09, -0.1577], 0.01)
+OBS = (0.05, 0.04, 0.001)
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return tune_grid(EQ1)
+
+
+def test_grid_shape_and_order(grid):
+    assert len(grid) == 19 * 30
+    np.testing.assert_allclose(DEFAULT_LAM_VALUES, np.arange(1, 20) * 0.05)
+    assert grid["lam"].iloc[0] == 0.05 and grid["n1"].iloc[:3].tolist() == [1, 2, 3]
+    assert grid["lam"].iloc[30] == 0.10
+
+
+@pytest.mark.parametrize("lam, n1", [(0.95, 2), (0.5, 7), (0.05, 1), (0.8, 30)])
+def test_grid_row_equals_single_design_object_loop(grid, lam, n1):
+    row = grid[np.isclose(grid["lam"], lam) & (grid["n1"] == n1)].iloc[0]
+    d = design_pfc(EQ1, lam=lam, n1=n1)
+    obs = design_observer(d.A, d.C, OBS)
+    r = np.full(1800, 100.0)
+    log = closed_loop(PFCOController(d, obs), LinearPlant(EQ1), r)
+    m = step_metrics(log.time_s, log.position_mm, r_final=100.0, u=log.u_pwm)
+    for key, val in m.as_dict().items():
+        if np.isnan(val):
+            assert np.isnan(row[key])
+        else:
+            assert row[key] == pytest.approx(val, abs=1e-9), key
+    np.testing.assert_allclose(row[["K_1", "K_2", "K_3"]].to_numpy(float), d.K, rtol=1e-9)
+    assert row["beta"] == pytest.approx(d.beta, rel=1e-9)
+    ours = np.sort_complex(row[["pole_1", "pole_2", "pole_3"]].to_numpy(complex))
+    np.testing.assert_allclose(ours, np.sort_complex(np.asarray(d.closed_loop_poles, complex)),
+                               atol=1e-9)
+
+
+def test_stability_flags_agree_with_pole_moduli(grid):
+    for _, row in grid.iterrows():
+        K = row[["K_1", "K_2", "K_3"]].to_numpy(float)
+        d = design_pfc(EQ1, lam=row["lam"], n1=int(row["n1"]))
+        np.testing.assert_allclose(K, d.K, rtol=1e-9, atol=1e-12)
+        poles = np.linalg.eigvals(d.A - np.outer(d.B, K))
+        assert bool(row["stable"]) == bool(np.max(np.abs(poles)) < 1)
+        assert row["dominant_abs"] == pytest.approx(np.max(np.abs(poles)), rel=1e-9)
+
+
+def test_unstable_designs_are_flagged():
+    # a plant with a zero outside the unit circle: low n1 inverts it
+    G = control.tf([0, 1.0, -1.5], [1, -0.5, 0.06], 0.01)
+    df = tune_grid(G, lam_values=[0.5, 0.9], n1_max=6, observer_poles=[0.1, 0.05],
+                   step_mm=1.0, duration_s=2.0)
+    assert not df["stable"].all() and df["stable"].any()
+    assert np.all(df["stable"] == (df[["pole_1", "pole_2"]].abs().max(axis=1) < 1))
+    row = select(df, "min_iae_no_overshoot", max_overshoot_percent=1e9)
+    assert bool(row["stable"])
+
+
+def test_select_paper_rule(grid):
+    row = select(grid, "paper")
+    cand = grid[np.isclose(grid["lam"], 0.95) & grid["stable"]]
+    assert row["lam"] == 0.95
+    assert row["dist_to_lam"] == cand["dist_to_lam"].min()
+    assert row["dist_to_lam"] == pytest.approx(abs(row["dominant_pole"] - 0.95))
+    with pytest.raises(DesignError, match="no stable design with lam"):
+        select(grid, "paper", chosen_lam=0.97)
+
+
+def test_select_min_iae_no_overshoot(grid):
+    row = select(grid, "min_iae_no_overshoot")
+    ok = grid[grid["stable"] & (grid["overshoot_percent"] <= 1e-6)]
+    assert row["iae_mm_s"] == ok["iae_mm_s"].min()
+    assert row["overshoot_percent"] <= 1e-6
+
+
+def test_select_callable_and_errors(grid):
+    row = select(grid, lambda df: df["settling_time_s"].idxmin())
+    assert row["settling_time_s"] == grid["settling_time_s"].min()
+    with pytest.raises(DesignError, match="not a row label"):
+        select(grid, lambda df: -1)
+    with pytest.raises(DesignError, match="rule must be one of"):
+        select(grid, "fastest")
+
+
+def test_evaluate_matches_grid(grid):
+    df = evaluate(EQ1, [0.95, 0.3], [2, 5])
+    for i, (lam, n1) in enumerate([(0.95, 2), (0.3, 5)]):
+        g = grid[np.isclose(grid["lam"], lam) & (grid["n1"] == n1)].iloc[0]
+        assert df["iae_mm_s"].iloc[i] == pytest.approx(g["iae_mm_s"], abs=1e-9)
+
+
+@pytest.mark.slow
+def test_optimiser_at_least_as_good_as_grid(grid):
+    best_grid = objective_values(grid, "iae_no_overshoot").min()
+    calls = []
+    res = optimise(EQ1, seed=0, maxiter=40, progress=lambda *a: calls.append(a))
+    assert res.objective <= best_grid
+    assert calls and calls[-1][0] == res.scipy_result.nit
+    # the reported best is what its design gives when re-evaluated
+    again = evaluate(EQ1, [res.lam], [res.n1])
+    assert objective_values(again)[0] == pytest.approx(res.objective, abs=1e-9)
+    assert 1 <= res.n1 <= 30 and 0.05 <= res.lam <= 0.95
+
+
+def test_bad_input():
+    with pytest.raises(DesignError, match="lam_values"):
+        tune_grid(EQ1, lam_values=[0.5, 1.0])
+    with pytest.raises(DesignError, match="n1_max"):
+        tune_grid(EQ1, n1_max=0)
+    with pytest.raises(DesignError, match="lam_bounds"):
+        optimise(EQ1, lam_bounds=(0.0, 0.5))
+    with pytest.raises(DesignError, match="objective"):
+        optimise(EQ1, objective="speed")
+    with pytest.raises(DesignError):
+        tune_grid(EQ1, observer_poles=(1.5, 0.1, 0.1))
+    with pytest.raises(TypeError):
+        tune_grid(EQ1, bogus=1)
