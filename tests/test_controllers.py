@@ -224,9 +224,20 @@ def test_nonfinite_setpoint_is_safe(design):
         assert c.step(0.0, float("nan")) == 0.0
 
 
+def test_unknown_keywords_rejected(design, observer):
+    with pytest.raises(TypeError):
+        PFCController(design, u_max=100)
+    with pytest.raises(TypeError):
+        PFCOController(design, observer, state_source="model")
+    with pytest.raises(DesignError, match="state_source must be one of"):
+        PFCController(design, state_source="observer")
+    with pytest.raises(TypeError, match="design must be a pneusid.pfc.PfcDesign"):
+        PFCController(object())
+
+
 def test_reset_clears_faults(design):
     c = PIController(1.0, 1.0, ts_s=0.01)
     with pytest.warns(SensorFaultWarning):
         c.step(float("nan"), 1.0)
     c.reset()
-    assert c.faults == () and c.n_samples == 0
+    assert c.faults == () and c.n_samples == 0 and c.n_faults == 0

@@ -109,6 +109,19 @@ def test_modelfile_like_and_its_logs(tmp_path, design, observer):
     assert np.array_equal(g.model_b, EQ1_B)
 
 
+def test_real_modelfile_provenance(tmp_path, design, observer):
+    from pneusid.modelfile import PAPER_EQ1, read_model, write_model
+
+    log = tmp_path / "ident.csv"
+    log.write_text("time_s,u_pwm\n0,0\n")
+    model = read_model(write_model(tmp_path / "m.json", PAPER_EQ1, logs=[log]))
+    g = read_gains(write_gains(tmp_path / "g.json", design, observer, model=model,
+                               provenance={"model_file": tmp_path / "m.json"}))
+    assert [e["sha256"] for e in g.provenance["logs"]] == [sha256_of(log)]
+    assert g.provenance["model_file"]["sha256"] == sha256_of(tmp_path / "m.json")
+    assert np.array_equal(g.model_a, PAPER_EQ1.a) and np.array_equal(g.model_b, PAPER_EQ1.b)
+
+
 def test_written_file_is_schema_valid_and_schema_is_valid(gains_file):
     schema = gains_schema()
     jsonschema.Draft202012Validator.check_schema(schema)

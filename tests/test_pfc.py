@@ -146,6 +146,15 @@ def test_eq1_design_attributes(eq1):
     assert len(pfc.PAPER_EQ1_CLOSED_LOOP_POLES) == 3
 
 
+def test_paper_modelfile_gives_the_same_law(eq1):
+    from pneusid.modelfile import PAPER_EQ1
+
+    a = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    b = design_pfc(eq1, lam=0.95, n1=2)
+    np.testing.assert_allclose(a.K, b.K, rtol=1e-12)
+    assert a.beta == pytest.approx(b.beta, rel=1e-12) and a.ts_s == 0.01
+
+
 def test_modelfile_like_is_accepted(eq1):
     class FakeModelFile:
         def transfer_function(self):

@@ -103,6 +103,11 @@ class _Guarded:
         return tuple(self._faults)
 
     @property
+    def n_faults(self) -> int:
+        """Number of sensor faults since the last reset."""
+        return len(self._faults)
+
+    @property
     def n_samples(self) -> int:
         """Number of ``step`` calls since the last reset."""
         return self._k
