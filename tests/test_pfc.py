@@ -228,3 +228,26 @@ def test_design_rejects_unknown_keywords(eq1):
         design_pfc(eq1, lam=0.9, n1=2, horizon=4)
     with pytest.raises(TypeError):
         design_pfc(eq1, 0.9, 2)  # options are keyword-only
+
+
+def test_complex_poles_model_in_every_realisation():
+    # an oscillatory second-order model exercises the complex branch of the modal form
+    G = control.tf([0, 0.2, 0.1], np.poly([0.6 + 0.5j, 0.6 - 0.5j]).real, TS_S)
+    modal = realize(G, form="modal")
+    A = np.asarray(modal.A)
+    assert A[0, 1] != 0 and A[1, 0] == pytest.approx(-A[0, 1])  # real 2x2 rotation block
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A)), np.sort_complex(G.poles()), atol=1e-12)
+    ref = design_pfc(G, lam=0.7, n1=3).closed_loop_poles
+    for form in FORMS:
+        d = design_pfc(G, lam=0.7, n1=3, form=form)
+        np.testing.assert_allclose(np.sort_complex(d.closed_loop_poles), np.sort_complex(ref), atol=1e-10)
+        A, B, C = d.A, d.B, d.C
+        x = np.array([1.0, -2.0])
+        assert -d.K @ x + d.beta * 5.0 == pytest.approx(_independent_u(A, B, C, x, 5.0, 0.7, 3), rel=1e-9)
+
+
+def test_observable_form_of_an_unobservable_state_space():
+    G = control.tf(np.polymul([0, 1], [1, -0.5]), np.polymul([1, -0.8], [1, -0.5]), TS_S)
+    reach = realize(G, form="reachable")
+    with pytest.raises(DesignError, match="no observable canonical form"):
+        realize(reach, form="observable")
