@@ -1,0 +1,852 @@
+"""Excitation signals for identifying the rig, and the 8-bit PWM valve drive.
+
+The paper (Osman et al. 2015, section 2, fig. 3) identifies the rig with a
+*continuous step* signal at the levels +255, 0 and -255 PWM counts (one valve
+fully open, both closed, the other fully open). Extension is slower than
+retraction, so positive runs are made longer than negative ones; the design
+keeps the rod off both end stops, which a PRBS would not. Each command goes
+through the appendix comparator (u -> valve A / valve B duty) and an 8-bit PWM
+whose sawtooth carrier turns a duty into on/off valve states.
+
+- :func:`continuous_step` designs the signal, shortening or reversing runs so
+  the *predicted* rod position stays inside the stroke with a margin.
+- :func:`prbs` gives a PRBS of the same length for comparison, and
+  :func:`predicted_position` shows where each signal would drive the rod.
+- :func:`comparator` and :func:`pwm_states` are the valve drive.
+
+The position is predicted either from the maximum rod speeds at +255 and at
+-255 (a kinematic estimate, asymmetric like the rig) or from an identified
+model in MATLAB's z^-1 layout (``a = [1, a1, ...]``, ``b = [0]*nk + [...]``,
+eq. (1) of the paper), simulated with :func:`scipy.signal.lfilter`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.signal
+
+from pneusid.errors import ExcitationError
+
+__all__ = [
+    "PWM_MAX",
+    "ExcitationDesign",
+    "continuous_step",
+    "prbs",
+    "predicted_position",
+    "comparator",
+    "pwm_states",
+    "pwm_time_grid",
+]
+
+PWM_MAX = 255  # 8-bit PWM: duties 0..255, commands -255..255
+
+_DEFAULT_SPEEDS_MM_S = (150.0, 180.0)  # (extension at +255, retraction at -255)
+_DEFAULT_STROKE_MM = (0.0, 200.0)  # the paper's 200 mm cylinder
+
+
+@dataclass(frozen=True, eq=False)
+class ExcitationDesign:
+    """A continuous-step excitation and the rod position it is predicted to give.
+
+    Attributes
+    ----------
+    u_pwm : ndarray, shape (N,)
+        The command, levels +amplitude / 0 / -amplitude (PWM counts).
+    time_s : ndarray, shape (N,)
+        Sample times, ``arange(N) * ts_s``.
+    ts_s : float
+        Sample time in s.
+    run_levels : ndarray of int, shape (R,)
+        Level of each run in order (+amplitude, 0 or -amplitude).
+    run_lengths : ndarray of int, shape (R,)
+        Length of each run in samples; ``run_lengths.sum() == N`` and
+        ``np.repeat(run_levels, run_lengths)`` equals `u_pwm`.
+    predicted_position_mm : ndarray, shape (N,)
+        :func:`predicted_position` of `u_pwm` with the design's predictor.
+    start_mm : float
+        Predicted (and assumed) rod position at sample 0.
+    stroke_mm : tuple of float
+        (lower, upper) end stops in mm.
+    margin_mm : float
+        Distance kept from each end stop.
+    ratio : float
+        Designed length ratio of positive to negative runs.
+    predictor : {"speeds", "model"}
+        What the position was predicted with.
+    max_speed_mm_s : tuple of float or None
+        (extension, retraction) speeds when ``predictor == "speeds"``.
+    seed : int or None
+        Seed of the run-length generator (None when a Generator was passed or
+        the lengths were given).
+    n_shortened, n_flipped : int
+        How many runs the stroke guard shortened, and how many it reversed.
+    """
+
+    u_pwm: np.ndarray
+    time_s: np.ndarray
+    ts_s: float
+    run_levels: np.ndarray
+    run_lengths: np.ndarray
+    predicted_position_mm: np.ndarray
+    start_mm: float
+    stroke_mm: tuple[float, float]
+    margin_mm: float
+    ratio: float
+    predictor: str
+    max_speed_mm_s: tuple[float, float] | None
+    seed: int | None
+    n_shortened: int
+    n_flipped: int
+
+    @property
+    def band_mm(self) -> tuple[float, float]:
+        """(lower, upper) limits the predicted position is kept inside."""
+        lo, hi = self.stroke_mm
+        return lo + self.margin_mm, hi - self.margin_mm
+
+    def __len__(self) -> int:
+        return len(self.u_pwm)
+
+
+# --------------------------------------------------------------------------
+# Position predictors (private): simulate a segment from a carried state
+# --------------------------------------------------------------------------
+
+
+class _SpeedPredictor:
+    """Rod speed proportional to the command, asymmetric per direction.
+
+    ``x[k+1] = x[k] + ts * v(u[k])`` with ``v(u) = u/255 * v_ext`` for u > 0
+    and ``u/255 * v_ret`` for u < 0: a kinematic estimate of the rig, the
+    one-line model behind the paper's choice of longer positive runs.
+    """
+
+    settle_samples = 0  # no dynamics: nothing moves once the valves close
+
+    def __init__(self, speeds: tuple[float, float], ts_s: float):
+        self.v_ext, self.v_ret = speeds
+        self.ts_s = ts_s
+
+    def initial_state(self, start_mm: float) -> float:
+        return start_mm
+
+    def run(self, u: np.ndarray, state: float) -> tuple[np.ndarray, float]:
+        """Positions *after* each sample of `u`, and the state at the end."""
+        v = np.where(u > 0, self.v_ext, self.v_ret) * (u / PWM_MAX)
+        x = state + self.ts_s * np.cumsum(v)
+        return x, (float(x[-1]) if len(x) else state)
+
+    def trajectory(self, u: np.ndarray, start_mm: float) -> np.ndarray:
+        x, _ = self.run(u, start_mm)
+        return np.concatenate(([start_mm], x[:-1])) if len(u) else x
+
+
+class _ModelPredictor:
+    """An identified model B(z^-1)/A(z^-1) (MATLAB layout), in deviation from
+    the start position, simulated by :func:`scipy.signal.lfilter` with its
+    state carried across segments."""
+
+    def __init__(self, a: np.ndarray, b: np.ndarray):
+        self.a, self.b = a, b
+        self.order = max(len(a), len(b)) - 1
+        poles = np.roots(a) if len(a) > 1 else np.array([])
+        # After the valves close the rod coasts until the fast modes die out
+        # (the slow one is the near-integrator that *is* the position).
+        fast = np.abs(poles[np.abs(poles) < 0.99])
+        if fast.size and fast.max() > 0:
+            self.settle_samples = int(min(1000, math.ceil(math.log(0.01) / math.log(fast.max()))))
+        else:
+            self.settle_samples = 100
+        self.settle_samples = max(self.settle_samples, 1)
+
+    def initial_state(self, start_mm: float) -> tuple[float, np.ndarray]:
+        return start_mm, np.zeros(self.order)
+
+    def run(self, u: np.ndarray, state: tuple[float, np.ndarray]):
+        start, zi = state
+        if self.order == 0:
+            y = scipy.signal.lfilter(self.b, self.a, u)
+            return start + y, state
+        y, zf = scipy.signal.lfilter(self.b, self.a, u, zi=zi)
+        return start + y, (start, zf)
+
+    def trajectory(self, u: np.ndarray, start_mm: float) -> np.ndarray:
+        return start_mm + scipy.signal.lfilter(self.b, self.a, u)
+
+
+# --------------------------------------------------------------------------
+# Public functions
+# --------------------------------------------------------------------------
+
+
+def predicted_position(
+    u_pwm: Any,
+    *,
+    ts_s: float = 0.01,
+    start_mm: float = 100.0,
+    max_speed_mm_s: tuple[float, float] = _DEFAULT_SPEEDS_MM_S,
+    model: Any = None,
+) -> np.ndarray:
+    """Predict the rod position a command would produce.
+
+    With no `model`, the rod speed is taken proportional to the command,
+    ``v = u/255 * v_ext`` (u > 0) or ``u/255 * v_ret`` (u < 0), and integrated:
+    ``x[0] = start_mm``, ``x[k+1] = x[k] + ts_s * v(u[k])``. With a `model`,
+    ``x = start_mm + lfilter(b, a, u)``: the model's output is read as the
+    deviation from the start position (the model is at rest at sample 0).
+
+    Parameters
+    ----------
+    u_pwm : array_like, shape (N,)
+        Command in PWM counts (-255..255).
+    ts_s : float, keyword-only
+        Sample time in s (> 0).
+    start_mm : float, keyword-only
+        Position at sample 0 in mm.
+    max_speed_mm_s : (float, float), keyword-only
+        Rod speed in mm/s at +255 (extension) and at -255 (retraction), both
+        > 0. Ignored when `model` is given.
+    model : control.TransferFunction, object with ``a``/``b`` or ``num``/``den``, or (a, b), optional
+        Discrete SISO model from PWM counts to mm, in MATLAB's z^-1 layout
+        when given as (a, b) polynomial arrays (eq. (1) of the paper).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Predicted position in mm at each sample.
+
+    Raises
+    ------
+    ExcitationError
+        Bad command, speeds, sample time or model (naming the parameter).
+
+    Examples
+    --------
+    >>> predicted_position([255, 255, 0, -255], ts_s=0.01, start_mm=100.0).round(2)
+    array([100. , 101.5, 103. , 103. ])
+    >>> a, b = [1, -1.932, 1.09, -0.1577], [0, 0.001269, 0.0004517, -0.0003498]
+    >>> predicted_position([255, 255, 255], model=(a, b)).round(4)
+    array([100.    , 100.3236, 101.064 ])
+    """
+    u = _as_command(u_pwm, "u_pwm")
+    ts_s = _as_positive(ts_s, "ts_s")
+    start_mm = _as_finite(start_mm, "start_mm")
+    predictor = _make_predictor(model, max_speed_mm_s, ts_s)
+    return predictor.trajectory(u, start_mm)
+
+
+def continuous_step(
+    n_samples: int,
+    *,
+    ts_s: float = 0.01,
+    ratio: float = 1.2,
+    run_samples: Any = None,
+    run_range: tuple[int, int] = (20, 60),
+    hold_samples: int | tuple[int, int] = (5, 25),
+    min_run_samples: int = 5,
+    amplitude: int = PWM_MAX,
+    start_mm: float = 100.0,
+    stroke_mm: tuple[float, float] = _DEFAULT_STROKE_MM,
+    margin_mm: float = 20.0,
+    max_speed_mm_s: tuple[float, float] = _DEFAULT_SPEEDS_MM_S,
+    model: Any = None,
+    first_level: int = 1,
+    seed: int | None = None,
+    rng: np.random.Generator | None = None,
+) -> ExcitationDesign:
+    """Design the paper's continuous-step excitation (fig. 3).
+
+    The signal repeats the pattern ``+A`` for ``round(ratio * L)`` samples,
+    ``0`` for a hold, ``-A`` for ``L`` samples, ``0`` for a hold, ... with a
+    base length L per pair of runs (given, or drawn uniformly from
+    `run_range`). A run that would carry the predicted position outside the
+    band ``[stroke[0] + margin, stroke[1] - margin]`` -- including the rod's
+    coasting after the valves close, when predicting with a model -- is
+    shortened to the longest length that stays inside; if that is shorter
+    than `min_run_samples` the run is reversed instead. So the predicted
+    position never leaves the band (checked again on the whole signal).
+
+    With the default speeds (150 mm/s extending, 180 mm/s retracting) the
+    default ratio 1.2 = 180/150 balances the two directions, so the guard
+    rarely has to act; a ratio that does not balance the rig makes it drift,
+    and the guard then shortens or reverses runs at the band's edges.
+
+    Parameters
+    ----------
+    n_samples : int
+        Length N of the signal (>= 1).
+    ts_s : float, keyword-only
+        Sample time in s (the paper's 0.01).
+    ratio : float, keyword-only
+        Length of a positive run over the negative one of its pair (> 0; the
+        paper's "slightly longer" is > 1).
+    run_samples : array_like of int, keyword-only, optional
+        Base lengths L (samples of each negative run), used in order and
+        cycled until N samples are filled. Default: drawn from `run_range`.
+    run_range : (int, int), keyword-only
+        Inclusive range of drawn base lengths, in samples.
+    hold_samples : int or (int, int), keyword-only
+        Length of the zero run after each nonzero run: fixed, or drawn from
+        an inclusive range. 0 gives no zero runs.
+    min_run_samples : int, keyword-only
+        The guard reverses a run rather than shorten it below this length.
+    amplitude : int, keyword-only
+        Level in PWM counts (1..255; the paper's 255 opens a valve fully).
+    start_mm : float, keyword-only
+        Rod position at sample 0; must lie inside the band.
+    stroke_mm : (float, float), keyword-only
+        End stops (lower, upper) in mm.
+    margin_mm : float, keyword-only
+        Distance kept from each end stop (>= 0, less than half the stroke).
+    max_speed_mm_s : (float, float), keyword-only
+        Predictor without a model: rod speed at +255 and at -255 in mm/s.
+    model : keyword-only, optional
+        Predict with an identified model instead (as in
+        :func:`predicted_position`).
+    first_level : {1, -1}, keyword-only
+        Sign of the first run.
+    seed : int, keyword-only, optional
+        Seed for ``np.random.default_rng`` drawing the lengths (default 0).
+    rng : numpy.random.Generator, keyword-only, optional
+        A generator to draw from instead of `seed` (not both).
+
+    Returns
+    -------
+    ExcitationDesign
+
+    Raises
+    ------
+    ExcitationError
+        Impossible requests, naming the parameter: margin >= half the stroke,
+        start outside the band, non-positive speeds or ratio, bad lengths,
+        an unstable model, or a band too narrow for even the shortest run.
+
+    Examples
+    --------
+    >>> d = continuous_step(600, seed=1)
+    >>> sorted(set(d.u_pwm.tolist()))
+    [-255.0, 0.0, 255.0]
+    >>> lo, hi = d.band_mm
+    >>> bool(lo <= d.predicted_position_mm.min() and d.predicted_position_mm.max() <= hi)
+    True
+    >>> bool((np.repeat(d.run_levels, d.run_lengths) == d.u_pwm).all())
+    True
+    """
+    n = _as_count(n_samples, "n_samples", minimum=1)
+    ts_s = _as_positive(ts_s, "ts_s")
+    ratio = _as_positive(ratio, "ratio")
+    amplitude = _as_count(amplitude, "amplitude", minimum=1)
+    if amplitude > PWM_MAX:
+        raise ExcitationError(f"amplitude must be at most {PWM_MAX} PWM counts; got {amplitude}")
+    min_run = _as_count(min_run_samples, "min_run_samples", minimum=1)
+    if first_level not in (1, -1) or isinstance(first_level, bool):
+        raise ExcitationError(f"first_level must be 1 or -1; got {first_level!r}")
+    lo, hi = _as_stroke(stroke_mm)
+    margin_mm = _as_finite(margin_mm, "margin_mm")
+    if margin_mm < 0 or margin_mm >= (hi - lo) / 2:
+        raise ExcitationError(
+            f"margin_mm must be >= 0 and less than half the stroke ({(hi - lo) / 2:g} mm); "
+            f"got {margin_mm:g}"
+        )
+    band = (lo + margin_mm, hi - margin_mm)
+    start_mm = _as_finite(start_mm, "start_mm")
+    if not band[0] <= start_mm <= band[1]:
+        raise ExcitationError(
+            f"start_mm must lie inside the stroke {lo:g}..{hi:g} mm less the margin, i.e. in "
+            f"{band[0]:g}..{band[1]:g} mm; got {start_mm:g}"
+        )
+    predictor = _make_predictor(model, max_speed_mm_s, ts_s)
+    generator, used_seed = _as_generator(seed, rng, needed=run_samples is None
+                                         or not isinstance(hold_samples, (int, np.integer)))
+    bases = _base_lengths(run_samples, run_range, generator)
+    holds = _hold_lengths(hold_samples, generator)
+
+    levels: list[int] = []
+    lengths: list[int] = []
+    state = predictor.initial_state(start_mm)
+    total, sign, n_shortened, n_flipped = 0, first_level, 0, 0
+    half = 0  # 0: first run of a (+, -) pair, 1: second; a pair shares its base length
+    while total < n:
+        if half == 0:
+            base = next(bases)
+        hold = next(holds)
+        half = 1 - half
+        desired = {1: max(1, round(ratio * base)), -1: base}
+        coast = max(hold, predictor.settle_samples)
+        choice = None
+        for s in (sign, -sign):
+            length = _longest_inside(predictor, state, s * amplitude, desired[s], min_run,
+                                     coast, band)
+            if length is not None:
+                choice = (s, length)
+                break
+        if choice is None:
+            raise ExcitationError(
+                f"cannot keep the predicted position inside {band[0]:g}..{band[1]:g} mm at "
+                f"sample {total}: even a run of min_run_samples={min_run} leaves the band in "
+                f"both directions; reduce margin_mm, min_run_samples or amplitude"
+            )
+        s, length = choice
+        n_flipped += s != sign
+        n_shortened += s == sign and length < desired[s]
+        for level, m in ((s * amplitude, length), (0, hold)):
+            if m > 0 and total < n:
+                m = min(m, n - total)
+                _, state = predictor.run(np.full(m, float(level)), state)
+                levels.append(level)
+                lengths.append(m)
+                total += m
+        sign = -s
+
+    run_levels = np.asarray(levels, dtype=np.int64)
+    run_lengths = np.asarray(lengths, dtype=np.int64)
+    u = np.repeat(run_levels, run_lengths).astype(np.float64)
+    position = predictor.trajectory(u, start_mm)
+    # The guard checked every run with its coast; re-check the whole signal.
+    tol = 1e-9 * max(1.0, hi - lo)
+    if position.min() < band[0] - tol or position.max() > band[1] + tol:
+        raise ExcitationError(  # pragma: no cover - guard invariant
+            f"internal: designed signal leaves the band {band}; please report"
+        )
+    speeds = None if model is not None else _as_speeds(max_speed_mm_s)
+    return ExcitationDesign(
+        u_pwm=_frozen(u),
+        time_s=_frozen(np.arange(n) * ts_s),
+        ts_s=ts_s,
+        run_levels=_frozen(run_levels),
+        run_lengths=_frozen(run_lengths),
+        predicted_position_mm=_frozen(position),
+        start_mm=start_mm,
+        stroke_mm=(lo, hi),
+        margin_mm=margin_mm,
+        ratio=ratio,
+        predictor="speeds" if model is None else "model",
+        max_speed_mm_s=speeds,
+        seed=used_seed,
+        n_shortened=int(n_shortened),
+        n_flipped=int(n_flipped),
+    )
+
+
+def prbs(
+    n_samples: int,
+    *,
+    amplitude: float = PWM_MAX,
+    hold_samples: int = 10,
+    seed: int | None = None,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
+    """A pseudo-random binary sequence of ±amplitude, for comparison.
+
+    A maximum-length sequence from :func:`scipy.signal.max_len_seq` (shortest
+    register whose period covers the signal), started from a random nonzero
+    register state, each bit held for `hold_samples` samples (the clock period
+    of MATLAB's ``idinput(N, 'prbs', [0 1/hold])``).
+
+    Parameters
+    ----------
+    n_samples : int
+        Length N (>= 1).
+    amplitude : float, keyword-only
+        Level in PWM counts (0 < amplitude <= 255).
+    hold_samples : int, keyword-only
+        Samples per bit (>= 1).
+    seed : int, keyword-only, optional
+        Seed of ``np.random.default_rng`` for the register state (default 0).
+    rng : numpy.random.Generator, keyword-only, optional
+        A generator instead of `seed` (not both).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Values +amplitude and -amplitude.
+
+    Raises
+    ------
+    ExcitationError
+        Bad length, amplitude or hold (naming the parameter).
+
+    Examples
+    --------
+    >>> u = prbs(1000, seed=3)
+    >>> u.shape, sorted(set(u.tolist()))
+    ((1000,), [-255.0, 255.0])
+    """
+    n = _as_count(n_samples, "n_samples", minimum=1)
+    amplitude = _as_positive(amplitude, "amplitude")
+    if amplitude > PWM_MAX:
+        raise ExcitationError(f"amplitude must be at most {PWM_MAX} PWM counts; got {amplitude:g}")
+    hold = _as_count(hold_samples, "hold_samples", minimum=1)
+    generator, _ = _as_generator(seed, rng, needed=True)
+    n_bits = -(-n // hold)
+    nbits = max(2, int(math.ceil(math.log2(n_bits + 1))))
+    state = generator.integers(0, 2, size=nbits, dtype=np.int8)
+    if not state.any():
+        state[generator.integers(nbits)] = 1  # the all-zero register never leaves zero
+    bits, _ = scipy.signal.max_len_seq(nbits, state=state, length=n_bits)
+    return np.repeat(np.where(bits > 0, amplitude, -amplitude), hold)[:n].astype(np.float64)
+
+
+def comparator(u_pwm: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's appendix comparator: command -> valve A / valve B duties.
+
+    ``u > 0``: A = u, B = 0 (extend); ``u < 0``: A = 0, B = -u (retract);
+    ``u == 0``: both 0 (valves closed). Non-integer commands are first rounded
+    half away from zero (``2.5 -> 3``, ``-2.5 -> -3``) to the 8-bit grid, so a
+    command smaller than 0.5 in magnitude closes both valves.
+
+    Parameters
+    ----------
+    u_pwm : array_like, any shape
+        Command in PWM counts, finite, in -255..255.
+
+    Returns
+    -------
+    valve_a_duty, valve_b_duty : ndarray of int64, shape of `u_pwm`
+        Duties 0..255; never both nonzero in one sample.
+
+    Raises
+    ------
+    ExcitationError
+        A non-finite or out-of-range command (naming its sample index).
+    TypeError
+        A non-numeric input.
+
+    Examples
+    --------
+    >>> a, b = comparator([255, 0, -255, 12.5, -0.4])
+    >>> a.tolist(), b.tolist()
+    ([255, 0, 0, 13, 0], [0, 0, 255, 0, 0])
+    """
+    u = _as_command(u_pwm, "u_pwm", any_shape=True)
+    q = (np.sign(u) * np.floor(np.abs(u) + 0.5)).astype(np.int64)  # half away from zero
+    return np.where(q > 0, q, 0), np.where(q < 0, -q, 0)
+
+
+def pwm_time_grid(
+    n_samples: int, *, ts_s: float = 0.01, carrier_hz: float = 100.0, samples_per_period: int = 255
+) -> np.ndarray:
+    """Fine time grid on which :func:`pwm_states` returns valve states.
+
+    Parameters
+    ----------
+    n_samples : int
+        Number of control samples N.
+    ts_s, carrier_hz, samples_per_period : keyword-only
+        As in :func:`pwm_states`.
+
+    Returns
+    -------
+    ndarray, shape (N * M,)
+        Times in s, M fine points per control sample.
+
+    Examples
+    --------
+    >>> pwm_time_grid(2, ts_s=0.01, carrier_hz=100.0, samples_per_period=4)
+    array([0.    , 0.0025, 0.005 , 0.0075, 0.01  , 0.0125, 0.015 , 0.0175])
+    """
+    n = _as_count(n_samples, "n_samples", minimum=0)
+    m, dt = _fine_grid(ts_s, carrier_hz, samples_per_period)
+    return np.arange(n * m) * dt
+
+
+def pwm_states(
+    duty: Any, *, ts_s: float = 0.01, carrier_hz: float = 100.0, samples_per_period: int = 255
+) -> np.ndarray:
+    """On/off valve states of an 8-bit PWM with a sawtooth carrier.
+
+    The carrier counts 0, 1, ..., 254 over one period like an 8-bit PWM
+    module's counter (PSoC, the paper's target) and the output is on while
+    the carrier is below the duty: duty 0 is always off, duty 255 always on,
+    and the on-fraction of each carrier period is ``ceil(duty * S / 255) / S``
+    for S fine points per period -- exactly ``duty / 255`` with the default
+    S = 255 (one point per count), and within 1/S otherwise. Each duty is held
+    over its control sample (zero-order hold). The carrier runs continuously
+    across samples; when a sample spans an integer number of carrier periods
+    the mean over the sample equals the per-period on-fraction.
+
+    Parameters
+    ----------
+    duty : array_like, shape (..., N)
+        Duties 0..255 per control sample (last axis is time).
+    ts_s : float, keyword-only
+        Control sample time in s.
+    carrier_hz : float, keyword-only
+        Carrier (PWM) frequency in Hz.
+    samples_per_period : int, keyword-only
+        Fine points per carrier period S (>= 1); ``ts_s * carrier_hz * S``
+        must be an integer M, the fine points per control sample.
+
+    Returns
+    -------
+    ndarray of bool, shape (..., N * M)
+        Valve open (True) / closed, on the grid of :func:`pwm_time_grid`.
+
+    Raises
+    ------
+    ExcitationError
+        Duty outside 0..255 or not finite (naming its index); a grid that
+        does not tile the control sample.
+
+    Examples
+    --------
+    >>> s = pwm_states([0, 128, 255], ts_s=0.01, carrier_hz=100.0)
+    >>> s.shape, s.reshape(3, -1).mean(axis=1).round(4).tolist()
+    ((765,), [0.0, 0.502, 1.0])
+    """
+    d = _as_duty(duty)
+    m, _ = _fine_grid(ts_s, carrier_hz, samples_per_period)
+    s = _as_count(samples_per_period, "samples_per_period", minimum=1)
+    n = d.shape[-1]
+    # Sawtooth from the integer index, not frac(t * f): no rounding drift.
+    carrier = PWM_MAX * (np.arange(n * m) % s) / s
+    return np.repeat(d, m, axis=-1) > carrier
+
+
+# --------------------------------------------------------------------------
+# Private helpers: one per kind of input
+# --------------------------------------------------------------------------
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+def _as_finite(x: Any, name: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number; got {type(x).__name__}")
+    x = float(x)
+    if not math.isfinite(x):
+        raise ExcitationError(f"{name} must be finite; got {x!r}")
+    return x
+
+
+def _as_positive(x: Any, name: str) -> float:
+    x = _as_finite(x, name)
+    if x <= 0:
+        raise ExcitationError(f"{name} must be > 0; got {x:g}")
+    return x
+
+
+def _as_count(x: Any, name: str, *, minimum: int) -> int:
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer; got {type(x).__name__} {x!r}")
+    if x < minimum:
+        raise ExcitationError(f"{name} must be >= {minimum}; got {x}")
+    return int(x)
+
+
+def _as_speeds(speeds: Any) -> tuple[float, float]:
+    try:
+        v_ext, v_ret = speeds
+    except (TypeError, ValueError):
+        raise ExcitationError(
+            f"max_speed_mm_s must be (extension, retraction) speeds in mm/s; got {speeds!r}"
+        ) from None
+    return (_as_positive(v_ext, "max_speed_mm_s[0] (extension)"),
+            _as_positive(v_ret, "max_speed_mm_s[1] (retraction)"))
+
+
+def _as_stroke(stroke: Any) -> tuple[float, float]:
+    try:
+        lo, hi = stroke
+    except (TypeError, ValueError):
+        raise ExcitationError(f"stroke_mm must be (lower, upper) in mm; got {stroke!r}") from None
+    lo, hi = _as_finite(lo, "stroke_mm[0]"), _as_finite(hi, "stroke_mm[1]")
+    if hi <= lo:
+        raise ExcitationError(f"stroke_mm must have lower < upper; got ({lo:g}, {hi:g})")
+    return lo, hi
+
+
+def _as_command(u: Any, name: str, *, any_shape: bool = False) -> np.ndarray:
+    arr = np.asarray(u)
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(f"{name} must be numeric; got dtype {arr.dtype}")
+    arr = arr.astype(np.float64)
+    if not any_shape and arr.ndim != 1:
+        raise ExcitationError(f"{name} must be one-dimensional; got shape {arr.shape}")
+    bad = ~np.isfinite(arr) | (np.abs(arr) > PWM_MAX)
+    if bad.any():
+        i = _first_index(bad)
+        raise ExcitationError(
+            f"{name}[{i}] = {float(arr[i])!r}; expected a finite command in "
+            f"-{PWM_MAX}..{PWM_MAX} PWM counts"
+        )
+    return arr
+
+
+def _as_duty(duty: Any) -> np.ndarray:
+    arr = np.asarray(duty)
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(f"duty must be numeric; got dtype {arr.dtype}")
+    arr = arr.astype(np.float64)
+    if arr.ndim == 0:
+        raise ExcitationError("duty must have a time axis (shape (..., N)); got a scalar")
+    bad = ~np.isfinite(arr) | (arr < 0) | (arr > PWM_MAX)
+    if bad.any():
+        i = _first_index(bad)
+        raise ExcitationError(f"duty[{i}] = {float(arr[i])!r}; expected a duty in 0..{PWM_MAX}")
+    return arr
+
+
+def _first_index(mask: np.ndarray):
+    flat = int(np.argmax(mask.ravel()))
+    if mask.ndim <= 1:
+        return flat
+    return tuple(int(k) for k in np.unravel_index(flat, mask.shape))
+
+
+def _fine_grid(ts_s: Any, carrier_hz: Any, samples_per_period: Any) -> tuple[int, float]:
+    ts_s = _as_positive(ts_s, "ts_s")
+    carrier_hz = _as_positive(carrier_hz, "carrier_hz")
+    s = _as_count(samples_per_period, "samples_per_period", minimum=1)
+    m_exact = ts_s * carrier_hz * s
+    m = round(m_exact)
+    if m < 1 or abs(m_exact - m) > 1e-9 * max(1.0, m_exact):
+        raise ExcitationError(
+            f"ts_s * carrier_hz * samples_per_period must be a whole number of fine points "
+            f"per sample; got {ts_s:g} * {carrier_hz:g} * {s} = {m_exact:g}"
+        )
+    return m, 1.0 / (carrier_hz * s)
+
+
+def _as_generator(seed: Any, rng: Any, *, needed: bool) -> tuple[np.random.Generator | None, int | None]:
+    if seed is not None and rng is not None:
+        raise ExcitationError("give seed or rng, not both")
+    if rng is not None:
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
+        return rng, None
+    if not needed:
+        return None, None
+    if seed is None:
+        seed = 0
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"seed must be an integer; got {type(seed).__name__}")
+    return np.random.default_rng(int(seed)), int(seed)
+
+
+def _base_lengths(run_samples: Any, run_range: Any, generator):
+    """Infinite iterator of base run lengths (given and cycled, or drawn)."""
+    if run_samples is not None:
+        arr = np.asarray(run_samples)
+        if arr.ndim != 1 or arr.size == 0 or arr.dtype.kind not in "iu":
+            raise ExcitationError(
+                f"run_samples must be a non-empty 1-D array of integers; got {run_samples!r}"
+            )
+        if (arr < 1).any():
+            i = int(np.argmax(arr < 1))
+            raise ExcitationError(f"run_samples[{i}] = {int(arr[i])}; expected >= 1 samples")
+        values = [int(v) for v in arr]
+        while True:
+            yield from values
+    lo, hi = _as_range(run_range, "run_range", minimum=1)
+    while True:
+        yield from (int(v) for v in generator.integers(lo, hi + 1, size=64))
+
+
+def _hold_lengths(hold_samples: Any, generator):
+    if isinstance(hold_samples, (int, np.integer)) and not isinstance(hold_samples, bool):
+        if hold_samples < 0:
+            raise ExcitationError(f"hold_samples must be >= 0; got {hold_samples}")
+        while True:
+            yield int(hold_samples)
+    lo, hi = _as_range(hold_samples, "hold_samples", minimum=0)
+    while True:
+        yield from (int(v) for v in generator.integers(lo, hi + 1, size=64))
+
+
+def _as_range(r: Any, name: str, *, minimum: int) -> tuple[int, int]:
+    try:
+        lo, hi = r
+    except (TypeError, ValueError):
+        raise ExcitationError(f"{name} must be an inclusive (low, high) pair; got {r!r}") from None
+    lo = _as_count(lo, f"{name}[0]", minimum=minimum)
+    hi = _as_count(hi, f"{name}[1]", minimum=minimum)
+    if hi < lo:
+        raise ExcitationError(f"{name} must have low <= high; got ({lo}, {hi})")
+    return lo, hi
+
+
+def _as_model(model: Any) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """(a, b, dt) in MATLAB's z^-1 layout from the accepted model forms."""
+    dt = None
+    if isinstance(model, tuple) and len(model) == 2:
+        a, b = model
+    elif hasattr(model, "a") and hasattr(model, "b"):  # ArxResult, ModelFile
+        a, b = model.a, model.b
+        dt = getattr(model, "ts_s", None)
+    elif hasattr(model, "num") and hasattr(model, "den"):  # control.TransferFunction
+        if getattr(model, "ninputs", 1) != 1 or getattr(model, "noutputs", 1) != 1:
+            raise ExcitationError("model must be single-input single-output")
+        num = np.atleast_1d(np.asarray(model.num[0][0], dtype=float))
+        den = np.atleast_1d(np.asarray(model.den[0][0], dtype=float))
+        if len(num) > len(den):
+            raise ExcitationError(
+                f"model is improper (numerator degree {len(num) - 1} > denominator degree "
+                f"{len(den) - 1}); it cannot predict causally"
+            )
+        # Descending powers of z over the same degree = ascending powers of z^-1.
+        a, b = den, np.concatenate((np.zeros(len(den) - len(num)), num))
+        dt = getattr(model, "dt", None)
+        if dt is True:
+            dt = None
+        elif dt in (None, 0):
+            raise ExcitationError("model must be discrete-time (dt > 0); got a continuous model")
+    else:
+        raise TypeError(
+            "model must be a control.TransferFunction, an object with a/b, or an (a, b) pair; "
+            f"got {type(model).__name__}"
+        )
+    a = np.atleast_1d(np.asarray(a, dtype=float))
+    b = np.atleast_1d(np.asarray(b, dtype=float))
+    if a.ndim != 1 or b.ndim != 1 or not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ExcitationError("model a and b must be finite 1-D polynomial arrays in z^-1")
+    if a[0] == 0:
+        raise ExcitationError(f"model a[0] must be nonzero (MATLAB layout a = [1, a1, ...]); got {a[0]}")
+    return a / a[0], b / a[0], (None if dt is None else float(dt))
+
+
+def _make_predictor(model: Any, speeds: Any, ts_s: float):
+    if model is None:
+        return _SpeedPredictor(_as_speeds(speeds), ts_s)
+    a, b, dt = _as_model(model)
+    if dt is not None and abs(dt - ts_s) > 1e-9 * ts_s:
+        raise ExcitationError(f"model sample time {dt:g} s differs from ts_s = {ts_s:g} s")
+    poles = np.roots(a) if len(a) > 1 else np.array([])
+    if poles.size and np.abs(poles).max() > 1 + 1e-9:
+        raise ExcitationError(
+            f"model is unstable (pole of modulus {np.abs(poles).max():.6g} > 1); it cannot "
+            "predict the position over a whole experiment"
+        )
+    return _ModelPredictor(a, b)
+
+
+def _inside(predictor, state, level: float, length: int, coast: int, band) -> bool:
+    seg = np.concatenate((np.full(length, level), np.zeros(coast)))
+    x, _ = predictor.run(seg, state)
+    return bool(x.min() >= band[0] and x.max() <= band[1])
+
+
+def _longest_inside(predictor, state, level, desired, min_run, coast, band) -> int | None:
+    """Longest run length in [min_run, desired] whose predicted position, with
+    the coast after it, stays in the band; None if even min_run leaves it.
+    Bisection: the excursion of one constant-level run grows with its length."""
+    if _inside(predictor, state, level, desired, coast, band):
+        return desired
+    lo = min(min_run, desired)
+    if not _inside(predictor, state, level, lo, coast, band):
+        return None
+    hi = desired  # invariant: lo inside, hi outside
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if _inside(predictor, state, level, mid, coast, band):
+            lo = mid
+        else:
+            hi = mid
+    return lo
