@@ -284,6 +284,7 @@ class _StateFeedback(_Guarded):
 
     @property
     def n_states(self) -> int:
+        """Number of states n of the design's realisation."""
         return self._A.shape[0]
 
     @property

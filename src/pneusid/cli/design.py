@@ -9,6 +9,7 @@ __all__ = ["register"]
 
 
 def register(subparsers) -> None:
+    """Add the ``design`` subcommand to `subparsers` (argparse sub-parsers action)."""
     from pneusid.observer import PAPER_OBSERVER_POLES
     from pneusid.pfc import FORMS
 
