@@ -249,6 +249,14 @@ def test_short_row_reads_as_blank_cell(tmp_path):
         read_log(p)
 
 
+def test_row_with_too_many_fields(tmp_path):
+    lines = _csv_lines(_frame(n=40)[list(REQUIRED_COLUMNS)])
+    lines[7] += ",1.0"
+    p = _write_text(tmp_path, lines)
+    with pytest.raises(LogFormatError, match=r"mine\.csv: not a readable CSV: .*line 8"):
+        read_log(p)
+
+
 def test_infinite_cell(tmp_path):
     p = _write_text(tmp_path, _set_cell(_csv_lines(_frame(n=40)), 3, "position_mm", "inf"))
     with pytest.raises(LogFormatError, match=r"column 'position_mm', row 3: expected a finite"):

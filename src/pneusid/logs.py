@@ -487,23 +487,9 @@ def read_log(path: str | os.PathLike, *, jitter_tolerance: float = 0.05) -> RunL
     header = next(csv.reader(io.StringIO(text)))
     required = entry.required_columns if entry is not None else REQUIRED_COLUMNS
     _check_columns(label, header, required)
-    try:
-        raw = pd.read_csv(
-            io.StringIO(text), dtype=str, keep_default_na=False, na_filter=False,
-            skip_blank_lines=True,
-        )
-    except (pd.errors.ParserError, ValueError) as exc:
-        raise LogFormatError(f"{label}: not a readable CSV: {exc}") from None
-    if len(raw) == 0:
-        raise LogFormatError(f"{label}: empty file (a header but no data rows)")
-    checked = [c for c in raw.columns if c in CLOSED_LOOP_COLUMNS]
-    data = {}
-    for name in raw.columns:
-        if name in checked:
-            data[name] = _parse_numeric(label, name, raw[name].to_numpy(dtype=object))
-        else:
-            data[name] = _parse_extra(raw[name])
-    frame = pd.DataFrame(data, columns=list(raw.columns))
+    frame = _read_fast(label, text)
+    if frame is None:
+        frame = _read_cellwise(label, text)
     ts_s = _check_values(label, frame, entry, tol)
     return RunLog(data=frame, ts_s=ts_s, path=path, entry=entry)
 
@@ -844,6 +830,47 @@ def _check_columns(label: str, header: list[str], required: tuple[str, ...]) -> 
         f"{label}: required column {name!r} is missing; expected columns {list(required)}, "
         f"found {header}"
     )
+
+
+def _read_csv(label: str, text: str, *, as_text: bool) -> pd.DataFrame:
+    options = dict(dtype=str, keep_default_na=False, na_filter=False) if as_text else {}
+    try:
+        raw = pd.read_csv(io.StringIO(text), skip_blank_lines=True, **options)
+    except (pd.errors.ParserError, ValueError) as exc:
+        raise LogFormatError(f"{label}: not a readable CSV: {exc}") from None
+    if len(raw) == 0:
+        raise LogFormatError(f"{label}: empty file (a header but no data rows)")
+    return raw
+
+
+def _read_fast(label: str, text: str) -> pd.DataFrame | None:
+    """pandas' own parser (correctly rounded in pandas >= 3; the bit-exact
+    round-trip test guards it); None when a checked column is not all finite
+    numbers, so that :func:`_read_cellwise` can name the culprit cell."""
+    frame = _read_csv(label, text, as_text=False)
+    checked = [c for c in frame.columns if c in CLOSED_LOOP_COLUMNS]
+    out = {}
+    for name in checked:
+        col = frame[name]
+        if col.dtype.kind not in "iuf":
+            return None
+        values = col.to_numpy(dtype=np.float64)
+        if not np.isfinite(values).all():
+            return None
+        out[name] = values
+    return frame.assign(**out)
+
+
+def _read_cellwise(label: str, text: str) -> pd.DataFrame:
+    """Every cell as text, converted column by column, naming bad cells."""
+    raw = _read_csv(label, text, as_text=True)
+    data = {}
+    for name in raw.columns:
+        if name in CLOSED_LOOP_COLUMNS:
+            data[name] = _parse_numeric(label, name, raw[name].to_numpy(dtype=object))
+        else:
+            data[name] = _parse_extra(raw[name])
+    return pd.DataFrame(data, columns=list(raw.columns))
 
 
 def _parse_numeric(label: str, name: str, text: np.ndarray) -> np.ndarray:
