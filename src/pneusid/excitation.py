@@ -370,6 +370,8 @@ def continuous_step(
     state = predictor.initial_state(start_mm)
     total, sign, n_shortened, n_flipped = 0, first_level, 0, 0
     half = 0  # 0: first run of a (+, -) pair, 1: second; a pair shares its base length
+    # A loop over runs (tens of samples each), not samples: how long a run may
+    # be depends on where the runs before it left the predicted position.
     while total < n:
         if half == 0:
             base = next(bases)
