@@ -1,0 +1,77 @@
+"""Tests of the ``pneusid tune`` and ``pneusid simulate`` subcommands."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pneusid.cli import main
+from pneusid.logs import read_log
+from pneusid.metrics import step_metrics
+from pneusid.modelfile import PAPER_EQ1, write_model
+from pneusid.tuning import select, tune_grid
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    model = write_model(d / "eq1.json", PAPER_EQ1)
+    gains = d / "gains.json"
+    assert main(["design", "--model", str(model), "--lam", "0.95", "--n1", "2", "-o", str(gains)]) == 0
+    return model, gains
+
+
+def test_tune_json_matches_library(files, capsys):
+    model, _ = files
+    capsys.readouterr()
+    assert main(["tune", "--model", str(model), "--n1-max", "10", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    row = select(tune_grid(PAPER_EQ1, n1_max=10), "paper")
+    assert out["n_designs"] == 19 * 10
+    assert out["selected"]["n1"] == row["n1"] and out["selected"]["lam"] == row["lam"]
+    assert out["selected"]["iae_mm_s"] == pytest.approx(row["iae_mm_s"])
+    assert out["top"][0]["n1"] == row["n1"]
+
+
+def test_tune_text_rule(files, capsys):
+    model, _ = files
+    capsys.readouterr()
+    assert main(["tune", "--model", str(model), "--n1-max", "5", "--rule", "min_iae_no_overshoot",
+                 "--top", "3"]) == 0
+    text = capsys.readouterr().out
+    assert "selected: lambda =" in text and "min_iae_no_overshoot" in text
+
+
+def test_tune_bad_lambda(files, capsys):
+    model, _ = files
+    assert main(["tune", "--model", str(model), "--n1-max", "3", "--lam-chosen", "0.97"]) == 2
+    assert "no stable design with lam = 0.97" in capsys.readouterr().err
+
+
+def test_simulate_model_json_and_log(files, tmp_path, capsys):
+    _, gains = files
+    capsys.readouterr()
+    assert main(["simulate", "--gains", str(gains), "--step", "100", "--duration", "3",
+                 "--log-dir", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    log = read_log(out["log"])
+    m = step_metrics(log.time_s, log.position_mm, r_final=100.0, u=log.u_pwm)
+    assert out["metrics"]["iae_mm_s"] == pytest.approx(m.iae_mm_s)
+    assert out["metrics"]["overshoot_percent"] == 0.0
+    assert log.entry.controller == "PFC-O" and log.is_simulated
+    assert np.all(np.abs(log.u_pwm) <= 255)
+
+
+def test_simulate_rig_text(files, capsys):
+    _, gains = files
+    capsys.readouterr()
+    assert main(["simulate", "--gains", str(gains), "--step", "50", "--plant", "rig",
+                 "--load-kg", "10", "--orientation", "vertical", "--duration", "1"]) == 0
+    text = capsys.readouterr().out
+    assert "rig (vertical, 10 kg)" in text and "IAE" in text
+
+
+def test_simulate_load_on_model_is_refused(files, capsys):
+    _, gains = files
+    assert main(["simulate", "--gains", str(gains), "--load-kg", "5"]) == 2
+    assert "load_kg must be 0 for the linear model" in capsys.readouterr().err
