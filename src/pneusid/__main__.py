@@ -1,3 +1,8 @@
-from pneusid.cli import main
+"""``python -m pneusid``: the same as the ``pneusid`` command."""
+
 import sys
-sys.exit(main())
+
+from pneusid.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())
