@@ -1,0 +1,98 @@
+"""The report index: summary computed from the report's own files, links that resolve."""
+
+import dataclasses
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from pneusid.gains import read_gains, write_gains
+from pneusid.modelfile import PAPER_EQ1, read_model, write_model
+from pneusid.observer import design_observer
+from pneusid.pfc import design_pfc
+from pneusid.report import (
+    GAINS_FILE,
+    LOAD_CASES_STEM,
+    MODEL_FILE,
+    save_figure,
+    save_table,
+    summarise,
+    write_index,
+)
+
+
+class _Links(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.hrefs = []
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "a":
+            self.hrefs.append(dict(attrs)["href"])
+
+
+def links_of(index: Path) -> list[str]:
+    parser = _Links()
+    parser.feed(index.read_text())
+    return parser.hrefs
+
+
+def _report(tmp_path, *, fit=87.25):
+    model = dataclasses.replace(PAPER_EQ1, figures={"fit_percent": fit}, na=3, nb=3, nk=1)
+    write_model(tmp_path / MODEL_FILE, model)
+    design = design_pfc(PAPER_EQ1, lam=0.9, n1=3)
+    observer = design_observer(design.A, design.C, (0.05, 0.04, 0.001))
+    write_gains(tmp_path / GAINS_FILE, design, observer, model=PAPER_EQ1)
+    cases = pd.DataFrame(
+        {"load_kg": [0.0, 10.0, 10.0], "orientation": ["horizontal", "horizontal", "vertical"],
+         "provenance": "simulated", "iae_mm_s": [40.0, 45.0, 90.5]}
+    )
+    save_table(cases, tmp_path, LOAD_CASES_STEM)
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    save_figure(fig, tmp_path / "figures" / "x.png")
+    plt.close(fig)
+    return tmp_path
+
+
+def test_summary_is_read_from_the_files(tmp_path):
+    folder = _report(tmp_path)
+    s = summarise(folder)
+    assert s.fit_percent == read_model(folder / MODEL_FILE).figures["fit_percent"]
+    gains = read_gains(folder / GAINS_FILE)
+    assert (s.lam, s.n1) == (gains.lam, gains.n1)
+    assert s.worst_case == "10 kg vertical" and s.worst_iae_mm_s == 90.5
+    assert s.simulated
+
+
+def test_index_links_every_file_and_they_resolve(tmp_path):
+    folder = _report(tmp_path)
+    index = write_index(folder)
+    hrefs = links_of(index)
+    written = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file() and p != index}
+    assert set(hrefs) == written
+    for h in hrefs:
+        assert (folder / h).stat().st_size > 0
+    text = index.read_text()
+    assert "87.2 %" in text or "87.3 %" in text
+    assert re.search(r"λ = 0\.90 and coincidence point n1 = 3", text)
+    assert "[simulated]" in text
+
+
+def test_empty_folder_says_so(tmp_path):
+    index = write_index(tmp_path)
+    assert "No results were found" in index.read_text()
+
+
+def test_table_json_matches_csv(tmp_path):
+    df = pd.DataFrame({"a": [1.0, np.pi], "b": ["x", "y"]})
+    csv_path, json_path = save_table(df, tmp_path, "t")
+    back = pd.read_csv(csv_path)
+    np.testing.assert_array_equal(back["a"], df["a"])
+    assert pd.read_json(json_path)["b"].tolist() == ["x", "y"]
