@@ -1,0 +1,73 @@
+"""`pneusid run` end to end on the shipped logs: the report a new user opens.
+
+Runs the whole pipeline once (all notebooks, headless) into a temporary report
+folder and checks what issue 5 promises of it.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pneusid._files import sha256_of
+from pneusid.cli import main
+from pneusid.gains import read_gains
+from pneusid.modelfile import read_model
+from pneusid.report import GAINS_FILE, LOAD_CASES_STEM, MODEL_FILE, REPRODUCTION_STEM, summarise
+
+from test_report import links_of
+
+ROOT = Path(__file__).parents[1]
+DATA = ROOT / "data" / "experiments"
+INDICES = ("settling_time_s", "rise_time_s", "steady_state_error_percent", "iae_mm_s")
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    before = {p.name: sha256_of(p) for p in DATA.iterdir() if p.is_file()}
+    code = main(["run", "--data", str(DATA), "--out", str(out), "--notebooks", str(ROOT / "notebooks")])
+    assert code == 0
+    after = {p.name: sha256_of(p) for p in DATA.iterdir() if p.is_file()}
+    assert after == before, "the pipeline modified or added files among the shipped raw logs"
+    return out
+
+
+@pytest.mark.slow
+def test_index_links_resolve_to_non_empty_files(report):
+    index = report / "index.html"
+    hrefs = links_of(index)
+    assert any(h.startswith("notebooks/") for h in hrefs)
+    for name in ("01_excitation", "02_identification", "03_pfc_o_tuning", "04_load_cases", "05_paper_reproduction"):
+        assert f"notebooks/{name}.html" in hrefs
+    for h in hrefs:
+        assert (report / h).stat().st_size > 0, h
+    for stem in (LOAD_CASES_STEM, REPRODUCTION_STEM):
+        assert f"{stem}.csv" in hrefs and f"{stem}.json" in hrefs
+    assert GAINS_FILE in hrefs and any(h.endswith(".png") for h in hrefs)
+
+
+@pytest.mark.slow
+def test_load_case_table_has_eight_cases_with_all_indices(report):
+    cases = pd.read_csv(report / f"{LOAD_CASES_STEM}.csv")
+    assert len(cases) == 8
+    assert set(zip(cases["load_kg"], cases["orientation"])) == {
+        (float(kg), o) for kg in (0, 1, 5, 10) for o in ("horizontal", "vertical")
+    }
+    assert np.isfinite(cases[list(INDICES)].to_numpy(float)).all()
+    assert (cases["provenance"] == "simulated").all()
+
+
+@pytest.mark.slow
+def test_summary_numbers_equal_the_model_and_gains_files(report):
+    model = read_model(report / MODEL_FILE)
+    gains = read_gains(report / GAINS_FILE)
+    summary = summarise(report)
+    assert summary.fit_percent == model.figures["fit_percent"]
+    assert (summary.lam, summary.n1) == (gains.lam, gains.n1)
+    text = (report / "index.html").read_text()
+    assert f"{model.figures['fit_percent']:.1f} %" in text
+    assert f"λ = {gains.lam:.2f} and coincidence point n1 = {gains.n1}" in text
+    # The gains came from the model the identification notebook wrote.
+    np.testing.assert_array_equal(gains.model_a, model.a)
