@@ -133,13 +133,30 @@ def _sysidentpy_fit(u, y, na, nb, nk):
     return model, ours
 
 
+@pytest.mark.parametrize("solver", ["auto", "qr", "normal"])
 @pytest.mark.parametrize("orders", [(3, 3, 1), (2, 2, 3), (1, 3, 2)])
-def test_coefficients_equal_sysidentpy(orders):
+def test_coefficients_equal_sysidentpy(orders, solver):
     na, nb, nk = orders
     u, y = _arx_data(7, n=1500)
     _, theirs = _sysidentpy_fit(u, y, na, nb, nk)
-    m = arx(u, y, na, nb, nk, 0.01)
+    m = arx(u, y, na, nb, nk, 0.01, solver=solver)
     np.testing.assert_allclose(m.parameters, theirs, rtol=1e-8)
+    assert m.solver == ("qr" if solver == "qr" else "normal")
+
+
+def test_auto_solver_uses_qr_for_ill_conditioned_rig_data():
+    # the paper's near-integrator (pole 0.9987) under slow ±255 steps: y(t-1),
+    # y(t-2), y(t-3) are nearly collinear, so the normal equations are refused
+    a = np.array([1.0, -1.932, 1.09, -0.1577])
+    b = np.array([0.0, 0.001269, 0.0004517, -0.0003498])
+    rng = np.random.default_rng(29)
+    u = np.repeat(rng.choice([255.0, 0.0, -255.0], size=100), 20)
+    y = scipy.signal.lfilter(b, a, u) + scipy.signal.lfilter([1.0], a, 0.01 * rng.standard_normal(2000))
+    m = arx(u, y, 3, 3, 1, 0.01)
+    assert m.solver == "qr"
+    _, theirs = _sysidentpy_fit(u, y, 3, 3, 1)
+    np.testing.assert_allclose(m.parameters, theirs, rtol=1e-8)
+    assert np.all(np.abs(m.parameters - _theta(a, b, 1)) < 4 * m.std_errors)
 
 
 def test_fit_equals_sysidentpy_rrse():
@@ -476,6 +493,8 @@ def test_bad_input_errors_name_the_culprit():
         arx(u, y, 2, 2, 1, 0.01, split=1.5)
     with pytest.raises(TypeError, match="unexpected keyword"):
         arx(u, y, 2, 2, 1, 0.01, detrnd="mean")
+    with pytest.raises(IdentificationError, match="solver must be"):
+        arx(u, y, 2, 2, 1, 0.01, solver="inverse")
     assert issubclass(IdentificationError, PneusidError)
 
 
@@ -486,8 +505,9 @@ def test_not_persistently_exciting_input_is_rank_deficient():
     u = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
     rng = np.random.default_rng(28)
     y = scipy.signal.lfilter([0, 1.0], [1, -0.5], u) + 0.01 * rng.standard_normal(n)
-    with pytest.raises(IdentificationError, match="na=1, nb=4, nk=1 is rank-deficient.*persistently exciting"):
-        arx(u, y, 1, 4, 1, 0.01)
+    for solver in ("auto", "qr", "normal"):
+        with pytest.raises(IdentificationError, match="na=1, nb=4, nk=1 is rank-deficient.*persistently exciting"):
+            arx(u, y, 1, 4, 1, 0.01, solver=solver)
     # and the order it does support works
     assert isinstance(arx(u, y, 1, 1, 1, 0.01), ArxResult)
 

@@ -23,6 +23,7 @@ matrix ``[Phi | y]`` (never an inverse of the normal equations).
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -116,7 +117,7 @@ class InformationCriteria:
     bic: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ResidualTest:
     """Whiteness and independence tests of one-step prediction errors (``resid``).
 
@@ -139,7 +140,7 @@ class ResidualTest:
     n_samples: int
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Figures:
     """Validation figures of a model on one data set (estimation or validation).
 
@@ -178,7 +179,7 @@ class Figures:
         return self.criteria.aic
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ArxResult:
     """An estimated ARX model and its figures (returned by :func:`arx`).
 
@@ -202,10 +203,14 @@ class ArxResult:
         ``NoiseVariance`` for ``arx`` is this same bias-corrected value).
     trend : Trend
         What was removed from the estimation data.
-    estimation, validation : Figures, Figures or None
-        Figures on the estimation data and (when given) on the validation data
-        (detrended by its own trend of the same kind, as MATLAB's dryer2 demo does).
     validation_trend : Trend or None
+        What was removed from the validation data (its own trend of the same
+        kind, as MATLAB's dryer2 demo detrends each data set).
+    solver : {"normal", "qr"}
+        How the least-squares problem was solved (see :func:`arx`).
+    estimation, validation : Figures, Figures or None
+        Figures on the estimation data and (when given) on the validation data,
+        computed on first access and then cached.
     """
 
     a: np.ndarray
@@ -219,9 +224,27 @@ class ArxResult:
     covariance: np.ndarray = field(repr=False)
     noise_variance: float
     trend: Trend
-    estimation: Figures = field(repr=False)
-    validation: Figures | None = field(repr=False)
     validation_trend: Trend | None = field(repr=False)
+    solver: str
+    # (u, y) detrended estimation and validation data and the figure options;
+    # the figures are computed from them on first access (cached).
+    _data: tuple = field(repr=False, compare=False)
+    _validation_data: tuple | None = field(repr=False, compare=False)
+    _figure_options: dict = field(repr=False, compare=False)
+
+    @functools.cached_property
+    def estimation(self) -> Figures:
+        """Figures on the (detrended) estimation data; computed on first access."""
+        return _figures(self.a, self.b, *self._data, self.parameters, self.na, self.nb,
+                        self.nk, **self._figure_options)
+
+    @functools.cached_property
+    def validation(self) -> Figures | None:
+        """Figures on the (detrended) validation data, or None; computed on first access."""
+        if self._validation_data is None:
+            return None
+        return _figures(self.a, self.b, *self._validation_data, self.parameters, self.na,
+                        self.nb, self.nk, **self._figure_options)
 
     # -- structure & system properties --
     @property
@@ -611,13 +634,7 @@ def simulate(a: Any, b: Any, u: Any, *, initial: str = "zero", y: Any = None) ->
         )
     n = u.shape[0]
     if initial == "data":
-        n0 = min(max(a.size - 1, b.size - 1), n)
-        out = y.copy()
-        if n0 < n:
-            zi = scipy.signal.lfiltic(b, a, y[n0 - 1 :: -1][: a.size - 1] if n0 else [],
-                                      u[n0 - 1 :: -1][: b.size - 1] if n0 else [])
-            out[n0:] = scipy.signal.lfilter(b, a, u[n0:], zi=zi)[0]
-        return out
+        return _simulate_from_data(a, b, u, y)
     # "estimate": y_hat = y_forced + F z0, F[:, i] the free response to unit state i.
     n_state = max(a.size, b.size) - 1
     forced = scipy.signal.lfilter(b, a, u)
@@ -682,14 +699,19 @@ def predict(a: Any, b: Any, u: Any, y: Any, k: int = 1) -> np.ndarray:
 
 
 def _correlation(x: np.ndarray, z: np.ndarray, max_lag: int) -> np.ndarray:
-    """Biased cross-covariance r_xz(tau) = (1/N) sum_t x(t + tau) z(t), tau = -M..M (FFT)."""
+    """Biased cross-covariance r_xz(tau) = (1/N) sum_t x(t + tau) z(t), tau = -M..M.
+
+    One dot product per lag on views (2M + 1 BLAS calls): for M << N this is
+    cheaper than the O(N log N) FFT of the full correlation.
+    """
     n = x.shape[0]
-    full = scipy.signal.correlate(x, z, mode="full", method="fft")
-    mid = n - 1
-    m = min(max_lag, n - 1)
     out = np.zeros(2 * max_lag + 1)
-    out[max_lag - m : max_lag + m + 1] = full[mid - m : mid + m + 1] / n
-    return out
+    for tau in range(-min(max_lag, n - 1), min(max_lag, n - 1) + 1):
+        if tau >= 0:
+            out[max_lag + tau] = x[tau:] @ z[: n - tau]
+        else:
+            out[max_lag + tau] = x[: n + tau] @ z[-tau:]
+    return out / n
 
 
 def resid(e: Any, u: Any, *, max_lag: int = 25, confidence: float = 0.99) -> ResidualTest:
@@ -697,7 +719,7 @@ def resid(e: Any, u: Any, *, max_lag: int = 25, confidence: float = 0.99) -> Res
 
     Auto-correlation ``r_e(tau)/r_e(0)``; cross-correlation
     ``r_eu(tau)/sqrt(r_e(0) r_u(0))`` with ``r_eu(tau) = (1/N) sum e(t+tau) u(t)``,
-    both over ``tau = -max_lag .. max_lag``, FFT-computed. Bands at the
+    both over ``tau = -max_lag .. max_lag`` (one dot product per lag). Bands at the
     `confidence` level: ``z / sqrt(N)`` for the auto-correlation (white residuals);
     for the cross-correlation Ljung's (System Identification, 2nd ed., eq. 16.66–
     16.67): ``sqrt(N) r_eu(tau)`` is asymptotically normal with variance
@@ -764,15 +786,38 @@ def resid(e: Any, u: Any, *, max_lag: int = 25, confidence: float = 0.99) -> Res
     )
 
 
+def _residuals(a: np.ndarray, b: np.ndarray, u: np.ndarray, y: np.ndarray, n0: int) -> np.ndarray:
+    """One-step errors e(t) = A(q) y(t) - B(q) u(t), t = n0..N-1 (= y - Phi theta)."""
+    return (scipy.signal.lfilter(a, [1.0], y) - scipy.signal.lfilter(b, [1.0], u))[n0:]
+
+
+def _lfiltic(b: np.ndarray, a: np.ndarray, y_past: np.ndarray, u_past: np.ndarray) -> np.ndarray:
+    """scipy.signal.lfiltic without its per-call overhead (the order grid calls it
+    500 times): the transposed-direct-form-II state from past outputs/inputs,
+    newest first. Loops over the (few) state entries only."""
+    m, n = b.size - 1, a.size - 1
+    zi = np.zeros(max(m, n))
+    for k in range(m):
+        zi[k] += b[k + 1 :] @ u_past[: m - k]
+    for k in range(n):
+        zi[k] -= a[k + 1 :] @ y_past[: n - k]
+    return zi
+
+
+def _simulate_from_data(a: np.ndarray, b: np.ndarray, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+    n0 = min(max(a.size - 1, b.size - 1), y.shape[0])
+    out = y.copy()
+    if 0 < n0 < y.shape[0]:
+        zi = _lfiltic(b, a, y[n0 - 1 :: -1], u[n0 - 1 :: -1])
+        out[n0:] = scipy.signal.lfilter(b, a, u[n0:], zi=zi)[0]
+    elif n0 == 0:
+        out = scipy.signal.lfilter(b, a, u)
+    return out
+
+
 def _figures(a, b, u, y, theta, na, nb, nk, *, horizon, initial, max_lag) -> Figures:
-    phi = regressor_matrix(u, y, na, nb, nk)
     n0 = _first_row(na, nb, nk)
-    if phi.shape[0] <= na + nb:
-        raise IdentificationError(
-            f"data set has {y.shape[0]} samples, too few for na={na}, nb={nb}, nk={nk}"
-            f" ({phi.shape[0]} regression rows for {na + nb} parameters)"
-        )
-    e = y[n0:] - phi @ theta
+    e = _residuals(a, b, u, y, n0)
     crit = information_criteria(float(np.mean(e * e)), e.shape[0], na + nb)
     sim = simulate(a, b, u, initial=initial, y=y)
     pred = predict(a, b, u, y, horizon)
@@ -835,11 +880,72 @@ def compare(model: ArxResult, u: Any, y: Any = None, *, k: int | None = None,
 # ---------------------------------------------------------------------------
 
 
-def _solve_qr(phi: np.ndarray, y: np.ndarray, name: str, orders: str):
-    """Least squares by QR of [Phi | y]: theta, R11 (for the covariance)."""
-    d = phi.shape[1]
-    r = scipy.linalg.qr(np.column_stack([phi, y]), mode="r", overwrite_a=True,
-                        check_finite=False)[0]
+def _regression_view(u, y, na, nb, nk):
+    """Column views of [Phi | y] over the regression rows (no copy)."""
+    n = y.shape[0]
+    n0 = _first_row(na, nb, nk)
+    cols = [y[n0 - i : n - i] for i in range(1, na + 1)]
+    cols += [u[n0 - nk - j : n - nk - j] for j in range(nb)]
+    signs = np.r_[-np.ones(na), np.ones(nb)]
+    return cols, signs, y[n0:]
+
+
+def _rank_error(name, orders, rcond, tol):
+    return IdentificationError(
+        f"{name}: regression matrix for {orders} is rank-deficient (reciprocal "
+        f"condition number {rcond:.1e} < {tol:.1e}): the input u is not persistently "
+        "exciting for this order, or the order is too high for the data"
+    )
+
+
+# Largest condition number of the column-equilibrated regression matrix for
+# which the normal equations are used: their relative error is ~ cond^2 * eps
+# = 1e6 * 2.2e-16 ~ 2e-10, well inside every tolerance we test against (1e-8
+# against sysidentpy's QR). Worse-conditioned problems (e.g. a near-integrator
+# rig sampled fast) go to Householder QR.
+_NORMAL_EQUATIONS_MAX_COND = 1e3
+
+
+def _solve(u, y, na, nb, nk, name, orders, solver):
+    """Least squares for theta; returns (theta, R11 with R11^T R11 = Phi^T Phi, solver used).
+
+    ``"normal"``: the Gram matrix Phi^T Phi and Phi^T y from d(d+3)/2 + 1 dot products
+    of lagged views of u and y (Phi is never formed), equilibrated and Cholesky-
+    factored; accepted only when the equilibrated condition number is below
+    `_NORMAL_EQUATIONS_MAX_COND` (``"auto"``). ``"qr"``: Householder QR (LAPACK
+    geqrf via scipy) of the augmented matrix [Phi | y], built column by column in
+    Fortran order. ``"auto"`` tries the first and falls back to the second.
+    """
+    cols, signs, target = _regression_view(u, y, na, nb, nk)
+    d = na + nb
+    tol = max(target.shape[0], d) * np.finfo(float).eps
+    if solver in ("auto", "normal"):
+        g = np.empty((d, d))
+        for i in range(d):
+            for j in range(i, d):
+                g[i, j] = g[j, i] = signs[i] * signs[j] * float(cols[i] @ cols[j])
+        c = np.array([signs[i] * float(cols[i] @ target) for i in range(d)])
+        dg = np.diag(g)
+        if np.any(dg == 0.0):
+            raise IdentificationError(
+                f"{name}: regression matrix for {orders} has an all-zero column: "
+                "the input is not persistently exciting"
+            )
+        sc = 1.0 / np.sqrt(dg)
+        ev = np.linalg.eigvalsh(g * sc[:, None] * sc[None, :])
+        cond = math.sqrt(ev[-1] / ev[0]) if ev[0] > 0 else math.inf
+        if cond <= _NORMAL_EQUATIONS_MAX_COND or solver == "normal":
+            try:
+                upper = scipy.linalg.cholesky(g, lower=False, check_finite=False)
+            except np.linalg.LinAlgError:
+                raise _rank_error(name, orders, 1 / cond, tol) from None
+            theta = scipy.linalg.cho_solve((upper, False), c, check_finite=False)
+            return theta, upper, "normal"
+    m = np.empty((target.shape[0], d + 1), order="F")
+    for i in range(d):
+        np.multiply(cols[i], signs[i], out=m[:, i])
+    m[:, d] = target
+    r = scipy.linalg.qr(m, mode="r", overwrite_a=True, check_finite=False)[0]
     r11 = r[:d, :d]
     # Rank check on the column-equilibrated R: scaling-free (u in PWM counts, y in mm).
     col = np.linalg.norm(r11, axis=0)
@@ -848,30 +954,26 @@ def _solve_qr(phi: np.ndarray, y: np.ndarray, name: str, orders: str):
             f"{name}: regression matrix for {orders} has an all-zero column: "
             "the input is not persistently exciting"
         )
-    s = np.linalg.svd(r11 / col, compute_uv=False)
-    rcond = s[-1] / s[0]
-    tol = max(phi.shape) * np.finfo(float).eps
+    sv = np.linalg.svd(r11 / col, compute_uv=False)
+    rcond = sv[-1] / sv[0]
     if rcond < tol:
-        raise IdentificationError(
-            f"{name}: regression matrix for {orders} is rank-deficient (reciprocal "
-            f"condition number {rcond:.1e} < {tol:.1e}): the input u is not persistently "
-            "exciting for this order, or the order is too high for the data"
-        )
+        raise _rank_error(name, orders, rcond, tol)
     theta = scipy.linalg.solve_triangular(r11, r[:d, d])
-    return theta, r11
+    return theta, r11, "qr"
 
 
 def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         ts: Any = None, *, detrend: str | None = None, validation: Any = None,
         split: float | None = None, prediction_horizon: int = 1,
-        initial: str = "estimate", max_lag: int = 25) -> ArxResult:
+        initial: str = "estimate", max_lag: int = 25, solver: str = "auto") -> ArxResult:
     """Estimate a SISO ARX model by least squares (MATLAB ``arx(data, [na nb nk])``).
 
     ``A(q) y(t) = B(q) u(t) + e(t)``, theta minimising ``sum e(t)^2`` over the rows
     ``t = max(na, nk + nb - 1) .. N-1`` (no pre-sample zero padding, like MATLAB's
-    and sysidentpy's regressions). Solved by a QR factorisation; the covariance
-    ``sigma^2 (Phi^T Phi)^-1 = sigma^2 R^-1 R^-T`` comes from the same R factor,
-    with ``sigma^2 = V N / (N - d)`` (unbiased residual variance).
+    and sysidentpy's regressions). Solved by QR, or by Cholesky of the normal
+    equations when they are provably accurate (see `solver`); the covariance
+    ``sigma^2 (Phi^T Phi)^-1 = sigma^2 R^-1 R^-T`` comes from the same triangular
+    factor, with ``sigma^2 = V N / (N - d)`` (unbiased residual variance).
 
     Parameters
     ----------
@@ -906,10 +1008,19 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         ``compare`` default is ``"estimate"``.
     max_lag : int, keyword-only
         Lags of the residual tests (MATLAB ``resid`` default 25).
+    solver : {"auto", "qr", "normal"}, keyword-only
+        ``"qr"``: Householder QR of ``[Phi | y]``. ``"normal"``: Cholesky of the
+        equilibrated normal equations, formed from lagged dot products without
+        building Phi (fast; error ~ cond(Phi)^2 eps). ``"auto"`` (default) uses
+        the normal equations only when the equilibrated cond(Phi) <= 1e3, so
+        their error stays below ~1e-10 relative, and QR otherwise (always for
+        ill-conditioned data such as a near-integrating rig). ``ArxResult.solver``
+        says which ran.
 
     Returns
     -------
     ArxResult
+        Figures (``estimation``, ``validation``) are computed on first access.
 
     Raises
     ------
@@ -948,6 +1059,9 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         raise IdentificationError(f"ts={ts_s} disagrees with the log's sample time {log_ts}")
     prediction_horizon = _as_order(prediction_horizon, "prediction_horizon", minimum=1)
     _check_initial(initial)
+    if solver not in ("auto", "qr", "normal"):
+        raise IdentificationError(f"solver must be 'auto', 'qr' or 'normal'; got {solver!r}")
+    max_lag = _as_order(max_lag, "max_lag", minimum=1)
 
     if validation is not None and split is not None:
         raise TypeError("give either validation= or split=, not both")
@@ -982,19 +1096,18 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
     _check_excitation(uu, yy, "data")
     uu, yy, trend = _detrend(uu, yy, detrend)
 
-    phi = regressor_matrix(uu, yy, na, nb, nk)
-    theta, r11 = _solve_qr(phi, yy[n0:], "data", orders)
+    theta, r11, used = _solve(uu, yy, na, nb, nk, "data", orders, solver)
     a = np.concatenate([[1.0], theta[:na]])
     b = np.concatenate([np.zeros(nk), theta[na:]])
-    n_rows = phi.shape[0]
-    e = yy[n0:] - phi @ theta
+    n_rows = yy.shape[0] - n0
+    # residuals e = A(q) y - B(q) u by two FIR filters (Phi is not formed)
+    e = (scipy.signal.lfilter(a, [1.0], yy) - scipy.signal.lfilter(b, [1.0], uu))[n0:]
     noise_variance = float(e @ e) / (n_rows - d)
     r_inv = scipy.linalg.solve_triangular(r11, np.eye(d))
     covariance = noise_variance * (r_inv @ r_inv.T)
 
     fig_kw = dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag)
-    est = _figures(a, b, uu, yy, theta, na, nb, nk, **fig_kw)
-    val = val_trend = None
+    val_data = val_trend = None
     if val_pair is not None:
         vu, vy = val_pair
         if vu.shape[0] - n0 <= d:
@@ -1003,13 +1116,14 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
             )
         _check_excitation(vu, vy, "validation")
         vu, vy, val_trend = _detrend(vu, vy, detrend)
-        val = _figures(a, b, vu, vy, theta, na, nb, nk, **fig_kw)
+        val_data = (vu, vy)
 
     return ArxResult(
         a=a, b=b, na=na, nb=nb, nk=nk, ts_s=ts_s,
         model=_transfer_function(a, b, ts_s),
         parameters=theta, covariance=covariance, noise_variance=noise_variance,
-        trend=trend, estimation=est, validation=val, validation_trend=val_trend,
+        trend=trend, validation_trend=val_trend, solver=used,
+        _data=(uu, yy), _validation_data=val_data, _figure_options=fig_kw,
     )
 
 
@@ -1129,7 +1243,7 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
                     a_s = np.concatenate([[1.0], theta[:ia]])
                     b_s = np.concatenate([np.zeros(ik), theta[ia:]])
                     with np.errstate(over="ignore", invalid="ignore"):
-                        fit = fit_percent(vy, simulate(a_s, b_s, vu, initial="data", y=vy))
+                        fit = fit_percent(vy, _simulate_from_data(a_s, b_s, vu, vy))
                     if not math.isfinite(fit):  # unstable structure: simulation diverged
                         fit = -math.inf
                 rows.append((ia, ib, ik, ia + ib, loss_e, loss_v, n_v, pfit, fit, theta))
