@@ -1,0 +1,481 @@
+"""Load cases: the tuned PFC-O on the rig under the paper's loads (Tables 2–4).
+
+Section 5.2 of Osman et al. (2015) runs the PFC-O on the real rig with no
+load and with 1, 5 and 10 kg, horizontal and vertical: a single 100 mm step
+over 5 s (figs. 9, 12, 14; Tables 2–4) and an 18 s multi-step run (figs. 13,
+15; force in figs. 16–17). :func:`run_load_cases` repeats this on the rig
+behind the ``Plant`` interface -- here the simulator :class:`pneusid.rig.Rig`,
+so every result is labelled ``"simulated"`` -- and sets our indices beside
+the paper's numbers, which live only in the ``PAPER_*`` constants and are
+never used in a computation.
+
+Conditions: each case runs a fresh controller (``gains.controller()``)
+against a fresh rig, seeded, through :func:`pneusid.simulate.closed_loop`,
+starting at rest with the rod at 0 mm (chamber 1 empty, as in the paper's
+experiments). Metrics follow :mod:`pneusid.reproduction` (Table 1), so the
+no-load row compares like for like with Table 2: rise time 10–90 % and
+settling time 2 % band (``control.step_info`` definitions, at the samples),
+steady-state error over the final 0.1 s, IAE = ∫|r − y| dt in mm·s by the
+rectangle rule ``Ts·Σ|e_k|``.
+"""
+
+from __future__ import annotations
+
+import numbers
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from pneusid.errors import PneusidError
+from pneusid.metrics import multistep_metrics, step_metrics
+
+__all__ = [
+    "PAPER_TABLE2",
+    "PAPER_TABLE3_HORIZONTAL",
+    "PAPER_TABLE4_VERTICAL",
+    "PAPER_INDICES",
+    "ORIENTATIONS",
+    "PROFILES",
+    "LOAD_CASES",
+    "METRIC_OPTIONS",
+    "LoadCase",
+    "LoadCaseResult",
+    "paper_indices",
+    "run_load_cases",
+    "run_id",
+    "write_runs",
+]
+
+#: The four indices of Tables 2–4, in the order the paper prints them.
+PAPER_INDICES = ("settling_time_s", "rise_time_s", "steady_state_error_percent", "iae_mm_s")
+
+#: Table 2: PFC-O simulation vs experiment, no load (settling s, rise s, ess %, IAE mm·s).
+PAPER_TABLE2 = {
+    "simulation": {"settling_time_s": 0.79, "rise_time_s": 0.57,
+                   "steady_state_error_percent": 0.01, "iae_mm_s": 38.92},
+    "experiment": {"settling_time_s": 1.12, "rise_time_s": 0.80,
+                   "steady_state_error_percent": 0.12, "iae_mm_s": 44.90},
+}
+#: Table 3: experimental PFC-O with horizontal payloads, by load (kg).
+PAPER_TABLE3_HORIZONTAL = {
+    1.0: {"settling_time_s": 1.12, "rise_time_s": 0.85, "steady_state_error_percent": 0.62,
+          "iae_mm_s": 55.60},
+    5.0: {"settling_time_s": 1.15, "rise_time_s": 0.86, "steady_state_error_percent": 0.63,
+          "iae_mm_s": 61.24},
+    10.0: {"settling_time_s": 1.13, "rise_time_s": 0.92, "steady_state_error_percent": 0.79,
+           "iae_mm_s": 62.10},
+}
+#: Table 4: experimental PFC-O with vertical payloads, by load (kg).
+PAPER_TABLE4_VERTICAL = {
+    1.0: {"settling_time_s": 1.16, "rise_time_s": 0.85, "steady_state_error_percent": 0.62,
+          "iae_mm_s": 60.78},
+    5.0: {"settling_time_s": 1.55, "rise_time_s": 1.02, "steady_state_error_percent": 0.96,
+          "iae_mm_s": 74.63},
+    10.0: {"settling_time_s": 3.45, "rise_time_s": 2.21, "steady_state_error_percent": 1.49,
+           "iae_mm_s": 166.75},
+}
+
+ORIENTATIONS = ("horizontal", "vertical")
+#: The two runs of every case: a single step (5 s) and a multi-step run (18 s).
+PROFILES = ("single-step", "multi-step")
+_LOADS_KG = (0.0, 1.0, 5.0, 10.0)
+
+#: Keyword options of :func:`pneusid.metrics.step_metrics` used for every index
+#: here -- the same definitions as :mod:`pneusid.reproduction` uses for Table 1.
+METRIC_OPTIONS = {"rise_limits": (0.1, 0.9), "settling_threshold": 0.02,
+                  "method": "sample", "integration": "rectangle"}
+
+_METRIC_COLUMNS = (*PAPER_INDICES, "overshoot_percent", "peak_abs_u")
+
+
+@dataclass(frozen=True)
+class LoadCase:
+    """One load case: payload (kg) and mounting."""
+
+    load_kg: float
+    orientation: str
+
+    def label(self) -> str:
+        """Short text, e.g. ``"10 kg vertical"``."""
+        return f"{self.load_kg:g} kg {self.orientation}"
+
+
+#: The paper's eight cases: 0, 1, 5, 10 kg × horizontal, vertical (load-major).
+LOAD_CASES = tuple(LoadCase(load, o) for load in _LOADS_KG for o in ORIENTATIONS)
+
+
+@dataclass(frozen=True)
+class LoadCaseResult:
+    """What :func:`run_load_cases` computed.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per load case (single 100 mm step over 5 s): ``load_kg,
+        orientation, provenance, settling_time_s, rise_time_s,
+        steady_state_error_percent, iae_mm_s, overshoot_percent, peak_abs_u``,
+        then ``paper_settling_time_s, paper_rise_time_s,
+        paper_steady_state_error_percent, paper_iae_mm_s`` (NaN where the
+        paper has no number) and ``paper_source``.
+    multistep : pandas.DataFrame
+        One row per setpoint step of each multi-step run: ``load_kg,
+        orientation, provenance`` and the columns of
+        :func:`pneusid.metrics.multistep_metrics`.
+    runs : dict
+        The closed-loop :class:`pneusid.logs.RunLog` of every run, keyed by
+        ``(load_kg, orientation, profile)``, profile in :data:`PROFILES`.
+    conditions : dict
+        Step, durations, valve mode, seed, metric definitions, the design's
+        λ and n1, and the seconds each case took.
+    """
+
+    table: pd.DataFrame
+    multistep: pd.DataFrame
+    runs: dict
+    conditions: dict
+
+
+# --------------------------------------------------------------------------- checks
+def _as_loads(loads_kg) -> tuple[float, ...]:
+    try:
+        loads = tuple(float(v) for v in np.atleast_1d(np.asarray(loads_kg, dtype=float)))
+    except (TypeError, ValueError):
+        raise TypeError(f"loads_kg must be a sequence of numbers (kg); got {loads_kg!r}") from None
+    if not loads:
+        raise PneusidError("loads_kg must hold at least one load (kg); got none")
+    bad = [v for v in loads if not (np.isfinite(v) and v >= 0)]
+    if bad:
+        raise PneusidError(f"loads_kg must be finite and >= 0 kg; got {bad[0]!r} in {list(loads)}")
+    if len(set(loads)) != len(loads):
+        raise PneusidError(f"loads_kg must not repeat a load; got {list(loads)}")
+    return loads
+
+
+def _as_orientations(orientations) -> tuple[str, ...]:
+    items = (orientations,) if isinstance(orientations, str) else tuple(orientations)
+    if not items:
+        raise PneusidError("orientations must hold at least one of 'horizontal', 'vertical'; got none")
+    for o in items:
+        if o not in ORIENTATIONS:
+            raise PneusidError(f"orientations must be 'horizontal' or 'vertical'; got {o!r}")
+    if len(set(items)) != len(items):
+        raise PneusidError(f"orientations must not repeat; got {list(items)}")
+    return items
+
+
+def _as_gains(gains):
+    if isinstance(gains, (str, os.PathLike)):
+        from pneusid.gains import read_gains
+
+        return read_gains(gains)
+    if not callable(getattr(gains, "controller", None)):
+        raise TypeError(
+            f"gains must be a pneusid.gains.Gains (or the path of a gains JSON); got {type(gains).__name__}"
+        )
+    return gains
+
+
+def _as_duration(value, name) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number of seconds; got {value!r}")
+    v = float(value)
+    if not np.isfinite(v) or v <= 0:
+        raise PneusidError(f"{name} must be a positive number of seconds; got {value!r}")
+    return v
+
+
+def _as_progress(progress) -> Callable | None:
+    if progress is None or progress is False:
+        return None
+    if progress is True:
+        return lambda done, total, case, seconds: print(
+            f"load case {done}/{total}: {case.label()} ({seconds:.2f} s)", flush=True)
+    if not callable(progress):
+        raise TypeError(f"progress must be None, True or a callable; got {progress!r}")
+    return progress
+
+
+# --------------------------------------------------------------------------- paper
+def paper_indices(load_kg: float, orientation: str) -> tuple[dict | None, str]:
+    """The paper's indices for one load case, and which table they come from.
+
+    No load, horizontal ↔ Table 2, experiment column (the paper's no-load run
+    is on the horizontal rig, fig. 8a); 1/5/10 kg ↔ Tables 3 and 4. Other
+    cases (e.g. no load vertical) have no paper number.
+
+    Parameters
+    ----------
+    load_kg : float
+        Payload (kg).
+    orientation : {"horizontal", "vertical"}
+
+    Returns
+    -------
+    (dict or None, str)
+        The indices keyed as :data:`PAPER_INDICES` (None when the paper has
+        none) and a short source text.
+
+    Examples
+    --------
+    >>> paper_indices(10.0, "vertical")
+    ({'settling_time_s': 3.45, 'rise_time_s': 2.21, 'steady_state_error_percent': 1.49, 'iae_mm_s': 166.75}, 'Table 4')
+    >>> paper_indices(0.0, "vertical")
+    (None, 'none')
+    """
+    load = float(load_kg)
+    if load == 0.0 and orientation == "horizontal":
+        return dict(PAPER_TABLE2["experiment"]), "Table 2 (experiment)"
+    table, source = ((PAPER_TABLE3_HORIZONTAL, "Table 3") if orientation == "horizontal"
+                     else (PAPER_TABLE4_VERTICAL, "Table 4"))
+    if load in table:
+        return dict(table[load]), source
+    return None, "none"
+
+
+# --------------------------------------------------------------------------- runs
+def run_id(load_kg: float, orientation: str, profile: str) -> str:
+    """Manifest id of one closed-loop run, e.g. ``closed-loop_pfc-o_10kg_vertical_single-step``.
+
+    Examples
+    --------
+    >>> run_id(0.0, "horizontal", "multi-step")
+    'closed-loop_pfc-o_0kg_horizontal_multi-step'
+    """
+    return f"closed-loop_pfc-o_{float(load_kg):g}kg_{orientation}_{profile}"
+
+
+def run_load_cases(
+    gains,
+    *,
+    loads_kg=_LOADS_KG,
+    orientations=ORIENTATIONS,
+    step_mm: float = 100.0,
+    single_duration_s: float = 5.0,
+    multi_duration_s: float = 18.0,
+    valve_mode: str = "averaged",
+    seed: int = 0,
+    progress=None,
+) -> LoadCaseResult:
+    """Run the tuned PFC-O on the rig for every load case (Tables 2–4, figs. 9–17).
+
+    Parameters
+    ----------
+    gains : pneusid.gains.Gains or path-like
+        The tuned PFC-O (or the gains JSON to read); every run gets a fresh
+        ``gains.controller()``.
+    loads_kg : sequence of float, keyword-only
+        Payloads (kg, >= 0); default 0, 1, 5, 10.
+    orientations : sequence of {"horizontal", "vertical"}, keyword-only
+        Mountings; default both. Cases are load-major: (0, h), (0, v), (1, h), ...
+    step_mm : float, keyword-only
+        Size of the single step (mm), from rest at 0 mm.
+    single_duration_s, multi_duration_s : float, keyword-only
+        Lengths of the single-step run (5 s) and the multi-step run (18 s,
+        :data:`pneusid.simulate.MULTI_STEP_LEVELS_MM`).
+    valve_mode : {"averaged", "switching"}, keyword-only
+        Valve model of :class:`pneusid.rig.Rig`.
+    seed : int, keyword-only
+        Seed of every rig (sensor noise); the same seed gives the same numbers.
+    progress : None, True or callable, keyword-only
+        Called after each case as ``progress(done, total, case, seconds)``
+        (``case`` a :class:`LoadCase`); True prints one line per case.
+
+    Returns
+    -------
+    LoadCaseResult
+
+    Raises
+    ------
+    PneusidError
+        A negative or non-finite load, an unknown orientation, repeated
+        cases, a non-positive duration; bad rig options (RigParameterError).
+    TypeError
+        `gains` without ``controller()``, non-numeric loads or durations.
+
+    Examples
+    --------
+    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.pfc import design_pfc
+    >>> from pneusid.observer import design_observer, PAPER_OBSERVER_POLES
+    >>> from pneusid.gains import write_gains
+    >>> import pathlib, tempfile
+    >>> d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    >>> o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
+    >>> path = write_gains(pathlib.Path(tempfile.mkdtemp()) / "gains.json", d, o, model=PAPER_EQ1)
+    >>> res = run_load_cases(path, loads_kg=[10.0], orientations=["vertical"],
+    ...                      single_duration_s=1.0, multi_duration_s=0.6)
+    >>> res.table[["load_kg", "orientation", "paper_source"]].to_numpy().tolist()
+    [[10.0, 'vertical', 'Table 4']]
+    """
+    from pneusid.rig import Rig
+    from pneusid.simulate import multi_step, single_step
+
+    g = _as_gains(gains)
+    loads = _as_loads(loads_kg)
+    orients = _as_orientations(orientations)
+    single_s = _as_duration(single_duration_s, "single_duration_s")
+    multi_s = _as_duration(multi_duration_s, "multi_duration_s")
+    step = float(step_mm)
+    if not np.isfinite(step) or step <= 0:
+        raise PneusidError(f"step_mm must be a positive number of mm; got {step_mm!r}")
+    report = _as_progress(progress)
+    Rig(valve_mode=valve_mode, seed=seed)  # check the rig options before the first run
+
+    ts_s = float(g.ts_s)
+    setpoints = {"single-step": single_step(step, duration_s=single_s, ts_s=ts_s),
+                 "multi-step": multi_step(duration_s=multi_s, ts_s=ts_s)}
+    cases = [LoadCase(load, o) for load in loads for o in orients]
+    runs, rows, multi_rows, seconds = {}, [], [], {}
+    for i, case in enumerate(cases):
+        t0 = time.perf_counter()
+        for profile in PROFILES:
+            runs[(case.load_kg, case.orientation, profile)] = _closed_loop(
+                g, Rig(valve_mode=valve_mode, seed=seed), setpoints[profile], case, profile, seed)
+        rows.append(_table_row(case, runs[(case.load_kg, case.orientation, "single-step")]))
+        multi_rows.append(_multistep_rows(case, runs[(case.load_kg, case.orientation, "multi-step")]))
+        seconds[case.label()] = time.perf_counter() - t0
+        if report is not None:
+            report(i + 1, len(cases), case, seconds[case.label()])
+
+    table = pd.DataFrame(rows)
+    multistep = pd.concat(multi_rows, ignore_index=True)
+    conditions = {
+        "step_mm": step, "single_duration_s": single_s, "multi_duration_s": multi_s,
+        "ts_s": ts_s, "valve_mode": valve_mode, "seed": int(seed), "initial_position_mm": 0.0,
+        "lam": float(g.lam), "n1": int(g.n1), "metric_options": dict(METRIC_OPTIONS),
+        "gains_file": None if getattr(g, "path", None) is None else str(g.path),
+        "seconds_per_case": seconds,
+    }
+    return LoadCaseResult(table=table, multistep=multistep, runs=runs, conditions=conditions)
+
+
+def _closed_loop(gains, rig, setpoint, case: LoadCase, profile: str, seed: int):
+    from pneusid.simulate import closed_loop
+
+    return closed_loop(
+        gains.controller(), rig, setpoint, initial_position_mm=0.0, load_kg=case.load_kg,
+        orientation=case.orientation, run_id=run_id(case.load_kg, case.orientation, profile),
+        controller_name="PFC-O", seed=seed,
+        description=f"PFC-O (lambda={gains.lam:g}, n1={gains.n1}) {profile}, {case.label()}, simulated rig",
+    )
+
+
+def _provenance(log) -> str:
+    return "simulated" if log.is_simulated else "measured"
+
+
+def _table_row(case: LoadCase, log) -> dict:
+    y = log.position_mm
+    m = step_metrics(log.time_s, y, r_final=float(log.setpoint_mm[-1]), y_initial=y[0],
+                     u=log.u_pwm, **METRIC_OPTIONS)
+    paper, source = paper_indices(case.load_kg, case.orientation)
+    row = {"load_kg": case.load_kg, "orientation": case.orientation, "provenance": _provenance(log)}
+    row.update({c: getattr(m, c) for c in _METRIC_COLUMNS})
+    row.update({f"paper_{c}": (np.nan if paper is None else paper[c]) for c in PAPER_INDICES})
+    row["paper_source"] = source
+    return row
+
+
+def _multistep_rows(case: LoadCase, log) -> pd.DataFrame:
+    df = multistep_metrics(log.time_s, log.position_mm, log.setpoint_mm, u=log.u_pwm,
+                           **METRIC_OPTIONS)
+    df.insert(0, "provenance", _provenance(log))
+    df.insert(0, "orientation", case.orientation)
+    df.insert(0, "load_kg", case.load_kg)
+    return df
+
+
+# --------------------------------------------------------------------------- writing
+def _ours(directory: Path) -> bool:
+    """True when `directory` holds only closed-loop simulated runs and their manifest."""
+    from pneusid.logs import MANIFEST_NAME, read_manifest
+
+    files = {p.name for p in directory.iterdir()}
+    if not files:
+        return True
+    if MANIFEST_NAME not in files:
+        return False
+    entries = read_manifest(directory)
+    listed = {e.file for e in entries}
+    return (all(e.kind == "closed-loop" and e.provenance.source == "simulated" for e in entries)
+            and files <= listed | {MANIFEST_NAME})
+
+
+def write_runs(result: LoadCaseResult, directory, *, replace: bool = False) -> tuple[Path, ...]:
+    """Write every closed-loop run as a raw log with its manifest entry.
+
+    Each run goes through :func:`pneusid.logs.write_log` (validated, atomic,
+    never over an existing log) as ``<run id>.csv`` (:func:`run_id`), with
+    the simulated provenance of the rig, into `directory` and its
+    ``manifest.json``.
+
+    Parameters
+    ----------
+    result : LoadCaseResult
+    directory : path-like
+        Target folder (created if absent), e.g. ``REPORT_DIR / "runs"``.
+    replace : bool, keyword-only
+        False: refuse (FileExistsError) when a run's file exists already.
+        True: if the folder exists, replace it whole -- only if it holds
+        nothing but closed-loop *simulated* runs listed in its manifest (a
+        folder of our own earlier runs), else refuse. The new runs are
+        written into a temporary sibling folder first and swapped in by
+        renames, so an interruption leaves either the old or the new set.
+        Measured logs (e.g. ``data/experiments``) are never touched.
+
+    Returns
+    -------
+    tuple of Path
+        The written logs.
+
+    Raises
+    ------
+    FileExistsError
+        A run exists and `replace` is False, or `replace` is True and the
+        folder holds anything that is not a simulated closed-loop run.
+    TypeError
+        `result` is not a :class:`LoadCaseResult`.
+    """
+    from pneusid.logs import write_log
+
+    if not isinstance(result, LoadCaseResult):
+        raise TypeError(f"result must be a LoadCaseResult; got {type(result).__name__}")
+    target = Path(directory)
+    if not replace or not target.exists():
+        taken = [log.entry.file for log in result.runs.values() if (target / log.entry.file).exists()]
+        if taken:  # refuse before writing anything, so no half-written set
+            raise FileExistsError(
+                f"{target} already holds {len(taken)} of these runs (e.g. {taken[0]!r}); "
+                "raw logs are never overwritten (pass replace=True to replace a folder of our own runs)"
+            )
+        target.mkdir(parents=True, exist_ok=True)
+        return tuple(write_log(target / log.entry.file, log.data, log.entry) for log in result.runs.values())
+    if not target.is_dir() or not _ours(target):
+        raise FileExistsError(
+            f"{target} holds files other than simulated closed-loop runs listed in its manifest; "
+            "refusing to replace it (choose an empty folder)"
+        )
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}-new-", dir=target.parent))
+    try:
+        for log in result.runs.values():
+            write_log(staging / log.entry.file, log.data, log.entry)
+        old = Path(tempfile.mkdtemp(prefix=f".{target.name}-old-", dir=target.parent))
+        old.rmdir()
+        target.rename(old)
+        try:
+            staging.rename(target)
+        except BaseException:
+            old.rename(target)
+            raise
+        shutil.rmtree(old)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return tuple(target / log.entry.file for log in result.runs.values())
