@@ -126,3 +126,24 @@ def test_batch_shapes_and_errors():
         pfco_batch(A, B, C, [[0.6], [0.3]], [0.4], [0.5], np.ones(4))
     with pytest.raises(PneusidError, match="setpoint_mm"):
         pfco_batch(A, B, C, [[0.6]], [0.4], [0.5], [np.nan, 1.0])
+
+
+def test_batch_with_initial_observer_error_matches_object_loop(pfco):
+    d, obs = pfco
+    xhat0 = np.array([3.0, -1.0, 0.5])
+    r = single_step(80.0, duration_s=2.0)
+    ctrl = PFCOController(d, obs)
+    ctrl.reset(x0=xhat0)
+    x = np.zeros(3)
+    y_ref, u_ref = [], []
+    for rk in r:
+        y = float(d.C @ x)
+        u = ctrl.step(y, rk)
+        y_ref.append(y)
+        u_ref.append(u)
+        x = d.A @ x + d.B * u
+    run = pfco_batch(d.A, d.B, d.C, np.vstack([d.K, d.K]), [d.beta, d.beta], obs.Kob, r,
+                     xhat0=np.vstack([xhat0, np.zeros(3)]))
+    np.testing.assert_allclose(run.u_pwm[0], u_ref, atol=1e-9)
+    np.testing.assert_allclose(run.position_mm[0], y_ref, atol=1e-9)
+    assert np.abs(run.u_pwm[1] - run.u_pwm[0]).max() > 1.0  # the error mattered

@@ -408,9 +408,10 @@ def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = 0.01,
         x(k+1)  = A x(k) + B u(k)
 
     The plant and the observer use the same realisation (A, B, C). The states
-    of all designs are held as one array of shape (n_designs, 2 n): one Python
+    of all designs are held as one array of shape (n, n_designs): one Python
     loop over samples (the saturation makes the loop nonlinear, so it cannot
-    be a filter), numpy over designs.
+    be a filter), numpy over designs. The observer error x − x̂ does not
+    depend on u (eq. 14), so it is computed ahead rather than carried.
 
     Parameters
     ----------
@@ -471,30 +472,31 @@ def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = 0.01,
     ts = _as_ts(ts_s)
     N = r.size
 
-    # Augmented state z = [x, x̂]: z(k+1) = z(k) F_i^T + u(k) G, with
-    # F_i = [[A, 0], [Kob_i C, A - Kob_i C]], G = [B, B], and the unsaturated
-    # command v(k) = L_i · z(k) + beta_i r(k), L_i = [0, -K_i].
-    Z = np.hstack([x0, xhat0])
-    G = np.concatenate([B, B])
-    L = np.hstack([np.zeros((m, n)), -K])
-    Cz = np.concatenate([C, np.zeros(n)])
-    shared = bool(np.all(Kob == Kob[0]))
-    if shared:
-        FT = np.block([[A, np.zeros((n, n))], [np.outer(Kob[0], C), A - np.outer(Kob[0], C)]]).T.copy()
-    else:
-        F = np.zeros((m, 2 * n, 2 * n))
-        F[:, :n, :n] = A
-        F[:, n:, :n] = Kob[:, :, None] * C[None, None, :]
-        F[:, n:, n:] = A[None] - F[:, n:, :n]
-        FT = np.ascontiguousarray(np.swapaxes(F, 1, 2))
-    Y = np.empty((N, m))
-    U = np.empty((N, m))
+    # The estimation error e = x − x̂ obeys e(k+1) = (A − Kob C) e(k) whatever
+    # u is (eq. 14: plant and observer share A, B), so x̂(k) = x(k) − e(k) and
+    # the command is v(k) = −K x(k) + c(k) with c(k) = beta r(k) + K e(k),
+    # computed ahead. The loop then carries only the plant states, as one
+    # array H[k] = [x(k); u(k)] of shape (n + 1, n_designs), and per sample
+    # does: one row-wise dot, one subtraction, one clip, one (n, n+1) matmul.
+    c = beta[None, :] * r[:, None]  # (N, m)
+    e = x0 - xhat0  # (m, n)
+    if np.any(e != 0):
+        F = A[None] - Kob[:, :, None] * C[None, None, :]  # per design A − Kob_i C
+        for k in range(N):  # only for a non-zero initial error; decays at the observer poles
+            c[k] += np.einsum("ij,ij->i", K, e)
+            e = np.einsum("ijl,il->ij", F, e)
+    M = np.hstack([A, B[:, None]])  # x(k+1) = M [x(k); u(k)]
+    KT = np.ascontiguousarray(K.T)
+    H = np.empty((N, n + 1, m))
+    H[0, :n] = x0.T
+    dot = np.empty(m)
     for k in range(N):
-        np.dot(Z, Cz, out=Y[k])
-        u = U[k]
-        np.einsum("ij,ij->i", Z, L, out=u)
-        u += beta * r[k]
-        np.clip(u, -ul, ul, out=u)
-        Z = Z @ FT if shared else np.einsum("ij,ijl->il", Z, FT)
-        Z += u[:, None] * G
-    return BatchRun(time_s=np.arange(N) * ts, setpoint_mm=r, position_mm=Y.T.copy(), u_pwm=U.T.copy())
+        h = H[k]
+        np.einsum("ij,ij->j", KT, h[:n], out=dot)
+        np.subtract(c[k], dot, out=h[n])
+        np.clip(h[n], -ul, ul, out=h[n])
+        if k + 1 < N:
+            np.matmul(M, h, out=H[k + 1, :n])
+    Y = np.einsum("j,kjm->mk", C, H[:, :n])
+    U = H[:, n].T.copy()
+    return BatchRun(time_s=np.arange(N) * ts, setpoint_mm=r, position_mm=Y, u_pwm=U)
