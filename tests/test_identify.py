@@ -416,6 +416,21 @@ def test_grid_rows_equal_from_scratch_arx():
         assert row.prediction_fit_percent == pytest.approx(m.validation.prediction_fit_percent, rel=1e-9)
 
 
+def test_grid_matches_arx_on_ill_conditioned_rig_data():
+    # near-integrator + slow steps: cond(Phi) ~ 1e4..1e5; the grid's shared-QR
+    # column selection must still agree with arx's own QR fit
+    a = np.array([1.0, -1.932, 1.09, -0.1577])
+    b = np.array([0.0, 0.001269, 0.0004517, -0.0003498])
+    rng = np.random.default_rng(30)
+    u = np.repeat(rng.choice([255.0, 0.0, -255.0], size=150), 20)
+    y = scipy.signal.lfilter(b, a, u) + scipy.signal.lfilter([1.0], a, 0.01 * rng.standard_normal(3000))
+    tab = arxstruc(u, y, na=range(2, 5), nb=range(2, 4), nk=[1, 2], free_run=False)
+    for _, row in tab.iterrows():
+        m = arx(u, y, int(row.na), int(row.nb), int(row.nk), 0.01, solver="qr")
+        np.testing.assert_allclose(row.parameters, m.parameters, rtol=1e-9, atol=1e-12)
+        assert row.loss_estimation == pytest.approx(m.loss, rel=1e-9)
+
+
 def test_selstruc_finds_true_structure():
     a = np.array([1.0, -1.2, 0.5])
     b = np.array([0.0, 0.0, 1.0, 0.4])

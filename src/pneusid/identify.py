@@ -880,6 +880,17 @@ def compare(model: ArxResult, u: Any, y: Any = None, *, k: int | None = None,
 # ---------------------------------------------------------------------------
 
 
+def _r_factor(m: np.ndarray) -> np.ndarray:
+    """Upper-triangular R (min(rows, cols) x cols) of the Householder QR of `m`
+    (LAPACK geqrf; `m` is overwritten). scipy.linalg.qr(mode="r") would return
+    an (rows x cols) R, i.e. a copy of the whole tall matrix."""
+    geqrf = scipy.linalg.get_lapack_funcs("geqrf", (m,))
+    qr, _, _, info = geqrf(m, overwrite_a=True)
+    if info != 0:  # pragma: no cover - LAPACK argument error
+        raise RuntimeError(f"LAPACK geqrf failed (info={info})")
+    return np.triu(qr[: min(m.shape)])
+
+
 def _regression_view(u, y, na, nb, nk):
     """Column views of [Phi | y] over the regression rows (no copy)."""
     n = y.shape[0]
@@ -945,7 +956,7 @@ def _solve(u, y, na, nb, nk, name, orders, solver):
     for i in range(d):
         np.multiply(cols[i], signs[i], out=m[:, i])
     m[:, d] = target
-    r = scipy.linalg.qr(m, mode="r", overwrite_a=True, check_finite=False)[0]
+    r = _r_factor(m)
     r11 = r[:d, :d]
     # Rank check on the column-equilibrated R: scaling-free (u in PWM counts, y in mm).
     col = np.linalg.norm(r11, axis=0)
@@ -1147,16 +1158,17 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
     """Losses of every ARX structure in a grid (MATLAB ``arxstruc(ze, zv, NN)``).
 
     All structures are computed from one data matrix: the regressors for the
-    largest lags and all delays, ``Phi = [-y(t-1..t-na_max), u(t-1..t-nk_max-nb_max+1)]``,
-    are formed once; their Gram matrix ``Phi^T Phi`` and ``Phi^T y`` once over the
-    rows every structure shares, plus a running sum of the few leading rows
-    (each structure keeps its own first row ``max(na, nk + nb - 1)``, so its
-    estimate is exactly that of :func:`arx`). Each structure then selects its
-    columns and solves its normal equations by Cholesky (scipy ``cho_factor``)
-    after equilibrating the columns (unit diagonal), which keeps the squared
-    condition number of the Gram route harmless for ARX orders up to ~20; losses
-    come from the same blocks, ``V = (y^T y - 2 theta^T c + theta^T G theta) / N``.
-    The cost per structure is O(d^3), independent of N.
+    largest lags and all delays, ``[Phi_max | y]`` with
+    ``Phi_max = [-y(t-1..t-na_max), u(t-1..t-nk_max-nb_max+1)]``, are formed and
+    QR-factorised once per data set over the rows every structure shares. Each
+    structure then selects its columns of that R factor, appends its own few
+    leading rows (it keeps its own first row ``max(na, nk + nb - 1)``, so its
+    estimate is exactly that of :func:`arx`) and re-triangularises the small
+    matrix: at most (na_max + nk_max + nb_max) + n0_max rows, independent of N.
+    This is QR "column selection" rather than Gram sub-selection + Cholesky: it
+    does not square the condition number (a near-integrating rig makes the
+    y-lag columns nearly collinear), and losses come from residual norms
+    (``||R [-theta; 1]||``), free of the cancellation in ``y'y - theta' Phi' y``.
 
     Parameters
     ----------
@@ -1216,28 +1228,37 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
                 f" (na={na_max}, nb={int(nb_v.max())}, nk={int(nk_v.max())})"
             )
 
-    est = _GramBlocks(eu, ey, na_max, lag_max)
-    val = est if validation is None else _GramBlocks(vu, vy, na_max, lag_max)
+    est = _SharedQR(eu, ey, na_max, lag_max)
+    val = est if validation is None else _SharedQR(vu, vy, na_max, lag_max)
+    tol = max(ey.shape[0], 1) * np.finfo(float).eps
 
     v_spread = float(np.linalg.norm(vy - vy.mean()))
     rows = []
     for ia in na_v:
         for ib in nb_v:
             for ik in nk_v:
-                cols = np.concatenate([np.arange(ia), na_max + ik - 1 + np.arange(ib)])
+                # columns of [Phi_max | y]: y lags 1..ia, u lags ik..ik+ib-1, then y
+                cols = np.concatenate([np.arange(ia), na_max + ik - 1 + np.arange(ib),
+                                       [na_max + lag_max]])
                 n0 = max(int(ia), int(ik + ib - 1))
-                g, c, yy, n_e = est.blocks(n0, cols)
-                theta = _cholesky_solve(g, c)
-                if theta is None:
-                    rows.append((ia, ib, ik, ia + ib, np.nan, np.nan, np.nan, np.nan, np.nan, None))
+                d = int(ia + ib)
+                r = _r_factor(np.asfortranarray(est.rows(n0, cols)))
+                r11 = r[:d, :d]
+                col = np.linalg.norm(r11, axis=0)
+                sv = np.linalg.svd(r11 / np.where(col > 0, col, 1.0), compute_uv=False)
+                if np.any(col == 0.0) or sv[-1] < tol * sv[0]:
+                    rows.append((ia, ib, ik, d, np.nan, np.nan, np.nan, np.nan, np.nan, None))
                     continue
-                loss_e = (yy - 2 * theta @ c + theta @ g @ theta) / n_e
-                gv, cv, yyv, n_v = val.blocks(n0, cols)
-                sse_v = yyv - 2 * theta @ cv + theta @ gv @ theta
+                theta = scipy.linalg.solve_triangular(r11, r[:d, d], check_finite=False)
+                n_e = ey.shape[0] - n0
+                loss_e = float(r[d, d] ** 2) / n_e if r.shape[0] > d else 0.0
+                # validation residual norm: ||[Phi_v y_v] [-theta; 1]|| = ||R_v [-theta; 1]||
+                sse_v = float(np.sum((val.rows(n0, cols) @ np.r_[-theta, 1.0]) ** 2))
+                n_v = vy.shape[0] - n0
                 loss_v = sse_v / n_v
                 # one-step fit over the whole record, the first n0 samples being
                 # the data themselves, exactly as predict() defines it
-                pfit = 100.0 * (1.0 - math.sqrt(max(sse_v, 0.0)) / v_spread)
+                pfit = 100.0 * (1.0 - math.sqrt(sse_v) / v_spread)
                 fit = np.nan
                 if free_run:
                     a_s = np.concatenate([[1.0], theta[:ia]])
@@ -1246,7 +1267,7 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
                         fit = fit_percent(vy, _simulate_from_data(a_s, b_s, vu, vy))
                     if not math.isfinite(fit):  # unstable structure: simulation diverged
                         fit = -math.inf
-                rows.append((ia, ib, ik, ia + ib, loss_e, loss_v, n_v, pfit, fit, theta))
+                rows.append((ia, ib, ik, d, loss_e, loss_v, n_v, pfit, fit, theta))
     return pd.DataFrame(
         rows,
         columns=["na", "nb", "nk", "n_parameters", "loss_estimation", "loss_validation",
@@ -1254,52 +1275,35 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
     ).astype({"na": int, "nb": int, "nk": int, "n_parameters": int})
 
 
-class _GramBlocks:
-    """Phi^T Phi, Phi^T y, y^T y of the max-lag regressor matrix, over the rows
-    from any start n0 <= n0_max (tail over the shared rows + leading rows)."""
+class _SharedQR:
+    """One Householder QR of the max-lag augmented matrix [Phi_max | y], shared by
+    every structure of a grid.
+
+    ``Phi_max`` holds the y lags 1..na_max and u lags 1..lag_max over all rows
+    (zero before the record start; a structure only reads rows t >= its own n0,
+    where its columns are exact). Over the rows every structure shares
+    (t >= n0_max), ``[Phi_max | y] = Q R``; a structure's own matrix over rows
+    t >= n0 is then, up to the orthogonal Q, ``[R[:, cols]; leading rows
+    n0..n0_max-1]`` — at most (p + 1) + n0_max rows, so its R factor, estimate and
+    residual norm come from a tiny QR, with no squared condition number and no
+    cancellation in the loss (unlike Gram-matrix sub-selection).
+    """
 
     def __init__(self, u: np.ndarray, y: np.ndarray, na_max: int, lag_max: int):
         n = y.shape[0]
-        self.n = n
-        self.n0_max = max(na_max, lag_max)
-        # Full regressor over all rows t = 0..N-1 with zero pre-sample values;
-        # a structure only reads rows t >= its n0, where its columns are exact.
-        phi = np.zeros((n, na_max + lag_max))
+        p = na_max + lag_max
+        aug = np.zeros((n, p + 1), order="F")
         for i in range(1, na_max + 1):
-            phi[i:, i - 1] = -y[: n - i]
+            aug[i:, i - 1] = -y[: n - i]
         for lag in range(1, lag_max + 1):
-            phi[lag:, na_max + lag - 1] = u[: n - lag]
-        m = self.n0_max
-        tail, ytail = phi[m:], y[m:]
-        self.g_tail = tail.T @ tail
-        self.c_tail = tail.T @ ytail
-        self.yy_tail = float(ytail @ ytail)
-        self.head = phi[:m]
-        self.yhead = y[:m]
+            aug[lag:, na_max + lag - 1] = u[: n - lag]
+        aug[:, p] = y
+        m = max(na_max, lag_max)
+        self.head = np.ascontiguousarray(aug[:m])
+        self.r_tail = _r_factor(aug[m:])
 
-    def blocks(self, n0: int, cols: np.ndarray):
-        h = self.head[n0:][:, cols]
-        g = self.g_tail[np.ix_(cols, cols)] + h.T @ h
-        c = self.c_tail[cols] + h.T @ self.yhead[n0:]
-        yy = self.yy_tail + float(self.yhead[n0:] @ self.yhead[n0:])
-        return g, c, yy, self.n - n0
-
-
-def _cholesky_solve(g: np.ndarray, c: np.ndarray) -> np.ndarray | None:
-    dg = np.diag(g)
-    if np.any(dg <= 0):
-        return None
-    s = 1.0 / np.sqrt(dg)
-    gs = g * s[:, None] * s[None, :]
-    try:
-        factor = scipy.linalg.cho_factor(gs, check_finite=False)
-    except np.linalg.LinAlgError:
-        return None
-    # reject (near) rank deficiency as arx does: smallest pivot of the scaled factor
-    piv = np.abs(np.diag(factor[0]))
-    if piv.min() ** 2 < g.shape[0] * 1e3 * np.finfo(float).eps:
-        return None
-    return s * scipy.linalg.cho_solve(factor, s * c, check_finite=False)
+    def rows(self, n0: int, cols: np.ndarray) -> np.ndarray:
+        return np.vstack([self.r_tail[:, cols], self.head[n0:, cols]])
 
 
 def selstruc(table: pd.DataFrame, rule: str = "aic") -> pd.Series:
