@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -22,11 +24,12 @@ from pneusid.loadcases import (
     run_load_cases,
     write_runs,
 )
-from pneusid.logs import read_log, read_manifest
+from pneusid.logs import Provenance, read_log, read_manifest, write_log
 from pneusid.metrics import multistep_metrics, step_metrics
 from pneusid.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import design_pfc
+from pneusid.rig import Rig
 
 # The single step at the paper's 5 s (10 kg vertical settles after ~3 s); the
 # multi-step run shortened to keep the file fast (the full 18 s is the notebook's).
@@ -128,6 +131,10 @@ def test_progress_called_per_case(gains):
 
 def test_write_runs_raw_logs_and_replace(result, tmp_path):
     runs_dir = tmp_path / "runs"
+    other = Rig(seed=3).run([255.0] * 30 + [-255.0] * 30, kind="identification", run_id="ident-sim")
+    runs_dir.mkdir()
+    write_log(runs_dir / other.entry.file, other.data, other.entry)
+    before = (runs_dir / "ident-sim.csv").read_bytes()
     paths = write_runs(result, runs_dir)
     assert len(paths) == 16
     name = run_id(10.0, "vertical", "single-step")
@@ -135,21 +142,32 @@ def test_write_runs_raw_logs_and_replace(result, tmp_path):
     back = read_log(runs_dir / f"{name}.csv")
     assert back.is_simulated and back.entry.kind == "closed-loop" and back.entry.controller == "PFC-O"
     np.testing.assert_array_equal(back.position_mm, result.runs[(10.0, "vertical", "single-step")].position_mm)
-    assert len(read_manifest(runs_dir)) == 16
-    with pytest.raises(FileExistsError):
+    assert len(read_manifest(runs_dir)) == 17
+    with pytest.raises(FileExistsError, match="never overwritten"):
         write_runs(result, runs_dir)
     write_runs(result, runs_dir, replace=True)
-    assert len(read_manifest(runs_dir)) == 16
+    assert len(read_manifest(runs_dir)) == 17
+    assert (runs_dir / "ident-sim.csv").read_bytes() == before  # the other run is kept as it was
     assert [p.name for p in tmp_path.iterdir()] == ["runs"]  # no staging folder left
 
 
-def test_write_runs_never_replaces_a_foreign_folder(result, tmp_path):
+def test_write_runs_replace_refuses_measured_or_unlisted(result, tmp_path):
+    log = result.runs[(0.0, "horizontal", "single-step")]
+    measured = dataclasses.replace(log.entry, provenance=Provenance("measured"))
     folder = tmp_path / "experiments"
     folder.mkdir()
-    (folder / "measured.csv").write_text("time_s\n0\n")
-    with pytest.raises(FileExistsError, match="refusing to replace"):
+    write_log(folder / measured.file, log.data, measured)
+    snapshot = {p.name: p.read_bytes() for p in folder.iterdir()}
+    with pytest.raises(FileExistsError, match="is a measured closed-loop run.*refusing to replace"):
         write_runs(result, folder, replace=True)
-    assert (folder / "measured.csv").read_text() == "time_s\n0\n"
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == snapshot
+
+    runs = tmp_path / "runs"
+    write_runs(result, runs)
+    (runs / "notes.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="'notes.txt', which its manifest does not list"):
+        write_runs(result, runs, replace=True)
+    assert (runs / "notes.txt").read_text() == "mine"
 
 
 @pytest.mark.parametrize(

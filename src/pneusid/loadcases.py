@@ -393,21 +393,6 @@ def _multistep_rows(case: LoadCase, log) -> pd.DataFrame:
 
 
 # --------------------------------------------------------------------------- writing
-def _ours(directory: Path) -> bool:
-    """True when `directory` holds only closed-loop simulated runs and their manifest."""
-    from pneusid.logs import MANIFEST_NAME, read_manifest
-
-    files = {p.name for p in directory.iterdir()}
-    if not files:
-        return True
-    if MANIFEST_NAME not in files:
-        return False
-    entries = read_manifest(directory)
-    listed = {e.file for e in entries}
-    return (all(e.kind == "closed-loop" and e.provenance.source == "simulated" for e in entries)
-            and files <= listed | {MANIFEST_NAME})
-
-
 def write_runs(result: LoadCaseResult, directory, *, replace: bool = False) -> tuple[Path, ...]:
     """Write every closed-loop run as a raw log with its manifest entry.
 
@@ -422,13 +407,13 @@ def write_runs(result: LoadCaseResult, directory, *, replace: bool = False) -> t
     directory : path-like
         Target folder (created if absent), e.g. ``REPORT_DIR / "runs"``.
     replace : bool, keyword-only
-        False: refuse (FileExistsError) when a run's file exists already.
-        True: if the folder exists, replace it whole -- only if it holds
-        nothing but closed-loop *simulated* runs listed in its manifest (a
-        folder of our own earlier runs), else refuse. The new runs are
-        written into a temporary sibling folder first and swapped in by
-        renames, so an interruption leaves either the old or the new set.
-        Measured logs (e.g. ``data/experiments``) are never touched.
+        False: refuse (FileExistsError, before writing anything) when a run's
+        file or id exists already. True: replace the runs with these ids,
+        which must be *simulated* closed-loop runs, and keep every other run
+        of the folder. The new folder is built beside the old one (the kept
+        runs validated and listed through :func:`pneusid.logs.read_log` /
+        :func:`~pneusid.logs.write_log`, their files copied byte for byte) and swapped in by renames, so an interruption leaves the
+        old or the new set, never a mix. Measured runs are never replaced.
 
     Returns
     -------
@@ -438,34 +423,68 @@ def write_runs(result: LoadCaseResult, directory, *, replace: bool = False) -> t
     Raises
     ------
     FileExistsError
-        A run exists and `replace` is False, or `replace` is True and the
-        folder holds anything that is not a simulated closed-loop run.
+        A run exists and `replace` is False; or, with `replace`, a run to be
+        replaced is not a simulated closed-loop run, the folder holds files its
+        manifest does not list.
     TypeError
         `result` is not a :class:`LoadCaseResult`.
     """
-    from pneusid.logs import write_log
+    from pneusid.logs import MANIFEST_NAME, read_manifest
 
     if not isinstance(result, LoadCaseResult):
         raise TypeError(f"result must be a LoadCaseResult; got {type(result).__name__}")
     target = Path(directory)
-    if not replace or not target.exists():
-        taken = [log.entry.file for log in result.runs.values() if (target / log.entry.file).exists()]
-        if taken:  # refuse before writing anything, so no half-written set
-            raise FileExistsError(
-                f"{target} already holds {len(taken)} of these runs (e.g. {taken[0]!r}); "
-                "raw logs are never overwritten (pass replace=True to replace a folder of our own runs)"
-            )
+    logs = list(result.runs.values())
+    entries = read_manifest(target) if (target / MANIFEST_NAME).exists() else ()
+    ours = {log.entry.id for log in logs} | {log.entry.file for log in logs}
+    clash = [e for e in entries if e.id in ours or e.file in ours]
+    clash_files = [log.entry.file for log in logs if (target / log.entry.file).exists()]
+    if not (clash or clash_files):
         target.mkdir(parents=True, exist_ok=True)
-        return tuple(write_log(target / log.entry.file, log.data, log.entry) for log in result.runs.values())
-    if not target.is_dir() or not _ours(target):
+        return _write_all(target, logs)
+    if not replace:
+        first = clash[0].file if clash else clash_files[0]
         raise FileExistsError(
-            f"{target} holds files other than simulated closed-loop runs listed in its manifest; "
-            "refusing to replace it (choose an empty folder)"
+            f"{target} already holds {max(len(clash), len(clash_files))} of these runs (e.g. {first!r}); "
+            "raw logs are never overwritten (pass replace=True to replace our own simulated runs)"
         )
+    foreign = [e for e in clash if not (e.kind == "closed-loop" and e.provenance.source == "simulated")]
+    if foreign:
+        raise FileExistsError(
+            f"{target}: run {foreign[0].id!r} is a {foreign[0].provenance.source} {foreign[0].kind} run, "
+            "not a simulated closed-loop run; refusing to replace it"
+        )
+    listed = {e.file for e in entries} | {MANIFEST_NAME}
+    unlisted = sorted(p.name for p in target.iterdir() if p.name not in listed)
+    if unlisted:
+        raise FileExistsError(
+            f"{target} holds {unlisted[0]!r}, which its manifest does not list; refusing to replace "
+            "runs in a folder that is not a run folder"
+        )
+    return _swap_in(target, [e for e in entries if e not in clash], logs)
+
+
+def _write_all(folder: Path, logs) -> tuple[Path, ...]:
+    from pneusid.logs import write_log
+
+    return tuple(write_log(folder / log.entry.file, log.data, log.entry) for log in logs)
+
+
+def _swap_in(target: Path, keep, logs) -> tuple[Path, ...]:
+    from pneusid._files import atomic_write_bytes, sha256_of
+    from pneusid.logs import read_log, write_log
+
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}-new-", dir=target.parent))
     try:
-        for log in result.runs.values():
-            write_log(staging / log.entry.file, log.data, log.entry)
+        for entry in keep:  # the other runs of the folder, exactly as they were
+            original = target / entry.file
+            # write_log validates the run and lists its entry in the new
+            # manifest; the file itself then gets the original bytes back.
+            copy = write_log(staging / entry.file, read_log(original).data, entry)
+            atomic_write_bytes(copy, original.read_bytes())
+            if sha256_of(copy) != sha256_of(original):  # pragma: no cover - a broken copy
+                raise FileExistsError(f"{original} could not be copied exactly; refusing to replace runs beside it")
+        _write_all(staging, logs)
         old = Path(tempfile.mkdtemp(prefix=f".{target.name}-old-", dir=target.parent))
         old.rmdir()
         target.rename(old)
@@ -474,8 +493,8 @@ def write_runs(result: LoadCaseResult, directory, *, replace: bool = False) -> t
         except BaseException:
             old.rename(target)
             raise
-        shutil.rmtree(old)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
-    return tuple(target / log.entry.file for log in result.runs.values())
+    shutil.rmtree(old)
+    return tuple(target / log.entry.file for log in logs)
