@@ -17,8 +17,11 @@ which one it follows and where it departs from it.
 The estimate is the least-squares solution of the linear regression
 ``y(t) = phi(t)^T theta + e(t)`` over the samples ``t = n0 .. N-1`` for which every
 regressor is inside the record (``n0 = max(na, nk + nb - 1)``), the same rows
-MATLAB and sysidentpy use. The solver is a QR factorisation of the augmented
-matrix ``[Phi | y]`` (never an inverse of the normal equations).
+MATLAB and sysidentpy use. The solver is a Householder QR factorisation of the
+augmented matrix ``[Phi | y]``; Cholesky of the (equilibrated) normal equations
+is used instead only when the regression is so well conditioned that its
+error, ~cond(Phi)^2 eps, is below ~1e-10 (see :func:`arx`, ``solver``). No
+inverse of the normal equations is ever formed.
 """
 
 from __future__ import annotations
