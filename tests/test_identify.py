@@ -397,6 +397,12 @@ def test_runlog_accepted(tmp_path):
     assert m.ts_s == pytest.approx(0.01)
     with pytest.raises(TypeError, match="keyword"):
         arx(log, 2, 2, 1)
+    half = arx(log, na=2, nb=2, nk=1, split=0.5)
+    ref = arx(u[:300], y[:300], 2, 2, 1, log.ts_s, validation=(u[300:], y[300:]))
+    np.testing.assert_allclose(half.parameters, ref.parameters, rtol=1e-12)
+    assert half.validation.fit_percent == pytest.approx(ref.validation.fit_percent, rel=1e-12)
+    with pytest.raises(IdentificationError, match="disagrees with the log's sample time"):
+        arx(log, na=2, nb=2, nk=1, ts=0.02)
 
 
 # --------------------------------------------------------------------------- order selection
