@@ -466,6 +466,10 @@ def optimise(
         Seed of the optimiser's ``np.random.default_rng``.
     maxiter, popsize : int, keyword-only
         Passed to ``differential_evolution``.
+    tol : float, keyword-only
+        Its relative convergence tolerance; the default (1e-10) lets it run
+        all `maxiter` generations, as the IAE surface is very flat near its
+        minimum (a loose tolerance stops short of the grid's best).
     progress : callable, bool or None, keyword-only
         Called after each generation as ``progress(generation, lam, n1,
         objective)``; ``True`` prints one line per generation.
