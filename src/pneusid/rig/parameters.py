@@ -164,9 +164,9 @@ class RigParameters:
     supply_temperature_k: float = 293.15
     dead_volume_cm3: float = 10.0
     piston_mass_kg: float = 0.35
-    inlet_conductance_dm3_s_bar: float = 0.26
+    inlet_conductance_dm3_s_bar: float = 0.283
     inlet_critical_ratio: float = 0.30
-    outlet_conductance_dm3_s_bar: float = 0.27
+    outlet_conductance_dm3_s_bar: float = 0.257
     outlet_critical_ratio: float = 0.30
     laminar_ratio: float = 0.995
     valve_open_time_constant_ms: float = 2.0
@@ -177,7 +177,7 @@ class RigParameters:
     coulomb_friction_n: float = 8.0
     static_friction_n: float = 14.0
     stribeck_velocity_mm_s: float = 5.0
-    viscous_friction_n_s_m: float = 60.0
+    viscous_friction_n_s_m: float = 150.0
     leakage_kg_s_mpa: float = 4.6e-6
     gravity_m_s2: float = 9.81
     position_resolution_mm: float = 0.01

@@ -61,6 +61,8 @@ ANR_TEMPERATURE_K = 293.15
 _DM3_S_BAR = 1e-8
 # A valve whose opening is below this passes no flow (saves the sqrt).
 _CLOSED = 1e-9
+# An opening this close to its command is snapped onto it (saves the lag update).
+_SETTLED = 1e-12
 
 
 def iso6358_flow_kg_s(
@@ -269,8 +271,14 @@ class _Model:
         exp = math.exp
         copysign = math.copysign
         for _ in range(n):
-            a1 += (c1 - a1) * (g_open if c1 > a1 else g_close)
-            a2 += (c2 - a2) * (g_open if c2 > a2 else g_close)
+            if a1 != c1:
+                a1 += (c1 - a1) * (g_open if c1 > a1 else g_close)
+                if -_SETTLED < a1 - c1 < _SETTLED:
+                    a1 = c1
+            if a2 != c2:
+                a2 += (c2 - a2) * (g_open if c2 > a2 else g_close)
+                if -_SETTLED < a2 - c2 < _SETTLED:
+                    a2 = c2
 
             # --- mechanics (eq. 17 force, Stribeck friction, stiction) ---
             f = (p - patm) * A1 + f_const
@@ -279,7 +287,9 @@ class _Model:
                     v = dt_m * (f - copysign(Fs, f)) * damp  # breakaway
             else:
                 s = v / vs
-                vn = (v + dt_m * (f - copysign(Fc + dF * exp(-s * s), v))) * damp
+                # exp(-s^2) < 1e-15 beyond |s| = 6: the Stribeck hump is gone.
+                level = Fc + dF * exp(-s * s) if -6.0 < s < 6.0 else Fc
+                vn = (v + dt_m * (f - copysign(level, v))) * damp
                 v = 0.0 if vn * v <= 0.0 else vn  # crossing zero: stick (Karnopp)
             x += dt * v
             if x <= 0.0:
