@@ -387,3 +387,54 @@ def test_switching_mode_really_switches():
     for _ in range(5):
         rig_avg.step(127.5)
     assert rig_avg.state["valve_a_opening"] == pytest.approx(128 / 255, rel=1e-3)
+
+
+# ------------------------------------------------------------------- run()
+class TestRun:
+    def test_run_equals_the_daq_loop_through_step(self):
+        rng = np.random.default_rng(0)
+        u = np.round(rng.uniform(-255, 255, size=300))
+        for mode in ("averaged", "switching"):
+            log = Rig(valve_mode=mode, seed=9).run(u, kind="validation", run_id="x",
+                                                   position_mm=60.0, load_kg=5.0,
+                                                   orientation="vertical")
+            rig = Rig(valve_mode=mode, seed=9)
+            rows = [rig.reset(position_mm=60.0, load_kg=5.0, orientation="vertical")]
+            rows += [rig.step(float(v)) for v in u[:-1]]
+            assert log.position_mm.tolist() == [m.position_mm for m in rows]
+            assert log.p1_mpa.tolist() == [m.p1_mpa for m in rows]
+            # Row k holds the duties commanded at k (the reading after them is row k+1).
+            assert log.data["valve_a_duty"].tolist()[:-1] == [m.valve_a_duty for m in rows[1:]]
+            assert log.data["valve_b_duty"].tolist()[:-1] == [m.valve_b_duty for m in rows[1:]]
+            assert np.allclose(log.time_s, np.arange(300) * 0.01, rtol=0, atol=1e-12)
+
+    def test_run_entry_and_format(self):
+        from pneusid.logs import REQUIRED_COLUMNS
+        from pneusid.rig import SIMULATOR_VERSION
+
+        params = replace_params(bore_mm=41.0)
+        log = Rig(params, seed=5, valve_mode="switching").run(
+            [255.0] * 20 + [-255.0] * 20, kind="identification", run_id="r1",
+            load_kg=1.0, description="demo")
+        assert tuple(log.data.columns) == REQUIRED_COLUMNS
+        e = log.entry
+        assert (e.id, e.file, e.kind, e.ts_s, e.load_kg, e.orientation, e.controller) == (
+            "r1", "r1.csv", "identification", 0.01, 1.0, "horizontal", "open-loop")
+        prov = e.provenance
+        assert (prov.source, prov.simulator_version, prov.seed) == ("simulated", SIMULATOR_VERSION, 5)
+        assert prov.parameters_hash == parameters_hash(params) != parameters_hash(RigParameters())
+        assert e.description == "demo; valve_mode=switching"
+        assert log.is_simulated and log.path.name == "r1.csv"
+
+    def test_run_bad_input(self):
+        rig = Rig()
+        with pytest.raises(RigParameterError, match=r"u_pwm_signal\[2\] must be a finite PWM command in -255..255; got 300.0"):
+            rig.run([0, 10, 300, 0], kind="identification", run_id="a")
+        with pytest.raises(RigParameterError, match=r"u_pwm_signal\[1\] .* got nan"):
+            rig.run([0, math.nan], kind="identification", run_id="a")
+        with pytest.raises(RigParameterError, match="at least 2 samples; got shape"):
+            rig.run([0.0], kind="identification", run_id="a")
+        with pytest.raises(RigParameterError, match=r"kind must be one of \('identification', 'validation'\)"):
+            rig.run([0, 0], kind="closed-loop", run_id="a")
+        with pytest.raises(TypeError, match="takes 2 positional arguments"):
+            rig.run([0, 0], "identification", "a")  # options are keyword-only

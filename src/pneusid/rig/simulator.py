@@ -73,9 +73,16 @@ class Plant(Protocol):
 
     ts_s: float
 
-    def reset(self, **kwargs) -> Measurement: ...
+    def reset(
+        self, *, position_mm: float = 0.0, load_kg: float = 0.0, orientation: str = "horizontal"
+    ) -> Measurement:
+        """Ready the plant (a real rig: drive the rod to `position_mm` and record the
+        mounted load) and return the first reading."""
+        ...
 
-    def step(self, u_pwm: float) -> Measurement: ...
+    def step(self, u_pwm: float) -> Measurement:
+        """Apply `u_pwm` for one sample time; return the reading at its end."""
+        ...
 
 
 class Rig:
