@@ -70,7 +70,7 @@ def test_unstable_designs_are_flagged():
 
 
 def test_select_paper_rule(grid):
-    row = select(grid, "paper")
+    row = select(grid, "paper", max_ringing_modulus=None)
     cand = grid[np.isclose(grid["lam"], 0.95) & grid["stable"]]
     assert row["lam"] == 0.95
     assert row["dist_to_lam"] == cand["dist_to_lam"].min()
@@ -128,3 +128,31 @@ def test_bad_input():
         tune_grid(EQ1, observer_poles=(1.5, 0.1, 0.1))
     with pytest.raises(TypeError):
         tune_grid(EQ1, bogus=1)
+
+
+def test_paper_rule_leaves_out_ringing_zero_cancellation_on_eq1():
+    """On eq. (1), n1 = 1 cancels the zeros (a pole at -0.73): the bare rule picks
+    it (distance 0); leaving out ringing designs picks the paper's own n1 = 2."""
+    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.tuning import select, tune_grid
+
+    df = tune_grid(PAPER_EQ1, lam_values=[0.95], n1_max=8, duration_s=2.0)
+    bare = select(df, "paper", max_ringing_modulus=None)
+    assert int(bare["n1"]) == 1
+    zeros = np.roots([0.001269, 0.0004517, -0.0003498])
+    poles_n1 = bare[[c for c in df.columns if c.startswith("pole_")]].to_numpy(complex)
+    assert np.min(np.abs(poles_n1[:, None] - zeros[None, :]), axis=0).max() < 1e-6
+    chosen = select(df, "paper")
+    assert int(chosen["n1"]) == 2
+    poles = chosen[[c for c in df.columns if c.startswith("pole_")]].to_numpy(complex)
+    assert not ((poles.real < 0) & (np.abs(poles) > 0.5)).any()
+
+
+def test_paper_rule_names_the_ringing_limit_when_nothing_is_left():
+    from pneusid.errors import DesignError
+    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.tuning import select, tune_grid
+
+    df = tune_grid(PAPER_EQ1, lam_values=[0.95], n1_max=1, duration_s=1.0)
+    with pytest.raises(DesignError, match="max_ringing_modulus = 0.5"):
+        select(df, "paper")

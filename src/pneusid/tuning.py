@@ -37,6 +37,7 @@ from pneusid.simulate import pfco_batch
 
 __all__ = [
     "DEFAULT_LAM_VALUES",
+    "DEFAULT_MAX_RINGING_MODULUS",
     "RULES",
     "OBJECTIVES",
     "tune_grid",
@@ -61,6 +62,8 @@ _UNSTABLE_PENALTY = 1e9
 _OVERSHOOT_TOL = 1e-6
 # |H_n1| below this fraction of max |H| means no control authority (as pfc.design_pfc).
 _AUTHORITY_RTOL = 1e-8
+#: Default of :func:`select`'s ``max_ringing_modulus`` (rule "paper").
+DEFAULT_MAX_RINGING_MODULUS = 0.5
 
 
 # --------------------------------------------------------------------------- checks
@@ -294,8 +297,14 @@ def tune_grid(
                      metric_options=metric_options)
 
 
+def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:
+    poles = df[[c for c in df.columns if c.startswith("pole_")]].to_numpy(complex)
+    return ((poles.real < 0) & (np.abs(poles) > max_modulus)).any(axis=1)
+
+
 def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: float | None = None,
-           max_overshoot_percent: float = 0.0) -> pd.Series:
+           max_overshoot_percent: float = 0.0,
+           max_ringing_modulus: float | None = DEFAULT_MAX_RINGING_MODULUS) -> pd.Series:
     """Pick one design of a :func:`tune_grid` table.
 
     Parameters
@@ -305,7 +314,8 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
     rule : {"paper", "min_iae_no_overshoot"} or callable
         "paper" (section 4.1): among the stable designs with λ = `chosen_lam`,
         the n1 whose dominant closed-loop pole is nearest λ (smallest
-        ``dist_to_lam``; ties to the smaller n1).
+        ``dist_to_lam``; ties to the smaller n1), leaving out ringing designs
+        (see `max_ringing_modulus`).
         "min_iae_no_overshoot": the stable design of least IAE whose overshoot
         is at most `max_overshoot_percent`.
         A callable gets `df` and returns the index label of its choice.
@@ -313,6 +323,14 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
         For "paper"; default ``df.attrs["chosen_lam"]``.
     max_overshoot_percent : float, keyword-only
         For "min_iae_no_overshoot" (overshoot below 1e-6 % counts as none).
+    max_ringing_modulus : float or None, keyword-only
+        For "paper": designs with a closed-loop pole of negative real part and
+        modulus above this are left out. Such a pole makes the command alternate
+        sign from sample to sample ("ringing"); with n1 = 1 the PFC law places
+        poles exactly on the model's zeros (a cancellation), which for eq. (1)
+        puts one at -0.73, so its dominant pole equals λ exactly and the bare
+        rule would always pick it (Åström & Wittenmark, *Computer-Controlled
+        Systems*, on cancelling zeros near -1). None keeps every design.
 
     Returns
     -------
@@ -348,6 +366,14 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
                 f"rule 'paper': no stable design with lam = {lam} in the table "
                 f"(lam values {sorted(set(df['lam'].round(6)))})"
             )
+        if max_ringing_modulus is not None:
+            smooth = ~_ringing(cand, float(max_ringing_modulus))
+            if not smooth.any():
+                raise DesignError(
+                    f"rule 'paper': every stable design with lam = {lam} has a closed-loop pole of "
+                    f"negative real part with modulus > max_ringing_modulus = {max_ringing_modulus}"
+                )
+            cand = cand[smooth]
         return cand.sort_values(["dist_to_lam", "n1"], kind="stable").iloc[0]
     if rule == "min_iae_no_overshoot":
         cand = df[df["stable"] & (df["overshoot_percent"] <= max_overshoot_percent + _OVERSHOOT_TOL)]
