@@ -360,3 +360,13 @@ def test_pwm_bad_input():
 def test_module_exports_exist():
     for name in excitation.__all__:
         assert hasattr(excitation, name), name
+
+
+def test_scalar_comparator_duties_equal_the_vectorised_comparator():
+    from pneusid.excitation import comparator_duties
+
+    u = np.r_[np.arange(-255, 256), np.linspace(-255, 255, 2001)]
+    a, b = comparator(u)
+    scalar = np.array([comparator_duties(float(v)) for v in u])
+    np.testing.assert_array_equal(scalar[:, 0], a)
+    np.testing.assert_array_equal(scalar[:, 1], b)

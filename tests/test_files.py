@@ -39,3 +39,10 @@ def test_sha256_matches_hashlib(tmp_path):
 
     target = atomic_write_text(tmp_path / "b.bin", "payload")
     assert sha256_of(target) == hashlib.sha256(b"payload").hexdigest()
+
+
+def test_written_files_get_the_ordinary_mode(tmp_path):
+    umask = os.umask(0)
+    os.umask(umask)
+    target = atomic_write_text(tmp_path / "m.txt", "x")
+    assert target.stat().st_mode & 0o777 == 0o666 & ~umask

@@ -14,7 +14,7 @@ from pneusid.rig.physics import (
     iso6358_flow_kg_s,
     stribeck_friction_n,
 )
-from pneusid.rig.simulator import _duties, _pwm_segments
+from pneusid.rig.simulator import _pwm_segments
 
 
 def _drive(rig: Rig, u, n: int) -> list[Measurement]:
@@ -364,14 +364,6 @@ def test_pwm_segments_cover_the_sample():
     segs = list(_pwm_segments(0.0, 0.01, 0.004, 0.3))
     assert [o for *_, o in segs] == [True, False, True, False, True, False]
     assert sum(e - s for s, e, o in segs if o) == pytest.approx(3 * 0.0012)
-
-
-def test_scalar_duties_match_the_appendix_comparator():
-    excitation = pytest.importorskip("pneusid.excitation")
-    u = np.r_[np.arange(-255, 256), np.linspace(-255, 255, 2001)]
-    a, b = excitation.comparator(u)
-    mine = np.array([_duties(float(v)) for v in u])
-    assert np.array_equal(mine[:, 0], np.asarray(a)) and np.array_equal(mine[:, 1], np.asarray(b))
 
 
 def test_switching_mode_really_switches():

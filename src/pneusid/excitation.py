@@ -38,6 +38,7 @@ __all__ = [
     "prbs",
     "predicted_position",
     "comparator",
+    "comparator_duties",
     "pwm_states",
     "pwm_time_grid",
 ]
@@ -491,6 +492,27 @@ def prbs(
         state[generator.integers(nbits)] = 1  # the all-zero register never leaves zero
     bits, _ = scipy.signal.max_len_seq(nbits, state=state, length=n_bits)
     return np.repeat(np.where(bits > 0, amplitude, -amplitude), hold)[:n].astype(np.float64)
+
+
+def comparator_duties(u_pwm: float) -> tuple[int, int]:
+    """The appendix comparator on one command, for per-sample loops.
+
+    Same rule and rounding as :func:`comparator` (a test checks they agree on
+    every command); scalar because a real-time loop (``Rig.step``, a DAQ
+    adapter) runs it once per sample, where a NumPy call would cost more than
+    the rule itself. The caller has already checked the range.
+
+    Examples
+    --------
+    >>> comparator_duties(200.4), comparator_duties(-12.5), comparator_duties(0.3)
+    ((200, 0), (0, 13), (0, 0))
+    """
+    d = int(math.floor(abs(u_pwm) + 0.5))  # half away from zero, as comparator()
+    if u_pwm > 0:
+        return d, 0
+    if u_pwm < 0:
+        return 0, d
+    return 0, 0
 
 
 def comparator(u_pwm: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pneusid.errors import PneusidError
+from pneusid.excitation import comparator_duties
 from pneusid.rig import Measurement
 
 __all__ = [
@@ -156,14 +157,6 @@ def multi_step(levels_mm=MULTI_STEP_LEVELS_MM, *, duration_s: float = 18.0,
 
 
 # --------------------------------------------------------------------------- plants
-def _duties(u: float) -> tuple[int, int]:
-    # The appendix comparator on one command: u > 0 opens valve A (inlet) with
-    # duty u, u < 0 valve B (outlet) with duty -u, 0 keeps both shut; duties
-    # are 8-bit integers (rounded as pneusid.rig does).
-    d = int(round(abs(u)))
-    return (d, 0) if u > 0 else ((0, d) if u < 0 else (0, 0))
-
-
 class LinearPlant:
     """The identified linear model as a plant: x(k+1) = A x + B u, y = y0 + C x.
 
@@ -230,7 +223,7 @@ class LinearPlant:
         duties are the comparator's 8-bit duties of it, as on the rig.
         """
         u = float(np.clip(u_pwm, -self.u_limit, self.u_limit))
-        a, b = _duties(u)
+        a, b = comparator_duties(u)
         self._x = self.A @ self._x + self.B * u
         self._k += 1
         return Measurement(self._y0 + float(self.C @ self._x), NOMINAL_P1_MPA, a, b,

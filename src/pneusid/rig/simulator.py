@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 from pneusid.errors import RigParameterError
+from pneusid.excitation import comparator_duties
 from pneusid.rig.parameters import RigParameters, parameters_hash
 from pneusid.rig.physics import _Model
 
@@ -271,7 +272,7 @@ class Rig:
             raise RigParameterError(
                 f"u_pwm must be a finite PWM command in -255..255; got {u!r}"
             )
-        duty_a, duty_b = _duties(u)
+        duty_a, duty_b = comparator_duties(u)
         self._advance(duty_a, duty_b)
         return self._measure(duty_a, duty_b)
 
@@ -481,21 +482,6 @@ def _check_signal(signal) -> np.ndarray:
             f"u_pwm_signal[{i}] must be a finite PWM command in -255..255; got {float(u[i])!r}"
         )
     return u
-
-
-def _duties(u: float) -> tuple[int, int]:
-    """Scalar appendix comparator: (valve A duty, valve B duty) of a command.
-
-    The vectorised original is :func:`pneusid.excitation.comparator`; a test
-    checks they agree on every command. Scalar here because ``step`` runs it
-    once per sample and a NumPy call would cost more than the whole rule.
-    """
-    d = int(math.floor(abs(u) + 0.5))  # half away from zero, as the comparator
-    if u > 0:
-        return d, 0
-    if u < 0:
-        return 0, d
-    return 0, 0
 
 
 def _pwm_segments(t0: float, ts: float, period: float, on_fraction: float):
