@@ -43,6 +43,7 @@ __all__ = [
     "tune_grid",
     "evaluate",
     "select",
+    "rank",
     "objective_values",
     "optimise",
     "OptimiseResult",
@@ -302,6 +303,50 @@ def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:
     return ((poles.real < 0) & (np.abs(poles) > max_modulus)).any(axis=1)
 
 
+def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = None,
+         max_overshoot_percent: float = 0.0,
+         max_ringing_modulus: float | None = DEFAULT_MAX_RINGING_MODULUS) -> pd.DataFrame:
+    """The designs a named rule admits, best first (see :func:`select`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The admitted rows of `df`, sorted by the rule's criterion (ties to the
+        smaller n1).
+
+    Raises
+    ------
+    DesignError
+        Unknown rule, or no design satisfies the rule.
+    """
+    if rule == "paper":
+        lam = float(df.attrs.get("chosen_lam", np.nan) if chosen_lam is None else chosen_lam)
+        cand = df[np.isclose(df["lam"], lam, rtol=0, atol=1e-9) & df["stable"]]
+        if cand.empty:
+            raise DesignError(
+                f"rule 'paper': no stable design with lam = {lam} in the table "
+                f"(lam values {sorted(set(df['lam'].round(6)))})"
+            )
+        if max_ringing_modulus is not None:
+            smooth = ~_ringing(cand, float(max_ringing_modulus))
+            if not smooth.any():
+                raise DesignError(
+                    f"rule 'paper': every stable design with lam = {lam} has a closed-loop pole of "
+                    f"negative real part with modulus > max_ringing_modulus = {max_ringing_modulus}"
+                )
+            cand = cand[smooth]
+        return cand.sort_values(["dist_to_lam", "n1"], kind="stable")
+    if rule == "min_iae_no_overshoot":
+        cand = df[df["stable"] & (df["overshoot_percent"] <= max_overshoot_percent + _OVERSHOOT_TOL)]
+        if cand.empty:
+            raise DesignError(
+                f"rule 'min_iae_no_overshoot': no stable design with overshoot <= "
+                f"{max_overshoot_percent} %"
+            )
+        return cand.sort_values(["iae_mm_s", "n1"], kind="stable")
+    raise DesignError(f"rule must be one of {RULES} or a callable; got {rule!r}")
+
+
 def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: float | None = None,
            max_overshoot_percent: float = 0.0,
            max_ringing_modulus: float | None = DEFAULT_MAX_RINGING_MODULUS) -> pd.Series:
@@ -358,32 +403,8 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
         if label not in df.index:
             raise DesignError(f"the selection rule returned {label!r}, which is not a row label of df")
         return df.loc[label]
-    if rule == "paper":
-        lam = float(df.attrs.get("chosen_lam", np.nan) if chosen_lam is None else chosen_lam)
-        cand = df[np.isclose(df["lam"], lam, rtol=0, atol=1e-9) & df["stable"]]
-        if cand.empty:
-            raise DesignError(
-                f"rule 'paper': no stable design with lam = {lam} in the table "
-                f"(lam values {sorted(set(df['lam'].round(6)))})"
-            )
-        if max_ringing_modulus is not None:
-            smooth = ~_ringing(cand, float(max_ringing_modulus))
-            if not smooth.any():
-                raise DesignError(
-                    f"rule 'paper': every stable design with lam = {lam} has a closed-loop pole of "
-                    f"negative real part with modulus > max_ringing_modulus = {max_ringing_modulus}"
-                )
-            cand = cand[smooth]
-        return cand.sort_values(["dist_to_lam", "n1"], kind="stable").iloc[0]
-    if rule == "min_iae_no_overshoot":
-        cand = df[df["stable"] & (df["overshoot_percent"] <= max_overshoot_percent + _OVERSHOOT_TOL)]
-        if cand.empty:
-            raise DesignError(
-                f"rule 'min_iae_no_overshoot': no stable design with overshoot <= "
-                f"{max_overshoot_percent} %"
-            )
-        return cand.sort_values(["iae_mm_s", "n1"], kind="stable").iloc[0]
-    raise DesignError(f"rule must be one of {RULES} or a callable; got {rule!r}")
+    return rank(df, rule, chosen_lam=chosen_lam, max_overshoot_percent=max_overshoot_percent,
+                max_ringing_modulus=max_ringing_modulus).iloc[0]
 
 
 def objective_values(df: pd.DataFrame, objective: str | Callable = "iae_no_overshoot") -> np.ndarray:

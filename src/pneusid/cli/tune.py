@@ -38,16 +38,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=_tune)
 
 
-def _ranked(df, rule, lam_chosen):
-    import numpy as np
-
-    if rule == "paper":
-        cand = df[np.isclose(df["lam"], lam_chosen) & df["stable"]]
-        return cand.sort_values(["dist_to_lam", "n1"], kind="stable")
-    cand = df[df["stable"] & (df["overshoot_percent"] <= 1e-6)]
-    return cand.sort_values(["iae_mm_s", "n1"], kind="stable")
-
-
 def _row_dict(row) -> dict:
     out = {}
     for key, value in row.items():
@@ -63,14 +53,15 @@ def _row_dict(row) -> dict:
 
 def _tune(args: argparse.Namespace) -> int:
     from pneusid.modelfile import read_model
-    from pneusid.tuning import select, tune_grid
+    from pneusid.tuning import rank, tune_grid
 
     model = read_model(args.model)
     df = tune_grid(model, n1_max=args.n1_max, chosen_lam=args.lam_chosen,
                    observer_poles=args.observer_poles, step_mm=args.step,
                    duration_s=args.duration)
-    row = select(df, args.rule, chosen_lam=args.lam_chosen)
-    top = _ranked(df, args.rule, args.lam_chosen).head(max(args.top, 0))
+    ranked = rank(df, args.rule, chosen_lam=args.lam_chosen)
+    row = ranked.iloc[0]
+    top = ranked.head(max(args.top, 0))
     if args.json:
         print(json.dumps({
             "model": str(args.model), "rule": args.rule, "lam_chosen": args.lam_chosen,
