@@ -26,7 +26,8 @@ from pneusid.identify import (
     simulate,
 )
 
-DRYER = Path("/work/shared/data/dryer/dryer.dat")
+# Real measured data (DaISy 96-006, MATLAB's dryer2), shipped with the tests: see data/dryer.README.md.
+DRYER = Path(__file__).parent / "data" / "dryer.dat"
 
 # A stable third-order system shaped like the paper's eq. (1) but better damped,
 # so that a few thousand samples identify it well.
