@@ -149,6 +149,9 @@ def run_notebook(
         kernel_name="python3",
         resources={"metadata": {"path": str(path.parent)}},
         on_cell_error=on_cell_error,
+        # The kernel listens on loopback TCP as every Jupyter kernel does; its
+        # per-start warning about unencrypted TCP would drown the progress lines.
+        extra_arguments=["--IPKernelApp.log_level=ERROR"],
     )
     env = {
         ENV_DATA_DIR: str(Path(data_dir).resolve()),
