@@ -71,3 +71,32 @@ def test_summary_numbers_equal_the_model_and_gains_files(report):
     assert f"λ = {gains.lam:.2f} and coincidence point n1 = {gains.n1}" in text
     # The gains came from the model the identification notebook wrote.
     np.testing.assert_array_equal(gains.model_a, model.a)
+
+
+@pytest.mark.slow
+def test_rerun_gives_the_same_numbers(report):
+    """Same seeds, same numbers: rerunning the load cases over the report
+    reproduces its table byte for byte (and replaces only our own runs)."""
+    from pneusid.pipeline import run_notebook
+
+    table = report / f"{LOAD_CASES_STEM}.csv"
+    before = table.read_bytes()
+    run_notebook(ROOT / "notebooks" / "04_load_cases.ipynb", data_dir=DATA, report_dir=report)
+    assert table.read_bytes() == before
+
+
+@pytest.mark.slow
+def test_changing_lambda_in_03_changes_the_exported_design(report, tmp_path):
+    """What a user does in JupyterLab: change CHOSEN_LAM in 03, rerun, see it."""
+    import shutil
+
+    from pneusid.pipeline import run_notebook
+
+    copy = tmp_path / "report"
+    shutil.copytree(report, copy)
+    before = read_gains(copy / GAINS_FILE)
+    run_notebook(ROOT / "notebooks" / "03_pfc_o_tuning.ipynb", data_dir=DATA, report_dir=copy,
+                 parameters={"CHOSEN_LAM": 0.8})
+    after = read_gains(copy / GAINS_FILE)
+    assert before.lam == 0.95 and after.lam == 0.8
+    assert not np.allclose(after.K, before.K)

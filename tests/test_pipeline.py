@@ -54,3 +54,34 @@ def test_missing_folders_are_named(tmp_path):
         find_notebooks(tmp_path / "nowhere")
     with pytest.raises(PipelineError, match="holds no notebook"):
         find_notebooks(tmp_path)
+
+
+def test_parameters_override_the_parameters_cell(folders):
+    nbs, data, out = folders
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_code_cell("LAM = 0.95", metadata={"tags": ["parameters"]}),
+        nbformat.v4.new_code_cell(
+            f"import os, pathlib\npathlib.Path(os.environ[{ENV_REPORT_DIR!r}], 'lam.txt').write_text(repr(LAM))"
+        ),
+    ]
+    nbformat.write(nb, nbs / "01_p.ipynb")
+    run_pipeline(notebooks_dir=nbs, data_dir=data, report_dir=out, progress=None,
+                 parameters={"01_p": {"LAM": 0.9}})
+    assert (out / "lam.txt").read_text() == "0.9"
+    with pytest.raises(PipelineError, match=r"unknown notebooks \['02_q'\]"):
+        run_pipeline(notebooks_dir=nbs, data_dir=data, report_dir=out, progress=None,
+                     parameters={"02_q": {"LAM": 0.9}})
+
+
+def test_cli_set_is_parsed_and_checked(folders, capsys):
+    from pneusid.cli import main
+
+    nbs, data, out = folders
+    _notebook(nbs / "01_plain.ipynb", "x = 1")
+    assert main(["run", "--notebooks", str(nbs), "--data", str(data), "--out", str(out),
+                 "--set", "01_plain.X=1"]) == 2
+    assert "no cell tagged 'parameters'" in capsys.readouterr().err
+    assert main(["run", "--notebooks", str(nbs), "--data", str(data), "--out", str(out),
+                 "--set", "01_plain.X=not a literal"]) == 2
+    assert "is not a Python literal" in capsys.readouterr().err

@@ -17,7 +17,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Mapping
 
 from pneusid._files import atomic_write_text
 from pneusid.errors import PneusidError
@@ -112,6 +112,7 @@ def run_notebook(
     report_dir: str | os.PathLike,
     short: bool = False,
     timeout_s: float = 600.0,
+    parameters: Mapping[str, object] | None = None,
 ):
     """Execute one notebook in a fresh kernel and return the executed notebook node.
 
@@ -125,11 +126,16 @@ def run_notebook(
         Passed as :data:`ENV_SHORT`; notebooks shorten horizons only.
     timeout_s : float, keyword-only
         Per-cell time limit.
+    parameters : mapping of str to literal, keyword-only
+        Values that override the notebook's parameters cell (the first cell
+        tagged ``parameters``), as papermill does: a cell of assignments is
+        inserted after it, tagged ``injected-parameters``.
 
     Raises
     ------
     PipelineError
-        Naming the notebook, the cell (index and first line) and the error.
+        Naming the notebook, the cell (index and first line) and the error;
+        or a notebook without a parameters cell when `parameters` are given.
     """
     import nbformat
     from nbclient import NotebookClient
@@ -137,6 +143,8 @@ def run_notebook(
 
     path = Path(path)
     nb = nbformat.read(path, as_version=4)
+    if parameters:
+        _inject_parameters(nb, parameters, path)
     failed: dict[str, object] = {}
 
     def on_cell_error(cell, cell_index, execute_reply):  # nbclient hook
@@ -171,6 +179,23 @@ def run_notebook(
     return nb
 
 
+def _inject_parameters(nb, parameters: Mapping[str, object], path: Path) -> None:
+    import nbformat
+
+    where = next(
+        (i for i, c in enumerate(nb.cells) if "parameters" in c.get("metadata", {}).get("tags", [])), None
+    )
+    if where is None:
+        raise PipelineError(f"notebook {path.name} has no cell tagged 'parameters' to override")
+    lines = ["# Parameters injected by pneusid.pipeline"]
+    for name, value in parameters.items():
+        if not str(name).isidentifier():
+            raise PipelineError(f"parameter name {name!r} for notebook {path.name} is not a Python identifier")
+        lines.append(f"{name} = {value!r}")
+    cell = nbformat.v4.new_code_cell("\n".join(lines), metadata={"tags": ["injected-parameters"]})
+    nb.cells.insert(where + 1, cell)
+
+
 def _export_html(nb, target: Path) -> Path:
     from nbconvert import HTMLExporter
 
@@ -186,6 +211,7 @@ def run_pipeline(
     short: bool = False,
     timeout_s: float = 600.0,
     progress: Callable[[str], None] | None = print,
+    parameters: Mapping[str, Mapping[str, object]] | None = None,
 ) -> PipelineResult:
     """Execute every notebook in order, export each as HTML, write ``index.html``.
 
@@ -200,6 +226,9 @@ def run_pipeline(
         Per-cell time limit.
     progress : callable or None, keyword-only
         Receives one line per notebook (start and finish with timing).
+    parameters : mapping, keyword-only
+        Per-notebook parameter overrides, keyed by notebook stem (e.g.
+        ``{"03_pfc_o_tuning": {"CHOSEN_LAM": 0.9}}``); see :func:`run_notebook`.
 
     Returns
     -------
@@ -217,6 +246,13 @@ def run_pipeline(
     data = Path(data_dir)
     if not data.is_dir():
         raise PipelineError(f"data folder {data} does not exist (expected raw logs and manifest.json)")
+    overrides = dict(parameters or {})
+    unknown = set(overrides) - {p.stem for p in notebooks}
+    if unknown:
+        raise PipelineError(
+            f"parameters given for unknown notebooks {sorted(unknown)}; the notebooks are "
+            f"{[p.stem for p in notebooks]}"
+        )
     report = Path(report_dir)
     report.mkdir(parents=True, exist_ok=True)
     runs: list[NotebookRun] = []
@@ -224,7 +260,8 @@ def run_pipeline(
     for i, path in enumerate(notebooks, 1):
         say(f"[{i}/{len(notebooks)}] {path.name} …")
         t0 = time.perf_counter()
-        nb = run_notebook(path, data_dir=data, report_dir=report, short=short, timeout_s=timeout_s)
+        nb = run_notebook(path, data_dir=data, report_dir=report, short=short, timeout_s=timeout_s,
+                          parameters=overrides.get(path.stem))
         html = _export_html(nb, report / "notebooks" / f"{path.stem}.html")
         seconds = time.perf_counter() - t0
         runs.append(NotebookRun(name=path.stem, seconds=seconds, html_path=html))

@@ -18,7 +18,30 @@ def register(subparsers) -> None:
     p.add_argument("--notebooks", default="notebooks", help="folder of the ordered notebooks")
     p.add_argument("--short", action="store_true", help="shorten simulation horizons (CI); no stage is skipped")
     p.add_argument("--timeout", type=float, default=600.0, help="per-cell time limit in seconds")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="NOTEBOOK.NAME=VALUE", dest="overrides",
+        help="override a notebook parameter, e.g. --set 03_pfc_o_tuning.CHOSEN_LAM=0.9 (VALUE is a Python literal)",
+    )
     p.set_defaults(func=_run)
+
+
+def _overrides(items: list[str]) -> dict[str, dict[str, object]]:
+    import ast
+
+    from pneusid.pipeline import PipelineError
+
+    out: dict[str, dict[str, object]] = {}
+    for item in items:
+        target, sep, text = item.partition("=")
+        notebook, dot, name = target.partition(".")
+        if not (sep and dot and notebook and name):
+            raise PipelineError(f"--set {item!r}: expected NOTEBOOK.NAME=VALUE, e.g. 03_pfc_o_tuning.CHOSEN_LAM=0.9")
+        try:
+            value = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            raise PipelineError(f"--set {item!r}: VALUE {text!r} is not a Python literal") from None
+        out.setdefault(notebook, {})[name] = value
+    return out
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -31,5 +54,6 @@ def _run(args: argparse.Namespace) -> int:
         short=args.short,
         timeout_s=args.timeout,
         progress=lambda line: print(line, flush=True),
+        parameters=_overrides(args.overrides),
     )
     return 0
