@@ -62,7 +62,8 @@ def _summary(result, model_file: str) -> dict:
 
 
 def _fmt_complex(z) -> str:
-    return ", ".join(f"{v.real:.4g}" if abs(v.imag) < 1e-12 else f"{v.real:.4g}{v.imag:+.4g}j" for v in z)
+    # Six significant digits: a near-integrating pole at 1.0002 must not print as "1".
+    return ", ".join(f"{v.real:.6g}" if abs(v.imag) < 1e-12 else f"{v.real:.6g}{v.imag:+.6g}j" for v in z)
 
 
 def _table(s: dict, result) -> str:
