@@ -24,12 +24,11 @@ from pneusid.loadcases import (
     run_load_cases,
     write_runs,
 )
-from pneusid.logs import Provenance, read_log, read_manifest, write_log
+from pneusid.logs import MANIFEST_NAME, Provenance, read_log, read_manifest, write_log
 from pneusid.metrics import multistep_metrics, step_metrics
 from pneusid.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import design_pfc
-from pneusid.rig import Rig
 
 # The single step at the paper's 5 s (10 kg vertical settles after ~3 s); the
 # multi-step run shortened to keep the file fast (the full 18 s is the notebook's).
@@ -129,44 +128,41 @@ def test_progress_called_per_case(gains):
     assert calls == [(1, 2, "1 kg horizontal"), (2, 2, "1 kg vertical")]
 
 
-def test_write_runs_raw_logs_and_replace(result, tmp_path):
-    runs_dir = tmp_path / "runs"
-    other = Rig(seed=3).run([255.0] * 30 + [-255.0] * 30, kind="identification", run_id="ident-sim")
-    runs_dir.mkdir()
-    write_log(runs_dir / other.entry.file, other.data, other.entry)
-    before = (runs_dir / "ident-sim.csv").read_bytes()
+def test_write_runs_publishes_raw_logs_and_a_rerun_rebuilds_the_folder(result, tmp_path):
+    runs_dir = tmp_path / "runs" / "04_load_cases"
     paths = write_runs(result, runs_dir)
-    assert len(paths) == 16
+    assert len(paths) == 16 and paths == tuple(runs_dir / log.entry.file for log in result.runs.values())
     name = run_id(10.0, "vertical", "single-step")
     assert name == "closed-loop_pfc-o_10kg_vertical_single-step"
     back = read_log(runs_dir / f"{name}.csv")
     assert back.is_simulated and back.entry.kind == "closed-loop" and back.entry.controller == "PFC-O"
     np.testing.assert_array_equal(back.position_mm, result.runs[(10.0, "vertical", "single-step")].position_mm)
-    assert len(read_manifest(runs_dir)) == 17
-    with pytest.raises(FileExistsError, match="never overwritten"):
-        write_runs(result, runs_dir)
-    write_runs(result, runs_dir, replace=True)
-    assert len(read_manifest(runs_dir)) == 17
-    assert (runs_dir / "ident-sim.csv").read_bytes() == before  # the other run is kept as it was
-    assert [p.name for p in tmp_path.iterdir()] == ["runs"]  # no staging folder left
+    assert len(read_manifest(runs_dir)) == 16
+    # a rerun with fewer cases leaves exactly the new runs
+    fewer = dataclasses.replace(result, runs={k: v for k, v in result.runs.items() if k[0] == 10.0})
+    write_runs(fewer, runs_dir)
+    assert sorted(e.id for e in read_manifest(runs_dir)) == sorted(log.entry.id for log in fewer.runs.values())
+    assert sorted(p.name for p in runs_dir.iterdir()) == sorted(
+        [MANIFEST_NAME] + [log.entry.file for log in fewer.runs.values()])
+    assert [p.name for p in (tmp_path / "runs").iterdir()] == ["04_load_cases"]  # no staging folder left
 
 
-def test_write_runs_replace_refuses_measured_or_unlisted(result, tmp_path):
+def test_write_runs_refuses_measured_or_unlisted(result, tmp_path):
     log = result.runs[(0.0, "horizontal", "single-step")]
     measured = dataclasses.replace(log.entry, provenance=Provenance("measured"))
     folder = tmp_path / "experiments"
     folder.mkdir()
     write_log(folder / measured.file, log.data, measured)
     snapshot = {p.name: p.read_bytes() for p in folder.iterdir()}
-    with pytest.raises(FileExistsError, match="is a measured closed-loop run.*refusing to replace"):
-        write_runs(result, folder, replace=True)
+    with pytest.raises(FileExistsError, match="is measured, not simulated; refusing"):
+        write_runs(result, folder)
     assert {p.name: p.read_bytes() for p in folder.iterdir()} == snapshot
 
     runs = tmp_path / "runs"
     write_runs(result, runs)
     (runs / "notes.txt").write_text("mine")
     with pytest.raises(FileExistsError, match="'notes.txt', which its manifest does not list"):
-        write_runs(result, runs, replace=True)
+        write_runs(result, runs)
     assert (runs / "notes.txt").read_text() == "mine"
 
 

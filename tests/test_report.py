@@ -96,3 +96,27 @@ def test_table_json_matches_csv(tmp_path):
     back = pd.read_csv(csv_path)
     np.testing.assert_array_equal(back["a"], df["a"])
     assert pd.read_json(json_path)["b"].tolist() == ["x", "y"]
+
+
+def _sections(index: Path) -> dict[str, str]:
+    parts = re.split(r"<h2>(.*?)</h2>", index.read_text())
+    return dict(zip(parts[1::2], parts[2::2]))
+
+
+def test_index_groups_every_run_folder_under_runs(tmp_path):
+    from pneusid.rig import Rig
+    from pneusid.runstore import publish_runs
+
+    folder = _report(tmp_path)
+    u = [255.0] * 20 + [-255.0] * 20
+    publish_runs([Rig(seed=1).run(u, kind="identification", run_id="a")], folder / "runs" / "01_excitation")
+    publish_runs([Rig(seed=2).run(u, kind="identification", run_id="b")], folder / "runs" / "04_load_cases")
+    (folder / "notes").mkdir()
+    (folder / "notes" / "runs.txt").write_text("not a run")
+    sections = _sections(write_index(folder))
+    runs = sections["Runs (raw-log format)"]
+    for rel in ("runs/01_excitation/a.csv", "runs/01_excitation/manifest.json",
+                "runs/04_load_cases/b.csv", "runs/04_load_cases/manifest.json"):
+        assert f'href="{rel}"' in runs
+        assert all(f'href="{rel}"' not in text for title, text in sections.items() if title != "Runs (raw-log format)")
+    assert 'href="notes/runs.txt"' in sections["Other files"] and "notes/" not in runs

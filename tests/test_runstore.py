@@ -1,34 +1,138 @@
-"""runstore: first call writes, a rerun verifies, a differing rerun is refused."""
+"""runstore.publish_runs: a producer's run folder is rebuilt whole, and only if it is ours."""
+
+import dataclasses
+import os
 
 import numpy as np
 import pytest
 
-from pneusid.errors import LogFormatError
-from pneusid.logs import read_manifest
+from pneusid.errors import LogFormatError, ManifestError
+from pneusid.logs import MANIFEST_NAME, Provenance, read_log, read_manifest, write_log
 from pneusid.rig import Rig
-from pneusid.runstore import store_run
+from pneusid.runstore import publish_runs
 
 U = [255.0] * 30 + [0.0] * 10 + [-255.0] * 30
 
 
-def test_write_then_verify(tmp_path):
-    log = Rig(seed=2).run(U, kind="identification", run_id="r1")
-    first = store_run(log, tmp_path / "runs", run_id="mine")
-    assert first.run_id == "mine" and (tmp_path / "runs" / "mine.csv").is_file()
-    np.testing.assert_array_equal(first.position_mm, log.position_mm)
-    again = store_run(Rig(seed=2).run(U, kind="identification", run_id="r1"), tmp_path / "runs", run_id="mine")
-    np.testing.assert_array_equal(again.position_mm, first.position_mm)
-    assert [e.id for e in read_manifest(tmp_path / "runs")] == ["mine"]
+def _run(run_id, *, seed=2, u=U):
+    return Rig(seed=seed).run(u, kind="identification", run_id=run_id)
 
 
-def test_a_rerun_that_differs_is_refused(tmp_path):
-    store_run(Rig(seed=2).run(U, kind="identification", run_id="r1"), tmp_path)
-    other = Rig(seed=2).run(U[::-1], kind="identification", run_id="r1")
-    with pytest.raises(LogFormatError, match="r1.csv: column 'u_pwm' row 1"):
-        store_run(other, tmp_path)
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
 
 
-def test_needs_an_entry(tmp_path):
-    log = Rig(seed=2).run(U, kind="identification", run_id="r1")
-    with pytest.raises(TypeError, match="manifest entry"):
-        store_run(type(log)(data=log.data, ts_s=log.ts_s, path=log.path, entry=None), tmp_path)
+def test_first_write(tmp_path):
+    logs = [_run("r1"), _run("r2", seed=3)]
+    folder = tmp_path / "runs" / "01_excitation"
+    paths = publish_runs(logs, folder)
+    assert paths == (folder / "r1.csv", folder / "r2.csv")
+    assert sorted(p.name for p in folder.iterdir()) == ["manifest.json", "r1.csv", "r2.csv"]
+    assert [e.id for e in read_manifest(folder)] == ["r1", "r2"]
+    for path, log in zip(paths, logs):
+        back = read_log(path)
+        assert back.entry == log.entry and back.is_simulated
+        np.testing.assert_array_equal(back.position_mm, log.position_mm)
+    mode = folder.stat().st_mode & 0o777
+    umask = os.umask(0)
+    os.umask(umask)
+    assert mode == 0o777 & ~umask  # not mkdtemp's 0700
+    assert [p.name for p in (tmp_path / "runs").iterdir()] == ["01_excitation"]  # no staging left
+
+
+def test_rerun_with_different_data_replaces_the_folder(tmp_path):
+    folder = tmp_path / "runs"
+    publish_runs([_run("r1"), _run("r2")], folder)
+    # an engineer changed N_SAMPLES and SEED: other data, one run fewer
+    new = _run("r1", seed=7, u=U[::-1] + U)
+    (path,) = publish_runs([new], folder)
+    assert sorted(p.name for p in folder.iterdir()) == ["manifest.json", "r1.csv"]
+    assert [e.id for e in read_manifest(folder)] == ["r1"]
+    back = read_log(path)
+    assert back.entry.provenance.seed == 7 and len(back) == len(U) * 2
+    np.testing.assert_array_equal(back.u_pwm, np.asarray(U[::-1] + U))
+    np.testing.assert_array_equal(back.position_mm, new.position_mm)
+    assert [p.name for p in tmp_path.iterdir()] == ["runs"]  # neither staging nor old folder left
+
+
+def test_refuses_a_folder_with_an_unlisted_file(tmp_path):
+    folder = tmp_path / "runs"
+    publish_runs([_run("r1")], folder)
+    (folder / "notes.txt").write_text("mine")
+    before = _snapshot(folder)
+    with pytest.raises(FileExistsError, match=r"runs holds 'notes.txt', which its manifest does not list"):
+        publish_runs([_run("r1", seed=5)], folder)
+    assert _snapshot(folder) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["runs"]
+
+
+def test_refuses_a_folder_of_files_without_a_manifest(tmp_path):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "data.csv").write_text("1,2\n")
+    with pytest.raises(FileExistsError, match=r"mine holds 'data.csv' but no manifest.json"):
+        publish_runs([_run("r1")], folder)
+    assert _snapshot(folder) == {"data.csv": b"1,2\n"}
+
+
+def test_refuses_a_folder_with_a_measured_run(tmp_path):
+    folder = tmp_path / "experiments"
+    log = _run("m1")
+    write_log(folder / "m1.csv", log.data, dataclasses.replace(log.entry, provenance=Provenance("measured")))
+    other = _run("s1", seed=4)
+    write_log(folder / "s1.csv", other.data, other.entry)
+    before = _snapshot(folder)
+    with pytest.raises(FileExistsError, match=r"experiments: run 'm1' \(m1.csv\) is measured, not simulated"):
+        publish_runs([_run("m1", seed=9)], folder)
+    assert _snapshot(folder) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["experiments"]
+
+
+def test_refuses_a_file_in_place_of_the_folder(tmp_path):
+    (tmp_path / "runs").write_text("x")
+    with pytest.raises(FileExistsError, match="runs is not a folder"):
+        publish_runs([_run("r1")], tmp_path / "runs")
+
+
+def test_a_failure_while_writing_leaves_the_old_folder_byte_identical(tmp_path):
+    folder = tmp_path / "runs"
+    publish_runs([_run("r1"), _run("r2")], folder)
+    before = _snapshot(folder)
+    bad = _run("bad", seed=3)
+    bad_data = bad.data.copy()
+    bad_data.loc[5, "position_mm"] = np.nan  # fails write_log's validation
+    bad = dataclasses.replace(bad, data=bad_data)
+    with pytest.raises(LogFormatError, match=r"bad.csv.*position_mm"):
+        publish_runs([_run("r1", seed=8), bad, _run("r3")], folder)  # bad is in the middle
+    assert _snapshot(folder) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["runs"]  # no staging folder behind
+
+
+def test_duplicate_ids_are_refused_and_change_nothing(tmp_path):
+    folder = tmp_path / "runs"
+    publish_runs([_run("r1")], folder)
+    before = _snapshot(folder)
+    with pytest.raises(ManifestError, match="r1"):
+        publish_runs([_run("r1", seed=5), _run("r1", seed=6)], folder)
+    assert _snapshot(folder) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["runs"]
+
+
+def test_needs_runlogs_with_entries(tmp_path):
+    log = _run("r1")
+    with pytest.raises(TypeError, match=r"logs must be an iterable of RunLog \(e.g. \[log\]\); got RunLog"):
+        publish_runs(log, tmp_path / "runs")
+    bare = dataclasses.replace(log, entry=None)
+    with pytest.raises(TypeError, match=r"logs\[1\] must be a RunLog with a manifest entry.*without an entry"):
+        publish_runs([log, bare], tmp_path / "runs")
+    assert not (tmp_path / "runs").exists()
+
+
+def test_an_empty_folder_and_empty_logs(tmp_path):
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    assert publish_runs([], folder) == ()
+    assert list(folder.iterdir()) == []
+    publish_runs([_run("r1")], folder)
+    assert publish_runs([], folder) == ()  # the producer has no runs now
+    assert not (folder / MANIFEST_NAME).exists() and list(folder.iterdir()) == []

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import numbers
 import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -393,108 +391,41 @@ def _multistep_rows(case: LoadCase, log) -> pd.DataFrame:
 
 
 # --------------------------------------------------------------------------- writing
-def write_runs(result: LoadCaseResult, directory, *, replace: bool = False) -> tuple[Path, ...]:
-    """Write every closed-loop run as a raw log with its manifest entry.
+def write_runs(result: LoadCaseResult, directory) -> tuple[Path, ...]:
+    """Publish every closed-loop run as a raw log, rebuilding `directory` whole.
 
-    Each run goes through :func:`pneusid.logs.write_log` (validated, atomic,
-    never over an existing log) as ``<run id>.csv`` (:func:`run_id`), with
-    the simulated provenance of the rig, into `directory` and its
-    ``manifest.json``.
+    A thin call of :func:`pneusid.runstore.publish_runs`: each run is written
+    through :func:`pneusid.logs.write_log` (validated, atomic) as
+    ``<run id>.csv`` (:func:`run_id`), with the simulated provenance of the
+    rig and its entry in ``manifest.json``, into a staging folder that then
+    replaces `directory` by renames. `directory` is the run folder of this
+    producer alone, so a rerun -- also with other loads or durations --
+    leaves exactly its new runs there, and an interruption leaves the old or
+    the new set whole.
 
     Parameters
     ----------
     result : LoadCaseResult
     directory : path-like
-        Target folder (created if absent), e.g. ``REPORT_DIR / "runs"``.
-    replace : bool, keyword-only
-        False: refuse (FileExistsError, before writing anything) when a run's
-        file or id exists already. True: replace the runs with these ids,
-        which must be *simulated* closed-loop runs, and keep every other run
-        of the folder. The new folder is built beside the old one (the kept
-        runs validated and listed through :func:`pneusid.logs.read_log` /
-        :func:`~pneusid.logs.write_log`, their files copied byte for byte) and swapped in by renames, so an interruption leaves the
-        old or the new set, never a mix. Measured runs are never replaced.
+        The load cases' own run folder, e.g. ``REPORT_DIR / "runs" /
+        "04_load_cases"`` (its parent is created if needed).
 
     Returns
     -------
     tuple of Path
-        The written logs.
+        The written logs, in the order of ``result.runs``.
 
     Raises
     ------
     FileExistsError
-        A run exists and `replace` is False; or, with `replace`, a run to be
-        replaced is not a simulated closed-loop run, the folder holds files its
-        manifest does not list.
+        `directory` exists but is not a run folder of simulated runs only
+        (it holds a file its manifest does not list, or a measured run);
+        nothing is changed.
     TypeError
         `result` is not a :class:`LoadCaseResult`.
     """
-    from pneusid.logs import MANIFEST_NAME, read_manifest
+    from pneusid.runstore import publish_runs
 
     if not isinstance(result, LoadCaseResult):
         raise TypeError(f"result must be a LoadCaseResult; got {type(result).__name__}")
-    target = Path(directory)
-    logs = list(result.runs.values())
-    entries = read_manifest(target) if (target / MANIFEST_NAME).exists() else ()
-    ours = {log.entry.id for log in logs} | {log.entry.file for log in logs}
-    clash = [e for e in entries if e.id in ours or e.file in ours]
-    clash_files = [log.entry.file for log in logs if (target / log.entry.file).exists()]
-    if not (clash or clash_files):
-        target.mkdir(parents=True, exist_ok=True)
-        return _write_all(target, logs)
-    if not replace:
-        first = clash[0].file if clash else clash_files[0]
-        raise FileExistsError(
-            f"{target} already holds {max(len(clash), len(clash_files))} of these runs (e.g. {first!r}); "
-            "raw logs are never overwritten (pass replace=True to replace our own simulated runs)"
-        )
-    foreign = [e for e in clash if not (e.kind == "closed-loop" and e.provenance.source == "simulated")]
-    if foreign:
-        raise FileExistsError(
-            f"{target}: run {foreign[0].id!r} is a {foreign[0].provenance.source} {foreign[0].kind} run, "
-            "not a simulated closed-loop run; refusing to replace it"
-        )
-    listed = {e.file for e in entries} | {MANIFEST_NAME}
-    unlisted = sorted(p.name for p in target.iterdir() if p.name not in listed)
-    if unlisted:
-        raise FileExistsError(
-            f"{target} holds {unlisted[0]!r}, which its manifest does not list; refusing to replace "
-            "runs in a folder that is not a run folder"
-        )
-    return _swap_in(target, [e for e in entries if e not in clash], logs)
-
-
-def _write_all(folder: Path, logs) -> tuple[Path, ...]:
-    from pneusid.logs import write_log
-
-    return tuple(write_log(folder / log.entry.file, log.data, log.entry) for log in logs)
-
-
-def _swap_in(target: Path, keep, logs) -> tuple[Path, ...]:
-    from pneusid._files import atomic_write_bytes, sha256_of
-    from pneusid.logs import read_log, write_log
-
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}-new-", dir=target.parent))
-    try:
-        for entry in keep:  # the other runs of the folder, exactly as they were
-            original = target / entry.file
-            # write_log validates the run and lists its entry in the new
-            # manifest; the file itself then gets the original bytes back.
-            copy = write_log(staging / entry.file, read_log(original).data, entry)
-            atomic_write_bytes(copy, original.read_bytes())
-            if sha256_of(copy) != sha256_of(original):  # pragma: no cover - a broken copy
-                raise FileExistsError(f"{original} could not be copied exactly; refusing to replace runs beside it")
-        _write_all(staging, logs)
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}-old-", dir=target.parent))
-        old.rmdir()
-        target.rename(old)
-        try:
-            staging.rename(target)
-        except BaseException:
-            old.rename(target)
-            raise
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    shutil.rmtree(old)
-    return tuple(target / log.entry.file for log in logs)
+    return publish_runs(result.runs.values(), directory)

@@ -172,7 +172,8 @@ def write_index(report_dir: str | os.PathLike, *, notebooks=()) -> Path:
     groups = {
         "Tables": [f for f in files if f.suffix in {".csv", ".json"} and f.parent == folder],
         "Figures": [f for f in files if f.suffix == ".png"],
-        "Closed-loop runs (raw-log format)": [f for f in files if f.parent.name == "runs"],
+        # every file under runs/, at any depth (one run folder per producing notebook)
+        "Runs (raw-log format)": [f for f in files if "runs" in f.relative_to(folder).parts[:-1]],
         "Other files": [],
     }
     listed = {f for g in groups.values() for f in g} | nb_html
