@@ -76,7 +76,7 @@ def test_summary_numbers_equal_the_model_and_gains_files(report):
 @pytest.mark.slow
 def test_rerun_gives_the_same_numbers(report):
     """Same seeds, same numbers: rerunning the load cases over the report
-    reproduces its table byte for byte (and replaces only our own runs)."""
+    reproduces its table byte for byte (04 rebuilds its own run folder)."""
     from pneusid.pipeline import run_notebook
 
     table = report / f"{LOAD_CASES_STEM}.csv"
