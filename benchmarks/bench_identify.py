@@ -1,7 +1,7 @@
 """Benchmark pneusid.identify against sysidentpy (run as a plain script).
 
-1. ARX(3,3,1) on 1,000,000 samples: pneusid.identify.arx (the estimate, with
-   the default solver and with QR forced; and the estimate plus every figure:
+1. ARX(3,3,1) on 1,000,000 samples: pneusid.identify.arx (the estimate, by
+   blocked Householder QR; and the estimate plus every figure:
    free-run fit with estimated initial state, 1-step fit, criteria, residual
    tests), vs sysidentpy FROLS (degree-1 polynomial, least squares, all lags
    forced in; its fit computes no figures) on the same data, same process.
@@ -64,19 +64,15 @@ def main() -> None:
     print(f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; best of 3-5 runs")
     print(f"ARX(3,3,1) on N = {n:,} samples")
     t_fit, res = _best_of(lambda: arx(u, y, 3, 3, 1, 0.01), 5)
-    t_qr, res_qr = _best_of(lambda: arx(u, y, 3, 3, 1, 0.01, solver="qr"), 3)
     t_all, _ = _best_of(lambda: arx(u, y, 3, 3, 1, 0.01).estimation, 3)
     t_sid, sid = _best_of(lambda: _sysidentpy(u, y), 3)
     theta = dict(zip((int(c) for c in sid.final_model[:, 0]), sid.theta.ravel()))
     theirs = np.array([-theta[1001], -theta[1002], -theta[1003], theta[2001], theta[2002], theta[2003]])
     rel = np.max(np.abs(res.parameters - theirs) / np.abs(theirs))
-    rel_qr = np.max(np.abs(res_qr.parameters - theirs) / np.abs(theirs))
-    print(f"  pneusid arx, solver auto -> {res.solver!r:8}  {t_fit * 1e3:9.1f} ms   (max rel. diff to sysidentpy {rel:.1e})")
-    print(f"  pneusid arx, solver 'qr'              {t_qr * 1e3:9.1f} ms   (max rel. diff to sysidentpy {rel_qr:.1e})")
+    print(f"  pneusid arx (QR)                      {t_fit * 1e3:9.1f} ms   (max rel. diff to sysidentpy {rel:.1e})")
     print(f"  pneusid arx + all figures (fit %, k-step, criteria, resid) {t_all * 1e3:9.1f} ms")
     print(f"  sysidentpy FROLS fit                  {t_sid * 1e3:9.1f} ms")
-    print(f"  ratio sysidentpy / pneusid (auto)     {t_sid / t_fit:9.1f} x   (target >= 20 x)")
-    print(f"  ratio sysidentpy / pneusid (qr)       {t_sid / t_qr:9.1f} x")
+    print(f"  ratio sysidentpy / pneusid            {t_sid / t_fit:9.1f} x   (target >= 20 x)")
 
     n = 10_000
     u, y = _data(n, 1)

@@ -134,27 +134,38 @@ def _sysidentpy_fit(u, y, na, nb, nk):
     return model, ours
 
 
-@pytest.mark.parametrize("solver", ["auto", "qr", "normal"])
 @pytest.mark.parametrize("orders", [(3, 3, 1), (2, 2, 3), (1, 3, 2)])
-def test_coefficients_equal_sysidentpy(orders, solver):
+def test_coefficients_equal_sysidentpy(orders):
     na, nb, nk = orders
     u, y = _arx_data(7, n=1500)
     _, theirs = _sysidentpy_fit(u, y, na, nb, nk)
-    m = arx(u, y, na, nb, nk, 0.01, solver=solver)
+    m = arx(u, y, na, nb, nk, 0.01)
     np.testing.assert_allclose(m.parameters, theirs, rtol=1e-8)
-    assert m.solver == ("qr" if solver == "qr" else "normal")
 
 
-def test_auto_solver_uses_qr_for_ill_conditioned_rig_data():
+def test_blocked_qr_equals_one_block_and_sysidentpy():
+    """The tall-skinny QR (many blocks) gives the one-shot factorisation's estimate."""
+    from pneusid import identify
+
+    u, y = _arx_data(8, n=5000)
+    many = arx(u, y, 3, 3, 1, 0.01)
+    cols, signs, target = identify._regression_view(u, y, 3, 3, 1)
+    r_blocks = identify._r_factor_blocked(cols, signs, target, block_rows=257)
+    r_one = identify._r_factor_blocked(cols, signs, target, block_rows=10**9)
+    np.testing.assert_allclose(np.abs(r_blocks), np.abs(r_one), rtol=1e-10, atol=1e-9)
+    _, theirs = _sysidentpy_fit(u, y, 3, 3, 1)
+    np.testing.assert_allclose(many.parameters, theirs, rtol=1e-8)
+
+
+def test_ill_conditioned_rig_data_keeps_full_accuracy():
     # the paper's near-integrator (pole 0.9987) under slow ±255 steps: y(t-1),
-    # y(t-2), y(t-3) are nearly collinear, so the normal equations are refused
+    # y(t-2), y(t-3) are nearly collinear; QR does not square the condition number
     a = np.array([1.0, -1.932, 1.09, -0.1577])
     b = np.array([0.0, 0.001269, 0.0004517, -0.0003498])
     rng = np.random.default_rng(29)
     u = np.repeat(rng.choice([255.0, 0.0, -255.0], size=100), 20)
     y = scipy.signal.lfilter(b, a, u) + scipy.signal.lfilter([1.0], a, 0.01 * rng.standard_normal(2000))
     m = arx(u, y, 3, 3, 1, 0.01)
-    assert m.solver == "qr"
     _, theirs = _sysidentpy_fit(u, y, 3, 3, 1)
     np.testing.assert_allclose(m.parameters, theirs, rtol=1e-8)
     assert np.all(np.abs(m.parameters - _theta(a, b, 1)) < 4 * m.std_errors)
@@ -433,7 +444,7 @@ def test_grid_matches_arx_on_ill_conditioned_rig_data():
     y = scipy.signal.lfilter(b, a, u) + scipy.signal.lfilter([1.0], a, 0.01 * rng.standard_normal(3000))
     tab = arxstruc(u, y, na=range(2, 5), nb=range(2, 4), nk=[1, 2], free_run=False)
     for _, row in tab.iterrows():
-        m = arx(u, y, int(row.na), int(row.nb), int(row.nk), 0.01, solver="qr")
+        m = arx(u, y, int(row.na), int(row.nb), int(row.nk), 0.01)
         np.testing.assert_allclose(row.parameters, m.parameters, rtol=1e-9, atol=1e-12)
         assert row.loss_estimation == pytest.approx(m.loss, rel=1e-9)
 
@@ -515,8 +526,6 @@ def test_bad_input_errors_name_the_culprit():
         arx(u, y, 2, 2, 1, 0.01, split=1.5)
     with pytest.raises(TypeError, match="unexpected keyword"):
         arx(u, y, 2, 2, 1, 0.01, detrnd="mean")
-    with pytest.raises(IdentificationError, match="solver must be"):
-        arx(u, y, 2, 2, 1, 0.01, solver="inverse")
     assert issubclass(IdentificationError, PneusidError)
 
 
@@ -527,9 +536,8 @@ def test_not_persistently_exciting_input_is_rank_deficient():
     u = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
     rng = np.random.default_rng(28)
     y = scipy.signal.lfilter([0, 1.0], [1, -0.5], u) + 0.01 * rng.standard_normal(n)
-    for solver in ("auto", "qr", "normal"):
-        with pytest.raises(IdentificationError, match="na=1, nb=4, nk=1 is rank-deficient.*persistently exciting"):
-            arx(u, y, 1, 4, 1, 0.01, solver=solver)
+    with pytest.raises(IdentificationError, match="na=1, nb=4, nk=1 is rank-deficient.*persistently exciting"):
+        arx(u, y, 1, 4, 1, 0.01)
     # and the order it does support works
     assert isinstance(arx(u, y, 1, 1, 1, 0.01), ArxResult)
 

@@ -18,10 +18,10 @@ The estimate is the least-squares solution of the linear regression
 ``y(t) = phi(t)^T theta + e(t)`` over the samples ``t = n0 .. N-1`` for which every
 regressor is inside the record (``n0 = max(na, nk + nb - 1)``), the same rows
 MATLAB and sysidentpy use. The solver is a Householder QR factorisation of the
-augmented matrix ``[Phi | y]``; Cholesky of the (equilibrated) normal equations
-is used instead only when the regression is so well conditioned that its
-error, ~cond(Phi)^2 eps, is below ~1e-10 (see :func:`arx`, ``solver``). No
-inverse of the normal equations is ever formed.
+augmented matrix ``[Phi | y]``, computed block by block (tall-skinny QR) so that
+a million-sample record is factored within cache; the normal equations are
+never formed, so a near-integrating rig's ill-conditioned regression loses no
+accuracy to squaring its condition number.
 """
 
 from __future__ import annotations
@@ -209,8 +209,6 @@ class ArxResult:
     validation_trend : Trend or None
         What was removed from the validation data (its own trend of the same
         kind, as MATLAB's dryer2 demo detrends each data set).
-    solver : {"normal", "qr"}
-        How the least-squares problem was solved (see :func:`arx`).
     estimation, validation : Figures, Figures or None
         Figures on the estimation data and (when given) on the validation data,
         computed on first access and then cached.
@@ -228,7 +226,6 @@ class ArxResult:
     noise_variance: float
     trend: Trend
     validation_trend: Trend | None = field(repr=False)
-    solver: str
     # (u, y) detrended estimation and validation data and the figure options;
     # the figures are computed from them on first access (cached).
     _data: tuple = field(repr=False, compare=False)
@@ -894,6 +891,37 @@ def _r_factor(m: np.ndarray) -> np.ndarray:
     return np.triu(qr[: min(m.shape)])
 
 
+# Rows per block of the tall-skinny QR: a block of [Phi | y] (<= 11 columns of
+# float64) stays within the CPU's L2 cache, which the one-shot geqrf of a
+# million-row matrix does not.
+_TSQR_BLOCK_ROWS = 32768
+
+
+def _r_factor_blocked(cols, signs, target, *, block_rows: int = _TSQR_BLOCK_ROWS) -> np.ndarray:
+    """R of the Householder QR of [Phi | y], by blocks (tall-skinny QR).
+
+    Each block of rows is factored on its own and the stacked R factors are
+    factored once more: R is the same as the one-shot QR's up to the signs of
+    its rows (Demmel, Grigori, Hoemmen & Langou, "Communication-optimal parallel
+    and sequential QR and LU factorizations", SIAM J. Sci. Comput. 34, 2012),
+    with the same backward stability. Phi is never formed whole: each block is
+    assembled from the lagged column views, so memory stays at one block. The
+    loop runs over blocks (about N / 32768 of them), not over samples.
+    """
+    n, d = target.shape[0], len(cols)
+    factors = []
+    for start in range(0, n, block_rows):
+        stop = min(start + block_rows, n)
+        block = np.empty((stop - start, d + 1), order="F")
+        for i in range(d):
+            np.multiply(cols[i][start:stop], signs[i], out=block[:, i])
+        block[:, d] = target[start:stop]
+        factors.append(_r_factor(block))
+    if len(factors) == 1:
+        return factors[0]
+    return _r_factor(np.asfortranarray(np.vstack(factors)))
+
+
 def _regression_view(u, y, na, nb, nk):
     """Column views of [Phi | y] over the regression rows (no copy)."""
     n = y.shape[0]
@@ -912,54 +940,12 @@ def _rank_error(name, orders, rcond, tol):
     )
 
 
-# Largest condition number of the column-equilibrated regression matrix for
-# which the normal equations are used: their relative error is ~ cond^2 * eps
-# = 1e6 * 2.2e-16 ~ 2e-10, well inside every tolerance we test against (1e-8
-# against sysidentpy's QR). Worse-conditioned problems (e.g. a near-integrator
-# rig sampled fast) go to Householder QR.
-_NORMAL_EQUATIONS_MAX_COND = 1e3
-
-
-def _solve(u, y, na, nb, nk, name, orders, solver):
-    """Least squares for theta; returns (theta, R11 with R11^T R11 = Phi^T Phi, solver used).
-
-    ``"normal"``: the Gram matrix Phi^T Phi and Phi^T y from d(d+3)/2 + 1 dot products
-    of lagged views of u and y (Phi is never formed), equilibrated and Cholesky-
-    factored; accepted only when the equilibrated condition number is below
-    `_NORMAL_EQUATIONS_MAX_COND` (``"auto"``). ``"qr"``: Householder QR (LAPACK
-    geqrf via scipy) of the augmented matrix [Phi | y], built column by column in
-    Fortran order. ``"auto"`` tries the first and falls back to the second.
-    """
+def _solve(u, y, na, nb, nk, name, orders):
+    """Least squares for theta by QR; returns (theta, R11 with R11^T R11 = Phi^T Phi)."""
     cols, signs, target = _regression_view(u, y, na, nb, nk)
     d = na + nb
     tol = max(target.shape[0], d) * np.finfo(float).eps
-    if solver in ("auto", "normal"):
-        g = np.empty((d, d))
-        for i in range(d):
-            for j in range(i, d):
-                g[i, j] = g[j, i] = signs[i] * signs[j] * float(cols[i] @ cols[j])
-        c = np.array([signs[i] * float(cols[i] @ target) for i in range(d)])
-        dg = np.diag(g)
-        if np.any(dg == 0.0):
-            raise IdentificationError(
-                f"{name}: regression matrix for {orders} has an all-zero column: "
-                "the input is not persistently exciting"
-            )
-        sc = 1.0 / np.sqrt(dg)
-        ev = np.linalg.eigvalsh(g * sc[:, None] * sc[None, :])
-        cond = math.sqrt(ev[-1] / ev[0]) if ev[0] > 0 else math.inf
-        if cond <= _NORMAL_EQUATIONS_MAX_COND or solver == "normal":
-            try:
-                upper = scipy.linalg.cholesky(g, lower=False, check_finite=False)
-            except np.linalg.LinAlgError:
-                raise _rank_error(name, orders, 1 / cond, tol) from None
-            theta = scipy.linalg.cho_solve((upper, False), c, check_finite=False)
-            return theta, upper, "normal"
-    m = np.empty((target.shape[0], d + 1), order="F")
-    for i in range(d):
-        np.multiply(cols[i], signs[i], out=m[:, i])
-    m[:, d] = target
-    r = _r_factor(m)
+    r = _r_factor_blocked(cols, signs, target)
     r11 = r[:d, :d]
     # Rank check on the column-equilibrated R: scaling-free (u in PWM counts, y in mm).
     col = np.linalg.norm(r11, axis=0)
@@ -973,19 +959,19 @@ def _solve(u, y, na, nb, nk, name, orders, solver):
     if rcond < tol:
         raise _rank_error(name, orders, rcond, tol)
     theta = scipy.linalg.solve_triangular(r11, r[:d, d])
-    return theta, r11, "qr"
+    return theta, r11
 
 
 def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         ts: Any = None, *, detrend: str | None = None, validation: Any = None,
         split: float | None = None, prediction_horizon: int = 1,
-        initial: str = "estimate", max_lag: int = 25, solver: str = "auto") -> ArxResult:
+        initial: str = "estimate", max_lag: int = 25) -> ArxResult:
     """Estimate a SISO ARX model by least squares (MATLAB ``arx(data, [na nb nk])``).
 
     ``A(q) y(t) = B(q) u(t) + e(t)``, theta minimising ``sum e(t)^2`` over the rows
     ``t = max(na, nk + nb - 1) .. N-1`` (no pre-sample zero padding, like MATLAB's
-    and sysidentpy's regressions). Solved by QR, or by Cholesky of the normal
-    equations when they are provably accurate (see `solver`); the covariance
+    and sysidentpy's regressions). Solved by Householder QR of ``[Phi | y]``
+    (blocked, see the module docstring); the covariance
     ``sigma^2 (Phi^T Phi)^-1 = sigma^2 R^-1 R^-T`` comes from the same triangular
     factor, with ``sigma^2 = V N / (N - d)`` (unbiased residual variance).
 
@@ -1022,14 +1008,6 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         ``compare`` default is ``"estimate"``.
     max_lag : int, keyword-only
         Lags of the residual tests (MATLAB ``resid`` default 25).
-    solver : {"auto", "qr", "normal"}, keyword-only
-        ``"qr"``: Householder QR of ``[Phi | y]``. ``"normal"``: Cholesky of the
-        equilibrated normal equations, formed from lagged dot products without
-        building Phi (fast; error ~ cond(Phi)^2 eps). ``"auto"`` (default) uses
-        the normal equations only when the equilibrated cond(Phi) <= 1e3, so
-        their error stays below ~1e-10 relative, and QR otherwise (always for
-        ill-conditioned data such as a near-integrating rig). ``ArxResult.solver``
-        says which ran.
 
     Returns
     -------
@@ -1073,8 +1051,6 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         raise IdentificationError(f"ts={ts_s} disagrees with the log's sample time {log_ts}")
     prediction_horizon = _as_order(prediction_horizon, "prediction_horizon", minimum=1)
     _check_initial(initial)
-    if solver not in ("auto", "qr", "normal"):
-        raise IdentificationError(f"solver must be 'auto', 'qr' or 'normal'; got {solver!r}")
     max_lag = _as_order(max_lag, "max_lag", minimum=1)
 
     if validation is not None and split is not None:
@@ -1110,7 +1086,7 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
     _check_excitation(uu, yy, "data")
     uu, yy, trend = _detrend(uu, yy, detrend)
 
-    theta, r11, used = _solve(uu, yy, na, nb, nk, "data", orders, solver)
+    theta, r11 = _solve(uu, yy, na, nb, nk, "data", orders)
     a = np.concatenate([[1.0], theta[:na]])
     b = np.concatenate([np.zeros(nk), theta[na:]])
     n_rows = yy.shape[0] - n0
@@ -1136,7 +1112,7 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         a=a, b=b, na=na, nb=nb, nk=nk, ts_s=ts_s,
         model=_transfer_function(a, b, ts_s),
         parameters=theta, covariance=covariance, noise_variance=noise_variance,
-        trend=trend, validation_trend=val_trend, solver=used,
+        trend=trend, validation_trend=val_trend,
         _data=(uu, yy), _validation_data=val_data, _figure_options=fig_kw,
     )
 
