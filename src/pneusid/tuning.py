@@ -292,10 +292,9 @@ def tune_grid(
     lam = _check_lam_values(lam_values)
     n1_max = _check_int(n1_max, "n1_max")
     L, N1 = np.meshgrid(lam, np.arange(1, n1_max + 1), indexing="ij")
-    s = _setup(model, observer_poles, duration_s, form)
-    return _evaluate(s, L.ravel(), N1.ravel(), chosen_lam=float(chosen_lam),
-                     step_mm=float(step_mm), u_limit=_check_positive(u_limit, "u_limit"),
-                     metric_options=metric_options)
+    return evaluate(model, L.ravel(), N1.ravel(), chosen_lam=chosen_lam,
+                    observer_poles=observer_poles, step_mm=step_mm, duration_s=duration_s,
+                    u_limit=u_limit, form=form, metric_options=metric_options)
 
 
 def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:
