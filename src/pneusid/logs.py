@@ -320,32 +320,36 @@ class RunLog:
     path: Path
     entry: ManifestEntry | None
 
+    def _column(self, name: str) -> np.ndarray:
+        """Column `name` as a fresh float64 array (a copy: callers may modify it)."""
+        return self.data[name].to_numpy(dtype=np.float64, copy=True)
+
     @property
     def time_s(self) -> np.ndarray:
         """Time stamps in s, shape (N,)."""
-        return self.data["time_s"].to_numpy(dtype=np.float64, copy=True)
+        return self._column("time_s")
 
     @property
     def u_pwm(self) -> np.ndarray:
         """Commanded signal in PWM counts (-255..255), shape (N,)."""
-        return self.data["u_pwm"].to_numpy(dtype=np.float64, copy=True)
+        return self._column("u_pwm")
 
     @property
     def position_mm(self) -> np.ndarray:
         """Rod position in mm, shape (N,)."""
-        return self.data["position_mm"].to_numpy(dtype=np.float64, copy=True)
+        return self._column("position_mm")
 
     @property
     def p1_mpa(self) -> np.ndarray:
         """Chamber-1 pressure in MPa, shape (N,)."""
-        return self.data["p1_mpa"].to_numpy(dtype=np.float64, copy=True)
+        return self._column("p1_mpa")
 
     @property
     def setpoint_mm(self) -> np.ndarray | None:
         """Setpoint in mm, shape (N,), or None when the log has none."""
         if "setpoint_mm" not in self.data.columns:
             return None
-        return self.data["setpoint_mm"].to_numpy(dtype=np.float64, copy=True)
+        return self._column("setpoint_mm")
 
     @property
     def run_id(self) -> str | None:
