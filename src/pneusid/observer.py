@@ -15,6 +15,7 @@ import control
 import numpy as np
 
 from pneusid.errors import DesignError
+from pneusid.pfc import _as_square, _as_vector
 
 __all__ = ["ObserverDesign", "design_observer", "PAPER_OBSERVER_POLES"]
 
@@ -52,13 +53,9 @@ class ObserverDesign:
 
 
 def _as_system(A, C) -> tuple[np.ndarray, np.ndarray]:
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise DesignError(f"A must be a square matrix; got shape {A.shape}")
+    A = _as_square(A)
     n = A.shape[0]
-    C = np.asarray(C, dtype=float)
-    if C.size != n:
-        raise DesignError(f"C must hold {n} entries (one output); got shape {C.shape}")
+    C = _as_vector(C, n, "C", "one output")
     if not np.all(np.isfinite(A)) or not np.all(np.isfinite(C)):
         raise DesignError("A and C must be finite")
     C = C.reshape(1, n)

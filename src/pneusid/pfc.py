@@ -225,18 +225,26 @@ def _check_horizon(value, name: str, *, minimum: int = 1) -> int:
     return value
 
 
-def _as_matrices(A, B, C) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _as_square(A) -> np.ndarray:
+    """The state matrix A as a square float array (also used by :mod:`pneusid.observer`)."""
     A = np.asarray(A, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise DesignError(f"A must be a square matrix; got shape {A.shape}")
+    return A
+
+
+def _as_vector(v, n: int, name: str, role: str) -> np.ndarray:
+    """B or C of a single-input single-output realisation: n entries, shape (n,)."""
+    v = np.asarray(v, dtype=float)
+    if v.size != n:
+        raise DesignError(f"{name} must hold {n} entries ({role}); got shape {v.shape}")
+    return v.reshape(-1)
+
+
+def _as_matrices(A, B, C) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    A = _as_square(A)
     n = A.shape[0]
-    B = np.asarray(B, dtype=float)
-    if B.size != n:
-        raise DesignError(f"B must hold {n} entries (one input); got shape {B.shape}")
-    C = np.asarray(C, dtype=float)
-    if C.size != n:
-        raise DesignError(f"C must hold {n} entries (one output); got shape {C.shape}")
-    return A, B.reshape(-1), C.reshape(-1)
+    return A, _as_vector(B, n, "B", "one input"), _as_vector(C, n, "C", "one output")
 
 
 # ------------------------------------------------------------------------ realise
