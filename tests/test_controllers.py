@@ -8,20 +8,8 @@ import pytest
 
 from pneusid.controllers import PFCController, PFCOController, PIController, closed_loop_matrices
 from pneusid.errors import DesignError, SensorFaultWarning
-from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-from pneusid.pfc import design_pfc
 
 EQ1 = control.tf([0, 0.001269, 0.0004517, -0.0003498], [1, -1.932, 1.09, -0.1577], 0.01)
-
-
-@pytest.fixture(scope="module")
-def design():
-    return design_pfc(EQ1, lam=0.95, n1=2)
-
-
-@pytest.fixture(scope="module")
-def observer(design):
-    return design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
 
 
 def _closed_loop(controller, design, r_mm, n, *, x0=None, y_of=None):

@@ -13,22 +13,11 @@ from pneusid._files import sha256_of
 from pneusid.controllers import PFCOController
 from pneusid.errors import GainsFormatError, SensorFaultWarning
 from pneusid.gains import gains_schema, read_gains, write_gains
-from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-from pneusid.pfc import design_pfc
+from pneusid.observer import design_observer
 
 EQ1_A = [1, -1.932, 1.09, -0.1577]
 EQ1_B = [0, 0.001269, 0.0004517, -0.0003498]
 EQ1 = control.tf(EQ1_B, EQ1_A, 0.01)
-
-
-@pytest.fixture(scope="module")
-def design():
-    return design_pfc(EQ1, lam=0.95, n1=2)
-
-
-@pytest.fixture(scope="module")
-def observer(design):
-    return design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
 
 
 @pytest.fixture
