@@ -319,14 +319,17 @@ class ArxResult:
 
     @property
     def naic(self) -> float:
+        """Normalised AIC, log V + 2d/N, on the estimation data (MATLAB ``aic(sys, 'nAIC')``)."""
         return self.estimation.criteria.naic
 
     @property
     def aicc(self) -> float:
+        """Small-sample corrected AIC, AIC + 2d(d+1)/(N-d-1), on the estimation data (MATLAB ``aic(sys, 'AICc')``)."""
         return self.estimation.criteria.aicc
 
     @property
     def bic(self) -> float:
+        """Bayesian information criterion, N log V + N(log 2π + 1) + d log N, on the estimation data (MATLAB ``aic(sys, 'BIC')``)."""
         return self.estimation.criteria.bic
 
 

@@ -302,6 +302,8 @@ class _Model:
                     v = 0.0
 
             # --- chamber 1 (Richer & Hurmuzlu eq. 12, ISO 6358 valves) ---
+            # The forward flows are _flow() written out: this runs ~10 times per
+            # sample in plain floats, and the call would cost a third of it.
             mdot = -a_out * k_leak * (p - patm)
             if p < ps:
                 if a1 > _CLOSED:
