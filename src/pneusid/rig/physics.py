@@ -303,7 +303,8 @@ class _Model:
 
             # --- chamber 1 (Richer & Hurmuzlu eq. 12, ISO 6358 valves) ---
             # The forward flows are _flow() written out: this runs ~10 times per
-            # sample in plain floats, and the call would cost a third of it.
+            # sample in plain floats, where function calls are what dominates the
+            # time (benchmarks/bench_rig.py).
             mdot = -a_out * k_leak * (p - patm)
             if p < ps:
                 if a1 > _CLOSED:
