@@ -302,9 +302,9 @@ class _Model:
                     v = 0.0
 
             # --- chamber 1 (Richer & Hurmuzlu eq. 12, ISO 6358 valves) ---
-            # The forward flows are _flow() written out: this runs ~10 times per
-            # sample in plain floats, where function calls are what dominates the
-            # time (benchmarks/bench_rig.py).
+            # The forward flows are _flow() written out: these sub-steps are where
+            # the rig spends its time (benchmarks/bench_rig.py), and inlining saves
+            # a Python call per valve per sub-step.
             mdot = -a_out * k_leak * (p - patm)
             if p < ps:
                 if a1 > _CLOSED:
