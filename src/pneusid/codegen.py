@@ -72,13 +72,7 @@ FAULT_CODES = {
     "U_NOT_FINITE": 5,
 }
 
-# C99 keywords (6.4.1) and the names the header itself relies on.
-_C_RESERVED = frozenset(
-    "auto break case char const continue default do double else enum extern float for goto "
-    "if inline int long register restrict return short signed sizeof static struct switch "
-    "typedef union unsigned void volatile while _Bool _Complex _Imaginary "
-    "bool true false isfinite uint8_t uint32_t".split()
-)
+# A C identifier; no leading underscore (C99 7.1.3 reserves those at file scope).
 _C_IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 
 
@@ -92,10 +86,10 @@ class CodegenError(PneusidError):
 def _check_prefix(prefix) -> str:
     if not isinstance(prefix, str):
         raise TypeError(f"prefix must be a string; got {type(prefix).__name__}")
-    if not _C_IDENTIFIER.match(prefix) or prefix in _C_RESERVED:
+    if not _C_IDENTIFIER.match(prefix):
         raise CodegenError(
-            f"prefix must be a C identifier (a letter, then letters, digits or '_'; "
-            f"not a C keyword); got {prefix!r}"
+            f"prefix must be a C identifier (an ASCII letter, then letters, digits or '_'); "
+            f"got {prefix!r}"
         )
     return prefix
 
@@ -255,7 +249,7 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double") -> str:
     Raises
     ------
     CodegenError
-        `prefix` is not a C identifier (or is a C keyword), or `real` is
+        `prefix` is not a C identifier starting with a letter, or `real` is
         neither "double" nor "float".
     GainsFormatError
         `gains` is a path to a file that fails its schema (from

@@ -16,7 +16,7 @@ __all__ = ["main", "build_parser"]
 
 # Subcommand modules, in the order `pneusid --help` lists them. A module that
 # does not exist yet is skipped, so stages can land one at a time.
-_SUBCOMMANDS = ("identify", "rig", "design", "tune", "simulate", "run")
+_SUBCOMMANDS = ("identify", "rig", "design", "tune", "simulate", "codegen", "run")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,455 @@
+"""Tests of pneusid.codegen: the generated C header, compiled and run, against Python.
+
+The reference is the Python runtime controller rebuilt from the same gains file,
+``read_gains(path).controller()`` (a :class:`pneusid.controllers.PFCOController`),
+stepped over the same (y, r) trajectory. The C driver below reads the
+trajectory, calls ``<prefix>_step`` per sample and prints the command, the
+valve duties, the fault bookkeeping and x̂ with "%.17g" (exact for doubles).
+
+Why the 3-state comparison is to 1e-12 and not bit for bit: NumPy evaluates
+``A @ x`` through OpenBLAS, whose gemv kernel is chosen at run time for the CPU
+and may use fused multiply-adds and its own summation order (on Haswell it
+computes fma(a2, x2, fma(a0, x0, a1 * x1))); the header writes the plain
+left-to-right sum that the code reads as. So the commands agree to a few units
+in the last place, not bitwise. Bitwise equality is asserted where the
+arithmetic leaves the BLAS no freedom -- a first-order design, where every
+product is a single multiplication -- and, for 3 states, only if a probe shows
+NumPy's products on this machine are plain unfused left-to-right sums. The C
+side is compiled with -ffp-contract=off so that GCC does not fuse either.
+"""
+
+import json
+import re
+import shutil
+import subprocess
+import warnings
+
+import control
+import numpy as np
+import pytest
+
+from pneusid._files import sha256_of
+from pneusid.cli import main
+from pneusid.codegen import FAULT_CODES, CodegenError, c_header, write_c_header
+from pneusid.errors import GainsFormatError, PneusidError, SensorFaultWarning
+from pneusid.excitation import comparator_duties
+from pneusid.gains import read_gains, write_gains
+from pneusid.modelfile import PAPER_EQ1
+from pneusid.observer import design_observer
+from pneusid.pfc import design_pfc
+
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off"]
+
+DRIVER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "gains.h"
+
+typedef @P@_real R;
+
+/* driver step TRAJ [position_mm|none [x0_1 ... x0_N]]: per line "y r" -> one output line
+ * driver valves U_FILE: per line "u" -> "a b" */
+int main(int argc, char **argv)
+{
+    FILE *f;
+    double y, r;
+    if (argc < 3 || (f = fopen(argv[2], "r")) == NULL)
+        return 3;
+    if (strcmp(argv[1], "valves") == 0) {
+        uint8_t a, b;
+        while (fscanf(f, "%lf", &y) == 1) {
+            @P@_valves((R)y, &a, &b);
+            printf("%u %u\n", (unsigned)a, (unsigned)b);
+        }
+    } else {
+        @P@_state s;
+        R x0[@PU@_N], pos;
+        int i, rc;
+        for (i = 0; i < @PU@_N; ++i)
+            x0[i] = argc > 4 + i ? (R)strtod(argv[4 + i], NULL) : (R)0;
+        pos = argc > 3 ? (R)strtod(argv[3], NULL) : (R)0;
+        rc = @P@_reset(&s, argc > 4 ? x0 : NULL,
+                       argc > 3 && strcmp(argv[3], "none") != 0 ? &pos : NULL);
+        printf("%d\n", rc);
+        while (fscanf(f, "%lf %lf", &y, &r) == 2) {
+            uint8_t a, b;
+            double u = (double)@P@_step(&s, (R)y, (R)r);
+            @P@_valves((R)u, &a, &b);
+            printf("%.17g %u %u %lu %lu %d", u, (unsigned)a, (unsigned)b,
+                   (unsigned long)s.n_faults, (unsigned long)s.last_fault_k, s.last_fault);
+            for (i = 0; i < @PU@_N; ++i)
+                printf(" %.17g", (double)s.xhat[i]);
+            printf("\n");
+        }
+    }
+    fclose(f);
+    return 0;
+}
+"""
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def _compiler():
+    for name in ("cc", "gcc"):
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.skip("no C compiler (cc or gcc) on PATH: the generated header cannot be compiled here")
+
+
+def _build(tmp_path, header: str, prefix: str) -> "Driver":
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    (tmp_path / "gains.h").write_text(header)
+    src = tmp_path / "driver.c"
+    src.write_text(DRIVER.replace("@PU@", prefix.upper()).replace("@P@", prefix))
+    exe = tmp_path / "driver"
+    proc = subprocess.run(
+        [_compiler(), *CFLAGS, f"-I{tmp_path}", str(src), "-o", str(exe), "-lm"],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert proc.returncode == 0, f"the generated header does not compile:\n{proc.stderr}"
+    return Driver(exe, tmp_path)
+
+
+class Driver:
+    def __init__(self, exe, workdir):
+        self.exe, self.workdir = exe, workdir
+
+    def _run(self, *args):
+        proc = subprocess.run([str(self.exe), *map(str, args)], capture_output=True, text=True, timeout=30)
+        assert proc.returncode == 0, proc.stderr
+        return proc.stdout.splitlines()
+
+    def step(self, y_mm, r_mm, *, position_mm=None, x0=None):
+        traj = self.workdir / "traj.txt"
+        # repr is the shortest round trip; strtod reads it back exactly ('nan', 'inf' included)
+        traj.write_text("".join(f"{y!r} {r!r}\n" for y, r in zip(map(float, y_mm), map(float, r_mm))))
+        args = ["step", traj]
+        if position_mm is not None or x0 is not None:
+            args.append("none" if position_mm is None else repr(float(position_mm)))
+        if x0 is not None:
+            args += [repr(float(v)) for v in x0]
+        lines = self._run(*args)
+        rows = [line.split() for line in lines[1:]]
+        return {
+            "reset_rc": int(lines[0]),
+            "u": np.array([float(r[0]) for r in rows]),
+            "valves": np.array([[int(r[1]), int(r[2])] for r in rows]),
+            "n_faults": np.array([int(r[3]) for r in rows]),
+            "last_fault_k": np.array([int(r[4]) for r in rows]),
+            "last_fault": np.array([int(r[5]) for r in rows]),
+            "xhat": np.array([[float(v) for v in r[6:]] for r in rows]),
+        }
+
+    def valves(self, u_pwm):
+        f = self.workdir / "u.txt"
+        f.write_text("".join(f"{float(u)!r}\n" for u in u_pwm))
+        return [tuple(int(v) for v in line.split()) for line in self._run("valves", f)]
+
+
+def _reason_code(reason: str) -> int:
+    for start, name in (
+        ("measurement y_mm=", "Y_NOT_FINITE"),
+        ("setpoint r_mm=", "R_NOT_FINITE"),
+        ("measurement jumped", "JUMP"),
+        ("observer state", "STATE_NOT_FINITE"),
+        ("command", "U_NOT_FINITE"),
+    ):
+        if reason.startswith(start):
+            return FAULT_CODES[name]
+    raise AssertionError(f"unknown fault reason {reason!r}")
+
+
+def _python_run(gains, y_mm, r_mm, *, position_mm=None, x0=None):
+    """The reference: the controller rebuilt from the gains file, sample by sample."""
+    ctl = gains.controller()
+    ctl.reset(x0=x0, position_mm=position_mm)
+    u, xhat, n_faults, last_k, last_code = [], [], [], [], []
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", SensorFaultWarning)
+        for y, r in zip(y_mm, r_mm):
+            u.append(ctl.step(y, r))
+            xhat.append(ctl.state)
+            faults = ctl.faults
+            n_faults.append(len(faults))
+            last_k.append(faults[-1][0] if faults else 0)
+            last_code.append(_reason_code(faults[-1][1]) if faults else FAULT_CODES["NONE"])
+    return {
+        "u": np.array(u), "xhat": np.array(xhat), "n_faults": np.array(n_faults),
+        "last_fault_k": np.array(last_k), "last_fault": np.array(last_code), "faults": ctl.faults,
+    }
+
+
+def _left_to_right(row, x) -> float:
+    acc = row[0] * x[0]
+    for j in range(1, len(x)):
+        acc = acc + row[j] * x[j]
+    return float(acc)
+
+
+def _numpy_products_are_plain(n: int) -> bool:
+    """Do NumPy's ``A @ x`` and ``K @ x`` equal unfused left-to-right sums on this machine?"""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        A, x = rng.standard_normal((n, n)), rng.standard_normal(n) * 10.0 ** rng.integers(-4, 4, n)
+        want = [_left_to_right(row, x) for row in A]
+        if not np.array_equal(A @ x, want) or float(A[0] @ x) != want[0]:
+            return False
+    return True
+
+
+def _assert_same_bookkeeping(c, py):
+    np.testing.assert_array_equal(c["n_faults"], py["n_faults"])
+    np.testing.assert_array_equal(c["last_fault_k"], py["last_fault_k"])
+    np.testing.assert_array_equal(c["last_fault"], py["last_fault"])
+
+
+# ----------------------------------------------------------------- fixtures
+
+
+@pytest.fixture(scope="module")
+def eq1_gains_path(tmp_path_factory):
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    o = design_observer(d.A, d.C, (0.05, 0.04, 0.001))
+    return write_gains(tmp_path_factory.mktemp("gains") / "gains.json", d, o, model=PAPER_EQ1)
+
+
+@pytest.fixture(scope="module")
+def eq1_gains(eq1_gains_path):
+    return read_gains(eq1_gains_path)
+
+
+@pytest.fixture(scope="module")
+def double_driver(eq1_gains, tmp_path_factory):
+    return _build(tmp_path_factory.mktemp("c_double"), c_header(eq1_gains), "pfco")
+
+
+@pytest.fixture(scope="module")
+def float_driver(eq1_gains, tmp_path_factory):
+    header = c_header(eq1_gains, prefix="axis_f", real="float")
+    return _build(tmp_path_factory.mktemp("c_float"), header, "axis_f")
+
+
+NAN_AT, JUMP_AT, INF_AT, R_NAN_AT = 120, 200, 202, 260
+
+
+@pytest.fixture(scope="module")
+def trajectory(eq1_gains):
+    """A closed loop on eq. (1): setpoint steps that saturate both ways, sensor faults."""
+    a, b = PAPER_EQ1.a, PAPER_EQ1.b
+    n = 400
+    r = np.where(np.arange(n) < 150, 150.0, 20.0)
+    r[:10] = 0.0
+    r[R_NAN_AT] = np.nan
+    rng = np.random.default_rng(7)
+    ctl = eq1_gains.controller()
+    y0 = 5.0
+    ctl.reset(position_mm=y0)
+    y_true, u = np.full(n + 3, y0), np.zeros(n + 3)
+    y_meas = np.empty(n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SensorFaultWarning)
+        for k in range(n):
+            j = k + 3  # ARX eq. (1) in deviation from y0: y(k) = -sum a_i y(k-i) + sum b_i u(k-i)
+            y_true[j] = y0 + (-a[1:] @ (y_true[j - 3:j][::-1] - y0) + b[1:] @ u[j - 3:j][::-1])
+            y_meas[k] = y_true[j] + 0.05 * rng.standard_normal()
+            if k == NAN_AT:
+                y_meas[k] = np.nan
+            elif k == JUMP_AT:
+                y_meas[k] += 40.0  # 4 samples' worth of the fastest possible motion
+            elif k == INF_AT:
+                y_meas[k] = -np.inf
+            u[j] = ctl.step(y_meas[k], r[k])
+    return {"y": y_meas, "r": r, "u": u[3:], "position_mm": y0, "faults": ctl.faults}
+
+
+# -------------------------------------------------------------------- tests
+
+
+def test_trajectory_exercises_saturation_and_every_measurement_fault(trajectory):
+    # the test data are what they claim: otherwise the comparisons below prove less
+    u = trajectory["u"]
+    assert np.any(u == 255.0) and np.any(u == -255.0)
+    assert np.any((np.abs(u) > 1) & (np.abs(u) < 254))
+    assert [k for k, _ in trajectory["faults"]] == [NAN_AT, JUMP_AT, INF_AT, R_NAN_AT]
+    assert [_reason_code(w) for _, w in trajectory["faults"]] == [
+        FAULT_CODES[c] for c in ("Y_NOT_FINITE", "JUMP", "Y_NOT_FINITE", "R_NOT_FINITE")
+    ]
+
+
+def test_double_header_matches_python_controller(double_driver, eq1_gains, trajectory):
+    y, r, y0 = trajectory["y"], trajectory["r"], trajectory["position_mm"]
+    c = double_driver.step(y, r, position_mm=y0)
+    py = _python_run(eq1_gains, y, r, position_mm=y0)
+    assert c["reset_rc"] == 0
+    # the replayed reference is the closed loop that made the data
+    np.testing.assert_array_equal(py["u"], trajectory["u"])
+    _assert_same_bookkeeping(c, py)
+    faulted = np.isin(np.arange(len(y)), [k for k, _ in py["faults"]])
+    assert np.all(c["u"][faulted] == 0.0)
+    # saturated samples are exactly the limit on both sides
+    sat = np.abs(py["u"]) == 255.0
+    np.testing.assert_array_equal(c["u"][sat], py["u"][sat])
+    # relative to the command, and to full scale where u crosses zero (cancellation)
+    np.testing.assert_allclose(c["u"], py["u"], rtol=1e-12, atol=1e-12 * eq1_gains.u_limit)
+    scale = np.max(np.abs(py["xhat"]))
+    np.testing.assert_allclose(c["xhat"], py["xhat"], rtol=1e-12, atol=1e-12 * scale)
+    if _numpy_products_are_plain(eq1_gains.A.shape[0]):
+        np.testing.assert_array_equal(c["u"], py["u"])
+        np.testing.assert_array_equal(c["xhat"], py["xhat"])
+
+
+def test_double_header_valves_are_the_comparator_of_u(double_driver, trajectory):
+    y, r = trajectory["y"], trajectory["r"]
+    c = double_driver.step(y, r, position_mm=trajectory["position_mm"])
+    assert [tuple(v) for v in c["valves"]] == [comparator_duties(u) for u in c["u"]]
+
+
+def test_first_order_header_is_bitwise_python(tmp_path):
+    # n = 1: every product is one multiplication, so the BLAS has no freedom
+    d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
+    path = write_gains(tmp_path / "g.json", d, design_observer(d.A, d.C, [0.1]), u_limit=100.0)
+    g = read_gains(path)
+    drv = _build(tmp_path / "c", c_header(g, prefix="fo"), "fo")
+    rng = np.random.default_rng(3)
+    n = 300
+    y = np.cumsum(0.5 * rng.standard_normal(n))
+    r = np.repeat(rng.uniform(-400, 400, n // 30), 30)  # saturates at +-100 both ways
+    y[42:] += y[39] + 29.0 - y[42]  # 3 samples after the last good one: 29 mm of 30 allowed
+    y[[40, 41]] = [np.nan, np.inf]
+    y[100] = y[99] + 10.5  # one sample: at most 10 mm
+    r[150] = -np.inf
+    x0 = [3.0]
+    c = drv.step(y, r, x0=x0)
+    py = _python_run(g, y, r, x0=x0)
+    assert np.any(py["u"] == 100.0) and np.any(py["u"] == -100.0)
+    assert [k for k, _ in py["faults"]] == [40, 41, 100, 150]
+    _assert_same_bookkeeping(c, py)
+    np.testing.assert_array_equal(c["u"], py["u"])
+    np.testing.assert_array_equal(c["xhat"], py["xhat"])
+
+
+def test_state_and_command_overflow_faults_as_python(double_driver, eq1_gains):
+    # a first sample of 1e308 mm (no previous position) overflows x̂ (|Kob_1| > 1.8);
+    # from then on the estimate is not finite and every sample is a fault, as in Python
+    y = [1e308] * 4
+    r = [0.0] * 4
+    c = double_driver.step(y, r)
+    py = _python_run(eq1_gains, y, r)
+    assert not np.all(np.isfinite(py["xhat"][0]))
+    assert py["last_fault"][-1] == FAULT_CODES["STATE_NOT_FINITE"]
+    _assert_same_bookkeeping(c, py)
+    np.testing.assert_array_equal(c["u"], py["u"])
+    # beta * r overflows: the command is not finite -> safe state
+    c = double_driver.step([0.0, 0.0], [1e308, 1.0])
+    py = _python_run(eq1_gains, [0.0, 0.0], [1e308, 1.0])
+    assert py["last_fault"][0] == FAULT_CODES["U_NOT_FINITE"] and py["n_faults"][-1] == 1
+    _assert_same_bookkeeping(c, py)
+    np.testing.assert_allclose(c["u"], py["u"], rtol=1e-12)
+
+
+def test_reset_with_a_non_finite_position_is_refused(double_driver):
+    c = double_driver.step([0.0], [0.0], position_mm=float("nan"))
+    assert c["reset_rc"] == -1
+    assert c["n_faults"][0] == 0  # treated as no previous measurement
+
+
+def test_comparator_matches_comparator_duties(double_driver):
+    edges = [0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 254.5, -254.5, 255.0, -255.0,
+             0.49999999999999994, -0.49999999999999994,  # |u| + 0.5 rounds to 1 in double
+             np.nextafter(0.5, 0), 12.499999999999998, 5e-324]
+    u = np.concatenate([edges, np.random.default_rng(5).uniform(-255, 255, 500)])
+    assert double_driver.valves(u) == [comparator_duties(v) for v in u]
+    # outside the range pneusid's comparator refuses: the C one clamps or shuts
+    assert double_driver.valves([300.0, -1e9, np.nan, np.inf]) == [(255, 0), (0, 255), (0, 0), (0, 0)]
+
+
+def test_float_header_tracks_python(float_driver, eq1_gains, trajectory):
+    y, r, y0 = trajectory["y"], trajectory["r"], trajectory["position_mm"]
+    c = float_driver.step(y, r, position_mm=y0)
+    py = _python_run(eq1_gains, y, r, position_mm=y0)
+    _assert_same_bookkeeping(c, py)
+    assert np.array_equal(c["u"], c["u"].astype(np.float32))  # really single precision
+    assert not np.array_equal(c["u"], py["u"])
+    np.testing.assert_allclose(c["u"], py["u"], rtol=1e-3, atol=1e-3 * eq1_gains.u_limit)
+    f = [v for v in np.random.default_rng(6).uniform(-255, 255, 200).astype(np.float32)]
+    assert float_driver.valves(f) == [comparator_duties(float(v)) for v in f]
+
+
+def test_header_names_file_hash_design_and_version(eq1_gains_path, eq1_gains):
+    from pneusid import __version__
+
+    h = c_header(eq1_gains_path)
+    assert str(eq1_gains_path) in h and sha256_of(eq1_gains_path) in h
+    assert f"lambda = {eq1_gains.lam!r}, n1 = {eq1_gains.n1}" in h
+    assert "observer poles eig(A - Kob C)  = 0.05, 0.04, 0.001" in h
+    assert f"header generated by pneusid {__version__}" in h
+    # 17 significant digits: every constant reads back as the exact double
+    assert f"PFCO_BETA = {eq1_gains.beta:.17g};" in h
+    for name, vec in (("K", eq1_gains.K), ("KOB", eq1_gains.Kob), ("B", eq1_gains.B)):
+        line = next(ln for ln in h.splitlines() if ln.startswith(f"static const pfco_real PFCO_{name}["))
+        values = [float(v) for v in line.split("{")[1].rstrip("};").split(",")]
+        assert values == [float(v) for v in vec]
+    assert "malloc" not in h.split("*/", 1)[1]
+
+
+def test_write_c_header_is_atomic_and_refuses_overwrite(eq1_gains_path, tmp_path):
+    out = write_c_header(eq1_gains_path, tmp_path / "pfco_gains.h")
+    assert out.read_text() == c_header(read_gains(eq1_gains_path))
+    assert [p.name for p in tmp_path.iterdir()] == ["pfco_gains.h"]  # no temp file left
+    with pytest.raises(FileExistsError):
+        write_c_header(eq1_gains_path, out, overwrite=False)
+
+
+def test_gains_failing_schema_is_refused(eq1_gains_path, tmp_path):
+    doc = json.loads(eq1_gains_path.read_text())
+    doc["pfc"]["beta"] = "23.4"
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(GainsFormatError, match=r"bad\.json.*beta"):
+        write_c_header(bad, tmp_path / "x.h")
+    with pytest.raises(GainsFormatError, match="bad.json"):
+        c_header(bad)
+    assert not (tmp_path / "x.h").exists()
+
+
+@pytest.mark.parametrize("prefix", ["1pfco", "pf-co", "", "pf co", "_pfco", "pfcö", "pf\nco"])
+def test_invalid_prefix_is_refused(eq1_gains, prefix):
+    with pytest.raises(CodegenError, match=f"prefix must be a C identifier.*got {re.escape(repr(prefix))}"):
+        c_header(eq1_gains, prefix=prefix)
+    assert issubclass(CodegenError, PneusidError)
+
+
+def test_bad_real_and_types_are_refused(eq1_gains):
+    with pytest.raises(CodegenError, match="real must be one of.*'long double'"):
+        c_header(eq1_gains, real="long double")
+    with pytest.raises(TypeError, match="prefix must be a string; got int"):
+        c_header(eq1_gains, prefix=3)
+    with pytest.raises(TypeError, match="gains must be a pneusid.gains.Gains.*got dict"):
+        c_header({"K": [1.0]})
+
+
+def test_cli_codegen_writes_header(eq1_gains_path, tmp_path, capsys):
+    out = tmp_path / "axis1.h"
+    rc = main(["codegen", "--gains", str(eq1_gains_path), "-o", str(out), "--prefix", "axis1",
+               "--real", "float"])
+    assert rc == 0
+    assert f"written to {out}" in capsys.readouterr().out
+    assert out.read_text() == c_header(read_gains(eq1_gains_path), prefix="axis1", real="float")
+    rc = main(["codegen", "--gains", str(eq1_gains_path)])
+    assert rc == 0
+    assert capsys.readouterr().out == c_header(read_gains(eq1_gains_path))
+
+
+def test_cli_codegen_bad_input_exits_2(eq1_gains_path, tmp_path, capsys):
+    rc = main(["codegen", "--gains", str(eq1_gains_path), "-o", str(tmp_path / "x.h"), "--prefix", "9x"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pneusid codegen: error: prefix must be a C identifier") and "'9x'" in err
+    assert not (tmp_path / "x.h").exists()
+    rc = main(["codegen", "--gains", str(tmp_path / "missing.json")])
+    assert rc == 2 and "missing.json" in capsys.readouterr().err
+
