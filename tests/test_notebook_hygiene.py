@@ -31,12 +31,14 @@ def test_strip_keeps_only_tagged_text(tmp_path):
     loose = nbformat.v4.new_code_cell("2")
     loose.outputs = [nbformat.v4.new_output("execute_result", data={"text/plain": "2"}, execution_count=1)]
     loose.execution_count = 1
+    kept.metadata["execution"] = {"iopub.status.busy": "2026-01-01T00:00:00Z"}
     nb.cells = [kept, loose]
     path = tmp_path / "01_x.ipynb"
     nbformat.write(nb, path)
-    assert stray_outputs(path) == [1]
+    assert stray_outputs(path) == [0, 1]
     assert strip_outputs(path) is True
     assert stray_outputs(path) == []
     back = nbformat.read(path, as_version=4)
     assert back.cells[0].outputs[0]["text"] == "1\n"
+    assert "execution" not in back.cells[0].metadata
     assert strip_outputs(path) is False

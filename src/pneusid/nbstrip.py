@@ -25,14 +25,19 @@ def _keeps(cell) -> bool:
 
 
 def stray_outputs(path: str | os.PathLike) -> list[int]:
-    """Indices of code cells that carry outputs (or execution counts) but are not kept."""
+    """Indices of code cells that carry outputs, execution counts or execution
+    timestamps (``metadata.execution``) but are not kept."""
     import nbformat
 
     nb = nbformat.read(path, as_version=4)
     return [
         i
         for i, cell in enumerate(nb.cells)
-        if cell.cell_type == "code" and not _keeps(cell) and (cell.outputs or cell.execution_count)
+        if cell.cell_type == "code"
+        and (
+            (not _keeps(cell) and (cell.outputs or cell.execution_count))
+            or "execution" in cell.get("metadata", {})
+        )
     ]
 
 
@@ -45,6 +50,10 @@ def strip_outputs(path: str | os.PathLike) -> bool:
     for cell in nb.cells:
         if cell.cell_type != "code":
             continue
+        if "execution" in cell.get("metadata", {}):
+            # Per-run timestamps: noise in every diff.
+            del cell.metadata["execution"]
+            changed = True
         if _keeps(cell):
             # Keep only plain-text stream/result output: images would bloat diffs.
             kept = [o for o in cell.outputs if o.get("output_type") == "stream"
