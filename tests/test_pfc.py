@@ -94,10 +94,16 @@ def test_closed_loop_poles_do_not_depend_on_the_realisation(eq1, lam, n1):
     for name, sys in _realisations(eq1).items():
         poles = design_pfc(sys, lam=lam, n1=n1, form=None).closed_loop_poles
         np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(ref), atol=1e-9, err_msg=name)
-        # and they are eig(A - B K) of that realisation
+        # and they are eig(A - B K) of that realisation, A - B K formed here from
+        # the realisation's own matrices (K itself is checked against the
+        # independent coincidence solution above)
         d = design_pfc(sys, lam=lam, n1=n1, form=None)
+        A = np.asarray(sys.A)
+        B = np.asarray(sys.B).ravel()
+        acl = A - np.outer(B, d.K)
+        np.testing.assert_allclose(d.closed_loop_matrix, acl, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(
-            np.sort_complex(np.linalg.eigvals(d.closed_loop_matrix)), np.sort_complex(poles), atol=1e-12
+            np.sort_complex(np.linalg.eigvals(acl)), np.sort_complex(poles), atol=1e-12
         )
 
 
@@ -139,11 +145,13 @@ def test_eq1_design_attributes(eq1):
     assert d.h_n1 == pytest.approx(EQ1_NUM[1] * (1 - EQ1_DEN[1]) + EQ1_NUM[2], rel=1e-12)
     assert abs(d.dominant_pole) == pytest.approx(np.max(np.abs(d.closed_loop_poles)))
     assert np.all(np.abs(d.closed_loop_poles) < 1)
-    with pytest.raises(ValueError):
-        d.K[0] = 1.0  # read-only
+    with pytest.raises(ValueError, match="read-only"):
+        d.K[0] = 1.0
     assert isinstance(d.statespace(), control.StateSpace)
-    # the paper's poles are kept for reporting only
-    assert len(pfc.PAPER_EQ1_CLOSED_LOOP_POLES) == 3
+    # the paper's poles (section 4.1, printed to 4 decimals) are kept for
+    # reporting only: they are the printed values, and not what the law gives
+    np.testing.assert_array_equal(np.sort(pfc.PAPER_EQ1_CLOSED_LOOP_POLES), [-0.6200, 0.5175, 0.9721])
+    assert np.min(np.abs(np.sort(d.closed_loop_poles.real) - [-0.6200, 0.5175, 0.9721])) > 0.01
 
 
 def test_paper_modelfile_gives_the_same_law(eq1):
@@ -224,9 +232,9 @@ def test_rejects_continuous_mimo_and_biproper():
 
 
 def test_design_rejects_unknown_keywords(eq1):
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'horizon'"):
         design_pfc(eq1, lam=0.9, n1=2, horizon=4)
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="takes 1 positional argument but 3 were given"):
         design_pfc(eq1, 0.9, 2)  # options are keyword-only
 
 
