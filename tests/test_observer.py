@@ -38,7 +38,7 @@ def test_complex_pair_and_deadbeat_free_choice():
 def test_repeated_poles_fall_back_to_ackermann():
     sys = realize(EQ1, form="observable")
     poles = [0.2, 0.2, 0.05]
-    with pytest.raises(ValueError):  # the reason for the fallback
+    with pytest.raises(ValueError, match="repeated more than rank"):  # the reason for the fallback
         control.place(sys.A.T, sys.C.T, poles)
     obs = design_observer(sys.A, sys.C, poles)
     assert obs.method == "acker"
