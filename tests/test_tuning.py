@@ -74,7 +74,11 @@ def test_select_paper_rule(grid):
     cand = grid[np.isclose(grid["lam"], 0.95) & grid["stable"]]
     assert row["lam"] == 0.95
     assert row["dist_to_lam"] == cand["dist_to_lam"].min()
-    assert row["dist_to_lam"] == pytest.approx(abs(row["dominant_pole"] - 0.95))
+    # the distance is |p_dom - λ| of the row's design, its poles computed here
+    d = design_pfc(EQ1, lam=0.95, n1=int(row["n1"]))
+    poles = np.linalg.eigvals(d.A - np.outer(d.B, d.K))
+    dominant = poles[np.argmax(np.abs(poles))]
+    assert row["dist_to_lam"] == pytest.approx(abs(dominant - 0.95), rel=1e-9, abs=1e-12)
     with pytest.raises(DesignError, match="no stable design with lam"):
         select(grid, "paper", chosen_lam=0.97)
 
@@ -124,9 +128,9 @@ def test_bad_input():
         optimise(EQ1, lam_bounds=(0.0, 0.5))
     with pytest.raises(DesignError, match="objective"):
         optimise(EQ1, objective="speed")
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match=r"observer poles must lie strictly inside the unit circle.*got 1\.5"):
         tune_grid(EQ1, observer_poles=(1.5, 0.1, 0.1))
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'bogus'"):
         tune_grid(EQ1, bogus=1)
 
 
