@@ -105,6 +105,14 @@ def test_negative_step_and_offset():
     md = step_metrics(t, down, r_final=30.0, y_initial=80.0)
     for f in ("rise_time_s", "settling_time_s", "iae_mm_s", "overshoot_percent"):
         assert getattr(mu, f) == pytest.approx(getattr(md, f))
+    # and both equal the exact first-order figures of the 50 mm excursion (tau = 0.2 s):
+    # rise tau ln 9 and 2 % entry tau ln 50 to a sample, IAE tau * 50 to the
+    # trapezoid rule's leading error 50 Ts^2 / (12 tau) (the e^-15 tail is negligible)
+    for m in (mu, md):
+        assert abs(m.rise_time_s - 0.2 * np.log(9)) <= TS
+        assert abs(m.settling_time_s - 0.2 * np.log(50)) <= TS
+        assert abs(m.iae_mm_s - 0.2 * 50) <= 1.01 * 50 * TS**2 / (12 * 0.2)
+        assert m.overshoot_percent == 0.0
 
 
 def test_batch_equals_single():
@@ -159,5 +167,5 @@ def test_bad_input():
         step_metrics(t, np.full(10, np.nan), r_final=1.0)
     with pytest.raises(PneusidError, match="one per response"):
         batch_step_metrics(t, np.zeros((2, 10)), r_final=[1.0, 2.0, 3.0])
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'bogus'"):
         step_metrics(t, np.zeros(10), r_final=1.0, bogus=1)
