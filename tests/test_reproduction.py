@@ -1,5 +1,6 @@
 """Tests of pneusid.reproduction: our columns are computed, the paper's are the paper's."""
 
+import control
 import numpy as np
 import pytest
 
@@ -13,6 +14,64 @@ from pneusid.reproduction import (
 
 A_EQ1 = [1, -1.932, 1.09, -0.1577]
 B_EQ1 = [0.001269, 0.0004517, -0.0003498]
+TS_S = 0.01
+
+
+def _independent_table1_runs(n):
+    """PI and PFC on eq. (1), from the difference equation, without pneusid.
+
+    Plant: y(k) = -a1 y(k-1) - a2 y(k-2) - a3 y(k-3) + b1 u(k-1) + b2 u(k-2) + b3 u(k-3),
+    at rest at 0, command saturated at ±255, setpoint 100 mm from k = 0.
+    PI: parallel form, backward-Euler integral I(k) = I(k-1) + Ki Ts e(k), Kp = 2, Ki = 1.
+    PFC: λ = 0.95, n1 = 2, u = sat(-K x_m + β (r - d)) with K, β from SPEC §3 on the
+    observer canonical form, the state from an internal model fed the saturated u,
+    d = y - C x_m its mismatch (0 on the exact model).
+    """
+    a, b = np.array(A_EQ1), np.array(B_EQ1)
+    A = np.array([[-a[1], 1, 0], [-a[2], 0, 1], [-a[3], 0, 0]])
+    C = np.array([1.0, 0, 0])
+    H = C @ b + C @ A @ b
+    K = (C @ A @ A - 0.95**2 * C) / H
+    beta = (1 - 0.95**2) / H
+
+    def plant_output(y, u, k):
+        return (-sum(a[i] * y[k - i] for i in (1, 2, 3) if k - i >= 0)
+                + sum(b[i - 1] * u[k - i] for i in (1, 2, 3) if k - i >= 0))
+
+    runs = {}
+    for name in ("PI", "PFC"):
+        y, u = np.zeros(n), np.zeros(n)
+        integral, x_m = 0.0, np.zeros(3)
+        for k in range(n):
+            y[k] = plant_output(y, u, k)
+            e = 100.0 - y[k]
+            if name == "PI":
+                integral += 1.0 * TS_S * e
+                v = 2.0 * e + integral
+                assert abs(v) < 255.0  # never saturates: anti-windup plays no part
+            else:
+                v = beta * (100.0 - (y[k] - C @ x_m)) - K @ x_m
+            u[k] = np.clip(v, -255.0, 255.0)
+            x_m = A @ x_m + b * u[k]
+        runs[name] = (y, u)
+    return runs
+
+
+def _independent_metrics(y):
+    """Table 1's indices of a 100 mm step response by their definitions: rise
+    10-90 % and 2 % settling as control.step_info gives them (NaN if the response
+    does not get there), ess over the final 10 samples, IAE = Ts Σ|r - y|."""
+    t = np.arange(y.size) * TS_S
+    info = control.step_info(y, T=t, yfinal=100.0, SettlingTimeThreshold=0.02,
+                             RiseTimeLimits=(0.1, 0.9))
+    settled = abs(y[-1] - 100.0) <= 2.0
+    return {
+        "overshoot_percent": info["Overshoot"],
+        "rise_time_s": info["RiseTime"] if np.max(y) >= 90.0 else np.nan,
+        "settling_time_s": info["SettlingTime"] if settled else np.nan,
+        "steady_state_error_percent": abs(100.0 - np.mean(y[-10:])),
+        "iae_mm_s": TS_S * np.sum(np.abs(100.0 - y)),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +85,14 @@ def test_model_poles_are_computed(rep):
     zeros = rep.model_poles[rep.model_poles["kind"] == "zero"]["ours"].to_numpy(float)
     np.testing.assert_allclose(np.sort(zeros), np.sort(np.roots(B_EQ1).real), atol=1e-9)
     assert rep.conditions["model_stable"]
+    # the paper column is what section 3 prints (poles 0.9987, 0.7113, 0.2220;
+    # zeros -0.7323, 0.3764), and the status follows from |ours - paper| <= 5e-4
+    # (4 printed decimals)
+    mp = rep.model_poles
+    np.testing.assert_array_equal(np.sort(mp[mp["kind"] == "pole"]["paper"]), [0.2220, 0.7113, 0.9987])
+    np.testing.assert_array_equal(np.sort(mp[mp["kind"] == "zero"]["paper"]), [-0.7323, 0.3764])
+    for row in mp.itertuples():
+        assert row.status == ("reproduced" if abs(row.ours - row.paper) <= 5e-4 else "differs"), row
 
 
 def test_closed_loop_poles_independent_eig(rep):
@@ -80,3 +147,26 @@ def test_pfc_and_pfco_agree_and_pi_overshoots(rep):
         ("PI", "settling_time_s"), "status"] == "not reproducible"  # 6 s is too short for PI
     np.testing.assert_allclose(rep.runs["PFC"].position_mm, rep.runs["PFC-O"].position_mm,
                                atol=1e-9)
+
+
+def test_table1_ours_equals_an_independent_simulation(rep):
+    """Our column is what eq. (1) gives under each controller, recomputed here from
+    the difference equation and the metric definitions: a copied-in paper value
+    (or a run that is not the paper's conditions) fails."""
+    n = rep.runs["PFC"].time_s.size
+    np.testing.assert_allclose(rep.runs["PFC"].time_s, np.arange(n) * TS_S, rtol=0, atol=1e-12)
+    independent = _independent_table1_runs(n)
+    t1 = rep.table1.set_index(["controller", "metric"])["ours"]
+    for name, ref in (("PI", "PI"), ("PFC", "PFC"), ("PFC-O", "PFC")):
+        y, u = independent[ref]
+        # the response itself, to round-off of a ~1e2 mm signal
+        np.testing.assert_allclose(rep.runs[name].position_mm, y, rtol=0, atol=1e-8, err_msg=name)
+        np.testing.assert_allclose(rep.runs[name].u_pwm, u, rtol=0, atol=1e-6, err_msg=name)
+        expected = _independent_metrics(y)
+        for metric in PAPER_TABLE1[name]:
+            ours = t1[(name, metric)]
+            if np.isnan(expected[metric]):
+                assert np.isnan(ours), (name, metric, ours)
+            else:
+                # the same samples: times agree exactly, sums to round-off
+                assert ours == pytest.approx(expected[metric], rel=1e-9, abs=1e-9), (name, metric)
