@@ -41,10 +41,37 @@ def test_pfc_matches_linear_closed_loop_when_unsaturated(design):
     c = PFCController(design)
     y, u = _closed_loop(c, design, 1.0, 200)
     assert np.max(np.abs(u)) < 255
-    Acl, Bcl, Ccl = closed_loop_matrices(design)
-    sys = control.ss(Acl, Bcl[:, None], Ccl[None, :], 0, 0.01)
+    # eq. (12) closed on the model, formed here: x(k+1) = (A - B K) x + B beta r
+    A, B, C = design.A, design.B, design.C
+    Acl, Bcl = A - np.outer(B, design.K), B * design.beta
+    sys = control.ss(Acl, Bcl[:, None], C[None, :], 0, 0.01)
     ref = control.forced_response(sys, np.arange(200) * 0.01, np.ones(200)).outputs
     np.testing.assert_allclose(y, ref, atol=1e-12)
+    # and closed_loop_matrices returns the same loop
+    got = closed_loop_matrices(design)
+    for mine, theirs in zip(got, (Acl, Bcl, C)):
+        np.testing.assert_allclose(mine, theirs, rtol=1e-12, atol=1e-15)
+
+
+def test_pfco_matches_augmented_linear_loop_when_unsaturated(design, observer):
+    # plant x and observer x̂ together (eqs. 12-13), formed here; the observer
+    # starts wrong so that its error dynamics are exercised
+    A, B, C, K, Kob = design.A, design.B, design.C, design.K, observer.Kob
+    n = A.shape[0]
+    Aaug = np.block([[A, -np.outer(B, K)], [np.outer(Kob, C), A - np.outer(B, K) - np.outer(Kob, C)]])
+    Baug = np.concatenate([B, B]) * design.beta
+    Caug = np.concatenate([C, np.zeros(n)])
+    x0 = np.array([0.2, -0.1, 0.05])
+    sys = control.ss(Aaug, Baug[:, None], Caug[None, :], 0, 0.01)
+    ref = control.forced_response(sys, np.arange(200) * 0.01, np.ones(200),
+                                  X0=np.concatenate([x0, np.zeros(n)])).outputs
+    c = PFCOController(design, observer)  # x̂(0) = 0
+    y, u = _closed_loop(c, design, 1.0, 200, x0=x0)
+    assert np.max(np.abs(u)) < 255
+    np.testing.assert_allclose(y, ref, atol=1e-12)
+    got = closed_loop_matrices(design, observer)
+    for mine, theirs in zip(got, (Aaug, Baug, Caug)):
+        np.testing.assert_allclose(mine, theirs, rtol=1e-12, atol=1e-15)
 
 
 def test_pfco_matches_pfc_from_true_state(design, observer):
@@ -156,7 +183,7 @@ def test_pi_rejects_bad_options():
         PIController(1, 1, ts_s=0.01, anti_windup="yes")
     with pytest.raises(DesignError, match="u_limit must be a positive finite number; got -1.0"):
         PIController(1, 1, ts_s=0.01, u_limit=-1)
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="takes 3 positional arguments but 4 were given"):
         PIController(1, 1, 0.01)  # ts_s keyword-only
 
 
@@ -170,7 +197,8 @@ def test_sensor_fault_commands_zero_and_warns(design, observer, make, bad):
          "pfc": lambda: PFCController(design),
          "pfco": lambda: PFCOController(design, observer)}[make]()
     c.reset(position_mm=0.0)
-    assert c.step(0.0, 100.0) == 255.0 or make == "pi"
+    # first sample by hand: PI 2*100 + 1*0.01*100; PFC / PFC-O saturate
+    assert c.step(0.0, 100.0) == (201.0 if make == "pi" else 255.0)
     with pytest.warns(SensorFaultWarning, match="sensor fault at sample 1") as rec:
         u = c.step(bad, 100.0)  # 55 mm in one sample: > 10 mm possible
     assert u == 0.0
@@ -213,9 +241,9 @@ def test_nonfinite_setpoint_is_safe(design):
 
 
 def test_unknown_keywords_rejected(design, observer):
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'u_max'"):
         PFCController(design, u_max=100)
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'state_source'"):
         PFCOController(design, observer, state_source="model")
     with pytest.raises(DesignError, match="state_source must be one of"):
         PFCController(design, state_source="observer")
