@@ -130,8 +130,10 @@ def test_sensor_fault_rule_travels(tmp_path, design, observer):
 
 
 def test_refuses_to_overwrite_when_asked(gains_file, design, observer):
-    with pytest.raises(FileExistsError):
+    before = gains_file.read_bytes()
+    with pytest.raises(FileExistsError, match=rf"{gains_file.name}: refusing to overwrite"):
         write_gains(gains_file, design, observer, overwrite=False)
+    assert gains_file.read_bytes() == before
 
 
 # ---------------------------------------------------------------- bad files
@@ -178,7 +180,7 @@ def test_not_json_and_nonfinite(tmp_path, gains_file):
     gains_file.write_text(text.replace(f'"beta": {beta!r}', '"beta": NaN'))
     with pytest.raises(GainsFormatError, match="non-finite number NaN"):
         read_gains(gains_file)
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(FileNotFoundError, match="missing.json"):
         read_gains(tmp_path / "missing.json")
 
 
