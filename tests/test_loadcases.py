@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import control
 import numpy as np
 import pandas as pd
 import pytest
@@ -85,15 +86,42 @@ def test_paper_indices_for_other_loads_are_absent():
 def test_indices_recomputed_from_the_log(result):
     log = result.runs[(5.0, "vertical", "single-step")]
     assert log.is_simulated and log.entry.load_kg == 5.0 and log.entry.orientation == "vertical"
-    # Independent recomputation: IAE by the rectangle rule straight from the columns.
-    y, r, t = log.position_mm, log.setpoint_mm, log.time_s
-    ts = t[1] - t[0]
     row = result.table.set_index(["load_kg", "orientation"]).loc[(5.0, "vertical")]
-    assert row["iae_mm_s"] == pytest.approx(ts * np.sum(np.abs(r - y)), rel=1e-12)
+    y, t = log.position_mm, log.time_s
     m = step_metrics(t, y, r_final=100.0, y_initial=y[0], u=log.u_pwm, **METRIC_OPTIONS)
     for c in (*PAPER_INDICES, "overshoot_percent", "peak_abs_u"):
         assert row[c] == pytest.approx(getattr(m, c), rel=1e-12, nan_ok=True)
-    assert row["peak_abs_u"] == np.max(np.abs(log.u_pwm))
+
+
+def test_every_row_is_its_own_log_by_the_definitions(result):
+    """Each case's indices, recomputed from its single-step log without
+    pneusid.metrics: rise 10-90 % and 2 % settling as control.step_info defines
+    them (on y - y(0), so the step is measured from where the rod started), ess
+    over the final 10 samples, IAE = Ts Σ|r - y|. A row holding the paper's
+    number, or another case's, fails."""
+    table = result.table.set_index(["load_kg", "orientation"])
+    assert len(table) == len(LOAD_CASES) == 8
+    for case in LOAD_CASES:
+        row = table.loc[(case.load_kg, case.orientation)]
+        log = result.runs[(case.load_kg, case.orientation, "single-step")]
+        assert (log.entry.load_kg, log.entry.orientation) == (case.load_kg, case.orientation)
+        y, r, t = log.position_mm, log.setpoint_mm, log.time_s
+        ts = t[1] - t[0]
+        np.testing.assert_allclose(np.diff(t), ts, rtol=1e-9)
+        step = r[-1] - y[0]
+        assert step == pytest.approx(100.0, abs=0.5)  # a 100 mm step from (about) 0
+        info = control.step_info(y - y[0], T=t - t[0], yfinal=step,
+                                 SettlingTimeThreshold=0.02, RiseTimeLimits=(0.1, 0.9))
+        expected = {
+            "rise_time_s": info["RiseTime"],
+            "settling_time_s": info["SettlingTime"],
+            "steady_state_error_percent": 100 * abs(r[-1] - np.mean(y[-10:])) / abs(step),
+            "iae_mm_s": ts * np.sum(np.abs(r - y)),
+            "peak_abs_u": np.max(np.abs(log.u_pwm)),
+        }
+        for c, value in expected.items():
+            # the same samples: times agree exactly, sums to round-off
+            assert row[c] == pytest.approx(value, rel=1e-9, abs=1e-12), (case, c)
 
 
 def test_multistep_table_per_step_of_each_run(result):
