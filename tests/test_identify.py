@@ -271,6 +271,16 @@ def test_compare_k_and_free_run():
     m = arx(u, y, 3, 3, 1, 0.01, prediction_horizon=5)
     assert compare(m, u, y) == pytest.approx(m.estimation.fit_percent)
     assert compare(m, u, y, k=5) == pytest.approx(m.estimation.prediction_fit_percent)
+    # and the figure itself, from scratch: MATLAB's NRMSE fit of the zero-state
+    # simulation (scipy's lfilter) and of the 1-step predictor (the regression)
+    sim = scipy.signal.lfilter(m.b, m.a, u)
+    nrmse_fit = 100 * (1 - np.linalg.norm(y - sim) / np.linalg.norm(y - y.mean()))
+    assert compare(m, u, y, initial="zero") == pytest.approx(nrmse_fit, rel=1e-10)
+    # (the first na samples have no full regressor and are taken as measured)
+    one_step = y - scipy.signal.lfilter(m.a, [1.0], y) + scipy.signal.lfilter(m.b, [1.0], u)
+    one_step[:3] = y[:3]
+    one_fit = 100 * (1 - np.linalg.norm(y - one_step) / np.linalg.norm(y - y.mean()))
+    assert compare(m, u, y, k=1) == pytest.approx(one_fit, rel=1e-10)
 
 
 # --------------------------------------------------------------------------- resid
@@ -443,6 +453,7 @@ def test_grid_matches_arx_on_ill_conditioned_rig_data():
     u = np.repeat(rng.choice([255.0, 0.0, -255.0], size=150), 20)
     y = scipy.signal.lfilter(b, a, u) + scipy.signal.lfilter([1.0], a, 0.01 * rng.standard_normal(3000))
     tab = arxstruc(u, y, na=range(2, 5), nb=range(2, 4), nk=[1, 2], free_run=False)
+    assert len(tab) == 3 * 2 * 2
     for _, row in tab.iterrows():
         m = arx(u, y, int(row.na), int(row.nb), int(row.nk), 0.01)
         np.testing.assert_allclose(row.parameters, m.parameters, rtol=1e-9, atol=1e-12)
