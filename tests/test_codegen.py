@@ -400,7 +400,7 @@ def test_write_c_header_is_atomic_and_refuses_overwrite(eq1_gains_path, tmp_path
     out = write_c_header(eq1_gains_path, tmp_path / "pfco_gains.h")
     assert out.read_text() == c_header(read_gains(eq1_gains_path))
     assert [p.name for p in tmp_path.iterdir()] == ["pfco_gains.h"]  # no temp file left
-    with pytest.raises(FileExistsError):
+    with pytest.raises(FileExistsError, match=r"pfco_gains\.h: refusing to overwrite"):
         write_c_header(eq1_gains_path, out, overwrite=False)
 
 

@@ -56,9 +56,9 @@ def test_continuous_step_structure():
     levels, _ = _nonzero_runs(d)
     assert (levels[1:] != levels[:-1]).all()  # nonzero runs alternate when not flipped
     assert d.seed == 4 and d.predictor == "speeds" and d.max_speed_mm_s == (150.0, 180.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         d.u_pwm[0] = 1.0  # arrays are read-only, the dataclass frozen
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(dataclasses.FrozenInstanceError, match="cannot assign to field 'ts_s'"):
         d.ts_s = 0.02
 
 
@@ -230,9 +230,9 @@ def test_continuous_step_type_errors():
         continuous_step(0)
     with pytest.raises(TypeError, match="model must be a control.TransferFunction"):
         continuous_step(100, model="eq1")
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="takes 1 positional argument but 2 were given"):
         continuous_step(100, 0.01)  # options are keyword-only
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'speed'"):
         continuous_step(100, speed=3)  # unknown keywords rejected
 
 

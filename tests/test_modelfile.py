@@ -67,7 +67,7 @@ def test_mapping_of_fields_and_refuse_overwrite(tmp_path):
     p = write_model(tmp_path / "m.json", {"a": [1, -0.5], "b": [0, 0, 2.0], "ts_s": 0.1})
     m = read_model(p)
     assert (m.na, m.nb, m.nk) == (1, 1, 2)
-    with pytest.raises(FileExistsError):
+    with pytest.raises(FileExistsError, match=r"m\.json: refusing to overwrite"):
         write_model(p, m, overwrite=False)
     with pytest.raises(ModelFormatError, match=r"missing \['ts_s'\]"):
         model_to_dict({"a": [1, -0.5], "b": [0, 1]})

@@ -65,7 +65,7 @@ class TestParameters:
 
     def test_frozen_and_hash(self):
         p = RigParameters()
-        with pytest.raises(AttributeError):
+        with pytest.raises(AttributeError, match="cannot assign to field 'bore_mm'"):
             p.bore_mm = 50.0  # type: ignore[misc]
         assert parameters_hash(RigParameters(bore_mm=40)) == parameters_hash(p)
         assert parameters_hash(RigParameters(bore_mm=40.5)) != parameters_hash(p)
@@ -339,7 +339,7 @@ class TestInterface:
             Rig({"bore_mm": 40})
         with pytest.raises(TypeError, match="seed must be a non-negative int"):
             Rig(seed=-1)
-        with pytest.raises(TypeError):
+        with pytest.raises(TypeError, match="takes from 1 to 2 positional arguments but 3 were given"):
             Rig(RigParameters(), "switching")  # options are keyword-only
 
     def test_reset_defaults_empty_at_zero_balanced_elsewhere(self):
