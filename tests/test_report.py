@@ -76,7 +76,7 @@ def test_index_links_every_file_and_they_resolve(tmp_path):
     index = write_index(folder)
     hrefs = links_of(index)
     written = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file() and p != index}
-    assert set(hrefs) == written
+    assert written and set(hrefs) == written  # a report with files, every one linked
     for h in hrefs:
         assert (folder / h).stat().st_size > 0
     text = index.read_text()
