@@ -46,3 +46,31 @@ def test_written_files_get_the_ordinary_mode(tmp_path):
     os.umask(umask)
     target = atomic_write_text(tmp_path / "m.txt", "x")
     assert target.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("{not json", r"j\.json: not valid JSON \(line 1, column 2"),
+        ('{"format": "x", "version": 1, "v": NaN}', r"j\.json: non-finite number NaN is not allowed in a x format file"),
+        ("[1, 2]", r"j\.json: expected a JSON object; got list"),
+        ('{"format": "y", "version": 1}', r"j\.json: \$\.format: expected 'x'; got 'y'"),
+        ('{"format": "x"}', r"j\.json: \$\.version: unsupported x format version None"),
+    ],
+)
+def test_json_document_header_errors_name_the_file(tmp_path, text, match):
+    from pneusid._files import read_json_document
+
+    p = tmp_path / "j.json"
+    p.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        read_json_document(p, format="x", version=1, error=ValueError, what="x format")
+
+
+def test_json_document_reads_a_good_header(tmp_path):
+    from pneusid._files import read_json_document
+
+    p = tmp_path / "j.json"
+    p.write_text('{"format": "x", "version": 1, "runs": [1.5]}')
+    assert read_json_document(p, format="x", version=1, error=ValueError, what="x") == {
+        "format": "x", "version": 1, "runs": [1.5]}

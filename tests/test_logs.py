@@ -382,11 +382,11 @@ def test_manifest_invalid_json(tmp_path):
 
 def test_manifest_wrong_format_and_version(tmp_path):
     (tmp_path / MANIFEST_NAME).write_text(json.dumps({"format": "other", "version": 1, "runs": []}))
-    with pytest.raises(ManifestError, match=r"expected format 'pneusid-manifest'; got 'other'"):
+    with pytest.raises(ManifestError, match=r"\$\.format: expected 'pneusid-manifest'; got 'other'"):
         read_manifest(tmp_path)
     (tmp_path / MANIFEST_NAME).write_text(
         json.dumps({"format": "pneusid-manifest", "version": 2, "runs": []}))
-    with pytest.raises(ManifestError, match=r"expected manifest version 1; got 2"):
+    with pytest.raises(ManifestError, match=r"\$\.version: unsupported manifest format version 2"):
         read_manifest(tmp_path)
 
 

@@ -82,8 +82,8 @@ def _good_doc():
 @pytest.mark.parametrize(
     "mutate, match",
     [
-        (lambda d: d.update(format="other"), r"field 'format' must be 'pneusid-model'"),
-        (lambda d: d.update(version=2), r"field 'version' must be 1"),
+        (lambda d: d.update(format="other"), r"\$\.format: expected 'pneusid-model'"),
+        (lambda d: d.update(version=2), r"\$\.version: unsupported model format version 2 \(this pneusid reads version 1\)"),
         (lambda d: d.pop("ts_s"), r"'ts_s' is a required property"),
         (lambda d: d.update(ts_s=-1), r"field 'ts_s'"),
         (lambda d: d["a"].__setitem__(0, 2.0), r"field 'a/0'"),
@@ -110,7 +110,7 @@ def test_bad_files_name_file_and_field(tmp_path, mutate, match):
 def test_not_json_missing_and_write_validation(tmp_path):
     p = tmp_path / "m.json"
     p.write_text("{not json")
-    with pytest.raises(ModelFormatError, match=rf"{p}: not a JSON model file"):
+    with pytest.raises(ModelFormatError, match=rf"{p}: not valid JSON \(line 1"):
         read_model(p)
     with pytest.raises(ModelFormatError, match="model file not found"):
         read_model(tmp_path / "nope.json")

@@ -28,7 +28,7 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 
-from pneusid._files import atomic_write_text, sha256_of
+from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.errors import GainsFormatError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "Gains", "write_gains", "read_gains", "gains_schema"]
@@ -395,16 +395,6 @@ def _check_consistency(doc: dict, where) -> None:
             )
 
 
-def _refuse_constant(name: str):
-    # json.loads accepts NaN/Infinity by default; a gain that is not a finite
-    # number must not reach a real-time target
-    raise _NonFiniteNumber(name)
-
-
-class _NonFiniteNumber(ValueError):
-    pass
-
-
 def read_gains(path) -> Gains:
     """Read and validate a gains JSON file.
 
@@ -430,22 +420,8 @@ def read_gains(path) -> Gains:
     See :func:`write_gains`.
     """
     p = Path(path)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"), parse_constant=_refuse_constant)
-    except json.JSONDecodeError as exc:
-        raise GainsFormatError(f"{p}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
-    except _NonFiniteNumber as exc:
-        raise GainsFormatError(f"{p}: non-finite number {exc} is not allowed in a gains file") from None
-    except UnicodeDecodeError as exc:
-        raise GainsFormatError(f"{p}: not UTF-8 text ({exc.reason})") from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
-        raise GainsFormatError(f"{p}: $.format: expected {FORMAT!r}; got {got!r}")
-    if doc.get("version") != FORMAT_VERSION:
-        raise GainsFormatError(
-            f"{p}: $.version: unsupported gains format version {doc.get('version')!r} "
-            f"(this pneusid reads version {FORMAT_VERSION})"
-        )
+    doc = read_json_document(p, format=FORMAT, version=FORMAT_VERSION, error=GainsFormatError,
+                             what="gains format")
     _validate(doc, p)
     _check_consistency(doc, p)
     model, real, law, obs = doc["model"], doc["realisation"], doc["pfc"], doc["observer"]

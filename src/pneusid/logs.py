@@ -45,7 +45,7 @@ import jsonschema
 import numpy as np
 import pandas as pd
 
-from pneusid._files import atomic_path, atomic_write_text
+from pneusid._files import atomic_path, atomic_write_text, read_json_document
 from pneusid.errors import LogFormatError, ManifestError
 
 __all__ = [
@@ -662,17 +662,8 @@ def read_manifest(
         p = p / MANIFEST_NAME
     if not p.exists():
         raise ManifestError(f"{p}: manifest not found")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ManifestError(f"{p}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
-    if not isinstance(doc, dict) or doc.get("format") != MANIFEST_FORMAT:
-        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
-        raise ManifestError(f"{p}: expected format {MANIFEST_FORMAT!r}; got {got!r}")
-    if doc.get("version") != MANIFEST_VERSION:
-        raise ManifestError(
-            f"{p}: expected manifest version {MANIFEST_VERSION}; got {doc.get('version')!r}"
-        )
+    doc = read_json_document(p, format=MANIFEST_FORMAT, version=MANIFEST_VERSION, error=ManifestError,
+                             what="manifest format")
     error = jsonschema.exceptions.best_match(_manifest_validator().iter_errors(doc))
     if error is not None:
         raise ManifestError(f"{p}: {_schema_message(error)}")

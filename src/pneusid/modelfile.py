@@ -30,7 +30,7 @@ import control
 import jsonschema
 import numpy as np
 
-from pneusid._files import atomic_write_text, sha256_of
+from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.errors import ModelFormatError
 
 __all__ = ["FORMAT", "VERSION", "ModelFile", "PAPER_EQ1", "read_model", "write_model", "model_to_dict"]
@@ -246,19 +246,8 @@ def read_model(path: str | os.PathLike) -> ModelFile:
     p = Path(path)
     if not p.is_file():
         raise ModelFormatError(f"{p}: model file not found")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ModelFormatError(f"{p}: not a JSON model file ({exc})") from None
-    if not isinstance(doc, dict):
-        raise ModelFormatError(f"{p}: expected a JSON object; got {type(doc).__name__}")
-    if doc.get("format") != FORMAT:
-        raise ModelFormatError(f"{p}: field 'format' must be {FORMAT!r}; got {doc.get('format')!r}")
-    if doc.get("version") != VERSION:
-        raise ModelFormatError(
-            f"{p}: field 'version' must be {VERSION} (this pneusid reads version {VERSION}); "
-            f"got {doc.get('version')!r}"
-        )
+    doc = read_json_document(p, format=FORMAT, version=VERSION, error=ModelFormatError,
+                             what="model format")
     _validate(doc, str(p))
     s = doc["structure"]
     return ModelFile(
