@@ -7,6 +7,8 @@ culprit (file, column, row or parameter), what was expected and what came.
 
 __all__ = [
     "PneusidError",
+    "ParameterError",
+    "ParameterTypeError",
     "LogFormatError",
     "ManifestError",
     "ExcitationError",
@@ -21,6 +23,25 @@ __all__ = [
 
 class PneusidError(ValueError):
     """Base class of every pneusid input error."""
+
+
+class ParameterError(PneusidError):
+    """An argument or option has a value outside what it accepts.
+
+    Raised by :mod:`pneusid._validate` for every argument check, so the same
+    defect (a negative horizon, a limit that is not finite, an unknown choice)
+    raises the same exception in every module; the message names the argument
+    (or the command-line option) the user typed, what it accepts and what came.
+    """
+
+
+class ParameterTypeError(ParameterError, TypeError):
+    """An argument is of the wrong type (a string where a number belongs, ...).
+
+    A :class:`TypeError` as the Python convention asks, and a
+    :class:`ParameterError` so that one ``except PneusidError`` catches every
+    bad input.
+    """
 
 
 class LogFormatError(PneusidError):

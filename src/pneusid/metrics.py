@@ -48,6 +48,8 @@ import pandas as pd
 from pneusid.errors import PneusidError
 
 __all__ = [
+    "MetricOptions",
+    "DEFAULT_METRIC_OPTIONS",
     "StepMetrics",
     "step_metrics",
     "batch_step_metrics",
@@ -58,6 +60,79 @@ __all__ = [
 _METHODS = ("sample", "interpolate")
 _INTEGRATIONS = ("trapezoid", "rectangle")
 _SS_WINDOW = 10  # default steady-state window: 10 samples = 0.1 s at Ts = 0.01 s
+
+
+@dataclass(frozen=True)
+class MetricOptions:
+    """The definitions behind every printed step metric, as one frozen object.
+
+    The command line, the tuning grid, the load cases, the paper reproduction
+    and the report all measure with :data:`DEFAULT_METRIC_OPTIONS` unless told
+    otherwise, so one run shows the same figure everywhere; :meth:`describe`
+    is the text that goes beside a printed figure.
+
+    Attributes
+    ----------
+    rise_limits : (float, float)
+        Fractions of the step between which the rise time is measured
+        (10-90 %, as ``control.step_info``).
+    settling_threshold : float
+        Half-width of the settling band as a fraction of the step (2 %).
+    method : {"sample", "interpolate"}
+        Crossing instants at samples (``control.step_info``) or interpolated.
+    integration : {"rectangle", "trapezoid"}
+        Quadrature of IAE and ISE. The default "rectangle" is ``Ts·Σ|e_k|``,
+        the discrete accumulator the paper's Simulink model computes (our
+        Table 1 IAE 38.85 against its 38.92 with it).
+    ss_window : int
+        Final samples averaged for the steady-state error (10 = 0.1 s at
+        Ts = 0.01 s; fewer if the run is shorter).
+
+    Examples
+    --------
+    >>> DEFAULT_METRIC_OPTIONS.describe()
+    'rise 10-90 % (at samples), settling band ±2 %, IAE = Ts·Σ|e| (rectangle rule), ess = mean of the last 10 samples'
+    """
+
+    rise_limits: tuple[float, float] = (0.1, 0.9)
+    settling_threshold: float = 0.02
+    method: str = "sample"
+    integration: str = "rectangle"
+    ss_window: int = _SS_WINDOW
+
+    def __post_init__(self) -> None:
+        from pneusid import _validate as v
+
+        lo, hi = (v.real(x, "rise_limits", minimum=0.0, maximum=1.0) for x in self.rise_limits)
+        if not lo < hi:
+            from pneusid.errors import ParameterError
+
+            raise ParameterError(f"rise_limits must satisfy lo < hi; got {self.rise_limits!r}")
+        object.__setattr__(self, "rise_limits", (lo, hi))
+        object.__setattr__(self, "settling_threshold", v.real(
+            self.settling_threshold, "settling_threshold", minimum=0.0, maximum=1.0,
+            include_minimum=False, include_maximum=False))
+        v.choice(self.method, "method", _METHODS)
+        v.choice(self.integration, "integration", _INTEGRATIONS)
+        object.__setattr__(self, "ss_window", v.integer(self.ss_window, "ss_window", minimum=1))
+
+    def describe(self) -> str:
+        """One line naming every definition, for beside a printed figure."""
+        lo, hi = (round(100 * x) for x in self.rise_limits)
+        at = "at samples" if self.method == "sample" else "interpolated"
+        iae = "Ts·Σ|e| (rectangle rule)" if self.integration == "rectangle" else "∫|e|dt (trapezoid rule)"
+        return (f"rise {lo}-{hi} % ({at}), settling band ±{100 * self.settling_threshold:g} %, "
+                f"IAE = {iae}, ess = mean of the last {self.ss_window} samples")
+
+    def as_dict(self) -> dict:
+        """Plain dict (JSON-ready: the rise limits as a list)."""
+        d = dataclasses.asdict(self)
+        d["rise_limits"] = list(self.rise_limits)
+        return d
+
+
+#: The project's one set of metric definitions (see :class:`MetricOptions`).
+DEFAULT_METRIC_OPTIONS = MetricOptions()
 
 
 @dataclass(frozen=True)

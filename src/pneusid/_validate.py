@@ -1,0 +1,377 @@
+"""One converter per kind of input: the argument checks every module uses.
+
+In the style of python-control's ``_ssmatrix`` and scipy.signal's
+``_valid_inputs``: each helper converts one kind of argument and checks it,
+and its message names the argument (``name``, which is the option the user
+typed when the caller is the command line, e.g. ``"--step"``), what is
+accepted and what came. The algorithms then read as the mathematics.
+
+Every helper raises the same two exceptions for the same defects:
+
+- :class:`pneusid.errors.ParameterTypeError` (a ``TypeError``) when the value
+  is of the wrong type: a string, ``None`` or a bool where a number belongs;
+- :class:`pneusid.errors.ParameterError` (a ``ValueError``) when the value
+  has the right type but is out of range, not finite or of the wrong shape.
+
+Both subclass :class:`pneusid.errors.PneusidError`, so the command line turns
+either into exit status 2 with the one-line message.
+
+Examples
+--------
+>>> integer(3.0, "n1", minimum=1)
+3
+>>> integer("3", "na")
+Traceback (most recent call last):
+...
+pneusid.errors.ParameterTypeError: na must be an integer; got '3' (str)
+>>> real(1e999, "--u-limit", minimum=0, include_minimum=False)
+Traceback (most recent call last):
+...
+pneusid.errors.ParameterError: --u-limit must be a finite number > 0; got inf
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any, Iterable
+
+import numpy as np
+
+from pneusid.errors import ParameterError, ParameterTypeError
+
+__all__ = [
+    "describe",
+    "real",
+    "positive",
+    "integer",
+    "seed",
+    "choice",
+    "flag",
+    "vector",
+    "matrix",
+    "signal",
+]
+
+
+def describe(value: Any) -> str:
+    """``repr`` of a value for a message, with its type where the repr hides it.
+
+    >>> describe("3"), describe(2.5), describe(None)
+    ("'3' (str)", '2.5', 'None')
+    """
+    if isinstance(value, str):
+        text = repr(value if len(value) <= 60 else value[:57] + "...")
+        return f"{text} (str)"
+    if value is None or isinstance(value, (bool, np.bool_)):
+        return repr(bool(value)) if value is not None else "None"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    if isinstance(value, numbers.Complex):
+        return repr(complex(value))
+    if isinstance(value, np.ndarray):
+        return f"array of shape {value.shape}"
+    text = repr(value)
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return f"{text} ({type(value).__name__})"
+
+
+def _range_text(minimum, maximum, include_minimum, include_maximum) -> str:
+    parts = []
+    if minimum is not None:
+        parts.append(f"{'>=' if include_minimum else '>'} {minimum:g}")
+    if maximum is not None:
+        parts.append(f"{'<=' if include_maximum else '<'} {maximum:g}")
+    return " and ".join(parts)
+
+
+def _check_range(v, name, what, minimum, maximum, include_minimum, include_maximum, shown):
+    low_bad = minimum is not None and (v < minimum if include_minimum else v <= minimum)
+    high_bad = maximum is not None and (v > maximum if include_maximum else v >= maximum)
+    if low_bad or high_bad:
+        rng = _range_text(minimum, maximum, include_minimum, include_maximum)
+        raise ParameterError(f"{name} must be {what} {rng}; got {shown}")
+
+
+def real(
+    value: Any,
+    name: str,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    include_minimum: bool = True,
+    include_maximum: bool = True,
+) -> float:
+    """A finite real number (Python or NumPy scalar) as a ``float``, in range.
+
+    Parameters
+    ----------
+    value : object
+        The argument.
+    name : str
+        Its name in messages (a keyword argument's name, or a CLI option).
+    minimum, maximum : float or None, keyword-only
+        Bounds; None leaves that side open.
+    include_minimum, include_maximum : bool, keyword-only
+        Whether each bound itself is allowed.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ParameterTypeError
+        Not a real number (strings, None, bools, complex numbers).
+    ParameterError
+        NaN, infinite or out of range.
+
+    Examples
+    --------
+    >>> real(0.95, "lam", minimum=0, maximum=1, include_minimum=False, include_maximum=False)
+    0.95
+    >>> real(1.0, "lam", minimum=0, maximum=1, include_minimum=False, include_maximum=False)
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: lam must be a finite number > 0 and < 1; got 1.0
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterTypeError(f"{name} must be a real number; got {describe(value)}")
+    v = float(value)
+    if not math.isfinite(v):
+        rng = _range_text(minimum, maximum, include_minimum, include_maximum)
+        raise ParameterError(f"{name} must be a finite number{' ' + rng if rng else ''}; got {v!r}")
+    _check_range(v, name, "a finite number", minimum, maximum, include_minimum, include_maximum, repr(v))
+    return v
+
+
+def positive(value: Any, name: str, *, maximum: float | None = None) -> float:
+    """A finite real number > 0 (and <= `maximum` if given), as a ``float``.
+
+    >>> positive(0.01, "ts_s")
+    0.01
+    >>> positive(-1, "--timeout")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: --timeout must be a finite number > 0; got -1.0
+    """
+    return real(value, name, minimum=0.0, include_minimum=False, maximum=maximum)
+
+
+def integer(value: Any, name: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
+    """An integer (an integral-valued real number is accepted: ``2.0`` -> 2).
+
+    Raises
+    ------
+    ParameterTypeError
+        Not a number, a bool, or a string such as ``'3'``.
+    ParameterError
+        A non-integral value (2.5), or out of range.
+
+    Examples
+    --------
+    >>> integer(2, "n1", minimum=1, maximum=500)
+    2
+    >>> integer(0, "n1", minimum=1)
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: n1 must be an integer >= 1; got 0
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterTypeError(f"{name} must be an integer; got {describe(value)}")
+    if not isinstance(value, numbers.Integral):
+        v = float(value)
+        if not math.isfinite(v) or v != int(v):
+            raise ParameterError(f"{name} must be an integer; got {describe(value)}")
+    iv = int(value)
+    _check_range(iv, name, "an integer", minimum, maximum, True, True, str(iv))
+    return iv
+
+
+def seed(value: Any, name: str = "seed") -> int:
+    """A seed for ``numpy.random.default_rng``: an integer >= 0.
+
+    >>> seed(-1)
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: seed must be an integer >= 0; got -1
+    """
+    return integer(value, name, minimum=0)
+
+
+def choice(value: Any, name: str, choices: Iterable[Any]) -> Any:
+    """One of `choices` (compared with ``==``), returned unchanged.
+
+    >>> choice("vertical", "orientation", ("horizontal", "vertical"))
+    'vertical'
+    >>> choice("up", "orientation", ("horizontal", "vertical"))
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: orientation must be one of 'horizontal', 'vertical'; got 'up'
+    """
+    options = tuple(choices)
+    try:
+        ok = any(value == c and type(value) is type(c) for c in options)
+    except Exception:  # an exotic object whose == raises
+        ok = False
+    if not ok:
+        listed = ", ".join(repr(c) for c in options)
+        shown = repr(value) if isinstance(value, (str, type(None))) else describe(value)
+        raise ParameterError(f"{name} must be one of {listed}; got {shown}")
+    return value
+
+
+def flag(value: Any, name: str) -> bool:
+    """A bool (``True``/``False``, or NumPy's bool); no truthiness of other types.
+
+    >>> flag(np.True_, "force")
+    True
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ParameterTypeError(f"{name} must be True or False; got {describe(value)}")
+
+
+def _as_float_array(value: Any, name: str) -> np.ndarray:
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ParameterTypeError(f"{name} must be an array of real numbers; got {describe(value)}")
+    try:
+        arr = np.asarray(value)
+    except (ValueError, TypeError) as exc:  # ragged nested sequences
+        raise ParameterError(f"{name} must be a rectangular array of real numbers ({exc})") from None
+    if arr.dtype == object or arr.dtype.kind in "USVMmc":
+        if arr.dtype.kind == "c":
+            raise ParameterTypeError(f"{name} must hold real numbers; got complex values")
+        try:
+            arr = arr.astype(float)
+        except (ValueError, TypeError):
+            raise ParameterTypeError(f"{name} must hold real numbers only; got {describe(value)}") from None
+    if arr.dtype.kind == "b":
+        raise ParameterTypeError(f"{name} must hold real numbers; got booleans")
+    return np.array(arr, dtype=float)
+
+
+def _first_nonfinite(arr: np.ndarray) -> tuple[int, ...] | None:
+    bad = ~np.isfinite(arr)
+    if not bad.any():
+        return None
+    return tuple(int(i) for i in np.argwhere(bad)[0])
+
+
+def vector(
+    value: Any,
+    name: str,
+    *,
+    size: int | None = None,
+    min_size: int = 1,
+    finite: bool = True,
+) -> np.ndarray:
+    """A 1-D float array (a scalar becomes one entry; (n, 1) and (1, n) are flattened).
+
+    Parameters
+    ----------
+    value : array_like
+    name : str
+    size : int or None, keyword-only
+        Exact number of entries required.
+    min_size : int, keyword-only
+        Least number of entries (ignored when `size` is given).
+    finite : bool, keyword-only
+        Refuse NaN and inf (the message names the first bad entry).
+
+    Examples
+    --------
+    >>> vector([[1.0], [2.0]], "B", size=2)
+    array([1., 2.])
+    >>> vector([1.0, float("nan")], "K")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: K must be finite; entry 1 is nan
+    """
+    arr = _as_float_array(value, name)
+    if arr.ndim == 2 and 1 in arr.shape:
+        arr = arr.reshape(-1)
+    elif arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ParameterError(f"{name} must be a vector (1-D); got shape {arr.shape}")
+    if size is not None and arr.size != size:
+        raise ParameterError(f"{name} must hold {size} entries; got {arr.size}")
+    if size is None and arr.size < min_size:
+        raise ParameterError(f"{name} must hold at least {min_size} entries; got {arr.size}")
+    if finite:
+        bad = _first_nonfinite(arr)
+        if bad is not None:
+            raise ParameterError(f"{name} must be finite; entry {bad[0]} is {float(arr[bad])!r}")
+    return arr
+
+
+def matrix(
+    value: Any,
+    name: str,
+    *,
+    square: bool = False,
+    rows: int | None = None,
+    cols: int | None = None,
+    finite: bool = True,
+) -> np.ndarray:
+    """A 2-D float array, checked as python-control's ``_ssmatrix`` does.
+
+    Examples
+    --------
+    >>> matrix([[0.5]], "A", square=True)
+    array([[0.5]])
+    >>> matrix([[1.0, 2.0]], "A", square=True)
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: A must be a square matrix; got shape (1, 2)
+    """
+    arr = _as_float_array(value, name)
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    if arr.ndim != 2:
+        raise ParameterError(f"{name} must be a 2-D matrix; got shape {arr.shape}")
+    if square and arr.shape[0] != arr.shape[1]:
+        raise ParameterError(f"{name} must be a square matrix; got shape {arr.shape}")
+    if rows is not None and arr.shape[0] != rows:
+        raise ParameterError(f"{name} has the wrong number of rows; expected {rows} instead of {arr.shape[0]}")
+    if cols is not None and arr.shape[1] != cols:
+        raise ParameterError(
+            f"{name} has the wrong number of columns; expected {cols} instead of {arr.shape[1]}"
+        )
+    if finite:
+        bad = _first_nonfinite(arr)
+        if bad is not None:
+            raise ParameterError(f"{name} must be finite; entry [{bad[0]}, {bad[1]}] is {float(arr[bad])!r}")
+    return arr
+
+
+def signal(value: Any, name: str, *, min_samples: int = 2, finite: bool = True) -> np.ndarray:
+    """A sampled signal: 1-D float array of at least `min_samples` samples.
+
+    Non-finite samples are named by their index (0-based, as in the array).
+
+    Examples
+    --------
+    >>> signal([0.0, 1.0, 2.0], "u")
+    array([0., 1., 2.])
+    >>> signal([0.0], "setpoint_mm")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: setpoint_mm must hold at least 2 samples; got 1
+    """
+    arr = _as_float_array(value, name)
+    if arr.ndim == 2 and 1 in arr.shape and arr.size > 1:
+        arr = arr.reshape(-1)
+    if arr.ndim != 1:
+        raise ParameterError(f"{name} must be a 1-D signal; got shape {arr.shape}")
+    if arr.size < min_samples:
+        raise ParameterError(f"{name} must hold at least {min_samples} samples; got {arr.size}")
+    if finite:
+        bad = _first_nonfinite(arr)
+        if bad is not None:
+            raise ParameterError(f"{name} must be finite; sample {bad[0]} is {float(arr[bad])!r}")
+    return arr
