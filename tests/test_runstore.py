@@ -136,3 +136,41 @@ def test_an_empty_folder_and_empty_logs(tmp_path):
     publish_runs([_run("r1")], folder)
     assert publish_runs([], folder) == ()  # the producer has no runs now
     assert not (folder / MANIFEST_NAME).exists() and list(folder.iterdir()) == []
+
+
+def test_refuses_an_unmarked_folder_of_simulated_runs_like_the_shipped_data(tmp_path):
+    # data/experiments is simulated too: only the published_by mark makes a folder ours
+    from pneusid.rig.experiments import SHIPPED_RUNS, regenerate
+
+    folder = tmp_path / "experiments"
+    regenerate(folder, runs=SHIPPED_RUNS[:1])
+    assert all(e.provenance.source == "simulated" for e in read_manifest(folder))
+    before = _snapshot(folder)
+    with pytest.raises(FileExistsError, match=r'experiments: its manifest.json has no "published_by"'):
+        publish_runs([_run("r1")], folder)
+    assert _snapshot(folder) == before
+
+
+def test_refuses_a_run_folder_inside_a_data_folder(tmp_path):
+    from pneusid.errors import OutputPathError
+
+    data = tmp_path / "data"
+    write_log(data / "m1.csv", _run("m1").data, _run("m1").entry)
+    before = _snapshot(data)
+    with pytest.raises(OutputPathError, match=r"runs/x: inside the data folder .*data \(it holds manifest.json\)"):
+        publish_runs([_run("r1")], data / "runs" / "x")
+    assert _snapshot(data) == before and not (data / "runs").exists()
+
+
+def test_the_mark_is_written_and_kept_when_a_run_is_appended(tmp_path):
+    import json
+
+    folder = tmp_path / "runs"
+    publish_runs([_run("r1")], folder)
+    assert json.loads((folder / MANIFEST_NAME).read_text())["published_by"] == "pneusid.runstore"
+    extra = _run("r2", seed=4)
+    write_log(folder / "r2.csv", extra.data, extra.entry)  # e.g. pneusid simulate --log-dir
+    doc = json.loads((folder / MANIFEST_NAME).read_text())
+    assert doc["published_by"] == "pneusid.runstore" and [r["id"] for r in doc["runs"]] == ["r1", "r2"]
+    publish_runs([_run("r3")], folder)  # still ours: rebuilt whole
+    assert [e.id for e in read_manifest(folder)] == ["r3"]

@@ -17,6 +17,8 @@ __all__ = [
     "RigParameterError",
     "DesignError",
     "GainsFormatError",
+    "OutputPathError",
+    "PipelineError",
     "SensorFaultWarning",
 ]
 
@@ -74,6 +76,21 @@ class DesignError(PneusidError):
 
 class GainsFormatError(PneusidError):
     """A gains JSON file fails its schema or its format version."""
+
+
+class OutputPathError(PneusidError, FileExistsError):
+    """pneusid was asked to write a path it must never write.
+
+    The path is an existing directory, a raw log, a file listed in a manifest,
+    or lies inside a data folder (a folder holding a pneusid ``manifest.json``),
+    where nothing but new raw logs is ever written. A :class:`FileExistsError`
+    too, like the other refusals to overwrite.
+    """
+
+
+class PipelineError(PneusidError):
+    """A notebook of the pipeline failed or was given bad parameters; the
+    message names the notebook, the cell or parameter, and the error."""
 
 
 class SensorFaultWarning(RuntimeWarning):

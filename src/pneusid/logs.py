@@ -27,6 +27,7 @@ column and the 1-based data row (data row 1 is the line after the header).
 
 from __future__ import annotations
 
+import codecs
 import csv
 import dataclasses
 import difflib
@@ -34,6 +35,7 @@ import io
 import json
 import math
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
@@ -46,7 +48,8 @@ import numpy as np
 import pandas as pd
 
 from pneusid._files import atomic_path, atomic_write_text, read_json_document
-from pneusid.errors import LogFormatError, ManifestError
+from pneusid.constants import DUTY_MAX, PWM_LIMIT, STROKE_MM
+from pneusid.errors import LogFormatError, ManifestError, ParameterError
 
 __all__ = [
     "REQUIRED_COLUMNS",
@@ -55,10 +58,8 @@ __all__ = [
     "MANIFEST_FORMAT",
     "MANIFEST_VERSION",
     "KINDS",
-    "ORIENTATIONS",
     "SOURCES",
-    "U_PWM_LIMIT",
-    "DUTY_MAX",
+    "PLAUSIBLE_RANGES",
     "Provenance",
     "ManifestEntry",
     "RunLog",
@@ -67,6 +68,7 @@ __all__ = [
     "write_log",
     "read_manifest",
     "find_run",
+    "check_run_id",
     "entry_to_dict",
     "entry_from_dict",
 ]
@@ -84,10 +86,19 @@ MANIFEST_NAME = "manifest.json"
 MANIFEST_FORMAT = "pneusid-manifest"
 MANIFEST_VERSION = 1
 KINDS: tuple[str, ...] = ("identification", "validation", "closed-loop")
-ORIENTATIONS: tuple[str, ...] = ("horizontal", "vertical")
 SOURCES: tuple[str, ...] = ("measured", "simulated")
-U_PWM_LIMIT = 255.0  # 8-bit PWM, both directions (appendix comparator)
-DUTY_MAX = 255.0
+
+#: Plausibility bounds of the unbounded columns: (low, high, unit, why). A cell
+#: outside them is a corrupt or mis-scaled log (e.g. 1e308), named by column
+#: and row before it can reach the identification as a numerical failure. The
+#: bounds are wide on purpose: a longer rig or a pre-trigger offset still reads.
+#: (u_pwm and the duties have exact bounds, checked as such.)
+PLAUSIBLE_RANGES: dict[str, tuple[float, float, str, str]] = {
+    "time_s": (-1e6, 1e6, "s", "about 11.6 days either side of 0"),
+    "position_mm": (-50 * STROKE_MM, 50 * STROKE_MM, "mm", f"50 times the paper's {STROKE_MM:g} mm stroke"),
+    "setpoint_mm": (-50 * STROKE_MM, 50 * STROKE_MM, "mm", f"50 times the paper's {STROKE_MM:g} mm stroke"),
+    "p1_mpa": (-100.0, 100.0, "MPa", "100 times a pneumatic supply of 1 MPa"),
+}
 
 # Cell texts pandas would read as missing; we report them as NaN cells rather
 # than as non-numeric text.
@@ -457,8 +468,10 @@ def read_log(path: str | os.PathLike, *, jitter_tolerance: float = 0.05) -> RunL
     Raises
     ------
     LogFormatError
-        Missing or empty file; missing, misspelt or duplicated column;
-        non-numeric, NaN, blank or infinite cell; time not strictly increasing
+        Missing or empty file; not UTF-8 text (UTF-8 with a BOM reads; the
+        message says what came instead: UTF-16, binary, Latin-1...); missing,
+        misspelt or duplicated column; non-numeric, NaN, blank or infinite
+        cell; a value outside :data:`PLAUSIBLE_RANGES`; time not strictly increasing
         or duplicated; sampling jitter above the tolerance; ``u_pwm`` outside
         -255..255; valve duties outside 0..255; both valves open in one sample.
         The message names the file, the column and the 1-based data row.
@@ -485,10 +498,13 @@ def read_log(path: str | os.PathLike, *, jitter_tolerance: float = 0.05) -> RunL
     if not path.is_file():
         raise LogFormatError(f"{label}: not a regular file")
     entry = _entry_beside(path)
-    text = path.read_text(encoding="utf-8-sig")
+    text = _decode(label, path.read_bytes())
     if not text.strip():
         raise LogFormatError(f"{label}: empty file (0 bytes of data; expected a header and rows)")
-    header = next(csv.reader(io.StringIO(text)))
+    try:
+        header = next(csv.reader(io.StringIO(text)))
+    except csv.Error as exc:
+        raise LogFormatError(f"{label}: not a readable CSV header line: {exc}") from None
     required = entry.required_columns if entry is not None else REQUIRED_COLUMNS
     _check_columns(label, header, required)
     frame = _read_fast(label, text)
@@ -505,6 +521,7 @@ def write_log(
     *,
     manifest: str | os.PathLike | None = None,
     jitter_tolerance: float = 0.05,
+    published_by: str | None = None,
 ) -> Path:
     """Validate a log, write it atomically, and append its entry to the manifest.
 
@@ -530,6 +547,11 @@ def write_log(
         must be in the same directory as `path` (entries name bare files).
     jitter_tolerance : float, keyword-only
         As in :func:`read_log`.
+    published_by : str, keyword-only, optional
+        Record in the manifest (``"published_by"``) that its folder is the run
+        folder of this publisher, which rebuilds it whole
+        (:func:`pneusid.runstore.publish_runs` sets it). An existing manifest
+        keeps the mark it has.
 
     Returns
     -------
@@ -610,12 +632,12 @@ def write_log(
         **{c: v for c, v in checked.items() if frame[c].dtype.kind not in "iu"}
     )
 
-    with atomic_path(path, overwrite=False) as tmp:
+    with atomic_path(path, role="raw-log") as tmp:
         # float_format=None: pandas writes repr(float), the shortest string
         # that parses back to the same double -- exact round trip.
         numeric.to_csv(tmp, index=False, lineterminator="\n")
     if entry is not None:
-        _write_manifest(manifest_path, [*runs, entry])
+        _write_manifest(manifest_path, [*runs, entry], published_by=published_by)
     return path
 
 
@@ -784,14 +806,74 @@ def _entry_beside(path: Path) -> ManifestEntry | None:
     return None
 
 
-def _write_manifest(path: Path, entries: list[ManifestEntry]) -> None:
-    doc = {
-        "format": MANIFEST_FORMAT,
-        "version": MANIFEST_VERSION,
-        "runs": [entry_to_dict(e) for e in entries],
-    }
+def _write_manifest(path: Path, entries: list[ManifestEntry], *, published_by: str | None = None) -> None:
+    doc: dict[str, Any] = {"format": MANIFEST_FORMAT, "version": MANIFEST_VERSION}
+    if published_by is None and path.is_file():
+        published_by = read_json_document(path, format=MANIFEST_FORMAT, version=MANIFEST_VERSION,
+                                          error=ManifestError, what="manifest format").get("published_by")
+    if published_by is not None:
+        doc["published_by"] = published_by
+    doc["runs"] = [entry_to_dict(e) for e in entries]
     _manifest_validator().validate(doc)  # our own output must pass our schema
-    atomic_write_text(path, json.dumps(doc, indent=2) + "\n")
+    atomic_write_text(path, json.dumps(doc, indent=2) + "\n", role="manifest")
+
+
+def _decode(label: str, raw: bytes) -> str:
+    """The bytes of a log as text: UTF-8 (a BOM allowed), else a message naming what came."""
+    for bom, name in ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"),
+                      (codecs.BOM_UTF16_LE, "UTF-16"), (codecs.BOM_UTF16_BE, "UTF-16")):
+        if raw.startswith(bom):
+            raise LogFormatError(
+                f"{label}: {name} text (byte-order mark {raw[:len(bom)].hex(' ')}); expected UTF-8 "
+                "-- save the log again as UTF-8"
+            )
+    nul = raw.find(b"\x00")
+    if nul >= 0:
+        line = raw.count(b"\n", 0, nul) + 1
+        raise LogFormatError(
+            f"{label}: NUL byte at offset {nul} (line {line}): binary data or "
+            "UTF-16/32 text; expected a UTF-8 CSV text file"
+        )
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise LogFormatError(
+            f"{label}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}, line {line}); "
+            "expected a UTF-8 CSV -- if it was saved as Latin-1 or Windows-1252, save it again as UTF-8"
+        ) from None
+
+
+def check_run_id(run_id: Any, name: str = "run_id") -> str:
+    """A run id the manifest schema accepts (letters, digits, ``._-``), returned unchanged.
+
+    Parameters
+    ----------
+    run_id : str
+    name : str
+        The argument or option in the message (e.g. ``"--run-id"``).
+
+    Raises
+    ------
+    ParameterError
+        Not a string matching the schema's id pattern.
+
+    Examples
+    --------
+    >>> check_run_id("sim-1")
+    'sim-1'
+    >>> check_run_id("../x", "--run-id")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: --run-id must be a run id of letters, digits and ._- starting with a letter or digit; got '../x'
+    """
+    pattern = _schema()["$defs"]["run"]["properties"]["id"]["pattern"]
+    if not isinstance(run_id, str) or re.fullmatch(pattern, run_id) is None:
+        raise ParameterError(
+            f"{name} must be a run id of letters, digits and ._- starting with a letter or digit; "
+            f"got {run_id!r}"
+        )
+    return run_id
 
 
 def _check_tolerance(tol: Any) -> float:
@@ -949,6 +1031,13 @@ def _check_values(
     label: str, frame: pd.DataFrame, entry: ManifestEntry | None, tol: float
 ) -> float:
     """Physical checks on the numeric columns; returns the sample time in s."""
+    for name, (low, high, unit, why) in PLAUSIBLE_RANGES.items():
+        if name in frame.columns:
+            values = frame[name].to_numpy(dtype=np.float64)
+            _raise_first(
+                label, name, (values < low) | (values > high),
+                f"expected {low:g}..{high:g} {unit} ({why}), found {{text!r}}", values,
+            )
     t = frame["time_s"].to_numpy(dtype=np.float64)
     if len(t) < 2:
         raise LogFormatError(
@@ -983,8 +1072,8 @@ def _check_values(
 
     u = frame["u_pwm"].to_numpy(dtype=np.float64)
     _raise_first(
-        label, "u_pwm", np.abs(u) > U_PWM_LIMIT,
-        f"expected -{U_PWM_LIMIT:g}..{U_PWM_LIMIT:g} PWM counts, found {{text!r}}", u,
+        label, "u_pwm", np.abs(u) > PWM_LIMIT,
+        f"expected -{PWM_LIMIT:g}..{PWM_LIMIT:g} PWM counts, found {{text!r}}", u,
     )
     duty_a = frame["valve_a_duty"].to_numpy(dtype=np.float64)
     duty_b = frame["valve_b_duty"].to_numpy(dtype=np.float64)

@@ -12,9 +12,11 @@ into a fresh staging folder beside it, which then replaces the old folder by
 renames. An interruption leaves the old set or the new set whole, never a mix.
 
 Only a folder that is ours is replaced: it holds nothing but its
-``manifest.json`` and the files that manifest lists, and every listed run is
-simulated. A folder with a measured run (such as the shipped
-``data/experiments``) or with any file the manifest does not list is refused.
+``manifest.json`` and the files that manifest lists, every listed run is
+simulated, and its manifest says ``"published_by": "pneusid.runstore"`` (set
+here). A folder with a measured run, with any file the manifest does not list,
+or without that mark -- such as the shipped ``data/experiments``, simulated
+though its runs are -- is refused; so is a folder inside a data folder.
 """
 
 from __future__ import annotations
@@ -25,10 +27,14 @@ import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
-from pneusid.errors import ManifestError
-from pneusid.logs import MANIFEST_NAME, RunLog, read_manifest, write_log
+from pneusid._files import data_folder_of, read_json_document
+from pneusid.errors import ManifestError, OutputPathError
+from pneusid.logs import MANIFEST_FORMAT, MANIFEST_NAME, MANIFEST_VERSION, RunLog, read_manifest, write_log
 
-__all__ = ["publish_runs"]
+__all__ = ["PUBLISHER", "publish_runs"]
+
+#: The ``published_by`` mark of the manifest of a run folder this module rebuilds.
+PUBLISHER = "pneusid.runstore"
 
 
 def publish_runs(logs: Iterable[RunLog], directory: str | os.PathLike) -> tuple[Path, ...]:
@@ -63,9 +69,10 @@ def publish_runs(logs: Iterable[RunLog], directory: str | os.PathLike) -> tuple[
     FileExistsError
         `directory` exists but is not ours to replace: it is not a folder, or
         it holds a file its manifest does not list (or has no manifest), or a
-        listed run is not simulated, or its manifest is unreadable. The
-        message names the folder and the offending file or run. Nothing is
-        changed.
+        listed run is not simulated, or its manifest is unreadable or lacks
+        the ``published_by`` mark; or (OutputPathError) `directory` lies
+        inside a data folder. The message names the folder and the offending
+        file or run. Nothing is changed.
     TypeError
         `logs` is a single RunLog rather than an iterable of them, or an item
         is not a RunLog with a manifest entry.
@@ -96,7 +103,7 @@ def publish_runs(logs: Iterable[RunLog], directory: str | os.PathLike) -> tuple[
     try:
         _chmod_like_mkdir(staging)
         for log in runs:
-            write_log(staging / log.entry.file, log.data, log.entry)
+            write_log(staging / log.entry.file, log.data, log.entry, published_by=PUBLISHER)
         _check_replaceable(target)  # again at the moment of the swap
         if target.exists():
             old = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}-old-"))
@@ -131,6 +138,12 @@ def _as_logs(logs) -> list[RunLog]:
 
 def _check_replaceable(folder: Path) -> None:
     """Refuse (FileExistsError) unless `folder` is absent or a run folder of ours."""
+    outer = data_folder_of(folder.parent)
+    if outer is not None:
+        raise OutputPathError(
+            f"{folder}: inside the data folder {outer} (it holds {MANIFEST_NAME}); pneusid writes "
+            "nothing there but new raw logs -- publish the runs outside it"
+        )
     if not folder.exists() and not folder.is_symlink():
         return
     if folder.is_symlink() or not folder.is_dir():
@@ -163,6 +176,14 @@ def _check_replaceable(folder: Path) -> None:
             )
         if path.is_symlink() or not path.is_file():
             raise FileExistsError(f"{folder}: {name!r} is not a plain file; refusing to replace the folder")
+    publisher = read_json_document(folder / MANIFEST_NAME, format=MANIFEST_FORMAT, version=MANIFEST_VERSION,
+                                   error=ManifestError, what="manifest format").get("published_by")
+    if publisher != PUBLISHER:
+        raise FileExistsError(
+            f"{folder}: its {MANIFEST_NAME} has no \"published_by\": {PUBLISHER!r}, so it is a data folder, "
+            "not a run folder pneusid.runstore rebuilds; refusing to replace it (if it is an old run folder "
+            "of this producer, remove it and run again)"
+        )
 
 
 def _chmod_like_mkdir(folder: Path) -> None:
