@@ -48,10 +48,13 @@ def test_design_json_output(model_json, capsys):
 @pytest.mark.parametrize(
     "extra, match",
     [
-        (["--lam", "1.5", "--n1", "2"], r"lam must lie in the open interval \(0, 1\)"),
-        (["--lam", "0.9", "--n1", "0"], "n1 must be >= 1"),
-        (["--lam", "0.9", "--n1", "2", "--observer-poles", "0.1", "1.1", "0.2"], "inside the unit circle"),
-        (["--lam", "0.9", "--n1", "2", "--observer-poles", "0.1", "0.2"], "poles must hold 3 values"),
+        # the message names the option as typed (issue 8), not the library's argument
+        (["--lam", "1.5", "--n1", "2"], r"--lam must be a finite number > 0 and < 1; got 1\.5"),
+        (["--lam", "0.9", "--n1", "0"], r"--n1 must be an integer >= 1 and <= 500; got 0"),
+        (["--lam", "0.9", "--n1", "2", "--observer-poles", "0.1", "1.1", "0.2"],
+         r"--observer-poles must lie strictly inside the unit circle \(\|p\| < 1\); got 1\.1"),
+        (["--lam", "0.9", "--n1", "2", "--observer-poles", "0.1", "0.2"],
+         r"--observer-poles must hold 3 poles, one per state of the model; got 2"),
     ],
 )
 def test_design_bad_parameters_exit_2(model_json, capsys, extra, match):

@@ -74,4 +74,5 @@ def test_simulate_rig_text(files, capsys):
 def test_simulate_load_on_model_is_refused(files, capsys):
     _, gains = files
     assert main(["simulate", "--gains", str(gains), "--load-kg", "5"]) == 2
-    assert "load_kg must be 0 for the linear model" in capsys.readouterr().err
+    # named by the option typed (issue 8)
+    assert "--load-kg must be 0 with --plant model (the linear model carries no load)" in capsys.readouterr().err

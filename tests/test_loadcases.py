@@ -88,7 +88,7 @@ def test_indices_recomputed_from_the_log(result):
     assert log.is_simulated and log.entry.load_kg == 5.0 and log.entry.orientation == "vertical"
     row = result.table.set_index(["load_kg", "orientation"]).loc[(5.0, "vertical")]
     y, t = log.position_mm, log.time_s
-    m = step_metrics(t, y, r_final=100.0, y_initial=y[0], u=log.u_pwm, **METRIC_OPTIONS)
+    m = step_metrics(t, y, r_final=100.0, y_initial=y[0], u=log.u_pwm, options=METRIC_OPTIONS)
     for c in (*PAPER_INDICES, "overshoot_percent", "peak_abs_u"):
         assert row[c] == pytest.approx(getattr(m, c), rel=1e-12, nan_ok=True)
 
@@ -128,7 +128,7 @@ def test_multistep_table_per_step_of_each_run(result):
     ms = result.multistep
     log = result.runs[(0.0, "horizontal", "multi-step")]
     expected = multistep_metrics(log.time_s, log.position_mm, log.setpoint_mm, u=log.u_pwm,
-                                 **METRIC_OPTIONS)
+                                 options=METRIC_OPTIONS)
     got = ms[(ms["load_kg"] == 0.0) & (ms["orientation"] == "horizontal")].reset_index(drop=True)
     pd.testing.assert_frame_equal(got[expected.columns], expected)
     assert set(ms["provenance"]) == {"simulated"}
@@ -197,12 +197,14 @@ def test_write_runs_refuses_measured_or_unlisted(result, tmp_path):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"orientations": ["sideways"]}, "orientations must be 'horizontal' or 'vertical'; got 'sideways'"),
-        ({"loads_kg": [1.0, -5.0]}, r"loads_kg must be finite and >= 0 kg; got -5.0"),
+        ({"orientations": ["sideways"]}, "orientations must be one of 'horizontal', 'vertical'; got 'sideways'"),
+        ({"loads_kg": [1.0, -5.0]}, r"loads_kg must be a finite number >= 0; got -5.0"),
+        ({"loads_kg": [1.0, float("nan")]}, r"loads_kg must be finite; entry 1 is nan"),
         ({"loads_kg": []}, "at least one load"),
         ({"loads_kg": [1.0, 1.0]}, "must not repeat"),
-        ({"single_duration_s": 0.0}, "single_duration_s must be a positive"),
-        ({"step_mm": -1.0}, "step_mm must be a positive"),
+        ({"single_duration_s": 0.0}, "single_duration_s must be a finite number > 0; got 0.0"),
+        ({"step_mm": -1.0}, r"step_mm must be a finite number > 0 and <= 200; got -1.0"),
+        ({"step_mm": 250.0}, r"step_mm must be a finite number > 0 and <= 200; got 250.0"),
     ],
 )
 def test_bad_inputs(gains, kwargs, match):
@@ -217,5 +219,7 @@ def test_bad_types(gains):
         run_load_cases(gains, loads_kg=[0.0], progress="yes")
     with pytest.raises(TypeError, match="unexpected keyword"):
         run_load_cases(gains, load_kg=[0.0])
+    with pytest.raises(TypeError, match=r"single_duration_s must be a real number; got '5' \(str\)"):
+        run_load_cases(gains, single_duration_s="5")
     with pytest.raises(TypeError, match="result must be a LoadCaseResult"):
         write_runs({}, "unused")

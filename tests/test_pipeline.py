@@ -3,7 +3,8 @@
 import nbformat
 import pytest
 
-from pneusid.pipeline import ENV_REPORT_DIR, PipelineError, find_notebooks, run_pipeline
+from pneusid.errors import PipelineError
+from pneusid.pipeline import ENV_REPORT_DIR, find_notebooks, run_pipeline
 
 
 def _notebook(path, *sources):

@@ -82,6 +82,8 @@ def test_index_links_every_file_and_they_resolve(tmp_path):
     text = index.read_text()
     assert "87.2 %" in text or "87.3 %" in text
     assert re.search(r"λ = 0\.90 and coincidence point n1 = 3", text)
+    # the IAE is printed rounded to 0.1 mm·s with the definition it was computed by
+    assert "The worst load case is 10 kg vertical: IAE 90.5 mm·s (Ts·Σ|e|, rectangle rule)." in text
     assert "[simulated]" in text
 
 

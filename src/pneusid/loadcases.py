@@ -12,7 +12,10 @@ never used in a computation.
 Conditions: each case runs a fresh controller (``gains.controller()``)
 against a fresh rig, seeded, through :func:`pneusid.simulate.closed_loop`,
 starting at rest with the rod at 0 mm (chamber 1 empty, as in the paper's
-experiments). Metrics follow :mod:`pneusid.reproduction` (Table 1), so the
+experiments). Every index is measured by
+:func:`pneusid.metrics.run_step_metrics` with :data:`METRIC_OPTIONS` -- the
+project's one set of definitions, :data:`pneusid.metrics.DEFAULT_METRIC_OPTIONS`,
+which ``pneusid simulate``, the tuning grid and the report use too -- so the
 no-load row compares like for like with Table 2: rise time 10–90 % and
 settling time 2 % band (``control.step_info`` definitions, at the samples),
 steady-state error over the final 0.1 s, IAE = ∫|r − y| dt in mm·s by the
@@ -21,7 +24,6 @@ rectangle rule ``Ts·Σ|e_k|``.
 
 from __future__ import annotations
 
-import numbers
 import os
 import time
 from dataclasses import dataclass
@@ -31,15 +33,16 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-from pneusid.errors import PneusidError
-from pneusid.metrics import multistep_metrics, step_metrics
+from pneusid import _validate as v
+from pneusid.constants import ORIENTATIONS, STROKE_MM
+from pneusid.errors import ParameterError, ParameterTypeError
+from pneusid.metrics import DEFAULT_METRIC_OPTIONS, multistep_metrics, run_step_metrics
 
 __all__ = [
     "PAPER_TABLE2",
     "PAPER_TABLE3_HORIZONTAL",
     "PAPER_TABLE4_VERTICAL",
     "PAPER_INDICES",
-    "ORIENTATIONS",
     "PROFILES",
     "LOAD_CASES",
     "METRIC_OPTIONS",
@@ -80,15 +83,14 @@ PAPER_TABLE4_VERTICAL = {
            "iae_mm_s": 166.75},
 }
 
-ORIENTATIONS = ("horizontal", "vertical")
 #: The two runs of every case: a single step (5 s) and a multi-step run (18 s).
 PROFILES = ("single-step", "multi-step")
 _LOADS_KG = (0.0, 1.0, 5.0, 10.0)
 
-#: Keyword options of :func:`pneusid.metrics.step_metrics` used for every index
-#: here -- the same definitions as :mod:`pneusid.reproduction` uses for Table 1.
-METRIC_OPTIONS = {"rise_limits": (0.1, 0.9), "settling_threshold": 0.02,
-                  "method": "sample", "integration": "rectangle"}
+#: The metric definitions of every index here: the project's one set
+#: (:class:`pneusid.metrics.MetricOptions`), as ``pneusid simulate`` and the
+#: report print them.
+METRIC_OPTIONS = DEFAULT_METRIC_OPTIONS
 
 _METRIC_COLUMNS = (*PAPER_INDICES, "overshoot_percent", "peak_abs_u")
 
@@ -142,29 +144,23 @@ class LoadCaseResult:
 
 # --------------------------------------------------------------------------- checks
 def _as_loads(loads_kg) -> tuple[float, ...]:
-    try:
-        loads = tuple(float(v) for v in np.atleast_1d(np.asarray(loads_kg, dtype=float)))
-    except (TypeError, ValueError):
-        raise TypeError(f"loads_kg must be a sequence of numbers (kg); got {loads_kg!r}") from None
-    if not loads:
-        raise PneusidError("loads_kg must hold at least one load (kg); got none")
-    bad = [v for v in loads if not (np.isfinite(v) and v >= 0)]
-    if bad:
-        raise PneusidError(f"loads_kg must be finite and >= 0 kg; got {bad[0]!r} in {list(loads)}")
+    values = v.vector(loads_kg, "loads_kg", min_size=0)
+    if values.size == 0:
+        raise ParameterError("loads_kg must hold at least one load (kg); got none")
+    loads = tuple(v.real(x, "loads_kg", minimum=0.0) for x in values.tolist())
     if len(set(loads)) != len(loads):
-        raise PneusidError(f"loads_kg must not repeat a load; got {list(loads)}")
+        raise ParameterError(f"loads_kg must not repeat a load; got {list(loads)}")
     return loads
 
 
 def _as_orientations(orientations) -> tuple[str, ...]:
     items = (orientations,) if isinstance(orientations, str) else tuple(orientations)
     if not items:
-        raise PneusidError("orientations must hold at least one of 'horizontal', 'vertical'; got none")
+        raise ParameterError(f"orientations must hold at least one of {', '.join(ORIENTATIONS)}; got none")
     for o in items:
-        if o not in ORIENTATIONS:
-            raise PneusidError(f"orientations must be 'horizontal' or 'vertical'; got {o!r}")
+        v.choice(o, "orientations", ORIENTATIONS)
     if len(set(items)) != len(items):
-        raise PneusidError(f"orientations must not repeat; got {list(items)}")
+        raise ParameterError(f"orientations must not repeat; got {list(items)}")
     return items
 
 
@@ -174,19 +170,10 @@ def _as_gains(gains):
 
         return read_gains(gains)
     if not callable(getattr(gains, "controller", None)):
-        raise TypeError(
+        raise ParameterTypeError(
             f"gains must be a pneusid.gains.Gains (or the path of a gains JSON); got {type(gains).__name__}"
         )
     return gains
-
-
-def _as_duration(value, name) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a number of seconds; got {value!r}")
-    v = float(value)
-    if not np.isfinite(v) or v <= 0:
-        raise PneusidError(f"{name} must be a positive number of seconds; got {value!r}")
-    return v
 
 
 def _as_progress(progress) -> Callable | None:
@@ -196,7 +183,7 @@ def _as_progress(progress) -> Callable | None:
         return lambda done, total, case, seconds: print(
             f"load case {done}/{total}: {case.label()} ({seconds:.2f} s)", flush=True)
     if not callable(progress):
-        raise TypeError(f"progress must be None, True or a callable; got {progress!r}")
+        raise ParameterTypeError(f"progress must be None, True or a callable; got {v.describe(progress)}")
     return progress
 
 
@@ -273,7 +260,8 @@ def run_load_cases(
     orientations : sequence of {"horizontal", "vertical"}, keyword-only
         Mountings; default both. Cases are load-major: (0, h), (0, v), (1, h), ...
     step_mm : float, keyword-only
-        Size of the single step (mm), from rest at 0 mm.
+        Size of the single step (mm), from rest at 0 mm: within the stroke,
+        0 < step_mm <= :data:`pneusid.constants.STROKE_MM`.
     single_duration_s, multi_duration_s : float, keyword-only
         Lengths of the single-step run (5 s) and the multi-step run (18 s,
         :data:`pneusid.simulate.MULTI_STEP_LEVELS_MM`).
@@ -291,11 +279,13 @@ def run_load_cases(
 
     Raises
     ------
-    PneusidError
+    ParameterError
         A negative or non-finite load, an unknown orientation, repeated
-        cases, a non-positive duration; bad rig options (RigParameterError).
-    TypeError
+        cases, a non-positive duration, a step beyond the stroke.
+    ParameterTypeError
         `gains` without ``controller()``, non-numeric loads or durations.
+    RigParameterError
+        Bad rig options.
 
     Examples
     --------
@@ -318,11 +308,9 @@ def run_load_cases(
     g = _as_gains(gains)
     loads = _as_loads(loads_kg)
     orients = _as_orientations(orientations)
-    single_s = _as_duration(single_duration_s, "single_duration_s")
-    multi_s = _as_duration(multi_duration_s, "multi_duration_s")
-    step = float(step_mm)
-    if not np.isfinite(step) or step <= 0:
-        raise PneusidError(f"step_mm must be a positive number of mm; got {step_mm!r}")
+    single_s = v.positive(single_duration_s, "single_duration_s")
+    multi_s = v.positive(multi_duration_s, "multi_duration_s")
+    step = v.positive(step_mm, "step_mm", maximum=STROKE_MM)
     report = _as_progress(progress)
     Rig(valve_mode=valve_mode, seed=seed)  # check the rig options before the first run
 
@@ -347,7 +335,7 @@ def run_load_cases(
     conditions = {
         "step_mm": step, "single_duration_s": single_s, "multi_duration_s": multi_s,
         "ts_s": ts_s, "valve_mode": valve_mode, "seed": int(seed), "initial_position_mm": 0.0,
-        "lam": float(g.lam), "n1": int(g.n1), "metric_options": dict(METRIC_OPTIONS),
+        "lam": float(g.lam), "n1": int(g.n1), "metric_options": METRIC_OPTIONS.as_dict(),
         "gains_file": None if getattr(g, "path", None) is None else str(g.path),
         "seconds_per_case": seconds,
     }
@@ -370,9 +358,7 @@ def _provenance(log) -> str:
 
 
 def _table_row(case: LoadCase, log) -> dict:
-    y = log.position_mm
-    m = step_metrics(log.time_s, y, r_final=float(log.setpoint_mm[-1]), y_initial=y[0],
-                     u=log.u_pwm, **METRIC_OPTIONS)
+    m = run_step_metrics(log, options=METRIC_OPTIONS)
     paper, source = paper_indices(case.load_kg, case.orientation)
     row = {"load_kg": case.load_kg, "orientation": case.orientation, "provenance": _provenance(log)}
     row.update({c: getattr(m, c) for c in _METRIC_COLUMNS})
@@ -383,7 +369,7 @@ def _table_row(case: LoadCase, log) -> dict:
 
 def _multistep_rows(case: LoadCase, log) -> pd.DataFrame:
     df = multistep_metrics(log.time_s, log.position_mm, log.setpoint_mm, u=log.u_pwm,
-                           **METRIC_OPTIONS)
+                           options=METRIC_OPTIONS)
     df.insert(0, "provenance", _provenance(log))
     df.insert(0, "orientation", case.orientation)
     df.insert(0, "load_kg", case.load_kg)

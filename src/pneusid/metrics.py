@@ -1,7 +1,12 @@
 """Step-response metrics: overshoot, rise and settling time, ess, IAE, ISE, effort.
 
-Definitions (the defaults follow ``control.step_info`` of python-control 0.10.2,
-which follows MATLAB's ``stepinfo``), for a step from ``y_initial`` to
+Every function measures with one :class:`MetricOptions` object (``options=``,
+default :data:`DEFAULT_METRIC_OPTIONS`, the project's one set of definitions),
+and :func:`format_metric` prints a figure rounded to what it means with the
+definition it used, so a run shows the same figure in every place.
+
+Definitions (rise and settling follow ``control.step_info`` of python-control
+0.10.2, which follows MATLAB's ``stepinfo``), for a step from ``y_initial`` to
 ``r_final`` of size ``Δ = r_final − y_initial`` and the normalised response
 ``z = (y − y_initial) / Δ``:
 
@@ -9,24 +14,25 @@ overshoot_percent
     ``max(0, max(z) − 1) · 100`` (step_info's ``Overshoot``).
 rise_time_s
     Time from the first sample with ``z ≥ lo`` to the first sample with
-    ``z ≥ hi``, ``(lo, hi) = rise_limits`` (10–90 % by default). With
+    ``z ≥ hi``, ``(lo, hi) = options.rise_limits`` (10–90 % by default). With
     ``method="sample"`` (default) these are sample times, exactly as step_info;
     with ``method="interpolate"`` the crossing instants are linearly
     interpolated between samples.
 settling_time_s
     Time, from the step instant ``time_s[0]``, of the first sample after the
-    last sample with ``|z − 1| ≥ settling_threshold`` (step_info's
+    last sample with ``|z − 1| ≥ options.settling_threshold`` (step_info's
     ``SettlingTime`` is the same sample, as an absolute time). With
     ``method="interpolate"`` the last exit from the band is interpolated.
     NaN when the response has not settled by its last sample.
 steady_state_error_percent
     ``|r_final − mean(y over the last ss_window samples)| / |Δ| · 100``
-    (the window is 10 samples, i.e. 0.1 s at Ts = 0.01 s, by default).
+    (the window is 10 samples, i.e. 0.1 s at Ts = 0.01 s, by default; all
+    samples if the run is shorter).
 iae_mm_s, ise
-    ``∫|r − y| dt`` (mm·s) and ``∫(r − y)² dt`` (mm²·s), by the trapezoid rule
-    over the samples (default) or the left rectangle rule
-    (``integration="rectangle"``, i.e. ``Ts·Σ|e_k|`` as a discrete-time
-    accumulator such as Simulink's forward-Euler integrator computes it).
+    ``∫|r − y| dt`` (mm·s) and ``∫(r − y)² dt`` (mm²·s), by the left rectangle
+    rule (default, ``integration="rectangle"``: ``Ts·Σ|e_k|``, the
+    discrete-time accumulator the paper's Simulink model computes) or the
+    trapezoid rule over the samples (``integration="trapezoid"``).
 control_effort
     ``Σ|u_k|·Ts`` (PWM counts · s): the input is held between samples
     (zero-order hold), so the rectangle rule is exact for it.
@@ -50,11 +56,17 @@ from pneusid.errors import PneusidError
 __all__ = [
     "MetricOptions",
     "DEFAULT_METRIC_OPTIONS",
+    "METRIC_UNITS",
+    "METRIC_DECIMALS",
     "StepMetrics",
+    "as_metric_options",
     "step_metrics",
     "batch_step_metrics",
+    "run_step_metrics",
     "multistep_metrics",
     "find_steps",
+    "round_metric",
+    "format_metric",
 ]
 
 _METHODS = ("sample", "interpolate")
@@ -130,9 +142,142 @@ class MetricOptions:
         d["rise_limits"] = list(self.rise_limits)
         return d
 
+    def definition(self, metric: str) -> str:
+        """The short definition of one :class:`StepMetrics` field, for beside its figure.
+
+        Examples
+        --------
+        >>> DEFAULT_METRIC_OPTIONS.definition("iae_mm_s")
+        'Ts·Σ|e|, rectangle rule'
+        >>> MetricOptions(rise_limits=(0.05, 0.95)).definition("rise_time_s")
+        '5-95 % of the step, at samples'
+        """
+        at = "at samples" if self.method == "sample" else "interpolated"
+        rect = self.integration == "rectangle"
+        lo, hi = (f"{100 * x:g}" for x in self.rise_limits)
+        texts = {
+            "overshoot_percent": "peak beyond the setpoint, % of the step",
+            "rise_time_s": f"{lo}-{hi} % of the step, {at}",
+            "settling_time_s": f"±{100 * self.settling_threshold:g} % band, {at}",
+            "steady_state_error_percent": f"mean of the last {self.ss_window} samples, % of the step",
+            "iae_mm_s": "Ts·Σ|e|, rectangle rule" if rect else "∫|e|dt, trapezoid rule",
+            "ise": "Ts·Σe², rectangle rule" if rect else "∫e²dt, trapezoid rule",
+            "control_effort": "Ts·Σ|u|",
+            "peak_abs_u": "max |u|",
+        }
+        if metric not in texts:
+            from pneusid.errors import ParameterError
+
+            raise ParameterError(f"metric must be one of {', '.join(texts)}; got {metric!r}")
+        return texts[metric]
+
 
 #: The project's one set of metric definitions (see :class:`MetricOptions`).
 DEFAULT_METRIC_OPTIONS = MetricOptions()
+
+#: Unit of each :class:`StepMetrics` field.
+METRIC_UNITS = {
+    "overshoot_percent": "%", "rise_time_s": "s", "settling_time_s": "s",
+    "steady_state_error_percent": "%", "iae_mm_s": "mm·s", "ise": "mm²·s",
+    "control_effort": "PWM·s", "peak_abs_u": "PWM counts",
+}
+
+#: Decimals each figure is printed with: what the number means, not what the
+#: float holds (percentages to 0.01 %, times to 0.01 s -- one sample at the
+#: paper's Ts --, IAE to 0.1 mm·s), so no ``5.31e-12 %`` overshoot is printed.
+METRIC_DECIMALS = {
+    "overshoot_percent": 2, "rise_time_s": 2, "settling_time_s": 2,
+    "steady_state_error_percent": 2, "iae_mm_s": 1, "ise": 0,
+    "control_effort": 1, "peak_abs_u": 1,
+}
+
+# What a NaN figure means, in words.
+_NAN_TEXT = {"rise_time_s": "not reached", "settling_time_s": "not settled",
+             "control_effort": "no input", "peak_abs_u": "no input"}
+
+_LEGACY = ("rise_limits", "settling_threshold", "method", "integration", "ss_window")
+
+
+def as_metric_options(value=None, name: str = "options") -> MetricOptions:
+    """`value` as a :class:`MetricOptions`: None gives the defaults; a mapping
+    overrides fields of the defaults (the keyword form of earlier versions).
+
+    Raises
+    ------
+    ParameterError
+        A mapping with an unknown key or a bad value.
+    ParameterTypeError
+        Anything else.
+
+    Examples
+    --------
+    >>> as_metric_options() is DEFAULT_METRIC_OPTIONS
+    True
+    >>> as_metric_options({"integration": "trapezoid"}).integration
+    'trapezoid'
+    """
+    from collections.abc import Mapping
+
+    from pneusid.errors import ParameterError, ParameterTypeError
+
+    if value is None:
+        return DEFAULT_METRIC_OPTIONS
+    if isinstance(value, MetricOptions):
+        return value
+    if isinstance(value, Mapping):
+        unknown = sorted(set(value) - set(_LEGACY))
+        if unknown:
+            raise ParameterError(f"{name} has unknown metric options {unknown}; known: {', '.join(_LEGACY)}")
+        fields = {k: v for k, v in value.items() if v is not None}
+        return dataclasses.replace(DEFAULT_METRIC_OPTIONS, **fields) if fields else DEFAULT_METRIC_OPTIONS
+    raise ParameterTypeError(f"{name} must be a MetricOptions (or None); got {type(value).__name__}")
+
+
+def _options(options, **legacy) -> MetricOptions:
+    # Deprecated keywords (rise_limits=..., integration=...) override fields of `options`.
+    opts = as_metric_options(options)
+    given = {k: v for k, v in legacy.items() if v is not None}
+    return dataclasses.replace(opts, **given) if given else opts
+
+
+def round_metric(metric: str, value: float) -> float:
+    """`value` rounded to :data:`METRIC_DECIMALS` of `metric` (never ``-0.0``); NaN stays NaN.
+
+    >>> round_metric("overshoot_percent", 5.31e-12), round_metric("iae_mm_s", 153.96)
+    (0.0, 154.0)
+    """
+    return round(float(value), METRIC_DECIMALS[metric]) + 0.0
+
+
+def format_metric(metric: str, value: float, *, options: MetricOptions = DEFAULT_METRIC_OPTIONS,
+                  definition: bool = True) -> str:
+    """One figure as printed everywhere: rounded, with its unit and (by default) its definition.
+
+    Parameters
+    ----------
+    metric : str
+        A :class:`StepMetrics` field.
+    value : float
+    options : MetricOptions, keyword-only
+        The definitions the figure was computed with.
+    definition : bool, keyword-only
+        Append ``(definition)``.
+
+    Examples
+    --------
+    >>> format_metric("iae_mm_s", 153.96)
+    '154.0 mm·s (Ts·Σ|e|, rectangle rule)'
+    >>> format_metric("settling_time_s", float("nan"), definition=False)
+    'not settled'
+    """
+    if metric not in METRIC_DECIMALS:
+        from pneusid.errors import ParameterError
+
+        raise ParameterError(f"metric must be one of {', '.join(METRIC_DECIMALS)}; got {metric!r}")
+    v = float(value)
+    text = (_NAN_TEXT.get(metric, "n/a") if v != v
+            else f"{round_metric(metric, v):.{METRIC_DECIMALS[metric]}f} {METRIC_UNITS[metric]}")
+    return f"{text} ({options.definition(metric)})" if definition else text
 
 
 @dataclass(frozen=True)
@@ -211,23 +356,6 @@ def _as_per_response(name: str, value, n_responses: int) -> np.ndarray:
     return arr
 
 
-def _check_options(rise_limits, settling_threshold, method, integration, ss_window, n_samples):
-    lo, hi = (float(v) for v in rise_limits)
-    if not 0.0 <= lo < hi <= 1.0:
-        raise PneusidError(f"rise_limits must satisfy 0 <= lo < hi <= 1; got {rise_limits!r}")
-    if not 0.0 < float(settling_threshold) < 1.0:
-        raise PneusidError(f"settling_threshold must be in (0, 1); got {settling_threshold!r}")
-    if method not in _METHODS:
-        raise PneusidError(f"method must be one of {_METHODS}; got {method!r}")
-    if integration not in _INTEGRATIONS:
-        raise PneusidError(f"integration must be one of {_INTEGRATIONS}; got {integration!r}")
-    if ss_window is None:
-        ss_window = min(_SS_WINDOW, n_samples)
-    if int(ss_window) != ss_window or not 1 <= ss_window <= n_samples:
-        raise PneusidError(f"ss_window must be an integer in [1, {n_samples}]; got {ss_window!r}")
-    return lo, hi, float(settling_threshold), int(ss_window)
-
-
 # --------------------------------------------------------------------------- helpers
 def _first_at_or_above(z: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
     """Index of the first sample with z >= level per row, and whether there is one."""
@@ -259,12 +387,13 @@ def batch_step_metrics(
     *,
     r_final,
     y_initial=0.0,
-    rise_limits=(0.1, 0.9),
-    settling_threshold=0.02,
     u=None,
     r=None,
-    method="sample",
-    integration="trapezoid",
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
+    rise_limits=None,
+    settling_threshold=None,
+    method=None,
+    integration=None,
     ss_window=None,
 ) -> StepMetrics:
     """Step metrics of many responses at once (one per row).
@@ -279,21 +408,18 @@ def batch_step_metrics(
         Setpoint after the step (mm).
     y_initial : float or array_like, shape (n_responses,), keyword-only
         Output before the step (mm); the step size is ``r_final − y_initial``.
-    rise_limits : (float, float), keyword-only
-        Fractions of the step between which the rise time is measured.
-    settling_threshold : float, keyword-only
-        Half-width of the settling band, as a fraction of the step size.
     u : array_like, shape (n_responses, n_samples), optional
         Control input (PWM counts) for `control_effort` and `peak_abs_u`.
     r : array_like, shape (n_samples,) or (n_responses, n_samples), optional
         Setpoint signal for the error integrals; default the constant `r_final`.
-    method : {"sample", "interpolate"}, keyword-only
-        Crossing times at samples (as ``control.step_info``) or interpolated.
-    integration : {"trapezoid", "rectangle"}, keyword-only
-        Quadrature for IAE and ISE (see the module docstring).
-    ss_window : int or None, keyword-only
-        Number of final samples averaged for the steady-state error; None
-        means 10 (0.1 s at Ts = 0.01 s), or all samples if fewer.
+    options : MetricOptions, keyword-only
+        The definitions (rise band, settling band, crossing method, IAE rule,
+        steady-state window); default :data:`DEFAULT_METRIC_OPTIONS`. The
+        steady-state window shrinks to the run when the run is shorter.
+    rise_limits, settling_threshold, method, integration, ss_window : keyword-only
+        Deprecated: the separate options of earlier versions; each one given
+        overrides that field of `options`. Pass ``options=MetricOptions(...)``
+        instead; they will be removed.
 
     Returns
     -------
@@ -315,19 +441,20 @@ def batch_step_metrics(
     >>> np.round(m.rise_time_s, 2)
     array([0.44, 1.1 ])
     """
+    opts = _options(options, rise_limits=rise_limits, settling_threshold=settling_threshold,
+                    method=method, integration=integration, ss_window=ss_window)
     t = _as_time(time_s)
     n = t.size
     Y = _as_responses("y", y, n)
     m = Y.shape[0]
-    lo, hi, thr, ss_window = _check_options(
-        rise_limits, settling_threshold, method, integration, ss_window, n
-    )
+    (lo, hi), thr = opts.rise_limits, opts.settling_threshold
+    ss_window = min(opts.ss_window, n)
     rf = _as_per_response("r_final", r_final, m)
     y0 = _as_per_response("y_initial", y_initial, m)
     step = rf - y0
     if np.any(step == 0):
         raise PneusidError("r_final equals y_initial: a step of size 0 has no step metrics")
-    interpolate = method == "interpolate"
+    interpolate = opts.method == "interpolate"
     z = (Y - y0[:, None]) / step[:, None]
 
     overshoot = np.maximum(z.max(axis=1) - 1.0, 0.0) * 100.0
@@ -367,8 +494,8 @@ def batch_step_metrics(
         if R.shape[-1] != n or R.shape[0] not in (1, m) or not np.all(np.isfinite(R)):
             raise PneusidError(f"r must be finite with shape ({n},) or ({m}, {n}); got {np.shape(r)}")
     e = R - Y
-    iae = _integrate(t, np.abs(e), integration)
-    ise = _integrate(t, e * e, integration)
+    iae = _integrate(t, np.abs(e), opts.integration)
+    ise = _integrate(t, e * e, opts.integration)
 
     if u is None:
         effort = np.full(m, np.nan)
@@ -399,12 +526,13 @@ def step_metrics(
     *,
     r_final,
     y_initial=0.0,
-    rise_limits=(0.1, 0.9),
-    settling_threshold=0.02,
     u=None,
     r=None,
-    method="sample",
-    integration="trapezoid",
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
+    rise_limits=None,
+    settling_threshold=None,
+    method=None,
+    integration=None,
     ss_window=None,
 ) -> StepMetrics:
     """Step metrics of one response (definitions in the module docstring).
@@ -417,8 +545,10 @@ def step_metrics(
         Response (mm).
     r_final : float
         Setpoint after the step (mm).
-    y_initial, rise_limits, settling_threshold, method, integration, ss_window
+    y_initial, options : keyword-only
         As in :func:`batch_step_metrics`.
+    rise_limits, settling_threshold, method, integration, ss_window : keyword-only
+        Deprecated, as in :func:`batch_step_metrics`.
     u : array_like, shape (n_samples,), optional
         Control input (PWM counts).
     r : array_like, shape (n_samples,), optional
@@ -447,11 +577,43 @@ def step_metrics(
     if u is not None and np.ndim(u) != 1:
         raise PneusidError(f"u must be 1-D like y; got shape {np.shape(u)}")
     batch = batch_step_metrics(
-        time_s, y, r_final=r_final, y_initial=y_initial, rise_limits=rise_limits,
-        settling_threshold=settling_threshold, u=u, r=r, method=method,
+        time_s, y, r_final=r_final, y_initial=y_initial, u=u, r=r, options=options,
+        rise_limits=rise_limits, settling_threshold=settling_threshold, method=method,
         integration=integration, ss_window=ss_window,
     )
     return StepMetrics(**{k: float(v[0]) for k, v in batch.as_dict().items()})
+
+
+def run_step_metrics(log, *, options: MetricOptions = DEFAULT_METRIC_OPTIONS) -> StepMetrics:
+    """Step metrics of a single-step closed-loop run, as every pneusid figure of one is measured.
+
+    The step goes from the first measured position ``position_mm[0]`` to the
+    final setpoint ``setpoint_mm[-1]``, with time from the first sample; the
+    input is ``u_pwm``. ``pneusid simulate``, the load cases and the report all
+    measure a run through this function, so one run shows one figure.
+
+    Parameters
+    ----------
+    log : pneusid.logs.RunLog
+        A run with a ``setpoint_mm`` column (e.g. from
+        :func:`pneusid.simulate.closed_loop`).
+    options : MetricOptions, keyword-only
+
+    Returns
+    -------
+    StepMetrics
+
+    Raises
+    ------
+    PneusidError
+        The log has no setpoint column, or the metrics refuse the data.
+    """
+    r = log.setpoint_mm
+    if r is None:
+        raise PneusidError(f"{getattr(log, 'path', 'the run')}: no setpoint_mm column; a closed-loop run needs one")
+    y = log.position_mm
+    return step_metrics(log.time_s, y, r_final=float(r[-1]), y_initial=float(y[0]), u=log.u_pwm,
+                        options=options)
 
 
 def find_steps(r) -> np.ndarray:
@@ -478,7 +640,7 @@ def find_steps(r) -> np.ndarray:
     return np.concatenate([[0], np.flatnonzero(np.diff(r) != 0) + 1])
 
 
-def multistep_metrics(time_s, y, r, *, u=None, **options) -> pd.DataFrame:
+def multistep_metrics(time_s, y, r, *, u=None, options: MetricOptions = DEFAULT_METRIC_OPTIONS) -> pd.DataFrame:
     """Per-step metrics of a multi-step run, one row per setpoint step.
 
     A step starts at each sample where `r` changes value (and at sample 0 when
@@ -496,9 +658,8 @@ def multistep_metrics(time_s, y, r, *, u=None, **options) -> pd.DataFrame:
         Setpoint (mm).
     u : array_like, shape (n_samples,), optional
         Control input (PWM counts).
-    **options
-        Keyword options of :func:`step_metrics` (rise_limits,
-        settling_threshold, method, integration, ss_window).
+    options : MetricOptions, keyword-only
+        The definitions; the steady-state window shrinks to a shorter step.
 
     Returns
     -------
@@ -535,9 +696,7 @@ def multistep_metrics(time_s, y, r, *, u=None, **options) -> pd.DataFrame:
         r_from = r[i0 - 1] if i0 > 0 else y[0]
         m = step_metrics(
             t[i0:i1], y[i0:i1], r_final=r[i0], y_initial=y[i0],
-            u=None if u is None else u[i0:i1], r=r[i0:i1],
-            **{key: val for key, val in options.items() if key != "ss_window"},
-            ss_window=min(options.get("ss_window") or _SS_WINDOW, i1 - i0),
+            u=None if u is None else u[i0:i1], r=r[i0:i1], options=as_metric_options(options),
         )
         rows.append({"step": k, "start_time_s": t[i0], "end_time_s": t[i1 - 1],
                      "r_from_mm": float(r_from), "r_to_mm": float(r[i0]), **m.as_dict()})

@@ -7,11 +7,15 @@ the report folder) from the environment variables :data:`ENV_DATA_DIR` and
 (defaults: the shipped logs, ``reports/``), under nbval, and here.
 
 Every file is written atomically (``pneusid._files``): an interrupted run leaves
-the previous report files whole, never a half-written one.
+the previous report files whole, never a half-written one. The report folder
+may not lie inside a data folder (:func:`pneusid._files.check_output_folder`),
+and every parameter override is checked against the notebook's parameters cell
+before the first notebook runs.
 """
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import os
 import time
@@ -19,31 +23,25 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Mapping
 
-from pneusid._files import atomic_write_text
-from pneusid.errors import PneusidError
+from pneusid import _validate as v
+from pneusid._files import atomic_write_text, check_output_folder
+from pneusid.errors import PipelineError
 
 __all__ = [
     "ENV_DATA_DIR",
     "ENV_REPORT_DIR",
-    "ENV_SHORT",
     "NOTEBOOK_GLOB",
-    "PipelineError",
     "NotebookRun",
     "PipelineResult",
     "find_notebooks",
+    "notebook_parameters",
     "run_notebook",
     "run_pipeline",
 ]
 
 ENV_DATA_DIR = "PNEUSID_DATA_DIR"
 ENV_REPORT_DIR = "PNEUSID_REPORT_DIR"
-#: Set to "1" to shorten simulation horizons (never to skip a stage).
-ENV_SHORT = "PNEUSID_SHORT"
 NOTEBOOK_GLOB = "[0-9][0-9]_*.ipynb"
-
-
-class PipelineError(PneusidError):
-    """A notebook of the pipeline failed; the message names notebook, cell and error."""
 
 
 @dataclass(frozen=True)
@@ -110,7 +108,6 @@ def run_notebook(
     *,
     data_dir: str | os.PathLike,
     report_dir: str | os.PathLike,
-    short: bool = False,
     timeout_s: float = 600.0,
     parameters: Mapping[str, object] | None = None,
 ):
@@ -122,25 +119,28 @@ def run_notebook(
         The ``.ipynb`` file; it runs with its own folder as working directory.
     data_dir, report_dir : path-like, keyword-only
         Passed to the notebook as :data:`ENV_DATA_DIR` / :data:`ENV_REPORT_DIR`.
-    short : bool, keyword-only
-        Passed as :data:`ENV_SHORT`; notebooks shorten horizons only.
     timeout_s : float, keyword-only
-        Per-cell time limit.
+        Per-cell time limit (s, > 0).
     parameters : mapping of str to literal, keyword-only
         Values that override the notebook's parameters cell (the first cell
         tagged ``parameters``), as papermill does: a cell of assignments is
-        inserted after it, tagged ``injected-parameters``.
+        inserted after it, tagged ``injected-parameters``. Every name must be
+        one of :func:`notebook_parameters`.
 
     Raises
     ------
     PipelineError
         Naming the notebook, the cell (index and first line) and the error;
-        or a notebook without a parameters cell when `parameters` are given.
+        or, when `parameters` are given, a notebook without a parameters cell
+        or a name it does not define (the message lists the ones it does).
+    ParameterError
+        `timeout_s` not a positive number.
     """
     import nbformat
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError, CellTimeoutError
 
+    timeout_s = v.positive(timeout_s, "timeout_s")
     path = Path(path)
     nb = nbformat.read(path, as_version=4)
     if parameters:
@@ -164,7 +164,6 @@ def run_notebook(
     env = {
         ENV_DATA_DIR: str(Path(data_dir).resolve()),
         ENV_REPORT_DIR: str(Path(report_dir).resolve()),
-        ENV_SHORT: "1" if short else "0",
     }
     with _environment(**env):
         try:
@@ -179,18 +178,82 @@ def run_notebook(
     return nb
 
 
-def _inject_parameters(nb, parameters: Mapping[str, object], path: Path) -> None:
-    import nbformat
-
+def _parameters_cell(nb, path: Path) -> int:
     where = next(
         (i for i, c in enumerate(nb.cells) if "parameters" in c.get("metadata", {}).get("tags", [])), None
     )
     if where is None:
         raise PipelineError(f"notebook {path.name} has no cell tagged 'parameters' to override")
-    lines = ["# Parameters injected by pneusid.pipeline"]
-    for name, value in parameters.items():
+    return where
+
+
+def notebook_parameters(path: str | os.PathLike) -> dict[str, bool]:
+    """The names a notebook's parameters cell assigns, and which of them may be overridden.
+
+    A parameter whose value is read from the environment (``DATA_DIR``,
+    ``REPORT_DIR``: ``os.environ.get(...)``) is set by the pipeline itself
+    (``--data``, ``--out``) and may not be overridden (False).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.ipynb`` file.
+
+    Returns
+    -------
+    dict of str to bool
+        Name -> overridable, in the order of the cell.
+
+    Raises
+    ------
+    PipelineError
+        No cell tagged ``parameters``, or one that is not valid Python.
+    """
+    import nbformat
+
+    path = Path(path)
+    nb = nbformat.read(path, as_version=4)
+    cell = nb.cells[_parameters_cell(nb, path)]
+    try:
+        tree = ast.parse(cell.source)
+    except SyntaxError as exc:
+        raise PipelineError(f"notebook {path.name}: its parameters cell is not valid Python ({exc.msg})") from None
+    names: dict[str, bool] = {}
+    for node in tree.body:
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(
+            node, ast.AnnAssign) else []
+        from_env = "environ" in ast.unparse(node.value) if getattr(node, "value", None) is not None else False
+        for target in targets:
+            for leaf in ast.walk(target):
+                if isinstance(leaf, ast.Name):
+                    names[leaf.id] = not from_env
+    return names
+
+
+def _check_overrides(path: Path, parameters: Mapping[str, object]) -> None:
+    known = notebook_parameters(path)
+    for name in parameters:
         if not str(name).isidentifier():
             raise PipelineError(f"parameter name {name!r} for notebook {path.name} is not a Python identifier")
+        if name not in known:
+            listed = ", ".join(k for k, ok in known.items() if ok)
+            raise PipelineError(
+                f"notebook {path.stem} has no parameter {name!r}; its parameters are: {listed}"
+            )
+        if not known[name]:
+            raise PipelineError(
+                f"notebook {path.stem}: {name} comes from the environment and is set by the pipeline "
+                "(pneusid run --data / --out); it cannot be overridden"
+            )
+
+
+def _inject_parameters(nb, parameters: Mapping[str, object], path: Path) -> None:
+    import nbformat
+
+    _check_overrides(path, parameters)
+    where = _parameters_cell(nb, path)
+    lines = ["# Parameters injected by pneusid.pipeline"]
+    for name, value in parameters.items():
         lines.append(f"{name} = {value!r}")
     cell = nbformat.v4.new_code_cell("\n".join(lines), metadata={"tags": ["injected-parameters"]})
     nb.cells.insert(where + 1, cell)
@@ -208,7 +271,6 @@ def run_pipeline(
     notebooks_dir: str | os.PathLike = "notebooks",
     data_dir: str | os.PathLike = "data/experiments",
     report_dir: str | os.PathLike = "reports",
-    short: bool = False,
     timeout_s: float = 600.0,
     progress: Callable[[str], None] | None = print,
     parameters: Mapping[str, Mapping[str, object]] | None = None,
@@ -219,11 +281,10 @@ def run_pipeline(
     ----------
     notebooks_dir, data_dir, report_dir : path-like, keyword-only
         Where the notebooks are, where the raw logs are (read only), and where the
-        report goes (created if needed).
-    short : bool, keyword-only
-        Shorten simulation horizons (for CI); no stage is skipped.
+        report goes (created if needed; not inside a data folder, and neither
+        folder inside the other).
     timeout_s : float, keyword-only
-        Per-cell time limit.
+        Per-cell time limit (s, > 0).
     progress : callable or None, keyword-only
         Receives one line per notebook (start and finish with timing).
     parameters : mapping, keyword-only
@@ -237,15 +298,28 @@ def run_pipeline(
     Raises
     ------
     PipelineError
-        If a notebook fails: which notebook, which cell, the error.
+        If a notebook fails: which notebook, which cell, the error; before
+        anything runs, a missing folder, the report folder inside the data
+        folder or the reverse, or an override of an unknown notebook or
+        parameter.
+    OutputPathError
+        The report folder lies inside a data folder.
     """
     from pneusid.report import write_index
 
     say = progress or (lambda line: None)
+    timeout_s = v.positive(timeout_s, "timeout_s")
     notebooks = find_notebooks(notebooks_dir)
     data = Path(data_dir)
     if not data.is_dir():
         raise PipelineError(f"data folder {data} does not exist (expected raw logs and manifest.json)")
+    check_output_folder(report_dir, name="report folder")
+    data_r, report_r = data.resolve(), Path(report_dir).resolve()
+    if data_r == report_r or data_r.is_relative_to(report_r) or report_r.is_relative_to(data_r):
+        raise PipelineError(
+            f"the report folder {report_dir} and the data folder {data} overlap; the pipeline reads the "
+            "data folder and rebuilds parts of the report folder, so keep them apart"
+        )
     overrides = dict(parameters or {})
     unknown = set(overrides) - {p.stem for p in notebooks}
     if unknown:
@@ -253,6 +327,9 @@ def run_pipeline(
             f"parameters given for unknown notebooks {sorted(unknown)}; the notebooks are "
             f"{[p.stem for p in notebooks]}"
         )
+    for path in notebooks:  # every override checked before the first notebook runs
+        if overrides.get(path.stem):
+            _check_overrides(path, overrides[path.stem])
     report = Path(report_dir)
     report.mkdir(parents=True, exist_ok=True)
     runs: list[NotebookRun] = []
@@ -260,7 +337,7 @@ def run_pipeline(
     for i, path in enumerate(notebooks, 1):
         say(f"[{i}/{len(notebooks)}] {path.name} …")
         t0 = time.perf_counter()
-        nb = run_notebook(path, data_dir=data, report_dir=report, short=short, timeout_s=timeout_s,
+        nb = run_notebook(path, data_dir=data, report_dir=report, timeout_s=timeout_s,
                           parameters=overrides.get(path.stem))
         html = _export_html(nb, report / "notebooks" / f"{path.stem}.html")
         seconds = time.perf_counter() - t0

@@ -87,9 +87,11 @@ class ReportSummary:
         if self.lam is not None:
             parts.append(f"The tuned PFC-O uses λ = {self.lam:.2f} and coincidence point n1 = {self.n1}.")
         if self.worst_case is not None:
-            parts.append(
-                f"The worst load case is {self.worst_case} (IAE {self.worst_iae_mm_s:.1f} mm·s)."
-            )
+            from pneusid.loadcases import METRIC_OPTIONS
+            from pneusid.metrics import format_metric
+
+            iae = format_metric("iae_mm_s", self.worst_iae_mm_s, options=METRIC_OPTIONS)
+            parts.append(f"The worst load case is {self.worst_case}: IAE {iae}.")
         if self.simulated:
             parts.append("All rig results in this report come from the simulated rig, not a measured one.")
         return " ".join(parts) or "No results were found in this report folder."

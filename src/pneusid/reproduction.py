@@ -205,7 +205,7 @@ def paper_reproduction(
             "rise_time_s": {"5–95 %": metrics(log, rise_limits=(0.05, 0.95)).rise_time_s,
                             "0–90 %": metrics(log, rise_limits=(0.0, 0.9)).rise_time_s},
             "settling_time_s": {"5 % band": metrics(log, settling_threshold=0.05).settling_time_s},
-            "iae_mm_s": {"trapezoid": metrics(log).iae_mm_s},
+            "iae_mm_s": {"trapezoid": metrics(log, integration="trapezoid").iae_mm_s},
             "overshoot_percent": {},
             "steady_state_error_percent": {},
         }

@@ -30,7 +30,7 @@ import pandas as pd
 import scipy.optimize
 
 from pneusid.errors import DesignError
-from pneusid.metrics import StepMetrics, batch_step_metrics
+from pneusid.metrics import StepMetrics, as_metric_options, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import prediction_matrices, realize
 from pneusid.simulate import pfco_batch
@@ -149,7 +149,7 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, metric_option
         run = pfco_batch(s.A, s.B, s.C, K[authority], beta[authority], s.Kob, r,
                          ts_s=s.ts_s, u_limit=u_limit)
         m = batch_step_metrics(run.time_s, run.position_mm, r_final=float(step_mm),
-                               u=run.u_pwm, **(metric_options or {}))
+                               u=run.u_pwm, options=as_metric_options(metric_options))
         for f, v in m.as_dict().items():
             metrics[f][authority] = v
     cols = {"lam": lam, "n1": n1}

@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["register"]
+from pneusid.cli import _common as common
+
+__all__ = ["HELP", "register"]
+
+HELP = "write the PFC-O controller of a gains JSON as a C99 header"
 
 
 def register(subparsers) -> None:
@@ -13,7 +17,7 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "codegen",
-        help="write the PFC-O controller of a gains JSON as a C99 header",
+        help=HELP,
         description=(
             "Generate a self-contained C99 header (static inline, no malloc) running the "
             "PFC-O law of a gains JSON exactly as pneusid does: u = sat(beta r - K x̂) "
@@ -21,11 +25,9 @@ def register(subparsers) -> None:
             "sensor-fault safe state, and the appendix valve comparator."
         ),
     )
-    p.add_argument("--gains", required=True, metavar="GAINS.json", help="gains JSON (pneusid design/tune)")
-    p.add_argument(
-        "-o", "--output", metavar="HEADER.h", default=None,
-        help="header to write (default: print it to standard output)",
-    )
+    common.add_gains_option(p)
+    common.add_output_option(p, metavar="HEADER.h", default=None,
+                             help="header to write (default: print it to standard output)")
     p.add_argument("--prefix", default="pfco", help="C identifier prefixing every name (default %(default)s)")
     p.add_argument(
         "--real", choices=REALS, default="double",
@@ -36,11 +38,15 @@ def register(subparsers) -> None:
 
 
 def _codegen(args: argparse.Namespace) -> int:
-    from pneusid.codegen import c_header, write_c_header
+    from pneusid._files import atomic_write_text
+    from pneusid.codegen import c_header
 
-    if args.output is None:
-        print(c_header(args.gains, prefix=args.prefix, real=args.real), end="")
+    output = common.output_path(args.output, "-o")  # refused before any work
+    gains = common.read_gains_option(args.gains)
+    text = c_header(gains, prefix=args.prefix, real=args.real)
+    if output is None:
+        print(text, end="")
         return 0
-    out = write_c_header(args.gains, args.output, prefix=args.prefix, real=args.real)
-    print(f"C header for {args.gains} written to {out} (prefix {args.prefix}, real {args.real})")
+    atomic_write_text(output, text)
+    print(f"C header for {args.gains} written to {output} (prefix {args.prefix}, real {args.real})")
     return 0

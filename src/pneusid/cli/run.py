@@ -4,23 +4,31 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["register"]
+__all__ = ["HELP", "MAX_TIMEOUT_S", "register"]
+
+HELP = "execute the ordered notebooks headless and write the report"
+
+#: Longest per-cell time limit: a day (the slowest cell takes seconds).
+MAX_TIMEOUT_S = 86_400.0
 
 
 def register(subparsers) -> None:
+    """Add the ``run`` subcommand to `subparsers` (argparse sub-parsers action)."""
     p = subparsers.add_parser(
         "run",
-        help="execute the ordered notebooks headless and write the report",
+        help=HELP,
         description="Execute notebooks/NN_*.ipynb in order on a folder of raw logs and write the report.",
     )
     p.add_argument("--data", default="data/experiments", help="folder of raw logs with manifest.json (read only)")
-    p.add_argument("--out", default="reports", help="report folder (created if needed)")
+    p.add_argument("--out", default="reports",
+                   help="report folder (created if needed; never inside a data folder)")
     p.add_argument("--notebooks", default="notebooks", help="folder of the ordered notebooks")
-    p.add_argument("--short", action="store_true", help="shorten simulation horizons (CI); no stage is skipped")
-    p.add_argument("--timeout", type=float, default=600.0, help="per-cell time limit in seconds")
+    p.add_argument("--timeout", type=float, default=600.0,
+                   help=f"per-cell time limit, s, 0 < TIMEOUT <= {MAX_TIMEOUT_S:g} (default %(default)g)")
     p.add_argument(
         "--set", action="append", default=[], metavar="NOTEBOOK.NAME=VALUE", dest="overrides",
-        help="override a notebook parameter, e.g. --set 03_pfc_o_tuning.CHOSEN_LAM=0.9 (VALUE is a Python literal)",
+        help="override a parameter of a notebook's first cell, e.g. --set 03_pfc_o_tuning.CHOSEN_LAM=0.9 "
+        "(VALUE is a Python literal; unknown notebooks and names are refused)",
     )
     p.set_defaults(func=_run)
 
@@ -28,7 +36,7 @@ def register(subparsers) -> None:
 def _overrides(items: list[str]) -> dict[str, dict[str, object]]:
     import ast
 
-    from pneusid.pipeline import PipelineError
+    from pneusid.errors import PipelineError
 
     out: dict[str, dict[str, object]] = {}
     for item in items:
@@ -38,21 +46,24 @@ def _overrides(items: list[str]) -> dict[str, dict[str, object]]:
             raise PipelineError(f"--set {item!r}: expected NOTEBOOK.NAME=VALUE, e.g. 03_pfc_o_tuning.CHOSEN_LAM=0.9")
         try:
             value = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
+        except (ValueError, SyntaxError, MemoryError, RecursionError):
             raise PipelineError(f"--set {item!r}: VALUE {text!r} is not a Python literal") from None
         out.setdefault(notebook, {})[name] = value
     return out
 
 
 def _run(args: argparse.Namespace) -> int:
+    from pneusid import _validate as v
+    from pneusid._files import check_output_folder
     from pneusid.pipeline import run_pipeline
 
+    timeout_s = v.positive(args.timeout, "--timeout", maximum=MAX_TIMEOUT_S)
+    check_output_folder(args.out, name="--out")
     run_pipeline(
         notebooks_dir=args.notebooks,
         data_dir=args.data,
         report_dir=args.out,
-        short=args.short,
-        timeout_s=args.timeout,
+        timeout_s=timeout_s,
         progress=lambda line: print(line, flush=True),
         parameters=_overrides(args.overrides),
     )

@@ -3,84 +3,109 @@
 from __future__ import annotations
 
 import argparse
-import json
+from pathlib import Path
 
-__all__ = ["register"]
+from pneusid.cli import _common as common
+from pneusid.constants import ORIENTATIONS
+
+__all__ = ["HELP", "register"]
+
+HELP = "simulate a gains file's PFC-O controller and print the step metrics"
+
+_LABELS = {
+    "overshoot_percent": "overshoot", "rise_time_s": "rise time", "settling_time_s": "settling time",
+    "steady_state_error_percent": "steady-state error", "iae_mm_s": "IAE", "ise": "ISE",
+    "control_effort": "control effort", "peak_abs_u": "peak |u|",
+}
 
 
 def register(subparsers) -> None:
     """Add the ``simulate`` subcommand to `subparsers` (argparse sub-parsers action)."""
     p = subparsers.add_parser(
         "simulate",
-        help="simulate a gains file's PFC-O controller and print the step metrics",
+        help=HELP,
         description=(
             "Run the PFC-O controller of a gains JSON in closed loop against its own linear "
-            "model or against the rig simulator (with a load case), for a single step, and "
-            "print overshoot, rise and settling time (10-90 %%, 2 %%), steady-state error, "
-            "IAE (mm·s), ISE and control effort."
+            "model or against the rig simulator (with a load case), for a single step from rest "
+            "at 0 mm, and print overshoot, rise and settling time, steady-state error, IAE (mm·s), "
+            "ISE and control effort, each with the definition it used (pneusid.metrics."
+            "DEFAULT_METRIC_OPTIONS, the same as the load cases and the report)."
         ),
     )
-    p.add_argument("--gains", required=True, metavar="GAINS.json", help="gains JSON (pneusid design)")
-    p.add_argument("--step", type=float, default=100.0, help="step size, mm (default 100)")
+    common.add_gains_option(p)
+    common.add_step_option(p)
     p.add_argument("--plant", choices=("model", "rig"), default="model", help="plant (default model)")
-    p.add_argument("--load-kg", type=float, default=0.0, help="load on the rod, kg (rig only)")
-    p.add_argument("--orientation", choices=("horizontal", "vertical"), default="horizontal")
-    p.add_argument("--duration", type=float, default=5.0, help="simulated time, s (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="rig noise seed (default 0)")
+    p.add_argument("--load-kg", type=float, default=0.0,
+                   help=f"load on the rod, kg, 0..{common.MAX_LOAD_KG:g} (rig only)")
+    p.add_argument("--orientation", choices=ORIENTATIONS, default="horizontal")
+    common.add_duration_option(p, default=5.0, max_samples=common.MAX_SIMULATE_SAMPLES)
+    p.add_argument("--seed", type=int, default=0, help="rig noise seed, an integer >= 0 (default 0)")
     p.add_argument("--log-dir", default=None, metavar="DIR",
-                   help="also write the run as a closed-loop log (+ manifest) into DIR")
+                   help="also write the run as a new closed-loop log (+ manifest entry) into DIR")
     p.add_argument("--run-id", default=None, help="run id of the written log")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    common.add_json_option(p)
     p.set_defaults(func=_simulate)
 
 
-def _simulate(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _check_load(args: argparse.Namespace) -> float:
+    from pneusid import _validate as v
+    from pneusid.errors import ParameterError
 
-    from pneusid.gains import read_gains
-    from pneusid.logs import write_log
-    from pneusid.metrics import step_metrics
+    load = v.real(args.load_kg, "--load-kg", minimum=0.0, maximum=common.MAX_LOAD_KG)
+    if args.plant == "model" and load != 0.0:
+        raise ParameterError(f"--load-kg must be 0 with --plant model (the linear model carries no load); "
+                             f"got {load:g}; use --plant rig for a load case")
+    return load
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from pneusid import _validate as v
+    from pneusid._files import check_target
+    from pneusid.logs import check_run_id, write_log
+    from pneusid.metrics import DEFAULT_METRIC_OPTIONS, format_metric, run_step_metrics
     from pneusid.modelfile import ModelFile
     from pneusid.simulate import LinearPlant, closed_loop, single_step
 
-    gains = read_gains(args.gains)
+    step = common.step_mm(args.step)
+    load = _check_load(args)
+    seed = v.seed(args.seed, "--seed")
+    run_id = check_run_id(args.run_id or (f"sim-{args.plant}-{args.orientation}-{load:g}kg-"
+                                          f"{step:g}mm").replace(".", "p"), "--run-id")
+    log_path = None
+    if args.log_dir is not None:  # refused before the run: only a new raw log may be written
+        log_path = check_target(Path(args.log_dir) / f"{run_id}.csv", role="raw-log", name="--log-dir")
+    gains = common.read_gains_option(args.gains)
+    duration = common.duration_s(args.duration, "--duration", ts_s=gains.ts_s,
+                                 max_samples=common.MAX_SIMULATE_SAMPLES)
     if args.plant == "model":
         model = ModelFile(a=gains.model_a, b=gains.model_b, ts_s=gains.model_ts_s)
         plant = LinearPlant(model, u_limit=gains.u_limit)
     else:
         from pneusid.rig import Rig
 
-        plant = Rig(seed=args.seed)
-    run_id = args.run_id or (f"sim-{args.plant}-{args.orientation}-{args.load_kg:g}kg-"
-                             f"{args.step:g}mm").replace(".", "p")
-    r = single_step(args.step, duration_s=args.duration, ts_s=plant.ts_s)
+        plant = Rig(seed=seed)
+    r = single_step(step, duration_s=duration, ts_s=plant.ts_s)
     controller = gains.controller()
-    log = closed_loop(controller, plant, r, load_kg=args.load_kg,
-                      orientation=args.orientation, run_id=run_id, seed=args.seed)
-    m = step_metrics(log.time_s, log.position_mm, r_final=args.step, u=log.u_pwm)
-    written = None
-    if args.log_dir is not None:
-        written = write_log(Path(args.log_dir) / log.entry.file, log.data, log.entry)
+    log = closed_loop(controller, plant, r, load_kg=load, orientation=args.orientation,
+                      run_id=run_id, seed=seed)
+    options = DEFAULT_METRIC_OPTIONS
+    m = run_step_metrics(log, options=options)  # as the load cases and the report measure a run
+    written = None if log_path is None else write_log(log_path, log.data, log.entry)
     if args.json:
-        print(json.dumps({
-            "gains": str(args.gains), "plant": args.plant, "step_mm": args.step,
-            "load_kg": args.load_kg, "orientation": args.orientation,
-            "duration_s": args.duration, "metrics": m.as_dict(),
+        common.print_json({
+            "gains": str(args.gains), "plant": args.plant, "step_mm": step,
+            "load_kg": load, "orientation": args.orientation,
+            "duration_s": duration, "metrics": m.as_dict(), "metric_options": options.as_dict(),
             "sensor_faults": len(controller.faults),
-            "log": None if written is None else str(written),
-        }, indent=2))
+            "log": written,
+        })
         return 0
-    print(f"PFC-O of {args.gains} on the {args.plant} ({args.orientation}, {args.load_kg:g} kg): "
-          f"{args.step:g} mm step, {args.duration:g} s")
-    print(f"  overshoot            {m.overshoot_percent:.3g} %")
-    print(f"  rise time (10-90 %)  {m.rise_time_s:.3g} s")
-    print(f"  settling time (2 %)  {m.settling_time_s:.3g} s")
-    print(f"  steady-state error   {m.steady_state_error_percent:.3g} %")
-    print(f"  IAE                  {m.iae_mm_s:.4g} mm·s")
-    print(f"  ISE                  {m.ise:.4g} mm²·s")
-    print(f"  control effort       {m.control_effort:.4g} PWM·s (peak |u| {m.peak_abs_u:.4g})")
+    print(f"PFC-O of {args.gains} on the {args.plant} ({args.orientation}, {load:g} kg): "
+          f"{step:g} mm step, {duration:g} s")
+    for metric, label in _LABELS.items():
+        print(f"  {label:<20} {format_metric(metric, getattr(m, metric), options=options)}")
     if controller.faults:
-        print(f"  sensor faults        {len(controller.faults)} (commanded 0 each time)")
+        print(f"  {'sensor faults':<20} {len(controller.faults)} (commanded 0 each time)")
     if written is not None:
         print(f"  log written to {written}")
     return 0

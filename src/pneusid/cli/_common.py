@@ -1,0 +1,310 @@
+"""What the subcommands share: their common options, the checks of option values
+(the message names the option as the user typed it: ``--step``, not
+``setpoint_mm``), reading the model and gains files they name, and JSON output.
+
+The checks here are the command line's boundary: the library checks its
+arguments again by their Python names, but a user of the command line is told
+about the option they typed, and before any work is done or any file written.
+Heavy modules (numpy, control, the library) are imported inside the functions,
+so ``pneusid --help`` stays light.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from pneusid.constants import PWM_LIMIT, STROKE_MM
+
+__all__ = [
+    "MAX_SIMULATE_SAMPLES",
+    "MAX_TUNE_SAMPLES",
+    "MAX_LOAD_KG",
+    "UNSTABLE_POLE_TOL",
+    "add_model_option",
+    "add_gains_option",
+    "add_output_option",
+    "add_json_option",
+    "add_observer_poles_option",
+    "add_step_option",
+    "add_duration_option",
+    "output_path",
+    "step_mm",
+    "duration_s",
+    "lam",
+    "coincidence_point",
+    "u_limit",
+    "observer_poles",
+    "read_model_option",
+    "read_gains_option",
+    "jsonable",
+    "print_json",
+    "poles_text",
+    "pole_pairs",
+]
+
+#: Longest ``pneusid simulate`` run, in samples: 10 min at the paper's Ts = 0.01 s
+#: (its longest run is 18 s); a few MB of log, and well under a minute on the rig.
+MAX_SIMULATE_SAMPLES = 60_000
+#: Longest ``pneusid tune`` evaluation, in samples: 60 s at Ts = 0.01 s. The grid
+#: simulates all 19 × n1_max designs at once (570 at n1_max = 30), so memory
+#: grows with designs × samples (~30 MB per signal here).
+MAX_TUNE_SAMPLES = 6_000
+#: Heaviest ``--load-kg``: ten times the paper's heaviest case (10 kg vertical is
+#: already near the 120 N cylinder's capacity, SPEC §1).
+MAX_LOAD_KG = 100.0
+#: An identified near-integrator lands a little above |p| = 1 (1.0002 is common);
+#: such a mode grows less than 7-fold over the paper's 18 s evaluation and the
+#: saturated loop holds it. A pole farther out makes the grid's saturated step
+#: responses diverge, and ``tune`` refuses the model.
+UNSTABLE_POLE_TOL = 1e-3
+
+
+# --------------------------------------------------------------------------- options
+def add_model_option(p: argparse.ArgumentParser) -> None:
+    """``--model MODEL.json`` (required)."""
+    p.add_argument("--model", required=True, metavar="MODEL.json", help="model JSON (pneusid identify)")
+
+
+def add_gains_option(p: argparse.ArgumentParser) -> None:
+    """``--gains GAINS.json`` (required)."""
+    p.add_argument("--gains", required=True, metavar="GAINS.json", help="gains JSON (pneusid design)")
+
+
+def add_output_option(p: argparse.ArgumentParser, *, metavar: str, default: str | None, help: str) -> None:
+    """``-o/--output FILE``; never a directory, a raw log, or inside a data folder."""
+    p.add_argument("-o", "--output", metavar=metavar, default=default,
+                   help=f"{help}; never a raw log or a file inside a data folder")
+
+
+def add_json_option(p: argparse.ArgumentParser) -> None:
+    """``--json``: one JSON object on standard output (NaN printed as null)."""
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+
+
+def add_observer_poles_option(p: argparse.ArgumentParser) -> None:
+    """``--observer-poles P ...`` (default the paper's 0.05, 0.04, 0.001)."""
+    from pneusid.observer import PAPER_OBSERVER_POLES  # only when this subcommand is built
+
+    p.add_argument("--observer-poles", type=float, nargs="+", default=list(PAPER_OBSERVER_POLES),
+                   metavar="P", help="observer poles, one per state, inside the unit circle "
+                   "(default: the paper's %(default)s)")
+
+
+def add_step_option(p: argparse.ArgumentParser, *, default: float = 100.0) -> None:
+    """``--step MM``: a step up from rest at 0 mm, inside the stroke."""
+    p.add_argument("--step", type=float, default=default,
+                   help=f"step from rest at 0 mm, mm: 0 < STEP <= {STROKE_MM:g} (the stroke); "
+                   "default %(default)g")
+
+
+def add_duration_option(p: argparse.ArgumentParser, *, default: float, max_samples: int) -> None:
+    """``--duration S`` up to `max_samples` samples."""
+    p.add_argument("--duration", type=float, default=default,
+                   help=f"simulated time, s (default %(default)g; at most {max_samples} samples, "
+                   f"{max_samples * 0.01:g} s at Ts = 0.01 s)")
+
+
+# --------------------------------------------------------------------------- checks
+def output_path(value: str | None, option: str = "-o") -> Path | None:
+    """The output file an option names, refused before any work if pneusid may not write it.
+
+    Raises
+    ------
+    OutputPathError
+        A directory, a raw log, a file a manifest lists, or a path inside a data
+        folder (:func:`pneusid._files.check_target`).
+    """
+    if value is None:
+        return None
+    from pneusid._files import check_target
+
+    return check_target(value, name=option)
+
+
+def step_mm(value: Any, option: str = "--step") -> float:
+    """A step from rest at 0 mm whose setpoint lies inside the stroke, 0 < step <= STROKE_MM.
+
+    >>> step_mm(1000.0)
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: --step 1000 mm leaves the stroke: a step from rest at 0 mm must end inside the cylinder's 0..200 mm (0 < --step <= 200)
+    """
+    from pneusid import _validate as v
+    from pneusid.errors import ParameterError
+
+    s = v.real(value, option)
+    if s <= 0:
+        raise ParameterError(f"{option} must be > 0 mm: a step up from rest at 0 mm, inside the 0..{STROKE_MM:g} "
+                             f"mm stroke; got {s:g}")
+    if s > STROKE_MM:
+        raise ParameterError(f"{option} {s:g} mm leaves the stroke: a step from rest at 0 mm must end inside the "
+                             f"cylinder's 0..{STROKE_MM:g} mm (0 < {option} <= {STROKE_MM:g})")
+    return s
+
+
+def duration_s(value: Any, option: str, *, ts_s: float, max_samples: int) -> float:
+    """A simulated time of at least 2 and at most `max_samples` samples of `ts_s`.
+
+    >>> duration_s(1e9, "--duration", ts_s=0.01, max_samples=60_000)
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: --duration must be a finite number > 0 and <= 600; got 1000000000.0 (the largest allowed is 600 s = 60000 samples at Ts = 0.01 s)
+    """
+    from pneusid import _validate as v
+    from pneusid.errors import ParameterError
+
+    longest = max_samples * ts_s
+    try:
+        d = v.positive(value, option, maximum=longest)
+    except ParameterError as exc:
+        if isinstance(exc, TypeError):
+            raise
+        raise ParameterError(f"{exc} (the largest allowed is {longest:g} s = {max_samples} samples at "
+                             f"Ts = {ts_s:g} s)") from None
+    if d < 2 * ts_s:
+        raise ParameterError(f"{option} must cover at least 2 samples (>= {2 * ts_s:g} s at Ts = {ts_s:g} s); "
+                             f"got {d:g}")
+    return d
+
+
+def lam(value: Any, option: str) -> float:
+    """λ of the reference trajectory (eq. 7), 0 < λ < 1."""
+    from pneusid import _validate as v
+
+    return v.real(value, option, minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
+
+
+def coincidence_point(value: Any, option: str, *, minimum: int = 1) -> int:
+    """A coincidence point (samples), minimum..MAX_HORIZON of :mod:`pneusid.pfc`."""
+    from pneusid import _validate as v
+    from pneusid.pfc import MAX_HORIZON
+
+    return v.integer(value, option, minimum=minimum, maximum=MAX_HORIZON)
+
+
+def u_limit(value: Any, option: str = "--u-limit") -> float:
+    """The saturation, 0 < u_limit <= the 8-bit PWM's 255 counts."""
+    from pneusid import _validate as v
+
+    return v.positive(value, option, maximum=PWM_LIMIT)
+
+
+def observer_poles(values: Any, n_states: int, option: str = "--observer-poles") -> list[float]:
+    """One real observer pole per state, each strictly inside the unit circle (eq. 14)."""
+    from pneusid import _validate as v
+    from pneusid.errors import ParameterError
+
+    poles = v.vector(values, option)
+    if poles.size != n_states:
+        raise ParameterError(f"{option} must hold {n_states} poles, one per state of the model; got {poles.size}")
+    outside = [p for p in poles.tolist() if abs(p) >= 1.0]
+    if outside:
+        raise ParameterError(f"{option} must lie strictly inside the unit circle (|p| < 1); got {outside[0]:g}")
+    return poles.tolist()
+
+
+def read_model_option(path: str, *, option: str = "--model", stable: bool = False):
+    """Read the model file an option names and check that it can be controlled.
+
+    Parameters
+    ----------
+    path : str
+    option : str, keyword-only
+    stable : bool, keyword-only
+        Also refuse a model with a pole beyond ``1 + UNSTABLE_POLE_TOL``
+        (``tune``: its saturated step responses only diverge).
+
+    Returns
+    -------
+    pneusid.modelfile.ModelFile
+
+    Raises
+    ------
+    ModelFormatError
+        The file is missing or fails its format (from :func:`pneusid.modelfile.read_model`).
+    DesignError
+        Its b is all zero (u does not move y), or (`stable`) it is unstable; the
+        message names the file and the pole.
+    """
+    import numpy as np
+
+    from pneusid.errors import DesignError
+    from pneusid.modelfile import read_model
+
+    model = read_model(path)
+    if not np.any(model.b):
+        raise DesignError(f"{option} {path}: the model's b is all zero, so u has no effect on y and there is "
+                          "nothing to control; identify it again from a log in which the valves move the rod")
+    if stable:
+        poles = np.roots(model.a)
+        worst = poles[np.argmax(np.abs(poles))] if poles.size else 0.0
+        if abs(worst) > 1.0 + UNSTABLE_POLE_TOL:
+            raise DesignError(
+                f"{option} {path}: the model is unstable: pole {_complex_text(worst)} lies outside the unit "
+                f"circle (|p| = {abs(worst):.4g} > 1), so the saturated (±{PWM_LIMIT:g} PWM) step responses of "
+                "the tuning grid diverge; identify a stable model (check the log and the orders)"
+            )
+    return model
+
+
+def read_gains_option(path: str, *, option: str = "--gains"):
+    """Read the gains file an option names (:func:`pneusid.gains.read_gains`)."""
+    from pneusid.gains import read_gains
+
+    if not Path(path).exists():
+        raise FileNotFoundError(f"{option} {path}: no such file")
+    return read_gains(path)
+
+
+# --------------------------------------------------------------------------- output
+def jsonable(obj: Any) -> Any:
+    """`obj` in plain JSON types: NaN and infinities become None (JSON has no NaN),
+    complex numbers ``[re, im]``, NumPy scalars and arrays Python numbers and lists.
+
+    >>> jsonable({"a": float("nan"), "p": [complex(0.5, -0.1)], "n": 3})
+    {'a': None, 'p': [[0.5, -0.1]], 'n': 3}
+    """
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): jsonable(val) for k, val in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(x) for x in obj]
+    if isinstance(obj, np.ndarray):
+        return [jsonable(x) for x in obj.tolist()]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, bool) or obj is None or isinstance(obj, (int, str)):
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, complex):
+        return [jsonable(obj.real), jsonable(obj.imag)]
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"cannot write {type(obj).__name__} as JSON")
+
+
+def print_json(obj: Any) -> None:
+    """Print `obj` as one valid JSON document (never a bare NaN)."""
+    print(json.dumps(jsonable(obj), indent=2, allow_nan=False, ensure_ascii=False))
+
+
+def _complex_text(z) -> str:
+    z = complex(z)
+    # Six significant digits: a near-integrating pole at 1.0002 must not print as "1".
+    return f"{z.real:.6g}" if abs(z.imag) < 1e-12 else f"{z.real:.6g}{z.imag:+.6g}j"
+
+
+def poles_text(poles) -> str:
+    """Poles (or zeros) as ``0.9987, 0.711+0.1j, ...``, six significant digits."""
+    return ", ".join(_complex_text(p) for p in poles)
+
+
+def pole_pairs(poles) -> list[list[float]]:
+    """Poles as ``[[re, im], ...]`` for JSON."""
+    return [[float(complex(p).real), float(complex(p).imag)] for p in poles]
