@@ -554,3 +554,71 @@ def test_module_exports_exist():
     for name in logs.__all__:
         assert hasattr(logs, name), name
     assert re.fullmatch(r"manifest\.json", MANIFEST_NAME)
+
+
+# ---------------------------------------------------------------- encodings and absurd values
+
+
+@pytest.mark.parametrize(
+    "encode, match",
+    [
+        (lambda t: t.encode("utf-16"), r"mine\.csv: UTF-16 text \(byte-order mark ff fe\); expected UTF-8"),
+        (lambda t: t.encode("utf-32"), r"mine\.csv: UTF-32 text \(byte-order mark ff fe 00 00\); expected UTF-8"),
+        (lambda t: t.encode("utf-16-be"), r"mine\.csv: NUL byte at offset 0 \(line 1\): binary data or UTF-16/32"),
+        (lambda t: t.replace("0.01,", "0.01,\xb5", 1).encode("latin-1"),
+         r"mine\.csv: not UTF-8 text \(byte 0xb5 at offset \d+, line 3\); expected a UTF-8 CSV -- if it was "
+         r"saved as Latin-1 or Windows-1252, save it again as UTF-8"),
+    ],
+)
+def test_not_utf8_says_what_was_expected(tmp_path, encode, match):
+    text = "\n".join(_csv_lines(_frame(20))) + "\n"
+    path = tmp_path / "mine.csv"
+    path.write_bytes(encode(text))
+    with pytest.raises(LogFormatError, match=match):
+        read_log(path)
+
+
+def test_utf8_with_bom_reads_like_without(tmp_path):
+    text = "\n".join(_csv_lines(_frame(20))) + "\n"
+    plain, bom = tmp_path / "plain.csv", tmp_path / "bom.csv"
+    plain.write_bytes(text.encode("utf-8"))
+    bom.write_bytes(text.encode("utf-8-sig"))
+    pd.testing.assert_frame_equal(read_log(bom).data, read_log(plain).data)
+
+
+@pytest.mark.parametrize(
+    "column, text, match",
+    [
+        ("position_mm", "1e308", r"column 'position_mm', row 7: expected -10000\.\.10000 mm \(50 times the "
+                                 r"paper's 200 mm stroke\), found 1e\+308"),
+        ("position_mm", "-10000.5", r"column 'position_mm', row 7: .*found -10000\.5"),
+        ("p1_mpa", "1e20", r"column 'p1_mpa', row 7: expected -100\.\.100 MPa \(100 times a pneumatic supply "
+                           r"of 1 MPa\), found 1e\+20"),
+        ("time_s", "1e300", r"column 'time_s', row 7: expected -1e\+06\.\.1e\+06 s .*found 1e\+300"),
+    ],
+)
+def test_implausible_values_are_named_by_column_and_row(tmp_path, column, text, match):
+    lines = _set_cell(_csv_lines(_frame(20)), 7, column, text)
+    with pytest.raises(LogFormatError, match=match):
+        read_log(_write_text(tmp_path, lines))
+
+
+def test_the_bounds_are_inclusive_and_write_log_checks_them_too(tmp_path):
+    from pneusid.logs import PLAUSIBLE_RANGES
+
+    low, high, _, _ = PLAUSIBLE_RANGES["position_mm"]
+    frame = _frame(20)
+    frame.loc[3, "position_mm"] = high  # at the bound: reads
+    lines = _csv_lines(frame)
+    assert read_log(_write_text(tmp_path, lines)).position_mm[3] == high
+    frame.loc[3, "position_mm"] = np.nextafter(high, np.inf)
+    with pytest.raises(LogFormatError, match=r"new\.csv, column 'position_mm', row 4"):
+        write_log(tmp_path / "new.csv", frame, None)
+    assert not (tmp_path / "new.csv").exists()
+
+
+def test_check_run_id_uses_the_schema_pattern():
+    assert logs.check_run_id("a.b_c-1") == "a.b_c-1"
+    for bad in ("", "-x", "a/b", "a b", 3):
+        with pytest.raises(PneusidError, match=r"--run-id must be a run id of letters, digits and \._-"):
+            logs.check_run_id(bad, "--run-id")

@@ -242,3 +242,18 @@ def test_format_metric_says_which_rule():
     assert round_metric("ise", 2174999.6) == 2175000.0
     with pytest.raises(ParameterError, match="metric must be one of overshoot_percent, .*got 'iae'"):
         format_metric("iae", 1.0)
+
+
+def test_run_step_metrics_needs_a_setpoint():
+    from types import SimpleNamespace
+
+    from pneusid.metrics import run_step_metrics
+
+    t = np.arange(200) * TS
+    y = 100 * (1 - np.exp(-t / 0.2))
+    run = SimpleNamespace(time_s=t, position_mm=y, u_pwm=np.zeros_like(t), setpoint_mm=np.full_like(t, 100.0),
+                          path="run.csv")
+    expected = step_metrics(t, y, r_final=100.0, y_initial=0.0, u=np.zeros_like(t))
+    np.testing.assert_equal(run_step_metrics(run).as_dict(), expected.as_dict())
+    with pytest.raises(PneusidError, match=r"run\.csv: no setpoint_mm column; a closed-loop run needs one"):
+        run_step_metrics(SimpleNamespace(**{**vars(run), "setpoint_mm": None}))

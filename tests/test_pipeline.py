@@ -86,3 +86,49 @@ def test_cli_set_is_parsed_and_checked(folders, capsys):
     assert main(["run", "--notebooks", str(nbs), "--data", str(data), "--out", str(out),
                  "--set", "01_plain.X=not a literal"]) == 2
     assert "is not a Python literal" in capsys.readouterr().err
+
+
+def _parametrised(path, parameters_source, *more):
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell(parameters_source, metadata={"tags": ["parameters"]}),
+                *(nbformat.v4.new_code_cell(s) for s in more)]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nbformat.write(nb, path)
+
+
+def test_notebook_parameters_lists_names_and_which_come_from_the_environment(tmp_path):
+    from pneusid.pipeline import notebook_parameters
+
+    _parametrised(tmp_path / "01_p.ipynb",
+                  "import os\nREPORT_DIR = os.environ.get('PNEUSID_REPORT_DIR', 'r')\nLAM = 0.95\n"
+                  "LO, HI = 1, 2\nN: int = 3")
+    assert notebook_parameters(tmp_path / "01_p.ipynb") == {
+        "REPORT_DIR": False, "LAM": True, "LO": True, "HI": True, "N": True}
+
+
+def test_bad_overrides_are_refused_before_any_notebook_runs(folders):
+    nbs, data, out = folders
+    marker = f"import os, pathlib\npathlib.Path(os.environ[{ENV_REPORT_DIR!r}], 'ran.txt').write_text('x')"
+    _parametrised(nbs / "01_first.ipynb", "A = 1", marker)
+    _parametrised(nbs / "02_second.ipynb", "LAM = 0.95\nSEED = 0")
+    with pytest.raises(PipelineError, match=r"notebook 02_second has no parameter 'LMA'; its parameters are: LAM, SEED$"):
+        run_pipeline(notebooks_dir=nbs, data_dir=data, report_dir=out, progress=None,
+                     parameters={"02_second": {"LMA": 0.9}})
+    assert not out.exists()  # the first notebook never ran, the report folder was not even made
+
+
+def test_report_and_data_folders_are_kept_apart(folders, tmp_path):
+    import json
+
+    from pneusid.errors import OutputPathError, ParameterError
+
+    nbs, data, out = folders
+    _notebook(nbs / "01_x.ipynb", "x = 1")
+    with pytest.raises(PipelineError, match=r"the report folder .* and the data folder .* overlap"):
+        run_pipeline(notebooks_dir=nbs, data_dir=data, report_dir=data / "rep", progress=None)
+    (data / "manifest.json").write_text(json.dumps({"format": "pneusid-manifest", "version": 1, "runs": []}))
+    with pytest.raises(OutputPathError, match=r"report folder .*rep: inside the data folder"):
+        run_pipeline(notebooks_dir=nbs, data_dir=tmp_path / "nb", report_dir=data / "rep", progress=None)
+    with pytest.raises(ParameterError, match=r"timeout_s must be a finite number > 0; got -1\.0"):
+        run_pipeline(notebooks_dir=nbs, data_dir=data, report_dir=out, progress=None, timeout_s=-1)
+    assert not (data / "rep").exists() and not out.exists()
