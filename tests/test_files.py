@@ -162,3 +162,21 @@ def test_output_folder_check(data_folder, tmp_path):
         check_output_folder(data_folder / "rep", name="--out")
     with pytest.raises(OutputPathError, match=r"run1\.csv: is a file; expected a folder"):
         check_output_folder(data_folder / "run1.csv")
+
+
+def test_nbstrip_writes_through_the_guard(data_folder):
+    # every writer goes through atomic_path: a notebook inside a data folder is not rewritten
+    import nbformat
+
+    from pneusid.errors import OutputPathError
+    from pneusid.nbstrip import strip_outputs
+
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell("1", outputs=[nbformat.v4.new_output("stream", text="1\n")],
+                                          execution_count=1)]
+    path = data_folder / "n.ipynb"
+    nbformat.write(nb, path)
+    before = path.read_bytes()
+    with pytest.raises(OutputPathError, match=r"n\.ipynb: inside the data folder"):
+        strip_outputs(path)
+    assert path.read_bytes() == before

@@ -17,7 +17,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from pneusid.constants import PWM_LIMIT, STROKE_MM
+from pneusid.constants import PWM_LIMIT, STROKE_MM, TS_S
 
 __all__ = [
     "MAX_SIMULATE_SAMPLES",
@@ -105,7 +105,7 @@ def add_duration_option(p: argparse.ArgumentParser, *, default: float, max_sampl
     """``--duration S`` up to `max_samples` samples."""
     p.add_argument("--duration", type=float, default=default,
                    help=f"simulated time, s (default %(default)g; at most {max_samples} samples, "
-                   f"{max_samples * 0.01:g} s at Ts = 0.01 s)")
+                   f"{max_samples * TS_S:g} s at Ts = {TS_S:g} s)")
 
 
 # --------------------------------------------------------------------------- checks
