@@ -218,6 +218,18 @@ def check_output_folder(path: str | os.PathLike, *, name: str | None = None) -> 
     ------
     OutputPathError
         `path` is a file, or a data folder, or lies inside one.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, json
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> check_output_folder(d / "reports", name="--out") == d / "reports"
+    True
+    >>> _ = (d / "manifest.json").write_text(json.dumps({"format": "pneusid-manifest"}))
+    >>> check_output_folder(d / "reports", name="--out")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.OutputPathError: --out ...reports: inside the data folder ... (it holds manifest.json); pneusid writes nothing there but new raw logs -- choose a folder outside it
     """
     folder = Path(path)
     label = f"{name} {folder}" if name else str(folder)

@@ -607,6 +607,21 @@ def run_step_metrics(log, *, options: MetricOptions = DEFAULT_METRIC_OPTIONS) ->
     ------
     PneusidError
         The log has no setpoint column, or the metrics refuse the data.
+
+    Examples
+    --------
+    >>> import control
+    >>> from pneusid.observer import design_observer
+    >>> from pneusid.pfc import design_pfc
+    >>> from pneusid.controllers import PFCOController
+    >>> from pneusid.simulate import LinearPlant, closed_loop, single_step
+    >>> G = control.tf([0, 0.5], [1, -0.5], 0.01)
+    >>> d = design_pfc(G, lam=0.8, n1=1)
+    >>> log = closed_loop(PFCOController(d, design_observer(d.A, d.C, [0.1])), LinearPlant(G),
+    ...                   single_step(50.0, duration_s=1.0))
+    >>> m = run_step_metrics(log)  # the step from position_mm[0] to setpoint_mm[-1]
+    >>> m.iae_mm_s == step_metrics(log.time_s, log.position_mm, r_final=50.0, u=log.u_pwm).iae_mm_s
+    True
     """
     r = log.setpoint_mm
     if r is None:

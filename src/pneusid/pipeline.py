@@ -208,6 +208,18 @@ def notebook_parameters(path: str | os.PathLike) -> dict[str, bool]:
     ------
     PipelineError
         No cell tagged ``parameters``, or one that is not valid Python.
+
+    Examples
+    --------
+    >>> import nbformat, tempfile, pathlib
+    >>> nb = nbformat.v4.new_notebook()
+    >>> nb.cells = [nbformat.v4.new_code_cell(
+    ...     "import os\\nREPORT_DIR = os.environ.get('PNEUSID_REPORT_DIR', '..')\\nLAM = 0.95",
+    ...     metadata={"tags": ["parameters"]})]
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "01_x.ipynb"
+    >>> nbformat.write(nb, path)
+    >>> notebook_parameters(path)
+    {'REPORT_DIR': False, 'LAM': True}
     """
     import nbformat
 
