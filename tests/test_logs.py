@@ -622,3 +622,9 @@ def test_check_run_id_uses_the_schema_pattern():
     for bad in ("", "-x", "a/b", "a b", 3):
         with pytest.raises(PneusidError, match=r"--run-id must be a run id of letters, digits and \._-"):
             logs.check_run_id(bad, "--run-id")
+
+
+def test_a_manifest_of_another_name_is_refused(tmp_path):
+    with pytest.raises(ManifestError, match=r"runs\.json must be named 'manifest\.json'"):
+        write_log(tmp_path / "id01.csv", _frame(20), _entry(), manifest=tmp_path / "runs.json")
+    assert list(tmp_path.iterdir()) == []

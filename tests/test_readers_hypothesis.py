@@ -10,10 +10,10 @@ example pays for imports).
 from __future__ import annotations
 
 import json
-import tempfile
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -26,7 +26,11 @@ from pneusid.pfc import design_pfc
 
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow],
                 database=None)
-_DIR = Path(tempfile.mkdtemp(prefix="pneusid-hypothesis-"))
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("hypothesis")
 
 _json = st.recursive(
     st.none() | st.booleans() | st.integers(-(10**30), 10**30)
@@ -47,9 +51,9 @@ def _reads(reader, path: Path, result_type):
 
 # --------------------------------------------------------------------------- logs
 @FAST
-@given(st.binary(max_size=600))
-def test_arbitrary_bytes_as_a_log(raw):
-    path = _DIR / "bytes.csv"
+@given(raw=st.binary(max_size=600))
+def test_arbitrary_bytes_as_a_log(folder, raw):
+    path = folder / "bytes.csv"
     path.write_bytes(raw)
     _reads(read_log, path, RunLog)
 
@@ -63,12 +67,12 @@ _cell = st.one_of(
 
 
 @FAST
-@given(st.lists(st.lists(_cell, min_size=6, max_size=7), min_size=0, max_size=8),
-       st.sampled_from([list(REQUIRED_COLUMNS), [*REQUIRED_COLUMNS, "setpoint_mm"],
-                        ["time_s", "u_pwm", "position_mm"]]))
-def test_csv_shaped_text_as_a_log(rows, header):
+@given(rows=st.lists(st.lists(_cell, min_size=6, max_size=7), min_size=0, max_size=8),
+       header=st.sampled_from([list(REQUIRED_COLUMNS), [*REQUIRED_COLUMNS, "setpoint_mm"],
+                               ["time_s", "u_pwm", "position_mm"]]))
+def test_csv_shaped_text_as_a_log(folder, rows, header):
     # closer to a log than random bytes: the right header, cells of every kind
-    path = _DIR / "rows.csv"
+    path = folder / "rows.csv"
     path.write_text(",".join(header) + "\n" + "".join(",".join(r) + "\n" for r in rows), encoding="utf-8")
     log = _reads(read_log, path, RunLog)
     if log is not None:  # a valid result is a valid log
@@ -77,8 +81,10 @@ def test_csv_shaped_text_as_a_log(rows, header):
 
 
 # --------------------------------------------------------------------------- JSON documents
-def _valid_documents() -> dict[str, dict]:
-    folder = _DIR / "valid"
+@pytest.fixture(scope="module")
+def valid(folder) -> dict[str, dict]:
+    """A model, a gains and a manifest document the readers accept."""
+    folder = folder / "valid"
     folder.mkdir(exist_ok=True)
     design = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     observer = design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
@@ -91,7 +97,6 @@ def _valid_documents() -> dict[str, dict]:
     return {"model": model, "gains": gains, "manifest": manifest}
 
 
-VALID = _valid_documents()
 READERS = {
     "model": (read_model, ModelFile),
     "gains": (read_gains, Gains),
@@ -120,43 +125,45 @@ def _replaced(doc, path, value):
     return out
 
 
-def _check(kind: str, text: str) -> None:
+def _check(folder: Path, kind: str, text: str) -> None:
     reader, result_type = READERS[kind]
-    path = _DIR / f"{kind}.json" if kind != "manifest" else _DIR / "manifest.json"
+    # documents go into their own subfolder: once a manifest is there it is a data folder
+    path = folder / "docs" / ("manifest.json" if kind == "manifest" else f"{kind}.json")
+    path.parent.mkdir(exist_ok=True)
     path.write_text(text, encoding="utf-8")
     _reads(reader, path, result_type)
 
 
 @FAST
-@given(st.sampled_from(sorted(READERS)), _json)
-def test_arbitrary_json_as_a_document(kind, doc):
-    _check(kind, json.dumps(doc))
+@given(kind=st.sampled_from(sorted(READERS)), doc=_json)
+def test_arbitrary_json_as_a_document(folder, kind, doc):
+    _check(folder, kind, json.dumps(doc))
 
 
 @FAST
-@given(st.sampled_from(sorted(READERS)), st.data())
-def test_a_valid_document_with_one_part_replaced(kind, data):
+@given(kind=st.sampled_from(sorted(READERS)), data=st.data())
+def test_a_valid_document_with_one_part_replaced(folder, valid, kind, data):
     # deep paths: every field of a real document, replaced by arbitrary JSON
-    doc = VALID[kind]
+    doc = valid[kind]
     path = data.draw(st.sampled_from(list(_paths(doc))))
     value = data.draw(_json | st.floats(min_value=-1e300, max_value=1e300) | st.sampled_from([1e999, -1e999]))
-    _check(kind, json.dumps(_replaced(doc, path, value), allow_nan=True).replace("Infinity", "1e999"))
+    _check(folder, kind, json.dumps(_replaced(doc, path, value), allow_nan=True).replace("Infinity", "1e999"))
 
 
 @settings(max_examples=40, deadline=None, database=None)
-@given(st.sampled_from(sorted(READERS)), st.binary(max_size=200))
-def test_arbitrary_bytes_as_a_document(kind, raw):
+@given(kind=st.sampled_from(sorted(READERS)), raw=st.binary(max_size=200))
+def test_arbitrary_bytes_as_a_document(folder, kind, raw):
     reader, result_type = READERS[kind]
-    path = _DIR / f"raw-{kind}.json"
+    path = folder / f"raw-{kind}.json"
     path.write_bytes(raw)
     _reads(reader, path, result_type)
 
 
-def test_the_valid_documents_read():
+def test_the_valid_documents_read(folder, valid):
     # the mutations start from documents the readers accept
-    for kind, doc in VALID.items():
+    for kind, doc in valid.items():
         reader, result_type = READERS[kind]
-        path = _DIR / "ok" / ("manifest.json" if kind == "manifest" else f"{kind}.json")
+        path = folder / "ok" / ("manifest.json" if kind == "manifest" else f"{kind}.json")
         path.parent.mkdir(exist_ok=True)
         path.write_text(json.dumps(doc))
         assert isinstance(reader(path), result_type)

@@ -544,7 +544,8 @@ def write_log(
         manifest).
     manifest : path-like, keyword-only, optional
         The manifest to update; default ``manifest.json`` beside `path`. It
-        must be in the same directory as `path` (entries name bare files).
+        must be in the same directory as `path` (entries name bare files) and
+        be named ``manifest.json`` (the name :func:`read_log` looks for).
     jitter_tolerance : float, keyword-only
         As in :func:`read_log`.
     published_by : str, keyword-only, optional
@@ -606,6 +607,10 @@ def write_log(
         if manifest_path.resolve().parent != path.resolve().parent:
             raise ManifestError(
                 f"manifest {manifest_path} must be in the log's directory {path.parent}"
+            )
+        if manifest_path.name != MANIFEST_NAME:
+            raise ManifestError(
+                f"manifest {manifest_path} must be named {MANIFEST_NAME!r} (the name read_log looks for)"
             )
         if manifest_path.exists():
             runs = list(read_manifest(manifest_path, check_files=False))
