@@ -390,11 +390,6 @@ def batch_step_metrics(
     u=None,
     r=None,
     options: MetricOptions = DEFAULT_METRIC_OPTIONS,
-    rise_limits=None,
-    settling_threshold=None,
-    method=None,
-    integration=None,
-    ss_window=None,
 ) -> StepMetrics:
     """Step metrics of many responses at once (one per row).
 
@@ -416,10 +411,6 @@ def batch_step_metrics(
         The definitions (rise band, settling band, crossing method, IAE rule,
         steady-state window); default :data:`DEFAULT_METRIC_OPTIONS`. The
         steady-state window shrinks to the run when the run is shorter.
-    rise_limits, settling_threshold, method, integration, ss_window : keyword-only
-        Deprecated: the separate options of earlier versions; each one given
-        overrides that field of `options`. Pass ``options=MetricOptions(...)``
-        instead; they will be removed.
 
     Returns
     -------
@@ -441,8 +432,7 @@ def batch_step_metrics(
     >>> np.round(m.rise_time_s, 2)
     array([0.44, 1.1 ])
     """
-    opts = _options(options, rise_limits=rise_limits, settling_threshold=settling_threshold,
-                    method=method, integration=integration, ss_window=ss_window)
+    opts = as_metric_options(options)
     t = _as_time(time_s)
     n = t.size
     Y = _as_responses("y", y, n)
@@ -548,7 +538,9 @@ def step_metrics(
     y_initial, options : keyword-only
         As in :func:`batch_step_metrics`.
     rise_limits, settling_threshold, method, integration, ss_window : keyword-only
-        Deprecated, as in :func:`batch_step_metrics`.
+        Deprecated: the separate options of earlier versions, kept for callers
+        not yet moved to ``options=``; each one given overrides that field of
+        `options`. Pass ``options=MetricOptions(...)`` instead.
     u : array_like, shape (n_samples,), optional
         Control input (PWM counts).
     r : array_like, shape (n_samples,), optional
@@ -576,11 +568,9 @@ def step_metrics(
         raise PneusidError(f"y must be 1-D for step_metrics (use batch_step_metrics); got shape {np.shape(y)}")
     if u is not None and np.ndim(u) != 1:
         raise PneusidError(f"u must be 1-D like y; got shape {np.shape(u)}")
-    batch = batch_step_metrics(
-        time_s, y, r_final=r_final, y_initial=y_initial, u=u, r=r, options=options,
-        rise_limits=rise_limits, settling_threshold=settling_threshold, method=method,
-        integration=integration, ss_window=ss_window,
-    )
+    opts = _options(options, rise_limits=rise_limits, settling_threshold=settling_threshold,
+                    method=method, integration=integration, ss_window=ss_window)
+    batch = batch_step_metrics(time_s, y, r_final=r_final, y_initial=y_initial, u=u, r=r, options=opts)
     return StepMetrics(**{k: float(v[0]) for k, v in batch.as_dict().items()})
 
 
