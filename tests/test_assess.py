@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from pneusid.assess import assess, step_velocity
-from pneusid.errors import IdentificationError
+from pneusid.errors import ParameterError, ParameterTypeError
+from pneusid.model import PolynomialModel
 from pneusid.identify import arx, simulate
 from pneusid.modelfile import PAPER_EQ1
 
@@ -38,8 +39,9 @@ def test_eq1_on_its_own_noise_free_data_is_perfect():
     f = assess(PAPER_EQ1, u, y)
     assert f.fit_percent == pytest.approx(100.0)
     assert f.criteria.loss < 1e-20
-    # the (a, b) pair form gives the same
-    assert assess((PAPER_EQ1.a, PAPER_EQ1.b), u, y).fit_percent == pytest.approx(100.0)
+    # the bare PolynomialModel and its transfer function give the same
+    assert assess(PAPER_EQ1.model, u, y).fit_percent == pytest.approx(100.0)
+    assert assess(PAPER_EQ1.transfer_function(), u, y).fit_percent == pytest.approx(100.0)
 
 
 def test_step_velocity_is_the_integrated_speed():
@@ -53,13 +55,17 @@ def test_step_velocity_is_the_integrated_speed():
 
 def test_bad_input():
     u, y = _data(0)
-    with pytest.raises(IdentificationError, match="same length"):
+    with pytest.raises(ParameterError, match="same length"):
         assess(PAPER_EQ1, u, y[:-1])
-    with pytest.raises(IdentificationError, match="monic"):
-        assess(([2.0, 1.0], [0.0, 1.0]), u, y)
-    with pytest.raises(IdentificationError, match="detrend"):
+    with pytest.raises(ParameterError, match="monic"):
+        assess(PolynomialModel([2.0, 1.0], [0.0, 1.0], 0.01), u, y)
+    with pytest.raises(ParameterError, match="detrend must be one of"):
         assess(PAPER_EQ1, u, y, detrend="quadratic")
-    with pytest.raises(TypeError, match="ArxResult"):
+    with pytest.raises(ParameterTypeError, match=r"model must be a pneusid PolynomialModel.*'eq1' \(str\)"):
         assess("eq1", u, y)
-    with pytest.raises(IdentificationError, match="ts_s"):
+    with pytest.raises(ParameterTypeError, match="model must be a pneusid PolynomialModel.*tuple"):
+        assess((PAPER_EQ1.a, PAPER_EQ1.b), u, y)  # bare polynomials: no sample time, no units
+    with pytest.raises(ParameterError, match="ts_s must be a finite number > 0"):
         step_velocity(PAPER_EQ1, ts_s=0.0)
+    with pytest.raises(ParameterError, match="differs from the model's sample time 0.01 s"):
+        step_velocity(PAPER_EQ1, ts_s=0.02)

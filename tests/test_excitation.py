@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 
 from pneusid import excitation
-from pneusid.errors import ExcitationError
+from pneusid.model import PolynomialModel
+from pneusid.modelfile import PAPER_EQ1
+from pneusid.constants import DUTY_MAX
+from pneusid.errors import ExcitationError, ParameterError, ParameterTypeError
 from pneusid.excitation import (
-    PWM_MAX,
     ExcitationDesign,
     comparator,
     continuous_step,
@@ -68,8 +70,8 @@ def test_continuous_step_structure():
     {"ratio": 2.0},
     {"ratio": 0.7, "margin_mm": 50.0},
     {"max_speed_mm_s": (80.0, 300.0), "start_mm": 60.0},
-    {"model": (A_EQ1, B_EQ1)},
-    {"model": (A_EQ1, B_EQ1), "ratio": 1.6, "margin_mm": 35.0},
+    {"model": PolynomialModel(A_EQ1, B_EQ1, 0.01)},
+    {"model": PolynomialModel(A_EQ1, B_EQ1, 0.01), "ratio": 1.6, "margin_mm": 35.0},
     {"run_range": (100, 200), "hold_samples": 0},
 ])
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -163,14 +165,8 @@ def test_model_forms_agree():
     u = continuous_step(800, seed=3).u_pwm
     tf = control.tf(B_EQ1, A_EQ1, 0.01)
 
-    @dataclasses.dataclass
-    class Fake:  # what identify's ArxResult / ModelFile expose
-        a: np.ndarray
-        b: np.ndarray
-        ts_s: float
-
-    ref = predicted_position(u, model=(A_EQ1, B_EQ1))
-    assert np.array_equal(predicted_position(u, model=Fake(A_EQ1, B_EQ1, 0.01)), ref)
+    ref = predicted_position(u, model=PolynomialModel(A_EQ1, B_EQ1, 0.01))
+    assert np.array_equal(predicted_position(u, model=PAPER_EQ1), ref)  # a ModelFile
     np.testing.assert_allclose(predicted_position(u, model=tf), ref, rtol=1e-12, atol=1e-12)
     # against python-control's own simulation of the same transfer function
     resp = control.forced_response(tf, T=np.arange(len(u)) * 0.01, U=u)
@@ -189,32 +185,40 @@ def test_speed_prediction_exact():
     np.testing.assert_allclose(x, ref, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("kw, match", [
-    ({"margin_mm": 100.0}, r"margin_mm must be >= 0 and less than half the stroke \(100 mm\); got 100"),
-    ({"margin_mm": -1.0}, r"margin_mm .* got -1"),
-    ({"start_mm": 250.0}, r"start_mm must lie inside the stroke 0\.\.200 mm .* 20\.\.180 mm; got 250"),
-    ({"start_mm": 10.0}, r"start_mm .* got 10"),
-    ({"max_speed_mm_s": (0.0, 180.0)}, r"max_speed_mm_s\[0\] \(extension\) must be > 0; got 0"),
-    ({"max_speed_mm_s": (150.0, -1.0)}, r"max_speed_mm_s\[1\] \(retraction\) must be > 0"),
-    ({"max_speed_mm_s": 150.0}, r"max_speed_mm_s must be \(extension, retraction\)"),
-    ({"ratio": 0.0}, r"ratio must be > 0; got 0"),
-    ({"ratio": float("nan")}, r"ratio must be finite"),
-    ({"ts_s": -0.01}, r"ts_s must be > 0"),
-    ({"amplitude": 300}, r"amplitude must be at most 255"),
-    ({"stroke_mm": (200.0, 0.0)}, r"stroke_mm must have lower < upper"),
-    ({"run_range": (50, 10)}, r"run_range must have low <= high; got \(50, 10\)"),
-    ({"run_samples": np.array([10, 0])}, r"run_samples\[1\] = 0; expected >= 1"),
-    ({"run_samples": [1.5]}, r"run_samples must be a non-empty 1-D array of integers"),
-    ({"hold_samples": -2}, r"hold_samples must be >= 0; got -2"),
-    ({"first_level": 0}, r"first_level must be 1 or -1"),
-    ({"seed": 1, "rng": np.random.default_rng(1)}, r"give seed or rng, not both"),
-    ({"model": ([1.0, -1.5], [0.0, 1.0])}, r"model is unstable \(pole of modulus 1\.5"),
-    ({"model": control.tf([1.0], [1.0, 1.0])}, r"model must be discrete-time"),
-    ({"model": control.tf([1.0, 0.0, 0.0], [1.0, -0.5], 0.01)}, r"model is improper"),
-    ({"model": control.tf([1.0], [1.0, -0.5], 0.02)}, r"model sample time 0\.02 s differs from ts_s = 0\.01 s"),
+@pytest.mark.parametrize("kw, error, match", [
+    ({"margin_mm": 100.0}, ParameterError,
+     r"margin_mm must be >= 0 and less than half the stroke \(100 mm\); got 100"),
+    ({"margin_mm": -1.0}, ParameterError, r"margin_mm .* got -1"),
+    ({"start_mm": 250.0}, ParameterError,
+     r"start_mm must lie inside the stroke 0\.\.200 mm .* 20\.\.180 mm; got 250"),
+    ({"start_mm": 10.0}, ParameterError, r"start_mm .* got 10"),
+    ({"max_speed_mm_s": (0.0, 180.0)}, ParameterError,
+     r"max_speed_mm_s\[0\] \(extension\) must be a finite number > 0; got 0"),
+    ({"max_speed_mm_s": (150.0, -1.0)}, ParameterError, r"max_speed_mm_s\[1\] \(retraction\) must be"),
+    ({"max_speed_mm_s": 150.0}, ParameterError,
+     r"max_speed_mm_s \(extension, retraction\) must hold 2 entries; got 1"),
+    ({"ratio": 0.0}, ParameterError, r"ratio must be a finite number > 0; got 0"),
+    ({"ratio": float("nan")}, ParameterError, r"ratio must be a finite number"),
+    ({"ts_s": -0.01}, ParameterError, r"ts_s must be a finite number > 0"),
+    ({"amplitude": 300}, ParameterError, r"amplitude must be an integer >= 1 and <= 255; got 300"),
+    ({"stroke_mm": (200.0, 0.0)}, ParameterError, r"stroke_mm must have lower < upper"),
+    ({"run_range": (50, 10)}, ParameterError, r"run_range must have low <= high; got \(50, 10\)"),
+    ({"run_samples": np.array([10, 0])}, ParameterError, r"run_samples\[1\] must be an integer >= 1; got 0"),
+    ({"run_samples": [1.5]}, ParameterError, r"run_samples\[0\] must be an integer; got 1\.5"),
+    ({"hold_samples": -2}, ParameterError, r"hold_samples must be an integer >= 0; got -2"),
+    ({"first_level": 0}, ParameterError, r"first_level must be one of 1, -1"),
+    ({"seed": 1, "rng": np.random.default_rng(1)}, ParameterError, r"give seed or rng, not both"),
+    ({"model": PolynomialModel([1.0, -1.5], [0.0, 1.0], 0.01)}, ExcitationError,
+     r"model is unstable \(pole of modulus 1\.5"),
+    ({"model": control.tf([1.0], [1.0, 1.0])}, ParameterError, r"model must be discrete-time"),
+    ({"model": control.tf([1.0, 0.0, 0.0], [1.0, -0.5], 0.01)}, ParameterError, r"model is improper"),
+    ({"model": control.tf([1.0], [1.0, -0.5], 0.02)}, ParameterError,
+     r"model sample time 0\.02 s differs from ts_s = 0\.01 s"),
 ])
-def test_continuous_step_bad_requests(kw, match):
-    with pytest.raises(ExcitationError, match=match):
+def test_continuous_step_bad_requests(kw, error, match):
+    # argument checks raise ParameterError (pneusid._validate, the same everywhere);
+    # what no argument fixes -- an unstable model, an infeasible band -- ExcitationError
+    with pytest.raises(error, match=match):
         continuous_step(1000, **kw)
 
 
@@ -224,12 +228,17 @@ def test_continuous_step_band_too_narrow():
 
 
 def test_continuous_step_type_errors():
-    with pytest.raises(TypeError, match="n_samples must be an integer"):
-        continuous_step(10.0)
-    with pytest.raises(ExcitationError, match="n_samples must be >= 1; got 0"):
+    with pytest.raises(ParameterTypeError, match="n_samples must be an integer; got '10' \\(str\\)"):
+        continuous_step("10")
+    with pytest.raises(ParameterError, match="n_samples must be an integer; got 10.5"):
+        continuous_step(10.5)
+    assert len(continuous_step(10.0)) == 10  # an integral float is an integer, as everywhere
+    with pytest.raises(ParameterError, match="n_samples must be an integer >= 1; got 0"):
         continuous_step(0)
-    with pytest.raises(TypeError, match="model must be a control.TransferFunction"):
+    with pytest.raises(ParameterTypeError, match="model must be a pneusid PolynomialModel.*got 'eq1' \\(str\\)"):
         continuous_step(100, model="eq1")
+    with pytest.raises(ParameterTypeError, match="model must be a pneusid PolynomialModel"):
+        continuous_step(100, model=(A_EQ1, B_EQ1))  # bare polynomials carry no sample time
     with pytest.raises(TypeError, match="takes 1 positional argument but 2 were given"):
         continuous_step(100, 0.01)  # options are keyword-only
     with pytest.raises(TypeError, match="unexpected keyword argument 'speed'"):
@@ -253,12 +262,14 @@ def test_prbs_values_hold_and_balance():
 
 
 def test_prbs_bad_input():
-    with pytest.raises(ExcitationError, match="hold_samples must be >= 1; got 0"):
+    with pytest.raises(ParameterError, match="hold_samples must be an integer >= 1; got 0"):
         prbs(100, hold_samples=0)
-    with pytest.raises(ExcitationError, match="amplitude must be at most 255"):
+    with pytest.raises(ParameterError, match="amplitude must be a finite number > 0 and <= 255; got 256"):
         prbs(100, amplitude=256.0)
-    with pytest.raises(ExcitationError, match="amplitude must be > 0"):
+    with pytest.raises(ParameterError, match="amplitude must be a finite number > 0"):
         prbs(100, amplitude=0.0)
+    with pytest.raises(ParameterTypeError, match="n_samples must be an integer; got '3' \\(str\\)"):
+        prbs("3")
 
 
 # ------------------------------------------------------------- comparator
@@ -273,7 +284,7 @@ def test_comparator_matches_appendix_algorithm():
     ref = np.array([_appendix_comparator(x) for x in u])
     assert np.array_equal(a, ref[:, 0]) and np.array_equal(b, ref[:, 1])
     assert not ((a > 0) & (b > 0)).any()
-    assert a.min() >= 0 and a.max() <= PWM_MAX and b.min() >= 0 and b.max() <= PWM_MAX
+    assert a.min() >= 0 and a.max() <= DUTY_MAX and b.min() >= 0 and b.max() <= DUTY_MAX
     # exact integers map to themselves
     ints = np.arange(-255, 256)
     ai, bi = comparator(ints)
@@ -289,18 +300,18 @@ def test_comparator_rounds_half_away_from_zero():
 def test_comparator_bad_values_name_the_sample(bad, index):
     u = np.zeros(8)
     u[index] = bad
-    with pytest.raises(ExcitationError, match=rf"u_pwm\[{index}\] = .*expected a finite command in -255\.\.255"):
+    with pytest.raises(ParameterError, match=rf"u_pwm\[{index}\] = .*expected a finite command in -255\.\.255"):
         comparator(u)
 
 
 def test_comparator_shapes_and_types():
     u = np.zeros((2, 3))
     u[1, 2] = 999
-    with pytest.raises(ExcitationError, match=r"u_pwm\[\(1, 2\)\] = 999\.0"):
+    with pytest.raises(ParameterError, match=r"u_pwm\[\(1, 2\)\] = 999\.0"):
         comparator(u)
     a, b = comparator(np.array(-17))
     assert a.shape == () and int(b) == 17
-    with pytest.raises(TypeError, match="u_pwm must be numeric"):
+    with pytest.raises(ParameterTypeError, match="u_pwm must hold real numbers only"):
         comparator(["1", "2"])
 
 
@@ -345,15 +356,15 @@ def test_valves_never_on_together_broadcast():
 
 
 def test_pwm_bad_input():
-    with pytest.raises(ExcitationError, match=r"duty\[2\] = 256\.0; expected a duty in 0\.\.255"):
+    with pytest.raises(ParameterError, match=r"duty\[2\] = 256\.0; expected a duty in 0\.\.255"):
         pwm_states([0, 10, 256])
-    with pytest.raises(ExcitationError, match=r"duty\[0\] = -1\.0"):
+    with pytest.raises(ParameterError, match=r"duty\[0\] = -1\.0"):
         pwm_states([-1])
-    with pytest.raises(ExcitationError, match=r"whole number of fine points per sample"):
+    with pytest.raises(ParameterError, match=r"whole number of fine points per sample"):
         pwm_states([10], ts_s=0.01, carrier_hz=33.3, samples_per_period=1)
-    with pytest.raises(ExcitationError, match="duty must have a time axis"):
+    with pytest.raises(ParameterError, match=r"duty must have at least 1 dimension\(s\); got shape \(\)"):
         pwm_states(5)
-    with pytest.raises(ExcitationError, match="carrier_hz must be > 0"):
+    with pytest.raises(ParameterError, match="carrier_hz must be a finite number > 0"):
         pwm_states([5], carrier_hz=0.0)
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from pneusid.model import PolynomialModel
 from pneusid.errors import IdentificationError, PneusidError
 from pneusid.identify import (
     ArxResult,
@@ -226,7 +227,7 @@ def test_simulate_zero_matches_python_control():
     u, y = _arx_data(9, n=300, noise=0.0)
     m = arx(u, y, 3, 3, 1, 0.01)
     t = np.arange(u.size) * 0.01
-    resp = control.forced_response(m.model, T=t, U=u)
+    resp = control.forced_response(m.transfer_function(), T=t, U=u)
     np.testing.assert_allclose(simulate(m.a, m.b, u, initial="zero"), resp.outputs, atol=1e-9)
 
 
@@ -335,22 +336,29 @@ def test_cross_band_accounts_for_input_and_residual_correlation():
 def test_model_poles_zeros_dcgain_match_python_control():
     u, y = _arx_data(17, n=1000)
     m = arx(u, y, 3, 3, 1, 0.01)
-    assert isinstance(m.model, control.TransferFunction) and m.model.dt == 0.01
+    tf = m.transfer_function()
+    assert isinstance(tf, control.TransferFunction) and tf.dt == 0.01
+    assert isinstance(m.model, PolynomialModel) and m.model.a is m.a and m.model.ts_s == 0.01
     # z^3 A(z^-1) and z^3 B(z^-1): the same coefficient lists in positive powers
-    np.testing.assert_allclose(np.sort_complex(m.model.poles()), np.sort_complex(np.roots(m.a)), atol=1e-10)
-    np.testing.assert_allclose(np.sort_complex(m.model.zeros()), np.sort_complex(np.roots(m.b[1:])), atol=1e-10)
-    np.testing.assert_allclose(np.sort_complex(m.poles), np.sort_complex(m.model.poles()), atol=1e-10)
-    assert m.dc_gain == pytest.approx(float(np.real(control.dcgain(m.model))), rel=1e-10)
-    assert m.stable == bool(np.all(np.abs(m.model.poles()) < 1))
+    np.testing.assert_allclose(np.sort_complex(tf.poles()), np.sort_complex(np.roots(m.a)), atol=1e-10)
+    np.testing.assert_allclose(np.sort_complex(tf.zeros()), np.sort_complex(np.roots(m.b[1:])), atol=1e-10)
+    np.testing.assert_allclose(np.sort_complex(m.poles), np.sort_complex(tf.poles()), atol=1e-10)
+    np.testing.assert_allclose(np.sort_complex(m.zeros), np.sort_complex(tf.zeros()), atol=1e-10)
+    assert m.dc_gain == pytest.approx(float(np.real(control.dcgain(tf))), rel=1e-10)
+    assert m.stable == bool(np.all(np.abs(tf.poles()) < 1))
+    # and back: python-control's polynomials are the model's, bit for bit
+    back = PolynomialModel.from_transfer_function(tf)
+    assert np.array_equal(back.a, m.a) and np.array_equal(back.b, m.b) and back.ts_s == m.ts_s
 
 
 def test_delayed_model_has_origin_poles_and_same_response():
     a, b = np.array([1.0, -0.6]), np.array([0.0, 0.0, 0.0, 2.0, 1.0])
     u, y = _arx_data(18, a=a, b=b, noise=0.0, n=200)
     m = arx(u, y, 1, 2, 3, 0.5)
-    poles = np.sort(np.abs(m.model.poles()))
+    poles = np.sort(np.abs(m.transfer_function().poles()))
     np.testing.assert_allclose(poles, [0, 0, 0, 0.6], atol=1e-6)
-    resp = control.forced_response(m.model, T=np.arange(200) * 0.5, U=u)
+    np.testing.assert_allclose(np.sort(np.abs(m.poles)), [0, 0, 0, 0.6], atol=1e-6)
+    resp = control.forced_response(m.transfer_function(), T=np.arange(200) * 0.5, U=u)
     np.testing.assert_allclose(resp.outputs, y, atol=1e-8)
 
 

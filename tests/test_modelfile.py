@@ -10,7 +10,8 @@ import pytest
 import scipy.signal
 
 from pneusid._files import sha256_of
-from pneusid.errors import ModelFormatError
+from pneusid.errors import ModelFormatError, ParameterError, ParameterTypeError
+from pneusid.model import PolynomialModel
 from pneusid.identify import arx
 from pneusid.modelfile import PAPER_EQ1, ModelFile, model_to_dict, read_model, write_model
 
@@ -47,9 +48,12 @@ def test_transfer_function_equals_arx_model(fitted, tmp_path):
     m = read_model(write_model(tmp_path / "m.json", fitted))
     tf = m.transfer_function()
     assert tf.dt == 0.01
-    np.testing.assert_allclose(np.sort_complex(tf.poles()), np.sort_complex(fitted.model.poles()), atol=1e-12)
-    np.testing.assert_allclose(np.sort_complex(tf.zeros()), np.sort_complex(fitted.model.zeros()), atol=1e-12)
-    assert control.dcgain(tf) == pytest.approx(control.dcgain(fitted.model))
+    theirs = fitted.transfer_function()
+    np.testing.assert_allclose(np.sort_complex(tf.poles()), np.sort_complex(theirs.poles()), atol=1e-12)
+    np.testing.assert_allclose(np.sort_complex(tf.zeros()), np.sort_complex(theirs.zeros()), atol=1e-12)
+    assert control.dcgain(tf) == pytest.approx(control.dcgain(theirs))
+    # the file holds the fitted model's polynomials exactly
+    assert np.array_equal(m.model.a, fitted.model.a) and np.array_equal(m.model.b, fitted.model.b)
 
 
 def test_paper_eq1_matches_spec_poles_and_zeros(tmp_path):
@@ -71,8 +75,11 @@ def test_mapping_of_fields_and_refuse_overwrite(tmp_path):
         write_model(p, m, overwrite=False)
     with pytest.raises(ModelFormatError, match=r"missing \['ts_s'\]"):
         model_to_dict({"a": [1, -0.5], "b": [0, 1]})
-    with pytest.raises(TypeError, match="ArxResult, a ModelFile or a mapping"):
+    with pytest.raises(ParameterTypeError, match=r"ArxResult, a ModelFile, a PolynomialModel or a mapping.*\(list\)"):
         write_model(tmp_path / "x.json", [1, 2, 3])
+    # a bare PolynomialModel is written with its own structure
+    back = read_model(write_model(tmp_path / "p.json", PolynomialModel([1, -0.5], [0, 0, 2.0], 0.1)))
+    assert (back.na, back.nb, back.nk) == (1, 1, 2) and back.ts_s == 0.1
 
 
 def _good_doc():
@@ -117,7 +124,11 @@ def test_not_json_missing_and_write_validation(tmp_path):
     p.write_text("[1, 2]")
     with pytest.raises(ModelFormatError, match="expected a JSON object"):
         read_model(p)
-    bad = ModelFile(a=np.array([1.0, -0.5]), b=np.array([0.0, 1.0]), ts_s=0.0, na=1, nb=1, nk=1)
+    # a ModelFile cannot even hold a bad sample time (its PolynomialModel refuses it) ...
+    with pytest.raises(ParameterError, match="ts_s must be a finite number > 0; got 0.0"):
+        ModelFile(model=PolynomialModel([1.0, -0.5], [0.0, 1.0], 0.0))
+    # ... and fields given as a mapping meet the schema before anything is written
+    bad = {"a": [1.0, -0.5], "b": [0.0, 1.0], "ts_s": 0.0}
     with pytest.raises(ModelFormatError, match=r"being written.*field 'ts_s'"):
         write_model(tmp_path / "w.json", bad)
     assert not (tmp_path / "w.json").exists()

@@ -49,8 +49,10 @@ __all__ = [
     "choice",
     "flag",
     "vector",
+    "complex_vector",
     "matrix",
     "signal",
+    "array",
 ]
 
 
@@ -245,6 +247,9 @@ def _as_float_array(value: Any, name: str) -> np.ndarray:
     if arr.dtype == object or arr.dtype.kind in "USVMmc":
         if arr.dtype.kind == "c":
             raise ParameterTypeError(f"{name} must hold real numbers; got complex values")
+        # numpy would parse ["3"] as 3.0: a string is refused inside an array as it is alone
+        if arr.dtype.kind in "USV" or any(isinstance(x, (str, bytes)) for x in arr.ravel().tolist()):
+            raise ParameterTypeError(f"{name} must hold real numbers only; got {describe(value)}")
         try:
             arr = arr.astype(float)
         except (ValueError, TypeError):
@@ -374,4 +379,99 @@ def signal(value: Any, name: str, *, min_samples: int = 2, finite: bool = True) 
         bad = _first_nonfinite(arr)
         if bad is not None:
             raise ParameterError(f"{name} must be finite; sample {bad[0]} is {float(arr[bad])!r}")
+    return arr
+
+
+def complex_vector(value: Any, name: str, *, size: int | None = None, min_size: int = 1,
+                   finite: bool = True) -> np.ndarray:
+    """A 1-D complex array (real numbers allowed), e.g. requested poles.
+
+    Examples
+    --------
+    >>> complex_vector([0.5, 0.1 + 0.2j, 0.1 - 0.2j], "poles", size=3)
+    array([0.5+0.j , 0.1+0.2j, 0.1-0.2j])
+    >>> complex_vector("0.1 0.2", "poles")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterTypeError: poles must be an array of numbers; got '0.1 0.2' (str)
+    """
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ParameterTypeError(f"{name} must be an array of numbers; got {describe(value)}")
+    try:
+        arr = np.asarray(value)
+    except (ValueError, TypeError) as exc:
+        raise ParameterError(f"{name} must be a rectangular array of numbers ({exc})") from None
+    items = np.asarray(value, dtype=object).ravel().tolist()  # the entries as given (True stays a bool)
+    if arr.dtype.kind not in "iufc" or any(isinstance(x, (bool, np.bool_, str, bytes)) for x in items):
+        raise ParameterTypeError(f"{name} must hold numbers only; got {describe(value)}")
+    arr = np.array(arr, dtype=complex)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ParameterError(f"{name} must be a vector (1-D); got shape {arr.shape}")
+    if size is not None and arr.size != size:
+        raise ParameterError(f"{name} must hold {size} entries; got {arr.size}")
+    if size is None and arr.size < min_size:
+        raise ParameterError(f"{name} must hold at least {min_size} entries; got {arr.size}")
+    if finite:
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise ParameterError(f"{name} must be finite; entry {int(bad[0])} is {complex(arr[bad[0]])!r}")
+    return arr
+
+
+def array(
+    value: Any,
+    name: str,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    ndim: int | None = None,
+    min_ndim: int = 0,
+    what: str = "a finite number",
+) -> np.ndarray:
+    """A float array of any shape, every entry finite and inside [minimum, maximum].
+
+    The message names the first bad entry by its index (an integer for 1-D
+    arrays, a tuple otherwise), e.g. a command sample out of the PWM range.
+
+    Parameters
+    ----------
+    value : array_like
+    name : str
+    minimum, maximum : float or None, keyword-only
+        Bounds, both included; None leaves that side open.
+    ndim : int or None, keyword-only
+        Exact number of dimensions required.
+    min_ndim : int, keyword-only
+        Least number of dimensions (1 refuses a scalar).
+    what : str, keyword-only
+        What an entry is, for the message ("a finite command").
+
+    Examples
+    --------
+    >>> array([0, 128, 255], "duty", minimum=0, maximum=255)
+    array([  0., 128., 255.])
+    >>> array([0, 300], "duty", minimum=0, maximum=255, what="a duty")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: duty[1] = 300.0; expected a duty in 0..255
+    """
+    arr = _as_float_array(value, name)
+    if ndim is not None and arr.ndim != ndim:
+        raise ParameterError(f"{name} must have {ndim} dimension(s); got shape {arr.shape}")
+    if arr.ndim < min_ndim:
+        raise ParameterError(f"{name} must have at least {min_ndim} dimension(s); got shape {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if minimum is not None:
+        bad |= arr < minimum
+    if maximum is not None:
+        bad |= arr > maximum
+    if bad.any():
+        index = tuple(int(i) for i in np.argwhere(bad)[0])
+        where = f"[{index[0]}]" if len(index) == 1 else (f"[{index}]" if index else "")
+        lo = "-inf" if minimum is None else f"{minimum:g}"
+        hi = "inf" if maximum is None else f"{maximum:g}"
+        rng = f" in {lo}..{hi}" if minimum is not None or maximum is not None else ""
+        raise ParameterError(f"{name}{where} = {float(arr[index])!r}; expected {what}{rng}")
     return arr

@@ -16,7 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from pneusid.errors import IdentificationError
+from pneusid import _validate as v
+from pneusid.constants import PWM_LIMIT
+from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.identify import (
     Figures,
     fit_percent,
@@ -25,6 +27,7 @@ from pneusid.identify import (
     resid,
     simulate,
 )
+from pneusid.model import as_model
 
 __all__ = ["StepVelocity", "assess", "step_velocity"]
 
@@ -74,8 +77,9 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
 
     Parameters
     ----------
-    model : ArxResult, ModelFile or (a, b)
-        MATLAB-layout polynomials in ``z^-1``: ``a = [1, a1..]``, ``b = [0]*nk + [..]``.
+    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or StateSpace
+        Any model :func:`pneusid.model.as_model` accepts (MATLAB-layout
+        polynomials in ``z^-1``: ``a = [1, a1..]``, ``b = [0]*nk + [..]``).
     u : array_like, shape (N,), or RunLog
         Input (PWM counts), or a log whose ``u_pwm``/``position_mm`` are used.
     y : array_like, shape (N,), optional
@@ -99,11 +103,11 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
 
     Raises
     ------
-    IdentificationError
-        A malformed model, data of different lengths or too short, or an
-        unknown detrend.
-    TypeError
-        A model without polynomials.
+    ParameterError
+        Data of different lengths, too short or not finite, an unknown
+        detrend, or a bad option.
+    ParameterTypeError
+        A model of no accepted type, non-numeric data or options.
 
     Examples
     --------
@@ -116,15 +120,18 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
     >>> round(f.fit_percent, 6), f.criteria.loss < 1e-20, f.criteria.n_parameters
     (100.0, True, 6)
     """
-    a, b = _as_polynomials(model)
+    m = as_model(model)
+    a, b = m.a, m.b
     uu, yy = _as_data(u, y)
-    if detrend not in _DETRENDS:
-        raise IdentificationError(f"detrend must be one of None, 'mean', 'linear'; got {detrend!r}")
+    v.choice(detrend, "detrend", _DETRENDS)
+    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
+    max_lag = v.integer(max_lag, "max_lag", minimum=1)
     uu, yy = _detrended(uu, detrend), _detrended(yy, detrend)
-    n0 = max(a.size - 1, b.size - 1)
+    n0 = m.order
     if yy.size <= n0 + 1:
-        raise IdentificationError(f"data: {yy.size} samples are too few for a model of order {n0}")
-    d = (a.size - 1 + int(np.count_nonzero(b))) if n_parameters is None else int(n_parameters)
+        raise ParameterError(f"data: {yy.size} samples are too few for a model of order {n0}")
+    d = (m.na + int(np.count_nonzero(b))) if n_parameters is None else v.integer(
+        n_parameters, "n_parameters", minimum=0)
     # One-step errors over the rows with a full past: the ARX predictor (Ljung eq. 3.31).
     e = yy[n0:] - predict(a, b, uu, yy, 1)[n0:]
     sim = simulate(a, b, uu, initial=initial, y=yy)
@@ -133,7 +140,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
         n_samples=int(yy.size),
         fit_percent=fit_percent(yy, sim),
         prediction_fit_percent=fit_percent(yy, pred),
-        prediction_horizon=int(prediction_horizon),
+        prediction_horizon=prediction_horizon,
         initial=initial,
         criteria=information_criteria(float(np.mean(e * e)), int(e.size), d),
         residual_test=resid(e, uu[n0:], max_lag=max_lag),
@@ -143,15 +150,16 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
     )
 
 
-def step_velocity(model: Any, *, ts_s: float, u_pwm: float = 255.0, duration_s: float = 2.0) -> StepVelocity:
+def step_velocity(model: Any, *, ts_s: float | None = None, u_pwm: float = PWM_LIMIT,
+                  duration_s: float = 2.0) -> StepVelocity:
     """Rod position and speed a model predicts for a command held from rest.
 
     Parameters
     ----------
-    model : ArxResult, ModelFile or (a, b)
-        MATLAB-layout polynomials, from PWM counts to mm.
-    ts_s : float, keyword-only
-        Sample time in s.
+    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or StateSpace
+        From PWM counts to mm (:func:`pneusid.model.as_model`).
+    ts_s : float, keyword-only, optional
+        Sample time in s; default (and, if given, it must equal) the model's.
     u_pwm : float, keyword-only
         Held command in PWM counts (the paper quotes u = 255).
     duration_s : float, keyword-only
@@ -163,57 +171,42 @@ def step_velocity(model: Any, *, ts_s: float, u_pwm: float = 255.0, duration_s: 
 
     Raises
     ------
-    IdentificationError
-        Non-positive sample time or duration, or a malformed model.
+    ParameterError
+        A sample time other than the model's, or a duration shorter than two samples.
+    ParameterTypeError
+        A model of no accepted type, or a non-numeric option.
 
     Examples
     --------
     >>> from pneusid.modelfile import PAPER_EQ1
-    >>> r = step_velocity(PAPER_EQ1, ts_s=0.01, duration_s=1.4)
+    >>> r = step_velocity(PAPER_EQ1, duration_s=1.4)
     >>> round(r.peak_velocity_mm_s, 1), round(r.final_velocity_mm_s, 1)
     (152.4, 129.9)
     """
-    a, b = _as_polynomials(model)
-    if not (np.isfinite(ts_s) and ts_s > 0):
-        raise IdentificationError(f"ts_s must be a positive number of seconds; got {ts_s!r}")
-    if not (np.isfinite(duration_s) and duration_s >= 2 * ts_s):
-        raise IdentificationError(f"duration_s must cover at least two samples of {ts_s} s; got {duration_s!r}")
+    m = as_model(model)
+    if ts_s is not None and v.positive(ts_s, "ts_s") != m.ts_s:
+        raise ParameterError(f"ts_s = {ts_s!r} s differs from the model's sample time {m.ts_s!r} s")
+    ts_s = m.ts_s
+    u_pwm = v.real(u_pwm, "u_pwm")
+    duration_s = v.real(duration_s, "duration_s", minimum=2 * ts_s)
     n = int(round(duration_s / ts_s))
-    x = simulate(a, b, np.full(n, float(u_pwm)))
-    v = np.r_[0.0, np.diff(x) / ts_s]
-    return StepVelocity(time_s=np.arange(n) * ts_s, position_mm=x, velocity_mm_s=v,
-                        final_velocity_mm_s=float(v[-1]),
-                        peak_velocity_mm_s=float(v[np.argmax(np.abs(v))]), u_pwm=float(u_pwm))
-
-
-def _as_polynomials(model: Any) -> tuple[np.ndarray, np.ndarray]:
-    if hasattr(model, "a") and hasattr(model, "b"):
-        a, b = model.a, model.b
-    elif isinstance(model, (tuple, list)) and len(model) == 2:
-        a, b = model
-    else:
-        raise TypeError(f"model must be an ArxResult, a ModelFile or an (a, b) pair; got {type(model).__name__}")
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    if a.ndim != 1 or a.size < 1 or a[0] != 1.0:
-        raise IdentificationError(f"model a must be [1, a1, ...] (monic, powers of z^-1); got {a.tolist()}")
-    if b.ndim != 1 or b.size < 1 or not np.all(np.isfinite(b)) or not np.all(np.isfinite(a)):
-        raise IdentificationError(f"model b must be a finite 1-D array [0]*nk + [b1, ...]; got {b.tolist()}")
-    return a, b
+    x = simulate(m.a, m.b, np.full(n, u_pwm))
+    speed = np.r_[0.0, np.diff(x) / ts_s]
+    return StepVelocity(time_s=np.arange(n) * ts_s, position_mm=x, velocity_mm_s=speed,
+                        final_velocity_mm_s=float(speed[-1]),
+                        peak_velocity_mm_s=float(speed[np.argmax(np.abs(speed))]), u_pwm=u_pwm)
 
 
 def _as_data(u: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
-    if hasattr(u, "u_pwm") and hasattr(u, "position_mm"):
+    if hasattr(u, "u_pwm") and hasattr(u, "position_mm"):  # a pneusid.logs.RunLog
         if y is not None:
-            raise TypeError("data: pass either a RunLog or (u, y), not both")
-        return np.asarray(u.u_pwm, dtype=float), np.asarray(u.position_mm, dtype=float)
+            raise ParameterTypeError("data: pass either a RunLog or (u, y), not both")
+        return v.signal(u.u_pwm, "u_pwm"), v.signal(u.position_mm, "position_mm")
     if y is None:
-        raise TypeError("data: y is missing (give u and y arrays, or a RunLog)")
-    uu, yy = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
-    if uu.ndim != 1 or yy.ndim != 1 or uu.size != yy.size:
-        raise IdentificationError(
-            f"data: u and y must be 1-D of the same length; got shapes {uu.shape} and {yy.shape}"
-        )
+        raise ParameterTypeError("data: y is missing (give u and y arrays, or a RunLog)")
+    uu, yy = v.signal(u, "u"), v.signal(y, "y")
+    if uu.size != yy.size:
+        raise ParameterError(f"data: u and y must have the same length; got {uu.size} and {yy.size}")
     return uu, yy
 
 

@@ -29,10 +29,12 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
-from pneusid.errors import ExcitationError
+from pneusid import _validate as v
+from pneusid.constants import DUTY_MAX, PWM_LIMIT, STROKE_MM, TS_S
+from pneusid.errors import ExcitationError, ParameterError, ParameterTypeError
+from pneusid.model import as_model
 
 __all__ = [
-    "PWM_MAX",
     "ExcitationDesign",
     "continuous_step",
     "prbs",
@@ -43,10 +45,8 @@ __all__ = [
     "pwm_time_grid",
 ]
 
-PWM_MAX = 255  # 8-bit PWM: duties 0..255, commands -255..255
-
 _DEFAULT_SPEEDS_MM_S = (150.0, 180.0)  # (extension at +255, retraction at -255)
-_DEFAULT_STROKE_MM = (0.0, 200.0)  # the paper's 200 mm cylinder
+_DEFAULT_STROKE_MM = (0.0, STROKE_MM)  # the paper's 200 mm cylinder
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,8 +137,8 @@ class _SpeedPredictor:
 
     def run(self, u: np.ndarray, state: float) -> tuple[np.ndarray, float]:
         """Positions *after* each sample of `u`, and the state at the end."""
-        v = np.where(u > 0, self.v_ext, self.v_ret) * (u / PWM_MAX)
-        x = state + self.ts_s * np.cumsum(v)
+        speed = np.where(u > 0, self.v_ext, self.v_ret) * (u / PWM_LIMIT)
+        x = state + self.ts_s * np.cumsum(speed)
         return x, (float(x[-1]) if len(x) else state)
 
     def trajectory(self, u: np.ndarray, start_mm: float) -> np.ndarray:
@@ -187,7 +187,7 @@ class _ModelPredictor:
 def predicted_position(
     u_pwm: Any,
     *,
-    ts_s: float = 0.01,
+    ts_s: float = TS_S,
     start_mm: float = 100.0,
     max_speed_mm_s: tuple[float, float] = _DEFAULT_SPEEDS_MM_S,
     model: Any = None,
@@ -211,9 +211,9 @@ def predicted_position(
     max_speed_mm_s : (float, float), keyword-only
         Rod speed in mm/s at +255 (extension) and at -255 (retraction), both
         > 0. Ignored when `model` is given.
-    model : control.TransferFunction, object with ``a``/``b`` or ``num``/``den``, or (a, b), optional
-        Discrete SISO model from PWM counts to mm, in MATLAB's z^-1 layout
-        when given as (a, b) polynomial arrays (eq. (1) of the paper).
+    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or StateSpace, optional
+        Discrete SISO model from PWM counts to mm (:func:`pneusid.model.as_model`;
+        e.g. :data:`pneusid.modelfile.PAPER_EQ1`, eq. (1) of the paper).
 
     Returns
     -------
@@ -222,20 +222,22 @@ def predicted_position(
 
     Raises
     ------
-    ExcitationError
+    ParameterError
         Bad command, speeds, sample time or model (naming the parameter).
+    ExcitationError
+        An unstable model (it cannot predict the position over an experiment).
 
     Examples
     --------
     >>> predicted_position([255, 255, 0, -255], ts_s=0.01, start_mm=100.0).round(2)
     array([100. , 101.5, 103. , 103. ])
-    >>> a, b = [1, -1.932, 1.09, -0.1577], [0, 0.001269, 0.0004517, -0.0003498]
-    >>> predicted_position([255, 255, 255], model=(a, b)).round(4)
+    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> predicted_position([255, 255, 255], model=PAPER_EQ1).round(4)
     array([100.    , 100.3236, 101.064 ])
     """
     u = _as_command(u_pwm, "u_pwm")
-    ts_s = _as_positive(ts_s, "ts_s")
-    start_mm = _as_finite(start_mm, "start_mm")
+    ts_s = v.positive(ts_s, "ts_s")
+    start_mm = v.real(start_mm, "start_mm")
     predictor = _make_predictor(model, max_speed_mm_s, ts_s)
     return predictor.trajectory(u, start_mm)
 
@@ -243,13 +245,13 @@ def predicted_position(
 def continuous_step(
     n_samples: int,
     *,
-    ts_s: float = 0.01,
+    ts_s: float = TS_S,
     ratio: float = 1.2,
     run_samples: Any = None,
     run_range: tuple[int, int] = (20, 60),
     hold_samples: int | tuple[int, int] = (5, 25),
     min_run_samples: int = 5,
-    amplitude: int = PWM_MAX,
+    amplitude: int = DUTY_MAX,
     start_mm: float = 100.0,
     stroke_mm: tuple[float, float] = _DEFAULT_STROKE_MM,
     margin_mm: float = 20.0,
@@ -321,10 +323,13 @@ def continuous_step(
 
     Raises
     ------
-    ExcitationError
+    ParameterError
         Impossible requests, naming the parameter: margin >= half the stroke,
-        start outside the band, non-positive speeds or ratio, bad lengths,
-        an unstable model, or a band too narrow for even the shortest run.
+        start outside the band, non-positive speeds or ratio, bad lengths.
+    ParameterTypeError
+        A parameter of the wrong type (a string for a number, ...).
+    ExcitationError
+        An unstable model, or a band too narrow for even the shortest run.
 
     Examples
     --------
@@ -337,32 +342,29 @@ def continuous_step(
     >>> bool((np.repeat(d.run_levels, d.run_lengths) == d.u_pwm).all())
     True
     """
-    n = _as_count(n_samples, "n_samples", minimum=1)
-    ts_s = _as_positive(ts_s, "ts_s")
-    ratio = _as_positive(ratio, "ratio")
-    amplitude = _as_count(amplitude, "amplitude", minimum=1)
-    if amplitude > PWM_MAX:
-        raise ExcitationError(f"amplitude must be at most {PWM_MAX} PWM counts; got {amplitude}")
-    min_run = _as_count(min_run_samples, "min_run_samples", minimum=1)
-    if first_level not in (1, -1) or isinstance(first_level, bool):
-        raise ExcitationError(f"first_level must be 1 or -1; got {first_level!r}")
+    n = v.integer(n_samples, "n_samples", minimum=1)
+    ts_s = v.positive(ts_s, "ts_s")
+    ratio = v.positive(ratio, "ratio")
+    amplitude = v.integer(amplitude, "amplitude", minimum=1, maximum=DUTY_MAX)
+    min_run = v.integer(min_run_samples, "min_run_samples", minimum=1)
+    first_level = v.choice(first_level, "first_level", (1, -1))
     lo, hi = _as_stroke(stroke_mm)
-    margin_mm = _as_finite(margin_mm, "margin_mm")
+    margin_mm = v.real(margin_mm, "margin_mm")
     if margin_mm < 0 or margin_mm >= (hi - lo) / 2:
-        raise ExcitationError(
+        raise ParameterError(
             f"margin_mm must be >= 0 and less than half the stroke ({(hi - lo) / 2:g} mm); "
             f"got {margin_mm:g}"
         )
     band = (lo + margin_mm, hi - margin_mm)
-    start_mm = _as_finite(start_mm, "start_mm")
+    start_mm = v.real(start_mm, "start_mm")
     if not band[0] <= start_mm <= band[1]:
-        raise ExcitationError(
+        raise ParameterError(
             f"start_mm must lie inside the stroke {lo:g}..{hi:g} mm less the margin, i.e. in "
             f"{band[0]:g}..{band[1]:g} mm; got {start_mm:g}"
         )
     predictor = _make_predictor(model, max_speed_mm_s, ts_s)
     generator, used_seed = _as_generator(seed, rng, needed=run_samples is None
-                                         or not isinstance(hold_samples, (int, np.integer)))
+                                         or np.ndim(hold_samples) != 0)
     bases = _base_lengths(run_samples, run_range, generator)
     holds = _hold_lengths(hold_samples, generator)
 
@@ -438,7 +440,7 @@ def continuous_step(
 def prbs(
     n_samples: int,
     *,
-    amplitude: float = PWM_MAX,
+    amplitude: float = PWM_LIMIT,
     hold_samples: int = 10,
     seed: int | None = None,
     rng: np.random.Generator | None = None,
@@ -470,8 +472,10 @@ def prbs(
 
     Raises
     ------
-    ExcitationError
+    ParameterError
         Bad length, amplitude or hold (naming the parameter).
+    ParameterTypeError
+        A parameter of the wrong type.
 
     Examples
     --------
@@ -479,11 +483,9 @@ def prbs(
     >>> u.shape, sorted(set(u.tolist()))
     ((1000,), [-255.0, 255.0])
     """
-    n = _as_count(n_samples, "n_samples", minimum=1)
-    amplitude = _as_positive(amplitude, "amplitude")
-    if amplitude > PWM_MAX:
-        raise ExcitationError(f"amplitude must be at most {PWM_MAX} PWM counts; got {amplitude:g}")
-    hold = _as_count(hold_samples, "hold_samples", minimum=1)
+    n = v.integer(n_samples, "n_samples", minimum=1)
+    amplitude = v.positive(amplitude, "amplitude", maximum=PWM_LIMIT)
+    hold = v.integer(hold_samples, "hold_samples", minimum=1)
     generator, _ = _as_generator(seed, rng, needed=True)
     n_bits = -(-n // hold)
     nbits = max(2, int(math.ceil(math.log2(n_bits + 1))))
@@ -535,9 +537,9 @@ def comparator(u_pwm: Any) -> tuple[np.ndarray, np.ndarray]:
 
     Raises
     ------
-    ExcitationError
+    ParameterError
         A non-finite or out-of-range command (naming its sample index).
-    TypeError
+    ParameterTypeError
         A non-numeric input.
 
     Examples
@@ -552,7 +554,7 @@ def comparator(u_pwm: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pwm_time_grid(
-    n_samples: int, *, ts_s: float = 0.01, carrier_hz: float = 100.0, samples_per_period: int = 255
+    n_samples: int, *, ts_s: float = TS_S, carrier_hz: float = 100.0, samples_per_period: int = 255
 ) -> np.ndarray:
     """Fine time grid on which :func:`pwm_states` returns valve states.
 
@@ -573,13 +575,13 @@ def pwm_time_grid(
     >>> pwm_time_grid(2, ts_s=0.01, carrier_hz=100.0, samples_per_period=4)
     array([0.    , 0.0025, 0.005 , 0.0075, 0.01  , 0.0125, 0.015 , 0.0175])
     """
-    n = _as_count(n_samples, "n_samples", minimum=0)
+    n = v.integer(n_samples, "n_samples", minimum=0)
     m, dt = _fine_grid(ts_s, carrier_hz, samples_per_period)
     return np.arange(n * m) * dt
 
 
 def pwm_states(
-    duty: Any, *, ts_s: float = 0.01, carrier_hz: float = 100.0, samples_per_period: int = 255
+    duty: Any, *, ts_s: float = TS_S, carrier_hz: float = 100.0, samples_per_period: int = 255
 ) -> np.ndarray:
     """On/off valve states of an 8-bit PWM with a sawtooth carrier.
 
@@ -624,10 +626,10 @@ def pwm_states(
     """
     d = _as_duty(duty)
     m, _ = _fine_grid(ts_s, carrier_hz, samples_per_period)
-    s = _as_count(samples_per_period, "samples_per_period", minimum=1)
+    s = v.integer(samples_per_period, "samples_per_period", minimum=1)
     n = d.shape[-1]
     # Sawtooth from the integer index, not frac(t * f): no rounding drift.
-    carrier = PWM_MAX * (np.arange(n * m) % s) / s
+    carrier = DUTY_MAX * (np.arange(n * m) % s) / s
     return np.repeat(d, m, axis=-1) > carrier
 
 
@@ -641,98 +643,36 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _as_finite(x: Any, name: str) -> float:
-    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number; got {type(x).__name__}")
-    x = float(x)
-    if not math.isfinite(x):
-        raise ExcitationError(f"{name} must be finite; got {x!r}")
-    return x
-
-
-def _as_positive(x: Any, name: str) -> float:
-    x = _as_finite(x, name)
-    if x <= 0:
-        raise ExcitationError(f"{name} must be > 0; got {x:g}")
-    return x
-
-
-def _as_count(x: Any, name: str, *, minimum: int) -> int:
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer; got {type(x).__name__} {x!r}")
-    if x < minimum:
-        raise ExcitationError(f"{name} must be >= {minimum}; got {x}")
-    return int(x)
-
-
 def _as_speeds(speeds: Any) -> tuple[float, float]:
-    try:
-        v_ext, v_ret = speeds
-    except (TypeError, ValueError):
-        raise ExcitationError(
-            f"max_speed_mm_s must be (extension, retraction) speeds in mm/s; got {speeds!r}"
-        ) from None
-    return (_as_positive(v_ext, "max_speed_mm_s[0] (extension)"),
-            _as_positive(v_ret, "max_speed_mm_s[1] (retraction)"))
+    v_ext, v_ret = v.vector(speeds, "max_speed_mm_s (extension, retraction)", size=2)
+    return (v.positive(v_ext, "max_speed_mm_s[0] (extension)"),
+            v.positive(v_ret, "max_speed_mm_s[1] (retraction)"))
 
 
 def _as_stroke(stroke: Any) -> tuple[float, float]:
-    try:
-        lo, hi = stroke
-    except (TypeError, ValueError):
-        raise ExcitationError(f"stroke_mm must be (lower, upper) in mm; got {stroke!r}") from None
-    lo, hi = _as_finite(lo, "stroke_mm[0]"), _as_finite(hi, "stroke_mm[1]")
+    lo, hi = (float(x) for x in v.vector(stroke, "stroke_mm (lower, upper)", size=2))
     if hi <= lo:
-        raise ExcitationError(f"stroke_mm must have lower < upper; got ({lo:g}, {hi:g})")
+        raise ParameterError(f"stroke_mm must have lower < upper; got ({lo:g}, {hi:g})")
     return lo, hi
 
 
 def _as_command(u: Any, name: str, *, any_shape: bool = False) -> np.ndarray:
-    arr = np.asarray(u)
-    if arr.dtype.kind not in "biuf":
-        raise TypeError(f"{name} must be numeric; got dtype {arr.dtype}")
-    arr = arr.astype(np.float64)
-    if not any_shape and arr.ndim != 1:
-        raise ExcitationError(f"{name} must be one-dimensional; got shape {arr.shape}")
-    bad = ~np.isfinite(arr) | (np.abs(arr) > PWM_MAX)
-    if bad.any():
-        i = _first_index(bad)
-        raise ExcitationError(
-            f"{name}[{i}] = {float(arr[i])!r}; expected a finite command in "
-            f"-{PWM_MAX}..{PWM_MAX} PWM counts"
-        )
-    return arr
+    return v.array(u, name, minimum=-PWM_LIMIT, maximum=PWM_LIMIT, ndim=None if any_shape else 1,
+                   what="a finite command")
 
 
 def _as_duty(duty: Any) -> np.ndarray:
-    arr = np.asarray(duty)
-    if arr.dtype.kind not in "biuf":
-        raise TypeError(f"duty must be numeric; got dtype {arr.dtype}")
-    arr = arr.astype(np.float64)
-    if arr.ndim == 0:
-        raise ExcitationError("duty must have a time axis (shape (..., N)); got a scalar")
-    bad = ~np.isfinite(arr) | (arr < 0) | (arr > PWM_MAX)
-    if bad.any():
-        i = _first_index(bad)
-        raise ExcitationError(f"duty[{i}] = {float(arr[i])!r}; expected a duty in 0..{PWM_MAX}")
-    return arr
-
-
-def _first_index(mask: np.ndarray):
-    flat = int(np.argmax(mask.ravel()))
-    if mask.ndim <= 1:
-        return flat
-    return tuple(int(k) for k in np.unravel_index(flat, mask.shape))
+    return v.array(duty, "duty", minimum=0, maximum=DUTY_MAX, min_ndim=1, what="a duty")
 
 
 def _fine_grid(ts_s: Any, carrier_hz: Any, samples_per_period: Any) -> tuple[int, float]:
-    ts_s = _as_positive(ts_s, "ts_s")
-    carrier_hz = _as_positive(carrier_hz, "carrier_hz")
-    s = _as_count(samples_per_period, "samples_per_period", minimum=1)
+    ts_s = v.positive(ts_s, "ts_s")
+    carrier_hz = v.positive(carrier_hz, "carrier_hz")
+    s = v.integer(samples_per_period, "samples_per_period", minimum=1)
     m_exact = ts_s * carrier_hz * s
     m = round(m_exact)
     if m < 1 or abs(m_exact - m) > 1e-9 * max(1.0, m_exact):
-        raise ExcitationError(
+        raise ParameterError(
             f"ts_s * carrier_hz * samples_per_period must be a whole number of fine points "
             f"per sample; got {ts_s:g} * {carrier_hz:g} * {s} = {m_exact:g}"
         )
@@ -741,114 +681,60 @@ def _fine_grid(ts_s: Any, carrier_hz: Any, samples_per_period: Any) -> tuple[int
 
 def _as_generator(seed: Any, rng: Any, *, needed: bool) -> tuple[np.random.Generator | None, int | None]:
     if seed is not None and rng is not None:
-        raise ExcitationError("give seed or rng, not both")
+        raise ParameterError("give seed or rng, not both")
     if rng is not None:
         if not isinstance(rng, np.random.Generator):
-            raise TypeError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
+            raise ParameterTypeError(f"rng must be a numpy.random.Generator; got {v.describe(rng)}")
         return rng, None
     if not needed:
         return None, None
-    if seed is None:
-        seed = 0
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"seed must be an integer; got {type(seed).__name__}")
-    return np.random.default_rng(int(seed)), int(seed)
+    seed = 0 if seed is None else v.seed(seed)
+    return np.random.default_rng(seed), seed
 
 
 def _base_lengths(run_samples: Any, run_range: Any, generator):
     """Infinite iterator of base run lengths (given and cycled, or drawn)."""
     if run_samples is not None:
-        arr = np.asarray(run_samples)
-        if arr.ndim != 1 or arr.size == 0 or arr.dtype.kind not in "iu":
-            raise ExcitationError(
-                f"run_samples must be a non-empty 1-D array of integers; got {run_samples!r}"
-            )
-        if (arr < 1).any():
-            i = int(np.argmax(arr < 1))
-            raise ExcitationError(f"run_samples[{i}] = {int(arr[i])}; expected >= 1 samples")
-        values = [int(v) for v in arr]
+        values = [v.integer(x, f"run_samples[{i}]", minimum=1)
+                  for i, x in enumerate(v.vector(run_samples, "run_samples"))]
         while True:
             yield from values
     lo, hi = _as_range(run_range, "run_range", minimum=1)
     while True:
-        yield from (int(v) for v in generator.integers(lo, hi + 1, size=64))
+        yield from (int(x) for x in generator.integers(lo, hi + 1, size=64))
 
 
 def _hold_lengths(hold_samples: Any, generator):
-    if isinstance(hold_samples, (int, np.integer)) and not isinstance(hold_samples, bool):
-        if hold_samples < 0:
-            raise ExcitationError(f"hold_samples must be >= 0; got {hold_samples}")
+    if np.ndim(hold_samples) == 0:
+        hold = v.integer(hold_samples, "hold_samples", minimum=0)
         while True:
-            yield int(hold_samples)
+            yield hold
     lo, hi = _as_range(hold_samples, "hold_samples", minimum=0)
     while True:
-        yield from (int(v) for v in generator.integers(lo, hi + 1, size=64))
+        yield from (int(x) for x in generator.integers(lo, hi + 1, size=64))
 
 
 def _as_range(r: Any, name: str, *, minimum: int) -> tuple[int, int]:
-    try:
-        lo, hi = r
-    except (TypeError, ValueError):
-        raise ExcitationError(f"{name} must be an inclusive (low, high) pair; got {r!r}") from None
-    lo = _as_count(lo, f"{name}[0]", minimum=minimum)
-    hi = _as_count(hi, f"{name}[1]", minimum=minimum)
+    lo, hi = (v.integer(x, f"{name}[{i}]", minimum=minimum)
+              for i, x in enumerate(v.vector(r, f"{name} (low, high)", size=2)))
     if hi < lo:
-        raise ExcitationError(f"{name} must have low <= high; got ({lo}, {hi})")
+        raise ParameterError(f"{name} must have low <= high; got ({lo}, {hi})")
     return lo, hi
-
-
-def _as_model(model: Any) -> tuple[np.ndarray, np.ndarray, float | None]:
-    """(a, b, dt) in MATLAB's z^-1 layout from the accepted model forms."""
-    dt = None
-    if isinstance(model, tuple) and len(model) == 2:
-        a, b = model
-    elif hasattr(model, "a") and hasattr(model, "b"):  # ArxResult, ModelFile
-        a, b = model.a, model.b
-        dt = getattr(model, "ts_s", None)
-    elif hasattr(model, "num") and hasattr(model, "den"):  # control.TransferFunction
-        if getattr(model, "ninputs", 1) != 1 or getattr(model, "noutputs", 1) != 1:
-            raise ExcitationError("model must be single-input single-output")
-        num = np.atleast_1d(np.asarray(model.num[0][0], dtype=float))
-        den = np.atleast_1d(np.asarray(model.den[0][0], dtype=float))
-        if len(num) > len(den):
-            raise ExcitationError(
-                f"model is improper (numerator degree {len(num) - 1} > denominator degree "
-                f"{len(den) - 1}); it cannot predict causally"
-            )
-        # Descending powers of z over the same degree = ascending powers of z^-1.
-        a, b = den, np.concatenate((np.zeros(len(den) - len(num)), num))
-        dt = getattr(model, "dt", None)
-        if dt is True:
-            dt = None
-        elif dt in (None, 0):
-            raise ExcitationError("model must be discrete-time (dt > 0); got a continuous model")
-    else:
-        raise TypeError(
-            "model must be a control.TransferFunction, an object with a/b, or an (a, b) pair; "
-            f"got {type(model).__name__}"
-        )
-    a = np.atleast_1d(np.asarray(a, dtype=float))
-    b = np.atleast_1d(np.asarray(b, dtype=float))
-    if a.ndim != 1 or b.ndim != 1 or not (np.isfinite(a).all() and np.isfinite(b).all()):
-        raise ExcitationError("model a and b must be finite 1-D polynomial arrays in z^-1")
-    if a[0] == 0:
-        raise ExcitationError(f"model a[0] must be nonzero (MATLAB layout a = [1, a1, ...]); got {a[0]}")
-    return a / a[0], b / a[0], (None if dt is None else float(dt))
 
 
 def _make_predictor(model: Any, speeds: Any, ts_s: float):
     if model is None:
         return _SpeedPredictor(_as_speeds(speeds), ts_s)
-    a, b, dt = _as_model(model)
-    if dt is not None and abs(dt - ts_s) > 1e-9 * ts_s:
-        raise ExcitationError(f"model sample time {dt:g} s differs from ts_s = {ts_s:g} s")
-    poles = np.roots(a) if len(a) > 1 else np.array([])
+    m = as_model(model)
+    if abs(m.ts_s - ts_s) > 1e-9 * ts_s:
+        raise ParameterError(f"model sample time {m.ts_s:g} s differs from ts_s = {ts_s:g} s")
+    poles = m.poles
     if poles.size and np.abs(poles).max() > 1 + 1e-9:
         raise ExcitationError(
             f"model is unstable (pole of modulus {np.abs(poles).max():.6g} > 1); it cannot "
             "predict the position over a whole experiment"
         )
-    return _ModelPredictor(a, b)
+    return _ModelPredictor(m.a, m.b)
 
 
 def _inside(predictor, state, level: float, length: int, coast: int, band) -> bool:

@@ -40,6 +40,7 @@ import scipy.signal
 import scipy.stats
 
 from pneusid.errors import IdentificationError
+from pneusid.model import PolynomialModel
 
 __all__ = [
     "ArxResult",
@@ -188,15 +189,13 @@ class ArxResult:
 
     Attributes
     ----------
-    a, b : ndarray
-        MATLAB-layout polynomials in ``z^-1``: ``a = [1, a1..ana]``,
-        ``b = [0]*nk + [b1..bnb]``.
+    model : pneusid.model.PolynomialModel
+        The estimated model: MATLAB-layout polynomials in ``z^-1``
+        (``a = [1, a1..ana]``, ``b = [0]*nk + [b1..bnb]``), sample time and
+        units. ``a``, ``b``, ``ts_s``, ``poles``, ``zeros``, ``stable``,
+        ``dc_gain`` and :meth:`transfer_function` are its own.
     na, nb, nk : int
         The structure.
-    ts_s : float
-        Sample time in seconds.
-    model : control.TransferFunction
-        ``B(z^-1)/A(z^-1)`` as a discrete transfer function (dt = ts_s).
     parameters : ndarray, shape (na + nb,)
         ``theta = [a1..ana, b1..bnb]``.
     covariance : ndarray, shape (na + nb, na + nb)
@@ -214,13 +213,10 @@ class ArxResult:
         computed on first access and then cached.
     """
 
-    a: np.ndarray
-    b: np.ndarray
+    model: PolynomialModel
     na: int
     nb: int
     nk: int
-    ts_s: float
-    model: control.TransferFunction = field(repr=False)
     parameters: np.ndarray
     covariance: np.ndarray = field(repr=False)
     noise_variance: float
@@ -246,7 +242,26 @@ class ArxResult:
         return _figures(self.a, self.b, *self._validation_data, self.parameters, self.na,
                         self.nb, self.nk, **self._figure_options)
 
-    # -- structure & system properties --
+    # -- the model it is composed of --
+    @property
+    def a(self) -> np.ndarray:
+        """``[1, a1, ..., a_na]`` (the model's)."""
+        return self.model.a
+
+    @property
+    def b(self) -> np.ndarray:
+        """``[0]*nk + [b1, ..., b_nb]`` (the model's)."""
+        return self.model.b
+
+    @property
+    def ts_s(self) -> float:
+        """Sample time in seconds (the model's)."""
+        return self.model.ts_s
+
+    def transfer_function(self) -> control.TransferFunction:
+        """``B(z^-1)/A(z^-1)`` as a discrete transfer function (dt = ts_s)."""
+        return self.model.transfer_function()
+
     @property
     def n_parameters(self) -> int:
         return self.na + self.nb
@@ -259,20 +274,18 @@ class ArxResult:
     @property
     def poles(self) -> np.ndarray:
         """Poles in z: roots of ``z^n A(z^-1)``, ``n = max(na, nk + nb - 1)``
-        (delays beyond na add poles at the origin, as in ``model``)."""
-        num, den = _positive_power_coefficients(self.a, self.b)
-        return np.roots(den)
+        (delays beyond na add poles at the origin)."""
+        return self.model.poles
 
     @property
     def zeros(self) -> np.ndarray:
         """Zeros in z: roots of ``z^n B(z^-1)``."""
-        num, den = _positive_power_coefficients(self.a, self.b)
-        return np.roots(num)
+        return self.model.zeros
 
     @property
     def stable(self) -> bool:
         """All poles strictly inside the unit circle."""
-        return bool(np.all(np.abs(self.poles) < 1.0))
+        return self.model.stable
 
     @property
     def integrator_like_poles(self) -> np.ndarray:
@@ -284,11 +297,7 @@ class ArxResult:
     @property
     def dc_gain(self) -> float:
         """Steady-state gain ``B(1)/A(1)`` (inf for a pure integrator)."""
-        den = float(np.sum(self.a))
-        num = float(np.sum(self.b))
-        if den == 0.0:
-            return math.copysign(math.inf, num) if num != 0 else math.nan
-        return num / den
+        return self.model.dc_gain
 
     # -- the figures MATLAB reports: on validation data when given --
     @property
@@ -477,21 +486,6 @@ def regressor_matrix(u: np.ndarray, y: np.ndarray, na: int, nb: int, nk: int) ->
         lag = nk + j
         phi[:, na + j] = u[n0 - lag : n - lag]
     return phi
-
-
-def _positive_power_coefficients(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Multiply A(z^-1) and B(z^-1) by z^n (n the larger degree): coefficient
-    lists in descending positive powers, as python-control and np.roots want."""
-    n = max(a.size, b.size)
-    num = np.concatenate([b, np.zeros(n - b.size)])
-    den = np.concatenate([a, np.zeros(n - a.size)])
-    num = np.trim_zeros(num, "f")
-    return (num if num.size else np.zeros(1)), den
-
-
-def _transfer_function(a: np.ndarray, b: np.ndarray, ts_s: float) -> control.TransferFunction:
-    num, den = _positive_power_coefficients(a, b)
-    return control.tf(num, den, ts_s)
 
 
 def _detrend(u: np.ndarray, y: np.ndarray, kind: str | None) -> tuple[np.ndarray, np.ndarray, Trend]:
@@ -1112,8 +1106,7 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         val_data = (vu, vy)
 
     return ArxResult(
-        a=a, b=b, na=na, nb=nb, nk=nk, ts_s=ts_s,
-        model=_transfer_function(a, b, ts_s),
+        model=PolynomialModel(a, b, ts_s), na=na, nb=nb, nk=nk,
         parameters=theta, covariance=covariance, noise_variance=noise_variance,
         trend=trend, validation_trend=val_trend,
         _data=(uu, yy), _validation_data=val_data, _figure_options=fig_kw,

@@ -30,8 +30,11 @@ import control
 import jsonschema
 import numpy as np
 
+from pneusid import _validate as _v
 from pneusid._files import atomic_write_text, read_json_document, sha256_of
-from pneusid.errors import ModelFormatError
+from pneusid.errors import ModelFormatError, ParameterTypeError
+from pneusid.constants import TS_S
+from pneusid.model import PolynomialModel, as_model
 
 __all__ = ["FORMAT", "VERSION", "ModelFile", "PAPER_EQ1", "read_model", "write_model", "model_to_dict"]
 
@@ -46,16 +49,12 @@ class ModelFile:
 
     Attributes
     ----------
-    a : ndarray, shape (na + 1,)
-        ``[1, a1, ..., a_na]`` (powers of z^-1).
-    b : ndarray, shape (nk + nb,)
-        ``[0]*nk + [b1, ..., b_nb]``.
-    ts_s : float
-        Sample time in seconds.
-    input_unit, output_unit : str
-        Units of u and y (the rig: "PWM counts", "mm").
+    model : pneusid.model.PolynomialModel
+        The model itself: ``a = [1, a1, ..., a_na]``, ``b = [0]*nk + [b1, ...]``
+        (powers of z^-1), ``ts_s``, ``input_unit``, ``output_unit``; those
+        names and :meth:`transfer_function` read through to it.
     na, nb, nk : int
-        The structure.
+        The structure as the file states it (default: that of `model`).
     figures : dict
         Validation figures (fit_percent, loss, fpe, aic, ...).
     provenance : dict
@@ -63,22 +62,50 @@ class ModelFile:
         a literature source).
     """
 
-    a: np.ndarray
-    b: np.ndarray
-    ts_s: float
-    input_unit: str = "PWM counts"
-    output_unit: str = "mm"
-    na: int = 0
-    nb: int = 0
-    nk: int = 0
+    model: PolynomialModel
+    na: int | None = None
+    nb: int | None = None
+    nk: int | None = None
     figures: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.model, PolynomialModel):
+            raise ParameterTypeError(
+                f"ModelFile.model must be a pneusid.model.PolynomialModel; got {_v.describe(self.model)}"
+            )
+        for key in ("na", "nb", "nk"):
+            value = getattr(self, key)
+            own = getattr(self.model, key)
+            object.__setattr__(self, key, own if value is None else _v.integer(value, key, minimum=0))
+
+    @property
+    def a(self) -> np.ndarray:
+        """``[1, a1, ..., a_na]`` (the model's)."""
+        return self.model.a
+
+    @property
+    def b(self) -> np.ndarray:
+        """``[0]*nk + [b1, ..., b_nb]`` (the model's)."""
+        return self.model.b
+
+    @property
+    def ts_s(self) -> float:
+        """Sample time in seconds (the model's)."""
+        return self.model.ts_s
+
+    @property
+    def input_unit(self) -> str:
+        """Unit of u (the model's)."""
+        return self.model.input_unit
+
+    @property
+    def output_unit(self) -> str:
+        """Unit of y (the model's)."""
+        return self.model.output_unit
+
     def transfer_function(self) -> control.TransferFunction:
         """``B(z^-1)/A(z^-1)`` as a python-control discrete transfer function.
-
-        Both polynomials are multiplied by ``z^n`` (n the larger degree), giving
-        coefficient lists in positive powers of z as python-control expects.
 
         Examples
         --------
@@ -86,10 +113,7 @@ class ModelFile:
         >>> tf.dt, np.round(np.sort(tf.poles().real), 4).tolist()
         (0.01, [0.222, 0.7113, 0.9987])
         """
-        n = max(self.a.size, self.b.size)
-        num = np.trim_zeros(np.concatenate([self.b, np.zeros(n - self.b.size)]), "f")
-        den = np.concatenate([self.a, np.zeros(n - self.a.size)])
-        return control.tf(num if num.size else [0.0], den, self.ts_s)
+        return self.model.transfer_function()
 
 
 def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[str, Any] | None = None) -> dict:
@@ -97,7 +121,7 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
 
     Parameters
     ----------
-    model : pneusid.identify.ArxResult, ModelFile or mapping
+    model : pneusid.identify.ArxResult, ModelFile, PolynomialModel or mapping
         A mapping needs ``a``, ``b``, ``ts_s`` and may carry ``units``,
         ``structure``, ``figures``, ``provenance``.
     logs : iterable of path-like or RunLog, keyword-only
@@ -113,35 +137,15 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     from pneusid import __version__
     from pneusid.identify import ArxResult
 
-    if isinstance(model, ArxResult):
-        fig = model.figures
+    if isinstance(model, (ArxResult, ModelFile, PolynomialModel)):
+        poly = as_model(model)
         data = {
-            "a": model.a, "b": model.b, "ts_s": model.ts_s, "units": dict(_DEFAULT_UNITS),
+            "a": poly.a, "b": poly.b, "ts_s": poly.ts_s,
+            "units": {"input": poly.input_unit, "output": poly.output_unit},
             "structure": {"na": model.na, "nb": model.nb, "nk": model.nk},
-            "figures": {
-                "data": "validation" if model.validation is not None else "estimation",
-                "fit_percent": fig.fit_percent,
-                "prediction_fit_percent": fig.prediction_fit_percent,
-                "prediction_horizon": fig.prediction_horizon,
-                "loss": fig.criteria.loss, "fpe": fig.criteria.fpe, "aic": fig.criteria.aic,
-                "naic": fig.criteria.naic, "aicc": fig.criteria.aicc, "bic": fig.criteria.bic,
-                "n_samples": fig.n_samples,
-                "residual_whiteness_pass": fig.residual_test.auto_pass,
-                "residual_independence_pass": fig.residual_test.cross_pass,
-                "estimation_loss": model.estimation.criteria.loss,
-                "estimation_fpe": model.estimation.criteria.fpe,
-                "noise_variance": model.noise_variance,
-                "stable": model.stable,
-                "detrend": model.trend.kind,
-            },
-            "provenance": {},
-        }
-    elif isinstance(model, ModelFile):
-        data = {
-            "a": model.a, "b": model.b, "ts_s": model.ts_s,
-            "units": {"input": model.input_unit, "output": model.output_unit},
-            "structure": {"na": model.na, "nb": model.nb, "nk": model.nk},
-            "figures": dict(model.figures), "provenance": dict(model.provenance),
+            "figures": _arx_figures(model) if isinstance(model, ArxResult)
+            else dict(getattr(model, "figures", {})),
+            "provenance": dict(getattr(model, "provenance", {})),
         }
     elif isinstance(model, Mapping):
         missing = [k for k in ("a", "b", "ts_s") if k not in model]
@@ -158,8 +162,9 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
             "provenance": dict(model.get("provenance") or {}),
         }
     else:
-        raise TypeError(
-            f"model must be an ArxResult, a ModelFile or a mapping of fields; got {type(model).__name__}"
+        raise ParameterTypeError(
+            "model must be an ArxResult, a ModelFile, a PolynomialModel or a mapping of fields; "
+            f"got {_v.describe(model)}"
         )
     prov = data["provenance"]
     log_entries = list(prov.get("logs", []))
@@ -193,7 +198,7 @@ def write_model(path: str | os.PathLike, model: Any, *, logs: Iterable[Any] = ()
     ----------
     path : path-like
         The model file (``.json``).
-    model : pneusid.identify.ArxResult, ModelFile or mapping
+    model : pneusid.identify.ArxResult, ModelFile, PolynomialModel or mapping
         See :func:`model_to_dict`.
     logs : iterable of path-like or RunLog, keyword-only
         Estimation (first) and validation logs, recorded with SHA-256.
@@ -250,15 +255,34 @@ def read_model(path: str | os.PathLike) -> ModelFile:
                              what="model format")
     _validate(doc, str(p))
     s = doc["structure"]
-    return ModelFile(
-        a=np.asarray(doc["a"], dtype=float), b=np.asarray(doc["b"], dtype=float),
-        ts_s=float(doc["ts_s"]), input_unit=doc["units"]["input"],
-        output_unit=doc["units"]["output"], na=int(s["na"]), nb=int(s["nb"]), nk=int(s["nk"]),
-        figures=dict(doc["figures"]), provenance=dict(doc["provenance"]),
-    )
+    model = PolynomialModel(a=doc["a"], b=doc["b"], ts_s=float(doc["ts_s"]),
+                            input_unit=doc["units"]["input"], output_unit=doc["units"]["output"])
+    return ModelFile(model=model, na=int(s["na"]), nb=int(s["nb"]), nk=int(s["nk"]),
+                     figures=dict(doc["figures"]), provenance=dict(doc["provenance"]))
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _arx_figures(result) -> dict:
+    """The validation figures of an :class:`pneusid.identify.ArxResult` for the file."""
+    fig = result.figures
+    return {
+        "data": "validation" if result.validation is not None else "estimation",
+        "fit_percent": fig.fit_percent,
+        "prediction_fit_percent": fig.prediction_fit_percent,
+        "prediction_horizon": fig.prediction_horizon,
+        "loss": fig.criteria.loss, "fpe": fig.criteria.fpe, "aic": fig.criteria.aic,
+        "naic": fig.criteria.naic, "aicc": fig.criteria.aicc, "bic": fig.criteria.bic,
+        "n_samples": fig.n_samples,
+        "residual_whiteness_pass": fig.residual_test.auto_pass,
+        "residual_independence_pass": fig.residual_test.cross_pass,
+        "estimation_loss": result.estimation.criteria.loss,
+        "estimation_fpe": result.estimation.criteria.fpe,
+        "noise_variance": result.noise_variance,
+        "stable": result.stable,
+        "detrend": result.trend.kind,
+    }
 
 
 def _json_scalar(v: Any) -> Any:
@@ -307,11 +331,13 @@ def _validate(doc: dict, label: str) -> None:
 
 
 PAPER_EQ1 = ModelFile(
-    a=np.array([1.0, -1.932, 1.09, -0.1577]),
-    b=np.array([0.0, 0.001269, 0.0004517, -0.0003498]),
-    ts_s=0.01,
-    input_unit="PWM counts",
-    output_unit="mm",
+    model=PolynomialModel(
+        a=[1.0, -1.932, 1.09, -0.1577],
+        b=[0.0, 0.001269, 0.0004517, -0.0003498],
+        ts_s=TS_S,
+        input_unit="PWM counts",
+        output_unit="mm",
+    ),
     na=3,
     nb=3,
     nk=1,

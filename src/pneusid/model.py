@@ -1,0 +1,308 @@
+"""One model type: a discrete SISO model as polynomials in z^-1, and its one
+conversion to and from python-control.
+
+The layout is MATLAB's (``idpoly``, ``arx``)::
+
+    A(z^-1) y(k) = B(z^-1) u(k)
+    a = [1, a1, ..., a_na]           (monic)
+    b = [0]*nk + [b1, ..., b_nb]     (nk leading zeros: the input delay)
+
+The paper's eq. (1) is such a model (u in PWM counts, y in mm, Ts = 0.01 s).
+:class:`PolynomialModel` holds it; :class:`pneusid.identify.ArxResult` and
+:class:`pneusid.modelfile.ModelFile` are composed of one (their ``.model``),
+and :func:`as_model` turns anything the package accepts as "a model" into one,
+refusing the rest with a message that names the argument.
+
+The conversion to a :class:`control.TransferFunction` multiplies both
+polynomials by z^n, n = max(len(a), len(b)) - 1, which gives the coefficient
+lists in descending powers of z that python-control (and ``np.roots``) expect;
+the conversion back divides by the leading denominator coefficient. Both are
+written here only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import control
+import numpy as np
+
+from pneusid import _validate as v
+from pneusid.errors import ParameterError, ParameterTypeError
+
+__all__ = ["STRUCTURES", "PolynomialModel", "as_model", "polynomials", "check_discrete_siso"]
+
+#: Model structures a :class:`PolynomialModel` can carry. Only ARX for now
+#: (A y = B u + e); the structure name leaves room for others (OE, ARIX, ...).
+STRUCTURES = ("arx",)
+
+_DEFAULT_INPUT_UNIT = "PWM counts"
+_DEFAULT_OUTPUT_UNIT = "mm"
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def polynomials(a: Any, b: Any, *, name: str = "model") -> tuple[np.ndarray, np.ndarray]:
+    """MATLAB-layout polynomials ``a`` (monic) and ``b`` as finite float arrays.
+
+    Parameters
+    ----------
+    a, b : array_like
+        Coefficients in ascending powers of z^-1.
+    name : str, keyword-only
+        What the polynomials belong to, for messages (``"model a"``).
+
+    Returns
+    -------
+    a, b : ndarray, shape (na + 1,) and (nk + nb,)
+
+    Raises
+    ------
+    ParameterTypeError
+        Not arrays of real numbers.
+    ParameterError
+        Not 1-D, not finite, or ``a[0] != 1``.
+
+    Examples
+    --------
+    >>> polynomials([1, -0.5], [0, 2])
+    (array([ 1. , -0.5]), array([0., 2.]))
+    >>> polynomials([2, -1], [0, 1])
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: model a must be monic, [1, a1, ...] in powers of z^-1; got a[0] = 2.0
+    """
+    a = v.vector(a, f"{name} a")
+    b = v.vector(b, f"{name} b")
+    if a[0] != 1.0:
+        raise ParameterError(
+            f"{name} a must be monic, [1, a1, ...] in powers of z^-1; got a[0] = {float(a[0])!r}"
+        )
+    return a, b
+
+
+def check_discrete_siso(sys: Any, name: str = "model") -> float:
+    """The sample time of a discrete single-input single-output python-control system.
+
+    Raises
+    ------
+    ParameterError
+        MIMO, continuous-time, or discrete with an unspecified sample time (``dt=True``).
+    """
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise ParameterError(
+            f"{name} must be SISO (one input, one output); got {sys.ninputs} inputs and "
+            f"{sys.noutputs} outputs"
+        )
+    dt = sys.dt
+    if dt is True:
+        raise ParameterError(f"{name} must have a numeric sample time; got dt=True (unspecified)")
+    if dt is None or dt is False or dt == 0:
+        raise ParameterError(f"{name} must be discrete-time (dt > 0); got a continuous-time model")
+    return float(dt)
+
+
+@dataclass(frozen=True, eq=False)
+class PolynomialModel:
+    """A discrete SISO model ``A(z^-1) y = B(z^-1) u`` in MATLAB's layout.
+
+    Attributes
+    ----------
+    a : ndarray, shape (na + 1,)
+        ``[1, a1, ..., a_na]`` (read-only).
+    b : ndarray, shape (nk + nb,)
+        ``[0]*nk + [b1, ..., b_nb]`` (read-only).
+    ts_s : float
+        Sample time in seconds.
+    input_unit, output_unit : str
+        Units of u and y (the rig: "PWM counts", "mm").
+    structure : str
+        The model structure (:data:`STRUCTURES`; "arx").
+
+    Examples
+    --------
+    >>> m = PolynomialModel([1, -1.932, 1.09, -0.1577], [0, 0.001269, 0.0004517, -0.0003498], 0.01)
+    >>> m.na, m.nb, m.nk, m.stable
+    (3, 3, 1, True)
+    >>> np.round(np.sort(m.poles.real), 4).tolist(), np.round(np.sort(m.zeros.real), 4).tolist()
+    ([0.222, 0.7113, 0.9987], [-0.7323, 0.3764])
+    >>> back = PolynomialModel.from_transfer_function(m.transfer_function())
+    >>> np.array_equal(back.a, m.a) and np.array_equal(back.b, m.b)
+    True
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    ts_s: float
+    input_unit: str = _DEFAULT_INPUT_UNIT
+    output_unit: str = _DEFAULT_OUTPUT_UNIT
+    structure: str = "arx"
+
+    def __post_init__(self) -> None:
+        a, b = polynomials(self.a, self.b)
+        object.__setattr__(self, "a", _readonly(a))
+        object.__setattr__(self, "b", _readonly(b))
+        object.__setattr__(self, "ts_s", v.positive(self.ts_s, "ts_s"))
+        for unit in ("input_unit", "output_unit"):
+            if not isinstance(getattr(self, unit), str):
+                raise ParameterTypeError(f"{unit} must be a string; got {v.describe(getattr(self, unit))}")
+        v.choice(self.structure, "structure", STRUCTURES)
+
+    # -- structure --
+    @property
+    def na(self) -> int:
+        """Number of poles of A (its degree in z^-1)."""
+        return self.a.size - 1
+
+    @property
+    def nk(self) -> int:
+        """Input delay in samples: the leading zeros of b."""
+        nonzero = np.flatnonzero(self.b)
+        return int(nonzero[0]) if nonzero.size else self.b.size
+
+    @property
+    def nb(self) -> int:
+        """Number of B coefficients after the delay."""
+        return self.b.size - self.nk
+
+    @property
+    def order(self) -> int:
+        """n = max(len(a), len(b)) - 1, the order of the state-space realisation
+        (delays beyond na add poles at the origin)."""
+        return max(self.a.size, self.b.size) - 1
+
+    # -- the one conversion --
+    def _z_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
+        """(num, den) in descending powers of z: both polynomials times z^n."""
+        n = self.order + 1
+        num = np.concatenate([self.b, np.zeros(n - self.b.size)])
+        den = np.concatenate([self.a, np.zeros(n - self.a.size)])
+        num = np.trim_zeros(num, "f")
+        return (num if num.size else np.zeros(1)), den
+
+    def transfer_function(self) -> control.TransferFunction:
+        """``B(z^-1)/A(z^-1)`` as a discrete :class:`control.TransferFunction` (dt = ts_s).
+
+        Examples
+        --------
+        >>> tf = PolynomialModel([1, -0.5], [0, 2], 0.1).transfer_function()
+        >>> tf.num[0][0], tf.den[0][0], tf.dt
+        (array([2.]), array([ 1. , -0.5]), 0.1)
+        """
+        num, den = self._z_coefficients()
+        return control.tf(num, den, self.ts_s)
+
+    @classmethod
+    def from_transfer_function(cls, tf: Any, *, input_unit: str = _DEFAULT_INPUT_UNIT,
+                               output_unit: str = _DEFAULT_OUTPUT_UNIT,
+                               name: str = "model") -> "PolynomialModel":
+        """The polynomials of a discrete SISO :class:`control.TransferFunction`.
+
+        The z-polynomials are divided by z^deg(den) and by the leading
+        denominator coefficient: a and b both get deg(den) + 1 coefficients
+        (the inverse of :meth:`transfer_function` when len(a) == len(b)).
+
+        Raises
+        ------
+        ParameterTypeError
+            `tf` is not a TransferFunction.
+        ParameterError
+            MIMO, continuous-time, improper (more zeros than poles), non-finite.
+        """
+        if not isinstance(tf, control.TransferFunction):
+            raise ParameterTypeError(f"{name} must be a control.TransferFunction; got {v.describe(tf)}")
+        dt = check_discrete_siso(tf, name)
+        num = np.atleast_1d(np.asarray(tf.num[0][0], dtype=float))
+        den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], dtype=float)), "f")
+        if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))) or den.size == 0:
+            raise ParameterError(f"{name} transfer function has non-finite or zero coefficients")
+        num = np.trim_zeros(num, "f")
+        if num.size > den.size:
+            raise ParameterError(
+                f"{name} is improper (numerator degree {num.size - 1} > denominator degree "
+                f"{den.size - 1}): it cannot be causal"
+            )
+        a = den / den[0]
+        b = np.concatenate([np.zeros(den.size - num.size), num]) / den[0]
+        return cls(a=a, b=b, ts_s=dt, input_unit=input_unit, output_unit=output_unit)
+
+    # -- properties --
+    @property
+    def poles(self) -> np.ndarray:
+        """Poles in z: roots of z^n A(z^-1) (delays beyond na add poles at 0)."""
+        return np.roots(self._z_coefficients()[1])
+
+    @property
+    def zeros(self) -> np.ndarray:
+        """Zeros in z: roots of z^n B(z^-1)."""
+        return np.roots(self._z_coefficients()[0])
+
+    @property
+    def stable(self) -> bool:
+        """All poles strictly inside the unit circle."""
+        return bool(np.all(np.abs(self.poles) < 1.0))
+
+    @property
+    def dc_gain(self) -> float:
+        """Steady-state gain ``B(1)/A(1)`` (±inf for a pure integrator, NaN for 0/0)."""
+        den = float(np.sum(self.a))
+        num = float(np.sum(self.b))
+        if den == 0.0:
+            return math.copysign(math.inf, num) if num != 0 else math.nan
+        return num / den
+
+
+def as_model(obj: Any, name: str = "model") -> PolynomialModel:
+    """The :class:`PolynomialModel` of anything the package accepts as a model.
+
+    Parameters
+    ----------
+    obj : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or control.StateSpace
+        ArxResult and ModelFile give the model they are composed of; a
+        python-control system (discrete, SISO, proper) is converted.
+    name : str
+        The argument's name, for messages.
+
+    Returns
+    -------
+    PolynomialModel
+
+    Raises
+    ------
+    ParameterTypeError
+        `obj` is of none of the accepted types.
+    ParameterError
+        A python-control system that is MIMO, continuous-time or improper.
+
+    Examples
+    --------
+    >>> import control
+    >>> as_model(control.tf([0.5], [1, -0.5], 0.01)).b
+    array([0. , 0.5])
+    >>> as_model([1, 2, 3])
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterTypeError: model must be a pneusid PolynomialModel, ArxResult or ModelFile, or a control.TransferFunction or StateSpace; got [1, 2, 3] (list)
+    """
+    from pneusid.identify import ArxResult
+    from pneusid.modelfile import ModelFile
+
+    if isinstance(obj, PolynomialModel):
+        return obj
+    if isinstance(obj, (ArxResult, ModelFile)):
+        return obj.model
+    if isinstance(obj, control.StateSpace):
+        check_discrete_siso(obj, name)
+        obj = control.ss2tf(obj)
+    if isinstance(obj, control.TransferFunction):
+        return PolynomialModel.from_transfer_function(obj, name=name)
+    raise ParameterTypeError(
+        f"{name} must be a pneusid PolynomialModel, ArxResult or ModelFile, or a "
+        f"control.TransferFunction or StateSpace; got {v.describe(obj)}"
+    )
