@@ -4,7 +4,7 @@ import control
 import numpy as np
 import pytest
 
-from pneusid.errors import DesignError
+from pneusid.errors import DesignError, ParameterError, ParameterTypeError
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import FORMS, realize
 
@@ -75,20 +75,27 @@ def test_unobservable_realisation_of_a_nonminimal_model():
         design_observer(sys.A, sys.C, [0.1, 0.2])
 
 
+# Requested poles are an argument: their checks raise ParameterError
+# (pneusid._validate's class, the same everywhere); DesignError stays for what
+# no argument fixes -- an unobservable pair (above).
 @pytest.mark.parametrize("bad", [[1.0, 0.1, 0.2], [0.1, -1.2, 0.2], [0.1, 0.2, 0.8 + 0.8j]])
 def test_poles_outside_unit_circle(bad):
     sys = realize(EQ1)
-    with pytest.raises(DesignError, match=r"strictly inside the unit circle \(\|p\| < 1\)"):
+    with pytest.raises(ParameterError, match=r"strictly inside the unit circle \(\|p\| < 1\)"):
         design_observer(sys.A, sys.C, bad)
 
 
 def test_wrong_count_and_unpaired_complex():
     sys = realize(EQ1)
-    with pytest.raises(DesignError, match="poles must hold 3 values .* got 2"):
+    with pytest.raises(ParameterError, match="poles must hold 3 values .* got 2"):
         design_observer(sys.A, sys.C, [0.1, 0.2])
-    with pytest.raises(DesignError, match="conjugate pairs"):
+    with pytest.raises(ParameterError, match="conjugate pairs"):
         design_observer(sys.A, sys.C, [0.1 + 0.1j, 0.1 + 0.1j, 0.3])
-    with pytest.raises(TypeError, match="poles must be"):
+    with pytest.raises(ParameterTypeError, match=r"poles must be an array of numbers; got '0\.1 0\.2 0\.3' \(str\)"):
         design_observer(sys.A, sys.C, "0.1 0.2 0.3")
-    with pytest.raises(DesignError, match="C must hold 3 entries"):
+    with pytest.raises(ParameterTypeError, match="poles must hold numbers only"):
+        design_observer(sys.A, sys.C, [0.1, True, 0.3])
+    with pytest.raises(ParameterError, match="C must hold 3 entries"):
         design_observer(sys.A, [1.0, 0.0], [0.1, 0.2, 0.3])
+    with pytest.raises(ParameterError, match=r"A must be finite; entry \[0, 0\] is nan"):
+        design_observer(np.full((3, 3), np.nan), sys.C, [0.1, 0.2, 0.3])

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from pneusid import pfc
-from pneusid.errors import DesignError
-from pneusid.pfc import FORMS, MAX_HORIZON, design_pfc, prediction_matrices, realize
+from pneusid.errors import DesignError, ParameterError, ParameterTypeError
+from pneusid.model import PolynomialModel
+from pneusid.pfc import FORMS, MAX_HORIZON, design_pfc, pfc_gains, prediction_matrices, realize
 
 # The paper's model, eq. (1) (SPEC section 2).
 EQ1_NUM = [0, 0.001269, 0.0004517, -0.0003498]
@@ -163,40 +164,51 @@ def test_paper_modelfile_gives_the_same_law(eq1):
     assert a.beta == pytest.approx(b.beta, rel=1e-12) and a.ts_s == 0.01
 
 
-def test_modelfile_like_is_accepted(eq1):
-    class FakeModelFile:
+def test_every_model_type_gives_the_same_law(eq1):
+    # one conversion (pneusid.model.as_model): the PolynomialModel, the
+    # ModelFile composed of it and the transfer function agree bit for bit
+    from pneusid.modelfile import PAPER_EQ1
+
+    b = design_pfc(eq1, lam=0.9, n1=3)
+    for model in (PAPER_EQ1, PAPER_EQ1.model, PolynomialModel(EQ1_DEN, EQ1_NUM, TS_S)):
+        np.testing.assert_array_equal(design_pfc(model, lam=0.9, n1=3).K, b.K)
+
+    class FakeModelFile:  # duck typing is not a model: refused, by name
         def transfer_function(self):
             return eq1
 
-    a = design_pfc(FakeModelFile(), lam=0.9, n1=3)
-    b = design_pfc(eq1, lam=0.9, n1=3)
-    np.testing.assert_array_equal(a.K, b.K)
+    with pytest.raises(ParameterTypeError, match=r"model must be a pneusid PolynomialModel.*\(FakeModelFile\)"):
+        design_pfc(FakeModelFile(), lam=0.9, n1=3)
 
 
 # ----------------------------------------------------------------- bad input
 
 
+# Argument checks raise ParameterError / ParameterTypeError (pneusid._validate,
+# the same defect the same exception in every module); DesignError is kept for
+# what no argument check can see: no control authority, a model PFC cannot use.
 @pytest.mark.parametrize("lam", [0.0, 1.0, -0.2, 1.5, float("nan"), float("inf")])
 def test_lambda_outside_open_unit_interval(eq1, lam):
-    with pytest.raises(DesignError, match=r"lam must lie in the open interval \(0, 1\)"):
+    with pytest.raises(ParameterError, match=r"lam must be a finite number( > 0 and < 1)?; got"):
         design_pfc(eq1, lam=lam, n1=2)
 
 
 def test_lambda_wrong_type(eq1):
-    with pytest.raises(TypeError, match="lam must be a real number"):
+    with pytest.raises(ParameterTypeError, match=r"lam must be a real number; got '0\.9' \(str\)"):
         design_pfc(eq1, lam="0.9", n1=2)
 
 
-@pytest.mark.parametrize("n1, msg", [(0, "n1 must be >= 1; got 0"), (-3, "n1 must be >= 1"),
-                                     (2.5, "n1 must be an integer"),
-                                     (MAX_HORIZON + 1, "n1 must be <= MAX_HORIZON")])
+@pytest.mark.parametrize("n1, msg", [(0, "n1 must be an integer >= 1 and <= 500; got 0"),
+                                     (-3, "n1 must be an integer >= 1"),
+                                     (2.5, "n1 must be an integer; got 2.5"),
+                                     (MAX_HORIZON + 1, f"n1 must be an integer >= 1 and <= {MAX_HORIZON}")])
 def test_bad_n1(eq1, n1, msg):
-    with pytest.raises(DesignError, match=msg):
+    with pytest.raises(ParameterError, match=msg):
         design_pfc(eq1, lam=0.9, n1=n1)
 
 
 def test_bad_n2(eq1):
-    with pytest.raises(DesignError, match="n2 must be greater than n1 = 3; got n2 = 3"):
+    with pytest.raises(ParameterError, match="n2 must be greater than n1 = 3; got n2 = 3"):
         design_pfc(eq1, lam=0.9, n1=3, n2=3)
 
 
@@ -216,18 +228,18 @@ def test_no_control_authority_by_cancellation():
 
 
 def test_rejects_continuous_mimo_and_biproper():
-    with pytest.raises(DesignError, match="discrete-time"):
+    with pytest.raises(ParameterError, match="discrete-time"):
         design_pfc(control.tf([1], [1, 1]), lam=0.9, n1=1)
     with pytest.raises(DesignError, match="strictly proper"):
         design_pfc(control.tf([1, 0.2], [1, -0.5], TS_S), lam=0.9, n1=1)
     with pytest.raises(DesignError, match=r"strictly proper \(D = 0\)"):
         design_pfc(control.ss([[0.5]], [[1]], [[1]], [[0.3]], TS_S), lam=0.9, n1=1, form=None)
     mimo = control.ss(np.diag([0.5, 0.2]), np.eye(2), np.eye(2), np.zeros((2, 2)), TS_S)
-    with pytest.raises(DesignError, match="must be SISO"):
+    with pytest.raises(ParameterError, match="must be SISO"):
         design_pfc(mimo, lam=0.9, n1=1)
-    with pytest.raises(TypeError, match="model must be a control.TransferFunction"):
+    with pytest.raises(ParameterTypeError, match=r"model must be a pneusid PolynomialModel.*\(list\)"):
         design_pfc([1, 2, 3], lam=0.9, n1=1)
-    with pytest.raises(DesignError, match="form must be one of"):
+    with pytest.raises(ParameterError, match="form must be one of"):
         realize(control.tf([0, 1], [1, -0.5], TS_S), form="jordan")
 
 
@@ -259,3 +271,74 @@ def test_observable_form_of_an_unobservable_state_space():
     reach = realize(G, form="reachable")
     with pytest.raises(DesignError, match="no observable canonical form"):
         realize(reach, form="observable")
+
+
+# ------------------------------------------------------- the one PFC law, in batch
+
+
+def test_pfc_gains_rows_are_design_pfc_bit_for_bit(eq1):
+    sys = realize(eq1)
+    A, B, C = np.asarray(sys.A), np.asarray(sys.B).ravel(), np.asarray(sys.C).ravel()
+    lam = np.repeat([0.3, 0.8, 0.95], 12)
+    n1 = np.tile(np.arange(1, 13), 3)
+    g = pfc_gains(A, B, C, lam, n1)
+    assert g.K.shape == (36, 3) and g.authority.all()
+    for i in range(lam.size):
+        d = design_pfc(eq1, lam=float(lam[i]), n1=int(n1[i]))
+        assert np.array_equal(g.K[i], d.K) and g.beta[i] == d.beta and g.h_n1[i] == d.h_n1
+    # two points, least squares, batched the same way
+    g2 = pfc_gains(A, B, C, [0.9, 0.7], [2, 3], [7, 9])
+    for i, (lam_i, a, b) in enumerate([(0.9, 2, 7), (0.7, 3, 9)]):
+        d = design_pfc(eq1, lam=lam_i, n1=a, n2=b)
+        assert np.array_equal(g2.K[i], d.K) and g2.beta[i] == d.beta
+
+
+def test_authority_does_not_depend_on_the_horizon_computed():
+    # The bug this guards against: the authority test was relative to the
+    # largest |H_i| over however many samples the caller had computed, so a
+    # design with a tiny first Markov parameter (C B = 1e-9) was accepted
+    # alone and refused inside a grid that computed H up to n1 = 30.
+    G = control.tf([1e-9, 0.0012, 0.0005], EQ1_DEN, TS_S)
+    sys = realize(G)
+    A, B, C = np.asarray(sys.A), np.asarray(sys.B).ravel(), np.asarray(sys.C).ravel()
+    alone = pfc_gains(A, B, C, 0.5, 1)
+    in_grid = pfc_gains(A, B, C, np.full(30, 0.5), np.arange(1, 31))
+    assert alone.refusal[0] is None and in_grid.refusal[0] is None
+    assert np.array_equal(alone.K[0], in_grid.K[0]) and alone.beta[0] == in_grid.beta[0]
+    d = design_pfc(G, lam=0.5, n1=1)
+    assert np.array_equal(d.K, alone.K[0])
+    # |H_1| = 1e-9 is all of C B: a small gain, not a cancellation
+    np.testing.assert_allclose(alone.h_n1[0], 1e-9, rtol=1e-9)
+
+
+def test_refusal_is_the_design_error_text():
+    G = control.tf([0, 0, 0.5], [1, -0.5, 0], TS_S)  # a delay: H_1 = 0 exactly
+    sys = realize(G)
+    A, B, C = np.asarray(sys.A), np.asarray(sys.B).ravel(), np.asarray(sys.C).ravel()
+    g = pfc_gains(A, B, C, [0.9, 0.9], [1, 2])
+    assert g.refusal[1] is None and g.refusal[0].startswith("no control authority at n1=1")
+    assert np.all(np.isnan(g.K[0])) and np.isnan(g.beta[0])
+    with pytest.raises(DesignError) as info:
+        design_pfc(G, lam=0.9, n1=1)
+    assert str(info.value) == g.refusal[0]
+    # in a random state basis C B is a cancellation of O(1) products (~1e-17):
+    # still refused, because the scale is the size of those products
+    rnd = _random_similarity(sys, seed=5)
+    Ar, Br, Cr = np.asarray(rnd.A), np.asarray(rnd.B).ravel(), np.asarray(rnd.C).ravel()
+    assert abs(Cr @ Br) < 1e-12
+    assert pfc_gains(Ar, Br, Cr, 0.9, 1).refusal[0].startswith("no control authority at n1=1")
+    assert pfc_gains(Ar, Br, Cr, 0.9, 2).refusal[0] is None
+
+
+def test_pfc_gains_argument_checks():
+    A, B, C = [[0.5]], [0.5], [1.0]
+    with pytest.raises(ParameterError, match=r"lam\[1\] must be a finite number > 0 and < 1; got 1\.0"):
+        pfc_gains(A, B, C, [0.5, 1.0], 1)
+    with pytest.raises(ParameterError, match=r"n1\[0\] must be an integer >= 1"):
+        pfc_gains(A, B, C, 0.5, [0, 1])
+    with pytest.raises(ParameterError, match="n2 must be greater than n1 = 2; got n2 = 2"):
+        pfc_gains(A, B, C, 0.5, 2, 2)
+    with pytest.raises(ParameterError, match="must broadcast to one number of designs"):
+        pfc_gains(A, B, C, [0.5, 0.6], [1, 2, 3])
+    with pytest.raises(ParameterError, match="B must hold 1 entries; got 2"):
+        pfc_gains(A, [0.5, 1.0], C, 0.5, 1)

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from pneusid.controllers import PFCOController
-from pneusid.errors import DesignError
-from pneusid.metrics import step_metrics
+from pneusid.errors import DesignError, ParameterError, ParameterTypeError
+from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, step_metrics
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 from pneusid.simulate import LinearPlant, closed_loop
@@ -35,7 +35,8 @@ def test_grid_row_equals_single_design_object_loop(grid, lam, n1):
     obs = design_observer(d.A, d.C, OBS)
     r = np.full(1800, 100.0)
     log = closed_loop(PFCOController(d, obs), LinearPlant(EQ1), r)
-    m = step_metrics(log.time_s, log.position_mm, r_final=100.0, u=log.u_pwm)
+    m = step_metrics(log.time_s, log.position_mm, r_final=100.0, u=log.u_pwm,
+                     options=DEFAULT_METRIC_OPTIONS)
     for key, val in m.as_dict().items():
         if np.isnan(val):
             assert np.isnan(row[key])
@@ -95,7 +96,7 @@ def test_select_callable_and_errors(grid):
     assert row["settling_time_s"] == grid["settling_time_s"].min()
     with pytest.raises(DesignError, match="not a row label"):
         select(grid, lambda df: -1)
-    with pytest.raises(DesignError, match="rule must be one of"):
+    with pytest.raises(ParameterError, match="rule must be one of 'paper', 'min_iae_no_overshoot'"):
         select(grid, "fastest")
 
 
@@ -120,16 +121,22 @@ def test_optimiser_at_least_as_good_as_grid(grid):
 
 
 def test_bad_input():
-    with pytest.raises(DesignError, match="lam_values"):
+    # argument checks: ParameterError from pneusid._validate (they were
+    # DesignError here and ParameterError elsewhere: one class for one defect)
+    with pytest.raises(ParameterError, match=r"lam_values\[1\] must be a finite number > 0 and < 1"):
         tune_grid(EQ1, lam_values=[0.5, 1.0])
-    with pytest.raises(DesignError, match="n1_max"):
+    with pytest.raises(ParameterError, match="n1_max must be an integer >= 1"):
         tune_grid(EQ1, n1_max=0)
-    with pytest.raises(DesignError, match="lam_bounds"):
+    with pytest.raises(ParameterTypeError, match=r"n1_max must be an integer; got '3' \(str\)"):
+        tune_grid(EQ1, n1_max="3")
+    with pytest.raises(ParameterError, match=r"lam_bounds\[0\] must be a finite number > 0"):
         optimise(EQ1, lam_bounds=(0.0, 0.5))
-    with pytest.raises(DesignError, match="objective"):
+    with pytest.raises(ParameterError, match="objective must be one of 'iae', 'iae_no_overshoot'"):
         optimise(EQ1, objective="speed")
-    with pytest.raises(DesignError, match=r"observer poles must lie strictly inside the unit circle.*got 1\.5"):
+    with pytest.raises(ParameterError, match=r"observer poles must lie strictly inside the unit circle.*got 1\.5"):
         tune_grid(EQ1, observer_poles=(1.5, 0.1, 0.1))
+    with pytest.raises(ParameterTypeError, match="options must be a pneusid.metrics.MetricOptions"):
+        tune_grid(EQ1, options={"integration": "rectangle"})
     with pytest.raises(TypeError, match="unexpected keyword argument 'bogus'"):
         tune_grid(EQ1, bogus=1)
 
@@ -160,3 +167,61 @@ def test_paper_rule_names_the_ringing_limit_when_nothing_is_left():
     df = tune_grid(PAPER_EQ1, lam_values=[0.95], n1_max=1, duration_s=1.0)
     with pytest.raises(DesignError, match="max_ringing_modulus = 0.5"):
         select(df, "paper")
+
+
+# ------------------------------------------- one law: every row is design_pfc's
+
+
+def _assert_rows_are_design_pfc(model, df):
+    """Every row equals design_pfc for its (λ, n1) -- K, beta, poles, bit for bit --
+    or both refuse it with the same reason."""
+    n_refused = 0
+    for row in df.itertuples():
+        try:
+            d = design_pfc(model, lam=row.lam, n1=int(row.n1))
+        except DesignError as exc:
+            n_refused += 1
+            assert not row.authority and row.refusal == str(exc), (row.lam, row.n1)
+            assert np.isnan(row.beta) and np.isnan(row.iae_mm_s) and not row.stable
+            continue
+        assert row.authority and row.refusal is None, (row.lam, row.n1)
+        K = np.array([getattr(row, f"K_{i + 1}") for i in range(d.n_states)])
+        poles = np.array([getattr(row, f"pole_{i + 1}") for i in range(d.n_states)])
+        assert np.array_equal(K, d.K) and row.beta == d.beta and row.h_n1 == d.h_n1, (row.lam, row.n1)
+        assert np.array_equal(poles, np.asarray(d.closed_loop_poles, complex)), (row.lam, row.n1)
+    return n_refused
+
+
+def test_every_grid_row_is_design_pfc_on_eq1():
+    df = tune_grid(EQ1, duration_s=0.5)  # the whole 19 x 30 grid; short runs, the law is the point
+    assert len(df) == 570
+    assert _assert_rows_are_design_pfc(EQ1, df) == 0
+
+
+def test_every_grid_row_is_design_pfc_on_a_tiny_first_markov_parameter():
+    # issue 8: C B = 1e-9; design_pfc and tune_grid(n1_max=1) accepted lambda = 0.5,
+    # n1 = 1 while tune_grid(n1_max=30) refused it (NaN): the scale depended on
+    # how far the horizon was computed
+    G = control.tf([1e-9, 0.0012, 0.0005], [1, -1.932, 1.09, -0.1577], 0.01)
+    full = tune_grid(G, duration_s=0.5)
+    assert _assert_rows_are_design_pfc(G, full) == 0
+    short = tune_grid(G, lam_values=[0.5], n1_max=1, duration_s=0.5)
+    row30 = full[np.isclose(full["lam"], 0.5) & (full["n1"] == 1)].iloc[0]
+    assert short.loc[0, "beta"] == row30["beta"] and short.loc[0, "K_1"] == row30["K_1"]
+
+
+def test_refused_rows_carry_the_design_error():
+    G = control.tf([0, 0, 0.5], [1, -0.5, 0], 0.01)  # one sample of dead time: no authority at n1 = 1
+    df = tune_grid(G, lam_values=[0.5, 0.9], n1_max=3, observer_poles=[0.1, 0.05], duration_s=0.5)
+    assert _assert_rows_are_design_pfc(G, df) == 2
+    assert df.loc[df["n1"] == 1, "refusal"].str.startswith("no control authority at n1=1").all()
+
+
+def test_metric_options_travel_and_change_the_figures():
+    trap = MetricOptions(integration="trapezoid")
+    a = evaluate(EQ1, [0.95], [2], duration_s=5.0)
+    b = evaluate(EQ1, [0.95], [2], duration_s=5.0, options=trap)
+    assert a.attrs["metric_options"] == DEFAULT_METRIC_OPTIONS.as_dict()
+    assert b.attrs["metric_definitions"] == trap.describe()
+    # the same response, two quadratures of |e|: they differ by Ts (|e_0| - |e_N|) / 2
+    assert a.loc[0, "iae_mm_s"] - b.loc[0, "iae_mm_s"] == pytest.approx(0.01 * 100.0 / 2, rel=1e-3)

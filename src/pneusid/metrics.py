@@ -228,6 +228,24 @@ def _check_options(rise_limits, settling_threshold, method, integration, ss_wind
     return lo, hi, float(settling_threshold), int(ss_window)
 
 
+def _from_options(options, n_samples, **given):
+    """The keyword definitions from a :class:`MetricOptions` (the one set), refusing
+    a keyword also given with another value."""
+    from pneusid.errors import ParameterError, ParameterTypeError
+
+    if not isinstance(options, MetricOptions):
+        raise ParameterTypeError(f"options must be a pneusid.metrics.MetricOptions; got {type(options).__name__}")
+    defaults = {"rise_limits": (0.1, 0.9), "settling_threshold": 0.02, "method": "sample",
+                "integration": "trapezoid"}
+    clash = [k for k, val in defaults.items() if given[k] != val and given[k] != getattr(options, k)]
+    if clash:
+        raise ParameterError(f"give the metric definitions either as options= or as keywords, not both; "
+                             f"got options and {', '.join(clash)}")
+    # a shorter window than the options' is allowed: a short segment of a multi-step run
+    window = min(options.ss_window, n_samples, given["ss_window"] or n_samples)
+    return options.rise_limits, options.settling_threshold, options.method, options.integration, window
+
+
 # --------------------------------------------------------------------------- helpers
 def _first_at_or_above(z: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
     """Index of the first sample with z >= level per row, and whether there is one."""
@@ -266,6 +284,7 @@ def batch_step_metrics(
     method="sample",
     integration="trapezoid",
     ss_window=None,
+    options=None,
 ) -> StepMetrics:
     """Step metrics of many responses at once (one per row).
 
@@ -294,6 +313,11 @@ def batch_step_metrics(
     ss_window : int or None, keyword-only
         Number of final samples averaged for the steady-state error; None
         means 10 (0.1 s at Ts = 0.01 s), or all samples if fewer.
+    options : MetricOptions or None, keyword-only
+        The definitions as one object (:data:`DEFAULT_METRIC_OPTIONS`); when
+        given it sets rise_limits, settling_threshold, method, integration
+        and ss_window (at most the number of samples), which must then be
+        left at their defaults.
 
     Returns
     -------
@@ -317,6 +341,10 @@ def batch_step_metrics(
     """
     t = _as_time(time_s)
     n = t.size
+    if options is not None:
+        rise_limits, settling_threshold, method, integration, ss_window = _from_options(
+            options, n, rise_limits=rise_limits, settling_threshold=settling_threshold,
+            method=method, integration=integration, ss_window=ss_window)
     Y = _as_responses("y", y, n)
     m = Y.shape[0]
     lo, hi, thr, ss_window = _check_options(
@@ -406,6 +434,7 @@ def step_metrics(
     method="sample",
     integration="trapezoid",
     ss_window=None,
+    options=None,
 ) -> StepMetrics:
     """Step metrics of one response (definitions in the module docstring).
 
@@ -417,7 +446,7 @@ def step_metrics(
         Response (mm).
     r_final : float
         Setpoint after the step (mm).
-    y_initial, rise_limits, settling_threshold, method, integration, ss_window
+    y_initial, rise_limits, settling_threshold, method, integration, ss_window, options
         As in :func:`batch_step_metrics`.
     u : array_like, shape (n_samples,), optional
         Control input (PWM counts).
@@ -449,7 +478,7 @@ def step_metrics(
     batch = batch_step_metrics(
         time_s, y, r_final=r_final, y_initial=y_initial, rise_limits=rise_limits,
         settling_threshold=settling_threshold, u=u, r=r, method=method,
-        integration=integration, ss_window=ss_window,
+        integration=integration, ss_window=ss_window, options=options,
     )
     return StepMetrics(**{k: float(v[0]) for k, v in batch.as_dict().items()})
 

@@ -8,14 +8,14 @@ eigenvalues of (Aᵀ - Cᵀ Kobᵀ)ᵀ.
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
 
 import control
 import numpy as np
 
-from pneusid.errors import DesignError
-from pneusid.pfc import _as_square, _as_vector
+from pneusid import _validate as v
+from pneusid.errors import DesignError, ParameterError
+from pneusid.pfc import _by_decreasing_modulus, _real_if_real
 
 __all__ = ["ObserverDesign", "design_observer", "PAPER_OBSERVER_POLES"]
 
@@ -53,12 +53,9 @@ class ObserverDesign:
 
 
 def _as_system(A, C) -> tuple[np.ndarray, np.ndarray]:
-    A = _as_square(A)
+    A = v.matrix(A, "A", square=True)
     n = A.shape[0]
-    C = _as_vector(C, n, "C", "one output")
-    if not np.all(np.isfinite(A)) or not np.all(np.isfinite(C)):
-        raise DesignError("A and C must be finite")
-    C = C.reshape(1, n)
+    C = v.vector(C, "C", size=n).reshape(1, n)
     O = control.obsv(A, C)
     sv = np.linalg.svd(O, compute_uv=False)
     rank = int(np.sum(sv > _OBSV_RTOL * sv[0])) if sv[0] > 0 else 0
@@ -71,37 +68,30 @@ def _as_system(A, C) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _as_poles(poles, n: int) -> np.ndarray:
-    if isinstance(poles, (str, bytes)):
-        raise TypeError(f"poles must be a sequence of numbers; got {type(poles).__name__}")
-    p = np.asarray(poles)
-    if p.ndim != 1 or not all(isinstance(v, numbers.Number) for v in p.tolist()):
-        raise TypeError(f"poles must be a 1-D sequence of numbers; got {poles!r}")
-    p = p.astype(complex)
+    p = v.complex_vector(poles, "poles")
     if p.size != n:
-        raise DesignError(f"poles must hold {n} values (one per state); got {p.size}")
-    if not np.all(np.isfinite(p)):
-        raise DesignError(f"poles must be finite; got {p.tolist()}")
+        raise ParameterError(f"poles must hold {n} values (one per state); got {p.size}")
     outside = p[np.abs(p) >= 1.0]
     if outside.size:
-        raise DesignError(
+        raise ParameterError(
             "observer poles must lie strictly inside the unit circle (|p| < 1) for the "
             f"estimation error to vanish (eq. 14); got {_fmt(outside)}"
         )
     # complex poles must come in conjugate pairs (real A, real Kob)
-    left = [v for v in p if v.imag != 0]
+    left = [q for q in p if q.imag != 0]
     while left:
-        v = left.pop(0)
-        match = [i for i, w in enumerate(left) if abs(w - v.conjugate()) <= _POLE_RTOL * max(1.0, abs(v))]
+        q = left.pop(0)
+        match = [i for i, w in enumerate(left) if abs(w - q.conjugate()) <= _POLE_RTOL * max(1.0, abs(q))]
         if not match:
-            raise DesignError(
-                f"complex observer poles must come in conjugate pairs; {v} has no partner"
+            raise ParameterError(
+                f"complex observer poles must come in conjugate pairs; {q} has no partner"
             )
         left.pop(match[0])
     return p if np.any(p.imag != 0) else p.real
 
 
 def _fmt(values) -> str:
-    return ", ".join(f"{complex(v).real:g}" if complex(v).imag == 0 else f"{complex(v):g}" for v in values)
+    return ", ".join(f"{complex(q).real:g}" if complex(q).imag == 0 else f"{complex(q):g}" for q in values)
 
 
 def _has_repeats(p: np.ndarray) -> bool:
@@ -131,9 +121,13 @@ def design_observer(A, C, poles) -> ObserverDesign:
 
     Raises
     ------
+    ParameterError
+        A pole with |p| >= 1, the wrong number of poles, a complex pole
+        without its conjugate, or A, C of the wrong shape or not finite.
+    ParameterTypeError
+        Poles that are not numbers (a string, ...).
     DesignError
-        (A, C) unobservable, a pole with |p| >= 1, the wrong number of poles or
-        a complex pole without its conjugate.
+        (A, C) unobservable: no observer can place every pole.
 
     Notes
     -----
@@ -159,12 +153,9 @@ def design_observer(A, C, poles) -> ObserverDesign:
         method = "place"
         L = np.asarray(control.place(A.T, C.T, p), dtype=float)
     Kob = L.reshape(-1)
-    achieved = np.linalg.eigvals(A - np.outer(Kob, C))
-    achieved = achieved[np.lexsort((np.imag(achieved), -np.abs(achieved)))]
-    if np.all(np.imag(achieved) == 0):
-        achieved = achieved.real
+    achieved = np.linalg.eigvals(A - np.outer(Kob, C)).astype(complex)
+    achieved = _real_if_real(_by_decreasing_modulus(achieved))
     Kob.setflags(write=False)
-    achieved.setflags(write=False)
     p = np.array(p)
     p.setflags(write=False)
     return ObserverDesign(Kob=Kob, poles=achieved, requested_poles=p, method=method)

@@ -32,21 +32,27 @@ never used in a computation.
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass, field
 
 import control
 import numpy as np
 
-from pneusid.errors import DesignError
+from pneusid import _validate as v
+from pneusid.errors import DesignError, ParameterError
+from pneusid.model import as_model, check_discrete_siso
 
 __all__ = [
     "FORMS",
     "MAX_HORIZON",
     "PAPER_EQ1_CLOSED_LOOP_POLES",
     "PfcDesign",
+    "PfcGains",
     "realize",
     "prediction_matrices",
+    "pfc_gains",
+    "closed_loop_poles",
+    "check_lam",
+    "check_horizon",
     "design_pfc",
 ]
 
@@ -62,15 +68,33 @@ MAX_HORIZON = 500
 #: module docstring: our computation does not reproduce them.
 PAPER_EQ1_CLOSED_LOOP_POLES = (-0.6200, 0.9721, 0.5175)
 
-# |H_n1| below this fraction of the largest |H_i| over the first n1 + n samples
-# means the input has (numerically) no effect on y(k + n1).
+# No control authority at a coincidence point n: |H_n| at most this fraction of
+# the size of the terms it sums, sum_{j<n} |C A^j| . |B|. H_n = sum_j C A^j B is
+# a sum of products; what is left below that fraction of the products' own size
+# is cancellation -- an exact zero (a delay, a zero of the held-input response)
+# or its rounding residue -- not an input that moves y(k + n). The scale depends
+# on the model and on n only, never on how far a caller computed the horizon
+# (so a design is accepted or refused the same way alone and in a grid).
 _AUTHORITY_RTOL = 1e-8
 
 
-def _readonly(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
+def _readonly(a, dtype=float) -> np.ndarray:
+    a = np.array(a, dtype=dtype)
     a.setflags(write=False)
     return a
+
+
+def _by_decreasing_modulus(p: np.ndarray) -> np.ndarray:
+    """Eigenvalues sorted by decreasing modulus (ties: increasing imaginary part)
+    along the last axis, as every pole list of the package is (also
+    :mod:`pneusid.observer`)."""
+    order = np.lexsort((np.imag(p), -np.abs(p)), axis=-1)
+    return np.take_along_axis(p, order, axis=-1)
+
+
+def _real_if_real(p: np.ndarray) -> np.ndarray:
+    """A read-only pole array, of real dtype when every pole is real."""
+    return _readonly(p.real) if np.all(np.imag(p) == 0) else _readonly(p, complex)
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,54 +161,61 @@ class PfcDesign:
         return control.ss(self.A, self.B[:, None], self.C[None, :], 0.0, self.ts_s)
 
 
+@dataclass(frozen=True, eq=False)
+class PfcGains:
+    """The PFC law of many designs on one realisation (:func:`pfc_gains`).
+
+    Attributes
+    ----------
+    lam : ndarray, shape (m,)
+    n1 : ndarray of int, shape (m,)
+    n2 : ndarray of int, shape (m,), or None
+    K : ndarray, shape (m, n)
+        Feedback gains; NaN in a refused design's row.
+    beta : ndarray, shape (m,)
+        Setpoint gains; NaN where refused.
+    h_n1 : ndarray, shape (m,)
+        H_n1, the model's step response at n1.
+    refusal : tuple of (str or None), length m
+        Why a design has no law (no control authority at a coincidence point),
+        or None where it has one; :func:`design_pfc` raises this very text.
+    """
+
+    lam: np.ndarray
+    n1: np.ndarray
+    n2: np.ndarray | None
+    K: np.ndarray
+    beta: np.ndarray
+    h_n1: np.ndarray
+    refusal: tuple
+
+    @property
+    def authority(self) -> np.ndarray:
+        """True where the design has a law (no refusal), shape (m,)."""
+        return np.array([r is None for r in self.refusal], dtype=bool)
+
+
 # --------------------------------------------------------------------------- checks
 
 
 def _as_statespace(model) -> control.StateSpace:
-    """Convert `model` (TransferFunction, StateSpace or ModelFile-like) and check it."""
+    """A discrete SISO StateSpace of `model`: a StateSpace as given, anything else
+    through its :class:`pneusid.model.PolynomialModel` (the one conversion)."""
     if isinstance(model, control.StateSpace):
+        check_discrete_siso(model)
         sys = model
-    elif isinstance(model, control.TransferFunction):
-        sys = model
-    elif callable(getattr(model, "transfer_function", None)):
-        # pneusid.modelfile.ModelFile (duck-typed so this module does not import it)
-        sys = model.transfer_function()
-        if not isinstance(sys, control.TransferFunction):
-            raise TypeError(
-                f"model.transfer_function() returned {type(sys).__name__}; "
-                "expected a control.TransferFunction"
-            )
     else:
-        raise TypeError(
-            "model must be a control.TransferFunction, control.StateSpace or a "
-            f"pneusid.modelfile.ModelFile; got {type(model).__name__}"
-        )
-    if sys.ninputs != 1 or sys.noutputs != 1:
-        raise DesignError(
-            f"model must be SISO (one input, one output); got {sys.ninputs} inputs "
-            f"and {sys.noutputs} outputs"
-        )
-    dt = sys.dt
-    if dt is None or dt is False or dt == 0:
-        raise DesignError("model must be discrete-time (dt > 0); got a continuous-time model")
-    if dt is True:
-        raise DesignError("model must have a numeric sample time; got dt=True (unspecified)")
-    if isinstance(sys, control.TransferFunction):
-        num = np.atleast_1d(np.squeeze(sys.num[0][0]))
-        den = np.atleast_1d(np.squeeze(sys.den[0][0]))
-        if not np.all(np.isfinite(num)) or not np.all(np.isfinite(den)):
-            raise DesignError("model transfer function has non-finite coefficients")
-        if len(np.trim_zeros(num, "f")) >= len(np.trim_zeros(den, "f")):
+        m = as_model(model)
+        if m.b[0] != 0.0:
             raise DesignError(
-                "model must be strictly proper (no direct feed-through, D = 0); "
-                f"got numerator degree >= denominator degree: num={num.tolist()}, "
-                f"den={den.tolist()}"
+                "model must be strictly proper (no direct feed-through, D = 0): PFC predicts "
+                f"y(k + n) from u(k) held; got b[0] = {float(m.b[0])!r} (nk = 0)"
             )
-        sys = control.tf2ss(sys)
+        sys = control.tf2ss(m.transfer_function())
     if not np.all(np.isfinite(sys.A)) or not np.all(np.isfinite(sys.B)) or not np.all(
         np.isfinite(sys.C)
     ):
-        raise DesignError("model state-space matrices contain non-finite entries")
+        raise ParameterError("model state-space matrices contain non-finite entries")
     if np.any(np.asarray(sys.D) != 0):
         raise DesignError(
             f"model must be strictly proper (D = 0) for PFC; got D = {np.asarray(sys.D).item()!r}"
@@ -194,57 +225,45 @@ def _as_statespace(model) -> control.StateSpace:
     return sys
 
 
-def _check_form(form) -> str | None:
-    if form is not None and form not in FORMS:
-        raise DesignError(f"form must be one of {FORMS} or None; got {form!r}")
-    return form
+def check_lam(lam, name: str = "lam") -> np.ndarray:
+    """λ of eq. (7), each in the open interval (0, 1), as a float array (a
+    scalar gives one entry); the message names the first bad entry.
+
+    >>> check_lam([0.5, 0.95]).tolist()
+    [0.5, 0.95]
+    >>> check_lam(1.0)
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: lam must be a finite number > 0 and < 1; got 1.0
+    """
+    arr = v.vector(lam, name, finite=False)
+    bad = np.flatnonzero(~((arr > 0) & (arr < 1)))
+    if bad.size:
+        i = int(bad[0])
+        v.real(float(arr[i]), name if np.ndim(lam) == 0 else f"{name}[{i}]", minimum=0.0,
+               maximum=1.0, include_minimum=False, include_maximum=False)
+    return arr
 
 
-def _check_lam(lam) -> float:
-    if isinstance(lam, bool) or not isinstance(lam, numbers.Real):
-        raise TypeError(f"lam must be a real number; got {type(lam).__name__}")
-    lam = float(lam)
-    if not np.isfinite(lam) or not 0.0 < lam < 1.0:
-        raise DesignError(f"lam must lie in the open interval (0, 1) (eq. 7); got {lam!r}")
-    return lam
+def check_horizon(value, name: str = "n1") -> np.ndarray:
+    """Coincidence points, each an integer in 1..MAX_HORIZON, as an int array
+    (a scalar gives one entry); the message names the first bad entry.
 
-
-def _check_horizon(value, name: str, *, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        if isinstance(value, numbers.Real) and float(value).is_integer():
-            value = int(value)
-        else:
-            raise DesignError(f"{name} must be an integer number of samples; got {value!r}")
-    value = int(value)
-    if value < minimum:
-        raise DesignError(f"{name} must be >= {minimum}; got {value}")
-    if value > MAX_HORIZON:
-        raise DesignError(
-            f"{name} must be <= MAX_HORIZON = {MAX_HORIZON} samples; got {value}"
-        )
-    return value
-
-
-def _as_square(A) -> np.ndarray:
-    """The state matrix A as a square float array (also used by :mod:`pneusid.observer`)."""
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise DesignError(f"A must be a square matrix; got shape {A.shape}")
-    return A
-
-
-def _as_vector(v, n: int, name: str, role: str) -> np.ndarray:
-    """B or C of a single-input single-output realisation: n entries, shape (n,)."""
-    v = np.asarray(v, dtype=float)
-    if v.size != n:
-        raise DesignError(f"{name} must hold {n} entries ({role}); got shape {v.shape}")
-    return v.reshape(-1)
-
-
-def _as_matrices(A, B, C) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    A = _as_square(A)
-    n = A.shape[0]
-    return A, _as_vector(B, n, "B", "one input"), _as_vector(C, n, "C", "one output")
+    >>> check_horizon([1, 2.0]).tolist()
+    [1, 2]
+    >>> check_horizon(501)
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: n1 must be an integer >= 1 and <= 500; got 501
+    """
+    if np.ndim(value) == 0:
+        return np.array([v.integer(value, name, minimum=1, maximum=MAX_HORIZON)])
+    arr = v.vector(value, name, finite=False)
+    bad = np.flatnonzero(~((arr >= 1) & (arr <= MAX_HORIZON) & (arr == np.round(arr))))
+    if bad.size:
+        i = int(bad[0])
+        v.integer(float(arr[i]), f"{name}[{i}]", minimum=1, maximum=MAX_HORIZON)
+    return arr.astype(int)
 
 
 # ------------------------------------------------------------------------ realise
@@ -279,10 +298,10 @@ def realize(model, *, form: str | None = "observable") -> control.StateSpace:
 
     Parameters
     ----------
-    model : control.TransferFunction, control.StateSpace or ModelFile
-        Discrete-time, strictly proper SISO model (u in PWM counts, y in mm).
-        A :class:`pneusid.modelfile.ModelFile` (anything with a
-        ``transfer_function()`` method) is converted through it.
+    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or StateSpace
+        Discrete-time, strictly proper SISO model (u in PWM counts, y in mm);
+        anything but a StateSpace goes through its
+        :class:`pneusid.model.PolynomialModel` (:func:`pneusid.model.as_model`).
     form : {"observable", "reachable", "modal"} or None, keyword-only
         Canonical form (``control.canonical_form``); None keeps a StateSpace as
         given (a TransferFunction then goes through ``control.tf2ss`` only).
@@ -294,10 +313,12 @@ def realize(model, *, form: str | None = "observable") -> control.StateSpace:
 
     Raises
     ------
-    TypeError
+    ParameterTypeError
         `model` is of none of the accepted types.
+    ParameterError
+        Continuous-time or MIMO model, or `form` unknown.
     DesignError
-        Continuous-time, MIMO, not strictly proper, or `form` unknown.
+        Not strictly proper, or no such canonical form.
 
     Examples
     --------
@@ -307,7 +328,7 @@ def realize(model, *, form: str | None = "observable") -> control.StateSpace:
     >>> sys.A, sys.B.ravel(), sys.C
     (array([[0.5]]), array([0.5]), array([[1.]]))
     """
-    form = _check_form(form)
+    form = v.choice(form, "form", (*FORMS, None))
     sys = _as_statespace(model)
     if form is None:
         return sys
@@ -318,6 +339,31 @@ def realize(model, *, form: str | None = "observable") -> control.StateSpace:
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise DesignError(f"model has no {form} canonical form: {exc}") from exc
     return realised
+
+
+def _horizon(A: np.ndarray, B: np.ndarray, C: np.ndarray, horizon: int):
+    """P (horizon, n), H (horizon,) of eqs. (4)-(6) and the size of the terms
+    each H_i sums, sum_{j<i} |C A^j| . |B| (the authority scale)."""
+    n = A.shape[0]
+    # Powers by repeated multiplication: horizon is small (<= MAX_HORIZON) and
+    # each row is needed anyway.
+    P = np.empty((horizon, n))
+    markov = np.empty(horizon)  # C A^j B, j = 0..horizon-1
+    size = np.empty(horizon)  # |C A^j| . |B|
+    absB = np.abs(B)
+    row = C.copy()
+    for i in range(horizon):
+        markov[i] = row @ B
+        size[i] = np.abs(row) @ absB
+        row = row @ A
+        P[i] = row
+    return P, np.cumsum(markov), np.cumsum(size)
+
+
+def _as_matrices(A, B, C) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    A = v.matrix(A, "A", square=True)
+    n = A.shape[0]
+    return A, v.vector(B, "B", size=n), v.vector(C, "C", size=n)
 
 
 def prediction_matrices(A, B, C, horizon: int) -> tuple[np.ndarray, np.ndarray]:
@@ -332,7 +378,7 @@ def prediction_matrices(A, B, C, horizon: int) -> tuple[np.ndarray, np.ndarray]:
     B : array_like, shape (n,) or (n, 1)
     C : array_like, shape (n,) or (1, n)
     horizon : int
-        Number of samples predicted, >= 1.
+        Number of samples predicted, 1..MAX_HORIZON.
 
     Returns
     -------
@@ -348,18 +394,134 @@ def prediction_matrices(A, B, C, horizon: int) -> tuple[np.ndarray, np.ndarray]:
     (array([0.5  , 0.25 , 0.125]), array([1.  , 1.5 , 1.75]))
     """
     A, B, C = _as_matrices(A, B, C)
-    horizon = _check_horizon(horizon, "horizon")
-    n = A.shape[0]
-    # Powers by repeated multiplication: horizon is small (<= MAX_HORIZON) and
-    # each row is needed anyway.
-    P = np.empty((horizon, n))
-    markov = np.empty(horizon)  # C A^j B, j = 0..horizon-1
-    row = C.copy()
-    for i in range(horizon):
-        markov[i] = row @ B
-        row = row @ A
-        P[i] = row
-    return P, np.cumsum(markov)
+    horizon = v.integer(horizon, "horizon", minimum=1, maximum=MAX_HORIZON)
+    P, H, _ = _horizon(A, B, C, horizon)
+    return P, H
+
+
+def pfc_gains(A, B, C, lam, n1, n2=None) -> PfcGains:
+    """The PFC law (eq. 12) of many designs on one realisation, vectorised.
+
+    This is the one implementation of the law: :func:`design_pfc` and
+    :func:`pneusid.tuning.tune_grid` both call it. For designs i with
+    coincidence point n = n1_i, from eqs. (6)-(9) (SPEC section 3):
+
+        K_i = (C A^n - lam_i^n C) / H_n,    beta_i = (1 - lam_i^n) / H_n;
+
+    with a second point n2_i, the least-squares solution over both,
+    K_i = sum_n H_n (C A^n - lam^n C) / sum_n H_n^2 and
+    beta_i = sum_n H_n (1 - lam^n) / sum_n H_n^2.
+
+    A design whose H_n is ~0 at one of its points has no law: the input held
+    from k has (numerically) no effect on y(k + n). It is "refused" -- K and
+    beta NaN, and the reason in ``refusal`` -- when |H_n| is at most
+    1e-8 of sum_{j<n} |C A^j| . |B|, the size of the terms H_n sums: a scale
+    of the model and n alone.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B, C : array_like, shape (n,)
+    lam : float or array_like, shape (m,)
+        λ of each design, in (0, 1).
+    n1 : int or array_like of int, shape (m,)
+        Coincidence point of each design, 1..MAX_HORIZON.
+    n2 : int, array_like of int, shape (m,), or None
+        Second coincidence points (each > n1), or None for one point.
+
+    Returns
+    -------
+    PfcGains
+        lam, n1 (and n2) broadcast to one length m.
+
+    Raises
+    ------
+    ParameterError
+        λ outside (0, 1), a horizon outside 1..MAX_HORIZON or not an integer,
+        n2 <= n1, shapes that do not broadcast.
+
+    Examples
+    --------
+    >>> g = pfc_gains([[0.5]], [0.5], [1.0], [0.8, 0.5], 1)
+    >>> g.K.round(9).tolist(), g.beta.round(9).tolist(), g.refusal
+    ([[-0.6], [0.0]], [0.4, 1.0], (None, None))
+    >>> pfc_gains([[0.0]], [0.0], [1.0], 0.8, 1).refusal[0][:32]
+    'no control authority at n1=1: th'
+    """
+    A, B, C = _as_matrices(A, B, C)
+    lam = check_lam(lam)
+    n1 = check_horizon(n1, "n1")
+    points = [n1] if n2 is None else [n1, check_horizon(n2, "n2")]
+    try:
+        lam, *points = np.broadcast_arrays(lam, *points)
+    except ValueError:
+        raise ParameterError(
+            f"lam, n1 and n2 must broadcast to one number of designs; got sizes "
+            f"{[np.size(x) for x in (lam, *points)]}"
+        ) from None
+    if n2 is not None:
+        bad = np.flatnonzero(points[1] <= points[0])
+        if bad.size:
+            i = int(bad[0])
+            raise ParameterError(
+                f"n2 must be greater than n1 = {int(points[0][i])}; got n2 = {int(points[1][i])}"
+            )
+    P, H, size = _horizon(A, B, C, int(max(p.max() for p in points)))
+    m = lam.size
+    h = np.stack([H[p - 1] for p in points])  # (n_points, m)
+    reasons = [None] * m
+    for k, p in enumerate(points):
+        weak = ~(np.abs(h[k]) > _AUTHORITY_RTOL * size[p - 1])
+        for i in np.flatnonzero(weak):
+            if reasons[i] is None:
+                j = int(p[i])
+                reasons[i] = (
+                    f"no control authority at n{k + 1}={j}: the model's step response "
+                    f"H_{j} = {H[j - 1]:.3g} is ~0 (at most {_AUTHORITY_RTOL:g} of "
+                    f"{size[j - 1]:.3g}, the size of the terms C A^i B, i < {j}, it sums); "
+                    "choose another coincidence point"
+                )
+    ok = np.array([r is None for r in reasons], dtype=bool)
+    h_ok = np.where(ok, h, 1.0)
+    # lam^n by the scalar pow of each pair: numpy's vectorised power may take
+    # another (SIMD) code path for long arrays, and a design must come out the
+    # same bits alone and in a grid
+    lam_pow = np.array([[float(x) ** int(k) for x, k in zip(lam, p)] for p in points])
+    # eq. (9) with eq. (6): H_n u = (1 - lam^n) r - (C A^n - lam^n C) x
+    rows = np.stack([P[p - 1] for p in points]) - lam_pow[:, :, None] * C[None, None, :]
+    if n2 is None:
+        K = rows[0] / h_ok[0][:, None]
+        beta = (1.0 - lam_pow[0]) / h_ok[0]
+    else:  # least squares over both coincidence points
+        hh = h_ok[0] * h_ok[0] + h_ok[1] * h_ok[1]
+        K = (h_ok[0][:, None] * rows[0] + h_ok[1][:, None] * rows[1]) / hh[:, None]
+        beta = (h_ok[0] * (1.0 - lam_pow[0]) + h_ok[1] * (1.0 - lam_pow[1])) / hh
+    K[~ok] = np.nan
+    beta[~ok] = np.nan
+    return PfcGains(
+        lam=_readonly(lam), n1=_readonly(points[0], int),
+        n2=None if n2 is None else _readonly(points[1], int),
+        K=_readonly(K), beta=_readonly(beta), h_n1=_readonly(h[0]), refusal=tuple(reasons),
+    )
+
+
+def closed_loop_poles(A, B, K) -> np.ndarray:
+    """eig(A - B K) (eq. 16) of one gain (n,) or many (m, n), by decreasing modulus.
+
+    Returns
+    -------
+    ndarray of complex, shape (n,) or (m, n)
+
+    Examples
+    --------
+    >>> closed_loop_poles([[0.5]], [0.5], [[-0.6], [0.0]]).real.tolist()
+    [[0.8], [0.5]]
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(-1)
+    K = np.asarray(K, dtype=float)
+    p = np.linalg.eigvals(A - B[:, None] * K[..., None, :])
+    return _by_decreasing_modulus(p.astype(complex))
 
 
 def design_pfc(
@@ -377,13 +539,12 @@ def design_pfc(
         u(k) = [(1 - lam^n1) r - (C A^n1 - lam^n1 C) x(k)] / H_n1 = -K x(k) + beta r.
 
     Two coincidence points n1 < n2: u(k) minimises the sum of the squared
-    coincidence errors (y(k+n) - w(k+n))^2 over n in {n1, n2}, i.e.
-    K = sum_n H_n (C A^n - lam^n C) / sum_n H_n^2 and
-    beta = sum_n H_n (1 - lam^n) / sum_n H_n^2.
+    coincidence errors (y(k+n) - w(k+n))^2 over n in {n1, n2}. The law is
+    :func:`pfc_gains` (the one implementation), on the realisation of `model`.
 
     Parameters
     ----------
-    model : control.TransferFunction, control.StateSpace or ModelFile
+    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or StateSpace
         See :func:`realize`.
     lam : float, keyword-only
         Reference-trajectory factor of eq. (7), 0 < lam < 1 (per sample).
@@ -400,10 +561,14 @@ def design_pfc(
 
     Raises
     ------
+    ParameterError
+        lam outside (0, 1), n1 < 1 or not an integer, n2 <= n1, a horizon
+        beyond MAX_HORIZON (:mod:`pneusid._validate`).
+    ParameterTypeError
+        An argument of the wrong type (``lam="0.9"``).
     DesignError
-        lam outside (0, 1), n1 < 1 or not an integer, n2 <= n1, a horizon beyond
-        MAX_HORIZON, or no control authority (H_n1 ~ 0 relative to the model's
-        step response).
+        No control authority (H_n1 ~ 0, see :func:`pfc_gains`; the message
+        is the grid's ``refusal``), or a model PFC cannot use.
 
     Examples
     --------
@@ -412,40 +577,17 @@ def design_pfc(
     >>> round(float(d.K[0]), 9), round(d.beta, 9), d.closed_loop_poles.round(9)
     (-0.6, 0.4, array([0.8]))
     """
-    lam = _check_lam(lam)
-    n1 = _check_horizon(n1, "n1")
-    if n2 is not None:
-        n2 = _check_horizon(n2, "n2")
-        if n2 <= n1:
-            raise DesignError(f"n2 must be greater than n1 = {n1}; got n2 = {n2}")
+    lam = float(check_lam(v.real(lam, "lam"))[0])
+    n1 = int(check_horizon(n1, "n1")[0])
+    n2 = None if n2 is None else int(check_horizon(n2, "n2")[0])
     sys = realize(model, form=form)
     A = np.asarray(sys.A, dtype=float)
     B = np.asarray(sys.B, dtype=float).reshape(-1)
     C = np.asarray(sys.C, dtype=float).reshape(-1)
-    n = A.shape[0]
-    points = [n1] if n2 is None else [n1, n2]
-    P, H = prediction_matrices(A, B, C, min(max(points) + n, MAX_HORIZON))
-    scale = np.max(np.abs(H))
-    for point in points:
-        if not abs(H[point - 1]) > _AUTHORITY_RTOL * scale:
-            raise DesignError(
-                f"no control authority at n{points.index(point) + 1}={point}: the model's "
-                f"step response H_{point} = {H[point - 1]:.3g} is ~0 (largest |H_i| over "
-                f"the first {len(H)} samples is {scale:.3g}); choose another coincidence point"
-            )
-    idx = np.array(points) - 1
-    h = H[idx]
-    lam_pow = lam ** np.array(points, dtype=float)
-    # eq. (9) with eq. (6): H_n u = (1 - lam^n) r - (C A^n - lam^n C) x, stacked
-    # over the coincidence points and solved in the least-squares sense.
-    rows = P[idx] - lam_pow[:, None] * C[None, :]
-    K = h @ rows / (h @ h)
-    beta = float(h @ (1.0 - lam_pow) / (h @ h))
-    poles = np.linalg.eigvals(A - np.outer(B, K))
-    poles = poles[np.lexsort((np.imag(poles), -np.abs(poles)))]
-    if np.all(np.imag(poles) == 0):
-        poles = poles.real
-    dominant = poles[0].item()
+    g = pfc_gains(A, B, C, lam, n1, n2)
+    if g.refusal[0] is not None:
+        raise DesignError(g.refusal[0])
+    poles = _real_if_real(closed_loop_poles(A, B, g.K)[0])
     return PfcDesign(
         A=_readonly(A),
         B=_readonly(B),
@@ -453,17 +595,11 @@ def design_pfc(
         lam=lam,
         n1=n1,
         n2=n2,
-        K=_readonly(K),
-        beta=beta,
-        h_n1=float(H[n1 - 1]),
-        closed_loop_poles=_readonly(poles) if np.isrealobj(poles) else _ro_complex(poles),
-        dominant_pole=dominant,
+        K=_readonly(g.K[0]),
+        beta=float(g.beta[0]),
+        h_n1=float(g.h_n1[0]),
+        closed_loop_poles=poles,
+        dominant_pole=poles[0].item(),
         ts_s=float(sys.dt),
         form=form,
     )
-
-
-def _ro_complex(a) -> np.ndarray:
-    a = np.array(a, dtype=complex)
-    a.setflags(write=False)
-    return a

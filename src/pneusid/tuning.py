@@ -9,7 +9,13 @@ Every design of the grid is evaluated by simulating the *saturated* closed
 loop -- PFC-O with its observer, the command clipped to ±u_limit and the
 clipped value fed to the observer -- on the linear model, all designs in one
 batch (:func:`pneusid.simulate.pfco_batch`), and measured with
-:func:`pneusid.metrics.batch_step_metrics`.
+:func:`pneusid.metrics.batch_step_metrics` under one
+:class:`pneusid.metrics.MetricOptions` (default
+:data:`~pneusid.metrics.DEFAULT_METRIC_OPTIONS`, the project's one set of
+definitions). The law of every row is :func:`pneusid.pfc.pfc_gains`, the
+function :func:`pneusid.pfc.design_pfc` calls: a row holds exactly the K,
+beta and poles ``design_pfc`` gives for its (λ, n1), or the very reason
+``design_pfc`` refuses it with (column ``refusal``).
 
 "Closest to the chosen λ" is read as: the dominant closed-loop pole (largest
 modulus) of eig(A − B K) nearest λ, ``|p_dom − λ|`` (a first-order reference
@@ -21,7 +27,6 @@ the one chosen λ (``dist_to_chosen_lam``).
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
 from typing import Callable
 
@@ -29,10 +34,12 @@ import numpy as np
 import pandas as pd
 import scipy.optimize
 
-from pneusid.errors import DesignError
-from pneusid.metrics import StepMetrics, batch_step_metrics
+from pneusid import _validate as v
+from pneusid.constants import PWM_LIMIT
+from pneusid.errors import DesignError, ParameterError, ParameterTypeError
+from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-from pneusid.pfc import prediction_matrices, realize
+from pneusid.pfc import MAX_HORIZON, check_horizon, check_lam, closed_loop_poles, pfc_gains, realize
 from pneusid.simulate import pfco_batch
 
 __all__ = [
@@ -61,33 +68,18 @@ _OVERSHOOT_PENALTY = 1000.0
 _UNSTABLE_PENALTY = 1e9
 # Overshoot below this (percent) counts as none (round-off of a monotone response).
 _OVERSHOOT_TOL = 1e-6
-# |H_n1| below this fraction of max |H| means no control authority (as pfc.design_pfc).
-_AUTHORITY_RTOL = 1e-8
 #: Default of :func:`select`'s ``max_ringing_modulus`` (rule "paper").
 DEFAULT_MAX_RINGING_MODULUS = 0.5
 
 
 # --------------------------------------------------------------------------- checks
-def _check_lam_values(lam_values) -> np.ndarray:
-    lam = np.asarray(lam_values, dtype=float).reshape(-1)
-    if lam.size == 0 or not np.all((lam > 0) & (lam < 1)):
-        raise DesignError(f"lam_values must lie in the open interval (0, 1) (eq. 7); got {lam_values!r}")
-    return lam
-
-
-def _check_int(value, name, *, minimum=1) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or float(value) != int(value):
-        raise DesignError(f"{name} must be an integer; got {value!r}")
-    if int(value) < minimum:
-        raise DesignError(f"{name} must be >= {minimum}; got {value!r}")
-    return int(value)
-
-
-def _check_positive(value, name) -> float:
-    v = float(value)
-    if not np.isfinite(v) or v <= 0:
-        raise DesignError(f"{name} must be a positive finite number; got {value!r}")
-    return v
+def _as_options(options) -> MetricOptions:
+    if not isinstance(options, MetricOptions):
+        raise ParameterTypeError(
+            f"options must be a pneusid.metrics.MetricOptions (e.g. DEFAULT_METRIC_OPTIONS); "
+            f"got {v.describe(options)}"
+        )
+    return options
 
 
 @dataclass(frozen=True)
@@ -106,68 +98,50 @@ def _setup(model, observer_poles, duration_s, form) -> _Setup:
     B = np.asarray(sys.B, dtype=float).reshape(-1)
     C = np.asarray(sys.C, dtype=float).reshape(-1)
     ts = float(sys.dt)
-    n_samples = int(round(_check_positive(duration_s, "duration_s") / ts))
+    n_samples = int(round(v.positive(duration_s, "duration_s") / ts))
     if n_samples < 2:
-        raise DesignError(f"duration_s = {duration_s} s is shorter than 2 samples of {ts} s")
+        raise ParameterError(f"duration_s = {duration_s} s is shorter than 2 samples of {ts} s")
     Kob = np.asarray(design_observer(A, C, observer_poles).Kob, dtype=float)
     return _Setup(A, B, C, Kob, ts, n_samples)
 
 
 # --------------------------------------------------------------------------- core
-def _gains(s: _Setup, lam: np.ndarray, n1: np.ndarray):
-    """K (m, n), beta (m,), H_n1 (m,) for designs (lam[i], n1[i]), vectorised.
-
-    K = (C A^n1 − λ^n1 C) / H_n1, β = (1 − λ^n1) / H_n1 (SPEC §3, from eqs. 6–9).
-    """
-    P, H = prediction_matrices(s.A, s.B, s.C, int(n1.max()))
-    lp = lam ** n1
-    h = H[n1 - 1]
-    authority = np.abs(h) > _AUTHORITY_RTOL * np.abs(H).max()
-    h_safe = np.where(authority, h, 1.0)
-    K = (P[n1 - 1] - lp[:, None] * s.C[None, :]) / h_safe[:, None]
-    beta = (1.0 - lp) / h_safe
-    return K, beta, h, authority
-
-
-def _poles(s: _Setup, K: np.ndarray) -> np.ndarray:
-    """eig(A − B K) per design (eq. 16), sorted by decreasing modulus."""
-    p = np.linalg.eigvals(s.A[None] - s.B[None, :, None] * K[:, None, :])
-    order = np.lexsort((np.imag(p), -np.abs(p)), axis=-1)
-    return np.take_along_axis(p, order, axis=1)
-
-
-def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, metric_options) -> pd.DataFrame:
-    lam = np.asarray(lam, dtype=float)
-    n1 = np.asarray(n1, dtype=int)
-    K, beta, h, authority = _gains(s, lam, n1)
-    poles = np.where(authority[:, None], _poles(s, K), np.nan)  # no law without authority
-    dominant = poles[:, 0]
+def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> pd.DataFrame:
+    g = pfc_gains(s.A, s.B, s.C, lam, n1)  # the one PFC law (eq. 12), as design_pfc
+    authority = g.authority
     n = s.A.shape[0]
-    r = np.full(s.n_samples, float(step_mm))
-    metrics = {f: np.full(lam.size, np.nan) for f in StepMetrics.__dataclass_fields__}
+    m = g.lam.size
+    poles = np.full((m, n), np.nan + 0j)  # no law, no poles
     if authority.any():
-        run = pfco_batch(s.A, s.B, s.C, K[authority], beta[authority], s.Kob, r,
+        poles[authority] = closed_loop_poles(s.A, s.B, g.K[authority])
+    dominant = poles[:, 0]
+    r = np.full(s.n_samples, float(step_mm))
+    metrics = {f: np.full(m, np.nan) for f in StepMetrics.__dataclass_fields__}
+    if authority.any():
+        run = pfco_batch(s.A, s.B, s.C, g.K[authority], g.beta[authority], s.Kob, r,
                          ts_s=s.ts_s, u_limit=u_limit)
-        m = batch_step_metrics(run.time_s, run.position_mm, r_final=float(step_mm),
-                               u=run.u_pwm, **(metric_options or {}))
-        for f, v in m.as_dict().items():
-            metrics[f][authority] = v
-    cols = {"lam": lam, "n1": n1}
-    cols.update({f"K_{i + 1}": np.where(authority, K[:, i], np.nan) for i in range(n)})
-    cols["beta"] = np.where(authority, beta, np.nan)
-    cols["h_n1"] = h
+        res = batch_step_metrics(run.time_s, run.position_mm, r_final=float(step_mm),
+                                 u=run.u_pwm, options=options)
+        for f, val in res.as_dict().items():
+            metrics[f][authority] = val
+    cols = {"lam": g.lam, "n1": g.n1}
+    cols.update({f"K_{i + 1}": g.K[:, i] for i in range(n)})
+    cols["beta"] = g.beta
+    cols["h_n1"] = g.h_n1
     cols.update({f"pole_{i + 1}": poles[:, i] for i in range(n)})
     cols["dominant_pole"] = dominant
     cols["dominant_abs"] = np.abs(dominant)
-    cols["dist_to_lam"] = np.abs(dominant - lam)
+    cols["dist_to_lam"] = np.abs(dominant - g.lam)
     cols["dist_to_chosen_lam"] = np.abs(dominant - chosen_lam)
     cols["stable"] = authority & (np.abs(poles).max(axis=1) < 1.0)
     cols["authority"] = authority
+    cols["refusal"] = pd.Series(g.refusal, dtype=object)  # None where the law exists
     cols.update(metrics)
     df = pd.DataFrame(cols)
     df.attrs.update({"chosen_lam": float(chosen_lam), "step_mm": float(step_mm),
                      "u_limit": float(u_limit), "duration_s": s.n_samples * s.ts_s,
-                     "ts_s": s.ts_s, "observer_Kob": s.Kob.tolist()})
+                     "ts_s": s.ts_s, "observer_Kob": s.Kob.tolist(),
+                     "metric_options": options.as_dict(), "metric_definitions": options.describe()})
     return df
 
 
@@ -181,9 +155,9 @@ def evaluate(
     observer_poles=PAPER_OBSERVER_POLES,
     step_mm: float = 100.0,
     duration_s: float = 18.0,
-    u_limit: float = 255.0,
+    u_limit: float = PWM_LIMIT,
     form: str | None = "observable",
-    metric_options: dict | None = None,
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
 ) -> pd.DataFrame:
     """Evaluate arbitrary PFC-O designs ``(lam[i], n1[i])`` in one batch.
 
@@ -197,7 +171,7 @@ def evaluate(
         λ of each design, in (0, 1).
     n1 : array_like of int, shape (m,)
         Coincidence point of each design, >= 1.
-    chosen_lam, observer_poles, step_mm, duration_s, u_limit, form, metric_options
+    chosen_lam, observer_poles, step_mm, duration_s, u_limit, form, options
         See :func:`tune_grid`.
 
     Returns
@@ -213,14 +187,14 @@ def evaluate(
     >>> round(float(df.loc[0, "dominant_pole"].real), 6), bool(df.loc[0, "stable"])
     (0.8, True)
     """
-    lam = _check_lam_values(lam)
-    n1 = np.asarray(n1).reshape(-1)
+    lam = check_lam(lam, "lam")
+    n1 = check_horizon(n1, "n1")
     if n1.shape != lam.shape:
-        raise DesignError(f"lam and n1 must have the same length; got {lam.size} and {n1.size}")
-    n1 = np.array([_check_int(v, "n1") for v in n1], dtype=int)
-    s = _setup(model, observer_poles, duration_s, form)
-    return _evaluate(s, lam, n1, chosen_lam=float(chosen_lam), step_mm=float(step_mm),
-                     u_limit=_check_positive(u_limit, "u_limit"), metric_options=metric_options)
+        raise ParameterError(f"lam and n1 must have the same length; got {lam.size} and {n1.size}")
+    return _evaluate(_setup(model, observer_poles, duration_s, form), lam, n1,
+                     chosen_lam=check_lam(chosen_lam, "chosen_lam")[0],
+                     step_mm=v.real(step_mm, "step_mm"), u_limit=v.positive(u_limit, "u_limit"),
+                     options=_as_options(options))
 
 
 def tune_grid(
@@ -232,9 +206,9 @@ def tune_grid(
     observer_poles=PAPER_OBSERVER_POLES,
     step_mm: float = 100.0,
     duration_s: float = 18.0,
-    u_limit: float = 255.0,
+    u_limit: float = PWM_LIMIT,
     form: str | None = "observable",
-    metric_options: dict | None = None,
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
 ) -> pd.DataFrame:
     """The paper's λ/n1 grid (section 4.1), every design simulated saturated.
 
@@ -255,13 +229,15 @@ def tune_grid(
     duration_s : float, keyword-only
         Simulated time (s); 18 s = 1800 samples at Ts = 0.01 s.
     u_limit : float, keyword-only
-        Saturation ±u_limit (PWM counts).
+        Saturation ±u_limit (PWM counts; default the 8-bit PWM's
+        :data:`pneusid.constants.PWM_LIMIT`).
     form : str or None, keyword-only
         Realisation (:func:`pneusid.pfc.realize`); poles and responses do not
         depend on it, K does.
-    metric_options : dict, optional
-        Keyword options of :func:`pneusid.metrics.batch_step_metrics`
-        (rise_limits, settling_threshold, method, integration, ss_window).
+    options : MetricOptions, keyword-only
+        The step-metric definitions (default
+        :data:`pneusid.metrics.DEFAULT_METRIC_OPTIONS`); recorded in
+        ``df.attrs["metric_options"]`` and ``df.attrs["metric_definitions"]``.
 
     Returns
     -------
@@ -270,15 +246,22 @@ def tune_grid(
         pole_1..pole_n`` (complex, by decreasing modulus), ``dominant_pole,
         dominant_abs, dist_to_lam`` (``|p_dom − λ|``), ``dist_to_chosen_lam``
         (``|p_dom − chosen_lam|``), ``stable`` (all ``|p| < 1``),
-        ``authority`` (H_n1 not ~0; K, beta, poles and metrics NaN without), and the :class:`StepMetrics` fields of the
+        ``authority`` (H_n1 not ~0; K, beta, poles and metrics NaN without),
+        ``refusal`` (None, or why :func:`pneusid.pfc.design_pfc` refuses the
+        design, the same text), and the :class:`StepMetrics` fields of the
         saturated PFC-O step response (``overshoot_percent, rise_time_s,
         settling_time_s, steady_state_error_percent, iae_mm_s, ise,
         control_effort, peak_abs_u``). ``df.attrs`` holds the conditions.
 
     Raises
     ------
+    ParameterError
+        λ outside (0, 1), n1_max outside 1..MAX_HORIZON, bad observer poles,
+        bad options (:mod:`pneusid._validate`).
+    ParameterTypeError
+        An argument of the wrong type (``n1_max="3"``).
     DesignError
-        λ outside (0, 1), n1_max < 1, bad observer poles, a bad model.
+        A model PFC cannot use, or an unobservable realisation.
 
     Examples
     --------
@@ -289,12 +272,12 @@ def tune_grid(
     >>> df[["lam", "n1"]].to_numpy().tolist()
     [[0.5, 1.0], [0.5, 2.0], [0.8, 1.0], [0.8, 2.0]]
     """
-    lam = _check_lam_values(lam_values)
-    n1_max = _check_int(n1_max, "n1_max")
+    lam = check_lam(lam_values, "lam_values")
+    n1_max = v.integer(n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON)
     L, N1 = np.meshgrid(lam, np.arange(1, n1_max + 1), indexing="ij")
     return evaluate(model, L.ravel(), N1.ravel(), chosen_lam=chosen_lam,
                     observer_poles=observer_poles, step_mm=step_mm, duration_s=duration_s,
-                    u_limit=u_limit, form=form, metric_options=metric_options)
+                    u_limit=u_limit, form=form, options=options)
 
 
 def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:
@@ -315,9 +298,12 @@ def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = No
 
     Raises
     ------
+    ParameterError
+        Unknown rule.
     DesignError
-        Unknown rule, or no design satisfies the rule.
+        No design satisfies the rule.
     """
+    v.choice(rule, "rule", RULES)
     if rule == "paper":
         lam = float(df.attrs.get("chosen_lam", np.nan) if chosen_lam is None else chosen_lam)
         cand = df[np.isclose(df["lam"], lam, rtol=0, atol=1e-9) & df["stable"]]
@@ -335,15 +321,14 @@ def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = No
                 )
             cand = cand[smooth]
         return cand.sort_values(["dist_to_lam", "n1"], kind="stable")
-    if rule == "min_iae_no_overshoot":
-        cand = df[df["stable"] & (df["overshoot_percent"] <= max_overshoot_percent + _OVERSHOOT_TOL)]
-        if cand.empty:
-            raise DesignError(
-                f"rule 'min_iae_no_overshoot': no stable design with overshoot <= "
-                f"{max_overshoot_percent} %"
-            )
-        return cand.sort_values(["iae_mm_s", "n1"], kind="stable")
-    raise DesignError(f"rule must be one of {RULES} or a callable; got {rule!r}")
+    # rule == "min_iae_no_overshoot"
+    cand = df[df["stable"] & (df["overshoot_percent"] <= max_overshoot_percent + _OVERSHOOT_TOL)]
+    if cand.empty:
+        raise DesignError(
+            f"rule 'min_iae_no_overshoot': no stable design with overshoot <= "
+            f"{max_overshoot_percent} %"
+        )
+    return cand.sort_values(["iae_mm_s", "n1"], kind="stable")
 
 
 def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: float | None = None,
@@ -383,9 +368,10 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
 
     Raises
     ------
+    ParameterError
+        Unknown rule.
     DesignError
-        Unknown rule, no design satisfies the rule, or the callable returned
-        a label not in `df`.
+        No design satisfies the rule, or the callable returned a label not in `df`.
 
     Examples
     --------
@@ -440,7 +426,7 @@ def objective_values(df: pd.DataFrame, objective: str | Callable = "iae_no_overs
         values = (df["iae_mm_s"].to_numpy(dtype=float)
                   + _OVERSHOOT_PENALTY * df["overshoot_percent"].to_numpy(dtype=float))
     else:
-        raise DesignError(f"objective must be one of {OBJECTIVES} or a callable; got {objective!r}")
+        v.choice(objective, "objective", OBJECTIVES)
     bad = ~df["stable"].to_numpy(dtype=bool) | ~np.isfinite(values)
     return np.where(bad, _UNSTABLE_PENALTY, values)
 
@@ -482,9 +468,9 @@ def optimise(
     observer_poles=PAPER_OBSERVER_POLES,
     step_mm: float = 100.0,
     duration_s: float = 18.0,
-    u_limit: float = 255.0,
+    u_limit: float = PWM_LIMIT,
     form: str | None = "observable",
-    metric_options: dict | None = None,
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
     seed: int = 0,
     maxiter: int = 60,
     tol: float = 1e-10,
@@ -506,7 +492,7 @@ def optimise(
         Search interval of λ, inside (0, 1).
     n1_max : int, keyword-only
         n1 is searched in 1..n1_max.
-    observer_poles, step_mm, duration_s, u_limit, form, metric_options
+    observer_poles, step_mm, duration_s, u_limit, form, options
         As :func:`tune_grid`.
     seed : int, keyword-only
         Seed of the optimiser's ``np.random.default_rng``.
@@ -526,8 +512,10 @@ def optimise(
 
     Raises
     ------
-    DesignError
-        Bounds outside (0, 1), bad n1_max, unknown objective.
+    ParameterError
+        Bounds outside (0, 1), bad n1_max, unknown objective, bad options.
+    ParameterTypeError
+        An argument of the wrong type.
 
     Examples
     --------
@@ -537,14 +525,20 @@ def optimise(
     >>> 0.05 <= res.lam <= 0.95, 1 <= res.n1 <= 3
     (True, True)
     """
-    lo, hi = (float(v) for v in lam_bounds)
-    if not 0.0 < lo < hi < 1.0:
-        raise DesignError(f"lam_bounds must satisfy 0 < lo < hi < 1; got {lam_bounds!r}")
-    n1_max = _check_int(n1_max, "n1_max")
-    if not (callable(objective) or objective in OBJECTIVES):
-        raise DesignError(f"objective must be one of {OBJECTIVES} or a callable; got {objective!r}")
+    lo, hi = check_lam(v.vector(lam_bounds, "lam_bounds", size=2), "lam_bounds")
+    if not lo < hi:
+        raise ParameterError(f"lam_bounds must satisfy 0 < lo < hi < 1; got {tuple(lam_bounds)!r}")
+    n1_max = v.integer(n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON)
+    if not callable(objective):
+        v.choice(objective, "objective", OBJECTIVES)
+    options = _as_options(options)
+    seed = v.seed(seed)
+    maxiter = v.integer(maxiter, "maxiter", minimum=1)
+    popsize = v.integer(popsize, "popsize", minimum=1)
+    tol = v.positive(tol, "tol")
+    step_mm = v.real(step_mm, "step_mm")
     s = _setup(model, observer_poles, duration_s, form)
-    ul = _check_positive(u_limit, "u_limit")
+    ul = v.positive(u_limit, "u_limit")
     count = [0]
 
     def evaluate_population(x):
@@ -552,7 +546,7 @@ def optimise(
         lam = np.clip(x[0], lo, hi)
         n1 = np.clip(np.round(x[1]), 1, n1_max).astype(int)
         df = _evaluate(s, lam, n1, chosen_lam=float(lam[0]), step_mm=step_mm, u_limit=ul,
-                       metric_options=metric_options)
+                       options=options)
         count[0] += lam.size
         return objective_values(df, objective)
 
@@ -570,12 +564,12 @@ def optimise(
 
     res = scipy.optimize.differential_evolution(
         evaluate_population, bounds=[(lo, hi), (1, n1_max)], integrality=[False, True],
-        vectorized=True, updating="deferred", polish=False, maxiter=int(maxiter),
-        popsize=int(popsize), tol=float(tol), rng=np.random.default_rng(seed),
+        vectorized=True, updating="deferred", polish=False, maxiter=maxiter,
+        popsize=popsize, tol=tol, rng=np.random.default_rng(seed),
         callback=callback if progress else None,
     )
     lam_best, n1_best = float(res.x[0]), int(round(res.x[1]))
     row = _evaluate(s, np.array([lam_best]), np.array([n1_best]), chosen_lam=lam_best,
-                    step_mm=step_mm, u_limit=ul, metric_options=metric_options).iloc[0]
+                    step_mm=step_mm, u_limit=ul, options=options).iloc[0]
     return OptimiseResult(lam=lam_best, n1=n1_best, objective=float(res.fun), row=row,
                           n_evaluations=count[0], scipy_result=res)
