@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pneusid.controllers import PFCController, PFCOController, PIController, closed_loop_matrices
-from pneusid.errors import DesignError, SensorFaultWarning
+from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 
 EQ1 = control.tf([0, 0.001269, 0.0004517, -0.0003498], [1, -1.932, 1.09, -0.1577], 0.01)
 
@@ -107,9 +107,9 @@ def test_measured_state_source(design):
         assert u == pytest.approx(np.clip(design.beta * 80.0 - design.K @ x, -255, 255))
         x = A @ x + B * u
     assert C @ x == pytest.approx(80.0, abs=0.5)
-    with pytest.raises(DesignError, match="needs the state x="):
+    with pytest.raises(ParameterError, match="needs the state x="):
         c.step(0.0, 1.0)
-    with pytest.raises(DesignError, match="takes no x"):
+    with pytest.raises(ParameterError, match="takes no x"):
         PFCController(design).step(0.0, 1.0, x=x)
 
 
@@ -177,12 +177,16 @@ def test_pi_anti_windup_limits_overshoot_after_long_saturation():
 
 
 def test_pi_rejects_bad_options():
-    with pytest.raises(DesignError, match="discretisation must be one of"):
+    # argument checks: pneusid._validate's ParameterError / ParameterTypeError
+    # (they were DesignError here, and other classes in other modules)
+    with pytest.raises(ParameterError, match="discretisation must be one of 'backward-euler'"):
         PIController(1, 1, ts_s=0.01, discretisation="zoh")
-    with pytest.raises(DesignError, match="anti_windup must be one of"):
+    with pytest.raises(ParameterError, match="anti_windup must be one of"):
         PIController(1, 1, ts_s=0.01, anti_windup="yes")
-    with pytest.raises(DesignError, match="u_limit must be a positive finite number; got -1.0"):
+    with pytest.raises(ParameterError, match="u_limit must be a finite number > 0; got -1.0"):
         PIController(1, 1, ts_s=0.01, u_limit=-1)
+    with pytest.raises(ParameterTypeError, match=r"u_limit must be a real number; got 'x' \(str\)"):
+        PIController(1, 1, ts_s=0.01, u_limit="x")
     with pytest.raises(TypeError, match="takes 3 positional arguments but 4 were given"):
         PIController(1, 1, 0.01)  # ts_s keyword-only
 
@@ -245,10 +249,12 @@ def test_unknown_keywords_rejected(design, observer):
         PFCController(design, u_max=100)
     with pytest.raises(TypeError, match="unexpected keyword argument 'state_source'"):
         PFCOController(design, observer, state_source="model")
-    with pytest.raises(DesignError, match="state_source must be one of"):
+    with pytest.raises(ParameterError, match="state_source must be one of 'model', 'measured'"):
         PFCController(design, state_source="observer")
-    with pytest.raises(TypeError, match="design must be a pneusid.pfc.PfcDesign"):
+    with pytest.raises(ParameterTypeError, match="design must be a pneusid.pfc.PfcDesign"):
         PFCController(object())
+    with pytest.raises(ParameterTypeError, match="observer must be a pneusid.observer.ObserverDesign"):
+        PFCOController(design, object())
 
 
 def test_reset_clears_faults(design):

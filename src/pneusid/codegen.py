@@ -22,20 +22,21 @@ into a microcontroller project (the paper's future work: PFC-O on a PSoC with
 - ``<prefix>_valves(u, &a, &b)``: the paper's appendix comparator, rounding
   half away from zero as :func:`pneusid.excitation.comparator_duties`.
 
-Everything is ``static inline`` on fixed-size arrays: no malloc, no globals, one
-state struct per controller instance; only ``isfinite`` of ``<math.h>`` is
-used (a macro, no libm call).
+The text comes from a Jinja2 template, ``pneusid/templates/pfco_gains.h.j2``
+(package data); the values reach it printed as C literals. Everything is
+``static inline`` on fixed-size arrays: no malloc, no globals, one state struct
+per controller instance; only ``isfinite`` of ``<math.h>`` is used (a macro,
+no libm call).
 
 Exactness. With ``real="double"`` every constant is printed with 17
 significant digits, which round-trips an IEEE double exactly, and every sum and
-product is written in the order Python evaluates it (dot products left to
-right). The commands then agree with :class:`~pneusid.controllers.PFCOController`
-to rounding: bit for bit wherever NumPy's own products are plain, unfused,
-left-to-right sums, e.g. a first-order design; within a few units in the last
-place otherwise, because the BLAS behind ``A @ x`` (OpenBLAS) may use fused
-multiply-adds and its own summation order. Compile with ``-ffp-contract=off``
-(GCC/Clang) so the C compiler does not fuse ``a*b + c`` either -- GCC does by
-default in GNU mode on targets with FMA (ARMv7E-M with FPU, x86-64-v3).
+product is written in the order :mod:`pneusid.law` evaluates it -- dot products
+left to right, nothing fused -- which is the arithmetic the runtime
+:class:`~pneusid.controllers.PFCOController` does on Python floats. The
+commands and estimates then agree bit for bit. Compile with
+``-ffp-contract=off`` (GCC/Clang) so the C compiler does not fuse ``a*b + c``
+-- GCC does by default in GNU mode on targets with FMA (ARMv7E-M with FPU,
+x86-64-v3).
 
 ``real="float"`` makes every number and every operation single precision, for
 an MCU without a double-precision FPU (note that on AVR ``double`` *is* 32-bit
@@ -49,17 +50,24 @@ from __future__ import annotations
 
 import os
 import re
+from functools import lru_cache
 from pathlib import Path
 
+import jinja2
 import numpy as np
 
+from pneusid import _validate as v
 from pneusid._files import atomic_write_text, sha256_of
-from pneusid.errors import PneusidError
+from pneusid.constants import DUTY_MAX
+from pneusid.errors import CodegenError, ParameterTypeError
 
-__all__ = ["CodegenError", "REALS", "FAULT_CODES", "c_header", "write_c_header"]
+__all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header"]
 
 #: Floating-point types the header can be generated for.
 REALS = ("double", "float")
+
+#: The Jinja2 template of the header (package data, ``pneusid/templates``).
+TEMPLATE = "pfco_gains.h.j2"
 
 #: Fault reason codes of ``<prefix>_state.last_fault`` (``<PREFIX>_FAULT_<NAME>``),
 #: one per test of :meth:`pneusid.controllers.PFCOController.step`, in its order.
@@ -76,16 +84,12 @@ FAULT_CODES = {
 _C_IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 
 
-class CodegenError(PneusidError):
-    """C code cannot be generated with the options given (prefix, real type)."""
-
-
 # ------------------------------------------------------------------ checks
 
 
 def _check_prefix(prefix) -> str:
     if not isinstance(prefix, str):
-        raise TypeError(f"prefix must be a string; got {type(prefix).__name__}")
+        raise ParameterTypeError(f"prefix must be a string; got {v.describe(prefix)}")
     if not _C_IDENTIFIER.match(prefix):
         raise CodegenError(
             f"prefix must be a C identifier (an ASCII letter, then letters, digits or '_'); "
@@ -94,24 +98,16 @@ def _check_prefix(prefix) -> str:
     return prefix
 
 
-def _check_real(real) -> str:
-    if real not in REALS:
-        raise CodegenError(f"real must be one of {REALS}; got {real!r}")
-    return real
-
-
 def _as_gains(gains):
     """A :class:`pneusid.gains.Gains`, read from `gains` if it is a path."""
-    from pneusid.gains import read_gains
+    from pneusid.gains import Gains, read_gains
 
     if isinstance(gains, (str, os.PathLike)):
         return read_gains(gains)
-    for attr in ("A", "B", "C", "K", "beta", "Kob", "u_limit", "ts_s", "max_speed_mm_s"):
-        if not hasattr(gains, attr):
-            raise TypeError(
-                f"gains must be a pneusid.gains.Gains or a gains file path (missing {attr!r}); "
-                f"got {type(gains).__name__}"
-            )
+    if not isinstance(gains, Gains):
+        raise ParameterTypeError(
+            f"gains must be a pneusid.gains.Gains or a gains file path; got {v.describe(gains)}"
+        )
     return gains
 
 
@@ -130,7 +126,7 @@ def _literal(value: float, real: str) -> str:
 
 
 def _vector(values, real: str) -> str:
-    return "{" + ", ".join(_literal(v, real) for v in np.asarray(values, dtype=float).reshape(-1)) + "}"
+    return "{" + ", ".join(_literal(x, real) for x in np.asarray(values, dtype=float).reshape(-1)) + "}"
 
 
 def _comment_text(text) -> str:
@@ -147,75 +143,41 @@ def _poles_text(poles) -> str:
     return ", ".join(out)
 
 
-def _dot(row: str, vec: str, n: int) -> str:
-    """((row[0]*vec[0] + row[1]*vec[1]) + ...): NumPy's left-to-right order."""
-    return " + ".join(f"{row}[{j}] * {vec}[{j}]" for j in range(n))
+@lru_cache(maxsize=2)
+def _template(real: str) -> jinja2.Template:
+    # C, not HTML: no autoescaping; every value reaches the template printed
+    # by the filters below (or as a checked identifier / integer).
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("pneusid", "templates"),
+        autoescape=False,
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+    )
+    env.filters.update(
+        lit=lambda x: _literal(x, real),
+        vector=lambda x: _vector(x, real),
+        comment=_comment_text,
+        comment_repr=lambda x: _comment_text(repr(x)),
+        poles=_poles_text,
+        short=lambda a: ", ".join(f"{x:.6g}" for x in np.asarray(a, dtype=float).reshape(-1)),
+    )
+    return env.get_template(TEMPLATE)
 
 
 # ----------------------------------------------------------------- header
 
 
-def _banner(g, prefix: str, real: str) -> str:
-    from pneusid import __version__
-
-    if g.path is not None and Path(g.path).is_file():
-        source = f"{_comment_text(g.path)}\n *   SHA-256 {sha256_of(g.path)}"
-    else:
-        source = "(a Gains object not read from a file; no SHA-256)"
-    prov = dict(getattr(g, "provenance", {}) or {})
-    n2 = "" if g.n2 is None else f", n2 = {g.n2}"
-    lines = [
-        "/*",
-        f" * {prefix}: PFC-O controller (Osman et al. 2015, eqs. 12-13) for a real-time target.",
-        " * Generated by pneusid codegen -- do not edit; regenerate from the gains file.",
-        " *",
-        f" * gains file: {source}",
-        f" *   created {_comment_text(prov.get('created', '?'))} by pneusid "
-        f"{_comment_text(prov.get('pneusid_version', '?'))}; "
-        f"source: {_comment_text(prov.get('source', '-'))}",
-        f" * header generated by pneusid {_comment_text(__version__)}, real = {real}",
-        " *",
-        f" * design: lambda = {g.lam!r}, n1 = {g.n1}{n2}, "
-        f"{_comment_text(g.form or 'unnamed')} realisation, Ts = {g.ts_s:g} s",
-        f" *   closed-loop poles eig(A - B K) = {_poles_text(g.closed_loop_poles)}",
-        f" *   observer poles eig(A - Kob C)  = {_poles_text(g.observer_poles)}",
-        f" *   saturation |u| <= {g.u_limit:g} PWM counts; sensor fault: a jump of more than "
-        f"{g.max_speed_mm_s:g} mm/s * Ts per sample",
-        f" *   model a = [{', '.join(f'{v:.6g}' for v in g.model_a)}], "
-        f"b = [{', '.join(f'{v:.6g}' for v in g.model_b)}]",
-        " *",
-        " * Per sample k (pneusid.controllers.PFCOController.step):",
-        " *   fault tests, in order: y not finite, r not finite, |y - y_good| > MAX_JUMP_MM *",
-        " *     (samples since the last good y), xhat not finite, u not finite;",
-        " *   no fault: u = sat(beta r - K xhat);  xhat <- (A xhat + B u) + Kob (y - C xhat)",
-        " *   fault:    u = 0 (both valves shut), counted;  xhat <- A xhat",
-        " *",
-    ]
-    if real == "double":
-        lines.append(
-            " * Constants have 17 significant digits (exact doubles). Compile with"
-        )
-        lines.append(
-            " * -ffp-contract=off so that a*b + c is not fused: the commands then match"
-        )
-        lines.append(" * pneusid to rounding (bit for bit where NumPy's products are unfused).")
-    else:
-        lines.append(" * real = float: constants are the nearest floats (9 digits) and all")
-        lines.append(" * arithmetic is single precision, so the commands differ from pneusid")
-        lines.append(" * at float precision (~1e-7 relative per operation).")
-    lines.append(" */")
-    return "\n".join(lines)
-
-
 def c_header(gains, *, prefix: str = "pfco", real: str = "double") -> str:
     """C99 header running the PFC-O law of a gains file on a real-time target.
 
-    Reproduces :meth:`pneusid.controllers.PFCOController.step` operation by
-    operation (see the module docstring): the law u = -K x̂ + beta r (eq. 12)
-    saturated to the gains' limit, the observer x̂(k+1) = A x̂ + B u + Kob (y -
-    C x̂) (eq. 13) fed with the saturated u, and the sensor-fault safe state
-    (non-finite or physically impossible measurement -> u = 0, counted). Also
-    the appendix comparator as ``<prefix>_valves``.
+    Renders the Jinja2 template :data:`TEMPLATE`, which writes the per-sample
+    law of :mod:`pneusid.law` operation by operation (see the module
+    docstring): u = -K x̂ + beta r (eq. 12) saturated to the gains' limit, the
+    observer x̂(k+1) = A x̂ + B u + Kob (y - C x̂) (eq. 13) fed with the
+    saturated u, and the sensor-fault safe state of
+    :meth:`pneusid.controllers.PFCOController.step` (non-finite or physically
+    impossible measurement -> u = 0, counted). Also the appendix comparator as
+    ``<prefix>_valves``.
 
     Parameters
     ----------
@@ -249,12 +211,13 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double") -> str:
     Raises
     ------
     CodegenError
-        `prefix` is not a C identifier starting with a letter, or `real` is
-        neither "double" nor "float".
+        `prefix` is not a C identifier starting with a letter.
+    ParameterError
+        `real` is neither "double" nor "float".
     GainsFormatError
         `gains` is a path to a file that fails its schema (from
         :func:`pneusid.gains.read_gains`).
-    TypeError
+    ParameterTypeError
         `gains` is neither a Gains nor a path; `prefix` is not a string.
 
     Examples
@@ -272,174 +235,27 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double") -> str:
     >>> "#define AXIS1_N 1" in h, f"AXIS1_BETA = {d.beta:.17g};" in h
     (True, True)
     """
+    from pneusid import __version__
+
     prefix = _check_prefix(prefix)
-    real = _check_real(real)
+    real = v.choice(real, "real", REALS)
     g = _as_gains(gains)
-    P = prefix.upper()
-    R = f"{prefix}_real"
-    A = np.asarray(g.A, dtype=float)
-    n = A.shape[0]
-    lit = lambda v: _literal(v, real)  # noqa: E731
-    zero, half = lit(0.0), lit(0.5)
-    duty_max = lit(255.0)
-    faults = "\n".join(
-        f"#define {P}_FAULT_{name} {code}" for name, code in FAULT_CODES.items()
+    if g.path is not None and Path(g.path).is_file():
+        source = f"{_comment_text(g.path)}\n *   SHA-256 {sha256_of(g.path)}"
+    else:
+        source = "(a Gains object not read from a file; no SHA-256)"
+    prov = dict(g.provenance or {})
+    lit = lambda x: _literal(x, real)  # noqa: E731
+    return _template(real).render(
+        prefix=prefix, P=prefix.upper(), R=f"{prefix}_real", real=real,
+        n=g.design.A.shape[0], design=g.design, observer=g.observer, model=g.model,
+        u_limit=g.u_limit, max_speed_mm_s=g.max_speed_mm_s,
+        max_jump_mm=g.max_speed_mm_s * g.design.ts_s,
+        source=source, created=prov.get("created", "?"), made_by=prov.get("pneusid_version", "?"),
+        origin=prov.get("source", "-"), version=__version__,
+        fault_codes=FAULT_CODES, zero=lit(0.0), half=lit(0.5),
+        duty_max=lit(float(DUTY_MAX)), duty_max_int=DUTY_MAX,
     )
-    a_rows = ",\n    ".join(_vector(row, real) for row in A)
-    # x_next[i] = ((A x)_i + B_i u) + Kob_i (y - C x): the order of PFCOController.step
-    observer_rows = "\n".join(
-        f"            x_next[{i}] = (({_dot(f'{P}_A[{i}]', 'x', n)}) + {P}_B[{i}] * u) "
-        f"+ {P}_KOB[{i}] * e;"
-        for i in range(n)
-    )
-    predict_rows = "\n".join(f"        x_next[{i}] = {_dot(f'{P}_A[{i}]', 'x', n)};" for i in range(n))
-    finite_x = " && ".join(f"isfinite(x[{i}])" for i in range(n))
-    return f"""{_banner(g, prefix, real)}
-#ifndef {P}_GAINS_H
-#define {P}_GAINS_H
-
-#include <math.h>   /* isfinite (a macro: no libm call) */
-#include <stdint.h>
-
-typedef {real} {R};
-
-/* ---- constants (from the gains file) ---- */
-#define {P}_N {n}   /* number of states */
-static const {R} {P}_TS_S = {lit(g.ts_s)};   /* sample time, s */
-static const {R} {P}_A[{P}_N][{P}_N] = {{
-    {a_rows}
-}};
-static const {R} {P}_B[{P}_N] = {_vector(g.B, real)};
-static const {R} {P}_C[{P}_N] = {_vector(g.C, real)};
-/* PFC law u = -K xhat + beta r (eq. 12) */
-static const {R} {P}_K[{P}_N] = {_vector(g.K, real)};
-static const {R} {P}_BETA = {lit(g.beta)};
-/* observer gain, eig(A - Kob C) = observer poles (eq. 13) */
-static const {R} {P}_KOB[{P}_N] = {_vector(g.Kob, real)};
-/* saturation: -U_MAX_PWM <= u <= U_MAX_PWM (8-bit PWM) */
-static const {R} {P}_U_MAX_PWM = {lit(g.u_limit)};
-/* sensor fault: largest physically possible jump per sample, max_speed_mm_s * Ts */
-static const {R} {P}_MAX_SPEED_MM_S = {lit(g.max_speed_mm_s)};
-static const {R} {P}_MAX_JUMP_MM = {lit(g.max_speed_mm_s * g.ts_s)};
-
-/* ---- fault reasons (state.last_fault), in the order they are tested ---- */
-{faults}
-
-typedef struct {{
-    {R} xhat[{P}_N];     /* observer estimate xhat(k), used by the next step */
-    {R} y_good_mm;       /* last good measurement (valid if has_y_good) */
-    int has_y_good;
-    uint32_t since_good;  /* samples since the last good measurement (>= 1, saturates) */
-    uint32_t k;           /* steps since reset (wraps after 2^32) */
-    uint32_t n_faults;    /* sensor faults since reset */
-    uint32_t last_fault_k; /* sample index of the last fault */
-    int last_fault;       /* {P}_FAULT_* of the last fault ({P}_FAULT_NONE: none yet) */
-    {R} last_u;          /* command returned by the last step */
-}} {prefix}_state;
-
-/* Restart (PFCOController.reset): xhat = x0 ({P}_N values) or zeros if x0 is NULL;
- * position_mm: NULL, or the current measurement against which the first
- * sample's jump is checked. Faults cleared. Returns 0, or -1 if *position_mm
- * is not finite (it is then ignored, as NULL). */
-static inline int {prefix}_reset({prefix}_state *s, const {R} *x0, const {R} *position_mm)
-{{
-    int i;
-    for (i = 0; i < {P}_N; ++i)
-        s->xhat[i] = x0 ? x0[i] : {zero};
-    s->k = 0u;
-    s->n_faults = 0u;
-    s->last_fault_k = 0u;
-    s->last_fault = {P}_FAULT_NONE;
-    s->since_good = 1u;
-    s->last_u = {zero};
-    s->y_good_mm = {zero};
-    s->has_y_good = 0;
-    if (position_mm) {{
-        if (!isfinite(*position_mm))
-            return -1;
-        s->y_good_mm = *position_mm;
-        s->has_y_good = 1;
-    }}
-    return 0;
-}}
-
-/* One sample (PFCOController.step): measured position y_mm and setpoint r_mm
- * (mm) -> saturated command u (PWM counts); 0 on a sensor fault. */
-static inline {R} {prefix}_step({prefix}_state *s, {R} y_mm, {R} r_mm)
-{{
-    const {R} *x = s->xhat;
-    {R} x_next[{P}_N];
-    {R} u = {zero};
-    int fault = {P}_FAULT_NONE;
-    int i;
-
-    if (!isfinite(y_mm)) {{
-        fault = {P}_FAULT_Y_NOT_FINITE;
-    }} else if (!isfinite(r_mm)) {{
-        fault = {P}_FAULT_R_NOT_FINITE;
-    }} else if (s->has_y_good) {{
-        const {R} allowed = {P}_MAX_JUMP_MM * ({R})s->since_good;
-        const {R} jump = y_mm - s->y_good_mm;
-        if (jump > allowed || -jump > allowed)  /* |jump| > allowed */
-            fault = {P}_FAULT_JUMP;
-    }}
-    if (fault == {P}_FAULT_NONE && !({finite_x}))
-        fault = {P}_FAULT_STATE_NOT_FINITE;
-
-    if (fault == {P}_FAULT_NONE) {{
-        {R} v;
-        s->y_good_mm = y_mm;
-        s->has_y_good = 1;
-        s->since_good = 1u;
-        v = {P}_BETA * r_mm - ({_dot(f'{P}_K', 'x', n)});
-        if (isfinite(v)) {{
-            const {R} e = y_mm - ({_dot(f'{P}_C', 'x', n)});
-            u = v > {P}_U_MAX_PWM ? {P}_U_MAX_PWM : (v < -{P}_U_MAX_PWM ? -{P}_U_MAX_PWM : v);
-            /* eq. (13) with the saturated u, the command the valves receive */
-{observer_rows}
-        }} else {{
-            fault = {P}_FAULT_U_NOT_FINITE;
-        }}
-    }}
-    if (fault != {P}_FAULT_NONE) {{
-        /* safe state: both valves shut; predict without the measurement, with u = 0 */
-        u = {zero};
-        s->n_faults += 1u;
-        s->last_fault_k = s->k;
-        s->last_fault = fault;
-        if (s->since_good < UINT32_MAX)
-            s->since_good += 1u;
-{predict_rows}
-    }}
-    for (i = 0; i < {P}_N; ++i)
-        s->xhat[i] = x_next[i];
-    s->k += 1u;
-    s->last_u = u;
-    return u;
-}}
-
-/* Appendix comparator (pneusid.excitation.comparator_duties): u > 0 -> valve A,
- * u < 0 -> valve B, duty = floor(|u| + 0.5) (half away from zero), the other 0.
- * |u| > 255 gives 255; a non-finite u gives 0, 0 (both valves shut). */
-static inline void {prefix}_valves({R} u_pwm, uint8_t *valve_a, uint8_t *valve_b)
-{{
-    {R} mag, d;
-    uint8_t duty;
-    *valve_a = 0u;
-    *valve_b = 0u;
-    if (!isfinite(u_pwm) || u_pwm == {zero})
-        return;
-    mag = u_pwm > {zero} ? u_pwm : -u_pwm;
-    d = mag + {half};  /* truncation of d >= 0 is floor */
-    duty = d >= {duty_max} ? (uint8_t)255u : (uint8_t)d;
-    if (u_pwm > {zero})
-        *valve_a = duty;
-    else
-        *valve_b = duty;
-}}
-
-#endif /* {P}_GAINS_H */
-"""
 
 
 def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "double",
@@ -469,7 +285,9 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
     GainsFormatError
         The gains file fails its schema or format version.
     CodegenError
-        Bad `prefix` or `real` (see :func:`c_header`).
+        Bad `prefix` (see :func:`c_header`).
+    ParameterError
+        Bad `real`.
 
     Examples
     --------
@@ -487,6 +305,6 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
     from pneusid.gains import read_gains
 
     prefix = _check_prefix(prefix)
-    real = _check_real(real)
+    real = v.choice(real, "real", REALS)
     text = c_header(read_gains(gains_path), prefix=prefix, real=real)
     return atomic_write_text(out_path, text, overwrite=overwrite)

@@ -27,12 +27,14 @@ Sensor faults (the safe state)
 from __future__ import annotations
 
 import math
-import numbers
 import warnings
 
 import numpy as np
 
-from pneusid.errors import DesignError, SensorFaultWarning
+from pneusid import _validate as v
+from pneusid import law
+from pneusid.constants import PWM_LIMIT
+from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 
 __all__ = [
     "PIController",
@@ -41,59 +43,40 @@ __all__ = [
     "closed_loop_matrices",
     "DISCRETISATIONS",
     "ANTI_WINDUP",
+    "STATE_SOURCES",
+    "DEFAULT_MAX_SPEED_MM_S",
 ]
 
 #: Integral discretisations of :class:`PIController`.
 DISCRETISATIONS = ("backward-euler", "forward-euler", "tustin")
 #: Anti-windup schemes of :class:`PIController`.
 ANTI_WINDUP = ("conditional", "back-calculation", "none")
+#: Where :class:`PFCController` takes its state from.
+STATE_SOURCES = ("model", "measured")
+#: Default of the sensor-fault rule: the fastest physically possible rod
+#: speed, mm/s (several times the ~150 mm/s of a fully open valve).
+DEFAULT_MAX_SPEED_MM_S = 1000.0
 
 
-def _check_positive(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number; got {type(value).__name__}")
-    value = float(value)
-    if not math.isfinite(value) or value <= 0:
-        raise DesignError(f"{name} must be a positive finite number; got {value!r}")
-    return value
-
-
-def _check_finite(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number; got {type(value).__name__}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise DesignError(f"{name} must be finite; got {value!r}")
-    return value
-
-
-def _check_choice(value, name: str, choices) -> str:
-    if value not in choices:
-        raise DesignError(f"{name} must be one of {choices}; got {value!r}")
-    return value
-
-
-def _as_state(x, n: int, name: str) -> np.ndarray:
-    x = np.array(x, dtype=float).reshape(-1)
-    if x.size != n:
-        raise DesignError(f"{name} must hold {n} states; got {x.size}")
-    return x
+def _floats(x, n: int, name: str) -> list:
+    """A state-length vector as a list of Python floats (the law's arithmetic)."""
+    return [float(c) for c in v.vector(x, name, size=n)]
 
 
 class _Guarded:
     """Saturation, sensor-fault detection and fault bookkeeping shared by all."""
 
     def __init__(self, *, ts_s: float, u_limit: float, max_speed_mm_s: float):
-        self.ts_s = _check_positive(ts_s, "ts_s")
-        self.u_limit = _check_positive(u_limit, "u_limit")
-        self.max_speed_mm_s = _check_positive(max_speed_mm_s, "max_speed_mm_s")
+        self.ts_s = v.positive(ts_s, "ts_s")
+        self.u_limit = v.positive(u_limit, "u_limit")
+        self.max_speed_mm_s = v.positive(max_speed_mm_s, "max_speed_mm_s")
         self._max_jump_mm = self.max_speed_mm_s * self.ts_s
         self._reset_guard(None)
 
     def _reset_guard(self, position_mm) -> None:
         self._k = 0
         self._faults: list[tuple[int, str]] = []
-        self._y_good = None if position_mm is None else _check_finite(position_mm, "position_mm")
+        self._y_good = None if position_mm is None else v.real(position_mm, "position_mm")
         self._since_good = 1
         self.last_u = 0.0
 
@@ -144,8 +127,7 @@ class _Guarded:
         return 0.0
 
     def _saturate(self, u: float) -> float:
-        lim = self.u_limit
-        return lim if u > lim else (-lim if u < -lim else u)
+        return law.saturate(u, self.u_limit)
 
 
 class PIController(_Guarded):
@@ -198,20 +180,20 @@ class PIController(_Guarded):
         ki: float,
         *,
         ts_s: float,
-        u_limit: float = 255.0,
+        u_limit: float = PWM_LIMIT,
         discretisation: str = "backward-euler",
         anti_windup: str = "conditional",
         tracking_time_s: float | None = None,
-        max_speed_mm_s: float = 1000.0,
+        max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
     ):
-        self.kp = _check_finite(kp, "kp")
-        self.ki = _check_finite(ki, "ki")
-        self.discretisation = _check_choice(discretisation, "discretisation", DISCRETISATIONS)
-        self.anti_windup = _check_choice(anti_windup, "anti_windup", ANTI_WINDUP)
+        self.kp = v.real(kp, "kp")
+        self.ki = v.real(ki, "ki")
+        self.discretisation = v.choice(discretisation, "discretisation", DISCRETISATIONS)
+        self.anti_windup = v.choice(anti_windup, "anti_windup", ANTI_WINDUP)
         super().__init__(ts_s=ts_s, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
         if tracking_time_s is None:
             tracking_time_s = self.kp / self.ki if self.kp > 0 and self.ki > 0 else self.ts_s
-        self.tracking_time_s = _check_positive(tracking_time_s, "tracking_time_s")
+        self.tracking_time_s = v.positive(tracking_time_s, "tracking_time_s")
         self.reset()
 
     def reset(self, *, integral: float = 0.0, position_mm: float | None = None) -> None:
@@ -220,7 +202,7 @@ class PIController(_Guarded):
         `position_mm`, if given, is the current measurement, against which the
         first sample's jump is checked.
         """
-        self._integral = _check_finite(integral, "integral")
+        self._integral = v.real(integral, "integral")
         self._e_prev = 0.0
         self._reset_guard(position_mm)
 
@@ -264,36 +246,37 @@ class PIController(_Guarded):
 
 
 class _StateFeedback(_Guarded):
-    """u = -K x + beta r on the design's realisation."""
+    """u = -K x + beta r on the design's realisation (:mod:`pneusid.law`)."""
 
     def __init__(self, design, *, u_limit: float, max_speed_mm_s: float):
-        for attr in ("A", "B", "C", "K", "beta", "ts_s"):
-            if not hasattr(design, attr):
-                raise TypeError(
-                    f"design must be a pneusid.pfc.PfcDesign (missing {attr!r}); "
-                    f"got {type(design).__name__}"
-                )
+        from pneusid.pfc import PfcDesign
+
+        if not isinstance(design, PfcDesign):
+            raise ParameterTypeError(f"design must be a pneusid.pfc.PfcDesign; got {v.describe(design)}")
         self.design = design
-        self._A = np.array(design.A, dtype=float)
-        n = self._A.shape[0]
-        self._B = _as_state(design.B, n, "design.B")
-        self._C = _as_state(design.C, n, "design.C")
-        self._K = _as_state(design.K, n, "design.K")
-        self._beta = float(design.beta)
+        n = design.A.shape[0]
+        # The law runs on Python floats: one IEEE operation per term, in the
+        # order pneusid.law writes it (and the C header repeats).
+        self._A = [_floats(row, n, "design.A row") for row in design.A]
+        self._B = _floats(design.B, n, "design.B")
+        self._C = _floats(design.C, n, "design.C")
+        self._K = _floats(design.K, n, "design.K")
+        self._beta = v.real(design.beta, "design.beta")
         super().__init__(ts_s=design.ts_s, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
 
     @property
     def n_states(self) -> int:
         """Number of states n of the design's realisation."""
-        return self._A.shape[0]
+        return len(self._B)
 
     @property
     def state(self) -> np.ndarray:
         """The state the next ``step`` uses (a copy), shape (n,)."""
-        return self._x.copy()
+        return np.array(self._x)
 
-    def _law(self, x: np.ndarray, r: float) -> float:
-        return self._beta * r - float(self._K @ x)
+    def _reset_state(self, x0, position_mm) -> None:
+        self._x = [0.0] * self.n_states if x0 is None else _floats(x0, self.n_states, "x0")
+        self._reset_guard(position_mm)
 
 
 class PFCController(_StateFeedback):
@@ -333,19 +316,18 @@ class PFCController(_StateFeedback):
         design,
         *,
         state_source: str = "model",
-        u_limit: float = 255.0,
+        u_limit: float = PWM_LIMIT,
         offset_correction: bool = True,
-        max_speed_mm_s: float = 1000.0,
+        max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
     ):
-        self.state_source = _check_choice(state_source, "state_source", ("model", "measured"))
-        self.offset_correction = bool(offset_correction)
+        self.state_source = v.choice(state_source, "state_source", STATE_SOURCES)
+        self.offset_correction = v.flag(offset_correction, "offset_correction")
         super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
         self.reset()
 
     def reset(self, *, x0=None, position_mm: float | None = None) -> None:
         """Restart: internal model state `x0` (default zeros), faults cleared."""
-        self._x = np.zeros(self.n_states) if x0 is None else _as_state(x0, self.n_states, "x0")
-        self._reset_guard(position_mm)
+        self._reset_state(x0, position_mm)
 
     def step(self, y_mm: float, r_mm: float, *, x=None) -> float:
         """One sample → saturated command (PWM counts).
@@ -361,23 +343,23 @@ class PFCController(_StateFeedback):
         y, r = float(y_mm), float(r_mm)
         if self.state_source == "measured":
             if x is None:
-                raise DesignError("state_source='measured': step() needs the state x=...")
-            self._x = _as_state(x, self.n_states, "x")
+                raise ParameterError("state_source='measured': step() needs the state x=...")
+            self._x = [float(c) for c in v.vector(x, "x", size=self.n_states, finite=False)]
         elif x is not None:
-            raise DesignError("state_source='model': step() takes no x (the model supplies it)")
+            raise ParameterError("state_source='model': step() takes no x (the model supplies it)")
         reason = self._measurement_fault(y, r)
-        if reason is None and not np.all(np.isfinite(self._x)):
-            reason = f"state x={self._x.tolist()} is not finite"
+        if reason is None and not all(map(math.isfinite, self._x)):
+            reason = f"state x={self._x} is not finite"
         if reason is None:
             self._accept(y)
             if self.state_source == "model" and self.offset_correction:
-                r = r - (y - float(self._C @ self._x))
-            v = self._law(self._x, r)
-            u = self._saturate(v) if math.isfinite(v) else self._fault(f"command {v!r} is not finite")
+                r = r - (y - law.dot(self._C, self._x))
+            cmd = law.unsaturated_command(self._K, self._beta, self._x, r)
+            u = self._saturate(cmd) if math.isfinite(cmd) else self._fault(f"command {cmd!r} is not finite")
         else:
             u = self._fault(reason)
         if self.state_source == "model":
-            self._x = self._A @ self._x + self._B * u
+            self._x = law.advance(self._A, self._B, self._x, u)
         self._k += 1
         self.last_u = u
         return u
@@ -388,7 +370,8 @@ class PFCOController(_StateFeedback):
 
     Per sample k: the command u(k) = sat(-K x̂(k) + beta r(k)) is computed from
     the current estimate, then the estimate advances,
-    x̂(k+1) = A x̂(k) + B u(k) + Kob (y(k) - C x̂(k)), with the saturated u.
+    x̂(k+1) = A x̂(k) + B u(k) + Kob (y(k) - C x̂(k)), with the saturated u --
+    the law of :mod:`pneusid.law`, which the batch kernel and the C header follow.
 
     Parameters
     ----------
@@ -411,41 +394,43 @@ class PFCOController(_StateFeedback):
     (4.0, array([2.]))
     """
 
-    def __init__(self, design, observer, *, u_limit: float = 255.0, max_speed_mm_s: float = 1000.0):
+    def __init__(self, design, observer, *, u_limit: float = PWM_LIMIT,
+                 max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S):
+        from pneusid.observer import ObserverDesign
+
         super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
-        if not hasattr(observer, "Kob"):
-            raise TypeError(
-                f"observer must be a pneusid.observer.ObserverDesign; got {type(observer).__name__}"
+        if not isinstance(observer, ObserverDesign):
+            raise ParameterTypeError(
+                f"observer must be a pneusid.observer.ObserverDesign; got {v.describe(observer)}"
             )
         self.observer = observer
-        self._Kob = _as_state(observer.Kob, self.n_states, "observer.Kob")
+        self._Kob = _floats(observer.Kob, self.n_states, "observer.Kob")
         self.reset()
 
     def reset(self, *, x0=None, position_mm: float | None = None) -> None:
         """Restart: observer estimate `x0` (default zeros), faults cleared."""
-        self._x = np.zeros(self.n_states) if x0 is None else _as_state(x0, self.n_states, "x0")
-        self._reset_guard(position_mm)
+        self._reset_state(x0, position_mm)
 
     def step(self, y_mm: float, r_mm: float) -> float:
         """One sample: measured position, setpoint (mm) → saturated command (PWM counts)."""
         y, r = float(y_mm), float(r_mm)
         x = self._x
         reason = self._measurement_fault(y, r)
-        if reason is None and not np.all(np.isfinite(x)):
-            reason = f"observer state {x.tolist()} is not finite"
+        if reason is None and not all(map(math.isfinite, x)):
+            reason = f"observer state {x} is not finite"
         if reason is None:
             self._accept(y)
-            v = self._law(x, r)
-            if math.isfinite(v):
-                u = self._saturate(v)
-                self._x = self._A @ x + self._B * u + self._Kob * (y - float(self._C @ x))
+            cmd = law.unsaturated_command(self._K, self._beta, x, r)
+            if math.isfinite(cmd):
+                u = self._saturate(cmd)
+                self._x = law.observe(self._A, self._B, self._C, self._Kob, x, u, y)
             else:
-                u = self._fault(f"command {v!r} is not finite")
-                self._x = self._A @ x
+                u = self._fault(f"command {cmd!r} is not finite")
+                self._x = law.predict(self._A, x)
         else:
             # no trustworthy measurement: predict with the command applied (0)
             u = self._fault(reason)
-            self._x = self._A @ x
+            self._x = law.predict(self._A, x)
         self._k += 1
         self.last_u = u
         return u

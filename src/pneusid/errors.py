@@ -17,6 +17,7 @@ __all__ = [
     "RigParameterError",
     "DesignError",
     "GainsFormatError",
+    "CodegenError",
     "SensorFaultWarning",
 ]
 
@@ -74,6 +75,10 @@ class DesignError(PneusidError):
 
 class GainsFormatError(PneusidError):
     """A gains JSON file fails its schema or its format version."""
+
+
+class CodegenError(PneusidError):
+    """C code cannot be generated with the options given (a prefix that is not a C identifier)."""
 
 
 class SensorFaultWarning(RuntimeWarning):

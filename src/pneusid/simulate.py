@@ -25,7 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pneusid.errors import PneusidError
+from pneusid import _validate as v
+from pneusid import law
+from pneusid.constants import ORIENTATIONS, PWM_LIMIT, TS_S
+from pneusid.errors import ParameterError
 from pneusid.excitation import comparator_duties
 from pneusid.rig import Measurement
 
@@ -52,41 +55,16 @@ NOMINAL_P1_MPA = 0.6
 
 
 # --------------------------------------------------------------------------- checks
-def _as_ts(ts_s) -> float:
-    ts = float(ts_s)
-    if not np.isfinite(ts) or ts <= 0:
-        raise PneusidError(f"ts_s must be a positive number of seconds; got {ts_s!r}")
-    return ts
-
-
 def _n_samples(duration_s, ts_s) -> int:
-    d = float(duration_s)
-    if not np.isfinite(d) or d <= 0:
-        raise PneusidError(f"duration_s must be positive; got {duration_s!r}")
+    d = v.positive(duration_s, "duration_s")
     n = int(round(d / ts_s))
     if n < 2:
-        raise PneusidError(f"duration_s = {d} s at ts_s = {ts_s} s gives fewer than 2 samples")
+        raise ParameterError(f"duration_s = {d} s at ts_s = {ts_s} s gives fewer than 2 samples")
     return n
 
 
-def _as_setpoint(setpoint_mm) -> np.ndarray:
-    r = np.asarray(setpoint_mm, dtype=float)
-    if r.ndim != 1 or r.size < 2:
-        raise PneusidError(f"setpoint_mm must be a 1-D array of at least 2 samples; got shape {r.shape}")
-    if not np.all(np.isfinite(r)):
-        raise PneusidError("setpoint_mm must be finite; it contains NaN or inf")
-    return r
-
-
-def _as_u_limit(u_limit) -> float:
-    ul = float(u_limit)
-    if not ul > 0 or not np.isfinite(ul):
-        raise PneusidError(f"u_limit must be a positive finite number of PWM counts; got {u_limit!r}")
-    return ul
-
-
 # --------------------------------------------------------------------------- profiles
-def single_step(amplitude_mm: float = 100.0, *, duration_s: float = 5.0, ts_s: float = 0.01,
+def single_step(amplitude_mm: float = 100.0, *, duration_s: float = 5.0, ts_s: float = TS_S,
                 initial_mm: float = 0.0) -> np.ndarray:
     """Setpoint of a single step at t = 0 (the paper's 5 s step responses).
 
@@ -112,12 +90,13 @@ def single_step(amplitude_mm: float = 100.0, *, duration_s: float = 5.0, ts_s: f
     >>> r
     array([100., 100., 100., 100., 100.])
     """
-    ts = _as_ts(ts_s)
-    return np.full(_n_samples(duration_s, ts), float(initial_mm) + float(amplitude_mm))
+    ts = v.positive(ts_s, "ts_s")
+    level = v.real(initial_mm, "initial_mm") + v.real(amplitude_mm, "amplitude_mm")
+    return np.full(_n_samples(duration_s, ts), level)
 
 
 def multi_step(levels_mm=MULTI_STEP_LEVELS_MM, *, duration_s: float = 18.0,
-               ts_s: float = 0.01) -> np.ndarray:
+               ts_s: float = TS_S) -> np.ndarray:
     """Setpoint of a multi-step run: `levels_mm` held for equal times.
 
     Parameters
@@ -137,7 +116,7 @@ def multi_step(levels_mm=MULTI_STEP_LEVELS_MM, *, duration_s: float = 18.0,
 
     Raises
     ------
-    PneusidError
+    ParameterError
         No levels, or fewer than 2 samples per level.
 
     Examples
@@ -145,14 +124,12 @@ def multi_step(levels_mm=MULTI_STEP_LEVELS_MM, *, duration_s: float = 18.0,
     >>> multi_step([10.0, 20.0], duration_s=0.04)
     array([10., 10., 20., 20.])
     """
-    ts = _as_ts(ts_s)
-    levels = np.asarray(levels_mm, dtype=float)
-    if levels.ndim != 1 or levels.size == 0 or not np.all(np.isfinite(levels)):
-        raise PneusidError(f"levels_mm must be a non-empty sequence of finite numbers; got {levels_mm!r}")
+    ts = v.positive(ts_s, "ts_s")
+    levels = v.vector(levels_mm, "levels_mm")
     n = _n_samples(duration_s, ts)
     seg = (np.arange(n) * levels.size) // n
     if n < 2 * levels.size:
-        raise PneusidError(f"{levels.size} levels need at least {2 * levels.size} samples; got {n}")
+        raise ParameterError(f"{levels.size} levels need at least {2 * levels.size} samples; got {n}")
     return levels[seg]
 
 
@@ -170,8 +147,9 @@ class LinearPlant:
 
     Parameters
     ----------
-    model : control.TransferFunction, control.StateSpace or ModelFile
-        Discrete SISO model, u in PWM counts, y in mm.
+    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or StateSpace
+        Discrete SISO model, u in PWM counts, y in mm (e.g. a gains file's
+        ``gains.model``; a StateSpace is used as given).
     u_limit : float, keyword-only
         Commands are saturated to ±u_limit before they act (the 8-bit PWM).
 
@@ -185,7 +163,7 @@ class LinearPlant:
     (5.0, 2.5)
     """
 
-    def __init__(self, model, *, u_limit: float = 255.0):
+    def __init__(self, model, *, u_limit: float = PWM_LIMIT):
         from pneusid.pfc import realize
 
         sys = realize(model, form=None)
@@ -193,21 +171,20 @@ class LinearPlant:
         self.B = np.asarray(sys.B, dtype=float).reshape(-1)
         self.C = np.asarray(sys.C, dtype=float).reshape(-1)
         self.ts_s = float(sys.dt)
-        self.u_limit = _as_u_limit(u_limit)
+        self.u_limit = v.positive(u_limit, "u_limit")
         self.reset()
 
     def reset(self, *, position_mm: float = 0.0, load_kg: float = 0.0,
               orientation: str = "horizontal") -> Measurement:
         """Put the model at rest at `position_mm`; returns the sample at t = 0."""
-        if float(load_kg) != 0.0:
-            raise PneusidError(
+        if v.real(load_kg, "load_kg") != 0.0:
+            raise ParameterError(
                 f"load_kg must be 0 for the linear model (it has no load dynamics); got {load_kg!r}; "
                 "use pneusid.rig.Rig for load cases"
             )
-        if orientation not in ("horizontal", "vertical"):
-            raise PneusidError(f"orientation must be 'horizontal' or 'vertical'; got {orientation!r}")
+        v.choice(orientation, "orientation", ORIENTATIONS)
         self._x = np.zeros_like(self.B)
-        self._y0 = float(position_mm)
+        self._y0 = v.real(position_mm, "position_mm")
         self._k = 0
         return Measurement(self._y0, NOMINAL_P1_MPA, 0, 0, 0.0)
 
@@ -222,7 +199,7 @@ class LinearPlant:
         The model is driven by the (saturated) command itself; the returned
         duties are the comparator's 8-bit duties of it, as on the rig.
         """
-        u = float(np.clip(u_pwm, -self.u_limit, self.u_limit))
+        u = float(law.saturate(float(u_pwm), self.u_limit))
         a, b = comparator_duties(u)
         self._x = self.A @ self._x + self.B * u
         self._k += 1
@@ -285,8 +262,10 @@ def closed_loop(
 
     Raises
     ------
+    ParameterError
+        Bad setpoint, or load on the linear model.
     PneusidError
-        Bad setpoint, load on the linear model, or bad manifest fields.
+        Bad manifest fields.
 
     Notes
     -----
@@ -300,9 +279,9 @@ def closed_loop(
     from pneusid import __version__
     from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
 
-    r = _as_setpoint(setpoint_mm)
+    r = v.signal(setpoint_mm, "setpoint_mm")
     n = r.size
-    ts = _as_ts(plant.ts_s)
+    ts = v.positive(plant.ts_s, "plant.ts_s")
     name = controller_name or _CONTROLLER_NAMES.get(type(controller).__name__, type(controller).__name__)
 
     meas = plant.reset(position_mm=float(initial_position_mm), load_kg=float(load_kg),
@@ -379,17 +358,16 @@ class BatchRun:
     u_pwm: np.ndarray
 
 
-def _as_batch(name, value, m, n) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 1:
-        arr = np.broadcast_to(arr, (m, n)) if arr.size == n else arr
-    if arr.shape != (m, n) or not np.all(np.isfinite(arr)):
-        raise PneusidError(f"{name} must be finite with shape ({n},) or ({m}, {n}); got {np.shape(value)}")
-    return arr
+def _per_design(name, value, m, n) -> np.ndarray:
+    """A vector (n,) shared by all designs, or one row per design (m, n)."""
+    arr = v.matrix(np.atleast_2d(v.array(value, name)), name, cols=n)
+    if arr.shape[0] == 1:
+        return np.broadcast_to(arr, (m, n))
+    return v.matrix(arr, name, rows=m, cols=n)
 
 
-def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = 0.01,
-               u_limit: float = 255.0, x0=None, xhat0=None) -> BatchRun:
+def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = TS_S,
+               u_limit: float = PWM_LIMIT, x0=None, xhat0=None) -> BatchRun:
     """Saturated PFC-O closed loops of many designs on one linear model at once.
 
     Per design i and sample k (eqs. 2, 12, 13 with the input saturated and the
@@ -400,11 +378,12 @@ def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = 0.01,
         x̂(k+1) = A x̂(k) + B u(k) + Kob_i (y(k) - C x̂(k))
         x(k+1)  = A x(k) + B u(k)
 
-    The plant and the observer use the same realisation (A, B, C). The states
-    of all designs are held as one array of shape (n, n_designs): one Python
-    loop over samples (the saturation makes the loop nonlinear, so it cannot
-    be a filter), numpy over designs. The observer error x − x̂ does not
-    depend on u (eq. 14), so it is computed ahead rather than carried.
+    The command is :mod:`pneusid.law` itself (``unsaturated_command`` and
+    ``saturate``, the functions the runtime controller calls), applied to the
+    states of all designs at once; the observer update is eq. (13) of the same
+    law, carried through the estimation error (see the comment in the code).
+    One Python loop over samples (the saturation makes the loop nonlinear, so
+    it cannot be a filter), numpy over designs.
 
     Parameters
     ----------
@@ -430,8 +409,10 @@ def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = 0.01,
 
     Raises
     ------
-    PneusidError
-        Shapes that do not match, non-finite gains.
+    ParameterError
+        Shapes that do not match, non-finite gains (:mod:`pneusid._validate`).
+    ParameterTypeError
+        A non-numeric argument (``u_limit="x"``).
 
     Examples
     --------
@@ -442,52 +423,47 @@ def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = 0.01,
     array([[0.   , 0.2  , 0.24 ],
            [0.   , 0.1  , 0.135]])
     """
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1] or not np.all(np.isfinite(A)):
-        raise PneusidError(f"A must be a finite square matrix; got shape {A.shape}")
+    A = v.matrix(A, "A", square=True)
     n = A.shape[0]
-    B = np.asarray(B, dtype=float).reshape(-1)
-    C = np.asarray(C, dtype=float).reshape(-1)
-    if B.size != n or C.size != n:
-        raise PneusidError(f"B and C must hold {n} entries each; got {B.size} and {C.size}")
-    K = np.atleast_2d(np.asarray(K, dtype=float))
+    B = v.vector(B, "B", size=n)
+    C = v.vector(C, "C", size=n)
+    K = v.matrix(np.atleast_2d(v.array(K, "K")), "K", cols=n)
     m = K.shape[0]
-    if K.shape != (m, n) or not np.all(np.isfinite(K)):
-        raise PneusidError(f"K must be finite with shape (n_designs, {n}); got {K.shape}")
-    beta = np.asarray(beta, dtype=float).reshape(-1)
-    if beta.shape != (m,) or not np.all(np.isfinite(beta)):
-        raise PneusidError(f"beta must be finite with shape ({m},); got {np.shape(beta)}")
-    Kob = _as_batch("Kob", Kob, m, n)
-    x0 = np.zeros((m, n)) if x0 is None else _as_batch("x0", x0, m, n)
-    xhat0 = np.zeros((m, n)) if xhat0 is None else _as_batch("xhat0", xhat0, m, n)
-    r = _as_setpoint(setpoint_mm)
-    ul = _as_u_limit(u_limit)
-    ts = _as_ts(ts_s)
+    beta = v.vector(beta, "beta", size=m)
+    Kob = _per_design("Kob", Kob, m, n)
+    x0 = np.zeros((m, n)) if x0 is None else _per_design("x0", x0, m, n)
+    xhat0 = np.zeros((m, n)) if xhat0 is None else _per_design("xhat0", xhat0, m, n)
+    r = v.signal(setpoint_mm, "setpoint_mm")
+    ul = v.positive(u_limit, "u_limit")
+    ts = v.positive(ts_s, "ts_s")
     N = r.size
 
-    # The estimation error e = x − x̂ obeys e(k+1) = (A − Kob C) e(k) whatever
-    # u is (eq. 14: plant and observer share A, B), so x̂(k) = x(k) − e(k) and
-    # the command is v(k) = −K x(k) + c(k) with c(k) = beta r(k) + K e(k),
-    # computed ahead. The loop then carries only the plant states, as one
-    # array H[k] = [x(k); u(k)] of shape (n + 1, n_designs), and per sample
-    # does: one row-wise dot, one subtraction, one clip, one (n, n+1) matmul.
-    c = beta[None, :] * r[:, None]  # (N, m)
+    # The law of pneusid.law on arrays: a state is held as (n, n_designs), so
+    # law.dot(K^T, x̂) runs over the n states with one numpy row per state.
+    # Its observer, eq. (13), is carried without a second state: plant and
+    # observer share (A, B), so the estimation error e = x - x̂ obeys
+    # e(k+1) = (A - Kob C) e(k) whatever u is (eq. 14), and
+    #   x̂(k+1) = (A x̂ + B u) + Kob (y - C x̂)   with y = C x
+    # is exactly x(k+1) - e(k+1). So x̂(k) = x(k) - e(k), e computed ahead
+    # (and zero -- x̂ = x -- from the default rest start), and the loop carries
+    # only H[k] = [x(k); u(k)], shape (n + 1, n_designs): per sample the
+    # law's command on x̂(k), then one (n, n+1) matmul for the model.
+    E = None
     e = x0 - xhat0  # (m, n)
     if np.any(e != 0):
-        F = A[None] - Kob[:, :, None] * C[None, None, :]  # per design A − Kob_i C
+        F = A[None] - Kob[:, :, None] * C[None, None, :]  # per design A - Kob_i C
+        E = np.empty((N, n, m))
         for k in range(N):  # only for a non-zero initial error; decays at the observer poles
-            c[k] += np.einsum("ij,ij->i", K, e)
+            E[k] = e.T
             e = np.einsum("ijl,il->ij", F, e)
     M = np.hstack([A, B[:, None]])  # x(k+1) = M [x(k); u(k)]
     KT = np.ascontiguousarray(K.T)
     H = np.empty((N, n + 1, m))
     H[0, :n] = x0.T
-    dot = np.empty(m)
     for k in range(N):
         h = H[k]
-        np.einsum("ij,ij->j", KT, h[:n], out=dot)
-        np.subtract(c[k], dot, out=h[n])
-        np.clip(h[n], -ul, ul, out=h[n])
+        xhat = h[:n] if E is None else h[:n] - E[k]
+        h[n] = law.saturate(law.unsaturated_command(KT, beta, xhat, r[k]), ul)
         if k + 1 < N:
             np.matmul(M, h, out=H[k + 1, :n])
     Y = np.einsum("j,kjm->mk", C, H[:, :n])
