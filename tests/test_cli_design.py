@@ -28,9 +28,9 @@ def test_design_writes_gains_and_prints_them(tmp_path, model_json, capsys):
     assert f"K = [{', '.join(f'{v:.6g}' for v in d.K)}]" in text
     assert "observer poles eig(A - Kob C) = 0.05, 0.04, 0.001" in text
     g = read_gains(out)
-    assert np.array_equal(g.K, d.K) and g.beta == d.beta
+    assert np.array_equal(g.design.K, d.K) and g.design.beta == d.beta
     assert g.provenance["model_file"]["file"] == str(model_json)
-    np.testing.assert_allclose(np.sort(g.observer_poles), [0.001, 0.04, 0.05], atol=1e-9)
+    np.testing.assert_allclose(np.sort(g.observer.poles), [0.001, 0.04, 0.05], atol=1e-9)
 
 
 def test_design_json_output(model_json, capsys):
@@ -48,8 +48,8 @@ def test_design_json_output(model_json, capsys):
 @pytest.mark.parametrize(
     "extra, match",
     [
-        (["--lam", "1.5", "--n1", "2"], r"lam must lie in the open interval \(0, 1\)"),
-        (["--lam", "0.9", "--n1", "0"], "n1 must be >= 1"),
+        (["--lam", "1.5", "--n1", "2"], r"lam must be a finite number > 0 and < 1; got 1\.5"),
+        (["--lam", "0.9", "--n1", "0"], "n1 must be an integer >= 1"),
         (["--lam", "0.9", "--n1", "2", "--observer-poles", "0.1", "1.1", "0.2"], "inside the unit circle"),
         (["--lam", "0.9", "--n1", "2", "--observer-poles", "0.1", "0.2"], "poles must hold 3 values"),
     ],

@@ -65,12 +65,12 @@ def test_summary_numbers_equal_the_model_and_gains_files(report):
     gains = read_gains(report / GAINS_FILE)
     summary = summarise(report)
     assert summary.fit_percent == model.figures["fit_percent"]
-    assert (summary.lam, summary.n1) == (gains.lam, gains.n1)
+    assert (summary.lam, summary.n1) == (gains.design.lam, gains.design.n1)
     text = (report / "index.html").read_text()
     assert f"{model.figures['fit_percent']:.1f} %" in text
-    assert f"λ = {gains.lam:.2f} and coincidence point n1 = {gains.n1}" in text
+    assert f"λ = {gains.design.lam:.2f} and coincidence point n1 = {gains.design.n1}" in text
     # The gains came from the model the identification notebook wrote.
-    np.testing.assert_array_equal(gains.model_a, model.a)
+    np.testing.assert_array_equal(gains.model.a, model.a)
 
 
 @pytest.mark.slow

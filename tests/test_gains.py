@@ -1,5 +1,6 @@
 """Tests of the gains JSON: schema, exact round trip, provenance, bad files."""
 
+import dataclasses
 import json
 import warnings
 
@@ -11,9 +12,12 @@ import pytest
 from pneusid import __version__
 from pneusid._files import sha256_of
 from pneusid.controllers import PFCOController
-from pneusid.errors import GainsFormatError, SensorFaultWarning
-from pneusid.gains import gains_schema, read_gains, write_gains
-from pneusid.observer import design_observer
+from pneusid.errors import GainsFormatError, ParameterTypeError, SensorFaultWarning
+from pneusid.gains import Gains, gains_schema, read_gains, write_gains
+from pneusid.model import PolynomialModel
+from pneusid.modelfile import ModelFile
+from pneusid.observer import ObserverDesign, design_observer
+from pneusid.pfc import PfcDesign
 
 EQ1_A = [1, -1.932, 1.09, -0.1577]
 EQ1_B = [0, 0.001269, 0.0004517, -0.0003498]
@@ -55,17 +59,20 @@ def test_round_trip_controller_is_exactly_equal(gains_file, design, observer):
 
 def test_round_trip_fields_are_exact(gains_file, design, observer):
     g = read_gains(gains_file)
-    for name in ("A", "B", "C", "K"):
-        assert np.array_equal(getattr(g, name), getattr(design, name)), name
-    assert g.beta == design.beta and g.lam == design.lam and g.n1 == 2 and g.n2 is None
-    assert g.h_n1 == design.h_n1 and g.ts_s == 0.01 and g.form == "observable"
-    assert np.array_equal(g.Kob, observer.Kob)
-    np.testing.assert_array_equal(g.closed_loop_poles, design.closed_loop_poles)
-    np.testing.assert_array_equal(g.observer_poles, observer.poles)
-    np.testing.assert_allclose(g.model_a, EQ1_A, rtol=1e-15)
-    np.testing.assert_allclose(g.model_b, EQ1_B, rtol=1e-15)
-    assert g.units == {"input": "PWM counts", "output": "mm"} and g.model_source == "model"
-    assert (g.u_min_pwm, g.u_max_pwm) == (-255.0, 255.0)
+    # composed of the design objects themselves, every field bit for bit
+    assert isinstance(g.design, PfcDesign) and isinstance(g.observer, ObserverDesign)
+    assert isinstance(g.model, PolynomialModel)
+    for f in dataclasses.fields(PfcDesign):
+        np.testing.assert_array_equal(getattr(g.design, f.name), getattr(design, f.name), err_msg=f.name)
+    for f in dataclasses.fields(ObserverDesign):
+        np.testing.assert_array_equal(getattr(g.observer, f.name), getattr(observer, f.name), err_msg=f.name)
+    assert g.design.n2 is None and g.design.ts_s == 0.01 and g.design.form == "observable"
+    np.testing.assert_array_equal(g.model.a, EQ1_A)
+    np.testing.assert_array_equal(g.model.b, EQ1_B)
+    assert (g.model.input_unit, g.model.output_unit) == ("PWM counts", "mm") and g.model_source == "model"
+    assert g.u_limit == 255.0
+    doc = json.loads(gains_file.read_text())
+    assert doc["saturation"] == {"u_min_pwm": -255.0, "u_max_pwm": 255.0}
 
 
 def test_provenance(gains_file, tmp_path):
@@ -80,22 +87,23 @@ def test_model_from_realisation_when_not_given(tmp_path, design, observer):
     p = write_gains(tmp_path / "g.json", design, observer)
     g = read_gains(p)
     assert g.model_source == "realisation"
-    np.testing.assert_allclose(g.model_a, EQ1_A, rtol=1e-12)
-    np.testing.assert_allclose(g.model_b, EQ1_B, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(g.model.a, EQ1_A, rtol=1e-12)
+    np.testing.assert_allclose(g.model.b, EQ1_B, rtol=1e-9, atol=1e-15)
 
 
-def test_modelfile_like_and_its_logs(tmp_path, design, observer):
-    class FakeModel:
-        a = np.array(EQ1_A, float)
-        b = np.array(EQ1_B, float)
-        ts_s = 0.01
-        input_unit = "PWM counts"
-        output_unit = "mm"
-        provenance = {"logs": [{"file": "ident.csv", "sha256": "ab" * 32}]}
-
-    g = read_gains(write_gains(tmp_path / "g.json", design, observer, model=FakeModel()))
+def test_modelfile_and_its_logs(tmp_path, design, observer):
+    model = ModelFile(model=PolynomialModel(EQ1_A, EQ1_B, 0.01, output_unit="mm"),
+                      provenance={"logs": [{"file": "ident.csv", "sha256": "ab" * 32}]})
+    g = read_gains(write_gains(tmp_path / "g.json", design, observer, model=model))
     assert g.provenance["logs"] == [{"file": "ident.csv", "sha256": "ab" * 32}]
-    assert np.array_equal(g.model_b, EQ1_B)
+    assert np.array_equal(g.model.b, EQ1_B)
+
+    class FakeModel:  # an object with a/b attributes is not a model (one as_model)
+        a, b, ts_s = np.array(EQ1_A, float), np.array(EQ1_B, float), 0.01
+
+    with pytest.raises(ParameterTypeError, match=r"model must be a pneusid PolynomialModel.*\(FakeModel\)"):
+        write_gains(tmp_path / "h.json", design, observer, model=FakeModel())
+    assert not (tmp_path / "h.json").exists()
 
 
 def test_real_modelfile_provenance(tmp_path, design, observer):
@@ -108,7 +116,7 @@ def test_real_modelfile_provenance(tmp_path, design, observer):
                                provenance={"model_file": tmp_path / "m.json"}))
     assert [e["sha256"] for e in g.provenance["logs"]] == [sha256_of(log)]
     assert g.provenance["model_file"]["sha256"] == sha256_of(tmp_path / "m.json")
-    assert np.array_equal(g.model_a, PAPER_EQ1.a) and np.array_equal(g.model_b, PAPER_EQ1.b)
+    assert np.array_equal(g.model.a, PAPER_EQ1.a) and np.array_equal(g.model.b, PAPER_EQ1.b)
 
 
 def test_written_file_is_schema_valid_and_schema_is_valid(gains_file):
@@ -195,3 +203,21 @@ def test_write_validates_too(tmp_path, design, observer):
     short = design_observer([[0.5]], [1.0], [0.1])
     with pytest.raises(GainsFormatError, match="observer gain has 1 entries; the design has 3"):
         write_gains(tmp_path / "g.json", design, short)
+    with pytest.raises(ParameterTypeError, match=r"u_limit must be a real number; got 'x' \(str\)"):
+        write_gains(tmp_path / "g.json", design, observer, u_limit="x")
+    with pytest.raises(ParameterTypeError, match="design must be a pneusid.pfc.PfcDesign"):
+        write_gains(tmp_path / "g.json", {"K": [1.0]}, observer)
+
+
+def test_a_gains_file_rewritten_from_what_it_read_is_the_same_document(gains_file, tmp_path):
+    # the Gains object is the file: writing its parts again gives the same JSON
+    g = read_gains(gains_file)
+    assert isinstance(g, Gains)
+    again = write_gains(tmp_path / "again.json", g.design, g.observer, model=g.model,
+                        provenance={k: v for k, v in g.provenance.items()
+                                    if k not in ("created", "pneusid_version")},
+                        u_limit=g.u_limit, max_speed_mm_s=g.max_speed_mm_s)
+    a, b = json.loads(gains_file.read_text()), json.loads(again.read_text())
+    for doc in (a, b):
+        doc["provenance"].pop("created")
+    assert a == b

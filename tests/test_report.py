@@ -66,7 +66,7 @@ def test_summary_is_read_from_the_files(tmp_path):
     s = summarise(folder)
     assert s.fit_percent == read_model(folder / MODEL_FILE).figures["fit_percent"]
     gains = read_gains(folder / GAINS_FILE)
-    assert (s.lam, s.n1) == (gains.lam, gains.n1)
+    assert (s.lam, s.n1) == (gains.design.lam, gains.design.n1)
     assert s.worst_case == "10 kg vertical" and s.worst_iae_mm_s == 90.5
     assert s.simulated
 

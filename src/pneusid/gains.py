@@ -28,8 +28,14 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 
+from pneusid import _validate as _v
 from pneusid._files import atomic_write_text, read_json_document, sha256_of
-from pneusid.errors import GainsFormatError
+from pneusid.constants import PWM_LIMIT
+from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S
+from pneusid.errors import GainsFormatError, ParameterTypeError
+from pneusid.model import PolynomialModel, as_model
+from pneusid.observer import ObserverDesign
+from pneusid.pfc import PfcDesign
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "Gains", "write_gains", "read_gains", "gains_schema"]
 
@@ -65,142 +71,92 @@ def _validate(doc, where) -> None:
 
 @dataclass(frozen=True, eq=False)
 class Gains:
-    """A gains file's content.
+    """A gains file's content: the design objects themselves, and what the target needs.
 
     Attributes
     ----------
-    format_version : int
-    ts_s : float
-        Sample time, seconds.
-    model_a, model_b : ndarray
-        ARX polynomials (a = [1, a1..], b = [0]*nk + [b..]), u in PWM counts, y in mm.
-    model_ts_s : float
-    units : dict
-        {"input": ..., "output": ...}.
+    design : pneusid.pfc.PfcDesign
+        The realisation (A, B, C), λ, n1 (n2), K, beta, H_n1, closed-loop poles.
+    observer : pneusid.observer.ObserverDesign
+        Kob, the achieved and requested observer poles, the placement method.
+    model : pneusid.model.PolynomialModel
+        The ARX polynomials (a, b), their sample time and units.
     model_source : {"model", "realisation"}
-        Whether (a, b) came from the identified model or from the realisation.
-    form : str or None
-        The realisation's name.
-    A : ndarray, shape (n, n); B, C : ndarray, shape (n,)
-    lam : float; n1 : int; n2 : int or None
-    K : ndarray, shape (n,); beta : float; h_n1 : float
-    closed_loop_poles : ndarray, shape (n,)
-    Kob : ndarray, shape (n,)
-    observer_poles, requested_observer_poles : ndarray, shape (n,)
-    observer_method : str
-    u_min_pwm, u_max_pwm : float
-        Saturation limits (symmetric).
+        Whether `model` is the identified model or was computed from the realisation.
+    u_limit : float
+        The symmetric saturation limit, PWM counts (``u_min_pwm = -u_limit``).
     max_speed_mm_s : float
         The sensor-fault rule (see :mod:`pneusid.controllers`).
     provenance : dict
     path : Path or None
         The file it was read from.
+    format_version : int
     """
 
-    format_version: int
-    ts_s: float
-    model_a: np.ndarray
-    model_b: np.ndarray
-    model_ts_s: float
-    units: dict
+    design: PfcDesign
+    observer: ObserverDesign
+    model: PolynomialModel
     model_source: str
-    form: str | None
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    lam: float
-    n1: int
-    n2: int | None
-    K: np.ndarray
-    beta: float
-    h_n1: float
-    closed_loop_poles: np.ndarray
-    Kob: np.ndarray
-    observer_poles: np.ndarray
-    requested_observer_poles: np.ndarray
-    observer_method: str
-    u_min_pwm: float
-    u_max_pwm: float
+    u_limit: float
     max_speed_mm_s: float
     provenance: dict = field(default_factory=dict)
     path: Path | None = None
-
-    @property
-    def u_limit(self) -> float:
-        """The symmetric saturation limit, PWM counts."""
-        return self.u_max_pwm
-
-    def design(self):
-        """The PFC design as a :class:`pneusid.pfc.PfcDesign`."""
-        from pneusid.pfc import PfcDesign
-
-        poles = self.closed_loop_poles
-        return PfcDesign(
-            A=self.A, B=self.B, C=self.C, lam=self.lam, n1=self.n1, n2=self.n2, K=self.K,
-            beta=self.beta, h_n1=self.h_n1, closed_loop_poles=poles,
-            dominant_pole=poles[int(np.argmax(np.abs(poles)))].item(), ts_s=self.ts_s,
-            form=self.form,
-        )
-
-    def observer(self):
-        """The observer as a :class:`pneusid.observer.ObserverDesign`."""
-        from pneusid.observer import ObserverDesign
-
-        return ObserverDesign(
-            Kob=self.Kob, poles=self.observer_poles,
-            requested_poles=self.requested_observer_poles, method=self.observer_method,
-        )
+    format_version: int = FORMAT_VERSION
 
     def controller(self):
         """A fresh :class:`pneusid.controllers.PFCOController` running these gains."""
         from pneusid.controllers import PFCOController
 
-        return PFCOController(
-            self.design(), self.observer(), u_limit=self.u_limit, max_speed_mm_s=self.max_speed_mm_s
-        )
+        return PFCOController(self.design, self.observer, u_limit=self.u_limit,
+                              max_speed_mm_s=self.max_speed_mm_s)
 
 
 # ---------------------------------------------------------------------- write
 
 
 def _floats(a) -> list:
-    return [float(v) for v in np.asarray(a, dtype=float).reshape(-1)]
+    return [float(x) for x in np.asarray(a, dtype=float).reshape(-1)]
 
 
 def _pole_pairs(p) -> list:
-    return [[float(np.real(v)), float(np.imag(v))] for v in np.asarray(p).reshape(-1)]
+    return [[float(np.real(x)), float(np.imag(x))] for x in np.asarray(p).reshape(-1)]
 
 
-def _model_polynomials(model, design) -> tuple[list, list, float, dict, str]:
-    units = {"input": "PWM counts", "output": "mm"}
-    if model is None:
-        import control
-
-        tf = control.ss2tf(design.statespace())
-        source = "realisation"
-    elif hasattr(model, "a") and hasattr(model, "b") and hasattr(model, "ts_s"):
-        # pneusid.modelfile.ModelFile (duck-typed)
-        units = {
-            "input": str(getattr(model, "input_unit", units["input"])),
-            "output": str(getattr(model, "output_unit", units["output"])),
-        }
-        return _floats(model.a), _floats(model.b), float(model.ts_s), units, "model"
-    else:
-        tf = model  # control.TransferFunction
-        source = "model"
-    try:
-        num = np.atleast_1d(np.squeeze(tf.num[0][0])).astype(float)
-        den = np.atleast_1d(np.squeeze(tf.den[0][0])).astype(float)
-        dt = float(tf.dt)
-    except (AttributeError, TypeError, IndexError) as exc:
-        raise TypeError(
-            f"model must be a ModelFile, a control.TransferFunction or None; got {type(model).__name__}"
-        ) from exc
-    den = np.trim_zeros(den, "f")
-    # z-polynomials -> ARX polynomials in z^-1: divide by z^deg(den)
-    a = den / den[0]
-    b = np.concatenate([np.zeros(len(den) - len(num)), num]) / den[0]
-    return _floats(a), _floats(b), dt, units, source
+def _document(g: Gains) -> dict:
+    """The JSON object of `g` (everything but the provenance's date and version)."""
+    d, o, m = g.design, g.observer, g.model
+    return {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "ts_s": float(d.ts_s),
+        "model": {"a": _floats(m.a), "b": _floats(m.b), "ts_s": float(m.ts_s),
+                  "units": {"input": m.input_unit, "output": m.output_unit},
+                  "source": g.model_source},
+        "realisation": {
+            "form": d.form,
+            "A": [_floats(row) for row in np.asarray(d.A, dtype=float)],
+            "B": _floats(d.B),
+            "C": _floats(d.C),
+        },
+        "pfc": {
+            "lam": float(d.lam),
+            "n1": int(d.n1),
+            "n2": None if d.n2 is None else int(d.n2),
+            "K": _floats(d.K),
+            "beta": float(d.beta),
+            "h_n1": float(d.h_n1),
+            "closed_loop_poles": _pole_pairs(d.closed_loop_poles),
+        },
+        "observer": {
+            "Kob": _floats(o.Kob),
+            "poles": _pole_pairs(o.poles),
+            "requested_poles": _pole_pairs(o.requested_poles),
+            "method": o.method,
+        },
+        "saturation": {"u_min_pwm": -float(g.u_limit), "u_max_pwm": float(g.u_limit)},
+        "sensor_fault": {"max_speed_mm_s": float(g.max_speed_mm_s), "safe_command_pwm": 0},
+        "provenance": dict(g.provenance),
+    }
 
 
 def _file_entry(item, what: str) -> dict:
@@ -240,8 +196,8 @@ def write_gains(
     *,
     model=None,
     provenance: Mapping | None = None,
-    u_limit: float = 255.0,
-    max_speed_mm_s: float = 1000.0,
+    u_limit: float = PWM_LIMIT,
+    max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
     overwrite: bool = True,
 ) -> Path:
     """Write a PFC-O design to a gains JSON file (validated, atomic).
@@ -253,17 +209,17 @@ def write_gains(
     design : pneusid.pfc.PfcDesign
     observer : pneusid.observer.ObserverDesign
         Designed on the same (A, C).
-    model : ModelFile, control.TransferFunction or None, keyword-only
-        The identified model the design came from. None: the (a, b)
-        polynomials are computed from the realisation (marked
-        ``"source": "realisation"``).
+    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or None, keyword-only
+        The identified model the design came from (:func:`pneusid.model.as_model`).
+        None: the (a, b) polynomials are computed from the realisation
+        (marked ``"source": "realisation"``).
     provenance : mapping, keyword-only
         Optional ``"logs"`` (paths, hashed here with SHA-256, or
         ``{"file", "sha256"}`` mappings; default: the model's own provenance
         logs), ``"model_file"`` (path or mapping), ``"source"`` and
         ``"notes"`` (strings). The date (UTC) and pneusid version are added.
     u_limit : float, keyword-only
-        Symmetric saturation limit, PWM counts.
+        Symmetric saturation limit, PWM counts (default the 8-bit PWM's ±255).
     max_speed_mm_s : float, keyword-only
         Sensor-fault rule: fastest physically possible rod speed.
     overwrite : bool, keyword-only
@@ -278,6 +234,8 @@ def write_gains(
     GainsFormatError
         The document would fail the schema (the message names the JSON path),
         or holds a non-finite number, or the design and observer disagree in size.
+    ParameterTypeError
+        `design`, `observer` or `model` of the wrong type, or a non-numeric limit.
     FileNotFoundError
         A provenance log does not exist.
 
@@ -290,45 +248,27 @@ def write_gains(
     >>> o = design_observer(d.A, d.C, [0.1])
     >>> p = write_gains(pathlib.Path(tempfile.mkdtemp()) / "g.json", d, o)
     >>> g = read_gains(p)
-    >>> g.beta == d.beta, g.n1, g.u_limit
+    >>> g.design.beta == d.beta, g.design.n1, g.u_limit
     (True, 1, 255.0)
     """
-    n = np.asarray(design.A).shape[0]
+    if not isinstance(design, PfcDesign):
+        raise ParameterTypeError(f"design must be a pneusid.pfc.PfcDesign; got {_v.describe(design)}")
+    if not isinstance(observer, ObserverDesign):
+        raise ParameterTypeError(
+            f"observer must be a pneusid.observer.ObserverDesign; got {_v.describe(observer)}")
+    n = design.A.shape[0]
     if np.asarray(observer.Kob).size != n:
         raise GainsFormatError(
             f"{path}: observer gain has {np.asarray(observer.Kob).size} entries; the design has {n} states"
         )
-    a, b, model_ts_s, units, source = _model_polynomials(model, design)
-    doc = {
-        "format": FORMAT,
-        "version": FORMAT_VERSION,
-        "ts_s": float(design.ts_s),
-        "model": {"a": a, "b": b, "ts_s": model_ts_s, "units": units, "source": source},
-        "realisation": {
-            "form": design.form,
-            "A": [_floats(row) for row in np.asarray(design.A, dtype=float)],
-            "B": _floats(design.B),
-            "C": _floats(design.C),
-        },
-        "pfc": {
-            "lam": float(design.lam),
-            "n1": int(design.n1),
-            "n2": None if design.n2 is None else int(design.n2),
-            "K": _floats(design.K),
-            "beta": float(design.beta),
-            "h_n1": float(design.h_n1),
-            "closed_loop_poles": _pole_pairs(design.closed_loop_poles),
-        },
-        "observer": {
-            "Kob": _floats(observer.Kob),
-            "poles": _pole_pairs(observer.poles),
-            "requested_poles": _pole_pairs(observer.requested_poles),
-            "method": observer.method,
-        },
-        "saturation": {"u_min_pwm": -float(u_limit), "u_max_pwm": float(u_limit)},
-        "sensor_fault": {"max_speed_mm_s": float(max_speed_mm_s), "safe_command_pwm": 0},
-        "provenance": _provenance(provenance, model),
-    }
+    gains = Gains(
+        design=design, observer=observer,
+        model=as_model(design.statespace() if model is None else model),
+        model_source="realisation" if model is None else "model",
+        u_limit=_v.real(u_limit, "u_limit"), max_speed_mm_s=_v.real(max_speed_mm_s, "max_speed_mm_s"),
+        provenance=_provenance(provenance, model),
+    )
+    doc = _document(gains)
     try:
         text = json.dumps(doc, indent=2, allow_nan=False, ensure_ascii=False) + "\n"
     except ValueError as exc:
@@ -425,32 +365,27 @@ def read_gains(path) -> Gains:
     _validate(doc, p)
     _check_consistency(doc, p)
     model, real, law, obs = doc["model"], doc["realisation"], doc["pfc"], doc["observer"]
+    poles = _poles(law["closed_loop_poles"])
+    design = PfcDesign(
+        A=_ro(real["A"]), B=_ro(real["B"]), C=_ro(real["C"]),
+        lam=float(law["lam"]), n1=int(law["n1"]), n2=None if law["n2"] is None else int(law["n2"]),
+        K=_ro(law["K"]), beta=float(law["beta"]), h_n1=float(law["h_n1"]),
+        closed_loop_poles=poles, dominant_pole=poles[int(np.argmax(np.abs(poles)))].item(),
+        ts_s=float(doc["ts_s"]), form=real["form"],
+    )
+    observer = ObserverDesign(
+        Kob=_ro(obs["Kob"]), poles=_poles(obs["poles"]),
+        requested_poles=_poles(obs["requested_poles"]), method=obs["method"],
+    )
     return Gains(
-        format_version=doc["version"],
-        ts_s=float(doc["ts_s"]),
-        model_a=_ro(model["a"]),
-        model_b=_ro(model["b"]),
-        model_ts_s=float(model["ts_s"]),
-        units=dict(model["units"]),
+        design=design,
+        observer=observer,
+        model=PolynomialModel(a=model["a"], b=model["b"], ts_s=float(model["ts_s"]),
+                              input_unit=model["units"]["input"], output_unit=model["units"]["output"]),
         model_source=model["source"],
-        form=real["form"],
-        A=_ro(real["A"]),
-        B=_ro(real["B"]),
-        C=_ro(real["C"]),
-        lam=float(law["lam"]),
-        n1=int(law["n1"]),
-        n2=None if law["n2"] is None else int(law["n2"]),
-        K=_ro(law["K"]),
-        beta=float(law["beta"]),
-        h_n1=float(law["h_n1"]),
-        closed_loop_poles=_poles(law["closed_loop_poles"]),
-        Kob=_ro(obs["Kob"]),
-        observer_poles=_poles(obs["poles"]),
-        requested_observer_poles=_poles(obs["requested_poles"]),
-        observer_method=obs["method"],
-        u_min_pwm=float(doc["saturation"]["u_min_pwm"]),
-        u_max_pwm=float(doc["saturation"]["u_max_pwm"]),
+        u_limit=float(doc["saturation"]["u_max_pwm"]),
         max_speed_mm_s=float(doc["sensor_fault"]["max_speed_mm_s"]),
         provenance=dict(doc["provenance"]),
         path=p,
+        format_version=doc["version"],
     )

@@ -326,7 +326,7 @@ def run_load_cases(
     report = _as_progress(progress)
     Rig(valve_mode=valve_mode, seed=seed)  # check the rig options before the first run
 
-    ts_s = float(g.ts_s)
+    ts_s = float(g.design.ts_s)
     setpoints = {"single-step": single_step(step, duration_s=single_s, ts_s=ts_s),
                  "multi-step": multi_step(duration_s=multi_s, ts_s=ts_s)}
     cases = [LoadCase(load, o) for load in loads for o in orients]
@@ -347,7 +347,7 @@ def run_load_cases(
     conditions = {
         "step_mm": step, "single_duration_s": single_s, "multi_duration_s": multi_s,
         "ts_s": ts_s, "valve_mode": valve_mode, "seed": int(seed), "initial_position_mm": 0.0,
-        "lam": float(g.lam), "n1": int(g.n1), "metric_options": dict(METRIC_OPTIONS),
+        "lam": float(g.design.lam), "n1": int(g.design.n1), "metric_options": dict(METRIC_OPTIONS),
         "gains_file": None if getattr(g, "path", None) is None else str(g.path),
         "seconds_per_case": seconds,
     }
@@ -361,7 +361,7 @@ def _closed_loop(gains, rig, setpoint, case: LoadCase, profile: str, seed: int):
         gains.controller(), rig, setpoint, initial_position_mm=0.0, load_kg=case.load_kg,
         orientation=case.orientation, run_id=run_id(case.load_kg, case.orientation, profile),
         controller_name="PFC-O", seed=seed,
-        description=f"PFC-O (lambda={gains.lam:g}, n1={gains.n1}) {profile}, {case.label()}, simulated rig",
+        description=f"PFC-O (lambda={gains.design.lam:g}, n1={gains.design.n1}) {profile}, {case.label()}, simulated rig",
     )
 
 

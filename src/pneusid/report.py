@@ -113,7 +113,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
         from pneusid.gains import read_gains
 
         gains = read_gains(gains_path)
-        lam, n1 = float(gains.lam), int(gains.n1)
+        lam, n1 = float(gains.design.lam), int(gains.design.n1)
     cases_path = folder / f"{LOAD_CASES_STEM}.csv"
     if cases_path.exists():
         import pandas as pd

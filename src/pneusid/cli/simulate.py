@@ -40,13 +40,11 @@ def _simulate(args: argparse.Namespace) -> int:
     from pneusid.gains import read_gains
     from pneusid.logs import write_log
     from pneusid.metrics import step_metrics
-    from pneusid.modelfile import ModelFile
     from pneusid.simulate import LinearPlant, closed_loop, single_step
 
     gains = read_gains(args.gains)
     if args.plant == "model":
-        model = ModelFile(a=gains.model_a, b=gains.model_b, ts_s=gains.model_ts_s)
-        plant = LinearPlant(model, u_limit=gains.u_limit)
+        plant = LinearPlant(gains.model, u_limit=gains.u_limit)
     else:
         from pneusid.rig import Rig
 
