@@ -12,7 +12,7 @@ import pytest
 import scipy.signal
 
 from pneusid.model import PolynomialModel
-from pneusid.errors import IdentificationError, PneusidError
+from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError, PneusidError
 from pneusid.identify import (
     ArxResult,
     arx,
@@ -431,7 +431,7 @@ def test_runlog_accepted(tmp_path):
     ref = arx(u[:300], y[:300], 2, 2, 1, log.ts_s, validation=(u[300:], y[300:]))
     np.testing.assert_allclose(half.parameters, ref.parameters, rtol=1e-12)
     assert half.validation.fit_percent == pytest.approx(ref.validation.fit_percent, rel=1e-12)
-    with pytest.raises(IdentificationError, match="disagrees with the log's sample time"):
+    with pytest.raises(ParameterError, match="disagrees with the log's sample time"):
         arx(log, na=2, nb=2, nk=1, ts=0.02)
 
 
@@ -510,42 +510,48 @@ def test_dryer_matches_sysidentpy_and_fits_well():
 
 
 def test_bad_input_errors_name_the_culprit():
+    # Argument checks are pneusid._validate's (ParameterError / ParameterTypeError,
+    # the same class for the same defect in every module; they were
+    # IdentificationError / TypeError here); what the data cannot support stays
+    # IdentificationError.
     u, y = _arx_data(27, n=200)
-    with pytest.raises(IdentificationError, match=r"len\(u\)=200, len\(y\)=199"):
+    with pytest.raises(ParameterError, match=r"len\(u\)=200, len\(y\)=199"):
         arx(u, y[:-1], 2, 2, 1, 0.01)
     with pytest.raises(IdentificationError, match="too few samples.*6 parameters"):
         arx(u[:8], y[:8], 3, 3, 1, 0.01)
     with pytest.raises(IdentificationError, match="too few samples"):
         arx(u[:9], y[:9], 3, 3, 1, 0.01)  # 6 rows for 6 parameters: N <= d
     for name, args in (("na", (2.5, 2, 1)), ("nb", (2, 0, 1)), ("nk", (2, 2, -1)), ("na", (-1, 2, 1)),
-                       ("nk", (2, 2, 0)), ("na", ("3", 2, 1))):
-        with pytest.raises(IdentificationError, match=rf"{name} must be an integer >= 1"):
+                       ("nk", (2, 2, 0))):
+        with pytest.raises(ParameterError, match=rf"{name} must be an integer"):
             arx(u, y, *args, 0.01)
+    with pytest.raises(ParameterTypeError, match=r"na must be an integer; got '3' \(str\)"):
+        arx(u, y, "3", 2, 1, 0.01)
     y_nan = y.copy()
     y_nan[17] = np.nan
-    with pytest.raises(IdentificationError, match="y has 1 non-finite.*sample 17"):
+    with pytest.raises(ParameterError, match="y must be finite; sample 17 is nan"):
         arx(u, y_nan, 2, 2, 1, 0.01)
     u_inf = u.copy()
     u_inf[3] = np.inf
-    with pytest.raises(IdentificationError, match="u has 1 non-finite.*sample 3"):
+    with pytest.raises(ParameterError, match="u must be finite; sample 3 is inf"):
         arx(u_inf, y, 2, 2, 1, 0.01)
     with pytest.raises(IdentificationError, match="input u is constant"):
         arx(np.full(200, 255.0), y, 2, 2, 1, 0.01)
     with pytest.raises(IdentificationError, match="output y is constant"):
         arx(u, np.zeros(200), 2, 2, 1, 0.01)
-    with pytest.raises(TypeError, match="ts"):
+    with pytest.raises(ParameterTypeError, match="ts"):
         arx(u, y, 2, 2, 1)
-    with pytest.raises(IdentificationError, match="ts must be a positive"):
+    with pytest.raises(ParameterError, match="ts must be a finite number > 0"):
         arx(u, y, 2, 2, 1, -0.01)
-    with pytest.raises(TypeError, match="u must be a 1-D array"):
+    with pytest.raises(ParameterTypeError, match=r"u must be an array of real numbers; got 'abc' \(str\)"):
         arx("abc", y, 2, 2, 1, 0.01)
-    with pytest.raises(IdentificationError, match="detrend must be"):
+    with pytest.raises(ParameterError, match="detrend must be one of"):
         arx(u, y, 2, 2, 1, 0.01, detrend="quadratic")
-    with pytest.raises(IdentificationError, match="split must be"):
+    with pytest.raises(ParameterError, match="split must be a finite number > 0 and < 1"):
         arx(u, y, 2, 2, 1, 0.01, split=1.5)
     with pytest.raises(TypeError, match="unexpected keyword"):
         arx(u, y, 2, 2, 1, 0.01, detrnd="mean")
-    assert issubclass(IdentificationError, PneusidError)
+    assert issubclass(IdentificationError, PneusidError) and issubclass(ParameterError, PneusidError)
 
 
 def test_not_persistently_exciting_input_is_rank_deficient():
@@ -562,15 +568,15 @@ def test_not_persistently_exciting_input_is_rank_deficient():
 
 
 def test_other_functions_check_their_input():
-    with pytest.raises(IdentificationError, match="initial must be one of"):
+    with pytest.raises(ParameterError, match="initial must be one of"):
         simulate([1, -0.5], [0, 1], np.ones(5), initial="guess")
-    with pytest.raises(TypeError, match="needs the measured output y"):
+    with pytest.raises(ParameterTypeError, match="needs the measured output y"):
         simulate([1, -0.5], [0, 1], np.ones(5), initial="data")
-    with pytest.raises(IdentificationError, match="k must be an integer >= 1"):
+    with pytest.raises(ParameterError, match="k must be an integer >= 1"):
         predict([1, -0.5], [0, 1], np.ones(5), np.ones(5), 0)
-    with pytest.raises(IdentificationError, match=r"len\(e\)=5, len\(u\)=4"):
+    with pytest.raises(ParameterError, match=r"len\(e\)=5, len\(u\)=4"):
         resid(np.ones(5), np.ones(4))
-    with pytest.raises(IdentificationError, match="rule must be"):
+    with pytest.raises(ParameterError, match="rule must be one of 'aic', 'mdl', 'fit', 'loss'"):
         selstruc(arxstruc(*_arx_data(0, n=300), na=[1], nb=[1], nk=[1]), "bic?")
-    with pytest.raises(IdentificationError, match="a must be a 1-D polynomial"):
+    with pytest.raises(ParameterError, match=r"a must be monic, \[1, a1, ...\]"):
         simulate([2.0, 1.0], [0, 1], np.ones(3))

@@ -4,9 +4,11 @@ import control
 import numpy as np
 import pytest
 
-from pneusid.metrics import step_metrics
+from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, step_metrics
 from pneusid.reproduction import (
+    DERIVED,
     PAPER_EQ1_CLOSED_LOOP_POLES,
+    POLE_TOLERANCE,
     PAPER_TABLE1,
     TABLE1_TOLERANCES,
     paper_reproduction,
@@ -85,14 +87,31 @@ def test_model_poles_are_computed(rep):
     zeros = rep.model_poles[rep.model_poles["kind"] == "zero"]["ours"].to_numpy(float)
     np.testing.assert_allclose(np.sort(zeros), np.sort(np.roots(B_EQ1).real), atol=1e-9)
     assert rep.conditions["model_stable"]
-    # the paper column is what section 3 prints (poles 0.9987, 0.7113, 0.2220;
-    # zeros -0.7323, 0.3764), and the status follows from |ours - paper| <= 5e-4
-    # (4 printed decimals)
+    # The paper does not print eq. (1)'s poles and zeros (fig. 4a only plots
+    # them): the rows are derived from eq. (1), labelled so, and compared with
+    # nothing -- no paper value, no difference, no "reproduced".
     mp = rep.model_poles
-    np.testing.assert_array_equal(np.sort(mp[mp["kind"] == "pole"]["paper"]), [0.2220, 0.7113, 0.9987])
-    np.testing.assert_array_equal(np.sort(mp[mp["kind"] == "zero"]["paper"]), [-0.7323, 0.3764])
-    for row in mp.itertuples():
-        assert row.status == ("reproduced" if abs(row.ours - row.paper) <= 5e-4 else "differs"), row
+    assert (mp["status"] == DERIVED).all() and DERIVED == "derived from eq. (1)"
+    assert mp["paper"].isna().all() and mp["abs_difference"].isna().all()
+    assert sorted(mp["kind"]) == ["pole"] * 3 + ["zero"] * 2
+
+
+def test_closed_loop_poles_are_compared_with_the_printed_values(rep):
+    # section 4.2 prints these: they stay compared, each against its tolerance
+    cl = rep.closed_loop_poles
+    for row in cl.itertuples():
+        assert row.status == ("reproduced" if abs(row.ours - row.paper) <= POLE_TOLERANCE else "differs")
+
+
+def test_metric_definitions_are_the_options_used(rep):
+    assert rep.conditions["metrics"] == DEFAULT_METRIC_OPTIONS.describe()
+    assert rep.conditions["metric_options"] == DEFAULT_METRIC_OPTIONS.as_dict()
+    trap = paper_reproduction(duration_s=6.0, options=MetricOptions(integration="trapezoid"))
+    t_rect = rep.table1.set_index(["controller", "metric"])["ours"]
+    t_trap = trap.table1.set_index(["controller", "metric"])["ours"]
+    # the same runs, the other quadrature: IAE differs by Ts (|e_0| - |e_N|) / 2
+    assert t_rect[("PFC-O", "iae_mm_s")] - t_trap[("PFC-O", "iae_mm_s")] == pytest.approx(0.5, rel=1e-3)
+    assert t_rect[("PFC-O", "rise_time_s")] == t_trap[("PFC-O", "rise_time_s")]
 
 
 def test_closed_loop_poles_independent_eig(rep):
@@ -115,7 +134,7 @@ def test_closed_loop_poles_independent_eig(rep):
 def test_table1_ours_is_the_metric_of_the_run(rep):
     t1 = rep.table1.set_index(["controller", "metric"])
     for name, log in rep.runs.items():
-        m = step_metrics(log.time_s, log.position_mm, r_final=100.0, integration="rectangle")
+        m = step_metrics(log.time_s, log.position_mm, r_final=100.0, options=DEFAULT_METRIC_OPTIONS)
         for metric in PAPER_TABLE1[name]:
             np.testing.assert_equal(t1.loc[(name, metric), "ours"], getattr(m, metric))
 

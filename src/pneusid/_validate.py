@@ -48,6 +48,7 @@ __all__ = [
     "seed",
     "choice",
     "flag",
+    "instance",
     "vector",
     "complex_vector",
     "matrix",
@@ -235,6 +236,25 @@ def flag(value: Any, name: str) -> bool:
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     raise ParameterTypeError(f"{name} must be True or False; got {describe(value)}")
+
+
+def instance(value: Any, name: str, types: type | tuple[type, ...], what: str | None = None) -> Any:
+    """`value` unchanged if it is an instance of `types` (a result object such as a
+    design or a set of options), else :class:`ParameterTypeError` naming `what` it must be.
+
+    >>> instance(3, "n", int)
+    3
+    >>> instance({"K": 1}, "design", tuple, "a pneusid.pfc.PfcDesign")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterTypeError: design must be a pneusid.pfc.PfcDesign; got {'K': 1} (dict)
+    """
+    if isinstance(value, types):
+        return value
+    if what is None:
+        names = types if isinstance(types, tuple) else (types,)
+        what = " or ".join(f"a {t.__module__}.{t.__qualname__}" for t in names)
+    raise ParameterTypeError(f"{name} must be {what}; got {describe(value)}")
 
 
 def _as_float_array(value: Any, name: str) -> np.ndarray:

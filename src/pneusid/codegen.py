@@ -104,11 +104,7 @@ def _as_gains(gains):
 
     if isinstance(gains, (str, os.PathLike)):
         return read_gains(gains)
-    if not isinstance(gains, Gains):
-        raise ParameterTypeError(
-            f"gains must be a pneusid.gains.Gains or a gains file path; got {v.describe(gains)}"
-        )
-    return gains
+    return v.instance(gains, "gains", Gains, "a pneusid.gains.Gains or a gains file path")
 
 
 # --------------------------------------------------------------- printing

@@ -34,7 +34,7 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid import law
 from pneusid.constants import PWM_LIMIT
-from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
+from pneusid.errors import ParameterError, SensorFaultWarning
 
 __all__ = [
     "PIController",
@@ -251,9 +251,7 @@ class _StateFeedback(_Guarded):
     def __init__(self, design, *, u_limit: float, max_speed_mm_s: float):
         from pneusid.pfc import PfcDesign
 
-        if not isinstance(design, PfcDesign):
-            raise ParameterTypeError(f"design must be a pneusid.pfc.PfcDesign; got {v.describe(design)}")
-        self.design = design
+        self.design = v.instance(design, "design", PfcDesign)
         n = design.A.shape[0]
         # The law runs on Python floats: one IEEE operation per term, in the
         # order pneusid.law writes it (and the C header repeats).
@@ -399,11 +397,7 @@ class PFCOController(_StateFeedback):
         from pneusid.observer import ObserverDesign
 
         super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
-        if not isinstance(observer, ObserverDesign):
-            raise ParameterTypeError(
-                f"observer must be a pneusid.observer.ObserverDesign; got {v.describe(observer)}"
-            )
-        self.observer = observer
+        self.observer = v.instance(observer, "observer", ObserverDesign)
         self._Kob = _floats(observer.Kob, self.n_states, "observer.Kob")
         self.reset()
 

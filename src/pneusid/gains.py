@@ -32,7 +32,7 @@ from pneusid import _validate as _v
 from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.constants import PWM_LIMIT
 from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S
-from pneusid.errors import GainsFormatError, ParameterTypeError
+from pneusid.errors import GainsFormatError
 from pneusid.model import PolynomialModel, as_model
 from pneusid.observer import ObserverDesign
 from pneusid.pfc import PfcDesign
@@ -251,11 +251,8 @@ def write_gains(
     >>> g.design.beta == d.beta, g.design.n1, g.u_limit
     (True, 1, 255.0)
     """
-    if not isinstance(design, PfcDesign):
-        raise ParameterTypeError(f"design must be a pneusid.pfc.PfcDesign; got {_v.describe(design)}")
-    if not isinstance(observer, ObserverDesign):
-        raise ParameterTypeError(
-            f"observer must be a pneusid.observer.ObserverDesign; got {_v.describe(observer)}")
+    _v.instance(design, "design", PfcDesign)
+    _v.instance(observer, "observer", ObserverDesign)
     n = design.A.shape[0]
     if np.asarray(observer.Kob).size != n:
         raise GainsFormatError(

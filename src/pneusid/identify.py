@@ -39,8 +39,9 @@ import scipy.linalg
 import scipy.signal
 import scipy.stats
 
-from pneusid.errors import IdentificationError
-from pneusid.model import PolynomialModel
+from pneusid import _validate as v
+from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
+from pneusid.model import PolynomialModel, polynomials
 
 __all__ = [
     "ArxResult",
@@ -354,65 +355,27 @@ def _is_runlog(obj: Any) -> bool:
 
 
 def _as_signal(x: Any, name: str) -> np.ndarray:
-    if isinstance(x, (str, bytes)) or x is None:
-        raise TypeError(f"{name} must be a 1-D array of numbers; got {type(x).__name__}")
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a 1-D array of numbers; got {type(x).__name__}") from exc
-    if arr.ndim == 2 and 1 in arr.shape:
-        arr = arr.reshape(-1)
-    if arr.ndim != 1:
-        raise IdentificationError(f"{name} must be 1-D (SISO); got shape {arr.shape}")
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
-        raise IdentificationError(
-            f"{name} has {bad.size} non-finite value(s) (NaN or inf), first at sample {bad[0]}"
-        )
-    return arr
-
-
-def _as_order(value: Any, name: str, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        if isinstance(value, numbers.Real) and not isinstance(value, bool) and float(value).is_integer():
-            value = int(value)
-        else:
-            raise IdentificationError(
-                f"{name} must be an integer >= {minimum}; got {value!r}"
-            )
-    value = int(value)
-    if value < minimum:
-        raise IdentificationError(f"{name} must be an integer >= {minimum}; got {value}")
-    return value
-
-
-def _as_ts(ts: Any) -> float:
-    if isinstance(ts, bool) or not isinstance(ts, numbers.Real):
-        raise TypeError(f"ts must be a positive number of seconds; got {ts!r}")
-    ts = float(ts)
-    if not (math.isfinite(ts) and ts > 0):
-        raise IdentificationError(f"ts must be a positive finite number of seconds; got {ts}")
-    return ts
+    return v.signal(x, name, min_samples=1)
 
 
 def _as_pair(u: Any, y: Any, name: str) -> tuple[np.ndarray, np.ndarray, float | None]:
     """(u, y, ts or None) from a RunLog or two arrays; lengths checked."""
     if _is_runlog(u):
         if y is not None:
-            raise TypeError(f"{name}: pass either a RunLog or (u, y), not both")
+            raise ParameterTypeError(f"{name}: pass either a RunLog or (u, y), not both")
         data = u.data
         for col in ("u_pwm", "position_mm"):
             if col not in data.columns:
-                raise IdentificationError(f"{name}: log {getattr(u, 'path', '')} has no column {col!r}")
+                raise ParameterError(f"{name}: log {getattr(u, 'path', '')} has no column {col!r}")
         uu = _as_signal(data["u_pwm"].to_numpy(dtype=float), f"{name} u_pwm")
         yy = _as_signal(data["position_mm"].to_numpy(dtype=float), f"{name} position_mm")
         return uu, yy, float(u.ts_s)
     if y is None:
-        raise TypeError(f"{name}: y is missing (give u and y arrays, or a RunLog)")
+        raise ParameterTypeError(f"{name}: y is missing (give u and y arrays, or a RunLog)")
     uu = _as_signal(u, "u" if name == "data" else f"{name} u")
     yy = _as_signal(y, "y" if name == "data" else f"{name} y")
     if uu.shape[0] != yy.shape[0]:
-        raise IdentificationError(
+        raise ParameterError(
             f"{name}: u and y must have the same length; got len(u)={uu.shape[0]}, len(y)={yy.shape[0]}"
         )
     return uu, yy, None
@@ -425,24 +388,6 @@ def _check_excitation(u: np.ndarray, y: np.ndarray, name: str) -> None:
         )
     if np.ptp(y) == 0.0:
         raise IdentificationError(f"{name}: output y is constant (value {y[0]!r}): nothing to fit")
-
-
-def _check_initial(initial: str) -> str:
-    if initial not in _INITIAL_CONDITIONS:
-        raise IdentificationError(
-            f"initial must be one of {_INITIAL_CONDITIONS}; got {initial!r}"
-        )
-    return initial
-
-
-def _check_polynomials(a: Any, b: Any) -> tuple[np.ndarray, np.ndarray]:
-    a = np.atleast_1d(np.asarray(a, dtype=float))
-    b = np.atleast_1d(np.asarray(b, dtype=float))
-    if a.ndim != 1 or a.size == 0 or a[0] != 1.0:
-        raise IdentificationError(f"a must be a 1-D polynomial [1, a1, ...]; got {a!r}")
-    if b.ndim != 1 or b.size == 0:
-        raise IdentificationError(f"b must be a 1-D polynomial [0]*nk + [b1, ...]; got {b!r}")
-    return a, b
 
 
 # ---------------------------------------------------------------------------
@@ -489,8 +434,7 @@ def regressor_matrix(u: np.ndarray, y: np.ndarray, na: int, nb: int, nk: int) ->
 
 
 def _detrend(u: np.ndarray, y: np.ndarray, kind: str | None) -> tuple[np.ndarray, np.ndarray, Trend]:
-    if kind not in _DETREND_KINDS:
-        raise IdentificationError(f"detrend must be one of None, 'mean', 'linear'; got {kind!r}")
+    v.choice(kind, "detrend", _DETREND_KINDS)
     if kind in (None, "none"):
         return u, y, Trend("none", 0.0, 0.0, 0.0, 0.0)
     if kind == "mean":
@@ -617,16 +561,16 @@ def simulate(a: Any, b: Any, u: Any, *, initial: str = "zero", y: Any = None) ->
     >>> simulate([1.0, -0.5], [0.0, 1.0], np.ones(4))
     array([0.  , 1.  , 1.5 , 1.75])
     """
-    a, b = _check_polynomials(a, b)
+    a, b = polynomials(a, b, name="")
     u = _as_signal(u, "u")
-    _check_initial(initial)
+    v.choice(initial, "initial", _INITIAL_CONDITIONS)
     if initial == "zero":
         return scipy.signal.lfilter(b, a, u)
     if y is None:
-        raise TypeError(f"simulate(initial={initial!r}) needs the measured output y")
+        raise ParameterTypeError(f"simulate(initial={initial!r}) needs the measured output y")
     y = _as_signal(y, "y")
     if y.shape[0] != u.shape[0]:
-        raise IdentificationError(
+        raise ParameterError(
             f"u and y must have the same length; got len(u)={u.shape[0]}, len(y)={y.shape[0]}"
         )
     n = u.shape[0]
@@ -673,9 +617,9 @@ def predict(a: Any, b: Any, u: Any, y: Any, k: int = 1) -> np.ndarray:
     >>> predict([1.0, -0.5], [0.0, 1.0], np.ones(4), np.array([0.0, 1.0, 2.0, 3.0]))
     array([0. , 1. , 1.5, 2. ])
     """
-    a, b = _check_polynomials(a, b)
+    a, b = polynomials(a, b, name="")
     u, y, _ = _as_pair(u, y, "data")
-    k = _as_order(k, "k", minimum=1)
+    k = v.integer(k, "k", minimum=1)
     n = y.shape[0]
     na = a.size - 1
     n0 = min(max(na, b.size - 1), n)
@@ -750,12 +694,12 @@ def resid(e: Any, u: Any, *, max_lag: int = 25, confidence: float = 0.99) -> Res
     e = _as_signal(e, "e")
     u = _as_signal(u, "u")
     if e.shape[0] != u.shape[0]:
-        raise IdentificationError(
+        raise ParameterError(
             f"e and u must have the same length; got len(e)={e.shape[0]}, len(u)={u.shape[0]}"
         )
-    max_lag = _as_order(max_lag, "max_lag", minimum=1)
-    if not 0.0 < confidence < 1.0:
-        raise IdentificationError(f"confidence must be in (0, 1); got {confidence!r}")
+    max_lag = v.integer(max_lag, "max_lag", minimum=1)
+    confidence = v.real(confidence, "confidence", minimum=0.0, maximum=1.0,
+                        include_minimum=False, include_maximum=False)
     n = e.shape[0]
     z = float(scipy.stats.norm.ppf(0.5 + confidence / 2.0))
     re = _correlation(e, e, max_lag)
@@ -863,10 +807,10 @@ def compare(model: ArxResult, u: Any, y: Any = None, *, k: int | None = None,
     100.0
     """
     if not isinstance(model, ArxResult):
-        raise TypeError(f"model must be an ArxResult; got {type(model).__name__}")
+        raise ParameterTypeError(f"model must be an ArxResult; got {v.describe(model)}")
     uu, yy, _ = _as_pair(u, y, "data")
     uu, yy, _ = _detrend(uu, yy, detrend)
-    _check_initial(initial)
+    v.choice(initial, "initial", _INITIAL_CONDITIONS)
     if k is None:
         return fit_percent(yy, simulate(model.a, model.b, uu, initial=initial, y=yy))
     return fit_percent(yy, predict(model.a, model.b, uu, yy, k))
@@ -1013,12 +957,15 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
 
     Raises
     ------
-    IdentificationError
+    ParameterError
         u and y of different lengths; orders not integers >= 1; NaN/inf in the
-        data; too few samples (N - n0 <= na + nb); constant input or output;
-        rank-deficient regression (input not persistently exciting).
-    TypeError
-        Non-numeric data, missing ts or y.
+        data; a bad option (:mod:`pneusid._validate`, naming the argument).
+    ParameterTypeError
+        Non-numeric data or options (``na="3"``), missing ts or y.
+    IdentificationError
+        What the data cannot support: too few samples (N - n0 <= na + nb),
+        constant input or output, rank-deficient regression (input not
+        persistently exciting).
 
     Examples
     --------
@@ -1032,30 +979,30 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
     (True, 5.0)
     """
     if _is_runlog(u) and y is not None and not hasattr(y, "__len__"):
-        raise TypeError("arx(log, ...): with a RunLog pass na, nb, nk by keyword")
+        raise ParameterTypeError("arx(log, ...): with a RunLog pass na, nb, nk by keyword")
     uu, yy, log_ts = _as_pair(u, y, "data")
     if na is None or nb is None or nk is None:
-        raise TypeError(f"arx needs na, nb and nk; got na={na!r}, nb={nb!r}, nk={nk!r}")
-    na = _as_order(na, "na", minimum=1)
-    nb = _as_order(nb, "nb", minimum=1)
-    nk = _as_order(nk, "nk", minimum=1)
+        raise ParameterTypeError(f"arx needs na, nb and nk; got na={na!r}, nb={nb!r}, nk={nk!r}")
+    na = v.integer(na, "na", minimum=1)
+    nb = v.integer(nb, "nb", minimum=1)
+    nk = v.integer(nk, "nk", minimum=1)
     if ts is None:
         if log_ts is None:
-            raise TypeError("arx needs ts (sample time in seconds) with array data")
+            raise ParameterTypeError("arx needs ts (sample time in seconds) with array data")
         ts = log_ts
-    ts_s = _as_ts(ts)
+    ts_s = v.positive(ts, "ts")
     if log_ts is not None and not math.isclose(ts_s, log_ts, rel_tol=1e-9):
-        raise IdentificationError(f"ts={ts_s} disagrees with the log's sample time {log_ts}")
-    prediction_horizon = _as_order(prediction_horizon, "prediction_horizon", minimum=1)
-    _check_initial(initial)
-    max_lag = _as_order(max_lag, "max_lag", minimum=1)
+        raise ParameterError(f"ts={ts_s} disagrees with the log's sample time {log_ts}")
+    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
+    v.choice(initial, "initial", _INITIAL_CONDITIONS)
+    max_lag = v.integer(max_lag, "max_lag", minimum=1)
 
     if validation is not None and split is not None:
-        raise TypeError("give either validation= or split=, not both")
+        raise ParameterTypeError("give either validation= or split=, not both")
     val_pair = None
     if split is not None:
-        if isinstance(split, bool) or not isinstance(split, numbers.Real) or not 0.0 < split < 1.0:
-            raise IdentificationError(f"split must be a fraction in (0, 1); got {split!r}")
+        split = v.real(split, "split", minimum=0.0, maximum=1.0, include_minimum=False,
+                       include_maximum=False)
         cut = int(round(split * uu.shape[0]))
         val_pair = (uu[cut:], yy[cut:])
         uu, yy = uu[:cut], yy[:cut]
@@ -1063,13 +1010,13 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         if _is_runlog(validation):
             vu, vy, vts = _as_pair(validation, None, "validation")
             if not math.isclose(vts, ts_s, rel_tol=1e-6):
-                raise IdentificationError(
+                raise ParameterError(
                     f"validation log sample time {vts} s differs from the estimation ts {ts_s} s"
                 )
         elif isinstance(validation, (tuple, list)) and len(validation) == 2:
             vu, vy, _ = _as_pair(validation[0], validation[1], "validation")
         else:
-            raise TypeError("validation must be a RunLog or a (u, y) pair")
+            raise ParameterTypeError(f"validation must be a RunLog or a (u, y) pair; got {v.describe(validation)}")
         val_pair = (vu, vy)
 
     orders = f"na={na}, nb={nb}, nk={nk}"
@@ -1121,9 +1068,9 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
 def _orders_range(values: Any, name: str, minimum: int) -> np.ndarray:
     if isinstance(values, numbers.Integral) and not isinstance(values, bool):
         values = [values]
-    vals = [_as_order(v, name, minimum=minimum) for v in values]
+    vals = [v.integer(x, name, minimum=minimum) for x in values]
     if not vals:
-        raise IdentificationError(f"{name} must list at least one order")
+        raise ParameterError(f"{name} must list at least one order")
     return np.array(sorted(set(vals)), dtype=int)
 
 
@@ -1185,7 +1132,7 @@ def arxstruc(u: Any, y: Any = None, *, na: Any = range(1, 11), nb: Any = range(1
     elif isinstance(validation, (tuple, list)) and len(validation) == 2:
         vu, vy, _ = _as_pair(validation[0], validation[1], "validation")
     else:
-        raise TypeError("validation must be a RunLog or a (u, y) pair")
+        raise ParameterTypeError(f"validation must be a RunLog or a (u, y) pair; got {v.describe(validation)}")
     na_v = _orders_range(na, "na", 1)
     nb_v = _orders_range(nb, "nb", 1)
     nk_v = _orders_range(nk, "nk", 1)
@@ -1311,27 +1258,26 @@ def selstruc(table: pd.DataFrame, rule: str = "aic") -> pd.Series:
     2
     """
     if not isinstance(table, pd.DataFrame):
-        raise TypeError(f"table must be a DataFrame from arxstruc; got {type(table).__name__}")
+        raise ParameterTypeError(f"table must be a DataFrame from arxstruc; got {v.describe(table)}")
     need = {"na", "nb", "nk", "n_parameters", "loss_validation", "n_validation"}
     missing = need - set(table.columns)
     if missing:
-        raise IdentificationError(f"table lacks column(s) {sorted(missing)}; use arxstruc's output")
-    v = table["loss_validation"].to_numpy(dtype=float)
+        raise ParameterError(f"table lacks column(s) {sorted(missing)}; use arxstruc's output")
+    v.choice(rule, "rule", ("aic", "mdl", "fit", "loss"))
+    loss = table["loss_validation"].to_numpy(dtype=float)
     d = table["n_parameters"].to_numpy(dtype=float)
     n = table["n_validation"].to_numpy(dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         if rule == "aic":
-            crit = np.log(v * (1 + 2 * d / n))
+            crit = np.log(loss * (1 + 2 * d / n))
         elif rule == "mdl":
-            crit = v * (1 + d * np.log(n) / n)
+            crit = loss * (1 + d * np.log(n) / n)
         elif rule == "loss":
-            crit = v
-        elif rule == "fit":
+            crit = loss
+        else:  # "fit"
             if "fit_percent" not in table.columns:
-                raise IdentificationError("rule 'fit' needs the fit_percent column")
+                raise ParameterError("rule 'fit' needs the fit_percent column")
             crit = -table["fit_percent"].to_numpy(dtype=float)
-        else:
-            raise IdentificationError(f"rule must be 'aic', 'mdl', 'fit' or 'loss'; got {rule!r}")
     crit = np.where(np.isfinite(crit), crit, np.inf)
     if not np.isfinite(crit).any():
         raise IdentificationError("no structure in the table has a finite criterion")

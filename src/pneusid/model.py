@@ -56,7 +56,8 @@ def polynomials(a: Any, b: Any, *, name: str = "model") -> tuple[np.ndarray, np.
     a, b : array_like
         Coefficients in ascending powers of z^-1.
     name : str, keyword-only
-        What the polynomials belong to, for messages (``"model a"``).
+        What the polynomials belong to, for messages (``"model a"``; "" for
+        plain ``"a"``).
 
     Returns
     -------
@@ -78,11 +79,12 @@ def polynomials(a: Any, b: Any, *, name: str = "model") -> tuple[np.ndarray, np.
     ...
     pneusid.errors.ParameterError: model a must be monic, [1, a1, ...] in powers of z^-1; got a[0] = 2.0
     """
-    a = v.vector(a, f"{name} a")
-    b = v.vector(b, f"{name} b")
+    prefix = f"{name} " if name else ""
+    a = v.vector(a, f"{prefix}a")
+    b = v.vector(b, f"{prefix}b")
     if a[0] != 1.0:
         raise ParameterError(
-            f"{name} a must be monic, [1, a1, ...] in powers of z^-1; got a[0] = {float(a[0])!r}"
+            f"{prefix}a must be monic, [1, a1, ...] in powers of z^-1; got a[0] = {float(a[0])!r}"
         )
     return a, b
 

@@ -70,10 +70,7 @@ class ModelFile:
     provenance: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.model, PolynomialModel):
-            raise ParameterTypeError(
-                f"ModelFile.model must be a pneusid.model.PolynomialModel; got {_v.describe(self.model)}"
-            )
+        _v.instance(self.model, "ModelFile.model", PolynomialModel)
         for key in ("na", "nb", "nk"):
             value = getattr(self, key)
             own = getattr(self.model, key)

@@ -3,7 +3,11 @@
 Everything in the "ours" columns is computed here from the model of eq. (1)
 (:data:`pneusid.modelfile.PAPER_EQ1`); the paper's numbers live only in the
 ``PAPER_*`` constants and the "paper" columns, and are never used in a
-computation. Each Table 1 entry gets a status -- "reproduced" (within the
+computation. The poles and zeros of eq. (1) are *not* printed in the paper
+(fig. 4a only plots them): they are shown derived from eq. (1), with status
+"derived from eq. (1)", and compared with nothing. The closed-loop poles of
+section 4.2 (-0.6200, 0.9721, 0.5175) are printed paper values and are
+compared. Each Table 1 entry gets a status -- "reproduced" (within the
 stated tolerance), "differs" (by how much), "not reproducible" (our response
 does not reach the event within the simulated time) -- and a reason with what the
 computation can say about it (the values the same response gives under other
@@ -15,40 +19,62 @@ length of the paper's PI run), the command saturated at ±255 PWM counts (the
 8-bit PWM) and the saturated value fed to the observer / internal model; PI
 in parallel form with Kp = 2, Ki = 1; PFC (λ = 0.95, n1 = 2) with the state
 from an internal model; PFC-O with the observer poles 0.05, 0.04, 0.001 --
-all on the linear model itself. Metrics (:mod:`pneusid.metrics`): rise time
-10–90 %, settling time 2 % band (``control.step_info`` definitions, at the
-samples), steady-state error over the final 0.1 s, and IAE = ∫|r − y| dt in
-mm·s by the rectangle rule ``Ts·Σ|e_k|`` -- a discrete accumulator, the
-value a Simulink discrete-time integrator of |e| gives (the trapezoid value is
-reported beside it).
+all on the linear model itself. Metrics: one
+:class:`pneusid.metrics.MetricOptions`, by default the project's
+:data:`~pneusid.metrics.DEFAULT_METRIC_OPTIONS` -- rise time 10–90 %, settling
+time 2 % band (``control.step_info`` definitions, at the samples),
+steady-state error over the final 0.1 s, and IAE = ∫|r − y| dt in mm·s by the
+rectangle rule ``Ts·Σ|e_k|``, a discrete accumulator, the value a Simulink
+discrete-time integrator of |e| gives (the trapezoid value is reported beside
+it); ``conditions["metrics"]`` says which were used.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from pneusid.controllers import PFCController, PFCOController, PIController
-from pneusid.metrics import step_metrics
+from pneusid import _validate as v
+from pneusid.constants import PWM_LIMIT
+from pneusid.controllers import DISCRETISATIONS, PFCController, PFCOController, PIController
+from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, step_metrics
+from pneusid.model import as_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import PAPER_EQ1_CLOSED_LOOP_POLES, design_pfc
 from pneusid.simulate import LinearPlant, closed_loop, single_step
 
 __all__ = [
-    "PAPER_EQ1_POLES",
-    "PAPER_EQ1_ZEROS",
+    "DERIVED",
     "PAPER_EQ1_CLOSED_LOOP_POLES",
+    "PAPER_LAM",
+    "PAPER_N1",
+    "PAPER_PI_KP",
+    "PAPER_PI_KI",
+    "TABLE1_STEP_MM",
+    "TABLE1_DURATION_S",
     "PAPER_TABLE1",
     "TABLE1_TOLERANCES",
+    "POLE_TOLERANCE",
     "Reproduction",
     "paper_reproduction",
 ]
 
-#: Poles and zeros of eq. (1) as printed in section 3 of the paper.
-PAPER_EQ1_POLES = (0.9987, 0.7113, 0.2220)
-PAPER_EQ1_ZEROS = (-0.7323, 0.3764)
+#: Status of the rows that are computed from eq. (1) and not printed in the
+#: paper (its poles and zeros: fig. 4a only plots them).
+DERIVED = "derived from eq. (1)"
+
+#: The paper's PFC design for Table 1 and the closed-loop poles (section 4.2).
+PAPER_LAM = 0.95
+PAPER_N1 = 2
+#: The paper's PI baseline of Table 1, parallel form.
+PAPER_PI_KP = 2.0
+PAPER_PI_KI = 1.0
+#: Table 1's step (mm, from rest) and simulated time (s; the PI run of fig. 7).
+TABLE1_STEP_MM = 100.0
+TABLE1_DURATION_S = 18.0
 
 #: Table 1 of the paper (simulation). None: the paper prints "–" (no overshoot).
 PAPER_TABLE1 = {
@@ -70,7 +96,9 @@ TABLE1_TOLERANCES = {
     "iae_mm_s": (0.0, 0.01),
 }
 
-_POLE_TOL = 5e-4  # the paper prints poles to 4 decimals
+#: Agreement needed for a closed-loop pole to be "reproduced": the paper prints
+#: poles to 4 decimals, so half a unit of the last digit.
+POLE_TOLERANCE = 5e-4
 
 
 @dataclass(frozen=True)
@@ -80,8 +108,9 @@ class Reproduction:
     Attributes
     ----------
     model_poles : pandas.DataFrame
-        Poles and zeros of eq. (1): ``kind, paper, ours, abs_difference,
-        status`` (+ stability in ``conditions``).
+        Poles and zeros of eq. (1), derived from it: ``kind, paper`` (NaN: the
+        paper does not print them), ``ours, abs_difference`` (NaN), ``status``
+        (:data:`DERIVED`) (+ stability in ``conditions``).
     closed_loop_poles : pandas.DataFrame
         eig(A − B K) for the chosen λ, n1: ``paper, ours, abs_difference,
         status`` (sorted by decreasing value; the paper prints three reals).
@@ -89,7 +118,9 @@ class Reproduction:
         One row per (controller, metric): ``controller, metric, paper, ours,
         difference, tolerance, status, reason``.
     conditions : dict
-        Step, duration, saturation, gains, metric definitions, stability.
+        Step, duration, saturation, gains, metric definitions (the
+        :class:`~pneusid.metrics.MetricOptions` used, as a dict and as text),
+        stability.
     runs : dict of str to pneusid.logs.RunLog
         The simulated closed-loop logs, by controller ("PI", "PFC", "PFC-O").
     """
@@ -105,35 +136,45 @@ def _status(diff: float, tol: float) -> str:
     return "reproduced" if abs(diff) <= tol else "differs"
 
 
+def _sorted_roots(roots) -> np.ndarray:
+    roots = np.asarray(roots)
+    return np.sort(np.real(roots))[::-1] if np.allclose(np.imag(roots), 0) else roots
+
+
 def _compare_roots(kind, paper, ours) -> list[dict]:
     paper = np.sort(np.asarray(paper, dtype=float))[::-1]
-    ours = np.asarray(ours)
-    if np.allclose(np.imag(ours), 0):
-        ours = np.sort(np.real(ours))[::-1]
+    ours = _sorted_roots(ours)
     rows = []
     for i in range(max(paper.size, ours.size)):
         p = paper[i] if i < paper.size else np.nan
         o = ours[i] if i < ours.size else np.nan
         d = abs(o - p)
         rows.append({"kind": kind, "paper": p, "ours": o, "abs_difference": d,
-                     "status": "reproduced" if d <= _POLE_TOL else "differs"})
+                     "status": "reproduced" if d <= POLE_TOLERANCE else "differs"})
     return rows
+
+
+def _derived_roots(kind, ours) -> list[dict]:
+    """Rows of roots the paper does not print: shown, compared with nothing."""
+    return [{"kind": kind, "paper": np.nan, "ours": o, "abs_difference": np.nan, "status": DERIVED}
+            for o in _sorted_roots(ours)]
 
 
 def paper_reproduction(
     *,
-    step_mm: float = 100.0,
-    duration_s: float = 18.0,
-    u_limit: float = 255.0,
-    lam: float = 0.95,
-    n1: int = 2,
+    step_mm: float = TABLE1_STEP_MM,
+    duration_s: float = TABLE1_DURATION_S,
+    u_limit: float = PWM_LIMIT,
+    lam: float = PAPER_LAM,
+    n1: int = PAPER_N1,
     observer_poles=PAPER_OBSERVER_POLES,
-    pi_kp: float = 2.0,
-    pi_ki: float = 1.0,
+    pi_kp: float = PAPER_PI_KP,
+    pi_ki: float = PAPER_PI_KI,
     pi_discretisation: str = "backward-euler",
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
     model=None,
 ) -> Reproduction:
-    """Compute eq. (1)'s poles, the PFC closed-loop poles and Table 1.
+    """Compute eq. (1)'s poles (derived), the PFC closed-loop poles and Table 1.
 
     Parameters
     ----------
@@ -152,7 +193,13 @@ def paper_reproduction(
     pi_discretisation : str, keyword-only
         Integral discretisation of :class:`pneusid.controllers.PIController`
         for the PI column; the reason column reports the others too.
-    model : ModelFile, TransferFunction or StateSpace, optional
+    options : MetricOptions, keyword-only
+        The step-metric definitions of the "ours" column (default
+        :data:`pneusid.metrics.DEFAULT_METRIC_OPTIONS`, the project's one set:
+        rise 10-90 %, 2 % band, IAE by the rectangle rule); the reason column
+        adds the values under other definitions, each a
+        ``dataclasses.replace`` of these.
+    model : PolynomialModel, ModelFile, TransferFunction or StateSpace, optional
         Default :data:`pneusid.modelfile.PAPER_EQ1`.
 
     Returns
@@ -168,11 +215,15 @@ def paper_reproduction(
     from pneusid.modelfile import PAPER_EQ1
 
     model = PAPER_EQ1 if model is None else model
-    G = model.transfer_function() if hasattr(model, "transfer_function") else model
-    poles = np.asarray(G.poles())
-    zeros = np.asarray(G.zeros())
-    model_poles = pd.DataFrame(_compare_roots("pole", PAPER_EQ1_POLES, poles)
-                               + _compare_roots("zero", PAPER_EQ1_ZEROS, zeros))
+    poly = as_model(model)
+    v.instance(options, "options", MetricOptions)
+    v.choice(pi_discretisation, "pi_discretisation", DISCRETISATIONS)
+    step_mm = v.real(step_mm, "step_mm")
+    duration_s = v.positive(duration_s, "duration_s")
+    u_limit = v.positive(u_limit, "u_limit")
+    poles = poly.poles
+    # not printed in the paper (fig. 4a only plots them): derived, not compared
+    model_poles = pd.DataFrame(_derived_roots("pole", poles) + _derived_roots("zero", poly.zeros))
 
     design = design_pfc(model, lam=lam, n1=n1)
     observer = design_observer(design.A, design.C, observer_poles)
@@ -195,25 +246,25 @@ def paper_reproduction(
         for disc in ("backward-euler", "forward-euler", "tustin") if disc != pi_discretisation
     }
 
-    def metrics(log, **opts):
-        return step_metrics(log.time_s, log.position_mm, r_final=step_mm, u=log.u_pwm, **opts)
+    def metrics(log, **changes):
+        return step_metrics(log.time_s, log.position_mm, r_final=step_mm, u=log.u_pwm,
+                            options=dataclasses.replace(options, **changes))
 
     rows = []
     for name, log in runs.items():
-        main = metrics(log, integration="rectangle")
+        main = metrics(log)
         alt = {
             "rise_time_s": {"5–95 %": metrics(log, rise_limits=(0.05, 0.95)).rise_time_s,
                             "0–90 %": metrics(log, rise_limits=(0.0, 0.9)).rise_time_s},
             "settling_time_s": {"5 % band": metrics(log, settling_threshold=0.05).settling_time_s},
-            "iae_mm_s": {"trapezoid": metrics(log).iae_mm_s},
+            "iae_mm_s": {"trapezoid": metrics(log, integration="trapezoid").iae_mm_s},
             "overshoot_percent": {},
             "steady_state_error_percent": {},
         }
         if name == "PI":
             for metric in alt:
                 alt[metric].update({
-                    f"PI {disc}": getattr(metrics(other, integration="rectangle"), metric)
-                    for disc, other in pi_alt.items()
+                    f"PI {disc}": getattr(metrics(other), metric) for disc, other in pi_alt.items()
                 })
         for metric, paper in PAPER_TABLE1[name].items():
             ours = float(getattr(main, metric))
@@ -253,16 +304,14 @@ def paper_reproduction(
 
     conditions = {
         "model": getattr(model, "provenance", {}).get("source", "given model"),
-        "model_stable": bool(np.all(np.abs(poles) < 1)),
+        "model_stable": poly.stable,
         "step_mm": float(step_mm), "duration_s": float(duration_s),
         "n_samples": int(r.size), "ts_s": design.ts_s, "u_limit_pwm": float(u_limit),
         "lam": design.lam, "n1": design.n1, "K": design.K.tolist(), "beta": design.beta,
         "observer_poles": list(map(float, observer_poles)), "Kob": observer.Kob.tolist(),
         "pi": {"kp": pi_kp, "ki": pi_ki, "form": "parallel", "discretisation": pi_discretisation},
-        "metrics": {"rise": "10–90 %, at samples (control.step_info)",
-                    "settling": "2 % band, last exit, at samples (control.step_info)",
-                    "steady_state_error": "|r − mean(y over final 10 samples)| / step · 100",
-                    "iae": "∫|r − y| dt, rectangle rule Ts·Σ|e_k|, mm·s"},
+        "metrics": options.describe(),
+        "metric_options": options.as_dict(),
         "tolerances": TABLE1_TOLERANCES,
     }
     return Reproduction(model_poles=model_poles, closed_loop_poles=cl, table1=table1,

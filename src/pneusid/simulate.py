@@ -283,9 +283,12 @@ def closed_loop(
     n = r.size
     ts = v.positive(plant.ts_s, "plant.ts_s")
     name = controller_name or _CONTROLLER_NAMES.get(type(controller).__name__, type(controller).__name__)
+    initial_position_mm = v.real(initial_position_mm, "initial_position_mm")
+    load_kg = v.real(load_kg, "load_kg", minimum=0.0)
+    v.choice(orientation, "orientation", ORIENTATIONS)
+    seed = v.seed(seed)
 
-    meas = plant.reset(position_mm=float(initial_position_mm), load_kg=float(load_kg),
-                       orientation=orientation)
+    meas = plant.reset(position_mm=initial_position_mm, load_kg=load_kg, orientation=orientation)
     controller.reset()
     # State-feedback controllers (PFC, PFC-O) expose the state their next
     # step uses: the observer's / internal model's estimate x̂(k).
@@ -319,7 +322,7 @@ def closed_loop(
     )
     if isinstance(plant, LinearPlant):
         provenance = Provenance("simulated", simulator_version=f"pneusid {__version__} linear model",
-                                seed=int(seed))
+                                seed=seed)
     else:
         from pneusid.rig import SIMULATOR_VERSION, parameters_hash
 
@@ -330,7 +333,7 @@ def closed_loop(
             parameters_hash=None if params is None else parameters_hash(params),
         )
     entry = ManifestEntry(
-        id=run_id, file=f"{run_id}.csv", kind="closed-loop", ts_s=ts, load_kg=float(load_kg),
+        id=run_id, file=f"{run_id}.csv", kind="closed-loop", ts_s=ts, load_kg=load_kg,
         orientation=orientation, controller=name, provenance=provenance,
         description=description or f"{name} on {type(plant).__name__}, simulated",
     )

@@ -36,7 +36,7 @@ import scipy.optimize
 
 from pneusid import _validate as v
 from pneusid.constants import PWM_LIMIT
-from pneusid.errors import DesignError, ParameterError, ParameterTypeError
+from pneusid.errors import DesignError, ParameterError
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import MAX_HORIZON, check_horizon, check_lam, closed_loop_poles, pfc_gains, realize
@@ -70,16 +70,6 @@ _UNSTABLE_PENALTY = 1e9
 _OVERSHOOT_TOL = 1e-6
 #: Default of :func:`select`'s ``max_ringing_modulus`` (rule "paper").
 DEFAULT_MAX_RINGING_MODULUS = 0.5
-
-
-# --------------------------------------------------------------------------- checks
-def _as_options(options) -> MetricOptions:
-    if not isinstance(options, MetricOptions):
-        raise ParameterTypeError(
-            f"options must be a pneusid.metrics.MetricOptions (e.g. DEFAULT_METRIC_OPTIONS); "
-            f"got {v.describe(options)}"
-        )
-    return options
 
 
 @dataclass(frozen=True)
@@ -194,7 +184,7 @@ def evaluate(
     return _evaluate(_setup(model, observer_poles, duration_s, form), lam, n1,
                      chosen_lam=check_lam(chosen_lam, "chosen_lam")[0],
                      step_mm=v.real(step_mm, "step_mm"), u_limit=v.positive(u_limit, "u_limit"),
-                     options=_as_options(options))
+                     options=v.instance(options, "options", MetricOptions))
 
 
 def tune_grid(
@@ -531,7 +521,7 @@ def optimise(
     n1_max = v.integer(n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON)
     if not callable(objective):
         v.choice(objective, "objective", OBJECTIVES)
-    options = _as_options(options)
+    options = v.instance(options, "options", MetricOptions)
     seed = v.seed(seed)
     maxiter = v.integer(maxiter, "maxiter", minimum=1)
     popsize = v.integer(popsize, "popsize", minimum=1)
