@@ -554,7 +554,7 @@ def comparator(u_pwm: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pwm_time_grid(
-    n_samples: int, *, ts_s: float = TS_S, carrier_hz: float = 100.0, samples_per_period: int = 255
+    n_samples: int, *, ts_s: float = TS_S, carrier_hz: float = 100.0, samples_per_period: int = DUTY_MAX
 ) -> np.ndarray:
     """Fine time grid on which :func:`pwm_states` returns valve states.
 
@@ -581,7 +581,7 @@ def pwm_time_grid(
 
 
 def pwm_states(
-    duty: Any, *, ts_s: float = TS_S, carrier_hz: float = 100.0, samples_per_period: int = 255
+    duty: Any, *, ts_s: float = TS_S, carrier_hz: float = 100.0, samples_per_period: int = DUTY_MAX
 ) -> np.ndarray:
     """On/off valve states of an 8-bit PWM with a sawtooth carrier.
 

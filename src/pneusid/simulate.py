@@ -175,7 +175,7 @@ class LinearPlant:
         self.reset()
 
     def reset(self, *, position_mm: float = 0.0, load_kg: float = 0.0,
-              orientation: str = "horizontal") -> Measurement:
+              orientation: str = ORIENTATIONS[0]) -> Measurement:
         """Put the model at rest at `position_mm`; returns the sample at t = 0."""
         if v.real(load_kg, "load_kg") != 0.0:
             raise ParameterError(
@@ -218,7 +218,7 @@ def closed_loop(
     *,
     initial_position_mm: float = 0.0,
     load_kg: float = 0.0,
-    orientation: str = "horizontal",
+    orientation: str = ORIENTATIONS[0],
     run_id: str = "sim-closed-loop",
     controller_name: str | None = None,
     description: str = "",
