@@ -286,6 +286,22 @@ def _first_nonfinite(arr: np.ndarray) -> tuple[int, ...] | None:
     return tuple(int(i) for i in np.argwhere(bad)[0])
 
 
+def _check_vector(arr: np.ndarray, name: str, size, min_size: int, finite: bool) -> None:
+    """Shape, size and finiteness of a real or complex vector (vector, complex_vector)."""
+    if arr.ndim != 1:
+        raise ParameterError(f"{name} must be a vector (1-D); got shape {arr.shape}")
+    if size is not None and arr.size != size:
+        raise ParameterError(f"{name} must hold {size} entries; got {arr.size}")
+    if size is None and arr.size < min_size:
+        raise ParameterError(f"{name} must hold at least {min_size} entries; got {arr.size}")
+    if finite:
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            x = arr[bad[0]]
+            shown = repr(float(x)) if np.isrealobj(arr) else repr(complex(x))
+            raise ParameterError(f"{name} must be finite; entry {int(bad[0])} is {shown}")
+
+
 def vector(
     value: Any,
     name: str,
@@ -321,16 +337,7 @@ def vector(
         arr = arr.reshape(-1)
     elif arr.ndim == 0:
         arr = arr.reshape(1)
-    if arr.ndim != 1:
-        raise ParameterError(f"{name} must be a vector (1-D); got shape {arr.shape}")
-    if size is not None and arr.size != size:
-        raise ParameterError(f"{name} must hold {size} entries; got {arr.size}")
-    if size is None and arr.size < min_size:
-        raise ParameterError(f"{name} must hold at least {min_size} entries; got {arr.size}")
-    if finite:
-        bad = _first_nonfinite(arr)
-        if bad is not None:
-            raise ParameterError(f"{name} must be finite; entry {bad[0]} is {float(arr[bad])!r}")
+    _check_vector(arr, name, size, min_size, finite)
     return arr
 
 
@@ -427,16 +434,7 @@ def complex_vector(value: Any, name: str, *, size: int | None = None, min_size: 
     arr = np.array(arr, dtype=complex)
     if arr.ndim == 0:
         arr = arr.reshape(1)
-    if arr.ndim != 1:
-        raise ParameterError(f"{name} must be a vector (1-D); got shape {arr.shape}")
-    if size is not None and arr.size != size:
-        raise ParameterError(f"{name} must hold {size} entries; got {arr.size}")
-    if size is None and arr.size < min_size:
-        raise ParameterError(f"{name} must hold at least {min_size} entries; got {arr.size}")
-    if finite:
-        bad = np.flatnonzero(~np.isfinite(arr))
-        if bad.size:
-            raise ParameterError(f"{name} must be finite; entry {int(bad[0])} is {complex(arr[bad[0]])!r}")
+    _check_vector(arr, name, size, min_size, finite)
     return arr
 
 

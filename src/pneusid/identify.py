@@ -41,7 +41,7 @@ import scipy.stats
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
-from pneusid.model import PolynomialModel, polynomials
+from pneusid.model import ComposedModel, PolynomialModel, polynomials
 
 __all__ = [
     "ArxResult",
@@ -185,7 +185,7 @@ class Figures:
 
 
 @dataclass(frozen=True, eq=False)
-class ArxResult:
+class ArxResult(ComposedModel):
     """An estimated ARX model and its figures (returned by :func:`arx`).
 
     Attributes
@@ -243,26 +243,7 @@ class ArxResult:
         return _figures(self.a, self.b, *self._validation_data, self.parameters, self.na,
                         self.nb, self.nk, **self._figure_options)
 
-    # -- the model it is composed of --
-    @property
-    def a(self) -> np.ndarray:
-        """``[1, a1, ..., a_na]`` (the model's)."""
-        return self.model.a
-
-    @property
-    def b(self) -> np.ndarray:
-        """``[0]*nk + [b1, ..., b_nb]`` (the model's)."""
-        return self.model.b
-
-    @property
-    def ts_s(self) -> float:
-        """Sample time in seconds (the model's)."""
-        return self.model.ts_s
-
-    def transfer_function(self) -> control.TransferFunction:
-        """``B(z^-1)/A(z^-1)`` as a discrete transfer function (dt = ts_s)."""
-        return self.model.transfer_function()
-
+    # -- a, b, ts_s, poles, zeros, stable, dc_gain, transfer_function(): the model's (ComposedModel) --
     @property
     def n_parameters(self) -> int:
         return self.na + self.nb
@@ -273,32 +254,11 @@ class ArxResult:
         return np.sqrt(np.diag(self.covariance))
 
     @property
-    def poles(self) -> np.ndarray:
-        """Poles in z: roots of ``z^n A(z^-1)``, ``n = max(na, nk + nb - 1)``
-        (delays beyond na add poles at the origin)."""
-        return self.model.poles
-
-    @property
-    def zeros(self) -> np.ndarray:
-        """Zeros in z: roots of ``z^n B(z^-1)``."""
-        return self.model.zeros
-
-    @property
-    def stable(self) -> bool:
-        """All poles strictly inside the unit circle."""
-        return self.model.stable
-
-    @property
     def integrator_like_poles(self) -> np.ndarray:
         """Poles within 0.01 of z = 1 (a pneumatic position rig has one: the
         near-integrator of the paper's eq. (1), pole 0.9987)."""
         p = self.poles
         return p[np.abs(p - 1.0) < 1e-2]
-
-    @property
-    def dc_gain(self) -> float:
-        """Steady-state gain ``B(1)/A(1)`` (inf for a pure integrator)."""
-        return self.model.dc_gain
 
     # -- the figures MATLAB reports: on validation data when given --
     @property

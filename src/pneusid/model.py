@@ -32,7 +32,7 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid.errors import ParameterError, ParameterTypeError
 
-__all__ = ["STRUCTURES", "PolynomialModel", "as_model", "polynomials", "check_discrete_siso"]
+__all__ = ["STRUCTURES", "PolynomialModel", "ComposedModel", "as_model", "polynomials", "check_discrete_siso"]
 
 #: Model structures a :class:`PolynomialModel` can carry. Only ARX for now
 #: (A y = B u + e); the structure name leaves room for others (OE, ARIX, ...).
@@ -258,6 +258,67 @@ class PolynomialModel:
         if den == 0.0:
             return math.copysign(math.inf, num) if num != 0 else math.nan
         return num / den
+
+
+class ComposedModel:
+    """Read-through of a :class:`PolynomialModel` held as ``self.model``.
+
+    What :class:`pneusid.identify.ArxResult` and
+    :class:`pneusid.modelfile.ModelFile` share: they are composed of a model,
+    and its polynomials, sample time, units, poles, zeros, stability, DC
+    gain and transfer function are the model's own (not copies).
+    """
+
+    model: PolynomialModel
+
+    @property
+    def a(self) -> np.ndarray:
+        """``[1, a1, ..., a_na]`` (the model's)."""
+        return self.model.a
+
+    @property
+    def b(self) -> np.ndarray:
+        """``[0]*nk + [b1, ..., b_nb]`` (the model's)."""
+        return self.model.b
+
+    @property
+    def ts_s(self) -> float:
+        """Sample time in seconds (the model's)."""
+        return self.model.ts_s
+
+    @property
+    def input_unit(self) -> str:
+        """Unit of u (the model's)."""
+        return self.model.input_unit
+
+    @property
+    def output_unit(self) -> str:
+        """Unit of y (the model's)."""
+        return self.model.output_unit
+
+    @property
+    def poles(self) -> np.ndarray:
+        """Poles in z (the model's): delays beyond na add poles at the origin."""
+        return self.model.poles
+
+    @property
+    def zeros(self) -> np.ndarray:
+        """Zeros in z (the model's)."""
+        return self.model.zeros
+
+    @property
+    def stable(self) -> bool:
+        """All poles strictly inside the unit circle."""
+        return self.model.stable
+
+    @property
+    def dc_gain(self) -> float:
+        """Steady-state gain ``B(1)/A(1)`` (the model's)."""
+        return self.model.dc_gain
+
+    def transfer_function(self) -> control.TransferFunction:
+        """``B(z^-1)/A(z^-1)`` as a discrete :class:`control.TransferFunction` (the model's)."""
+        return self.model.transfer_function()
 
 
 def as_model(obj: Any, name: str = "model") -> PolynomialModel:

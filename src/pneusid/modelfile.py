@@ -34,7 +34,7 @@ from pneusid import _validate as _v
 from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.errors import ModelFormatError, ParameterTypeError
 from pneusid.constants import TS_S
-from pneusid.model import PolynomialModel, as_model
+from pneusid.model import ComposedModel, PolynomialModel, as_model
 
 __all__ = ["FORMAT", "VERSION", "ModelFile", "PAPER_EQ1", "read_model", "write_model", "model_to_dict"]
 
@@ -44,7 +44,7 @@ _DEFAULT_UNITS = {"input": "PWM counts", "output": "mm"}
 
 
 @dataclass(frozen=True, eq=False)
-class ModelFile:
+class ModelFile(ComposedModel):
     """A model as stored in a model JSON file.
 
     Attributes
@@ -76,41 +76,8 @@ class ModelFile:
             own = getattr(self.model, key)
             object.__setattr__(self, key, own if value is None else _v.integer(value, key, minimum=0))
 
-    @property
-    def a(self) -> np.ndarray:
-        """``[1, a1, ..., a_na]`` (the model's)."""
-        return self.model.a
-
-    @property
-    def b(self) -> np.ndarray:
-        """``[0]*nk + [b1, ..., b_nb]`` (the model's)."""
-        return self.model.b
-
-    @property
-    def ts_s(self) -> float:
-        """Sample time in seconds (the model's)."""
-        return self.model.ts_s
-
-    @property
-    def input_unit(self) -> str:
-        """Unit of u (the model's)."""
-        return self.model.input_unit
-
-    @property
-    def output_unit(self) -> str:
-        """Unit of y (the model's)."""
-        return self.model.output_unit
-
-    def transfer_function(self) -> control.TransferFunction:
-        """``B(z^-1)/A(z^-1)`` as a python-control discrete transfer function.
-
-        Examples
-        --------
-        >>> tf = PAPER_EQ1.transfer_function()
-        >>> tf.dt, np.round(np.sort(tf.poles().real), 4).tolist()
-        (0.01, [0.222, 0.7113, 0.9987])
-        """
-        return self.model.transfer_function()
+    # a, b, ts_s, input_unit, output_unit, poles, zeros, stable, dc_gain and
+    # transfer_function() are the model's own (ComposedModel).
 
 
 def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[str, Any] | None = None) -> dict:
