@@ -98,5 +98,5 @@ def test_changing_lambda_in_03_changes_the_exported_design(report, tmp_path):
     run_notebook(ROOT / "notebooks" / "03_pfc_o_tuning.ipynb", data_dir=DATA, report_dir=copy,
                  parameters={"CHOSEN_LAM": 0.8})
     after = read_gains(copy / GAINS_FILE)
-    assert before.lam == 0.95 and after.lam == 0.8
-    assert not np.allclose(after.K, before.K)
+    assert before.design.lam == 0.95 and after.design.lam == 0.8
+    assert not np.allclose(after.design.K, before.design.K)
