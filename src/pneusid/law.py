@@ -69,10 +69,11 @@ def unsaturated_command(K: Sequence, beta: Any, xhat: Sequence, r: Any) -> Any:
     return beta * r - dot(K, xhat)
 
 
-def saturate(v: Any, u_limit: float) -> Any:
+def saturate(v: Any, u_limit: float, *, out: np.ndarray | None = None) -> Any:
     """The command the valves receive: `v` clipped to [-u_limit, u_limit].
 
-    A float stays a float; an array is clipped element-wise (the same values).
+    A float stays a float; an array is clipped element-wise (the same values),
+    into `out` if given.
 
     Examples
     --------
@@ -80,7 +81,7 @@ def saturate(v: Any, u_limit: float) -> Any:
     (255.0, -255.0, 12.5)
     """
     if isinstance(v, np.ndarray):
-        return np.clip(v, -u_limit, u_limit)
+        return np.clip(v, -u_limit, u_limit, out=out)
     return u_limit if v > u_limit else (-u_limit if v < -u_limit else v)
 
 

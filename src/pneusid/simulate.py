@@ -466,7 +466,7 @@ def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = TS_S,
     for k in range(N):
         h = H[k]
         xhat = h[:n] if E is None else h[:n] - E[k]
-        h[n] = law.saturate(law.unsaturated_command(KT, beta, xhat, r[k]), ul)
+        law.saturate(law.unsaturated_command(KT, beta, xhat, r[k]), ul, out=h[n])
         if k + 1 < N:
             np.matmul(M, h, out=H[k + 1, :n])
     Y = np.einsum("j,kjm->mk", C, H[:, :n])
