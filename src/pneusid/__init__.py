@@ -4,8 +4,12 @@ PFC-O controller, and exported gains (after Osman et al., Arab J Sci Eng 2015).
 Stages, one module each: ``logs`` (raw experiment logs) → ``excitation``
 (continuous-step design, PWM comparator) → ``identify`` (ARX, validation) →
 ``pfc`` / ``observer`` (design) → ``controllers`` (runtime objects) →
-``tuning`` (λ/n1 grid) → ``simulate`` / ``metrics`` → ``gains`` (JSON export) →
-``report``. ``rig`` is the simulated stand-in for a real DAQ.
+``tuning`` (λ/n1 grid) → ``simulate`` / ``metrics`` → ``gains`` (JSON export),
+``codegen`` (C header) → ``report``. ``rig`` is the simulated stand-in for a
+real DAQ. Shared by the stages: ``model`` (the one model type and its
+conversion to python-control), ``law`` (the PFC-O law of one sample, which the
+runtime, the batch kernel and the C header follow), ``constants``,
+``_validate`` (one converter per kind of argument) and ``errors``.
 """
 
 from importlib.metadata import PackageNotFoundError, version as _version

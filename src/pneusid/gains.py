@@ -6,6 +6,12 @@ sample time and the sensor-fault rule -- plus what it came from: the ARX model
 (a, b, Ts, units), lambda, n1 (n2), the closed-loop and observer poles, and
 provenance (log files with their SHA-256, creation date, pneusid version).
 
+:func:`read_gains` returns a :class:`Gains` composed of the objects
+themselves -- the :class:`~pneusid.pfc.PfcDesign`, the
+:class:`~pneusid.observer.ObserverDesign` and the
+:class:`~pneusid.model.PolynomialModel` -- plus the saturation, the
+sensor-fault rule and the provenance.
+
 The format is published as a JSON Schema (``pneusid/schemas/gains.schema.json``)
 and validated with :mod:`jsonschema` on both write and read. Numbers are written
 with Python's shortest round-trip ``repr``, so a float64 read back is
