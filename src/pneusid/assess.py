@@ -20,6 +20,7 @@ from pneusid import _validate as v
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.identify import (
+    DEFAULT_MAX_LAG,
     Figures,
     fit_percent,
     information_criteria,
@@ -64,7 +65,7 @@ class StepVelocity:
 
 
 def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
-           initial: str = "estimate", prediction_horizon: int = 1, max_lag: int = 25,
+           initial: str = "estimate", prediction_horizon: int = 1, max_lag: int = DEFAULT_MAX_LAG,
            n_parameters: int | None = None) -> Figures:
     """MATLAB validation figures of a fixed ARX-layout model on one data set.
 

@@ -44,6 +44,7 @@ from pneusid.errors import IdentificationError, ParameterError, ParameterTypeErr
 from pneusid.model import ComposedModel, PolynomialModel, polynomials
 
 __all__ = [
+    "DEFAULT_MAX_LAG",
     "ArxResult",
     "Figures",
     "InformationCriteria",
@@ -60,6 +61,9 @@ __all__ = [
     "resid",
     "simulate",
 ]
+
+#: Lags of the residual tests (MATLAB ``resid``'s default M = 25).
+DEFAULT_MAX_LAG = 25
 
 _INITIAL_CONDITIONS = ("estimate", "zero", "data")
 _DETREND_KINDS = (None, "none", "mean", "linear")
@@ -615,7 +619,7 @@ def _correlation(x: np.ndarray, z: np.ndarray, max_lag: int) -> np.ndarray:
     return out / n
 
 
-def resid(e: Any, u: Any, *, max_lag: int = 25, confidence: float = 0.99) -> ResidualTest:
+def resid(e: Any, u: Any, *, max_lag: int = DEFAULT_MAX_LAG, confidence: float = 0.99) -> ResidualTest:
     """Residual analysis: whiteness of ``e`` and independence from ``u`` (MATLAB ``resid``).
 
     Auto-correlation ``r_e(tau)/r_e(0)``; cross-correlation
@@ -866,7 +870,7 @@ def _solve(u, y, na, nb, nk, name, orders):
 def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         ts: Any = None, *, detrend: str | None = None, validation: Any = None,
         split: float | None = None, prediction_horizon: int = 1,
-        initial: str = "estimate", max_lag: int = 25) -> ArxResult:
+        initial: str = "estimate", max_lag: int = DEFAULT_MAX_LAG) -> ArxResult:
     """Estimate a SISO ARX model by least squares (MATLAB ``arx(data, [na nb nk])``).
 
     ``A(q) y(t) = B(q) u(t) + e(t)``, theta minimising ``sum e(t)^2`` over the rows
