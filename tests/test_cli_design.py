@@ -28,9 +28,9 @@ def test_design_writes_gains_and_prints_them(tmp_path, model_json, capsys):
     assert f"K = [{', '.join(f'{v:.6g}' for v in d.K)}]" in text
     assert "observer poles eig(A - Kob C) = 0.05, 0.04, 0.001" in text
     g = read_gains(out)
-    assert np.array_equal(g.K, d.K) and g.beta == d.beta
+    assert np.array_equal(g.design.K, d.K) and g.design.beta == d.beta
     assert g.provenance["model_file"]["file"] == str(model_json)
-    np.testing.assert_allclose(np.sort(g.observer_poles), [0.001, 0.04, 0.05], atol=1e-9)
+    np.testing.assert_allclose(np.sort(g.observer.poles), [0.001, 0.04, 0.05], atol=1e-9)
 
 
 def test_design_json_output(model_json, capsys):

@@ -8,7 +8,6 @@ from pneusid.errors import ParameterError, ParameterTypeError, PneusidError
 from pneusid.metrics import (
     DEFAULT_METRIC_OPTIONS,
     MetricOptions,
-    as_metric_options,
     batch_step_metrics,
     find_steps,
     format_metric,
@@ -182,26 +181,16 @@ def test_bad_input():
         MetricOptions(settling_threshold=0)
     with pytest.raises(ParameterError, match="method must be one of 'sample', 'interpolate'; got 'spline'"):
         MetricOptions(method="spline")
-    with pytest.raises(ParameterTypeError, match="options must be a MetricOptions .*got str"):
+    with pytest.raises(ParameterTypeError, match=r"options must be a pneusid.metrics.MetricOptions; got .rectangle. \(str\)"):
         step_metrics(t, np.zeros(10), r_final=1.0, options="rectangle")
-    with pytest.raises(ParameterError, match=r"unknown metric options \['bogus'\]"):
-        as_metric_options({"bogus": 1})
+    with pytest.raises(ParameterTypeError, match=r"options must be a pneusid.metrics.MetricOptions; got .*\(dict\)"):
+        step_metrics(t, np.zeros(10), r_final=1.0, options={"integration": "trapezoid"})
     with pytest.raises(PneusidError, match="NaN"):
         step_metrics(t, np.full(10, np.nan), r_final=1.0)
     with pytest.raises(PneusidError, match="one per response"):
         batch_step_metrics(t, np.zeros((2, 10)), r_final=[1.0, 2.0, 3.0])
     with pytest.raises(TypeError, match="unexpected keyword argument 'bogus'"):
         step_metrics(t, np.zeros(10), r_final=1.0, bogus=1)
-
-
-def test_deprecated_keywords_override_fields_of_the_options():
-    # the keyword form of earlier versions (kept for callers not yet moved to options=)
-    t = np.arange(500) * TS
-    y = RESPONSES["underdamped"](t)
-    old = step_metrics(t, y, r_final=100.0, integration="trapezoid", rise_limits=(0.05, 0.95))
-    new = step_metrics(t, y, r_final=100.0, options=MetricOptions(integration="trapezoid", rise_limits=(0.05, 0.95)))
-    np.testing.assert_equal(old.as_dict(), new.as_dict())
-    assert as_metric_options({"integration": "trapezoid", "ss_window": None}) == TRAPEZOID
 
 
 def test_rectangle_and_trapezoid_differ_by_the_end_correction():

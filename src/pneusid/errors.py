@@ -19,6 +19,7 @@ __all__ = [
     "GainsFormatError",
     "OutputPathError",
     "PipelineError",
+    "CodegenError",
     "SensorFaultWarning",
 ]
 
@@ -91,6 +92,8 @@ class OutputPathError(PneusidError, FileExistsError):
 class PipelineError(PneusidError):
     """A notebook of the pipeline failed or was given bad parameters; the
     message names the notebook, the cell or parameter, and the error."""
+class CodegenError(PneusidError):
+    """C code cannot be generated with the options given (a prefix that is not a C identifier)."""
 
 
 class SensorFaultWarning(RuntimeWarning):

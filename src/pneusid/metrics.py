@@ -59,7 +59,6 @@ __all__ = [
     "METRIC_UNITS",
     "METRIC_DECIMALS",
     "StepMetrics",
-    "as_metric_options",
     "step_metrics",
     "batch_step_metrics",
     "run_step_metrics",
@@ -195,49 +194,11 @@ METRIC_DECIMALS = {
 _NAN_TEXT = {"rise_time_s": "not reached", "settling_time_s": "not settled",
              "control_effort": "no input", "peak_abs_u": "no input"}
 
-_LEGACY = ("rise_limits", "settling_threshold", "method", "integration", "ss_window")
+def _check_options(value, name: str = "options") -> MetricOptions:
+    # One way to give the definitions: a MetricOptions (no dicts, no loose keywords).
+    from pneusid import _validate as v
 
-
-def as_metric_options(value=None, name: str = "options") -> MetricOptions:
-    """`value` as a :class:`MetricOptions`: None gives the defaults; a mapping
-    overrides fields of the defaults (the keyword form of earlier versions).
-
-    Raises
-    ------
-    ParameterError
-        A mapping with an unknown key or a bad value.
-    ParameterTypeError
-        Anything else.
-
-    Examples
-    --------
-    >>> as_metric_options() is DEFAULT_METRIC_OPTIONS
-    True
-    >>> as_metric_options({"integration": "trapezoid"}).integration
-    'trapezoid'
-    """
-    from collections.abc import Mapping
-
-    from pneusid.errors import ParameterError, ParameterTypeError
-
-    if value is None:
-        return DEFAULT_METRIC_OPTIONS
-    if isinstance(value, MetricOptions):
-        return value
-    if isinstance(value, Mapping):
-        unknown = sorted(set(value) - set(_LEGACY))
-        if unknown:
-            raise ParameterError(f"{name} has unknown metric options {unknown}; known: {', '.join(_LEGACY)}")
-        fields = {k: v for k, v in value.items() if v is not None}
-        return dataclasses.replace(DEFAULT_METRIC_OPTIONS, **fields) if fields else DEFAULT_METRIC_OPTIONS
-    raise ParameterTypeError(f"{name} must be a MetricOptions (or None); got {type(value).__name__}")
-
-
-def _options(options, **legacy) -> MetricOptions:
-    # Deprecated keywords (rise_limits=..., integration=...) override fields of `options`.
-    opts = as_metric_options(options)
-    given = {k: v for k, v in legacy.items() if v is not None}
-    return dataclasses.replace(opts, **given) if given else opts
+    return v.instance(value, name, MetricOptions)
 
 
 def round_metric(metric: str, value: float) -> float:
@@ -432,7 +393,7 @@ def batch_step_metrics(
     >>> np.round(m.rise_time_s, 2)
     array([0.44, 1.1 ])
     """
-    opts = as_metric_options(options)
+    opts = _check_options(options)
     t = _as_time(time_s)
     n = t.size
     Y = _as_responses("y", y, n)
@@ -519,11 +480,6 @@ def step_metrics(
     u=None,
     r=None,
     options: MetricOptions = DEFAULT_METRIC_OPTIONS,
-    rise_limits=None,
-    settling_threshold=None,
-    method=None,
-    integration=None,
-    ss_window=None,
 ) -> StepMetrics:
     """Step metrics of one response (definitions in the module docstring).
 
@@ -537,10 +493,6 @@ def step_metrics(
         Setpoint after the step (mm).
     y_initial, options : keyword-only
         As in :func:`batch_step_metrics`.
-    rise_limits, settling_threshold, method, integration, ss_window : keyword-only
-        Deprecated: the separate options of earlier versions, kept for callers
-        not yet moved to ``options=``; each one given overrides that field of
-        `options`. Pass ``options=MetricOptions(...)`` instead.
     u : array_like, shape (n_samples,), optional
         Control input (PWM counts).
     r : array_like, shape (n_samples,), optional
@@ -568,9 +520,7 @@ def step_metrics(
         raise PneusidError(f"y must be 1-D for step_metrics (use batch_step_metrics); got shape {np.shape(y)}")
     if u is not None and np.ndim(u) != 1:
         raise PneusidError(f"u must be 1-D like y; got shape {np.shape(u)}")
-    opts = _options(options, rise_limits=rise_limits, settling_threshold=settling_threshold,
-                    method=method, integration=integration, ss_window=ss_window)
-    batch = batch_step_metrics(time_s, y, r_final=r_final, y_initial=y_initial, u=u, r=r, options=opts)
+    batch = batch_step_metrics(time_s, y, r_final=r_final, y_initial=y_initial, u=u, r=r, options=options)
     return StepMetrics(**{k: float(v[0]) for k, v in batch.as_dict().items()})
 
 
@@ -701,7 +651,7 @@ def multistep_metrics(time_s, y, r, *, u=None, options: MetricOptions = DEFAULT_
         r_from = r[i0 - 1] if i0 > 0 else y[0]
         m = step_metrics(
             t[i0:i1], y[i0:i1], r_final=r[i0], y_initial=y[i0],
-            u=None if u is None else u[i0:i1], r=r[i0:i1], options=as_metric_options(options),
+            u=None if u is None else u[i0:i1], r=r[i0:i1], options=_check_options(options),
         )
         rows.append({"step": k, "start_time_s": t[i0], "end_time_s": t[i1 - 1],
                      "r_from_mm": float(r_from), "r_to_mm": float(r[i0]), **m.as_dict()})

@@ -63,7 +63,6 @@ def _simulate(args: argparse.Namespace) -> int:
     from pneusid._files import check_target
     from pneusid.logs import check_run_id, write_log
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS, format_metric, run_step_metrics
-    from pneusid.modelfile import ModelFile
     from pneusid.simulate import LinearPlant, closed_loop, single_step
 
     step = common.step_mm(args.step)
@@ -75,11 +74,10 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.log_dir is not None:  # refused before the run: only a new raw log may be written
         log_path = check_target(Path(args.log_dir) / f"{run_id}.csv", role="raw-log", name="--log-dir")
     gains = common.read_gains_option(args.gains)
-    duration = common.duration_s(args.duration, "--duration", ts_s=gains.ts_s,
+    duration = common.duration_s(args.duration, "--duration", ts_s=gains.design.ts_s,
                                  max_samples=common.MAX_SIMULATE_SAMPLES)
     if args.plant == "model":
-        model = ModelFile(a=gains.model_a, b=gains.model_b, ts_s=gains.model_ts_s)
-        plant = LinearPlant(model, u_limit=gains.u_limit)
+        plant = LinearPlant(gains.model, u_limit=gains.u_limit)
     else:
         from pneusid.rig import Rig
 

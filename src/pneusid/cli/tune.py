@@ -70,7 +70,7 @@ def _tune(args: argparse.Namespace) -> int:
                                  max_samples=common.MAX_TUNE_SAMPLES)
     poles = common.observer_poles(args.observer_poles, len(model.transfer_function().poles()))
     df = tune_grid(model, n1_max=n1_max, chosen_lam=lam_chosen, observer_poles=poles,
-                   step_mm=step, duration_s=duration, metric_options=DEFAULT_METRIC_OPTIONS)
+                   step_mm=step, duration_s=duration, options=DEFAULT_METRIC_OPTIONS)
     ranked = rank(df, args.rule, chosen_lam=lam_chosen)
     row = ranked.iloc[0]
     top = ranked.head(top_n)
