@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from pneusid.errors import RigParameterError
+from pneusid.errors import ParameterError, ParameterTypeError, RigParameterError
 from pneusid.rig import Measurement, Plant, Rig, RigParameters, parameters_hash
 from pneusid.rig.physics import (
     ANR_DENSITY_KG_M3,
@@ -37,16 +38,17 @@ class TestParameters:
     @pytest.mark.parametrize(
         "field, value, match",
         [
-            ("piston_mass_kg", -1.0, r"piston_mass_kg must be in \(0.0, 100.0\]; got -1.0"),
-            ("bore_mm", 0.0, r"bore_mm must be in \[1.0, 500.0\]; got 0.0"),
-            ("supply_pressure_mpa", -0.05, r"supply_pressure_mpa must be in \(0.0, 2.0\]"),
-            ("stroke_mm", math.nan, r"stroke_mm must be in .*; got nan"),
-            ("inlet_critical_ratio", 1.0, r"inlet_critical_ratio must be in \[0.0, 1.0\)"),
-            ("substeps", 0, r"substeps must be in \[1, 1000\]; got 0"),
+            ("piston_mass_kg", -1.0, r"piston_mass_kg must be a finite number > 0 and <= 100; got -1.0"),
+            ("bore_mm", 0.0, r"bore_mm must be a finite number >= 1 and <= 500; got 0.0"),
+            ("supply_pressure_mpa", -0.05, r"supply_pressure_mpa must be a finite number > 0 and <= 2"),
+            ("stroke_mm", math.nan, r"stroke_mm must be a finite number .*; got nan"),
+            ("inlet_critical_ratio", 1.0, r"inlet_critical_ratio must be a finite number >= 0 and < 1; got 1.0"),
+            ("substeps", 0, r"substeps must be an integer >= 1 and <= 1000; got 0"),
+            ("payload_friction_n_per_n", -0.1, r"payload_friction_n_per_n must be a finite number >= 0 and <= 2; got -0.1"),
         ],
     )
     def test_out_of_range_names_field_range_value(self, field, value, match):
-        with pytest.raises(RigParameterError, match=match):
+        with pytest.raises(ParameterError, match=rf"RigParameters\.{match}"):
             RigParameters(**{field: value})
 
     def test_cross_field_checks(self):
@@ -56,9 +58,9 @@ class TestParameters:
             RigParameters(static_friction_n=5.0)
 
     def test_wrong_types(self):
-        with pytest.raises(TypeError, match=r"bore_mm must be a real number; got str '40'"):
+        with pytest.raises(ParameterTypeError, match=r"bore_mm must be a real number; got '40' \(str\)"):
             RigParameters(bore_mm="40")
-        with pytest.raises(TypeError, match=r"substeps must be an int; got float 10.0"):
+        with pytest.raises(ParameterTypeError, match=r"substeps must be an integer; got 10.0"):
             RigParameters(substeps=10.0)
         with pytest.raises(TypeError, match="unexpected keyword"):
             RigParameters(bore=40.0)
@@ -69,6 +71,23 @@ class TestParameters:
             p.bore_mm = 50.0  # type: ignore[misc]
         assert parameters_hash(RigParameters(bore_mm=40)) == parameters_hash(p)
         assert parameters_hash(RigParameters(bore_mm=40.5)) != parameters_hash(p)
+
+    def test_hash_of_a_version_1_set_is_kept(self):
+        # payload_friction_n_per_n came with simulator version 2; at 0 (the
+        # version-1 physics) it is left out of the hash, which the shipped
+        # version-1 logs recorded.
+        import json
+
+        from pneusid.rig.experiments import LEGACY_RUNS
+        from pneusid.logs import read_manifest
+
+        shipped = {e.id: e for e in read_manifest(Path(__file__).parents[1] / "data" / "experiments")}
+        for run in LEGACY_RUNS:
+            assert shipped[run.run_id].provenance.parameters_hash == parameters_hash(RigParameters())
+        assert "payload_friction_n_per_n" not in json.loads(RigParameters().canonical_json())
+        with_friction = RigParameters(payload_friction_n_per_n=0.1)
+        assert json.loads(with_friction.canonical_json())["payload_friction_n_per_n"] == 0.1
+        assert parameters_hash(with_friction) != parameters_hash(RigParameters())
 
 
 # -------------------------------------------------------- physics functions
@@ -292,13 +311,13 @@ class TestInterface:
     @pytest.mark.parametrize(
         "bad, err, match",
         [
-            (math.nan, RigParameterError, r"u_pwm must be a finite PWM command in -255..255; got nan"),
-            (256.0, RigParameterError, r"got 256.0"),
-            (-255.5, RigParameterError, r"got -255.5"),
-            (math.inf, RigParameterError, r"got inf"),
-            ("100", TypeError, r"u_pwm must be a real number; got str '100'"),
-            (None, TypeError, r"got NoneType"),
-            (True, TypeError, r"got bool"),
+            (math.nan, ParameterError, r"u_pwm must be a finite number >= -255 and <= 255; got nan"),
+            (256.0, ParameterError, r"u_pwm must be a finite number >= -255 and <= 255; got 256.0"),
+            (-255.5, ParameterError, r"got -255.5"),
+            (math.inf, ParameterError, r"got inf"),
+            ("100", ParameterTypeError, r"u_pwm must be a real number; got '100' \(str\)"),
+            (None, ParameterTypeError, r"u_pwm must be a real number; got None"),
+            (True, ParameterTypeError, r"u_pwm must be a real number; got True"),
         ],
     )
     def test_step_refuses_bad_commands_and_counts_them(self, bad, err, match):
@@ -319,13 +338,13 @@ class TestInterface:
     @pytest.mark.parametrize(
         "kwargs, err, match",
         [
-            (dict(position_mm=-0.5), RigParameterError, r"position_mm must be within the stroke \[0, 200.0\] mm; got -0.5"),
-            (dict(position_mm=200.01), RigParameterError, r"got 200.01"),
-            (dict(position_mm=math.nan), RigParameterError, r"position_mm must be finite"),
-            (dict(load_kg=-1.0), RigParameterError, r"load_kg must be >= 0 kg; got -1.0"),
-            (dict(orientation="upside-down"), RigParameterError, r"orientation must be one of"),
-            (dict(p1_mpa=0.7), RigParameterError, r"p1_mpa must be within \[0, 0.6\] MPa"),
-            (dict(position_mm="5"), TypeError, r"position_mm must be a real number"),
+            (dict(position_mm=-0.5), ParameterError, r"position_mm \(mm\) must be a finite number >= 0 and <= 200; got -0.5"),
+            (dict(position_mm=200.01), ParameterError, r"got 200.01"),
+            (dict(position_mm=math.nan), ParameterError, r"position_mm \(mm\) must be a finite number"),
+            (dict(load_kg=-1.0), ParameterError, r"load_kg \(kg\) must be a finite number >= 0; got -1.0"),
+            (dict(orientation="upside-down"), ParameterError, r"orientation must be one of 'horizontal', 'vertical'; got 'upside-down'"),
+            (dict(p1_mpa=0.7), ParameterError, r"p1_mpa \(MPa, gauge\) must be a finite number >= 0 and <= 0.6; got 0.7"),
+            (dict(position_mm="5"), ParameterTypeError, r"position_mm \(mm\) must be a real number"),
         ],
     )
     def test_reset_bad_input(self, kwargs, err, match):
@@ -333,11 +352,11 @@ class TestInterface:
             Rig().reset(**kwargs)
 
     def test_constructor_bad_input(self):
-        with pytest.raises(RigParameterError, match=r"valve_mode must be one of \('averaged', 'switching'\); got 'pwm'"):
+        with pytest.raises(ParameterError, match=r"valve_mode must be one of 'averaged', 'switching'; got 'pwm'"):
             Rig(valve_mode="pwm")
         with pytest.raises(TypeError, match="params must be a RigParameters"):
             Rig({"bore_mm": 40})
-        with pytest.raises(TypeError, match="seed must be a non-negative int"):
+        with pytest.raises(ParameterError, match="seed must be an integer >= 0; got -1"):
             Rig(seed=-1)
         with pytest.raises(TypeError, match="takes from 1 to 2 positional arguments but 3 were given"):
             Rig(RigParameters(), "switching")  # options are keyword-only
@@ -420,13 +439,13 @@ class TestRun:
 
     def test_run_bad_input(self):
         rig = Rig()
-        with pytest.raises(RigParameterError, match=r"u_pwm_signal\[2\] must be a finite PWM command in -255..255; got 300.0"):
+        with pytest.raises(ParameterError, match=r"u_pwm_signal\[2\] must be a PWM command in -255..255; got 300.0"):
             rig.run([0, 10, 300, 0], kind="identification", run_id="a")
-        with pytest.raises(RigParameterError, match=r"u_pwm_signal\[1\] .* got nan"):
+        with pytest.raises(ParameterError, match=r"u_pwm_signal must be finite; sample 1 is nan"):
             rig.run([0, math.nan], kind="identification", run_id="a")
-        with pytest.raises(RigParameterError, match="at least 2 samples; got shape"):
+        with pytest.raises(ParameterError, match="u_pwm_signal must hold at least 2 samples; got 1"):
             rig.run([0.0], kind="identification", run_id="a")
-        with pytest.raises(RigParameterError, match=r"kind must be one of \('identification', 'validation'\)"):
+        with pytest.raises(ParameterError, match=r"kind \(of an open-loop run\) must be one of 'identification', 'validation'; got 'closed-loop'"):
             rig.run([0, 0], kind="closed-loop", run_id="a")
         with pytest.raises(TypeError, match="takes 2 positional arguments"):
             rig.run([0, 0], "identification", "a")  # options are keyword-only

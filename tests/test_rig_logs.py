@@ -1,5 +1,14 @@
 """The shipped simulated logs: bit-for-bit regeneration, and the rig's calibration
-to the paper (Osman et al. 2015) asserted from simulated data."""
+to the paper (Osman et al. 2015) asserted from simulated data.
+
+Two generations of logs sit in ``data/experiments``: the four of simulator
+``pneusid.rig/1`` (``LEGACY_RUNS``, the twin ``RigParameters()`` tuned to move like
+eq. (1)), kept as they were shipped, and the four of ``pneusid.rig/2`` with the twin
+calibrated to the paper's Tables 2–4 (``SHIPPED_RUNS``, ids ending ``_rig2``).
+``pneusid rig regenerate`` rebuilds the latter bit for bit; the former are checked
+to be untouched, labelled version 1, and still reproduced bit for bit in their data
+by version 2 (whose physics is version 1's when the payload friction is 0).
+"""
 
 from __future__ import annotations
 
@@ -13,12 +22,19 @@ import scipy.signal
 from pneusid._files import sha256_of
 from pneusid.cli import main
 from pneusid.logs import entry_to_dict, read_log, read_manifest
-from pneusid.rig import SIMULATOR_VERSION, Rig, RigParameters, parameters_hash
+from pneusid.rig import SIMULATOR_VERSION, Rig, RigParameters, paper_twin, parameters_hash
 from pneusid.rig.__main__ import _main as rig_module_main
-from pneusid.rig.experiments import SHIPPED_RUNS, SHIPPED_VALVE_MODE, measure_speeds
+from pneusid.rig.experiments import (
+    LEGACY_RUNS,
+    SHIPPED_RUNS,
+    SHIPPED_VALVE_MODE,
+    measure_speeds,
+    regenerate,
+)
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "experiments"
 _IDS = [r.run_id for r in SHIPPED_RUNS]
+_LEGACY_IDS = [r.run_id for r in LEGACY_RUNS]
 
 
 def _log(run_id: str):
@@ -71,26 +87,46 @@ class TestShippedLogs:
         assert (tmp_path / f"{_IDS[0]}.csv").read_text() == "keep me"
         assert sorted(p.name for p in tmp_path.iterdir()) == [f"{_IDS[0]}.csv"]
 
-    @pytest.mark.parametrize("run", SHIPPED_RUNS, ids=_IDS)
+    @pytest.mark.parametrize("run", SHIPPED_RUNS + LEGACY_RUNS, ids=_IDS + _LEGACY_IDS)
     def test_labelled_simulated_with_provenance(self, run):
         log = _log(run.run_id)
         e = log.entry
         assert log.is_simulated
         assert (e.kind, e.load_kg, e.orientation, e.controller) == (
             run.kind, run.load_kg, run.orientation, "open-loop")
-        assert e.provenance.simulator_version == SIMULATOR_VERSION
+        if run in LEGACY_RUNS:
+            assert e.provenance.simulator_version == "pneusid.rig/1" != SIMULATOR_VERSION
+            assert e.provenance.parameters_hash == parameters_hash(RigParameters())
+        else:
+            assert e.provenance.simulator_version == SIMULATOR_VERSION == "pneusid.rig/2"
+            assert e.provenance.parameters_hash == parameters_hash(paper_twin())
         assert e.provenance.seed == run.seed
-        assert e.provenance.parameters_hash == parameters_hash(RigParameters())
         assert len(log) == run.n_samples and log.ts_s == 0.01
         if run.kind == "identification":
             assert log.time_s[-1] >= 60.0
         assert set(np.unique(log.u_pwm)) <= {-255.0, 0.0, 255.0}
 
-    @pytest.mark.parametrize("run_id", _IDS)
+    def test_legacy_logs_reproduced_by_version_2(self, tmp_path):
+        # Version 2 adds only the payload friction, which is 0 in RigParameters():
+        # the version-1 logs' data come out bit for bit; only the label differs.
+        written = regenerate(tmp_path, runs=LEGACY_RUNS)
+        assert [p.name for p in written] == [f"{i}.csv" for i in _LEGACY_IDS]
+        for path in written:
+            assert path.read_bytes() == (SHIPPED / path.name).read_bytes()
+        mine = {e.id: entry_to_dict(e) for e in read_manifest(tmp_path)}
+        shipped = {e.id: entry_to_dict(e) for e in read_manifest(SHIPPED) if e.id in mine}
+        for run_id in _LEGACY_IDS:
+            assert mine[run_id]["provenance"].pop("simulator_version") == SIMULATOR_VERSION
+            assert shipped[run_id]["provenance"].pop("simulator_version") == "pneusid.rig/1"
+            assert mine[run_id] == shipped[run_id]
+
+    @pytest.mark.parametrize("run_id", _IDS + _LEGACY_IDS)
     def test_rod_mostly_off_the_end_stops(self, run_id):
         y = _log(run_id).position_mm
         assert np.mean((y <= 0.5) | (y >= 199.5)) < 0.05
-        assert np.ptp(y) > 100.0
+        # Each run sweeps at least 40 % of the stroke (the shortest, the 30 s
+        # validation run of the calibrated twin at 0 kg, about 97 mm).
+        assert np.ptp(y) > 80.0
 
 
 @pytest.fixture(scope="module")
@@ -102,6 +138,7 @@ def paper():
 
 @pytest.fixture(scope="module")
 def identified():
+    """ARX(3,3,1) on the version-1 logs (the twin RigParameters(), tuned to eq. (1))."""
     from pneusid.identify import arx
 
     with warnings.catch_warnings():
@@ -115,7 +152,10 @@ def identified():
 
 # -------------------------------------------------------------- calibration
 class TestCalibration:
-    """The rig behaves like the paper's: every figure computed, none typed in."""
+    """``RigParameters()`` moves like eq. (1): every figure computed, none typed in.
+
+    (The twin calibrated to the paper's tables is checked in tests/test_rig_calibrate.py.)
+    """
 
     def test_arx331_validation_fit_in_band(self, identified):
         # Paper: 90.7 % (MATLAB compare, free run, estimated initial state).

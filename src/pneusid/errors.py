@@ -15,6 +15,7 @@ __all__ = [
     "IdentificationError",
     "ModelFormatError",
     "RigParameterError",
+    "RigFileError",
     "DesignError",
     "GainsFormatError",
     "SensorFaultWarning",
@@ -66,6 +67,10 @@ class ModelFormatError(PneusidError):
 
 class RigParameterError(PneusidError):
     """A simulator parameter or command is outside its physical range."""
+
+
+class RigFileError(PneusidError):
+    """A rig parameter file (``rig.json``) fails its schema or its format version."""
 
 
 class DesignError(PneusidError):

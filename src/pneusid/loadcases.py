@@ -189,6 +189,26 @@ def _as_duration(value, name) -> float:
     return v
 
 
+def _as_rig(rig):
+    from pneusid.rig import RigParameters, read_rig
+
+    if rig is None:
+        return RigParameters()
+    if isinstance(rig, (str, os.PathLike)):
+        return read_rig(rig).parameters
+    if not isinstance(rig, RigParameters):
+        raise TypeError(f"rig must be a RigParameters or the path of a rig JSON file; got {type(rig).__name__}")
+    return rig
+
+
+def _as_profiles(profiles) -> tuple[str, ...]:
+    items = (profiles,) if isinstance(profiles, str) else tuple(profiles)
+    bad = [p for p in items if p not in PROFILES]
+    if not items or bad or len(set(items)) != len(items):
+        raise PneusidError(f"profiles must be distinct items of {PROFILES}; got {list(items)}")
+    return items
+
+
 def _as_progress(progress) -> Callable | None:
     if progress is None or progress is False:
         return None
@@ -259,6 +279,8 @@ def run_load_cases(
     multi_duration_s: float = 18.0,
     valve_mode: str = "averaged",
     seed: int = 0,
+    rig=None,
+    profiles=PROFILES,
     progress=None,
 ) -> LoadCaseResult:
     """Run the tuned PFC-O on the rig for every load case (Tables 2–4, figs. 9–17).
@@ -281,6 +303,12 @@ def run_load_cases(
         Valve model of :class:`pneusid.rig.Rig`.
     seed : int, keyword-only
         Seed of every rig (sensor noise); the same seed gives the same numbers.
+    rig : RigParameters or path-like, optional, keyword-only
+        The rig's parameters, or a rig JSON file (``pneusid.rig.write_rig``,
+        e.g. :data:`pneusid.rig.PAPER_TWIN_FILE`); default ``RigParameters()``.
+    profiles : sequence of str, keyword-only
+        Which runs of every case (:data:`PROFILES`); with only
+        ``"single-step"`` the ``multistep`` table is empty.
     progress : None, True or callable, keyword-only
         Called after each case as ``progress(done, total, case, seconds)``
         (``case`` a :class:`LoadCase`); True prints one line per case.
@@ -312,7 +340,7 @@ def run_load_cases(
     >>> res.table[["load_kg", "orientation", "paper_source"]].to_numpy().tolist()
     [[10.0, 'vertical', 'Table 4']]
     """
-    from pneusid.rig import Rig
+    from pneusid.rig import Rig, parameters_hash
     from pneusid.simulate import multi_step, single_step
 
     g = _as_gains(gains)
@@ -324,31 +352,39 @@ def run_load_cases(
     if not np.isfinite(step) or step <= 0:
         raise PneusidError(f"step_mm must be a positive number of mm; got {step_mm!r}")
     report = _as_progress(progress)
-    Rig(valve_mode=valve_mode, seed=seed)  # check the rig options before the first run
+    params = _as_rig(rig)
+    wanted = _as_profiles(profiles)
+    Rig(params, valve_mode=valve_mode, seed=seed)  # check the rig options before the first run
 
     ts_s = float(g.ts_s)
     setpoints = {"single-step": single_step(step, duration_s=single_s, ts_s=ts_s),
                  "multi-step": multi_step(duration_s=multi_s, ts_s=ts_s)}
+    setpoints = {k: v for k, v in setpoints.items() if k in wanted}
     cases = [LoadCase(load, o) for load in loads for o in orients]
     runs, rows, multi_rows, seconds = {}, [], [], {}
     for i, case in enumerate(cases):
         t0 = time.perf_counter()
-        for profile in PROFILES:
+        for profile in setpoints:
             runs[(case.load_kg, case.orientation, profile)] = _closed_loop(
-                g, Rig(valve_mode=valve_mode, seed=seed), setpoints[profile], case, profile, seed)
-        rows.append(_table_row(case, runs[(case.load_kg, case.orientation, "single-step")]))
-        multi_rows.append(_multistep_rows(case, runs[(case.load_kg, case.orientation, "multi-step")]))
+                g, Rig(params, valve_mode=valve_mode, seed=seed), setpoints[profile], case, profile,
+                seed)
+        if "single-step" in setpoints:
+            rows.append(_table_row(case, runs[(case.load_kg, case.orientation, "single-step")]))
+        if "multi-step" in setpoints:
+            multi_rows.append(_multistep_rows(case, runs[(case.load_kg, case.orientation, "multi-step")]))
         seconds[case.label()] = time.perf_counter() - t0
         if report is not None:
             report(i + 1, len(cases), case, seconds[case.label()])
 
     table = pd.DataFrame(rows)
-    multistep = pd.concat(multi_rows, ignore_index=True)
+    multistep = pd.concat(multi_rows, ignore_index=True) if multi_rows else pd.DataFrame()
     conditions = {
         "step_mm": step, "single_duration_s": single_s, "multi_duration_s": multi_s,
         "ts_s": ts_s, "valve_mode": valve_mode, "seed": int(seed), "initial_position_mm": 0.0,
         "lam": float(g.lam), "n1": int(g.n1), "metric_options": dict(METRIC_OPTIONS),
         "gains_file": None if getattr(g, "path", None) is None else str(g.path),
+        "rig_file": str(rig) if isinstance(rig, (str, os.PathLike)) else None,
+        "rig_parameters_hash": parameters_hash(params),
         "seconds_per_case": seconds,
     }
     return LoadCaseResult(table=table, multistep=multistep, runs=runs, conditions=conditions)

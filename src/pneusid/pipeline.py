@@ -26,6 +26,7 @@ __all__ = [
     "ENV_DATA_DIR",
     "ENV_REPORT_DIR",
     "ENV_SHORT",
+    "ENV_RIG_FILE",
     "NOTEBOOK_GLOB",
     "PipelineError",
     "NotebookRun",
@@ -39,6 +40,8 @@ ENV_DATA_DIR = "PNEUSID_DATA_DIR"
 ENV_REPORT_DIR = "PNEUSID_REPORT_DIR"
 #: Set to "1" to shorten simulation horizons (never to skip a stage).
 ENV_SHORT = "PNEUSID_SHORT"
+#: The rig JSON the load cases run on (empty: the shipped twin, pneusid.rig.PAPER_TWIN_FILE).
+ENV_RIG_FILE = "PNEUSID_RIG_FILE"
 NOTEBOOK_GLOB = "[0-9][0-9]_*.ipynb"
 
 
@@ -113,6 +116,7 @@ def run_notebook(
     short: bool = False,
     timeout_s: float = 600.0,
     parameters: Mapping[str, object] | None = None,
+    rig_file: str | os.PathLike | None = None,
 ):
     """Execute one notebook in a fresh kernel and return the executed notebook node.
 
@@ -130,6 +134,9 @@ def run_notebook(
         Values that override the notebook's parameters cell (the first cell
         tagged ``parameters``), as papermill does: a cell of assignments is
         inserted after it, tagged ``injected-parameters``.
+    rig_file : path-like, keyword-only
+        Passed as :data:`ENV_RIG_FILE`: the rig JSON of the simulated rig
+        (default: the shipped twin).
 
     Raises
     ------
@@ -165,6 +172,7 @@ def run_notebook(
         ENV_DATA_DIR: str(Path(data_dir).resolve()),
         ENV_REPORT_DIR: str(Path(report_dir).resolve()),
         ENV_SHORT: "1" if short else "0",
+        ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
     }
     with _environment(**env):
         try:
@@ -212,6 +220,7 @@ def run_pipeline(
     timeout_s: float = 600.0,
     progress: Callable[[str], None] | None = print,
     parameters: Mapping[str, Mapping[str, object]] | None = None,
+    rig_file: str | os.PathLike | None = None,
 ) -> PipelineResult:
     """Execute every notebook in order, export each as HTML, write ``index.html``.
 
@@ -229,6 +238,10 @@ def run_pipeline(
     parameters : mapping, keyword-only
         Per-notebook parameter overrides, keyed by notebook stem (e.g.
         ``{"03_pfc_o_tuning": {"CHOSEN_LAM": 0.9}}``); see :func:`run_notebook`.
+    rig_file : path-like, keyword-only
+        The rig JSON the load cases run on (``pneusid rig calibrate``); default
+        the shipped twin calibrated to the paper's tables. Read (and checked)
+        here first, so a bad file stops the run before any notebook.
 
     Returns
     -------
@@ -253,6 +266,10 @@ def run_pipeline(
             f"parameters given for unknown notebooks {sorted(unknown)}; the notebooks are "
             f"{[p.stem for p in notebooks]}"
         )
+    if rig_file is not None:
+        from pneusid.rig import read_rig
+
+        read_rig(rig_file)
     report = Path(report_dir)
     report.mkdir(parents=True, exist_ok=True)
     runs: list[NotebookRun] = []
@@ -261,7 +278,7 @@ def run_pipeline(
         say(f"[{i}/{len(notebooks)}] {path.name} …")
         t0 = time.perf_counter()
         nb = run_notebook(path, data_dir=data, report_dir=report, short=short, timeout_s=timeout_s,
-                          parameters=overrides.get(path.stem))
+                          parameters=overrides.get(path.stem), rig_file=rig_file)
         html = _export_html(nb, report / "notebooks" / f"{path.stem}.html")
         seconds = time.perf_counter() - t0
         runs.append(NotebookRun(name=path.stem, seconds=seconds, html_path=html))

@@ -18,6 +18,9 @@ def register(subparsers) -> None:
     p.add_argument("--notebooks", default="notebooks", help="folder of the ordered notebooks")
     p.add_argument("--short", action="store_true", help="shorten simulation horizons (CI); no stage is skipped")
     p.add_argument("--timeout", type=float, default=600.0, help="per-cell time limit in seconds")
+    p.add_argument("--rig", default=None, metavar="RIG.json",
+                   help="rig file the load cases run on (pneusid rig calibrate); default: the shipped "
+                        "twin calibrated to the paper's Tables 2-4")
     p.add_argument(
         "--set", action="append", default=[], metavar="NOTEBOOK.NAME=VALUE", dest="overrides",
         help="override a notebook parameter, e.g. --set 03_pfc_o_tuning.CHOSEN_LAM=0.9 (VALUE is a Python literal)",
@@ -55,5 +58,6 @@ def _run(args: argparse.Namespace) -> int:
         timeout_s=args.timeout,
         progress=lambda line: print(line, flush=True),
         parameters=_overrides(args.overrides),
+        rig_file=args.rig,
     )
     return 0

@@ -23,6 +23,9 @@ def register(subparsers) -> None:
     p.add_argument("--gains", required=True, metavar="GAINS.json", help="gains JSON (pneusid design)")
     p.add_argument("--step", type=float, default=100.0, help="step size, mm (default 100)")
     p.add_argument("--plant", choices=("model", "rig"), default="model", help="plant (default model)")
+    p.add_argument("--rig", default=None, metavar="RIG.json",
+                   help="rig file of --plant rig (pneusid rig calibrate); default: the shipped twin "
+                        "calibrated to the paper's Tables 2-4")
     p.add_argument("--load-kg", type=float, default=0.0, help="load on the rod, kg (rig only)")
     p.add_argument("--orientation", choices=("horizontal", "vertical"), default="horizontal")
     p.add_argument("--duration", type=float, default=5.0, help="simulated time, s (default 5)")
@@ -44,13 +47,17 @@ def _simulate(args: argparse.Namespace) -> int:
     from pneusid.simulate import LinearPlant, closed_loop, single_step
 
     gains = read_gains(args.gains)
+    if args.rig is not None and args.plant != "rig":
+        from pneusid.errors import ParameterError
+
+        raise ParameterError(f"--rig {args.rig} needs --plant rig; got --plant {args.plant}")
     if args.plant == "model":
         model = ModelFile(a=gains.model_a, b=gains.model_b, ts_s=gains.model_ts_s)
         plant = LinearPlant(model, u_limit=gains.u_limit)
     else:
-        from pneusid.rig import Rig
+        from pneusid.rig import PAPER_TWIN_FILE, Rig
 
-        plant = Rig(seed=args.seed)
+        plant = Rig.from_file(args.rig or PAPER_TWIN_FILE, seed=args.seed)
     run_id = args.run_id or (f"sim-{args.plant}-{args.orientation}-{args.load_kg:g}kg-"
                              f"{args.step:g}mm").replace(".", "p")
     r = single_step(args.step, duration_s=args.duration, ts_s=plant.ts_s)

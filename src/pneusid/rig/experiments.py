@@ -1,16 +1,27 @@
 """The shipped raw logs of ``data/experiments/``, and how they are made.
 
-Four open-loop runs of the simulated rig, with fixed seeds, so that the whole
-workbench (identification notebook, tuning, load cases) has data to start from:
+Open-loop runs of the simulated rig, with fixed seeds, so that the whole
+workbench (identification notebook, tuning, load cases) has data to start
+from. :data:`SHIPPED_RUNS` are the logs of the current twin -- simulator
+``pneusid.rig/2`` with the parameters calibrated to the paper's Tables 2–4
+(:data:`pneusid.rig.PAPER_TWIN_FILE`) -- which the notebooks use:
 
-======================================  ==============  =====  ============
-file                                    kind            load   orientation
-======================================  ==============  =====  ============
-``identification_0kg_horizontal.csv``   identification  0 kg   horizontal
-``validation_0kg_horizontal.csv``       validation      0 kg   horizontal
-``identification_10kg_vertical.csv``    identification  10 kg  vertical
-``validation_10kg_vertical.csv``        validation      10 kg  vertical
-======================================  ==============  =====  ============
+==========================================  ==============  =====  ============
+file                                        kind            load   orientation
+==========================================  ==============  =====  ============
+``identification_0kg_horizontal_rig2.csv``  identification  0 kg   horizontal
+``validation_0kg_horizontal_rig2.csv``      validation      0 kg   horizontal
+``identification_10kg_vertical_rig2.csv``   identification  10 kg  vertical
+``validation_10kg_vertical_rig2.csv``       validation      10 kg  vertical
+==========================================  ==============  =====  ============
+
+:data:`LEGACY_RUNS` are the four logs of simulator ``pneusid.rig/1`` (the
+twin tuned to move like eq. (1), ``RigParameters()``) under the same names
+without ``_rig2``. They stay in ``data/experiments`` as they were written
+(raw logs are append-only) and their manifest entries keep their version;
+version 2 with ``payload_friction_n_per_n = 0`` is version 1, so
+``regenerate(..., runs=LEGACY_RUNS)`` still reproduces their data bit for
+bit (its manifest entries then say ``pneusid.rig/2``).
 
 Each excitation is the paper's continuous-step signal
 (:func:`pneusid.excitation.continuous_step`, fig. 3), planned the way an
@@ -39,6 +50,8 @@ from pneusid.rig.simulator import Rig
 __all__ = [
     "ShippedRun",
     "SHIPPED_RUNS",
+    "LEGACY_RUNS",
+    "TWINS",
     "SHIPPED_VALVE_MODE",
     "measure_speeds",
     "planned_excitation",
@@ -67,6 +80,9 @@ class ShippedRun:
         Length at Ts = 0.01 s.
     seed : int
         Seeds both the excitation's run lengths and the sensor noise.
+    twin : {"eq1", "paper-twin"}
+        Which parameters (:data:`TWINS`): ``RigParameters()`` or the shipped
+        twin calibrated to the paper's tables.
     """
 
     run_id: str
@@ -75,13 +91,36 @@ class ShippedRun:
     orientation: str
     n_samples: int
     seed: int
+    twin: str = "paper-twin"
+
+    def parameters(self) -> RigParameters:
+        """The rig parameters this run is simulated with."""
+        return TWINS[self.twin]()
 
 
+def _paper_twin() -> RigParameters:
+    from pneusid.rig.rigfile import paper_twin
+
+    return paper_twin()
+
+
+#: The parameter sets of the shipped runs, by name.
+TWINS = {"eq1": RigParameters, "paper-twin": _paper_twin}
+
+#: The logs of the current twin (simulator pneusid.rig/2, calibrated to Tables 2–4).
 SHIPPED_RUNS: tuple[ShippedRun, ...] = (
-    ShippedRun("identification_0kg_horizontal", "identification", 0.0, "horizontal", 7000, 11),
-    ShippedRun("validation_0kg_horizontal", "validation", 0.0, "horizontal", 3000, 12),
-    ShippedRun("identification_10kg_vertical", "identification", 10.0, "vertical", 7000, 21),
-    ShippedRun("validation_10kg_vertical", "validation", 10.0, "vertical", 3000, 22),
+    ShippedRun("identification_0kg_horizontal_rig2", "identification", 0.0, "horizontal", 7000, 111),
+    ShippedRun("validation_0kg_horizontal_rig2", "validation", 0.0, "horizontal", 3000, 112),
+    ShippedRun("identification_10kg_vertical_rig2", "identification", 10.0, "vertical", 7000, 121),
+    ShippedRun("validation_10kg_vertical_rig2", "validation", 10.0, "vertical", 3000, 122),
+)
+
+#: The logs of simulator pneusid.rig/1 (``RigParameters()``), kept as shipped.
+LEGACY_RUNS: tuple[ShippedRun, ...] = (
+    ShippedRun("identification_0kg_horizontal", "identification", 0.0, "horizontal", 7000, 11, "eq1"),
+    ShippedRun("validation_0kg_horizontal", "validation", 0.0, "horizontal", 3000, 12, "eq1"),
+    ShippedRun("identification_10kg_vertical", "identification", 10.0, "vertical", 7000, 21, "eq1"),
+    ShippedRun("validation_10kg_vertical", "validation", 10.0, "vertical", 3000, 22, "eq1"),
 )
 
 
@@ -196,12 +235,14 @@ def simulate_shipped(run: ShippedRun, *, params: RigParameters | None = None):
     ----------
     run : ShippedRun
     params : RigParameters, keyword-only, optional
-        Default: the calibrated ``RigParameters()``.
+        Default: the run's own (:meth:`ShippedRun.parameters`).
 
     Returns
     -------
     pneusid.logs.RunLog
     """
+    if params is None:
+        params = run.parameters()
     planner = Rig(params, valve_mode=SHIPPED_VALVE_MODE, seed=run.seed)
     u = planned_excitation(planner, run.n_samples, seed=run.seed, load_kg=run.load_kg,
                            orientation=run.orientation)
@@ -212,6 +253,8 @@ def simulate_shipped(run: ShippedRun, *, params: RigParameters | None = None):
         description=(
             f"continuous-step excitation planned on the rig in {_BLOCK_SAMPLES}-sample blocks "
             f"(pneusid.rig.experiments, seed {run.seed}); starts at rest at {_START_MM:g} mm"
+            + ("; twin calibrated to the paper's Tables 2-4 (pneusid.rig.PAPER_TWIN_FILE)"
+               if run.twin == "paper-twin" else "")
         ),
     )
 
@@ -225,7 +268,8 @@ def regenerate(out_dir: str | os.PathLike, *, runs: tuple[ShippedRun, ...] = SHI
         Target directory (created if missing). Existing logs are never
         overwritten: :func:`pneusid.logs.write_log` raises FileExistsError.
     runs : tuple of ShippedRun, keyword-only
-        Which runs (default all four).
+        Which runs (default the four of :data:`SHIPPED_RUNS`; :data:`LEGACY_RUNS`
+        rebuilds the version-1 logs' data, labelled with this simulator version).
 
     Returns
     -------

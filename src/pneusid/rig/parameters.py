@@ -27,7 +27,8 @@ import json
 import math
 from dataclasses import dataclass
 
-from pneusid.errors import RigParameterError
+from pneusid import _validate as _v
+from pneusid.errors import ParameterTypeError, RigParameterError
 
 __all__ = ["RigParameters", "parameters_hash"]
 
@@ -58,6 +59,7 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "static_friction_n": (0.0, 1e4, True, True),
     "stribeck_velocity_mm_s": (0.0, 1e4, False, True),
     "viscous_friction_n_s_m": (0.0, 1e5, True, True),
+    "payload_friction_n_per_n": (0.0, 2.0, True, True),
     "leakage_kg_s_mpa": (0.0, 1.0, True, True),
     "gravity_m_s2": (0.0, 20.0, True, True),
     "position_resolution_mm": (0.0, 10.0, True, True),
@@ -70,6 +72,10 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
 }
 
 _INTEGER_FIELDS = ("daq_bits", "substeps")
+
+# Fields added after simulator version 1, with the value at which the physics is
+# exactly that of version 1 (see RigParameters.canonical_json).
+_NEUTRAL_SINCE_V1 = {"payload_friction_n_per_n": 0.0}
 
 
 @dataclass(frozen=True)
@@ -117,6 +123,14 @@ class RigParameters:
         Friction F_f(v) = sgn(v)·[Fc + (Fs − Fc)·exp(−(v/vs)²)] + σ·v
         (Stribeck curve, Armstrong-Hélouvry et al. 1994), with a stiction
         state (Karnopp 1985). ``static_friction_n`` must be ≥ the Coulomb level.
+    payload_friction_n_per_n : float
+        Friction a horizontal payload adds per newton of its weight (a
+        dimensionless coefficient, N of friction per N of weight on the
+        slide): its carriage presses on the guide, so Fc and Fs both grow by
+        μ·m_load·g (Amontons-Coulomb). A vertical payload hangs on the rod,
+        its weight acts along the axis and adds none. The payload's inertia
+        is in the moving mass (``piston_mass_kg + load_kg``) in both
+        mountings. 0 (the default) is the rig of simulator version 1.
     leakage_kg_s_mpa : float
         Laminar leak of chamber 1 to atmosphere, mass flow per MPa of gauge
         pressure (valve seats, fittings).
@@ -140,9 +154,14 @@ class RigParameters:
 
     Raises
     ------
+    pneusid.errors.ParameterError
+        A field is not a finite number or is outside its range (the message
+        names the field, the range and the value).
+    pneusid.errors.ParameterTypeError
+        A field is not a number (an integer field: not an integer).
     RigParameterError
-        A field is not a finite number, is outside its range, or two fields
-        disagree (rod not thinner than bore; static below Coulomb friction).
+        Two fields disagree (rod not thinner than bore; static below Coulomb
+        friction).
 
     Examples
     --------
@@ -152,7 +171,7 @@ class RigParameters:
     >>> RigParameters(piston_mass_kg=-1.0)
     Traceback (most recent call last):
     ...
-    pneusid.errors.RigParameterError: RigParameters.piston_mass_kg must be in (0.0, 100.0]; got -1.0
+    pneusid.errors.ParameterError: RigParameters.piston_mass_kg must be a finite number > 0 and <= 100; got -1.0
     """
 
     stroke_mm: float = 200.0
@@ -178,6 +197,7 @@ class RigParameters:
     static_friction_n: float = 14.0
     stribeck_velocity_mm_s: float = 5.0
     viscous_friction_n_s_m: float = 150.0
+    payload_friction_n_per_n: float = 0.0
     leakage_kg_s_mpa: float = 4.6e-6
     gravity_m_s2: float = 9.81
     position_resolution_mm: float = 0.01
@@ -190,11 +210,8 @@ class RigParameters:
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            _check_field(field.name, value)
-            if field.name not in _INTEGER_FIELDS:
-                # 40 and 40.0 must hash alike (parameters_hash).
-                object.__setattr__(self, field.name, float(value))
+            # Converted: 40 and 40.0 must hash alike (parameters_hash).
+            object.__setattr__(self, field.name, _check_field(field.name, getattr(self, field.name)))
         if not self.rod_mm < self.bore_mm:
             raise RigParameterError(
                 f"RigParameters.rod_mm must be smaller than bore_mm={self.bore_mm!r}; "
@@ -228,8 +245,16 @@ class RigParameters:
         return dataclasses.asdict(self)
 
     def canonical_json(self) -> str:
-        """Canonical JSON of the fields: sorted keys, no spaces, ``repr`` floats."""
-        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        """Canonical JSON of the fields: sorted keys, no spaces, ``repr`` floats.
+
+        A field added after simulator version 1 is left out while it holds
+        the value that makes the physics that of version 1
+        (``_NEUTRAL_SINCE_V1``), so a version-1 parameter set keeps the hash
+        its shipped logs recorded.
+        """
+        fields = {k: v for k, v in self.to_dict().items()
+                  if not (k in _NEUTRAL_SINCE_V1 and v == _NEUTRAL_SINCE_V1[k])}
+        return json.dumps(fields, sort_keys=True, separators=(",", ":"))
 
 
 def parameters_hash(params: RigParameters) -> str:
@@ -245,21 +270,13 @@ def parameters_hash(params: RigParameters) -> str:
     return hashlib.sha256(params.canonical_json().encode("utf-8")).hexdigest()
 
 
-def _check_field(name: str, value: object) -> None:
-    """Check one field against its type and the range in ``_RANGES``."""
-    if name in _INTEGER_FIELDS:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise TypeError(
-                f"RigParameters.{name} must be an int; got {type(value).__name__} {value!r}"
-            )
-    elif isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(
-            f"RigParameters.{name} must be a real number; got {type(value).__name__} {value!r}"
-        )
+def _check_field(name: str, value: object) -> float | int:
+    """Check one field against its type and the range in ``_RANGES``; return it converted."""
     lo, hi, lo_in, hi_in = _RANGES[name]
-    ok = math.isfinite(value) and (value >= lo if lo_in else value > lo) and (
-        value <= hi if hi_in else value < hi
-    )
-    if not ok:
-        interval = f"{'[' if lo_in else '('}{lo!r}, {hi!r}{']' if hi_in else ')'}"
-        raise RigParameterError(f"RigParameters.{name} must be in {interval}; got {value!r}")
+    label = f"RigParameters.{name}"
+    if name in _INTEGER_FIELDS:
+        if isinstance(value, float):  # 10.0 is not a count of sub-steps
+            raise ParameterTypeError(f"{label} must be an integer; got {_v.describe(value)}")
+        return _v.integer(value, label, minimum=lo, maximum=hi)
+    return _v.real(value, label, minimum=lo, maximum=hi, include_minimum=lo_in,
+                   include_maximum=hi_in)

@@ -20,7 +20,9 @@ Equations (all SI, gauge pressure ``p − p_atm`` in the force)::
         φ(r) = φ(r_lam) (1 − r)/(1 − r_lam)      r > r_lam (laminar, ISO 6358-1:2013)
     da_i/dt = (c_i − a_i)/τ,  τ = τ_open if c_i > a_i else τ_close    valve lag
     m dv/dt = (p − p_atm) A1 − P2 A2 − m g [vertical] − F_f(v)          eq. (17)
+    m = m_piston + m_load                              payload inertia, both mountings
     F_f(v) = sgn(v)[Fc + (Fs − Fc) exp(−(v/vs)²)] + σ v                 Stribeck
+    Fc, Fs += μ_load m_load g   [horizontal: the payload's weight on the slide]
     stick (Karnopp 1985): v = 0 stays 0 while |applied force| ≤ Fs
     end stops at 0 and L: x clamped, the velocity into the stop set to 0 (inelastic)
     reverse flow: both valves are direct-acting normally-closed 2/2 poppet valves
@@ -218,8 +220,12 @@ class _Model:
         self.phi2 = _phi(p.laminar_ratio, self.b2)
         self.tau_open = p.valve_open_time_constant_ms * 1e-3
         self.tau_close = p.valve_close_time_constant_ms * 1e-3
-        self.Fc = p.coulomb_friction_n
-        self.Fs = p.static_friction_n
+        # A horizontal payload's weight presses its carriage on the slide and
+        # adds μ·m_load·g to the Coulomb and breakaway levels (Amontons); a
+        # vertical one hangs on the rod and loads the guide with nothing.
+        f_payload = 0.0 if vertical else p.payload_friction_n_per_n * load_kg * p.gravity_m_s2
+        self.Fc = p.coulomb_friction_n + f_payload
+        self.Fs = p.static_friction_n + f_payload
         self.vs = p.stribeck_velocity_mm_s * 1e-3
         self.sigma = p.viscous_friction_n_s_m
         self.k_leak = p.leakage_kg_s_mpa * 1e-6

@@ -12,14 +12,16 @@ project's raw-log format with a manifest entry labelled ``simulated``.
 from __future__ import annotations
 
 import math
-import numbers
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-from pneusid.errors import RigParameterError
+from pneusid import _validate as _v
+from pneusid.constants import DUTY_MAX, ORIENTATIONS, PWM_LIMIT
+from pneusid.errors import ParameterError, RigParameterError
 from pneusid.excitation import comparator_duties
 from pneusid.rig.parameters import RigParameters, parameters_hash
 from pneusid.rig.physics import _Model
@@ -27,15 +29,14 @@ from pneusid.rig.physics import _Model
 if TYPE_CHECKING:
     from pneusid.logs import RunLog
 
-__all__ = ["SIMULATOR_VERSION", "VALVE_MODES", "Measurement", "Plant", "Rig"]
+__all__ = ["SIMULATOR_VERSION", "VALVE_MODES", "Measurement", "Plant", "Rig", "Trajectory"]
 
 #: Version of the physics; bump on any change that alters simulated data.
-SIMULATOR_VERSION = "pneusid.rig/1"
+#: 2: a horizontal payload adds friction (``payload_friction_n_per_n``); with
+#: that coefficient at 0 the rig is exactly version 1.
+SIMULATOR_VERSION = "pneusid.rig/2"
 VALVE_MODES = ("averaged", "switching")
-_ORIENTATIONS = ("horizontal", "vertical")
 _KINDS = ("identification", "validation")
-_U_LIMIT = 255.0
-_DUTY_MAX = 255
 _NOISE_BLOCK = 4096
 
 
@@ -61,6 +62,26 @@ class Measurement:
     valve_a_duty: int
     valve_b_duty: int
     time_s: float
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The rig's true (noise-free, unquantised) state, one row per sample.
+
+    Row k is the state at ``time_s[k] = k Ts``, before the command of sample k
+    acts -- the instant a DAQ reads row k of a log -- so it lines up with the
+    log that was replayed (:meth:`Rig.replay`).
+
+    Attributes
+    ----------
+    time_s, position_mm, velocity_mm_s, p1_mpa : numpy.ndarray, shape (N,)
+        Read-only. ``p1_mpa`` is the chamber-1 gauge pressure.
+    """
+
+    time_s: np.ndarray
+    position_mm: np.ndarray
+    velocity_mm_s: np.ndarray
+    p1_mpa: np.ndarray
 
 
 @runtime_checkable
@@ -141,15 +162,9 @@ class Rig:
             params = RigParameters()
         if not isinstance(params, RigParameters):
             raise TypeError(f"params must be a RigParameters; got {type(params).__name__}")
-        if valve_mode not in VALVE_MODES:
-            raise RigParameterError(
-                f"valve_mode must be one of {VALVE_MODES}; got {valve_mode!r}"
-            )
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-            raise TypeError(f"seed must be a non-negative int; got {seed!r}")
         self.params = params
-        self.valve_mode = valve_mode
-        self.seed = int(seed)
+        self.valve_mode = _v.choice(valve_mode, "valve_mode", VALVE_MODES)
+        self.seed = _v.seed(seed)
         self.ts_s = params.ts_s
         self.rejected_commands = 0
         self._n_sub = params.substeps
@@ -163,6 +178,34 @@ class Rig:
         self._k = 0
         self.load_kg = 0.0
         self.orientation = "horizontal"
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike, *, valve_mode: str = "averaged",
+                  seed: int = 0) -> "Rig":
+        """The rig whose parameters a rig JSON file holds (:mod:`pneusid.rig.rigfile`).
+
+        Parameters
+        ----------
+        path : path-like
+            A ``rig.json`` written by :func:`pneusid.rig.write_rig` (e.g. by
+            ``pneusid rig calibrate``), such as :data:`pneusid.rig.PAPER_TWIN_FILE`.
+        valve_mode, seed : keyword-only
+            As for :class:`Rig`.
+
+        Raises
+        ------
+        pneusid.errors.RigFileError
+            The file is not a valid rig file (the message names file and field).
+
+        Examples
+        --------
+        >>> from pneusid.rig import PAPER_TWIN_FILE
+        >>> Rig.from_file(PAPER_TWIN_FILE).params.payload_friction_n_per_n > 0
+        True
+        """
+        from pneusid.rig.rigfile import read_rig
+
+        return cls(read_rig(path).parameters, valve_mode=valve_mode, seed=seed)
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -196,42 +239,17 @@ class Rig:
 
         Raises
         ------
-        RigParameterError
-            Position outside the stroke, negative or non-finite load, unknown
-            orientation, pressure outside 0..supply.
-        TypeError
+        pneusid.errors.ParameterError
+            Position outside the stroke (mm), negative or non-finite load
+            (kg), unknown orientation, pressure outside 0..supply (MPa).
+        pneusid.errors.ParameterTypeError
             A non-number where a number is expected.
         """
-        p = self.params
-        x_mm = _as_real("position_mm", position_mm)
-        if not 0.0 <= x_mm <= p.stroke_mm:
-            raise RigParameterError(
-                f"position_mm must be within the stroke [0, {p.stroke_mm!r}] mm; got {x_mm!r}"
-            )
-        load = _as_real("load_kg", load_kg)
-        if not load >= 0.0:
-            raise RigParameterError(f"load_kg must be >= 0 kg; got {load!r}")
-        if orientation not in _ORIENTATIONS:
-            raise RigParameterError(
-                f"orientation must be one of {_ORIENTATIONS}; got {orientation!r}"
-            )
-        model = _Model(p, load_kg=load, vertical=orientation == "vertical")
-        if p1_mpa is None:
-            if x_mm == 0.0:
-                p_pa = model.patm
-            else:
-                p_pa = min(max(model.balance_pressure_pa(), model.patm), model.ps)
-        else:
-            g = _as_real("p1_mpa", p1_mpa)
-            if not 0.0 <= g <= p.supply_pressure_mpa:
-                raise RigParameterError(
-                    f"p1_mpa must be within [0, {p.supply_pressure_mpa!r}] MPa (gauge); got {g!r}"
-                )
-            p_pa = model.patm + g * 1e6
+        model, x_m, p_pa = self._initial(position_mm, load_kg, orientation, p1_mpa)
         self._model = model
-        self._state = (x_mm * 1e-3, 0.0, p_pa, 0.0, 0.0)
+        self._state = (x_m, 0.0, p_pa, 0.0, 0.0)
         self._k = 0
-        self.load_kg = load
+        self.load_kg = float(load_kg)
         self.orientation = orientation
         self._rng = np.random.default_rng(self.seed)
         self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
@@ -254,24 +272,21 @@ class Rig:
 
         Raises
         ------
-        TypeError
+        pneusid.errors.ParameterTypeError
             `u_pwm` is not a real number.
-        RigParameterError
+        pneusid.errors.ParameterError
             `u_pwm` is NaN, infinite or outside -255..255 (refused, counted in
-            ``rejected_commands``; the state does not change), or ``reset``
-            was never called.
+            ``rejected_commands``; the state does not change).
+        RigParameterError
+            ``reset`` was never called.
         """
         if self._model is None:
             raise RigParameterError("Rig.step called before Rig.reset")
-        if isinstance(u_pwm, bool) or not isinstance(u_pwm, numbers.Real):
+        try:
+            u = _v.real(u_pwm, "u_pwm", minimum=-PWM_LIMIT, maximum=PWM_LIMIT)
+        except ParameterError:
             self.rejected_commands += 1
-            raise TypeError(f"u_pwm must be a real number; got {type(u_pwm).__name__} {u_pwm!r}")
-        u = float(u_pwm)
-        if not -_U_LIMIT <= u <= _U_LIMIT:  # also False for NaN
-            self.rejected_commands += 1
-            raise RigParameterError(
-                f"u_pwm must be a finite PWM command in -255..255; got {u!r}"
-            )
+            raise
         duty_a, duty_b = comparator_duties(u)
         self._advance(duty_a, duty_b)
         return self._measure(duty_a, duty_b)
@@ -318,7 +333,7 @@ class Rig:
 
         Raises
         ------
-        RigParameterError
+        pneusid.errors.ParameterError
             A command NaN or outside -255..255 (naming its index), fewer than
             two samples, an unknown kind, or bad initial state.
 
@@ -333,8 +348,7 @@ class Rig:
         from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
 
         u = _check_signal(u_pwm_signal)
-        if kind not in _KINDS:
-            raise RigParameterError(f"kind must be one of {_KINDS} for an open-loop run; got {kind!r}")
+        _v.choice(kind, "kind (of an open-loop run)", _KINDS)
         duty_a, duty_b = (np.asarray(d, dtype=np.int64) for d in comparator(u))
         n = len(u)
         position = np.empty(n)
@@ -369,6 +383,87 @@ class Rig:
             description=f"{description}; {text}" if description else text,
         )
         return RunLog(data=data, ts_s=self.ts_s, path=Path(entry.file), entry=entry)
+
+    def replay(
+        self,
+        valve_a_duty,
+        valve_b_duty,
+        *,
+        position_mm: float,
+        load_kg: float = 0.0,
+        orientation: str = "horizontal",
+        p1_mpa: float | None = None,
+    ) -> Trajectory:
+        """Replay recorded valve duties and return the true state at every sample.
+
+        What a calibration compares with a log (:mod:`pneusid.rig.calibrate`):
+        the physics of :meth:`step`, sample for sample, without the sensor
+        models -- no encoder quantisation, no pressure noise, no DAQ
+        resolution -- and without touching the noise generator, so the same
+        duties give the same trajectory every time. Row k of a log holds the
+        duties applied from k Ts to (k+1) Ts; the last row's duties act after
+        the last reading and are not used.
+
+        Parameters
+        ----------
+        valve_a_duty, valve_b_duty : array_like of int, shape (N,)
+            8-bit duties (0..255) of valve 1 (inlet) and valve 2 (outlet), as
+            the columns of a raw log; never both non-zero in one sample.
+        position_mm, load_kg, orientation, p1_mpa : keyword-only
+            Initial state (at rest) and load case, as in :meth:`reset`.
+
+        Returns
+        -------
+        Trajectory
+            N rows; row 0 is the initial state.
+
+        Raises
+        ------
+        pneusid.errors.ParameterError
+            Duties outside 0..255 or not integers, both valves open in one
+            sample (naming the sample), fewer than 2 samples, lengths that
+            differ, or a bad initial state.
+
+        Examples
+        --------
+        >>> traj = Rig().replay([255] * 50 + [0] * 50, [0] * 100, position_mm=20.0)
+        >>> traj.position_mm.shape, round(float(traj.position_mm[0]), 6), traj.position_mm[-1] > 60
+        ((100,), 20.0, True)
+        """
+        duty_a = _check_duties(valve_a_duty, "valve_a_duty")
+        duty_b = _check_duties(valve_b_duty, "valve_b_duty")
+        if duty_a.size != duty_b.size:
+            raise ParameterError(
+                f"valve_a_duty and valve_b_duty must have the same length; got {duty_a.size} "
+                f"and {duty_b.size}"
+            )
+        both = (duty_a > 0) & (duty_b > 0)
+        if both.any():
+            k = int(np.argmax(both))
+            raise ParameterError(
+                f"valve_a_duty and valve_b_duty are both open at sample {k} "
+                f"({int(duty_a[k])}, {int(duty_b[k])}); the comparator never opens both"
+            )
+        model, x_m, p_pa = self._initial(position_mm, load_kg, orientation, p1_mpa)
+        n = duty_a.size
+        state = (x_m, 0.0, p_pa, 0.0, 0.0)
+        rows = [state]
+        # The loop of Rig.run (one _advance per sample), on a private model and
+        # state so the rig's own episode and noise stream are left alone.
+        saved = self._model, self._state, self._k
+        try:
+            self._model, self._state, self._k = model, state, 0
+            advance = self._advance
+            for da, db in zip(duty_a[:-1].tolist(), duty_b[:-1].tolist()):
+                advance(da, db)
+                rows.append(self._state)
+        finally:
+            self._model, self._state, self._k = saved
+        x, v, p = np.array(rows)[:, :3].T
+        arrays = (np.round(np.arange(n) * self.ts_s, 9), x * 1e3, v * 1e3, (p - model.patm) * 1e-6)
+        for a in arrays:
+            a.setflags(write=False)
+        return Trajectory(*arrays)
 
     def force_n(self, p1_mpa):
         """Force from the chamber-1 pressure, eq. (17): F = P1·A1 − P2·A2.
@@ -412,19 +507,33 @@ class Rig:
         }
 
     # ------------------------------------------------------------ internals
+    def _initial(self, position_mm, load_kg, orientation, p1_mpa) -> tuple[_Model, float, float]:
+        """Checked initial state: the load case's model, x (m) and p1 (absolute Pa)."""
+        p = self.params
+        x_mm = _v.real(position_mm, "position_mm (mm)", minimum=0.0, maximum=p.stroke_mm)
+        load = _v.real(load_kg, "load_kg (kg)", minimum=0.0)
+        _v.choice(orientation, "orientation", ORIENTATIONS)
+        model = _Model(p, load_kg=load, vertical=orientation == "vertical")
+        if p1_mpa is None:
+            if x_mm == 0.0:
+                return model, 0.0, model.patm
+            return model, x_mm * 1e-3, min(max(model.balance_pressure_pa(), model.patm), model.ps)
+        g = _v.real(p1_mpa, "p1_mpa (MPa, gauge)", minimum=0.0, maximum=p.supply_pressure_mpa)
+        return model, x_mm * 1e-3, model.patm + g * 1e6
+
     def _advance(self, duty_a: int, duty_b: int) -> None:
         """Integrate one sample with the valve duties held."""
         model = self._model
         ts = self.ts_s
         n = self._n_sub
-        if self.valve_mode == "averaged" or (duty_a in (0, _DUTY_MAX) and duty_b in (0, _DUTY_MAX)):
+        if self.valve_mode == "averaged" or (duty_a in (0, DUTY_MAX) and duty_b in (0, DUTY_MAX)):
             # A duty of 0 or 255 is a constant command in both modes.
-            state = model.advance(self._state, duty_a / _DUTY_MAX, duty_b / _DUTY_MAX, ts, n)
+            state = model.advance(self._state, duty_a / DUTY_MAX, duty_b / DUTY_MAX, ts, n)
         else:
             state = self._state
             t0 = self._k * ts
             for start, end, on in _pwm_segments(t0, ts, self._carrier_period_s,
-                                                max(duty_a, duty_b) / _DUTY_MAX):
+                                                max(duty_a, duty_b) / DUTY_MAX):
                 dur = end - start
                 n_seg = max(1, math.ceil(dur / ts * n - 1e-9))
                 c1 = 1.0 if (on and duty_a) else 0.0
@@ -455,33 +564,26 @@ class Rig:
         )
 
 
-def _as_real(name: str, value: object) -> float:
-    """A finite real number, else TypeError / RigParameterError naming `name`."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number; got {type(value).__name__} {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise RigParameterError(f"{name} must be finite; got {v!r}")
-    return v
-
-
 def _check_signal(signal) -> np.ndarray:
     """A 1-D float array of at least two finite commands within -255..255."""
-    try:
-        u = np.asarray(signal, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError("u_pwm_signal must be a 1-D array of numbers") from None
-    if u.ndim != 1 or len(u) < 2:
-        raise RigParameterError(
-            f"u_pwm_signal must be one-dimensional with at least 2 samples; got shape {u.shape}"
-        )
-    bad = ~(np.abs(u) <= _U_LIMIT)
+    u = _v.signal(signal, "u_pwm_signal")
+    bad = ~(np.abs(u) <= PWM_LIMIT)
     if bad.any():
         i = int(np.argmax(bad))
-        raise RigParameterError(
-            f"u_pwm_signal[{i}] must be a finite PWM command in -255..255; got {float(u[i])!r}"
+        raise ParameterError(
+            f"u_pwm_signal[{i}] must be a PWM command in -255..255; got {float(u[i])!r}"
         )
     return u
+
+
+def _check_duties(duties, name: str) -> np.ndarray:
+    """A 1-D int array of at least two 8-bit duties (0..255)."""
+    d = _v.signal(duties, name)
+    bad = (d < 0) | (d > DUTY_MAX) | (d != np.round(d))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ParameterError(f"{name}[{i}] must be an integer duty in 0..{DUTY_MAX}; got {float(d[i])!r}")
+    return d.astype(np.int64)
 
 
 def _pwm_segments(t0: float, ts: float, period: float, on_fraction: float):
