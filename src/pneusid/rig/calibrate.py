@@ -375,7 +375,7 @@ def _check_friction_order(names, start, lower, upper, given) -> None:
         if upper[ic] > cap:
             if "coulomb_friction_n" in given:
                 raise ParameterError(
-                    f"bounds['coulomb_friction_n'] upper {upper[ic]!r} exceeds static_friction_n="
+                    f"bounds['coulomb_friction_n'] upper {float(upper[ic])!r} exceeds static_friction_n="
                     f"{cap!r}, which is not calibrated (static friction must stay >= Coulomb); "
                     "lower the bound or calibrate static_friction_n too"
                 )
@@ -386,7 +386,7 @@ def _check_friction_order(names, start, lower, upper, given) -> None:
         if lower[is_] < floor:
             if "static_friction_n" in given:
                 raise ParameterError(
-                    f"bounds['static_friction_n'] lower {lower[is_]!r} is below coulomb_friction_n="
+                    f"bounds['static_friction_n'] lower {float(lower[is_])!r} is below coulomb_friction_n="
                     f"{floor!r}, which is not calibrated (static friction must stay >= Coulomb)"
                 )
             lower[is_] = floor
@@ -603,8 +603,9 @@ class _Replayed:
 
 
 #: Samples the rod must have read the same position, valves shut, before a
-#: restart point (``restart="rest"``): 3 samples = 30 ms at Ts = 0.01 s.
-REST_SAMPLES = 3
+#: restart point (``restart="rest"``): 5 samples = 50 ms at Ts = 0.01 s (a rod
+#: still creeping below the 0.01 mm pitch per sample would make a worse start).
+REST_SAMPLES = 5
 
 
 def _rest_points(duty_a, duty_b, position_mm, p1_mpa, n_rest: int) -> tuple[np.ndarray, np.ndarray]:
@@ -792,7 +793,7 @@ def calibrate(
     >>> u = [255.0] * 40 + [0.0] * 20 + [-255.0] * 40 + [0.0] * 20
     >>> log = Rig(truth, seed=1).run(u * 3, kind="identification", run_id="demo", position_mm=60.0)
     >>> res = calibrate([log], parameters=["coulomb_friction_n"])
-    >>> round(res.estimates[0], 1)
+    >>> round(float(res.estimates[0]), 1)
     12.0
     """
     names = _as_names(parameters)

@@ -427,7 +427,7 @@ class Rig:
         Examples
         --------
         >>> traj = Rig().replay([255] * 50 + [0] * 50, [0] * 100, position_mm=20.0)
-        >>> traj.position_mm.shape, round(float(traj.position_mm[0]), 6), traj.position_mm[-1] > 60
+        >>> traj.position_mm.shape, round(float(traj.position_mm[0]), 6), bool(traj.position_mm[-1] > 60)
         ((100,), 20.0, True)
         """
         duty_a = _check_duties(valve_a_duty, "valve_a_duty")
