@@ -449,3 +449,98 @@ class TestRun:
             rig.run([0, 0], kind="closed-loop", run_id="a")
         with pytest.raises(TypeError, match="takes 2 positional arguments"):
             rig.run([0, 0], "identification", "a")  # options are keyword-only
+
+
+# ------------------------------------------------------- payload friction
+class TestPayloadFriction:
+    """Version 2: a horizontal payload's weight adds mu m g to the friction levels."""
+
+    def _breakaway_holds(self, params, load_kg, orientation, margin_n):
+        """Rod at rest with p1 giving `margin_n` over the expected breakaway; True if it stays."""
+        rig = Rig(params)
+        rig.reset(position_mm=100.0, load_kg=load_kg, orientation=orientation)
+        p = params
+        weight = (p.piston_mass_kg + load_kg) * p.gravity_m_s2 if orientation == "vertical" else 0.0
+        extra = p.payload_friction_n_per_n * load_kg * p.gravity_m_s2 if orientation == "horizontal" else 0.0
+        force = p.chamber2_pressure_mpa * 1e6 * p.area2_m2 + weight + p.static_friction_n + extra + margin_n
+        rig.reset(position_mm=100.0, load_kg=load_kg, orientation=orientation,
+                  p1_mpa=force / p.area1_m2 * 1e-6)
+        return {rig.step(0).position_mm for _ in range(50)} == {100.0}
+
+    @pytest.mark.parametrize("load_kg", [1.0, 10.0])
+    def test_breakaway_grows_by_mu_m_g_horizontally(self, load_kg):
+        p = replace_params(payload_friction_n_per_n=0.3, leakage_kg_s_mpa=0.0)
+        assert self._breakaway_holds(p, load_kg, "horizontal", -1.0)     # just below: sticks
+        assert not self._breakaway_holds(p, load_kg, "horizontal", +1.0)  # just above: slips
+        # Without the payload friction the same pressure moves the rod.
+        assert not self._breakaway_holds(replace_params(leakage_kg_s_mpa=0.0), load_kg, "horizontal",
+                                         0.3 * load_kg * p.gravity_m_s2 - 1.0)
+
+    def test_no_effect_without_payload_or_vertically(self):
+        u = _multi_step(1)
+
+        def path(params, load_kg, orientation):
+            rig = Rig(params, seed=2)
+            rig.reset(position_mm=60.0, load_kg=load_kg, orientation=orientation)
+            return [rig.step(float(v)) for v in u]
+
+        mu = replace_params(payload_friction_n_per_n=0.5)
+        assert path(mu, 0.0, "horizontal") == path(RigParameters(), 0.0, "horizontal")
+        assert path(mu, 5.0, "vertical") == path(RigParameters(), 5.0, "vertical")
+        slow, free = path(mu, 5.0, "horizontal"), path(RigParameters(), 5.0, "horizontal")
+        assert slow != free
+
+    def test_payload_inertia_is_in_the_moving_mass(self):
+        # Same friction, same force: 10 kg horizontally accelerates slower than none.
+        def first_move_mm(load_kg):
+            rig = Rig()
+            rig.reset(position_mm=50.0, load_kg=load_kg)
+            return [rig.step(255).position_mm for _ in range(8)][-1] - 50.0
+
+        assert 0.0 < first_move_mm(10.0) < 0.8 * first_move_mm(0.0)
+
+
+# ----------------------------------------------------------------- replay
+class TestReplay:
+    def test_replay_is_step_without_the_sensors(self):
+        rng = np.random.default_rng(1)
+        u = np.round(rng.choice([-255.0, -120.0, 0.0, 0.0, 90.0, 255.0], size=40).repeat(10))
+        for mode in ("averaged", "switching"):
+            rig = Rig(replace_params(payload_friction_n_per_n=0.2), valve_mode=mode, seed=5)
+            rig.reset(position_mm=70.0, load_kg=5.0)
+            states, duties = [rig.state], []
+            for v in u:
+                m = rig.step(float(v))
+                duties.append((m.valve_a_duty, m.valve_b_duty))
+                states.append(rig.state)
+            da, db = (np.array(d + (0,)) for d in zip(*duties))
+            traj = rig.replay(da, db, position_mm=70.0, load_kg=5.0)
+            assert traj.position_mm.tolist() == [s["position_mm"] for s in states]
+            assert traj.p1_mpa.tolist() == [s["p1_mpa"] for s in states]
+            assert traj.velocity_mm_s.tolist() == [s["velocity_mm_s"] for s in states]
+            assert not traj.position_mm.flags.writeable
+
+    def test_replay_leaves_the_episode_alone(self):
+        rig, twin = Rig(seed=8), Rig(seed=8)
+        rig.reset(position_mm=40.0)
+        twin.reset(position_mm=40.0)
+        a = [rig.step(150.0) for _ in range(20)]
+        rig.replay([255] * 30, [0] * 30, position_mm=100.0, load_kg=10.0, orientation="vertical")
+        a += [rig.step(-150.0) for _ in range(20)]
+        b = [twin.step(150.0) for _ in range(20)] + [twin.step(-150.0) for _ in range(20)]
+        assert a == b
+        assert (rig.load_kg, rig.orientation) == (0.0, "horizontal")
+
+    @pytest.mark.parametrize(
+        "a, b, match",
+        [
+            ([0, 10, 0], [0, 5, 0], r"valve_a_duty and valve_b_duty are both open at sample 1 \(10, 5\)"),
+            ([0, 256, 0], [0, 0, 0], r"valve_a_duty\[1\] must be an integer duty in 0..255; got 256.0"),
+            ([0, 1.5, 0], [0, 0, 0], r"valve_a_duty\[1\] must be an integer duty in 0..255; got 1.5"),
+            ([0, 0, 0], [0, 0], r"must have the same length; got 3 and 2"),
+            ([0], [0], r"valve_a_duty must hold at least 2 samples; got 1"),
+        ],
+    )
+    def test_bad_duties(self, a, b, match):
+        with pytest.raises(ParameterError, match=match):
+            Rig().replay(a, b, position_mm=10.0)
