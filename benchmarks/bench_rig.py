@@ -4,9 +4,10 @@ An 18 s multi-step run (the paper's figs. 11/15 length): setpoints 50, 120, 80,
 150, 30, 100 mm, 3 s each, under a saturated P controller on position
 (u = 8 (r - y) PWM counts per mm), one ``Rig.step`` per 10 ms sample -- the
 shape of a real-time DAQ loop. Also times ``Rig.run`` on an open-loop 18 s
-continuous-step signal. Targets (issue 3): averaged >= 200x real time,
-switching >= 20x. There is no peer simulator to compare with; the reference
-is real time itself.
+continuous-step signal, and ``Rig.replay`` (the calibration's inner loop) on
+the same signal. Targets: averaged >= 500x real time (issue 11: the
+calibration replays logs through it), switching >= 20x (issue 3). There is no
+peer simulator to compare with; the reference is real time itself.
 
 Run: ``.venv/bin/python benchmarks/bench_rig.py``
 """
@@ -42,7 +43,7 @@ def best_of(fn, repeat: int = 5) -> float:
 def main() -> None:
     sim_s = len(SETPOINTS_MM) * SAMPLES_PER_STEP * 0.01
     print(f"rig: {sim_s:g} s multi-step run, P control through Rig.step (best of 5)")
-    for mode, target in (("averaged", 200.0), ("switching", 20.0)):
+    for mode, target in (("averaged", 500.0), ("switching", 20.0)):
         rig = Rig(valve_mode=mode)
         wall = best_of(lambda: closed_loop(rig))
         ratio = sim_s / wall
@@ -69,6 +70,20 @@ def main() -> None:
         wall = best_of(once, 3)
         print(f"  Rig.run {mode:9s} ({label}): {wall * 1e3:7.1f} ms for {sim_s:g} s, "
               f"ratio {sim_s / wall:7.0f}x real time")
+    from pneusid.excitation import comparator
+
+    duty_a, duty_b = comparator(u)
+    rig = Rig()
+
+    def replay():
+        t0 = time.perf_counter()
+        rig.replay(duty_a, duty_b, position_mm=100.0)
+        return time.perf_counter() - t0
+
+    wall = best_of(replay, 3)
+    ratio = sim_s / wall
+    print(f"  Rig.replay averaged  (continuous step): {wall * 1e3:7.1f} ms for {sim_s:g} s, "
+          f"ratio {ratio:7.0f}x real time (target >= 500x) {'OK' if ratio >= 500 else 'BELOW TARGET'}")
 
 
 if __name__ == "__main__":
