@@ -106,11 +106,11 @@ class TestRoundTrip:
     def test_a_closed_loop_log_replays_its_recorded_command(self):
         # PFC-O of the paper on a twin with 1.5x Coulomb friction: the closed-loop
         # log alone gives that friction back (its command is replayed, not re-run).
-        from pneusid.rig.calibrate import _paper_gains
+        from pneusid.rig.calibrate import paper_gains
         from pneusid.simulate import closed_loop, multi_step
 
         truth = dataclasses.replace(BASE, coulomb_friction_n=12.0)
-        log = closed_loop(_paper_gains().controller(), Rig(truth, seed=4), multi_step(duration_s=12.0),
+        log = closed_loop(paper_gains().controller(), Rig(truth, seed=4), multi_step(duration_s=12.0),
                           initial_position_mm=0.0, run_id="cl")
         assert log.entry.kind == "closed-loop"
         res = calibrate([log], parameters=["coulomb_friction_n"])
@@ -197,9 +197,9 @@ class TestPaperTwin:
         # What the twin was fitted for: the paper's own controller reproduces the
         # IAE and rise time of every paper-valued case within +-20 %.
         from pneusid.loadcases import LOAD_CASES, run_load_cases
-        from pneusid.rig.calibrate import _paper_gains
+        from pneusid.rig.calibrate import paper_gains
 
-        table = run_load_cases(_paper_gains(), rig=PAPER_TWIN_FILE, profiles=("single-step",)).table
+        table = run_load_cases(paper_gains(), rig=PAPER_TWIN_FILE, profiles=("single-step",)).table
         assert len(table) == len(LOAD_CASES) and table["iae_mm_s"].notna().all()
         paper = table.dropna(subset=["paper_iae_mm_s"])
         assert len(paper) == 7
@@ -222,10 +222,10 @@ class TestPaperTwin:
     def test_given_targets_and_weights(self):
         # Fitting a twin to the indices of its own runs gives its parameters back.
         from pneusid.loadcases import run_load_cases
-        from pneusid.rig.calibrate import _paper_gains
+        from pneusid.rig.calibrate import paper_gains
 
         truth = dataclasses.replace(BASE, inlet_conductance_dm3_s_bar=0.22)
-        t = run_load_cases(_paper_gains(), rig=truth, loads_kg=[0.0, 5.0], orientations=["vertical"],
+        t = run_load_cases(paper_gains(), rig=truth, loads_kg=[0.0, 5.0], orientations=["vertical"],
                            profiles=("single-step",)).table
         targets = {(row.load_kg, row.orientation): {"iae_mm_s": row.iae_mm_s} for row in t.itertuples()}
         res = calibrate_to_indices(targets, parameters=["inlet_conductance_dm3_s_bar"],

@@ -26,15 +26,31 @@ from the Jacobian at the solution and their correlation, the fit (per log and
 signal, or per case and index), the cost history, one row per start, and the
 calibrated ``RigParameters`` (``write_rig`` stores all of it in ``rig.json``).
 
-Uncertainty. With the Jacobian J of the residuals at the solution, the
-covariance is ``(Σ_g J_gᵀ J_g / s_g²)⁻¹`` over groups g of residuals with one
-noise level each (one log's position, one log's pressure; the step indices are
-one group), ``s_g²`` the group's residual variance with the degrees of freedom
-shared out (the classical nonlinear-regression estimate, Bates & Watts 1988,
-sec. 2.3, per group). It holds when the residuals are white; a twin that
-cannot follow a real rig leaves coloured residuals and these standard
-deviations are then too small -- read them with the fit beside them. An
-estimate on a bound has no meaningful standard deviation (``at_bound``).
+Replay. A log is replayed from its first reading, and -- by default -- again
+from the measured state wherever the rod has rested with both valves shut
+(:data:`REST_SAMPLES`) before a valve opens: at rest at the read position, p1
+the mean reading at rest (multiple shooting). An integrating plant replayed
+open loop for 70 s drifts by more than any parameter explains, which buries
+the parameters under the drift and leaves the least-squares problem with
+false minima; restarting at rest points keeps each manoeuvre's error its own.
+
+Uncertainty. With the Jacobian J of the weighted residuals r at the solution:
+
+* **cluster-robust** (logs with restarts, at least 20 segments and 5 per
+  parameter): ``cov = (JᵀJ)⁻¹ (Σ_c J_cᵀ r_c r_cᵀ J_c) (JᵀJ)⁻¹ · C/(C−1)`` over
+  the C replay segments (the sandwich of Liang & Zeger 1986). The residuals
+  of one segment share the error of its measured initial state and are not
+  white; the segments are independent, so this estimate stays honest.
+* **per-group variance** otherwise: ``cov = (Σ_g J_gᵀ J_g / s_g²)⁻¹`` over
+  groups g of residuals with one noise level each (one log's position, one
+  log's pressure; the step indices are one group), ``s_g²`` the group's
+  residual variance with the degrees of freedom shared out (the classical
+  nonlinear-regression estimate, Bates & Watts 1988, sec. 2.3, per group).
+  It assumes white residuals; coloured ones make it too small.
+
+Either way a twin that cannot follow a real rig leaves systematic residuals:
+read the standard deviations with the fit beside them. An estimate on a bound
+has no standard deviation (NaN, ``at_bound``).
 
 Finite differences. The twin is deterministic, but stick-slip and the end
 stops make its output depend on the parameters in small steps, so the
@@ -69,8 +85,10 @@ __all__ = [
     "CalibrationResult",
     "calibrate",
     "calibrate_to_indices",
+    "paper_gains",
     "paper_targets",
     "parse_bounds",
+    "replay_log",
 ]
 
 #: Fields that can be calibrated: (unit, default lower bound, default upper bound).
@@ -509,8 +527,11 @@ def _values_text(names, values) -> str:
     return ", ".join(f"{n}={v:.5g}" for n, v in zip(names, values))
 
 
-#: Least number of clusters per estimated parameter for the cluster-robust covariance.
-_MIN_CLUSTERS_PER_PARAMETER = 10
+#: Least number of replay segments for the cluster-robust covariance: 5 per
+#: estimated parameter and 20 in all (with fewer the sandwich itself is too noisy,
+#: and the per-group variance, optimistic for correlated residuals, is used).
+_MIN_CLUSTERS_PER_PARAMETER = 5
+_MIN_CLUSTERS = 20
 
 
 def _uncertainty(problem: _Problem, res) -> tuple[np.ndarray, np.ndarray, str]:
@@ -530,7 +551,7 @@ def _uncertainty(problem: _Problem, res) -> tuple[np.ndarray, np.ndarray, str]:
     k = Jf.shape[1]
     clusters = problem.clusters
     n_clusters = 0 if clusters is None else np.unique(clusters).size
-    if clusters is not None and n_clusters >= _MIN_CLUSTERS_PER_PARAMETER * max(k, 1):
+    if clusters is not None and n_clusters >= max(_MIN_CLUSTERS, _MIN_CLUSTERS_PER_PARAMETER * k):
         method = "cluster-robust"
         bread = Jf.T @ Jf
         # Σ_c (J_cᵀ r_c)(J_cᵀ r_c)ᵀ: the score of each segment (Liang & Zeger 1986).
@@ -697,20 +718,64 @@ def _replay(params: RigParameters, log: _Replayed, valve_mode: str, *, segmented
     """
     from pneusid.rig.simulator import Rig
 
+    from pneusid.rig.simulator import Trajectory
+
     p = params
     rig = Rig(p, valve_mode=valve_mode)
-    position = np.empty(log.duty_a.size)
-    p1 = np.empty(log.duty_a.size)
-    pieces = log.segments() if segmented else [(0, log.duty_a.size - 1)]
+    n = log.duty_a.size
+    out = {k: np.empty(n) for k in ("position_mm", "velocity_mm_s", "p1_mpa")}
+    pieces = log.segments() if segmented else [(0, n - 1)]
     p_starts = log.rest_p1_mpa if segmented else log.rest_p1_mpa[:1]
     for (a, b), p0 in zip(pieces, p_starts):
         x0 = min(max(float(log.position_mm[a]), 0.0), p.stroke_mm)
         traj = rig.replay(log.duty_a[a:b + 1], log.duty_b[a:b + 1], position_mm=x0,
                           load_kg=log.load_kg, orientation=log.orientation,
                           p1_mpa=min(max(float(p0), 0.0), p.supply_pressure_mpa))
-        position[a:b + 1] = traj.position_mm
-        p1[a:b + 1] = traj.p1_mpa
-    return {"position_mm": position, "p1_mpa": p1}
+        for k, arr in out.items():
+            arr[a:b + 1] = getattr(traj, k)
+    time_s = np.round(np.arange(n) * p.ts_s, 9)
+    for arr in (time_s, *out.values()):
+        arr.setflags(write=False)
+    return Trajectory(time_s=time_s, **out)
+
+
+def replay_log(log, params: RigParameters | None = None, *, valve_mode: str = "averaged",
+               restart: str = "none"):
+    """The twin's replay of a log: what a calibration compares with it.
+
+    Parameters
+    ----------
+    log : RunLog or path-like
+        A raw log with a manifest entry (load and mounting come from it).
+    params : RigParameters, optional
+        Default ``RigParameters()``.
+    valve_mode : {"averaged", "switching"}, keyword-only
+    restart : {"none", "rest"}, keyword-only
+        ``"none"`` (default): one replay of the whole log from its first
+        reading (the free-run simulation); ``"rest"``: restarted from the
+        measured state at every rest point, as :func:`calibrate` fits it.
+
+    Returns
+    -------
+    pneusid.rig.Trajectory
+        Position and p1 of the twin at every sample of the log (row 0 the
+        first reading); the velocity is the twin's own.
+
+    Examples
+    --------
+    >>> from pneusid.rig import Rig
+    >>> log = Rig(seed=1).run([255.0] * 30 + [0.0] * 30, kind="identification", run_id="r",
+    ...                       position_mm=50.0)
+    >>> traj = replay_log(log)    # from the first readings: p1 with its sensor noise
+    >>> bool(abs(traj.position_mm - log.position_mm).max() < 0.05)
+    True
+    """
+    from pneusid.rig.simulator import VALVE_MODES
+
+    _v.choice(valve_mode, "valve_mode", VALVE_MODES)
+    _v.choice(restart, "restart", ("rest", "none"))
+    params = RigParameters() if params is None else _as_start(params)
+    return _replay(params, _as_logs([log], restart)[0], valve_mode, segmented=restart == "rest")
 
 
 def calibrate(
@@ -830,7 +895,7 @@ def calibrate(
         for log in replays:
             twin = _replay(params, log, valve_mode)
             for s in signals:
-                parts.append(w[s] * (twin[s][1:] - getattr(log, s)[1:]))
+                parts.append(w[s] * (getattr(twin, s)[1:] - getattr(log, s)[1:]))
         return np.concatenate(parts)
 
     problem = _Problem(names=names, start=base, lower=lower, upper=upper, residuals=residuals,
@@ -852,10 +917,10 @@ def calibrate(
             fit_rows.append({
                 "run_id": log.label, "file": log.file, "signal": s, "unit": _SIGNAL_UNITS[s],
                 "n_samples": int(log.duty_a.size), "segments": int(log.restarts.size),
-                "fit_percent": _fit(y, now[s]),
-                "rmse": float(np.sqrt(np.mean((now[s] - y) ** 2))),
-                "initial_fit_percent": _fit(y, before[s]),
-                "free_run_fit_percent": _fit(y, free[s]),
+                "fit_percent": _fit(y, getattr(now, s)),
+                "rmse": float(np.sqrt(np.mean((getattr(now, s) - y) ** 2))),
+                "initial_fit_percent": _fit(y, getattr(before, s)),
+                "free_run_fit_percent": _fit(y, getattr(free, s)),
                 "weight": w[s],
             })
     initial, estimates, sd, lower_ro, upper_ro, corr = _readonly(
@@ -914,8 +979,18 @@ def paper_targets() -> dict[tuple[float, str], dict[str, float]]:
 
 
 @lru_cache(maxsize=1)
-def _paper_gains():
-    """The paper's PFC-O as a Gains: eq. (1), λ = 0.95, n1 = 2, observer poles 0.05, 0.04, 0.001."""
+def paper_gains():
+    """The paper's PFC-O as a :class:`pneusid.gains.Gains`: the controller its tables were measured with.
+
+    Eq. (1), λ = 0.95, n1 = 2, observer poles 0.05, 0.04, 0.001 (SPEC §3–4);
+    built once, in memory (``path`` None).
+
+    Examples
+    --------
+    >>> g = paper_gains()
+    >>> g.lam, g.n1, g.path
+    (0.95, 2, None)
+    """
     import tempfile
 
     from pneusid.gains import read_gains, write_gains
@@ -1043,7 +1118,7 @@ def calibrate_to_indices(
 
     _v.choice(valve_mode, "valve_mode", VALVE_MODES)
     say = _as_progress(progress)
-    controller = _paper_gains() if gains is None else gains
+    controller = paper_gains() if gains is None else gains
     controller_text = ("the paper's PFC-O (eq. (1), lambda 0.95, n1 2, observer poles 0.05, 0.04, 0.001)"
                        if gains is None else f"gains {getattr(gains, 'path', None) or gains}")
     t0 = time.perf_counter()
