@@ -39,7 +39,8 @@ def test_index_links_resolve_to_non_empty_files(report):
     index = report / "index.html"
     hrefs = links_of(index)
     assert any(h.startswith("notebooks/") for h in hrefs)
-    for name in ("01_excitation", "02_identification", "03_pfc_o_tuning", "04_load_cases", "05_paper_reproduction"):
+    for name in ("01_excitation", "02_identification", "03_pfc_o_tuning", "04_load_cases", "05_paper_reproduction",
+                 "06_twin_calibration"):
         assert f"notebooks/{name}.html" in hrefs
     for h in hrefs:
         assert (report / h).stat().st_size > 0, h
@@ -100,3 +101,21 @@ def test_changing_lambda_in_03_changes_the_exported_design(report, tmp_path):
     after = read_gains(copy / GAINS_FILE)
     assert before.lam == 0.95 and after.lam == 0.8
     assert not np.allclose(after.K, before.K)
+
+
+@pytest.mark.slow
+def test_calibrated_twin_meets_the_paper_load_case_targets(report):
+    """Issue 11: the load-case table `make run` writes, on the twin calibrated to
+    Tables 2-4, has every paper-valued IAE and rise time within +-20 % of the
+    paper's, a horizontal 10 kg / 0 kg IAE ratio >= 1.2 (paper 1.38), and
+    10 kg vertical as the worst case."""
+    cases = pd.read_csv(report / f"{LOAD_CASES_STEM}.csv")
+    paper = cases.dropna(subset=["paper_iae_mm_s"])
+    assert len(paper) == 7
+    for c in ("iae_mm_s", "rise_time_s"):
+        error = (paper[c] / paper[f"paper_{c}"] - 1).abs()
+        assert (error <= 0.20).all(), paper[["load_kg", "orientation", c, f"paper_{c}"]]
+    h = cases[cases.orientation == "horizontal"].set_index("load_kg")["iae_mm_s"]
+    assert h[10.0] / h[0.0] >= 1.2
+    worst = cases.loc[cases["iae_mm_s"].idxmax()]
+    assert (worst.load_kg, worst.orientation) == (10.0, "vertical")

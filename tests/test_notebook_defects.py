@@ -15,7 +15,7 @@ from pneusid.pipeline import PipelineError, run_notebook
 ROOT = Path(__file__).parents[1]
 SHIPPED = ROOT / "data" / "experiments"
 NOTEBOOK = ROOT / "notebooks" / "02_identification.ipynb"
-RUN_ID = "identification_0kg_horizontal"   # the notebook's default RUN_ID
+RUN_ID = "identification_0kg_horizontal_rig2"   # the notebook's default RUN_ID
 ROW = 1234                                 # 1-based data row of the defect
 
 
