@@ -129,7 +129,11 @@ class TestRoundTrip:
         assert row["segments"] == 1 and row["fit_percent"] == pytest.approx(row["free_run_fit_percent"])
 
     def test_several_starts_keep_the_best(self, truth_logs):
-        res = calibrate(truth_logs[:1], parameters=["coulomb_friction_n", "inlet_conductance_dm3_s_bar"],
+        from pneusid.logs import read_log
+
+        full = read_log(truth_logs[0])
+        first_15_s = [dataclasses.replace(full, data=full.data.iloc[:1500].reset_index(drop=True))]
+        res = calibrate(first_15_s, parameters=["coulomb_friction_n", "inlet_conductance_dm3_s_bar"],
                         starts=3, seed=5, max_iterations=15)
         assert list(res.starts["start"]) == [1, 2, 3]
         assert res.cost == pytest.approx(res.starts["cost"].min())
@@ -138,7 +142,7 @@ class TestRoundTrip:
         for name in res.names:
             lo, hi = res.lower[res.names.index(name)], res.upper[res.names.index(name)]
             assert res.starts[f"start_{name}"].between(lo, hi).all()
-        again = calibrate(truth_logs[:1], parameters=["coulomb_friction_n", "inlet_conductance_dm3_s_bar"],
+        again = calibrate(first_15_s, parameters=["coulomb_friction_n", "inlet_conductance_dm3_s_bar"],
                           starts=3, seed=5, max_iterations=15)
         pd.testing.assert_frame_equal(res.starts.drop(columns="seconds"), again.starts.drop(columns="seconds"))
 
