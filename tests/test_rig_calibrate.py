@@ -7,7 +7,6 @@ from __future__ import annotations
 import dataclasses
 import shlex
 import types
-import warnings
 
 import numpy as np
 import pandas as pd
@@ -16,8 +15,8 @@ import scipy.stats
 
 from pneusid.cli import main
 from pneusid.errors import LogFormatError, ParameterError, ParameterTypeError
-from pneusid.logs import make_frame, write_log
-from pneusid.rig import PAPER_TWIN_FILE, Rig, RigParameters, paper_twin, read_rig
+from pneusid.logs import write_log
+from pneusid.rig import PAPER_TWIN_FILE, Rig, RigParameters, read_rig
 from pneusid.rig.calibrate import (
     CALIBRATABLE,
     _Problem,

@@ -63,7 +63,6 @@ them by a sample.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import time
 from dataclasses import dataclass
@@ -1088,6 +1087,16 @@ def calibrate_to_indices(
     ------
     pneusid.errors.ParameterError
         As :func:`calibrate`; an unknown index, or a target without that index.
+
+    Examples
+    --------
+    The inlet conductance that gives the paper's 10 kg vertical IAE (Table 4)
+    under the paper's controller, all else as ``RigParameters()``:
+
+    >>> res = calibrate_to_indices({(10.0, "vertical"): {"iae_mm_s": 166.75}},
+    ...                            parameters=["inlet_conductance_dm3_s_bar"], indices=["iae_mm_s"])
+    >>> res.mode, bool(abs(res.fit["error_percent"].iloc[0]) < 1.0)
+    ('step-indices', True)
     """
     names = _as_names(parameters)
     base = _as_start(start)

@@ -104,7 +104,7 @@ def _jsonable(obj: Any) -> Any:
     return _json_number(obj)
 
 
-def rig_to_dict(parameters: RigParameters, *, calibration: Mapping | None = None,
+def _rig_to_dict(parameters: RigParameters, *, calibration: Mapping | None = None,
                 provenance: Mapping | None = None) -> dict:
     """The JSON object :func:`write_rig` writes (a dict), not yet validated."""
     from pneusid import __version__
@@ -178,7 +178,7 @@ def write_rig(
         calibration = to_dict()
         parameters = parameters.parameters
     target = Path(path)
-    doc = rig_to_dict(parameters, calibration=calibration, provenance=provenance)
+    doc = _rig_to_dict(parameters, calibration=calibration, provenance=provenance)
     _check_schema(doc, f"{target} (being written)")
     return atomic_write_text(target, json.dumps(doc, indent=2) + "\n", overwrite=overwrite)
 
