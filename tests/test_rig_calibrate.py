@@ -23,6 +23,7 @@ from pneusid.rig.calibrate import (
     _uncertainty,
     calibrate,
     calibrate_to_indices,
+    paper_gains,
     paper_targets,
     parse_bounds,
 )
@@ -105,7 +106,6 @@ class TestRoundTrip:
     def test_a_closed_loop_log_replays_its_recorded_command(self):
         # PFC-O of the paper on a twin with 1.5x Coulomb friction: the closed-loop
         # log alone gives that friction back (its command is replayed, not re-run).
-        from pneusid.rig.calibrate import paper_gains
         from pneusid.simulate import closed_loop, multi_step
 
         truth = dataclasses.replace(BASE, coulomb_friction_n=12.0)
@@ -200,7 +200,6 @@ class TestPaperTwin:
         # What the twin was fitted for: the paper's own controller reproduces the
         # IAE and rise time of every paper-valued case within +-20 %.
         from pneusid.loadcases import LOAD_CASES, run_load_cases
-        from pneusid.rig.calibrate import paper_gains
 
         table = run_load_cases(paper_gains(), rig=PAPER_TWIN_FILE, profiles=("single-step",)).table
         assert len(table) == len(LOAD_CASES) and table["iae_mm_s"].notna().all()
@@ -225,7 +224,6 @@ class TestPaperTwin:
     def test_given_targets_and_weights(self):
         # Fitting a twin to the indices of its own runs gives its parameters back.
         from pneusid.loadcases import run_load_cases
-        from pneusid.rig.calibrate import paper_gains
 
         truth = dataclasses.replace(BASE, inlet_conductance_dm3_s_bar=0.22)
         t = run_load_cases(paper_gains(), rig=truth, loads_kg=[0.0, 5.0], orientations=["vertical"],
@@ -285,7 +283,7 @@ class TestBadInput:
         for name, (unit, lo, hi) in CALIBRATABLE.items():
             assert isinstance(getattr(BASE, name), float), name
             assert lo < hi and unit
-            assert lo <= getattr(BASE, name) <= hi or name == "static_friction_n", name
+            assert lo <= getattr(BASE, name) <= hi, name
 
     def test_logs_that_cannot_be_calibrated_on(self, tmp_path, short_log):
         with pytest.raises(ParameterError, match="logs must hold at least one log"):
@@ -300,6 +298,12 @@ class TestBadInput:
             calibrate([not_a_log], parameters=["dead_volume_cm3"])
         with pytest.raises(ParameterTypeError, match=r"logs\[1\] must be a RunLog or the path of a log; got 3"):
             calibrate([short_log, 3], parameters=["dead_volume_cm3"])
+        from pneusid.modelfile import PAPER_EQ1
+        from pneusid.simulate import LinearPlant, closed_loop, single_step
+
+        linear = closed_loop(paper_gains().controller(), LinearPlant(PAPER_EQ1), single_step(50.0, duration_s=1.0))
+        with pytest.raises(ParameterError, match=r"logs\[0\] \(.*\) was simulated on the linear model .*: it has no pressure"):
+            calibrate([linear], parameters=["dead_volume_cm3"])
 
     def test_indices_mode_errors(self):
         with pytest.raises(ParameterError, match=r"indices must be one of 'settling_time_s', .*; got 'ise'"):

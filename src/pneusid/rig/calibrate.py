@@ -675,6 +675,13 @@ def _as_logs(logs, restart: str) -> list[_Replayed]:
                 f"logs[{i}] ({log.path}) has no manifest entry, so its load and mounting are unknown; "
                 "describe it in the manifest beside it (pneusid.logs.write_log)"
             )
+        version = log.entry.provenance.simulator_version or ""
+        if version.endswith("linear model"):
+            raise ParameterError(
+                f"logs[{i}] ({log.path}) was simulated on the linear model ({version}): it has no "
+                "pressure (p1_mpa is a placeholder) and no physics to fit; calibrate on rig or "
+                "measured logs"
+            )
         path = Path(log.path)
         duty_a = log.data["valve_a_duty"].to_numpy(dtype=np.int64)
         duty_b = log.data["valve_b_duty"].to_numpy(dtype=np.int64)
