@@ -109,13 +109,8 @@ def test_calibrated_twin_meets_the_paper_load_case_targets(report):
     Tables 2-4, has every paper-valued IAE and rise time within +-20 % of the
     paper's, a horizontal 10 kg / 0 kg IAE ratio >= 1.2 (paper 1.38), and
     10 kg vertical as the worst case."""
-    cases = pd.read_csv(report / f"{LOAD_CASES_STEM}.csv")
-    paper = cases.dropna(subset=["paper_iae_mm_s"])
-    assert len(paper) == 7
-    for c in ("iae_mm_s", "rise_time_s"):
-        error = (paper[c] / paper[f"paper_{c}"] - 1).abs()
-        assert (error <= 0.20).all(), paper[["load_kg", "orientation", c, f"paper_{c}"]]
-    h = cases[cases.orientation == "horizontal"].set_index("load_kg")["iae_mm_s"]
-    assert h[10.0] / h[0.0] >= 1.2
-    worst = cases.loc[cases["iae_mm_s"].idxmax()]
-    assert (worst.load_kg, worst.orientation) == (10.0, "vertical")
+    from pneusid.rig.calibrate import check_paper_targets
+
+    check = check_paper_targets(pd.read_csv(report / f"{LOAD_CASES_STEM}.csv"))
+    assert len(check.cases) == 14  # 7 paper-valued cases x (IAE, rise time)
+    assert check.met, check.describe()

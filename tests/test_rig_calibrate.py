@@ -23,6 +23,7 @@ from pneusid.rig.calibrate import (
     _uncertainty,
     calibrate,
     calibrate_to_indices,
+    check_paper_targets,
     paper_gains,
     paper_targets,
     parse_bounds,
@@ -203,14 +204,9 @@ class TestPaperTwin:
 
         table = run_load_cases(paper_gains(), rig=PAPER_TWIN_FILE, profiles=("single-step",)).table
         assert len(table) == len(LOAD_CASES) and table["iae_mm_s"].notna().all()
-        paper = table.dropna(subset=["paper_iae_mm_s"])
-        assert len(paper) == 7
-        for c in ("iae_mm_s", "rise_time_s"):
-            err = (paper[c] / paper[f"paper_{c}"] - 1).abs()
-            assert (err <= 0.20).all(), paper[["load_kg", "orientation", c, f"paper_{c}"]]
-        h = table[table.orientation == "horizontal"].set_index("load_kg")["iae_mm_s"]
-        assert h[10.0] / h[0.0] >= 1.2
-        assert table.loc[table["iae_mm_s"].idxmax(), ["load_kg", "orientation"]].tolist() == [10.0, "vertical"]
+        check = check_paper_targets(table)
+        assert len(check.cases) == 14  # 7 paper-valued cases x (IAE, rise time)
+        assert check.met, check.describe()
 
     def test_targets_are_the_paper_tables(self):
         from pneusid.loadcases import PAPER_TABLE2, PAPER_TABLE3_HORIZONTAL, PAPER_TABLE4_VERTICAL
@@ -337,3 +333,25 @@ def test_static_friction_stays_at_least_coulomb_in_the_search(short_log):
                     bounds={"coulomb_friction_n": (0.0, 30.0), "static_friction_n": (0.0, 30.0)},
                     max_iterations=3)
     assert res.parameters.static_friction_n >= res.parameters.coulomb_friction_n
+
+
+def test_target_check_fails_each_target_alone():
+    def table(iae_0h=50.0, iae_10h=62.0, iae_10v=160.0, rise_10v=2.3):
+        return pd.DataFrame({
+            "load_kg": [0.0, 10.0, 10.0], "orientation": ["horizontal", "horizontal", "vertical"],
+            "iae_mm_s": [iae_0h, iae_10h, iae_10v], "paper_iae_mm_s": [44.90, 62.10, 166.75],
+            "rise_time_s": [0.8, 0.9, rise_10v], "paper_rise_time_s": [0.80, 0.92, 2.21]})
+
+    assert check_paper_targets(table()).met
+    miss = check_paper_targets(table(rise_10v=2.7))          # +22 %
+    assert not miss.met and miss.horizontal_ratio >= 1.2
+    assert "5/6 paper-valued indices within ±20 %" in miss.describe()
+    assert "10 kg vertical rise_time_s +22.2 %" in miss.describe()
+    flat = check_paper_targets(table(iae_0h=53.0, iae_10h=60.0))  # ratio 1.13, both within 20 %
+    assert flat.cases["within"].all() and not flat.met
+    assert check_paper_targets(table(iae_10h=170.0, iae_10v=165.0), indices=["rise_time_s"]).worst_case == (
+        10.0, "horizontal")
+    with pytest.raises(ParameterError, match=r"table lacks the columns \['paper_rise_time_s'\]"):
+        check_paper_targets(table().drop(columns="paper_rise_time_s"))
+    with pytest.raises(ParameterError, match="table must hold the 0 kg and 10 kg horizontal cases"):
+        check_paper_targets(table().iloc[1:])

@@ -82,7 +82,9 @@ __all__ = [
     "DEFAULT_LOG_WEIGHTS",
     "PAPER_TARGET_INDICES",
     "CalibrationResult",
+    "TargetCheck",
     "calibrate",
+    "check_paper_targets",
     "calibrate_to_indices",
     "paper_gains",
     "paper_targets",
@@ -1193,6 +1195,121 @@ def calibrate_to_indices(
                     "targets": "the paper's Tables 2-4 (Osman et al. 2015)" if targets is None
                     else "given targets"},
         message=str(res.message),
+    )
+
+
+# --------------------------------------------------------------------------- targets
+@dataclass(frozen=True)
+class TargetCheck:
+    """A load-case table against the targets the shipped twin was calibrated for.
+
+    Attributes
+    ----------
+    cases : pandas.DataFrame
+        One row per paper-valued case and index: ``load_kg, orientation,
+        index, ours, paper, error_percent, within``.
+    horizontal_ratio, paper_horizontal_ratio : float
+        IAE at 10 kg over IAE at 0 kg, horizontal: ours and the paper's (1.38).
+    worst_case : (float, str)
+        The (load_kg, orientation) of the largest IAE in the table.
+    tolerance, ratio_minimum : float
+        The targets checked: every index within ±tolerance of the paper's, and
+        the horizontal ratio at least ratio_minimum.
+    """
+
+    cases: pd.DataFrame
+    horizontal_ratio: float
+    paper_horizontal_ratio: float
+    worst_case: tuple
+    tolerance: float
+    ratio_minimum: float
+
+    @property
+    def met(self) -> bool:
+        """Every target met: indices within tolerance, ratio, 10 kg vertical the worst."""
+        return (bool(self.cases["within"].all()) and self.horizontal_ratio >= self.ratio_minimum
+                and tuple(self.worst_case) == (10.0, "vertical"))
+
+    def describe(self) -> str:
+        """One line per target, with the computed figures."""
+        n_in = int(self.cases["within"].sum())
+        worst = self.cases.loc[self.cases["error_percent"].abs().idxmax()]
+        return "\n".join([
+            f"{n_in}/{len(self.cases)} paper-valued indices within ±{100 * self.tolerance:g} % "
+            f"(largest miss: {worst.load_kg:g} kg {worst.orientation} {worst['index']} "
+            f"{worst.error_percent:+.1f} %)",
+            f"horizontal 10 kg / 0 kg IAE {self.horizontal_ratio:.2f} (target >= {self.ratio_minimum:g}, "
+            f"paper {self.paper_horizontal_ratio:.2f})",
+            f"worst case {self.worst_case[0]:g} kg {self.worst_case[1]} (target: 10 kg vertical)",
+        ])
+
+
+def check_paper_targets(table: pd.DataFrame, *, indices: Sequence[str] = PAPER_TARGET_INDICES,
+                        tolerance: float = 0.20, ratio_minimum: float = 1.2) -> TargetCheck:
+    """Check a load-case table against the calibration targets of issue 11.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A load-case table with the paper's columns (``run_load_cases(...).table``,
+        or the ``load_cases.csv`` the pipeline writes): ``load_kg, orientation``,
+        each index and its ``paper_`` column; the cases of 0 and 10 kg horizontal.
+    indices : sequence of str, keyword-only
+        The indices held to `tolerance` (default IAE and rise time).
+    tolerance : float, keyword-only
+        Largest relative miss of the paper's value (0.20: ±20 %).
+    ratio_minimum : float, keyword-only
+        Least horizontal 10 kg / 0 kg IAE ratio (paper: 62.10 / 44.90 = 1.38).
+
+    Returns
+    -------
+    TargetCheck
+
+    Raises
+    ------
+    pneusid.errors.ParameterError
+        A column or the 0 / 10 kg horizontal case is missing.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = pd.DataFrame({"load_kg": [0.0, 10.0, 10.0], "orientation": ["horizontal", "horizontal", "vertical"],
+    ...                   "iae_mm_s": [50.0, 62.0, 160.0], "paper_iae_mm_s": [44.9, 62.1, 166.75]})
+    >>> check = check_paper_targets(t, indices=["iae_mm_s"])
+    >>> check.met, round(check.horizontal_ratio, 2)
+    (True, 1.24)
+    """
+    tol = _v.real(tolerance, "tolerance", minimum=0.0, include_minimum=False)
+    ratio_min = _v.real(ratio_minimum, "ratio_minimum", minimum=0.0)
+    wanted = _as_names_from(indices, "indices", _INDEX_NAMES)
+    if not isinstance(table, pd.DataFrame):
+        raise ParameterTypeError(f"table must be a pandas DataFrame; got {_v.describe(table)}")
+    needed = list(dict.fromkeys(["load_kg", "orientation", "iae_mm_s", "paper_iae_mm_s", *wanted,
+                                 *(f"paper_{i}" for i in wanted)]))
+    missing = [c for c in needed if c not in table.columns]
+    if missing:
+        raise ParameterError(f"table lacks the columns {missing}; it has {list(table.columns)}")
+    rows = []
+    for r in table.to_dict(orient="records"):
+        for i in wanted:
+            paper = r[f"paper_{i}"]
+            if paper is None or not np.isfinite(paper):
+                continue
+            error = (r[i] - paper) / abs(paper)
+            rows.append({"load_kg": float(r["load_kg"]), "orientation": r["orientation"], "index": i,
+                         "ours": float(r[i]), "paper": float(paper), "error_percent": 100.0 * error,
+                         "within": bool(abs(error) <= tol)})
+    h = table[table["orientation"] == "horizontal"].set_index("load_kg")
+    if not {0.0, 10.0} <= set(h.index):
+        raise ParameterError("table must hold the 0 kg and 10 kg horizontal cases for the IAE ratio; "
+                             f"it has {sorted(zip(table['load_kg'], table['orientation']))}")
+    worst = table.loc[table["iae_mm_s"].idxmax()]
+    return TargetCheck(
+        cases=pd.DataFrame(rows),
+        horizontal_ratio=float(h.loc[10.0, "iae_mm_s"] / h.loc[0.0, "iae_mm_s"]),
+        paper_horizontal_ratio=float(h.loc[10.0, "paper_iae_mm_s"] / h.loc[0.0, "paper_iae_mm_s"]),
+        worst_case=(float(worst["load_kg"]), str(worst["orientation"])),
+        tolerance=tol, ratio_minimum=ratio_min,
     )
 
 
