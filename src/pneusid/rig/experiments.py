@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pneusid.constants import PWM_LIMIT
 from pneusid.errors import RigParameterError
 from pneusid.rig.parameters import RigParameters
 from pneusid.rig.simulator import Rig
@@ -159,7 +160,7 @@ def measure_speeds(
     True
     """
     speeds = []
-    for u in (255.0, -255.0):
+    for u in (PWM_LIMIT, -PWM_LIMIT):
         first = rig.reset(position_mm=_START_MM, load_kg=load_kg, orientation=orientation)
         for _ in range(run_samples):
             rig.step(u)

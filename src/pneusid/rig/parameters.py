@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 from pneusid import _validate as _v
+from pneusid.constants import STROKE_MM, TS_S
 from pneusid.errors import ParameterTypeError, RigParameterError
 
 __all__ = ["RigParameters", "parameters_hash"]
@@ -174,7 +175,7 @@ class RigParameters:
     pneusid.errors.ParameterError: RigParameters.piston_mass_kg must be a finite number > 0 and <= 100; got -1.0
     """
 
-    stroke_mm: float = 200.0
+    stroke_mm: float = STROKE_MM
     bore_mm: float = 40.0
     rod_mm: float = 16.0
     supply_pressure_mpa: float = 0.6
@@ -206,7 +207,7 @@ class RigParameters:
     daq_bits: int = 16
     carrier_hz: float = 100.0
     substeps: int = 10
-    ts_s: float = 0.01
+    ts_s: float = TS_S
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
