@@ -35,6 +35,9 @@ def register(subparsers) -> None:
     common.add_gains_option(p)
     common.add_step_option(p)
     p.add_argument("--plant", choices=("model", "rig"), default="model", help="plant (default model)")
+    p.add_argument("--rig", default=None, metavar="RIG.json",
+                   help="rig file of --plant rig (pneusid rig calibrate); default: the shipped twin "
+                        "calibrated to the paper's Tables 2-4")
     p.add_argument("--load-kg", type=float, default=0.0,
                    help=f"load on the rod, kg, 0..{common.MAX_LOAD_KG:g} (rig only)")
     p.add_argument("--orientation", choices=ORIENTATIONS, default="horizontal")
@@ -76,12 +79,16 @@ def _simulate(args: argparse.Namespace) -> int:
     gains = common.read_gains_option(args.gains)
     duration = common.duration_s(args.duration, "--duration", ts_s=gains.design.ts_s,
                                  max_samples=common.MAX_SIMULATE_SAMPLES)
+    if args.rig is not None and args.plant != "rig":
+        from pneusid.errors import ParameterError
+
+        raise ParameterError(f"--rig {args.rig} needs --plant rig; got --plant {args.plant}")
     if args.plant == "model":
         plant = LinearPlant(gains.model, u_limit=gains.u_limit)
     else:
-        from pneusid.rig import Rig
+        from pneusid.rig import PAPER_TWIN_FILE, Rig
 
-        plant = Rig(seed=seed)
+        plant = Rig.from_file(args.rig or PAPER_TWIN_FILE, seed=seed)
     r = single_step(step, duration_s=duration, ts_s=plant.ts_s)
     controller = gains.controller()
     log = closed_loop(controller, plant, r, load_kg=load, orientation=args.orientation,
