@@ -130,9 +130,9 @@ def logs(tmp_path_factory):
 
 
 class TestCalibrateCommand:
-    def test_writes_a_rig_file_with_progress(self, logs, capsys):
+    def test_writes_a_rig_file_with_progress(self, logs, capsys, tmp_path):
         folder, path = logs
-        out = folder / "rig.json"
+        out = tmp_path / "rig.json"  # never inside the data folder (the write guard of issue 8)
         assert main(["rig", "calibrate", str(path), "--params", "coulomb_friction_n",
                      "--bounds", "coulomb_friction_n=2:13", "-o", str(out)]) == 0
         text = capsys.readouterr().out
@@ -156,8 +156,9 @@ class TestCalibrateCommand:
             (["--params", "coulomb_friction_n", "--gains", "g.json"], r"--gains applies to --to-paper-tables only"),
         ],
     )
-    def test_bad_input_exits_2_naming_the_culprit(self, logs, capsys, args, message):
-        folder, path = logs
+    def test_bad_input_exits_2_naming_the_culprit(self, logs, capsys, tmp_path, args, message):
+        _, path = logs
+        folder = tmp_path  # outside the data folder, so only the named culprit can refuse
         assert main(["rig", "calibrate", str(path), *args, "-o", str(folder / "never.json")]) == 2
         err = capsys.readouterr().err
         assert err.startswith("pneusid rig: error: ") and len(err.strip().splitlines()) == 1
@@ -239,7 +240,7 @@ def test_load_cases_run_the_rig_of_a_file_or_a_parameter_set(gains, tmp_path):
     assert by_file.multistep.empty and list(by_file.runs) == [(5.0, "horizontal", "single-step")]
     log = by_file.runs[(5.0, "horizontal", "single-step")]
     assert log.entry.provenance.parameters_hash == parameters_hash(paper_twin())
-    with pytest.raises(PneusidError, match=r"profiles must be distinct items of \('single-step', 'multi-step'\); got \['step'\]"):
+    with pytest.raises(PneusidError, match=r"profiles must be one of 'single-step', 'multi-step'; got 'step'"):
         run_load_cases(gains, profiles=("step",), **{k: v for k, v in kw.items() if k != "profiles"})
-    with pytest.raises(TypeError, match="rig must be a RigParameters or the path of a rig JSON file; got dict"):
+    with pytest.raises(TypeError, match="rig must be a RigParameters or the path of a rig JSON file; got .* \\(dict\\)"):
         run_load_cases(gains, rig={"bore_mm": 40.0}, **kw)

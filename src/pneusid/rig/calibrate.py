@@ -996,7 +996,7 @@ def paper_gains():
     Examples
     --------
     >>> g = paper_gains()
-    >>> g.lam, g.n1, g.path
+    >>> g.design.lam, g.design.n1, g.path
     (0.95, 2, None)
     """
     import tempfile
@@ -1190,7 +1190,7 @@ def calibrate_to_indices(
         conditions={"valve_mode": valve_mode, "indices": list(wanted), "weights": w,
                     "diff_step": _INDEX_DIFF_STEP, "starts": n_starts, "seed": seed,
                     "max_iterations": max_it, "step_mm": step, "duration_s": duration,
-                    "controller": controller_text, "metric_options": dict(METRIC_OPTIONS),
+                    "controller": controller_text, "metric_options": METRIC_OPTIONS.as_dict(),
                     "standard_deviations": sd_method,
                     "targets": "the paper's Tables 2-4 (Osman et al. 2015)" if targets is None
                     else "given targets"},
