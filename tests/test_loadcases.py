@@ -47,7 +47,15 @@ def gains(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def result(gains):
-    return run_load_cases(gains, single_duration_s=SINGLE_S, multi_duration_s=MULTI_S)
+    # The machinery, on the uncalibrated twin (RigParameters()), where every case settles
+    # within the 5 s run. On the shipped twin calibrated to Tables 2-4 (the default), the
+    # paper's controller hovers 1-2 mm above the setpoint at the edge of the 2 % band, so
+    # some cases do not settle in 5 s (NaN, "not settled"): tests/test_end_to_end.py
+    # checks the shipped twin against the paper's targets.
+    from pneusid.rig import RigParameters
+
+    return run_load_cases(gains, single_duration_s=SINGLE_S, multi_duration_s=MULTI_S,
+                          rig=RigParameters())
 
 
 def test_eight_cases_one_row_each_all_indices_finite(result):
@@ -142,8 +150,10 @@ def test_vertical_10kg_is_slower_than_horizontal_10kg(result):
 
 
 def test_deterministic_fresh_controller_per_case(gains, result):
+    from pneusid.rig import RigParameters
+
     again = run_load_cases(gains, loads_kg=[10.0, 0.0], orientations=["vertical"],
-                           single_duration_s=SINGLE_S, multi_duration_s=MULTI_S)
+                           single_duration_s=SINGLE_S, multi_duration_s=MULTI_S, rig=RigParameters())
     a = again.table.set_index(["load_kg", "orientation"])
     b = result.table.set_index(["load_kg", "orientation"]).loc[a.index]
     pd.testing.assert_frame_equal(a, b)  # order and previous cases do not leak state

@@ -232,11 +232,14 @@ def test_load_cases_run_the_rig_of_a_file_or_a_parameter_set(gains, tmp_path):
     by_file = run_load_cases(gains, rig=PAPER_TWIN_FILE, **kw)
     by_params = run_load_cases(gains, rig=paper_twin(), **kw)
     default = run_load_cases(gains, **kw)
+    uncalibrated = run_load_cases(gains, rig=RigParameters(), **kw)
     assert by_file.table.equals(by_params.table)
     assert by_file.conditions["rig_file"] == str(PAPER_TWIN_FILE)
     assert by_params.conditions["rig_parameters_hash"] == parameters_hash(paper_twin())
-    assert default.conditions["rig_parameters_hash"] == parameters_hash(RigParameters())
-    assert not default.table["iae_mm_s"].equals(by_file.table["iae_mm_s"])
+    # no rig given: the shipped twin, as `pneusid simulate --plant rig` and the pipeline use
+    assert default.table.equals(by_file.table)
+    assert default.conditions["rig_parameters_hash"] == parameters_hash(paper_twin())
+    assert not uncalibrated.table["iae_mm_s"].equals(by_file.table["iae_mm_s"])
     assert by_file.multistep.empty and list(by_file.runs) == [(5.0, "horizontal", "single-step")]
     log = by_file.runs[(5.0, "horizontal", "single-step")]
     assert log.entry.provenance.parameters_hash == parameters_hash(paper_twin())

@@ -177,10 +177,10 @@ def _as_gains(gains):
 
 
 def _as_rig(rig):
-    from pneusid.rig import RigParameters, read_rig
+    from pneusid.rig import PAPER_TWIN_FILE, RigParameters, read_rig
 
-    if rig is None:
-        return RigParameters()
+    if rig is None:  # the shipped twin, as `pneusid simulate --plant rig` and the pipeline use
+        return read_rig(PAPER_TWIN_FILE).parameters
     if isinstance(rig, (str, os.PathLike)):
         return read_rig(rig).parameters
     return v.instance(rig, "rig", RigParameters, "a RigParameters or the path of a rig JSON file")
