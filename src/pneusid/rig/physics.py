@@ -37,6 +37,18 @@ velocity first (viscous term implicit), then position with the new velocity,
 then pressure with the new position and velocity; the valve lag is integrated
 exactly for a command held over the step. Pure-Python floats and ``math``:
 for a five-number state a NumPy call costs more than the arithmetic.
+
+Two implementations of the sub-step exist, on purpose: :meth:`_Model.advance`
+here (Python floats: one rig 1000× real time in the DAQ-shaped loop of
+:class:`pneusid.rig.Rig`) and :class:`pneusid.rig.batch.BatchRig` (NumPy over
+scenarios, for Monte Carlo). They share the derived constants (``_Model`` and
+:meth:`_Model.substep_constants`) and write the same IEEE operations in the
+same order, so they agree bit for bit (``tests/test_rig_batch.py`` pins them
+together). Only correctly rounded functions are used for that reason:
+``math.sqrt`` (IEEE 754 requires it correctly rounded, as ``numpy.sqrt``), not
+``x ** 0.5`` (C ``pow``, which is not); ``math.exp`` is not correctly rounded
+either and NumPy's own SIMD ``exp`` differs from it in the last bit, so the
+batched twin calls ``math.exp`` itself where the Stribeck term needs it.
 """
 
 from __future__ import annotations
@@ -191,7 +203,7 @@ class _Model:
     __slots__ = (
         "A1", "A2", "V0", "L", "m", "f_gravity", "f_chamber2", "patm", "ps", "RT",
         "a_in", "a_out", "a_vol", "k1", "b1", "k2", "b2", "r_lam", "phi1", "phi2",
-        "tau_open", "tau_close", "Fc", "Fs", "vs", "sigma", "k_leak",
+        "tau_open", "tau_close", "Fc", "Fs", "vs", "sigma", "k_leak", "_dt_cached", "_constants",
     )
 
     def __init__(self, params: RigParameters, *, load_kg: float, vertical: bool) -> None:
@@ -229,6 +241,8 @@ class _Model:
         self.vs = p.stribeck_velocity_mm_s * 1e-3
         self.sigma = p.viscous_friction_n_s_m
         self.k_leak = p.leakage_kg_s_mpa * 1e-6
+        self._dt_cached = math.nan  # substep_constants' cache (NaN equals no dt)
+        self._constants = (0.0, 0.0, 0.0, 0.0)
 
     def applied_force_n(self, x: float, p: float) -> float:
         """Pneumatic (eq. 17, gauge) + gravity force on the moving mass, N."""
@@ -237,6 +251,22 @@ class _Model:
     def balance_pressure_pa(self) -> float:
         """Absolute chamber-1 pressure at which the applied force is zero."""
         return self.patm + (self.f_chamber2 - self.f_gravity) / self.A1
+
+    def substep_constants(self, dt: float) -> tuple[float, float, float, float]:
+        """What one sub-step of length `dt` needs beyond the fields: (g_open, g_close, dt_m, damp).
+
+        ``g = 1 − exp(−dt/τ)`` is the exact first-order lag of a valve over a
+        held command, ``dt_m = dt/m``, ``damp = 1/(1 + dt_m σ)`` the implicit
+        viscous friction. One definition for :meth:`advance` and the batched
+        twin (:mod:`pneusid.rig.batch`); cached for the last `dt` (a rig in
+        averaged mode always asks for the same one).
+        """
+        if dt != self._dt_cached:
+            dt_m = dt / self.m
+            self._constants = (1.0 - math.exp(-dt / self.tau_open), 1.0 - math.exp(-dt / self.tau_close),
+                               dt_m, 1.0 / (1.0 + dt_m * self.sigma))
+            self._dt_cached = dt
+        return self._constants
 
     def advance(
         self,
@@ -253,13 +283,10 @@ class _Model:
         """
         x, v, p, a1, a2 = state
         dt = duration_s / n
-        # Exact first-order lag for a command held over dt.
-        g_open = 1.0 - math.exp(-dt / self.tau_open)
-        g_close = 1.0 - math.exp(-dt / self.tau_close)
+        g_open, g_close, dt_m, damp = self.substep_constants(dt)
         A1 = self.A1
         V0 = self.V0
         L = self.L
-        m = self.m
         f_const = self.f_gravity - self.f_chamber2
         patm = self.patm
         ps = self.ps
@@ -272,9 +299,8 @@ class _Model:
         r_lam = self.r_lam
         Fc, dF, vs, Fs = self.Fc, self.Fs - self.Fc, self.vs, self.Fs
         k_leak = self.k_leak
-        dt_m = dt / m
-        damp = 1.0 / (1.0 + dt_m * self.sigma)  # implicit viscous friction
         exp = math.exp
+        sqrt = math.sqrt
         copysign = math.copysign
         for _ in range(n):
             if a1 != c1:
@@ -319,7 +345,7 @@ class _Model:
                         q = k1 * ps
                     elif r <= r_lam:
                         sq = (r - b1) / (1.0 - b1)
-                        q = k1 * ps * (1.0 - sq * sq) ** 0.5
+                        q = k1 * ps * sqrt(1.0 - sq * sq)
                     else:
                         q = k1 * ps * phi1 * (1.0 - r) / (1.0 - r_lam)
                     mdot += a_in * a1 * q
@@ -333,7 +359,7 @@ class _Model:
                         q = k2 * p
                     elif r <= r_lam:
                         sq = (r - b2) / (1.0 - b2)
-                        q = k2 * p * (1.0 - sq * sq) ** 0.5
+                        q = k2 * p * sqrt(1.0 - sq * sq)
                     else:
                         q = k2 * p * phi2 * (1.0 - r) / (1.0 - r_lam)
                     mdot -= a_out * a2 * q

@@ -169,10 +169,7 @@ class Rig:
         self.rejected_commands = 0
         self._n_sub = params.substeps
         self._carrier_period_s = 1.0 / params.carrier_hz
-        self._inv_res = 1.0 / params.position_resolution_mm if params.position_resolution_mm else 0.0
-        self._p_lsb = params.pressure_full_scale_mpa / 2**params.daq_bits
-        self._p_max_counts = 2**params.daq_bits - 1
-        self._noise_mpa = params.pressure_noise_kpa * 1e-3
+        self._inv_res, self._p_lsb, self._p_max_counts, self._noise_mpa = sensor_constants(params)
         self._model: _Model | None = None
         self._state = (0.0, 0.0, 0.0, 0.0, 0.0)
         self._k = 0
@@ -251,8 +248,8 @@ class Rig:
         self._k = 0
         self.load_kg = float(load_kg)
         self.orientation = orientation
-        self._rng = np.random.default_rng(self.seed)
-        self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
+        self._noise_blocks = noise_stream(self.seed)
+        self._noise = next(self._noise_blocks).tolist()
         self._i_noise = 0
         return self._measure(0, 0)
 
@@ -509,17 +506,8 @@ class Rig:
     # ------------------------------------------------------------ internals
     def _initial(self, position_mm, load_kg, orientation, p1_mpa) -> tuple[_Model, float, float]:
         """Checked initial state: the load case's model, x (m) and p1 (absolute Pa)."""
-        p = self.params
-        x_mm = _v.real(position_mm, "position_mm (mm)", minimum=0.0, maximum=p.stroke_mm)
-        load = _v.real(load_kg, "load_kg (kg)", minimum=0.0)
-        _v.choice(orientation, "orientation", ORIENTATIONS)
-        model = _Model(p, load_kg=load, vertical=orientation == "vertical")
-        if p1_mpa is None:
-            if x_mm == 0.0:
-                return model, 0.0, model.patm
-            return model, x_mm * 1e-3, min(max(model.balance_pressure_pa(), model.patm), model.ps)
-        g = _v.real(p1_mpa, "p1_mpa (MPa, gauge)", minimum=0.0, maximum=p.supply_pressure_mpa)
-        return model, x_mm * 1e-3, model.patm + g * 1e6
+        return initial_state(self.params, position_mm=position_mm, load_kg=load_kg,
+                             orientation=orientation, p1_mpa=p1_mpa)
 
     def _advance(self, duty_a: int, duty_b: int) -> None:
         """Integrate one sample with the valve duties held."""
@@ -550,7 +538,7 @@ class Rig:
         else:
             pos = x * 1e3
         if self._i_noise == _NOISE_BLOCK:
-            self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
+            self._noise = next(self._noise_blocks).tolist()
             self._i_noise = 0
         noisy = (p - self._model.patm) * 1e-6 + self._noise_mpa * self._noise[self._i_noise]
         self._i_noise += 1
@@ -562,6 +550,48 @@ class Rig:
             valve_b_duty=duty_b,
             time_s=round(self._k * self.ts_s, 9),
         )
+
+
+def initial_state(params: RigParameters, *, position_mm, load_kg, orientation,
+                  p1_mpa) -> tuple[_Model, float, float]:
+    """Checked initial state of a rig at rest: the load case's model, x (m) and p1 (absolute Pa).
+
+    The one definition of :meth:`Rig.reset`'s initial state, which the batched
+    twin (:mod:`pneusid.rig.batch`) uses per scenario.
+    """
+    x_mm = _v.real(position_mm, "position_mm (mm)", minimum=0.0, maximum=params.stroke_mm)
+    load = _v.real(load_kg, "load_kg (kg)", minimum=0.0)
+    _v.choice(orientation, "orientation", ORIENTATIONS)
+    model = _Model(params, load_kg=load, vertical=orientation == "vertical")
+    if p1_mpa is None:
+        if x_mm == 0.0:
+            return model, 0.0, model.patm
+        return model, x_mm * 1e-3, min(max(model.balance_pressure_pa(), model.patm), model.ps)
+    g = _v.real(p1_mpa, "p1_mpa (MPa, gauge)", minimum=0.0, maximum=params.supply_pressure_mpa)
+    return model, x_mm * 1e-3, model.patm + g * 1e6
+
+
+def sensor_constants(params: RigParameters) -> tuple[float, float, int, float]:
+    """The sensor models' constants: (1/encoder pitch or 0, pressure LSB MPa, top count, noise SD MPa).
+
+    Shared by :meth:`Rig._measure` and the batched twin's measurement.
+    """
+    inv_res = 1.0 / params.position_resolution_mm if params.position_resolution_mm else 0.0
+    return (inv_res, params.pressure_full_scale_mpa / 2**params.daq_bits, 2**params.daq_bits - 1,
+            params.pressure_noise_kpa * 1e-3)
+
+
+def noise_stream(seed: int, *, block: int = _NOISE_BLOCK):
+    """The pressure-sensor noise of a rig seeded `seed`: standard normals, `block` at a time.
+
+    ``Rig.reset`` restarts it; measurement i (i = 0 at ``reset``) adds SD × the
+    i-th value. A generator of arrays of `block` standard normals from
+    ``np.random.default_rng(seed)`` -- one definition for ``Rig`` and the
+    batched twin, so both read the same numbers.
+    """
+    rng = np.random.default_rng(seed)
+    while True:
+        yield rng.standard_normal(block)
 
 
 def _check_signal(signal) -> np.ndarray:
