@@ -456,7 +456,10 @@ def batch_step_metrics(
         if U.shape[0] != m:
             raise PneusidError(f"u must have {m} rows like y; got {U.shape[0]}")
         dt = np.append(np.diff(t), t[-1] - t[-2])
-        effort = np.abs(U) @ dt
+        # A row sum, not `|U| @ dt`: BLAS blocks a matrix-vector product by the
+        # number of rows, so a run's effort would change in its last bits with
+        # the batch it is measured in (pneusid.montecarlo needs it not to).
+        effort = np.sum(np.abs(U) * dt, axis=1)
         peak_u = np.abs(U).max(axis=1)
 
     return StepMetrics(
