@@ -320,16 +320,13 @@ class BatchRig:
         k2, b2, omb2, phi2, r_lam2, omr2, alpha2 = (self._k2, self._b2, self._omb2, self._phi2,
                                                     self._r_lam2, self._omr2, self._alpha2)
         pu, pd = self._pu, self._pd
-        # The lag gain is chosen by the sign of c - a at the start of the
-        # sample: within a sample an opening moves toward its held command and
-        # never crosses it (a step is a fraction g <= 1 of the distance, and an
-        # opening within 1e-12 of it is snapped onto it and stays), so the
-        # scalar's per-sub-step choice `g_open if c > a else g_close` is this one.
-        g = where(c > a, self._g_open, self._g_close)
-        for _ in range(self._n_sub):
-            # --- valves: a += (c - a) g, snapped onto c within 1e-12 ---
-            a = a + (c - a) * g
-            a = where(np.abs(a - c) < _SETTLED, c, a)
+        openings = self._valve_openings(c, a)
+        a = a.copy()
+        a_flat = a.reshape(-1)
+        for k in range(self._n_sub):
+            # --- valves (precomputed for the sample, see _valve_openings) ---
+            if openings is not None:
+                a_flat[openings[0]] = openings[1][k]
 
             # --- mechanics (eq. 17 force, Stribeck friction, stiction) ---
             f = (p - patm) * A1 + f_const
@@ -346,19 +343,21 @@ class BatchRig:
             if count(stuck):
                 brk = stuck & (np.abs(f) > Fs)
                 if count(brk):
-                    blocked = ((x <= 0.0) & (f < 0.0)) | ((x >= L) & (f > 0.0))
-                    brk &= ~blocked
+                    # Not into a stop: ((x <= 0 and f < 0) or (x >= L and f > 0)) is
+                    # false; with |f| > Fs >= 0, f is not 0, so that is this.
+                    brk &= where(f < 0.0, x > 0.0, x < L)
                     v_new = where(brk, dt_m * (f - np.copysign(Fs, f)) * damp, v_new)  # breakaway
             v = v_new
             x = x + dt * v
-            lo = x <= 0.0
-            if count(lo):
-                x = where(lo, 0.0, x)
-                v = where(lo & (v < 0.0), 0.0, v)
-            hi = x >= L  # the scalar's `elif`: a rod just put at 0 is never >= L > 0
-            if count(hi):
-                x = where(hi, L, x)
-                v = where(hi & (v > 0.0), 0.0, v)
+            # End stops: x clamped, the velocity into the stop set to 0. A rod
+            # resting on a stop (v == 0, x == 0 or L) is left as it is, which is
+            # what the scalar's clamp does to it.
+            edge = ((x <= 0.0) | (x >= L)) & (v != 0.0)
+            if count(edge):
+                lo = edge & (x <= 0.0)
+                hi = edge & ~lo  # the scalar's `elif`
+                x = where(lo, 0.0, where(hi, L, x))
+                v = where((lo & (v < 0.0)) | (hi & (v > 0.0)), 0.0, v)
 
             # --- chamber 1 (Richer & Hurmuzlu eq. 12, ISO 6358 valves) ---
             # The terms in the scalar's order: leak, valve 1 (forward, or back
@@ -389,6 +388,34 @@ class BatchRig:
             vol = V0 + A1 * x
             p = p + dt * (RT * mdot - a_vol * p * A1 * v) / vol
         return x, v, p, a
+
+    def _valve_openings(self, c, a):
+        """Every sub-step's opening of the valves that move this sample, or None if none moves.
+
+        A valve's lag ``a += (c − a) g`` (snapped onto c within 1e-12) depends on
+        nothing but its own opening and held command, so the sample's openings
+        are computed before the sub-steps, on the valves not yet at their
+        command (the others' update is ``a + 0·g = a``). Returns (flat indices
+        into the (2, N) openings, array (substeps, n_moving)).
+
+        The lag gain is chosen by the sign of c − a at the start of the sample:
+        within a sample an opening moves toward its held command and never
+        crosses it (a step is a fraction g ≤ 1 of the distance, and an opening
+        within 1e-12 of it is snapped onto it and stays), so the scalar's
+        per-sub-step choice ``g_open if c > a else g_close`` is this one.
+        """
+        moving = np.flatnonzero(a.reshape(-1) != c.reshape(-1))
+        if not moving.size:
+            return None
+        am = a.reshape(-1)[moving]
+        cm = c.reshape(-1)[moving]
+        g = np.where(cm > am, self._g_open.reshape(-1)[moving], self._g_close.reshape(-1)[moving])
+        table = np.empty((self._n_sub, moving.size))
+        for k in range(self._n_sub):
+            am = am + (cm - am) * g
+            am = np.where(np.abs(am - cm) < _SETTLED, cm, am)
+            table[k] = am
+        return moving, table
 
     def _measure(self, duty_a: np.ndarray, duty_b: np.ndarray) -> BatchMeasurement:
         """Sensor models of Rig._measure on arrays: encoder pitch; pressure noise and DAQ counts."""
