@@ -130,7 +130,7 @@ class BatchRig:
     >>> _ = rig.reset()
     >>> for _ in range(100):
     ...     one = rig.step(255.0)
-    >>> one.position_mm == m.position_mm[0]  # the same rig, bit for bit
+    >>> bool(one.position_mm == m.position_mm[0])  # the same rig, bit for bit
     True
     """
 
