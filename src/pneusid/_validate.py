@@ -54,6 +54,7 @@ __all__ = [
     "matrix",
     "signal",
     "array",
+    "progress",
 ]
 
 
@@ -493,3 +494,28 @@ def array(
         rng = f" in {lo}..{hi}" if minimum is not None or maximum is not None else ""
         raise ParameterError(f"{name}{where} = {float(arr[index])!r}; expected {what}{rng}")
     return arr
+
+
+def progress(value: Any, name: str = "progress", *, line=None):
+    """A progress callback: None (or False) for none, True for printed lines, or a callable.
+
+    True becomes a function printing ``line(*args)`` (default: its single
+    argument) and flushing, so long work shows one line per step; a callable
+    is returned unchanged.
+
+    >>> report = progress(True, line=lambda done, total: f"{done}/{total}")
+    >>> report(1, 3)
+    1/3
+    >>> progress("yes")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterTypeError: progress must be None, True or a callable; got 'yes' (str)
+    """
+    if value is None or value is False:
+        return None
+    if value is True:
+        text = line if line is not None else str
+        return lambda *args: print(text(*args), flush=True)
+    if not callable(value):
+        raise ParameterTypeError(f"{name} must be None, True or a callable; got {describe(value)}")
+    return value

@@ -196,14 +196,8 @@ def _as_profiles(profiles) -> tuple[str, ...]:
 
 
 def _as_progress(progress) -> Callable | None:
-    if progress is None or progress is False:
-        return None
-    if progress is True:
-        return lambda done, total, case, seconds: print(
-            f"load case {done}/{total}: {case.label()} ({seconds:.2f} s)", flush=True)
-    if not callable(progress):
-        raise ParameterTypeError(f"progress must be None, True or a callable; got {v.describe(progress)}")
-    return progress
+    return v.progress(progress, line=lambda done, total, case, seconds: (
+        f"load case {done}/{total}: {case.label()} ({seconds:.2f} s)"))
 
 
 # --------------------------------------------------------------------------- paper

@@ -39,7 +39,7 @@ import os
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 import pandas as pd
@@ -695,17 +695,6 @@ class Evaluation:
         return frame
 
 
-def _as_progress(progress) -> Callable | None:
-    if progress is None or progress is False:
-        return None
-    if progress is True:
-        return lambda done, total, chunk, seconds: print(
-            f"montecarlo: chunk {done}/{total} done ({len(chunk)} runs, {seconds:.2f} s)", flush=True)
-    if not callable(progress):
-        raise ParameterTypeError(f"progress must be None, True or a callable; got {v.describe(progress)}")
-    return progress
-
-
 def _executor_for(executor, client, n_chunks):
     """(executor, how it is named, what to close after): the one place the executor is chosen."""
     if executor is not None and client is not None:
@@ -729,8 +718,9 @@ def _executor_for(executor, client, n_chunks):
         return executor, type(executor).__name__, None
     if n_chunks == 1:
         return None, "this process (one chunk)", None
-    pool = cf.ProcessPoolExecutor(max_workers=min(os.cpu_count() or 1, n_chunks))
-    return pool, f"ProcessPoolExecutor({pool._max_workers})", pool
+    workers = min(os.cpu_count() or 1, n_chunks)
+    pool = cf.ProcessPoolExecutor(max_workers=workers)
+    return pool, f"ProcessPoolExecutor({workers})", pool
 
 
 def evaluate(
@@ -806,7 +796,8 @@ def evaluate(
     r = single_step(step, duration_s=duration_s, ts_s=scenarios.rig.ts_s)
     v.instance(options, "options", MetricOptions)
     size = v.integer(chunk_size, "chunk_size", minimum=1)
-    report = _as_progress(progress)
+    report = v.progress(progress, line=lambda done, total, chunk, seconds: (
+        f"montecarlo: chunk {done}/{total} done ({len(chunk)} runs, {seconds:.2f} s)"))
     n_sc = len(scenarios)
     chunks = _chunks(n_designs * n_sc, size)
     all_sc = [scenarios.scenario(i) for i in range(n_sc)]

@@ -414,13 +414,7 @@ def _check_friction_order(names, start, lower, upper, given) -> None:
 
 
 def _as_progress(progress) -> Callable[[str], None] | None:
-    if progress is None or progress is False:
-        return None
-    if progress is True:
-        return lambda line: print(line, flush=True)
-    if not callable(progress):
-        raise ParameterTypeError(f"progress must be None, True or a callable; got {_v.describe(progress)}")
-    return progress
+    return _v.progress(progress)
 
 
 def _as_starts(starts) -> int:
