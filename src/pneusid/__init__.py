@@ -6,7 +6,8 @@ Stages, one module each: ``logs`` (raw experiment logs) → ``excitation``
 ``pfc`` / ``observer`` (design) → ``controllers`` (runtime objects) →
 ``tuning`` (λ/n1 grid) → ``simulate`` / ``metrics`` → ``gains`` (JSON export),
 ``codegen`` (C header) → ``report``. ``rig`` is the simulated stand-in for a
-real DAQ. Shared by the stages: ``model`` (the one model type and its
+real DAQ (``rig.batch`` many of them at once); ``montecarlo`` evaluates designs
+over load cases and parameter draws on an executor or a Dask cluster. Shared by the stages: ``model`` (the one model type and its
 conversion to python-control), ``law`` (the PFC-O law of one sample, which the
 runtime, the batch kernel and the C header follow), ``constants``,
 ``_validate`` (one converter per kind of argument) and ``errors``.
