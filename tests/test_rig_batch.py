@@ -15,7 +15,7 @@ import pytest
 
 from pneusid.errors import ParameterError, ParameterTypeError, RigParameterError
 from pneusid.rig import Rig, RigParameters, paper_twin
-from pneusid.rig.batch import BatchRig, _complex_exp_is_libm, _exp
+from pneusid.rig.batch import BatchRig, _kernel
 from pneusid.rig.simulator import noise_stream
 
 
@@ -139,10 +139,38 @@ class TestSharedDefinitions:
         split = np.concatenate([next(parts) for _ in range(4)])[:1000]
         np.testing.assert_array_equal(_bits(whole), _bits(split))
 
-    def test_exp_is_math_exp(self):
+    def test_compiled_exp_is_math_exp(self):
+        # Why the compiled twin can equal the scalar one: numba's math.exp is
+        # the C library's, as CPython's is (under the kernel's own options).
+        import numba
+
+        @numba.njit(error_model="numpy")
+        def exp_all(z):
+            out = np.empty_like(z)
+            for i in range(z.size):
+                out[i] = math.exp(z[i])
+            return out
+
         z = -np.random.default_rng(1).uniform(0.0, 36.0, 20000)
-        np.testing.assert_array_equal(_bits(_exp(z)), _bits([math.exp(t) for t in z.tolist()]))
-        assert isinstance(_complex_exp_is_libm(), bool)
+        np.testing.assert_array_equal(_bits(exp_all(z)), _bits([math.exp(t) for t in z.tolist()]))
+
+    def test_the_kernel_is_the_plain_function_compiled(self):
+        # The batch runs physics._advance_rigs compiled; run in Python it is
+        # the same function, so both must leave the same bits.
+        from pneusid.rig import physics
+
+        batch = BatchRig([paper_twin()] * 3, seeds=[0, 1, 2])
+        batch.reset(load_kg=[0.0, 5.0, 10.0], orientation=["horizontal", "horizontal", "vertical"],
+                    position_mm=[0.0, 100.0, 50.0])
+        states = [[batch._x.copy(), batch._v.copy(), batch._p.copy(), batch._a1.copy(), batch._a2.copy()]
+                  for _ in range(2)]
+        rng = np.random.default_rng(4)
+        for _ in range(40):
+            c1, c2 = rng.uniform(0.0, 1.0, (2, 3))
+            _kernel()(*states[0], c1, c2, batch._K, 10, batch._dt)
+            physics._advance_rigs(*states[1], c1, c2, batch._K, 10, batch._dt)
+        for compiled, plain in zip(*states):
+            np.testing.assert_array_equal(_bits(compiled), _bits(plain))
 
     def test_numpy_exp_would_not_do(self):
         # Why _exp exists: where NumPy's own exp differs from the C library's

@@ -1,51 +1,49 @@
-"""The batched twin: many simulated rigs stepped at once, NumPy over the rigs.
+"""The batched twin: many simulated rigs stepped at once, in compiled code.
 
 :class:`BatchRig` holds N rigs -- each with its own :class:`RigParameters`,
 payload, mounting and sensor-noise seed -- as arrays, and advances all of them
-by one vectorised sub-step at a time. It has the shape of
-:class:`pneusid.rig.Plant` over arrays: ``reset(...)`` returns the first
-:class:`BatchMeasurement`, ``step(u_pwm)`` applies one command per rig for one
-sample and returns the readings at its end.
+one sample at a time. It has the shape of :class:`pneusid.rig.Plant` over
+arrays: ``reset(...)`` returns the first :class:`BatchMeasurement`,
+``step(u_pwm)`` applies one command per rig for one sample and returns the
+readings at its end.
 
 Rig i of a batch is, bit for bit, ``Rig(params[i], seed=seeds[i])`` reset
 with the same arguments and stepped with the same commands
-(``tests/test_rig_batch.py``): every sub-step is the sub-step of
-:meth:`pneusid.rig.physics._Model.advance` written as the same IEEE-754
-operations in the same order on arrays, branches as masks, and the derived
-constants, initial state, sensor constants and noise stream are those of the
-scalar twin itself (:class:`~pneusid.rig.physics._Model`,
-:func:`~pneusid.rig.simulator.initial_state`,
+(``tests/test_rig_batch.py``). There is one sub-step, the scalar twin's
+:func:`pneusid.rig.physics._substeps`: a sample of the batch is
+:func:`pneusid.rig.physics._advance_rigs` (that function called for every
+rig) compiled by numba from the same source, with the derived constants of
+the scalar model itself (:meth:`~pneusid.rig.physics._Model.substep_args`);
+the initial state, sensor constants and noise stream are those of the scalar
+twin too (:func:`~pneusid.rig.simulator.initial_state`,
 :func:`~pneusid.rig.simulator.sensor_constants`,
-:func:`~pneusid.rig.simulator.noise_stream`). Why two sub-steps exist: the
-scalar one runs one rig 1000× real time in the DAQ-shaped loop (a NumPy call
-on a five-number state costs more than its arithmetic), this one runs a
-thousand rigs of a Monte Carlo study per NumPy call
-(``benchmarks/bench_montecarlo.py``). Only the averaged valve model is
+:func:`~pneusid.rig.simulator.noise_stream`). Why compiled and not NumPy: the
+sub-step is a few dozen scalar operations and branches, which as NumPy calls
+over the rigs cost about a hundred array passes per sub-step and missed the
+speed target (issue 12: 20× a loop over ``Rig.step``,
+``benchmarks/bench_montecarlo.py``); why the compiled code gives the scalar's
+bits is said in :mod:`pneusid.rig.physics`. Only the averaged valve model is
 batched: the switching model integrates segment by segment between PWM edges
 that differ from rig to rig.
 
-Two functions are not computed by NumPy here, because NumPy's results differ
-from the scalar twin's in the last bit: the Stribeck term's ``exp`` (NumPy's
-SIMD ``exp`` is not glibc's) is evaluated with ``math.exp`` on the rigs that
-need it (sliding slower than 6 Stribeck velocities; :func:`_exp`), and the valve lag's
-``1 − exp(−dt/τ)`` comes from the scalar model per rig. Square roots are
-``numpy.sqrt``, correctly rounded like ``math.sqrt``.
+The kernel is compiled on first use and cached on disk (numba
+``cache=True``, beside :mod:`pneusid.rig.physics`, whose edits invalidate
+it); the rigs are stepped on one thread, so the results do not depend on the
+machine's thread count.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Sequence
 
 import numpy as np
 
 from pneusid import _validate as _v
 from pneusid.constants import DUTY_MAX, PWM_LIMIT
 from pneusid.errors import ParameterError, RigParameterError
+from pneusid.rig import physics
 from pneusid.rig.parameters import RigParameters
-from pneusid.rig.physics import _CLOSED, _SETTLED
 from pneusid.rig.simulator import initial_state, noise_stream, sensor_constants
 
 __all__ = ["BatchMeasurement", "BatchRig"]
@@ -200,10 +198,11 @@ class BatchRig:
         self.load_kg = np.array([float(x) for x in load])
         self.orientation = tuple(orient)
         self._set_constants(models)
-        self._x = np.array(x0)
+        self._x = np.array(x0, dtype=float)
         self._v = np.zeros(n)
-        self._p = np.array(p0)
-        self._a = np.zeros((2, n))  # valve openings a1 (inlet), a2 (outlet)
+        self._p = np.array(p0, dtype=float)
+        self._a1 = np.zeros(n)  # valve openings: inlet (supply -> chamber 1)
+        self._a2 = np.zeros(n)  # and outlet (chamber 1 -> atmosphere)
         self._k = 0
         self._noise = _NoiseTable(self.seeds)
         self._reset_done = True
@@ -253,7 +252,9 @@ class BatchRig:
         duty_a = np.where(u > 0, d, zero)
         duty_b = np.where(u < 0, d, zero)
         # Rig._advance: the command of each valve is duty / 255 (averaged mode).
-        self._advance(np.stack([duty_a / DUTY_MAX, duty_b / DUTY_MAX]))
+        _kernel()(self._x, self._v, self._p, self._a1, self._a2, duty_a / DUTY_MAX, duty_b / DUTY_MAX,
+                  self._K, self._n_sub, self._dt)
+        self._k += 1
         return self._measure(duty_a.astype(np.int64), duty_b.astype(np.int64))
 
     @property
@@ -266,156 +267,18 @@ class BatchRig:
             "velocity_mm_s": self._v * 1e3,
             "p1_mpa": (self._p - self._patm) * 1e-6,
             "p1_abs_pa": self._p.copy(),
-            "valve_a_opening": self._a[0].copy(),
-            "valve_b_opening": self._a[1].copy(),
+            "valve_a_opening": self._a1.copy(),
+            "valve_b_opening": self._a2.copy(),
         }
 
     # ------------------------------------------------------------ internals
     def _set_constants(self, models) -> None:
-        """The scalar models' constants as arrays (one column per rig)."""
-        def col(name):
-            return np.array([getattr(m, name) for m in models])
-
+        """The scalar models' sub-step constants as one array (26, N), one column per rig."""
         dt = self.ts_s / self._n_sub  # _Model.advance(duration_s=ts, n=substeps)
         self._dt = dt
-        g_open, g_close, dt_m, damp = np.array([m.substep_constants(dt) for m in models]).T
-        self._g_open = np.stack([g_open, g_open])
-        self._g_close = np.stack([g_close, g_close])
-        self._dt_m, self._damp = dt_m, damp
-        self._A1, self._V0, self._L = col("A1"), col("V0"), col("L")
-        self._f_const = col("f_gravity") - col("f_chamber2")
-        self._patm, self._ps, self._RT = col("patm"), col("ps"), col("RT")
-        self._a_in, self._a_out, self._a_vol = col("a_in"), col("a_out"), col("a_vol")
-        self._Fc, self._Fs, self._vs = col("Fc"), col("Fs"), col("vs")
-        self._dF = self._Fs - self._Fc
-        self._nk = -self._a_out * col("k_leak")  # the leak's -a_out * k_leak, left to right
-        # Row 0 is valve 1 (inlet, supply -> chamber), row 1 valve 2 (outlet,
-        # chamber -> atmosphere): their forward flows are one computation on
-        # (2, N) arrays, upstream pressure pu = (ps, p), downstream pd = (p, patm).
-        self._k2 = np.stack([col("k1"), col("k2")])
-        self._b2 = np.stack([col("b1"), col("b2")])
-        self._omb2 = 1.0 - self._b2
-        self._phi2 = np.stack([col("phi1"), col("phi2")])
-        self._r_lam2 = np.stack([col("r_lam")] * 2)
-        self._omr2 = 1.0 - self._r_lam2
-        self._alpha2 = np.stack([self._a_in, self._a_out])
-        self._pu = np.stack([self._ps, np.zeros(len(models))])
-        self._pd = np.stack([np.zeros(len(models)), self._patm])
-
-    def _advance(self, c: np.ndarray) -> None:
-        """Integrate one sample with the valve commands `c` (2, N) held: _Model.advance on arrays."""
-        with np.errstate(invalid="ignore"):  # NaN only in branches a mask leaves unselected
-            self._x, self._v, self._p, self._a = self._substeps(c, self._x, self._v, self._p, self._a)
-        self._k += 1
-
-    def _substeps(self, c, x, v, p, a):
-        """The sub-steps of one sample (_Model.advance's loop, same operations, same order)."""
-        count = np.count_nonzero  # "any" for a mask, and cheaper than .any()
-        where = np.where
-        dt, dt_m, damp = self._dt, self._dt_m, self._damp
-        A1, V0, L, f_const = self._A1, self._V0, self._L, self._f_const
-        patm, ps, RT, a_vol = self._patm, self._ps, self._RT, self._a_vol
-        Fc, Fs, vs, dF, nk = self._Fc, self._Fs, self._vs, self._dF, self._nk
-        a_in, a_out = self._a_in, self._a_out
-        k2, b2, omb2, phi2, r_lam2, omr2, alpha2 = (self._k2, self._b2, self._omb2, self._phi2,
-                                                    self._r_lam2, self._omr2, self._alpha2)
-        pu, pd = self._pu, self._pd
-        openings = self._valve_openings(c, a)
-        a = a.copy()
-        a_flat = a.reshape(-1)
-        for k in range(self._n_sub):
-            # --- valves (precomputed for the sample, see _valve_openings) ---
-            if openings is not None:
-                a_flat[openings[0]] = openings[1][k]
-
-            # --- mechanics (eq. 17 force, Stribeck friction, stiction) ---
-            f = (p - patm) * A1 + f_const
-            stuck = v == 0.0
-            s = v / vs
-            level = Fc
-            hump = np.flatnonzero((np.abs(s) < 6.0) & ~stuck)
-            if hump.size:
-                sh = s[hump]
-                level = Fc.copy()
-                level[hump] = Fc[hump] + dF[hump] * _exp(-sh * sh)
-            vn = (v + dt_m * (f - np.copysign(level, v))) * damp
-            v_new = where(vn * v <= 0.0, 0.0, vn)  # crossing zero: stick (Karnopp)
-            if count(stuck):
-                brk = stuck & (np.abs(f) > Fs)
-                if count(brk):
-                    # Not into a stop: ((x <= 0 and f < 0) or (x >= L and f > 0)) is
-                    # false; with |f| > Fs >= 0, f is not 0, so that is this.
-                    brk &= where(f < 0.0, x > 0.0, x < L)
-                    v_new = where(brk, dt_m * (f - np.copysign(Fs, f)) * damp, v_new)  # breakaway
-            v = v_new
-            x = x + dt * v
-            # End stops: x clamped, the velocity into the stop set to 0. A rod
-            # resting on a stop (v == 0, x == 0 or L) is left as it is, which is
-            # what the scalar's clamp does to it.
-            edge = ((x <= 0.0) | (x >= L)) & (v != 0.0)
-            if count(edge):
-                lo = edge & (x <= 0.0)
-                hi = edge & ~lo  # the scalar's `elif`
-                x = where(lo, 0.0, where(hi, L, x))
-                v = where((lo & (v < 0.0)) | (hi & (v > 0.0)), 0.0, v)
-
-            # --- chamber 1 (Richer & Hurmuzlu eq. 12, ISO 6358 valves) ---
-            # The terms in the scalar's order: leak, valve 1 (forward, or back
-            # flow when P1 is above the supply), valve 2 (forward, or back flow
-            # when P1 is below atmosphere). Adding 0.0 where a term is absent
-            # leaves mdot's value as the scalar's (only a zero's sign can differ,
-            # and p + dt*(±0)/vol is p). Back flows are rare and computed on
-            # those rigs only.
-            mdot = nk * (p - patm)
-            pu[1] = p
-            pd[0] = p
-            q = _forward_flow(pu, pd, k2, b2, omb2, phi2, r_lam2, omr2)
-            t = where((pd < pu) & (a > _CLOSED), alpha2 * a * q, 0.0)
-            mdot += t[0]   # inlet: mdot += a_in a1 q
-            back = p > ps
-            if count(back):
-                i = np.flatnonzero(back)
-                qi = _forward_flow(p[i], ps[i], k2[0, i], b2[0, i], omb2[0, i], phi2[0, i],
-                                   r_lam2[0, i], omr2[0, i])
-                mdot[i] += a_out[i] * -qi  # a_out * _flow(ps, p) = a_out * -q(p -> ps)
-            mdot -= t[1]   # outlet: mdot -= a_out a2 q
-            back = p < patm
-            if count(back):
-                i = np.flatnonzero(back)
-                qi = _forward_flow(patm[i], p[i], k2[1, i], b2[1, i], omb2[1, i], phi2[1, i],
-                                   r_lam2[1, i], omr2[1, i])
-                mdot[i] += a_in[i] * qi
-            vol = V0 + A1 * x
-            p = p + dt * (RT * mdot - a_vol * p * A1 * v) / vol
-        return x, v, p, a
-
-    def _valve_openings(self, c, a):
-        """Every sub-step's opening of the valves that move this sample, or None if none moves.
-
-        A valve's lag ``a += (c − a) g`` (snapped onto c within 1e-12) depends on
-        nothing but its own opening and held command, so the sample's openings
-        are computed before the sub-steps, on the valves not yet at their
-        command (the others' update is ``a + 0·g = a``). Returns (flat indices
-        into the (2, N) openings, array (substeps, n_moving)).
-
-        The lag gain is chosen by the sign of c − a at the start of the sample:
-        within a sample an opening moves toward its held command and never
-        crosses it (a step is a fraction g ≤ 1 of the distance, and an opening
-        within 1e-12 of it is snapped onto it and stays), so the scalar's
-        per-sub-step choice ``g_open if c > a else g_close`` is this one.
-        """
-        moving = np.flatnonzero(a.reshape(-1) != c.reshape(-1))
-        if not moving.size:
-            return None
-        am = a.reshape(-1)[moving]
-        cm = c.reshape(-1)[moving]
-        g = np.where(cm > am, self._g_open.reshape(-1)[moving], self._g_close.reshape(-1)[moving])
-        table = np.empty((self._n_sub, moving.size))
-        for k in range(self._n_sub):
-            am = am + (cm - am) * g
-            am = np.where(np.abs(am - cm) < _SETTLED, cm, am)
-            table[k] = am
-        return moving, table
+        self._K = np.array([m.substep_args(dt) for m in models], dtype=float).T.copy()
+        self._patm = np.array([m.patm for m in models])
+        self._ps = np.array([m.ps for m in models])
 
     def _measure(self, duty_a: np.ndarray, duty_b: np.ndarray) -> BatchMeasurement:
         """Sensor models of Rig._measure on arrays: encoder pitch; pressure noise and DAQ counts."""
@@ -435,44 +298,25 @@ class BatchRig:
         )
 
 
-def _forward_flow(pu, pd, k, b, omb, phi, r_lam, omr):
-    """ISO 6358 flow from `pu` to `pd` (pd <= pu where used), as physics._flow writes it.
-
-    The three regimes of ``_flow``, each with its operations in its order:
-    choked ``k pu``, subsonic ``k pu sqrt(1 − s²)``, laminar
-    ``k pu φ(r_lam) (1 − r) / (1 − r_lam)``; `omb` is 1 − b, `omr` 1 − r_lam.
-    """
-    r = pd / pu
-    kpu = k * pu
-    sq = (r - b) / omb
-    q = kpu * np.sqrt(1.0 - sq * sq)  # NaN outside the subsonic range, never selected there
-    lam = r > r_lam
-    if np.count_nonzero(lam):
-        q = np.where(lam, kpu * phi * (1.0 - r) / omr, q)
-    return np.where(r <= b, kpu, q)
-
-
-def _exp(z: np.ndarray) -> np.ndarray:
-    """``math.exp`` of every entry, bit for bit (the scalar twin's exp).
-
-    NumPy's real ``exp`` is its own SIMD code and differs from the C
-    library's in the last bit; its complex ``exp`` calls the C library's
-    ``cexp``, whose real part at a zero imaginary part is ``exp`` itself -- a
-    compiled loop 4× faster than mapping ``math.exp``. That is checked once
-    per process against ``math.exp`` (:func:`_complex_exp_is_libm`); where it
-    does not hold, ``math.exp`` is mapped.
-    """
-    if _complex_exp_is_libm():
-        return np.exp(z.astype(complex)).real
-    return np.fromiter(map(math.exp, z.tolist()), float, z.size)
-
-
 @lru_cache(maxsize=1)
-def _complex_exp_is_libm() -> bool:
-    """Whether NumPy's complex exp gives ``math.exp`` on the real axis (the Stribeck range, edges)."""
-    z = np.concatenate([-np.linspace(0.0, 36.0, 4001), -np.random.default_rng(0).uniform(0.0, 36.0, 4000),
-                        [-0.0, -1e-300, -1e-17, -745.0, -746.0]])
-    return bool(np.array_equal(np.exp(z.astype(complex)).real, [math.exp(t) for t in z.tolist()]))
+def _kernel():
+    """:func:`pneusid.rig.physics._advance_rigs` compiled by numba (once per process, cached on disk).
+
+    The plain functions it calls are registered as compilable where they are
+    (numba's ``register_jitable``), so the compiled twin runs their source as
+    written; the kernel's disk cache is keyed by ``physics.py`` itself, which
+    holds all of them, so an edit of any invalidates it. numba is imported
+    here, not with the module, so that reading scenarios costs no compiler.
+    ``error_model="numpy"``: a float division is IEEE's (the sub-step never
+    divides by zero; Python's check would cost a branch per division).
+    """
+    import numba
+    from numba.extending import register_jitable
+
+    options = {"error_model": "numpy"}
+    for fn in (physics._forward_flow, physics._flow, physics._substeps):
+        register_jitable(**options)(fn)
+    return numba.njit(cache=True, **options)(physics._advance_rigs)
 
 
 class _NoiseTable:

@@ -38,17 +38,23 @@ then pressure with the new position and velocity; the valve lag is integrated
 exactly for a command held over the step. Pure-Python floats and ``math``:
 for a five-number state a NumPy call costs more than the arithmetic.
 
-Two implementations of the sub-step exist, on purpose: :meth:`_Model.advance`
-here (Python floats: one rig 1000× real time in the DAQ-shaped loop of
-:class:`pneusid.rig.Rig`) and :class:`pneusid.rig.batch.BatchRig` (NumPy over
-scenarios, for Monte Carlo). They share the derived constants (``_Model`` and
-:meth:`_Model.substep_constants`) and write the same IEEE operations in the
-same order, so they agree bit for bit (``tests/test_rig_batch.py`` pins them
-together). Only correctly rounded functions are used for that reason:
-``math.sqrt`` (IEEE 754 requires it correctly rounded, as ``numpy.sqrt``), not
-``x ** 0.5`` (C ``pow``, which is not); ``math.exp`` is not correctly rounded
-either and NumPy's own SIMD ``exp`` differs from it in the last bit, so the
-batched twin calls ``math.exp`` itself where the Stribeck term needs it.
+One definition of the sub-step serves both twins: :func:`_substeps` (plain
+Python floats and ``math``). The scalar twin (:meth:`_Model.advance`, one rig
+1000× real time in the DAQ-shaped loop of :class:`pneusid.rig.Rig`) runs it in
+the interpreter; the batched twin (:class:`pneusid.rig.batch.BatchRig`, Monte
+Carlo over many rigs) runs :func:`_advance_rigs` -- the same function called
+for every rig of a batch -- compiled by numba from this same source. Compiled,
+the same IEEE operations give the same bits: LLVM does not contract ``a*b + c``
+into a fused multiply-add without fast-math (not asked for), ``math.sqrt`` is
+correctly rounded both ways (IEEE 754 requires it), and numba's ``math.exp``
+calls the C library's ``exp`` as CPython's does (``tests/test_rig_batch.py``
+pins the twins together). Only correctly rounded or C-library functions are
+used for that reason: ``math.sqrt``, not ``x ** 0.5`` (C ``pow``), and never
+NumPy's own SIMD ``exp``, which differs from the C library's in the last bit.
+Why the scalar twin is not compiled too: a call into compiled code costs more
+than the Python of one rig's sample would save, once the checks and
+readings around it are counted (``benchmarks/bench_rig.py``), and importing
+the compiler would cost every user of :mod:`pneusid.rig`.
 """
 
 from __future__ import annotations
@@ -183,7 +189,12 @@ def _phi(r: float, b: float) -> float:
 def _flow(p_up: float, p_down: float, k: float, b: float, r_lam: float, phi_lam: float) -> float:
     """ISO 6358 mass flow with the gain ``k = C ρ0 √(T0/T)`` folded in (signed)."""
     if p_down > p_up:
-        return -_flow(p_down, p_up, k, b, r_lam, phi_lam)
+        return -_forward_flow(p_down, p_up, k, b, r_lam, phi_lam)
+    return _forward_flow(p_up, p_down, k, b, r_lam, phi_lam)
+
+
+def _forward_flow(p_up: float, p_down: float, k: float, b: float, r_lam: float, phi_lam: float) -> float:
+    """:func:`_flow` from `p_up` to `p_down` when p_down ≤ p_up (not recursive: numba compiles it)."""
     r = p_down / p_up
     if r <= b:
         return k * p_up
@@ -191,6 +202,107 @@ def _flow(p_up: float, p_down: float, k: float, b: float, r_lam: float, phi_lam:
         s = (r - b) / (1.0 - b)
         return k * p_up * math.sqrt(1.0 - s * s)
     return k * p_up * phi_lam * (1.0 - r) / (1.0 - r_lam)
+
+
+def _substeps(x, v, p, a1, a2, c1, c2, n, dt,
+              g_open, g_close, dt_m, damp, A1, V0, L, f_const, patm, ps, RT, a_in, a_out, a_vol,
+              k1, b1, phi1, k2, b2, phi2, r_lam, Fc, dF, vs, Fs, k_leak):
+    """`n` sub-steps of length `dt` of one rig with valve commands c1, c2 held: the twin's integrator.
+
+    The one definition of the sub-step (see the module docstring): the
+    scalar twin runs it in Python (:meth:`_Model.advance`), the batched twin
+    compiled (:func:`_advance_rigs`). State (x_m, v_m_s, p_pa, a1, a2), v ==
+    0.0 exactly the stiction state; the constants after `dt` are those of
+    :meth:`_Model.substep_args`, in its order. Returns the new state.
+    """
+    for _ in range(n):
+        if a1 != c1:
+            a1 += (c1 - a1) * (g_open if c1 > a1 else g_close)
+            if -_SETTLED < a1 - c1 < _SETTLED:
+                a1 = c1
+        if a2 != c2:
+            a2 += (c2 - a2) * (g_open if c2 > a2 else g_close)
+            if -_SETTLED < a2 - c2 < _SETTLED:
+                a2 = c2
+
+        # --- mechanics (eq. 17 force, Stribeck friction, stiction) ---
+        f = (p - patm) * A1 + f_const
+        if v == 0.0:
+            if abs(f) > Fs and not ((x <= 0.0 and f < 0.0) or (x >= L and f > 0.0)):
+                v = dt_m * (f - math.copysign(Fs, f)) * damp  # breakaway
+        else:
+            s = v / vs
+            # exp(-s^2) < 1e-15 beyond |s| = 6: the Stribeck hump is gone.
+            level = Fc + dF * math.exp(-s * s) if -6.0 < s < 6.0 else Fc
+            vn = (v + dt_m * (f - math.copysign(level, v))) * damp
+            v = 0.0 if vn * v <= 0.0 else vn  # crossing zero: stick (Karnopp)
+        x += dt * v
+        if x <= 0.0:
+            x = 0.0
+            if v < 0.0:
+                v = 0.0
+        elif x >= L:
+            x = L
+            if v > 0.0:
+                v = 0.0
+
+        # --- chamber 1 (Richer & Hurmuzlu eq. 12, ISO 6358 valves) ---
+        # The forward flows are _forward_flow() written out: these sub-steps are
+        # where the scalar rig spends its time (benchmarks/bench_rig.py), and
+        # inlining saves a Python call per valve per sub-step.
+        mdot = -a_out * k_leak * (p - patm)
+        if p < ps:
+            if a1 > _CLOSED:
+                r = p / ps
+                if r <= b1:
+                    q = k1 * ps
+                elif r <= r_lam:
+                    sq = (r - b1) / (1.0 - b1)
+                    q = k1 * ps * math.sqrt(1.0 - sq * sq)
+                else:
+                    q = k1 * ps * phi1 * (1.0 - r) / (1.0 - r_lam)
+                mdot += a_in * a1 * q
+        elif p > ps:
+            # Reversed pressure lifts the poppet: back flow to the supply.
+            mdot += a_out * _flow(ps, p, k1, b1, r_lam, phi1)
+        if p > patm:
+            if a2 > _CLOSED:
+                r = patm / p
+                if r <= b2:
+                    q = k2 * p
+                elif r <= r_lam:
+                    sq = (r - b2) / (1.0 - b2)
+                    q = k2 * p * math.sqrt(1.0 - sq * sq)
+                else:
+                    q = k2 * p * phi2 * (1.0 - r) / (1.0 - r_lam)
+                mdot -= a_out * a2 * q
+        elif p < patm:
+            mdot += a_in * _flow(patm, p, k2, b2, r_lam, phi2)
+        vol = V0 + A1 * x
+        p += dt * (RT * mdot - a_vol * p * A1 * v) / vol
+    return x, v, p, a1, a2
+
+
+def _advance_rigs(x, v, p, a1, a2, c1, c2, K, n, dt):
+    """:func:`_substeps` for every rig of a batch, in place: rig i has state column i, constants K[:, i].
+
+    The batched twin's sample (:mod:`pneusid.rig.batch` runs it compiled by
+    numba, from this source). `x`, `v`, `p`, `a1`, `a2`, `c1`, `c2` have shape
+    (N,); `K` is (26, N), row j the j-th constant of
+    :meth:`_Model.substep_args`. The sub-step is the outer loop and the rigs
+    the inner one: successive calls then work on independent rigs, which the
+    CPU overlaps, where one rig's sub-steps would wait on each other. Each rig
+    still sees exactly :func:`_substeps` `n` times, so the order of the loops
+    changes no bit.
+    """
+    for _ in range(n):
+        for i in range(x.shape[0]):
+            x[i], v[i], p[i], a1[i], a2[i] = _substeps(
+                x[i], v[i], p[i], a1[i], a2[i], c1[i], c2[i], 1, dt,
+                K[0, i], K[1, i], K[2, i], K[3, i], K[4, i], K[5, i], K[6, i], K[7, i], K[8, i],
+                K[9, i], K[10, i], K[11, i], K[12, i], K[13, i], K[14, i], K[15, i], K[16, i],
+                K[17, i], K[18, i], K[19, i], K[20, i], K[21, i], K[22, i], K[23, i], K[24, i],
+                K[25, i])
 
 
 class _Model:
@@ -203,7 +315,7 @@ class _Model:
     __slots__ = (
         "A1", "A2", "V0", "L", "m", "f_gravity", "f_chamber2", "patm", "ps", "RT",
         "a_in", "a_out", "a_vol", "k1", "b1", "k2", "b2", "r_lam", "phi1", "phi2",
-        "tau_open", "tau_close", "Fc", "Fs", "vs", "sigma", "k_leak", "_dt_cached", "_constants",
+        "tau_open", "tau_close", "Fc", "Fs", "vs", "sigma", "k_leak", "_dt_cached", "_args",
     )
 
     def __init__(self, params: RigParameters, *, load_kg: float, vertical: bool) -> None:
@@ -241,8 +353,8 @@ class _Model:
         self.vs = p.stribeck_velocity_mm_s * 1e-3
         self.sigma = p.viscous_friction_n_s_m
         self.k_leak = p.leakage_kg_s_mpa * 1e-6
-        self._dt_cached = math.nan  # substep_constants' cache (NaN equals no dt)
-        self._constants = (0.0, 0.0, 0.0, 0.0)
+        self._dt_cached = math.nan  # substep_args' cache (NaN equals no dt)
+        self._args: tuple[float, ...] = ()
 
     def applied_force_n(self, x: float, p: float) -> float:
         """Pneumatic (eq. 17, gauge) + gravity force on the moving mass, N."""
@@ -252,21 +364,28 @@ class _Model:
         """Absolute chamber-1 pressure at which the applied force is zero."""
         return self.patm + (self.f_chamber2 - self.f_gravity) / self.A1
 
-    def substep_constants(self, dt: float) -> tuple[float, float, float, float]:
-        """What one sub-step of length `dt` needs beyond the fields: (g_open, g_close, dt_m, damp).
+    def substep_args(self, dt: float) -> tuple[float, ...]:
+        """The constants :func:`_substeps` takes after `dt`, in its order (26 floats).
 
         ``g = 1 − exp(−dt/τ)`` is the exact first-order lag of a valve over a
         held command, ``dt_m = dt/m``, ``damp = 1/(1 + dt_m σ)`` the implicit
-        viscous friction. One definition for :meth:`advance` and the batched
-        twin (:mod:`pneusid.rig.batch`); cached for the last `dt` (a rig in
-        averaged mode always asks for the same one).
+        viscous friction; the others are the fields. One definition for
+        :meth:`advance` and the batched twin (:mod:`pneusid.rig.batch`);
+        cached for the last `dt` (a rig in averaged mode always asks for the
+        same one).
         """
         if dt != self._dt_cached:
             dt_m = dt / self.m
-            self._constants = (1.0 - math.exp(-dt / self.tau_open), 1.0 - math.exp(-dt / self.tau_close),
-                               dt_m, 1.0 / (1.0 + dt_m * self.sigma))
+            self._args = (
+                1.0 - math.exp(-dt / self.tau_open), 1.0 - math.exp(-dt / self.tau_close),
+                dt_m, 1.0 / (1.0 + dt_m * self.sigma),
+                self.A1, self.V0, self.L, self.f_gravity - self.f_chamber2, self.patm, self.ps,
+                self.RT, self.a_in, self.a_out, self.a_vol, self.k1, self.b1, self.phi1,
+                self.k2, self.b2, self.phi2, self.r_lam, self.Fc, self.Fs - self.Fc, self.vs,
+                self.Fs, self.k_leak,
+            )
             self._dt_cached = dt
-        return self._constants
+        return self._args
 
     def advance(
         self,
@@ -279,92 +398,7 @@ class _Model:
         """Integrate `n` equal sub-steps over `duration_s` with commands c1, c2.
 
         ``state`` is (x_m, v_m_s, p_pa, a1, a2); v == 0.0 exactly is the
-        stiction state. Returns the new state.
+        stiction state. Returns the new state (:func:`_substeps`).
         """
-        x, v, p, a1, a2 = state
         dt = duration_s / n
-        g_open, g_close, dt_m, damp = self.substep_constants(dt)
-        A1 = self.A1
-        V0 = self.V0
-        L = self.L
-        f_const = self.f_gravity - self.f_chamber2
-        patm = self.patm
-        ps = self.ps
-        RT = self.RT
-        a_in = self.a_in
-        a_out = self.a_out
-        a_vol = self.a_vol
-        k1, b1, phi1 = self.k1, self.b1, self.phi1
-        k2, b2, phi2 = self.k2, self.b2, self.phi2
-        r_lam = self.r_lam
-        Fc, dF, vs, Fs = self.Fc, self.Fs - self.Fc, self.vs, self.Fs
-        k_leak = self.k_leak
-        exp = math.exp
-        sqrt = math.sqrt
-        copysign = math.copysign
-        for _ in range(n):
-            if a1 != c1:
-                a1 += (c1 - a1) * (g_open if c1 > a1 else g_close)
-                if -_SETTLED < a1 - c1 < _SETTLED:
-                    a1 = c1
-            if a2 != c2:
-                a2 += (c2 - a2) * (g_open if c2 > a2 else g_close)
-                if -_SETTLED < a2 - c2 < _SETTLED:
-                    a2 = c2
-
-            # --- mechanics (eq. 17 force, Stribeck friction, stiction) ---
-            f = (p - patm) * A1 + f_const
-            if v == 0.0:
-                if abs(f) > Fs and not ((x <= 0.0 and f < 0.0) or (x >= L and f > 0.0)):
-                    v = dt_m * (f - copysign(Fs, f)) * damp  # breakaway
-            else:
-                s = v / vs
-                # exp(-s^2) < 1e-15 beyond |s| = 6: the Stribeck hump is gone.
-                level = Fc + dF * exp(-s * s) if -6.0 < s < 6.0 else Fc
-                vn = (v + dt_m * (f - copysign(level, v))) * damp
-                v = 0.0 if vn * v <= 0.0 else vn  # crossing zero: stick (Karnopp)
-            x += dt * v
-            if x <= 0.0:
-                x = 0.0
-                if v < 0.0:
-                    v = 0.0
-            elif x >= L:
-                x = L
-                if v > 0.0:
-                    v = 0.0
-
-            # --- chamber 1 (Richer & Hurmuzlu eq. 12, ISO 6358 valves) ---
-            # The forward flows are _flow() written out: these sub-steps are where
-            # the rig spends its time (benchmarks/bench_rig.py), and inlining saves
-            # a Python call per valve per sub-step.
-            mdot = -a_out * k_leak * (p - patm)
-            if p < ps:
-                if a1 > _CLOSED:
-                    r = p / ps
-                    if r <= b1:
-                        q = k1 * ps
-                    elif r <= r_lam:
-                        sq = (r - b1) / (1.0 - b1)
-                        q = k1 * ps * sqrt(1.0 - sq * sq)
-                    else:
-                        q = k1 * ps * phi1 * (1.0 - r) / (1.0 - r_lam)
-                    mdot += a_in * a1 * q
-            elif p > ps:
-                # Reversed pressure lifts the poppet: back flow to the supply.
-                mdot += a_out * _flow(ps, p, k1, b1, r_lam, phi1)
-            if p > patm:
-                if a2 > _CLOSED:
-                    r = patm / p
-                    if r <= b2:
-                        q = k2 * p
-                    elif r <= r_lam:
-                        sq = (r - b2) / (1.0 - b2)
-                        q = k2 * p * sqrt(1.0 - sq * sq)
-                    else:
-                        q = k2 * p * phi2 * (1.0 - r) / (1.0 - r_lam)
-                    mdot -= a_out * a2 * q
-            elif p < patm:
-                mdot += a_in * _flow(patm, p, k2, b2, r_lam, phi2)
-            vol = V0 + A1 * x
-            p += dt * (RT * mdot - a_vol * p * A1 * v) / vol
-        return x, v, p, a1, a2
+        return _substeps(*state, c1, c2, n, dt, *self.substep_args(dt))
