@@ -167,7 +167,7 @@ class TestSharedDefinitions:
         rng = np.random.default_rng(4)
         for _ in range(40):
             c1, c2 = rng.uniform(0.0, 1.0, (2, 3))
-            _kernel()(*states[0], c1, c2, batch._K, 10, batch._dt)
+            _kernel().advance_rigs(*states[0], c1, c2, batch._K, 10, batch._dt)
             physics._advance_rigs(*states[1], c1, c2, batch._K, 10, batch._dt)
         for compiled, plain in zip(*states):
             np.testing.assert_array_equal(_bits(compiled), _bits(plain))

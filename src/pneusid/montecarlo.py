@@ -408,9 +408,16 @@ def _law_arrays(controllers, name: str = "controllers") -> _LawArrays:
     items = list(controllers)
     if not items:
         raise ParameterError(f"{name} must hold at least one controller; got none")
-    ctrls = [_as_controller(c, f"{name}[{i}]") for i, c in enumerate(items)]
-    n = ctrls[0].n_states
-    for i, c in enumerate(ctrls):
+    # A study repeats one design over many scenarios ([gains] * 1000): each
+    # distinct object is converted and checked once, then its column repeated.
+    first: dict[int, int] = {}
+    ctrls = []
+    for i, c in enumerate(items):
+        if id(c) not in first:
+            first[id(c)] = len(ctrls)
+            ctrls.append((i, _as_controller(c, f"{name}[{i}]")))
+    n = ctrls[0][1].n_states
+    for i, c in ctrls:
         if c.n_states != n:
             raise ParameterError(
                 f"{name}[{i}] has {c.n_states} states and {name}[0] {n}; one batch runs "
@@ -421,15 +428,16 @@ def _law_arrays(controllers, name: str = "controllers") -> _LawArrays:
                 f"range; got {c.u_limit!r}")
 
     def stack(get):
-        return np.stack([np.asarray(get(c), dtype=float) for c in ctrls], axis=-1)
+        return np.stack([np.asarray(get(c), dtype=float) for _, c in ctrls], axis=-1)
 
-    return _LawArrays(
+    unique = _LawArrays(
         A=stack(lambda c: c.design.A), B=stack(lambda c: c.design.B), C=stack(lambda c: c.design.C),
         K=stack(lambda c: c.design.K), beta=stack(lambda c: c.design.beta),
         Kob=stack(lambda c: c.observer.Kob), u_limit=stack(lambda c: c.u_limit),
         # _Guarded: max_speed_mm_s * ts_s, per controller
         max_jump_mm=stack(lambda c: c.max_speed_mm_s * c.ts_s),
     )
+    return unique.take(np.array([first[id(c)] for c in items]))
 
 
 # --------------------------------------------------------------------------- closed loop

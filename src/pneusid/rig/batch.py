@@ -153,9 +153,8 @@ class BatchRig:
                     f"params[{i}] has ts_s={p.ts_s!r}, substeps={p.substeps!r}; every rig of a batch "
                     f"must have those of params[0] (ts_s={self.ts_s!r}, substeps={self._n_sub!r})"
                 )
-        sensors = np.array([sensor_constants(p) for p in params], dtype=float).T
+        sensors = np.array([sensor_constants(p) for p in params], dtype=float).T.copy()
         self._inv_res, self._p_lsb, self._p_max_counts, self._noise_sd = sensors
-        self._quantise = self._inv_res != 0.0
         self._reset_done = False
 
     # ------------------------------------------------------------------ API
@@ -252,8 +251,8 @@ class BatchRig:
         duty_a = np.where(u > 0, d, zero)
         duty_b = np.where(u < 0, d, zero)
         # Rig._advance: the command of each valve is duty / 255 (averaged mode).
-        _kernel()(self._x, self._v, self._p, self._a1, self._a2, duty_a / DUTY_MAX, duty_b / DUTY_MAX,
-                  self._K, self._n_sub, self._dt)
+        _kernel().advance_rigs(self._x, self._v, self._p, self._a1, self._a2, duty_a / DUTY_MAX,
+                               duty_b / DUTY_MAX, self._K, self._n_sub, self._dt)
         self._k += 1
         return self._measure(duty_a.astype(np.int64), duty_b.astype(np.int64))
 
@@ -281,34 +280,65 @@ class BatchRig:
         self._ps = np.array([m.ps for m in models])
 
     def _measure(self, duty_a: np.ndarray, duty_b: np.ndarray) -> BatchMeasurement:
-        """Sensor models of Rig._measure on arrays: encoder pitch; pressure noise and DAQ counts."""
-        pos = self._x * 1e3
-        if self._quantise.any():
-            # round() of the scalar is round-half-even, as np.rint.
-            q = np.rint(pos * self._inv_res) / np.where(self._quantise, self._inv_res, 1.0)
-            pos = np.where(self._quantise, q, pos)
-        noisy = (self._p - self._patm) * 1e-6 + self._noise_sd * self._noise.take(self._k)
-        counts = np.minimum(np.maximum(np.rint(noisy / self._p_lsb), 0.0), self._p_max_counts)
+        """The sensor models of Rig._measure for every rig (:func:`_read_sensors`)."""
+        position_mm = np.empty(self.n_rigs)
+        p1_mpa = np.empty(self.n_rigs)
+        _kernel().read_sensors(self._x, self._p, self._patm, self._noise.take(self._k), self._noise_sd,
+                               self._inv_res, self._p_lsb, self._p_max_counts, position_mm, p1_mpa)
         return BatchMeasurement(
-            position_mm=pos,
-            p1_mpa=counts * self._p_lsb,
+            position_mm=position_mm,
+            p1_mpa=p1_mpa,
             valve_a_duty=duty_a,
             valve_b_duty=duty_b,
             time_s=round(self._k * self.ts_s, 9),
         )
 
 
-@lru_cache(maxsize=1)
-def _kernel():
-    """:func:`pneusid.rig.physics._advance_rigs` compiled by numba (once per process, cached on disk).
+def _read_sensors(x, p, patm, noise, noise_sd, inv_res, p_lsb, p_max_counts, position_mm, p1_mpa):
+    """:meth:`pneusid.rig.Rig._measure`'s sensor models for every rig, into `position_mm`, `p1_mpa`.
 
-    The plain functions it calls are registered as compilable where they are
-    (numba's ``register_jitable``), so the compiled twin runs their source as
-    written; the kernel's disk cache is keyed by ``physics.py`` itself, which
-    holds all of them, so an edit of any invalidates it. numba is imported
-    here, not with the module, so that reading scenarios costs no compiler.
-    ``error_model="numpy"``: a float division is IEEE's (the sub-step never
-    divides by zero; Python's check would cost a branch per division).
+    Encoder: the position rounded (half to even, as Python's ``round``) to
+    the pitch ``1/inv_res`` (none when ``inv_res`` is 0). Pressure: gauge
+    pressure plus SD × this sample's noise, rounded to DAQ counts and held
+    within ``0..p_max_counts``. Written as the scalar's operations in its
+    order; a count rounded to ``-0.0`` is held at ``+0.0``, the scalar's
+    integer 0. Run compiled by numba (:func:`_kernel`).
+    """
+    for i in range(x.shape[0]):
+        pos = x[i] * 1e3
+        if inv_res[i] != 0.0:
+            pos = np.rint(pos * inv_res[i]) / inv_res[i]
+        position_mm[i] = pos
+        counts = np.rint(((p[i] - patm[i]) * 1e-6 + noise_sd[i] * noise[i]) / p_lsb[i])
+        if not counts > 0.0:
+            counts = 0.0
+        elif counts > p_max_counts[i]:
+            counts = p_max_counts[i]
+        p1_mpa[i] = counts * p_lsb[i]
+
+
+class _Kernels:
+    """The compiled functions of the batched twin (see :func:`_kernel`)."""
+
+    def __init__(self, advance_rigs, read_sensors) -> None:
+        self.advance_rigs = advance_rigs
+        self.read_sensors = read_sensors
+
+
+@lru_cache(maxsize=1)
+def _kernel() -> _Kernels:
+    """The batched twin compiled by numba (once per process, cached on disk).
+
+    ``advance_rigs`` is :func:`pneusid.rig.physics._advance_rigs`; the plain
+    functions it calls are registered as compilable where they are (numba's
+    ``register_jitable``), so the compiled twin runs their source as written.
+    Its disk cache is keyed by ``physics.py``, which holds all of them, so an
+    edit of any invalidates it (numba does not follow calls into other files).
+    ``read_sensors`` is :func:`_read_sensors`, self-contained. numba is
+    imported here, not with the module, so that reading scenarios costs no
+    compiler. ``error_model="numpy"``: a float division is IEEE's (the
+    sub-step never divides by zero; Python's check would cost a branch per
+    division).
     """
     import numba
     from numba.extending import register_jitable
@@ -316,7 +346,8 @@ def _kernel():
     options = {"error_model": "numpy"}
     for fn in (physics._forward_flow, physics._flow, physics._substeps):
         register_jitable(**options)(fn)
-    return numba.njit(cache=True, **options)(physics._advance_rigs)
+    return _Kernels(numba.njit(cache=True, **options)(physics._advance_rigs),
+                    numba.njit(cache=True, **options)(_read_sensors))
 
 
 class _NoiseTable:
