@@ -564,28 +564,29 @@ def closed_loop_batch(
     meas = rig.reset(position_mm=initial_position_mm, load_kg=load_kg, orientation=orientation)
     st = {"x": np.zeros_like(L.B), "y_good": np.zeros(m), "has_good": np.zeros(m, dtype=bool),
           "since_good": np.ones(m, dtype=np.int64), "n_faults": np.zeros(m, dtype=np.int64)}
-    Y = np.empty((n, m))
-    P = np.empty((n, m))
-    U = np.empty((n, m))
-    DA = np.empty((n, m), dtype=np.int64)
-    DB = np.empty((n, m), dtype=np.int64)
+    # One row per run, filled a column (sample) at a time: the result's layout
+    # without a transposing copy of five (runs, samples) arrays at the end.
+    Y = np.empty((m, n))
+    P = np.empty((m, n))
+    U = np.empty((m, n))
+    DA = np.empty((m, n), dtype=np.int64)
+    DB = np.empty((m, n), dtype=np.int64)
     with np.errstate(invalid="ignore", over="ignore"):  # only in branches a fault mask discards
         for k in range(n):
-            Y[k] = meas.position_mm
-            P[k] = meas.p1_mpa
+            Y[:, k] = meas.position_mm
+            P[:, k] = meas.p1_mpa
             u = _law_step(L, st, meas.position_mm, float(r[k]))
-            U[k] = u
+            U[:, k] = u
             meas = rig.step_checked(u)
-            DA[k] = meas.valve_a_duty
-            DB[k] = meas.valve_b_duty
+            DA[:, k] = meas.valve_a_duty
+            DB[:, k] = meas.valve_b_duty
     faulty = int(np.count_nonzero(st["n_faults"]))
     if faulty:
         warnings.warn(f"closed_loop_batch: {faulty} of {m} runs had sensor faults "
                       f"({int(st['n_faults'].sum())} samples commanded 0, both valves shut)",
                       SensorFaultWarning, stacklevel=2)
-    return BatchClosedLoop(time_s=np.arange(n) * rig.ts_s, setpoint_mm=r, position_mm=Y.T.copy(),
-                           p1_mpa=P.T.copy(), u_pwm=U.T.copy(), valve_a_duty=DA.T.copy(),
-                           valve_b_duty=DB.T.copy(), n_faults=st["n_faults"])
+    return BatchClosedLoop(time_s=np.arange(n) * rig.ts_s, setpoint_mm=r, position_mm=Y, p1_mpa=P,
+                           u_pwm=U, valve_a_duty=DA, valve_b_duty=DB, n_faults=st["n_faults"])
 
 
 # --------------------------------------------------------------------------- chunks
