@@ -16,13 +16,18 @@ paper's 8 load cases × 125 draws of the twin's parameters
 
 The loops are timed on every 20th scenario (50 of 1000) and scaled to 1000,
 as printed. Each figure is the best of 3 alternating repeats (the machine is
-shared). Target (issue 12): batched ≥ 20× the loop over ``Rig.step``.
+shared: the load average is printed before and after). Target (issue 12):
+batched ≥ 20× the loop over ``Rig.step``. The batched twin's kernel is compiled
+by numba on first use and cached on disk; the time to have it ready (import
+numba, then load it from the cache or compile it) is printed first and is
+not in the ratios -- a process pays it once.
 
 Run: ``.venv/bin/python benchmarks/bench_montecarlo.py``
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -30,7 +35,7 @@ import numpy as np
 from pneusid.metrics import batch_step_metrics, run_step_metrics
 from pneusid.montecarlo import ScenarioSet, closed_loop_batch, evaluate
 from pneusid.rig import Rig
-from pneusid.rig.batch import BatchRig
+from pneusid.rig.batch import BatchRig, _kernel
 from pneusid.rig.calibrate import paper_gains
 from pneusid.simulate import closed_loop, single_step
 
@@ -41,7 +46,27 @@ TARGET = 20.0
 REPEATS = 3
 
 
+def _load() -> str:
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _kernel_ready() -> str:
+    """Have the compiled kernel ready (as a process's first BatchRig.step does); say how long it took."""
+    from pneusid.rig import RigParameters
+
+    t0 = time.perf_counter()
+    rig = BatchRig(RigParameters())
+    rig.reset()
+    rig.step([0.0])
+    seconds = time.perf_counter() - t0
+    stats = _kernel().advance_rigs.stats
+    how = "loaded from the cache" if sum(stats.cache_hits.values()) else "compiled (nothing cached)"
+    return f"compiled kernel ready in {seconds:.2f} s ({how}; numba import included)"
+
+
 def main() -> None:
+    print(f"montecarlo: {_load()} (1, 5, 15 min; {os.cpu_count()} cores)")
+    print(f"  {_kernel_ready()}")
     gains = paper_gains()
     scen = ScenarioSet(n_draws=N_DRAWS, seed=1)
     sc = [scen.scenario(i) for i in range(len(scen))]
@@ -127,7 +152,9 @@ def main() -> None:
     res = evaluate([gains], scen, duration_s=DURATION_S, chunk_size=500)
     wall = time.perf_counter() - t0
     print(f"  evaluate, {res.conditions['executor']}, {res.conditions['n_chunks']} chunks: {wall:6.2f} s "
-          f"(ratio {t['loop closed'] / wall:5.1f}x the closed loop's loop on one core)")
+          f"(ratio {t['loop closed'] / wall:5.1f}x the closed loop's loop on one core; its workers start, "
+          f"import and load the kernel)")
+    print(f"  after: {_load()}")
 
 
 if __name__ == "__main__":

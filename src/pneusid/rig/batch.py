@@ -344,8 +344,10 @@ def _kernel() -> _Kernels:
     from numba.extending import register_jitable
 
     options = {"error_model": "numpy"}
-    for fn in (physics._forward_flow, physics._flow, physics._substeps):
+    for fn in (physics._forward_flow, physics._flow):
         register_jitable(**options)(fn)
+    # Inlined into the loop over the rigs (numba IR): half the time of a call per rig and sub-step.
+    register_jitable(inline="always", **options)(physics._substeps)
     return _Kernels(numba.njit(cache=True, **options)(physics._advance_rigs),
                     numba.njit(cache=True, **options)(_read_sensors))
 

@@ -51,10 +51,19 @@ calls the C library's ``exp`` as CPython's does (``tests/test_rig_batch.py``
 pins the twins together). Only correctly rounded or C-library functions are
 used for that reason: ``math.sqrt``, not ``x ** 0.5`` (C ``pow``), and never
 NumPy's own SIMD ``exp``, which differs from the C library's in the last bit.
-Why the scalar twin is not compiled too: a call into compiled code costs more
-than the Python of one rig's sample would save, once the checks and
-readings around it are counted (``benchmarks/bench_rig.py``), and importing
-the compiler would cost every user of :mod:`pneusid.rig`.
+
+Why the scalar twin runs the sub-step interpreted, not compiled too
+(measured when this was written, on a shared 2-core Xeon): compiled,
+``Rig.step`` takes 8.0 µs instead of 9.7 µs in ``benchmarks/bench_rig.py``'s
+loop -- most of a step is the checks, comparator and readings around the
+sub-steps -- and a loop over it in ``benchmarks/bench_montecarlo.py`` about
+40 % less time; but every process that touches a rig (the CLI, each
+notebook, each worker of a calibration or a Monte Carlo pool) would then
+import numba and load the compiled code before its first step (about 1 s;
+3-4 s where nothing is cached yet), for a loop that already runs 1000× real
+time. It would also move the batched twin's reference: against a compiled
+``Rig.step`` the batch is about 20× faster, not 30-40×. Switching is one line
+in :meth:`_Model.advance`; the compiled function gives the same bits.
 """
 
 from __future__ import annotations
@@ -204,17 +213,19 @@ def _forward_flow(p_up: float, p_down: float, k: float, b: float, r_lam: float, 
     return k * p_up * phi_lam * (1.0 - r) / (1.0 - r_lam)
 
 
-def _substeps(x, v, p, a1, a2, c1, c2, n, dt,
-              g_open, g_close, dt_m, damp, A1, V0, L, f_const, patm, ps, RT, a_in, a_out, a_vol,
-              k1, b1, phi1, k2, b2, phi2, r_lam, Fc, dF, vs, Fs, k_leak):
+def _substeps(x, v, p, a1, a2, c1, c2, n, dt, constants):
     """`n` sub-steps of length `dt` of one rig with valve commands c1, c2 held: the twin's integrator.
 
     The one definition of the sub-step (see the module docstring): the
     scalar twin runs it in Python (:meth:`_Model.advance`), the batched twin
     compiled (:func:`_advance_rigs`). State (x_m, v_m_s, p_pa, a1, a2), v ==
-    0.0 exactly the stiction state; the constants after `dt` are those of
-    :meth:`_Model.substep_args`, in its order. Returns the new state.
+    0.0 exactly the stiction state; `constants` is the tuple of
+    :meth:`_Model.substep_args`. Returns the new state.
     """
+    # One tuple, not 26 arguments: a call of more than 30 arguments is
+    # compiled by CPython as f(*args), which numba cannot inline.
+    (g_open, g_close, dt_m, damp, A1, V0, L, f_const, patm, ps, RT, a_in, a_out, a_vol,
+     k1, b1, phi1, k2, b2, phi2, r_lam, Fc, dF, vs, Fs, k_leak) = constants
     for _ in range(n):
         if a1 != c1:
             a1 += (c1 - a1) * (g_open if c1 > a1 else g_close)
@@ -297,12 +308,12 @@ def _advance_rigs(x, v, p, a1, a2, c1, c2, K, n, dt):
     """
     for _ in range(n):
         for i in range(x.shape[0]):
-            x[i], v[i], p[i], a1[i], a2[i] = _substeps(
-                x[i], v[i], p[i], a1[i], a2[i], c1[i], c2[i], 1, dt,
-                K[0, i], K[1, i], K[2, i], K[3, i], K[4, i], K[5, i], K[6, i], K[7, i], K[8, i],
-                K[9, i], K[10, i], K[11, i], K[12, i], K[13, i], K[14, i], K[15, i], K[16, i],
-                K[17, i], K[18, i], K[19, i], K[20, i], K[21, i], K[22, i], K[23, i], K[24, i],
-                K[25, i])
+            constants = (K[0, i], K[1, i], K[2, i], K[3, i], K[4, i], K[5, i], K[6, i], K[7, i],
+                         K[8, i], K[9, i], K[10, i], K[11, i], K[12, i], K[13, i], K[14, i], K[15, i],
+                         K[16, i], K[17, i], K[18, i], K[19, i], K[20, i], K[21, i], K[22, i],
+                         K[23, i], K[24, i], K[25, i])
+            x[i], v[i], p[i], a1[i], a2[i] = _substeps(x[i], v[i], p[i], a1[i], a2[i], c1[i], c2[i], 1,
+                                                       dt, constants)
 
 
 class _Model:
@@ -365,7 +376,7 @@ class _Model:
         return self.patm + (self.f_chamber2 - self.f_gravity) / self.A1
 
     def substep_args(self, dt: float) -> tuple[float, ...]:
-        """The constants :func:`_substeps` takes after `dt`, in its order (26 floats).
+        """The constants :func:`_substeps` unpacks, in its order (a tuple of 26 floats).
 
         ``g = 1 − exp(−dt/τ)`` is the exact first-order lag of a valve over a
         held command, ``dt_m = dt/m``, ``damp = 1/(1 + dt_m σ)`` the implicit
@@ -401,4 +412,4 @@ class _Model:
         stiction state. Returns the new state (:func:`_substeps`).
         """
         dt = duration_s / n
-        return _substeps(*state, c1, c2, n, dt, *self.substep_args(dt))
+        return _substeps(*state, c1, c2, n, dt, self.substep_args(dt))
