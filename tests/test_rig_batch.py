@@ -172,6 +172,23 @@ class TestSharedDefinitions:
         for compiled, plain in zip(*states):
             np.testing.assert_array_equal(_bits(compiled), _bits(plain))
 
+    def test_the_kernel_is_cached_with_the_sub_step(self):
+        # numba keys a function's disk cache by its own source file and does not
+        # follow calls into other files: the compiled loop must live in the file
+        # of the sub-step it inlines, or an edit of the physics would leave a
+        # stale kernel behind.
+        from pneusid.rig import physics
+
+        from numba.core.caching import FunctionCache
+
+        kernels = _kernel()
+        assert kernels.advance_rigs.py_func is physics._advance_rigs
+        cache = kernels.advance_rigs._cache
+        assert isinstance(cache, FunctionCache)  # cache=True (not numba's NullCache)
+        # The file whose edits invalidate the cache is the sub-step's file.
+        assert cache._impl.locator._py_file == physics._substeps.__code__.co_filename
+        assert isinstance(kernels.read_sensors._cache, FunctionCache)
+
     def test_numpy_exp_would_not_do(self):
         # Why _exp exists: where NumPy's own exp differs from the C library's
         # (its SIMD code on this kind of CPU), the twins would part. Recorded,

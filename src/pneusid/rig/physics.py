@@ -54,16 +54,16 @@ NumPy's own SIMD ``exp``, which differs from the C library's in the last bit.
 
 Why the scalar twin runs the sub-step interpreted, not compiled too
 (measured when this was written, on a shared 2-core Xeon): compiled,
-``Rig.step`` takes 8.0 µs instead of 9.7 µs in ``benchmarks/bench_rig.py``'s
-loop -- most of a step is the checks, comparator and readings around the
-sub-steps -- and a loop over it in ``benchmarks/bench_montecarlo.py`` about
-40 % less time; but every process that touches a rig (the CLI, each
-notebook, each worker of a calibration or a Monte Carlo pool) would then
-import numba and load the compiled code before its first step (about 1 s;
-3-4 s where nothing is cached yet), for a loop that already runs 1000× real
-time. It would also move the batched twin's reference: against a compiled
-``Rig.step`` the batch is about 20× faster, not 30-40×. Switching is one line
-in :meth:`_Model.advance`; the compiled function gives the same bits.
+``Rig.step`` takes 6.2 µs instead of 9.8 µs in ``benchmarks/bench_rig.py``'s
+loop -- the checks, comparator and readings around the sub-steps stay Python
+-- and the batched twin is then about 35× (twin only) and 24× (closed loop)
+faster than a loop over it instead of 55× and 35× (bench_montecarlo.py). But
+every process that touches a rig (the CLI, each notebook, each worker of a
+calibration or a Monte Carlo pool) would first import numba and load the
+compiled code (about 1 s; 3-5 s where nothing is cached yet), and the rig
+would need the compiler where nothing else does, for a loop that already
+runs 1000× real time. Switching is a few lines in :meth:`_Model.advance`; the
+compiled function gives the same bits.
 """
 
 from __future__ import annotations
