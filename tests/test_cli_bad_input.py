@@ -270,7 +270,7 @@ def test_new_raw_logs_may_still_go_into_a_data_folder(world, tmp_path, capsys):
     # the one write allowed inside a data folder: a new raw log and its manifest entry
     data = tmp_path / "data"
     shutil.copytree(SHIPPED, data)
-    assert main(["simulate", "--gains", str(world / "gains.json"), "--duration", "0.5",
+    assert main(["simulate", "--gains", str(world / "gains.json"), "--duration", "2",
                  "--log-dir", str(data), "--run-id", "new-run"]) == 0
     from pneusid.logs import read_manifest
 
@@ -287,10 +287,12 @@ def _strict_json(text: str):
 
 
 def test_json_output_is_valid_json_with_null_for_nan(world, capsys):
-    # settling is not reached within 0.3 s: NaN in the metrics, null in the JSON
-    assert main(["simulate", "--gains", str(world / "gains.json"), "--duration", "0.3", "--json"]) == 0
+    # settling is not reached within 0.3 s: NaN in the metrics, null in the JSON, and
+    # the run says the rod did not reach the setpoint (exit 1, not a bad input)
+    assert main(["simulate", "--gains", str(world / "gains.json"), "--duration", "0.3", "--json"]) == 1
     doc = _strict_json(capsys.readouterr().out)
     assert doc["metrics"]["settling_time_s"] is None
+    assert doc["reached_setpoint"] is False and doc["metrics"]["u_sign_changes_settled"] is None
     assert doc["metric_options"]["integration"] == "rectangle"
     assert main(["tune", "--model", str(world / "model.json"), "--n1-max", "3", "--duration", "0.5",
                  "--json"]) == 0

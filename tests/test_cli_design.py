@@ -29,7 +29,8 @@ def test_design_writes_gains_and_prints_them(tmp_path, model_json, capsys):
     assert "observer poles eig(A - Kob C) = 0.05, 0.04, 0.001" in text
     g = read_gains(out)
     assert np.array_equal(g.design.K, d.K) and g.design.beta == d.beta
-    assert g.provenance["model_file"]["file"] == str(model_json)
+    # relative to the gains file (issue 10 §4: no absolute machine path)
+    assert g.provenance["model_file"]["file"] == "model.json" and str(tmp_path) not in out.read_text()
     np.testing.assert_allclose(np.sort(g.observer.poles), [0.001, 0.04, 0.05], atol=1e-9)
 
 

@@ -66,7 +66,7 @@ def test_simulate_rig_text(files, capsys):
     _, gains = files
     capsys.readouterr()
     assert main(["simulate", "--gains", str(gains), "--step", "50", "--plant", "rig",
-                 "--load-kg", "10", "--orientation", "vertical", "--duration", "1"]) == 0
+                 "--load-kg", "10", "--orientation", "vertical", "--duration", "5"]) == 0
     text = capsys.readouterr().out
     assert "rig (vertical, 10 kg)" in text and "IAE" in text
 

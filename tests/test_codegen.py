@@ -384,7 +384,9 @@ def test_header_names_file_hash_design_and_version(eq1_gains_path, eq1_gains):
 
 def test_write_c_header_is_atomic_and_refuses_overwrite(eq1_gains_path, tmp_path):
     out = write_c_header(eq1_gains_path, tmp_path / "pfco_gains.h")
-    assert out.read_text() == c_header(read_gains(eq1_gains_path))
+    # the header names the gains file relative to its own folder (no absolute path)
+    assert out.read_text() == c_header(read_gains(eq1_gains_path), relative_to=tmp_path)
+    assert "../gains0/gains.json" in out.read_text() and str(tmp_path) not in out.read_text()
     assert [p.name for p in tmp_path.iterdir()] == ["pfco_gains.h"]  # no temp file left
     with pytest.raises(FileExistsError, match=r"pfco_gains\.h: refusing to overwrite"):
         write_c_header(eq1_gains_path, out, overwrite=False)
@@ -424,7 +426,8 @@ def test_cli_codegen_writes_header(eq1_gains_path, tmp_path, capsys):
                "--real", "float"])
     assert rc == 0
     assert f"written to {out}" in capsys.readouterr().out
-    assert out.read_text() == c_header(read_gains(eq1_gains_path), prefix="axis1", real="float")
+    assert out.read_text() == c_header(read_gains(eq1_gains_path), prefix="axis1", real="float",
+                                       relative_to=tmp_path)
     rc = main(["codegen", "--gains", str(eq1_gains_path)])
     assert rc == 0
     assert capsys.readouterr().out == c_header(read_gains(eq1_gains_path))

@@ -78,7 +78,8 @@ def test_round_trip_fields_are_exact(gains_file, design, observer):
 def test_provenance(gains_file, tmp_path):
     g = read_gains(gains_file)
     prov = g.provenance
-    assert prov["logs"] == [{"file": str(tmp_path / "run1.csv"), "sha256": sha256_of(tmp_path / "run1.csv")}]
+    # relative to the gains file's folder: no absolute machine path in the file (issue 10 §4)
+    assert prov["logs"] == [{"file": "run1.csv", "sha256": sha256_of(tmp_path / "run1.csv")}]
     assert prov["pneusid_version"] == __version__ and prov["source"] == "test"
     assert prov["created"].endswith("Z") and prov["created"][:2] == "20"
 
@@ -157,7 +158,7 @@ def _mutate(path, fn):
 @pytest.mark.parametrize(
     "mutation, match",
     [
-        (lambda d: d.update(version=2), r"\$\.version: unsupported gains format version 2"),
+        (lambda d: d.update(version=3), r"\$\.version: unsupported gains format version 3 \(this pneusid reads version 1 and 2\)"),
         (lambda d: d.update(format="pneusid-model"), r"\$\.format: expected 'pneusid-gains'"),
         (lambda d: d["pfc"].update(lam=1.2), r"\$\.pfc\.lam: 1\.2 is greater than or equal to"),
         (lambda d: d["pfc"].pop("K"), r"\$\.pfc: 'K' is a required property"),

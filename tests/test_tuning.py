@@ -84,11 +84,33 @@ def test_select_paper_rule(grid):
         select(grid, "paper", chosen_lam=0.97)
 
 
+def _passes_gate_by_hand(row) -> bool:
+    """The design gate recomputed from the row's K on eq. (1) (not from the grid's columns)."""
+    d = design_pfc(EQ1, lam=float(row["lam"]), n1=int(row["n1"]))
+    poles = np.linalg.eigvals(d.A - np.outer(d.B, d.K))
+    dominant = poles[np.argmax(np.abs(poles))]
+    rings = any((p.real < 0 or abs(p.imag) > 1e-9) and abs(p) > 0.5 for p in poles)
+    return bool(np.all(np.abs(poles) < 1) and not rings and abs(dominant - row["lam"]) <= 0.05)
+
+
 def test_select_min_iae_no_overshoot(grid):
     row = select(grid, "min_iae_no_overshoot")
     ok = grid[grid["stable"] & (grid["overshoot_percent"] <= 1e-6)]
-    assert row["iae_mm_s"] == ok["iae_mm_s"].min()
+    # only designs the gate lets through are candidates: the best of those, judged by hand
+    best_first = ok.sort_values(["iae_mm_s", "n1"])
+    expected = next(r for _, r in best_first.iterrows() if _passes_gate_by_hand(r))
+    assert row["iae_mm_s"] == expected["iae_mm_s"] and row["lam"] == expected["lam"]
     assert row["overshoot_percent"] <= 1e-6
+    # the ungated best is refused by the gate here (it is why the gate matters)
+    assert not _passes_gate_by_hand(best_first.iloc[0])
+
+
+def test_max_ms_bounds_the_selection(grid):
+    bound = float(grid.loc[grid["gate_pass"], "ms"].median())
+    row = select(grid, "min_iae_no_overshoot", max_ms=bound)
+    assert row["ms"] <= bound
+    with pytest.raises(DesignError, match=r"rule 'paper': every stable candidate design has a sensitivity peak Ms above max_ms = 1.0"):
+        select(grid, "paper", max_ms=1.0)
 
 
 def test_select_callable_and_errors(grid):

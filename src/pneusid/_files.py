@@ -364,7 +364,8 @@ def _bad_number(doc: Any) -> tuple[str, str] | None:
     return None
 
 
-def read_json_document(path: str | os.PathLike, *, format: str, version: int, error: type[Exception],
+def read_json_document(path: str | os.PathLike, *, format: str, version: int | tuple[int, ...],
+                       error: type[Exception],
                        what: str) -> dict:
     """Read one of pneusid's versioned JSON documents and check its header.
 
@@ -378,8 +379,8 @@ def read_json_document(path: str | os.PathLike, *, format: str, version: int, er
         The file (a missing file raises FileNotFoundError).
     format : str, keyword-only
         The expected ``"format"`` value.
-    version : int, keyword-only
-        The version this pneusid reads.
+    version : int or tuple of int, keyword-only
+        The version(s) this pneusid reads.
     error : exception class, keyword-only
         What to raise (a :class:`pneusid.errors.PneusidError` subclass).
     what : str, keyword-only
@@ -436,10 +437,12 @@ def read_json_document(path: str | os.PathLike, *, format: str, version: int, er
         raise error(f"{p}: expected a JSON object; got {type(doc).__name__}")
     if doc.get("format") != format:
         raise error(f"{p}: $.format: expected {format!r}; got {_short(doc.get('format'))}")
-    if doc.get("version") != version or isinstance(doc.get("version"), bool):
+    versions = (version,) if isinstance(version, int) else tuple(version)
+    if doc.get("version") not in versions or isinstance(doc.get("version"), bool):
+        readable = " and ".join(str(x) for x in versions)
         raise error(
             f"{p}: $.version: unsupported {what} version {_short(doc.get('version'))} "
-            f"(this pneusid reads version {version})"
+            f"(this pneusid reads version {readable})"
         )
     return doc
 

@@ -163,7 +163,8 @@ def _template(real: str) -> jinja2.Template:
 # ----------------------------------------------------------------- header
 
 
-def c_header(gains, *, prefix: str = "pfco", real: str = "double") -> str:
+def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe: bool = False,
+             relative_to=None) -> str:
     """C99 header running the PFC-O law of a gains file on a real-time target.
 
     Renders the Jinja2 template :data:`TEMPLATE`, which writes the per-sample
@@ -188,6 +189,13 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double") -> str:
         Floating type of the constants and of all arithmetic (typedef
         ``<prefix>_real``). "float" is for MCUs without a double FPU; results
         then differ from Python at float precision.
+    allow_unsafe : bool, keyword-only
+        Generate C for a design the gate found unsafe (``pneusid codegen
+        --force-unsafe``: the second force, after the ``design --force`` that
+        wrote it). The header then says so in its first lines.
+    relative_to : path-like or None, keyword-only
+        The folder the header goes to: the gains file is named relative to it
+        (default: relative to the current folder), never by an absolute path.
 
     Returns
     -------
@@ -206,6 +214,8 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double") -> str:
 
     Raises
     ------
+    UnsafeDesignError
+        The gains' verdict is "unsafe" and `allow_unsafe` is False.
     CodegenError
         `prefix` is not a C identifier starting with a letter.
     ParameterError
@@ -232,12 +242,17 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double") -> str:
     (True, True)
     """
     from pneusid import __version__
+    from pneusid.gains import refuse_unsafe
 
     prefix = _check_prefix(prefix)
     real = v.choice(real, "real", REALS)
     g = _as_gains(gains)
+    if not v.flag(allow_unsafe, "allow_unsafe"):
+        refuse_unsafe(g, what="generate C", force="pneusid codegen --force-unsafe (allow_unsafe=True)")
     if g.path is not None and Path(g.path).is_file():
-        source = f"{_comment_text(g.path)}\n *   SHA-256 {sha256_of(g.path)}"
+        base = Path.cwd() if relative_to is None else Path(relative_to)
+        shown = Path(os.path.relpath(Path(g.path).resolve(), base.resolve())).as_posix()
+        source = f"{_comment_text(shown)}\n *   SHA-256 {sha256_of(g.path)}"
     else:
         source = "(a Gains object not read from a file; no SHA-256)"
     prov = dict(g.provenance or {})
@@ -250,12 +265,14 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double") -> str:
         source=source, created=prov.get("created", "?"), made_by=prov.get("pneusid_version", "?"),
         origin=prov.get("source", "-"), version=__version__,
         fault_codes=FAULT_CODES, zero=lit(0.0), half=lit(0.5),
+        unsafe=None if g.verdict is None or g.verdict.safe else "; ".join(g.verdict.reasons),
+        robustness=g.robustness.get("pfc-o"),
         duty_max=lit(float(DUTY_MAX)), duty_max_int=DUTY_MAX,
     )
 
 
 def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "double",
-                   overwrite: bool = True) -> Path:
+                   overwrite: bool = True, allow_unsafe: bool = False) -> Path:
     """Read a gains file and write its C99 header (atomic).
 
     Parameters
@@ -268,6 +285,8 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
         As in :func:`c_header`.
     overwrite : bool, keyword-only
         If False, refuse to replace an existing file (FileExistsError).
+    allow_unsafe : bool, keyword-only
+        See :func:`c_header`.
 
     Returns
     -------
@@ -276,6 +295,8 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
 
     Raises
     ------
+    UnsafeDesignError
+        The design is unsafe and `allow_unsafe` is False (nothing is written).
     FileNotFoundError
         No gains file at `gains_path`.
     GainsFormatError
@@ -302,5 +323,6 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
 
     prefix = _check_prefix(prefix)
     real = v.choice(real, "real", REALS)
-    text = c_header(read_gains(gains_path), prefix=prefix, real=real)
+    text = c_header(read_gains(gains_path), prefix=prefix, real=real, allow_unsafe=allow_unsafe,
+                    relative_to=Path(out_path).parent)
     return atomic_write_text(out_path, text, overwrite=overwrite)

@@ -16,6 +16,7 @@ __all__ = [
     "ModelFormatError",
     "RigParameterError",
     "DesignError",
+    "UnsafeDesignError",
     "GainsFormatError",
     "OutputPathError",
     "PipelineError",
@@ -73,6 +74,13 @@ class RigParameterError(PneusidError):
 
 class DesignError(PneusidError):
     """A PFC / observer design was asked for with parameters that cannot work."""
+
+
+class UnsafeDesignError(DesignError):
+    """A design failed the design gate (:func:`pneusid.pfc.check_design`): an
+    unstable or ringing closed loop, a dominant pole far from λ, or a model
+    identification rejected. Refused unless explicitly forced; a forced design is
+    written marked unsafe and needs a second force to reach a target."""
 
 
 class GainsFormatError(PneusidError):

@@ -12,6 +12,18 @@ themselves -- the :class:`~pneusid.pfc.PfcDesign`, the
 :class:`~pneusid.model.PolynomialModel` -- plus the saturation, the
 sensor-fault rule and the provenance.
 
+Version 2 adds what decides whether the design may reach a target: the
+``"verdict"`` of the design gate (:func:`pneusid.pfc.check_design`: both
+closed loops stable, the dominant pole near λ, no ringing, the model not
+rejected), with its reasons and whether it was forced, and the
+``"robustness"`` figures of :mod:`pneusid.robustness` (gain, phase and delay
+margins, Ms, for the PFC-O loop and the state-feedback loop). Reading
+recomputes the gate from the stored matrices and refuses a file whose stored
+verdict disagrees. Version-1 files still read: their verdict is computed on
+read and their margins too. :meth:`Gains.controller` (and so the C header) refuses an
+unsafe design unless ``allow_unsafe=True`` -- the second force after the one
+that wrote it.
+
 The format is published as a JSON Schema (``pneusid/schemas/gains.schema.json``)
 and validated with :mod:`jsonschema` on both write and read. Numbers are written
 with Python's shortest round-trip ``repr``, so a float64 read back is
@@ -38,15 +50,19 @@ from pneusid import _validate as _v
 from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.constants import PWM_LIMIT
 from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S
-from pneusid.errors import GainsFormatError
+from pneusid.errors import GainsFormatError, UnsafeDesignError
 from pneusid.model import PolynomialModel, as_model
 from pneusid.observer import ObserverDesign
-from pneusid.pfc import PfcDesign
+from pneusid.pfc import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DesignVerdict, PfcDesign, check_design
+from pneusid.robustness import Margins, design_margins
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "Gains", "write_gains", "read_gains", "gains_schema"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "write_gains", "read_gains",
+           "gains_schema", "gains_verdict", "refuse_unsafe"]
 
 FORMAT = "pneusid-gains"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Versions :func:`read_gains` reads (1: before the verdict and robustness blocks).
+READ_VERSIONS = (1, 2)
 
 # Relative tolerance for the stored poles to agree with the stored matrices.
 _POLE_RTOL = 1e-6
@@ -94,6 +110,12 @@ class Gains:
     max_speed_mm_s : float
         The sensor-fault rule (see :mod:`pneusid.controllers`).
     provenance : dict
+    verdict : pneusid.pfc.DesignVerdict
+        The design gate's verdict (recomputed from the matrices on read).
+    forced : bool
+        Whether an unsafe design was written on purpose (``pneusid design --force``).
+    robustness : dict of str to pneusid.robustness.Margins
+        ``"pfc-o"`` and ``"state-feedback"`` loops at the plant input.
     path : Path or None
         The file it was read from.
     format_version : int
@@ -106,15 +128,74 @@ class Gains:
     u_limit: float
     max_speed_mm_s: float
     provenance: dict = field(default_factory=dict)
+    verdict: DesignVerdict | None = None
+    forced: bool = False
+    robustness: dict = field(default_factory=dict)
     path: Path | None = None
     format_version: int = FORMAT_VERSION
 
-    def controller(self):
-        """A fresh :class:`pneusid.controllers.PFCOController` running these gains."""
+    @property
+    def safe(self) -> bool:
+        """True when the design gate passed."""
+        return self.verdict is not None and self.verdict.safe
+
+    def controller(self, *, allow_unsafe: bool = False):
+        """A fresh :class:`pneusid.controllers.PFCOController` running these gains.
+
+        Parameters
+        ----------
+        allow_unsafe : bool, keyword-only
+            Build it even when the design gate says "unsafe" (the second
+            force: for analysing a refused design, never for a target).
+
+        Raises
+        ------
+        UnsafeDesignError
+            The verdict is "unsafe" and `allow_unsafe` is False; the message
+            names the file and the reasons.
+        """
         from pneusid.controllers import PFCOController
 
+        if not _v.flag(allow_unsafe, "allow_unsafe"):
+            refuse_unsafe(self, what="build its controller")
         return PFCOController(self.design, self.observer, u_limit=self.u_limit,
                               max_speed_mm_s=self.max_speed_mm_s)
+
+
+def refuse_unsafe(gains: Gains, *, what: str, force: str = "allow_unsafe=True") -> None:
+    """Raise :class:`UnsafeDesignError` when `gains` failed the design gate.
+
+    Parameters
+    ----------
+    gains : Gains
+    what : str, keyword-only
+        What was refused ("build its controller", "generate C"), for the message.
+    force : str, keyword-only
+        How to force it, for the message (the option or keyword).
+    """
+    if gains.verdict is not None and not gains.verdict.safe:
+        where = gains.path if gains.path is not None else "these gains"
+        raise UnsafeDesignError(
+            f"{where}: refusing to {what}: the design is unsafe"
+            f"{' (written with --force)' if gains.forced else ''}: "
+            + "; ".join(gains.verdict.reasons) + f"; {force} overrides this for analysis only"
+        )
+
+
+def _model_verdict(model) -> tuple[str | None, tuple]:
+    """(status, reasons) of a model file's identification verdict, if it has one."""
+    verdict = getattr(model, "verdict", None)
+    status = getattr(verdict, "status", None)
+    if status in (None, "unknown"):
+        return None, ()
+    return str(status), tuple(str(r) for r in getattr(verdict, "reasons", ()) or ())
+
+
+def gains_verdict(design: PfcDesign, observer: ObserverDesign, *, model=None, **limits) -> DesignVerdict:
+    """The design gate (:func:`pneusid.pfc.check_design`) of a PFC-O design, with the
+    identification verdict of `model` when it carries one (``read_model(path).verdict``)."""
+    status, reasons = _model_verdict(model)
+    return check_design(design, observer, model_verdict=status, model_reasons=reasons, **limits)
 
 
 # ---------------------------------------------------------------------- write
@@ -161,22 +242,37 @@ def _document(g: Gains) -> dict:
         },
         "saturation": {"u_min_pwm": -float(g.u_limit), "u_max_pwm": float(g.u_limit)},
         "sensor_fault": {"max_speed_mm_s": float(g.max_speed_mm_s), "safe_command_pwm": 0},
+        "verdict": {
+            "status": g.verdict.status,
+            "reasons": list(g.verdict.reasons),
+            "forced": bool(g.forced),
+            "checks": g.verdict.checks,
+        },
+        "robustness": {loop: m.as_dict() for loop, m in g.robustness.items()},
         "provenance": dict(g.provenance),
     }
 
 
-def _file_entry(item, what: str) -> dict:
+def _relative(p: Path, base: Path | None) -> str:
+    """`p` relative to the folder `base` (the gains file's), POSIX-style, so no
+    absolute machine path lands in the file; as given when no base is known."""
+    if base is None:
+        return p.as_posix()
+    return Path(os.path.relpath(p.resolve(), base.resolve())).as_posix()
+
+
+def _file_entry(item, what: str, base: Path | None = None) -> dict:
     if isinstance(item, Mapping):
         return {"file": str(item.get("file", "")), "sha256": str(item.get("sha256", ""))}
     if isinstance(item, (str, os.PathLike)):
         p = Path(item)
         if not p.is_file():
             raise FileNotFoundError(f"provenance {what} {str(p)!r} does not exist")
-        return {"file": str(p), "sha256": sha256_of(p)}
+        return {"file": _relative(p, base), "sha256": sha256_of(p)}
     raise TypeError(f"provenance {what} must be a path or a {{'file', 'sha256'}} mapping; got {item!r}")
 
 
-def _provenance(provenance, model) -> dict:
+def _provenance(provenance, model, base: Path | None = None) -> dict:
     from pneusid import __version__
 
     given = dict(provenance or {})
@@ -184,10 +280,10 @@ def _provenance(provenance, model) -> dict:
     if logs is None:
         model_prov = getattr(model, "provenance", None)
         logs = model_prov.get("logs", []) if isinstance(model_prov, Mapping) else []
-    out = {"logs": [_file_entry(item, "log") for item in logs]}
+    out = {"logs": [_file_entry(item, "log", base) for item in logs]}
     if "model_file" in given:
         mf = given.pop("model_file")
-        out["model_file"] = None if mf is None else _file_entry(mf, "model_file")
+        out["model_file"] = None if mf is None else _file_entry(mf, "model_file", base)
     out.update(given)  # "source", "notes"; anything else the schema refuses
     now = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0)
     out["created"] = now.strftime("%Y-%m-%dT%H:%M:%SZ")
@@ -205,8 +301,16 @@ def write_gains(
     u_limit: float = PWM_LIMIT,
     max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
     overwrite: bool = True,
+    allow_unsafe: bool = False,
+    lam_tolerance: float = DEFAULT_LAM_TOLERANCE,
+    max_ringing_modulus: float = DEFAULT_MAX_RINGING_MODULUS,
 ) -> Path:
-    """Write a PFC-O design to a gains JSON file (validated, atomic).
+    """Write a PFC-O design to a gains JSON file (validated, atomic), gated.
+
+    The design gate (:func:`gains_verdict`) runs first: an unsafe design is
+    refused unless `allow_unsafe`, and then written with ``"verdict":
+    {"status": "unsafe", "forced": true, "reasons": [...]}``. The robustness
+    figures (:func:`pneusid.robustness.design_margins`) are written with it.
 
     Parameters
     ----------
@@ -230,6 +334,10 @@ def write_gains(
         Sensor-fault rule: fastest physically possible rod speed.
     overwrite : bool, keyword-only
         If False, refuse to replace an existing file (FileExistsError).
+    allow_unsafe : bool, keyword-only
+        Write a design that fails the gate, marked unsafe (``pneusid design --force``).
+    lam_tolerance, max_ringing_modulus : float, keyword-only
+        Limits of the gate (:func:`pneusid.pfc.check_design`), stored with the verdict.
 
     Returns
     -------
@@ -237,6 +345,8 @@ def write_gains(
 
     Raises
     ------
+    UnsafeDesignError
+        The design fails the gate and `allow_unsafe` is False (nothing is written).
     GainsFormatError
         The document would fail the schema (the message names the JSON path),
         or holds a non-finite number, or the design and observer disagree in size.
@@ -264,12 +374,21 @@ def write_gains(
         raise GainsFormatError(
             f"{path}: observer gain has {np.asarray(observer.Kob).size} entries; the design has {n} states"
         )
+    verdict = gains_verdict(design, observer, model=model, lam_tolerance=lam_tolerance,
+                            max_ringing_modulus=max_ringing_modulus)
+    forced = not verdict.safe
+    if forced and not _v.flag(allow_unsafe, "allow_unsafe"):
+        raise UnsafeDesignError(
+            f"{path}: refusing to write an unsafe design: " + "; ".join(verdict.reasons)
+            + "; allow_unsafe=True (pneusid design --force) writes it marked unsafe"
+        )
     gains = Gains(
         design=design, observer=observer,
         model=as_model(design.statespace() if model is None else model),
         model_source="realisation" if model is None else "model",
         u_limit=_v.real(u_limit, "u_limit"), max_speed_mm_s=_v.real(max_speed_mm_s, "max_speed_mm_s"),
-        provenance=_provenance(provenance, model),
+        provenance=_provenance(provenance, model, Path(path).parent),
+        verdict=verdict, forced=forced, robustness=design_margins(design, observer),
     )
     doc = _document(gains)
     try:
@@ -363,7 +482,7 @@ def read_gains(path) -> Gains:
     See :func:`write_gains`.
     """
     p = Path(path)
-    doc = read_json_document(p, format=FORMAT, version=FORMAT_VERSION, error=GainsFormatError,
+    doc = read_json_document(p, format=FORMAT, version=READ_VERSIONS, error=GainsFormatError,
                              what="gains format")
     _validate(doc, p)
     _check_consistency(doc, p)
@@ -380,6 +499,7 @@ def read_gains(path) -> Gains:
         Kob=_ro(obs["Kob"]), poles=_poles(obs["poles"]),
         requested_poles=_poles(obs["requested_poles"]), method=obs["method"],
     )
+    verdict, forced, robustness = _read_verdict(doc, p, design, observer)
     return Gains(
         design=design,
         observer=observer,
@@ -389,6 +509,45 @@ def read_gains(path) -> Gains:
         u_limit=float(doc["saturation"]["u_max_pwm"]),
         max_speed_mm_s=float(doc["sensor_fault"]["max_speed_mm_s"]),
         provenance=dict(doc["provenance"]),
+        verdict=verdict,
+        forced=forced,
+        robustness=robustness,
         path=p,
         format_version=doc["version"],
     )
+
+
+def _read_verdict(doc: dict, where: Path, design: PfcDesign, observer: ObserverDesign):
+    """The verdict, forced flag and margins of a document; the gate recomputed from
+    the stored matrices, with the stored limits and model verdict (version 2), or
+    the defaults (version 1, written before the gate: computed here)."""
+    stored = doc.get("verdict")
+    if stored is None:  # version 1
+        return check_design(design, observer), False, design_margins(design, observer)
+    checks = stored["checks"]
+    again = check_design(design, observer, lam_tolerance=checks["lam_tolerance"],
+                         max_ringing_modulus=checks["max_ringing_modulus"],
+                         model_verdict=checks.get("model_verdict"),
+                         model_reasons=[r[len("model rejected by identification: "):] for r in stored["reasons"]
+                                        if r.startswith("model rejected by identification: ")])
+    if again.status != stored["status"]:
+        raise GainsFormatError(
+            f"{where}: $.verdict.status: the file says {stored['status']!r} but the design gate on its own "
+            f"matrices says {again.status!r}" + (f" ({'; '.join(again.reasons)})" if again.reasons else "")
+        )
+    if stored["status"] == "unsafe" and not stored["forced"]:
+        raise GainsFormatError(f"{where}: $.verdict.forced: an unsafe design is only ever written forced")
+    robustness = {loop: Margins(**{k: (_inf_if_none(k, x)) for k, x in m.items()})
+                  for loop, m in doc["robustness"].items()}
+    return DesignVerdict(status=stored["status"], reasons=tuple(stored["reasons"]), checks=dict(checks)), \
+        bool(stored["forced"]), robustness
+
+
+# Figures written as null stand for: inf (no crossing: an infinite margin) or NaN (no frequency).
+_NULL_IS_NAN = {"phase_crossover_rad_s", "gain_crossover_rad_s", "ms_frequency_rad_s"}
+
+
+def _inf_if_none(key: str, value):
+    if value is None:
+        return float("nan") if key in _NULL_IS_NAN else float("inf")
+    return value

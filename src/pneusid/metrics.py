@@ -38,6 +38,14 @@ control_effort
     (zero-order hold), so the rectangle rule is exact for it.
 peak_abs_u
     ``max |u_k|`` (PWM counts).
+u_sign_changes_settled
+    Chatter after settling: the number of samples k after the settling
+    sample (the first sample of the final stay in the settling band, the one
+    ``settling_time_s`` names) with ``u_k · u_{k-1} < 0``; NaN when not settled
+    or no input was given.
+u_rms_settled_pwm
+    ``sqrt(mean(u_k²))`` over the same samples (PWM counts): what the valves
+    still do once the rod is on target.
 
 The metrics are vectorised: :func:`batch_step_metrics` evaluates many
 responses (rows of a 2-D array) at once, as the tuning grid needs.
@@ -163,6 +171,8 @@ class MetricOptions:
             "ise": "Ts·Σe², rectangle rule" if rect else "∫e²dt, trapezoid rule",
             "control_effort": "Ts·Σ|u|",
             "peak_abs_u": "max |u|",
+            "u_sign_changes_settled": f"sign changes of u after settling in the ±{100 * self.settling_threshold:g} % band",
+            "u_rms_settled_pwm": f"RMS of u after settling in the ±{100 * self.settling_threshold:g} % band",
         }
         if metric not in texts:
             from pneusid.errors import ParameterError
@@ -179,6 +189,7 @@ METRIC_UNITS = {
     "overshoot_percent": "%", "rise_time_s": "s", "settling_time_s": "s",
     "steady_state_error_percent": "%", "iae_mm_s": "mm·s", "ise": "mm²·s",
     "control_effort": "PWM·s", "peak_abs_u": "PWM counts",
+    "u_sign_changes_settled": "sign changes", "u_rms_settled_pwm": "PWM counts",
 }
 
 #: Decimals each figure is printed with: what the number means, not what the
@@ -188,11 +199,13 @@ METRIC_DECIMALS = {
     "overshoot_percent": 2, "rise_time_s": 2, "settling_time_s": 2,
     "steady_state_error_percent": 2, "iae_mm_s": 1, "ise": 0,
     "control_effort": 1, "peak_abs_u": 1,
+    "u_sign_changes_settled": 0, "u_rms_settled_pwm": 1,
 }
 
 # What a NaN figure means, in words.
 _NAN_TEXT = {"rise_time_s": "not reached", "settling_time_s": "not settled",
-             "control_effort": "no input", "peak_abs_u": "no input"}
+             "control_effort": "no input", "peak_abs_u": "no input",
+             "u_sign_changes_settled": "not settled", "u_rms_settled_pwm": "not settled"}
 
 def _check_options(value, name: str = "options") -> MetricOptions:
     # One way to give the definitions: a MetricOptions (no dicts, no loose keywords).
@@ -263,6 +276,10 @@ class StepMetrics:
         ``Σ|u|·Ts`` (PWM counts·s); NaN when no input was given.
     peak_abs_u : float or ndarray
         ``max|u|`` (PWM counts); NaN when no input was given.
+    u_sign_changes_settled : float or ndarray
+        Sign changes of u after settling (chatter); NaN when not settled or no input.
+    u_rms_settled_pwm : float or ndarray
+        RMS of u after settling (PWM counts); NaN when not settled or no input.
     """
 
     overshoot_percent: float | np.ndarray
@@ -273,6 +290,8 @@ class StepMetrics:
     ise: float | np.ndarray
     control_effort: float | np.ndarray
     peak_abs_u: float | np.ndarray
+    u_sign_changes_settled: float | np.ndarray
+    u_rms_settled_pwm: float | np.ndarray
 
     def as_dict(self) -> dict:
         """The fields as a plain ``dict`` (e.g. for a DataFrame row or JSON)."""
@@ -451,6 +470,8 @@ def batch_step_metrics(
     if u is None:
         effort = np.full(m, np.nan)
         peak_u = np.full(m, np.nan)
+        chatter = np.full(m, np.nan)
+        rms_settled = np.full(m, np.nan)
     else:
         U = _as_responses("u", u, n)
         if U.shape[0] != m:
@@ -458,6 +479,12 @@ def batch_step_metrics(
         dt = np.append(np.diff(t), t[-1] - t[-2])
         effort = np.abs(U) @ dt
         peak_u = np.abs(U).max(axis=1)
+        # chatter once settled: samples from settled_idx on (a mask per row)
+        after = np.arange(n)[None, :] >= settled_idx[:, None]
+        flips = (U[:, 1:] * U[:, :-1] < 0) & after[:, :-1]  # u_k u_{k-1} < 0, k-1 >= settled
+        count = np.maximum(after.sum(axis=1), 1)
+        chatter = np.where(ok, flips.sum(axis=1), np.nan).astype(float)
+        rms_settled = np.where(ok, np.sqrt(np.sum(np.where(after, U * U, 0.0), axis=1) / count), np.nan)
 
     return StepMetrics(
         overshoot_percent=overshoot,
@@ -468,6 +495,8 @@ def batch_step_metrics(
         ise=ise,
         control_effort=effort,
         peak_abs_u=peak_u,
+        u_sign_changes_settled=chatter,
+        u_rms_settled_pwm=rms_settled,
     )
 
 

@@ -39,12 +39,15 @@ from pneusid.constants import PWM_LIMIT
 from pneusid.errors import DesignError, ParameterError
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-from pneusid.pfc import MAX_HORIZON, check_horizon, check_lam, closed_loop_poles, pfc_gains, realize
+from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, MAX_HORIZON, check_horizon,
+                         check_lam, closed_loop_poles, pfc_gains, realize, ringing)
+from pneusid.robustness import sensitivity_peak
 from pneusid.simulate import pfco_batch
 
 __all__ = [
     "DEFAULT_LAM_VALUES",
     "DEFAULT_MAX_RINGING_MODULUS",
+    "DEFAULT_LAM_TOLERANCE",
     "RULES",
     "OBJECTIVES",
     "tune_grid",
@@ -68,8 +71,6 @@ _OVERSHOOT_PENALTY = 1000.0
 _UNSTABLE_PENALTY = 1e9
 # Overshoot below this (percent) counts as none (round-off of a monotone response).
 _OVERSHOOT_TOL = 1e-6
-#: Default of :func:`select`'s ``max_ringing_modulus`` (rule "paper").
-DEFAULT_MAX_RINGING_MODULUS = 0.5
 
 
 @dataclass(frozen=True)
@@ -123,8 +124,19 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> p
     cols["dominant_abs"] = np.abs(dominant)
     cols["dist_to_lam"] = np.abs(dominant - g.lam)
     cols["dist_to_chosen_lam"] = np.abs(dominant - chosen_lam)
-    cols["stable"] = authority & (np.abs(poles).max(axis=1) < 1.0)
+    stable = authority & (np.abs(poles).max(axis=1) < 1.0)
+    cols["stable"] = stable
     cols["authority"] = authority
+    # the design gate of pneusid.pfc.check_design, row by row (the observer poles
+    # are inside the unit circle and below the ringing limit by construction of
+    # the grid's one observer, checked in _setup)
+    ringing_rows = ringing(poles, DEFAULT_MAX_RINGING_MODULUS).any(axis=1)
+    cols["ringing"] = ringing_rows
+    cols["gate_pass"] = stable & ~ringing_rows & (np.abs(dominant - g.lam) <= DEFAULT_LAM_TOLERANCE)
+    ms = np.full(m, np.nan)
+    if stable.any():  # Ms of the PFC-O loop at the plant input (pneusid.robustness)
+        ms[stable] = sensitivity_peak(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s)[0]
+    cols["ms"] = ms
     cols["refusal"] = pd.Series(g.refusal, dtype=object)  # None where the law exists
     cols.update(metrics)
     df = pd.DataFrame(cols)
@@ -237,6 +249,11 @@ def tune_grid(
         dominant_abs, dist_to_lam`` (``|p_dom − λ|``), ``dist_to_chosen_lam``
         (``|p_dom − chosen_lam|``), ``stable`` (all ``|p| < 1``),
         ``authority`` (H_n1 not ~0; K, beta, poles and metrics NaN without),
+        ``ringing`` (a pole :func:`pneusid.pfc.ringing` flags), ``gate_pass``
+        (stable, not ringing, dominant pole within
+        :data:`pneusid.pfc.DEFAULT_LAM_TOLERANCE` of λ: the design gate),
+        ``ms`` (sensitivity peak of the PFC-O loop at the plant input,
+        :func:`pneusid.robustness.sensitivity_peak`; NaN when unstable),
         ``refusal`` (None, or why :func:`pneusid.pfc.design_pfc` refuses the
         design, the same text), and the :class:`StepMetrics` fields of the
         saturated PFC-O step response (``overshoot_percent, rise_time_s,
@@ -272,12 +289,38 @@ def tune_grid(
 
 def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:
     poles = df[[c for c in df.columns if c.startswith("pole_")]].to_numpy(complex)
-    return ((poles.real < 0) & (np.abs(poles) > max_modulus)).any(axis=1)
+    return ringing(poles, max_modulus).any(axis=1)  # the one definition (pneusid.pfc)
+
+
+def _gate(cand: pd.DataFrame, rule: str, lam_tolerance, max_ringing_modulus, max_ms) -> pd.DataFrame:
+    """Leave out the designs the design gate (pneusid.pfc.check_design) refuses, and
+    those above the Ms bound; the message says which limit left nothing."""
+    for name, limit, keep in (
+        ("max_ringing_modulus", max_ringing_modulus,
+         lambda c, x: ~_ringing(c, float(x))),
+        ("lam_tolerance", lam_tolerance,
+         lambda c, x: (c["dist_to_lam"] <= float(x)).to_numpy()),
+        ("max_ms", max_ms,
+         lambda c, x: (c["ms"] <= float(x)).to_numpy()),
+    ):
+        if limit is None:
+            continue
+        kept = cand[keep(cand, limit)]
+        if kept.empty:
+            what = {"max_ringing_modulus": "has a closed-loop pole of negative real part (or complex) with "
+                                           f"modulus > max_ringing_modulus = {limit}",
+                    "lam_tolerance": f"has its dominant pole more than lam_tolerance = {limit} from its lambda",
+                    "max_ms": f"has a sensitivity peak Ms above max_ms = {limit}"}[name]
+            raise DesignError(f"rule {rule!r}: every stable candidate design {what}")
+        cand = kept
+    return cand
 
 
 def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = None,
          max_overshoot_percent: float = 0.0,
-         max_ringing_modulus: float | None = DEFAULT_MAX_RINGING_MODULUS) -> pd.DataFrame:
+         max_ringing_modulus: float | None = DEFAULT_MAX_RINGING_MODULUS,
+         lam_tolerance: float | None = DEFAULT_LAM_TOLERANCE,
+         max_ms: float | None = None) -> pd.DataFrame:
     """The designs a named rule admits, best first (see :func:`select`).
 
     Returns
@@ -294,6 +337,8 @@ def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = No
         No design satisfies the rule.
     """
     v.choice(rule, "rule", RULES)
+    if max_ms is not None:
+        max_ms = v.real(max_ms, "max_ms", minimum=1.0)
     if rule == "paper":
         lam = float(df.attrs.get("chosen_lam", np.nan) if chosen_lam is None else chosen_lam)
         cand = df[np.isclose(df["lam"], lam, rtol=0, atol=1e-9) & df["stable"]]
@@ -302,14 +347,7 @@ def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = No
                 f"rule 'paper': no stable design with lam = {lam} in the table "
                 f"(lam values {sorted(set(df['lam'].round(6)))})"
             )
-        if max_ringing_modulus is not None:
-            smooth = ~_ringing(cand, float(max_ringing_modulus))
-            if not smooth.any():
-                raise DesignError(
-                    f"rule 'paper': every stable design with lam = {lam} has a closed-loop pole of "
-                    f"negative real part with modulus > max_ringing_modulus = {max_ringing_modulus}"
-                )
-            cand = cand[smooth]
+        cand = _gate(cand, rule, lam_tolerance, max_ringing_modulus, max_ms)
         return cand.sort_values(["dist_to_lam", "n1"], kind="stable")
     # rule == "min_iae_no_overshoot"
     cand = df[df["stable"] & (df["overshoot_percent"] <= max_overshoot_percent + _OVERSHOOT_TOL)]
@@ -318,13 +356,20 @@ def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = No
             f"rule 'min_iae_no_overshoot': no stable design with overshoot <= "
             f"{max_overshoot_percent} %"
         )
+    cand = _gate(cand, rule, lam_tolerance, max_ringing_modulus, max_ms)
     return cand.sort_values(["iae_mm_s", "n1"], kind="stable")
 
 
 def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: float | None = None,
            max_overshoot_percent: float = 0.0,
-           max_ringing_modulus: float | None = DEFAULT_MAX_RINGING_MODULUS) -> pd.Series:
+           max_ringing_modulus: float | None = DEFAULT_MAX_RINGING_MODULUS,
+           lam_tolerance: float | None = DEFAULT_LAM_TOLERANCE,
+           max_ms: float | None = None) -> pd.Series:
     """Pick one design of a :func:`tune_grid` table.
+
+    Both named rules only admit designs that pass the design gate of
+    :func:`pneusid.pfc.check_design` (stable, no ringing, dominant pole within
+    `lam_tolerance` of λ), so what they pick can be exported.
 
     Parameters
     ----------
@@ -343,13 +388,21 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
     max_overshoot_percent : float, keyword-only
         For "min_iae_no_overshoot" (overshoot below 1e-6 % counts as none).
     max_ringing_modulus : float or None, keyword-only
-        For "paper": designs with a closed-loop pole of negative real part and
-        modulus above this are left out. Such a pole makes the command alternate
-        sign from sample to sample ("ringing"); with n1 = 1 the PFC law places
-        poles exactly on the model's zeros (a cancellation), which for eq. (1)
-        puts one at -0.73, so its dominant pole equals λ exactly and the bare
-        rule would always pick it (Åström & Wittenmark, *Computer-Controlled
-        Systems*, on cancelling zeros near -1). None keeps every design.
+        Designs with a closed-loop pole of negative real part (or complex) and
+        modulus above this are left out (:func:`pneusid.pfc.ringing`). Such a
+        pole makes the command alternate sign from sample to sample
+        ("ringing"); with n1 = 1 the PFC law places poles exactly on the
+        model's zeros (a cancellation), which for eq. (1) puts one at -0.73,
+        so its dominant pole equals λ exactly and the bare rule would always
+        pick it (Åström & Wittenmark, *Computer-Controlled Systems*, on
+        cancelling zeros near -1). None keeps every design.
+    lam_tolerance : float or None, keyword-only
+        Designs whose dominant pole lies further than this from their λ are
+        left out (:data:`pneusid.pfc.DEFAULT_LAM_TOLERANCE`); None keeps them.
+    max_ms : float or None, keyword-only
+        Bound on the sensitivity peak Ms of the PFC-O loop (column ``ms``,
+        :func:`pneusid.robustness.sensitivity_peak`), e.g. 2
+        (:data:`pneusid.robustness.MS_GUIDELINE`); None: no bound.
 
     Returns
     -------
@@ -379,7 +432,8 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
             raise DesignError(f"the selection rule returned {label!r}, which is not a row label of df")
         return df.loc[label]
     return rank(df, rule, chosen_lam=chosen_lam, max_overshoot_percent=max_overshoot_percent,
-                max_ringing_modulus=max_ringing_modulus).iloc[0]
+                max_ringing_modulus=max_ringing_modulus, lam_tolerance=lam_tolerance,
+                max_ms=max_ms).iloc[0]
 
 
 def objective_values(df: pd.DataFrame, objective: str | Callable = "iae_no_overshoot") -> np.ndarray:

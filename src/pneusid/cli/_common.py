@@ -44,6 +44,9 @@ __all__ = [
     "print_json",
     "poles_text",
     "pole_pairs",
+    "add_force_unsafe_option",
+    "verdict_lines",
+    "margins_lines",
 ]
 
 #: Longest ``pneusid simulate`` run, in samples: 10 min at the paper's Ts = 0.01 s
@@ -308,3 +311,28 @@ def poles_text(poles) -> str:
 def pole_pairs(poles) -> list[list[float]]:
     """Poles as ``[[re, im], ...]`` for JSON."""
     return [[float(complex(p).real), float(complex(p).imag)] for p in poles]
+
+
+# --------------------------------------------------------------------------- the gate
+def add_force_unsafe_option(p: argparse.ArgumentParser, *, what: str) -> None:
+    """``--force-unsafe``: the second force, to use a gains file the design gate marked unsafe."""
+    p.add_argument("--force-unsafe", action="store_true",
+                   help=f"{what} even if the gains file's verdict is unsafe (written by design --force); "
+                   "for analysis only, never for a target")
+
+
+def verdict_lines(verdict, *, forced: bool = False) -> list[str]:
+    """The design gate's verdict as printed lines: ``verdict: safe`` or the reasons."""
+    if verdict.safe:
+        c = verdict.checks
+        return [f"  verdict: safe (both loops stable, dominant pole within {c['lam_tolerance']:g} of lambda, "
+                f"no pole ringing above |p| = {c['max_ringing_modulus']:g})"]
+    head = "  verdict: UNSAFE" + (" (forced: written marked unsafe; codegen and controller() refuse it)"
+                                  if forced else "")
+    return [head] + [f"    - {r}" for r in verdict.reasons]
+
+
+def margins_lines(robustness: dict) -> list[str]:
+    """The margins of each loop (:mod:`pneusid.robustness`) as printed lines."""
+    names = {"pfc-o": "PFC-O loop at the plant input", "state-feedback": "state-feedback loop (state measured)"}
+    return [f"  {names[loop]}: {m.text()}" for loop, m in robustness.items()]

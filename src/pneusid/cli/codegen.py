@@ -22,7 +22,8 @@ def register(subparsers) -> None:
             "Generate a self-contained C99 header (static inline, no malloc) running the "
             "PFC-O law of a gains JSON exactly as pneusid does: u = sat(beta r - K x̂) "
             "(eq. 12), the observer of eq. (13) fed with the saturated command, the "
-            "sensor-fault safe state, and the appendix valve comparator."
+            "sensor-fault safe state, and the appendix valve comparator. A gains file whose "
+            "verdict is unsafe (design --force) is refused unless --force-unsafe."
         ),
     )
     common.add_gains_option(p)
@@ -34,6 +35,7 @@ def register(subparsers) -> None:
         help="floating type: double (matches pneusid to rounding) or float (small MCUs; "
         "differs at float precision); default %(default)s",
     )
+    common.add_force_unsafe_option(p, what="generate C")
     p.set_defaults(func=_codegen)
 
 
@@ -43,7 +45,10 @@ def _codegen(args: argparse.Namespace) -> int:
 
     output = common.output_path(args.output, "-o")  # refused before any work
     gains = common.read_gains_option(args.gains)
-    text = c_header(gains, prefix=args.prefix, real=args.real)
+    from pathlib import Path
+
+    text = c_header(gains, prefix=args.prefix, real=args.real, allow_unsafe=args.force_unsafe,
+                    relative_to=None if output is None else Path(output).parent)
     if output is None:
         print(text, end="")
         return 0

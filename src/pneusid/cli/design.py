@@ -21,8 +21,12 @@ def register(subparsers) -> None:
         help=HELP,
         description=(
             "Design u = -K x̂ + beta r (PFC, Osman et al. 2015 eqs. 7-12) with an observer "
-            "placed by pole assignment (eq. 13) for an identified model JSON; print K, beta "
-            "and the poles, and write the gains JSON for the real-time target."
+            "placed by pole assignment (eq. 13) for an identified model JSON; print K, beta, "
+            "the poles and the robustness margins, and write the gains JSON for the real-time target. "
+            "The design gate refuses (exit 2, naming the pole) a design whose closed loop is unstable, "
+            "whose dominant pole is not within the tolerance of lambda, or that rings, unless --force; "
+            "a forced design is written with verdict 'unsafe', which codegen and controller() refuse "
+            "without a second force."
         ),
     )
     common.add_model_option(p)
@@ -34,14 +38,18 @@ def register(subparsers) -> None:
     p.add_argument("--u-limit", type=float, default=PWM_LIMIT,
                    help=f"saturation, PWM counts, 0 < U_LIMIT <= {PWM_LIMIT:g} (default %(default)g)")
     common.add_output_option(p, metavar="GAINS.json", default=None, help="gains JSON to write")
+    p.add_argument("--force", action="store_true",
+                   help="write a design that fails the design gate anyway, marked unsafe")
     common.add_json_option(p)
     p.set_defaults(func=_design)
 
 
 def _design(args: argparse.Namespace) -> int:
-    from pneusid.gains import write_gains
+    from pneusid.errors import UnsafeDesignError
+    from pneusid.gains import gains_verdict, write_gains
     from pneusid.observer import design_observer
     from pneusid.pfc import design_pfc
+    from pneusid.robustness import design_margins
 
     lam = common.lam(args.lam, "--lam")
     n1 = common.coincidence_point(args.n1, "--n1")
@@ -52,10 +60,17 @@ def _design(args: argparse.Namespace) -> int:
     design = design_pfc(model, lam=lam, n1=n1, n2=n2, form=args.form)
     poles = common.observer_poles(args.observer_poles, design.A.shape[0])
     observer = design_observer(design.A, design.C, poles)
+    verdict = gains_verdict(design, observer, model=model)
+    if not verdict.safe and not args.force:
+        raise UnsafeDesignError(
+            f"design lambda = {lam:g}, n1 = {n1} on {args.model} refused: " + "; ".join(verdict.reasons)
+            + "; choose another lambda/n1 (pneusid tune), or --force to write it marked unsafe"
+        )
+    robustness = design_margins(design, observer)
     written = None
     if output is not None:
-        written = write_gains(output, design, observer, model=model,
-                              provenance={"model_file": args.model}, u_limit=u_limit)
+        written = write_gains(output, design, observer, model=model, provenance={"model_file": args.model},
+                              u_limit=u_limit, allow_unsafe=args.force)
     if args.json:
         common.print_json({
             "model": str(args.model),
@@ -69,6 +84,9 @@ def _design(args: argparse.Namespace) -> int:
             "Kob": observer.Kob,
             "observer_poles": common.pole_pairs(observer.poles),
             "u_limit": u_limit,
+            "verdict": {"status": verdict.status, "reasons": list(verdict.reasons),
+                        "forced": not verdict.safe},
+            "robustness": {loop: m.as_dict() for loop, m in robustness.items()},
             "gains_file": written,
         })
     else:
@@ -80,6 +98,8 @@ def _design(args: argparse.Namespace) -> int:
         print(f"  closed-loop poles eig(A - B K) = {common.poles_text(design.closed_loop_poles)}")
         print(f"  Kob = [{', '.join(f'{v:.6g}' for v in observer.Kob)}]")
         print(f"  observer poles eig(A - Kob C) = {common.poles_text(observer.poles)}")
+        for line in common.margins_lines(robustness) + common.verdict_lines(verdict, forced=not verdict.safe):
+            print(line)
         if written is not None:
             print(f"  gains written to {written}")
     return 0

@@ -16,7 +16,12 @@ _LABELS = {
     "overshoot_percent": "overshoot", "rise_time_s": "rise time", "settling_time_s": "settling time",
     "steady_state_error_percent": "steady-state error", "iae_mm_s": "IAE", "ise": "ISE",
     "control_effort": "control effort", "peak_abs_u": "peak |u|",
+    "u_sign_changes_settled": "u chatter (settled)", "u_rms_settled_pwm": "u RMS (settled)",
 }
+
+#: Exit status when the run completed but the rod did not reach the setpoint
+#: (2 stays reserved for bad input).
+EXIT_NOT_REACHED = 1
 
 
 def register(subparsers) -> None:
@@ -28,8 +33,11 @@ def register(subparsers) -> None:
             "Run the PFC-O controller of a gains JSON in closed loop against its own linear "
             "model or against the rig simulator (with a load case), for a single step from rest "
             "at 0 mm, and print overshoot, rise and settling time, steady-state error, IAE (mm·s), "
-            "ISE and control effort, each with the definition it used (pneusid.metrics."
-            "DEFAULT_METRIC_OPTIONS, the same as the load cases and the report)."
+            "ISE, control effort and the u chatter after settling (sign changes and RMS of u), "
+            "each with the definition it used (pneusid.metrics.DEFAULT_METRIC_OPTIONS, the same as "
+            "the load cases and the report). When the rod does not reach the setpoint (no rise, "
+            "or never settles) it says so and exits with status 1. A gains file whose verdict is "
+            "unsafe is refused unless --force-unsafe."
         ),
     )
     common.add_gains_option(p)
@@ -43,6 +51,7 @@ def register(subparsers) -> None:
     p.add_argument("--log-dir", default=None, metavar="DIR",
                    help="also write the run as a new closed-loop log (+ manifest entry) into DIR")
     p.add_argument("--run-id", default=None, help="run id of the written log")
+    common.add_force_unsafe_option(p, what="simulate")
     common.add_json_option(p)
     p.set_defaults(func=_simulate)
 
@@ -83,27 +92,45 @@ def _simulate(args: argparse.Namespace) -> int:
 
         plant = Rig(seed=seed)
     r = single_step(step, duration_s=duration, ts_s=plant.ts_s)
-    controller = gains.controller()
+    if not args.force_unsafe:
+        from pneusid.gains import refuse_unsafe
+
+        refuse_unsafe(gains, what="simulate it", force="--force-unsafe")
+    controller = gains.controller(allow_unsafe=args.force_unsafe)
     log = closed_loop(controller, plant, r, load_kg=load, orientation=args.orientation,
                       run_id=run_id, seed=seed)
     options = DEFAULT_METRIC_OPTIONS
     m = run_step_metrics(log, options=options)  # as the load cases and the report measure a run
     written = None if log_path is None else write_log(log_path, log.data, log.entry)
+    reached = bool(m.rise_time_s == m.rise_time_s and m.settling_time_s == m.settling_time_s)
+    final_mm = float(log.position_mm[-1])
     if args.json:
         common.print_json({
             "gains": str(args.gains), "plant": args.plant, "step_mm": step,
             "load_kg": load, "orientation": args.orientation,
             "duration_s": duration, "metrics": m.as_dict(), "metric_options": options.as_dict(),
             "sensor_faults": len(controller.faults),
+            "reached_setpoint": reached, "final_position_mm": final_mm,
+            "verdict": gains.verdict.status,
             "log": written,
         })
-        return 0
+        return 0 if reached else EXIT_NOT_REACHED
     print(f"PFC-O of {args.gains} on the {args.plant} ({args.orientation}, {load:g} kg): "
           f"{step:g} mm step, {duration:g} s")
+    if not gains.safe:
+        print("  UNSAFE design (simulated with --force-unsafe): " + "; ".join(gains.verdict.reasons))
     for metric, label in _LABELS.items():
         print(f"  {label:<20} {format_metric(metric, getattr(m, metric), options=options)}")
     if controller.faults:
         print(f"  {'sensor faults':<20} {len(controller.faults)} (commanded 0 each time)")
     if written is not None:
         print(f"  log written to {written}")
+    if not reached:
+        hi = 100 * options.rise_limits[1]
+        what = (f"never reached {hi:g} % of the step" if m.rise_time_s != m.rise_time_s
+                else f"never settled in the ±{100 * options.settling_threshold:g} % band")
+        print(f"NOT REACHED: the rod {what}: it ended at {final_mm:.2f} mm for a setpoint of {step:g} mm "
+              f"after {duration:g} s (steady-state error "
+              f"{format_metric('steady_state_error_percent', m.steady_state_error_percent, definition=False)})")
+        return EXIT_NOT_REACHED
     return 0
