@@ -39,7 +39,8 @@ def test_index_links_resolve_to_non_empty_files(report):
     index = report / "index.html"
     hrefs = links_of(index)
     assert any(h.startswith("notebooks/") for h in hrefs)
-    for name in ("01_excitation", "02_identification", "03_pfc_o_tuning", "04_load_cases", "05_paper_reproduction"):
+    for name in ("01_excitation", "02_identification", "03_pfc_o_tuning", "04_load_cases", "05_paper_reproduction",
+                 "06_twin_calibration"):
         assert f"notebooks/{name}.html" in hrefs
     for h in hrefs:
         assert (report / h).stat().st_size > 0, h
@@ -100,3 +101,17 @@ def test_changing_lambda_in_03_changes_the_exported_design(report, tmp_path):
     after = read_gains(copy / GAINS_FILE)
     assert before.design.lam == 0.95 and after.design.lam == 0.8
     assert not np.allclose(after.design.K, before.design.K)
+
+
+
+@pytest.mark.slow
+def test_calibrated_twin_meets_the_paper_load_case_targets(report):
+    """Issue 11: the load-case table `make run` writes, on the twin calibrated to
+    Tables 2-4, has every paper-valued IAE and rise time within +-20 % of the
+    paper's, a horizontal 10 kg / 0 kg IAE ratio >= 1.2 (paper 1.38), and
+    10 kg vertical as the worst case."""
+    from pneusid.rig.calibrate import check_paper_targets
+
+    check = check_paper_targets(pd.read_csv(report / f"{LOAD_CASES_STEM}.csv"))
+    assert len(check.cases) == 14  # 7 paper-valued cases x (IAE, rise time)
+    assert check.met, check.describe()
