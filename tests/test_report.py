@@ -38,9 +38,14 @@ class _Links(HTMLParser):
 
 
 def links_of(index: Path) -> list[str]:
+    """The file links of a page; a link within the page (``#id``) must name an id of it."""
     parser = _Links()
-    parser.feed(index.read_text())
-    return parser.hrefs
+    text = index.read_text()
+    parser.feed(text)
+    for h in parser.hrefs:
+        if h.startswith("#"):
+            assert f'id="{h[1:]}"' in text, f"link {h} names no id of the page"
+    return [h for h in parser.hrefs if not h.startswith("#")]
 
 
 def _report(tmp_path, *, fit=87.25):

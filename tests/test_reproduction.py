@@ -100,7 +100,8 @@ def test_closed_loop_poles_are_compared_with_the_printed_values(rep):
     # section 4.2 prints these: they stay compared, each against its tolerance
     cl = rep.closed_loop_poles
     for row in cl.itertuples():
-        assert row.status == ("reproduced" if abs(row.ours - row.paper) <= POLE_TOLERANCE else "differs")
+        # no reading of the paper gives its poles: outside the tolerance is "unexplained"
+        assert row.status == ("reproduced" if abs(row.ours - row.paper) <= POLE_TOLERANCE else "unexplained")
 
 
 def test_metric_definitions_are_the_options_used(rep):
@@ -128,7 +129,7 @@ def test_closed_loop_poles_independent_eig(rep):
     np.testing.assert_allclose(ours, expected, atol=1e-9)
     np.testing.assert_allclose(np.sort(rep.closed_loop_poles["paper"]),
                                np.sort(PAPER_EQ1_CLOSED_LOOP_POLES))
-    assert (rep.closed_loop_poles["status"] == "differs").all()
+    assert (rep.closed_loop_poles["status"] == "unexplained").all()
 
 
 def test_table1_ours_is_the_metric_of_the_run(rep):
@@ -148,7 +149,12 @@ def test_table1_status_follows_tolerance(rep):
         if np.isnan(row.ours):  # e.g. PI not settled within 6 s
             assert row.status == "not reproducible"
         else:
-            assert row.status == ("reproduced" if within else "differs")
+            # outside the tolerance: "differs" when the reason names the definition that gives
+            # the paper's value, "unexplained" when none does
+            explained = "the paper's value matches:" in row.reason
+            assert row.status == ("reproduced" if within else "differs" if explained else "unexplained")
+            if row.status == "unexplained":
+                assert row.reason.endswith("unexplained")
         if paper is None:
             assert np.isnan(row.paper)
         else:

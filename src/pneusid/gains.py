@@ -182,8 +182,13 @@ def refuse_unsafe(gains: Gains, *, what: str, force: str = "allow_unsafe=True") 
         )
 
 
-def _model_verdict(model) -> tuple[str | None, tuple]:
-    """(status, reasons) of a model file's identification verdict, if it has one."""
+def _model_verdict(model, given=None) -> tuple[str | None, tuple]:
+    """(status, reasons) of a model's identification verdict: `given` when set (a
+    ``(status, reasons)`` pair, e.g. :func:`pneusid.report.model_verdict` of its
+    file), else the model file's own ``verdict``, if it has one."""
+    if given is not None:
+        status, reasons = given
+        return (None if status in (None, "unknown") else str(status)), tuple(str(r) for r in reasons)
     verdict = getattr(model, "verdict", None)
     status = getattr(verdict, "status", None)
     if status in (None, "unknown"):
@@ -191,10 +196,12 @@ def _model_verdict(model) -> tuple[str | None, tuple]:
     return str(status), tuple(str(r) for r in getattr(verdict, "reasons", ()) or ())
 
 
-def gains_verdict(design: PfcDesign, observer: ObserverDesign, *, model=None, **limits) -> DesignVerdict:
+def gains_verdict(design: PfcDesign, observer: ObserverDesign, *, model=None, model_verdict=None,
+                  **limits) -> DesignVerdict:
     """The design gate (:func:`pneusid.pfc.check_design`) of a PFC-O design, with the
-    identification verdict of `model` when it carries one (``read_model(path).verdict``)."""
-    status, reasons = _model_verdict(model)
+    identification verdict of `model` when it carries one (``read_model(path).verdict``)
+    or the ``(status, reasons)`` pair `model_verdict`."""
+    status, reasons = _model_verdict(model, model_verdict)
     return check_design(design, observer, model_verdict=status, model_reasons=reasons, **limits)
 
 
@@ -304,6 +311,7 @@ def write_gains(
     allow_unsafe: bool = False,
     lam_tolerance: float = DEFAULT_LAM_TOLERANCE,
     max_ringing_modulus: float = DEFAULT_MAX_RINGING_MODULUS,
+    model_verdict=None,
 ) -> Path:
     """Write a PFC-O design to a gains JSON file (validated, atomic), gated.
 
@@ -338,6 +346,9 @@ def write_gains(
         Write a design that fails the gate, marked unsafe (``pneusid design --force``).
     lam_tolerance, max_ringing_modulus : float, keyword-only
         Limits of the gate (:func:`pneusid.pfc.check_design`), stored with the verdict.
+    model_verdict : (str, sequence of str) or None, keyword-only
+        The model's identification verdict ``(status, reasons)``, when `model`
+        does not carry it itself; "reject" makes the design unsafe.
 
     Returns
     -------
@@ -374,8 +385,8 @@ def write_gains(
         raise GainsFormatError(
             f"{path}: observer gain has {np.asarray(observer.Kob).size} entries; the design has {n} states"
         )
-    verdict = gains_verdict(design, observer, model=model, lam_tolerance=lam_tolerance,
-                            max_ringing_modulus=max_ringing_modulus)
+    verdict = gains_verdict(design, observer, model=model, model_verdict=model_verdict,
+                            lam_tolerance=lam_tolerance, max_ringing_modulus=max_ringing_modulus)
     forced = not verdict.safe
     if forced and not _v.flag(allow_unsafe, "allow_unsafe"):
         raise UnsafeDesignError(

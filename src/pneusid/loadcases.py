@@ -50,6 +50,8 @@ __all__ = [
     "LoadCaseResult",
     "paper_indices",
     "run_load_cases",
+    "run_pi_baseline",
+    "loading_effects",
     "run_id",
     "write_runs",
 ]
@@ -92,7 +94,8 @@ _LOADS_KG = (0.0, 1.0, 5.0, 10.0)
 #: report print them.
 METRIC_OPTIONS = DEFAULT_METRIC_OPTIONS
 
-_METRIC_COLUMNS = (*PAPER_INDICES, "overshoot_percent", "peak_abs_u")
+_METRIC_COLUMNS = (*PAPER_INDICES, "overshoot_percent", "peak_abs_u", "u_sign_changes_settled",
+                   "u_rms_settled_pwm")
 
 
 @dataclass(frozen=True)
@@ -120,7 +123,9 @@ class LoadCaseResult:
     table : pandas.DataFrame
         One row per load case (single 100 mm step over 5 s): ``load_kg,
         orientation, provenance, settling_time_s, rise_time_s,
-        steady_state_error_percent, iae_mm_s, overshoot_percent, peak_abs_u``,
+        steady_state_error_percent, iae_mm_s, overshoot_percent, peak_abs_u,
+        u_sign_changes_settled, u_rms_settled_pwm`` (the chatter of u once
+        settled, :mod:`pneusid.metrics`),
         then ``paper_settling_time_s, paper_rise_time_s,
         paper_steady_state_error_percent, paper_iae_mm_s`` (NaN where the
         paper has no number) and ``paper_source``.
@@ -244,15 +249,17 @@ def paper_indices(load_kg: float, orientation: str) -> tuple[dict | None, str]:
 
 
 # --------------------------------------------------------------------------- runs
-def run_id(load_kg: float, orientation: str, profile: str) -> str:
+def run_id(load_kg: float, orientation: str, profile: str, controller: str = "pfc-o") -> str:
     """Manifest id of one closed-loop run, e.g. ``closed-loop_pfc-o_10kg_vertical_single-step``.
 
     Examples
     --------
     >>> run_id(0.0, "horizontal", "multi-step")
     'closed-loop_pfc-o_0kg_horizontal_multi-step'
+    >>> run_id(5.0, "vertical", "single-step", "pi")
+    'closed-loop_pi_5kg_vertical_single-step'
     """
-    return f"closed-loop_pfc-o_{float(load_kg):g}kg_{orientation}_{profile}"
+    return f"closed-loop_{controller}_{float(load_kg):g}kg_{orientation}_{profile}"
 
 
 def run_load_cases(
@@ -268,6 +275,7 @@ def run_load_cases(
     rig=None,
     profiles=PROFILES,
     progress=None,
+    allow_unsafe: bool = False,
 ) -> LoadCaseResult:
     """Run the tuned PFC-O on the rig for every load case (Tables 2–4, figs. 9–17).
 
@@ -299,6 +307,9 @@ def run_load_cases(
     progress : None, True or callable, keyword-only
         Called after each case as ``progress(done, total, case, seconds)``
         (``case`` a :class:`LoadCase`); True prints one line per case.
+    allow_unsafe : bool, keyword-only
+        Run gains whose design verdict is unsafe (``Gains.controller(allow_unsafe=True)``,
+        for the bannered report of ``pneusid run --keep-going``); default: refuse them.
 
     Returns
     -------
@@ -333,6 +344,11 @@ def run_load_cases(
     from pneusid.simulate import multi_step, single_step
 
     g = _as_gains(gains)
+    allow_unsafe = v.flag(allow_unsafe, "allow_unsafe")
+    if not allow_unsafe:
+        from pneusid.gains import refuse_unsafe
+
+        refuse_unsafe(g, what="run the load cases", force="allow_unsafe=True (pneusid run --keep-going)")
     loads = _as_loads(loads_kg)
     orients = _as_orientations(orientations)
     single_s = v.positive(single_duration_s, "single_duration_s")
@@ -353,8 +369,9 @@ def run_load_cases(
         t0 = time.perf_counter()
         for profile in setpoints:
             runs[(case.load_kg, case.orientation, profile)] = _closed_loop(
-                g, Rig(params, valve_mode=valve_mode, seed=seed), setpoints[profile], case, profile,
-                seed)
+                lambda: g.controller(allow_unsafe=allow_unsafe), "PFC-O",
+                f"PFC-O (lambda={g.design.lam:g}, n1={g.design.n1})",
+                Rig(params, valve_mode=valve_mode, seed=seed), setpoints[profile], case, profile, seed)
         if "single-step" in setpoints:
             rows.append(_table_row(case, runs[(case.load_kg, case.orientation, "single-step")]))
         if "multi-step" in setpoints:
@@ -377,15 +394,133 @@ def run_load_cases(
     return LoadCaseResult(table=table, multistep=multistep, runs=runs, conditions=conditions)
 
 
-def _closed_loop(gains, rig, setpoint, case: LoadCase, profile: str, seed: int):
+def _closed_loop(make_controller, name: str, label: str, rig, setpoint, case: LoadCase, profile: str,
+                 seed: int):
     from pneusid.simulate import closed_loop
 
     return closed_loop(
-        gains.controller(), rig, setpoint, initial_position_mm=0.0, load_kg=case.load_kg,
-        orientation=case.orientation, run_id=run_id(case.load_kg, case.orientation, profile),
-        controller_name="PFC-O", seed=seed,
-        description=f"PFC-O (lambda={gains.design.lam:g}, n1={gains.design.n1}) {profile}, {case.label()}, simulated rig",
+        make_controller(), rig, setpoint, initial_position_mm=0.0, load_kg=case.load_kg,
+        orientation=case.orientation,
+        run_id=run_id(case.load_kg, case.orientation, profile, name.lower()),
+        controller_name=name, seed=seed,
+        description=f"{label} {profile}, {case.label()}, simulated rig",
     )
+
+
+def run_pi_baseline(
+    *,
+    kp: float = 2.0,
+    ki: float = 1.0,
+    loads_kg=_LOADS_KG,
+    orientations=ORIENTATIONS,
+    step_mm: float = 100.0,
+    duration_s: float = 5.0,
+    valve_mode: str = "averaged",
+    seed: int = 0,
+    rig=None,
+) -> LoadCaseResult:
+    """The PI baseline of Table 1 (Kp = 2, Ki = 1, parallel form) on the rig, every load case.
+
+    The same runs as :func:`run_load_cases` (single step from rest at 0 mm, a
+    fresh rig per case, :data:`METRIC_OPTIONS`) with a
+    :class:`pneusid.controllers.PIController` saturated at ±255 instead of the
+    PFC-O: what the PFC-O buys on the same rig. The ``paper_*`` columns hold
+    the paper's PFC-O numbers (it has no PI on the rig) for reference.
+
+    Parameters
+    ----------
+    kp, ki : float, keyword-only
+        PI gains (PWM counts per mm, per mm·s).
+    loads_kg, orientations, step_mm, valve_mode, seed, rig : keyword-only
+        As :func:`run_load_cases`.
+    duration_s : float, keyword-only
+        Length of each run (s).
+
+    Returns
+    -------
+    LoadCaseResult
+        ``table`` one row per case; ``multistep`` empty; ``runs`` keyed by
+        ``(load_kg, orientation, "single-step")``.
+
+    Examples
+    --------
+    >>> res = run_pi_baseline(loads_kg=[0.0], orientations=["horizontal"], duration_s=1.0)
+    >>> res.table[["load_kg", "controller"]].to_numpy().tolist()
+    [[0.0, 'PI']]
+    """
+    from pneusid.constants import PWM_LIMIT, TS_S
+    from pneusid.controllers import PIController
+    from pneusid.rig import Rig, parameters_hash
+    from pneusid.simulate import single_step
+
+    kp, ki = v.real(kp, "kp"), v.real(ki, "ki")
+    loads = _as_loads(loads_kg)
+    orients = _as_orientations(orientations)
+    duration = v.positive(duration_s, "duration_s")
+    step = v.positive(step_mm, "step_mm", maximum=STROKE_MM)
+    params = _as_rig(rig)
+    Rig(params, valve_mode=valve_mode, seed=seed)
+    r = single_step(step, duration_s=duration, ts_s=TS_S)
+    runs, rows = {}, []
+    for case in (LoadCase(load, o) for load in loads for o in orients):
+        log = _closed_loop(lambda: PIController(kp, ki, ts_s=TS_S, u_limit=PWM_LIMIT), "PI",
+                           f"PI (Kp={kp:g}, Ki={ki:g})", Rig(params, valve_mode=valve_mode, seed=seed), r,
+                           case, "single-step", seed)
+        runs[(case.load_kg, case.orientation, "single-step")] = log
+        rows.append({**_table_row(case, log), "controller": "PI"})
+    conditions = {"kp": kp, "ki": ki, "step_mm": step, "duration_s": duration, "valve_mode": valve_mode,
+                  "seed": int(seed), "metric_options": METRIC_OPTIONS.as_dict(),
+                  "rig_parameters_hash": parameters_hash(params)}
+    return LoadCaseResult(table=pd.DataFrame(rows), multistep=pd.DataFrame(), runs=runs, conditions=conditions)
+
+
+#: The loading effects of section 5.2 that :func:`loading_effects` measures:
+#: (name, index, (load, orientation) numerator, (load, orientation) denominator).
+LOADING_EFFECTS = (
+    ("10 kg vertical / 10 kg horizontal, rise time", "rise_time_s", (10.0, "vertical"), (10.0, "horizontal")),
+    ("10 kg vertical / 10 kg horizontal, IAE", "iae_mm_s", (10.0, "vertical"), (10.0, "horizontal")),
+    ("10 kg / 0 kg horizontal, IAE", "iae_mm_s", (10.0, "horizontal"), (0.0, "horizontal")),
+    ("10 kg / 1 kg horizontal, rise time", "rise_time_s", (10.0, "horizontal"), (1.0, "horizontal")),
+    ("10 kg / 1 kg vertical, IAE", "iae_mm_s", (10.0, "vertical"), (1.0, "vertical")),
+    ("10 kg / 1 kg vertical, rise time", "rise_time_s", (10.0, "vertical"), (1.0, "vertical")),
+)
+
+
+def loading_effects(table: pd.DataFrame) -> pd.DataFrame:
+    """The paper's loading effects as ratios, ours (from `table`) beside the paper's.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :attr:`LoadCaseResult.table` (columns ``load_kg, orientation``, the
+        indices and their ``paper_*`` columns).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per effect of :data:`LOADING_EFFECTS` whose cases are in `table`:
+        ``effect, metric, ours, paper, difference_percent`` (ours against the
+        paper's, in % of the paper's ratio).
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = pd.DataFrame({"load_kg": [10.0, 10.0], "orientation": ["horizontal", "vertical"],
+    ...                   "rise_time_s": [0.6, 2.4], "paper_rise_time_s": [0.92, 2.21],
+    ...                   "iae_mm_s": [40.0, 150.0], "paper_iae_mm_s": [62.1, 166.75]})
+    >>> loading_effects(t)[["ours", "paper"]].round(2).to_numpy().tolist()
+    [[4.0, 2.4], [3.75, 2.69]]
+    """
+    t = table.set_index(["load_kg", "orientation"])
+    rows = []
+    for name, metric, num, den in LOADING_EFFECTS:
+        if num not in t.index or den not in t.index:
+            continue
+        ours = float(t.loc[num, metric]) / float(t.loc[den, metric])
+        paper = float(t.loc[num, f"paper_{metric}"]) / float(t.loc[den, f"paper_{metric}"])
+        rows.append({"effect": name, "metric": metric, "ours": ours, "paper": paper,
+                     "difference_percent": 100.0 * (ours - paper) / paper})
+    return pd.DataFrame(rows, columns=["effect", "metric", "ours", "paper", "difference_percent"])
 
 
 def _provenance(log) -> str:

@@ -6,6 +6,22 @@ the report folder) from the environment variables :data:`ENV_DATA_DIR` and
 :data:`ENV_REPORT_DIR` in its first cell, so the same notebook runs in JupyterLab
 (defaults: the shipped logs, ``reports/``), under nbval, and here.
 
+Gates. After each notebook the pipeline reads what it wrote: a model file
+whose identification verdict is ``reject`` (``model.json`` ``"verdict"``, issue
+9) or a gains file whose design verdict is ``unsafe``
+(:func:`pneusid.pfc.check_design`) stops the run at that notebook with a
+:class:`~pneusid.errors.PipelineError` naming the stage and the reasons (the
+report written so far says the same, in red); with ``keep_going`` the run
+finishes, the notebooks are told so (:data:`ENV_KEEP_GOING`: notebook 03 then
+writes the refused design marked unsafe, 04 runs it) and every page carries a
+red "not fit for the target" banner. Nothing unsafe reaches a C header either
+way (``pneusid.codegen`` refuses it).
+
+Pages. Each notebook is exported twice: ``notebooks/NN_name.html`` without the
+code (nbconvert's ``exclude_input``, the document to read) and
+``notebooks/NN_name.code.html`` with it, both self-contained (no script or font
+from the network) and linking back to ``index.html``.
+
 Every file is written atomically (``pneusid._files``): an interrupted run leaves
 the previous report files whole, never a half-written one. The report folder
 may not lie inside a data folder (:func:`pneusid._files.check_output_folder`),
@@ -31,7 +47,11 @@ __all__ = [
     "ENV_DATA_DIR",
     "ENV_REPORT_DIR",
     "ENV_RIG_FILE",
+    "ENV_KEEP_GOING",
     "NOTEBOOK_GLOB",
+    "GateFinding",
+    "default_notebooks_dir",
+    "default_data_dir",
     "NotebookRun",
     "PipelineResult",
     "find_notebooks",
@@ -44,7 +64,46 @@ ENV_DATA_DIR = "PNEUSID_DATA_DIR"
 ENV_REPORT_DIR = "PNEUSID_REPORT_DIR"
 #: The rig JSON the load cases run on (empty: the shipped twin, pneusid.rig.PAPER_TWIN_FILE).
 ENV_RIG_FILE = "PNEUSID_RIG_FILE"
+#: "1" when the pipeline runs with keep_going: the notebooks then finish on a
+#: rejected model or an unsafe design (marked so) instead of stopping.
+ENV_KEEP_GOING = "PNEUSID_KEEP_GOING"
 NOTEBOOK_GLOB = "[0-9][0-9]_*.ipynb"
+
+# Where the package lives in a source checkout: src/pneusid/ -> the repository.
+_REPO = Path(__file__).resolve().parents[2]
+
+
+def default_notebooks_dir() -> Path:
+    """The repository's ``notebooks/``, located from the package (not the current folder)."""
+    return _REPO / "notebooks"
+
+
+def default_data_dir() -> Path:
+    """The shipped logs, ``data/experiments`` of the repository, located from the package."""
+    return _REPO / "data" / "experiments"
+
+
+@dataclass(frozen=True)
+class GateFinding:
+    """A stage whose output is not fit for the target.
+
+    Attributes
+    ----------
+    stage : str
+        The notebook that wrote it (e.g. ``"02_identification"``).
+    what : str
+        ``"model"`` (identification verdict reject) or ``"design"`` (design verdict unsafe).
+    reasons : tuple of str
+    """
+
+    stage: str
+    what: str
+    reasons: tuple
+
+    def sentence(self) -> str:
+        """One line: stage, what, reasons."""
+        label = {"model": "the identified model is rejected", "design": "the design is unsafe"}[self.what]
+        return f"{self.stage}: {label}: " + ("; ".join(self.reasons) or "no reasons given")
 
 
 @dataclass(frozen=True)
@@ -54,6 +113,7 @@ class NotebookRun:
     name: str
     seconds: float
     html_path: Path
+    code_html_path: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -64,6 +124,7 @@ class PipelineResult:
     index_path: Path
     notebooks: tuple[NotebookRun, ...]
     seconds: float
+    findings: tuple[GateFinding, ...] = ()
 
 
 def find_notebooks(notebooks_dir: str | os.PathLike) -> tuple[Path, ...]:
@@ -114,6 +175,7 @@ def run_notebook(
     timeout_s: float = 600.0,
     parameters: Mapping[str, object] | None = None,
     rig_file: str | os.PathLike | None = None,
+    keep_going: bool = False,
 ):
     """Execute one notebook in a fresh kernel and return the executed notebook node.
 
@@ -172,6 +234,7 @@ def run_notebook(
         ENV_DATA_DIR: str(Path(data_dir).resolve()),
         ENV_REPORT_DIR: str(Path(report_dir).resolve()),
         ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
+        ENV_KEEP_GOING: "1" if keep_going else "0",
     }
     with _environment(**env):
         try:
@@ -279,22 +342,87 @@ def _inject_parameters(nb, parameters: Mapping[str, object], path: Path) -> None
     nb.cells.insert(where + 1, cell)
 
 
-def _export_html(nb, target: Path) -> Path:
+_EMPTY_SCRIPT = '<script src=""></script>'
+
+
+def _page(body: str, *, banner: str | None) -> str:
+    """An exported page made self-contained and linked into the report: no empty
+    script tags (the network scripts are switched off), a link back to the index,
+    and the red banner when a gate failed."""
+    import html as _html
+
+    body = body.replace(_EMPTY_SCRIPT, "")
+    nav = ('<nav class="pneusid-nav" style="font-family:sans-serif;padding:.5em 1em;background:#eef">'
+           '<a href="../index.html">&larr; report index</a></nav>')
+    if banner:
+        nav += ('<div class="pneusid-banner" style="font-family:sans-serif;background:#b00020;color:#fff;'
+                f'padding:.6em 1em;font-weight:bold">NOT FIT FOR THE TARGET: {_html.escape(banner)}</div>')
+    head, sep, rest = body.partition("<body")
+    if not sep:
+        return nav + body
+    tag_end = rest.index(">") + 1
+    return head + sep + rest[:tag_end] + nav + rest[tag_end:]
+
+
+def _export_html(nb, target: Path, *, code: bool = True, banner: str | None = None) -> Path:
     from nbconvert import HTMLExporter
 
-    body, _ = HTMLExporter(template_name="lab").from_notebook_node(nb)
-    return atomic_write_text(target, body)
+    # no script from the network (require.js, MathJax): the report opens offline
+    exporter = HTMLExporter(template_name="lab", mathjax_url="", require_js_url="",
+                            exclude_input=not code, exclude_input_prompt=not code,
+                            exclude_output_prompt=not code)
+    body, _ = exporter.from_notebook_node(nb)
+    return atomic_write_text(target, _page(body, banner=banner))
+
+
+def _written_since(path: Path, start_epoch: float) -> bool:
+    return path.is_file() and path.stat().st_mtime >= start_epoch - 1e-3
+
+
+def _model_finding(report: Path, stage: str, start_epoch: float) -> GateFinding | None:
+    from pneusid.report import MODEL_FILE, model_verdict
+
+    path = report / MODEL_FILE
+    if not _written_since(path, start_epoch):
+        return None
+    status, reasons = model_verdict(path)
+    return GateFinding(stage, "model", tuple(reasons)) if status == "reject" else None
+
+
+def _design_finding(report: Path, stage: str, start_epoch: float) -> GateFinding | None:
+    from pneusid.report import GAINS_FILE
+
+    path = report / GAINS_FILE
+    if not _written_since(path, start_epoch):
+        return None
+    from pneusid.gains import read_gains
+
+    g = read_gains(path)
+    return None if g.safe else GateFinding(stage, "design", tuple(g.verdict.reasons))
+
+
+def _remove_stale_target_files(report: Path, start_epoch: float, say) -> None:
+    """After a stop, the gains and C header of an earlier run must not sit beside a
+    report that says this run's model or design is unfit: they are removed."""
+    from pneusid.report import GAINS_FILE, HEADER_FILE
+
+    for name in (GAINS_FILE, HEADER_FILE):
+        path = report / name
+        if path.is_file() and not _written_since(path, start_epoch):
+            path.unlink()
+            say(f"removed {path} (from an earlier run; this run stopped before writing it)")
 
 
 def run_pipeline(
     *,
-    notebooks_dir: str | os.PathLike = "notebooks",
-    data_dir: str | os.PathLike = "data/experiments",
+    notebooks_dir: str | os.PathLike | None = None,
+    data_dir: str | os.PathLike | None = None,
     report_dir: str | os.PathLike = "reports",
     timeout_s: float = 600.0,
     progress: Callable[[str], None] | None = print,
     parameters: Mapping[str, Mapping[str, object]] | None = None,
     rig_file: str | os.PathLike | None = None,
+    keep_going: bool = False,
 ) -> PipelineResult:
     """Execute every notebook in order, export each as HTML, write ``index.html``.
 
@@ -303,7 +431,9 @@ def run_pipeline(
     notebooks_dir, data_dir, report_dir : path-like, keyword-only
         Where the notebooks are, where the raw logs are (read only), and where the
         report goes (created if needed; not inside a data folder, and neither
-        folder inside the other).
+        folder inside the other). None: the repository's ``notebooks/`` and
+        shipped logs, located from the package (:func:`default_notebooks_dir`,
+        :func:`default_data_dir`), so the pipeline runs from any folder.
     timeout_s : float, keyword-only
         Per-cell time limit (s, > 0).
     progress : callable or None, keyword-only
@@ -315,6 +445,9 @@ def run_pipeline(
         The rig JSON the load cases run on (``pneusid rig calibrate``); default
         the shipped twin calibrated to the paper's tables. Read (and checked)
         here first, so a bad file stops the run before any notebook.
+    keep_going : bool, keyword-only
+        Finish on a rejected model or an unsafe design (module docstring),
+        every page bannered; default: stop at the stage.
 
     Returns
     -------
@@ -323,7 +456,8 @@ def run_pipeline(
     Raises
     ------
     PipelineError
-        If a notebook fails: which notebook, which cell, the error; before
+        A gate failed (``pipeline stopped at <stage>: ...``, with the reasons;
+        the partial report is written first); or a notebook fails: which notebook, which cell, the error; before
         anything runs, a missing folder, the report folder inside the data
         folder or the reverse, or an override of an unknown notebook or
         parameter.
@@ -334,8 +468,9 @@ def run_pipeline(
 
     say = progress or (lambda line: None)
     timeout_s = v.positive(timeout_s, "timeout_s")
-    notebooks = find_notebooks(notebooks_dir)
-    data = Path(data_dir)
+    keep_going = v.flag(keep_going, "keep_going")
+    notebooks = find_notebooks(default_notebooks_dir() if notebooks_dir is None else notebooks_dir)
+    data = default_data_dir() if data_dir is None else Path(data_dir)
     if not data.is_dir():
         raise PipelineError(f"data folder {data} does not exist (expected raw logs and manifest.json)")
     check_output_folder(report_dir, name="report folder")
@@ -361,18 +496,43 @@ def run_pipeline(
         read_rig(rig_file)
     report = Path(report_dir)
     report.mkdir(parents=True, exist_ok=True)
-    runs: list[NotebookRun] = []
+    executed: list[tuple[Path, object, float]] = []
+    findings: list[GateFinding] = []
     start = time.perf_counter()
+    start_epoch = time.time()
+    stopped = None
     for i, path in enumerate(notebooks, 1):
         say(f"[{i}/{len(notebooks)}] {path.name} …")
         t0 = time.perf_counter()
         nb = run_notebook(path, data_dir=data, report_dir=report, timeout_s=timeout_s,
-                          parameters=overrides.get(path.stem), rig_file=rig_file)
-        html = _export_html(nb, report / "notebooks" / f"{path.stem}.html")
+                          parameters=overrides.get(path.stem), rig_file=rig_file, keep_going=keep_going)
         seconds = time.perf_counter() - t0
-        runs.append(NotebookRun(name=path.stem, seconds=seconds, html_path=html))
+        executed.append((path, nb, seconds))
         say(f"[{i}/{len(notebooks)}] {path.name} done in {seconds:.1f} s")
-    index = write_index(report, notebooks=tuple(runs))
+        for check in (_model_finding, _design_finding):
+            found = check(report, path.stem, start_epoch)
+            if found is not None and all(f.what != found.what for f in findings):
+                findings.append(found)
+                say(("KEEP GOING past " if keep_going else "STOP at ") + found.sentence())
+        if findings and not keep_going:
+            stopped = findings[0]
+            break
+    if stopped is not None:
+        _remove_stale_target_files(report, start_epoch, say)
+    banner = " | ".join(f.sentence() for f in findings) or None
+    runs = []
+    for path, nb, seconds in executed:  # exported at the end: every page carries the banner
+        html = _export_html(nb, report / "notebooks" / f"{path.stem}.html", code=False, banner=banner)
+        code_html = _export_html(nb, report / "notebooks" / f"{path.stem}.code.html", code=True, banner=banner)
+        runs.append(NotebookRun(name=path.stem, seconds=seconds, html_path=html, code_html_path=code_html))
+    index = write_index(report, notebooks=tuple(runs), findings=tuple(findings), data_dir=data,
+                        stopped_at=None if stopped is None else stopped.stage, since_epoch=start_epoch)
     total = time.perf_counter() - start
+    if stopped is not None:
+        raise PipelineError(
+            f"pipeline stopped at {stopped.stage}: {stopped.sentence().split(': ', 1)[1]} "
+            f"(the partial report is {index}; --keep-going finishes it bannered 'not fit for the target')"
+        )
     say(f"report written: {index.resolve()} ({total:.1f} s)")
-    return PipelineResult(report_dir=report, index_path=index, notebooks=tuple(runs), seconds=total)
+    return PipelineResult(report_dir=report, index_path=index, notebooks=tuple(runs), seconds=total,
+                          findings=tuple(findings))

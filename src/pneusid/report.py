@@ -1,9 +1,26 @@
 """Write the report: figures, tables and ``index.html``, all atomically.
 
 The notebooks call :func:`save_figure` and :func:`save_table`; the pipeline ends
-with :func:`write_index`, which links every file of the report folder and opens
-with a one-paragraph summary computed from the files themselves (the model JSON,
-the gains JSON and the load-case table), so it cannot drift from them.
+with :func:`write_index`, the document an engineer signs off: computed from the
+report's own files (the model JSON, the gains JSON, the tables the notebooks
+wrote), so it cannot drift from them, self-contained (figures beside it, no
+network), with the sections
+
+- ``id="verdict"``: one card per stage -- model, design, load cases -- green,
+  amber or red with the reasons (:data:`CARD_RULES` states the thresholds);
+- ``id="model"``: structure, coefficients with standard deviations, poles and
+  zeros, fit, FPE, AIC, the compare, resid and order-selection figures;
+- ``id="design"``: λ, n1, K, β, the observer, the closed-loop poles, the
+  margins and Ms, the λ/n1 map and why this design (the rule, the best
+  alternatives with their IAE and margins);
+- ``id="load-cases"``: the step responses, our table beside the paper's
+  Tables 2-4 with the difference per cell, the u chatter after settling, the
+  PI baseline on the same rig, the loading effects;
+- ``id="paper"``: Table 1 and the poles, ours against the paper's, each cell
+  reproduced / differs / unexplained with its reason, and the loading-effect ratios;
+
+then links to the notebook pages (code-hidden and full), the gains, the C
+header, the closed-loop logs and every other file.
 """
 
 from __future__ import annotations
@@ -23,9 +40,17 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "MODEL_FILE",
     "GAINS_FILE",
+    "HEADER_FILE",
     "LOAD_CASES_STEM",
+    "PI_BASELINE_STEM",
+    "LOADING_EFFECTS_STEM",
+    "DESIGN_ALTERNATIVES_STEM",
+    "LOAD_CASES_CONDITIONS_FILE",
     "REPRODUCTION_STEM",
+    "FIGURES",
+    "CARD_RULES",
     "SIMULATED_TAG",
+    "model_verdict",
     "ReportSummary",
     "save_figure",
     "save_table",
@@ -36,8 +61,27 @@ __all__ = [
 #: File names inside the report folder that the notebooks and the index share.
 MODEL_FILE = "model.json"
 GAINS_FILE = "gains.json"
+HEADER_FILE = "pfco_gains.h"
 LOAD_CASES_STEM = "load_cases"
+PI_BASELINE_STEM = "load_cases_pi"
+LOADING_EFFECTS_STEM = "loading_effects"
+DESIGN_ALTERNATIVES_STEM = "design_alternatives"
+LOAD_CASES_CONDITIONS_FILE = "load_cases_conditions.json"
 REPRODUCTION_STEM = "reproduction"
+#: The figures the notebooks write under ``figures/`` that the index shows, by role.
+FIGURES = {
+    "order": "02_order_selection.png", "compare": "02_validation.png", "resid": "02_residuals.png",
+    "grid": "03_lambda_n1_grid.png", "poles": "03_poles.png", "model_step": "03_step_pfco_vs_pi.png",
+    "responses": "04_responses.png", "force": "04_force_multi_step.png",
+    "table1": "05_table1_responses.png",
+}
+#: The thresholds of the verdict cards (amber and red), stated in the report.
+CARD_RULES = {
+    "ms_amber": 2.0,            # Ms above the usual bound (pneusid.robustness.MS_GUIDELINE)
+    "delay_margin_amber": 1.0,  # less than one sample of delay tolerated
+    "paper_diff_amber_percent": 20.0,  # a load-case IAE or rise time beyond ±20 % of the paper's (issue 11)
+    "chatter_amber": 10,        # sign changes of u after settling in one single-step run
+}
 #: Appended to every title of a figure or table whose data came from the simulator.
 SIMULATED_TAG = "[simulated]"
 
@@ -146,15 +190,413 @@ def _link_list(folder: Path, files: list[Path]) -> str:
     return "<ul>\n" + "\n".join(items) + "\n</ul>"
 
 
-def write_index(report_dir: str | os.PathLike, *, notebooks=()) -> Path:
-    """Write ``index.html`` linking every file of the report, summary first.
+def model_verdict(path: str | os.PathLike) -> tuple[str | None, tuple]:
+    """The identification verdict of a model file: ``(status, reasons)``.
+
+    ``status`` is "accept", "caution" or "reject" (the ``"verdict"`` block of
+    ``model.json``, issue 9), or None when the file carries none.
+
+    Examples
+    --------
+    >>> import json, tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "model.json"
+    >>> _ = p.write_text(json.dumps({"verdict": {"status": "reject", "reasons": ["fit 45.6 %"]}}))
+    >>> model_verdict(p)
+    ('reject', ('fit 45.6 %',))
+    """
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8-sig"))
+    except (OSError, ValueError):
+        return None, ()
+    verdict = doc.get("verdict") if isinstance(doc, dict) else None
+    if not isinstance(verdict, dict) or verdict.get("status") in (None, "unknown"):
+        return None, ()
+    return str(verdict["status"]), tuple(str(r) for r in verdict.get("reasons", []) or [])
+
+
+# ------------------------------------------------------------------ the document
+_CSS = """body{font-family:sans-serif;max-width:72em;margin:1.5em auto;line-height:1.4;padding:0 1em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.9em}td,th{border:1px solid #bbb;padding:.2em .5em;text-align:right}
+th{background:#f0f0f0}td.l,th.l{text-align:left}.sim{background:#fff3cd;padding:.5em;border:1px solid #e0c36c}
+.cards{display:flex;gap:1em;flex-wrap:wrap}.card{flex:1;min-width:16em;border-radius:6px;padding:.6em 1em;border:2px solid}
+.green{background:#e6f4ea;border-color:#1e8e3e}.amber{background:#fef7e0;border-color:#f9ab00}
+.red{background:#fce8e6;border-color:#d93025}.grey{background:#f1f3f4;border-color:#9aa0a6}
+.banner{background:#b00020;color:#fff;padding:.6em 1em;font-weight:bold}
+figure{margin:1em 0}figure img{max-width:100%;border:1px solid #ddd}figcaption{font-size:.85em;color:#444}
+.missing{color:#a00}.reproduced{background:#e6f4ea}.differs{background:#fef7e0}.unexplained{background:#fce8e6}"""
+
+
+def _e(x) -> str:
+    return html.escape(str(x))
+
+
+def _num(x, fmt: str = ".4g", none: str = "–") -> str:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return _e(x)
+    if v != v:
+        return none
+    if v in (float("inf"), float("-inf")):
+        return "inf"
+    return format(v, fmt)
+
+
+def _pole(p) -> str:
+    p = complex(*p) if isinstance(p, (list, tuple)) else complex(p)
+    return f"{p.real:.4f}" if abs(p.imag) < 5e-5 else f"{p.real:.4f}{p.imag:+.4f}j"
+
+
+def _rows(header, rows, *, left=1) -> str:
+    """A small HTML table: `header` (names), `rows` (already formatted strings)."""
+    th = "".join(f'<th class="{"l" if i < left else ""}">{_e(h)}</th>' for i, h in enumerate(header))
+    body = "".join("<tr>" + "".join(f'<td class="{"l" if i < left else ""}">{c}</td>' for i, c in enumerate(r))
+                   + "</tr>\n" for r in rows)
+    return f"<table><tr>{th}</tr>\n{body}</table>"
+
+
+class _Doc:
+    """What the index is built from: the report folder's files of this run."""
+
+    def __init__(self, folder: Path, since_epoch: float | None):
+        self.folder = folder
+        self.since = since_epoch
+
+    def path(self, name: str) -> Path | None:
+        p = self.folder / name
+        if not p.is_file():
+            return None
+        if self.since is not None and p.stat().st_mtime < self.since - 1e-3:
+            return None  # from an earlier run: not this report's
+        return p
+
+    def table(self, stem: str):
+        import pandas as pd
+
+        p = self.path(f"{stem}.csv")
+        return None if p is None else pd.read_csv(p)
+
+    def figure(self, role: str, caption: str) -> str:
+        name = f"figures/{FIGURES[role]}"
+        if self.path(name) is None:
+            return f'<p class="missing">Figure {_e(FIGURES[role])} was not produced in this run.</p>'
+        return (f'<figure><img src="{_e(name)}" alt="{_e(caption)}">'
+                f"<figcaption>{_e(caption)}</figcaption></figure>")
+
+
+def _card(title: str, colour: str, lines) -> str:
+    items = "".join(f"<li>{_e(x)}</li>" for x in lines)
+    word = {"green": "fit", "amber": "caution", "red": "NOT fit for the target", "grey": "not run"}[colour]
+    return f'<div class="card {colour}"><h3>{_e(title)}: {word}</h3><ul>{items}</ul></div>'
+
+
+def _model_card(doc: _Doc):
+    p = doc.path(MODEL_FILE)
+    if p is None:
+        return "grey", ["no model.json from this run"]
+    from pneusid.modelfile import read_model
+
+    status, reasons = model_verdict(p)
+    figs = read_model(p).figures
+    lines = list(reasons)
+    if "fit_percent" in figs and figs["fit_percent"] is not None:
+        lines.append(f"free-run fit {float(figs['fit_percent']):.1f} % on the {figs.get('data', 'validation')} data")
+    for key, label in (("residual_whiteness_pass", "residual whiteness (99 %)"),
+                       ("residual_independence_pass", "input-residual independence (99 %)")):
+        if key in figs:
+            lines.append(f"{label}: {'pass' if figs[key] else 'fail'}")
+    if status is None:
+        lines.insert(0, "model.json carries no identification verdict")
+        return "amber", lines
+    lines.insert(0, f"identification verdict: {status}")
+    return {"accept": "green", "caution": "amber", "reject": "red"}[status], lines
+
+
+def _design_card(doc: _Doc, gains):
+    if gains is None:
+        return "grey", ["no gains.json from this run"]
+    lines = [f"design gate: {gains.verdict.status}"] + list(gains.verdict.reasons)
+    m = gains.robustness.get("pfc-o")
+    colour = "green" if gains.safe else "red"
+    if m is not None:
+        lines.append("PFC-O loop: " + m.text())
+        if gains.safe and (m.ms > CARD_RULES["ms_amber"] or m.delay_margin_samples < CARD_RULES["delay_margin_amber"]):
+            colour = "amber"
+            if m.ms > CARD_RULES["ms_amber"]:
+                lines.append(f"Ms {m.ms:.2f} above {CARD_RULES['ms_amber']:g}")
+            if m.delay_margin_samples < CARD_RULES["delay_margin_amber"]:
+                lines.append(f"delay margin {m.delay_margin_samples:.2f} samples: less than one sample of "
+                             "extra delay destabilises the loop")
+    return colour, lines
+
+
+def _load_card(doc: _Doc):
+    t = doc.table(LOAD_CASES_STEM)
+    if t is None:
+        return "grey", ["no load-case table from this run"]
+    colour, lines = "green", []
+    single = t[t["profile"] == "single-step"] if "profile" in t else t
+    worst = single.loc[single["iae_mm_s"].idxmax()]
+    lines.append(f"worst case {worst['load_kg']:g} kg {worst['orientation']}: IAE {worst['iae_mm_s']:.1f} mm·s")
+    if "rise_time_s" in single:
+        for r in single[single["rise_time_s"].isna()].itertuples():
+            colour = "red"
+            lines.append(f"{r.load_kg:g} kg {r.orientation}: the rod never reached the setpoint (no rise)")
+    if "settling_time_s" in single:
+        for r in single[single["settling_time_s"].isna() & single["rise_time_s"].notna()].itertuples():
+            colour = "amber" if colour == "green" else colour
+            lines.append(f"{r.load_kg:g} kg {r.orientation}: not settled in the ±2 % band by the end of the run "
+                         f"(steady-state error {r.steady_state_error_percent:.2f} %)")
+    if "u_sign_changes_settled" in single:
+        chat = single[single["u_sign_changes_settled"] > CARD_RULES["chatter_amber"]]
+        if len(chat):
+            colour = "amber" if colour == "green" else colour
+            lines += [f"{r.load_kg:g} kg {r.orientation}: u chatters after settling "
+                      f"({r.u_sign_changes_settled:.0f} sign changes, RMS {r.u_rms_settled_pwm:.1f} PWM counts)"
+                      for r in chat.itertuples()]
+    for metric, label in (("iae_mm_s", "IAE"), ("rise_time_s", "rise time")):
+        if f"paper_{metric}" not in single:
+            continue
+        rel = 100 * (single[metric] - single[f"paper_{metric}"]) / single[f"paper_{metric}"]
+        off = single[rel.abs() > CARD_RULES["paper_diff_amber_percent"]]
+        if len(off):
+            colour = "amber" if colour == "green" else colour
+            lines += [f"{r.load_kg:g} kg {r.orientation}: {label} {d:+.0f} % from the paper's"
+                      for r, d in zip(off.itertuples(), rel[off.index])]
+    return colour, lines
+
+
+def _coefficients(doc: _Doc, model, data_dir) -> str:
+    """a and b with their standard deviations, recomputed by :func:`pneusid.identify.arx`
+    from the very logs the model file names (their SHA-256 checked); said plainly when
+    that is not possible."""
+    from pneusid._files import sha256_of
+    from pneusid.identify import arx
+    from pneusid.logs import find_run
+
+    prov, figs = model.provenance, model.figures
+    std = None
+    why = "the model file does not name its estimation and validation runs"
+    if data_dir is not None and prov.get("estimation_run"):
+        try:
+            est = find_run(prov["estimation_run"], data_dir)
+            val = find_run(prov["validation_run"], data_dir) if prov.get("validation_run") else None
+            hashes = {e.get("file"): e.get("sha256") for e in prov.get("logs", [])}
+            for log in (est, val):
+                if log is not None and hashes.get(Path(log.path).name) not in (None, sha256_of(log.path)):
+                    raise ValueError(f"{Path(log.path).name} is not the log the model was estimated from")
+            detrend = figs.get("detrend")
+            fit = arx(est, na=model.na, nb=model.nb, nk=model.nk,
+                      detrend=None if detrend in (None, "none") else detrend, validation=val)
+            import numpy as np
+
+            if np.allclose(fit.a, model.a, rtol=1e-9, atol=1e-12) and np.allclose(fit.b, model.b, rtol=1e-9, atol=1e-15):
+                std = fit.std_errors
+            else:
+                why = "re-estimating from the logs does not give the stored coefficients"
+        except Exception as exc:  # noqa: BLE001 - said in the report, never hidden
+            why = f"the logs could not be re-read ({type(exc).__name__}: {exc})"
+    names = [f"a{i}" for i in range(1, model.na + 1)] + [f"b{i}" for i in range(1, model.nb + 1)]
+    values = list(model.a[1:]) + list(model.b[model.nk:])
+    rows = [[_e(n), _num(x, ".6g"), "–" if std is None else _num(sd, ".3g"),
+             "–" if std is None else _num(abs(sd / x) * 100 if x else float("nan"), ".1f")]
+            for n, x, sd in zip(names, values, [None] * len(values) if std is None else std)]
+    note = ("Standard deviations: sqrt of the diagonal of the ARX covariance σ²(ΦᵀΦ)⁻¹, recomputed with "
+            "pneusid.identify.arx from the logs the model file names (SHA-256 checked)."
+            if std is not None else f"Standard deviations not shown: {why}.")
+    return _rows(["coefficient", "value", "std. dev.", "rel. %"], rows) + f"<p><small>{_e(note)}</small></p>"
+
+
+def _model_section(doc: _Doc, data_dir) -> str:
+    p = doc.path(MODEL_FILE)
+    if p is None:
+        return "<p>No model was identified in this run.</p>"
+    from pneusid.modelfile import read_model
+
+    m = read_model(p)
+    f = m.figures
+    fig_rows = [[_e(label), _num(f.get(key), fmt)] for key, label, fmt in (
+        ("fit_percent", "free-run fit % (MATLAB compare)", ".1f"),
+        ("prediction_fit_percent", "1-step prediction fit %", ".1f"),
+        ("estimation_loss", "loss V, estimation data (mm²)", ".4g"),
+        ("estimation_fpe", "FPE, estimation data (mm²)", ".4g"),
+        ("fpe", f"FPE, {f.get('data', 'validation')} data (mm²)", ".4g"),
+        ("aic", f"AIC (raw), {f.get('data', 'validation')} data", ".5g"),
+    ) if key in f]
+    for key, label in (("residual_whiteness_pass", "residual whiteness, 99 % band (MATLAB resid)"),
+                       ("residual_independence_pass", "input-residual independence, 99 % band")):
+        if key in f:
+            fig_rows.append([_e(label), "pass" if f[key] else "fail"])
+    return (
+        f"<p>ARX(na={m.na}, nb={m.nb}, nk={m.nk}), Ts = {m.ts_s:g} s, u in {_e(m.input_unit)}, y in "
+        f"{_e(m.output_unit)}; detrend {_e(f.get('detrend', 'none'))}; estimated from "
+        f"{_e(', '.join(e.get('file', '?') for e in m.provenance.get('logs', [])) or 'unnamed logs')}.</p>"
+        + _coefficients(doc, m, data_dir)
+        + f"<p>Poles: {_e(', '.join(_pole(x) for x in m.poles))} (stable: {'yes' if m.stable else 'no'}); "
+        f"zeros: {_e(', '.join(_pole(x) for x in m.zeros))}.</p>"
+        + _rows(["figure", "value"], fig_rows)
+        + doc.figure("compare", "MATLAB compare: measured vs free-run simulated output on the validation run")
+        + doc.figure("resid", "MATLAB resid: residual auto-correlation and input-residual cross-correlation, 99 % bands")
+        + doc.figure("order", "Order selection (arxstruc/selstruc): validation loss and AIC against the number of parameters")
+    )
+
+
+def _design_section(doc: _Doc, gains) -> str:
+    if gains is None:
+        return "<p>No design was exported in this run.</p>"
+    from pneusid.metrics import DEFAULT_METRIC_OPTIONS
+
+    d, o = gains.design, gains.observer
+    vec = lambda a: ", ".join(f"{x:.6g}" for x in a)  # noqa: E731
+    law = _rows(["quantity", "value"], [
+        ["λ (eq. 7)", _num(d.lam, "g")], ["n1 (coincidence point)", str(d.n1)],
+        ["K (eq. 12)", _e(vec(d.K))], ["β", _num(d.beta, ".6g")],
+        ["closed-loop poles eig(A − BK)", _e(", ".join(_pole(x) for x in d.closed_loop_poles))],
+        ["observer poles eig(A − Kob C)", _e(", ".join(_pole(x) for x in o.poles))],
+        ["Kob (eq. 13)", _e(vec(o.Kob))], ["saturation", f"±{gains.u_limit:g} PWM counts"],
+        ["design gate", _e(gains.verdict.status + ("" if gains.safe else ": " + "; ".join(gains.verdict.reasons)))],
+    ])
+    names = {"pfc-o": "PFC-O (compensator F(z) = K(zI − A + BK + Kob C)⁻¹Kob)", "state-feedback": "PFC, state measured"}
+    margins = _rows(["loop at the plant input", "gain margin", "phase margin (°)", "delay margin (samples)", "Ms"], [
+        [_e(names[loop]), _e("inf" if m.gain_margin == float("inf") else f"{m.gain_margin:.3g} ({m.gain_margin_db:+.1f} dB)"),
+         _num(m.phase_margin_deg, ".1f"), _num(m.delay_margin_samples, ".2f"), _num(m.ms, ".3f")]
+        for loop, m in gains.robustness.items()])
+    why = _why_this_design(doc, gains)
+    return (law + "<h3>Robustness (linear loop, saturation not included; pneusid.robustness)</h3>" + margins
+            + doc.figure("grid", "λ/n1 grid: IAE of the saturated PFC-O 100 mm step (left; "
+                         + DEFAULT_METRIC_OPTIONS.describe() + ") and |dominant pole − λ| of each design (right)")
+            + doc.figure("poles", "Open-loop, closed-loop and observer poles in the z-plane")
+            + "<h3>Why this design</h3>" + why)
+
+
+def _why_this_design(doc: _Doc, gains) -> str:
+    t = doc.table(DESIGN_ALTERNATIVES_STEM)
+    if t is None:
+        return "<p>Notebook 03 wrote no table of alternatives in this run.</p>"
+    sel = t[t["role"] == "selected"]
+    rule = str(sel["rule"].iloc[0]) if len(sel) and "rule" in t else "?"
+    rows = [[_e(r.role), _num(r.lam, ".2f"), str(int(r.n1)), _num(r.iae_mm_s, ".1f"), _num(r.overshoot_percent, ".2f"),
+             _e(_pole((r.dominant_pole_re, r.dominant_pole_im))), _num(r.ms, ".3f"), _num(r.gain_margin, ".3g"),
+             _num(r.phase_margin_deg, ".1f"), _num(r.delay_margin_samples, ".2f"), _e(r.gate)]
+            for r in t.itertuples()]
+    return (f"<p>Selected by rule <b>{_e(rule)}</b>: {_e(str(sel['rule_text'].iloc[0]) if len(sel) else '')}</p>"
+            + _rows(["design", "λ", "n1", "IAE (mm·s)", "overshoot %", "dominant pole", "Ms", "gain margin",
+                     "phase margin (°)", "delay margin (samples)", "design gate"], rows)
+            + "<p><small>IAE and overshoot of the saturated PFC-O step on the model (the grid's definitions: "
+            + _e(_metric_text()) + ").</small></p>")
+
+
+def _metric_text() -> str:
+    from pneusid.metrics import DEFAULT_METRIC_OPTIONS
+
+    return DEFAULT_METRIC_OPTIONS.describe()
+
+
+_PAPER_CELLS = (("settling_time_s", "settling (s)", ".2f"), ("rise_time_s", "rise (s)", ".2f"),
+                ("steady_state_error_percent", "ess (%)", ".2f"), ("iae_mm_s", "IAE (mm·s)", ".1f"))
+
+
+def _load_section(doc: _Doc) -> str:
+    t = doc.table(LOAD_CASES_STEM)
+    if t is None:
+        return "<p>No load cases were run in this run.</p>"
+    cond = {}
+    cp = doc.path(LOAD_CASES_CONDITIONS_FILE)
+    if cp is not None:
+        cond = json.loads(cp.read_text(encoding="utf-8"))
+    rig_text = cond.get("rig_description") or "rig parameters as given"
+    head = (f"<p>Rig: <b>{_e(cond.get('rig_name', 'the simulated rig'))}</b> — {_e(rig_text)}. "
+            f"The paper's numbers are measurements on its real rig (Tables 2–4); ours come from the "
+            f"{'simulated' if (t.get('provenance') == 'simulated').all() else 'measured'} rig, so the check is "
+            "the difference per cell and the loading trends.</p>")
+    rows = []
+    for r in t.to_dict("records"):
+        cells = [f"{r['load_kg']:g} kg {_e(r['orientation'])}"]
+        for metric, _, fmt in _PAPER_CELLS:
+            ours, paper = r.get(metric), r.get(f"paper_{metric}")
+            if paper is None or paper != paper:
+                cells.append(f"{_num(ours, fmt)} <small>(no paper value)</small>")
+            else:
+                diff = ours - paper
+                cells.append(f"{_num(ours, fmt)} / {_num(paper, fmt)} <small>({diff:+{fmt}}, "
+                             f"{100 * diff / paper:+.0f} %)</small>")
+        cells += [_num(r.get("overshoot_percent"), ".2f"), _num(r.get("u_sign_changes_settled"), ".0f"),
+                  _num(r.get("u_rms_settled_pwm"), ".1f")]
+        rows.append(cells)
+    table = _rows(["case"] + [f"{label}: ours / paper (diff, %)" for _, label, _ in _PAPER_CELLS]
+                  + ["overshoot %", "u sign changes after settling", "u RMS after settling (PWM)"], rows)
+    chatter = t["u_sign_changes_settled"] if "u_sign_changes_settled" in t else None
+    if chatter is not None and len(chatter.dropna()):
+        worst = t.loc[chatter.fillna(-1).idxmax()]
+        chat_text = (f"<p><b>u chatter after settling.</b> Once the rod is in the ±2 % band the command still "
+                     f"changes sign: up to {worst['u_sign_changes_settled']:.0f} sign changes "
+                     f"(RMS {worst['u_rms_settled_pwm']:.1f} PWM counts) in the {worst['load_kg']:g} kg "
+                     f"{_e(worst['orientation'])} run; the valves keep switching around the setpoint (sensor "
+                     "quantisation and friction against a high-gain law). Columns above, per case.</p>")
+    else:
+        chat_text = ""
+    pi = doc.table(PI_BASELINE_STEM)
+    pi_html = "<p>No PI baseline was run.</p>" if pi is None else _rows(
+        ["case", "rise (s)", "settling (s)", "overshoot %", "ess %", "IAE (mm·s)", "PFC-O IAE (mm·s)"],
+        [[f"{r['load_kg']:g} kg {_e(r['orientation'])}", _num(r["rise_time_s"], ".2f"), _num(r["settling_time_s"], ".2f"),
+          _num(r["overshoot_percent"], ".2f"), _num(r["steady_state_error_percent"], ".2f"), _num(r["iae_mm_s"], ".1f"),
+          _num(t[(t["load_kg"] == r["load_kg"]) & (t["orientation"] == r["orientation"])]["iae_mm_s"].squeeze(), ".1f")]
+         for r in pi.to_dict("records")])
+    return (head + doc.figure("responses", "Single 100 mm steps, every case: setpoint and position, command u, "
+                              "chamber pressure p1")
+            + doc.figure("force", "Force F = P1·A1 − P2·A2 (eq. 17) over the multi-step runs")
+            + f"<p><small>Metrics: {_e(_metric_text())}.</small></p>" + table + chat_text
+            + "<h3>PI baseline on the same rig (Kp = 2, Ki = 1, parallel form, saturated at ±255)</h3>" + pi_html
+            + _effects_html(doc))
+
+
+def _effects_html(doc: _Doc) -> str:
+    e = doc.table(LOADING_EFFECTS_STEM)
+    if e is None:
+        return ""
+    return ("<h3>Loading effects (section 5.2): ratios, ours vs the paper's</h3>"
+            + _rows(["effect", "ours", "paper", "difference %"],
+                    [[_e(r["effect"]), _num(r["ours"], ".2f"), _num(r["paper"], ".2f"),
+                      _num(r["difference_percent"], "+.0f")] for r in e.to_dict("records")]))
+
+
+def _paper_section(doc: _Doc) -> str:
+    t = doc.table(REPRODUCTION_STEM)
+    if t is None:
+        return "<p>Notebook 05 did not run in this run.</p>" + _effects_html(doc)
+    rows = []
+    for r in t.to_dict("records"):
+        status = str(r["status"])
+        cls = status if status in ("reproduced", "differs", "unexplained") else ""
+        rows.append([_e(r["claim_group"]), _e(r["claim"]), _num(r["paper"]), _num(r["ours"]),
+                     _num(r["difference"], "+.4g"), f'<span class="{cls}">{_e(status)}</span>', _e(r["reason"])])
+    counts = t.groupby("status").size().to_dict()
+    summary = ", ".join(f"{n} {k}" for k, n in counts.items())
+    return (f"<p>{_e(summary)}. The paper's numbers are compared with, never used in a computation.</p>"
+            + _rows(["group", "claim", "paper", "ours", "difference", "status", "reason"], rows, left=2)
+            + doc.figure("table1", "Table 1 simulation: PI, PFC and PFC-O 100 mm steps on eq. (1) ("
+                         + _metric_text() + ")")
+            + _effects_html(doc))
+
+
+def write_index(report_dir: str | os.PathLike, *, notebooks=(), findings=(), data_dir=None,
+                stopped_at: str | None = None, since_epoch: float | None = None) -> Path:
+    """Write ``index.html``: the five sections, then every file of the report linked.
 
     Parameters
     ----------
     report_dir : path-like
         The report folder.
     notebooks : sequence of pneusid.pipeline.NotebookRun, keyword-only
-        Executed notebooks, listed first with their run time.
+        Executed notebooks, linked with their run time (code-hidden page and full page).
+    findings : sequence of pneusid.pipeline.GateFinding, keyword-only
+        Stages whose output is not fit for the target: a red banner.
+    data_dir : path-like or None, keyword-only
+        The raw logs (to recompute the coefficients' standard deviations).
+    stopped_at : str or None, keyword-only
+        The notebook the pipeline stopped at, if it did.
+    since_epoch : float or None, keyword-only
+        Only files written since then (this run) are reported on; None: all.
 
     Returns
     -------
@@ -162,13 +604,26 @@ def write_index(report_dir: str | os.PathLike, *, notebooks=()) -> Path:
         The index file.
     """
     folder = Path(report_dir)
+    doc = _Doc(folder, since_epoch)
     summary = summarise(folder)
     index = folder / "index.html"
-    files = sorted(p for p in folder.rglob("*") if p.is_file() and p != index and not p.name.startswith("."))
-    nb_html = {Path(run.html_path).resolve() for run in notebooks}
+    gains = None
+    if doc.path(GAINS_FILE) is not None:
+        from pneusid.gains import read_gains
+
+        gains = read_gains(folder / GAINS_FILE)
+    files = sorted(p for p in folder.rglob("*") if p.is_file() and p != index and not p.name.startswith(".")
+                   and (since_epoch is None or p.stat().st_mtime >= since_epoch - 1e-3))
+    nb_html = {Path(run.html_path).resolve() for run in notebooks} | {
+        Path(run.code_html_path).resolve() for run in notebooks if getattr(run, "code_html_path", None)}
+
+    def rel(path) -> str:
+        return Path(path).relative_to(folder).as_posix()
+
     nb_items = "\n".join(
-        f'<li><a href="{html.escape(Path(run.html_path).relative_to(folder).as_posix())}">{html.escape(run.name)}</a>'
-        f" <small>(executed in {run.seconds:.1f} s)</small></li>"
+        f'<li><a href="{_e(rel(run.html_path))}">{_e(run.name)}</a>'
+        + (f' (<a href="{_e(rel(run.code_html_path))}">with code</a>)' if getattr(run, "code_html_path", None) else "")
+        + f" <small>(executed in {run.seconds:.1f} s)</small></li>"
         for run in notebooks
     )
     groups = {
@@ -183,18 +638,48 @@ def write_index(report_dir: str | os.PathLike, *, notebooks=()) -> Path:
     sections = "".join(
         f"<h2>{html.escape(title)}</h2>\n{_link_list(folder, items)}\n" for title, items in groups.items() if items
     )
+    banner = ""
+    if findings:
+        banner = ('<div class="banner">NOT FIT FOR THE TARGET: '
+                  + _e(" | ".join(f.sentence() for f in findings))
+                  + (f" — the pipeline stopped at {_e(stopped_at)}." if stopped_at else " — finished with --keep-going.")
+                  + "</div>")
+    cards = [("Model (identification)",) + _model_card(doc), ("Design (PFC-O)",) + _design_card(doc, gains),
+             ("Load cases (rig)",) + _load_card(doc)]
+    cards_html = '<div class="cards">' + "".join(_card(t, c, lines) for t, c, lines in cards) + "</div>"
+    rules = (f"<p><small>Cards: red when the stage is not fit for the target (model rejected by identification, "
+             f"design refused by the gate, a case never reaching the setpoint); amber for a case not settling in "
+             f"the ±2 % band, Ms above "
+             f"{CARD_RULES['ms_amber']:g} or a delay margin under {CARD_RULES['delay_margin_amber']:g} sample, more "
+             f"than {CARD_RULES['chatter_amber']} sign changes of u after settling, or a load-case IAE or rise time "
+             f"beyond ±{CARD_RULES['paper_diff_amber_percent']:g} % of the paper's.</small></p>")
+    target = ""
+    if gains is not None:
+        header = doc.path(HEADER_FILE)
+        target = (f'<p>For the target: <a href="{GAINS_FILE}">{GAINS_FILE}</a>'
+                  + (f' and the C99 header <a href="{HEADER_FILE}">{HEADER_FILE}</a>' if header is not None else
+                     " (no C header: " + ("the design is unsafe and codegen refuses it" if not gains.safe
+                                          else "not generated in this run") + ")")
+                  + '; the closed-loop logs are under <a href="#runs">runs</a>.</p>')
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>pneusid report</title>
-<style>body{{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.4}}
-.sim{{background:#fff3cd;padding:.5em;border:1px solid #e0c36c}}</style></head>
+<style>{_CSS}</style></head>
 <body>
+{banner}
 <h1>pneusid report</h1>
 <p class="summary">{html.escape(summary.sentence())}</p>
 {'<p class="sim">Simulated results are labelled ' + html.escape(SIMULATED_TAG) + ' on every figure and table.</p>' if summary.simulated else ''}
+{target}
+<section id="verdict"><h2 id="verdict-title">Verdict</h2>{cards_html}{rules}</section>
+<section id="model"><h2 id="model-title">Model</h2>{_model_section(doc, data_dir)}</section>
+<section id="design"><h2 id="design-title">Design</h2>{_design_section(doc, gains)}</section>
+<section id="load-cases"><h2 id="load-cases-title">Load cases</h2>{_load_section(doc)}</section>
+<section id="paper"><h2 id="paper-title">The paper, reproduced</h2>{_paper_section(doc)}</section>
 <h2>Notebooks</h2>
 <ul>
 {nb_items}
 </ul>
+<div id="runs"></div>
 {sections}
 </body></html>
 """

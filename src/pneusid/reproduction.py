@@ -7,11 +7,15 @@ computation. The poles and zeros of eq. (1) are *not* printed in the paper
 (fig. 4a only plots them): they are shown derived from eq. (1), with status
 "derived from eq. (1)", and compared with nothing. The closed-loop poles of
 section 4.2 (-0.6200, 0.9721, 0.5175) are printed paper values and are
-compared. Each Table 1 entry gets a status -- "reproduced" (within the
-stated tolerance), "differs" (by how much), "not reproducible" (our response
-does not reach the event within the simulated time) -- and a reason with what the
-computation can say about it (the values the same response gives under other
-common metric definitions, and what they exclude).
+compared. Each compared entry gets a status -- "reproduced" (within the
+stated tolerance), "differs" (outside it, with a reason that explains it:
+another common definition of the same metric gives the paper's number, or
+the paper prints "–"), "unexplained" (outside it and no reading we tried gives
+the paper's number: the closed-loop poles, and the Table 1 cells no other
+definition matches), "not reproducible" (our response does not reach the
+event within the simulated time) -- and a reason with what the computation can
+say about it (the values the same response gives under other common metric
+definitions, and what they exclude).
 
 Conditions of the Table 1 simulation (section 5.1, fig. 7): a step of
 `step_mm` (100 mm) from rest at 0, simulated for `duration_s` (18 s, the
@@ -116,7 +120,8 @@ class Reproduction:
         status`` (sorted by decreasing value; the paper prints three reals).
     table1 : pandas.DataFrame
         One row per (controller, metric): ``controller, metric, paper, ours,
-        difference, tolerance, status, reason``.
+        difference, tolerance, status, reason``; status "reproduced", "differs"
+        (explained by the reason), "unexplained" or "not reproducible".
     conditions : dict
         Step, duration, saturation, gains, metric definitions (the
         :class:`~pneusid.metrics.MetricOptions` used, as a dict and as text),
@@ -149,8 +154,9 @@ def _compare_roots(kind, paper, ours) -> list[dict]:
         p = paper[i] if i < paper.size else np.nan
         o = ours[i] if i < ours.size else np.nan
         d = abs(o - p)
+        # no reading of the paper (sign of eq. (11), realisation, n1) gives its poles (SPEC §3)
         rows.append({"kind": kind, "paper": p, "ours": o, "abs_difference": d,
-                     "status": "reproduced" if d <= POLE_TOLERANCE else "differs"})
+                     "status": "reproduced" if d <= POLE_TOLERANCE else "unexplained"})
     return rows
 
 
@@ -287,10 +293,14 @@ def paper_reproduction(
                 reason = f"differs by {diff:+.4g} ({100 * diff / paper_value:+.1f} %)"
             if others and np.isfinite(ours):
                 reason += f"; other definitions / PI forms: {others}"
-            if status == "differs" and alt[metric]:
+            if status == "differs":
                 match = [k for k, v in alt[metric].items() if abs(v - paper_value) <= tol]
-                reason += (f"; the paper's value matches: {', '.join(match)}" if match else
-                           "; none of these gives the paper's value: unexplained")
+                if match:
+                    reason += f"; the paper's value matches: {', '.join(match)}"
+                else:
+                    status = "unexplained"
+                    reason += ("; none of these gives the paper's value" if alt[metric] else
+                               "; no other definition to try") + ": unexplained"
             if name == "PI" and metric == "overshoot_percent" and status == "differs":
                 reason += (f"; the command never saturates (peak |u| = {main.peak_abs_u:.4g} "
                            f"< {u_limit:g}), so anti-windup plays no part")

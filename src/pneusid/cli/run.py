@@ -17,12 +17,20 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "run",
         help=HELP,
-        description="Execute notebooks/NN_*.ipynb in order on a folder of raw logs and write the report.",
+        description="Execute notebooks/NN_*.ipynb in order on a folder of raw logs and write the report. "
+        "Works from any folder: the notebooks and the shipped logs are found from the package. The run "
+        "stops at the notebook whose model is rejected by identification or whose design is unsafe, "
+        "naming the stage and the reasons, unless --keep-going (then every page is bannered 'not fit "
+        "for the target').",
     )
-    p.add_argument("--data", default="data/experiments", help="folder of raw logs with manifest.json (read only)")
+    p.add_argument("--data", default=None,
+                   help="folder of raw logs with manifest.json (read only; default: the shipped logs)")
     p.add_argument("--out", default="reports",
                    help="report folder (created if needed; never inside a data folder)")
-    p.add_argument("--notebooks", default="notebooks", help="folder of the ordered notebooks")
+    p.add_argument("--notebooks", default=None,
+                   help="folder of the ordered notebooks (default: the repository's notebooks/)")
+    p.add_argument("--keep-going", action="store_true",
+                   help="finish on a rejected model or an unsafe design, every page bannered")
     p.add_argument("--timeout", type=float, default=600.0,
                    help=f"per-cell time limit, s, 0 < TIMEOUT <= {MAX_TIMEOUT_S:g} (default %(default)g)")
     p.add_argument("--rig", default=None, metavar="RIG.json",
@@ -70,5 +78,6 @@ def _run(args: argparse.Namespace) -> int:
         progress=lambda line: print(line, flush=True),
         parameters=_overrides(args.overrides),
         rig_file=args.rig,
+        keep_going=args.keep_going,
     )
     return 0
