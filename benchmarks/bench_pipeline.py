@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGETS_S = {"make run": 120.0, "make test": 600.0}
+TARGETS_S = {"make run": 60.0, "make test": 300.0}
 
 
 def _timed(cmd: list[str]) -> float:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import ast
 import contextlib
 import os
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,6 +50,7 @@ __all__ = [
     "ENV_RIG_FILE",
     "ENV_KEEP_GOING",
     "NOTEBOOK_GLOB",
+    "SIDE_NOTEBOOKS",
     "GateFinding",
     "default_notebooks_dir",
     "default_data_dir",
@@ -68,6 +70,12 @@ ENV_RIG_FILE = "PNEUSID_RIG_FILE"
 #: rejected model or an unsafe design (marked so) instead of stopping.
 ENV_KEEP_GOING = "PNEUSID_KEEP_GOING"
 NOTEBOOK_GLOB = "[0-9][0-9]_*.ipynb"
+
+#: Notebooks that read no file another notebook writes and write no file a gate
+#: checks (the excitation design, and the reproduction of the paper on its own
+#: eq. (1)): ``run_pipeline(jobs=2)`` runs them in a second kernel beside the
+#: chain 02 -> 03 -> 04 -> 06, each of which reads what the one before wrote.
+SIDE_NOTEBOOKS = frozenset({"01_excitation", "05_paper_reproduction"})
 
 # Where the package lives in a source checkout: src/pneusid/ -> the repository.
 _REPO = Path(__file__).resolve().parents[2]
@@ -342,7 +350,7 @@ def _inject_parameters(nb, parameters: Mapping[str, object], path: Path) -> None
     nb.cells.insert(where + 1, cell)
 
 
-_EMPTY_SCRIPT = '<script src=""></script>'
+_EMPTY_SCRIPT = re.compile(r'<script src="">\s*</script>')
 
 
 def _page(body: str, *, banner: str | None) -> str:
@@ -351,7 +359,7 @@ def _page(body: str, *, banner: str | None) -> str:
     and the red banner when a gate failed."""
     import html as _html
 
-    body = body.replace(_EMPTY_SCRIPT, "")
+    body = _EMPTY_SCRIPT.sub("", body)
     nav = ('<nav class="pneusid-nav" style="font-family:sans-serif;padding:.5em 1em;background:#eef">'
            '<a href="../index.html">&larr; report index</a></nav>')
     if banner:
@@ -423,6 +431,7 @@ def run_pipeline(
     parameters: Mapping[str, Mapping[str, object]] | None = None,
     rig_file: str | os.PathLike | None = None,
     keep_going: bool = False,
+    jobs: int = 2,
 ) -> PipelineResult:
     """Execute every notebook in order, export each as HTML, write ``index.html``.
 
@@ -448,6 +457,9 @@ def run_pipeline(
     keep_going : bool, keyword-only
         Finish on a rejected model or an unsafe design (module docstring),
         every page bannered; default: stop at the stage.
+    jobs : int, keyword-only
+        1 runs every notebook in turn; 2 (default) runs the
+        :data:`SIDE_NOTEBOOKS` in a second kernel beside the others.
 
     Returns
     -------
@@ -466,9 +478,18 @@ def run_pipeline(
     """
     from pneusid.report import write_index
 
-    say = progress or (lambda line: None)
+    import threading
+
+    lock = threading.Lock()
+    _say = progress or (lambda line: None)
+
+    def say(line: str) -> None:  # one line at a time, from either kernel's thread
+        with lock:
+            _say(line)
+
     timeout_s = v.positive(timeout_s, "timeout_s")
     keep_going = v.flag(keep_going, "keep_going")
+    jobs = v.integer(jobs, "jobs", minimum=1, maximum=2)
     notebooks = find_notebooks(default_notebooks_dir() if notebooks_dir is None else notebooks_dir)
     data = default_data_dir() if data_dir is None else Path(data_dir)
     if not data.is_dir():
@@ -496,27 +517,54 @@ def run_pipeline(
         read_rig(rig_file)
     report = Path(report_dir)
     report.mkdir(parents=True, exist_ok=True)
-    executed: list[tuple[Path, object, float]] = []
     findings: list[GateFinding] = []
     start = time.perf_counter()
     start_epoch = time.time()
     stopped = None
-    for i, path in enumerate(notebooks, 1):
-        say(f"[{i}/{len(notebooks)}] {path.name} …")
+    done: dict[Path, tuple[object, float]] = {}
+    total_n = len(notebooks)
+    numbers = {path: i for i, path in enumerate(notebooks, 1)}
+
+    def execute(path: Path):
+        i = numbers[path]
+        say(f"[{i}/{total_n}] {path.name} …")
         t0 = time.perf_counter()
         nb = run_notebook(path, data_dir=data, report_dir=report, timeout_s=timeout_s,
                           parameters=overrides.get(path.stem), rig_file=rig_file, keep_going=keep_going)
         seconds = time.perf_counter() - t0
-        executed.append((path, nb, seconds))
-        say(f"[{i}/{len(notebooks)}] {path.name} done in {seconds:.1f} s")
-        for check in (_model_finding, _design_finding):
-            found = check(report, path.stem, start_epoch)
-            if found is not None and all(f.what != found.what for f in findings):
-                findings.append(found)
-                say(("KEEP GOING past " if keep_going else "STOP at ") + found.sentence())
-        if findings and not keep_going:
-            stopped = findings[0]
-            break
+        say(f"[{i}/{total_n}] {path.name} done in {seconds:.1f} s")
+        return nb, seconds
+
+    # The notebooks that read nothing another notebook writes and write no gated file
+    # (SIDE_NOTEBOOKS) run beside the others when jobs > 1; the rest run in order, each
+    # gate checked right after the notebook that wrote the file.
+    side = [p for p in notebooks if p.stem in SIDE_NOTEBOOKS] if jobs > 1 else []
+    chain = [p for p in notebooks if p not in side]
+    env = {ENV_DATA_DIR: str(data.resolve()), ENV_REPORT_DIR: str(report.resolve()),
+           ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
+           ENV_KEEP_GOING: "1" if keep_going else "0"}
+    from concurrent.futures import ThreadPoolExecutor
+
+    with _environment(**env), ThreadPoolExecutor(max_workers=1) as pool:
+        side_futures = {path: pool.submit(execute, path) for path in side}
+        try:
+            for path in chain:
+                done[path] = execute(path)
+                for check in (_model_finding, _design_finding):
+                    found = check(report, path.stem, start_epoch)
+                    if found is not None and all(f.what != found.what for f in findings):
+                        findings.append(found)
+                        say(("KEEP GOING past " if keep_going else "STOP at ") + found.sentence())
+                if findings and not keep_going:
+                    stopped = findings[0]
+                    break
+        finally:
+            for future in side_futures.values():
+                future.cancel()  # not started yet: not needed once the run stopped or failed
+        for path, future in side_futures.items():
+            if not future.cancelled():
+                done[path] = future.result()  # a side notebook's failure is raised here
+    executed = [(path, *done[path]) for path in notebooks if path in done]
     if stopped is not None:
         _remove_stale_target_files(report, start_epoch, say)
     banner = " | ".join(f.sentence() for f in findings) or None

@@ -564,12 +564,18 @@ def _paper_section(doc: _Doc) -> str:
     t = doc.table(REPRODUCTION_STEM)
     if t is None:
         return "<p>Notebook 05 did not run in this run.</p>" + _effects_html(doc)
+    from pneusid.metrics import METRIC_DECIMALS
+
     rows = []
     for r in t.to_dict("records"):
         status = str(r["status"])
         cls = status if status in ("reproduced", "differs", "unexplained") else ""
-        rows.append([_e(r["claim_group"]), _e(r["claim"]), _num(r["paper"]), _num(r["ours"]),
-                     _num(r["difference"], "+.4g"), f'<span class="{cls}">{_e(status)}</span>', _e(r["reason"])])
+        metric = str(r["claim"]).split(" ")[-1]
+        # each figure rounded to what it means: a metric by its decimals, a pole to 4 decimals
+        places = METRIC_DECIMALS.get(metric, 4)
+        fmt, dfmt = f".{places}f", f"+.{places}f"
+        rows.append([_e(r["claim_group"]), _e(r["claim"]), _num(r["paper"], fmt), _num(r["ours"], fmt),
+                     _num(r["difference"], dfmt), f'<span class="{cls}">{_e(status)}</span>', _e(r["reason"])])
     counts = t.groupby("status").size().to_dict()
     summary = ", ".join(f"{n} {k}" for k, n in counts.items())
     return (f"<p>{_e(summary)}. The paper's numbers are compared with, never used in a computation.</p>"

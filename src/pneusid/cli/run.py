@@ -31,6 +31,9 @@ def register(subparsers) -> None:
                    help="folder of the ordered notebooks (default: the repository's notebooks/)")
     p.add_argument("--keep-going", action="store_true",
                    help="finish on a rejected model or an unsafe design, every page bannered")
+    p.add_argument("--jobs", type=int, default=2,
+                   help="kernels at once: 1 runs every notebook in turn, 2 (default) runs the ones that depend "
+                        "on no other (01, 05) beside the chain 02-03-04-06")
     p.add_argument("--timeout", type=float, default=600.0,
                    help=f"per-cell time limit, s, 0 < TIMEOUT <= {MAX_TIMEOUT_S:g} (default %(default)g)")
     p.add_argument("--rig", default=None, metavar="RIG.json",
@@ -79,5 +82,6 @@ def _run(args: argparse.Namespace) -> int:
         parameters=_overrides(args.overrides),
         rig_file=args.rig,
         keep_going=args.keep_going,
+        jobs=v.integer(args.jobs, "--jobs", minimum=1, maximum=2),
     )
     return 0
