@@ -1,5 +1,7 @@
 """Fixtures shared by several test modules."""
 
+from pathlib import Path
+
 import control
 import pytest
 
@@ -20,3 +22,22 @@ def design():
 def observer(design):
     """The paper's observer (poles 0.05, 0.04, 0.001) for `design`."""
     return design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
+
+
+@pytest.fixture(scope="session")
+def report(tmp_path_factory):
+    """One `pneusid run` on the shipped logs into a temporary report folder, shared by the
+    end-to-end and the browser tests (a run takes most of a minute); the shipped logs
+    are checked to be untouched by it."""
+    from pneusid._files import sha256_of
+    from pneusid.cli import main
+
+    root = Path(__file__).parents[1]
+    data = root / "data" / "experiments"
+    out = tmp_path_factory.mktemp("report")
+    before = {p.name: sha256_of(p) for p in data.iterdir() if p.is_file()}
+    code = main(["run", "--data", str(data), "--out", str(out), "--notebooks", str(root / "notebooks")])
+    assert code == 0
+    after = {p.name: sha256_of(p) for p in data.iterdir() if p.is_file()}
+    assert after == before, "the pipeline modified or added files among the shipped raw logs"
+    return out

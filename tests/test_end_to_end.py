@@ -10,8 +10,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pneusid._files import sha256_of
-from pneusid.cli import main
 from pneusid.gains import read_gains
 from pneusid.modelfile import read_model
 from pneusid.report import GAINS_FILE, LOAD_CASES_STEM, MODEL_FILE, REPRODUCTION_STEM, summarise
@@ -23,15 +21,7 @@ DATA = ROOT / "data" / "experiments"
 INDICES = ("settling_time_s", "rise_time_s", "steady_state_error_percent", "iae_mm_s")
 
 
-@pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    before = {p.name: sha256_of(p) for p in DATA.iterdir() if p.is_file()}
-    code = main(["run", "--data", str(DATA), "--out", str(out), "--notebooks", str(ROOT / "notebooks")])
-    assert code == 0
-    after = {p.name: sha256_of(p) for p in DATA.iterdir() if p.is_file()}
-    assert after == before, "the pipeline modified or added files among the shipped raw logs"
-    return out
+# `report`: the session's one `pneusid run` on the shipped logs (tests/conftest.py).
 
 
 @pytest.mark.slow
@@ -58,6 +48,23 @@ def test_load_case_table_has_eight_cases_with_all_indices(report):
     }
     assert np.isfinite(cases[list(INDICES)].to_numpy(float)).all()
     assert (cases["provenance"] == "simulated").all()
+    # the u chatter after settling, measured per case (issue 10 §2)
+    assert {"u_sign_changes_settled", "u_rms_settled_pwm"} <= set(cases.columns)
+
+
+@pytest.mark.slow
+def test_index_is_the_document_of_issue_10(report):
+    text = (report / "index.html").read_text()
+    for section in ("verdict", "model", "design", "load-cases", "paper"):
+        assert f'<section id="{section}">' in text
+    gains = read_gains(report / GAINS_FILE)
+    assert gains.safe and "design gate: safe" in text
+    m = gains.robustness["pfc-o"]
+    assert f"{m.ms:.3f}" in text and f"{m.delay_margin_samples:.2f}" in text  # margins shown as computed
+    for stem in ("design_alternatives", "load_cases_pi", "loading_effects"):
+        assert (report / f"{stem}.csv").is_file()
+    assert "u chatter after settling" in text and "PI baseline on the same rig" in text
+    assert "unexplained" in text and "reproduced" in text
 
 
 @pytest.mark.slow
