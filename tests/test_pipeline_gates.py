@@ -8,12 +8,13 @@ import os
 import re
 from pathlib import Path
 
-import nbformat
 import pytest
 
 from pneusid.cli import main
 from pneusid.errors import PipelineError
 from pneusid.pipeline import ENV_KEEP_GOING, run_pipeline
+
+from test_pipeline import _notebook, folders  # noqa: F401 - the notebook writer and the folders fixture
 
 WRITE_REJECTED_MODEL = """
 import os, pathlib
@@ -39,21 +40,6 @@ verdict = model_verdict(out / "model.json") if (out / "model.json").exists() els
 write_gains(out / "gains.json", d, o, model=PAPER_EQ1, model_verdict=verdict,
             allow_unsafe=os.environ["{env}"] == "1")
 """
-
-
-def _notebook(path, *sources):
-    nb = nbformat.v4.new_notebook()
-    nb.cells = [nbformat.v4.new_code_cell(s) for s in sources]
-    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-    nbformat.write(nb, path)
-
-
-@pytest.fixture
-def folders(tmp_path):
-    nbs, data, out = tmp_path / "nb", tmp_path / "data", tmp_path / "out"
-    nbs.mkdir()
-    data.mkdir()
-    return nbs, data, out
 
 
 def _pages(out: Path):

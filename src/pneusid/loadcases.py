@@ -409,8 +409,8 @@ def _closed_loop(make_controller, name: str, label: str, rig, setpoint, case: Lo
 
 def run_pi_baseline(
     *,
-    kp: float = 2.0,
-    ki: float = 1.0,
+    kp: float | None = None,
+    ki: float | None = None,
     loads_kg=_LOADS_KG,
     orientations=ORIENTATIONS,
     step_mm: float = 100.0,
@@ -430,7 +430,8 @@ def run_pi_baseline(
     Parameters
     ----------
     kp, ki : float, keyword-only
-        PI gains (PWM counts per mm, per mm·s).
+        PI gains (PWM counts per mm, per mm·s); default the paper's Table 1 PI,
+        :data:`pneusid.reproduction.PAPER_PI_KP` and ``PAPER_PI_KI`` (2 and 1).
     loads_kg, orientations, step_mm, valve_mode, seed, rig : keyword-only
         As :func:`run_load_cases`.
     duration_s : float, keyword-only
@@ -453,7 +454,10 @@ def run_pi_baseline(
     from pneusid.rig import Rig, parameters_hash
     from pneusid.simulate import single_step
 
-    kp, ki = v.real(kp, "kp"), v.real(ki, "ki")
+    from pneusid.reproduction import PAPER_PI_KI, PAPER_PI_KP
+
+    kp = v.real(PAPER_PI_KP if kp is None else kp, "kp")
+    ki = v.real(PAPER_PI_KI if ki is None else ki, "ki")
     loads = _as_loads(loads_kg)
     orients = _as_orientations(orientations)
     duration = v.positive(duration_s, "duration_s")

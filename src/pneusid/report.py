@@ -505,10 +505,17 @@ def _load_section(doc: _Doc) -> str:
     if cp is not None:
         cond = json.loads(cp.read_text(encoding="utf-8"))
     rig_text = cond.get("rig_description") or "rig parameters as given"
-    head = (f"<p>Rig: <b>{_e(cond.get('rig_name', 'the simulated rig'))}</b> — {_e(rig_text)}. "
+    tol = CARD_RULES["paper_diff_amber_percent"]
+    calibrated = ""
+    if cond.get("rig_calibration_mode") == "step-indices":
+        calibrated = (" <b>This twin was calibrated to the paper's Tables 2–4</b> (the IAE and rise time of "
+                      "these very steps, not logs of a rig): agreement in those two columns is by construction, "
+                      "settling time and steady-state error were not fitted.")
+    head = (f"<p>Rig: <b>{_e(cond.get('rig_name', 'the simulated rig'))}</b> — {_e(rig_text)}.{calibrated} "
             f"The paper's numbers are measurements on its real rig (Tables 2–4); ours come from the "
-            f"{'simulated' if (t.get('provenance') == 'simulated').all() else 'measured'} rig, so the check is "
-            "the difference per cell and the loading trends.</p>")
+            f"{'simulated' if (t.get('provenance') == 'simulated').all() else 'measured'} rig. Each cell is "
+            f"marked <span class=\"reproduced\">reproduced</span> within ±{tol:g} % of the paper's (issue 11's "
+            f"target) or <span class=\"differs\">differs</span>, with the difference and the % difference.</p>")
     rows = []
     for r in t.to_dict("records"):
         cells = [f"{r['load_kg']:g} kg {_e(r['orientation'])}"]
@@ -518,8 +525,10 @@ def _load_section(doc: _Doc) -> str:
                 cells.append(f"{_num(ours, fmt)} <small>(no paper value)</small>")
             else:
                 diff = ours - paper
-                cells.append(f"{_num(ours, fmt)} / {_num(paper, fmt)} <small>({diff:+{fmt}}, "
-                             f"{100 * diff / paper:+.0f} %)</small>")
+                rel = 100 * diff / paper if paper else float("inf")
+                cls = "reproduced" if abs(rel) <= tol else "differs"
+                cells.append(f'<span class="{cls}">{_num(ours, fmt)} / {_num(paper, fmt)}</span> '
+                             f"<small>({diff:+{fmt}}, {rel:+.0f} %, {cls})</small>")
         cells += [_num(r.get("overshoot_percent"), ".2f"), _num(r.get("u_sign_changes_settled"), ".0f"),
                   _num(r.get("u_rms_settled_pwm"), ".1f")]
         rows.append(cells)

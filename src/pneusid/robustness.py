@@ -272,8 +272,10 @@ def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float) -> tuple[np.ndarray, 
     lo = theta[np.maximum(i - 1, 0)]
     hi = theta[np.minimum(i + 1, _N_THETA - 1)]
     best_t, best_s = theta[i], s[np.arange(K.shape[0]), i]
+    # Golden-section search by hand: scipy.optimize.minimize_scalar refines one function
+    # of one variable at a time; this refines the peak of every design at once.
     g = (math.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(_REFINE_STEPS):  # golden section, all designs at once
+    for _ in range(_REFINE_STEPS):
         t1, t2 = hi - g * (hi - lo), lo + g * (hi - lo)
         s1 = _sensitivity(A, B, C, K, L, np.exp(1j * t1)[:, None])[:, 0]
         s2 = _sensitivity(A, B, C, K, L, np.exp(1j * t2)[:, None])[:, 0]
