@@ -201,3 +201,20 @@ def test_cli_tune_writes_the_selected_design(tmp_path, capsys):
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     assert (g.design.lam, g.design.n1) == (0.95, 2) and np.array_equal(g.design.K, d.K)
     assert g.safe and "PFC-O loop at the plant input: gain margin" in text and f"written to {out}" in text
+
+
+def test_the_45_percent_fit_model_gives_a_design_refused_as_fragile(tmp_path):
+    # the second example: ARX(3,3,1) of the shipped 10 kg vertical logs, fit ~46 %;
+    # lambda = 0.95, n1 = 2 is stable and on target, but a fraction of a sample of extra
+    # delay destabilises it -- the gate refuses it whatever identification says
+    est = find_run("identification_10kg_vertical", SHIPPED)
+    val = find_run("validation_10kg_vertical", SHIPPED)
+    result = arx(est, na=3, nb=3, nk=1, detrend="mean", validation=val)
+    assert result.fit_percent < 50
+    d = design_pfc(result, lam=0.95, n1=2)
+    o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
+    v = check_design(d, o)
+    assert v.checks["pfc_o_loop_stable"] and v.checks["dominant_distance_to_lam"] < 0.05
+    assert not v.safe and v.reasons[0].startswith("fragile: the PFC-O loop at the plant input goes unstable")
+    assert v.checks["delay_margin_samples"] < 0.5
+    assert check_design(d, o, min_delay_margin_samples=0.0).safe

@@ -102,3 +102,15 @@ def test_margins_travel_in_the_gains_file(tmp_path):
     g = read_gains(write_gains(tmp_path / "g.json", d, obs))
     assert g.robustness["pfc-o"].as_dict() == margins(d, obs).as_dict()
     assert g.robustness["state-feedback"].as_dict() == margins(d).as_dict()
+
+
+@pytest.mark.parametrize("lam, n1", [(0.95, 2), (0.5, 3), (0.2, 10)])
+def test_delay_margin_against_python_controls_crossings(lam, n1):
+    # pneusid.robustness.delay_margin finds the gain crossovers on the frequency response;
+    # python-control finds them as roots on the unit circle: the same margins
+    d = design_pfc(PAPER_EQ1, lam=lam, n1=n1)
+    obs = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
+    for o in (obs, None):
+        _, pm, _, _, wc, _ = control.stability_margins(loop_transfer(d, o), returnall=True)
+        ref = min(np.deg2rad(np.mod(pm, 360.0)) / (wc * d.ts_s))
+        assert margins(d, o).delay_margin_samples == pytest.approx(ref, rel=1e-7)

@@ -90,7 +90,13 @@ def _passes_gate_by_hand(row) -> bool:
     poles = np.linalg.eigvals(d.A - np.outer(d.B, d.K))
     dominant = poles[np.argmax(np.abs(poles))]
     rings = any((p.real < 0 or abs(p.imag) > 1e-9) and abs(p) > 0.5 for p in poles)
-    return bool(np.all(np.abs(poles) < 1) and not rings and abs(dominant - row["lam"]) <= 0.05)
+    # delay margin from python-control's own crossings (not pneusid.robustness)
+    from pneusid.robustness import loop_transfer
+
+    o = design_observer(d.A, d.C, (0.05, 0.04, 0.001))
+    _, pm, _, _, wc, _ = control.stability_margins(loop_transfer(d, o), returnall=True)
+    dm = min(np.deg2rad(np.mod(pm, 360)) / (wc * d.ts_s)) if len(pm) else np.inf
+    return bool(np.all(np.abs(poles) < 1) and not rings and abs(dominant - row["lam"]) <= 0.05 and dm >= 0.5)
 
 
 def test_select_min_iae_no_overshoot(grid):

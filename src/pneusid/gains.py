@@ -53,7 +53,8 @@ from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S
 from pneusid.errors import GainsFormatError, UnsafeDesignError
 from pneusid.model import PolynomialModel, as_model
 from pneusid.observer import ObserverDesign
-from pneusid.pfc import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DesignVerdict, PfcDesign, check_design
+from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
+                         DesignVerdict, PfcDesign, check_design)
 from pneusid.robustness import Margins, design_margins
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "write_gains", "read_gains",
@@ -311,6 +312,7 @@ def write_gains(
     allow_unsafe: bool = False,
     lam_tolerance: float = DEFAULT_LAM_TOLERANCE,
     max_ringing_modulus: float = DEFAULT_MAX_RINGING_MODULUS,
+    min_delay_margin_samples: float = DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
     model_verdict=None,
 ) -> Path:
     """Write a PFC-O design to a gains JSON file (validated, atomic), gated.
@@ -344,7 +346,7 @@ def write_gains(
         If False, refuse to replace an existing file (FileExistsError).
     allow_unsafe : bool, keyword-only
         Write a design that fails the gate, marked unsafe (``pneusid design --force``).
-    lam_tolerance, max_ringing_modulus : float, keyword-only
+    lam_tolerance, max_ringing_modulus, min_delay_margin_samples : float, keyword-only
         Limits of the gate (:func:`pneusid.pfc.check_design`), stored with the verdict.
     model_verdict : (str, sequence of str) or None, keyword-only
         The model's identification verdict ``(status, reasons)``, when `model`
@@ -386,7 +388,8 @@ def write_gains(
             f"{path}: observer gain has {np.asarray(observer.Kob).size} entries; the design has {n} states"
         )
     verdict = gains_verdict(design, observer, model=model, model_verdict=model_verdict,
-                            lam_tolerance=lam_tolerance, max_ringing_modulus=max_ringing_modulus)
+                            lam_tolerance=lam_tolerance, max_ringing_modulus=max_ringing_modulus,
+                            min_delay_margin_samples=min_delay_margin_samples)
     forced = not verdict.safe
     if forced and not _v.flag(allow_unsafe, "allow_unsafe"):
         raise UnsafeDesignError(
@@ -538,6 +541,7 @@ def _read_verdict(doc: dict, where: Path, design: PfcDesign, observer: ObserverD
     checks = stored["checks"]
     again = check_design(design, observer, lam_tolerance=checks["lam_tolerance"],
                          max_ringing_modulus=checks["max_ringing_modulus"],
+                         min_delay_margin_samples=checks.get("min_delay_margin_samples", 0.0),
                          model_verdict=checks.get("model_verdict"),
                          model_reasons=[r[len("model rejected by identification: "):] for r in stored["reasons"]
                                         if r.startswith("model rejected by identification: ")])

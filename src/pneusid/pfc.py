@@ -56,6 +56,7 @@ __all__ = [
     "design_pfc",
     "DEFAULT_LAM_TOLERANCE",
     "DEFAULT_MAX_RINGING_MODULUS",
+    "DEFAULT_MIN_DELAY_MARGIN_SAMPLES",
     "VERDICTS",
     "DesignVerdict",
     "ringing",
@@ -95,6 +96,13 @@ DEFAULT_LAM_TOLERANCE = 0.05
 #: poles on the negative real axis); the gate of :func:`check_design` and the
 #: "paper" rule of :func:`pneusid.tuning.select` refuse such designs.
 DEFAULT_MAX_RINGING_MODULUS = 0.5
+
+#: Smallest delay margin (samples of Ts) of the loop at the plant input that the
+#: gate accepts (:func:`pneusid.robustness.delay_margin`): the rig's valves alone
+#: lag ~2 ms (0.2 Ts, ``valve_open_time_constant_ms`` of the shipped twin) and a
+#: DAQ adds latency, so a loop that half a sample of extra delay destabilises
+#: cannot be trusted on the real rig.
+DEFAULT_MIN_DELAY_MARGIN_SAMPLES = 0.5
 
 #: What :func:`check_design` says of a design.
 VERDICTS = ("safe", "unsafe")
@@ -703,6 +711,7 @@ def check_design(
     *,
     lam_tolerance: float = DEFAULT_LAM_TOLERANCE,
     max_ringing_modulus: float = DEFAULT_MAX_RINGING_MODULUS,
+    min_delay_margin_samples: float = DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
     model_verdict: str | None = None,
     model_reasons=(),
 ) -> DesignVerdict:
@@ -721,7 +730,11 @@ def check_design(
        reference trajectory of eq. 7 is the dynamics of a pole at λ);
     4. no **ringing** pole (:func:`ringing`) in the closed loop (with the
        observer when given);
-    5. the model it was designed on was not rejected by identification
+    5. **robust** to delay: the loop broken at the plant input (PFC-O compensator
+       with the observer, else the state-feedback loop) tolerates at least
+       `min_delay_margin_samples` of extra input delay
+       (:func:`pneusid.robustness.delay_margin`);
+    6. the model it was designed on was not rejected by identification
        (`model_verdict` "reject").
 
     Parameters
@@ -734,6 +747,9 @@ def check_design(
         :data:`DEFAULT_LAM_TOLERANCE`).
     max_ringing_modulus : float, keyword-only
         See :func:`ringing` (default :data:`DEFAULT_MAX_RINGING_MODULUS`).
+    min_delay_margin_samples : float, keyword-only
+        Smallest delay margin accepted, samples (default
+        :data:`DEFAULT_MIN_DELAY_MARGIN_SAMPLES`); 0 switches the check off.
     model_verdict : {"accept", "caution", "reject"} or None, keyword-only
         The identification verdict of the model (``read_model(path).verdict``);
         None: unknown.
@@ -754,8 +770,10 @@ def check_design(
     ('unsafe', 'rings: closed-loop pole -0.7323 (|p| = 0.7323 > max_ringing_')
     """
     from pneusid.controllers import closed_loop_matrices
+    from pneusid.robustness import delay_margin
 
     v.instance(design, "design", PfcDesign)
+    min_dm = v.real(min_delay_margin_samples, "min_delay_margin_samples", minimum=0.0)
     tol = v.positive(lam_tolerance, "lam_tolerance")
     max_ring = v.real(max_ringing_modulus, "max_ringing_modulus", minimum=0.0, maximum=1.0)
     if model_verdict is not None:
@@ -797,6 +815,14 @@ def check_design(
             + ", ".join(f"{_pole_text(p)} (|p| = {abs(p):.4g} > max_ringing_modulus = {max_ring:g})" for p in rings)
             + " has a negative real part or is complex, so the command alternates sign from sample to sample"
         )
+    dm = float(delay_margin(design.A, design.B, design.C, design.K[None, :],
+                            None if observer is None else observer.Kob, ts_s=design.ts_s)[0])
+    if pfc_stable and (pfc_o_stable is not False) and dm < min_dm:
+        loop = "PFC-O loop" if observer is not None else "state-feedback loop"
+        reasons.append(
+            f"fragile: the {loop} at the plant input goes unstable with {dm:.3g} sample(s) of extra input "
+            f"delay (delay margin < {min_dm:g}; the valves alone lag about 0.2 sample)"
+        )
     if model_verdict == "reject":
         why = "; ".join(str(r) for r in model_reasons) or "no reasons given"
         reasons.append(f"model rejected by identification: {why}")
@@ -810,6 +836,8 @@ def check_design(
         "lam_tolerance": float(tol),
         "ringing_poles": [[float(p.real), float(p.imag)] for p in rings],
         "max_ringing_modulus": float(max_ring),
+        "delay_margin_samples": dm if np.isfinite(dm) else None,
+        "min_delay_margin_samples": float(min_dm),
         "model_verdict": model_verdict,
     }
     return DesignVerdict(status="unsafe" if reasons else "safe", reasons=tuple(reasons), checks=checks)

@@ -253,7 +253,11 @@ def run_notebook(
                 where = f" at cell {failed['index']} ({_first_line(str(failed['source']))!r})"
             ename = getattr(exc, "ename", type(exc).__name__)
             evalue = getattr(exc, "evalue", str(exc).strip().splitlines()[-1] if str(exc).strip() else "")
-            raise PipelineError(f"notebook {path.name} failed{where}: {ename}: {evalue}") from None
+            hint = ""
+            if ename in ("UnsafeDesignError", "DesignError"):  # the design gate, inside the notebook
+                hint = ("; no design fit for the target: pneusid run --keep-going finishes the report with "
+                        "the design marked unsafe")
+            raise PipelineError(f"notebook {path.name} failed{where}: {ename}: {evalue}{hint}") from None
     return nb
 
 
@@ -549,7 +553,11 @@ def run_pipeline(
         side_futures = {path: pool.submit(execute, path) for path in side}
         try:
             for path in chain:
-                done[path] = execute(path)
+                try:
+                    done[path] = execute(path)
+                except PipelineError:
+                    _remove_stale_target_files(report, start_epoch, say)  # a failed run exports nothing old
+                    raise
                 for check in (_model_finding, _design_finding):
                     found = check(report, path.stem, start_epoch)
                     if found is not None and all(f.what != found.what for f in findings):

@@ -119,6 +119,7 @@ class ReportSummary:
     worst_case: str | None
     worst_iae_mm_s: float | None
     simulated: bool
+    design_safe: bool | None = None
 
     def sentence(self) -> str:
         """The summary paragraph, in plain words."""
@@ -130,6 +131,8 @@ class ReportSummary:
             )
         if self.lam is not None:
             parts.append(f"The tuned PFC-O uses λ = {self.lam:.2f} and coincidence point n1 = {self.n1}.")
+            if self.design_safe is False:
+                parts.append("The design gate found this design UNSAFE: it must not reach the target.")
         if self.worst_case is not None:
             from pneusid.loadcases import METRIC_OPTIONS
             from pneusid.metrics import format_metric
@@ -144,7 +147,7 @@ class ReportSummary:
 def summarise(report_dir: str | os.PathLike) -> ReportSummary:
     """Read the summary numbers from the model, gains and load-case files."""
     folder = Path(report_dir)
-    fit = structure = lam = n1 = worst = worst_iae = None
+    fit = structure = lam = n1 = worst = worst_iae = safe = None
     simulated = False
     model_path = folder / MODEL_FILE
     if model_path.exists():
@@ -160,6 +163,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
 
         gains = read_gains(gains_path)
         lam, n1 = float(gains.design.lam), int(gains.design.n1)
+        safe = gains.safe
     cases_path = folder / f"{LOAD_CASES_STEM}.csv"
     if cases_path.exists():
         import pandas as pd
@@ -178,6 +182,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
         worst_case=worst,
         worst_iae_mm_s=worst_iae,
         simulated=simulated,
+        design_safe=safe,
     )
 
 

@@ -53,6 +53,7 @@ __all__ = [
     "loop_transfer",
     "margins",
     "sensitivity_peak",
+    "delay_margin",
     "design_margins",
 ]
 
@@ -198,26 +199,47 @@ def _char(X: np.ndarray) -> np.ndarray:
     return _monic_poly(np.linalg.eigvals(X).astype(complex))
 
 
-def _sensitivity(A, B, C, K, L, z):
-    """|S(z)| for every design (rows of K, and of L when 2-D) at z (see :func:`_polyval`).
+def _loop_polynomials(A, B, C, K, L):
+    """The characteristic polynomials that give L(z) of every design (rows of K, and of
+    Kob = L when 2-D), computed once.
 
     Written with characteristic polynomials so that all designs and all
     frequencies are one array operation. By the matrix determinant lemma
-    1 + q (zI - X)^-1 p = det(zI - X + p q) / det(zI - X), so for the
-    state-feedback loop S = det(zI - A) / det(zI - (A - B K)); for the PFC-O
+    1 + q (zI - X)^-1 p = det(zI - X + p q) / det(zI - X), so the state-feedback
+    loop is K (zI - A)^-1 B = det(zI - (A - B K)) / det(zI - A) - 1; for the PFC-O
     loop F = det(zI - (M - Kob K)) / det(zI - M) - 1 with M = A - B K - Kob C,
-    G = det(zI - (A - B C)) / det(zI - A) - 1, and S = 1 / (1 + F G).
+    G = det(zI - (A - B C)) / det(zI - A) - 1, and L = F G.
     """
     m = K.shape[0]
-    pa = _polyval(_char(A), z)
+    pa = _char(A)
     if L is None:
-        return np.abs(pa) / np.abs(_polyval(_char(A[None] - B[None, :, None] * K[:, None, :]), z))
+        return ("state-feedback", pa, _char(A[None] - B[None, :, None] * K[:, None, :]))
     Lm = np.broadcast_to(L, (m, L.shape[-1])) if L.ndim == 1 else L
     M = A[None] - B[None, :, None] * K[:, None, :] - Lm[:, :, None] * C[None, None, :]
-    p0 = _polyval(_char(M), z)
-    p1 = _polyval(_char(M - Lm[:, :, None] * K[:, None, :]), z)
-    g = _polyval(_char(A - np.outer(B, C)), z) / pa - 1.0
-    return 1.0 / np.abs(1.0 + (p1 / p0 - 1.0) * g)
+    return ("pfc-o", pa, _char(A - np.outer(B, C)), _char(M), _char(M - Lm[:, :, None] * K[:, None, :]))
+
+
+def _loop_at(polys, z):
+    """L(z) from :func:`_loop_polynomials`, at z (see :func:`_polyval`)."""
+    if polys[0] == "state-feedback":
+        _, pa, pc = polys
+        return _polyval(pc, z) / _polyval(pa, z) - 1.0
+    _, pa, pg, p0, p1 = polys
+    g = _polyval(pg, z) / _polyval(pa, z) - 1.0
+    return (_polyval(p1, z) / _polyval(p0, z) - 1.0) * g
+
+
+def _as_loop_arguments(A, B, C, K, Kob, ts_s):
+    A = v.matrix(A, "A", square=True)
+    n = A.shape[0]
+    B = v.vector(B, "B", size=n)
+    C = v.vector(C, "C", size=n)
+    K = v.matrix(np.atleast_2d(v.array(K, "K")), "K", cols=n)
+    L = None if Kob is None else v.array(Kob, "Kob")
+    return A, B, C, K, L, v.positive(ts_s, "ts_s")
+
+
+_THETA = np.linspace(np.pi / _N_THETA, np.pi, _N_THETA)
 
 
 def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -259,26 +281,23 @@ def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float) -> tuple[np.ndarray, 
     >>> bool(np.isclose(ms[0], max(abs(1 - a) / abs(1 - p), (1 + a) / (1 + p))))
     True
     """
-    A = v.matrix(A, "A", square=True)
-    n = A.shape[0]
-    B = v.vector(B, "B", size=n)
-    C = v.vector(C, "C", size=n)
-    K = v.matrix(np.atleast_2d(v.array(K, "K")), "K", cols=n)
-    L = None if Kob is None else v.array(Kob, "Kob")
-    ts = v.positive(ts_s, "ts_s")
-    theta = np.linspace(np.pi / _N_THETA, np.pi, _N_THETA)
-    s = _sensitivity(A, B, C, K, L, np.exp(1j * theta))
+    A, B, C, K, L, ts = _as_loop_arguments(A, B, C, K, Kob, ts_s)
+    polys = _loop_polynomials(A, B, C, K, L)
+
+    def s_at(theta):  # |S| at one point per design
+        return 1.0 / np.abs(1.0 + _loop_at(polys, np.exp(1j * theta)[:, None])[:, 0])
+
+    s = 1.0 / np.abs(1.0 + _loop_at(polys, np.exp(1j * _THETA)))
     i = np.argmax(s, axis=1)
-    lo = theta[np.maximum(i - 1, 0)]
-    hi = theta[np.minimum(i + 1, _N_THETA - 1)]
-    best_t, best_s = theta[i], s[np.arange(K.shape[0]), i]
+    lo = _THETA[np.maximum(i - 1, 0)]
+    hi = _THETA[np.minimum(i + 1, _N_THETA - 1)]
+    best_t, best_s = _THETA[i], s[np.arange(K.shape[0]), i]
     # Golden-section search by hand: scipy.optimize.minimize_scalar refines one function
     # of one variable at a time; this refines the peak of every design at once.
     g = (math.sqrt(5.0) - 1.0) / 2.0
     for _ in range(_REFINE_STEPS):
         t1, t2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        s1 = _sensitivity(A, B, C, K, L, np.exp(1j * t1)[:, None])[:, 0]
-        s2 = _sensitivity(A, B, C, K, L, np.exp(1j * t2)[:, None])[:, 0]
+        s1, s2 = s_at(t1), s_at(t2)
         left = s1 > s2
         hi = np.where(left, t2, hi)
         lo = np.where(left, lo, t1)
@@ -287,6 +306,64 @@ def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float) -> tuple[np.ndarray, 
             best_s = np.where(better, sv, best_s)
             best_t = np.where(better, t, best_t)
     return best_s, best_t / ts
+
+
+def delay_margin(A, B, C, K, Kob=None, *, ts_s: float) -> np.ndarray:
+    """The delay margin of many designs at once, in samples, from the frequency response.
+
+    An extra input delay of d samples multiplies L by e^{-jθd} (θ = ωTs): it turns
+    the point L(e^{jθc}) of each gain crossover (|L| = 1) clockwise by θc·d, and the
+    loop goes unstable when one reaches -1. So d = lag_i / θc_i, lag_i the clockwise
+    angle from L(e^{jθc_i}) to -1 (python-control's phase margin, taken modulo 360°),
+    minimised over the crossovers; inf when |L| never crosses 1.
+
+    Parameters
+    ----------
+    A, B, C, K, Kob, ts_s
+        As :func:`sensitivity_peak`.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Samples of Ts (may be fractional).
+
+    Notes
+    -----
+    The crossovers are the sign changes of |L| - 1 on the 1024-point grid of
+    :func:`sensitivity_peak`, each refined by bisection; two crossovers closer
+    together than one grid step (π/1024 rad per sample) would be missed.
+
+    Examples
+    --------
+    First-order plant, state feedback: L = k b / (z - a) crosses |L| = 1 once.
+
+    >>> a, b, k = 0.9, 0.5, 0.6
+    >>> w = np.arccos((1 + a * a - (k * b) ** 2) / (2 * a))
+    >>> lag = np.pi - np.angle(np.exp(1j * w) - a)
+    >>> bool(np.isclose(delay_margin([[a]], [b], [1.0], [[k]], ts_s=0.01)[0], lag / w))
+    True
+    """
+    A, B, C, K, L, _ = _as_loop_arguments(A, B, C, K, Kob, ts_s)
+    polys = _loop_polynomials(A, B, C, K, L)
+    f = np.abs(_loop_at(polys, np.exp(1j * _THETA))) - 1.0  # (m, W)
+    rows, cols = np.nonzero(np.sign(f[:, :-1]) * np.sign(f[:, 1:]) < 0)
+    out = np.full(K.shape[0], np.inf)
+    if rows.size == 0:
+        return out
+    lo, hi = _THETA[cols], _THETA[cols + 1]
+    f_lo = f[rows, cols]
+    sub = (polys[0],) + tuple(p[rows] if p.ndim > 1 else p for p in polys[1:])  # one row per crossing
+    for _ in range(_REFINE_STEPS):  # bisection of every crossing at once
+        mid = 0.5 * (lo + hi)
+        f_mid = np.abs(_loop_at(sub, np.exp(1j * mid)[:, None])[:, 0]) - 1.0
+        same = np.sign(f_mid) == np.sign(f_lo)
+        lo, f_lo = np.where(same, mid, lo), np.where(same, f_mid, f_lo)
+        hi = np.where(same, hi, mid)
+    theta_c = 0.5 * (lo + hi)
+    phase_deg = np.angle(_loop_at(sub, np.exp(1j * theta_c)[:, None])[:, 0], deg=True)
+    lag = np.deg2rad(np.mod(np.remainder(phase_deg, 360.0) - 180.0, 360.0))
+    np.minimum.at(out, rows, lag / theta_c)
+    return out
 
 
 def margins(design, observer=None) -> Margins:
@@ -337,12 +414,9 @@ def margins(design, observer=None) -> Margins:
     if pm_all.size:
         j = int(np.argmin(np.abs(pm_all)))
         pm, w_pm = float(pm_all[j]), float(wc[j])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            delays = np.deg2rad(np.mod(pm_all, 360.0)) / (wc * ts)
-        delays = delays[np.isfinite(delays) & (wc > 0)]
-        dm = float(delays.min()) if delays.size else math.inf
     else:
-        pm, w_pm, dm = math.inf, math.nan, math.inf
+        pm, w_pm = math.inf, math.nan
+    dm = float(delay_margin(A, B, C, K[None, :], L, ts_s=ts)[0])
     ms, w_ms = sensitivity_peak(A, B, C, K[None, :], L, ts_s=ts)
     poles = closed_loop_poles(A, B, K)
     stable = bool(np.all(np.abs(poles) < 1.0))

@@ -39,9 +39,9 @@ from pneusid.constants import PWM_LIMIT
 from pneusid.errors import DesignError, ParameterError
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, MAX_HORIZON, check_horizon,
-                         check_lam, closed_loop_poles, pfc_gains, realize, ringing)
-from pneusid.robustness import sensitivity_peak
+from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
+                         MAX_HORIZON, check_horizon, check_lam, closed_loop_poles, pfc_gains, realize, ringing)
+from pneusid.robustness import delay_margin, sensitivity_peak
 from pneusid.simulate import pfco_batch
 
 __all__ = [
@@ -132,11 +132,14 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> p
     # the grid's one observer, checked in _setup)
     ringing_rows = ringing(poles, DEFAULT_MAX_RINGING_MODULUS).any(axis=1)
     cols["ringing"] = ringing_rows
-    cols["gate_pass"] = stable & ~ringing_rows & (np.abs(dominant - g.lam) <= DEFAULT_LAM_TOLERANCE)
-    ms = np.full(m, np.nan)
-    if stable.any():  # Ms of the PFC-O loop at the plant input (pneusid.robustness)
+    ms, dm = np.full(m, np.nan), np.full(m, np.nan)
+    if stable.any():  # Ms and the delay margin of the PFC-O loop at the plant input (pneusid.robustness)
         ms[stable] = sensitivity_peak(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s)[0]
+        dm[stable] = delay_margin(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s)
     cols["ms"] = ms
+    cols["delay_margin_samples"] = dm
+    cols["gate_pass"] = (stable & ~ringing_rows & (np.abs(dominant - g.lam) <= DEFAULT_LAM_TOLERANCE)
+                         & (dm >= DEFAULT_MIN_DELAY_MARGIN_SAMPLES))
     cols["refusal"] = pd.Series(g.refusal, dtype=object)  # None where the law exists
     cols.update(metrics)
     df = pd.DataFrame(cols)
@@ -251,9 +254,12 @@ def tune_grid(
         ``authority`` (H_n1 not ~0; K, beta, poles and metrics NaN without),
         ``ringing`` (a pole :func:`pneusid.pfc.ringing` flags), ``gate_pass``
         (stable, not ringing, dominant pole within
-        :data:`pneusid.pfc.DEFAULT_LAM_TOLERANCE` of λ: the design gate),
+        :data:`pneusid.pfc.DEFAULT_LAM_TOLERANCE` of λ, delay margin at least
+        :data:`pneusid.pfc.DEFAULT_MIN_DELAY_MARGIN_SAMPLES`: the design gate),
         ``ms`` (sensitivity peak of the PFC-O loop at the plant input,
         :func:`pneusid.robustness.sensitivity_peak`; NaN when unstable),
+        ``delay_margin_samples`` (its delay margin,
+        :func:`pneusid.robustness.delay_margin`; NaN when unstable),
         ``refusal`` (None, or why :func:`pneusid.pfc.design_pfc` refuses the
         design, the same text), and the :class:`StepMetrics` fields of the
         saturated PFC-O step response (``overshoot_percent, rise_time_s,
@@ -292,7 +298,8 @@ def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:
     return ringing(poles, max_modulus).any(axis=1)  # the one definition (pneusid.pfc)
 
 
-def _gate(cand: pd.DataFrame, rule: str, lam_tolerance, max_ringing_modulus, max_ms) -> pd.DataFrame:
+def _gate(cand: pd.DataFrame, rule: str, lam_tolerance, max_ringing_modulus, max_ms,
+          min_delay_margin=DEFAULT_MIN_DELAY_MARGIN_SAMPLES) -> pd.DataFrame:
     """Leave out the designs the design gate (pneusid.pfc.check_design) refuses, and
     those above the Ms bound; the message says which limit left nothing."""
     for name, limit, keep in (
@@ -300,6 +307,8 @@ def _gate(cand: pd.DataFrame, rule: str, lam_tolerance, max_ringing_modulus, max
          lambda c, x: ~_ringing(c, float(x))),
         ("lam_tolerance", lam_tolerance,
          lambda c, x: (c["dist_to_lam"] <= float(x)).to_numpy()),
+        ("min_delay_margin_samples", min_delay_margin,
+         lambda c, x: (c["delay_margin_samples"] >= float(x)).to_numpy()),
         ("max_ms", max_ms,
          lambda c, x: (c["ms"] <= float(x)).to_numpy()),
     ):
@@ -310,6 +319,7 @@ def _gate(cand: pd.DataFrame, rule: str, lam_tolerance, max_ringing_modulus, max
             what = {"max_ringing_modulus": "has a closed-loop pole of negative real part (or complex) with "
                                            f"modulus > max_ringing_modulus = {limit}",
                     "lam_tolerance": f"has its dominant pole more than lam_tolerance = {limit} from its lambda",
+                    "min_delay_margin_samples": f"has a delay margin below min_delay_margin_samples = {limit}",
                     "max_ms": f"has a sensitivity peak Ms above max_ms = {limit}"}[name]
             raise DesignError(f"rule {rule!r}: every stable candidate design {what}")
         cand = kept
@@ -320,7 +330,8 @@ def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = No
          max_overshoot_percent: float = 0.0,
          max_ringing_modulus: float | None = DEFAULT_MAX_RINGING_MODULUS,
          lam_tolerance: float | None = DEFAULT_LAM_TOLERANCE,
-         max_ms: float | None = None) -> pd.DataFrame:
+         max_ms: float | None = None,
+         min_delay_margin_samples: float | None = DEFAULT_MIN_DELAY_MARGIN_SAMPLES) -> pd.DataFrame:
     """The designs a named rule admits, best first (see :func:`select`).
 
     Returns
@@ -347,7 +358,7 @@ def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = No
                 f"rule 'paper': no stable design with lam = {lam} in the table "
                 f"(lam values {sorted(set(df['lam'].round(6)))})"
             )
-        cand = _gate(cand, rule, lam_tolerance, max_ringing_modulus, max_ms)
+        cand = _gate(cand, rule, lam_tolerance, max_ringing_modulus, max_ms, min_delay_margin_samples)
         return cand.sort_values(["dist_to_lam", "n1"], kind="stable")
     # rule == "min_iae_no_overshoot"
     cand = df[df["stable"] & (df["overshoot_percent"] <= max_overshoot_percent + _OVERSHOOT_TOL)]
@@ -356,7 +367,7 @@ def rank(df: pd.DataFrame, rule: str = "paper", *, chosen_lam: float | None = No
             f"rule 'min_iae_no_overshoot': no stable design with overshoot <= "
             f"{max_overshoot_percent} %"
         )
-    cand = _gate(cand, rule, lam_tolerance, max_ringing_modulus, max_ms)
+    cand = _gate(cand, rule, lam_tolerance, max_ringing_modulus, max_ms, min_delay_margin_samples)
     return cand.sort_values(["iae_mm_s", "n1"], kind="stable")
 
 
@@ -364,12 +375,15 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
            max_overshoot_percent: float = 0.0,
            max_ringing_modulus: float | None = DEFAULT_MAX_RINGING_MODULUS,
            lam_tolerance: float | None = DEFAULT_LAM_TOLERANCE,
-           max_ms: float | None = None) -> pd.Series:
+           max_ms: float | None = None,
+           min_delay_margin_samples: float | None = DEFAULT_MIN_DELAY_MARGIN_SAMPLES) -> pd.Series:
     """Pick one design of a :func:`tune_grid` table.
 
     Both named rules only admit designs that pass the design gate of
     :func:`pneusid.pfc.check_design` (stable, no ringing, dominant pole within
-    `lam_tolerance` of λ), so what they pick can be exported.
+    `lam_tolerance` of λ, delay margin at least
+    :data:`pneusid.pfc.DEFAULT_MIN_DELAY_MARGIN_SAMPLES`), so what they pick can
+    be exported.
 
     Parameters
     ----------
@@ -403,6 +417,10 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
         Bound on the sensitivity peak Ms of the PFC-O loop (column ``ms``,
         :func:`pneusid.robustness.sensitivity_peak`), e.g. 2
         (:data:`pneusid.robustness.MS_GUIDELINE`); None: no bound.
+    min_delay_margin_samples : float or None, keyword-only
+        Designs whose PFC-O loop has a smaller delay margin (column
+        ``delay_margin_samples``) are left out (the gate's
+        :data:`pneusid.pfc.DEFAULT_MIN_DELAY_MARGIN_SAMPLES`); None keeps them.
 
     Returns
     -------
@@ -433,7 +451,7 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
         return df.loc[label]
     return rank(df, rule, chosen_lam=chosen_lam, max_overshoot_percent=max_overshoot_percent,
                 max_ringing_modulus=max_ringing_modulus, lam_tolerance=lam_tolerance,
-                max_ms=max_ms).iloc[0]
+                max_ms=max_ms, min_delay_margin_samples=min_delay_margin_samples).iloc[0]
 
 
 def objective_values(df: pd.DataFrame, objective: str | Callable = "iae_no_overshoot") -> np.ndarray:
