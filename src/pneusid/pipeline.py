@@ -549,7 +549,16 @@ def run_pipeline(
            ENV_KEEP_GOING: "1" if keep_going else "0"}
     from concurrent.futures import ThreadPoolExecutor
 
-    with _environment(**env), ThreadPoolExecutor(max_workers=1) as pool:
+    def export(path: Path, nb, banner):
+        html = _export_html(nb, report / "notebooks" / f"{path.stem}.html", code=False, banner=banner)
+        code_html = _export_html(nb, report / "notebooks" / f"{path.stem}.code.html", code=True, banner=banner)
+        return html, code_html
+
+    # Each page is exported as soon as its notebook has run, beside the next notebook
+    # (exporter thread); a gate finding later re-exports every page with the banner.
+    exports: dict[Path, object] = {}
+    with _environment(**env), ThreadPoolExecutor(max_workers=1) as pool, \
+            ThreadPoolExecutor(max_workers=1) as exporter:
         side_futures = {path: pool.submit(execute, path) for path in side}
         try:
             for path in chain:
@@ -558,6 +567,7 @@ def run_pipeline(
                 except PipelineError:
                     _remove_stale_target_files(report, start_epoch, say)  # a failed run exports nothing old
                     raise
+                exports[path] = exporter.submit(export, path, done[path][0], None)
                 for check in (_model_finding, _design_finding):
                     found = check(report, path.stem, start_epoch)
                     if found is not None and all(f.what != found.what for f in findings):
@@ -572,14 +582,15 @@ def run_pipeline(
         for path, future in side_futures.items():
             if not future.cancelled():
                 done[path] = future.result()  # a side notebook's failure is raised here
+                exports[path] = exporter.submit(export, path, done[path][0], None)
+        pages = {path: future.result() for path, future in exports.items()}
     executed = [(path, *done[path]) for path in notebooks if path in done]
     if stopped is not None:
         _remove_stale_target_files(report, start_epoch, say)
     banner = " | ".join(f.sentence() for f in findings) or None
     runs = []
-    for path, nb, seconds in executed:  # exported at the end: every page carries the banner
-        html = _export_html(nb, report / "notebooks" / f"{path.stem}.html", code=False, banner=banner)
-        code_html = _export_html(nb, report / "notebooks" / f"{path.stem}.code.html", code=True, banner=banner)
+    for path, nb, seconds in executed:
+        html, code_html = export(path, nb, banner) if banner else pages[path]  # every page bannered
         runs.append(NotebookRun(name=path.stem, seconds=seconds, html_path=html, code_html_path=code_html))
     index = write_index(report, notebooks=tuple(runs), findings=tuple(findings), data_dir=data,
                         stopped_at=None if stopped is None else stopped.stage, since_epoch=start_epoch)
