@@ -34,7 +34,7 @@ import numpy as np
 
 from pneusid.metrics import batch_step_metrics, run_step_metrics
 from pneusid.montecarlo import ScenarioSet, closed_loop_batch, evaluate
-from pneusid.rig import Rig
+from pneusid.rig import Rig, RigParameters
 from pneusid.rig.batch import BatchRig, _kernel
 from pneusid.rig.calibrate import paper_gains
 from pneusid.simulate import closed_loop, single_step
@@ -52,8 +52,6 @@ def _load() -> str:
 
 def _kernel_ready() -> str:
     """Have the compiled kernel ready (as a process's first BatchRig.step does); say how long it took."""
-    from pneusid.rig import RigParameters
-
     t0 = time.perf_counter()
     rig = BatchRig(RigParameters())
     rig.reset()
@@ -65,8 +63,7 @@ def _kernel_ready() -> str:
 
 
 def main() -> None:
-    print(f"montecarlo: {_load()} (1, 5, 15 min; {os.cpu_count()} cores)")
-    print(f"  {_kernel_ready()}")
+    print(f"machine: {_load()} (1, 5, 15 min; {os.cpu_count()} cores); {_kernel_ready()}")
     gains = paper_gains()
     scen = ScenarioSet(n_draws=N_DRAWS, seed=1)
     sc = [scen.scenario(i) for i in range(len(scen))]
@@ -152,8 +149,8 @@ def main() -> None:
     res = evaluate([gains], scen, duration_s=DURATION_S, chunk_size=500)
     wall = time.perf_counter() - t0
     print(f"  evaluate, {res.conditions['executor']}, {res.conditions['n_chunks']} chunks: {wall:6.2f} s "
-          f"(ratio {t['loop closed'] / wall:5.1f}x the closed loop's loop on one core; its workers start, "
-          f"import and load the kernel)")
+          f"(ratio {t['loop closed'] / wall:5.1f}x the closed loop's loop on one core; starting the pool "
+          f"included)")
     print(f"  after: {_load()}")
 
 
