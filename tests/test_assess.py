@@ -19,9 +19,11 @@ def _data(seed):
 
 @pytest.mark.parametrize("detrend", [None, "mean", "linear"])
 def test_assess_reproduces_arx_validation_figures(detrend):
+    # An ArxResult brings the validation data to its deviations with its own
+    # (estimation) trend, as arx does to its validation data (MATLAB getTrend).
     (u, y), (uv, yv) = _data(0), _data(1)
     m = arx(u, y, 3, 3, 1, 0.01, detrend=detrend, validation=(uv, yv))
-    mine, theirs = assess(m, uv, yv, detrend=detrend), m.validation
+    mine, theirs = assess(m, uv, yv), m.validation
     assert mine.fit_percent == pytest.approx(theirs.fit_percent, rel=1e-9)
     assert mine.prediction_fit_percent == pytest.approx(theirs.prediction_fit_percent, rel=1e-9)
     for name in ("loss", "fpe", "aic", "bic"):

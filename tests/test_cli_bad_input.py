@@ -219,7 +219,8 @@ CASES = [
     # argparse's own errors: one line, no usage block
     ("argparse-bad-int", ["identify", "{root}/data/" + ID_LOG, "--na", "x", "--nb", "3", "--nk", "1"],
      r"argument --na: invalid int value: 'x'$"),
-    ("argparse-missing", ["identify", "{root}/data/" + ID_LOG], r"the following arguments are required: --na, --nb, --nk$"),
+    ("identify-orders-missing", ["identify", "{root}/data/" + ID_LOG],
+     r"arx needs --na, --nb and --nk \(missing --na, --nb, --nk\), or --orders auto$"),
     ("argparse-choice", ["simulate", "--gains", "{root}/gains.json", "--orientation", "upside-down"],
      r"argument --orientation: invalid choice: 'upside-down'"),
     ("argparse-no-command", [], r"the following arguments are required: COMMAND$"),

@@ -522,7 +522,7 @@ def test_bad_input_errors_name_the_culprit():
     with pytest.raises(IdentificationError, match="too few samples"):
         arx(u[:9], y[:9], 3, 3, 1, 0.01)  # 6 rows for 6 parameters: N <= d
     for name, args in (("na", (2.5, 2, 1)), ("nb", (2, 0, 1)), ("nk", (2, 2, -1)), ("na", (-1, 2, 1)),
-                       ("nk", (2, 2, 0))):
+                       ):  # nk = 0 is allowed (MATLAB allows it; see test_nk0_direct_feedthrough)
         with pytest.raises(ParameterError, match=rf"{name} must be an integer"):
             arx(u, y, *args, 0.01)
     with pytest.raises(ParameterTypeError, match=r"na must be an integer; got '3' \(str\)"):

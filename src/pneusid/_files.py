@@ -37,6 +37,7 @@ __all__ = [
     "is_raw_log",
     "sha256_of",
     "read_json_document",
+    "jsonschema_module",
 ]
 
 #: What a write is, as :func:`check_target` judges it: ``"output"`` (a derived
@@ -378,8 +379,8 @@ def read_json_document(path: str | os.PathLike, *, format: str, version: int, er
         The file (a missing file raises FileNotFoundError).
     format : str, keyword-only
         The expected ``"format"`` value.
-    version : int, keyword-only
-        The version this pneusid reads.
+    version : int or tuple of int, keyword-only
+        The version (or versions) this pneusid reads.
     error : exception class, keyword-only
         What to raise (a :class:`pneusid.errors.PneusidError` subclass).
     what : str, keyword-only
@@ -436,12 +437,45 @@ def read_json_document(path: str | os.PathLike, *, format: str, version: int, er
         raise error(f"{p}: expected a JSON object; got {type(doc).__name__}")
     if doc.get("format") != format:
         raise error(f"{p}: $.format: expected {format!r}; got {_short(doc.get('format'))}")
-    if doc.get("version") != version or isinstance(doc.get("version"), bool):
+    versions = (version,) if isinstance(version, int) else tuple(version)
+    if doc.get("version") not in versions or isinstance(doc.get("version"), bool):
+        readable = " or ".join(str(x) for x in versions)
         raise error(
             f"{p}: $.version: unsupported {what} version {_short(doc.get('version'))} "
-            f"(this pneusid reads version {version})"
+            f"(this pneusid reads version {readable})"
         )
     return doc
+
+
+def jsonschema_module():
+    """The :mod:`jsonschema` module, imported without its optional IRI format checker.
+
+    jsonschema registers a format checker for "iri" when ``rfc3987_syntax`` is
+    installed (jupyter pulls it in), and importing that builds a grammar: about
+    2 s of a command-line start-up. pneusid's schemas validate no formats, so
+    the import is made with that optional package unavailable (jsonschema
+    skips the checker, as it does when the package is not installed); nothing
+    else changes, and the package imports normally afterwards for anyone else.
+    """
+    import sys
+
+    if "jsonschema" not in sys.modules:
+        name = "rfc3987_syntax"
+        saved = sys.modules.get(name, _MISSING)
+        sys.modules[name] = None  # type: ignore[assignment]  # "import rfc3987_syntax" raises ImportError
+        try:
+            import jsonschema  # noqa: F401
+        finally:
+            if saved is _MISSING:
+                del sys.modules[name]
+            else:
+                sys.modules[name] = saved
+    import jsonschema
+
+    return jsonschema
+
+
+_MISSING = object()
 
 
 def _short(value: Any) -> str:

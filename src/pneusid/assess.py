@@ -1,4 +1,4 @@
-"""Judge any ARX-layout model on a data set, not only one :func:`pneusid.identify.arx` fitted.
+"""Judge any stored model on a data set, not only one the workbench just fitted.
 
 :func:`pneusid.identify.compare` and an :class:`~pneusid.identify.ArxResult`'s
 figures cover a model estimated here. To set a model from elsewhere -- the
@@ -18,21 +18,23 @@ import numpy as np
 
 from pneusid import _validate as v
 from pneusid.constants import PWM_LIMIT
-from pneusid.errors import ParameterError, ParameterTypeError
+from pneusid.errors import ParameterError
 from pneusid.identify import (
+    _DETREND_KINDS,
+    _INITIAL_CONDITIONS,
     DEFAULT_MAX_LAG,
     Figures,
-    fit_percent,
-    information_criteria,
-    predict,
-    resid,
+    IdentifiedModel,
+    _as_pair,
+    _detrend,
+    polynomial_figures,
     simulate,
 )
 from pneusid.model import as_model
 
 __all__ = ["StepVelocity", "assess", "step_velocity"]
 
-_DETRENDS = (None, "none", "mean", "linear")
+_DETRENDS = _DETREND_KINDS
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,27 +69,32 @@ class StepVelocity:
 def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
            initial: str = "estimate", prediction_horizon: int = 1, max_lag: int = DEFAULT_MAX_LAG,
            n_parameters: int | None = None) -> Figures:
-    """MATLAB validation figures of a fixed ARX-layout model on one data set.
+    """MATLAB validation figures of a fixed model on one data set.
 
-    The same definitions as :class:`pneusid.identify.Figures` of an estimated
-    model: free-run fit (MATLAB ``compare``, NRMSE with initial conditions
-    `initial`), k-step prediction fit, loss ``V = mean(e^2)`` of the one-step
-    errors over the rows ``t >= max(na, len(b) - 1)``, FPE and AIC from V
+    The same definitions as the :class:`pneusid.identify.Figures` of an
+    estimated model (:func:`pneusid.identify.polynomial_figures` computes both):
+    free-run fit (MATLAB ``compare``, NRMSE with initial conditions `initial`),
+    k-step prediction fit, loss ``V = mean(e^2)`` of the one-step errors over
+    the rows ``t >= max(na, len(b) - 1)``, FPE and AIC from V
     (:func:`pneusid.identify.information_criteria`, MATLAB ``fpe``/``aic``),
-    and the ``resid`` whiteness/independence tests (99 % bands).
+    and the ``resid`` whiteness/independence tests (99 % bands). What the model
+    carries is used: its operating point (``offsets``: the data are taken as
+    deviations ``u - u0``, ``y - y0``), its Hammerstein input map, its noise
+    model (an output-error model predicts by its free run).
 
     Parameters
     ----------
-    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or StateSpace
-        Any model :func:`pneusid.model.as_model` accepts (MATLAB-layout
-        polynomials in ``z^-1``: ``a = [1, a1..]``, ``b = [0]*nk + [..]``).
-    u : array_like, shape (N,), or RunLog
+    model : PolynomialModel, an identification result, ModelFile, control.TransferFunction or StateSpace
+        Any model :func:`pneusid.model.as_model` accepts. An identification
+        result (:class:`pneusid.identify.ArxResult`, ...) brings its data to
+        deviations with its own estimation trend.
+    u : array_like, shape (N,), RunLog or IdData
         Input (PWM counts), or a log whose ``u_pwm``/``position_mm`` are used.
     y : array_like, shape (N,), optional
         Output (mm) when `u` is an array.
     detrend : {None, "mean", "linear"}, keyword-only
-        Remove this data set's own trend first (as :func:`pneusid.identify.arx`
-        does to validation data).
+        Also remove this data set's own trend (for a model that carries no
+        operating point, such as the paper's eq. (1), on data about another one).
     initial : {"estimate", "zero", "data"}, keyword-only
         Initial conditions of the free run (:func:`pneusid.identify.simulate`).
     prediction_horizon : int, keyword-only
@@ -96,7 +103,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
         Lags of the residual tests.
     n_parameters : int, keyword-only, optional
         d in FPE/AIC; default the number of free coefficients,
-        ``len(a) - 1 + count_nonzero(b)``.
+        ``len(a) - 1 + count_nonzero(b)`` (less an imposed integrator's pole).
 
     Returns
     -------
@@ -122,33 +129,25 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
     (100.0, True, 6)
     """
     m = as_model(model)
-    a, b = m.a, m.b
     uu, yy = _as_data(u, y)
     v.choice(detrend, "detrend", _DETRENDS)
+    v.choice(initial, "initial", _INITIAL_CONDITIONS)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
     max_lag = v.integer(max_lag, "max_lag", minimum=1)
-    uu, yy = _detrended(uu, detrend), _detrended(yy, detrend)
+    if isinstance(model, IdentifiedModel):
+        uu, yy = model.deviations(uu, yy)
+    else:
+        uu, yy = m.offsets.remove(uu, yy)
+    if detrend not in (None, "none"):
+        uu, yy, _ = _detrend(uu, yy, detrend)
     n0 = m.order
     if yy.size <= n0 + 1:
         raise ParameterError(f"data: {yy.size} samples are too few for a model of order {n0}")
-    d = (m.na + int(np.count_nonzero(b))) if n_parameters is None else v.integer(
+    d = (m.na - int(m.integrator) + int(np.count_nonzero(m.b))) if n_parameters is None else v.integer(
         n_parameters, "n_parameters", minimum=0)
-    # One-step errors over the rows with a full past: the ARX predictor (Ljung eq. 3.31).
-    e = yy[n0:] - predict(a, b, uu, yy, 1)[n0:]
-    sim = simulate(a, b, uu, initial=initial, y=yy)
-    pred = predict(a, b, uu, yy, prediction_horizon)
-    return Figures(
-        n_samples=int(yy.size),
-        fit_percent=fit_percent(yy, sim),
-        prediction_fit_percent=fit_percent(yy, pred),
-        prediction_horizon=prediction_horizon,
-        initial=initial,
-        criteria=information_criteria(float(np.mean(e * e)), int(e.size), d),
-        residual_test=resid(e, uu[n0:], max_lag=max_lag),
-        simulated=sim,
-        predicted=pred,
-        residuals=e,
-    )
+    vv = m.nonlinearity(uu) if m.nonlinearity is not None else uu
+    return polynomial_figures(m.a, m.b, vv, yy, u=uu, output_error=m.output_error, n0=n0, n_parameters=d,
+                              horizon=prediction_horizon, initial=initial, max_lag=max_lag)
 
 
 def step_velocity(model: Any, *, ts_s: float | None = None, u_pwm: float = PWM_LIMIT,
@@ -191,7 +190,8 @@ def step_velocity(model: Any, *, ts_s: float | None = None, u_pwm: float = PWM_L
     u_pwm = v.real(u_pwm, "u_pwm")
     duration_s = v.real(duration_s, "duration_s", minimum=2 * ts_s)
     n = int(round(duration_s / ts_s))
-    x = simulate(m.a, m.b, np.full(n, u_pwm))
+    command = np.full(n, u_pwm) - m.offsets.u0
+    x = simulate(m.a, m.b, m.nonlinearity(command) if m.nonlinearity is not None else command)
     speed = np.r_[0.0, np.diff(x) / ts_s]
     return StepVelocity(time_s=np.arange(n) * ts_s, position_mm=x, velocity_mm_s=speed,
                         final_velocity_mm_s=float(speed[-1]),
@@ -199,24 +199,7 @@ def step_velocity(model: Any, *, ts_s: float | None = None, u_pwm: float = PWM_L
 
 
 def _as_data(u: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
-    if hasattr(u, "u_pwm") and hasattr(u, "position_mm"):  # a pneusid.logs.RunLog
-        if y is not None:
-            raise ParameterTypeError("data: pass either a RunLog or (u, y), not both")
-        return v.signal(u.u_pwm, "u_pwm"), v.signal(u.position_mm, "position_mm")
-    if y is None:
-        raise ParameterTypeError("data: y is missing (give u and y arrays, or a RunLog)")
-    uu, yy = v.signal(u, "u"), v.signal(y, "y")
-    if uu.size != yy.size:
-        raise ParameterError(f"data: u and y must have the same length; got {uu.size} and {yy.size}")
-    return uu, yy
-
-
-def _detrended(s: np.ndarray, kind: str | None) -> np.ndarray:
-    # The same trends as pneusid.identify.arx (MATLAB detrend): mean or least-squares line.
-    if kind in (None, "none"):
-        return s
-    if kind == "mean":
-        return s - s.mean()
-    k = np.arange(s.size, dtype=float)
-    slope, offset = np.polyfit(k, s, 1)
-    return s - (offset + slope * k)
+    d_u, d_y, _ = _as_pair(u, y, "data")  # the identification functions' own reading of data
+    if d_u.size < 2:
+        raise ParameterError(f"data: {d_u.size} sample(s) are too few")
+    return d_u, d_y

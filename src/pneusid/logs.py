@@ -43,13 +43,14 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import numpy as np
 import pandas as pd
 
-from pneusid._files import atomic_path, atomic_write_text, read_json_document
+from pneusid._files import atomic_path, atomic_write_text, jsonschema_module, read_json_document
 from pneusid.constants import DUTY_MAX, PWM_LIMIT, STROKE_MM
 from pneusid.errors import LogFormatError, ManifestError, ParameterError
+
+jsonschema = jsonschema_module()  # without its IRI format checker: ~2 s less start-up, no format is validated
 
 __all__ = [
     "REQUIRED_COLUMNS",

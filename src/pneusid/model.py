@@ -18,25 +18,41 @@ polynomials by z^n, n = max(len(a), len(b)) - 1, which gives the coefficient
 lists in descending powers of z that python-control (and ``np.roots``) expect;
 the conversion back divides by the leading denominator coefficient. Both are
 written here only.
+
+A model may also carry what the identification found beside its polynomials
+(issue 9): the operating point it describes deviations about (:class:`Offsets`,
+``y - y0 = B/A (u - u0)``, MATLAB's ``getTrend``/``retrend``), whether its pole
+at z = 1 was imposed (``integrator``: the position model of a cylinder), and
+for a Hammerstein model the static input nonlinearity in front of B/A
+(:class:`InputNonlinearity`: a deadband and a gain per direction).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
 import numpy as np
 
 from pneusid import _validate as v
 from pneusid.errors import ParameterError, ParameterTypeError
 
-__all__ = ["STRUCTURES", "PolynomialModel", "ComposedModel", "as_model", "polynomials", "check_discrete_siso"]
+if TYPE_CHECKING:  # python-control is imported where a conversion needs it (start-up of the CLI)
+    import control
 
-#: Model structures a :class:`PolynomialModel` can carry. Only ARX for now
-#: (A y = B u + e); the structure name leaves room for others (OE, ARIX, ...).
-STRUCTURES = ("arx",)
+__all__ = ["STRUCTURES", "Offsets", "InputNonlinearity", "PolynomialModel", "ComposedModel", "as_model",
+           "polynomials", "check_discrete_siso"]
+
+#: Model structures a :class:`PolynomialModel` can carry (how it was identified):
+#: ARX (A y = B u + e), ARX with a known pole at z = 1 (the increments fitted),
+#: output error (y = B/F u + e), polynomial NARX (its linearisation at the
+#: operating point is the polynomial model) and Hammerstein (a static input
+#: nonlinearity in front of B/A).
+STRUCTURES = ("arx", "arx-integrator", "oe", "narx", "hammerstein")
+
+# |A(1)| below this (relative to sum |a_i|) is a pole at z = 1.
+_INTEGRATOR_RTOL = 1e-9
 
 _DEFAULT_INPUT_UNIT = "PWM counts"
 _DEFAULT_OUTPUT_UNIT = "mm"
@@ -110,6 +126,95 @@ def check_discrete_siso(sys: Any, name: str = "model") -> float:
     return float(dt)
 
 
+@dataclass(frozen=True)
+class Offsets:
+    """The operating point a model describes deviations about: ``y - y0 = G (u - u0)``.
+
+    MATLAB keeps the same two numbers as a data set's trend (``getTrend``:
+    ``InputOffset``, ``OutputOffset``) and applies them to new data with
+    ``detrend(data, T)`` / ``retrend``. For the rig: ``u0`` in PWM counts, ``y0``
+    in mm. A model with an imposed integrator has no output equilibrium, so its
+    ``y0`` only shifts the position reference; its ``u0`` is the command at
+    which the rod holds still.
+
+    Examples
+    --------
+    >>> o = Offsets(u0=2.0, y0=100.0)
+    >>> o.remove(np.array([2.0, 3.0]), np.array([100.0, 101.5]))
+    (array([0., 1.]), array([0. , 1.5]))
+    >>> o.restore_output(np.array([0.0, 1.5])).tolist()
+    [100.0, 101.5]
+    """
+
+    u0: float = 0.0
+    y0: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "u0", v.real(self.u0, "offsets u0"))
+        object.__setattr__(self, "y0", v.real(self.y0, "offsets y0"))
+
+    def remove(self, u: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Deviations ``(u - u0, y - y0)`` of measured data."""
+        return np.asarray(u, dtype=float) - self.u0, np.asarray(y, dtype=float) - self.y0
+
+    def restore_output(self, y_deviation: np.ndarray) -> np.ndarray:
+        """A model output (deviation) back in the measured units: ``y0 + y``."""
+        return np.asarray(y_deviation, dtype=float) + self.y0
+
+
+@dataclass(frozen=True)
+class InputNonlinearity:
+    """Static input nonlinearity of a Hammerstein model: a deadband and a gain per direction.
+
+    ::
+
+        v = gain_positive (u - deadband_positive)    u >  deadband_positive
+        v = 0                                        -deadband_negative <= u <= deadband_positive
+        v = gain_negative (u + deadband_negative)    u < -deadband_negative
+
+    The linear block B/A is then driven by ``v``. On the rig the two valves
+    move the rod at different speeds (extension slower than retraction), and a
+    valve opens only beyond some duty; ``v`` is the command the linear block
+    sees. The scale is shared with B: a Hammerstein estimate fixes
+    ``gain_positive = 1`` and B carries the extension speed.
+
+    Examples
+    --------
+    >>> f = InputNonlinearity(deadband_positive=10.0, deadband_negative=5.0, gain_negative=1.2)
+    >>> f(np.array([-255.0, -3.0, 0.0, 8.0, 255.0])).tolist()
+    [-300.0, 0.0, 0.0, 0.0, 245.0]
+    >>> f.inverse(np.array([-300.0, 0.0, 245.0])).tolist()
+    [-255.0, 0.0, 255.0]
+    """
+
+    deadband_positive: float = 0.0
+    deadband_negative: float = 0.0
+    gain_positive: float = 1.0
+    gain_negative: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("deadband_positive", "deadband_negative"):
+            object.__setattr__(self, name, v.real(getattr(self, name), name, minimum=0.0))
+        for name in ("gain_positive", "gain_negative"):
+            object.__setattr__(self, name, v.positive(getattr(self, name), name))
+
+    def __call__(self, u: Any) -> np.ndarray:
+        """``v = f(u)``, element-wise."""
+        u = np.asarray(u, dtype=float)
+        return (self.gain_positive * np.maximum(u - self.deadband_positive, 0.0)
+                + self.gain_negative * np.minimum(u + self.deadband_negative, 0.0))
+
+    def inverse(self, v_cmd: Any) -> np.ndarray:
+        """The command of least magnitude that gives ``v``: ``u = f^-1(v)`` (0 for v = 0).
+
+        What a controller designed on the linear block applies to the rig:
+        it computes the ``v`` it wants and sends ``u = inverse(v)``.
+        """
+        w = np.asarray(v_cmd, dtype=float)
+        return np.where(w > 0, self.deadband_positive + w / self.gain_positive,
+                        np.where(w < 0, -self.deadband_negative + w / self.gain_negative, 0.0))
+
+
 @dataclass(frozen=True, eq=False)
 class PolynomialModel:
     """A discrete SISO model ``A(z^-1) y = B(z^-1) u`` in MATLAB's layout.
@@ -125,7 +230,21 @@ class PolynomialModel:
     input_unit, output_unit : str
         Units of u and y (the rig: "PWM counts", "mm").
     structure : str
-        The model structure (:data:`STRUCTURES`; "arx").
+        How the model was identified (:data:`STRUCTURES`; default "arx").
+    offsets : Offsets
+        The operating point: the polynomials relate ``u - u0`` to ``y - y0``
+        (default 0, 0: the measured units themselves).
+    integrator : bool
+        True when the pole at z = 1 was imposed (A = A_delta (1 - z^-1)), not
+        estimated; then A(1) must be 0. A position model of a cylinder has it.
+    nonlinearity : InputNonlinearity or None
+        For a Hammerstein model, the static map in front of B/A (B/A is then
+        from ``v = f(u - u0)`` to ``y - y0``); None otherwise.
+    output_error : bool
+        The noise model: False for the equation-error (ARX) form
+        ``A y = B u + e`` (noise model 1/A: one-step prediction uses past
+        outputs), True for output error ``y = B/A u + e`` (noise model 1: the
+        prediction is the simulation). True for structure "oe".
 
     Examples
     --------
@@ -145,6 +264,10 @@ class PolynomialModel:
     input_unit: str = _DEFAULT_INPUT_UNIT
     output_unit: str = _DEFAULT_OUTPUT_UNIT
     structure: str = "arx"
+    offsets: Offsets = Offsets()
+    integrator: bool = False
+    nonlinearity: InputNonlinearity | None = None
+    output_error: bool = False
 
     def __post_init__(self) -> None:
         a, b = polynomials(self.a, self.b)
@@ -155,6 +278,25 @@ class PolynomialModel:
             if not isinstance(getattr(self, unit), str):
                 raise ParameterTypeError(f"{unit} must be a string; got {v.describe(getattr(self, unit))}")
         v.choice(self.structure, "structure", STRUCTURES)
+        v.instance(self.offsets, "offsets", Offsets)
+        object.__setattr__(self, "integrator", v.flag(self.integrator, "integrator"))
+        if self.integrator and abs(float(np.sum(a))) > _INTEGRATOR_RTOL * float(np.sum(np.abs(a))):
+            raise ParameterError(
+                f"integrator=True needs a pole at z = 1, i.e. sum(a) = A(1) = 0; got A(1) = {float(np.sum(a))!r}"
+            )
+        if self.nonlinearity is not None:
+            v.instance(self.nonlinearity, "nonlinearity", InputNonlinearity)
+        object.__setattr__(self, "output_error", v.flag(self.output_error, "output_error"))
+        if self.structure == "oe" and not self.output_error:
+            raise ParameterError("structure='oe' is an output-error model: output_error must be True")
+        if self.output_error and self.structure not in ("oe", "hammerstein"):
+            raise ParameterError(f"output_error=True is the noise model of structures 'oe' and 'hammerstein'; "
+                                 f"got structure={self.structure!r}")
+        if (self.nonlinearity is not None) != (self.structure == "hammerstein"):
+            raise ParameterError(
+                "nonlinearity is the input map of a Hammerstein model: give it exactly when "
+                f"structure='hammerstein'; got structure={self.structure!r} and nonlinearity={self.nonlinearity!r}"
+            )
 
     # -- structure --
     @property
@@ -197,6 +339,8 @@ class PolynomialModel:
         >>> tf.num[0][0], tf.den[0][0], tf.dt
         (array([2.]), array([ 1. , -0.5]), 0.1)
         """
+        import control
+
         num, den = self._z_coefficients()
         return control.tf(num, den, self.ts_s)
 
@@ -217,6 +361,8 @@ class PolynomialModel:
         ParameterError
             MIMO, continuous-time, improper (more zeros than poles), non-finite.
         """
+        import control
+
         if not isinstance(tf, control.TransferFunction):
             raise ParameterTypeError(f"{name} must be a control.TransferFunction; got {v.describe(tf)}")
         dt = check_discrete_siso(tf, name)
@@ -247,8 +393,18 @@ class PolynomialModel:
 
     @property
     def stable(self) -> bool:
-        """All poles strictly inside the unit circle."""
+        """All poles strictly inside the unit circle (an imposed integrator's z = 1
+        is not: see :attr:`free_poles` for the poles that were estimated)."""
         return bool(np.all(np.abs(self.poles) < 1.0))
+
+    @property
+    def free_poles(self) -> np.ndarray:
+        """The estimated poles: all poles, less the imposed one at z = 1 when
+        :attr:`integrator` is set (the roots of z^n A_delta(z^-1))."""
+        if not self.integrator:
+            return self.poles
+        a_delta = np.polydiv(self._z_coefficients()[1], np.array([1.0, -1.0]))[0]
+        return np.roots(a_delta)
 
     @property
     def dc_gain(self) -> float:
@@ -308,8 +464,33 @@ class ComposedModel:
 
     @property
     def stable(self) -> bool:
-        """All poles strictly inside the unit circle."""
+        """All poles strictly inside the unit circle (the model's)."""
         return self.model.stable
+
+    @property
+    def free_poles(self) -> np.ndarray:
+        """The estimated poles, less an imposed integrator's z = 1 (the model's)."""
+        return self.model.free_poles
+
+    @property
+    def offsets(self) -> Offsets:
+        """The operating point (u0, y0) the polynomials describe deviations about (the model's)."""
+        return self.model.offsets
+
+    @property
+    def integrator(self) -> bool:
+        """Whether the pole at z = 1 was imposed (the model's)."""
+        return self.model.integrator
+
+    @property
+    def nonlinearity(self) -> InputNonlinearity | None:
+        """The Hammerstein input map, or None (the model's)."""
+        return self.model.nonlinearity
+
+    @property
+    def output_error(self) -> bool:
+        """True for an output-error noise model (the model's)."""
+        return self.model.output_error
 
     @property
     def dc_gain(self) -> float:
@@ -353,13 +534,12 @@ def as_model(obj: Any, name: str = "model") -> PolynomialModel:
     ...
     pneusid.errors.ParameterTypeError: model must be a pneusid PolynomialModel, ArxResult or ModelFile, or a control.TransferFunction or StateSpace; got [1, 2, 3] (list)
     """
-    from pneusid.identify import ArxResult
-    from pneusid.modelfile import ModelFile
-
     if isinstance(obj, PolynomialModel):
         return obj
-    if isinstance(obj, (ArxResult, ModelFile)):
+    if isinstance(obj, ComposedModel):  # an identification result or a model file: its own model
         return obj.model
+    import control
+
     if isinstance(obj, control.StateSpace):
         check_discrete_siso(obj, name)
         obj = control.ss2tf(obj)

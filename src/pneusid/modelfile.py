@@ -1,17 +1,28 @@
-"""Identified models on disk: the JSON file later stages (design, tuning) read.
+"""Identified models on disk: the JSON file later stages (design, tuning, the report) read.
 
 One JSON object per model, validated against ``schemas/model.schema.json`` on
-write and on read::
+write and on read (version 2; version-1 files, written before the structures
+and the verdict existed, still read)::
 
-    {"format": "pneusid-model", "version": 1,
+    {"format": "pneusid-model", "version": 2,
+     "structure": "arx-integrator",
      "a": [1, a1, ..., a_na], "b": [0, ..., 0, b1, ..., b_nb], "ts_s": 0.01,
      "units": {"input": "PWM counts", "output": "mm"},
-     "structure": {"na": 3, "nb": 3, "nk": 1},
-     "figures": {"fit_percent": ..., "loss": ..., ...},
-     "provenance": {"logs": [{"file": ..., "sha256": ...}], "created": ..., "pneusid_version": ...}}
+     "orders": {"na": 2, "nb": 2, "nk": 1},
+     "integrator": true, "output_error": false,
+     "offsets": {"u0": 0.0, "y0": 0.0},
+     "nonlinearity": {...},          (hammerstein: deadband and gain per direction)
+     "narx": {...},                  (narx: its terms and coefficients)
+     "parameters": {"names": [...], "values": [...], "std": [...]},
+     "figures": {"validation_fit_percent": ..., "estimation_fit_percent": ..., ...},
+     "verdict": {"status": "accept", "reasons": [...], "checks": {...}},
+     "provenance": {"logs": [{"file": ..., "sha256": ..., "role": ...}], "created": ..., "pneusid_version": ...}}
 
-``a`` and ``b`` are polynomials in ``z^-1`` (MATLAB's ``arx`` layout, see
-:mod:`pneusid.identify`).
+``a`` and ``b`` are polynomials in ``z^-1`` (MATLAB's layout, see
+:mod:`pneusid.identify`) from ``u - u0`` (or, for a Hammerstein model, from
+``v = f(u - u0)``) to ``y - y0``; for a NARX model they are its linearisation at
+the operating point. Every figure is named for the data it was computed on:
+``validation_*`` or ``estimation_*``.
 """
 
 from __future__ import annotations
@@ -26,21 +37,25 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-import control
-import jsonschema
 import numpy as np
 
 from pneusid import _validate as _v
-from pneusid._files import atomic_write_text, read_json_document, sha256_of
-from pneusid.errors import ModelFormatError, ParameterTypeError
+from pneusid._files import atomic_write_text, jsonschema_module, read_json_document, sha256_of
 from pneusid.constants import TS_S
-from pneusid.model import ComposedModel, PolynomialModel, as_model
+from pneusid.errors import ModelFormatError, ParameterTypeError
+from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
+from pneusid.verdict import Verdict
 
-__all__ = ["FORMAT", "VERSION", "ModelFile", "PAPER_EQ1", "read_model", "write_model", "model_to_dict"]
+__all__ = ["FORMAT", "VERSION", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict", "orders_of", "read_model", "write_model",
+           "model_to_dict"]
 
 FORMAT = "pneusid-model"
-VERSION = 1
+VERSION = 2
+#: Versions :func:`read_model` reads (1: before structures, offsets and verdicts).
+READABLE_VERSIONS = (1, 2)
 _DEFAULT_UNITS = {"input": "PWM counts", "output": "mm"}
+_FIGURE_NAMES = ("fit_percent", "prediction_fit_percent", "loss", "fpe", "aic", "naic", "aicc", "bic",
+                 "n_samples")
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,15 +66,25 @@ class ModelFile(ComposedModel):
     ----------
     model : pneusid.model.PolynomialModel
         The model itself: ``a = [1, a1, ..., a_na]``, ``b = [0]*nk + [b1, ...]``
-        (powers of z^-1), ``ts_s``, ``input_unit``, ``output_unit``; those
-        names and :meth:`transfer_function` read through to it.
+        (powers of z^-1), ``ts_s``, ``input_unit``, ``output_unit``,
+        ``structure``, ``offsets``, ``integrator``, ``nonlinearity``,
+        ``output_error``; those names and :meth:`transfer_function` read
+        through to it.
     na, nb, nk : int
-        The structure as the file states it (default: that of `model`).
+        The orders as estimated (default: those of `model`; for an integrating
+        model na counts the free poles).
     figures : dict
-        Validation figures (fit_percent, loss, fpe, aic, ...).
+        Validation figures, ``validation_*`` / ``estimation_*``.
     provenance : dict
         Where the model came from (logs with SHA-256, creation time, version, or
         a literature source).
+    verdict : pneusid.verdict.Verdict
+        Accept, caution or reject with the reasons and checks; status
+        "unknown" for a file written without one.
+    parameters : dict or None
+        ``{"names", "values", "std"}`` of the estimate.
+    narx : dict or None
+        A NARX model's terms, codes and coefficients.
     """
 
     model: PolynomialModel
@@ -68,16 +93,88 @@ class ModelFile(ComposedModel):
     nk: int | None = None
     figures: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
+    verdict: Verdict = field(default_factory=Verdict.unknown)
+    parameters: dict | None = None
+    narx: dict | None = None
 
     def __post_init__(self) -> None:
         _v.instance(self.model, "ModelFile.model", PolynomialModel)
+        _v.instance(self.verdict, "ModelFile.verdict", Verdict)
         for key in ("na", "nb", "nk"):
             value = getattr(self, key)
             own = getattr(self.model, key)
             object.__setattr__(self, key, own if value is None else _v.integer(value, key, minimum=0))
 
-    # a, b, ts_s, input_unit, output_unit, poles, zeros, stable, dc_gain and
-    # transfer_function() are the model's own (ComposedModel).
+    @property
+    def structure(self) -> str:
+        """arx, arx-integrator, oe, narx or hammerstein (the model's)."""
+        return self.model.structure
+
+    @property
+    def fit_percent(self) -> float | None:
+        """The free-run fit on the validation data, else on the estimation data, else None."""
+        for key in ("validation_fit_percent", "estimation_fit_percent"):
+            if self.figures.get(key) is not None:
+                return float(self.figures[key])
+        return None
+
+    # a, b, ts_s, input_unit, output_unit, poles, zeros, stable, dc_gain, offsets,
+    # integrator, nonlinearity and transfer_function() are the model's own (ComposedModel).
+
+
+def figures_to_dict(result: Any) -> dict:
+    """The figures of an identification result named for their data: ``estimation_*``
+    and (with validation data) ``validation_*``, as the model file and the
+    command line print them (MATLAB's names: fit % of ``compare``, ``fpe``, ``aic``).
+
+    Parameters
+    ----------
+    result : pneusid.identify.IdentifiedModel
+
+    Returns
+    -------
+    dict
+    """
+    out: dict[str, Any] = {}
+    for data, fig in (("estimation", result.estimation), ("validation", result.validation)):
+        if fig is None:
+            continue
+        c = fig.criteria
+        values = {"fit_percent": fig.fit_percent, "prediction_fit_percent": fig.prediction_fit_percent,
+                  "loss": c.loss, "fpe": c.fpe, "aic": c.aic, "naic": c.naic, "aicc": c.aicc, "bic": c.bic,
+                  "n_samples": fig.n_samples}
+        out.update({f"{data}_{k}": values[k] for k in _FIGURE_NAMES})
+        out[f"{data}_residual_whiteness_pass"] = fig.residual_test.auto_pass
+        out[f"{data}_residual_independence_pass"] = fig.residual_test.cross_past_pass
+    fig = result.figures
+    out.update({"prediction_horizon": fig.prediction_horizon, "initial": fig.initial,
+                "noise_variance": result.noise_variance, "stable": result.stable,
+                "detrend": result.trend.kind})
+    return out
+
+
+def orders_of(model: Any) -> dict:
+    nf = getattr(model, "nf", None)
+    if nf is not None:  # OE: F's poles
+        return {"na": int(nf), "nb": int(model.nb), "nk": int(model.nk)}
+    if hasattr(model, "terms"):  # NARX: the lags of its candidate terms
+        return {"na": int(model.ylag), "nb": int(model.xlag), "nk": 1}
+    return {"na": int(model.na), "nb": int(model.nb), "nk": int(model.nk)}
+
+
+def _model_block(poly: PolynomialModel) -> dict:
+    block = {
+        "structure": poly.structure,
+        "a": poly.a, "b": poly.b, "ts_s": poly.ts_s,
+        "units": {"input": poly.input_unit, "output": poly.output_unit},
+        "integrator": poly.integrator, "output_error": poly.output_error,
+        "offsets": {"u0": poly.offsets.u0, "y0": poly.offsets.y0},
+    }
+    if poly.nonlinearity is not None:
+        f = poly.nonlinearity
+        block["nonlinearity"] = {"deadband_positive": f.deadband_positive, "deadband_negative": f.deadband_negative,
+                                 "gain_positive": f.gain_positive, "gain_negative": f.gain_negative}
+    return block
 
 
 def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[str, Any] | None = None) -> dict:
@@ -85,12 +182,15 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
 
     Parameters
     ----------
-    model : pneusid.identify.ArxResult, ModelFile, PolynomialModel or mapping
-        A mapping needs ``a``, ``b``, ``ts_s`` and may carry ``units``,
-        ``structure``, ``figures``, ``provenance``.
+    model : identification result, ModelFile, PolynomialModel or mapping
+        An :class:`pneusid.identify.IdentifiedModel` (ArxResult, OeResult,
+        HammersteinResult, NarxResult) is written with its figures, parameters
+        and verdict. A mapping needs ``a``, ``b``, ``ts_s`` and may carry
+        ``units``, ``orders`` (or a version-1 ``structure`` of orders),
+        ``figures``, ``provenance``.
     logs : iterable of path-like or RunLog, keyword-only
-        Logs the model was estimated (then validated) from; each is recorded
-        with its SHA-256. A RunLog contributes its ``path``.
+        Data the model was estimated (then validated) from; each is recorded
+        with its SHA-256. A RunLog or IdData contributes its ``path``.
     provenance : mapping, keyword-only
         Extra provenance entries (strings / numbers).
 
@@ -99,36 +199,60 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     dict
     """
     from pneusid import __version__
-    from pneusid.identify import ArxResult
+    from pneusid.identify import IdentifiedModel
 
-    if isinstance(model, (ArxResult, ModelFile, PolynomialModel)):
+    extra: dict[str, Any] = {}
+    if isinstance(model, (IdentifiedModel, ModelFile, PolynomialModel)):
         poly = as_model(model)
-        data = {
-            "a": poly.a, "b": poly.b, "ts_s": poly.ts_s,
-            "units": {"input": poly.input_unit, "output": poly.output_unit},
-            "structure": {"na": model.na, "nb": model.nb, "nk": model.nk},
-            "figures": _arx_figures(model) if isinstance(model, ArxResult)
-            else dict(getattr(model, "figures", {})),
-            "provenance": dict(getattr(model, "provenance", {})),
-        }
+        data = _model_block(poly)
+        data["orders"] = orders_of(model)
+        if isinstance(model, IdentifiedModel):
+            data["figures"] = figures_to_dict(model)
+            extra["parameters"] = {"names": list(model.parameter_names),
+                                   "values": [float(x) for x in model.parameters],
+                                   "std": [float(x) for x in model.std_errors]}
+            extra["verdict"] = model.verdict.to_dict()
+            if hasattr(model, "terms"):
+                extra["narx"] = {"terms": list(model.terms), "codes": [list(c) for c in model.codes],
+                                 "coefficients": [float(x) for x in model.parameters], "ylag": model.ylag,
+                                 "xlag": model.xlag, "degree": model.degree, "criterion": model.criterion,
+                                 "linearised_at": {"u": model.operating_point[0], "y": model.operating_point[1]}}
+            data["provenance"] = {}
+        else:
+            data["figures"] = dict(getattr(model, "figures", {}))
+            data["provenance"] = dict(getattr(model, "provenance", {}))
+            if isinstance(model, ModelFile):
+                if model.verdict.status != "unknown":
+                    extra["verdict"] = model.verdict.to_dict()
+                for key in ("parameters", "narx"):
+                    if getattr(model, key) is not None:
+                        extra[key] = getattr(model, key)
     elif isinstance(model, Mapping):
         missing = [k for k in ("a", "b", "ts_s") if k not in model]
         if missing:
             raise ModelFormatError(f"model fields: missing {missing}; need a, b and ts_s")
         a = np.asarray(model["a"], dtype=float)
         b = np.asarray(model["b"], dtype=float)
-        structure = model.get("structure") or _structure_of(a, b)
+        orders = model.get("orders") or (model["structure"] if isinstance(model.get("structure"), Mapping)
+                                         else _orders_of(a, b))
         data = {
+            "structure": model["structure"] if isinstance(model.get("structure"), str) else "arx",
             "a": a, "b": b, "ts_s": model["ts_s"],
             "units": dict(model.get("units") or _DEFAULT_UNITS),
-            "structure": dict(structure),
+            "integrator": bool(model.get("integrator", False)),
+            "output_error": bool(model.get("output_error", False)),
+            "offsets": dict(model.get("offsets") or {"u0": 0.0, "y0": 0.0}),
+            "orders": dict(orders),
             "figures": dict(model.get("figures") or {}),
             "provenance": dict(model.get("provenance") or {}),
         }
+        for key in ("nonlinearity", "narx", "parameters", "verdict"):
+            if model.get(key) is not None:
+                extra[key] = model[key]
     else:
         raise ParameterTypeError(
-            "model must be an ArxResult, a ModelFile, a PolynomialModel or a mapping of fields; "
-            f"got {_v.describe(model)}"
+            "model must be an identification result (ArxResult, OeResult, ...), a ModelFile, a "
+            f"PolynomialModel or a mapping of fields; got {_v.describe(model)}"
         )
     prov = data["provenance"]
     log_entries = list(prov.get("logs", []))
@@ -141,17 +265,29 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     prov.setdefault("created", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
     prov.setdefault("pneusid_version", __version__)
     prov.update(dict(provenance or {}))
-    return {
+    doc = {
         "format": FORMAT,
         "version": VERSION,
-        "a": [float(v) for v in np.asarray(data["a"], dtype=float)],
-        "b": [float(v) for v in np.asarray(data["b"], dtype=float)],
+        "structure": data["structure"],
+        "a": [float(x) for x in np.asarray(data["a"], dtype=float)],
+        "b": [float(x) for x in np.asarray(data["b"], dtype=float)],
         "ts_s": float(data["ts_s"]),
         "units": data["units"],
-        "structure": {k: int(v) for k, v in data["structure"].items()},
-        "figures": {k: _json_scalar(v) for k, v in data["figures"].items()},
-        "provenance": prov,
+        "orders": {k: int(x) for k, x in data["orders"].items()},
+        "integrator": bool(data["integrator"]),
+        "output_error": bool(data["output_error"]),
+        "offsets": {k: float(x) for k, x in data["offsets"].items()},
     }
+    if "nonlinearity" in data:
+        extra.setdefault("nonlinearity", data["nonlinearity"])
+    for key in ("nonlinearity", "narx", "parameters"):
+        if key in extra:
+            doc[key] = _jsonable(extra[key])
+    doc["figures"] = {k: _json_scalar(x) for k, x in data["figures"].items()}
+    if "verdict" in extra:
+        doc["verdict"] = _jsonable(extra["verdict"])
+    doc["provenance"] = prov
+    return doc
 
 
 def write_model(path: str | os.PathLike, model: Any, *, logs: Iterable[Any] = (),
@@ -162,7 +298,7 @@ def write_model(path: str | os.PathLike, model: Any, *, logs: Iterable[Any] = ()
     ----------
     path : path-like
         The model file (``.json``).
-    model : pneusid.identify.ArxResult, ModelFile, PolynomialModel or mapping
+    model : identification result, ModelFile, PolynomialModel or mapping
         See :func:`model_to_dict`.
     logs : iterable of path-like or RunLog, keyword-only
         Estimation (first) and validation logs, recorded with SHA-256.
@@ -185,8 +321,9 @@ def write_model(path: str | os.PathLike, model: Any, *, logs: Iterable[Any] = ()
     >>> import tempfile, pathlib
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "model.json"
     >>> _ = write_model(p, PAPER_EQ1)
-    >>> read_model(p).b.tolist()
-    [0.0, 0.001269, 0.0004517, -0.0003498]
+    >>> m = read_model(p)
+    >>> m.b.tolist(), m.structure, m.verdict.status
+    ([0.0, 0.001269, 0.0004517, -0.0003498], 'arx', 'unknown')
     """
     target = Path(path)
     doc = model_to_dict(model, logs=logs, provenance=provenance)
@@ -195,7 +332,7 @@ def write_model(path: str | os.PathLike, model: Any, *, logs: Iterable[Any] = ()
 
 
 def read_model(path: str | os.PathLike) -> ModelFile:
-    """Read and validate a model JSON file.
+    """Read and validate a model JSON file (version 2, or a version-1 file).
 
     Parameters
     ----------
@@ -204,6 +341,8 @@ def read_model(path: str | os.PathLike) -> ModelFile:
     Returns
     -------
     ModelFile
+        A version-1 file reads as structure "arx" with no offsets and the
+        verdict "unknown".
 
     Raises
     ------
@@ -215,83 +354,91 @@ def read_model(path: str | os.PathLike) -> ModelFile:
     p = Path(path)
     if not p.is_file():
         raise ModelFormatError(f"{p}: model file not found")
-    doc = read_json_document(p, format=FORMAT, version=VERSION, error=ModelFormatError,
+    doc = read_json_document(p, format=FORMAT, version=READABLE_VERSIONS, error=ModelFormatError,
                              what="model format")
     _validate(doc, str(p))
-    s = doc["structure"]
-    model = PolynomialModel(a=doc["a"], b=doc["b"], ts_s=float(doc["ts_s"]),
-                            input_unit=doc["units"]["input"], output_unit=doc["units"]["output"])
-    return ModelFile(model=model, na=int(s["na"]), nb=int(s["nb"]), nk=int(s["nk"]),
-                     figures=dict(doc["figures"]), provenance=dict(doc["provenance"]))
+    if doc["version"] == 1:
+        orders, structure = doc["structure"], "arx"
+    else:
+        orders, structure = doc["orders"], doc["structure"]
+    nonlinearity = InputNonlinearity(**doc["nonlinearity"]) if "nonlinearity" in doc else None
+    try:
+        model = PolynomialModel(a=doc["a"], b=doc["b"], ts_s=float(doc["ts_s"]),
+                                input_unit=doc["units"]["input"], output_unit=doc["units"]["output"],
+                                structure=structure, offsets=Offsets(**doc.get("offsets", {})),
+                                integrator=bool(doc.get("integrator", False)),
+                                output_error=bool(doc.get("output_error", False)), nonlinearity=nonlinearity)
+    except (ValueError, TypeError) as exc:  # a consistent schema, an impossible model (A(1) != 0 ...)
+        raise ModelFormatError(f"{p}: {exc}") from None
+    verdict = Verdict.from_dict(doc["verdict"]) if "verdict" in doc else Verdict.unknown()
+    return ModelFile(model=model, na=int(orders["na"]), nb=int(orders["nb"]), nk=int(orders["nk"]),
+                     figures=dict(doc["figures"]), provenance=dict(doc["provenance"]), verdict=verdict,
+                     parameters=doc.get("parameters"), narx=doc.get("narx"))
 
 
 # --------------------------------------------------------------------------- helpers
 
 
-def _arx_figures(result) -> dict:
-    """The validation figures of an :class:`pneusid.identify.ArxResult` for the file."""
-    fig = result.figures
-    return {
-        "data": "validation" if result.validation is not None else "estimation",
-        "fit_percent": fig.fit_percent,
-        "prediction_fit_percent": fig.prediction_fit_percent,
-        "prediction_horizon": fig.prediction_horizon,
-        "loss": fig.criteria.loss, "fpe": fig.criteria.fpe, "aic": fig.criteria.aic,
-        "naic": fig.criteria.naic, "aicc": fig.criteria.aicc, "bic": fig.criteria.bic,
-        "n_samples": fig.n_samples,
-        "residual_whiteness_pass": fig.residual_test.auto_pass,
-        "residual_independence_pass": fig.residual_test.cross_pass,
-        "estimation_loss": result.estimation.criteria.loss,
-        "estimation_fpe": result.estimation.criteria.fpe,
-        "noise_variance": result.noise_variance,
-        "stable": result.stable,
-        "detrend": result.trend.kind,
-    }
+def _json_scalar(x: Any) -> Any:
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        return x if math.isfinite(x) else None  # JSON has no inf/NaN
+    return x
 
 
-def _json_scalar(v: Any) -> Any:
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        return v if math.isfinite(v) else None  # JSON has no inf/NaN
-    return v
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(x) for k, x in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [_jsonable(x) for x in obj]
+    return _json_scalar(obj)
 
 
-def _structure_of(a: np.ndarray, b: np.ndarray) -> dict:
+def _orders_of(a: np.ndarray, b: np.ndarray) -> dict:
     nz = np.flatnonzero(b)
     nk = int(nz[0]) if nz.size else 1
     return {"na": a.size - 1, "nb": b.size - nk, "nk": nk}
 
 
-@lru_cache(maxsize=1)
-def _validator() -> jsonschema.Draft202012Validator:
-    text = resources.files("pneusid").joinpath("schemas/model.schema.json").read_text("utf-8")
-    return jsonschema.Draft202012Validator(json.loads(text))
+@lru_cache(maxsize=2)
+def _validator(version: int):
+    """The schema's branch for one version (its messages name the field, which
+    the top-level oneOf of both versions would not)."""
+    jsonschema = jsonschema_module()
+    schema = json.loads(resources.files("pneusid").joinpath("schemas/model.schema.json").read_text("utf-8"))
+    return jsonschema.Draft202012Validator({"$ref": f"#/$defs/version{version}", "$defs": schema["$defs"]})
 
 
 def _validate(doc: dict, label: str) -> None:
-    error = jsonschema.exceptions.best_match(_validator().iter_errors(doc))
+    jsonschema = jsonschema_module()
+    version = doc.get("version") if doc.get("version") in READABLE_VERSIONS else VERSION
+    error = jsonschema.exceptions.best_match(_validator(version).iter_errors(doc))
     if error is not None:
         where = "/".join(str(x) for x in error.absolute_path) or "(top level)"
         raise ModelFormatError(f"{label}: field {where!r}: {error.message}")
-    s = doc["structure"]
-    na, nb, nk = s["na"], s["nb"], s["nk"]
-    if len(doc["a"]) != na + 1:
+    orders = doc["structure"] if doc["version"] == 1 else doc["orders"]
+    na, nb, nk = orders["na"], orders["nb"], orders["nk"]
+    na_poly = na + int(bool(doc.get("integrator", False)))
+    field_ = "structure" if doc["version"] == 1 else "orders"
+    if len(doc["a"]) != na_poly + 1:
         raise ModelFormatError(
-            f"{label}: field 'a' has {len(doc['a'])} coefficients; structure na={na} needs {na + 1}"
+            f"{label}: field 'a' has {len(doc['a'])} coefficients; {field_} na={na}"
+            f"{' with an integrator' if na_poly != na else ''} needs {na_poly + 1}"
         )
     if len(doc["b"]) != nk + nb:
         raise ModelFormatError(
-            f"{label}: field 'b' has {len(doc['b'])} coefficients; structure nb={nb}, nk={nk} "
-            f"needs {nk + nb}"
+            f"{label}: field 'b' has {len(doc['b'])} coefficients; {field_} nb={nb}, nk={nk} needs {nk + nb}"
         )
-    if any(v != 0 for v in doc["b"][:nk]):
+    if any(x != 0 for x in doc["b"][:nk]):
         raise ModelFormatError(f"{label}: field 'b' must start with nk={nk} zeros; got {doc['b'][:nk]}")
-    if not all(math.isfinite(v) for v in doc["a"] + doc["b"]):
+    if not all(math.isfinite(x) for x in doc["a"] + doc["b"]):
         raise ModelFormatError(f"{label}: fields 'a'/'b' must be finite numbers")
+    if (doc.get("structure") == "hammerstein") != ("nonlinearity" in doc):
+        raise ModelFormatError(f"{label}: field 'nonlinearity' belongs to (and only to) structure 'hammerstein'")
 
 
 PAPER_EQ1 = ModelFile(

@@ -1,14 +1,21 @@
-"""``pneusid identify``: fit an ARX model to a raw log and write the model JSON."""
+"""``pneusid identify``: fit a model to a raw log (or any CSV), judge it, write the model JSON."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from pneusid.cli import _common as common
 
-__all__ = ["HELP", "register"]
+__all__ = ["HELP", "STRUCTURES", "register"]
 
-HELP = "fit an ARX model to a raw log; print its validation figures; write the model JSON"
+HELP = "fit an ARX, integrating ARX, OE, NARX or Hammerstein model; print its figures and verdict; write the model JSON"
+
+#: The choices of --structure (pneusid.model.STRUCTURES, without importing numpy at start-up).
+STRUCTURES = ("arx", "arx-integrator", "oe", "narx", "hammerstein")
+# The order grid of --orders auto (MATLAB arxstruc/selstruc).
+_GRID_NA, _GRID_NB, _GRID_NK = range(1, 7), range(1, 7), range(0, 4)
+_RULES = ("aic", "mdl", "fit")
 
 
 def register(subparsers) -> None:
@@ -17,113 +24,277 @@ def register(subparsers) -> None:
         "identify",
         help=HELP,
         description=(
-            "Least-squares ARX(na, nb, nk) fit of position_mm to u_pwm (MATLAB arx conventions). "
-            "Figures are computed on the validation log when one is given, else on the "
-            "estimation log."
+            "Identify a model of the output from the input (MATLAB System Identification Toolbox "
+            "conventions: arx, oe, compare, resid, arxstruc/selstruc) and judge it: accept, caution or reject, "
+            "with the reasons. The data are a pneusid raw log (u_pwm -> position_mm) or, with --input-col and "
+            "--output-col, any CSV with a header row. Figures on the validation data are named validation_*, "
+            "those on the estimation data estimation_*."
         ),
     )
-    p.add_argument("log", metavar="LOG.csv", help="estimation log (pneusid raw-log CSV, UTF-8)")
-    p.add_argument("--na", type=int, required=True, help="number of poles (>= 1)")
-    p.add_argument("--nb", type=int, required=True, help="number of B coefficients (>= 1)")
-    p.add_argument("--nk", type=int, required=True, help="input delay in samples (>= 1)")
-    p.add_argument("--validate", metavar="VAL.csv", help="validation log")
+    p.add_argument("log", metavar="DATA.csv", help="estimation data: a pneusid raw log, or any CSV with "
+                   "--input-col/--output-col (UTF-8)")
+    p.add_argument("--input-col", metavar="U", help="input column of a foreign CSV (any range, not only ±255)")
+    p.add_argument("--output-col", metavar="Y", help="output column of a foreign CSV")
+    p.add_argument("--ts", type=float, metavar="S", help="sample time in s (a foreign CSV without a time_s/time "
+                   "column needs it; for a raw log it must agree with the log's)")
+    p.add_argument("--structure", choices=STRUCTURES, default="arx",
+                   help="model structure (default arx); arx-integrator imposes a pole at z = 1 and fits the "
+                   "increments; oe and hammerstein fit the simulation error")
+    p.add_argument("--orders", choices=("auto",), help="'auto': choose na, nb, nk by the ARX order search "
+                   f"(MATLAB arxstruc/selstruc over na {_GRID_NA.start}..{_GRID_NA.stop - 1}, nb "
+                   f"{_GRID_NB.start}..{_GRID_NB.stop - 1}, nk {_GRID_NK.start}..{_GRID_NK.stop - 1}) instead of "
+                   "--na/--nb/--nk")
+    p.add_argument("--rule", choices=_RULES, default="aic", help="selstruc rule of --orders auto (default aic)")
+    p.add_argument("--na", type=int, help="number of (free) poles: >= 1 for arx, >= 0 with an integrator or for "
+                   "oe; for narx the output lags")
+    p.add_argument("--nb", type=int, help="number of B coefficients (>= 1); for narx the input lags")
+    p.add_argument("--nk", type=int, help="input delay in samples (>= 0)")
+    p.add_argument("--integrator", action="store_true",
+                   help="oe, hammerstein: impose a pole at z = 1 (a position output)")
+    p.add_argument("--intercept", action="store_true",
+                   help="arx, arx-integrator: estimate a constant, stored as the operating point (u0, y0)")
+    p.add_argument("--linear", choices=("oe", "arx"), default="oe",
+                   help="hammerstein: the linear block after the input map (default oe)")
+    p.add_argument("--degree", type=int, default=2, help="narx: degree of the polynomial (default 2)")
+    p.add_argument("--validate", metavar="VAL.csv", help="validation data (the same format and columns)")
     p.add_argument("--detrend", choices=("none", "mean", "linear"), default="none",
-                   help="remove the mean or a line from each log first (default: none)")
+                   help="remove the estimation data's mean or line from both data sets (default: none)")
     p.add_argument("--horizon", type=int, default=1,
                    help="k of the k-step prediction fit, 1 <= k < samples of the data (default 1)")
+    p.add_argument("--plot", metavar="DIR", help="write the compare, resid and pole-zero figures into DIR as PNG")
     common.add_json_option(p)
     common.add_output_option(p, metavar="MODEL.json", default="model.json",
-                             help="model file to write (default: model.json)")
+                             help="model file to write (default: model.json in the current folder)")
+    p.add_argument("--force", action="store_true", help="replace an existing model file")
     p.set_defaults(func=_identify)
 
 
-def _summary(result, model_file: str) -> dict:
-    fig = result.figures
-    c = fig.criteria
+# --------------------------------------------------------------------------- checks (before any work)
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    from pneusid import _validate as v
+    from pneusid.errors import ParameterError
+
+    if (args.input_col is None) != (args.output_col is None):
+        given, missing = ("--input-col", "--output-col") if args.output_col is None else ("--output-col", "--input-col")
+        raise ParameterError(f"{given} needs {missing} too: a foreign CSV is read by its input and output columns")
+    if args.ts is not None:
+        v.positive(args.ts, "--ts")
+    given = [o for o in ("na", "nb", "nk") if getattr(args, o) is not None]
+    if args.structure == "narx":
+        if args.orders is not None:
+            raise ParameterError("--orders auto does not apply to narx: FROLS chooses its terms; give --na/--nb "
+                                 "(the output and input lags, default 2) instead")
+        v.integer(args.na if args.na is not None else 2, "--na", minimum=1)
+        v.integer(args.nb if args.nb is not None else 2, "--nb", minimum=1)
+        v.integer(args.degree, "--degree", minimum=1)
+    elif args.orders is not None:
+        if given:
+            raise ParameterError(f"give --orders auto or --na/--nb/--nk, not both (got --{given[0]} too)")
+    else:
+        if len(given) < 3:
+            missing = [f"--{o}" for o in ("na", "nb", "nk") if getattr(args, o) is None]
+            raise ParameterError(f"{args.structure} needs --na, --nb and --nk (missing {', '.join(missing)}), "
+                                 "or --orders auto")
+        imposed = args.structure == "arx-integrator" or args.integrator
+        minimum = 0 if (imposed or args.structure == "oe" or (args.structure == "hammerstein"
+                                                              and args.linear == "oe")) else 1
+        v.integer(args.na, "--na", minimum=minimum)
+        v.integer(args.nb, "--nb", minimum=1)
+        v.integer(args.nk, "--nk", minimum=0)
+    if args.integrator and args.structure not in ("oe", "hammerstein"):
+        raise ParameterError(f"--integrator applies to oe and hammerstein (use --structure arx-integrator for "
+                             f"an integrating ARX); got --structure {args.structure}")
+    if args.intercept and args.structure not in ("arx", "arx-integrator"):
+        raise ParameterError(f"--intercept applies to arx and arx-integrator; got --structure {args.structure}")
+
+
+def _check_horizon(horizon: int, n_samples: int, label: str, which: str) -> int:
+    from pneusid import _validate as v
+    from pneusid.errors import ParameterError
+
+    h = v.integer(horizon, "--horizon", minimum=1)
+    if h >= n_samples:
+        raise ParameterError(f"--horizon {h} is not shorter than the {which} data ({label}: {n_samples} "
+                             f"samples); expected 1 <= --horizon < {n_samples}")
+    return h
+
+
+def _read(path: str, args: argparse.Namespace):
+    """IdData from a raw log (u_pwm -> position_mm) or, with --input-col/--output-col, from any CSV."""
+    from pneusid.errors import ParameterError
+    from pneusid.iddata import from_log, read_csv_data
+
+    if args.input_col is not None:
+        return read_csv_data(path, input_col=args.input_col, output_col=args.output_col, ts=args.ts)
+    from pneusid.logs import read_log
+
+    data = from_log(read_log(path))
+    if args.ts is not None and abs(args.ts - data.ts_s) > 1e-9 * data.ts_s:
+        raise ParameterError(f"--ts {args.ts:g} disagrees with the log's sample time {data.ts_s:g} s ({path})")
+    return data
+
+
+# --------------------------------------------------------------------------- the fit
+
+
+def _auto_orders(data, validation, args) -> tuple[int, int, int, str]:
+    """(na, nb, nk) by arxstruc/selstruc on the structure's own regression, and a line saying so."""
+    from pneusid.identify import arxstruc, selstruc
+
+    integrator = args.structure == "arx-integrator" or args.integrator
+    table = arxstruc(data, na=range(0 if integrator else 1, _GRID_NA.stop), nb=_GRID_NB, nk=_GRID_NK,
+                     validation=validation, detrend=args.detrend_kind, integrator=integrator)
+    row = selstruc(table, args.rule)
+    na, nb, nk = int(row.na), int(row.nb), int(row.nk)
+    line = (f"selstruc {args.rule} over {len(table)} ARX structures{' with an integrator' if integrator else ''} "
+            f"({'validation' if validation is not None else 'estimation'} losses): na={na}, nb={nb}, nk={nk}")
+    return na, nb, nk, line
+
+
+def _fit(data, validation, args, horizon):
+    common_kw = dict(detrend=args.detrend_kind, validation=validation, prediction_horizon=horizon)
+    s = args.structure
+    if s == "narx":
+        from pneusid.narx import narx
+
+        return narx(data, ylag=args.na or 2, xlag=args.nb or 2, degree=args.degree, **common_kw), None
+    line = None
+    if args.orders == "auto":
+        na, nb, nk, line = _auto_orders(data, validation, args)
+    else:
+        na, nb, nk = args.na, args.nb, args.nk
+    if s in ("arx", "arx-integrator"):
+        from pneusid.identify import arx
+
+        return arx(data, na=na, nb=nb, nk=nk, integrator=s == "arx-integrator", intercept=args.intercept,
+                   **common_kw), line
+    if s == "oe":
+        from pneusid.oe import oe
+
+        return oe(data, nf=na, nb=nb, nk=nk, integrator=args.integrator, **common_kw), line
+    from pneusid.hammerstein import hammerstein
+
+    return hammerstein(data, na=na, nb=nb, nk=nk, linear=args.linear, integrator=args.integrator,
+                       **common_kw), line
+
+
+# --------------------------------------------------------------------------- output
+
+
+def _summary(result, model_file: str, orders_line: str | None, plots: dict) -> dict:
+    from pneusid.modelfile import figures_to_dict, orders_of
+
+    verdict = result.verdict
     return {
-        "data": "validation" if result.validation is not None else "estimation",
-        "na": result.na, "nb": result.nb, "nk": result.nk,
-        "a": result.a, "b": result.b,
-        "ts": result.ts_s,
-        "fit_percent": fig.fit_percent,
-        "prediction_fit_percent": fig.prediction_fit_percent,
-        "prediction_horizon": fig.prediction_horizon,
-        "loss": c.loss, "fpe": c.fpe, "aic": c.aic, "naic": c.naic,
-        "aicc": c.aicc, "bic": c.bic, "n_samples": fig.n_samples,
+        "structure": result.structure,
+        "orders": orders_of(result),
+        "integrator": result.integrator,
+        "a": result.a, "b": result.b, "ts": result.ts_s,
+        "offsets": {"u0": result.offsets.u0, "y0": result.offsets.y0},
+        "nonlinearity": None if result.nonlinearity is None else {
+            "deadband_positive": result.nonlinearity.deadband_positive,
+            "deadband_negative": result.nonlinearity.deadband_negative,
+            "gain_positive": result.nonlinearity.gain_positive,
+            "gain_negative": result.nonlinearity.gain_negative},
+        "parameters": dict(zip(result.parameter_names, result.parameters)),
+        "std_errors": dict(zip(result.parameter_names, result.std_errors)),
+        "figures_on": result.figures_data,
+        **figures_to_dict(result),
         "poles": common.pole_pairs(result.poles),
         "zeros": common.pole_pairs(result.zeros),
-        "stable": result.stable,
-        "dc_gain": result.dc_gain,
-        "residual_whiteness_pass": fig.residual_test.auto_pass,
-        "residual_independence_pass": fig.residual_test.cross_pass,
+        "verdict": verdict.to_dict(),
+        "orders_search": orders_line,
+        "plots": {k: str(p) for k, p in plots.items()},
         "model_file": model_file,
     }
 
 
 def _table(s: dict, result) -> str:
-    verdict = lambda ok: "pass" if ok else "FAIL"  # noqa: E731
-    rows = [
-        ("structure", f"ARX(na={s['na']}, nb={s['nb']}, nk={s['nk']}), Ts = {s['ts']:g} s"),
-        ("a", " ".join(f"{v:.6g}" for v in s["a"])),
-        ("b", " ".join(f"{v:.6g}" for v in s["b"])),
-        ("figures on", f"{s['data']} data ({s['n_samples']} samples)"),
-        ("fit (free run) %", f"{s['fit_percent']:.2f}"),
-        (f"fit ({s['prediction_horizon']}-step) %", f"{s['prediction_fit_percent']:.2f}"),
-        ("loss V", f"{s['loss']:.6g}"),
-        ("FPE", f"{s['fpe']:.6g}"),
-        ("AIC", f"{s['aic']:.6g}"),
-        ("nAIC", f"{s['naic']:.6g}"),
-        ("BIC", f"{s['bic']:.6g}"),
-        ("poles", common.poles_text(result.poles)),
-        ("zeros", common.poles_text(result.zeros)),
-        ("stable", "yes" if s["stable"] else "no"),
-        ("DC gain", f"{result.dc_gain:.6g}"),
-        ("residual whiteness (99 %)", verdict(s["residual_whiteness_pass"])),
-        ("input-residual independence (99 %)", verdict(s["residual_independence_pass"])),
-        ("model written to", s["model_file"]),
+    from pneusid.verdict import FIT_ACCEPT_PERCENT
+
+    o = s["orders"]
+    structure = f"{s['structure']}(na={o['na']}, nb={o['nb']}, nk={o['nk']})"
+    if s["structure"] == "narx":
+        structure = f"narx(ylag={o['na']}, xlag={o['nb']}, degree={result.degree}): {len(result.terms)} terms by FROLS"
+    rows = [("structure", f"{structure}, Ts = {s['ts']:g} s")]
+    if s["orders_search"]:
+        rows.append(("orders", s["orders_search"]))
+    rows += [
+        ("a", " ".join(f"{x:.6g}" for x in s["a"])),
+        ("b", " ".join(f"{x:.6g}" for x in s["b"])),
+        ("operating point", f"u0 = {s['offsets']['u0']:.4g} {result.input_unit}, y0 = {s['offsets']['y0']:.4g} "
+                            f"{result.output_unit}"),
     ]
+    if s["nonlinearity"]:
+        f = s["nonlinearity"]
+        rows.append(("input map", f"deadband +{f['deadband_positive']:.3g} / -{f['deadband_negative']:.3g}, "
+                                  f"gain +{f['gain_positive']:.4g} / -{f['gain_negative']:.4g}"))
+    rows.append(("parameters (± 1 std)", "; ".join(f"{n} {x:.4g} ± {e:.2g}" for n, x, e in
+                                                    zip(result.parameter_names, result.parameters,
+                                                        result.std_errors))))
+    for data in ("estimation", "validation"):
+        if f"{data}_fit_percent" not in s:
+            continue
+        rows += [
+            (f"{data} data", f"{s[f'{data}_n_samples']} samples"),
+            (f"  {data}_fit_percent (free run)", f"{s[f'{data}_fit_percent']:.2f}"),
+            (f"  {data}_prediction_fit_percent ({s['prediction_horizon']}-step)",
+             f"{s[f'{data}_prediction_fit_percent']:.2f}"),
+            (f"  {data}_loss / fpe", f"{s[f'{data}_loss']:.5g} / {s[f'{data}_fpe']:.5g}"),
+            (f"  {data}_aic / bic", f"{s[f'{data}_aic']:.6g} / {s[f'{data}_bic']:.6g}"),
+        ]
+    rows += [
+        ("poles", common.poles_text(result.poles) + ("  (z = 1 imposed)" if result.integrator else "")),
+        ("zeros", common.poles_text(result.zeros)),
+    ]
+    v = s["verdict"]
+    rows.append(("verdict", f"{v['status'].upper()} (fit threshold {FIT_ACCEPT_PERCENT:g} %, residual tests "
+                            "at 99 %, MATLAB resid)"))
+    rows += [("", f"- {reason}") for reason in v["reasons"]]
+    for key, path in s["plots"].items():
+        rows.append((f"figure {key}", path))
+    rows.append(("model written to", s["model_file"]))
     width = max(len(k) for k, _ in rows)
-    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
-
-
-def _check_orders(args: argparse.Namespace) -> None:
-    from pneusid import _validate as v
-
-    for option in ("na", "nb", "nk"):
-        v.integer(getattr(args, option), f"--{option}", minimum=1)
-
-
-def _check_horizon(horizon: int, log, which: str) -> int:
-    from pneusid import _validate as v
-    from pneusid.errors import ParameterError
-
-    h = v.integer(horizon, "--horizon", minimum=1)
-    if h >= len(log):
-        raise ParameterError(f"--horizon {h} is not shorter than the {which} data ({log.path}: {len(log)} "
-                             f"samples); expected 1 <= --horizon < {len(log)}")
-    return h
+    return "\n".join(f"{k:<{width}}  {val}" for k, val in rows)
 
 
 def _identify(args: argparse.Namespace) -> int:
-    from pneusid.identify import arx
-    from pneusid.logs import read_log
-    from pneusid.modelfile import write_model
+    from pneusid.errors import OutputPathError
 
-    _check_orders(args)
+    _check_options(args)
+    args.detrend_kind = None if args.detrend == "none" else args.detrend
     output = common.output_path(args.output, "-o")  # refused before any work
-    log = read_log(args.log)
-    logs = [log]
+    if output.exists() and not args.force:
+        raise OutputPathError(f"-o {output}: a model file exists there already; give --force to replace it, or "
+                              "-o another file")
+    plot_dir = None
+    if args.plot is not None:
+        from pneusid._files import check_output_folder
+
+        plot_dir = check_output_folder(args.plot, name="--plot")
+    data = _read(args.log, args)
+    inputs = [data]
     validation = None
     if args.validate:
-        validation = read_log(args.validate)
-        logs.append(validation)
-    figures_on = log if validation is None else validation
-    horizon = _check_horizon(args.horizon, figures_on, "estimation" if validation is None else "validation")
-    result = arx(log, na=args.na, nb=args.nb, nk=args.nk,
-                 detrend=None if args.detrend == "none" else args.detrend,
-                 validation=validation, prediction_horizon=horizon)
-    path = write_model(output, result, logs=logs)
-    summary = _summary(result, str(path))
+        validation = _read(args.validate, args)
+        inputs.append(validation)
+    figures_on = data if validation is None else validation
+    horizon = _check_horizon(args.horizon, len(figures_on), str(figures_on.path),
+                             "estimation" if validation is None else "validation")
+    result, orders_line = _fit(data, validation, args, horizon)
+    from pneusid.modelfile import write_model
+
+    provenance = {"input_column": data.input_name, "output_column": data.output_name}
+    path = write_model(output, result, logs=[d.path for d in inputs], provenance=provenance,
+                       overwrite=True)
+    plots = {}
+    if plot_dir is not None:
+        from pneusid.idplot import write_plots
+
+        plots = write_plots(result, plot_dir, u=figures_on.u, y=figures_on.y)
+    summary = _summary(result, str(Path(path).resolve()), orders_line, plots)
     if args.json:
         common.print_json(summary)
     else:
