@@ -64,6 +64,8 @@ def world(tmp_path_factory) -> Path:
     write_gains(root / "gains.json", design, observer, model=PAPER_EQ1)
     (root / "outdir").mkdir()
     (root / "loose.csv").write_text(log_text)  # a raw log outside any manifest
+    dryer = np.loadtxt(REPO / "tests" / "data" / "dryer.dat")
+    (root / "dryer.csv").write_text("u,y\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in dryer))  # a foreign CSV
 
     rng = np.random.default_rng(8)
     (root / "random.bin").write_bytes(rng.integers(0, 256, 3000, dtype=np.uint8).tobytes())
@@ -181,6 +183,41 @@ CASES = [
      r"--horizon must be an integer >= 1; got 0"),
     ("identify-na-negative", ["identify", "{root}/data/" + ID_LOG, "--na", "-1", "--nb", "3", "--nk", "1",
                               "-o", "{root}/m.json"], r"--na must be an integer >= 1; got -1"),
+    ("identify-nk-negative", ["identify", "{root}/data/" + ID_LOG, "--na", "2", "--nb", "3", "--nk", "-1",
+                              "-o", "{root}/m.json"], r"--nk must be an integer >= 0; got -1$"),
+    ("identify-na-zero-arx", ["identify", "{root}/data/" + ID_LOG, "--na", "0", "--nb", "3", "--nk", "1",
+                              "-o", "{root}/m.json"], r"--na must be an integer >= 1; got 0$"),
+    # identification options (issue 9): a foreign CSV, the structure, the orders, overwriting a model
+    ("identify-foreign-one-column", ["identify", "{root}/dryer.csv", "--input-col", "u", "--na", "2", "--nb", "2",
+                                     "--nk", "3", "-o", "{root}/m.json"],
+     r"--input-col needs --output-col too: a foreign CSV is read by its input and output columns$"),
+    ("identify-foreign-no-column", ["identify", "{root}/dryer.csv", "--input-col", "volt", "--output-col", "y",
+                                    "--ts", "0.08", "--na", "2", "--nb", "2", "--nk", "3", "-o", "{root}/m.json"],
+     r"dryer\.csv: no column 'volt' \(--input-col\); the header has 'u', 'y'$"),
+    ("identify-foreign-no-ts", ["identify", "{root}/dryer.csv", "--input-col", "u", "--output-col", "y",
+                                "--na", "2", "--nb", "2", "--nk", "3", "-o", "{root}/m.json"],
+     r"dryer\.csv: no sample time: give --ts \(seconds\) or a time column$"),
+    ("identify-ts-negative", ["identify", "{root}/dryer.csv", "--input-col", "u", "--output-col", "y",
+                              "--ts", "-0.1", "--na", "2", "--nb", "2", "--nk", "3", "-o", "{root}/m.json"],
+     r"--ts must be a finite number > 0; got -0\.1$"),
+    ("identify-ts-disagrees", [*IDENTIFY, "{root}/data/" + ID_LOG, "--ts", "0.02", "-o", "{root}/m.json"],
+     r"--ts 0\.02 disagrees with the log's sample time 0\.01 s \(.*identification_0kg_horizontal\.csv\)$"),
+    ("identify-structure-unknown", [*IDENTIFY, "{root}/data/" + ID_LOG, "--structure", "armax"],
+     r"argument --structure: invalid choice: 'armax'"),
+    ("identify-orders-and-na", ["identify", "{root}/data/" + ID_LOG, "--orders", "auto", "--na", "3",
+                                "-o", "{root}/m.json"], r"give --orders auto or --na/--nb/--nk, not both \(got --na too\)$"),
+    ("identify-integrator-on-arx", [*IDENTIFY, "{root}/data/" + ID_LOG, "--integrator", "-o", "{root}/m.json"],
+     r"--integrator applies to oe and hammerstein \(use --structure arx-integrator"),
+    ("identify-intercept-on-oe", [*IDENTIFY, "{root}/data/" + ID_LOG, "--structure", "oe", "--intercept",
+                                  "-o", "{root}/m.json"], r"--intercept applies to arx and arx-integrator; got --structure oe$"),
+    ("identify-narx-degree-zero", ["identify", "{root}/data/" + ID_LOG, "--structure", "narx", "--degree", "0",
+                                   "-o", "{root}/m.json"], r"--degree must be an integer >= 1; got 0$"),
+    ("identify-over-existing-model", [*IDENTIFY, "{root}/data/" + ID_LOG, "-o", "{root}/model.json"],
+     r"-o .*model\.json: a model file exists there already; give --force to replace it"),
+    ("identify-default-output-exists", [*IDENTIFY, "{root}/data/" + ID_LOG],
+     r"-o model\.json: a model file exists there already; give --force"),
+    ("identify-plot-into-data", [*IDENTIFY, "{root}/data/" + ID_LOG, "--plot", "{root}/data/figures",
+                                 "-o", "{root}/m.json"], r"--plot .*data/figures: inside the data folder"),
     ("simulate-step-1000", ["simulate", "--gains", "{root}/gains.json", "--step", "1000"],
      r"--step 1000 mm leaves the stroke: a step from rest at 0 mm must end inside the cylinder's 0\.\.200 mm"),
     ("simulate-step-negative", ["simulate", "--gains", "{root}/gains.json", "--step", "-50"],

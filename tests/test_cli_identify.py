@@ -1,20 +1,23 @@
-"""Tests of ``pneusid identify`` through pneusid.cli.main."""
+"""Tests of ``pneusid identify`` through pneusid.cli.main (bad values: test_cli_bad_input)."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.signal
 
 from pneusid.cli import main
-from pneusid.identify import arx
+from pneusid.iddata import read_csv_data
+from pneusid.identify import arx, arxstruc, selstruc
 from pneusid.logs import make_frame, read_log
 from pneusid.modelfile import read_model
 
 A = np.array([1.0, -1.932, 1.09, -0.1577])  # the paper's eq. (1)
 B = np.array([0.0, 0.001269, 0.0004517, -0.0003498])
+DRYER = Path(__file__).parent / "data" / "dryer.dat"
 
 
 def _write_log(path, seed, n=1500, u=None):
@@ -41,58 +44,138 @@ def test_json_output_matches_library_and_writes_model(tmp_path, capsys):
     ref = arx(read_log(est), na=3, nb=3, nk=1, validation=read_log(val))
     np.testing.assert_allclose(s["a"], ref.a, rtol=1e-12)
     np.testing.assert_allclose(s["b"], ref.b, rtol=1e-12)
-    assert s["ts"] == pytest.approx(0.01)
-    assert s["data"] == "validation"
-    assert s["fit_percent"] == pytest.approx(ref.validation.fit_percent, rel=1e-12)
-    assert s["loss"] == pytest.approx(ref.validation.criteria.loss, rel=1e-12)
-    assert s["fpe"] == pytest.approx(ref.validation.criteria.fpe, rel=1e-12)
-    assert s["aic"] == pytest.approx(ref.validation.criteria.aic, rel=1e-12)
-    assert s["stable"] is ref.stable
-    assert s["residual_whiteness_pass"] is ref.validation.residual_test.auto_pass
-    assert s["residual_independence_pass"] is ref.validation.residual_test.cross_pass
+    assert s["ts"] == pytest.approx(0.01) and s["structure"] == "arx" and s["figures_on"] == "validation"
+    # figures named for their data: validation_* on the validation log, estimation_* on the estimation log
+    assert s["validation_fit_percent"] == pytest.approx(ref.validation.fit_percent, rel=1e-12)
+    assert s["validation_loss"] == pytest.approx(ref.validation.criteria.loss, rel=1e-12)
+    assert s["validation_aic"] == pytest.approx(ref.validation.criteria.aic, rel=1e-12)
+    assert s["estimation_aic"] == pytest.approx(ref.aic, rel=1e-12)  # the API's .aic
+    assert s["estimation_fpe"] == pytest.approx(ref.fpe, rel=1e-12)
+    assert "aic" not in s and "fit_percent" not in s
+    assert s["validation_residual_whiteness_pass"] is ref.validation.residual_test.auto_pass
+    assert s["verdict"]["status"] == ref.verdict.status and s["verdict"]["reasons"] == list(ref.verdict.reasons)
     np.testing.assert_allclose(np.sort([p[0] for p in s["poles"]]), np.sort(ref.poles.real), atol=1e-12)
     # equation-error data from eq. (1): the estimate is within 4 sigma of it
     assert np.all(np.abs(np.array(s["a"][1:]) - A[1:]) < 4 * ref.std_errors[:3])
     m = read_model(out)
     np.testing.assert_array_equal(m.a, ref.a)
+    assert m.verdict.status == ref.verdict.status
     assert [entry["file"] for entry in m.provenance["logs"]] == ["est.csv", "val.csv"]
+    assert s["model_file"] == str(out.resolve())
 
 
-def test_table_output_on_estimation_log(tmp_path, capsys, monkeypatch):
+def test_table_prints_the_verdict_and_where_the_model_went(tmp_path, capsys, monkeypatch):
     est = _write_log(tmp_path / "est.csv", 2)
     monkeypatch.chdir(tmp_path)
     assert main(["identify", str(est), "--na", "2", "--nb", "2", "--nk", "1", "--detrend", "mean"]) == 0
     text = capsys.readouterr().out
     ref = arx(read_log(est), na=2, nb=2, nk=1, detrend="mean")
-    assert "estimation data (1500 samples)" in text
+    assert "estimation data" in text and "7000" not in text and "1500 samples" in text
     assert f"{ref.estimation.fit_percent:.2f}" in text
-    assert "FPE" in text and "residual whiteness" in text
-    assert (tmp_path / "model.json").exists()  # default output name
+    verdict_line = next(line for line in text.splitlines() if line.startswith("verdict "))
+    assert verdict_line.split()[1] == ref.verdict.status.upper()
+    for reason in ref.verdict.reasons:
+        assert f"- {reason}" in text
+    assert text.splitlines()[-1].split() == ["model", "written", "to", str((tmp_path / "model.json").resolve())]
+    # the default output exists now: a second run refuses it, --force replaces it
+    assert main(["identify", str(est), "--na", "2", "--nb", "2", "--nk", "1"]) == 2
+    assert "a model file exists there already; give --force" in capsys.readouterr().err
+    before = (tmp_path / "model.json").read_text()
+    assert main(["identify", str(est), "--na", "1", "--nb", "2", "--nk", "1", "--force"]) == 0
+    assert (tmp_path / "model.json").read_text() != before
+    assert read_model(tmp_path / "model.json").na == 1
 
 
-@pytest.mark.parametrize(
-    "argv_tail, match",
-    [
-        (["--na", "-1", "--nb", "3", "--nk", "1"], "na must be an integer >= 1"),
-        (["--na", "3", "--nb", "3", "--nk", "0"], "nk must be an integer >= 1"),
-        (["--na", "300", "--nb", "300", "--nk", "1"], "too few samples"),
-    ],
-)
-def test_bad_orders_exit_2_with_one_line(tmp_path, capsys, argv_tail, match):
-    est = _write_log(tmp_path / "est.csv", 3, n=400)
-    code = main(["identify", str(est), *argv_tail, "-o", str(tmp_path / "m.json")])
-    err = capsys.readouterr().err
-    assert code == 2
-    assert err.count("\n") == 1 and err.startswith("pneusid identify: error:")
-    assert match in err
-    assert not (tmp_path / "m.json").exists()
+def test_dryer_through_the_foreign_csv_path_equals_the_array_path(tmp_path, capsys):
+    # the DaISy dryer (MATLAB's dryer2) as a CSV with its own column names, Ts = 0.08 s
+    data = np.loadtxt(DRYER)
+    csv_v = tmp_path / "dryer_val.csv"
+    (tmp_path / "est.csv").write_text("heater_V,thermo_V\n" + "".join(f"{float(a)!r},{float(b)!r}\n"
+                                                                      for a, b in data[:500]))
+    csv_v.write_text("heater_V,thermo_V\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in data[500:]))
+    out = tmp_path / "dryer.json"
+    code = main(["identify", str(tmp_path / "est.csv"), "--input-col", "heater_V", "--output-col", "thermo_V",
+                 "--ts", "0.08", "--na", "2", "--nb", "2", "--nk", "3", "--detrend", "mean",
+                 "--validate", str(csv_v), "--json", "-o", str(out)])
+    assert code == 0
+    s = json.loads(capsys.readouterr().out)
+    ref = arx(data[:500, 0], data[:500, 1], 2, 2, 3, 0.08, detrend="mean", validation=(data[500:, 0], data[500:, 1]))
+    np.testing.assert_allclose(s["a"], ref.a, rtol=1e-12)
+    np.testing.assert_allclose(s["b"], ref.b, rtol=1e-12)
+    assert s["validation_fit_percent"] == pytest.approx(ref.validation.fit_percent, rel=1e-12)
+    m = read_model(out)
+    assert m.input_unit == "units of column heater_V" and m.ts_s == 0.08
+    assert m.offsets.u0 == pytest.approx(np.mean(data[:500, 0])) and m.offsets.y0 == pytest.approx(
+        np.mean(data[:500, 1]))
+    # the library's IdData is the same data
+    d = read_csv_data(tmp_path / "est.csv", input_col="heater_V", output_col="thermo_V", ts=0.08)
+    np.testing.assert_array_equal(arx(d, na=2, nb=2, nk=3, detrend="mean").parameters,
+                                  arx(data[:500, 0], data[:500, 1], 2, 2, 3, 0.08, detrend="mean").parameters)
+    assert m.provenance["input_column"] == "heater_V" and m.provenance["output_column"] == "thermo_V"
 
 
-def test_missing_log_and_constant_input_exit_2(tmp_path, capsys):
-    code = main(["identify", str(tmp_path / "nope.csv"), "--na", "2", "--nb", "2", "--nk", "1"])
-    err = capsys.readouterr().err
-    assert code == 2 and "nope.csv" in err and err.count("\n") == 1
-    flat = _write_log(tmp_path / "flat.csv", 4, n=300, u=np.full(300, 100.0))
-    code = main(["identify", str(flat), "--na", "2", "--nb", "2", "--nk", "1", "-o", str(tmp_path / "m.json")])
-    err = capsys.readouterr().err
-    assert code == 2 and "input u is constant" in err
+@pytest.mark.parametrize("argv, structure, integrator", [
+    (["--structure", "arx-integrator", "--na", "1", "--nb", "2", "--nk", "1"], "arx-integrator", True),
+    (["--structure", "oe", "--integrator", "--na", "1", "--nb", "1", "--nk", "1"], "oe", True),
+    (["--structure", "hammerstein", "--integrator", "--na", "1", "--nb", "1", "--nk", "1"], "hammerstein", True),
+    (["--structure", "narx", "--na", "2", "--nb", "2", "--degree", "2"], "narx", False),
+])
+def test_every_structure_from_the_command_line(tmp_path, capsys, argv, structure, integrator):
+    rng = np.random.default_rng(4)
+    n = 3000
+    u = np.repeat(rng.choice([255.0, 0.0, -255.0], size=n // 20 + 1), 20)[:n]
+    w = scipy.signal.lfilter([0.0, 0.004], [1.0, -0.6], np.where(u < 0, 1.2 * u, u))
+    y = 100.0 + np.cumsum(w) + 0.01 * rng.standard_normal(n)
+    frame = make_frame(time_s=np.arange(n) * 0.01, u_pwm=u, valve_a_duty=np.where(u > 0, u, 0),
+                       valve_b_duty=np.where(u < 0, -u, 0), position_mm=y, p1_mpa=np.full(n, 0.3))
+    frame.iloc[:2000].to_csv(tmp_path / "est.csv", index=False)
+    frame.iloc[2000:].assign(time_s=np.arange(1000) * 0.01).to_csv(tmp_path / "val.csv", index=False)
+    out = tmp_path / "m.json"
+    assert main(["identify", str(tmp_path / "est.csv"), *argv, "--validate", str(tmp_path / "val.csv"),
+                 "--json", "-o", str(out)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    m = read_model(out)
+    assert s["structure"] == m.structure == structure and s["integrator"] is integrator == m.integrator
+    assert s["verdict"]["status"] == m.verdict.status in ("accept", "caution", "reject")
+    assert m.figures["validation_fit_percent"] == pytest.approx(s["validation_fit_percent"])
+
+
+def test_orders_auto_is_arxstruc_and_selstruc(tmp_path, capsys):
+    est = _write_log(tmp_path / "est.csv", 5, n=2500)
+    val = _write_log(tmp_path / "val.csv", 6, n=1500)
+    assert main(["identify", str(est), "--orders", "auto", "--rule", "mdl", "--validate", str(val), "--json",
+                 "-o", str(tmp_path / "m.json")]) == 0
+    s = json.loads(capsys.readouterr().out)
+    table = arxstruc(read_log(est), na=range(1, 7), nb=range(1, 7), nk=range(0, 4), validation=read_log(val))
+    row = selstruc(table, "mdl")
+    assert s["orders"] == {"na": int(row.na), "nb": int(row.nb), "nk": int(row.nk)}
+    assert f"selstruc mdl over {len(table)} ARX structures" in s["orders_search"]
+
+
+def test_plot_writes_the_three_figures(tmp_path, capsys):
+    import matplotlib.image
+
+    est = _write_log(tmp_path / "est.csv", 7)
+    val = _write_log(tmp_path / "val.csv", 8)
+    assert main(["identify", str(est), "--na", "3", "--nb", "3", "--nk", "1", "--validate", str(val),
+                 "--plot", str(tmp_path / "figs"), "-o", str(tmp_path / "m.json")]) == 0
+    text = capsys.readouterr().out
+    for name in ("compare.png", "resid.png", "poles_zeros.png"):
+        path = tmp_path / "figs" / name
+        assert str(path) in text
+        image = matplotlib.image.imread(path)
+        assert image.shape[0] > 200 and image.shape[1] > 300
+
+
+def test_start_up_stays_light(tmp_path):
+    # the command imports neither python-control nor jsonschema's IRI grammar (each ~1-2 s here)
+    import subprocess
+    import sys
+
+    est = _write_log(tmp_path / "est.csv", 9, n=300)
+    code = ("import sys, runpy; sys.argv = ['pneusid', 'identify', %r, '--na', '2', '--nb', '2', '--nk', '1', "
+            "'-o', %r]; from pneusid.cli import main; rc = main(sys.argv[1:]); "
+            "print('control' in sys.modules, 'rfc3987_syntax' in sys.modules, rc)") % (str(est),
+                                                                                      str(tmp_path / "m.json"))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "False False 0", out  # (its time: benchmarks/bench_identify.py)

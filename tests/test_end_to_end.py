@@ -64,10 +64,10 @@ def test_summary_numbers_equal_the_model_and_gains_files(report):
     model = read_model(report / MODEL_FILE)
     gains = read_gains(report / GAINS_FILE)
     summary = summarise(report)
-    assert summary.fit_percent == model.figures["fit_percent"]
+    assert summary.fit_percent == model.figures["validation_fit_percent"] == model.fit_percent
     assert (summary.lam, summary.n1) == (gains.design.lam, gains.design.n1)
     text = (report / "index.html").read_text()
-    assert f"{model.figures['fit_percent']:.1f} %" in text
+    assert f"{model.fit_percent:.1f} %" in text
     assert f"λ = {gains.design.lam:.2f} and coincidence point n1 = {gains.design.n1}" in text
     # The gains came from the model the identification notebook wrote.
     np.testing.assert_array_equal(gains.model.a, model.a)

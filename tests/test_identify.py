@@ -10,7 +10,9 @@ import control
 import numpy as np
 import pytest
 import scipy.signal
+import scipy.stats
 
+from pneusid.assess import assess
 from pneusid.model import PolynomialModel
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError, PneusidError
 from pneusid.identify import (
@@ -18,6 +20,7 @@ from pneusid.identify import (
     arx,
     arxstruc,
     compare,
+    delayest,
     fit_percent,
     information_criteria,
     predict,
@@ -580,3 +583,171 @@ def test_other_functions_check_their_input():
         selstruc(arxstruc(*_arx_data(0, n=300), na=[1], nb=[1], nk=[1]), "bic?")
     with pytest.raises(ParameterError, match=r"a must be monic, \[1, a1, ...\]"):
         simulate([2.0, 1.0], [0, 1], np.ones(3))
+
+
+# --------------------------------------------------------------------------- issue 9: delays, offsets, integrator
+
+
+def test_nk0_direct_feedthrough_equals_lstsq_on_the_written_out_regression():
+    # MATLAB allows nk = 0: y(t) = -a1 y(t-1) + b0 u(t) + b1 u(t-1)
+    a, b = np.array([1.0, -0.7]), np.array([0.8, 0.3])
+    u, y = _arx_data(31, a=a, b=b, n=1500, noise=0.05)
+    m = arx(u, y, 1, 2, 0, 0.01)
+    phi = np.column_stack([-y[:-1], u[1:], u[:-1]])  # rows t = 1..N-1
+    theirs, *_ = np.linalg.lstsq(phi, y[1:], rcond=None)
+    np.testing.assert_allclose(m.parameters, theirs, rtol=1e-9)
+    assert m.nk == 0 and m.b.size == 2 and m.model.nk == 0
+    assert np.all(np.abs(m.parameters - np.r_[a[1:], b]) < 4 * m.std_errors)
+
+
+def test_integrating_arx_round_trip_within_std_over_seeds():
+    # A cylinder: the speed w = y(t) - y(t-1) obeys A_d w = B u + e; y integrates it.
+    a_d, b = np.array([1.0, -0.6]), np.array([0.0, 0.004, 0.002])
+    hits, n_seeds = 0, 30
+    for seed in range(n_seeds):
+        rng = np.random.default_rng(100 + seed)
+        u = np.repeat(rng.choice([-255.0, 0.0, 255.0], 200), 15)
+        w = scipy.signal.lfilter(b, a_d, u) + scipy.signal.lfilter([1.0], a_d, 0.01 * rng.standard_normal(u.size))
+        y = 100.0 + np.cumsum(w)
+        m = arx(u, y, 1, 2, 1, 0.01, integrator=True)
+        hits += np.all(np.abs(m.parameters - np.r_[a_d[1:], b[1:]]) < 3 * m.std_errors)
+        # position form: a = conv(a_d, [1, -1]), a pole at exactly 1, the free pole estimated
+        np.testing.assert_allclose(m.a, np.convolve(np.r_[1.0, m.parameters[:1]], [1.0, -1.0]), rtol=1e-15)
+        assert m.structure == "arx-integrator" and m.integrator and m.model.integrator
+        assert np.min(np.abs(m.poles - 1.0)) < 1e-12
+        np.testing.assert_allclose(m.free_poles, [-m.parameters[0]], atol=1e-12)
+    assert hits >= 0.9 * n_seeds, hits  # 3 sigma: ~0.8 % of draws miss one of 3 parameters
+
+
+def test_integrating_arx_figures_are_on_positions():
+    rng = np.random.default_rng(40)
+    u = np.repeat(rng.choice([-255.0, 0.0, 255.0], 150), 20)
+    w = scipy.signal.lfilter([0.0, 0.004], [1.0, -0.5], u) + 0.01 * rng.standard_normal(u.size)
+    y = 50.0 + np.cumsum(w)
+    m = arx(u, y, 1, 1, 1, 0.01, integrator=True, initial="zero")
+    # the one-step errors are those of the increments' regression
+    dy = np.diff(y)
+    e_incr = dy[1:] - (-m.parameters[0] * dy[:-1] + m.parameters[1] * u[1:-1])
+    np.testing.assert_allclose(m.estimation.residuals, e_incr, atol=1e-10)
+    # the free run is the position model's, from a zero state (the offset of 50 mm is not explained)
+    sim = scipy.signal.lfilter(m.b, m.a, u)
+    assert m.estimation.fit_percent == pytest.approx(fit_percent(y, sim), rel=1e-12)
+
+
+def test_intercept_becomes_the_operating_point():
+    # stable ARX about y0 = 40: A (y - 40) = B u + e  <=>  A y = B u + A(1) 40 + e
+    a, b = np.array([1.0, -0.8]), np.array([0.0, 0.5])
+    u, y = _arx_data(41, a=a, b=b, n=3000, noise=0.05)
+    m = arx(u, y + 40.0, 1, 1, 1, 0.01, intercept=True)
+    assert m.parameter_names == ["a1", "b1", "c"]
+    assert m.offsets.y0 == pytest.approx(40.0, abs=4 * m.std_errors[2] / 0.2)
+    assert m.intercept == pytest.approx(m.offsets.y0 * float(np.sum(m.a)), rel=1e-12)
+    # an integrator with an input offset: the output holds still at u0 = 7
+    rng = np.random.default_rng(42)
+    uu = np.repeat(rng.choice([-50.0, 7.0, 60.0], 300), 10)
+    w = scipy.signal.lfilter([0.0, 0.01], [1.0, -0.5], uu - 7.0) + 0.001 * rng.standard_normal(uu.size)
+    mi = arx(uu, np.cumsum(w), 1, 1, 1, 0.01, integrator=True, intercept=True)
+    assert mi.offsets.u0 == pytest.approx(7.0, abs=0.05)
+    # an exact pole at z = 1 in a plain ARX (noise-free integrating data): the constant is a drift
+    k = np.arange(400.0)
+    ramp_u = np.where((k // 20) % 2 == 0, 1.0, -1.0)
+    with pytest.raises(IdentificationError, match=r"A\(1\) = 0 \(a pole at z = 1\), so the constant is a drift"):
+        arx(ramp_u, np.cumsum(ramp_u), 1, 1, 0, 0.01, intercept=True)
+
+
+def test_validation_data_get_the_estimation_trend_not_their_own():
+    (u, y), (uv, yv) = _arx_data(43, n=1200), _arx_data(44, n=800)
+    m = arx(u + 3.0, y + 10.0, 3, 3, 1, 0.01, detrend="mean", validation=(uv + 5.0, yv + 20.0))
+    assert m.validation_trend is m.trend
+    # MATLAB detrend(zv, getTrend(ze)): the estimation means, by hand
+    ud, yd = uv + 5.0 - np.mean(u + 3.0), yv + 20.0 - np.mean(y + 10.0)
+    e = scipy.signal.lfilter(m.a, [1.0], yd) - scipy.signal.lfilter(m.b, [1.0], ud)
+    assert m.validation.loss == pytest.approx(np.mean(e[3:] ** 2), rel=1e-10)
+    # compare() applies the same (estimation) trend to new data ...
+    own = arx(u + 3.0, y + 10.0, 3, 3, 1, 0.01, detrend="mean")
+    assert compare(own, uv + 5.0, yv + 20.0) == pytest.approx(m.validation.fit_percent, rel=1e-10)
+    # ... which is not what removing the validation set's own means gives (that would leak them)
+    leak = assess(own.model, uv + 5.0 - np.mean(uv + 5.0), yv + 20.0 - np.mean(yv + 20.0))
+    assert abs(leak.criteria.loss - m.validation.loss) > 1e-3 * m.validation.loss
+
+
+def test_delayest_finds_the_delay():
+    for true_nk in (0, 1, 3, 6):
+        b = np.r_[np.zeros(true_nk), 1.0, 0.5]
+        u, y = _arx_data(50 + true_nk, a=np.array([1.0, -0.7]), b=b, n=3000, noise=0.05)
+        assert delayest(u, y, na=1, nb=2, nk=range(0, 9)) == true_nk
+
+
+def test_arxstruc_integrator_and_nk0_rows_equal_arx():
+    rng = np.random.default_rng(60)
+    u = np.repeat(rng.choice([-255.0, 0.0, 255.0], 200), 12)
+    w = scipy.signal.lfilter([0.002, 0.003], [1.0, -0.5], u) + 0.01 * rng.standard_normal(u.size)
+    y = np.cumsum(w)
+    tab = arxstruc(u, y, na=[0, 1, 2], nb=[1, 2], nk=[0, 1], integrator=True, free_run=False)
+    assert len(tab) == 12
+    for _, row in tab.iterrows():
+        m = arx(u, y, int(row.na), int(row.nb), int(row.nk), 0.01, integrator=True)
+        np.testing.assert_allclose(row.parameters, m.parameters, rtol=1e-8, atol=1e-12)
+        assert row.loss_estimation == pytest.approx(m.loss, rel=1e-9)
+    best = selstruc(tab, "aic")
+    assert (int(best.na), int(best.nb), int(best.nk)) == (1, 2, 0)
+
+
+def test_estimated_initial_state_equals_the_direct_lstsq_of_free_responses():
+    # the fast "estimate" (impulse response shifts, cut where decayed) against the
+    # definition: one lfilter free response per state, np.linalg.lstsq
+    rng = np.random.default_rng(61)
+    cases = [([1.0, -1.5, 0.7, -0.1], [0.0, 1.0, 0.5, -0.3]), ([1.0, -2.0, 1.0], [0.0, 0.1, 0.05]),
+             ([1.0, -1.0002], [0.0, 1.0]), ([1.0, -0.5], [0.0, 1.0, 0.3, 0.2])]
+    for a, b in cases:
+        a, b = np.array(a), np.array(b)
+        n_state = max(a.size, b.size) - 1
+        u = rng.standard_normal(3000)
+        y = scipy.signal.lfilter(b, a, u, zi=rng.standard_normal(n_state))[0] + 0.01 * rng.standard_normal(3000)
+        forced = scipy.signal.lfilter(b, a, u)
+        free = np.column_stack([scipy.signal.lfilter(b, a, np.zeros(3000), zi=np.eye(n_state)[i])[0]
+                                for i in range(n_state)])
+        z0, *_ = np.linalg.lstsq(free, y - forced, rcond=None)
+        np.testing.assert_allclose(simulate(a, b, u, initial="estimate", y=y), forced + free @ z0,
+                                   rtol=1e-9, atol=1e-9 * np.abs(y).max())
+
+
+def test_joint_residual_tests_hold_their_level_where_per_lag_bands_do_not():
+    # 300 white residual records against a coloured input: Ljung's joint tests reject
+    # about 1 % at 99 %; "every one of 25 lags inside its 99 % band" about 22 %.
+    rng = np.random.default_rng(62)
+    n, trials = 2000, 300
+    joint_w = joint_i = band_w = 0
+    for _ in range(trials):
+        r = resid(rng.standard_normal(n), scipy.signal.lfilter([1.0], [1.0, -0.9], rng.standard_normal(n)))
+        joint_w += not r.whiteness_pass
+        joint_i += not r.independence_pass
+        band_w += not r.auto_pass
+    assert joint_w / trials < 0.04 and joint_i / trials < 0.04
+    assert band_w / trials > 0.1
+    # the statistic is the Box-Pierce sum and its limit the chi-square(25) quantile (scipy.stats)
+    e = rng.standard_normal(n)
+    r = resid(e, rng.standard_normal(n))
+    rho = np.array([e[k:] @ e[: n - k] for k in range(1, 26)]) / (e @ e)
+    assert r.whiteness_statistic == pytest.approx(n * np.sum(rho**2), rel=1e-10)
+    assert r.whiteness_limit == pytest.approx(scipy.stats.chi2.ppf(0.99, 25), rel=1e-10)
+    # an underfit model fails both
+    u, y = _arx_data(63, n=3000)
+    bad = arx(u, y, 1, 1, 1, 0.01).estimation.residual_test
+    assert not bad.whiteness_pass and not bad.independence_pass
+
+
+def test_effect_of_residual_correlation_equals_the_direct_regression():
+    # the fit points a filter of past inputs would add: from correlations, against lstsq
+    u, y = _arx_data(64, n=3000)
+    m = arx(u, y, 1, 1, 1, 0.01)  # underfit: the residuals hold input dynamics
+    f = m.estimation
+    e, ue, m_lag = f.residuals, u[1:], 25
+    rows = e.size - m_lag
+    phi = np.column_stack([ue[m_lag - k: m_lag - k + rows] for k in range(m_lag + 1)])
+    coef, *_ = np.linalg.lstsq(phi, e[m_lag:], rcond=None)
+    gain_direct = 100 * (np.linalg.norm(e[m_lag:]) - np.linalg.norm(e[m_lag:] - phi @ coef)) / np.linalg.norm(y - y.mean())
+    assert f.independence_effect_percent == pytest.approx(gain_direct, rel=0.05)
+    assert f.independence_effect_percent > 10
+    good = arx(u, y, 3, 3, 1, 0.01).estimation
+    assert good.independence_effect_percent < 0.1 and good.whiteness_effect_percent < 0.1

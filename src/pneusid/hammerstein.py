@@ -360,17 +360,8 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
         y_start = block.output(theta0[:block.size], nl.map(p)(ud))
         theta0[block.size - 1] = float(np.mean(yd - y_start)) if y_start is not None else 0.0
         k = block.size
-
-        def sim(th):
-            return block.output(th[:k], nl.map(th[k:])(ud))
-
-        def jacobian(th):
-            vv = nl.map(th[k:])(ud)
-            lin = block.jacobian(th[:k], vv)
-            _, den, bb = block.polynomials(th[:k])
-            extra = [scipy.signal.lfilter(bb, den, dv) for dv in nl.derivatives(th[k:], ud)]
-            return np.column_stack([lin] + extra) if extra else lin
-
+        problem = _OutputErrorHammerstein(block, nl, ud)
+        sim, jacobian = problem.output, problem.jacobian
         lower = np.concatenate([np.full(k, -np.inf), nl.lower])
         upper = np.concatenate([np.full(k, np.inf), nl.upper])
         theta0 = np.clip(theta0, lower, upper)
@@ -395,6 +386,24 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
         _data=(ud, yd - dy), _validation_data=val_data,
         _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
     )
+
+
+class _OutputErrorHammerstein:
+    """y_hat(theta) = y0 + B/(F I) f_p(u), theta = [theta_lin, p]: simulation and analytic Jacobian."""
+
+    def __init__(self, block: _LinearBlock, nl: _Nonlinearity, u: np.ndarray):
+        self.block, self.nl, self.u, self.k = block, nl, u, block.size
+
+    def output(self, theta: np.ndarray) -> np.ndarray | None:
+        return self.block.output(theta[:self.k], self.nl.map(theta[self.k:])(self.u))
+
+    def jacobian(self, theta: np.ndarray) -> np.ndarray:
+        k = self.k
+        lin = self.block.jacobian(theta[:k], self.nl.map(theta[k:])(self.u))
+        _, den, b = self.block.polynomials(theta[:k])
+        # d y_hat / d p = B/(F I) (d f / d p)
+        extra = [scipy.signal.lfilter(b, den, dv) for dv in self.nl.derivatives(theta[k:], self.u)]
+        return np.column_stack([lin] + extra) if extra else lin
 
 
 def _arx_columns(vv, y, na, nb, nk, integrator, n0):

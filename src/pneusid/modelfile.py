@@ -112,8 +112,9 @@ class ModelFile(ComposedModel):
 
     @property
     def fit_percent(self) -> float | None:
-        """The free-run fit on the validation data, else on the estimation data, else None."""
-        for key in ("validation_fit_percent", "estimation_fit_percent"):
+        """The free-run fit on the validation data, else on the estimation data (else a
+        version-1 file's ``fit_percent``), else None."""
+        for key in ("validation_fit_percent", "estimation_fit_percent", "fit_percent"):
             if self.figures.get(key) is not None:
                 return float(self.figures[key])
         return None

@@ -107,7 +107,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
         from pneusid.modelfile import read_model
 
         model = read_model(model_path)
-        fit = model.figures.get("fit_percent")
+        fit = model.fit_percent  # validation_fit_percent, else estimation_ (model files version 2)
         structure = f"({model.na},{model.nb},{model.nk})"
         simulated = simulated or "simulated" in json.dumps(model.provenance)
     gains_path = folder / GAINS_FILE

@@ -1,0 +1,59 @@
+"""Tests of pneusid.iddata: any CSV as identification data, every defect named."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pneusid.errors import LogFormatError, ParameterError
+from pneusid.iddata import IdData, read_csv_data
+from pneusid.identify import arx
+
+
+def _csv(path, header, rows):
+    path.write_text(",".join(header) + "\n" + "".join(",".join(str(c) for c in r) + "\n" for r in rows))
+    return path
+
+
+def test_sample_time_from_a_time_column_and_any_input_range(tmp_path):
+    t = np.arange(200) * 0.5
+    rng = np.random.default_rng(0)
+    u = 1000.0 * rng.standard_normal(200)  # far beyond the rig's ±255
+    y = np.convolve(u, [0.0, 0.002, 0.001])[:200]
+    p = _csv(tmp_path / "tank.csv", ["time", "flow", "level"], zip(t, u, y))
+    d = read_csv_data(p, input_col="flow", output_col="level")
+    assert d.ts_s == 0.5 and len(d) == 200 and d.path == p
+    np.testing.assert_array_equal(d.u, u)
+    m = arx(d, na=1, nb=2, nk=1)  # IdData is accepted like a RunLog
+    assert m.ts_s == 0.5 and m.input_unit == "units of column flow"
+    np.testing.assert_allclose(m.b, [0.0, 0.002, 0.001], atol=1e-10)
+    with pytest.raises(ValueError, match="read-only"):
+        d.u[0] = 1.0
+
+
+def test_every_defect_is_named(tmp_path):
+    good = [(0.0, 1.0, 2.0), (0.1, 2.0, 3.0), (0.2, 1.0, 2.5)]
+    p = _csv(tmp_path / "d.csv", ["t", "a", "b"], good)
+    with pytest.raises(LogFormatError, match=r"d\.csv: no column 'x' \(--output-col\); the header has 't', 'a', 'b'"):
+        read_csv_data(p, input_col="a", output_col="x", ts=0.1)
+    with pytest.raises(LogFormatError, match=r"d\.csv: no sample time: give --ts .* \(no column 'time_s'; the header"):
+        read_csv_data(p, input_col="a", output_col="b", time_col="time_s")
+    assert read_csv_data(p, input_col="a", output_col="b", time_col="t").ts_s == pytest.approx(0.1)
+    jitter = _csv(tmp_path / "j.csv", ["time_s", "a", "b"], [(0.0, 1, 2), (0.1, 2, 3), (0.3, 1, 2), (0.4, 2, 1)])
+    with pytest.raises(LogFormatError, match=r"j\.csv: column 'time_s' is not sampled at one rate \(interval at data row 3"):
+        read_csv_data(jitter, input_col="a", output_col="b")
+    blank = _csv(tmp_path / "blank.csv", ["a", "b"], [(1, 2), ("", 3), (2, 1)])
+    with pytest.raises(LogFormatError, match=r"blank\.csv, column 'a', row 2: expected a number, found a blank cell"):
+        read_csv_data(blank, input_col="a", output_col="b", ts=1.0)
+    (tmp_path / "latin.csv").write_bytes("a,b\n1,2\n3,4\n".replace("b", "b\xe9").encode("latin-1"))
+    with pytest.raises(LogFormatError, match=r"latin\.csv: not UTF-8 text"):
+        read_csv_data(tmp_path / "latin.csv", input_col="a", output_col="b\xe9", ts=1.0)
+    one = _csv(tmp_path / "one.csv", ["a", "b"], [(1, 2)])
+    with pytest.raises(LogFormatError, match=r"one\.csv: 1 data row\(s\); identification needs at least 2"):
+        read_csv_data(one, input_col="a", output_col="b", ts=1.0)
+    with pytest.raises(LogFormatError, match=r"nope\.csv: file not found"):
+        read_csv_data(tmp_path / "nope.csv", input_col="a", output_col="b", ts=1.0)
+    with pytest.raises(ParameterError, match=r"--ts must be a finite number > 0; got 0\.0"):
+        read_csv_data(p, input_col="a", output_col="b", ts=0.0)
+    with pytest.raises(LogFormatError, match=r"data: input and output have 3 and 2 samples"):
+        IdData(u=[1.0, 2.0, 3.0], y=[1.0, 2.0], ts_s=0.1)

@@ -1,0 +1,90 @@
+"""Tests of pneusid.narx: the model is sysidentpy's own FROLS fit; our term matrix,
+free run, covariance and linearisation agree with it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pneusid.errors import ParameterError
+from pneusid.identify import fit_percent
+from pneusid.narx import _term_matrix, narx
+
+
+def _data(seed, n=1500, noise=0.01):
+    """y(k) = 0.5 y(k-1) + 0.3 u(k-1) + 0.1 u(k-1) y(k-1) - 0.05 u(k-2)^2 + e(k)."""
+    rng = np.random.default_rng(seed)
+    u, e = rng.uniform(-1, 1, n), noise * rng.standard_normal(n)
+    y = np.zeros(n)
+    for k in range(2, n):
+        y[k] = 0.5 * y[k - 1] + 0.3 * u[k - 1] + 0.1 * u[k - 1] * y[k - 1] - 0.05 * u[k - 2] ** 2 + e[k]
+    return u, y
+
+
+def _sysidentpy(u, y, **kw):
+    from sysidentpy.basis_function import Polynomial
+    from sysidentpy.model_structure_selection import FROLS
+    from sysidentpy.parameter_estimation import LeastSquares
+
+    m = FROLS(order_selection=True, info_criteria=kw.get("criterion", "aic"), n_info_values=kw.get("n", 15),
+              ylag=kw.get("ylag", 2), xlag=kw.get("xlag", 2), estimator=LeastSquares(),
+              basis_function=Polynomial(degree=kw.get("degree", 2)))
+    m.fit(X=u.reshape(-1, 1), y=y.reshape(-1, 1))
+    return m
+
+
+def test_coefficients_equal_sysidentpys_own_fit():
+    u, y = _data(0)
+    ours = narx(u, y, 0.01)
+    theirs = _sysidentpy(u, y)
+    assert ours.codes == tuple(tuple(int(c) for c in row) for row in theirs.final_model)
+    np.testing.assert_array_equal(ours.parameters, theirs.theta.ravel())
+    # and the true terms are among the chosen ones, with their coefficients within 4 std
+    truth = {(1001, 0): 0.5, (2001, 0): 0.3, (2001, 1001): 0.1, (2002, 2002): -0.05}
+    for code, value in truth.items():
+        i = next(i for i, c in enumerate(ours.codes) if sorted(c) == sorted(code))
+        assert abs(ours.parameters[i] - value) < 4 * ours.std_errors[i], (code, ours.parameters[i])
+
+
+def test_term_matrix_and_free_run_are_sysidentpys():
+    u, y = _data(1)
+    m = narx(u, y, 0.01)
+    est = _sysidentpy(u, y)
+    k0 = est.max_lag
+    one_step = est.predict(X=u.reshape(-1, 1), y=y.reshape(-1, 1), steps_ahead=1).ravel()
+    np.testing.assert_allclose(_term_matrix(m.codes, u, y, k0) @ m.parameters, one_step[k0:], rtol=1e-10,
+                               atol=1e-12)
+    free = est.predict(X=u.reshape(-1, 1), y=y[:k0].reshape(-1, 1)).ravel()
+    np.testing.assert_allclose(m.estimation.simulated, free, rtol=1e-12)
+    assert m.estimation.fit_percent == pytest.approx(fit_percent(y, free), rel=1e-12)
+    # sysidentpy's own metric: RRSE = 1 - fit / 100
+    from sysidentpy.metrics import root_relative_squared_error
+
+    assert m.estimation.fit_percent == pytest.approx(100 * (1 - root_relative_squared_error(y, free)), rel=1e-10)
+    assert m.estimation.initial == "data"
+
+
+def test_linearisation_is_the_derivative_at_the_operating_point():
+    u, y = _data(2)
+    m = narx(u, y, 0.01, ylag=1, xlag=2)
+    u0, y0 = m.operating_point
+    assert (u0, y0) == (pytest.approx(np.mean(u)), pytest.approx(np.mean(y)))
+    coef = dict(zip((tuple(sorted(c)) for c in m.codes), m.parameters))
+    g = lambda *key: coef.get(tuple(sorted(key)), 0.0)  # noqa: E731
+    # dF/dy(k-1) = c_y + c_uy u0 + 2 c_yy y0 ; dF/du(k-1) = c_u + c_uy y0 + 2 c_uu u0 ...
+    dfdy = g(0, 1001) + g(1001, 2001) * u0 + g(1001, 2002) * u0 + 2 * g(1001, 1001) * y0
+    dfdu1 = g(0, 2001) + g(1001, 2001) * y0 + 2 * g(2001, 2001) * u0 + g(2001, 2002) * u0
+    assert m.a[1] == pytest.approx(-dfdy, rel=1e-10, abs=1e-14)
+    assert m.b[1] == pytest.approx(dfdu1, rel=1e-10, abs=1e-14)
+    assert m.structure == "narx" and m.offsets.u0 == pytest.approx(u0) and m.offsets.y0 == pytest.approx(y0)
+    assert m.verdict.checks["stability"].passed  # |0.5 + 0.1 u0| < 1
+
+
+def test_bad_input_names_the_option():
+    u, y = _data(3, n=300)
+    with pytest.raises(ParameterError, match=r"degree must be an integer >= 1; got 0"):
+        narx(u, y, 0.01, degree=0)
+    with pytest.raises(ParameterError, match=r"criterion must be one of 'aic', 'aicc', 'bic', 'fpe', 'lilc'; got 'mdl'"):
+        narx(u, y, 0.01, criterion="mdl")
+    with pytest.raises(ParameterError, match=r"ylag must be an integer >= 1; got 0"):
+        narx(u, y, 0.01, ylag=0)
