@@ -30,6 +30,7 @@ from pneusid.errors import PipelineError
 __all__ = [
     "ENV_DATA_DIR",
     "ENV_REPORT_DIR",
+    "ENV_RIG_FILE",
     "NOTEBOOK_GLOB",
     "NotebookRun",
     "PipelineResult",
@@ -41,6 +42,8 @@ __all__ = [
 
 ENV_DATA_DIR = "PNEUSID_DATA_DIR"
 ENV_REPORT_DIR = "PNEUSID_REPORT_DIR"
+#: The rig JSON the load cases run on (empty: the shipped twin, pneusid.rig.PAPER_TWIN_FILE).
+ENV_RIG_FILE = "PNEUSID_RIG_FILE"
 NOTEBOOK_GLOB = "[0-9][0-9]_*.ipynb"
 
 
@@ -110,6 +113,7 @@ def run_notebook(
     report_dir: str | os.PathLike,
     timeout_s: float = 600.0,
     parameters: Mapping[str, object] | None = None,
+    rig_file: str | os.PathLike | None = None,
 ):
     """Execute one notebook in a fresh kernel and return the executed notebook node.
 
@@ -126,6 +130,9 @@ def run_notebook(
         tagged ``parameters``), as papermill does: a cell of assignments is
         inserted after it, tagged ``injected-parameters``. Every name must be
         one of :func:`notebook_parameters`.
+    rig_file : path-like, keyword-only
+        Passed as :data:`ENV_RIG_FILE`: the rig JSON of the simulated rig
+        (default: the shipped twin).
 
     Raises
     ------
@@ -164,6 +171,7 @@ def run_notebook(
     env = {
         ENV_DATA_DIR: str(Path(data_dir).resolve()),
         ENV_REPORT_DIR: str(Path(report_dir).resolve()),
+        ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
     }
     with _environment(**env):
         try:
@@ -286,6 +294,7 @@ def run_pipeline(
     timeout_s: float = 600.0,
     progress: Callable[[str], None] | None = print,
     parameters: Mapping[str, Mapping[str, object]] | None = None,
+    rig_file: str | os.PathLike | None = None,
 ) -> PipelineResult:
     """Execute every notebook in order, export each as HTML, write ``index.html``.
 
@@ -302,6 +311,10 @@ def run_pipeline(
     parameters : mapping, keyword-only
         Per-notebook parameter overrides, keyed by notebook stem (e.g.
         ``{"03_pfc_o_tuning": {"CHOSEN_LAM": 0.9}}``); see :func:`run_notebook`.
+    rig_file : path-like, keyword-only
+        The rig JSON the load cases run on (``pneusid rig calibrate``); default
+        the shipped twin calibrated to the paper's tables. Read (and checked)
+        here first, so a bad file stops the run before any notebook.
 
     Returns
     -------
@@ -342,6 +355,10 @@ def run_pipeline(
     for path in notebooks:  # every override checked before the first notebook runs
         if overrides.get(path.stem):
             _check_overrides(path, overrides[path.stem])
+    if rig_file is not None:
+        from pneusid.rig import read_rig
+
+        read_rig(rig_file)
     report = Path(report_dir)
     report.mkdir(parents=True, exist_ok=True)
     runs: list[NotebookRun] = []
@@ -350,7 +367,7 @@ def run_pipeline(
         say(f"[{i}/{len(notebooks)}] {path.name} …")
         t0 = time.perf_counter()
         nb = run_notebook(path, data_dir=data, report_dir=report, timeout_s=timeout_s,
-                          parameters=overrides.get(path.stem))
+                          parameters=overrides.get(path.stem), rig_file=rig_file)
         html = _export_html(nb, report / "notebooks" / f"{path.stem}.html")
         seconds = time.perf_counter() - t0
         runs.append(NotebookRun(name=path.stem, seconds=seconds, html_path=html))

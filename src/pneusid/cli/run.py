@@ -25,6 +25,9 @@ def register(subparsers) -> None:
     p.add_argument("--notebooks", default="notebooks", help="folder of the ordered notebooks")
     p.add_argument("--timeout", type=float, default=600.0,
                    help=f"per-cell time limit, s, 0 < TIMEOUT <= {MAX_TIMEOUT_S:g} (default %(default)g)")
+    p.add_argument("--rig", default=None, metavar="RIG.json",
+                   help="rig file the load cases run on (pneusid rig calibrate); default: the shipped "
+                        "twin calibrated to the paper's Tables 2-4")
     p.add_argument(
         "--set", action="append", default=[], metavar="NOTEBOOK.NAME=VALUE", dest="overrides",
         help="override a parameter of a notebook's first cell, e.g. --set 03_pfc_o_tuning.CHOSEN_LAM=0.9 "
@@ -66,5 +69,6 @@ def _run(args: argparse.Namespace) -> int:
         timeout_s=timeout_s,
         progress=lambda line: print(line, flush=True),
         parameters=_overrides(args.overrides),
+        rig_file=args.rig,
     )
     return 0
