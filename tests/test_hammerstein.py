@@ -100,3 +100,17 @@ def test_bad_input_names_the_argument():
         hammerstein(u, y, 1, 1, 1, 0.01, deadband=(0.0, -1.0))
     with pytest.raises(ParameterError, match=r"na must be an integer >= 1 for an ARX block without an integrator"):
         hammerstein(u, y, 0, 1, 1, 0.01, linear="arx")
+
+
+def test_linear_plant_runs_the_model_as_identified():
+    # simulate.LinearPlant drives the model with f(u - u0): the same output as the model's own simulation
+    from pneusid.identify import simulate
+    from pneusid.simulate import LinearPlant
+
+    u, y = _rig_like(11, n_runs=80)
+    m = hammerstein(u, y, 1, 1, 1, 0.01, integrator=True)
+    plant = LinearPlant(m.model)
+    plant.reset(position_mm=0.0)
+    out = np.array([plant.step(c).position_mm for c in u])
+    expected = simulate(m.a, m.b, np.r_[m.nonlinearity(u), 0.0])[1:]  # the reading at the end of each sample
+    np.testing.assert_allclose(out, expected, atol=1e-9 * np.abs(expected).max())

@@ -141,9 +141,11 @@ class LinearPlant:
     :class:`pneusid.rig.Measurement`, :meth:`step` applies a command for one
     sample and returns the reading at its end. The model describes motion
     about the operating point it was identified at; :meth:`reset` sets that point (``position_mm``) as an output offset
-    with the state at rest (x = 0). It has no load and no pressure: load_kg
-    must be 0 (use the rig for load cases) and ``p1_mpa`` reads the constant
-    :data:`NOMINAL_P1_MPA`.
+    with the state at rest (x = 0). A model that carries its operating point
+    (``offsets``, issue 9) is driven by the deviation ``u - u0``, and a
+    Hammerstein model by its input map ``f(u - u0)``: the model as identified.
+    It has no load and no pressure: load_kg must be 0 (use the rig for load
+    cases) and ``p1_mpa`` reads the constant :data:`NOMINAL_P1_MPA`.
 
     Parameters
     ----------
@@ -167,6 +169,9 @@ class LinearPlant:
         from pneusid.pfc import realize
 
         sys = realize(model, form=None)
+        offsets = getattr(model, "offsets", None)  # pneusid models carry their operating point
+        self.u0 = float(offsets.u0) if offsets is not None else 0.0
+        self.nonlinearity = getattr(model, "nonlinearity", None)
         self.A = np.asarray(sys.A, dtype=float)
         self.B = np.asarray(sys.B, dtype=float).reshape(-1)
         self.C = np.asarray(sys.C, dtype=float).reshape(-1)
@@ -201,7 +206,10 @@ class LinearPlant:
         """
         u = float(law.saturate(float(u_pwm), self.u_limit))
         a, b = comparator_duties(u)
-        self._x = self.A @ self._x + self.B * u
+        v_in = u - self.u0
+        if self.nonlinearity is not None:
+            v_in = float(self.nonlinearity(v_in))
+        self._x = self.A @ self._x + self.B * v_in
         self._k += 1
         return Measurement(self._y0 + float(self.C @ self._x), NOMINAL_P1_MPA, a, b,
                            round(self._k * self.ts_s, 9))
