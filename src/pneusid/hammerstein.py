@@ -39,7 +39,6 @@ lower gain, so it stays 0).
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,7 +52,6 @@ from pneusid.identify import (
     DEFAULT_MAX_LAG,
     Figures,
     IdentifiedModel,
-    Trend,
     _check_excitation,
     _estimation_and_validation,
     _first_row,
@@ -83,7 +81,7 @@ _GAIN_BOUNDS = (1e-3, 1e3)
 _DEADBAND_SHARE = 0.9
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class HammersteinResult(IdentifiedModel):
     """An estimated Hammerstein model and its figures (returned by :func:`hammerstein`).
 
@@ -112,22 +110,12 @@ class HammersteinResult(IdentifiedModel):
         What was not estimated and why (the verdict lists them).
     """
 
-    model: PolynomialModel
     na: int
     nb: int
     nk: int
     linear: str
-    parameters: np.ndarray
-    covariance: np.ndarray = field(repr=False)
-    noise_variance: float
-    trend: Trend
-    validation_trend: Trend | None = field(repr=False)
-    condition_number: float
     notes: tuple[str, ...]
     _names: tuple[str, ...] = field(default=(), repr=False)
-    _data: tuple = field(default=(), repr=False, compare=False)
-    _validation_data: tuple | None = field(default=None, repr=False, compare=False)
-    _figure_options: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def whiteness_applies(self) -> bool:  # type: ignore[override]
@@ -143,19 +131,9 @@ class HammersteinResult(IdentifiedModel):
     def _n0(self) -> int:
         return 0 if self.linear == "oe" else _first_row(self.na + int(self.integrator), self.nb, self.nk)
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray) -> Figures:
+    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         return polynomial_figures(self.a, self.b, self.nonlinearity(u), y, u=u, output_error=self.linear == "oe",
                                   n0=self._n0, n_parameters=self.n_parameters, **self._figure_options)
-
-    @functools.cached_property
-    def estimation(self) -> Figures:
-        """Figures on the estimation data (deviations); computed on first access."""
-        return self._figures_on(*self._data)
-
-    @functools.cached_property
-    def validation(self) -> Figures | None:
-        """Figures on the validation data (deviations), or None."""
-        return None if self._validation_data is None else self._figures_on(*self._validation_data)
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "estimate") -> np.ndarray:
         """Free-run output (deviations): B/A driven by ``f(u)``."""

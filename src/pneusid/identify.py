@@ -52,7 +52,7 @@ import functools
 import math
 import numbers
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -293,6 +293,7 @@ class Figures:
         return self.criteria.aic
 
 
+@dataclass(frozen=True, eq=False, kw_only=True)
 class IdentifiedModel(ComposedModel):
     """What every identification result shares, whatever its structure.
 
@@ -308,17 +309,59 @@ class IdentifiedModel(ComposedModel):
     estimation data, as MATLAB's ``arx`` report gives them), and ``verdict``
     (:func:`pneusid.verdict.judge`, computed on first access).
 
-    Subclasses provide ``model``, ``parameters``, ``covariance``,
-    ``condition_number``, ``parameter_names``, ``estimation``, ``validation``,
-    ``whiteness_applies`` and the simulation methods :meth:`deviations`,
+    Attributes
+    ----------
+    model : pneusid.model.PolynomialModel
+    parameters : ndarray, shape (d,)
+        The estimate (names in ``parameter_names``).
+    covariance : ndarray, shape (d, d)
+    noise_variance : float
+        ``V N / (N - d)`` of the residuals the estimate minimised.
+    trend : Trend
+        What was removed from the estimation data (MATLAB ``getTrend``).
+    validation_trend : Trend or None
+        What was removed from the validation data: the estimation data's own
+        ``trend`` (MATLAB ``detrend(zv, getTrend(ze))``), or None without
+        validation data.
+    condition_number : float
+        Of the column-scaled regression (or Jacobian) at the estimate.
+
+    Subclasses provide ``parameter_names``, ``whiteness_applies``, the figures
+    of one data set (``_figures_on``) and the simulation methods
     :meth:`simulate_deviations` and :meth:`predict_deviations` that
     :func:`compare` uses.
     """
 
+    model: PolynomialModel
+    parameters: np.ndarray
+    covariance: np.ndarray = field(repr=False)
+    noise_variance: float
+    trend: Trend
+    validation_trend: Trend | None = field(default=None, repr=False)
+    condition_number: float = math.nan
+    # (u, y[, residuals]) deviations of the estimation and validation data and the
+    # figure options; the figures are computed from them on first access (cached).
+    _data: tuple = field(default=(), repr=False, compare=False)
+    _validation_data: tuple | None = field(default=None, repr=False, compare=False)
+    _figure_options: dict = field(default_factory=dict, repr=False, compare=False)
+
     #: Whether the residual whiteness test judges the model: False for output
     #: error (its noise model is 1; MATLAB: "for OE models ... pay less
     #: attention to the results of the whiteness of e").
-    whiteness_applies: bool = True
+    whiteness_applies: ClassVar[bool] = True
+
+    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+        raise NotImplementedError  # each structure computes its own outputs (figures_of does the rest)
+
+    @functools.cached_property
+    def estimation(self) -> Figures:
+        """Figures on the estimation data (deviations); computed on first access."""
+        return self._figures_on(*self._data)
+
+    @functools.cached_property
+    def validation(self) -> Figures | None:
+        """Figures on the validation data (deviations), or None; computed on first access."""
+        return None if self._validation_data is None else self._figures_on(*self._validation_data)
 
     @property
     def structure(self) -> str:
@@ -396,7 +439,7 @@ class IdentifiedModel(ComposedModel):
         return judge(self)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class ArxResult(IdentifiedModel):
     """An estimated ARX model and its figures (returned by :func:`arx`).
 
@@ -420,12 +463,8 @@ class ArxResult(IdentifiedModel):
     noise_variance : float
         ``V N / (N - d)``, the unbiased residual variance (MATLAB's
         ``NoiseVariance`` for ``arx`` is this same bias-corrected value).
-    trend : Trend
-        What was removed from the estimation data (MATLAB ``getTrend``).
-    validation_trend : Trend or None
-        What was removed from the validation data: the estimation data's own
-        ``trend`` (MATLAB ``detrend(zv, getTrend(ze))``), or None without
-        validation data.
+    trend, validation_trend : Trend
+        See :class:`IdentifiedModel`.
     intercept : float or None
         The estimated constant ``c`` of ``A y = B u + c + e`` (None when not
         estimated); it is folded into ``model.offsets``.
@@ -437,44 +476,19 @@ class ArxResult(IdentifiedModel):
         computed on first access and then cached.
     """
 
-    model: PolynomialModel
     na: int
     nb: int
     nk: int
-    parameters: np.ndarray
-    covariance: np.ndarray = field(repr=False)
-    noise_variance: float
-    trend: Trend
-    validation_trend: Trend | None = field(repr=False)
     intercept: float | None = None
-    condition_number: float = math.nan
-    # (u, y) estimation and validation deviations (trend and offsets removed),
-    # the estimation residuals, and the figure options; the figures are computed
-    # from them on first access (cached).
-    _data: tuple = field(default=(), repr=False, compare=False)
-    _validation_data: tuple | None = field(default=None, repr=False, compare=False)
-    _figure_options: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def _n0(self) -> int:
         """First sample with a full past in the position model."""
         return _first_row(self.na + int(self.integrator), self.nb, self.nk)
 
-    @functools.cached_property
-    def estimation(self) -> Figures:
-        """Figures on the estimation data (trend and offsets removed); computed on first access."""
-        u, y, e = self._data
+    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         return polynomial_figures(self.a, self.b, u, y, n0=self._n0, n_parameters=self.n_parameters,
-                               residuals=e, **self._figure_options)
-
-    @functools.cached_property
-    def validation(self) -> Figures | None:
-        """Figures on the validation data (the estimation trend and offsets removed), or None."""
-        if self._validation_data is None:
-            return None
-        u, y = self._validation_data
-        return polynomial_figures(self.a, self.b, u, y, n0=self._n0, n_parameters=self.n_parameters,
-                               **self._figure_options)
+                                  residuals=residuals, **self._figure_options)
 
     @property
     def parameter_names(self) -> list[str]:

@@ -22,7 +22,6 @@ the verdict judges that linearisation (stated so).
 
 from __future__ import annotations
 
-import functools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -36,7 +35,6 @@ from pneusid.identify import (
     DEFAULT_MAX_LAG,
     Figures,
     IdentifiedModel,
-    Trend,
     _check_excitation,
     _estimation_and_validation,
     _is_iddata,
@@ -53,7 +51,7 @@ __all__ = ["CRITERIA", "NarxResult", "narx"]
 CRITERIA = ("aic", "aicc", "bic", "fpe", "lilc")
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class NarxResult(IdentifiedModel):
     """An estimated polynomial NARX model and its figures (returned by :func:`narx`).
 
@@ -82,24 +80,14 @@ class NarxResult(IdentifiedModel):
         Of the column-scaled term matrix.
     """
 
-    model: PolynomialModel
     terms: tuple[str, ...]
     codes: tuple[tuple[int, ...], ...]
-    parameters: np.ndarray
-    covariance: np.ndarray = field(repr=False)
-    noise_variance: float
     ylag: int
     xlag: int
     degree: int
     criterion: str
     operating_point: tuple[float, float]
-    trend: Trend
-    validation_trend: Trend | None = field(repr=False)
-    condition_number: float
     _estimator: Any = field(default=None, repr=False, compare=False)
-    _data: tuple = field(default=(), repr=False, compare=False)
-    _validation_data: tuple | None = field(default=None, repr=False, compare=False)
-    _figure_options: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def parameter_names(self) -> list[str]:
@@ -116,7 +104,7 @@ class NarxResult(IdentifiedModel):
         """Samples of measured output a free run starts from."""
         return int(self._estimator.max_lag)
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray) -> Figures:
+    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         k0 = self.max_lag
         horizon = self._figure_options["horizon"]
         sim = self.simulate_deviations(u, y)
@@ -125,16 +113,6 @@ class NarxResult(IdentifiedModel):
         return figures_of(y, simulated=sim, predicted=pred, residuals=y[k0:] - one[k0:], residual_input=u[k0:],
                           n_parameters=self.n_parameters, horizon=horizon, initial="data",
                           max_lag=self._figure_options["max_lag"])
-
-    @functools.cached_property
-    def estimation(self) -> Figures:
-        """Figures on the estimation data (deviations); free run from the first samples."""
-        return self._figures_on(*self._data)
-
-    @functools.cached_property
-    def validation(self) -> Figures | None:
-        """Figures on the validation data (deviations), or None."""
-        return None if self._validation_data is None else self._figures_on(*self._validation_data)
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "data") -> np.ndarray:
         """sysidentpy's free run, from the first ``max_lag`` measured outputs (a NARX's

@@ -30,9 +30,8 @@ The same engine fits the output-error Hammerstein model of
 
 from __future__ import annotations
 
-import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -45,7 +44,6 @@ from pneusid.identify import (
     DEFAULT_MAX_LAG,
     Figures,
     IdentifiedModel,
-    Trend,
     _check_excitation,
     _estimation_and_validation,
     _is_iddata,
@@ -65,7 +63,7 @@ _TOLERANCE = 1e-10
 _MAX_EVALUATIONS = 400
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class OeResult(IdentifiedModel):
     """An estimated output-error model and its figures (returned by :func:`oe`).
 
@@ -97,21 +95,11 @@ class OeResult(IdentifiedModel):
         errors (noise model 1), so the whiteness test does not judge an OE model.
     """
 
-    model: PolynomialModel
     nf: int
     nb: int
     nk: int
-    parameters: np.ndarray
-    covariance: np.ndarray = field(repr=False)
-    noise_variance: float
-    trend: Trend
-    validation_trend: Trend | None = field(repr=False)
-    condition_number: float
     n_evaluations: int
     converged: bool
-    _data: tuple = field(default=(), repr=False, compare=False)
-    _validation_data: tuple | None = field(default=None, repr=False, compare=False)
-    _figure_options: dict = field(default_factory=dict, repr=False, compare=False)
 
     whiteness_applies = False
 
@@ -120,19 +108,9 @@ class OeResult(IdentifiedModel):
         """``f1..``, ``b1..``, ``y0``."""
         return [f"f{i}" for i in range(1, self.nf + 1)] + [f"b{j}" for j in range(1, self.nb + 1)] + ["y0"]
 
-    @functools.cached_property
-    def estimation(self) -> Figures:
-        """Figures on the estimation data (deviations); computed on first access."""
-        return polynomial_figures(self.a, self.b, *self._data, output_error=True, n0=0,
-                                  n_parameters=self.n_parameters, **self._figure_options)
-
-    @functools.cached_property
-    def validation(self) -> Figures | None:
-        """Figures on the validation data (deviations), or None."""
-        if self._validation_data is None:
-            return None
-        return polynomial_figures(self.a, self.b, *self._validation_data, output_error=True, n0=0,
-                                  n_parameters=self.n_parameters, **self._figure_options)
+    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+        return polynomial_figures(self.a, self.b, u, y, output_error=True, n0=0, n_parameters=self.n_parameters,
+                                  **self._figure_options)
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "estimate") -> np.ndarray:
         """Free-run output (deviations)."""
