@@ -123,7 +123,7 @@ def main() -> None:
     log = DATA / "identification_0kg_horizontal_rig2.csv"
     with tempfile.TemporaryDirectory() as tmp:
         probe = ("import sys; from pneusid.cli import main; rc = main(sys.argv[1:]); "
-                 "print('control' in sys.modules, 'rfc3987_syntax' in sys.modules)")
+                 "print('control' in sys.modules, sys.modules.get('rfc3987_syntax') is not None)")
         cmd = [sys.executable, "-c", probe, "identify", str(log), "--na", "3", "--nb", "3", "--nk", "1", "--force",
                "-o", str(Path(tmp) / "m.json")]
         times, out = [], ""

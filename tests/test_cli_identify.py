@@ -175,7 +175,7 @@ def test_start_up_stays_light(tmp_path):
     est = _write_log(tmp_path / "est.csv", 9, n=300)
     code = ("import sys, runpy; sys.argv = ['pneusid', 'identify', %r, '--na', '2', '--nb', '2', '--nk', '1', "
             "'-o', %r]; from pneusid.cli import main; rc = main(sys.argv[1:]); "
-            "print('control' in sys.modules, 'rfc3987_syntax' in sys.modules, rc)") % (str(est),
+            "print('control' in sys.modules, sys.modules.get('rfc3987_syntax') is not None, rc)") % (str(est),
                                                                                       str(tmp_path / "m.json"))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "False False 0", out  # (its time: benchmarks/bench_identify.py)

@@ -40,7 +40,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from pneusid import _validate as _v
-from pneusid._files import atomic_write_text, jsonschema_module, read_json_document, sha256_of
+from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.constants import TS_S
 from pneusid.errors import ModelFormatError, ParameterTypeError
 from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
@@ -409,13 +409,15 @@ def _orders_of(a: np.ndarray, b: np.ndarray) -> dict:
 def _validator(version: int):
     """The schema's branch for one version (its messages name the field, which
     the top-level oneOf of both versions would not)."""
-    jsonschema = jsonschema_module()
+    import jsonschema  # only when a model file is read or written (start-up of the CLI)
+
     schema = json.loads(resources.files("pneusid").joinpath("schemas/model.schema.json").read_text("utf-8"))
     return jsonschema.Draft202012Validator({"$ref": f"#/$defs/version{version}", "$defs": schema["$defs"]})
 
 
 def _validate(doc: dict, label: str) -> None:
-    jsonschema = jsonschema_module()
+    import jsonschema
+
     version = doc.get("version") if doc.get("version") in READABLE_VERSIONS else VERSION
     error = jsonschema.exceptions.best_match(_validator(version).iter_errors(doc))
     if error is not None:
