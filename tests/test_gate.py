@@ -210,7 +210,10 @@ def test_the_45_percent_fit_model_gives_a_design_refused_as_fragile(tmp_path):
     est = find_run("identification_10kg_vertical", SHIPPED)
     val = find_run("validation_10kg_vertical", SHIPPED)
     result = arx(est, na=3, nb=3, nk=1, detrend="mean", validation=val)
-    assert result.fit_percent < 50
+    # (issue 9: the ~46 % the issue quotes removed the validation run's own mean; with the estimation
+    # trend applied to the validation run, as MATLAB does, the fit reads ~77 %, and identification
+    # rejects the model anyway -- its estimated slow pole lies beyond the unit circle)
+    assert result.verdict.status == "reject" and not result.verdict.checks["stability"].passed
     d = design_pfc(result, lam=0.95, n1=2)
     o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
     v = check_design(d, o)

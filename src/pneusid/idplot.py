@@ -4,6 +4,21 @@ One definition of each plot, used by ``pneusid identify --plot DIR`` and by
 notebook 02: every axis titled with its quantity and unit. Matplotlib is
 imported only here (and only when a figure is drawn), with the non-interactive
 Agg backend unless one was chosen already.
+
+Examples
+--------
+>>> import numpy as np
+>>> from pneusid.identify import arx, simulate
+>>> rng = np.random.default_rng(0)
+>>> u = rng.standard_normal(400)
+>>> m = arx(u, simulate([1, -0.8], [0, 1.0], u) + 0.05 * rng.standard_normal(400), 1, 1, 1, 0.01, split=0.5)
+>>> fig = compare_figure(u[200:], simulate([1, -0.8], [0, 1.0], u)[200:], {"ARX [1 1 1]": m})
+>>> [ax.get_ylabel() for ax in fig.axes]
+['output (mm)', 'error (mm)']
+>>> resid_figure(m).axes[1].get_xlabel()
+'lag (samples; > 0: past inputs)'
+>>> pole_zero_figure(m).axes[0].get_title()
+'Poles and zeros in the z-plane (unit circle)'
 """
 
 from __future__ import annotations

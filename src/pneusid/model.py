@@ -507,9 +507,11 @@ def as_model(obj: Any, name: str = "model") -> PolynomialModel:
 
     Parameters
     ----------
-    obj : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or control.StateSpace
-        ArxResult and ModelFile give the model they are composed of; a
-        python-control system (discrete, SISO, proper) is converted.
+    obj : PolynomialModel, identification result, ModelFile, control.TransferFunction or control.StateSpace
+        An identification result (:class:`pneusid.identify.IdentifiedModel`:
+        ArxResult, OeResult, HammersteinResult, NarxResult) and a ModelFile
+        give the model they are composed of; a python-control system
+        (discrete, SISO, proper) is converted.
     name : str
         The argument's name, for messages.
 
@@ -532,7 +534,7 @@ def as_model(obj: Any, name: str = "model") -> PolynomialModel:
     >>> as_model([1, 2, 3])
     Traceback (most recent call last):
     ...
-    pneusid.errors.ParameterTypeError: model must be a pneusid PolynomialModel, ArxResult or ModelFile, or a control.TransferFunction or StateSpace; got [1, 2, 3] (list)
+    pneusid.errors.ParameterTypeError: model must be a pneusid PolynomialModel, an identification result (ArxResult, OeResult, ...) or a ModelFile, or a control.TransferFunction or StateSpace; got [1, 2, 3] (list)
     """
     if isinstance(obj, PolynomialModel):
         return obj
@@ -546,6 +548,6 @@ def as_model(obj: Any, name: str = "model") -> PolynomialModel:
     if isinstance(obj, control.TransferFunction):
         return PolynomialModel.from_transfer_function(obj, name=name)
     raise ParameterTypeError(
-        f"{name} must be a pneusid PolynomialModel, ArxResult or ModelFile, or a "
+        f"{name} must be a pneusid PolynomialModel, an identification result (ArxResult, OeResult, ...) or a ModelFile, or a "
         f"control.TransferFunction or StateSpace; got {v.describe(obj)}"
     )

@@ -135,6 +135,16 @@ def figures_to_dict(result: Any) -> dict:
     Returns
     -------
     dict
+
+    Examples
+    --------
+    >>> from pneusid.identify import arx, simulate
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal(400)
+    >>> m = arx(u, simulate([1, -0.8], [0, 1.0], u) + 0.1 * rng.standard_normal(400), 1, 1, 1, 0.01, split=0.5)
+    >>> d = figures_to_dict(m)
+    >>> d["validation_fit_percent"] == m.validation.fit_percent, d["estimation_aic"] == m.aic
+    (True, True)
     """
     out: dict[str, Any] = {}
     for data, fig in (("estimation", result.estimation), ("validation", result.validation)):
@@ -155,6 +165,12 @@ def figures_to_dict(result: Any) -> dict:
 
 
 def orders_of(model: Any) -> dict:
+    """The orders a model file records for a result or model: ``{"na", "nb", "nk"}``
+    (OE: F's poles as na; NARX: its lags, nk = 1).
+
+    >>> orders_of(PAPER_EQ1)
+    {'na': 3, 'nb': 3, 'nk': 1}
+    """
     nf = getattr(model, "nf", None)
     if nf is not None:  # OE: F's poles
         return {"na": int(nf), "nb": int(model.nb), "nk": int(model.nk)}
