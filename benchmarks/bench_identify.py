@@ -102,9 +102,9 @@ def main() -> None:
 
     est, val = find_run("identification_0kg_horizontal_rig2", DATA), find_run("validation_0kg_horizontal_rig2", DATA)
     print(f"\nPrediction-error fits on the shipped logs ({len(est):,} + {len(val):,} samples), figures and verdict")
-    for name, fit in (("OE, integrator [2 1 1]", lambda: oe(est, nf=2, nb=1, nk=1, integrator=True, validation=val)),
-                      ("Hammerstein-OE, integrator [2 1 1]",
-                       lambda: hammerstein(est, na=2, nb=1, nk=1, integrator=True, validation=val))):
+    for name, fit in (("OE, integrator [2 1 2]", lambda: oe(est, nf=2, nb=1, nk=2, integrator=True, validation=val)),
+                      ("Hammerstein-OE, integrator [2 1 2]",
+                       lambda: hammerstein(est, na=2, nb=1, nk=2, integrator=True, validation=val))):
         t, m = _best_of(lambda: (lambda r: (r, r.verdict))(fit())[0], 3)
         print(f"  {name:36s} {t * 1e3:8.1f} ms   (target < 2000 ms; validation fit {m.validation.fit_percent:.1f} %, "
               f"{m.verdict.status})")
