@@ -154,7 +154,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
         from pneusid.modelfile import read_model
 
         model = read_model(model_path)
-        fit = model.figures.get("fit_percent")
+        fit = model.fit_percent  # validation_fit_percent, else estimation_ (model files version 2)
         structure = f"({model.na},{model.nb},{model.nk})"
         simulated = simulated or "simulated" in json.dumps(model.provenance)
     gains_path = folder / GAINS_FILE
@@ -380,6 +380,13 @@ def _coefficients(doc: _Doc, model, data_dir) -> str:
     from pneusid.logs import find_run
 
     prov, figs = model.provenance, model.figures
+    if model.parameters is not None:  # a version-2 model file stores its estimate with standard deviations
+        p = model.parameters
+        rows = [[_e(n), _num(x, ".6g"), _num(sd, ".3g"), _num(abs(sd / x) * 100 if x else float("nan"), ".1f")]
+                for n, x, sd in zip(p["names"], p["values"], p["std"])]
+        note = (f"Parameters of the {model.structure} estimate and their standard deviations (sqrt of the "
+                "diagonal of its covariance), as the model file stores them.")
+        return _rows(["parameter", "value", "std. dev.", "rel. %"], rows) + f"<p><small>{_e(note)}</small></p>"
     std = None
     why = "the model file does not name its estimation and validation runs"
     if data_dir is not None and prov.get("estimation_run"):
@@ -421,19 +428,31 @@ def _model_section(doc: _Doc, data_dir) -> str:
     m = read_model(p)
     f = m.figures
     fig_rows = [[_e(label), _num(f.get(key), fmt)] for key, label, fmt in (
+        ("validation_fit_percent", "free-run fit %, validation data (MATLAB compare)", ".1f"),
+        ("estimation_fit_percent", "free-run fit %, estimation data", ".1f"),
+        ("validation_prediction_fit_percent", "1-step prediction fit %, validation data", ".1f"),
         ("fit_percent", "free-run fit % (MATLAB compare)", ".1f"),
         ("prediction_fit_percent", "1-step prediction fit %", ".1f"),
         ("estimation_loss", "loss V, estimation data (mm²)", ".4g"),
         ("estimation_fpe", "FPE, estimation data (mm²)", ".4g"),
+        ("validation_fpe", "FPE, validation data (mm²)", ".4g"),
+        ("validation_aic", "AIC (raw), validation data", ".5g"),
         ("fpe", f"FPE, {f.get('data', 'validation')} data (mm²)", ".4g"),
         ("aic", f"AIC (raw), {f.get('data', 'validation')} data", ".5g"),
     ) if key in f]
-    for key, label in (("residual_whiteness_pass", "residual whiteness, 99 % band (MATLAB resid)"),
+    for key, label in (("validation_residual_whiteness_pass", "residual whiteness, 99 % bands (MATLAB resid)"),
+                       ("validation_residual_independence_pass", "input-residual independence, 99 % bands"),
+                       ("residual_whiteness_pass", "residual whiteness, 99 % band (MATLAB resid)"),
                        ("residual_independence_pass", "input-residual independence, 99 % band")):
         if key in f:
             fig_rows.append([_e(label), "pass" if f[key] else "fail"])
+    structure = m.structure + (", integrator imposed" if m.integrator else "")
+    if m.nonlinearity is not None:
+        structure += (f", input map: gain {m.nonlinearity.gain_positive:.4g} extending, "
+                      f"{m.nonlinearity.gain_negative:.4g} retracting")
     return (
-        f"<p>ARX(na={m.na}, nb={m.nb}, nk={m.nk}), Ts = {m.ts_s:g} s, u in {_e(m.input_unit)}, y in "
+        f"<p>{_e(structure)} (na={m.na}, nb={m.nb}, nk={m.nk}), verdict {_e(m.verdict.status)}, "
+        f"Ts = {m.ts_s:g} s, u in {_e(m.input_unit)}, y in "
         f"{_e(m.output_unit)}; detrend {_e(f.get('detrend', 'none'))}; estimated from "
         f"{_e(', '.join(e.get('file', '?') for e in m.provenance.get('logs', [])) or 'unnamed logs')}.</p>"
         + _coefficients(doc, m, data_dir)
