@@ -65,6 +65,8 @@ __all__ = [
     "Evaluation",
     "evaluate",
     "DEFAULT_CHUNK_SIZE",
+    "FullCommand",
+    "full_command",
 ]
 
 #: Distributions of a :class:`ParameterSpread`'s factor.
@@ -851,3 +853,82 @@ def evaluate(
                   "n_chunks": len(chunks), "executor": where, "seconds": time.perf_counter() - t0,
                   "metric_definitions": options.describe(), "scenarios": scenarios.describe()}
     return Evaluation(StepMetrics(**fields), n_faults, scenarios, options, conditions)
+
+
+# --------------------------------------------------------------------------- full command
+@dataclass(frozen=True)
+class FullCommand:
+    """Every scenario pushed at full command: which a controller could settle, and an IAE bound.
+
+    Attributes
+    ----------
+    reachable : ndarray of bool, shape (n_scenarios,)
+        The rod enters the step's settling band at some sample.
+    iae_lower_bound_mm_s : ndarray, shape (n_scenarios,)
+        ``Ts · Σ_k max(r − y_full(k), 0)``: no controller whose command stays
+        within ±255 has a smaller IAE, *if* full command is the fastest way up
+        (valve A fully open fills chamber 1 fastest; chamber 2 is regulated) --
+        a physical assumption, not a theorem.
+    position_mm : ndarray, shape (n_scenarios, n_samples)
+        The measured positions at full command.
+    """
+
+    reachable: np.ndarray
+    iae_lower_bound_mm_s: np.ndarray
+    position_mm: np.ndarray
+
+
+def full_command(
+    scenarios: ScenarioSet,
+    *,
+    step_mm: float = 100.0,
+    duration_s: float = 5.0,
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
+) -> FullCommand:
+    """Push every scenario's twin at full command: reachable scenarios and the least IAE possible.
+
+    Every twin starts from rest at 0 mm and gets u = +:data:`~pneusid.constants.PWM_LIMIT`
+    (valve A fully open) for `duration_s`. A scenario is reachable when the
+    measured position enters the settling band of the step (``step_mm · (1 −
+    settling_threshold)``, the band of `options`) at some sample. A draw whose
+    supply pressure is too low to lift the load against gravity and friction
+    (10 kg vertical with the supply 10 % down) never gets there: its IAE is
+    the same for every design (step · duration), so it says nothing about a
+    tuning, and robust tuning leaves it out, counted (:func:`pneusid.tuning.robust`).
+
+    Parameters
+    ----------
+    scenarios : ScenarioSet
+    step_mm, duration_s : float, keyword-only
+        As :func:`evaluate`.
+    options : MetricOptions, keyword-only
+        Its ``settling_threshold`` sets the band; IAE by the rectangle rule.
+
+    Returns
+    -------
+    FullCommand
+
+    Examples
+    --------
+    >>> s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])
+    >>> full_command(s, duration_s=2.0).reachable.tolist()
+    [True, False]
+    >>> res = full_command(s, duration_s=5.0)
+    >>> res.reachable.tolist(), res.iae_lower_bound_mm_s.round(1).tolist()
+    ([True, True], [..., 157.0])
+    """
+    v.instance(scenarios, "scenarios", ScenarioSet)
+    step = v.real(step_mm, "step_mm (mm)", minimum=0.0, maximum=STROKE_MM, include_minimum=False)
+    n = int(round(v.positive(duration_s, "duration_s (s)") / scenarios.rig.ts_s))
+    v.instance(options, "options", MetricOptions)
+    sc = [scenarios.scenario(i) for i in range(len(scenarios))]
+    rig = BatchRig(tuple(x.params for x in sc), seeds=tuple(x.seed for x in sc))
+    meas = rig.reset(load_kg=[x.load_kg for x in sc], orientation=[x.orientation for x in sc])
+    Y = np.empty((rig.n_rigs, max(n, 1)))
+    Y[:, 0] = meas.position_mm
+    u = np.full(rig.n_rigs, float(PWM_LIMIT))
+    for k in range(1, n):  # the readings of samples 1..n-1, as a run of n samples measures them
+        Y[:, k] = rig.step_checked(u).position_mm
+    reached = (Y >= step * (1.0 - options.settling_threshold)).any(axis=1)
+    bound = rig.ts_s * np.maximum(step - Y, 0.0).sum(axis=1)
+    return FullCommand(reachable=reached, iae_lower_bound_mm_s=bound, position_mm=Y)

@@ -27,6 +27,8 @@ the one chosen λ (``dist_to_chosen_lam``).
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -57,6 +59,13 @@ __all__ = [
     "objective_values",
     "optimise",
     "OptimiseResult",
+    "ROBUST_REFUSED_PENALTY_MM_S",
+    "ROBUST_LAM_BOUNDS",
+    "ROBUST_OBSERVER_POLE_BOUNDS",
+    "ROBUST_DISTURBANCE_POLE_BOUNDS",
+    "robust_observer_poles",
+    "RobustResult",
+    "robust",
 ]
 
 #: The paper's λ grid: 0.05 to 0.95 in 0.05 increments (section 4.1).
@@ -493,6 +502,44 @@ def objective_values(df: pd.DataFrame, objective: str | Callable = "iae_no_overs
     return np.where(bad, _UNSTABLE_PENALTY, values)
 
 
+def _population(x, bounds, integrality) -> list[np.ndarray]:
+    """The designs of one generation of ``differential_evolution(vectorized=True)``.
+
+    `x` has shape (n_parameters, S) (or (n_parameters,) for one design); each
+    row is clipped to its bounds and the integer ones rounded, as scipy's
+    ``integrality`` rounds them, so a design is the same whichever way it came.
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float).T).T  # (n_parameters, S)
+    rows = []
+    for row, (lo, hi), integer in zip(x, bounds, integrality):
+        row = np.clip(np.round(row) if integer else row, lo, hi)
+        rows.append(row)
+    return rows
+
+
+def _differential_evolution(population_objective, bounds, integrality, *, seed, maxiter, popsize, tol,
+                            on_generation=None) -> scipy.optimize.OptimizeResult:
+    """The one global search of this module: scipy's differential evolution, seeded.
+
+    ``vectorized=True`` with ``updating="deferred"``: every generation's whole
+    population is one call of `population_objective` (one batch of
+    simulations); no polishing (the objective is a simulation, not smooth in
+    n1). ``on_generation(generation, x_best, f_best)`` after each generation.
+    """
+    generation = [0]
+
+    def callback(intermediate_result):
+        generation[0] += 1
+        on_generation(generation[0], np.asarray(intermediate_result.x, dtype=float),
+                      float(intermediate_result.fun))
+
+    return scipy.optimize.differential_evolution(
+        population_objective, bounds=bounds, integrality=integrality, vectorized=True,
+        updating="deferred", polish=False, maxiter=maxiter, popsize=popsize, tol=tol,
+        rng=np.random.default_rng(seed), callback=callback if on_generation else None,
+    )
+
+
 @dataclass(frozen=True)
 class OptimiseResult:
     """Result of :func:`optimise`.
@@ -604,34 +651,450 @@ def optimise(
     count = [0]
 
     def evaluate_population(x):
-        x = np.atleast_2d(np.asarray(x, dtype=float).T).T  # (2, S)
-        lam = np.clip(x[0], lo, hi)
-        n1 = np.clip(np.round(x[1]), 1, n1_max).astype(int)
+        lam, n1 = _population(x, [(lo, hi), (1, n1_max)], [False, True])
+        n1 = n1.astype(int)
         df = _evaluate(s, lam, n1, chosen_lam=float(lam[0]), step_mm=step_mm, u_limit=ul,
                        options=options)
         count[0] += lam.size
         return objective_values(df, objective)
 
-    generation = [0]
-
-    def callback(intermediate_result):
-        generation[0] += 1
-        lam_b, n1_b = intermediate_result.x
-        f_b = float(intermediate_result.fun)
+    def on_generation(generation, x, f_b):
+        lam_b, n1_b = x
         if progress is True:
-            print(f"generation {generation[0]}: lam={lam_b:.4f} n1={int(round(n1_b))} objective={f_b:.4f}",
+            print(f"generation {generation}: lam={lam_b:.4f} n1={int(round(n1_b))} objective={f_b:.4f}",
                   flush=True)
         elif callable(progress):
-            progress(generation[0], float(lam_b), int(round(n1_b)), f_b)
+            progress(generation, float(lam_b), int(round(n1_b)), f_b)
 
-    res = scipy.optimize.differential_evolution(
-        evaluate_population, bounds=[(lo, hi), (1, n1_max)], integrality=[False, True],
-        vectorized=True, updating="deferred", polish=False, maxiter=maxiter,
-        popsize=popsize, tol=tol, rng=np.random.default_rng(seed),
-        callback=callback if progress else None,
-    )
+    res = _differential_evolution(evaluate_population, [(lo, hi), (1, n1_max)], [False, True],
+                                  seed=seed, maxiter=maxiter, popsize=popsize, tol=tol,
+                                  on_generation=on_generation if progress else None)
     lam_best, n1_best = float(res.x[0]), int(round(res.x[1]))
     row = _evaluate(s, np.array([lam_best]), np.array([n1_best]), chosen_lam=lam_best,
                     step_mm=step_mm, u_limit=ul, options=options).iloc[0]
     return OptimiseResult(lam=lam_best, n1=n1_best, objective=float(res.fun), row=row,
                           n_evaluations=count[0], scipy_result=res)
+
+
+# --------------------------------------------------------------------------- robust tuning
+#: The objective of a design :func:`robust` refuses (the design gate, or Ms above
+#: `max_ms`): every admitted design's IAE is at most stroke × duration (1000 mm·s
+#: for a 5 s run), so a refused design ranks behind every admitted one.
+ROBUST_REFUSED_PENALTY_MM_S = 1e6
+#: Search interval of λ in :func:`robust`: below 0.5 the reference trajectory
+#: (eq. 7) asks for a time constant under 1.5 samples, which the saturated valves
+#: cannot follow; 0.99 is a 1 s time constant at Ts = 0.01 s.
+ROBUST_LAM_BOUNDS = (0.5, 0.99)
+#: Search interval of the largest observer pole in :func:`robust`.
+ROBUST_OBSERVER_POLE_BOUNDS = (0.001, 0.9)
+#: Search interval of the disturbance-observer pole (offset-free design).
+ROBUST_DISTURBANCE_POLE_BOUNDS = (0.5, 0.99)
+# The paper's observer poles 0.05, 0.04, 0.001 as ratios to the largest: robust
+# tuning scales this set by one parameter (the largest pole) rather than
+# searching every pole, which keeps the search at 3 parameters.
+_OBSERVER_RATIOS = tuple(p / PAPER_OBSERVER_POLES[0] for p in PAPER_OBSERVER_POLES)
+
+
+def robust_observer_poles(largest: float, n_states: int) -> tuple[float, ...]:
+    """The observer poles :func:`robust` uses: the paper's set scaled to a largest pole.
+
+    The paper's 0.05, 0.04, 0.001 are the ratios 1, 0.8, 0.02; a model of more
+    states gets further poles each half the one before (distinct poles, so
+    pole placement is well posed).
+
+    Examples
+    --------
+    >>> robust_observer_poles(0.05, 3)
+    (0.05, 0.04, 0.001)
+    >>> robust_observer_poles(0.5, 4)
+    (0.5, 0.4, 0.01, 0.005)
+    """
+    p = v.real(largest, "observer pole", minimum=0.0, maximum=1.0, include_minimum=False,
+               include_maximum=False)
+    n = v.integer(n_states, "n_states", minimum=1)
+    ratios = list(_OBSERVER_RATIOS[:n])
+    while len(ratios) < n:
+        ratios.append(ratios[-1] / 2.0)
+    return tuple(float(round(p * r, 12)) for r in ratios)
+
+
+@dataclass(frozen=True)
+class RobustResult:
+    """Result of :func:`robust`.
+
+    Attributes
+    ----------
+    design : pneusid.pfc.PfcDesign
+        The chosen law (λ, n1, K, β on the model's realisation).
+    observer : pneusid.observer.ObserverDesign
+        Its observer.
+    lam, n1, observer_pole, disturbance_pole
+        The chosen parameters (``disturbance_pole`` None without the
+        disturbance observer); the observer poles are
+        :func:`robust_observer_poles` of ``observer_pole``.
+    objective : float
+        Its objective (mm·s): the worst, or the stated quantile, of the IAE over
+        the reachable scenarios.
+    objective_name : str
+        ``"worst"`` or ``"quantile 0.9"``.
+    verdict : pneusid.pfc.DesignVerdict
+        The design gate's verdict of the chosen design.
+    ms : float
+        Its sensitivity peak (PFC-O loop at the plant input).
+    history : pandas.DataFrame
+        One row per generation: ``generation, lam, n1, observer_pole``
+        (``disturbance_pole``), ``objective_mm_s`` (the best so far),
+        ``designs`` and ``refused`` (cumulative), ``seconds`` (since the start).
+    table : pandas.DataFrame
+        The chosen design per load case over the scenario draws:
+        ``load_kg, orientation, draws, unreachable_draws, iae_worst_mm_s,
+        iae_median_mm_s, iae_bound_worst_mm_s`` (the largest full-command
+        bound of :func:`pneusid.montecarlo.full_command` over those draws: no
+        design does better there) and, on the nominal twin (draw 0, when the set has
+        it), ``iae_mm_s, steady_state_error_percent, overshoot_percent,
+        u_sign_changes_settled, u_rms_settled_pwm``.
+    evaluation : pneusid.montecarlo.Evaluation
+        The chosen design on every scenario.
+    reachable : ndarray of bool, shape (n_scenarios,)
+        The scenarios the objective counts (:func:`pneusid.montecarlo.full_command`).
+    n_evaluations : int
+        Designs simulated (each on every scenario).
+    n_refused : int
+        Designs the gate refused (not simulated).
+    conditions : dict
+        Scenarios, bounds, settings, executor, wall time, metric definitions.
+    scipy_result : scipy.optimize.OptimizeResult
+    """
+
+    design: object
+    observer: object
+    lam: float
+    n1: int
+    observer_pole: float
+    disturbance_pole: float | None
+    objective: float
+    objective_name: str
+    verdict: object
+    ms: float
+    history: pd.DataFrame
+    table: pd.DataFrame
+    evaluation: object
+    reachable: np.ndarray
+    n_evaluations: int
+    n_refused: int
+    conditions: dict
+    scipy_result: scipy.optimize.OptimizeResult
+
+    @property
+    def observer_poles(self) -> tuple[float, ...]:
+        """The chosen observer poles (:func:`robust_observer_poles`)."""
+        return robust_observer_poles(self.observer_pole, self.design.A.shape[0])
+
+    def controller(self):
+        """The chosen design as the (PfcDesign, ObserverDesign) pair montecarlo and the runtime take."""
+        return (self.design, self.observer)
+
+
+def _as_objective(objective) -> tuple[str, float | None]:
+    """("worst", None) or ("quantile q", q), 0 < q < 1."""
+    if isinstance(objective, str):
+        v.choice(objective, "objective", ("worst",))
+        return "worst", None
+    q = v.real(objective, "objective (a quantile)", minimum=0.0, maximum=1.0, include_minimum=False,
+               include_maximum=False)
+    return f"quantile {q:g}", q
+
+
+def _as_bounds(value, name: str, lo: float, hi: float) -> tuple[float, float]:
+    b = v.vector(value, name, size=2)
+    a, c = float(b[0]), float(b[1])
+    if not lo < a < c < hi:
+        raise ParameterError(f"{name} must satisfy {lo:g} < low < high < {hi:g}; got {tuple(b.tolist())!r}")
+    return a, c
+
+
+def _robust_candidate(model, realised, lam, n1, p_obs, p_dist, *, disturbance_observer, max_ms, form):
+    """The design of one parameter vector and None, or None and why the gate refuses it."""
+    from pneusid.gains import gains_verdict
+    from pneusid.pfc import design_pfc
+
+    try:
+        design = design_pfc(model, lam=float(lam), n1=int(n1), form=form)
+        observer = design_observer(realised.A, realised.C, robust_observer_poles(p_obs, realised.A.shape[0]))
+    except (DesignError, ParameterError) as exc:
+        return None, str(exc), np.nan
+    verdict = gains_verdict(design, observer, model=model)
+    if not verdict.safe:
+        return None, verdict.reasons[0], np.nan
+    ms = float(sensitivity_peak(design.A, design.B, design.C, design.K[None, :], observer.Kob,
+                                ts_s=design.ts_s)[0][0])
+    if max_ms is not None and not ms <= max_ms:
+        return None, f"sensitivity peak Ms = {ms:.3g} above max_ms = {max_ms:g}", ms
+    return (design, observer, verdict), None, ms
+
+
+def _require_disturbance_observer():
+    raise ParameterError(
+        "disturbance_observer=True needs the offset-free PFC-O of issue 12 section 1 (the disturbance "
+        "observer in pneusid.law), which this build does not have yet; use disturbance_observer=False")
+
+
+def robust(
+    model,
+    *,
+    scenarios=None,
+    n_scenarios: int = 1,
+    seed: int = 0,
+    rig=None,
+    objective="worst",
+    disturbance_observer: bool = False,
+    lam_bounds=ROBUST_LAM_BOUNDS,
+    n1_max: int = 30,
+    observer_pole_bounds=ROBUST_OBSERVER_POLE_BOUNDS,
+    disturbance_pole_bounds=ROBUST_DISTURBANCE_POLE_BOUNDS,
+    max_ms: float | None = 2.0,
+    step_mm: float = 100.0,
+    duration_s: float = 5.0,
+    form: str | None = "observable",
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
+    executor=None,
+    client=None,
+    chunk_size: int | None = None,
+    popsize: int = 8,
+    maxiter: int = 20,
+    tol: float = 1e-10,
+    progress=None,
+) -> RobustResult:
+    """Robust PFC-O tuning: the design whose worst (or quantile) IAE over loads and twin draws is least.
+
+    The paper tunes on its no-load model and names better tuning as future
+    work (section 6); its 10 kg vertical case is 3.7 times worse than no load.
+    This searches λ (eq. 7), the coincidence point n1 (integer) and the
+    observer poles (eq. 13) -- and the disturbance pole with the disturbance
+    observer -- with scipy's differential evolution (the search of
+    :func:`optimise`, seeded, a generation at a time), minimising over the
+    scenarios of `scenarios` -- the paper's eight load cases (0/1/5/10 kg ×
+    horizontal/vertical) × Monte Carlo draws of the twin's parameters
+    (:class:`pneusid.montecarlo.ScenarioSet`, its stated distributions
+    :data:`~pneusid.montecarlo.DEFAULT_SPREADS`) -- the worst IAE (or its
+    `objective` quantile) of a 100 mm step over 5 s on the twin.
+
+    Constraints: a design must pass the design gate of ``pneusid design``
+    (:func:`pneusid.gains.gains_verdict`: both loops stable, dominant pole
+    within 0.05 of λ, no ringing, delay margin ≥ 0.5 sample, model not
+    rejected) and have a sensitivity peak Ms ≤ `max_ms`; a refused design is
+    not simulated and scores :data:`ROBUST_REFUSED_PENALTY_MM_S`. Scenarios in
+    which the rod cannot reach the setpoint's band even at full command
+    (:func:`pneusid.montecarlo.full_command`: a draw with too little supply
+    pressure to lift 10 kg) are left out of the objective and counted in
+    ``table`` and ``conditions``.
+
+    Every generation's designs run on every scenario through
+    :func:`pneusid.montecarlo.evaluate`, cut into chunks of `chunk_size`
+    (design, scenario) pairs on one executor for the whole search; every
+    result depends on its design and scenario alone, so the search, and its
+    result, are the same on any executor.
+
+    Parameters
+    ----------
+    model : ModelFile, PolynomialModel, control.TransferFunction or StateSpace
+        The identified model the law is designed on (:func:`pneusid.pfc.design_pfc`).
+    scenarios : pneusid.montecarlo.ScenarioSet, optional, keyword-only
+        Default ``ScenarioSet(rig=rig, n_draws=n_scenarios, seed=seed)``: the
+        eight load cases × `n_scenarios` parameter draws (draw 0 the nominal twin).
+    n_scenarios, seed : int, keyword-only
+        Parameter draws and the seed of the default set; `seed` also seeds
+        the optimiser.
+    rig : RigParameters, optional, keyword-only
+        The nominal twin of the default set (default the shipped calibrated
+        twin, :func:`pneusid.rig.paper_twin`).
+    objective : "worst" or float, keyword-only
+        "worst": the largest IAE over the reachable scenarios; a float q in
+        (0, 1): their q quantile (linear interpolation).
+    disturbance_observer : bool, keyword-only
+        Tune the offset-free PFC-O (disturbance observer, issue 12 §1) instead.
+    lam_bounds, observer_pole_bounds, disturbance_pole_bounds : (float, float), keyword-only
+        Search intervals (:data:`ROBUST_LAM_BOUNDS`, ...); the observer poles
+        are :func:`robust_observer_poles` of the largest.
+    n1_max : int, keyword-only
+        n1 is searched in 1..n1_max.
+    max_ms : float or None, keyword-only
+        Bound on the sensitivity peak Ms (default 2, the guideline of
+        :data:`pneusid.robustness.MS_GUIDELINE`); None: none.
+    step_mm, duration_s, options, chunk_size, executor, client
+        As :func:`pneusid.montecarlo.evaluate` (default chunk size
+        :data:`pneusid.montecarlo.DEFAULT_CHUNK_SIZE`); the default executor
+        is one local process pool over the cores, opened once.
+    form : str or None, keyword-only
+        Realisation of the model (:func:`pneusid.pfc.realize`).
+    popsize, maxiter, tol : keyword-only
+        Of ``differential_evolution`` (population popsize × parameters).
+    progress : None, True or callable, keyword-only
+        True prints a line per generation and per chunk; a callable is
+        called after each generation as ``progress(generation, best, objective)``
+        with `best` a dict of the parameters.
+
+    Returns
+    -------
+    RobustResult
+
+    Raises
+    ------
+    ParameterError
+        Bad bounds, objective, counts or settings (named); every scenario
+        unreachable; both `executor` and `client`.
+    DesignError
+        No design of the search passes the gate.
+
+    Examples
+    --------
+    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.montecarlo import ScenarioSet
+    >>> s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])
+    >>> res = robust(PAPER_EQ1, scenarios=s, popsize=2, maxiter=1, duration_s=3.0)
+    >>> res.verdict.status, len(res.history), list(res.table["orientation"])
+    ('safe', 1, ['horizontal', 'vertical'])
+    """
+    from pneusid import montecarlo as mc
+    from pneusid.pfc import FORMS
+
+    disturbance_observer = v.flag(disturbance_observer, "disturbance_observer")
+    if disturbance_observer:
+        _require_disturbance_observer()
+    objective_name, q = _as_objective(objective)
+    seed = v.seed(seed)
+    if scenarios is None:
+        scenarios = mc.ScenarioSet(rig=rig, n_draws=v.integer(n_scenarios, "n_scenarios", minimum=1), seed=seed)
+    elif rig is not None:
+        raise ParameterError("give scenarios= or rig=, not both (the scenario set holds its rig)")
+    v.instance(scenarios, "scenarios", mc.ScenarioSet)
+    bounds = [_as_bounds(lam_bounds, "lam_bounds", 0.0, 1.0),
+              (1, v.integer(n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON)),
+              _as_bounds(observer_pole_bounds, "observer_pole_bounds", 0.0, 1.0)]
+    names = ["lam", "n1", "observer_pole"]
+    if disturbance_observer:
+        bounds.append(_as_bounds(disturbance_pole_bounds, "disturbance_pole_bounds", 0.0, 1.0))
+        names.append("disturbance_pole")
+    integrality = [False, True, False] + [False] * disturbance_observer
+    if max_ms is not None:
+        max_ms = v.real(max_ms, "max_ms", minimum=1.0)
+    step = v.real(step_mm, "step_mm (mm)", minimum=0.0, include_minimum=False)
+    duration = v.positive(duration_s, "duration_s (s)")
+    if form is not None:
+        v.choice(form, "form", FORMS)
+    options = v.instance(options, "options", MetricOptions)
+    size = mc.DEFAULT_CHUNK_SIZE if chunk_size is None else v.integer(chunk_size, "chunk_size", minimum=1)
+    popsize = v.integer(popsize, "popsize", minimum=1)
+    maxiter = v.integer(maxiter, "maxiter", minimum=1)
+    tol = v.positive(tol, "tol")
+    report = v.progress(progress)
+    realised = realize(model, form=form)
+
+    bound = mc.full_command(scenarios, step_mm=step, duration_s=duration, options=options)
+    ok = bound.reachable
+    if not ok.any():
+        raise ParameterError(f"no scenario of the set is reachable: the rod never enters the "
+                             f"{100 * options.settling_threshold:g} % band of the {step:g} mm step within "
+                             f"{duration:g} s even at full command ({scenarios.describe().splitlines()[0]})")
+
+    def summary(iae: np.ndarray) -> np.ndarray:
+        x = iae[:, ok]
+        out = x.max(axis=1) if q is None else np.quantile(x, q, axis=1)
+        return np.where(np.isfinite(out), out, ROBUST_REFUSED_PENALTY_MM_S)
+
+    n_pop = popsize * len(bounds)
+    n_chunks = -(-n_pop * len(scenarios) // size)
+    pool, where, owned = mc._executor_for(executor, client, n_chunks)
+    count = {"designs": 0, "refused": 0}
+    t0 = time.perf_counter()
+    history = []
+
+    def run(designs):
+        return mc.evaluate(designs, scenarios, step_mm=step, duration_s=duration, options=options,
+                           chunk_size=size, executor=pool, progress=True if progress is True else None)
+
+    def population(x):
+        cols = _population(x, bounds, integrality)
+        m = cols[0].size
+        values = np.full(m, ROBUST_REFUSED_PENALTY_MM_S)
+        admitted, index = [], []
+        for i in range(m):
+            cand, _, _ = _robust_candidate(model, realised, cols[0][i], cols[1][i], cols[2][i],
+                                           cols[3][i] if disturbance_observer else None,
+                                           disturbance_observer=disturbance_observer, max_ms=max_ms, form=form)
+            if cand is not None:
+                admitted.append(cand[:2])
+                index.append(i)
+        count["designs"] += len(admitted)
+        count["refused"] += m - len(admitted)
+        if admitted:
+            values[index] = summary(run(admitted).values("iae_mm_s"))
+        return values
+
+    def on_generation(generation, x, f_best):
+        best = dict(zip(names, (float(a[0]) for a in _population(x, bounds, integrality))))
+        best["n1"] = int(best["n1"])
+        history.append({"generation": generation, **best, "objective_mm_s": f_best,
+                        "designs": count["designs"], "refused": count["refused"],
+                        "seconds": time.perf_counter() - t0})
+        if progress is True:
+            text = ", ".join(f"{k} = {val:.4g}" if k != "n1" else f"n1 = {val}" for k, val in best.items())
+            print(f"robust: generation {generation}/{maxiter}: best {text}, {objective_name} IAE = "
+                  f"{f_best:.1f} mm·s ({count['designs']} designs simulated, {count['refused']} refused by "
+                  f"the gate, {time.perf_counter() - t0:.1f} s)", flush=True)
+        elif report is not None:
+            report(generation, best, f_best)
+
+    try:
+        res = _differential_evolution(population, bounds, integrality, seed=seed, maxiter=maxiter,
+                                      popsize=popsize, tol=tol, on_generation=on_generation)
+        best = _population(res.x, bounds, integrality)
+        cand, why, ms = _robust_candidate(model, realised, best[0][0], best[1][0], best[2][0],
+                                          best[3][0] if disturbance_observer else None,
+                                          disturbance_observer=disturbance_observer, max_ms=max_ms, form=form)
+        if cand is None:
+            raise DesignError(f"robust tuning: no design of the search passes the design gate "
+                              f"(max_ms = {max_ms}); the best refused: {why}")
+        final = run([cand[:2]])
+    finally:
+        if owned is not None:
+            (owned.shutdown if isinstance(owned, cf.Executor) else owned.close)()
+    design, observer, verdict = cand
+    seconds = time.perf_counter() - t0
+    conditions = {
+        "scenarios": scenarios.describe(), "n_scenarios": len(scenarios),
+        "unreachable_scenarios": [scenarios.scenario(int(i)).label() for i in np.flatnonzero(~ok)],
+        "objective": objective_name, "bounds": dict(zip(names, [tuple(map(float, b)) for b in bounds])),
+        "max_ms": max_ms, "popsize": popsize, "maxiter": maxiter, "seed": seed, "step_mm": step,
+        "duration_s": duration, "chunk_size": size, "executor": where, "seconds": seconds,
+        "refused_penalty_mm_s": ROBUST_REFUSED_PENALTY_MM_S,
+        "metric_definitions": options.describe(),
+    }
+    return RobustResult(
+        design=design, observer=observer, lam=float(design.lam), n1=int(design.n1),
+        observer_pole=float(best[2][0]), disturbance_pole=float(best[3][0]) if disturbance_observer else None,
+        objective=float(summary(final.values("iae_mm_s"))[0]), objective_name=objective_name,
+        verdict=verdict, ms=ms, history=pd.DataFrame(history), table=_robust_table(final, bound),
+        evaluation=final, reachable=ok, n_evaluations=count["designs"], n_refused=count["refused"],
+        conditions=conditions, scipy_result=res)
+
+
+def _robust_table(ev, bound) -> pd.DataFrame:
+    """Per load case of one design's Evaluation: worst and median IAE over the reachable draws, nominal metrics."""
+    s = ev.scenarios
+    ok = bound.reachable
+    iae = ev.values("iae_mm_s")[0]
+    rows = []
+    for c, case in enumerate(s.load_cases):
+        idx = np.arange(c, len(s), s.n_cases)
+        good = idx[ok[idx]]
+        row = {"load_kg": case.load_kg, "orientation": case.orientation, "draws": int(idx.size),
+               "unreachable_draws": int(idx.size - good.size),
+               "iae_worst_mm_s": float(iae[good].max()) if good.size else np.nan,
+               "iae_median_mm_s": float(np.median(iae[good])) if good.size else np.nan,
+               "iae_bound_worst_mm_s": float(bound.iae_lower_bound_mm_s[good].max()) if good.size else np.nan}
+        for name in ("iae_mm_s", "steady_state_error_percent", "overshoot_percent", "u_sign_changes_settled",
+                     "u_rms_settled_pwm"):
+            row[name] = float(ev.values(name)[0, c]) if s.nominal else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
