@@ -798,7 +798,8 @@ class RobustResult:
 def _as_objective(objective) -> tuple[str, float | None]:
     """("worst", None) or ("quantile q", q), 0 < q < 1."""
     if isinstance(objective, str):
-        v.choice(objective, "objective", ("worst",))
+        if objective != "worst":
+            raise ParameterError(f"objective must be 'worst' or a quantile q with 0 < q < 1; got {objective!r}")
         return "worst", None
     q = v.real(objective, "objective (a quantile)", minimum=0.0, maximum=1.0, include_minimum=False,
                include_maximum=False)

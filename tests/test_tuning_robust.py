@@ -1,0 +1,148 @@
+"""Robust tuning (pneusid.tuning.robust): the search against what it claims, executors, bounds, bad input."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+
+import numpy as np
+import pytest
+
+from pneusid.errors import ParameterError
+from pneusid.gains import gains_verdict
+from pneusid.modelfile import PAPER_EQ1
+from pneusid.montecarlo import ScenarioSet, evaluate, full_command
+from pneusid.observer import design_observer
+from pneusid.pfc import design_pfc
+from pneusid.rig.calibrate import paper_gains
+from pneusid.robustness import sensitivity_peak
+from pneusid.tuning import robust, robust_observer_poles
+
+# Two load cases × 2 draws (draw 0 nominal), 2 s runs: a few hundred runs per search.
+_SMALL = dict(load_cases=[(0.0, "horizontal"), (10.0, "horizontal")], n_draws=2, seed=3)
+_SEARCH = dict(popsize=2, maxiter=3, duration_s=2.0, chunk_size=4, seed=1)
+
+
+def _bits(a) -> np.ndarray:
+    return np.asarray(a, dtype=np.float64).view(np.int64)
+
+
+@pytest.fixture(scope="module")
+def threaded():
+    return robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(2), **_SEARCH)
+
+
+def _same(a, b) -> None:
+    assert (a.lam, a.n1, a.observer_pole) == (b.lam, b.n1, b.observer_pole)
+    assert _bits(a.objective) == _bits(b.objective)
+    np.testing.assert_array_equal(_bits(a.history["objective_mm_s"]), _bits(b.history["objective_mm_s"]))
+    np.testing.assert_array_equal(_bits(a.evaluation.values("iae_mm_s")), _bits(b.evaluation.values("iae_mm_s")))
+    np.testing.assert_array_equal(_bits(a.design.K), _bits(b.design.K))
+
+
+class TestRobust:
+    def test_objective_is_the_worst_iae_of_the_chosen_design(self, threaded):
+        # Recomputed from scratch: the chosen (λ, n1, observer poles) designed again and
+        # evaluated on the same scenarios; its worst IAE is the reported objective.
+        d = design_pfc(PAPER_EQ1, lam=threaded.lam, n1=threaded.n1)
+        o = design_observer(d.A, d.C, robust_observer_poles(threaded.observer_pole, 3))
+        ev = evaluate([(d, o)], ScenarioSet(**_SMALL), duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        assert threaded.reachable.all()
+        assert threaded.objective == float(ev.values("iae_mm_s").max())
+        assert threaded.objective == threaded.history["objective_mm_s"].iloc[-1]
+        assert threaded.table["iae_worst_mm_s"].max() == threaded.objective
+
+    def test_the_choice_passes_the_gate_and_the_ms_bound(self, threaded):
+        assert gains_verdict(threaded.design, threaded.observer).safe and threaded.verdict.safe
+        ms = sensitivity_peak(threaded.design.A, threaded.design.B, threaded.design.C,
+                              threaded.design.K[None, :], threaded.observer.Kob, ts_s=0.01)[0][0]
+        assert ms == threaded.ms and ms <= 2.0
+
+    def test_history_one_row_per_generation_never_worse(self, threaded):
+        h = threaded.history
+        assert h["generation"].tolist() == [1, 2, 3]
+        assert (np.diff(h["objective_mm_s"]) <= 0).all()
+        assert h["designs"].iloc[-1] + h["refused"].iloc[-1] >= 3 * 2 * 4  # popsize × 3 parameters, 4 batches
+        assert threaded.n_evaluations == h["designs"].iloc[-1]
+
+    def test_progress_lines_per_generation_and_per_chunk(self, capsys):
+        robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(1), progress=True,
+               **{**_SEARCH, "maxiter": 2})
+        lines = capsys.readouterr().out.splitlines()
+        assert [ln.split(":")[1].strip() for ln in lines if ln.startswith("robust:")] == [
+            "generation 1/2", "generation 2/2"]
+        assert any(ln.startswith("montecarlo: chunk 1/") for ln in lines)
+        seen = []
+        robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(1),
+               progress=lambda g, best, f: seen.append((g, sorted(best), f)), **{**_SEARCH, "maxiter": 1})
+        assert seen[0][:2] == (1, ["lam", "n1", "observer_pole"]) and np.isfinite(seen[0][2])
+
+    def test_dask_local_cluster_gives_identical_results(self, threaded):
+        distributed = pytest.importorskip("distributed", reason="the cluster extra (dask[distributed]) is not installed")
+        try:
+            # As tests/test_montecarlo.py: one worker in this process over TCP on loopback.
+            cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                               protocol="tcp://", host="127.0.0.1", dashboard_address=None)
+        except Exception as exc:  # pragma: no cover - depends on the machine
+            pytest.skip(f"a Dask LocalCluster could not start on loopback: {exc}")
+        with cluster, distributed.Client(cluster) as client:
+            on_dask = robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), client=client, **_SEARCH)
+            assert on_dask.conditions["executor"].startswith("dask tcp://127.0.0.1")
+            _same(on_dask, threaded)
+
+    def test_quantile_objective(self):
+        s = ScenarioSet(**_SMALL)
+        res = robust(PAPER_EQ1, scenarios=s, objective=0.5, executor=cf.ThreadPoolExecutor(2),
+                     **{**_SEARCH, "maxiter": 1})
+        assert res.objective_name == "quantile 0.5"
+        assert res.objective == float(np.quantile(res.evaluation.values("iae_mm_s")[0], 0.5))
+
+    def test_unreachable_scenarios_are_left_out_and_counted(self):
+        # 10 kg vertical does not reach the band within 2 s at full command on the shipped twin.
+        s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])
+        res = robust(PAPER_EQ1, scenarios=s, executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1})
+        assert res.reachable.tolist() == [True, False]
+        assert res.conditions["unreachable_scenarios"] == ["draw 0, 10 kg vertical"]
+        assert res.objective == res.evaluation.values("iae_mm_s")[0, 0]
+        assert res.table["unreachable_draws"].tolist() == [0, 1]
+        with pytest.raises(ParameterError, match=r"no scenario of the set is reachable: the rod never enters "
+                                                 r"the 2 % band of the 100 mm step within 2 s"):
+            robust(PAPER_EQ1, scenarios=ScenarioSet(load_cases=[(10.0, "vertical")]), **_SEARCH)
+
+    @pytest.mark.parametrize("kwargs, match", [
+        (dict(objective="median"), r"objective must be 'worst' or a quantile q with 0 < q < 1; got 'median'"),
+        (dict(objective=1.5), r"objective \(a quantile\) must be a finite number > 0 and < 1; got 1.5"),
+        (dict(lam_bounds=(0.9, 0.5)), r"lam_bounds must satisfy 0 < low < high < 1; got \(0.9, 0.5\)"),
+        (dict(observer_pole_bounds=(0.1, 1.0)), r"observer_pole_bounds must satisfy 0 < low < high < 1"),
+        (dict(n1_max=0), r"n1_max must be an integer >= 1"),
+        (dict(popsize=0), r"popsize must be an integer >= 1; got 0"),
+        (dict(max_ms=0.5), r"max_ms must be a finite number >= 1; got 0.5"),
+        (dict(rig=paper_gains), r"give scenarios= or rig=, not both"),
+        (dict(executor=cf.ThreadPoolExecutor(1), client="tcp://127.0.0.1:1"), r"give executor= or client=, not both"),
+    ])
+    def test_bad_input(self, kwargs, match):
+        with pytest.raises(ParameterError, match=match):
+            robust(PAPER_EQ1, scenarios=ScenarioSet(load_cases=[(0.0, "horizontal")]),
+                   **{"maxiter": 1, "popsize": 1, **kwargs})
+
+
+class TestFullCommand:
+    def test_no_design_beats_the_full_command_bound(self):
+        # The bound is the twin at full command; every PFC-O run on the same scenario is
+        # at or above it (checked on designs of every speed).
+        s = ScenarioSet(load_cases=[(0.0, "horizontal"), (5.0, "vertical"), (10.0, "vertical")], n_draws=3, seed=2)
+        bound = full_command(s, duration_s=5.0)
+        designs = []
+        for lam, n1 in ((0.6, 6), (0.9, 3), (0.97, 3)):
+            d = design_pfc(PAPER_EQ1, lam=lam, n1=n1)
+            designs.append((d, design_observer(d.A, d.C, (0.05, 0.04, 0.001))))
+        iae = evaluate(designs + [paper_gains()], s, duration_s=5.0, executor=cf.ThreadPoolExecutor(1)).values()
+        assert bound.reachable.tolist() == [True] * 8 + [False]  # draw 2 cannot lift 10 kg
+        assert bound.iae_lower_bound_mm_s[-1] == 500.0 and (iae[:, -1] == 500.0).all()
+        assert (iae >= bound.iae_lower_bound_mm_s[None, :] - 1e-9).all()
+        assert bound.position_mm.shape == (len(s), 500)
+
+    def test_observer_poles_follow_the_papers_ratios(self):
+        assert robust_observer_poles(0.05, 3) == (0.05, 0.04, 0.001)
+        assert robust_observer_poles(0.5, 2) == (0.5, 0.4)
+        with pytest.raises(ParameterError, match=r"observer pole must be a finite number > 0 and < 1; got 1.2"):
+            robust_observer_poles(1.2, 3)
