@@ -76,3 +76,43 @@ def test_simulate_load_on_model_is_refused(files, capsys):
     assert main(["simulate", "--gains", str(gains), "--load-kg", "5"]) == 2
     # named by the option typed (issue 8)
     assert "--load-kg must be 0 with --plant model (the linear model carries no load)" in capsys.readouterr().err
+
+
+def test_tune_robust_writes_gated_gains_and_the_study_the_library_gives(files, tmp_path, capsys):
+    import concurrent.futures as cf
+
+    from pneusid.gains import read_gains
+    from pneusid.montecarlo import ScenarioSet
+    from pneusid.rig import paper_twin
+    from pneusid.tuning import robust
+
+    model, _ = files
+    gains, study = tmp_path / "robust.json", tmp_path / "study.json"
+    capsys.readouterr()
+    argv = ["tune", "--robust", "--model", str(model), "--scenarios", "1", "--popsize", "2", "--maxiter", "2",
+            "--seed", "4", "--chunk-size", "4", "-o", str(gains), "--study", str(study), "--json"]
+    assert main(argv) == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    assert any(ln.startswith("robust: generation 2/2: best lam = ") for ln in err.splitlines())  # on stderr
+    lib = robust(PAPER_EQ1, scenarios=ScenarioSet(rig=paper_twin(), n_draws=1, seed=4), seed=4, popsize=2,
+                 maxiter=2, chunk_size=4, executor=cf.ThreadPoolExecutor(2))
+    assert (doc["chosen"]["lam"], doc["chosen"]["n1"]) == (lib.lam, lib.n1)
+    assert doc["objective_mm_s"] == lib.objective
+    g = read_gains(gains)
+    assert g.safe and g.design.lam == lib.lam and g.design.n1 == lib.n1
+    np.testing.assert_array_equal(g.observer.Kob, lib.observer.Kob)
+    assert json.loads(study.read_text())["table"] == doc["table"]
+    assert [r["iae_worst_mm_s"] for r in doc["table"]] == lib.table["iae_worst_mm_s"].tolist()
+    assert doc["paper_rule"]["n1"] == 2 and doc["conditions"]["scenarios"].startswith("1 draw(s) × 8 load case(s)")
+
+
+def test_tune_robust_text(files, capsys):
+    model, _ = files
+    capsys.readouterr()
+    assert main(["tune", "--robust", "--model", str(model), "--scenarios", "1", "--popsize", "1",
+                 "--maxiter", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "robust: generation 1/1: best lam = " in out and "montecarlo: chunk 1/1 done" in out
+    assert "verdict: safe" in out and "paper rule (lambda = 0.95, n1 = 2) on the same scenarios" in out
+    assert "10.0    vertical" in out

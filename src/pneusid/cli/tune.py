@@ -8,7 +8,7 @@ from pneusid.cli import _common as common
 
 __all__ = ["HELP", "register"]
 
-HELP = "evaluate the lambda/n1 grid of PFC-O designs and select one"
+HELP = "evaluate the lambda/n1 grid of PFC-O designs and select one, or tune robustly across loads (--robust)"
 
 _TABLE_COLUMNS = ["lam", "n1", "dominant_abs", "dist_to_lam", "ms", "iae_mm_s", "overshoot_percent",
                   "rise_time_s", "settling_time_s", "peak_abs_u"]
@@ -29,7 +29,11 @@ def register(subparsers) -> None:
             "section 4.1), and print the design the rule selects with a short table, its robustness "
             "margins and its design-gate verdict; the rules only admit designs that pass the gate "
             "(stable, no ringing, dominant pole near lambda), and --max-ms bounds the sensitivity peak. "
-            "-o writes the selected design's gains JSON (as pneusid design would)."
+            "-o writes the selected design's gains JSON (as pneusid design would). "
+            "--robust instead searches lambda, n1 and the observer poles (scipy differential evolution) "
+            "for the least worst-case (or --quantile) IAE of the paper's 8 load cases x --scenarios draws "
+            "of the twin's parameters, 100 mm steps over 5 s on the twin, subject to the design gate and "
+            "--max-ms (default 2 with --robust); --scheduler runs it on a Dask cluster."
         ),
     )
     common.add_model_option(p)
@@ -45,7 +49,39 @@ def register(subparsers) -> None:
     common.add_output_option(p, metavar="GAINS.json", default=None,
                              help="write the selected design's gains JSON")
     common.add_json_option(p)
+    r = p.add_argument_group("robust tuning (--robust)")
+    r.add_argument("--robust", action="store_true",
+                   help="tune for the worst case over load cases and twin draws instead of the grid rule")
+    r.add_argument("--disturbance-observer", action="store_true",
+                   help="tune the offset-free PFC-O (disturbance observer) and its disturbance pole")
+    r.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the simulations on this Dask scheduler (default: a local process pool)")
+    r.add_argument("--scenarios", type=int, default=None, metavar="N",
+                   help="parameter draws of the twin, each with the 8 load cases; draw 0 the nominal twin "
+                   f"(default {_ROBUST_SCENARIOS})")
+    r.add_argument("--seed", type=int, default=None,
+                   help="seed of the draws and of the optimiser, an integer >= 0 (default 0)")
+    r.add_argument("--quantile", type=float, default=None, metavar="Q",
+                   help="minimise this quantile of the IAE (0 < Q < 1) instead of the worst case")
+    r.add_argument("--popsize", type=int, default=None,
+                   help=f"differential evolution: population = POPSIZE x parameters (default {_ROBUST_POPSIZE})")
+    r.add_argument("--maxiter", type=int, default=None,
+                   help=f"differential evolution: generations (default {_ROBUST_MAXITER})")
+    r.add_argument("--chunk-size", type=int, default=None,
+                   help="(design, scenario) runs per chunk sent to a worker (default 1000)")
+    r.add_argument("--rig", default=None, metavar="RIG.json",
+                   help="the nominal twin (pneusid rig calibrate); default the shipped calibrated twin")
+    r.add_argument("--study", default=None, metavar="STUDY.json",
+                   help="also write the whole study (settings, command, timing, history, table) as JSON")
     p.set_defaults(func=_tune)
+
+
+# Defaults of the robust study from the command line (the full study's settings are in the README).
+_ROBUST_SCENARIOS = 25
+_ROBUST_POPSIZE = 8
+_ROBUST_MAXITER = 20
+_ROBUST_ONLY = ("disturbance_observer", "scheduler", "scenarios", "seed", "quantile", "popsize", "maxiter",
+                "chunk_size", "rig", "study")
 
 
 def _row_dict(row) -> dict:
@@ -64,6 +100,13 @@ def _cell(column: str, value) -> str:
 
 
 def _tune(args: argparse.Namespace) -> int:
+    if args.robust:
+        return _robust(args)
+    from pneusid.errors import ParameterError
+
+    for name in _ROBUST_ONLY:
+        if getattr(args, name) not in (None, False):
+            raise ParameterError(f"--{name.replace('_', '-')} needs --robust")
     from pneusid import _validate as v
     from pneusid.gains import gains_verdict, write_gains
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS, format_metric
@@ -128,3 +171,155 @@ def _tune(args: argparse.Namespace) -> int:
     if written is not None:
         print(f"gains of the selected design written to {written}")
     return 0
+
+
+def _paper_rule(model, args, poles, step, duration):
+    """The design the grid rule picks on this model, as ``pneusid tune`` without --robust."""
+    from pneusid.observer import design_observer
+    from pneusid.pfc import design_pfc
+    from pneusid.tuning import rank, tune_grid
+
+    lam_chosen = common.lam(args.lam_chosen, "--lam-chosen")
+    n1_max = common.coincidence_point(args.n1_max, "--n1-max")
+    df = tune_grid(model, n1_max=n1_max, chosen_lam=lam_chosen, observer_poles=poles, step_mm=step,
+                   duration_s=duration)
+    row = rank(df, args.rule, chosen_lam=lam_chosen).iloc[0]
+    design = design_pfc(model, lam=float(row["lam"]), n1=int(row["n1"]))
+    return design, design_observer(design.A, design.C, poles)
+
+
+_ROBUST_COLUMNS = {  # column: (heading, decimals)
+    "draws": ("draws", 0), "unreachable_draws": ("unreachable", 0), "iae_worst_mm_s": ("IAE worst", 1),
+    "iae_median_mm_s": ("IAE median", 1), "iae_bound_worst_mm_s": ("full-command bound", 1),
+    "iae_paper_rule_worst_mm_s": ("paper rule IAE worst", 1), "iae_mm_s": ("IAE nominal", 1),
+    "steady_state_error_percent": ("ess % nominal", 2), "overshoot_percent": ("overshoot % nominal", 2),
+    "u_sign_changes_settled": ("u sign changes", 0), "u_rms_settled_pwm": ("u RMS (PWM)", 1),
+}
+
+
+def _robust(args: argparse.Namespace) -> int:
+    import contextlib
+    import json
+    import shlex
+    import sys
+    import time
+
+    import numpy as np
+
+    from pneusid import _validate as v
+    from pneusid._files import atomic_write_text
+    from pneusid.errors import ParameterError
+    from pneusid.gains import write_gains
+    from pneusid.metrics import DEFAULT_METRIC_OPTIONS
+    from pneusid.montecarlo import ScenarioSet, evaluate
+    from pneusid.robustness import design_margins
+    from pneusid.tuning import robust
+
+    # every option checked, by the name typed, before any work
+    step = common.step_mm(args.step)
+    n1_max = common.coincidence_point(args.n1_max, "--n1-max")
+    n_draws = v.integer(_ROBUST_SCENARIOS if args.scenarios is None else args.scenarios, "--scenarios", minimum=1)
+    seed = v.seed(0 if args.seed is None else args.seed, "--seed")
+    objective = "worst" if args.quantile is None else v.real(
+        args.quantile, "--quantile", minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
+    popsize = v.integer(_ROBUST_POPSIZE if args.popsize is None else args.popsize, "--popsize", minimum=1)
+    maxiter = v.integer(_ROBUST_MAXITER if args.maxiter is None else args.maxiter, "--maxiter", minimum=1)
+    chunk = None if args.chunk_size is None else v.integer(args.chunk_size, "--chunk-size", minimum=1)
+    max_ms = 2.0 if args.max_ms is None else v.real(args.max_ms, "--max-ms", minimum=1.0)
+    if args.scheduler is not None and not str(args.scheduler).startswith(("tcp://", "tls://")):
+        raise ParameterError(f"--scheduler must be a Dask scheduler address such as tcp://HOST:PORT; "
+                             f"got {args.scheduler!r}")
+    output = common.output_path(args.output, "-o")
+    study = common.output_path(args.study, "--study")
+    if args.disturbance_observer:
+        _check_disturbance_observer()
+    from pneusid.rig import PAPER_TWIN_FILE, read_rig
+
+    rig_file = args.rig or PAPER_TWIN_FILE
+    if args.rig is not None and not __import__("pathlib").Path(args.rig).is_file():
+        raise FileNotFoundError(f"--rig {args.rig}: no such file")
+    rig = read_rig(rig_file)
+    model = common.read_model_option(args.model, stable=True)
+    duration = common.duration_s(args.duration, "--duration", ts_s=model.ts_s, max_samples=common.MAX_TUNE_SAMPLES)
+    poles = common.observer_poles(args.observer_poles, len(model.transfer_function().poles()))
+    scenarios = ScenarioSet(rig=rig.parameters, n_draws=n_draws, seed=seed)
+
+    t0 = time.perf_counter()
+    # progress lines on stdout, or on stderr when stdout carries the JSON
+    with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
+        res = robust(model, scenarios=scenarios, seed=seed, objective=objective,
+                     disturbance_observer=args.disturbance_observer, n1_max=n1_max, max_ms=max_ms, step_mm=step,
+                     client=args.scheduler, chunk_size=chunk, popsize=popsize, maxiter=maxiter, progress=True)
+        paper = _paper_rule(model, args, poles, step, duration)
+        paper_iae = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
+                             chunk_size=chunk or 1000, client=args.scheduler).values("iae_mm_s")[0]
+    seconds = time.perf_counter() - t0
+    table = res.table.copy()
+    per_case = []
+    for c in range(scenarios.n_cases):  # scenario i = draw × n_cases + case
+        idx = np.arange(c, len(scenarios), scenarios.n_cases)
+        good = paper_iae[idx][res.reachable[idx]]
+        per_case.append(float(good.max()) if good.size else float("nan"))
+    table.insert(table.columns.get_loc("iae_bound_worst_mm_s") + 1, "iae_paper_rule_worst_mm_s", per_case)
+    paper_objective = float(np.max(paper_iae[res.reachable]) if objective == "worst"
+                            else np.quantile(paper_iae[res.reachable], objective))
+    robustness = design_margins(res.design, res.observer)
+    source = (f"pneusid tune --robust: {res.objective_name} IAE over {len(scenarios)} scenarios "
+              f"({n_draws} draws x {scenarios.n_cases} load cases, seed {seed}) on {rig.path.name}")
+    written = None
+    if output is not None:
+        written = write_gains(output, res.design, res.observer, model=model,
+                              provenance={"model_file": args.model, "source": source,
+                                          "notes": f"tuned on the twin {rig_file}"})
+    command = "pneusid tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["tune"] else None
+    doc = {
+        "command": command, "model": str(args.model), "rig": str(rig_file), "seconds": seconds,
+        "objective": res.objective_name, "objective_mm_s": res.objective,
+        "paper_rule": {"lam": paper[0].lam, "n1": paper[0].n1, "objective_mm_s": paper_objective},
+        "chosen": {"lam": res.lam, "n1": res.n1, "observer_poles": list(res.observer_poles),
+                   "disturbance_pole": res.disturbance_pole, "K": res.design.K, "beta": res.design.beta,
+                   "ms": res.ms, "verdict": res.verdict.status},
+        "robustness": {loop: m.as_dict() for loop, m in robustness.items()},
+        "conditions": res.conditions, "n_evaluations": res.n_evaluations, "n_refused": res.n_refused,
+        "history": res.history.to_dict("records"), "table": table.to_dict("records"),
+        "metric_options": DEFAULT_METRIC_OPTIONS.as_dict(), "gains_file": written,
+    }
+    if study is not None:
+        atomic_write_text(study, json.dumps(common.jsonable(doc), indent=2, allow_nan=False) + "\n")
+    if args.json:
+        common.print_json(doc)
+        return 0
+    c = res.conditions
+    print(f"robust PFC-O tuning of {args.model} on {rig.path.name}: {c['scenarios'].splitlines()[0]}; "
+          f"{len(c['unreachable_scenarios'])} scenario(s) unreachable at full command left out")
+    print(f"  objective: {res.objective_name} IAE (mm·s) of a {step:g} mm step over {c['duration_s']:g} s; "
+          f"{res.n_evaluations} designs simulated, {res.n_refused} refused by the gate (max Ms {max_ms:g}), "
+          f"{seconds:.1f} s on {c['executor']}")
+    print(f"chosen: lambda = {res.lam:.4f}, n1 = {res.n1}, observer poles = "
+          f"{common.poles_text(res.observer_poles)}" + ("" if res.disturbance_pole is None else
+                                                        f", disturbance pole = {res.disturbance_pole:.4f}"))
+    print(f"  K = [{', '.join(f'{k:.6g}' for k in res.design.K)}], beta = {res.design.beta:.6g}")
+    print(f"  {res.objective_name} IAE = {res.objective:.1f} mm·s; the paper rule (lambda = {paper[0].lam:g}, "
+          f"n1 = {paper[0].n1}) on the same scenarios: {paper_objective:.1f} mm·s "
+          f"({100 * (res.objective / paper_objective - 1):+.1f} %)")
+    for line in common.margins_lines(robustness) + common.verdict_lines(res.verdict):
+        print(line)
+    print(f"  metrics: {DEFAULT_METRIC_OPTIONS.describe()}")
+    shown = table.rename(columns={k: h for k, (h, _) in _ROBUST_COLUMNS.items()})
+    print(shown.to_string(index=False, formatters={h: (lambda x, d=d: "–" if x != x else f"{x:.{d}f}")
+                                                   for h, d in _ROBUST_COLUMNS.values()}))
+    if written is not None:
+        print(f"gains of the robust design written to {written}")
+    if study is not None:
+        print(f"study written to {study}")
+    return 0
+
+
+def _check_disturbance_observer() -> None:
+    """--disturbance-observer needs the offset-free law (issue 12 section 1) in this build."""
+    from pneusid import tuning
+    from pneusid.errors import ParameterError
+
+    if not getattr(tuning, "DISTURBANCE_OBSERVER_AVAILABLE", False):
+        raise ParameterError("--disturbance-observer needs the offset-free PFC-O (the disturbance observer of "
+                             "issue 12 section 1), which this build does not have yet")
