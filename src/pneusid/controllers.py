@@ -22,12 +22,20 @@ Sensor faults (the safe state)
     latch: the next good measurement resumes control. During a fault the PI
     integrator is frozen, and the internal model / observer advances with the
     command actually applied (0) and without the (bad) measurement.
+
+Offset-free PFC-O
+    :class:`PFCOController` with an observer of :func:`pneusid.observer.
+    design_disturbance_observer` runs the law on the state augmented with the
+    input-disturbance estimate, u = -K x̂ + β r - d̂ (:mod:`pneusid.law`), and
+    optionally shuts the valves within a hold band of the setpoint and
+    compensates the model's input map (:class:`InputCompensation`).
 """
 
 from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,6 +45,7 @@ from pneusid.constants import PWM_LIMIT
 from pneusid.errors import ParameterError, SensorFaultWarning
 
 __all__ = [
+    "InputCompensation",
     "PIController",
     "PFCController",
     "PFCOController",
@@ -61,6 +70,74 @@ DEFAULT_MAX_SPEED_MM_S = 1000.0
 def _floats(x, n: int, name: str) -> list:
     """A state-length vector as a list of Python floats (the law's arithmetic)."""
     return [float(c) for c in v.vector(x, name, size=n)]
+
+
+@dataclass(frozen=True)
+class InputCompensation:
+    """The model's operating point and input map, inverted on the command (issue 9 → 12).
+
+    A model identified about an operating point u0 (:class:`pneusid.model.Offsets`)
+    with a Hammerstein input map f (:class:`pneusid.model.InputNonlinearity`:
+    a deadband and a gain per direction, friction and the valves' asymmetry)
+    relates v = f(u - u0) to y. With this compensation the PFC-O law computes
+    the v it wants for the linear block and the valves receive
+    u = sat(u0 + f⁻¹(v)) (:func:`pneusid.law.input_inverse`); the observer is
+    fed f(u - u0) (:func:`pneusid.law.input_map`). Off (None) by default: the
+    law's v is the command.
+
+    Attributes
+    ----------
+    u0_pwm : float
+        The operating point's command, PWM counts.
+    nonlinearity : pneusid.model.InputNonlinearity or None
+        None: f is the identity (only u0 is compensated).
+
+    Examples
+    --------
+    >>> from pneusid.model import InputNonlinearity
+    >>> c = InputCompensation(nonlinearity=InputNonlinearity(gain_negative=1.25))
+    >>> c.command(-100.0), c.linear_input(-80.0)
+    (-80.0, -100.0)
+    """
+
+    u0_pwm: float = 0.0
+    nonlinearity: object = None
+
+    def __post_init__(self) -> None:
+        from pneusid.model import InputNonlinearity
+
+        object.__setattr__(self, "u0_pwm", v.real(self.u0_pwm, "compensation u0_pwm"))
+        if self.nonlinearity is not None:
+            v.instance(self.nonlinearity, "compensation nonlinearity", InputNonlinearity)
+
+    @classmethod
+    def from_model(cls, model) -> "InputCompensation":
+        """The compensation of a model's own operating point and input map
+        (``model.offsets.u0``, ``model.nonlinearity``; a model without them gives u0 = 0, f = identity)."""
+        offsets = getattr(model, "offsets", None)
+        return cls(u0_pwm=0.0 if offsets is None else float(offsets.u0),
+                   nonlinearity=getattr(model, "nonlinearity", None))
+
+    @property
+    def parameters(self) -> tuple[float, float, float, float, float]:
+        """``(u0, deadband_positive, deadband_negative, gain_positive, gain_negative)`` of
+        :func:`pneusid.law.input_map` (the identity map when `nonlinearity` is None)."""
+        nl = (0.0, 0.0, 1.0, 1.0) if self.nonlinearity is None else self.nonlinearity.parameters
+        return (self.u0_pwm, *nl)
+
+    def command(self, v_lin: float) -> float:
+        """``u0 + f⁻¹(v)``, before the saturation."""
+        return law.input_inverse(v_lin, *self.parameters)
+
+    def linear_input(self, u: float) -> float:
+        """``f(u - u0)``: what the linear block receives from the command `u`."""
+        return law.input_map(u, *self.parameters)
+
+    def as_dict(self) -> dict:
+        """JSON-ready: ``u0_pwm`` and the map's four parameters (or None)."""
+        nl = self.nonlinearity
+        return {"u0_pwm": self.u0_pwm, "nonlinearity": None if nl is None else dict(zip(
+            ("deadband_positive", "deadband_negative", "gain_positive", "gain_negative"), nl.parameters))}
 
 
 class _Guarded:
@@ -371,15 +448,25 @@ class PFCOController(_StateFeedback):
     x̂(k+1) = A x̂(k) + B u(k) + Kob (y(k) - C x̂(k)), with the saturated u --
     the law of :mod:`pneusid.law`, which the batch kernel and the C header follow.
 
+    With a disturbance observer (:func:`pneusid.observer.design_disturbance_observer`)
+    the estimate is [x̂; d̂] and the law u = -K x̂ + beta r - d̂, d̂ held while
+    the command saturates (offset-free PFC-O, :mod:`pneusid.law`).
+
     Parameters
     ----------
     design : pneusid.pfc.PfcDesign
     observer : pneusid.observer.ObserverDesign
-        Designed on the same (A, C) as `design`.
+        Designed on the same (A, C) as `design` (and B, with a disturbance).
     u_limit : float, keyword-only
         Saturation limit, PWM counts.
     max_speed_mm_s : float, keyword-only
         Fastest physically possible rod speed; see the module docstring.
+    hold_band_mm : float, keyword-only
+        Within this distance of the setpoint (|r - y| < hold_band_mm) the
+        valves are shut, u = 0 (:func:`pneusid.law.hold`); 0 (default): never.
+    compensation : InputCompensation or None, keyword-only
+        Invert the model's operating point and input map on the command
+        (:class:`InputCompensation`); None (default): off.
 
     Examples
     --------
@@ -393,17 +480,43 @@ class PFCOController(_StateFeedback):
     """
 
     def __init__(self, design, observer, *, u_limit: float = PWM_LIMIT,
-                 max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S):
+                 max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S, hold_band_mm: float = 0.0,
+                 compensation: InputCompensation | None = None):
         from pneusid.observer import ObserverDesign
 
         super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
         self.observer = v.instance(observer, "observer", ObserverDesign)
-        self._Kob = _floats(observer.Kob, self.n_states, "observer.Kob")
+        #: The matrices the law runs on (augmented with d̂ for a disturbance observer).
+        self.law = law.matrices(design, observer)
+        n = self.law.n_states
+        if observer.disturbance:
+            self._A = [_floats(row, n, "law A row") for row in self.law.A]
+            self._B = _floats(self.law.B, n, "law B")
+            self._C = _floats(self.law.C, n, "law C")
+            self._K = _floats(self.law.K, n, "law K")
+        self._Kob = _floats(observer.Kob, n, "observer.Kob")
+        self.hold_band_mm = v.real(hold_band_mm, "hold_band_mm", minimum=0.0)
+        if compensation is not None:
+            v.instance(compensation, "compensation", InputCompensation)
+        self.compensation = compensation
+        self._comp = None if compensation is None else compensation.parameters
+        # The fault branch predicts with the linear block's input of the safe command 0.
+        self._v_safe = 0.0 if compensation is None else float(compensation.linear_input(0.0))
         self.reset()
 
+    @property
+    def disturbance(self) -> bool:
+        """Whether the last state is the input-disturbance estimate d̂."""
+        return self.law.disturbance
+
     def reset(self, *, x0=None, position_mm: float | None = None) -> None:
-        """Restart: observer estimate `x0` (default zeros), faults cleared."""
+        """Restart: observer estimate `x0` (default zeros; n + 1 values with a disturbance), faults cleared."""
         self._reset_state(x0, position_mm)
+
+    def _predict(self, x: list) -> list:
+        if self._v_safe == 0.0:
+            return law.predict(self._A, x)
+        return law.advance(self._A, self._B, x, self._v_safe)
 
     def step(self, y_mm: float, r_mm: float) -> float:
         """One sample: measured position, setpoint (mm) → saturated command (PWM counts)."""
@@ -416,15 +529,23 @@ class PFCOController(_StateFeedback):
             self._accept(y)
             cmd = law.unsaturated_command(self._K, self._beta, x, r)
             if math.isfinite(cmd):
-                u = self._saturate(cmd)
-                self._x = law.observe(self._A, self._B, self._C, self._Kob, x, u, y)
+                wanted = cmd if self._comp is None else law.input_inverse(cmd, *self._comp)
+                u = self._saturate(wanted)
+                saturated = u != wanted
+                if self.hold_band_mm > 0.0:
+                    u = law.hold(u, y, r, self.hold_band_mm)
+                applied = u if self._comp is None else law.input_map(u, *self._comp)
+                x_next = law.observe(self._A, self._B, self._C, self._Kob, x, applied, y)
+                if saturated and self.law.disturbance:
+                    x_next[-1] = x[-1]  # d̂ held while the command saturates (pneusid.law)
+                self._x = x_next
             else:
                 u = self._fault(f"command {cmd!r} is not finite")
-                self._x = law.predict(self._A, x)
+                self._x = self._predict(x)
         else:
             # no trustworthy measurement: predict with the command applied (0)
             u = self._fault(reason)
-            self._x = law.predict(self._A, x)
+            self._x = self._predict(x)
         self._k += 1
         self.last_u = u
         return u
@@ -438,14 +559,22 @@ def closed_loop_matrices(design, observer=None):
 
         [x; x̂](k+1) = [[A, -B K], [Kob C, A - B K - Kob C]] [x; x̂] + [B; B] beta r.
 
+    With a disturbance observer the estimate is ẑ = [x̂; d̂] (n + 1 states) and
+    the law's matrices are those of :func:`pneusid.law.matrices` (A_a, B_a,
+    C_a, K_a = [K, 1]); the plant keeps its n states:
+
+        [x; ẑ](k+1) = [[A, -B K_a], [Kob C, A_a - B_a K_a - Kob C_a]] [x; ẑ] + [B; B_a] beta r,
+
+    whose eigenvalues are eig(A - B K) and eig(A_a - Kob C_a) (separation).
+
     Useful for batched linear analysis (the saturated loop is in
     :mod:`pneusid.tuning`).
 
     Returns
     -------
-    Acl : ndarray, shape (n, n) or (2n, 2n)
-    Bcl : ndarray, shape (n,) or (2n,)
-    Ccl : ndarray, shape (n,) or (2n,)
+    Acl : ndarray, shape (n, n), (2n, 2n) or (2n + 1, 2n + 1)
+    Bcl : ndarray, shape (n,), (2n,) or (2n + 1,)
+    Ccl : ndarray, likewise
 
     Examples
     --------
@@ -460,10 +589,9 @@ def closed_loop_matrices(design, observer=None):
     B = np.asarray(design.B, dtype=float).reshape(-1)
     C = np.asarray(design.C, dtype=float).reshape(-1)
     K = np.asarray(design.K, dtype=float).reshape(-1)
-    BK = np.outer(B, K)
     if observer is None:
-        return A - BK, B * design.beta, C.copy()
-    L = np.asarray(observer.Kob, dtype=float).reshape(-1)
-    LC = np.outer(L, C)
-    Acl = np.block([[A, -BK], [LC, A - BK - LC]])
-    return Acl, np.concatenate([B, B]) * design.beta, np.concatenate([C, np.zeros_like(C)])
+        return A - np.outer(B, K), B * design.beta, C.copy()
+    m = law.matrices(design, observer)
+    L = np.asarray(m.Kob, dtype=float).reshape(-1)
+    Acl = np.block([[A, -np.outer(B, m.K)], [np.outer(L, C), m.A - np.outer(m.B, m.K) - np.outer(L, m.C)]])
+    return Acl, np.concatenate([B, m.B]) * design.beta, np.concatenate([C, np.zeros_like(m.C)])

@@ -11,15 +11,71 @@ and, when the sample is a sensor fault (see :mod:`pneusid.controllers`),
 u(k) = 0 (both valves shut) and x̂(k+1) = A x̂(k): the estimate is predicted
 without the bad measurement, with the command actually applied.
 
+Offset-free PFC-O (issue 12)
+----------------------------
+A load, a leak or friction that the model does not know leaves the loop with
+a steady-state error (the paper's 1.49 % at 10 kg vertical). The standard
+offset-free construction (Pannocchia & Rawlings 2003; Maeder, Borrelli &
+Morari 2009) augments the model with a constant *input* disturbance d,
+
+    x(k+1) = A x(k) + B (u(k) + d(k)),   d(k+1) = d(k),   y = C x
+
+(:func:`augment`), and estimates (x, d) with one observer on the augmented
+pair. The pair is observable when (A, C) is and the model has no zero at
+z = 1 (rank [[A - I, B], [C, 0]] = n + 1, Maeder et al. 2009, Prop. 1), which
+:func:`pneusid.observer.design_disturbance_observer` checks. The PFC law then
+acts on the disturbance-corrected prediction: with d̂ held over the horizon
+as the input is (eqs. 4-6), y(k+n) = C A^n x̂ + H_n (u + d̂), and the
+coincidence condition y(k+n1) = w(k+n1) of eqs. (7)-(9) gives
+
+    H_n1 (u + d̂) = (1 - λ^n1) r - (C A^n1 - λ^n1 C) x̂
+    u = -K x̂ + β r - d̂ = -[K, 1] [x̂; d̂] + β r,
+
+the same K and β as eq. (12), and the gain 1 on d̂. So the law of eq. (12)-(13)
+runs unchanged on the augmented state ẑ = [x̂; d̂] with A_a, B_a, C_a, K_a =
+[K, 1] and the augmented observer gain (:func:`matrices`, the one place that
+says so): the runtime controller, the batch kernel and the C header need no
+other arithmetic. At rest the observer makes the model's prediction match the
+measured position, so d̂ settles at the input the plant needs to hold it, and
+the command removes it: no steady-state error for a constant input
+disturbance.
+
+While the command saturates, d̂ is held (d̂(k+1) = d̂(k), the other states
+updated as usual): the model's constant offset at the input does not describe
+a fully open valve, whose shortfall is a gain (the slow climb at 10 kg
+vertical), and integrating that shortfall winds the estimate up -- the
+conditional integration of the PI's anti-windup (:class:`pneusid.controllers.
+PIController`).
+
+Two options act on the command after the law (both off by default):
+
+- **Input compensation** (:func:`input_inverse`, :func:`input_map`): a model
+  identified about an operating point u0 with a static input map f
+  (the Hammerstein model of issue 9, :class:`pneusid.model.InputNonlinearity`:
+  a deadband and a gain per direction) relates v = f(u - u0) to y. The law
+  computes the v it wants for the linear block, the valves get
+  u = sat(u0 + f⁻¹(v)), and the observer is fed the linear block's input the
+  saturated command gives, f(u - u0).
+- **The hold band** (:func:`hold`): within ``band_mm`` of the setpoint,
+  |r - y| < band_mm, the valves are shut (u = 0), and the observer is fed that
+  0. A rod that stuck there (static friction) stays: without the band an
+  integrating law keeps adding force until the rod breaks away and slips past
+  the setpoint (stick-slip hunting). The band is the positioning tolerance; 0
+  switches it off.
+
+Per sample, without a fault: v = β r - K_a ẑ; u = sat(u0 + f⁻¹(v)) (or
+sat(v)); saturated = (u != that); u = 0 in the band; ẑ ← observe(A_a, B_a,
+C_a, Kob, ẑ, f(u - u0) (or u), y); d̂ held if saturated.
+
 Who follows this definition:
 
 - the runtime controllers (:class:`pneusid.controllers.PFCOController`, and
   :class:`~pneusid.controllers.PFCController` for its internal model) call
   these functions on one design, with Python floats;
-- the batch kernel :func:`pneusid.simulate.pfco_batch` calls
-  :func:`unsaturated_command` and :func:`saturate` on arrays of designs (a
-  state of shape (n, m): the same function, one row per state, m designs per
-  row) and gets the observer from the same equation, see its comment;
+- the batch kernels -- :func:`pneusid.montecarlo.closed_loop_batch` on the
+  batched twin, and :func:`pneusid.simulate.pfco_batch` on the linear model
+  for the tuning grid -- call them on arrays of designs (a state of shape
+  (n, m): the same function, one row per state, m designs per row);
 - the C generator (:mod:`pneusid.codegen`, template
   ``templates/pfco_gains.h.j2``) writes these operations in this order.
 
@@ -31,11 +87,13 @@ reproduces the Python controller bit for bit (``tests/test_codegen.py``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["dot", "unsaturated_command", "saturate", "advance", "observe", "predict"]
+__all__ = ["dot", "unsaturated_command", "saturate", "advance", "observe", "predict", "augment",
+           "LawMatrices", "matrices", "input_map", "input_inverse", "hold"]
 
 
 def dot(row: Sequence, x: Sequence) -> Any:
@@ -117,3 +175,186 @@ def predict(A: Sequence, xhat: Sequence) -> list:
     [2.5, 0.4]
     """
     return [dot(A[i], xhat) for i in range(len(A))]
+
+
+# ------------------------------------------------------------------ offset-free
+def augment(A, B, C) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The model with a constant input disturbance: x⁺ = A x + B (u + d), d⁺ = d, y = C x.
+
+    The one definition of the disturbance model (module docstring).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B, C : array_like, shape (n,)
+
+    Returns
+    -------
+    A_a : ndarray, shape (n + 1, n + 1)
+        ``[[A, B], [0, 1]]``.
+    B_a : ndarray, shape (n + 1,)
+        ``[B; 0]``.
+    C_a : ndarray, shape (n + 1,)
+        ``[C, 0]``.
+
+    Examples
+    --------
+    >>> Aa, Ba, Ca = augment([[0.5]], [0.5], [1.0])
+    >>> Aa.tolist(), Ba.tolist(), Ca.tolist()
+    ([[0.5, 0.5], [0.0, 1.0]], [0.5, 0.0], [1.0, 0.0])
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(-1)
+    C = np.asarray(C, dtype=float).reshape(-1)
+    n = B.size
+    Aa = np.zeros((n + 1, n + 1))
+    Aa[:n, :n] = A
+    Aa[:n, n] = B
+    Aa[n, n] = 1.0
+    return Aa, np.append(B, 0.0), np.append(C, 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class LawMatrices:
+    """What the per-sample law runs on: the (augmented) realisation, K, β and Kob.
+
+    Attributes
+    ----------
+    A : ndarray, shape (N, N)
+    B, C, K, Kob : ndarray, shape (N,)
+    beta : float
+    disturbance : bool
+        Whether the last state is the input-disturbance estimate d̂
+        (N = n + 1, K = [K, 1]); else N = n, the design's own realisation.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    beta: float
+    Kob: np.ndarray
+    disturbance: bool
+
+    @property
+    def n_states(self) -> int:
+        """N, the length of the state the law estimates."""
+        return self.B.size
+
+
+def _readonly(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def matrices(design, observer) -> LawMatrices:
+    """The matrices the per-sample law of a PFC-O design runs on.
+
+    Without a disturbance observer these are the design's A, B, C, K, β and
+    the observer's Kob. With one (``observer.disturbance``), the augmented
+    realisation of :func:`augment` with K_a = [K, 1] (u = -K x̂ + β r - d̂,
+    module docstring) and the observer's n + 1 gains.
+
+    Parameters
+    ----------
+    design : pneusid.pfc.PfcDesign
+    observer : pneusid.observer.ObserverDesign
+
+    Returns
+    -------
+    LawMatrices
+
+    Examples
+    --------
+    >>> import control
+    >>> from pneusid.pfc import design_pfc
+    >>> from pneusid.observer import design_disturbance_observer
+    >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
+    >>> m = matrices(d, design_disturbance_observer(d.A, d.B, d.C, [0.1], 0.9))
+    >>> m.n_states, m.K.round(9).tolist(), m.disturbance
+    (2, [-0.6, 1.0], True)
+    """
+    if getattr(observer, "disturbance", False):
+        A, B, C = augment(design.A, design.B, design.C)
+        K = np.append(np.asarray(design.K, dtype=float), 1.0)
+        disturbance = True
+    else:
+        A, B, C, K = design.A, design.B, design.C, design.K
+        disturbance = False
+    return LawMatrices(A=_readonly(A), B=_readonly(B), C=_readonly(C), K=_readonly(K),
+                       beta=float(design.beta), Kob=_readonly(observer.Kob), disturbance=disturbance)
+
+
+# ------------------------------------------------------------- after the law
+def input_map(u: Any, u0: Any, deadband_positive: Any, deadband_negative: Any, gain_positive: Any,
+              gain_negative: Any) -> Any:
+    """``v = f(u - u0)``: the static input map of a Hammerstein model (deadband, gain per direction).
+
+    ::
+
+        v = gain_positive (du - deadband_positive)    du >  deadband_positive
+        v = gain_negative (du + deadband_negative)    du < -deadband_negative
+        v = 0                                         otherwise,    du = u - u0
+
+    Floats give a float; arrays (or float parameters with an array `u`) are
+    mapped element-wise with the same operations. The one definition:
+    :class:`pneusid.model.InputNonlinearity` calls it.
+
+    Examples
+    --------
+    >>> input_map(255.0, 0.0, 10.0, 5.0, 1.0, 1.2), input_map(-3.0, 0.0, 10.0, 5.0, 1.0, 1.2)
+    (245.0, 0.0)
+    >>> input_map(np.array([-255.0, 8.0]), 0.0, 10.0, 5.0, 1.0, 1.2).tolist()
+    [-300.0, 0.0]
+    """
+    du = u - u0
+    if isinstance(du, np.ndarray):
+        return np.where(du > deadband_positive, gain_positive * (du - deadband_positive),
+                        np.where(du < -deadband_negative, gain_negative * (du + deadband_negative), 0.0))
+    if du > deadband_positive:
+        return gain_positive * (du - deadband_positive)
+    if du < -deadband_negative:
+        return gain_negative * (du + deadband_negative)
+    return 0.0
+
+
+def input_inverse(v: Any, u0: Any, deadband_positive: Any, deadband_negative: Any, gain_positive: Any,
+                  gain_negative: Any) -> Any:
+    """``u = u0 + f⁻¹(v)``: the command of least magnitude about u0 whose input map gives `v`.
+
+    ``f⁻¹(v) = deadband_positive + v / gain_positive`` for v > 0,
+    ``-deadband_negative + v / gain_negative`` for v < 0, 0 for v = 0;
+    floats or arrays, as :func:`input_map`.
+
+    Examples
+    --------
+    >>> input_inverse(245.0, 0.0, 10.0, 5.0, 1.0, 1.2), input_inverse(-300.0, 0.0, 10.0, 5.0, 1.0, 1.2)
+    (255.0, -255.0)
+    >>> input_inverse(0.0, 2.0, 10.0, 5.0, 1.0, 1.2)
+    2.0
+    """
+    if isinstance(v, np.ndarray):
+        return u0 + np.where(v > 0.0, deadband_positive + v / gain_positive,
+                             np.where(v < 0.0, -deadband_negative + v / gain_negative, 0.0))
+    if v > 0.0:
+        return u0 + (deadband_positive + v / gain_positive)
+    if v < 0.0:
+        return u0 + (-deadband_negative + v / gain_negative)
+    return u0 + 0.0
+
+
+def hold(u: Any, y: Any, r: Any, band_mm: Any) -> Any:
+    """The command with the valves shut (0) where the rod is within the hold band, |r - y| < band_mm.
+
+    Floats or arrays (element-wise); a band of 0 never holds.
+
+    Examples
+    --------
+    >>> hold(12.0, 99.97, 100.0, 0.05), hold(12.0, 99.9, 100.0, 0.05), hold(12.0, 100.0, 100.0, 0.0)
+    (0.0, 12.0, 12.0)
+    """
+    inside = abs(r - y) < band_mm
+    if isinstance(inside, np.ndarray):
+        return np.where(inside, 0.0, u)
+    return 0.0 if inside else u

@@ -200,9 +200,9 @@ class InputNonlinearity:
 
     def __call__(self, u: Any) -> np.ndarray:
         """``v = f(u)``, element-wise."""
-        u = np.asarray(u, dtype=float)
-        return (self.gain_positive * np.maximum(u - self.deadband_positive, 0.0)
-                + self.gain_negative * np.minimum(u + self.deadband_negative, 0.0))
+        from pneusid import law  # the one definition of the map (the controllers' compensation uses it too)
+
+        return law.input_map(np.asarray(u, dtype=float), 0.0, *self.parameters)
 
     def inverse(self, v_cmd: Any) -> np.ndarray:
         """The command of least magnitude that gives ``v``: ``u = f^-1(v)`` (0 for v = 0).
@@ -210,9 +210,15 @@ class InputNonlinearity:
         What a controller designed on the linear block applies to the rig:
         it computes the ``v`` it wants and sends ``u = inverse(v)``.
         """
-        w = np.asarray(v_cmd, dtype=float)
-        return np.where(w > 0, self.deadband_positive + w / self.gain_positive,
-                        np.where(w < 0, -self.deadband_negative + w / self.gain_negative, 0.0))
+        from pneusid import law
+
+        return law.input_inverse(np.asarray(v_cmd, dtype=float), 0.0, *self.parameters)
+
+    @property
+    def parameters(self) -> tuple[float, float, float, float]:
+        """``(deadband_positive, deadband_negative, gain_positive, gain_negative)``, as
+        :func:`pneusid.law.input_map` takes them."""
+        return (self.deadband_positive, self.deadband_negative, self.gain_positive, self.gain_negative)
 
 
 @dataclass(frozen=True, eq=False)

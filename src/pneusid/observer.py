@@ -4,6 +4,10 @@ The observer of eq. (13), x̂(k+1) = A x̂(k) + B u(k) + Kob (y(k) - C x̂(k)), 
 error dynamics x̃(k+1) = (A - Kob C) x̃(k) (eq. 14); Kob places eig(A - Kob C)
 (eq. 15) by pole placement on the dual pair (Aᵀ, Cᵀ): A - Kob C has the
 eigenvalues of (Aᵀ - Cᵀ Kobᵀ)ᵀ.
+
+:func:`design_disturbance_observer` places the observer of the model augmented
+with a constant input disturbance (:func:`pneusid.law.augment`, the offset-free
+PFC-O of issue 12): n + 1 poles, the last one the disturbance estimate's.
 """
 
 from __future__ import annotations
@@ -14,13 +18,21 @@ import control
 import numpy as np
 
 from pneusid import _validate as v
+from pneusid import law
 from pneusid.errors import DesignError, ParameterError
 from pneusid.pfc import _by_decreasing_modulus, _real_if_real
 
-__all__ = ["ObserverDesign", "design_observer", "PAPER_OBSERVER_POLES"]
+__all__ = ["ObserverDesign", "design_observer", "design_disturbance_observer", "PAPER_OBSERVER_POLES",
+           "DEFAULT_DISTURBANCE_POLE"]
 
 #: The observer poles chosen in section 4.2 of the paper.
 PAPER_OBSERVER_POLES = (0.05, 0.04, 0.001)
+
+#: Default pole of the input-disturbance estimate (``pneusid design
+#: --disturbance-observer``): at Ts = 0.01 s a time constant of about 0.2 s,
+#: a few times slower than the paper's settling (0.79 s) so that the estimate
+#: follows a load or a leak, not the transient.
+DEFAULT_DISTURBANCE_POLE = 0.95
 
 # Relative tolerance for two requested poles to count as repeated, and for a
 # complex pole's partner to count as its conjugate.
@@ -44,21 +56,35 @@ class ObserverDesign:
     method : str
         "place" (python-control, Tits-Yang via scipy) or "acker" (Ackermann,
         used when the requested poles repeat).
+    disturbance : bool
+        True for the observer of the model augmented with a constant input
+        disturbance (:func:`design_disturbance_observer`): Kob, the poles and
+        the requested poles then have n + 1 entries, the last pole requested
+        for the disturbance estimate.
     """
 
     Kob: np.ndarray
     poles: np.ndarray
     requested_poles: np.ndarray
     method: str
+    disturbance: bool = False
+
+    @property
+    def n_states(self) -> int:
+        """Length of the estimated state (n, or n + 1 with the disturbance)."""
+        return int(np.asarray(self.Kob).size)
+
+
+def _rank(M: np.ndarray) -> int:
+    sv = np.linalg.svd(M, compute_uv=False)
+    return int(np.sum(sv > _OBSV_RTOL * sv[0])) if sv[0] > 0 else 0
 
 
 def _as_system(A, C) -> tuple[np.ndarray, np.ndarray]:
     A = v.matrix(A, "A", square=True)
     n = A.shape[0]
     C = v.vector(C, "C", size=n).reshape(1, n)
-    O = control.obsv(A, C)
-    sv = np.linalg.svd(O, compute_uv=False)
-    rank = int(np.sum(sv > _OBSV_RTOL * sv[0])) if sv[0] > 0 else 0
+    rank = _rank(control.obsv(A, C))
     if rank < n:
         raise DesignError(
             f"the pair (A, C) is not observable: rank of the observability matrix "
@@ -145,7 +171,10 @@ def design_observer(A, C, poles) -> ObserverDesign:
     array([0.1 , 0.05])
     """
     A, C = _as_system(A, C)
-    p = _as_poles(poles, A.shape[0])
+    return _place(A, C, _as_poles(poles, A.shape[0]), disturbance=False)
+
+
+def _place(A: np.ndarray, C: np.ndarray, p: np.ndarray, *, disturbance: bool) -> ObserverDesign:
     if _has_repeats(p):
         method = "acker"
         L = np.asarray(control.acker(A.T, C.T, p), dtype=float)
@@ -158,4 +187,62 @@ def design_observer(A, C, poles) -> ObserverDesign:
     Kob.setflags(write=False)
     p = np.array(p)
     p.setflags(write=False)
-    return ObserverDesign(Kob=Kob, poles=achieved, requested_poles=p, method=method)
+    return ObserverDesign(Kob=Kob, poles=achieved, requested_poles=p, method=method, disturbance=disturbance)
+
+
+def design_disturbance_observer(A, B, C, poles, disturbance_pole=DEFAULT_DISTURBANCE_POLE) -> ObserverDesign:
+    """Observer of the state and a constant input disturbance (offset-free PFC-O, issue 12).
+
+    The model augmented with d, x(k+1) = A x + B (u + d), d(k+1) = d
+    (:func:`pneusid.law.augment`; Pannocchia & Rawlings 2003), observed as in
+    eq. (13) on the augmented pair: Kob (n + 1 gains) places
+    eig(A_a - Kob C_a) at `poles` and `disturbance_pole`. The law then
+    subtracts the estimate, u = -K x̂ + β r - d̂ (:mod:`pneusid.law`).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B, C : array_like, shape (n,)
+        The realisation the PFC law was designed on (``design.A``, ...).
+    poles : sequence of n numbers
+        Poles of the state estimate, as :func:`design_observer`'s.
+    disturbance_pole : float
+        Pole of the disturbance estimate, 0 <= p < 1: its time constant
+        (-Ts / ln p) is how fast d̂ follows a change of load (default
+        :data:`DEFAULT_DISTURBANCE_POLE`).
+
+    Returns
+    -------
+    ObserverDesign
+        ``disturbance=True``; ``requested_poles`` ends with `disturbance_pole`.
+
+    Raises
+    ------
+    ParameterError
+        Bad poles (as :func:`design_observer`), a disturbance pole outside
+        [0, 1), or matrices of the wrong shape.
+    DesignError
+        (A, C) unobservable, or the model has a zero at z = 1
+        (rank [[A - I, B], [C, 0]] < n + 1, Maeder, Borrelli & Morari 2009):
+        a constant input disturbance is then invisible at the output.
+
+    Examples
+    --------
+    >>> obs = design_disturbance_observer([[0.5]], [0.5], [1.0], [0.1], 0.9)
+    >>> obs.Kob.size, obs.poles.round(12).tolist(), obs.disturbance
+    (2, [0.9, 0.1], True)
+    """
+    A, C = _as_system(A, C)
+    n = A.shape[0]
+    B = v.vector(B, "B", size=n)
+    p = _as_poles(poles, n)
+    dp = v.real(disturbance_pole, "disturbance_pole", minimum=0.0, maximum=1.0, include_maximum=False)
+    rank = _rank(np.block([[A - np.eye(n), B[:, None]], [C, np.zeros((1, 1))]]))
+    if rank < n + 1:
+        raise DesignError(
+            f"the model has a zero at z = 1: rank [[A - I, B], [C, 0]] is {rank}, expected {n + 1} "
+            "(Maeder, Borrelli & Morari 2009), so a constant input disturbance does not show at the "
+            "output and cannot be estimated"
+        )
+    Aa, _, Ca = law.augment(A, B, C.reshape(-1))
+    return _place(Aa, Ca.reshape(1, -1), np.append(p, dp).astype(p.dtype), disturbance=True)

@@ -20,7 +20,11 @@ does), and the loop transfer function at the plant input
     L(z) = F(z) G(z),    G(z) = C (zI - A)^-1 B        (negative feedback).
 
 Its closed loop has the poles eig(A - B K) and eig(A - Kob C) (separation).
-For the PFC with the state measured (no observer) the loop at the plant input
+With a disturbance observer (offset-free PFC-O, :mod:`pneusid.law`) the
+compensator runs on the augmented matrices A_a, B_a, C_a, K_a = [K, 1]
+(:func:`pneusid.law.matrices`), F(z) = K_a (zI - A_a + B_a K_a + Kob C_a)^-1 Kob,
+with an integrator (the disturbance estimate) at z = 1; the plant G keeps its
+n states. For the PFC with the state measured (no observer) the loop at the plant input
 is the state-feedback loop L(z) = K (zI - A)^-1 B.
 
 Margins are those of ``control.stability_margins`` on L (exact crossings on
@@ -45,6 +49,8 @@ import control
 import numpy as np
 
 from pneusid import _validate as v
+from pneusid import law
+from pneusid.errors import ParameterError
 
 __all__ = [
     "LOOPS",
@@ -139,7 +145,7 @@ def _matrices(design, observer=None):
     C = np.asarray(design.C, dtype=float).reshape(-1)
     K = np.asarray(design.K, dtype=float).reshape(-1)
     L = None if observer is None else np.asarray(observer.Kob, dtype=float).reshape(-1)
-    return A, B, C, K, L
+    return A, B, C, K, L, bool(getattr(observer, "disturbance", False))
 
 
 def loop_transfer(design, observer=None) -> control.StateSpace:
@@ -149,8 +155,9 @@ def loop_transfer(design, observer=None) -> control.StateSpace:
     ----------
     design : pneusid.pfc.PfcDesign
     observer : pneusid.observer.ObserverDesign or None
-        With it, L = F G with the PFC-O compensator F; without, the
-        state-feedback loop K (zI - A)^-1 B.
+        With it, L = F G with the PFC-O compensator F (on the augmented
+        matrices for a disturbance observer); without, the state-feedback
+        loop K (zI - A)^-1 B.
 
     Returns
     -------
@@ -166,12 +173,14 @@ def loop_transfer(design, observer=None) -> control.StateSpace:
     >>> round(complex(L(1.0)).real, 12)   # -0.3 / 0.5
     -0.6
     """
-    A, B, C, K, L = _matrices(design, observer)
+    A, B, C, K, L, _ = _matrices(design, observer)
     dt = float(design.ts_s)
     if L is None:
         return control.ss(A, B[:, None], K[None, :], 0.0, dt)
     plant = control.ss(A, B[:, None], C[None, :], 0.0, dt)
-    compensator = control.ss(A - np.outer(B, K) - np.outer(L, C), L[:, None], K[None, :], 0.0, dt)
+    m = law.matrices(design, observer)
+    compensator = control.ss(m.A - np.outer(m.B, m.K) - np.outer(m.Kob, m.C), m.Kob[:, None], m.K[None, :],
+                             0.0, dt)
     return control.series(plant, compensator)
 
 
@@ -199,7 +208,7 @@ def _char(X: np.ndarray) -> np.ndarray:
     return _monic_poly(np.linalg.eigvals(X).astype(complex))
 
 
-def _loop_polynomials(A, B, C, K, L):
+def _loop_polynomials(A, B, C, K, L, disturbance=False):
     """The characteristic polynomials that give L(z) of every design (rows of K, and of
     Kob = L when 2-D), computed once.
 
@@ -208,15 +217,19 @@ def _loop_polynomials(A, B, C, K, L):
     1 + q (zI - X)^-1 p = det(zI - X + p q) / det(zI - X), so the state-feedback
     loop is K (zI - A)^-1 B = det(zI - (A - B K)) / det(zI - A) - 1; for the PFC-O
     loop F = det(zI - (M - Kob K)) / det(zI - M) - 1 with M = A - B K - Kob C,
-    G = det(zI - (A - B C)) / det(zI - A) - 1, and L = F G.
+    G = det(zI - (A - B C)) / det(zI - A) - 1, and L = F G. With `disturbance`
+    the compensator's A, B, C, K are the augmented ones of :func:`pneusid.law.augment`
+    (K_a = [K, 1], Kob of n + 1 entries); G stays the plant's.
     """
     m = K.shape[0]
     pa = _char(A)
     if L is None:
         return ("state-feedback", pa, _char(A[None] - B[None, :, None] * K[:, None, :]))
+    Ac, Bc, Cc = law.augment(A, B, C) if disturbance else (A, B, C)
+    Kc = np.hstack([K, np.ones((m, 1))]) if disturbance else K
     Lm = np.broadcast_to(L, (m, L.shape[-1])) if L.ndim == 1 else L
-    M = A[None] - B[None, :, None] * K[:, None, :] - Lm[:, :, None] * C[None, None, :]
-    return ("pfc-o", pa, _char(A - np.outer(B, C)), _char(M), _char(M - Lm[:, :, None] * K[:, None, :]))
+    M = Ac[None] - Bc[None, :, None] * Kc[:, None, :] - Lm[:, :, None] * Cc[None, None, :]
+    return ("pfc-o", pa, _char(A - np.outer(B, C)), _char(M), _char(M - Lm[:, :, None] * Kc[:, None, :]))
 
 
 def _loop_at(polys, z):
@@ -229,20 +242,24 @@ def _loop_at(polys, z):
     return (_polyval(p1, z) / _polyval(p0, z) - 1.0) * g
 
 
-def _as_loop_arguments(A, B, C, K, Kob, ts_s):
+def _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance=False):
     A = v.matrix(A, "A", square=True)
     n = A.shape[0]
     B = v.vector(B, "B", size=n)
     C = v.vector(C, "C", size=n)
     K = v.matrix(np.atleast_2d(v.array(K, "K")), "K", cols=n)
     L = None if Kob is None else v.array(Kob, "Kob")
+    if v.flag(disturbance, "disturbance") and (L is None or L.shape[-1] != n + 1):
+        raise ParameterError(f"disturbance=True needs Kob with n + 1 = {n + 1} gains (the augmented "
+                               f"observer); got {None if L is None else L.shape[-1]}")
     return A, B, C, K, L, v.positive(ts_s, "ts_s")
 
 
 _THETA = np.linspace(np.pi / _N_THETA, np.pi, _N_THETA)
 
 
-def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float) -> tuple[np.ndarray, np.ndarray]:
+def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """Ms = max_ω |S(e^{jωTs})| of many designs at once, from the frequency response.
 
     Parameters
@@ -255,6 +272,9 @@ def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float) -> tuple[np.ndarray, 
         Observer gain(s): the PFC-O loop; None: the state-feedback loop.
     ts_s : float, keyword-only
         Sample time, s.
+    disturbance : bool, keyword-only
+        The observer estimates a constant input disturbance too (Kob of
+        n + 1 gains, shape (n + 1,) or (m, n + 1); the law K_a = [K, 1]).
 
     Returns
     -------
@@ -281,8 +301,8 @@ def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float) -> tuple[np.ndarray, 
     >>> bool(np.isclose(ms[0], max(abs(1 - a) / abs(1 - p), (1 + a) / (1 + p))))
     True
     """
-    A, B, C, K, L, ts = _as_loop_arguments(A, B, C, K, Kob, ts_s)
-    polys = _loop_polynomials(A, B, C, K, L)
+    A, B, C, K, L, ts = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
+    polys = _loop_polynomials(A, B, C, K, L, disturbance)
 
     def s_at(theta):  # |S| at one point per design
         return 1.0 / np.abs(1.0 + _loop_at(polys, np.exp(1j * theta)[:, None])[:, 0])
@@ -308,7 +328,7 @@ def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float) -> tuple[np.ndarray, 
     return best_s, best_t / ts
 
 
-def delay_margin(A, B, C, K, Kob=None, *, ts_s: float) -> np.ndarray:
+def delay_margin(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False) -> np.ndarray:
     """The delay margin of many designs at once, in samples, from the frequency response.
 
     An extra input delay of d samples multiplies L by e^{-jθd} (θ = ωTs): it turns
@@ -319,7 +339,7 @@ def delay_margin(A, B, C, K, Kob=None, *, ts_s: float) -> np.ndarray:
 
     Parameters
     ----------
-    A, B, C, K, Kob, ts_s
+    A, B, C, K, Kob, ts_s, disturbance
         As :func:`sensitivity_peak`.
 
     Returns
@@ -343,8 +363,8 @@ def delay_margin(A, B, C, K, Kob=None, *, ts_s: float) -> np.ndarray:
     >>> bool(np.isclose(delay_margin([[a]], [b], [1.0], [[k]], ts_s=0.01)[0], lag / w))
     True
     """
-    A, B, C, K, L, _ = _as_loop_arguments(A, B, C, K, Kob, ts_s)
-    polys = _loop_polynomials(A, B, C, K, L)
+    A, B, C, K, L, _ = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
+    polys = _loop_polynomials(A, B, C, K, L, disturbance)
     f = np.abs(_loop_at(polys, np.exp(1j * _THETA))) - 1.0  # (m, W)
     rows, cols = np.nonzero(np.sign(f[:, :-1]) * np.sign(f[:, 1:]) < 0)
     out = np.full(K.shape[0], np.inf)
@@ -391,7 +411,7 @@ def margins(design, observer=None) -> Margins:
     """
     from pneusid.pfc import closed_loop_poles
 
-    A, B, C, K, L = _matrices(design, observer)
+    A, B, C, K, L, dist = _matrices(design, observer)
     ts = float(design.ts_s)
     sys = loop_transfer(design, observer)
     gm_all, pm_all, _, w180, wc, _ = control.stability_margins(sys, returnall=True)
@@ -416,12 +436,13 @@ def margins(design, observer=None) -> Margins:
         pm, w_pm = float(pm_all[j]), float(wc[j])
     else:
         pm, w_pm = math.inf, math.nan
-    dm = float(delay_margin(A, B, C, K[None, :], L, ts_s=ts)[0])
-    ms, w_ms = sensitivity_peak(A, B, C, K[None, :], L, ts_s=ts)
+    dm = float(delay_margin(A, B, C, K[None, :], L, ts_s=ts, disturbance=dist)[0])
+    ms, w_ms = sensitivity_peak(A, B, C, K[None, :], L, ts_s=ts, disturbance=dist)
     poles = closed_loop_poles(A, B, K)
     stable = bool(np.all(np.abs(poles) < 1.0))
     if L is not None:
-        stable = stable and bool(np.all(np.abs(np.linalg.eigvals(A - np.outer(L, C))) < 1.0))
+        m = law.matrices(design, observer)
+        stable = stable and bool(np.all(np.abs(np.linalg.eigvals(m.A - np.outer(L, m.C))) < 1.0))
     return Margins(
         loop="pfc-o" if L is not None else "state-feedback",
         gain_margin=gm, gain_margin_db=20 * math.log10(gm) if math.isfinite(gm) else math.inf,
