@@ -363,8 +363,10 @@ class ScenarioSet:
 class _LawArrays:
     """The PFC-O law of M controllers as arrays, one column per controller.
 
-    What :class:`pneusid.controllers.PFCOController` holds as floats (A, B,
-    C, K, beta, Kob, u_limit and the fault rule's largest jump per sample).
+    What :class:`pneusid.controllers.PFCOController` holds as floats: the
+    matrices of :func:`pneusid.law.matrices` (augmented with d̂ for an
+    offset-free design), u_limit, the fault rule's largest jump per sample,
+    the hold band and the input compensation (:mod:`pneusid.law`).
     """
 
     A: np.ndarray       # (n, n, M)
@@ -375,6 +377,11 @@ class _LawArrays:
     Kob: np.ndarray     # (n, M)
     u_limit: np.ndarray  # (M,)
     max_jump_mm: np.ndarray  # (M,)
+    disturbance: np.ndarray  # (M,) bool: the last state is d̂ (held while saturated)
+    hold_band_mm: np.ndarray  # (M,)
+    compensated: np.ndarray  # (M,) bool
+    compensation: np.ndarray  # (5, M): law.input_map's (u0, deadbands, gains); identity if off
+    v_safe: np.ndarray  # (M,): the linear block's input of the safe command 0
 
     @property
     def n_states(self) -> int:
@@ -430,12 +437,18 @@ def _law_arrays(controllers, name: str = "controllers") -> _LawArrays:
     def stack(get):
         return np.stack([np.asarray(get(c), dtype=float) for _, c in ctrls], axis=-1)
 
+    identity = (0.0, 0.0, 0.0, 1.0, 1.0)  # u0, deadbands, gains: f(u - u0) = u
     unique = _LawArrays(
-        A=stack(lambda c: c.design.A), B=stack(lambda c: c.design.B), C=stack(lambda c: c.design.C),
-        K=stack(lambda c: c.design.K), beta=stack(lambda c: c.design.beta),
-        Kob=stack(lambda c: c.observer.Kob), u_limit=stack(lambda c: c.u_limit),
+        A=stack(lambda c: c.law.A), B=stack(lambda c: c.law.B), C=stack(lambda c: c.law.C),
+        K=stack(lambda c: c.law.K), beta=stack(lambda c: c.law.beta),
+        Kob=stack(lambda c: c.law.Kob), u_limit=stack(lambda c: c.u_limit),
         # _Guarded: max_speed_mm_s * ts_s, per controller
         max_jump_mm=stack(lambda c: c.max_speed_mm_s * c.ts_s),
+        disturbance=stack(lambda c: c.law.disturbance).astype(bool),
+        hold_band_mm=stack(lambda c: c.hold_band_mm),
+        compensated=stack(lambda c: c.compensation is not None).astype(bool),
+        compensation=stack(lambda c: identity if c.compensation is None else c.compensation.parameters),
+        v_safe=stack(lambda c: c._v_safe),
     )
     return unique.take(np.array([first[id(c)] for c in items]))
 
@@ -490,13 +503,22 @@ def _law_step(L: _LawArrays, st: dict, y: np.ndarray, r: float) -> np.ndarray:
     st["has_good"] |= ok
     cmd = law.unsaturated_command(L.K, L.beta, x, r)
     fault |= ~np.isfinite(cmd)  # a non-finite command is a fault after the measurement was accepted
-    u = np.where(fault, 0.0, law.saturate(cmd, L.u_limit))
+    # The runtime's order (PFCOController.step): compensation, saturation, hold band.
+    wanted = np.where(L.compensated, law.input_inverse(cmd, *L.compensation), cmd)
+    sat = law.saturate(wanted, L.u_limit)
+    saturated = sat != wanted
+    u = np.where(fault, 0.0, law.hold(sat, y, r, L.hold_band_mm))  # a band of 0 never holds
+    applied = np.where(L.compensated, law.input_map(u, *L.compensation), u)
+    x_next = np.array(law.observe(L.A, L.B, L.C, L.Kob, x, applied, y))
+    x_next[-1] = np.where(saturated & L.disturbance, x[-1], x_next[-1])  # d̂ held while saturated
     if fault.any():
-        st["x"] = np.where(fault, np.array(law.predict(L.A, x)), np.array(law.observe(L.A, L.B, L.C, L.Kob, x, u, y)))
+        predicted = np.where(L.v_safe == 0.0, np.array(law.predict(L.A, x)),
+                             np.array(law.advance(L.A, L.B, x, L.v_safe)))
+        st["x"] = np.where(fault, predicted, x_next)
         st["since_good"] = np.where(fault, st["since_good"] + 1, st["since_good"])
         st["n_faults"] += fault
     else:
-        st["x"] = np.array(law.observe(L.A, L.B, L.C, L.Kob, x, u, y))
+        st["x"] = x_next
     return u
 
 

@@ -421,7 +421,9 @@ def margins(design, observer=None) -> Margins:
     # unit circle's upper half (z = -1, the Nyquist frequency, where a real system's
     # response is real; e.g. k b / (z - a) with a > -1), so both ends are added here.
     for w_end, z_end in ((math.pi / ts, -1.0), (0.0, 1.0)):
-        val = complex(np.squeeze(sys(z_end)))
+        # warn_infinite=False: a loop with an integrator (an integrating model, the
+        # disturbance estimate) is infinite at z = 1, which the isfinite test skips
+        val = complex(np.squeeze(sys(z_end, warn_infinite=False)))
         if np.isfinite(val) and val.real < 0 and not np.any(np.isclose(w180, w_end, rtol=1e-9, atol=1e-9)):
             gm_all = np.append(gm_all, 1.0 / abs(val.real))
             w180 = np.append(w180, w_end)
