@@ -447,3 +447,73 @@ def test_cli_codegen_bad_input_exits_2(eq1_gains_path, tmp_path, capsys):
     rc = main(["codegen", "--gains", str(tmp_path / "missing.json")])
     assert rc == 2 and "missing.json" in capsys.readouterr().err
 
+
+
+# ------------------------------------------------- offset-free PFC-O (issue 12)
+
+
+def _offset_free_trajectory(gains, *, d_pwm=-30.0, n=500, seed=11):
+    """A closed loop of `gains` on eq. (1) with a constant input disturbance d (the
+    load the disturbance observer removes), steps that saturate both ways, and
+    sensor faults."""
+    a, b = PAPER_EQ1.a, PAPER_EQ1.b
+    r = np.where(np.arange(n) < 250, 120.0, 30.0)
+    r[:10] = 0.0
+    r[400] = np.nan
+    rng = np.random.default_rng(seed)
+    ctl = gains.controller()
+    y_true, u = np.zeros(n + 3), np.zeros(n + 3)
+    y_meas = np.empty(n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SensorFaultWarning)
+        for k in range(n):
+            j = k + 3
+            y_true[j] = -a[1:] @ y_true[j - 3:j][::-1] + b[1:] @ (u[j - 3:j][::-1] + d_pwm)
+            y_meas[k] = y_true[j] + 0.05 * rng.standard_normal()
+            if k == 150:
+                y_meas[k] = np.nan
+            elif k == 300:
+                y_meas[k] += 40.0
+            u[j] = ctl.step(y_meas[k], r[k])
+    return {"y": y_meas, "r": r, "u": u[3:], "faults": ctl.faults}
+
+
+@pytest.mark.parametrize("options", [
+    {},
+    {"hold_band_mm": 0.3},
+    {"hold_band_mm": 0.3, "compensation": "hammerstein"},
+], ids=["offset-free", "hold-band", "hold-band+compensation"])
+def test_offset_free_header_is_bitwise_python(tmp_path, options):
+    from pneusid.controllers import InputCompensation
+    from pneusid.model import InputNonlinearity
+    from pneusid.observer import design_disturbance_observer
+
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    o = design_disturbance_observer(d.A, d.B, d.C, (0.05, 0.04, 0.001), 0.9)
+    opts = dict(options)
+    if opts.get("compensation") == "hammerstein":
+        # u0 beyond the deadband: the safe command 0 drives the linear block (V_SAFE)
+        opts["compensation"] = InputCompensation(u0_pwm=4.0, nonlinearity=InputNonlinearity(
+            deadband_positive=3.0, deadband_negative=2.0, gain_positive=1.0, gain_negative=1.3))
+    g = read_gains(write_gains(tmp_path / "g.json", d, o, model=PAPER_EQ1, **opts))
+    assert g.offset_free and g.format_version == 3
+    assert g.hold_band_mm == opts.get("hold_band_mm", 0.0) and g.compensation == opts.get("compensation")
+    traj = _offset_free_trajectory(g)
+    header = c_header(g, prefix="off")
+    assert "#define OFF_N 4" in header and "#define OFF_DISTURBANCE_OBSERVER 1" in header
+    assert ("OFF_HOLD_BAND_MM" in header) == ("hold_band_mm" in opts)
+    assert ("OFF_V_SAFE" in header) == ("compensation" in opts)
+    drv = _build(tmp_path / "c", header, "off")
+    c = drv.step(traj["y"], traj["r"])
+    py = _python_run(g, traj["y"], traj["r"])
+    np.testing.assert_array_equal(py["u"], traj["u"])  # the replayed reference made the data
+    assert np.any(py["u"] == 255.0) and np.any(py["u"] == -255.0)
+    assert [k for k, _ in py["faults"]] == [150, 300, 400]
+    _assert_same_bookkeeping(c, py)
+    np.testing.assert_array_equal(c["u"], py["u"])
+    np.testing.assert_array_equal(c["xhat"], py["xhat"])
+    if "compensation" not in opts:  # (compensated, d̂ is in the units of the map's output)
+        # the disturbance estimate converged to the load before the second step
+        assert py["xhat"][240, -1] == pytest.approx(-30.0, abs=1.0)
+    if "hold_band_mm" in opts:
+        assert np.any((py["u"] == 0.0) & ~np.isin(np.arange(len(py["u"])), [150, 300, 400]))

@@ -99,7 +99,7 @@ def test_write_refuses_unsafe_then_forced_needs_a_second_force(tmp_path, shipped
     assert not (tmp_path / "g.json").exists()
     path = write_gains(tmp_path / "g.json", d, o, model=model, allow_unsafe=True)
     doc = json.loads(path.read_text())
-    assert doc["version"] == 2 and doc["verdict"]["status"] == "unsafe" and doc["verdict"]["forced"] is True
+    assert doc["version"] == 3 and doc["verdict"]["status"] == "unsafe" and doc["verdict"]["forced"] is True
     g = read_gains(path)
     with pytest.raises(UnsafeDesignError, match=r"refusing to build its controller: the design is unsafe \(written with --force\)"):
         g.controller()
@@ -130,7 +130,7 @@ def test_version_1_files_still_read_and_are_gated(tmp_path):
         path = write_gains(tmp_path / f"g{n1}.json", d, o, allow_unsafe=True)
         doc = json.loads(path.read_text())
         doc["version"] = 1
-        del doc["verdict"], doc["robustness"]
+        del doc["verdict"], doc["robustness"], doc["command"], doc["observer"]["disturbance"]
         path.write_text(json.dumps(doc))
         g = read_gains(path)
         assert g.format_version == 1 and g.verdict.status == status

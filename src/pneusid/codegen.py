@@ -57,6 +57,7 @@ import jinja2
 import numpy as np
 
 from pneusid import _validate as v
+from pneusid import law
 from pneusid._files import atomic_write_text, sha256_of
 from pneusid.constants import DUTY_MAX
 from pneusid.errors import CodegenError, ParameterTypeError
@@ -257,9 +258,13 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
         source = "(a Gains object not read from a file; no SHA-256)"
     prov = dict(g.provenance or {})
     lit = lambda x: _literal(x, real)  # noqa: E731
+    matrices = law.matrices(g.design, g.observer)  # augmented for the offset-free PFC-O
     return _template(real).render(
         prefix=prefix, P=prefix.upper(), R=f"{prefix}_real", real=real,
-        n=g.design.A.shape[0], design=g.design, observer=g.observer, model=g.model,
+        n=matrices.n_states, design=g.design, observer=g.observer, model=g.model, law=matrices,
+        hold_band_mm=float(g.hold_band_mm),
+        comp=None if g.compensation is None else tuple(float(x) for x in g.compensation.parameters),
+        v_safe=0.0 if g.compensation is None else float(g.compensation.linear_input(0.0)),
         u_limit=g.u_limit, max_speed_mm_s=g.max_speed_mm_s,
         max_jump_mm=g.max_speed_mm_s * g.design.ts_s,
         source=source, created=prov.get("created", "?"), made_by=prov.get("pneusid_version", "?"),

@@ -20,7 +20,17 @@ rejected), with its reasons and whether it was forced, and the
 margins, Ms, for the PFC-O loop and the state-feedback loop). Reading
 recomputes the gate from the stored matrices and refuses a file whose stored
 verdict disagrees. Version-1 files still read: their verdict is computed on
-read and their margins too. :meth:`Gains.controller` (and so the C header) refuses an
+read and their margins too.
+
+Version 3 carries the offset-free PFC-O (issue 12, :mod:`pneusid.law`):
+``observer.disturbance`` (True: Kob and the observer poles have n + 1
+entries, the estimate [x̂; d̂] of the model augmented with a constant input
+disturbance, u = -K x̂ + beta r - d̂) and the ``"command"`` block, what acts
+on the command after the law: the hold band (``hold_band_mm``, 0: off) and
+the input compensation (``input_compensation``: u0 and the Hammerstein map
+inverted on the command, null: off). Version-1 and -2 files read as
+``disturbance = False``, no hold band, no compensation -- the law they were
+written for. :meth:`Gains.controller` (and so the C header) refuses an
 unsafe design unless ``allow_unsafe=True`` -- the second force after the one
 that wrote it.
 
@@ -49,21 +59,23 @@ import numpy as np
 from pneusid import _validate as _v
 from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.constants import PWM_LIMIT
-from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S
+from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S, InputCompensation
 from pneusid.errors import GainsFormatError, UnsafeDesignError
-from pneusid.model import PolynomialModel, as_model
-from pneusid.observer import ObserverDesign
+from pneusid.law import augment
+from pneusid.model import InputNonlinearity, PolynomialModel, as_model
+from pneusid.observer import DEFAULT_DISTURBANCE_POLE, ObserverDesign
 from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
                          DesignVerdict, PfcDesign, check_design)
 from pneusid.robustness import Margins, design_margins
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "write_gains", "read_gains",
+__all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "design_gains", "write_gains", "read_gains",
            "gains_schema", "gains_verdict", "refuse_unsafe"]
 
 FORMAT = "pneusid-gains"
-FORMAT_VERSION = 2
-#: Versions :func:`read_gains` reads (1: before the verdict and robustness blocks).
-READ_VERSIONS = (1, 2)
+FORMAT_VERSION = 3
+#: Versions :func:`read_gains` reads (1: before the verdict and robustness blocks;
+#: 2: before the offset-free PFC-O's disturbance observer and command block).
+READ_VERSIONS = (1, 2, 3)
 
 # Relative tolerance for the stored poles to agree with the stored matrices.
 _POLE_RTOL = 1e-6
@@ -117,6 +129,10 @@ class Gains:
         Whether an unsafe design was written on purpose (``pneusid design --force``).
     robustness : dict of str to pneusid.robustness.Margins
         ``"pfc-o"`` and ``"state-feedback"`` loops at the plant input.
+    hold_band_mm : float
+        The hold band of the command (:func:`pneusid.law.hold`); 0: off.
+    compensation : pneusid.controllers.InputCompensation or None
+        The input compensation (u0, Hammerstein inverse); None: off.
     path : Path or None
         The file it was read from.
     format_version : int
@@ -132,6 +148,8 @@ class Gains:
     verdict: DesignVerdict | None = None
     forced: bool = False
     robustness: dict = field(default_factory=dict)
+    hold_band_mm: float = 0.0
+    compensation: InputCompensation | None = None
     path: Path | None = None
     format_version: int = FORMAT_VERSION
 
@@ -139,6 +157,24 @@ class Gains:
     def safe(self) -> bool:
         """True when the design gate passed."""
         return self.verdict is not None and self.verdict.safe
+
+    @property
+    def offset_free(self) -> bool:
+        """True for the offset-free PFC-O (a disturbance observer)."""
+        return bool(self.observer.disturbance)
+
+    @property
+    def label(self) -> str:
+        """``"PFC-O"`` or ``"offset-free PFC-O"``, with λ, n1 and the options on: for tables and logs."""
+        d = self.design
+        opts = [f"lambda={d.lam:g}", f"n1={d.n1}"]
+        if self.offset_free:
+            opts.append(f"disturbance pole {complex(self.observer.requested_poles[-1]).real:g}")
+        if self.hold_band_mm > 0:
+            opts.append(f"hold band {self.hold_band_mm:g} mm")
+        if self.compensation is not None:
+            opts.append("input compensation")
+        return f"{'offset-free PFC-O' if self.offset_free else 'PFC-O'} ({', '.join(opts)})"
 
     def controller(self, *, allow_unsafe: bool = False):
         """A fresh :class:`pneusid.controllers.PFCOController` running these gains.
@@ -160,7 +196,8 @@ class Gains:
         if not _v.flag(allow_unsafe, "allow_unsafe"):
             refuse_unsafe(self, what="build its controller")
         return PFCOController(self.design, self.observer, u_limit=self.u_limit,
-                              max_speed_mm_s=self.max_speed_mm_s)
+                              max_speed_mm_s=self.max_speed_mm_s, hold_band_mm=self.hold_band_mm,
+                              compensation=self.compensation)
 
 
 def refuse_unsafe(gains: Gains, *, what: str, force: str = "allow_unsafe=True") -> None:
@@ -206,6 +243,102 @@ def gains_verdict(design: PfcDesign, observer: ObserverDesign, *, model=None, mo
     return check_design(design, observer, model_verdict=status, model_reasons=reasons, **limits)
 
 
+# ---------------------------------------------------------------------- build
+
+
+def design_gains(
+    model,
+    *,
+    lam: float,
+    n1: int,
+    n2: int | None = None,
+    form: str = "observable",
+    observer_poles=None,
+    disturbance_observer: bool = False,
+    disturbance_pole: float = DEFAULT_DISTURBANCE_POLE,
+    input_compensation: bool = False,
+    hold_band_mm: float = 0.0,
+    u_limit: float = PWM_LIMIT,
+    max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
+    model_verdict=None,
+) -> Gains:
+    """Design a PFC-O (or offset-free PFC-O) for a model: the gains, gated, in memory.
+
+    What ``pneusid design`` builds before it writes: :func:`pneusid.pfc.design_pfc`,
+    the observer (:func:`pneusid.observer.design_observer`, or with
+    `disturbance_observer` :func:`pneusid.observer.design_disturbance_observer`),
+    the design gate (:func:`gains_verdict`) and the margins. Write it with
+    ``write_gains(path, g.design, g.observer, model=..., hold_band_mm=g.hold_band_mm,
+    compensation=g.compensation)``; run it with ``g.controller()`` or pass it
+    to :func:`pneusid.montecarlo.evaluate`.
+
+    Parameters
+    ----------
+    model : PolynomialModel, ModelFile, ArxResult or control.TransferFunction
+    lam, n1, n2, form : keyword-only
+        As :func:`pneusid.pfc.design_pfc`.
+    observer_poles : sequence of n numbers or None, keyword-only
+        Poles of the state estimate; None: the paper's
+        (:data:`pneusid.observer.PAPER_OBSERVER_POLES`, for a third-order model).
+    disturbance_observer : bool, keyword-only
+        The offset-free PFC-O: estimate a constant input disturbance too, and
+        remove it (u = -K x̂ + beta r - d̂, :mod:`pneusid.law`). Default off.
+    disturbance_pole : float, keyword-only
+        Pole of the disturbance estimate, 0 <= p < 1 (with `disturbance_observer`).
+    input_compensation : bool, keyword-only
+        Invert the model's operating point u0 and Hammerstein map on the
+        command (:meth:`pneusid.controllers.InputCompensation.from_model`). Default off.
+    hold_band_mm : float, keyword-only
+        Hold band of the command (:func:`pneusid.law.hold`), mm; 0: off.
+    u_limit, max_speed_mm_s : float, keyword-only
+        Saturation and sensor-fault rule, as :func:`write_gains`.
+    model_verdict : (str, sequence of str) or None, keyword-only
+        As :func:`write_gains`.
+
+    Returns
+    -------
+    Gains
+        ``path`` None, the verdict computed (``forced`` False: an unsafe
+        design is returned, and refused by ``controller()``).
+
+    Raises
+    ------
+    ParameterError
+        Bad λ, n1, poles, disturbance pole, hold band or limits (named).
+    DesignError
+        The observer cannot be placed (unobservable, or a zero at z = 1 for
+        the disturbance observer).
+
+    Examples
+    --------
+    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> g = design_gains(PAPER_EQ1, lam=0.95, n1=2, disturbance_observer=True, disturbance_pole=0.9)
+    >>> g.offset_free, g.observer.Kob.size, g.safe
+    (True, 4, True)
+    >>> g.label
+    'offset-free PFC-O (lambda=0.95, n1=2, disturbance pole 0.9)'
+    """
+    from pneusid.observer import PAPER_OBSERVER_POLES, design_disturbance_observer, design_observer
+    from pneusid.pfc import design_pfc
+
+    design = design_pfc(model, lam=lam, n1=n1, n2=n2, form=form)
+    poles = PAPER_OBSERVER_POLES if observer_poles is None else observer_poles
+    if _v.flag(disturbance_observer, "disturbance_observer"):
+        observer = design_disturbance_observer(design.A, design.B, design.C, poles, disturbance_pole)
+    else:
+        observer = design_observer(design.A, design.C, poles)
+    compensation = InputCompensation.from_model(model) if _v.flag(input_compensation, "input_compensation") \
+        else None
+    return Gains(
+        design=design, observer=observer, model=as_model(model), model_source="model",
+        u_limit=_v.positive(u_limit, "u_limit", maximum=PWM_LIMIT),
+        max_speed_mm_s=_v.positive(max_speed_mm_s, "max_speed_mm_s"),
+        verdict=gains_verdict(design, observer, model=model, model_verdict=model_verdict),
+        robustness=design_margins(design, observer),
+        hold_band_mm=_v.real(hold_band_mm, "hold_band_mm", minimum=0.0), compensation=compensation,
+    )
+
+
 # ---------------------------------------------------------------------- write
 
 
@@ -247,6 +380,11 @@ def _document(g: Gains) -> dict:
             "poles": _pole_pairs(o.poles),
             "requested_poles": _pole_pairs(o.requested_poles),
             "method": o.method,
+            "disturbance": bool(o.disturbance),
+        },
+        "command": {
+            "hold_band_mm": float(g.hold_band_mm),
+            "input_compensation": None if g.compensation is None else g.compensation.as_dict(),
         },
         "saturation": {"u_min_pwm": -float(g.u_limit), "u_max_pwm": float(g.u_limit)},
         "sensor_fault": {"max_speed_mm_s": float(g.max_speed_mm_s), "safe_command_pwm": 0},
@@ -314,6 +452,8 @@ def write_gains(
     max_ringing_modulus: float = DEFAULT_MAX_RINGING_MODULUS,
     min_delay_margin_samples: float = DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
     model_verdict=None,
+    hold_band_mm: float = 0.0,
+    compensation: InputCompensation | None = None,
 ) -> Path:
     """Write a PFC-O design to a gains JSON file (validated, atomic), gated.
 
@@ -328,7 +468,9 @@ def write_gains(
         Target file.
     design : pneusid.pfc.PfcDesign
     observer : pneusid.observer.ObserverDesign
-        Designed on the same (A, C).
+        Designed on the same (A, C) (:func:`pneusid.observer.design_observer`),
+        or on the model augmented with a constant input disturbance
+        (:func:`pneusid.observer.design_disturbance_observer`: the offset-free PFC-O).
     model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or None, keyword-only
         The identified model the design came from (:func:`pneusid.model.as_model`).
         None: the (a, b) polynomials are computed from the realisation
@@ -351,6 +493,11 @@ def write_gains(
     model_verdict : (str, sequence of str) or None, keyword-only
         The model's identification verdict ``(status, reasons)``, when `model`
         does not carry it itself; "reject" makes the design unsafe.
+    hold_band_mm : float, keyword-only
+        The command's hold band (:func:`pneusid.law.hold`), mm; 0 (default): off.
+    compensation : pneusid.controllers.InputCompensation or None, keyword-only
+        The input compensation (:class:`~pneusid.controllers.InputCompensation`);
+        None (default): off.
 
     Returns
     -------
@@ -382,11 +529,15 @@ def write_gains(
     """
     _v.instance(design, "design", PfcDesign)
     _v.instance(observer, "observer", ObserverDesign)
-    n = design.A.shape[0]
+    n = design.A.shape[0] + (1 if observer.disturbance else 0)
     if np.asarray(observer.Kob).size != n:
         raise GainsFormatError(
-            f"{path}: observer gain has {np.asarray(observer.Kob).size} entries; the design has {n} states"
+            f"{path}: observer gain has {np.asarray(observer.Kob).size} entries; the design has "
+            f"{design.A.shape[0]} states{' and the disturbance' if observer.disturbance else ''}"
         )
+    hold_band_mm = _v.real(hold_band_mm, "hold_band_mm", minimum=0.0)
+    if compensation is not None:
+        _v.instance(compensation, "compensation", InputCompensation)
     verdict = gains_verdict(design, observer, model=model, model_verdict=model_verdict,
                             lam_tolerance=lam_tolerance, max_ringing_modulus=max_ringing_modulus,
                             min_delay_margin_samples=min_delay_margin_samples)
@@ -403,6 +554,7 @@ def write_gains(
         u_limit=_v.real(u_limit, "u_limit"), max_speed_mm_s=_v.real(max_speed_mm_s, "max_speed_mm_s"),
         provenance=_provenance(provenance, model, Path(path).parent),
         verdict=verdict, forced=forced, robustness=design_margins(design, observer),
+        hold_band_mm=hold_band_mm, compensation=compensation,
     )
     doc = _document(gains)
     try:
@@ -437,17 +589,20 @@ def _check_consistency(doc: dict, where) -> None:
     if A is None:
         raise GainsFormatError(f"{where}: $.realisation.A: must be a square matrix")
     n = A.shape[0]
-    for json_path, vec in (
-        ("$.realisation.B", real["B"]),
-        ("$.realisation.C", real["C"]),
-        ("$.pfc.K", doc["pfc"]["K"]),
-        ("$.pfc.closed_loop_poles", doc["pfc"]["closed_loop_poles"]),
-        ("$.observer.Kob", doc["observer"]["Kob"]),
-        ("$.observer.poles", doc["observer"]["poles"]),
-        ("$.observer.requested_poles", doc["observer"]["requested_poles"]),
+    disturbance = bool(doc["observer"].get("disturbance", False))
+    n_obs = n + 1 if disturbance else n
+    for json_path, vec, size in (
+        ("$.realisation.B", real["B"], n),
+        ("$.realisation.C", real["C"], n),
+        ("$.pfc.K", doc["pfc"]["K"], n),
+        ("$.pfc.closed_loop_poles", doc["pfc"]["closed_loop_poles"], n),
+        ("$.observer.Kob", doc["observer"]["Kob"], n_obs),
+        ("$.observer.poles", doc["observer"]["poles"], n_obs),
+        ("$.observer.requested_poles", doc["observer"]["requested_poles"], n_obs),
     ):
-        if len(vec) != n:
-            raise GainsFormatError(f"{where}: {json_path}: expected {n} entries (states); got {len(vec)}")
+        if len(vec) != size:
+            what = "states and the disturbance" if size != n else "states"
+            raise GainsFormatError(f"{where}: {json_path}: expected {size} entries ({what}); got {len(vec)}")
     sat = doc["saturation"]
     if sat["u_min_pwm"] != -sat["u_max_pwm"]:
         raise GainsFormatError(
@@ -458,9 +613,11 @@ def _check_consistency(doc: dict, where) -> None:
     if n2 is not None and n2 <= doc["pfc"]["n1"]:
         raise GainsFormatError(f"{where}: $.pfc.n2: must exceed n1 = {doc['pfc']['n1']}; got {n2}")
     B, C = np.array(real["B"]), np.array(real["C"])
+    # the observer's poles are those of the (augmented, pneusid.law.augment) pair it estimates
+    Ao, _, Co = augment(A, B, C) if disturbance else (A, B, C)
     for json_path, M, stored in (
         ("$.pfc.closed_loop_poles", A - np.outer(B, doc["pfc"]["K"]), doc["pfc"]["closed_loop_poles"]),
-        ("$.observer.poles", A - np.outer(doc["observer"]["Kob"], C), doc["observer"]["poles"]),
+        ("$.observer.poles", Ao - np.outer(doc["observer"]["Kob"], Co), doc["observer"]["poles"]),
     ):
         got = np.sort_complex(np.linalg.eigvals(M))
         want = np.sort_complex(_poles(stored).astype(complex))
@@ -512,7 +669,9 @@ def read_gains(path) -> Gains:
     observer = ObserverDesign(
         Kob=_ro(obs["Kob"]), poles=_poles(obs["poles"]),
         requested_poles=_poles(obs["requested_poles"]), method=obs["method"],
+        disturbance=bool(obs.get("disturbance", False)),  # versions 1-2: none
     )
+    hold_band_mm, compensation = _read_command(doc.get("command"))
     verdict, forced, robustness = _read_verdict(doc, p, design, observer)
     return Gains(
         design=design,
@@ -526,9 +685,23 @@ def read_gains(path) -> Gains:
         verdict=verdict,
         forced=forced,
         robustness=robustness,
+        hold_band_mm=hold_band_mm,
+        compensation=compensation,
         path=p,
         format_version=doc["version"],
     )
+
+
+def _read_command(block) -> tuple[float, InputCompensation | None]:
+    """The hold band and input compensation of a ``"command"`` block (versions 1-2: none)."""
+    if block is None:
+        return 0.0, None
+    comp = block["input_compensation"]
+    if comp is None:
+        return float(block["hold_band_mm"]), None
+    nl = comp["nonlinearity"]
+    return float(block["hold_band_mm"]), InputCompensation(
+        u0_pwm=float(comp["u0_pwm"]), nonlinearity=None if nl is None else InputNonlinearity(**nl))
 
 
 def _read_verdict(doc: dict, where: Path, design: PfcDesign, observer: ObserverDesign):

@@ -725,7 +725,10 @@ def check_design(
        matrix [[A, -B K], [Kob C, A - B K - Kob C]] of plant state and
        estimate (:func:`pneusid.controllers.closed_loop_matrices`) inside the
        unit circle (by separation these are eig(A - B K) and eig(A - Kob C);
-       computed from the augmented matrix, not assumed);
+       computed from the augmented matrix, not assumed); with a disturbance
+       observer (offset-free PFC-O) the estimate is [x̂; d̂] and the matrices
+       those of :func:`pneusid.law.matrices`, the loop of
+       :func:`pneusid.controllers.closed_loop_matrices`;
     3. the **dominant pole** of eig(A - B K) within `lam_tolerance` of λ (the
        reference trajectory of eq. 7 is the dynamics of a pole at λ);
     4. no **ringing** pole (:func:`ringing`) in the closed loop (with the
@@ -816,7 +819,8 @@ def check_design(
             + " has a negative real part or is complex, so the command alternates sign from sample to sample"
         )
     dm = float(delay_margin(design.A, design.B, design.C, design.K[None, :],
-                            None if observer is None else observer.Kob, ts_s=design.ts_s)[0])
+                            None if observer is None else observer.Kob, ts_s=design.ts_s,
+                            disturbance=bool(getattr(observer, "disturbance", False)))[0])
     if pfc_stable and (pfc_o_stable is not False) and dm < min_dm:
         loop = "PFC-O loop" if observer is not None else "state-feedback loop"
         reasons.append(
