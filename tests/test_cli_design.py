@@ -90,3 +90,52 @@ def test_design_missing_model(tmp_path, capsys):
     rc = main(["design", "--model", str(tmp_path / "nope.json"), "--lam", "0.9", "--n1", "2"])
     assert rc == 2
     assert "nope.json" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------- offset-free PFC-O (issue 12)
+def test_design_disturbance_observer_writes_an_offset_free_gains_file(tmp_path, model_json, capsys):
+    from pneusid.observer import design_disturbance_observer
+
+    out = tmp_path / "gains.json"
+    rc = main(["design", "--model", str(model_json), "--lam", "0.95", "--n1", "2", "--disturbance-observer",
+               "--disturbance-pole", "0.9", "--hold-band", "0.2", "-o", str(out)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert text.startswith("offset-free PFC-O design for")
+    assert "disturbance pole requested 0.9" in text and "hold band: valves shut while |r - y| < 0.2 mm" in text
+    g = read_gains(out)
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    o = design_disturbance_observer(d.A, d.B, d.C, [0.05, 0.04, 0.001], 0.9)
+    assert g.offset_free and g.hold_band_mm == 0.2 and g.compensation is None
+    np.testing.assert_array_equal(g.observer.Kob, o.Kob)
+    assert g.controller().disturbance
+
+
+def test_design_input_compensation_from_a_hammerstein_model(tmp_path, capsys):
+    from pneusid.model import InputNonlinearity, Offsets, PolynomialModel
+
+    m = PolynomialModel(a=PAPER_EQ1.a, b=PAPER_EQ1.b, ts_s=0.01, structure="hammerstein",
+                        offsets=Offsets(u0=3.0), nonlinearity=InputNonlinearity(deadband_positive=5.0,
+                                                                                   gain_negative=1.2))
+    path = write_model(tmp_path / "ham.json", m)
+    out = tmp_path / "gains.json"
+    assert main(["design", "--model", str(path), "--lam", "0.95", "--n1", "2", "--disturbance-observer",
+                 "--input-compensation", "-o", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["disturbance_observer"] is True
+    assert doc["input_compensation"] == {"u0_pwm": 3.0, "nonlinearity": {
+        "deadband_positive": 5.0, "deadband_negative": 0.0, "gain_positive": 1.0, "gain_negative": 1.2}}
+    g = read_gains(out)
+    assert g.compensation.u0_pwm == 3.0 and g.compensation.nonlinearity.gain_negative == 1.2
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--disturbance-pole", "0.9"], r"--disturbance-pole needs --disturbance-observer"),
+    (["--disturbance-observer", "--disturbance-pole", "1.0"], r"--disturbance-pole must be .*< 1"),
+    (["--disturbance-observer", "--disturbance-pole", "-0.5"], r"--disturbance-pole must be .*>= 0"),
+    (["--hold-band", "-1"], r"--hold-band must be .*>= 0"),
+])
+def test_design_offset_free_bad_options_name_the_option(model_json, capsys, extra, message):
+    rc = main(["design", "--model", str(model_json), "--lam", "0.95", "--n1", "2", *extra])
+    assert rc == 2
+    assert re.search(message, capsys.readouterr().err)

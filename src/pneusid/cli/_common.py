@@ -97,6 +97,42 @@ def add_observer_poles_option(p: argparse.ArgumentParser) -> None:
                    "(default: the paper's %(default)s)")
 
 
+def add_offset_free_options(p: argparse.ArgumentParser) -> None:
+    """``--disturbance-observer``, ``--disturbance-pole P``, ``--hold-band MM``,
+    ``--input-compensation``: the offset-free PFC-O of :mod:`pneusid.law` (all off by default)."""
+    from pneusid.observer import DEFAULT_DISTURBANCE_POLE
+
+    p.add_argument("--disturbance-observer", action="store_true",
+                   help="offset-free PFC-O: also estimate a constant input disturbance d and remove it "
+                   "(u = -K x̂ + beta r - d̂; Pannocchia & Rawlings 2003)")
+    p.add_argument("--disturbance-pole", type=float, default=None, metavar="P",
+                   help=f"pole of the disturbance estimate, 0 <= P < 1 (default {DEFAULT_DISTURBANCE_POLE:g}; "
+                   "needs --disturbance-observer)")
+    p.add_argument("--hold-band", type=float, default=0.0, metavar="MM",
+                   help="shut the valves while |r - y| < MM (the positioning tolerance; default 0: off)")
+    p.add_argument("--input-compensation", action="store_true",
+                   help="invert the model's operating point u0 and Hammerstein input map on the command")
+
+
+def offset_free_options(args: argparse.Namespace) -> dict:
+    """The keywords of :func:`pneusid.gains.design_gains` from :func:`add_offset_free_options`'
+    options, each checked and named."""
+    from pneusid import _validate as v
+    from pneusid.errors import ParameterError
+    from pneusid.observer import DEFAULT_DISTURBANCE_POLE
+
+    if args.disturbance_pole is not None and not args.disturbance_observer:
+        raise ParameterError("--disturbance-pole needs --disturbance-observer (the pole of its estimate); "
+                             f"got --disturbance-pole {args.disturbance_pole:g} alone")
+    pole = DEFAULT_DISTURBANCE_POLE if args.disturbance_pole is None else args.disturbance_pole
+    return {
+        "disturbance_observer": bool(args.disturbance_observer),
+        "disturbance_pole": v.real(pole, "--disturbance-pole", minimum=0.0, maximum=1.0, include_maximum=False),
+        "hold_band_mm": v.real(args.hold_band, "--hold-band", minimum=0.0),
+        "input_compensation": bool(args.input_compensation),
+    }
+
+
 def add_step_option(p: argparse.ArgumentParser, *, default: float = 100.0) -> None:
     """``--step MM``: a step up from rest at 0 mm, inside the stroke."""
     p.add_argument("--step", type=float, default=default,

@@ -26,7 +26,9 @@ def register(subparsers) -> None:
             "The design gate refuses (exit 2, naming the pole) a design whose closed loop is unstable, "
             "whose dominant pole is not within the tolerance of lambda, or that rings, unless --force; "
             "a forced design is written with verdict 'unsafe', which codegen and controller() refuse "
-            "without a second force."
+            "without a second force. --disturbance-observer designs the offset-free PFC-O (an observer "
+            "of the state and a constant input disturbance, removed by the law), with the hold band and "
+            "input compensation as options."
         ),
     )
     common.add_model_option(p)
@@ -34,6 +36,7 @@ def register(subparsers) -> None:
     p.add_argument("--n1", type=int, required=True, help="coincidence point, samples")
     p.add_argument("--n2", type=int, default=None, help="optional second coincidence point (least squares)")
     common.add_observer_poles_option(p)
+    common.add_offset_free_options(p)
     p.add_argument("--form", choices=FORMS, default="observable", help="state-space realisation")
     p.add_argument("--u-limit", type=float, default=PWM_LIMIT,
                    help=f"saturation, PWM counts, 0 < U_LIMIT <= {PWM_LIMIT:g} (default %(default)g)")
@@ -46,31 +49,30 @@ def register(subparsers) -> None:
 
 def _design(args: argparse.Namespace) -> int:
     from pneusid.errors import UnsafeDesignError
-    from pneusid.gains import gains_verdict, write_gains
-    from pneusid.observer import design_observer
-    from pneusid.pfc import design_pfc
-    from pneusid.robustness import design_margins
+    from pneusid.gains import design_gains, write_gains
+    from pneusid.pfc import realize
 
     lam = common.lam(args.lam, "--lam")
     n1 = common.coincidence_point(args.n1, "--n1")
     n2 = None if args.n2 is None else common.coincidence_point(args.n2, "--n2", minimum=n1 + 1)
     u_limit = common.u_limit(args.u_limit)
+    offset_free = common.offset_free_options(args)
     output = common.output_path(args.output, "-o")  # refused before any work
     model = common.read_model_option(args.model)
-    design = design_pfc(model, lam=lam, n1=n1, n2=n2, form=args.form)
-    poles = common.observer_poles(args.observer_poles, design.A.shape[0])
-    observer = design_observer(design.A, design.C, poles)
-    verdict = gains_verdict(design, observer, model=model)
+    poles = common.observer_poles(args.observer_poles, realize(model, form=args.form).nstates)
+    gains = design_gains(model, lam=lam, n1=n1, n2=n2, form=args.form, observer_poles=poles, u_limit=u_limit,
+                         **offset_free)
+    design, observer, verdict, robustness = gains.design, gains.observer, gains.verdict, gains.robustness
     if not verdict.safe and not args.force:
         raise UnsafeDesignError(
             f"design lambda = {lam:g}, n1 = {n1} on {args.model} refused: " + "; ".join(verdict.reasons)
             + "; choose another lambda/n1 (pneusid tune), or --force to write it marked unsafe"
         )
-    robustness = design_margins(design, observer)
     written = None
     if output is not None:
         written = write_gains(output, design, observer, model=model, provenance={"model_file": args.model},
-                              u_limit=u_limit, allow_unsafe=args.force)
+                              u_limit=u_limit, allow_unsafe=args.force, hold_band_mm=gains.hold_band_mm,
+                              compensation=gains.compensation)
     if args.json:
         common.print_json({
             "model": str(args.model),
@@ -83,6 +85,9 @@ def _design(args: argparse.Namespace) -> int:
             "closed_loop_poles": common.pole_pairs(design.closed_loop_poles),
             "Kob": observer.Kob,
             "observer_poles": common.pole_pairs(observer.poles),
+            "disturbance_observer": bool(observer.disturbance),
+            "hold_band_mm": gains.hold_band_mm,
+            "input_compensation": None if gains.compensation is None else gains.compensation.as_dict(),
             "u_limit": u_limit,
             "verdict": {"status": verdict.status, "reasons": list(verdict.reasons),
                         "forced": not verdict.safe},
@@ -91,13 +96,26 @@ def _design(args: argparse.Namespace) -> int:
         })
     else:
         n2_text = "" if design.n2 is None else f", n2 = {design.n2}"
-        print(f"PFC-O design for {args.model} ({design.form} realisation, Ts = {design.ts_s:g} s)")
+        what = "offset-free PFC-O" if observer.disturbance else "PFC-O"
+        print(f"{what} design for {args.model} ({design.form} realisation, Ts = {design.ts_s:g} s)")
         print(f"  lambda = {design.lam:g}, n1 = {design.n1}{n2_text}, saturation ±{u_limit:g} PWM counts")
         print(f"  K = [{', '.join(f'{v:.6g}' for v in design.K)}]")
         print(f"  beta = {design.beta:.6g}")
         print(f"  closed-loop poles eig(A - B K) = {common.poles_text(design.closed_loop_poles)}")
-        print(f"  Kob = [{', '.join(f'{v:.6g}' for v in observer.Kob)}]")
-        print(f"  observer poles eig(A - Kob C) = {common.poles_text(observer.poles)}")
+        if observer.disturbance:
+            print(f"  Kob = [{', '.join(f'{v:.6g}' for v in observer.Kob)}] (the last: the disturbance estimate d̂)")
+            print(f"  observer poles eig(A_a - Kob C_a) of the model augmented with d = "
+                  f"{common.poles_text(observer.poles)} (disturbance pole requested "
+                  f"{complex(observer.requested_poles[-1]).real:g}); u = -K x̂ + beta r - d̂")
+        else:
+            print(f"  Kob = [{', '.join(f'{v:.6g}' for v in observer.Kob)}]")
+            print(f"  observer poles eig(A - Kob C) = {common.poles_text(observer.poles)}")
+        if gains.hold_band_mm > 0:
+            print(f"  hold band: valves shut while |r - y| < {gains.hold_band_mm:g} mm")
+        if gains.compensation is not None:
+            c = gains.compensation.as_dict()
+            print(f"  input compensation: u0 = {c['u0_pwm']:g} PWM, input map "
+                  f"{'identity' if c['nonlinearity'] is None else c['nonlinearity']}")
         for line in common.margins_lines(robustness) + common.verdict_lines(verdict, forced=not verdict.safe):
             print(line)
         if written is not None:
