@@ -13,6 +13,7 @@ from pneusid.modelfile import PAPER_EQ1
 from pneusid.montecarlo import ScenarioSet, evaluate, full_command
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
+from pneusid.rig import paper_twin
 from pneusid.rig.calibrate import paper_gains
 from pneusid.robustness import sensitivity_peak
 from pneusid.tuning import robust, robust_observer_poles
@@ -146,3 +147,41 @@ class TestFullCommand:
         assert robust_observer_poles(0.5, 2) == (0.5, 0.4)
         with pytest.raises(ParameterError, match=r"observer pole must be a finite number > 0 and < 1; got 1.2"):
             robust_observer_poles(1.2, 3)
+
+
+class TestCompareLoadCases:
+    def test_rows_are_the_load_case_runs_and_the_pi_baseline(self):
+        from pneusid.loadcases import run_load_cases, run_pi_baseline
+        from pneusid.tuning import COMPARE_METRICS, compare_load_cases
+
+        g = paper_gains()
+        t = compare_load_cases({"paper": g}, duration_s=2.0, seed=3)
+        ref = run_load_cases(g, single_duration_s=2.0, profiles=("single-step",), seed=3,
+                             rig=paper_twin()).table
+        pi = run_pi_baseline(duration_s=2.0, seed=3, rig=paper_twin()).table
+        for name, expected in (("paper", ref), ("PI (Kp 2, Ki 1)", pi)):
+            got = t[t.design == name].reset_index(drop=True)
+            assert got[["load_kg", "orientation"]].equals(expected[["load_kg", "orientation"]])
+            for m in COMPARE_METRICS:
+                np.testing.assert_array_equal(got[m].to_numpy(), expected[m].to_numpy(), err_msg=f"{name} {m}")
+
+    def test_targets_computed_from_the_table(self):
+        import pandas as pd
+
+        from pneusid.tuning import load_case_targets
+
+        cases = [(0.0, "horizontal"), (0.0, "vertical"), (10.0, "vertical")]
+
+        def rows(name, iae, ess, changes, rms):
+            return [{"design": name, "load_kg": c[0], "orientation": c[1], "iae_mm_s": i,
+                     "steady_state_error_percent": e, "u_sign_changes_settled": n, "u_rms_settled_pwm": r}
+                    for c, i, e, n, r in zip(cases, iae, ess, changes, rms)]
+        t = pd.DataFrame(rows("paper", [50, 50, 160], [0.1, 0.1, 1.49], [25, 20, 2], [12, 12, 8])
+                         + rows("robust", [52, 51, 130], [0.1, 0.1, 1.0], [25, 20, 2], [12, 12, 8])
+                         + rows("free", [49, 50, 150], [0.0, 0.0, 0.05], [5, 4, 0], [2, 2, 1]))
+        got = load_case_targets(t, paper="paper", robust="robust", offset_free="free")
+        np.testing.assert_allclose(got["value"], [18.75, 4.0, 0.05, 0.0, 5.0, 6.0])
+        assert got["met"].tolist() == [True, True, True, True, True, True]
+        assert load_case_targets(t, paper="paper", robust="free")["met"].tolist() == [False, True]
+        with pytest.raises(ParameterError, match=r"the table has no design 'nope'; its designs are \['paper', "):
+            load_case_targets(t, paper="nope")

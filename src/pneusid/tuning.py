@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Callable
 
@@ -66,6 +67,10 @@ __all__ = [
     "robust_observer_poles",
     "RobustResult",
     "robust",
+    "COMPARE_METRICS",
+    "compare_load_cases",
+    "TARGETS",
+    "load_case_targets",
 ]
 
 #: The paper's λ grid: 0.05 to 0.95 in 0.05 increments (section 4.1).
@@ -724,10 +729,11 @@ class RobustResult:
 
     Attributes
     ----------
-    design : pneusid.pfc.PfcDesign
-        The chosen law (λ, n1, K, β on the model's realisation).
-    observer : pneusid.observer.ObserverDesign
-        Its observer.
+    gains : pneusid.gains.Gains
+        The chosen design as ``pneusid design`` builds it
+        (:func:`pneusid.gains.design_gains`: law, observer, verdict, margins),
+        in memory; :attr:`design`, :attr:`observer`, :attr:`verdict`, :attr:`ms`
+        are read from it.
     lam, n1, observer_pole, disturbance_pole
         The chosen parameters (``disturbance_pole`` None without the
         disturbance observer); the observer poles are
@@ -737,10 +743,6 @@ class RobustResult:
         the reachable scenarios.
     objective_name : str
         ``"worst"`` or ``"quantile 0.9"``.
-    verdict : pneusid.pfc.DesignVerdict
-        The design gate's verdict of the chosen design.
-    ms : float
-        Its sensitivity peak (PFC-O loop at the plant input).
     history : pandas.DataFrame
         One row per generation: ``generation, lam, n1, observer_pole``
         (``disturbance_pole``), ``objective_mm_s`` (the best so far),
@@ -766,16 +768,13 @@ class RobustResult:
     scipy_result : scipy.optimize.OptimizeResult
     """
 
-    design: object
-    observer: object
+    gains: object
     lam: float
     n1: int
     observer_pole: float
     disturbance_pole: float | None
     objective: float
     objective_name: str
-    verdict: object
-    ms: float
     history: pd.DataFrame
     table: pd.DataFrame
     evaluation: object
@@ -786,13 +785,29 @@ class RobustResult:
     scipy_result: scipy.optimize.OptimizeResult
 
     @property
-    def observer_poles(self) -> tuple[float, ...]:
-        """The chosen observer poles (:func:`robust_observer_poles`)."""
-        return robust_observer_poles(self.observer_pole, self.design.A.shape[0])
+    def design(self):
+        """The chosen law, :class:`pneusid.pfc.PfcDesign` (λ, n1, K, β on the model's realisation)."""
+        return self.gains.design
 
-    def controller(self):
-        """The chosen design as the (PfcDesign, ObserverDesign) pair montecarlo and the runtime take."""
-        return (self.design, self.observer)
+    @property
+    def observer(self):
+        """Its observer (:class:`pneusid.observer.ObserverDesign`; with the disturbance estimate when offset-free)."""
+        return self.gains.observer
+
+    @property
+    def verdict(self):
+        """The design gate's verdict of the chosen design."""
+        return self.gains.verdict
+
+    @property
+    def ms(self) -> float:
+        """Its sensitivity peak (PFC-O loop at the plant input)."""
+        return float(self.gains.robustness["pfc-o"].ms)
+
+    @property
+    def observer_poles(self) -> tuple[float, ...]:
+        """The chosen observer poles of the state (:func:`robust_observer_poles`)."""
+        return robust_observer_poles(self.observer_pole, self.design.A.shape[0])
 
 
 def _as_objective(objective) -> tuple[str, float | None]:
@@ -814,30 +829,33 @@ def _as_bounds(value, name: str, lo: float, hi: float) -> tuple[float, float]:
     return a, c
 
 
-def _robust_candidate(model, realised, lam, n1, p_obs, p_dist, *, disturbance_observer, max_ms, form):
-    """The design of one parameter vector and None, or None and why the gate refuses it."""
-    from pneusid.gains import gains_verdict
-    from pneusid.pfc import design_pfc
+def _robust_candidate(model, lam, n1, p_obs, p_dist, *, n_states, max_ms, form, options):
+    """The gains of one parameter vector (as ``pneusid design`` builds them), or None and why not.
+
+    :func:`pneusid.gains.design_gains` -- the law, the observer, the design
+    gate and the margins of ``pneusid design`` -- then the Ms bound.
+    """
+    from pneusid.gains import design_gains
 
     try:
-        design = design_pfc(model, lam=float(lam), n1=int(n1), form=form)
-        observer = design_observer(realised.A, realised.C, robust_observer_poles(p_obs, realised.A.shape[0]))
+        with warnings.catch_warnings():
+            # python-control's margin computation notes its fallback method for some candidates;
+            # across a search of hundreds of designs those notes are noise (the gate's figures
+            # are checked below, and the chosen design's margins are printed by the caller).
+            warnings.simplefilter("ignore", UserWarning)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            g = design_gains(model, lam=float(lam), n1=int(n1), form=form,
+                             observer_poles=robust_observer_poles(p_obs, n_states),
+                             disturbance_observer=p_dist is not None,
+                             **({} if p_dist is None else {"disturbance_pole": float(p_dist)}), **options)
     except (DesignError, ParameterError) as exc:
-        return None, str(exc), np.nan
-    verdict = gains_verdict(design, observer, model=model)
-    if not verdict.safe:
-        return None, verdict.reasons[0], np.nan
-    ms = float(sensitivity_peak(design.A, design.B, design.C, design.K[None, :], observer.Kob,
-                                ts_s=design.ts_s)[0][0])
+        return None, str(exc)
+    if not g.safe:
+        return None, g.verdict.reasons[0]
+    ms = g.robustness["pfc-o"].ms
     if max_ms is not None and not ms <= max_ms:
-        return None, f"sensitivity peak Ms = {ms:.3g} above max_ms = {max_ms:g}", ms
-    return (design, observer, verdict), None, ms
-
-
-def _require_disturbance_observer():
-    raise ParameterError(
-        "disturbance_observer=True needs the offset-free PFC-O of issue 12 section 1 (the disturbance "
-        "observer in pneusid.law), which this build does not have yet; use disturbance_observer=False")
+        return None, f"sensitivity peak Ms = {ms:.3g} above max_ms = {max_ms:g}"
+    return g, None
 
 
 def robust(
@@ -854,6 +872,8 @@ def robust(
     observer_pole_bounds=ROBUST_OBSERVER_POLE_BOUNDS,
     disturbance_pole_bounds=ROBUST_DISTURBANCE_POLE_BOUNDS,
     max_ms: float | None = 2.0,
+    hold_band_mm: float = 0.0,
+    input_compensation: bool = False,
     step_mm: float = 100.0,
     duration_s: float = 5.0,
     form: str | None = "observable",
@@ -922,6 +942,9 @@ def robust(
     max_ms : float or None, keyword-only
         Bound on the sensitivity peak Ms (default 2, the guideline of
         :data:`pneusid.robustness.MS_GUIDELINE`); None: none.
+    hold_band_mm, input_compensation : keyword-only
+        The command options of every design (:func:`pneusid.gains.design_gains`;
+        default off).
     step_mm, duration_s, options, chunk_size, executor, client
         As :func:`pneusid.montecarlo.evaluate` (default chunk size
         :data:`pneusid.montecarlo.DEFAULT_CHUNK_SIZE`); the default executor
@@ -960,8 +983,6 @@ def robust(
     from pneusid.pfc import FORMS
 
     disturbance_observer = v.flag(disturbance_observer, "disturbance_observer")
-    if disturbance_observer:
-        _require_disturbance_observer()
     objective_name, q = _as_objective(objective)
     seed = v.seed(seed)
     if scenarios is None:
@@ -989,7 +1010,9 @@ def robust(
     maxiter = v.integer(maxiter, "maxiter", minimum=1)
     tol = v.positive(tol, "tol")
     report = v.progress(progress)
-    realised = realize(model, form=form)
+    n_states = realize(model, form=form).A.shape[0]
+    command = {"hold_band_mm": v.real(hold_band_mm, "hold_band_mm", minimum=0.0),
+               "input_compensation": v.flag(input_compensation, "input_compensation")}
 
     bound = mc.full_command(scenarios, step_mm=step, duration_s=duration, options=options)
     ok = bound.reachable
@@ -1020,11 +1043,11 @@ def robust(
         values = np.full(m, ROBUST_REFUSED_PENALTY_MM_S)
         admitted, index = [], []
         for i in range(m):
-            cand, _, _ = _robust_candidate(model, realised, cols[0][i], cols[1][i], cols[2][i],
-                                           cols[3][i] if disturbance_observer else None,
-                                           disturbance_observer=disturbance_observer, max_ms=max_ms, form=form)
-            if cand is not None:
-                admitted.append(cand[:2])
+            g, _ = _robust_candidate(model, cols[0][i], cols[1][i], cols[2][i],
+                                     cols[3][i] if disturbance_observer else None, n_states=n_states,
+                                     max_ms=max_ms, form=form, options=command)
+            if g is not None:
+                admitted.append(g)
                 index.append(i)
         count["designs"] += len(admitted)
         count["refused"] += m - len(admitted)
@@ -1050,17 +1073,16 @@ def robust(
         res = _differential_evolution(population, bounds, integrality, seed=seed, maxiter=maxiter,
                                       popsize=popsize, tol=tol, on_generation=on_generation)
         best = _population(res.x, bounds, integrality)
-        cand, why, ms = _robust_candidate(model, realised, best[0][0], best[1][0], best[2][0],
-                                          best[3][0] if disturbance_observer else None,
-                                          disturbance_observer=disturbance_observer, max_ms=max_ms, form=form)
-        if cand is None:
+        gains, why = _robust_candidate(model, best[0][0], best[1][0], best[2][0],
+                                       best[3][0] if disturbance_observer else None, n_states=n_states,
+                                       max_ms=max_ms, form=form, options=command)
+        if gains is None:
             raise DesignError(f"robust tuning: no design of the search passes the design gate "
                               f"(max_ms = {max_ms}); the best refused: {why}")
-        final = run([cand[:2]])
+        final = run([gains])
     finally:
         if owned is not None:
             (owned.shutdown if isinstance(owned, cf.Executor) else owned.close)()
-    design, observer, verdict = cand
     seconds = time.perf_counter() - t0
     conditions = {
         "scenarios": scenarios.describe(), "n_scenarios": len(scenarios),
@@ -1072,10 +1094,9 @@ def robust(
         "metric_definitions": options.describe(),
     }
     return RobustResult(
-        design=design, observer=observer, lam=float(design.lam), n1=int(design.n1),
+        gains=gains, lam=float(gains.design.lam), n1=int(gains.design.n1),
         observer_pole=float(best[2][0]), disturbance_pole=float(best[3][0]) if disturbance_observer else None,
-        objective=float(summary(final.values("iae_mm_s"))[0]), objective_name=objective_name,
-        verdict=verdict, ms=ms, history=pd.DataFrame(history), table=_robust_table(final, bound),
+        objective=float(summary(final.values("iae_mm_s"))[0]), objective_name=objective_name, history=pd.DataFrame(history), table=_robust_table(final, bound),
         evaluation=final, reachable=ok, n_evaluations=count["designs"], n_refused=count["refused"],
         conditions=conditions, scipy_result=res)
 
@@ -1099,3 +1120,150 @@ def _robust_table(ev, bound) -> pd.DataFrame:
             row[name] = float(ev.values(name)[0, c]) if s.nominal else np.nan
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+# --------------------------------------------------------------------------- the load-case comparison
+#: The columns of :func:`compare_load_cases`, the metrics of the load-case table
+#: (:func:`pneusid.metrics.run_step_metrics`).
+COMPARE_METRICS = ("iae_mm_s", "steady_state_error_percent", "overshoot_percent", "u_sign_changes_settled",
+                   "u_rms_settled_pwm", "rise_time_s", "settling_time_s")
+
+
+def compare_load_cases(
+    designs,
+    *,
+    pi=(None, None),
+    rig=None,
+    seed: int = 0,
+    step_mm: float = 100.0,
+    duration_s: float = 5.0,
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
+) -> pd.DataFrame:
+    """Every load case for several designs, and the PI baseline, on the nominal twin.
+
+    Each PFC-O design (a :class:`pneusid.gains.Gains`, plain or offset-free)
+    runs the paper's eight single steps through :func:`pneusid.montecarlo.evaluate`
+    on the draw-0 scenarios of ``ScenarioSet(rig=rig, seed=seed)``: exactly the
+    runs of :func:`pneusid.loadcases.run_load_cases` with that seed
+    (``tests/test_montecarlo.py``). The PI runs through
+    :func:`pneusid.loadcases.run_pi_baseline` on the same rig and seed.
+
+    Parameters
+    ----------
+    designs : mapping of str to Gains
+        Name → design, in the order the table shows them.
+    pi : (kp, ki), or None, keyword-only
+        The PI baseline (default the paper's Kp 2, Ki 1); None leaves it out.
+    rig : RigParameters, optional, keyword-only
+        Default the shipped calibrated twin.
+    seed, step_mm, duration_s, options : keyword-only
+        As :func:`pneusid.loadcases.run_load_cases` (single step).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (design, load case): ``design, load_kg, orientation`` and
+        :data:`COMPARE_METRICS`; ``attrs["metric_definitions"]`` states them.
+
+    Examples
+    --------
+    >>> from pneusid.rig.calibrate import paper_gains
+    >>> t = compare_load_cases({"paper": paper_gains()}, duration_s=1.0)
+    >>> t.groupby("design", sort=False).size().to_dict()
+    {'paper': 8, 'PI (Kp 2, Ki 1)': 8}
+    """
+    from pneusid import montecarlo as mc
+    from pneusid.loadcases import run_pi_baseline
+    from pneusid.rig import paper_twin
+
+    items = dict(designs)
+    if not items:
+        raise ParameterError("designs must name at least one design; got none")
+    rig = paper_twin() if rig is None else rig
+    scenarios = mc.ScenarioSet(rig=rig, n_draws=1, seed=v.seed(seed))
+    frames = []
+    for name, g in items.items():
+        # one evaluate per design: a batch runs designs of one state length (offset-free: n + 1)
+        ev = mc.evaluate([g], scenarios, step_mm=step_mm, duration_s=duration_s, options=options,
+                         executor=cf.ThreadPoolExecutor(1))
+        t = ev.table().assign(design=str(name))  # Evaluation.table's "design" is its index, 0 here
+        frames.append(t[["design", "load_kg", "orientation", *COMPARE_METRICS]])
+    if pi is not None:
+        kp, ki = pi
+        res = run_pi_baseline(kp=kp, ki=ki, step_mm=step_mm, duration_s=duration_s, seed=seed, rig=rig)
+        t = res.table.copy()
+        t.insert(0, "design", f"PI (Kp {res.conditions['kp']:g}, Ki {res.conditions['ki']:g})")
+        frames.append(t[["design", "load_kg", "orientation", *COMPARE_METRICS]])
+    out = pd.concat(frames, ignore_index=True)
+    out.attrs["metric_definitions"] = options.describe()
+    return out
+
+
+#: The targets of issue 12, as :func:`load_case_targets` checks them: (name, what, limit).
+TARGETS = (
+    ("robust worst-case IAE below the paper rule's", "percent below", 15.0),
+    ("robust: no case worse than the paper rule's by more than", "percent worse, largest", 5.0),
+    ("offset-free: 10 kg vertical steady-state error below", "percent", 0.1),
+    ("offset-free: 0 kg IAE no worse than today's PFC-O", "percent worse, largest", 0.0),
+    ("offset-free: u sign changes after settling at 0 kg horizontal, reduced at least", "times fewer", 5.0),
+    ("offset-free: u RMS after settling at 0 kg horizontal, reduced at least", "times lower", 5.0),
+)
+
+
+def load_case_targets(table: pd.DataFrame, *, paper: str, robust: str | None = None,
+                      offset_free: str | None = None) -> pd.DataFrame:
+    """The issue's targets, computed from a :func:`compare_load_cases` table.
+
+    - robust vs `paper` (today's rule): worst-case IAE over the cases at
+      least 15 % below, and no case's IAE more than 5 % worse;
+    - `offset_free` vs `paper`: 10 kg vertical steady-state error below
+      0.1 % (the paper's 1.49 %), 0 kg IAE (both mountings) no worse, and the
+      u chatter after settling at 0 kg horizontal (sign changes and RMS)
+      at least 5 times lower.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per target: ``target, unit, limit, value, met``; a design not
+        given leaves its rows out. ``value`` is computed from `table`; a
+        ratio with a zero denominator is ``inf``.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> t = pd.DataFrame({"design": ["a", "a", "b", "b"], "load_kg": [0.0, 10.0] * 2,
+    ...                   "orientation": ["horizontal", "vertical"] * 2,
+    ...                   "iae_mm_s": [50.0, 160.0, 49.0, 130.0]})
+    >>> load_case_targets(t, paper="a", robust="b")[["value", "met"]].round(2).to_numpy().tolist()
+    [[18.75, True], [-2.0, True]]
+    """
+    def case(name: str) -> pd.DataFrame:
+        got = table[table["design"] == name].set_index(["load_kg", "orientation"])
+        if got.empty:
+            raise ParameterError(f"the table has no design {name!r}; its designs are "
+                                 f"{list(dict.fromkeys(table['design']))}")
+        return got
+
+    ref = case(paper)
+    rows = []
+    if robust is not None:
+        rob = case(robust)
+        worse = 100.0 * (rob["iae_mm_s"] / ref["iae_mm_s"].reindex(rob.index) - 1.0)
+        rows.append((TARGETS[0], 100.0 * (1.0 - rob["iae_mm_s"].max() / ref["iae_mm_s"].max()), ">="))
+        rows.append((TARGETS[1], float(worse.max()), "<="))
+    if offset_free is not None:
+        of = case(offset_free)
+
+        def ratio(metric):
+            a, b = float(ref.loc[(0.0, "horizontal"), metric]), float(of.loc[(0.0, "horizontal"), metric])
+            return a / b if b else np.inf
+
+        zero = [(0.0, o) for o in ("horizontal", "vertical") if (0.0, o) in of.index]
+        rows.append((TARGETS[2], float(of.loc[(10.0, "vertical"), "steady_state_error_percent"]), "<"))
+        rows.append((TARGETS[3], float(max(100.0 * (of.loc[c, "iae_mm_s"] / ref.loc[c, "iae_mm_s"] - 1.0)
+                                           for c in zero)), "<="))
+        rows.append((TARGETS[4], ratio("u_sign_changes_settled"), ">="))
+        rows.append((TARGETS[5], ratio("u_rms_settled_pwm"), ">="))
+    met = {">=": lambda x, lim: x >= lim, "<=": lambda x, lim: x <= lim, "<": lambda x, lim: x < lim}
+    return pd.DataFrame([{"target": f"{t[0]} ({op} {t[2]:g} {t[1]})", "unit": t[1], "limit": t[2],
+                          "value": float(x), "met": bool(met[op](x, t[2]))} for t, x, op in rows])

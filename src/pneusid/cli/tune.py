@@ -49,11 +49,10 @@ def register(subparsers) -> None:
     common.add_output_option(p, metavar="GAINS.json", default=None,
                              help="write the selected design's gains JSON")
     common.add_json_option(p)
-    r = p.add_argument_group("robust tuning (--robust)")
+    r = p.add_argument_group("robust tuning (--robust); with --disturbance-observer its pole is searched too")
     r.add_argument("--robust", action="store_true",
                    help="tune for the worst case over load cases and twin draws instead of the grid rule")
-    r.add_argument("--disturbance-observer", action="store_true",
-                   help="tune the offset-free PFC-O (disturbance observer) and its disturbance pole")
+    common.add_offset_free_options(r)
     r.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the simulations on this Dask scheduler (default: a local process pool)")
     r.add_argument("--scenarios", type=int, default=None, metavar="N",
@@ -80,7 +79,7 @@ def register(subparsers) -> None:
 _ROBUST_SCENARIOS = 25
 _ROBUST_POPSIZE = 8
 _ROBUST_MAXITER = 20
-_ROBUST_ONLY = ("disturbance_observer", "scheduler", "scenarios", "seed", "quantile", "popsize", "maxiter",
+_ROBUST_ONLY = ("disturbance_observer", "disturbance_pole", "input_compensation", "scheduler", "scenarios", "seed", "quantile", "popsize", "maxiter",
                 "chunk_size", "rig", "study")
 
 
@@ -107,6 +106,8 @@ def _tune(args: argparse.Namespace) -> int:
     for name in _ROBUST_ONLY:
         if getattr(args, name) not in (None, False):
             raise ParameterError(f"--{name.replace('_', '-')} needs --robust")
+    if args.hold_band != 0.0:
+        raise ParameterError("--hold-band needs --robust")
     from pneusid import _validate as v
     from pneusid.gains import gains_verdict, write_gains
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS, format_metric
@@ -231,8 +232,11 @@ def _robust(args: argparse.Namespace) -> int:
                              f"got {args.scheduler!r}")
     output = common.output_path(args.output, "-o")
     study = common.output_path(args.study, "--study")
-    if args.disturbance_observer:
-        _check_disturbance_observer()
+    if args.disturbance_pole is not None:
+        raise ParameterError("--disturbance-pole is searched by --robust (with --disturbance-observer); "
+                             f"leave it out (got --disturbance-pole {args.disturbance_pole:g})")
+    command_options = common.offset_free_options(args)
+    hold_band = command_options["hold_band_mm"]
     from pneusid.rig import PAPER_TWIN_FILE, read_rig
 
     rig_file = args.rig or PAPER_TWIN_FILE
@@ -249,6 +253,7 @@ def _robust(args: argparse.Namespace) -> int:
     with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
         res = robust(model, scenarios=scenarios, seed=seed, objective=objective,
                      disturbance_observer=args.disturbance_observer, n1_max=n1_max, max_ms=max_ms, step_mm=step,
+                     hold_band_mm=hold_band, input_compensation=command_options["input_compensation"],
                      client=args.scheduler, chunk_size=chunk, popsize=popsize, maxiter=maxiter, progress=True)
         paper = _paper_rule(model, args, poles, step, duration)
         paper_iae = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
@@ -268,7 +273,8 @@ def _robust(args: argparse.Namespace) -> int:
               f"({n_draws} draws x {scenarios.n_cases} load cases, seed {seed}) on {rig.path.name}")
     written = None
     if output is not None:
-        written = write_gains(output, res.design, res.observer, model=model,
+        written = write_gains(output, res.design, res.observer, model=model, hold_band_mm=res.gains.hold_band_mm,
+                              compensation=res.gains.compensation,
                               provenance={"model_file": args.model, "source": source,
                                           "notes": f"tuned on the twin {rig_file}"})
     command = "pneusid tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["tune"] else None
@@ -276,7 +282,8 @@ def _robust(args: argparse.Namespace) -> int:
         "command": command, "model": str(args.model), "rig": str(rig_file), "seconds": seconds,
         "objective": res.objective_name, "objective_mm_s": res.objective,
         "paper_rule": {"lam": paper[0].lam, "n1": paper[0].n1, "objective_mm_s": paper_objective},
-        "chosen": {"lam": res.lam, "n1": res.n1, "observer_poles": list(res.observer_poles),
+        "chosen": {"label": res.gains.label, "lam": res.lam, "n1": res.n1,
+                   "observer_poles": list(res.observer_poles),
                    "disturbance_pole": res.disturbance_pole, "K": res.design.K, "beta": res.design.beta,
                    "ms": res.ms, "verdict": res.verdict.status},
         "robustness": {loop: m.as_dict() for loop, m in robustness.items()},
@@ -295,7 +302,7 @@ def _robust(args: argparse.Namespace) -> int:
     print(f"  objective: {res.objective_name} IAE (mm·s) of a {step:g} mm step over {c['duration_s']:g} s; "
           f"{res.n_evaluations} designs simulated, {res.n_refused} refused by the gate (max Ms {max_ms:g}), "
           f"{seconds:.1f} s on {c['executor']}")
-    print(f"chosen: lambda = {res.lam:.4f}, n1 = {res.n1}, observer poles = "
+    print(f"chosen: {res.gains.label}: lambda = {res.lam:.4f}, n1 = {res.n1}, observer poles = "
           f"{common.poles_text(res.observer_poles)}" + ("" if res.disturbance_pole is None else
                                                         f", disturbance pole = {res.disturbance_pole:.4f}"))
     print(f"  K = [{', '.join(f'{k:.6g}' for k in res.design.K)}], beta = {res.design.beta:.6g}")
@@ -314,12 +321,3 @@ def _robust(args: argparse.Namespace) -> int:
         print(f"study written to {study}")
     return 0
 
-
-def _check_disturbance_observer() -> None:
-    """--disturbance-observer needs the offset-free law (issue 12 section 1) in this build."""
-    from pneusid import tuning
-    from pneusid.errors import ParameterError
-
-    if not getattr(tuning, "DISTURBANCE_OBSERVER_AVAILABLE", False):
-        raise ParameterError("--disturbance-observer needs the offset-free PFC-O (the disturbance observer of "
-                             "issue 12 section 1), which this build does not have yet")
