@@ -98,7 +98,7 @@ def test_tune_robust_writes_gated_gains_and_the_study_the_library_gives(files, t
     lib = robust(PAPER_EQ1, scenarios=ScenarioSet(rig=paper_twin(), n_draws=1, seed=4), seed=4, popsize=2,
                  maxiter=2, chunk_size=4, executor=cf.ThreadPoolExecutor(2))
     assert (doc["chosen"]["lam"], doc["chosen"]["n1"]) == (lib.lam, lib.n1)
-    assert doc["objective_mm_s"] == lib.objective
+    assert doc["objective_value"] == lib.objective and doc["objective_unit"] == "mm·s"
     g = read_gains(gains)
     assert g.safe and g.design.lam == lib.lam and g.design.n1 == lib.n1
     np.testing.assert_array_equal(g.observer.Kob, lib.observer.Kob)

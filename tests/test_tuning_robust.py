@@ -97,6 +97,32 @@ class TestRobust:
         assert res.objective_name == "quantile 0.5"
         assert res.objective == float(np.quantile(res.evaluation.values("iae_mm_s")[0], 0.5))
 
+    def test_relative_objective_and_objective_of(self, threaded):
+        s = ScenarioSet(**_SMALL)
+        res = robust(PAPER_EQ1, scenarios=s, relative=True, executor=cf.ThreadPoolExecutor(2),
+                     **{**_SEARCH, "maxiter": 1})
+        bound = full_command(s, duration_s=2.0).iae_lower_bound_mm_s
+        assert res.objective_name == "worst relative"
+        assert res.objective == float((res.evaluation.values("iae_mm_s")[0] / bound).max()) and res.objective >= 1.0
+        # the same objective for another design on the same scenarios
+        paper = evaluate([paper_gains()], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        assert res.objective_of(paper)[0] == float((paper.values("iae_mm_s")[0] / bound).max())
+        assert threaded.objective_of(paper)[0] == float(paper.worst()[0])
+        with pytest.raises(ParameterError, match=r"objective_of needs an evaluation on the scenarios of this search"):
+            res.objective_of(evaluate([paper_gains()], ScenarioSet(load_cases=[(0.0, "horizontal")]), duration_s=0.5))
+
+    def test_offset_free_search_includes_the_disturbance_pole(self):
+        s = ScenarioSet(load_cases=[(0.0, "horizontal"), (5.0, "vertical")])
+        res = robust(PAPER_EQ1, scenarios=s, disturbance_observer=True, disturbance_pole_bounds=(0.6, 0.95),
+                     executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 2})
+        assert res.gains.offset_free and res.observer.Kob.size == 4 and res.verdict.safe
+        assert 0.6 <= res.disturbance_pole <= 0.95
+        assert res.observer.requested_poles[-1] == res.disturbance_pole
+        assert list(res.history.columns[:5]) == ["generation", "lam", "n1", "observer_pole", "disturbance_pole"]
+        # the objective is the offset-free controller's own runs
+        ev = evaluate([res.gains], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        assert res.objective == float(ev.worst()[0])
+
     def test_unreachable_scenarios_are_left_out_and_counted(self):
         # 10 kg vertical does not reach the band within 2 s at full command on the shipped twin.
         s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])

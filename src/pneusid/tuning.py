@@ -739,10 +739,10 @@ class RobustResult:
         disturbance observer); the observer poles are
         :func:`robust_observer_poles` of ``observer_pole``.
     objective : float
-        Its objective (mm·s): the worst, or the stated quantile, of the IAE over
-        the reachable scenarios.
+        Its objective: the worst, or the stated quantile, of the IAE (mm·s) over
+        the reachable scenarios, or of IAE ÷ bound (`relative`, no unit).
     objective_name : str
-        ``"worst"`` or ``"quantile 0.9"``.
+        ``"worst"``, ``"quantile 0.9"``, ``"worst relative"``, ...
     history : pandas.DataFrame
         One row per generation: ``generation, lam, n1, observer_pole``
         (``disturbance_pole``), ``objective_mm_s`` (the best so far),
@@ -757,8 +757,9 @@ class RobustResult:
         u_sign_changes_settled, u_rms_settled_pwm``.
     evaluation : pneusid.montecarlo.Evaluation
         The chosen design on every scenario.
-    reachable : ndarray of bool, shape (n_scenarios,)
-        The scenarios the objective counts (:func:`pneusid.montecarlo.full_command`).
+    full_command : pneusid.montecarlo.FullCommand
+        The scenarios at full command: which the objective counts
+        (:attr:`reachable`) and the least IAE possible in each.
     n_evaluations : int
         Designs simulated (each on every scenario).
     n_refused : int
@@ -778,7 +779,7 @@ class RobustResult:
     history: pd.DataFrame
     table: pd.DataFrame
     evaluation: object
-    reachable: np.ndarray
+    full_command: object
     n_evaluations: int
     n_refused: int
     conditions: dict
@@ -805,9 +806,35 @@ class RobustResult:
         return float(self.gains.robustness["pfc-o"].ms)
 
     @property
+    def reachable(self) -> np.ndarray:
+        """The scenarios the objective counts (bool, shape (n_scenarios,))."""
+        return self.full_command.reachable
+
+    def objective_of(self, evaluation) -> np.ndarray:
+        """The same objective for the designs of another evaluation on the same scenarios.
+
+        E.g. the paper rule's worst IAE beside the robust design's:
+        ``res.objective_of(montecarlo.evaluate([paper], res.evaluation.scenarios))``.
+        """
+        if len(evaluation.scenarios) != len(self.evaluation.scenarios) or \
+                evaluation.scenarios != self.evaluation.scenarios:
+            raise ParameterError("objective_of needs an evaluation on the scenarios of this search")
+        c = self.conditions
+        return _robust_objective(evaluation.values("iae_mm_s"), self.full_command, c["quantile"], c["relative"])
+
+    @property
     def observer_poles(self) -> tuple[float, ...]:
         """The chosen observer poles of the state (:func:`robust_observer_poles`)."""
         return robust_observer_poles(self.observer_pole, self.design.A.shape[0])
+
+
+def _robust_objective(iae: np.ndarray, bound, q: float | None, relative: bool) -> np.ndarray:
+    """The objective of each design (row of `iae`, one column per scenario): the worst or the `q`
+    quantile over the reachable scenarios, of IAE or of IAE ÷ the full-command bound."""
+    ok = bound.reachable
+    x = iae[:, ok] / (bound.iae_lower_bound_mm_s[ok] if relative else 1.0)
+    out = x.max(axis=1) if q is None else np.quantile(x, q, axis=1)
+    return np.where(np.isfinite(out), out, ROBUST_REFUSED_PENALTY_MM_S)
 
 
 def _as_objective(objective) -> tuple[str, float | None]:
@@ -866,6 +893,7 @@ def robust(
     seed: int = 0,
     rig=None,
     objective="worst",
+    relative: bool = False,
     disturbance_observer: bool = False,
     lam_bounds=ROBUST_LAM_BOUNDS,
     n1_max: int = 30,
@@ -932,6 +960,13 @@ def robust(
     objective : "worst" or float, keyword-only
         "worst": the largest IAE over the reachable scenarios; a float q in
         (0, 1): their q quantile (linear interpolation).
+    relative : bool, keyword-only
+        Take the worst (quantile) of IAE ÷ the scenario's full-command bound
+        (:func:`pneusid.montecarlo.full_command`) instead: how far each run is
+        from the least IAE any controller can have there. On the shipped twin
+        the plain worst case sits at 10 kg vertical, within a few % of its
+        bound for every reasonable design, so it leaves the other cases free;
+        the relative one weighs every case by what is left to gain.
     disturbance_observer : bool, keyword-only
         Tune the offset-free PFC-O (disturbance observer, issue 12 §1) instead.
     lam_bounds, observer_pole_bounds, disturbance_pole_bounds : (float, float), keyword-only
@@ -984,6 +1019,9 @@ def robust(
 
     disturbance_observer = v.flag(disturbance_observer, "disturbance_observer")
     objective_name, q = _as_objective(objective)
+    relative = v.flag(relative, "relative")
+    if relative:
+        objective_name += " relative"
     seed = v.seed(seed)
     if scenarios is None:
         scenarios = mc.ScenarioSet(rig=rig, n_draws=v.integer(n_scenarios, "n_scenarios", minimum=1), seed=seed)
@@ -1022,9 +1060,7 @@ def robust(
                              f"{duration:g} s even at full command ({scenarios.describe().splitlines()[0]})")
 
     def summary(iae: np.ndarray) -> np.ndarray:
-        x = iae[:, ok]
-        out = x.max(axis=1) if q is None else np.quantile(x, q, axis=1)
-        return np.where(np.isfinite(out), out, ROBUST_REFUSED_PENALTY_MM_S)
+        return _robust_objective(iae, bound, q, relative)
 
     n_pop = popsize * len(bounds)
     n_chunks = -(-n_pop * len(scenarios) // size)
@@ -1087,7 +1123,7 @@ def robust(
     conditions = {
         "scenarios": scenarios.describe(), "n_scenarios": len(scenarios),
         "unreachable_scenarios": [scenarios.scenario(int(i)).label() for i in np.flatnonzero(~ok)],
-        "objective": objective_name, "bounds": dict(zip(names, [tuple(map(float, b)) for b in bounds])),
+        "objective": objective_name, "quantile": q, "relative": relative, "bounds": dict(zip(names, [tuple(map(float, b)) for b in bounds])),
         "max_ms": max_ms, "popsize": popsize, "maxiter": maxiter, "seed": seed, "step_mm": step,
         "duration_s": duration, "chunk_size": size, "executor": where, "seconds": seconds,
         "refused_penalty_mm_s": ROBUST_REFUSED_PENALTY_MM_S,
@@ -1097,7 +1133,7 @@ def robust(
         gains=gains, lam=float(gains.design.lam), n1=int(gains.design.n1),
         observer_pole=float(best[2][0]), disturbance_pole=float(best[3][0]) if disturbance_observer else None,
         objective=float(summary(final.values("iae_mm_s"))[0]), objective_name=objective_name, history=pd.DataFrame(history), table=_robust_table(final, bound),
-        evaluation=final, reachable=ok, n_evaluations=count["designs"], n_refused=count["refused"],
+        evaluation=final, full_command=bound, n_evaluations=count["designs"], n_refused=count["refused"],
         conditions=conditions, scipy_result=res)
 
 

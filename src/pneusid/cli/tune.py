@@ -62,6 +62,9 @@ def register(subparsers) -> None:
                    help="seed of the draws and of the optimiser, an integer >= 0 (default 0)")
     r.add_argument("--quantile", type=float, default=None, metavar="Q",
                    help="minimise this quantile of the IAE (0 < Q < 1) instead of the worst case")
+    r.add_argument("--relative", action="store_true",
+                   help="minimise the worst (or --quantile) of IAE / the least IAE possible in that scenario "
+                   "(the twin at full command) instead of IAE itself")
     r.add_argument("--popsize", type=int, default=None,
                    help=f"differential evolution: population = POPSIZE x parameters (default {_ROBUST_POPSIZE})")
     r.add_argument("--maxiter", type=int, default=None,
@@ -79,7 +82,7 @@ def register(subparsers) -> None:
 _ROBUST_SCENARIOS = 25
 _ROBUST_POPSIZE = 8
 _ROBUST_MAXITER = 20
-_ROBUST_ONLY = ("disturbance_observer", "disturbance_pole", "input_compensation", "scheduler", "scenarios", "seed", "quantile", "popsize", "maxiter",
+_ROBUST_ONLY = ("disturbance_observer", "disturbance_pole", "input_compensation", "relative", "scheduler", "scenarios", "seed", "quantile", "popsize", "maxiter",
                 "chunk_size", "rig", "study")
 
 
@@ -251,13 +254,14 @@ def _robust(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     # progress lines on stdout, or on stderr when stdout carries the JSON
     with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
-        res = robust(model, scenarios=scenarios, seed=seed, objective=objective,
+        res = robust(model, scenarios=scenarios, seed=seed, objective=objective, relative=args.relative,
                      disturbance_observer=args.disturbance_observer, n1_max=n1_max, max_ms=max_ms, step_mm=step,
                      hold_band_mm=hold_band, input_compensation=command_options["input_compensation"],
                      client=args.scheduler, chunk_size=chunk, popsize=popsize, maxiter=maxiter, progress=True)
         paper = _paper_rule(model, args, poles, step, duration)
-        paper_iae = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
-                             chunk_size=chunk or 1000, client=args.scheduler).values("iae_mm_s")[0]
+        paper_ev = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
+                            chunk_size=chunk or 1000, client=args.scheduler)
+    paper_iae = paper_ev.values("iae_mm_s")[0]
     seconds = time.perf_counter() - t0
     table = res.table.copy()
     per_case = []
@@ -266,9 +270,9 @@ def _robust(args: argparse.Namespace) -> int:
         good = paper_iae[idx][res.reachable[idx]]
         per_case.append(float(good.max()) if good.size else float("nan"))
     table.insert(table.columns.get_loc("iae_bound_worst_mm_s") + 1, "iae_paper_rule_worst_mm_s", per_case)
-    paper_objective = float(np.max(paper_iae[res.reachable]) if objective == "worst"
-                            else np.quantile(paper_iae[res.reachable], objective))
+    paper_objective = float(res.objective_of(paper_ev)[0])
     robustness = design_margins(res.design, res.observer)
+    unit = "IAE / full-command bound" if args.relative else "mm·s"
     source = (f"pneusid tune --robust: {res.objective_name} IAE over {len(scenarios)} scenarios "
               f"({n_draws} draws x {scenarios.n_cases} load cases, seed {seed}) on {rig.path.name}")
     written = None
@@ -280,8 +284,8 @@ def _robust(args: argparse.Namespace) -> int:
     command = "pneusid tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["tune"] else None
     doc = {
         "command": command, "model": str(args.model), "rig": str(rig_file), "seconds": seconds,
-        "objective": res.objective_name, "objective_mm_s": res.objective,
-        "paper_rule": {"lam": paper[0].lam, "n1": paper[0].n1, "objective_mm_s": paper_objective},
+        "objective": res.objective_name, "objective_value": res.objective, "objective_unit": unit,
+        "paper_rule": {"lam": paper[0].lam, "n1": paper[0].n1, "objective_value": paper_objective},
         "chosen": {"label": res.gains.label, "lam": res.lam, "n1": res.n1,
                    "observer_poles": list(res.observer_poles),
                    "disturbance_pole": res.disturbance_pole, "K": res.design.K, "beta": res.design.beta,
@@ -299,15 +303,16 @@ def _robust(args: argparse.Namespace) -> int:
     c = res.conditions
     print(f"robust PFC-O tuning of {args.model} on {rig.path.name}: {c['scenarios'].splitlines()[0]}; "
           f"{len(c['unreachable_scenarios'])} scenario(s) unreachable at full command left out")
-    print(f"  objective: {res.objective_name} IAE (mm·s) of a {step:g} mm step over {c['duration_s']:g} s; "
+    print(f"  objective: {res.objective_name} IAE ({unit}) of a {step:g} mm step over {c['duration_s']:g} s; "
           f"{res.n_evaluations} designs simulated, {res.n_refused} refused by the gate (max Ms {max_ms:g}), "
           f"{seconds:.1f} s on {c['executor']}")
     print(f"chosen: {res.gains.label}: lambda = {res.lam:.4f}, n1 = {res.n1}, observer poles = "
           f"{common.poles_text(res.observer_poles)}" + ("" if res.disturbance_pole is None else
                                                         f", disturbance pole = {res.disturbance_pole:.4f}"))
     print(f"  K = [{', '.join(f'{k:.6g}' for k in res.design.K)}], beta = {res.design.beta:.6g}")
-    print(f"  {res.objective_name} IAE = {res.objective:.1f} mm·s; the paper rule (lambda = {paper[0].lam:g}, "
-          f"n1 = {paper[0].n1}) on the same scenarios: {paper_objective:.1f} mm·s "
+    fig = (lambda x: f"{x:.3f}") if args.relative else (lambda x: f"{x:.1f} mm·s")
+    print(f"  {res.objective_name} IAE{' / bound' if args.relative else ''} = {fig(res.objective)}; the paper rule "
+          f"(lambda = {paper[0].lam:g}, n1 = {paper[0].n1}) on the same scenarios: {fig(paper_objective)} "
           f"({100 * (res.objective / paper_objective - 1):+.1f} %)")
     for line in common.margins_lines(robustness) + common.verdict_lines(res.verdict):
         print(line)
