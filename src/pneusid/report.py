@@ -47,6 +47,9 @@ __all__ = [
     "DESIGN_ALTERNATIVES_STEM",
     "LOAD_CASES_CONDITIONS_FILE",
     "REPRODUCTION_STEM",
+    "ROBUST_DESIGNS_STEM",
+    "ROBUST_TARGETS_STEM",
+    "ROBUST_STUDY_FILE",
     "FIGURES",
     "CARD_RULES",
     "SIMULATED_TAG",
@@ -68,12 +71,17 @@ LOADING_EFFECTS_STEM = "loading_effects"
 DESIGN_ALTERNATIVES_STEM = "design_alternatives"
 LOAD_CASES_CONDITIONS_FILE = "load_cases_conditions.json"
 REPRODUCTION_STEM = "reproduction"
+#: Notebook 07: every load case for the four designs (paper rule, robust, offset-free robust, PI),
+#: the issue-12 targets computed from it, and the reduced study's settings.
+ROBUST_DESIGNS_STEM = "robust_designs"
+ROBUST_TARGETS_STEM = "robust_targets"
+ROBUST_STUDY_FILE = "robust_study.json"
 #: The figures the notebooks write under ``figures/`` that the index shows, by role.
 FIGURES = {
     "order": "02_order_selection.png", "compare": "02_validation.png", "resid": "02_residuals.png",
     "grid": "03_lambda_n1_grid.png", "poles": "03_poles.png", "model_step": "03_step_pfco_vs_pi.png",
     "responses": "04_responses.png", "force": "04_force_multi_step.png",
-    "table1": "05_table1_responses.png",
+    "table1": "05_table1_responses.png", "robust": "07_robust_iae.png",
 }
 #: The thresholds of the verdict cards (amber and red), stated in the report.
 CARD_RULES = {
