@@ -30,7 +30,7 @@ def test_index_links_resolve_to_non_empty_files(report):
     hrefs = links_of(index)
     assert any(h.startswith("notebooks/") for h in hrefs)
     for name in ("01_excitation", "02_identification", "03_pfc_o_tuning", "04_load_cases", "05_paper_reproduction",
-                 "06_twin_calibration"):
+                 "06_twin_calibration", "07_robust_tuning"):
         assert f"notebooks/{name}.html" in hrefs
     for h in hrefs:
         assert (report / h).stat().st_size > 0, h

@@ -101,3 +101,22 @@ def test_every_notebook_page_opens_clean_and_links_back(browser, report):
         if not path.name.endswith(".code.html"):  # the document version hides the code
             assert not page.query_selector(".jp-CodeCell .jp-InputArea"), f"{path.name} shows code"
         page.close()
+
+
+def test_load_cases_section_shows_the_four_design_table_and_the_targets(browser, report):
+    page, errors = _open(browser, report / "index.html")
+    text = page.inner_text("section#load-cases")
+    assert "Robust tuning: every load case, four designs (notebook 07)" in text
+    tables = page.eval_on_selector_all(
+        "section#load-cases table", "ts => ts.map(t => [...t.rows].map(r => [...r.cells].map(c => c.innerText.trim())))")
+    four = next(t for t in tables if t[0][:2] == ["case", "metric"])
+    assert four[0][2:] == ["paper rule", "robust", "offset-free robust", "PI (Kp 2, Ki 1)"]
+    assert len(four) == 1 + 8 * 5  # eight cases × IAE, ess, overshoot, u sign changes, u RMS
+    assert [r[1] for r in four[1:6]] == ["IAE (mm·s)", "ess (%)", "overshoot (%)", "u sign changes after settling",
+                                         "u RMS after settling (PWM)"]
+    assert all(float(c) > 0 for c in four[1][2:])  # every design has an IAE at 0 kg horizontal
+    targets = next(t for t in tables if t[0] == ["target", "computed", "met"])
+    assert len(targets) == 1 + 6 and {r[2] for r in targets[1:]} <= {"met", "not met"}
+    assert page.query_selector("section#load-cases img[src='figures/07_robust_iae.png']")
+    assert errors == []
+    page.close()

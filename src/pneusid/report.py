@@ -588,7 +588,51 @@ def _load_section(doc: _Doc) -> str:
             + doc.figure("force", "Force F = P1·A1 − P2·A2 (eq. 17) over the multi-step runs")
             + f"<p><small>Metrics: {_e(_metric_text())}.</small></p>" + table + chat_text
             + "<h3>PI baseline on the same rig (Kp = 2, Ki = 1, parallel form, saturated at ±255)</h3>" + pi_html
-            + _effects_html(doc))
+            + _robust_html(doc) + _effects_html(doc))
+
+
+# Columns of the four-design table: (metric, heading, format).
+_ROBUST_CELLS = (("iae_mm_s", "IAE (mm·s)", ".1f"), ("steady_state_error_percent", "ess (%)", ".2f"),
+                 ("overshoot_percent", "overshoot (%)", ".2f"),
+                 ("u_sign_changes_settled", "u sign changes after settling", ".0f"),
+                 ("u_rms_settled_pwm", "u RMS after settling (PWM)", ".1f"))
+
+
+def _robust_html(doc: _Doc) -> str:
+    """Notebook 07's table of every load case for the four designs, and the targets computed from it."""
+    t = doc.table(ROBUST_DESIGNS_STEM)
+    if t is None:
+        return "<h3>Robust tuning (notebook 07)</h3><p>Notebook 07 did not run in this run.</p>"
+    designs = list(dict.fromkeys(t["design"]))
+    cases = list(dict.fromkeys(zip(t["load_kg"], t["orientation"])))
+    by = t.set_index(["design", "load_kg", "orientation"])
+    rows = []
+    for kg, o in cases:
+        for j, (metric, _, fmt) in enumerate(_ROBUST_CELLS):
+            cells = [f"{kg:g} kg {_e(o)}" if j == 0 else "", _e(_ROBUST_CELLS[j][1])]
+            cells += [_num(by.loc[(d, kg, o), metric], fmt) if (d, kg, o) in by.index else "–" for d in designs]
+            rows.append(cells)
+    table = _rows(["case", "metric"] + [_e(d) for d in designs], rows, left=2)
+    targets = doc.table(ROBUST_TARGETS_STEM)
+    target_html = "" if targets is None else (
+        "<p>The targets of issue 12, computed from this table (today's design: the paper rule):</p>"
+        + _rows(["target", "computed", "met"],
+                [[_e(r["target"]), _num(r["value"], ".2f"),
+                  '<span class="reproduced">met</span>' if r["met"] else '<span class="differs">not met</span>']
+                 for r in targets.to_dict("records")]))
+    study = doc.path(ROBUST_STUDY_FILE)
+    settings = ""
+    if study is not None:
+        reduced = json.loads(study.read_text(encoding="utf-8")).get("reduced_study", {})
+        settings = (f" The robust designs here come from the reduced study of notebook 07 ({reduced.get('n_scenarios')} "
+                    f"scenarios, population {reduced.get('popsize')} × parameters, {reduced.get('maxiter')} "
+                    f"generations, seed {reduced.get('seed')}); the full study is the command the notebook shows.")
+    return ("<h3>Robust tuning: every load case, four designs (notebook 07)</h3>"
+            "<p>The paper's rule (notebook 03), the design minimising the worst-case IAE over the load cases and "
+            "draws of the twin's parameters, the same for the offset-free PFC-O, and the PI of Table 1, on the "
+            f"nominal twin.{_e(settings)}</p>"
+            + doc.figure("robust", "IAE per load case, four designs, with the full-command bound")
+            + table + f"<p><small>Metrics: {_e(_metric_text())}.</small></p>" + target_html)
 
 
 def _effects_html(doc: _Doc) -> str:
