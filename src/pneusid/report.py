@@ -623,10 +623,13 @@ def _robust_html(doc: _Doc) -> str:
     study = doc.path(ROBUST_STUDY_FILE)
     settings = ""
     if study is not None:
-        reduced = json.loads(study.read_text(encoding="utf-8")).get("reduced_study", {})
-        settings = (f" The robust designs here come from the reduced study of notebook 07 ({reduced.get('n_scenarios')} "
-                    f"scenarios, population {reduced.get('popsize')} × parameters, {reduced.get('maxiter')} "
-                    f"generations, seed {reduced.get('seed')}); the full study is the command the notebook shows.")
+        doc_ = json.loads(study.read_text(encoding="utf-8"))
+        reduced = doc_.get("reduced_study", {})
+        settings = " " + "; ".join(f"{name}: {d.get('label')}, from {d.get('source')}"
+                                   for name, d in doc_.get("designs", {}).items()) + (
+            f" (the reduced search: {reduced.get('n_scenarios')} scenarios, population {reduced.get('popsize')} × "
+            f"parameters, {reduced.get('maxiter')} generations, seed {reduced.get('seed')}; the full study's "
+            "command and timing are in notebook 07).")
     return ("<h3>Robust tuning: every load case, four designs (notebook 07)</h3>"
             "<p>The paper's rule (notebook 03), the design minimising the worst-case IAE over the load cases and "
             "draws of the twin's parameters, the same for the offset-free PFC-O, and the PI of Table 1, on the "
