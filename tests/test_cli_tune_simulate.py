@@ -116,3 +116,25 @@ def test_tune_robust_text(files, capsys):
     assert "robust: generation 1/1: best lam = " in out and "montecarlo: chunk 1/1 done" in out
     assert "verdict: safe" in out and "paper rule (lambda = 0.95, n1 = 2) on the same scenarios" in out
     assert "10.0    vertical" in out
+
+
+def test_tune_robust_on_a_dask_scheduler_gives_the_local_result(files, capsys):
+    distributed = pytest.importorskip("distributed", reason="the cluster extra (dask[distributed]) is not installed")
+    model, _ = files
+    argv = ["tune", "--robust", "--model", str(model), "--scenarios", "1", "--popsize", "1", "--maxiter", "2",
+            "--chunk-size", "100", "--json"]
+    try:  # as tests/test_montecarlo.py: one in-process worker reached over TCP on loopback
+        cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
+                                           host="127.0.0.1", dashboard_address=None)
+    except Exception as exc:  # pragma: no cover - depends on the machine
+        pytest.skip(f"a Dask LocalCluster could not start on loopback: {exc}")
+    with cluster:
+        capsys.readouterr()
+        assert main(argv + ["--scheduler", cluster.scheduler_address]) == 0
+        on_dask = json.loads(capsys.readouterr().out)
+    assert main(argv) == 0
+    local = json.loads(capsys.readouterr().out)
+    assert on_dask["conditions"]["executor"] == f"dask {cluster.scheduler_address}"
+    assert local["conditions"]["executor"] == "this process (one chunk)"
+    for key in ("chosen", "objective_value", "table", "paper_rule"):
+        assert on_dask[key] == local[key], key
