@@ -119,6 +119,12 @@ class TestRobust:
         assert 0.6 <= res.disturbance_pole <= 0.95
         assert res.observer.requested_poles[-1] == res.disturbance_pole
         assert list(res.history.columns[:5]) == ["generation", "lam", "n1", "observer_pole", "disturbance_pole"]
+        held = robust(PAPER_EQ1, scenarios=s, disturbance_observer=True, disturbance_pole=0.8,
+                      executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1})
+        assert held.disturbance_pole == 0.8 and held.observer.requested_poles[-1] == 0.8
+        assert "disturbance_pole" not in held.history.columns
+        with pytest.raises(ParameterError, match=r"disturbance_pole needs disturbance_observer=True"):
+            robust(PAPER_EQ1, scenarios=s, disturbance_pole=0.8, **_SEARCH)
         # the objective is the offset-free controller's own runs
         ev = evaluate([res.gains], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
         assert res.objective == float(ev.worst()[0])

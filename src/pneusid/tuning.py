@@ -899,6 +899,7 @@ def robust(
     n1_max: int = 30,
     observer_pole_bounds=ROBUST_OBSERVER_POLE_BOUNDS,
     disturbance_pole_bounds=ROBUST_DISTURBANCE_POLE_BOUNDS,
+    disturbance_pole: float | None = None,
     max_ms: float | None = 2.0,
     hold_band_mm: float = 0.0,
     input_compensation: bool = False,
@@ -969,6 +970,9 @@ def robust(
         the relative one weighs every case by what is left to gain.
     disturbance_observer : bool, keyword-only
         Tune the offset-free PFC-O (disturbance observer, issue 12 §1) instead.
+    disturbance_pole : float or None, keyword-only
+        With `disturbance_observer`: hold the disturbance pole at this value
+        (0 <= p < 1) instead of searching it.
     lam_bounds, observer_pole_bounds, disturbance_pole_bounds : (float, float), keyword-only
         Search intervals (:data:`ROBUST_LAM_BOUNDS`, ...); the observer poles
         are :func:`robust_observer_poles` of the largest.
@@ -1032,10 +1036,20 @@ def robust(
               (1, v.integer(n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON)),
               _as_bounds(observer_pole_bounds, "observer_pole_bounds", 0.0, 1.0)]
     names = ["lam", "n1", "observer_pole"]
-    if disturbance_observer:
+    fixed_pole = None
+    if disturbance_pole is not None:
+        if not disturbance_observer:
+            raise ParameterError("disturbance_pole needs disturbance_observer=True (the pole of its estimate)")
+        fixed_pole = v.real(disturbance_pole, "disturbance_pole", minimum=0.0, maximum=1.0, include_maximum=False)
+    searched_pole = disturbance_observer and fixed_pole is None
+    if searched_pole:
         bounds.append(_as_bounds(disturbance_pole_bounds, "disturbance_pole_bounds", 0.0, 1.0))
         names.append("disturbance_pole")
-    integrality = [False, True, False] + [False] * disturbance_observer
+    integrality = [False, True, False] + [False] * searched_pole
+
+    def pole_of(cols, i):
+        """The disturbance pole of design i: searched, held, or None (no disturbance observer)."""
+        return cols[3][i] if searched_pole else fixed_pole
     if max_ms is not None:
         max_ms = v.real(max_ms, "max_ms", minimum=1.0)
     step = v.real(step_mm, "step_mm (mm)", minimum=0.0, include_minimum=False)
@@ -1080,7 +1094,7 @@ def robust(
         admitted, index = [], []
         for i in range(m):
             g, _ = _robust_candidate(model, cols[0][i], cols[1][i], cols[2][i],
-                                     cols[3][i] if disturbance_observer else None, n_states=n_states,
+                                     pole_of(cols, i), n_states=n_states,
                                      max_ms=max_ms, form=form, options=command)
             if g is not None:
                 admitted.append(g)
@@ -1110,7 +1124,7 @@ def robust(
                                       popsize=popsize, tol=tol, on_generation=on_generation)
         best = _population(res.x, bounds, integrality)
         gains, why = _robust_candidate(model, best[0][0], best[1][0], best[2][0],
-                                       best[3][0] if disturbance_observer else None, n_states=n_states,
+                                       pole_of(best, 0), n_states=n_states,
                                        max_ms=max_ms, form=form, options=command)
         if gains is None:
             raise DesignError(f"robust tuning: no design of the search passes the design gate "
@@ -1123,7 +1137,7 @@ def robust(
     conditions = {
         "scenarios": scenarios.describe(), "n_scenarios": len(scenarios),
         "unreachable_scenarios": [scenarios.scenario(int(i)).label() for i in np.flatnonzero(~ok)],
-        "objective": objective_name, "quantile": q, "relative": relative, "bounds": dict(zip(names, [tuple(map(float, b)) for b in bounds])),
+        "disturbance_pole_held": fixed_pole, "objective": objective_name, "quantile": q, "relative": relative, "bounds": dict(zip(names, [tuple(map(float, b)) for b in bounds])),
         "max_ms": max_ms, "popsize": popsize, "maxiter": maxiter, "seed": seed, "step_mm": step,
         "duration_s": duration, "chunk_size": size, "executor": where, "seconds": seconds,
         "refused_penalty_mm_s": ROBUST_REFUSED_PENALTY_MM_S,
@@ -1131,7 +1145,8 @@ def robust(
     }
     return RobustResult(
         gains=gains, lam=float(gains.design.lam), n1=int(gains.design.n1),
-        observer_pole=float(best[2][0]), disturbance_pole=float(best[3][0]) if disturbance_observer else None,
+        observer_pole=float(best[2][0]),
+        disturbance_pole=None if pole_of(best, 0) is None else float(pole_of(best, 0)),
         objective=float(summary(final.values("iae_mm_s"))[0]), objective_name=objective_name, history=pd.DataFrame(history), table=_robust_table(final, bound),
         evaluation=final, full_command=bound, n_evaluations=count["designs"], n_refused=count["refused"],
         conditions=conditions, scipy_result=res)

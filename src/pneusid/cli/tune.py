@@ -49,7 +49,8 @@ def register(subparsers) -> None:
     common.add_output_option(p, metavar="GAINS.json", default=None,
                              help="write the selected design's gains JSON")
     common.add_json_option(p)
-    r = p.add_argument_group("robust tuning (--robust); with --disturbance-observer its pole is searched too")
+    r = p.add_argument_group("robust tuning (--robust); with --disturbance-observer its pole is searched too, "
+                             "unless --disturbance-pole holds it")
     r.add_argument("--robust", action="store_true",
                    help="tune for the worst case over load cases and twin draws instead of the grid rule")
     common.add_offset_free_options(r)
@@ -235,10 +236,7 @@ def _robust(args: argparse.Namespace) -> int:
                              f"got {args.scheduler!r}")
     output = common.output_path(args.output, "-o")
     study = common.output_path(args.study, "--study")
-    if args.disturbance_pole is not None:
-        raise ParameterError("--disturbance-pole is searched by --robust (with --disturbance-observer); "
-                             f"leave it out (got --disturbance-pole {args.disturbance_pole:g})")
-    command_options = common.offset_free_options(args)
+    command_options = common.offset_free_options(args)  # --disturbance-pole needs --disturbance-observer
     hold_band = command_options["hold_band_mm"]
     from pneusid.rig import PAPER_TWIN_FILE, read_rig
 
@@ -257,6 +255,7 @@ def _robust(args: argparse.Namespace) -> int:
         res = robust(model, scenarios=scenarios, seed=seed, objective=objective, relative=args.relative,
                      disturbance_observer=args.disturbance_observer, n1_max=n1_max, max_ms=max_ms, step_mm=step,
                      hold_band_mm=hold_band, input_compensation=command_options["input_compensation"],
+                     disturbance_pole=None if args.disturbance_pole is None else command_options["disturbance_pole"],
                      client=args.scheduler, chunk_size=chunk, popsize=popsize, maxiter=maxiter, progress=True)
         paper = _paper_rule(model, args, poles, step, duration)
         paper_ev = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
