@@ -129,6 +129,25 @@ class TestRobust:
         ev = evaluate([res.gains], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
         assert res.objective == float(ev.worst()[0])
 
+    def test_hold_band_searched_and_the_chatter_constraint(self):
+        s = ScenarioSet(load_cases=[(0.0, "horizontal"), (5.0, "vertical")])
+        free = robust(PAPER_EQ1, scenarios=s, executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "duration_s": 3.0})
+        worst = float(np.nan_to_num(free.evaluation.values("u_sign_changes_settled")).max())
+        bounded = robust(PAPER_EQ1, scenarios=s, disturbance_observer=True, hold_band_bounds=(0.0, 0.5),
+                         max_u_sign_changes=int(worst) // 2, executor=cf.ThreadPoolExecutor(1),
+                         **{**_SEARCH, "duration_s": 3.0, "maxiter": 4})
+        assert list(bounded.history.columns[:6]) == ["generation", "lam", "n1", "observer_pole", "disturbance_pole",
+                                                     "hold_band_mm"]
+        assert 0.0 <= bounded.gains.hold_band_mm <= 0.5
+        assert bounded.gains.hold_band_mm == bounded.conditions["hold_band_mm"]
+        changes = np.nan_to_num(bounded.evaluation.values("u_sign_changes_settled"))
+        assert changes.max() <= int(worst) // 2  # the constraint holds on the chosen design's own runs
+        assert bounded.history["over_chatter"].iloc[-1] == bounded.conditions["over_chatter"]
+        with pytest.raises(ParameterError, match=r"give hold_band_mm or hold_band_bounds, not both"):
+            robust(PAPER_EQ1, scenarios=s, hold_band_mm=0.1, hold_band_bounds=(0.0, 0.5), **_SEARCH)
+        with pytest.raises(ParameterError, match=r"hold_band_bounds must satisfy 0 <= low < high \(mm\); got \(0.5, 0.1\)"):
+            robust(PAPER_EQ1, scenarios=s, hold_band_bounds=(0.5, 0.1), **_SEARCH)
+
     def test_unreachable_scenarios_are_left_out_and_counted(self):
         # 10 kg vertical does not reach the band within 2 s at full command on the shipped twin.
         s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])

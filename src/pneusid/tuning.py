@@ -64,6 +64,7 @@ __all__ = [
     "ROBUST_LAM_BOUNDS",
     "ROBUST_OBSERVER_POLE_BOUNDS",
     "ROBUST_DISTURBANCE_POLE_BOUNDS",
+    "ROBUST_HOLD_BAND_BOUNDS",
     "robust_observer_poles",
     "RobustResult",
     "robust",
@@ -745,8 +746,9 @@ class RobustResult:
         ``"worst"``, ``"quantile 0.9"``, ``"worst relative"``, ...
     history : pandas.DataFrame
         One row per generation: ``generation, lam, n1, observer_pole``
-        (``disturbance_pole``), ``objective_mm_s`` (the best so far),
-        ``designs`` and ``refused`` (cumulative), ``seconds`` (since the start).
+        (``disturbance_pole``, ``hold_band_mm`` when searched),
+        ``objective_mm_s`` (the best so far), ``designs``, ``refused`` and
+        ``over_chatter`` (cumulative), ``seconds`` (since the start).
     table : pandas.DataFrame
         The chosen design per load case over the scenario draws:
         ``load_kg, orientation, draws, unreachable_draws, iae_worst_mm_s,
@@ -856,7 +858,11 @@ def _as_bounds(value, name: str, lo: float, hi: float) -> tuple[float, float]:
     return a, c
 
 
-def _robust_candidate(model, lam, n1, p_obs, p_dist, *, n_states, max_ms, form, options):
+#: Search interval of the hold band when :func:`robust` searches it (``hold_band_bounds``), mm.
+ROBUST_HOLD_BAND_BOUNDS = (0.0, 1.0)
+
+
+def _robust_candidate(model, lam, n1, p_obs, p_dist, hold_band_mm, *, n_states, max_ms, form, options):
     """The gains of one parameter vector (as ``pneusid design`` builds them), or None and why not.
 
     :func:`pneusid.gains.design_gains` -- the law, the observer, the design
@@ -873,7 +879,7 @@ def _robust_candidate(model, lam, n1, p_obs, p_dist, *, n_states, max_ms, form, 
             warnings.simplefilter("ignore", RuntimeWarning)
             g = design_gains(model, lam=float(lam), n1=int(n1), form=form,
                              observer_poles=robust_observer_poles(p_obs, n_states),
-                             disturbance_observer=p_dist is not None,
+                             disturbance_observer=p_dist is not None, hold_band_mm=float(hold_band_mm),
                              **({} if p_dist is None else {"disturbance_pole": float(p_dist)}), **options)
     except (DesignError, ParameterError) as exc:
         return None, str(exc)
@@ -900,6 +906,8 @@ def robust(
     observer_pole_bounds=ROBUST_OBSERVER_POLE_BOUNDS,
     disturbance_pole_bounds=ROBUST_DISTURBANCE_POLE_BOUNDS,
     disturbance_pole: float | None = None,
+    hold_band_bounds=None,
+    max_u_sign_changes: int | None = None,
     max_ms: float | None = 2.0,
     hold_band_mm: float = 0.0,
     input_compensation: bool = False,
@@ -984,6 +992,15 @@ def robust(
     hold_band_mm, input_compensation : keyword-only
         The command options of every design (:func:`pneusid.gains.design_gains`;
         default off).
+    hold_band_bounds : (float, float) or None, keyword-only
+        Search the hold band (mm) in this interval, 0 <= low < high, instead
+        of holding it at `hold_band_mm` (e.g. :data:`ROBUST_HOLD_BAND_BOUNDS`).
+    max_u_sign_changes : int or None, keyword-only
+        A constraint on the command after settling: a design whose u changes
+        sign more than this many times after entering the ±2 % band in any
+        reachable scenario (``u_sign_changes_settled``; a run that never
+        settles counts 0) scores :data:`ROBUST_REFUSED_PENALTY_MM_S`. The
+        worst-case IAE alone does not see chatter. None: no constraint.
     step_mm, duration_s, options, chunk_size, executor, client
         As :func:`pneusid.montecarlo.evaluate` (default chunk size
         :data:`pneusid.montecarlo.DEFAULT_CHUNK_SIZE`); the default executor
@@ -1045,11 +1062,24 @@ def robust(
     if searched_pole:
         bounds.append(_as_bounds(disturbance_pole_bounds, "disturbance_pole_bounds", 0.0, 1.0))
         names.append("disturbance_pole")
-    integrality = [False, True, False] + [False] * searched_pole
+    hold = v.real(hold_band_mm, "hold_band_mm", minimum=0.0)
+    if hold_band_bounds is not None:
+        if hold:
+            raise ParameterError("give hold_band_mm or hold_band_bounds, not both")
+        hb = v.vector(hold_band_bounds, "hold_band_bounds", size=2)
+        if not 0.0 <= hb[0] < hb[1]:
+            raise ParameterError(f"hold_band_bounds must satisfy 0 <= low < high (mm); got {tuple(hb.tolist())!r}")
+        bounds.append((float(hb[0]), float(hb[1])))
+        names.append("hold_band_mm")
+    integrality = [False, True] + [False] * (len(bounds) - 2)
+    chatter = None if max_u_sign_changes is None else v.integer(max_u_sign_changes, "max_u_sign_changes",
+                                                                   minimum=0)
 
-    def pole_of(cols, i):
-        """The disturbance pole of design i: searched, held, or None (no disturbance observer)."""
-        return cols[3][i] if searched_pole else fixed_pole
+    def design_of(cols, i) -> dict:
+        """Design i's parameters: searched (`names`), held, or absent (no disturbance observer)."""
+        p = {name: col[i] for name, col in zip(names, cols)}
+        return {"lam": p["lam"], "n1": p["n1"], "p_obs": p["observer_pole"],
+                "p_dist": p.get("disturbance_pole", fixed_pole), "hold_band_mm": p.get("hold_band_mm", hold)}
     if max_ms is not None:
         max_ms = v.real(max_ms, "max_ms", minimum=1.0)
     step = v.real(step_mm, "step_mm (mm)", minimum=0.0, include_minimum=False)
@@ -1063,8 +1093,7 @@ def robust(
     tol = v.positive(tol, "tol")
     report = v.progress(progress)
     n_states = realize(model, form=form).A.shape[0]
-    command = {"hold_band_mm": v.real(hold_band_mm, "hold_band_mm", minimum=0.0),
-               "input_compensation": v.flag(input_compensation, "input_compensation")}
+    command = {"input_compensation": v.flag(input_compensation, "input_compensation")}
 
     bound = mc.full_command(scenarios, step_mm=step, duration_s=duration, options=options)
     ok = bound.reachable
@@ -1079,7 +1108,7 @@ def robust(
     n_pop = popsize * len(bounds)
     n_chunks = -(-n_pop * len(scenarios) // size)
     pool, where, owned = mc._executor_for(executor, client, n_chunks)
-    count = {"designs": 0, "refused": 0}
+    count = {"designs": 0, "refused": 0, "chatter": 0}
     t0 = time.perf_counter()
     history = []
 
@@ -1093,29 +1122,34 @@ def robust(
         values = np.full(m, ROBUST_REFUSED_PENALTY_MM_S)
         admitted, index = [], []
         for i in range(m):
-            g, _ = _robust_candidate(model, cols[0][i], cols[1][i], cols[2][i],
-                                     pole_of(cols, i), n_states=n_states,
-                                     max_ms=max_ms, form=form, options=command)
+            g, _ = _robust_candidate(model, **design_of(cols, i), n_states=n_states, max_ms=max_ms, form=form,
+                                     options=command)
             if g is not None:
                 admitted.append(g)
                 index.append(i)
         count["designs"] += len(admitted)
         count["refused"] += m - len(admitted)
         if admitted:
-            values[index] = summary(run(admitted).values("iae_mm_s"))
+            ev = run(admitted)
+            values[index] = summary(ev.values("iae_mm_s"))
+            if chatter is not None:
+                over = _sign_changes(ev, ok) > chatter
+                values[np.asarray(index)[over]] = ROBUST_REFUSED_PENALTY_MM_S
+                count["chatter"] += int(over.sum())
         return values
 
     def on_generation(generation, x, f_best):
         best = dict(zip(names, (float(a[0]) for a in _population(x, bounds, integrality))))
         best["n1"] = int(best["n1"])
         history.append({"generation": generation, **best, "objective_mm_s": f_best,
-                        "designs": count["designs"], "refused": count["refused"],
+                        "designs": count["designs"], "refused": count["refused"], "over_chatter": count["chatter"],
                         "seconds": time.perf_counter() - t0})
         if progress is True:
             text = ", ".join(f"{k} = {val:.4g}" if k != "n1" else f"n1 = {val}" for k, val in best.items())
+            over = "" if chatter is None else f", {count['chatter']} over the chatter bound"
             print(f"robust: generation {generation}/{maxiter}: best {text}, {objective_name} IAE = "
-                  f"{f_best:.1f} mm·s ({count['designs']} designs simulated, {count['refused']} refused by "
-                  f"the gate, {time.perf_counter() - t0:.1f} s)", flush=True)
+                  f"{f_best:.4g}{'' if relative else ' mm·s'} ({count['designs']} designs simulated, "
+                  f"{count['refused']} refused by the gate{over}, {time.perf_counter() - t0:.1f} s)", flush=True)
         elif report is not None:
             report(generation, best, f_best)
 
@@ -1123,13 +1157,17 @@ def robust(
         res = _differential_evolution(population, bounds, integrality, seed=seed, maxiter=maxiter,
                                       popsize=popsize, tol=tol, on_generation=on_generation)
         best = _population(res.x, bounds, integrality)
-        gains, why = _robust_candidate(model, best[0][0], best[1][0], best[2][0],
-                                       pole_of(best, 0), n_states=n_states,
-                                       max_ms=max_ms, form=form, options=command)
+        chosen = design_of(best, 0)
+        gains, why = _robust_candidate(model, **chosen, n_states=n_states, max_ms=max_ms, form=form,
+                                       options=command)
         if gains is None:
             raise DesignError(f"robust tuning: no design of the search passes the design gate "
                               f"(max_ms = {max_ms}); the best refused: {why}")
         final = run([gains])
+        if chatter is not None and _sign_changes(final, ok)[0] > chatter:
+            raise DesignError(f"robust tuning: no design of the search keeps the u sign changes after settling "
+                              f"at most max_u_sign_changes = {chatter} in every scenario; the best has "
+                              f"{_sign_changes(final, ok)[0]:.0f}")
     finally:
         if owned is not None:
             (owned.shutdown if isinstance(owned, cf.Executor) else owned.close)()
@@ -1137,7 +1175,10 @@ def robust(
     conditions = {
         "scenarios": scenarios.describe(), "n_scenarios": len(scenarios),
         "unreachable_scenarios": [scenarios.scenario(int(i)).label() for i in np.flatnonzero(~ok)],
-        "disturbance_pole_held": fixed_pole, "objective": objective_name, "quantile": q, "relative": relative, "bounds": dict(zip(names, [tuple(map(float, b)) for b in bounds])),
+        "disturbance_pole_held": fixed_pole, "hold_band_mm": chosen["hold_band_mm"],
+        "max_u_sign_changes": chatter, "over_chatter": count["chatter"],
+        "objective": objective_name, "quantile": q, "relative": relative,
+        "bounds": dict(zip(names, [tuple(map(float, b)) for b in bounds])),
         "max_ms": max_ms, "popsize": popsize, "maxiter": maxiter, "seed": seed, "step_mm": step,
         "duration_s": duration, "chunk_size": size, "executor": where, "seconds": seconds,
         "refused_penalty_mm_s": ROBUST_REFUSED_PENALTY_MM_S,
@@ -1145,11 +1186,18 @@ def robust(
     }
     return RobustResult(
         gains=gains, lam=float(gains.design.lam), n1=int(gains.design.n1),
-        observer_pole=float(best[2][0]),
-        disturbance_pole=None if pole_of(best, 0) is None else float(pole_of(best, 0)),
-        objective=float(summary(final.values("iae_mm_s"))[0]), objective_name=objective_name, history=pd.DataFrame(history), table=_robust_table(final, bound),
+        observer_pole=float(chosen["p_obs"]),
+        disturbance_pole=None if chosen["p_dist"] is None else float(chosen["p_dist"]),
+        objective=float(summary(final.values("iae_mm_s"))[0]), objective_name=objective_name,
+        history=pd.DataFrame(history), table=_robust_table(final, bound),
         evaluation=final, full_command=bound, n_evaluations=count["designs"], n_refused=count["refused"],
         conditions=conditions, scipy_result=res)
+
+
+def _sign_changes(ev, ok: np.ndarray) -> np.ndarray:
+    """The most u sign changes after settling of each design over the reachable scenarios (never settled: 0)."""
+    n = ev.values("u_sign_changes_settled")[:, ok]
+    return np.where(np.isnan(n), 0.0, n).max(axis=1)
 
 
 def _robust_table(ev, bound) -> pd.DataFrame:

@@ -66,6 +66,10 @@ def register(subparsers) -> None:
     r.add_argument("--relative", action="store_true",
                    help="minimise the worst (or --quantile) of IAE / the least IAE possible in that scenario "
                    "(the twin at full command) instead of IAE itself")
+    r.add_argument("--search-hold-band", type=float, default=None, metavar="MAX_MM",
+                   help="search the hold band in 0..MAX_MM too (instead of holding --hold-band)")
+    r.add_argument("--max-sign-changes", type=int, default=None, metavar="N",
+                   help="refuse designs whose u changes sign more than N times after settling in any scenario")
     r.add_argument("--popsize", type=int, default=None,
                    help=f"differential evolution: population = POPSIZE x parameters (default {_ROBUST_POPSIZE})")
     r.add_argument("--maxiter", type=int, default=None,
@@ -83,7 +87,7 @@ def register(subparsers) -> None:
 _ROBUST_SCENARIOS = 25
 _ROBUST_POPSIZE = 8
 _ROBUST_MAXITER = 20
-_ROBUST_ONLY = ("disturbance_observer", "disturbance_pole", "input_compensation", "relative", "scheduler", "scenarios", "seed", "quantile", "popsize", "maxiter",
+_ROBUST_ONLY = ("disturbance_observer", "disturbance_pole", "input_compensation", "relative", "search_hold_band", "max_sign_changes", "scheduler", "scenarios", "seed", "quantile", "popsize", "maxiter",
                 "chunk_size", "rig", "study")
 
 
@@ -238,6 +242,13 @@ def _robust(args: argparse.Namespace) -> int:
     study = common.output_path(args.study, "--study")
     command_options = common.offset_free_options(args)  # --disturbance-pole needs --disturbance-observer
     hold_band = command_options["hold_band_mm"]
+    hold_search = None
+    if args.search_hold_band is not None:
+        if hold_band:
+            raise ParameterError("give --hold-band or --search-hold-band, not both")
+        hold_search = (0.0, v.positive(args.search_hold_band, "--search-hold-band"))
+    max_changes = None if args.max_sign_changes is None else v.integer(args.max_sign_changes, "--max-sign-changes",
+                                                                        minimum=0)
     from pneusid.rig import PAPER_TWIN_FILE, read_rig
 
     rig_file = args.rig or PAPER_TWIN_FILE
@@ -256,6 +267,7 @@ def _robust(args: argparse.Namespace) -> int:
                      disturbance_observer=args.disturbance_observer, n1_max=n1_max, max_ms=max_ms, step_mm=step,
                      hold_band_mm=hold_band, input_compensation=command_options["input_compensation"],
                      disturbance_pole=None if args.disturbance_pole is None else command_options["disturbance_pole"],
+                     hold_band_bounds=hold_search, max_u_sign_changes=max_changes,
                      client=args.scheduler, chunk_size=chunk, popsize=popsize, maxiter=maxiter, progress=True)
         paper = _paper_rule(model, args, poles, step, duration)
         paper_ev = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
@@ -302,8 +314,10 @@ def _robust(args: argparse.Namespace) -> int:
     c = res.conditions
     print(f"robust PFC-O tuning of {args.model} on {rig.path.name}: {c['scenarios'].splitlines()[0]}; "
           f"{len(c['unreachable_scenarios'])} scenario(s) unreachable at full command left out")
+    over = "" if max_changes is None else (f", {c['over_chatter']} over {max_changes} u sign changes after "
+                                           "settling")
     print(f"  objective: {res.objective_name} IAE ({unit}) of a {step:g} mm step over {c['duration_s']:g} s; "
-          f"{res.n_evaluations} designs simulated, {res.n_refused} refused by the gate (max Ms {max_ms:g}), "
+          f"{res.n_evaluations} designs simulated, {res.n_refused} refused by the gate (max Ms {max_ms:g}){over}, "
           f"{seconds:.1f} s on {c['executor']}")
     print(f"chosen: {res.gains.label}: lambda = {res.lam:.4f}, n1 = {res.n1}, observer poles = "
           f"{common.poles_text(res.observer_poles)}" + ("" if res.disturbance_pole is None else
