@@ -54,6 +54,9 @@ __all__ = [
     "loading_effects",
     "run_id",
     "write_runs",
+    "compare",
+    "OFFSET_FREE_TARGETS",
+    "offset_free_targets",
 ]
 
 #: The four indices of Tables 2–4, in the order the paper prints them.
@@ -583,3 +586,146 @@ def write_runs(result: LoadCaseResult, directory) -> tuple[Path, ...]:
     if not isinstance(result, LoadCaseResult):
         raise TypeError(f"result must be a LoadCaseResult; got {type(result).__name__}")
     return publish_runs(result.runs.values(), directory)
+
+
+# --------------------------------------------------------------------------- comparing designs
+def compare(
+    designs,
+    *,
+    loads_kg=_LOADS_KG,
+    orientations=ORIENTATIONS,
+    step_mm: float = 100.0,
+    duration_s: float = 5.0,
+    seed: int = 0,
+    rig=None,
+) -> pd.DataFrame:
+    """Every load case's single-step indices for several designs side by side (issue 12).
+
+    Each design runs the single 100 mm step of :func:`run_load_cases` on every
+    case, with the same rig, seed and metric definitions (:data:`METRIC_OPTIONS`),
+    through :func:`pneusid.montecarlo.evaluate` on the nominal twin (the batch
+    kernel, bit for bit :func:`run_load_cases`' runs; one chunk per design, in
+    this process). Today's PFC-O and the offset-free PFC-O compare like for like.
+
+    Parameters
+    ----------
+    designs : mapping of str to Gains, PFCOController, (PfcDesign, ObserverDesign) or path
+        Name → design (a gains JSON path is read; an unsafe design is refused
+        as by :func:`run_load_cases`).
+    loads_kg, orientations, step_mm, seed, rig : keyword-only
+        As :func:`run_load_cases`.
+    duration_s : float, keyword-only
+        Length of the single-step run (5 s).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (design, case), designs in the given order and cases
+        load-major: ``design, load_kg, orientation`` and the indices of
+        :attr:`LoadCaseResult.table` (``settling_time_s, rise_time_s,
+        steady_state_error_percent, iae_mm_s, overshoot_percent, peak_abs_u,
+        u_sign_changes_settled, u_rms_settled_pwm``).
+
+    Raises
+    ------
+    ParameterError
+        No designs, or bad loads, orientations, step or duration.
+    ParameterTypeError
+        `designs` not a mapping, or an entry that is not a design.
+    UnsafeDesignError
+        A Gains whose design verdict is unsafe.
+
+    Examples
+    --------
+    >>> from pneusid.gains import design_gains
+    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> t = compare({"today": design_gains(PAPER_EQ1, lam=0.95, n1=2),
+    ...              "offset-free": design_gains(PAPER_EQ1, lam=0.95, n1=2, disturbance_observer=True)},
+    ...             loads_kg=[10.0], orientations=["vertical"], duration_s=1.0)
+    >>> t[["design", "load_kg", "orientation"]].to_numpy().tolist()
+    [['today', 10.0, 'vertical'], ['offset-free', 10.0, 'vertical']]
+    """
+    from collections.abc import Mapping
+
+    from pneusid.montecarlo import ScenarioSet, evaluate
+
+    if not isinstance(designs, Mapping):
+        raise ParameterTypeError(f"designs must be a mapping of name to design; got {type(designs).__name__}")
+    if not designs:
+        raise ParameterError("designs must hold at least one design; got none")
+    cases = [LoadCase(load, o) for load in _as_loads(loads_kg) for o in _as_orientations(orientations)]
+    step = v.positive(step_mm, "step_mm", maximum=STROKE_MM)
+    scenarios = ScenarioSet(rig=_as_rig(rig), load_cases=cases, n_draws=1, seed=v.seed(seed))
+    rows = []
+    for name, design in designs.items():
+        if isinstance(design, (str, os.PathLike)) or callable(getattr(design, "controller", None)):
+            g = _as_gains(design)
+            from pneusid.gains import refuse_unsafe
+
+            refuse_unsafe(g, what="compare its load cases")
+            design = g.controller()
+        result = evaluate([design], scenarios, step_mm=step, duration_s=duration_s, options=METRIC_OPTIONS,
+                          chunk_size=len(cases))
+        metrics = result.metrics.as_dict()
+        for j, case in enumerate(cases):
+            rows.append({"design": str(name), "load_kg": case.load_kg, "orientation": case.orientation,
+                         **{col: float(metrics[col][0, j]) for col in _METRIC_COLUMNS}})
+    return pd.DataFrame(rows)
+
+
+#: Issue 12 §1's targets for the offset-free PFC-O on the twin:
+#: (name, case, metric, how the candidate must compare, the bound).
+OFFSET_FREE_TARGETS = (
+    ("10 kg vertical steady-state error", (10.0, "vertical"), "steady_state_error_percent", "below", 0.1),
+    ("0 kg IAE no worse than today", (0.0, "horizontal"), "iae_mm_s", "no worse", 1.0),
+    ("0 kg horizontal sign changes of u after settling", (0.0, "horizontal"), "u_sign_changes_settled",
+     "times lower", 5.0),
+    ("0 kg horizontal RMS of u after settling", (0.0, "horizontal"), "u_rms_settled_pwm", "times lower", 5.0),
+)
+
+
+def offset_free_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.DataFrame:
+    """Issue 12's targets, computed from a :func:`compare` table: today's vs the offset-free figures.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`compare`, holding the designs `baseline` and `candidate`
+        and the cases 0 kg horizontal and 10 kg vertical.
+    baseline, candidate : str, keyword-only
+        Names of today's PFC-O and of the offset-free design in `table`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per :data:`OFFSET_FREE_TARGETS` entry: ``target, case, metric,
+        baseline, candidate, required, met``. "below": |candidate| < bound
+        (the paper's 1.49 % is in :data:`PAPER_TABLE4_VERTICAL`); "no worse":
+        candidate <= baseline; "times lower": candidate <= baseline / bound
+        (a baseline of 0 cannot be bettered 5 times: met only if the
+        candidate is 0 too). NaN (not settled) never meets a target.
+
+    Raises
+    ------
+    ParameterError
+        A design or case missing from `table`.
+    """
+    rows = []
+    for name, (load, orientation), metric, how, bound in OFFSET_FREE_TARGETS:
+        got = {}
+        for role, design in (("baseline", baseline), ("candidate", candidate)):
+            sel = table[(table["design"] == design) & (table["load_kg"] == load) & (table["orientation"] == orientation)]
+            if len(sel) != 1:
+                raise ParameterError(f"table must hold design {design!r} at {load:g} kg {orientation} once; "
+                                     f"got {len(sel)} rows")
+            got[role] = float(sel[metric].iloc[0])
+        b, c = got["baseline"], got["candidate"]
+        if how == "below":
+            required, met = f"|value| < {bound:g}", abs(c) < bound
+        elif how == "no worse":
+            required, met = f"<= {b:.4g} (today)", c <= b
+        else:
+            required, met = f"<= {b / bound:.4g} (today / {bound:g})", c <= b / bound if b > 0 else c == 0
+        rows.append({"target": name, "case": f"{load:g} kg {orientation}", "metric": metric,
+                     "baseline": b, "candidate": c, "required": required, "met": bool(met)})
+    return pd.DataFrame(rows)
