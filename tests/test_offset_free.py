@@ -309,3 +309,120 @@ class TestBadInput:
         assert c.state.tolist() == [0.0, 0.0, 0.0, 5.0]
         with pytest.raises(ParameterError, match="x0"):
             c.reset(x0=[0.0, 0.0, 0.0])
+
+
+# ------------------------------------------------------------------ gains, load cases
+class TestGainsAndLoadCases:
+    def test_offset_free_gains_round_trip(self, tmp_path, design, dist_observer):
+        from pneusid.gains import read_gains, write_gains
+
+        comp = InputCompensation(u0_pwm=-2.0, nonlinearity=InputNonlinearity(deadband_positive=1.5))
+        path = write_gains(tmp_path / "g.json", design, dist_observer, model=PAPER_EQ1, hold_band_mm=0.25,
+                           compensation=comp)
+        g = read_gains(path)
+        assert g.format_version == 3 and g.offset_free and g.hold_band_mm == 0.25 and g.compensation == comp
+        np.testing.assert_array_equal(g.observer.Kob, dist_observer.Kob)
+        assert g.verdict.safe and g.robustness["pfc-o"].stable
+        a, b = g.controller(), PFCOController(design, dist_observer, hold_band_mm=0.25, compensation=comp)
+        for k in range(200):
+            y = 0.3 * k if k < 100 else 30.0 + math.sin(k)
+            assert _bits(a.step(y, 40.0)) == _bits(b.step(y, 40.0))
+
+    def test_version_2_file_reads_as_todays_pfco(self, tmp_path, design):
+        import json
+
+        from pneusid.gains import read_gains, write_gains
+
+        obs = design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
+        path = write_gains(tmp_path / "g.json", design, obs, model=PAPER_EQ1)
+        doc = json.loads(path.read_text())
+        doc["version"] = 2
+        del doc["command"], doc["observer"]["disturbance"]
+        path.write_text(json.dumps(doc))
+        g = read_gains(path)
+        assert g.format_version == 2 and not g.offset_free and g.hold_band_mm == 0.0 and g.compensation is None
+        # a version-2 file with the version-3 blocks is refused
+        doc["command"] = {"hold_band_mm": 0.0, "input_compensation": None}
+        path.write_text(json.dumps(doc))
+        from pneusid.errors import GainsFormatError
+
+        with pytest.raises(GainsFormatError, match=r"g\.json: \$"):
+            read_gains(path)
+
+    def test_an_offset_free_file_with_n_gains_is_refused(self, tmp_path, design, dist_observer):
+        import json
+
+        from pneusid.errors import GainsFormatError
+        from pneusid.gains import read_gains, write_gains
+
+        path = write_gains(tmp_path / "g.json", design, dist_observer, model=PAPER_EQ1)
+        doc = json.loads(path.read_text())
+        doc["observer"]["Kob"] = doc["observer"]["Kob"][:3]
+        path.write_text(json.dumps(doc))
+        with pytest.raises(GainsFormatError, match=r"\$\.observer\.Kob: expected 4 entries \(states and the disturbance\); got 3"):
+            read_gains(path)
+
+    def test_load_cases_run_an_offset_free_gains_file(self, tmp_path, design, dist_observer):
+        from pneusid.gains import write_gains
+        from pneusid.loadcases import compare, run_load_cases
+
+        path = write_gains(tmp_path / "g.json", design, dist_observer, model=PAPER_EQ1, hold_band_mm=0.5)
+        res = run_load_cases(path, loads_kg=[0.0, 10.0], orientations=["vertical"], single_duration_s=2.0,
+                             profiles=["single-step"])
+        assert res.conditions["disturbance_observer"] and res.conditions["hold_band_mm"] == 0.5
+        assert res.conditions["controller"].startswith("offset-free PFC-O")
+        # compare() runs the same runs through the batch kernel: the same indices, bit for bit
+        t = compare({"of": path}, loads_kg=[0.0, 10.0], orientations=["vertical"], duration_s=2.0)
+        for col in ("iae_mm_s", "steady_state_error_percent", "settling_time_s", "u_rms_settled_pwm"):
+            np.testing.assert_array_equal(_bits(t[col].to_numpy()), _bits(res.table[col].to_numpy()), err_msg=col)
+
+    def test_targets_are_computed_from_the_table(self):
+        import pandas as pd
+
+        from pneusid.loadcases import offset_free_targets
+
+        rows = []
+        for name, ess, iae, sc, rms in (("a", 0.75, 53.0, 3.0, 10.0), ("b", 0.05, 50.0, 0.0, 4.0)):
+            rows += [{"design": name, "load_kg": 10.0, "orientation": "vertical", "steady_state_error_percent": ess,
+                      "iae_mm_s": 1.0, "u_sign_changes_settled": 0.0, "u_rms_settled_pwm": 0.0},
+                     {"design": name, "load_kg": 0.0, "orientation": "horizontal", "steady_state_error_percent": 0.0,
+                      "iae_mm_s": iae, "u_sign_changes_settled": sc, "u_rms_settled_pwm": rms}]
+        t = offset_free_targets(pd.DataFrame(rows), baseline="a", candidate="b")
+        assert t["met"].tolist() == [True, True, True, False]  # RMS 4 > 10 / 5
+        assert t["candidate"].tolist() == [0.05, 50.0, 0.0, 4.0]
+        with pytest.raises(ParameterError, match="design 'c' at 10 kg vertical once; got 0 rows"):
+            offset_free_targets(pd.DataFrame(rows), baseline="a", candidate="c")
+
+
+# ------------------------------------------------------------------ input compensation
+def test_compensation_inverts_a_hammerstein_plant_exactly(design, dist_observer):
+    """Round trip: a Hammerstein plant (u0, deadband, a gain per direction in front of the
+    linear block) with the compensation of its own model runs the loop of the linear
+    block alone (the law's v reaches the linear block unchanged), to rounding."""
+    from pneusid.model import Offsets, PolynomialModel
+    from pneusid.simulate import LinearPlant
+
+    f = InputNonlinearity(deadband_positive=6.0, deadband_negative=4.0, gain_positive=1.0, gain_negative=1.4)
+    ham = PolynomialModel(a=PAPER_EQ1.a, b=PAPER_EQ1.b, ts_s=0.01, structure="hammerstein",
+                          offsets=Offsets(u0=3.0), nonlinearity=f)
+    lin = PolynomialModel(a=PAPER_EQ1.a, b=PAPER_EQ1.b, ts_s=0.01)
+    r = np.concatenate([np.full(150, 3.0), np.full(150, -2.0)])  # small steps: no saturation
+
+    def run(plant, ctrl):
+        y = plant.reset(position_mm=0.0).position_mm
+        out, us = [], []
+        for rk in r:
+            u = ctrl.step(y, rk)
+            us.append(u)
+            y = plant.step(u).position_mm
+            out.append(y)
+        return np.array(out), np.array(us)
+
+    y_comp, u_comp = run(LinearPlant(ham), PFCOController(design, dist_observer,
+                                                          compensation=InputCompensation.from_model(ham)))
+    y_lin, _ = run(LinearPlant(lin), PFCOController(design, dist_observer))
+    assert np.abs(u_comp).max() < 255.0
+    np.testing.assert_allclose(y_comp, y_lin, rtol=0, atol=1e-9)
+    # without the compensation the deadband and the gains change the loop
+    y_raw, _ = run(LinearPlant(ham), PFCOController(design, dist_observer))
+    assert np.abs(y_raw - y_lin).max() > 0.01

@@ -366,8 +366,7 @@ def run_load_cases(
         t0 = time.perf_counter()
         for profile in setpoints:
             runs[(case.load_kg, case.orientation, profile)] = _closed_loop(
-                lambda: g.controller(allow_unsafe=allow_unsafe), "PFC-O",
-                f"PFC-O (lambda={g.design.lam:g}, n1={g.design.n1})",
+                lambda: g.controller(allow_unsafe=allow_unsafe), "PFC-O", g.label,
                 Rig(params, valve_mode=valve_mode, seed=seed), setpoints[profile], case, profile, seed)
         if "single-step" in setpoints:
             rows.append(_table_row(case, runs[(case.load_kg, case.orientation, "single-step")]))
@@ -383,6 +382,10 @@ def run_load_cases(
         "step_mm": step, "single_duration_s": single_s, "multi_duration_s": multi_s,
         "ts_s": ts_s, "valve_mode": valve_mode, "seed": int(seed), "initial_position_mm": 0.0,
         "lam": float(g.design.lam), "n1": int(g.design.n1), "metric_options": METRIC_OPTIONS.as_dict(),
+        # the offset-free PFC-O (issue 12): the same runs, the law of the gains file
+        "controller": g.label, "disturbance_observer": bool(g.observer.disturbance),
+        "hold_band_mm": float(g.hold_band_mm),
+        "input_compensation": None if g.compensation is None else g.compensation.as_dict(),
         "gains_file": None if getattr(g, "path", None) is None else str(g.path),
         "rig_file": str(rig) if isinstance(rig, (str, os.PathLike)) else None,
         "rig_parameters_hash": parameters_hash(params),
