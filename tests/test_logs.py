@@ -533,7 +533,7 @@ def test_manifest_write_failure_leaves_old_manifest(tmp_path, monkeypatch):
     def fail(*args, **kwargs):
         raise OSError("simulated crash while writing the manifest")
 
-    monkeypatch.setattr(logs.json, "dumps", fail)
+    monkeypatch.setattr(json, "dumps", fail)  # the manifest writer (pneusid._files.write_json_document)
     with pytest.raises(OSError, match="simulated crash"):
         write_log(tmp_path / "b.csv", _frame(seed=2), _entry("b"))
     monkeypatch.undo()

@@ -37,6 +37,9 @@ __all__ = [
     "is_raw_log",
     "sha256_of",
     "read_json_document",
+    "jsonable",
+    "write_json_document",
+    "packaged_schema",
 ]
 
 #: What a write is, as :func:`check_target` judges it: ``"output"`` (a derived
@@ -307,6 +310,66 @@ def atomic_write_text(path: str | os.PathLike, text: str, *, overwrite: bool = T
     with atomic_path(path, overwrite=overwrite, role=role) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
+
+
+def jsonable(obj: Any) -> Any:
+    """`obj` in plain JSON types, the one conversion every JSON writer uses.
+
+    NaN and infinities become None (JSON has no NaN), complex numbers
+    ``[re, im]``, NumPy scalars and arrays Python numbers and lists, paths
+    strings.
+
+    >>> jsonable({"a": float("nan"), "p": [complex(0.5, -0.1)], "n": 3})
+    {'a': None, 'p': [[0.5, -0.1]], 'n': 3}
+    """
+    if isinstance(obj, dict):
+        return {str(k): jsonable(val) for k, val in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(x) for x in obj]
+    if hasattr(obj, "tolist") and not isinstance(obj, (str, bytes)):  # NumPy arrays and scalars
+        return jsonable(obj.tolist())
+    if isinstance(obj, bool) or obj is None or isinstance(obj, (int, str)):
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, complex):
+        return [jsonable(obj.real), jsonable(obj.imag)]
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    raise TypeError(f"cannot write {type(obj).__name__} as JSON")
+
+
+def write_json_document(path: str | os.PathLike, doc: Any, *, overwrite: bool = True,
+                        role: str = "output") -> Path:
+    """Write a (validated) JSON document atomically: indented, UTF-8, a final newline.
+
+    The one layout of pneusid's JSON files (model, gains, rig, manifest, report
+    tables). A NaN or infinity is refused (``ValueError``): the writers convert
+    through :func:`jsonable` or check their numbers first, so none reaches a file.
+
+    >>> import tempfile, pathlib
+    >>> p = write_json_document(pathlib.Path(tempfile.mkdtemp()) / "d.json", {"a": [1, 2.5]})
+    >>> print(p.read_text(), end="")
+    {
+      "a": [
+        1,
+        2.5
+      ]
+    }
+    """
+    text = json.dumps(doc, indent=2, allow_nan=False, ensure_ascii=False) + "\n"
+    return atomic_write_text(path, text, overwrite=overwrite, role=role)
+
+
+def packaged_schema(name: str) -> dict:
+    """The JSON Schema ``pneusid/schemas/<name>`` shipped with the package (a fresh dict).
+
+    >>> packaged_schema("gains.schema.json")["type"]
+    'object'
+    """
+    from importlib import resources
+
+    return json.loads(resources.files("pneusid").joinpath("schemas", name).read_text("utf-8"))
 
 
 def sha256_of(path: str | os.PathLike) -> str:

@@ -32,14 +32,12 @@ import csv
 import dataclasses
 import difflib
 import io
-import json
 import math
 import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +45,7 @@ import jsonschema
 import numpy as np
 import pandas as pd
 
-from pneusid._files import atomic_path, atomic_write_text, read_json_document
+from pneusid._files import atomic_path, packaged_schema, read_json_document, write_json_document
 from pneusid.constants import DUTY_MAX, PWM_LIMIT, STROKE_MM
 from pneusid.errors import LogFormatError, ManifestError, ParameterError
 
@@ -780,8 +778,7 @@ def _is_int(x: Any) -> bool:
 
 @lru_cache(maxsize=1)
 def _schema() -> dict:
-    text = resources.files("pneusid").joinpath("schemas/manifest.schema.json").read_text("utf-8")
-    return json.loads(text)
+    return packaged_schema("manifest.schema.json")
 
 
 @lru_cache(maxsize=1)
@@ -820,7 +817,7 @@ def _write_manifest(path: Path, entries: list[ManifestEntry], *, published_by: s
         doc["published_by"] = published_by
     doc["runs"] = [entry_to_dict(e) for e in entries]
     _manifest_validator().validate(doc)  # our own output must pass our schema
-    atomic_write_text(path, json.dumps(doc, indent=2) + "\n", role="manifest")
+    write_json_document(path, doc, role="manifest")
 
 
 def _decode(label: str, raw: bytes) -> str:

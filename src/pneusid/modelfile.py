@@ -28,19 +28,17 @@ the operating point. Every figure is named for the data it was computed on:
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import math
 import os
 from dataclasses import dataclass, field
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import numpy as np
 
 from pneusid import _validate as _v
-from pneusid._files import atomic_write_text, read_json_document, sha256_of
+from pneusid._files import jsonable, packaged_schema, read_json_document, sha256_of, write_json_document
 from pneusid.constants import TS_S
 from pneusid.errors import ModelFormatError, ParameterTypeError
 from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
@@ -299,10 +297,10 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
         extra.setdefault("nonlinearity", data["nonlinearity"])
     for key in ("nonlinearity", "narx", "parameters"):
         if key in extra:
-            doc[key] = _jsonable(extra[key])
-    doc["figures"] = {k: _json_scalar(x) for k, x in data["figures"].items()}
+            doc[key] = jsonable(extra[key])
+    doc["figures"] = {k: jsonable(x) for k, x in data["figures"].items()}
     if "verdict" in extra:
-        doc["verdict"] = _jsonable(extra["verdict"])
+        doc["verdict"] = jsonable(extra["verdict"])
     doc["provenance"] = prov
     return doc
 
@@ -345,7 +343,7 @@ def write_model(path: str | os.PathLike, model: Any, *, logs: Iterable[Any] = ()
     target = Path(path)
     doc = model_to_dict(model, logs=logs, provenance=provenance)
     _validate(doc, f"{target} (being written)")
-    return atomic_write_text(target, json.dumps(doc, indent=2) + "\n", overwrite=overwrite)
+    return write_json_document(target, doc, overwrite=overwrite)
 
 
 def read_model(path: str | os.PathLike) -> ModelFile:
@@ -396,25 +394,6 @@ def read_model(path: str | os.PathLike) -> ModelFile:
 # --------------------------------------------------------------------------- helpers
 
 
-def _json_scalar(x: Any) -> Any:
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else None  # JSON has no inf/NaN
-    return x
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(x) for k, x in obj.items()}
-    if isinstance(obj, (list, tuple, np.ndarray)):
-        return [_jsonable(x) for x in obj]
-    return _json_scalar(obj)
-
-
 def _orders_of(a: np.ndarray, b: np.ndarray) -> dict:
     nz = np.flatnonzero(b)
     nk = int(nz[0]) if nz.size else 1
@@ -427,7 +406,7 @@ def _validator(version: int):
     the top-level oneOf of both versions would not)."""
     import jsonschema  # only when a model file is read or written (start-up of the CLI)
 
-    schema = json.loads(resources.files("pneusid").joinpath("schemas/model.schema.json").read_text("utf-8"))
+    schema = packaged_schema("model.schema.json")
     return jsonschema.Draft202012Validator({"$ref": f"#/$defs/version{version}", "$defs": schema["$defs"]})
 
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pneusid._files import atomic_path, atomic_write_text
+from pneusid._files import atomic_path, atomic_write_text, write_json_document
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -104,7 +104,7 @@ def save_table(df: "pd.DataFrame", report_dir: str | os.PathLike, stem: str) -> 
     folder = Path(report_dir)
     csv_path = atomic_write_text(folder / f"{stem}.csv", df.to_csv(index=False))
     records = json.loads(df.to_json(orient="records", double_precision=15))
-    json_path = atomic_write_text(folder / f"{stem}.json", json.dumps(records, indent=2) + "\n")
+    json_path = write_json_document(folder / f"{stem}.json", records)
     return csv_path, json_path
 
 

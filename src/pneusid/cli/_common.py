@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -265,31 +264,10 @@ def read_gains_option(path: str, *, option: str = "--gains"):
 
 # --------------------------------------------------------------------------- output
 def jsonable(obj: Any) -> Any:
-    """`obj` in plain JSON types: NaN and infinities become None (JSON has no NaN),
-    complex numbers ``[re, im]``, NumPy scalars and arrays Python numbers and lists.
+    """`obj` in plain JSON types (:func:`pneusid._files.jsonable`, the one conversion)."""
+    from pneusid._files import jsonable as _jsonable
 
-    >>> jsonable({"a": float("nan"), "p": [complex(0.5, -0.1)], "n": 3})
-    {'a': None, 'p': [[0.5, -0.1]], 'n': 3}
-    """
-    import numpy as np
-
-    if isinstance(obj, dict):
-        return {str(k): jsonable(val) for k, val in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(x) for x in obj]
-    if isinstance(obj, np.ndarray):
-        return [jsonable(x) for x in obj.tolist()]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, bool) or obj is None or isinstance(obj, (int, str)):
-        return obj
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, complex):
-        return [jsonable(obj.real), jsonable(obj.imag)]
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"cannot write {type(obj).__name__} as JSON")
+    return _jsonable(obj)
 
 
 def print_json(obj: Any) -> None:

@@ -20,19 +20,16 @@ calibrated to the paper's Tables 2–4.
 from __future__ import annotations
 
 import datetime as _dt
-import json
-import math
 import os
 import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import jsonschema
 
-from pneusid._files import atomic_write_text, read_json_document
+from pneusid._files import jsonable, packaged_schema, read_json_document, write_json_document
 from pneusid.errors import PneusidError, RigFileError
 from pneusid.rig.parameters import RigParameters, parameters_hash
 
@@ -73,8 +70,7 @@ class RigFile:
 
 @lru_cache(maxsize=1)
 def _validator() -> jsonschema.Draft202012Validator:
-    text = resources.files("pneusid").joinpath("schemas/rig.schema.json").read_text("utf-8")
-    schema = json.loads(text)
+    schema = packaged_schema("rig.schema.json")
     jsonschema.Draft202012Validator.check_schema(schema)
     return jsonschema.Draft202012Validator(schema)
 
@@ -85,25 +81,6 @@ def _check_schema(doc: dict, where: str) -> None:
         raise RigFileError(f"{where}: {error.json_path}: {error.message}")
 
 
-def _json_number(v: Any) -> Any:
-    """A JSON-ready scalar: NumPy scalars to Python, NaN/inf to None (JSON has neither)."""
-    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if hasattr(obj, "tolist") and not isinstance(obj, (str, bytes)):
-        return _jsonable(obj.tolist())
-    return _json_number(obj)
-
-
 def _rig_to_dict(parameters: RigParameters, *, calibration: Mapping | None = None,
                 provenance: Mapping | None = None) -> dict:
     """The JSON object :func:`write_rig` writes (a dict), not yet validated."""
@@ -112,14 +89,14 @@ def _rig_to_dict(parameters: RigParameters, *, calibration: Mapping | None = Non
 
     prov = {"created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "pneusid_version": __version__}
-    prov.update(_jsonable(dict(provenance or {})))
+    prov.update(jsonable(dict(provenance or {})))
     return {
         "format": FORMAT,
         "version": VERSION,
         "simulator_version": SIMULATOR_VERSION,
         "parameters": parameters.to_dict(),
         "parameters_hash": parameters_hash(parameters),
-        "calibration": None if calibration is None else _jsonable(dict(calibration)),
+        "calibration": None if calibration is None else jsonable(dict(calibration)),
         "provenance": prov,
     }
 
@@ -180,7 +157,7 @@ def write_rig(
     target = Path(path)
     doc = _rig_to_dict(parameters, calibration=calibration, provenance=provenance)
     _check_schema(doc, f"{target} (being written)")
-    return atomic_write_text(target, json.dumps(doc, indent=2) + "\n", overwrite=overwrite)
+    return write_json_document(target, doc, overwrite=overwrite)
 
 
 def read_rig(path: str | os.PathLike) -> RigFile:
