@@ -57,10 +57,10 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 import pandas as pd
 import scipy.linalg
-import scipy.signal
 import scipy.special
 
 from pneusid import _validate as v
+from pneusid._lfilter import lfilter
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
 from pneusid.model import ComposedModel, Offsets, PolynomialModel, polynomials
 
@@ -793,7 +793,7 @@ def _impulse_response(a: np.ndarray, n: int) -> np.ndarray:
     parts, peak, done = [], 0.0, 0
     while done < n:
         m = min(_IMPULSE_CHUNK, n - done)
-        chunk, state = scipy.signal.lfilter([1.0], a, impulse[:m] if done == 0 else np.zeros(m), zi=state)
+        chunk, state = lfilter([1.0], a, impulse[:m] if done == 0 else np.zeros(m), zi=state)
         parts.append(chunk)
         done += m
         peak = max(peak, float(np.max(np.abs(chunk))))
@@ -816,7 +816,7 @@ def _initial_state_fit(a: np.ndarray, b: np.ndarray, u: np.ndarray, y: np.ndarra
     """
     n = u.shape[0]
     n_state = max(a.size, b.size) - 1
-    forced = scipy.signal.lfilter(b, a, u)
+    forced = lfilter(b, a, u)
     if n_state == 0:
         return forced
     a_full = np.concatenate([a, np.zeros(n_state + 1 - a.size)])
@@ -886,7 +886,7 @@ def simulate(a: Any, b: Any, u: Any, *, initial: str = "zero", y: Any = None) ->
 def _simulate(a: np.ndarray, b: np.ndarray, u: np.ndarray, initial: str, y: np.ndarray | None) -> np.ndarray:
     """:func:`simulate` on checked arrays (the figures call it on their own data)."""
     if initial == "zero":
-        return scipy.signal.lfilter(b, a, u)
+        return lfilter(b, a, u)
     if initial == "data":
         return _simulate_from_data(a, b, u, y)
     with np.errstate(over="ignore", invalid="ignore"):
@@ -927,7 +927,7 @@ def predict(a: Any, b: Any, u: Any, y: Any, k: int = 1) -> np.ndarray:
     n = y.shape[0]
     na = a.size - 1
     n0 = min(max(na, b.size - 1), n)
-    forced = scipy.signal.lfilter(b, [1.0], u)  # B(q) u(t), exact for t >= n0
+    forced = np.convolve(u, b)[:n]  # B(q) u(t), exact for t >= n0
     k = min(k, max(n - n0, 1))
     history: dict[int, np.ndarray] = {}  # history[h] = y_hat_h; h <= 0 is the data
     yh = y
@@ -1127,9 +1127,9 @@ def _simulate_from_data(a: np.ndarray, b: np.ndarray, u: np.ndarray, y: np.ndarr
     out = y.copy()
     if 0 < n0 < y.shape[0]:
         zi = _lfiltic(b, a, y[n0 - 1 :: -1], u[n0 - 1 :: -1])
-        out[n0:] = scipy.signal.lfilter(b, a, u[n0:], zi=zi)[0]
+        out[n0:] = lfilter(b, a, u[n0:], zi=zi)[0]
     elif n0 == 0:
-        out = scipy.signal.lfilter(b, a, u)
+        out = lfilter(b, a, u)
     return out
 
 
