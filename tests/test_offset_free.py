@@ -221,6 +221,24 @@ class TestOffsetFree:
         assert m.phase_margin_deg == pytest.approx(pm, rel=1e-6)
 
 
+def test_design_gate_runs_on_the_augmented_loop(design, dist_observer):
+    from pneusid.pfc import check_design
+    from pneusid.robustness import margins
+
+    v = check_design(design, dist_observer)
+    assert v.safe
+    # the loop poles: eig(A - B K) and the augmented observer's (separation), 3 + 4 of them
+    loop = np.array([complex(re, im) for re, im in v.checks["loop_poles"]])
+    expected = np.concatenate([np.linalg.eigvals(design.A - np.outer(design.B, design.K)),
+                               [*PAPER_OBSERVER_POLES, 0.9]])
+    np.testing.assert_allclose(np.sort_complex(loop), np.sort_complex(expected.astype(complex)), atol=1e-7)
+    assert v.checks["delay_margin_samples"] == pytest.approx(margins(design, dist_observer).delay_margin_samples,
+                                                             rel=1e-9)
+    # and it differs from today's loop: the integrator of d̂ costs margin
+    plain = check_design(design, design_observer(design.A, design.C, PAPER_OBSERVER_POLES))
+    assert v.checks["delay_margin_samples"] < plain.checks["delay_margin_samples"]
+
+
 # ------------------------------------------------------------------ runtime == batch
 @pytest.fixture(scope="module")
 def offset_free_controllers(design, dist_observer):

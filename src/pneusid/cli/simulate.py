@@ -122,7 +122,7 @@ def _simulate(args: argparse.Namespace) -> int:
             "log": written,
         })
         return 0 if reached else EXIT_NOT_REACHED
-    print(f"PFC-O of {args.gains} on the {args.plant} ({args.orientation}, {load:g} kg): "
+    print(f"{'offset-free PFC-O' if gains.offset_free else 'PFC-O'} of {args.gains} on the {args.plant} ({args.orientation}, {load:g} kg): "
           f"{step:g} mm step, {duration:g} s")
     if not gains.safe:
         print("  UNSAFE design (simulated with --force-unsafe): " + "; ".join(gains.verdict.reasons))
