@@ -15,11 +15,15 @@ Offset-free PFC-O (:mod:`pneusid.law`, :func:`pneusid.gains.design_gains` with
   as the one whose every case had no sign change of u after settling, with the
   largest 10 kg vertical steady-state error below 0.1 %.
 
+With ``--gains GAINS.json --model MODEL.json`` (e.g. ``reports/gains.json`` and
+``reports/model.json`` of ``pneusid run``) today's PFC-O is that gains file instead, and
+both offset-free designs are built on that model with its λ and n1.
+
 Every case runs :func:`pneusid.loadcases.compare` (the single 100 mm step of
 ``run_load_cases``, 5 s, seed 0, :data:`pneusid.loadcases.METRIC_OPTIONS`), and
 :func:`pneusid.loadcases.offset_free_targets` computes each target from the table.
 
-Run: ``.venv/bin/python benchmarks/bench_offset_free.py [--sweep]``
+Run: ``.venv/bin/python benchmarks/bench_offset_free.py [--sweep] [--gains G.json --model M.json]``
 """
 
 from __future__ import annotations
@@ -45,11 +49,20 @@ SWEEP_DISTURBANCE_POLES = (0.8, 0.9, 0.95, 0.97, 0.98, 0.99)
 SWEEP_HOLD_BANDS_MM = (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5)
 
 
-def designs() -> dict:
+def designs(gains_path=None, model_path=None) -> dict:
+    if gains_path is None:
+        today, model, lam, n1, poles = paper_gains(), PAPER_EQ1, LAM, N1, PAPER_OBSERVER_POLES
+    else:
+        from pneusid.gains import read_gains
+        from pneusid.modelfile import read_model
+
+        today, model = read_gains(gains_path), read_model(model_path)
+        lam, n1 = today.design.lam, today.design.n1
+        poles = np.real(today.observer.requested_poles).tolist()
     return {
-        "today": paper_gains(),
-        "offset-free": design_gains(PAPER_EQ1, lam=LAM, n1=N1, disturbance_observer=True),
-        "offset-free, hold band": design_gains(PAPER_EQ1, lam=LAM, n1=N1, disturbance_observer=True, **TUNED),
+        "today": today,
+        "offset-free": design_gains(model, lam=lam, n1=n1, observer_poles=poles, disturbance_observer=True),
+        "offset-free, hold band": design_gains(model, lam=lam, n1=n1, disturbance_observer=True, **TUNED),
     }
 
 
@@ -75,10 +88,14 @@ def sweep() -> pd.DataFrame:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sweep", action="store_true", help="also print the grid the tuned settings came from")
+    ap.add_argument("--gains", default=None, help="today's PFC-O: this gains file (default the paper's design)")
+    ap.add_argument("--model", default=None, help="with --gains: the model the offset-free designs are built on")
     args = ap.parse_args()
+    if (args.gains is None) != (args.model is None):
+        ap.error("--gains and --model go together")
     print(f"metric definitions: {METRIC_OPTIONS.as_dict()}")
     t0 = time.perf_counter()
-    d = designs()
+    d = designs(args.gains, args.model)
     table = compare(d)
     seconds = time.perf_counter() - t0
     for name, g in d.items():
