@@ -158,7 +158,7 @@ def _mutate(path, fn):
 @pytest.mark.parametrize(
     "mutation, match",
     [
-        (lambda d: d.update(version=4), r"\$\.version: unsupported gains format version 4 \(this pneusid reads version 1 and 2 and 3\)"),
+        (lambda d: d.update(version=4), r"\$\.version: unsupported gains format version 4 \(this pneusid reads versions 1, 2 and 3\)"),
         (lambda d: d.update(format="pneusid-model"), r"\$\.format: expected 'pneusid-gains'"),
         (lambda d: d["pfc"].update(lam=1.2), r"\$\.pfc\.lam: 1\.2 is greater than or equal to"),
         (lambda d: d["pfc"].pop("K"), r"\$\.pfc: 'K' is a required property"),

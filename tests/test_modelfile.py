@@ -147,7 +147,7 @@ def _good_doc():
     "mutate, match",
     [
         (lambda d: d.update(format="other"), r"\$\.format: expected 'pneusid-model'"),
-        (lambda d: d.update(version=3), r"\$\.version: unsupported model format version 3 \(this pneusid reads version 1 and 2\)"),
+        (lambda d: d.update(version=3), r"\$\.version: unsupported model format version 3 \(this pneusid reads versions 1 and 2\)"),
         (lambda d: d.pop("ts_s"), r"'ts_s' is a required property"),
         (lambda d: d.update(ts_s=-1), r"field 'ts_s'"),
         (lambda d: d["a"].__setitem__(0, 2.0), r"field 'a/0'"),

@@ -502,10 +502,11 @@ def read_json_document(path: str | os.PathLike, *, format: str, version: int | t
         raise error(f"{p}: $.format: expected {format!r}; got {_short(doc.get('format'))}")
     versions = (version,) if isinstance(version, int) else tuple(version)
     if doc.get("version") not in versions or isinstance(doc.get("version"), bool):
-        readable = " and ".join(str(x) for x in versions)
+        names = [str(x) for x in versions]
+        readable = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
         raise error(
             f"{p}: $.version: unsupported {what} version {_short(doc.get('version'))} "
-            f"(this pneusid reads version {readable})"
+            f"(this pneusid reads version{'s' if len(versions) > 1 else ''} {readable})"
         )
     return doc
 
