@@ -115,8 +115,9 @@ def test_load_cases_section_shows_the_four_design_table_and_the_targets(browser,
     assert [r[1] for r in four[1:6]] == ["IAE (mm·s)", "ess (%)", "overshoot (%)", "u sign changes after settling",
                                          "u RMS after settling (PWM)"]
     assert all(float(c) > 0 for c in four[1][2:])  # every design has an IAE at 0 kg horizontal
-    targets = next(t for t in tables if t[0] == ["target", "computed", "met"])
-    assert len(targets) == 1 + 6 and {r[2] for r in targets[1:]} <= {"met", "not met"}
+    targets = next(t for t in tables if t[0][:3] == ["design", "target", "case"])
+    assert len(targets) == 1 + 2 + 4  # the robust design's two targets, the offset-free design's four
+    assert {r[-1] for r in targets[1:]} <= {"met", "not met"}
     assert page.query_selector("section#load-cases img[src='figures/07_robust_iae.png']")
     assert errors == []
     page.close()

@@ -200,39 +200,34 @@ class TestFullCommand:
             robust_observer_poles(1.2, 3)
 
 
-class TestCompareLoadCases:
-    def test_rows_are_the_load_case_runs_and_the_pi_baseline(self):
-        from pneusid.loadcases import run_load_cases, run_pi_baseline
-        from pneusid.tuning import COMPARE_METRICS, compare_load_cases
-
-        g = paper_gains()
-        t = compare_load_cases({"paper": g}, duration_s=2.0, seed=3)
-        ref = run_load_cases(g, single_duration_s=2.0, profiles=("single-step",), seed=3,
-                             rig=paper_twin()).table
-        pi = run_pi_baseline(duration_s=2.0, seed=3, rig=paper_twin()).table
-        for name, expected in (("paper", ref), ("PI (Kp 2, Ki 1)", pi)):
-            got = t[t.design == name].reset_index(drop=True)
-            assert got[["load_kg", "orientation"]].equals(expected[["load_kg", "orientation"]])
-            for m in COMPARE_METRICS:
-                np.testing.assert_array_equal(got[m].to_numpy(), expected[m].to_numpy(), err_msg=f"{name} {m}")
-
+class TestRobustTargets:
     def test_targets_computed_from_the_table(self):
         import pandas as pd
 
-        from pneusid.tuning import load_case_targets
+        from pneusid.tuning import robust_targets
 
         cases = [(0.0, "horizontal"), (0.0, "vertical"), (10.0, "vertical")]
+        t = pd.DataFrame([{"design": d, "load_kg": c[0], "orientation": c[1], "iae_mm_s": i}
+                          for d, values in (("today", [50, 50, 160]), ("robust", [52, 51, 130]),
+                                            ("close", [53, 50, 150]))
+                          for c, i in zip(cases, values)])
+        got = robust_targets(t, baseline="today", candidate="robust")
+        assert got["met"].tolist() == [True, True]
+        assert got["candidate"].tolist() == [130.0, 52.0] and got["case"].tolist() == ["10 kg vertical", "0 kg horizontal"]
+        close = robust_targets(t, baseline="today", candidate="close")
+        assert close["met"].tolist() == [False, False]  # 150 > 0.85 × 160; 53 > 1.05 × 50
+        np.testing.assert_allclose(close["candidate"], [150.0, 53.0])
+        with pytest.raises(ParameterError, match=r"table must hold design 'nope'; its designs are \['today', "):
+            robust_targets(t, baseline="nope", candidate="robust")
+        with pytest.raises(ParameterError, match=r"designs 'today' and 'short' must be on the same load cases"):
+            robust_targets(pd.concat([t, t.iloc[:1].assign(design="short")]), baseline="today", candidate="short")
 
-        def rows(name, iae, ess, changes, rms):
-            return [{"design": name, "load_kg": c[0], "orientation": c[1], "iae_mm_s": i,
-                     "steady_state_error_percent": e, "u_sign_changes_settled": n, "u_rms_settled_pwm": r}
-                    for c, i, e, n, r in zip(cases, iae, ess, changes, rms)]
-        t = pd.DataFrame(rows("paper", [50, 50, 160], [0.1, 0.1, 1.49], [25, 20, 2], [12, 12, 8])
-                         + rows("robust", [52, 51, 130], [0.1, 0.1, 1.0], [25, 20, 2], [12, 12, 8])
-                         + rows("free", [49, 50, 150], [0.0, 0.0, 0.05], [5, 4, 0], [2, 2, 1]))
-        got = load_case_targets(t, paper="paper", robust="robust", offset_free="free")
-        np.testing.assert_allclose(got["value"], [18.75, 4.0, 0.05, 0.0, 5.0, 6.0])
-        assert got["met"].tolist() == [True, True, True, True, True, True]
-        assert load_case_targets(t, paper="paper", robust="free")["met"].tolist() == [False, True]
-        with pytest.raises(ParameterError, match=r"the table has no design 'nope'; its designs are \['paper', "):
-            load_case_targets(t, paper="nope")
+    def test_the_robust_design_through_the_load_case_comparison(self, threaded):
+        # loadcases.compare (the §1 engineer's, = run_load_cases) takes the robust Gains as any design
+        from pneusid.loadcases import compare, run_load_cases
+
+        t = compare({"robust": threaded.gains}, loads_kg=[0.0], orientations=["horizontal"], duration_s=2.0,
+                    rig=paper_twin())
+        ref = run_load_cases(threaded.gains, loads_kg=[0.0], orientations=["horizontal"], single_duration_s=2.0,
+                             profiles=("single-step",), rig=paper_twin()).table
+        assert t["iae_mm_s"].tolist() == ref["iae_mm_s"].tolist()

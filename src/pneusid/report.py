@@ -616,10 +616,11 @@ def _robust_html(doc: _Doc) -> str:
     targets = doc.table(ROBUST_TARGETS_STEM)
     target_html = "" if targets is None else (
         "<p>The targets of issue 12, computed from this table (today's design: the paper rule):</p>"
-        + _rows(["target", "computed", "met"],
-                [[_e(r["target"]), _num(r["value"], ".2f"),
+        + _rows(["design", "target", "case", "today", "computed", "required", "met"],
+                [[_e(r["design"]), _e(r["target"]), _e(r["case"]), _num(r["baseline"], ".4g"),
+                  _num(r["candidate"], ".4g"), _e(r["required"]),
                   '<span class="reproduced">met</span>' if r["met"] else '<span class="differs">not met</span>']
-                 for r in targets.to_dict("records")]))
+                 for r in targets.to_dict("records")], left=3))
     study = doc.path(ROBUST_STUDY_FILE)
     settings = ""
     if study is not None:

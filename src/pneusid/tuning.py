@@ -68,10 +68,8 @@ __all__ = [
     "robust_observer_poles",
     "RobustResult",
     "robust",
-    "COMPARE_METRICS",
-    "compare_load_cases",
-    "TARGETS",
-    "load_case_targets",
+    "ROBUST_TARGETS",
+    "robust_targets",
 ]
 
 #: The paper's λ grid: 0.05 to 0.95 in 0.05 increments (section 4.1).
@@ -1221,148 +1219,64 @@ def _robust_table(ev, bound) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-# --------------------------------------------------------------------------- the load-case comparison
-#: The columns of :func:`compare_load_cases`, the metrics of the load-case table
-#: (:func:`pneusid.metrics.run_step_metrics`).
-COMPARE_METRICS = ("iae_mm_s", "steady_state_error_percent", "overshoot_percent", "u_sign_changes_settled",
-                   "u_rms_settled_pwm", "rise_time_s", "settling_time_s")
-
-
-def compare_load_cases(
-    designs,
-    *,
-    pi=(None, None),
-    rig=None,
-    seed: int = 0,
-    step_mm: float = 100.0,
-    duration_s: float = 5.0,
-    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
-) -> pd.DataFrame:
-    """Every load case for several designs, and the PI baseline, on the nominal twin.
-
-    Each PFC-O design (a :class:`pneusid.gains.Gains`, plain or offset-free)
-    runs the paper's eight single steps through :func:`pneusid.montecarlo.evaluate`
-    on the draw-0 scenarios of ``ScenarioSet(rig=rig, seed=seed)``: exactly the
-    runs of :func:`pneusid.loadcases.run_load_cases` with that seed
-    (``tests/test_montecarlo.py``). The PI runs through
-    :func:`pneusid.loadcases.run_pi_baseline` on the same rig and seed.
-
-    Parameters
-    ----------
-    designs : mapping of str to Gains
-        Name → design, in the order the table shows them.
-    pi : (kp, ki), or None, keyword-only
-        The PI baseline (default the paper's Kp 2, Ki 1); None leaves it out.
-    rig : RigParameters, optional, keyword-only
-        Default the shipped calibrated twin.
-    seed, step_mm, duration_s, options : keyword-only
-        As :func:`pneusid.loadcases.run_load_cases` (single step).
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per (design, load case): ``design, load_kg, orientation`` and
-        :data:`COMPARE_METRICS`; ``attrs["metric_definitions"]`` states them.
-
-    Examples
-    --------
-    >>> from pneusid.rig.calibrate import paper_gains
-    >>> t = compare_load_cases({"paper": paper_gains()}, duration_s=1.0)
-    >>> t.groupby("design", sort=False).size().to_dict()
-    {'paper': 8, 'PI (Kp 2, Ki 1)': 8}
-    """
-    from pneusid import montecarlo as mc
-    from pneusid.loadcases import run_pi_baseline
-    from pneusid.rig import paper_twin
-
-    items = dict(designs)
-    if not items:
-        raise ParameterError("designs must name at least one design; got none")
-    rig = paper_twin() if rig is None else rig
-    scenarios = mc.ScenarioSet(rig=rig, n_draws=1, seed=v.seed(seed))
-    frames = []
-    for name, g in items.items():
-        # one evaluate per design: a batch runs designs of one state length (offset-free: n + 1)
-        ev = mc.evaluate([g], scenarios, step_mm=step_mm, duration_s=duration_s, options=options,
-                         executor=cf.ThreadPoolExecutor(1))
-        t = ev.table().assign(design=str(name))  # Evaluation.table's "design" is its index, 0 here
-        frames.append(t[["design", "load_kg", "orientation", *COMPARE_METRICS]])
-    if pi is not None:
-        kp, ki = pi
-        res = run_pi_baseline(kp=kp, ki=ki, step_mm=step_mm, duration_s=duration_s, seed=seed, rig=rig)
-        t = res.table.copy()
-        t.insert(0, "design", f"PI (Kp {res.conditions['kp']:g}, Ki {res.conditions['ki']:g})")
-        frames.append(t[["design", "load_kg", "orientation", *COMPARE_METRICS]])
-    out = pd.concat(frames, ignore_index=True)
-    out.attrs["metric_definitions"] = options.describe()
-    return out
-
-
-#: The targets of issue 12, as :func:`load_case_targets` checks them: (name, what, limit).
-TARGETS = (
-    ("robust worst-case IAE below the paper rule's", "percent below", 15.0),
-    ("robust: no case worse than the paper rule's by more than", "percent worse, largest", 5.0),
-    ("offset-free: 10 kg vertical steady-state error below", "percent", 0.1),
-    ("offset-free: 0 kg IAE no worse than today's PFC-O", "percent worse, largest", 0.0),
-    ("offset-free: u sign changes after settling at 0 kg horizontal, reduced at least", "times fewer", 5.0),
-    ("offset-free: u RMS after settling at 0 kg horizontal, reduced at least", "times lower", 5.0),
+# --------------------------------------------------------------------------- the robust targets
+#: Issue 12 §2's targets for the robust design against today's, on the load cases:
+#: (name, what, bound) -- the worst case over the cases at least 15 % lower, no case more than 5 % worse.
+ROBUST_TARGETS = (
+    ("worst-case IAE over the load cases", "times the baseline's at most", 0.85),
+    ("no case's IAE worse than today's by more than 5 %", "times the baseline's at most", 1.05),
 )
 
 
-def load_case_targets(table: pd.DataFrame, *, paper: str, robust: str | None = None,
-                      offset_free: str | None = None) -> pd.DataFrame:
-    """The issue's targets, computed from a :func:`compare_load_cases` table.
+def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.DataFrame:
+    """Issue 12 §2's targets, computed from a :func:`pneusid.loadcases.compare` table.
 
-    - robust vs `paper` (today's rule): worst-case IAE over the cases at
-      least 15 % below, and no case's IAE more than 5 % worse;
-    - `offset_free` vs `paper`: 10 kg vertical steady-state error below
-      0.1 % (the paper's 1.49 %), 0 kg IAE (both mountings) no worse, and the
-      u chatter after settling at 0 kg horizontal (sign changes and RMS)
-      at least 5 times lower.
+    The sibling of :func:`pneusid.loadcases.offset_free_targets` (same
+    columns): the candidate's worst IAE over the cases of `table` at most
+    0.85 × the baseline's worst (at least 15 % below), and in every case its
+    IAE at most 1.05 × the baseline's there (shown for the case where the
+    ratio is largest).
 
     Returns
     -------
     pandas.DataFrame
-        One row per target: ``target, unit, limit, value, met``; a design not
-        given leaves its rows out. ``value`` is computed from `table`; a
-        ratio with a zero denominator is ``inf``.
+        One row per :data:`ROBUST_TARGETS` entry: ``target, case, metric,
+        baseline, candidate, required, met``.
+
+    Raises
+    ------
+    ParameterError
+        A design missing from `table`, or the two designs not on the same cases.
 
     Examples
     --------
     >>> import pandas as pd
     >>> t = pd.DataFrame({"design": ["a", "a", "b", "b"], "load_kg": [0.0, 10.0] * 2,
     ...                   "orientation": ["horizontal", "vertical"] * 2,
-    ...                   "iae_mm_s": [50.0, 160.0, 49.0, 130.0]})
-    >>> load_case_targets(t, paper="a", robust="b")[["value", "met"]].round(2).to_numpy().tolist()
-    [[18.75, True], [-2.0, True]]
+    ...                   "iae_mm_s": [50.0, 160.0, 51.0, 130.0]})
+    >>> robust_targets(t, baseline="a", candidate="b")[["case", "candidate", "met"]].to_numpy().tolist()
+    [['10 kg vertical', 130.0, True], ['0 kg horizontal', 51.0, True]]
     """
-    def case(name: str) -> pd.DataFrame:
-        got = table[table["design"] == name].set_index(["load_kg", "orientation"])
+    iae = {}
+    for design in (baseline, candidate):
+        got = table[table["design"] == design].set_index(["load_kg", "orientation"])["iae_mm_s"]
         if got.empty:
-            raise ParameterError(f"the table has no design {name!r}; its designs are "
+            raise ParameterError(f"table must hold design {design!r}; its designs are "
                                  f"{list(dict.fromkeys(table['design']))}")
-        return got
-
-    ref = case(paper)
-    rows = []
-    if robust is not None:
-        rob = case(robust)
-        worse = 100.0 * (rob["iae_mm_s"] / ref["iae_mm_s"].reindex(rob.index) - 1.0)
-        rows.append((TARGETS[0], 100.0 * (1.0 - rob["iae_mm_s"].max() / ref["iae_mm_s"].max()), ">="))
-        rows.append((TARGETS[1], float(worse.max()), "<="))
-    if offset_free is not None:
-        of = case(offset_free)
-
-        def ratio(metric):
-            a, b = float(ref.loc[(0.0, "horizontal"), metric]), float(of.loc[(0.0, "horizontal"), metric])
-            return a / b if b else np.inf
-
-        zero = [(0.0, o) for o in ("horizontal", "vertical") if (0.0, o) in of.index]
-        rows.append((TARGETS[2], float(of.loc[(10.0, "vertical"), "steady_state_error_percent"]), "<"))
-        rows.append((TARGETS[3], float(max(100.0 * (of.loc[c, "iae_mm_s"] / ref.loc[c, "iae_mm_s"] - 1.0)
-                                           for c in zero)), "<="))
-        rows.append((TARGETS[4], ratio("u_sign_changes_settled"), ">="))
-        rows.append((TARGETS[5], ratio("u_rms_settled_pwm"), ">="))
-    met = {">=": lambda x, lim: x >= lim, "<=": lambda x, lim: x <= lim, "<": lambda x, lim: x < lim}
-    return pd.DataFrame([{"target": f"{t[0]} ({op} {t[2]:g} {t[1]})", "unit": t[1], "limit": t[2],
-                          "value": float(x), "met": bool(met[op](x, t[2]))} for t, x, op in rows])
+        iae[design] = got
+    b, c = iae[baseline], iae[candidate]
+    if set(b.index) != set(c.index):
+        raise ParameterError(f"designs {baseline!r} and {candidate!r} must be on the same load cases")
+    c = c.reindex(b.index)
+    (name_w, _, bound_w), (name_c, _, bound_c) = ROBUST_TARGETS
+    worst_b, worst_c = b.idxmax(), c.idxmax()
+    ratio = (c / b).astype(float)
+    case = ratio.idxmax()
+    rows = [{"target": name_w, "case": f"{worst_c[0]:g} kg {worst_c[1]}", "metric": "iae_mm_s",
+             "baseline": float(b.max()), "candidate": float(c.max()),
+             "required": f"<= {bound_w:g} x {float(b.max()):.4g} (today's worst, {worst_b[0]:g} kg {worst_b[1]})",
+             "met": bool(c.max() <= bound_w * b.max())},
+            {"target": name_c, "case": f"{case[0]:g} kg {case[1]}", "metric": "iae_mm_s",
+             "baseline": float(b[case]), "candidate": float(c[case]),
+             "required": f"<= {bound_c:g} x {float(b[case]):.4g} (today's)", "met": bool(ratio.max() <= bound_c)}]
+    return pd.DataFrame(rows)
