@@ -35,7 +35,7 @@ def threaded():
 def _same(a, b) -> None:
     assert (a.lam, a.n1, a.observer_pole) == (b.lam, b.n1, b.observer_pole)
     assert _bits(a.objective) == _bits(b.objective)
-    np.testing.assert_array_equal(_bits(a.history["objective_mm_s"]), _bits(b.history["objective_mm_s"]))
+    np.testing.assert_array_equal(_bits(a.history["objective"]), _bits(b.history["objective"]))
     np.testing.assert_array_equal(_bits(a.evaluation.values("iae_mm_s")), _bits(b.evaluation.values("iae_mm_s")))
     np.testing.assert_array_equal(_bits(a.design.K), _bits(b.design.K))
 
@@ -49,7 +49,7 @@ class TestRobust:
         ev = evaluate([(d, o)], ScenarioSet(**_SMALL), duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
         assert threaded.reachable.all()
         assert threaded.objective == float(ev.values("iae_mm_s").max())
-        assert threaded.objective == threaded.history["objective_mm_s"].iloc[-1]
+        assert threaded.objective == threaded.history["objective"].iloc[-1]
         assert threaded.table["iae_worst_mm_s"].max() == threaded.objective
 
     def test_the_choice_passes_the_gate_and_the_ms_bound(self, threaded):
@@ -61,7 +61,7 @@ class TestRobust:
     def test_history_one_row_per_generation_never_worse(self, threaded):
         h = threaded.history
         assert h["generation"].tolist() == [1, 2, 3]
-        assert (np.diff(h["objective_mm_s"]) <= 0).all()
+        assert (np.diff(h["objective"]) <= 0).all()
         assert h["designs"].iloc[-1] + h["refused"].iloc[-1] >= 3 * 2 * 4  # popsize × 3 parameters, 4 batches
         assert threaded.n_evaluations == h["designs"].iloc[-1]
 

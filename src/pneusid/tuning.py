@@ -745,7 +745,8 @@ class RobustResult:
     history : pandas.DataFrame
         One row per generation: ``generation, lam, n1, observer_pole``
         (``disturbance_pole``, ``hold_band_mm`` when searched),
-        ``objective_mm_s`` (the best so far), ``designs``, ``refused`` and
+        ``objective`` (the best so far: mm·s, or IAE ÷ bound when
+        `relative`), ``designs``, ``refused`` and
         ``over_chatter`` (cumulative), ``seconds`` (since the start).
     table : pandas.DataFrame
         The chosen design per load case over the scenario draws:
@@ -1078,6 +1079,7 @@ def robust(
         p = {name: col[i] for name, col in zip(names, cols)}
         return {"lam": p["lam"], "n1": p["n1"], "p_obs": p["observer_pole"],
                 "p_dist": p.get("disturbance_pole", fixed_pole), "hold_band_mm": p.get("hold_band_mm", hold)}
+
     if max_ms is not None:
         max_ms = v.real(max_ms, "max_ms", minimum=1.0)
     step = v.real(step_mm, "step_mm (mm)", minimum=0.0, include_minimum=False)
@@ -1139,7 +1141,7 @@ def robust(
     def on_generation(generation, x, f_best):
         best = dict(zip(names, (float(a[0]) for a in _population(x, bounds, integrality))))
         best["n1"] = int(best["n1"])
-        history.append({"generation": generation, **best, "objective_mm_s": f_best,
+        history.append({"generation": generation, **best, "objective": f_best,
                         "designs": count["designs"], "refused": count["refused"], "over_chatter": count["chatter"],
                         "seconds": time.perf_counter() - t0})
         if progress is True:
