@@ -90,6 +90,12 @@ class TestRobust:
             assert on_dask.conditions["executor"].startswith("dask tcp://127.0.0.1")
             _same(on_dask, threaded)
 
+    def test_default_scenarios_from_load_cases_rig_and_seed(self):
+        res = robust(PAPER_EQ1, load_cases=[(1.0, "vertical")], n_scenarios=2, seed=7, rig=paper_twin(),
+                     executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1, "seed": 7})
+        assert res.evaluation.scenarios == ScenarioSet(rig=paper_twin(), load_cases=[(1.0, "vertical")], n_draws=2,
+                                                       seed=7)
+
     def test_quantile_objective(self):
         s = ScenarioSet(**_SMALL)
         res = robust(PAPER_EQ1, scenarios=s, objective=0.5, executor=cf.ThreadPoolExecutor(2),
@@ -168,7 +174,8 @@ class TestRobust:
         (dict(n1_max=0), r"n1_max must be an integer >= 1"),
         (dict(popsize=0), r"popsize must be an integer >= 1; got 0"),
         (dict(max_ms=0.5), r"max_ms must be a finite number >= 1; got 0.5"),
-        (dict(rig=paper_gains), r"give scenarios= or rig=, not both"),
+        (dict(rig=paper_gains), r"give scenarios= or rig= / load_cases=, not both"),
+        (dict(load_cases=[(0.0, "vertical")]), r"give scenarios= or rig= / load_cases=, not both"),
         (dict(executor=cf.ThreadPoolExecutor(1), client="tcp://127.0.0.1:1"), r"give executor= or client=, not both"),
     ])
     def test_bad_input(self, kwargs, match):

@@ -894,6 +894,7 @@ def robust(
     model,
     *,
     scenarios=None,
+    load_cases=None,
     n_scenarios: int = 1,
     seed: int = 0,
     rig=None,
@@ -957,8 +958,12 @@ def robust(
     model : ModelFile, PolynomialModel, control.TransferFunction or StateSpace
         The identified model the law is designed on (:func:`pneusid.pfc.design_pfc`).
     scenarios : pneusid.montecarlo.ScenarioSet, optional, keyword-only
-        Default ``ScenarioSet(rig=rig, n_draws=n_scenarios, seed=seed)``: the
-        eight load cases × `n_scenarios` parameter draws (draw 0 the nominal twin).
+        Default ``ScenarioSet(rig=rig, load_cases=load_cases, n_draws=n_scenarios,
+        seed=seed)``: the load cases × `n_scenarios` parameter draws (draw 0
+        the nominal twin).
+    load_cases : sequence of LoadCase or (load_kg, orientation), optional, keyword-only
+        The load cases of the default set; default the paper's eight
+        (:data:`pneusid.loadcases.LOAD_CASES`).
     n_scenarios, seed : int, keyword-only
         Parameter draws and the seed of the default set; `seed` also seeds
         the optimiser.
@@ -1044,9 +1049,13 @@ def robust(
         objective_name += " relative"
     seed = v.seed(seed)
     if scenarios is None:
-        scenarios = mc.ScenarioSet(rig=rig, n_draws=v.integer(n_scenarios, "n_scenarios", minimum=1), seed=seed)
-    elif rig is not None:
-        raise ParameterError("give scenarios= or rig=, not both (the scenario set holds its rig)")
+        from pneusid.loadcases import LOAD_CASES
+
+        scenarios = mc.ScenarioSet(rig=rig, load_cases=LOAD_CASES if load_cases is None else load_cases,
+                                   n_draws=v.integer(n_scenarios, "n_scenarios", minimum=1), seed=seed)
+    elif rig is not None or load_cases is not None:
+        raise ParameterError("give scenarios= or rig= / load_cases=, not both (the scenario set holds its rig "
+                             "and load cases)")
     v.instance(scenarios, "scenarios", mc.ScenarioSet)
     bounds = [_as_bounds(lam_bounds, "lam_bounds", 0.0, 1.0),
               (1, v.integer(n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON)),
