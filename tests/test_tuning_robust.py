@@ -91,7 +91,7 @@ class TestRobust:
             _same(on_dask, threaded)
 
     def test_default_scenarios_from_load_cases_rig_and_seed(self):
-        res = robust(PAPER_EQ1, load_cases=[(1.0, "vertical")], n_scenarios=2, seed=7, rig=paper_twin(),
+        res = robust(PAPER_EQ1, load_cases=[(1.0, "vertical")], n_scenarios=2, rig=paper_twin(),
                      executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1, "seed": 7})
         assert res.evaluation.scenarios == ScenarioSet(rig=paper_twin(), load_cases=[(1.0, "vertical")], n_draws=2,
                                                        seed=7)
