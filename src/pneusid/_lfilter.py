@@ -6,7 +6,7 @@ replaces -- for one reason only: ``import scipy.signal`` costs about 0.8 s
 here (it pulls in scipy.stats, scipy.interpolate and scipy.optimize), more than
 half of the 1.5 s in which ``pneusid identify`` must answer (issue 9). The
 difference equation ``A(q) y = B(q) x`` over N samples is a banded
-lower-triangular Toeplitz system with a unit diagonal; LAPACK's ``dtbtrs``
+lower-triangular Toeplitz system with a unit diagonal; BLAS's ``dtbsv``
 (from :mod:`scipy.linalg`, which identification imports anyway) solves it by
 forward substitution -- the same recursion ``lfilter`` runs, summed in another
 order, so the two agree to rounding (``tests/test_lfilter.py`` checks it
@@ -21,7 +21,7 @@ keep calling scipy.signal itself.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg.lapack
+import scipy.linalg.blas
 
 __all__ = ["lfilter"]
 
@@ -73,12 +73,13 @@ def lfilter(b, a, x, zi=None):
         rhs[:k] += state[:k]
     na = a.size - 1
     if na and n:
-        # LAPACK band storage of the lower triangle: ab[k, j] = A[j + k, j] = a[k].
-        ab = np.zeros((na + 1, n))
-        for k in range(na + 1):  # na + 1 rows, not a loop over samples
-            ab[k, : n - k] = a[k]
-        y, info = scipy.linalg.lapack.dtbtrs(ab, rhs[:, None], uplo="L")
-        y = y[:, 0]
+        # BLAS band storage of the lower triangle, ab[k, j] = A[j + k, j] = a[k], built
+        # Fortran-ordered (as the transpose of a C array) so the wrapper does not copy it;
+        # the entries past the matrix's end are never read. dtbsv with a unit diagonal
+        # is the forward substitution (dtbtrs calls it, with a copy of the right side more).
+        ab = np.empty((n, na + 1))
+        ab[:] = a
+        y = scipy.linalg.blas.dtbsv(na, ab.T, rhs, lower=1, diag=1, overwrite_x=1)
     else:
         y = rhs
     if state is None:
