@@ -261,6 +261,7 @@ def design_gains(
     u_limit: float = PWM_LIMIT,
     max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
     model_verdict=None,
+    margins: bool = True,
 ) -> Gains:
     """Design a PFC-O (or offset-free PFC-O) for a model: the gains, gated, in memory.
 
@@ -294,6 +295,11 @@ def design_gains(
         Saturation and sensor-fault rule, as :func:`write_gains`.
     model_verdict : (str, sequence of str) or None, keyword-only
         As :func:`write_gains`.
+    margins : bool, keyword-only
+        Compute the robustness margins (``robustness``); False leaves them
+        empty -- for a search that screens many designs by the gate and Ms
+        alone (:func:`pneusid.tuning.robust`); :func:`write_gains` computes
+        them again in any case.
 
     Returns
     -------
@@ -334,7 +340,7 @@ def design_gains(
         u_limit=_v.positive(u_limit, "u_limit", maximum=PWM_LIMIT),
         max_speed_mm_s=_v.positive(max_speed_mm_s, "max_speed_mm_s"),
         verdict=gains_verdict(design, observer, model=model, model_verdict=model_verdict),
-        robustness=design_margins(design, observer),
+        robustness=design_margins(design, observer) if _v.flag(margins, "margins") else {},
         hold_band_mm=_v.real(hold_band_mm, "hold_band_mm", minimum=0.0), compensation=compensation,
     )
 

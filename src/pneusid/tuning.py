@@ -861,22 +861,26 @@ def _as_bounds(value, name: str, lo: float, hi: float) -> tuple[float, float]:
 ROBUST_HOLD_BAND_BOUNDS = (0.0, 1.0)
 
 
-def _robust_candidate(model, lam, n1, p_obs, p_dist, hold_band_mm, *, n_states, max_ms, form, options):
+def _robust_candidate(model, lam, n1, p_obs, p_dist, hold_band_mm, *, n_states, max_ms, form, options,
+                      margins=False):
     """The gains of one parameter vector (as ``pneusid design`` builds them), or None and why not.
 
-    :func:`pneusid.gains.design_gains` -- the law, the observer, the design
-    gate and the margins of ``pneusid design`` -- then the Ms bound.
+    :func:`pneusid.gains.design_gains` -- the law, the observer and the design
+    gate of ``pneusid design`` -- then the Ms bound, by
+    :func:`pneusid.robustness.sensitivity_peak` as the margins compute it. The
+    full margins (python-control's, most of a candidate's cost) only with
+    `margins`, for the chosen design.
     """
     from pneusid.gains import design_gains
 
     try:
         with warnings.catch_warnings():
-            # python-control's margin computation notes its fallback method for some candidates;
-            # across a search of hundreds of designs those notes are noise (the gate's figures
-            # are checked below, and the chosen design's margins are printed by the caller).
+            # python-control's margin computation notes its fallback method for some designs, and
+            # the offset-free loop is infinite at z = 1; the chosen design's margins are printed
+            # by the caller.
             warnings.simplefilter("ignore", UserWarning)
             warnings.simplefilter("ignore", RuntimeWarning)
-            g = design_gains(model, lam=float(lam), n1=int(n1), form=form,
+            g = design_gains(model, lam=float(lam), n1=int(n1), form=form, margins=margins,
                              observer_poles=robust_observer_poles(p_obs, n_states),
                              disturbance_observer=p_dist is not None, hold_band_mm=float(hold_band_mm),
                              **({} if p_dist is None else {"disturbance_pole": float(p_dist)}), **options)
@@ -884,7 +888,8 @@ def _robust_candidate(model, lam, n1, p_obs, p_dist, hold_band_mm, *, n_states, 
         return None, str(exc)
     if not g.safe:
         return None, g.verdict.reasons[0]
-    ms = g.robustness["pfc-o"].ms
+    d, o = g.design, g.observer
+    ms = float(sensitivity_peak(d.A, d.B, d.C, d.K[None, :], o.Kob, ts_s=d.ts_s, disturbance=o.disturbance)[0][0])
     if max_ms is not None and not ms <= max_ms:
         return None, f"sensitivity peak Ms = {ms:.3g} above max_ms = {max_ms:g}"
     return g, None
@@ -1168,7 +1173,7 @@ def robust(
         best = _population(res.x, bounds, integrality)
         chosen = design_of(best, 0)
         gains, why = _robust_candidate(model, **chosen, n_states=n_states, max_ms=max_ms, form=form,
-                                       options=command)
+                                       options=command, margins=True)
         if gains is None:
             raise DesignError(f"robust tuning: no design of the search passes the design gate "
                               f"(max_ms = {max_ms}); the best refused: {why}")
