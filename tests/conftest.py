@@ -41,3 +41,18 @@ def report(tmp_path_factory):
     after = {p.name: sha256_of(p) for p in data.iterdir() if p.is_file()}
     assert after == before, "the pipeline modified or added files among the shipped raw logs"
     return out
+
+
+@pytest.fixture
+def local_cluster():
+    """A Dask LocalCluster as tests/test_montecarlo.py starts one: one worker in this process,
+    reached over TCP on loopback (tasks and results still cross the wire pickled); skips when
+    the cluster extra is not installed or no cluster can start on this machine."""
+    distributed = pytest.importorskip("distributed", reason="the cluster extra (dask[distributed]) is not installed")
+    try:
+        cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
+                                           host="127.0.0.1", dashboard_address=None)
+    except Exception as exc:  # pragma: no cover - depends on the machine
+        pytest.skip(f"a Dask LocalCluster could not start on loopback: {exc}")
+    with cluster:
+        yield cluster

@@ -118,23 +118,16 @@ def test_tune_robust_text(files, capsys):
     assert "10.0    vertical" in out
 
 
-def test_tune_robust_on_a_dask_scheduler_gives_the_local_result(files, capsys):
-    distributed = pytest.importorskip("distributed", reason="the cluster extra (dask[distributed]) is not installed")
+def test_tune_robust_on_a_dask_scheduler_gives_the_local_result(files, capsys, local_cluster):
     model, _ = files
     argv = ["tune", "--robust", "--model", str(model), "--scenarios", "1", "--popsize", "1", "--maxiter", "2",
             "--chunk-size", "100", "--json"]
-    try:  # as tests/test_montecarlo.py: one in-process worker reached over TCP on loopback
-        cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://",
-                                           host="127.0.0.1", dashboard_address=None)
-    except Exception as exc:  # pragma: no cover - depends on the machine
-        pytest.skip(f"a Dask LocalCluster could not start on loopback: {exc}")
-    with cluster:
-        capsys.readouterr()
-        assert main(argv + ["--scheduler", cluster.scheduler_address]) == 0
-        on_dask = json.loads(capsys.readouterr().out)
+    capsys.readouterr()
+    assert main(argv + ["--scheduler", local_cluster.scheduler_address]) == 0
+    on_dask = json.loads(capsys.readouterr().out)
     assert main(argv) == 0
     local = json.loads(capsys.readouterr().out)
-    assert on_dask["conditions"]["executor"] == f"dask {cluster.scheduler_address}"
+    assert on_dask["conditions"]["executor"] == f"dask {local_cluster.scheduler_address}"
     assert local["conditions"]["executor"] == "this process (one chunk)"
     for key in ("chosen", "objective_value", "table", "paper_rule"):
         assert on_dask[key] == local[key], key

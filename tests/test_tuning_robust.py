@@ -77,18 +77,13 @@ class TestRobust:
                progress=lambda g, best, f: seen.append((g, sorted(best), f)), **{**_SEARCH, "maxiter": 1})
         assert seen[0][:2] == (1, ["lam", "n1", "observer_pole"]) and np.isfinite(seen[0][2])
 
-    def test_dask_local_cluster_gives_identical_results(self, threaded):
-        distributed = pytest.importorskip("distributed", reason="the cluster extra (dask[distributed]) is not installed")
-        try:
-            # As tests/test_montecarlo.py: one worker in this process over TCP on loopback.
-            cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                               protocol="tcp://", host="127.0.0.1", dashboard_address=None)
-        except Exception as exc:  # pragma: no cover - depends on the machine
-            pytest.skip(f"a Dask LocalCluster could not start on loopback: {exc}")
-        with cluster, distributed.Client(cluster) as client:
+    def test_dask_local_cluster_gives_identical_results(self, threaded, local_cluster):
+        import distributed
+
+        with distributed.Client(local_cluster) as client:
             on_dask = robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), client=client, **_SEARCH)
-            assert on_dask.conditions["executor"].startswith("dask tcp://127.0.0.1")
-            _same(on_dask, threaded)
+        assert on_dask.conditions["executor"].startswith("dask tcp://127.0.0.1")
+        _same(on_dask, threaded)
 
     def test_default_scenarios_from_load_cases_rig_and_seed(self):
         res = robust(PAPER_EQ1, load_cases=[(1.0, "vertical")], n_scenarios=2, rig=paper_twin(),
