@@ -1,0 +1,235 @@
+"""Robust tuning (pneusid.tuning.robust): the search against what it claims, executors, bounds, bad input."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+
+import numpy as np
+import pytest
+
+from pneusid.errors import ParameterError
+from pneusid.gains import gains_verdict
+from pneusid.modelfile import PAPER_EQ1
+from pneusid.montecarlo import ScenarioSet, evaluate, full_command
+from pneusid.observer import design_observer
+from pneusid.pfc import design_pfc
+from pneusid.rig import paper_twin
+from pneusid.rig.calibrate import paper_gains
+from pneusid.robustness import sensitivity_peak
+from pneusid.tuning import robust, robust_observer_poles
+
+# Two load cases × 2 draws (draw 0 nominal), 2 s runs: a few hundred runs per search.
+_SMALL = dict(load_cases=[(0.0, "horizontal"), (10.0, "horizontal")], n_draws=2, seed=3)
+_SEARCH = dict(popsize=2, maxiter=3, duration_s=2.0, chunk_size=4, seed=1)
+
+
+def _bits(a) -> np.ndarray:
+    return np.asarray(a, dtype=np.float64).view(np.int64)
+
+
+@pytest.fixture(scope="module")
+def threaded():
+    return robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(2), **_SEARCH)
+
+
+def _same(a, b) -> None:
+    assert (a.lam, a.n1, a.observer_pole) == (b.lam, b.n1, b.observer_pole)
+    assert _bits(a.objective) == _bits(b.objective)
+    np.testing.assert_array_equal(_bits(a.history["objective"]), _bits(b.history["objective"]))
+    np.testing.assert_array_equal(_bits(a.evaluation.values("iae_mm_s")), _bits(b.evaluation.values("iae_mm_s")))
+    np.testing.assert_array_equal(_bits(a.design.K), _bits(b.design.K))
+
+
+class TestRobust:
+    def test_objective_is_the_worst_iae_of_the_chosen_design(self, threaded):
+        # Recomputed from scratch: the chosen (λ, n1, observer poles) designed again and
+        # evaluated on the same scenarios; its worst IAE is the reported objective.
+        d = design_pfc(PAPER_EQ1, lam=threaded.lam, n1=threaded.n1)
+        o = design_observer(d.A, d.C, robust_observer_poles(threaded.observer_pole, 3))
+        ev = evaluate([(d, o)], ScenarioSet(**_SMALL), duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        assert threaded.reachable.all()
+        assert threaded.objective == float(ev.values("iae_mm_s").max())
+        assert threaded.objective == threaded.history["objective"].iloc[-1]
+        assert threaded.table["iae_worst_mm_s"].max() == threaded.objective
+
+    def test_the_choice_passes_the_gate_and_the_ms_bound(self, threaded):
+        assert gains_verdict(threaded.design, threaded.observer).safe and threaded.verdict.safe
+        ms = sensitivity_peak(threaded.design.A, threaded.design.B, threaded.design.C,
+                              threaded.design.K[None, :], threaded.observer.Kob, ts_s=0.01)[0][0]
+        assert ms == threaded.ms and ms <= 2.0
+
+    def test_history_one_row_per_generation_never_worse(self, threaded):
+        h = threaded.history
+        assert h["generation"].tolist() == [1, 2, 3]
+        assert (np.diff(h["objective"]) <= 0).all()
+        assert h["designs"].iloc[-1] + h["refused"].iloc[-1] >= 3 * 2 * 4  # popsize × 3 parameters, 4 batches
+        assert threaded.n_evaluations == h["designs"].iloc[-1]
+
+    def test_progress_lines_per_generation_and_per_chunk(self, capsys):
+        robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(1), progress=True,
+               **{**_SEARCH, "maxiter": 2})
+        lines = capsys.readouterr().out.splitlines()
+        assert [ln.split(":")[1].strip() for ln in lines if ln.startswith("robust:")] == [
+            "generation 1/2", "generation 2/2"]
+        assert any(ln.startswith("montecarlo: chunk 1/") for ln in lines)
+        seen = []
+        robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(1),
+               progress=lambda g, best, f: seen.append((g, sorted(best), f)), **{**_SEARCH, "maxiter": 1})
+        assert seen[0][:2] == (1, ["lam", "n1", "observer_pole"]) and np.isfinite(seen[0][2])
+
+    def test_dask_local_cluster_gives_identical_results(self, threaded, local_cluster):
+        import distributed
+
+        with distributed.Client(local_cluster) as client:
+            on_dask = robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), client=client, **_SEARCH)
+        assert on_dask.conditions["executor"].startswith("dask tcp://127.0.0.1")
+        _same(on_dask, threaded)
+
+    def test_default_scenarios_from_load_cases_rig_and_seed(self):
+        res = robust(PAPER_EQ1, load_cases=[(1.0, "vertical")], n_scenarios=2, rig=paper_twin(),
+                     executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1, "seed": 7})
+        assert res.evaluation.scenarios == ScenarioSet(rig=paper_twin(), load_cases=[(1.0, "vertical")], n_draws=2,
+                                                       seed=7)
+
+    def test_quantile_objective(self):
+        s = ScenarioSet(**_SMALL)
+        res = robust(PAPER_EQ1, scenarios=s, objective=0.5, executor=cf.ThreadPoolExecutor(2),
+                     **{**_SEARCH, "maxiter": 1})
+        assert res.objective_name == "quantile 0.5"
+        assert res.objective == float(np.quantile(res.evaluation.values("iae_mm_s")[0], 0.5))
+
+    def test_relative_objective_and_objective_of(self, threaded):
+        s = ScenarioSet(**_SMALL)
+        res = robust(PAPER_EQ1, scenarios=s, relative=True, executor=cf.ThreadPoolExecutor(2),
+                     **{**_SEARCH, "maxiter": 1})
+        bound = full_command(s, duration_s=2.0).iae_lower_bound_mm_s
+        assert res.objective_name == "worst relative"
+        assert res.objective == float((res.evaluation.values("iae_mm_s")[0] / bound).max()) and res.objective >= 1.0
+        # the same objective for another design on the same scenarios
+        paper = evaluate([paper_gains()], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        assert res.objective_of(paper)[0] == float((paper.values("iae_mm_s")[0] / bound).max())
+        assert threaded.objective_of(paper)[0] == float(paper.worst()[0])
+        with pytest.raises(ParameterError, match=r"objective_of needs an evaluation on the scenarios of this search"):
+            res.objective_of(evaluate([paper_gains()], ScenarioSet(load_cases=[(0.0, "horizontal")]), duration_s=0.5))
+
+    def test_offset_free_search_includes_the_disturbance_pole(self):
+        s = ScenarioSet(load_cases=[(0.0, "horizontal"), (5.0, "vertical")])
+        res = robust(PAPER_EQ1, scenarios=s, disturbance_observer=True, disturbance_pole_bounds=(0.6, 0.95),
+                     executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 2})
+        assert res.gains.offset_free and res.observer.Kob.size == 4 and res.verdict.safe
+        assert 0.6 <= res.disturbance_pole <= 0.95
+        assert res.observer.requested_poles[-1] == res.disturbance_pole
+        assert list(res.history.columns[:5]) == ["generation", "lam", "n1", "observer_pole", "disturbance_pole"]
+        held = robust(PAPER_EQ1, scenarios=s, disturbance_observer=True, disturbance_pole=0.8,
+                      executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1})
+        assert held.disturbance_pole == 0.8 and held.observer.requested_poles[-1] == 0.8
+        assert "disturbance_pole" not in held.history.columns
+        with pytest.raises(ParameterError, match=r"disturbance_pole needs disturbance_observer=True"):
+            robust(PAPER_EQ1, scenarios=s, disturbance_pole=0.8, **_SEARCH)
+        # the objective is the offset-free controller's own runs
+        ev = evaluate([res.gains], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        assert res.objective == float(ev.worst()[0])
+
+    def test_hold_band_searched_and_the_chatter_constraint(self):
+        s = ScenarioSet(load_cases=[(0.0, "horizontal"), (5.0, "vertical")])
+        free = robust(PAPER_EQ1, scenarios=s, executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "duration_s": 3.0})
+        worst = float(np.nan_to_num(free.evaluation.values("u_sign_changes_settled")).max())
+        bounded = robust(PAPER_EQ1, scenarios=s, disturbance_observer=True, hold_band_bounds=(0.0, 0.5),
+                         max_u_sign_changes=int(worst) // 2, executor=cf.ThreadPoolExecutor(1),
+                         **{**_SEARCH, "duration_s": 3.0, "maxiter": 4})
+        assert list(bounded.history.columns[:6]) == ["generation", "lam", "n1", "observer_pole", "disturbance_pole",
+                                                     "hold_band_mm"]
+        assert 0.0 <= bounded.gains.hold_band_mm <= 0.5
+        assert bounded.gains.hold_band_mm == bounded.conditions["hold_band_mm"]
+        changes = np.nan_to_num(bounded.evaluation.values("u_sign_changes_settled"))
+        assert changes.max() <= int(worst) // 2  # the constraint holds on the chosen design's own runs
+        assert bounded.history["over_chatter"].iloc[-1] == bounded.conditions["over_chatter"]
+        with pytest.raises(ParameterError, match=r"give hold_band_mm or hold_band_bounds, not both"):
+            robust(PAPER_EQ1, scenarios=s, hold_band_mm=0.1, hold_band_bounds=(0.0, 0.5), **_SEARCH)
+        with pytest.raises(ParameterError, match=r"hold_band_bounds must satisfy 0 <= low < high \(mm\); got \(0.5, 0.1\)"):
+            robust(PAPER_EQ1, scenarios=s, hold_band_bounds=(0.5, 0.1), **_SEARCH)
+
+    def test_unreachable_scenarios_are_left_out_and_counted(self):
+        # 10 kg vertical does not reach the band within 2 s at full command on the shipped twin.
+        s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])
+        res = robust(PAPER_EQ1, scenarios=s, executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1})
+        assert res.reachable.tolist() == [True, False]
+        assert res.conditions["unreachable_scenarios"] == ["draw 0, 10 kg vertical"]
+        assert res.objective == res.evaluation.values("iae_mm_s")[0, 0]
+        assert res.table["unreachable_draws"].tolist() == [0, 1]
+        with pytest.raises(ParameterError, match=r"no scenario of the set is reachable: the rod never enters "
+                                                 r"the 2 % band of the 100 mm step within 2 s"):
+            robust(PAPER_EQ1, scenarios=ScenarioSet(load_cases=[(10.0, "vertical")]), **_SEARCH)
+
+    @pytest.mark.parametrize("kwargs, match", [
+        (dict(objective="median"), r"objective must be 'worst' or a quantile q with 0 < q < 1; got 'median'"),
+        (dict(objective=1.5), r"objective \(a quantile\) must be a finite number > 0 and < 1; got 1.5"),
+        (dict(lam_bounds=(0.9, 0.5)), r"lam_bounds must satisfy 0 < low < high < 1; got \(0.9, 0.5\)"),
+        (dict(observer_pole_bounds=(0.1, 1.0)), r"observer_pole_bounds must satisfy 0 < low < high < 1"),
+        (dict(n1_max=0), r"n1_max must be an integer >= 1"),
+        (dict(popsize=0), r"popsize must be an integer >= 1; got 0"),
+        (dict(max_ms=0.5), r"max_ms must be a finite number >= 1; got 0.5"),
+        (dict(rig=paper_gains), r"give scenarios= or rig= / load_cases=, not both"),
+        (dict(load_cases=[(0.0, "vertical")]), r"give scenarios= or rig= / load_cases=, not both"),
+        (dict(executor=cf.ThreadPoolExecutor(1), client="tcp://127.0.0.1:1"), r"give executor= or client=, not both"),
+    ])
+    def test_bad_input(self, kwargs, match):
+        with pytest.raises(ParameterError, match=match):
+            robust(PAPER_EQ1, scenarios=ScenarioSet(load_cases=[(0.0, "horizontal")]),
+                   **{"maxiter": 1, "popsize": 1, **kwargs})
+
+
+class TestFullCommand:
+    def test_no_design_beats_the_full_command_bound(self):
+        # The bound is the twin at full command; every PFC-O run on the same scenario is
+        # at or above it (checked on designs of every speed).
+        s = ScenarioSet(load_cases=[(0.0, "horizontal"), (5.0, "vertical"), (10.0, "vertical")], n_draws=3, seed=2)
+        bound = full_command(s, duration_s=5.0)
+        designs = []
+        for lam, n1 in ((0.6, 6), (0.9, 3), (0.97, 3)):
+            d = design_pfc(PAPER_EQ1, lam=lam, n1=n1)
+            designs.append((d, design_observer(d.A, d.C, (0.05, 0.04, 0.001))))
+        iae = evaluate(designs + [paper_gains()], s, duration_s=5.0, executor=cf.ThreadPoolExecutor(1)).values()
+        assert bound.reachable.tolist() == [True] * 8 + [False]  # draw 2 cannot lift 10 kg
+        assert bound.iae_lower_bound_mm_s[-1] == 500.0 and (iae[:, -1] == 500.0).all()
+        assert (iae >= bound.iae_lower_bound_mm_s[None, :] - 1e-9).all()
+        assert bound.position_mm.shape == (len(s), 500)
+
+    def test_observer_poles_follow_the_papers_ratios(self):
+        assert robust_observer_poles(0.05, 3) == (0.05, 0.04, 0.001)
+        assert robust_observer_poles(0.5, 2) == (0.5, 0.4)
+        with pytest.raises(ParameterError, match=r"observer pole must be a finite number > 0 and < 1; got 1.2"):
+            robust_observer_poles(1.2, 3)
+
+
+class TestRobustTargets:
+    def test_targets_computed_from_the_table(self):
+        import pandas as pd
+
+        from pneusid.tuning import robust_targets
+
+        cases = [(0.0, "horizontal"), (0.0, "vertical"), (10.0, "vertical")]
+        t = pd.DataFrame([{"design": d, "load_kg": c[0], "orientation": c[1], "iae_mm_s": i}
+                          for d, values in (("today", [50, 50, 160]), ("robust", [52, 51, 130]),
+                                            ("close", [53, 50, 150]))
+                          for c, i in zip(cases, values)])
+        got = robust_targets(t, baseline="today", candidate="robust")
+        assert got["met"].tolist() == [True, True]
+        assert got["candidate"].tolist() == [130.0, 52.0] and got["case"].tolist() == ["10 kg vertical", "0 kg horizontal"]
+        close = robust_targets(t, baseline="today", candidate="close")
+        assert close["met"].tolist() == [False, False]  # 150 > 0.85 × 160; 53 > 1.05 × 50
+        np.testing.assert_allclose(close["candidate"], [150.0, 53.0])
+        with pytest.raises(ParameterError, match=r"table must hold design 'nope'; its designs are \['today', "):
+            robust_targets(t, baseline="nope", candidate="robust")
+        with pytest.raises(ParameterError, match=r"designs 'today' and 'short' must be on the same load cases"):
+            robust_targets(pd.concat([t, t.iloc[:1].assign(design="short")]), baseline="today", candidate="short")
+
+    def test_the_robust_design_through_the_load_case_comparison(self, threaded):
+        # loadcases.compare (the §1 engineer's, = run_load_cases) takes the robust Gains as any design
+        from pneusid.loadcases import compare, run_load_cases
+
+        t = compare({"robust": threaded.gains}, loads_kg=[0.0], orientations=["horizontal"], duration_s=2.0,
+                    rig=paper_twin())
+        ref = run_load_cases(threaded.gains, loads_kg=[0.0], orientations=["horizontal"], single_duration_s=2.0,
+                             profiles=("single-step",), rig=paper_twin()).table
+        assert t["iae_mm_s"].tolist() == ref["iae_mm_s"].tolist()
