@@ -10,6 +10,7 @@ import warnings
 import numpy as np
 import pytest
 
+from bitwise import bits
 from pneusid.controllers import PFCOController
 from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.loadcases import LoadCase, run_load_cases
@@ -22,16 +23,12 @@ from pneusid.montecarlo import (
     closed_loop_batch,
     evaluate,
 )
-from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
+from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 from pneusid.rig import Rig, paper_twin
 from pneusid.rig.batch import BatchRig
 from pneusid.rig.calibrate import paper_gains
 from pneusid.simulate import closed_loop, single_step
-
-
-def _bits(a) -> np.ndarray:
-    return np.asarray(a, dtype=np.float64).view(np.int64)
 
 
 @pytest.fixture(scope="module")
@@ -64,13 +61,13 @@ class TestClosedLoopBatch:
             log = closed_loop(_fresh(ctrls[i]), Rig(s.params, seed=s.seed), r, load_kg=s.load_kg,
                               orientation=s.orientation)
             for col in ("position_mm", "p1_mpa", "u_pwm"):
-                np.testing.assert_array_equal(_bits(getattr(runs, col)[i]), _bits(getattr(log, col)),
+                np.testing.assert_array_equal(bits(getattr(runs, col)[i]), bits(getattr(log, col)),
                                               err_msg=f"{s.label()}: {col}")
             np.testing.assert_array_equal(runs.valve_a_duty[i], log.data["valve_a_duty"])
             np.testing.assert_array_equal(runs.valve_b_duty[i], log.data["valve_b_duty"])
             one = run_step_metrics(log).as_dict()
             for name, value in one.items():
-                assert _bits(batch_metrics[name][i]) == _bits(value), (s.label(), name)
+                assert bits(batch_metrics[name][i]) == bits(value), (s.label(), name)
         assert runs.n_faults.tolist() == [0] * len(sc)
 
     def test_sensor_faults_follow_the_runtime_rule(self, designs):
@@ -88,8 +85,8 @@ class TestClosedLoopBatch:
                 warnings.simplefilter("ignore", SensorFaultWarning)
                 log = closed_loop(ctrl, Rig(paper_twin(), seed=i), r, load_kg=load)
             assert ctrl.n_faults == runs.n_faults[i] > 0
-            np.testing.assert_array_equal(_bits(runs.u_pwm[i]), _bits(log.u_pwm))
-            np.testing.assert_array_equal(_bits(runs.position_mm[i]), _bits(log.position_mm))
+            np.testing.assert_array_equal(bits(runs.u_pwm[i]), bits(log.u_pwm))
+            np.testing.assert_array_equal(bits(runs.position_mm[i]), bits(log.position_mm))
 
     def test_bad_input(self, designs):
         rig = BatchRig(paper_twin(), seeds=[0, 1])
@@ -179,7 +176,7 @@ def reference(designs):
 
 def _same(a, b) -> None:
     for name, value in a.metrics.as_dict().items():
-        np.testing.assert_array_equal(_bits(value), _bits(getattr(b.metrics, name)), err_msg=name)
+        np.testing.assert_array_equal(bits(value), bits(getattr(b.metrics, name)), err_msg=name)
     np.testing.assert_array_equal(a.n_faults, b.n_faults)
 
 

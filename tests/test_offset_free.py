@@ -11,6 +11,7 @@ import control
 import numpy as np
 import pytest
 
+from bitwise import bits
 from pneusid import law
 from pneusid.controllers import InputCompensation, PFCOController, closed_loop_matrices
 from pneusid.errors import DesignError, ParameterError, ParameterTypeError, SensorFaultWarning
@@ -26,15 +27,6 @@ from pneusid.pfc import design_pfc
 from pneusid.rig import Rig, paper_twin
 from pneusid.rig.batch import BatchRig
 from pneusid.simulate import closed_loop, single_step
-
-
-def _bits(a) -> np.ndarray:
-    return np.asarray(a, dtype=np.float64).view(np.int64)
-
-
-@pytest.fixture(scope="module")
-def design():
-    return design_pfc(PAPER_EQ1, lam=0.95, n1=2)
 
 
 @pytest.fixture(scope="module")
@@ -118,8 +110,8 @@ class TestLaw:
         np.testing.assert_allclose(law.input_map(law.input_inverse(w, *p), *p), w, atol=1e-12)
         # the float path equals the array path, bit for bit
         for x in (-200.0, -7.0, 0.0, 4.0, 13.5, 250.0):
-            assert _bits(law.input_map(x, *p)) == _bits(law.input_map(np.array([x]), *p)[0])
-            assert _bits(law.input_inverse(x, *p)) == _bits(law.input_inverse(np.array([x]), *p)[0])
+            assert bits(law.input_map(x, *p)) == bits(law.input_map(np.array([x]), *p)[0])
+            assert bits(law.input_inverse(x, *p)) == bits(law.input_inverse(np.array([x]), *p)[0])
 
     def test_input_map_is_the_models_nonlinearity(self):
         f = InputNonlinearity(deadband_positive=10.0, deadband_negative=5.0, gain_negative=1.2)
@@ -272,7 +264,7 @@ class TestBatchEqualsRuntime:
         for i, c in enumerate(ctrls):
             log = closed_loop(_like(c), Rig(paper_twin(), seed=i), r, load_kg=loads[i], orientation=orients[i])
             for col in ("position_mm", "p1_mpa", "u_pwm"):
-                np.testing.assert_array_equal(_bits(getattr(runs, col)[i]), _bits(getattr(log, col)),
+                np.testing.assert_array_equal(bits(getattr(runs, col)[i]), bits(getattr(log, col)),
                                               err_msg=f"run {i}: {col}")
         assert (runs.u_pwm[2:4] != runs.u_pwm[0:2]).any()  # compensation changes the command
         held = runs.u_pwm[2] == 0.0
@@ -287,7 +279,7 @@ class TestBatchEqualsRuntime:
         runs = closed_loop_batch([off, plain], BatchRig(paper_twin(), seeds=[0, 1]), r)
         for i, c in enumerate((off, plain)):
             log = closed_loop(_like(c), Rig(paper_twin(), seed=i), r)
-            np.testing.assert_array_equal(_bits(runs.u_pwm[i]), _bits(log.u_pwm))
+            np.testing.assert_array_equal(bits(runs.u_pwm[i]), bits(log.u_pwm))
 
     def test_sensor_faults_with_compensation(self, offset_free_controllers):
         # a fault rule tighter than the rod's speed: faults during the step, the
@@ -302,8 +294,8 @@ class TestBatchEqualsRuntime:
             warnings.simplefilter("ignore", SensorFaultWarning)
             log = closed_loop(ctrl, Rig(paper_twin(), seed=0), r)
         assert ctrl.n_faults == runs.n_faults[0] > 0
-        np.testing.assert_array_equal(_bits(runs.u_pwm[0]), _bits(log.u_pwm))
-        np.testing.assert_array_equal(_bits(runs.position_mm[0]), _bits(log.position_mm))
+        np.testing.assert_array_equal(bits(runs.u_pwm[0]), bits(log.u_pwm))
+        np.testing.assert_array_equal(bits(runs.position_mm[0]), bits(log.position_mm))
 
 
 class TestBadInput:
@@ -344,7 +336,7 @@ class TestGainsAndLoadCases:
         a, b = g.controller(), PFCOController(design, dist_observer, hold_band_mm=0.25, compensation=comp)
         for k in range(200):
             y = 0.3 * k if k < 100 else 30.0 + math.sin(k)
-            assert _bits(a.step(y, 40.0)) == _bits(b.step(y, 40.0))
+            assert bits(a.step(y, 40.0)) == bits(b.step(y, 40.0))
 
     def test_version_2_file_reads_as_todays_pfco(self, tmp_path, design):
         import json
@@ -392,7 +384,7 @@ class TestGainsAndLoadCases:
         # compare() runs the same runs through the batch kernel: the same indices, bit for bit
         t = compare({"of": path}, loads_kg=[0.0, 10.0], orientations=["vertical"], duration_s=2.0)
         for col in ("iae_mm_s", "steady_state_error_percent", "settling_time_s", "u_rms_settled_pwm"):
-            np.testing.assert_array_equal(_bits(t[col].to_numpy()), _bits(res.table[col].to_numpy()), err_msg=col)
+            np.testing.assert_array_equal(bits(t[col].to_numpy()), bits(res.table[col].to_numpy()), err_msg=col)
 
     def test_targets_are_computed_from_the_table(self):
         import pandas as pd

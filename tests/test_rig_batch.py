@@ -13,14 +13,11 @@ import math
 import numpy as np
 import pytest
 
+from bitwise import bits
 from pneusid.errors import ParameterError, ParameterTypeError, RigParameterError
 from pneusid.rig import Rig, RigParameters, paper_twin
 from pneusid.rig.batch import BatchRig, _kernel
 from pneusid.rig.simulator import noise_stream
-
-
-def _bits(a) -> np.ndarray:
-    return np.asarray(a, dtype=np.float64).view(np.int64)
 
 
 def _scalar_run(params, seed, commands, **reset):
@@ -82,9 +79,9 @@ class TestBitForBit:
         for i, (params, seed, load, orient, pos, p1) in enumerate(sc):
             ref, ref_state = _scalar_run(params, seed, u[:, i], load_kg=load, orientation=orient,
                                          position_mm=pos, p1_mpa=p1)
-            np.testing.assert_array_equal(_bits(rows[:, :, i]), _bits(ref), err_msg=f"rig {i}")
+            np.testing.assert_array_equal(bits(rows[:, :, i]), bits(ref), err_msg=f"rig {i}")
             for name in ("position_mm", "velocity_mm_s", "p1_abs_pa", "valve_a_opening", "valve_b_opening"):
-                assert _bits(state[name][i]) == _bits(ref_state[name]), (i, name)
+                assert bits(state[name][i]) == bits(ref_state[name]), (i, name)
 
     def test_the_scenarios_reach_every_branch(self):
         # A test of the test: the commands above must make rigs stick, slide
@@ -123,7 +120,7 @@ class TestBitForBit:
                              position_mm=100.0)
         for i, seed in enumerate((4, 5)):
             ref, _ = _scalar_run(params[i], seed, u[:, i], load_kg=[0.0, 5.0][i], position_mm=100.0)
-            np.testing.assert_array_equal(_bits(rows[:, :, i]), _bits(ref))
+            np.testing.assert_array_equal(bits(rows[:, :, i]), bits(ref))
 
     def test_one_rig_is_the_doctest_rig(self):
         batch = BatchRig(RigParameters())
@@ -137,7 +134,7 @@ class TestSharedDefinitions:
         whole = next(noise_stream(3, block=1000))
         parts = noise_stream(3, block=256)
         split = np.concatenate([next(parts) for _ in range(4)])[:1000]
-        np.testing.assert_array_equal(_bits(whole), _bits(split))
+        np.testing.assert_array_equal(bits(whole), bits(split))
 
     def test_compiled_exp_is_math_exp(self):
         # Why the compiled twin can equal the scalar one: numba's math.exp is
@@ -152,7 +149,7 @@ class TestSharedDefinitions:
             return out
 
         z = -np.random.default_rng(1).uniform(0.0, 36.0, 20000)
-        np.testing.assert_array_equal(_bits(exp_all(z)), _bits([math.exp(t) for t in z.tolist()]))
+        np.testing.assert_array_equal(bits(exp_all(z)), bits([math.exp(t) for t in z.tolist()]))
 
     def test_the_kernel_is_the_plain_function_compiled(self):
         # The batch runs physics._advance_rigs compiled; run in Python it is
@@ -170,7 +167,7 @@ class TestSharedDefinitions:
             _kernel().advance_rigs(*states[0], c1, c2, batch._K, 10, batch._dt)
             physics._advance_rigs(*states[1], c1, c2, batch._K, 10, batch._dt)
         for compiled, plain in zip(*states):
-            np.testing.assert_array_equal(_bits(compiled), _bits(plain))
+            np.testing.assert_array_equal(bits(compiled), bits(plain))
 
     def test_the_kernel_is_cached_with_the_sub_step(self):
         # numba keys a function's disk cache by its own source file and does not

@@ -7,6 +7,7 @@ import concurrent.futures as cf
 import numpy as np
 import pytest
 
+from bitwise import bits
 from pneusid.errors import ParameterError
 from pneusid.gains import gains_verdict
 from pneusid.modelfile import PAPER_EQ1
@@ -23,10 +24,6 @@ _SMALL = dict(load_cases=[(0.0, "horizontal"), (10.0, "horizontal")], n_draws=2,
 _SEARCH = dict(popsize=2, maxiter=3, duration_s=2.0, chunk_size=4, seed=1)
 
 
-def _bits(a) -> np.ndarray:
-    return np.asarray(a, dtype=np.float64).view(np.int64)
-
-
 @pytest.fixture(scope="module")
 def threaded():
     return robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(2), **_SEARCH)
@@ -34,10 +31,10 @@ def threaded():
 
 def _same(a, b) -> None:
     assert (a.lam, a.n1, a.observer_pole) == (b.lam, b.n1, b.observer_pole)
-    assert _bits(a.objective) == _bits(b.objective)
-    np.testing.assert_array_equal(_bits(a.history["objective"]), _bits(b.history["objective"]))
-    np.testing.assert_array_equal(_bits(a.evaluation.values("iae_mm_s")), _bits(b.evaluation.values("iae_mm_s")))
-    np.testing.assert_array_equal(_bits(a.design.K), _bits(b.design.K))
+    assert bits(a.objective) == bits(b.objective)
+    np.testing.assert_array_equal(bits(a.history["objective"]), bits(b.history["objective"]))
+    np.testing.assert_array_equal(bits(a.evaluation.values("iae_mm_s")), bits(b.evaluation.values("iae_mm_s")))
+    np.testing.assert_array_equal(bits(a.design.K), bits(b.design.K))
 
 
 class TestRobust:

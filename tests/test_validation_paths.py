@@ -25,11 +25,6 @@ Y = identify.simulate(EQ1.a, EQ1.b, U)
 
 
 @pytest.fixture(scope="module")
-def design():
-    return pfc.design_pfc(EQ1, lam=0.95, n1=2)
-
-
-@pytest.fixture(scope="module")
 def obs(design):
     return observer.design_observer(design.A, design.C, observer.PAPER_OBSERVER_POLES)
 
