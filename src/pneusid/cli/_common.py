@@ -16,6 +16,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from pneusid._files import jsonable  # the one conversion to JSON types (light: no numpy)
 from pneusid.constants import PWM_LIMIT, STROKE_MM, TS_S
 
 __all__ = [
@@ -299,13 +300,6 @@ def read_gains_option(path: str, *, option: str = "--gains"):
 
 
 # --------------------------------------------------------------------------- output
-def jsonable(obj: Any) -> Any:
-    """`obj` in plain JSON types (:func:`pneusid._files.jsonable`, the one conversion)."""
-    from pneusid._files import jsonable as _jsonable
-
-    return _jsonable(obj)
-
-
 def print_json(obj: Any) -> None:
     """Print `obj` as one valid JSON document (never a bare NaN)."""
     print(json.dumps(jsonable(obj), indent=2, allow_nan=False, ensure_ascii=False))
