@@ -23,7 +23,12 @@ Every case runs :func:`pneusid.loadcases.compare` (the single 100 mm step of
 ``run_load_cases``, 5 s, seed 0, :data:`pneusid.loadcases.METRIC_OPTIONS`), and
 :func:`pneusid.loadcases.offset_free_targets` computes each target from the table.
 
-Run: ``.venv/bin/python benchmarks/bench_offset_free.py [--sweep] [--gains G.json --model M.json]``
+With ``--draws N`` (default 20) the targets are also counted over N twins -- the nominal one
+and N - 1 draws of its parameters (:class:`pneusid.montecarlo.ScenarioSet`, seed 0) -- with
+:func:`pneusid.loadcases.target_rates`: a steady-state error decided by where the rod sticks
+can meet its target on one twin by chance.
+
+Run: ``.venv/bin/python benchmarks/bench_offset_free.py [--sweep] [--draws N] [--gains G.json --model M.json]``
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from pneusid.gains import design_gains
-from pneusid.loadcases import METRIC_OPTIONS, PAPER_TABLE4_VERTICAL, compare, offset_free_targets
+from pneusid.loadcases import METRIC_OPTIONS, PAPER_TABLE4_VERTICAL, compare, offset_free_targets, target_rates
 from pneusid.modelfile import PAPER_EQ1
 from pneusid.observer import DEFAULT_DISTURBANCE_POLE, PAPER_OBSERVER_POLES
 from pneusid.rig.calibrate import paper_gains
@@ -90,6 +95,8 @@ def main() -> None:
     ap.add_argument("--sweep", action="store_true", help="also print the grid the tuned settings came from")
     ap.add_argument("--gains", default=None, help="today's PFC-O: this gains file (default the paper's design)")
     ap.add_argument("--model", default=None, help="with --gains: the model the offset-free designs are built on")
+    ap.add_argument("--draws", type=int, default=20,
+                    help="also count the targets over this many twins (nominal + draws; 1: nominal only)")
     args = ap.parse_args()
     if (args.gains is None) != (args.model is None):
         ap.error("--gains and --model go together")
@@ -112,6 +119,15 @@ def main() -> None:
             print(f"\nissue 12 targets, today vs {candidate!r}:")
             t = offset_free_targets(table, baseline="today", candidate=candidate)
             print(t.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+        if args.draws > 1:
+            t0 = time.perf_counter()
+            many = compare(d, n_draws=args.draws, seed=0)
+            seconds = time.perf_counter() - t0
+            print(f"\nthe targets over {args.draws} twins (draw 0 nominal; seed 0; {len(many)} runs in {seconds:.1f} s):")
+            for candidate in list(d)[1:]:
+                r = target_rates(many, offset_free_targets, baseline="today", candidate=candidate)
+                print(f"\ntoday vs {candidate!r}:")
+                print(r.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
         if args.sweep:
             print("\nsweep (offset-free, lambda 0.95, n1 2):")
             print(sweep().to_string(index=False, float_format=lambda x: f"{x:.3g}"))

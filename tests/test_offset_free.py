@@ -403,6 +403,72 @@ class TestGainsAndLoadCases:
         with pytest.raises(ParameterError, match="design 'c' at 10 kg vertical once; got 0 rows"):
             offset_free_targets(pd.DataFrame(rows), baseline="a", candidate="c")
 
+    def test_compare_over_draws(self, design, dist_observer):
+        from pneusid.loadcases import compare
+        from pneusid.montecarlo import ScenarioSet, full_command
+
+        g = {"of": (design, dist_observer)}
+        kw = dict(loads_kg=[0.0, 10.0], orientations=["vertical"], duration_s=2.0)
+        one = compare(g, **kw)
+        three = compare(g, n_draws=3, seed=4, **kw)
+        assert three["draw"].tolist() == [0, 0, 1, 1, 2, 2] and one["draw"].tolist() == [0, 0]
+        # draw 0 is the nominal twin, with the seed: the same runs as n_draws=1 with that seed
+        nominal = compare(g, seed=4, **kw)
+        for col in ("iae_mm_s", "steady_state_error_percent", "u_rms_settled_pwm"):
+            np.testing.assert_array_equal(bits(three[col].to_numpy()[:2]), bits(nominal[col].to_numpy()), err_msg=col)
+        # the drawn twins differ from the nominal one
+        assert not np.array_equal(three["iae_mm_s"].to_numpy()[2:4], three["iae_mm_s"].to_numpy()[:2])
+        # reachable is full command's verdict on the same scenarios
+        s = ScenarioSet(load_cases=[(0.0, "vertical"), (10.0, "vertical")], n_draws=3, seed=4)
+        assert three["reachable"].tolist() == full_command(s, duration_s=2.0).reachable.tolist()
+        assert three["reachable"].tolist()[:2] == [True, False]  # 10 kg does not settle in 2 s
+        with pytest.raises(ParameterError, match="n_draws must be"):
+            compare(g, n_draws=0, **kw)
+
+    def test_target_rates_count_each_draw_on_its_own(self):
+        import pandas as pd
+
+        from pneusid.loadcases import offset_free_targets, target_rates
+
+        rows = []
+        # draw 0: b meets all four; draw 1: b's ess misses on a reachable twin; draw 2: 10 kg unreachable
+        for draw, ess_b, reach in ((0, 0.05, True), (1, 0.3, True), (2, 100.0, False)):
+            for name, ess, iae, sc, rms in (("a", 0.75, 53.0, 3.0, 10.0), ("b", ess_b, 50.0, 0.0, 1.0)):
+                rows += [{"design": name, "draw": draw, "load_kg": 10.0, "orientation": "vertical",
+                          "reachable": reach, "steady_state_error_percent": ess, "iae_mm_s": 1.0,
+                          "u_sign_changes_settled": 0.0, "u_rms_settled_pwm": 0.0},
+                         {"design": name, "draw": draw, "load_kg": 0.0, "orientation": "horizontal",
+                          "reachable": True, "steady_state_error_percent": 0.0, "iae_mm_s": iae,
+                          "u_sign_changes_settled": sc, "u_rms_settled_pwm": rms if draw != 1 else math.nan}]
+        table = pd.DataFrame(rows)
+        r = target_rates(table, offset_free_targets, baseline="a", candidate="b").set_index("target")
+        ess = r.loc["10 kg vertical steady-state error"]
+        assert (ess["draws"], ess["met"], ess["unreachable"], ess["nominal"]) == (3, 1, 1, 0.05)
+        assert (ess["median"], ess["min"], ess["max"]) == (0.3, 0.05, 100.0)
+        rms = r.loc["0 kg horizontal RMS of u after settling"]
+        assert (rms["met"], rms["not_settled"], rms["median"]) == (2, 1, 1.0)
+        # the counts are those of offset_free_targets applied to each draw's rows alone
+        for target, row in r.iterrows():
+            alone = [offset_free_targets(table[table.draw == d], baseline="a", candidate="b").set_index("target")
+                     .loc[target, "met"] for d in range(3)]
+            assert row["met"] == sum(alone), target
+        with pytest.raises(ParameterError, match="no column 'reachable'"):
+            target_rates(table.drop(columns="reachable"), offset_free_targets, baseline="a", candidate="b")
+
+    def test_robust_targets_leave_unreachable_cases_out(self):
+        import pandas as pd
+
+        from pneusid.tuning import robust_targets
+
+        t = pd.DataFrame({"design": ["a"] * 3 + ["b"] * 3, "load_kg": [0.0, 5.0, 10.0] * 2,
+                          "orientation": "vertical", "reachable": [True, True, False] * 2,
+                          "iae_mm_s": [50.0, 80.0, 500.0, 45.0, 60.0, 500.0]})
+        got = robust_targets(t, baseline="a", candidate="b").set_index("target")
+        worst = got.loc["worst-case IAE over the load cases"]
+        assert (worst["case"], worst["baseline"], worst["candidate"], worst["met"]) == ("5 kg vertical", 80.0, 60.0, True)
+        # without the column every case counts, and the unreachable one (the same for both) decides
+        assert not robust_targets(t.drop(columns="reachable"), baseline="a", candidate="b")["met"].iloc[0]
+
 
 # ------------------------------------------------------------------ input compensation
 def test_compensation_inverts_a_hammerstein_plant_exactly(design, dist_observer):

@@ -118,6 +118,11 @@ def test_load_cases_section_shows_the_four_design_table_and_the_targets(browser,
     targets = next(t for t in tables if t[0][:3] == ["design", "target", "case"])
     assert len(targets) == 1 + 2 + 4  # the robust design's two targets, the offset-free design's four
     assert {r[-1] for r in targets[1:]} <= {"met", "not met"}
+    # the same targets counted over the twins of notebook 07 (N_TARGET_DRAWS): "k of N"
+    draws = next(t for t in tables if t[0][:4] == ["design", "target", "case", "met on"])
+    assert len(draws) == 1 + 2 + 4
+    counts = [r[3].split(" of ") for r in draws[1:]]
+    assert all(len(c) == 2 and 0 <= int(c[0]) <= int(c[1]) and int(c[1]) > 1 for c in counts)
     assert page.query_selector("section#load-cases img[src='figures/07_robust_iae.png']")
     assert errors == []
     page.close()

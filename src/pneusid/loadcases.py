@@ -24,6 +24,7 @@ rectangle rule ``Ts·Σ|e_k|``.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -57,6 +58,7 @@ __all__ = [
     "compare",
     "OFFSET_FREE_TARGETS",
     "offset_free_targets",
+    "target_rates",
 ]
 
 #: The four indices of Tables 2–4, in the order the paper prints them.
@@ -601,6 +603,7 @@ def compare(
     duration_s: float = 5.0,
     seed: int = 0,
     rig=None,
+    n_draws: int = 1,
 ) -> pd.DataFrame:
     """Every load case's single-step indices for several designs side by side (issue 12).
 
@@ -619,12 +622,21 @@ def compare(
         As :func:`run_load_cases`.
     duration_s : float, keyword-only
         Length of the single-step run (5 s).
+    n_draws : int, keyword-only
+        Twins to run every case on: 1 (default), the nominal twin `rig`;
+        N > 1, also N - 1 draws of its parameters
+        (:class:`pneusid.montecarlo.ScenarioSet` with `seed` and its default
+        spreads; draw 0 is the nominal twin), for :func:`target_rates`.
 
     Returns
     -------
     pandas.DataFrame
-        One row per (design, case), designs in the given order and cases
-        load-major: ``design, load_kg, orientation`` and the indices of
+        One row per (design, draw, case), designs in the given order, then
+        draws, then cases load-major: ``design, draw, load_kg, orientation``
+        (draw 0: the nominal twin), ``reachable`` (whether full command
+        brings that twin's rod into the settling band at all,
+        :func:`pneusid.montecarlo.full_command`: 10 kg vertical on a draw with
+        the supply 10 % down cannot lift, whatever the design) and the indices of
         :attr:`LoadCaseResult.table` (``settling_time_s, rise_time_s,
         steady_state_error_percent, iae_mm_s, overshoot_percent, peak_abs_u,
         u_sign_changes_settled, u_rms_settled_pwm``).
@@ -632,7 +644,7 @@ def compare(
     Raises
     ------
     ParameterError
-        No designs, or bad loads, orientations, step or duration.
+        No designs, or bad loads, orientations, step, duration or `n_draws`.
     ParameterTypeError
         `designs` not a mapping, or an entry that is not a design.
     UnsafeDesignError
@@ -650,7 +662,7 @@ def compare(
     """
     from collections.abc import Mapping
 
-    from pneusid.montecarlo import ScenarioSet, evaluate
+    from pneusid.montecarlo import ScenarioSet, evaluate, full_command
 
     if not isinstance(designs, Mapping):
         raise ParameterTypeError(f"designs must be a mapping of name to design; got {type(designs).__name__}")
@@ -658,7 +670,9 @@ def compare(
         raise ParameterError("designs must hold at least one design; got none")
     cases = [LoadCase(load, o) for load in _as_loads(loads_kg) for o in _as_orientations(orientations)]
     step = v.positive(step_mm, "step_mm", maximum=STROKE_MM)
-    scenarios = ScenarioSet(rig=_as_rig(rig), load_cases=cases, n_draws=1, seed=v.seed(seed))
+    scenarios = ScenarioSet(rig=_as_rig(rig), load_cases=cases, n_draws=v.integer(n_draws, "n_draws", minimum=1),
+                            seed=v.seed(seed))
+    reachable = full_command(scenarios, step_mm=step, duration_s=duration_s, options=METRIC_OPTIONS).reachable
     rows = []
     for name, design in designs.items():
         if isinstance(design, (str, os.PathLike)) or callable(getattr(design, "controller", None)):
@@ -668,12 +682,89 @@ def compare(
             refuse_unsafe(g, what="compare its load cases")
             design = g.controller()
         result = evaluate([design], scenarios, step_mm=step, duration_s=duration_s, options=METRIC_OPTIONS,
-                          chunk_size=len(cases))
+                          chunk_size=len(scenarios))
         metrics = result.metrics.as_dict()
-        for j, case in enumerate(cases):
-            rows.append({"design": str(name), "load_kg": case.load_kg, "orientation": case.orientation,
-                         **{col: float(metrics[col][0, j]) for col in _METRIC_COLUMNS}})
+        for j in range(len(scenarios)):
+            s = scenarios.scenario(j)
+            rows.append({"design": str(name), "draw": s.draw, "load_kg": s.load_kg, "orientation": s.orientation,
+                         "reachable": bool(reachable[j]), **{col: float(metrics[col][0, j]) for col in _METRIC_COLUMNS}})
     return pd.DataFrame(rows)
+
+
+def target_rates(table: pd.DataFrame, targets, *, baseline: str, candidate: str) -> pd.DataFrame:
+    """How often each target holds over the twins of a :func:`compare` table with several draws.
+
+    A target met on the nominal twin alone may hold by chance: where a rod
+    sticks (static friction) decides a steady-state error, and a slightly
+    different twin sticks elsewhere. This applies `targets` to each draw's
+    rows on their own -- the candidate against the baseline on the same twin
+    -- and counts.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`compare` (with its ``draw`` column), holding `baseline`
+        and `candidate`.
+    targets : callable
+        ``targets(rows, baseline=, candidate=)`` giving one row per target
+        with ``target, case, metric, candidate, met``:
+        :func:`offset_free_targets` or :func:`pneusid.tuning.robust_targets`.
+    baseline, candidate : str, keyword-only
+        The designs, as for `targets`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per target, in the order `targets` gives them: ``target,
+        case, metric`` (the case of draw 0, the nominal twin), ``draws``
+        (how many), ``met`` (in how many), ``unreachable`` (draws on which
+        full command cannot bring the rod into the band in that case -- the
+        table's ``reachable`` -- so no design could meet it there; they count
+        as not met), ``not_settled`` (draws where the candidate's figure is
+        NaN: the rod never settled, which never meets a target), ``nominal``
+        (the candidate's figure on draw 0), and the
+        ``median``, ``min`` and ``max`` of the candidate's figure over the
+        draws that have one.
+
+    Raises
+    ------
+    ParameterError
+        `table` without a ``draw`` column, or what `targets` raises.
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"design": ["a", "b"] * 2, "draw": [0, 0, 1, 1], "load_kg": 0.0,
+    ...                   "orientation": "horizontal", "reachable": True, "iae_mm_s": [50.0, 40.0, 50.0, 49.0]})
+    >>> def lower(rows, *, baseline, candidate):
+    ...     b, c = (float(rows.loc[rows.design == d, "iae_mm_s"].iloc[0]) for d in (baseline, candidate))
+    ...     return pd.DataFrame([{"target": "20 % lower", "case": "0 kg horizontal", "metric": "iae_mm_s",
+    ...                           "candidate": c, "met": c <= 0.8 * b}])
+    >>> r = target_rates(t, lower, baseline="a", candidate="b")
+    >>> r[["target", "draws", "met", "unreachable", "nominal", "median"]].to_numpy().tolist()
+    [['20 % lower', 2, 1, 0, 40.0, 44.5]]
+    """
+    missing = [c for c in ("draw", "load_kg", "orientation", "reachable") if c not in getattr(table, "columns", ())]
+    if missing:
+        raise ParameterError(f"table must be a compare() table; it has no column {missing[0]!r}")
+    reach = {(int(r.draw), f"{r.load_kg:g} kg {r.orientation}"): bool(r.reachable)
+             for r in table[["draw", "load_kg", "orientation", "reachable"]].itertuples()}
+    per_draw = [targets(rows, baseline=baseline, candidate=candidate).assign(draw=draw)
+                for draw, rows in table.groupby("draw", sort=True)]
+    every = pd.concat(per_draw, ignore_index=True)
+    out = []
+    for name, rows in every.groupby("target", sort=False):
+        values = rows["candidate"].to_numpy(dtype=float)
+        finite = values[np.isfinite(values)]
+        nominal = rows.loc[rows["draw"] == rows["draw"].min()].iloc[0]
+        out.append({"target": name, "case": nominal["case"], "metric": nominal["metric"], "draws": len(rows),
+                    "met": int(rows["met"].sum()),
+                    "unreachable": int(sum(not reach.get((int(d), c), True) for d, c in zip(rows["draw"], rows["case"]))),
+                    "not_settled": int((~np.isfinite(values)).sum()),
+                    "nominal": float(nominal["candidate"]),
+                    "median": float(np.median(finite)) if finite.size else math.nan,
+                    "min": float(finite.min()) if finite.size else math.nan,
+                    "max": float(finite.max()) if finite.size else math.nan})
+    return pd.DataFrame(out)
 
 
 #: Issue 12 §1's targets for the offset-free PFC-O on the twin:

@@ -49,6 +49,7 @@ __all__ = [
     "REPRODUCTION_STEM",
     "ROBUST_DESIGNS_STEM",
     "ROBUST_TARGETS_STEM",
+    "ROBUST_TARGET_DRAWS_STEM",
     "ROBUST_STUDY_FILE",
     "FIGURES",
     "CARD_RULES",
@@ -75,6 +76,7 @@ REPRODUCTION_STEM = "reproduction"
 #: the issue-12 targets computed from it, and the reduced study's settings.
 ROBUST_DESIGNS_STEM = "robust_designs"
 ROBUST_TARGETS_STEM = "robust_targets"
+ROBUST_TARGET_DRAWS_STEM = "robust_target_draws"
 ROBUST_STUDY_FILE = "robust_study.json"
 #: The figures the notebooks write under ``figures/`` that the index shows, by role.
 FIGURES = {
@@ -621,6 +623,17 @@ def _robust_html(doc: _Doc) -> str:
                   _num(r["candidate"], ".4g"), _e(r["required"]),
                   '<span class="reproduced">met</span>' if r["met"] else '<span class="differs">not met</span>']
                  for r in targets.to_dict("records")], left=3))
+    draws = doc.table(ROBUST_TARGET_DRAWS_STEM)
+    draws_html = "" if draws is None else (
+        "<p>The same targets on several twins (the nominal one and draws of its parameters), each design "
+        "against today's on the same twin (<code>loadcases.target_rates</code>): a figure met on the nominal "
+        "twin alone may be met by chance. Unreachable: twins on which full command cannot bring the rod into "
+        "the band in that case, counted as not met.</p>"
+        + _rows(["design", "target", "case", "met on", "unreachable", "nominal", "median", "range"],
+                [[_e(r["design"]), _e(r["target"]), _e(r["case"]), f"{int(r['met'])} of {int(r['draws'])}",
+                  f"{int(r['unreachable'])}", _num(r["nominal"], ".4g"), _num(r["median"], ".4g"),
+                  f"{_num(r['min'], '.4g')} to {_num(r['max'], '.4g')}"]
+                 for r in draws.to_dict("records")], left=3))
     study = doc.path(ROBUST_STUDY_FILE)
     settings = ""
     if study is not None:
@@ -636,7 +649,7 @@ def _robust_html(doc: _Doc) -> str:
             "draws of the twin's parameters, the same for the offset-free PFC-O, and the PI of Table 1, on the "
             f"nominal twin.{_e(settings)}</p>"
             + doc.figure("robust", "IAE per load case, four designs, with the full-command bound")
-            + table + f"<p><small>Metrics: {_e(_metric_text())}.</small></p>" + target_html)
+            + table + f"<p><small>Metrics: {_e(_metric_text())}.</small></p>" + target_html + draws_html)
 
 
 def _effects_html(doc: _Doc) -> str:

@@ -1251,7 +1251,10 @@ def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.
     columns): the candidate's worst IAE over the cases of `table` at most
     0.85 × the baseline's worst (at least 15 % below), and in every case its
     IAE at most 1.05 × the baseline's there (shown for the case where the
-    ratio is largest).
+    ratio is largest). A table with a ``reachable`` column (:func:`pneusid.
+    loadcases.compare`) is judged on its reachable cases only, as
+    :func:`robust` leaves out the scenarios full command cannot settle (their
+    IAE is the same for every design).
 
     Returns
     -------
@@ -1273,6 +1276,8 @@ def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.
     >>> robust_targets(t, baseline="a", candidate="b")[["case", "candidate", "met"]].to_numpy().tolist()
     [['10 kg vertical', 130.0, True], ['0 kg horizontal', 51.0, True]]
     """
+    if "reachable" in table.columns:
+        table = table[table["reachable"].astype(bool)]
     iae = {}
     for design in (baseline, candidate):
         got = table[table["design"] == design].set_index(["load_kg", "orientation"])["iae_mm_s"]
