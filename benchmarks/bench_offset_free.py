@@ -43,7 +43,7 @@ import pandas as pd
 from pneusid.gains import design_gains
 from pneusid.loadcases import METRIC_OPTIONS, PAPER_TABLE4_VERTICAL, compare, offset_free_targets, target_rates
 from pneusid.modelfile import PAPER_EQ1
-from pneusid.observer import DEFAULT_DISTURBANCE_POLE, PAPER_OBSERVER_POLES
+from pneusid.observer import PAPER_OBSERVER_POLES
 from pneusid.rig.calibrate import paper_gains
 
 LAM, N1 = 0.95, 2

@@ -114,3 +114,50 @@ def test_delay_margin_against_python_controls_crossings(lam, n1):
         _, pm, _, _, wc, _ = control.stability_margins(loop_transfer(d, o), returnall=True)
         ref = min(np.deg2rad(np.mod(pm, 360.0)) / (wc * d.ts_s))
         assert margins(d, o).delay_margin_samples == pytest.approx(ref, rel=1e-7)
+
+
+def test_a_high_order_loop_says_its_crossings_came_from_the_grid(tmp_path):
+    # eq. (1) at n1 = 5 with faster observer poles: python-control finds the polynomial
+    # roots ill-conditioned and falls back to its frequency grid. No warning reaches the
+    # user; the margins say which method gave them, and agree with the exact polynomial
+    # method forced on the same loop.
+    import json
+    import warnings
+
+    from pneusid.gains import read_gains, write_gains
+
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=5)
+    obs = design_observer(d.A, d.C, (0.5, 0.4, 0.3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = margins(d, obs)
+        low = margins(design_pfc(PAPER_EQ1, lam=0.95, n1=2), design_observer(d.A, d.C, PAPER_OBSERVER_POLES))
+    assert (m.crossing_method, low.crossing_method) == ("frd", "poly")
+    assert "python-control's frequency grid" in m.text() and "grid" not in low.text()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gm, pm, *_ = control.stability_margins(loop_transfer(d, obs), method="poly")
+    assert m.gain_margin == pytest.approx(gm, rel=1e-3) and m.phase_margin_deg == pytest.approx(pm, rel=1e-3)
+    # written and read back with the method; a file without it reads as "not recorded"
+    path = write_gains(tmp_path / "g.json", d, obs)
+    assert read_gains(path).robustness["pfc-o"].crossing_method == "frd"
+    doc = json.loads(path.read_text())
+    for loop in doc["robustness"].values():
+        del loop["crossing_method"]
+    path.write_text(json.dumps(doc))
+    assert read_gains(path).robustness["pfc-o"].crossing_method is None
+
+
+def test_other_warnings_of_the_margin_computation_pass_on(monkeypatch):
+    import warnings
+
+    real = control.stability_margins
+
+    def noisy(*a, **k):
+        warnings.warn("something else", RuntimeWarning)
+        return real(*a, **k)
+
+    monkeypatch.setattr(control, "stability_margins", noisy)
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    with pytest.warns(RuntimeWarning, match="something else"):
+        margins(d)

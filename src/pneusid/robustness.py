@@ -43,6 +43,7 @@ PM >= 29°). All of this is the *linear* loop: saturation (±255 PWM) is not in 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import control
@@ -105,6 +106,13 @@ class Margins:
     stable : bool
         Whether the loop closed on the model is stable (margins of an unstable
         loop do not describe robustness).
+    crossing_method : {"poly", "frd"} or None
+        How python-control found the crossings of the gain and phase margins:
+        "poly", the roots of the loop's polynomials (exact); "frd", its
+        frequency-grid fallback, taken when those roots are ill-conditioned
+        (a long horizon or an offset-free loop, of high order). None: not
+        recorded (a gains file written before it was). The delay margin and
+        Ms are this module's own, from the state space, either way.
     """
 
     loop: str
@@ -117,6 +125,7 @@ class Margins:
     ms: float
     ms_frequency_rad_s: float
     stable: bool
+    crossing_method: str | None = None
 
     def as_dict(self) -> dict:
         """Plain dict; non-finite figures as None (JSON has no inf)."""
@@ -136,7 +145,8 @@ class Margins:
         dm = ("inf" if not math.isfinite(self.delay_margin_samples)
               else f"{self.delay_margin_samples:.2f} samples")
         ms = "inf" if not math.isfinite(self.ms) else f"{self.ms:.3f}"
-        return f"gain margin {gm}, phase margin {pm}, delay margin {dm}, Ms {ms}"
+        grid = " (gain and phase crossings on python-control's frequency grid)" if self.crossing_method == "frd" else ""
+        return f"gain margin {gm}, phase margin {pm}{grid}, delay margin {dm}, Ms {ms}"
 
 
 def _matrices(design, observer=None):
@@ -414,7 +424,7 @@ def margins(design, observer=None) -> Margins:
     A, B, C, K, L, dist = _matrices(design, observer)
     ts = float(design.ts_s)
     sys = loop_transfer(design, observer)
-    gm_all, pm_all, _, w180, wc, _ = control.stability_margins(sys, returnall=True)
+    gm_all, pm_all, w180, wc, crossing_method = _control_margins(sys)
     gm_all, pm_all = np.atleast_1d(gm_all).astype(float), np.atleast_1d(pm_all).astype(float)
     w180, wc = np.atleast_1d(w180).astype(float), np.atleast_1d(wc).astype(float)
     # python-control 0.10.2 misses a -180 deg crossing lying exactly on an end of the
@@ -450,7 +460,38 @@ def margins(design, observer=None) -> Margins:
         gain_margin=gm, gain_margin_db=20 * math.log10(gm) if math.isfinite(gm) else math.inf,
         phase_crossover_rad_s=w_gm, phase_margin_deg=pm, gain_crossover_rad_s=w_pm,
         delay_margin_samples=dm, ms=float(ms[0]), ms_frequency_rad_s=float(w_ms[0]), stable=stable,
+        crossing_method=crossing_method,
     )
+
+
+# What python-control says when its polynomial method would be inaccurate and it uses the grid.
+_FRD_FALLBACK = "Falling back to 'frd' method"
+
+
+def _control_margins(sys):
+    """python-control's margins of `sys` (every crossing) and the method it used.
+
+    ``stability_margins(method="best")`` takes the polynomial roots, or -- for a
+    loop of high order, whose polynomials are ill-conditioned -- falls back to
+    its frequency grid, saying so with a UserWarning; converting the loop to a
+    transfer function, SciPy warns of the near-zero leading numerator
+    coefficients (BadCoefficients) on the way. Both are recorded here as the
+    method of the result (:attr:`Margins.crossing_method`) instead of reaching
+    a user of ``pneusid design`` as a traceback-like line from deep inside the
+    libraries; any other warning passes on unchanged.
+    """
+    from scipy.signal import BadCoefficients
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        gm_all, pm_all, _, w180, wc, _ = control.stability_margins(sys, returnall=True)
+    fallback = False
+    for w in caught:
+        if issubclass(w.category, UserWarning) and _FRD_FALLBACK in str(w.message):
+            fallback = True
+        elif not issubclass(w.category, BadCoefficients):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return gm_all, pm_all, w180, wc, "frd" if fallback else "poly"
 
 
 def design_margins(design, observer=None) -> dict:

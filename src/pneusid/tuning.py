@@ -875,10 +875,8 @@ def _robust_candidate(model, lam, n1, p_obs, p_dist, hold_band_mm, *, n_states, 
 
     try:
         with warnings.catch_warnings():
-            # python-control's margin computation notes its fallback method for some designs, and
             # the offset-free loop is infinite at z = 1; the chosen design's margins are printed
-            # by the caller.
-            warnings.simplefilter("ignore", UserWarning)
+            # by the caller (python-control's fallback to its grid is recorded in the margins)
             warnings.simplefilter("ignore", RuntimeWarning)
             g = design_gains(model, lam=float(lam), n1=int(n1), form=form, margins=margins,
                              observer_poles=robust_observer_poles(p_obs, n_states),
