@@ -729,7 +729,8 @@ def target_rates(table: pd.DataFrame, targets, *, baseline: str, candidate: str)
     Raises
     ------
     ParameterError
-        `table` without a ``draw`` column, or what `targets` raises.
+        `table` without one of the columns ``draw, load_kg, orientation,
+        reachable`` of :func:`compare`, or what `targets` raises.
 
     Examples
     --------
