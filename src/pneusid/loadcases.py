@@ -747,7 +747,8 @@ def target_rates(table: pd.DataFrame, targets, *, baseline: str, candidate: str)
     missing = [c for c in ("draw", "load_kg", "orientation", "reachable") if c not in getattr(table, "columns", ())]
     if missing:
         raise ParameterError(f"table must be a compare() table; it has no column {missing[0]!r}")
-    reach = {(int(r.draw), f"{r.load_kg:g} kg {r.orientation}"): bool(r.reachable)
+    # the targets name their case by LoadCase.label(): the same key here
+    reach = {(int(r.draw), LoadCase(r.load_kg, r.orientation).label()): bool(r.reachable)
              for r in table[["draw", "load_kg", "orientation", "reachable"]].itertuples()}
     per_draw = [targets(rows, baseline=baseline, candidate=candidate).assign(draw=draw)
                 for draw, rows in table.groupby("draw", sort=True)]
@@ -821,6 +822,6 @@ def offset_free_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -
             required, met = f"<= {b:.4g} (today)", c <= b
         else:
             required, met = f"<= {b / bound:.4g} (today / {bound:g})", c <= b / bound if b > 0 else c == 0
-        rows.append({"target": name, "case": f"{load:g} kg {orientation}", "metric": metric,
+        rows.append({"target": name, "case": LoadCase(load, orientation).label(), "metric": metric,
                      "baseline": b, "candidate": c, "required": required, "met": bool(met)})
     return pd.DataFrame(rows)

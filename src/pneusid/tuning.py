@@ -1274,6 +1274,8 @@ def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.
     >>> robust_targets(t, baseline="a", candidate="b")[["case", "candidate", "met"]].to_numpy().tolist()
     [['10 kg vertical', 130.0, True], ['0 kg horizontal', 51.0, True]]
     """
+    from pneusid.loadcases import LoadCase
+
     if "reachable" in table.columns:
         table = table[table["reachable"].astype(bool)]
     iae = {}
@@ -1291,11 +1293,11 @@ def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.
     worst_b, worst_c = b.idxmax(), c.idxmax()
     ratio = (c / b).astype(float)
     case = ratio.idxmax()
-    rows = [{"target": name_w, "case": f"{worst_c[0]:g} kg {worst_c[1]}", "metric": "iae_mm_s",
+    rows = [{"target": name_w, "case": LoadCase(*worst_c).label(), "metric": "iae_mm_s",
              "baseline": float(b.max()), "candidate": float(c.max()),
-             "required": f"<= {bound_w:g} x {float(b.max()):.4g} (today's worst, {worst_b[0]:g} kg {worst_b[1]})",
+             "required": f"<= {bound_w:g} x {float(b.max()):.4g} (today's worst, {LoadCase(*worst_b).label()})",
              "met": bool(c.max() <= bound_w * b.max())},
-            {"target": name_c, "case": f"{case[0]:g} kg {case[1]}", "metric": "iae_mm_s",
+            {"target": name_c, "case": LoadCase(*case).label(), "metric": "iae_mm_s",
              "baseline": float(b[case]), "candidate": float(c[case]),
              "required": f"<= {bound_c:g} x {float(b[case]):.4g} (today's)", "met": bool(ratio.max() <= bound_c)}]
     return pd.DataFrame(rows)
