@@ -103,7 +103,9 @@ def main() -> None:
     print(f"metric definitions: {METRIC_OPTIONS.as_dict()}")
     t0 = time.perf_counter()
     d = designs(args.gains, args.model)
-    table = compare(d)
+    # one run of every twin; draw 0 is the nominal twin (bit for bit compare(d), tests/test_offset_free.py)
+    many = compare(d, n_draws=max(args.draws, 1), seed=0)
+    table = many[many["draw"] == 0]
     seconds = time.perf_counter() - t0
     for name, g in d.items():
         print(f"{name}: {g.label}, observer poles {np.round(np.real(g.observer.requested_poles), 4).tolist()}")
@@ -112,7 +114,8 @@ def main() -> None:
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(table[cols].round({"iae_mm_s": 1, "steady_state_error_percent": 2, "settling_time_s": 2,
                                  "u_rms_settled_pwm": 1}).to_string(index=False))
-        print(f"\n(8 cases x {len(d)} designs in {seconds:.1f} s; paper Table 4, 10 kg vertical: "
+        print(f"\n(8 cases x {len(d)} designs x {max(args.draws, 1)} twin(s) in {seconds:.1f} s; paper Table 4, "
+              f"10 kg vertical: "
               f"ess {PAPER_TABLE4_VERTICAL[10.0]['steady_state_error_percent']} %, "
               f"IAE {PAPER_TABLE4_VERTICAL[10.0]['iae_mm_s']} mm·s)")
         for candidate in list(d)[1:]:
@@ -120,10 +123,7 @@ def main() -> None:
             t = offset_free_targets(table, baseline="today", candidate=candidate)
             print(t.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
         if args.draws > 1:
-            t0 = time.perf_counter()
-            many = compare(d, n_draws=args.draws, seed=0)
-            seconds = time.perf_counter() - t0
-            print(f"\nthe targets over {args.draws} twins (draw 0 nominal; seed 0; {len(many)} runs in {seconds:.1f} s):")
+            print(f"\nthe targets over {args.draws} twins (draw 0 nominal; seed 0; {len(many)} runs):")
             for candidate in list(d)[1:]:
                 r = target_rates(many, offset_free_targets, baseline="today", candidate=candidate)
                 print(f"\ntoday vs {candidate!r}:")
