@@ -56,7 +56,7 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 
-from pneusid import _validate as _v
+from pneusid import _validate as v
 from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.constants import PWM_LIMIT
 from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S, InputCompensation
@@ -193,7 +193,7 @@ class Gains:
         """
         from pneusid.controllers import PFCOController
 
-        if not _v.flag(allow_unsafe, "allow_unsafe"):
+        if not v.flag(allow_unsafe, "allow_unsafe"):
             refuse_unsafe(self, what="build its controller")
         return PFCOController(self.design, self.observer, u_limit=self.u_limit,
                               max_speed_mm_s=self.max_speed_mm_s, hold_band_mm=self.hold_band_mm,
@@ -329,19 +329,19 @@ def design_gains(
 
     design = design_pfc(model, lam=lam, n1=n1, n2=n2, form=form)
     poles = PAPER_OBSERVER_POLES if observer_poles is None else observer_poles
-    if _v.flag(disturbance_observer, "disturbance_observer"):
+    if v.flag(disturbance_observer, "disturbance_observer"):
         observer = design_disturbance_observer(design.A, design.B, design.C, poles, disturbance_pole)
     else:
         observer = design_observer(design.A, design.C, poles)
-    compensation = InputCompensation.from_model(model) if _v.flag(input_compensation, "input_compensation") \
+    compensation = InputCompensation.from_model(model) if v.flag(input_compensation, "input_compensation") \
         else None
     return Gains(
         design=design, observer=observer, model=as_model(model), model_source="model",
-        u_limit=_v.positive(u_limit, "u_limit", maximum=PWM_LIMIT),
-        max_speed_mm_s=_v.positive(max_speed_mm_s, "max_speed_mm_s"),
+        u_limit=v.positive(u_limit, "u_limit", maximum=PWM_LIMIT),
+        max_speed_mm_s=v.positive(max_speed_mm_s, "max_speed_mm_s"),
         verdict=gains_verdict(design, observer, model=model, model_verdict=model_verdict),
-        robustness=design_margins(design, observer) if _v.flag(margins, "margins") else {},
-        hold_band_mm=_v.real(hold_band_mm, "hold_band_mm", minimum=0.0), compensation=compensation,
+        robustness=design_margins(design, observer) if v.flag(margins, "margins") else {},
+        hold_band_mm=v.real(hold_band_mm, "hold_band_mm", minimum=0.0), compensation=compensation,
     )
 
 
@@ -533,22 +533,22 @@ def write_gains(
     >>> g.design.beta == d.beta, g.design.n1, g.u_limit
     (True, 1, 255.0)
     """
-    _v.instance(design, "design", PfcDesign)
-    _v.instance(observer, "observer", ObserverDesign)
+    v.instance(design, "design", PfcDesign)
+    v.instance(observer, "observer", ObserverDesign)
     n = design.A.shape[0] + (1 if observer.disturbance else 0)
     if np.asarray(observer.Kob).size != n:
         raise GainsFormatError(
             f"{path}: observer gain has {np.asarray(observer.Kob).size} entries; the design has "
             f"{design.A.shape[0]} states{' and the disturbance' if observer.disturbance else ''}"
         )
-    hold_band_mm = _v.real(hold_band_mm, "hold_band_mm", minimum=0.0)
+    hold_band_mm = v.real(hold_band_mm, "hold_band_mm", minimum=0.0)
     if compensation is not None:
-        _v.instance(compensation, "compensation", InputCompensation)
+        v.instance(compensation, "compensation", InputCompensation)
     verdict = gains_verdict(design, observer, model=model, model_verdict=model_verdict,
                             lam_tolerance=lam_tolerance, max_ringing_modulus=max_ringing_modulus,
                             min_delay_margin_samples=min_delay_margin_samples)
     forced = not verdict.safe
-    if forced and not _v.flag(allow_unsafe, "allow_unsafe"):
+    if forced and not v.flag(allow_unsafe, "allow_unsafe"):
         raise UnsafeDesignError(
             f"{path}: refusing to write an unsafe design: " + "; ".join(verdict.reasons)
             + "; allow_unsafe=True (pneusid design --force) writes it marked unsafe"
@@ -557,7 +557,7 @@ def write_gains(
         design=design, observer=observer,
         model=as_model(design.statespace() if model is None else model),
         model_source="realisation" if model is None else "model",
-        u_limit=_v.real(u_limit, "u_limit"), max_speed_mm_s=_v.real(max_speed_mm_s, "max_speed_mm_s"),
+        u_limit=v.real(u_limit, "u_limit"), max_speed_mm_s=v.real(max_speed_mm_s, "max_speed_mm_s"),
         provenance=_provenance(provenance, model, Path(path).parent),
         verdict=verdict, forced=forced, robustness=design_margins(design, observer),
         hold_band_mm=hold_band_mm, compensation=compensation,

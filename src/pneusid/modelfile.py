@@ -37,7 +37,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from pneusid import _validate as _v
+from pneusid import _validate as v
 from pneusid._files import jsonable, packaged_schema, read_json_document, sha256_of, write_json_document
 from pneusid.constants import TS_S
 from pneusid.errors import ModelFormatError, ParameterTypeError
@@ -96,12 +96,12 @@ class ModelFile(ComposedModel):
     narx: dict | None = None
 
     def __post_init__(self) -> None:
-        _v.instance(self.model, "ModelFile.model", PolynomialModel)
-        _v.instance(self.verdict, "ModelFile.verdict", Verdict)
+        v.instance(self.model, "ModelFile.model", PolynomialModel)
+        v.instance(self.verdict, "ModelFile.verdict", Verdict)
         for key in ("na", "nb", "nk"):
             value = getattr(self, key)
             own = getattr(self.model, key)
-            object.__setattr__(self, key, own if value is None else _v.integer(value, key, minimum=0))
+            object.__setattr__(self, key, own if value is None else v.integer(value, key, minimum=0))
 
     @property
     def structure(self) -> str:
@@ -267,7 +267,7 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     else:
         raise ParameterTypeError(
             "model must be an identification result (ArxResult, OeResult, ...), a ModelFile, a "
-            f"PolynomialModel or a mapping of fields; got {_v.describe(model)}"
+            f"PolynomialModel or a mapping of fields; got {v.describe(model)}"
         )
     prov = data["provenance"]
     log_entries = list(prov.get("logs", []))

@@ -343,10 +343,10 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
     >>> arx(u, y, 1, 1, 1, 0.01).verdict.reasons[0]
     'free-run fit 90.0 % on the estimation data only: no validation data, so nothing shows that the model predicts data it was not fitted to'
     """
-    from pneusid import _validate as val
+    from pneusid import _validate as v
 
-    accept = val.real(fit_accept_percent, "fit_accept_percent", maximum=100.0)
-    reject = val.real(fit_reject_percent, "fit_reject_percent", maximum=accept)
+    accept = v.real(fit_accept_percent, "fit_accept_percent", maximum=100.0)
+    reject = v.real(fit_reject_percent, "fit_reject_percent", maximum=accept)
     stability, notes = _stability(result)
     checks = [stability, _fit(result, accept, reject), _residual_check(result, "whiteness"),
               _residual_check(result, "independence"), _conditioning(result)]

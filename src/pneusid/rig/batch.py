@@ -39,7 +39,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from pneusid import _validate as _v
+from pneusid import _validate as v
 from pneusid.constants import DUTY_MAX, PWM_LIMIT
 from pneusid.errors import ParameterError, RigParameterError
 from pneusid.rig import physics
@@ -133,7 +133,7 @@ class BatchRig:
     """
 
     def __init__(self, params, *, seeds=0, valve_mode: str = "averaged") -> None:
-        _v.choice(valve_mode, "valve_mode (of the batched twin)", ("averaged",))
+        v.choice(valve_mode, "valve_mode (of the batched twin)", ("averaged",))
         if isinstance(params, RigParameters):
             n = 1 if np.ndim(seeds) == 0 else len(seeds)
             params = [params] * n
@@ -141,10 +141,10 @@ class BatchRig:
         if not params:
             raise ParameterError("params must hold at least one RigParameters; got none")
         for i, p in enumerate(params):
-            _v.instance(p, f"params[{i}]", RigParameters)
+            v.instance(p, f"params[{i}]", RigParameters)
         self.params = params
         self.n_rigs = len(params)
-        self.seeds = tuple(_v.seed(s, f"seeds[{i}]") for i, s in enumerate(_per_rig(seeds, "seeds", self.n_rigs)))
+        self.seeds = tuple(v.seed(s, f"seeds[{i}]") for i, s in enumerate(_per_rig(seeds, "seeds", self.n_rigs)))
         self.ts_s = params[0].ts_s
         self._n_sub = params[0].substeps
         for i, p in enumerate(params):
@@ -231,7 +231,7 @@ class BatchRig:
         """
         if not self._reset_done:
             raise RigParameterError("BatchRig.step called before BatchRig.reset")
-        u = _v.vector(u_pwm, "u_pwm", size=self.n_rigs, finite=False)
+        u = v.vector(u_pwm, "u_pwm", size=self.n_rigs, finite=False)
         bad = ~(np.abs(u) <= PWM_LIMIT)
         if bad.any():
             i = int(np.argmax(bad))

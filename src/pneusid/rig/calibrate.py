@@ -73,7 +73,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from pneusid import _validate as _v
+from pneusid import _validate as v
 from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.rig.parameters import RigParameters
 
@@ -262,7 +262,7 @@ def _as_names(parameters) -> tuple[str, ...]:
         names = tuple(parameters)
     except TypeError:
         raise ParameterTypeError(
-            f"parameters must be a sequence of RigParameters field names; got {_v.describe(parameters)}"
+            f"parameters must be a sequence of RigParameters field names; got {v.describe(parameters)}"
         ) from None
     if not names:
         raise ParameterError(
@@ -289,7 +289,7 @@ def _as_start(start) -> RigParameters:
         return read_rig(start).parameters
     if not isinstance(start, RigParameters):
         raise ParameterTypeError(
-            f"start must be a RigParameters or the path of a rig JSON file; got {_v.describe(start)}"
+            f"start must be a RigParameters or the path of a rig JSON file; got {v.describe(start)}"
         )
     return start
 
@@ -337,7 +337,7 @@ def parse_bounds(items: Sequence[str]) -> dict[str, tuple[float, float]]:
 def _bounds(names, start: RigParameters, bounds) -> tuple[np.ndarray, np.ndarray]:
     given = {} if bounds is None else bounds
     if not isinstance(given, Mapping):
-        raise ParameterTypeError(f"bounds must be a mapping name -> (lo, hi); got {_v.describe(bounds)}")
+        raise ParameterTypeError(f"bounds must be a mapping name -> (lo, hi); got {v.describe(bounds)}")
     unknown = [k for k in given if k not in names]
     if unknown:
         raise ParameterError(
@@ -350,9 +350,9 @@ def _bounds(names, start: RigParameters, bounds) -> tuple[np.ndarray, np.ndarray
             try:
                 lo, hi = given[n]
             except (TypeError, ValueError):
-                raise ParameterTypeError(f"bounds[{n!r}] must be a pair (lo, hi); got {_v.describe(given[n])}") from None
-            lo = _v.real(lo, f"bounds[{n!r}] lower")
-            hi = _v.real(hi, f"bounds[{n!r}] upper")
+                raise ParameterTypeError(f"bounds[{n!r}] must be a pair (lo, hi); got {v.describe(given[n])}") from None
+            lo = v.real(lo, f"bounds[{n!r}] lower")
+            hi = v.real(hi, f"bounds[{n!r}] upper")
         else:
             _, lo, hi = CALIBRATABLE[n]
         if not lo < hi:
@@ -414,11 +414,11 @@ def _check_friction_order(names, start, lower, upper, given) -> None:
 
 
 def _as_progress(progress) -> Callable[[str], None] | None:
-    return _v.progress(progress)
+    return v.progress(progress)
 
 
 def _as_starts(starts) -> int:
-    return _v.integer(starts, "starts", minimum=1, maximum=100)
+    return v.integer(starts, "starts", minimum=1, maximum=100)
 
 
 # --------------------------------------------------------------------------- core
@@ -655,7 +655,7 @@ def _as_logs(logs, restart: str) -> list[_Replayed]:
     try:
         items = list(logs)
     except TypeError:
-        raise ParameterTypeError(f"logs must be a sequence of RunLog or log paths; got {_v.describe(logs)}") from None
+        raise ParameterTypeError(f"logs must be a sequence of RunLog or log paths; got {v.describe(logs)}") from None
     if not items:
         raise ParameterError("logs must hold at least one log to calibrate on; got none")
     out = []
@@ -665,7 +665,7 @@ def _as_logs(logs, restart: str) -> list[_Replayed]:
         elif isinstance(item, RunLog):
             log = item
         else:
-            raise ParameterTypeError(f"logs[{i}] must be a RunLog or the path of a log; got {_v.describe(item)}")
+            raise ParameterTypeError(f"logs[{i}] must be a RunLog or the path of a log; got {v.describe(item)}")
         if log.entry is None:
             raise ParameterError(
                 f"logs[{i}] ({log.path}) has no manifest entry, so its load and mounting are unknown; "
@@ -699,12 +699,12 @@ def _as_weights(weights) -> dict[str, float]:
     if weights is None:
         return dict(DEFAULT_LOG_WEIGHTS)
     if not isinstance(weights, Mapping):
-        raise ParameterTypeError(f"weights must be a mapping signal -> weight; got {_v.describe(weights)}")
+        raise ParameterTypeError(f"weights must be a mapping signal -> weight; got {v.describe(weights)}")
     unknown = [k for k in weights if k not in _SIGNALS]
     if unknown:
         raise ParameterError(f"weights: unknown signal(s) {unknown}; the signals are {list(_SIGNALS)}")
     out = dict(DEFAULT_LOG_WEIGHTS)
-    out.update({k: _v.real(w, f"weights[{k!r}]", minimum=0.0) for k, w in weights.items()})
+    out.update({k: v.real(w, f"weights[{k!r}]", minimum=0.0) for k, w in weights.items()})
     if not any(out.values()):
         raise ParameterError(f"weights must give at least one signal a weight > 0; got {out}")
     return out
@@ -774,8 +774,8 @@ def replay_log(log, params: RigParameters | None = None, *, valve_mode: str = "a
     """
     from pneusid.rig.simulator import VALVE_MODES
 
-    _v.choice(valve_mode, "valve_mode", VALVE_MODES)
-    _v.choice(restart, "restart", ("rest", "none"))
+    v.choice(valve_mode, "valve_mode", VALVE_MODES)
+    v.choice(restart, "restart", ("rest", "none"))
     params = RigParameters() if params is None else _as_start(params)
     return _replay(params, _as_logs([log], restart)[0], valve_mode, segmented=restart == "rest")
 
@@ -868,12 +868,12 @@ def calibrate(
     lower, upper = _bounds(names, base, bounds)
     w = _as_weights(weights)
     n_starts = _as_starts(starts)
-    seed = _v.seed(seed)
+    seed = v.seed(seed)
     from pneusid.rig.simulator import VALVE_MODES
 
-    _v.choice(valve_mode, "valve_mode", VALVE_MODES)
-    max_it = _v.integer(max_iterations, "max_iterations", minimum=1)
-    _v.choice(restart, "restart", ("rest", "none"))
+    v.choice(valve_mode, "valve_mode", VALVE_MODES)
+    max_it = v.integer(max_iterations, "max_iterations", minimum=1)
+    v.choice(restart, "restart", ("rest", "none"))
     say = _as_progress(progress)
     replays = _as_logs(logs, restart)
     t0 = time.perf_counter()
@@ -1018,7 +1018,7 @@ def _as_targets(targets) -> dict[tuple[float, str], dict[str, float]]:
     if not isinstance(targets, Mapping) or not targets:
         raise ParameterTypeError(
             "targets must be a non-empty mapping (load_kg, orientation) -> {index: value}; got "
-            f"{_v.describe(targets)}"
+            f"{v.describe(targets)}"
         )
     out = {}
     for key, values in targets.items():
@@ -1026,11 +1026,11 @@ def _as_targets(targets) -> dict[tuple[float, str], dict[str, float]]:
             load, orientation = key
         except (TypeError, ValueError):
             raise ParameterError(f"targets key {key!r} must be a pair (load_kg, orientation)") from None
-        load = _v.real(load, f"targets key {key!r} load_kg", minimum=0.0)
-        _v.choice(orientation, f"targets key {key!r} orientation", ORIENTATIONS)
+        load = v.real(load, f"targets key {key!r} load_kg", minimum=0.0)
+        v.choice(orientation, f"targets key {key!r} orientation", ORIENTATIONS)
         if not isinstance(values, Mapping):
-            raise ParameterTypeError(f"targets[{key!r}] must be a mapping index -> value; got {_v.describe(values)}")
-        out[(load, orientation)] = {k: _v.real(v, f"targets[{key!r}][{k!r}]") for k, v in values.items()}
+            raise ParameterTypeError(f"targets[{key!r}] must be a mapping index -> value; got {v.describe(values)}")
+        out[(load, orientation)] = {k: v.real(x, f"targets[{key!r}][{k!r}]") for k, x in values.items()}
     return out
 
 
@@ -1116,19 +1116,19 @@ def calibrate_to_indices(
     w = {i: 1.0 for i in wanted}
     if weights is not None:
         if not isinstance(weights, Mapping):
-            raise ParameterTypeError(f"weights must be a mapping index -> weight; got {_v.describe(weights)}")
+            raise ParameterTypeError(f"weights must be a mapping index -> weight; got {v.describe(weights)}")
         for k, val in weights.items():
             if k not in wanted:
                 raise ParameterError(f"weights: {k!r} is not one of the fitted indices {list(wanted)}")
-            w[k] = _v.real(val, f"weights[{k!r}]", minimum=0.0)
+            w[k] = v.real(val, f"weights[{k!r}]", minimum=0.0)
     n_starts = _as_starts(starts)
-    seed = _v.seed(seed)
-    max_it = _v.integer(max_iterations, "max_iterations", minimum=1)
-    step = _v.positive(step_mm, "step_mm")
-    duration = _v.positive(duration_s, "duration_s")
+    seed = v.seed(seed)
+    max_it = v.integer(max_iterations, "max_iterations", minimum=1)
+    step = v.positive(step_mm, "step_mm")
+    duration = v.positive(duration_s, "duration_s")
     from pneusid.rig.simulator import VALVE_MODES
 
-    _v.choice(valve_mode, "valve_mode", VALVE_MODES)
+    v.choice(valve_mode, "valve_mode", VALVE_MODES)
     say = _as_progress(progress)
     controller = paper_gains() if gains is None else gains
     controller_text = ("the paper's PFC-O (eq. (1), lambda 0.95, n1 2, observer poles 0.05, 0.04, 0.001)"
@@ -1273,11 +1273,11 @@ def check_paper_targets(table: pd.DataFrame, *, indices: Sequence[str] = PAPER_T
     >>> check.met, round(check.horizontal_ratio, 2)
     (True, 1.24)
     """
-    tol = _v.real(tolerance, "tolerance", minimum=0.0, include_minimum=False)
-    ratio_min = _v.real(ratio_minimum, "ratio_minimum", minimum=0.0)
+    tol = v.real(tolerance, "tolerance", minimum=0.0, include_minimum=False)
+    ratio_min = v.real(ratio_minimum, "ratio_minimum", minimum=0.0)
     wanted = _as_names_from(indices, "indices", _INDEX_NAMES)
     if not isinstance(table, pd.DataFrame):
-        raise ParameterTypeError(f"table must be a pandas DataFrame; got {_v.describe(table)}")
+        raise ParameterTypeError(f"table must be a pandas DataFrame; got {v.describe(table)}")
     needed = list(dict.fromkeys(["load_kg", "orientation", "iae_mm_s", "paper_iae_mm_s", *wanted,
                                  *(f"paper_{i}" for i in wanted)]))
     missing = [c for c in needed if c not in table.columns]
@@ -1311,8 +1311,8 @@ def _as_names_from(values, name: str, allowed) -> tuple[str, ...]:
     items = (values,) if isinstance(values, str) else tuple(values)
     if not items:
         raise ParameterError(f"{name} must name at least one of {', '.join(allowed)}; got none")
-    for v in items:
-        _v.choice(v, name, allowed)
+    for item in items:
+        v.choice(item, name, allowed)
     if len(set(items)) != len(items):
         raise ParameterError(f"{name} must not repeat; got {list(items)}")
     return items

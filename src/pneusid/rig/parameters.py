@@ -27,7 +27,7 @@ import json
 import math
 from dataclasses import dataclass
 
-from pneusid import _validate as _v
+from pneusid import _validate as v
 from pneusid.constants import STROKE_MM, TS_S
 from pneusid.errors import ParameterTypeError, RigParameterError
 
@@ -277,7 +277,7 @@ def _check_field(name: str, value: object) -> float | int:
     label = f"RigParameters.{name}"
     if name in _INTEGER_FIELDS:
         if isinstance(value, float):  # 10.0 is not a count of sub-steps
-            raise ParameterTypeError(f"{label} must be an integer; got {_v.describe(value)}")
-        return _v.integer(value, label, minimum=lo, maximum=hi)
-    return _v.real(value, label, minimum=lo, maximum=hi, include_minimum=lo_in,
+            raise ParameterTypeError(f"{label} must be an integer; got {v.describe(value)}")
+        return v.integer(value, label, minimum=lo, maximum=hi)
+    return v.real(value, label, minimum=lo, maximum=hi, include_minimum=lo_in,
                    include_maximum=hi_in)

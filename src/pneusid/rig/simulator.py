@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-from pneusid import _validate as _v
+from pneusid import _validate as v
 from pneusid.constants import DUTY_MAX, ORIENTATIONS, PWM_LIMIT
 from pneusid.errors import ParameterError, RigParameterError
 from pneusid.excitation import comparator_duties
@@ -163,8 +163,8 @@ class Rig:
         if not isinstance(params, RigParameters):
             raise TypeError(f"params must be a RigParameters; got {type(params).__name__}")
         self.params = params
-        self.valve_mode = _v.choice(valve_mode, "valve_mode", VALVE_MODES)
-        self.seed = _v.seed(seed)
+        self.valve_mode = v.choice(valve_mode, "valve_mode", VALVE_MODES)
+        self.seed = v.seed(seed)
         self.ts_s = params.ts_s
         self.rejected_commands = 0
         self._n_sub = params.substeps
@@ -280,7 +280,7 @@ class Rig:
         if self._model is None:
             raise RigParameterError("Rig.step called before Rig.reset")
         try:
-            u = _v.real(u_pwm, "u_pwm", minimum=-PWM_LIMIT, maximum=PWM_LIMIT)
+            u = v.real(u_pwm, "u_pwm", minimum=-PWM_LIMIT, maximum=PWM_LIMIT)
         except ParameterError:
             self.rejected_commands += 1
             raise
@@ -345,7 +345,7 @@ class Rig:
         from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
 
         u = _check_signal(u_pwm_signal)
-        _v.choice(kind, "kind (of an open-loop run)", _KINDS)
+        v.choice(kind, "kind (of an open-loop run)", _KINDS)
         duty_a, duty_b = (np.asarray(d, dtype=np.int64) for d in comparator(u))
         n = len(u)
         position = np.empty(n)
@@ -559,15 +559,15 @@ def initial_state(params: RigParameters, *, position_mm, load_kg, orientation,
     The one definition of :meth:`Rig.reset`'s initial state, which the batched
     twin (:mod:`pneusid.rig.batch`) uses per scenario.
     """
-    x_mm = _v.real(position_mm, "position_mm (mm)", minimum=0.0, maximum=params.stroke_mm)
-    load = _v.real(load_kg, "load_kg (kg)", minimum=0.0)
-    _v.choice(orientation, "orientation", ORIENTATIONS)
+    x_mm = v.real(position_mm, "position_mm (mm)", minimum=0.0, maximum=params.stroke_mm)
+    load = v.real(load_kg, "load_kg (kg)", minimum=0.0)
+    v.choice(orientation, "orientation", ORIENTATIONS)
     model = _Model(params, load_kg=load, vertical=orientation == "vertical")
     if p1_mpa is None:
         if x_mm == 0.0:
             return model, 0.0, model.patm
         return model, x_mm * 1e-3, min(max(model.balance_pressure_pa(), model.patm), model.ps)
-    g = _v.real(p1_mpa, "p1_mpa (MPa, gauge)", minimum=0.0, maximum=params.supply_pressure_mpa)
+    g = v.real(p1_mpa, "p1_mpa (MPa, gauge)", minimum=0.0, maximum=params.supply_pressure_mpa)
     return model, x_mm * 1e-3, model.patm + g * 1e6
 
 
@@ -596,7 +596,7 @@ def noise_stream(seed: int, *, block: int = _NOISE_BLOCK):
 
 def _check_signal(signal) -> np.ndarray:
     """A 1-D float array of at least two finite commands within -255..255."""
-    u = _v.signal(signal, "u_pwm_signal")
+    u = v.signal(signal, "u_pwm_signal")
     bad = ~(np.abs(u) <= PWM_LIMIT)
     if bad.any():
         i = int(np.argmax(bad))
@@ -608,7 +608,7 @@ def _check_signal(signal) -> np.ndarray:
 
 def _check_duties(duties, name: str) -> np.ndarray:
     """A 1-D int array of at least two 8-bit duties (0..255)."""
-    d = _v.signal(duties, name)
+    d = v.signal(duties, name)
     bad = (d < 0) | (d > DUTY_MAX) | (d != np.round(d))
     if bad.any():
         i = int(np.argmax(bad))
