@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from pneusid.cli import main
-from pneusid.gains import write_gains
+from pneusid.gains import build_gains, write_gains
 from pneusid.modelfile import PAPER_EQ1, write_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import design_pfc
@@ -61,7 +61,7 @@ def world(tmp_path_factory) -> Path:
     design = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     observer = design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
     write_model(root / "model.json", PAPER_EQ1)
-    write_gains(root / "gains.json", design, observer, model=PAPER_EQ1)
+    write_gains(root / "gains.json", build_gains(design, observer, model=PAPER_EQ1))
     (root / "outdir").mkdir()
     (root / "loose.csv").write_text(log_text)  # a raw log outside any manifest
     dryer = np.loadtxt(REPO / "tests" / "data" / "dryer.dat")

@@ -37,7 +37,7 @@ from pneusid.errors import (
     SensorFaultWarning,
 )
 from pneusid.excitation import comparator_duties
-from pneusid.gains import read_gains, write_gains
+from pneusid.gains import build_gains, read_gains, write_gains
 from pneusid.modelfile import PAPER_EQ1
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
@@ -200,7 +200,7 @@ def _assert_same_bookkeeping(c, py):
 def eq1_gains_path(tmp_path_factory):
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     o = design_observer(d.A, d.C, (0.05, 0.04, 0.001))
-    return write_gains(tmp_path_factory.mktemp("gains") / "gains.json", d, o, model=PAPER_EQ1)
+    return write_gains(tmp_path_factory.mktemp("gains") / "gains.json", build_gains(d, o, model=PAPER_EQ1))
 
 
 @pytest.fixture(scope="module")
@@ -297,7 +297,7 @@ def test_double_header_valves_are_the_comparator_of_u(double_driver, trajectory)
 def test_first_order_header_is_bitwise_python(tmp_path):
     # n = 1: every product is one multiplication, so the BLAS has no freedom
     d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
-    path = write_gains(tmp_path / "g.json", d, design_observer(d.A, d.C, [0.1]), u_limit=100.0)
+    path = write_gains(tmp_path / "g.json", build_gains(d, design_observer(d.A, d.C, [0.1]), u_limit=100.0))
     g = read_gains(path)
     drv = _build(tmp_path / "c", c_header(g, prefix="fo"), "fo")
     rng = np.random.default_rng(3)
@@ -495,7 +495,7 @@ def test_offset_free_header_is_bitwise_python(tmp_path, options):
         # u0 beyond the deadband: the safe command 0 drives the linear block (V_SAFE)
         opts["compensation"] = InputCompensation(u0_pwm=4.0, nonlinearity=InputNonlinearity(
             deadband_positive=3.0, deadband_negative=2.0, gain_positive=1.0, gain_negative=1.3))
-    g = read_gains(write_gains(tmp_path / "g.json", d, o, model=PAPER_EQ1, **opts))
+    g = read_gains(write_gains(tmp_path / "g.json", build_gains(d, o, model=PAPER_EQ1, **opts)))
     assert g.offset_free and g.format_version == 3
     assert g.hold_band_mm == opts.get("hold_band_mm", 0.0) and g.compensation == opts.get("compensation")
     traj = _offset_free_trajectory(g)

@@ -12,8 +12,8 @@ import pytest
 from pneusid import __version__
 from pneusid._files import sha256_of
 from pneusid.controllers import PFCOController
-from pneusid.errors import GainsFormatError, ParameterTypeError, SensorFaultWarning
-from pneusid.gains import Gains, gains_schema, read_gains, write_gains
+from pneusid.errors import GainsFormatError, ParameterError, ParameterTypeError, SensorFaultWarning
+from pneusid.gains import Gains, build_gains, gains_schema, read_gains, write_gains
 from pneusid.model import PolynomialModel
 from pneusid.modelfile import ModelFile
 from pneusid.observer import ObserverDesign, design_observer
@@ -28,8 +28,8 @@ EQ1 = control.tf(EQ1_B, EQ1_A, 0.01)
 def gains_file(tmp_path, design, observer):
     log = tmp_path / "run1.csv"
     log.write_text("time_s,u_pwm\n0,0\n")
-    return write_gains(tmp_path / "gains.json", design, observer, model=EQ1,
-                       provenance={"logs": [log], "source": "test"})
+    return write_gains(tmp_path / "gains.json",
+                       build_gains(design, observer, model=EQ1, provenance={"logs": [log], "source": "test"}))
 
 
 def _trajectory(controller, design, n=700, seed=0):
@@ -85,7 +85,7 @@ def test_provenance(gains_file, tmp_path):
 
 
 def test_model_from_realisation_when_not_given(tmp_path, design, observer):
-    p = write_gains(tmp_path / "g.json", design, observer)
+    p = write_gains(tmp_path / "g.json", build_gains(design, observer))
     g = read_gains(p)
     assert g.model_source == "realisation"
     np.testing.assert_allclose(g.model.a, EQ1_A, rtol=1e-12)
@@ -95,7 +95,7 @@ def test_model_from_realisation_when_not_given(tmp_path, design, observer):
 def test_modelfile_and_its_logs(tmp_path, design, observer):
     model = ModelFile(model=PolynomialModel(EQ1_A, EQ1_B, 0.01, output_unit="mm"),
                       provenance={"logs": [{"file": "ident.csv", "sha256": "ab" * 32}]})
-    g = read_gains(write_gains(tmp_path / "g.json", design, observer, model=model))
+    g = read_gains(write_gains(tmp_path / "g.json", build_gains(design, observer, model=model)))
     assert g.provenance["logs"] == [{"file": "ident.csv", "sha256": "ab" * 32}]
     assert np.array_equal(g.model.b, EQ1_B)
 
@@ -103,7 +103,7 @@ def test_modelfile_and_its_logs(tmp_path, design, observer):
         a, b, ts_s = np.array(EQ1_A, float), np.array(EQ1_B, float), 0.01
 
     with pytest.raises(ParameterTypeError, match=r"model must be a pneusid PolynomialModel.*\(FakeModel\)"):
-        write_gains(tmp_path / "h.json", design, observer, model=FakeModel())
+        write_gains(tmp_path / "h.json", build_gains(design, observer, model=FakeModel()))
     assert not (tmp_path / "h.json").exists()
 
 
@@ -113,8 +113,8 @@ def test_real_modelfile_provenance(tmp_path, design, observer):
     log = tmp_path / "ident.csv"
     log.write_text("time_s,u_pwm\n0,0\n")
     model = read_model(write_model(tmp_path / "m.json", PAPER_EQ1, logs=[log]))
-    g = read_gains(write_gains(tmp_path / "g.json", design, observer, model=model,
-                               provenance={"model_file": tmp_path / "m.json"}))
+    g = read_gains(write_gains(tmp_path / "g.json",
+                               build_gains(design, observer, model=model, provenance={"model_file": tmp_path / "m.json"})))
     assert [e["sha256"] for e in g.provenance["logs"]] == [sha256_of(log)]
     assert g.provenance["model_file"]["sha256"] == sha256_of(tmp_path / "m.json")
     assert np.array_equal(g.model.a, PAPER_EQ1.a) and np.array_equal(g.model.b, PAPER_EQ1.b)
@@ -127,7 +127,7 @@ def test_written_file_is_schema_valid_and_schema_is_valid(gains_file):
 
 
 def test_sensor_fault_rule_travels(tmp_path, design, observer):
-    g = read_gains(write_gains(tmp_path / "g.json", design, observer, max_speed_mm_s=200.0))
+    g = read_gains(write_gains(tmp_path / "g.json", build_gains(design, observer, max_speed_mm_s=200.0)))
     c = g.controller()
     c.reset(position_mm=0.0)
     c.step(0.0, 10.0)
@@ -141,7 +141,7 @@ def test_sensor_fault_rule_travels(tmp_path, design, observer):
 def test_refuses_to_overwrite_when_asked(gains_file, design, observer):
     before = gains_file.read_bytes()
     with pytest.raises(FileExistsError, match=rf"{gains_file.name}: refusing to overwrite"):
-        write_gains(gains_file, design, observer, overwrite=False)
+        write_gains(gains_file, build_gains(design, observer), overwrite=False)
     assert gains_file.read_bytes() == before
 
 
@@ -195,29 +195,26 @@ def test_not_json_and_nonfinite(tmp_path, gains_file):
 
 def test_write_validates_too(tmp_path, design, observer):
     with pytest.raises(GainsFormatError, match=r"\$\.provenance: Additional properties are not allowed \('operator'"):
-        write_gains(tmp_path / "g.json", design, observer, provenance={"operator": "me"})
+        write_gains(tmp_path / "g.json", build_gains(design, observer, provenance={"operator": "me"}))
     assert not (tmp_path / "g.json").exists()
-    with pytest.raises(GainsFormatError, match=r"\$\.saturation\.u_m(in|ax)_pwm: -?5\.0 is (greater|less) than or equal"):
-        write_gains(tmp_path / "g.json", design, observer, u_limit=-5.0)
+    with pytest.raises(ParameterError, match=r"u_limit must be a finite number > 0 and <= 255; got -5\.0"):
+        build_gains(design, observer, u_limit=-5.0)
     with pytest.raises(FileNotFoundError, match="provenance log"):
-        write_gains(tmp_path / "g.json", design, observer, provenance={"logs": [tmp_path / "nope.csv"]})
+        write_gains(tmp_path / "g.json", build_gains(design, observer, provenance={"logs": [tmp_path / "nope.csv"]}))
     short = design_observer([[0.5]], [1.0], [0.1])
     with pytest.raises(GainsFormatError, match="observer gain has 1 entries; the design has 3"):
-        write_gains(tmp_path / "g.json", design, short)
+        write_gains(tmp_path / "g.json", build_gains(design, short))
     with pytest.raises(ParameterTypeError, match=r"u_limit must be a real number; got 'x' \(str\)"):
-        write_gains(tmp_path / "g.json", design, observer, u_limit="x")
+        write_gains(tmp_path / "g.json", build_gains(design, observer, u_limit="x"))
     with pytest.raises(ParameterTypeError, match="design must be a pneusid.pfc.PfcDesign"):
-        write_gains(tmp_path / "g.json", {"K": [1.0]}, observer)
+        write_gains(tmp_path / "g.json", build_gains({"K": [1.0]}, observer))
 
 
 def test_a_gains_file_rewritten_from_what_it_read_is_the_same_document(gains_file, tmp_path):
-    # the Gains object is the file: writing its parts again gives the same JSON
+    # the Gains object is the file: writing it again, as it is, gives the same JSON
     g = read_gains(gains_file)
     assert isinstance(g, Gains)
-    again = write_gains(tmp_path / "again.json", g.design, g.observer, model=g.model,
-                        provenance={k: v for k, v in g.provenance.items()
-                                    if k not in ("created", "pneusid_version")},
-                        u_limit=g.u_limit, max_speed_mm_s=g.max_speed_mm_s)
+    again = write_gains(tmp_path / "again.json", g)
     a, b = json.loads(gains_file.read_text()), json.loads(again.read_text())
     for doc in (a, b):
         doc["provenance"].pop("created")

@@ -15,7 +15,7 @@ from pneusid.cli import main
 from pneusid.codegen import c_header, write_c_header
 from pneusid.controllers import closed_loop_matrices
 from pneusid.errors import GainsFormatError, ParameterError, UnsafeDesignError
-from pneusid.gains import read_gains, write_gains
+from pneusid.gains import build_gains, read_gains, write_gains
 from pneusid.identify import arx
 from pneusid.logs import find_run
 from pneusid.modelfile import PAPER_EQ1, write_model
@@ -95,9 +95,9 @@ def test_write_refuses_unsafe_then_forced_needs_a_second_force(tmp_path, shipped
     d = design_pfc(model, lam=0.95, n1=1)
     o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
     with pytest.raises(UnsafeDesignError, match=r"g\.json: refusing to write an unsafe design: unstable"):
-        write_gains(tmp_path / "g.json", d, o, model=model)
+        write_gains(tmp_path / "g.json", build_gains(d, o, model=model))
     assert not (tmp_path / "g.json").exists()
-    path = write_gains(tmp_path / "g.json", d, o, model=model, allow_unsafe=True)
+    path = write_gains(tmp_path / "g.json", build_gains(d, o, model=model, force=True))
     doc = json.loads(path.read_text())
     assert doc["version"] == 3 and doc["verdict"]["status"] == "unsafe" and doc["verdict"]["forced"] is True
     g = read_gains(path)
@@ -115,7 +115,7 @@ def test_write_refuses_unsafe_then_forced_needs_a_second_force(tmp_path, shipped
 def test_a_file_claiming_safe_for_an_unsafe_design_is_refused(tmp_path):
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=1)  # rings
     o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
-    path = write_gains(tmp_path / "g.json", d, o, allow_unsafe=True)
+    path = write_gains(tmp_path / "g.json", build_gains(d, o, force=True))
     doc = json.loads(path.read_text())
     doc["verdict"].update(status="safe", reasons=[], forced=False)
     path.write_text(json.dumps(doc))
@@ -127,7 +127,7 @@ def test_version_1_files_still_read_and_are_gated(tmp_path):
     for n1, status in ((2, "safe"), (1, "unsafe")):
         d = design_pfc(PAPER_EQ1, lam=0.95, n1=n1)
         o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
-        path = write_gains(tmp_path / f"g{n1}.json", d, o, allow_unsafe=True)
+        path = write_gains(tmp_path / f"g{n1}.json", build_gains(d, o, force=True))
         doc = json.loads(path.read_text())
         doc["version"] = 1
         del doc["verdict"], doc["robustness"], doc["command"], doc["observer"]["disturbance"]

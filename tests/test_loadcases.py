@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from pneusid.errors import PneusidError
-from pneusid.gains import read_gains, write_gains
+from pneusid.gains import build_gains, read_gains, write_gains
 from pneusid.loadcases import (
     LOAD_CASES,
     METRIC_OPTIONS,
@@ -41,7 +41,7 @@ MULTI_S = 1.2
 def gains(tmp_path_factory):
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
-    path = write_gains(tmp_path_factory.mktemp("gains") / "gains.json", d, o, model=PAPER_EQ1)
+    path = write_gains(tmp_path_factory.mktemp("gains") / "gains.json", build_gains(d, o, model=PAPER_EQ1))
     return read_gains(path)
 
 

@@ -324,11 +324,11 @@ class TestBadInput:
 # ------------------------------------------------------------------ gains, load cases
 class TestGainsAndLoadCases:
     def test_offset_free_gains_round_trip(self, tmp_path, design, dist_observer):
-        from pneusid.gains import read_gains, write_gains
+        from pneusid.gains import build_gains, read_gains, write_gains
 
         comp = InputCompensation(u0_pwm=-2.0, nonlinearity=InputNonlinearity(deadband_positive=1.5))
-        path = write_gains(tmp_path / "g.json", design, dist_observer, model=PAPER_EQ1, hold_band_mm=0.25,
-                           compensation=comp)
+        path = write_gains(tmp_path / "g.json", build_gains(design, dist_observer, model=PAPER_EQ1, hold_band_mm=0.25,
+                                                            compensation=comp))
         g = read_gains(path)
         assert g.format_version == 3 and g.offset_free and g.hold_band_mm == 0.25 and g.compensation == comp
         np.testing.assert_array_equal(g.observer.Kob, dist_observer.Kob)
@@ -341,10 +341,10 @@ class TestGainsAndLoadCases:
     def test_version_2_file_reads_as_todays_pfco(self, tmp_path, design):
         import json
 
-        from pneusid.gains import read_gains, write_gains
+        from pneusid.gains import build_gains, read_gains, write_gains
 
         obs = design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
-        path = write_gains(tmp_path / "g.json", design, obs, model=PAPER_EQ1)
+        path = write_gains(tmp_path / "g.json", build_gains(design, obs, model=PAPER_EQ1))
         doc = json.loads(path.read_text())
         doc["version"] = 2
         del doc["command"], doc["observer"]["disturbance"]
@@ -363,9 +363,9 @@ class TestGainsAndLoadCases:
         import json
 
         from pneusid.errors import GainsFormatError
-        from pneusid.gains import read_gains, write_gains
+        from pneusid.gains import build_gains, read_gains, write_gains
 
-        path = write_gains(tmp_path / "g.json", design, dist_observer, model=PAPER_EQ1)
+        path = write_gains(tmp_path / "g.json", build_gains(design, dist_observer, model=PAPER_EQ1))
         doc = json.loads(path.read_text())
         doc["observer"]["Kob"] = doc["observer"]["Kob"][:3]
         path.write_text(json.dumps(doc))
@@ -373,10 +373,11 @@ class TestGainsAndLoadCases:
             read_gains(path)
 
     def test_load_cases_run_an_offset_free_gains_file(self, tmp_path, design, dist_observer):
-        from pneusid.gains import write_gains
+        from pneusid.gains import build_gains, write_gains
         from pneusid.loadcases import compare, run_load_cases
 
-        path = write_gains(tmp_path / "g.json", design, dist_observer, model=PAPER_EQ1, hold_band_mm=0.5)
+        path = write_gains(tmp_path / "g.json",
+                           build_gains(design, dist_observer, model=PAPER_EQ1, hold_band_mm=0.5))
         res = run_load_cases(path, loads_kg=[0.0, 10.0], orientations=["vertical"], single_duration_s=2.0,
                              profiles=["single-step"])
         assert res.conditions["disturbance_observer"] and res.conditions["hold_band_mm"] == 0.5

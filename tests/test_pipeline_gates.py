@@ -31,14 +31,14 @@ import os, pathlib
 from pneusid.modelfile import PAPER_EQ1
 from pneusid.observer import design_observer, PAPER_OBSERVER_POLES
 from pneusid.pfc import design_pfc
-from pneusid.gains import write_gains
+from pneusid.gains import build_gains, write_gains
 from pneusid.report import model_verdict
 out = pathlib.Path(os.environ["PNEUSID_REPORT_DIR"])
 d = design_pfc(PAPER_EQ1, lam=0.95, n1={n1})
 o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
 verdict = model_verdict(out / "model.json") if (out / "model.json").exists() else None
-write_gains(out / "gains.json", d, o, model=PAPER_EQ1, model_verdict=verdict,
-            allow_unsafe=os.environ["{env}"] == "1")
+write_gains(out / "gains.json", build_gains(d, o, model=PAPER_EQ1, model_verdict=verdict,
+                                            force=os.environ["{env}"] == "1"))
 """
 
 

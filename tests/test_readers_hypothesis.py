@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pneusid.errors import PneusidError
-from pneusid.gains import Gains, read_gains, write_gains
+from pneusid.gains import Gains, build_gains, read_gains, write_gains
 from pneusid.logs import REQUIRED_COLUMNS, RunLog, read_log, read_manifest
 from pneusid.modelfile import PAPER_EQ1, ModelFile, read_model, write_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
@@ -89,7 +89,7 @@ def valid(folder) -> dict[str, dict]:
     design = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     observer = design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
     model = json.loads(write_model(folder / "model.json", PAPER_EQ1).read_text())
-    gains = json.loads(write_gains(folder / "gains.json", design, observer, model=PAPER_EQ1).read_text())
+    gains = json.loads(write_gains(folder / "gains.json", build_gains(design, observer, model=PAPER_EQ1)).read_text())
     manifest = {"format": "pneusid-manifest", "version": 1, "runs": [{
         "id": "r1", "file": "r1.csv", "kind": "identification", "ts_s": 0.01, "load_kg": 0.0,
         "orientation": "horizontal", "controller": "open-loop",

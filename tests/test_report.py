@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from pneusid.gains import read_gains, write_gains
+from pneusid.gains import build_gains, read_gains, write_gains
 from pneusid.modelfile import PAPER_EQ1, read_model, write_model
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
@@ -53,7 +53,7 @@ def _report(tmp_path, *, fit=87.25):
     write_model(tmp_path / MODEL_FILE, model)
     design = design_pfc(PAPER_EQ1, lam=0.9, n1=3)
     observer = design_observer(design.A, design.C, (0.05, 0.04, 0.001))
-    write_gains(tmp_path / GAINS_FILE, design, observer, model=PAPER_EQ1)
+    write_gains(tmp_path / GAINS_FILE, build_gains(design, observer, model=PAPER_EQ1))
     cases = pd.DataFrame(
         {"load_kg": [0.0, 10.0, 10.0], "orientation": ["horizontal", "horizontal", "vertical"],
          "provenance": "simulated", "iae_mm_s": [40.0, 45.0, 90.5]}

@@ -178,14 +178,14 @@ class TestCalibrateCommand:
 @pytest.fixture(scope="module")
 def gains(tmp_path_factory):
     """The paper's PFC-O as a gains file."""
-    from pneusid.gains import write_gains
+    from pneusid.gains import build_gains, write_gains
     from pneusid.modelfile import PAPER_EQ1
     from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
     from pneusid.pfc import design_pfc
 
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
-    return write_gains(tmp_path_factory.mktemp("g") / "gains.json", d, o, model=PAPER_EQ1)
+    return write_gains(tmp_path_factory.mktemp("g") / "gains.json", build_gains(d, o, model=PAPER_EQ1))
 
 
 class TestRigOption:

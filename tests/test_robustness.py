@@ -95,11 +95,11 @@ def test_delay_margin_against_simulated_delays():
 
 
 def test_margins_travel_in_the_gains_file(tmp_path):
-    from pneusid.gains import read_gains, write_gains
+    from pneusid.gains import build_gains, read_gains, write_gains
 
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     obs = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
-    g = read_gains(write_gains(tmp_path / "g.json", d, obs))
+    g = read_gains(write_gains(tmp_path / "g.json", build_gains(d, obs)))
     assert g.robustness["pfc-o"].as_dict() == margins(d, obs).as_dict()
     assert g.robustness["state-feedback"].as_dict() == margins(d).as_dict()
 
@@ -124,7 +124,7 @@ def test_a_high_order_loop_says_its_crossings_came_from_the_grid(tmp_path):
     import json
     import warnings
 
-    from pneusid.gains import read_gains, write_gains
+    from pneusid.gains import build_gains, read_gains, write_gains
 
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=5)
     obs = design_observer(d.A, d.C, (0.5, 0.4, 0.3))
@@ -139,7 +139,7 @@ def test_a_high_order_loop_says_its_crossings_came_from_the_grid(tmp_path):
         gm, pm, *_ = control.stability_margins(loop_transfer(d, obs), method="poly")
     assert m.gain_margin == pytest.approx(gm, rel=1e-3) and m.phase_margin_deg == pytest.approx(pm, rel=1e-3)
     # written and read back with the method; a file without it reads as "not recorded"
-    path = write_gains(tmp_path / "g.json", d, obs)
+    path = write_gains(tmp_path / "g.json", build_gains(d, obs))
     assert read_gains(path).robustness["pfc-o"].crossing_method == "frd"
     doc = json.loads(path.read_text())
     for loop in doc["robustness"].values():

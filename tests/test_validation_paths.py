@@ -93,10 +93,10 @@ def _cases(design, obs, tmp_path):
         ("initial_position_mm", lambda: simulate.closed_loop(
             controllers.PFCOController(design, obs), simulate.LinearPlant(EQ1), r, initial_position_mm="0")),
         # gains / codegen
-        ("u_limit", lambda: gains.write_gains(g, design, obs, u_limit="x")),
-        ("max_speed_mm_s", lambda: gains.write_gains(g, design, obs, max_speed_mm_s="x")),
-        ("prefix", lambda: codegen.c_header(gains.read_gains(gains.write_gains(tmp_path / "ok.json", design, obs)),
-                                            prefix=3)),
+        ("u_limit", lambda: gains.write_gains(g, gains.build_gains(design, obs, u_limit="x"))),
+        ("max_speed_mm_s", lambda: gains.write_gains(g, gains.build_gains(design, obs, max_speed_mm_s="x"))),
+        ("prefix", lambda: codegen.c_header(
+            gains.read_gains(gains.write_gains(tmp_path / "ok.json", gains.build_gains(design, obs))), prefix=3)),
         # reproduction
         ("step_mm", lambda: reproduction.paper_reproduction(step_mm="100")),
         ("u_limit", lambda: reproduction.paper_reproduction(u_limit="255")),

@@ -232,10 +232,10 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
     >>> import control, tempfile, pathlib
     >>> from pneusid.pfc import design_pfc
     >>> from pneusid.observer import design_observer
-    >>> from pneusid.gains import write_gains, read_gains
+    >>> from pneusid.gains import build_gains, write_gains, read_gains
     >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
-    >>> p = write_gains(pathlib.Path(tempfile.mkdtemp()) / "g.json", d,
-    ...                 design_observer(d.A, d.C, [0.1]))
+    >>> p = write_gains(pathlib.Path(tempfile.mkdtemp()) / "g.json",
+    ...                 build_gains(d, design_observer(d.A, d.C, [0.1])))
     >>> h = c_header(read_gains(p), prefix="axis1")
     >>> [name in h for name in ("axis1_reset(", "axis1_step(", "axis1_valves(")]
     [True, True, True]
@@ -316,10 +316,10 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
     >>> import control, tempfile, pathlib
     >>> from pneusid.pfc import design_pfc
     >>> from pneusid.observer import design_observer
-    >>> from pneusid.gains import write_gains
+    >>> from pneusid.gains import build_gains, write_gains
     >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
     >>> tmp = pathlib.Path(tempfile.mkdtemp())
-    >>> g = write_gains(tmp / "g.json", d, design_observer(d.A, d.C, [0.1]))
+    >>> g = write_gains(tmp / "g.json", build_gains(d, design_observer(d.A, d.C, [0.1])))
     >>> h = write_c_header(g, tmp / "pfco_gains.h", real="float")
     >>> "typedef float pfco_real;" in h.read_text()
     True

@@ -48,7 +48,7 @@ import datetime as _dt
 import json
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -60,7 +60,7 @@ from pneusid import _validate as v
 from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.constants import PWM_LIMIT
 from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S, InputCompensation
-from pneusid.errors import GainsFormatError, UnsafeDesignError
+from pneusid.errors import GainsFormatError, ParameterError, UnsafeDesignError
 from pneusid.law import augment
 from pneusid.model import InputNonlinearity, PolynomialModel, as_model
 from pneusid.observer import DEFAULT_DISTURBANCE_POLE, ObserverDesign
@@ -68,7 +68,7 @@ from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEF
                          DesignVerdict, PfcDesign, check_design)
 from pneusid.robustness import Margins, design_margins
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "design_gains", "write_gains", "read_gains",
+__all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "build_gains", "design_gains", "write_gains", "read_gains",
            "gains_schema", "gains_verdict", "refuse_unsafe"]
 
 FORMAT = "pneusid-gains"
@@ -176,6 +176,11 @@ class Gains:
             opts.append("input compensation")
         return f"{'offset-free PFC-O' if self.offset_free else 'PFC-O'} ({', '.join(opts)})"
 
+    def with_provenance(self, items: Mapping) -> Gains:
+        """These gains with `items` added to (or replacing keys of) their provenance
+        (``"model_file"``, ``"source"``, ``"notes"``, ``"logs"``: see :func:`build_gains`)."""
+        return replace(self, provenance={**self.provenance, **v.instance(items, "provenance", Mapping)})
+
     def controller(self, *, allow_unsafe: bool = False):
         """A fresh :class:`pneusid.controllers.PFCOController` running these gains.
 
@@ -246,6 +251,124 @@ def gains_verdict(design: PfcDesign, observer: ObserverDesign, *, model=None, mo
 # ---------------------------------------------------------------------- build
 
 
+def build_gains(
+    design: PfcDesign,
+    observer: ObserverDesign,
+    *,
+    model=None,
+    model_verdict=None,
+    u_limit: float = PWM_LIMIT,
+    max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
+    hold_band_mm: float = 0.0,
+    compensation: InputCompensation | None = None,
+    provenance: Mapping | None = None,
+    force: bool = False,
+    margins: bool = True,
+    lam_tolerance: float = DEFAULT_LAM_TOLERANCE,
+    max_ringing_modulus: float = DEFAULT_MAX_RINGING_MODULUS,
+    min_delay_margin_samples: float = DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
+) -> Gains:
+    """The :class:`Gains` of a designed law and observer: checked, gated, with its margins.
+
+    The one place a :class:`Gains` is put together from its parts (what
+    :func:`design_gains` calls after designing them): the parts are checked
+    here, the design gate (:func:`gains_verdict`) and the robustness margins
+    (:func:`pneusid.robustness.design_margins`) computed here, and
+    :func:`write_gains` writes the result as it is.
+
+    Parameters
+    ----------
+    design : pneusid.pfc.PfcDesign
+    observer : pneusid.observer.ObserverDesign
+        Designed on the same (A, C) (:func:`pneusid.observer.design_observer`),
+        or on the model augmented with a constant input disturbance
+        (:func:`pneusid.observer.design_disturbance_observer`: the offset-free PFC-O).
+    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or None, keyword-only
+        The identified model the design came from (:func:`pneusid.model.as_model`).
+        None: the (a, b) polynomials are computed from the realisation
+        (``model_source`` ``"realisation"``).
+    model_verdict : (str, sequence of str) or None, keyword-only
+        The model's identification verdict ``(status, reasons)``, when `model`
+        does not carry it itself; "reject" makes the design unsafe.
+    u_limit : float, keyword-only
+        Symmetric saturation limit, PWM counts, 0 < u_limit <= 255 (default the 8-bit PWM's ±255).
+    max_speed_mm_s : float, keyword-only
+        Sensor-fault rule: fastest physically possible rod speed.
+    hold_band_mm : float, keyword-only
+        The command's hold band (:func:`pneusid.law.hold`), mm; 0 (default): off.
+    compensation : pneusid.controllers.InputCompensation or None, keyword-only
+        The input compensation; None (default): off.
+    provenance : mapping or None, keyword-only
+        Optional ``"logs"`` (paths, hashed with SHA-256 when written, or
+        ``{"file", "sha256"}`` mappings; default: the model's own provenance
+        logs), ``"model_file"`` (path or mapping), ``"source"`` and
+        ``"notes"`` (strings). :func:`write_gains` adds the date (UTC) and
+        the pneusid version.
+    force : bool, keyword-only
+        Record that an unsafe design is to be written anyway (``pneusid
+        design --force``): ``forced`` is True when the gate fails and `force`
+        is set, and :func:`write_gains` then writes it marked unsafe.
+    margins : bool, keyword-only
+        Compute the robustness margins (default); False leaves them empty --
+        for a search that screens many designs by the gate and Ms alone
+        (:func:`pneusid.tuning.robust`); such gains cannot be written.
+    lam_tolerance, max_ringing_modulus, min_delay_margin_samples : float, keyword-only
+        Limits of the gate (:func:`pneusid.pfc.check_design`), stored with the verdict.
+
+    Returns
+    -------
+    Gains
+        ``path`` None.
+
+    Raises
+    ------
+    GainsFormatError
+        The design and observer disagree in size.
+    ParameterError
+        A bad limit or hold band (named).
+    ParameterTypeError
+        `design`, `observer`, `model` or `compensation` of the wrong type.
+
+    Examples
+    --------
+    >>> import control
+    >>> from pneusid.pfc import design_pfc
+    >>> from pneusid.observer import design_observer
+    >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
+    >>> g = build_gains(d, design_observer(d.A, d.C, [0.1]))
+    >>> g.safe, g.forced, g.model_source, sorted(g.robustness)
+    (True, False, 'realisation', ['pfc-o', 'state-feedback'])
+    """
+    v.instance(design, "design", PfcDesign)
+    v.instance(observer, "observer", ObserverDesign)
+    n = design.A.shape[0] + (1 if observer.disturbance else 0)
+    if np.asarray(observer.Kob).size != n:
+        raise GainsFormatError(
+            f"observer gain has {np.asarray(observer.Kob).size} entries; the design has "
+            f"{design.A.shape[0]} states{' and the disturbance' if observer.disturbance else ''}"
+        )
+    if compensation is not None:
+        v.instance(compensation, "compensation", InputCompensation)
+    polynomial = as_model(design.statespace() if model is None else model)
+    given = dict(provenance or {})
+    if "logs" not in given:  # the model's own logs (its file's provenance), kept before `model` is reduced
+        model_prov = getattr(model, "provenance", None)
+        given["logs"] = list(model_prov.get("logs", [])) if isinstance(model_prov, Mapping) else []
+    verdict = gains_verdict(design, observer, model=model, model_verdict=model_verdict,
+                            lam_tolerance=lam_tolerance, max_ringing_modulus=max_ringing_modulus,
+                            min_delay_margin_samples=min_delay_margin_samples)
+    return Gains(
+        design=design, observer=observer, model=polynomial,
+        model_source="realisation" if model is None else "model",
+        u_limit=v.positive(u_limit, "u_limit", maximum=PWM_LIMIT),
+        max_speed_mm_s=v.positive(max_speed_mm_s, "max_speed_mm_s"),
+        provenance=given,
+        verdict=verdict, forced=v.flag(force, "force") and not verdict.safe,
+        robustness=design_margins(design, observer) if v.flag(margins, "margins") else {},
+        hold_band_mm=v.real(hold_band_mm, "hold_band_mm", minimum=0.0), compensation=compensation,
+    )
+
+
 def design_gains(
     model,
     *,
@@ -261,6 +384,8 @@ def design_gains(
     u_limit: float = PWM_LIMIT,
     max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
     model_verdict=None,
+    provenance: Mapping | None = None,
+    force: bool = False,
     margins: bool = True,
 ) -> Gains:
     """Design a PFC-O (or offset-free PFC-O) for a model: the gains, gated, in memory.
@@ -268,9 +393,8 @@ def design_gains(
     What ``pneusid design`` builds before it writes: :func:`pneusid.pfc.design_pfc`,
     the observer (:func:`pneusid.observer.design_observer`, or with
     `disturbance_observer` :func:`pneusid.observer.design_disturbance_observer`),
-    the design gate (:func:`gains_verdict`) and the margins. Write it with
-    ``write_gains(path, g.design, g.observer, model=..., hold_band_mm=g.hold_band_mm,
-    compensation=g.compensation)``; run it with ``g.controller()`` or pass it
+    then :func:`build_gains` (the design gate and the margins). Write it with
+    ``write_gains(path, g)``; run it with ``g.controller()`` or pass it
     to :func:`pneusid.montecarlo.evaluate`.
 
     Parameters
@@ -289,23 +413,15 @@ def design_gains(
     input_compensation : bool, keyword-only
         Invert the model's operating point u0 and Hammerstein map on the
         command (:meth:`pneusid.controllers.InputCompensation.from_model`). Default off.
-    hold_band_mm : float, keyword-only
-        Hold band of the command (:func:`pneusid.law.hold`), mm; 0: off.
-    u_limit, max_speed_mm_s : float, keyword-only
-        Saturation and sensor-fault rule, as :func:`write_gains`.
-    model_verdict : (str, sequence of str) or None, keyword-only
-        As :func:`write_gains`.
-    margins : bool, keyword-only
-        Compute the robustness margins (``robustness``); False leaves them
-        empty -- for a search that screens many designs by the gate and Ms
-        alone (:func:`pneusid.tuning.robust`); :func:`write_gains` computes
-        them again in any case.
+    hold_band_mm, u_limit, max_speed_mm_s, model_verdict, provenance, force, margins : keyword-only
+        As :func:`build_gains`.
 
     Returns
     -------
     Gains
-        ``path`` None, the verdict computed (``forced`` False: an unsafe
-        design is returned, and refused by ``controller()``).
+        ``path`` None, the verdict computed (an unsafe design is returned,
+        ``forced`` only with `force`; :func:`write_gains` and
+        ``controller()`` refuse it otherwise).
 
     Raises
     ------
@@ -335,14 +451,9 @@ def design_gains(
         observer = design_observer(design.A, design.C, poles)
     compensation = InputCompensation.from_model(model) if v.flag(input_compensation, "input_compensation") \
         else None
-    return Gains(
-        design=design, observer=observer, model=as_model(model), model_source="model",
-        u_limit=v.positive(u_limit, "u_limit", maximum=PWM_LIMIT),
-        max_speed_mm_s=v.positive(max_speed_mm_s, "max_speed_mm_s"),
-        verdict=gains_verdict(design, observer, model=model, model_verdict=model_verdict),
-        robustness=design_margins(design, observer) if v.flag(margins, "margins") else {},
-        hold_band_mm=v.real(hold_band_mm, "hold_band_mm", minimum=0.0), compensation=compensation,
-    )
+    return build_gains(design, observer, model=model, model_verdict=model_verdict, u_limit=u_limit,
+                       max_speed_mm_s=max_speed_mm_s, hold_band_mm=hold_band_mm, compensation=compensation,
+                       provenance=provenance, force=force, margins=margins)
 
 
 # ---------------------------------------------------------------------- write
@@ -424,15 +535,13 @@ def _file_entry(item, what: str, base: Path | None = None) -> dict:
     raise TypeError(f"provenance {what} must be a path or a {{'file', 'sha256'}} mapping; got {item!r}")
 
 
-def _provenance(provenance, model, base: Path | None = None) -> dict:
+def _provenance(given: Mapping, base: Path | None = None) -> dict:
+    """The provenance block of a file written in the folder `base`: the logs and
+    model file hashed (paths relative to `base`), the date (UTC) and pneusid version."""
     from pneusid import __version__
 
-    given = dict(provenance or {})
-    logs = given.pop("logs", None)
-    if logs is None:
-        model_prov = getattr(model, "provenance", None)
-        logs = model_prov.get("logs", []) if isinstance(model_prov, Mapping) else []
-    out = {"logs": [_file_entry(item, "log", base) for item in logs]}
+    given = dict(given)
+    out = {"logs": [_file_entry(item, "log", base) for item in given.pop("logs", [])]}
     if "model_file" in given:
         mf = given.pop("model_file")
         out["model_file"] = None if mf is None else _file_entry(mf, "model_file", base)
@@ -443,67 +552,24 @@ def _provenance(provenance, model, base: Path | None = None) -> dict:
     return out
 
 
-def write_gains(
-    path,
-    design,
-    observer,
-    *,
-    model=None,
-    provenance: Mapping | None = None,
-    u_limit: float = PWM_LIMIT,
-    max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
-    overwrite: bool = True,
-    allow_unsafe: bool = False,
-    lam_tolerance: float = DEFAULT_LAM_TOLERANCE,
-    max_ringing_modulus: float = DEFAULT_MAX_RINGING_MODULUS,
-    min_delay_margin_samples: float = DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
-    model_verdict=None,
-    hold_band_mm: float = 0.0,
-    compensation: InputCompensation | None = None,
-) -> Path:
-    """Write a PFC-O design to a gains JSON file (validated, atomic), gated.
+def write_gains(path, gains: Gains, *, overwrite: bool = True) -> Path:
+    """Write gains to a gains JSON file (validated, atomic), as they are.
 
-    The design gate (:func:`gains_verdict`) runs first: an unsafe design is
-    refused unless `allow_unsafe`, and then written with ``"verdict":
-    {"status": "unsafe", "forced": true, "reasons": [...]}``. The robustness
-    figures (:func:`pneusid.robustness.design_margins`) are written with it.
+    `gains` is written as built (:func:`design_gains`, :func:`build_gains`)
+    or read (:func:`read_gains`): its verdict, margins and command options
+    are not computed again. An unsafe design is written only when the gains
+    record that it was forced (``build_gains(..., force=True)``, ``pneusid
+    design --force``), with ``"verdict": {"status": "unsafe", "forced": true,
+    "reasons": [...]}``.
 
     Parameters
     ----------
     path : path-like
         Target file.
-    design : pneusid.pfc.PfcDesign
-    observer : pneusid.observer.ObserverDesign
-        Designed on the same (A, C) (:func:`pneusid.observer.design_observer`),
-        or on the model augmented with a constant input disturbance
-        (:func:`pneusid.observer.design_disturbance_observer`: the offset-free PFC-O).
-    model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or None, keyword-only
-        The identified model the design came from (:func:`pneusid.model.as_model`).
-        None: the (a, b) polynomials are computed from the realisation
-        (marked ``"source": "realisation"``).
-    provenance : mapping, keyword-only
-        Optional ``"logs"`` (paths, hashed here with SHA-256, or
-        ``{"file", "sha256"}`` mappings; default: the model's own provenance
-        logs), ``"model_file"`` (path or mapping), ``"source"`` and
-        ``"notes"`` (strings). The date (UTC) and pneusid version are added.
-    u_limit : float, keyword-only
-        Symmetric saturation limit, PWM counts (default the 8-bit PWM's ±255).
-    max_speed_mm_s : float, keyword-only
-        Sensor-fault rule: fastest physically possible rod speed.
+    gains : Gains
+        With its margins (not built with ``margins=False``).
     overwrite : bool, keyword-only
         If False, refuse to replace an existing file (FileExistsError).
-    allow_unsafe : bool, keyword-only
-        Write a design that fails the gate, marked unsafe (``pneusid design --force``).
-    lam_tolerance, max_ringing_modulus, min_delay_margin_samples : float, keyword-only
-        Limits of the gate (:func:`pneusid.pfc.check_design`), stored with the verdict.
-    model_verdict : (str, sequence of str) or None, keyword-only
-        The model's identification verdict ``(status, reasons)``, when `model`
-        does not carry it itself; "reject" makes the design unsafe.
-    hold_band_mm : float, keyword-only
-        The command's hold band (:func:`pneusid.law.hold`), mm; 0 (default): off.
-    compensation : pneusid.controllers.InputCompensation or None, keyword-only
-        The input compensation (:class:`~pneusid.controllers.InputCompensation`);
-        None (default): off.
 
     Returns
     -------
@@ -512,12 +578,14 @@ def write_gains(
     Raises
     ------
     UnsafeDesignError
-        The design fails the gate and `allow_unsafe` is False (nothing is written).
+        The design fails the gate and was not forced (nothing is written).
     GainsFormatError
         The document would fail the schema (the message names the JSON path),
-        or holds a non-finite number, or the design and observer disagree in size.
+        holds a non-finite number, or its parts disagree in size.
+    ParameterError
+        `gains` has no margins.
     ParameterTypeError
-        `design`, `observer` or `model` of the wrong type, or a non-numeric limit.
+        `gains` is not a :class:`Gains`.
     FileNotFoundError
         A provenance log does not exist.
 
@@ -527,42 +595,25 @@ def write_gains(
     >>> from pneusid.pfc import design_pfc
     >>> from pneusid.observer import design_observer
     >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
-    >>> o = design_observer(d.A, d.C, [0.1])
-    >>> p = write_gains(pathlib.Path(tempfile.mkdtemp()) / "g.json", d, o)
+    >>> gains = build_gains(d, design_observer(d.A, d.C, [0.1]))
+    >>> p = write_gains(pathlib.Path(tempfile.mkdtemp()) / "g.json", gains)
     >>> g = read_gains(p)
     >>> g.design.beta == d.beta, g.design.n1, g.u_limit
     (True, 1, 255.0)
     """
-    v.instance(design, "design", PfcDesign)
-    v.instance(observer, "observer", ObserverDesign)
-    n = design.A.shape[0] + (1 if observer.disturbance else 0)
-    if np.asarray(observer.Kob).size != n:
-        raise GainsFormatError(
-            f"{path}: observer gain has {np.asarray(observer.Kob).size} entries; the design has "
-            f"{design.A.shape[0]} states{' and the disturbance' if observer.disturbance else ''}"
-        )
-    hold_band_mm = v.real(hold_band_mm, "hold_band_mm", minimum=0.0)
-    if compensation is not None:
-        v.instance(compensation, "compensation", InputCompensation)
-    verdict = gains_verdict(design, observer, model=model, model_verdict=model_verdict,
-                            lam_tolerance=lam_tolerance, max_ringing_modulus=max_ringing_modulus,
-                            min_delay_margin_samples=min_delay_margin_samples)
-    forced = not verdict.safe
-    if forced and not v.flag(allow_unsafe, "allow_unsafe"):
+    v.instance(gains, "gains", Gains)
+    overwrite = v.flag(overwrite, "overwrite")
+    if gains.verdict is None:
+        raise ParameterError("gains has no design-gate verdict; build it with build_gains or design_gains")
+    if not gains.safe and not gains.forced:
         raise UnsafeDesignError(
-            f"{path}: refusing to write an unsafe design: " + "; ".join(verdict.reasons)
-            + "; allow_unsafe=True (pneusid design --force) writes it marked unsafe"
+            f"{path}: refusing to write an unsafe design: " + "; ".join(gains.verdict.reasons)
+            + "; build it with force=True (pneusid design --force) to write it marked unsafe"
         )
-    gains = Gains(
-        design=design, observer=observer,
-        model=as_model(design.statespace() if model is None else model),
-        model_source="realisation" if model is None else "model",
-        u_limit=v.real(u_limit, "u_limit"), max_speed_mm_s=v.real(max_speed_mm_s, "max_speed_mm_s"),
-        provenance=_provenance(provenance, model, Path(path).parent),
-        verdict=verdict, forced=forced, robustness=design_margins(design, observer),
-        hold_band_mm=hold_band_mm, compensation=compensation,
-    )
-    doc = _document(gains)
+    if not gains.robustness:
+        raise ParameterError("gains has no robustness margins (built with margins=False); build it with "
+                             "margins=True to write it")
+    doc = _document(replace(gains, provenance=_provenance(gains.provenance, Path(path).parent)))
     try:
         text = json.dumps(doc, indent=2, allow_nan=False, ensure_ascii=False) + "\n"
     except ValueError as exc:

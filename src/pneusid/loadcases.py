@@ -327,13 +327,10 @@ def run_load_cases(
     Examples
     --------
     >>> from pneusid.modelfile import PAPER_EQ1
-    >>> from pneusid.pfc import design_pfc
-    >>> from pneusid.observer import design_observer, PAPER_OBSERVER_POLES
-    >>> from pneusid.gains import write_gains
+    >>> from pneusid.gains import design_gains, write_gains
     >>> import pathlib, tempfile
-    >>> d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
-    >>> o = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
-    >>> path = write_gains(pathlib.Path(tempfile.mkdtemp()) / "gains.json", d, o, model=PAPER_EQ1)
+    >>> path = write_gains(pathlib.Path(tempfile.mkdtemp()) / "gains.json",
+    ...                    design_gains(PAPER_EQ1, lam=0.95, n1=2))
     >>> res = run_load_cases(path, loads_kg=[10.0], orientations=["vertical"],
     ...                      single_duration_s=1.0, multi_duration_s=0.6)
     >>> res.table[["load_kg", "orientation", "paper_source"]].to_numpy().tolist()

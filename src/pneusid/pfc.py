@@ -500,6 +500,13 @@ def pfc_gains(A, B, C, lam, n1, n2=None) -> PfcGains:
             raise ParameterError(
                 f"n2 must be greater than n1 = {int(points[0][i])}; got n2 = {int(points[1][i])}"
             )
+    return _law(A, B, C, lam, points)
+
+
+def _law(A, B, C, lam: np.ndarray, points: list) -> PfcGains:
+    """The law of :func:`pfc_gains` on inputs already checked there or by
+    :func:`design_pfc` (each public function checks its own once): float
+    matrices, λ in (0, 1) and one array of coincidence points per point, all of one length."""
     P, H, size = _horizon(A, B, C, int(max(p.max() for p in points)))
     m = lam.size
     h = np.stack([H[p - 1] for p in points])  # (n_points, m)
@@ -523,7 +530,7 @@ def pfc_gains(A, B, C, lam, n1, n2=None) -> PfcGains:
     lam_pow = np.array([[float(x) ** int(k) for x, k in zip(lam, p)] for p in points])
     # eq. (9) with eq. (6): H_n u = (1 - lam^n) r - (C A^n - lam^n C) x
     rows = np.stack([P[p - 1] for p in points]) - lam_pow[:, :, None] * C[None, None, :]
-    if n2 is None:
+    if len(points) == 1:
         K = rows[0] / h_ok[0][:, None]
         beta = (1.0 - lam_pow[0]) / h_ok[0]
     else:  # least squares over both coincidence points
@@ -534,7 +541,7 @@ def pfc_gains(A, B, C, lam, n1, n2=None) -> PfcGains:
     beta[~ok] = np.nan
     return PfcGains(
         lam=_readonly(lam), n1=_readonly(points[0], int),
-        n2=None if n2 is None else _readonly(points[1], int),
+        n2=None if len(points) == 1 else _readonly(points[1], int),
         K=_readonly(K), beta=_readonly(beta), h_n1=_readonly(h[0]), refusal=tuple(reasons),
     )
 
@@ -611,14 +618,17 @@ def design_pfc(
     >>> round(float(d.K[0]), 9), round(d.beta, 9), d.closed_loop_poles.round(9)
     (-0.6, 0.4, array([0.8]))
     """
-    lam = float(check_lam(v.real(lam, "lam"))[0])
+    # the one check of each input on the way to the law (pfc_gains checks its own)
+    lam = v.real(lam, "lam", minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
     n1 = int(check_horizon(n1, "n1")[0])
     n2 = None if n2 is None else int(check_horizon(n2, "n2")[0])
+    if n2 is not None and n2 <= n1:
+        raise ParameterError(f"n2 must be greater than n1 = {n1}; got n2 = {n2}")
     sys = realize(model, form=form)
     A = np.asarray(sys.A, dtype=float)
     B = np.asarray(sys.B, dtype=float).reshape(-1)
     C = np.asarray(sys.C, dtype=float).reshape(-1)
-    g = pfc_gains(A, B, C, lam, n1, n2)
+    g = _law(A, B, C, np.array([lam]), [np.array([n1])] + ([] if n2 is None else [np.array([n2])]))
     if g.refusal[0] is not None:
         raise DesignError(g.refusal[0])
     poles = _real_if_real(closed_loop_poles(A, B, g.K)[0])

@@ -61,18 +61,14 @@ def _design(args: argparse.Namespace) -> int:
     model = common.read_model_option(args.model)
     poles = common.observer_poles(args.observer_poles, realize(model, form=args.form).nstates)
     gains = design_gains(model, lam=lam, n1=n1, n2=n2, form=args.form, observer_poles=poles, u_limit=u_limit,
-                         **offset_free)
+                         provenance={"model_file": args.model}, force=args.force, **offset_free)
     design, observer, verdict, robustness = gains.design, gains.observer, gains.verdict, gains.robustness
-    if not verdict.safe and not args.force:
+    if not verdict.safe and not gains.forced:
         raise UnsafeDesignError(
             f"design lambda = {lam:g}, n1 = {n1} on {args.model} refused: " + "; ".join(verdict.reasons)
             + "; choose another lambda/n1 (pneusid tune), or --force to write it marked unsafe"
         )
-    written = None
-    if output is not None:
-        written = write_gains(output, design, observer, model=model, provenance={"model_file": args.model},
-                              u_limit=u_limit, allow_unsafe=args.force, hold_band_mm=gains.hold_band_mm,
-                              compensation=gains.compensation)
+    written = None if output is None else write_gains(output, gains)
     if args.json:
         common.print_json({
             "model": str(args.model),
@@ -89,8 +85,7 @@ def _design(args: argparse.Namespace) -> int:
             "hold_band_mm": gains.hold_band_mm,
             "input_compensation": None if gains.compensation is None else gains.compensation.as_dict(),
             "u_limit": u_limit,
-            "verdict": {"status": verdict.status, "reasons": list(verdict.reasons),
-                        "forced": not verdict.safe},
+            "verdict": {"status": verdict.status, "reasons": list(verdict.reasons), "forced": gains.forced},
             "robustness": {loop: m.as_dict() for loop, m in robustness.items()},
             "gains_file": written,
         })
@@ -116,7 +111,7 @@ def _design(args: argparse.Namespace) -> int:
             c = gains.compensation.as_dict()
             print(f"  input compensation: u0 = {c['u0_pwm']:g} PWM, input map "
                   f"{'identity' if c['nonlinearity'] is None else c['nonlinearity']}")
-        for line in common.margins_lines(robustness) + common.verdict_lines(verdict, forced=not verdict.safe):
+        for line in common.margins_lines(robustness) + common.verdict_lines(verdict, forced=gains.forced):
             print(line)
         if written is not None:
             print(f"  gains written to {written}")

@@ -117,11 +117,8 @@ def _tune(args: argparse.Namespace) -> int:
     if args.hold_band != 0.0:
         raise ParameterError("--hold-band needs --robust")
     from pneusid import _validate as v
-    from pneusid.gains import gains_verdict, write_gains
+    from pneusid.gains import design_gains, write_gains
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS, format_metric
-    from pneusid.observer import design_observer
-    from pneusid.pfc import design_pfc
-    from pneusid.robustness import design_margins
     from pneusid.tuning import rank, tune_grid
 
     lam_chosen = common.lam(args.lam_chosen, "--lam-chosen")
@@ -139,16 +136,12 @@ def _tune(args: argparse.Namespace) -> int:
     ranked = rank(df, args.rule, chosen_lam=lam_chosen, max_ms=max_ms)
     row = ranked.iloc[0]
     top = ranked.head(top_n)
-    # the selected design itself, as pneusid design computes it (the same law, pfc.pfc_gains)
-    design = design_pfc(model, lam=float(row["lam"]), n1=int(row["n1"]))
-    observer = design_observer(design.A, design.C, poles)
-    verdict = gains_verdict(design, observer, model=model)
-    robustness = design_margins(design, observer)
-    written = None
-    if output is not None:
-        written = write_gains(output, design, observer, model=model, provenance={
-            "model_file": args.model, "source": f"pneusid tune: rule {args.rule!r}, lambda chosen {lam_chosen:g}, "
-                                                f"n1 <= {n1_max}"})
+    # the selected design itself, as pneusid design builds it (the same law, pfc.pfc_gains)
+    selected = design_gains(model, lam=float(row["lam"]), n1=int(row["n1"]), observer_poles=poles, provenance={
+        "model_file": args.model, "source": f"pneusid tune: rule {args.rule!r}, lambda chosen {lam_chosen:g}, "
+                                            f"n1 <= {n1_max}"})
+    verdict, robustness = selected.verdict, selected.robustness
+    written = None if output is None else write_gains(output, selected)
     if args.json:
         common.print_json({
             "model": str(args.model), "rule": args.rule, "lam_chosen": lam_chosen,
@@ -221,7 +214,6 @@ def _robust(args: argparse.Namespace) -> int:
     from pneusid.gains import write_gains
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS
     from pneusid.montecarlo import ScenarioSet, evaluate
-    from pneusid.robustness import design_margins
     from pneusid.tuning import robust
 
     # every option checked, by the name typed, before any work
@@ -282,16 +274,14 @@ def _robust(args: argparse.Namespace) -> int:
         per_case.append(float(good.max()) if good.size else float("nan"))
     table.insert(table.columns.get_loc("iae_bound_worst_mm_s") + 1, "iae_paper_rule_worst_mm_s", per_case)
     paper_objective = float(res.objective_of(paper_ev)[0])
-    robustness = design_margins(res.design, res.observer)
+    robustness = res.gains.robustness
     unit = "IAE / full-command bound" if args.relative else "mm·s"
     source = (f"pneusid tune --robust: {res.objective_name} IAE over {len(scenarios)} scenarios "
               f"({n_draws} draws x {scenarios.n_cases} load cases, seed {seed}) on {rig.path.name}")
     written = None
     if output is not None:
-        written = write_gains(output, res.design, res.observer, model=model, hold_band_mm=res.gains.hold_band_mm,
-                              compensation=res.gains.compensation,
-                              provenance={"model_file": args.model, "source": source,
-                                          "notes": f"tuned on the twin {rig_file}"})
+        written = write_gains(output, res.gains.with_provenance({"model_file": args.model, "source": source,
+                                                                "notes": f"tuned on the twin {rig_file}"}))
     command = "pneusid tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["tune"] else None
     doc = {
         "command": command, "model": str(args.model), "rig": str(rig_file), "seconds": seconds,

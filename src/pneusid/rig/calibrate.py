@@ -995,17 +995,15 @@ def paper_gains():
     """
     import tempfile
 
-    from pneusid.gains import read_gains, write_gains
+    from pneusid.gains import design_gains, read_gains, write_gains
     from pneusid.modelfile import PAPER_EQ1
-    from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-    from pneusid.pfc import design_pfc
+    from pneusid.observer import PAPER_OBSERVER_POLES
 
-    design = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
-    observer = design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
+    built = design_gains(PAPER_EQ1, lam=0.95, n1=2, observer_poles=PAPER_OBSERVER_POLES,
+                         provenance={"source": "the paper's PFC-O: eq. (1), lambda 0.95, n1 2, "
+                                               "observer poles 0.05, 0.04, 0.001"})
     with tempfile.TemporaryDirectory() as tmp:
-        path = write_gains(Path(tmp) / "paper_gains.json", design, observer, model=PAPER_EQ1,
-                           provenance={"source": "the paper's PFC-O: eq. (1), lambda 0.95, n1 2, "
-                                                 "observer poles 0.05, 0.04, 0.001"})
+        path = write_gains(Path(tmp) / "paper_gains.json", built)
         gains = read_gains(path)
     return dataclasses.replace(gains, path=None)
 
