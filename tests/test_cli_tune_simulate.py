@@ -84,7 +84,7 @@ def test_tune_robust_writes_gated_gains_and_the_study_the_library_gives(files, t
     from pneusid.gains import read_gains
     from pneusid.montecarlo import ScenarioSet
     from pneusid.rig import paper_twin
-    from pneusid.tuning import robust
+    from pneusid.tuning import RobustSettings, robust
 
     model, _ = files
     gains, study = tmp_path / "robust.json", tmp_path / "study.json"
@@ -95,8 +95,8 @@ def test_tune_robust_writes_gated_gains_and_the_study_the_library_gives(files, t
     out, err = capsys.readouterr()
     doc = json.loads(out)
     assert any(ln.startswith("robust: generation 2/2: best lam = ") for ln in err.splitlines())  # on stderr
-    lib = robust(PAPER_EQ1, scenarios=ScenarioSet(rig=paper_twin(), n_draws=1, seed=4), seed=4, popsize=2,
-                 maxiter=2, chunk_size=4, executor=cf.ThreadPoolExecutor(2))
+    lib = robust(PAPER_EQ1, RobustSettings(seed=4, popsize=2, maxiter=2, chunk_size=4),
+                 scenarios=ScenarioSet(rig=paper_twin(), n_draws=1, seed=4), executor=cf.ThreadPoolExecutor(2))
     assert (doc["chosen"]["lam"], doc["chosen"]["n1"]) == (lib.lam, lib.n1)
     assert doc["objective_value"] == lib.objective and doc["objective_unit"] == "mm·s"
     g = read_gains(gains)
@@ -113,7 +113,8 @@ def test_tune_robust_text(files, capsys):
     assert main(["tune", "--robust", "--model", str(model), "--scenarios", "1", "--popsize", "1",
                  "--maxiter", "1"]) == 0
     out = capsys.readouterr().out
-    assert "robust: generation 1/1: best lam = " in out and "montecarlo: chunk 1/1 done" in out
+    # not a terminal: the generations' lines, no bar redrawn with carriage returns
+    assert "robust: generation 1/1: best lam = " in out and "\r" not in out
     assert "verdict: safe" in out and "paper rule (lambda = 0.95, n1 = 2) on the same scenarios" in out
     assert "10.0    vertical" in out
 

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from bitwise import bits
-from pneusid.errors import ParameterError
+from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.gains import gains_verdict
 from pneusid.modelfile import PAPER_EQ1
 from pneusid.montecarlo import ScenarioSet, evaluate, full_command
@@ -17,16 +18,16 @@ from pneusid.pfc import design_pfc
 from pneusid.rig import paper_twin
 from pneusid.rig.calibrate import paper_gains
 from pneusid.robustness import sensitivity_peak
-from pneusid.tuning import robust, robust_observer_poles
+from pneusid.tuning import RobustProgress, RobustSettings, robust, robust_observer_poles
 
 # Two load cases × 2 draws (draw 0 nominal), 2 s runs: a few hundred runs per search.
 _SMALL = dict(load_cases=[(0.0, "horizontal"), (10.0, "horizontal")], n_draws=2, seed=3)
-_SEARCH = dict(popsize=2, maxiter=3, duration_s=2.0, chunk_size=4, seed=1)
+_SEARCH = RobustSettings(popsize=2, maxiter=3, duration_s=2.0, chunk_size=4, seed=1)
 
 
 @pytest.fixture(scope="module")
 def threaded():
-    return robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(2), **_SEARCH)
+    return robust(PAPER_EQ1, _SEARCH, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(2))
 
 
 def _same(a, b) -> None:
@@ -62,43 +63,51 @@ class TestRobust:
         assert h["designs"].iloc[-1] + h["refused"].iloc[-1] >= 3 * 2 * 4  # popsize × 3 parameters, 4 batches
         assert threaded.n_evaluations == h["designs"].iloc[-1]
 
-    def test_progress_lines_per_generation_and_per_chunk(self, capsys):
-        robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(1), progress=True,
-               **{**_SEARCH, "maxiter": 2})
-        lines = capsys.readouterr().out.splitlines()
-        assert [ln.split(":")[1].strip() for ln in lines if ln.startswith("robust:")] == [
-            "generation 1/2", "generation 2/2"]
-        assert any(ln.startswith("montecarlo: chunk 1/") for ln in lines)
-        seen = []
-        robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), executor=cf.ThreadPoolExecutor(1),
-               progress=lambda g, best, f: seen.append((g, sorted(best), f)), **{**_SEARCH, "maxiter": 1})
-        assert seen[0][:2] == (1, ["lam", "n1", "observer_pole"]) and np.isfinite(seen[0][2])
+    def test_progress_events_per_chunk_and_per_generation(self):
+        events = []
+        res = robust(PAPER_EQ1, replace(_SEARCH, maxiter=2), scenarios=ScenarioSet(**_SMALL),
+                     executor=cf.ThreadPoolExecutor(1), progress=events.append)
+        assert all(isinstance(e, RobustProgress) for e in events)
+        ends = [e for e in events if e.generation_done]
+        assert [str(e).split(":")[1].strip() for e in ends] == ["generation 1/2", "generation 2/2"]
+        assert [e.best for e in ends] == [{k: row[k] for k in ("lam", "n1", "observer_pole")}
+                                          for row in res.history.to_dict("records")]
+        assert [e.objective for e in ends] == res.history["objective"].tolist()
+        chunks = [e for e in events if not e.generation_done]
+        # every batch (initial population, each generation, the chosen design) reports its chunks
+        assert {e.batch for e in chunks} == {0, 1, 2, 3}
+        assert str(chunks[0]).startswith("robust: initial population: chunk 1/")
+        assert str(chunks[-1]).startswith("robust: chosen design: chunk 1/1 done")
+        fractions = [e.fraction for e in events]
+        assert fractions == sorted(fractions) and 0 < fractions[0] and fractions[-1] == 1.0
+        with pytest.raises(ParameterTypeError, match=r"progress must be None or a callable; got True$"):
+            robust(PAPER_EQ1, _SEARCH, scenarios=ScenarioSet(**_SMALL), progress=True)
 
     def test_dask_local_cluster_gives_identical_results(self, threaded, local_cluster):
         import distributed
 
         with distributed.Client(local_cluster) as client:
-            on_dask = robust(PAPER_EQ1, scenarios=ScenarioSet(**_SMALL), client=client, **_SEARCH)
+            on_dask = robust(PAPER_EQ1, _SEARCH, scenarios=ScenarioSet(**_SMALL), client=client)
         assert on_dask.conditions["executor"].startswith("dask tcp://127.0.0.1")
         _same(on_dask, threaded)
 
     def test_default_scenarios_from_load_cases_rig_and_seed(self):
-        res = robust(PAPER_EQ1, load_cases=[(1.0, "vertical")], n_scenarios=2, rig=paper_twin(),
-                     executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1, "seed": 7})
+        res = robust(PAPER_EQ1, replace(_SEARCH, maxiter=1, seed=7),
+                     load_cases=[(1.0, "vertical")], n_scenarios=2, rig=paper_twin(), executor=cf.ThreadPoolExecutor(1))
         assert res.evaluation.scenarios == ScenarioSet(rig=paper_twin(), load_cases=[(1.0, "vertical")], n_draws=2,
                                                        seed=7)
 
     def test_quantile_objective(self):
         s = ScenarioSet(**_SMALL)
-        res = robust(PAPER_EQ1, scenarios=s, objective=0.5, executor=cf.ThreadPoolExecutor(2),
-                     **{**_SEARCH, "maxiter": 1})
+        res = robust(PAPER_EQ1, replace(_SEARCH, objective=0.5, maxiter=1),
+                     scenarios=s, executor=cf.ThreadPoolExecutor(2))
         assert res.objective_name == "quantile 0.5"
         assert res.objective == float(np.quantile(res.evaluation.values("iae_mm_s")[0], 0.5))
 
     def test_relative_objective_and_objective_of(self, threaded):
         s = ScenarioSet(**_SMALL)
-        res = robust(PAPER_EQ1, scenarios=s, relative=True, executor=cf.ThreadPoolExecutor(2),
-                     **{**_SEARCH, "maxiter": 1})
+        res = robust(PAPER_EQ1, replace(_SEARCH, relative=True, maxiter=1),
+                     scenarios=s, executor=cf.ThreadPoolExecutor(2))
         bound = full_command(s, duration_s=2.0).iae_lower_bound_mm_s
         assert res.objective_name == "worst relative"
         assert res.objective == float((res.evaluation.values("iae_mm_s")[0] / bound).max()) and res.objective >= 1.0
@@ -111,29 +120,30 @@ class TestRobust:
 
     def test_offset_free_search_includes_the_disturbance_pole(self):
         s = ScenarioSet(load_cases=[(0.0, "horizontal"), (5.0, "vertical")])
-        res = robust(PAPER_EQ1, scenarios=s, disturbance_observer=True, disturbance_pole_bounds=(0.6, 0.95),
-                     executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 2})
+        res = robust(PAPER_EQ1, replace(_SEARCH, disturbance_observer=True, disturbance_pole_bounds=(0.6, 0.95),
+                                        maxiter=2),
+                     scenarios=s, executor=cf.ThreadPoolExecutor(1))
         assert res.gains.offset_free and res.observer.Kob.size == 4 and res.verdict.safe
         assert 0.6 <= res.disturbance_pole <= 0.95
         assert res.observer.requested_poles[-1] == res.disturbance_pole
         assert list(res.history.columns[:5]) == ["generation", "lam", "n1", "observer_pole", "disturbance_pole"]
-        held = robust(PAPER_EQ1, scenarios=s, disturbance_observer=True, disturbance_pole=0.8,
-                      executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1})
+        held = robust(PAPER_EQ1, replace(_SEARCH, disturbance_observer=True, disturbance_pole=0.8, maxiter=1),
+                      scenarios=s, executor=cf.ThreadPoolExecutor(1))
         assert held.disturbance_pole == 0.8 and held.observer.requested_poles[-1] == 0.8
         assert "disturbance_pole" not in held.history.columns
         with pytest.raises(ParameterError, match=r"disturbance_pole needs disturbance_observer=True"):
-            robust(PAPER_EQ1, scenarios=s, disturbance_pole=0.8, **_SEARCH)
+            robust(PAPER_EQ1, replace(_SEARCH, disturbance_pole=0.8), scenarios=s)
         # the objective is the offset-free controller's own runs
         ev = evaluate([res.gains], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
         assert res.objective == float(ev.worst()[0])
 
     def test_hold_band_searched_and_the_chatter_constraint(self):
         s = ScenarioSet(load_cases=[(0.0, "horizontal"), (5.0, "vertical")])
-        free = robust(PAPER_EQ1, scenarios=s, executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "duration_s": 3.0})
+        free = robust(PAPER_EQ1, replace(_SEARCH, duration_s=3.0), scenarios=s, executor=cf.ThreadPoolExecutor(1))
         worst = float(np.nan_to_num(free.evaluation.values("u_sign_changes_settled")).max())
-        bounded = robust(PAPER_EQ1, scenarios=s, disturbance_observer=True, hold_band_bounds=(0.0, 0.5),
-                         max_u_sign_changes=int(worst) // 2, executor=cf.ThreadPoolExecutor(1),
-                         **{**_SEARCH, "duration_s": 3.0, "maxiter": 4})
+        bounded = robust(PAPER_EQ1, replace(_SEARCH, disturbance_observer=True, hold_band_bounds=(0.0, 0.5),
+                                            max_u_sign_changes=int(worst) // 2, duration_s=3.0, maxiter=4),
+                         scenarios=s, executor=cf.ThreadPoolExecutor(1))
         assert list(bounded.history.columns[:6]) == ["generation", "lam", "n1", "observer_pole", "disturbance_pole",
                                                      "hold_band_mm"]
         assert 0.0 <= bounded.gains.hold_band_mm <= 0.5
@@ -142,23 +152,23 @@ class TestRobust:
         assert changes.max() <= int(worst) // 2  # the constraint holds on the chosen design's own runs
         assert bounded.history["over_chatter"].iloc[-1] == bounded.conditions["over_chatter"]
         with pytest.raises(ParameterError, match=r"give hold_band_mm or hold_band_bounds, not both"):
-            robust(PAPER_EQ1, scenarios=s, hold_band_mm=0.1, hold_band_bounds=(0.0, 0.5), **_SEARCH)
+            robust(PAPER_EQ1, replace(_SEARCH, hold_band_mm=0.1, hold_band_bounds=(0.0, 0.5)), scenarios=s)
         with pytest.raises(ParameterError, match=r"hold_band_bounds must satisfy 0 <= low < high \(mm\); got \(0.5, 0.1\)"):
-            robust(PAPER_EQ1, scenarios=s, hold_band_bounds=(0.5, 0.1), **_SEARCH)
+            robust(PAPER_EQ1, replace(_SEARCH, hold_band_bounds=(0.5, 0.1)), scenarios=s)
 
     def test_unreachable_scenarios_are_left_out_and_counted(self):
         # 10 kg vertical does not reach the band within 2 s at full command on the shipped twin.
         s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])
-        res = robust(PAPER_EQ1, scenarios=s, executor=cf.ThreadPoolExecutor(1), **{**_SEARCH, "maxiter": 1})
+        res = robust(PAPER_EQ1, replace(_SEARCH, maxiter=1), scenarios=s, executor=cf.ThreadPoolExecutor(1))
         assert res.reachable.tolist() == [True, False]
         assert res.conditions["unreachable_scenarios"] == ["draw 0, 10 kg vertical"]
         assert res.objective == res.evaluation.values("iae_mm_s")[0, 0]
         assert res.table["unreachable_draws"].tolist() == [0, 1]
         with pytest.raises(ParameterError, match=r"no scenario of the set is reachable: the rod never enters "
                                                  r"the 2 % band of the 100 mm step within 2 s"):
-            robust(PAPER_EQ1, scenarios=ScenarioSet(load_cases=[(10.0, "vertical")]), **_SEARCH)
+            robust(PAPER_EQ1, _SEARCH, scenarios=ScenarioSet(load_cases=[(10.0, "vertical")]))
 
-    @pytest.mark.parametrize("kwargs, match", [
+    @pytest.mark.parametrize("settings, match", [
         (dict(objective="median"), r"objective must be 'worst' or a quantile q with 0 < q < 1; got 'median'"),
         (dict(objective=1.5), r"objective \(a quantile\) must be a finite number > 0 and < 1; got 1.5"),
         (dict(lam_bounds=(0.9, 0.5)), r"lam_bounds must satisfy 0 < low < high < 1; got \(0.9, 0.5\)"),
@@ -166,14 +176,23 @@ class TestRobust:
         (dict(n1_max=0), r"n1_max must be an integer >= 1"),
         (dict(popsize=0), r"popsize must be an integer >= 1; got 0"),
         (dict(max_ms=0.5), r"max_ms must be a finite number >= 1; got 0.5"),
+    ])
+    def test_bad_settings(self, settings, match):
+        with pytest.raises(ParameterError, match=match):
+            RobustSettings(**settings)
+
+    @pytest.mark.parametrize("kwargs, match", [
         (dict(rig=paper_gains), r"give scenarios= or rig= / load_cases=, not both"),
         (dict(load_cases=[(0.0, "vertical")]), r"give scenarios= or rig= / load_cases=, not both"),
         (dict(executor=cf.ThreadPoolExecutor(1), client="tcp://127.0.0.1:1"), r"give executor= or client=, not both"),
     ])
     def test_bad_input(self, kwargs, match):
         with pytest.raises(ParameterError, match=match):
-            robust(PAPER_EQ1, scenarios=ScenarioSet(load_cases=[(0.0, "horizontal")]),
-                   **{"maxiter": 1, "popsize": 1, **kwargs})
+            robust(PAPER_EQ1, RobustSettings(maxiter=1, popsize=1),
+                   scenarios=ScenarioSet(load_cases=[(0.0, "horizontal")]),
+                   **kwargs)
+        with pytest.raises(ParameterTypeError, match=r"settings must be .*RobustSettings.*; got \{'maxiter': 1\}"):
+            robust(PAPER_EQ1, {"maxiter": 1})
 
 
 class TestFullCommand:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -39,11 +39,11 @@ import scipy.optimize
 
 from pneusid import _validate as v
 from pneusid.constants import PWM_LIMIT
-from pneusid.errors import DesignError, ParameterError
+from pneusid.errors import DesignError, ParameterError, ParameterTypeError
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
-                         MAX_HORIZON, check_horizon, check_lam, closed_loop_poles, pfc_gains, realize, ringing)
+                         FORMS, MAX_HORIZON, check_horizon, check_lam, closed_loop_poles, pfc_gains, realize, ringing)
 from pneusid.robustness import delay_margin, sensitivity_peak
 from pneusid.simulate import pfco_batch
 
@@ -66,6 +66,8 @@ __all__ = [
     "ROBUST_DISTURBANCE_POLE_BOUNDS",
     "ROBUST_HOLD_BAND_BOUNDS",
     "robust_observer_poles",
+    "RobustSettings",
+    "RobustProgress",
     "RobustResult",
     "robust",
     "ROBUST_TARGETS",
@@ -838,17 +840,6 @@ def _robust_objective(iae: np.ndarray, bound, q: float | None, relative: bool) -
     return np.where(np.isfinite(out), out, ROBUST_REFUSED_PENALTY_MM_S)
 
 
-def _as_objective(objective) -> tuple[str, float | None]:
-    """("worst", None) or ("quantile q", q), 0 < q < 1."""
-    if isinstance(objective, str):
-        if objective != "worst":
-            raise ParameterError(f"objective must be 'worst' or a quantile q with 0 < q < 1; got {objective!r}")
-        return "worst", None
-    q = v.real(objective, "objective (a quantile)", minimum=0.0, maximum=1.0, include_minimum=False,
-               include_maximum=False)
-    return f"quantile {q:g}", q
-
-
 def _as_bounds(value, name: str, lo: float, hi: float) -> tuple[float, float]:
     b = v.vector(value, name, size=2)
     a, c = float(b[0]), float(b[1])
@@ -861,8 +852,255 @@ def _as_bounds(value, name: str, lo: float, hi: float) -> tuple[float, float]:
 ROBUST_HOLD_BAND_BOUNDS = (0.0, 1.0)
 
 
-def _robust_candidate(model, lam, n1, p_obs, p_dist, hold_band_mm, *, n_states, max_ms, form, options,
-                      margins=False):
+@dataclass(frozen=True)
+class RobustSettings:
+    """What :func:`robust` searches, under which constraints, and how: every option but
+    the scenarios, the executor and the progress callback.
+
+    Checked and normalised when built (the one check of each: the search trusts them);
+    frozen, so one settings object describes one study. The defaults are the
+    command line's (``pneusid tune --robust``) but for the scenario count.
+
+    Attributes
+    ----------
+    objective : "worst" or float
+        "worst": the largest IAE over the reachable scenarios; a float q in
+        (0, 1): their q quantile (linear interpolation).
+    relative : bool
+        Take the worst (quantile) of IAE ÷ the scenario's full-command bound
+        (:func:`pneusid.montecarlo.full_command`) instead: how far each run is
+        from the least IAE any controller can have there. On the shipped twin
+        the plain worst case sits at 10 kg vertical, within a few % of its
+        bound for every reasonable design, so it leaves the other cases free;
+        the relative one weighs every case by what is left to gain.
+    disturbance_observer : bool
+        Tune the offset-free PFC-O (the disturbance observer of :mod:`pneusid.law`) instead.
+    disturbance_pole : float or None
+        With `disturbance_observer`: hold the disturbance pole at this value
+        (0 <= p < 1) instead of searching it.
+    lam_bounds, observer_pole_bounds, disturbance_pole_bounds : (float, float)
+        Search intervals (:data:`ROBUST_LAM_BOUNDS`, ...); the observer poles
+        are :func:`robust_observer_poles` of the largest.
+    n1_max : int
+        n1 is searched in 1..n1_max.
+    hold_band_mm, input_compensation
+        The command options of every design (:func:`pneusid.gains.design_gains`;
+        default off).
+    hold_band_bounds : (float, float) or None
+        Search the hold band (mm) in this interval, 0 <= low < high, instead
+        of holding it at `hold_band_mm` (e.g. :data:`ROBUST_HOLD_BAND_BOUNDS`).
+    max_ms : float or None
+        Bound on the sensitivity peak Ms (default 2, the guideline of
+        :data:`pneusid.robustness.MS_GUIDELINE`); None: none.
+    max_u_sign_changes : int or None
+        A constraint on the command after settling: a design whose u changes
+        sign more than this many times after entering the ±2 % band in any
+        reachable scenario (``u_sign_changes_settled``; a run that never
+        settles counts 0) scores :data:`ROBUST_REFUSED_PENALTY_MM_S`. The
+        worst-case IAE alone does not see chatter. None: no constraint.
+    step_mm, duration_s, options, chunk_size
+        As :func:`pneusid.montecarlo.evaluate` (chunk size None: its
+        :data:`~pneusid.montecarlo.DEFAULT_CHUNK_SIZE`).
+    form : str or None
+        Realisation of the model (:func:`pneusid.pfc.realize`).
+    popsize, maxiter, tol
+        Of ``differential_evolution`` (population popsize × parameters).
+    seed : int
+        Seeds the optimiser, and the default scenario set of :func:`robust`.
+
+    Raises
+    ------
+    ParameterError
+        A bad bound, objective, count or setting (named), or options that
+        contradict each other.
+    ParameterTypeError
+        A setting of the wrong type.
+
+    Examples
+    --------
+    >>> s = RobustSettings(objective=0.9, relative=True, disturbance_observer=True)
+    >>> s.objective_name, s.parameter_names
+    ('quantile 0.9 relative', ('lam', 'n1', 'observer_pole', 'disturbance_pole'))
+    >>> RobustSettings(disturbance_pole=0.8)
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: disturbance_pole needs disturbance_observer=True (the pole of its estimate)
+    """
+
+    objective: str | float = "worst"
+    relative: bool = False
+    disturbance_observer: bool = False
+    disturbance_pole: float | None = None
+    lam_bounds: tuple = ROBUST_LAM_BOUNDS
+    n1_max: int = 30
+    observer_pole_bounds: tuple = ROBUST_OBSERVER_POLE_BOUNDS
+    disturbance_pole_bounds: tuple = ROBUST_DISTURBANCE_POLE_BOUNDS
+    hold_band_mm: float = 0.0
+    hold_band_bounds: tuple | None = None
+    input_compensation: bool = False
+    max_ms: float | None = 2.0
+    max_u_sign_changes: int | None = None
+    step_mm: float = 100.0
+    duration_s: float = 5.0
+    form: str | None = "observable"
+    options: MetricOptions = DEFAULT_METRIC_OPTIONS
+    chunk_size: int | None = None
+    popsize: int = 8
+    maxiter: int = 20
+    tol: float = 1e-10
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        def put(name, value):
+            object.__setattr__(self, name, value)
+
+        put("disturbance_observer", v.flag(self.disturbance_observer, "disturbance_observer"))
+        if isinstance(self.objective, str):
+            if self.objective != "worst":
+                raise ParameterError(f"objective must be 'worst' or a quantile q with 0 < q < 1; "
+                                     f"got {self.objective!r}")
+        else:
+            put("objective", v.real(self.objective, "objective (a quantile)", minimum=0.0, maximum=1.0,
+                                    include_minimum=False, include_maximum=False))
+        put("relative", v.flag(self.relative, "relative"))
+        put("seed", v.seed(self.seed))
+        put("lam_bounds", _as_bounds(self.lam_bounds, "lam_bounds", 0.0, 1.0))
+        put("n1_max", v.integer(self.n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON))
+        put("observer_pole_bounds", _as_bounds(self.observer_pole_bounds, "observer_pole_bounds", 0.0, 1.0))
+        if self.disturbance_pole is not None:
+            if not self.disturbance_observer:
+                raise ParameterError("disturbance_pole needs disturbance_observer=True (the pole of its estimate)")
+            put("disturbance_pole", v.real(self.disturbance_pole, "disturbance_pole", minimum=0.0, maximum=1.0,
+                                           include_maximum=False))
+        if self.disturbance_observer and self.disturbance_pole is None:
+            put("disturbance_pole_bounds", _as_bounds(self.disturbance_pole_bounds, "disturbance_pole_bounds",
+                                                      0.0, 1.0))
+        put("hold_band_mm", v.real(self.hold_band_mm, "hold_band_mm", minimum=0.0))
+        if self.hold_band_bounds is not None:
+            if self.hold_band_mm:
+                raise ParameterError("give hold_band_mm or hold_band_bounds, not both")
+            hb = v.vector(self.hold_band_bounds, "hold_band_bounds", size=2)
+            if not 0.0 <= hb[0] < hb[1]:
+                raise ParameterError(f"hold_band_bounds must satisfy 0 <= low < high (mm); "
+                                     f"got {tuple(hb.tolist())!r}")
+            put("hold_band_bounds", (float(hb[0]), float(hb[1])))
+        if self.max_u_sign_changes is not None:
+            put("max_u_sign_changes", v.integer(self.max_u_sign_changes, "max_u_sign_changes", minimum=0))
+        if self.max_ms is not None:
+            put("max_ms", v.real(self.max_ms, "max_ms", minimum=1.0))
+        put("step_mm", v.real(self.step_mm, "step_mm (mm)", minimum=0.0, include_minimum=False))
+        put("duration_s", v.positive(self.duration_s, "duration_s (s)"))
+        if self.form is not None:
+            v.choice(self.form, "form", FORMS)
+        v.instance(self.options, "options", MetricOptions)
+        if self.chunk_size is not None:
+            put("chunk_size", v.integer(self.chunk_size, "chunk_size", minimum=1))
+        put("popsize", v.integer(self.popsize, "popsize", minimum=1))
+        put("maxiter", v.integer(self.maxiter, "maxiter", minimum=1))
+        put("tol", v.positive(self.tol, "tol"))
+        put("input_compensation", v.flag(self.input_compensation, "input_compensation"))
+
+    @property
+    def quantile(self) -> float | None:
+        """The quantile of the objective; None for the worst case."""
+        return None if isinstance(self.objective, str) else self.objective
+
+    @property
+    def objective_name(self) -> str:
+        """``"worst"``, ``"quantile 0.9"``, ``"worst relative"``, ..."""
+        name = "worst" if self.quantile is None else f"quantile {self.quantile:g}"
+        return name + (" relative" if self.relative else "")
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """The searched parameters, in the order of the optimiser's vector."""
+        names = ("lam", "n1", "observer_pole")
+        if self.disturbance_observer and self.disturbance_pole is None:
+            names += ("disturbance_pole",)
+        return names + (("hold_band_mm",) if self.hold_band_bounds is not None else ())
+
+    @property
+    def bounds(self) -> list[tuple]:
+        """The search interval of each of :attr:`parameter_names` (n1: (1, n1_max))."""
+        by_name = {"lam": self.lam_bounds, "n1": (1, self.n1_max), "observer_pole": self.observer_pole_bounds,
+                   "disturbance_pole": self.disturbance_pole_bounds, "hold_band_mm": self.hold_band_bounds}
+        return [by_name[name] for name in self.parameter_names]
+
+    @property
+    def integrality(self) -> list[bool]:
+        """Which of :attr:`parameter_names` are integers (n1)."""
+        return [name == "n1" for name in self.parameter_names]
+
+
+@dataclass(frozen=True)
+class RobustProgress:
+    """One step of :func:`robust`, as its `progress` callback receives it.
+
+    A chunk of simulations done (:attr:`generation_done` False) or a generation
+    of the search done (:attr:`best` set). ``str(event)`` is the line to show.
+
+    Attributes
+    ----------
+    batch : int
+        The batch of simulations: 0 the initial population, g the g-th
+        generation (1..maxiter), ``maxiter + 1`` the chosen design's final run.
+    maxiter : int
+        Generations of the search.
+    chunks_done, chunks_total : int
+        Chunks of this batch done and in all (equal when a generation ends).
+    seconds : float
+        Since the search began.
+    designs, refused, over_chatter : int
+        Designs simulated, refused by the gate, over the chatter bound, so far.
+    best : dict or None
+        When a generation ends: the best parameters so far (``lam``, ``n1``,
+        ``observer_pole``, ...); None for a chunk.
+    objective : float or None
+        Their objective (mm·s, or IAE ÷ bound when `relative`).
+    objective_name : str
+    relative : bool
+    chatter_bound : bool
+        Whether the search has a chatter bound (:attr:`RobustSettings.max_u_sign_changes`).
+    """
+
+    batch: int
+    maxiter: int
+    chunks_done: int
+    chunks_total: int
+    seconds: float
+    designs: int
+    refused: int
+    over_chatter: int
+    best: dict | None = None
+    objective: float | None = None
+    objective_name: str = "worst"
+    relative: bool = False
+    chatter_bound: bool = False
+
+    @property
+    def generation_done(self) -> bool:
+        """True when this event ends a generation."""
+        return self.best is not None
+
+    @property
+    def fraction(self) -> float:
+        """The share of the search's batches done, 0..1 (for a progress bar)."""
+        within = self.chunks_done / self.chunks_total if self.chunks_total else 1.0
+        return min(1.0, (self.batch + within) / (self.maxiter + 2))
+
+    def __str__(self) -> str:
+        if not self.generation_done:
+            what = ("initial population" if self.batch == 0 else "chosen design" if self.batch > self.maxiter
+                    else f"generation {self.batch}/{self.maxiter}")
+            return f"robust: {what}: chunk {self.chunks_done}/{self.chunks_total} done ({self.seconds:.1f} s)"
+        text = ", ".join(f"{k} = {val:.4g}" if k != "n1" else f"n1 = {val}" for k, val in self.best.items())
+        over = f", {self.over_chatter} over the chatter bound" if self.chatter_bound else ""
+        return (f"robust: generation {self.batch}/{self.maxiter}: best {text}, {self.objective_name} IAE = "
+                f"{self.objective:.4g}{'' if self.relative else ' mm·s'} ({self.designs} designs simulated, "
+                f"{self.refused} refused by the gate{over}, {self.seconds:.1f} s)")
+
+
+def _screen(model, params: dict, settings: RobustSettings, *, n_states: int, margins: bool = False):
     """The gains of one parameter vector (as ``pneusid design`` builds them), or None and why not.
 
     :func:`pneusid.gains.design_gains` -- the law, the observer and the design
@@ -873,58 +1111,176 @@ def _robust_candidate(model, lam, n1, p_obs, p_dist, hold_band_mm, *, n_states, 
     """
     from pneusid.gains import design_gains
 
+    p_dist = params["p_dist"]
     try:
         with warnings.catch_warnings():
             # the offset-free loop is infinite at z = 1; the chosen design's margins are printed
             # by the caller (python-control's fallback to its grid is recorded in the margins)
             warnings.simplefilter("ignore", RuntimeWarning)
-            g = design_gains(model, lam=float(lam), n1=int(n1), form=form, margins=margins,
-                             observer_poles=robust_observer_poles(p_obs, n_states),
-                             disturbance_observer=p_dist is not None, hold_band_mm=float(hold_band_mm),
-                             **({} if p_dist is None else {"disturbance_pole": float(p_dist)}), **options)
+            g = design_gains(model, lam=float(params["lam"]), n1=int(params["n1"]), form=settings.form,
+                             margins=margins, observer_poles=robust_observer_poles(params["p_obs"], n_states),
+                             disturbance_observer=p_dist is not None, hold_band_mm=float(params["hold_band_mm"]),
+                             input_compensation=settings.input_compensation,
+                             **({} if p_dist is None else {"disturbance_pole": float(p_dist)}))
     except (DesignError, ParameterError) as exc:
         return None, str(exc)
     if not g.safe:
         return None, g.verdict.reasons[0]
     d, o = g.design, g.observer
     ms = float(sensitivity_peak(d.A, d.B, d.C, d.K[None, :], o.Kob, ts_s=d.ts_s, disturbance=o.disturbance)[0][0])
-    if max_ms is not None and not ms <= max_ms:
-        return None, f"sensitivity peak Ms = {ms:.3g} above max_ms = {max_ms:g}"
+    if settings.max_ms is not None and not ms <= settings.max_ms:
+        return None, f"sensitivity peak Ms = {ms:.3g} above max_ms = {settings.max_ms:g}"
     return g, None
+
+
+class _Search:
+    """One robust search: the steps of :func:`robust` (evaluate a generation, end it,
+    choose, report) over the state they share -- the counts, the history, the clock."""
+
+    def __init__(self, model, settings: RobustSettings, scenarios, bound, *, n_states, pool, chunk_size, progress):
+        self.model, self.settings, self.scenarios, self.bound = model, settings, scenarios, bound
+        self.n_states, self.pool, self.chunk_size, self.progress = n_states, pool, chunk_size, progress
+        self.count = {"designs": 0, "refused": 0, "chatter": 0}
+        self.history: list[dict] = []
+        self.batch = 0
+        self.t0 = time.perf_counter()
+
+    def _parameters(self, cols, i) -> dict:
+        """Design i's parameters: searched, held, or absent (no disturbance observer)."""
+        s = self.settings
+        p = {name: col[i] for name, col in zip(s.parameter_names, cols)}
+        return {"lam": p["lam"], "n1": p["n1"], "p_obs": p["observer_pole"],
+                "p_dist": p.get("disturbance_pole", s.disturbance_pole),
+                "hold_band_mm": p.get("hold_band_mm", s.hold_band_mm)}
+
+    def _event(self, done: int, total: int, **generation) -> RobustProgress:
+        s = self.settings
+        return RobustProgress(batch=self.batch, maxiter=s.maxiter, chunks_done=done, chunks_total=total,
+                              seconds=time.perf_counter() - self.t0, designs=self.count["designs"],
+                              refused=self.count["refused"], over_chatter=self.count["chatter"],
+                              objective_name=s.objective_name, relative=s.relative,
+                              chatter_bound=s.max_u_sign_changes is not None, **generation)
+
+    def _run(self, designs):
+        """Every design of a batch on every scenario, chunk by chunk."""
+        from pneusid import montecarlo as mc
+
+        s = self.settings
+        on_chunk = None if self.progress is None else (
+            lambda done, total, chunk, seconds: self.progress(self._event(done, total)))
+        return mc.evaluate(designs, self.scenarios, step_mm=s.step_mm, duration_s=s.duration_s, options=s.options,
+                           chunk_size=self.chunk_size, executor=self.pool, progress=on_chunk)
+
+    def _objective(self, iae: np.ndarray) -> np.ndarray:
+        return _robust_objective(iae, self.bound, self.settings.quantile, self.settings.relative)
+
+    def evaluate_generation(self, x) -> np.ndarray:
+        """The objective of each design of a generation (``differential_evolution(vectorized=True)``):
+        screened by the gate and Ms, the admitted simulated in one batch, the chatter bound applied."""
+        s = self.settings
+        cols = _population(x, s.bounds, s.integrality)
+        m = cols[0].size
+        values = np.full(m, ROBUST_REFUSED_PENALTY_MM_S)
+        admitted, index = [], []
+        for i in range(m):  # the gate and the margins are per design (python-control, not batched)
+            g, _ = _screen(self.model, self._parameters(cols, i), s, n_states=self.n_states)
+            if g is not None:
+                admitted.append(g)
+                index.append(i)
+        self.count["designs"] += len(admitted)
+        self.count["refused"] += m - len(admitted)
+        if admitted:
+            ev = self._run(admitted)
+            values[index] = self._objective(ev.values("iae_mm_s"))
+            if s.max_u_sign_changes is not None:
+                over = _sign_changes(ev, self.bound.reachable) > s.max_u_sign_changes
+                values[np.asarray(index)[over]] = ROBUST_REFUSED_PENALTY_MM_S
+                self.count["chatter"] += int(over.sum())
+        self.batch += 1
+        return values
+
+    def end_generation(self, generation: int, x, f_best: float) -> None:
+        """Record a generation's best in the history and report it."""
+        s = self.settings
+        best = dict(zip(s.parameter_names, (float(a[0]) for a in _population(x, s.bounds, s.integrality))))
+        best["n1"] = int(best["n1"])
+        self.history.append({"generation": generation, **best, "objective": f_best,
+                             "designs": self.count["designs"], "refused": self.count["refused"],
+                             "over_chatter": self.count["chatter"], "seconds": time.perf_counter() - self.t0})
+        if self.progress is not None:
+            self.progress(replace(self._event(1, 1, best=best, objective=f_best), batch=generation))
+
+    def choose(self, x):
+        """The chosen design's gains (with its margins), its parameters and its runs on every scenario.
+
+        Raises DesignError when the optimiser's best fails the gate or the chatter bound."""
+        s = self.settings
+        chosen = self._parameters(_population(x, s.bounds, s.integrality), 0)
+        gains, why = _screen(self.model, chosen, s, n_states=self.n_states, margins=True)
+        if gains is None:
+            raise DesignError(f"robust tuning: no design of the search passes the design gate "
+                              f"(max_ms = {s.max_ms}); the best refused: {why}")
+        self.batch = s.maxiter + 1
+        final = self._run([gains])
+        chatter = s.max_u_sign_changes
+        if chatter is not None and _sign_changes(final, self.bound.reachable)[0] > chatter:
+            raise DesignError(f"robust tuning: no design of the search keeps the u sign changes after settling "
+                              f"at most max_u_sign_changes = {chatter} in every scenario; the best has "
+                              f"{_sign_changes(final, self.bound.reachable)[0]:.0f}")
+        return gains, chosen, final
+
+    def report(self, scipy_result, gains, chosen: dict, final, executor_name: str) -> RobustResult:
+        """The result: the chosen design, its objective, the history, the per-case table, the conditions."""
+        s, scenarios, ok = self.settings, self.scenarios, self.bound.reachable
+        conditions = {
+            "scenarios": scenarios.describe(), "n_scenarios": len(scenarios),
+            "unreachable_scenarios": [scenarios.scenario(int(i)).label() for i in np.flatnonzero(~ok)],
+            "disturbance_pole_held": s.disturbance_pole, "hold_band_mm": chosen["hold_band_mm"],
+            "max_u_sign_changes": s.max_u_sign_changes, "over_chatter": self.count["chatter"],
+            "objective": s.objective_name, "quantile": s.quantile, "relative": s.relative,
+            "bounds": dict(zip(s.parameter_names, [tuple(map(float, b)) for b in s.bounds])),
+            "max_ms": s.max_ms, "popsize": s.popsize, "maxiter": s.maxiter, "seed": s.seed, "step_mm": s.step_mm,
+            "duration_s": s.duration_s, "chunk_size": self.chunk_size, "executor": executor_name,
+            "seconds": time.perf_counter() - self.t0,
+            "refused_penalty_mm_s": ROBUST_REFUSED_PENALTY_MM_S,
+            "metric_definitions": s.options.describe(),
+        }
+        return RobustResult(
+            gains=gains, lam=float(gains.design.lam), n1=int(gains.design.n1),
+            observer_pole=float(chosen["p_obs"]),
+            disturbance_pole=None if chosen["p_dist"] is None else float(chosen["p_dist"]),
+            objective=float(self._objective(final.values("iae_mm_s"))[0]), objective_name=s.objective_name,
+            history=pd.DataFrame(self.history), table=_robust_table(final, self.bound),
+            evaluation=final, full_command=self.bound, n_evaluations=self.count["designs"],
+            n_refused=self.count["refused"], conditions=conditions, scipy_result=scipy_result)
+
+
+def _robust_scenarios(scenarios, load_cases, n_scenarios, rig, seed: int):
+    """The scenario set of :func:`robust`: `scenarios`, or the one its other arguments describe."""
+    from pneusid import montecarlo as mc
+
+    if scenarios is None:
+        from pneusid.loadcases import LOAD_CASES
+
+        return mc.ScenarioSet(rig=rig, load_cases=LOAD_CASES if load_cases is None else load_cases,
+                              n_draws=v.integer(n_scenarios, "n_scenarios", minimum=1), seed=seed)
+    if rig is not None or load_cases is not None:
+        raise ParameterError("give scenarios= or rig= / load_cases=, not both (the scenario set holds its rig "
+                             "and load cases)")
+    return v.instance(scenarios, "scenarios", mc.ScenarioSet)
 
 
 def robust(
     model,
+    settings: RobustSettings | None = None,
     *,
     scenarios=None,
     load_cases=None,
     n_scenarios: int = 1,
-    seed: int = 0,
     rig=None,
-    objective="worst",
-    relative: bool = False,
-    disturbance_observer: bool = False,
-    lam_bounds=ROBUST_LAM_BOUNDS,
-    n1_max: int = 30,
-    observer_pole_bounds=ROBUST_OBSERVER_POLE_BOUNDS,
-    disturbance_pole_bounds=ROBUST_DISTURBANCE_POLE_BOUNDS,
-    disturbance_pole: float | None = None,
-    hold_band_bounds=None,
-    max_u_sign_changes: int | None = None,
-    max_ms: float | None = 2.0,
-    hold_band_mm: float = 0.0,
-    input_compensation: bool = False,
-    step_mm: float = 100.0,
-    duration_s: float = 5.0,
-    form: str | None = "observable",
-    options: MetricOptions = DEFAULT_METRIC_OPTIONS,
     executor=None,
     client=None,
-    chunk_size: int | None = None,
-    popsize: int = 8,
-    maxiter: int = 20,
-    tol: float = 1e-10,
-    progress=None,
+    progress: Callable[[RobustProgress], None] | None = None,
 ) -> RobustResult:
     """Robust PFC-O tuning: the design whose worst (or quantile) IAE over loads and twin draws is least.
 
@@ -938,12 +1294,12 @@ def robust(
     horizontal/vertical) × Monte Carlo draws of the twin's parameters
     (:class:`pneusid.montecarlo.ScenarioSet`, its stated distributions
     :data:`~pneusid.montecarlo.DEFAULT_SPREADS`) -- the worst IAE (or its
-    `objective` quantile) of a 100 mm step over 5 s on the twin.
+    quantile, :class:`RobustSettings`) of a 100 mm step over 5 s on the twin.
 
     Constraints: a design must pass the design gate of ``pneusid design``
     (:func:`pneusid.gains.gains_verdict`: both loops stable, dominant pole
     within 0.05 of λ, no ringing, delay margin ≥ 0.5 sample, model not
-    rejected) and have a sensitivity peak Ms ≤ `max_ms`; a refused design is
+    rejected) and have a sensitivity peak Ms ≤ ``settings.max_ms``; a refused design is
     not simulated and scores :data:`ROBUST_REFUSED_PENALTY_MM_S`. Scenarios in
     which the rod cannot reach the setpoint's band even at full command
     (:func:`pneusid.montecarlo.full_command`: a draw with too little supply
@@ -951,7 +1307,7 @@ def robust(
     ``table`` and ``conditions``.
 
     Every generation's designs run on every scenario through
-    :func:`pneusid.montecarlo.evaluate`, cut into chunks of `chunk_size`
+    :func:`pneusid.montecarlo.evaluate`, cut into chunks of ``settings.chunk_size``
     (design, scenario) pairs on one executor for the whole search; every
     result depends on its design and scenario alone, so the search, and its
     result, are the same on any executor.
@@ -960,66 +1316,27 @@ def robust(
     ----------
     model : ModelFile, PolynomialModel, control.TransferFunction or StateSpace
         The identified model the law is designed on (:func:`pneusid.pfc.design_pfc`).
+    settings : RobustSettings or None
+        What is searched and how; None: ``RobustSettings()``.
     scenarios : pneusid.montecarlo.ScenarioSet, optional, keyword-only
         Default ``ScenarioSet(rig=rig, load_cases=load_cases, n_draws=n_scenarios,
-        seed=seed)``: the load cases × `n_scenarios` parameter draws (draw 0
+        seed=settings.seed)``: the load cases × `n_scenarios` parameter draws (draw 0
         the nominal twin).
     load_cases : sequence of LoadCase or (load_kg, orientation), optional, keyword-only
         The load cases of the default set; default the paper's eight
         (:data:`pneusid.loadcases.LOAD_CASES`).
-    n_scenarios, seed : int, keyword-only
-        Parameter draws and the seed of the default set; `seed` also seeds
-        the optimiser.
+    n_scenarios : int, keyword-only
+        Parameter draws of the default set.
     rig : RigParameters, optional, keyword-only
         The nominal twin of the default set (default the shipped calibrated
         twin, :func:`pneusid.rig.paper_twin`).
-    objective : "worst" or float, keyword-only
-        "worst": the largest IAE over the reachable scenarios; a float q in
-        (0, 1): their q quantile (linear interpolation).
-    relative : bool, keyword-only
-        Take the worst (quantile) of IAE ÷ the scenario's full-command bound
-        (:func:`pneusid.montecarlo.full_command`) instead: how far each run is
-        from the least IAE any controller can have there. On the shipped twin
-        the plain worst case sits at 10 kg vertical, within a few % of its
-        bound for every reasonable design, so it leaves the other cases free;
-        the relative one weighs every case by what is left to gain.
-    disturbance_observer : bool, keyword-only
-        Tune the offset-free PFC-O (disturbance observer, issue 12 §1) instead.
-    disturbance_pole : float or None, keyword-only
-        With `disturbance_observer`: hold the disturbance pole at this value
-        (0 <= p < 1) instead of searching it.
-    lam_bounds, observer_pole_bounds, disturbance_pole_bounds : (float, float), keyword-only
-        Search intervals (:data:`ROBUST_LAM_BOUNDS`, ...); the observer poles
-        are :func:`robust_observer_poles` of the largest.
-    n1_max : int, keyword-only
-        n1 is searched in 1..n1_max.
-    max_ms : float or None, keyword-only
-        Bound on the sensitivity peak Ms (default 2, the guideline of
-        :data:`pneusid.robustness.MS_GUIDELINE`); None: none.
-    hold_band_mm, input_compensation : keyword-only
-        The command options of every design (:func:`pneusid.gains.design_gains`;
-        default off).
-    hold_band_bounds : (float, float) or None, keyword-only
-        Search the hold band (mm) in this interval, 0 <= low < high, instead
-        of holding it at `hold_band_mm` (e.g. :data:`ROBUST_HOLD_BAND_BOUNDS`).
-    max_u_sign_changes : int or None, keyword-only
-        A constraint on the command after settling: a design whose u changes
-        sign more than this many times after entering the ±2 % band in any
-        reachable scenario (``u_sign_changes_settled``; a run that never
-        settles counts 0) scores :data:`ROBUST_REFUSED_PENALTY_MM_S`. The
-        worst-case IAE alone does not see chatter. None: no constraint.
-    step_mm, duration_s, options, chunk_size, executor, client
-        As :func:`pneusid.montecarlo.evaluate` (default chunk size
-        :data:`pneusid.montecarlo.DEFAULT_CHUNK_SIZE`); the default executor
-        is one local process pool over the cores, opened once.
-    form : str or None, keyword-only
-        Realisation of the model (:func:`pneusid.pfc.realize`).
-    popsize, maxiter, tol : keyword-only
-        Of ``differential_evolution`` (population popsize × parameters).
-    progress : None, True or callable, keyword-only
-        True prints a line per generation and per chunk; a callable is
-        called after each generation as ``progress(generation, best, objective)``
-        with `best` a dict of the parameters.
+    executor, client : keyword-only
+        As :func:`pneusid.montecarlo.evaluate`; the default executor is one
+        local process pool over the cores, opened once for the whole search.
+    progress : callable or None, keyword-only
+        Called with a :class:`RobustProgress` after each chunk of simulations
+        and after each generation (``str(event)`` is a line to show; the
+        caller prints it -- ``pneusid tune --robust`` draws a progress bar).
 
     Returns
     -------
@@ -1028,8 +1345,10 @@ def robust(
     Raises
     ------
     ParameterError
-        Bad bounds, objective, counts or settings (named); every scenario
-        unreachable; both `executor` and `client`.
+        Every scenario unreachable; both `executor` and `client`; both
+        `scenarios` and `rig` / `load_cases`.
+    ParameterTypeError
+        `settings` not a :class:`RobustSettings`, `progress` not callable.
     DesignError
         No design of the search passes the gate.
 
@@ -1038,172 +1357,40 @@ def robust(
     >>> from pneusid.modelfile import PAPER_EQ1
     >>> from pneusid.montecarlo import ScenarioSet
     >>> s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])
-    >>> res = robust(PAPER_EQ1, scenarios=s, popsize=2, maxiter=1, duration_s=3.0)
+    >>> res = robust(PAPER_EQ1, RobustSettings(popsize=2, maxiter=1, duration_s=3.0), scenarios=s)
     >>> res.verdict.status, len(res.history), list(res.table["orientation"])
     ('safe', 1, ['horizontal', 'vertical'])
     """
     from pneusid import montecarlo as mc
-    from pneusid.pfc import FORMS
 
-    disturbance_observer = v.flag(disturbance_observer, "disturbance_observer")
-    objective_name, q = _as_objective(objective)
-    relative = v.flag(relative, "relative")
-    if relative:
-        objective_name += " relative"
-    seed = v.seed(seed)
-    if scenarios is None:
-        from pneusid.loadcases import LOAD_CASES
-
-        scenarios = mc.ScenarioSet(rig=rig, load_cases=LOAD_CASES if load_cases is None else load_cases,
-                                   n_draws=v.integer(n_scenarios, "n_scenarios", minimum=1), seed=seed)
-    elif rig is not None or load_cases is not None:
-        raise ParameterError("give scenarios= or rig= / load_cases=, not both (the scenario set holds its rig "
-                             "and load cases)")
-    v.instance(scenarios, "scenarios", mc.ScenarioSet)
-    bounds = [_as_bounds(lam_bounds, "lam_bounds", 0.0, 1.0),
-              (1, v.integer(n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON)),
-              _as_bounds(observer_pole_bounds, "observer_pole_bounds", 0.0, 1.0)]
-    names = ["lam", "n1", "observer_pole"]
-    fixed_pole = None
-    if disturbance_pole is not None:
-        if not disturbance_observer:
-            raise ParameterError("disturbance_pole needs disturbance_observer=True (the pole of its estimate)")
-        fixed_pole = v.real(disturbance_pole, "disturbance_pole", minimum=0.0, maximum=1.0, include_maximum=False)
-    searched_pole = disturbance_observer and fixed_pole is None
-    if searched_pole:
-        bounds.append(_as_bounds(disturbance_pole_bounds, "disturbance_pole_bounds", 0.0, 1.0))
-        names.append("disturbance_pole")
-    hold = v.real(hold_band_mm, "hold_band_mm", minimum=0.0)
-    if hold_band_bounds is not None:
-        if hold:
-            raise ParameterError("give hold_band_mm or hold_band_bounds, not both")
-        hb = v.vector(hold_band_bounds, "hold_band_bounds", size=2)
-        if not 0.0 <= hb[0] < hb[1]:
-            raise ParameterError(f"hold_band_bounds must satisfy 0 <= low < high (mm); got {tuple(hb.tolist())!r}")
-        bounds.append((float(hb[0]), float(hb[1])))
-        names.append("hold_band_mm")
-    integrality = [False, True] + [False] * (len(bounds) - 2)
-    chatter = None if max_u_sign_changes is None else v.integer(max_u_sign_changes, "max_u_sign_changes",
-                                                                   minimum=0)
-
-    def design_of(cols, i) -> dict:
-        """Design i's parameters: searched (`names`), held, or absent (no disturbance observer)."""
-        p = {name: col[i] for name, col in zip(names, cols)}
-        return {"lam": p["lam"], "n1": p["n1"], "p_obs": p["observer_pole"],
-                "p_dist": p.get("disturbance_pole", fixed_pole), "hold_band_mm": p.get("hold_band_mm", hold)}
-
-    if max_ms is not None:
-        max_ms = v.real(max_ms, "max_ms", minimum=1.0)
-    step = v.real(step_mm, "step_mm (mm)", minimum=0.0, include_minimum=False)
-    duration = v.positive(duration_s, "duration_s (s)")
-    if form is not None:
-        v.choice(form, "form", FORMS)
-    options = v.instance(options, "options", MetricOptions)
-    size = mc.DEFAULT_CHUNK_SIZE if chunk_size is None else v.integer(chunk_size, "chunk_size", minimum=1)
-    popsize = v.integer(popsize, "popsize", minimum=1)
-    maxiter = v.integer(maxiter, "maxiter", minimum=1)
-    tol = v.positive(tol, "tol")
-    report = v.progress(progress)
-    n_states = realize(model, form=form).A.shape[0]
-    command = {"input_compensation": v.flag(input_compensation, "input_compensation")}
-
-    bound = mc.full_command(scenarios, step_mm=step, duration_s=duration, options=options)
-    ok = bound.reachable
-    if not ok.any():
+    settings = RobustSettings() if settings is None else v.instance(settings, "settings", RobustSettings)
+    scenarios = _robust_scenarios(scenarios, load_cases, n_scenarios, rig, settings.seed)
+    if progress is not None and not callable(progress):
+        raise ParameterTypeError(f"progress must be None or a callable; got {v.describe(progress)}")
+    n_states = realize(model, form=settings.form).A.shape[0]
+    # screen the scenarios: those full command cannot settle in are left out of the objective
+    bound = mc.full_command(scenarios, step_mm=settings.step_mm, duration_s=settings.duration_s,
+                            options=settings.options)
+    if not bound.reachable.any():
+        o = settings.options
         raise ParameterError(f"no scenario of the set is reachable: the rod never enters the "
-                             f"{100 * options.settling_threshold:g} % band of the {step:g} mm step within "
-                             f"{duration:g} s even at full command ({scenarios.describe().splitlines()[0]})")
-
-    def summary(iae: np.ndarray) -> np.ndarray:
-        return _robust_objective(iae, bound, q, relative)
-
-    n_pop = popsize * len(bounds)
-    n_chunks = -(-n_pop * len(scenarios) // size)
+                             f"{100 * o.settling_threshold:g} % band of the {settings.step_mm:g} mm step within "
+                             f"{settings.duration_s:g} s even at full command "
+                             f"({scenarios.describe().splitlines()[0]})")
+    size = mc.DEFAULT_CHUNK_SIZE if settings.chunk_size is None else settings.chunk_size
+    n_chunks = -(-settings.popsize * len(settings.bounds) * len(scenarios) // size)
     pool, where, owned = mc._executor_for(executor, client, n_chunks)
-    count = {"designs": 0, "refused": 0, "chatter": 0}
-    t0 = time.perf_counter()
-    history = []
-
-    def run(designs):
-        return mc.evaluate(designs, scenarios, step_mm=step, duration_s=duration, options=options,
-                           chunk_size=size, executor=pool, progress=True if progress is True else None)
-
-    def population(x):
-        cols = _population(x, bounds, integrality)
-        m = cols[0].size
-        values = np.full(m, ROBUST_REFUSED_PENALTY_MM_S)
-        admitted, index = [], []
-        for i in range(m):
-            g, _ = _robust_candidate(model, **design_of(cols, i), n_states=n_states, max_ms=max_ms, form=form,
-                                     options=command)
-            if g is not None:
-                admitted.append(g)
-                index.append(i)
-        count["designs"] += len(admitted)
-        count["refused"] += m - len(admitted)
-        if admitted:
-            ev = run(admitted)
-            values[index] = summary(ev.values("iae_mm_s"))
-            if chatter is not None:
-                over = _sign_changes(ev, ok) > chatter
-                values[np.asarray(index)[over]] = ROBUST_REFUSED_PENALTY_MM_S
-                count["chatter"] += int(over.sum())
-        return values
-
-    def on_generation(generation, x, f_best):
-        best = dict(zip(names, (float(a[0]) for a in _population(x, bounds, integrality))))
-        best["n1"] = int(best["n1"])
-        history.append({"generation": generation, **best, "objective": f_best,
-                        "designs": count["designs"], "refused": count["refused"], "over_chatter": count["chatter"],
-                        "seconds": time.perf_counter() - t0})
-        if progress is True:
-            text = ", ".join(f"{k} = {val:.4g}" if k != "n1" else f"n1 = {val}" for k, val in best.items())
-            over = "" if chatter is None else f", {count['chatter']} over the chatter bound"
-            print(f"robust: generation {generation}/{maxiter}: best {text}, {objective_name} IAE = "
-                  f"{f_best:.4g}{'' if relative else ' mm·s'} ({count['designs']} designs simulated, "
-                  f"{count['refused']} refused by the gate{over}, {time.perf_counter() - t0:.1f} s)", flush=True)
-        elif report is not None:
-            report(generation, best, f_best)
-
+    search = _Search(model, settings, scenarios, bound, n_states=n_states, pool=pool, chunk_size=size,
+                     progress=progress)
     try:
-        res = _differential_evolution(population, bounds, integrality, seed=seed, maxiter=maxiter,
-                                      popsize=popsize, tol=tol, on_generation=on_generation)
-        best = _population(res.x, bounds, integrality)
-        chosen = design_of(best, 0)
-        gains, why = _robust_candidate(model, **chosen, n_states=n_states, max_ms=max_ms, form=form,
-                                       options=command, margins=True)
-        if gains is None:
-            raise DesignError(f"robust tuning: no design of the search passes the design gate "
-                              f"(max_ms = {max_ms}); the best refused: {why}")
-        final = run([gains])
-        if chatter is not None and _sign_changes(final, ok)[0] > chatter:
-            raise DesignError(f"robust tuning: no design of the search keeps the u sign changes after settling "
-                              f"at most max_u_sign_changes = {chatter} in every scenario; the best has "
-                              f"{_sign_changes(final, ok)[0]:.0f}")
+        res = _differential_evolution(search.evaluate_generation, settings.bounds, settings.integrality,
+                                      seed=settings.seed, maxiter=settings.maxiter, popsize=settings.popsize,
+                                      tol=settings.tol, on_generation=search.end_generation)
+        gains, chosen, final = search.choose(res.x)
     finally:
         if owned is not None:
             (owned.shutdown if isinstance(owned, cf.Executor) else owned.close)()
-    seconds = time.perf_counter() - t0
-    conditions = {
-        "scenarios": scenarios.describe(), "n_scenarios": len(scenarios),
-        "unreachable_scenarios": [scenarios.scenario(int(i)).label() for i in np.flatnonzero(~ok)],
-        "disturbance_pole_held": fixed_pole, "hold_band_mm": chosen["hold_band_mm"],
-        "max_u_sign_changes": chatter, "over_chatter": count["chatter"],
-        "objective": objective_name, "quantile": q, "relative": relative,
-        "bounds": dict(zip(names, [tuple(map(float, b)) for b in bounds])),
-        "max_ms": max_ms, "popsize": popsize, "maxiter": maxiter, "seed": seed, "step_mm": step,
-        "duration_s": duration, "chunk_size": size, "executor": where, "seconds": seconds,
-        "refused_penalty_mm_s": ROBUST_REFUSED_PENALTY_MM_S,
-        "metric_definitions": options.describe(),
-    }
-    return RobustResult(
-        gains=gains, lam=float(gains.design.lam), n1=int(gains.design.n1),
-        observer_pole=float(chosen["p_obs"]),
-        disturbance_pole=None if chosen["p_dist"] is None else float(chosen["p_dist"]),
-        objective=float(summary(final.values("iae_mm_s"))[0]), objective_name=objective_name,
-        history=pd.DataFrame(history), table=_robust_table(final, bound),
-        evaluation=final, full_command=bound, n_evaluations=count["designs"], n_refused=count["refused"],
-        conditions=conditions, scipy_result=res)
+    return search.report(res, gains, chosen, final, where)
 
 
 def _sign_changes(ev, ok: np.ndarray) -> np.ndarray:

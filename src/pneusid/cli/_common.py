@@ -344,3 +344,4 @@ def margins_lines(robustness: dict) -> list[str]:
     """The margins of each loop (:mod:`pneusid.robustness`) as printed lines."""
     names = {"pfc-o": "PFC-O loop at the plant input", "state-feedback": "state-feedback loop (state measured)"}
     return [f"  {names[loop]}: {m.text()}" for loop, m in robustness.items()]
+

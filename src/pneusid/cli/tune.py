@@ -200,7 +200,6 @@ _ROBUST_COLUMNS = {  # column: (heading, decimals)
 
 
 def _robust(args: argparse.Namespace) -> int:
-    import contextlib
     import json
     import shlex
     import sys
@@ -214,7 +213,8 @@ def _robust(args: argparse.Namespace) -> int:
     from pneusid.gains import write_gains
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS
     from pneusid.montecarlo import ScenarioSet, evaluate
-    from pneusid.tuning import robust
+    from pneusid.cli.progress import ProgressBar
+    from pneusid.tuning import RobustSettings, robust
 
     # every option checked, by the name typed, before any work
     step = common.step_mm(args.step)
@@ -252,18 +252,23 @@ def _robust(args: argparse.Namespace) -> int:
     poles = common.observer_poles(args.observer_poles, len(model.transfer_function().poles()))
     scenarios = ScenarioSet(rig=rig.parameters, n_draws=n_draws, seed=seed)
 
+    settings = RobustSettings(
+        objective=objective, relative=args.relative, disturbance_observer=args.disturbance_observer,
+        disturbance_pole=None if args.disturbance_pole is None else command_options["disturbance_pole"],
+        n1_max=n1_max, hold_band_mm=hold_band, hold_band_bounds=hold_search,
+        input_compensation=command_options["input_compensation"], max_ms=max_ms, max_u_sign_changes=max_changes,
+        step_mm=step, chunk_size=chunk, popsize=popsize, maxiter=maxiter, seed=seed)
+
     t0 = time.perf_counter()
-    # progress lines on stdout, or on stderr when stdout carries the JSON
-    with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
-        res = robust(model, scenarios=scenarios, seed=seed, objective=objective, relative=args.relative,
-                     disturbance_observer=args.disturbance_observer, n1_max=n1_max, max_ms=max_ms, step_mm=step,
-                     hold_band_mm=hold_band, input_compensation=command_options["input_compensation"],
-                     disturbance_pole=None if args.disturbance_pole is None else command_options["disturbance_pole"],
-                     hold_band_bounds=hold_search, max_u_sign_changes=max_changes,
-                     client=args.scheduler, chunk_size=chunk, popsize=popsize, maxiter=maxiter, progress=True)
-        paper = _paper_rule(model, args, poles, step, duration)
-        paper_ev = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
-                            chunk_size=chunk or 1000, client=args.scheduler)
+    # progress on stdout, or on stderr when stdout carries the JSON
+    bar = ProgressBar(sys.stderr if args.json else sys.stdout)
+    try:
+        res = robust(model, settings, scenarios=scenarios, client=args.scheduler, progress=bar)
+    finally:
+        bar.close()
+    paper = _paper_rule(model, args, poles, step, duration)
+    paper_ev = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
+                        chunk_size=chunk or 1000, client=args.scheduler)
     paper_iae = paper_ev.values("iae_mm_s")[0]
     seconds = time.perf_counter() - t0
     table = res.table.copy()
