@@ -263,3 +263,41 @@ def test_reset_clears_faults(design):
         c.step(float("nan"), 1.0)
     c.reset()
     assert c.faults == () and c.n_samples == 0 and c.n_faults == 0
+
+
+# ------------------------------------------------- start-up at the measured position
+
+
+def test_start_state_is_the_equilibrium_python_control_gives():
+    # independent check of pneusid.law.start_gains: on a stable model, a reading y held with
+    # the command u = y / G(1) is the equilibrium x = (I - A)^-1 B u (control.dcgain)
+    from pneusid import law
+    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.pfc import design_pfc
+
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    sys = control.ss(d.A, d.B.reshape(-1, 1), d.C.reshape(1, -1), 0, d.ts_s)
+    y = 100.0
+    u = y / float(control.dcgain(sys))
+    g_y, g_u = law.start_gains(d.A, d.B, d.C)
+    x = np.array(law.start_state(g_y, g_u, y, u))
+    np.testing.assert_allclose(x, np.linalg.solve(np.eye(3) - d.A, d.B * u), rtol=1e-9)
+    assert float(d.C @ law.start_state(g_y, g_u, y, 7.0)) == pytest.approx(y, rel=1e-12)
+
+
+def test_reset_at_a_reading_starts_at_rest_there():
+    from pneusid.observer import design_observer
+    from pneusid.pfc import design_pfc
+
+    d = design_pfc(control.tf([0, 0.5], [1, -1.0], 0.01), lam=0.8, n1=1)  # an integrator
+    c = PFCOController(d, design_observer(d.A, d.C, [0.1]))
+    c.reset(position_mm=100.0)
+    assert [c.step(100.0, 100.0) for _ in range(5)] == pytest.approx([0.0] * 5, abs=1e-12)
+    c.reset()  # zeros: the law sees a rod at 0 mm
+    assert c.step(100.0, 100.0) > 10.0
+    with pytest.raises(ParameterError, match=r"reset\(u_pwm=...\) needs position_mm"):
+        c.reset(u_pwm=10.0)
+    with pytest.raises(ParameterError, match="reset takes x0 or u_pwm, not both"):
+        c.reset(x0=[0.0], position_mm=1.0, u_pwm=1.0)
+    with pytest.raises(ParameterError, match="u_pwm"):
+        c.reset(position_mm=1.0, u_pwm=300.0)

@@ -12,7 +12,9 @@ into a microcontroller project (the paper's future work: PFC-O on a PSoC with
 - ``<prefix>_state``: observer estimate x̂, last good measurement, sample
   counter, samples since the last good measurement, fault count and the last
   fault (sample and reason);
-- ``<prefix>_reset(state, x0, position_mm)``, as
+- ``<prefix>_reset(state, position_mm, u_pwm)``, the start-up at the measured
+  position and the command held (the observer starts at rest there), and
+  ``<prefix>_reset_state(state, x0, position_mm)`` with a given estimate, as
   :meth:`pneusid.controllers.PFCOController.reset`;
 - ``<prefix>_step(state, y_mm, r_mm) -> u_pwm``, as
   :meth:`pneusid.controllers.PFCOController.step`: the same tests in the same
@@ -203,7 +205,13 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
     str
         The header text. Public C API, with ``R`` = ``<prefix>_real``:
 
-        - ``int <prefix>_reset(<prefix>_state *s, const R *x0, const R *position_mm)``:
+        - ``int <prefix>_reset(<prefix>_state *s, R position_mm, R u_pwm)``:
+          start-up at the reading now and the command held now (0: valves
+          shut): the observer starts at rest there, no start-up burst
+          (:meth:`pneusid.controllers.PFCOController.reset` with
+          `position_mm` and `u_pwm`). Returns 0, or -1 for a non-finite value
+          or a command beyond the saturation (then zeros, no jump reference).
+        - ``int <prefix>_reset_state(<prefix>_state *s, const R *x0, const R *position_mm)``:
           x0 (N values) or NULL for zeros; position_mm NULL, or the current
           measurement against which the first jump is checked. Returns 0, or
           -1 if ``*position_mm`` is not finite (then treated as NULL).
@@ -259,9 +267,10 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
     prov = dict(g.provenance or {})
     lit = lambda x: _literal(x, real)  # noqa: E731
     matrices = law.matrices(g.design, g.observer)  # augmented for the offset-free PFC-O
+    start_y, start_u = law.start_gains(matrices.A, matrices.B, matrices.C)
     return _template(real).render(
         prefix=prefix, P=prefix.upper(), R=f"{prefix}_real", real=real,
-        n=matrices.n_states, design=g.design, observer=g.observer, model=g.model, law=matrices,
+        n=matrices.n_states, start_y=start_y, start_u=start_u, design=g.design, observer=g.observer, model=g.model, law=matrices,
         hold_band_mm=float(g.hold_band_mm),
         comp=None if g.compensation is None else tuple(float(x) for x in g.compensation.parameters),
         v_safe=0.0 if g.compensation is None else float(g.compensation.linear_input(0.0)),

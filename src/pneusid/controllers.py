@@ -337,6 +337,7 @@ class _StateFeedback(_Guarded):
         self._C = _floats(design.C, n, "design.C")
         self._K = _floats(design.K, n, "design.K")
         self._beta = v.real(design.beta, "design.beta")
+        self._start = None  # law.start_gains of the realisation, on the first reset at a reading
         super().__init__(ts_s=design.ts_s, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
 
     @property
@@ -349,9 +350,30 @@ class _StateFeedback(_Guarded):
         """The state the next ``step`` uses (a copy), shape (n,)."""
         return np.array(self._x)
 
-    def _reset_state(self, x0, position_mm) -> None:
-        self._x = [0.0] * self.n_states if x0 is None else _floats(x0, self.n_states, "x0")
+    def _linear_input(self, u: float) -> float:
+        """What the realisation's input is for the command `u` (the command itself)."""
+        return u
+
+    def _reset_state(self, x0, position_mm, u_pwm=None) -> None:
+        """Restart at `x0`, or -- given the reading `position_mm` and no `x0` -- at rest
+        there with the command `u_pwm` (default 0) held: :func:`pneusid.law.start_state`."""
+        if u_pwm is not None and x0 is not None:
+            raise ParameterError("reset takes x0 or u_pwm, not both (u_pwm starts the estimate "
+                                 "at position_mm; x0 is the estimate itself)")
+        if u_pwm is not None and position_mm is None:
+            raise ParameterError("reset(u_pwm=...) needs position_mm: the estimate starts at the reading")
+        u = 0.0 if u_pwm is None else v.real(u_pwm, "u_pwm", minimum=-self.u_limit, maximum=self.u_limit)
+        if x0 is not None:
+            self._x = _floats(x0, self.n_states, "x0")
+        elif position_mm is not None:
+            if self._start is None:
+                self._start = [[float(c) for c in g] for g in law.start_gains(self._A, self._B, self._C)]
+            y = v.real(position_mm, "position_mm")
+            self._x = law.start_state(*self._start, y, self._linear_input(u))
+        else:
+            self._x = [0.0] * self.n_states
         self._reset_guard(position_mm)
+        self.last_u = u
 
 
 class PFCController(_StateFeedback):
@@ -400,9 +422,15 @@ class PFCController(_StateFeedback):
         super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
         self.reset()
 
-    def reset(self, *, x0=None, position_mm: float | None = None) -> None:
-        """Restart: internal model state `x0` (default zeros), faults cleared."""
-        self._reset_state(x0, position_mm)
+    def reset(self, *, x0=None, position_mm: float | None = None, u_pwm: float | None = None) -> None:
+        """Restart: internal model state `x0`, faults cleared.
+
+        Without `x0`, given the reading `position_mm`, the model starts at rest
+        there with the command `u_pwm` (default 0) held
+        (:func:`pneusid.law.start_state`); with neither, at zeros.
+        `position_mm` is also the reading the first sample's jump is checked against.
+        """
+        self._reset_state(x0, position_mm, u_pwm)
 
     def step(self, y_mm: float, r_mm: float, *, x=None) -> float:
         """One sample → saturated command (PWM counts).
@@ -509,9 +537,49 @@ class PFCOController(_StateFeedback):
         """Whether the last state is the input-disturbance estimate d̂."""
         return self.law.disturbance
 
-    def reset(self, *, x0=None, position_mm: float | None = None) -> None:
-        """Restart: observer estimate `x0` (default zeros; n + 1 values with a disturbance), faults cleared."""
-        self._reset_state(x0, position_mm)
+    def reset(self, *, x0=None, position_mm: float | None = None, u_pwm: float | None = None) -> None:
+        """Restart the controller, faults cleared.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (N,), keyword-only, optional
+            The observer estimate itself (n + 1 values with a disturbance).
+        position_mm : float, keyword-only, optional
+            The reading now. Without `x0` the estimate starts at rest there
+            with `u_pwm` held (:func:`pneusid.law.start_state`): the first
+            output error is zero and the first command the law's own for a
+            rod held at `position_mm` (0 on an integrating model; `u_pwm` with
+            a disturbance observer, whose d̂ starts at the load that holds it).
+            Also the reading the first sample's jump is checked against.
+        u_pwm : float, keyword-only, optional
+            The command the valves hold now (default 0: both shut); needs
+            `position_mm`, excludes `x0`.
+
+        With none of them the estimate starts at zeros (a rod at 0 mm at rest).
+        The C header's ``<prefix>_reset(s, position_mm, u_pwm)`` is this reset;
+        ``<prefix>_reset_state(s, x0, position_mm)`` the one with `x0`.
+
+        Raises
+        ------
+        ParameterError
+            `u_pwm` with `x0` or without `position_mm`; `u_pwm` beyond the
+            saturation; a non-finite reading or command.
+
+        Examples
+        --------
+        >>> import control
+        >>> from pneusid.pfc import design_pfc
+        >>> from pneusid.observer import design_observer
+        >>> d = design_pfc(control.tf([0, 0.5], [1, -1.0], 0.01), lam=0.8, n1=1)
+        >>> c = PFCOController(d, design_observer(d.A, d.C, [0.1]))
+        >>> c.reset(position_mm=100.0)
+        >>> round(c.step(100.0, 100.0), 9)  # at rest at the setpoint: no command
+        0.0
+        """
+        self._reset_state(x0, position_mm, u_pwm)
+
+    def _linear_input(self, u: float) -> float:
+        return u if self._comp is None else law.input_map(u, *self._comp)
 
     def _predict(self, x: list) -> list:
         if self._v_safe == 0.0:

@@ -93,7 +93,7 @@ from typing import Any, Sequence
 import numpy as np
 
 __all__ = ["dot", "unsaturated_command", "saturate", "advance", "observe", "predict", "augment",
-           "LawMatrices", "matrices", "input_map", "input_inverse", "hold"]
+           "LawMatrices", "matrices", "input_map", "input_inverse", "hold", "start_gains", "start_state"]
 
 
 def dot(row: Sequence, x: Sequence) -> Any:
@@ -175,6 +175,69 @@ def predict(A: Sequence, xhat: Sequence) -> list:
     [2.5, 0.4]
     """
     return [dot(A[i], xhat) for i in range(len(A))]
+
+
+# ------------------------------------------------------------------ start-up
+def start_gains(A, B, C) -> tuple[np.ndarray, np.ndarray]:
+    """The estimate a controller starts from, given the reading and the command now.
+
+    ``x̂(0) = g_y y + g_u u`` (:func:`start_state`) is the state of the
+    realisation (A, B, C) whose last N outputs were all `y` while the command
+    was held at `u` (N the number of states): the past window
+    ``y(i) = C A^i z + sum_{j<i} C A^j B u``, i = 0..N-1, solved for its first
+    state z by the observability matrix O, then carried N - 1 samples forward,
+
+        g_y = A^(N-1) O^-1 1,    g_u = -A^(N-1) O^-1 t + sum_{j<N-1} A^j B,
+        t_i = sum_{j<i} C A^j B,
+
+    so that C x̂(0) = y: the observer's first output error is zero and the
+    first command is the law's own for a rod at rest at `y` -- 0 on a model
+    with an integrator, and with a disturbance observer (the augmented
+    realisation of :func:`matrices`, whose d̂ then starts at -u) the command
+    `u` itself: no start-up burst. A solve, once per design (NumPy's LAPACK);
+    the per-sample arithmetic is :func:`start_state`.
+
+    Parameters
+    ----------
+    A : array_like, shape (N, N)
+    B, C : array_like, shape (N,)
+        An observable realisation (every observer design checks it is).
+
+    Returns
+    -------
+    g_y, g_u : ndarray, shape (N,)
+
+    Examples
+    --------
+    >>> g_y, g_u = start_gains([[1.0, 0.5], [0.0, 0.5]], [0.0, 1.0], [1.0, 0.0])
+    >>> g_y.tolist(), g_u.round(12).tolist()
+    ([1.0, 0.0], [0.0, 1.0])
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(-1)
+    C = np.asarray(C, dtype=float).reshape(-1)
+    n = B.size
+    powers = [np.eye(n)]
+    for _ in range(n - 1):
+        powers.append(powers[-1] @ A)
+    O = np.array([C @ P for P in powers])
+    markov = np.array([C @ P @ B for P in powers])
+    t = np.concatenate(([0.0], np.cumsum(markov)[:-1]))
+    forward = powers[-1]
+    g_y = forward @ np.linalg.solve(O, np.ones(n))
+    g_u = -forward @ np.linalg.solve(O, t) + sum((P @ B for P in powers[:-1]), np.zeros(n))
+    return g_y, g_u
+
+
+def start_state(g_y: Sequence, g_u: Sequence, y: Any, u: Any) -> list:
+    """``x̂(0) = g_y y + g_u u`` (:func:`start_gains`), term by term, as the C reset writes it.
+
+    Examples
+    --------
+    >>> start_state([1.0, 0.5], [0.0, -1.0], 100.0, 3.0)
+    [100.0, 47.0]
+    """
+    return [g_y[i] * y + g_u[i] * u for i in range(len(g_y))]
 
 
 # ------------------------------------------------------------------ offset-free
