@@ -2,9 +2,10 @@
 
 The reference is the Python runtime controller rebuilt from the same gains file,
 ``read_gains(path).controller()`` (a :class:`pneusid.controllers.PFCOController`),
-stepped over the same (y, r) trajectory. The C driver below reads the
-trajectory, calls ``<prefix>_step`` per sample and prints the command, the
-valve duties, the fault bookkeeping and x̂ with "%.17g" (exact for doubles).
+stepped over the same (y, r) trajectory. The header is compiled and loaded by the
+library's own machinery (:class:`pneusid.ccheck.CompiledController`, the one
+``pneusid codegen --check`` uses), which calls ``<prefix>_step`` per sample and
+reads back the command, the valve duties, the fault bookkeeping and x̂ exactly.
 
 Both sides follow one definition of the law, :mod:`pneusid.law`: the runtime
 controller computes it on Python floats, every sum left to right and nothing
@@ -17,8 +18,6 @@ for bit, on the first-order design and on the 3-state eq. (1) alike; the
 
 import json
 import re
-import shutil
-import subprocess
 import warnings
 
 import control
@@ -26,6 +25,8 @@ import numpy as np
 import pytest
 
 from pneusid._files import sha256_of
+from pneusid.cbuild import CompilerNotFoundError
+from pneusid.ccheck import CompiledController
 from pneusid.cli import main
 from pneusid.codegen import FAULT_CODES, c_header, write_c_header
 from pneusid.errors import (
@@ -42,116 +43,41 @@ from pneusid.modelfile import PAPER_EQ1
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off"]
-
-DRIVER = r"""
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-#include "gains.h"
-
-typedef @P@_real R;
-
-/* driver step TRAJ [position_mm|none [x0_1 ... x0_N]]: per line "y r" -> one output line
- * driver valves U_FILE: per line "u" -> "a b" */
-int main(int argc, char **argv)
-{
-    FILE *f;
-    double y, r;
-    if (argc < 3 || (f = fopen(argv[2], "r")) == NULL)
-        return 3;
-    if (strcmp(argv[1], "valves") == 0) {
-        uint8_t a, b;
-        while (fscanf(f, "%lf", &y) == 1) {
-            @P@_valves((R)y, &a, &b);
-            printf("%u %u\n", (unsigned)a, (unsigned)b);
-        }
-    } else {
-        @P@_state s;
-        R x0[@PU@_N], pos;
-        int i, rc;
-        for (i = 0; i < @PU@_N; ++i)
-            x0[i] = argc > 4 + i ? (R)strtod(argv[4 + i], NULL) : (R)0;
-        pos = argc > 3 ? (R)strtod(argv[3], NULL) : (R)0;
-        rc = @P@_reset(&s, argc > 4 ? x0 : NULL,
-                       argc > 3 && strcmp(argv[3], "none") != 0 ? &pos : NULL);
-        printf("%d\n", rc);
-        while (fscanf(f, "%lf %lf", &y, &r) == 2) {
-            uint8_t a, b;
-            double u = (double)@P@_step(&s, (R)y, (R)r);
-            @P@_valves((R)u, &a, &b);
-            printf("%.17g %u %u %lu %lu %d", u, (unsigned)a, (unsigned)b,
-                   (unsigned long)s.n_faults, (unsigned long)s.last_fault_k, s.last_fault);
-            for (i = 0; i < @PU@_N; ++i)
-                printf(" %.17g", (double)s.xhat[i]);
-            printf("\n");
-        }
-    }
-    fclose(f);
-    return 0;
-}
-"""
-
-
 # ------------------------------------------------------------------ helpers
 
 
-def _compiler():
-    for name in ("cc", "gcc"):
-        path = shutil.which(name)
-        if path:
-            return path
-    pytest.skip("no C compiler (cc or gcc) on PATH: the generated header cannot be compiled here")
-
-
 def _build(tmp_path, header: str, prefix: str) -> "Driver":
+    """The header compiled by the library's own machinery (pneusid.cbuild, CFLAGS there)."""
     tmp_path.mkdir(parents=True, exist_ok=True)
-    (tmp_path / "gains.h").write_text(header)
-    src = tmp_path / "driver.c"
-    src.write_text(DRIVER.replace("@PU@", prefix.upper()).replace("@P@", prefix))
-    exe = tmp_path / "driver"
-    proc = subprocess.run(
-        [_compiler(), *CFLAGS, f"-I{tmp_path}", str(src), "-o", str(exe), "-lm"],
-        capture_output=True, text=True, timeout=60,
-    )
-    assert proc.returncode == 0, f"the generated header does not compile:\n{proc.stderr}"
-    return Driver(exe, tmp_path)
+    real = "float" if f"typedef float {prefix}_real;" in header else "double"
+    try:
+        return Driver(CompiledController(header, prefix=prefix, real=real, folder=tmp_path))
+    except CompilerNotFoundError as exc:
+        pytest.skip(str(exc))
 
 
 class Driver:
-    def __init__(self, exe, workdir):
-        self.exe, self.workdir = exe, workdir
+    """Runs a compiled controller over a (y, r) trajectory and records what the C state holds."""
 
-    def _run(self, *args):
-        proc = subprocess.run([str(self.exe), *map(str, args)], capture_output=True, text=True, timeout=30)
-        assert proc.returncode == 0, proc.stderr
-        return proc.stdout.splitlines()
+    def __init__(self, ctl):
+        self.ctl = ctl
 
     def step(self, y_mm, r_mm, *, position_mm=None, x0=None):
-        traj = self.workdir / "traj.txt"
-        # repr is the shortest round trip; strtod reads it back exactly ('nan', 'inf' included)
-        traj.write_text("".join(f"{y!r} {r!r}\n" for y, r in zip(map(float, y_mm), map(float, r_mm))))
-        args = ["step", traj]
-        if position_mm is not None or x0 is not None:
-            args.append("none" if position_mm is None else repr(float(position_mm)))
-        if x0 is not None:
-            args += [repr(float(v)) for v in x0]
-        lines = self._run(*args)
-        rows = [line.split() for line in lines[1:]]
-        return {
-            "reset_rc": int(lines[0]),
-            "u": np.array([float(r[0]) for r in rows]),
-            "valves": np.array([[int(r[1]), int(r[2])] for r in rows]),
-            "n_faults": np.array([int(r[3]) for r in rows]),
-            "last_fault_k": np.array([int(r[4]) for r in rows]),
-            "last_fault": np.array([int(r[5]) for r in rows]),
-            "xhat": np.array([[float(v) for v in r[6:]] for r in rows]),
-        }
+        ctl = self.ctl
+        rc = ctl.reset(x0=x0, position_mm=position_mm)
+        out = {k: [] for k in ("u", "valves", "n_faults", "last_fault_k", "last_fault", "xhat")}
+        for y, r in zip(map(float, y_mm), map(float, r_mm)):
+            u = ctl.step(y, r)
+            out["u"].append(u)
+            out["valves"].append(ctl.valves(u))
+            out["n_faults"].append(ctl.n_faults)
+            out["last_fault_k"].append(ctl.last_fault_k)
+            out["last_fault"].append(ctl.last_fault)
+            out["xhat"].append(ctl.state)
+        return {"reset_rc": rc, **{k: np.array(v) for k, v in out.items()}}
 
     def valves(self, u_pwm):
-        f = self.workdir / "u.txt"
-        f.write_text("".join(f"{float(u)!r}\n" for u in u_pwm))
-        return [tuple(int(v) for v in line.split()) for line in self._run("valves", f)]
+        return [self.ctl.valves(float(u)) for u in u_pwm]
 
 
 def _reason_code(reason: str) -> int:
@@ -517,3 +443,98 @@ def test_offset_free_header_is_bitwise_python(tmp_path, options):
         assert py["xhat"][240, -1] == pytest.approx(-30.0, abs=1.0)
     if "hold_band_mm" in opts:
         assert np.any((py["u"] == 0.0) & ~np.isin(np.arange(len(py["u"])), [150, 300, 400]))
+
+
+# ------------------------------------------------- start-up at the measured position
+
+STUDY_GAINS = "data/studies/robust_tuning_full_gains.json"  # an integrating model's design
+
+
+def _hold_at(ctl, rig, *, load_kg, orientation, start, n=50):
+    """Rod at rest at 100 mm, setpoint 100 mm: the commands of the first n samples."""
+    from pneusid.simulate import closed_loop
+
+    log = closed_loop(ctl, rig, np.full(n, 100.0), initial_position_mm=100.0, load_kg=load_kg,
+                      orientation=orientation, reset_at_reading=start)
+    return log.data["u_pwm"].to_numpy()
+
+
+@pytest.mark.parametrize("load_kg, orientation", [(0.0, "horizontal"), (10.0, "vertical")])
+def test_start_up_at_the_measured_position_does_not_burst(tmp_path, load_kg, orientation):
+    from pneusid.rig import Rig, paper_twin
+
+    g = read_gains(STUDY_GAINS)
+    c_ctl = _build(tmp_path, c_header(g), "pfco").ctl
+    c_ctl.design = g.design
+    twin = paper_twin()
+    # today's start (estimate at zeros) bursts: what the test below must not see
+    zeros = _hold_at(g.controller(), Rig(twin), load_kg=load_kg, orientation=orientation, start=False)
+    assert np.abs(zeros[:3]).tolist() == [255.0, 255.0, 255.0]
+    for ctl in (g.controller(), c_ctl):
+        u = _hold_at(ctl, Rig(twin), load_kg=load_kg, orientation=orientation, start=True)
+        assert np.max(np.abs(u)) <= 5.0, u[:10]
+    np.testing.assert_array_equal(
+        _hold_at(c_ctl, Rig(twin), load_kg=load_kg, orientation=orientation, start=True),
+        _hold_at(g.controller(), Rig(twin), load_kg=load_kg, orientation=orientation, start=True))
+
+
+def test_offset_free_start_up_takes_over_the_held_command(tmp_path):
+    # with a disturbance observer d̂ starts at the load that holds the rod, so the first
+    # command is the one the valves held: a bumpless take-over (C and Python alike)
+    from pneusid.observer import design_disturbance_observer
+
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)  # a stable model: the law alone would want 21 PWM
+    o = design_disturbance_observer(d.A, d.B, d.C, (0.05, 0.04, 0.001), 0.99)
+    g = read_gains(write_gains(tmp_path / "g.json", d, o, model=PAPER_EQ1))
+    drv = _build(tmp_path, c_header(g), "pfco")
+    py = g.controller()
+    py.reset(position_mm=100.0, u_pwm=30.0)
+    assert drv.ctl.reset(position_mm=100.0, u_pwm=30.0) == 0
+    np.testing.assert_array_equal(drv.ctl.state, py.state)
+    # d̂ is what the model needs beside the held 30 PWM to rest at 100 mm: y / G(1) - u
+    held = 100.0 / float(control.dcgain(control.ss(d.A, d.B.reshape(-1, 1), d.C.reshape(1, -1), 0, d.ts_s)))
+    assert py.state[-1] == pytest.approx(held - 30.0, rel=1e-9)
+    u_py, u_c = py.step(100.0, 100.0), drv.ctl.step(100.0, 100.0)
+    assert u_c == u_py and u_py == pytest.approx(30.0, abs=1e-6)
+
+
+def test_start_up_reset_refuses_bad_readings(double_driver):
+    ctl = double_driver.ctl
+    for position, u in ((float("nan"), 0.0), (100.0, float("inf")), (100.0, 300.0)):
+        assert ctl.reset(position_mm=position, u_pwm=u) == -1
+        np.testing.assert_array_equal(ctl.state, np.zeros(ctl.n_states))
+    assert ctl.reset(position_mm=100.0, u_pwm=-255.0) == 0
+
+
+def test_cli_codegen_check_passes_and_prints_the_differences(tmp_path, capsys):
+    out = tmp_path / "pfco_gains.h"
+    rc = main(["codegen", "--gains", STUDY_GAINS, "--check", "-o", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    for phrase in ("step ", "multi-step", "start-up", "largest |du| 0 PWM", "largest |dposition| 0 mm",
+                   "time per pfco_step:", "PASS"):
+        assert phrase in text
+    assert out.read_text() == c_header(read_gains(STUDY_GAINS), relative_to=tmp_path)
+
+
+def test_cli_codegen_check_fails_beyond_the_tolerance(tmp_path, capsys):
+    # single precision differs from Python: with no tolerance the check must fail
+    out = tmp_path / "pfco_gains.h"
+    rc = main(["codegen", "--gains", STUDY_GAINS, "--check", "--real", "float", "--tolerance-u", "0",
+               "--tolerance-mm", "0", "-o", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 1 and "FAIL" in text and "not written" in text
+    assert not out.exists()
+
+
+def test_cli_codegen_check_skips_without_a_compiler(monkeypatch, capsys, tmp_path):
+    monkeypatch.setenv("PATH", str(tmp_path))  # no cc, no gcc
+    rc = main(["codegen", "--gains", STUDY_GAINS, "--check"])
+    captured = capsys.readouterr()
+    assert rc == 0 and "SKIPPED, nothing checked: no C compiler" in captured.err
+    assert "PASS" not in captured.out
+
+
+def test_cli_codegen_check_options_need_check(capsys):
+    rc = main(["codegen", "--gains", STUDY_GAINS, "--load-kg", "10"])
+    assert rc == 2 and "need --check" in capsys.readouterr().err

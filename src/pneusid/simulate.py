@@ -231,6 +231,7 @@ def closed_loop(
     controller_name: str | None = None,
     description: str = "",
     seed: int = 0,
+    reset_at_reading: bool = False,
 ):
     """Run `controller` against `plant` over the setpoint profile.
 
@@ -256,6 +257,11 @@ def closed_loop(
         Free text for the manifest.
     seed : int, keyword-only
         Recorded in the provenance; the rig's own seed when the plant has one.
+    reset_at_reading : bool, keyword-only
+        Start the controller at the plant's first reading,
+        ``controller.reset(position_mm=first.position_mm)`` (a state-feedback
+        controller's estimate then starts at rest there, as a target's
+        ``pfco_reset`` does); default ``controller.reset()`` (zeros).
 
     Returns
     -------
@@ -297,7 +303,10 @@ def closed_loop(
     seed = v.seed(seed)
 
     meas = plant.reset(position_mm=initial_position_mm, load_kg=load_kg, orientation=orientation)
-    controller.reset()
+    if v.flag(reset_at_reading, "reset_at_reading"):
+        controller.reset(position_mm=meas.position_mm)
+    else:
+        controller.reset()
     # State-feedback controllers (PFC, PFC-O) expose the state their next
     # step uses: the observer's / internal model's estimate x̂(k).
     has_xhat = hasattr(controller, "design") and hasattr(controller, "state")
