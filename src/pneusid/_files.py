@@ -5,7 +5,7 @@ temporary file in the same directory, is flushed to disk, then renamed over the
 target, which POSIX makes atomic within one file system.
 
 Before any byte is written, :func:`check_target` refuses what no command may
-ever do (issue 8): write over a directory, over a raw log, over a file a
+ever do, as it would lose a measurement: write over a directory, over a raw log, over a file a
 manifest lists, or write anything but a new raw log (and its manifest) inside
 a *data folder* -- a folder holding a pneusid ``manifest.json``, such as the
 shipped ``data/experiments`` -- or below one. Every writer of the project

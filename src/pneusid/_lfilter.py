@@ -4,7 +4,8 @@
 :func:`scipy.signal.lfilter` computes, and that is the function this module
 replaces -- for one reason only: ``import scipy.signal`` costs about 0.8 s
 here (it pulls in scipy.stats, scipy.interpolate and scipy.optimize), more than
-half of the 1.5 s in which ``pneusid identify`` must answer (issue 9). The
+half of the 1.5 s in which ``pneusid identify`` must answer on a shipped log
+(the command line's start-up target). The
 difference equation ``A(q) y = B(q) x`` over N samples is a banded
 lower-triangular Toeplitz system with a unit diagonal; BLAS's ``dtbsv``
 (from :mod:`scipy.linalg`, which identification imports anyway) solves it by

@@ -74,7 +74,7 @@ def _floats(x, n: int, name: str) -> list:
 
 @dataclass(frozen=True)
 class InputCompensation:
-    """The model's operating point and input map, inverted on the command (issue 9 → 12).
+    """The model's operating point and input map, inverted on the command.
 
     A model identified about an operating point u0 (:class:`pneusid.model.Offsets`)
     with a Hammerstein input map f (:class:`pneusid.model.InputNonlinearity`:

@@ -22,7 +22,7 @@ recomputes the gate from the stored matrices and refuses a file whose stored
 verdict disagrees. Version-1 files still read: their verdict is computed on
 read and their margins too.
 
-Version 3 carries the offset-free PFC-O (issue 12, :mod:`pneusid.law`):
+Version 3 carries the offset-free PFC-O (:mod:`pneusid.law`):
 ``observer.disturbance`` (True: Kob and the observer poles have n + 1
 entries, the estimate [x̂; d̂] of the model augmented with a constant input
 disturbance, u = -K x̂ + beta r - d̂) and the ``"command"`` block, what acts

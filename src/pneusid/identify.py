@@ -11,7 +11,8 @@ stored, as MATLAB stores them, as coefficient vectors in powers of ``q^-1``:
 ``a = [1, a1, ..., a_na]`` and ``b = [0]*nk + [b1, ..., b_nb]`` (``nk = 0``
 allowed: a direct feedthrough b0).
 
-Beside plain ARX, :func:`arx` fits two variants a rig needs (issue 9):
+Beside plain ARX, :func:`arx` fits two variants a rig needs (a cylinder's position
+integrates the valve flow, and a log is taken about an operating point):
 
 - **an integrating ARX** (``integrator=True``): a known pole at z = 1. The
   increments ``w(t) = y(t) - y(t-1)`` are fitted, ``A_d(q) w(t) = B(q) u(t) + e(t)``,

@@ -11,8 +11,8 @@ and, when the sample is a sensor fault (see :mod:`pneusid.controllers`),
 u(k) = 0 (both valves shut) and x̂(k+1) = A x̂(k): the estimate is predicted
 without the bad measurement, with the command actually applied.
 
-Offset-free PFC-O (issue 12)
-----------------------------
+Offset-free PFC-O
+-----------------
 A load, a leak or friction that the model does not know leaves the loop with
 a steady-state error (the paper's 1.49 % at 10 kg vertical). The standard
 offset-free construction (Pannocchia & Rawlings 2003; Maeder, Borrelli &
@@ -51,7 +51,7 @@ Two options act on the command after the law (both off by default):
 
 - **Input compensation** (:func:`input_inverse`, :func:`input_map`): a model
   identified about an operating point u0 with a static input map f
-  (the Hammerstein model of issue 9, :class:`pneusid.model.InputNonlinearity`:
+  (a Hammerstein model, :class:`pneusid.model.InputNonlinearity`:
   a deadband and a gain per direction) relates v = f(u - u0) to y. The law
   computes the v it wants for the linear block, the valves get
   u = sat(u0 + f⁻¹(v)), and the observer is fed the linear block's input the

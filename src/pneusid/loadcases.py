@@ -384,7 +384,7 @@ def run_load_cases(
         "step_mm": step, "single_duration_s": single_s, "multi_duration_s": multi_s,
         "ts_s": ts_s, "valve_mode": valve_mode, "seed": int(seed), "initial_position_mm": 0.0,
         "lam": float(g.design.lam), "n1": int(g.design.n1), "metric_options": METRIC_OPTIONS.as_dict(),
-        # the offset-free PFC-O (issue 12): the same runs, the law of the gains file
+        # the offset-free PFC-O: the same runs, the law of the gains file
         "controller": g.label, "disturbance_observer": bool(g.observer.disturbance),
         "hold_band_mm": float(g.hold_band_mm),
         "input_compensation": None if g.compensation is None else g.compensation.as_dict(),
@@ -605,7 +605,7 @@ def compare(
     rig=None,
     n_draws: int = 1,
 ) -> pd.DataFrame:
-    """Every load case's single-step indices for several designs side by side (issue 12).
+    """Every load case's single-step indices for several designs side by side.
 
     Each design runs the single 100 mm step of :func:`run_load_cases` on every
     case, with the same rig, seed and metric definitions (:data:`METRIC_OPTIONS`),
@@ -769,7 +769,9 @@ def target_rates(table: pd.DataFrame, targets, *, baseline: str, candidate: str)
     return pd.DataFrame(out)
 
 
-#: Issue 12 §1's targets for the offset-free PFC-O on the twin:
+#: The offset-free PFC-O's targets on the twin: the paper's 1.49 % steady-state error at
+#: 10 kg vertical brought below 0.1 %, no worse IAE at 0 kg than today's PFC-O, and the
+#: command's chatter after settling at 0 kg cut at least 5-fold (it wears the valves):
 #: (name, case, metric, how the candidate must compare, the bound).
 OFFSET_FREE_TARGETS = (
     ("10 kg vertical steady-state error", (10.0, "vertical"), "steady_state_error_percent", "below", 0.1),
@@ -781,7 +783,7 @@ OFFSET_FREE_TARGETS = (
 
 
 def offset_free_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.DataFrame:
-    """Issue 12's targets, computed from a :func:`compare` table: today's vs the offset-free figures.
+    """The offset-free PFC-O's targets, computed from a :func:`compare` table: today's vs the offset-free figures.
 
     Parameters
     ----------

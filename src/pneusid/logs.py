@@ -1,6 +1,6 @@
 """Raw experiment logs: read, validate and write them, with their manifest.
 
-A run of the rig (SPEC §1; Osman et al. 2015, section 2) is one CSV file with
+A run of the rig (Osman et al. 2015, section 2) is one CSV file with
 units in its column names::
 
     time_s,u_pwm,valve_a_duty,valve_b_duty,position_mm,p1_mpa[,setpoint_mm][,extra...]

@@ -19,8 +19,8 @@ lists in descending powers of z that python-control (and ``np.roots``) expect;
 the conversion back divides by the leading denominator coefficient. Both are
 written here only.
 
-A model may also carry what the identification found beside its polynomials
-(issue 9): the operating point it describes deviations about (:class:`Offsets`,
+A model may also carry what the identification found beside its polynomials:
+the operating point it describes deviations about (:class:`Offsets`,
 ``y - y0 = B/A (u - u0)``, MATLAB's ``getTrend``/``retrend``), whether its pole
 at z = 1 was imposed (``integrator``: the position model of a cylinder), and
 for a Hammerstein model the static input nonlinearity in front of B/A

@@ -1,6 +1,6 @@
 """Monte Carlo evaluation of PFC-O designs on the batched twin: scenarios, chunks, executors.
 
-The engine robust tuning stands on (issue 12): *evaluate these designs on
+The engine robust tuning stands on: *evaluate these designs on
 these scenarios -- load, mounting, a draw of the twin's parameters, a sensor
 seed -- and give me the step metrics per (design, scenario)*.
 
@@ -154,7 +154,7 @@ class ParameterSpread:
         return f"{names} × N(1, {self.relative:g}²) truncated at ±3σ"
 
 
-#: The stated distributions of the twin's uncertain parameters (issue 12 §2):
+#: The stated distributions of the twin's uncertain parameters:
 #: friction levels (Coulomb and breakaway together, so breakaway stays the
 #: larger) ±20 %, viscous friction ±20 %, payload friction ±20 %, each valve's
 #: conductance ±10 %, supply pressure ±10 %, dead volume ±20 %; all uniform.

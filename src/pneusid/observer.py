@@ -7,7 +7,7 @@ eigenvalues of (Aᵀ - Cᵀ Kobᵀ)ᵀ.
 
 :func:`design_disturbance_observer` places the observer of the model augmented
 with a constant input disturbance (:func:`pneusid.law.augment`, the offset-free
-PFC-O of issue 12): n + 1 poles, the last one the disturbance estimate's.
+PFC-O): n + 1 poles, the last one the disturbance estimate's.
 """
 
 from __future__ import annotations
@@ -191,7 +191,7 @@ def _place(A: np.ndarray, C: np.ndarray, p: np.ndarray, *, disturbance: bool) ->
 
 
 def design_disturbance_observer(A, B, C, poles, disturbance_pole=DEFAULT_DISTURBANCE_POLE) -> ObserverDesign:
-    """Observer of the state and a constant input disturbance (offset-free PFC-O, issue 12).
+    """Observer of the state and a constant input disturbance (offset-free PFC-O).
 
     The model augmented with d, x(k+1) = A x + B (u + d), d(k+1) = d
     (:func:`pneusid.law.augment`; Pannocchia & Rawlings 2003), observed as in

@@ -7,8 +7,8 @@ the report folder) from the environment variables :data:`ENV_DATA_DIR` and
 (defaults: the shipped logs, ``reports/``), under nbval, and here.
 
 Gates. After each notebook the pipeline reads what it wrote: a model file
-whose identification verdict is ``reject`` (``model.json`` ``"verdict"``, issue
-9) or a gains file whose design verdict is ``unsafe``
+whose identification verdict is ``reject`` (``model.json`` ``"verdict"``)
+or a gains file whose design verdict is ``unsafe``
 (:func:`pneusid.pfc.check_design`) stops the run at that notebook with a
 :class:`~pneusid.errors.PipelineError` naming the stage and the reasons (the
 report written so far says the same, in red); with ``keep_going`` the run

@@ -73,7 +73,7 @@ DESIGN_ALTERNATIVES_STEM = "design_alternatives"
 LOAD_CASES_CONDITIONS_FILE = "load_cases_conditions.json"
 REPRODUCTION_STEM = "reproduction"
 #: Notebook 07: every load case for the four designs (paper rule, robust, offset-free robust, PI),
-#: the issue-12 targets computed from it, and the reduced study's settings.
+#: the robust and offset-free designs' targets computed from it, and the reduced study's settings.
 ROBUST_DESIGNS_STEM = "robust_designs"
 ROBUST_TARGETS_STEM = "robust_targets"
 ROBUST_TARGET_DRAWS_STEM = "robust_target_draws"
@@ -89,7 +89,7 @@ FIGURES = {
 CARD_RULES = {
     "ms_amber": 2.0,            # Ms above the usual bound (pneusid.robustness.MS_GUIDELINE)
     "delay_margin_amber": 1.0,  # less than one sample of delay tolerated
-    "paper_diff_amber_percent": 20.0,  # a load-case IAE or rise time beyond ±20 % of the paper's (issue 11)
+    "paper_diff_amber_percent": 20.0,  # a load-case IAE or rise time beyond ±20 % of the paper's (the twin's calibration tolerance)
     "chatter_amber": 10,        # sign changes of u after settling in one single-step run
 }
 #: Appended to every title of a figure or table whose data came from the simulator.
@@ -209,7 +209,7 @@ def model_verdict(path: str | os.PathLike) -> tuple[str | None, tuple]:
     """The identification verdict of a model file: ``(status, reasons)``.
 
     ``status`` is "accept", "caution" or "reject" (the ``"verdict"`` block of
-    ``model.json``, issue 9), or None when the file carries none.
+    ``model.json``), or None when the file carries none.
 
     Examples
     --------
@@ -548,8 +548,8 @@ def _load_section(doc: _Doc) -> str:
     head = (f"<p>Rig: <b>{_e(cond.get('rig_name', 'the simulated rig'))}</b> — {_e(rig_text)}.{calibrated} "
             f"The paper's numbers are measurements on its real rig (Tables 2–4); ours come from the "
             f"{'simulated' if (t.get('provenance') == 'simulated').all() else 'measured'} rig. Each cell is "
-            f"marked <span class=\"reproduced\">reproduced</span> within ±{tol:g} % of the paper's (issue 11's "
-            f"target) or <span class=\"differs\">differs</span>, with the difference and the % difference.</p>")
+            f"marked <span class=\"reproduced\">reproduced</span> within ±{tol:g} % of the paper's (the "
+            f"tolerance the twin was calibrated to) or <span class=\"differs\">differs</span>, with the difference and the % difference.</p>")
     rows = []
     for r in t.to_dict("records"):
         cells = [f"{r['load_kg']:g} kg {_e(r['orientation'])}"]
@@ -617,7 +617,7 @@ def _robust_html(doc: _Doc) -> str:
     table = _rows(["case", "metric"] + [_e(d) for d in designs], rows, left=2)
     targets = doc.table(ROBUST_TARGETS_STEM)
     target_html = "" if targets is None else (
-        "<p>The targets of issue 12, computed from this table (today's design: the paper rule):</p>"
+        "<p>The robust and offset-free designs' targets against today's design (the paper rule), computed from this table:</p>"
         + _rows(["design", "target", "case", "today", "computed", "required", "met"],
                 [[_e(r["design"]), _e(r["target"]), _e(r["case"]), _num(r["baseline"], ".4g"),
                   _num(r["candidate"], ".4g"), _e(r["required"]),

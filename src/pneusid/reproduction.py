@@ -154,7 +154,7 @@ def _compare_roots(kind, paper, ours) -> list[dict]:
         p = paper[i] if i < paper.size else np.nan
         o = ours[i] if i < ours.size else np.nan
         d = abs(o - p)
-        # no reading of the paper (sign of eq. (11), realisation, n1) gives its poles (SPEC §3)
+        # no reading of the paper (sign of eq. (11), realisation, n1) gives its poles: both are shown, side by side
         rows.append({"kind": kind, "paper": p, "ours": o, "abs_difference": d,
                      "status": "reproduced" if d <= POLE_TOLERANCE else "unexplained"})
     return rows

@@ -50,7 +50,7 @@ MULTI_STEP_LEVELS_MM = (50.0, 100.0, 150.0, 100.0, 50.0, 100.0)
 
 #: Chamber-1 pressure written in the ``p1_mpa`` column of runs on the linear
 #: model, which has no pressure state: the 0.6 MPa at which chamber 2 is held
-#: (SPEC §1), a constant placeholder so the log stays valid. Not a prediction.
+#: by its regulator, a constant placeholder so the log stays valid. Not a prediction.
 NOMINAL_P1_MPA = 0.6
 
 
@@ -142,7 +142,7 @@ class LinearPlant:
     sample and returns the reading at its end. The model describes motion
     about the operating point it was identified at; :meth:`reset` sets that point (``position_mm``) as an output offset
     with the state at rest (x = 0). A model that carries its operating point
-    (``offsets``, issue 9) is driven by the deviation ``u - u0``, and a
+    (``offsets``) is driven by the deviation ``u - u0``, and a
     Hammerstein model by its input map ``f(u - u0)``: the model as identified.
     It has no load and no pressure: load_kg must be 0 (use the rig for load
     cases) and ``p1_mpa`` reads the constant :data:`NOMINAL_P1_MPA`.

@@ -984,7 +984,7 @@ def robust(
         bound for every reasonable design, so it leaves the other cases free;
         the relative one weighs every case by what is left to gain.
     disturbance_observer : bool, keyword-only
-        Tune the offset-free PFC-O (disturbance observer, issue 12 §1) instead.
+        Tune the offset-free PFC-O (disturbance observer) instead.
     disturbance_pole : float or None, keyword-only
         With `disturbance_observer`: hold the disturbance pole at this value
         (0 <= p < 1) instead of searching it.
@@ -1234,7 +1234,8 @@ def _robust_table(ev, bound) -> pd.DataFrame:
 
 
 # --------------------------------------------------------------------------- the robust targets
-#: Issue 12 §2's targets for the robust design against today's, on the load cases:
+#: The robust design's targets against today's, on the load cases (a design tuned at no load
+#: is 3.7-fold worse at 10 kg vertical in the paper):
 #: (name, what, bound) -- the worst case over the cases at least 15 % lower, no case more than 5 % worse.
 ROBUST_TARGETS = (
     ("worst-case IAE over the load cases", "times the baseline's at most", 0.85),
@@ -1243,7 +1244,7 @@ ROBUST_TARGETS = (
 
 
 def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.DataFrame:
-    """Issue 12 §2's targets, computed from a :func:`pneusid.loadcases.compare` table.
+    """The robust design's targets, computed from a :func:`pneusid.loadcases.compare` table.
 
     The sibling of :func:`pneusid.loadcases.offset_free_targets` (same
     columns): the candidate's worst IAE over the cases of `table` at most

@@ -57,7 +57,7 @@ MAX_SIMULATE_SAMPLES = 60_000
 #: grows with designs × samples (~30 MB per signal here).
 MAX_TUNE_SAMPLES = 6_000
 #: Heaviest ``--load-kg``: ten times the paper's heaviest case (10 kg vertical is
-#: already near the 120 N cylinder's capacity, SPEC §1).
+#: already near the 120 N cylinder's capacity: gravity ≈ 98 N).
 MAX_LOAD_KG = 100.0
 #: An identified near-integrator lands a little above |p| = 1 (1.0002 is common);
 #: such a mode grows less than 7-fold over the paper's 18 s evaluation and the

@@ -20,7 +20,7 @@ twin too (:func:`~pneusid.rig.simulator.initial_state`,
 :func:`~pneusid.rig.simulator.noise_stream`). Why compiled and not NumPy: the
 sub-step is a few dozen scalar operations and branches, which as NumPy calls
 over the rigs cost about a hundred array passes per sub-step and missed the
-speed target (issue 12: 20× a loop over ``Rig.step``,
+speed target (20× a loop over ``Rig.step`` for Monte Carlo robust tuning,
 ``benchmarks/bench_montecarlo.py``); why the compiled code gives the scalar's
 bits is said in :mod:`pneusid.rig.physics`. Only the averaged valve model is
 batched: the switching model integrates segment by segment between PWM edges

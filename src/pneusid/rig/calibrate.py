@@ -984,7 +984,7 @@ def paper_targets() -> dict[tuple[float, str], dict[str, float]]:
 def paper_gains():
     """The paper's PFC-O as a :class:`pneusid.gains.Gains`: the controller its tables were measured with.
 
-    Eq. (1), λ = 0.95, n1 = 2, observer poles 0.05, 0.04, 0.001 (SPEC §3–4);
+    Eq. (1), λ = 0.95, n1 = 2, observer poles 0.05, 0.04, 0.001 (section 4.1 and Table 2);
     built once, in memory (``path`` None).
 
     Examples
@@ -1240,7 +1240,7 @@ class TargetCheck:
 
 def check_paper_targets(table: pd.DataFrame, *, indices: Sequence[str] = PAPER_TARGET_INDICES,
                         tolerance: float = 0.20, ratio_minimum: float = 1.2) -> TargetCheck:
-    """Check a load-case table against the calibration targets of issue 11.
+    """Check a load-case table against the twin's calibration targets: the paper's Tables 2–4.
 
     Parameters
     ----------
