@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.pneusid-installed
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,cluster]'
+	$(PY) -m pip install --quiet -e '.[test,cluster,notebook]'
 	@touch $(STAMP)
 
 run: $(STAMP)

@@ -14,17 +14,7 @@ runtime, the batch kernel and the C header follow), ``constants``,
 ``_validate`` (one converter per kind of argument) and ``errors``.
 """
 
-import sys as _sys
 from importlib.metadata import PackageNotFoundError, version as _version
-
-# jsonschema (every pneusid file format is validated with it) imports the optional
-# rfc3987_syntax package, when installed -- Jupyter's dependencies install it -- only
-# for the "iri" string formats, which no pneusid schema uses; building its grammar
-# takes about a second in every process (each notebook kernel of `pneusid run`, each
-# CLI call). Marking it absent before jsonschema is imported lets jsonschema skip it
-# (it imports it under `suppress(ImportError)`); a process that imported it already
-# keeps it.
-_sys.modules.setdefault("rfc3987_syntax", None)
 
 try:
     __version__ = _version("pneusid")

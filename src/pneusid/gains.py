@@ -53,11 +53,11 @@ from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
-import jsonschema
 import numpy as np
 
 from pneusid import _validate as _v
 from pneusid._files import atomic_write_text, read_json_document, sha256_of
+from pneusid._jsonschema import jsonschema
 from pneusid.constants import PWM_LIMIT
 from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S, InputCompensation
 from pneusid.errors import GainsFormatError, UnsafeDesignError

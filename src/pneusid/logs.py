@@ -41,11 +41,11 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import numpy as np
 import pandas as pd
 
 from pneusid._files import atomic_path, packaged_schema, read_json_document, write_json_document
+from pneusid._jsonschema import jsonschema
 from pneusid.constants import DUTY_MAX, PWM_LIMIT, STROKE_MM
 from pneusid.errors import LogFormatError, ManifestError, ParameterError
 

@@ -404,14 +404,15 @@ def _orders_of(a: np.ndarray, b: np.ndarray) -> dict:
 def _validator(version: int):
     """The schema's branch for one version (its messages name the field, which
     the top-level oneOf of both versions would not)."""
-    import jsonschema  # only when a model file is read or written (start-up of the CLI)
+    # only when a model file is read or written (start-up of the CLI)
+    from pneusid._jsonschema import jsonschema
 
     schema = packaged_schema("model.schema.json")
     return jsonschema.Draft202012Validator({"$ref": f"#/$defs/version{version}", "$defs": schema["$defs"]})
 
 
 def _validate(doc: dict, label: str) -> None:
-    import jsonschema
+    from pneusid._jsonschema import jsonschema
 
     version = doc.get("version") if doc.get("version") in READABLE_VERSIONS else VERSION
     error = jsonschema.exceptions.best_match(_validator(version).iter_errors(doc))

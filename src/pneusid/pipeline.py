@@ -41,6 +41,9 @@ from pathlib import Path
 from typing import Callable, Iterator, Mapping
 
 from pneusid import _validate as v
+# nbformat validates each notebook with jsonschema: imported from here first, jsonschema skips
+# the IRI grammar no notebook schema uses (a second or more in the parent of the kernels).
+from pneusid._jsonschema import jsonschema as _jsonschema  # noqa: F401
 from pneusid._files import atomic_write_text, check_output_folder
 from pneusid.errors import PipelineError
 
@@ -50,6 +53,7 @@ __all__ = [
     "ENV_RIG_FILE",
     "ENV_KEEP_GOING",
     "NOTEBOOK_GLOB",
+    "NOTEBOOK_TOOLING",
     "SIDE_NOTEBOOKS",
     "GateFinding",
     "default_notebooks_dir",
@@ -58,6 +62,7 @@ __all__ = [
     "PipelineResult",
     "find_notebooks",
     "notebook_parameters",
+    "require_notebook_tooling",
     "run_notebook",
     "run_pipeline",
 ]
@@ -425,6 +430,32 @@ def _remove_stale_target_files(report: Path, start_epoch: float, say) -> None:
             say(f"removed {path} (from an earlier run; this run stopped before writing it)")
 
 
+#: What executing and exporting the notebooks needs, installed by the ``notebook`` extra
+#: (``pip install 'pneusid[notebook]'``); the core library imports without any of it.
+NOTEBOOK_TOOLING = ("nbformat", "nbclient", "nbconvert", "ipykernel")
+
+
+def require_notebook_tooling() -> None:
+    """Check that the notebook tooling is installed, before any notebook runs.
+
+    Raises
+    ------
+    PipelineError
+        Naming the first module of :data:`NOTEBOOK_TOOLING` that cannot be imported and
+        the extra that installs it.
+    """
+    import importlib
+
+    for name in NOTEBOOK_TOOLING:
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:
+            raise PipelineError(
+                f"executing the notebooks needs the notebook tooling, which is not installed (cannot import "
+                f"{name}: {exc}); install the notebook extra: pip install 'pneusid[notebook]'"
+            ) from None
+
+
 def run_pipeline(
     *,
     notebooks_dir: str | os.PathLike | None = None,
@@ -472,7 +503,8 @@ def run_pipeline(
     Raises
     ------
     PipelineError
-        A gate failed (``pipeline stopped at <stage>: ...``, with the reasons;
+        The notebook tooling is not installed (:func:`require_notebook_tooling`);
+        a gate failed (``pipeline stopped at <stage>: ...``, with the reasons;
         the partial report is written first); or a notebook fails: which notebook, which cell, the error; before
         anything runs, a missing folder, the report folder inside the data
         folder or the reverse, or an override of an unknown notebook or
@@ -494,6 +526,7 @@ def run_pipeline(
     timeout_s = v.positive(timeout_s, "timeout_s")
     keep_going = v.flag(keep_going, "keep_going")
     jobs = v.integer(jobs, "jobs", minimum=1, maximum=2)
+    require_notebook_tooling()
     notebooks = find_notebooks(default_notebooks_dir() if notebooks_dir is None else notebooks_dir)
     data = default_data_dir() if data_dir is None else Path(data_dir)
     if not data.is_dir():

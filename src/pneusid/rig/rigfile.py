@@ -27,9 +27,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Mapping
 
-import jsonschema
-
 from pneusid._files import jsonable, packaged_schema, read_json_document, write_json_document
+from pneusid._jsonschema import jsonschema
 from pneusid.errors import PneusidError, RigFileError
 from pneusid.rig.parameters import RigParameters, parameters_hash
 

@@ -1,0 +1,56 @@
+"""jsonschema, imported for pneusid's file formats without a grammar they never use.
+
+Every pneusid file format (raw-log manifest, model, gains, rig) is validated with
+:mod:`jsonschema`. At import, jsonschema builds the checkers of its string formats, and for
+the "iri" and "iri-reference" formats it imports the optional ``rfc3987_syntax`` package when
+installed (Jupyter's dependencies install it), whose grammar takes one to three seconds to
+build -- in every process: each CLI call, each notebook kernel of ``pneusid run``. No pneusid
+schema uses an IRI format. jsonschema imports that package under ``suppress(ImportError)``, so
+marking it absent for the duration of this one import makes jsonschema skip it; the mark is
+then removed, so the rest of the process may still import ``rfc3987_syntax`` (only
+jsonschema's own "iri" format check stays off, which nothing of ours asks for). A process that
+imported jsonschema before pneusid keeps the jsonschema it has.
+
+Modules that validate a file import jsonschema from here::
+
+    from pneusid._jsonschema import jsonschema
+
+and :mod:`pneusid.pipeline` imports it before nbformat does (nbformat validates notebooks with
+jsonschema too), so the parent of the notebook kernels skips the grammar as well.
+"""
+
+from __future__ import annotations
+
+import sys
+
+__all__ = ["jsonschema"]
+
+_SKIPPED = "rfc3987_syntax"
+
+
+def _import_jsonschema():
+    """Import jsonschema with ``rfc3987_syntax`` marked absent during the import only.
+
+    Returns
+    -------
+    module
+        The :mod:`jsonschema` module.
+
+    Raises
+    ------
+    ImportError
+        When jsonschema itself is not installed.
+    """
+    if "jsonschema" in sys.modules or _SKIPPED in sys.modules:
+        import jsonschema
+        return jsonschema
+    sys.modules[_SKIPPED] = None  # type: ignore[assignment]
+    try:
+        import jsonschema
+    finally:
+        if sys.modules.get(_SKIPPED, 0) is None:
+            del sys.modules[_SKIPPED]
+    return jsonschema
+
+
+jsonschema = _import_jsonschema()
