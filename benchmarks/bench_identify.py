@@ -1,6 +1,6 @@
 """Benchmark pneusid's identification against sysidentpy and its own targets (run as a plain script).
 
-1. ARX(3,3,1) on 1,000,000 samples: pneusid.identify.arx (the estimate, by
+1. ARX(3,3,1) on 1,000,000 samples: pneusid.ident.regression.arx (the estimate, by
    blocked Householder QR) vs sysidentpy FROLS (degree-1 polynomial, least
    squares, all lags forced in; its fit computes no figures) on the same data,
    same process: the ratio.
@@ -38,7 +38,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.signal  # noqa: E402
 
-from pneusid.identify import arx, arxstruc, selstruc  # noqa: E402
+from pneusid.ident.regression import arx, arxstruc, selstruc  # noqa: E402
 
 A = np.array([1.0, -1.5, 0.7, -0.1])
 B = np.array([0.0, 1.0, 0.5, -0.3])
@@ -96,9 +96,9 @@ def main() -> None:
     print(f"  full validated fit: 5e5 + 5e5 samples, both figures, verdict   {t_val * 1e3:8.1f} ms   (target < 150 ms)")
     print(f"  ratio sysidentpy fit / pneusid fit with all figures            {t_sid / t_all:8.1f} x")
 
-    from pneusid.hammerstein import hammerstein
+    from pneusid.ident.block_oriented import hammerstein
     from pneusid.logs import find_run
-    from pneusid.oe import oe
+    from pneusid.ident.output_error import oe
 
     est, val = find_run("identification_0kg_horizontal_rig2", DATA), find_run("validation_0kg_horizontal_rig2", DATA)
     print(f"\nPrediction-error fits on the shipped logs ({len(est):,} + {len(val):,} samples), figures and verdict")

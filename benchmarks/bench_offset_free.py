@@ -42,7 +42,7 @@ import pandas as pd
 
 from pneusid.gains import design_gains
 from pneusid.loadcases import METRIC_OPTIONS, PAPER_TABLE4_VERTICAL, compare, offset_free_targets, target_rates
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES
 from pneusid.rig.calibrate import paper_gains
 
@@ -59,7 +59,7 @@ def designs(gains_path=None, model_path=None) -> dict:
         today, model, lam, n1, poles = paper_gains(), PAPER_EQ1, LAM, N1, PAPER_OBSERVER_POLES
     else:
         from pneusid.gains import read_gains
-        from pneusid.modelfile import read_model
+        from pneusid.ident.modelfile import read_model
 
         today, model = read_gains(gains_path), read_model(model_path)
         lam, n1 = today.design.lam, today.design.n1

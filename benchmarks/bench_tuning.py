@@ -18,7 +18,7 @@ import control
 import numpy as np
 
 from pneusid.controllers import closed_loop_matrices
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import design_pfc
 from pneusid.simulate import pfco_batch

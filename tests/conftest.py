@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import design_pfc
 
@@ -12,7 +12,7 @@ from pneusid.pfc import design_pfc
 @pytest.fixture(scope="module")
 def design():
     """The paper's PFC design on eq. (1): λ = 0.95, n1 = 2."""
-    return design_pfc(PAPER_EQ1, lam=0.95, n1=2)  # the paper's eq. (1), as pneusid.modelfile ships it
+    return design_pfc(PAPER_EQ1, lam=0.95, n1=2)  # the paper's eq. (1), as pneusid.ident.modelfile ships it
 
 
 @pytest.fixture(scope="module")

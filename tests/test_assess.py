@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from pneusid.assess import assess, step_velocity
+from pneusid.ident.assessment import assess, step_velocity
 from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.model import PolynomialModel
-from pneusid.identify import arx, simulate
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.regression import arx, simulate
+from pneusid.ident.modelfile import PAPER_EQ1
 
 
 def _data(seed):

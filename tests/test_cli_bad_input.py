@@ -23,7 +23,7 @@ import pytest
 
 from pneusid.cli import main
 from pneusid.gains import write_gains
-from pneusid.modelfile import PAPER_EQ1, write_model
+from pneusid.ident.modelfile import PAPER_EQ1, write_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import design_pfc
 

@@ -8,7 +8,7 @@ import pytest
 
 from pneusid.cli import main
 from pneusid.gains import read_gains
-from pneusid.modelfile import PAPER_EQ1, write_model
+from pneusid.ident.modelfile import PAPER_EQ1, write_model
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 

@@ -10,10 +10,10 @@ import pytest
 import scipy.signal
 
 from pneusid.cli import main
-from pneusid.iddata import read_csv_data
-from pneusid.identify import arx, arxstruc, selstruc
+from pneusid.ident.iddata import read_csv_data
+from pneusid.ident.regression import arx, arxstruc, selstruc
 from pneusid.logs import make_frame, read_log
-from pneusid.modelfile import read_model
+from pneusid.ident.modelfile import read_model
 
 A = np.array([1.0, -1.932, 1.09, -0.1577])  # the paper's eq. (1)
 B = np.array([0.0, 0.001269, 0.0004517, -0.0003498])

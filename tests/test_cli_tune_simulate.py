@@ -8,7 +8,7 @@ import pytest
 from pneusid.cli import main
 from pneusid.logs import read_log
 from pneusid.metrics import step_metrics
-from pneusid.modelfile import PAPER_EQ1, write_model
+from pneusid.ident.modelfile import PAPER_EQ1, write_model
 from pneusid.tuning import select, tune_grid
 
 

@@ -38,7 +38,7 @@ from pneusid.errors import (
 )
 from pneusid.excitation import comparator_duties
 from pneusid.gains import read_gains, write_gains
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 

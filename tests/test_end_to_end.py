@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from pneusid.gains import read_gains
-from pneusid.modelfile import read_model
+from pneusid.ident.modelfile import read_model
 from pneusid.report import GAINS_FILE, LOAD_CASES_STEM, MODEL_FILE, REPRODUCTION_STEM, summarise
 
 from test_report import links_of

@@ -10,7 +10,7 @@ import pytest
 
 from pneusid import excitation
 from pneusid.model import PolynomialModel
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.constants import DUTY_MAX
 from pneusid.errors import ExcitationError, ParameterError, ParameterTypeError
 from pneusid.excitation import (

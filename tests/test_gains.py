@@ -15,7 +15,7 @@ from pneusid.controllers import PFCOController
 from pneusid.errors import GainsFormatError, ParameterTypeError, SensorFaultWarning
 from pneusid.gains import Gains, gains_schema, read_gains, write_gains
 from pneusid.model import PolynomialModel
-from pneusid.modelfile import ModelFile
+from pneusid.ident.modelfile import ModelFile
 from pneusid.observer import ObserverDesign, design_observer
 from pneusid.pfc import PfcDesign
 
@@ -108,7 +108,7 @@ def test_modelfile_and_its_logs(tmp_path, design, observer):
 
 
 def test_real_modelfile_provenance(tmp_path, design, observer):
-    from pneusid.modelfile import PAPER_EQ1, read_model, write_model
+    from pneusid.ident.modelfile import PAPER_EQ1, read_model, write_model
 
     log = tmp_path / "ident.csv"
     log.write_text("time_s,u_pwm\n0,0\n")

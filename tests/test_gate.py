@@ -16,9 +16,9 @@ from pneusid.codegen import c_header, write_c_header
 from pneusid.controllers import closed_loop_matrices
 from pneusid.errors import GainsFormatError, ParameterError, UnsafeDesignError
 from pneusid.gains import read_gains, write_gains
-from pneusid.identify import arx
+from pneusid.ident.regression import arx
 from pneusid.logs import find_run
-from pneusid.modelfile import PAPER_EQ1, write_model
+from pneusid.ident.modelfile import PAPER_EQ1, write_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import check_design, design_pfc, ringing
 
@@ -35,13 +35,13 @@ def shipped_model(tmp_path_factory):
 
 
 def _zeros(model_path):
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     return read_model(model_path).zeros
 
 
 def test_the_issue_example_is_unstable_by_its_own_zero(shipped_model):
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     model = read_model(shipped_model)
     d = design_pfc(model, lam=0.95, n1=1)
@@ -89,7 +89,7 @@ def test_model_rejected_by_identification_makes_the_design_unsafe():
 
 
 def test_write_refuses_unsafe_then_forced_needs_a_second_force(tmp_path, shipped_model):
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     model = read_model(shipped_model)
     d = design_pfc(model, lam=0.95, n1=1)

@@ -1,4 +1,4 @@
-"""Tests of pneusid.hammerstein: round trips of the input map (gain per direction and
+"""Tests of pneusid.ident.block_oriented: round trips of the input map (gain per direction and
 deadbands) and the linear block, what the data cannot determine, the Jacobian."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ import pytest
 import scipy.signal
 
 from pneusid.errors import ParameterError, ParameterTypeError
-from pneusid.hammerstein import HammersteinResult, _Nonlinearity, _OutputErrorHammerstein, hammerstein
-from pneusid.identify import compare
+from pneusid.ident.block_oriented import HammersteinResult, _Nonlinearity, _OutputErrorHammerstein, hammerstein
+from pneusid.ident.regression import compare
 from pneusid.model import InputNonlinearity
-from pneusid.oe import _LinearBlock
+from pneusid.ident.output_error import _LinearBlock
 
 TRUE_MAP = InputNonlinearity(deadband_positive=30.0, deadband_negative=20.0, gain_negative=1.4)
 A_D, B = np.array([1.0, -0.6]), np.array([0.0, 0.004])
@@ -104,7 +104,7 @@ def test_bad_input_names_the_argument():
 
 def test_linear_plant_runs_the_model_as_identified():
     # simulate.LinearPlant drives the model with f(u - u0): the same output as the model's own simulation
-    from pneusid.identify import simulate
+    from pneusid.ident.regression import simulate
     from pneusid.simulate import LinearPlant
 
     u, y = _rig_like(11, n_runs=80)

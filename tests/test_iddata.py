@@ -1,4 +1,4 @@
-"""Tests of pneusid.iddata: any CSV as identification data, every defect named."""
+"""Tests of pneusid.ident.iddata: any CSV as identification data, every defect named."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from pneusid.errors import LogFormatError, ParameterError
-from pneusid.iddata import IdData, read_csv_data
-from pneusid.identify import arx
+from pneusid.ident.iddata import IdData, read_csv_data
+from pneusid.ident.regression import arx
 
 
 def _csv(path, header, rows):

@@ -1,4 +1,4 @@
-"""Tests of pneusid.identify: round trips, sysidentpy / python-control peers,
+"""Tests of pneusid.ident.regression: round trips, sysidentpy / python-control peers,
 MATLAB's documented figures, the measured dryer data, and bad input."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import pytest
 import scipy.signal
 import scipy.stats
 
-from pneusid.assess import assess
+from pneusid.ident.assessment import assess
 from pneusid.model import PolynomialModel
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError, PneusidError
-from pneusid.identify import (
+from pneusid.ident.regression import (
     ArxResult,
     arx,
     arxstruc,
@@ -149,7 +149,7 @@ def test_coefficients_equal_sysidentpy(orders):
 
 def test_blocked_qr_equals_one_block_and_sysidentpy():
     """The tall-skinny QR (many blocks) gives the one-shot factorisation's estimate."""
-    from pneusid import identify
+    from pneusid.ident import regression as identify
 
     u, y = _arx_data(8, n=5000)
     many = arx(u, y, 3, 3, 1, 0.01)

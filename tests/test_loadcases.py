@@ -27,7 +27,7 @@ from pneusid.loadcases import (
 )
 from pneusid.logs import MANIFEST_NAME, Provenance, read_log, read_manifest, write_log
 from pneusid.metrics import multistep_metrics, step_metrics
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import design_pfc
 

@@ -1,4 +1,4 @@
-"""Tests of pneusid.modelfile: round trips, schema, format errors naming the field."""
+"""Tests of pneusid.ident.modelfile: round trips, schema, format errors naming the field."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import scipy.signal
 from pneusid._files import sha256_of
 from pneusid.errors import ModelFormatError, ParameterError, ParameterTypeError
 from pneusid.model import PolynomialModel
-from pneusid.identify import arx
-from pneusid.modelfile import PAPER_EQ1, ModelFile, model_to_dict, read_model, write_model
+from pneusid.ident.regression import arx
+from pneusid.ident.modelfile import PAPER_EQ1, ModelFile, model_to_dict, read_model, write_model
 
 
 @pytest.fixture
@@ -53,9 +53,9 @@ def test_round_trip_arx_result(tmp_path, fitted):
 
 
 def test_every_structure_round_trips_with_its_offsets_map_and_verdict(tmp_path):
-    from pneusid.hammerstein import hammerstein
-    from pneusid.narx import narx
-    from pneusid.oe import oe
+    from pneusid.ident.block_oriented import hammerstein
+    from pneusid.ident.polynomial_narx import narx
+    from pneusid.ident.output_error import oe
 
     rng = np.random.default_rng(3)
     u = np.repeat(rng.choice([-255.0, -120.0, 0.0, 120.0, 255.0], 240), 10)

@@ -15,7 +15,7 @@ from pneusid.controllers import PFCOController
 from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.loadcases import LoadCase, run_load_cases
 from pneusid.metrics import MetricOptions, run_step_metrics
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.montecarlo import (
     DEFAULT_SPREADS,
     ParameterSpread,

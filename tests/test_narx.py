@@ -1,4 +1,4 @@
-"""Tests of pneusid.narx: the model is sysidentpy's own FROLS fit; our term matrix,
+"""Tests of pneusid.ident.polynomial_narx: the model is sysidentpy's own FROLS fit; our term matrix,
 free run, covariance and linearisation agree with it."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from pneusid.errors import ParameterError
-from pneusid.identify import fit_percent
-from pneusid.narx import _term_matrix, narx
+from pneusid.ident.regression import fit_percent
+from pneusid.ident.polynomial_narx import _term_matrix, narx
 
 
 def _data(seed, n=1500, noise=0.01):

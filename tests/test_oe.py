@@ -1,4 +1,4 @@
-"""Tests of pneusid.oe: round trips over seeds, unbiased where ARX is biased, the
+"""Tests of pneusid.ident.output_error: round trips over seeds, unbiased where ARX is biased, the
 analytic Jacobian against finite differences, the integrator, bad input."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import pytest
 import scipy.signal
 
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
-from pneusid.identify import arx, compare, fit_percent, simulate
-from pneusid.oe import OeResult, _LinearBlock, oe
+from pneusid.ident.regression import arx, compare, fit_percent, simulate
+from pneusid.ident.output_error import OeResult, _LinearBlock, oe
 
 F_TRUE = np.array([1.0, -1.2, 0.5])
 B_TRUE = np.array([0.0, 1.0, 0.5])

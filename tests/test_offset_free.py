@@ -16,7 +16,7 @@ from pneusid import law
 from pneusid.controllers import InputCompensation, PFCOController, closed_loop_matrices
 from pneusid.errors import DesignError, ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.model import InputNonlinearity
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.montecarlo import closed_loop_batch
 from pneusid.observer import (
     PAPER_OBSERVER_POLES,

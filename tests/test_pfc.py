@@ -156,7 +156,7 @@ def test_eq1_design_attributes(eq1):
 
 
 def test_paper_modelfile_gives_the_same_law(eq1):
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
 
     a = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     b = design_pfc(eq1, lam=0.95, n1=2)
@@ -167,7 +167,7 @@ def test_paper_modelfile_gives_the_same_law(eq1):
 def test_every_model_type_gives_the_same_law(eq1):
     # one conversion (pneusid.model.as_model): the PolynomialModel, the
     # ModelFile composed of it and the transfer function agree bit for bit
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
 
     b = design_pfc(eq1, lam=0.9, n1=3)
     for model in (PAPER_EQ1, PAPER_EQ1.model, PolynomialModel(EQ1_DEN, EQ1_NUM, TS_S)):

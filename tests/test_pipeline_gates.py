@@ -18,7 +18,7 @@ from test_pipeline import _notebook, folders  # noqa: F401 - the notebook writer
 
 WRITE_REJECTED_MODEL = """
 import os, pathlib
-from pneusid.modelfile import PAPER_EQ1, model_to_dict
+from pneusid.ident.modelfile import PAPER_EQ1, model_to_dict
 from pneusid._files import atomic_write_text
 import json
 doc = model_to_dict(PAPER_EQ1)
@@ -28,7 +28,7 @@ atomic_write_text(pathlib.Path(os.environ["PNEUSID_REPORT_DIR"]) / "model.json",
 
 WRITE_DESIGN = """
 import os, pathlib
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import design_observer, PAPER_OBSERVER_POLES
 from pneusid.pfc import design_pfc
 from pneusid.gains import write_gains

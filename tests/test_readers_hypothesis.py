@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from pneusid.errors import PneusidError
 from pneusid.gains import Gains, read_gains, write_gains
 from pneusid.logs import REQUIRED_COLUMNS, RunLog, read_log, read_manifest
-from pneusid.modelfile import PAPER_EQ1, ModelFile, read_model, write_model
+from pneusid.ident.modelfile import PAPER_EQ1, ModelFile, read_model, write_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import design_pfc
 

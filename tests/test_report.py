@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from pneusid.gains import read_gains, write_gains
-from pneusid.modelfile import PAPER_EQ1, read_model, write_model
+from pneusid.ident.modelfile import PAPER_EQ1, read_model, write_model
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 from pneusid.report import (

@@ -294,7 +294,7 @@ class TestBadInput:
             calibrate([not_a_log], parameters=["dead_volume_cm3"])
         with pytest.raises(ParameterTypeError, match=r"logs\[1\] must be a RunLog or the path of a log; got 3"):
             calibrate([short_log, 3], parameters=["dead_volume_cm3"])
-        from pneusid.modelfile import PAPER_EQ1
+        from pneusid.ident.modelfile import PAPER_EQ1
         from pneusid.simulate import LinearPlant, closed_loop, single_step
 
         linear = closed_loop(paper_gains().controller(), LinearPlant(PAPER_EQ1), single_step(50.0, duration_s=1.0))

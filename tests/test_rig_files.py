@@ -179,7 +179,7 @@ class TestCalibrateCommand:
 def gains(tmp_path_factory):
     """The paper's PFC-O as a gains file."""
     from pneusid.gains import write_gains
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
     from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
     from pneusid.pfc import design_pfc
 

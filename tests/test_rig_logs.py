@@ -131,7 +131,7 @@ class TestShippedLogs:
 
 @pytest.fixture(scope="module")
 def paper():
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
 
     return PAPER_EQ1
 
@@ -139,7 +139,7 @@ def paper():
 @pytest.fixture(scope="module")
 def identified():
     """ARX(3,3,1) on the version-1 logs (the twin RigParameters(), tuned to eq. (1))."""
-    from pneusid.identify import arx
+    from pneusid.ident.regression import arx
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import PfcDesign, design_pfc
 from pneusid.robustness import loop_transfer, margins, sensitivity_peak

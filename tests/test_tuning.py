@@ -172,7 +172,7 @@ def test_bad_input():
 def test_paper_rule_leaves_out_ringing_zero_cancellation_on_eq1():
     """On eq. (1), n1 = 1 cancels the zeros (a pole at -0.73): the bare rule picks
     it (distance 0); leaving out ringing designs picks the paper's own n1 = 2."""
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
     from pneusid.tuning import select, tune_grid
 
     df = tune_grid(PAPER_EQ1, lam_values=[0.95], n1_max=8, duration_s=2.0)
@@ -189,7 +189,7 @@ def test_paper_rule_leaves_out_ringing_zero_cancellation_on_eq1():
 
 def test_paper_rule_names_the_ringing_limit_when_nothing_is_left():
     from pneusid.errors import DesignError
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
     from pneusid.tuning import select, tune_grid
 
     df = tune_grid(PAPER_EQ1, lam_values=[0.95], n1_max=1, duration_s=1.0)

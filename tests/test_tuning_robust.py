@@ -10,7 +10,7 @@ import pytest
 from bitwise import bits
 from pneusid.errors import ParameterError
 from pneusid.gains import gains_verdict
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.montecarlo import ScenarioSet, evaluate, full_command
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc

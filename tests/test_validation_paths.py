@@ -14,10 +14,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pneusid import assess, codegen, controllers, excitation, gains, identify, model, observer, pfc
+from pneusid import codegen, controllers, excitation, gains, model, observer, pfc
+from pneusid.ident import assessment as assess
+from pneusid.ident import regression as identify
 from pneusid import reproduction, simulate, tuning
 from pneusid.errors import ParameterTypeError, PneusidError
-from pneusid.modelfile import PAPER_EQ1
+from pneusid.ident.modelfile import PAPER_EQ1
 
 EQ1 = PAPER_EQ1
 U = np.repeat([255.0, 0.0, -255.0, 0.0] * 10, 15)

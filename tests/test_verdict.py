@@ -1,4 +1,4 @@
-"""Tests of pneusid.verdict: each check fails when it should, with its numbers, and
+"""Tests of pneusid.ident.verdict: each check fails when it should, with its numbers, and
 only then; the status follows the stated rule; the verdict survives JSON."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import pytest
 import scipy.signal
 
 from pneusid.errors import ParameterError
-from pneusid.identify import arx
-from pneusid.oe import oe
-from pneusid.verdict import (
+from pneusid.ident.regression import arx
+from pneusid.ident.output_error import oe
+from pneusid.ident.verdict import (
     CONDITION_LIMIT,
     FIT_ACCEPT_PERCENT,
     FIT_REJECT_PERCENT,

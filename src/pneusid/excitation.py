@@ -213,7 +213,7 @@ def predicted_position(
         > 0. Ignored when `model` is given.
     model : PolynomialModel, ArxResult, ModelFile, control.TransferFunction or StateSpace, optional
         Discrete SISO model from PWM counts to mm (:func:`pneusid.model.as_model`;
-        e.g. :data:`pneusid.modelfile.PAPER_EQ1`, eq. (1) of the paper).
+        e.g. :data:`pneusid.ident.modelfile.PAPER_EQ1`, eq. (1) of the paper).
 
     Returns
     -------
@@ -231,7 +231,7 @@ def predicted_position(
     --------
     >>> predicted_position([255, 255, 0, -255], ts_s=0.01, start_mm=100.0).round(2)
     array([100. , 101.5, 103. , 103. ])
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> predicted_position([255, 255, 255], model=PAPER_EQ1).round(4)
     array([100.    , 100.3236, 101.064 ])
     """

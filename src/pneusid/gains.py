@@ -317,7 +317,7 @@ def design_gains(
 
     Examples
     --------
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> g = design_gains(PAPER_EQ1, lam=0.95, n1=2, disturbance_observer=True, disturbance_pole=0.9)
     >>> g.offset_free, g.observer.Kob.size, g.safe
     (True, 4, True)

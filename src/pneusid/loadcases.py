@@ -326,7 +326,7 @@ def run_load_cases(
 
     Examples
     --------
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> from pneusid.pfc import design_pfc
     >>> from pneusid.observer import design_observer, PAPER_OBSERVER_POLES
     >>> from pneusid.gains import write_gains
@@ -653,7 +653,7 @@ def compare(
     Examples
     --------
     >>> from pneusid.gains import design_gains
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> t = compare({"today": design_gains(PAPER_EQ1, lam=0.95, n1=2),
     ...              "offset-free": design_gains(PAPER_EQ1, lam=0.95, n1=2, disturbance_observer=True)},
     ...             loads_kg=[10.0], orientations=["vertical"], duration_s=1.0)

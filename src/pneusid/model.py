@@ -8,8 +8,8 @@ The layout is MATLAB's (``idpoly``, ``arx``)::
     b = [0]*nk + [b1, ..., b_nb]     (nk leading zeros: the input delay)
 
 The paper's eq. (1) is such a model (u in PWM counts, y in mm, Ts = 0.01 s).
-:class:`PolynomialModel` holds it; :class:`pneusid.identify.ArxResult` and
-:class:`pneusid.modelfile.ModelFile` are composed of one (their ``.model``),
+:class:`PolynomialModel` holds it; :class:`pneusid.ident.regression.ArxResult` and
+:class:`pneusid.ident.modelfile.ModelFile` are composed of one (their ``.model``),
 and :func:`as_model` turns anything the package accepts as "a model" into one,
 refusing the rest with a message that names the argument.
 
@@ -425,8 +425,8 @@ class PolynomialModel:
 class ComposedModel:
     """Read-through of a :class:`PolynomialModel` held as ``self.model``.
 
-    What :class:`pneusid.identify.ArxResult` and
-    :class:`pneusid.modelfile.ModelFile` share: they are composed of a model,
+    What :class:`pneusid.ident.regression.ArxResult` and
+    :class:`pneusid.ident.modelfile.ModelFile` share: they are composed of a model,
     and its polynomials, sample time, units, poles, zeros, stability, DC
     gain and transfer function are the model's own (not copies).
     """
@@ -514,7 +514,7 @@ def as_model(obj: Any, name: str = "model") -> PolynomialModel:
     Parameters
     ----------
     obj : PolynomialModel, identification result, ModelFile, control.TransferFunction or control.StateSpace
-        An identification result (:class:`pneusid.identify.IdentifiedModel`:
+        An identification result (:class:`pneusid.ident.regression.IdentifiedModel`:
         ArxResult, OeResult, HammersteinResult, NarxResult) and a ModelFile
         give the model they are composed of; a python-control system
         (discrete, SISO, proper) is converted.

@@ -765,7 +765,7 @@ def check_design(
 
     Examples
     --------
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> check_design(design_pfc(PAPER_EQ1, lam=0.95, n1=2)).status
     'safe'
     >>> v = check_design(design_pfc(PAPER_EQ1, lam=0.95, n1=1))

@@ -161,7 +161,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
     simulated = False
     model_path = folder / MODEL_FILE
     if model_path.exists():
-        from pneusid.modelfile import read_model
+        from pneusid.ident.modelfile import read_model
 
         model = read_model(model_path)
         fit = model.fit_percent  # validation_fit_percent, else estimation_ (model files version 2)
@@ -309,7 +309,7 @@ def _model_card(doc: _Doc):
     p = doc.path(MODEL_FILE)
     if p is None:
         return "grey", ["no model.json from this run"]
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     status, reasons = model_verdict(p)
     figs = read_model(p).figures
@@ -382,11 +382,11 @@ def _load_card(doc: _Doc):
 
 
 def _coefficients(doc: _Doc, model, data_dir) -> str:
-    """a and b with their standard deviations, recomputed by :func:`pneusid.identify.arx`
+    """a and b with their standard deviations, recomputed by :func:`pneusid.ident.regression.arx`
     from the very logs the model file names (their SHA-256 checked); said plainly when
     that is not possible."""
     from pneusid._files import sha256_of
-    from pneusid.identify import arx
+    from pneusid.ident.regression import arx
     from pneusid.logs import find_run
 
     prov, figs = model.provenance, model.figures
@@ -424,7 +424,7 @@ def _coefficients(doc: _Doc, model, data_dir) -> str:
              "–" if std is None else _num(abs(sd / x) * 100 if x else float("nan"), ".1f")]
             for n, x, sd in zip(names, values, [None] * len(values) if std is None else std)]
     note = ("Standard deviations: sqrt of the diagonal of the ARX covariance σ²(ΦᵀΦ)⁻¹, recomputed with "
-            "pneusid.identify.arx from the logs the model file names (SHA-256 checked)."
+            "pneusid.ident.regression.arx from the logs the model file names (SHA-256 checked)."
             if std is not None else f"Standard deviations not shown: {why}.")
     return _rows(["coefficient", "value", "std. dev.", "rel. %"], rows) + f"<p><small>{_e(note)}</small></p>"
 
@@ -433,7 +433,7 @@ def _model_section(doc: _Doc, data_dir) -> str:
     p = doc.path(MODEL_FILE)
     if p is None:
         return "<p>No model was identified in this run.</p>"
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     m = read_model(p)
     f = m.figures

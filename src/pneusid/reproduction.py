@@ -1,7 +1,7 @@
 """Reproduction of the paper's model, closed-loop poles and Table 1 on eq. (1).
 
 Everything in the "ours" columns is computed here from the model of eq. (1)
-(:data:`pneusid.modelfile.PAPER_EQ1`); the paper's numbers live only in the
+(:data:`pneusid.ident.modelfile.PAPER_EQ1`); the paper's numbers live only in the
 ``PAPER_*`` constants and the "paper" columns, and are never used in a
 computation. The poles and zeros of eq. (1) are *not* printed in the paper
 (fig. 4a only plots them): they are shown derived from eq. (1), with status
@@ -206,7 +206,7 @@ def paper_reproduction(
         adds the values under other definitions, each a
         ``dataclasses.replace`` of these.
     model : PolynomialModel, ModelFile, TransferFunction or StateSpace, optional
-        Default :data:`pneusid.modelfile.PAPER_EQ1`.
+        Default :data:`pneusid.ident.modelfile.PAPER_EQ1`.
 
     Returns
     -------
@@ -218,7 +218,7 @@ def paper_reproduction(
     >>> rep.table1.set_index(["controller", "metric"]).loc[("PFC-O", "iae_mm_s"), "status"]
     'reproduced'
     """
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
 
     model = PAPER_EQ1 if model is None else model
     poly = as_model(model)

@@ -411,7 +411,7 @@ def margins(design, observer=None) -> Margins:
 
     Examples
     --------
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> from pneusid.pfc import design_pfc
     >>> from pneusid.observer import design_observer, PAPER_OBSERVER_POLES
     >>> d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)

@@ -1035,7 +1035,7 @@ def robust(
 
     Examples
     --------
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> from pneusid.montecarlo import ScenarioSet
     >>> s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])
     >>> res = robust(PAPER_EQ1, scenarios=s, popsize=2, maxiter=1, duration_s=3.0)

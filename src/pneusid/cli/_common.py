@@ -259,12 +259,12 @@ def read_model_option(path: str, *, option: str = "--model", stable: bool = Fals
 
     Returns
     -------
-    pneusid.modelfile.ModelFile
+    pneusid.ident.modelfile.ModelFile
 
     Raises
     ------
     ModelFormatError
-        The file is missing or fails its format (from :func:`pneusid.modelfile.read_model`).
+        The file is missing or fails its format (from :func:`pneusid.ident.modelfile.read_model`).
     DesignError
         Its b is all zero (u does not move y), or (`stable`) it is unstable; the
         message names the file and the pole.
@@ -272,7 +272,7 @@ def read_model_option(path: str, *, option: str = "--model", stable: bool = Fals
     import numpy as np
 
     from pneusid.errors import DesignError
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     model = read_model(path)
     if not np.any(model.b):

@@ -124,7 +124,7 @@ def _check_horizon(horizon: int, n_samples: int, label: str, which: str) -> int:
 def _read(path: str, args: argparse.Namespace):
     """IdData from a raw log (u_pwm -> position_mm) or, with --input-col/--output-col, from any CSV."""
     from pneusid.errors import ParameterError
-    from pneusid.iddata import from_log, read_csv_data
+    from pneusid.ident.iddata import from_log, read_csv_data
 
     if args.input_col is not None:
         return read_csv_data(path, input_col=args.input_col, output_col=args.output_col, ts=args.ts)
@@ -141,7 +141,7 @@ def _read(path: str, args: argparse.Namespace):
 
 def _auto_orders(data, validation, args) -> tuple[int, int, int, str]:
     """(na, nb, nk) by arxstruc/selstruc on the structure's own regression, and a line saying so."""
-    from pneusid.identify import arxstruc, selstruc
+    from pneusid.ident.regression import arxstruc, selstruc
 
     integrator = args.structure == "arx-integrator" or args.integrator
     table = arxstruc(data, na=range(0 if integrator else 1, _GRID_NA.stop), nb=_GRID_NB, nk=_GRID_NK,
@@ -157,7 +157,7 @@ def _fit(data, validation, args, horizon):
     common_kw = dict(detrend=args.detrend_kind, validation=validation, prediction_horizon=horizon)
     s = args.structure
     if s == "narx":
-        from pneusid.narx import narx
+        from pneusid.ident.polynomial_narx import narx
 
         return narx(data, ylag=args.na or 2, xlag=args.nb or 2, degree=args.degree, **common_kw), None
     line = None
@@ -166,15 +166,15 @@ def _fit(data, validation, args, horizon):
     else:
         na, nb, nk = args.na, args.nb, args.nk
     if s in ("arx", "arx-integrator"):
-        from pneusid.identify import arx
+        from pneusid.ident.regression import arx
 
         return arx(data, na=na, nb=nb, nk=nk, integrator=s == "arx-integrator", intercept=args.intercept,
                    **common_kw), line
     if s == "oe":
-        from pneusid.oe import oe
+        from pneusid.ident.output_error import oe
 
         return oe(data, nf=na, nb=nb, nk=nk, integrator=args.integrator, **common_kw), line
-    from pneusid.hammerstein import hammerstein
+    from pneusid.ident.block_oriented import hammerstein
 
     return hammerstein(data, na=na, nb=nb, nk=nk, linear=args.linear, integrator=args.integrator,
                        **common_kw), line
@@ -184,7 +184,7 @@ def _fit(data, validation, args, horizon):
 
 
 def _summary(result, model_file: str, orders_line: str | None, plots: dict) -> dict:
-    from pneusid.modelfile import figures_to_dict, orders_of
+    from pneusid.ident.modelfile import figures_to_dict, orders_of
 
     verdict = result.verdict
     return {
@@ -212,7 +212,7 @@ def _summary(result, model_file: str, orders_line: str | None, plots: dict) -> d
 
 
 def _table(s: dict, result) -> str:
-    from pneusid.verdict import FIT_ACCEPT_PERCENT
+    from pneusid.ident.verdict import FIT_ACCEPT_PERCENT
 
     o = s["orders"]
     structure = f"{s['structure']}(na={o['na']}, nb={o['nb']}, nk={o['nk']})"
@@ -284,14 +284,14 @@ def _identify(args: argparse.Namespace) -> int:
     horizon = _check_horizon(args.horizon, len(figures_on), str(figures_on.path),
                              "estimation" if validation is None else "validation")
     result, orders_line = _fit(data, validation, args, horizon)
-    from pneusid.modelfile import write_model
+    from pneusid.ident.modelfile import write_model
 
     provenance = {"input_column": data.input_name, "output_column": data.output_name}
     path = write_model(output, result, logs=[d.path for d in inputs], provenance=provenance,
                        overwrite=True)
     plots = {}
     if plot_dir is not None:
-        from pneusid.idplot import write_plots
+        from pneusid.ident.plot import write_plots
 
         plots = write_plots(result, plot_dir, u=figures_on.u, y=figures_on.y)
     summary = _summary(result, str(Path(path).resolve()), orders_line, plots)

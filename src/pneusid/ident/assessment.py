@@ -1,11 +1,11 @@
 """Judge any stored model on a data set, not only one the workbench just fitted.
 
-:func:`pneusid.identify.compare` and an :class:`~pneusid.identify.ArxResult`'s
+:func:`pneusid.ident.regression.compare` and an :class:`~pneusid.ident.regression.ArxResult`'s
 figures cover a model estimated here. To set a model from elsewhere -- the
-paper's eq. (1) (:data:`pneusid.modelfile.PAPER_EQ1`), or a model file read back
+paper's eq. (1) (:data:`pneusid.ident.modelfile.PAPER_EQ1`), or a model file read back
 -- beside it on the same validation run, :func:`assess` computes the same
 MATLAB figures (``compare`` fit, loss, FPE, AIC, ``resid``) from the public
-functions of :mod:`pneusid.identify`, and :func:`step_velocity` gives the rod
+functions of :mod:`pneusid.ident.regression`, and :func:`step_velocity` gives the rod
 speed a model predicts for a held command (the paper: about 150 mm/s at u = 255).
 """
 
@@ -19,7 +19,7 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import ParameterError
-from pneusid.identify import (
+from pneusid.ident.regression import (
     _DETREND_KINDS,
     _INITIAL_CONDITIONS,
     DEFAULT_MAX_LAG,
@@ -71,12 +71,12 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
            n_parameters: int | None = None) -> Figures:
     """MATLAB validation figures of a fixed model on one data set.
 
-    The same definitions as the :class:`pneusid.identify.Figures` of an
-    estimated model (:func:`pneusid.identify.polynomial_figures` computes both):
+    The same definitions as the :class:`pneusid.ident.regression.Figures` of an
+    estimated model (:func:`pneusid.ident.regression.polynomial_figures` computes both):
     free-run fit (MATLAB ``compare``, NRMSE with initial conditions `initial`),
     k-step prediction fit, loss ``V = mean(e^2)`` of the one-step errors over
     the rows ``t >= max(na, len(b) - 1)``, FPE and AIC from V
-    (:func:`pneusid.identify.information_criteria`, MATLAB ``fpe``/``aic``),
+    (:func:`pneusid.ident.regression.information_criteria`, MATLAB ``fpe``/``aic``),
     and the ``resid`` whiteness/independence tests (99 % bands). What the model
     carries is used: its operating point (``offsets``: the data are taken as
     deviations ``u - u0``, ``y - y0``), its Hammerstein input map, its noise
@@ -86,7 +86,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
     ----------
     model : PolynomialModel, an identification result, ModelFile, control.TransferFunction or StateSpace
         Any model :func:`pneusid.model.as_model` accepts. An identification
-        result (:class:`pneusid.identify.ArxResult`, ...) brings its data to
+        result (:class:`pneusid.ident.regression.ArxResult`, ...) brings its data to
         deviations with its own estimation trend.
     u : array_like, shape (N,), RunLog or IdData
         Input (PWM counts), or a log whose ``u_pwm``/``position_mm`` are used.
@@ -96,7 +96,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
         Also remove this data set's own trend (for a model that carries no
         operating point, such as the paper's eq. (1), on data about another one).
     initial : {"estimate", "zero", "data"}, keyword-only
-        Initial conditions of the free run (:func:`pneusid.identify.simulate`).
+        Initial conditions of the free run (:func:`pneusid.ident.regression.simulate`).
     prediction_horizon : int, keyword-only
         k of the k-step prediction fit.
     max_lag : int, keyword-only
@@ -107,7 +107,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
 
     Returns
     -------
-    pneusid.identify.Figures
+    pneusid.ident.regression.Figures
 
     Raises
     ------
@@ -121,7 +121,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
     --------
     Data simulated from eq. (1) itself fit it perfectly:
 
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> u = np.repeat([255.0, 0.0, -255.0, 0.0] * 5, 20)
     >>> y = simulate(PAPER_EQ1.a, PAPER_EQ1.b, u)
     >>> f = assess(PAPER_EQ1, u, y)
@@ -178,7 +178,7 @@ def step_velocity(model: Any, *, ts_s: float | None = None, u_pwm: float = PWM_L
 
     Examples
     --------
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> r = step_velocity(PAPER_EQ1, duration_s=1.4)
     >>> round(r.peak_velocity_mm_s, 1), round(r.final_velocity_mm_s, 1)
     (152.4, 129.9)

@@ -27,7 +27,7 @@ linear in its parameters, so ``p`` is found by minimising the ARX loss with the
 linear parameters eliminated (a least-squares fit inside every evaluation);
 that is the Hammerstein-ARX estimate. The output-error Hammerstein model then
 starts from it and minimises the simulation error over all parameters at once
-with the prediction-error engine of :mod:`pneusid.oe` (analytic Jacobian: the
+with the prediction-error engine of :mod:`pneusid.ident.output_error` (analytic Jacobian: the
 nonlinearity's columns are B/(F I) applied to ``df/dp``).
 
 What the data can determine is estimated, the rest fixed and said so
@@ -47,7 +47,7 @@ import scipy.signal
 
 from pneusid import _validate as v
 from pneusid.errors import ParameterError, ParameterTypeError
-from pneusid.identify import (
+from pneusid.ident.regression import (
     _INITIAL_CONDITIONS,
     DEFAULT_MAX_LAG,
     Figures,
@@ -67,7 +67,7 @@ from pneusid.identify import (
     simulate,
 )
 from pneusid.model import InputNonlinearity, Offsets, PolynomialModel
-from pneusid.oe import _check_orders, _check_size, _covariance, _LinearBlock, _pem_fit
+from pneusid.ident.output_error import _check_orders, _check_size, _covariance, _LinearBlock, _pem_fit
 
 __all__ = ["LINEAR_BLOCKS", "HammersteinResult", "hammerstein"]
 
@@ -271,7 +271,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
         acts on the detrended input, so leave it None for a command whose zero
         means "valves closed".
     validation, split, prediction_horizon, initial, max_lag : keyword-only
-        As :func:`pneusid.identify.arx`.
+        As :func:`pneusid.ident.regression.arx`.
 
     Returns
     -------
@@ -288,7 +288,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     --------
     A plant twice as fast in one direction, with an integrator:
 
-    >>> from pneusid.identify import simulate
+    >>> from pneusid.ident.regression import simulate
     >>> rng = np.random.default_rng(1)
     >>> u = np.repeat(rng.choice([-255.0, 0.0, 255.0], 200), 15)
     >>> vv = np.where(u < 0, 2.0 * u, u)

@@ -6,7 +6,7 @@ module is the workbench's MATLAB ``iddata``: :func:`read_csv_data` reads any
 UTF-8 CSV, takes the input and output from the columns named, and the sample
 time from ``ts`` or, when not given, from a time column. The input is not
 limited to the rig's ±255 PWM counts and no valve or pressure column is needed.
-Every identification function of :mod:`pneusid.identify` (and ``oe``,
+Every identification function of :mod:`pneusid.ident.regression` (and ``oe``,
 ``hammerstein``, ``narx``) accepts an :class:`IdData` where it accepts a RunLog.
 
 Decoding and the cell checks are the raw-log reader's own (one definition of

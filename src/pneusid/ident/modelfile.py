@@ -19,7 +19,7 @@ and the verdict existed, still read)::
      "provenance": {"logs": [{"file": ..., "sha256": ..., "role": ...}], "created": ..., "pneusid_version": ...}}
 
 ``a`` and ``b`` are polynomials in ``z^-1`` (MATLAB's layout, see
-:mod:`pneusid.identify`) from ``u - u0`` (or, for a Hammerstein model, from
+:mod:`pneusid.ident.regression`) from ``u - u0`` (or, for a Hammerstein model, from
 ``v = f(u - u0)``) to ``y - y0``; for a NARX model they are its linearisation at
 the operating point. Every figure is named for the data it was computed on:
 ``validation_*`` or ``estimation_*``.
@@ -42,7 +42,7 @@ from pneusid._files import jsonable, packaged_schema, read_json_document, sha256
 from pneusid.constants import TS_S
 from pneusid.errors import ModelFormatError, ParameterTypeError
 from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
-from pneusid.verdict import Verdict
+from pneusid.ident.verdict import Verdict
 
 __all__ = ["FORMAT", "VERSION", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict", "orders_of", "read_model", "write_model",
            "model_to_dict"]
@@ -76,7 +76,7 @@ class ModelFile(ComposedModel):
     provenance : dict
         Where the model came from (logs with SHA-256, creation time, version, or
         a literature source).
-    verdict : pneusid.verdict.Verdict
+    verdict : pneusid.ident.verdict.Verdict
         Accept, caution or reject with the reasons and checks; status
         "unknown" for a file written without one.
     parameters : dict or None
@@ -128,7 +128,7 @@ def figures_to_dict(result: Any) -> dict:
 
     Parameters
     ----------
-    result : pneusid.identify.IdentifiedModel
+    result : pneusid.ident.regression.IdentifiedModel
 
     Returns
     -------
@@ -136,7 +136,7 @@ def figures_to_dict(result: Any) -> dict:
 
     Examples
     --------
-    >>> from pneusid.identify import arx, simulate
+    >>> from pneusid.ident.regression import arx, simulate
     >>> rng = np.random.default_rng(0)
     >>> u = rng.standard_normal(400)
     >>> m = arx(u, simulate([1, -0.8], [0, 1.0], u) + 0.1 * rng.standard_normal(400), 1, 1, 1, 0.01, split=0.5)
@@ -198,7 +198,7 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     Parameters
     ----------
     model : identification result, ModelFile, PolynomialModel or mapping
-        An :class:`pneusid.identify.IdentifiedModel` (ArxResult, OeResult,
+        An :class:`pneusid.ident.regression.IdentifiedModel` (ArxResult, OeResult,
         HammersteinResult, NarxResult) is written with its figures, parameters
         and verdict. A mapping needs ``a``, ``b``, ``ts_s`` and may carry
         ``units``, ``orders`` (or a version-1 ``structure`` of orders),
@@ -214,7 +214,7 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     dict
     """
     from pneusid import __version__
-    from pneusid.identify import IdentifiedModel
+    from pneusid.ident.regression import IdentifiedModel
 
     extra: dict[str, Any] = {}
     if isinstance(model, (IdentifiedModel, ModelFile, PolynomialModel)):

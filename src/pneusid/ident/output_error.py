@@ -13,7 +13,7 @@ describe). The parameters minimise the simulation error
 starts from) is estimated with them.
 
 With ``integrator=True`` the denominator is ``F(q) (1 - q^-1)``: a known pole at
-z = 1, as :func:`pneusid.identify.arx` imposes it, for a position that integrates.
+z = 1, as :func:`pneusid.ident.regression.arx` imposes it, for a position that integrates.
 
 The minimisation is :func:`scipy.optimize.least_squares` (trust-region
 reflective) started from the ARX estimate of the same orders, as MATLAB's ``oe``
@@ -25,7 +25,7 @@ one scipy ``lfilter`` of the data (no loop over samples):
     d y_hat / d b_j = q^-(nk+j) u / (F I),     d y_hat / d f_i = -q^-i y_lin / F,     d y_hat / d y0 = 1
 
 The same engine fits the output-error Hammerstein model of
-:mod:`pneusid.hammerstein`, which adds the input nonlinearity's parameters.
+:mod:`pneusid.ident.block_oriented`, which adds the input nonlinearity's parameters.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import scipy.signal
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
-from pneusid.identify import (
+from pneusid.ident.regression import (
     _INITIAL_CONDITIONS,
     DEFAULT_MAX_LAG,
     Figures,
@@ -295,9 +295,9 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     integrator : bool, keyword-only
         Impose a pole at z = 1 (denominator ``F (1 - q^-1)``).
     detrend : {None, "mean", "linear"}, keyword-only
-        The estimation data's trend, removed from both data sets (as :func:`pneusid.identify.arx`).
+        The estimation data's trend, removed from both data sets (as :func:`pneusid.ident.regression.arx`).
     validation, split, prediction_horizon, initial, max_lag : keyword-only
-        As :func:`pneusid.identify.arx`. The k-step prediction of an OE model
+        As :func:`pneusid.ident.regression.arx`. The k-step prediction of an OE model
         is its free run (noise model 1).
 
     Returns
@@ -307,7 +307,7 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     Raises
     ------
     ParameterError, ParameterTypeError
-        As :func:`pneusid.identify.arx`.
+        As :func:`pneusid.ident.regression.arx`.
     IdentificationError
         Constant input or output, too few samples for the orders.
 
@@ -315,7 +315,7 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     --------
     Data from an output-error system (white noise on the output, not through 1/F):
 
-    >>> from pneusid.identify import simulate
+    >>> from pneusid.ident.regression import simulate
     >>> rng = np.random.default_rng(0)
     >>> u = rng.standard_normal(2000)
     >>> y = simulate([1, -0.9], [0, 0.5], u) + 0.2 * rng.standard_normal(2000)

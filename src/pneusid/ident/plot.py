@@ -8,7 +8,7 @@ Agg backend unless one was chosen already.
 Examples
 --------
 >>> import numpy as np
->>> from pneusid.identify import arx, simulate
+>>> from pneusid.ident.regression import arx, simulate
 >>> rng = np.random.default_rng(0)
 >>> u = rng.standard_normal(400)
 >>> m = arx(u, simulate([1, -0.8], [0, 1.0], u) + 0.05 * rng.standard_normal(400), 1, 1, 1, 0.01, split=0.5)
@@ -46,7 +46,7 @@ def _pyplot():
 
 
 def _as_results(results: Any) -> dict:
-    from pneusid.identify import IdentifiedModel
+    from pneusid.ident.regression import IdentifiedModel
 
     if isinstance(results, IdentifiedModel):
         return {results.structure: results}
@@ -74,7 +74,7 @@ def compare_figure(u: np.ndarray, y: np.ndarray, results: Any, *, ts_s: float | 
     -------
     matplotlib.figure.Figure
     """
-    from pneusid.identify import fit_percent
+    from pneusid.ident.regression import fit_percent
 
     plt = _pyplot()
     models = _as_results(results)

@@ -11,7 +11,7 @@ its information criterion (AIC by default), and the coefficients by least
 squares. A polynomial term such as ``u(k-1) y(k-1)`` gives a speed that depends
 on the position, which no linear model has.
 
-Figures are those of every structure (:func:`pneusid.identify.figures_of`): the
+Figures are those of every structure (:func:`pneusid.ident.regression.figures_of`): the
 free run is sysidentpy's own ``predict`` started from the first ``max_lag``
 measured samples (the only initial condition a NARX has), the k-step fit its
 ``predict(steps_ahead=k)``. For design, a NARX has no polynomials; its
@@ -31,7 +31,7 @@ import numpy as np
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
-from pneusid.identify import (
+from pneusid.ident.regression import (
     DEFAULT_MAX_LAG,
     Figures,
     IdentifiedModel,
@@ -194,7 +194,7 @@ def narx(u: Any, y: Any = None, ts: Any = None, *, ylag: int = 2, xlag: int = 2,
     detrend : {None, "mean", "linear"}, keyword-only
         The estimation data's trend, removed from both data sets.
     validation, split, prediction_horizon, max_lag : keyword-only
-        As :func:`pneusid.identify.arx`.
+        As :func:`pneusid.ident.regression.arx`.
 
     Returns
     -------

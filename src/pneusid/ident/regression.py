@@ -31,10 +31,10 @@ set's own mean would hand the model information about the data it is judged on.
 Validation figures follow the toolbox definitions (``compare``, ``predict``,
 ``fpe``, ``aic``, ``resid``, ``arxstruc``, ``selstruc``, ``delayest``); each
 function below says which one it follows and where it departs from it. The
-figures of every other structure (:mod:`pneusid.oe`, :mod:`pneusid.hammerstein`,
-:mod:`pneusid.narx`) are computed by :func:`figures_of` here, so "fit %",
+figures of every other structure (:mod:`pneusid.ident.output_error`, :mod:`pneusid.ident.block_oriented`,
+:mod:`pneusid.ident.polynomial_narx`) are computed by :func:`figures_of` here, so "fit %",
 "loss" and "AIC" mean the same for all of them; :class:`IdentifiedModel` is
-what every result shares, its ``verdict`` (:mod:`pneusid.verdict`) included.
+what every result shares, its ``verdict`` (:mod:`pneusid.ident.verdict`) included.
 
 The estimate is the least-squares solution of the linear regression
 ``y(t) = phi(t)^T theta + e(t)`` over the samples ``t = n0 .. N-1`` for which every
@@ -184,7 +184,7 @@ class ResidualTest:
     lags each at 99 %, so a correct model fails one of them about a fifth of
     the time. The joint tests of Ljung (System Identification, 2nd ed.,
     section 16.6) hold the stated level for all lags together and are what
-    :mod:`pneusid.verdict` uses: ``whiteness_statistic`` =
+    :mod:`pneusid.ident.verdict` uses: ``whiteness_statistic`` =
     ``N sum_{tau=1..M} r_e(tau)^2 / r_e(0)^2``, chi-square with M degrees of
     freedom for white residuals (eq. 16.65); ``independence_statistic`` =
     ``N r^T P^-1 r`` with ``r`` the normalised cross-correlations at lags 0..M and
@@ -297,9 +297,9 @@ class Figures:
 class IdentifiedModel(ComposedModel):
     """What every identification result shares, whatever its structure.
 
-    :class:`ArxResult` (``arx``, ``arx-integrator``), :class:`pneusid.oe.OeResult`,
-    :class:`pneusid.hammerstein.HammersteinResult` and
-    :class:`pneusid.narx.NarxResult` all have: ``model`` (a
+    :class:`ArxResult` (``arx``, ``arx-integrator``), :class:`pneusid.ident.output_error.OeResult`,
+    :class:`pneusid.ident.block_oriented.HammersteinResult` and
+    :class:`pneusid.ident.polynomial_narx.NarxResult` all have: ``model`` (a
     :class:`pneusid.model.PolynomialModel`: the estimate itself, or for NARX its
     linearisation at the operating point), ``structure``, ``offsets``,
     ``parameters`` with ``covariance`` and ``std_errors``, ``condition_number``,
@@ -307,7 +307,7 @@ class IdentifiedModel(ComposedModel):
     validation data), the MATLAB figures of the data the model is judged on
     (``figures``, ``fit_percent``; ``loss``, ``fpe``, ``aic`` ... on the
     estimation data, as MATLAB's ``arx`` report gives them), and ``verdict``
-    (:func:`pneusid.verdict.judge`, computed on first access).
+    (:func:`pneusid.ident.verdict.judge`, computed on first access).
 
     Attributes
     ----------
@@ -433,8 +433,8 @@ class IdentifiedModel(ComposedModel):
 
     @functools.cached_property
     def verdict(self):
-        """Accept, caution or reject, with the reasons and the checks (:func:`pneusid.verdict.judge`)."""
-        from pneusid.verdict import judge
+        """Accept, caution or reject, with the reasons and the checks (:func:`pneusid.ident.verdict.judge`)."""
+        from pneusid.ident.verdict import judge
 
         return judge(self)
 
@@ -533,7 +533,7 @@ def _is_runlog(obj: Any) -> bool:
 
 
 def _is_iddata(obj: Any) -> bool:
-    from pneusid.iddata import IdData
+    from pneusid.ident.iddata import IdData
 
     return isinstance(obj, IdData)
 
@@ -1203,8 +1203,8 @@ def polynomial_figures(a, b, v, y, *, n0: int, n_parameters: int, horizon: int, 
     """Figures of a polynomial model B/A driven by `v`, on output deviations `y`.
 
     The one computation of the figures of every polynomial structure
-    (:func:`arx`, :mod:`pneusid.oe`, :mod:`pneusid.hammerstein`,
-    :func:`pneusid.assess.assess`). With ``output_error=False`` (noise model
+    (:func:`arx`, :mod:`pneusid.ident.output_error`, :mod:`pneusid.ident.block_oriented`,
+    :func:`pneusid.ident.assessment.assess`). With ``output_error=False`` (noise model
     1/A) the one-step errors are ``e = A y - B v`` over ``t >= n0`` and the
     k-step predictor is :func:`predict`'s; with ``output_error=True`` (noise
     model 1) the predictor is the free run itself and ``e = y - y_sim`` over
@@ -1262,7 +1262,7 @@ def compare(model: IdentifiedModel, u: Any, y: Any = None, *, k: int | None = No
     ----------
     model : IdentifiedModel
         An :class:`ArxResult`, or any other identification result
-        (:class:`pneusid.oe.OeResult`, ...).
+        (:class:`pneusid.ident.output_error.OeResult`, ...).
     u, y : array_like, shape (N,), or a RunLog / IdData in `u`
     k : int or None, keyword-only
         Prediction horizon; None = free-run simulation.
@@ -1421,7 +1421,7 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
     u : array_like, shape (N,), RunLog or IdData
         Input (PWM counts for the rig), or a log from :func:`pneusid.logs.read_log`
         whose ``u_pwm`` and ``position_mm`` columns and ``ts_s`` are used, or an
-        :class:`pneusid.iddata.IdData` from any CSV (then leave `y` None and give
+        :class:`pneusid.ident.iddata.IdData` from any CSV (then leave `y` None and give
         the orders by keyword).
     y : array_like, shape (N,)
         Output (mm for the rig).

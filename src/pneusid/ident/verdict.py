@@ -316,10 +316,10 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
 
     Parameters
     ----------
-    result : pneusid.identify.IdentifiedModel
-        An :class:`~pneusid.identify.ArxResult`, :class:`~pneusid.oe.OeResult`,
-        :class:`~pneusid.hammerstein.HammersteinResult` or
-        :class:`~pneusid.narx.NarxResult`.
+    result : pneusid.ident.regression.IdentifiedModel
+        An :class:`~pneusid.ident.regression.ArxResult`, :class:`~pneusid.ident.output_error.OeResult`,
+        :class:`~pneusid.ident.block_oriented.HammersteinResult` or
+        :class:`~pneusid.ident.polynomial_narx.NarxResult`.
     fit_accept_percent, fit_reject_percent : float, keyword-only
         The fit thresholds (default :data:`FIT_ACCEPT_PERCENT`,
         :data:`FIT_REJECT_PERCENT`).
@@ -331,7 +331,7 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
     Examples
     --------
     >>> import numpy as np
-    >>> from pneusid.identify import arx, simulate
+    >>> from pneusid.ident.regression import arx, simulate
     >>> rng = np.random.default_rng(0)
     >>> def record(n=2000):  # an ARX system: A y = B u + e
     ...     u = rng.standard_normal(n)

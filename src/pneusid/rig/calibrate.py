@@ -947,7 +947,7 @@ def calibrate(
 
 
 def _fit(y, y_hat) -> float:
-    from pneusid.identify import fit_percent
+    from pneusid.ident.regression import fit_percent
 
     return fit_percent(y, y_hat)
 
@@ -996,7 +996,7 @@ def paper_gains():
     import tempfile
 
     from pneusid.gains import read_gains, write_gains
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
     from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
     from pneusid.pfc import design_pfc
 
