@@ -48,8 +48,8 @@ def _run(code: str) -> subprocess.CompletedProcess:
 _TINY = """
     import json
     import numpy as np
-    from pneusid.identify import arx, simulate
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.regression import arx, simulate
+    from pneusid.ident.modelfile import PAPER_EQ1
     from pneusid.gains import design_gains
     from pneusid.codegen import c_header
 
@@ -86,7 +86,7 @@ def test_identify_design_codegen_without_the_notebook_tooling():
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["notebook_tooling_loaded"] == []
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
 
     # the identified model is the one simulated, and the header carries its design's gains
     np.testing.assert_allclose(out["a"], PAPER_EQ1.a, rtol=1e-8)
