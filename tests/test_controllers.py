@@ -272,7 +272,7 @@ def test_start_state_is_the_equilibrium_python_control_gives():
     # independent check of pneusid.law.start_gains: on a stable model, a reading y held with
     # the command u = y / G(1) is the equilibrium x = (I - A)^-1 B u (control.dcgain)
     from pneusid import law
-    from pneusid.modelfile import PAPER_EQ1
+    from pneusid.ident.modelfile import PAPER_EQ1
     from pneusid.pfc import design_pfc
 
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
