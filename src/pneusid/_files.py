@@ -24,6 +24,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Iterator
 
+from pneusid.constants import MANIFEST_FORMAT, MANIFEST_NAME, REQUIRED_COLUMNS
 from pneusid.errors import OutputPathError
 
 __all__ = [
@@ -58,13 +59,6 @@ MAX_ABS_NUMBER = 1e100
 _SNIFF_BYTES = 1 << 16
 
 
-def _manifest_constants() -> tuple[str, str, tuple[str, ...]]:
-    # pneusid.logs imports this module; its constants are read lazily (one definition).
-    from pneusid.logs import MANIFEST_FORMAT, MANIFEST_NAME, REQUIRED_COLUMNS
-
-    return MANIFEST_NAME, MANIFEST_FORMAT, REQUIRED_COLUMNS
-
-
 def _head(path: Path) -> bytes | None:
     try:
         with open(path, "rb") as fh:
@@ -92,17 +86,16 @@ def is_raw_log(path: str | os.PathLike) -> bool:
         return True  # unreadable: treat as a raw log, never overwrite it
     first = head.split(b"\n", 1)[0].decode("utf-8-sig", errors="replace")
     columns = {c.strip() for c in first.split(",")}
-    return set(_manifest_constants()[2]) <= columns
+    return set(REQUIRED_COLUMNS) <= columns
 
 
 def _is_data_folder(folder: Path) -> bool:
-    name, fmt, _ = _manifest_constants()
-    manifest = folder / name
+    manifest = folder / MANIFEST_NAME
     if not manifest.is_file():
         return False
     head = _head(manifest)
     # An unreadable manifest.json counts as a data folder (the safe side).
-    return head is None or fmt.encode() in head
+    return head is None or MANIFEST_FORMAT.encode() in head
 
 
 def data_folder_of(path: str | os.PathLike) -> Path | None:
@@ -128,9 +121,8 @@ def data_folder_of(path: str | os.PathLike) -> Path | None:
 
 def _listing_run(folder: Path, filename: str) -> str | None:
     """The id of the run of `folder`'s manifest that names `filename`, if any."""
-    name, _, _ = _manifest_constants()
     try:
-        doc = json.loads((folder / name).read_text(encoding="utf-8-sig"))
+        doc = json.loads((folder / MANIFEST_NAME).read_text(encoding="utf-8-sig"))
         for run in doc.get("runs", []):
             if isinstance(run, dict) and run.get("file") == filename:
                 return str(run.get("id"))
@@ -184,14 +176,13 @@ def check_target(path: str | os.PathLike, *, role: str = "output", overwrite: bo
         if target.exists() or target.is_symlink():
             raise FileExistsError(f"{label}: refusing to overwrite an existing raw log")
         return target
-    manifest_name, _, columns = _manifest_constants()
     if role == "manifest":
-        if target.name != manifest_name:
-            raise ValueError(f"a manifest is named {manifest_name!r}; got {target.name!r}")
+        if target.name != MANIFEST_NAME:
+            raise ValueError(f"a manifest is named {MANIFEST_NAME!r}; got {target.name!r}")
         return target
     if is_raw_log(target):
         raise OutputPathError(
-            f"{label}: is a raw log (its header holds the columns {', '.join(columns)}); "
+            f"{label}: is a raw log (its header holds the columns {', '.join(REQUIRED_COLUMNS)}); "
             "pneusid never writes over a raw log -- choose another file name"
         )
     resolved = target.resolve()
@@ -200,11 +191,11 @@ def check_target(path: str | os.PathLike, *, role: str = "output", overwrite: bo
         run = _listing_run(folder, resolved.name) if folder == resolved.parent else None
         if run is not None:
             raise OutputPathError(
-                f"{label}: is listed in {folder / manifest_name} as run {run!r}; pneusid never writes "
+                f"{label}: is listed in {folder / MANIFEST_NAME} as run {run!r}; pneusid never writes "
                 "over a file a manifest lists -- choose another file name"
             )
         raise OutputPathError(
-            f"{label}: inside the data folder {folder} (it holds {manifest_name}); pneusid writes "
+            f"{label}: inside the data folder {folder} (it holds {MANIFEST_NAME}); pneusid writes "
             "nothing there but new raw logs -- write it outside that folder"
         )
     if not overwrite and (target.exists() or target.is_symlink()):
@@ -240,9 +231,8 @@ def check_output_folder(path: str | os.PathLike, *, name: str | None = None) -> 
         raise OutputPathError(f"{label}: is a file; expected a folder")
     data = data_folder_of(folder)
     if data is not None:
-        manifest_name = _manifest_constants()[0]
         raise OutputPathError(
-            f"{label}: inside the data folder {data} (it holds {manifest_name}); pneusid writes "
+            f"{label}: inside the data folder {data} (it holds {MANIFEST_NAME}); pneusid writes "
             "nothing there but new raw logs -- choose a folder outside it"
         )
     return folder

@@ -3,12 +3,26 @@ defaults in ``control.config``).
 
 Everything that is a fact of the rig or of its 8-bit PWM lives here and every
 module imports it from here; a constant that is an *option* of one algorithm
-(the λ grid, the observer poles) lives with that algorithm.
+(the λ grid, the observer poles) lives with that algorithm. The names of the raw-log
+format (its columns, the manifest's file name and format) live here too, as the facts
+both the log reader (:mod:`pneusid.logs`) and the file guard (:mod:`pneusid._files`,
+which refuses to write over a raw log) know a raw log by.
 """
 
 from __future__ import annotations
 
-__all__ = ["PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S"]
+__all__ = [
+    "PWM_LIMIT",
+    "DUTY_MAX",
+    "ORIENTATIONS",
+    "STROKE_MM",
+    "TS_S",
+    "REQUIRED_COLUMNS",
+    "CLOSED_LOOP_COLUMNS",
+    "MANIFEST_NAME",
+    "MANIFEST_FORMAT",
+    "MANIFEST_VERSION",
+]
 
 #: The command range of the 8-bit PWM, ±255 counts (Osman et al. 2015, sec. 3
 #: and the appendix comparator): +255 holds the inlet valve fully open, -255
@@ -26,3 +40,24 @@ STROKE_MM = 200.0
 
 #: The paper's sample time, s (sec. 3).
 TS_S = 0.01
+
+#: The columns every raw log holds, units in their names (the log format of
+#: :mod:`pneusid.logs`).
+REQUIRED_COLUMNS: tuple[str, ...] = (
+    "time_s",
+    "u_pwm",
+    "valve_a_duty",
+    "valve_b_duty",
+    "position_mm",
+    "p1_mpa",
+)
+
+#: A closed-loop run's columns: the raw-log columns and its set-point.
+CLOSED_LOOP_COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + ("setpoint_mm",)
+
+#: The file beside raw logs that names each run; a folder holding one is a data folder.
+MANIFEST_NAME = "manifest.json"
+
+#: The ``format`` and ``version`` fields of that manifest.
+MANIFEST_FORMAT = "pneusid-manifest"
+MANIFEST_VERSION = 1

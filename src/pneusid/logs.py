@@ -46,7 +46,16 @@ import numpy as np
 import pandas as pd
 
 from pneusid._files import atomic_path, packaged_schema, read_json_document, write_json_document
-from pneusid.constants import DUTY_MAX, PWM_LIMIT, STROKE_MM
+from pneusid.constants import (  # the log format's names, read here and by the file guard
+    CLOSED_LOOP_COLUMNS,
+    DUTY_MAX,
+    MANIFEST_FORMAT,
+    MANIFEST_NAME,
+    MANIFEST_VERSION,
+    PWM_LIMIT,
+    REQUIRED_COLUMNS,
+    STROKE_MM,
+)
 from pneusid.errors import LogFormatError, ManifestError, ParameterError
 
 __all__ = [
@@ -71,18 +80,6 @@ __all__ = [
     "entry_from_dict",
 ]
 
-REQUIRED_COLUMNS: tuple[str, ...] = (
-    "time_s",
-    "u_pwm",
-    "valve_a_duty",
-    "valve_b_duty",
-    "position_mm",
-    "p1_mpa",
-)
-CLOSED_LOOP_COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + ("setpoint_mm",)
-MANIFEST_NAME = "manifest.json"
-MANIFEST_FORMAT = "pneusid-manifest"
-MANIFEST_VERSION = 1
 KINDS: tuple[str, ...] = ("identification", "validation", "closed-loop")
 SOURCES: tuple[str, ...] = ("measured", "simulated")
 
