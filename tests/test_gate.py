@@ -1,4 +1,4 @@
-"""The design gate (pneusid.pfc.check_design) and the export gate (gains, codegen, CLI): issue 10 §1.
+"""The design gate (pneusid.gate.check_design) and the export gate (gains, codegen, CLI): issue 10 §1.
 
 The unsafe design of the issue: the mean-detrended ARX(3,3,1) of the shipped 0 kg logs,
 lambda = 0.95, n1 = 1 -- the law cancels the model's zero at -2.86, which becomes a
@@ -20,7 +20,8 @@ from pneusid.identify import arx
 from pneusid.logs import find_run
 from pneusid.modelfile import PAPER_EQ1, write_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-from pneusid.pfc import check_design, design_pfc, ringing
+from pneusid.gate import check_design, ringing
+from pneusid.pfc import design_pfc
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "experiments"
 

@@ -214,7 +214,7 @@ class TestOffsetFree:
 
 
 def test_design_gate_runs_on_the_augmented_loop(design, dist_observer):
-    from pneusid.pfc import check_design
+    from pneusid.gate import check_design
     from pneusid.robustness import margins
 
     v = check_design(design, dist_observer)

@@ -43,6 +43,10 @@ from pneusid import _validate as v
 from pneusid import law
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import ParameterError, SensorFaultWarning
+from pneusid.law import closed_loop_matrices  # defined with the law; kept importable from here
+from pneusid.model import InputNonlinearity
+from pneusid.observer import ObserverDesign
+from pneusid.pfc import PfcDesign
 
 __all__ = [
     "InputCompensation",
@@ -104,8 +108,6 @@ class InputCompensation:
     nonlinearity: object = None
 
     def __post_init__(self) -> None:
-        from pneusid.model import InputNonlinearity
-
         object.__setattr__(self, "u0_pwm", v.real(self.u0_pwm, "compensation u0_pwm"))
         if self.nonlinearity is not None:
             v.instance(self.nonlinearity, "compensation nonlinearity", InputNonlinearity)
@@ -326,8 +328,6 @@ class _StateFeedback(_Guarded):
     """u = -K x + beta r on the design's realisation (:mod:`pneusid.law`)."""
 
     def __init__(self, design, *, u_limit: float, max_speed_mm_s: float):
-        from pneusid.pfc import PfcDesign
-
         self.design = v.instance(design, "design", PfcDesign)
         n = design.A.shape[0]
         # The law runs on Python floats: one IEEE operation per term, in the
@@ -482,8 +482,6 @@ class PFCOController(_StateFeedback):
     def __init__(self, design, observer, *, u_limit: float = PWM_LIMIT,
                  max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S, hold_band_mm: float = 0.0,
                  compensation: InputCompensation | None = None):
-        from pneusid.observer import ObserverDesign
-
         super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
         self.observer = v.instance(observer, "observer", ObserverDesign)
         #: The matrices the law runs on (augmented with d̂ for a disturbance observer).
@@ -549,49 +547,3 @@ class PFCOController(_StateFeedback):
         self._k += 1
         self.last_u = u
         return u
-
-
-def closed_loop_matrices(design, observer=None):
-    """Unsaturated closed loop on the exact model, from r (mm) to y (mm).
-
-    Without `observer`: x(k+1) = (A - B K) x + B beta r, y = C x (PFC).
-    With `observer`: the augmented state [x; x̂] of plant and observer (PFC-O),
-
-        [x; x̂](k+1) = [[A, -B K], [Kob C, A - B K - Kob C]] [x; x̂] + [B; B] beta r.
-
-    With a disturbance observer the estimate is ẑ = [x̂; d̂] (n + 1 states) and
-    the law's matrices are those of :func:`pneusid.law.matrices` (A_a, B_a,
-    C_a, K_a = [K, 1]); the plant keeps its n states:
-
-        [x; ẑ](k+1) = [[A, -B K_a], [Kob C, A_a - B_a K_a - Kob C_a]] [x; ẑ] + [B; B_a] beta r,
-
-    whose eigenvalues are eig(A - B K) and eig(A_a - Kob C_a) (separation).
-
-    Useful for batched linear analysis (the saturated loop is in
-    :mod:`pneusid.tuning`).
-
-    Returns
-    -------
-    Acl : ndarray, shape (n, n), (2n, 2n) or (2n + 1, 2n + 1)
-    Bcl : ndarray, shape (n,), (2n,) or (2n + 1,)
-    Ccl : ndarray, likewise
-
-    Examples
-    --------
-    >>> import control, numpy as np
-    >>> from pneusid.pfc import design_pfc
-    >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
-    >>> Acl, Bcl, Ccl = closed_loop_matrices(d)
-    >>> np.round(Acl, 9), np.round(Bcl, 9), Ccl
-    (array([[0.8]]), array([0.2]), array([1.]))
-    """
-    A = np.asarray(design.A, dtype=float)
-    B = np.asarray(design.B, dtype=float).reshape(-1)
-    C = np.asarray(design.C, dtype=float).reshape(-1)
-    K = np.asarray(design.K, dtype=float).reshape(-1)
-    if observer is None:
-        return A - np.outer(B, K), B * design.beta, C.copy()
-    m = law.matrices(design, observer)
-    L = np.asarray(m.Kob, dtype=float).reshape(-1)
-    Acl = np.block([[A, -np.outer(B, m.K)], [np.outer(L, C), m.A - np.outer(m.B, m.K) - np.outer(L, m.C)]])
-    return Acl, np.concatenate([B, m.B]) * design.beta, np.concatenate([C, np.zeros_like(m.C)])

@@ -82,7 +82,7 @@ class DesignError(PneusidError):
 
 
 class UnsafeDesignError(DesignError):
-    """A design failed the design gate (:func:`pneusid.pfc.check_design`): an
+    """A design failed the design gate (:func:`pneusid.gate.check_design`): an
     unstable or ringing closed loop, a dominant pole far from λ, or a model
     identification rejected. Refused unless explicitly forced; a forced design is
     written marked unsafe and needs a second force to reach a target."""

@@ -13,7 +13,7 @@ themselves -- the :class:`~pneusid.pfc.PfcDesign`, the
 sensor-fault rule and the provenance.
 
 Version 2 adds what decides whether the design may reach a target: the
-``"verdict"`` of the design gate (:func:`pneusid.pfc.check_design`: both
+``"verdict"`` of the design gate (:func:`pneusid.gate.check_design`: both
 closed loops stable, the dominant pole near λ, no ringing, the model not
 rejected), with its reasons and whether it was forced, and the
 ``"robustness"`` figures of :mod:`pneusid.robustness` (gain, phase and delay
@@ -64,8 +64,9 @@ from pneusid.errors import GainsFormatError, UnsafeDesignError
 from pneusid.law import augment
 from pneusid.model import InputNonlinearity, PolynomialModel, as_model
 from pneusid.observer import DEFAULT_DISTURBANCE_POLE, ObserverDesign
-from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
-                         DesignVerdict, PfcDesign, check_design)
+from pneusid.gate import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
+                          DesignVerdict, check_design)
+from pneusid.pfc import PfcDesign
 from pneusid.robustness import Margins, design_margins
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "design_gains", "write_gains", "read_gains",
@@ -123,7 +124,7 @@ class Gains:
     max_speed_mm_s : float
         The sensor-fault rule (see :mod:`pneusid.controllers`).
     provenance : dict
-    verdict : pneusid.pfc.DesignVerdict
+    verdict : pneusid.gate.DesignVerdict
         The design gate's verdict (recomputed from the matrices on read).
     forced : bool
         Whether an unsafe design was written on purpose (``pneusid design --force``).
@@ -236,7 +237,7 @@ def _model_verdict(model, given=None) -> tuple[str | None, tuple]:
 
 def gains_verdict(design: PfcDesign, observer: ObserverDesign, *, model=None, model_verdict=None,
                   **limits) -> DesignVerdict:
-    """The design gate (:func:`pneusid.pfc.check_design`) of a PFC-O design, with the
+    """The design gate (:func:`pneusid.gate.check_design`) of a PFC-O design, with the
     identification verdict of `model` when it carries one (``read_model(path).verdict``)
     or the ``(status, reasons)`` pair `model_verdict`."""
     status, reasons = _model_verdict(model, model_verdict)
@@ -495,7 +496,7 @@ def write_gains(
     allow_unsafe : bool, keyword-only
         Write a design that fails the gate, marked unsafe (``pneusid design --force``).
     lam_tolerance, max_ringing_modulus, min_delay_margin_samples : float, keyword-only
-        Limits of the gate (:func:`pneusid.pfc.check_design`), stored with the verdict.
+        Limits of the gate (:func:`pneusid.gate.check_design`), stored with the verdict.
     model_verdict : (str, sequence of str) or None, keyword-only
         The model's identification verdict ``(status, reasons)``, when `model`
         does not carry it itself; "reject" makes the design unsafe.

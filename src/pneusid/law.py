@@ -93,7 +93,7 @@ from typing import Any, Sequence
 import numpy as np
 
 __all__ = ["dot", "unsaturated_command", "saturate", "advance", "observe", "predict", "augment",
-           "LawMatrices", "matrices", "input_map", "input_inverse", "hold"]
+           "LawMatrices", "matrices", "closed_loop_matrices", "input_map", "input_inverse", "hold"]
 
 
 def dot(row: Sequence, x: Sequence) -> Any:
@@ -284,6 +284,52 @@ def matrices(design, observer) -> LawMatrices:
         disturbance = False
     return LawMatrices(A=_readonly(A), B=_readonly(B), C=_readonly(C), K=_readonly(K),
                        beta=float(design.beta), Kob=_readonly(observer.Kob), disturbance=disturbance)
+
+
+def closed_loop_matrices(design, observer=None):
+    """Unsaturated closed loop on the exact model, from r (mm) to y (mm).
+
+    Without `observer`: x(k+1) = (A - B K) x + B beta r, y = C x (PFC).
+    With `observer`: the augmented state [x; x̂] of plant and observer (PFC-O),
+
+        [x; x̂](k+1) = [[A, -B K], [Kob C, A - B K - Kob C]] [x; x̂] + [B; B] beta r.
+
+    With a disturbance observer the estimate is ẑ = [x̂; d̂] (n + 1 states) and
+    the law's matrices are those of :func:`matrices` (A_a, B_a,
+    C_a, K_a = [K, 1]); the plant keeps its n states:
+
+        [x; ẑ](k+1) = [[A, -B K_a], [Kob C, A_a - B_a K_a - Kob C_a]] [x; ẑ] + [B; B_a] beta r,
+
+    whose eigenvalues are eig(A - B K) and eig(A_a - Kob C_a) (separation).
+
+    Useful for batched linear analysis (the saturated loop is in
+    :mod:`pneusid.tuning`).
+
+    Returns
+    -------
+    Acl : ndarray, shape (n, n), (2n, 2n) or (2n + 1, 2n + 1)
+    Bcl : ndarray, shape (n,), (2n,) or (2n + 1,)
+    Ccl : ndarray, likewise
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> from pneusid.pfc import design_pfc
+    >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
+    >>> Acl, Bcl, Ccl = closed_loop_matrices(d)
+    >>> np.round(Acl, 9), np.round(Bcl, 9), Ccl
+    (array([[0.8]]), array([0.2]), array([1.]))
+    """
+    A = np.asarray(design.A, dtype=float)
+    B = np.asarray(design.B, dtype=float).reshape(-1)
+    C = np.asarray(design.C, dtype=float).reshape(-1)
+    K = np.asarray(design.K, dtype=float).reshape(-1)
+    if observer is None:
+        return A - np.outer(B, K), B * design.beta, C.copy()
+    m = matrices(design, observer)
+    L = np.asarray(m.Kob, dtype=float).reshape(-1)
+    Acl = np.block([[A, -np.outer(B, m.K)], [np.outer(L, C), m.A - np.outer(m.B, m.K) - np.outer(L, m.C)]])
+    return Acl, np.concatenate([B, m.B]) * design.beta, np.concatenate([C, np.zeros_like(m.C)])
 
 
 # ------------------------------------------------------------- after the law

@@ -20,7 +20,7 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid import law
 from pneusid.errors import DesignError, ParameterError
-from pneusid.pfc import _by_decreasing_modulus, _real_if_real
+from pneusid.poles import by_decreasing_modulus, real_if_real
 
 __all__ = ["ObserverDesign", "design_observer", "design_disturbance_observer", "PAPER_OBSERVER_POLES",
            "DEFAULT_DISTURBANCE_POLE"]
@@ -183,7 +183,7 @@ def _place(A: np.ndarray, C: np.ndarray, p: np.ndarray, *, disturbance: bool) ->
         L = np.asarray(control.place(A.T, C.T, p), dtype=float)
     Kob = L.reshape(-1)
     achieved = np.linalg.eigvals(A - np.outer(Kob, C)).astype(complex)
-    achieved = _real_if_real(_by_decreasing_modulus(achieved))
+    achieved = real_if_real(by_decreasing_modulus(achieved))
     Kob.setflags(write=False)
     p = np.array(p)
     p.setflags(write=False)

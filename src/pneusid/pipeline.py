@@ -9,7 +9,7 @@ the report folder) from the environment variables :data:`ENV_DATA_DIR` and
 Gates. After each notebook the pipeline reads what it wrote: a model file
 whose identification verdict is ``reject`` (``model.json`` ``"verdict"``, issue
 9) or a gains file whose design verdict is ``unsafe``
-(:func:`pneusid.pfc.check_design`) stops the run at that notebook with a
+(:func:`pneusid.gate.check_design`) stops the run at that notebook with a
 :class:`~pneusid.errors.PipelineError` naming the stage and the reasons (the
 report written so far says the same, in red); with ``keep_going`` the run
 finishes, the notebooks are told so (:data:`ENV_KEEP_GOING`: notebook 03 then

@@ -52,6 +52,7 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid import law
 from pneusid.errors import ParameterError
+from pneusid.poles import closed_loop_poles
 
 __all__ = [
     "LOOPS",
@@ -419,8 +420,6 @@ def margins(design, observer=None) -> Margins:
     >>> m.loop, m.stable, m.ms > 1
     ('pfc-o', True, True)
     """
-    from pneusid.pfc import closed_loop_poles
-
     A, B, C, K, L, dist = _matrices(design, observer)
     ts = float(design.ts_s)
     sys = loop_transfer(design, observer)

@@ -42,8 +42,9 @@ from pneusid.constants import PWM_LIMIT
 from pneusid.errors import DesignError, ParameterError
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
-                         MAX_HORIZON, check_horizon, check_lam, closed_loop_poles, pfc_gains, realize, ringing)
+from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES, ringing
+from pneusid.pfc import MAX_HORIZON, check_horizon, check_lam, pfc_gains, realize
+from pneusid.poles import closed_loop_poles
 from pneusid.robustness import delay_margin, sensitivity_peak
 from pneusid.simulate import pfco_batch
 
@@ -140,7 +141,7 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> p
     stable = authority & (np.abs(poles).max(axis=1) < 1.0)
     cols["stable"] = stable
     cols["authority"] = authority
-    # the design gate of pneusid.pfc.check_design, row by row (the observer poles
+    # the design gate of pneusid.gate.check_design, row by row (the observer poles
     # are inside the unit circle and below the ringing limit by construction of
     # the grid's one observer, checked in _setup)
     ringing_rows = ringing(poles, DEFAULT_MAX_RINGING_MODULUS).any(axis=1)
@@ -265,10 +266,10 @@ def tune_grid(
         dominant_abs, dist_to_lam`` (``|p_dom − λ|``), ``dist_to_chosen_lam``
         (``|p_dom − chosen_lam|``), ``stable`` (all ``|p| < 1``),
         ``authority`` (H_n1 not ~0; K, beta, poles and metrics NaN without),
-        ``ringing`` (a pole :func:`pneusid.pfc.ringing` flags), ``gate_pass``
+        ``ringing`` (a pole :func:`pneusid.gate.ringing` flags), ``gate_pass``
         (stable, not ringing, dominant pole within
-        :data:`pneusid.pfc.DEFAULT_LAM_TOLERANCE` of λ, delay margin at least
-        :data:`pneusid.pfc.DEFAULT_MIN_DELAY_MARGIN_SAMPLES`: the design gate),
+        :data:`pneusid.gate.DEFAULT_LAM_TOLERANCE` of λ, delay margin at least
+        :data:`pneusid.gate.DEFAULT_MIN_DELAY_MARGIN_SAMPLES`: the design gate),
         ``ms`` (sensitivity peak of the PFC-O loop at the plant input,
         :func:`pneusid.robustness.sensitivity_peak`; NaN when unstable),
         ``delay_margin_samples`` (its delay margin,
@@ -313,7 +314,7 @@ def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:
 
 def _gate(cand: pd.DataFrame, rule: str, lam_tolerance, max_ringing_modulus, max_ms,
           min_delay_margin=DEFAULT_MIN_DELAY_MARGIN_SAMPLES) -> pd.DataFrame:
-    """Leave out the designs the design gate (pneusid.pfc.check_design) refuses, and
+    """Leave out the designs the design gate (pneusid.gate.check_design) refuses, and
     those above the Ms bound; the message says which limit left nothing."""
     for name, limit, keep in (
         ("max_ringing_modulus", max_ringing_modulus,
@@ -393,9 +394,9 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
     """Pick one design of a :func:`tune_grid` table.
 
     Both named rules only admit designs that pass the design gate of
-    :func:`pneusid.pfc.check_design` (stable, no ringing, dominant pole within
+    :func:`pneusid.gate.check_design` (stable, no ringing, dominant pole within
     `lam_tolerance` of λ, delay margin at least
-    :data:`pneusid.pfc.DEFAULT_MIN_DELAY_MARGIN_SAMPLES`), so what they pick can
+    :data:`pneusid.gate.DEFAULT_MIN_DELAY_MARGIN_SAMPLES`), so what they pick can
     be exported.
 
     Parameters
@@ -416,7 +417,7 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
         For "min_iae_no_overshoot" (overshoot below 1e-6 % counts as none).
     max_ringing_modulus : float or None, keyword-only
         Designs with a closed-loop pole of negative real part (or complex) and
-        modulus above this are left out (:func:`pneusid.pfc.ringing`). Such a
+        modulus above this are left out (:func:`pneusid.gate.ringing`). Such a
         pole makes the command alternate sign from sample to sample
         ("ringing"); with n1 = 1 the PFC law places poles exactly on the
         model's zeros (a cancellation), which for eq. (1) puts one at -0.73,
@@ -425,7 +426,7 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
         cancelling zeros near -1). None keeps every design.
     lam_tolerance : float or None, keyword-only
         Designs whose dominant pole lies further than this from their λ are
-        left out (:data:`pneusid.pfc.DEFAULT_LAM_TOLERANCE`); None keeps them.
+        left out (:data:`pneusid.gate.DEFAULT_LAM_TOLERANCE`); None keeps them.
     max_ms : float or None, keyword-only
         Bound on the sensitivity peak Ms of the PFC-O loop (column ``ms``,
         :func:`pneusid.robustness.sensitivity_peak`), e.g. 2
@@ -433,7 +434,7 @@ def select(df: pd.DataFrame, rule: str | Callable = "paper", *, chosen_lam: floa
     min_delay_margin_samples : float or None, keyword-only
         Designs whose PFC-O loop has a smaller delay margin (column
         ``delay_margin_samples``) are left out (the gate's
-        :data:`pneusid.pfc.DEFAULT_MIN_DELAY_MARGIN_SAMPLES`); None keeps them.
+        :data:`pneusid.gate.DEFAULT_MIN_DELAY_MARGIN_SAMPLES`); None keeps them.
 
     Returns
     -------
