@@ -183,7 +183,7 @@ def check_design(
 
     Examples
     --------
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> from pneusid.pfc import design_pfc
     >>> check_design(design_pfc(PAPER_EQ1, lam=0.95, n1=2)).status
     'safe'
