@@ -1,6 +1,6 @@
 """Raw experiment logs: read, validate and write them, with their manifest.
 
-A run of the rig (SPEC §1; Osman et al. 2015, section 2) is one CSV file with
+A run of the rig (Osman et al. 2015, section 2) is one CSV file with
 units in its column names::
 
     time_s,u_pwm,valve_a_duty,valve_b_duty,position_mm,p1_mpa[,setpoint_mm][,extra...]
@@ -41,11 +41,11 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import numpy as np
 import pandas as pd
 
 from pneusid._files import atomic_path, packaged_schema, read_json_document, write_json_document
+from pneusid._jsonschema import jsonschema
 from pneusid.constants import (  # the log format's names, read here and by the file guard
     CLOSED_LOOP_COLUMNS,
     DUTY_MAX,
