@@ -3,7 +3,7 @@ PFC-O controller, and exported gains (after Osman et al., Arab J Sci Eng 2015).
 
 Stages, one module each: ``logs`` (raw experiment logs) → ``excitation``
 (continuous-step design, PWM comparator) → ``identify`` (ARX, validation) →
-``pfc`` / ``observer`` (design, and the design gate ``pfc.check_design``) →
+``pfc`` / ``observer`` (design; the design gate in ``gate``) →
 ``robustness`` (margins, Ms) → ``controllers`` (runtime objects) →
 ``tuning`` (λ/n1 grid) → ``simulate`` / ``metrics`` → ``gains`` (JSON export),
 ``codegen`` (C header) → ``report``. ``rig`` is the simulated stand-in for a
