@@ -57,7 +57,7 @@ MAX_SIMULATE_SAMPLES = 60_000
 #: grows with designs × samples (~30 MB per signal here).
 MAX_TUNE_SAMPLES = 6_000
 #: Heaviest ``--load-kg``: ten times the paper's heaviest case (10 kg vertical is
-#: already near the 120 N cylinder's capacity, SPEC §1).
+#: already near the 120 N cylinder's capacity: gravity ≈ 98 N).
 MAX_LOAD_KG = 100.0
 #: An identified near-integrator lands a little above |p| = 1 (1.0002 is common);
 #: such a mode grows less than 7-fold over the paper's 18 s evaluation and the
@@ -259,12 +259,12 @@ def read_model_option(path: str, *, option: str = "--model", stable: bool = Fals
 
     Returns
     -------
-    pneusid.modelfile.ModelFile
+    pneusid.ident.modelfile.ModelFile
 
     Raises
     ------
     ModelFormatError
-        The file is missing or fails its format (from :func:`pneusid.modelfile.read_model`).
+        The file is missing or fails its format (from :func:`pneusid.ident.modelfile.read_model`).
     DesignError
         Its b is all zero (u does not move y), or (`stable`) it is unstable; the
         message names the file and the pole.
@@ -272,7 +272,7 @@ def read_model_option(path: str, *, option: str = "--model", stable: bool = Fals
     import numpy as np
 
     from pneusid.errors import DesignError
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     model = read_model(path)
     if not np.any(model.b):
