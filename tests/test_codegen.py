@@ -485,7 +485,7 @@ def test_offset_free_start_up_takes_over_the_held_command(tmp_path):
 
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)  # a stable model: the law alone would want 21 PWM
     o = design_disturbance_observer(d.A, d.B, d.C, (0.05, 0.04, 0.001), 0.99)
-    g = read_gains(write_gains(tmp_path / "g.json", d, o, model=PAPER_EQ1))
+    g = read_gains(write_gains(tmp_path / "g.json", build_gains(d, o, model=PAPER_EQ1)))
     drv = _build(tmp_path, c_header(g), "pfco")
     py = g.controller()
     py.reset(position_mm=100.0, u_pwm=30.0)
