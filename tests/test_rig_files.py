@@ -23,7 +23,7 @@ from pneusid.rig import (
     read_rig,
     write_rig,
 )
-from pneusid.rig.rigfile import _validator
+from pneusid._jsonschema import validator
 
 
 def _doc(path):
@@ -44,7 +44,7 @@ class TestRigFile:
         assert Rig.from_file(path, seed=3).params == params
 
     def test_schema_lists_exactly_the_fields(self):
-        schema = _validator().schema
+        schema = validator("rig.schema.json").schema
         props = schema["properties"]["parameters"]["properties"]
         fields = {f.name: f.type for f in dataclasses.fields(RigParameters)}
         assert set(props) == set(fields)

@@ -11,7 +11,8 @@ then removed, so the rest of the process may still import ``rfc3987_syntax`` (on
 jsonschema's own "iri" format check stays off, which nothing of ours asks for). A process that
 imported jsonschema before pneusid keeps the jsonschema it has.
 
-Modules that validate a file import jsonschema from here::
+Modules that validate a file do it with :func:`first_error` (the schema compiled once,
+:func:`validator`), or import jsonschema from here::
 
     from pneusid._jsonschema import jsonschema
 
@@ -22,8 +23,11 @@ jsonschema too), so the parent of the notebook kernels skips the grammar as well
 from __future__ import annotations
 
 import sys
+from functools import lru_cache
 
-__all__ = ["jsonschema"]
+from pneusid._files import packaged_schema
+
+__all__ = ["jsonschema", "validator", "first_error"]
 
 _SKIPPED = "rfc3987_syntax"
 
@@ -54,3 +58,41 @@ def _import_jsonschema():
 
 
 jsonschema = _import_jsonschema()
+
+
+@lru_cache(maxsize=None)
+def validator(schema_name: str, branch: str | None = None):
+    """The validator of a schema shipped in ``pneusid/schemas``: the schema checked
+    against its metaschema and compiled once per process, for every document after.
+
+    Parameters
+    ----------
+    schema_name : str
+        File name in ``pneusid/schemas`` (``"gains.schema.json"``).
+    branch : str or None
+        Validate against ``$defs/<branch>`` alone (one version of a format whose
+        top level is a ``oneOf`` of versions, so that messages name the field).
+
+    Returns
+    -------
+    jsonschema.Draft202012Validator
+    """
+    schema = packaged_schema(schema_name)
+    jsonschema.Draft202012Validator.check_schema(schema)
+    if branch is not None:
+        schema = {"$ref": f"#/$defs/{branch}", "$defs": schema["$defs"]}
+    return jsonschema.Draft202012Validator(schema)
+
+
+def first_error(doc, schema_name: str, branch: str | None = None):
+    """The most relevant error of `doc` against a shipped schema (jsonschema's
+    ``best_match``), or None when it is valid; see :func:`validator`.
+
+    >>> first_error({"format": "pneusid-gains"}, "gains.schema.json").message
+    "'verdict' is a required property"
+    >>> first_error({"version": 2}, "model.schema.json", "version2").json_path
+    '$'
+    >>> validator("gains.schema.json") is validator("gains.schema.json")
+    True
+    """
+    return jsonschema.exceptions.best_match(validator(schema_name, branch).iter_errors(doc))

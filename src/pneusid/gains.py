@@ -49,15 +49,13 @@ import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from pneusid import _validate as v
-from pneusid._files import atomic_write_text, read_json_document, sha256_of
-from pneusid._jsonschema import jsonschema
+from pneusid._files import atomic_write_text, packaged_schema, read_json_document, sha256_of
+from pneusid._jsonschema import first_error
 from pneusid.constants import PWM_LIMIT
 from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S, InputCompensation
 from pneusid.errors import GainsFormatError, ParameterError, UnsafeDesignError
@@ -82,25 +80,13 @@ READ_VERSIONS = (1, 2, 3)
 _POLE_RTOL = 1e-6
 
 
-@lru_cache(maxsize=1)
-def _schema_text() -> str:
-    return resources.files("pneusid").joinpath("schemas/gains.schema.json").read_text("utf-8")
-
-
 def gains_schema() -> dict:
     """The published JSON Schema of the gains file (a fresh dict)."""
-    return json.loads(_schema_text())
-
-
-@lru_cache(maxsize=1)
-def _validator() -> jsonschema.Draft202012Validator:
-    schema = gains_schema()
-    jsonschema.Draft202012Validator.check_schema(schema)
-    return jsonschema.Draft202012Validator(schema)
+    return packaged_schema("gains.schema.json")
 
 
 def _validate(doc, where) -> None:
-    error = jsonschema.exceptions.best_match(_validator().iter_errors(doc))
+    error = first_error(doc, "gains.schema.json")
     if error is not None:
         raise GainsFormatError(f"{where}: {error.json_path}: {error.message}")
 

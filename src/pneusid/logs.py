@@ -45,7 +45,7 @@ import numpy as np
 import pandas as pd
 
 from pneusid._files import atomic_path, packaged_schema, read_json_document, write_json_document
-from pneusid._jsonschema import jsonschema
+from pneusid._jsonschema import first_error, jsonschema, validator
 from pneusid.constants import (  # the log format's names, read here and by the file guard
     CLOSED_LOOP_COLUMNS,
     DUTY_MAX,
@@ -209,7 +209,7 @@ class ManifestEntry:
         # The JSON Schema says the same; checking here too gives the error at
         # construction time, naming the field, for entries built in Python.
         try:
-            _run_validator().validate(entry_to_dict(self))
+            validator("manifest.schema.json", "run").validate(entry_to_dict(self))
         except jsonschema.ValidationError as exc:
             raise ManifestError(f"manifest entry {self.id!r}: {_schema_message(exc)}") from None
         object.__setattr__(self, "ts_s", float(self.ts_s))
@@ -290,7 +290,7 @@ def entry_from_dict(d: Mapping[str, Any]) -> ManifestEntry:
     if not isinstance(d, Mapping):
         raise TypeError(f"a manifest run must be a mapping; got {type(d).__name__}")
     try:
-        _run_validator().validate(dict(d))
+        validator("manifest.schema.json", "run").validate(dict(d))
     except jsonschema.ValidationError as exc:
         raise ManifestError(f"manifest run {d.get('id', '?')!r}: {_schema_message(exc)}") from None
     fields = dict(d)
@@ -686,7 +686,7 @@ def read_manifest(
         raise ManifestError(f"{p}: manifest not found")
     doc = read_json_document(p, format=MANIFEST_FORMAT, version=MANIFEST_VERSION, error=ManifestError,
                              what="manifest format")
-    error = jsonschema.exceptions.best_match(_manifest_validator().iter_errors(doc))
+    error = first_error(doc, "manifest.schema.json")
     if error is not None:
         raise ManifestError(f"{p}: {_schema_message(error)}")
     entries = tuple(entry_from_dict(run) for run in doc["runs"])
@@ -778,17 +778,6 @@ def _schema() -> dict:
     return packaged_schema("manifest.schema.json")
 
 
-@lru_cache(maxsize=1)
-def _manifest_validator() -> jsonschema.Draft202012Validator:
-    return jsonschema.Draft202012Validator(_schema())
-
-
-@lru_cache(maxsize=1)
-def _run_validator() -> jsonschema.Draft202012Validator:
-    schema = _schema()
-    return jsonschema.Draft202012Validator({"$ref": "#/$defs/run", "$defs": schema["$defs"]})
-
-
 def _schema_message(error: jsonschema.ValidationError) -> str:
     where = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in error.absolute_path)
     where = where.lstrip(".") or "(top level)"
@@ -813,7 +802,7 @@ def _write_manifest(path: Path, entries: list[ManifestEntry], *, published_by: s
     if published_by is not None:
         doc["published_by"] = published_by
     doc["runs"] = [entry_to_dict(e) for e in entries]
-    _manifest_validator().validate(doc)  # our own output must pass our schema
+    validator("manifest.schema.json").validate(doc)  # our own output must pass our schema
     write_json_document(path, doc, role="manifest")
 
 

@@ -31,14 +31,13 @@ import datetime as _dt
 import math
 import os
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import numpy as np
 
 from pneusid import _validate as v
-from pneusid._files import jsonable, packaged_schema, read_json_document, sha256_of, write_json_document
+from pneusid._files import jsonable, read_json_document, sha256_of, write_json_document
 from pneusid.constants import TS_S
 from pneusid.errors import ModelFormatError, ParameterTypeError
 from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
@@ -400,22 +399,13 @@ def _orders_of(a: np.ndarray, b: np.ndarray) -> dict:
     return {"na": a.size - 1, "nb": b.size - nk, "nk": nk}
 
 
-@lru_cache(maxsize=2)
-def _validator(version: int):
-    """The schema's branch for one version (its messages name the field, which
-    the top-level oneOf of both versions would not)."""
-    # only when a model file is read or written (start-up of the CLI)
-    from pneusid._jsonschema import jsonschema
-
-    schema = packaged_schema("model.schema.json")
-    return jsonschema.Draft202012Validator({"$ref": f"#/$defs/version{version}", "$defs": schema["$defs"]})
-
-
 def _validate(doc: dict, label: str) -> None:
-    from pneusid._jsonschema import jsonschema
+    # only when a model file is read or written (start-up of the CLI); the branch of the
+    # file's version alone, so that the message names the field (the top-level oneOf would not)
+    from pneusid._jsonschema import first_error
 
     version = doc.get("version") if doc.get("version") in READABLE_VERSIONS else VERSION
-    error = jsonschema.exceptions.best_match(_validator(version).iter_errors(doc))
+    error = first_error(doc, "model.schema.json", f"version{version}")
     if error is not None:
         where = "/".join(str(x) for x in error.absolute_path) or "(top level)"
         raise ModelFormatError(f"{label}: field {where!r}: {error.message}")

@@ -23,12 +23,11 @@ import datetime as _dt
 import os
 import warnings
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Mapping
 
-from pneusid._files import jsonable, packaged_schema, read_json_document, write_json_document
-from pneusid._jsonschema import jsonschema
+from pneusid._files import jsonable, read_json_document, write_json_document
+from pneusid._jsonschema import first_error
 from pneusid.errors import PneusidError, RigFileError
 from pneusid.rig.parameters import RigParameters, parameters_hash
 
@@ -67,15 +66,8 @@ class RigFile:
     path: Path | None = None
 
 
-@lru_cache(maxsize=1)
-def _validator() -> jsonschema.Draft202012Validator:
-    schema = packaged_schema("rig.schema.json")
-    jsonschema.Draft202012Validator.check_schema(schema)
-    return jsonschema.Draft202012Validator(schema)
-
-
 def _check_schema(doc: dict, where: str) -> None:
-    error = jsonschema.exceptions.best_match(_validator().iter_errors(doc))
+    error = first_error(doc, "rig.schema.json")
     if error is not None:
         raise RigFileError(f"{where}: {error.json_path}: {error.message}")
 
