@@ -55,6 +55,7 @@ __all__ = [
     "signal",
     "array",
     "progress",
+    "readonly",
 ]
 
 
@@ -519,3 +520,18 @@ def progress(value: Any, name: str = "progress", *, line=None):
     if not callable(value):
         raise ParameterTypeError(f"{name} must be None, True or a callable; got {describe(value)}")
     return value
+
+
+def readonly(value: Any, dtype=float) -> np.ndarray:
+    """A read-only copy of `value` as an array of `dtype`: the arrays of frozen results
+    (a design, a model, an estimate) cannot be changed behind their back.
+
+    >>> a = readonly([1, 2])
+    >>> a, a.flags.writeable
+    (array([1., 2.]), False)
+    >>> readonly([3], int).dtype.kind
+    'i'
+    """
+    a = np.array(value, dtype=dtype)
+    a.setflags(write=False)
+    return a

@@ -620,12 +620,6 @@ def _poles(pairs) -> np.ndarray:
     return out
 
 
-def _ro(a, dtype=float) -> np.ndarray:
-    a = np.array(a, dtype=dtype)
-    a.setflags(write=False)
-    return a
-
-
 def _check_consistency(doc: dict, where) -> None:
     """Cross-field checks the schema cannot express: sizes, symmetric limits, poles."""
     real = doc["realisation"]
@@ -704,14 +698,14 @@ def read_gains(path) -> Gains:
     model, real, law, obs = doc["model"], doc["realisation"], doc["pfc"], doc["observer"]
     poles = _poles(law["closed_loop_poles"])
     design = PfcDesign(
-        A=_ro(real["A"]), B=_ro(real["B"]), C=_ro(real["C"]),
+        A=v.readonly(real["A"]), B=v.readonly(real["B"]), C=v.readonly(real["C"]),
         lam=float(law["lam"]), n1=int(law["n1"]), n2=None if law["n2"] is None else int(law["n2"]),
-        K=_ro(law["K"]), beta=float(law["beta"]), h_n1=float(law["h_n1"]),
+        K=v.readonly(law["K"]), beta=float(law["beta"]), h_n1=float(law["h_n1"]),
         closed_loop_poles=poles, dominant_pole=poles[int(np.argmax(np.abs(poles)))].item(),
         ts_s=float(doc["ts_s"]), form=real["form"],
     )
     observer = ObserverDesign(
-        Kob=_ro(obs["Kob"]), poles=_poles(obs["poles"]),
+        Kob=v.readonly(obs["Kob"]), poles=_poles(obs["poles"]),
         requested_poles=_poles(obs["requested_poles"]), method=obs["method"],
         disturbance=bool(obs.get("disturbance", False)),  # versions 1-2: none
     )

@@ -92,6 +92,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from pneusid import _validate as v
+
 __all__ = ["dot", "unsaturated_command", "saturate", "advance", "observe", "predict", "augment",
            "LawMatrices", "matrices", "closed_loop_matrices", "input_map", "input_inverse", "hold",
            "start_gains", "start_state"]
@@ -306,12 +308,6 @@ class LawMatrices:
         return self.B.size
 
 
-def _readonly(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
 def matrices(design, observer) -> LawMatrices:
     """The matrices the per-sample law of a PFC-O design runs on.
 
@@ -346,8 +342,8 @@ def matrices(design, observer) -> LawMatrices:
     else:
         A, B, C, K = design.A, design.B, design.C, design.K
         disturbance = False
-    return LawMatrices(A=_readonly(A), B=_readonly(B), C=_readonly(C), K=_readonly(K),
-                       beta=float(design.beta), Kob=_readonly(observer.Kob), disturbance=disturbance)
+    return LawMatrices(A=v.readonly(A), B=v.readonly(B), C=v.readonly(C), K=v.readonly(K),
+                       beta=float(design.beta), Kob=v.readonly(observer.Kob), disturbance=disturbance)
 
 
 def closed_loop_matrices(design, observer=None):

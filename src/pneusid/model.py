@@ -58,12 +58,6 @@ _DEFAULT_INPUT_UNIT = "PWM counts"
 _DEFAULT_OUTPUT_UNIT = "mm"
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
 def polynomials(a: Any, b: Any, *, name: str = "model") -> tuple[np.ndarray, np.ndarray]:
     """MATLAB-layout polynomials ``a`` (monic) and ``b`` as finite float arrays.
 
@@ -277,8 +271,8 @@ class PolynomialModel:
 
     def __post_init__(self) -> None:
         a, b = polynomials(self.a, self.b)
-        object.__setattr__(self, "a", _readonly(a))
-        object.__setattr__(self, "b", _readonly(b))
+        object.__setattr__(self, "a", v.readonly(a))
+        object.__setattr__(self, "b", v.readonly(b))
         object.__setattr__(self, "ts_s", v.positive(self.ts_s, "ts_s"))
         for unit in ("input_unit", "output_unit"):
             if not isinstance(getattr(self, unit), str):

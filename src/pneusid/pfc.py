@@ -78,12 +78,6 @@ PAPER_EQ1_CLOSED_LOOP_POLES = (-0.6200, 0.9721, 0.5175)
 # (so a design is accepted or refused the same way alone and in a grid).
 _AUTHORITY_RTOL = 1e-8
 
-def _readonly(a, dtype=float) -> np.ndarray:
-    a = np.array(a, dtype=dtype)
-    a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True, eq=False)
 class PfcDesign:
     """A PFC law u(k) = -K x(k) + beta r(k) on one state-space realisation.
@@ -493,9 +487,9 @@ def _law(A, B, C, lam: np.ndarray, points: list) -> PfcGains:
     K[~ok] = np.nan
     beta[~ok] = np.nan
     return PfcGains(
-        lam=_readonly(lam), n1=_readonly(points[0], int),
-        n2=None if len(points) == 1 else _readonly(points[1], int),
-        K=_readonly(K), beta=_readonly(beta), h_n1=_readonly(h[0]), refusal=tuple(reasons),
+        lam=v.readonly(lam), n1=v.readonly(points[0], int),
+        n2=None if len(points) == 1 else v.readonly(points[1], int),
+        K=v.readonly(K), beta=v.readonly(beta), h_n1=v.readonly(h[0]), refusal=tuple(reasons),
     )
 
 
@@ -567,13 +561,13 @@ def design_pfc(
         raise DesignError(g.refusal[0])
     poles = real_if_real(closed_loop_poles(A, B, g.K)[0])
     return PfcDesign(
-        A=_readonly(A),
-        B=_readonly(B),
-        C=_readonly(C),
+        A=v.readonly(A),
+        B=v.readonly(B),
+        C=v.readonly(C),
         lam=lam,
         n1=n1,
         n2=n2,
-        K=_readonly(g.K[0]),
+        K=v.readonly(g.K[0]),
         beta=float(g.beta[0]),
         h_n1=float(g.h_n1[0]),
         closed_loop_poles=poles,

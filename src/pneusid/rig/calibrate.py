@@ -586,15 +586,6 @@ def _on_bound(x, lower, upper) -> np.ndarray:
     return (x - lower <= 1e-6 * span) | (upper - x <= 1e-6 * span)
 
 
-def _readonly(*arrays):
-    out = []
-    for a in arrays:
-        a = np.array(a, dtype=float)
-        a.setflags(write=False)
-        out.append(a)
-    return out
-
-
 # --------------------------------------------------------------------------- logs
 @dataclass(frozen=True)
 class _Replayed:
@@ -925,13 +916,13 @@ def calibrate(
                 "free_run_fit_percent": _fit(y, getattr(free, s)),
                 "weight": w[s],
             })
-    initial, estimates, sd, lower_ro, upper_ro, corr = _readonly(
-        theta0 * problem.scale, estimates, sd, lower, upper, corr)
+    initial, estimates, sd, lower_ro, upper_ro, corr = map(v.readonly, (
+        theta0 * problem.scale, estimates, sd, lower, upper, corr))
     return CalibrationResult(
         mode="logs", parameters=calibrated, start=base, names=names, initial=initial,
         estimates=estimates, standard_deviations=sd, lower=lower_ro, upper=upper_ro,
         correlation=corr, fit=pd.DataFrame(fit_rows), cost=float(res.cost),
-        cost_history=_readonly(history)[0], starts=starts_table, n_residuals=int(res.fun.size),
+        cost_history=v.readonly(history), starts=starts_table, n_residuals=int(res.fun.size),
         iterations=len(history) - 1, seconds=time.perf_counter() - t0,
         data=tuple({"run_id": log.label, "file": log.file, "sha256": log.sha256,
                     "load_kg": log.load_kg, "orientation": log.orientation,
@@ -1168,8 +1159,8 @@ def calibrate_to_indices(
             k += 1
     from pneusid.loadcases import METRIC_OPTIONS, paper_indices
 
-    initial, estimates, sd, lower_ro, upper_ro, corr = _readonly(
-        theta0 * problem.scale, estimates, sd, lower, upper, corr)
+    initial, estimates, sd, lower_ro, upper_ro, corr = map(v.readonly, (
+        theta0 * problem.scale, estimates, sd, lower, upper, corr))
     data = tuple({"load_kg": load, "orientation": o,
                   "source": paper_indices(load, o)[1] if targets is None else "given targets"}
                  for load, o in cases)
@@ -1177,7 +1168,7 @@ def calibrate_to_indices(
         mode="step-indices", parameters=calibrated, start=base, names=names, initial=initial,
         estimates=estimates, standard_deviations=sd, lower=lower_ro, upper=upper_ro,
         correlation=corr, fit=pd.DataFrame(fit_rows), cost=float(res.cost),
-        cost_history=_readonly(history)[0], starts=starts_table, n_residuals=int(res.fun.size),
+        cost_history=v.readonly(history), starts=starts_table, n_residuals=int(res.fun.size),
         iterations=len(history) - 1, seconds=time.perf_counter() - t0, data=data,
         conditions={"valve_mode": valve_mode, "indices": list(wanted), "weights": w,
                     "diff_step": _INDEX_DIFF_STEP, "starts": n_starts, "seed": seed,
