@@ -16,6 +16,7 @@ import re
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +84,31 @@ def world(tmp_path_factory) -> Path:
     (root / "inf_model.json").write_text(json.dumps(model).replace(str(model["a"][1]), "1e999", 1))
     (root / "zero_b.json").write_text(json.dumps({**model, "b": [0.0] * len(model["b"])}))
     (root / "unstable.json").write_text(json.dumps({**model, "a": [1.0, -2.5, 2.0, -0.4]}))
+
+    # the orders, the columns, the command limits and the sample times no design can run with
+    rng = np.random.default_rng(19)
+    (root / "order3000.json").write_text(json.dumps({**model, "a": [1.0] + [0.0] * 2999 + [0.01],
+                                                     "b": [0.0] + (1e-3 * rng.standard_normal(3000)).tolist(),
+                                                     "orders": {"na": 3000, "nb": 3000, "nk": 1}}))
+    foreign = "".join(f"{float(a)!r},{float(b)!r},{float(b) + 1!r}\n" for a, b in dryer)
+    (root / "two_y.csv").write_text("u,y,y\n" + foreign)
+    (root / "two_u.csv").write_text("u,u,y\n" + foreign)
+    hammerstein = {**model, "structure": "hammerstein", "nonlinearity": {
+        "deadband_positive": 1e6, "deadband_negative": 0.0, "gain_positive": 1.0, "gain_negative": 1.0}}
+    (root / "deadband.json").write_text(json.dumps(hammerstein))
+    for name, change in (("sat1000", {"saturation": {"u_min_pwm": -1000.0, "u_max_pwm": 1000.0}}),
+                         ("ts002", {"ts_s": 0.02}),
+                         ("u0", {"command": {"hold_band_mm": 0.0,
+                                             "input_compensation": {"u0_pwm": 1e6, "nonlinearity": None}}}),
+                         ("hold1e9", {"command": {"hold_band_mm": 1e9, "input_compensation": None}})):
+        (root / f"{name}_gains.json").write_text(json.dumps({**gains, **change, "pfc": json.loads(
+            (root / "gains.json").read_text())["pfc"]}))
+    from pneusid.rig import PAPER_TWIN_FILE
+
+    rig = json.loads(PAPER_TWIN_FILE.read_text())
+    rig.pop("parameters_hash", None)
+    rig["parameters"]["ts_s"] = 0.02
+    (root / "slow.rig.json").write_text(json.dumps(rig))
 
     manifest = json.loads((data / "manifest.json").read_text())
     (root / "inf_data").mkdir()
@@ -240,7 +266,7 @@ CASES = [
     ("tune-robust-quantile-1", ["tune", "--model", "{root}/model.json", "--robust", "--quantile", "1"],
      r"--quantile must be a finite number > 0 and < 1; got 1\.0"),
     ("tune-robust-scenarios-0", ["tune", "--model", "{root}/model.json", "--robust", "--scenarios", "0"],
-     r"--scenarios must be an integer >= 1; got 0"),
+     r"--scenarios must be an integer >= 1 and <= 10000; got 0"),
     ("tune-robust-seed-negative", ["tune", "--model", "{root}/model.json", "--robust", "--seed", "-1"],
      r"--seed must be an integer >= 0; got -1"),
     ("tune-robust-popsize-0", ["tune", "--model", "{root}/model.json", "--robust", "--popsize", "0"],
@@ -265,7 +291,7 @@ CASES = [
     ("tune-hold-band-without-robust", ["tune", "--model", "{root}/model.json", "--hold-band", "0.2"],
      r"--hold-band needs --robust$"),
     ("tune-robust-search-hold-band-0", ["tune", "--model", "{root}/model.json", "--robust", "--search-hold-band", "0"],
-     r"--search-hold-band must be a finite number > 0; got 0\.0"),
+     r"--search-hold-band must be a finite number > 0 and <= 2; got 0\.0"),
     ("tune-robust-both-hold-bands", ["tune", "--model", "{root}/model.json", "--robust", "--hold-band", "0.1",
                                      "--search-hold-band", "0.5"], r"give --hold-band or --search-hold-band, not both"),
     ("tune-robust-max-sign-changes", ["tune", "--model", "{root}/model.json", "--robust", "--max-sign-changes", "-1"],
@@ -274,6 +300,62 @@ CASES = [
      r"--scenarios needs --robust$"),
     ("tune-scheduler-without-robust", ["tune", "--model", "{root}/model.json", "--scheduler", "tcp://h:1"],
      r"--scheduler needs --robust$"),
+    # the Dask scheduler: its address checked, and refused at once when nothing listens there
+    ("tune-robust-scheduler-no-host", ["tune", "--model", "{root}/model.json", "--robust", "--scheduler", "tcp://"],
+     r"--scheduler tcp://: expected tcp://HOST:PORT \(a host and a port\); got 'tcp://'$"),
+    ("tune-robust-scheduler-not-a-port", ["tune", "--model", "{root}/model.json", "--robust", "--scheduler",
+                                          "tcp://127.0.0.1:notaport"],
+     r"--scheduler tcp://127\.0\.0\.1:notaport: the port must be an integer 1\.\.65535; got 'notaport'$"),
+    ("tune-robust-scheduler-refused", ["tune", "--model", "{root}/model.json", "--robust", "--scheduler",
+                                       "tcp://127.0.0.1:1"],
+     r"--scheduler tcp://127\.0\.0\.1:1: no Dask scheduler reachable there \(connection refused\)$"),
+    ("tune-robust-scenarios-1e9", ["tune", "--model", "{root}/model.json", "--robust", "--scenarios", "1000000000"],
+     r"--scenarios must be an integer >= 1 and <= 10000; got 1000000000$"),
+    ("tune-robust-hold-band-1e9", ["tune", "--model", "{root}/model.json", "--robust", "--hold-band", "1e9"],
+     r"--hold-band must be a finite number >= 0 and <= 2; got 1000000000\.0$"),
+    ("tune-robust-search-hold-band-1e9", ["tune", "--model", "{root}/model.json", "--robust",
+                                          "--search-hold-band", "1e9"],
+     r"--search-hold-band must be a finite number > 0 and <= 2; got 1000000000\.0$"),
+    ("tune-robust-rig-other-ts", ["tune", "--model", "{root}/model.json", "--robust", "--rig", "{root}/slow.rig.json"],
+     r"--rig .*slow\.rig\.json: the twin samples at Ts = 0\.02 s but --model .*model\.json was identified at "
+     r"Ts = 0\.01 s"),
+    # orders, columns, command limits and sample times no design runs with
+    ("design-order-3000", ["design", "--model", "{root}/order3000.json", "--lam", "0.95", "--n1", "2"],
+     r"--model .*order3000\.json has 3000 states \(a of degree 3000, b of 3001 coefficients\); a PFC-O design "
+     r"supports at most 20"),
+    ("tune-order-3000", ["tune", "--model", "{root}/order3000.json"], r"--model .*order3000\.json has 3000 states"),
+    ("identify-two-y-columns", ["identify", "{root}/two_y.csv", "--input-col", "u", "--output-col", "y", "--ts",
+                                "0.08", "--na", "2", "--nb", "2", "--nk", "3", "-o", "{root}/m.json"],
+     r"two_y\.csv: 2 columns are named 'y' \(--output-col; columns 2, 3 of the header\); expected one"),
+    ("identify-two-u-columns", ["identify", "{root}/two_u.csv", "--input-col", "u", "--output-col", "y", "--ts",
+                                "0.08", "--na", "2", "--nb", "2", "--nk", "3", "-o", "{root}/m.json"],
+     r"two_u\.csv: 2 columns are named 'u' \(--input-col; columns 1, 2 of the header\)"),
+    ("design-hold-band-1e9", ["design", "--model", "{root}/model.json", "--lam", "0.95", "--n1", "2",
+                              "--disturbance-observer", "--hold-band", "1e9"],
+     r"--hold-band must be a finite number >= 0 and <= 2; got 1000000000\.0$"),
+    ("design-deadband-1e6-compensated", ["design", "--model", "{root}/deadband.json", "--lam", "0.95", "--n1", "2",
+                                         "--input-compensation"],
+     r"--input-compensation: --model .*deadband\.json: compensation deadband_positive must be a finite number "
+     r"< 255; got 1000000\.0$"),
+    ("simulate-u0-1e6", ["simulate", "--gains", "{root}/u0_gains.json"],
+     r"u0_gains\.json: \$\.command\.input_compensation\.u0_pwm: 1000000\.0 is greater than or equal to the "
+     r"maximum of 255"),
+    ("simulate-hold-band-1e9-file", ["simulate", "--gains", "{root}/hold1e9_gains.json"],
+     r"hold1e9_gains\.json: \$\.command\.hold_band_mm: 1000000000\.0 is greater than the maximum of 2"),
+    ("codegen-saturation-1000", ["codegen", "--gains", "{root}/sat1000_gains.json"],
+     r"sat1000_gains\.json: \$\.saturation\.u_(min|max)_pwm: -?1000\.0 is (less|greater) than the (minimum|maximum) "
+     r"of -?255"),
+    ("simulate-ts-disagrees-with-model", ["simulate", "--gains", "{root}/ts002_gains.json"],
+     r"ts002_gains\.json: \$\.ts_s: the law's sample time 0\.02 s disagrees with its model's \$\.model\.ts_s = "
+     r"0\.01 s"),
+    ("simulate-rig-other-ts", ["simulate", "--gains", "{root}/gains.json", "--plant", "rig", "--rig",
+                               "{root}/slow.rig.json"],
+     r"--rig .*slow\.rig\.json: the twin samples at Ts = 0\.02 s but --gains .*gains\.json was designed at "
+     r"Ts = 0\.01 s"),
+    ("rig-calibrate-payload-on-0kg", ["rig", "calibrate", "{root}/data/" + ID_LOG, "--params",
+                                      "payload_friction_n_per_n", "-o", "{root}/r.json"],
+     r"payload_friction_n_per_n cannot be determined from these logs: it acts only on a horizontal log with a "
+     r"payload \(load_kg > 0\), and none is one \(identification_0kg_horizontal\.csv \(0 kg horizontal\)\)"),
     # a model that cannot be tuned: the file and what is wrong with it
     ("tune-zero-b", ["tune", "--model", "{root}/zero_b.json"],
      r"--model .*zero_b\.json: the model's b is all zero, so u has no effect on y"),
@@ -332,6 +414,30 @@ def test_bad_input_exits_2_with_one_named_line_and_writes_nothing(world, capsys,
     assert "Traceback" not in err
     assert _tree_digest(world) == before  # nothing written, nothing changed
     assert not (world / "report").exists()
+
+
+def test_a_foreign_csv_in_huge_units_identifies_the_same_model_without_warnings(world, tmp_path, capsys):
+    # every figure of the residual tests is a ratio of correlations: data in 1e90 units
+    # (whose fourth powers overflow float64) give the model of the same data in 1 units
+    dryer = np.loadtxt(REPO / "tests" / "data" / "dryer.dat")
+    paths = {}
+    for scale in (1.0, 1e90):
+        paths[scale] = tmp_path / f"dryer_{scale:g}.csv"
+        paths[scale].write_text("u,y\n" + "".join(f"{float(a) * scale!r},{float(b) * scale!r}\n" for a, b in dryer))
+    docs = {}
+    for scale, path in paths.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            assert main(["identify", str(path), "--input-col", "u", "--output-col", "y", "--ts", "0.08", "--na", "2",
+                         "--nb", "2", "--nk", "3", "-o", str(tmp_path / f"m{scale:g}.json"), "--json"]) == 0
+        docs[scale] = json.loads(capsys.readouterr().out)
+    for key in ("a", "b"):
+        np.testing.assert_allclose(docs[1e90][key], docs[1.0][key], rtol=1e-9)
+    big, unit = docs[1e90]["verdict"], docs[1.0]["verdict"]
+    assert big["status"] == unit["status"]
+    assert {k: c["pass"] for k, c in big["checks"].items()} == {k: c["pass"] for k, c in unit["checks"].items()}
+    for name in ("whiteness", "independence"):
+        assert big["checks"][name]["value"] == pytest.approx(unit["checks"][name]["value"], rel=1e-9)
 
 
 def test_a_utf8_log_with_a_bom_still_reads(world, tmp_path, capsys):

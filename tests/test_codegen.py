@@ -387,6 +387,18 @@ def test_header_names_file_hash_design_and_version(eq1_gains_path, eq1_gains, mo
     assert "malloc" not in h.split("*/", 1)[1]
 
 
+def test_comment_delimiters_in_the_provenance_cannot_break_the_header(tmp_path):
+    # "/*" inside a C comment is -Wcomment, an error under -Werror; "*/" would end the comment
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    o = design_observer(d.A, d.C, (0.05, 0.04, 0.001))
+    hostile = "lab /* rig 2 */ run; x = 1; /* /*/ */*"
+    path = write_gains(tmp_path / "g.json", d, o, model=PAPER_EQ1, provenance={"source": hostile, "notes": hostile})
+    h = c_header(read_gains(path), relative_to=tmp_path)
+    comment = h.split("*/", 1)[0]
+    assert comment.count("/*") == 1 and "source: lab / * rig 2 * / run" in comment
+    _build(tmp_path / "c", h, "pfco")  # compiles under -Wall -Wextra -Werror
+
+
 def test_write_c_header_is_atomic_and_refuses_overwrite(eq1_gains_path, tmp_path):
     out = write_c_header(eq1_gains_path, tmp_path / "pfco_gains.h")
     # the header names the gains file relative to its own folder (no absolute path)

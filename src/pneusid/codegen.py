@@ -127,9 +127,10 @@ def _vector(values, real: str) -> str:
 
 
 def _comment_text(text) -> str:
-    """`text` safe inside a /* */ comment: ASCII, one line, no comment end."""
+    """`text` safe inside a /* */ comment: ASCII, one line, no comment end and no
+    comment start (``/*`` inside a comment is -Wcomment, an error under -Werror)."""
     text = str(text).encode("ascii", "backslashreplace").decode("ascii")
-    return " ".join(text.split()).replace("*/", "* /")
+    return " ".join(text.split()).replace("*/", "* /").replace("/*", "/ *")
 
 
 def _poles_text(poles) -> str:

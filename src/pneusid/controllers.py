@@ -106,9 +106,15 @@ class InputCompensation:
     def __post_init__(self) -> None:
         from pneusid.model import InputNonlinearity
 
-        object.__setattr__(self, "u0_pwm", v.real(self.u0_pwm, "compensation u0_pwm"))
+        # u0 and the deadbands are PWM counts: at or beyond the 8-bit limit the compensated
+        # command sits on the saturation (u0) or can never open a valve (a deadband)
+        object.__setattr__(self, "u0_pwm", v.real(self.u0_pwm, "compensation u0_pwm", minimum=-PWM_LIMIT,
+                                                  maximum=PWM_LIMIT, include_minimum=False, include_maximum=False))
         if self.nonlinearity is not None:
             v.instance(self.nonlinearity, "compensation nonlinearity", InputNonlinearity)
+            for name in ("deadband_positive", "deadband_negative"):
+                v.real(getattr(self.nonlinearity, name), f"compensation {name}", maximum=PWM_LIMIT,
+                       include_maximum=False)
 
     @classmethod
     def from_model(cls, model) -> "InputCompensation":
@@ -495,7 +501,7 @@ class PFCOController(_StateFeedback):
             self._C = _floats(self.law.C, n, "law C")
             self._K = _floats(self.law.K, n, "law K")
         self._Kob = _floats(observer.Kob, n, "observer.Kob")
-        self.hold_band_mm = v.real(hold_band_mm, "hold_band_mm", minimum=0.0)
+        self.hold_band_mm = v.real(hold_band_mm, "hold_band_mm", minimum=0.0, maximum=law.MAX_HOLD_BAND_MM)
         if compensation is not None:
             v.instance(compensation, "compensation", InputCompensation)
         self.compensation = compensation

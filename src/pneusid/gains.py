@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -61,7 +62,7 @@ from pneusid._files import atomic_write_text, read_json_document, sha256_of
 from pneusid.constants import PWM_LIMIT
 from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S, InputCompensation
 from pneusid.errors import GainsFormatError, UnsafeDesignError
-from pneusid.law import augment
+from pneusid.law import MAX_HOLD_BAND_MM, augment
 from pneusid.model import InputNonlinearity, PolynomialModel, as_model
 from pneusid.observer import DEFAULT_DISTURBANCE_POLE, ObserverDesign
 from pneusid.pfc import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
@@ -341,7 +342,8 @@ def design_gains(
         max_speed_mm_s=_v.positive(max_speed_mm_s, "max_speed_mm_s"),
         verdict=gains_verdict(design, observer, model=model, model_verdict=model_verdict),
         robustness=design_margins(design, observer) if _v.flag(margins, "margins") else {},
-        hold_band_mm=_v.real(hold_band_mm, "hold_band_mm", minimum=0.0), compensation=compensation,
+        hold_band_mm=_v.real(hold_band_mm, "hold_band_mm", minimum=0.0, maximum=MAX_HOLD_BAND_MM),
+        compensation=compensation,
     )
 
 
@@ -588,6 +590,10 @@ def _ro(a, dtype=float) -> np.ndarray:
     return a
 
 
+# Sample times written by the same float agree exactly; this only forgives a decimal round trip.
+_TS_RTOL = 1e-9
+
+
 def _check_consistency(doc: dict, where) -> None:
     """Cross-field checks the schema cannot express: sizes, symmetric limits, poles."""
     real = doc["realisation"]
@@ -609,6 +615,10 @@ def _check_consistency(doc: dict, where) -> None:
         if len(vec) != size:
             what = "states and the disturbance" if size != n else "states"
             raise GainsFormatError(f"{where}: {json_path}: expected {size} entries ({what}); got {len(vec)}")
+    if not math.isclose(doc["ts_s"], doc["model"]["ts_s"], rel_tol=_TS_RTOL):
+        raise GainsFormatError(
+            f"{where}: $.ts_s: the law's sample time {doc['ts_s']:g} s disagrees with its model's "
+            f"$.model.ts_s = {doc['model']['ts_s']:g} s; a design runs at the sample time it was designed for")
     sat = doc["saturation"]
     if sat["u_min_pwm"] != -sat["u_max_pwm"]:
         raise GainsFormatError(

@@ -16,6 +16,9 @@ file, column and row.
 
 from __future__ import annotations
 
+import csv
+import io
+
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -167,9 +170,16 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     frame = _read_csv(label, text, as_text=True)
     header = [str(c) for c in frame.columns]
     listed = ", ".join(repr(c) for c in header)
+    # pandas renames a repeated name ('y', 'y.1'); the header row as written tells them apart
+    written = next(csv.reader(io.StringIO(text)), [])
     for col, option in ((input_col, "--input-col"), (output_col, "--output-col")):
         if col not in header:
             raise LogFormatError(f"{label}: no column {col!r} ({option}); the header has {listed}")
+        where = [i + 1 for i, name in enumerate(written) if name.strip() == col]
+        if len(where) > 1:
+            raise LogFormatError(
+                f"{label}: {len(where)} columns are named {col!r} ({option}; columns "
+                f"{', '.join(map(str, where))} of the header); expected one: rename the others")
     u = _parse_numeric(label, input_col, frame[input_col].to_numpy(dtype=object))
     y = _parse_numeric(label, output_col, frame[output_col].to_numpy(dtype=object))
     if u.size < 2:

@@ -1034,10 +1034,20 @@ def resid(e: Any, u: Any, *, max_lag: int = DEFAULT_MAX_LAG, confidence: float =
     return _resid(e, u, max_lag, confidence)
 
 
+def _unit_scale(x: np.ndarray) -> np.ndarray:
+    """`x` divided by the power of two nearest above its largest magnitude (exact; 0 stays 0)."""
+    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    return x if peak == 0.0 or not math.isfinite(peak) else np.ldexp(x, -math.frexp(peak)[1])
+
+
 def _resid(e: np.ndarray, u: np.ndarray, max_lag: int, confidence: float) -> ResidualTest:
     """:func:`resid` on checked arrays."""
     n = e.shape[0]
     z = float(scipy.special.ndtri(0.5 + confidence / 2.0))  # the normal quantile
+    # Every figure below is a ratio of correlations, free of the signals' scale; the
+    # products of four signal values are not (data in 1e90 units overflow float64).
+    # Scaling each signal by a power of two is exact, so ordinary data give the same bits.
+    e, u = _unit_scale(e), _unit_scale(u)
     re, ru_wide, reu = _correlations(e, u, max_lag)
     ru = ru_wide[max_lag:3 * max_lag + 1]
     re0, ru0 = re[max_lag], ru[max_lag]

@@ -92,7 +92,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["dot", "unsaturated_command", "saturate", "advance", "observe", "predict", "augment",
+__all__ = ["MAX_HOLD_BAND_MM", "dot", "unsaturated_command", "saturate", "advance", "observe", "predict", "augment",
            "LawMatrices", "matrices", "input_map", "input_inverse", "hold"]
 
 
@@ -342,6 +342,13 @@ def input_inverse(v: Any, u0: Any, deadband_positive: Any, deadband_negative: An
     if v < 0.0:
         return u0 + (-deadband_negative + v / gain_negative)
     return u0 + 0.0
+
+
+#: Widest hold band, mm: the ±2 % settling band of the paper's 100 mm step. A
+#: wider band shuts the valves where the step is not yet settled (and one as
+#: wide as the step never lets them open): it is a positioning tolerance, not a
+#: way to stop the rod short of its setpoint.
+MAX_HOLD_BAND_MM = 2.0
 
 
 def hold(u: Any, y: Any, r: Any, band_mm: Any) -> Any:

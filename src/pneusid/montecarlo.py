@@ -65,12 +65,21 @@ __all__ = [
     "Evaluation",
     "evaluate",
     "DEFAULT_CHUNK_SIZE",
+    "MAX_DRAWS",
+    "SCHEDULER_PROBE_TIMEOUT_S",
+    "scheduler_address",
     "FullCommand",
     "full_command",
 ]
 
 #: Distributions of a :class:`ParameterSpread`'s factor.
 DISTRIBUTIONS = ("uniform", "normal")
+
+#: Most parameter draws of a :class:`ScenarioSet`: 80 000 scenarios with the 8
+#: load cases, each design's evaluation then ~320 MB per signal at 500 samples;
+#: well beyond what a quantile of the IAE needs (a few hundred draws), and far
+#: below what would exhaust a workstation's memory before any work.
+MAX_DRAWS = 10_000
 
 #: Pairs (design, scenario) per chunk: large enough that the batched twin's
 #: NumPy calls work on long arrays, small enough to spread over the workers.
@@ -286,7 +295,7 @@ class ScenarioSet:
             object.__setattr__(self, "rig", paper_twin())
         v.instance(self.rig, "rig", RigParameters)
         object.__setattr__(self, "load_cases", _as_load_cases(self.load_cases))
-        object.__setattr__(self, "n_draws", v.integer(self.n_draws, "n_draws", minimum=1))
+        object.__setattr__(self, "n_draws", v.integer(self.n_draws, "n_draws", minimum=1, maximum=MAX_DRAWS))
         spreads = tuple(self.spreads)
         seen: set[str] = set()
         for i, s in enumerate(spreads):
@@ -728,13 +737,84 @@ class Evaluation:
         return frame
 
 
+#: Longest wait for a Dask scheduler's port to accept a connection, s: a
+#: scheduler that listens answers within milliseconds; a host that drops the
+#: packets would otherwise hold the command for distributed's 30 s timeout.
+SCHEDULER_PROBE_TIMEOUT_S = 5.0
+
+_SCHEDULER_SCHEMES = ("tcp", "tls")
+
+
+def scheduler_address(value, name: str = "client", *, probe: bool = True) -> str:
+    """A Dask scheduler address ``tcp://HOST:PORT`` (or ``tls://``), checked, and by
+    default reached: its port must accept a TCP connection.
+
+    The check is made here, before ``distributed.Client`` is built: the client
+    raises a bare ``ValueError`` on a missing or non-numeric port and waits 30 s
+    on a port that the operating system has already refused.
+
+    Parameters
+    ----------
+    value : str
+    name : str
+        The option or argument, for the message (``--scheduler``).
+    probe : bool, keyword-only
+        Also open (and close) a TCP connection to HOST:PORT, waiting at most
+        :data:`SCHEDULER_PROBE_TIMEOUT_S`.
+
+    Returns
+    -------
+    str
+        `value`, unchanged.
+
+    Raises
+    ------
+    ParameterError
+        Not ``tcp://HOST:PORT`` or ``tls://HOST:PORT`` with PORT in 1..65535.
+    ConnectionError
+        (`probe`) Nothing accepts connections there; the message names the
+        address and what the operating system said.
+
+    Examples
+    --------
+    >>> scheduler_address("tcp://127.0.0.1:notaport", "--scheduler")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: --scheduler tcp://127.0.0.1:notaport: the port must be an integer 1..65535; got 'notaport'
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    if not isinstance(value, str):
+        raise ParameterTypeError(f"{name} must be a scheduler address string; got {v.describe(value)}")
+    scheme, sep, rest = value.partition("://")
+    if not sep or scheme not in _SCHEDULER_SCHEMES:
+        raise ParameterError(f"{name} must be a Dask scheduler address such as tcp://HOST:PORT; got {value!r}")
+    host, colon, port_text = urlsplit(f"//{rest}").netloc.rpartition(":")
+    if not rest or "/" in rest or not colon or not host.strip("[]"):
+        raise ParameterError(f"{name} {value}: expected {scheme}://HOST:PORT (a host and a port); got {value!r}")
+    if not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
+        raise ParameterError(f"{name} {value}: the port must be an integer 1..65535; got {port_text!r}")
+    if probe:
+        try:
+            socket.create_connection((host.strip("[]"), int(port_text)), timeout=SCHEDULER_PROBE_TIMEOUT_S).close()
+        except OSError as exc:
+            why = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc) or type(exc).__name__)
+            raise ConnectionError(f"{name} {value}: no Dask scheduler reachable there ({why.lower()})") from None
+    return value
+
+
 def _executor_for(executor, client, n_chunks):
     """(executor, how it is named, what to close after): the one place the executor is chosen."""
     if executor is not None and client is not None:
         raise ParameterError("give executor= or client=, not both")
     if client is not None:
         if isinstance(client, str):
-            if not client.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+            if client.startswith(("inproc://", "ucx://")):
+                pass  # distributed's own transports: no TCP port to check
+            elif client.startswith(tuple(f"{s}://" for s in _SCHEDULER_SCHEMES)):
+                scheduler_address(client, "client")
+            else:
                 raise ParameterError(f"client must be a distributed.Client or a scheduler address "
                                      f"such as 'tcp://HOST:PORT'; got {client!r}")
             from distributed import Client

@@ -58,6 +58,9 @@ __all__ = [
     "DEFAULT_MAX_RINGING_MODULUS",
     "DEFAULT_MIN_DELAY_MARGIN_SAMPLES",
     "VERDICTS",
+    "MAX_STATES",
+    "model_states",
+    "check_order",
     "DesignVerdict",
     "ringing",
     "check_design",
@@ -69,6 +72,14 @@ FORMS = ("observable", "reachable", "modal")
 #: Longest coincidence horizon accepted, in samples (5 s at Ts = 0.01 s): a
 #: coincidence point further out than the whole step response is not a design.
 MAX_HORIZON = 500
+
+#: Most states a model may have for a PFC-O design. The paper's model has 3 and
+#: the order search (:func:`pneusid.identify.arxstruc`) reaches na = 6 with a
+#: delay of 3 (at most 9 states); the observer's pole placement works through
+#: the observability matrix, whose condition number grows geometrically with
+#: the order, so beyond a few tens of states its gains are round-off, and the
+#: generated C would run a matrix the target cannot afford every sample.
+MAX_STATES = 20
 
 #: The closed-loop poles eig(A - B K_PFC) printed in section 4.2 of the paper for
 #: eq. (1), lambda = 0.95, n1 = 2. For reporting next to ours only -- see the
@@ -232,6 +243,28 @@ class PfcGains:
 # --------------------------------------------------------------------------- checks
 
 
+def model_states(model) -> int:
+    """States of the realisation of ``b(z)/a(z)``: the degree of the larger polynomial."""
+    return max(len(model.a), len(model.b)) - 1
+
+
+def check_order(model, name: str = "model") -> None:
+    """Refuse a polynomial model with more than :data:`MAX_STATES` states, before any work.
+
+    Raises
+    ------
+    DesignError
+        The model has more states than a PFC-O design supports; the message
+        gives the orders.
+    """
+    n = model_states(model)
+    if n > MAX_STATES:
+        raise DesignError(
+            f"{name} has {n} states (a of degree {len(model.a) - 1}, b of {len(model.b)} coefficients); a PFC-O "
+            f"design supports at most {MAX_STATES} (the observer's pole placement is round-off beyond that); "
+            "identify a lower order (pneusid identify --orders auto)")
+
+
 def _as_statespace(model) -> control.StateSpace:
     """A discrete SISO StateSpace of `model`: a StateSpace as given, anything else
     through its :class:`pneusid.model.PolynomialModel` (the one conversion)."""
@@ -240,6 +273,7 @@ def _as_statespace(model) -> control.StateSpace:
         sys = model
     else:
         m = as_model(model)
+        check_order(m)
         if m.b[0] != 0.0:
             raise DesignError(
                 "model must be strictly proper (no direct feed-through, D = 0): PFC predicts "

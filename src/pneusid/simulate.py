@@ -21,6 +21,8 @@ time k Ts, u(k), the valve duties of u(k), y(k), p1(k) and r(k).
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -271,7 +273,8 @@ def closed_loop(
     Raises
     ------
     ParameterError
-        Bad setpoint, or load on the linear model.
+        Bad setpoint, load on the linear model, or a controller whose sample
+        time is not the plant's.
     PneusidError
         Bad manifest fields.
 
@@ -290,6 +293,10 @@ def closed_loop(
     r = v.signal(setpoint_mm, "setpoint_mm")
     n = r.size
     ts = v.positive(plant.ts_s, "plant.ts_s")
+    controller_ts = getattr(controller, "ts_s", ts)
+    if not math.isclose(controller_ts, ts, rel_tol=1e-9):
+        raise ParameterError(f"the controller runs at Ts = {controller_ts:g} s but the plant samples at "
+                             f"{ts:g} s; a design runs at the sample time it was designed for")
     name = controller_name or _CONTROLLER_NAMES.get(type(controller).__name__, type(controller).__name__)
     initial_position_mm = v.real(initial_position_mm, "initial_position_mm")
     load_kg = v.real(load_kg, "load_kg", minimum=0.0)

@@ -30,6 +30,7 @@ __all__ = [
     "add_json_option",
     "add_observer_poles_option",
     "add_step_option",
+    "check_compensation",
     "add_duration_option",
     "output_path",
     "step_mm",
@@ -109,7 +110,8 @@ def add_offset_free_options(p: argparse.ArgumentParser) -> None:
                    help=f"pole of the disturbance estimate, 0 <= P < 1 (default {DEFAULT_DISTURBANCE_POLE:g}; "
                    "needs --disturbance-observer)")
     p.add_argument("--hold-band", type=float, default=0.0, metavar="MM",
-                   help="shut the valves while |r - y| < MM (the positioning tolerance; default 0: off)")
+                   help="shut the valves while |r - y| < MM (the positioning tolerance, at most the ±2 %% "
+                   "settling band of a 100 mm step, 2 mm; default 0: off)")
     p.add_argument("--input-compensation", action="store_true",
                    help="invert the model's operating point u0 and Hammerstein input map on the command")
 
@@ -119,6 +121,7 @@ def offset_free_options(args: argparse.Namespace) -> dict:
     options, each checked and named."""
     from pneusid import _validate as v
     from pneusid.errors import ParameterError
+    from pneusid.law import MAX_HOLD_BAND_MM
     from pneusid.observer import DEFAULT_DISTURBANCE_POLE
 
     if args.disturbance_pole is not None and not args.disturbance_observer:
@@ -128,9 +131,23 @@ def offset_free_options(args: argparse.Namespace) -> dict:
     return {
         "disturbance_observer": bool(args.disturbance_observer),
         "disturbance_pole": v.real(pole, "--disturbance-pole", minimum=0.0, maximum=1.0, include_maximum=False),
-        "hold_band_mm": v.real(args.hold_band, "--hold-band", minimum=0.0),
+        "hold_band_mm": v.real(args.hold_band, "--hold-band", minimum=0.0, maximum=MAX_HOLD_BAND_MM),
         "input_compensation": bool(args.input_compensation),
     }
+
+
+def check_compensation(model, path: str, options: dict) -> None:
+    """With ``--input-compensation``, refuse a model whose operating point or input map
+    the compensation cannot invert on an 8-bit PWM (:class:`pneusid.controllers.InputCompensation`),
+    naming the model file."""
+    from pneusid.controllers import InputCompensation
+    from pneusid.errors import ParameterError
+
+    if options["input_compensation"]:
+        try:
+            InputCompensation.from_model(model)
+        except ParameterError as exc:
+            raise ParameterError(f"--input-compensation: --model {path}: {exc}") from None
 
 
 def add_step_option(p: argparse.ArgumentParser, *, default: float = 100.0) -> None:
@@ -273,8 +290,10 @@ def read_model_option(path: str, *, option: str = "--model", stable: bool = Fals
 
     from pneusid.errors import DesignError
     from pneusid.modelfile import read_model
+    from pneusid.pfc import check_order
 
     model = read_model(path)
+    check_order(model, f"{option} {path}")
     if not np.any(model.b):
         raise DesignError(f"{option} {path}: the model's b is all zero, so u has no effect on y and there is "
                           "nothing to control; identify it again from a log in which the valves move the rod")

@@ -59,6 +59,7 @@ def _design(args: argparse.Namespace) -> int:
     offset_free = common.offset_free_options(args)
     output = common.output_path(args.output, "-o")  # refused before any work
     model = common.read_model_option(args.model)
+    common.check_compensation(model, args.model, offset_free)
     poles = common.observer_poles(args.observer_poles, realize(model, form=args.form).nstates)
     gains = design_gains(model, lam=lam, n1=n1, n2=n2, form=args.form, observer_poles=poles, u_limit=u_limit,
                          **offset_free)

@@ -98,6 +98,13 @@ def _simulate(args: argparse.Namespace) -> int:
         from pneusid.rig import PAPER_TWIN_FILE, Rig
 
         plant = Rig.from_file(args.rig or PAPER_TWIN_FILE, seed=seed)
+        if abs(plant.ts_s - gains.design.ts_s) > 1e-9 * gains.design.ts_s:
+            from pneusid.errors import ParameterError
+
+            raise ParameterError(
+                f"--rig {args.rig or PAPER_TWIN_FILE}: the twin samples at Ts = {plant.ts_s:g} s but --gains "
+                f"{args.gains} was designed at Ts = {gains.design.ts_s:g} s; design for the rig's sample time "
+                "(identify and design on its logs) or calibrate the twin at the design's")
     r = single_step(step, duration_s=duration, ts_s=plant.ts_s)
     if not args.force_unsafe:
         from pneusid.gains import refuse_unsafe

@@ -219,15 +219,17 @@ def _robust(args: argparse.Namespace) -> int:
     from pneusid._files import atomic_write_text
     from pneusid.errors import ParameterError
     from pneusid.gains import write_gains
+    from pneusid.law import MAX_HOLD_BAND_MM
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS
-    from pneusid.montecarlo import ScenarioSet, evaluate
+    from pneusid.montecarlo import MAX_DRAWS, ScenarioSet, evaluate, scheduler_address
     from pneusid.robustness import design_margins
     from pneusid.tuning import robust
 
     # every option checked, by the name typed, before any work
     step = common.step_mm(args.step)
     n1_max = common.coincidence_point(args.n1_max, "--n1-max")
-    n_draws = v.integer(_ROBUST_SCENARIOS if args.scenarios is None else args.scenarios, "--scenarios", minimum=1)
+    n_draws = v.integer(_ROBUST_SCENARIOS if args.scenarios is None else args.scenarios, "--scenarios", minimum=1,
+                        maximum=MAX_DRAWS)
     seed = v.seed(0 if args.seed is None else args.seed, "--seed")
     objective = "worst" if args.quantile is None else v.real(
         args.quantile, "--quantile", minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
@@ -235,9 +237,8 @@ def _robust(args: argparse.Namespace) -> int:
     maxiter = v.integer(_ROBUST_MAXITER if args.maxiter is None else args.maxiter, "--maxiter", minimum=1)
     chunk = None if args.chunk_size is None else v.integer(args.chunk_size, "--chunk-size", minimum=1)
     max_ms = 2.0 if args.max_ms is None else v.real(args.max_ms, "--max-ms", minimum=1.0)
-    if args.scheduler is not None and not str(args.scheduler).startswith(("tcp://", "tls://")):
-        raise ParameterError(f"--scheduler must be a Dask scheduler address such as tcp://HOST:PORT; "
-                             f"got {args.scheduler!r}")
+    if args.scheduler is not None:
+        scheduler_address(args.scheduler, "--scheduler", probe=False)  # reached below, after the cheap checks
     output = common.output_path(args.output, "-o")
     study = common.output_path(args.study, "--study")
     command_options = common.offset_free_options(args)  # --disturbance-pole needs --disturbance-observer
@@ -246,7 +247,7 @@ def _robust(args: argparse.Namespace) -> int:
     if args.search_hold_band is not None:
         if hold_band:
             raise ParameterError("give --hold-band or --search-hold-band, not both")
-        hold_search = (0.0, v.positive(args.search_hold_band, "--search-hold-band"))
+        hold_search = (0.0, v.positive(args.search_hold_band, "--search-hold-band", maximum=MAX_HOLD_BAND_MM))
     max_changes = None if args.max_sign_changes is None else v.integer(args.max_sign_changes, "--max-sign-changes",
                                                                         minimum=0)
     from pneusid.rig import PAPER_TWIN_FILE, read_rig
@@ -256,9 +257,16 @@ def _robust(args: argparse.Namespace) -> int:
         raise FileNotFoundError(f"--rig {args.rig}: no such file")
     rig = read_rig(rig_file)
     model = common.read_model_option(args.model, stable=True)
+    common.check_compensation(model, args.model, command_options)
+    if abs(rig.parameters.ts_s - model.ts_s) > 1e-9 * model.ts_s:
+        raise ParameterError(f"--rig {rig_file}: the twin samples at Ts = {rig.parameters.ts_s:g} s but --model "
+                             f"{args.model} was identified at Ts = {model.ts_s:g} s; tune on a twin of the "
+                             "model's sample time")
     duration = common.duration_s(args.duration, "--duration", ts_s=model.ts_s, max_samples=common.MAX_TUNE_SAMPLES)
     poles = common.observer_poles(args.observer_poles, len(model.transfer_function().poles()))
     scenarios = ScenarioSet(rig=rig.parameters, n_draws=n_draws, seed=seed)
+    if args.scheduler is not None:
+        scheduler_address(args.scheduler, "--scheduler")  # refused at once if nothing listens there
 
     t0 = time.perf_counter()
     # progress lines on stdout, or on stderr when stdout carries the JSON

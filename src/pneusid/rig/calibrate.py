@@ -695,6 +695,27 @@ def _as_logs(logs, restart: str) -> list[_Replayed]:
     return out
 
 
+# Fields that act on a log only in some load cases (pneusid.rig.physics): the
+# payload's friction is mu * m_load * g on a horizontal mounting, nothing at 0 kg
+# or vertical. On logs where none acts, the residuals do not depend on it at all.
+_ACTS_ONLY_ON = {
+    "payload_friction_n_per_n": (lambda log: log.load_kg > 0 and log.orientation == "horizontal",
+                                 "a horizontal log with a payload (load_kg > 0)"),
+}
+
+
+def _check_determined(names, replays) -> None:
+    """Refuse a field that no log can determine (it has no effect on any of them)."""
+    for name in names:
+        if name in _ACTS_ONLY_ON:
+            acts, what = _ACTS_ONLY_ON[name]
+            if not any(acts(log) for log in replays):
+                cases = ", ".join(f"{log.file} ({log.load_kg:g} kg {log.orientation})" for log in replays)
+                raise ParameterError(
+                    f"{name} cannot be determined from these logs: it acts only on {what}, and none is one "
+                    f"({cases}); add such a log or leave {name} out of the parameters")
+
+
 def _as_weights(weights) -> dict[str, float]:
     if weights is None:
         return dict(DEFAULT_LOG_WEIGHTS)
@@ -845,7 +866,8 @@ def calibrate(
     pneusid.errors.ParameterError
         An unknown or repeated field (the message lists the calibratable
         ones), bad bounds (naming the field), a log without a manifest entry,
-        bad weights.
+        bad weights, or a field no log can determine (the payload's friction
+        on logs without a horizontal payload).
     pneusid.errors.LogFormatError
         A path that is not a valid log.
 
@@ -876,6 +898,7 @@ def calibrate(
     _v.choice(restart, "restart", ("rest", "none"))
     say = _as_progress(progress)
     replays = _as_logs(logs, restart)
+    _check_determined(names, replays)
     t0 = time.perf_counter()
 
     signals = [s for s in _SIGNALS if w[s] > 0]
