@@ -127,3 +127,47 @@ def test_index_groups_every_run_folder_under_runs(tmp_path):
         assert f'href="{rel}"' in runs
         assert all(f'href="{rel}"' not in text for title, text in sections.items() if title != "Runs (raw-log format)")
     assert 'href="notes/runs.txt"' in sections["Other files"] and "notes/" not in runs
+
+
+def _shipped_hammerstein():
+    """The structure notebook 02 chooses on the shipped logs: Hammerstein-OE with an imposed integrator."""
+    from pneusid.hammerstein import hammerstein
+    from pneusid.logs import read_log
+
+    data = Path(__file__).parents[1] / "data" / "experiments"
+    est = read_log(data / "identification_0kg_horizontal_rig2.csv")
+    val = read_log(data / "validation_0kg_horizontal_rig2.csv")
+    return hammerstein(est, na=2, nb=1, nk=2, integrator=True, validation=val)
+
+
+def test_the_headline_names_the_structure_of_the_model_file(tmp_path):
+    # the paper's ARX and a Hammerstein-OE: the sentence names each by its own file's fields
+    write_model(tmp_path / MODEL_FILE, _shipped_hammerstein())
+    m = read_model(tmp_path / MODEL_FILE)
+    assert (m.structure, m.model.output_error, m.integrator) == ("hammerstein", True, True)
+    first = summarise(tmp_path).sentence().split(". ")[0]
+    assert first.startswith(f"The identified model (Hammerstein-OE, integrator [{m.na} {m.nb} {m.nk}])")
+    assert "ARX" not in first
+    arx_folder = _report(tmp_path / "arx")
+    assert summarise(arx_folder).sentence().startswith("The identified model (ARX [3 3 1]) reproduces")
+
+
+def test_the_card_lists_each_failed_residual_test_with_its_numbers_and_excuse(tmp_path):
+    m = _shipped_hammerstein()
+    r = m.validation.residual_test
+    write_model(tmp_path / MODEL_FILE, m)
+    page = write_index(tmp_path).read_text()
+    # the numbers of the residual figure: the input cross-correlation at lags 0..M against its band
+    past = np.abs(r.cross[r.lags >= 0])
+    assert past.max() > r.cross_bound  # the figure shows it outside the band, so the test failed
+    lag = int(r.lags[r.lags >= 0][np.argmax(past)])
+    check = m.verdict.checks["independence"]
+    assert check.value > check.threshold
+    line = next(x for x in m.verdict.reasons if x.startswith("failed, excused: residuals not independent"))
+    assert f"chi-square {check.value:.4g} > {check.threshold:.4g}" in line
+    assert f"the largest correlation is {past.max() / r.cross_bound:.2f} x its band at lag {lag}" in line
+    assert f"would add {check.details['effect_percent']:.2g} points" in line
+    assert "every check passes" not in page and "every other check passes" in page
+    import html
+
+    assert html.escape(line) in page

@@ -109,6 +109,25 @@ class ModelFile(ComposedModel):
         return self.model.structure
 
     @property
+    def label(self) -> str:
+        """The structure in words, as the comparison tables name candidates:
+        ``"Hammerstein-OE, integrator [2 1 2]"``, ``"ARX [3 3 1]"``.
+
+        Examples
+        --------
+        >>> PAPER_EQ1.label
+        'ARX [3 3 1]'
+        """
+        m = self.model
+        if self.structure == "hammerstein":
+            name = "Hammerstein-OE" if m.output_error else "Hammerstein-ARX"
+        else:
+            name = {"arx": "ARX", "arx-integrator": "ARX", "oe": "OE", "narx": "NARX"}.get(self.structure,
+                                                                                       self.structure)
+        integrator = ", integrator" if m.integrator or self.structure == "arx-integrator" else ""
+        return f"{name}{integrator} [{self.na} {self.nb} {self.nk}]"
+
+    @property
     def fit_percent(self) -> float | None:
         """The free-run fit on the validation data, else on the estimation data (else a
         version-1 file's ``fit_percent``), else None."""

@@ -136,7 +136,7 @@ class ReportSummary:
         parts = []
         if self.fit_percent is not None:
             parts.append(
-                f"The identified ARX{self.model_structure or ''} model reproduces the validation run "
+                f"The identified model{f' ({self.model_structure})' if self.model_structure else ''} reproduces the validation run "
                 f"with a free-run fit of {self.fit_percent:.1f} %."
             )
         if self.lam is not None:
@@ -165,7 +165,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
 
         model = read_model(model_path)
         fit = model.fit_percent  # validation_fit_percent, else estimation_ (model files version 2)
-        structure = f"({model.na},{model.nb},{model.nk})"
+        structure = model.label  # the chosen structure, as the comparison table names it
         simulated = simulated or "simulated" in json.dumps(model.provenance)
     gains_path = folder / GAINS_FILE
     if gains_path.exists():

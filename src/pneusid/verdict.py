@@ -276,8 +276,8 @@ def _residual_check(result, name: str) -> Check:
         return Check(name, True, stat, limit, "caution", f"residuals {label} on the {data} data: {test}", details)
     if effect < RESIDUAL_EFFECT_PERCENT:
         return Check(name, True, stat, limit, "caution",
-                     f"residuals not {label} on the {data} data ({test}), but the correlation is small: {size}",
-                     details)
+                     f"residuals not {label} on the {data} data ({test}; the largest correlation is {ratio:.2f} x "
+                     f"its band at lag {lag}, MATLAB resid), but the correlation is small: {size}", details)
     return Check(name, False, stat, limit, "caution",
                  f"residuals not {label} on the {data} data: {test}, and {size}; the largest correlation is "
                  f"{ratio:.2f} x its band at lag {lag} (MATLAB resid): "
@@ -358,9 +358,15 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
     else:
         status = "accept"
     failed.sort(key=lambda c: _SEVERITIES.index(c.severity))
+    # a residual test whose statistic exceeds its limit has failed, however small the
+    # effect that excuses it: the card says so beside the figure that shows it
+    excused = [c for c in checks if c.passed and c.name in ("whiteness", "independence") and c.value > c.threshold]
     reasons = [c.message for c in failed]
+    reasons += [f"failed, excused: {c.message}" for c in excused]
+    clean = [c for c in checks if c.passed and c not in excused]
     if status == "accept":
-        reasons.append("every check passes: " + "; ".join(c.message for c in checks if c.passed))
+        reasons.append(("every other check passes: " if excused else "every check passes: ")
+                       + "; ".join(c.message for c in clean))
     reasons += notes
     reasons += [c.message for c in checks if c.passed is None]
     reasons += list(getattr(result, "notes", ()))
