@@ -1,24 +1,177 @@
-"""pneusid: from raw pneumatic-rig logs to an identified ARX model, a tuned
-PFC-O controller, and exported gains (after Osman et al., Arab J Sci Eng 2015).
+"""pneusid: from raw pneumatic-rig logs to an identified model, a tuned PFC-O
+controller, and exported gains (after Osman et al., Arab J Sci Eng 2015).
 
-Stages, one module each: ``logs`` (raw experiment logs) → ``excitation``
-(continuous-step design, PWM comparator) → ``identify`` (ARX, validation) →
-``pfc`` / ``observer`` (design, and the design gate ``pfc.check_design``) →
-``robustness`` (margins, Ms) → ``controllers`` (runtime objects) →
-``tuning`` (λ/n1 grid) → ``simulate`` / ``metrics`` → ``gains`` (JSON export),
-``codegen`` (C header) → ``report``. ``rig`` is the simulated stand-in for a
-real DAQ (``rig.batch`` many of them at once); ``montecarlo`` evaluates designs
-over load cases and parameter draws on an executor or a Dask cluster. Shared by the stages: ``model`` (the one model type and its
-conversion to python-control), ``law`` (the PFC-O law of one sample, which the
-runtime, the batch kernel and the C header follow), ``constants``,
-``_validate`` (one converter per kind of argument) and ``errors``.
+One namespace, as python-control's ``control.tf``: ``pneusid.read_log``,
+``pneusid.arx``, ``pneusid.design_pfc``, ``pneusid.design_gains``,
+``pneusid.write_c_header``, ``pneusid.Rig``, ... Each public name of the stage modules
+below is reachable here, and its module is imported on first use (PEP 562), so
+``import pneusid`` and ``pneusid --help`` load none of numpy, scipy or python-control.
+A few names mean different things in different modules (``compare``: MATLAB's
+model-against-data plot in :mod:`pneusid.ident`, designs side by side in
+:mod:`pneusid.loadcases`; ``evaluate``; ``simulate``, also a module; the file-format
+``FORMAT`` and ``VERSION``): those stay with their module (:data:`AMBIGUOUS`). Every
+module is reachable as an attribute too (``pneusid.loadcases.compare``).
+
+Stages, one module or subpackage each: ``logs`` (raw experiment logs) → ``excitation``
+(continuous-step design, PWM comparator) → ``ident`` (ARX, OE, Hammerstein, NARX,
+validation, the verdict, the model file) → ``pfc`` / ``observer`` (design, and the
+design gate ``pfc.check_design``) → ``robustness`` (margins, Ms) → ``controllers``
+(runtime objects) → ``tuning`` (λ/n1 grid, robust tuning) → ``simulate`` / ``metrics``
+→ ``loadcases`` / ``montecarlo`` (load cases, parameter draws, on an executor or a Dask
+cluster) → ``gains`` (JSON export), ``codegen`` (C header) → ``report`` and ``pipeline``
+(the notebooks, run headless). ``rig`` is the simulated stand-in for a real DAQ
+(``rig.batch`` many of them at once, ``rig.calibrate`` fitted to logs or to the paper's
+tables). Shared by the stages: ``model`` (the one model type and its conversion to
+python-control), ``law`` (the PFC-O law of one sample, which the runtime, the batch
+kernel and the C header follow), ``constants``, ``_validate`` (one converter per kind
+of argument) and ``errors``.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+import importlib as _importlib
 
-try:
-    __version__ = _version("pneusid")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+#: Public names of the package, by the module that defines (or re-exports) them.
+_EXPORTS = {
+    "pneusid.logs": (
+        "REQUIRED_COLUMNS", "CLOSED_LOOP_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT",
+        "MANIFEST_VERSION", "KINDS", "SOURCES", "PLAUSIBLE_RANGES", "Provenance", "ManifestEntry",
+        "RunLog", "make_frame", "read_log", "write_log", "read_manifest", "find_run",
+        "check_run_id", "entry_to_dict", "entry_from_dict"
+    ),
+    "pneusid.excitation": (
+        "ExcitationDesign", "continuous_step", "prbs", "predicted_position", "comparator",
+        "comparator_duties", "pwm_states", "pwm_time_grid"
+    ),
+    "pneusid.ident": (
+        "IdData", "read_csv_data", "from_log", "DEFAULT_MAX_LAG", "RESID_CONFIDENCE", "ArxResult",
+        "Figures", "IdentifiedModel", "InformationCriteria", "ResidualTest", "Trend", "arx",
+        "arxstruc", "selstruc", "delayest", "figures_of", "polynomial_figures", "fit_percent",
+        "information_criteria", "predict", "regressor_matrix", "resid", "OeResult", "oe",
+        "LINEAR_BLOCKS", "HammersteinResult", "hammerstein", "CRITERIA", "NarxResult", "narx",
+        "StepVelocity", "assess", "step_velocity", "FIT_ACCEPT_PERCENT", "FIT_REJECT_PERCENT",
+        "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
+        "Verdict", "judge", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
+        "orders_of", "read_model", "write_model", "model_to_dict", "compare_figure", "resid_figure",
+        "pole_zero_figure", "write_plots", "PLOT_FILES"
+    ),
+    "pneusid.model": (
+        "STRUCTURES", "Offsets", "InputNonlinearity", "PolynomialModel", "ComposedModel",
+        "as_model", "polynomials", "check_discrete_siso"
+    ),
+    "pneusid.pfc": (
+        "FORMS", "MAX_HORIZON", "PAPER_EQ1_CLOSED_LOOP_POLES", "PfcDesign", "PfcGains", "realize",
+        "prediction_matrices", "pfc_gains", "closed_loop_poles", "check_lam", "check_horizon",
+        "design_pfc", "DEFAULT_LAM_TOLERANCE", "DEFAULT_MAX_RINGING_MODULUS",
+        "DEFAULT_MIN_DELAY_MARGIN_SAMPLES", "VERDICTS", "DesignVerdict", "ringing", "check_design"
+    ),
+    "pneusid.observer": (
+        "ObserverDesign", "design_observer", "design_disturbance_observer", "PAPER_OBSERVER_POLES",
+        "DEFAULT_DISTURBANCE_POLE"
+    ),
+    "pneusid.robustness": (
+        "LOOPS", "MS_GUIDELINE", "Margins", "loop_transfer", "margins", "sensitivity_peak",
+        "delay_margin", "design_margins"
+    ),
+    "pneusid.controllers": (
+        "InputCompensation", "PIController", "PFCController", "PFCOController",
+        "closed_loop_matrices", "DISCRETISATIONS", "ANTI_WINDUP", "STATE_SOURCES",
+        "DEFAULT_MAX_SPEED_MM_S"
+    ),
+    "pneusid.tuning": (
+        "DEFAULT_LAM_VALUES", "RULES", "OBJECTIVES", "tune_grid", "select", "rank",
+        "objective_values", "optimise", "OptimiseResult", "ROBUST_REFUSED_PENALTY_MM_S",
+        "ROBUST_LAM_BOUNDS", "ROBUST_OBSERVER_POLE_BOUNDS", "ROBUST_DISTURBANCE_POLE_BOUNDS",
+        "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustResult", "robust",
+        "ROBUST_TARGETS", "robust_targets"
+    ),
+    "pneusid.simulate": (
+        "LinearPlant", "BatchRun", "single_step", "multi_step", "closed_loop", "pfco_batch",
+        "MULTI_STEP_LEVELS_MM", "NOMINAL_P1_MPA"
+    ),
+    "pneusid.metrics": (
+        "MetricOptions", "DEFAULT_METRIC_OPTIONS", "METRIC_UNITS", "METRIC_DECIMALS", "StepMetrics",
+        "step_metrics", "batch_step_metrics", "run_step_metrics", "multistep_metrics", "find_steps",
+        "round_metric", "format_metric"
+    ),
+    "pneusid.loadcases": (
+        "PAPER_TABLE2", "PAPER_TABLE3_HORIZONTAL", "PAPER_TABLE4_VERTICAL", "PAPER_INDICES",
+        "PROFILES", "LOAD_CASES", "METRIC_OPTIONS", "LoadCase", "LoadCaseResult", "paper_indices",
+        "run_load_cases", "run_pi_baseline", "loading_effects", "run_id", "write_runs",
+        "OFFSET_FREE_TARGETS", "offset_free_targets", "target_rates"
+    ),
+    "pneusid.montecarlo": (
+        "DISTRIBUTIONS", "ParameterSpread", "DEFAULT_SPREADS", "Scenario", "ScenarioSet",
+        "BatchClosedLoop", "closed_loop_batch", "Chunk", "Evaluation", "DEFAULT_CHUNK_SIZE",
+        "FullCommand", "full_command"
+    ),
+    "pneusid.gains": (
+        "FORMAT_VERSION", "READ_VERSIONS", "Gains", "design_gains", "write_gains", "read_gains",
+        "gains_schema", "gains_verdict", "refuse_unsafe"
+    ),
+    "pneusid.codegen": (
+        "REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header"
+    ),
+    "pneusid.reproduction": (
+        "DERIVED", "PAPER_LAM", "PAPER_N1", "PAPER_PI_KP", "PAPER_PI_KI", "TABLE1_STEP_MM",
+        "TABLE1_DURATION_S", "PAPER_TABLE1", "TABLE1_TOLERANCES", "POLE_TOLERANCE", "Reproduction",
+        "paper_reproduction"
+    ),
+    "pneusid.rig": (
+        "Rig", "RigParameters", "Measurement", "Plant", "Trajectory", "parameters_hash",
+        "SIMULATOR_VERSION", "VALVE_MODES", "PAPER_TWIN_FILE", "RigFile", "paper_twin", "read_rig",
+        "write_rig"
+    ),
+    "pneusid.rig.calibrate": (
+        "CALIBRATABLE", "DEFAULT_LOG_WEIGHTS", "PAPER_TARGET_INDICES", "CalibrationResult",
+        "TargetCheck", "calibrate", "check_paper_targets", "calibrate_to_indices", "paper_gains",
+        "paper_targets", "parse_bounds", "replay_log"
+    ),
+    "pneusid.constants": (
+        "PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S"
+    ),
+    "pneusid.errors": (
+        "PneusidError", "ParameterError", "ParameterTypeError", "LogFormatError", "ManifestError",
+        "ExcitationError", "IdentificationError", "ModelFormatError", "RigParameterError",
+        "RigFileError", "DesignError", "UnsafeDesignError", "GainsFormatError", "OutputPathError",
+        "PipelineError", "CodegenError", "SensorFaultWarning"
+    ),
+}
+#: Names that mean different things in different modules, or that name a module: reach them
+#: through their module (``pneusid.ident.compare``, ``pneusid.loadcases.compare``, ...).
+AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
+#: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
+_SUBMODULES = frozenset({
+    "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "ident", "law",
+    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline",
+    "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
+})
 
-__all__ = ["__version__"]
+_MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
+
+__all__ = ["__version__", *_MODULE_OF]
+
+
+def __getattr__(name: str):
+    """Import the module of a public name on first use, and keep the name (PEP 562)."""
+    if name in _MODULE_OF:
+        value = getattr(_importlib.import_module(_MODULE_OF[name]), name)
+    elif name in _SUBMODULES:
+        value = _importlib.import_module(f"{__name__}.{name}")
+    elif name == "__version__":
+        # importlib.metadata and the look-up cost more than everything else `import pneusid`
+        # does: paid by the caller that asks (the CLI's --version, a written file's provenance)
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("pneusid")
+        except PackageNotFoundError:  # running from a source tree that is not installed
+            value = "0.0.0+unknown"
+    else:
+        hint = f"; it means different things in different modules: use pneusid.<module>.{name}" \
+            if name in AMBIGUOUS else ""
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}{hint}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__, *_SUBMODULES})

@@ -42,6 +42,20 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{self.prog}: error: {message}")
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the version is looked up only when asked for (importlib.metadata costs
+    more than the rest of ``pneusid --help``)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0,
+                         help=help or "show the program's version number and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from pneusid import __version__
+
+        parser.exit(message=f"pneusid {__version__}\n")
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The ``pneusid`` parser.
 
@@ -51,13 +65,11 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         Build only this subcommand in full (the others are listed by name and
         help line; "" builds none in full); None builds every one.
     """
-    from pneusid import __version__
-
     parser = _Parser(
         prog="pneusid",
         description="Pneumatic rig workbench: identify, design and tune PFC-O, export gains.",
     )
-    parser.add_argument("--version", action="version", version=f"pneusid {__version__}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in _SUBCOMMANDS:
         module = importlib.import_module(f"pneusid.cli.{name}")
