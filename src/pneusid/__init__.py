@@ -14,8 +14,8 @@ module is reachable as an attribute too (``pneusid.loadcases.compare``).
 
 Stages, one module or subpackage each: ``logs`` (raw experiment logs) → ``excitation``
 (continuous-step design, PWM comparator) → ``ident`` (ARX, OE, Hammerstein, NARX,
-validation, the verdict, the model file) → ``pfc`` / ``observer`` (design, and the
-design gate ``pfc.check_design``) → ``robustness`` (margins, Ms) → ``controllers``
+validation, the verdict, the model file) → ``pfc`` / ``observer`` (design) → ``gate``
+(the design gate, ``check_design``) → ``robustness`` (margins, Ms) → ``controllers``
 (runtime objects) → ``tuning`` (λ/n1 grid, robust tuning) → ``simulate`` / ``metrics``
 → ``loadcases`` / ``montecarlo`` (load cases, parameter draws, on an executor or a Dask
 cluster) → ``gains`` (JSON export), ``codegen`` (C header) → ``report`` and ``pipeline``
@@ -60,12 +60,15 @@ _EXPORTS = {
     "pneusid.pfc": (
         "FORMS", "MAX_HORIZON", "PAPER_EQ1_CLOSED_LOOP_POLES", "PfcDesign", "PfcGains", "realize",
         "prediction_matrices", "pfc_gains", "closed_loop_poles", "check_lam", "check_horizon",
-        "design_pfc", "DEFAULT_LAM_TOLERANCE", "DEFAULT_MAX_RINGING_MODULUS",
-        "DEFAULT_MIN_DELAY_MARGIN_SAMPLES", "VERDICTS", "DesignVerdict", "ringing", "check_design"
+        "design_pfc"
     ),
     "pneusid.observer": (
         "ObserverDesign", "design_observer", "design_disturbance_observer", "PAPER_OBSERVER_POLES",
         "DEFAULT_DISTURBANCE_POLE"
+    ),
+    "pneusid.gate": (
+        "DEFAULT_LAM_TOLERANCE", "DEFAULT_MAX_RINGING_MODULUS", "DEFAULT_MIN_DELAY_MARGIN_SAMPLES",
+        "VERDICTS", "DesignVerdict", "ringing", "check_design"
     ),
     "pneusid.robustness": (
         "LOOPS", "MS_GUIDELINE", "Margins", "loop_transfer", "margins", "sensitivity_peak",
@@ -140,8 +143,8 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "ident", "law",
-    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline",
+    "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
+    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
 
