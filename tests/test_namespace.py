@@ -66,10 +66,11 @@ def test_ambiguous_names_are_ambiguous_and_refused_with_the_way_round():
         pneusid.no_such_thing  # noqa: B018
 
 
-def test_no_public_name_hides_a_module():
-    assert not set(pneusid._MODULE_OF) & pneusid._SUBMODULES
-    for name in pneusid._SUBMODULES:
-        assert importlib.util.find_spec(f"pneusid.{name}") is not None, name
+def test_every_module_is_an_attribute_and_no_public_name_hides_one():
+    modules = {m.name for m in pkgutil.iter_modules(pneusid.__path__)
+               if not m.name.startswith("_")}
+    assert pneusid._SUBMODULES == modules, "pneusid/__init__.py's _SUBMODULES lists the package's modules"
+    assert not set(pneusid._MODULE_OF) & modules
 
 
 def test_the_namespace_reads_as_python_control_does():

@@ -18,7 +18,8 @@ validation, the verdict, the model file) → ``pfc`` / ``observer`` (design) →
 (the design gate, ``check_design``) → ``robustness`` (margins, Ms) → ``controllers``
 (runtime objects) → ``tuning`` (λ/n1 grid, robust tuning) → ``simulate`` / ``metrics``
 → ``loadcases`` / ``montecarlo`` (load cases, parameter draws, on an executor or a Dask
-cluster) → ``gains`` (JSON export), ``codegen`` (C header) → ``report`` and ``pipeline``
+cluster) → ``gains`` (JSON export), ``codegen`` (C header; ``ccheck`` compiles and checks
+it with ``cbuild``) → ``report`` and ``pipeline``
 (the notebooks, run headless). ``rig`` is the simulated stand-in for a real DAQ
 (``rig.batch`` many of them at once, ``rig.calibrate`` fitted to logs or to the paper's
 tables). Shared by the stages: ``model`` (the one model type and its conversion to
@@ -113,6 +114,10 @@ _EXPORTS = {
     "pneusid.codegen": (
         "REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header"
     ),
+    "pneusid.ccheck": (
+        "TOLERANCES", "CompiledController", "ScenarioCheck", "ControllerCheck", "SCENARIOS",
+        "check_controller"
+    ),
     "pneusid.reproduction": (
         "DERIVED", "PAPER_LAM", "PAPER_N1", "PAPER_PI_KP", "PAPER_PI_KI", "TABLE1_STEP_MM",
         "TABLE1_DURATION_S", "PAPER_TABLE1", "TABLE1_TOLERANCES", "POLE_TOLERANCE", "Reproduction",
@@ -143,7 +148,7 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
+    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
     "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
