@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from pneusid.gains import read_gains, write_gains
-from pneusid.modelfile import PAPER_EQ1, read_model, write_model
+from pneusid.ident.modelfile import PAPER_EQ1, read_model, write_model
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 from pneusid.report import (
@@ -131,7 +131,7 @@ def test_index_groups_every_run_folder_under_runs(tmp_path):
 
 def _shipped_hammerstein():
     """The structure notebook 02 chooses on the shipped logs: Hammerstein-OE with an imposed integrator."""
-    from pneusid.hammerstein import hammerstein
+    from pneusid.ident.block_oriented import hammerstein
     from pneusid.logs import read_log
 
     data = Path(__file__).parents[1] / "data" / "experiments"

@@ -52,6 +52,7 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid import law
 from pneusid.errors import ParameterError
+from pneusid.poles import closed_loop_poles
 
 __all__ = [
     "LOOPS",
@@ -411,7 +412,7 @@ def margins(design, observer=None) -> Margins:
 
     Examples
     --------
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> from pneusid.pfc import design_pfc
     >>> from pneusid.observer import design_observer, PAPER_OBSERVER_POLES
     >>> d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
@@ -419,8 +420,6 @@ def margins(design, observer=None) -> Margins:
     >>> m.loop, m.stable, m.ms > 1
     ('pfc-o', True, True)
     """
-    from pneusid.pfc import closed_loop_poles
-
     A, B, C, K, L, dist = _matrices(design, observer)
     ts = float(design.ts_s)
     sys = loop_transfer(design, observer)

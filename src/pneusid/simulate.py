@@ -52,7 +52,7 @@ MULTI_STEP_LEVELS_MM = (50.0, 100.0, 150.0, 100.0, 50.0, 100.0)
 
 #: Chamber-1 pressure written in the ``p1_mpa`` column of runs on the linear
 #: model, which has no pressure state: the 0.6 MPa at which chamber 2 is held
-#: (SPEC §1), a constant placeholder so the log stays valid. Not a prediction.
+#: by its regulator, a constant placeholder so the log stays valid. Not a prediction.
 NOMINAL_P1_MPA = 0.6
 
 
@@ -144,7 +144,7 @@ class LinearPlant:
     sample and returns the reading at its end. The model describes motion
     about the operating point it was identified at; :meth:`reset` sets that point (``position_mm``) as an output offset
     with the state at rest (x = 0). A model that carries its operating point
-    (``offsets``, issue 9) is driven by the deviation ``u - u0``, and a
+    (``offsets``) is driven by the deviation ``u - u0``, and a
     Hammerstein model by its input map ``f(u - u0)``: the model as identified.
     It has no load and no pressure: load_kg must be 0 (use the rig for load
     cases) and ``p1_mpa`` reads the constant :data:`NOMINAL_P1_MPA`.
@@ -233,6 +233,7 @@ def closed_loop(
     controller_name: str | None = None,
     description: str = "",
     seed: int = 0,
+    reset_at_reading: bool = False,
 ):
     """Run `controller` against `plant` over the setpoint profile.
 
@@ -258,6 +259,11 @@ def closed_loop(
         Free text for the manifest.
     seed : int, keyword-only
         Recorded in the provenance; the rig's own seed when the plant has one.
+    reset_at_reading : bool, keyword-only
+        Start the controller at the plant's first reading,
+        ``controller.reset(position_mm=first.position_mm)`` (a state-feedback
+        controller's estimate then starts at rest there, as a target's
+        ``pfco_reset`` does); default ``controller.reset()`` (zeros).
 
     Returns
     -------
@@ -304,7 +310,10 @@ def closed_loop(
     seed = v.seed(seed)
 
     meas = plant.reset(position_mm=initial_position_mm, load_kg=load_kg, orientation=orientation)
-    controller.reset()
+    if v.flag(reset_at_reading, "reset_at_reading"):
+        controller.reset(position_mm=meas.position_mm)
+    else:
+        controller.reset()
     # State-feedback controllers (PFC, PFC-O) expose the state their next
     # step uses: the observer's / internal model's estimate x̂(k).
     has_xhat = hasattr(controller, "design") and hasattr(controller, "state")
