@@ -38,7 +38,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.signal  # noqa: E402
 
-from pneusid.ident.regression import arx, arxstruc, selstruc  # noqa: E402
+from pneusid.ident import arx, arxstruc, selstruc  # noqa: E402
 
 A = np.array([1.0, -1.5, 0.7, -0.1])
 B = np.array([0.0, 1.0, 0.5, -0.3])

@@ -6,7 +6,7 @@ import pytest
 from pneusid.ident.assessment import assess, step_velocity
 from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.model import PolynomialModel
-from pneusid.ident.regression import arx, simulate
+from pneusid.ident import arx, simulate
 from pneusid.ident.modelfile import PAPER_EQ1
 
 

@@ -11,7 +11,7 @@ import scipy.signal
 
 from pneusid.cli import main
 from pneusid.ident.iddata import read_csv_data
-from pneusid.ident.regression import arx, arxstruc, selstruc
+from pneusid.ident import arx, arxstruc, selstruc
 from pneusid.logs import make_frame, read_log
 from pneusid.ident.modelfile import read_model
 

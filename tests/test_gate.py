@@ -16,7 +16,7 @@ from pneusid.codegen import c_header, write_c_header
 from pneusid.controllers import closed_loop_matrices
 from pneusid.errors import GainsFormatError, ParameterError, UnsafeDesignError
 from pneusid.gains import read_gains, write_gains
-from pneusid.ident.regression import arx
+from pneusid.ident import arx
 from pneusid.logs import find_run
 from pneusid.ident.modelfile import PAPER_EQ1, write_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer

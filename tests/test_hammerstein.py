@@ -9,7 +9,7 @@ import scipy.signal
 
 from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.ident.block_oriented import HammersteinResult, _Nonlinearity, _OutputErrorHammerstein, hammerstein
-from pneusid.ident.regression import compare
+from pneusid.ident import compare
 from pneusid.model import InputNonlinearity
 from pneusid.ident.output_error import _LinearBlock
 
@@ -104,7 +104,7 @@ def test_bad_input_names_the_argument():
 
 def test_linear_plant_runs_the_model_as_identified():
     # simulate.LinearPlant drives the model with f(u - u0): the same output as the model's own simulation
-    from pneusid.ident.regression import simulate
+    from pneusid.ident import simulate
     from pneusid.simulate import LinearPlant
 
     u, y = _rig_like(11, n_runs=80)

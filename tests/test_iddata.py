@@ -7,7 +7,7 @@ import pytest
 
 from pneusid.errors import LogFormatError, ParameterError
 from pneusid.ident.iddata import IdData, read_csv_data
-from pneusid.ident.regression import arx
+from pneusid.ident import arx
 
 
 def _csv(path, header, rows):

@@ -15,7 +15,7 @@ import scipy.stats
 from pneusid.ident.assessment import assess
 from pneusid.model import PolynomialModel
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError, PneusidError
-from pneusid.ident.regression import (
+from pneusid.ident import (
     ArxResult,
     arx,
     arxstruc,
@@ -149,13 +149,13 @@ def test_coefficients_equal_sysidentpy(orders):
 
 def test_blocked_qr_equals_one_block_and_sysidentpy():
     """The tall-skinny QR (many blocks) gives the one-shot factorisation's estimate."""
-    from pneusid.ident import regression as identify
+    from pneusid.ident import least_squares
 
     u, y = _arx_data(8, n=5000)
     many = arx(u, y, 3, 3, 1, 0.01)
-    cols, signs, target = identify._regression_view(u, y, 3, 3, 1)
-    r_blocks = identify._r_factor_blocked(cols, signs, target, block_rows=257)
-    r_one = identify._r_factor_blocked(cols, signs, target, block_rows=10**9)
+    cols, signs, target = least_squares.regression_view(u, y, 3, 3, 1)
+    r_blocks = least_squares.r_factor_blocked(cols, signs, target, block_rows=257)
+    r_one = least_squares.r_factor_blocked(cols, signs, target, block_rows=10**9)
     np.testing.assert_allclose(np.abs(r_blocks), np.abs(r_one), rtol=1e-10, atol=1e-9)
     _, theirs = _sysidentpy_fit(u, y, 3, 3, 1)
     np.testing.assert_allclose(many.parameters, theirs, rtol=1e-8)

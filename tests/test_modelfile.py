@@ -12,7 +12,7 @@ import scipy.signal
 from pneusid._files import sha256_of
 from pneusid.errors import ModelFormatError, ParameterError, ParameterTypeError
 from pneusid.model import PolynomialModel
-from pneusid.ident.regression import arx
+from pneusid.ident import arx
 from pneusid.ident.modelfile import PAPER_EQ1, ModelFile, model_to_dict, read_model, write_model
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pneusid.errors import ParameterError
-from pneusid.ident.regression import fit_percent
+from pneusid.ident import fit_percent
 from pneusid.ident.polynomial_narx import _term_matrix, narx
 
 

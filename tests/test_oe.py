@@ -8,7 +8,7 @@ import pytest
 import scipy.signal
 
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
-from pneusid.ident.regression import arx, compare, fit_percent, simulate
+from pneusid.ident import arx, compare, fit_percent, simulate
 from pneusid.ident.output_error import OeResult, _LinearBlock, oe
 
 F_TRUE = np.array([1.0, -1.2, 0.5])

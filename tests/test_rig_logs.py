@@ -139,7 +139,7 @@ def paper():
 @pytest.fixture(scope="module")
 def identified():
     """ARX(3,3,1) on the version-1 logs (the twin RigParameters(), tuned to eq. (1))."""
-    from pneusid.ident.regression import arx
+    from pneusid.ident import arx
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -14,16 +14,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pneusid import codegen, controllers, excitation, gains, model, observer, pfc
-from pneusid.ident import assessment as assess
-from pneusid.ident import regression as identify
-from pneusid import reproduction, simulate, tuning
+from pneusid import codegen, controllers, excitation, gains, ident, model, observer, pfc, reproduction, simulate, tuning
 from pneusid.errors import ParameterTypeError, PneusidError
 from pneusid.ident.modelfile import PAPER_EQ1
 
 EQ1 = PAPER_EQ1
 U = np.repeat([255.0, 0.0, -255.0, 0.0] * 10, 15)
-Y = identify.simulate(EQ1.a, EQ1.b, U)
+Y = ident.simulate(EQ1.a, EQ1.b, U)
 
 
 @pytest.fixture(scope="module")
@@ -37,22 +34,22 @@ def _cases(design, obs, tmp_path):
     g = tmp_path / "g.json"
     return [
         # identify
-        ("na", lambda: identify.arx(U, Y, na="3", nb=3, nk=1, ts=0.01)),
-        ("nb", lambda: identify.arx(U, Y, 3, "3", 1, 0.01)),
-        ("ts", lambda: identify.arx(U, Y, 3, 3, 1, "0.01")),
-        ("prediction_horizon", lambda: identify.arx(U, Y, 3, 3, 1, 0.01, prediction_horizon="2")),
-        ("split", lambda: identify.arx(U, Y, 3, 3, 1, 0.01, split="0.5")),
-        ("k", lambda: identify.predict(EQ1.a, EQ1.b, U, Y, "2")),
-        ("max_lag", lambda: identify.resid(Y, U, max_lag="25")),
-        ("confidence", lambda: identify.resid(Y, U, confidence="0.99")),
-        ("na", lambda: identify.arxstruc(U, Y, na=["2"], nb=[1], nk=[1])),
+        ("na", lambda: ident.arx(U, Y, na="3", nb=3, nk=1, ts=0.01)),
+        ("nb", lambda: ident.arx(U, Y, 3, "3", 1, 0.01)),
+        ("ts", lambda: ident.arx(U, Y, 3, 3, 1, "0.01")),
+        ("prediction_horizon", lambda: ident.arx(U, Y, 3, 3, 1, 0.01, prediction_horizon="2")),
+        ("split", lambda: ident.arx(U, Y, 3, 3, 1, 0.01, split="0.5")),
+        ("k", lambda: ident.predict(EQ1.a, EQ1.b, U, Y, "2")),
+        ("max_lag", lambda: ident.resid(Y, U, max_lag="25")),
+        ("confidence", lambda: ident.resid(Y, U, confidence="0.99")),
+        ("na", lambda: ident.arxstruc(U, Y, na=["2"], nb=[1], nk=[1])),
         # model
         ("ts_s", lambda: model.PolynomialModel([1, -0.5], [0, 1], "0.01")),
         ("model", lambda: model.as_model("eq1")),
         # assess
-        ("max_lag", lambda: assess.assess(EQ1, U, Y, max_lag="x")),
-        ("duration_s", lambda: assess.step_velocity(EQ1, duration_s="2")),
-        ("u_pwm", lambda: assess.step_velocity(EQ1, u_pwm="255")),
+        ("max_lag", lambda: ident.assess(EQ1, U, Y, max_lag="x")),
+        ("duration_s", lambda: ident.step_velocity(EQ1, duration_s="2")),
+        ("u_pwm", lambda: ident.step_velocity(EQ1, u_pwm="255")),
         # excitation
         ("n_samples", lambda: excitation.prbs("3")),
         ("amplitude", lambda: excitation.prbs(100, amplitude="255")),
@@ -117,7 +114,7 @@ def test_a_string_for_a_number_raises_parameter_type_error_naming_the_argument(d
 
 def test_the_issue_examples_raise_the_same_class():
     raised = []
-    for call in (lambda: identify.arx(U, Y, na="3", nb=3, nk=1, ts=0.01),
+    for call in (lambda: ident.arx(U, Y, na="3", nb=3, nk=1, ts=0.01),
                  lambda: excitation.prbs("3"),
                  lambda: tuning.tune_grid(EQ1, n1_max="3"),
                  lambda: simulate.pfco_batch([[0.5]], [0.5], [1.0], [[0.6]], [0.4], [0.5], np.ones(3),

@@ -10,7 +10,7 @@ import pytest
 import scipy.signal
 
 from pneusid.errors import ParameterError
-from pneusid.ident.regression import arx
+from pneusid.ident import arx
 from pneusid.ident.output_error import oe
 from pneusid.ident.verdict import (
     CONDITION_LIMIT,

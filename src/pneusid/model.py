@@ -514,7 +514,7 @@ def as_model(obj: Any, name: str = "model") -> PolynomialModel:
     Parameters
     ----------
     obj : PolynomialModel, identification result, ModelFile, control.TransferFunction or control.StateSpace
-        An identification result (:class:`pneusid.ident.regression.IdentifiedModel`:
+        An identification result (:class:`pneusid.ident.result.IdentifiedModel`:
         ArxResult, OeResult, HammersteinResult, NarxResult) and a ModelFile
         give the model they are composed of; a python-control system
         (discrete, SISO, proper) is converted.

@@ -141,7 +141,7 @@ def _read(path: str, args: argparse.Namespace):
 
 def _auto_orders(data, validation, args) -> tuple[int, int, int, str]:
     """(na, nb, nk) by arxstruc/selstruc on the structure's own regression, and a line saying so."""
-    from pneusid.ident.regression import arxstruc, selstruc
+    from pneusid.ident import arxstruc, selstruc
 
     integrator = args.structure == "arx-integrator" or args.integrator
     table = arxstruc(data, na=range(0 if integrator else 1, _GRID_NA.stop), nb=_GRID_NB, nk=_GRID_NK,
@@ -166,7 +166,7 @@ def _fit(data, validation, args, horizon):
     else:
         na, nb, nk = args.na, args.nb, args.nk
     if s in ("arx", "arx-integrator"):
-        from pneusid.ident.regression import arx
+        from pneusid.ident import arx
 
         return arx(data, na=na, nb=nb, nk=nk, integrator=s == "arx-integrator", intercept=args.intercept,
                    **common_kw), line

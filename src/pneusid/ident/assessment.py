@@ -1,11 +1,12 @@
 """Judge any stored model on a data set, not only one the workbench just fitted.
 
-:func:`pneusid.ident.regression.compare` and an :class:`~pneusid.ident.regression.ArxResult`'s
+:func:`pneusid.ident.result.compare` and an :class:`~pneusid.ident.regression.ArxResult`'s
 figures cover a model estimated here. To set a model from elsewhere -- the
 paper's eq. (1) (:data:`pneusid.ident.modelfile.PAPER_EQ1`), or a model file read back
 -- beside it on the same validation run, :func:`assess` computes the same
-MATLAB figures (``compare`` fit, loss, FPE, AIC, ``resid``) from the public
-functions of :mod:`pneusid.ident.regression`, and :func:`step_velocity` gives the rod
+MATLAB figures (``compare`` fit, loss, FPE, AIC, ``resid``) with the functions
+every estimated model's figures use (:mod:`pneusid.ident.validation`,
+:mod:`pneusid.ident.simulation`), and :func:`step_velocity` gives the rod
 speed a model predicts for a held command (the paper: about 150 mm/s at u = 255).
 """
 
@@ -19,22 +20,15 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import ParameterError
-from pneusid.ident.regression import (
-    _DETREND_KINDS,
-    _INITIAL_CONDITIONS,
-    DEFAULT_MAX_LAG,
-    Figures,
-    IdentifiedModel,
-    _as_pair,
-    _detrend,
-    polynomial_figures,
-    simulate,
-)
+from pneusid.ident.data import DETREND_KINDS, as_pair, remove_trend
+from pneusid.ident.result import IdentifiedModel
+from pneusid.ident.simulation import INITIAL_CONDITIONS, simulate
+from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, polynomial_figures
 from pneusid.model import as_model
 
 __all__ = ["StepVelocity", "assess", "step_velocity"]
 
-_DETRENDS = _DETREND_KINDS
+_DETRENDS = DETREND_KINDS
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,12 +65,12 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
            n_parameters: int | None = None) -> Figures:
     """MATLAB validation figures of a fixed model on one data set.
 
-    The same definitions as the :class:`pneusid.ident.regression.Figures` of an
-    estimated model (:func:`pneusid.ident.regression.polynomial_figures` computes both):
+    The same definitions as the :class:`pneusid.ident.validation.Figures` of an
+    estimated model (:func:`pneusid.ident.validation.polynomial_figures` computes both):
     free-run fit (MATLAB ``compare``, NRMSE with initial conditions `initial`),
     k-step prediction fit, loss ``V = mean(e^2)`` of the one-step errors over
     the rows ``t >= max(na, len(b) - 1)``, FPE and AIC from V
-    (:func:`pneusid.ident.regression.information_criteria`, MATLAB ``fpe``/``aic``),
+    (:func:`pneusid.ident.validation.information_criteria`, MATLAB ``fpe``/``aic``),
     and the ``resid`` whiteness/independence tests (99 % bands). What the model
     carries is used: its operating point (``offsets``: the data are taken as
     deviations ``u - u0``, ``y - y0``), its Hammerstein input map, its noise
@@ -96,7 +90,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
         Also remove this data set's own trend (for a model that carries no
         operating point, such as the paper's eq. (1), on data about another one).
     initial : {"estimate", "zero", "data"}, keyword-only
-        Initial conditions of the free run (:func:`pneusid.ident.regression.simulate`).
+        Initial conditions of the free run (:func:`pneusid.ident.simulation.simulate`).
     prediction_horizon : int, keyword-only
         k of the k-step prediction fit.
     max_lag : int, keyword-only
@@ -107,7 +101,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
 
     Returns
     -------
-    pneusid.ident.regression.Figures
+    pneusid.ident.validation.Figures
 
     Raises
     ------
@@ -131,7 +125,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
     m = as_model(model)
     uu, yy = _as_data(u, y)
     v.choice(detrend, "detrend", _DETRENDS)
-    v.choice(initial, "initial", _INITIAL_CONDITIONS)
+    v.choice(initial, "initial", INITIAL_CONDITIONS)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
     max_lag = v.integer(max_lag, "max_lag", minimum=1)
     if isinstance(model, IdentifiedModel):
@@ -139,7 +133,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
     else:
         uu, yy = m.offsets.remove(uu, yy)
     if detrend not in (None, "none"):
-        uu, yy, _ = _detrend(uu, yy, detrend)
+        uu, yy, _ = remove_trend(uu, yy, detrend)
     n0 = m.order
     if yy.size <= n0 + 1:
         raise ParameterError(f"data: {yy.size} samples are too few for a model of order {n0}")
@@ -199,7 +193,7 @@ def step_velocity(model: Any, *, ts_s: float | None = None, u_pwm: float = PWM_L
 
 
 def _as_data(u: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
-    d_u, d_y, _ = _as_pair(u, y, "data")  # the identification functions' own reading of data
+    d_u, d_y, _ = as_pair(u, y, "data")  # the identification functions' own reading of data
     if d_u.size < 2:
         raise ParameterError(f"data: {d_u.size} sample(s) are too few")
     return d_u, d_y

@@ -47,25 +47,18 @@ import scipy.signal
 
 from pneusid import _validate as v
 from pneusid.errors import ParameterError, ParameterTypeError
-from pneusid.ident.regression import (
-    _INITIAL_CONDITIONS,
-    DEFAULT_MAX_LAG,
-    Figures,
-    IdentifiedModel,
-    _check_excitation,
-    _estimation_and_validation,
-    _first_row,
-    _increments,
-    _is_iddata,
-    _is_runlog,
-    _residuals,
-    _solve,
-    _trend,
-    _units,
-    polynomial_figures,
-    predict,
-    simulate,
+from pneusid.ident.data import (
+    check_excitation,
+    estimation_and_validation,
+    is_iddata,
+    is_runlog,
+    model_units,
+    trend_of,
 )
+from pneusid.ident.least_squares import first_row, increments, solve_regression
+from pneusid.ident.result import IdentifiedModel
+from pneusid.ident.simulation import INITIAL_CONDITIONS, one_step_errors, predict, simulate
+from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, polynomial_figures
 from pneusid.model import InputNonlinearity, Offsets, PolynomialModel
 from pneusid.ident.output_error import _check_orders, _check_size, _covariance, _LinearBlock, _pem_fit
 
@@ -129,7 +122,7 @@ class HammersteinResult(IdentifiedModel):
 
     @property
     def _n0(self) -> int:
-        return 0 if self.linear == "oe" else _first_row(self.na + int(self.integrator), self.nb, self.nk)
+        return 0 if self.linear == "oe" else first_row(self.na + int(self.integrator), self.nb, self.nk)
 
     def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         return polynomial_figures(self.a, self.b, self.nonlinearity(u), y, u=u, output_error=self.linear == "oe",
@@ -215,13 +208,13 @@ class _Nonlinearity:
 def _arx_block(u, y, p, nl, na, nb, nk, integrator, n0):
     """The least-squares ARX block for the nonlinearity p: (theta, R11, cond, residuals)."""
     vv = nl.map(p)(u)
-    target = _increments(y) if integrator else y
-    theta, r11, cond = _solve(vv, target, na, nb, nk, "data", f"na={na}, nb={nb}, nk={nk}", n0=n0)
+    target = increments(y) if integrator else y
+    theta, r11, cond = solve_regression(vv, target, na, nb, nk, "data", f"na={na}, nb={nb}, nk={nk}", n0=n0)
     a = np.concatenate([[1.0], theta[:na]])
     if integrator:
         a = np.convolve(a, [1.0, -1.0])
     b = np.concatenate([np.zeros(nk), theta[na:]])
-    return theta, a, b, _residuals(a, b, vv, y, n0), cond
+    return theta, a, b, one_step_errors(a, b, vv, y, n0), cond
 
 
 def _separable_arx(u, y, nl, na, nb, nk, integrator, n0) -> np.ndarray:
@@ -288,7 +281,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     --------
     A plant twice as fast in one direction, with an integrator:
 
-    >>> from pneusid.ident.regression import simulate
+    >>> from pneusid.ident import simulate
     >>> rng = np.random.default_rng(1)
     >>> u = np.repeat(rng.choice([-255.0, 0.0, 255.0], 200), 15)
     >>> vv = np.where(u < 0, 2.0 * u, u)
@@ -297,23 +290,23 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     >>> round(m.nonlinearity.gain_negative, 3), m.nonlinearity.deadband_positive, m.structure
     (2.0, 0.0, 'hammerstein')
     """
-    if (_is_runlog(u) or _is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
+    if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("hammerstein(log, ...): with a RunLog or IdData pass na, nb, nk by keyword")
-    data, val_pair = _estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
     na, nb, nk, integrator = _check_orders(na, nb, nk, integrator)
     if not integrator and na == 0 and linear == "arx":
         raise ParameterError("na must be an integer >= 1 for an ARX block without an integrator; got 0")
     v.choice(linear, "linear", LINEAR_BLOCKS)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    v.choice(initial, "initial", _INITIAL_CONDITIONS)
+    v.choice(initial, "initial", INITIAL_CONDITIONS)
     max_lag = v.integer(max_lag, "max_lag", minimum=1)
-    _check_excitation(data.u, data.y, "data")
+    check_excitation(data.u, data.y, "data")
     if val_pair is not None:
-        _check_excitation(*val_pair, "validation")
-    trend = _trend(data.u, data.y, detrend)
+        check_excitation(*val_pair, "validation")
+    trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
     nl = _Nonlinearity(ud, deadband)
-    n0 = _first_row(na + int(integrator), nb, nk)
+    n0 = first_row(na + int(integrator), nb, nk)
     block = _LinearBlock(na, nb, nk, integrator)
     _check_size(ud.shape[0], block.size + len(nl.names), "data")
 
@@ -352,7 +345,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
         dy = float(fit.theta[k - 1])
     model = PolynomialModel(a, b, data.ts_s, structure="hammerstein", nonlinearity=nl.map(p),
                             output_error=linear == "oe", integrator=integrator,
-                            offsets=Offsets(trend.u_offset, trend.y_offset + dy), **_units(data))
+                            offsets=Offsets(trend.u_offset, trend.y_offset + dy), **model_units(data))
     val_data = None
     if val_pair is not None:
         vu, vy = trend.remove(*val_pair)
@@ -386,7 +379,7 @@ class _OutputErrorHammerstein:
 
 def _arx_columns(vv, y, na, nb, nk, integrator, n0):
     """The regression columns (signed as in phi) of the ARX block over rows t >= n0, as full arrays."""
-    target = _increments(y) if integrator else y
+    target = increments(y) if integrator else y
     n = y.shape[0]
     cols = [-target[n0 - i:n - i] for i in range(1, na + 1)]
     cols += [vv[n0 - nk - j:n - nk - j] for j in range(nb)]

@@ -41,8 +41,9 @@ from pneusid import _validate as v
 from pneusid._files import jsonable, packaged_schema, read_json_document, sha256_of, write_json_document
 from pneusid.constants import TS_S
 from pneusid.errors import ModelFormatError, ParameterTypeError
-from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
+from pneusid.ident.result import IdentifiedModel
 from pneusid.ident.verdict import Verdict
+from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
 
 __all__ = ["FORMAT", "VERSION", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict", "orders_of", "read_model", "write_model",
            "model_to_dict"]
@@ -128,7 +129,7 @@ def figures_to_dict(result: Any) -> dict:
 
     Parameters
     ----------
-    result : pneusid.ident.regression.IdentifiedModel
+    result : pneusid.ident.result.IdentifiedModel
 
     Returns
     -------
@@ -136,7 +137,7 @@ def figures_to_dict(result: Any) -> dict:
 
     Examples
     --------
-    >>> from pneusid.ident.regression import arx, simulate
+    >>> from pneusid.ident import arx, simulate
     >>> rng = np.random.default_rng(0)
     >>> u = rng.standard_normal(400)
     >>> m = arx(u, simulate([1, -0.8], [0, 1.0], u) + 0.1 * rng.standard_normal(400), 1, 1, 1, 0.01, split=0.5)
@@ -198,7 +199,7 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     Parameters
     ----------
     model : identification result, ModelFile, PolynomialModel or mapping
-        An :class:`pneusid.ident.regression.IdentifiedModel` (ArxResult, OeResult,
+        An :class:`pneusid.ident.result.IdentifiedModel` (ArxResult, OeResult,
         HammersteinResult, NarxResult) is written with its figures, parameters
         and verdict. A mapping needs ``a``, ``b``, ``ts_s`` and may carry
         ``units``, ``orders`` (or a version-1 ``structure`` of orders),
@@ -214,7 +215,6 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     dict
     """
     from pneusid import __version__
-    from pneusid.ident.regression import IdentifiedModel
 
     extra: dict[str, Any] = {}
     if isinstance(model, (IdentifiedModel, ModelFile, PolynomialModel)):

@@ -39,21 +39,18 @@ import scipy.signal
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
-from pneusid.ident.regression import (
-    _INITIAL_CONDITIONS,
-    DEFAULT_MAX_LAG,
-    Figures,
-    IdentifiedModel,
-    _check_excitation,
-    _estimation_and_validation,
-    _is_iddata,
-    _is_runlog,
-    _trend,
-    _units,
-    arx,
-    polynomial_figures,
-    simulate,
+from pneusid.ident.data import (
+    check_excitation,
+    estimation_and_validation,
+    is_iddata,
+    is_runlog,
+    model_units,
+    trend_of,
 )
+from pneusid.ident.regression import arx
+from pneusid.ident.result import IdentifiedModel
+from pneusid.ident.simulation import INITIAL_CONDITIONS, simulate
+from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, polynomial_figures
 from pneusid.model import Offsets, PolynomialModel
 
 __all__ = ["OeResult", "oe"]
@@ -315,7 +312,7 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     --------
     Data from an output-error system (white noise on the output, not through 1/F):
 
-    >>> from pneusid.ident.regression import simulate
+    >>> from pneusid.ident import simulate
     >>> rng = np.random.default_rng(0)
     >>> u = rng.standard_normal(2000)
     >>> y = simulate([1, -0.9], [0, 0.5], u) + 0.2 * rng.standard_normal(2000)
@@ -323,20 +320,20 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     >>> np.round(m.a, 2).tolist(), np.round(m.b, 2).tolist(), m.structure
     ([1.0, -0.9], [0.0, 0.5], 'oe')
     """
-    if (_is_runlog(u) or _is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
+    if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("oe(log, ...): with a RunLog or IdData pass nf, nb, nk by keyword")
-    data, val_pair = _estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
     nf, nb, nk, integrator = _check_orders(nf, nb, nk, integrator)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    v.choice(initial, "initial", _INITIAL_CONDITIONS)
+    v.choice(initial, "initial", INITIAL_CONDITIONS)
     max_lag = v.integer(max_lag, "max_lag", minimum=1)
     block = _LinearBlock(nf, nb, nk, integrator)
     _check_size(data.u.shape[0], block.size, "data")
-    _check_excitation(data.u, data.y, "data")
+    check_excitation(data.u, data.y, "data")
     if val_pair is not None:
         _check_size(val_pair[0].shape[0], block.size, "validation")
-        _check_excitation(*val_pair, "validation")
-    trend = _trend(data.u, data.y, detrend)
+        check_excitation(*val_pair, "validation")
+    trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
 
     theta0 = block.start(ud, yd, data.ts_s, ud)
@@ -346,7 +343,7 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     f, den, b = block.polynomials(fit.theta)
     dy = float(fit.theta[-1])
     model = PolynomialModel(den, b, data.ts_s, structure="oe", output_error=True, integrator=integrator,
-                            offsets=Offsets(trend.u_offset, trend.y_offset + dy), **_units(data))
+                            offsets=Offsets(trend.u_offset, trend.y_offset + dy), **model_units(data))
     val_data = None
     if val_pair is not None:
         vu, vy = trend.remove(*val_pair)

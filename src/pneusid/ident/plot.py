@@ -8,7 +8,7 @@ Agg backend unless one was chosen already.
 Examples
 --------
 >>> import numpy as np
->>> from pneusid.ident.regression import arx, simulate
+>>> from pneusid.ident import arx, simulate
 >>> rng = np.random.default_rng(0)
 >>> u = rng.standard_normal(400)
 >>> m = arx(u, simulate([1, -0.8], [0, 1.0], u) + 0.05 * rng.standard_normal(400), 1, 1, 1, 0.01, split=0.5)
@@ -29,6 +29,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from pneusid.ident.result import IdentifiedModel
+from pneusid.ident.validation import fit_percent
+
 __all__ = ["compare_figure", "resid_figure", "pole_zero_figure", "write_plots", "PLOT_FILES"]
 
 #: The files :func:`write_plots` writes into its folder.
@@ -46,8 +49,6 @@ def _pyplot():
 
 
 def _as_results(results: Any) -> dict:
-    from pneusid.ident.regression import IdentifiedModel
-
     if isinstance(results, IdentifiedModel):
         return {results.structure: results}
     return dict(results)
@@ -74,8 +75,6 @@ def compare_figure(u: np.ndarray, y: np.ndarray, results: Any, *, ts_s: float | 
     -------
     matplotlib.figure.Figure
     """
-    from pneusid.ident.regression import fit_percent
-
     plt = _pyplot()
     models = _as_results(results)
     first = next(iter(models.values()))

@@ -11,7 +11,7 @@ its information criterion (AIC by default), and the coefficients by least
 squares. A polynomial term such as ``u(k-1) y(k-1)`` gives a speed that depends
 on the position, which no linear model has.
 
-Figures are those of every structure (:func:`pneusid.ident.regression.figures_of`): the
+Figures are those of every structure (:func:`pneusid.ident.validation.figures_of`): the
 free run is sysidentpy's own ``predict`` started from the first ``max_lag``
 measured samples (the only initial condition a NARX has), the k-step fit its
 ``predict(steps_ahead=k)``. For design, a NARX has no polynomials; its
@@ -31,18 +31,16 @@ import numpy as np
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
-from pneusid.ident.regression import (
-    DEFAULT_MAX_LAG,
-    Figures,
-    IdentifiedModel,
-    _check_excitation,
-    _estimation_and_validation,
-    _is_iddata,
-    _is_runlog,
-    _trend,
-    _units,
-    figures_of,
+from pneusid.ident.data import (
+    check_excitation,
+    estimation_and_validation,
+    is_iddata,
+    is_runlog,
+    model_units,
+    trend_of,
 )
+from pneusid.ident.result import IdentifiedModel
+from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, figures_of
 from pneusid.model import Offsets, PolynomialModel
 
 __all__ = ["CRITERIA", "NarxResult", "narx"]
@@ -220,9 +218,9 @@ def narx(u: Any, y: Any = None, ts: Any = None, *, ylag: int = 2, xlag: int = 2,
     >>> dict(zip(m.terms, np.round(m.parameters, 2).tolist()))
     {'x1(k-1)': 0.3, 'y(k-1)': 0.5, 'x1(k-1)y(k-1)': 0.1}
     """
-    if (_is_runlog(u) or _is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
+    if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("narx(log, ts): with a RunLog or IdData pass the options by keyword")
-    data, val_pair = _estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
     ylag = v.integer(ylag, "ylag", minimum=1)
     xlag = v.integer(xlag, "xlag", minimum=1)
     degree = v.integer(degree, "degree", minimum=1)
@@ -230,14 +228,14 @@ def narx(u: Any, y: Any = None, ts: Any = None, *, ylag: int = 2, xlag: int = 2,
     max_terms = v.integer(max_terms, "max_terms", minimum=1)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
     max_lag = v.integer(max_lag, "max_lag", minimum=1)
-    _check_excitation(data.u, data.y, "data")
+    check_excitation(data.u, data.y, "data")
     if val_pair is not None:
-        _check_excitation(*val_pair, "validation")
+        check_excitation(*val_pair, "validation")
     k0 = max(ylag, xlag)
     for name, n in (("data", data.u.shape[0]), ("validation", None if val_pair is None else val_pair[0].shape[0])):
         if n is not None and n - k0 <= 2 * max_terms:
             raise IdentificationError(f"{name}: {n} samples are too few for up to {max_terms} NARX terms")
-    trend = _trend(data.u, data.y, detrend)
+    trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
 
     from sysidentpy.basis_function import Polynomial
@@ -271,7 +269,7 @@ def narx(u: Any, y: Any = None, ts: Any = None, *, ylag: int = 2, xlag: int = 2,
     u_op, y_op = float(np.mean(ud)), float(np.mean(yd))
     a, b = _linearise(codes, theta, u_op, y_op, ylag, xlag)
     model = PolynomialModel(a, b, data.ts_s, structure="narx",
-                            offsets=Offsets(trend.u_offset + u_op, trend.y_offset + y_op), **_units(data))
+                            offsets=Offsets(trend.u_offset + u_op, trend.y_offset + y_op), **model_units(data))
     val_data = None if val_pair is None else trend.remove(*val_pair)
     return NarxResult(
         model=model, terms=terms, codes=codes, parameters=theta, covariance=covariance, noise_variance=sigma2,

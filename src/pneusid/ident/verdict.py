@@ -57,6 +57,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from pneusid import _validate as v
+
 __all__ = [
     "FIT_ACCEPT_PERCENT",
     "FIT_REJECT_PERCENT",
@@ -316,7 +318,7 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
 
     Parameters
     ----------
-    result : pneusid.ident.regression.IdentifiedModel
+    result : pneusid.ident.result.IdentifiedModel
         An :class:`~pneusid.ident.regression.ArxResult`, :class:`~pneusid.ident.output_error.OeResult`,
         :class:`~pneusid.ident.block_oriented.HammersteinResult` or
         :class:`~pneusid.ident.polynomial_narx.NarxResult`.
@@ -331,7 +333,7 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
     Examples
     --------
     >>> import numpy as np
-    >>> from pneusid.ident.regression import arx, simulate
+    >>> from pneusid.ident import arx, simulate
     >>> rng = np.random.default_rng(0)
     >>> def record(n=2000):  # an ARX system: A y = B u + e
     ...     u = rng.standard_normal(n)
@@ -343,8 +345,6 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
     >>> arx(u, y, 1, 1, 1, 0.01).verdict.reasons[0]
     'free-run fit 90.0 % on the estimation data only: no validation data, so nothing shows that the model predicts data it was not fitted to'
     """
-    from pneusid import _validate as v
-
     accept = v.real(fit_accept_percent, "fit_accept_percent", maximum=100.0)
     reject = v.real(fit_reject_percent, "fit_reject_percent", maximum=accept)
     stability, notes = _stability(result)

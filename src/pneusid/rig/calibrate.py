@@ -947,7 +947,7 @@ def calibrate(
 
 
 def _fit(y, y_hat) -> float:
-    from pneusid.ident.regression import fit_percent
+    from pneusid.ident import fit_percent
 
     return fit_percent(y, y_hat)
 
