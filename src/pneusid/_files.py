@@ -31,6 +31,7 @@ __all__ = [
     "MAX_ABS_NUMBER",
     "atomic_path",
     "atomic_write_text",
+    "save_figure",
     "check_target",
     "check_output_folder",
     "data_folder_of",
@@ -310,6 +311,27 @@ def atomic_write_text(path: str | os.PathLike, text: str, *, overwrite: bool = T
     with atomic_path(path, overwrite=overwrite, role=role) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
+
+
+def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110) -> Path:
+    """Save a matplotlib figure as PNG atomically (see :func:`atomic_path`) and return the path.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : path-like
+        The PNG file.
+    dpi : int, keyword-only
+        Resolution.
+
+    Returns
+    -------
+    Path
+    """
+    target = Path(path)
+    with atomic_path(target) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight")
+    return target
 
 
 def jsonable(obj: Any) -> Any:

@@ -496,7 +496,7 @@ def read_log(path: str | os.PathLike, *, jitter_tolerance: float = 0.05) -> RunL
     if not path.is_file():
         raise LogFormatError(f"{label}: not a regular file")
     entry = _entry_beside(path)
-    text = _decode(label, path.read_bytes())
+    text = decode_text(label, path.read_bytes())
     if not text.strip():
         raise LogFormatError(f"{label}: empty file (0 bytes of data; expected a header and rows)")
     try:
@@ -820,8 +820,28 @@ def _write_manifest(path: Path, entries: list[ManifestEntry], *, published_by: s
     write_json_document(path, doc, role="manifest")
 
 
-def _decode(label: str, raw: bytes) -> str:
-    """The bytes of a log as text: UTF-8 (a BOM allowed), else a message naming what came."""
+def decode_text(label: str, raw: bytes) -> str:
+    """The bytes of a log as text: UTF-8 (a BOM allowed), else a message naming what came.
+
+    One of the raw-log reader's checks that :func:`pneusid.ident.iddata.read_csv_data`
+    applies to any CSV too (with :func:`read_csv_cells` and :func:`parse_numeric`).
+
+    Parameters
+    ----------
+    label : str
+        The file, as messages name it.
+    raw : bytes
+        The file's content.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    LogFormatError
+        UTF-16/32 text, a NUL byte, or bytes that are not UTF-8, with the offset and line.
+    """
     for bom, name in ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"),
                       (codecs.BOM_UTF16_LE, "UTF-16"), (codecs.BOM_UTF16_BE, "UTF-16")):
         if raw.startswith(bom):
@@ -911,7 +931,26 @@ def _check_columns(label: str, header: list[str], required: tuple[str, ...]) -> 
     )
 
 
-def _read_csv(label: str, text: str, *, as_text: bool) -> pd.DataFrame:
+def read_csv_cells(label: str, text: str, *, as_text: bool) -> pd.DataFrame:
+    """The CSV `text` as a DataFrame (every cell a string with `as_text`, else pandas' own parse).
+
+    Parameters
+    ----------
+    label : str
+        The file, as messages name it.
+    text : str
+    as_text : bool, keyword-only
+        Keep every cell as text (no NA guessing), for :func:`parse_numeric` to name a bad cell.
+
+    Returns
+    -------
+    pandas.DataFrame
+
+    Raises
+    ------
+    LogFormatError
+        Not a readable CSV, or a header without data rows.
+    """
     options = dict(dtype=str, keep_default_na=False, na_filter=False) if as_text else {}
     try:
         raw = pd.read_csv(io.StringIO(text), skip_blank_lines=True, **options)
@@ -926,7 +965,7 @@ def _read_fast(label: str, text: str) -> pd.DataFrame | None:
     """pandas' own parser (correctly rounded in pandas >= 3; the bit-exact
     round-trip test guards it); None when a checked column is not all finite
     numbers, so that :func:`_read_cellwise` can name the culprit cell."""
-    frame = _read_csv(label, text, as_text=False)
+    frame = read_csv_cells(label, text, as_text=False)
     checked = [c for c in frame.columns if c in CLOSED_LOOP_COLUMNS]
     out = {}
     for name in checked:
@@ -942,18 +981,38 @@ def _read_fast(label: str, text: str) -> pd.DataFrame | None:
 
 def _read_cellwise(label: str, text: str) -> pd.DataFrame:
     """Every cell as text, converted column by column, naming bad cells."""
-    raw = _read_csv(label, text, as_text=True)
+    raw = read_csv_cells(label, text, as_text=True)
     data = {}
     for name in raw.columns:
         if name in CLOSED_LOOP_COLUMNS:
-            data[name] = _parse_numeric(label, name, raw[name].to_numpy(dtype=object))
+            data[name] = parse_numeric(label, name, raw[name].to_numpy(dtype=object))
         else:
             data[name] = _parse_extra(raw[name])
     return pd.DataFrame(data, columns=list(raw.columns))
 
 
-def _parse_numeric(label: str, name: str, text: np.ndarray) -> np.ndarray:
-    """Cell texts of one checked column -> float64, naming the first bad cell."""
+def parse_numeric(label: str, name: str, text: np.ndarray) -> np.ndarray:
+    """Cell texts of one checked column -> float64, naming the first bad cell.
+
+    Parameters
+    ----------
+    label : str
+        The file, as messages name it.
+    name : str
+        The column.
+    text : ndarray of object
+        Its cells as text (:func:`read_csv_cells` with ``as_text=True``).
+
+    Returns
+    -------
+    ndarray of float64
+        Parsed correctly rounded (an exact round trip of what :func:`write_log` wrote).
+
+    Raises
+    ------
+    LogFormatError
+        A blank, non-numeric, NaN or infinite cell, naming its row and text.
+    """
     stripped = np.char.strip(text.astype(str))
     blank = stripped == ""
     lowered = np.char.lower(stripped)

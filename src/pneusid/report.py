@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pneusid._files import atomic_path, atomic_write_text, write_json_document
+from pneusid._files import atomic_write_text, save_figure, write_json_document
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -94,14 +94,6 @@ CARD_RULES = {
 }
 #: Appended to every title of a figure or table whose data came from the simulator.
 SIMULATED_TAG = "[simulated]"
-
-
-def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110) -> Path:
-    """Save a matplotlib figure as PNG atomically and return the path."""
-    target = Path(path)
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight")
-    return target
 
 
 def save_table(df: "pd.DataFrame", report_dir: str | os.PathLike, stem: str) -> tuple[Path, Path]:
@@ -386,7 +378,7 @@ def _coefficients(doc: _Doc, model, data_dir) -> str:
     from the very logs the model file names (their SHA-256 checked); said plainly when
     that is not possible."""
     from pneusid._files import sha256_of
-    from pneusid.ident.regression import arx
+    from pneusid.ident import arx
     from pneusid.logs import find_run
 
     prov, figs = model.provenance, model.figures

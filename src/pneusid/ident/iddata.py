@@ -25,6 +25,7 @@ import numpy as np
 
 from pneusid import _validate as v
 from pneusid.errors import LogFormatError
+from pneusid.logs import decode_text, parse_numeric, read_csv_cells  # the raw-log reader's own checks
 
 __all__ = ["IdData", "read_csv_data", "from_log"]
 
@@ -151,8 +152,6 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     ...
     pneusid.errors.LogFormatError: ...dryer.csv: no column 'V' (--input-col); the header has 'volt', 'temp'
     """
-    from pneusid.logs import _decode, _parse_numeric, _read_csv  # the raw-log reader's own checks
-
     p = Path(path)
     label = str(p)
     if not p.is_file():
@@ -161,17 +160,17 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
         if not isinstance(value, str) or not value:
             raise LogFormatError(f"{option} must name a column; got {value!r}")
     ts_s = None if ts is None else v.positive(ts, "--ts")
-    text = _decode(label, p.read_bytes())
+    text = decode_text(label, p.read_bytes())
     if not text.strip():
         raise LogFormatError(f"{label}: empty file (expected a header row and data rows)")
-    frame = _read_csv(label, text, as_text=True)
+    frame = read_csv_cells(label, text, as_text=True)
     header = [str(c) for c in frame.columns]
     listed = ", ".join(repr(c) for c in header)
     for col, option in ((input_col, "--input-col"), (output_col, "--output-col")):
         if col not in header:
             raise LogFormatError(f"{label}: no column {col!r} ({option}); the header has {listed}")
-    u = _parse_numeric(label, input_col, frame[input_col].to_numpy(dtype=object))
-    y = _parse_numeric(label, output_col, frame[output_col].to_numpy(dtype=object))
+    u = parse_numeric(label, input_col, frame[input_col].to_numpy(dtype=object))
+    y = parse_numeric(label, output_col, frame[output_col].to_numpy(dtype=object))
     if u.size < 2:
         raise LogFormatError(f"{label}: {u.size} data row(s); identification needs at least 2")
     if ts_s is None:
@@ -181,7 +180,7 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
                 f"{label}: no sample time: give --ts (seconds) or a time column"
                 + (f" (no column {time_col!r}; the header has {listed})" if time_col else "")
             )
-        t = _parse_numeric(label, candidates[0], frame[candidates[0]].to_numpy(dtype=object))
+        t = parse_numeric(label, candidates[0], frame[candidates[0]].to_numpy(dtype=object))
         dt = np.diff(t)
         ts_s = float(np.median(dt))
         if ts_s <= 0 or np.any(np.abs(dt - ts_s) > _TIME_JITTER * ts_s):

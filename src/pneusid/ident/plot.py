@@ -29,6 +29,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from pneusid._files import save_figure
 from pneusid.ident.result import IdentifiedModel
 from pneusid.ident.validation import fit_percent
 
@@ -165,7 +166,7 @@ def write_plots(result: Any, folder: str | os.PathLike, *, u: np.ndarray, y: np.
     result : IdentifiedModel
     folder : path-like
         Created if needed; each file is written atomically
-        (:func:`pneusid.report.save_figure`).
+        (:func:`pneusid._files.save_figure`).
     u, y : ndarray, keyword-only
         The data of the compare plot (the validation data when there are some).
     label : str, keyword-only, optional
@@ -176,8 +177,6 @@ def write_plots(result: Any, folder: str | os.PathLike, *, u: np.ndarray, y: np.
     dict of str to Path
         The files written, by :data:`PLOT_FILES` key.
     """
-    from pneusid.report import save_figure
-
     plt = _pyplot()
     target = Path(folder)
     name = label or result.structure
