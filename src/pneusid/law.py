@@ -11,8 +11,8 @@ and, when the sample is a sensor fault (see :mod:`pneusid.controllers`),
 u(k) = 0 (both valves shut) and x̂(k+1) = A x̂(k): the estimate is predicted
 without the bad measurement, with the command actually applied.
 
-Offset-free PFC-O (issue 12)
-----------------------------
+Offset-free PFC-O
+-----------------
 A load, a leak or friction that the model does not know leaves the loop with
 a steady-state error (the paper's 1.49 % at 10 kg vertical). The standard
 offset-free construction (Pannocchia & Rawlings 2003; Maeder, Borrelli &
@@ -51,7 +51,7 @@ Two options act on the command after the law (both off by default):
 
 - **Input compensation** (:func:`input_inverse`, :func:`input_map`): a model
   identified about an operating point u0 with a static input map f
-  (the Hammerstein model of issue 9, :class:`pneusid.model.InputNonlinearity`:
+  (a Hammerstein model, :class:`pneusid.model.InputNonlinearity`:
   a deadband and a gain per direction) relates v = f(u - u0) to y. The law
   computes the v it wants for the linear block, the valves get
   u = sat(u0 + f⁻¹(v)), and the observer is fed the linear block's input the
@@ -93,7 +93,8 @@ from typing import Any, Sequence
 import numpy as np
 
 __all__ = ["dot", "unsaturated_command", "saturate", "advance", "observe", "predict", "augment",
-           "LawMatrices", "matrices", "input_map", "input_inverse", "hold"]
+           "LawMatrices", "matrices", "closed_loop_matrices", "input_map", "input_inverse", "hold",
+           "start_gains", "start_state"]
 
 
 def dot(row: Sequence, x: Sequence) -> Any:
@@ -175,6 +176,69 @@ def predict(A: Sequence, xhat: Sequence) -> list:
     [2.5, 0.4]
     """
     return [dot(A[i], xhat) for i in range(len(A))]
+
+
+# ------------------------------------------------------------------ start-up
+def start_gains(A, B, C) -> tuple[np.ndarray, np.ndarray]:
+    """The estimate a controller starts from, given the reading and the command now.
+
+    ``x̂(0) = g_y y + g_u u`` (:func:`start_state`) is the state of the
+    realisation (A, B, C) whose last N outputs were all `y` while the command
+    was held at `u` (N the number of states): the past window
+    ``y(i) = C A^i z + sum_{j<i} C A^j B u``, i = 0..N-1, solved for its first
+    state z by the observability matrix O, then carried N - 1 samples forward,
+
+        g_y = A^(N-1) O^-1 1,    g_u = -A^(N-1) O^-1 t + sum_{j<N-1} A^j B,
+        t_i = sum_{j<i} C A^j B,
+
+    so that C x̂(0) = y: the observer's first output error is zero and the
+    first command is the law's own for a rod at rest at `y` -- 0 on a model
+    with an integrator, and with a disturbance observer (the augmented
+    realisation of :func:`matrices`, whose d̂ then starts at -u) the command
+    `u` itself: no start-up burst. A solve, once per design (NumPy's LAPACK);
+    the per-sample arithmetic is :func:`start_state`.
+
+    Parameters
+    ----------
+    A : array_like, shape (N, N)
+    B, C : array_like, shape (N,)
+        An observable realisation (every observer design checks it is).
+
+    Returns
+    -------
+    g_y, g_u : ndarray, shape (N,)
+
+    Examples
+    --------
+    >>> g_y, g_u = start_gains([[1.0, 0.5], [0.0, 0.5]], [0.0, 1.0], [1.0, 0.0])
+    >>> g_y.tolist(), g_u.round(12).tolist()
+    ([1.0, 0.0], [0.0, 1.0])
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(-1)
+    C = np.asarray(C, dtype=float).reshape(-1)
+    n = B.size
+    powers = [np.eye(n)]
+    for _ in range(n - 1):
+        powers.append(powers[-1] @ A)
+    O = np.array([C @ P for P in powers])
+    markov = np.array([C @ P @ B for P in powers])
+    t = np.concatenate(([0.0], np.cumsum(markov)[:-1]))
+    forward = powers[-1]
+    g_y = forward @ np.linalg.solve(O, np.ones(n))
+    g_u = -forward @ np.linalg.solve(O, t) + sum((P @ B for P in powers[:-1]), np.zeros(n))
+    return g_y, g_u
+
+
+def start_state(g_y: Sequence, g_u: Sequence, y: Any, u: Any) -> list:
+    """``x̂(0) = g_y y + g_u u`` (:func:`start_gains`), term by term, as the C reset writes it.
+
+    Examples
+    --------
+    >>> start_state([1.0, 0.5], [0.0, -1.0], 100.0, 3.0)
+    [100.0, 47.0]
+    """
+    return [g_y[i] * y + g_u[i] * u for i in range(len(g_y))]
 
 
 # ------------------------------------------------------------------ offset-free
@@ -284,6 +348,52 @@ def matrices(design, observer) -> LawMatrices:
         disturbance = False
     return LawMatrices(A=_readonly(A), B=_readonly(B), C=_readonly(C), K=_readonly(K),
                        beta=float(design.beta), Kob=_readonly(observer.Kob), disturbance=disturbance)
+
+
+def closed_loop_matrices(design, observer=None):
+    """Unsaturated closed loop on the exact model, from r (mm) to y (mm).
+
+    Without `observer`: x(k+1) = (A - B K) x + B beta r, y = C x (PFC).
+    With `observer`: the augmented state [x; x̂] of plant and observer (PFC-O),
+
+        [x; x̂](k+1) = [[A, -B K], [Kob C, A - B K - Kob C]] [x; x̂] + [B; B] beta r.
+
+    With a disturbance observer the estimate is ẑ = [x̂; d̂] (n + 1 states) and
+    the law's matrices are those of :func:`matrices` (A_a, B_a,
+    C_a, K_a = [K, 1]); the plant keeps its n states:
+
+        [x; ẑ](k+1) = [[A, -B K_a], [Kob C, A_a - B_a K_a - Kob C_a]] [x; ẑ] + [B; B_a] beta r,
+
+    whose eigenvalues are eig(A - B K) and eig(A_a - Kob C_a) (separation).
+
+    Useful for batched linear analysis (the saturated loop is in
+    :mod:`pneusid.tuning`).
+
+    Returns
+    -------
+    Acl : ndarray, shape (n, n), (2n, 2n) or (2n + 1, 2n + 1)
+    Bcl : ndarray, shape (n,), (2n,) or (2n + 1,)
+    Ccl : ndarray, likewise
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> from pneusid.pfc import design_pfc
+    >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
+    >>> Acl, Bcl, Ccl = closed_loop_matrices(d)
+    >>> np.round(Acl, 9), np.round(Bcl, 9), Ccl
+    (array([[0.8]]), array([0.2]), array([1.]))
+    """
+    A = np.asarray(design.A, dtype=float)
+    B = np.asarray(design.B, dtype=float).reshape(-1)
+    C = np.asarray(design.C, dtype=float).reshape(-1)
+    K = np.asarray(design.K, dtype=float).reshape(-1)
+    if observer is None:
+        return A - np.outer(B, K), B * design.beta, C.copy()
+    m = matrices(design, observer)
+    L = np.asarray(m.Kob, dtype=float).reshape(-1)
+    Acl = np.block([[A, -np.outer(B, m.K)], [np.outer(L, C), m.A - np.outer(m.B, m.K) - np.outer(L, m.C)]])
+    return Acl, np.concatenate([B, m.B]) * design.beta, np.concatenate([C, np.zeros_like(m.C)])
 
 
 # ------------------------------------------------------------- after the law
