@@ -46,6 +46,7 @@ from pneusid.identify import (
     IdentifiedModel,
     _check_excitation,
     _estimation_and_validation,
+    _impulse_response,
     _is_iddata,
     _is_runlog,
     _trend,
@@ -61,6 +62,8 @@ __all__ = ["OeResult", "oe"]
 # Stop when the relative reduction of the cost (and the step) falls below this.
 _TOLERANCE = 1e-10
 _MAX_EVALUATIONS = 400
+# Levenberg-Marquardt iterations given to every start before the best goes on alone.
+_SCOUT_ITERATIONS = 8
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -262,6 +265,302 @@ class _LinearBlock:
         theta[-1] = float(np.mean(y - yh))  # the best offset for this start
         return theta
 
+# ---------------------------------------------------------------------------
+# Separable least squares on the simulation error (the OE fit)
+# ---------------------------------------------------------------------------
+
+
+def _from_reflection(k: np.ndarray) -> np.ndarray:
+    """The monic polynomial in q^-1 with reflection coefficients `k` (Levinson step-up).
+
+    Its roots are inside the unit circle exactly when every ``|k_m| < 1``
+    (Schur-Cohn), which is why the fit searches over ``k = tanh(w)``: every w
+    is a stable F, and Levenberg-Marquardt needs no constraint.
+    """
+    a = np.ones(1)
+    for km in k:
+        a = np.concatenate([a, [0.0]]) + km * np.concatenate([[0.0], a[::-1]])
+    return a
+
+
+def _to_reflection(a: np.ndarray) -> np.ndarray | None:
+    """The reflection coefficients of a monic polynomial (Levinson step-down), or
+    None when a root is on or outside the unit circle."""
+    a = np.asarray(a, dtype=float)
+    k = np.empty(a.size - 1)
+    for m in range(a.size - 1, 0, -1):
+        km = a[m]
+        if not abs(km) < 1.0:
+            return None
+        k[m - 1] = km
+        a = (a[:m] - km * a[m:0:-1]) / (1.0 - km * km)
+    return k
+
+
+# A reflection coefficient this close to +-1 is a pole on the circle to double
+# precision; the start is pulled inside so that arctanh stays finite.
+_K_LIMIT = 1.0 - 1e-9
+
+
+def _to_w(f: np.ndarray) -> np.ndarray:
+    """Unconstrained coordinates w = arctanh(k) of a stable monic F (unstable roots reflected first)."""
+    k = _to_reflection(f)
+    if k is None:
+        k = _to_reflection(_reflect(f))
+    return np.arctanh(np.clip(k, -_K_LIMIT, _K_LIMIT))
+
+
+class _SeparableOe:
+    """The OE simulation error as a function of F alone (variable projection,
+    Golub & Pereyra 1973; Ljung 2nd ed. section 10.1).
+
+    For a fixed F the simulated output ``y0 + B/(F I) u`` plus the free
+    response of the initial filter state is linear in ``(b, y0, z0)``, so those
+    are the least-squares solution of one regression whose columns are
+    ``q^-(nk+j) u/(F I)``, the constant, and the free responses
+    ``q^-i h`` (h the impulse response of ``1/(F I)``, as the figures' initial
+    state fit :func:`pneusid.identify.simulate` uses them). What is left for the
+    nonlinear search is F: ``nf`` numbers, in the reflection coordinates
+    ``w`` of :func:`_from_reflection`, so every step is a stable F.
+    """
+
+    def __init__(self, u: np.ndarray, y: np.ndarray, nf: int, nb: int, nk: int, integrator: bool,
+                 estimate_initial: bool):
+        self.u, self.y = u, y
+        self.nf, self.nb, self.nk, self.integrator = nf, nb, nk, integrator
+        self.estimate_initial = estimate_initial
+        n_den = nf + 1 + int(integrator)
+        self.n_state = max(n_den, nk + nb) - 1 if estimate_initial else 0
+
+    def denominator(self, f: np.ndarray) -> np.ndarray:
+        return np.convolve(f, [1.0, -1.0]) if self.integrator else f
+
+    def columns(self, f: np.ndarray) -> tuple[np.ndarray, int]:
+        """The regression matrix [b columns, y0 column, initial-state columns] for F, and
+        how many of its first rows the initial-state columns live in."""
+        den = self.denominator(f)
+        n = self.u.shape[0]
+        w = scipy.signal.lfilter([1.0], den, self.u)
+        cols = [_shift(w, self.nk + j) for j in range(self.nb)]
+        # With an integrator the free responses hold the constant: y0 is the
+        # start's own, fitted afterwards (see _fit_offset).
+        if not (self.integrator and self.n_state > 0):
+            cols.append(np.ones(n))
+        if self.n_state:
+            a_full = np.concatenate([den, np.zeros(self.n_state + 1 - den.size)])
+            h = _impulse_response(a_full, n)
+            rows = min(n, h.size + self.n_state)
+            for i in range(self.n_state):
+                col = np.zeros(n)
+                m = min(h.size, rows - i)
+                col[i:i + m] = h[:m]
+                cols.append(col)
+        return np.column_stack(cols)
+
+    def solve(self, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(the linear parameters, the simulation error y - y_hat) for F."""
+        phi = self.columns(f)
+        if not np.all(np.isfinite(phi)):
+            return np.zeros(phi.shape[1]), np.full(self.y.shape[0], np.inf)
+        theta = _least_squares(phi, self.y)
+        return theta, self.y - phi @ theta
+
+    def residuals(self, w: np.ndarray) -> np.ndarray:
+        return self.solve(_from_reflection(np.tanh(w)))[1]
+
+    def cost(self, f: np.ndarray) -> float:
+        e = self.solve(f)[1]
+        return float(e @ e)
+
+
+# Eigenvalues of the column-scaled Gram matrix below this fraction of the
+# largest are directions the data do not determine (a slow free response and the
+# constant, say): left out, as a truncated SVD would.
+_GRAM_CUTOFF = 1e-13
+
+
+def _least_squares(phi: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """min ||y - phi theta|| (minimum norm where undetermined) by the column-scaled
+    normal equations with one step of refinement (semi-normal equations).
+
+    Why not LAPACK's least-squares drivers: on a few columns and many rows the
+    Gram matrix is one matrix product, tens of times faster, and the search
+    solves this regression at every step."""
+    scale = np.linalg.norm(phi, axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    ps = phi / scale
+    lam, vec = np.linalg.eigh(ps.T @ ps)
+    keep = lam > _GRAM_CUTOFF * lam[-1]
+    vk = vec[:, keep]
+
+    def pinv_solve(rhs):
+        return vk @ ((vk.T @ rhs) / lam[keep])
+
+    theta = pinv_solve(ps.T @ y)
+    theta += pinv_solve(ps.T @ (y - ps @ theta))
+    return theta / scale
+
+
+def _iv_start(u: np.ndarray, y: np.ndarray, f: np.ndarray, b: np.ndarray, nf: int, nb: int, nk: int,
+              integrator: bool, iterations: int = 3) -> list[np.ndarray]:
+    """F of the instrumental-variable estimates (Ljung section 7.6; Young's simplified
+    refined IV): the instruments are the lagged noise-free simulation of the
+    previous estimate, data and instruments prefiltered by its 1/F. One F per
+    iteration; an iteration that would leave the unit circle stops it."""
+    out = []
+    n0 = max(nf, nk + nb - 1) + 1
+    target = np.diff(y, prepend=y[0]) if integrator else y
+    for _ in range(iterations):
+        if f.size > 1 and not np.all(np.abs(np.roots(f)) < 1.0):
+            break
+        x = scipy.signal.lfilter(b, f, u)                    # noise-free output of the current estimate
+        yf, uf, xf = (scipy.signal.lfilter([1.0], f, s) for s in (target, u, x))
+        n = y.shape[0]
+        phi = np.column_stack([-yf[n0 - i:n - i] for i in range(1, nf + 1)]
+                              + [uf[n0 - nk - j:n - nk - j] for j in range(nb)])
+        zeta = np.column_stack([-xf[n0 - i:n - i] for i in range(1, nf + 1)]
+                               + [uf[n0 - nk - j:n - nk - j] for j in range(nb)])
+        try:
+            theta = np.linalg.solve(zeta.T @ phi, zeta.T @ yf[n0:])
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(theta)):
+            break
+        f = np.concatenate([[1.0], theta[:nf]])
+        b = np.concatenate([np.zeros(nk), theta[nf:]])
+        out.append(f)
+    return out
+
+
+@dataclass(frozen=True)
+class _OeFit:
+    theta: np.ndarray            # [f1..fnf, b1..bnb, y0]
+    covariance: np.ndarray
+    noise_variance: float
+    condition_number: float
+    n_evaluations: int
+    converged: bool
+    start: str
+    start_costs: dict
+
+
+def _starts(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float) -> dict[str, np.ndarray]:
+    """The starting F of the search, by name: the ARX estimate of the same orders
+    (MATLAB ``oe``'s start), its refined instrumental-variable iterations, and the
+    ARX estimates one and two orders up reduced to nf poles (their nf slowest),
+    which catch a slow pole that the low-order ARX trades for the noise."""
+    nf, nb, nk, integrator = block.nf, block.nb, block.nk, block.integrator
+    starts: dict[str, np.ndarray] = {}
+    if nf == 0:
+        return {"fir": np.ones(1)}
+    try:
+        start = arx(u, y, nf, nb, nk, ts_s, integrator=integrator)
+        f_arx = np.concatenate([[1.0], start.parameters[:nf]])
+        starts["arx"] = f_arx
+        for i, f in enumerate(_iv_start(u, y, _reflect(f_arx), np.asarray(start.b, dtype=float), nf, nb, nk,
+                                        integrator), start=1):
+            starts[f"iv{i}"] = f
+    except IdentificationError:
+        starts["rest"] = np.concatenate([[1.0], np.zeros(nf)])
+    for extra in (1, 2):
+        try:
+            high = arx(u, y, nf + extra, nb + extra, nk, ts_s, integrator=integrator)
+        except IdentificationError:
+            continue
+        poles = np.roots(np.concatenate([[1.0], high.parameters[:nf + extra]]))
+        poles = np.where(np.abs(poles) >= 1.0, 0.98 / np.conj(poles), poles)
+        keep = poles[np.argsort(-np.abs(poles))][:nf]
+        if np.iscomplexobj(keep) and np.any(np.abs(np.imag(np.poly(keep))) > 1e-9):
+            continue  # the nf slowest split a conjugate pair
+        starts[f"arx{nf + extra}"] = np.real(np.poly(keep))
+    # The same poles pulled in to radius 0.9: near the circle the search's
+    # coordinates flatten out, and a start there can stall on a second integrator.
+    for name, f in list(starts.items()):
+        poles = np.roots(f)
+        radius = np.abs(poles)
+        if np.any(radius > 0.9):
+            starts[f"{name}-inside"] = np.real(np.poly(np.where(radius > 0.9, 0.9 * poles / radius, poles)))
+    return starts
+
+
+def _fit_oe(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float, *,
+            estimate_initial: bool) -> _OeFit:
+    """Minimise the simulation error ``||y - y0 - B/(F I) u - free response||`` from several starts.
+
+    Each start is refined by Levenberg-Marquardt (:func:`scipy.optimize.least_squares`,
+    ``method="lm"``) over F's reflection coordinates, b, y0 and the initial state
+    being solved exactly at every F (:class:`_SeparableOe`); the estimate kept is
+    the one of least cost over all starts, and no start is left worse than it
+    began (Levenberg-Marquardt accepts only steps that lower the cost).
+    """
+    import scipy.optimize  # heavy; only the fit needs it
+
+    problem = _SeparableOe(u, y, block.nf, block.nb, block.nk, block.integrator, estimate_initial)
+    starts = _starts(u, y, block, ts_s)
+    if block.nf == 0:  # no poles to search: one regression
+        best, best_name, n_eval, converged, start_costs = np.empty(0), "fir", 0, True, {}
+    else:
+        def refine(w0, budget):
+            sol = scipy.optimize.least_squares(problem.residuals, w0, method="lm", x_scale="jac",
+                                               ftol=_TOLERANCE, xtol=_TOLERANCE, gtol=_TOLERANCE,
+                                               max_nfev=budget * (block.nf + 1))
+            return sol.x, float(np.sum(problem.residuals(sol.x) ** 2)), int(sol.nfev), sol.status
+
+        # Every start a few iterations, then the best one to convergence.
+        start_costs, tried, n_eval = {}, [], 0
+        for name, f0 in starts.items():
+            w0 = _to_w(f0)
+            start_costs[name] = float(np.sum(problem.residuals(w0) ** 2))
+            if not math.isfinite(start_costs[name]):
+                continue
+            w, cost, nfev, _ = refine(w0, _SCOUT_ITERATIONS)
+            n_eval += nfev
+            tried.append((cost, name, w))
+        if not tried:
+            raise IdentificationError("oe: every start of the search simulates to a non-finite output")
+        _, best_name, w = min(tried, key=lambda t: t[0])
+        best, _, nfev, status = refine(w, _MAX_EVALUATIONS)
+        n_eval += nfev
+        converged = bool(status > 0)
+    f = _from_reflection(np.tanh(best))
+    lin, e = problem.solve(f)
+    nb = block.nb
+    b = lin[:nb]
+    has_y0 = not (block.integrator and problem.n_state > 0)
+    theta = np.concatenate([f[1:], b, [lin[nb] if has_y0 else 0.0]])
+    if not has_y0:
+        # The free responses of an integrating model hold the constant; y0 is
+        # then the offset of the simulation from rest (the position it starts from).
+        theta[-1] = float(np.mean(y - block.output(theta, u)))
+    covariance, sigma2, cond = _oe_covariance(problem, f, lin, e, has_y0, block, theta, u, y)
+    return _OeFit(theta=theta, covariance=covariance, noise_variance=sigma2, condition_number=cond,
+                  n_evaluations=n_eval, converged=converged, start=best_name, start_costs=start_costs)
+
+
+def _oe_covariance(problem, f, lin, e, has_y0, block, theta, u, y):
+    """``sigma^2 (J^T J)^-1`` of ``[f, b, y0]`` with J the Jacobian of the
+    simulation in all parameters, the initial state's included (then dropped:
+    the marginal covariance of the ones reported). The columns of F by central
+    differences at fixed linear parameters; the others are the regression's."""
+    nf = block.nf
+    phi = problem.columns(f)
+    cols = []
+    for i in range(1, nf + 1):
+        h = 1e-6 * max(1.0, abs(f[i]))
+        fp, fm = f.copy(), f.copy()
+        fp[i] += h
+        fm[i] -= h
+        cols.append((problem.columns(fp) @ lin - problem.columns(fm) @ lin) / (2 * h))
+    jac = np.column_stack(cols + [phi]) if cols else phi
+    covariance, sigma2, cond = _covariance(jac, e)
+    k = nf + block.nb + int(has_y0)
+    cov = np.zeros((nf + block.nb + 1,) * 2)
+    cov[:k, :k] = covariance[:k, :k]
+    if not has_y0:  # y0 of the simulation from rest: its variance from that fit
+        rest = _covariance(block.jacobian(theta, u), y - block.output(theta, u))[0]
+        cov[-1, -1] = rest[-1, -1]
+    return cov, sigma2, cond
+
 
 def _check_orders(nf: Any, nb: Any, nk: Any, integrator: Any) -> tuple[int, int, int, bool]:
     if nf is None or nb is None or nk is None:
@@ -339,10 +638,8 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     trend = _trend(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
 
-    theta0 = block.start(ud, yd, data.ts_s, ud)
-    inf = np.full(block.size, np.inf)
-    fit = _pem_fit(theta0, lambda th: block.output(th, ud), lambda th: block.jacobian(th, ud), yd, -inf, inf)
-    covariance, sigma2, cond = _covariance(fit.jacobian, fit.residuals)
+    fit = _fit_oe(ud, yd, block, data.ts_s, estimate_initial=initial == "estimate")
+    covariance, sigma2, cond = fit.covariance, fit.noise_variance, fit.condition_number
     f, den, b = block.polynomials(fit.theta)
     dy = float(fit.theta[-1])
     model = PolynomialModel(den, b, data.ts_s, structure="oe", output_error=True, integrator=integrator,
