@@ -3,13 +3,16 @@ analytic Jacobian against finite differences, the integrator, bad input."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import scipy.signal
 
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
 from pneusid.ident.regression import arx, compare, fit_percent, simulate
-from pneusid.ident.output_error import OeResult, _LinearBlock, oe
+from pneusid.ident import benchmarksets
+from pneusid.ident.output_error import OeResult, _LinearBlock, _to_reflection, oe
 
 F_TRUE = np.array([1.0, -1.2, 0.5])
 B_TRUE = np.array([0.0, 1.0, 0.5])
@@ -114,3 +117,52 @@ def test_bad_input_names_the_argument():
         oe(np.ones(300), y, 1, 1, 1, 0.01)
     with pytest.raises(TypeError, match="unexpected keyword"):
         oe(u, y, 1, 1, 1, 0.01, detrnd="mean")
+
+
+# ---------------------------------------------------------------------------
+# On measured data: the OE fit never ends worse than the ARX model it starts from
+# ---------------------------------------------------------------------------
+
+_LOGS = sorted((Path(__file__).resolve().parents[1] / "data" / "experiments").glob("identification_*.csv"))
+_BENCHMARKS = benchmarksets.find_folder()
+
+
+def _benchmark_slice(name):
+    if _BENCHMARKS is None:
+        pytest.skip(f"the benchmark records are absent (no shared/data/benchmarks beside the checkout, "
+                    f"nor ${benchmarksets.FOLDER_VARIABLE})")
+    data = benchmarksets.load(name, _BENCHMARKS).estimation
+    n = {"cascaded tanks": len(data), "EMPS": 4000, "Silverbox": 4000}[name]
+    return data.u[:n], data.y[:n], data.ts_s
+
+
+@pytest.mark.parametrize("orders", [(3, 3, 1, False), (2, 1, 2, True)], ids=["oe331", "oe212-integrator"])
+@pytest.mark.parametrize("log", _LOGS, ids=[p.stem for p in _LOGS])
+def test_oe_simulation_fit_is_never_below_its_arx_start_on_the_rig_logs(log, orders):
+    from pneusid.ident.iddata import from_log
+    from pneusid.logs import read_log
+
+    data = from_log(read_log(log))
+    _assert_oe_not_below_arx(data.u, data.y, data.ts_s, *orders)
+
+
+@pytest.mark.parametrize("name, orders", [("cascaded tanks", (2, 2, 1, False)), ("cascaded tanks", (3, 3, 1, False)),
+                                          ("EMPS", (2, 2, 1, False)), ("EMPS", (1, 2, 1, True)),
+                                          ("Silverbox", (2, 2, 1, False))])
+def test_oe_simulation_fit_is_never_below_its_arx_start_on_the_benchmark_records(name, orders):
+    _assert_oe_not_below_arx(*_benchmark_slice(name), *orders)
+
+
+def _assert_oe_not_below_arx(u, y, ts, na, nb, nk, integrator):
+    start = arx(u, y, na, nb, nk, ts, integrator=integrator)
+    m = oe(u, y, na, nb, nk, ts, integrator=integrator)
+    assert m.estimation.fit_percent >= start.estimation.fit_percent - 1e-9, (m.estimation.fit_percent,
+                                                                              start.estimation.fit_percent, m.start)
+    # F stable in exact arithmetic: every reflection coefficient inside (-1, 1) (Schur-Cohn),
+    # which root finding cannot tell from a pole within 1e-9 of the circle
+    f = np.polydiv(m.a, [1.0, -1.0])[0] if integrator else m.a
+    assert _to_reflection(f) is not None
+    if integrator:  # the pole at z = 1 kept exactly: A(1) = 0
+        assert abs(np.sum(m.a)) < 1e-12 * np.sum(np.abs(m.a))
+    # the figure is the free run from the estimated initial state, as compare() scores it
+    assert compare(m, u, y) == pytest.approx(m.estimation.fit_percent, abs=1e-6)

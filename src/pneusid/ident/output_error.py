@@ -8,24 +8,38 @@ has noise model 1: the disturbance is not modelled, so the estimate of B/F is
 not biased by a wrong noise model, as the least-squares ARX estimate is when the
 disturbance is not ``e/A`` (it then trades the dynamics for the noise it cannot
 describe). The parameters minimise the simulation error
-``V = (1/N) sum (y(t) - y_hat(t))^2`` with ``y_hat = y0 + B/F u`` from rest;
-``y0`` (the output offset, or for an integrating model the position the record
-starts from) is estimated with them.
+``V = (1/N) sum (y(t) - y_hat(t))^2`` with ``y_hat = y0 + B/F u`` plus, with
+``initial="estimate"`` (the default, MATLAB's ``InitialCondition 'estimate'``),
+the free response of the initial filter state: the very free run the figures
+and :func:`pneusid.ident.regression.compare` score, so the fit minimises the
+figure it is judged by.
 
 With ``integrator=True`` the denominator is ``F(q) (1 - q^-1)``: a known pole at
-z = 1, as :func:`pneusid.ident.regression.arx` imposes it, for a position that integrates.
+z = 1, as :func:`pneusid.ident.regression.arx` imposes it, for a position that
+integrates. Its free responses hold the constant, so ``y0`` is then the offset of
+the simulation from rest (the position the record starts from).
 
-The minimisation is :func:`scipy.optimize.least_squares` (trust-region
-reflective) started from the ARX estimate of the same orders, as MATLAB's ``oe``
-starts from an ARX/IV estimate; unstable starting poles are reflected into the
-unit circle, and a step that would make F unstable is refused (its simulation
-is not finite; the trust region shrinks). The Jacobian is analytic, each column
-one scipy ``lfilter`` of the data (no loop over samples):
+The search (:func:`_fit_oe`) is separable least squares (variable projection,
+Golub & Pereyra 1973): for a fixed F, ``b``, ``y0`` and the initial state enter
+linearly and are one regression, so only F's ``nf`` numbers are searched, by
+Levenberg-Marquardt (:func:`scipy.optimize.least_squares`, ``method="lm"``)
+over its reflection coefficients ``k = tanh(w)`` (Schur-Cohn: every w is a
+stable F, and the integrator stays exactly at z = 1 outside the search).
+Several starts, as MATLAB's ``oe`` starts from ARX and IV estimates: the ARX
+estimate of the same orders, its refined instrumental-variable iterations, the
+ARX estimates one and two orders up reduced to their nf slowest poles, and each
+of them pulled inside radius 0.9. Each start gets a few iterations, the best
+goes on to convergence; Levenberg-Marquardt only accepts steps that lower the
+cost, so the result is never worse than its best start, and at a stable ARX
+start the regression alone already gives a free run at least as good as the ARX
+model's own.
+
+The output-error Hammerstein model of :mod:`pneusid.ident.block_oriented`,
+which adds the input nonlinearity's parameters, uses the older engine here
+(:func:`_pem_fit`, trust-region reflective with an analytic Jacobian, each
+column one scipy ``lfilter`` of the data):
 
     d y_hat / d b_j = q^-(nk+j) u / (F I),     d y_hat / d f_i = -q^-i y_lin / F,     d y_hat / d y0 = 1
-
-The same engine fits the output-error Hammerstein model of
-:mod:`pneusid.ident.block_oriented`, which adds the input nonlinearity's parameters.
 """
 
 from __future__ import annotations
@@ -93,6 +107,10 @@ class OeResult(IdentifiedModel):
         Cost evaluations of the minimisation.
     converged : bool
         Whether least_squares stopped on its tolerances (else on its budget).
+    start : str
+        The start the kept estimate came from: "arx", "iv1".. (refined IV
+        iterations), "arx4".. (a higher-order ARX reduced), "...-inside" (pulled
+        inside radius 0.9), or "fir" (nf = 0: no search).
     estimation, validation : Figures
         As for every identification result; the residuals are the simulation
         errors (noise model 1), so the whiteness test does not judge an OE model.
@@ -103,6 +121,7 @@ class OeResult(IdentifiedModel):
     nk: int
     n_evaluations: int
     converged: bool
+    start: str = "arx"
 
     whiteness_applies = False
 
@@ -297,9 +316,11 @@ def _to_reflection(a: np.ndarray) -> np.ndarray | None:
     return k
 
 
-# A reflection coefficient this close to +-1 is a pole on the circle to double
-# precision; the start is pulled inside so that arctanh stays finite.
-_K_LIMIT = 1.0 - 1e-9
+# The reflection coefficients are k = _K_LIMIT tanh(w), so |k| < 1 and F is
+# stable even where tanh rounds to 1. A slow pole has |k| close to 1 (the ARX
+# start of a near-integrator at 0.99996 has k1 = -0.9999999), so the limit
+# sits far beyond any such start.
+_K_LIMIT = 1.0 - 1e-13
 
 
 def _to_w(f: np.ndarray) -> np.ndarray:
@@ -307,7 +328,12 @@ def _to_w(f: np.ndarray) -> np.ndarray:
     k = _to_reflection(f)
     if k is None:
         k = _to_reflection(_reflect(f))
-    return np.arctanh(np.clip(k, -_K_LIMIT, _K_LIMIT))
+    return np.arctanh(np.clip(k / _K_LIMIT, -1.0 + 1e-16, 1.0 - 1e-16))
+
+
+def _from_w(w: np.ndarray) -> np.ndarray:
+    """The stable monic F of the search coordinates w (inverse of :func:`_to_w`)."""
+    return _from_reflection(_K_LIMIT * np.tanh(w))
 
 
 class _SeparableOe:
@@ -366,7 +392,7 @@ class _SeparableOe:
         return theta, self.y - phi @ theta
 
     def residuals(self, w: np.ndarray) -> np.ndarray:
-        return self.solve(_from_reflection(np.tanh(w)))[1]
+        return self.solve(_from_w(w))[1]
 
     def cost(self, f: np.ndarray) -> float:
         e = self.solve(f)[1]
@@ -522,7 +548,7 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float, *,
         best, _, nfev, status = refine(w, _MAX_EVALUATIONS)
         n_eval += nfev
         converged = bool(status > 0)
-    f = _from_reflection(np.tanh(best))
+    f = _from_w(best)
     lin, e = problem.solve(f)
     nb = block.nb
     b = lin[:nb]
@@ -651,7 +677,7 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     return OeResult(
         model=model, nf=nf, nb=nb, nk=nk, parameters=fit.theta, covariance=covariance, noise_variance=sigma2,
         trend=trend, validation_trend=trend if val_pair is not None else None, condition_number=cond,
-        n_evaluations=fit.n_evaluations, converged=fit.converged,
+        n_evaluations=fit.n_evaluations, converged=fit.converged, start=fit.start,
         _data=(ud, yd - dy), _validation_data=val_data,
         _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
     )
