@@ -1,6 +1,6 @@
 """Raw experiment logs: read, validate and write them, with their manifest.
 
-A run of the rig (SPEC §1; Osman et al. 2015, section 2) is one CSV file with
+A run of the rig (Osman et al. 2015, section 2) is one CSV file with
 units in its column names::
 
     time_s,u_pwm,valve_a_duty,valve_b_duty,position_mm,p1_mpa[,setpoint_mm][,extra...]
@@ -41,12 +41,21 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-import jsonschema
 import numpy as np
 import pandas as pd
 
 from pneusid._files import atomic_path, packaged_schema, read_json_document, write_json_document
-from pneusid.constants import DUTY_MAX, PWM_LIMIT, STROKE_MM
+from pneusid._jsonschema import jsonschema
+from pneusid.constants import (  # the log format's names, read here and by the file guard
+    CLOSED_LOOP_COLUMNS,
+    DUTY_MAX,
+    MANIFEST_FORMAT,
+    MANIFEST_NAME,
+    MANIFEST_VERSION,
+    PWM_LIMIT,
+    REQUIRED_COLUMNS,
+    STROKE_MM,
+)
 from pneusid.errors import LogFormatError, ManifestError, ParameterError
 
 __all__ = [
@@ -71,18 +80,6 @@ __all__ = [
     "entry_from_dict",
 ]
 
-REQUIRED_COLUMNS: tuple[str, ...] = (
-    "time_s",
-    "u_pwm",
-    "valve_a_duty",
-    "valve_b_duty",
-    "position_mm",
-    "p1_mpa",
-)
-CLOSED_LOOP_COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + ("setpoint_mm",)
-MANIFEST_NAME = "manifest.json"
-MANIFEST_FORMAT = "pneusid-manifest"
-MANIFEST_VERSION = 1
 KINDS: tuple[str, ...] = ("identification", "validation", "closed-loop")
 SOURCES: tuple[str, ...] = ("measured", "simulated")
 
