@@ -29,7 +29,10 @@ the order the stage runs:
 - :mod:`~pneusid.ident.verdict` -- accept, caution or reject (:func:`judge`);
 - :mod:`~pneusid.ident.modelfile` -- the model file (:func:`read_model`,
   :func:`write_model`);
-- :mod:`~pneusid.ident.plot` -- the compare, resid and pole-zero figures.
+- :mod:`~pneusid.ident.plot` -- the compare, resid and pole-zero figures;
+- :mod:`~pneusid.ident.benchmarksets` -- published real-data benchmarks (cascaded
+  tanks, EMPS, Silverbox) read with their protocols, to score the estimators on;
+  reached through its module (``load``, ``find_folder`` ... are not re-exported).
 
 Every name in a module's ``__all__`` is re-exported here: ``pneusid.ident.arx``,
 ``pneusid.ident.read_model``, ... The module names differ from the functions

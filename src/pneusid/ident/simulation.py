@@ -34,7 +34,7 @@ _DECAYED = 1e-18
 _IMPULSE_CHUNK = 4096
 
 
-def _impulse_response(a: np.ndarray, n: int) -> np.ndarray:
+def impulse_response(a: np.ndarray, n: int) -> np.ndarray:
     """h(k), k = 0..L-1, of 1/A(q) (L <= n): cut where a stable A's response has
     decayed below ``_DECAYED`` of its peak (the rest is zero to double precision)."""
     impulse = np.zeros(min(n, _IMPULSE_CHUNK))
@@ -70,7 +70,7 @@ def _initial_state_fit(a: np.ndarray, b: np.ndarray, u: np.ndarray, y: np.ndarra
     if n_state == 0:
         return forced
     a_full = np.concatenate([a, np.zeros(n_state + 1 - a.size)])
-    h = _impulse_response(a_full, n)
+    h = impulse_response(a_full, n)
     rows = min(n, h.size + n_state)
     target = (y - forced)[:rows]
     cols = []
