@@ -31,8 +31,8 @@ from pneusid.cbuild import build_library
 from pneusid.codegen import REALS, c_header
 from pneusid.constants import ORIENTATIONS
 
-__all__ = ["TOLERANCES", "CompiledController", "ScenarioCheck", "ControllerCheck", "SCENARIOS",
-           "check_controller"]
+__all__ = ["TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck", "ControllerCheck",
+           "SCENARIOS", "check_controller"]
 
 #: Largest |Δu| (PWM counts) and |Δposition| (mm) accepted between the C and the
 #: Python controller, per floating type. double: the header computes what
@@ -202,6 +202,88 @@ class CompiledController:
     def last_u(self) -> float:
         """The command of the last step (or of the reset)."""
         return float(self._lib.chk_last_u(self._state))
+
+
+_EXCITATION_SHIM = r"""
+#include <stddef.h>
+#include <stdint.h>
+#include "excitation.h"
+
+size_t chk_state_size(void) { return sizeof(@P@_state); }
+void chk_reset(@P@_state *s) { @P@_reset(s); }
+int chk_done(const @P@_state *s) { return @P@_done(s); }
+double chk_step(@P@_state *s, double y_mm, int *code) { return @P@_step(s, y_mm, code); }
+unsigned long chk_n_guarded(const @P@_state *s) { return (unsigned long)s->n_guarded; }
+void chk_valves(double u_pwm, uint8_t *a, uint8_t *b) { @P@_valves(u_pwm, a, b); }
+"""
+
+
+class CompiledExcitation:
+    """A guarded-excitation header (:func:`pneusid.codegen.excitation_header`), compiled and loaded.
+
+    The shape of :class:`pneusid.excitation.GuardedPlayer` -- ``reset()``,
+    ``step(y_mm)``, ``codes``, ``done``, ``n_guarded`` -- each call going to the
+    compiled ``<prefix>_reset`` / ``<prefix>_step`` / ``<prefix>_done``.
+
+    Parameters
+    ----------
+    header : str
+    prefix : str, keyword-only
+        The prefix it was generated with (default "exc").
+    folder : path-like, keyword-only, optional
+        Where to build (default: a temporary folder).
+
+    Raises
+    ------
+    CompilerNotFoundError
+        No C compiler on this machine.
+    CodegenError
+        The header does not compile with :data:`pneusid.cbuild.CFLAGS`.
+    """
+
+    def __init__(self, header: str, *, prefix: str = "exc", folder=None):
+        shim = _EXCITATION_SHIM.replace("@P@", prefix)
+        self._lib = lib = build_library({"excitation.h": header, "check.c": shim}, "check.c", folder=folder)
+        state_p, D = ctypes.c_void_p, ctypes.c_double
+        lib.chk_state_size.restype = ctypes.c_size_t
+        lib.chk_reset.argtypes, lib.chk_reset.restype = [state_p], None
+        lib.chk_done.argtypes, lib.chk_done.restype = [state_p], ctypes.c_int
+        lib.chk_step.argtypes, lib.chk_step.restype = [state_p, D, ctypes.POINTER(ctypes.c_int)], D
+        lib.chk_n_guarded.argtypes, lib.chk_n_guarded.restype = [state_p], ctypes.c_ulong
+        lib.chk_valves.argtypes = [D, ctypes.POINTER(ctypes.c_uint8), ctypes.POINTER(ctypes.c_uint8)]
+        lib.chk_valves.restype = None
+        self._state = ctypes.create_string_buffer(int(lib.chk_state_size()))
+        self.reset()
+
+    def reset(self) -> None:
+        """``<prefix>_reset(s)``."""
+        self._lib.chk_reset(self._state)
+        self.codes: list[int] = []
+
+    def step(self, y_mm: float) -> float:
+        """``<prefix>_step(s, y_mm, &code)``: the command; the code goes to :attr:`codes`."""
+        was_done = self.done
+        code = ctypes.c_int(-1)
+        u = float(self._lib.chk_step(self._state, float(y_mm), ctypes.byref(code)))
+        if not was_done:
+            self.codes.append(int(code.value))
+        return u
+
+    @property
+    def done(self) -> bool:
+        """``<prefix>_done(s)``."""
+        return bool(self._lib.chk_done(self._state))
+
+    @property
+    def n_guarded(self) -> int:
+        """``s.n_guarded``."""
+        return int(self._lib.chk_n_guarded(self._state))
+
+    def valves(self, u_pwm: float) -> tuple[int, int]:
+        """``<prefix>_valves(u)``: the duties of valve A and valve B."""
+        a, b = ctypes.c_uint8(), ctypes.c_uint8()
+        self._lib.chk_valves(float(u_pwm), ctypes.byref(a), ctypes.byref(b))
+        return int(a.value), int(b.value)
 
 
 @dataclass(frozen=True)

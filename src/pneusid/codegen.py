@@ -64,13 +64,17 @@ from pneusid._files import atomic_write_text, sha256_of
 from pneusid.constants import DUTY_MAX
 from pneusid.errors import CodegenError, ParameterTypeError
 
-__all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header"]
+__all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
+           "excitation_header"]
 
 #: Floating-point types the header can be generated for.
 REALS = ("double", "float")
 
 #: The Jinja2 template of the header (package data, ``pneusid/templates``).
 TEMPLATE = "pfco_gains.h.j2"
+
+#: The Jinja2 template of the guarded excitation (:func:`excitation_header`).
+EXCITATION_TEMPLATE = "stroke_guard.h.j2"
 
 #: Fault reason codes of ``<prefix>_state.last_fault`` (``<PREFIX>_FAULT_<NAME>``),
 #: one per test of :meth:`pneusid.controllers.PFCOController.step`, in its order.
@@ -143,7 +147,7 @@ def _poles_text(poles) -> str:
 
 
 @lru_cache(maxsize=2)
-def _template(real: str) -> jinja2.Template:
+def _template(real: str, name: str = TEMPLATE) -> jinja2.Template:
     # C, not HTML: no autoescaping; every value reaches the template printed
     # by the filters below (or as a checked identifier / integer).
     env = jinja2.Environment(
@@ -160,7 +164,7 @@ def _template(real: str) -> jinja2.Template:
         poles=_poles_text,
         short=lambda a: ", ".join(f"{x:.6g}" for x in np.asarray(a, dtype=float).reshape(-1)),
     )
-    return env.get_template(TEMPLATE)
+    return env.get_template(name)
 
 
 # ----------------------------------------------------------------- header
@@ -340,3 +344,80 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
     text = c_header(read_gains(gains_path), prefix=prefix, real=real, allow_unsafe=allow_unsafe,
                     relative_to=Path(out_path).parent)
     return atomic_write_text(out_path, text, overwrite=overwrite)
+
+
+def excitation_header(plan, *, guard=None, prefix: str = "exc", ts_s: float | None = None,
+                      about: str = "") -> str:
+    """C99 header playing an excitation plan on a target with the stroke guard in the loop.
+
+    Renders :data:`EXCITATION_TEMPLATE`: the plan's runs (levels and hold
+    times) as two constant tables, the guard's limits, and
+    ``<prefix>_reset``, ``<prefix>_step``, ``<prefix>_done`` and
+    ``<prefix>_valves`` -- :class:`pneusid.excitation.GuardedPlayer` operation
+    for operation, so the target commands exactly what Python's guard commands
+    on the same readings (the limits are printed as exact doubles; the
+    comparisons are the only arithmetic).
+
+    Parameters
+    ----------
+    plan : pneusid.excitation.ExcitationDesign or (levels, lengths)
+        As :class:`pneusid.excitation.GuardedPlayer`.
+    guard : pneusid.excitation.StrokeGuard, keyword-only
+        Default ``StrokeGuard()``.
+    prefix : str, keyword-only
+        C identifier prefixing every name (default "exc").
+    ts_s : float, keyword-only, optional
+        Sample time; default the design's (required for (levels, lengths)).
+    about : str, keyword-only
+        One line for the header comment (how the plan was designed).
+
+    Returns
+    -------
+    str
+        The header. Public C API: ``void <prefix>_reset(<prefix>_state *s)``,
+        ``double <prefix>_step(<prefix>_state *s, double y_mm, int *code)``
+        (the command in PWM counts; `code` the :data:`pneusid.excitation.GUARD_CODES`
+        of the sample), ``int <prefix>_done(const <prefix>_state *s)`` and
+        ``<prefix>_valves(u, &a, &b)`` (the comparator of the PFC-O header).
+
+    Raises
+    ------
+    CodegenError
+        A prefix that is not a C identifier; a run longer than 2**32 - 1 samples.
+    ParameterError
+        A bad plan or guard; no `ts_s` for a plan given as (levels, lengths).
+
+    Examples
+    --------
+    >>> from pneusid.excitation import continuous_step
+    >>> h = excitation_header(continuous_step(500, seed=1))
+    >>> [name in h for name in ("exc_reset(", "exc_step(", "exc_done(", "exc_valves(")]
+    [True, True, True, True]
+    >>> "#define EXC_N_SAMPLES 500ul" in h
+    True
+    """
+    from pneusid import __version__
+    from pneusid.excitation import GUARD_CODES, ExcitationDesign, GuardedPlayer
+
+    prefix = _check_prefix(prefix)
+    player = GuardedPlayer(plan, guard=guard)
+    if ts_s is None:
+        if not isinstance(plan, ExcitationDesign):
+            from pneusid.errors import ParameterError
+
+            raise ParameterError("ts_s is needed for a plan given as (levels, lengths)")
+        ts_s = plan.ts_s
+    ts_s = v.positive(ts_s, "ts_s")
+    if max(player.lengths) > 2**32 - 1 or player.n_samples > 2**32 - 1:
+        raise CodegenError(f"the plan has {player.n_samples} samples; the target counts them in 32 bits")
+    g = player.guard
+    lit = lambda x: _literal(x, "double")  # noqa: E731
+    return _template("double", EXCITATION_TEMPLATE).render(
+        prefix=prefix, P=prefix.upper(), R=f"{prefix}_real", n_runs=len(player.lengths),
+        n_samples=player.n_samples, ts_s=ts_s,
+        levels=[str(int(x)) for x in player.levels], lengths=[f"{n}ul" for n in player.lengths],
+        amplitude_plan=max(abs(x) for x in player.levels), about=about or "-",
+        band=g.band_mm, release=g.release_band_mm, sensor=g.sensor_range_mm, stroke=g.stroke_mm,
+        margin=g.margin_mm, amplitude=g.amplitude, guard_codes=GUARD_CODES, version=__version__,
+        zero=lit(0.0), half=lit(0.5), duty_max=lit(float(DUTY_MAX)), duty_max_int=DUTY_MAX,
+    )

@@ -13,6 +13,19 @@ whose sawtooth carrier turns a duty into on/off valve states.
 - :func:`prbs` gives a PRBS of the same length for comparison, and
   :func:`predicted_position` shows where each signal would drive the rod.
 - :func:`comparator` and :func:`pwm_states` are the valve drive.
+- :class:`StrokeGuard` and :class:`GuardedPlayer` play a plan sample by
+  sample with the stroke guard in the loop, as the target does (the C header
+  of :func:`pneusid.codegen.excitation_header` follows them bit for bit), and
+  :func:`run_guarded` runs that against any plant (the twin, a DAQ adapter).
+
+An open-loop plan is a prediction: played as a DAQ plays a file, the rod
+integrates every error of the predicted speeds and drifts onto an end stop.
+The guard closes the loop on the one thing that matters for safety -- as
+relay-feedback identification does (Astrom & Hagglund 1984), it switches the
+command to full amplitude *toward the middle* whenever the measured position
+leaves a band inside the stroke, until the rod is back inside by a hysteresis;
+between, the plan plays unchanged. So no plan reaches a stop, whatever the
+plant does, and the log says which samples the guard commanded.
 
 The position is predicted either from the maximum rod speeds at +255 and at
 -255 (a kinematic estimate, asymmetric like the rig) or from an identified
@@ -35,6 +48,10 @@ from pneusid.errors import ExcitationError, ParameterError, ParameterTypeError
 from pneusid.model import as_model
 
 __all__ = [
+    "GUARD_CODES",
+    "StrokeGuard",
+    "GuardedPlayer",
+    "run_guarded",
     "ExcitationDesign",
     "continuous_step",
     "prbs",
@@ -634,8 +651,308 @@ def pwm_states(
 
 
 # --------------------------------------------------------------------------
+# The stroke guard: the plan played in closed loop on the position
+# --------------------------------------------------------------------------
+
+#: What the guard did at a sample (the ``guarded`` column of a guarded log):
+#: 0 the plan's command; 1 centring, the rod outside the band (full amplitude
+#: toward the middle); 2 a reading that is not finite or lies beyond the stroke by
+#: more than the sensor margin, answered by the safe state 0 (both valves shut).
+GUARD_CODES = {"PLAN": 0, "CENTRING": 1, "SENSOR": 2}
+
+
+@dataclass(frozen=True)
+class StrokeGuard:
+    """Where the guard takes over from the plan (see :class:`GuardedPlayer`).
+
+    Attributes
+    ----------
+    stroke_mm : (float, float)
+        End stops (lower, upper), mm.
+    margin_mm : float
+        The band is ``[lower + margin, upper - margin]``: leaving it starts a
+        centring move. Default 15 mm: on the shipped twin the rod travels at
+        most 4.5 mm past the point where the valves reverse at full speed (8
+        load cases), so it stays more than 10 mm from either stop.
+    release_mm : float
+        Hysteresis: the centring move ends once the rod is `release_mm` back
+        inside the band (default 10 mm), then the plan resumes.
+    amplitude : float
+        |command| of the centring move, PWM counts (default 255, full opening).
+    sensor_margin_mm : float
+        A reading further than this beyond either stop (or not finite) is no
+        position the rod can have: a sensor fault, answered with both valves
+        shut (default 5 mm).
+
+    Raises
+    ------
+    ParameterError
+        A band that is empty, a negative hysteresis or margin, an amplitude
+        outside 1..255.
+
+    Examples
+    --------
+    >>> g = StrokeGuard()
+    >>> g.band_mm, g.release_band_mm, g.sensor_range_mm
+    ((15.0, 185.0), (25.0, 175.0), (-5.0, 205.0))
+    """
+
+    stroke_mm: tuple[float, float] = _DEFAULT_STROKE_MM
+    margin_mm: float = 15.0
+    release_mm: float = 10.0
+    amplitude: float = PWM_LIMIT
+    sensor_margin_mm: float = 5.0
+
+    def __post_init__(self) -> None:
+        lo, hi = _as_stroke(self.stroke_mm)
+        object.__setattr__(self, "stroke_mm", (lo, hi))
+        margin = v.real(self.margin_mm, "margin_mm", minimum=0.0)
+        release = v.real(self.release_mm, "release_mm", minimum=0.0)
+        if 2 * (margin + release) >= hi - lo:
+            raise ParameterError(
+                f"margin_mm + release_mm must be less than half the stroke ({(hi - lo) / 2:g} mm), so "
+                f"that a centring move can end inside the band; got {margin:g} + {release:g}"
+            )
+        object.__setattr__(self, "margin_mm", margin)
+        object.__setattr__(self, "release_mm", release)
+        object.__setattr__(self, "amplitude", v.positive(self.amplitude, "amplitude", maximum=PWM_LIMIT))
+        object.__setattr__(self, "sensor_margin_mm", v.real(self.sensor_margin_mm, "sensor_margin_mm",
+                                                            minimum=0.0))
+
+    @property
+    def band_mm(self) -> tuple[float, float]:
+        """(lower, upper) limits outside which the guard centres the rod."""
+        lo, hi = self.stroke_mm
+        return lo + self.margin_mm, hi - self.margin_mm
+
+    @property
+    def release_band_mm(self) -> tuple[float, float]:
+        """(lower, upper) positions at which a centring move upward / downward ends."""
+        lo, hi = self.band_mm
+        return lo + self.release_mm, hi - self.release_mm
+
+    @property
+    def sensor_range_mm(self) -> tuple[float, float]:
+        """(lower, upper) readings a working sensor can give."""
+        lo, hi = self.stroke_mm
+        return lo - self.sensor_margin_mm, hi + self.sensor_margin_mm
+
+    def as_dict(self) -> dict:
+        """JSON-ready settings (the plan file's ``guard``)."""
+        return {"stroke_mm": list(self.stroke_mm), "margin_mm": self.margin_mm,
+                "release_mm": self.release_mm, "amplitude": self.amplitude,
+                "sensor_margin_mm": self.sensor_margin_mm}
+
+
+class GuardedPlayer:
+    """A plan played one sample at a time with the stroke guard in the loop.
+
+    The definition the target's C (:func:`pneusid.codegen.excitation_header`)
+    follows operation for operation. Per sample, with the reading y (mm):
+
+    1. the plan's command of this sample (its runs' levels and lengths, in order);
+    2. y not finite, or outside :attr:`StrokeGuard.sensor_range_mm`: command 0
+       (both valves shut), code ``SENSOR``; the centring state is kept;
+    3. else a centring move upward ends once y >= the release band's lower
+       limit, downward once y <= its upper limit; then y above the band starts
+       (or keeps) a move downward, y below it one upward;
+    4. during a centring move the command is ±amplitude toward the middle
+       (code ``CENTRING``), else the plan's (code ``PLAN``).
+
+    After the plan's last sample the command is 0 and :attr:`done` is True.
+
+    Parameters
+    ----------
+    plan : ExcitationDesign or (levels, lengths)
+        The plan: a design of :func:`continuous_step`, or its runs' levels
+        (PWM counts, |level| <= 255) and lengths (samples >= 1).
+    guard : StrokeGuard, keyword-only
+        Default ``StrokeGuard()``.
+
+    Raises
+    ------
+    ParameterError
+        Levels and lengths of different sizes, a level outside -255..255 or
+        not an integer, a length < 1.
+
+    Examples
+    --------
+    >>> p = GuardedPlayer(([255, -255], [3, 2]))
+    >>> [p.step(y) for y in (100.0, 190.0, 180.0, 170.0, 100.0)], p.codes
+    ([255.0, -255.0, -255.0, -255.0, -255.0], [0, 1, 1, 0, 0])
+    >>> p.step(100.0), p.done
+    (0.0, True)
+    """
+
+    def __init__(self, plan, *, guard: StrokeGuard | None = None):
+        if isinstance(plan, ExcitationDesign):
+            levels, lengths = plan.run_levels, plan.run_lengths
+        else:
+            levels, lengths = _as_runs(plan)
+        self.levels = [float(x) for x in levels]
+        self.lengths = [int(x) for x in lengths]
+        self.guard = StrokeGuard() if guard is None else v.instance(guard, "guard", StrokeGuard)
+        self.n_samples = int(sum(self.lengths))
+        g = self.guard
+        self._band = g.band_mm
+        self._release = g.release_band_mm
+        self._sensor = g.sensor_range_mm
+        self._amplitude = float(g.amplitude)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the plan's first sample, no centring move."""
+        self._run = 0
+        self._left = self.lengths[0] if self.lengths else 0
+        self._mode = 0
+        self.k = 0
+        self.codes: list[int] = []
+
+    @property
+    def done(self) -> bool:
+        """Whether every sample of the plan has been played."""
+        return self.k >= self.n_samples
+
+    @property
+    def n_guarded(self) -> int:
+        """Samples so far whose command was the guard's (codes other than ``PLAN``)."""
+        return sum(1 for c in self.codes if c)
+
+    def step(self, y_mm: float) -> float:
+        """One sample: the reading (mm) -> the command (PWM counts); see the class docstring."""
+        y = float(y_mm)
+        if self.done:
+            return 0.0
+        u = self.levels[self._run]
+        self._left -= 1
+        if self._left == 0 and self._run + 1 < len(self.lengths):
+            self._run += 1
+            self._left = self.lengths[self._run]
+        self.k += 1
+        if not (self._sensor[0] <= y <= self._sensor[1]):  # NaN fails both comparisons
+            self.codes.append(GUARD_CODES["SENSOR"])
+            return 0.0
+        if self._mode < 0 and y <= self._release[1]:
+            self._mode = 0
+        elif self._mode > 0 and y >= self._release[0]:
+            self._mode = 0
+        if y > self._band[1]:
+            self._mode = -1
+        elif y < self._band[0]:
+            self._mode = 1
+        if self._mode != 0:
+            self.codes.append(GUARD_CODES["CENTRING"])
+            return self._mode * self._amplitude
+        self.codes.append(GUARD_CODES["PLAN"])
+        return u
+
+
+def run_guarded(plan, plant, *, guard: StrokeGuard | None = None, position_mm: float | None = None,
+                load_kg: float = 0.0, orientation: str = "horizontal", run_id: str = "guarded",
+                kind: str = "identification", description: str = ""):
+    """Play a plan on a plant with the stroke guard in the loop; the run as a raw log.
+
+    The loop of a DAQ or a target: read the position, let the
+    :class:`GuardedPlayer` choose the command, apply it for one sample.
+
+    Parameters
+    ----------
+    plan : ExcitationDesign or (levels, lengths)
+        As :class:`GuardedPlayer`.
+    plant : pneusid.rig.Plant
+        ``reset(position_mm=, load_kg=, orientation=)`` -> first reading,
+        ``step(u_pwm)`` -> next, ``ts_s``: the twin (:class:`pneusid.rig.Rig`)
+        or a DAQ adapter. Its ``provenance()``, when it has one, labels the
+        log (the twin's is "simulated"); otherwise the log is "measured".
+    guard : StrokeGuard, keyword-only
+        Default ``StrokeGuard()``.
+    position_mm : float, keyword-only, optional
+        Where the plant starts; default the plan's ``start_mm`` (100 mm for runs).
+    load_kg, orientation : keyword-only
+        The load case, passed to ``plant.reset`` and recorded.
+    run_id, kind, description : keyword-only
+        Manifest id (file ``run_id + ".csv"``), kind ("identification" or
+        "validation") and free text.
+
+    Returns
+    -------
+    pneusid.logs.RunLog
+        The raw-log columns and ``guarded`` (:data:`GUARD_CODES`, 0 where the
+        plan commanded); the command column is what the plant received.
+
+    Raises
+    ------
+    ParameterError
+        A bad plan, guard or load case (from the plant's reset).
+
+    Examples
+    --------
+    >>> from pneusid.rig import Rig
+    >>> log = run_guarded(continuous_step(3000, seed=3), Rig(), run_id="demo")
+    >>> y = log.data["position_mm"]
+    >>> bool(y.min() > 2.0 and y.max() < 198.0), int((log.data["guarded"] > 0).sum()) > 0
+    (True, True)
+    """
+    # pneusid.logs loads pandas: imported here, when a log is made, not with the rig
+    from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
+
+    player = GuardedPlayer(plan, guard=guard)
+    if position_mm is None:
+        position_mm = plan.start_mm if isinstance(plan, ExcitationDesign) else 100.0
+    v.choice(kind, "kind", ("identification", "validation"))
+    n = player.n_samples
+    meas = plant.reset(position_mm=position_mm, load_kg=load_kg, orientation=orientation)
+    cols = {k: np.empty(n) for k in ("u_pwm", "position_mm", "p1_mpa")}
+    duty = np.empty((2, n), dtype=np.int64)
+    # A closed loop through the plant: each command depends on the reading the last one produced.
+    for k in range(n):
+        cols["position_mm"][k], cols["p1_mpa"][k] = meas.position_mm, meas.p1_mpa
+        cols["u_pwm"][k] = u = player.step(meas.position_mm)
+        meas = plant.step(u)
+        duty[0, k], duty[1, k] = meas.valve_a_duty, meas.valve_b_duty
+    ts = v.positive(plant.ts_s, "plant.ts_s")
+    frame = make_frame(time_s=np.round(np.arange(n) * ts, 9), u_pwm=cols["u_pwm"], valve_a_duty=duty[0],
+                       valve_b_duty=duty[1], position_mm=cols["position_mm"], p1_mpa=cols["p1_mpa"],
+                       extra={"guarded": np.asarray(player.codes, dtype=np.int64)})
+    provenance = plant.provenance() if callable(getattr(plant, "provenance", None)) else Provenance("measured")
+    g = player.guard
+    text = (f"excitation plan with the stroke guard in the loop (band {g.band_mm[0]:g}..{g.band_mm[1]:g} mm, "
+            f"release {g.release_mm:g} mm); {player.n_guarded} of {n} samples guarded")
+    entry = ManifestEntry(id=run_id, file=f"{run_id}.csv", kind=kind, ts_s=ts, load_kg=float(load_kg),
+                          orientation=orientation, controller="open-loop (stroke guard)",
+                          provenance=provenance, description=f"{description}; {text}" if description else text)
+    from pathlib import Path
+
+    return RunLog(data=frame, ts_s=ts, path=Path(entry.file), entry=entry)
+
+
+# --------------------------------------------------------------------------
 # Private helpers: one per kind of input
 # --------------------------------------------------------------------------
+
+
+def _as_runs(plan: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(levels, lengths) of a plan given as two sequences."""
+    try:
+        levels, lengths = plan
+    except (TypeError, ValueError):
+        raise ParameterTypeError(
+            f"plan must be an ExcitationDesign or (levels, lengths); got {v.describe(plan)}"
+        ) from None
+    levels = v.vector(levels, "plan levels", min_size=1)
+    lengths = v.vector(lengths, "plan lengths", size=levels.size)
+    for name, x, bad in (
+        ("levels", levels, levels != np.round(levels)),
+        ("lengths", lengths, lengths != np.round(lengths)),
+    ):
+        bad = bad | ((np.abs(x) > DUTY_MAX) if name == "levels" else (x < 1))
+        if bad.any():
+            i = int(np.argmax(bad))
+            what = f"an integer in -{DUTY_MAX}..{DUTY_MAX} (PWM counts)" if name == "levels" else \
+                "an integer >= 1 (samples)"
+            raise ParameterError(f"plan {name}[{i}] must be {what}; got {float(x[i])!r}")
+    return levels, lengths.astype(np.int64)
+
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -198,6 +198,18 @@ class LinearPlant:
         """The model state x(k), shape (n,) (a copy)."""
         return self._x.copy()
 
+    def provenance(self):
+        """The provenance of what this plant produces: "simulated" by the linear model.
+
+        Returns
+        -------
+        pneusid.logs.Provenance
+        """
+        from pneusid import __version__
+        from pneusid.logs import Provenance
+
+        return Provenance("simulated", simulator_version=f"pneusid {__version__} linear model", seed=0)
+
     def step(self, u_pwm: float) -> Measurement:
         """Apply `u_pwm` (saturated) over one sample; return the reading at its end.
 

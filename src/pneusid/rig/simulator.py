@@ -342,7 +342,7 @@ class Rig:
         ('simulated', 100, 'demo.csv')
         """
         from pneusid.excitation import comparator
-        from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
+        from pneusid.logs import ManifestEntry, RunLog, make_frame
 
         u = _check_signal(u_pwm_signal)
         v.choice(kind, "kind (of an open-loop run)", _KINDS)
@@ -371,15 +371,29 @@ class Rig:
             load_kg=self.load_kg,
             orientation=self.orientation,
             controller="open-loop",
-            provenance=Provenance(
-                source="simulated",
-                simulator_version=SIMULATOR_VERSION,
-                seed=self.seed,
-                parameters_hash=parameters_hash(self.params),
-            ),
+            provenance=self.provenance(),
             description=f"{description}; {text}" if description else text,
         )
         return RunLog(data=data, ts_s=self.ts_s, path=Path(entry.file), entry=entry)
+
+    def provenance(self):
+        """The provenance of what this twin produces: "simulated", with its version, seed and
+        parameters' hash (a DAQ adapter's would be "measured").
+
+        Returns
+        -------
+        pneusid.logs.Provenance
+
+        Examples
+        --------
+        >>> p = Rig(seed=4).provenance()
+        >>> p.source, p.seed, p.simulator_version == SIMULATOR_VERSION
+        ('simulated', 4, True)
+        """
+        from pneusid.logs import Provenance  # pandas: loaded when a log is made, not with the rig
+
+        return Provenance(source="simulated", simulator_version=SIMULATOR_VERSION, seed=self.seed,
+                          parameters_hash=parameters_hash(self.params))
 
     def replay(
         self,
