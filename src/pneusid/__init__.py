@@ -40,7 +40,8 @@ _EXPORTS = {
     ),
     "pneusid.excitation": (
         "ExcitationDesign", "continuous_step", "prbs", "predicted_position", "comparator",
-        "comparator_duties", "pwm_states", "pwm_time_grid"
+        "comparator_duties", "pwm_states", "pwm_time_grid", "GUARD_CODES", "StrokeGuard",
+        "GuardedPlayer", "run_guarded"
     ),
     "pneusid.ident": (
         "IdData", "read_csv_data", "from_log", "DEFAULT_MAX_LAG", "RESID_CONFIDENCE", "ArxResult",
@@ -112,11 +113,12 @@ _EXPORTS = {
         "gains_schema", "gains_verdict", "refuse_unsafe"
     ),
     "pneusid.codegen": (
-        "REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header"
+        "REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header", "EXCITATION_TEMPLATE",
+        "excitation_header"
     ),
     "pneusid.ccheck": (
-        "TOLERANCES", "CompiledController", "ScenarioCheck", "ControllerCheck", "SCENARIOS",
-        "check_controller"
+        "TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck", "ControllerCheck",
+        "SCENARIOS", "check_controller"
     ),
     "pneusid.reproduction": (
         "DERIVED", "PAPER_LAM", "PAPER_N1", "PAPER_PI_KP", "PAPER_PI_KI", "TABLE1_STEP_MM",
