@@ -1,10 +1,15 @@
 """Margins and Ms (pneusid.robustness) against exact solutions, python-control, and simulation."""
 
 import math
+from pathlib import Path
 
 import control
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, Phase, assume, given, settings
+from hypothesis import strategies as st
+
+from pneusid.errors import DesignError, ParameterError
 
 from pneusid.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
@@ -116,48 +121,205 @@ def test_delay_margin_against_python_controls_crossings(lam, n1):
         assert margins(d, o).delay_margin_samples == pytest.approx(ref, rel=1e-7)
 
 
-def test_a_high_order_loop_says_its_crossings_came_from_the_grid(tmp_path):
-    # eq. (1) at n1 = 5 with faster observer poles: python-control finds the polynomial
-    # roots ill-conditioned and falls back to its frequency grid. No warning reaches the
-    # user; the margins say which method gave them, and agree with the exact polynomial
-    # method forced on the same loop.
-    import json
+# ---------------------------------------------------------------- the definition
+# The gain margin is the factor k by which the loop gain can be scaled before the discrete
+# closed loop first loses stability; the delay margin, the extra input delay that does it.
+# The oracle below finds both from closed-loop eigenvalues alone, on a loop assembled here
+# with python-control from the law's matrices (not pneusid's loop state space).
+
+def _oracle_loop(d, obs):
+    from pneusid import law
+
+    if obs is None:
+        return control.ss(d.A, np.reshape(d.B, (-1, 1)), np.reshape(d.K, (1, -1)), 0.0, d.ts_s)
+    m = law.matrices(d, obs)
+    plant = control.ss(d.A, np.reshape(d.B, (-1, 1)), np.reshape(d.C, (1, -1)), 0.0, d.ts_s)
+    comp = control.ss(m.A - np.outer(m.B, m.K) - np.outer(m.Kob, m.C), m.Kob[:, None], m.K[None, :], 0.0, d.ts_s)
+    return control.series(plant, comp)
+
+
+def _radius(L, k):
+    """Largest closed-loop pole modulus of the loop L (a python-control state space) with
+    the gain scaled by k, negative feedback: eig(A - k B C) (L has no feedthrough)."""
+    return max(abs(np.linalg.eigvals(L.A - k * L.B @ L.C)))
+
+
+def _first_unstable_gain(L, *, up: bool, step=1.003, limit=(1e-3, 1e3)):
+    """Walk k from 1 by `step` (0.3 %) up or down until the closed loop is unstable, then
+    bisect; None when it stays stable to the limit."""
+    f = step if up else 1 / step
+    k_ok, k = 1.0, f
+    while limit[0] < k < limit[1]:
+        if _radius(L, k) >= 1.0 + 1e-10:
+            for _ in range(30):
+                mid = math.sqrt(k_ok * k)
+                k_ok, k = (mid, k) if _radius(L, mid) < 1.0 + 1e-10 else (k_ok, mid)
+            return k
+        k_ok, k = k, k * f
+    return None
+
+
+def _assert_margins_are_the_definition(d, obs):
+    m = margins(d, obs)
+    assert m.stable
+    L = _oracle_loop(d, obs)
+    up = _first_unstable_gain(L, up=True)
+    if up is None:
+        assert m.gain_margin > 1e3 * 0.99
+    else:
+        assert m.gain_margin == pytest.approx(up, rel=0.01)
+    down = _first_unstable_gain(L, up=False)
+    if down is None:
+        assert m.gain_margin_lower < 1e-3 * 1.01
+    else:
+        assert m.gain_margin_lower == pytest.approx(down, rel=0.01)
+    # the phase margin: at every listed gain crossover |L| = 1 and PM = 180° - |arg L|, in [0, 180]
+    for w, pm in m.gain_crossovers:
+        v = complex(np.squeeze(L(np.exp(1j * w * d.ts_s))))
+        assert abs(v) == pytest.approx(1.0, rel=1e-6)
+        assert pm == pytest.approx(180.0 - abs(math.degrees(np.angle(v))), abs=1e-6)
+    assert 0.0 <= m.phase_margin_deg <= 180.0 or m.phase_margin_deg == math.inf
+    # the delay margin: the loop survives each whole extra sample of delay below it, not above
+    dm = m.delay_margin_samples
+    for delay in range(0, int(min(dm + 3, 40))):
+        if abs(delay - dm) < 0.01:
+            continue
+        Ld = control.series(control.ss(control.tf([1], [1] + [0] * delay, d.ts_s)), L) if delay else L
+        assert (_radius(Ld, 1.0) < 1.0) == (delay < dm), (delay, dm)
+    return m
+
+
+def _random_design(draw, kind: str, integrator: bool):
+    from pneusid.observer import design_disturbance_observer
+
+    n = draw(st.integers(2, 3))
+    poles = [draw(st.floats(0.2, 0.97)) for _ in range(n - integrator)] + [1.0] * integrator
+    zeros = [draw(st.floats(-0.9, 0.9)) for _ in range(draw(st.integers(0, n - 1)))]
+    gain = draw(st.floats(0.05, 2.0))
+    G = control.tf(gain * np.poly(zeros) if zeros else [gain], np.poly(poles), 0.01)
+    d = design_pfc(G, lam=draw(st.floats(0.6, 0.97)), n1=draw(st.integers(1, 8)))
+    obs_poles = sorted((draw(st.floats(0.0, 0.8)) for _ in range(n)), reverse=True)
+    obs_poles = [p - 0.01 * i for i, p in enumerate(obs_poles)]  # distinct poles for placement
+    if kind == "pfc":
+        return d, None
+    if kind == "pfc-o":
+        return d, design_observer(d.A, d.C, obs_poles)
+    return d, design_disturbance_observer(d.A, d.B, d.C, obs_poles, draw(st.floats(0.5, 0.97)))
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, phases=[Phase.explicit, Phase.generate], suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(data=st.data(), kind=st.sampled_from(["pfc", "pfc-o", "offset-free"]), integrator=st.booleans())
+def test_margins_are_the_gain_and_delay_at_which_the_closed_loop_goes_unstable(data, kind, integrator):
+    try:
+        d, obs = _random_design(data.draw, kind, integrator)
+    except (ParameterError, DesignError):  # no authority at n1, or a placement that cannot be met
+        assume(False)
+    m = margins(d, obs)
+    assume(m.stable)
+    _assert_margins_are_the_definition(d, obs)
+
+
+def _integrating_offset_free():
+    """A double integrator in the loop: an integrating plant and the disturbance estimate."""
+    from pneusid.observer import design_disturbance_observer
+
+    G = control.tf([0.02, 0.015], np.poly([1.0, 0.6]), 0.01)
+    d = design_pfc(G, lam=0.95, n1=3)
+    return d, design_disturbance_observer(d.A, d.B, d.C, [0.3, 0.2], 0.95)
+
+
+def test_two_integrators_have_no_crossing_at_zero_frequency():
+    # python-control takes the phase of L tending to -180° as ω -> 0 for a crossing, and
+    # reports a gain margin below 1 there; the closed loop stays stable far below it
+    d, obs = _integrating_offset_free()
+    m = _assert_margins_are_the_definition(d, obs)
+    assert m.gain_margin > 1 and m.gain_margin_lower == 0.0
+    assert all(w > 0 for w, _ in m.phase_crossovers)
+    gm_pc, *_ = control.stability_margins(loop_transfer(d, obs))
+    assert _radius(_oracle_loop(d, obs), 0.5 * min(gm_pc, 1.0)) < 1.0  # python-control's "GM" is no margin
+
+
+def test_a_conditionally_stable_loop_has_a_lower_gain_margin():
+    # three integrators and a double lead zero: L = k0 (z - 0.9)^2 / ((z - 1)^3 (z - 0.2)),
+    # unstable at low gain and at high gain, stable in between (k0 = 0.3 is in that band);
+    # in controllable form K (zI - A)^-1 B = (K's polynomial) / den
+    den = np.poly([1.0, 1.0, 1.0, 0.2])
+    A = np.vstack([-den[1:], np.eye(4)[:3]])
+    B = np.eye(4)[0]
+    K = 0.3 * np.concatenate([[0.0], np.poly([0.9, 0.9])])
+    p = np.linalg.eigvals(A - np.outer(B, K))
+    d = PfcDesign(A=A, B=B, C=K, lam=0.5, n1=1, n2=None, K=K, beta=1.0, h_n1=1.0,
+                  closed_loop_poles=p, dominant_pole=p[0], ts_s=0.01)
+    m = _assert_margins_are_the_definition(d, None)
+    assert 0.1 < m.gain_margin_lower < 0.5 < 2 < m.gain_margin
+    assert "lower gain margin" in m.text()
+
+
+def test_a_crossover_at_a_positive_phase_has_a_positive_phase_margin():
+    # the ARX(3,3,1) design of the 0 kg rig log at lambda 0.95, n1 2: three gain crossovers,
+    # one of them where L sits at +96.5°, 83.5° from -1 (python-control says -83.5°)
+    from pneusid.identify import arx
+    from pneusid.logs import read_log
+
+    log = read_log(Path(__file__).parents[1] / "data" / "experiments" / "identification_0kg_horizontal.csv")
+    d = design_pfc(arx(log, na=3, nb=3, nk=1).model, lam=0.95, n1=2)
+    obs = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
+    m = _assert_margins_are_the_definition(d, obs)
+    _, pm_pc, *_ = control.stability_margins(loop_transfer(d, obs))
+    assert len(m.gain_crossovers) == 3 and m.phase_margin_deg > 0
+    assert m.phase_margin_deg == pytest.approx(abs(pm_pc), abs=1e-3)  # the same crossover, unwrapped
+    assert f"phase margin {m.phase_margin_deg:.1f}°" in m.text()
+
+
+def test_margins_of_paper_designs_are_the_definition():
+    for lam, n1 in ((0.95, 2), (0.5, 3), (0.2, 10), (0.95, 5)):
+        d = design_pfc(PAPER_EQ1, lam=lam, n1=n1)
+        for o in (design_observer(d.A, d.C, PAPER_OBSERVER_POLES), design_observer(d.A, d.C, (0.5, 0.4, 0.3)), None):
+            _assert_margins_are_the_definition(d, o)
+
+
+def test_margins_raise_no_library_warning_on_a_high_order_loop():
     import warnings
+
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = margins(d, design_observer(d.A, d.C, (0.5, 0.4, 0.3)))
+    assert m.crossing_method == "sweep" and "grid" not in m.text()
+
+
+def test_older_margins_still_read(tmp_path):
+    import json
 
     from pneusid.gains import read_gains, write_gains
 
-    d = design_pfc(PAPER_EQ1, lam=0.95, n1=5)
-    obs = design_observer(d.A, d.C, (0.5, 0.4, 0.3))
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        m = margins(d, obs)
-        low = margins(design_pfc(PAPER_EQ1, lam=0.95, n1=2), design_observer(d.A, d.C, PAPER_OBSERVER_POLES))
-    assert (m.crossing_method, low.crossing_method) == ("frd", "poly")
-    assert "python-control's frequency grid" in m.text() and "grid" not in low.text()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        gm, pm, *_ = control.stability_margins(loop_transfer(d, obs), method="poly")
-    assert m.gain_margin == pytest.approx(gm, rel=1e-3) and m.phase_margin_deg == pytest.approx(pm, rel=1e-3)
-    # written and read back with the method; a file without it reads as "not recorded"
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    obs = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
     path = write_gains(tmp_path / "g.json", d, obs)
-    assert read_gains(path).robustness["pfc-o"].crossing_method == "frd"
     doc = json.loads(path.read_text())
+    for loop in doc["robustness"].values():  # as python-control wrote them, before the sweep
+        for key in ("gain_margin_lower", "lower_phase_crossover_rad_s", "gain_crossovers", "phase_crossovers"):
+            del loop[key]
+        loop["crossing_method"] = "frd"
+    path.write_text(json.dumps(doc))
+    m = read_gains(path).robustness["pfc-o"]
+    assert (m.crossing_method, m.gain_margin_lower, m.gain_crossovers) == ("frd", None, None)
+    assert "python-control's frequency grid" in m.text()
     for loop in doc["robustness"].values():
         del loop["crossing_method"]
     path.write_text(json.dumps(doc))
     assert read_gains(path).robustness["pfc-o"].crossing_method is None
 
 
-def test_other_warnings_of_the_margin_computation_pass_on(monkeypatch):
-    import warnings
+@pytest.mark.slow
+def test_every_gains_file_of_the_pipeline_has_the_gain_margin_of_the_definition(report):
+    from pneusid.gains import read_gains
 
-    real = control.stability_margins
-
-    def noisy(*a, **k):
-        warnings.warn("something else", RuntimeWarning)
-        return real(*a, **k)
-
-    monkeypatch.setattr(control, "stability_margins", noisy)
-    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
-    with pytest.warns(RuntimeWarning, match="something else"):
-        margins(d)
+    files = sorted(report.glob("gains*.json"))
+    assert {"gains.json", "gains_robust.json", "gains_robust_offset_free.json"} <= {p.name for p in files}
+    for path in files:
+        g = read_gains(path)
+        for loop, obs in (("pfc-o", g.observer), ("state-feedback", None)):
+            stored = g.robustness[loop]
+            up = _first_unstable_gain(_oracle_loop(g.design, obs), up=True)
+            assert stored.gain_margin == pytest.approx(up, rel=0.01), (path.name, loop)

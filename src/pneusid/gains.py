@@ -731,17 +731,6 @@ def _read_verdict(doc: dict, where: Path, design: PfcDesign, observer: ObserverD
         )
     if stored["status"] == "unsafe" and not stored["forced"]:
         raise GainsFormatError(f"{where}: $.verdict.forced: an unsafe design is only ever written forced")
-    robustness = {loop: Margins(**{k: (_inf_if_none(k, x)) for k, x in m.items()})
-                  for loop, m in doc["robustness"].items()}
+    robustness = {loop: Margins.from_dict(m) for loop, m in doc["robustness"].items()}
     return DesignVerdict(status=stored["status"], reasons=tuple(stored["reasons"]), checks=dict(checks)), \
         bool(stored["forced"]), robustness
-
-
-# Figures written as null stand for: inf (no crossing: an infinite margin) or NaN (no frequency).
-_NULL_IS_NAN = {"phase_crossover_rad_s", "gain_crossover_rad_s", "ms_frequency_rad_s"}
-
-
-def _inf_if_none(key: str, value):
-    if value is None:
-        return float("nan") if key in _NULL_IS_NAN else float("inf")
-    return value

@@ -43,7 +43,6 @@ PM >= 29°). All of this is the *linear* loop: saturation (±255 PWM) is not in 
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import control
@@ -86,19 +85,24 @@ class Margins:
     ----------
     loop : {"pfc-o", "state-feedback"}
     gain_margin : float
-        Factor the loop gain may be multiplied by before the loop goes
-        unstable, at the -180° crossing nearest to unit gain (inf: none).
+        The factor k > 1 by which the loop gain may grow before the closed loop
+        first loses stability (inf: it never does). Found at the -180°
+        crossings of L and confirmed by the eigenvalues of the closed loop with
+        k in the loop (module docstring), so a crossing at which the closed
+        loop stays stable (a loop that only touches -1/k) is passed over.
     gain_margin_db : float
         ``20 log10(gain_margin)``.
     phase_crossover_rad_s : float
         Frequency of that crossing (NaN: none).
     phase_margin_deg : float
-        Phase margin at the gain crossover used by python-control (inf: |L| never 1).
+        The smallest angular distance, in degrees, from L to -1 over every gain
+        crossover: 180° - |arg L| with arg L in (-180°, 180°], so 0 to 180°
+        (inf: |L| never 1).
     gain_crossover_rad_s : float
         Its frequency (NaN: none).
     delay_margin_samples : float
         Smallest extra input delay (samples of Ts, may be fractional) that
-        destabilises the loop, over every gain crossover (inf: none).
+        destabilises the loop, over the same gain crossovers (inf: none).
     ms : float
         Sensitivity peak max |1 / (1 + L)| (inf if L passes through -1).
     ms_frequency_rad_s : float
@@ -106,13 +110,25 @@ class Margins:
     stable : bool
         Whether the loop closed on the model is stable (margins of an unstable
         loop do not describe robustness).
-    crossing_method : {"poly", "frd"} or None
-        How python-control found the crossings of the gain and phase margins:
-        "poly", the roots of the loop's polynomials (exact); "frd", its
-        frequency-grid fallback, taken when those roots are ill-conditioned
-        (a long horizon or an offset-free loop, of high order). None: not
-        recorded (a gains file written before it was). The delay margin and
-        Ms are this module's own, from the state space, either way.
+    crossing_method : {"sweep", "poly", "frd"} or None
+        How the crossings were found: "sweep", this module's frequency sweep
+        refined by bisection with the gain margins confirmed by closed-loop
+        eigenvalues; "poly" and "frd", python-control's polynomial roots or its
+        frequency grid (files written before the sweep); None: not recorded.
+    gain_margin_lower : float or None
+        For a conditionally stable loop, the factor k < 1 below which the closed
+        loop loses stability (a reduction margin); 0.0 when the loop stays
+        stable down to zero gain; None: not recorded (an older file).
+    lower_phase_crossover_rad_s : float
+        Frequency of that crossing (NaN: none or not recorded).
+    gain_crossovers : tuple of (float, float), or None
+        Every gain crossover (|L| = 1) as (rad/s, phase margin there, degrees),
+        by frequency; None: not recorded.
+    phase_crossovers : tuple of (float, float), or None
+        Every -180° crossing of L as (rad/s, the gain factor -1/L there at which
+        the closed loop has a pole on the unit circle), by frequency,
+        ω = 0 and the Nyquist frequency π/Ts included when L is finite and
+        negative there; None: not recorded.
     """
 
     loop: str
@@ -126,27 +142,67 @@ class Margins:
     ms_frequency_rad_s: float
     stable: bool
     crossing_method: str | None = None
+    gain_margin_lower: float | None = None
+    lower_phase_crossover_rad_s: float = math.nan
+    gain_crossovers: tuple | None = None
+    phase_crossovers: tuple | None = None
 
     def as_dict(self) -> dict:
-        """Plain dict; non-finite figures as None (JSON has no inf)."""
+        """Plain dict; non-finite figures as None (JSON has no inf), crossings as lists."""
         out = {}
         for key, value in self.__dict__.items():
             if isinstance(value, float) and not math.isfinite(value):
                 value = None
+            elif isinstance(value, tuple):
+                value = [list(pair) for pair in value]
             out[key] = value
         return out
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Margins":
+        """The inverse of :meth:`as_dict` (a gains file's ``robustness`` entry).
+
+        None stands for inf (an infinite margin) or NaN (no frequency), and
+        stays None where "not recorded" is what it means (older files).
+        """
+        out = {}
+        for key, value in d.items():
+            if key in _CROSSING_LISTS:
+                value = None if value is None else tuple((float(w), float(x)) for w, x in value)
+            elif value is None and key not in _NULL_IS_NONE:
+                value = math.nan if key in _NULL_IS_NAN else math.inf
+            out[key] = value
+        return cls(**out)
 
     def text(self) -> str:
         """One line for a terminal or a report, each figure rounded to what it means."""
         gm = "inf (no -180° crossing)" if not math.isfinite(self.gain_margin) else (
-            f"{self.gain_margin:.3g} ({self.gain_margin_db:+.1f} dB)")
+            f"{self.gain_margin:.3g} ({self.gain_margin_db:+.1f} dB){_at(self.phase_crossover_rad_s)}")
+        if self.gain_margin_lower:  # a conditionally stable loop
+            gm += (f", lower gain margin {self.gain_margin_lower:.3g} "
+                   f"({20 * math.log10(self.gain_margin_lower):+.1f} dB){_at(self.lower_phase_crossover_rad_s)}")
         pm = ("inf (|L| never 1)" if not math.isfinite(self.phase_margin_deg)
-              else f"{self.phase_margin_deg:.1f}°")
+              else f"{self.phase_margin_deg:.1f}°{_at(self.gain_crossover_rad_s)}")
+        if self.gain_crossovers is not None and len(self.gain_crossovers) > 1:
+            pm += (f" (the least of {len(self.gain_crossovers)} gain crossovers: "
+                   + ", ".join(f"{p:.1f}° at {w:.3g}" for w, p in self.gain_crossovers) + " rad/s)")
         dm = ("inf" if not math.isfinite(self.delay_margin_samples)
               else f"{self.delay_margin_samples:.2f} samples")
         ms = "inf" if not math.isfinite(self.ms) else f"{self.ms:.3f}"
         grid = " (gain and phase crossings on python-control's frequency grid)" if self.crossing_method == "frd" else ""
         return f"gain margin {gm}, phase margin {pm}{grid}, delay margin {dm}, Ms {ms}"
+
+
+def _at(w_rad_s: float) -> str:
+    return f" at {w_rad_s:.3g} rad/s" if math.isfinite(w_rad_s) else ""
+
+
+# How a gains file's null reads back (JSON has no inf or NaN): inf (an infinite margin),
+# NaN (no frequency), or None (a figure the file's writer did not record).
+_NULL_IS_NAN = {"phase_crossover_rad_s", "gain_crossover_rad_s", "ms_frequency_rad_s",
+                "lower_phase_crossover_rad_s"}
+_NULL_IS_NONE = {"crossing_method", "gain_margin_lower"}
+_CROSSING_LISTS = {"gain_crossovers", "phase_crossovers"}
 
 
 def _matrices(design, observer=None):
@@ -183,15 +239,8 @@ def loop_transfer(design, observer=None) -> control.StateSpace:
     >>> round(complex(L(1.0)).real, 12)   # -0.3 / 0.5
     -0.6
     """
-    A, B, C, K, L, _ = _matrices(design, observer)
-    dt = float(design.ts_s)
-    if L is None:
-        return control.ss(A, B[:, None], K[None, :], 0.0, dt)
-    plant = control.ss(A, B[:, None], C[None, :], 0.0, dt)
-    m = law.matrices(design, observer)
-    compensator = control.ss(m.A - np.outer(m.B, m.K) - np.outer(m.Kob, m.C), m.Kob[:, None], m.K[None, :],
-                             0.0, dt)
-    return control.series(plant, compensator)
+    A_L, b_L, c_L = _loop_matrices(design, observer)
+    return control.ss(A_L, b_L[:, None], c_L[None, :], 0.0, float(design.ts_s))
 
 
 def _monic_poly(roots: np.ndarray) -> np.ndarray:
@@ -266,6 +315,9 @@ def _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance=False):
 
 
 _THETA = np.linspace(np.pi / _N_THETA, np.pi, _N_THETA)
+# The finer grid of one design's margins (:func:`margins`), where the cost of 8 times the
+# points is nothing: two crossings closer than one of its steps would be taken for none.
+_THETA_FINE = np.linspace(np.pi / (8 * _N_THETA), np.pi, 8 * _N_THETA)
 
 
 def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
@@ -375,11 +427,10 @@ def delay_margin(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
     """
     A, B, C, K, L, _ = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
     polys = _loop_polynomials(A, B, C, K, L, disturbance)
-    f = np.abs(_loop_at(polys, np.exp(1j * _THETA))) - 1.0  # (m, W)
-    rows, cols = np.nonzero(np.sign(f[:, :-1]) * np.sign(f[:, 1:]) < 0)
+    rows, theta_c, L_c = _gain_crossovers(polys, _THETA, _loop_at(polys, np.exp(1j * _THETA)))
     out = np.full(K.shape[0], np.inf)
-    if rows.size == 0:
-        return out
+    np.minimum.at(out, rows, _lag_rad(L_c) / theta_c)
+    return out
     lo, hi = _THETA[cols], _THETA[cols + 1]
     f_lo = f[rows, cols]
     sub = (polys[0],) + tuple(p[rows] if p.ndim > 1 else p for p in polys[1:])  # one row per crossing
@@ -396,6 +447,70 @@ def delay_margin(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
     return out
 
 
+def _loop_matrices(design, observer=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A state space (A_L, b_L, c_L) of L(z) = c_L (zI - A_L)^-1 b_L (module docstring).
+
+    State feedback: (A, B, K). PFC-O: the plant's state x and the compensator's
+    x̂ (augmented with d̂ for a disturbance observer), fed by the plant input u,
+
+        A_L = [[A, 0], [Kob C, A_c - B_c K_c - Kob C_c]],  b_L = [B; 0],  c_L = [0, K_c],
+
+    a realisation that is not reduced, so A_L - b_L c_L is the closed loop with
+    every mode of the real one (:func:`pneusid.controllers.closed_loop_matrices`),
+    and A_L - k b_L c_L the closed loop with the loop gain scaled by k.
+    """
+    A, B, C, K, L, _ = _matrices(design, observer)
+    if L is None:
+        return A, B, K
+    m = law.matrices(design, observer)
+    n, N = B.size, m.B.size
+    A_L = np.block([[A, np.zeros((n, N))],
+                    [np.outer(L, C), m.A - np.outer(m.B, m.K) - np.outer(L, m.C)]])
+    return A_L, np.concatenate([B, np.zeros(N)]), np.concatenate([np.zeros(n), m.K])
+
+
+def _stable_with_gain(A_L: np.ndarray, b_L: np.ndarray, c_L: np.ndarray, k: float) -> bool:
+    """Whether the closed loop with the loop gain scaled by k has every pole inside the unit circle."""
+    return bool(np.max(np.abs(np.linalg.eigvals(A_L - k * np.outer(b_L, c_L)))) < 1.0)
+
+
+def _sign_changes(values: np.ndarray, evaluate, theta: np.ndarray):
+    """Every sign change of `values` (m, W) along the grid `theta`, refined by bisection.
+
+    `evaluate(rows, t)` gives the function at one point t[i] for design rows[i].
+    Returns (rows, theta) of the roots, all designs at once.
+    """
+    rows, cols = np.nonzero(np.sign(values[:, :-1]) * np.sign(values[:, 1:]) < 0)
+    lo, hi = theta[cols], theta[cols + 1]
+    f_lo = values[rows, cols]
+    for _ in range(_REFINE_STEPS):  # bisection of every root at once
+        mid = 0.5 * (lo + hi)
+        f_mid = evaluate(rows, mid)
+        same = np.sign(f_mid) == np.sign(f_lo)
+        lo, f_lo = np.where(same, mid, lo), np.where(same, f_mid, f_lo)
+        hi = np.where(same, hi, mid)
+    return rows, 0.5 * (lo + hi)
+
+
+def _rows_of(polys, rows):
+    """The polynomials of :func:`_loop_polynomials` of the designs `rows`, one per row."""
+    return (polys[0],) + tuple(p[rows] if p.ndim > 1 else p for p in polys[1:])
+
+
+def _gain_crossovers(polys, theta: np.ndarray, Lw: np.ndarray):
+    """Rows, θ and L of every gain crossover |L(e^{jθ})| = 1 on the grid, refined."""
+    def at(rows, t):
+        return _loop_at(_rows_of(polys, rows), np.exp(1j * t)[:, None])[:, 0]
+    rows, theta_c = _sign_changes(np.abs(Lw) - 1.0, lambda r, t: np.abs(at(r, t)) - 1.0, theta)
+    return rows, theta_c, at(rows, theta_c)
+
+
+def _lag_rad(L_c: np.ndarray) -> np.ndarray:
+    """Clockwise angle (rad, in [0, 2π)) that turns L onto -1: the delay e^{-jθd} turns
+    L clockwise, so an extra delay of lag/θ samples puts that point of L on -1."""
+    return np.mod(np.angle(L_c) - np.pi, 2.0 * np.pi)
+
+
 def margins(design, observer=None) -> Margins:
     """Gain, phase and delay margins and Ms of one design (module docstring).
 
@@ -409,6 +524,24 @@ def margins(design, observer=None) -> Margins:
     -------
     Margins
 
+    Notes
+    -----
+    Done here rather than with ``control.stability_margins`` (python-control
+    0.10.2), whose figures are not the definition for the loops of this
+    package: with two integrators (an integrating model and the disturbance
+    estimate) the phase of L tends to -180° as ω → 0, where |L| → inf, and it
+    reports that limit as a phase crossover (a gain margin below 1 at ω = 0);
+    it misses a crossing exactly at the Nyquist frequency; it returns the gain
+    margin of the crossing nearest to unit gain, not the factor at which the
+    closed loop loses stability; its phase margin is arg L + 180° wrapped into
+    (-180°, 180°], negative for a stable loop whose crossover sits at a
+    positive phase; and for a loop of high order it falls back to a frequency
+    grid. Here every -180° crossing of L gives the gain factor k = -1/L at
+    which the closed loop has a pole on the unit circle there (k > 0 only, so
+    the limit at an integrator, k = 0, is none), and the closed-loop
+    eigenvalues between those factors (A_L - k b_L c_L) say which of them
+    bound the stable range that holds k = 1.
+
     Examples
     --------
     >>> from pneusid.modelfile import PAPER_EQ1
@@ -416,82 +549,99 @@ def margins(design, observer=None) -> Margins:
     >>> from pneusid.observer import design_observer, PAPER_OBSERVER_POLES
     >>> d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     >>> m = margins(d, design_observer(d.A, d.C, PAPER_OBSERVER_POLES))
-    >>> m.loop, m.stable, m.ms > 1
-    ('pfc-o', True, True)
+    >>> m.loop, m.stable, m.ms > 1, 0 < m.phase_margin_deg <= 180
+    ('pfc-o', True, True, True)
     """
     from pneusid.pfc import closed_loop_poles
 
     A, B, C, K, L, dist = _matrices(design, observer)
     ts = float(design.ts_s)
-    sys = loop_transfer(design, observer)
-    gm_all, pm_all, w180, wc, crossing_method = _control_margins(sys)
-    gm_all, pm_all = np.atleast_1d(gm_all).astype(float), np.atleast_1d(pm_all).astype(float)
-    w180, wc = np.atleast_1d(w180).astype(float), np.atleast_1d(wc).astype(float)
-    # python-control 0.10.2 misses a -180 deg crossing lying exactly on an end of the
-    # unit circle's upper half (z = -1, the Nyquist frequency, where a real system's
-    # response is real; e.g. k b / (z - a) with a > -1), so both ends are added here.
-    for w_end, z_end in ((math.pi / ts, -1.0), (0.0, 1.0)):
-        # warn_infinite=False: a loop with an integrator (an integrating model, the
-        # disturbance estimate) is infinite at z = 1, which the isfinite test skips
-        val = complex(np.squeeze(sys(z_end, warn_infinite=False)))
-        if np.isfinite(val) and val.real < 0 and not np.any(np.isclose(w180, w_end, rtol=1e-9, atol=1e-9)):
-            gm_all = np.append(gm_all, 1.0 / abs(val.real))
-            w180 = np.append(w180, w_end)
-    finite = np.isfinite(gm_all) & (gm_all > 0)
-    if finite.any():
-        j = int(np.argmin(np.where(finite, np.abs(np.log(np.where(finite, gm_all, 1.0))), np.inf)))
-        gm, w_gm = float(gm_all[j]), float(w180[j])
+    polys = _loop_polynomials(A, B, C, K[None, :], L, dist)
+    theta = _THETA_FINE
+    Lw = _loop_at(polys, np.exp(1j * theta))  # (1, W)
+
+    # gain crossovers: the phase margin is the angle from L to -1 at each, the delay
+    # margin the delay that turns the first of them onto -1
+    _, theta_c, L_c = _gain_crossovers(polys, theta, Lw)
+    pm_each = 180.0 - np.abs(np.angle(L_c, deg=True))
+    gain_crossovers = tuple((float(t / ts), float(p)) for t, p in zip(theta_c, pm_each))
+    if theta_c.size:
+        j = int(np.argmin(pm_each))
+        pm, w_pm = float(pm_each[j]), float(theta_c[j] / ts)
+        dm = float(np.min(_lag_rad(L_c) / theta_c))
     else:
-        gm, w_gm = math.inf, math.nan
-    if pm_all.size:
-        j = int(np.argmin(np.abs(pm_all)))
-        pm, w_pm = float(pm_all[j]), float(wc[j])
-    else:
-        pm, w_pm = math.inf, math.nan
-    dm = float(delay_margin(A, B, C, K[None, :], L, ts_s=ts, disturbance=dist)[0])
-    ms, w_ms = sensitivity_peak(A, B, C, K[None, :], L, ts_s=ts, disturbance=dist)
+        pm, w_pm, dm = math.inf, math.nan, math.inf
+
+    # phase crossovers: Im L = 0 with Re L < 0, and both ends of the circle where L is real
+    def imag_at(rows, t):
+        return _loop_at(_rows_of(polys, rows), np.exp(1j * t)[:, None])[:, 0].imag
+    _, theta_p = _sign_changes(Lw.imag, imag_at, theta)
+    L_p = _loop_at(polys, np.exp(1j * theta_p)[None, :])[0] if theta_p.size else np.zeros(0, complex)
+    # a sign change of Im L through a pole is no crossing: L is real at a true one
+    real = np.abs(L_p.imag) <= 1e-6 * np.abs(L_p)
+    theta_p, L_p = theta_p[real], L_p[real].real
+    loop = _loop_matrices(design, observer)
+    open_poles = np.linalg.eigvals(loop[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ends = _loop_at(polys, np.array([1.0 + 0j, -1.0 + 0j]))[0].real  # z = 1 (ω = 0), z = -1
+    for t_end, z_end, value in zip((0.0, math.pi), (1.0, -1.0), ends):
+        # L is infinite at an open-loop pole on the circle (an integrator at z = 1), which
+        # the polynomials from computed eigenvalues only approach: that end is no crossing
+        if np.isfinite(value) and np.min(np.abs(open_poles - z_end)) > 1e-6:
+            near = np.abs(theta_p - t_end) < 1e-9  # the same crossing found by the sweep
+            theta_p = np.append(theta_p[~near], t_end)
+            L_p = np.append(L_p[~near], value)
+    order = np.argsort(theta_p)
+    theta_p, L_p = theta_p[order], L_p[order]
+    neg = L_p < 0
+    theta_p, k_p = theta_p[neg], -1.0 / L_p[neg]
+    phase_crossovers = tuple((float(t / ts), float(k)) for t, k in zip(theta_p, k_p))
+
     poles = closed_loop_poles(A, B, K)
     stable = bool(np.all(np.abs(poles) < 1.0))
     if L is not None:
         m = law.matrices(design, observer)
         stable = stable and bool(np.all(np.abs(np.linalg.eigvals(m.A - np.outer(L, m.C))) < 1.0))
+    (gm, w_gm), (gm_lower, w_lower) = _gain_margins(loop, theta_p / ts, k_p,
+                                                    confirm=stable)
+    ms, w_ms = sensitivity_peak(A, B, C, K[None, :], L, ts_s=ts, disturbance=dist)
     return Margins(
         loop="pfc-o" if L is not None else "state-feedback",
         gain_margin=gm, gain_margin_db=20 * math.log10(gm) if math.isfinite(gm) else math.inf,
         phase_crossover_rad_s=w_gm, phase_margin_deg=pm, gain_crossover_rad_s=w_pm,
         delay_margin_samples=dm, ms=float(ms[0]), ms_frequency_rad_s=float(w_ms[0]), stable=stable,
-        crossing_method=crossing_method,
+        crossing_method="sweep", gain_margin_lower=gm_lower, lower_phase_crossover_rad_s=w_lower,
+        gain_crossovers=gain_crossovers, phase_crossovers=phase_crossovers,
     )
 
 
-# What python-control says when its polynomial method would be inaccurate and it uses the grid.
-_FRD_FALLBACK = "Falling back to 'frd' method"
+def _gain_margins(loop, w_rad_s: np.ndarray, k: np.ndarray, *, confirm: bool):
+    """The upper and lower gain margins, each (factor, rad/s), from the critical factors k.
 
-
-def _control_margins(sys):
-    """python-control's margins of `sys` (every crossing) and the method it used.
-
-    ``stability_margins(method="best")`` takes the polynomial roots, or -- for a
-    loop of high order, whose polynomials are ill-conditioned -- falls back to
-    its frequency grid, saying so with a UserWarning; converting the loop to a
-    transfer function, SciPy warns of the near-zero leading numerator
-    coefficients (BadCoefficients) on the way. Both are recorded here as the
-    method of the result (:attr:`Margins.crossing_method`) instead of reaching
-    a user of ``pneusid design`` as a traceback-like line from deep inside the
-    libraries; any other warning passes on unchanged.
+    The closed loop's poles move continuously with k and reach the unit circle
+    only at a critical factor, so its stability is constant between two of them;
+    the margins are the nearest factors on each side of 1 past which the closed
+    loop is unstable (the eigenvalues at the midpoint of the next interval, or at
+    twice / half the last factor). A loop that is not stable at k = 1 (`confirm`
+    False) has no stable range: the nearest factors are given as they are.
+    Upper: (inf, NaN) when none; lower: (0.0, NaN) when the loop stays stable
+    down to zero gain.
     """
-    from scipy.signal import BadCoefficients
-
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        gm_all, pm_all, _, w180, wc, _ = control.stability_margins(sys, returnall=True)
-    fallback = False
-    for w in caught:
-        if issubclass(w.category, UserWarning) and _FRD_FALLBACK in str(w.message):
-            fallback = True
-        elif not issubclass(w.category, BadCoefficients):
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    return gm_all, pm_all, w180, wc, "frd" if fallback else "poly"
+    order = np.argsort(k)
+    k, w_rad_s = k[order], w_rad_s[order]
+    above, below = np.nonzero(k > 1.0)[0], np.nonzero(k < 1.0)[0][::-1]
+    upper, lower = (math.inf, math.nan), (0.0, math.nan)
+    for i, nxt in zip(above, list(above[1:]) + [None]):
+        probe = 2.0 * k[i] if nxt is None else 0.5 * (k[i] + k[nxt])
+        if not confirm or not _stable_with_gain(*loop, probe):
+            upper = (float(k[i]), float(w_rad_s[i]))
+            break
+    for i, nxt in zip(below, list(below[1:]) + [None]):
+        probe = 0.5 * k[i] if nxt is None else 0.5 * (k[i] + k[nxt])
+        if not confirm or not _stable_with_gain(*loop, probe):
+            lower = (float(k[i]), float(w_rad_s[i]))
+            break
+    return upper, lower
 
 
 def design_margins(design, observer=None) -> dict:
