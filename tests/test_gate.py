@@ -1,4 +1,4 @@
-"""The design gate (pneusid.pfc.check_design) and the export gate (gains, codegen, CLI): issue 10 §1.
+"""The design gate (pneusid.gate.check_design) and the export gate (gains, codegen, CLI): issue 10 §1.
 
 The unsafe design of the issue: the mean-detrended ARX(3,3,1) of the shipped 0 kg logs,
 lambda = 0.95, n1 = 1 -- the law cancels the model's zero at -2.86, which becomes a
@@ -16,11 +16,12 @@ from pneusid.codegen import c_header, write_c_header
 from pneusid.controllers import closed_loop_matrices
 from pneusid.errors import GainsFormatError, ParameterError, UnsafeDesignError
 from pneusid.gains import read_gains, write_gains
-from pneusid.identify import arx
+from pneusid.ident.regression import arx
 from pneusid.logs import find_run
-from pneusid.modelfile import PAPER_EQ1, write_model
+from pneusid.ident.modelfile import PAPER_EQ1, write_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-from pneusid.pfc import check_design, design_pfc, ringing
+from pneusid.gate import check_design, ringing
+from pneusid.pfc import design_pfc
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "experiments"
 
@@ -35,13 +36,13 @@ def shipped_model(tmp_path_factory):
 
 
 def _zeros(model_path):
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     return read_model(model_path).zeros
 
 
 def test_the_issue_example_is_unstable_by_its_own_zero(shipped_model):
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     model = read_model(shipped_model)
     d = design_pfc(model, lam=0.95, n1=1)
@@ -89,7 +90,7 @@ def test_model_rejected_by_identification_makes_the_design_unsafe():
 
 
 def test_write_refuses_unsafe_then_forced_needs_a_second_force(tmp_path, shipped_model):
-    from pneusid.modelfile import read_model
+    from pneusid.ident.modelfile import read_model
 
     model = read_model(shipped_model)
     d = design_pfc(model, lam=0.95, n1=1)

@@ -51,6 +51,7 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid import law
 from pneusid.errors import ParameterError
+from pneusid.poles import closed_loop_poles
 
 __all__ = [
     "LOOPS",
@@ -544,7 +545,7 @@ def margins(design, observer=None) -> Margins:
 
     Examples
     --------
-    >>> from pneusid.modelfile import PAPER_EQ1
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
     >>> from pneusid.pfc import design_pfc
     >>> from pneusid.observer import design_observer, PAPER_OBSERVER_POLES
     >>> d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
@@ -552,8 +553,6 @@ def margins(design, observer=None) -> Margins:
     >>> m.loop, m.stable, m.ms > 1, 0 < m.phase_margin_deg <= 180
     ('pfc-o', True, True, True)
     """
-    from pneusid.pfc import closed_loop_poles
-
     A, B, C, K, L, dist = _matrices(design, observer)
     ts = float(design.ts_s)
     polys = _loop_polynomials(A, B, C, K[None, :], L, dist)
