@@ -258,7 +258,7 @@ def test_a_conditionally_stable_loop_has_a_lower_gain_margin():
 def test_a_crossover_at_a_positive_phase_has_a_positive_phase_margin():
     # the ARX(3,3,1) design of the 0 kg rig log at lambda 0.95, n1 2: three gain crossovers,
     # one of them where L sits at +96.5°, 83.5° from -1 (python-control says -83.5°)
-    from pneusid.identify import arx
+    from pneusid import arx
     from pneusid.logs import read_log
 
     log = read_log(Path(__file__).parents[1] / "data" / "experiments" / "identification_0kg_horizontal.csv")
