@@ -179,10 +179,22 @@ def _assert_margins_are_the_definition(d, obs):
         assert abs(v) == pytest.approx(1.0, rel=1e-6)
         assert pm == pytest.approx(180.0 - abs(math.degrees(np.angle(v))), abs=1e-6)
     assert 0.0 <= m.phase_margin_deg <= 180.0 or m.phase_margin_deg == math.inf
-    # the delay margin: the loop survives each whole extra sample of delay below it, not above
+    # the delay margin: the closed loop has a pole on the unit circle at the delays
+    # (lag + 2 pi j) / theta of each gain crossover (lag: the clockwise angle from L to -1);
+    # the margin is the first of them. Whole samples of delay below it keep the loop
+    # stable (eigenvalues); the first whole sample above it is unstable, unless the next
+    # of those delays (a second crossover turning the poles back in) comes before it
+    # (a loop can regain stability at a longer delay)
+    crossing_delays = sorted(
+        (np.mod(np.angle(complex(np.squeeze(L(np.exp(1j * w * d.ts_s))))) - np.pi, 2 * np.pi) + 2 * np.pi * j)
+        / (w * d.ts_s) for w, _ in m.gain_crossovers for j in range(3))
     dm = m.delay_margin_samples
-    for delay in range(0, int(min(dm + 3, 40))):
-        if abs(delay - dm) < 0.01:
+    if not crossing_delays:
+        assert dm == math.inf
+        return m
+    assert dm == pytest.approx(crossing_delays[0], rel=1e-6)
+    for delay in range(0, int(min(math.ceil(dm), 40)) + 1):
+        if abs(delay - dm) < 0.01 or (delay > dm and delay >= crossing_delays[1] - 0.01):
             continue
         Ld = control.series(control.ss(control.tf([1], [1] + [0] * delay, d.ts_s)), L) if delay else L
         assert (_radius(Ld, 1.0) < 1.0) == (delay < dm), (delay, dm)
@@ -323,3 +335,18 @@ def test_every_gains_file_of_the_pipeline_has_the_gain_margin_of_the_definition(
             stored = g.robustness[loop]
             up = _first_unstable_gain(_oracle_loop(g.design, obs), up=True)
             assert stored.gain_margin == pytest.approx(up, rel=0.01), (path.name, loop)
+
+
+def test_the_delay_margin_is_the_first_delay_that_destabilises():
+    # a PFC-O loop with three gain crossovers (found by the property test above): an extra
+    # delay of 1.02 samples brings the one at 224 rad/s onto -1, and a whole second sample
+    # is stable again, the crossover at 198 rad/s having turned the poles back in at 1.94
+    G = control.tf(1.7095 * np.poly([0.84637]), np.poly([0.88755, 0.22492, 0.95883]), 0.01)
+    d = design_pfc(G, lam=0.84637, n1=3)
+    obs = design_observer(d.A, d.C, [0.6, 0.0, -0.0149])
+    m = _assert_margins_are_the_definition(d, obs)
+    L = _oracle_loop(d, obs)
+    radius = [_radius(control.series(control.ss(control.tf([1], [1] + [0] * k, d.ts_s)), L) if k else L, 1.0)
+              for k in range(5)]
+    assert 1 < m.delay_margin_samples < 1.1 and len(m.gain_crossovers) == 3
+    assert radius[1] < 1 and radius[2] < 1 and radius[4] > 1
