@@ -40,8 +40,9 @@ from pneusid import _validate as v
 from pneusid._files import jsonable, read_json_document, sha256_of, write_json_document
 from pneusid.constants import TS_S
 from pneusid.errors import ModelFormatError, ParameterTypeError
-from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
+from pneusid.ident.result import IdentifiedModel
 from pneusid.ident.verdict import Verdict
+from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
 
 __all__ = ["FORMAT", "VERSION", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict", "orders_of", "read_model", "write_model",
            "model_to_dict"]
@@ -108,6 +109,25 @@ class ModelFile(ComposedModel):
         return self.model.structure
 
     @property
+    def label(self) -> str:
+        """The structure in words, as the comparison tables name candidates:
+        ``"Hammerstein-OE, integrator [2 1 2]"``, ``"ARX [3 3 1]"``.
+
+        Examples
+        --------
+        >>> PAPER_EQ1.label
+        'ARX [3 3 1]'
+        """
+        m = self.model
+        if self.structure == "hammerstein":
+            name = "Hammerstein-OE" if m.output_error else "Hammerstein-ARX"
+        else:
+            name = {"arx": "ARX", "arx-integrator": "ARX", "oe": "OE", "narx": "NARX"}.get(self.structure,
+                                                                                       self.structure)
+        integrator = ", integrator" if m.integrator or self.structure == "arx-integrator" else ""
+        return f"{name}{integrator} [{self.na} {self.nb} {self.nk}]"
+
+    @property
     def fit_percent(self) -> float | None:
         """The free-run fit on the validation data, else on the estimation data (else a
         version-1 file's ``fit_percent``), else None."""
@@ -127,7 +147,7 @@ def figures_to_dict(result: Any) -> dict:
 
     Parameters
     ----------
-    result : pneusid.ident.regression.IdentifiedModel
+    result : pneusid.ident.result.IdentifiedModel
 
     Returns
     -------
@@ -135,7 +155,7 @@ def figures_to_dict(result: Any) -> dict:
 
     Examples
     --------
-    >>> from pneusid.ident.regression import arx, simulate
+    >>> from pneusid.ident import arx, simulate
     >>> rng = np.random.default_rng(0)
     >>> u = rng.standard_normal(400)
     >>> m = arx(u, simulate([1, -0.8], [0, 1.0], u) + 0.1 * rng.standard_normal(400), 1, 1, 1, 0.01, split=0.5)
@@ -197,7 +217,7 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     Parameters
     ----------
     model : identification result, ModelFile, PolynomialModel or mapping
-        An :class:`pneusid.ident.regression.IdentifiedModel` (ArxResult, OeResult,
+        An :class:`pneusid.ident.result.IdentifiedModel` (ArxResult, OeResult,
         HammersteinResult, NarxResult) is written with its figures, parameters
         and verdict. A mapping needs ``a``, ``b``, ``ts_s`` and may carry
         ``units``, ``orders`` (or a version-1 ``structure`` of orders),
@@ -213,7 +233,6 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     dict
     """
     from pneusid import __version__
-    from pneusid.ident.regression import IdentifiedModel
 
     extra: dict[str, Any] = {}
     if isinstance(model, (IdentifiedModel, ModelFile, PolynomialModel)):
