@@ -18,7 +18,7 @@ validation, the verdict, the model file) → ``pfc`` / ``observer`` (design) →
 (the design gate, ``check_design``) → ``robustness`` (margins, Ms) → ``controllers``
 (runtime objects) → ``tuning`` (λ/n1 grid, robust tuning) → ``simulate`` / ``metrics``
 → ``loadcases`` / ``montecarlo`` (load cases, parameter draws, on an executor or a Dask
-cluster) → ``gains`` (JSON export), ``codegen`` (C header; ``ccheck`` compiles and checks
+cluster) → ``gains`` (JSON export), ``planfile`` (the excitation plan for a DAQ or a target), ``codegen`` (C headers; ``ccheck`` compiles and checks
 it with ``cbuild``) → ``report`` and ``pipeline``
 (the notebooks, run headless). ``rig`` is the simulated stand-in for a real DAQ
 (``rig.batch`` many of them at once, ``rig.calibrate`` fitted to logs or to the paper's
@@ -116,6 +116,9 @@ _EXPORTS = {
         "REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header", "EXCITATION_TEMPLATE",
         "excitation_header"
     ),
+    "pneusid.planfile": (
+        "PLAN_FORMAT", "PLAN_VERSION", "PlanFile", "PlanPaths", "plan_paths", "write_plan", "read_plan"
+    ),
     "pneusid.ccheck": (
         "TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck", "ControllerCheck",
         "SCENARIOS", "check_controller"
@@ -151,7 +154,7 @@ AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
     "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
-    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "poles",
+    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
 

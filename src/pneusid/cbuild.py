@@ -71,6 +71,7 @@ def find_compiler() -> str:
 
 
 def _write_sources(folder: Path, sources: Mapping[str, str]) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
     for name, text in sources.items():
         if Path(name).name != name:
             raise CodegenError(f"source file names must be bare names; got {name!r}")

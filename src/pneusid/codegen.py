@@ -360,10 +360,11 @@ def excitation_header(plan, *, guard=None, prefix: str = "exc", ts_s: float | No
 
     Parameters
     ----------
-    plan : pneusid.excitation.ExcitationDesign or (levels, lengths)
+    plan : ExcitationDesign, pneusid.planfile.PlanFile or (levels, lengths)
         As :class:`pneusid.excitation.GuardedPlayer`.
     guard : pneusid.excitation.StrokeGuard, keyword-only
-        Default ``StrokeGuard()``.
+        Default ``StrokeGuard()`` (a plan file's own guard is not taken
+        implicitly: pass ``plan.guard``).
     prefix : str, keyword-only
         C identifier prefixing every name (default "exc").
     ts_s : float, keyword-only, optional
@@ -397,12 +398,12 @@ def excitation_header(plan, *, guard=None, prefix: str = "exc", ts_s: float | No
     True
     """
     from pneusid import __version__
-    from pneusid.excitation import GUARD_CODES, ExcitationDesign, GuardedPlayer
+    from pneusid.excitation import GUARD_CODES, GuardedPlayer
 
     prefix = _check_prefix(prefix)
     player = GuardedPlayer(plan, guard=guard)
     if ts_s is None:
-        if not isinstance(plan, ExcitationDesign):
+        if getattr(plan, "ts_s", None) is None:
             from pneusid.errors import ParameterError
 
             raise ParameterError("ts_s is needed for a plan given as (levels, lengths)")

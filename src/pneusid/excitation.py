@@ -763,9 +763,11 @@ class GuardedPlayer:
 
     Parameters
     ----------
-    plan : ExcitationDesign or (levels, lengths)
-        The plan: a design of :func:`continuous_step`, or its runs' levels
-        (PWM counts, |level| <= 255) and lengths (samples >= 1).
+    plan : ExcitationDesign, pneusid.planfile.PlanFile or (levels, lengths)
+        The plan: a design of :func:`continuous_step`, a plan file read by
+        :func:`pneusid.planfile.read_plan` (anything with ``run_levels`` and
+        ``run_lengths``), or its runs' levels (PWM counts, |level| <= 255) and
+        lengths (samples >= 1).
     guard : StrokeGuard, keyword-only
         Default ``StrokeGuard()``.
 
@@ -785,8 +787,8 @@ class GuardedPlayer:
     """
 
     def __init__(self, plan, *, guard: StrokeGuard | None = None):
-        if isinstance(plan, ExcitationDesign):
-            levels, lengths = plan.run_levels, plan.run_lengths
+        if hasattr(plan, "run_levels") and hasattr(plan, "run_lengths"):
+            levels, lengths = _as_runs((plan.run_levels, plan.run_lengths))
         else:
             levels, lengths = _as_runs(plan)
         self.levels = [float(x) for x in levels]
@@ -857,7 +859,7 @@ def run_guarded(plan, plant, *, guard: StrokeGuard | None = None, position_mm: f
 
     Parameters
     ----------
-    plan : ExcitationDesign or (levels, lengths)
+    plan : ExcitationDesign, pneusid.planfile.PlanFile or (levels, lengths)
         As :class:`GuardedPlayer`.
     plant : pneusid.rig.Plant
         ``reset(position_mm=, load_kg=, orientation=)`` -> first reading,
@@ -898,7 +900,7 @@ def run_guarded(plan, plant, *, guard: StrokeGuard | None = None, position_mm: f
 
     player = GuardedPlayer(plan, guard=guard)
     if position_mm is None:
-        position_mm = plan.start_mm if isinstance(plan, ExcitationDesign) else 100.0
+        position_mm = getattr(plan, "start_mm", 100.0)
     v.choice(kind, "kind", ("identification", "validation"))
     n = player.n_samples
     meas = plant.reset(position_mm=position_mm, load_kg=load_kg, orientation=orientation)

@@ -23,7 +23,7 @@ import sys
 __all__ = ["main", "build_parser"]
 
 # Subcommand modules, in the order `pneusid --help` lists them.
-_SUBCOMMANDS = ("identify", "rig", "design", "tune", "simulate", "codegen", "run")
+_SUBCOMMANDS = ("excite", "identify", "rig", "design", "tune", "simulate", "codegen", "run")
 
 
 class _UsageError(Exception):
