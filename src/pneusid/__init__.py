@@ -62,7 +62,7 @@ _EXPORTS = {
     "pneusid.pfc": (
         "FORMS", "MAX_HORIZON", "PAPER_EQ1_CLOSED_LOOP_POLES", "PfcDesign", "PfcGains", "realize",
         "prediction_matrices", "pfc_gains", "closed_loop_poles", "check_lam", "check_horizon",
-        "design_pfc"
+        "design_pfc", "MAX_STATES", "model_states", "check_order"
     ),
     "pneusid.observer": (
         "ObserverDesign", "design_observer", "design_disturbance_observer", "PAPER_OBSERVER_POLES",
@@ -106,7 +106,7 @@ _EXPORTS = {
     "pneusid.montecarlo": (
         "DISTRIBUTIONS", "ParameterSpread", "DEFAULT_SPREADS", "Scenario", "ScenarioSet",
         "BatchClosedLoop", "closed_loop_batch", "Chunk", "Evaluation", "DEFAULT_CHUNK_SIZE",
-        "FullCommand", "full_command"
+        "FullCommand", "full_command", "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address"
     ),
     "pneusid.gains": (
         "FORMAT_VERSION", "READ_VERSIONS", "Gains", "design_gains", "write_gains", "read_gains",
