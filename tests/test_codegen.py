@@ -550,3 +550,29 @@ def test_cli_codegen_check_skips_without_a_compiler(monkeypatch, capsys, tmp_pat
 def test_cli_codegen_check_options_need_check(capsys):
     rc = main(["codegen", "--gains", STUDY_GAINS, "--load-kg", "10"])
     assert rc == 2 and "need --check" in capsys.readouterr().err
+
+
+def test_readme_integration_example_compiles(tmp_path):
+    # the README's 100 Hz loop, compiled with the check's flags against a generated header
+    from pathlib import Path
+
+    from pneusid.cbuild import compile_object
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```c\n(.*?)```", readme, re.S)
+    example = [b for b in blocks if '#include "pfco_gains.h"' in b and "int main(void)" in b]
+    assert len(example) == 1, "the README's integration example is gone"
+    for call in ("pfco_reset(&s, read_position_mm(), 0.0)", "pfco_step(&s,", "pfco_valves(u, &a, &b)"):
+        assert call in example[0]
+    try:
+        obj = compile_object({"pfco_gains.h": c_header(read_gains(STUDY_GAINS)), "main.c": example[0]},
+                             "main.c", folder=tmp_path)
+    except CompilerNotFoundError as exc:
+        pytest.skip(str(exc))
+    assert obj.stat().st_size > 0
+    # and a broken call is caught: the test can fail
+    with pytest.raises(CodegenError, match="main.c does not compile"):
+        compile_object({"pfco_gains.h": c_header(read_gains(STUDY_GAINS)),
+                        "main.c": example[0].replace("pfco_reset(&s, read_position_mm(), 0.0)",
+                                                     "pfco_reset(&s, NULL, NULL)")},
+                       "main.c", folder=tmp_path / "broken")

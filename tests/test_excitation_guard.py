@@ -189,3 +189,17 @@ def test_excitation_header_names_the_guard_and_refuses_bad_prefixes():
         excitation_header(d, prefix="9x")
     with pytest.raises(ParameterError, match="ts_s is needed"):
         excitation_header(([255], [3]))
+
+
+def test_excitation_header_compiles_on_its_own(tmp_path):
+    # a target's main includes nothing else first: the header brings what it uses
+    from pneusid.cbuild import compile_object
+
+    main_c = ('#include "plan.h"\n'
+              "int main(void)\n{\n    exc_state s;\n    int code;\n    exc_reset(&s);\n"
+              "    return (int)exc_step(&s, 100.0, &code) + code + exc_done(&s);\n}\n")
+    try:
+        compile_object({"plan.h": excitation_header(continuous_step(200, seed=1)), "main.c": main_c},
+                       "main.c", folder=tmp_path)
+    except CompilerNotFoundError as exc:
+        pytest.skip(str(exc))
