@@ -20,7 +20,6 @@ import datetime as _dt
 import io
 import os
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -29,11 +28,10 @@ from pneusid._files import (
     atomic_write_text,
     check_target,
     jsonable,
-    packaged_schema,
     read_json_document,
     write_json_document,
 )
-from pneusid._jsonschema import jsonschema
+from pneusid._jsonschema import first_error
 from pneusid.errors import ExcitationError
 from pneusid.excitation import ExcitationDesign, GuardedPlayer, StrokeGuard
 
@@ -199,15 +197,8 @@ def write_plan(stem: str | os.PathLike, design: ExcitationDesign, *, guard: Stro
     return paths
 
 
-@lru_cache(maxsize=1)
-def _validator():
-    schema = packaged_schema("excitation.schema.json")
-    jsonschema.Draft202012Validator.check_schema(schema)
-    return jsonschema.Draft202012Validator(schema)
-
-
 def _check_schema(doc: dict, where: str) -> None:
-    error = jsonschema.exceptions.best_match(_validator().iter_errors(doc))
+    error = first_error(doc, "excitation.schema.json")
     if error is not None:
         raise ExcitationError(f"{where}: {error.json_path}: {error.message}")
 
