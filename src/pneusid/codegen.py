@@ -63,6 +63,7 @@ from pneusid import law
 from pneusid._files import atomic_write_text, sha256_of
 from pneusid.constants import DUTY_MAX
 from pneusid.errors import CodegenError, ParameterTypeError
+from pneusid.gains import as_gains, read_gains, refuse_unsafe
 
 __all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
            "excitation_header"]
@@ -103,15 +104,6 @@ def _check_prefix(prefix) -> str:
             f"got {prefix!r}"
         )
     return prefix
-
-
-def _as_gains(gains):
-    """A :class:`pneusid.gains.Gains`, read from `gains` if it is a path."""
-    from pneusid.gains import Gains, read_gains
-
-    if isinstance(gains, (str, os.PathLike)):
-        return read_gains(gains)
-    return v.instance(gains, "gains", Gains, "a pneusid.gains.Gains or a gains file path")
 
 
 # --------------------------------------------------------------- printing
@@ -256,11 +248,10 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
     (True, True)
     """
     from pneusid import __version__
-    from pneusid.gains import refuse_unsafe
 
     prefix = _check_prefix(prefix)
     real = v.choice(real, "real", REALS)
-    g = _as_gains(gains)
+    g = as_gains(gains)
     if not v.flag(allow_unsafe, "allow_unsafe"):
         refuse_unsafe(g, what="generate C", force="pneusid codegen --force-unsafe (allow_unsafe=True)")
     if g.path is not None and Path(g.path).is_file():
@@ -338,8 +329,6 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
     >>> "typedef float pfco_real;" in h.read_text()
     True
     """
-    from pneusid.gains import read_gains
-
     prefix = _check_prefix(prefix)
     real = v.choice(real, "real", REALS)
     text = c_header(read_gains(gains_path), prefix=prefix, real=real, allow_unsafe=allow_unsafe,

@@ -68,7 +68,7 @@ from pneusid.gate import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DE
 from pneusid.pfc import PfcDesign
 from pneusid.robustness import Margins, design_margins
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "build_gains", "design_gains", "write_gains", "read_gains",
+__all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "as_gains", "build_gains", "design_gains", "write_gains", "read_gains",
            "gains_schema", "gains_verdict", "refuse_unsafe"]
 
 FORMAT = "pneusid-gains"
@@ -191,6 +191,31 @@ class Gains:
         return PFCOController(self.design, self.observer, u_limit=self.u_limit,
                               max_speed_mm_s=self.max_speed_mm_s, hold_band_mm=self.hold_band_mm,
                               compensation=self.compensation)
+
+
+def as_gains(gains, name: str = "gains") -> Gains:
+    """A :class:`Gains` as given, or read from the gains JSON file `gains` names (:func:`read_gains`).
+
+    The one conversion of a "gains or the path of a gains file" argument
+    (:func:`pneusid.codegen.c_header`, :func:`pneusid.loadcases.run_load_cases`, ...).
+
+    Raises
+    ------
+    ParameterTypeError
+        Neither a :class:`Gains` nor a path; the message names `name`.
+    FileNotFoundError, GainsFormatError
+        As :func:`read_gains`.
+
+    Examples
+    --------
+    >>> as_gains({"K": [1.0]})
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterTypeError: gains must be a pneusid.gains.Gains or the path of a gains JSON; got {'K': [1.0]} (dict)
+    """
+    if isinstance(gains, (str, os.PathLike)):
+        return read_gains(gains)
+    return v.instance(gains, name, Gains, "a pneusid.gains.Gains or the path of a gains JSON")
 
 
 def refuse_unsafe(gains: Gains, *, what: str, force: str = "allow_unsafe=True") -> None:

@@ -37,6 +37,7 @@ import pandas as pd
 from pneusid import _validate as v
 from pneusid.constants import ORIENTATIONS, STROKE_MM
 from pneusid.errors import ParameterError, ParameterTypeError
+from pneusid.gains import as_gains, refuse_unsafe
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, multistep_metrics, run_step_metrics
 
 __all__ = [
@@ -172,18 +173,6 @@ def _as_orientations(orientations) -> tuple[str, ...]:
     if len(set(items)) != len(items):
         raise ParameterError(f"orientations must not repeat; got {list(items)}")
     return items
-
-
-def _as_gains(gains):
-    if isinstance(gains, (str, os.PathLike)):
-        from pneusid.gains import read_gains
-
-        return read_gains(gains)
-    if not callable(getattr(gains, "controller", None)):
-        raise ParameterTypeError(
-            f"gains must be a pneusid.gains.Gains (or the path of a gains JSON); got {type(gains).__name__}"
-        )
-    return gains
 
 
 def _as_rig(rig):
@@ -339,11 +328,9 @@ def run_load_cases(
     from pneusid.rig import Rig, parameters_hash
     from pneusid.simulate import multi_step, single_step
 
-    g = _as_gains(gains)
+    g = as_gains(gains)
     allow_unsafe = v.flag(allow_unsafe, "allow_unsafe")
     if not allow_unsafe:
-        from pneusid.gains import refuse_unsafe
-
         refuse_unsafe(g, what="run the load cases", force="allow_unsafe=True (pneusid run --keep-going)")
     loads = _as_loads(loads_kg)
     orients = _as_orientations(orientations)
@@ -673,9 +660,7 @@ def compare(
     rows = []
     for name, design in designs.items():
         if isinstance(design, (str, os.PathLike)) or callable(getattr(design, "controller", None)):
-            g = _as_gains(design)
-            from pneusid.gains import refuse_unsafe
-
+            g = as_gains(design)
             refuse_unsafe(g, what="compare its load cases")
             design = g.controller()
         result = evaluate([design], scenarios, step_mm=step, duration_s=duration_s, options=METRIC_OPTIONS,
