@@ -197,10 +197,12 @@ class TestEvaluate:
         assert res.conditions["executor"].startswith("ProcessPoolExecutor")
         assert sorted(seen) == [(1, 2, 4), (2, 2, 4)]
 
-    def test_progress_lines(self, designs, capsys):
-        res = evaluate(designs[:1], ScenarioSet(load_cases=[(1.0, "horizontal")]), duration_s=0.2,
-                       progress=True)
-        assert capsys.readouterr().out.startswith("montecarlo: chunk 1/1 done (1 runs, ")
+    def test_progress_lines_are_logged_not_printed(self, designs, capsys, caplog):
+        with caplog.at_level("INFO", logger="pneusid"):
+            res = evaluate(designs[:1], ScenarioSet(load_cases=[(1.0, "horizontal")]), duration_s=0.2,
+                           progress=True)
+        assert [r.getMessage()[:36] for r in caplog.records] == ["montecarlo: chunk 1/1 done (1 runs, "]
+        assert capsys.readouterr().out == ""  # the library never prints
         assert res.conditions["executor"] == "this process (one chunk)"
 
     def test_dask_local_cluster(self, designs, reference):

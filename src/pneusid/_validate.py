@@ -32,6 +32,7 @@ pneusid.errors.ParameterError: --u-limit must be a finite number > 0; got inf
 
 from __future__ import annotations
 
+import logging
 import math
 import numbers
 from typing import Any, Iterable
@@ -39,6 +40,9 @@ from typing import Any, Iterable
 import numpy as np
 
 from pneusid.errors import ParameterError, ParameterTypeError
+
+# Where progress=True reports (see progress).
+_LOG = logging.getLogger("pneusid")
 
 __all__ = [
     "describe",
@@ -498,15 +502,20 @@ def array(
 
 
 def progress(value: Any, name: str = "progress", *, line=None):
-    """A progress callback: None (or False) for none, True for printed lines, or a callable.
+    """A progress callback: None (or False) for none, True for lines logged, or a callable.
 
-    True becomes a function printing ``line(*args)`` (default: its single
-    argument) and flushing, so long work shows one line per step; a callable
-    is returned unchanged.
+    True becomes a function that logs ``line(*args)`` (default: its single
+    argument) at INFO on the ``pneusid`` logger (:mod:`logging`): the library
+    reports, the application decides whether and where it is shown (the CLI
+    and the notebooks pass a callable that prints); a callable is returned unchanged.
 
+    >>> import logging, sys
+    >>> log, shown = logging.getLogger("pneusid"), logging.StreamHandler(sys.stdout)
+    >>> log.addHandler(shown); log.setLevel(logging.INFO)
     >>> report = progress(True, line=lambda done, total: f"{done}/{total}")
     >>> report(1, 3)
     1/3
+    >>> log.removeHandler(shown); log.setLevel(logging.NOTSET)
     >>> progress("yes")
     Traceback (most recent call last):
     ...
@@ -516,7 +525,7 @@ def progress(value: Any, name: str = "progress", *, line=None):
         return None
     if value is True:
         text = line if line is not None else str
-        return lambda *args: print(text(*args), flush=True)
+        return lambda *args: _LOG.info("%s", text(*args))
     if not callable(value):
         raise ParameterTypeError(f"{name} must be None, True or a callable; got {describe(value)}")
     return value

@@ -294,7 +294,8 @@ def run_load_cases(
         ``"single-step"`` the ``multistep`` table is empty.
     progress : None, True or callable, keyword-only
         Called after each case as ``progress(done, total, case, seconds)``
-        (``case`` a :class:`LoadCase`); True prints one line per case.
+        (``case`` a :class:`LoadCase`); True logs one line per case
+        (:func:`pneusid._validate.progress`).
     allow_unsafe : bool, keyword-only
         Run gains whose design verdict is unsafe (``Gains.controller(allow_unsafe=True)``,
         for the bannered report of ``pneusid run --keep-going``); default: refuse them.

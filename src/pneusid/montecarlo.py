@@ -877,7 +877,7 @@ def evaluate(
         ``cluster`` extra (``pip install 'pneusid[cluster]'``).
     progress : None, True or callable, keyword-only
         After each chunk, ``progress(done, total, chunk, seconds)``; True
-        prints one line per chunk.
+        logs one line per chunk (:func:`pneusid._validate.progress`).
 
     Returns
     -------

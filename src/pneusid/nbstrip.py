@@ -8,14 +8,13 @@ A cell tagged ``keep_output`` holds a small text output that nbval compares
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 from pathlib import Path
 
 from pneusid._files import atomic_write_text
 
-__all__ = ["KEEP_TAG", "stray_outputs", "strip_outputs", "main"]
+__all__ = ["KEEP_TAG", "stray_outputs", "strip_outputs"]
 
 KEEP_TAG = "keep_output"
 
@@ -72,22 +71,8 @@ def strip_outputs(path: str | os.PathLike) -> bool:
     return changed
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pneusid.nbstrip", description=__doc__.splitlines()[0])
-    parser.add_argument("paths", nargs="+", type=Path)
-    parser.add_argument("--check", action="store_true", help="report only; exit 1 on stray output")
-    args = parser.parse_args(argv)
-    bad = 0
-    for path in args.paths:
-        if args.check:
-            cells = stray_outputs(path)
-            if cells:
-                bad += 1
-                print(f"{path}: stray output in cells {cells}")
-        elif strip_outputs(path):
-            print(f"stripped {path}")
-    return 1 if bad else 0
-
-
 if __name__ == "__main__":  # pragma: no cover
+    # the command line (src/pneusid/cli/nbstrip.py) reports what it stripped; this module does not print
+    from pneusid.cli.nbstrip import main
+
     sys.exit(main())

@@ -462,7 +462,7 @@ def run_pipeline(
     data_dir: str | os.PathLike | None = None,
     report_dir: str | os.PathLike = "reports",
     timeout_s: float = 600.0,
-    progress: Callable[[str], None] | None = print,
+    progress: Callable[[str], None] | None = None,
     parameters: Mapping[str, Mapping[str, object]] | None = None,
     rig_file: str | os.PathLike | None = None,
     keep_going: bool = False,
@@ -481,7 +481,8 @@ def run_pipeline(
     timeout_s : float, keyword-only
         Per-cell time limit (s, > 0).
     progress : callable or None, keyword-only
-        Receives one line per notebook (start and finish with timing).
+        Receives one line per notebook (start and finish with timing); None (default): silent
+        (`pneusid run` prints them).
     parameters : mapping, keyword-only
         Per-notebook parameter overrides, keyed by notebook stem (e.g.
         ``{"03_pfc_o_tuning": {"CHOSEN_LAM": 0.9}}``); see :func:`run_notebook`.

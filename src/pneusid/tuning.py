@@ -620,7 +620,7 @@ def optimise(
         minimum (a loose tolerance stops short of the grid's best).
     progress : callable, bool or None, keyword-only
         Called after each generation as ``progress(generation, lam, n1,
-        objective)``; ``True`` prints one line per generation.
+        objective)``; ``True`` logs one line per generation (:func:`pneusid._validate.progress`).
 
     Returns
     -------
@@ -665,17 +665,16 @@ def optimise(
         count[0] += lam.size
         return objective_values(df, objective)
 
+    report = v.progress(progress, line=lambda generation, lam_b, n1_b, f_b: (
+        f"generation {generation}: lam={lam_b:.4f} n1={n1_b} objective={f_b:.4f}"))
+
     def on_generation(generation, x, f_b):
         lam_b, n1_b = x
-        if progress is True:
-            print(f"generation {generation}: lam={lam_b:.4f} n1={int(round(n1_b))} objective={f_b:.4f}",
-                  flush=True)
-        elif callable(progress):
-            progress(generation, float(lam_b), int(round(n1_b)), f_b)
+        report(generation, float(lam_b), int(round(n1_b)), f_b)
 
     res = _differential_evolution(evaluate_population, [(lo, hi), (1, n1_max)], [False, True],
                                   seed=seed, maxiter=maxiter, popsize=popsize, tol=tol,
-                                  on_generation=on_generation if progress else None)
+                                  on_generation=on_generation if report else None)
     lam_best, n1_best = float(res.x[0]), int(round(res.x[1]))
     row = _evaluate(s, np.array([lam_best]), np.array([n1_best]), chosen_lam=lam_best,
                     step_mm=step_mm, u_limit=ul, options=options).iloc[0]

@@ -506,7 +506,7 @@ def _solve(problem: _Problem, *, n_starts: int, seed: int, diff_step: float, max
 
 
 def _iteration_reporter(history: list, say, label: str, i: int, n_starts: int, problem: _Problem):
-    """least_squares' per-iteration callback: record the cost, print a progress line."""
+    """least_squares' per-iteration callback: record the cost, report a progress line."""
 
     def callback(intermediate_result):  # scipy passes an OptimizeResult by this name
         cost = float(intermediate_result.cost)
@@ -846,7 +846,8 @@ def calibrate(
     max_iterations : int, keyword-only
         Per start.
     progress : None, True or callable, keyword-only
-        One line per iteration (cost and current values); True prints them.
+        One line per iteration (cost and current values), passed to the callable;
+        True logs them (:func:`pneusid._validate.progress`).
 
     Returns
     -------
