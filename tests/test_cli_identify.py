@@ -108,7 +108,7 @@ def test_dryer_through_the_foreign_csv_path_equals_the_array_path(tmp_path, caps
     assert m.offsets.u0 == pytest.approx(np.mean(data[:500, 0])) and m.offsets.y0 == pytest.approx(
         np.mean(data[:500, 1]))
     # the library's IdData is the same data
-    d = read_csv_data(tmp_path / "est.csv", input_col="heater_V", output_col="thermo_V", ts=0.08)
+    d = read_csv_data(tmp_path / "est.csv", input_col="heater_V", output_col="thermo_V", ts_s=0.08)
     np.testing.assert_array_equal(arx(d, na=2, nb=2, nk=3, detrend="mean").parameters,
                                   arx(data[:500, 0], data[:500, 1], 2, 2, 3, 0.08, detrend="mean").parameters)
     assert m.provenance["input_column"] == "heater_V" and m.provenance["output_column"] == "thermo_V"

@@ -35,7 +35,7 @@ def test_every_defect_is_named(tmp_path):
     good = [(0.0, 1.0, 2.0), (0.1, 2.0, 3.0), (0.2, 1.0, 2.5)]
     p = _csv(tmp_path / "d.csv", ["t", "a", "b"], good)
     with pytest.raises(LogFormatError, match=r"d\.csv: no column 'x' \(--output-col\); the header has 't', 'a', 'b'"):
-        read_csv_data(p, input_col="a", output_col="x", ts=0.1)
+        read_csv_data(p, input_col="a", output_col="x", ts_s=0.1)
     with pytest.raises(LogFormatError, match=r"d\.csv: no sample time: give --ts .* \(no column 'time_s'; the header"):
         read_csv_data(p, input_col="a", output_col="b", time_col="time_s")
     assert read_csv_data(p, input_col="a", output_col="b", time_col="t").ts_s == pytest.approx(0.1)
@@ -44,16 +44,16 @@ def test_every_defect_is_named(tmp_path):
         read_csv_data(jitter, input_col="a", output_col="b")
     blank = _csv(tmp_path / "blank.csv", ["a", "b"], [(1, 2), ("", 3), (2, 1)])
     with pytest.raises(LogFormatError, match=r"blank\.csv, column 'a', row 2: expected a number, found a blank cell"):
-        read_csv_data(blank, input_col="a", output_col="b", ts=1.0)
+        read_csv_data(blank, input_col="a", output_col="b", ts_s=1.0)
     (tmp_path / "latin.csv").write_bytes("a,b\n1,2\n3,4\n".replace("b", "b\xe9").encode("latin-1"))
     with pytest.raises(LogFormatError, match=r"latin\.csv: not UTF-8 text"):
-        read_csv_data(tmp_path / "latin.csv", input_col="a", output_col="b\xe9", ts=1.0)
+        read_csv_data(tmp_path / "latin.csv", input_col="a", output_col="b\xe9", ts_s=1.0)
     one = _csv(tmp_path / "one.csv", ["a", "b"], [(1, 2)])
     with pytest.raises(LogFormatError, match=r"one\.csv: 1 data row\(s\); identification needs at least 2"):
-        read_csv_data(one, input_col="a", output_col="b", ts=1.0)
+        read_csv_data(one, input_col="a", output_col="b", ts_s=1.0)
     with pytest.raises(LogFormatError, match=r"nope\.csv: file not found"):
-        read_csv_data(tmp_path / "nope.csv", input_col="a", output_col="b", ts=1.0)
+        read_csv_data(tmp_path / "nope.csv", input_col="a", output_col="b", ts_s=1.0)
     with pytest.raises(ParameterError, match=r"--ts must be a finite number > 0; got 0\.0"):
-        read_csv_data(p, input_col="a", output_col="b", ts=0.0)
+        read_csv_data(p, input_col="a", output_col="b", ts_s=0.0)
     with pytest.raises(LogFormatError, match=r"data: input and output have 3 and 2 samples"):
         IdData(u=[1.0, 2.0, 3.0], y=[1.0, 2.0], ts_s=0.1)

@@ -435,7 +435,7 @@ def test_runlog_accepted(tmp_path):
     np.testing.assert_allclose(half.parameters, ref.parameters, rtol=1e-12)
     assert half.validation.fit_percent == pytest.approx(ref.validation.fit_percent, rel=1e-12)
     with pytest.raises(ParameterError, match="disagrees with the log's sample time"):
-        arx(log, na=2, nb=2, nk=1, ts=0.02)
+        arx(log, na=2, nb=2, nk=1, ts_s=0.02)
 
 
 # --------------------------------------------------------------------------- order selection
@@ -544,7 +544,7 @@ def test_bad_input_errors_name_the_culprit():
         arx(u, np.zeros(200), 2, 2, 1, 0.01)
     with pytest.raises(ParameterTypeError, match="ts"):
         arx(u, y, 2, 2, 1)
-    with pytest.raises(ParameterError, match="ts must be a finite number > 0"):
+    with pytest.raises(ParameterError, match="ts_s must be a finite number > 0"):
         arx(u, y, 2, 2, 1, -0.01)
     with pytest.raises(ParameterTypeError, match=r"u must be an array of real numbers; got 'abc' \(str\)"):
         arx("abc", y, 2, 2, 1, 0.01)
@@ -751,3 +751,26 @@ def test_effect_of_residual_correlation_equals_the_direct_regression():
     assert f.independence_effect_percent > 10
     good = arx(u, y, 3, 3, 1, 0.01).estimation
     assert good.independence_effect_percent < 0.1 and good.whiteness_effect_percent < 0.1
+
+
+def test_ts_s_is_the_sample_time_and_ts_its_deprecated_name(tmp_path):
+    # one name for the sample time across the package (ts_s); the old keyword still works, warned
+    from pneusid.ident import hammerstein, narx, oe, read_csv_data
+
+    rng = np.random.default_rng(5)
+    u = rng.standard_normal(400)
+    y = scipy.signal.lfilter([0, 0.5], [1, -0.8], u)
+    ref = arx(u, y, 1, 1, 1, ts_s=0.01)
+    for fit in (arx, oe, hammerstein):
+        with pytest.warns(DeprecationWarning, match=r"ts= is deprecated: call it ts_s="):
+            assert fit(u, y, 1, 1, 1, ts=0.01).model.ts_s == 0.01
+    with pytest.warns(DeprecationWarning, match=r"ts= is deprecated"):
+        assert arx(u, y, 1, 1, 1, ts=0.01).parameters.tolist() == ref.parameters.tolist()
+    with pytest.warns(DeprecationWarning, match=r"ts= is deprecated"):
+        assert narx(u, y, ts=0.01, ylag=1, xlag=1, degree=1).model.ts_s == 0.01
+    with pytest.raises(ParameterTypeError, match=r"give ts_s= or its old name ts=, not both"):
+        arx(u, y, 1, 1, 1, ts_s=0.01, ts=0.01)
+    p = tmp_path / "d.csv"
+    p.write_text("u,y\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(u[:10], y[:10])))
+    with pytest.warns(DeprecationWarning, match=r"ts= is deprecated"):
+        assert read_csv_data(p, input_col="u", output_col="y", ts=0.01).ts_s == 0.01

@@ -108,7 +108,7 @@ def test_bad_input_names_the_argument():
         oe(u, y, 1, 0, 1, 0.01)
     with pytest.raises(ParameterTypeError, match=r"needs nf \(na\), nb and nk"):
         oe(u, y, 1, 2, None, 0.01)
-    with pytest.raises(ParameterTypeError, match=r"ts \(sample time in seconds\) is needed with array data"):
+    with pytest.raises(ParameterTypeError, match=r"ts_s \(sample time in seconds\) is needed with array data"):
         oe(u, y, 1, 1, 1)
     with pytest.raises(IdentificationError, match=r"data: 8 samples are too few for 4 parameters"):
         oe(u[:8], y[:8], 1, 2, 1, 0.01)

@@ -34,9 +34,9 @@ def _cases(design, obs, tmp_path):
     g = tmp_path / "g.json"
     return [
         # identify
-        ("na", lambda: ident.arx(U, Y, na="3", nb=3, nk=1, ts=0.01)),
+        ("na", lambda: ident.arx(U, Y, na="3", nb=3, nk=1, ts_s=0.01)),
         ("nb", lambda: ident.arx(U, Y, 3, "3", 1, 0.01)),
-        ("ts", lambda: ident.arx(U, Y, 3, 3, 1, "0.01")),
+        ("ts_s", lambda: ident.arx(U, Y, 3, 3, 1, "0.01")),
         ("prediction_horizon", lambda: ident.arx(U, Y, 3, 3, 1, 0.01, prediction_horizon="2")),
         ("split", lambda: ident.arx(U, Y, 3, 3, 1, 0.01, split="0.5")),
         ("k", lambda: ident.predict(EQ1.a, EQ1.b, U, Y, "2")),
@@ -114,7 +114,7 @@ def test_a_string_for_a_number_raises_parameter_type_error_naming_the_argument(d
 
 def test_the_issue_examples_raise_the_same_class():
     raised = []
-    for call in (lambda: ident.arx(U, Y, na="3", nb=3, nk=1, ts=0.01),
+    for call in (lambda: ident.arx(U, Y, na="3", nb=3, nk=1, ts_s=0.01),
                  lambda: excitation.prbs("3"),
                  lambda: tuning.tune_grid(EQ1, n1_max="3"),
                  lambda: simulate.pfco_batch([[0.5]], [0.5], [1.0], [[0.6]], [0.4], [0.5], np.ones(3),

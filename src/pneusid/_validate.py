@@ -35,6 +35,7 @@ from __future__ import annotations
 import logging
 import math
 import numbers
+import warnings
 from typing import Any, Iterable
 
 import numpy as np
@@ -60,6 +61,7 @@ __all__ = [
     "array",
     "progress",
     "readonly",
+    "renamed",
 ]
 
 
@@ -544,3 +546,28 @@ def readonly(value: Any, dtype=float) -> np.ndarray:
     a = np.array(value, dtype=dtype)
     a.setflags(write=False)
     return a
+
+
+def renamed(value: Any, name: str, old_value: Any, old_name: str) -> Any:
+    """The value of a keyword given under its new `name` or, with a DeprecationWarning,
+    under its `old_name` (None: not given); both given is refused.
+
+    >>> import warnings
+    >>> renamed(0.01, "ts_s", None, "ts")
+    0.01
+    >>> with warnings.catch_warnings(record=True) as seen:
+    ...     warnings.simplefilter("always")
+    ...     renamed(None, "ts_s", 0.02, "ts"), str(seen[0].message)
+    (0.02, 'ts= is deprecated: call it ts_s= (the sample time in seconds)')
+    >>> renamed(0.01, "ts_s", 0.02, "ts")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterTypeError: give ts_s= or its old name ts=, not both
+    """
+    if old_value is None:
+        return value
+    if value is not None:
+        raise ParameterTypeError(f"give {name}= or its old name {old_name}=, not both")
+    what = " (the sample time in seconds)" if name == "ts_s" else ""
+    warnings.warn(f"{old_name}= is deprecated: call it {name}={what}", DeprecationWarning, stacklevel=3)
+    return old_value

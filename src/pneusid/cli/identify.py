@@ -127,7 +127,7 @@ def _read(path: str, args: argparse.Namespace):
     from pneusid.ident.iddata import from_log, read_csv_data
 
     if args.input_col is not None:
-        return read_csv_data(path, input_col=args.input_col, output_col=args.output_col, ts=args.ts)
+        return read_csv_data(path, input_col=args.input_col, output_col=args.output_col, ts_s=args.ts)
     from pneusid.logs import read_log
 
     data = from_log(read_log(path))

@@ -234,11 +234,11 @@ def _separable_arx(u, y, nl, na, nb, nk, integrator, n0) -> np.ndarray:
     return sol.x
 
 
-def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None, ts: Any = None, *,
+def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None, ts_s: Any = None, *,
                 linear: str = "oe", integrator: bool = False, deadband: Any = "auto",
                 detrend: str | None = None, validation: Any = None, split: float | None = None,
                 prediction_horizon: int = 1, initial: str = "estimate",
-                max_lag: int = DEFAULT_MAX_LAG) -> HammersteinResult:
+                max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> HammersteinResult:
     """Estimate a Hammerstein model: deadband and gain per direction, then B/A (ARX or OE).
 
     Parameters
@@ -249,8 +249,9 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     y : array_like, shape (N,)
     na, nb, nk : int
         Orders of the linear block (na >= 0 free poles, nb >= 1, nk >= 0).
-    ts : float
-        Sample time in s.
+    ts_s : float
+        Sample time in s. ``ts=``, its old name, is still
+        accepted (keyword-only, with a DeprecationWarning).
     linear : {"oe", "arx"}, keyword-only
         The linear block: output error (default; fitted on the simulation
         error, unbiased whatever the disturbance) or ARX (least squares).
@@ -292,7 +293,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     """
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("hammerstein(log, ...): with a RunLog or IdData pass na, nb, nk by keyword")
-    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     na, nb, nk, integrator = _check_orders(na, nb, nk, integrator)
     if not integrator and na == 0 and linear == "arx":
         raise ParameterError("na must be an integer >= 1 for an ARX block without an integrator; got 0")

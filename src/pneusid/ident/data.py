@@ -161,17 +161,17 @@ def validation_pair(validation: Any, ts_s: float | None) -> tuple[np.ndarray, np
     )
 
 
-def estimation_and_validation(u: Any, y: Any, ts: Any, validation: Any, split: Any):
-    """The estimation data (a :class:`Data`, ts checked) and the validation pair or None."""
+def estimation_and_validation(u: Any, y: Any, ts_s: Any, validation: Any, split: Any):
+    """The estimation data (a :class:`Data`, ts_s checked) and the validation pair or None."""
     data = as_data(u, y, "data")
-    if ts is None:
+    if ts_s is None:
         if data.ts_s is None:
-            raise ParameterTypeError("ts (sample time in seconds) is needed with array data")
+            raise ParameterTypeError("ts_s (sample time in seconds) is needed with array data")
         ts_s = data.ts_s
     else:
-        ts_s = v.positive(ts, "ts")
+        ts_s = v.positive(ts_s, "ts_s")
         if data.ts_s is not None and not math.isclose(ts_s, data.ts_s, rel_tol=1e-9):
-            raise ParameterError(f"ts={ts_s} disagrees with the log's sample time {data.ts_s}")
+            raise ParameterError(f"ts_s={ts_s} disagrees with the log's sample time {data.ts_s}")
     if validation is not None and split is not None:
         raise ParameterTypeError("give either validation= or split=, not both")
     uu, yy, val_pair = data.u, data.y, None

@@ -4,7 +4,7 @@ The rig's raw logs (:mod:`pneusid.logs`) are one kind of identification data; a
 foreign record -- a hair dryer, a tank, another lab's rig -- is another. This
 module is the workbench's MATLAB ``iddata``: :func:`read_csv_data` reads any
 UTF-8 CSV, takes the input and output from the columns named, and the sample
-time from ``ts`` or, when not given, from a time column. The input is not
+time from ``ts_s`` or, when not given, from a time column. The input is not
 limited to the rig's ±255 PWM counts and no valve or pressure column is needed.
 Every identification function of :mod:`pneusid.ident.regression` (and ``oe``,
 ``hammerstein``, ``narx``) accepts an :class:`IdData` where it accepts a RunLog.
@@ -109,9 +109,9 @@ def from_log(log: Any) -> IdData:
                   input_name="u_pwm", output_name="position_mm", input_unit="PWM counts", output_unit="mm")
 
 
-def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, ts: float | None = None,
+def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, ts_s: float | None = None,
                   time_col: str | None = None, input_unit: str | None = None,
-                  output_unit: str | None = None) -> IdData:
+                  output_unit: str | None = None, ts: float | None = None) -> IdData:
     """Read identification data from any UTF-8 CSV with a header row (MATLAB ``iddata(y, u, Ts)``).
 
     Parameters
@@ -120,11 +120,12 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
         The CSV file (comma-separated, first row the column names).
     input_col, output_col : str, keyword-only
         Columns of the input u and the output y.
-    ts : float, keyword-only, optional
+    ts_s : float, keyword-only, optional
         Sample time in s. When not given, it is measured from `time_col`
         (the median interval; the intervals must agree within 5 %).
+        ``ts=``, its old name, is still accepted (with a DeprecationWarning).
     time_col : str, keyword-only, optional
-        The time column (seconds) used when `ts` is not given; default
+        The time column (seconds) used when `ts_s` is not given; default
         ``time_s`` or ``time`` if the file has one.
     input_unit, output_unit : str, keyword-only, optional
         Units of u and y; default the column names ("units of column U").
@@ -140,17 +141,17 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
         blank, non-numeric or non-finite cell (file, column and row named),
         fewer than 2 rows, no sample time to be had, or irregular time stamps.
     ParameterError
-        `ts` not a finite number > 0.
+        `ts_s` not a finite number > 0.
 
     Examples
     --------
     >>> import tempfile, pathlib
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "dryer.csv"
     >>> _ = p.write_text("volt,temp\\n3.41,4.76\\n6.41,4.77\\n6.41,4.84\\n")
-    >>> d = read_csv_data(p, input_col="volt", output_col="temp", ts=0.08)
+    >>> d = read_csv_data(p, input_col="volt", output_col="temp", ts_s=0.08)
     >>> d.u.tolist(), d.ts_s, d.output_unit
     ([3.41, 6.41, 6.41], 0.08, 'units of column temp')
-    >>> read_csv_data(p, input_col="V", output_col="temp", ts=0.08)
+    >>> read_csv_data(p, input_col="V", output_col="temp", ts_s=0.08)
     Traceback (most recent call last):
     ...
     pneusid.errors.LogFormatError: ...dryer.csv: no column 'V' (--input-col); the header has 'volt', 'temp'
@@ -162,7 +163,8 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     for value, option in ((input_col, "--input-col"), (output_col, "--output-col")):
         if not isinstance(value, str) or not value:
             raise LogFormatError(f"{option} must name a column; got {value!r}")
-    ts_s = None if ts is None else v.positive(ts, "--ts")
+    ts_s = v.renamed(ts_s, "ts_s", ts, "ts")
+    ts_s = None if ts_s is None else v.positive(ts_s, "--ts")
     text = decode_text(label, p.read_bytes())
     if not text.strip():
         raise LogFormatError(f"{label}: empty file (expected a header row and data rows)")

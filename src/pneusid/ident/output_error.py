@@ -592,10 +592,10 @@ def _check_orders(nf: Any, nb: Any, nk: Any, integrator: Any) -> tuple[int, int,
             integrator)
 
 
-def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts: Any = None, *,
+def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts_s: Any = None, *,
        integrator: bool = False, detrend: str | None = None, validation: Any = None,
        split: float | None = None, prediction_horizon: int = 1, initial: str = "estimate",
-       max_lag: int = DEFAULT_MAX_LAG) -> OeResult:
+       max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> OeResult:
     """Estimate an output-error model by prediction-error minimisation (MATLAB ``oe(data, [nb nf nk])``).
 
     Parameters
@@ -611,8 +611,9 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
         Coefficients of B, >= 1.
     nk : int
         Input delay, >= 0.
-    ts : float
-        Sample time in s (from the log or IdData when given).
+    ts_s : float
+        Sample time in s (from the log or IdData when given). ``ts=``, its old name, is still
+        accepted (keyword-only, with a DeprecationWarning).
     integrator : bool, keyword-only
         Impose a pole at z = 1 (denominator ``F (1 - q^-1)``).
     detrend : {None, "mean", "linear"}, keyword-only
@@ -646,7 +647,7 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     """
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("oe(log, ...): with a RunLog or IdData pass nf, nb, nk by keyword")
-    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     nf, nb, nk, integrator = _check_orders(nf, nb, nk, integrator)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
     v.choice(initial, "initial", INITIAL_CONDITIONS)

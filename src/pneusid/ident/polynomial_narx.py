@@ -168,10 +168,10 @@ def _linearise(codes, theta: np.ndarray, u0: float, y0: float, ylag: int, xlag: 
     return a, b
 
 
-def narx(u: Any, y: Any = None, ts: Any = None, *, ylag: int = 2, xlag: int = 2, degree: int = 2,
+def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 2, degree: int = 2,
          criterion: str = "aic", max_terms: int = 15, detrend: str | None = None, validation: Any = None,
          split: float | None = None, prediction_horizon: int = 1,
-         max_lag: int = DEFAULT_MAX_LAG) -> NarxResult:
+         max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> NarxResult:
     """Estimate a polynomial NARX model with sysidentpy's FROLS.
 
     Parameters
@@ -179,8 +179,9 @@ def narx(u: Any, y: Any = None, ts: Any = None, *, ylag: int = 2, xlag: int = 2,
     u : array_like, shape (N,), RunLog or IdData
         Input, or a log / identification data (then `y` None).
     y : array_like, shape (N,)
-    ts : float
-        Sample time in s (from the log or IdData when given).
+    ts_s : float
+        Sample time in s (from the log or IdData when given). ``ts=``, its old name, is still
+        accepted (keyword-only, with a DeprecationWarning).
     ylag, xlag : int, keyword-only
         Largest output and input lags of the candidate terms (>= 1).
     degree : int, keyword-only
@@ -219,8 +220,8 @@ def narx(u: Any, y: Any = None, ts: Any = None, *, ylag: int = 2, xlag: int = 2,
     {'x1(k-1)': 0.3, 'y(k-1)': 0.5, 'x1(k-1)y(k-1)': 0.1}
     """
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
-        raise ParameterTypeError("narx(log, ts): with a RunLog or IdData pass the options by keyword")
-    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
+        raise ParameterTypeError("narx(log, ts_s): with a RunLog or IdData pass the options by keyword")
+    data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     ylag = v.integer(ylag, "ylag", minimum=1)
     xlag = v.integer(xlag, "xlag", minimum=1)
     degree = v.integer(degree, "degree", minimum=1)

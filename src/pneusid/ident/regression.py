@@ -126,10 +126,10 @@ class ArxResult(IdentifiedModel):
 
 
 def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
-        ts: Any = None, *, integrator: bool = False, intercept: bool = False,
+        ts_s: Any = None, *, integrator: bool = False, intercept: bool = False,
         detrend: str | None = None, validation: Any = None,
         split: float | None = None, prediction_horizon: int = 1,
-        initial: str = "estimate", max_lag: int = DEFAULT_MAX_LAG) -> ArxResult:
+        initial: str = "estimate", max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> ArxResult:
     """Estimate a SISO ARX model by least squares (MATLAB ``arx(data, [na nb nk])``).
 
     ``A(q) y(t) = B(q) u(t) + e(t)``, theta minimising ``sum e(t)^2`` over the rows
@@ -160,8 +160,9 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         Number of B coefficients, >= 1.
     nk : int
         Input delay in samples, >= 0 (0: a direct feedthrough b0, as MATLAB allows).
-    ts : float
-        Sample time in seconds (taken from the log for a RunLog or IdData).
+    ts_s : float
+        Sample time in seconds (taken from the log for a RunLog or IdData). ``ts=``, its old name, is still
+        accepted (keyword-only, with a DeprecationWarning).
     integrator : bool, keyword-only
         Impose a pole at z = 1 (fit the increments; structure "arx-integrator").
     intercept : bool, keyword-only
@@ -197,7 +198,7 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         u and y of different lengths; orders out of range; NaN/inf in the
         data; a bad option (:mod:`pneusid._validate`, naming the argument).
     ParameterTypeError
-        Non-numeric data or options (``na="3"``), missing ts or y.
+        Non-numeric data or options (``na="3"``), missing ts_s or y.
     IdentificationError
         What the data cannot support: too few samples (N - n0 <= d),
         constant input or output, rank-deficient regression (input not
@@ -224,7 +225,7 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
     """
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("arx(log, ...): with a RunLog or IdData pass na, nb, nk by keyword")
-    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     if na is None or nb is None or nk is None:
         raise ParameterTypeError(f"arx needs na, nb and nk; got na={na!r}, nb={nb!r}, nk={nk!r}")
     integrator = v.flag(integrator, "integrator")
