@@ -1,4 +1,4 @@
-"""Wall time of the two entry points against their targets (issue 5).
+"""Wall time of the two entry points against their targets.
 
     .venv/bin/python benchmarks/bench_pipeline.py [--skip-tests]
 
@@ -17,7 +17,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGETS_S = {"make run": 60.0, "make test": 300.0}
+#: `make run` on a warm .venv: within half a minute, so an engineer reruns the whole report after
+#: each change; `make test`, every test and notebook, within five minutes.
+TARGETS_S = {"make run": 30.0, "make test": 300.0}
 
 
 def _timed(cmd: list[str]) -> float:

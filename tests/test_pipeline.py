@@ -132,3 +132,38 @@ def test_report_and_data_folders_are_kept_apart(folders, tmp_path):
     with pytest.raises(ParameterError, match=r"timeout_s must be a finite number > 0; got -1\.0"):
         run_pipeline(notebooks_dir=nbs, data_dir=data, report_dir=out, progress=None, timeout_s=-1)
     assert not (data / "rep").exists() and not out.exists()
+
+
+def test_a_lane_of_notebooks_shares_one_kernel_from_a_clean_slate(folders):
+    # run_pipeline runs the chain of notebooks in one kernel (start-up and imports paid once);
+    # each notebook must still see what a fresh kernel shows it
+    nbs, data, out = folders
+    (nbs / "warner.py").write_text("import warnings\n\ndef warn():\n    warnings.warn('from warner', UserWarning)\n")
+    record = (
+        "import os, pathlib\n"
+        f"d = pathlib.Path(os.environ[{ENV_REPORT_DIR!r}])\n"
+        "def record(name, value):\n"
+        "    (d / f'{{name}}_{n}.txt').write_text(str(value))\n"
+    )
+    shown = (
+        "import warnings, warner\n"
+        "seen = []\n"
+        "old, warnings.showwarning = warnings.showwarning, lambda *a, **k: seen.append(str(a[0]))\n"
+        "warner.warn()\n"
+        "warnings.showwarning = old\n"
+        "record('warned', len(seen))\n"
+    )
+    count = "record('count', get_ipython().execution_count)"
+    _notebook(nbs / "01_first.ipynb", record.format(n=1), "record('pid', os.getpid())", count,
+              "x_from_the_first = 1\nimport matplotlib\nmatplotlib.use('agg')\nimport matplotlib.pyplot as plt\n"
+              "plt.figure()", shown.format(), "os.chdir(d)")
+    _notebook(nbs / "02_second.ipynb", record.format(n=2), "record('pid', os.getpid())", count,
+              "record('leaked', 'x_from_the_first' in globals())\nrecord('cwd', os.getcwd())\n"
+              "import sys\nrecord('figures', sys.modules['matplotlib.pyplot'].get_fignums())", shown.format())
+    result = run_pipeline(notebooks_dir=nbs, data_dir=data, report_dir=out, progress=None, jobs=1)
+    read = {p.stem: p.read_text() for p in out.glob("*_[12].txt")}
+    assert read["pid_1"] == read["pid_2"]  # one kernel
+    assert read["leaked_2"] == "False" and read["figures_2"] == "[]"
+    assert read["cwd_2"] == str(nbs.resolve()) and read["count_2"] == read["count_1"]
+    assert read["warned_1"] == read["warned_2"] == "1"  # shown again, as in a fresh kernel
+    assert [r.name for r in result.notebooks] == ["01_first", "02_second"]

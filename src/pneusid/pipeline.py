@@ -56,6 +56,7 @@ __all__ = [
     "NOTEBOOK_TOOLING",
     "SIDE_NOTEBOOKS",
     "GateFinding",
+    "SharedKernel",
     "default_notebooks_dir",
     "default_data_dir",
     "NotebookRun",
@@ -180,6 +181,81 @@ def _first_line(source: str) -> str:
     return "<empty cell>"
 
 
+#: The kernel's own options: its warning about unencrypted loopback TCP (every Jupyter kernel
+#: listens so) would drown the progress lines; the input history stays in memory (the
+#: default, a SQLite file in the home folder, is shared by every kernel on the machine).
+_KERNEL_ARGUMENTS = ("--IPKernelApp.log_level=ERROR", "--HistoryManager.hist_file=:memory:")
+
+#: Run (silently, outside the history) before each notebook a :class:`SharedKernel` runs: what a
+#: notebook can see of the notebook before it goes. Imported modules stay imported, which is the
+#: point; the rest is as a fresh kernel has it. Warnings: a new entry in the filters list
+#: (then the list put back as it was) clears every module's record of the warnings it showed,
+#: so a warning shown once per place in one notebook shows again in the next.
+_CLEAN_SLATE = """\
+import os, sys, warnings
+os.chdir({cwd!r})
+if "matplotlib.pyplot" in sys.modules:
+    sys.modules["matplotlib.pyplot"].close("all")
+_filters = list(warnings.filters)
+warnings.simplefilter("default")
+warnings.filters[:] = _filters
+warnings.onceregistry.clear()
+get_ipython().run_line_magic("reset", "-f")
+get_ipython().execution_count = 1
+"""
+
+
+class SharedKernel:
+    """One Jupyter kernel that runs several notebooks in turn (a context manager).
+
+    Starting a kernel and importing the numerical stack in it (numpy, scipy, pandas,
+    matplotlib, python-control, numba's compiled twin) take a few seconds per notebook,
+    more than some notebooks' own work: :func:`run_pipeline` runs each lane of notebooks
+    in one kernel. Before each notebook the kernel is brought back to what a fresh kernel
+    shows a notebook: an empty namespace and input/output history (``%reset -f``),
+    execution counts from 1, no open figure, no record of warnings already shown, the
+    notebook's folder as working directory. Only imported modules carry over, and the
+    package keeps no state between calls but caches of constant content (the schemas,
+    the C template, the compiled twin).
+
+    The kernel inherits ``os.environ`` as it is when the context is entered.
+
+    Parameters
+    ----------
+    cwd : path-like, keyword-only
+        The kernel's first working directory.
+    startup_timeout_s : float, keyword-only
+        How long the kernel may take to start (s).
+
+    Raises
+    ------
+    PipelineError
+        The notebook tooling is not installed.
+    """
+
+    def __init__(self, *, cwd: str | os.PathLike, startup_timeout_s: float = 60.0) -> None:
+        require_notebook_tooling()
+        self.cwd = Path(cwd)
+        self.startup_timeout_s = v.positive(startup_timeout_s, "startup_timeout_s")
+        self.manager = None
+
+    def __enter__(self) -> "SharedKernel":
+        # nbclient's own kernel manager (what it would start for each notebook), started once
+        from jupyter_client import AsyncKernelManager
+        from jupyter_core.utils import run_sync
+
+        self.manager = AsyncKernelManager(kernel_name="python3")
+        run_sync(self.manager.start_kernel)(extra_arguments=list(_KERNEL_ARGUMENTS), cwd=str(self.cwd))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        from jupyter_core.utils import run_sync
+
+        if self.manager is not None:
+            run_sync(self.manager.shutdown_kernel)(now=True)
+            self.manager = None
+
+
 def run_notebook(
     path: str | os.PathLike,
     *,
@@ -189,6 +265,7 @@ def run_notebook(
     parameters: Mapping[str, object] | None = None,
     rig_file: str | os.PathLike | None = None,
     keep_going: bool = False,
+    kernel: SharedKernel | None = None,
 ):
     """Execute one notebook in a fresh kernel and return the executed notebook node.
 
@@ -208,6 +285,10 @@ def run_notebook(
     rig_file : path-like, keyword-only
         Passed as :data:`ENV_RIG_FILE`: the rig JSON of the simulated rig
         (default: the shipped twin).
+    kernel : SharedKernel or None, keyword-only
+        Run in this kernel, brought back to a clean slate first, instead of a new one; it
+        was started with the environment, so `data_dir`, `report_dir`, `rig_file` and
+        `keep_going` must be those it was started with.
 
     Raises
     ------
@@ -239,10 +320,20 @@ def run_notebook(
         kernel_name="python3",
         resources={"metadata": {"path": str(path.parent)}},
         on_cell_error=on_cell_error,
-        # The kernel listens on loopback TCP as every Jupyter kernel does; its
-        # per-start warning about unencrypted TCP would drown the progress lines.
-        extra_arguments=["--IPKernelApp.log_level=ERROR"],
+        extra_arguments=list(_KERNEL_ARGUMENTS),
+        km=None if kernel is None else kernel.manager,
     )
+    if kernel is not None:
+        async def clean_slate(notebook):  # nbclient hook: the client is connected, no cell has run
+            msg_id = client.kc.execute(_CLEAN_SLATE.format(cwd=str(path.parent.resolve())), silent=True,
+                                       store_history=False)
+            reply = await client.async_wait_for_reply(msg_id)
+            if reply is None or reply["content"].get("status") != "ok":
+                content = {} if reply is None else reply["content"]
+                raise PipelineError(f"notebook {path.name}: the shared kernel could not be reset: "
+                                    f"{content.get('ename', 'no reply')}: {content.get('evalue', '')}")
+
+        client.on_notebook_start = clean_slate
     env = {
         ENV_DATA_DIR: str(Path(data_dir).resolve()),
         ENV_REPORT_DIR: str(Path(report_dir).resolve()),
@@ -263,6 +354,9 @@ def run_notebook(
                 hint = ("; no design fit for the target: pneusid run --keep-going finishes the report with "
                         "the design marked unsafe")
             raise PipelineError(f"notebook {path.name} failed{where}: {ename}: {evalue}{hint}") from None
+        finally:
+            if kernel is not None and client.kc is not None:
+                client.kc.stop_channels()  # the client is this notebook's; the kernel goes on
     return nb
 
 
@@ -562,12 +656,13 @@ def run_pipeline(
     total_n = len(notebooks)
     numbers = {path: i for i, path in enumerate(notebooks, 1)}
 
-    def execute(path: Path):
+    def execute(path: Path, kernel: SharedKernel):
         i = numbers[path]
         say(f"[{i}/{total_n}] {path.name} …")
         t0 = time.perf_counter()
         nb = run_notebook(path, data_dir=data, report_dir=report, timeout_s=timeout_s,
-                          parameters=overrides.get(path.stem), rig_file=rig_file, keep_going=keep_going)
+                          parameters=overrides.get(path.stem), rig_file=rig_file, keep_going=keep_going,
+                          kernel=kernel)
         seconds = time.perf_counter() - t0
         say(f"[{i}/{total_n}] {path.name} done in {seconds:.1f} s")
         return nb, seconds
@@ -590,32 +685,45 @@ def run_pipeline(
     # Each page is exported as soon as its notebook has run, beside the next notebook
     # (exporter thread); a gate finding later re-exports every page with the banner.
     exports: dict[Path, object] = {}
+    stop_side = threading.Event()
+    notebooks_dir_r = notebooks[0].parent
+
+    def run_side() -> dict[Path, tuple[object, float]]:  # the side lane, in its own kernel
+        out: dict[Path, tuple[object, float]] = {}
+        with SharedKernel(cwd=notebooks_dir_r) as kernel:
+            for path in side:
+                if stop_side.is_set():  # not needed once the run stopped or failed
+                    break
+                out[path] = execute(path, kernel)
+        return out
+
     with _environment(**env), ThreadPoolExecutor(max_workers=1) as pool, \
             ThreadPoolExecutor(max_workers=1) as exporter:
-        side_futures = {path: pool.submit(execute, path) for path in side}
+        side_future = pool.submit(run_side) if side else None
         try:
-            for path in chain:
-                try:
-                    done[path] = execute(path)
-                except PipelineError:
-                    _remove_stale_target_files(report, start_epoch, say)  # a failed run exports nothing old
-                    raise
-                exports[path] = exporter.submit(export, path, done[path][0], None)
-                for check in (_model_finding, _design_finding):
-                    found = check(report, path.stem, start_epoch)
-                    if found is not None and all(f.what != found.what for f in findings):
-                        findings.append(found)
-                        say(("KEEP GOING past " if keep_going else "STOP at ") + found.sentence())
-                if findings and not keep_going:
-                    stopped = findings[0]
-                    break
+            with SharedKernel(cwd=notebooks_dir_r) as kernel:
+                for path in chain:
+                    try:
+                        done[path] = execute(path, kernel)
+                    except PipelineError:
+                        _remove_stale_target_files(report, start_epoch, say)  # a failed run exports nothing old
+                        raise
+                    exports[path] = exporter.submit(export, path, done[path][0], None)
+                    for check in (_model_finding, _design_finding):
+                        found = check(report, path.stem, start_epoch)
+                        if found is not None and all(f.what != found.what for f in findings):
+                            findings.append(found)
+                            say(("KEEP GOING past " if keep_going else "STOP at ") + found.sentence())
+                    if findings and not keep_going:
+                        stopped = findings[0]
+                        break
         finally:
-            for future in side_futures.values():
-                future.cancel()  # not started yet: not needed once the run stopped or failed
-        for path, future in side_futures.items():
-            if not future.cancelled():
-                done[path] = future.result()  # a side notebook's failure is raised here
-                exports[path] = exporter.submit(export, path, done[path][0], None)
+            if stopped is not None or len(done) < len(chain):
+                stop_side.set()
+        if side_future is not None:
+            for path, result in side_future.result().items():  # a side notebook's failure is raised here
+                done[path] = result
+                exports[path] = exporter.submit(export, path, result[0], None)
         pages = {path: future.result() for path, future in exports.items()}
     executed = [(path, *done[path]) for path in notebooks if path in done]
     if stopped is not None:
