@@ -57,6 +57,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from pneusid import _validate as v
+
 __all__ = [
     "FIT_ACCEPT_PERCENT",
     "FIT_REJECT_PERCENT",
@@ -276,8 +278,8 @@ def _residual_check(result, name: str) -> Check:
         return Check(name, True, stat, limit, "caution", f"residuals {label} on the {data} data: {test}", details)
     if effect < RESIDUAL_EFFECT_PERCENT:
         return Check(name, True, stat, limit, "caution",
-                     f"residuals not {label} on the {data} data ({test}), but the correlation is small: {size}",
-                     details)
+                     f"residuals not {label} on the {data} data ({test}; the largest correlation is {ratio:.2f} x "
+                     f"its band at lag {lag}, MATLAB resid), but the correlation is small: {size}", details)
     return Check(name, False, stat, limit, "caution",
                  f"residuals not {label} on the {data} data: {test}, and {size}; the largest correlation is "
                  f"{ratio:.2f} x its band at lag {lag} (MATLAB resid): "
@@ -316,7 +318,7 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
 
     Parameters
     ----------
-    result : pneusid.ident.regression.IdentifiedModel
+    result : pneusid.ident.result.IdentifiedModel
         An :class:`~pneusid.ident.regression.ArxResult`, :class:`~pneusid.ident.output_error.OeResult`,
         :class:`~pneusid.ident.block_oriented.HammersteinResult` or
         :class:`~pneusid.ident.polynomial_narx.NarxResult`.
@@ -331,7 +333,7 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
     Examples
     --------
     >>> import numpy as np
-    >>> from pneusid.ident.regression import arx, simulate
+    >>> from pneusid.ident import arx, simulate
     >>> rng = np.random.default_rng(0)
     >>> def record(n=2000):  # an ARX system: A y = B u + e
     ...     u = rng.standard_normal(n)
@@ -343,8 +345,6 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
     >>> arx(u, y, 1, 1, 1, 0.01).verdict.reasons[0]
     'free-run fit 90.0 % on the estimation data only: no validation data, so nothing shows that the model predicts data it was not fitted to'
     """
-    from pneusid import _validate as v
-
     accept = v.real(fit_accept_percent, "fit_accept_percent", maximum=100.0)
     reject = v.real(fit_reject_percent, "fit_reject_percent", maximum=accept)
     stability, notes = _stability(result)
@@ -358,9 +358,15 @@ def judge(result, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
     else:
         status = "accept"
     failed.sort(key=lambda c: _SEVERITIES.index(c.severity))
+    # a residual test whose statistic exceeds its limit has failed, however small the
+    # effect that excuses it: the card says so beside the figure that shows it
+    excused = [c for c in checks if c.passed and c.name in ("whiteness", "independence") and c.value > c.threshold]
     reasons = [c.message for c in failed]
+    reasons += [f"failed, excused: {c.message}" for c in excused]
+    clean = [c for c in checks if c.passed and c not in excused]
     if status == "accept":
-        reasons.append("every check passes: " + "; ".join(c.message for c in checks if c.passed))
+        reasons.append(("every other check passes: " if excused else "every check passes: ")
+                       + "; ".join(c.message for c in clean))
     reasons += notes
     reasons += [c.message for c in checks if c.passed is None]
     reasons += list(getattr(result, "notes", ()))
