@@ -100,11 +100,11 @@ def test_delay_margin_against_simulated_delays():
 
 
 def test_margins_travel_in_the_gains_file(tmp_path):
-    from pneusid.gains import read_gains, write_gains
+    from pneusid.gains import build_gains, read_gains, write_gains
 
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     obs = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
-    g = read_gains(write_gains(tmp_path / "g.json", d, obs))
+    g = read_gains(write_gains(tmp_path / "g.json", build_gains(d, obs)))
     assert g.robustness["pfc-o"].as_dict() == margins(d, obs).as_dict()
     assert g.robustness["state-feedback"].as_dict() == margins(d).as_dict()
 
@@ -303,11 +303,11 @@ def test_margins_raise_no_library_warning_on_a_high_order_loop():
 def test_older_margins_still_read(tmp_path):
     import json
 
-    from pneusid.gains import read_gains, write_gains
+    from pneusid.gains import read_gains, build_gains, write_gains
 
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     obs = design_observer(d.A, d.C, PAPER_OBSERVER_POLES)
-    path = write_gains(tmp_path / "g.json", d, obs)
+    path = write_gains(tmp_path / "g.json", build_gains(d, obs))
     doc = json.loads(path.read_text())
     for loop in doc["robustness"].values():  # as python-control wrote them, before the sweep
         for key in ("gain_margin_lower", "lower_phase_crossover_rad_s", "gain_crossovers", "phase_crossovers"):
