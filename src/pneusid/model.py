@@ -49,7 +49,7 @@ __all__ = ["STRUCTURES", "Offsets", "InputNonlinearity", "PolynomialModel", "Com
 #: output error (y = B/F u + e), polynomial NARX (its linearisation at the
 #: operating point is the polynomial model) and Hammerstein (a static input
 #: nonlinearity in front of B/A).
-STRUCTURES = ("arx", "arx-integrator", "oe", "narx", "hammerstein")
+STRUCTURES = ("arx", "arx-integrator", "oe", "ss", "narx", "hammerstein")
 
 # |A(1)| below this (relative to sum |a_i|) is a pole at z = 1.
 _INTEGRATOR_RTOL = 1e-9
@@ -295,8 +295,8 @@ class PolynomialModel:
         object.__setattr__(self, "output_error", v.flag(self.output_error, "output_error"))
         if self.structure == "oe" and not self.output_error:
             raise ParameterError("structure='oe' is an output-error model: output_error must be True")
-        if self.output_error and self.structure not in ("oe", "hammerstein"):
-            raise ParameterError(f"output_error=True is the noise model of structures 'oe' and 'hammerstein'; "
+        if self.output_error and self.structure not in ("oe", "ss", "hammerstein"):
+            raise ParameterError(f"output_error=True is the noise model of structures 'oe', 'ss' and 'hammerstein'; "
                                  f"got structure={self.structure!r}")
         if (self.nonlinearity is not None) != (self.structure == "hammerstein"):
             raise ParameterError(

@@ -9,10 +9,10 @@ from pneusid.cli import _common as common
 
 __all__ = ["HELP", "STRUCTURES", "register"]
 
-HELP = "fit an ARX, integrating ARX, OE, NARX or Hammerstein model; print its figures and verdict; write the model JSON"
+HELP = "fit an ARX, integrating ARX, OE, state-space, NARX or Hammerstein model; print its figures and verdict; write the model JSON"
 
 #: The choices of --structure (pneusid.model.STRUCTURES, without importing numpy at start-up).
-STRUCTURES = ("arx", "arx-integrator", "oe", "narx", "hammerstein")
+STRUCTURES = ("arx", "arx-integrator", "oe", "ss", "narx", "hammerstein")
 # The order grid of --orders auto (MATLAB arxstruc/selstruc).
 _GRID_NA, _GRID_NB, _GRID_NK = range(1, 7), range(1, 7), range(0, 4)
 _RULES = ("aic", "mdl", "fit")
@@ -39,7 +39,8 @@ def register(subparsers) -> None:
                    "column needs it; for a raw log it must agree with the log's)")
     p.add_argument("--structure", choices=STRUCTURES, default="arx",
                    help="model structure (default arx); arx-integrator imposes a pole at z = 1 and fits the "
-                   "increments; oe and hammerstein fit the simulation error")
+                   "increments; oe and hammerstein fit the simulation error; ss is N4SID then the same "
+                   "prediction-error refinement (MATLAB n4sid/ssest), its order --na or --orders auto")
     p.add_argument("--orders", choices=("auto",), help="'auto': choose na, nb, nk by the ARX order search "
                    f"(MATLAB arxstruc/selstruc over na {_GRID_NA.start}..{_GRID_NA.stop - 1}, nb "
                    f"{_GRID_NB.start}..{_GRID_NB.stop - 1}, nk {_GRID_NK.start}..{_GRID_NK.stop - 1}) instead of "
@@ -89,6 +90,16 @@ def _check_options(args: argparse.Namespace) -> None:
         v.integer(args.na if args.na is not None else 2, "--na", minimum=1)
         v.integer(args.nb if args.nb is not None else 2, "--nb", minimum=1)
         v.integer(args.degree, "--degree", minimum=1)
+    elif args.structure == "ss":
+        if args.orders is not None and given:
+            raise ParameterError(f"give --orders auto or --na (the state order), not both (got --{given[0]} too)")
+        if args.orders is None:
+            if args.na is None:
+                raise ParameterError("ss needs --na (the state order) or --orders auto")
+            v.integer(args.na, "--na", minimum=1)
+        extra = [f"--{o}" for o in ("nb", "nk") if getattr(args, o) is not None]
+        if extra:
+            raise ParameterError(f"{extra[0]} does not apply to ss: a state-space model of order n has nb = n, nk = 1")
     elif args.orders is not None:
         if given:
             raise ParameterError(f"give --orders auto or --na/--nb/--nk, not both (got --{given[0]} too)")
@@ -160,6 +171,16 @@ def _fit(data, validation, args, horizon):
         from pneusid.ident.polynomial_narx import narx
 
         return narx(data, ylag=args.na or 2, xlag=args.nb or 2, degree=args.degree, **common_kw), None
+    if s == "ss":
+        from pneusid.ident.state_space import ss
+
+        result = ss(data, order="auto" if args.orders == "auto" else args.na, **common_kw)
+        line = None
+        if args.orders == "auto":
+            line = f"state order {result.order} by {result.order_rule}" + (
+                " (" + ", ".join(f"{n}: {fit:.1f} %" for n, fit in result.order_fits.items()) + ")"
+                if result.order_fits else "")
+        return result, line
     line = None
     if args.orders == "auto":
         na, nb, nk, line = _auto_orders(data, validation, args)

@@ -27,8 +27,8 @@ over its reflection coefficients ``k = tanh(w)`` (Schur-Cohn: every w is a
 stable F, and the integrator stays exactly at z = 1 outside the search).
 Several starts, as MATLAB's ``oe`` starts from ARX and IV estimates: the ARX
 estimate of the same orders, its refined instrumental-variable iterations, the
-ARX estimates one and two orders up reduced to their nf slowest poles, and each
-of them pulled inside radius 0.9. Each start gets a few iterations, the best
+ARX estimates one and two orders up reduced to their nf slowest poles, and the
+ARX poles pulled inside radius 0.9. Each start gets a few iterations, the best
 goes on to convergence; Levenberg-Marquardt only accepts steps that lower the
 cost, so the result is never worse than its best start, and at a stable ARX
 start the regression alone already gives a free run at least as good as the ARX
@@ -108,9 +108,10 @@ class OeResult(IdentifiedModel):
     converged : bool
         Whether least_squares stopped on its tolerances (else on its budget).
     start : str
-        The start the kept estimate came from: "arx", "iv1".. (refined IV
-        iterations), "arx4".. (a higher-order ARX reduced), "...-inside" (pulled
-        inside radius 0.9), or "fir" (nf = 0: no search).
+        The start the kept estimate came from: "arx", "iv" (three refined IV
+        iterations from it), "arx4".. (a higher-order ARX reduced), "arx-inside"
+        (its poles pulled inside radius 0.9), "n4sid" (a state-space fit's
+        subspace start), or "fir" (nf = 0: no search).
     estimation, validation : Figures
         As for every identification result; the residuals are the simulation
         errors (noise model 1), so the whiteness test does not judge an OE model.
@@ -370,7 +371,7 @@ class _SeparableOe:
         cols = [_shift(w, self.nk + j) for j in range(self.nb)]
         # With an integrator the free responses hold the constant: y0 is the
         # start's own, fitted afterwards (see _fit_offset).
-        if not (self.integrator and self.n_state > 0):
+        if self.has_offset:
             cols.append(np.ones(n))
         if self.n_state:
             a_full = np.concatenate([den, np.zeros(self.n_state + 1 - den.size)])
@@ -391,8 +392,36 @@ class _SeparableOe:
         theta = _least_squares(phi, self.y)
         return theta, self.y - phi @ theta
 
+    @property
+    def has_offset(self) -> bool:
+        """Whether y0 is a column (with an integrator the free responses hold the constant)."""
+        return not (self.integrator and self.n_state > 0)
+
     def residuals(self, w: np.ndarray) -> np.ndarray:
         return self.solve(_from_w(w))[1]
+
+    def jacobian(self, w: np.ndarray) -> np.ndarray:
+        """d e / d w, Kaufman's approximation of the variable-projection Jacobian
+        (Kaufman 1975; Golub & Pereyra 2003 section 3): ``P_perp d(phi theta)/d f``.
+
+        Every column of phi but the constant is a signal filtered by 1/(F I), so
+        ``d (phi theta) / d f_i = -q^-i y_lin / F`` with ``y_lin`` the fitted
+        output less its offset: nf shifts of one filtered signal. The chain to
+        w through the reflection coefficients is a small nf x nf matrix, by
+        central differences (polynomial arithmetic only)."""
+        f = _from_w(w)
+        phi = self.columns(f)
+        theta = _least_squares(phi, self.y)
+        y_lin = phi @ theta
+        if self.has_offset:
+            y_lin = y_lin - theta[self.nb]
+        g = scipy.signal.lfilter([1.0], f, y_lin)
+        d = np.column_stack([-_shift(g, i) for i in range(1, self.nf + 1)])  # d y_hat / d f
+        d_perp = d - phi @ _least_squares(phi, d)                            # d e / d f = -P_perp d y_hat / d f
+        h = 1e-7
+        dfdw = np.column_stack([(_from_w(w + h * e_j)[1:] - _from_w(w - h * e_j)[1:]) / (2 * h)
+                                for e_j in np.eye(w.size)])
+        return -d_perp @ dfdw
 
     def cost(self, f: np.ndarray) -> float:
         e = self.solve(f)[1]
@@ -412,19 +441,21 @@ def _least_squares(phi: np.ndarray, y: np.ndarray) -> np.ndarray:
     Why not LAPACK's least-squares drivers: on a few columns and many rows the
     Gram matrix is one matrix product, tens of times faster, and the search
     solves this regression at every step."""
-    scale = np.linalg.norm(phi, axis=0)
+    scale = np.sqrt(np.einsum("ij,ij->j", phi, phi))  # column norms, without norm()'s temporaries
     scale = np.where(scale > 0, scale, 1.0)
     ps = phi / scale
     lam, vec = np.linalg.eigh(ps.T @ ps)
     keep = lam > _GRAM_CUTOFF * lam[-1]
     vk = vec[:, keep]
 
+    inv = lam[keep] if y.ndim == 1 else lam[keep][:, None]
+
     def pinv_solve(rhs):
-        return vk @ ((vk.T @ rhs) / lam[keep])
+        return vk @ ((vk.T @ rhs) / inv)
 
     theta = pinv_solve(ps.T @ y)
     theta += pinv_solve(ps.T @ (y - ps @ theta))
-    return theta / scale
+    return theta / (scale if y.ndim == 1 else scale[:, None])
 
 
 def _iv_start(u: np.ndarray, y: np.ndarray, f: np.ndarray, b: np.ndarray, nf: int, nb: int, nk: int,
@@ -483,9 +514,9 @@ def _starts(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float) -> d
         start = arx(u, y, nf, nb, nk, ts_s, integrator=integrator)
         f_arx = np.concatenate([[1.0], start.parameters[:nf]])
         starts["arx"] = f_arx
-        for i, f in enumerate(_iv_start(u, y, _reflect(f_arx), np.asarray(start.b, dtype=float), nf, nb, nk,
-                                        integrator), start=1):
-            starts[f"iv{i}"] = f
+        iv = _iv_start(u, y, _reflect(f_arx), np.asarray(start.b, dtype=float), nf, nb, nk, integrator)
+        if iv:
+            starts["iv"] = iv[-1]
     except IdentificationError:
         starts["rest"] = np.concatenate([[1.0], np.zeros(nf)])
     for extra in (1, 2):
@@ -499,9 +530,9 @@ def _starts(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float) -> d
         if np.iscomplexobj(keep) and np.any(np.abs(np.imag(np.poly(keep))) > 1e-9):
             continue  # the nf slowest split a conjugate pair
         starts[f"arx{nf + extra}"] = np.real(np.poly(keep))
-    # The same poles pulled in to radius 0.9: near the circle the search's
+    # The ARX poles pulled in to radius 0.9: near the circle the search's
     # coordinates flatten out, and a start there can stall on a second integrator.
-    for name, f in list(starts.items()):
+    for name, f in list(starts.items())[:1]:
         poles = np.roots(f)
         radius = np.abs(poles)
         if np.any(radius > 0.9):
@@ -510,7 +541,7 @@ def _starts(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float) -> d
 
 
 def _fit_oe(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float, *,
-            estimate_initial: bool) -> _OeFit:
+            estimate_initial: bool, extra_starts: dict | None = None) -> _OeFit:
     """Minimise the simulation error ``||y - y0 - B/(F I) u - free response||`` from several starts.
 
     Each start is refined by Levenberg-Marquardt (:func:`scipy.optimize.least_squares`,
@@ -522,12 +553,13 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float, *,
     import scipy.optimize  # heavy; only the fit needs it
 
     problem = _SeparableOe(u, y, block.nf, block.nb, block.nk, block.integrator, estimate_initial)
-    starts = _starts(u, y, block, ts_s)
+    starts = {**(extra_starts or {}), **_starts(u, y, block, ts_s)}
     if block.nf == 0:  # no poles to search: one regression
         best, best_name, n_eval, converged, start_costs = np.empty(0), "fir", 0, True, {}
     else:
         def refine(w0, budget):
-            sol = scipy.optimize.least_squares(problem.residuals, w0, method="lm", x_scale="jac",
+            sol = scipy.optimize.least_squares(problem.residuals, w0, jac=problem.jacobian, method="lm",
+                                               x_scale="jac",
                                                ftol=_TOLERANCE, xtol=_TOLERANCE, gtol=_TOLERANCE,
                                                max_nfev=budget * (block.nf + 1))
             return sol.x, float(np.sum(problem.residuals(sol.x) ** 2)), int(sol.nfev), sol.status
@@ -552,7 +584,7 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float, *,
     lin, e = problem.solve(f)
     nb = block.nb
     b = lin[:nb]
-    has_y0 = not (block.integrator and problem.n_state > 0)
+    has_y0 = problem.has_offset
     theta = np.concatenate([f[1:], b, [lin[nb] if has_y0 else 0.0]])
     if not has_y0:
         # The free responses of an integrating model hold the constant; y0 is
@@ -661,25 +693,35 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     if val_pair is not None:
         _check_size(val_pair[0].shape[0], block.size, "validation")
         _check_excitation(*val_pair, "validation")
+    return _estimate(data, val_pair, block, detrend=detrend, initial=initial,
+                     prediction_horizon=prediction_horizon, max_lag=max_lag)
+
+
+def _estimate(data, val_pair, block: _LinearBlock, *, detrend, initial: str, prediction_horizon: int,
+              max_lag: int, extra_starts: Callable | None = None, structure: str = "oe",
+              result_type: type = None, **fields) -> OeResult:
+    """The OE estimate and its result on checked data: what :func:`oe` and the
+    prediction-error refinement of :func:`pneusid.ident.state_space.ss` share.
+    `extra_starts(u, y)` gives more starting F by name (computed on the detrended data)."""
     trend = _trend(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
-
-    fit = _fit_oe(ud, yd, block, data.ts_s, estimate_initial=initial == "estimate")
+    extra = extra_starts(ud, yd) if extra_starts is not None else None
+    fit = _fit_oe(ud, yd, block, data.ts_s, estimate_initial=initial == "estimate", extra_starts=extra)
     covariance, sigma2, cond = fit.covariance, fit.noise_variance, fit.condition_number
     f, den, b = block.polynomials(fit.theta)
     dy = float(fit.theta[-1])
-    model = PolynomialModel(den, b, data.ts_s, structure="oe", output_error=True, integrator=integrator,
+    model = PolynomialModel(den, b, data.ts_s, structure=structure, output_error=True, integrator=block.integrator,
                             offsets=Offsets(trend.u_offset, trend.y_offset + dy), **_units(data))
     val_data = None
     if val_pair is not None:
         vu, vy = trend.remove(*val_pair)
         val_data = (vu, vy - dy)
-    return OeResult(
-        model=model, nf=nf, nb=nb, nk=nk, parameters=fit.theta, covariance=covariance, noise_variance=sigma2,
-        trend=trend, validation_trend=trend if val_pair is not None else None, condition_number=cond,
-        n_evaluations=fit.n_evaluations, converged=fit.converged, start=fit.start,
+    return (result_type or OeResult)(
+        model=model, nf=block.nf, nb=block.nb, nk=block.nk, parameters=fit.theta, covariance=covariance,
+        noise_variance=sigma2, trend=trend, validation_trend=trend if val_pair is not None else None,
+        condition_number=cond, n_evaluations=fit.n_evaluations, converged=fit.converged, start=fit.start,
         _data=(ud, yd - dy), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
+        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag), **fields,
     )
 
 

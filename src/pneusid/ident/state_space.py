@@ -1,0 +1,268 @@
+"""State-space models by subspace identification and prediction-error refinement
+(MATLAB ``n4sid`` then ``ssest``).
+
+The structure (MATLAB ``idss`` without feedthrough, ``DisturbanceModel 'none'``)::
+
+    x(t+1) = A x(t) + B u(t),      y(t) = y0 + C x(t) + e(t)
+
+of order n. Two steps, as MATLAB's ``ssest`` takes them:
+
+1. **N4SID** (Van Overschee & De Moor, Automatica 30(1) 1994), by the
+   maintained ``nfoursid`` package (PO-MOESP instruments of past inputs and
+   outputs, Verhaegen & Verdult 2007 section 9.6): the order is read from the
+   singular values of the projected block-Hankel matrix, or chosen on
+   validation data, and (A, B, C) of that order are the least-squares
+   realisation of the estimated state sequence. The data are scaled to unit
+   spread first (the subspace weights are not scale-free).
+2. **Prediction-error refinement** of the simulation error (K = 0: the output
+   error form, as ``ssest(..., 'DisturbanceModel', 'none')``), in the
+   transfer-function form ``B(q)/F(q)`` of the same order that design uses
+   (``nf = nb = n``, ``nk = 1``): the output-error search of
+   :mod:`pneusid.ident.output_error`, started from the N4SID poles as well as
+   from its own ARX and IV starts. The kept model is never worse on the
+   estimation data than the N4SID model it starts from.
+
+The result is an :class:`SsResult`: an output-error result whose model has
+structure "ss", with the singular values, the N4SID realisation and its own
+free-run fit kept beside it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.signal
+
+from pneusid import _validate as v
+from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
+from pneusid.ident.output_error import OeResult, _check_size, _estimate, _LinearBlock
+from pneusid.ident.regression import (
+    _INITIAL_CONDITIONS,
+    DEFAULT_MAX_LAG,
+    _check_excitation,
+    _estimation_and_validation,
+    _is_iddata,
+    _is_runlog,
+    _simulate,
+    _trend,
+    fit_percent,
+)
+
+__all__ = ["SsResult", "N4sidEstimate", "n4sid", "ss"]
+
+#: Orders tried by ``order="auto"``.
+DEFAULT_ORDERS = range(1, 9)
+
+
+@dataclass(frozen=True)
+class N4sidEstimate:
+    """A subspace estimate (returned by :func:`n4sid`).
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        The realisation (D = 0: no feedthrough), in the data's units.
+    singular_values : ndarray
+        Of the projected block-Hankel matrix, largest first (the order is where they drop).
+    a, b : ndarray
+        The same model as MATLAB-layout polynomials in ``q^-1`` (``b[0] = 0``).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    singular_values: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+
+
+def _scale(x: np.ndarray) -> float:
+    s = float(np.std(x))
+    return s if s > 0 else 1.0
+
+
+def n4sid(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int | None = None) -> N4sidEstimate:
+    """N4SID estimate of order `order` (MATLAB ``n4sid(data, n, 'Feedthrough', false)``).
+
+    Parameters
+    ----------
+    u, y : ndarray, shape (N,)
+        Input and output (deviations).
+    order : int
+        The state dimension n >= 1.
+    block_rows : int, optional
+        Block rows of the Hankel matrices (> n; default ``max(2 n, 10)``).
+
+    Returns
+    -------
+    N4sidEstimate
+
+    Raises
+    ------
+    IdentificationError
+        Too few samples for the Hankel matrices, or a realisation that is not finite.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> u = rng.standard_normal(3000)
+    >>> y = scipy.signal.lfilter([0, 0.5], [1, -0.9], u)
+    >>> est = n4sid(u, y, 1)
+    >>> np.round(est.a, 4).tolist(), np.round(est.b, 4).tolist()
+    ([1.0, -0.9], [0.0, 0.5])
+    """
+    import pandas as pd  # nfoursid takes a DataFrame
+    from nfoursid.nfoursid import NFourSID  # optional heavy dependency, only this estimator needs it
+
+    order = v.integer(order, "order", minimum=1)
+    rows = max(2 * order, 10) if block_rows is None else v.integer(block_rows, "block_rows", minimum=order + 1)
+    if u.shape[0] <= 4 * rows + order:
+        raise IdentificationError(f"n4sid: {u.shape[0]} samples are too few for {rows} block rows and order {order}")
+    su, sy = _scale(u), _scale(y)
+    frame = pd.DataFrame({"u": u / su, "y": y / sy})
+    sid = NFourSID(frame, output_columns=["y"], input_columns=["u"], num_block_rows=rows)
+    sid.subspace_identification()
+    singular = np.diag(sid.R32_decomposition.eigenvalues).copy()
+    model, _ = sid.system_identification(rank=order)
+    A, B, C = np.asarray(model.a), np.asarray(model.b) / su, np.asarray(model.c) * sy
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.all(np.isfinite(C))):
+        raise IdentificationError(f"n4sid: the order-{order} realisation is not finite")
+    num, den = scipy.signal.ss2tf(A, B, C, np.zeros((1, 1)))
+    b = np.concatenate([[0.0], np.asarray(num[0][1:], dtype=float)])  # strictly proper: num[0][0] = 0
+    return N4sidEstimate(A=A, B=B, C=C, D=np.zeros((1, 1)), singular_values=singular,
+                         a=np.asarray(den, dtype=float), b=b)
+
+
+def _gap_order(singular: np.ndarray, orders: np.ndarray) -> int:
+    """The order where the singular values drop most (the largest ratio s_n / s_{n+1})."""
+    s = np.maximum(singular, np.finfo(float).tiny)
+    ratios = [s[n - 1] / s[n] if n < s.size else 0.0 for n in orders]
+    return int(orders[int(np.argmax(ratios))])
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class SsResult(OeResult):
+    """A state-space model, subspace start and prediction-error refinement (returned by :func:`ss`).
+
+    The model is stored in the transfer-function form design uses (structure
+    "ss", ``output_error=True``): ``a = F`` of degree n, ``b = [0, b1..bn]``.
+
+    Attributes
+    ----------
+    order : int
+        The state dimension n (= nf = nb; nk = 1).
+    order_rule : str
+        How it was chosen: "given", "singular values", or "validation fit".
+    singular_values : ndarray
+        Of the N4SID projection (largest first).
+    n4sid_estimate : N4sidEstimate
+        The subspace model the refinement started from.
+    n4sid_fit_percent : float
+        Its free-run fit on the estimation data (the refined model's is >= it).
+    order_fits : dict
+        Validation free-run fit by order, when the order was chosen on validation data.
+    """
+
+    order: int
+    order_rule: str
+    singular_values: np.ndarray = field(repr=False)
+    n4sid_estimate: N4sidEstimate = field(repr=False)
+    n4sid_fit_percent: float
+    order_fits: dict = field(default_factory=dict)
+
+
+def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: Any = DEFAULT_ORDERS,
+       block_rows: int | None = None, detrend: str | None = None, validation: Any = None,
+       split: float | None = None, prediction_horizon: int = 1, initial: str = "estimate",
+       max_lag: int = DEFAULT_MAX_LAG) -> SsResult:
+    """Estimate a state-space model: N4SID, then prediction-error refinement (MATLAB ``ssest``).
+
+    Parameters
+    ----------
+    u : array_like, shape (N,), RunLog or IdData
+        Input, or a rig log / identification data (then `y` None).
+    y : array_like, shape (N,)
+        Output.
+    order : int or "auto"
+        The state dimension, or "auto": with validation data, every order in
+        `orders` is refined and the best validation free-run fit wins; without,
+        the order where the N4SID singular values drop most.
+    ts : float
+        Sample time in s (from the log or IdData when given).
+    orders : iterable of int, keyword-only
+        The candidates of ``order="auto"`` (default 1..8).
+    block_rows : int, keyword-only, optional
+        Hankel block rows of N4SID (default ``max(2 max(orders), 10)``).
+    detrend, validation, split, prediction_horizon, initial, max_lag : keyword-only
+        As :func:`pneusid.ident.output_error.oe`.
+
+    Returns
+    -------
+    SsResult
+
+    Raises
+    ------
+    ParameterError, ParameterTypeError
+        Bad orders or options (named).
+    IdentificationError
+        Constant data, too few samples.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal(3000)
+    >>> y = scipy.signal.lfilter([0, 1.0, 0.5], [1, -1.2, 0.5], u) + 0.1 * rng.standard_normal(3000)
+    >>> m = ss(u, y, 2, 0.01)
+    >>> m.structure, m.order, np.round(m.a, 2).tolist()
+    ('ss', 2, [1.0, -1.2, 0.5])
+    """
+    if (_is_runlog(u) or _is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
+        raise ParameterTypeError("ss(log, ...): with a RunLog or IdData pass the order by keyword")
+    data, val_pair = _estimation_and_validation(u, y, ts, validation, split)
+    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
+    v.choice(initial, "initial", _INITIAL_CONDITIONS)
+    max_lag = v.integer(max_lag, "max_lag", minimum=1)
+    if isinstance(order, str):
+        if order != "auto":
+            raise ParameterError(f"order must be an integer >= 1 or 'auto'; got {order!r}")
+        candidates = np.array(sorted({v.integer(n, "orders", minimum=1) for n in orders}))
+        if candidates.size == 0:
+            raise ParameterError("orders must name at least one order >= 1; got none")
+    else:
+        candidates = np.array([v.integer(order, "order", minimum=1)])
+    _check_excitation(data.u, data.y, "data")
+    if val_pair is not None:
+        _check_excitation(*val_pair, "validation")
+    _check_size(data.u.shape[0], 2 * int(candidates.max()) + 1, "data")
+    trend = _trend(data.u, data.y, detrend)
+    ud, yd = trend.remove(data.u, data.y)
+    rows = max(2 * int(candidates.max()), 10) if block_rows is None else block_rows
+    estimates = {int(n): n4sid(ud, yd, int(n), block_rows=rows) for n in candidates}
+    singular = next(iter(estimates.values())).singular_values
+    options = dict(detrend=detrend, initial=initial, prediction_horizon=prediction_horizon, max_lag=max_lag)
+
+    def refine(n: int) -> SsResult:
+        est = estimates[n]
+        n4sid_fit = fit_percent(yd, _simulate(est.a, est.b, ud, initial, yd))
+        return _estimate(data, val_pair, _LinearBlock(n, n, 1, False), **options,
+                         extra_starts=lambda uu, yy: {"n4sid": est.a}, structure="ss", result_type=SsResult,
+                         order=n, order_rule=rule, singular_values=singular, n4sid_estimate=est,
+                         n4sid_fit_percent=n4sid_fit, order_fits=fits)
+
+    fits: dict = {}
+    if candidates.size == 1:
+        rule = "given"
+        return refine(int(candidates[0]))
+    if val_pair is None:
+        rule = "singular values"
+        return refine(_gap_order(singular, candidates))
+    rule = "validation fit"
+    results = {}
+    for n in candidates:
+        results[int(n)] = refine(int(n))
+        fits[int(n)] = results[int(n)].validation.fit_percent
+    best = max(fits, key=lambda n: fits[n])
+    return results[best]
