@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pneusid._files import atomic_path, atomic_write_text, write_json_document
+from pneusid._files import atomic_write_text, save_figure, write_json_document
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -96,14 +96,6 @@ CARD_RULES = {
 SIMULATED_TAG = "[simulated]"
 
 
-def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110) -> Path:
-    """Save a matplotlib figure as PNG atomically and return the path."""
-    target = Path(path)
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight")
-    return target
-
-
 def save_table(df: "pd.DataFrame", report_dir: str | os.PathLike, stem: str) -> tuple[Path, Path]:
     """Write a table as ``<stem>.csv`` and ``<stem>.json`` (records) atomically.
 
@@ -136,7 +128,7 @@ class ReportSummary:
         parts = []
         if self.fit_percent is not None:
             parts.append(
-                f"The identified ARX{self.model_structure or ''} model reproduces the validation run "
+                f"The identified model{f' ({self.model_structure})' if self.model_structure else ''} reproduces the validation run "
                 f"with a free-run fit of {self.fit_percent:.1f} %."
             )
         if self.lam is not None:
@@ -165,7 +157,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
 
         model = read_model(model_path)
         fit = model.fit_percent  # validation_fit_percent, else estimation_ (model files version 2)
-        structure = f"({model.na},{model.nb},{model.nk})"
+        structure = model.label  # the chosen structure, as the comparison table names it
         simulated = simulated or "simulated" in json.dumps(model.provenance)
     gains_path = folder / GAINS_FILE
     if gains_path.exists():
@@ -386,7 +378,7 @@ def _coefficients(doc: _Doc, model, data_dir) -> str:
     from the very logs the model file names (their SHA-256 checked); said plainly when
     that is not possible."""
     from pneusid._files import sha256_of
-    from pneusid.ident.regression import arx
+    from pneusid.ident import arx
     from pneusid.logs import find_run
 
     prov, figs = model.provenance, model.figures

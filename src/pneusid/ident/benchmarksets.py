@@ -38,7 +38,7 @@ import numpy as np
 
 from pneusid.errors import LogFormatError
 from pneusid.ident.iddata import IdData
-from pneusid.ident.regression import _impulse_response
+from pneusid.ident.simulation import impulse_response
 from pneusid._lfilter import lfilter
 
 __all__ = ["BenchmarkSet", "BENCHMARKS", "find_folder", "load", "cascaded_tanks", "emps", "silverbox",
@@ -249,7 +249,7 @@ def window_free_run(a: Any, b: Any, v: np.ndarray, y: np.ndarray, n_init: int) -
         return forced
     a_full = np.concatenate([a, np.zeros(n_state + 1 - a.size)])
     with np.errstate(over="ignore", invalid="ignore"):
-        h = _impulse_response(a_full, n)
+        h = impulse_response(a_full, n)
     h = np.concatenate([h, np.zeros(n - h.size)])
     cols = np.column_stack([np.concatenate([np.zeros(i), h[:n - i]]) for i in range(n_state)])
     z0, *_ = np.linalg.lstsq(cols[:n_init], (y - forced)[:n_init], rcond=None)

@@ -38,17 +38,9 @@ import scipy.signal
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
 from pneusid.ident.output_error import OeResult, _check_size, _estimate, _LinearBlock
-from pneusid.ident.regression import (
-    _INITIAL_CONDITIONS,
-    DEFAULT_MAX_LAG,
-    _check_excitation,
-    _estimation_and_validation,
-    _is_iddata,
-    _is_runlog,
-    _simulate,
-    _trend,
-    fit_percent,
-)
+from pneusid.ident.data import check_excitation, estimation_and_validation, is_iddata, is_runlog, trend_of
+from pneusid.ident.simulation import INITIAL_CONDITIONS, simulate_arrays
+from pneusid.ident.validation import DEFAULT_MAX_LAG, fit_percent
 
 __all__ = ["SsResult", "N4sidEstimate", "n4sid", "ss"]
 
@@ -219,11 +211,11 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
     >>> m.structure, m.order, np.round(m.a, 2).tolist()
     ('ss', 2, [1.0, -1.2, 0.5])
     """
-    if (_is_runlog(u) or _is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
+    if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("ss(log, ...): with a RunLog or IdData pass the order by keyword")
-    data, val_pair = _estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    v.choice(initial, "initial", _INITIAL_CONDITIONS)
+    v.choice(initial, "initial", INITIAL_CONDITIONS)
     max_lag = v.integer(max_lag, "max_lag", minimum=1)
     if isinstance(order, str):
         if order != "auto":
@@ -233,11 +225,11 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
             raise ParameterError("orders must name at least one order >= 1; got none")
     else:
         candidates = np.array([v.integer(order, "order", minimum=1)])
-    _check_excitation(data.u, data.y, "data")
+    check_excitation(data.u, data.y, "data")
     if val_pair is not None:
-        _check_excitation(*val_pair, "validation")
+        check_excitation(*val_pair, "validation")
     _check_size(data.u.shape[0], 2 * int(candidates.max()) + 1, "data")
-    trend = _trend(data.u, data.y, detrend)
+    trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
     rows = max(2 * int(candidates.max()), 10) if block_rows is None else block_rows
     estimates = {int(n): n4sid(ud, yd, int(n), block_rows=rows) for n in candidates}
@@ -246,7 +238,7 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
 
     def refine(n: int) -> SsResult:
         est = estimates[n]
-        n4sid_fit = fit_percent(yd, _simulate(est.a, est.b, ud, initial, yd))
+        n4sid_fit = fit_percent(yd, simulate_arrays(est.a, est.b, ud, initial, yd))
         return _estimate(data, val_pair, _LinearBlock(n, n, 1, False), **options,
                          extra_starts=lambda uu, yy: {"n4sid": est.a}, structure="ss", result_type=SsResult,
                          order=n, order_rule=rule, singular_values=singular, n4sid_estimate=est,
