@@ -119,6 +119,8 @@ def test_dryer_through_the_foreign_csv_path_equals_the_array_path(tmp_path, caps
     (["--structure", "oe", "--integrator", "--na", "1", "--nb", "1", "--nk", "1"], "oe", True),
     (["--structure", "hammerstein", "--integrator", "--na", "1", "--nb", "1", "--nk", "1"], "hammerstein", True),
     (["--structure", "narx", "--na", "2", "--nb", "2", "--degree", "2"], "narx", False),
+    (["--structure", "ss", "--na", "2"], "ss", False),
+    (["--structure", "ss", "--orders", "auto"], "ss", False),
 ])
 def test_every_structure_from_the_command_line(tmp_path, capsys, argv, structure, integrator):
     rng = np.random.default_rng(4)
@@ -138,6 +140,14 @@ def test_every_structure_from_the_command_line(tmp_path, capsys, argv, structure
     assert s["structure"] == m.structure == structure and s["integrator"] is integrator == m.integrator
     assert s["verdict"]["status"] == m.verdict.status in ("accept", "caution", "reject")
     assert m.figures["validation_fit_percent"] == pytest.approx(s["validation_fit_percent"])
+
+
+def test_ss_options_are_checked(tmp_path, capsys):
+    est = _write_log(tmp_path / "est.csv", seed=9)
+    assert main(["identify", str(est), "--structure", "ss"]) == 2
+    assert "ss needs --na (the state order) or --orders auto" in capsys.readouterr().err
+    assert main(["identify", str(est), "--structure", "ss", "--na", "2", "--nk", "1"]) == 2
+    assert "--nk does not apply to ss" in capsys.readouterr().err
 
 
 def test_orders_auto_is_arxstruc_and_selstruc(tmp_path, capsys):

@@ -52,11 +52,13 @@ def test_integrator_flag_needs_a_pole_at_one_and_free_poles_leave_it_out():
 
 
 def test_structure_consistency_is_checked():
-    assert STRUCTURES == ("arx", "arx-integrator", "oe", "narx", "hammerstein")
+    assert STRUCTURES == ("arx", "arx-integrator", "oe", "ss", "narx", "hammerstein")
     with pytest.raises(ParameterError, match=r"structure must be one of 'arx', .*; got 'armax'"):
         PolynomialModel([1.0, -0.5], [0.0, 1.0], 0.01, structure="armax")
     with pytest.raises(ParameterError, match=r"structure='oe' is an output-error model: output_error must be True"):
         PolynomialModel([1.0, -0.5], [0.0, 1.0], 0.01, structure="oe")
+    with pytest.raises(ParameterError, match=r"structure='ss' is an output-error model: output_error must be True"):
+        PolynomialModel([1.0, -0.5], [0.0, 1.0], 0.01, structure="ss")
     with pytest.raises(ParameterError, match=r"nonlinearity is the input map of a Hammerstein model"):
         PolynomialModel([1.0, -0.5], [0.0, 1.0], 0.01, structure="hammerstein")
     with pytest.raises(ParameterError, match=r"nonlinearity is the input map of a Hammerstein model"):

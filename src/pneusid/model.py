@@ -293,8 +293,8 @@ class PolynomialModel:
         if self.nonlinearity is not None:
             v.instance(self.nonlinearity, "nonlinearity", InputNonlinearity)
         object.__setattr__(self, "output_error", v.flag(self.output_error, "output_error"))
-        if self.structure == "oe" and not self.output_error:
-            raise ParameterError("structure='oe' is an output-error model: output_error must be True")
+        if self.structure in ("oe", "ss") and not self.output_error:
+            raise ParameterError(f"structure={self.structure!r} is an output-error model: output_error must be True")
         if self.output_error and self.structure not in ("oe", "ss", "hammerstein"):
             raise ParameterError(f"output_error=True is the noise model of structures 'oe', 'ss' and 'hammerstein'; "
                                  f"got structure={self.structure!r}")
