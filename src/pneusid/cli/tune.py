@@ -117,11 +117,8 @@ def _tune(args: argparse.Namespace) -> int:
     if args.hold_band != 0.0:
         raise ParameterError("--hold-band needs --robust")
     from pneusid import _validate as v
-    from pneusid.gains import gains_verdict, write_gains
+    from pneusid.gains import design_gains, write_gains
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS, format_metric
-    from pneusid.observer import design_observer
-    from pneusid.pfc import design_pfc
-    from pneusid.robustness import design_margins
     from pneusid.tuning import rank, tune_grid
 
     lam_chosen = common.lam(args.lam_chosen, "--lam-chosen")
@@ -139,16 +136,12 @@ def _tune(args: argparse.Namespace) -> int:
     ranked = rank(df, args.rule, chosen_lam=lam_chosen, max_ms=max_ms)
     row = ranked.iloc[0]
     top = ranked.head(top_n)
-    # the selected design itself, as pneusid design computes it (the same law, pfc.pfc_gains)
-    design = design_pfc(model, lam=float(row["lam"]), n1=int(row["n1"]))
-    observer = design_observer(design.A, design.C, poles)
-    verdict = gains_verdict(design, observer, model=model)
-    robustness = design_margins(design, observer)
-    written = None
-    if output is not None:
-        written = write_gains(output, design, observer, model=model, provenance={
-            "model_file": args.model, "source": f"pneusid tune: rule {args.rule!r}, lambda chosen {lam_chosen:g}, "
-                                                f"n1 <= {n1_max}"})
+    # the selected design itself, as pneusid design builds it (the same law, pfc.pfc_gains)
+    selected = design_gains(model, lam=float(row["lam"]), n1=int(row["n1"]), observer_poles=poles, provenance={
+        "model_file": args.model, "source": f"pneusid tune: rule {args.rule!r}, lambda chosen {lam_chosen:g}, "
+                                            f"n1 <= {n1_max}"})
+    verdict, robustness = selected.verdict, selected.robustness
+    written = None if output is None else write_gains(output, selected)
     if args.json:
         common.print_json({
             "model": str(args.model), "rule": args.rule, "lam_chosen": lam_chosen,
@@ -207,7 +200,6 @@ _ROBUST_COLUMNS = {  # column: (heading, decimals)
 
 
 def _robust(args: argparse.Namespace) -> int:
-    import contextlib
     import json
     import shlex
     import sys
@@ -217,13 +209,13 @@ def _robust(args: argparse.Namespace) -> int:
 
     from pneusid import _validate as v
     from pneusid._files import atomic_write_text
+    from pneusid.cli.progress import ProgressBar
     from pneusid.errors import ParameterError
     from pneusid.gains import write_gains
     from pneusid.law import MAX_HOLD_BAND_MM
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS
     from pneusid.montecarlo import MAX_DRAWS, ScenarioSet, evaluate, scheduler_address
-    from pneusid.robustness import design_margins
-    from pneusid.tuning import robust
+    from pneusid.tuning import RobustSettings, robust
 
     # every option checked, by the name typed, before any work
     step = common.step_mm(args.step)
@@ -268,18 +260,23 @@ def _robust(args: argparse.Namespace) -> int:
     if args.scheduler is not None:
         scheduler_address(args.scheduler, "--scheduler")  # refused at once if nothing listens there
 
+    settings = RobustSettings(
+        objective=objective, relative=args.relative, disturbance_observer=args.disturbance_observer,
+        disturbance_pole=None if args.disturbance_pole is None else command_options["disturbance_pole"],
+        n1_max=n1_max, hold_band_mm=hold_band, hold_band_bounds=hold_search,
+        input_compensation=command_options["input_compensation"], max_ms=max_ms, max_u_sign_changes=max_changes,
+        step_mm=step, chunk_size=chunk, popsize=popsize, maxiter=maxiter, seed=seed)
+
     t0 = time.perf_counter()
-    # progress lines on stdout, or on stderr when stdout carries the JSON
-    with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():
-        res = robust(model, scenarios=scenarios, seed=seed, objective=objective, relative=args.relative,
-                     disturbance_observer=args.disturbance_observer, n1_max=n1_max, max_ms=max_ms, step_mm=step,
-                     hold_band_mm=hold_band, input_compensation=command_options["input_compensation"],
-                     disturbance_pole=None if args.disturbance_pole is None else command_options["disturbance_pole"],
-                     hold_band_bounds=hold_search, max_u_sign_changes=max_changes,
-                     client=args.scheduler, chunk_size=chunk, popsize=popsize, maxiter=maxiter, progress=True)
-        paper = _paper_rule(model, args, poles, step, duration)
-        paper_ev = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
-                            chunk_size=chunk or 1000, client=args.scheduler)
+    # progress on stdout, or on stderr when stdout carries the JSON
+    bar = ProgressBar(sys.stderr if args.json else sys.stdout)
+    try:
+        res = robust(model, settings, scenarios=scenarios, client=args.scheduler, progress=bar)
+    finally:
+        bar.close()
+    paper = _paper_rule(model, args, poles, step, duration)
+    paper_ev = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
+                        chunk_size=chunk or 1000, client=args.scheduler)
     paper_iae = paper_ev.values("iae_mm_s")[0]
     seconds = time.perf_counter() - t0
     table = res.table.copy()
@@ -290,16 +287,14 @@ def _robust(args: argparse.Namespace) -> int:
         per_case.append(float(good.max()) if good.size else float("nan"))
     table.insert(table.columns.get_loc("iae_bound_worst_mm_s") + 1, "iae_paper_rule_worst_mm_s", per_case)
     paper_objective = float(res.objective_of(paper_ev)[0])
-    robustness = design_margins(res.design, res.observer)
+    robustness = res.gains.robustness
     unit = "IAE / full-command bound" if args.relative else "mm·s"
     source = (f"pneusid tune --robust: {res.objective_name} IAE over {len(scenarios)} scenarios "
               f"({n_draws} draws x {scenarios.n_cases} load cases, seed {seed}) on {rig.path.name}")
     written = None
     if output is not None:
-        written = write_gains(output, res.design, res.observer, model=model, hold_band_mm=res.gains.hold_band_mm,
-                              compensation=res.gains.compensation,
-                              provenance={"model_file": args.model, "source": source,
-                                          "notes": f"tuned on the twin {rig_file}"})
+        written = write_gains(output, res.gains.with_provenance({"model_file": args.model, "source": source,
+                                                                "notes": f"tuned on the twin {rig_file}"}))
     command = "pneusid tune " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["tune"] else None
     doc = {
         "command": command, "model": str(args.model), "rig": str(rig_file), "seconds": seconds,
