@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import ctypes
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +31,10 @@ from pneusid import _validate as v
 from pneusid.cbuild import build_library
 from pneusid.codegen import REALS, c_header
 from pneusid.constants import ORIENTATIONS
+from pneusid.errors import SensorFaultWarning
+from pneusid.gains import Gains, read_gains
+from pneusid.rig import Rig, RigParameters, paper_twin, read_rig
+from pneusid.simulate import closed_loop, multi_step, single_step
 
 __all__ = ["TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck", "ControllerCheck",
            "SCENARIOS", "check_controller"]
@@ -346,8 +351,6 @@ class ControllerCheck:
 
 
 def _setpoints(name: str, ts_s: float) -> tuple[float, np.ndarray]:
-    from pneusid.simulate import multi_step, single_step
-
     if name == "step":
         return 0.0, single_step(100.0, duration_s=5.0, ts_s=ts_s)
     if name == "multi-step":
@@ -405,13 +408,6 @@ def check_controller(gains, *, rig=None, real: str = "double", prefix: str = "pf
     ParameterError
         A bad load case, floating type or tolerance.
     """
-    import warnings
-
-    from pneusid.errors import SensorFaultWarning
-    from pneusid.gains import Gains, read_gains
-    from pneusid.rig import Rig, RigParameters, paper_twin, read_rig
-    from pneusid.simulate import closed_loop
-
     real = v.choice(real, "real", REALS)
     v.choice(orientation, "orientation", ORIENTATIONS)
     load_kg = v.real(load_kg, "load_kg", minimum=0.0)

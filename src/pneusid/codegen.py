@@ -62,7 +62,8 @@ from pneusid import _validate as v
 from pneusid import law
 from pneusid._files import atomic_write_text, sha256_of
 from pneusid.constants import DUTY_MAX
-from pneusid.errors import CodegenError, ParameterTypeError
+from pneusid.errors import CodegenError, ParameterError, ParameterTypeError
+from pneusid.excitation import GUARD_CODES, GuardedPlayer
 
 __all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
            "excitation_header"]
@@ -399,14 +400,11 @@ def excitation_header(plan, *, guard=None, prefix: str = "exc", ts_s: float | No
     True
     """
     from pneusid import __version__
-    from pneusid.excitation import GUARD_CODES, GuardedPlayer
 
     prefix = _check_prefix(prefix)
     player = GuardedPlayer(plan, guard=guard)
     if ts_s is None:
         if getattr(plan, "ts_s", None) is None:
-            from pneusid.errors import ParameterError
-
             raise ParameterError("ts_s is needed for a plan given as (levels, lengths)")
         ts_s = plan.ts_s
     ts_s = v.positive(ts_s, "ts_s")

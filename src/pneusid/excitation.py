@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -923,8 +924,6 @@ def run_guarded(plan, plant, *, guard: StrokeGuard | None = None, position_mm: f
     entry = ManifestEntry(id=run_id, file=f"{run_id}.csv", kind=kind, ts_s=ts, load_kg=float(load_kg),
                           orientation=orientation, controller="open-loop (stroke guard)",
                           provenance=provenance, description=f"{description}; {text}" if description else text)
-    from pathlib import Path
-
     return RunLog(data=frame, ts_s=ts, path=Path(entry.file), entry=entry)
 
 

@@ -34,7 +34,7 @@ from pneusid._files import (
     write_json_document,
 )
 from pneusid._jsonschema import jsonschema
-from pneusid.errors import ExcitationError
+from pneusid.errors import ExcitationError, ParameterTypeError
 from pneusid.excitation import ExcitationDesign, GuardedPlayer, StrokeGuard
 
 __all__ = ["PLAN_FORMAT", "PLAN_VERSION", "PlanFile", "PlanPaths", "plan_paths", "write_plan", "read_plan"]
@@ -168,8 +168,6 @@ def write_plan(stem: str | os.PathLike, design: ExcitationDesign, *, guard: Stro
     from pneusid.codegen import excitation_header
 
     if not isinstance(design, ExcitationDesign):
-        from pneusid.errors import ParameterTypeError
-
         raise ParameterTypeError(f"design must be an ExcitationDesign (continuous_step); got "
                                  f"{type(design).__name__}")
     guard = StrokeGuard(stroke_mm=design.stroke_mm) if guard is None else guard
