@@ -77,11 +77,13 @@ ENV_RIG_FILE = "PNEUSID_RIG_FILE"
 ENV_KEEP_GOING = "PNEUSID_KEEP_GOING"
 NOTEBOOK_GLOB = "[0-9][0-9]_*.ipynb"
 
-#: Notebooks that read no file another notebook writes and write no file a gate
-#: checks (the excitation design, and the reproduction of the paper on its own
-#: eq. (1)): ``run_pipeline(jobs=2)`` runs them in a second kernel beside the
-#: chain 02 -> 03 -> 04 -> 06, each of which reads what the one before wrote.
-SIDE_NOTEBOOKS = frozenset({"01_excitation", "05_paper_reproduction"})
+#: Notebooks that write no file a gate checks and read no file of the chain's notebooks but
+#: (for some) that of one of them, named here: the excitation design and the reproduction of
+#: the paper on its own eq. (1) read none, robust tuning reads the model and the design of
+#: 03 (and of 02 before it). ``run_pipeline(jobs=2)`` runs them in a second kernel beside
+#: the chain 02 -> 03 -> 04 -> 06, each of which reads what the one before wrote; one that
+#: names a chain notebook starts once that notebook has run and its gates let the run go on.
+SIDE_NOTEBOOKS = {"01_excitation": None, "05_paper_reproduction": None, "07_robust_tuning": "03_pfc_o_tuning"}
 
 # Where the package lives in a source checkout: src/pneusid/ -> the repository.
 _REPO = Path(__file__).resolve().parents[2]
@@ -486,6 +488,14 @@ def _export_html(nb, target: Path, *, code: bool = True, banner: str | None = No
     return atomic_write_text(target, _page(body, banner=banner))
 
 
+def _warm_up() -> None:
+    """Import what the gates and the export use (:func:`run_pipeline`)."""
+    import nbconvert  # noqa: F401
+
+    import pneusid.gains  # noqa: F401
+    import pneusid.report  # noqa: F401
+
+
 def _written_since(path: Path, start_epoch: float) -> bool:
     return path.is_file() and path.stat().st_mtime >= start_epoch - 1e-3
 
@@ -587,7 +597,7 @@ def run_pipeline(
         Finish on a rejected model or an unsafe design (module docstring),
         every page bannered; default: stop at the stage.
     jobs : int, keyword-only
-        1 runs every notebook in turn; 2 (default) runs the
+        1 runs every notebook in turn, in one kernel; 2 (default) runs the
         :data:`SIDE_NOTEBOOKS` in a second kernel beside the others.
 
     Returns
@@ -667,9 +677,9 @@ def run_pipeline(
         say(f"[{i}/{total_n}] {path.name} done in {seconds:.1f} s")
         return nb, seconds
 
-    # The notebooks that read nothing another notebook writes and write no gated file
-    # (SIDE_NOTEBOOKS) run beside the others when jobs > 1; the rest run in order, each
-    # gate checked right after the notebook that wrote the file.
+    # The notebooks that write no gated file and read nothing of the chain but what one
+    # named chain notebook wrote (SIDE_NOTEBOOKS) run beside the others when jobs > 1; the
+    # rest run in order, each gate checked right after the notebook that wrote the file.
     side = [p for p in notebooks if p.stem in SIDE_NOTEBOOKS] if jobs > 1 else []
     chain = [p for p in notebooks if p not in side]
     env = {ENV_DATA_DIR: str(data.resolve()), ENV_REPORT_DIR: str(report.resolve()),
@@ -688,17 +698,28 @@ def run_pipeline(
     stop_side = threading.Event()
     notebooks_dir_r = notebooks[0].parent
 
+    # set when a chain notebook has run and its gates let the run go on (or when it stops)
+    passed = {path.stem: threading.Event() for path in chain}
+
     def run_side() -> dict[Path, tuple[object, float]]:  # the side lane, in its own kernel
         out: dict[Path, tuple[object, float]] = {}
         with SharedKernel(cwd=notebooks_dir_r) as kernel:
             for path in side:
+                after = SIDE_NOTEBOOKS.get(path.stem)
+                if after in passed:
+                    passed[after].wait()
                 if stop_side.is_set():  # not needed once the run stopped or failed
                     break
                 out[path] = execute(path, kernel)
+                exports[path] = exporter.submit(export, path, out[path][0], None)
         return out
 
     with _environment(**env), ThreadPoolExecutor(max_workers=1) as pool, \
             ThreadPoolExecutor(max_workers=1) as exporter:
+        # The gates read the model and gains files with the package (numpy, python-control)
+        # and the pages are exported with nbconvert: imported here first, in the exporter's
+        # thread while the first notebooks run, not on the way from one notebook to the next.
+        exporter.submit(_warm_up)
         side_future = pool.submit(run_side) if side else None
         try:
             with SharedKernel(cwd=notebooks_dir_r) as kernel:
@@ -717,13 +738,14 @@ def run_pipeline(
                     if findings and not keep_going:
                         stopped = findings[0]
                         break
+                    passed[path.stem].set()
         finally:
             if stopped is not None or len(done) < len(chain):
                 stop_side.set()
+                for event in passed.values():
+                    event.set()  # a waiting side notebook learns that the run stopped
         if side_future is not None:
-            for path, result in side_future.result().items():  # a side notebook's failure is raised here
-                done[path] = result
-                exports[path] = exporter.submit(export, path, result[0], None)
+            done.update(side_future.result())  # a side notebook's failure is raised here
         pages = {path: future.result() for path, future in exports.items()}
     executed = [(path, *done[path]) for path in notebooks if path in done]
     if stopped is not None:

@@ -32,8 +32,9 @@ def register(subparsers) -> None:
     p.add_argument("--keep-going", action="store_true",
                    help="finish on a rejected model or an unsafe design, every page bannered")
     p.add_argument("--jobs", type=int, default=2,
-                   help="kernels at once: 1 runs every notebook in turn, 2 (default) runs the ones that depend "
-                        "on no other (01, 05) beside the chain 02-03-04-06")
+                   help="kernels at once: 1 runs every notebook in turn, 2 (default) runs 01 and 05 (which read "
+                        "no other notebook's files) and then 07 (once 03 has written the design) beside the "
+                        "chain 02-03-04-06")
     p.add_argument("--timeout", type=float, default=600.0,
                    help=f"per-cell time limit, s, 0 < TIMEOUT <= {MAX_TIMEOUT_S:g} (default %(default)g)")
     p.add_argument("--rig", default=None, metavar="RIG.json",
