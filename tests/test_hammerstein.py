@@ -11,7 +11,7 @@ from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.ident.block_oriented import HammersteinResult, _Nonlinearity, _OutputErrorHammerstein, hammerstein
 from pneusid.ident import compare
 from pneusid.model import InputNonlinearity
-from pneusid.ident.output_error import _LinearBlock
+from pneusid.ident.pem import LinearBlock
 
 TRUE_MAP = InputNonlinearity(deadband_positive=30.0, deadband_negative=20.0, gain_negative=1.4)
 A_D, B = np.array([1.0, -0.6]), np.array([0.0, 0.004])
@@ -73,7 +73,7 @@ def test_arx_block_on_equation_error_data():
 
 def test_analytic_jacobian_equals_finite_differences():
     u, _ = _rig_like(8, n_runs=60)
-    block = _LinearBlock(1, 2, 1, True)
+    block = LinearBlock(1, 2, 1, True)
     nl = _Nonlinearity(u, "auto")
     problem = _OutputErrorHammerstein(block, nl, u)
     theta = np.array([-0.5, 0.003, 0.001, 70.0, 1.2, 25.0, 15.0])

@@ -11,7 +11,8 @@ import scipy.signal
 
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
 from pneusid.ident import arx, benchmarksets, compare, fit_percent, simulate
-from pneusid.ident.output_error import OeResult, _LinearBlock, _to_reflection, oe
+from pneusid.ident.output_error import OeResult, _to_reflection, oe
+from pneusid.ident.pem import LinearBlock
 
 F_TRUE = np.array([1.0, -1.2, 0.5])
 B_TRUE = np.array([0.0, 1.0, 0.5])
@@ -64,7 +65,7 @@ def test_oe_is_unbiased_where_arx_is_biased():
 def test_analytic_jacobian_equals_finite_differences():
     u, y = _oe_data(7, n=400)
     for integrator in (False, True):
-        block = _LinearBlock(2, 2, 1, integrator)
+        block = LinearBlock(2, 2, 1, integrator)
         theta = np.array([-1.1, 0.4, 0.9, 0.6, 0.3])
         fd = np.column_stack([
             (block.output(theta + h, u) - block.output(theta - h, u)) / (2 * 1e-6)

@@ -18,6 +18,8 @@ the order the stage runs:
 - :mod:`~pneusid.ident.regression` -- least-squares ARX and the integrating ARX (:func:`arx`);
 - :mod:`~pneusid.ident.orders` -- the order search (:func:`arxstruc`,
   :func:`selstruc`, :func:`delayest`);
+- :mod:`~pneusid.ident.pem` -- the linear block B/(F I) and its prediction-error
+  minimisation, shared by the output-error and Hammerstein models;
 - :mod:`~pneusid.ident.output_error` -- output error by prediction-error
   minimisation (:func:`oe`);
 - :mod:`~pneusid.ident.block_oriented` -- the Hammerstein model, a static input
@@ -51,6 +53,7 @@ from pneusid.ident import (
     modelfile,
     orders,
     output_error,
+    pem,
     plot,
     polynomial_narx,
     regression,
@@ -75,7 +78,7 @@ from pneusid.ident.simulation import *  # noqa: F403
 from pneusid.ident.validation import *  # noqa: F403
 from pneusid.ident.verdict import *  # noqa: F403
 
-_MODULES = (iddata, data, least_squares, simulation, validation, result, regression, orders, output_error,
-            block_oriented, polynomial_narx, assessment, verdict, modelfile, plot)
+_MODULES = (iddata, data, least_squares, simulation, validation, result, regression, orders, pem,
+            output_error, block_oriented, polynomial_narx, assessment, verdict, modelfile, plot)
 
 __all__ = [name for module in _MODULES for name in module.__all__]

@@ -56,11 +56,11 @@ from pneusid.ident.data import (
     trend_of,
 )
 from pneusid.ident.least_squares import first_row, increments, solve_regression
+from pneusid.ident.pem import LinearBlock, check_orders, check_size, jacobian_covariance, pem_fit
 from pneusid.ident.result import IdentifiedModel
 from pneusid.ident.simulation import INITIAL_CONDITIONS, one_step_errors, predict, simulate
 from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, polynomial_figures
 from pneusid.model import InputNonlinearity, Offsets, PolynomialModel
-from pneusid.ident.output_error import _check_orders, _check_size, _covariance, _LinearBlock, _pem_fit
 
 __all__ = ["LINEAR_BLOCKS", "HammersteinResult", "hammerstein"]
 
@@ -293,7 +293,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("hammerstein(log, ...): with a RunLog or IdData pass na, nb, nk by keyword")
     data, val_pair = estimation_and_validation(u, y, ts, validation, split)
-    na, nb, nk, integrator = _check_orders(na, nb, nk, integrator)
+    na, nb, nk, integrator = check_orders(na, nb, nk, integrator)
     if not integrator and na == 0 and linear == "arx":
         raise ParameterError("na must be an integer >= 1 for an ARX block without an integrator; got 0")
     v.choice(linear, "linear", LINEAR_BLOCKS)
@@ -307,8 +307,8 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     ud, yd = trend.remove(data.u, data.y)
     nl = _Nonlinearity(ud, deadband)
     n0 = first_row(na + int(integrator), nb, nk)
-    block = _LinearBlock(na, nb, nk, integrator)
-    _check_size(ud.shape[0], block.size + len(nl.names), "data")
+    block = LinearBlock(na, nb, nk, integrator)
+    check_size(ud.shape[0], block.size + len(nl.names), "data")
 
     p = _separable_arx(ud, yd, nl, na, nb, nk, integrator, n0)
     theta_arx, a, b, e, cond = _arx_block(ud, yd, p, nl, na, nb, nk, integrator, n0)
@@ -319,7 +319,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
         bq = np.asarray(b, dtype=float)
         nl_cols = [-scipy.signal.lfilter(bq, [1.0], dv)[n0:] for dv in nl.derivatives(p, ud)]
         jac = np.column_stack(cols + nl_cols) if nl_cols else np.column_stack(cols)
-        covariance, sigma2, cond = _covariance(jac, e)
+        covariance, sigma2, cond = jacobian_covariance(jac, e)
         parameters = np.concatenate([theta_arx, p])
         names = lin_names + list(nl.names)
         dy = 0.0
@@ -336,8 +336,8 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
         lower = np.concatenate([np.full(k, -np.inf), nl.lower])
         upper = np.concatenate([np.full(k, np.inf), nl.upper])
         theta0 = np.clip(theta0, lower, upper)
-        fit = _pem_fit(theta0, sim, jacobian, yd, lower, upper)
-        covariance, sigma2, cond = _covariance(fit.jacobian, fit.residuals)
+        fit = pem_fit(theta0, sim, jacobian, yd, lower, upper)
+        covariance, sigma2, cond = jacobian_covariance(fit.jacobian, fit.residuals)
         _, a, b = block.polynomials(fit.theta[:k])  # a: the full denominator F (1 - q^-1)^integrator
         p = fit.theta[k:]
         parameters = fit.theta
@@ -362,7 +362,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
 class _OutputErrorHammerstein:
     """y_hat(theta) = y0 + B/(F I) f_p(u), theta = [theta_lin, p]: simulation and analytic Jacobian."""
 
-    def __init__(self, block: _LinearBlock, nl: _Nonlinearity, u: np.ndarray):
+    def __init__(self, block: LinearBlock, nl: _Nonlinearity, u: np.ndarray):
         self.block, self.nl, self.u, self.k = block, nl, u, block.size
 
     def output(self, theta: np.ndarray) -> np.ndarray | None:

@@ -35,18 +35,17 @@ start the regression alone already gives a free run at least as good as the ARX
 model's own.
 
 The output-error Hammerstein model of :mod:`pneusid.ident.block_oriented`,
-which adds the input nonlinearity's parameters, uses the older engine here
-(:func:`_pem_fit`, trust-region reflective with an analytic Jacobian, each
-column one scipy ``lfilter`` of the data):
-
-    d y_hat / d b_j = q^-(nk+j) u / (F I),     d y_hat / d f_i = -q^-i y_lin / F,     d y_hat / d y0 = 1
+which adds the input nonlinearity's parameters, uses the older engine of
+:mod:`pneusid.ident.pem` (trust-region reflective with an analytic Jacobian);
+the linear block, its orders and its ARX start (:class:`~pneusid.ident.pem.LinearBlock`)
+are that module's too.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import scipy.signal
@@ -61,6 +60,16 @@ from pneusid.ident.data import (
     model_units,
     trend_of,
 )
+from pneusid.ident.pem import (
+    MAX_EVALUATIONS,
+    TOLERANCE,
+    LinearBlock,
+    check_orders,
+    check_size,
+    jacobian_covariance,
+    reflect,
+    shift,
+)
 from pneusid.ident.regression import arx
 from pneusid.ident.result import IdentifiedModel
 from pneusid.ident.simulation import INITIAL_CONDITIONS, impulse_response, simulate
@@ -69,9 +78,6 @@ from pneusid.model import Offsets, PolynomialModel
 
 __all__ = ["OeResult", "oe"]
 
-# Stop when the relative reduction of the cost (and the step) falls below this.
-_TOLERANCE = 1e-10
-_MAX_EVALUATIONS = 400
 # Levenberg-Marquardt iterations given to every start before the best goes on alone.
 _SCOUT_ITERATIONS = 8
 
@@ -141,146 +147,6 @@ class OeResult(IdentifiedModel):
 
 
 # ---------------------------------------------------------------------------
-# The prediction-error engine (output error), shared with the Hammerstein model
-# ---------------------------------------------------------------------------
-
-
-def _reflect(poly: np.ndarray) -> np.ndarray:
-    """A monic polynomial in q^-1 with its roots outside the unit circle moved to 1/conj(p)."""
-    if poly.size <= 1:
-        return poly
-    roots = np.roots(poly)
-    big = np.abs(roots) >= 1.0
-    if not big.any():
-        return poly
-    roots[big] = 0.98 / np.conj(roots[big])  # strictly inside, away from the circle
-    return np.real(np.poly(roots))
-
-
-def _shift(x: np.ndarray, k: int) -> np.ndarray:
-    """q^-k x: x delayed by k samples (zeros before the record)."""
-    if k == 0:
-        return x
-    out = np.zeros_like(x)
-    out[k:] = x[:-k]
-    return out
-
-
-@dataclass(frozen=True)
-class _Fit:
-    theta: np.ndarray
-    jacobian: np.ndarray
-    residuals: np.ndarray
-    n_evaluations: int
-    converged: bool
-
-
-def _pem_fit(theta0: np.ndarray, simulate_fn: Callable, jacobian_fn: Callable, y: np.ndarray,
-             lower: np.ndarray, upper: np.ndarray) -> _Fit:
-    """least_squares on the simulation error ``y_hat(theta) - y`` with an analytic Jacobian.
-
-    `simulate_fn(theta)` returns y_hat, or None when theta makes the model
-    unstable (then the residuals are not finite and least_squares shrinks its
-    trust region, :func:`scipy.optimize.least_squares` with ``method="trf"``).
-    """
-    import scipy.optimize
-
-    n = y.shape[0]
-    bad = np.full(n, np.inf)
-
-    def fun(theta):
-        yh = simulate_fn(theta)
-        return bad if yh is None else yh - y
-
-    def jac(theta):
-        return jacobian_fn(theta)
-
-    sol = scipy.optimize.least_squares(fun, theta0, jac=jac, bounds=(lower, upper), method="trf",
-                                       x_scale="jac", ftol=_TOLERANCE, xtol=_TOLERANCE, gtol=_TOLERANCE,
-                                       max_nfev=_MAX_EVALUATIONS)
-    return _Fit(theta=sol.x, jacobian=jacobian_fn(sol.x), residuals=-fun(sol.x), n_evaluations=int(sol.nfev),
-                converged=bool(sol.status > 0))
-
-
-def _covariance(jacobian: np.ndarray, residuals: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """``sigma^2 (J^T J)^-1`` from the SVD of the column-scaled J; sigma^2; the
-    condition number of the column-scaled J."""
-    n, d = jacobian.shape
-    scale = np.linalg.norm(jacobian, axis=0)
-    scale = np.where(scale > 0, scale, 1.0)
-    _, sv, vt = np.linalg.svd(jacobian / scale, full_matrices=False)
-    sigma2 = float(residuals @ residuals) / max(n - d, 1)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
-    with np.errstate(divide="ignore"):
-        inv = (vt.T / sv**2) @ vt
-    return sigma2 * inv / np.outer(scale, scale), sigma2, cond
-
-
-class _LinearBlock:
-    """y_hat = y0 + B/(F I) v, the parameters theta_lin = [f1..fnf, b1..bnb, y0]."""
-
-    def __init__(self, nf: int, nb: int, nk: int, integrator: bool):
-        self.nf, self.nb, self.nk, self.integrator = nf, nb, nk, integrator
-
-    @property
-    def size(self) -> int:
-        return self.nf + self.nb + 1
-
-    def polynomials(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(F, the full denominator F I, b) of theta."""
-        f = np.concatenate([[1.0], theta[:self.nf]])
-        den = np.convolve(f, [1.0, -1.0]) if self.integrator else f
-        b = np.concatenate([np.zeros(self.nk), theta[self.nf:self.nf + self.nb]])
-        return f, den, b
-
-    def stable(self, f: np.ndarray) -> bool:
-        return f.size == 1 or bool(np.all(np.abs(np.roots(f)) < 1.0))
-
-    def output(self, theta: np.ndarray, v_in: np.ndarray) -> np.ndarray | None:
-        f, den, b = self.polynomials(theta)
-        if not self.stable(f):
-            return None
-        with np.errstate(over="ignore", invalid="ignore"):
-            yh = scipy.signal.lfilter(b, den, v_in)
-        if not np.all(np.isfinite(yh)):
-            return None
-        return theta[-1] + yh
-
-    def jacobian(self, theta: np.ndarray, v_in: np.ndarray) -> np.ndarray:
-        f, den, b = self.polynomials(theta)
-        n = v_in.shape[0]
-        jac = np.empty((n, self.size))
-        w = scipy.signal.lfilter([1.0], den, v_in)           # v / (F I)
-        y_lin = scipy.signal.lfilter(b, den, v_in)           # B v / (F I)
-        s = scipy.signal.lfilter([1.0], f, y_lin)            # y_lin / F
-        for i in range(1, self.nf + 1):
-            jac[:, i - 1] = -_shift(s, i)
-        for j in range(self.nb):
-            jac[:, self.nf + j] = _shift(w, self.nk + j)
-        jac[:, -1] = 1.0
-        return jac
-
-    def start(self, u: np.ndarray, y: np.ndarray, ts_s: float, v_in: np.ndarray) -> np.ndarray:
-        """theta_lin from the ARX estimate of the same orders on (v, y) (MATLAB ``oe``'s start)."""
-        na = self.nf if self.nf > 0 or self.integrator else 1
-        try:
-            start = arx(v_in, y, na, self.nb, self.nk, ts_s, integrator=self.integrator)
-            f = start.a if not self.integrator else np.concatenate([[1.0], start.parameters[:self.nf]])
-            f = _reflect(np.asarray(f, dtype=float))[: self.nf + 1]
-            b = np.asarray(start.b[self.nk:], dtype=float)
-        except IdentificationError:
-            f = np.concatenate([[1.0], np.zeros(self.nf)])
-            b = np.zeros(self.nb)
-        f = np.concatenate([f, np.zeros(self.nf + 1 - f.size)])
-        theta = np.concatenate([f[1:], b, [0.0]])
-        yh = self.output(theta, v_in)
-        if yh is None:
-            theta[: self.nf] = 0.0
-            yh = self.output(theta, v_in)
-        theta[-1] = float(np.mean(y - yh))  # the best offset for this start
-        return theta
-
-# ---------------------------------------------------------------------------
 # Separable least squares on the simulation error (the OE fit)
 # ---------------------------------------------------------------------------
 
@@ -323,7 +189,7 @@ def _to_w(f: np.ndarray) -> np.ndarray:
     """Unconstrained coordinates w = arctanh(k) of a stable monic F (unstable roots reflected first)."""
     k = _to_reflection(f)
     if k is None:
-        k = _to_reflection(_reflect(f))
+        k = _to_reflection(reflect(f))
     return np.arctanh(np.clip(k / _K_LIMIT, -1.0 + 1e-16, 1.0 - 1e-16))
 
 
@@ -363,7 +229,7 @@ class _SeparableOe:
         den = self.denominator(f)
         n = self.u.shape[0]
         w = scipy.signal.lfilter([1.0], den, self.u)
-        cols = [_shift(w, self.nk + j) for j in range(self.nb)]
+        cols = [shift(w, self.nk + j) for j in range(self.nb)]
         # With an integrator the free responses hold the constant: y0 is the
         # start's own, fitted afterwards (see _fit_offset).
         if not (self.integrator and self.n_state > 0):
@@ -466,7 +332,7 @@ class _OeFit:
     start_costs: dict
 
 
-def _starts(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float) -> dict[str, np.ndarray]:
+def _starts(u: np.ndarray, y: np.ndarray, block: LinearBlock, ts_s: float) -> dict[str, np.ndarray]:
     """The starting F of the search, by name: the ARX estimate of the same orders
     (MATLAB ``oe``'s start), its refined instrumental-variable iterations, and the
     ARX estimates one and two orders up reduced to nf poles (their nf slowest),
@@ -479,7 +345,7 @@ def _starts(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float) -> d
         start = arx(u, y, nf, nb, nk, ts_s, integrator=integrator)
         f_arx = np.concatenate([[1.0], start.parameters[:nf]])
         starts["arx"] = f_arx
-        for i, f in enumerate(_iv_start(u, y, _reflect(f_arx), np.asarray(start.b, dtype=float), nf, nb, nk,
+        for i, f in enumerate(_iv_start(u, y, reflect(f_arx), np.asarray(start.b, dtype=float), nf, nb, nk,
                                         integrator), start=1):
             starts[f"iv{i}"] = f
     except IdentificationError:
@@ -505,7 +371,7 @@ def _starts(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float) -> d
     return starts
 
 
-def _fit_oe(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float, *,
+def _fit_oe(u: np.ndarray, y: np.ndarray, block: LinearBlock, ts_s: float, *,
             estimate_initial: bool) -> _OeFit:
     """Minimise the simulation error ``||y - y0 - B/(F I) u - free response||`` from several starts.
 
@@ -524,7 +390,7 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float, *,
     else:
         def refine(w0, budget):
             sol = scipy.optimize.least_squares(problem.residuals, w0, method="lm", x_scale="jac",
-                                               ftol=_TOLERANCE, xtol=_TOLERANCE, gtol=_TOLERANCE,
+                                               ftol=TOLERANCE, xtol=TOLERANCE, gtol=TOLERANCE,
                                                max_nfev=budget * (block.nf + 1))
             return sol.x, float(np.sum(problem.residuals(sol.x) ** 2)), int(sol.nfev), sol.status
 
@@ -541,7 +407,7 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: _LinearBlock, ts_s: float, *,
         if not tried:
             raise IdentificationError("oe: every start of the search simulates to a non-finite output")
         _, best_name, w = min(tried, key=lambda t: t[0])
-        best, _, nfev, status = refine(w, _MAX_EVALUATIONS)
+        best, _, nfev, status = refine(w, MAX_EVALUATIONS)
         n_eval += nfev
         converged = bool(status > 0)
     f = _from_w(best)
@@ -574,22 +440,14 @@ def _oe_covariance(problem, f, lin, e, has_y0, block, theta, u, y):
         fm[i] -= h
         cols.append((problem.columns(fp) @ lin - problem.columns(fm) @ lin) / (2 * h))
     jac = np.column_stack(cols + [phi]) if cols else phi
-    covariance, sigma2, cond = _covariance(jac, e)
+    covariance, sigma2, cond = jacobian_covariance(jac, e)
     k = nf + block.nb + int(has_y0)
     cov = np.zeros((nf + block.nb + 1,) * 2)
     cov[:k, :k] = covariance[:k, :k]
     if not has_y0:  # y0 of the simulation from rest: its variance from that fit
-        rest = _covariance(block.jacobian(theta, u), y - block.output(theta, u))[0]
+        rest = jacobian_covariance(block.jacobian(theta, u), y - block.output(theta, u))[0]
         cov[-1, -1] = rest[-1, -1]
     return cov, sigma2, cond
-
-
-def _check_orders(nf: Any, nb: Any, nk: Any, integrator: Any) -> tuple[int, int, int, bool]:
-    if nf is None or nb is None or nk is None:
-        raise ParameterTypeError(f"needs nf (na), nb and nk; got nf={nf!r}, nb={nb!r}, nk={nk!r}")
-    integrator = v.flag(integrator, "integrator")
-    return (v.integer(nf, "na", minimum=0), v.integer(nb, "nb", minimum=1), v.integer(nk, "nk", minimum=0),
-            integrator)
 
 
 def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts: Any = None, *,
@@ -647,15 +505,15 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("oe(log, ...): with a RunLog or IdData pass nf, nb, nk by keyword")
     data, val_pair = estimation_and_validation(u, y, ts, validation, split)
-    nf, nb, nk, integrator = _check_orders(nf, nb, nk, integrator)
+    nf, nb, nk, integrator = check_orders(nf, nb, nk, integrator)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
     v.choice(initial, "initial", INITIAL_CONDITIONS)
     max_lag = v.integer(max_lag, "max_lag", minimum=1)
-    block = _LinearBlock(nf, nb, nk, integrator)
-    _check_size(data.u.shape[0], block.size, "data")
+    block = LinearBlock(nf, nb, nk, integrator)
+    check_size(data.u.shape[0], block.size, "data")
     check_excitation(data.u, data.y, "data")
     if val_pair is not None:
-        _check_size(val_pair[0].shape[0], block.size, "validation")
+        check_size(val_pair[0].shape[0], block.size, "validation")
         check_excitation(*val_pair, "validation")
     trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
@@ -678,8 +536,4 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
         _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
     )
 
-
-def _check_size(n: int, d: int, name: str) -> None:
-    if n <= 2 * d:
-        raise IdentificationError(f"{name}: {n} samples are too few for {d} parameters (need more than {2 * d})")
 
