@@ -146,8 +146,10 @@ class TestScenarios:
             ParameterSpread(("dead_volume_cm3",), "beta")
         with pytest.raises(ParameterError, match=r"ParameterSpread.relative \(normal\) must be a finite number > 0 and < 0.333"):
             ParameterSpread(("dead_volume_cm3",), "normal", 0.5)
-        with pytest.raises(ParameterError, match=r"n_draws must be an integer >= 1; got 0"):
+        with pytest.raises(ParameterError, match=r"n_draws must be an integer >= 1 and <= 10000; got 0"):
             ScenarioSet(n_draws=0)
+        with pytest.raises(ParameterError, match=r"n_draws must be an integer >= 1 and <= 10000; got 1000000000"):
+            ScenarioSet(n_draws=10**9)  # refused before any draw is allocated
         with pytest.raises(ParameterError, match=r"load_cases must hold at least one LoadCase; got none"):
             ScenarioSet(load_cases=[])
         with pytest.raises(ParameterError, match=r"load_cases must not repeat a case"):

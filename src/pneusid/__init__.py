@@ -18,7 +18,7 @@ validation, the verdict, the model file) → ``pfc`` / ``observer`` (design) →
 (the design gate, ``check_design``) → ``robustness`` (margins, Ms) → ``controllers``
 (runtime objects) → ``tuning`` (λ/n1 grid, robust tuning) → ``simulate`` / ``metrics``
 → ``loadcases`` / ``montecarlo`` (load cases, parameter draws, on an executor or a Dask
-cluster) → ``gains`` (JSON export), ``codegen`` (C header; ``ccheck`` compiles and checks
+cluster) → ``gains`` (JSON export), ``planfile`` (the excitation plan for a DAQ or a target), ``codegen`` (C headers; ``ccheck`` compiles and checks
 it with ``cbuild``) → ``report`` and ``pipeline``
 (the notebooks, run headless). ``rig`` is the simulated stand-in for a real DAQ
 (``rig.batch`` many of them at once, ``rig.calibrate`` fitted to logs or to the paper's
@@ -62,7 +62,7 @@ _EXPORTS = {
     "pneusid.pfc": (
         "FORMS", "MAX_HORIZON", "PAPER_EQ1_CLOSED_LOOP_POLES", "PfcDesign", "PfcGains", "realize",
         "prediction_matrices", "pfc_gains", "closed_loop_poles", "check_lam", "check_horizon",
-        "design_pfc"
+        "design_pfc", "MAX_STATES", "model_states", "check_order"
     ),
     "pneusid.observer": (
         "ObserverDesign", "design_observer", "design_disturbance_observer", "PAPER_OBSERVER_POLES",
@@ -106,7 +106,7 @@ _EXPORTS = {
     "pneusid.montecarlo": (
         "DISTRIBUTIONS", "ParameterSpread", "DEFAULT_SPREADS", "Scenario", "ScenarioSet",
         "BatchClosedLoop", "closed_loop_batch", "Chunk", "Evaluation", "DEFAULT_CHUNK_SIZE",
-        "FullCommand", "full_command"
+        "FullCommand", "full_command", "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address"
     ),
     "pneusid.gains": (
         "FORMAT_VERSION", "READ_VERSIONS", "Gains", "design_gains", "write_gains", "read_gains",
@@ -115,6 +115,9 @@ _EXPORTS = {
     "pneusid.codegen": (
         "REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header", "EXCITATION_TEMPLATE",
         "excitation_header"
+    ),
+    "pneusid.planfile": (
+        "PLAN_FORMAT", "PLAN_VERSION", "PlanFile", "PlanPaths", "plan_paths", "write_plan", "read_plan"
     ),
     "pneusid.ccheck": (
         "TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck", "ControllerCheck",
@@ -151,7 +154,7 @@ AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
     "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
-    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "poles",
+    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
 
