@@ -68,7 +68,7 @@ FORMS = ("observable", "reachable", "modal")
 MAX_HORIZON = 500
 
 #: Most states a model may have for a PFC-O design. The paper's model has 3 and
-#: the order search (:func:`pneusid.identify.arxstruc`) reaches na = 6 with a
+#: the order search (:func:`pneusid.ident.orders.arxstruc`) reaches na = 6 with a
 #: delay of 3 (at most 9 states); the observer's pole placement works through
 #: the observability matrix, whose condition number grows geometrically with
 #: the order, so beyond a few tens of states its gains are round-off, and the

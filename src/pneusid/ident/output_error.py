@@ -207,7 +207,7 @@ class _SeparableOe:
     are the least-squares solution of one regression whose columns are
     ``q^-(nk+j) u/(F I)``, the constant, and the free responses
     ``q^-i h`` (h the impulse response of ``1/(F I)``, as the figures' initial
-    state fit :func:`pneusid.identify.simulate` uses them). What is left for the
+    state fit :func:`pneusid.ident.simulation.simulate` uses them). What is left for the
     nonlinear search is F: ``nf`` numbers, in the reflection coordinates
     ``w`` of :func:`_from_reflection`, so every step is a stable F.
     """
