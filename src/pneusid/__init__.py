@@ -53,7 +53,7 @@ _EXPORTS = {
         "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
         "Verdict", "judge", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
         "orders_of", "read_model", "write_model", "model_to_dict", "compare_figure", "resid_figure",
-        "pole_zero_figure", "write_plots", "PLOT_FILES"
+        "pole_zero_figure", "write_plots", "PLOT_FILES", "SsResult", "N4sidEstimate", "n4sid", "ss"
     ),
     "pneusid.model": (
         "STRUCTURES", "Offsets", "InputNonlinearity", "PolynomialModel", "ComposedModel",

@@ -22,6 +22,8 @@ the order the stage runs:
   minimisation, shared by the output-error and Hammerstein models;
 - :mod:`~pneusid.ident.output_error` -- output error by prediction-error
   minimisation (:func:`oe`);
+- :mod:`~pneusid.ident.state_space` -- state space by N4SID, refined as an output-error
+  model (:func:`n4sid`, :func:`ss`);
 - :mod:`~pneusid.ident.block_oriented` -- the Hammerstein model, a static input
   nonlinearity in front of an OE or ARX block (:func:`hammerstein`);
 - :mod:`~pneusid.ident.polynomial_narx` -- polynomial NARX by sysidentpy's
@@ -59,6 +61,7 @@ from pneusid.ident import (
     regression,
     result,
     simulation,
+    state_space,
     validation,
     verdict,
 )
@@ -75,10 +78,11 @@ from pneusid.ident.polynomial_narx import *  # noqa: F403
 from pneusid.ident.regression import *  # noqa: F403
 from pneusid.ident.result import *  # noqa: F403
 from pneusid.ident.simulation import *  # noqa: F403
+from pneusid.ident.state_space import *  # noqa: F403
 from pneusid.ident.validation import *  # noqa: F403
 from pneusid.ident.verdict import *  # noqa: F403
 
 _MODULES = (iddata, data, least_squares, simulation, validation, result, regression, orders, pem,
-            output_error, block_oriented, polynomial_narx, assessment, verdict, modelfile, plot)
+            output_error, state_space, block_oriented, polynomial_narx, assessment, verdict, modelfile, plot)
 
 __all__ = [name for module in _MODULES for name in module.__all__]
