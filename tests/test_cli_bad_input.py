@@ -366,7 +366,7 @@ CASES = [
      r"\(\|p\| = 1\.16 > 1\)"),
     # the pipeline: unknown parameters and notebooks, a negative timeout
     ("run-set-unknown-name", ["run", *NOTEBOOKS, "--set", "01_excitation.UNKNOWN=1"],
-     r"notebook 01_excitation has no parameter 'UNKNOWN'; its parameters are: N_SAMPLES, TS_S, .*RUN_ID$"),
+     r"notebook 01_excitation has no parameter 'UNKNOWN'; its parameters are: N_SAMPLES, TS_S, .*RUN_ID, GUARD_LOAD_KG, GUARD_ORIENTATION$"),
     ("run-set-unknown-notebook", ["run", *NOTEBOOKS, "--set", "09_nothing.X=1"],
      r"parameters given for unknown notebooks \['09_nothing'\]; the notebooks are \['01_excitation'"),
     ("run-set-environment-name", ["run", *NOTEBOOKS, "--set", "04_load_cases.REPORT_DIR='/tmp'"],
