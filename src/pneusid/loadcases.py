@@ -6,8 +6,8 @@ over 5 s (figs. 9, 12, 14; Tables 2–4) and an 18 s multi-step run (figs. 13,
 15; force in figs. 16–17). :func:`run_load_cases` repeats this on the rig
 behind the ``Plant`` interface -- here the simulator :class:`pneusid.rig.Rig`,
 so every result is labelled ``"simulated"`` -- and sets our indices beside
-the paper's numbers, which live only in the ``PAPER_*`` constants and are
-never used in a computation.
+the paper's numbers, which live only in the ``PAPER_*`` constants of
+:mod:`pneusid.cases` and are never used in a computation.
 
 Conditions: each case runs a fresh controller (``gains.controller()``)
 against a fresh rig, seeded, through :func:`pneusid.simulate.closed_loop`,
@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -35,9 +36,20 @@ import numpy as np
 import pandas as pd
 
 from pneusid import _validate as v
+from pneusid.cases import (  # the cases and the paper's tables, below this module and montecarlo
+    LOAD_CASES,
+    LOADS_KG,
+    PAPER_INDICES,
+    PAPER_TABLE2,
+    PAPER_TABLE3_HORIZONTAL,
+    PAPER_TABLE4_VERTICAL,
+    LoadCase,
+    paper_indices,
+)
 from pneusid.constants import ORIENTATIONS, STROKE_MM
 from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, multistep_metrics, run_step_metrics
+from pneusid.montecarlo import ScenarioSet, evaluate, full_command
 
 __all__ = [
     "PAPER_TABLE2",
@@ -61,38 +73,8 @@ __all__ = [
     "target_rates",
 ]
 
-#: The four indices of Tables 2–4, in the order the paper prints them.
-PAPER_INDICES = ("settling_time_s", "rise_time_s", "steady_state_error_percent", "iae_mm_s")
-
-#: Table 2: PFC-O simulation vs experiment, no load (settling s, rise s, ess %, IAE mm·s).
-PAPER_TABLE2 = {
-    "simulation": {"settling_time_s": 0.79, "rise_time_s": 0.57,
-                   "steady_state_error_percent": 0.01, "iae_mm_s": 38.92},
-    "experiment": {"settling_time_s": 1.12, "rise_time_s": 0.80,
-                   "steady_state_error_percent": 0.12, "iae_mm_s": 44.90},
-}
-#: Table 3: experimental PFC-O with horizontal payloads, by load (kg).
-PAPER_TABLE3_HORIZONTAL = {
-    1.0: {"settling_time_s": 1.12, "rise_time_s": 0.85, "steady_state_error_percent": 0.62,
-          "iae_mm_s": 55.60},
-    5.0: {"settling_time_s": 1.15, "rise_time_s": 0.86, "steady_state_error_percent": 0.63,
-          "iae_mm_s": 61.24},
-    10.0: {"settling_time_s": 1.13, "rise_time_s": 0.92, "steady_state_error_percent": 0.79,
-           "iae_mm_s": 62.10},
-}
-#: Table 4: experimental PFC-O with vertical payloads, by load (kg).
-PAPER_TABLE4_VERTICAL = {
-    1.0: {"settling_time_s": 1.16, "rise_time_s": 0.85, "steady_state_error_percent": 0.62,
-          "iae_mm_s": 60.78},
-    5.0: {"settling_time_s": 1.55, "rise_time_s": 1.02, "steady_state_error_percent": 0.96,
-          "iae_mm_s": 74.63},
-    10.0: {"settling_time_s": 3.45, "rise_time_s": 2.21, "steady_state_error_percent": 1.49,
-           "iae_mm_s": 166.75},
-}
-
 #: The two runs of every case: a single step (5 s) and a multi-step run (18 s).
 PROFILES = ("single-step", "multi-step")
-_LOADS_KG = (0.0, 1.0, 5.0, 10.0)
 
 #: The metric definitions of every index here: the project's one set
 #: (:class:`pneusid.metrics.MetricOptions`), as ``pneusid simulate`` and the
@@ -101,22 +83,6 @@ METRIC_OPTIONS = DEFAULT_METRIC_OPTIONS
 
 _METRIC_COLUMNS = (*PAPER_INDICES, "overshoot_percent", "peak_abs_u", "u_sign_changes_settled",
                    "u_rms_settled_pwm")
-
-
-@dataclass(frozen=True)
-class LoadCase:
-    """One load case: payload (kg) and mounting."""
-
-    load_kg: float
-    orientation: str
-
-    def label(self) -> str:
-        """Short text, e.g. ``"10 kg vertical"``."""
-        return f"{self.load_kg:g} kg {self.orientation}"
-
-
-#: The paper's eight cases: 0, 1, 5, 10 kg × horizontal, vertical (load-major).
-LOAD_CASES = tuple(LoadCase(load, o) for load in _LOADS_KG for o in ORIENTATIONS)
 
 
 @dataclass(frozen=True)
@@ -210,43 +176,6 @@ def _as_progress(progress) -> Callable | None:
         f"load case {done}/{total}: {case.label()} ({seconds:.2f} s)"))
 
 
-# --------------------------------------------------------------------------- paper
-def paper_indices(load_kg: float, orientation: str) -> tuple[dict | None, str]:
-    """The paper's indices for one load case, and which table they come from.
-
-    No load, horizontal ↔ Table 2, experiment column (the paper's no-load run
-    is on the horizontal rig, fig. 8a); 1/5/10 kg ↔ Tables 3 and 4. Other
-    cases (e.g. no load vertical) have no paper number.
-
-    Parameters
-    ----------
-    load_kg : float
-        Payload (kg).
-    orientation : {"horizontal", "vertical"}
-
-    Returns
-    -------
-    (dict or None, str)
-        The indices keyed as :data:`PAPER_INDICES` (None when the paper has
-        none) and a short source text.
-
-    Examples
-    --------
-    >>> paper_indices(10.0, "vertical")
-    ({'settling_time_s': 3.45, 'rise_time_s': 2.21, 'steady_state_error_percent': 1.49, 'iae_mm_s': 166.75}, 'Table 4')
-    >>> paper_indices(0.0, "vertical")
-    (None, 'none')
-    """
-    load = float(load_kg)
-    if load == 0.0 and orientation == "horizontal":
-        return dict(PAPER_TABLE2["experiment"]), "Table 2 (experiment)"
-    table, source = ((PAPER_TABLE3_HORIZONTAL, "Table 3") if orientation == "horizontal"
-                     else (PAPER_TABLE4_VERTICAL, "Table 4"))
-    if load in table:
-        return dict(table[load]), source
-    return None, "none"
-
-
 # --------------------------------------------------------------------------- runs
 def run_id(load_kg: float, orientation: str, profile: str, controller: str = "pfc-o") -> str:
     """Manifest id of one closed-loop run, e.g. ``closed-loop_pfc-o_10kg_vertical_single-step``.
@@ -264,7 +193,7 @@ def run_id(load_kg: float, orientation: str, profile: str, controller: str = "pf
 def run_load_cases(
     gains,
     *,
-    loads_kg=_LOADS_KG,
+    loads_kg=LOADS_KG,
     orientations=ORIENTATIONS,
     step_mm: float = 100.0,
     single_duration_s: float = 5.0,
@@ -413,7 +342,7 @@ def run_pi_baseline(
     *,
     kp: float | None = None,
     ki: float | None = None,
-    loads_kg=_LOADS_KG,
+    loads_kg=LOADS_KG,
     orientations=ORIENTATIONS,
     step_mm: float = 100.0,
     duration_s: float = 5.0,
@@ -597,7 +526,7 @@ def write_runs(result: LoadCaseResult, directory) -> tuple[Path, ...]:
 def compare(
     designs,
     *,
-    loads_kg=_LOADS_KG,
+    loads_kg=LOADS_KG,
     orientations=ORIENTATIONS,
     step_mm: float = 100.0,
     duration_s: float = 5.0,
@@ -660,9 +589,6 @@ def compare(
     >>> t[["design", "load_kg", "orientation"]].to_numpy().tolist()
     [['today', 10.0, 'vertical'], ['offset-free', 10.0, 'vertical']]
     """
-    from collections.abc import Mapping
-
-    from pneusid.montecarlo import ScenarioSet, evaluate, full_command
 
     if not isinstance(designs, Mapping):
         raise ParameterTypeError(f"designs must be a mapping of name to design; got {type(designs).__name__}")

@@ -48,7 +48,7 @@ from pneusid import _validate as v
 from pneusid import law
 from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM
 from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
-from pneusid.loadcases import LOAD_CASES, LoadCase
+from pneusid.cases import LOAD_CASES, LoadCase
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.rig.batch import BatchRig
 from pneusid.rig.parameters import RigParameters

@@ -13,16 +13,9 @@ shipped twin calibrated to the paper's measured Tables 2–4
 ``python -m pneusid.rig regenerate --out DIR`` rebuilds the shipped logs.
 """
 
-from pneusid.rig.parameters import RigParameters, parameters_hash
+from pneusid.rig.parameters import SIMULATOR_VERSION, RigParameters, parameters_hash
 from pneusid.rig.rigfile import PAPER_TWIN_FILE, RigFile, paper_twin, read_rig, write_rig
-from pneusid.rig.simulator import (
-    SIMULATOR_VERSION,
-    VALVE_MODES,
-    Measurement,
-    Plant,
-    Rig,
-    Trajectory,
-)
+from pneusid.rig.simulator import VALVE_MODES, Measurement, Plant, Rig, Trajectory
 
 __all__ = [
     "Rig",

@@ -31,7 +31,13 @@ from pneusid import _validate as v
 from pneusid.constants import STROKE_MM, TS_S
 from pneusid.errors import ParameterTypeError, RigParameterError
 
-__all__ = ["RigParameters", "parameters_hash"]
+__all__ = ["SIMULATOR_VERSION", "RigParameters", "parameters_hash"]
+
+#: Version of the physics; bump on any change that alters simulated data.
+#: 2: a horizontal payload adds friction (``payload_friction_n_per_n``); with
+#: that coefficient at 0 the rig is exactly version 1. Kept beside the
+#: parameters it is recorded with (rig files, simulated runs' manifests).
+SIMULATOR_VERSION = "pneusid.rig/2"
 
 
 # (field name) -> (lower, upper, lower_inclusive, upper_inclusive, description).

@@ -27,10 +27,11 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Mapping
 
+from pneusid import __version__
 from pneusid._files import jsonable, packaged_schema, read_json_document, write_json_document
 from pneusid._jsonschema import jsonschema
 from pneusid.errors import PneusidError, RigFileError
-from pneusid.rig.parameters import RigParameters, parameters_hash
+from pneusid.rig.parameters import SIMULATOR_VERSION, RigParameters, parameters_hash
 
 __all__ = ["FORMAT", "VERSION", "PAPER_TWIN_FILE", "RigFile", "read_rig", "write_rig", "paper_twin"]
 
@@ -83,9 +84,6 @@ def _check_schema(doc: dict, where: str) -> None:
 def _rig_to_dict(parameters: RigParameters, *, calibration: Mapping | None = None,
                 provenance: Mapping | None = None) -> dict:
     """The JSON object :func:`write_rig` writes (a dict), not yet validated."""
-    from pneusid import __version__
-    from pneusid.rig.simulator import SIMULATOR_VERSION
-
     prov = {"created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "pneusid_version": __version__}
     prov.update(jsonable(dict(provenance or {})))
@@ -190,8 +188,6 @@ def read_rig(path: str | os.PathLike) -> RigFile:
     >>> rig.calibration["mode"], rig.parameters.payload_friction_n_per_n > 0
     ('step-indices', True)
     """
-    from pneusid.rig.simulator import SIMULATOR_VERSION
-
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: rig file not found")

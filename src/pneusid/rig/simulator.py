@@ -15,26 +15,21 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from pneusid import _validate as v
 from pneusid.constants import DUTY_MAX, ORIENTATIONS, PWM_LIMIT
 from pneusid.errors import ParameterError, RigParameterError
-from pneusid.excitation import comparator_duties
-from pneusid.rig.parameters import RigParameters, parameters_hash
+from pneusid.excitation import comparator, comparator_duties
+from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
+from pneusid.rig.parameters import SIMULATOR_VERSION, RigParameters, parameters_hash
 from pneusid.rig.physics import _Model
-
-if TYPE_CHECKING:
-    from pneusid.logs import RunLog
+from pneusid.rig.rigfile import read_rig
 
 __all__ = ["SIMULATOR_VERSION", "VALVE_MODES", "Measurement", "Plant", "Rig", "Trajectory"]
 
-#: Version of the physics; bump on any change that alters simulated data.
-#: 2: a horizontal payload adds friction (``payload_friction_n_per_n``); with
-#: that coefficient at 0 the rig is exactly version 1.
-SIMULATOR_VERSION = "pneusid.rig/2"
 VALVE_MODES = ("averaged", "switching")
 _KINDS = ("identification", "validation")
 _NOISE_BLOCK = 4096
@@ -200,8 +195,6 @@ class Rig:
         >>> Rig.from_file(PAPER_TWIN_FILE).params.payload_friction_n_per_n > 0
         True
         """
-        from pneusid.rig.rigfile import read_rig
-
         return cls(read_rig(path).parameters, valve_mode=valve_mode, seed=seed)
 
     # ------------------------------------------------------------------ API
@@ -299,7 +292,7 @@ class Rig:
         orientation: str = "horizontal",
         p1_mpa: float | None = None,
         description: str = "",
-    ) -> "RunLog":
+    ) -> RunLog:
         """Run a whole open-loop experiment and return it as a raw log.
 
         The rig is reset (so the run is reproducible from the seed), then for
@@ -341,9 +334,6 @@ class Rig:
         >>> log.entry.provenance.source, len(log), log.path.name
         ('simulated', 100, 'demo.csv')
         """
-        from pneusid.excitation import comparator
-        from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
-
         u = _check_signal(u_pwm_signal)
         v.choice(kind, "kind (of an open-loop run)", _KINDS)
         duty_a, duty_b = (np.asarray(d, dtype=np.int64) for d in comparator(u))
