@@ -4,7 +4,7 @@ The round trip of issue 11: two continuous-step identification logs (70 s
 each, 0 kg horizontal and 10 kg vertical, as the shipped ones) of a twin whose
 Coulomb friction is 1.5x, whose valve conductances are 0.8x and whose dead
 volume is 1.3x the defaults, calibrated back from the defaults with
-``pneusid.rig.calibrate.calibrate`` (3 starts: the defaults, then two
+``pneusid.calibration.calibrate`` (3 starts: the defaults, then two
 Latin-hypercube points). Target: under 60 s on the project's 2-core machine.
 There is no peer calibration tool in the dependencies to time against; the
 reference is the target itself. Prints the time, the estimates and their
@@ -19,7 +19,7 @@ import dataclasses
 import time
 
 from pneusid.rig import Rig, RigParameters
-from pneusid.rig.calibrate import calibrate
+from pneusid.calibration import calibrate
 from pneusid.rig.experiments import planned_excitation
 
 TARGET_S = 60.0

@@ -36,7 +36,7 @@ from pneusid.metrics import batch_step_metrics, run_step_metrics
 from pneusid.montecarlo import ScenarioSet, closed_loop_batch, evaluate
 from pneusid.rig import Rig, RigParameters
 from pneusid.rig.batch import BatchRig, _kernel
-from pneusid.rig.calibrate import paper_gains
+from pneusid.calibration import paper_gains
 from pneusid.simulate import closed_loop, single_step
 
 N_DRAWS = 125          # × 8 load cases = 1000 scenarios

@@ -1,7 +1,7 @@
 """Benchmark: issue 12 §1's targets — today's PFC-O vs the offset-free PFC-O on the calibrated twin.
 
 Today's PFC-O: the paper's design (eq. (1), λ 0.95, n1 2, observer poles 0.05, 0.04,
-0.001; :func:`pneusid.rig.calibrate.paper_gains`), the controller the shipped twin
+0.001; :func:`pneusid.calibration.paper_gains`), the controller the shipped twin
 (``rig/paper_twin.rig.json``) is calibrated against.
 
 Offset-free PFC-O (:mod:`pneusid.law`, :func:`pneusid.gains.design_gains` with
@@ -44,7 +44,7 @@ from pneusid.gains import design_gains
 from pneusid.loadcases import METRIC_OPTIONS, PAPER_TABLE4_VERTICAL, compare, offset_free_targets, target_rates
 from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES
-from pneusid.rig.calibrate import paper_gains
+from pneusid.calibration import paper_gains
 
 LAM, N1 = 0.95, 2
 TUNED = {"observer_poles": (0.5, 0.4, 0.3), "disturbance_pole": 0.99, "hold_band_mm": 0.5}

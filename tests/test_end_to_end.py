@@ -117,7 +117,7 @@ def test_calibrated_twin_meets_the_paper_load_case_targets(report):
     Tables 2-4, has every paper-valued IAE and rise time within +-20 % of the
     paper's, a horizontal 10 kg / 0 kg IAE ratio >= 1.2 (paper 1.38), and
     10 kg vertical as the worst case."""
-    from pneusid.rig.calibrate import check_paper_targets
+    from pneusid.calibration import check_paper_targets
 
     check = check_paper_targets(pd.read_csv(report / f"{LOAD_CASES_STEM}.csv"))
     assert len(check.cases) == 14  # 7 paper-valued cases x (IAE, rise time)

@@ -27,7 +27,7 @@ from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 from pneusid.rig import Rig, paper_twin
 from pneusid.rig.batch import BatchRig
-from pneusid.rig.calibrate import paper_gains
+from pneusid.calibration import paper_gains
 from pneusid.simulate import closed_loop, single_step
 
 

@@ -154,7 +154,7 @@ def identified():
 class TestCalibration:
     """``RigParameters()`` moves like eq. (1): every figure computed, none typed in.
 
-    (The twin calibrated to the paper's tables is checked in tests/test_rig_calibrate.py.)
+    (The twin calibrated to the paper's tables is checked in tests/test_calibration.py.)
     """
 
     def test_arx331_validation_fit_in_band(self, identified):

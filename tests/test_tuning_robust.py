@@ -15,7 +15,7 @@ from pneusid.montecarlo import ScenarioSet, evaluate, full_command
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 from pneusid.rig import paper_twin
-from pneusid.rig.calibrate import paper_gains
+from pneusid.calibration import paper_gains
 from pneusid.robustness import sensitivity_peak
 from pneusid.tuning import robust, robust_observer_poles
 

@@ -570,7 +570,7 @@ def closed_loop_batch(
 
     Examples
     --------
-    >>> from pneusid.rig.calibrate import paper_gains
+    >>> from pneusid.calibration import paper_gains
     >>> from pneusid.simulate import single_step
     >>> runs = closed_loop_batch([paper_gains()] * 2, BatchRig(RigParameters(), seeds=[0, 1]),
     ...                          single_step(100.0, duration_s=2.0), load_kg=[0.0, 10.0],
@@ -814,7 +814,7 @@ def evaluate(
 
     Examples
     --------
-    >>> from pneusid.rig.calibrate import paper_gains
+    >>> from pneusid.calibration import paper_gains
     >>> s = ScenarioSet(load_cases=[(10.0, "vertical")], n_draws=2)
     >>> res = evaluate([paper_gains()], s, duration_s=1.0)
     >>> res.values("iae_mm_s").shape, res.n_faults.tolist()

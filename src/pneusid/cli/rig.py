@@ -6,9 +6,9 @@ entries) bit for bit in DIR, which must not already hold them (raw logs are
 never overwritten).
 
 ``pneusid rig calibrate LOG... --params NAME... [--bounds NAME=LO:HI] -o rig.json``
-fits the twin's parameters to logs (:func:`pneusid.rig.calibrate.calibrate`);
+fits the twin's parameters to logs (:func:`pneusid.calibration.calibrate`);
 ``pneusid rig calibrate --to-paper-tables --params NAME... -o rig.json`` fits them to
-the paper's Tables 2–4 instead (:func:`pneusid.rig.calibrate.calibrate_to_indices`),
+the paper's Tables 2–4 instead (:func:`pneusid.calibration.calibrate_to_indices`),
 which is how the shipped :data:`pneusid.rig.PAPER_TWIN_FILE` was made. Both print
 one progress line per iteration and the estimates with their standard deviations.
 """
@@ -113,7 +113,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
     """Run the calibration the options ask for, print its table, write the rig file."""
     from pneusid.errors import ParameterError
     from pneusid.rig import write_rig
-    from pneusid.rig.calibrate import calibrate, calibrate_to_indices, parse_bounds
+    from pneusid.calibration import calibrate, calibrate_to_indices, parse_bounds
 
     if args.to_paper_tables and args.logs:
         raise ParameterError(

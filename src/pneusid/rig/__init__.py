@@ -8,7 +8,7 @@ simulator produces is labelled ``simulated`` in its manifest entry.
 ``RigParameters()`` is the twin tuned to move like eq. (1) of the paper (the
 simulator of version 1); :data:`PAPER_TWIN_FILE` (:func:`paper_twin`) is the
 shipped twin calibrated to the paper's measured Tables 2–4
-(:mod:`pneusid.rig.calibrate`), read and written as ``rig.json``
+(:mod:`pneusid.calibration`), read and written as ``rig.json``
 (:mod:`pneusid.rig.rigfile`).
 ``python -m pneusid.rig regenerate --out DIR`` rebuilds the shipped logs.
 """

@@ -113,7 +113,7 @@ def write_rig(
     ----------
     path : path-like
         The file (``rig.json``).
-    parameters : RigParameters or pneusid.rig.calibrate.CalibrationResult
+    parameters : RigParameters or pneusid.calibration.CalibrationResult
         A calibration result writes its calibrated parameters and its
         ``calibration`` section (estimates, standard deviations, correlation,
         fit, data).

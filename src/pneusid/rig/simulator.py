@@ -383,7 +383,7 @@ class Rig:
     ) -> Trajectory:
         """Replay recorded valve duties and return the true state at every sample.
 
-        What a calibration compares with a log (:mod:`pneusid.rig.calibrate`):
+        What a calibration compares with a log (:mod:`pneusid.calibration`):
         the physics of :meth:`step`, sample for sample, without the sensor
         models -- no encoder quantisation, no pressure noise, no DAQ
         resolution -- and without touching the noise generator, so the same

@@ -58,6 +58,10 @@ Jacobian is taken by forward differences of ``diff_step`` (relative, on
 parameters scaled to about 1): 1e-3 for logs, and 2e-2 for step indices,
 which are read at the samples (0.01 s) and move only when a parameter moves
 them by a sample.
+
+Calibration is a study on the twin, not part of it: calibrating to step indices
+runs the load cases (:mod:`pneusid.loadcases`) with the paper's controller, so this
+module sits above both the simulator (:mod:`pneusid.rig`) and the load cases.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Grey-box calibration of the twin (pneusid.rig.calibrate): round trips, the
+"""Grey-box calibration of the twin (pneusid.calibration): round trips, the
 uncertainty against a peer (scipy.stats.linregress), the shipped twin against the
 paper's tables, and bad input."""
 
@@ -17,7 +17,7 @@ from pneusid.cli import main
 from pneusid.errors import LogFormatError, ParameterError, ParameterTypeError
 from pneusid.logs import write_log
 from pneusid.rig import PAPER_TWIN_FILE, Rig, RigParameters, read_rig
-from pneusid.rig.calibrate import (
+from pneusid.calibration import (
     CALIBRATABLE,
     _Problem,
     _uncertainty,
