@@ -17,12 +17,12 @@ Stages, one module or subpackage each: ``logs`` (raw experiment logs) → ``exci
 validation, the verdict, the model file) → ``pfc`` / ``observer`` (design) → ``gate``
 (the design gate, ``check_design``) → ``robustness`` (margins, Ms) → ``controllers``
 (runtime objects) → ``tuning`` (λ/n1 grid, robust tuning) → ``simulate`` / ``metrics``
-→ ``loadcases`` / ``montecarlo`` (load cases, parameter draws, on an executor or a Dask
-cluster) → ``gains`` (JSON export), ``codegen`` (C header; ``ccheck`` compiles and checks
+→ ``loadcases`` / ``montecarlo`` (the paper's load cases and tables in ``cases``, load-case
+runs, parameter draws on an executor or a Dask cluster) → ``gains`` (JSON export), ``codegen`` (C header; ``ccheck`` compiles and checks
 it with ``cbuild``) → ``report`` and ``pipeline``
 (the notebooks, run headless). ``rig`` is the simulated stand-in for a real DAQ
-(``rig.batch`` many of them at once, ``rig.calibrate`` fitted to logs or to the paper's
-tables). Shared by the stages: ``model`` (the one model type and its conversion to
+(``rig.batch`` many of them at once), which ``calibration`` fits to logs or to the paper's
+tables. Shared by the stages: ``model`` (the one model type and its conversion to
 python-control), ``law`` (the PFC-O law of one sample, which the runtime, the batch
 kernel and the C header follow), ``constants``, ``_validate`` (one converter per kind
 of argument) and ``errors``.
@@ -33,8 +33,7 @@ import importlib as _importlib
 #: Public names of the package, by the module that defines (or re-exports) them.
 _EXPORTS = {
     "pneusid.logs": (
-        "REQUIRED_COLUMNS", "CLOSED_LOOP_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT",
-        "MANIFEST_VERSION", "KINDS", "SOURCES", "PLAUSIBLE_RANGES", "Provenance", "ManifestEntry",
+        "KINDS", "SOURCES", "PLAUSIBLE_RANGES", "Provenance", "ManifestEntry",
         "RunLog", "make_frame", "read_log", "write_log", "read_manifest", "find_run",
         "check_run_id", "entry_to_dict", "entry_from_dict"
     ),
@@ -96,10 +95,12 @@ _EXPORTS = {
         "step_metrics", "batch_step_metrics", "run_step_metrics", "multistep_metrics", "find_steps",
         "round_metric", "format_metric"
     ),
+    "pneusid.cases": (
+        "PAPER_INDICES", "PAPER_TABLE2", "PAPER_TABLE3_HORIZONTAL", "PAPER_TABLE4_VERTICAL",
+        "LOADS_KG", "LoadCase", "LOAD_CASES", "paper_indices"
+    ),
     "pneusid.loadcases": (
-        "PAPER_TABLE2", "PAPER_TABLE3_HORIZONTAL", "PAPER_TABLE4_VERTICAL", "PAPER_INDICES",
-        "PROFILES", "LOAD_CASES", "METRIC_OPTIONS", "LoadCase", "LoadCaseResult", "paper_indices",
-        "run_load_cases", "run_pi_baseline", "loading_effects", "run_id", "write_runs",
+        "PROFILES", "METRIC_OPTIONS", "LoadCaseResult", "run_load_cases", "run_pi_baseline", "loading_effects", "run_id", "write_runs",
         "OFFSET_FREE_TARGETS", "offset_free_targets", "target_rates"
     ),
     "pneusid.montecarlo": (
@@ -128,13 +129,14 @@ _EXPORTS = {
         "SIMULATOR_VERSION", "VALVE_MODES", "PAPER_TWIN_FILE", "RigFile", "paper_twin", "read_rig",
         "write_rig"
     ),
-    "pneusid.rig.calibrate": (
+    "pneusid.calibration": (
         "CALIBRATABLE", "DEFAULT_LOG_WEIGHTS", "PAPER_TARGET_INDICES", "CalibrationResult",
         "TargetCheck", "calibrate", "check_paper_targets", "calibrate_to_indices", "paper_gains",
         "paper_targets", "parse_bounds", "replay_log"
     ),
     "pneusid.constants": (
-        "PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S"
+        "PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S", "REQUIRED_COLUMNS",
+        "CLOSED_LOOP_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT", "MANIFEST_VERSION"
     ),
     "pneusid.errors": (
         "PneusidError", "ParameterError", "ParameterTypeError", "LogFormatError", "ManifestError",
@@ -148,7 +150,7 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
+    "calibration", "cases", "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
     "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
