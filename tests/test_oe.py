@@ -10,8 +10,7 @@ import pytest
 import scipy.signal
 
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
-from pneusid.ident.regression import arx, compare, fit_percent, simulate
-from pneusid.ident import benchmarksets
+from pneusid.ident import arx, benchmarksets, compare, fit_percent, simulate
 from pneusid.ident.output_error import OeResult, _LinearBlock, _to_reflection, oe
 
 F_TRUE = np.array([1.0, -1.2, 0.5])

@@ -15,7 +15,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -23,10 +23,12 @@ from pneusid import _validate as v
 from pneusid.constants import DUTY_MAX, ORIENTATIONS, PWM_LIMIT
 from pneusid.errors import ParameterError, RigParameterError
 from pneusid.excitation import comparator, comparator_duties
-from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
 from pneusid.rig.parameters import SIMULATOR_VERSION, RigParameters, parameters_hash
 from pneusid.rig.physics import _Model
 from pneusid.rig.rigfile import read_rig
+
+if TYPE_CHECKING:
+    from pneusid.logs import RunLog
 
 __all__ = ["SIMULATOR_VERSION", "VALVE_MODES", "Measurement", "Plant", "Rig", "Trajectory"]
 
@@ -292,7 +294,7 @@ class Rig:
         orientation: str = "horizontal",
         p1_mpa: float | None = None,
         description: str = "",
-    ) -> RunLog:
+    ) -> "RunLog":
         """Run a whole open-loop experiment and return it as a raw log.
 
         The rig is reset (so the run is reproducible from the seed), then for
@@ -334,6 +336,8 @@ class Rig:
         >>> log.entry.provenance.source, len(log), log.path.name
         ('simulated', 100, 'demo.csv')
         """
+        from pneusid.logs import ManifestEntry, RunLog, make_frame  # pandas: loaded when a log is made, not with the rig
+
         u = _check_signal(u_pwm_signal)
         v.choice(kind, "kind (of an open-loop run)", _KINDS)
         duty_a, duty_b = (np.asarray(d, dtype=np.int64) for d in comparator(u))
@@ -361,15 +365,29 @@ class Rig:
             load_kg=self.load_kg,
             orientation=self.orientation,
             controller="open-loop",
-            provenance=Provenance(
-                source="simulated",
-                simulator_version=SIMULATOR_VERSION,
-                seed=self.seed,
-                parameters_hash=parameters_hash(self.params),
-            ),
+            provenance=self.provenance(),
             description=f"{description}; {text}" if description else text,
         )
         return RunLog(data=data, ts_s=self.ts_s, path=Path(entry.file), entry=entry)
+
+    def provenance(self):
+        """The provenance of what this twin produces: "simulated", with its version, seed and
+        parameters' hash (a DAQ adapter's would be "measured").
+
+        Returns
+        -------
+        pneusid.logs.Provenance
+
+        Examples
+        --------
+        >>> p = Rig(seed=4).provenance()
+        >>> p.source, p.seed, p.simulator_version == SIMULATOR_VERSION
+        ('simulated', 4, True)
+        """
+        from pneusid.logs import Provenance  # pandas: loaded when a log is made, not with the rig
+
+        return Provenance(source="simulated", simulator_version=SIMULATOR_VERSION, seed=self.seed,
+                          parameters_hash=parameters_hash(self.params))
 
     def replay(
         self,
