@@ -313,6 +313,18 @@ def test_header_names_file_hash_design_and_version(eq1_gains_path, eq1_gains, mo
     assert "malloc" not in h.split("*/", 1)[1]
 
 
+def test_comment_delimiters_in_the_provenance_cannot_break_the_header(tmp_path):
+    # "/*" inside a C comment is -Wcomment, an error under -Werror; "*/" would end the comment
+    d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
+    o = design_observer(d.A, d.C, (0.05, 0.04, 0.001))
+    hostile = "lab /* rig 2 */ run; x = 1; /* /*/ */*"
+    path = write_gains(tmp_path / "g.json", d, o, model=PAPER_EQ1, provenance={"source": hostile, "notes": hostile})
+    h = c_header(read_gains(path), relative_to=tmp_path)
+    comment = h.split("*/", 1)[0]
+    assert comment.count("/*") == 1 and "source: lab / * rig 2 * / run" in comment
+    _build(tmp_path / "c", h, "pfco")  # compiles under -Wall -Wextra -Werror
+
+
 def test_write_c_header_is_atomic_and_refuses_overwrite(eq1_gains_path, tmp_path):
     out = write_c_header(eq1_gains_path, tmp_path / "pfco_gains.h")
     # the header names the gains file relative to its own folder (no absolute path)
@@ -538,3 +550,29 @@ def test_cli_codegen_check_skips_without_a_compiler(monkeypatch, capsys, tmp_pat
 def test_cli_codegen_check_options_need_check(capsys):
     rc = main(["codegen", "--gains", STUDY_GAINS, "--load-kg", "10"])
     assert rc == 2 and "need --check" in capsys.readouterr().err
+
+
+def test_readme_integration_example_compiles(tmp_path):
+    # the README's 100 Hz loop, compiled with the check's flags against a generated header
+    from pathlib import Path
+
+    from pneusid.cbuild import compile_object
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```c\n(.*?)```", readme, re.S)
+    example = [b for b in blocks if '#include "pfco_gains.h"' in b and "int main(void)" in b]
+    assert len(example) == 1, "the README's integration example is gone"
+    for call in ("pfco_reset(&s, read_position_mm(), 0.0)", "pfco_step(&s,", "pfco_valves(u, &a, &b)"):
+        assert call in example[0]
+    try:
+        obj = compile_object({"pfco_gains.h": c_header(read_gains(STUDY_GAINS)), "main.c": example[0]},
+                             "main.c", folder=tmp_path)
+    except CompilerNotFoundError as exc:
+        pytest.skip(str(exc))
+    assert obj.stat().st_size > 0
+    # and a broken call is caught: the test can fail
+    with pytest.raises(CodegenError, match="main.c does not compile"):
+        compile_object({"pfco_gains.h": c_header(read_gains(STUDY_GAINS)),
+                        "main.c": example[0].replace("pfco_reset(&s, read_position_mm(), 0.0)",
+                                                     "pfco_reset(&s, NULL, NULL)")},
+                       "main.c", folder=tmp_path / "broken")
