@@ -590,15 +590,6 @@ def _on_bound(x, lower, upper) -> np.ndarray:
     return (x - lower <= 1e-6 * span) | (upper - x <= 1e-6 * span)
 
 
-def _readonly(*arrays):
-    out = []
-    for a in arrays:
-        a = np.array(a, dtype=float)
-        a.setflags(write=False)
-        out.append(a)
-    return out
-
-
 # --------------------------------------------------------------------------- logs
 @dataclass(frozen=True)
 class _Replayed:
@@ -952,13 +943,13 @@ def calibrate(
                 "free_run_fit_percent": _fit(y, getattr(free, s)),
                 "weight": w[s],
             })
-    initial, estimates, sd, lower_ro, upper_ro, corr = _readonly(
-        theta0 * problem.scale, estimates, sd, lower, upper, corr)
+    initial, estimates, sd, lower_ro, upper_ro, corr = map(v.readonly, (
+        theta0 * problem.scale, estimates, sd, lower, upper, corr))
     return CalibrationResult(
         mode="logs", parameters=calibrated, start=base, names=names, initial=initial,
         estimates=estimates, standard_deviations=sd, lower=lower_ro, upper=upper_ro,
         correlation=corr, fit=pd.DataFrame(fit_rows), cost=float(res.cost),
-        cost_history=_readonly(history)[0], starts=starts_table, n_residuals=int(res.fun.size),
+        cost_history=v.readonly(history), starts=starts_table, n_residuals=int(res.fun.size),
         iterations=len(history) - 1, seconds=time.perf_counter() - t0,
         data=tuple({"run_id": log.label, "file": log.file, "sha256": log.sha256,
                     "load_kg": log.load_kg, "orientation": log.orientation,
@@ -1022,17 +1013,15 @@ def paper_gains():
     """
     import tempfile
 
-    from pneusid.gains import read_gains, write_gains
+    from pneusid.gains import design_gains, read_gains, write_gains
     from pneusid.ident.modelfile import PAPER_EQ1
-    from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
-    from pneusid.pfc import design_pfc
+    from pneusid.observer import PAPER_OBSERVER_POLES
 
-    design = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
-    observer = design_observer(design.A, design.C, PAPER_OBSERVER_POLES)
+    built = design_gains(PAPER_EQ1, lam=0.95, n1=2, observer_poles=PAPER_OBSERVER_POLES,
+                         provenance={"source": "the paper's PFC-O: eq. (1), lambda 0.95, n1 2, "
+                                               "observer poles 0.05, 0.04, 0.001"})
     with tempfile.TemporaryDirectory() as tmp:
-        path = write_gains(Path(tmp) / "paper_gains.json", design, observer, model=PAPER_EQ1,
-                           provenance={"source": "the paper's PFC-O: eq. (1), lambda 0.95, n1 2, "
-                                                 "observer poles 0.05, 0.04, 0.001"})
+        path = write_gains(Path(tmp) / "paper_gains.json", built)
         gains = read_gains(path)
     return dataclasses.replace(gains, path=None)
 
@@ -1197,8 +1186,8 @@ def calibrate_to_indices(
             k += 1
     from pneusid.loadcases import METRIC_OPTIONS, paper_indices
 
-    initial, estimates, sd, lower_ro, upper_ro, corr = _readonly(
-        theta0 * problem.scale, estimates, sd, lower, upper, corr)
+    initial, estimates, sd, lower_ro, upper_ro, corr = map(v.readonly, (
+        theta0 * problem.scale, estimates, sd, lower, upper, corr))
     data = tuple({"load_kg": load, "orientation": o,
                   "source": paper_indices(load, o)[1] if targets is None else "given targets"}
                  for load, o in cases)
@@ -1206,7 +1195,7 @@ def calibrate_to_indices(
         mode="step-indices", parameters=calibrated, start=base, names=names, initial=initial,
         estimates=estimates, standard_deviations=sd, lower=lower_ro, upper=upper_ro,
         correlation=corr, fit=pd.DataFrame(fit_rows), cost=float(res.cost),
-        cost_history=_readonly(history)[0], starts=starts_table, n_residuals=int(res.fun.size),
+        cost_history=v.readonly(history), starts=starts_table, n_residuals=int(res.fun.size),
         iterations=len(history) - 1, seconds=time.perf_counter() - t0, data=data,
         conditions={"valve_mode": valve_mode, "indices": list(wanted), "weights": w,
                     "diff_step": _INDEX_DIFF_STEP, "starts": n_starts, "seed": seed,

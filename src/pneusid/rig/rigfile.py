@@ -23,13 +23,11 @@ import datetime as _dt
 import os
 import warnings
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Mapping
 
-from pneusid import __version__
-from pneusid._files import jsonable, packaged_schema, read_json_document, write_json_document
-from pneusid._jsonschema import jsonschema
+from pneusid._files import jsonable, read_json_document, write_json_document
+from pneusid._jsonschema import first_error
 from pneusid.errors import PneusidError, RigFileError
 from pneusid.rig.parameters import SIMULATOR_VERSION, RigParameters, parameters_hash
 
@@ -68,15 +66,8 @@ class RigFile:
     path: Path | None = None
 
 
-@lru_cache(maxsize=1)
-def _validator() -> jsonschema.Draft202012Validator:
-    schema = packaged_schema("rig.schema.json")
-    jsonschema.Draft202012Validator.check_schema(schema)
-    return jsonschema.Draft202012Validator(schema)
-
-
 def _check_schema(doc: dict, where: str) -> None:
-    error = jsonschema.exceptions.best_match(_validator().iter_errors(doc))
+    error = first_error(doc, "rig.schema.json")
     if error is not None:
         raise RigFileError(f"{where}: {error.json_path}: {error.message}")
 
@@ -84,6 +75,8 @@ def _check_schema(doc: dict, where: str) -> None:
 def _rig_to_dict(parameters: RigParameters, *, calibration: Mapping | None = None,
                 provenance: Mapping | None = None) -> dict:
     """The JSON object :func:`write_rig` writes (a dict), not yet validated."""
+    from pneusid import __version__  # importlib.metadata: looked up when a file is written, not on import
+
     prov = {"created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "pneusid_version": __version__}
     prov.update(jsonable(dict(provenance or {})))
