@@ -38,15 +38,15 @@ _EXPORTS = {
         "check_run_id", "entry_to_dict", "entry_from_dict"
     ),
     "pneusid.excitation": (
-        "ExcitationDesign", "continuous_step", "prbs", "predicted_position", "comparator",
-        "comparator_duties", "pwm_states", "pwm_time_grid", "GUARD_CODES", "StrokeGuard",
-        "GuardedPlayer", "run_guarded"
+        "GUARD_CODES", "StrokeGuard", "GuardedPlayer", "run_guarded", "ExcitationDesign",
+        "continuous_step", "prbs", "predicted_position", "comparator", "comparator_duties",
+        "pwm_states", "pwm_time_grid"
     ),
     "pneusid.ident": (
-        "IdData", "read_csv_data", "from_log", "DEFAULT_MAX_LAG", "RESID_CONFIDENCE", "ArxResult",
-        "Figures", "IdentifiedModel", "InformationCriteria", "ResidualTest", "Trend", "arx",
-        "arxstruc", "selstruc", "delayest", "figures_of", "polynomial_figures", "fit_percent",
-        "information_criteria", "predict", "regressor_matrix", "resid", "OeResult", "oe",
+        "IdData", "read_csv_data", "from_log", "Trend", "regressor_matrix", "predict",
+        "DEFAULT_MAX_LAG", "RESID_CONFIDENCE", "Figures", "InformationCriteria", "ResidualTest",
+        "figures_of", "fit_percent", "information_criteria", "polynomial_figures", "resid",
+        "IdentifiedModel", "ArxResult", "arx", "arxstruc", "selstruc", "delayest", "OeResult", "oe",
         "LINEAR_BLOCKS", "HammersteinResult", "hammerstein", "CRITERIA", "NarxResult", "narx",
         "StepVelocity", "assess", "step_velocity", "FIT_ACCEPT_PERCENT", "FIT_REJECT_PERCENT",
         "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
@@ -84,8 +84,8 @@ _EXPORTS = {
         "DEFAULT_LAM_VALUES", "RULES", "OBJECTIVES", "tune_grid", "select", "rank",
         "objective_values", "optimise", "OptimiseResult", "ROBUST_REFUSED_PENALTY_MM_S",
         "ROBUST_LAM_BOUNDS", "ROBUST_OBSERVER_POLE_BOUNDS", "ROBUST_DISTURBANCE_POLE_BOUNDS",
-        "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustResult", "robust",
-        "ROBUST_TARGETS", "robust_targets"
+        "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustSettings", "RobustProgress",
+        "RobustResult", "robust", "ROBUST_TARGETS", "robust_targets"
     ),
     "pneusid.simulate": (
         "LinearPlant", "BatchRun", "single_step", "multi_step", "closed_loop", "pfco_batch",
@@ -107,22 +107,23 @@ _EXPORTS = {
     "pneusid.montecarlo": (
         "DISTRIBUTIONS", "ParameterSpread", "DEFAULT_SPREADS", "Scenario", "ScenarioSet",
         "BatchClosedLoop", "closed_loop_batch", "Chunk", "Evaluation", "DEFAULT_CHUNK_SIZE",
-        "FullCommand", "full_command", "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address"
+        "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address", "FullCommand", "full_command"
     ),
     "pneusid.gains": (
-        "FORMAT_VERSION", "READ_VERSIONS", "Gains", "design_gains", "write_gains", "read_gains",
-        "gains_schema", "gains_verdict", "refuse_unsafe"
+        "FORMAT_VERSION", "READ_VERSIONS", "Gains", "build_gains", "design_gains", "write_gains",
+        "read_gains", "gains_schema", "gains_verdict", "refuse_unsafe"
     ),
     "pneusid.codegen": (
-        "REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header", "EXCITATION_TEMPLATE",
+        "REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
         "excitation_header"
     ),
     "pneusid.planfile": (
-        "PLAN_FORMAT", "PLAN_VERSION", "PlanFile", "PlanPaths", "plan_paths", "write_plan", "read_plan"
+        "PLAN_FORMAT", "PLAN_VERSION", "PlanFile", "PlanPaths", "plan_paths", "write_plan",
+        "read_plan"
     ),
     "pneusid.ccheck": (
-        "TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck", "ControllerCheck",
-        "SCENARIOS", "check_controller"
+        "TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck",
+        "ControllerCheck", "SCENARIOS", "check_controller"
     ),
     "pneusid.reproduction": (
         "DERIVED", "PAPER_LAM", "PAPER_N1", "PAPER_PI_KP", "PAPER_PI_KI", "TABLE1_STEP_MM",
