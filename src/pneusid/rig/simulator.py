@@ -22,19 +22,16 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid.constants import DUTY_MAX, ORIENTATIONS, PWM_LIMIT
 from pneusid.errors import ParameterError, RigParameterError
-from pneusid.excitation import comparator_duties
-from pneusid.rig.parameters import RigParameters, parameters_hash
+from pneusid.excitation import comparator, comparator_duties
+from pneusid.rig.parameters import SIMULATOR_VERSION, RigParameters, parameters_hash
 from pneusid.rig.physics import _Model
+from pneusid.rig.rigfile import read_rig
 
 if TYPE_CHECKING:
     from pneusid.logs import RunLog
 
 __all__ = ["SIMULATOR_VERSION", "VALVE_MODES", "Measurement", "Plant", "Rig", "Trajectory"]
 
-#: Version of the physics; bump on any change that alters simulated data.
-#: 2: a horizontal payload adds friction (``payload_friction_n_per_n``); with
-#: that coefficient at 0 the rig is exactly version 1.
-SIMULATOR_VERSION = "pneusid.rig/2"
 VALVE_MODES = ("averaged", "switching")
 _KINDS = ("identification", "validation")
 _NOISE_BLOCK = 4096
@@ -200,8 +197,6 @@ class Rig:
         >>> Rig.from_file(PAPER_TWIN_FILE).params.payload_friction_n_per_n > 0
         True
         """
-        from pneusid.rig.rigfile import read_rig
-
         return cls(read_rig(path).parameters, valve_mode=valve_mode, seed=seed)
 
     # ------------------------------------------------------------------ API
@@ -341,8 +336,7 @@ class Rig:
         >>> log.entry.provenance.source, len(log), log.path.name
         ('simulated', 100, 'demo.csv')
         """
-        from pneusid.excitation import comparator
-        from pneusid.logs import ManifestEntry, RunLog, make_frame
+        from pneusid.logs import ManifestEntry, RunLog, make_frame  # pandas: loaded when a log is made, not with the rig
 
         u = _check_signal(u_pwm_signal)
         v.choice(kind, "kind (of an open-loop run)", _KINDS)
@@ -407,7 +401,7 @@ class Rig:
     ) -> Trajectory:
         """Replay recorded valve duties and return the true state at every sample.
 
-        What a calibration compares with a log (:mod:`pneusid.rig.calibrate`):
+        What a calibration compares with a log (:mod:`pneusid.calibration`):
         the physics of :meth:`step`, sample for sample, without the sensor
         models -- no encoder quantisation, no pressure noise, no DAQ
         resolution -- and without touching the noise generator, so the same
