@@ -516,6 +516,8 @@ def test_start_up_reset_refuses_bad_readings(double_driver):
         assert ctl.reset(position_mm=position, u_pwm=u) == -1
         np.testing.assert_array_equal(ctl.state, np.zeros(ctl.n_states))
     assert ctl.reset(position_mm=100.0, u_pwm=-255.0) == 0
+    with pytest.raises(ParameterError, match="needs position_mm and no x0"):
+        ctl.reset(u_pwm=1.0)
 
 
 def test_cli_codegen_check_passes_and_prints_the_differences(tmp_path, capsys):

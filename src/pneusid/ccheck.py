@@ -31,7 +31,7 @@ from pneusid import _validate as v
 from pneusid.cbuild import build_library
 from pneusid.codegen import REALS, c_header
 from pneusid.constants import ORIENTATIONS
-from pneusid.errors import SensorFaultWarning
+from pneusid.errors import ParameterError, SensorFaultWarning
 from pneusid.gains import Gains, read_gains
 from pneusid.rig import Rig, RigParameters, paper_twin, read_rig
 from pneusid.simulate import closed_loop, multi_step, single_step
@@ -154,6 +154,8 @@ class CompiledController:
         int
             The C function's return code (0, or -1 for a refused reading).
         """
+        if u_pwm is not None and (x0 is not None or position_mm is None):
+            raise ParameterError("reset(u_pwm=...) needs position_mm and no x0 (as PFCOController.reset)")
         if x0 is None and position_mm is not None:
             return int(self._lib.chk_reset(self._state, float(position_mm),
                                            0.0 if u_pwm is None else float(u_pwm)))
