@@ -531,6 +531,15 @@ def test_cli_codegen_check_passes_and_prints_the_differences(tmp_path, capsys):
     assert out.read_text() == c_header(read_gains(STUDY_GAINS), relative_to=tmp_path)
 
 
+def test_cli_codegen_check_json(capsys, tmp_path):
+    rc = main(["codegen", "--gains", STUDY_GAINS, "--check", "--json", "-o", str(tmp_path / "h.h")])
+    doc = json.loads(capsys.readouterr().out)
+    assert (tmp_path / "h.h").exists()
+    assert rc == 0 and doc["status"] == "pass" and doc["max_du_pwm"] == 0.0
+    assert [s["name"] for s in doc["scenarios"]] == ["step", "multi-step", "start-up"]
+    assert doc["scenarios"][2]["max_abs_u_start_pwm"] <= 5.0 and doc["step_time_s"] > 0
+
+
 def test_cli_codegen_check_fails_beyond_the_tolerance(tmp_path, capsys):
     # single precision differs from Python: with no tolerance the check must fail
     out = tmp_path / "pfco_gains.h"

@@ -54,6 +54,8 @@ def register(subparsers) -> None:
                        help="largest |Δu| accepted, PWM counts (default: by --real)")
     check.add_argument("--tolerance-mm", type=float, default=None, metavar="MM",
                        help="largest |Δposition| accepted, mm (default: by --real)")
+    check.add_argument("--json", action="store_true",
+                       help="print the check as one JSON object instead of the table")
     p.set_defaults(func=_codegen)
 
 
@@ -74,15 +76,17 @@ def _codegen(args: argparse.Namespace) -> int:
         if output is None:
             return 0
     elif any(x is not None for x in (args.rig, args.tolerance_u, args.tolerance_mm)) \
-            or args.load_kg != 0.0 or args.orientation != "horizontal":
+            or args.load_kg != 0.0 or args.orientation != "horizontal" or args.json:
         from pneusid.errors import ParameterError
 
-        raise ParameterError("--rig, --load-kg, --orientation and --tolerance-u/--tolerance-mm "
+        raise ParameterError("--rig, --load-kg, --orientation, --tolerance-u/--tolerance-mm and --json "
                              "need --check")
     if output is None:
         print(text, end="")
         return 0
     atomic_write_text(output, text)
+    if args.json:  # the JSON object is the whole of standard output
+        return 0
     print(f"C header for {args.gains} written to {output} (prefix {args.prefix}, real {args.real})")
     return 0
 
@@ -102,8 +106,24 @@ def _check(args: argparse.Namespace, gains) -> int | None:
         compiler = find_compiler()
     except CompilerNotFoundError as exc:
         print(f"pneusid codegen --check: SKIPPED, nothing checked: {exc}", file=sys.stderr)
+        if args.json:
+            common.print_json({"status": "skipped", "reason": str(exc)})
         return 0
     twin = args.rig or "the shipped twin"
+    if args.json:
+        result = check_controller(gains, rig=args.rig, real=args.real, prefix=args.prefix, load_kg=load,
+                                  orientation=args.orientation, tolerance_u_pwm=tol_u, tolerance_mm=tol_mm,
+                                  allow_unsafe=args.force_unsafe)
+        common.print_json({
+            "status": "pass" if result.passed else "fail", "gains": args.gains, "real": args.real,
+            "prefix": args.prefix, "compiler": compiler, "cflags": list(CFLAGS), "rig": args.rig,
+            "load_kg": load, "orientation": args.orientation,
+            "tolerance_u_pwm": result.tolerance_u_pwm, "tolerance_mm": result.tolerance_mm,
+            "max_du_pwm": result.max_du_pwm, "max_dposition_mm": result.max_dposition_mm,
+            "step_time_s": result.step_time_s,
+            "scenarios": [vars(s) for s in result.scenarios],
+        })
+        return None if result.passed else 1
     print(f"checking the {args.real} header of {args.gains} (prefix {args.prefix}): compiled with "
           f"{compiler} {' '.join(CFLAGS)}, in closed loop against {twin} at {load:g} kg "
           f"{args.orientation}, beside the Python controller")
