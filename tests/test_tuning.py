@@ -115,8 +115,32 @@ def test_max_ms_bounds_the_selection(grid):
     bound = float(grid.loc[grid["gate_pass"], "ms"].median())
     row = select(grid, "min_iae_no_overshoot", max_ms=bound)
     assert row["ms"] <= bound
-    with pytest.raises(DesignError, match=r"rule 'paper': every stable candidate design has a sensitivity peak Ms above max_ms = 1.0"):
+    with pytest.raises(DesignError, match=r"rule 'paper': no candidate passes the design gate: .*so every one left "
+                                          r"has a sensitivity peak Ms above max_ms = 1"):
         select(grid, "paper", max_ms=1.0)
+
+
+def test_a_rule_that_admits_nothing_counts_each_threshold_and_says_what_to_change(grid):
+    lam = float(grid.attrs["chosen_lam"])
+    stable = grid[np.isclose(grid["lam"], lam) & grid["stable"]]
+    limit = float(stable["delay_margin_samples"].max()) * 2  # above every candidate's margin
+    with pytest.raises(DesignError) as info:
+        select(grid, "paper", min_delay_margin_samples=limit)
+    message = str(info.value)
+    # the counts, recomputed from the table by hand: ringing first, then the other thresholds in turn
+    rings = stable[[c for c in stable.columns if c.startswith("pole_")]].to_numpy(complex)
+    from pneusid.gate import ringing
+
+    n_ring = int(ringing(rings).any(axis=1).sum())
+    left = stable[~ringing(rings).any(axis=1)]
+    n_lam = int((left["dist_to_lam"] > 0.05).sum())
+    left = left[left["dist_to_lam"] <= 0.05]
+    assert f"of {len(stable)} stable candidates, {n_ring} fail max_ringing_modulus = 0.5; {n_lam} fail " \
+           f"lam_tolerance = 0.05; {len(left)} fail min_delay_margin_samples = {limit:g}" in message
+    best = left.loc[left["delay_margin_samples"].idxmax()]
+    assert f"delay_margin_samples = {best['delay_margin_samples']:.3g} at lambda = {best['lam']:g}, " \
+           f"n1 = {int(best['n1'])}" in message
+    assert "--observer-poles" in message and "--min-delay-margin" in message and "--input-compensation" in message
 
 
 def test_select_callable_and_errors(grid):

@@ -72,6 +72,9 @@ _EXPORTS = {
         "DEFAULT_LAM_TOLERANCE", "DEFAULT_MAX_RINGING_MODULUS", "DEFAULT_MIN_DELAY_MARGIN_SAMPLES",
         "VERDICTS", "DesignVerdict", "ringing", "check_design"
     ),
+    "pneusid.fitness": (
+        "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases"
+    ),
     "pneusid.robustness": (
         "LOOPS", "MS_GUIDELINE", "Margins", "loop_transfer", "margins", "sensitivity_peak",
         "delay_margin", "design_margins"
@@ -95,7 +98,7 @@ _EXPORTS = {
     "pneusid.metrics": (
         "MetricOptions", "DEFAULT_METRIC_OPTIONS", "METRIC_UNITS", "METRIC_DECIMALS", "StepMetrics",
         "step_metrics", "batch_step_metrics", "run_step_metrics", "multistep_metrics", "find_steps",
-        "round_metric", "format_metric"
+        "round_metric", "format_metric", "reached_setpoint"
     ),
     "pneusid.loadcases": (
         "PAPER_TABLE2", "PAPER_TABLE3_HORIZONTAL", "PAPER_TABLE4_VERTICAL", "PAPER_INDICES",
@@ -150,7 +153,8 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
+    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident",
+    "law",
     "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })

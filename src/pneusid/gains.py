@@ -264,6 +264,7 @@ def design_gains(
     max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
     model_verdict=None,
     margins: bool = True,
+    limits: Mapping | None = None,
 ) -> Gains:
     """Design a PFC-O (or offset-free PFC-O) for a model: the gains, gated, in memory.
 
@@ -297,6 +298,9 @@ def design_gains(
         Saturation and sensor-fault rule, as :func:`write_gains`.
     model_verdict : (str, sequence of str) or None, keyword-only
         As :func:`write_gains`.
+    limits : mapping or None, keyword-only
+        Thresholds of the design gate (``lam_tolerance``, ``max_ringing_modulus``,
+        ``min_delay_margin_samples`` of :func:`pneusid.gate.check_design`); None: its defaults.
     margins : bool, keyword-only
         Compute the robustness margins (``robustness``); False leaves them
         empty -- for a search that screens many designs by the gate and Ms
@@ -341,7 +345,7 @@ def design_gains(
         design=design, observer=observer, model=as_model(model), model_source="model",
         u_limit=v.positive(u_limit, "u_limit", maximum=PWM_LIMIT),
         max_speed_mm_s=v.positive(max_speed_mm_s, "max_speed_mm_s"),
-        verdict=gains_verdict(design, observer, model=model, model_verdict=model_verdict),
+        verdict=gains_verdict(design, observer, model=model, model_verdict=model_verdict, **dict(limits or {})),
         robustness=design_margins(design, observer) if v.flag(margins, "margins") else {},
         hold_band_mm=v.real(hold_band_mm, "hold_band_mm", minimum=0.0, maximum=MAX_HOLD_BAND_MM),
         compensation=compensation,

@@ -74,6 +74,7 @@ __all__ = [
     "find_steps",
     "round_metric",
     "format_metric",
+    "reached_setpoint",
 ]
 
 _METHODS = ("sample", "interpolate")
@@ -221,6 +222,20 @@ def round_metric(metric: str, value: float) -> float:
     (0.0, 154.0)
     """
     return round(float(value), METRIC_DECIMALS[metric]) + 0.0
+
+
+def reached_setpoint(rise_time_s, settling_time_s):
+    """Whether a step run got the rod there: it rose through the step and settled in the
+    band (both times finite), the one definition ``pneusid simulate``'s "NOT REACHED" and
+    the design's load-case verdict (:mod:`pneusid.fitness`) use. Floats or arrays.
+
+    Examples
+    --------
+    >>> reached_setpoint(0.4, 1.2), reached_setpoint(0.4, float("nan"))
+    (True, False)
+    """
+    out = np.isfinite(np.asarray(rise_time_s, dtype=float)) & np.isfinite(np.asarray(settling_time_s, dtype=float))
+    return bool(out) if out.ndim == 0 else out
 
 
 def format_metric(metric: str, value: float, *, options: MetricOptions = DEFAULT_METRIC_OPTIONS,

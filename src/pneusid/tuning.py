@@ -312,30 +312,57 @@ def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:
     return ringing(poles, max_modulus).any(axis=1)  # the one definition (pneusid.pfc)
 
 
+# What a failed gate threshold of a rule asks the user to change, by keyword (and the
+# pneusid tune option that sets it).
+_GATE_ADVICE = {
+    "max_ringing_modulus": "a larger coincidence point (n1_max, --n1-max) or the limit itself (--max-ringing-modulus)",
+    "lam_tolerance": "another lambda (chosen_lam, --lam-chosen) or the limit itself (--lam-tolerance)",
+    "min_delay_margin_samples": "faster observer poles (observer_poles, --observer-poles, e.g. 0.5 0.4 0.3: a slow "
+                                "estimate is most of the loop's lag), the model's input compensation "
+                                "(--input-compensation), or the limit itself (--min-delay-margin; the valves alone "
+                                "lag about 0.2 sample)",
+    "max_ms": "a slower lambda (--lam-chosen) or the bound itself (--max-ms)",
+}
+
+
 def _gate(cand: pd.DataFrame, rule: str, lam_tolerance, max_ringing_modulus, max_ms,
           min_delay_margin=DEFAULT_MIN_DELAY_MARGIN_SAMPLES) -> pd.DataFrame:
     """Leave out the designs the design gate (pneusid.gate.check_design) refuses, and
-    those above the Ms bound; the message says which limit left nothing."""
-    for name, limit, keep in (
+    those above the Ms bound; when nothing is left the message says which threshold
+    failed for how many candidates, the best value among them, and what to change."""
+    n_start = len(cand)
+    counts = []
+    for name, limit, keep, column, best in (
         ("max_ringing_modulus", max_ringing_modulus,
-         lambda c, x: ~_ringing(c, float(x))),
+         lambda c, x: ~_ringing(c, float(x)), None, None),
         ("lam_tolerance", lam_tolerance,
-         lambda c, x: (c["dist_to_lam"] <= float(x)).to_numpy()),
+         lambda c, x: (c["dist_to_lam"] <= float(x)).to_numpy(), "dist_to_lam", "min"),
         ("min_delay_margin_samples", min_delay_margin,
-         lambda c, x: (c["delay_margin_samples"] >= float(x)).to_numpy()),
+         lambda c, x: (c["delay_margin_samples"] >= float(x)).to_numpy(), "delay_margin_samples", "max"),
         ("max_ms", max_ms,
-         lambda c, x: (c["ms"] <= float(x)).to_numpy()),
+         lambda c, x: (c["ms"] <= float(x)).to_numpy(), "ms", "min"),
     ):
         if limit is None:
             continue
         kept = cand[keep(cand, limit)]
+        counts.append(f"{len(cand) - len(kept)} fail {name} = {limit:g}")
         if kept.empty:
-            what = {"max_ringing_modulus": "has a closed-loop pole of negative real part (or complex) with "
-                                           f"modulus > max_ringing_modulus = {limit}",
-                    "lam_tolerance": f"has its dominant pole more than lam_tolerance = {limit} from its lambda",
-                    "min_delay_margin_samples": f"has a delay margin below min_delay_margin_samples = {limit}",
-                    "max_ms": f"has a sensitivity peak Ms above max_ms = {limit}"}[name]
-            raise DesignError(f"rule {rule!r}: every stable candidate design {what}")
+            what = {"max_ringing_modulus": f"has a closed-loop pole of negative real part (or complex) with "
+                                           f"modulus > max_ringing_modulus = {limit:g}",
+                    "lam_tolerance": f"has its dominant pole more than lam_tolerance = {limit:g} from its lambda",
+                    "min_delay_margin_samples": f"has a delay margin below min_delay_margin_samples = {limit:g}",
+                    "max_ms": f"has a sensitivity peak Ms above max_ms = {limit:g}"}[name]
+            values = cand[column].to_numpy(float) if column else None
+            nearest = ""
+            if values is not None and np.isfinite(values).any():
+                i = int(np.nanargmax(values) if best == "max" else np.nanargmin(values))
+                row = cand.iloc[i]
+                nearest = (f" (the nearest: {column} = {values[i]:.3g} at lambda = {row['lam']:g}, "
+                           f"n1 = {int(row['n1'])})")
+            raise DesignError(
+                f"rule {rule!r}: no candidate passes the design gate: of {n_start} stable candidates, "
+                f"{'; '.join(counts)}, so every one left {what}{nearest}; to admit designs change "
+                f"{_GATE_ADVICE[name]}")
         cand = kept
     return cand
 

@@ -47,6 +47,9 @@ __all__ = [
     "pole_pairs",
     "add_force_unsafe_option",
     "verdict_lines",
+    "add_gate_options",
+    "gate_limits",
+    "load_case_options",
     "margins_lines",
 ]
 
@@ -348,15 +351,73 @@ def add_force_unsafe_option(p: argparse.ArgumentParser, *, what: str) -> None:
                    "for analysis only, never for a target")
 
 
-def verdict_lines(verdict, *, forced: bool = False) -> list[str]:
-    """The design gate's verdict as printed lines: ``verdict: safe`` or the reasons."""
+def add_gate_options(p: argparse.ArgumentParser, *, rig: bool = True) -> None:
+    """The design gate's thresholds (:func:`pneusid.gate.check_design`) and the load-case
+    run on the twin (:func:`pneusid.fitness.check_load_cases`), each an option."""
+    from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES
+    from pneusid.metrics import DEFAULT_METRIC_OPTIONS
+
+    g = p.add_argument_group("design gate (every threshold printed with the verdict)")
+    g.add_argument("--lam-tolerance", type=float, default=DEFAULT_LAM_TOLERANCE, metavar="D",
+                   help="largest distance of the dominant closed-loop pole from lambda (default %(default)g)")
+    g.add_argument("--max-ringing-modulus", type=float, default=DEFAULT_MAX_RINGING_MODULUS, metavar="M",
+                   help="refuse a negative-real or complex closed-loop pole above this modulus (default %(default)g)")
+    g.add_argument("--min-delay-margin", type=float, default=DEFAULT_MIN_DELAY_MARGIN_SAMPLES, metavar="SAMPLES",
+                   help="smallest delay margin of the loop at the plant input, samples; the valves alone lag "
+                   "about 0.2 (default %(default)g)")
+    g.add_argument("--settling-band", type=float, default=100 * DEFAULT_METRIC_OPTIONS.settling_threshold,
+                   metavar="PERCENT", help="a load case is reached when the rod settles within this band of a "
+                   "100 mm step on the twin (default ±%(default)g %%)")
+    if rig:
+        g.add_argument("--rig", default=None, metavar="RIG.json",
+                       help="the twin the load cases run on (pneusid rig calibrate); default the shipped twin "
+                       "calibrated to the paper's Tables 2-4")
+    g.add_argument("--no-load-cases", action="store_true",
+                   help="skip running the design on the paper's 8 load cases on the twin")
+
+
+def gate_limits(args: argparse.Namespace) -> dict:
+    """The keywords of :func:`pneusid.gate.check_design` from :func:`add_gate_options`, checked and named."""
+    from pneusid import _validate as v
+
+    return {"lam_tolerance": v.positive(args.lam_tolerance, "--lam-tolerance"),
+            "max_ringing_modulus": v.real(args.max_ringing_modulus, "--max-ringing-modulus", minimum=0.0,
+                                          maximum=1.0),
+            "min_delay_margin_samples": v.real(args.min_delay_margin, "--min-delay-margin", minimum=0.0)}
+
+
+def load_case_options(args: argparse.Namespace):
+    """The metric options of the load-case run (its settling band from ``--settling-band``), or None
+    with ``--no-load-cases``."""
+    import dataclasses
+
+    from pneusid import _validate as v
+    from pneusid.metrics import DEFAULT_METRIC_OPTIONS
+
+    band = v.real(args.settling_band, "--settling-band", minimum=0.0, maximum=50.0, include_minimum=False)
+    return None if args.no_load_cases else dataclasses.replace(DEFAULT_METRIC_OPTIONS,
+                                                                settling_threshold=band / 100.0)
+
+
+def verdict_lines(verdict, *, forced: bool = False, load_cases=None) -> list[str]:
+    """The design gate's verdict as printed lines, with every threshold it used, then the
+    load cases on the twin (:class:`pneusid.fitness.LoadCaseVerdict`) when run."""
+    c = verdict.checks
+    dm = c.get("delay_margin_samples")
+    limits = (f"--lam-tolerance {c['lam_tolerance']:g}, --max-ringing-modulus {c['max_ringing_modulus']:g}, "
+              f"--min-delay-margin {c.get('min_delay_margin_samples', 0.0):g} samples")
     if verdict.safe:
-        c = verdict.checks
-        return [f"  verdict: safe (both loops stable, dominant pole within {c['lam_tolerance']:g} of lambda, "
-                f"no pole ringing above |p| = {c['max_ringing_modulus']:g})"]
-    head = "  verdict: UNSAFE" + (" (forced: written marked unsafe; codegen and controller() refuse it)"
-                                  if forced else "")
-    return [head] + [f"    - {r}" for r in verdict.reasons]
+        lines = [f"  verdict: safe on the model (both loops stable, dominant pole within {c['lam_tolerance']:g} of "
+                 f"lambda, no pole ringing above |p| = {c['max_ringing_modulus']:g}, delay margin "
+                 f"{'∞' if dm is None else f'{dm:.3g}'} >= {c.get('min_delay_margin_samples', 0.0):g} samples)"]
+    else:
+        lines = ["  verdict: UNSAFE" + (" (forced: written marked unsafe; codegen and controller() refuse it)"
+                                        if forced else "")] + [f"    - {r}" for r in verdict.reasons]
+        lines.append(f"    thresholds: {limits}")
+    if load_cases is not None:
+        lines.append(f"  {load_cases.summary()}")
+        lines += [f"    - {r}" for r in load_cases.reasons()]
+    return lines
 
 
 def margins_lines(robustness: dict) -> list[str]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from pneusid.cli import _common as common
 from pneusid.constants import PWM_LIMIT
@@ -41,6 +42,7 @@ def register(subparsers) -> None:
     p.add_argument("--u-limit", type=float, default=PWM_LIMIT,
                    help=f"saturation, PWM counts, 0 < U_LIMIT <= {PWM_LIMIT:g} (default %(default)g)")
     common.add_output_option(p, metavar="GAINS.json", default=None, help="gains JSON to write")
+    common.add_gate_options(p)
     p.add_argument("--force", action="store_true",
                    help="write a design that fails the design gate anyway, marked unsafe")
     common.add_json_option(p)
@@ -57,23 +59,35 @@ def _design(args: argparse.Namespace) -> int:
     n2 = None if args.n2 is None else common.coincidence_point(args.n2, "--n2", minimum=n1 + 1)
     u_limit = common.u_limit(args.u_limit)
     offset_free = common.offset_free_options(args)
+    limits = common.gate_limits(args)
+    case_options = common.load_case_options(args)
+    if args.rig is not None and not Path(args.rig).is_file():
+        raise FileNotFoundError(f"--rig {args.rig}: no such file")
     output = common.output_path(args.output, "-o")  # refused before any work
     model = common.read_model_option(args.model)
     common.check_compensation(model, args.model, offset_free)
     poles = common.observer_poles(args.observer_poles, realize(model, form=args.form).nstates)
     gains = design_gains(model, lam=lam, n1=n1, n2=n2, form=args.form, observer_poles=poles, u_limit=u_limit,
-                         **offset_free)
+                         limits=limits, **offset_free)
     design, observer, verdict, robustness = gains.design, gains.observer, gains.verdict, gains.robustness
     if not verdict.safe and not args.force:
         raise UnsafeDesignError(
             f"design lambda = {lam:g}, n1 = {n1} on {args.model} refused: " + "; ".join(verdict.reasons)
             + "; choose another lambda/n1 (pneusid tune), or --force to write it marked unsafe"
         )
+    cases = None
+    if case_options is not None and verdict.safe:  # an unsafe design is not run on the twin
+        from pneusid.fitness import check_load_cases
+
+        (cases,) = check_load_cases([gains], rig=args.rig, options=case_options)
     written = None
     if output is not None:
-        written = write_gains(output, design, observer, model=model, provenance={"model_file": args.model},
+        provenance = {"model_file": args.model}
+        if cases is not None:
+            provenance["notes"] = cases.summary()
+        written = write_gains(output, design, observer, model=model, provenance=provenance,
                               u_limit=u_limit, allow_unsafe=args.force, hold_band_mm=gains.hold_band_mm,
-                              compensation=gains.compensation)
+                              compensation=gains.compensation, **limits)
     if args.json:
         common.print_json({
             "model": str(args.model),
@@ -91,7 +105,8 @@ def _design(args: argparse.Namespace) -> int:
             "input_compensation": None if gains.compensation is None else gains.compensation.as_dict(),
             "u_limit": u_limit,
             "verdict": {"status": verdict.status, "reasons": list(verdict.reasons),
-                        "forced": not verdict.safe},
+                        "forced": not verdict.safe, "thresholds": limits},
+            "load_cases": None if cases is None else cases.as_dict(),
             "robustness": {loop: m.as_dict() for loop, m in robustness.items()},
             "gains_file": written,
         })
@@ -117,7 +132,8 @@ def _design(args: argparse.Namespace) -> int:
             c = gains.compensation.as_dict()
             print(f"  input compensation: u0 = {c['u0_pwm']:g} PWM, input map "
                   f"{'identity' if c['nonlinearity'] is None else c['nonlinearity']}")
-        for line in common.margins_lines(robustness) + common.verdict_lines(verdict, forced=not verdict.safe):
+        for line in common.margins_lines(robustness) + common.verdict_lines(verdict, forced=not verdict.safe,
+                                                                          load_cases=cases):
             print(line)
         if written is not None:
             print(f"  gains written to {written}")

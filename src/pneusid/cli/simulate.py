@@ -74,7 +74,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from pneusid import _validate as v
     from pneusid._files import check_target
     from pneusid.logs import check_run_id, write_log
-    from pneusid.metrics import DEFAULT_METRIC_OPTIONS, format_metric, run_step_metrics
+    from pneusid.metrics import DEFAULT_METRIC_OPTIONS, format_metric, reached_setpoint, run_step_metrics
     from pneusid.simulate import LinearPlant, closed_loop, single_step
 
     step = common.step_mm(args.step)
@@ -116,7 +116,7 @@ def _simulate(args: argparse.Namespace) -> int:
     options = DEFAULT_METRIC_OPTIONS
     m = run_step_metrics(log, options=options)  # as the load cases and the report measure a run
     written = None if log_path is None else write_log(log_path, log.data, log.entry)
-    reached = bool(m.rise_time_s == m.rise_time_s and m.settling_time_s == m.settling_time_s)
+    reached = reached_setpoint(m.rise_time_s, m.settling_time_s)
     final_mm = float(log.position_mm[-1])
     if args.json:
         common.print_json({

@@ -49,6 +49,7 @@ def register(subparsers) -> None:
     common.add_output_option(p, metavar="GAINS.json", default=None,
                              help="write the selected design's gains JSON")
     common.add_json_option(p)
+    common.add_gate_options(p, rig=False)
     r = p.add_argument_group("robust tuning (--robust); with --disturbance-observer its pole is searched too, "
                              "unless --disturbance-pole holds it")
     r.add_argument("--robust", action="store_true",
@@ -76,8 +77,9 @@ def register(subparsers) -> None:
                    help=f"differential evolution: generations (default {_ROBUST_MAXITER})")
     r.add_argument("--chunk-size", type=int, default=None,
                    help="(design, scenario) runs per chunk sent to a worker (default 1000)")
-    r.add_argument("--rig", default=None, metavar="RIG.json",
-                   help="the nominal twin (pneusid rig calibrate); default the shipped calibrated twin")
+    p.add_argument("--rig", default=None, metavar="RIG.json",
+                   help="the twin the load cases (and --robust's scenarios) run on (pneusid rig calibrate); "
+                   "default the shipped twin calibrated to the paper's Tables 2-4")
     r.add_argument("--study", default=None, metavar="STUDY.json",
                    help="also write the whole study (settings, command, timing, history, table) as JSON")
     p.set_defaults(func=_tune)
@@ -88,7 +90,7 @@ _ROBUST_SCENARIOS = 25
 _ROBUST_POPSIZE = 8
 _ROBUST_MAXITER = 20
 _ROBUST_ONLY = ("disturbance_observer", "disturbance_pole", "input_compensation", "relative", "search_hold_band", "max_sign_changes", "scheduler", "scenarios", "seed", "quantile", "popsize", "maxiter",
-                "chunk_size", "rig", "study")
+                "chunk_size", "study")
 
 
 def _row_dict(row) -> dict:
@@ -129,6 +131,10 @@ def _tune(args: argparse.Namespace) -> int:
     step = common.step_mm(args.step)
     top_n = v.integer(args.top, "--top", minimum=1)
     max_ms = None if args.max_ms is None else v.real(args.max_ms, "--max-ms", minimum=1.0)
+    limits = common.gate_limits(args)
+    case_options = common.load_case_options(args)
+    if args.rig is not None and not __import__("pathlib").Path(args.rig).is_file():
+        raise FileNotFoundError(f"--rig {args.rig}: no such file")
     output = common.output_path(args.output, "-o")  # refused before any work
     model = common.read_model_option(args.model, stable=True)
     duration = common.duration_s(args.duration, "--duration", ts_s=model.ts_s,
@@ -136,26 +142,31 @@ def _tune(args: argparse.Namespace) -> int:
     poles = common.observer_poles(args.observer_poles, len(model.transfer_function().poles()))
     df = tune_grid(model, n1_max=n1_max, chosen_lam=lam_chosen, observer_poles=poles,
                    step_mm=step, duration_s=duration, options=DEFAULT_METRIC_OPTIONS)
-    ranked = rank(df, args.rule, chosen_lam=lam_chosen, max_ms=max_ms)
+    ranked = rank(df, args.rule, chosen_lam=lam_chosen, max_ms=max_ms, **limits)
+    cases = note = None
+    if case_options is not None:  # the rule's candidates on the load cases: the first that gets there wins
+        ranked, cases, note = _reaching(ranked, model, poles, args, case_options, step)
     row = ranked.iloc[0]
     top = ranked.head(top_n)
     # the selected design itself, as pneusid design computes it (the same law, pfc.pfc_gains)
     design = design_pfc(model, lam=float(row["lam"]), n1=int(row["n1"]))
     observer = design_observer(design.A, design.C, poles)
-    verdict = gains_verdict(design, observer, model=model)
+    verdict = gains_verdict(design, observer, model=model, **limits)
     robustness = design_margins(design, observer)
     written = None
     if output is not None:
         written = write_gains(output, design, observer, model=model, provenance={
             "model_file": args.model, "source": f"pneusid tune: rule {args.rule!r}, lambda chosen {lam_chosen:g}, "
-                                                f"n1 <= {n1_max}"})
+                                                f"n1 <= {n1_max}",
+            **({} if cases is None else {"notes": cases.summary()})}, **limits)
     if args.json:
         common.print_json({
             "model": str(args.model), "rule": args.rule, "lam_chosen": lam_chosen,
             "n_designs": len(df), "n_stable": int(df["stable"].sum()),
             "metric_options": DEFAULT_METRIC_OPTIONS.as_dict(),
             "selected": _row_dict(row),
-            "verdict": {"status": verdict.status, "reasons": list(verdict.reasons)},
+            "verdict": {"status": verdict.status, "reasons": list(verdict.reasons), "thresholds": limits},
+            "load_cases": None if cases is None else cases.as_dict(), "load_case_note": note,
             "robustness": {loop: m.as_dict() for loop, m in robustness.items()},
             "top": [_row_dict(r) for _, r in top[_TABLE_COLUMNS].iterrows()],
             "gains_file": written,
@@ -172,14 +183,51 @@ def _tune(args: argparse.Namespace) -> int:
         ("IAE", "iae_mm_s"), ("overshoot", "overshoot_percent"), ("rise", "rise_time_s"),
         ("settling", "settling_time_s")))
     print(f"  dominant pole |p| = {row['dominant_abs']:.6g}, {shown}")
-    for line in common.margins_lines(robustness) + common.verdict_lines(verdict):
+    for line in common.margins_lines(robustness) + common.verdict_lines(verdict, load_cases=cases):
         print(line)
+    if note is not None:
+        print(f"  NOTE: {note}")
     print(f"  metrics: {DEFAULT_METRIC_OPTIONS.describe()}")
     print(top[_TABLE_COLUMNS].to_string(index=False, formatters={c: (lambda x, c=c: _cell(c, x))
                                                                     for c in _TABLE_COLUMNS}))
     if written is not None:
         print(f"gains of the selected design written to {written}")
     return 0
+
+
+#: Most candidates of a rule run on the load cases (8 runs each, on the batched twin): the
+#: rule's order is kept, so these are its best; a rule that admits more is cut here.
+_MAX_REACH_CANDIDATES = 60
+
+
+def _reaching(ranked, model, poles, args, options, step):
+    """The rule's candidates that reach the setpoint in every load case the twin can reach
+    (best first, the rule's order), the first one's load-case verdict, and None; when none
+    does, the rule's own order, its first candidate's verdict (marked not fit), and a note
+    that counts the cases they fail and says what to change."""
+    from pneusid.fitness import check_load_cases
+    from pneusid.gains import design_gains
+
+    head = ranked.head(_MAX_REACH_CANDIDATES)
+    candidates = [design_gains(model, lam=float(r["lam"]), n1=int(r["n1"]), observer_poles=poles, margins=False)
+                  for _, r in head.iterrows()]
+    verdicts = check_load_cases(candidates, rig=args.rig, step_mm=step, options=options)
+    fit = [i for i, c in enumerate(verdicts) if c.fit]
+    if not fit:
+        failed: dict[str, int] = {}
+        for c in verdicts:
+            for case in c.unfit_cases:
+                failed[case] = failed.get(case, 0) + 1
+        worst = ", ".join(f"{case} ({n} of {len(verdicts)})" for case, n in sorted(failed.items(), key=lambda x: -x[1]))
+        note = (
+            f"rule {args.rule!r}: none of the {len(verdicts)} candidates that pass the design gate reaches "
+            f"{verdicts[0].band_text()} in every load case; not reached: {worst}; to get there change the "
+            f"observer poles (--observer-poles, now {common.poles_text(poles)}), tune robustly over the load cases "
+            "with the model's input compensation (--robust --input-compensation, for its deadband and valve "
+            "asymmetry), widen --settling-band, or select by the gate alone with --no-load-cases; selected by "
+            "the rule alone, NOT FIT for the cases below")
+        return ranked, verdicts[0], note
+    return head.iloc[fit], verdicts[fit[0]], None
 
 
 def _paper_rule(model, args, poles, step, duration):
