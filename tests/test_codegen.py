@@ -38,7 +38,7 @@ from pneusid.errors import (
     SensorFaultWarning,
 )
 from pneusid.excitation import comparator_duties
-from pneusid.gains import read_gains, write_gains
+from pneusid.gains import build_gains, read_gains, write_gains
 from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
@@ -126,7 +126,7 @@ def _assert_same_bookkeeping(c, py):
 def eq1_gains_path(tmp_path_factory):
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     o = design_observer(d.A, d.C, (0.05, 0.04, 0.001))
-    return write_gains(tmp_path_factory.mktemp("gains") / "gains.json", d, o, model=PAPER_EQ1)
+    return write_gains(tmp_path_factory.mktemp("gains") / "gains.json", build_gains(d, o, model=PAPER_EQ1))
 
 
 @pytest.fixture(scope="module")
@@ -223,7 +223,7 @@ def test_double_header_valves_are_the_comparator_of_u(double_driver, trajectory)
 def test_first_order_header_is_bitwise_python(tmp_path):
     # n = 1: every product is one multiplication, so the BLAS has no freedom
     d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
-    path = write_gains(tmp_path / "g.json", d, design_observer(d.A, d.C, [0.1]), u_limit=100.0)
+    path = write_gains(tmp_path / "g.json", build_gains(d, design_observer(d.A, d.C, [0.1]), u_limit=100.0))
     g = read_gains(path)
     drv = _build(tmp_path / "c", c_header(g, prefix="fo"), "fo")
     rng = np.random.default_rng(3)
@@ -318,7 +318,7 @@ def test_comment_delimiters_in_the_provenance_cannot_break_the_header(tmp_path):
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)
     o = design_observer(d.A, d.C, (0.05, 0.04, 0.001))
     hostile = "lab /* rig 2 */ run; x = 1; /* /*/ */*"
-    path = write_gains(tmp_path / "g.json", d, o, model=PAPER_EQ1, provenance={"source": hostile, "notes": hostile})
+    path = write_gains(tmp_path / "g.json", build_gains(d, o, model=PAPER_EQ1, provenance={"source": hostile, "notes": hostile}))
     h = c_header(read_gains(path), relative_to=tmp_path)
     comment = h.split("*/", 1)[0]
     assert comment.count("/*") == 1 and "source: lab / * rig 2 * / run" in comment
@@ -433,7 +433,7 @@ def test_offset_free_header_is_bitwise_python(tmp_path, options):
         # u0 beyond the deadband: the safe command 0 drives the linear block (V_SAFE)
         opts["compensation"] = InputCompensation(u0_pwm=4.0, nonlinearity=InputNonlinearity(
             deadband_positive=3.0, deadband_negative=2.0, gain_positive=1.0, gain_negative=1.3))
-    g = read_gains(write_gains(tmp_path / "g.json", d, o, model=PAPER_EQ1, **opts))
+    g = read_gains(write_gains(tmp_path / "g.json", build_gains(d, o, model=PAPER_EQ1, **opts)))
     assert g.offset_free and g.format_version == 3
     assert g.hold_band_mm == opts.get("hold_band_mm", 0.0) and g.compensation == opts.get("compensation")
     traj = _offset_free_trajectory(g)
@@ -497,7 +497,7 @@ def test_offset_free_start_up_takes_over_the_held_command(tmp_path):
 
     d = design_pfc(PAPER_EQ1, lam=0.95, n1=2)  # a stable model: the law alone would want 21 PWM
     o = design_disturbance_observer(d.A, d.B, d.C, (0.05, 0.04, 0.001), 0.99)
-    g = read_gains(write_gains(tmp_path / "g.json", d, o, model=PAPER_EQ1))
+    g = read_gains(write_gains(tmp_path / "g.json", build_gains(d, o, model=PAPER_EQ1)))
     drv = _build(tmp_path, c_header(g), "pfco")
     py = g.controller()
     py.reset(position_mm=100.0, u_pwm=30.0)
@@ -550,3 +550,29 @@ def test_cli_codegen_check_skips_without_a_compiler(monkeypatch, capsys, tmp_pat
 def test_cli_codegen_check_options_need_check(capsys):
     rc = main(["codegen", "--gains", STUDY_GAINS, "--load-kg", "10"])
     assert rc == 2 and "need --check" in capsys.readouterr().err
+
+
+def test_readme_integration_example_compiles(tmp_path):
+    # the README's 100 Hz loop, compiled with the check's flags against a generated header
+    from pathlib import Path
+
+    from pneusid.cbuild import compile_object
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```c\n(.*?)```", readme, re.S)
+    example = [b for b in blocks if '#include "pfco_gains.h"' in b and "int main(void)" in b]
+    assert len(example) == 1, "the README's integration example is gone"
+    for call in ("pfco_reset(&s, read_position_mm(), 0.0)", "pfco_step(&s,", "pfco_valves(u, &a, &b)"):
+        assert call in example[0]
+    try:
+        obj = compile_object({"pfco_gains.h": c_header(read_gains(STUDY_GAINS)), "main.c": example[0]},
+                             "main.c", folder=tmp_path)
+    except CompilerNotFoundError as exc:
+        pytest.skip(str(exc))
+    assert obj.stat().st_size > 0
+    # and a broken call is caught: the test can fail
+    with pytest.raises(CodegenError, match="main.c does not compile"):
+        compile_object({"pfco_gains.h": c_header(read_gains(STUDY_GAINS)),
+                        "main.c": example[0].replace("pfco_reset(&s, read_position_mm(), 0.0)",
+                                                     "pfco_reset(&s, NULL, NULL)")},
+                       "main.c", folder=tmp_path / "broken")

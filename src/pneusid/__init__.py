@@ -18,7 +18,7 @@ validation, the verdict, the model file) → ``pfc`` / ``observer`` (design) →
 (the design gate, ``check_design``) → ``robustness`` (margins, Ms) → ``controllers``
 (runtime objects) → ``tuning`` (λ/n1 grid, robust tuning) → ``simulate`` / ``metrics``
 → ``loadcases`` / ``montecarlo`` (load cases, parameter draws, on an executor or a Dask
-cluster) → ``gains`` (JSON export), ``codegen`` (C header; ``ccheck`` compiles and checks
+cluster) → ``gains`` (JSON export), ``planfile`` (the excitation plan for a DAQ or a target), ``codegen`` (C headers; ``ccheck`` compiles and checks
 it with ``cbuild``) → ``report`` and ``pipeline``
 (the notebooks, run headless). ``rig`` is the simulated stand-in for a real DAQ
 (``rig.batch`` many of them at once, ``rig.calibrate`` fitted to logs or to the paper's
@@ -89,7 +89,7 @@ _EXPORTS = {
         "objective_values", "optimise", "OptimiseResult", "ROBUST_REFUSED_PENALTY_MM_S",
         "ROBUST_LAM_BOUNDS", "ROBUST_OBSERVER_POLE_BOUNDS", "ROBUST_DISTURBANCE_POLE_BOUNDS",
         "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustResult", "robust",
-        "ROBUST_TARGETS", "robust_targets"
+        "ROBUST_TARGETS", "robust_targets", "RobustSettings", "RobustProgress"
     ),
     "pneusid.simulate": (
         "LinearPlant", "BatchRun", "single_step", "multi_step", "closed_loop", "pfco_batch",
@@ -113,11 +113,14 @@ _EXPORTS = {
     ),
     "pneusid.gains": (
         "FORMAT_VERSION", "READ_VERSIONS", "Gains", "design_gains", "write_gains", "read_gains",
-        "gains_schema", "gains_verdict", "refuse_unsafe"
+        "gains_schema", "gains_verdict", "refuse_unsafe", "build_gains"
     ),
     "pneusid.codegen": (
         "REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header", "EXCITATION_TEMPLATE",
         "excitation_header"
+    ),
+    "pneusid.planfile": (
+        "PLAN_FORMAT", "PLAN_VERSION", "PlanFile", "PlanPaths", "plan_paths", "write_plan", "read_plan"
     ),
     "pneusid.ccheck": (
         "TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck", "ControllerCheck",
@@ -153,9 +156,8 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident",
-    "law",
-    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "poles",
+    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "law",
+    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
 

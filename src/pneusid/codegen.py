@@ -62,7 +62,8 @@ from pneusid import _validate as v
 from pneusid import law
 from pneusid._files import atomic_write_text, sha256_of
 from pneusid.constants import DUTY_MAX
-from pneusid.errors import CodegenError, ParameterTypeError
+from pneusid.errors import CodegenError, ParameterError, ParameterTypeError
+from pneusid.excitation import GUARD_CODES, GuardedPlayer
 
 __all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
            "excitation_header"]
@@ -245,10 +246,10 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
     >>> import control, tempfile, pathlib
     >>> from pneusid.pfc import design_pfc
     >>> from pneusid.observer import design_observer
-    >>> from pneusid.gains import write_gains, read_gains
+    >>> from pneusid.gains import build_gains, write_gains, read_gains
     >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
-    >>> p = write_gains(pathlib.Path(tempfile.mkdtemp()) / "g.json", d,
-    ...                 design_observer(d.A, d.C, [0.1]))
+    >>> p = write_gains(pathlib.Path(tempfile.mkdtemp()) / "g.json",
+    ...                 build_gains(d, design_observer(d.A, d.C, [0.1])))
     >>> h = c_header(read_gains(p), prefix="axis1")
     >>> [name in h for name in ("axis1_reset(", "axis1_step(", "axis1_valves(")]
     [True, True, True]
@@ -330,10 +331,10 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
     >>> import control, tempfile, pathlib
     >>> from pneusid.pfc import design_pfc
     >>> from pneusid.observer import design_observer
-    >>> from pneusid.gains import write_gains
+    >>> from pneusid.gains import build_gains, write_gains
     >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
     >>> tmp = pathlib.Path(tempfile.mkdtemp())
-    >>> g = write_gains(tmp / "g.json", d, design_observer(d.A, d.C, [0.1]))
+    >>> g = write_gains(tmp / "g.json", build_gains(d, design_observer(d.A, d.C, [0.1])))
     >>> h = write_c_header(g, tmp / "pfco_gains.h", real="float")
     >>> "typedef float pfco_real;" in h.read_text()
     True
@@ -361,10 +362,11 @@ def excitation_header(plan, *, guard=None, prefix: str = "exc", ts_s: float | No
 
     Parameters
     ----------
-    plan : pneusid.excitation.ExcitationDesign or (levels, lengths)
+    plan : ExcitationDesign, pneusid.planfile.PlanFile or (levels, lengths)
         As :class:`pneusid.excitation.GuardedPlayer`.
     guard : pneusid.excitation.StrokeGuard, keyword-only
-        Default ``StrokeGuard()``.
+        Default ``StrokeGuard()`` (a plan file's own guard is not taken
+        implicitly: pass ``plan.guard``).
     prefix : str, keyword-only
         C identifier prefixing every name (default "exc").
     ts_s : float, keyword-only, optional
@@ -398,14 +400,11 @@ def excitation_header(plan, *, guard=None, prefix: str = "exc", ts_s: float | No
     True
     """
     from pneusid import __version__
-    from pneusid.excitation import GUARD_CODES, ExcitationDesign, GuardedPlayer
 
     prefix = _check_prefix(prefix)
     player = GuardedPlayer(plan, guard=guard)
     if ts_s is None:
-        if not isinstance(plan, ExcitationDesign):
-            from pneusid.errors import ParameterError
-
+        if getattr(plan, "ts_s", None) is None:
             raise ParameterError("ts_s is needed for a plan given as (levels, lengths)")
         ts_s = plan.ts_s
     ts_s = v.positive(ts_s, "ts_s")
