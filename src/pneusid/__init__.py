@@ -17,12 +17,12 @@ Stages, one module or subpackage each: ``logs`` (raw experiment logs) → ``exci
 validation, the verdict, the model file) → ``pfc`` / ``observer`` (design) → ``gate``
 (the design gate, ``check_design``) → ``robustness`` (margins, Ms) → ``controllers``
 (runtime objects) → ``tuning`` (λ/n1 grid, robust tuning) → ``simulate`` / ``metrics``
-→ ``loadcases`` / ``montecarlo`` (load cases, parameter draws, on an executor or a Dask
-cluster) → ``gains`` (JSON export), ``planfile`` (the excitation plan for a DAQ or a target), ``codegen`` (C headers; ``ccheck`` compiles and checks
+→ ``loadcases`` / ``montecarlo`` (the paper's load cases and tables in ``cases``, load-case
+runs, parameter draws on an executor or a Dask cluster) → ``gains`` (JSON export), ``planfile`` (the excitation plan for a DAQ or a target), ``codegen`` (C headers; ``ccheck`` compiles and checks
 it with ``cbuild``) → ``report`` and ``pipeline``
 (the notebooks, run headless). ``rig`` is the simulated stand-in for a real DAQ
-(``rig.batch`` many of them at once, ``rig.calibrate`` fitted to logs or to the paper's
-tables). Shared by the stages: ``model`` (the one model type and its conversion to
+(``rig.batch`` many of them at once), which ``calibration`` fits to logs or to the paper's
+tables. Shared by the stages: ``model`` (the one model type and its conversion to
 python-control), ``law`` (the PFC-O law of one sample, which the runtime, the batch
 kernel and the C header follow), ``constants``, ``_validate`` (one converter per kind
 of argument) and ``errors``.
@@ -33,21 +33,20 @@ import importlib as _importlib
 #: Public names of the package, by the module that defines (or re-exports) them.
 _EXPORTS = {
     "pneusid.logs": (
-        "REQUIRED_COLUMNS", "CLOSED_LOOP_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT",
-        "MANIFEST_VERSION", "KINDS", "SOURCES", "PLAUSIBLE_RANGES", "Provenance", "ManifestEntry",
+        "KINDS", "SOURCES", "PLAUSIBLE_RANGES", "Provenance", "ManifestEntry",
         "RunLog", "make_frame", "read_log", "write_log", "read_manifest", "find_run",
         "check_run_id", "entry_to_dict", "entry_from_dict"
     ),
     "pneusid.excitation": (
-        "ExcitationDesign", "continuous_step", "prbs", "predicted_position", "comparator",
-        "comparator_duties", "pwm_states", "pwm_time_grid", "GUARD_CODES", "StrokeGuard",
-        "GuardedPlayer", "run_guarded"
+        "GUARD_CODES", "StrokeGuard", "GuardedPlayer", "run_guarded", "ExcitationDesign",
+        "continuous_step", "prbs", "predicted_position", "comparator", "comparator_duties",
+        "pwm_states", "pwm_time_grid"
     ),
     "pneusid.ident": (
-        "IdData", "read_csv_data", "from_log", "DEFAULT_MAX_LAG", "RESID_CONFIDENCE", "ArxResult",
-        "Figures", "IdentifiedModel", "InformationCriteria", "ResidualTest", "Trend", "arx",
-        "arxstruc", "selstruc", "delayest", "figures_of", "polynomial_figures", "fit_percent",
-        "information_criteria", "predict", "regressor_matrix", "resid", "OeResult", "oe",
+        "IdData", "read_csv_data", "from_log", "Trend", "regressor_matrix", "predict",
+        "DEFAULT_MAX_LAG", "RESID_CONFIDENCE", "Figures", "InformationCriteria", "ResidualTest",
+        "figures_of", "fit_percent", "information_criteria", "polynomial_figures", "resid",
+        "IdentifiedModel", "ArxResult", "arx", "arxstruc", "selstruc", "delayest", "OeResult", "oe",
         "LINEAR_BLOCKS", "HammersteinResult", "hammerstein", "CRITERIA", "NarxResult", "narx",
         "StepVelocity", "assess", "step_velocity", "FIT_ACCEPT_PERCENT", "FIT_REJECT_PERCENT",
         "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
@@ -88,8 +87,8 @@ _EXPORTS = {
         "DEFAULT_LAM_VALUES", "RULES", "OBJECTIVES", "tune_grid", "select", "rank",
         "objective_values", "optimise", "OptimiseResult", "ROBUST_REFUSED_PENALTY_MM_S",
         "ROBUST_LAM_BOUNDS", "ROBUST_OBSERVER_POLE_BOUNDS", "ROBUST_DISTURBANCE_POLE_BOUNDS",
-        "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustResult", "robust",
-        "ROBUST_TARGETS", "robust_targets", "RobustSettings", "RobustProgress"
+        "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustSettings", "RobustProgress",
+        "RobustResult", "robust", "ROBUST_TARGETS", "robust_targets"
     ),
     "pneusid.simulate": (
         "LinearPlant", "BatchRun", "single_step", "multi_step", "closed_loop", "pfco_batch",
@@ -100,31 +99,34 @@ _EXPORTS = {
         "step_metrics", "batch_step_metrics", "run_step_metrics", "multistep_metrics", "find_steps",
         "round_metric", "format_metric", "reached_setpoint"
     ),
+    "pneusid.cases": (
+        "PAPER_INDICES", "PAPER_TABLE2", "PAPER_TABLE3_HORIZONTAL", "PAPER_TABLE4_VERTICAL",
+        "LOADS_KG", "LoadCase", "LOAD_CASES", "paper_indices"
+    ),
     "pneusid.loadcases": (
-        "PAPER_TABLE2", "PAPER_TABLE3_HORIZONTAL", "PAPER_TABLE4_VERTICAL", "PAPER_INDICES",
-        "PROFILES", "LOAD_CASES", "METRIC_OPTIONS", "LoadCase", "LoadCaseResult", "paper_indices",
-        "run_load_cases", "run_pi_baseline", "loading_effects", "run_id", "write_runs",
+        "PROFILES", "METRIC_OPTIONS", "LoadCaseResult", "run_load_cases", "run_pi_baseline", "loading_effects", "run_id", "write_runs",
         "OFFSET_FREE_TARGETS", "offset_free_targets", "target_rates"
     ),
     "pneusid.montecarlo": (
         "DISTRIBUTIONS", "ParameterSpread", "DEFAULT_SPREADS", "Scenario", "ScenarioSet",
         "BatchClosedLoop", "closed_loop_batch", "Chunk", "Evaluation", "DEFAULT_CHUNK_SIZE",
-        "FullCommand", "full_command", "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address"
+        "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address", "FullCommand", "full_command"
     ),
     "pneusid.gains": (
-        "FORMAT_VERSION", "READ_VERSIONS", "Gains", "design_gains", "write_gains", "read_gains",
-        "gains_schema", "gains_verdict", "refuse_unsafe", "build_gains"
+        "FORMAT_VERSION", "READ_VERSIONS", "Gains", "build_gains", "design_gains", "write_gains",
+        "read_gains", "gains_schema", "gains_verdict", "refuse_unsafe"
     ),
     "pneusid.codegen": (
-        "REALS", "FAULT_CODES", "TEMPLATE", "c_header", "write_c_header", "EXCITATION_TEMPLATE",
+        "REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
         "excitation_header"
     ),
     "pneusid.planfile": (
-        "PLAN_FORMAT", "PLAN_VERSION", "PlanFile", "PlanPaths", "plan_paths", "write_plan", "read_plan"
+        "PLAN_FORMAT", "PLAN_VERSION", "PlanFile", "PlanPaths", "plan_paths", "write_plan",
+        "read_plan"
     ),
     "pneusid.ccheck": (
-        "TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck", "ControllerCheck",
-        "SCENARIOS", "check_controller"
+        "TOLERANCES", "CompiledController", "CompiledExcitation", "ScenarioCheck",
+        "ControllerCheck", "SCENARIOS", "check_controller"
     ),
     "pneusid.reproduction": (
         "DERIVED", "PAPER_LAM", "PAPER_N1", "PAPER_PI_KP", "PAPER_PI_KI", "TABLE1_STEP_MM",
@@ -136,13 +138,14 @@ _EXPORTS = {
         "SIMULATOR_VERSION", "VALVE_MODES", "PAPER_TWIN_FILE", "RigFile", "paper_twin", "read_rig",
         "write_rig"
     ),
-    "pneusid.rig.calibrate": (
+    "pneusid.calibration": (
         "CALIBRATABLE", "DEFAULT_LOG_WEIGHTS", "PAPER_TARGET_INDICES", "CalibrationResult",
         "TargetCheck", "calibrate", "check_paper_targets", "calibrate_to_indices", "paper_gains",
         "paper_targets", "parse_bounds", "replay_log"
     ),
     "pneusid.constants": (
-        "PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S"
+        "PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S", "REQUIRED_COLUMNS",
+        "CLOSED_LOOP_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT", "MANIFEST_VERSION"
     ),
     "pneusid.errors": (
         "PneusidError", "ParameterError", "ParameterTypeError", "LogFormatError", "ManifestError",
@@ -156,7 +159,7 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "law",
+    "calibration", "cases", "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "law",
     "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
