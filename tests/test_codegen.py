@@ -516,6 +516,8 @@ def test_start_up_reset_refuses_bad_readings(double_driver):
         assert ctl.reset(position_mm=position, u_pwm=u) == -1
         np.testing.assert_array_equal(ctl.state, np.zeros(ctl.n_states))
     assert ctl.reset(position_mm=100.0, u_pwm=-255.0) == 0
+    with pytest.raises(ParameterError, match="needs position_mm and no x0"):
+        ctl.reset(u_pwm=1.0)
 
 
 def test_cli_codegen_check_passes_and_prints_the_differences(tmp_path, capsys):
@@ -527,6 +529,15 @@ def test_cli_codegen_check_passes_and_prints_the_differences(tmp_path, capsys):
                    "time per pfco_step:", "PASS"):
         assert phrase in text
     assert out.read_text() == c_header(read_gains(STUDY_GAINS), relative_to=tmp_path)
+
+
+def test_cli_codegen_check_json(capsys, tmp_path):
+    rc = main(["codegen", "--gains", STUDY_GAINS, "--check", "--json", "-o", str(tmp_path / "h.h")])
+    doc = json.loads(capsys.readouterr().out)
+    assert (tmp_path / "h.h").exists()
+    assert rc == 0 and doc["status"] == "pass" and doc["max_du_pwm"] == 0.0
+    assert [s["name"] for s in doc["scenarios"]] == ["step", "multi-step", "start-up"]
+    assert doc["scenarios"][2]["max_abs_u_start_pwm"] <= 5.0 and doc["step_time_s"] > 0
 
 
 def test_cli_codegen_check_fails_beyond_the_tolerance(tmp_path, capsys):

@@ -29,7 +29,7 @@ from typing import Mapping
 from pneusid._files import jsonable, read_json_document, write_json_document
 from pneusid._jsonschema import first_error
 from pneusid.errors import PneusidError, RigFileError
-from pneusid.rig.parameters import RigParameters, parameters_hash
+from pneusid.rig.parameters import SIMULATOR_VERSION, RigParameters, parameters_hash
 
 __all__ = ["FORMAT", "VERSION", "PAPER_TWIN_FILE", "RigFile", "read_rig", "write_rig", "paper_twin"]
 
@@ -75,8 +75,7 @@ def _check_schema(doc: dict, where: str) -> None:
 def _rig_to_dict(parameters: RigParameters, *, calibration: Mapping | None = None,
                 provenance: Mapping | None = None) -> dict:
     """The JSON object :func:`write_rig` writes (a dict), not yet validated."""
-    from pneusid import __version__
-    from pneusid.rig.simulator import SIMULATOR_VERSION
+    from pneusid import __version__  # importlib.metadata: looked up when a file is written, not on import
 
     prov = {"created": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "pneusid_version": __version__}
@@ -107,7 +106,7 @@ def write_rig(
     ----------
     path : path-like
         The file (``rig.json``).
-    parameters : RigParameters or pneusid.rig.calibrate.CalibrationResult
+    parameters : RigParameters or pneusid.calibration.CalibrationResult
         A calibration result writes its calibrated parameters and its
         ``calibration`` section (estimates, standard deviations, correlation,
         fit, data).
@@ -182,8 +181,6 @@ def read_rig(path: str | os.PathLike) -> RigFile:
     >>> rig.calibration["mode"], rig.parameters.payload_friction_n_per_n > 0
     ('step-indices', True)
     """
-    from pneusid.rig.simulator import SIMULATOR_VERSION
-
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"{p}: rig file not found")
