@@ -17,12 +17,12 @@ Stages, one module or subpackage each: ``logs`` (raw experiment logs) → ``exci
 validation, the verdict, the model file) → ``pfc`` / ``observer`` (design) → ``gate``
 (the design gate, ``check_design``) → ``robustness`` (margins, Ms) → ``controllers``
 (runtime objects) → ``tuning`` (λ/n1 grid, robust tuning) → ``simulate`` / ``metrics``
-→ ``loadcases`` / ``montecarlo`` (load cases, parameter draws, on an executor or a Dask
-cluster) → ``gains`` (JSON export), ``planfile`` (the excitation plan for a DAQ or a target), ``codegen`` (C headers; ``ccheck`` compiles and checks
+→ ``loadcases`` / ``montecarlo`` (the paper's load cases and tables in ``cases``, load-case
+runs, parameter draws on an executor or a Dask cluster) → ``gains`` (JSON export), ``planfile`` (the excitation plan for a DAQ or a target), ``codegen`` (C headers; ``ccheck`` compiles and checks
 it with ``cbuild``) → ``report`` and ``pipeline``
 (the notebooks, run headless). ``rig`` is the simulated stand-in for a real DAQ
-(``rig.batch`` many of them at once, ``rig.calibrate`` fitted to logs or to the paper's
-tables). Shared by the stages: ``model`` (the one model type and its conversion to
+(``rig.batch`` many of them at once), which ``calibration`` fits to logs or to the paper's
+tables. Shared by the stages: ``model`` (the one model type and its conversion to
 python-control), ``law`` (the PFC-O law of one sample, which the runtime, the batch
 kernel and the C header follow), ``constants``, ``_validate`` (one converter per kind
 of argument) and ``errors``.
@@ -33,8 +33,7 @@ import importlib as _importlib
 #: Public names of the package, by the module that defines (or re-exports) them.
 _EXPORTS = {
     "pneusid.logs": (
-        "REQUIRED_COLUMNS", "CLOSED_LOOP_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT",
-        "MANIFEST_VERSION", "KINDS", "SOURCES", "PLAUSIBLE_RANGES", "Provenance", "ManifestEntry",
+        "KINDS", "SOURCES", "PLAUSIBLE_RANGES", "Provenance", "ManifestEntry",
         "RunLog", "make_frame", "read_log", "write_log", "read_manifest", "find_run",
         "check_run_id", "entry_to_dict", "entry_from_dict"
     ),
@@ -53,7 +52,7 @@ _EXPORTS = {
         "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
         "Verdict", "judge", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
         "orders_of", "read_model", "write_model", "model_to_dict", "compare_figure", "resid_figure",
-        "pole_zero_figure", "write_plots", "PLOT_FILES"
+        "pole_zero_figure", "write_plots", "PLOT_FILES", "SsResult", "N4sidEstimate", "n4sid", "ss"
     ),
     "pneusid.model": (
         "STRUCTURES", "Offsets", "InputNonlinearity", "PolynomialModel", "ComposedModel",
@@ -71,6 +70,9 @@ _EXPORTS = {
     "pneusid.gate": (
         "DEFAULT_LAM_TOLERANCE", "DEFAULT_MAX_RINGING_MODULUS", "DEFAULT_MIN_DELAY_MARGIN_SAMPLES",
         "VERDICTS", "DesignVerdict", "ringing", "check_design"
+    ),
+    "pneusid.fitness": (
+        "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases"
     ),
     "pneusid.robustness": (
         "LOOPS", "MS_GUIDELINE", "Margins", "loop_transfer", "margins", "sensitivity_peak",
@@ -95,12 +97,14 @@ _EXPORTS = {
     "pneusid.metrics": (
         "MetricOptions", "DEFAULT_METRIC_OPTIONS", "METRIC_UNITS", "METRIC_DECIMALS", "StepMetrics",
         "step_metrics", "batch_step_metrics", "run_step_metrics", "multistep_metrics", "find_steps",
-        "round_metric", "format_metric"
+        "round_metric", "format_metric", "reached_setpoint"
+    ),
+    "pneusid.cases": (
+        "PAPER_INDICES", "PAPER_TABLE2", "PAPER_TABLE3_HORIZONTAL", "PAPER_TABLE4_VERTICAL",
+        "LOADS_KG", "LoadCase", "LOAD_CASES", "paper_indices"
     ),
     "pneusid.loadcases": (
-        "PAPER_TABLE2", "PAPER_TABLE3_HORIZONTAL", "PAPER_TABLE4_VERTICAL", "PAPER_INDICES",
-        "PROFILES", "LOAD_CASES", "METRIC_OPTIONS", "LoadCase", "LoadCaseResult", "paper_indices",
-        "run_load_cases", "run_pi_baseline", "loading_effects", "run_id", "write_runs",
+        "PROFILES", "METRIC_OPTIONS", "LoadCaseResult", "run_load_cases", "run_pi_baseline", "loading_effects", "run_id", "write_runs",
         "OFFSET_FREE_TARGETS", "offset_free_targets", "target_rates"
     ),
     "pneusid.montecarlo": (
@@ -134,13 +138,14 @@ _EXPORTS = {
         "SIMULATOR_VERSION", "VALVE_MODES", "PAPER_TWIN_FILE", "RigFile", "paper_twin", "read_rig",
         "write_rig"
     ),
-    "pneusid.rig.calibrate": (
+    "pneusid.calibration": (
         "CALIBRATABLE", "DEFAULT_LOG_WEIGHTS", "PAPER_TARGET_INDICES", "CalibrationResult",
         "TargetCheck", "calibrate", "check_paper_targets", "calibrate_to_indices", "paper_gains",
         "paper_targets", "parse_bounds", "replay_log"
     ),
     "pneusid.constants": (
-        "PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S"
+        "PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S", "REQUIRED_COLUMNS",
+        "CLOSED_LOOP_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT", "MANIFEST_VERSION"
     ),
     "pneusid.errors": (
         "PneusidError", "ParameterError", "ParameterTypeError", "LogFormatError", "ManifestError",
@@ -154,7 +159,7 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
+    "calibration", "cases", "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "law",
     "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })

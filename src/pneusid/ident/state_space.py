@@ -37,7 +37,8 @@ import scipy.signal
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
-from pneusid.ident.output_error import OeResult, _check_size, _estimate, _LinearBlock
+from pneusid.ident.output_error import OeResult, estimate_oe
+from pneusid.ident.pem import LinearBlock, check_size
 from pneusid.ident.data import check_excitation, estimation_and_validation, is_iddata, is_runlog, trend_of
 from pneusid.ident.simulation import INITIAL_CONDITIONS, simulate_arrays
 from pneusid.ident.validation import DEFAULT_MAX_LAG, fit_percent
@@ -228,7 +229,7 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
     check_excitation(data.u, data.y, "data")
     if val_pair is not None:
         check_excitation(*val_pair, "validation")
-    _check_size(data.u.shape[0], 2 * int(candidates.max()) + 1, "data")
+    check_size(data.u.shape[0], 2 * int(candidates.max()) + 1, "data")
     trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
     rows = max(2 * int(candidates.max()), 10) if block_rows is None else block_rows
@@ -239,7 +240,7 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
     def refine(n: int) -> SsResult:
         est = estimates[n]
         n4sid_fit = fit_percent(yd, simulate_arrays(est.a, est.b, ud, initial, yd))
-        return _estimate(data, val_pair, _LinearBlock(n, n, 1, False), **options,
+        return estimate_oe(data, val_pair, LinearBlock(n, n, 1, False), **options,
                          extra_starts=lambda uu, yy: {"n4sid": est.a}, structure="ss", result_type=SsResult,
                          order=n, order_rule=rule, singular_values=singular, n4sid_estimate=est,
                          n4sid_fit_percent=n4sid_fit, order_fits=fits)
