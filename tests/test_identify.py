@@ -751,3 +751,19 @@ def test_effect_of_residual_correlation_equals_the_direct_regression():
     assert f.independence_effect_percent > 10
     good = arx(u, y, 3, 3, 1, 0.01).estimation
     assert good.independence_effect_percent < 0.1 and good.whiteness_effect_percent < 0.1
+
+
+def test_the_former_module_paths_still_import_the_same_objects():
+    """Scripts written against pneusid.identify and pneusid.modelfile keep working:
+    every name those modules defined is there, and it is the very object of pneusid.ident."""
+    import pneusid.ident
+    import pneusid.identify
+    import pneusid.modelfile
+
+    for shim in (pneusid.identify, pneusid.modelfile):
+        assert shim.__all__, shim.__name__
+        for name in shim.__all__:
+            assert getattr(shim, name) is getattr(pneusid.ident, name), (shim.__name__, name)
+    assert {"arx", "arxstruc", "selstruc", "delayest", "compare", "simulate", "predict", "resid",
+            "fit_percent", "ArxResult", "IdentifiedModel", "Trend"} <= set(pneusid.identify.__all__)
+    assert {"read_model", "write_model", "ModelFile", "PAPER_EQ1"} <= set(pneusid.modelfile.__all__)
