@@ -774,3 +774,17 @@ def test_ts_s_is_the_sample_time_and_ts_its_deprecated_name(tmp_path):
     p.write_text("u,y\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(u[:10], y[:10])))
     with pytest.warns(DeprecationWarning, match=r"ts= is deprecated"):
         assert read_csv_data(p, input_col="u", output_col="y", ts=0.01).ts_s == 0.01
+def test_the_former_module_paths_still_import_the_same_objects():
+    """Scripts written against pneusid.identify and pneusid.modelfile keep working:
+    every name those modules defined is there, and it is the very object of pneusid.ident."""
+    import pneusid.ident
+    import pneusid.identify
+    import pneusid.modelfile
+
+    for shim in (pneusid.identify, pneusid.modelfile):
+        assert shim.__all__, shim.__name__
+        for name in shim.__all__:
+            assert getattr(shim, name) is getattr(pneusid.ident, name), (shim.__name__, name)
+    assert {"arx", "arxstruc", "selstruc", "delayest", "compare", "simulate", "predict", "resid",
+            "fit_percent", "ArxResult", "IdentifiedModel", "Trend"} <= set(pneusid.identify.__all__)
+    assert {"read_model", "write_model", "ModelFile", "PAPER_EQ1"} <= set(pneusid.modelfile.__all__)

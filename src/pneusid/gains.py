@@ -401,6 +401,7 @@ def design_gains(
     provenance: Mapping | None = None,
     force: bool = False,
     margins: bool = True,
+    limits: Mapping | None = None,
 ) -> Gains:
     """Design a PFC-O (or offset-free PFC-O) for a model: the gains, gated, in memory.
 
@@ -429,6 +430,9 @@ def design_gains(
         command (:meth:`pneusid.controllers.InputCompensation.from_model`). Default off.
     hold_band_mm, u_limit, max_speed_mm_s, model_verdict, provenance, force, margins : keyword-only
         As :func:`build_gains`.
+    limits : mapping or None, keyword-only
+        Thresholds of the design gate (``lam_tolerance``, ``max_ringing_modulus``,
+        ``min_delay_margin_samples`` of :func:`build_gains`); None: its defaults.
 
     Returns
     -------
@@ -467,7 +471,7 @@ def design_gains(
         else None
     return build_gains(design, observer, model=model, model_verdict=model_verdict, u_limit=u_limit,
                        max_speed_mm_s=max_speed_mm_s, hold_band_mm=hold_band_mm, compensation=compensation,
-                       provenance=provenance, force=force, margins=margins)
+                       provenance=provenance, force=force, margins=margins, **dict(limits or {}))
 
 
 # ---------------------------------------------------------------------- write
