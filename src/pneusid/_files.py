@@ -21,6 +21,7 @@ import json
 import math
 import os
 import tempfile
+from importlib import resources
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -379,8 +380,6 @@ def packaged_schema(name: str) -> dict:
     >>> packaged_schema("gains.schema.json")["type"]
     'object'
     """
-    from importlib import resources
-
     return json.loads(resources.files("pneusid").joinpath("schemas", name).read_text("utf-8"))
 
 

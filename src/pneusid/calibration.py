@@ -68,6 +68,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import tempfile
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -76,10 +77,22 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import least_squares
+from scipy.stats import qmc
 
 from pneusid import _validate as v
+from pneusid._files import sha256_of
+from pneusid.constants import ORIENTATIONS
 from pneusid.errors import ParameterError, ParameterTypeError
+from pneusid.gains import design_gains, read_gains, write_gains
+from pneusid.ident import fit_percent
+from pneusid.ident.modelfile import PAPER_EQ1
+from pneusid.loadcases import LOAD_CASES, METRIC_OPTIONS, paper_indices, run_load_cases
+from pneusid.logs import RunLog, read_log
+from pneusid.observer import PAPER_OBSERVER_POLES
 from pneusid.rig.parameters import RigParameters
+from pneusid.rig.rigfile import read_rig
+from pneusid.rig.simulator import VALVE_MODES, Rig, Trajectory
 
 __all__ = [
     "CALIBRATABLE",
@@ -288,8 +301,6 @@ def _as_start(start) -> RigParameters:
     if start is None:
         return RigParameters()
     if isinstance(start, (str, os.PathLike)):
-        from pneusid.rig.rigfile import read_rig
-
         return read_rig(start).parameters
     if not isinstance(start, RigParameters):
         raise ParameterTypeError(
@@ -458,8 +469,6 @@ class _Problem:
 
 def _starts(problem: _Problem, n_starts: int, seed: int) -> list[np.ndarray]:
     """The start itself, then Latin-hypercube points (log-uniform where lower > 0)."""
-    from scipy.stats import qmc
-
     out = [np.array([getattr(problem.start, n) for n in problem.names])]
     if n_starts > 1:
         u = qmc.LatinHypercube(d=len(problem.names), seed=seed).random(n_starts - 1)
@@ -475,8 +484,6 @@ def _starts(problem: _Problem, n_starts: int, seed: int) -> list[np.ndarray]:
 
 def _solve(problem: _Problem, *, n_starts: int, seed: int, diff_step: float, max_iterations: int,
            say, label: str):
-    from scipy.optimize import least_squares
-
     lo_t, hi_t = problem.lower / problem.scale, problem.upper / problem.scale
     best = None
     rows = []
@@ -642,9 +649,6 @@ def _rest_points(duty_a, duty_b, position_mm, p1_mpa, n_rest: int) -> tuple[np.n
 
 
 def _as_logs(logs, restart: str) -> list[_Replayed]:
-    from pneusid._files import sha256_of
-    from pneusid.logs import RunLog, read_log
-
     if isinstance(logs, (str, os.PathLike, RunLog)):
         logs = [logs]
     try:
@@ -734,10 +738,6 @@ def _replay(params: RigParameters, log: _Replayed, valve_mode: str, *, segmented
     rest) -- multiple shooting, so an error does not carry from one
     manoeuvre into all the later ones. Otherwise one replay from sample 0.
     """
-    from pneusid.rig.simulator import Rig
-
-    from pneusid.rig.simulator import Trajectory
-
     p = params
     rig = Rig(p, valve_mode=valve_mode)
     n = log.duty_a.size
@@ -788,8 +788,6 @@ def replay_log(log, params: RigParameters | None = None, *, valve_mode: str = "a
     >>> bool(abs(traj.position_mm - log.position_mm).max() < 0.05)
     True
     """
-    from pneusid.rig.simulator import VALVE_MODES
-
     v.choice(valve_mode, "valve_mode", VALVE_MODES)
     v.choice(restart, "restart", ("rest", "none"))
     params = RigParameters() if params is None else _as_start(params)
@@ -886,8 +884,6 @@ def calibrate(
     w = _as_weights(weights)
     n_starts = _as_starts(starts)
     seed = v.seed(seed)
-    from pneusid.rig.simulator import VALVE_MODES
-
     v.choice(valve_mode, "valve_mode", VALVE_MODES)
     max_it = v.integer(max_iterations, "max_iterations", minimum=1)
     v.choice(restart, "restart", ("rest", "none"))
@@ -965,8 +961,6 @@ def calibrate(
 
 
 def _fit(y, y_hat) -> float:
-    from pneusid.ident import fit_percent
-
     return fit_percent(y, y_hat)
 
 
@@ -988,8 +982,6 @@ def paper_targets() -> dict[tuple[float, str], dict[str, float]]:
     >>> len(t), t[(10.0, "vertical")]["iae_mm_s"]
     (7, 166.75)
     """
-    from pneusid.loadcases import LOAD_CASES, paper_indices
-
     out = {}
     for case in LOAD_CASES:
         values, _ = paper_indices(case.load_kg, case.orientation)
@@ -1011,12 +1003,6 @@ def paper_gains():
     >>> g.design.lam, g.design.n1, g.path
     (0.95, 2, None)
     """
-    import tempfile
-
-    from pneusid.gains import design_gains, read_gains, write_gains
-    from pneusid.ident.modelfile import PAPER_EQ1
-    from pneusid.observer import PAPER_OBSERVER_POLES
-
     built = design_gains(PAPER_EQ1, lam=0.95, n1=2, observer_poles=PAPER_OBSERVER_POLES,
                          provenance={"source": "the paper's PFC-O: eq. (1), lambda 0.95, n1 2, "
                                                "observer poles 0.05, 0.04, 0.001"})
@@ -1027,8 +1013,6 @@ def paper_gains():
 
 
 def _as_targets(targets) -> dict[tuple[float, str], dict[str, float]]:
-    from pneusid.constants import ORIENTATIONS
-
     if targets is None:
         return paper_targets()
     if not isinstance(targets, Mapping) or not targets:
@@ -1142,8 +1126,6 @@ def calibrate_to_indices(
     max_it = v.integer(max_iterations, "max_iterations", minimum=1)
     step = v.positive(step_mm, "step_mm")
     duration = v.positive(duration_s, "duration_s")
-    from pneusid.rig.simulator import VALVE_MODES
-
     v.choice(valve_mode, "valve_mode", VALVE_MODES)
     say = _as_progress(progress)
     controller = paper_gains() if gains is None else gains
@@ -1184,8 +1166,6 @@ def calibrate_to_indices(
                              "error_percent": float(100.0 * (after[k] - target_vec[k]) / abs(target_vec[k])),
                              "weight": w[i]})
             k += 1
-    from pneusid.loadcases import METRIC_OPTIONS, paper_indices
-
     initial, estimates, sd, lower_ro, upper_ro, corr = map(v.readonly, (
         theta0 * problem.scale, estimates, sd, lower, upper, corr))
     data = tuple({"load_kg": load, "orientation": o,
@@ -1336,8 +1316,6 @@ def _as_names_from(values, name: str, allowed) -> tuple[str, ...]:
 
 def _step_table(gains, params: RigParameters, cases, step_mm, duration_s, valve_mode) -> dict:
     """Single-step indices of every case: one run_load_cases call per mounting."""
-    from pneusid.loadcases import run_load_cases
-
     out = {}
     for orientation in dict.fromkeys(o for _, o in cases):
         loads = [load for load, o in cases if o == orientation]

@@ -64,6 +64,7 @@ from pneusid._files import atomic_write_text, sha256_of
 from pneusid.constants import DUTY_MAX
 from pneusid.errors import CodegenError, ParameterError, ParameterTypeError
 from pneusid.excitation import GUARD_CODES, GuardedPlayer
+from pneusid.gains import Gains, read_gains, refuse_unsafe
 
 __all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
            "excitation_header"]
@@ -108,8 +109,6 @@ def _check_prefix(prefix) -> str:
 
 def _as_gains(gains):
     """A :class:`pneusid.gains.Gains`, read from `gains` if it is a path."""
-    from pneusid.gains import Gains, read_gains
-
     if isinstance(gains, (str, os.PathLike)):
         return read_gains(gains)
     return v.instance(gains, "gains", Gains, "a pneusid.gains.Gains or a gains file path")
@@ -256,8 +255,8 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
     >>> "#define AXIS1_N 1" in h, f"AXIS1_BETA = {d.beta:.17g};" in h
     (True, True)
     """
+    # importlib.metadata: looked up when a file is written, not on import
     from pneusid import __version__
-    from pneusid.gains import refuse_unsafe
 
     prefix = _check_prefix(prefix)
     real = v.choice(real, "real", REALS)
@@ -339,8 +338,6 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
     >>> "typedef float pfco_real;" in h.read_text()
     True
     """
-    from pneusid.gains import read_gains
-
     prefix = _check_prefix(prefix)
     real = v.choice(real, "real", REALS)
     text = c_header(read_gains(gains_path), prefix=prefix, real=real, allow_unsafe=allow_unsafe,
@@ -399,6 +396,7 @@ def excitation_header(plan, *, guard=None, prefix: str = "exc", ts_s: float | No
     >>> "#define EXC_N_SAMPLES 500ul" in h
     True
     """
+    # importlib.metadata: looked up when a file is written, not on import
     from pneusid import __version__
 
     prefix = _check_prefix(prefix)

@@ -58,14 +58,20 @@ from pneusid import _validate as v
 from pneusid._files import atomic_write_text, packaged_schema, read_json_document, sha256_of
 from pneusid._jsonschema import first_error
 from pneusid.constants import PWM_LIMIT
-from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S, InputCompensation
+from pneusid.controllers import DEFAULT_MAX_SPEED_MM_S, InputCompensation, PFCOController
 from pneusid.errors import GainsFormatError, ParameterError, UnsafeDesignError
 from pneusid.law import MAX_HOLD_BAND_MM, augment
 from pneusid.model import InputNonlinearity, PolynomialModel, as_model
-from pneusid.observer import DEFAULT_DISTURBANCE_POLE, ObserverDesign
+from pneusid.observer import (
+    DEFAULT_DISTURBANCE_POLE,
+    PAPER_OBSERVER_POLES,
+    ObserverDesign,
+    design_disturbance_observer,
+    design_observer,
+)
 from pneusid.gate import (DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES,
                           DesignVerdict, check_design)
-from pneusid.pfc import PfcDesign
+from pneusid.pfc import PfcDesign, design_pfc
 from pneusid.robustness import Margins, design_margins
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "READ_VERSIONS", "Gains", "build_gains", "design_gains", "write_gains", "read_gains",
@@ -184,8 +190,6 @@ class Gains:
             The verdict is "unsafe" and `allow_unsafe` is False; the message
             names the file and the reasons.
         """
-        from pneusid.controllers import PFCOController
-
         if not v.flag(allow_unsafe, "allow_unsafe"):
             refuse_unsafe(self, what="build its controller")
         return PFCOController(self.design, self.observer, u_limit=self.u_limit,
@@ -429,9 +433,6 @@ def design_gains(
     >>> g.label
     'offset-free PFC-O (lambda=0.95, n1=2, disturbance pole 0.9)'
     """
-    from pneusid.observer import PAPER_OBSERVER_POLES, design_disturbance_observer, design_observer
-    from pneusid.pfc import design_pfc
-
     design = design_pfc(model, lam=lam, n1=n1, n2=n2, form=form)
     poles = PAPER_OBSERVER_POLES if observer_poles is None else observer_poles
     if v.flag(disturbance_observer, "disturbance_observer"):
@@ -527,6 +528,7 @@ def _file_entry(item, what: str, base: Path | None = None) -> dict:
 def _provenance(given: Mapping, base: Path | None = None) -> dict:
     """The provenance block of a file written in the folder `base`: the logs and
     model file hashed (paths relative to `base`), the date (UTC) and pneusid version."""
+    # importlib.metadata: looked up when a file is written, not on import
     from pneusid import __version__
 
     given = dict(given)

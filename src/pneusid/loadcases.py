@@ -46,10 +46,16 @@ from pneusid.cases import (  # the cases and the paper's tables, below this modu
     LoadCase,
     paper_indices,
 )
-from pneusid.constants import ORIENTATIONS, STROKE_MM
+from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM, TS_S
+from pneusid.controllers import PIController
 from pneusid.errors import ParameterError, ParameterTypeError
+from pneusid.gains import read_gains, refuse_unsafe
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, multistep_metrics, run_step_metrics
 from pneusid.montecarlo import ScenarioSet, evaluate, full_command
+from pneusid.reproduction import PAPER_PI_KI, PAPER_PI_KP
+from pneusid.rig import PAPER_TWIN_FILE, Rig, RigParameters, parameters_hash, read_rig
+from pneusid.runstore import publish_runs
+from pneusid.simulate import closed_loop, multi_step, single_step
 
 __all__ = [
     "PAPER_TABLE2",
@@ -142,8 +148,6 @@ def _as_orientations(orientations) -> tuple[str, ...]:
 
 def _as_gains(gains):
     if isinstance(gains, (str, os.PathLike)):
-        from pneusid.gains import read_gains
-
         return read_gains(gains)
     if not callable(getattr(gains, "controller", None)):
         raise ParameterTypeError(
@@ -153,8 +157,6 @@ def _as_gains(gains):
 
 
 def _as_rig(rig):
-    from pneusid.rig import PAPER_TWIN_FILE, RigParameters, read_rig
-
     if rig is None:  # the shipped twin, as `pneusid simulate --plant rig` and the pipeline use
         return read_rig(PAPER_TWIN_FILE).parameters
     if isinstance(rig, (str, os.PathLike)):
@@ -265,14 +267,9 @@ def run_load_cases(
     >>> res.table[["load_kg", "orientation", "paper_source"]].to_numpy().tolist()
     [[10.0, 'vertical', 'Table 4']]
     """
-    from pneusid.rig import Rig, parameters_hash
-    from pneusid.simulate import multi_step, single_step
-
     g = _as_gains(gains)
     allow_unsafe = v.flag(allow_unsafe, "allow_unsafe")
     if not allow_unsafe:
-        from pneusid.gains import refuse_unsafe
-
         refuse_unsafe(g, what="run the load cases", force="allow_unsafe=True (pneusid run --keep-going)")
     loads = _as_loads(loads_kg)
     orients = _as_orientations(orientations)
@@ -324,8 +321,6 @@ def run_load_cases(
 
 def _closed_loop(make_controller, name: str, label: str, rig, setpoint, case: LoadCase, profile: str,
                  seed: int):
-    from pneusid.simulate import closed_loop
-
     return closed_loop(
         make_controller(), rig, setpoint, initial_position_mm=0.0, load_kg=case.load_kg,
         orientation=case.orientation,
@@ -377,13 +372,6 @@ def run_pi_baseline(
     >>> res.table[["load_kg", "controller"]].to_numpy().tolist()
     [[0.0, 'PI']]
     """
-    from pneusid.constants import PWM_LIMIT, TS_S
-    from pneusid.controllers import PIController
-    from pneusid.rig import Rig, parameters_hash
-    from pneusid.simulate import single_step
-
-    from pneusid.reproduction import PAPER_PI_KI, PAPER_PI_KP
-
     kp = v.real(PAPER_PI_KP if kp is None else kp, "kp")
     ki = v.real(PAPER_PI_KI if ki is None else ki, "ki")
     loads = _as_loads(loads_kg)
@@ -512,8 +500,6 @@ def write_runs(result: LoadCaseResult, directory) -> tuple[Path, ...]:
     TypeError
         `result` is not a :class:`LoadCaseResult`.
     """
-    from pneusid.runstore import publish_runs
-
     if not isinstance(result, LoadCaseResult):
         raise TypeError(f"result must be a LoadCaseResult; got {type(result).__name__}")
     return publish_runs(result.runs.values(), directory)
@@ -600,8 +586,6 @@ def compare(
     for name, design in designs.items():
         if isinstance(design, (str, os.PathLike)) or callable(getattr(design, "controller", None)):
             g = _as_gains(design)
-            from pneusid.gains import refuse_unsafe
-
             refuse_unsafe(g, what="compare its load cases")
             design = g.controller()
         result = evaluate([design], scenarios, step_mm=step, duration_s=duration_s, options=METRIC_OPTIONS,

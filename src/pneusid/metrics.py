@@ -59,7 +59,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from pneusid.errors import PneusidError
+from pneusid import _validate as v
+from pneusid.errors import ParameterError, PneusidError
 
 __all__ = [
     "MetricOptions",
@@ -120,12 +121,8 @@ class MetricOptions:
     ss_window: int = _SS_WINDOW
 
     def __post_init__(self) -> None:
-        from pneusid import _validate as v
-
         lo, hi = (v.real(x, "rise_limits", minimum=0.0, maximum=1.0) for x in self.rise_limits)
         if not lo < hi:
-            from pneusid.errors import ParameterError
-
             raise ParameterError(f"rise_limits must satisfy lo < hi; got {self.rise_limits!r}")
         object.__setattr__(self, "rise_limits", (lo, hi))
         object.__setattr__(self, "settling_threshold", v.real(
@@ -175,8 +172,6 @@ class MetricOptions:
             "u_rms_settled_pwm": f"RMS of u after settling in the ±{100 * self.settling_threshold:g} % band",
         }
         if metric not in texts:
-            from pneusid.errors import ParameterError
-
             raise ParameterError(f"metric must be one of {', '.join(texts)}; got {metric!r}")
         return texts[metric]
 
@@ -209,8 +204,6 @@ _NAN_TEXT = {"rise_time_s": "not reached", "settling_time_s": "not settled",
 
 def _check_options(value, name: str = "options") -> MetricOptions:
     # One way to give the definitions: a MetricOptions (no dicts, no loose keywords).
-    from pneusid import _validate as v
-
     return v.instance(value, name, MetricOptions)
 
 
@@ -245,8 +238,6 @@ def format_metric(metric: str, value: float, *, options: MetricOptions = DEFAULT
     'not settled'
     """
     if metric not in METRIC_DECIMALS:
-        from pneusid.errors import ParameterError
-
         raise ParameterError(f"metric must be one of {', '.join(METRIC_DECIMALS)}; got {metric!r}")
     v = float(value)
     text = (_NAN_TEXT.get(metric, "n/a") if v != v

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pneusid import _validate as v
+from pneusid import law
 from pneusid.errors import ParameterError, ParameterTypeError
 
 if TYPE_CHECKING:  # python-control is imported where a conversion needs it (start-up of the CLI)
@@ -194,8 +195,6 @@ class InputNonlinearity:
 
     def __call__(self, u: Any) -> np.ndarray:
         """``v = f(u)``, element-wise."""
-        from pneusid import law  # the one definition of the map (the controllers' compensation uses it too)
-
         return law.input_map(np.asarray(u, dtype=float), 0.0, *self.parameters)
 
     def inverse(self, v_cmd: Any) -> np.ndarray:
@@ -204,8 +203,6 @@ class InputNonlinearity:
         What a controller designed on the linear block applies to the rig:
         it computes the ``v`` it wants and sends ``u = inverse(v)``.
         """
-        from pneusid import law
-
         return law.input_inverse(np.asarray(v_cmd, dtype=float), 0.0, *self.parameters)
 
     @property
@@ -339,6 +336,7 @@ class PolynomialModel:
         >>> tf.num[0][0], tf.den[0][0], tf.dt
         (array([2.]), array([ 1. , -0.5]), 0.1)
         """
+        # python-control: loaded where a conversion needs it (start-up of the CLI)
         import control
 
         num, den = self._z_coefficients()
@@ -361,6 +359,7 @@ class PolynomialModel:
         ParameterError
             MIMO, continuous-time, improper (more zeros than poles), non-finite.
         """
+        # python-control: loaded where a conversion needs it (start-up of the CLI)
         import control
 
         if not isinstance(tf, control.TransferFunction):
@@ -540,6 +539,7 @@ def as_model(obj: Any, name: str = "model") -> PolynomialModel:
         return obj
     if isinstance(obj, ComposedModel):  # an identification result or a model file: its own model
         return obj.model
+    # python-control: loaded where a conversion needs it (start-up of the CLI)
     import control
 
     if isinstance(obj, control.StateSpace):

@@ -36,22 +36,28 @@ import concurrent.futures as cf
 import dataclasses
 import math
 import os
+import socket
 import time
 import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
+from urllib.parse import urlsplit
 
 import numpy as np
 import pandas as pd
+from scipy.stats import truncnorm
 
 from pneusid import _validate as v
 from pneusid import law
-from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM
-from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.cases import LOAD_CASES, LoadCase
+from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM
+from pneusid.controllers import PFCOController
+from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
+from pneusid.rig import paper_twin
 from pneusid.rig.batch import BatchRig
 from pneusid.rig.parameters import RigParameters
+from pneusid.simulate import single_step
 
 __all__ = [
     "DISTRIBUTIONS",
@@ -151,8 +157,6 @@ class ParameterSpread:
         """`n` factors drawn from `rng` (shape (n,))."""
         if self.distribution == "uniform":
             return rng.uniform(1.0 - self.relative, 1.0 + self.relative, size=n)
-        from scipy.stats import truncnorm
-
         return truncnorm.rvs(-3.0, 3.0, loc=1.0, scale=self.relative, size=n, random_state=rng)
 
     def describe(self) -> str:
@@ -290,8 +294,6 @@ class ScenarioSet:
 
     def __post_init__(self) -> None:
         if self.rig is None:
-            from pneusid.rig import paper_twin
-
             object.__setattr__(self, "rig", paper_twin())
         v.instance(self.rig, "rig", RigParameters)
         object.__setattr__(self, "load_cases", _as_load_cases(self.load_cases))
@@ -405,8 +407,6 @@ class _LawArrays:
 
 def _as_controller(item, name: str):
     """A PFCOController from a PFCOController, a Gains or a (PfcDesign, ObserverDesign) pair."""
-    from pneusid.controllers import PFCOController
-
     if isinstance(item, PFCOController):
         return item
     if callable(getattr(item, "controller", None)) and hasattr(item, "observer"):
@@ -782,9 +782,6 @@ def scheduler_address(value, name: str = "client", *, probe: bool = True) -> str
     ...
     pneusid.errors.ParameterError: --scheduler tcp://127.0.0.1:notaport: the port must be an integer 1..65535; got 'notaport'
     """
-    import socket
-    from urllib.parse import urlsplit
-
     if not isinstance(value, str):
         raise ParameterTypeError(f"{name} must be a scheduler address string; got {v.describe(value)}")
     scheme, sep, rest = value.partition("://")
@@ -817,6 +814,7 @@ def _executor_for(executor, client, n_chunks):
             else:
                 raise ParameterError(f"client must be a distributed.Client or a scheduler address "
                                      f"such as 'tcp://HOST:PORT'; got {client!r}")
+            # dask.distributed: an optional extra (cluster), only for a scheduler address
             from distributed import Client
 
             owned = Client(client)
@@ -900,8 +898,6 @@ def evaluate(
     >>> res.values("iae_mm_s").shape, res.n_faults.tolist()
     ((1, 2), [[0, 0]])
     """
-    from pneusid.simulate import single_step
-
     v.instance(scenarios, "scenarios", ScenarioSet)
     law_all = _law_arrays(designs, "designs")
     n_designs = law_all.beta.size

@@ -27,6 +27,7 @@ def _keeps(cell) -> bool:
 def stray_outputs(path: str | os.PathLike) -> list[int]:
     """Indices of code cells that carry outputs, execution counts or execution
     timestamps (``metadata.execution``) but are not kept."""
+    # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     import nbformat
 
     nb = nbformat.read(path, as_version=4)
@@ -43,6 +44,7 @@ def stray_outputs(path: str | os.PathLike) -> list[int]:
 
 def strip_outputs(path: str | os.PathLike) -> bool:
     """Strip stray outputs in place; return True if the file changed."""
+    # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     import nbformat
 
     nb = nbformat.read(path, as_version=4)

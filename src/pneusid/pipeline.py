@@ -33,9 +33,13 @@ from __future__ import annotations
 
 import ast
 import contextlib
+import html as _html
+import importlib
 import os
 import re
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Mapping
@@ -46,6 +50,7 @@ from pneusid import _validate as v
 from pneusid._jsonschema import jsonschema as _jsonschema  # noqa: F401
 from pneusid._files import atomic_write_text, check_output_folder
 from pneusid.errors import PipelineError
+from pneusid.report import GAINS_FILE, HEADER_FILE, MODEL_FILE, model_verdict, write_index
 
 __all__ = [
     "ENV_DATA_DIR",
@@ -249,6 +254,7 @@ class SharedKernel:
         return self
 
     def __exit__(self, *exc) -> None:
+        # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
         from jupyter_core.utils import run_sync
 
         if self.manager is not None:
@@ -299,6 +305,7 @@ def run_notebook(
     ParameterError
         `timeout_s` not a positive number.
     """
+    # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     import nbformat
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError, CellTimeoutError
@@ -403,6 +410,7 @@ def notebook_parameters(path: str | os.PathLike) -> dict[str, bool]:
     >>> notebook_parameters(path)
     {'REPORT_DIR': False, 'LAM': True}
     """
+    # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     import nbformat
 
     path = Path(path)
@@ -442,6 +450,7 @@ def _check_overrides(path: Path, parameters: Mapping[str, object]) -> None:
 
 
 def _inject_parameters(nb, parameters: Mapping[str, object], path: Path) -> None:
+    # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     import nbformat
 
     _check_overrides(path, parameters)
@@ -460,8 +469,6 @@ def _page(body: str, *, banner: str | None) -> str:
     """An exported page made self-contained and linked into the report: no empty
     script tags (the network scripts are switched off), a link back to the index,
     and the red banner when a gate failed."""
-    import html as _html
-
     body = _EMPTY_SCRIPT.sub("", body)
     nav = ('<nav class="pneusid-nav" style="font-family:sans-serif;padding:.5em 1em;background:#eef">'
            '<a href="../index.html">&larr; report index</a></nav>')
@@ -476,6 +483,7 @@ def _page(body: str, *, banner: str | None) -> str:
 
 
 def _export_html(nb, target: Path, *, code: bool = True, banner: str | None = None) -> Path:
+    # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     from nbconvert import HTMLExporter
 
     # no script from the network (require.js, MathJax): the report opens offline
@@ -491,8 +499,6 @@ def _written_since(path: Path, start_epoch: float) -> bool:
 
 
 def _model_finding(report: Path, stage: str, start_epoch: float) -> GateFinding | None:
-    from pneusid.report import MODEL_FILE, model_verdict
-
     path = report / MODEL_FILE
     if not _written_since(path, start_epoch):
         return None
@@ -501,11 +507,10 @@ def _model_finding(report: Path, stage: str, start_epoch: float) -> GateFinding 
 
 
 def _design_finding(report: Path, stage: str, start_epoch: float) -> GateFinding | None:
-    from pneusid.report import GAINS_FILE
-
     path = report / GAINS_FILE
     if not _written_since(path, start_epoch):
         return None
+    # python-control, scipy: loaded by the check that reads the file (the pipeline imports only numpy)
     from pneusid.gains import read_gains
 
     g = read_gains(path)
@@ -515,8 +520,6 @@ def _design_finding(report: Path, stage: str, start_epoch: float) -> GateFinding
 def _remove_stale_target_files(report: Path, start_epoch: float, say) -> None:
     """After a stop, the gains and C header of an earlier run must not sit beside a
     report that says this run's model or design is unfit: they are removed."""
-    from pneusid.report import GAINS_FILE, HEADER_FILE
-
     for name in (GAINS_FILE, HEADER_FILE):
         path = report / name
         if path.is_file() and not _written_since(path, start_epoch):
@@ -538,8 +541,6 @@ def require_notebook_tooling() -> None:
         Naming the first module of :data:`NOTEBOOK_TOOLING` that cannot be imported and
         the extra that installs it.
     """
-    import importlib
-
     for name in NOTEBOOK_TOOLING:
         try:
             importlib.import_module(name)
@@ -606,10 +607,6 @@ def run_pipeline(
     OutputPathError
         The report folder lies inside a data folder.
     """
-    from pneusid.report import write_index
-
-    import threading
-
     lock = threading.Lock()
     _say = progress or (lambda line: None)
 
@@ -643,6 +640,7 @@ def run_pipeline(
         if overrides.get(path.stem):
             _check_overrides(path, overrides[path.stem])
     if rig_file is not None:
+        # python-control, scipy: loaded by the check that reads the file (the pipeline imports only numpy)
         from pneusid.rig import read_rig
 
         read_rig(rig_file)
@@ -675,8 +673,6 @@ def run_pipeline(
     env = {ENV_DATA_DIR: str(data.resolve()), ENV_REPORT_DIR: str(report.resolve()),
            ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
            ENV_KEEP_GOING: "1" if keep_going else "0"}
-    from concurrent.futures import ThreadPoolExecutor
-
     def export(path: Path, nb, banner):
         html = _export_html(nb, report / "notebooks" / f"{path.stem}.html", code=False, banner=banner)
         code_html = _export_html(nb, report / "notebooks" / f"{path.stem}.code.html", code=True, banner=banner)

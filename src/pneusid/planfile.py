@@ -32,6 +32,7 @@ from pneusid._files import (
     write_json_document,
 )
 from pneusid._jsonschema import first_error
+from pneusid.codegen import excitation_header
 from pneusid.errors import ExcitationError, ParameterTypeError
 from pneusid.excitation import ExcitationDesign, GuardedPlayer, StrokeGuard
 
@@ -162,8 +163,8 @@ def write_plan(stem: str | os.PathLike, design: ExcitationDesign, *, guard: Stro
     >>> len(read_plan(p.json)), read_plan(p.json).guard.band_mm
     (300, (15.0, 185.0))
     """
+    # importlib.metadata: looked up when a file is written, not on import
     from pneusid import __version__
-    from pneusid.codegen import excitation_header
 
     if not isinstance(design, ExcitationDesign):
         raise ParameterTypeError(f"design must be an ExcitationDesign (continuous_step); got "

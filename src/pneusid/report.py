@@ -32,7 +32,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pneusid._files import atomic_write_text, save_figure, write_json_document
+import numpy as np
+
+from pneusid._files import atomic_write_text, save_figure, sha256_of, write_json_document
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -136,6 +138,7 @@ class ReportSummary:
             if self.design_safe is False:
                 parts.append("The design gate found this design UNSAFE: it must not reach the target.")
         if self.worst_case is not None:
+            # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
             from pneusid.loadcases import METRIC_OPTIONS
             from pneusid.metrics import format_metric
 
@@ -153,6 +156,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
     simulated = False
     model_path = folder / MODEL_FILE
     if model_path.exists():
+        # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
         from pneusid.ident.modelfile import read_model
 
         model = read_model(model_path)
@@ -161,6 +165,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
         simulated = simulated or "simulated" in json.dumps(model.provenance)
     gains_path = folder / GAINS_FILE
     if gains_path.exists():
+        # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
         from pneusid.gains import read_gains
 
         gains = read_gains(gains_path)
@@ -168,6 +173,7 @@ def summarise(report_dir: str | os.PathLike) -> ReportSummary:
         safe = gains.safe
     cases_path = folder / f"{LOAD_CASES_STEM}.csv"
     if cases_path.exists():
+        # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
         import pandas as pd
 
         cases = pd.read_csv(cases_path)
@@ -278,6 +284,7 @@ class _Doc:
         return p
 
     def table(self, stem: str):
+        # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
         import pandas as pd
 
         p = self.path(f"{stem}.csv")
@@ -301,6 +308,7 @@ def _model_card(doc: _Doc):
     p = doc.path(MODEL_FILE)
     if p is None:
         return "grey", ["no model.json from this run"]
+    # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
     from pneusid.ident.modelfile import read_model
 
     status, reasons = model_verdict(p)
@@ -377,7 +385,7 @@ def _coefficients(doc: _Doc, model, data_dir) -> str:
     """a and b with their standard deviations, recomputed by :func:`pneusid.ident.regression.arx`
     from the very logs the model file names (their SHA-256 checked); said plainly when
     that is not possible."""
-    from pneusid._files import sha256_of
+    # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
     from pneusid.ident import arx
     from pneusid.logs import find_run
 
@@ -402,8 +410,6 @@ def _coefficients(doc: _Doc, model, data_dir) -> str:
             detrend = figs.get("detrend")
             fit = arx(est, na=model.na, nb=model.nb, nk=model.nk,
                       detrend=None if detrend in (None, "none") else detrend, validation=val)
-            import numpy as np
-
             if np.allclose(fit.a, model.a, rtol=1e-9, atol=1e-12) and np.allclose(fit.b, model.b, rtol=1e-9, atol=1e-15):
                 std = fit.std_errors
             else:
@@ -425,6 +431,7 @@ def _model_section(doc: _Doc, data_dir) -> str:
     p = doc.path(MODEL_FILE)
     if p is None:
         return "<p>No model was identified in this run.</p>"
+    # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
     from pneusid.ident.modelfile import read_model
 
     m = read_model(p)
@@ -470,6 +477,7 @@ def _model_section(doc: _Doc, data_dir) -> str:
 def _design_section(doc: _Doc, gains) -> str:
     if gains is None:
         return "<p>No design was exported in this run.</p>"
+    # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS
 
     d, o = gains.design, gains.observer
@@ -513,6 +521,7 @@ def _why_this_design(doc: _Doc, gains) -> str:
 
 
 def _metric_text() -> str:
+    # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS
 
     return DEFAULT_METRIC_OPTIONS.describe()
@@ -658,6 +667,7 @@ def _paper_section(doc: _Doc) -> str:
     t = doc.table(REPRODUCTION_STEM)
     if t is None:
         return "<p>Notebook 05 did not run in this run.</p>" + _effects_html(doc)
+    # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
     from pneusid.metrics import METRIC_DECIMALS
 
     rows = []
@@ -709,6 +719,7 @@ def write_index(report_dir: str | os.PathLike, *, notebooks=(), findings=(), dat
     index = folder / "index.html"
     gains = None
     if doc.path(GAINS_FILE) is not None:
+        # pandas, python-control, scipy: loaded by the part that needs them (report and pipeline load numpy only)
         from pneusid.gains import read_gains
 
         gains = read_gains(folder / GAINS_FILE)

@@ -44,6 +44,7 @@ import pandas as pd
 from pneusid import _validate as v
 from pneusid.constants import PWM_LIMIT
 from pneusid.controllers import DISCRETISATIONS, PFCController, PFCOController, PIController
+from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, step_metrics
 from pneusid.model import as_model
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
@@ -218,8 +219,6 @@ def paper_reproduction(
     >>> rep.table1.set_index(["controller", "metric"]).loc[("PFC-O", "iae_mm_s"), "status"]
     'reproduced'
     """
-    from pneusid.ident.modelfile import PAPER_EQ1
-
     model = PAPER_EQ1 if model is None else model
     poly = as_model(model)
     v.instance(options, "options", MetricOptions)

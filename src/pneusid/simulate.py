@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -32,7 +33,9 @@ from pneusid import law
 from pneusid.constants import ORIENTATIONS, PWM_LIMIT, TS_S
 from pneusid.errors import ParameterError
 from pneusid.excitation import comparator_duties
-from pneusid.rig import Measurement
+from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
+from pneusid.pfc import realize
+from pneusid.rig import SIMULATOR_VERSION, Measurement, parameters_hash
 
 __all__ = [
     "LinearPlant",
@@ -168,8 +171,6 @@ class LinearPlant:
     """
 
     def __init__(self, model, *, u_limit: float = PWM_LIMIT):
-        from pneusid.pfc import realize
-
         sys = realize(model, form=None)
         offsets = getattr(model, "offsets", None)  # pneusid models carry their operating point
         self.u0 = float(offsets.u0) if offsets is not None else 0.0
@@ -207,8 +208,8 @@ class LinearPlant:
         -------
         pneusid.logs.Provenance
         """
+        # importlib.metadata: looked up when a file is written, not on import
         from pneusid import __version__
-        from pneusid.logs import Provenance
 
         return Provenance("simulated", simulator_version=f"pneusid {__version__} linear model", seed=0)
 
@@ -303,10 +304,8 @@ def closed_loop(
     nonlinear (the rig), so it cannot be vectorised over time. For many
     designs on the linear model use :func:`pfco_batch`.
     """
-    from pathlib import Path
-
+    # importlib.metadata: looked up when a file is written, not on import
     from pneusid import __version__
-    from pneusid.logs import ManifestEntry, Provenance, RunLog, make_frame
 
     r = v.signal(setpoint_mm, "setpoint_mm")
     n = r.size
@@ -360,8 +359,6 @@ def closed_loop(
         provenance = Provenance("simulated", simulator_version=f"pneusid {__version__} linear model",
                                 seed=seed)
     else:
-        from pneusid.rig import SIMULATOR_VERSION, parameters_hash
-
         params = getattr(plant, "params", None)
         provenance = Provenance(
             "simulated", simulator_version=SIMULATOR_VERSION,

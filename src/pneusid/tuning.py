@@ -38,8 +38,11 @@ import pandas as pd
 import scipy.optimize
 
 from pneusid import _validate as v
+from pneusid import montecarlo as mc
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import DesignError, ParameterError, ParameterTypeError
+from pneusid.gains import design_gains
+from pneusid.loadcases import LOAD_CASES, LoadCase
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES, ringing
@@ -1110,8 +1113,6 @@ def _screen(model, params: dict, settings: RobustSettings, *, n_states: int, mar
     full margins (python-control's, most of a candidate's cost) only with
     `margins`, for the chosen design.
     """
-    from pneusid.gains import design_gains
-
     p_dist = params["p_dist"]
     try:
         with warnings.catch_warnings():
@@ -1164,8 +1165,6 @@ class _Search:
 
     def _run(self, designs):
         """Every design of a batch on every scenario, chunk by chunk."""
-        from pneusid import montecarlo as mc
-
         s = self.settings
         on_chunk = None if self.progress is None else (
             lambda done, total, chunk, seconds: self.progress(self._event(done, total)))
@@ -1258,11 +1257,7 @@ class _Search:
 
 def _robust_scenarios(scenarios, load_cases, n_scenarios, rig, seed: int):
     """The scenario set of :func:`robust`: `scenarios`, or the one its other arguments describe."""
-    from pneusid import montecarlo as mc
-
     if scenarios is None:
-        from pneusid.loadcases import LOAD_CASES
-
         return mc.ScenarioSet(rig=rig, load_cases=LOAD_CASES if load_cases is None else load_cases,
                               n_draws=v.integer(n_scenarios, "n_scenarios", minimum=1), seed=seed)
     if rig is not None or load_cases is not None:
@@ -1362,8 +1357,6 @@ def robust(
     >>> res.verdict.status, len(res.history), list(res.table["orientation"])
     ('safe', 1, ['horizontal', 'vertical'])
     """
-    from pneusid import montecarlo as mc
-
     settings = RobustSettings() if settings is None else v.instance(settings, "settings", RobustSettings)
     scenarios = _robust_scenarios(scenarios, load_cases, n_scenarios, rig, settings.seed)
     if progress is not None and not callable(progress):
@@ -1463,8 +1456,6 @@ def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.
     >>> robust_targets(t, baseline="a", candidate="b")[["case", "candidate", "met"]].to_numpy().tolist()
     [['10 kg vertical', 130.0, True], ['0 kg horizontal', 51.0, True]]
     """
-    from pneusid.loadcases import LoadCase
-
     if "reachable" in table.columns:
         table = table[table["reachable"].astype(bool)]
     iae = {}

@@ -340,6 +340,7 @@ def _kernel() -> _Kernels:
     sub-step never divides by zero; Python's check would cost a branch per
     division).
     """
+    # numba: its compiler loaded when the batch kernel is first built (docstring)
     import numba
     from numba.extending import register_jitable
 

@@ -45,7 +45,10 @@ import numpy as np
 
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import RigParameterError
+from pneusid.excitation import continuous_step
+from pneusid.logs import write_log
 from pneusid.rig.parameters import RigParameters
+from pneusid.rig.rigfile import paper_twin
 from pneusid.rig.simulator import Rig
 
 __all__ = [
@@ -100,8 +103,6 @@ class ShippedRun:
 
 
 def _paper_twin() -> RigParameters:
-    from pneusid.rig.rigfile import paper_twin
-
     return paper_twin()
 
 
@@ -204,8 +205,6 @@ def planned_excitation(
     numpy.ndarray, shape (n_samples,)
         Levels +255 / 0 / -255.
     """
-    from pneusid.excitation import continuous_step
-
     v_ext, v_ret = measure_speeds(rig, load_kg=load_kg, orientation=orientation)
     position = rig.reset(position_mm=_START_MM, load_kg=load_kg,
                          orientation=orientation).position_mm
@@ -282,8 +281,6 @@ def regenerate(out_dir: str | os.PathLike, *, runs: tuple[ShippedRun, ...] = SHI
     FileExistsError
         A log of that name exists in `out_dir`.
     """
-    from pneusid.logs import write_log
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     clash = [r.run_id for r in runs if (out / f"{r.run_id}.csv").exists()]
