@@ -52,7 +52,7 @@ _EXPORTS = {
         "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
         "Verdict", "judge", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
         "orders_of", "read_model", "write_model", "model_to_dict", "compare_figure", "resid_figure",
-        "pole_zero_figure", "write_plots", "PLOT_FILES"
+        "pole_zero_figure", "write_plots", "PLOT_FILES", "SsResult", "N4sidEstimate", "n4sid", "ss"
     ),
     "pneusid.model": (
         "STRUCTURES", "Offsets", "InputNonlinearity", "PolynomialModel", "ComposedModel",
@@ -70,6 +70,9 @@ _EXPORTS = {
     "pneusid.gate": (
         "DEFAULT_LAM_TOLERANCE", "DEFAULT_MAX_RINGING_MODULUS", "DEFAULT_MIN_DELAY_MARGIN_SAMPLES",
         "VERDICTS", "DesignVerdict", "ringing", "check_design"
+    ),
+    "pneusid.fitness": (
+        "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases"
     ),
     "pneusid.robustness": (
         "LOOPS", "MS_GUIDELINE", "Margins", "loop_transfer", "margins", "sensitivity_peak",
@@ -94,7 +97,7 @@ _EXPORTS = {
     "pneusid.metrics": (
         "MetricOptions", "DEFAULT_METRIC_OPTIONS", "METRIC_UNITS", "METRIC_DECIMALS", "StepMetrics",
         "step_metrics", "batch_step_metrics", "run_step_metrics", "multistep_metrics", "find_steps",
-        "round_metric", "format_metric"
+        "round_metric", "format_metric", "reached_setpoint"
     ),
     "pneusid.cases": (
         "PAPER_INDICES", "PAPER_TABLE2", "PAPER_TABLE3_HORIZONTAL", "PAPER_TABLE4_VERTICAL",
@@ -156,8 +159,8 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "calibration", "cases", "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
-    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
+    "calibration", "cases", "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "identify", "law",
+    "loadcases", "logs", "metrics", "model", "modelfile", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
 
