@@ -29,6 +29,8 @@ from pneusid import _validate as v
 from pneusid import montecarlo as mc
 from pneusid.loadcases import LOAD_CASES
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, reached_setpoint
+from pneusid.rig import PAPER_TWIN_FILE, read_rig
+from pneusid.rig.parameters import RigParameters
 
 __all__ = ["DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases"]
 
@@ -185,9 +187,6 @@ def check_load_cases(
     >>> verdict.fit, verdict.cases[0].case
     (True, '0 kg horizontal')
     """
-    from pneusid.rig import PAPER_TWIN_FILE, read_rig
-    from pneusid.rig.parameters import RigParameters
-
     if rig is None or not isinstance(rig, RigParameters) and not hasattr(rig, "parameters"):
         rig_file = read_rig(PAPER_TWIN_FILE if rig is None else rig)
         params, twin = rig_file.parameters, rig_file.path.name
