@@ -1,0 +1,124 @@
+"""Every structure on every real benchmark record, on the published protocols.
+
+The records and their splits are :mod:`pneusid.ident.benchmarksets` (cascaded
+tanks, EMPS, Silverbox; read from ``shared/data/benchmarks`` beside the
+checkout, or ``$PNEUSID_BENCHMARK_DATA``). For each structure
+(:mod:`pneusid.ident.search`) every candidate order is fitted on the training
+part and the one of least simulation RMSE on the selection part is kept; only
+that model is run on the test record, scored as the publications score it: the
+free-run RMSE after the state-initialisation window.
+
+The published figures of the same class (Champneys, Beintema, Toth, Schoukens,
+Rogers, "Baseline Results for Selected Nonlinear System Identification
+Benchmarks", arXiv:2405.10779, 2024, its results table): a linear structure is
+compared with their LTI state-space result (and ARX also with their LTI ARX),
+a NARX with their polynomial NARX. Targets: ratio <= 1 (at least as good),
+ARX within 5 % of the published ARX, each fit under 60 s (linear ones 5 s);
+on EMPS, the structures with an imposed integrator at least as good as plain
+ARX. A target not met is printed as such, never tuned on the test record.
+
+Run: ``.venv/bin/python benchmarks/bench_real_data.py [--only EMPS] [--structures arx,oe]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from pneusid.ident import benchmarksets
+from pneusid.ident.search import SEARCH_STRUCTURES, rank, search
+
+#: Published test RMSE (Champneys et al. 2024, results table), in the records' units.
+PUBLISHED = {
+    "cascaded tanks": {"LTI ARX": 0.685, "LTI SS": 0.588, "pNARX": 0.413},
+    "EMPS": {"LTI ARX": 12.6, "LTI SS": 5.53, "pNARX": 5.17},
+    "Silverbox": {"LTI ARX": 6.95, "LTI SS": 6.96, "pNARX": 0.640},
+}
+LINEAR_TARGET_S, ANY_TARGET_S = 5.0, 60.0
+# Structures run on an integrating record only (EMPS: a rod's position integrates its speed).
+INTEGRATING = {"EMPS"}
+
+
+def _published_class(structure: str) -> str:
+    return "pNARX" if structure == "narx" else "LTI SS"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--only", help="one record: " + ", ".join(benchmarksets.BENCHMARKS))
+    p.add_argument("--structures", default=",".join(SEARCH_STRUCTURES),
+                   help="comma-separated structures (default: all)")
+    p.add_argument("--verbose", action="store_true", help="print every candidate's selection score")
+    args = p.parse_args(argv)
+    folder = benchmarksets.find_folder()
+    if folder is None:
+        print(f"SKIP: no benchmark records (no shared/data/benchmarks beside the checkout, nor "
+              f"${benchmarksets.FOLDER_VARIABLE}); nothing measured")
+        return 0
+    structures = [s for s in args.structures.split(",") if s]
+    rows = []
+    for name in benchmarksets.BENCHMARKS:
+        if args.only and name != args.only:
+            continue
+        data = benchmarksets.load(name, folder)
+        kept = []
+        for structure in structures:
+            if "integrator" in structure and name not in INTEGRATING:
+                continue
+            progress = (lambda line: print("   ", line, file=sys.stderr)) if args.verbose else None
+            result = search(structure, data.train, data.select, n_init=data.n_init, progress=progress)
+            test = benchmarksets.simulation_rmse(result.model, data.test, data.n_init)
+            kept.append(result)
+            cls = _published_class(structure)
+            published = PUBLISHED[name][cls]
+            rows.append((name, f"{structure} {result.label}", result.select_rmse, test, cls, published,
+                         test / published, result.fit_time_s, result.search_time_s, data.unit))
+            if structure == "arx":
+                rows.append((name, f"{structure} {result.label}", result.select_rmse, test, "LTI ARX",
+                             PUBLISHED[name]["LTI ARX"], test / PUBLISHED[name]["LTI ARX"], result.fit_time_s,
+                             result.search_time_s, data.unit))
+            print(f"{name}: {structure} {result.label} test RMSE {test:.4g} {data.unit} "
+                  f"(search {result.search_time_s:.1f} s)", file=sys.stderr, flush=True)
+        ranked = rank(kept)
+        print(f"{name}: ranked by selection RMSE: " + ", ".join(f"{r.structure} {r.select_rmse:.4g}"
+                                                                  for r in ranked), file=sys.stderr)
+    header = ("data set", "structure (kept on the selection part)", "select RMSE", "test RMSE", "published",
+              "ratio", "fit s", "search s")
+    table = [header]
+    for name, label, sel, test, cls, pub, ratio, fit_s, search_s, unit in rows:
+        table.append((name, label, f"{sel:.4g} {unit}", f"{test:.4g} {unit}", f"{cls} {pub:g} {unit}",
+                      f"{ratio:.3f}", f"{fit_s:.2f}", f"{search_s:.1f}"))
+    widths = [max(len(r[i]) for r in table) for i in range(len(header))]
+    for r in table:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+    # the targets, judged on the figures just printed
+    print()
+    for name in {r[0] for r in rows}:
+        own = [r for r in rows if r[0] == name]
+        linear = [r for r in own if not r[1].startswith(("narx", "hammerstein")) and r[4] == "LTI SS"]
+        if linear:
+            best_linear = min(linear, key=lambda r: r[2])  # chosen on the selection part
+            print(f"{name}: best linear by selection ({best_linear[1]}) test {best_linear[3]:.4g} vs LTI SS "
+                  f"{best_linear[5]:g}: {'met' if best_linear[6] <= 1 else 'NOT met'} (ratio {best_linear[6]:.3f})")
+        for r in own:
+            if r[4] == "LTI ARX":
+                print(f"{name}: ARX within 5 % of the published LTI ARX: {'met' if r[6] <= 1.05 else 'NOT met'} "
+                      f"(ratio {r[6]:.3f})")
+            if r[4] == "pNARX":
+                print(f"{name}: NARX <= published pNARX: {'met' if r[6] <= 1 else 'NOT met'} (ratio {r[6]:.3f})")
+        if name in INTEGRATING:
+            arx_rows = [r for r in own if r[1].startswith("arx ") and r[4] == "LTI SS"]
+            for r in own:
+                if "integrator" in r[1] and arx_rows:
+                    ok = r[3] <= arx_rows[0][3]
+                    print(f"{name}: {r[1].split()[0]} at least as good as plain ARX on test: "
+                          f"{'met' if ok else 'NOT met'} ({r[3]:.4g} vs {arx_rows[0][3]:.4g})")
+        for r in own:
+            limit = ANY_TARGET_S if r[1].startswith(("narx", "hammerstein")) else LINEAR_TARGET_S
+            if r[7] > limit:
+                print(f"{name}: {r[1]} fit {r[7]:.1f} s over the {limit:g} s target")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,168 @@
+"""Structure and order search on held-out data: each structure's candidates fitted
+on the estimation part, the one of least simulation RMSE on the selection part kept.
+
+The rule every structure follows (the protocol of the published benchmarks,
+:mod:`pneusid.ident.benchmarksets`): fit on ``train``, score the free run on
+``select`` after its first ``n_init`` samples (the state fitted on those
+alone, :func:`pneusid.ident.benchmarksets.simulation_rmse`), keep the least.
+The test record plays no part. :func:`rank` orders the kept models of several
+structures by the same score.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from pneusid.errors import IdentificationError, ParameterError
+from pneusid.ident.benchmarksets import simulation_rmse
+from pneusid.ident.block_oriented import hammerstein
+from pneusid.ident.iddata import IdData
+from pneusid.ident.output_error import oe
+from pneusid.ident.polynomial_narx import narx
+from pneusid.ident.regression import arx
+from pneusid.ident.state_space import ss
+
+__all__ = ["SEARCH_STRUCTURES", "Candidate", "SearchResult", "candidates", "search", "rank"]
+
+# Every candidate is fitted on data less the training part's mean (the model
+# keeps it as its operating point): a linear model through the origin would
+# have to explain the levels by its gain (the published baselines scale the
+# same way, by the training data's mean and spread).
+_MEAN = {"detrend": "mean"}
+
+#: The structures :func:`search` knows, in the order a table lists them.
+SEARCH_STRUCTURES = ("arx", "oe", "ss", "arx-integrator", "oe-integrator", "hammerstein-integrator", "narx")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One structure and order to try: a label and the fit on (training) data."""
+
+    label: str
+    fit: Callable[[IdData], Any]
+
+
+def candidates(structure: str) -> list[Candidate]:
+    """The grid of one structure (its orders, lags, degrees).
+
+    Raises
+    ------
+    ParameterError
+        An unknown structure.
+    """
+    out = []
+    if structure == "arx":
+        for na in range(1, 11):
+            for nb in range(1, 11):
+                for nk in (0, 1):
+                    out.append(Candidate(f"[{na} {nb} {nk}]", lambda d, o=(na, nb, nk): arx(d, na=o[0], nb=o[1],
+                                                                                              nk=o[2], **_MEAN)))
+    elif structure == "arx-integrator":
+        for na in range(0, 7):
+            for nb in range(1, 7):
+                for nk in (0, 1):
+                    out.append(Candidate(f"[{na} {nb} {nk}]", lambda d, o=(na, nb, nk): arx(
+                        d, na=o[0], nb=o[1], nk=o[2], integrator=True, **_MEAN)))
+    elif structure == "oe":
+        for n in range(1, 5):
+            for nk in (0, 1):
+                out.append(Candidate(f"[{n} {n} {nk}]", lambda d, o=(n, nk): oe(d, nf=o[0], nb=o[0], nk=o[1], **_MEAN)))
+    elif structure == "oe-integrator":
+        for n in range(0, 4):
+            out.append(Candidate(f"[{n} {n + 1} 1]", lambda d, n=n: oe(d, nf=n, nb=n + 1, nk=1, integrator=True, **_MEAN)))
+    elif structure == "hammerstein-integrator":
+        for n in range(1, 4):
+            out.append(Candidate(f"[{n} {n} 1]", lambda d, n=n: hammerstein(d, na=n, nb=n, nk=1, integrator=True, **_MEAN)))
+    elif structure == "ss":
+        for n in range(1, 7):
+            out.append(Candidate(f"order {n}", lambda d, n=n: ss(d, order=n, **_MEAN)))
+    elif structure == "narx":
+        for lag in (2, 3, 4):
+            for degree in (2, 3):
+                out.append(Candidate(f"lags {lag}/{lag}, degree {degree}", lambda d, o=(lag, degree): narx(
+                    d, ylag=o[0], xlag=o[0], degree=o[1], **_MEAN)))
+    else:
+        raise ParameterError(f"structure must be one of {', '.join(map(repr, SEARCH_STRUCTURES))}; got {structure!r}")
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class SearchResult:
+    """The kept candidate of one structure.
+
+    Attributes
+    ----------
+    structure, label : str
+        The structure and the kept candidate's orders.
+    model : IdentifiedModel
+        Fitted on the training part.
+    select_rmse : float
+        Its simulation RMSE on the selection part (the score it was kept by).
+    fit_time_s : float
+        Wall time of its own fit.
+    search_time_s : float
+        Wall time of the whole search (every candidate fitted and scored).
+    scores : dict
+        Selection RMSE by candidate label (inf for one that failed or diverged).
+    """
+
+    structure: str
+    label: str
+    model: Any
+    select_rmse: float
+    fit_time_s: float
+    search_time_s: float
+    scores: dict = field(default_factory=dict)
+
+
+def search(structure: str, train: IdData, select: IdData, *, n_init: int,
+           progress: Callable[[str], None] | None = None) -> SearchResult:
+    """Fit every candidate of `structure` on `train`; keep the least simulation RMSE on `select`.
+
+    Parameters
+    ----------
+    structure : str
+        One of :data:`SEARCH_STRUCTURES`.
+    train, select : IdData
+    n_init : int, keyword-only
+        Samples of `select` that initialise the state (not scored).
+    progress : callable, keyword-only, optional
+        Called with one line per candidate.
+
+    Returns
+    -------
+    SearchResult
+
+    Raises
+    ------
+    IdentificationError
+        No candidate could be fitted.
+    """
+    start = time.perf_counter()
+    best, scores = None, {}
+    for cand in candidates(structure):
+        t0 = time.perf_counter()
+        try:
+            model = cand.fit(train)
+        except IdentificationError:
+            scores[cand.label] = math.inf
+            continue
+        fit_time = time.perf_counter() - t0
+        score = simulation_rmse(model, select, n_init)
+        scores[cand.label] = score
+        if progress is not None:
+            progress(f"{structure} {cand.label}: selection RMSE {score:.4g} ({fit_time:.2f} s)")
+        if best is None or score < best[0]:
+            best = (score, cand.label, model, fit_time)
+    if best is None:
+        raise IdentificationError(f"{structure}: no candidate could be fitted on the training data")
+    return SearchResult(structure=structure, label=best[1], model=best[2], select_rmse=best[0], fit_time_s=best[3],
+                        search_time_s=time.perf_counter() - start, scores=scores)
+
+
+def rank(results: list[SearchResult]) -> list[SearchResult]:
+    """The kept models of several structures, best selection RMSE first (the stated rule)."""
+    return sorted(results, key=lambda r: r.select_rmse)
