@@ -29,6 +29,10 @@ def test_n4sid_recovers_the_poles_of_a_known_system():
     est = n4sid(u, y, 2)
     np.testing.assert_allclose(np.sort_complex(np.roots(est.a)), np.sort_complex(np.roots(A_TRUE)), atol=1e-6)
     np.testing.assert_allclose(est.b, B_TRUE, atol=1e-6)
+    # the realisation (A, B, C) has that transfer function (scipy's conversion)
+    num, den = scipy.signal.ss2tf(est.A, est.B, est.C, est.D)
+    np.testing.assert_allclose(den, A_TRUE, atol=1e-6)
+    np.testing.assert_allclose(num[0], B_TRUE, atol=1e-6)
     # the singular values drop after the true order
     s = est.singular_values
     assert s[1] / s[2] > 1e3 * s[0] / s[1]

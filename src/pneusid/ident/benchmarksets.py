@@ -158,7 +158,8 @@ def emps(folder: str | os.PathLike) -> BenchmarkSet:
     est_path, test_path = _need(Path(folder) / "emps" / "DATA_EMPS.mat"), _need(Path(folder) / "emps" /
                                                                                "DATA_EMPS_PULSES.mat")
     est, test = scipy.io.loadmat(est_path), scipy.io.loadmat(test_path)
-    ts = float(np.median(np.diff(_mat_signal(est_path, est, "t"))))
+    t = _mat_signal(est_path, est, "t")
+    ts = float((t[-1] - t[0]) / (t.size - 1))  # the stamps are rounded to single precision; their span is not
     names, units = ("vir", "qm"), ("V", "mm")
     u, y = _mat_signal(est_path, est, "vir"), 1000.0 * _mat_signal(est_path, est, "qm")
     half = u.size // 2

@@ -45,8 +45,8 @@ class Candidate:
     fit: Callable[[IdData], Any]
 
 
-def candidates(structure: str) -> list[Candidate]:
-    """The grid of one structure (its orders, lags, degrees).
+def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
+    """The grid of one structure (its orders, lags, degrees), no order above `max_order`.
 
     Raises
     ------
@@ -55,29 +55,29 @@ def candidates(structure: str) -> list[Candidate]:
     """
     out = []
     if structure == "arx":
-        for na in range(1, 11):
-            for nb in range(1, 11):
+        for na in range(1, max_order + 1):
+            for nb in range(1, max_order + 1):
                 for nk in (0, 1):
                     out.append(Candidate(f"[{na} {nb} {nk}]", lambda d, o=(na, nb, nk): arx(d, na=o[0], nb=o[1],
                                                                                               nk=o[2], **_MEAN)))
     elif structure == "arx-integrator":
-        for na in range(0, 7):
-            for nb in range(1, 7):
+        for na in range(0, min(6, max_order) + 1):
+            for nb in range(1, min(6, max_order) + 1):
                 for nk in (0, 1):
                     out.append(Candidate(f"[{na} {nb} {nk}]", lambda d, o=(na, nb, nk): arx(
                         d, na=o[0], nb=o[1], nk=o[2], integrator=True, **_MEAN)))
     elif structure == "oe":
-        for n in range(1, 5):
+        for n in range(1, min(4, max_order) + 1):
             for nk in (0, 1):
                 out.append(Candidate(f"[{n} {n} {nk}]", lambda d, o=(n, nk): oe(d, nf=o[0], nb=o[0], nk=o[1], **_MEAN)))
     elif structure == "oe-integrator":
-        for n in range(0, 4):
+        for n in range(0, min(3, max_order) + 1):
             out.append(Candidate(f"[{n} {n + 1} 1]", lambda d, n=n: oe(d, nf=n, nb=n + 1, nk=1, integrator=True, **_MEAN)))
     elif structure == "hammerstein-integrator":
-        for n in range(1, 4):
+        for n in range(1, min(3, max_order) + 1):
             out.append(Candidate(f"[{n} {n} 1]", lambda d, n=n: hammerstein(d, na=n, nb=n, nk=1, integrator=True, **_MEAN)))
     elif structure == "ss":
-        for n in range(1, 7):
+        for n in range(1, min(6, max_order) + 1):
             out.append(Candidate(f"order {n}", lambda d, n=n: ss(d, order=n, **_MEAN)))
     elif structure == "narx":
         for lag in (2, 3, 4):
@@ -118,7 +118,7 @@ class SearchResult:
     scores: dict = field(default_factory=dict)
 
 
-def search(structure: str, train: IdData, select: IdData, *, n_init: int,
+def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_order: int = 10,
            progress: Callable[[str], None] | None = None) -> SearchResult:
     """Fit every candidate of `structure` on `train`; keep the least simulation RMSE on `select`.
 
@@ -129,6 +129,8 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int,
     train, select : IdData
     n_init : int, keyword-only
         Samples of `select` that initialise the state (not scored).
+    max_order : int, keyword-only
+        No candidate order above it (default 10; see :func:`candidates`).
     progress : callable, keyword-only, optional
         Called with one line per candidate.
 
@@ -143,7 +145,7 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int,
     """
     start = time.perf_counter()
     best, scores = None, {}
-    for cand in candidates(structure):
+    for cand in candidates(structure, max_order=max_order):
         t0 = time.perf_counter()
         try:
             model = cand.fit(train)

@@ -7,13 +7,13 @@ The structure (MATLAB ``idss`` without feedthrough, ``DisturbanceModel 'none'``)
 
 of order n. Two steps, as MATLAB's ``ssest`` takes them:
 
-1. **N4SID** (Van Overschee & De Moor, Automatica 30(1) 1994), by the
-   maintained ``nfoursid`` package (PO-MOESP instruments of past inputs and
-   outputs, Verhaegen & Verdult 2007 section 9.6): the order is read from the
-   singular values of the projected block-Hankel matrix, or chosen on
-   validation data, and (A, B, C) of that order are the least-squares
-   realisation of the estimated state sequence. The data are scaled to unit
-   spread first (the subspace weights are not scale-free).
+1. **Subspace** (N4SID family, Van Overschee & De Moor, Automatica 30(1)
+   1994; here PO-MOESP, past inputs and outputs as instruments, Verhaegen &
+   Verdult 2007 section 9.6, written on numpy: :func:`n4sid` says why not the
+   PyPI package): the order is read from the singular values of the projected
+   block-Hankel matrix, or chosen on validation data; A from the shift
+   invariance of the observability matrix, B by least squares. The data are
+   scaled to unit spread first (the subspace weights are not scale-free).
 2. **Prediction-error refinement** of the simulation error (K = 0: the output
    error form, as ``ssest(..., 'DisturbanceModel', 'none')``), in the
    transfer-function form ``B(q)/F(q)`` of the same order that design uses
@@ -29,6 +29,7 @@ free-run fit kept beside it.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,7 +38,7 @@ import scipy.signal
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
-from pneusid.ident.output_error import OeResult, _check_size, _estimate, _LinearBlock
+from pneusid.ident.output_error import OeResult, _check_size, _estimate, _LinearBlock, _SeparableOe
 from pneusid.ident.data import check_excitation, estimation_and_validation, is_iddata, is_runlog, trend_of
 from pneusid.ident.simulation import INITIAL_CONDITIONS, simulate_arrays
 from pneusid.ident.validation import DEFAULT_MAX_LAG, fit_percent
@@ -76,8 +77,27 @@ def _scale(x: np.ndarray) -> float:
     return s if s > 0 else 1.0
 
 
+def _block_hankel(x: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """rows x cols Hankel matrix, row r = x[r : r + cols] (a strided view, no loop over samples)."""
+    return np.lib.stride_tricks.sliding_window_view(x, cols)[:rows]
+
+
 def n4sid(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int | None = None) -> N4sidEstimate:
-    """N4SID estimate of order `order` (MATLAB ``n4sid(data, n, 'Feedthrough', false)``).
+    """Subspace estimate of order `order` (PO-MOESP; MATLAB ``n4sid(data, n, 'Feedthrough', false)``).
+
+    The block-Hankel matrices of future inputs, past inputs and outputs (the
+    instruments) and future outputs are LQ-factored together; the singular
+    values of the future outputs' part orthogonal to the future inputs and
+    explained by the instruments (``L32``) give the order and their left
+    vectors the extended observability matrix Gamma, whose shift invariance
+    gives A (Verhaegen & Verdult 2007, section 9.6). C is Gamma's first row;
+    B (with the initial state) is then a least-squares regression on the data
+    given A, the regression the output-error refinement also uses.
+
+    Why not a package: ``nfoursid`` (the maintained PyPI implementation) forms
+    the full N x N right factor of an SVD of a (block rows x N) matrix, which is
+    gigabytes on the EMPS record and more on Silverbox; here only the
+    4 i x 4 i triangular factor is formed.
 
     Parameters
     ----------
@@ -86,7 +106,7 @@ def n4sid(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int | None = 
     order : int
         The state dimension n >= 1.
     block_rows : int, optional
-        Block rows of the Hankel matrices (> n; default ``max(2 n, 10)``).
+        Block rows i of the Hankel matrices (> n; default ``max(2 n, 10)``).
 
     Returns
     -------
@@ -106,26 +126,43 @@ def n4sid(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int | None = 
     >>> np.round(est.a, 4).tolist(), np.round(est.b, 4).tolist()
     ([1.0, -0.9], [0.0, 0.5])
     """
-    import pandas as pd  # nfoursid takes a DataFrame
-    from nfoursid.nfoursid import NFourSID  # optional heavy dependency, only this estimator needs it
-
     order = v.integer(order, "order", minimum=1)
-    rows = max(2 * order, 10) if block_rows is None else v.integer(block_rows, "block_rows", minimum=order + 1)
-    if u.shape[0] <= 4 * rows + order:
-        raise IdentificationError(f"n4sid: {u.shape[0]} samples are too few for {rows} block rows and order {order}")
+    i = max(2 * order, 10) if block_rows is None else v.integer(block_rows, "block_rows", minimum=order + 1)
+    n = u.shape[0]
+    j = n - 2 * i + 1
+    if j <= 4 * i:
+        raise IdentificationError(f"n4sid: {n} samples are too few for {i} block rows and order {order}")
     su, sy = _scale(u), _scale(y)
-    frame = pd.DataFrame({"u": u / su, "y": y / sy})
-    sid = NFourSID(frame, output_columns=["y"], input_columns=["u"], num_block_rows=rows)
-    sid.subspace_identification()
-    singular = np.diag(sid.R32_decomposition.eigenvalues).copy()
-    model, _ = sid.system_identification(rank=order)
-    A, B, C = np.asarray(model.a), np.asarray(model.b) / su, np.asarray(model.c) * sy
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.all(np.isfinite(C))):
+    hu, hy = _block_hankel(u / su, 2 * i, j), _block_hankel(y / sy, 2 * i, j)
+    stacked = np.vstack([hu[i:], hu[:i], hy[:i], hy[i:]])  # [U_f; U_p; Y_p; Y_f]
+    lower = np.linalg.qr(stacked.T, mode="r").T / np.sqrt(j)  # the L of the LQ factorisation
+    l32 = lower[3 * i:, i:3 * i]
+    left, singular, _ = np.linalg.svd(l32)
+    gamma = left[:, :order] * np.sqrt(singular[:order])
+    A = np.linalg.lstsq(gamma[:-1], gamma[1:], rcond=None)[0]
+    C = gamma[:1] * sy
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(C))):
         raise IdentificationError(f"n4sid: the order-{order} realisation is not finite")
-    num, den = scipy.signal.ss2tf(A, B, C, np.zeros((1, 1)))
-    b = np.concatenate([[0.0], np.asarray(num[0][1:], dtype=float)])  # strictly proper: num[0][0] = 0
-    return N4sidEstimate(A=A, B=B, C=C, D=np.zeros((1, 1)), singular_values=singular,
-                         a=np.asarray(den, dtype=float), b=b)
+    a = np.real(np.poly(np.linalg.eigvals(A)))
+    solver = _SeparableOe(u, y, order, order, 1, False, True)
+    b = np.concatenate([[0.0], solver.solve(a)[0][:order]])
+    # B of the realisation (A, C) with this transfer function: the observable canonical
+    # form's B, mapped by the similarity that takes its (A, C) to ours
+    with warnings.catch_warnings():
+        # a numerator whose leading terms are near zero (an order above what the data
+        # carry) is only reported on: B is the realisation's, the model is (a, b)
+        warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
+        A_obs, B_obs, C_obs, _ = scipy.signal.tf2ss(b[1:], a)
+    T = np.linalg.solve(_observability(A_obs, C_obs), _observability(A, C))
+    B = np.linalg.solve(T, B_obs)
+    return N4sidEstimate(A=A, B=B, C=C, D=np.zeros((1, 1)), singular_values=singular, a=a, b=b)
+
+
+def _observability(A: np.ndarray, C: np.ndarray) -> np.ndarray:
+    rows = [C]
+    for _ in range(A.shape[0] - 1):
+        rows.append(rows[-1] @ A)
+    return np.vstack(rows)
 
 
 def _gap_order(singular: np.ndarray, orders: np.ndarray) -> int:
