@@ -38,7 +38,8 @@ import scipy.signal
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
-from pneusid.ident.output_error import OeResult, _check_size, _estimate, _LinearBlock, _SeparableOe
+from pneusid.ident.output_error import OeResult, estimate_oe, numerator_for
+from pneusid.ident.pem import LinearBlock, check_size
 from pneusid.ident.data import check_excitation, estimation_and_validation, is_iddata, is_runlog, trend_of
 from pneusid.ident.simulation import INITIAL_CONDITIONS, simulate_arrays
 from pneusid.ident.validation import DEFAULT_MAX_LAG, fit_percent
@@ -144,8 +145,7 @@ def n4sid(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int | None = 
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(C))):
         raise IdentificationError(f"n4sid: the order-{order} realisation is not finite")
     a = np.real(np.poly(np.linalg.eigvals(A)))
-    solver = _SeparableOe(u, y, order, order, 1, False, True)
-    b = np.concatenate([[0.0], solver.solve(a)[0][:order]])
+    b = numerator_for(u, y, a, order, 1)
     # B of the realisation (A, C) with this transfer function: the observable canonical
     # form's B, mapped by the similarity that takes its (A, C) to ours
     with warnings.catch_warnings():
@@ -265,7 +265,7 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
     check_excitation(data.u, data.y, "data")
     if val_pair is not None:
         check_excitation(*val_pair, "validation")
-    _check_size(data.u.shape[0], 2 * int(candidates.max()) + 1, "data")
+    check_size(data.u.shape[0], 2 * int(candidates.max()) + 1, "data")
     trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
     rows = max(2 * int(candidates.max()), 10) if block_rows is None else block_rows
@@ -276,7 +276,7 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
     def refine(n: int) -> SsResult:
         est = estimates[n]
         n4sid_fit = fit_percent(yd, simulate_arrays(est.a, est.b, ud, initial, yd))
-        return _estimate(data, val_pair, _LinearBlock(n, n, 1, False), **options,
+        return estimate_oe(data, val_pair, LinearBlock(n, n, 1, False), **options,
                          extra_starts=lambda uu, yy: {"n4sid": est.a}, structure="ss", result_type=SsResult,
                          order=n, order_rule=rule, singular_values=singular, n4sid_estimate=est,
                          n4sid_fit_percent=n4sid_fit, order_fits=fits)
