@@ -220,7 +220,7 @@ def _arx_block(u, y, p, nl, na, nb, nk, integrator, n0):
 def _separable_arx(u, y, nl, na, nb, nk, integrator, n0) -> np.ndarray:
     """The nonlinearity parameters of least ARX loss, the linear ones eliminated
     (separable least squares; finite-difference Jacobian over the few p)."""
-    import scipy.optimize
+    import scipy.optimize  # heavy (start-up of the CLI); only the fit needs it
 
     p0 = nl.start()
     if not nl.names:

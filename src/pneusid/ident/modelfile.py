@@ -232,7 +232,7 @@ def model_to_dict(model: Any, *, logs: Iterable[Any] = (), provenance: Mapping[s
     -------
     dict
     """
-    from pneusid import __version__
+    from pneusid import __version__  # looked up only when a file is written (importlib.metadata is slow)
 
     extra: dict[str, Any] = {}
     if isinstance(model, (IdentifiedModel, ModelFile, PolynomialModel)):

@@ -81,7 +81,7 @@ def pem_fit(theta0: np.ndarray, simulate_fn: Callable, jacobian_fn: Callable, y:
     unstable (then the residuals are not finite and least_squares shrinks its
     trust region, :func:`scipy.optimize.least_squares` with ``method="trf"``).
     """
-    import scipy.optimize
+    import scipy.optimize  # heavy (start-up of the CLI); only the fit needs it
 
     n = y.shape[0]
     bad = np.full(n, np.inf)

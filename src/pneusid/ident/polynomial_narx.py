@@ -238,6 +238,7 @@ def narx(u: Any, y: Any = None, ts: Any = None, *, ylag: int = 2, xlag: int = 2,
     trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
 
+    # sysidentpy is heavy and only this estimator needs it (start-up of the CLI)
     from sysidentpy.basis_function import Polynomial
     from sysidentpy.model_structure_selection import FROLS
     from sysidentpy.parameter_estimation import LeastSquares
