@@ -159,7 +159,7 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "calibration", "cases", "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "law",
+    "calibration", "cases", "cbuild", "ccheck", "checkrun", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "law",
     "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })

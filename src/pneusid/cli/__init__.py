@@ -23,7 +23,8 @@ import sys
 __all__ = ["main", "build_parser"]
 
 # Subcommand modules, in the order `pneusid --help` lists them.
-_SUBCOMMANDS = ("excite", "identify", "rig", "design", "tune", "simulate", "codegen", "run")
+# A command's module is its name with "-" as "_" (check-run: pneusid.cli.check_run).
+_SUBCOMMANDS = ("excite", "identify", "rig", "design", "tune", "simulate", "codegen", "check-run", "run")
 
 
 class _UsageError(Exception):
@@ -72,7 +73,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in _SUBCOMMANDS:
-        module = importlib.import_module(f"pneusid.cli.{name}")
+        module = importlib.import_module(f"pneusid.cli.{name.replace('-', '_')}")
         if only is None or name == only or not hasattr(module, "HELP"):
             module.register(sub)  # a module without HELP is built in full
         else:
