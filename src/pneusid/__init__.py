@@ -52,7 +52,7 @@ _EXPORTS = {
         "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
         "Verdict", "judge", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
         "orders_of", "read_model", "write_model", "model_to_dict", "compare_figure", "resid_figure",
-        "pole_zero_figure", "write_plots", "PLOT_FILES"
+        "pole_zero_figure", "write_plots", "PLOT_FILES", "SsResult", "N4sidEstimate", "n4sid", "ss"
     ),
     "pneusid.model": (
         "STRUCTURES", "Offsets", "InputNonlinearity", "PolynomialModel", "ComposedModel",
@@ -159,8 +159,8 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "calibration", "cases", "cbuild", "ccheck", "checkrun", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "law",
-    "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
+    "calibration", "cases", "cbuild", "ccheck", "checkrun", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "identify", "law",
+    "loadcases", "logs", "metrics", "model", "modelfile", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
 
