@@ -156,6 +156,27 @@ class TestRobust:
         with pytest.raises(ParameterError, match=r"hold_band_bounds must satisfy 0 <= low < high \(mm\); got \(0.5, 0.1\)"):
             robust(PAPER_EQ1, replace(_SEARCH, hold_band_bounds=(0.5, 0.1)), scenarios=s)
 
+    def test_by_default_no_more_chatter_than_the_paper_rule(self, threaded):
+        # the default bound is the paper rule's own count on the same scenarios: that design
+        # chosen by the grid rule again here, run on the scenarios, its sign changes counted
+        from pneusid.gains import design_gains
+        from pneusid.observer import PAPER_OBSERVER_POLES
+        from pneusid.tuning import select, tune_grid
+
+        assert RobustSettings().max_u_sign_changes == "paper"
+        row = select(tune_grid(PAPER_EQ1, chosen_lam=0.95, duration_s=2.0), "paper")
+        paper = design_gains(PAPER_EQ1, lam=float(row["lam"]), n1=int(row["n1"]), observer_poles=PAPER_OBSERVER_POLES)
+        ev = evaluate([paper], ScenarioSet(**_SMALL), duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        count = int(np.nan_to_num(ev.values("u_sign_changes_settled")).max())
+        assert threaded.conditions["max_u_sign_changes"] == count
+        assert threaded.conditions["chatter_bound"].startswith(
+            f"at most {count} u sign changes after settling in any reachable scenario: the count of the paper rule's "
+            f"design (lambda = 0.95, n1 = {int(row['n1'])}")
+        assert np.nan_to_num(threaded.evaluation.values("u_sign_changes_settled")).max() <= count
+        off = robust(PAPER_EQ1, replace(_SEARCH, max_u_sign_changes=None), scenarios=ScenarioSet(**_SMALL),
+                     executor=cf.ThreadPoolExecutor(2))
+        assert off.conditions["max_u_sign_changes"] is None and off.conditions["chatter_bound"].startswith("none")
+
     def test_unreachable_scenarios_are_left_out_and_counted(self):
         # 10 kg vertical does not reach the band within 2 s at full command on the shipped twin.
         s = ScenarioSet(load_cases=[(0.0, "horizontal"), (10.0, "vertical")])

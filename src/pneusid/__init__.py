@@ -88,7 +88,7 @@ _EXPORTS = {
         "objective_values", "optimise", "OptimiseResult", "ROBUST_REFUSED_PENALTY_MM_S",
         "ROBUST_LAM_BOUNDS", "ROBUST_OBSERVER_POLE_BOUNDS", "ROBUST_DISTURBANCE_POLE_BOUNDS",
         "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustSettings", "RobustProgress",
-        "RobustResult", "robust", "ROBUST_TARGETS", "robust_targets"
+        "RobustResult", "robust", "ROBUST_TARGETS", "robust_targets", "ROBUST_CHATTER_REFERENCE"
     ),
     "pneusid.simulate": (
         "LinearPlant", "BatchRun", "single_step", "multi_step", "closed_loop", "pfco_batch",

@@ -73,6 +73,7 @@ __all__ = [
     "robust",
     "ROBUST_TARGETS",
     "robust_targets",
+    "ROBUST_CHATTER_REFERENCE",
 ]
 
 #: The paper's λ grid: 0.05 to 0.95 in 0.05 increments (section 4.1).
@@ -920,12 +921,18 @@ class RobustSettings:
     max_ms : float or None
         Bound on the sensitivity peak Ms (default 2, the guideline of
         :data:`pneusid.robustness.MS_GUIDELINE`); None: none.
-    max_u_sign_changes : int or None
+    max_u_sign_changes : int, "paper" or None
         A constraint on the command after settling: a design whose u changes
         sign more than this many times after entering the ±2 % band in any
         reachable scenario (``u_sign_changes_settled``; a run that never
         settles counts 0) scores :data:`ROBUST_REFUSED_PENALTY_MM_S`. The
-        worst-case IAE alone does not see chatter. None: no constraint.
+        worst-case IAE alone does not see chatter: a search without the bound
+        picks designs whose u changes sign a hundred times after settling.
+        "paper" (default): at most as many as the paper rule's design
+        (:data:`ROBUST_CHATTER_REFERENCE`: the grid rule on the same model, plain
+        PFC-O with the paper's observer) has on the same scenarios -- never more
+        chatter than the design the search is meant to improve on; the count and
+        its source are stated in ``conditions["chatter_bound"]``. None: no constraint.
     step_mm, duration_s, options, chunk_size
         As :func:`pneusid.montecarlo.evaluate` (chunk size None: its
         :data:`~pneusid.montecarlo.DEFAULT_CHUNK_SIZE`).
@@ -967,7 +974,7 @@ class RobustSettings:
     hold_band_bounds: tuple | None = None
     input_compensation: bool = False
     max_ms: float | None = 2.0
-    max_u_sign_changes: int | None = None
+    max_u_sign_changes: int | str | None = "paper"
     step_mm: float = 100.0
     duration_s: float = 5.0
     form: str | None = "observable"
@@ -1012,7 +1019,7 @@ class RobustSettings:
                 raise ParameterError(f"hold_band_bounds must satisfy 0 <= low < high (mm); "
                                      f"got {tuple(hb.tolist())!r}")
             put("hold_band_bounds", (float(hb[0]), float(hb[1])))
-        if self.max_u_sign_changes is not None:
+        if self.max_u_sign_changes is not None and self.max_u_sign_changes != "paper":
             put("max_u_sign_changes", v.integer(self.max_u_sign_changes, "max_u_sign_changes", minimum=0))
         if self.max_ms is not None:
             put("max_ms", v.real(self.max_ms, "max_ms", minimum=1.0))
@@ -1265,6 +1272,7 @@ class _Search:
             "unreachable_scenarios": [scenarios.scenario(int(i)).label() for i in np.flatnonzero(~ok)],
             "disturbance_pole_held": s.disturbance_pole, "hold_band_mm": chosen["hold_band_mm"],
             "max_u_sign_changes": s.max_u_sign_changes, "over_chatter": self.count["chatter"],
+            "chatter_bound": getattr(self, "chatter_bound", None),
             "objective": s.objective_name, "quantile": s.quantile, "relative": s.relative,
             "bounds": dict(zip(s.parameter_names, [tuple(map(float, b)) for b in s.bounds])),
             "max_ms": s.max_ms, "popsize": s.popsize, "maxiter": s.maxiter, "seed": s.seed, "step_mm": s.step_mm,
@@ -1408,9 +1416,11 @@ def robust(
     size = mc.DEFAULT_CHUNK_SIZE if settings.chunk_size is None else settings.chunk_size
     n_chunks = -(-settings.popsize * len(settings.bounds) * len(scenarios) // size)
     pool, where, owned = mc._executor_for(executor, client, n_chunks)
-    search = _Search(model, settings, scenarios, bound, n_states=n_states, pool=pool, chunk_size=size,
-                     progress=progress)
     try:
+        settings, chatter_bound = _chatter_bound(model, settings, scenarios, bound, pool, size)
+        search = _Search(model, settings, scenarios, bound, n_states=n_states, pool=pool, chunk_size=size,
+                         progress=progress)
+        search.chatter_bound = chatter_bound
         res = _differential_evolution(search.evaluate_generation, settings.bounds, settings.integrality,
                                       seed=settings.seed, maxiter=settings.maxiter, popsize=settings.popsize,
                                       tol=settings.tol, on_generation=search.end_generation)
@@ -1419,6 +1429,48 @@ def robust(
         if owned is not None:
             (owned.shutdown if isinstance(owned, cf.Executor) else owned.close)()
     return search.report(res, gains, chosen, final, where)
+
+
+#: The reference of the default chatter bound (``max_u_sign_changes="paper"``): the
+#: grid rule of ``pneusid tune`` on the same model -- λ = 0.95, the n1 whose dominant
+#: pole is nearest (section 4.1), the paper's observer poles -- plain PFC-O.
+ROBUST_CHATTER_REFERENCE = {"rule": "paper", "chosen_lam": 0.95}
+
+
+def _chatter_bound(model, settings: RobustSettings, scenarios, bound, pool, chunk_size):
+    """`settings` with ``max_u_sign_changes="paper"`` resolved to the paper rule's count on
+    these scenarios, and the sentence that states the bound (for the study's conditions)."""
+    import dataclasses
+
+    from pneusid import montecarlo as mc
+
+    if settings.max_u_sign_changes is None:
+        return settings, "none: max_u_sign_changes=None (u may chatter after settling)"
+    if settings.max_u_sign_changes != "paper":
+        return settings, f"at most {settings.max_u_sign_changes} u sign changes after settling in any reachable " \
+                         "scenario (given)"
+    from pneusid.gains import design_gains
+
+    n_states = realize(model, form=settings.form).A.shape[0]
+    poles = PAPER_OBSERVER_POLES if n_states == len(PAPER_OBSERVER_POLES) else \
+        robust_observer_poles(max(PAPER_OBSERVER_POLES), n_states)
+    grid = tune_grid(model, n1_max=settings.n1_max, chosen_lam=ROBUST_CHATTER_REFERENCE["chosen_lam"],
+                     observer_poles=poles, step_mm=settings.step_mm, duration_s=settings.duration_s,
+                     form=settings.form or "observable", options=settings.options)
+    try:
+        row = select(grid, ROBUST_CHATTER_REFERENCE["rule"])
+    except DesignError as exc:
+        return dataclasses.replace(settings, max_u_sign_changes=None), (
+            f"none: the paper rule, its reference, admits no design on this model ({exc})")
+    paper = design_gains(model, lam=float(row["lam"]), n1=int(row["n1"]), observer_poles=poles,
+                         form=settings.form or "observable", margins=False)
+    ev = mc.evaluate([paper], scenarios, step_mm=settings.step_mm, duration_s=settings.duration_s,
+                     options=settings.options, chunk_size=chunk_size, executor=pool)
+    count = int(_sign_changes(ev, bound.reachable)[0])
+    return dataclasses.replace(settings, max_u_sign_changes=count), (
+        f"at most {count} u sign changes after settling in any reachable scenario: the count of the paper rule's "
+        f"design (lambda = {float(row['lam']):g}, n1 = {int(row['n1'])}, observer poles "
+        f"{', '.join(f'{p:g}' for p in poles)}) on the same scenarios")
 
 
 def _sign_changes(ev, ok: np.ndarray) -> np.ndarray:

@@ -69,8 +69,9 @@ def register(subparsers) -> None:
                    "(the twin at full command) instead of IAE itself")
     r.add_argument("--search-hold-band", type=float, default=None, metavar="MAX_MM",
                    help="search the hold band in 0..MAX_MM too (instead of holding --hold-band)")
-    r.add_argument("--max-sign-changes", type=int, default=None, metavar="N",
-                   help="refuse designs whose u changes sign more than N times after settling in any scenario")
+    r.add_argument("--max-sign-changes", default=None, metavar="N|paper|none",
+                   help="refuse designs whose u changes sign more than N times after settling in any scenario; "
+                   "default paper: the paper rule's own count on the same scenarios; none: no bound")
     r.add_argument("--popsize", type=int, default=None,
                    help=f"differential evolution: population = POPSIZE x parameters (default {_ROBUST_POPSIZE})")
     r.add_argument("--maxiter", type=int, default=None,
@@ -288,8 +289,15 @@ def _robust(args: argparse.Namespace) -> int:
         if hold_band:
             raise ParameterError("give --hold-band or --search-hold-band, not both")
         hold_search = (0.0, v.positive(args.search_hold_band, "--search-hold-band", maximum=MAX_HOLD_BAND_MM))
-    max_changes = None if args.max_sign_changes is None else v.integer(args.max_sign_changes, "--max-sign-changes",
-                                                                        minimum=0)
+    given = "paper" if args.max_sign_changes is None else str(args.max_sign_changes).strip().lower()
+    max_changes = {"paper": "paper", "none": None}.get(given)
+    if given not in ("paper", "none"):
+        try:
+            count = int(given)
+        except ValueError:
+            raise ParameterError(f"--max-sign-changes must be an integer >= 0, 'paper' or 'none'; "
+                                 f"got {args.max_sign_changes!r}") from None
+        max_changes = v.integer(count, "--max-sign-changes", minimum=0)
     from pneusid.rig import PAPER_TWIN_FILE, read_rig
 
     rig_file = args.rig or PAPER_TWIN_FILE
@@ -365,11 +373,12 @@ def _robust(args: argparse.Namespace) -> int:
     c = res.conditions
     print(f"robust PFC-O tuning of {args.model} on {rig.path.name}: {c['scenarios'].splitlines()[0]}; "
           f"{len(c['unreachable_scenarios'])} scenario(s) unreachable at full command left out")
-    over = "" if max_changes is None else (f", {c['over_chatter']} over {max_changes} u sign changes after "
-                                           "settling")
+    bound = c["max_u_sign_changes"]
+    over = "" if bound is None else f", {c['over_chatter']} over {bound} u sign changes after settling"
     print(f"  objective: {res.objective_name} IAE ({unit}) of a {step:g} mm step over {c['duration_s']:g} s; "
           f"{res.n_evaluations} designs simulated, {res.n_refused} refused by the gate (max Ms {max_ms:g}){over}, "
           f"{seconds:.1f} s on {c['executor']}")
+    print(f"  chatter bound: {c['chatter_bound']}")
     print(f"chosen: {res.gains.label}: lambda = {res.lam:.4f}, n1 = {res.n1}, observer poles = "
           f"{common.poles_text(res.observer_poles)}" + ("" if res.disturbance_pole is None else
                                                         f", disturbance pole = {res.disturbance_pole:.4f}"))
