@@ -96,3 +96,63 @@ def test_tune_says_which_threshold_failed_for_how_many_and_what_to_change(heavy_
     assert "NOTE: rule 'paper': none of the 1 candidates that pass the design gate reaches the ±2 % band" in out
     assert "10 kg vertical (1 of 1)" in out and "--robust --input-compensation" in out
     assert "load cases: NOT FIT for" in out and "- not fit for 10 kg vertical" in out
+
+
+@pytest.fixture(scope="module")
+def pipeline_model_file(tmp_path_factory):
+    est = read_log(DATA / "identification_0kg_horizontal_rig2.csv")
+    val = read_log(DATA / "validation_0kg_horizontal_rig2.csv")
+    return write_model(tmp_path_factory.mktemp("pipeline") / "model.json",
+                       hammerstein(est, na=2, nb=1, nk=2, integrator=True, validation=val))
+
+
+@pytest.mark.parametrize("feature, options", [
+    ("disturbance observer", ["--disturbance-observer"]),
+    ("hold band", ["--hold-band", "0.5"]),
+    ("input compensation", ["--input-compensation"]),
+])
+def test_design_says_whether_each_feature_at_its_defaults_is_worse_than_plain_and_by_how_much(
+        pipeline_model_file, capsys, feature, options):
+    import json
+
+    import numpy as np
+
+    from pneusid.fitness import NO_WORSE_ESS_POINTS, NO_WORSE_IAE_RATIO
+    from pneusid.ident.modelfile import read_model
+    from pneusid.loadcases import compare
+
+    assert main(["design", "--model", str(pipeline_model_file), "--lam", "0.95", "--n1", "3", *options,
+                 "--json"]) == 0
+    said = json.loads(capsys.readouterr().out)["against_plain_pfco"]
+    assert said["n_draws"] == 20 and feature in said["features"]
+    # recomputed here: the design with and without the feature on the 8 cases x 20 twins
+    model = read_model(pipeline_model_file)
+    kw = {"disturbance observer": {"disturbance_observer": True}, "hold band": {"hold_band_mm": 0.5},
+          "input compensation": {"input_compensation": True}}[feature]
+    t = compare({"plain": design_gains(model, lam=0.95, n1=3), "feature": design_gains(model, lam=0.95, n1=3, **kw)},
+                n_draws=20)
+    t = t[t["reachable"]]
+    worse_cases = []
+    for case in said["cases"]:
+        load, _, orientation = case["case"].split(" ")
+        rows = t[(t["load_kg"] == float(load)) & (t["orientation"] == orientation)]
+        for name in ("plain", "feature"):
+            d = rows[rows["design"] == name]
+            assert case[f"{name}_iae_median"] == pytest.approx(float(np.median(d["iae_mm_s"])), abs=1e-12)
+            assert case[f"{name}_iae_worst"] == pytest.approx(float(d["iae_mm_s"].max()), abs=1e-12)
+            assert case[f"{name}_ess_worst"] == pytest.approx(float(d["steady_state_error_percent"].abs().max()))
+        worse = any(case[f"feature_iae_{s}"] > NO_WORSE_IAE_RATIO * case[f"plain_iae_{s}"] or
+                    case[f"feature_ess_{s}"] > NO_WORSE_IAE_RATIO * case[f"plain_ess_{s}"] + NO_WORSE_ESS_POINTS
+                    for s in ("median", "worst"))
+        assert case["worse"] == worse
+        worse_cases += [case["case"]] if worse else []
+    assert said["no_worse"] == (not worse_cases)
+    # the text says the same, case by case, with the figures
+    assert main(["design", "--model", str(pipeline_model_file), "--lam", "0.95", "--n1", "3", *options]) == 0
+    text = capsys.readouterr().out
+    if worse_cases:
+        assert f"WORSE in {len(worse_cases)} case(s)" in text
+        for name in worse_cases:
+            assert f"  - {name}: " in text
+    else:
+        assert "no worse in any case" in text

@@ -30,7 +30,9 @@ from pneusid import montecarlo as mc
 from pneusid.loadcases import LOAD_CASES
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, reached_setpoint
 
-__all__ = ["DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases"]
+__all__ = ["DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases",
+           "NO_WORSE_IAE_RATIO", "NO_WORSE_ESS_POINTS", "NO_WORSE_DRAWS", "FeatureCost", "features_text",
+           "plain_of", "compare_with_plain"]
 
 #: The step every case runs: 100 mm from rest, the paper's step (section 5).
 DEFAULT_STEP_MM = 100.0
@@ -212,3 +214,143 @@ def check_load_cases(
         out.append(LoadCaseVerdict(cases=cases, step_mm=float(step_mm), duration_s=float(duration_s),
                                    settling_band=float(options.settling_threshold), twin=twin))
     return tuple(out)
+
+
+#: Slack of the no-worse-than-off rule (:func:`compare_with_plain`): a feature's IAE may exceed
+#: plain PFC-O's by 2 % (a figure this close is within the spread of the twin's stick-slip), its
+#: steady-state error by 2 % of plain's plus 0.05 % of the step (five 0.01 mm sensor steps of a
+#: 100 mm step: below that the error is the sensor's resolution, not the law's).
+NO_WORSE_IAE_RATIO = 1.02
+NO_WORSE_ESS_POINTS = 0.05
+
+#: Twins of the comparison: draw 0 the nominal one, 19 draws of its parameters.
+NO_WORSE_DRAWS = 20
+
+
+@dataclass(frozen=True)
+class FeatureCost:
+    """A design with optional law features against the same design without them (plain PFC-O).
+
+    Attributes
+    ----------
+    features : str
+        What is on, in words (``"disturbance observer (pole 0.99)"``).
+    table : pandas.DataFrame
+        One row per load case: ``case``, ``draws`` (reachable), and for ``iae`` and ``ess``
+        (steady-state error, % of the step, magnitude) the ``plain_`` and ``feature_``
+        median and worst over the reachable draws, with ``worse`` True where the feature
+        breaks the rule.
+    n_draws : int
+    """
+
+    features: str
+    table: object
+    n_draws: int
+
+    @property
+    def no_worse(self) -> bool:
+        """True when no case is worse with the features on (median and worst draw, IAE and ess)."""
+        return not bool(self.table["worse"].any())
+
+    def lines(self) -> list[str]:
+        """The verdict as printed lines: one summary, then one line per case that is worse, by how much."""
+        head = (f"{self.features} against plain PFC-O on {len(self.table)} load cases × {self.n_draws} twins "
+                f"(median and worst reachable draw; IAE within +{100 * (NO_WORSE_IAE_RATIO - 1):g} %, steady-state "
+                f"error within +{100 * (NO_WORSE_IAE_RATIO - 1):g} % + {NO_WORSE_ESS_POINTS:g} points): ")
+        if self.no_worse:
+            return [head + "no worse in any case"]
+        out = [head + f"WORSE in {int(self.table['worse'].sum())} case(s)"]
+        for r in self.table[self.table["worse"]].itertuples():
+            parts = []
+            for stat in ("median", "worst"):
+                for metric, unit in (("iae", "IAE"), ("ess", "steady-state error")):
+                    plain, feat = getattr(r, f"plain_{metric}_{stat}"), getattr(r, f"feature_{metric}_{stat}")
+                    if _worse(metric, plain, feat):
+                        parts.append(f"{stat} {unit} {feat:.3g} against {plain:.3g}"
+                                     + (f" ({100 * (feat / plain - 1):+.1f} %)" if plain > 0 else ""))
+            out.append(f"  - {r.case}: " + "; ".join(parts))
+        return out
+
+
+def _worse(metric: str, plain: float, feature: float) -> bool:
+    if metric == "iae":
+        return bool(feature > NO_WORSE_IAE_RATIO * plain)
+    return bool(feature > NO_WORSE_IAE_RATIO * plain + NO_WORSE_ESS_POINTS)
+
+
+def features_text(gains) -> str:
+    """The optional law features of a Gains in words, or ``""`` when it is plain PFC-O."""
+    parts = []
+    if gains.offset_free:
+        parts.append(f"disturbance observer (pole {complex(gains.observer.requested_poles[-1]).real:g})")
+    if gains.hold_band_mm > 0:
+        parts.append(f"hold band {gains.hold_band_mm:g} mm")
+    if gains.compensation is not None:
+        parts.append("input compensation")
+    return ", ".join(parts)
+
+
+def plain_of(gains):
+    """The same λ, n1 and observer poles as `gains`, without the disturbance state, the hold band
+    and the input compensation: the plain PFC-O the features are measured against."""
+    from pneusid.gains import build_gains
+    from pneusid.observer import design_observer
+
+    poles = np.asarray(gains.observer.requested_poles)
+    poles = poles[:-1] if gains.offset_free else poles  # the disturbance pole is the last
+    observer = design_observer(gains.design.A, gains.design.C, poles.real if np.all(np.imag(poles) == 0) else poles)
+    return build_gains(gains.design, observer, model=gains.model, u_limit=gains.u_limit,
+                       max_speed_mm_s=gains.max_speed_mm_s, margins=False)
+
+
+def compare_with_plain(gains, *, rig=None, n_draws: int = NO_WORSE_DRAWS, seed: int = 0,
+                       duration_s: float = DEFAULT_DURATION_S) -> FeatureCost:
+    """Is a design with optional law features no worse than without them, on the twin?
+
+    Both designs run the 8 load cases on `n_draws` twins (:func:`pneusid.loadcases.compare`:
+    the nominal twin and draws of its parameters); per case the median and the worst of
+    the reachable draws are compared, for IAE and the steady-state error (magnitude). A
+    case is worse when either figure of the feature exceeds plain PFC-O's by more than
+    :data:`NO_WORSE_IAE_RATIO` (and, for the error, :data:`NO_WORSE_ESS_POINTS`).
+
+    Parameters
+    ----------
+    gains : pneusid.gains.Gains
+        With at least one feature on (:func:`features_text`).
+    rig, n_draws, seed, duration_s : keyword-only
+        As :func:`pneusid.loadcases.compare`.
+
+    Returns
+    -------
+    FeatureCost
+
+    Raises
+    ------
+    ParameterError
+        `gains` has no feature on.
+    """
+    import pandas as pd
+
+    from pneusid.errors import ParameterError
+    from pneusid.loadcases import compare
+
+    what = features_text(gains)
+    if not what:
+        raise ParameterError("gains has no optional law feature on (disturbance observer, hold band, input "
+                             "compensation): nothing to compare with plain PFC-O")
+    t = compare({"plain": plain_of(gains), "feature": gains}, rig=rig, n_draws=n_draws, seed=seed,
+                duration_s=duration_s)
+    t = t[t["reachable"]].assign(ess=lambda d: d["steady_state_error_percent"].abs(),
+                                 case=lambda d: [f"{x:g} kg {o}" for x, o in zip(d["load_kg"], d["orientation"])])
+    rows = []
+    for case, g in t.groupby("case", sort=False):
+        row = {"case": case, "draws": int((g["design"] == "plain").sum())}
+        for name in ("plain", "feature"):
+            d = g[g["design"] == name]
+            for metric, col in (("iae", "iae_mm_s"), ("ess", "ess")):
+                row[f"{name}_{metric}_median"] = float(d[col].median())
+                row[f"{name}_{metric}_worst"] = float(d[col].max())
+        row["worse"] = any(_worse(m, row[f"plain_{m}_{s}"], row[f"feature_{m}_{s}"])
+                           for m in ("iae", "ess") for s in ("median", "worst"))
+        rows.append(row)
+    return FeatureCost(features=what, table=pd.DataFrame(rows), n_draws=int(n_draws))

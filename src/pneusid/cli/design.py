@@ -75,12 +75,16 @@ def _design(args: argparse.Namespace) -> int:
             f"design lambda = {lam:g}, n1 = {n1} on {args.model} refused: " + "; ".join(verdict.reasons)
             + "; choose another lambda/n1 (pneusid tune), or --force to write it marked unsafe"
         )
-    cases = None
+    cases = cost = None
     if case_options is not None and verdict.safe:  # an unsafe design is not run on the twin
-        from pneusid.fitness import check_load_cases
+        from pneusid.fitness import check_load_cases, compare_with_plain, features_text
 
         (cases,) = check_load_cases([gains], rig=args.rig, options=case_options)
-        gains = gains.with_provenance({"notes": cases.summary()})
+        notes = [cases.summary()]
+        if features_text(gains):  # each optional feature measured against plain PFC-O on the twins
+            cost = compare_with_plain(gains, rig=args.rig)
+            notes.append(cost.lines()[0])
+        gains = gains.with_provenance({"notes": "; ".join(notes)})
     written = None if output is None else write_gains(output, gains)
     if args.json:
         common.print_json({
@@ -101,6 +105,9 @@ def _design(args: argparse.Namespace) -> int:
             "verdict": {"status": verdict.status, "reasons": list(verdict.reasons), "forced": gains.forced,
                         "thresholds": limits},
             "load_cases": None if cases is None else cases.as_dict(),
+            "against_plain_pfco": None if cost is None else {
+                "features": cost.features, "no_worse": cost.no_worse, "n_draws": cost.n_draws,
+                "cases": cost.table.to_dict("records")},
             "robustness": {loop: m.as_dict() for loop, m in robustness.items()},
             "gains_file": written,
         })
@@ -129,6 +136,9 @@ def _design(args: argparse.Namespace) -> int:
         for line in common.margins_lines(robustness) + common.verdict_lines(verdict, forced=gains.forced,
                                                                           load_cases=cases):
             print(line)
+        if cost is not None:
+            for line in cost.lines():
+                print(f"  {line}")
         if written is not None:
             print(f"  gains written to {written}")
     return 0
