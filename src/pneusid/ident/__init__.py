@@ -18,8 +18,12 @@ the order the stage runs:
 - :mod:`~pneusid.ident.regression` -- least-squares ARX and the integrating ARX (:func:`arx`);
 - :mod:`~pneusid.ident.orders` -- the order search (:func:`arxstruc`,
   :func:`selstruc`, :func:`delayest`);
+- :mod:`~pneusid.ident.pem` -- the linear block B/(F I) and its prediction-error
+  minimisation, shared by the output-error and Hammerstein models;
 - :mod:`~pneusid.ident.output_error` -- output error by prediction-error
   minimisation (:func:`oe`);
+- :mod:`~pneusid.ident.state_space` -- state space by N4SID, refined as an output-error
+  model (:func:`n4sid`, :func:`ss`);
 - :mod:`~pneusid.ident.block_oriented` -- the Hammerstein model, a static input
   nonlinearity in front of an OE or ARX block (:func:`hammerstein`);
 - :mod:`~pneusid.ident.polynomial_narx` -- polynomial NARX by sysidentpy's
@@ -51,11 +55,13 @@ from pneusid.ident import (
     modelfile,
     orders,
     output_error,
+    pem,
     plot,
     polynomial_narx,
     regression,
     result,
     simulation,
+    state_space,
     validation,
     verdict,
 )
@@ -72,10 +78,11 @@ from pneusid.ident.polynomial_narx import *  # noqa: F403
 from pneusid.ident.regression import *  # noqa: F403
 from pneusid.ident.result import *  # noqa: F403
 from pneusid.ident.simulation import *  # noqa: F403
+from pneusid.ident.state_space import *  # noqa: F403
 from pneusid.ident.validation import *  # noqa: F403
 from pneusid.ident.verdict import *  # noqa: F403
 
-_MODULES = (iddata, data, least_squares, simulation, validation, result, regression, orders, output_error,
-            block_oriented, polynomial_narx, assessment, verdict, modelfile, plot)
+_MODULES = (iddata, data, least_squares, simulation, validation, result, regression, orders, pem,
+            output_error, state_space, block_oriented, polynomial_narx, assessment, verdict, modelfile, plot)
 
 __all__ = [name for module in _MODULES for name in module.__all__]
