@@ -72,7 +72,9 @@ _EXPORTS = {
         "VERDICTS", "DesignVerdict", "ringing", "check_design"
     ),
     "pneusid.fitness": (
-        "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases"
+        "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases",
+        "NO_WORSE_IAE_RATIO", "NO_WORSE_ESS_POINTS", "NO_WORSE_DRAWS", "FeatureCost", "features_text",
+        "plain_of", "compare_with_plain"
     ),
     "pneusid.robustness": (
         "LOOPS", "MS_GUIDELINE", "Margins", "loop_transfer", "margins", "sensitivity_peak",
