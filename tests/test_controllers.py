@@ -38,7 +38,8 @@ def test_pfc_reaches_setpoint_without_overshoot(design):
 
 def test_pfc_matches_linear_closed_loop_when_unsaturated(design):
     # a 1 mm step never saturates: the runtime loop equals eq. (12) closed on the model
-    c = PFCController(design)
+    # (in deviation coordinates, which have no stroke)
+    c = PFCController(design, stroke_mm=None)
     y, u = _closed_loop(c, design, 1.0, 200)
     assert np.max(np.abs(u)) < 255
     # eq. (12) closed on the model, formed here: x(k+1) = (A - B K) x + B beta r
@@ -65,7 +66,7 @@ def test_pfco_matches_augmented_linear_loop_when_unsaturated(design, observer):
     sys = control.ss(Aaug, Baug[:, None], Caug[None, :], 0, 0.01)
     ref = control.forced_response(sys, np.arange(200) * 0.01, np.ones(200),
                                   X0=np.concatenate([x0, np.zeros(n)])).outputs
-    c = PFCOController(design, observer)  # x̂(0) = 0
+    c = PFCOController(design, observer, stroke_mm=None)  # x̂(0) = 0; deviation coordinates
     y, u = _closed_loop(c, design, 1.0, 200, x0=x0)
     assert np.max(np.abs(u)) < 255
     np.testing.assert_allclose(y, ref, atol=1e-12)
@@ -150,9 +151,10 @@ def _run_pi(pi, n, r):
 
 def test_pi_first_samples_by_hand():
     kp, ki, ts = 2.0, 1.0, 0.01
-    be = PIController(kp, ki, ts_s=ts)
-    fe = PIController(kp, ki, ts_s=ts, discretisation="forward-euler")
-    tu = PIController(kp, ki, ts_s=ts, discretisation="tustin")
+    # deviation coordinates (y = 0, r the error): no stroke
+    be = PIController(kp, ki, ts_s=ts, stroke_mm=None)
+    fe = PIController(kp, ki, ts_s=ts, discretisation="forward-euler", stroke_mm=None)
+    tu = PIController(kp, ki, ts_s=ts, discretisation="tustin", stroke_mm=None)
     e = [10.0, 6.0]
     assert be.step(0, e[0]) == kp * e[0] + ki * ts * e[0]
     assert be.step(0, e[1]) == kp * e[1] + ki * ts * (e[0] + e[1])
@@ -165,9 +167,10 @@ def test_pi_first_samples_by_hand():
 def test_pi_anti_windup_limits_overshoot_after_long_saturation():
     # aggressive gains and a large step: the command sits at +255 for a long time
     kp, ki, r = 3.0, 6.0, 150.0
-    y_free, u_free = _run_pi(PIController(kp, ki, ts_s=0.01, anti_windup="none"), 1500, r)
-    y_cond, _ = _run_pi(PIController(kp, ki, ts_s=0.01), 1500, r)
-    y_back, _ = _run_pi(PIController(kp, ki, ts_s=0.01, anti_windup="back-calculation"), 1500, r)
+    # the wound-up overshoot goes past the paper's stroke: the linear model has none
+    y_free, u_free = _run_pi(PIController(kp, ki, ts_s=0.01, anti_windup="none", stroke_mm=None), 1500, r)
+    y_cond, _ = _run_pi(PIController(kp, ki, ts_s=0.01, stroke_mm=None), 1500, r)
+    y_back, _ = _run_pi(PIController(kp, ki, ts_s=0.01, anti_windup="back-calculation", stroke_mm=None), 1500, r)
     assert np.sum(u_free == 255.0) > 50  # long saturation
     over_free = np.max(y_free) - r
     assert over_free > 10.0  # wind-up blows the overshoot up

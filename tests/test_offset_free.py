@@ -146,7 +146,8 @@ class TestOffsetFree:
 
     def _runtime(self, design, observer, n):
         A, B, C = (np.asarray(m, dtype=float) for m in (design.A, design.B, design.C))
-        ctrl = PFCOController(design, observer, max_speed_mm_s=1e9)
+        # the linear model in deviation coordinates: no stroke
+        ctrl = PFCOController(design, observer, max_speed_mm_s=1e9, stroke_mm=None)
         x = np.zeros(A.shape[0])
         y = np.empty(n)
         u = np.empty(n)

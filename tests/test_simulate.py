@@ -132,7 +132,7 @@ def test_batch_with_initial_observer_error_matches_object_loop(pfco):
     d, obs = pfco
     xhat0 = np.array([3.0, -1.0, 0.5])
     r = single_step(1.0, duration_s=2.0)  # small: the command is not saturated
-    ctrl = PFCOController(d, obs)
+    ctrl = PFCOController(d, obs, stroke_mm=None)  # pfco_batch's linear model: no stroke
     ctrl.reset(x0=xhat0)
     x = np.zeros(3)
     y_ref, u_ref = [], []

@@ -16,12 +16,29 @@ Sensor faults (the safe state)
     (``max_speed_mm_s * ts_s`` per sample, 10 mm at the default 1000 mm/s and
     Ts = 0.01 s -- several times the ~150 mm/s of full valve opening), is a
     sensor fault. So is a non-finite setpoint or state, or a non-finite command.
+    A reading outside the stroke by more than :data:`STROKE_SENSOR_MARGIN_MM`
+    is a fault however long it lasts (no rod position can give it, and the
+    allowed jump, which grows with the time since the last good reading, does
+    not make it good). The PFC-O controller also takes a *frozen* reading for a
+    fault: one that moved less than :data:`FROZEN_TOLERANCE_MM` over
+    :data:`FROZEN_SAMPLES` samples in which the command stayed at
+    :data:`FROZEN_COMMAND_PWM` or more in magnitude (the valves well open: the
+    model, and the rod, move); that fault lasts until the reading moves.
     The controller then commands 0.0 -- both valves shut, the rod holds --
     never a full-open valve, records ``(sample index, reason)`` in ``.faults``,
     and warns :class:`pneusid.errors.SensorFaultWarning`. The fault does not
     latch: the next good measurement resumes control. During a fault the PI
     integrator is frozen, and the internal model / observer advances with the
-    command actually applied (0) and without the (bad) measurement.
+    command actually applied (0) and without the (bad) measurement. The PFC-O
+    estimate is restarted at the first good reading after a fault, at rest
+    there (:func:`pneusid.law.start_state`, as ``reset(position_mm=y)``) with
+    the disturbance estimate d̂ kept from before the fault: a correction by the
+    error accumulated over the fault would throw d̂ (and the command) far off.
+
+Setpoints
+    A setpoint beyond the stroke less :data:`SETPOINT_MARGIN_MM` at either end
+    is clamped to it (the rod is never driven onto a stop), counted in
+    ``.n_setpoint_clamps``.
 
 Offset-free PFC-O
     :class:`PFCOController` with an observer of :func:`pneusid.observer.
@@ -41,7 +58,7 @@ import numpy as np
 
 from pneusid import _validate as v
 from pneusid import law
-from pneusid.constants import PWM_LIMIT
+from pneusid.constants import PWM_LIMIT, STROKE_MM
 from pneusid.errors import ParameterError, SensorFaultWarning
 from pneusid.law import closed_loop_matrices  # defined with the law; kept importable from here
 from pneusid.model import InputNonlinearity
@@ -58,6 +75,14 @@ __all__ = [
     "ANTI_WINDUP",
     "STATE_SOURCES",
     "DEFAULT_MAX_SPEED_MM_S",
+    "STROKE_SENSOR_MARGIN_MM",
+    "SETPOINT_MARGIN_MM",
+    "FROZEN_COMMAND_PWM",
+    "FROZEN_TOLERANCE_MM",
+    "FROZEN_SAMPLES",
+    "DEFAULT_STROKE_MM",
+    "sensor_range_mm",
+    "setpoint_range_mm",
 ]
 
 #: Integral discretisations of :class:`PIController`.
@@ -69,6 +94,55 @@ STATE_SOURCES = ("model", "measured")
 #: Default of the sensor-fault rule: the fastest physically possible rod
 #: speed, mm/s (several times the ~150 mm/s of a fully open valve).
 DEFAULT_MAX_SPEED_MM_S = 1000.0
+#: A reading further than this beyond either end stop (0 and STROKE_MM) is no
+#: position the rod can have: a sensor fault, however long it lasts (as the
+#: excitation's stroke guard takes it).
+STROKE_SENSOR_MARGIN_MM = 5.0
+#: Setpoints are clamped to the stroke less this at each end, mm: on the shipped
+#: twin the rod overshoots a step by well under it, so it never reaches a stop.
+SETPOINT_MARGIN_MM = 10.0
+#: The frozen-reading rule of PFC-O: a reading that moved less than
+#: FROZEN_TOLERANCE_MM (mm) over FROZEN_SAMPLES samples in which |u| stayed at
+#: FROZEN_COMMAND_PWM or more. At 100 PWM the valves are well open (the rod moves
+#: at tens of mm/s); on the shipped twin a healthy reading stays still under such
+#: a command for at most 22 samples (the rod breaking away from rest at 10 kg
+#: vertical, 8 load cases, single and multi-step runs), so 40 (0.4 s at 10 ms)
+#: leaves a margin; 0.05 mm is five encoder pitches.
+FROZEN_COMMAND_PWM = 100.0
+FROZEN_TOLERANCE_MM = 0.05
+FROZEN_SAMPLES = 40
+
+
+#: The end stops a controller protects by default, mm (the paper's cylinder).
+DEFAULT_STROKE_MM = (0.0, STROKE_MM)
+
+
+def sensor_range_mm(stroke_mm=DEFAULT_STROKE_MM) -> tuple[float, float]:
+    """The readings a sensor can give for a rod within `stroke_mm` (lower, upper), mm:
+    beyond them by more than :data:`STROKE_SENSOR_MARGIN_MM`, a fault; None: any."""
+    if stroke_mm is None:
+        return -math.inf, math.inf
+    return stroke_mm[0] - STROKE_SENSOR_MARGIN_MM, stroke_mm[1] + STROKE_SENSOR_MARGIN_MM
+
+
+def setpoint_range_mm(stroke_mm=DEFAULT_STROKE_MM) -> tuple[float, float]:
+    """Where setpoints are clamped to, mm: `stroke_mm` less :data:`SETPOINT_MARGIN_MM` at
+    each end; None: anywhere."""
+    if stroke_mm is None:
+        return -math.inf, math.inf
+    return stroke_mm[0] + SETPOINT_MARGIN_MM, stroke_mm[1] - SETPOINT_MARGIN_MM
+
+
+def _as_stroke(stroke_mm):
+    """`stroke_mm` checked: None, or (lower, upper) with room for the setpoint margins."""
+    if stroke_mm is None:
+        return None
+    values = v.vector(stroke_mm, "stroke_mm", size=2)
+    lo, hi = float(values[0]), float(values[1])
+    if hi - lo <= 2 * SETPOINT_MARGIN_MM:
+        raise ParameterError(f"stroke_mm must be (lower, upper) with upper - lower > {2 * SETPOINT_MARGIN_MM:g} mm "
+                             f"(the setpoint margins); got ({lo:g}, {hi:g})")
+    return lo, hi
 
 
 def _floats(x, n: int, name: str) -> list:
@@ -151,11 +225,15 @@ class InputCompensation:
 class _Guarded:
     """Saturation, sensor-fault detection and fault bookkeeping shared by all."""
 
-    def __init__(self, *, ts_s: float, u_limit: float, max_speed_mm_s: float):
+    def __init__(self, *, ts_s: float, u_limit: float, max_speed_mm_s: float, stroke_mm):
         self.ts_s = v.positive(ts_s, "ts_s")
         self.u_limit = v.positive(u_limit, "u_limit")
         self.max_speed_mm_s = v.positive(max_speed_mm_s, "max_speed_mm_s")
         self._max_jump_mm = self.max_speed_mm_s * self.ts_s
+        #: End stops (lower, upper), mm, or None (a model in deviation coordinates: no stroke).
+        self.stroke_mm = _as_stroke(stroke_mm)
+        self._sensor_range = sensor_range_mm(self.stroke_mm)
+        self._setpoint_range = setpoint_range_mm(self.stroke_mm)
         self._reset_guard(None)
 
     def _reset_guard(self, position_mm) -> None:
@@ -163,7 +241,32 @@ class _Guarded:
         self._faults: list[tuple[int, str]] = []
         self._y_good = None if position_mm is None else v.real(position_mm, "position_mm")
         self._since_good = 1
+        self._n_clamps = 0
+        self._frozen_ref = math.nan  # the reading a frozen window started at
+        self._frozen_count = 0       # samples of that window so far
+        self._frozen = False         # the frozen-reading fault holds until the reading moves
         self.last_u = 0.0
+
+    @property
+    def n_setpoint_clamps(self) -> int:
+        """Samples since the last reset whose setpoint was clamped into :func:`setpoint_range_mm`."""
+        return self._n_clamps
+
+    def _setpoint(self, r: float) -> float:
+        """The setpoint clamped into :func:`setpoint_range_mm` (counted when it was)."""
+        clamped = law.clamp(r, *self._setpoint_range)
+        if clamped != r:
+            self._n_clamps += 1
+        return clamped
+
+    def _track_frozen(self, y: float, u: float) -> None:
+        """After a good sample with command `u`: extend or restart the frozen window."""
+        if abs(u) >= FROZEN_COMMAND_PWM and abs(y - self._frozen_ref) <= FROZEN_TOLERANCE_MM:
+            self._frozen_count += 1
+            self._frozen = self._frozen_count >= FROZEN_SAMPLES
+        else:
+            self._frozen_ref = y
+            self._frozen_count = 0
 
     @property
     def faults(self) -> tuple[tuple[int, str], ...]:
@@ -185,6 +288,10 @@ class _Guarded:
             return f"measurement y_mm={y!r} is not finite"
         if not math.isfinite(r):
             return f"setpoint r_mm={r!r} is not finite"
+        lo, hi = self._sensor_range
+        if y < lo or y > hi:
+            return (f"measurement y_mm={y:g} is outside the stroke [{self.stroke_mm[0]:g}, {self.stroke_mm[1]:g}] "
+                    f"mm by more than {STROKE_SENSOR_MARGIN_MM:g} mm: no rod position gives it")
         if self._y_good is not None:
             allowed = self._max_jump_mm * self._since_good
             if abs(y - self._y_good) > allowed:
@@ -198,6 +305,24 @@ class _Guarded:
     def _accept(self, y: float) -> None:
         self._y_good = y
         self._since_good = 1
+
+    def _frozen_lost(self) -> None:
+        """After a faulty sample: a frozen window not yet declared starts again."""
+        if not self._frozen:
+            self._frozen_ref = math.nan
+            self._frozen_count = 0
+
+    def _frozen_fault(self, y: float) -> str | None:
+        """The frozen-reading fault, while it holds: the reading has not moved since it was declared."""
+        if not self._frozen:
+            return None
+        if abs(y - self._frozen_ref) <= FROZEN_TOLERANCE_MM:
+            return (f"measurement frozen at {self._frozen_ref:g} mm: it moved less than {FROZEN_TOLERANCE_MM:g} mm "
+                    f"over {FROZEN_SAMPLES} samples with |u| >= {FROZEN_COMMAND_PWM:g} PWM, and has not moved since")
+        self._frozen = False
+        self._frozen_ref = y
+        self._frozen_count = 0
+        return None
 
     def _fault(self, reason: str) -> float:
         self._faults.append((self._k, reason))
@@ -249,6 +374,11 @@ class PIController(_Guarded):
         Tt of back-calculation.
     max_speed_mm_s : float, keyword-only
         Fastest physically possible rod speed; see the module docstring.
+    stroke_mm : (float, float) or None, keyword-only
+        End stops (lower, upper) in the reading's coordinates, mm (default the
+        paper's 0 and 200 mm): readings beyond them are faults and setpoints are
+        clamped inside them (module docstring). None: no stroke (a model in
+        deviation coordinates, whose y and r may be anything).
 
     Examples
     --------
@@ -270,12 +400,13 @@ class PIController(_Guarded):
         anti_windup: str = "conditional",
         tracking_time_s: float | None = None,
         max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
+        stroke_mm=DEFAULT_STROKE_MM,
     ):
         self.kp = v.real(kp, "kp")
         self.ki = v.real(ki, "ki")
         self.discretisation = v.choice(discretisation, "discretisation", DISCRETISATIONS)
         self.anti_windup = v.choice(anti_windup, "anti_windup", ANTI_WINDUP)
-        super().__init__(ts_s=ts_s, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
+        super().__init__(ts_s=ts_s, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s, stroke_mm=stroke_mm)
         if tracking_time_s is None:
             tracking_time_s = self.kp / self.ki if self.kp > 0 and self.ki > 0 else self.ts_s
         self.tracking_time_s = v.positive(tracking_time_s, "tracking_time_s")
@@ -303,6 +434,7 @@ class PIController(_Guarded):
         if reason is not None:
             u = self._fault(reason)
         else:
+            r = self._setpoint(r)
             self._accept(y)
             e = r - y
             ki_ts = self.ki * self.ts_s
@@ -333,7 +465,7 @@ class PIController(_Guarded):
 class _StateFeedback(_Guarded):
     """u = -K x + beta r on the design's realisation (:mod:`pneusid.law`)."""
 
-    def __init__(self, design, *, u_limit: float, max_speed_mm_s: float):
+    def __init__(self, design, *, u_limit: float, max_speed_mm_s: float, stroke_mm):
         self.design = v.instance(design, "design", PfcDesign)
         n = design.A.shape[0]
         # The law runs on Python floats: one IEEE operation per term, in the
@@ -344,7 +476,7 @@ class _StateFeedback(_Guarded):
         self._K = _floats(design.K, n, "design.K")
         self._beta = v.real(design.beta, "design.beta")
         self._start = None  # law.start_gains of the realisation, on the first reset at a reading
-        super().__init__(ts_s=design.ts_s, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
+        super().__init__(ts_s=design.ts_s, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s, stroke_mm=stroke_mm)
 
     @property
     def n_states(self) -> int:
@@ -360,6 +492,12 @@ class _StateFeedback(_Guarded):
         """What the realisation's input is for the command `u` (the command itself)."""
         return u
 
+    def _start_gains(self) -> list:
+        """:func:`pneusid.law.start_gains` of the realisation, as floats (computed once)."""
+        if self._start is None:
+            self._start = [[float(c) for c in g] for g in law.start_gains(self._A, self._B, self._C)]
+        return self._start
+
     def _reset_state(self, x0, position_mm, u_pwm=None) -> None:
         """Restart at `x0`, or -- given the reading `position_mm` and no `x0` -- at rest
         there with the command `u_pwm` (default 0) held: :func:`pneusid.law.start_state`."""
@@ -372,10 +510,8 @@ class _StateFeedback(_Guarded):
         if x0 is not None:
             self._x = _floats(x0, self.n_states, "x0")
         elif position_mm is not None:
-            if self._start is None:
-                self._start = [[float(c) for c in g] for g in law.start_gains(self._A, self._B, self._C)]
             y = v.real(position_mm, "position_mm")
-            self._x = law.start_state(*self._start, y, self._linear_input(u))
+            self._x = law.start_state(*self._start_gains(), y, self._linear_input(u))
         else:
             self._x = [0.0] * self.n_states
         self._reset_guard(position_mm)
@@ -403,6 +539,11 @@ class PFCController(_StateFeedback):
         See above ("model" only).
     max_speed_mm_s : float, keyword-only
         Fastest physically possible rod speed; see the module docstring.
+    stroke_mm : (float, float) or None, keyword-only
+        End stops (lower, upper) in the reading's coordinates, mm (default the
+        paper's 0 and 200 mm): readings beyond them are faults and setpoints are
+        clamped inside them (module docstring). None: no stroke (a model in
+        deviation coordinates, whose y and r may be anything).
 
     Examples
     --------
@@ -422,10 +563,11 @@ class PFCController(_StateFeedback):
         u_limit: float = PWM_LIMIT,
         offset_correction: bool = True,
         max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S,
+        stroke_mm=DEFAULT_STROKE_MM,
     ):
         self.state_source = v.choice(state_source, "state_source", STATE_SOURCES)
         self.offset_correction = v.flag(offset_correction, "offset_correction")
-        super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
+        super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s, stroke_mm=stroke_mm)
         self.reset()
 
     def reset(self, *, x0=None, position_mm: float | None = None, u_pwm: float | None = None) -> None:
@@ -460,6 +602,7 @@ class PFCController(_StateFeedback):
         if reason is None and not all(map(math.isfinite, self._x)):
             reason = f"state x={self._x} is not finite"
         if reason is None:
+            r = self._setpoint(r)
             self._accept(y)
             if self.state_source == "model" and self.offset_correction:
                 r = r - (y - law.dot(self._C, self._x))
@@ -495,6 +638,11 @@ class PFCOController(_StateFeedback):
         Saturation limit, PWM counts.
     max_speed_mm_s : float, keyword-only
         Fastest physically possible rod speed; see the module docstring.
+    stroke_mm : (float, float) or None, keyword-only
+        End stops (lower, upper) in the reading's coordinates, mm (default the
+        paper's 0 and 200 mm): readings beyond them are faults and setpoints are
+        clamped inside them (module docstring). None: no stroke (a model in
+        deviation coordinates, whose y and r may be anything).
     hold_band_mm : float, keyword-only
         Within this distance of the setpoint (|r - y| < hold_band_mm) the
         valves are shut, u = 0 (:func:`pneusid.law.hold`); 0 (default): never.
@@ -515,8 +663,8 @@ class PFCOController(_StateFeedback):
 
     def __init__(self, design, observer, *, u_limit: float = PWM_LIMIT,
                  max_speed_mm_s: float = DEFAULT_MAX_SPEED_MM_S, hold_band_mm: float = 0.0,
-                 compensation: InputCompensation | None = None):
-        super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s)
+                 compensation: InputCompensation | None = None, stroke_mm=DEFAULT_STROKE_MM):
+        super().__init__(design, u_limit=u_limit, max_speed_mm_s=max_speed_mm_s, stroke_mm=stroke_mm)
         self.observer = v.instance(observer, "observer", ObserverDesign)
         #: The matrices the law runs on (augmented with d̂ for a disturbance observer).
         self.law = law.matrices(design, observer)
@@ -595,9 +743,16 @@ class PFCOController(_StateFeedback):
         y, r = float(y_mm), float(r_mm)
         x = self._x
         reason = self._measurement_fault(y, r)
+        if reason is None:
+            reason = self._frozen_fault(y)
         if reason is None and not all(map(math.isfinite, x)):
             reason = f"observer state {x} is not finite"
         if reason is None:
+            r = self._setpoint(r)
+            if self._since_good > 1:
+                # the first good reading after a fault: restart at rest there, d̂ kept
+                x = self._x = law.start_state(*self._start_gains(), y, law.restart_input(
+                    x, self.law.disturbance, self.u_limit, self._v_safe))
             self._accept(y)
             cmd = law.unsaturated_command(self._K, self._beta, x, r)
             if math.isfinite(cmd):
@@ -611,13 +766,16 @@ class PFCOController(_StateFeedback):
                 if saturated and self.law.disturbance:
                     x_next[-1] = x[-1]  # d̂ held while the command saturates (pneusid.law)
                 self._x = x_next
+                self._track_frozen(y, u)
             else:
                 u = self._fault(f"command {cmd!r} is not finite")
                 self._x = self._predict(x)
+                self._frozen_lost()
         else:
             # no trustworthy measurement: predict with the command applied (0)
             u = self._fault(reason)
             self._x = self._predict(x)
+            self._frozen_lost()
         self._k += 1
         self.last_u = u
         return u

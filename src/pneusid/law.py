@@ -94,7 +94,7 @@ import numpy as np
 
 __all__ = ["MAX_HOLD_BAND_MM", "dot", "unsaturated_command", "saturate", "advance", "observe", "predict", "augment",
            "LawMatrices", "matrices", "closed_loop_matrices", "input_map", "input_inverse", "hold",
-           "start_gains", "start_state"]
+           "start_gains", "start_state", "clamp", "restart_input"]
 
 
 def dot(row: Sequence, x: Sequence) -> Any:
@@ -142,6 +142,45 @@ def saturate(v: Any, u_limit: float, *, out: np.ndarray | None = None) -> Any:
     if isinstance(v, np.ndarray):
         return np.clip(v, -u_limit, u_limit, out=out)
     return u_limit if v > u_limit else (-u_limit if v < -u_limit else v)
+
+
+def clamp(r: Any, lo: float, hi: float) -> Any:
+    """The setpoint `r` clamped into [lo, hi] (the stroke less a margin): exact, as C's
+    ``r < lo ? lo : (r > hi ? hi : r)``; an array element-wise.
+
+    Examples
+    --------
+    >>> clamp(300.0, 5.0, 195.0), clamp(-100.0, 5.0, 195.0), clamp(100.0, 5.0, 195.0)
+    (195.0, 5.0, 100.0)
+    """
+    if any(isinstance(a, np.ndarray) for a in (r, lo, hi)):
+        return np.where(r < lo, lo, np.where(r > hi, hi, r))
+    return lo if r < lo else (hi if r > hi else r)
+
+
+def restart_input(xhat: Sequence, disturbance: Any, u_limit: Any, v_safe: Any) -> Any:
+    """The held input the estimate restarts with after a sensor fault (:func:`start_state`).
+
+    After a fault the estimate restarts at rest at the first good reading, as if
+    the last N readings had been that one with this input held. With a
+    disturbance observer it is -d̂ (clipped to ±u_limit): the restarted d̂ is then
+    d̂ as it stood before the fault (the prediction during a fault keeps it),
+    the load it had learnt, and the rod at rest under u + d = 0 -- the valves
+    were shut. Without one it is `v_safe`, the linear block's input of the safe
+    command 0 that the valves held during the fault. Columns of many
+    controllers at once when `xhat` is (N, m).
+
+    Examples
+    --------
+    >>> restart_input([1.0, 2.0, -18.5], True, 255.0, 0.0), restart_input([1.0, 2.0], False, 255.0, 0.0)
+    (18.5, 0.0)
+    >>> restart_input([0.0, 1211.0], True, 255.0, 0.0)
+    -255.0
+    """
+    held = saturate(-xhat[-1], u_limit) if not isinstance(u_limit, np.ndarray) else np.clip(-xhat[-1], -u_limit, u_limit)
+    if isinstance(disturbance, np.ndarray):
+        return np.where(disturbance, held, v_safe)
+    return held if disturbance else v_safe
 
 
 def advance(A: Sequence, B: Sequence, x: Sequence, u: Any) -> list:

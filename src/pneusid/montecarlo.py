@@ -47,6 +47,7 @@ import pandas as pd
 from pneusid import _validate as v
 from pneusid import law
 from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM
+from pneusid.controllers import FROZEN_COMMAND_PWM, FROZEN_SAMPLES, FROZEN_TOLERANCE_MM
 from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.loadcases import LOAD_CASES, LoadCase
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
@@ -393,6 +394,10 @@ class _LawArrays:
     compensated: np.ndarray  # (M,) bool
     compensation: np.ndarray  # (5, M): law.input_map's (u0, deadbands, gains); identity if off
     v_safe: np.ndarray  # (M,): the linear block's input of the safe command 0
+    start_y: np.ndarray  # (n, M): law.start_gains, the restart after a fault
+    start_u: np.ndarray  # (n, M)
+    sensor_range: np.ndarray  # (2, M): readings outside are faults (±inf: no stroke)
+    setpoint_range: np.ndarray  # (2, M): setpoints are clamped into it
 
     @property
     def n_states(self) -> int:
@@ -460,6 +465,8 @@ def _law_arrays(controllers, name: str = "controllers") -> _LawArrays:
         compensated=stack(lambda c: c.compensation is not None).astype(bool),
         compensation=stack(lambda c: identity if c.compensation is None else c.compensation.parameters),
         v_safe=stack(lambda c: c._v_safe),
+        start_y=stack(lambda c: c._start_gains()[0]), start_u=stack(lambda c: c._start_gains()[1]),
+        sensor_range=stack(lambda c: c._sensor_range), setpoint_range=stack(lambda c: c._setpoint_range),
     )
     return unique.take(np.array([first[id(c)] for c in items]))
 
@@ -504,11 +511,24 @@ class BatchClosedLoop:
 def _law_step(L: _LawArrays, st: dict, y: np.ndarray, r: float) -> np.ndarray:
     """One sample of PFCOController.step for every controller; returns u (updates `st`)."""
     x = st["x"]
-    # _measurement_fault: non-finite y or r, or a jump larger than physically possible.
-    fault = ~np.isfinite(y) | (not math.isfinite(r))
+    # _measurement_fault: non-finite y or r, a reading outside the stroke, or a jump larger
+    # than physically possible
+    fault = ~np.isfinite(y) | (not math.isfinite(r)) | (y < L.sensor_range[0]) | (y > L.sensor_range[1])
     fault |= st["has_good"] & (np.abs(y - st["y_good"]) > L.max_jump_mm * st["since_good"])
+    # _frozen_fault: a declared frozen reading holds until the reading moves
+    still = np.abs(y - st["frozen_ref"]) <= FROZEN_TOLERANCE_MM
+    thawed = st["frozen"] & ~fault & ~still
+    fault |= st["frozen"] & ~fault & still
+    st["frozen"] &= ~thawed
+    st["frozen_ref"] = np.where(thawed, y, st["frozen_ref"])
+    st["frozen_count"] = np.where(thawed, 0, st["frozen_count"])
     fault |= ~np.isfinite(x).all(axis=0)
     ok = ~fault
+    r = law.clamp(np.full(y.shape, r), *L.setpoint_range)  # _setpoint (r only acts where there is no fault)
+    restart = ok & (st["since_good"] > 1)  # the first good reading after a fault
+    if restart.any():
+        x = np.where(restart, np.array(law.start_state(
+            L.start_y, L.start_u, y, law.restart_input(x, L.disturbance, L.u_limit, L.v_safe))), x)
     st["y_good"] = np.where(ok, y, st["y_good"])  # _accept
     st["since_good"] = np.where(ok, 1, st["since_good"])
     st["has_good"] |= ok
@@ -522,6 +542,14 @@ def _law_step(L: _LawArrays, st: dict, y: np.ndarray, r: float) -> np.ndarray:
     applied = np.where(L.compensated, law.input_map(u, *L.compensation), u)
     x_next = np.array(law.observe(L.A, L.B, L.C, L.Kob, x, applied, y))
     x_next[-1] = np.where(saturated & L.disturbance, x[-1], x_next[-1])  # d̂ held while saturated
+    # _track_frozen after a good sample; _frozen_lost after a faulty one
+    good = ~fault
+    extend = good & (np.abs(u) >= FROZEN_COMMAND_PWM) & (np.abs(y - st["frozen_ref"]) <= FROZEN_TOLERANCE_MM)
+    count = np.where(extend, st["frozen_count"] + 1, 0)
+    lost = fault & ~st["frozen"]
+    st["frozen_count"] = np.where(good | lost, count, st["frozen_count"])
+    st["frozen_ref"] = np.where(good & ~extend, y, np.where(lost, np.nan, st["frozen_ref"]))
+    st["frozen"] |= extend & (count >= FROZEN_SAMPLES)
     if fault.any():
         predicted = np.where(L.v_safe == 0.0, np.array(law.predict(L.A, x)),
                              np.array(law.advance(L.A, L.B, x, L.v_safe)))
@@ -596,7 +624,9 @@ def closed_loop_batch(
     n = r.size
     meas = rig.reset(position_mm=initial_position_mm, load_kg=load_kg, orientation=orientation)
     st = {"x": np.zeros_like(L.B), "y_good": np.zeros(m), "has_good": np.zeros(m, dtype=bool),
-          "since_good": np.ones(m, dtype=np.int64), "n_faults": np.zeros(m, dtype=np.int64)}
+          "since_good": np.ones(m, dtype=np.int64), "n_faults": np.zeros(m, dtype=np.int64),
+          "frozen": np.zeros(m, dtype=bool), "frozen_ref": np.full(m, np.nan),
+          "frozen_count": np.zeros(m, dtype=np.int64)}
     # One row per run, filled a column (sample) at a time: the result's layout
     # without a transposing copy of five (runs, samples) arrays at the end.
     Y = np.empty((m, n))
