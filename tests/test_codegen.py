@@ -81,7 +81,10 @@ class Driver:
 
 
 def _reason_code(reason: str) -> int:
+    if "outside the stroke" in reason:
+        return FAULT_CODES["OUT_OF_STROKE"]
     for start, name in (
+        ("measurement frozen", "FROZEN"),
         ("measurement y_mm=", "Y_NOT_FINITE"),
         ("setpoint r_mm=", "R_NOT_FINITE"),
         ("measurement jumped", "JUMP"),
@@ -222,14 +225,16 @@ def test_double_header_valves_are_the_comparator_of_u(double_driver, trajectory)
 
 def test_first_order_header_is_bitwise_python(tmp_path):
     # n = 1: every product is one multiplication, so the BLAS has no freedom
-    d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
-    path = write_gains(tmp_path / "g.json", build_gains(d, design_observer(d.A, d.C, [0.1]), u_limit=100.0))
+    # an integrating plant: u = 0.4 (r - x̂), negative above the setpoint
+    d = design_pfc(control.tf([0, 0.5], [1, -1.0], 0.01), lam=0.8, n1=1)
+    path = write_gains(tmp_path / "g.json", build_gains(d, design_observer(d.A, d.C, [0.1]), u_limit=30.0))
     g = read_gains(path)
     drv = _build(tmp_path / "c", c_header(g, prefix="fo"), "fo")
     rng = np.random.default_rng(3)
     n = 300
-    y = np.cumsum(0.5 * rng.standard_normal(n))
-    r = np.repeat(rng.uniform(-400, 400, n // 30), 30)  # saturates at +-100 both ways
+    # mid-stroke; setpoints beyond both ends are clamped into the stroke and still saturate at +-30
+    y = 100.0 + np.cumsum(0.5 * rng.standard_normal(n))
+    r = 100.0 + np.repeat(rng.uniform(-400, 400, n // 30), 30)
     y[42:] += y[39] + 29.0 - y[42]  # 3 samples after the last good one: 29 mm of 30 allowed
     y[[40, 41]] = [np.nan, np.inf]
     y[100] = y[99] + 10.5  # one sample: at most 10 mm
@@ -237,7 +242,7 @@ def test_first_order_header_is_bitwise_python(tmp_path):
     x0 = [3.0]
     c = drv.step(y, r, x0=x0)
     py = _python_run(g, y, r, x0=x0)
-    assert np.any(py["u"] == 100.0) and np.any(py["u"] == -100.0)
+    assert np.any(py["u"] == 30.0) and np.any(py["u"] == -30.0)
     assert [k for k, _ in py["faults"]] == [40, 41, 100, 150]
     _assert_same_bookkeeping(c, py)
     np.testing.assert_array_equal(c["u"], py["u"])
@@ -245,22 +250,23 @@ def test_first_order_header_is_bitwise_python(tmp_path):
 
 
 def test_state_and_command_overflow_faults_as_python(double_driver, eq1_gains):
-    # a first sample of 1e308 mm (no previous position) overflows x̂ (|Kob_1| > 1.8);
-    # from then on the estimate is not finite and every sample is a fault, as in Python
-    y = [1e308] * 4
-    r = [0.0] * 4
-    c = double_driver.step(y, r)
-    py = _python_run(eq1_gains, y, r)
-    assert not np.all(np.isfinite(py["xhat"][0]))
-    assert py["last_fault"][-1] == FAULT_CODES["STATE_NOT_FINITE"]
+    # a reading within the stroke and a clamped setpoint cannot overflow the law; an estimate
+    # of 1e308 can: -K x̂ overflows (the command is not finite: safe state) and the prediction
+    # A x̂ overflows the estimate, so from then on every sample is a fault, as in Python
+    y, r, x0 = [50.0] * 4, [50.0] * 4, [1e308] * 3
+    c = double_driver.step(y, r, x0=x0)
+    py = _python_run(eq1_gains, y, r, x0=x0)
+    assert py["last_fault"][0] == FAULT_CODES["U_NOT_FINITE"]
+    assert not np.all(np.isfinite(py["xhat"][0])) and py["last_fault"][-1] == FAULT_CODES["STATE_NOT_FINITE"]
     _assert_same_bookkeeping(c, py)
     np.testing.assert_array_equal(c["u"], py["u"])
-    # beta * r overflows: the command is not finite -> safe state
-    c = double_driver.step([0.0, 0.0], [1e308, 1.0])
-    py = _python_run(eq1_gains, [0.0, 0.0], [1e308, 1.0])
-    assert py["last_fault"][0] == FAULT_CODES["U_NOT_FINITE"] and py["n_faults"][-1] == 1
+    # a reading of 1e308 mm is outside the stroke (a fault), a setpoint of 1e308 mm clamped
+    c = double_driver.step([1e308, 50.0], [50.0, 1e308], position_mm=50.0)
+    py = _python_run(eq1_gains, [1e308, 50.0], [50.0, 1e308], position_mm=50.0)
+    assert py["last_fault"][0] == FAULT_CODES["OUT_OF_STROKE"] and py["n_faults"][-1] == 1
+    assert np.isfinite(py["u"]).all() and py["u"][1] > 0 and double_driver.ctl.n_setpoint_clamps == 1
     _assert_same_bookkeeping(c, py)
-    np.testing.assert_allclose(c["u"], py["u"], rtol=1e-12)
+    np.testing.assert_array_equal(c["u"], py["u"])
 
 
 def test_reset_with_a_non_finite_position_is_refused(double_driver):

@@ -79,8 +79,10 @@ _EXPORTS = {
     "pneusid.controllers": (
         "InputCompensation", "PIController", "PFCController", "PFCOController",
         "closed_loop_matrices", "DISCRETISATIONS", "ANTI_WINDUP", "STATE_SOURCES",
-        "DEFAULT_MAX_SPEED_MM_S"
+        "DEFAULT_MAX_SPEED_MM_S", "STROKE_SENSOR_MARGIN_MM", "SETPOINT_MARGIN_MM", "FROZEN_COMMAND_PWM",
+        "FROZEN_TOLERANCE_MM", "FROZEN_SAMPLES", "DEFAULT_STROKE_MM", "sensor_range_mm", "setpoint_range_mm"
     ),
+    "pneusid.faults": ("FAULT_KINDS", "SensorFault"),
     "pneusid.tuning": (
         "DEFAULT_LAM_VALUES", "RULES", "OBJECTIVES", "tune_grid", "select", "rank",
         "objective_values", "optimise", "OptimiseResult", "ROBUST_REFUSED_PENALTY_MM_S",
@@ -153,7 +155,7 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "gains", "gate", "ident", "law",
+    "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation", "faults", "gains", "gate", "ident", "law",
     "loadcases", "logs", "metrics", "model", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })

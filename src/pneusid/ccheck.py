@@ -80,6 +80,7 @@ void chk_xhat(const @P@_state *s, R *out)
 unsigned long chk_n_faults(const @P@_state *s) { return (unsigned long)s->n_faults; }
 unsigned long chk_last_fault_k(const @P@_state *s) { return (unsigned long)s->last_fault_k; }
 int chk_last_fault(const @P@_state *s) { return s->last_fault; }
+unsigned long chk_n_setpoint_clamps(const @P@_state *s) { return (unsigned long)s->n_setpoint_clamps; }
 R chk_last_u(const @P@_state *s) { return s->last_u; }
 """
 
@@ -133,6 +134,7 @@ class CompiledController:
         lib.chk_valves.restype = None
         lib.chk_xhat.argtypes, lib.chk_xhat.restype = [state_p, real_p], None
         for name, restype in (("chk_n_faults", ctypes.c_ulong), ("chk_last_fault_k", ctypes.c_ulong),
+                              ("chk_n_setpoint_clamps", ctypes.c_ulong),
                               ("chk_last_fault", ctypes.c_int), ("chk_last_u", R)):
             getattr(lib, name).argtypes, getattr(lib, name).restype = [state_p], restype
         self.n_states = int(lib.chk_n_states())
@@ -187,6 +189,11 @@ class CompiledController:
     def n_faults(self) -> int:
         """Sensor faults since the reset (``state.n_faults``)."""
         return int(self._lib.chk_n_faults(self._state))
+
+    @property
+    def n_setpoint_clamps(self) -> int:
+        """Steps whose setpoint was clamped into the stroke (``state.n_setpoint_clamps``)."""
+        return int(self._lib.chk_n_setpoint_clamps(self._state))
 
     @property
     def last_fault_k(self) -> int:

@@ -59,7 +59,7 @@ import jinja2
 import numpy as np
 
 from pneusid import _validate as v
-from pneusid import law
+from pneusid import controllers, law
 from pneusid._files import atomic_write_text, sha256_of
 from pneusid.constants import DUTY_MAX
 from pneusid.errors import CodegenError, ParameterTypeError
@@ -82,7 +82,9 @@ FAULT_CODES = {
     "NONE": 0,
     "Y_NOT_FINITE": 1,
     "R_NOT_FINITE": 2,
+    "OUT_OF_STROKE": 6,  # numbered after the older codes, which a target may already use
     "JUMP": 3,
+    "FROZEN": 7,
     "STATE_NOT_FINITE": 4,
     "U_NOT_FINITE": 5,
 }
@@ -281,6 +283,9 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
         v_safe=0.0 if g.compensation is None else float(g.compensation.linear_input(0.0)),
         u_limit=g.u_limit, max_speed_mm_s=g.max_speed_mm_s,
         max_jump_mm=g.max_speed_mm_s * g.design.ts_s,
+        sensor_range=tuple(lit(x) for x in controllers.sensor_range_mm()),
+        setpoint_range=tuple(lit(x) for x in controllers.setpoint_range_mm()),
+        frozen=(lit(controllers.FROZEN_COMMAND_PWM), lit(controllers.FROZEN_TOLERANCE_MM), controllers.FROZEN_SAMPLES),
         source=source, created=prov.get("created", "?"), made_by=prov.get("pneusid_version", "?"),
         origin=prov.get("source", "-"), version=__version__,
         fault_codes=FAULT_CODES, zero=lit(0.0), half=lit(0.5),
