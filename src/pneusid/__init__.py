@@ -161,8 +161,8 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
-    "calibration", "cases", "cbuild", "ccheck", "cli", "codegen", "constants", "controllers", "errors", "excitation",
-    "faults", "fitness", "gains", "gate", "ident", "identify", "law",
+    "faults",
+    "calibration", "cases", "cbuild", "ccheck", "checkrun", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "identify", "law",
     "loadcases", "logs", "metrics", "model", "modelfile", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
 })
