@@ -290,6 +290,16 @@ class _SeparableOe:
         return float(e @ e)
 
 
+def numerator_for(u: np.ndarray, y: np.ndarray, f: np.ndarray, nb: int, nk: int) -> np.ndarray:
+    """The B (MATLAB layout, ``nk`` leading zeros) of least simulation error for the
+    denominator `f`, with the output offset and the initial state estimated: the
+    regression the OE search solves at every F (public inside ident: the subspace
+    step of :mod:`pneusid.ident.state_space` takes its B from it)."""
+    f = np.asarray(f, dtype=float)
+    theta = _SeparableOe(u, y, f.size - 1, nb, nk, False, True).solve(f)[0]
+    return np.concatenate([np.zeros(nk), theta[:nb]])
+
+
 # Eigenvalues of the column-scaled Gram matrix below this fraction of the
 # largest are directions the data do not determine (a slow free response and the
 # constant, say): left out, as a truncated SVD would.
