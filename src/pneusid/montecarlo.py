@@ -36,22 +36,28 @@ import concurrent.futures as cf
 import dataclasses
 import math
 import os
+import socket
 import time
 import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
+from urllib.parse import urlsplit
 
 import numpy as np
 import pandas as pd
+from scipy.stats import truncnorm
 
 from pneusid import _validate as v
 from pneusid import law
-from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM
-from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.cases import LOAD_CASES, LoadCase
+from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM
+from pneusid.controllers import FROZEN_COMMAND_PWM, FROZEN_SAMPLES, FROZEN_TOLERANCE_MM, PFCOController
+from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
+from pneusid.rig import paper_twin
 from pneusid.rig.batch import BatchRig
 from pneusid.rig.parameters import RigParameters
+from pneusid.simulate import single_step
 
 __all__ = [
     "DISTRIBUTIONS",
@@ -151,8 +157,6 @@ class ParameterSpread:
         """`n` factors drawn from `rng` (shape (n,))."""
         if self.distribution == "uniform":
             return rng.uniform(1.0 - self.relative, 1.0 + self.relative, size=n)
-        from scipy.stats import truncnorm
-
         return truncnorm.rvs(-3.0, 3.0, loc=1.0, scale=self.relative, size=n, random_state=rng)
 
     def describe(self) -> str:
@@ -290,8 +294,6 @@ class ScenarioSet:
 
     def __post_init__(self) -> None:
         if self.rig is None:
-            from pneusid.rig import paper_twin
-
             object.__setattr__(self, "rig", paper_twin())
         v.instance(self.rig, "rig", RigParameters)
         object.__setattr__(self, "load_cases", _as_load_cases(self.load_cases))
@@ -393,6 +395,10 @@ class _LawArrays:
     compensated: np.ndarray  # (M,) bool
     compensation: np.ndarray  # (5, M): law.input_map's (u0, deadbands, gains); identity if off
     v_safe: np.ndarray  # (M,): the linear block's input of the safe command 0
+    start_y: np.ndarray  # (n, M): law.start_gains, the restart after a fault
+    start_u: np.ndarray  # (n, M)
+    sensor_range: np.ndarray  # (2, M): readings outside are faults (±inf: no stroke)
+    setpoint_range: np.ndarray  # (2, M): setpoints are clamped into it
 
     @property
     def n_states(self) -> int:
@@ -405,8 +411,6 @@ class _LawArrays:
 
 def _as_controller(item, name: str):
     """A PFCOController from a PFCOController, a Gains or a (PfcDesign, ObserverDesign) pair."""
-    from pneusid.controllers import PFCOController
-
     if isinstance(item, PFCOController):
         return item
     if callable(getattr(item, "controller", None)) and hasattr(item, "observer"):
@@ -460,6 +464,8 @@ def _law_arrays(controllers, name: str = "controllers") -> _LawArrays:
         compensated=stack(lambda c: c.compensation is not None).astype(bool),
         compensation=stack(lambda c: identity if c.compensation is None else c.compensation.parameters),
         v_safe=stack(lambda c: c._v_safe),
+        start_y=stack(lambda c: c._start_gains()[0]), start_u=stack(lambda c: c._start_gains()[1]),
+        sensor_range=stack(lambda c: c._sensor_range), setpoint_range=stack(lambda c: c._setpoint_range),
     )
     return unique.take(np.array([first[id(c)] for c in items]))
 
@@ -504,11 +510,24 @@ class BatchClosedLoop:
 def _law_step(L: _LawArrays, st: dict, y: np.ndarray, r: float) -> np.ndarray:
     """One sample of PFCOController.step for every controller; returns u (updates `st`)."""
     x = st["x"]
-    # _measurement_fault: non-finite y or r, or a jump larger than physically possible.
-    fault = ~np.isfinite(y) | (not math.isfinite(r))
+    # _measurement_fault: non-finite y or r, a reading outside the stroke, or a jump larger
+    # than physically possible
+    fault = ~np.isfinite(y) | (not math.isfinite(r)) | (y < L.sensor_range[0]) | (y > L.sensor_range[1])
     fault |= st["has_good"] & (np.abs(y - st["y_good"]) > L.max_jump_mm * st["since_good"])
+    # _frozen_fault: a declared frozen reading holds until the reading moves
+    still = np.abs(y - st["frozen_ref"]) <= FROZEN_TOLERANCE_MM
+    thawed = st["frozen"] & ~fault & ~still
+    fault |= st["frozen"] & ~fault & still
+    st["frozen"] &= ~thawed
+    st["frozen_ref"] = np.where(thawed, y, st["frozen_ref"])
+    st["frozen_count"] = np.where(thawed, 0, st["frozen_count"])
     fault |= ~np.isfinite(x).all(axis=0)
     ok = ~fault
+    r = law.clamp(np.full(y.shape, r), *L.setpoint_range)  # _setpoint (r only acts where there is no fault)
+    restart = ok & (st["since_good"] > 1)  # the first good reading after a fault
+    if restart.any():
+        x = np.where(restart, np.array(law.start_state(
+            L.start_y, L.start_u, y, law.restart_input(x, L.disturbance, L.u_limit, L.v_safe))), x)
     st["y_good"] = np.where(ok, y, st["y_good"])  # _accept
     st["since_good"] = np.where(ok, 1, st["since_good"])
     st["has_good"] |= ok
@@ -522,6 +541,14 @@ def _law_step(L: _LawArrays, st: dict, y: np.ndarray, r: float) -> np.ndarray:
     applied = np.where(L.compensated, law.input_map(u, *L.compensation), u)
     x_next = np.array(law.observe(L.A, L.B, L.C, L.Kob, x, applied, y))
     x_next[-1] = np.where(saturated & L.disturbance, x[-1], x_next[-1])  # d̂ held while saturated
+    # _track_frozen after a good sample; _frozen_lost after a faulty one
+    good = ~fault
+    extend = good & (np.abs(u) >= FROZEN_COMMAND_PWM) & (np.abs(y - st["frozen_ref"]) <= FROZEN_TOLERANCE_MM)
+    count = np.where(extend, st["frozen_count"] + 1, 0)
+    lost = fault & ~st["frozen"]
+    st["frozen_count"] = np.where(good | lost, count, st["frozen_count"])
+    st["frozen_ref"] = np.where(good & ~extend, y, np.where(lost, np.nan, st["frozen_ref"]))
+    st["frozen"] |= extend & (count >= FROZEN_SAMPLES)
     if fault.any():
         predicted = np.where(L.v_safe == 0.0, np.array(law.predict(L.A, x)),
                              np.array(law.advance(L.A, L.B, x, L.v_safe)))
@@ -596,7 +623,9 @@ def closed_loop_batch(
     n = r.size
     meas = rig.reset(position_mm=initial_position_mm, load_kg=load_kg, orientation=orientation)
     st = {"x": np.zeros_like(L.B), "y_good": np.zeros(m), "has_good": np.zeros(m, dtype=bool),
-          "since_good": np.ones(m, dtype=np.int64), "n_faults": np.zeros(m, dtype=np.int64)}
+          "since_good": np.ones(m, dtype=np.int64), "n_faults": np.zeros(m, dtype=np.int64),
+          "frozen": np.zeros(m, dtype=bool), "frozen_ref": np.full(m, np.nan),
+          "frozen_count": np.zeros(m, dtype=np.int64)}
     # One row per run, filled a column (sample) at a time: the result's layout
     # without a transposing copy of five (runs, samples) arrays at the end.
     Y = np.empty((m, n))
@@ -782,9 +811,6 @@ def scheduler_address(value, name: str = "client", *, probe: bool = True) -> str
     ...
     pneusid.errors.ParameterError: --scheduler tcp://127.0.0.1:notaport: the port must be an integer 1..65535; got 'notaport'
     """
-    import socket
-    from urllib.parse import urlsplit
-
     if not isinstance(value, str):
         raise ParameterTypeError(f"{name} must be a scheduler address string; got {v.describe(value)}")
     scheme, sep, rest = value.partition("://")
@@ -817,6 +843,7 @@ def _executor_for(executor, client, n_chunks):
             else:
                 raise ParameterError(f"client must be a distributed.Client or a scheduler address "
                                      f"such as 'tcp://HOST:PORT'; got {client!r}")
+            # dask.distributed: an optional extra (cluster), only for a scheduler address
             from distributed import Client
 
             owned = Client(client)
@@ -900,8 +927,6 @@ def evaluate(
     >>> res.values("iae_mm_s").shape, res.n_faults.tolist()
     ((1, 2), [[0, 0]])
     """
-    from pneusid.simulate import single_step
-
     v.instance(scenarios, "scenarios", ScenarioSet)
     law_all = _law_arrays(designs, "designs")
     n_designs = law_all.beta.size
