@@ -159,3 +159,33 @@ def test_a_healthy_run_has_no_fault(gains, law):
             closed_loop(c, Rig(paper_twin(), seed=3), single_step(100.0, duration_s=5.0), load_kg=case.load_kg,
                         orientation=case.orientation, reset_at_reading=True)
         assert c.n_faults == 0 and c.n_setpoint_clamps == 0, case.label()
+
+
+@pytest.mark.parametrize("law", ["pfc-o", "offset-free"])
+def test_the_batch_kernel_follows_the_runtime_through_every_fault(gains, law):
+    # the readings of every scenario, replayed through the batched law of pneusid.montecarlo
+    # (the scenarios of one setpoint as the columns of one batch) and compared with the
+    # runtime's commands on them: bit for bit (stroke, frozen reading, restart, clamp)
+    from pneusid.montecarlo import _law_arrays, _law_step
+
+    groups = {}
+    for scenario, (_, _, y0, r_mm, _) in SCENARIOS.items():
+        t, _, u, y_read = _run(gains[law].controller(), scenario, 0.0, "horizontal")
+        groups.setdefault((y0, r_mm), []).append((y_read, u))
+    checked = 0
+    for (y0, r_mm), runs in groups.items():
+        m, n = len(runs), min(len(y) for y, _ in runs)
+        ctrls = [gains[law].controller() for _ in runs]
+        for c in ctrls:
+            c.reset(position_mm=y0)  # as closed_loop(reset_at_reading=True) does
+        L = _law_arrays(ctrls)
+        st = {"x": np.array([c.state for c in ctrls]).T, "y_good": np.full(m, y0), "has_good": np.ones(m, dtype=bool),
+              "since_good": np.ones(m, dtype=np.int64), "n_faults": np.zeros(m, dtype=np.int64),
+              "frozen": np.zeros(m, dtype=bool), "frozen_ref": np.full(m, np.nan),
+              "frozen_count": np.zeros(m, dtype=np.int64)}
+        with np.errstate(invalid="ignore", over="ignore"):
+            for k in range(n):
+                u = _law_step(L, st, np.array([y[k] for y, _ in runs]), r_mm)
+                np.testing.assert_array_equal(u, [u_run[k] for _, u_run in runs], err_msg=f"sample {k}")
+        checked += int(st["n_faults"].sum())
+    assert checked > 500  # the replays went through the faults
