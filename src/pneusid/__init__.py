@@ -72,7 +72,9 @@ _EXPORTS = {
         "VERDICTS", "DesignVerdict", "ringing", "check_design"
     ),
     "pneusid.fitness": (
-        "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases"
+        "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases",
+        "NO_WORSE_IAE_RATIO", "NO_WORSE_ESS_POINTS", "NO_WORSE_DRAWS", "FeatureCost", "features_text",
+        "plain_of", "compare_with_plain"
     ),
     "pneusid.robustness": (
         "LOOPS", "MS_GUIDELINE", "Margins", "loop_transfer", "margins", "sensitivity_peak",
@@ -90,7 +92,7 @@ _EXPORTS = {
         "objective_values", "optimise", "OptimiseResult", "ROBUST_REFUSED_PENALTY_MM_S",
         "ROBUST_LAM_BOUNDS", "ROBUST_OBSERVER_POLE_BOUNDS", "ROBUST_DISTURBANCE_POLE_BOUNDS",
         "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustSettings", "RobustProgress",
-        "RobustResult", "robust", "ROBUST_TARGETS", "robust_targets"
+        "RobustResult", "robust", "ROBUST_TARGETS", "robust_targets", "ROBUST_CHATTER_REFERENCE"
     ),
     "pneusid.simulate": (
         "LinearPlant", "BatchRun", "single_step", "multi_step", "closed_loop", "pfco_batch",
