@@ -141,7 +141,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
         n_parameters, "n_parameters", minimum=0)
     vv = m.nonlinearity(uu) if m.nonlinearity is not None else uu
     return polynomial_figures(m.a, m.b, vv, yy, u=uu, output_error=m.output_error, n0=n0, n_parameters=d,
-                              horizon=prediction_horizon, initial=initial, max_lag=max_lag)
+                              prediction_horizon=prediction_horizon, initial=initial, max_lag=max_lag)
 
 
 def step_velocity(model: Any, *, ts_s: float | None = None, u_pwm: float = PWM_LIMIT,

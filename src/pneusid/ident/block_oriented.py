@@ -356,7 +356,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
         noise_variance=sigma2, trend=trend, validation_trend=trend if val_pair is not None else None,
         condition_number=cond, notes=tuple(nl.notes), _names=tuple(names),
         _data=(ud, yd - dy), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
+        _figure_options=dict(prediction_horizon=prediction_horizon, initial=initial, max_lag=max_lag),
     )
 
 

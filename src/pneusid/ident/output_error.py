@@ -586,7 +586,7 @@ def estimate_oe(data, val_pair, block: LinearBlock, *, detrend, initial: str, pr
         noise_variance=sigma2, trend=trend, validation_trend=trend if val_pair is not None else None,
         condition_number=cond, n_evaluations=fit.n_evaluations, converged=fit.converged, start=fit.start,
         _data=(ud, yd - dy), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag), **fields,
+        _figure_options=dict(prediction_horizon=prediction_horizon, initial=initial, max_lag=max_lag), **fields,
     )
 
 

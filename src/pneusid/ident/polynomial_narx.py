@@ -104,12 +104,12 @@ class NarxResult(IdentifiedModel):
 
     def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         k0 = self.max_lag
-        horizon = self._figure_options["horizon"]
+        horizon = self._figure_options["prediction_horizon"]
         sim = self.simulate_deviations(u, y)
         one = self.predict_deviations(u, y, 1)
         pred = one if horizon == 1 else self.predict_deviations(u, y, horizon)
         return figures_of(y, simulated=sim, predicted=pred, residuals=y[k0:] - one[k0:], residual_input=u[k0:],
-                          n_parameters=self.n_parameters, horizon=horizon, initial="data",
+                          n_parameters=self.n_parameters, prediction_horizon=horizon, initial="data",
                           max_lag=self._figure_options["max_lag"])
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "data") -> np.ndarray:
@@ -278,5 +278,5 @@ def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 
         ylag=ylag, xlag=xlag, degree=degree, criterion=criterion, operating_point=(u_op, y_op),
         trend=trend, validation_trend=trend if val_pair is not None else None, condition_number=cond,
         _estimator=est, _data=(ud, yd), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, max_lag=max_lag),
+        _figure_options=dict(prediction_horizon=prediction_horizon, max_lag=max_lag),
     )

@@ -296,5 +296,5 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         trend=trend, validation_trend=trend if val_pair is not None else None,
         intercept=c, condition_number=cond,
         _data=(ud, yd, e), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
+        _figure_options=dict(prediction_horizon=prediction_horizon, initial=initial, max_lag=max_lag),
     )

@@ -436,7 +436,7 @@ def _explained_share(cov: np.ndarray, cross: np.ndarray, energy: float) -> float
 
 
 def figures_of(y: np.ndarray, *, simulated: np.ndarray, predicted: np.ndarray, residuals: np.ndarray,
-               residual_input: np.ndarray, n_parameters: int, horizon: int, initial: str,
+               residual_input: np.ndarray, n_parameters: int, prediction_horizon: int, initial: str,
                max_lag: int) -> Figures:
     """The MATLAB figures of any model from its outputs on one data set.
 
@@ -451,12 +451,12 @@ def figures_of(y: np.ndarray, *, simulated: np.ndarray, predicted: np.ndarray, r
     y : ndarray, shape (N,)
         Measured output (deviations).
     simulated, predicted : ndarray, shape (N,), keyword-only
-        The model's free-run and `horizon`-step outputs.
+        The model's free-run and `prediction_horizon`-step outputs.
     residuals : ndarray, shape (M,), keyword-only
         One-step prediction errors over the samples with a full past.
     residual_input : ndarray, shape (M,), keyword-only
         The input at the same samples.
-    n_parameters, horizon : int, keyword-only
+    n_parameters, prediction_horizon : int, keyword-only
     initial : str, keyword-only
         The initial conditions the free run used (recorded).
     max_lag : int, keyword-only
@@ -470,7 +470,7 @@ def figures_of(y: np.ndarray, *, simulated: np.ndarray, predicted: np.ndarray, r
     --------
     >>> y = np.array([0.0, 1.0, 0.0, 1.0, 0.0, 1.0])
     >>> f = figures_of(y, simulated=y, predicted=y, residuals=np.array([0.1, -0.1, 0.2, 0.0]),
-    ...                residual_input=np.array([1.0, 0.0, 1.0, 0.0]), n_parameters=1, horizon=1,
+    ...                residual_input=np.array([1.0, 0.0, 1.0, 0.0]), n_parameters=1, prediction_horizon=1,
     ...                initial="zero", max_lag=2)
     >>> f.fit_percent, round(f.loss, 4), f.criteria.n_samples
     (100.0, 0.015, 4)
@@ -488,7 +488,7 @@ def figures_of(y: np.ndarray, *, simulated: np.ndarray, predicted: np.ndarray, r
         n_samples=int(y.shape[0]),
         fit_percent=fit_percent(y, simulated),
         prediction_fit_percent=fit_percent(y, predicted),
-        prediction_horizon=horizon,
+        prediction_horizon=prediction_horizon,
         initial=initial,
         criteria=crit,
         residual_test=test,
@@ -500,8 +500,8 @@ def figures_of(y: np.ndarray, *, simulated: np.ndarray, predicted: np.ndarray, r
     )
 
 
-def polynomial_figures(a, b, v, y, *, n0: int, n_parameters: int, horizon: int, initial: str, max_lag: int,
-                       u=None, output_error: bool = False, residuals=None) -> Figures:
+def polynomial_figures(a, b, v, y, *, n0: int, n_parameters: int, prediction_horizon: int, initial: str,
+                       max_lag: int, u=None, output_error: bool = False, residuals=None) -> Figures:
     """Figures of a polynomial model B/A driven by `v`, on output deviations `y`.
 
     The one computation of the figures of every polynomial structure
@@ -522,7 +522,7 @@ def polynomial_figures(a, b, v, y, *, n0: int, n_parameters: int, horizon: int, 
         The input the polynomials see (``f(u)`` for a Hammerstein model).
     y : ndarray, shape (N,)
         Output deviations.
-    n0, n_parameters, horizon, initial, max_lag : keyword-only
+    n0, n_parameters, prediction_horizon, initial, max_lag : keyword-only
         First sample with a full past, d, k of the k-step fit, free-run
         initial conditions, lags of the residual tests.
     u : ndarray, shape (N,), keyword-only, optional
@@ -540,12 +540,14 @@ def polynomial_figures(a, b, v, y, *, n0: int, n_parameters: int, horizon: int, 
     if output_error:
         e = y - sim if residuals is None else residuals
         return figures_of(y, simulated=sim, predicted=sim, residuals=e, residual_input=u,
-                          n_parameters=n_parameters, horizon=horizon, initial=initial, max_lag=max_lag)
+                          n_parameters=n_parameters, prediction_horizon=prediction_horizon, initial=initial,
+                          max_lag=max_lag)
     e = one_step_errors(a, b, v, y, n0) if residuals is None else residuals
-    if horizon == 1:  # the one-step predictor is y - e where the past is complete
+    if prediction_horizon == 1:  # the one-step predictor is y - e where the past is complete
         pred = y.copy()
         pred[n0:] = y[n0:] - e
     else:
-        pred = predict(a, b, v, y, horizon)
+        pred = predict(a, b, v, y, prediction_horizon)
     return figures_of(y, simulated=sim, predicted=pred, residuals=e, residual_input=u[n0:],
-                      n_parameters=n_parameters, horizon=horizon, initial=initial, max_lag=max_lag)
+                      n_parameters=n_parameters, prediction_horizon=prediction_horizon, initial=initial,
+                      max_lag=max_lag)
