@@ -24,6 +24,7 @@ from pneusid.calibration import (
     calibrate,
     calibrate_to_indices,
     check_paper_targets,
+    judge_calibration,
     paper_gains,
     paper_targets,
     parse_bounds,
@@ -355,3 +356,73 @@ def test_target_check_fails_each_target_alone():
         check_paper_targets(table().drop(columns="paper_rise_time_s"))
     with pytest.raises(ParameterError, match="table must hold the 0 kg and 10 kg horizontal cases"):
         check_paper_targets(table().iloc[1:])
+
+
+# --------------------------------------------------------------- verdict
+class TestVerdict:
+    """The calibration's verdict (pneusid.calibration.judge_calibration), as identify judges a model."""
+
+    U = ([255.0] * 30 + [0.0] * 20 + [-255.0] * 30 + [0.0] * 20) * 2
+
+    def _log(self, params, run_id):
+        return Rig(params, seed=2).run(self.U, kind="identification", run_id=run_id, position_mm=80.0)
+
+    def test_a_twin_that_is_the_rig_is_accepted(self):
+        res = calibrate([self._log(BASE, "right")], parameters=["dead_volume_cm3"])
+        verdict = res.verdict
+        assert verdict.status == "accept", verdict.reasons
+        assert {c.name for c in verdict.checks.values() if c.passed} == {"fit", "free_run", "bounds", "conditioning"}
+        assert verdict.checks["fit"].value == pytest.approx(res.fit["fit_percent"].min())
+
+    def test_a_twin_that_cannot_follow_the_rig_is_rejected_and_says_why(self, tmp_path, capsys):
+        # The rig's valves pass 40 % of the twin's flow; only dead volume and friction may move,
+        # the dead volume in a narrow range: the fit is poor, the free run worse than the mean.
+        slow = dataclasses.replace(BASE, inlet_conductance_dm3_s_bar=0.4 * BASE.inlet_conductance_dm3_s_bar,
+                                   outlet_conductance_dm3_s_bar=0.4 * BASE.outlet_conductance_dm3_s_bar)
+        log = self._log(slow, "slow")
+        (tmp_path / "logs").mkdir()
+        write_log(tmp_path / "logs" / log.entry.file, log.data, log.entry)
+        out = tmp_path / "rig.json"
+        assert main(["rig", "calibrate", str(tmp_path / "logs" / log.entry.file), "--params", "dead_volume_cm3",
+                     "coulomb_friction_n", "--bounds", "dead_volume_cm3=5:12", "-o", str(out), "--quiet"]) == 0
+        text = capsys.readouterr().out
+        assert "verdict: REJECT" in text
+        verdict = read_rig(out).calibration["verdict"]
+        assert verdict["status"] == "reject"
+        checks = verdict["checks"]
+        assert checks["fit"]["pass"] is False and checks["fit"]["value"] < 50
+        assert checks["free_run"]["pass"] is False and checks["free_run"]["value"] < 0
+        assert checks["bounds"]["pass"] is False and "dead_volume_cm3" in checks["bounds"]["parameters"]
+        for reason in verdict["reasons"][:3]:
+            assert f"  - {reason}" in text
+        assert verdict["reasons"][0].startswith("worst fit")  # reject-checks first
+
+    def test_thresholds_of_each_check(self):
+        res = calibrate([self._log(BASE, "right")], parameters=["dead_volume_cm3", "coulomb_friction_n"])
+        assert res.verdict.status == "accept", res.verdict.reasons
+
+        def judged(**changes):
+            return judge_calibration(dataclasses.replace(res, **changes))
+
+        fit = res.fit.copy()
+        fit.loc[0, "fit_percent"] = 65.0  # between reject (50) and accept (80): caution
+        assert judged(fit=fit).status == "caution"
+        fit.loc[0, "fit_percent"] = 48.0
+        assert judged(fit=fit).status == "reject"
+        fit = res.fit.copy()
+        fit.loc[1, "free_run_fit_percent"] = -127.0
+        v = judged(fit=fit)
+        assert v.status == "reject" and "-127.0 %" in v.reasons[0]
+        fit.loc[1, "weight"] = 0.0  # a signal not fitted is not judged
+        assert judged(fit=fit).status == "accept"
+        sd = res.standard_deviations.copy()
+        sd[1] = 1.3 * res.estimates[1]  # ±130 %
+        v = judged(standard_deviations=sd)
+        assert v.status == "caution" and "coulomb_friction_n ±130 %" in v.reasons[0]
+        v = judged(lower=np.array([res.estimates[0], 0.0]))  # the estimate on its lower bound
+        assert v.status == "caution" and "dead_volume_cm3" in v.checks["bounds"].message
+        with pytest.raises(ParameterError, match="fit_reject_percent"):
+            judge_calibration(res, fit_reject_percent=90.0)
+
+    def test_rig_files_without_a_verdict_still_read(self):
+        assert "verdict" not in read_rig(PAPER_TWIN_FILE).calibration

@@ -79,6 +79,7 @@ import pandas as pd
 
 from pneusid import _validate as v
 from pneusid.errors import ParameterError, ParameterTypeError
+from pneusid.ident.verdict import FIT_ACCEPT_PERCENT, FIT_REJECT_PERCENT, RELATIVE_STD_LIMIT, Check, Verdict
 from pneusid.rig.parameters import RigParameters
 
 __all__ = [
@@ -90,6 +91,7 @@ __all__ = [
     "calibrate",
     "check_paper_targets",
     "calibrate_to_indices",
+    "judge_calibration",
     "paper_gains",
     "paper_targets",
     "parse_bounds",
@@ -209,6 +211,11 @@ class CalibrationResult:
         span = self.upper - self.lower
         return (self.estimates - self.lower <= 1e-6 * span) | (self.upper - self.estimates <= 1e-6 * span)
 
+    @property
+    def verdict(self) -> Verdict:
+        """Accept, caution or reject, with the reasons: :func:`judge_calibration` at its defaults."""
+        return judge_calibration(self)
+
     def table(self) -> pd.DataFrame:
         """The estimates as a table: name, unit, initial, estimate, standard
         deviation (absolute and in % of the estimate), bounds, at_bound."""
@@ -255,7 +262,118 @@ class CalibrationResult:
             "fit": self.fit.to_dict(orient="records"),
             "data": [dict(d) for d in self.data],
             "conditions": dict(self.conditions),
+            "verdict": self.verdict.to_dict(),
         }
+
+
+# --------------------------------------------------------------------------- verdict
+def judge_calibration(result: CalibrationResult, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
+                      fit_reject_percent: float = FIT_REJECT_PERCENT) -> Verdict:
+    """Can the calibrated twin be trusted? Accept, caution or reject, as an identified model is judged.
+
+    The checks (:class:`pneusid.ident.verdict.Check`, with the thresholds of
+    :func:`pneusid.ident.verdict.judge`):
+
+    ``fit`` (reject below `fit_reject_percent`, caution below `fit_accept_percent`)
+        The worst fit (NRMSE, %) of any log's weighted signal replayed as
+        calibrated (restarted at the rest points when the calibration was).
+    ``free_run`` (reject when negative)
+        The worst fit of a replay from the first reading only: a negative fit
+        means the twin run open loop over the log strays further from it than
+        the log's own mean does -- it does not describe the rig between restarts.
+    ``bounds`` (caution)
+        No estimate on a bound of its range: the optimum lies outside it, so
+        the estimate is the bound, not the rig's value.
+    ``conditioning`` (caution)
+        No standard deviation above :data:`pneusid.ident.verdict.RELATIVE_STD_LIMIT`
+        times its estimate, and none undetermined (NaN off a bound): the data do
+        not determine that parameter.
+
+    A calibration to step indices has no replay: ``fit`` and ``free_run`` do not
+    apply (their errors per index are in ``result.fit``).
+
+    Parameters
+    ----------
+    result : CalibrationResult
+    fit_accept_percent, fit_reject_percent : float, keyword-only
+
+    Returns
+    -------
+    pneusid.ident.verdict.Verdict
+
+    Raises
+    ------
+    ParameterError
+        A threshold outside 0..100 %, or the reject threshold above the accept one.
+    """
+    if not isinstance(result, CalibrationResult):
+        raise ParameterTypeError(f"result must be a CalibrationResult; got {type(result).__name__}")
+    accept = v.real(fit_accept_percent, "fit_accept_percent", maximum=100.0)
+    reject = v.real(fit_reject_percent, "fit_reject_percent", maximum=accept)
+    checks = [*_fit_checks(result, accept, reject), _bounds_check(result), _sd_check(result)]
+    failed = [c for c in checks if c.passed is False]
+    status = ("reject" if any(c.severity == "reject" for c in failed) else "caution" if failed else "accept")
+    failed.sort(key=lambda c: ("reject", "caution").index(c.severity))
+    reasons = [c.message for c in failed]
+    if status == "accept":
+        reasons.append("every check passes: " + "; ".join(c.message for c in checks if c.passed))
+    reasons += [c.message for c in checks if c.passed is None]
+    return Verdict(status=status, reasons=tuple(reasons), checks={c.name: c for c in checks})
+
+
+def _fit_checks(result: CalibrationResult, accept: float, reject: float) -> list[Check]:
+    if result.mode != "logs":
+        why = "fitted to step indices, not replayed on logs: the index errors are in the fit table"
+        return [Check("fit", None, None, None, "reject", f"fit does not apply: {why}"),
+                Check("free_run", None, None, None, "reject", f"free-run fit does not apply: {why}")]
+    fit = result.fit[result.fit["weight"] > 0]  # a signal given no weight was not fitted
+    out = []
+    for name, column, low, what in (("fit", "fit_percent", reject, "replayed as calibrated"),
+                                    ("free_run", "free_run_fit_percent", 0.0, "replayed from the first reading only")):
+        worst = fit.loc[fit[column].idxmin()]
+        value = float(worst[column])
+        where = f"{worst['run_id']} {worst['signal']}"
+        if name == "fit":
+            passed = value >= accept
+            severity = "reject" if value < reject else "caution"
+            limit = f"reject below {reject:g} %, accepted from {accept:g} %"
+            threshold = reject if value < reject else accept
+        else:
+            passed, severity, threshold = value >= 0.0, "reject", 0.0
+            limit = "reject below 0 %: worse than the log's mean"
+        out.append(Check(name, bool(passed), value, threshold, severity,
+                         f"worst {'free-run ' if name == 'free_run' else ''}fit {value:.1f} % ({where}, "
+                         f"{what}; {limit})", {"run_id": str(worst["run_id"]), "signal": str(worst["signal"])}))
+    return out
+
+
+def _bounds_check(result: CalibrationResult) -> Check:
+    on = [n for n, b in zip(result.names, result.at_bound) if b]
+    if not on:
+        return Check("bounds", True, 0.0, 0.0, "caution", "no estimate on a bound of its range")
+    text = ", ".join(f"{n} = {getattr(result.parameters, n):.4g} {CALIBRATABLE[n][0]}" for n in on)
+    return Check("bounds", False, float(len(on)), 0.0, "caution",
+                 f"{len(on)} estimate(s) on a bound of its range, so the optimum lies beyond it: {text} "
+                 "(widen --bounds, or fix the parameter)", {"parameters": ", ".join(on)})
+
+
+def _sd_check(result: CalibrationResult) -> Check:
+    est, sd = np.abs(result.estimates), result.standard_deviations
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = sd / est
+    loose = [(n, r) for n, r, b in zip(result.names, rel, result.at_bound)
+             if not b and not (r <= RELATIVE_STD_LIMIT)]  # NaN off a bound: undetermined
+    worst = float(np.nanmax(rel)) if np.isfinite(rel).any() else float("nan")
+    if not loose:
+        return Check("conditioning", True, worst, RELATIVE_STD_LIMIT, "caution",
+                     f"every standard deviation at most {RELATIVE_STD_LIMIT:g} times its estimate "
+                     f"(largest {100 * worst:.0f} %)" if worst == worst else
+                     "no standard deviation to judge (every estimate on a bound)")
+    text = ", ".join(f"{n} ±{100 * r:.0f} %" if r == r else f"{n} (undetermined)" for n, r in loose)
+    return Check("conditioning", False, worst, RELATIVE_STD_LIMIT, "caution",
+                 f"{len(loose)} parameter(s) the data do not determine (SD above "
+                 f"{100 * RELATIVE_STD_LIMIT:g} % of the estimate): {text}",
+                 {"parameters": ", ".join(n for n, _ in loose)})
 
 
 # --------------------------------------------------------------------------- checks

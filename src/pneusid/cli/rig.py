@@ -142,7 +142,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
         provenance["command"] = command
     path = write_rig(args.output, result, provenance=provenance)
     _print_result(result)
-    print(f"wrote {path}")
+    print(f"wrote {path} (with its verdict)")
     return 0
 
 
@@ -164,3 +164,7 @@ def _print_result(result) -> None:
         for row in result.fit.to_dict(orient="records"):
             print(f"  {row['load_kg']:4g} kg {row['orientation']:10s} {row['index']:12s} target "
                   f"{row['target']:8.4g}  twin {row['calibrated']:8.4g}  ({row['error_percent']:+.1f} %)")
+    verdict = result.verdict  # the same judgement rig.json and the report carry
+    print(f"verdict: {verdict.status.upper()}")
+    for reason in verdict.reasons:
+        print(f"  - {reason}")
