@@ -144,7 +144,7 @@ _EXPORTS = {
     ),
     "pneusid.calibration": (
         "CALIBRATABLE", "DEFAULT_LOG_WEIGHTS", "PAPER_TARGET_INDICES", "CalibrationResult",
-        "TargetCheck", "calibrate", "check_paper_targets", "calibrate_to_indices", "paper_gains",
+        "TargetCheck", "calibrate", "check_paper_targets", "calibrate_to_indices", "judge_calibration", "paper_gains",
         "paper_targets", "parse_bounds", "replay_log"
     ),
     "pneusid.constants": (
