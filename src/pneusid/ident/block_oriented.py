@@ -124,9 +124,9 @@ class HammersteinResult(IdentifiedModel):
     def _n0(self) -> int:
         return 0 if self.linear == "oe" else first_row(self.na + int(self.integrator), self.nb, self.nk)
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+    def figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         return polynomial_figures(self.a, self.b, self.nonlinearity(u), y, u=u, output_error=self.linear == "oe",
-                                  n0=self._n0, n_parameters=self.n_parameters, **self._figure_options)
+                                  n0=self._n0, n_parameters=self.n_parameters, **self.figure_options)
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "estimate") -> np.ndarray:
         """Free-run output (deviations): B/A driven by ``f(u)``."""
@@ -135,7 +135,7 @@ class HammersteinResult(IdentifiedModel):
     def predict_deviations(self, u: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
         """k-step prediction (deviations): the ARX block's predictor, or the OE block's free run."""
         if self.linear == "oe":
-            return self.simulate_deviations(u, y, initial=self._figure_options.get("initial", "estimate"))
+            return self.simulate_deviations(u, y, initial=self.figure_options.get("initial", "estimate"))
         return predict(self.a, self.b, self.nonlinearity(u), y, k)
 
 
@@ -354,8 +354,8 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
         model=model, na=na, nb=nb, nk=nk, linear=linear, parameters=parameters, covariance=covariance,
         noise_variance=sigma2, trend=trend, validation_trend=trend if val_pair is not None else None,
         condition_number=cond, notes=tuple(nl.notes), _names=tuple(names),
-        _data=(ud, yd - dy), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
+        estimation_deviations=(ud, yd - dy), validation_deviations=val_data,
+        figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
     )
 
 

@@ -133,9 +133,9 @@ class OeResult(IdentifiedModel):
         """``f1..``, ``b1..``, ``y0``."""
         return [f"f{i}" for i in range(1, self.nf + 1)] + [f"b{j}" for j in range(1, self.nb + 1)] + ["y0"]
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+    def figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         return polynomial_figures(self.a, self.b, u, y, output_error=True, n0=0, n_parameters=self.n_parameters,
-                                  **self._figure_options)
+                                  **self.figure_options)
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "estimate") -> np.ndarray:
         """Free-run output (deviations)."""
@@ -144,7 +144,7 @@ class OeResult(IdentifiedModel):
     def predict_deviations(self, u: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
         """k-step prediction: the free run itself (the noise model is 1), with the
         figures' initial conditions."""
-        return simulate(self.a, self.b, u, initial=self._figure_options.get("initial", "estimate"), y=y)
+        return simulate(self.a, self.b, u, initial=self.figure_options.get("initial", "estimate"), y=y)
 
 
 # ---------------------------------------------------------------------------
@@ -574,8 +574,8 @@ def estimate_oe(data, val_pair, block: LinearBlock, *, detrend, initial: str, pr
         model=model, nf=block.nf, nb=block.nb, nk=block.nk, parameters=fit.theta, covariance=covariance,
         noise_variance=sigma2, trend=trend, validation_trend=trend if val_pair is not None else None,
         condition_number=cond, n_evaluations=fit.n_evaluations, converged=fit.converged, start=fit.start,
-        _data=(ud, yd - dy), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag), **fields,
+        estimation_deviations=(ud, yd - dy), validation_deviations=val_data,
+        figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag), **fields,
     )
 
 

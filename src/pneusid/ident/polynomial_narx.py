@@ -102,15 +102,15 @@ class NarxResult(IdentifiedModel):
         """Samples of measured output a free run starts from."""
         return int(self._estimator.max_lag)
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+    def figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         k0 = self.max_lag
-        horizon = self._figure_options["horizon"]
+        horizon = self.figure_options["horizon"]
         sim = self.simulate_deviations(u, y)
         one = self.predict_deviations(u, y, 1)
         pred = one if horizon == 1 else self.predict_deviations(u, y, horizon)
         return figures_of(y, simulated=sim, predicted=pred, residuals=y[k0:] - one[k0:], residual_input=u[k0:],
                           n_parameters=self.n_parameters, horizon=horizon, initial="data",
-                          max_lag=self._figure_options["max_lag"])
+                          max_lag=self.figure_options["max_lag"])
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "data") -> np.ndarray:
         """sysidentpy's free run, from the first ``max_lag`` measured outputs (a NARX's
@@ -276,6 +276,6 @@ def narx(u: Any, y: Any = None, ts: Any = None, *, ylag: int = 2, xlag: int = 2,
         model=model, terms=terms, codes=codes, parameters=theta, covariance=covariance, noise_variance=sigma2,
         ylag=ylag, xlag=xlag, degree=degree, criterion=criterion, operating_point=(u_op, y_op),
         trend=trend, validation_trend=trend if val_pair is not None else None, condition_number=cond,
-        _estimator=est, _data=(ud, yd), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, max_lag=max_lag),
+        _estimator=est, estimation_deviations=(ud, yd), validation_deviations=val_data,
+        figure_options=dict(horizon=prediction_horizon, max_lag=max_lag),
     )

@@ -98,9 +98,9 @@ class ArxResult(IdentifiedModel):
         """First sample with a full past in the position model."""
         return first_row(self.na + int(self.integrator), self.nb, self.nk)
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+    def figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         return polynomial_figures(self.a, self.b, u, y, n0=self._n0, n_parameters=self.n_parameters,
-                                  residuals=residuals, **self._figure_options)
+                                  residuals=residuals, **self.figure_options)
 
     @property
     def parameter_names(self) -> list[str]:
@@ -294,6 +294,6 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         parameters=theta, covariance=covariance, noise_variance=noise_variance,
         trend=trend, validation_trend=trend if val_pair is not None else None,
         intercept=c, condition_number=cond,
-        _data=(ud, yd, e), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
+        estimation_deviations=(ud, yd, e), validation_deviations=val_data,
+        figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
     )

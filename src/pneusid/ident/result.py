@@ -61,9 +61,16 @@ class IdentifiedModel(ComposedModel):
         validation data.
     condition_number : float
         Of the column-scaled regression (or Jacobian) at the estimate.
+    estimation_deviations, validation_deviations : tuple of ndarray
+        ``(u, y)`` of the estimation and validation data as the model's
+        deviations (the estimation data also with the residuals the fit left,
+        ``(u, y, e)``; validation None without validation data): what
+        ``estimation`` and ``validation`` are computed from on first access.
+    figure_options : dict
+        The options of the figures (``horizon``, ``initial``, ``max_lag``).
 
     Subclasses provide ``parameter_names``, ``whiteness_applies``, the figures
-    of one data set (``_figures_on``) and the simulation methods
+    of one data set (:meth:`figures_on`) and the simulation methods
     :meth:`simulate_deviations` and :meth:`predict_deviations` that
     :func:`compare` uses.
     """
@@ -75,29 +82,41 @@ class IdentifiedModel(ComposedModel):
     trend: Trend
     validation_trend: Trend | None = field(default=None, repr=False)
     condition_number: float = math.nan
-    # (u, y[, residuals]) deviations of the estimation and validation data and the
-    # figure options; the figures are computed from them on first access (cached).
-    _data: tuple = field(default=(), repr=False, compare=False)
-    _validation_data: tuple | None = field(default=None, repr=False, compare=False)
-    _figure_options: dict = field(default_factory=dict, repr=False, compare=False)
+    estimation_deviations: tuple = field(default=(), repr=False, compare=False)
+    validation_deviations: tuple | None = field(default=None, repr=False, compare=False)
+    figure_options: dict = field(default_factory=dict, repr=False, compare=False)
 
     #: Whether the residual whiteness test judges the model: False for output
     #: error (its noise model is 1; MATLAB: "for OE models ... pay less
     #: attention to the results of the whiteness of e").
     whiteness_applies: ClassVar[bool] = True
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+    def figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+        """The MATLAB figures of this model on data given as its deviations.
+
+        Parameters
+        ----------
+        u, y : ndarray, shape (N,)
+            Input and output deviations (:meth:`deviations` of measured data).
+        residuals : ndarray, optional
+            The one-step errors when already known (the estimation data's, from the fit).
+
+        Returns
+        -------
+        Figures
+            With :attr:`figure_options`.
+        """
         raise NotImplementedError  # each structure computes its own outputs (figures_of does the rest)
 
     @functools.cached_property
     def estimation(self) -> Figures:
         """Figures on the estimation data (deviations); computed on first access."""
-        return self._figures_on(*self._data)
+        return self.figures_on(*self.estimation_deviations)
 
     @functools.cached_property
     def validation(self) -> Figures | None:
         """Figures on the validation data (deviations), or None; computed on first access."""
-        return None if self._validation_data is None else self._figures_on(*self._validation_data)
+        return None if self.validation_deviations is None else self.figures_on(*self.validation_deviations)
 
     @property
     def structure(self) -> str:
