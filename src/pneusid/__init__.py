@@ -72,7 +72,9 @@ _EXPORTS = {
         "VERDICTS", "DesignVerdict", "ringing", "check_design"
     ),
     "pneusid.fitness": (
-        "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases"
+        "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases",
+        "NO_WORSE_IAE_RATIO", "NO_WORSE_ESS_POINTS", "NO_WORSE_DRAWS", "FeatureCost", "features_text",
+        "plain_of", "compare_with_plain"
     ),
     "pneusid.robustness": (
         "LOOPS", "MS_GUIDELINE", "Margins", "loop_transfer", "margins", "sensitivity_peak",
@@ -81,14 +83,16 @@ _EXPORTS = {
     "pneusid.controllers": (
         "InputCompensation", "PIController", "PFCController", "PFCOController",
         "closed_loop_matrices", "DISCRETISATIONS", "ANTI_WINDUP", "STATE_SOURCES",
-        "DEFAULT_MAX_SPEED_MM_S"
+        "DEFAULT_MAX_SPEED_MM_S", "STROKE_SENSOR_MARGIN_MM", "SETPOINT_MARGIN_MM", "FROZEN_COMMAND_PWM",
+        "FROZEN_TOLERANCE_MM", "FROZEN_SAMPLES", "DEFAULT_STROKE_MM", "sensor_range_mm", "setpoint_range_mm"
     ),
+    "pneusid.faults": ("FAULT_KINDS", "SensorFault"),
     "pneusid.tuning": (
         "DEFAULT_LAM_VALUES", "RULES", "OBJECTIVES", "tune_grid", "select", "rank",
         "objective_values", "optimise", "OptimiseResult", "ROBUST_REFUSED_PENALTY_MM_S",
         "ROBUST_LAM_BOUNDS", "ROBUST_OBSERVER_POLE_BOUNDS", "ROBUST_DISTURBANCE_POLE_BOUNDS",
         "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustSettings", "RobustProgress",
-        "RobustResult", "robust", "ROBUST_TARGETS", "robust_targets"
+        "RobustResult", "robust", "ROBUST_TARGETS", "robust_targets", "ROBUST_CHATTER_REFERENCE"
     ),
     "pneusid.simulate": (
         "LinearPlant", "BatchRun", "single_step", "multi_step", "closed_loop", "pfco_batch",
@@ -159,6 +163,7 @@ _EXPORTS = {
 AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
+    "faults",
     "calibration", "cases", "cbuild", "ccheck", "checkrun", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "identify", "law",
     "loadcases", "logs", "metrics", "model", "modelfile", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
     "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",

@@ -38,8 +38,11 @@ import pandas as pd
 import scipy.optimize
 
 from pneusid import _validate as v
+from pneusid import montecarlo as mc
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import DesignError, ParameterError, ParameterTypeError
+from pneusid.gains import design_gains
+from pneusid.loadcases import LOAD_CASES, LoadCase
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES, ringing
@@ -73,6 +76,7 @@ __all__ = [
     "robust",
     "ROBUST_TARGETS",
     "robust_targets",
+    "ROBUST_CHATTER_REFERENCE",
 ]
 
 #: The paper's λ grid: 0.05 to 0.95 in 0.05 increments (section 4.1).
@@ -920,12 +924,18 @@ class RobustSettings:
     max_ms : float or None
         Bound on the sensitivity peak Ms (default 2, the guideline of
         :data:`pneusid.robustness.MS_GUIDELINE`); None: none.
-    max_u_sign_changes : int or None
+    max_u_sign_changes : int, "paper" or None
         A constraint on the command after settling: a design whose u changes
         sign more than this many times after entering the ±2 % band in any
         reachable scenario (``u_sign_changes_settled``; a run that never
         settles counts 0) scores :data:`ROBUST_REFUSED_PENALTY_MM_S`. The
-        worst-case IAE alone does not see chatter. None: no constraint.
+        worst-case IAE alone does not see chatter: a search without the bound
+        picks designs whose u changes sign a hundred times after settling.
+        "paper" (default): at most as many as the paper rule's design
+        (:data:`ROBUST_CHATTER_REFERENCE`: the grid rule on the same model, plain
+        PFC-O with the paper's observer) has on the same scenarios -- never more
+        chatter than the design the search is meant to improve on; the count and
+        its source are stated in ``conditions["chatter_bound"]``. None: no constraint.
     step_mm, duration_s, options, chunk_size
         As :func:`pneusid.montecarlo.evaluate` (chunk size None: its
         :data:`~pneusid.montecarlo.DEFAULT_CHUNK_SIZE`).
@@ -967,7 +977,7 @@ class RobustSettings:
     hold_band_bounds: tuple | None = None
     input_compensation: bool = False
     max_ms: float | None = 2.0
-    max_u_sign_changes: int | None = None
+    max_u_sign_changes: int | str | None = "paper"
     step_mm: float = 100.0
     duration_s: float = 5.0
     form: str | None = "observable"
@@ -1012,7 +1022,7 @@ class RobustSettings:
                 raise ParameterError(f"hold_band_bounds must satisfy 0 <= low < high (mm); "
                                      f"got {tuple(hb.tolist())!r}")
             put("hold_band_bounds", (float(hb[0]), float(hb[1])))
-        if self.max_u_sign_changes is not None:
+        if self.max_u_sign_changes is not None and self.max_u_sign_changes != "paper":
             put("max_u_sign_changes", v.integer(self.max_u_sign_changes, "max_u_sign_changes", minimum=0))
         if self.max_ms is not None:
             put("max_ms", v.real(self.max_ms, "max_ms", minimum=1.0))
@@ -1137,8 +1147,6 @@ def _screen(model, params: dict, settings: RobustSettings, *, n_states: int, mar
     full margins (python-control's, most of a candidate's cost) only with
     `margins`, for the chosen design.
     """
-    from pneusid.gains import design_gains
-
     p_dist = params["p_dist"]
     try:
         with warnings.catch_warnings():
@@ -1191,8 +1199,6 @@ class _Search:
 
     def _run(self, designs):
         """Every design of a batch on every scenario, chunk by chunk."""
-        from pneusid import montecarlo as mc
-
         s = self.settings
         on_chunk = None if self.progress is None else (
             lambda done, total, chunk, seconds: self.progress(self._event(done, total)))
@@ -1265,6 +1271,7 @@ class _Search:
             "unreachable_scenarios": [scenarios.scenario(int(i)).label() for i in np.flatnonzero(~ok)],
             "disturbance_pole_held": s.disturbance_pole, "hold_band_mm": chosen["hold_band_mm"],
             "max_u_sign_changes": s.max_u_sign_changes, "over_chatter": self.count["chatter"],
+            "chatter_bound": getattr(self, "chatter_bound", None),
             "objective": s.objective_name, "quantile": s.quantile, "relative": s.relative,
             "bounds": dict(zip(s.parameter_names, [tuple(map(float, b)) for b in s.bounds])),
             "max_ms": s.max_ms, "popsize": s.popsize, "maxiter": s.maxiter, "seed": s.seed, "step_mm": s.step_mm,
@@ -1285,11 +1292,7 @@ class _Search:
 
 def _robust_scenarios(scenarios, load_cases, n_scenarios, rig, seed: int):
     """The scenario set of :func:`robust`: `scenarios`, or the one its other arguments describe."""
-    from pneusid import montecarlo as mc
-
     if scenarios is None:
-        from pneusid.loadcases import LOAD_CASES
-
         return mc.ScenarioSet(rig=rig, load_cases=LOAD_CASES if load_cases is None else load_cases,
                               n_draws=v.integer(n_scenarios, "n_scenarios", minimum=1), seed=seed)
     if rig is not None or load_cases is not None:
@@ -1389,8 +1392,6 @@ def robust(
     >>> res.verdict.status, len(res.history), list(res.table["orientation"])
     ('safe', 1, ['horizontal', 'vertical'])
     """
-    from pneusid import montecarlo as mc
-
     settings = RobustSettings() if settings is None else v.instance(settings, "settings", RobustSettings)
     scenarios = _robust_scenarios(scenarios, load_cases, n_scenarios, rig, settings.seed)
     if progress is not None and not callable(progress):
@@ -1408,9 +1409,11 @@ def robust(
     size = mc.DEFAULT_CHUNK_SIZE if settings.chunk_size is None else settings.chunk_size
     n_chunks = -(-settings.popsize * len(settings.bounds) * len(scenarios) // size)
     pool, where, owned = mc._executor_for(executor, client, n_chunks)
-    search = _Search(model, settings, scenarios, bound, n_states=n_states, pool=pool, chunk_size=size,
-                     progress=progress)
     try:
+        settings, chatter_bound = _chatter_bound(model, settings, scenarios, bound, pool, size)
+        search = _Search(model, settings, scenarios, bound, n_states=n_states, pool=pool, chunk_size=size,
+                         progress=progress)
+        search.chatter_bound = chatter_bound
         res = _differential_evolution(search.evaluate_generation, settings.bounds, settings.integrality,
                                       seed=settings.seed, maxiter=settings.maxiter, popsize=settings.popsize,
                                       tol=settings.tol, on_generation=search.end_generation)
@@ -1419,6 +1422,48 @@ def robust(
         if owned is not None:
             (owned.shutdown if isinstance(owned, cf.Executor) else owned.close)()
     return search.report(res, gains, chosen, final, where)
+
+
+#: The reference of the default chatter bound (``max_u_sign_changes="paper"``): the
+#: grid rule of ``pneusid tune`` on the same model -- λ = 0.95, the n1 whose dominant
+#: pole is nearest (section 4.1), the paper's observer poles -- plain PFC-O.
+ROBUST_CHATTER_REFERENCE = {"rule": "paper", "chosen_lam": 0.95}
+
+
+def _chatter_bound(model, settings: RobustSettings, scenarios, bound, pool, chunk_size):
+    """`settings` with ``max_u_sign_changes="paper"`` resolved to the paper rule's count on
+    these scenarios, and the sentence that states the bound (for the study's conditions)."""
+    import dataclasses
+
+    from pneusid import montecarlo as mc
+
+    if settings.max_u_sign_changes is None:
+        return settings, "none: max_u_sign_changes=None (u may chatter after settling)"
+    if settings.max_u_sign_changes != "paper":
+        return settings, f"at most {settings.max_u_sign_changes} u sign changes after settling in any reachable " \
+                         "scenario (given)"
+    from pneusid.gains import design_gains
+
+    n_states = realize(model, form=settings.form).A.shape[0]
+    poles = PAPER_OBSERVER_POLES if n_states == len(PAPER_OBSERVER_POLES) else \
+        robust_observer_poles(max(PAPER_OBSERVER_POLES), n_states)
+    grid = tune_grid(model, n1_max=settings.n1_max, chosen_lam=ROBUST_CHATTER_REFERENCE["chosen_lam"],
+                     observer_poles=poles, step_mm=settings.step_mm, duration_s=settings.duration_s,
+                     form=settings.form or "observable", options=settings.options)
+    try:
+        row = select(grid, ROBUST_CHATTER_REFERENCE["rule"])
+    except DesignError as exc:
+        return dataclasses.replace(settings, max_u_sign_changes=None), (
+            f"none: the paper rule, its reference, admits no design on this model ({exc})")
+    paper = design_gains(model, lam=float(row["lam"]), n1=int(row["n1"]), observer_poles=poles,
+                         form=settings.form or "observable", margins=False)
+    ev = mc.evaluate([paper], scenarios, step_mm=settings.step_mm, duration_s=settings.duration_s,
+                     options=settings.options, chunk_size=chunk_size, executor=pool)
+    count = int(_sign_changes(ev, bound.reachable)[0])
+    return dataclasses.replace(settings, max_u_sign_changes=count), (
+        f"at most {count} u sign changes after settling in any reachable scenario: the count of the paper rule's "
+        f"design (lambda = {float(row['lam']):g}, n1 = {int(row['n1'])}, observer poles "
+        f"{', '.join(f'{p:g}' for p in poles)}) on the same scenarios")
 
 
 def _sign_changes(ev, ok: np.ndarray) -> np.ndarray:
@@ -1490,8 +1535,6 @@ def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.
     >>> robust_targets(t, baseline="a", candidate="b")[["case", "candidate", "met"]].to_numpy().tolist()
     [['10 kg vertical', 130.0, True], ['0 kg horizontal', 51.0, True]]
     """
-    from pneusid.loadcases import LoadCase
-
     if "reachable" in table.columns:
         table = table[table["reachable"].astype(bool)]
     iae = {}
