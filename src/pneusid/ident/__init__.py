@@ -36,7 +36,9 @@ the order the stage runs:
 - :mod:`~pneusid.ident.plot` -- the compare, resid and pole-zero figures;
 - :mod:`~pneusid.ident.benchmarksets` -- published real-data benchmarks (cascaded
   tanks, EMPS, Silverbox) read with their protocols, to score the estimators on;
-  reached through its module (``load``, ``find_folder`` ... are not re-exported).
+  reached through its module (``load``, ``find_folder`` ... are not re-exported);
+- :mod:`~pneusid.ident.search` -- the structure and order search on held-out data by
+  the benchmarks' protocol, also reached through its module (``search``, ``rank``).
 
 Every name in a module's ``__all__`` is re-exported here: ``pneusid.ident.arx``,
 ``pneusid.ident.read_model``, ... The module names differ from the functions
