@@ -64,7 +64,7 @@ from pneusid._files import atomic_write_text, sha256_of
 from pneusid.constants import DUTY_MAX
 from pneusid.errors import CodegenError, ParameterError, ParameterTypeError
 from pneusid.excitation import GUARD_CODES, GuardedPlayer
-from pneusid.gains import Gains, read_gains, refuse_unsafe
+from pneusid.gains import as_gains, read_gains, refuse_unsafe
 
 __all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
            "excitation_header"]
@@ -107,13 +107,6 @@ def _check_prefix(prefix) -> str:
             f"got {prefix!r}"
         )
     return prefix
-
-
-def _as_gains(gains):
-    """A :class:`pneusid.gains.Gains`, read from `gains` if it is a path."""
-    if isinstance(gains, (str, os.PathLike)):
-        return read_gains(gains)
-    return v.instance(gains, "gains", Gains, "a pneusid.gains.Gains or a gains file path")
 
 
 # --------------------------------------------------------------- printing
@@ -262,7 +255,7 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
 
     prefix = _check_prefix(prefix)
     real = v.choice(real, "real", REALS)
-    g = _as_gains(gains)
+    g = as_gains(gains)
     if not v.flag(allow_unsafe, "allow_unsafe"):
         refuse_unsafe(g, what="generate C", force="pneusid codegen --force-unsafe (allow_unsafe=True)")
     if g.path is not None and Path(g.path).is_file():
