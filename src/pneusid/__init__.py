@@ -114,7 +114,8 @@ _EXPORTS = {
     "pneusid.montecarlo": (
         "DISTRIBUTIONS", "ParameterSpread", "DEFAULT_SPREADS", "Scenario", "ScenarioSet",
         "BatchClosedLoop", "closed_loop_batch", "Chunk", "Evaluation", "DEFAULT_CHUNK_SIZE",
-        "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address", "FullCommand", "full_command"
+        "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address", "executor_for", "FullCommand",
+        "full_command"
     ),
     "pneusid.gains": (
         "FORMAT_VERSION", "READ_VERSIONS", "Gains", "build_gains", "design_gains", "write_gains",

@@ -74,6 +74,7 @@ __all__ = [
     "MAX_DRAWS",
     "SCHEDULER_PROBE_TIMEOUT_S",
     "scheduler_address",
+    "executor_for",
     "FullCommand",
     "full_command",
 ]
@@ -830,8 +831,38 @@ def scheduler_address(value, name: str = "client", *, probe: bool = True) -> str
     return value
 
 
-def _executor_for(executor, client, n_chunks):
-    """(executor, how it is named, what to close after): the one place the executor is chosen."""
+def executor_for(executor, client, n_chunks: int):
+    """Where chunks of work run: the one place the executor is chosen (:func:`evaluate`
+    and the robust tuning of :mod:`pneusid.tuning` both use it).
+
+    Parameters
+    ----------
+    executor : concurrent.futures.Executor or None
+        Run there, as given.
+    client : distributed.Client, str or None
+        A Dask client, or a scheduler address (``tcp://HOST:PORT``) to connect to.
+    n_chunks : int
+        How many chunks will be submitted: one runs in this process, more on a
+        process pool of up to ``os.cpu_count()`` workers when neither is given.
+
+    Returns
+    -------
+    (executor or None, str, object or None)
+        The executor (None: this process), how it is named in progress and results,
+        and what the caller must close when done (a pool or client made here).
+
+    Raises
+    ------
+    ParameterError
+        Both `executor` and `client`, or a `client` string that is no scheduler address.
+    ParameterTypeError
+        An `executor` or `client` of the wrong type.
+
+    Examples
+    --------
+    >>> executor_for(None, None, 1)
+    (None, 'this process (one chunk)', None)
+    """
     if executor is not None and client is not None:
         raise ParameterError("give executor= or client=, not both")
     if client is not None:
@@ -947,7 +978,7 @@ def evaluate(
         return _Task(c, law_all.take(d), tuple(x.params for x in sc), tuple(x.seed for x in sc),
                      tuple(x.load_kg for x in sc), tuple(x.orientation for x in sc), r, options)
 
-    pool, where, owned = _executor_for(executor, client, len(chunks))
+    pool, where, owned = executor_for(executor, client, len(chunks))
     t0 = time.perf_counter()
     results: list[_ChunkResult] = []
     try:

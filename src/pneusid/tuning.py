@@ -1408,7 +1408,7 @@ def robust(
                              f"({scenarios.describe().splitlines()[0]})")
     size = mc.DEFAULT_CHUNK_SIZE if settings.chunk_size is None else settings.chunk_size
     n_chunks = -(-settings.popsize * len(settings.bounds) * len(scenarios) // size)
-    pool, where, owned = mc._executor_for(executor, client, n_chunks)
+    pool, where, owned = mc.executor_for(executor, client, n_chunks)
     try:
         settings, chatter_bound = _chatter_bound(model, settings, scenarios, bound, pool, size)
         search = _Search(model, settings, scenarios, bound, n_states=n_states, pool=pool, chunk_size=size,

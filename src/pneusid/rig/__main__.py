@@ -1,22 +1,17 @@
-"""``python -m pneusid.rig regenerate --out DIR`` (same as ``pneusid rig regenerate``)."""
+"""``python -m pneusid.rig regenerate --out DIR``: the same as ``pneusid rig regenerate``.
 
-import argparse
+The twin's command line is the ``rig`` command of ``pneusid``: this entry point hands
+its arguments to it, so the two cannot drift apart.
+"""
+
 import sys
 
-from pneusid.cli.rig import _add_actions
-from pneusid.errors import PneusidError
+from pneusid.cli import main
 
 
 def _main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pneusid.rig",
-                                     description="The simulated rig's command line.")
-    _add_actions(parser)
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except (PneusidError, FileExistsError) as exc:
-        print(f"python -m pneusid.rig: error: {exc}", file=sys.stderr)
-        return 2
+    """Run ``pneusid rig`` on `argv` (default ``sys.argv[1:]``) and return the exit status."""
+    return main(["rig", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":
