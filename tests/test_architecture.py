@@ -9,7 +9,9 @@ failure to the first call. Left out, on purpose:
   there for start-up time, as an importer (a library module importing it is still an
   arrow, into a module with none out, and ``test_the_library_does_not_import_the_cli``
   refuses it);
-- imports under ``if TYPE_CHECKING:``, which never run;
+- imports under ``if TYPE_CHECKING:``, which never run, and under
+  ``if __name__ == "__main__":``, which run only when the module is a script (an entry
+  point, as a ``__main__`` module is);
 - imports inside a package's module-level ``__getattr__`` (a lazy namespace: it runs
   on attribute access, after every module is loaded).
 
@@ -71,12 +73,22 @@ def _is_type_checking(test: ast.expr) -> bool:
         isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
+def _is_script_block(test: ast.expr) -> bool:
+    """``__name__ == "__main__"``: the block a module runs only as a script."""
+    return (isinstance(test, ast.Compare) and isinstance(test.left, ast.Name) and test.left.id == "__name__"
+            and len(test.comparators) == 1 and isinstance(test.comparators[0], ast.Constant)
+            and test.comparators[0].value == "__main__")
+
+
 def _import_nodes(tree: ast.Module, *, is_package: bool):
-    """Yield (import node, inside a function) for every import that runs, leaving out
-    ``if TYPE_CHECKING:`` blocks and a package's lazy module ``__getattr__``."""
+    """Yield (import node, inside a function) for every import that runs on import or
+    call, leaving out ``if TYPE_CHECKING:`` and ``if __name__ == "__main__":`` blocks and a
+    package's lazy module ``__getattr__``."""
 
     def walk(node, in_function):
         for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and node is tree and _is_script_block(child.test):
+                continue
             if isinstance(child, ast.If) and _is_type_checking(child.test):
                 for other in child.orelse:
                     yield from walk(ast.Module(body=[other], type_ignores=[]), in_function)
@@ -368,6 +380,8 @@ class TestDetector:
             "cli/__init__.py": "def main():\n    from pkg.a import A\n",
             "c.py": "def f():\n    from pkg.cli import main\n",
             "__main__.py": "from pkg.cli import main\n",
+            "d.py": "import sys\nif __name__ == '__main__':\n    from pkg.cli import main\n    sys.exit(main())\n",
+            "e.py": "from pkg import d\n",
         })
         assert _cycles(src) == []
         _, imports, _ = collect_imports(src, "pkg", excluded=("pkg.cli",))
