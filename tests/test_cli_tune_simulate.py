@@ -132,3 +132,40 @@ def test_tune_robust_on_a_dask_scheduler_gives_the_local_result(files, capsys, l
     assert local["conditions"]["executor"] == "this process (one chunk)"
     for key in ("chosen", "objective_value", "table", "paper_rule"):
         assert on_dask[key] == local[key], key
+
+
+def test_simulate_from_a_start_position_draws_the_run(files, tmp_path, capsys):
+    """--start-mm: the rod starts there and the controller at that reading; --plot draws it."""
+    from pneusid.gains import read_gains
+    from pneusid.rig import PAPER_TWIN_FILE, Rig
+    from pneusid.simulate import closed_loop, single_step
+
+    _, gains = files
+    png = tmp_path / "run.png"
+    capsys.readouterr()
+    assert main(["simulate", "--gains", str(gains), "--plant", "rig", "--start-mm", "150", "--step", "-100",
+                 "--duration", "3", "--plot", str(png), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["start_mm"] == 150.0 and out["plot"] == str(png)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the same run through the library: the rod starts at 150 mm, the controller at that reading
+    rig = Rig.from_file(PAPER_TWIN_FILE, seed=0)
+    log = closed_loop(read_gains(gains).controller(), rig, single_step(-100.0, duration_s=3.0, initial_mm=150.0),
+                      initial_position_mm=150.0, reset_at_reading=True)
+    assert log.position_mm[0] == pytest.approx(150.0, abs=0.05)
+    assert abs(log.position_mm[-1] - 50.0) < 2.0
+    m = step_metrics(log.time_s, log.position_mm, r_final=50.0, y_initial=float(log.position_mm[0]), u=log.u_pwm)
+    assert out["metrics"]["iae_mm_s"] == pytest.approx(m.iae_mm_s)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--start-mm", "150", "--step", "100"], "puts the setpoint at 250 mm, outside the cylinder's 0..200 mm"),
+    (["--start-mm", "-5"], "--start-mm"),
+    (["--start-mm", "100", "--step", "0"], "--step must not be 0 mm"),
+])
+def test_simulate_start_outside_the_stroke_is_refused(files, argv, message, tmp_path, capsys):
+    _, gains = files
+    png = tmp_path / "never.png"
+    assert main(["simulate", "--gains", str(gains), "--plant", "rig", *argv, "--plot", str(png)]) == 2
+    assert message in capsys.readouterr().err
+    assert not png.exists()
