@@ -227,12 +227,12 @@ def test_first_order_header_is_bitwise_python(tmp_path):
     # n = 1: every product is one multiplication, so the BLAS has no freedom
     # an integrating plant: u = 0.4 (r - x̂), negative above the setpoint
     d = design_pfc(control.tf([0, 0.5], [1, -1.0], 0.01), lam=0.8, n1=1)
-    path = write_gains(tmp_path / "g.json", build_gains(d, design_observer(d.A, d.C, [0.1]), u_limit=30.0))
+    path = write_gains(tmp_path / "g.json", build_gains(d, design_observer(d.A, d.C, [0.1]), u_limit=20.0))
     g = read_gains(path)
     drv = _build(tmp_path / "c", c_header(g, prefix="fo"), "fo")
     rng = np.random.default_rng(3)
     n = 300
-    # mid-stroke; setpoints beyond both ends are clamped into the stroke and still saturate at +-30
+    # mid-stroke; setpoints beyond both ends are clamped into the stroke and still saturate at +-20
     y = 100.0 + np.cumsum(0.5 * rng.standard_normal(n))
     r = 100.0 + np.repeat(rng.uniform(-400, 400, n // 30), 30)
     y[42:] += y[39] + 29.0 - y[42]  # 3 samples after the last good one: 29 mm of 30 allowed
@@ -242,7 +242,7 @@ def test_first_order_header_is_bitwise_python(tmp_path):
     x0 = [3.0]
     c = drv.step(y, r, x0=x0)
     py = _python_run(g, y, r, x0=x0)
-    assert np.any(py["u"] == 30.0) and np.any(py["u"] == -30.0)
+    assert np.any(py["u"] == 20.0) and np.any(py["u"] == -20.0)
     assert [k for k, _ in py["faults"]] == [40, 41, 100, 150]
     _assert_same_bookkeeping(c, py)
     np.testing.assert_array_equal(c["u"], py["u"])

@@ -189,7 +189,7 @@ class TestOffsetFree:
         ctrl = PFCOController(design, dist_observer)
         u = ctrl.step(0.0, 100.0)
         assert u == 255.0 and ctrl.state[-1] == 0.0  # held at its reset value
-        ctrl2 = PFCOController(design, dist_observer)
+        ctrl2 = PFCOController(design, dist_observer, stroke_mm=None)  # r = 0: deviation coordinates
         ctrl2.step(0.0, 0.0)
         ctrl2.step(0.5, 0.0)  # not saturated: d̂ moves
         assert ctrl2.state[-1] != 0.0
@@ -496,11 +496,12 @@ def test_compensation_inverts_a_hammerstein_plant_exactly(design, dist_observer)
             out.append(y)
         return np.array(out), np.array(us)
 
-    y_comp, u_comp = run(LinearPlant(ham), PFCOController(design, dist_observer,
+    # the linear model in deviation coordinates (r = 3, -2 mm): no stroke
+    y_comp, u_comp = run(LinearPlant(ham), PFCOController(design, dist_observer, stroke_mm=None,
                                                           compensation=InputCompensation.from_model(ham)))
-    y_lin, _ = run(LinearPlant(lin), PFCOController(design, dist_observer))
+    y_lin, _ = run(LinearPlant(lin), PFCOController(design, dist_observer, stroke_mm=None))
     assert np.abs(u_comp).max() < 255.0
     np.testing.assert_allclose(y_comp, y_lin, rtol=0, atol=1e-9)
     # without the compensation the deadband and the gains change the loop
-    y_raw, _ = run(LinearPlant(ham), PFCOController(design, dist_observer))
+    y_raw, _ = run(LinearPlant(ham), PFCOController(design, dist_observer, stroke_mm=None))
     assert np.abs(y_raw - y_lin).max() > 0.01

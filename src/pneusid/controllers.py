@@ -98,9 +98,12 @@ DEFAULT_MAX_SPEED_MM_S = 1000.0
 #: position the rod can have: a sensor fault, however long it lasts (as the
 #: excitation's stroke guard takes it).
 STROKE_SENSOR_MARGIN_MM = 5.0
-#: Setpoints are clamped to the stroke less this at each end, mm: on the shipped
-#: twin the rod overshoots a step by well under it, so it never reaches a stop.
-SETPOINT_MARGIN_MM = 10.0
+#: Setpoints are clamped to the stroke less this at each end, mm. Near the retracted
+#: stop chamber 1 is small and stiff, the loop gain rises, and on the shipped twin an
+#: offset-free design of the pipeline's model (n1 3) hunts onto the 0 mm stop at a
+#: setpoint of 10-15 mm; at 20 mm and at 180 mm every shipped design settles, with
+#: at most 3.3 mm of overshoot (0, 5 and 10 kg).
+SETPOINT_MARGIN_MM = 20.0
 #: The frozen-reading rule of PFC-O: a reading that moved less than
 #: FROZEN_TOLERANCE_MM (mm) over FROZEN_SAMPLES samples in which |u| stayed at
 #: FROZEN_COMMAND_PWM or more. At 100 PWM the valves are well open (the rod moves
@@ -551,7 +554,7 @@ class PFCController(_StateFeedback):
     >>> from pneusid.pfc import design_pfc
     >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
     >>> c = PFCController(d)
-    >>> round(c.step(0.0, 10.0), 9)  # beta * 10
+    >>> round(c.step(20.0, 30.0), 9)  # beta * (30 - 20): the offset correction d = y - C x = 20
     4.0
     """
 
@@ -657,8 +660,8 @@ class PFCOController(_StateFeedback):
     >>> from pneusid.observer import design_observer
     >>> d = design_pfc(control.tf([0, 0.5], [1, -0.5], 0.01), lam=0.8, n1=1)
     >>> c = PFCOController(d, design_observer(d.A, d.C, [0.1]))
-    >>> round(c.step(0.0, 10.0), 9), c.state.round(9)
-    (4.0, array([2.]))
+    >>> round(c.step(0.0, 30.0), 9), c.state.round(9)  # beta * 30; x̂ <- 0.5 * 12
+    (12.0, array([6.]))
     """
 
     def __init__(self, design, observer, *, u_limit: float = PWM_LIMIT,
