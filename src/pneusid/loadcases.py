@@ -49,7 +49,7 @@ from pneusid.cases import (  # the cases and the paper's tables, below this modu
 from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM, TS_S
 from pneusid.controllers import PIController
 from pneusid.errors import ParameterError, ParameterTypeError
-from pneusid.gains import read_gains, refuse_unsafe
+from pneusid.gains import as_gains, refuse_unsafe
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, multistep_metrics, run_step_metrics
 from pneusid.montecarlo import ScenarioSet, evaluate, full_command
 from pneusid.reproduction import PAPER_PI_KI, PAPER_PI_KP
@@ -146,16 +146,6 @@ def _as_orientations(orientations) -> tuple[str, ...]:
     return items
 
 
-def _as_gains(gains):
-    if isinstance(gains, (str, os.PathLike)):
-        return read_gains(gains)
-    if not callable(getattr(gains, "controller", None)):
-        raise ParameterTypeError(
-            f"gains must be a pneusid.gains.Gains (or the path of a gains JSON); got {type(gains).__name__}"
-        )
-    return gains
-
-
 def _as_rig(rig):
     if rig is None:  # the shipped twin, as `pneusid simulate --plant rig` and the pipeline use
         return read_rig(PAPER_TWIN_FILE).parameters
@@ -236,7 +226,8 @@ def run_load_cases(
         ``"single-step"`` the ``multistep`` table is empty.
     progress : None, True or callable, keyword-only
         Called after each case as ``progress(done, total, case, seconds)``
-        (``case`` a :class:`LoadCase`); True prints one line per case.
+        (``case`` a :class:`LoadCase`); True logs one line per case
+        (:func:`pneusid._validate.progress`).
     allow_unsafe : bool, keyword-only
         Run gains whose design verdict is unsafe (``Gains.controller(allow_unsafe=True)``,
         for the bannered report of ``pneusid run --keep-going``); default: refuse them.
@@ -267,7 +258,7 @@ def run_load_cases(
     >>> res.table[["load_kg", "orientation", "paper_source"]].to_numpy().tolist()
     [[10.0, 'vertical', 'Table 4']]
     """
-    g = _as_gains(gains)
+    g = as_gains(gains)
     allow_unsafe = v.flag(allow_unsafe, "allow_unsafe")
     if not allow_unsafe:
         refuse_unsafe(g, what="run the load cases", force="allow_unsafe=True (pneusid run --keep-going)")
@@ -585,7 +576,7 @@ def compare(
     rows = []
     for name, design in designs.items():
         if isinstance(design, (str, os.PathLike)) or callable(getattr(design, "controller", None)):
-            g = _as_gains(design)
+            g = as_gains(design)
             refuse_unsafe(g, what="compare its load cases")
             design = g.controller()
         result = evaluate([design], scenarios, step_mm=step, duration_s=duration_s, options=METRIC_OPTIONS,
