@@ -71,6 +71,20 @@ def test_simulate_rig_text(files, capsys):
     assert "rig (vertical, 10 kg)" in text and "IAE" in text
 
 
+def test_simulate_says_when_the_setpoint_was_clamped(files, capsys):
+    # a step to 195 mm (inside the stroke, outside it less the 20 mm margin): clamped to 180
+    _, gains = files
+    capsys.readouterr()
+    code = main(["simulate", "--gains", str(gains), "--step", "195", "--plant", "rig", "--duration", "4", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert out["setpoint_clamps"] == 400 and code == 1  # every sample; 195 mm is not reached
+    assert abs(out["final_position_mm"] - 180.0) < 2.0
+    main(["simulate", "--gains", str(gains), "--step", "100", "--plant", "rig", "--duration", "1", "--json"])
+    assert json.loads(capsys.readouterr().out)["setpoint_clamps"] == 0
+    main(["simulate", "--gains", str(gains), "--step", "195", "--plant", "rig", "--duration", "1"])
+    assert "setpoint clamped     into 20..180 mm" in capsys.readouterr().out
+
+
 def test_simulate_load_on_model_is_refused(files, capsys):
     _, gains = files
     assert main(["simulate", "--gains", str(gains), "--load-kg", "5"]) == 2

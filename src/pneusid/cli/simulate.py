@@ -124,6 +124,7 @@ def _simulate(args: argparse.Namespace) -> int:
             "load_kg": load, "orientation": args.orientation,
             "duration_s": duration, "metrics": m.as_dict(), "metric_options": options.as_dict(),
             "sensor_faults": len(controller.faults),
+            "setpoint_clamps": controller.n_setpoint_clamps,
             "reached_setpoint": reached, "final_position_mm": final_mm,
             "verdict": gains.verdict.status,
             "log": written,
@@ -137,6 +138,12 @@ def _simulate(args: argparse.Namespace) -> int:
         print(f"  {label:<20} {format_metric(metric, getattr(m, metric), options=options)}")
     if controller.faults:
         print(f"  {'sensor faults':<20} {len(controller.faults)} (commanded 0 each time)")
+    if controller.n_setpoint_clamps:
+        from pneusid.controllers import SETPOINT_MARGIN_MM, setpoint_range_mm
+
+        lo, hi = setpoint_range_mm(controller.stroke_mm)
+        print(f"  {'setpoint clamped':<20} into {lo:g}..{hi:g} mm (the stroke less {SETPOINT_MARGIN_MM:g} mm at each "
+              f"end) in {controller.n_setpoint_clamps} samples: the rod is never driven onto a stop")
     if written is not None:
         print(f"  log written to {written}")
     if not reached:
