@@ -267,6 +267,16 @@ def _robust(args: argparse.Namespace) -> int:
     from pneusid.tuning import RobustSettings, robust
 
     # every option checked, by the name typed, before any work
+    from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES
+
+    defaults = {"lam_tolerance": DEFAULT_LAM_TOLERANCE, "max_ringing_modulus": DEFAULT_MAX_RINGING_MODULUS,
+                "min_delay_margin_samples": DEFAULT_MIN_DELAY_MARGIN_SAMPLES}
+    for (key, value), option in zip(common.gate_limits(args).items(),
+                                    ("--lam-tolerance", "--max-ringing-modulus", "--min-delay-margin")):
+        if value != defaults[key]:
+            raise ParameterError(f"{option} applies to the grid rules (pneusid tune without --robust) and pneusid "
+                                 f"design; the robust search holds the gate at its defaults ({key} = "
+                                 f"{defaults[key]:g})")
     step = common.step_mm(args.step)
     n1_max = common.coincidence_point(args.n1_max, "--n1-max")
     n_draws = v.integer(_ROBUST_SCENARIOS if args.scenarios is None else args.scenarios, "--scenarios", minimum=1,
