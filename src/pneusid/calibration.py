@@ -68,6 +68,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import tempfile
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -76,10 +77,23 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import least_squares
+from scipy.stats import qmc
 
 from pneusid import _validate as v
+from pneusid._files import sha256_of
+from pneusid.constants import ORIENTATIONS
 from pneusid.errors import ParameterError, ParameterTypeError
+from pneusid.gains import design_gains, read_gains, write_gains
+from pneusid.ident import fit_percent
+from pneusid.ident.verdict import FIT_ACCEPT_PERCENT, FIT_REJECT_PERCENT, RELATIVE_STD_LIMIT, Check, Verdict
+from pneusid.ident.modelfile import PAPER_EQ1
+from pneusid.loadcases import LOAD_CASES, METRIC_OPTIONS, paper_indices, run_load_cases
+from pneusid.logs import RunLog, read_log
+from pneusid.observer import PAPER_OBSERVER_POLES
 from pneusid.rig.parameters import RigParameters
+from pneusid.rig.rigfile import read_rig
+from pneusid.rig.simulator import VALVE_MODES, Rig, Trajectory
 
 __all__ = [
     "CALIBRATABLE",
@@ -90,6 +104,7 @@ __all__ = [
     "calibrate",
     "check_paper_targets",
     "calibrate_to_indices",
+    "judge_calibration",
     "paper_gains",
     "paper_targets",
     "parse_bounds",
@@ -209,6 +224,11 @@ class CalibrationResult:
         span = self.upper - self.lower
         return (self.estimates - self.lower <= 1e-6 * span) | (self.upper - self.estimates <= 1e-6 * span)
 
+    @property
+    def verdict(self) -> Verdict:
+        """Accept, caution or reject, with the reasons: :func:`judge_calibration` at its defaults."""
+        return judge_calibration(self)
+
     def table(self) -> pd.DataFrame:
         """The estimates as a table: name, unit, initial, estimate, standard
         deviation (absolute and in % of the estimate), bounds, at_bound."""
@@ -255,7 +275,118 @@ class CalibrationResult:
             "fit": self.fit.to_dict(orient="records"),
             "data": [dict(d) for d in self.data],
             "conditions": dict(self.conditions),
+            "verdict": self.verdict.to_dict(),
         }
+
+
+# --------------------------------------------------------------------------- verdict
+def judge_calibration(result: CalibrationResult, *, fit_accept_percent: float = FIT_ACCEPT_PERCENT,
+                      fit_reject_percent: float = FIT_REJECT_PERCENT) -> Verdict:
+    """Can the calibrated twin be trusted? Accept, caution or reject, as an identified model is judged.
+
+    The checks (:class:`pneusid.ident.verdict.Check`, with the thresholds of
+    :func:`pneusid.ident.verdict.judge`):
+
+    ``fit`` (reject below `fit_reject_percent`, caution below `fit_accept_percent`)
+        The worst fit (NRMSE, %) of any log's weighted signal replayed as
+        calibrated (restarted at the rest points when the calibration was).
+    ``free_run`` (reject when negative)
+        The worst fit of a replay from the first reading only: a negative fit
+        means the twin run open loop over the log strays further from it than
+        the log's own mean does -- it does not describe the rig between restarts.
+    ``bounds`` (caution)
+        No estimate on a bound of its range: the optimum lies outside it, so
+        the estimate is the bound, not the rig's value.
+    ``conditioning`` (caution)
+        No standard deviation above :data:`pneusid.ident.verdict.RELATIVE_STD_LIMIT`
+        times its estimate, and none undetermined (NaN off a bound): the data do
+        not determine that parameter.
+
+    A calibration to step indices has no replay: ``fit`` and ``free_run`` do not
+    apply (their errors per index are in ``result.fit``).
+
+    Parameters
+    ----------
+    result : CalibrationResult
+    fit_accept_percent, fit_reject_percent : float, keyword-only
+
+    Returns
+    -------
+    pneusid.ident.verdict.Verdict
+
+    Raises
+    ------
+    ParameterError
+        A threshold outside 0..100 %, or the reject threshold above the accept one.
+    """
+    if not isinstance(result, CalibrationResult):
+        raise ParameterTypeError(f"result must be a CalibrationResult; got {type(result).__name__}")
+    accept = v.real(fit_accept_percent, "fit_accept_percent", maximum=100.0)
+    reject = v.real(fit_reject_percent, "fit_reject_percent", maximum=accept)
+    checks = [*_fit_checks(result, accept, reject), _bounds_check(result), _sd_check(result)]
+    failed = [c for c in checks if c.passed is False]
+    status = ("reject" if any(c.severity == "reject" for c in failed) else "caution" if failed else "accept")
+    failed.sort(key=lambda c: ("reject", "caution").index(c.severity))
+    reasons = [c.message for c in failed]
+    if status == "accept":
+        reasons.append("every check passes: " + "; ".join(c.message for c in checks if c.passed))
+    reasons += [c.message for c in checks if c.passed is None]
+    return Verdict(status=status, reasons=tuple(reasons), checks={c.name: c for c in checks})
+
+
+def _fit_checks(result: CalibrationResult, accept: float, reject: float) -> list[Check]:
+    if result.mode != "logs":
+        why = "fitted to step indices, not replayed on logs: the index errors are in the fit table"
+        return [Check("fit", None, None, None, "reject", f"fit does not apply: {why}"),
+                Check("free_run", None, None, None, "reject", f"free-run fit does not apply: {why}")]
+    fit = result.fit[result.fit["weight"] > 0]  # a signal given no weight was not fitted
+    out = []
+    for name, column, low, what in (("fit", "fit_percent", reject, "replayed as calibrated"),
+                                    ("free_run", "free_run_fit_percent", 0.0, "replayed from the first reading only")):
+        worst = fit.loc[fit[column].idxmin()]
+        value = float(worst[column])
+        where = f"{worst['run_id']} {worst['signal']}"
+        if name == "fit":
+            passed = value >= accept
+            severity = "reject" if value < reject else "caution"
+            limit = f"reject below {reject:g} %, accepted from {accept:g} %"
+            threshold = reject if value < reject else accept
+        else:
+            passed, severity, threshold = value >= 0.0, "reject", 0.0
+            limit = "reject below 0 %: worse than the log's mean"
+        out.append(Check(name, bool(passed), value, threshold, severity,
+                         f"worst {'free-run ' if name == 'free_run' else ''}fit {value:.1f} % ({where}, "
+                         f"{what}; {limit})", {"run_id": str(worst["run_id"]), "signal": str(worst["signal"])}))
+    return out
+
+
+def _bounds_check(result: CalibrationResult) -> Check:
+    on = [n for n, b in zip(result.names, result.at_bound) if b]
+    if not on:
+        return Check("bounds", True, 0.0, 0.0, "caution", "no estimate on a bound of its range")
+    text = ", ".join(f"{n} = {getattr(result.parameters, n):.4g} {CALIBRATABLE[n][0]}" for n in on)
+    return Check("bounds", False, float(len(on)), 0.0, "caution",
+                 f"{len(on)} estimate(s) on a bound of its range, so the optimum lies beyond it: {text} "
+                 "(widen --bounds, or fix the parameter)", {"parameters": ", ".join(on)})
+
+
+def _sd_check(result: CalibrationResult) -> Check:
+    est, sd = np.abs(result.estimates), result.standard_deviations
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = sd / est
+    loose = [(n, r) for n, r, b in zip(result.names, rel, result.at_bound)
+             if not b and not (r <= RELATIVE_STD_LIMIT)]  # NaN off a bound: undetermined
+    worst = float(np.nanmax(rel)) if np.isfinite(rel).any() else float("nan")
+    if not loose:
+        return Check("conditioning", True, worst, RELATIVE_STD_LIMIT, "caution",
+                     f"every standard deviation at most {RELATIVE_STD_LIMIT:g} times its estimate "
+                     f"(largest {100 * worst:.0f} %)" if worst == worst else
+                     "no standard deviation to judge (every estimate on a bound)")
+    text = ", ".join(f"{n} ±{100 * r:.0f} %" if r == r else f"{n} (undetermined)" for n, r in loose)
+    return Check("conditioning", False, worst, RELATIVE_STD_LIMIT, "caution",
+                 f"{len(loose)} parameter(s) the data do not determine (SD above "
+                 f"{100 * RELATIVE_STD_LIMIT:g} % of the estimate): {text}",
+                 {"parameters": ", ".join(n for n, _ in loose)})
 
 
 # --------------------------------------------------------------------------- checks
@@ -288,8 +419,6 @@ def _as_start(start) -> RigParameters:
     if start is None:
         return RigParameters()
     if isinstance(start, (str, os.PathLike)):
-        from pneusid.rig.rigfile import read_rig
-
         return read_rig(start).parameters
     if not isinstance(start, RigParameters):
         raise ParameterTypeError(
@@ -458,8 +587,6 @@ class _Problem:
 
 def _starts(problem: _Problem, n_starts: int, seed: int) -> list[np.ndarray]:
     """The start itself, then Latin-hypercube points (log-uniform where lower > 0)."""
-    from scipy.stats import qmc
-
     out = [np.array([getattr(problem.start, n) for n in problem.names])]
     if n_starts > 1:
         u = qmc.LatinHypercube(d=len(problem.names), seed=seed).random(n_starts - 1)
@@ -475,8 +602,6 @@ def _starts(problem: _Problem, n_starts: int, seed: int) -> list[np.ndarray]:
 
 def _solve(problem: _Problem, *, n_starts: int, seed: int, diff_step: float, max_iterations: int,
            say, label: str):
-    from scipy.optimize import least_squares
-
     lo_t, hi_t = problem.lower / problem.scale, problem.upper / problem.scale
     best = None
     rows = []
@@ -510,7 +635,7 @@ def _solve(problem: _Problem, *, n_starts: int, seed: int, diff_step: float, max
 
 
 def _iteration_reporter(history: list, say, label: str, i: int, n_starts: int, problem: _Problem):
-    """least_squares' per-iteration callback: record the cost, print a progress line."""
+    """least_squares' per-iteration callback: record the cost, report a progress line."""
 
     def callback(intermediate_result):  # scipy passes an OptimizeResult by this name
         cost = float(intermediate_result.cost)
@@ -642,9 +767,6 @@ def _rest_points(duty_a, duty_b, position_mm, p1_mpa, n_rest: int) -> tuple[np.n
 
 
 def _as_logs(logs, restart: str) -> list[_Replayed]:
-    from pneusid._files import sha256_of
-    from pneusid.logs import RunLog, read_log
-
     if isinstance(logs, (str, os.PathLike, RunLog)):
         logs = [logs]
     try:
@@ -734,10 +856,6 @@ def _replay(params: RigParameters, log: _Replayed, valve_mode: str, *, segmented
     rest) -- multiple shooting, so an error does not carry from one
     manoeuvre into all the later ones. Otherwise one replay from sample 0.
     """
-    from pneusid.rig.simulator import Rig
-
-    from pneusid.rig.simulator import Trajectory
-
     p = params
     rig = Rig(p, valve_mode=valve_mode)
     n = log.duty_a.size
@@ -788,8 +906,6 @@ def replay_log(log, params: RigParameters | None = None, *, valve_mode: str = "a
     >>> bool(abs(traj.position_mm - log.position_mm).max() < 0.05)
     True
     """
-    from pneusid.rig.simulator import VALVE_MODES
-
     v.choice(valve_mode, "valve_mode", VALVE_MODES)
     v.choice(restart, "restart", ("rest", "none"))
     params = RigParameters() if params is None else _as_start(params)
@@ -850,7 +966,8 @@ def calibrate(
     max_iterations : int, keyword-only
         Per start.
     progress : None, True or callable, keyword-only
-        One line per iteration (cost and current values); True prints them.
+        One line per iteration (cost and current values), passed to the callable;
+        True logs them (:func:`pneusid._validate.progress`).
 
     Returns
     -------
@@ -886,8 +1003,6 @@ def calibrate(
     w = _as_weights(weights)
     n_starts = _as_starts(starts)
     seed = v.seed(seed)
-    from pneusid.rig.simulator import VALVE_MODES
-
     v.choice(valve_mode, "valve_mode", VALVE_MODES)
     max_it = v.integer(max_iterations, "max_iterations", minimum=1)
     v.choice(restart, "restart", ("rest", "none"))
@@ -965,8 +1080,6 @@ def calibrate(
 
 
 def _fit(y, y_hat) -> float:
-    from pneusid.ident import fit_percent
-
     return fit_percent(y, y_hat)
 
 
@@ -988,8 +1101,6 @@ def paper_targets() -> dict[tuple[float, str], dict[str, float]]:
     >>> len(t), t[(10.0, "vertical")]["iae_mm_s"]
     (7, 166.75)
     """
-    from pneusid.loadcases import LOAD_CASES, paper_indices
-
     out = {}
     for case in LOAD_CASES:
         values, _ = paper_indices(case.load_kg, case.orientation)
@@ -1011,12 +1122,6 @@ def paper_gains():
     >>> g.design.lam, g.design.n1, g.path
     (0.95, 2, None)
     """
-    import tempfile
-
-    from pneusid.gains import design_gains, read_gains, write_gains
-    from pneusid.ident.modelfile import PAPER_EQ1
-    from pneusid.observer import PAPER_OBSERVER_POLES
-
     built = design_gains(PAPER_EQ1, lam=0.95, n1=2, observer_poles=PAPER_OBSERVER_POLES,
                          provenance={"source": "the paper's PFC-O: eq. (1), lambda 0.95, n1 2, "
                                                "observer poles 0.05, 0.04, 0.001"})
@@ -1027,8 +1132,6 @@ def paper_gains():
 
 
 def _as_targets(targets) -> dict[tuple[float, str], dict[str, float]]:
-    from pneusid.constants import ORIENTATIONS
-
     if targets is None:
         return paper_targets()
     if not isinstance(targets, Mapping) or not targets:
@@ -1142,8 +1245,6 @@ def calibrate_to_indices(
     max_it = v.integer(max_iterations, "max_iterations", minimum=1)
     step = v.positive(step_mm, "step_mm")
     duration = v.positive(duration_s, "duration_s")
-    from pneusid.rig.simulator import VALVE_MODES
-
     v.choice(valve_mode, "valve_mode", VALVE_MODES)
     say = _as_progress(progress)
     controller = paper_gains() if gains is None else gains
@@ -1184,8 +1285,6 @@ def calibrate_to_indices(
                              "error_percent": float(100.0 * (after[k] - target_vec[k]) / abs(target_vec[k])),
                              "weight": w[i]})
             k += 1
-    from pneusid.loadcases import METRIC_OPTIONS, paper_indices
-
     initial, estimates, sd, lower_ro, upper_ro, corr = map(v.readonly, (
         theta0 * problem.scale, estimates, sd, lower, upper, corr))
     data = tuple({"load_kg": load, "orientation": o,
@@ -1336,8 +1435,6 @@ def _as_names_from(values, name: str, allowed) -> tuple[str, ...]:
 
 def _step_table(gains, params: RigParameters, cases, step_mm, duration_s, valve_mode) -> dict:
     """Single-step indices of every case: one run_load_cases call per mounting."""
-    from pneusid.loadcases import run_load_cases
-
     out = {}
     for orientation in dict.fromkeys(o for _, o in cases):
         loads = [load for load, o in cases if o == orientation]

@@ -36,23 +36,28 @@ import concurrent.futures as cf
 import dataclasses
 import math
 import os
+import socket
 import time
 import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
+from urllib.parse import urlsplit
 
 import numpy as np
 import pandas as pd
+from scipy.stats import truncnorm
 
 from pneusid import _validate as v
 from pneusid import law
-from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM
-from pneusid.controllers import FROZEN_COMMAND_PWM, FROZEN_SAMPLES, FROZEN_TOLERANCE_MM
-from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.cases import LOAD_CASES, LoadCase
+from pneusid.constants import ORIENTATIONS, PWM_LIMIT, STROKE_MM
+from pneusid.controllers import FROZEN_COMMAND_PWM, FROZEN_SAMPLES, FROZEN_TOLERANCE_MM, PFCOController
+from pneusid.errors import ParameterError, ParameterTypeError, SensorFaultWarning
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
+from pneusid.rig import paper_twin
 from pneusid.rig.batch import BatchRig
 from pneusid.rig.parameters import RigParameters
+from pneusid.simulate import single_step
 
 __all__ = [
     "DISTRIBUTIONS",
@@ -69,6 +74,7 @@ __all__ = [
     "MAX_DRAWS",
     "SCHEDULER_PROBE_TIMEOUT_S",
     "scheduler_address",
+    "executor_for",
     "FullCommand",
     "full_command",
 ]
@@ -152,8 +158,6 @@ class ParameterSpread:
         """`n` factors drawn from `rng` (shape (n,))."""
         if self.distribution == "uniform":
             return rng.uniform(1.0 - self.relative, 1.0 + self.relative, size=n)
-        from scipy.stats import truncnorm
-
         return truncnorm.rvs(-3.0, 3.0, loc=1.0, scale=self.relative, size=n, random_state=rng)
 
     def describe(self) -> str:
@@ -291,8 +295,6 @@ class ScenarioSet:
 
     def __post_init__(self) -> None:
         if self.rig is None:
-            from pneusid.rig import paper_twin
-
             object.__setattr__(self, "rig", paper_twin())
         v.instance(self.rig, "rig", RigParameters)
         object.__setattr__(self, "load_cases", _as_load_cases(self.load_cases))
@@ -410,8 +412,6 @@ class _LawArrays:
 
 def _as_controller(item, name: str):
     """A PFCOController from a PFCOController, a Gains or a (PfcDesign, ObserverDesign) pair."""
-    from pneusid.controllers import PFCOController
-
     if isinstance(item, PFCOController):
         return item
     if callable(getattr(item, "controller", None)) and hasattr(item, "observer"):
@@ -812,9 +812,6 @@ def scheduler_address(value, name: str = "client", *, probe: bool = True) -> str
     ...
     pneusid.errors.ParameterError: --scheduler tcp://127.0.0.1:notaport: the port must be an integer 1..65535; got 'notaport'
     """
-    import socket
-    from urllib.parse import urlsplit
-
     if not isinstance(value, str):
         raise ParameterTypeError(f"{name} must be a scheduler address string; got {v.describe(value)}")
     scheme, sep, rest = value.partition("://")
@@ -834,8 +831,38 @@ def scheduler_address(value, name: str = "client", *, probe: bool = True) -> str
     return value
 
 
-def _executor_for(executor, client, n_chunks):
-    """(executor, how it is named, what to close after): the one place the executor is chosen."""
+def executor_for(executor, client, n_chunks: int):
+    """Where chunks of work run: the one place the executor is chosen (:func:`evaluate`
+    and the robust tuning of :mod:`pneusid.tuning` both use it).
+
+    Parameters
+    ----------
+    executor : concurrent.futures.Executor or None
+        Run there, as given.
+    client : distributed.Client, str or None
+        A Dask client, or a scheduler address (``tcp://HOST:PORT``) to connect to.
+    n_chunks : int
+        How many chunks will be submitted: one runs in this process, more on a
+        process pool of up to ``os.cpu_count()`` workers when neither is given.
+
+    Returns
+    -------
+    (executor or None, str, object or None)
+        The executor (None: this process), how it is named in progress and results,
+        and what the caller must close when done (a pool or client made here).
+
+    Raises
+    ------
+    ParameterError
+        Both `executor` and `client`, or a `client` string that is no scheduler address.
+    ParameterTypeError
+        An `executor` or `client` of the wrong type.
+
+    Examples
+    --------
+    >>> executor_for(None, None, 1)
+    (None, 'this process (one chunk)', None)
+    """
     if executor is not None and client is not None:
         raise ParameterError("give executor= or client=, not both")
     if client is not None:
@@ -847,6 +874,7 @@ def _executor_for(executor, client, n_chunks):
             else:
                 raise ParameterError(f"client must be a distributed.Client or a scheduler address "
                                      f"such as 'tcp://HOST:PORT'; got {client!r}")
+            # dask.distributed: an optional extra (cluster), only for a scheduler address
             from distributed import Client
 
             owned = Client(client)
@@ -907,7 +935,7 @@ def evaluate(
         ``cluster`` extra (``pip install 'pneusid[cluster]'``).
     progress : None, True or callable, keyword-only
         After each chunk, ``progress(done, total, chunk, seconds)``; True
-        prints one line per chunk.
+        logs one line per chunk (:func:`pneusid._validate.progress`).
 
     Returns
     -------
@@ -930,8 +958,6 @@ def evaluate(
     >>> res.values("iae_mm_s").shape, res.n_faults.tolist()
     ((1, 2), [[0, 0]])
     """
-    from pneusid.simulate import single_step
-
     v.instance(scenarios, "scenarios", ScenarioSet)
     law_all = _law_arrays(designs, "designs")
     n_designs = law_all.beta.size
@@ -952,7 +978,7 @@ def evaluate(
         return _Task(c, law_all.take(d), tuple(x.params for x in sc), tuple(x.seed for x in sc),
                      tuple(x.load_kg for x in sc), tuple(x.orientation for x in sc), r, options)
 
-    pool, where, owned = _executor_for(executor, client, len(chunks))
+    pool, where, owned = executor_for(executor, client, len(chunks))
     t0 = time.perf_counter()
     results: list[_ChunkResult] = []
     try:

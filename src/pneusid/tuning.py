@@ -38,8 +38,11 @@ import pandas as pd
 import scipy.optimize
 
 from pneusid import _validate as v
+from pneusid import montecarlo as mc
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import DesignError, ParameterError, ParameterTypeError
+from pneusid.gains import design_gains
+from pneusid.loadcases import LOAD_CASES, LoadCase
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES, ringing
@@ -648,7 +651,7 @@ def optimise(
         minimum (a loose tolerance stops short of the grid's best).
     progress : callable, bool or None, keyword-only
         Called after each generation as ``progress(generation, lam, n1,
-        objective)``; ``True`` prints one line per generation.
+        objective)``; ``True`` logs one line per generation (:func:`pneusid._validate.progress`).
 
     Returns
     -------
@@ -693,17 +696,16 @@ def optimise(
         count[0] += lam.size
         return objective_values(df, objective)
 
+    report = v.progress(progress, line=lambda generation, lam_b, n1_b, f_b: (
+        f"generation {generation}: lam={lam_b:.4f} n1={n1_b} objective={f_b:.4f}"))
+
     def on_generation(generation, x, f_b):
         lam_b, n1_b = x
-        if progress is True:
-            print(f"generation {generation}: lam={lam_b:.4f} n1={int(round(n1_b))} objective={f_b:.4f}",
-                  flush=True)
-        elif callable(progress):
-            progress(generation, float(lam_b), int(round(n1_b)), f_b)
+        report(generation, float(lam_b), int(round(n1_b)), f_b)
 
     res = _differential_evolution(evaluate_population, [(lo, hi), (1, n1_max)], [False, True],
                                   seed=seed, maxiter=maxiter, popsize=popsize, tol=tol,
-                                  on_generation=on_generation if progress else None)
+                                  on_generation=on_generation if report else None)
     lam_best, n1_best = float(res.x[0]), int(round(res.x[1]))
     row = _evaluate(s, np.array([lam_best]), np.array([n1_best]), chosen_lam=lam_best,
                     step_mm=step_mm, u_limit=ul, options=options).iloc[0]
@@ -1144,8 +1146,6 @@ def _screen(model, params: dict, settings: RobustSettings, *, n_states: int, mar
     full margins (python-control's, most of a candidate's cost) only with
     `margins`, for the chosen design.
     """
-    from pneusid.gains import design_gains
-
     p_dist = params["p_dist"]
     try:
         with warnings.catch_warnings():
@@ -1198,8 +1198,6 @@ class _Search:
 
     def _run(self, designs):
         """Every design of a batch on every scenario, chunk by chunk."""
-        from pneusid import montecarlo as mc
-
         s = self.settings
         on_chunk = None if self.progress is None else (
             lambda done, total, chunk, seconds: self.progress(self._event(done, total)))
@@ -1293,11 +1291,7 @@ class _Search:
 
 def _robust_scenarios(scenarios, load_cases, n_scenarios, rig, seed: int):
     """The scenario set of :func:`robust`: `scenarios`, or the one its other arguments describe."""
-    from pneusid import montecarlo as mc
-
     if scenarios is None:
-        from pneusid.loadcases import LOAD_CASES
-
         return mc.ScenarioSet(rig=rig, load_cases=LOAD_CASES if load_cases is None else load_cases,
                               n_draws=v.integer(n_scenarios, "n_scenarios", minimum=1), seed=seed)
     if rig is not None or load_cases is not None:
@@ -1397,8 +1391,6 @@ def robust(
     >>> res.verdict.status, len(res.history), list(res.table["orientation"])
     ('safe', 1, ['horizontal', 'vertical'])
     """
-    from pneusid import montecarlo as mc
-
     settings = RobustSettings() if settings is None else v.instance(settings, "settings", RobustSettings)
     scenarios = _robust_scenarios(scenarios, load_cases, n_scenarios, rig, settings.seed)
     if progress is not None and not callable(progress):
@@ -1415,7 +1407,7 @@ def robust(
                              f"({scenarios.describe().splitlines()[0]})")
     size = mc.DEFAULT_CHUNK_SIZE if settings.chunk_size is None else settings.chunk_size
     n_chunks = -(-settings.popsize * len(settings.bounds) * len(scenarios) // size)
-    pool, where, owned = mc._executor_for(executor, client, n_chunks)
+    pool, where, owned = mc.executor_for(executor, client, n_chunks)
     try:
         settings, chatter_bound = _chatter_bound(model, settings, scenarios, bound, pool, size)
         search = _Search(model, settings, scenarios, bound, n_states=n_states, pool=pool, chunk_size=size,
@@ -1542,8 +1534,6 @@ def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.
     >>> robust_targets(t, baseline="a", candidate="b")[["case", "candidate", "met"]].to_numpy().tolist()
     [['10 kg vertical', 130.0, True], ['0 kg horizontal', 51.0, True]]
     """
-    from pneusid.loadcases import LoadCase
-
     if "reachable" in table.columns:
         table = table[table["reachable"].astype(bool)]
     iae = {}

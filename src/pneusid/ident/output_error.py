@@ -133,9 +133,9 @@ class OeResult(IdentifiedModel):
         """``f1..``, ``b1..``, ``y0``."""
         return [f"f{i}" for i in range(1, self.nf + 1)] + [f"b{j}" for j in range(1, self.nb + 1)] + ["y0"]
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+    def figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         return polynomial_figures(self.a, self.b, u, y, output_error=True, n0=0, n_parameters=self.n_parameters,
-                                  **self._figure_options)
+                                  **self.figure_options)
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "estimate") -> np.ndarray:
         """Free-run output (deviations)."""
@@ -144,7 +144,7 @@ class OeResult(IdentifiedModel):
     def predict_deviations(self, u: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
         """k-step prediction: the free run itself (the noise model is 1), with the
         figures' initial conditions."""
-        return simulate(self.a, self.b, u, initial=self._figure_options.get("initial", "estimate"), y=y)
+        return simulate(self.a, self.b, u, initial=self.figure_options.get("initial", "estimate"), y=y)
 
 
 # ---------------------------------------------------------------------------
@@ -492,10 +492,10 @@ def _oe_covariance(problem, f, lin, e, has_y0, block, theta, u, y):
     return cov, sigma2, cond
 
 
-def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts: Any = None, *,
+def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts_s: Any = None, *,
        integrator: bool = False, detrend: str | None = None, validation: Any = None,
        split: float | None = None, prediction_horizon: int = 1, initial: str = "estimate",
-       max_lag: int = DEFAULT_MAX_LAG) -> OeResult:
+       max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> OeResult:
     """Estimate an output-error model by prediction-error minimisation (MATLAB ``oe(data, [nb nf nk])``).
 
     Parameters
@@ -511,8 +511,9 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
         Coefficients of B, >= 1.
     nk : int
         Input delay, >= 0.
-    ts : float
-        Sample time in s (from the log or IdData when given).
+    ts_s : float
+        Sample time in s (from the log or IdData when given). ``ts=``, its old name, is still
+        accepted (keyword-only, with a DeprecationWarning).
     integrator : bool, keyword-only
         Impose a pole at z = 1 (denominator ``F (1 - q^-1)``).
     detrend : {None, "mean", "linear"}, keyword-only
@@ -546,7 +547,7 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
     """
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("oe(log, ...): with a RunLog or IdData pass nf, nb, nk by keyword")
-    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     nf, nb, nk, integrator = check_orders(nf, nb, nk, integrator)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
     v.choice(initial, "initial", INITIAL_CONDITIONS)
@@ -584,8 +585,8 @@ def estimate_oe(data, val_pair, block: LinearBlock, *, detrend, initial: str, pr
         model=model, nf=block.nf, nb=block.nb, nk=block.nk, parameters=fit.theta, covariance=covariance,
         noise_variance=sigma2, trend=trend, validation_trend=trend if val_pair is not None else None,
         condition_number=cond, n_evaluations=fit.n_evaluations, converged=fit.converged, start=fit.start,
-        _data=(ud, yd - dy), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag), **fields,
+        estimation_deviations=(ud, yd - dy), validation_deviations=val_data,
+        figure_options=dict(prediction_horizon=prediction_horizon, initial=initial, max_lag=max_lag), **fields,
     )
 
 
