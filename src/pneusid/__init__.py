@@ -119,7 +119,7 @@ _EXPORTS = {
     ),
     "pneusid.gains": (
         "FORMAT_VERSION", "READ_VERSIONS", "Gains", "build_gains", "design_gains", "write_gains",
-        "read_gains", "gains_schema", "gains_verdict", "refuse_unsafe"
+        "read_gains", "gains_schema", "gains_verdict", "refuse_unsafe", "as_gains"
     ),
     "pneusid.codegen": (
         "REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
