@@ -29,8 +29,13 @@ import numpy as np
 import pandas as pd
 
 from pneusid import _validate as v
+from pneusid._files import save_figure
+from pneusid.constants import ORIENTATIONS
 from pneusid.errors import PneusidError
+from pneusid.logs import RunLog, read_log
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, multistep_metrics
+from pneusid.rig import PAPER_TWIN_FILE, Rig, RigParameters
+from pneusid.simulate import LinearPlant, closed_loop
 
 __all__ = ["PREDICTIONS", "METRICS", "RunCheck", "check_run", "check_figure", "write_check_figure"]
 
@@ -125,10 +130,6 @@ def check_run(log, gains, *, twin=None, load_kg: float | None = None, orientatio
     LogFormatError
         The log does not read.
     """
-    from pneusid.logs import RunLog, read_log
-    from pneusid.rig import PAPER_TWIN_FILE, Rig, RigParameters
-    from pneusid.simulate import LinearPlant, closed_loop
-
     if not isinstance(log, RunLog):
         log = read_log(log)
     label = log.run_id or Path(log.path).name
@@ -186,8 +187,6 @@ def _run_id(label: str) -> str:
 
 
 def _load_case(log, load_kg, orientation) -> tuple[float, str]:
-    from pneusid.constants import ORIENTATIONS
-
     entry = log.entry
     if load_kg is not None:
         load_kg = v.real(load_kg, "load_kg", minimum=0.0)
@@ -242,8 +241,6 @@ def check_figure(check: RunCheck):
 def write_check_figure(check: RunCheck, folder: str | os.PathLike) -> Path:
     """Write :func:`check_figure` of `check` as ``<label>.check.png`` into `folder` (created
     if needed, the file written atomically); returns its path."""
-    from pneusid._files import save_figure
-
     target = Path(folder)
     target.mkdir(parents=True, exist_ok=True)
     return save_figure(check_figure(check), target / f"{_run_id(check.label)}.check.png")

@@ -24,11 +24,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from pneusid import _validate as v
 from pneusid import montecarlo as mc
-from pneusid.loadcases import LOAD_CASES
+from pneusid.errors import ParameterError
+from pneusid.gains import build_gains
+from pneusid.loadcases import LOAD_CASES, compare
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, reached_setpoint
+from pneusid.observer import design_observer
 from pneusid.rig import PAPER_TWIN_FILE, read_rig
 from pneusid.rig.parameters import RigParameters
 
@@ -292,9 +296,6 @@ def features_text(gains) -> str:
 def plain_of(gains):
     """The same λ, n1 and observer poles as `gains`, without the disturbance state, the hold band
     and the input compensation: the plain PFC-O the features are measured against."""
-    from pneusid.gains import build_gains
-    from pneusid.observer import design_observer
-
     poles = np.asarray(gains.observer.requested_poles)
     poles = poles[:-1] if gains.offset_free else poles  # the disturbance pole is the last
     observer = design_observer(gains.design.A, gains.design.C, poles.real if np.all(np.imag(poles) == 0) else poles)
@@ -328,11 +329,6 @@ def compare_with_plain(gains, *, rig=None, n_draws: int = NO_WORSE_DRAWS, seed: 
     ParameterError
         `gains` has no feature on.
     """
-    import pandas as pd
-
-    from pneusid.errors import ParameterError
-    from pneusid.loadcases import compare
-
     what = features_text(gains)
     if not what:
         raise ParameterError("gains has no optional law feature on (disturbance observer, hold band, input "

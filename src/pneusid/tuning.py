@@ -28,6 +28,7 @@ the one chosen λ (``dist_to_chosen_lam``).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, replace
@@ -37,7 +38,7 @@ import numpy as np
 import pandas as pd
 import scipy.optimize
 
-from pneusid import _validate as v
+from pneusid import _validate as v, montecarlo as mc
 from pneusid import montecarlo as mc
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import DesignError, ParameterError, ParameterTypeError
@@ -1432,17 +1433,11 @@ ROBUST_CHATTER_REFERENCE = {"rule": "paper", "chosen_lam": 0.95}
 def _chatter_bound(model, settings: RobustSettings, scenarios, bound, pool, chunk_size):
     """`settings` with ``max_u_sign_changes="paper"`` resolved to the paper rule's count on
     these scenarios, and the sentence that states the bound (for the study's conditions)."""
-    import dataclasses
-
-    from pneusid import montecarlo as mc
-
     if settings.max_u_sign_changes is None:
         return settings, "none: max_u_sign_changes=None (u may chatter after settling)"
     if settings.max_u_sign_changes != "paper":
         return settings, f"at most {settings.max_u_sign_changes} u sign changes after settling in any reachable " \
                          "scenario (given)"
-    from pneusid.gains import design_gains
-
     n_states = realize(model, form=settings.form).A.shape[0]
     poles = PAPER_OBSERVER_POLES if n_states == len(PAPER_OBSERVER_POLES) else \
         robust_observer_poles(max(PAPER_OBSERVER_POLES), n_states)
