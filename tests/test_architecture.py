@@ -24,6 +24,10 @@ A private name (``_x``) belongs to its module, or to its subpackage: it may be i
 private module (``from pneusid._files import atomic_write``), or a private module
 itself, is fine.
 
+An import inside a function (any module, ours or not) is for start-up time or a heavy
+optional dependency, never to dodge a circle, and it says why in a comment on its line
+or on the line above its group of imports.
+
 The detector is tested on small synthetic packages written to ``tmp_path``, so that
 the two checks on the real package are known to be able to fail.
 """
@@ -280,6 +284,34 @@ def private_crossings(imports: list[Import], private_reads: list[Import],
     return found
 
 
+def unexplained_function_imports(src: Path, package: str = "pneusid",
+                                  excluded: tuple[str, ...] = EXCLUDED_PACKAGES) -> list[tuple[str, int, str]]:
+    """(module, line, source) of every import inside a function with no comment on its
+    line, nor on the line above the group of consecutive imports it belongs to."""
+    found = []
+    for module, (path, is_package) in _modules(src, package).items():
+        if any(module == p or module.startswith(p + ".") for p in excluded):
+            continue
+        text = path.read_text(encoding="utf-8")
+        lines = text.splitlines()
+        for node, in_function in _import_nodes(ast.parse(text), is_package=is_package):
+            if not in_function:
+                continue
+            row = node.lineno - 1
+            explained = "#" in lines[row]
+            while not explained and row > 0 and lines[row - 1].strip().startswith(("#", "from ", "import ")):
+                row -= 1
+                explained = "#" in lines[row]
+            if not explained:
+                found.append((module, node.lineno, lines[node.lineno - 1].strip()))
+    return found
+
+
+#: Identification modules whose in-function imports are being explained where they live
+#: (the identification subpackage is being regrouped at the same time); empty it as they are.
+_PENDING_IDENT_MODULES = frozenset({"pneusid.ident.plot"})
+
+
 # --- the real package -----------------------------------------------------------------
 
 def test_no_import_circle():
@@ -304,6 +336,13 @@ def cli_importers(imports: list[Import], cli: str = "pneusid.cli") -> list[Impor
     may import it: it is the command line run as ``python -m``)."""
     return [i for i in imports if (i.target == cli or i.target.startswith(cli + "."))
             and i.importer.rpartition(".")[2] != "__main__"]
+
+
+def test_an_import_inside_a_function_says_why():
+    found = [f for f in unexplained_function_imports(SRC) if f[0] not in _PENDING_IDENT_MODULES]
+    assert not found, ("imports inside functions with no comment saying why (start-up time, a heavy "
+                       "optional dependency); otherwise import at module level:\n" + "\n".join(
+                           f"  {m} line {n}: {line}" for m, n, line in found))
 
 
 def test_the_library_does_not_import_the_cli():
@@ -395,6 +434,17 @@ class TestDetector:
             "e.py": "import pkg.a\n",
         })
         assert _cycles(src) == [["pkg.a", "pkg.b", "pkg.a"], ["pkg.c", "pkg.d", "pkg.c"]]
+
+    def test_an_unexplained_import_inside_a_function_is_found(self, tmp_path):
+        src = _package(tmp_path, {
+            "__init__.py": "def __getattr__(name):\n    import json\n    return json\n",
+            "a.py": ("def f():\n    import json\n    return json\n"
+                     "def g():\n    import csv  # heavy: loaded by g only\n"
+                     "def h():\n    # the optional extra\n    import zlib\n    import bz2\n"
+                     "import os\n"),
+            "cli/__init__.py": "def main():\n    import json\n",
+        })
+        assert unexplained_function_imports(src, "pkg", excluded=("pkg.cli",)) == [("pkg.a", 2, "import json")]
 
     def test_private_names_across_modules_are_found(self, tmp_path):
         src = _package(tmp_path, {

@@ -46,11 +46,11 @@ def _import_jsonschema():
         When jsonschema itself is not installed.
     """
     if "jsonschema" in sys.modules or _SKIPPED in sys.modules:
-        import jsonschema
+        import jsonschema  # already imported, or the process decided about the grammar itself
         return jsonschema
     sys.modules[_SKIPPED] = None  # type: ignore[assignment]
     try:
-        import jsonschema
+        import jsonschema  # here: the one import, with the grammar marked absent around it
     finally:
         if sys.modules.get(_SKIPPED, 0) is None:
             del sys.modules[_SKIPPED]
