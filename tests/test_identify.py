@@ -755,7 +755,7 @@ def test_effect_of_residual_correlation_equals_the_direct_regression():
 
 def test_ts_s_is_the_sample_time_and_ts_its_deprecated_name(tmp_path):
     # one name for the sample time across the package (ts_s); the old keyword still works, warned
-    from pneusid.ident import hammerstein, narx, oe, read_csv_data
+    from pneusid.ident import hammerstein, narx, oe, read_csv_data, ss
 
     rng = np.random.default_rng(5)
     u = rng.standard_normal(400)
@@ -768,6 +768,8 @@ def test_ts_s_is_the_sample_time_and_ts_its_deprecated_name(tmp_path):
         assert arx(u, y, 1, 1, 1, ts=0.01).parameters.tolist() == ref.parameters.tolist()
     with pytest.warns(DeprecationWarning, match=r"ts= is deprecated"):
         assert narx(u, y, ts=0.01, ylag=1, xlag=1, degree=1).model.ts_s == 0.01
+    with pytest.warns(DeprecationWarning, match=r"ts= is deprecated"):
+        assert ss(u, y, 1, ts=0.01).model.ts_s == 0.01
     with pytest.raises(ParameterTypeError, match=r"give ts_s= or its old name ts=, not both"):
         arx(u, y, 1, 1, 1, ts_s=0.01, ts=0.01)
     p = tmp_path / "d.csv"

@@ -203,10 +203,10 @@ class SsResult(OeResult):
     order_fits: dict = field(default_factory=dict)
 
 
-def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: Any = DEFAULT_ORDERS,
+def ss(u: Any, y: Any = None, order: Any = "auto", ts_s: Any = None, *, orders: Any = DEFAULT_ORDERS,
        block_rows: int | None = None, detrend: str | None = None, validation: Any = None,
        split: float | None = None, prediction_horizon: int = 1, initial: str = "estimate",
-       max_lag: int = DEFAULT_MAX_LAG) -> SsResult:
+       max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> SsResult:
     """Estimate a state-space model: N4SID, then prediction-error refinement (MATLAB ``ssest``).
 
     Parameters
@@ -219,8 +219,9 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
         The state dimension, or "auto": with validation data, every order in
         `orders` is refined and the best validation free-run fit wins; without,
         the order where the N4SID singular values drop most.
-    ts : float
-        Sample time in s (from the log or IdData when given).
+    ts_s : float
+        Sample time in s (from the log or IdData when given). ``ts=``, its old name, is still
+        accepted (keyword-only, with a DeprecationWarning).
     orders : iterable of int, keyword-only
         The candidates of ``order="auto"`` (default 1..8).
     block_rows : int, keyword-only, optional
@@ -250,7 +251,7 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
     """
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("ss(log, ...): with a RunLog or IdData pass the order by keyword")
-    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
     v.choice(initial, "initial", INITIAL_CONDITIONS)
     max_lag = v.integer(max_lag, "max_lag", minimum=1)
