@@ -189,3 +189,41 @@ def test_start_up_stays_light(tmp_path):
                                                                                       str(tmp_path / "m.json"))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "False False 0", out  # (its time: benchmarks/bench_identify.py)
+
+
+def test_structure_all_ranks_every_structure_and_writes_the_best(tmp_path, capsys):
+    rng = np.random.default_rng(21)
+    n = 900
+    u = np.repeat(rng.choice([255.0, 0.0, -255.0], size=n // 20 + 1), 20)[:n]
+    w = scipy.signal.lfilter([0.0, 0.004], [1.0, -0.6], np.where(u < 0, 1.2 * u, u))
+    y = 100.0 + np.cumsum(w) + 0.01 * rng.standard_normal(n)
+    frame = make_frame(time_s=np.arange(n) * 0.01, u_pwm=u, valve_a_duty=np.where(u > 0, u, 0),
+                       valve_b_duty=np.where(u < 0, -u, 0), position_mm=y, p1_mpa=np.full(n, 0.3))
+    frame.iloc[:600].to_csv(tmp_path / "est.csv", index=False)
+    frame.iloc[600:].assign(time_s=np.arange(n - 600) * 0.01).to_csv(tmp_path / "val.csv", index=False)
+    out = tmp_path / "best.json"
+    assert main(["identify", str(tmp_path / "est.csv"), "--structure", "all", "--validate", str(tmp_path / "val.csv"),
+                 "--json", "-o", str(out), "--plot", str(tmp_path / "fig")]) == 0
+    s = json.loads(capsys.readouterr().out)
+    ranking = s["ranking"]
+    from pneusid.ident.search import SEARCH_STRUCTURES
+
+    assert {r["structure"] for r in ranking} == set(SEARCH_STRUCTURES)
+    assert [r["validation_rmse"] for r in ranking] == sorted(r["validation_rmse"] for r in ranking)
+    best = read_model(out)
+    kept = ranking[0]["structure"].split("-integrator")[0]  # the model file names the structure, the flag the integrator
+    assert best.structure == kept and best.integrator == ranking[0]["structure"].endswith("-integrator")
+    assert (tmp_path / "fig" / "compare_all.png").stat().st_size > 10_000
+    # the speeds differ by direction: the gain per direction (Hammerstein) beats every linear model
+    linear = [r["validation_rmse"] for r in ranking if r["structure"] in ("arx", "oe", "ss", "arx-integrator",
+                                                                          "oe-integrator")]
+    hammer = next(r["validation_rmse"] for r in ranking if r["structure"] == "hammerstein-integrator")
+    assert hammer < min(linear)
+
+
+def test_structure_all_needs_validation_data(tmp_path, capsys):
+    est = _write_log(tmp_path / "est.csv", seed=22)
+    assert main(["identify", str(est), "--structure", "all"]) == 2
+    assert "--structure all ranks the structures on validation data: give --validate" in capsys.readouterr().err
+    assert main(["identify", str(est), "--structure", "all", "--validate", str(est), "--na", "2"]) == 2
+    assert "--na does not apply to --structure all" in capsys.readouterr().err

@@ -12,7 +12,7 @@ __all__ = ["HELP", "STRUCTURES", "register"]
 HELP = "fit an ARX, integrating ARX, OE, state-space, NARX or Hammerstein model; print its figures and verdict; write the model JSON"
 
 #: The choices of --structure (pneusid.model.STRUCTURES, without importing numpy at start-up).
-STRUCTURES = ("arx", "arx-integrator", "oe", "ss", "narx", "hammerstein")
+STRUCTURES = ("arx", "arx-integrator", "oe", "ss", "narx", "hammerstein", "all")
 # The order grid of --orders auto (MATLAB arxstruc/selstruc).
 _GRID_NA, _GRID_NB, _GRID_NK = range(1, 7), range(1, 7), range(0, 4)
 _RULES = ("aic", "mdl", "fit")
@@ -40,7 +40,9 @@ def register(subparsers) -> None:
     p.add_argument("--structure", choices=STRUCTURES, default="arx",
                    help="model structure (default arx); arx-integrator imposes a pole at z = 1 and fits the "
                    "increments; oe and hammerstein fit the simulation error; ss is N4SID then the same "
-                   "prediction-error refinement (MATLAB n4sid/ssest), its order --na or --orders auto")
+                   "prediction-error refinement (MATLAB n4sid/ssest), its order --na or --orders auto; all: "
+                   "every structure's orders searched on the estimation data, ranked by the free-run RMSE on "
+                   "--validate, the best written")
     p.add_argument("--orders", choices=("auto",), help="'auto': choose na, nb, nk by the ARX order search "
                    f"(MATLAB arxstruc/selstruc over na {_GRID_NA.start}..{_GRID_NA.stop - 1}, nb "
                    f"{_GRID_NB.start}..{_GRID_NB.stop - 1}, nk {_GRID_NK.start}..{_GRID_NK.stop - 1}) instead of "
@@ -83,6 +85,14 @@ def _check_options(args: argparse.Namespace) -> None:
     if args.ts is not None:
         v.positive(args.ts, "--ts")
     given = [o for o in ("na", "nb", "nk") if getattr(args, o) is not None]
+    if args.structure == "all":
+        if args.validate is None:
+            raise ParameterError("--structure all ranks the structures on validation data: give --validate VAL.csv")
+        if given or args.orders is not None or args.integrator or args.intercept:
+            extra = f"--{given[0]}" if given else ("--orders" if args.orders is not None else
+                                                   "--integrator" if args.integrator else "--intercept")
+            raise ParameterError(f"{extra} does not apply to --structure all: each structure's orders are searched")
+        return
     if args.structure == "narx":
         if args.orders is not None:
             raise ParameterError("--orders auto does not apply to narx: FROLS chooses its terms; give --na/--nb "
@@ -304,6 +314,8 @@ def _identify(args: argparse.Namespace) -> int:
     figures_on = data if validation is None else validation
     horizon = _check_horizon(args.horizon, len(figures_on), str(figures_on.path),
                              "estimation" if validation is None else "validation")
+    if args.structure == "all":
+        return _identify_all(args, data, validation, output, plot_dir, inputs)
     result, orders_line = _fit(data, validation, args, horizon)
     from pneusid.ident.modelfile import write_model
 
@@ -320,4 +332,63 @@ def _identify(args: argparse.Namespace) -> int:
         common.print_json(summary)
     else:
         print(_table(summary, result))
+    return 0
+
+
+# --------------------------------------------------------------------------- --structure all
+
+#: Validation samples that initialise each free run in --structure all (not scored).
+_ALL_INIT_SAMPLES = 20
+#: Highest order any structure's search tries in --structure all.
+_ALL_MAX_ORDER = 4
+
+
+def _identify_all(args, data, validation, output, plot_dir, inputs) -> int:
+    """Every structure's search on the same data, one table ranked by validation RMSE, the best written."""
+    import sys
+
+    from pneusid.ident.modelfile import write_model
+    from pneusid.ident.result import compare
+    from pneusid.ident.search import SEARCH_STRUCTURES, rank, search
+
+    n_init = min(_ALL_INIT_SAMPLES, len(validation) // 10)
+    results = []
+    for structure in SEARCH_STRUCTURES:
+        results.append(search(structure, data, validation, n_init=n_init, max_order=_ALL_MAX_ORDER,
+                              progress=None if args.json else lambda line: print(line, file=sys.stderr)))
+    ranked = rank(results)
+    best = ranked[0]
+    provenance = {"input_column": data.input_name, "output_column": data.output_name}
+    path = write_model(output, best.model, logs=[d.path for d in inputs], provenance=provenance, overwrite=True)
+    plots = {}
+    if plot_dir is not None:
+        from pneusid._files import save_figure
+        from pneusid.ident.plot import compare_figure
+
+        fig = compare_figure(validation.u, validation.y, {f"{r.structure} {r.label}": r.model for r in ranked},
+                             title="Every structure's kept model on the validation data")
+        plots["compare_all"] = str(save_figure(fig, plot_dir / "compare_all.png"))
+    rows = [{
+        "rank": i + 1, "structure": r.structure, "orders": r.label,
+        "validation_rmse": r.select_rmse,
+        "validation_fit_percent": compare(r.model, validation.u, validation.y),
+        "fit_time_s": r.fit_time_s, "search_time_s": r.search_time_s, "verdict": r.model.verdict.status,
+    } for i, r in enumerate(ranked)]
+    summary = {"rule": f"least free-run RMSE on the validation data after its first {n_init} samples (which "
+                       "fit the initial state); each structure's orders searched the same way",
+               "ranking": rows, "model_file": str(path), "plots": plots, "unit": data.output_unit}
+    if args.json:
+        common.print_json(summary)
+        return 0
+    header = ("rank", "structure", "orders", f"validation RMSE ({data.output_unit})", "validation fit % (compare)",
+              "fit s", "verdict")
+    table = [header] + [(str(r["rank"]), r["structure"], r["orders"], f"{r['validation_rmse']:.4g}",
+                         f"{r['validation_fit_percent']:.1f}",
+                         f"{r['fit_time_s']:.2f}", r["verdict"]) for r in rows]
+    widths = [max(len(t[i]) for t in table) for i in range(len(header))]
+    print("\n".join("  ".join(c.ljust(w) for c, w in zip(t, widths)) for t in table))
+    print(f"rule: {summary['rule']}")
+    for key, p in plots.items():
+        print(f"figure {key}: {p}")
+    print(f"best ({best.structure} {best.label}) written to {path}")
     return 0
