@@ -32,13 +32,18 @@ pneusid.errors.ParameterError: --u-limit must be a finite number > 0; got inf
 
 from __future__ import annotations
 
+import logging
 import math
 import numbers
+import warnings
 from typing import Any, Iterable
 
 import numpy as np
 
 from pneusid.errors import ParameterError, ParameterTypeError
+
+# Where progress=True reports (see progress).
+_LOG = logging.getLogger("pneusid")
 
 __all__ = [
     "describe",
@@ -56,6 +61,7 @@ __all__ = [
     "array",
     "progress",
     "readonly",
+    "renamed",
 ]
 
 
@@ -498,15 +504,20 @@ def array(
 
 
 def progress(value: Any, name: str = "progress", *, line=None):
-    """A progress callback: None (or False) for none, True for printed lines, or a callable.
+    """A progress callback: None (or False) for none, True for lines logged, or a callable.
 
-    True becomes a function printing ``line(*args)`` (default: its single
-    argument) and flushing, so long work shows one line per step; a callable
-    is returned unchanged.
+    True becomes a function that logs ``line(*args)`` (default: its single
+    argument) at INFO on the ``pneusid`` logger (:mod:`logging`): the library
+    reports, the application decides whether and where it is shown (the CLI
+    and the notebooks pass a callable that prints); a callable is returned unchanged.
 
+    >>> import logging, sys
+    >>> log, shown = logging.getLogger("pneusid"), logging.StreamHandler(sys.stdout)
+    >>> log.addHandler(shown); log.setLevel(logging.INFO)
     >>> report = progress(True, line=lambda done, total: f"{done}/{total}")
     >>> report(1, 3)
     1/3
+    >>> log.removeHandler(shown); log.setLevel(logging.NOTSET)
     >>> progress("yes")
     Traceback (most recent call last):
     ...
@@ -516,7 +527,7 @@ def progress(value: Any, name: str = "progress", *, line=None):
         return None
     if value is True:
         text = line if line is not None else str
-        return lambda *args: print(text(*args), flush=True)
+        return lambda *args: _LOG.info("%s", text(*args))
     if not callable(value):
         raise ParameterTypeError(f"{name} must be None, True or a callable; got {describe(value)}")
     return value
@@ -535,3 +546,28 @@ def readonly(value: Any, dtype=float) -> np.ndarray:
     a = np.array(value, dtype=dtype)
     a.setflags(write=False)
     return a
+
+
+def renamed(value: Any, name: str, old_value: Any, old_name: str) -> Any:
+    """The value of a keyword given under its new `name` or, with a DeprecationWarning,
+    under its `old_name` (None: not given); both given is refused.
+
+    >>> import warnings
+    >>> renamed(0.01, "ts_s", None, "ts")
+    0.01
+    >>> with warnings.catch_warnings(record=True) as seen:
+    ...     warnings.simplefilter("always")
+    ...     renamed(None, "ts_s", 0.02, "ts"), str(seen[0].message)
+    (0.02, 'ts= is deprecated: call it ts_s= (the sample time in seconds)')
+    >>> renamed(0.01, "ts_s", 0.02, "ts")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterTypeError: give ts_s= or its old name ts=, not both
+    """
+    if old_value is None:
+        return value
+    if value is not None:
+        raise ParameterTypeError(f"give {name}= or its old name {old_name}=, not both")
+    what = " (the sample time in seconds)" if name == "ts_s" else ""
+    warnings.warn(f"{old_name}= is deprecated: call it {name}={what}", DeprecationWarning, stacklevel=3)
+    return old_value

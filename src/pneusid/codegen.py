@@ -59,11 +59,12 @@ import jinja2
 import numpy as np
 
 from pneusid import _validate as v
-from pneusid import law
+from pneusid import controllers, law
 from pneusid._files import atomic_write_text, sha256_of
 from pneusid.constants import DUTY_MAX
 from pneusid.errors import CodegenError, ParameterError, ParameterTypeError
 from pneusid.excitation import GUARD_CODES, GuardedPlayer
+from pneusid.gains import as_gains, read_gains, refuse_unsafe
 
 __all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
            "excitation_header"]
@@ -83,7 +84,9 @@ FAULT_CODES = {
     "NONE": 0,
     "Y_NOT_FINITE": 1,
     "R_NOT_FINITE": 2,
+    "OUT_OF_STROKE": 6,  # numbered after the older codes, which a target may already use
     "JUMP": 3,
+    "FROZEN": 7,
     "STATE_NOT_FINITE": 4,
     "U_NOT_FINITE": 5,
 }
@@ -104,15 +107,6 @@ def _check_prefix(prefix) -> str:
             f"got {prefix!r}"
         )
     return prefix
-
-
-def _as_gains(gains):
-    """A :class:`pneusid.gains.Gains`, read from `gains` if it is a path."""
-    from pneusid.gains import Gains, read_gains
-
-    if isinstance(gains, (str, os.PathLike)):
-        return read_gains(gains)
-    return v.instance(gains, "gains", Gains, "a pneusid.gains.Gains or a gains file path")
 
 
 # --------------------------------------------------------------- printing
@@ -256,12 +250,12 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
     >>> "#define AXIS1_N 1" in h, f"AXIS1_BETA = {d.beta:.17g};" in h
     (True, True)
     """
+    # importlib.metadata: looked up when a file is written, not on import
     from pneusid import __version__
-    from pneusid.gains import refuse_unsafe
 
     prefix = _check_prefix(prefix)
     real = v.choice(real, "real", REALS)
-    g = _as_gains(gains)
+    g = as_gains(gains)
     if not v.flag(allow_unsafe, "allow_unsafe"):
         refuse_unsafe(g, what="generate C", force="pneusid codegen --force-unsafe (allow_unsafe=True)")
     if g.path is not None and Path(g.path).is_file():
@@ -282,6 +276,9 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
         v_safe=0.0 if g.compensation is None else float(g.compensation.linear_input(0.0)),
         u_limit=g.u_limit, max_speed_mm_s=g.max_speed_mm_s,
         max_jump_mm=g.max_speed_mm_s * g.design.ts_s,
+        sensor_range=tuple(lit(x) for x in controllers.sensor_range_mm()),
+        setpoint_range=tuple(lit(x) for x in controllers.setpoint_range_mm()),
+        frozen=(lit(controllers.FROZEN_COMMAND_PWM), lit(controllers.FROZEN_TOLERANCE_MM), controllers.FROZEN_SAMPLES),
         source=source, created=prov.get("created", "?"), made_by=prov.get("pneusid_version", "?"),
         origin=prov.get("source", "-"), version=__version__,
         fault_codes=FAULT_CODES, zero=lit(0.0), half=lit(0.5),
@@ -339,8 +336,6 @@ def write_c_header(gains_path, out_path, *, prefix: str = "pfco", real: str = "d
     >>> "typedef float pfco_real;" in h.read_text()
     True
     """
-    from pneusid.gains import read_gains
-
     prefix = _check_prefix(prefix)
     real = v.choice(real, "real", REALS)
     text = c_header(read_gains(gains_path), prefix=prefix, real=real, allow_unsafe=allow_unsafe,
@@ -399,6 +394,7 @@ def excitation_header(plan, *, guard=None, prefix: str = "exc", ts_s: float | No
     >>> "#define EXC_N_SAMPLES 500ul" in h
     True
     """
+    # importlib.metadata: looked up when a file is written, not on import
     from pneusid import __version__
 
     prefix = _check_prefix(prefix)

@@ -8,14 +8,13 @@ A cell tagged ``keep_output`` holds a small text output that nbval compares
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 from pathlib import Path
 
 from pneusid._files import atomic_write_text
 
-__all__ = ["KEEP_TAG", "stray_outputs", "strip_outputs", "main"]
+__all__ = ["KEEP_TAG", "stray_outputs", "strip_outputs"]
 
 KEEP_TAG = "keep_output"
 
@@ -27,6 +26,7 @@ def _keeps(cell) -> bool:
 def stray_outputs(path: str | os.PathLike) -> list[int]:
     """Indices of code cells that carry outputs, execution counts or execution
     timestamps (``metadata.execution``) but are not kept."""
+    # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     import nbformat
 
     nb = nbformat.read(path, as_version=4)
@@ -43,6 +43,7 @@ def stray_outputs(path: str | os.PathLike) -> list[int]:
 
 def strip_outputs(path: str | os.PathLike) -> bool:
     """Strip stray outputs in place; return True if the file changed."""
+    # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     import nbformat
 
     nb = nbformat.read(path, as_version=4)
@@ -72,22 +73,8 @@ def strip_outputs(path: str | os.PathLike) -> bool:
     return changed
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pneusid.nbstrip", description=__doc__.splitlines()[0])
-    parser.add_argument("paths", nargs="+", type=Path)
-    parser.add_argument("--check", action="store_true", help="report only; exit 1 on stray output")
-    args = parser.parse_args(argv)
-    bad = 0
-    for path in args.paths:
-        if args.check:
-            cells = stray_outputs(path)
-            if cells:
-                bad += 1
-                print(f"{path}: stray output in cells {cells}")
-        elif strip_outputs(path):
-            print(f"stripped {path}")
-    return 1 if bad else 0
-
-
 if __name__ == "__main__":  # pragma: no cover
+    # the command line (src/pneusid/cli/nbstrip.py) reports what it stripped; this module does not print
+    from pneusid.cli.nbstrip import main
+
     sys.exit(main())

@@ -124,9 +124,9 @@ class HammersteinResult(IdentifiedModel):
     def _n0(self) -> int:
         return 0 if self.linear == "oe" else first_row(self.na + int(self.integrator), self.nb, self.nk)
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+    def figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         return polynomial_figures(self.a, self.b, self.nonlinearity(u), y, u=u, output_error=self.linear == "oe",
-                                  n0=self._n0, n_parameters=self.n_parameters, **self._figure_options)
+                                  n0=self._n0, n_parameters=self.n_parameters, **self.figure_options)
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "estimate") -> np.ndarray:
         """Free-run output (deviations): B/A driven by ``f(u)``."""
@@ -135,7 +135,7 @@ class HammersteinResult(IdentifiedModel):
     def predict_deviations(self, u: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
         """k-step prediction (deviations): the ARX block's predictor, or the OE block's free run."""
         if self.linear == "oe":
-            return self.simulate_deviations(u, y, initial=self._figure_options.get("initial", "estimate"))
+            return self.simulate_deviations(u, y, initial=self.figure_options.get("initial", "estimate"))
         return predict(self.a, self.b, self.nonlinearity(u), y, k)
 
 
@@ -234,11 +234,11 @@ def _separable_arx(u, y, nl, na, nb, nk, integrator, n0) -> np.ndarray:
     return sol.x
 
 
-def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None, ts: Any = None, *,
+def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None, ts_s: Any = None, *,
                 linear: str = "oe", integrator: bool = False, deadband: Any = "auto",
                 detrend: str | None = None, validation: Any = None, split: float | None = None,
                 prediction_horizon: int = 1, initial: str = "estimate",
-                max_lag: int = DEFAULT_MAX_LAG) -> HammersteinResult:
+                max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> HammersteinResult:
     """Estimate a Hammerstein model: deadband and gain per direction, then B/A (ARX or OE).
 
     Parameters
@@ -249,8 +249,9 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     y : array_like, shape (N,)
     na, nb, nk : int
         Orders of the linear block (na >= 0 free poles, nb >= 1, nk >= 0).
-    ts : float
-        Sample time in s.
+    ts_s : float
+        Sample time in s. ``ts=``, its old name, is still
+        accepted (keyword-only, with a DeprecationWarning).
     linear : {"oe", "arx"}, keyword-only
         The linear block: output error (default; fitted on the simulation
         error, unbiased whatever the disturbance) or ARX (least squares).
@@ -292,7 +293,7 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     """
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("hammerstein(log, ...): with a RunLog or IdData pass na, nb, nk by keyword")
-    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     na, nb, nk, integrator = check_orders(na, nb, nk, integrator)
     if not integrator and na == 0 and linear == "arx":
         raise ParameterError("na must be an integer >= 1 for an ARX block without an integrator; got 0")
@@ -354,8 +355,8 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
         model=model, na=na, nb=nb, nk=nk, linear=linear, parameters=parameters, covariance=covariance,
         noise_variance=sigma2, trend=trend, validation_trend=trend if val_pair is not None else None,
         condition_number=cond, notes=tuple(nl.notes), _names=tuple(names),
-        _data=(ud, yd - dy), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
+        estimation_deviations=(ud, yd - dy), validation_deviations=val_data,
+        figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
     )
 
 

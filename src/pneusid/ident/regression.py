@@ -98,9 +98,9 @@ class ArxResult(IdentifiedModel):
         """First sample with a full past in the position model."""
         return first_row(self.na + int(self.integrator), self.nb, self.nk)
 
-    def _figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
+    def figures_on(self, u: np.ndarray, y: np.ndarray, residuals: np.ndarray | None = None) -> Figures:
         return polynomial_figures(self.a, self.b, u, y, n0=self._n0, n_parameters=self.n_parameters,
-                                  residuals=residuals, **self._figure_options)
+                                  residuals=residuals, **self.figure_options)
 
     @property
     def parameter_names(self) -> list[str]:
@@ -126,10 +126,10 @@ class ArxResult(IdentifiedModel):
 
 
 def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
-        ts: Any = None, *, integrator: bool = False, intercept: bool = False,
+        ts_s: Any = None, *, integrator: bool = False, intercept: bool = False,
         detrend: str | None = None, validation: Any = None,
         split: float | None = None, prediction_horizon: int = 1,
-        initial: str = "estimate", max_lag: int = DEFAULT_MAX_LAG) -> ArxResult:
+        initial: str = "estimate", max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> ArxResult:
     """Estimate a SISO ARX model by least squares (MATLAB ``arx(data, [na nb nk])``).
 
     ``A(q) y(t) = B(q) u(t) + e(t)``, theta minimising ``sum e(t)^2`` over the rows
@@ -160,8 +160,9 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         Number of B coefficients, >= 1.
     nk : int
         Input delay in samples, >= 0 (0: a direct feedthrough b0, as MATLAB allows).
-    ts : float
-        Sample time in seconds (taken from the log for a RunLog or IdData).
+    ts_s : float
+        Sample time in seconds (taken from the log for a RunLog or IdData). ``ts=``, its old name, is still
+        accepted (keyword-only, with a DeprecationWarning).
     integrator : bool, keyword-only
         Impose a pole at z = 1 (fit the increments; structure "arx-integrator").
     intercept : bool, keyword-only
@@ -197,7 +198,7 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         u and y of different lengths; orders out of range; NaN/inf in the
         data; a bad option (:mod:`pneusid._validate`, naming the argument).
     ParameterTypeError
-        Non-numeric data or options (``na="3"``), missing ts or y.
+        Non-numeric data or options (``na="3"``), missing ts_s or y.
     IdentificationError
         What the data cannot support: too few samples (N - n0 <= d),
         constant input or output, rank-deficient regression (input not
@@ -224,7 +225,7 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
     """
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("arx(log, ...): with a RunLog or IdData pass na, nb, nk by keyword")
-    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     if na is None or nb is None or nk is None:
         raise ParameterTypeError(f"arx needs na, nb and nk; got na={na!r}, nb={nb!r}, nk={nk!r}")
     integrator = v.flag(integrator, "integrator")
@@ -294,6 +295,6 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
         parameters=theta, covariance=covariance, noise_variance=noise_variance,
         trend=trend, validation_trend=trend if val_pair is not None else None,
         intercept=c, condition_number=cond,
-        _data=(ud, yd, e), _validation_data=val_data,
-        _figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
+        estimation_deviations=(ud, yd, e), validation_deviations=val_data,
+        figure_options=dict(horizon=prediction_horizon, initial=initial, max_lag=max_lag),
     )
