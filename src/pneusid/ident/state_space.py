@@ -153,8 +153,10 @@ def n4sid(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int | None = 
         # carry) is only reported on: B is the realisation's, the model is (a, b)
         warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
         A_obs, B_obs, C_obs, _ = scipy.signal.tf2ss(b[1:], a)
-    T = np.linalg.solve(_observability(A_obs, C_obs), _observability(A, C))
-    B = np.linalg.solve(T, B_obs)
+    # least squares, not solve: where (a, b) has a near pole-zero cancellation the
+    # observable form is not minimal and the similarity is determined only in part
+    T = np.linalg.lstsq(_observability(A_obs, C_obs), _observability(A, C), rcond=None)[0]
+    B = np.linalg.lstsq(T, B_obs, rcond=None)[0]
     return N4sidEstimate(A=A, B=B, C=C, D=np.zeros((1, 1)), singular_values=singular, a=a, b=b)
 
 
