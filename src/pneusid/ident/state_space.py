@@ -153,8 +153,10 @@ def n4sid(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int | None = 
         # carry) is only reported on: B is the realisation's, the model is (a, b)
         warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
         A_obs, B_obs, C_obs, _ = scipy.signal.tf2ss(b[1:], a)
-    T = np.linalg.solve(_observability(A_obs, C_obs), _observability(A, C))
-    B = np.linalg.solve(T, B_obs)
+    # least squares, not solve: where (a, b) has a near pole-zero cancellation the
+    # observable form is not minimal and the similarity is determined only in part
+    T = np.linalg.lstsq(_observability(A_obs, C_obs), _observability(A, C), rcond=None)[0]
+    B = np.linalg.lstsq(T, B_obs, rcond=None)[0]
     return N4sidEstimate(A=A, B=B, C=C, D=np.zeros((1, 1)), singular_values=singular, a=a, b=b)
 
 
@@ -203,10 +205,10 @@ class SsResult(OeResult):
     order_fits: dict = field(default_factory=dict)
 
 
-def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: Any = DEFAULT_ORDERS,
+def ss(u: Any, y: Any = None, order: Any = "auto", ts_s: Any = None, *, orders: Any = DEFAULT_ORDERS,
        block_rows: int | None = None, detrend: str | None = None, validation: Any = None,
        split: float | None = None, prediction_horizon: int = 1, initial: str = "estimate",
-       max_lag: int = DEFAULT_MAX_LAG) -> SsResult:
+       max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> SsResult:
     """Estimate a state-space model: N4SID, then prediction-error refinement (MATLAB ``ssest``).
 
     Parameters
@@ -219,8 +221,9 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
         The state dimension, or "auto": with validation data, every order in
         `orders` is refined and the best validation free-run fit wins; without,
         the order where the N4SID singular values drop most.
-    ts : float
-        Sample time in s (from the log or IdData when given).
+    ts_s : float
+        Sample time in s (from the log or IdData when given). ``ts=``, its old name, is still
+        accepted (keyword-only, with a DeprecationWarning).
     orders : iterable of int, keyword-only
         The candidates of ``order="auto"`` (default 1..8).
     block_rows : int, keyword-only, optional
@@ -250,7 +253,7 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts: Any = None, *, orders: An
     """
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("ss(log, ...): with a RunLog or IdData pass the order by keyword")
-    data, val_pair = estimation_and_validation(u, y, ts, validation, split)
+    data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
     v.choice(initial, "initial", INITIAL_CONDITIONS)
     max_lag = v.integer(max_lag, "max_lag", minimum=1)
