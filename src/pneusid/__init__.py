@@ -98,6 +98,7 @@ _EXPORTS = {
         "LinearPlant", "BatchRun", "single_step", "multi_step", "closed_loop", "pfco_batch",
         "MULTI_STEP_LEVELS_MM", "NOMINAL_P1_MPA"
     ),
+    "pneusid.runplot": ("closed_loop_figure", "write_closed_loop_figure"),
     "pneusid.metrics": (
         "MetricOptions", "DEFAULT_METRIC_OPTIONS", "METRIC_UNITS", "METRIC_DECIMALS", "StepMetrics",
         "step_metrics", "batch_step_metrics", "run_step_metrics", "multistep_metrics", "find_steps",
@@ -167,7 +168,7 @@ _SUBMODULES = frozenset({
     "faults",
     "calibration", "cases", "cbuild", "ccheck", "checkrun", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "identify", "law",
     "loadcases", "logs", "metrics", "model", "modelfile", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
-    "report", "reproduction", "rig", "robustness", "runstore", "simulate", "tuning",
+    "report", "reproduction", "rig", "robustness", "runplot", "runstore", "simulate", "tuning",
 })
 
 _MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
