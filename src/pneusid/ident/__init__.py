@@ -42,49 +42,60 @@ the order the stage runs:
 
 Every name in a module's ``__all__`` is re-exported here: ``pneusid.ident.arx``,
 ``pneusid.ident.read_model``, ... The module names differ from the functions
-they define, so that no function hides its module. A name without a leading
+they define, so that no function hides its module. The re-export is lazy (a
+module ``__getattr__``, PEP 562): ``pneusid identify`` with an ARX structure
+loads the ARX modules only, not SciPy's signal package that OE and Hammerstein
+need. A name without a leading
 underscore that is not in its module's ``__all__`` (``estimation_and_validation``,
 ``solve_regression``, ``pem_fit``, ...) is the stage's shared core: public to the
 modules of this subpackage, not part of its API.
 """
 
-from pneusid.ident import (
-    assessment,
-    block_oriented,
-    data,
-    iddata,
-    least_squares,
-    modelfile,
-    orders,
-    output_error,
-    pem,
-    plot,
-    polynomial_narx,
-    regression,
-    result,
-    simulation,
-    state_space,
-    validation,
-    verdict,
-)
-from pneusid.ident.assessment import *  # noqa: F403
-from pneusid.ident.block_oriented import *  # noqa: F403
-from pneusid.ident.data import *  # noqa: F403
-from pneusid.ident.iddata import *  # noqa: F403
-from pneusid.ident.least_squares import *  # noqa: F403
-from pneusid.ident.modelfile import *  # noqa: F403
-from pneusid.ident.orders import *  # noqa: F403
-from pneusid.ident.output_error import *  # noqa: F403
-from pneusid.ident.plot import *  # noqa: F403
-from pneusid.ident.polynomial_narx import *  # noqa: F403
-from pneusid.ident.regression import *  # noqa: F403
-from pneusid.ident.result import *  # noqa: F403
-from pneusid.ident.simulation import *  # noqa: F403
-from pneusid.ident.state_space import *  # noqa: F403
-from pneusid.ident.validation import *  # noqa: F403
-from pneusid.ident.verdict import *  # noqa: F403
+import importlib as _importlib
 
-_MODULES = (iddata, data, least_squares, simulation, validation, result, regression, orders, pem,
-            output_error, state_space, block_oriented, polynomial_narx, assessment, verdict, modelfile, plot)
+#: Public names of the stage, by the module that defines them (each module's ``__all__``).
+_EXPORTS = {
+    "iddata": ("IdData", "read_csv_data", "from_log"),
+    "data": ("Trend",),
+    "least_squares": ("regressor_matrix",),
+    "simulation": ("simulate", "predict"),
+    "validation": ("DEFAULT_MAX_LAG", "RESID_CONFIDENCE", "Figures", "InformationCriteria", "ResidualTest",
+                   "figures_of", "fit_percent", "information_criteria", "polynomial_figures", "resid"),
+    "result": ("IdentifiedModel", "compare"),
+    "regression": ("ArxResult", "arx"),
+    "orders": ("arxstruc", "selstruc", "delayest"),
+    "pem": (),
+    "output_error": ("OeResult", "oe"),
+    "state_space": ("SsResult", "N4sidEstimate", "n4sid", "ss"),
+    "block_oriented": ("LINEAR_BLOCKS", "HammersteinResult", "hammerstein"),
+    "polynomial_narx": ("CRITERIA", "NarxResult", "narx"),
+    "assessment": ("StepVelocity", "assess", "step_velocity"),
+    "verdict": ("FIT_ACCEPT_PERCENT", "FIT_REJECT_PERCENT", "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT",
+                "CONDITION_LIMIT", "STATUSES", "Check", "Verdict", "judge"),
+    "modelfile": ("FORMAT", "VERSION", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
+                  "orders_of", "read_model", "write_model", "model_to_dict"),
+    "plot": ("compare_figure", "resid_figure", "pole_zero_figure", "write_plots", "PLOT_FILES"),
+}
+#: Modules reachable as attributes but not re-exported (their names are generic: ``load``, ``search``).
+_OWN_NAMESPACE = ("benchmarksets", "search")
 
-__all__ = [name for module in _MODULES for name in module.__all__]
+_MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
+_SUBMODULES = frozenset((*_EXPORTS, *_OWN_NAMESPACE))
+
+__all__ = list(_MODULE_OF)
+
+
+def __getattr__(name: str):
+    """Import the module of a public name (or a module) on first use, and keep it (PEP 562)."""
+    if name in _MODULE_OF:
+        value = getattr(_importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+    elif name in _SUBMODULES:
+        value = _importlib.import_module(f"{__name__}.{name}")
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__, *_SUBMODULES})
