@@ -128,7 +128,8 @@ def test_closed_loop_round_trip_and_missing_setpoint(tmp_path):
     e = _entry("cl1", kind="closed-loop")
     log = read_log(write_log(tmp_path / e.file, _frame(closed_loop=True), e))
     assert np.array_equal(log.setpoint_mm, np.full(N, 100.0))
-    assert e.required_columns == CLOSED_LOOP_COLUMNS
+    assert e.required_columns == ("time_s", "u_pwm", "position_mm", "setpoint_mm")  # measured
+    assert _entry("cl3", kind="closed-loop", simulated=True).required_columns == CLOSED_LOOP_COLUMNS
     e2 = _entry("cl2", kind="closed-loop")
     with pytest.raises(LogFormatError, match=r"cl2\.csv.*'setpoint_mm' is missing"):
         write_log(tmp_path / e2.file, _frame(), e2)
@@ -628,3 +629,33 @@ def test_a_manifest_of_another_name_is_refused(tmp_path):
     with pytest.raises(ManifestError, match=r"runs\.json must be named 'manifest\.json'"):
         write_log(tmp_path / "id01.csv", _frame(20), _entry(), manifest=tmp_path / "runs.json")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_measured_log_needs_only_what_a_rig_records(tmp_path):
+    # a rig without a pressure sensor that logs the command, not the valve duties
+    frame = _frame()[["time_s", "u_pwm", "position_mm"]]
+    e = _entry("bare")
+    log = read_log(write_log(tmp_path / e.file, frame, e))
+    assert list(log.data.columns) == ["time_s", "u_pwm", "position_mm"]
+    np.testing.assert_array_equal(log.position_mm, frame.position_mm.to_numpy())
+    assert not log.has("p1_mpa") and log.has("u_pwm")
+    with pytest.raises(LogFormatError, match=r"bare\.csv: no p1_mpa column"):
+        log.p1_mpa
+    # the checks that name file, column and row still apply to the columns it has
+    lines = _set_cell(_csv_lines(frame), 7, "u_pwm", "300")
+    (tmp_path / "bare.csv").unlink()
+    _write_text(tmp_path, lines, "bare.csv")
+    with pytest.raises(LogFormatError, match=r"bare\.csv, column 'u_pwm', row 7"):
+        read_log(tmp_path / "bare.csv")
+    e2 = _entry("half")
+    with pytest.raises(LogFormatError, match=r"half\.csv: column 'valve_b_duty' is missing beside"):
+        write_log(tmp_path / e2.file, _frame()[["time_s", "u_pwm", "valve_a_duty", "position_mm"]], e2)
+    e3 = _entry("noy")
+    with pytest.raises(LogFormatError, match=r"noy\.csv: required column 'position_mm' is missing"):
+        write_log(tmp_path / e3.file, _frame()[["time_s", "u_pwm", "p1_mpa"]], e3)
+
+
+def test_a_simulated_log_still_needs_every_column(tmp_path):
+    e = _entry("sim", simulated=True)
+    with pytest.raises(LogFormatError, match=r"sim\.csv: required column 'p1_mpa' is missing"):
+        write_log(tmp_path / e.file, _frame().drop(columns="p1_mpa"), e)

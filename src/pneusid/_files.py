@@ -25,7 +25,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Iterator
 
-from pneusid.constants import MANIFEST_FORMAT, MANIFEST_NAME, REQUIRED_COLUMNS
+from pneusid.constants import MANIFEST_FORMAT, MANIFEST_NAME, MEASURED_COLUMNS
 from pneusid.errors import OutputPathError
 
 __all__ = [
@@ -88,7 +88,7 @@ def is_raw_log(path: str | os.PathLike) -> bool:
         return True  # unreadable: treat as a raw log, never overwrite it
     first = head.split(b"\n", 1)[0].decode("utf-8-sig", errors="replace")
     columns = {c.strip() for c in first.split(",")}
-    return set(REQUIRED_COLUMNS) <= columns
+    return set(MEASURED_COLUMNS) <= columns  # a measured log may hold no more than these
 
 
 def _is_data_folder(folder: Path) -> bool:
@@ -184,7 +184,7 @@ def check_target(path: str | os.PathLike, *, role: str = "output", overwrite: bo
         return target
     if is_raw_log(target):
         raise OutputPathError(
-            f"{label}: is a raw log (its header holds the columns {', '.join(REQUIRED_COLUMNS)}); "
+            f"{label}: is a raw log (its header holds the columns {', '.join(MEASURED_COLUMNS)}); "
             "pneusid never writes over a raw log -- choose another file name"
         )
     resolved = target.resolve()

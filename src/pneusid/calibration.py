@@ -795,6 +795,12 @@ def _as_logs(logs, restart: str) -> list[_Replayed]:
                 "pressure (p1_mpa is a placeholder) and no physics to fit; calibrate on rig or "
                 "measured logs"
             )
+        missing = [c for c in ("valve_a_duty", "valve_b_duty", "p1_mpa") if not log.has(c)]
+        if missing:
+            raise ParameterError(
+                f"logs[{i}] ({log.path}) has no {', '.join(missing)} column(s); the calibration replays the "
+                "recorded valve duties and fits the chamber pressure, so it needs logs with both"
+            )
         path = Path(log.path)
         duty_a = log.data["valve_a_duty"].to_numpy(dtype=np.int64)
         duty_b = log.data["valve_b_duty"].to_numpy(dtype=np.int64)

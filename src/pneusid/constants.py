@@ -19,6 +19,8 @@ __all__ = [
     "TS_S",
     "REQUIRED_COLUMNS",
     "CLOSED_LOOP_COLUMNS",
+    "MEASURED_COLUMNS",
+    "OPTIONAL_MEASURED_COLUMNS",
     "MANIFEST_NAME",
     "MANIFEST_FORMAT",
     "MANIFEST_VERSION",
@@ -54,6 +56,16 @@ REQUIRED_COLUMNS: tuple[str, ...] = (
 
 #: A closed-loop run's columns: the raw-log columns and its set-point.
 CLOSED_LOOP_COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + ("setpoint_mm",)
+
+#: The columns a *measured* log (manifest provenance "measured") must hold: what
+#: every rig records -- the time, the command it sent and the position it read
+#: (closed-loop runs add ``setpoint_mm``). A rig without a pressure sensor has no
+#: ``p1_mpa``, and one that logs the command only no valve duties (they follow from
+#: ``u_pwm`` by the comparator); simulated logs keep the full :data:`REQUIRED_COLUMNS`.
+MEASURED_COLUMNS: tuple[str, ...] = ("time_s", "u_pwm", "position_mm")
+
+#: The raw-log columns a measured log may leave out (checked like the others when present).
+OPTIONAL_MEASURED_COLUMNS: tuple[str, ...] = tuple(c for c in REQUIRED_COLUMNS if c not in MEASURED_COLUMNS)
 
 #: The file beside raw logs that names each run; a folder holding one is a data folder.
 MANIFEST_NAME = "manifest.json"

@@ -48,6 +48,7 @@ from pneusid._files import atomic_path, packaged_schema, read_json_document, wri
 from pneusid._jsonschema import first_error, jsonschema, validator
 from pneusid.constants import (  # the log format's names, read here and by the file guard
     CLOSED_LOOP_COLUMNS,
+    MEASURED_COLUMNS,
     DUTY_MAX,
     MANIFEST_FORMAT,
     MANIFEST_NAME,
@@ -222,8 +223,11 @@ class ManifestEntry:
 
     @property
     def required_columns(self) -> tuple[str, ...]:
-        """Columns a log of this kind must have."""
-        return CLOSED_LOOP_COLUMNS if self.kind == "closed-loop" else REQUIRED_COLUMNS
+        """Columns a log of this kind and provenance must have: a measured log only
+        :data:`~pneusid.constants.MEASURED_COLUMNS` (a rig may have no pressure sensor),
+        a simulated one every raw-log column; a closed-loop run adds ``setpoint_mm``."""
+        base = MEASURED_COLUMNS if self.provenance.source == "measured" else REQUIRED_COLUMNS
+        return base + ("setpoint_mm",) if self.kind == "closed-loop" else base
 
 
 def entry_to_dict(entry: ManifestEntry) -> dict[str, Any]:
@@ -347,8 +351,23 @@ class RunLog:
 
     @property
     def p1_mpa(self) -> np.ndarray:
-        """Chamber-1 pressure in MPa, shape (N,)."""
+        """Chamber-1 pressure in MPa, shape (N,).
+
+        Raises
+        ------
+        LogFormatError
+            The log has no ``p1_mpa`` column (a measured log of a rig without a
+            pressure sensor); :meth:`has` tells beforehand.
+        """
+        if "p1_mpa" not in self.data.columns:
+            raise LogFormatError(f"{self.path}: no p1_mpa column (the rig that recorded it has no pressure "
+                                 "sensor); this use needs the chamber-1 pressure")
         return self._column("p1_mpa")
+
+    def has(self, column: str) -> bool:
+        """True when the log holds `column` (a measured log may lack ``p1_mpa`` and the
+        valve duties: :data:`~pneusid.constants.OPTIONAL_MEASURED_COLUMNS`)."""
+        return column in self.data.columns
 
     @property
     def setpoint_mm(self) -> np.ndarray | None:
@@ -1122,6 +1141,12 @@ def _check_values(
         label, "u_pwm", np.abs(u) > PWM_LIMIT,
         f"expected -{PWM_LIMIT:g}..{PWM_LIMIT:g} PWM counts, found {{text!r}}", u,
     )
+    if "valve_a_duty" not in frame.columns and "valve_b_duty" not in frame.columns:
+        return entry.ts_s if entry is not None else ts_measured  # a measured log without duties
+    for name in ("valve_a_duty", "valve_b_duty"):
+        if name not in frame.columns:  # one valve's duty without the other's reads as a typo
+            raise LogFormatError(f"{label}: column {name!r} is missing beside its valve's pair; a measured log "
+                                 "has both valve duty columns or neither")
     duty_a = frame["valve_a_duty"].to_numpy(dtype=np.float64)
     duty_b = frame["valve_b_duty"].to_numpy(dtype=np.float64)
     for name, duty in (("valve_a_duty", duty_a), ("valve_b_duty", duty_b)):

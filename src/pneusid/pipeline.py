@@ -60,6 +60,8 @@ __all__ = [
     "NOTEBOOK_GLOB",
     "NOTEBOOK_TOOLING",
     "SIDE_NOTEBOOKS",
+    "DATA_RUN_PARAMETERS",
+    "check_data_runs",
     "GateFinding",
     "SharedKernel",
     "default_notebooks_dir",
@@ -451,6 +453,75 @@ def _check_overrides(path: Path, parameters: Mapping[str, object]) -> None:
             )
 
 
+#: Notebook parameters that name a run of the data folder's manifest, with the kind of
+#: run each should be: checked before any notebook runs, so a folder of your own logs
+#: is answered with the ids it holds and the ``--set`` that names one.
+DATA_RUN_PARAMETERS: tuple[tuple[str, str, str], ...] = (
+    ("02_identification", "RUN_ID", "identification"),
+    ("02_identification", "VALIDATION_ID", "validation"),
+)
+
+
+def _parameter_default(path: Path, name: str) -> object:
+    """The literal a notebook's parameters cell assigns to `name` (None when it is not a literal)."""
+    import nbformat  # the notebook extra, as for every notebook read here
+
+    nb = nbformat.read(path, as_version=4)
+    tree = ast.parse(nb.cells[_parameters_cell(nb, path)].source)
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == name for t in node.targets):
+            try:
+                return ast.literal_eval(node.value)
+            except ValueError:
+                return None
+    return None
+
+
+def check_data_runs(notebooks, data_dir: str | os.PathLike,
+                    parameters: Mapping[str, Mapping[str, object]] | None = None) -> None:
+    """Refuse a run id (:data:`DATA_RUN_PARAMETERS`) that the data folder's manifest does not hold.
+
+    Parameters
+    ----------
+    notebooks : sequence of Path
+        The notebooks of the run (those absent from it are not checked).
+    data_dir : path-like
+        The data folder, with its ``manifest.json``.
+    parameters : mapping, optional
+        The overrides of the run, as :func:`run_pipeline` takes them.
+
+    Raises
+    ------
+    PipelineError
+        An id not in the manifest: the message names the parameter, the ids the
+        manifest holds by kind, and the ``--set`` that names one of them.
+    ManifestError
+        The manifest is missing or malformed.
+    """
+    from pneusid.logs import read_manifest
+
+    stems = {Path(p).stem: Path(p) for p in notebooks}
+    wanted = [(stem, name, kind) for stem, name, kind in DATA_RUN_PARAMETERS if stem in stems]
+    if not wanted:
+        return
+    entries = read_manifest(data_dir, check_files=False)
+    ids = {e.id for e in entries}
+    for stem, name, kind in wanted:
+        given = dict((parameters or {}).get(stem, {}))
+        value = given[name] if name in given else _parameter_default(stems[stem], name)
+        if value in ids:
+            continue
+        by_kind = {}
+        for e in entries:
+            by_kind.setdefault(e.kind, []).append(e.id)
+        held = "; ".join(f"{k}: {', '.join(repr(i) for i in by_kind[k])}" for k in sorted(by_kind)) or "no runs"
+        pick = (by_kind.get(kind) or [e.id for e in entries] or ["RUN"])[0]
+        raise PipelineError(
+            f"{Path(data_dir) / 'manifest.json'}: no run {value!r} for {stem}.{name} (a run of kind {kind}); "
+            f"the manifest holds {held}; name one with --set '{stem}.{name}=\"{pick}\"'"
+        )
+
+
 def _inject_parameters(nb, parameters: Mapping[str, object], path: Path) -> None:
     # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     import nbformat
@@ -613,8 +684,8 @@ def run_pipeline(
         a gate failed (``pipeline stopped at <stage>: ...``, with the reasons;
         the partial report is written first); or a notebook fails: which notebook, which cell, the error; before
         anything runs, a missing folder, the report folder inside the data
-        folder or the reverse, or an override of an unknown notebook or
-        parameter.
+        folder or the reverse, an override of an unknown notebook or
+        parameter, or a run id the data folder does not hold (:func:`check_data_runs`).
     OutputPathError
         The report folder lies inside a data folder.
     """
@@ -650,6 +721,7 @@ def run_pipeline(
     for path in notebooks:  # every override checked before the first notebook runs
         if overrides.get(path.stem):
             _check_overrides(path, overrides[path.stem])
+    check_data_runs(notebooks, data, overrides)
     if rig_file is not None:
         # python-control, scipy: loaded by the check that reads the file (the pipeline imports only numpy)
         from pneusid.rig import read_rig

@@ -48,6 +48,8 @@ __all__ = [
     "LOADING_EFFECTS_STEM",
     "DESIGN_ALTERNATIVES_STEM",
     "LOAD_CASES_CONDITIONS_FILE",
+    "MEASURED_RUNS_STEM",
+    "MEASURED_ERRORS_STEM",
     "REPRODUCTION_STEM",
     "ROBUST_DESIGNS_STEM",
     "ROBUST_TARGETS_STEM",
@@ -73,6 +75,11 @@ PI_BASELINE_STEM = "load_cases_pi"
 LOADING_EFFECTS_STEM = "loading_effects"
 DESIGN_ALTERNATIVES_STEM = "design_alternatives"
 LOAD_CASES_CONDITIONS_FILE = "load_cases_conditions.json"
+#: Notebook 04: the measured closed-loop runs of the data folder beside the twin's and the
+#: model's prediction (:mod:`pneusid.checkrun`): step metrics side by side, and the position
+#: and command differences per run and prediction (with the run's figure).
+MEASURED_RUNS_STEM = "measured_runs"
+MEASURED_ERRORS_STEM = "measured_runs_errors"
 REPRODUCTION_STEM = "reproduction"
 #: Notebook 07: every load case for the four designs (paper rule, robust, offset-free robust, PI),
 #: the robust and offset-free designs' targets computed from it, and the reduced study's settings.
@@ -540,35 +547,107 @@ def _load_section(doc: _Doc) -> str:
     if cp is not None:
         cond = json.loads(cp.read_text(encoding="utf-8"))
     rig_text = cond.get("rig_description") or "rig parameters as given"
+    rig_name = _e(cond.get("rig_name", "the simulated rig"))
     tol = CARD_RULES["paper_diff_amber_percent"]
+    verdict = _rig_verdict_html(cond.get("rig_verdict"))
+    measured = _measured_html(doc)
+    if measured:
+        # runs of your rig: the section is theirs against the twin's prediction, then the twin's own
+        # load cases without the paper's measurements (the paper section keeps those, as the paper's)
+        head = (measured + f"<h3>The twin's load cases [simulated]</h3><p>Rig: <b>{rig_name}</b> — "
+                f"{_e(rig_text)}.{verdict} The paper's Tables 2–4 are measurements on the paper's rig, not "
+                "on yours: they stay in the section <a href=\"#paper\">The paper, reproduced</a>, labelled as "
+                "the paper's.</p>")
+        return head + _load_rest(doc, t, _load_table(t, paper=False))
     calibrated = ""
     if cond.get("rig_calibration_mode") == "step-indices":
         calibrated = (" <b>This twin was calibrated to the paper's Tables 2–4</b> (the IAE and rise time of "
                       "these very steps, not logs of a rig): agreement in those two columns is by construction, "
                       "settling time and steady-state error were not fitted.")
-    head = (f"<p>Rig: <b>{_e(cond.get('rig_name', 'the simulated rig'))}</b> — {_e(rig_text)}.{calibrated} "
+    head = (f"<p>Rig: <b>{rig_name}</b> — {_e(rig_text)}.{calibrated}{verdict} "
             f"The paper's numbers are measurements on its real rig (Tables 2–4); ours come from the "
             f"{'simulated' if (t.get('provenance') == 'simulated').all() else 'measured'} rig. Each cell is "
             f"marked <span class=\"reproduced\">reproduced</span> within ±{tol:g} % of the paper's (the "
             f"tolerance the twin was calibrated to) or <span class=\"differs\">differs</span>, with the difference and the % difference.</p>")
+    return head + _load_rest(doc, t, _load_table(t, paper=True))
+
+
+def _rig_verdict_html(verdict) -> str:
+    """The calibration verdict of the twin (``rig.json``'s ``calibration.verdict``), or nothing when
+    the rig file carries none (written before calibrations were judged, or never calibrated)."""
+    if not verdict:
+        return ""
+    status = str(verdict.get("status", "unknown"))
+    cls = {"accept": "reproduced", "caution": "differs", "reject": "unexplained"}.get(status, "")
+    reasons = "; ".join(str(r) for r in verdict.get("reasons", ()))
+    return f' Calibration verdict: <b class="{cls}">{_e(status)}</b> — {_e(reasons)}.'
+
+
+def _measured_html(doc: _Doc) -> str:
+    """The measured closed-loop runs beside the twin's and the model's prediction (notebook 04,
+    :mod:`pneusid.checkrun`); "" when the data folder holds none."""
+    errors, metrics = doc.table(MEASURED_ERRORS_STEM), doc.table(MEASURED_RUNS_STEM)
+    if errors is None or metrics is None:
+        return ""
+    from pneusid.metrics import format_metric  # pandas: loaded by the part that needs it
+
+    parts = ["<h3>Measured closed-loop runs against the twin's prediction</h3>"
+             "<p>Each closed-loop run the data folder's manifest marks <i>measured</i> is replayed with the "
+             "same controller from its first reading, with its setpoints and load case, on the twin (the rig "
+             "above) and on the gains' linear model (load-free) (<code>pneusid check-run</code>). Differences "
+             "are predicted − measured.</p>"]
+    parts.append(_rows(
+        ["run", "case", "prediction", "position RMS (mm)", "position max (mm)", "command RMS (PWM)",
+         "command max (PWM)"],
+        [[_e(r["run_id"]), f"{r['load_kg']:g} kg {_e(r['orientation'])}", _e(r["prediction"]),
+          _num(r["position_rms_mm"], ".3f"), _num(r["position_max_mm"], ".3f"), _num(r["u_rms_pwm"], ".1f"),
+          _num(r["u_max_pwm"], ".1f")] for r in errors.to_dict("records")], left=3))
+
+    def cell(metric, value):
+        return _e(format_metric(metric, value, definition=False))
+
+    parts.append(_rows(
+        ["run", "step (mm)", "metric", "measured", "twin", "twin − measured", "linear", "linear − measured"],
+        [[_e(r["run_id"]), f"{r['r_from_mm']:g} → {r['r_to_mm']:g}", _e(r["metric"]), cell(r["metric"], r["measured"]),
+          cell(r["metric"], r["twin"]), _num(r["twin_minus_measured"], "+.3g"), cell(r["metric"], r["linear"]),
+          _num(r["linear_minus_measured"], "+.3g")] for r in metrics.to_dict("records")], left=3))
+    for r in errors[errors["prediction"] == "twin"].to_dict("records"):
+        if doc.path(str(r["figure"])) is not None:
+            caption = f"{r['run_id']}: measured and predicted position and command"
+            parts.append(f'<figure><img src="{_e(r["figure"])}" alt="{_e(caption)}">'
+                         f"<figcaption>{_e(caption)}</figcaption></figure>")
+    parts.append(f"<p><small>Metrics: {_e(_metric_text())}.</small></p>")
+    return "".join(parts)
+
+
+def _load_table(t, *, paper: bool) -> str:
+    """The single-step table of the load cases; the paper's values beside ours when `paper`."""
+    tol = CARD_RULES["paper_diff_amber_percent"]
     rows = []
     for r in t.to_dict("records"):
         cells = [f"{r['load_kg']:g} kg {_e(r['orientation'])}"]
         for metric, _, fmt in _PAPER_CELLS:
-            ours, paper = r.get(metric), r.get(f"paper_{metric}")
-            if paper is None or paper != paper:
+            ours, theirs = r.get(metric), r.get(f"paper_{metric}")
+            if not paper:
+                cells.append(_num(ours, fmt))
+            elif theirs is None or theirs != theirs:
                 cells.append(f"{_num(ours, fmt)} <small>(no paper value)</small>")
             else:
-                diff = ours - paper
-                rel = 100 * diff / paper if paper else float("inf")
+                diff = ours - theirs
+                rel = 100 * diff / theirs if theirs else float("inf")
                 cls = "reproduced" if abs(rel) <= tol else "differs"
-                cells.append(f'<span class="{cls}">{_num(ours, fmt)} / {_num(paper, fmt)}</span> '
+                cells.append(f'<span class="{cls}">{_num(ours, fmt)} / {_num(theirs, fmt)}</span> '
                              f"<small>({diff:+{fmt}}, {rel:+.0f} %, {cls})</small>")
         cells += [_num(r.get("overshoot_percent"), ".2f"), _num(r.get("u_sign_changes_settled"), ".0f"),
                   _num(r.get("u_rms_settled_pwm"), ".1f")]
         rows.append(cells)
-    table = _rows(["case"] + [f"{label}: ours / paper (diff, %)" for _, label, _ in _PAPER_CELLS]
-                  + ["overshoot %", "u sign changes after settling", "u RMS after settling (PWM)"], rows)
+    heads = [f"{label}: ours / paper (diff, %)" if paper else label for _, label, _ in _PAPER_CELLS]
+    return _rows(["case"] + heads + ["overshoot %", "u sign changes after settling", "u RMS after settling (PWM)"],
+                 rows)
+
+
+def _load_rest(doc: _Doc, t, table: str) -> str:
+    """The load-case section after its head: figures, the table, chatter, the PI baseline, robust designs."""
     chatter = t["u_sign_changes_settled"] if "u_sign_changes_settled" in t else None
     if chatter is not None and len(chatter.dropna()):
         worst = t.loc[chatter.fillna(-1).idxmax()]
@@ -586,7 +665,7 @@ def _load_section(doc: _Doc) -> str:
           _num(r["overshoot_percent"], ".2f"), _num(r["steady_state_error_percent"], ".2f"), _num(r["iae_mm_s"], ".1f"),
           _num(t[(t["load_kg"] == r["load_kg"]) & (t["orientation"] == r["orientation"])]["iae_mm_s"].squeeze(), ".1f")]
          for r in pi.to_dict("records")])
-    return (head + doc.figure("responses", "Single 100 mm steps, every case: setpoint and position, command u, "
+    return (doc.figure("responses", "Single 100 mm steps, every case: setpoint and position, command u, "
                               "chamber pressure p1")
             + doc.figure("force", "Force F = P1·A1 − P2·A2 (eq. 17) over the multi-step runs")
             + f"<p><small>Metrics: {_e(_metric_text())}.</small></p>" + table + chat_text
