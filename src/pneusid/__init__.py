@@ -114,11 +114,12 @@ _EXPORTS = {
     "pneusid.montecarlo": (
         "DISTRIBUTIONS", "ParameterSpread", "DEFAULT_SPREADS", "Scenario", "ScenarioSet",
         "BatchClosedLoop", "closed_loop_batch", "Chunk", "Evaluation", "DEFAULT_CHUNK_SIZE",
-        "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address", "FullCommand", "full_command"
+        "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address", "executor_for", "FullCommand",
+        "full_command"
     ),
     "pneusid.gains": (
         "FORMAT_VERSION", "READ_VERSIONS", "Gains", "build_gains", "design_gains", "write_gains",
-        "read_gains", "gains_schema", "gains_verdict", "refuse_unsafe"
+        "read_gains", "gains_schema", "gains_verdict", "refuse_unsafe", "as_gains"
     ),
     "pneusid.codegen": (
         "REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",

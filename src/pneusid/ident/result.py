@@ -67,7 +67,7 @@ class IdentifiedModel(ComposedModel):
         ``(u, y, e)``; validation None without validation data): what
         ``estimation`` and ``validation`` are computed from on first access.
     figure_options : dict
-        The options of the figures (``horizon``, ``initial``, ``max_lag``).
+        The options of the figures (``prediction_horizon``, ``initial``, ``max_lag``).
 
     Subclasses provide ``parameter_names``, ``whiteness_applies``, the figures
     of one data set (:meth:`figures_on`) and the simulation methods
