@@ -153,6 +153,11 @@ _EXPORTS = {
         "PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S", "REQUIRED_COLUMNS",
         "CLOSED_LOOP_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT", "MANIFEST_VERSION"
     ),
+    "pneusid.tuner": (
+        "TunerSettings", "TunerResult", "tune", "tuner_grid", "tuner_figure", "write_tuned_gains",
+        "write_tuned_header"
+    ),
+    "pneusid.tunerpanel": ("TunerPanel", "tuner_panel"),
     "pneusid.errors": (
         "PneusidError", "ParameterError", "ParameterTypeError", "LogFormatError", "ManifestError",
         "ExcitationError", "IdentificationError", "ModelFormatError", "RigParameterError",
@@ -168,7 +173,7 @@ _SUBMODULES = frozenset({
     "faults",
     "calibration", "cases", "cbuild", "ccheck", "checkrun", "cli", "codegen", "constants", "controllers", "errors", "excitation", "fitness", "gains", "gate", "ident", "identify", "law",
     "loadcases", "logs", "metrics", "model", "modelfile", "montecarlo", "nbstrip", "observer", "pfc", "pipeline", "planfile", "poles",
-    "report", "reproduction", "rig", "robustness", "runplot", "runstore", "simulate", "tuning",
+    "report", "reproduction", "rig", "robustness", "runplot", "runstore", "simulate", "tuner", "tunerpanel", "tuning",
 })
 
 _MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}

@@ -1,0 +1,217 @@
+"""The tuner as an ipywidgets panel: a notebook cell, or the page ``pneusid app`` serves.
+
+Kept apart from :mod:`pneusid.tuner` so that the computation (and the core library)
+needs no ipywidgets: the controls only build a :class:`pneusid.tuner.TunerSettings`
+and show what :func:`pneusid.tuner.tune` returns.
+"""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+from pneusid.constants import ORIENTATIONS, STROKE_MM
+from pneusid.errors import PneusidError
+from pneusid.metrics import format_metric
+from pneusid.cases import LOADS_KG
+from pneusid.tuner import (TunerSettings, tune, tuner_figure, tuner_grid, write_tuned_gains,
+                           write_tuned_header)
+
+__all__ = ["TunerPanel", "tuner_panel"]
+
+
+def _png(fig) -> bytes:
+    """PNG bytes of a pyplot-free figure: shown the same in JupyterLab and Voilà, no backend needed."""
+    import io  # only when a figure is drawn
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    return buf.getvalue()
+
+
+class TunerPanel:
+    """Controls, figure and texts of the tuner; see :func:`tuner_panel`."""
+
+    def __init__(self, model, *, rig=None, model_file=None, output_dir: Path = Path(".")):
+        import ipywidgets as w  # a heavy optional dependency (the notebook extra)
+
+        self.model, self.rig, self.model_file = model, rig, model_file
+        d = TunerSettings()
+        lay = {"style": {"description_width": "150px"}, "layout": w.Layout(width="420px")}
+        c = self.controls = {
+            "lam": w.FloatSlider(value=d.lam, min=0.05, max=0.99, step=0.05, readout_format=".2f",
+                                 description="λ (grid steps)", continuous_update=False, **lay),
+            "lam_free": w.BoundedFloatText(value=d.lam, min=0.001, max=0.999, step=0.001, description="λ (free)", **lay),
+            "n1": w.IntSlider(value=d.n1, min=1, max=30, description="n1 (samples)", continuous_update=False, **lay),
+            "observer_poles": w.Text(value=", ".join(f"{p:g}" for p in d.observer_poles),
+                                     description="observer poles", continuous_update=False, **lay),
+            "offset_free": w.Checkbox(value=d.offset_free, description="offset-free (disturbance observer)", **lay),
+            "disturbance_pole": w.BoundedFloatText(value=d.disturbance_pole, min=0.0, max=0.999, step=0.01,
+                                                   description="disturbance pole", **lay),
+            "hold_band_mm": w.BoundedFloatText(value=d.hold_band_mm, min=0.0, max=5.0, step=0.05,
+                                               description="hold band (mm)", **lay),
+            "input_compensation": w.Checkbox(value=d.input_compensation, description="input compensation", **lay),
+            "load_kg": w.Dropdown(options=list(LOADS_KG), value=d.load_kg,
+                                  description="load (kg)", **lay),
+            "orientation": w.Dropdown(options=list(ORIENTATIONS), value=d.orientation, description="orientation", **lay),
+            "step_mm": w.BoundedFloatText(value=d.step_mm, min=-STROKE_MM, max=STROKE_MM, step=5.0,
+                                          description="step (mm)", **lay),
+            "start_mm": w.BoundedFloatText(value=d.start_mm, min=0.0, max=STROKE_MM, step=5.0,
+                                           description="start (mm)", **lay),
+        }
+        for widget in c.values():
+            widget.add_class("pneusid-tuner-control")
+        self.verdict = w.HTML(layout=w.Layout(width="100%"))
+        self.verdict.add_class("pneusid-tuner-verdict")
+        self.figure = w.Output(layout=w.Layout(width="100%"))
+        self.path = w.Text(value=str(Path(output_dir) / "gains.json"), description="gains file", **lay)
+        self.force = w.Checkbox(value=False, description="force: write an unsafe design, marked unsafe", **lay)
+        self.write_button = w.Button(description="write gains.json", button_style="primary")
+        self.header_button = w.Button(description="write C header")
+        self.message = w.HTML()
+        self.message.add_class("pneusid-tuner-message")
+        self.write_button.on_click(lambda _: self.write_gains())
+        self.header_button.on_click(lambda _: self.write_header())
+        self._grid_key = self._grid = None
+        self.result = None
+        self._syncing = False
+        c["lam"].observe(self._on_grid_lam, names="value")
+        c["lam_free"].observe(self._on_change, names="value")
+        for name, widget in c.items():
+            if name not in ("lam", "lam_free"):
+                widget.observe(self._on_change, names="value")
+        actions = w.VBox([self.path, self.force, w.HBox([self.write_button, self.header_button]), self.message])
+        self.widget = w.VBox([w.HBox([w.VBox(list(c.values())), w.VBox([self.verdict, actions])]), self.figure])
+        self.widget.add_class("pneusid-tuner")
+        self.update()
+
+    # ------------------------------------------------------------------ state
+    def settings(self) -> TunerSettings:
+        """The :class:`TunerSettings` the controls show (ParameterError when one is bad)."""
+        c = self.controls
+        text = c["observer_poles"].value.replace(";", ",")
+        try:
+            poles = tuple(float(p) for p in text.split(",") if p.strip())
+        except ValueError:
+            raise PneusidError(f"observer poles must be numbers separated by commas; got {text!r}") from None
+        return TunerSettings(lam=c["lam_free"].value, n1=c["n1"].value, observer_poles=poles,
+                             offset_free=c["offset_free"].value, disturbance_pole=c["disturbance_pole"].value,
+                             hold_band_mm=c["hold_band_mm"].value, input_compensation=c["input_compensation"].value,
+                             load_kg=float(c["load_kg"].value), orientation=c["orientation"].value,
+                             step_mm=c["step_mm"].value, start_mm=c["start_mm"].value)
+
+    def _on_grid_lam(self, change) -> None:
+        if not self._syncing:  # the grid slider sets the free λ, which updates
+            self.controls["lam_free"].value = round(float(change["new"]), 2)
+
+    def _on_change(self, _change) -> None:
+        self.update()
+
+    def _grid_for(self, s: TunerSettings):
+        key = (s.observer_poles, abs(s.step_mm))
+        if key != self._grid_key:  # the map depends on these only: once per change, not per moved λ
+            self._grid, self._grid_key = tuner_grid(self.model, observer_poles=s.observer_poles,
+                                                    step_mm=s.step_mm), key
+        return self._grid
+
+    def update(self) -> None:
+        """Recompute from the controls and redraw the figure and texts."""
+        try:
+            s = self.settings()
+            self.result = tune(self.model, s, rig=self.rig, grid=self._grid_for(s))
+        except (PneusidError, ValueError) as exc:
+            self.result = None
+            self.verdict.value = f'<b class="pneusid-tuner-error">not computed: {html.escape(str(exc))}</b>'
+            return
+        self._syncing = True
+        try:
+            grid_lam = min(max(round(s.lam / 0.05) * 0.05, 0.05), 0.95)
+            if abs(self.controls["lam"].value - s.lam) > 1e-9:
+                self.controls["lam"].value = grid_lam
+        finally:
+            self._syncing = False
+        self.verdict.value = self._texts()
+        self.figure.clear_output(wait=True)
+        with self.figure:
+            from IPython.display import Image, display  # optional dependency, with ipywidgets
+
+            display(Image(data=_png(tuner_figure(self.result))))
+
+    def _texts(self) -> str:
+        r = self.result
+        status = "SAFE" if r.safe else "UNSAFE"
+        verdict = html.escape(r.verdict_text())
+        rows = "".join(
+            f"<tr><td>{html.escape(row.metric)}</td>"
+            f"<td>{html.escape(format_metric(key, getattr(r.twin_metrics, key), definition=False))}</td>"
+            f"<td>{html.escape(format_metric(key, getattr(r.linear_metrics, key), definition=False))}</td>"
+            f"<td><i>{html.escape(row.definition)}</i></td></tr>"
+            for key, row in zip(("rise_time_s", "settling_time_s", "overshoot_percent",
+                                 "steady_state_error_percent", "iae_mm_s"), r.metrics_table().itertuples()))
+        choices = (f"paper's choice λ = {r.paper_choice[0]:g}, n1 = {r.paper_choice[1]}" if r.paper_choice
+                   else "paper's rule: no design passes")
+        choices += ("; grid's choice (least IAE, no overshoot) "
+                    f"λ = {r.grid_choice[0]:g}, n1 = {r.grid_choice[1]}" if r.grid_choice else "")
+        return (f'<div><b class="pneusid-tuner-status" data-safe="{str(r.safe).lower()}">{status}</b> '
+                f'<span class="pneusid-tuner-reasons">{verdict}</span><br>'
+                f'<span class="pneusid-tuner-margins">{html.escape(r.margins_text())}</span><br>'
+                f'<span>{html.escape(choices)}</span>'
+                f'<table class="pneusid-tuner-metrics"><tr><th></th><th>twin</th><th>linear model</th>'
+                f'<th>definition</th></tr>{rows}</table></div>')
+
+    # ---------------------------------------------------------------- actions
+    def write_gains(self):
+        """Write the gains JSON (gated as ``pneusid design``; unsafe only with force); return the path or None."""
+        try:
+            path = write_tuned_gains(self.model, self.settings(), Path(self.path.value), force=self.force.value,
+                                     model_file=self.model_file)
+        except (PneusidError, OSError, ValueError) as exc:
+            self.message.value = f'<span class="pneusid-tuner-refused">refused: {html.escape(str(exc))}</span>'
+            return None
+        self.message.value = f'<span class="pneusid-tuner-written">gains written to {html.escape(str(path))}</span>'
+        return path
+
+    def write_header(self):
+        """Write the C header of the gains file (written first); return its path or None."""
+        gains_path = self.write_gains()
+        if gains_path is None:
+            return None
+        try:
+            path = write_tuned_header(gains_path, Path(gains_path).with_suffix(".h"))
+        except (PneusidError, OSError, ValueError) as exc:
+            self.message.value = f'<span class="pneusid-tuner-refused">refused: {html.escape(str(exc))}</span>'
+            return None
+        self.message.value = f'<span class="pneusid-tuner-written">C header written to {html.escape(str(path))}</span>'
+        return path
+
+
+def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".") -> TunerPanel:
+    """The tuner as an ipywidgets panel; display ``.widget``.
+
+    Parameters
+    ----------
+    model : as :func:`pneusid.tuner.tune`, or None
+        None: the paper's eq. (1) model (:data:`pneusid.ident.modelfile.PAPER_EQ1`).
+    rig : as :func:`pneusid.tuner.tune`, keyword-only
+    model_file : path-like or None, keyword-only
+        Recorded in the written gains' provenance.
+    output_dir : path-like, keyword-only
+        Default folder of the written gains JSON and C header.
+
+    Returns
+    -------
+    TunerPanel
+        ``.widget`` to display; ``.controls`` by name; ``.result`` the current
+        :class:`pneusid.tuner.TunerResult`; ``.update()`` recomputes;
+        ``.write_gains()`` / ``.write_header()`` as the buttons.
+
+    Raises
+    ------
+    ModuleNotFoundError
+        ipywidgets is not installed (``pip install pneusid[notebook]``).
+    """
+    if model is None:
+        from pneusid.ident.modelfile import PAPER_EQ1  # only for the default model
+
+        model = PAPER_EQ1
+    return TunerPanel(model, rig=rig, model_file=model_file, output_dir=Path(output_dir))
