@@ -1,11 +1,11 @@
 """``pneusid run --data DIR`` on a folder of measured logs, end to end.
 
 The folder is made by the shipped twin and written through pneusid.logs.write_log with
-provenance "measured", as a rig's logs would be: an identification and a validation run
-with every column (a rig with a pressure sensor), and two closed-loop runs with only the
-columns a rig without one records (time, command, position, setpoint). Notebooks 02-04
-run on it: identification, tuning, and the load cases with the measured runs beside the
-twin's prediction.
+provenance "measured", as a rig's logs would be, with only the columns a rig without a
+pressure sensor records: an identification and a validation run (time, command, position)
+and two closed-loop runs (and their setpoint). Notebooks 02-04 and 06 run on it:
+identification, tuning, the load cases with the measured runs beside the twin's prediction,
+and the calibration notebook, which says it cannot calibrate on logs without pressure.
 """
 
 import shutil
@@ -41,17 +41,16 @@ def _write_measured(folder, log, run_id, columns):
 def measured_folder(tmp_path_factory):
     folder = tmp_path_factory.mktemp("my_logs")
     params = Rig.from_file(PAPER_TWIN_FILE).params
-    full = ["time_s", "u_pwm", "valve_a_duty", "valve_b_duty", "position_mm", "p1_mpa"]
     for kind, seed in (("identification", 3), ("validation", 4)):
         u = planned_excitation(Rig(params, seed=seed), 3000, seed=seed, load_kg=0.0, orientation="horizontal")
         _write_measured(folder, Rig(params, seed=seed).run(u, kind=kind, run_id=kind, position_mm=100.0),
-                        f"my_{kind}", full)
+                        f"my_{kind}", ["time_s", "u_pwm", "position_mm"])
     for run_id, (r, load, orientation) in CLOSED_LOOP.items():
         log = closed_loop(paper_gains().controller(), Rig(params), r, initial_position_mm=50.0, load_kg=load,
                           orientation=orientation, reset_at_reading=True)
         _write_measured(folder, log, run_id, BARE)
     notebooks = tmp_path_factory.mktemp("notebooks")
-    for stem in ("02_identification", "03_pfc_o_tuning", "04_load_cases"):
+    for stem in ("02_identification", "03_pfc_o_tuning", "04_load_cases", "06_twin_calibration"):
         shutil.copy(NOTEBOOKS / f"{stem}.ipynb", notebooks)
     return folder, notebooks
 
@@ -92,3 +91,7 @@ def test_the_report_puts_the_measured_runs_beside_the_prediction(measured_folder
     assert "labelled as the paper's" in load
     for run_id in CLOSED_LOOP:
         assert run_id in load and f"figures/measured/{run_id}.check.png" in load
+    page = (out / "notebooks" / "02_identification.html").read_text(encoding="utf-8")
+    assert "no p1_mpa (no pressure sensor)" in page
+    page = (out / "notebooks" / "06_twin_calibration.html").read_text(encoding="utf-8")
+    assert "have no p1_mpa, valve_a_duty, valve_b_duty column" in page
