@@ -307,11 +307,6 @@ def unexplained_function_imports(src: Path, package: str = "pneusid",
     return found
 
 
-#: Identification modules whose in-function imports are being explained where they live
-#: (the identification subpackage is being regrouped at the same time); empty it as they are.
-_PENDING_IDENT_MODULES = frozenset({"pneusid.ident.plot"})
-
-
 # --- the real package -----------------------------------------------------------------
 
 def test_no_import_circle():
@@ -339,7 +334,7 @@ def cli_importers(imports: list[Import], cli: str = "pneusid.cli") -> list[Impor
 
 
 def test_an_import_inside_a_function_says_why():
-    found = [f for f in unexplained_function_imports(SRC) if f[0] not in _PENDING_IDENT_MODULES]
+    found = unexplained_function_imports(SRC)
     assert not found, ("imports inside functions with no comment saying why (start-up time, a heavy "
                        "optional dependency); otherwise import at module level:\n" + "\n".join(
                            f"  {m} line {n}: {line}" for m, n, line in found))

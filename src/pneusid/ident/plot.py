@@ -24,6 +24,7 @@ Examples
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -40,11 +41,13 @@ PLOT_FILES = {"compare": "compare.png", "resid": "resid.png", "poles_zeros": "po
 
 
 def _pyplot():
+    """matplotlib's pyplot, on the Agg backend unless a notebook has chosen one already."""
+    # matplotlib is heavy and only the figures need it (start-up of the CLI and of every estimator)
     import matplotlib
 
-    if "matplotlib.pyplot" not in __import__("sys").modules:
+    if "matplotlib.pyplot" not in sys.modules:
         matplotlib.use("Agg")  # no display needed; a notebook has chosen its own backend already
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # after the backend is chosen (importing pyplot fixes it)
 
     return plt
 
