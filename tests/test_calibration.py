@@ -192,8 +192,18 @@ class TestPaperTwin:
         again = read_rig(argv[out])
         names = [e["name"] for e in cal["estimates"]]
         assert [e["name"] for e in again.calibration["estimates"]] == names
-        for name in names:
-            assert getattr(again.parameters, name) == pytest.approx(getattr(shipped.parameters, name), rel=1e-6)
+        # The step-index objective is flat and piecewise constant in places (rise and
+        # settling times are read at samples), so the optimiser's path depends on the last
+        # bits of each evaluation: the same command on another CPU starts from the same
+        # cost (checked) and ends elsewhere in the same valley. What must hold is that it
+        # reaches the shipped file's cost (within 10 %) and every calibrated parameter
+        # within 3 of the standard deviations the file states for it.
+        assert again.calibration["starts"][0]["initial_cost"] == pytest.approx(
+            cal["starts"][0]["initial_cost"], rel=1e-12)
+        assert again.calibration["cost"] <= 1.1 * cal["cost"]
+        for e in cal["estimates"]:
+            deviation = abs(getattr(again.parameters, e["name"]) - e["estimate"])
+            assert deviation <= 3 * e["standard_deviation"], (e["name"], deviation, e["standard_deviation"])
         # Everything not calibrated is the version-1 twin's.
         fixed = {f.name for f in dataclasses.fields(RigParameters)} - set(names)
         assert {n: getattr(shipped.parameters, n) for n in fixed} == {n: getattr(BASE, n) for n in fixed}
