@@ -71,6 +71,20 @@ def test_simulate_rig_text(files, capsys):
     assert "rig (vertical, 10 kg)" in text and "IAE" in text
 
 
+def test_simulate_says_when_the_setpoint_was_clamped(files, capsys):
+    # a step to 195 mm (inside the stroke, outside it less the 20 mm margin): clamped to 180
+    _, gains = files
+    capsys.readouterr()
+    code = main(["simulate", "--gains", str(gains), "--step", "195", "--plant", "rig", "--duration", "4", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert out["setpoint_clamps"] == 400 and code == 1  # every sample; 195 mm is not reached
+    assert abs(out["final_position_mm"] - 180.0) < 2.0
+    main(["simulate", "--gains", str(gains), "--step", "100", "--plant", "rig", "--duration", "1", "--json"])
+    assert json.loads(capsys.readouterr().out)["setpoint_clamps"] == 0
+    main(["simulate", "--gains", str(gains), "--step", "195", "--plant", "rig", "--duration", "1"])
+    assert "setpoint clamped     into 20..180 mm" in capsys.readouterr().out
+
+
 def test_simulate_load_on_model_is_refused(files, capsys):
     _, gains = files
     assert main(["simulate", "--gains", str(gains), "--load-kg", "5"]) == 2
@@ -132,3 +146,40 @@ def test_tune_robust_on_a_dask_scheduler_gives_the_local_result(files, capsys, l
     assert local["conditions"]["executor"] == "this process (one chunk)"
     for key in ("chosen", "objective_value", "table", "paper_rule"):
         assert on_dask[key] == local[key], key
+
+
+def test_simulate_from_a_start_position_draws_the_run(files, tmp_path, capsys):
+    """--start-mm: the rod starts there and the controller at that reading; --plot draws it."""
+    from pneusid.gains import read_gains
+    from pneusid.rig import PAPER_TWIN_FILE, Rig
+    from pneusid.simulate import closed_loop, single_step
+
+    _, gains = files
+    png = tmp_path / "run.png"
+    capsys.readouterr()
+    assert main(["simulate", "--gains", str(gains), "--plant", "rig", "--start-mm", "150", "--step", "-100",
+                 "--duration", "3", "--plot", str(png), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["start_mm"] == 150.0 and out["plot"] == str(png)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the same run through the library: the rod starts at 150 mm, the controller at that reading
+    rig = Rig.from_file(PAPER_TWIN_FILE, seed=0)
+    log = closed_loop(read_gains(gains).controller(), rig, single_step(-100.0, duration_s=3.0, initial_mm=150.0),
+                      initial_position_mm=150.0, reset_at_reading=True)
+    assert log.position_mm[0] == pytest.approx(150.0, abs=0.05)
+    assert abs(log.position_mm[-1] - 50.0) < 2.0
+    m = step_metrics(log.time_s, log.position_mm, r_final=50.0, y_initial=float(log.position_mm[0]), u=log.u_pwm)
+    assert out["metrics"]["iae_mm_s"] == pytest.approx(m.iae_mm_s)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--start-mm", "150", "--step", "100"], "puts the setpoint at 250 mm, outside the cylinder's 0..200 mm"),
+    (["--start-mm", "-5"], "--start-mm"),
+    (["--start-mm", "100", "--step", "0"], "--step must not be 0 mm"),
+])
+def test_simulate_start_outside_the_stroke_is_refused(files, argv, message, tmp_path, capsys):
+    _, gains = files
+    png = tmp_path / "never.png"
+    assert main(["simulate", "--gains", str(gains), "--plant", "rig", *argv, "--plot", str(png)]) == 2
+    assert message in capsys.readouterr().err
+    assert not png.exists()
