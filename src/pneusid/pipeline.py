@@ -498,7 +498,7 @@ def check_data_runs(notebooks, data_dir: str | os.PathLike,
     ManifestError
         The manifest is missing or malformed.
     """
-    from pneusid.logs import read_manifest
+    from pneusid.logs import read_manifest  # pandas only when run ids are checked: the parent process of pneusid run stays light
 
     stems = {Path(p).stem: Path(p) for p in notebooks}
     wanted = [(stem, name, kind) for stem, name, kind in DATA_RUN_PARAMETERS if stem in stems]

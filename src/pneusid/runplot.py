@@ -9,6 +9,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
+
 from pneusid._files import save_figure
 from pneusid.constants import PWM_LIMIT
 
@@ -33,7 +35,6 @@ def closed_loop_figure(log, *, title: str | None = None):
         Three panels sharing the time axis (two when the run has no finite
         pressure, as the linear model has none).
     """
-    import numpy as np
     from matplotlib.figure import Figure  # a figure without pyplot: no backend, no global state
 
     t = log.time_s
