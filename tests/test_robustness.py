@@ -192,7 +192,11 @@ def _assert_margins_are_the_definition(d, obs):
     if not crossing_delays:
         assert dm == math.inf
         return m
-    assert dm == pytest.approx(crossing_delays[0], rel=1e-6)
+    if abs(complex(np.squeeze(L(-1.0)))) < 1.0:
+        assert dm == pytest.approx(crossing_delays[0], rel=1e-6)
+    else:  # |L| >= 1 at Nyquist: a whole-sample delay may come first
+        assert dm <= crossing_delays[0] * (1 + 1e-6)
+        crossing_delays = sorted(crossing_delays + [dm])
     for delay in range(0, int(min(math.ceil(dm), 40)) + 1):
         if abs(delay - dm) < 0.01 or (delay > dm and delay >= crossing_delays[1] - 0.01):
             continue
@@ -350,3 +354,17 @@ def test_the_delay_margin_is_the_first_delay_that_destabilises():
               for k in range(5)]
     assert 1 < m.delay_margin_samples < 1.1 and len(m.gain_crossovers) == 3
     assert radius[1] < 1 and radius[2] < 1 and radius[4] > 1
+
+
+def test_a_whole_sample_delay_caps_the_margin_when_the_loop_exceeds_one_at_nyquist():
+    # found by the property test: |L(-1)| = 2.04, so one sample of delay (L(-1) -> -L(-1))
+    # destabilises the loop although the crossovers alone would allow 1.42 samples
+    G = control.tf(1.935 * np.poly([0.76572, -0.61128]), np.poly([0.96725, 0.61947, 1.0]), 0.01)
+    d = design_pfc(G, lam=0.66921, n1=1)
+    obs = design_observer(d.A, d.C, [0.65615, 0.49, -0.02])
+    L = _oracle_loop(d, obs)
+    assert abs(complex(np.squeeze(L(-1.0)))) > 1
+    m = _assert_margins_are_the_definition(d, obs)
+    assert m.delay_margin_samples == 1.0
+    one = control.series(control.ss(control.tf([1], [1, 0], d.ts_s)), L)
+    assert _radius(one, 1.0) > 1 > _radius(L, 1.0)

@@ -412,6 +412,8 @@ def delay_margin(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
 
     Notes
     -----
+    Where |L| >= 1 at the Nyquist frequency a whole-sample delay may destabilise the
+    loop before the crossovers say (:func:`margins` checks those by eigenvalues).
     The crossovers are the sign changes of |L| - 1 on the 1024-point grid of
     :func:`sensitivity_peak`, each refined by bisection; two crossovers closer
     together than one grid step (π/1024 rad per sample) would be missed.
@@ -601,6 +603,12 @@ def margins(design, observer=None) -> Margins:
     if L is not None:
         m = law.matrices(design, observer)
         stable = stable and bool(np.all(np.abs(np.linalg.eigvals(m.A - np.outer(L, m.C))) < 1.0))
+    if stable and math.isfinite(dm) and abs(_loop_at(polys, np.array([-1.0 + 0j]))[0, 0]) >= 1.0:
+        # |L| >= 1 at the Nyquist frequency: the turn e^{-jθd} of a fractional delay d is no
+        # discrete system there (e^{-jπd} is not real), so the crossover argument no longer
+        # bounds whole-sample delays; the first whole number of samples that destabilises the
+        # closed loop (eigenvalues) caps the margin
+        dm = min(dm, _first_destabilising_delay(loop, math.ceil(dm)))
     (gm, w_gm), (gm_lower, w_lower) = _gain_margins(loop, theta_p / ts, k_p,
                                                     confirm=stable)
     ms, w_ms = sensitivity_peak(A, B, C, K[None, :], L, ts_s=ts, disturbance=dist)
@@ -612,6 +620,24 @@ def margins(design, observer=None) -> Margins:
         crossing_method="sweep", gain_margin_lower=gm_lower, lower_phase_crossover_rad_s=w_lower,
         gain_crossovers=gain_crossovers, phase_crossovers=phase_crossovers,
     )
+
+
+def _first_destabilising_delay(loop, up_to: int) -> float:
+    """The least whole number of samples d <= up_to of extra input delay z^-d with which the
+    closed loop of `loop` (A_L, b_L, c_L) is unstable, as a float (inf: none)."""
+    A_L, b_L, c_L = loop
+    n = A_L.shape[0]
+    for d in range(1, up_to + 1):
+        # the delay line of d samples in front of the plant input: u_L(k) = w(k - d)
+        N = n + d
+        M = np.zeros((N, N))
+        M[:n, :n] = A_L
+        M[:n, n + d - 1] = b_L
+        M[n, :n] = -c_L  # negative feedback into the line
+        M[n + 1:, n:n + d - 1] = np.eye(d - 1)
+        if np.max(np.abs(np.linalg.eigvals(M))) >= 1.0:
+            return float(d)
+    return math.inf
 
 
 def _gain_margins(loop, w_rad_s: np.ndarray, k: np.ndarray, *, confirm: bool):
