@@ -316,7 +316,10 @@ def tuner_figure(result: TunerResult, fig=None):
     passed = g.pivot(index="n1", columns="lam", values="gate_pass").astype(bool)
     z = np.where(passed.to_numpy(), table.to_numpy(dtype=float), np.nan)
     lams, n1s = table.columns.to_numpy(dtype=float), table.index.to_numpy(dtype=float)
-    mesh = ax_g.pcolormesh(lams, n1s, z, shading="nearest", cmap="viridis")
+    # imshow, not pcolormesh: the grid is regular and the panel redraws it on every moved control
+    dl, dn = (lams[1] - lams[0] if lams.size > 1 else 0.05), (n1s[1] - n1s[0] if n1s.size > 1 else 1.0)
+    mesh = ax_g.imshow(z, origin="lower", aspect="auto", cmap="viridis", interpolation="nearest",
+                       extent=(lams[0] - dl / 2, lams[-1] + dl / 2, n1s[0] - dn / 2, n1s[-1] + dn / 2))
     fig.colorbar(mesh, ax=ax_g, label="IAE (mm·s), designs passing the gate")
     for choice, marker, label in ((result.paper_choice, "s", "paper's choice"),
                                   (result.grid_choice, "^", "grid's choice (least IAE, no overshoot)")):
@@ -325,7 +328,8 @@ def tuner_figure(result: TunerResult, fig=None):
     ax_g.plot(s.lam, s.n1, marker="x", ms=10, color="tab:red", mew=2, ls="none", label="current")
     ax_g.set(title="λ/n1 grid", xlabel="λ", ylabel="n1 (samples)")
     ax_g.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
+    # a fixed layout, not tight_layout: it measures every text and costs more than the drawing
+    fig.subplots_adjust(left=0.07, right=0.97, bottom=0.1, top=0.94, wspace=0.25, hspace=0.35)
     return fig
 
 

@@ -17,7 +17,13 @@ from pneusid.cases import LOADS_KG
 from pneusid.tuner import (TunerSettings, tune, tuner_figure, tuner_grid, write_tuned_gains,
                            write_tuned_header)
 
-__all__ = ["TunerPanel", "tuner_panel"]
+__all__ = ["APP_NOTEBOOK", "APP_ENV", "TunerPanel", "tuner_panel", "app_panel"]
+
+#: The notebook ``pneusid app`` serves through Voilà (package data).
+APP_NOTEBOOK = Path(__file__).parent / "templates" / "tuner_app.ipynb"
+
+#: Environment variables through which ``pneusid app`` hands its files to the served kernel.
+APP_ENV = {"model": "PNEUSID_APP_MODEL", "rig": "PNEUSID_APP_RIG", "output_dir": "PNEUSID_APP_OUTPUT_DIR"}
 
 
 def _png(fig) -> bytes:
@@ -25,7 +31,7 @@ def _png(fig) -> bytes:
     import io  # only when a figure is drawn
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
+    fig.savefig(buf, format="png", dpi=72)
     return buf.getvalue()
 
 
@@ -215,3 +221,26 @@ def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".") -> Tun
 
         model = PAPER_EQ1
     return TunerPanel(model, rig=rig, model_file=model_file, output_dir=Path(output_dir))
+
+
+def app_panel(environ) -> TunerPanel:
+    """The panel of the ``pneusid app`` page, from the files named in `environ` (:data:`APP_ENV`).
+
+    Parameters
+    ----------
+    environ : mapping of str to str
+        ``os.environ`` of the served kernel: the model JSON (none: the paper's
+        eq. (1)), the rig JSON (none: the shipped twin) and the output folder.
+
+    Returns
+    -------
+    TunerPanel
+    """
+    model_file = environ.get(APP_ENV["model"]) or None
+    rig = environ.get(APP_ENV["rig"]) or None
+    model = None
+    if model_file is not None:
+        from pneusid.ident.modelfile import read_model  # only when a model file is named
+
+        model = read_model(model_file)
+    return tuner_panel(model, rig=rig, model_file=model_file, output_dir=environ.get(APP_ENV["output_dir"]) or ".")

@@ -24,7 +24,7 @@ __all__ = ["main", "build_parser"]
 
 # Subcommand modules, in the order `pneusid --help` lists them.
 # A command's module is its name with "-" as "_" (check-run: pneusid.cli.check_run).
-_SUBCOMMANDS = ("excite", "identify", "rig", "design", "tune", "simulate", "codegen", "check-run", "run")
+_SUBCOMMANDS = ("excite", "identify", "rig", "design", "tune", "simulate", "codegen", "check-run", "run", "app")
 
 
 class _UsageError(Exception):
