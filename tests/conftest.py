@@ -1,8 +1,16 @@
 """Fixtures shared by several test modules."""
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Property tests draw their examples from a fixed seed, so a test run on CI is the run a
+# developer reproduces; HYPOTHESIS_PROFILE=explore draws fresh examples every run.
+settings.register_profile("pneusid", derandomize=True, deadline=None, database=None)
+settings.register_profile("explore", deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "pneusid"))
 
 from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer

@@ -151,7 +151,8 @@ _EXPORTS = {
     ),
     "pneusid.constants": (
         "PWM_LIMIT", "DUTY_MAX", "ORIENTATIONS", "STROKE_MM", "TS_S", "REQUIRED_COLUMNS",
-        "CLOSED_LOOP_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT", "MANIFEST_VERSION"
+        "CLOSED_LOOP_COLUMNS", "MEASURED_COLUMNS", "OPTIONAL_MEASURED_COLUMNS", "MANIFEST_NAME", "MANIFEST_FORMAT",
+        "MANIFEST_VERSION"
     ),
     "pneusid.tuner": (
         "TunerSettings", "TunerResult", "tune", "tuner_grid", "tuner_figure", "write_tuned_gains",
