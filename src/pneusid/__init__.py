@@ -78,7 +78,7 @@ _EXPORTS = {
     ),
     "pneusid.robustness": (
         "LOOPS", "MS_GUIDELINE", "Margins", "loop_transfer", "margins", "sensitivity_peak",
-        "delay_margin", "design_margins"
+        "delay_margin", "loop_robustness", "design_margins"
     ),
     "pneusid.controllers": (
         "InputCompensation", "PIController", "PFCController", "PFCOController",

@@ -61,6 +61,7 @@ __all__ = [
     "margins",
     "sensitivity_peak",
     "delay_margin",
+    "loop_robustness",
     "design_margins",
 ]
 
@@ -302,6 +303,30 @@ def _loop_at(polys, z):
     return (_polyval(p1, z) / _polyval(p0, z) - 1.0) * g
 
 
+def _on_grid(c: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Coefficient rows c (..., d+1) at z = e^{jθ} for every θ of a grid (W,).
+
+    The coefficients are those of characteristic polynomials of real matrices, so
+    real (their imaginary parts are eigenvalue round-off): p(e^{jθ}) = Σ c_k cos kθ
+    + j Σ c_k sin kθ is one real matrix product with a table of cos and sin, where
+    Horner's rule makes 2d complex temporaries of the size (m, W).
+    """
+    d = c.shape[-1] - 1
+    k_theta = np.arange(d, -1, -1)[:, None] * theta[None, :]
+    out = np.real(c) @ np.hstack([np.cos(k_theta), np.sin(k_theta)])
+    return out[..., :theta.size] + 1j * out[..., theta.size:]
+
+
+def _loop_on_grid(polys, theta: np.ndarray) -> np.ndarray:
+    """L(e^{jθ}) of every design on the grid θ (W,): shape (m, W) (see :func:`_loop_at`)."""
+    if polys[0] == "state-feedback":
+        _, pa, pc = polys
+        return _on_grid(pc, theta) / _on_grid(pa, theta) - 1.0
+    _, pa, pg, p0, p1 = polys
+    g = _on_grid(pg, theta) / _on_grid(pa, theta) - 1.0
+    return (_on_grid(p1, theta) / _on_grid(p0, theta) - 1.0) * g
+
+
 def _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance=False):
     A = v.matrix(A, "A", square=True)
     n = A.shape[0]
@@ -366,29 +391,7 @@ def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = F
     """
     A, B, C, K, L, ts = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
     polys = _loop_polynomials(A, B, C, K, L, disturbance)
-
-    def s_at(theta):  # |S| at one point per design
-        return 1.0 / np.abs(1.0 + _loop_at(polys, np.exp(1j * theta)[:, None])[:, 0])
-
-    s = 1.0 / np.abs(1.0 + _loop_at(polys, np.exp(1j * _THETA)))
-    i = np.argmax(s, axis=1)
-    lo = _THETA[np.maximum(i - 1, 0)]
-    hi = _THETA[np.minimum(i + 1, _N_THETA - 1)]
-    best_t, best_s = _THETA[i], s[np.arange(K.shape[0]), i]
-    # Golden-section search by hand: scipy.optimize.minimize_scalar refines one function
-    # of one variable at a time; this refines the peak of every design at once.
-    g = (math.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(_REFINE_STEPS):
-        t1, t2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        s1, s2 = s_at(t1), s_at(t2)
-        left = s1 > s2
-        hi = np.where(left, t2, hi)
-        lo = np.where(left, lo, t1)
-        for t, sv in ((t1, s1), (t2, s2)):
-            better = sv > best_s
-            best_s = np.where(better, sv, best_s)
-            best_t = np.where(better, t, best_t)
-    return best_s, best_t / ts
+    return _peak(polys, _loop_on_grid(polys, _THETA), ts)
 
 
 def delay_margin(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False) -> np.ndarray:
@@ -428,24 +431,84 @@ def delay_margin(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
     """
     A, B, C, K, L, _ = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
     polys = _loop_polynomials(A, B, C, K, L, disturbance)
-    rows, theta_c, L_c = _gain_crossovers(polys, _THETA, _loop_at(polys, np.exp(1j * _THETA)))
-    out = np.full(K.shape[0], np.inf)
+    return _delay_margin(polys, _loop_on_grid(polys, _THETA))
+
+
+def _peak(polys, Lw: np.ndarray, ts: float):
+    """Ms and its frequency of every design from L on the grid :data:`_THETA` (`Lw`, (m, W)),
+    refined per design (the body of :func:`sensitivity_peak`)."""
+    def s_at(theta):  # |S| at one point per design
+        return 1.0 / np.abs(1.0 + _loop_at(polys, np.exp(1j * theta)[:, None])[:, 0])
+
+    s = 1.0 / np.abs(1.0 + Lw)
+    i = np.argmax(s, axis=1)
+    lo = _THETA[np.maximum(i - 1, 0)]
+    hi = _THETA[np.minimum(i + 1, _N_THETA - 1)]
+    best_t, best_s = _THETA[i], s[np.arange(s.shape[0]), i]
+    # Golden-section search by hand: scipy.optimize.minimize_scalar refines one function
+    # of one variable at a time; this refines the peak of every design at once.
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(_REFINE_STEPS):
+        t1, t2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        s1, s2 = s_at(t1), s_at(t2)
+        left = s1 > s2
+        hi = np.where(left, t2, hi)
+        lo = np.where(left, lo, t1)
+        for t, sv in ((t1, s1), (t2, s2)):
+            better = sv > best_s
+            best_s = np.where(better, sv, best_s)
+            best_t = np.where(better, t, best_t)
+    return best_s, best_t / ts
+
+
+def _delay_margin(polys, Lw: np.ndarray) -> np.ndarray:
+    """The delay margin (samples) of every design from L on the grid :data:`_THETA`
+    (`Lw`, (m, W)), crossovers refined per design (the body of :func:`delay_margin`)."""
+    rows, theta_c, L_c = _gain_crossovers(polys, _THETA, Lw)
+    out = np.full(Lw.shape[0], np.inf)
     np.minimum.at(out, rows, _lag_rad(L_c) / theta_c)
     return out
-    lo, hi = _THETA[cols], _THETA[cols + 1]
-    f_lo = f[rows, cols]
-    sub = (polys[0],) + tuple(p[rows] if p.ndim > 1 else p for p in polys[1:])  # one row per crossing
-    for _ in range(_REFINE_STEPS):  # bisection of every crossing at once
-        mid = 0.5 * (lo + hi)
-        f_mid = np.abs(_loop_at(sub, np.exp(1j * mid)[:, None])[:, 0]) - 1.0
-        same = np.sign(f_mid) == np.sign(f_lo)
-        lo, f_lo = np.where(same, mid, lo), np.where(same, f_mid, f_lo)
-        hi = np.where(same, hi, mid)
-    theta_c = 0.5 * (lo + hi)
-    phase_deg = np.angle(_loop_at(sub, np.exp(1j * theta_c)[:, None])[:, 0], deg=True)
-    lag = np.deg2rad(np.mod(np.remainder(phase_deg, 360.0) - 180.0, 360.0))
-    np.minimum.at(out, rows, lag / theta_c)
-    return out
+
+
+def loop_robustness(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ms, its frequency and the delay margin of many designs, from one frequency sweep.
+
+    The same figures as :func:`sensitivity_peak` and :func:`delay_margin`, bit for
+    bit, for half the work: the loop polynomials and L on the common grid are
+    computed once for both (the tuning grid's gate, :func:`pneusid.tuning.tune_grid`).
+
+    Parameters
+    ----------
+    A, B, C, K, Kob, ts_s, disturbance
+        As :func:`sensitivity_peak`.
+
+    Returns
+    -------
+    ms : ndarray, shape (m,)
+    omega_rad_s : ndarray, shape (m,)
+        Where Ms occurs.
+    delay_margin_samples : ndarray, shape (m,)
+
+    Raises
+    ------
+    ParameterError
+        As :func:`sensitivity_peak`.
+
+    Examples
+    --------
+    >>> a, b, k = 0.9, 0.5, 0.6
+    >>> ms, w, dm = loop_robustness([[a]], [b], [1.0], [[k]], ts_s=0.01)
+    >>> bool(ms[0] == sensitivity_peak([[a]], [b], [1.0], [[k]], ts_s=0.01)[0][0])
+    True
+    >>> bool(dm[0] == delay_margin([[a]], [b], [1.0], [[k]], ts_s=0.01)[0])
+    True
+    """
+    A, B, C, K, L, ts = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
+    polys = _loop_polynomials(A, B, C, K, L, disturbance)
+    Lw = _loop_on_grid(polys, _THETA)
+    ms, w = _peak(polys, Lw, ts)
+    return ms, w, _delay_margin(polys, Lw)
 
 
 def _loop_matrices(design, observer=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -557,7 +620,7 @@ def margins(design, observer=None) -> Margins:
     ts = float(design.ts_s)
     polys = _loop_polynomials(A, B, C, K[None, :], L, dist)
     theta = _THETA_FINE
-    Lw = _loop_at(polys, np.exp(1j * theta))  # (1, W)
+    Lw = _loop_on_grid(polys, theta)  # (1, W)
 
     # gain crossovers: the phase margin is the angle from L to -1 at each, the delay
     # margin the delay that turns the first of them onto -1

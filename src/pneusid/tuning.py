@@ -49,7 +49,7 @@ from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES, ringing
 from pneusid.pfc import FORMS, MAX_HORIZON, check_horizon, check_lam, pfc_gains, realize
 from pneusid.poles import closed_loop_poles
-from pneusid.robustness import delay_margin, sensitivity_peak
+from pneusid.robustness import loop_robustness, sensitivity_peak
 from pneusid.simulate import pfco_batch
 
 __all__ = [
@@ -155,8 +155,9 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> p
     cols["ringing"] = ringing_rows
     ms, dm = np.full(m, np.nan), np.full(m, np.nan)
     if stable.any():  # Ms and the delay margin of the PFC-O loop at the plant input (pneusid.robustness)
-        ms[stable] = sensitivity_peak(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s)[0]
-        dm[stable] = delay_margin(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s)
+        # one frequency sweep of every stable design gives both (the figures of
+        # sensitivity_peak and delay_margin, bit for bit)
+        ms[stable], _, dm[stable] = loop_robustness(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s)
     cols["ms"] = ms
     cols["delay_margin_samples"] = dm
     cols["gate_pass"] = (stable & ~ringing_rows & (np.abs(dominant - g.lam) <= DEFAULT_LAM_TOLERANCE)
