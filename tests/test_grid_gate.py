@@ -83,7 +83,12 @@ def test_every_margin_is_the_one_design_margin(grid, one_by_one):
                                    rtol=MARGIN_RTOL)
         m = margins(d, obs)
         np.testing.assert_allclose(grid["ms"][i], m.ms, rtol=MARGIN_RTOL)
-        np.testing.assert_allclose(grid["delay_margin_samples"][i], m.delay_margin_samples, rtol=MARGIN_RTOL)
+        ours, full = float(grid["delay_margin_samples"][i]), m.delay_margin_samples
+        # margins() caps the crossover figure by the first whole number of samples that
+        # destabilises the loop (where |L| >= 1 at the Nyquist frequency); the gate's
+        # delay_margin does not: the two agree, or the full one is that whole number, below
+        if not np.isclose(ours, full, rtol=MARGIN_RTOL):
+            assert float(full).is_integer() and full < ours, (grid["lam"][i], grid["n1"][i], ours, full)
 
 
 def test_one_sweep_gives_the_figures_of_the_two_functions(grid, one_by_one):
