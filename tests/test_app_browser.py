@@ -51,7 +51,7 @@ def test_app_in_chromium(tmp_path):
             page.on("pageerror", lambda exc: errors.append(str(exc)))
             page.on("requestfailed", lambda req: None if _VOILA_CDN in req.url
                     else errors.append(f"request failed: {req.url}"))
-            page.goto(url)
+            page.goto(url, timeout=120_000)  # Voilà runs the notebook (the λ/n1 grid) before the page loads
             page.wait_for_selector(".pneusid-tuner-status", timeout=90_000)
             want = tune(PAPER_EQ1, TunerSettings(), grid=grid)
             _wait_text(page, ".pneusid-tuner-margins", want.margins_text())
@@ -68,12 +68,15 @@ def test_app_in_chromium(tmp_path):
             assert "lambda=0.9," in page.locator(".pneusid-tuner-reasons").inner_text()
 
             # the load case
+            page.wait_for_function("s => document.querySelector('.pneusid-tuner img').src !== s", arg=figure,
+                                   timeout=30_000)
+            figure = page.locator(".pneusid-tuner img").first.get_attribute("src")
             _control(page, "load (kg)", "select").select_option(label="5.0")
             want = tune(PAPER_EQ1, TunerSettings(lam=0.9, load_kg=5.0), grid=grid)
             _wait_text(page, ".pneusid-tuner-metrics",
                        format_metric("iae_mm_s", want.twin_metrics.iae_mm_s, definition=False))
             page.wait_for_function("s => document.querySelector('.pneusid-tuner img').src !== s", arg=figure,
-                                   timeout=30_000)
+                                   timeout=30_000)  # the figure redrawn for the load, not only the λ
             page.screenshot(path=str(tmp_path / "tuner-load.png"))
 
             # an unsafe λ: the refusal, and no file written
