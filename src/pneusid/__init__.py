@@ -158,7 +158,7 @@ _EXPORTS = {
         "TunerSettings", "TunerResult", "tune", "tuner_grid", "tuner_figure", "write_tuned_gains",
         "write_tuned_header"
     ),
-    "pneusid.tunerpanel": ("TunerPanel", "tuner_panel"),
+    "pneusid.tunerpanel": ("APP_NOTEBOOK", "APP_ENV", "TunerPanel", "tuner_panel", "app_panel"),
     "pneusid.errors": (
         "PneusidError", "ParameterError", "ParameterTypeError", "LogFormatError", "ManifestError",
         "ExcitationError", "IdentificationError", "ModelFormatError", "RigParameterError",
