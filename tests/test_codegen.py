@@ -17,6 +17,7 @@ for bit, on the first-order design and on the 3-state eq. (1) alike; the
 """
 
 import json
+import os
 import re
 import warnings
 
@@ -335,7 +336,8 @@ def test_write_c_header_is_atomic_and_refuses_overwrite(eq1_gains_path, tmp_path
     out = write_c_header(eq1_gains_path, tmp_path / "pfco_gains.h")
     # the header names the gains file relative to its own folder (no absolute path)
     assert out.read_text() == c_header(read_gains(eq1_gains_path), relative_to=tmp_path)
-    assert "../gains0/gains.json" in out.read_text() and str(tmp_path) not in out.read_text()
+    relative = os.path.relpath(eq1_gains_path, tmp_path).replace(os.sep, "/")
+    assert relative.startswith("../") and relative in out.read_text() and str(tmp_path) not in out.read_text()
     assert [p.name for p in tmp_path.iterdir()] == ["pfco_gains.h"]  # no temp file left
     with pytest.raises(FileExistsError, match=r"pfco_gains\.h: refusing to overwrite"):
         write_c_header(eq1_gains_path, out, overwrite=False)
