@@ -222,7 +222,7 @@ CASES = [
      r"dryer\.csv: no column 'volt' \(--input-col\); the header has 'u', 'y'$"),
     ("identify-foreign-no-ts", ["identify", "{root}/dryer.csv", "--input-col", "u", "--output-col", "y",
                                 "--na", "2", "--nb", "2", "--nk", "3", "-o", "{root}/m.json"],
-     r"dryer\.csv: no sample time: give --ts \(seconds\) or a time column$"),
+     r"dryer\.csv: no sample time: give --ts \(seconds\) or a time column \(--time-col\) \(the header has 'u', 'y'\)$"),
     ("identify-ts-negative", ["identify", "{root}/dryer.csv", "--input-col", "u", "--output-col", "y",
                               "--ts", "-0.1", "--na", "2", "--nb", "2", "--nk", "3", "-o", "{root}/m.json"],
      r"--ts must be a finite number > 0; got -0\.1$"),

@@ -936,7 +936,7 @@ def _check_columns(label: str, header: list[str], required: tuple[str, ...]) -> 
     )
 
 
-def read_csv_cells(label: str, text: str, *, as_text: bool) -> pd.DataFrame:
+def read_csv_cells(label: str, text: str, *, as_text: bool, sep: str = ",") -> pd.DataFrame:
     """The CSV `text` as a DataFrame (every cell a string with `as_text`, else pandas' own parse).
 
     Parameters
@@ -946,6 +946,8 @@ def read_csv_cells(label: str, text: str, *, as_text: bool) -> pd.DataFrame:
     text : str
     as_text : bool, keyword-only
         Keep every cell as text (no NA guessing), for :func:`parse_numeric` to name a bad cell.
+    sep : str, keyword-only
+        The separator (pandas' ``sep``; a regular expression such as ``\\s+`` for whitespace); default a comma.
 
     Returns
     -------
@@ -958,7 +960,7 @@ def read_csv_cells(label: str, text: str, *, as_text: bool) -> pd.DataFrame:
     """
     options = dict(dtype=str, keep_default_na=False, na_filter=False) if as_text else {}
     try:
-        raw = pd.read_csv(io.StringIO(text), skip_blank_lines=True, **options)
+        raw = pd.read_csv(io.StringIO(text), skip_blank_lines=True, sep=sep, **options)
     except (pd.errors.ParserError, ValueError) as exc:
         raise LogFormatError(f"{label}: not a readable CSV: {exc}") from None
     if len(raw) == 0:

@@ -16,6 +16,10 @@ STRUCTURES = ("arx", "arx-integrator", "oe", "ss", "narx", "hammerstein", "all")
 # The order grid of --orders auto (MATLAB arxstruc/selstruc).
 _GRID_NA, _GRID_NB, _GRID_NK = range(1, 7), range(1, 7), range(0, 4)
 _RULES = ("aic", "mdl", "fit")
+#: The choices of --input-unit/--output-unit (pneusid.ident.iddata.UNITS, without importing numpy at start-up).
+_UNITS = ("um", "mm", "m", "rad", "V", "PWM")
+#: The foreign-data options: they need --input-col/--output-col.
+_FOREIGN = ("time_col", "input_unit", "output_unit", "sep", "skip_rows", "group")
 
 
 def register(subparsers) -> None:
@@ -31,12 +35,27 @@ def register(subparsers) -> None:
             "those on the estimation data estimation_*."
         ),
     )
-    p.add_argument("log", metavar="DATA.csv", help="estimation data: a pneusid raw log, or any CSV with "
-                   "--input-col/--output-col (UTF-8)")
-    p.add_argument("--input-col", metavar="U", help="input column of a foreign CSV (any range, not only ±255)")
-    p.add_argument("--output-col", metavar="Y", help="output column of a foreign CSV")
-    p.add_argument("--ts", type=float, metavar="S", help="sample time in s (a foreign CSV without a time_s/time "
-                   "column needs it; for a raw log it must agree with the log's)")
+    p.add_argument("log", metavar="DATA", help="estimation data: a pneusid raw log, or with "
+                   "--input-col/--output-col any CSV (UTF-8), MATLAB .mat (v4-v7.3) or LabVIEW .tdms file")
+    p.add_argument("--input-col", metavar="U", help="input column, .mat variable or .tdms channel of foreign "
+                   "data, named as in the file (any range, not only ±255); a column of a .mat matrix as "
+                   "NAME[:,k] (0-based) or NAME(:,k) (1-based)")
+    p.add_argument("--output-col", metavar="Y", help="output column, variable or channel of foreign data")
+    p.add_argument("--ts", type=float, metavar="S", help="sample time in s (foreign data without a time column "
+                   "need it; for a raw log it must agree with the log's)")
+    p.add_argument("--time-col", metavar="NAME", help="time column/variable/channel of foreign data (default the "
+                   "first of time_s, time, t, Time; a .tdms waveform's wf_increment otherwise)")
+    p.add_argument("--time-unit", choices=("s", "ms", "us"), default="s",
+                   help="unit of the time column (default s)")
+    p.add_argument("--input-unit", choices=_UNITS, metavar="UNIT",
+                   help=f"unit of the input column ({'|'.join(_UNITS)}); um and m are converted to mm")
+    p.add_argument("--output-unit", choices=_UNITS, metavar="UNIT",
+                   help=f"unit of the output column ({'|'.join(_UNITS)}); um and m are converted to mm, the "
+                   "rig's unit, which the model records")
+    p.add_argument("--sep", metavar="C", help="CSV separator (default sniffed among , ; tab | space)")
+    p.add_argument("--skip-rows", type=int, metavar="N", help="CSV: lines above the column row (default detected: "
+                   "the first line naming the columns, else the line after which every line is numbers)")
+    p.add_argument("--group", metavar="NAME", help=".tdms: the group of the channels (needed when several have them)")
     p.add_argument("--structure", choices=STRUCTURES, default="arx",
                    help="model structure (default arx); arx-integrator imposes a pole at z = 1 and fits the "
                    "increments; oe and hammerstein fit the simulation error; ss is N4SID then the same "
@@ -84,6 +103,11 @@ def _check_options(args: argparse.Namespace) -> None:
         raise ParameterError(f"{given} needs {missing} too: a foreign CSV is read by its input and output columns")
     if args.ts is not None:
         v.positive(args.ts, "--ts")
+    if args.input_col is None:
+        extra = [o for o in _FOREIGN if getattr(args, o) is not None] + (["time_unit"] if args.time_unit != "s" else [])
+        if extra:
+            raise ParameterError(f"--{extra[0].replace('_', '-')} applies to foreign data read by --input-col and "
+                                 "--output-col; a pneusid raw log has its own columns and units")
     given = [o for o in ("na", "nb", "nk") if getattr(args, o) is not None]
     if args.structure == "all":
         if args.validate is None:
@@ -143,12 +167,17 @@ def _check_horizon(horizon: int, n_samples: int, label: str, which: str) -> int:
 
 
 def _read(path: str, args: argparse.Namespace):
-    """IdData from a raw log (u_pwm -> position_mm) or, with --input-col/--output-col, from any CSV."""
+    """IdData from a raw log (u_pwm -> position_mm) or, with --input-col/--output-col, from a CSV, .mat or .tdms."""
     from pneusid.errors import ParameterError
-    from pneusid.ident.iddata import from_log, read_csv_data
+    from pneusid.ident.iddata import from_log, read_data
 
     if args.input_col is not None:
-        return read_csv_data(path, input_col=args.input_col, output_col=args.output_col, ts_s=args.ts)
+        return read_data(path, input_col=args.input_col, output_col=args.output_col, ts_s=args.ts,
+                         time_col=args.time_col, time_unit=args.time_unit, input_unit=args.input_unit,
+                         output_unit=args.output_unit, sep=args.sep, skip_rows=args.skip_rows, group=args.group)
+    if Path(path).suffix.lower() in (".mat", ".tdms"):
+        raise ParameterError(f"{path}: a {Path(path).suffix} file is foreign data: name its input and output with "
+                             "--input-col and --output-col")
     from pneusid.logs import read_log
 
     data = from_log(read_log(path))
