@@ -202,3 +202,48 @@ def test_identify_cli_reads_mat_with_units(tmp_path, capsys):
     assert s["b"][1] == pytest.approx(2.0, rel=1e-9)  # 0.002 m per unit = 2 mm per unit
     assert main(["identify", str(p), "--na", "1", "--nb", "1", "--nk", "1", "-o", str(tmp_path / "x.json")]) != 0
     assert "a .mat file is foreign data: name its input and output with --input-col" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- units travel with the model
+
+
+def test_a_model_not_in_mm_is_refused_by_design_simulate_and_codegen(tmp_path, capsys):
+    from pneusid.cli import main
+    from pneusid.codegen import c_header
+    from pneusid.gains import read_gains
+
+    y_mm = scipy.signal.lfilter([0.0, 0.05], [1.0, -0.95], U)
+    csv_path = tmp_path / "foreign.csv"
+    csv_path.write_text("u,pos_um\n" + "".join(f"{float(a)!r},{float(b) * 1e3!r}\n" for a, b in zip(U, y_mm)))
+    fit = ["--na", "1", "--nb", "1", "--nk", "1", "--ts", "0.01"]
+    raw_model, mm_model = tmp_path / "raw.json", tmp_path / "mm.json"
+    assert main(["identify", str(csv_path), "--input-col", "u", "--output-col", "pos_um", *fit,
+                 "-o", str(raw_model), "--json"]) == 0
+    assert main(["identify", str(csv_path), "--input-col", "u", "--output-col", "pos_um", "--output-unit", "um",
+                 *fit, "-o", str(mm_model), "--json"]) == 0
+    assert json.loads(raw_model.read_text())["units"]["output"] == "units of column pos_um"
+    assert json.loads(mm_model.read_text())["units"]["output"] == "mm"
+    capsys.readouterr()
+    design = ["design", "--lam", "0.95", "--n1", "2", "--observer-poles", "0.3"]
+    assert main([*design, "--model", str(raw_model), "-o", str(tmp_path / "g_raw.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert f"--model {raw_model}: the model's output is in 'units of column pos_um', expected mm" in err
+    assert not (tmp_path / "g_raw.json").exists()
+    gains = tmp_path / "g.json"
+    assert main([*design, "--model", str(mm_model), "-o", str(gains)]) == 0
+    # a gains file whose model says um (written before units were checked, or by hand) is refused too
+    doc = json.loads(gains.read_text())
+    assert doc["model"]["units"]["output"] == "mm"
+    doc["model"]["units"]["output"] = "um"
+    bad = tmp_path / "g_um.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(Exception, match=r"g_um\.json: the model's output is in 'um', expected mm .*C header"):
+        c_header(read_gains(bad))
+    capsys.readouterr()
+    assert main(["simulate", "--gains", str(bad), "--plant", "rig", "--duration", "0.1"]) == 2
+    assert "the model's output is in 'um', expected mm (the rig's position unit, in which the rig twin works)" \
+        in capsys.readouterr().err
+    assert main(["codegen", "--gains", str(bad), "-o", str(tmp_path / "x.h")]) == 2
+    assert "the model's output is in 'um', expected mm" in capsys.readouterr().err
+    assert not (tmp_path / "x.h").exists()

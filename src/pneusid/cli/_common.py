@@ -286,8 +286,8 @@ def read_model_option(path: str, *, option: str = "--model", stable: bool = Fals
     ModelFormatError
         The file is missing or fails its format (from :func:`pneusid.ident.modelfile.read_model`).
     DesignError
-        Its b is all zero (u does not move y), or (`stable`) it is unstable; the
-        message names the file and the pole.
+        Its b is all zero (u does not move y), its output is not in mm, or (`stable`) it
+        is unstable; the message names the file and the pole or the unit.
     """
     import numpy as np
 
@@ -295,8 +295,11 @@ def read_model_option(path: str, *, option: str = "--model", stable: bool = Fals
     from pneusid.ident.modelfile import read_model
     from pneusid.pfc import check_order
 
+    from pneusid.ident.modelfile import require_rig_output_unit
+
     model = read_model(path)
     check_order(model, f"{option} {path}")
+    require_rig_output_unit(model.model.output_unit, f"{option} {path}", doing="design")
     if not np.any(model.b):
         raise DesignError(f"{option} {path}: the model's b is all zero, so u has no effect on y and there is "
                           "nothing to control; identify it again from a log in which the valves move the rod")

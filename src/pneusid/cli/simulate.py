@@ -123,6 +123,9 @@ def _simulate(args: argparse.Namespace) -> int:
     else:
         from pneusid.rig import PAPER_TWIN_FILE, Rig
 
+        from pneusid.ident.modelfile import require_rig_output_unit
+
+        require_rig_output_unit(gains.model.output_unit, f"--gains {args.gains}", doing="the rig twin")
         plant = Rig.from_file(args.rig or PAPER_TWIN_FILE, seed=seed)
         if abs(plant.ts_s - gains.design.ts_s) > 1e-9 * gains.design.ts_s:
             from pneusid.errors import ParameterError

@@ -45,7 +45,10 @@ from pneusid.ident.verdict import Verdict
 from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
 
 __all__ = ["FORMAT", "VERSION", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict", "orders_of", "read_model", "write_model",
-           "model_to_dict"]
+           "model_to_dict", "RIG_OUTPUT_UNIT", "require_rig_output_unit"]
+
+#: The unit of the rig's position, in which design, the twin and the C header's limits work.
+RIG_OUTPUT_UNIT = "mm"
 
 FORMAT = "pneusid-model"
 VERSION = 2
@@ -407,6 +410,42 @@ def read_model(path: str | os.PathLike) -> ModelFile:
     return ModelFile(model=model, na=int(orders["na"]), nb=int(orders["nb"]), nk=int(orders["nk"]),
                      figures=dict(doc["figures"]), provenance=dict(doc["provenance"]), verdict=verdict,
                      parameters=doc.get("parameters"), narx=doc.get("narx"))
+
+
+def require_rig_output_unit(output_unit: str, where: str, *, doing: str) -> None:
+    """Refuse a model whose output is not in the rig's mm before `doing` uses it.
+
+    The setpoints, the stroke and the C header's speed and position fault limits are in mm:
+    a model fitted in µm would pass a speed limit that trips every sample.
+
+    Parameters
+    ----------
+    output_unit : str
+        The model's output unit (``units.output`` of its file).
+    where : str
+        What names the model in the message (the option and the file).
+    doing : str, keyword-only
+        What refuses it ("design", "the C header", ...).
+
+    Raises
+    ------
+    DesignError
+        `output_unit` is not ``"mm"``.
+
+    Examples
+    --------
+    >>> require_rig_output_unit("mm", "--model m.json", doing="design")
+    >>> require_rig_output_unit("um", "--model m.json", doing="design")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.DesignError: --model m.json: the model's output is in 'um', expected mm (the rig's position unit, in which design works); identify it again with --output-unit um (or m): positions are then stored in mm
+    """
+    from pneusid.errors import DesignError
+
+    if output_unit != RIG_OUTPUT_UNIT:
+        raise DesignError(f"{where}: the model's output is in {output_unit!r}, expected {RIG_OUTPUT_UNIT} (the "
+                          f"rig's position unit, in which {doing} works); identify it again with --output-unit "
+                          "um (or m): positions are then stored in mm")
 
 
 # --------------------------------------------------------------------------- helpers
