@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import ast
 import contextlib
+import copy
 import html as _html
 import importlib
 import os
@@ -463,10 +464,13 @@ DATA_RUN_PARAMETERS: tuple[tuple[str, str, str], ...] = (
 
 
 def _parameter_default(path: Path, name: str) -> object:
-    """The literal a notebook's parameters cell assigns to `name` (None when it is not a literal)."""
+    """The literal a notebook's parameters cell assigns to `name` (None when it is not a literal,
+    or the notebook has no parameters cell)."""
     import nbformat  # the notebook extra, as for every notebook read here
 
     nb = nbformat.read(path, as_version=4)
+    if not any("parameters" in c.get("metadata", {}).get("tags", []) for c in nb.cells):
+        return None  # a notebook without parameters names no run
     tree = ast.parse(nb.cells[_parameters_cell(nb, path)].source)
     for node in tree.body:
         if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == name for t in node.targets):
@@ -502,13 +506,17 @@ def check_data_runs(notebooks, data_dir: str | os.PathLike,
 
     stems = {Path(p).stem: Path(p) for p in notebooks}
     wanted = [(stem, name, kind) for stem, name, kind in DATA_RUN_PARAMETERS if stem in stems]
-    if not wanted:
-        return
-    entries = read_manifest(data_dir, check_files=False)
-    ids = {e.id for e in entries}
+    named = []
     for stem, name, kind in wanted:
         given = dict((parameters or {}).get(stem, {}))
         value = given[name] if name in given else _parameter_default(stems[stem], name)
+        if value is not None:  # a notebook that names no run of the folder needs no manifest
+            named.append((stem, name, kind, value))
+    if not named:
+        return
+    entries = read_manifest(data_dir, check_files=False)
+    ids = {e.id for e in entries}
+    for stem, name, kind, value in named:
         if value in ids:
             continue
         by_kind = {}
@@ -563,6 +571,11 @@ def _export_html(nb, target: Path, *, code: bool = True, banner: str | None = No
     exporter = HTMLExporter(template_name="lab", mathjax_url="", require_js_url="",
                             exclude_input=not code, exclude_input_prompt=not code,
                             exclude_output_prompt=not code)
+    # A live widget (the tuner) cannot run in a static page, and its state would make the page
+    # load the widget renderer from the network: the page shows the widget's text instead.
+    if "widgets" in nb.metadata:
+        nb = copy.deepcopy(nb)
+        del nb.metadata["widgets"]
     body, _ = exporter.from_notebook_node(nb)
     return atomic_write_text(target, _page(body, banner=banner))
 
