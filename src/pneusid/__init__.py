@@ -43,7 +43,7 @@ _EXPORTS = {
         "pwm_states", "pwm_time_grid"
     ),
     "pneusid.ident": (
-        "IdData", "read_csv_data", "from_log", "Trend", "regressor_matrix", "predict",
+        "IdData", "UNITS", "TIME_UNITS", "read_data", "read_csv_data", "read_mat_data", "read_tdms_data", "from_log", "Trend", "regressor_matrix", "predict",
         "DEFAULT_MAX_LAG", "RESID_CONFIDENCE", "Figures", "InformationCriteria", "ResidualTest",
         "figures_of", "fit_percent", "information_criteria", "polynomial_figures", "resid",
         "IdentifiedModel", "ArxResult", "arx", "arxstruc", "selstruc", "delayest", "OeResult", "oe",
@@ -51,7 +51,8 @@ _EXPORTS = {
         "StepVelocity", "assess", "step_velocity", "FIT_ACCEPT_PERCENT", "FIT_REJECT_PERCENT",
         "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
         "Verdict", "judge", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
-        "orders_of", "read_model", "write_model", "model_to_dict", "compare_figure", "resid_figure",
+        "orders_of", "read_model", "write_model", "model_to_dict", "RIG_OUTPUT_UNIT", "require_rig_output_unit",
+        "compare_figure", "resid_figure",
         "pole_zero_figure", "write_plots", "PLOT_FILES", "SsResult", "N4sidEstimate", "n4sid", "ss"
     ),
     "pneusid.model": (

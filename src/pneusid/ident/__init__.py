@@ -55,7 +55,7 @@ import importlib as _importlib
 
 #: Public names of the stage, by the module that defines them (each module's ``__all__``).
 _EXPORTS = {
-    "iddata": ("IdData", "read_csv_data", "from_log"),
+    "iddata": ("IdData", "UNITS", "TIME_UNITS", "read_data", "read_csv_data", "read_mat_data", "read_tdms_data", "from_log"),
     "data": ("Trend",),
     "least_squares": ("regressor_matrix",),
     "simulation": ("simulate", "predict"),
@@ -73,7 +73,8 @@ _EXPORTS = {
     "verdict": ("FIT_ACCEPT_PERCENT", "FIT_REJECT_PERCENT", "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT",
                 "CONDITION_LIMIT", "STATUSES", "Check", "Verdict", "judge"),
     "modelfile": ("FORMAT", "VERSION", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
-                  "orders_of", "read_model", "write_model", "model_to_dict"),
+                  "orders_of", "read_model", "write_model", "model_to_dict", "RIG_OUTPUT_UNIT",
+                  "require_rig_output_unit"),
     "plot": ("compare_figure", "resid_figure", "pole_zero_figure", "write_plots", "PLOT_FILES"),
 }
 #: Modules reachable as attributes but not re-exported (their names are generic: ``load``, ``search``).
