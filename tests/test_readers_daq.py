@@ -138,6 +138,11 @@ def test_csv_separator_sniffed_and_given(tmp_path, sep):
         np.testing.assert_array_equal(d.u, U)
         np.testing.assert_array_equal(d.y, Y)
         assert d.ts_s == pytest.approx(0.002)
+    if sep == "\t":  # as typed at a shell
+        for typed in ("\\t", "tab"):
+            np.testing.assert_array_equal(read_csv_data(p, input_col="u", output_col="y", sep=typed).y, Y)
+    with pytest.raises(ParameterError, match=r"--sep ';;': expected one character"):
+        read_csv_data(p, input_col="u", output_col="y", sep=";;")
 
 
 def test_csv_header_block_detected_or_skipped(tmp_path):

@@ -52,7 +52,7 @@ def register(subparsers) -> None:
     p.add_argument("--output-unit", choices=_UNITS, metavar="UNIT",
                    help=f"unit of the output column ({'|'.join(_UNITS)}); um and m are converted to mm, the "
                    "rig's unit, which the model records")
-    p.add_argument("--sep", metavar="C", help="CSV separator (default sniffed among , ; tab | space)")
+    p.add_argument("--sep", metavar="C", help="CSV separator: one character, or tab (default sniffed among , ; tab | space)")
     p.add_argument("--skip-rows", type=int, metavar="N", help="CSV: lines above the column row (default detected: "
                    "the first line naming the columns, else the line after which every line is numbers)")
     p.add_argument("--group", metavar="NAME", help=".tdms: the group of the channels (needed when several have them)")

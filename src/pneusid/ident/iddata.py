@@ -318,7 +318,8 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
         default the column names ("units of column U"), unscaled.
     sep : str, keyword-only, optional
         The separator; default sniffed from the data rows (``csv.Sniffer`` among
-        ``, ; tab | space``). A space means any run of whitespace.
+        ``, ; tab | space``). A space means any run of whitespace; ``"tab"`` or
+        ``"\\t"`` (as a shell passes it) a tab.
     skip_rows : int, keyword-only, optional
         Lines above the column row (a DAQ's header block); default detected: the
         first line naming `input_col` and `output_col`, else the line after which
@@ -356,6 +357,8 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     ts_s = v.renamed(ts_s, "ts_s", ts, "ts")
     ts_s = None if ts_s is None else v.positive(ts_s, "--ts")
     t_scale = _time_factor(time_unit)
+    # a shell passes a tab typed as \t or the word: both mean the tab character
+    sep = "\t" if sep in ("\\t", "tab") else sep
     if sep is not None and (not isinstance(sep, str) or len(sep) != 1):
         raise ParameterError(f"--sep {sep!r}: expected one character (',', ';', a tab, '|' or ' ')")
     text = decode_text(label, p.read_bytes())
