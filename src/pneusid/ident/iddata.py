@@ -406,7 +406,7 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
 
 def _mat_variables(label: str, p: Path) -> dict[str, Any]:
     """The numeric variables of a .mat file as arrays in MATLAB's shape (v4-v7 by scipy, v7.3 by h5py)."""
-    import h5py
+    import h5py  # only a v7.3 (HDF5) .mat file needs it
 
     if h5py.is_hdf5(p):  # v7.3: an HDF5 file; MATLAB writes column-major, so each dataset is transposed
         try:
@@ -415,7 +415,7 @@ def _mat_variables(label: str, p: Path) -> dict[str, Any]:
                         if isinstance(f[name], h5py.Dataset) and not name.startswith("#")}
         except OSError as exc:
             raise LogFormatError(f"{label}: not a readable MATLAB v7.3 (HDF5) file: {exc}") from None
-    import scipy.io
+    import scipy.io  # only a .mat file needs it: identify on a CSV stays light
 
     try:
         content = scipy.io.loadmat(p)
@@ -552,7 +552,7 @@ def read_tdms_data(path: str | os.PathLike, *, input_col: str, output_col: str, 
     ParameterError
         A bad `ts_s` or unit.
     """
-    from nptdms import TdmsFile
+    from nptdms import TdmsFile  # only a LabVIEW .tdms file needs it
 
     p = _check_path(path)
     label = str(p)

@@ -39,7 +39,7 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid._files import jsonable, read_json_document, sha256_of, write_json_document
 from pneusid.constants import TS_S
-from pneusid.errors import ModelFormatError, ParameterTypeError
+from pneusid.errors import DesignError, ModelFormatError, ParameterTypeError
 from pneusid.ident.result import IdentifiedModel
 from pneusid.ident.verdict import Verdict
 from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
@@ -440,7 +440,6 @@ def require_rig_output_unit(output_unit: str, where: str, *, doing: str) -> None
     ...
     pneusid.errors.DesignError: --model m.json: the model's output is in 'um', expected mm (the rig's position unit, in which design works); identify it again with --output-unit um (or m): positions are then stored in mm
     """
-    from pneusid.errors import DesignError
 
     if output_unit != RIG_OUTPUT_UNIT:
         raise DesignError(f"{where}: the model's output is in {output_unit!r}, expected {RIG_OUTPUT_UNIT} (the "
