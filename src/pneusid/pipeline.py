@@ -58,6 +58,7 @@ __all__ = [
     "ENV_REPORT_DIR",
     "ENV_RIG_FILE",
     "ENV_KEEP_GOING",
+    "ENV_HEADLESS",
     "NOTEBOOK_GLOB",
     "NOTEBOOK_TOOLING",
     "SIDE_NOTEBOOKS",
@@ -83,6 +84,9 @@ ENV_RIG_FILE = "PNEUSID_RIG_FILE"
 #: "1" when the pipeline runs with keep_going: the notebooks then finish on a
 #: rejected model or an unsafe design (marked so) instead of stopping.
 ENV_KEEP_GOING = "PNEUSID_KEEP_GOING"
+#: "1" when the pipeline runs the notebooks for the static report: a live widget (the tuner)
+#: is not built there, since no frontend will ever talk to it and nbclient waits on its comms.
+ENV_HEADLESS = "PNEUSID_HEADLESS"
 NOTEBOOK_GLOB = "[0-9][0-9]_*.ipynb"
 
 #: Notebooks that write no file a gate checks and read no file of the chain's notebooks but
@@ -351,6 +355,7 @@ def run_notebook(
         ENV_REPORT_DIR: str(Path(report_dir).resolve()),
         ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
         ENV_KEEP_GOING: "1" if keep_going else "0",
+        ENV_HEADLESS: "1",
     }
     with _environment(**env):
         try:
@@ -768,7 +773,7 @@ def run_pipeline(
     chain = [p for p in notebooks if p not in side]
     env = {ENV_DATA_DIR: str(data.resolve()), ENV_REPORT_DIR: str(report.resolve()),
            ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
-           ENV_KEEP_GOING: "1" if keep_going else "0"}
+           ENV_KEEP_GOING: "1" if keep_going else "0", ENV_HEADLESS: "1"}
     def export(path: Path, nb, banner):
         html = _export_html(nb, report / "notebooks" / f"{path.stem}.html", code=False, banner=banner)
         code_html = _export_html(nb, report / "notebooks" / f"{path.stem}.code.html", code=True, banner=banner)
