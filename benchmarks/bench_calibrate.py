@@ -1,6 +1,6 @@
 """Wall time of one grey-box calibration: 4 parameters on two 70 s logs.
 
-The round trip of issue 11: two continuous-step identification logs (70 s
+The calibration round trip: two continuous-step identification logs (70 s
 each, 0 kg horizontal and 10 kg vertical, as the shipped ones) of a twin whose
 Coulomb friction is 1.5x, whose valve conductances are 0.8x and whose dead
 volume is 1.3x the defaults, calibrated back from the defaults with

@@ -16,7 +16,7 @@ paper's 8 load cases × 125 draws of the twin's parameters
 
 The loops are timed on every 20th scenario (50 of 1000) and scaled to 1000,
 as printed. Each figure is the best of 3 alternating repeats (the machine is
-shared: the load average is printed before and after). Target (issue 12):
+shared: the load average is printed before and after). Target (what robust tuning needs to run its scenarios in seconds):
 batched ≥ 20× the loop over ``Rig.step``. The batched twin's kernel is compiled
 by numba on first use and cached on disk; the time to have it ready (import
 numba, then load it from the cache or compile it) is printed first and is

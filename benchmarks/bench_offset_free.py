@@ -1,4 +1,4 @@
-"""Benchmark: issue 12 §1's targets — today's PFC-O vs the offset-free PFC-O on the calibrated twin.
+"""Benchmark: the offset-free targets — today's PFC-O vs the offset-free PFC-O on the calibrated twin.
 
 Today's PFC-O: the paper's design (eq. (1), λ 0.95, n1 2, observer poles 0.05, 0.04,
 0.001; :func:`pneusid.calibration.paper_gains`), the controller the shipped twin

@@ -5,8 +5,8 @@ An 18 s multi-step run (the paper's figs. 11/15 length): setpoints 50, 120, 80,
 (u = 8 (r - y) PWM counts per mm), one ``Rig.step`` per 10 ms sample -- the
 shape of a real-time DAQ loop. Also times ``Rig.run`` on an open-loop 18 s
 continuous-step signal, and ``Rig.replay`` (the calibration's inner loop) on
-the same signal. Targets: averaged >= 500x real time (issue 11: the
-calibration replays logs through it), switching >= 20x (issue 3). There is no
+the same signal. Targets: averaged >= 500x real time (the
+calibration replays logs through it), switching >= 20x (a switching run stays usable for checks). There is no
 peer simulator to compare with; the reference is real time itself.
 
 Run: ``.venv/bin/python benchmarks/bench_rig.py``

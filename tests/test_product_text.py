@@ -3,7 +3,7 @@
 A user reads the package's docstrings, schemas, messages and report, the notebooks and the
 README; they have never seen the project's issue tracker nor its internal specification, so
 "issue 12" or "SPEC §3" tells them nothing. The check is the one in the project's charter,
-``git grep -nIiE '\\bissues? ?#?[0-9]+|\\bissue-[0-9]+|SPEC ?§' -- src notebooks README.md``,
+``git grep -nIiE '\\bissues? ?#?[0-9]+|\\bissue-[0-9]+|SPEC ?§' -- src notebooks benchmarks README.md``,
 widened to a word wrapped onto the next line, and run over the notebooks' cell sources (where
 the JSON file splits a cell's text into one string per line).
 """
@@ -24,11 +24,11 @@ PROCESS_WORDS = re.compile(r"\bissues?\s*#?\s*[0-9]+|\bissue-[0-9]+|\bSPEC\s*§"
 
 def _shipped_files() -> list[Path]:
     try:
-        out = subprocess.run(["git", "ls-files", "src", "notebooks", "README.md"], cwd=ROOT,
+        out = subprocess.run(["git", "ls-files", "src", "notebooks", "benchmarks", "README.md"], cwd=ROOT,
                              capture_output=True, text=True, check=True).stdout
         names = out.split("\n")
     except (OSError, subprocess.CalledProcessError):  # a source tree without git
-        names = [str(p.relative_to(ROOT)) for d in ("src", "notebooks") for p in (ROOT / d).rglob("*")]
+        names = [str(p.relative_to(ROOT)) for d in ("src", "notebooks", "benchmarks") for p in (ROOT / d).rglob("*")]
         names.append("README.md")
     return [ROOT / n for n in names if n and (ROOT / n).is_file()]
 
