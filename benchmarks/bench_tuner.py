@@ -1,45 +1,81 @@
-"""Time from a changed tuner control to the updated result and figure (target <= 150 ms).
+"""Time from a moved tuner control to the updated figure (target <= 150 ms).
 
-Moves the λ slider of :func:`pneusid.tuner.tuner_panel` (and the load case) as a
-user does, and prints the median and worst time of the recomputation (design, gate,
-margins, the step on the twin and on the linear model, metrics) with and without
-drawing the figure, against the 150 ms target.
+A slider feels live when the figure follows it within about 150 ms. This moves the
+controls of :func:`pneusid.tunerpanel.tuner_panel` as a user does -- the λ slider
+through grid steps not seen before (a new design and both runs each time), n1, and
+the load case (the twin's run only) -- and times each move from the control's new
+value to the panel's new figure bytes (the Image widget's value) and texts, which
+is everything the kernel does before the front end shows it. It prints the median
+and the 90th percentile against the target, per kind of move and in all, and
+beside them, in the same process, the peer: the same moves through :func:`tune`
+and a figure drawn anew and saved as PNG (the panel before it kept its figure and
+its caches), with the ratio.
 
     PYTHONPATH=src python benchmarks/bench_tuner.py
 """
 
 from __future__ import annotations
 
+import io
+import os
 import time
 
 import numpy as np
 
 TARGET_S = 0.150
 
+#: The moves: (control, value), in order; every λ here is new to the panel when it is moved to.
+MOVES = (("lam", 0.9), ("lam", 0.85), ("load_kg", 5.0), ("lam", 0.8), ("n1", 3), ("lam", 0.75),
+         ("load_kg", 1.0), ("lam", 0.7), ("n1", 2), ("lam", 0.65), ("load_kg", 10.0), ("lam", 0.6),
+         ("orientation", "vertical"), ("lam", 0.55), ("n1", 4), ("lam", 0.5), ("load_kg", 0.0),
+         ("lam", 0.45), ("orientation", "horizontal"), ("lam", 0.4))
+
+
+def _stats(times) -> str:
+    med, p90 = float(np.median(times)), float(np.percentile(times, 90))
+    return (f"median {1e3 * med:6.1f} ms, p90 {1e3 * p90:6.1f} ms (n = {len(times)}); target "
+            f"{1e3 * TARGET_S:.0f} ms: median/target {med / TARGET_S:.2f}, p90/target {p90 / TARGET_S:.2f} "
+            f"({'met' if p90 <= TARGET_S else 'NOT met'})")
+
 
 def main() -> None:
     from pneusid.ident.modelfile import PAPER_EQ1
-    from pneusid.tuner import TunerSettings, tune, tuner_grid
-    from pneusid.tuner import tuner_figure
-    from pneusid.tunerpanel import _png
+    from pneusid.tuner import TunerSettings, tune, tuner_figure
+    from pneusid.tunerpanel import tuner_panel
 
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} "
+          f"on {os.cpu_count()} cores")
     t0 = time.perf_counter()
-    grid = tuner_grid(PAPER_EQ1)
-    print(f"lambda/n1 grid (once per observer poles or step size): {time.perf_counter() - t0:.3f} s")
-    tune(PAPER_EQ1, TunerSettings(), grid=grid)  # warm caches and imports
-    compute, drawn = [], []
-    for lam, load in zip((0.9, 0.85, 0.8, 0.75, 0.7, 0.65, 0.6, 0.95), (0.0, 1.0, 2.0, 5.0, 0.0, 1.0, 2.0, 0.0)):
+    panel = tuner_panel(PAPER_EQ1)
+    print(f"panel built (twin read, lambda/n1 map, first design and figure): {time.perf_counter() - t0:.2f} s")
+    png = panel.figure.value
+    by_kind: dict[str, list] = {}
+    for name, value in MOVES:
         t0 = time.perf_counter()
-        res = tune(PAPER_EQ1, TunerSettings(lam=lam, load_kg=load), grid=grid)
-        t1 = time.perf_counter()
-        _png(tuner_figure(res))
-        t2 = time.perf_counter()
-        compute.append(t1 - t0)
-        drawn.append(t2 - t0)
-    for what, times in (("result (no figure)", compute), ("result + figure PNG", drawn)):
-        med = float(np.median(times))
-        print(f"{what:<22} median {1e3 * med:6.1f} ms, worst {1e3 * max(times):6.1f} ms; "
-              f"target {1e3 * TARGET_S:.0f} ms: ratio {med / TARGET_S:.2f} ({'met' if med <= TARGET_S else 'NOT met'})")
+        panel.controls[name].value = value  # the observers run the update before this returns
+        dt = time.perf_counter() - t0
+        assert panel.figure.value != png and panel.result is not None, f"{name} = {value} did not redraw"
+        png = panel.figure.value
+        by_kind.setdefault(f"{name} (new design)" if name in ("lam", "n1") else f"{name} (same design)",
+                           []).append(dt)
+    every = [t for times in by_kind.values() for t in times]
+    print(f"figure full draws: {panel._figure.full_draws} of {len(MOVES) + 1} updates (the rest blitted)")
+    for kind, times in by_kind.items():
+        print(f"  {kind:<24} {_stats(times)}")
+    print(f"panel, every move        {_stats(every)}")
+
+    # the peer, in the same process: tune() from scratch and a figure drawn and saved anew per move
+    s = panel.result.settings
+    peer = []
+    for name, value in MOVES[:8]:
+        s = TunerSettings(**{**s.__dict__, name: value})
+        t0 = time.perf_counter()
+        fig = tuner_figure(tune(PAPER_EQ1, s, grid=panel.result.grid))
+        fig.savefig(io.BytesIO(), format="png", dpi=72)
+        peer.append(time.perf_counter() - t0)
+    med, peer_med = float(np.median(every)), float(np.median(peer))
+    print(f"peer: tune() + new figure as PNG, median {1e3 * peer_med:6.1f} ms (n = {len(peer)}); "
+          f"panel {peer_med / med:.1f}x faster")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+
 import control
 import numpy as np
 import pytest
@@ -10,10 +12,12 @@ from pneusid.errors import ParameterError, UnsafeDesignError
 from pneusid.gains import design_gains, read_gains
 from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.metrics import run_step_metrics
+from pneusid.reproduction import PAPER_LAM
 from pneusid.rig import PAPER_TWIN_FILE, Rig
-from pneusid.robustness import loop_transfer
+from pneusid.robustness import MS_GUIDELINE, loop_transfer
 from pneusid.simulate import LinearPlant, closed_loop, single_step
-from pneusid.tuner import TunerSettings, tune, tuner_figure, tuner_grid, write_tuned_gains, write_tuned_header
+from pneusid.tuner import (Tuner, TunerFigure, TunerSettings, tune, tuner_figure, tuner_grid, write_tuned_gains,
+                           write_tuned_header)
 from pneusid.tuning import select
 
 
@@ -51,8 +55,10 @@ def test_margins_agree_with_python_control(grid):
 
 def test_choices_are_selects(grid):
     res = tune(PAPER_EQ1, TunerSettings(duration_s=1.0), grid=grid)
-    for rule, choice in (("paper", res.paper_choice), ("min_iae_no_overshoot", res.grid_choice)):
-        row = select(grid, rule)
+    # the paper's: notebook 03's selection (its CHOSEN_LAM and MAX_MS defaults)
+    for rule, options, choice in (("paper", {"chosen_lam": PAPER_LAM, "max_ms": MS_GUIDELINE}, res.paper_choice),
+                                  ("min_iae_no_overshoot", {}, res.grid_choice)):
+        row = select(grid, rule, **options)
         assert choice == (float(row["lam"]), int(row["n1"]))
     assert set(res.metrics_table()["definition"]) >= {"Ts·Σ|e|, rectangle rule"}
 
@@ -86,6 +92,46 @@ def test_figure_has_titled_axes(grid):
     assert "mm" in fig.axes[0].get_ylabel()
 
 
+def test_kept_tuner_gives_what_tune_gives(grid):
+    t = Tuner(PAPER_EQ1)
+    settings = [TunerSettings(lam=0.8, n1=3, duration_s=1.0), TunerSettings(lam=0.8, n1=3, duration_s=1.0, load_kg=5.0),
+                TunerSettings(lam=0.6, n1=2, duration_s=1.0, step_mm=-30.0, start_mm=90.0, orientation="vertical")]
+    for s in settings + settings[::-1]:  # the second pass comes from what the tuner kept
+        got, want = t.tune(s, grid=grid), tune(PAPER_EQ1, s, grid=grid)
+        np.testing.assert_array_equal(got.twin.position_mm, want.twin.position_mm)
+        np.testing.assert_array_equal(got.linear.u_pwm, want.linear.u_pwm)
+        np.testing.assert_array_equal(got.gains.design.K, want.gains.design.K)
+        assert got.margins_text() == want.margins_text() and got.reasons == want.reasons
+        assert got.twin_metrics.iae_mm_s == want.twin_metrics.iae_mm_s
+        assert (got.paper_choice, got.grid_choice) == (want.paper_choice, want.grid_choice)
+    assert t.choices(settings[0]) == (want.paper_choice, want.grid_choice)
+
+
+def _pixels(png: bytes) -> np.ndarray:
+    from PIL import Image  # matplotlib's dependency; a decoder we did not write
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"))
+
+
+def test_kept_figure_blits_what_a_full_draw_shows(grid):
+    a = tune(PAPER_EQ1, TunerSettings(lam=0.9, duration_s=1.0), grid=grid)
+    b = tune(PAPER_EQ1, TunerSettings(lam=0.85, duration_s=1.0, load_kg=5.0), grid=grid)
+    kept = TunerFigure()
+    kept.update(a)
+    first = kept.png()
+    kept.update(b)  # same map, time span and position range: only the curves redrawn
+    assert kept.full_draws == 1
+    fresh = TunerFigure()
+    fresh.update(b)
+    assert fresh._key[1] == kept._key[1]  # the same position range, so the same background
+    np.testing.assert_array_equal(_pixels(kept.png()), _pixels(fresh.png()))
+    assert not np.array_equal(_pixels(first), _pixels(kept.png()))
+    # a step elsewhere in the stroke moves the position axis: drawn in full again
+    kept.update(tune(PAPER_EQ1, TunerSettings(lam=0.85, duration_s=1.0, step_mm=-40.0, start_mm=150.0), grid=grid))
+    assert kept.full_draws == 2 and 100.0 < kept._key[1][0] < 110.0 + 1e-9
+    assert "λ = 0.85, n1 = 2 (safe)" in TunerFigure.caption(b) and "5 kg" in TunerFigure.caption(b)
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({"lam": 1.2}, "lam"), ({"n1": 0}, "n1"), ({"load_kg": -1}, "load_kg"),
     ({"orientation": "upside"}, "orientation"), ({"step_mm": 0.0}, "step_mm"),
@@ -101,7 +147,10 @@ def test_panel_controls_drive_the_result(tmp_path):
     from pneusid.tunerpanel import tuner_panel
 
     p = tuner_panel(output_dir=tmp_path)
+    # it starts at notebook 03's selected design, not at a typed-in one
+    assert (p.result.settings.lam, p.result.settings.n1) == p.tuner.choices(p.result.settings)[0]
     assert p.result.safe and 'data-safe="true"' in p.verdict.value
+    assert _pixels(p.figure.value).shape[2] == 4 and "λ = 0.95" in p.caption.value
     p.controls["lam"].value = 0.6
     assert p.controls["lam_free"].value == 0.6 and p.result.settings.lam == 0.6
     p.controls["load_kg"].value = 5.0
@@ -118,3 +167,12 @@ def test_panel_controls_drive_the_result(tmp_path):
     assert p.write_header().suffix == ".h" and read_gains(tmp_path / "gains.json").safe
     p.controls["observer_poles"].value = "0.05, x"
     assert "not computed" in p.verdict.value and "observer poles" in p.verdict.value
+
+
+def test_panel_starts_where_it_is_told():
+    pytest.importorskip("ipywidgets", reason="the panel needs ipywidgets (the notebook extra)")
+    from pneusid.tunerpanel import tuner_panel
+
+    start = TunerSettings(lam=0.85, n1=3, load_kg=5.0, step_mm=50.0)
+    p = tuner_panel(start=start)
+    assert p.result.settings == start and p.controls["lam"].value == pytest.approx(0.85)

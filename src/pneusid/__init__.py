@@ -156,7 +156,8 @@ _EXPORTS = {
         "MANIFEST_VERSION"
     ),
     "pneusid.tuner": (
-        "TunerSettings", "TunerResult", "tune", "tuner_grid", "tuner_figure", "write_tuned_gains",
+        "TunerSettings", "TunerResult", "Tuner", "TunerFigure", "tune", "tuner_grid", "grid_choices", "tuner_figure",
+        "write_tuned_gains",
         "write_tuned_header"
     ),
     "pneusid.tunerpanel": ("APP_NOTEBOOK", "APP_ENV", "TunerPanel", "tuner_panel", "app_panel"),

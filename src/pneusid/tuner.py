@@ -9,14 +9,20 @@ for the design, the gate and the margins; :func:`pneusid.simulate.closed_loop` o
 :func:`pneusid.metrics.run_step_metrics`; :func:`pneusid.tuning.tune_grid` and
 :func:`pneusid.tuning.select` for the λ/n1 map), so what it shows is what
 ``pneusid design`` / ``pneusid simulate`` / ``pneusid tune`` compute for the same settings.
+:class:`Tuner` is the same computation keeping what a moved control leaves unchanged
+(the twin, the map, designs and runs already seen), and :class:`TunerFigure` a figure
+built once whose curves are redrawn alone: together they keep the response from a
+moved control to the updated figure within the 150 ms a slider needs to feel live
+(``benchmarks/bench_tuner.py``).
 
-:func:`pneusid.tunerpanel.tuner_panel` wraps it in ipywidgets (a notebook cell, or ``pneusid app``
+:func:`pneusid.tunerpanel.tuner_panel` wraps them in ipywidgets (a notebook cell, or ``pneusid app``
 through Voilà); :func:`tuner_figure` draws a result.
 """
 
 from __future__ import annotations
 
 import os
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,9 +33,11 @@ from pneusid import _validate as v
 from pneusid.constants import ORIENTATIONS, STROKE_MM
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, run_step_metrics
 from pneusid.observer import DEFAULT_DISTURBANCE_POLE, PAPER_OBSERVER_POLES
+from pneusid.reproduction import PAPER_LAM, PAPER_N1
+from pneusid.robustness import MS_GUIDELINE
 
-__all__ = ["TunerSettings", "TunerResult", "tune", "tuner_grid", "tuner_figure",
-           "write_tuned_gains", "write_tuned_header"]
+__all__ = ["TunerSettings", "TunerResult", "Tuner", "TunerFigure", "tune", "tuner_grid", "grid_choices",
+           "tuner_figure", "write_tuned_gains", "write_tuned_header"]
 
 #: Metrics the panel lists, with their labels.
 _METRICS = {
@@ -70,8 +78,8 @@ class TunerSettings:
         Simulated time (s).
     """
 
-    lam: float = 0.95
-    n1: int = 2
+    lam: float = PAPER_LAM
+    n1: int = PAPER_N1
     observer_poles: tuple = tuple(PAPER_OBSERVER_POLES)
     offset_free: bool = False
     disturbance_pole: float = DEFAULT_DISTURBANCE_POLE
@@ -126,6 +134,9 @@ class TunerResult:
     settings : TunerSettings
     gains : pneusid.gains.Gains
         The design, gated (not forced: an unsafe design keeps its "unsafe" verdict).
+    margins : pneusid.robustness.Margins
+        :func:`pneusid.robustness.margins` of the PFC-O loop at the plant input
+        (the loop the panel lists; ``gains.robustness`` is left empty).
     twin, linear : pneusid.logs.RunLog
         The step on the rig twin (with the load case) and on the linear model
         (an unsafe design is still simulated, so its step can be seen).
@@ -136,12 +147,15 @@ class TunerResult:
     grid : pandas.DataFrame
         :func:`tuner_grid` (λ/n1 map of the settings' observer poles and step).
     paper_choice, grid_choice : tuple (lam, n1) or None
-        :func:`pneusid.tuning.select` with rule "paper" and "min_iae_no_overshoot"
-        (None when no design of the grid passes).
+        :func:`pneusid.tuning.select` with rule "paper" (λ =
+        :data:`pneusid.reproduction.PAPER_LAM`, Ms at most
+        :data:`pneusid.robustness.MS_GUIDELINE`: the design notebook 03 selects) and
+        "min_iae_no_overshoot" (None when no design of the grid passes).
     """
 
     settings: TunerSettings
     gains: object
+    margins: object
     twin: object
     linear: object
     twin_metrics: object
@@ -160,11 +174,6 @@ class TunerResult:
     def reasons(self) -> tuple:
         """The gate's reasons for refusing (empty when safe)."""
         return tuple(self.gains.verdict.reasons)
-
-    @property
-    def margins(self):
-        """:class:`pneusid.robustness.Margins` of the PFC-O loop at the plant input."""
-        return self.gains.robustness["pfc-o"]
 
     def verdict_text(self) -> str:
         """One line: "safe" or "unsafe: <reasons>" with the design's label."""
@@ -194,24 +203,146 @@ def tuner_grid(model, *, observer_poles=PAPER_OBSERVER_POLES, step_mm: float = 1
     """
     from pneusid.tuning import tune_grid  # start-up time: the grid pulls in python-control
 
-    return tune_grid(model, observer_poles=tuple(observer_poles), step_mm=abs(float(step_mm)))
+    return tune_grid(model, observer_poles=tuple(observer_poles), step_mm=abs(float(step_mm)),
+                     chosen_lam=PAPER_LAM)
 
 
-def _choice(grid: pd.DataFrame, rule: str):
+def grid_choices(grid: pd.DataFrame) -> tuple:
+    """The paper's and the grid's choice of a :func:`tuner_grid`: ``(paper_choice, grid_choice)``.
+
+    The paper's is notebook 03's selected design, ``select(grid, "paper",
+    chosen_lam=PAPER_LAM, max_ms=MS_GUIDELINE)``; the grid's is the least IAE
+    without overshoot. Each is ``(lam, n1)``, or None when no design of the grid passes.
+    """
+    return (_choice(grid, "paper", chosen_lam=PAPER_LAM, max_ms=MS_GUIDELINE),
+            _choice(grid, "min_iae_no_overshoot"))
+
+
+def _choice(grid: pd.DataFrame, rule: str, **options):
     from pneusid.errors import PneusidError  # start-up time, as tuner_grid
     from pneusid.tuning import select  # start-up time, as tuner_grid
 
     try:
-        row = select(grid, rule)
+        row = select(grid, rule, **options)
     except (PneusidError, ValueError):  # no design of the grid passes the gate
         return None
     return float(row["lam"]), int(row["n1"])
 
 
-def _design(model, settings: TunerSettings, *, force: bool = False):
+def _design(model, settings: TunerSettings):
+    """The gated design and the margins of its PFC-O loop (only that loop: the panel lists no other)."""
     from pneusid.gains import design_gains  # start-up time: gains pulls in python-control
+    from pneusid.robustness import margins  # start-up time, as above
 
-    return design_gains(model, force=force, provenance={"source": "pneusid tuner"}, **settings.design_options())
+    gains = design_gains(model, provenance={"source": "pneusid tuner"}, margins=False, **settings.design_options())
+    return gains, margins(gains.design, gains.observer)
+
+
+class _Recent:
+    """The last few values computed, by key (least recently used dropped first)."""
+
+    def __init__(self, size: int) -> None:
+        self._size, self._items = size, OrderedDict()
+
+    def get(self, key, make):
+        if key in self._items:
+            self._items.move_to_end(key)
+            return self._items[key]
+        value = self._items[key] = make()
+        if len(self._items) > self._size:
+            self._items.popitem(last=False)
+        return value
+
+
+class Tuner:
+    """:func:`tune` for one model and twin, keeping what a moved control leaves unchanged.
+
+    A moved λ changes the design and both runs, and nothing else: the twin (read
+    and checked once), the λ/n1 map and its two choices (once per observer poles
+    and step size) stay. A moved load case changes only the twin's run; going
+    back to a setting seen before costs nothing. What it returns for a setting is
+    what :func:`tune` returns for it (``tests/test_tuner.py`` compares them).
+
+    Parameters
+    ----------
+    model : as :func:`tune`
+    rig : pneusid.rig.Rig, path or None, keyword-only
+        As :func:`tune` (read once; reset before each run).
+    keep : int, keyword-only
+        How many designs and runs are kept (the least recently used go first).
+
+    Examples
+    --------
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
+    >>> t = Tuner(PAPER_EQ1)
+    >>> a = t.tune(TunerSettings(duration_s=1.0))
+    >>> b = t.tune(TunerSettings(duration_s=1.0, load_kg=5.0))
+    >>> a.gains is b.gains, a.linear is b.linear, a.twin is b.twin
+    (True, True, False)
+    """
+
+    def __init__(self, model, *, rig=None, keep: int = 64) -> None:
+        from pneusid.rig import PAPER_TWIN_FILE, Rig  # start-up time: the twin loads on first use
+
+        if rig is None or isinstance(rig, (str, os.PathLike)):
+            rig = Rig.from_file(PAPER_TWIN_FILE if rig is None else rig)
+        self.model, self.rig = model, rig
+        keep = v.integer(keep, "keep", minimum=1)
+        self._designs, self._runs, self._maps = _Recent(keep), _Recent(keep), _Recent(4)
+
+    def grid(self, settings: TunerSettings) -> pd.DataFrame:
+        """The :func:`tuner_grid` of `settings` (computed once per observer poles and step size)."""
+        return self._map(settings)[0]
+
+    def choices(self, settings: TunerSettings) -> tuple:
+        """:func:`grid_choices` of :meth:`grid`: ``(paper_choice, grid_choice)``."""
+        return self._map(settings)[1:]
+
+    def _map(self, settings: TunerSettings):
+        def make():
+            grid = tuner_grid(self.model, observer_poles=settings.observer_poles, step_mm=settings.step_mm)
+            return (grid, *grid_choices(grid))
+
+        return self._maps.get((settings.observer_poles, abs(settings.step_mm)), make)
+
+    def tune(self, settings: TunerSettings, *, grid: pd.DataFrame | None = None) -> TunerResult:
+        """As :func:`tune` (`grid` None: this tuner's map of the settings)."""
+        from pneusid.errors import ParameterError  # start-up time: the plants load on first use
+        from pneusid.simulate import LinearPlant, single_step  # start-up time, as above
+
+        s = v.instance(settings, "settings", TunerSettings)
+        design_key = tuple(sorted(s.design_options().items()))
+        gains, margins = self._designs.get(design_key, lambda: _design(self.model, s))
+        rig = self.rig
+        if abs(rig.ts_s - gains.design.ts_s) > 1e-9 * gains.design.ts_s:
+            raise ParameterError(f"rig: the twin samples at Ts = {rig.ts_s:g} s but the model at "
+                                 f"Ts = {gains.design.ts_s:g} s; calibrate the twin at the model's sample time")
+        step_key = (design_key, s.step_mm, s.start_mm, s.duration_s)
+        r = single_step(s.step_mm, duration_s=s.duration_s, ts_s=rig.ts_s, initial_mm=s.start_mm)
+        linear = self._runs.get(("linear", *step_key), lambda: _run(
+            gains, LinearPlant(gains.model, u_limit=gains.u_limit), r, s, name="linear"))
+        twin = self._runs.get(("twin", *step_key, s.load_kg, s.orientation), lambda: _run(
+            gains, rig, r, s, name="twin", load_kg=s.load_kg, orientation=s.orientation))
+        if grid is None:
+            grid, paper_choice, grid_choice = self._map(s)
+        else:
+            paper_choice, grid_choice = grid_choices(grid)
+        return TunerResult(
+            settings=s, gains=gains, margins=margins, twin=twin[0], linear=linear[0],
+            twin_metrics=twin[1], linear_metrics=linear[1],
+            definitions={k: DEFAULT_METRIC_OPTIONS.definition(k) for k in _METRICS},
+            grid=grid, paper_choice=paper_choice, grid_choice=grid_choice)
+
+
+def _run(gains, plant, r, s: TunerSettings, *, name: str, load_kg: float = 0.0,
+         orientation: str = ORIENTATIONS[0]):
+    """One step of the settings on a plant, and its metrics."""
+    from pneusid.simulate import closed_loop  # start-up time, as Tuner.tune
+
+    log = closed_loop(gains.controller(allow_unsafe=True), plant, r, initial_position_mm=s.start_mm,
+                      load_kg=load_kg, orientation=orientation, run_id=f"tuner-{name}",
+                      reset_at_reading=s.start_mm != 0.0)  # as `pneusid simulate`: off rest, start at the reading
+    return log, run_step_metrics(log, options=DEFAULT_METRIC_OPTIONS)
 
 
 def tune(model, settings: TunerSettings = TunerSettings(), *, rig=None, grid: pd.DataFrame | None = None
@@ -224,7 +355,7 @@ def tune(model, settings: TunerSettings = TunerSettings(), *, rig=None, grid: pd
         The identified model.
     settings : TunerSettings
     rig : pneusid.rig.Rig, path or None, keyword-only
-        The twin (a fresh one is reset for each run); None: the shipped paper twin.
+        The twin (reset for each run); None: the shipped paper twin.
     grid : pandas.DataFrame or None, keyword-only
         A :func:`tuner_grid` to reuse; None: computed here.
 
@@ -239,6 +370,10 @@ def tune(model, settings: TunerSettings = TunerSettings(), *, rig=None, grid: pd
     DesignError
         The observer cannot be placed.
 
+    See Also
+    --------
+    Tuner : the same, keeping what a moved control leaves unchanged (the panel's).
+
     Examples
     --------
     >>> from pneusid.ident.modelfile import PAPER_EQ1
@@ -246,91 +381,201 @@ def tune(model, settings: TunerSettings = TunerSettings(), *, rig=None, grid: pd
     >>> r.safe, r.paper_choice
     (True, (0.95, 2))
     """
-    from pneusid.errors import ParameterError  # start-up time: the twin and the plants load on first use
-    from pneusid.rig import PAPER_TWIN_FILE, Rig  # start-up time, as above
-    from pneusid.simulate import LinearPlant, closed_loop, single_step  # start-up time, as above
-
-    settings = v.instance(settings, "settings", TunerSettings)
-    if rig is None or isinstance(rig, (str, os.PathLike)):
-        rig = Rig.from_file(PAPER_TWIN_FILE if rig is None else rig)
-    gains = _design(model, settings)
-    if abs(rig.ts_s - gains.design.ts_s) > 1e-9 * gains.design.ts_s:
-        raise ParameterError(f"rig: the twin samples at Ts = {rig.ts_s:g} s but the model at "
-                             f"Ts = {gains.design.ts_s:g} s; calibrate the twin at the model's sample time")
-    r = single_step(settings.step_mm, duration_s=settings.duration_s, ts_s=rig.ts_s, initial_mm=settings.start_mm)
-    from_rest = settings.start_mm == 0.0  # as `pneusid simulate`: elsewhere start at the first reading
-    runs = {}
-    for name, plant, load in (("twin", rig, settings.load_kg), ("linear", LinearPlant(gains.model, u_limit=gains.u_limit), 0.0)):
-        runs[name] = closed_loop(gains.controller(allow_unsafe=True), plant, r,
-                                 initial_position_mm=settings.start_mm, load_kg=load,
-                                 orientation=settings.orientation if name == "twin" else ORIENTATIONS[0],
-                                 run_id=f"tuner-{name}", reset_at_reading=not from_rest)
-    options = DEFAULT_METRIC_OPTIONS
-    if grid is None:
-        grid = tuner_grid(model, observer_poles=settings.observer_poles, step_mm=settings.step_mm)
-    return TunerResult(
-        settings=settings, gains=gains, twin=runs["twin"], linear=runs["linear"],
-        twin_metrics=run_step_metrics(runs["twin"], options=options),
-        linear_metrics=run_step_metrics(runs["linear"], options=options),
-        definitions={k: options.definition(k) for k in _METRICS},
-        grid=grid, paper_choice=_choice(grid, "paper"), grid_choice=_choice(grid, "min_iae_no_overshoot"))
+    return Tuner(model, rig=rig, keep=1).tune(settings, grid=grid)
 
 
-def tuner_figure(result: TunerResult, fig=None):
-    """Draw a :class:`TunerResult`: position and command of both runs, and the λ/n1 map.
+class TunerFigure:
+    """The tuner's figure, kept: built once, then only what a moved control changes is redrawn.
+
+    A full draw of the figure (axes, ticks, labels, the λ/n1 heat map and its colour bar)
+    is most of the time from a moved control to the updated panel, and almost all of it
+    is the same from one λ to the next. So the figure is drawn in full only when what
+    it shows behind the curves changes -- the λ/n1 map (new observer poles or step size),
+    the time span, the position range -- and kept as a background (Agg's
+    ``copy_from_bbox``); a moved λ, n1 or load case restores that background and draws
+    only the changing artists on it (the curves, the current point, the titles:
+    matplotlib's blitting). Matplotlib and not a widget-native plot (bqplot): the
+    blitted update plus the PNG costs a few milliseconds beside the tens the design
+    and the two runs take (``benchmarks/bench_tuner.py`` prints both), and the same
+    code draws the static figure a notebook saves -- no second plotting library, no
+    browser-side extension that Voilà must serve.
+
+    Parameters
+    ----------
+    dpi : float, keyword-only
+        Resolution of the live view (dots per inch; the figure is 11 × 5.5 in).
+
+    Attributes
+    ----------
+    figure : matplotlib.figure.Figure
+        Top left: position (setpoint, twin, linear model); bottom left: command;
+        right: IAE over λ and n1 of the designs that pass the gate (blank: refused),
+        with the paper's choice (square), the grid's (triangle) and the current
+        point (cross).
+    full_draws : int
+        How many times the whole figure was drawn (the rest were blitted).
+
+    Examples
+    --------
+    >>> from pneusid.ident.modelfile import PAPER_EQ1
+    >>> fig = TunerFigure()
+    >>> fig.update(tune(PAPER_EQ1, TunerSettings(duration_s=1.0)))
+    >>> fig.png()[:4], fig.full_draws
+    (b'\\x89PNG', 1)
+    """
+
+    def __init__(self, *, dpi: float = 72.0) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # no pyplot: no backend, no global state
+        from matplotlib.figure import Figure  # as above
+
+        self.figure = fig = Figure(figsize=(11, 5.5), dpi=v.positive(dpi, "dpi"))
+        self._canvas = FigureCanvasAgg(fig)
+        gs = fig.add_gridspec(2, 2, width_ratios=(1.5, 1))
+        self._ax_y, self._ax_u = ax_y, ax_u = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
+        self._ax_g = ax_g = fig.add_subplot(gs[:, 1])
+        line = dict(animated=True)
+        self._setpoint, = ax_y.plot([], [], color="0.5", ls=":", lw=1.2, label="setpoint", **line)
+        self._y_twin, = ax_y.plot([], [], color="k", lw=1.3, label="twin", **line)
+        self._y_lin, = ax_y.plot([], [], color="tab:orange", lw=1.1, ls="--", label="linear model", **line)
+        self._u_twin, = ax_u.plot([], [], color="k", lw=0.9, label="twin", **line)
+        self._u_lin, = ax_u.plot([], [], color="tab:orange", lw=0.9, ls="--", label="linear model", **line)
+        ax_y.set(title="position: twin and linear model", ylabel="position (mm)")
+        ax_y.legend(fontsize=8, loc="lower right")
+        ax_u.set(title="command", xlabel="time (s)", ylabel="u (PWM counts)")
+        ax_u.legend(fontsize=8, loc="lower right")
+        self._image = ax_g.imshow(np.full((1, 1), np.nan), origin="lower", aspect="auto", cmap="viridis",
+                                  interpolation="nearest")
+        fig.colorbar(self._image, ax=ax_g, label="IAE (mm·s), designs passing the gate")
+        mark = dict(ms=9, mfc="none", mec="magenta", mew=1.8, ls="none")
+        self._paper, = ax_g.plot([], [], marker="s", label="paper's choice", **mark)
+        self._best, = ax_g.plot([], [], marker="^", label="grid's choice (least IAE, no overshoot)", **mark)
+        self._current, = ax_g.plot([], [], marker="x", ms=10, color="tab:red", mew=2, ls="none",
+                                   label="current", animated=True)
+        ax_g.set(title="λ/n1 grid", xlabel="λ", ylabel="n1 (samples)")
+        ax_g.legend(fontsize=7, loc="upper left")
+        # The titles stay: drawing a changed text costs more than all the curves (glyph
+        # layout and rendering), so λ, n1, the verdict and the load case go in
+        # :meth:`caption`, which the panel shows above the figure as HTML.
+        self._animated = ((ax_y, (self._setpoint, self._y_twin, self._y_lin)),
+                          (ax_u, (self._u_twin, self._u_lin)), (ax_g, (self._current,)))
+        # a fixed layout, not tight_layout: it measures every text and costs more than the drawing
+        fig.subplots_adjust(left=0.07, right=0.97, bottom=0.1, top=0.94, wspace=0.25, hspace=0.35)
+        self._grid = self._key = self._background = None
+        self.full_draws = 0
+
+    def update(self, result: TunerResult) -> None:
+        """Show `result`: a full draw when the background changes, else the changing artists only."""
+        s = result.settings
+        tw, li = result.twin, result.linear
+        t = tw.time_s
+        self._setpoint.set_data(t, tw.setpoint_mm)
+        self._y_twin.set_data(t, tw.position_mm)
+        self._y_lin.set_data(li.time_s, li.position_mm)
+        self._u_twin.set_data(t, tw.u_pwm)
+        self._u_lin.set_data(li.time_s, li.u_pwm)
+        self._current.set_data([s.lam], [s.n1])
+        y_range = self._position_range(result)
+        u_span = 1.08 * float(result.gains.u_limit)  # the command is saturated: its axis never moves
+        key = (id(result.grid), y_range, float(t[-1]), u_span)
+        if key != self._key or self._background is None:
+            if result.grid is not self._grid:
+                self._show_grid(result)
+            self._ax_y.set_xlim(0.0, float(t[-1]))
+            self._ax_u.set_xlim(0.0, float(t[-1]))
+            self._ax_y.set_ylim(*y_range)
+            self._ax_u.set_ylim(-u_span, u_span)
+            self._canvas.draw()  # everything but the animated artists
+            self._background = self._canvas.copy_from_bbox(self.figure.bbox)
+            self._key = key
+            self.full_draws += 1
+        else:
+            self._canvas.restore_region(self._background)
+        for ax, artists in self._animated:
+            for artist in artists:
+                ax.draw_artist(artist)
+
+    def png(self) -> bytes:
+        """The figure as shown, as PNG bytes (unfiltered rows, fast zlib: it is re-sent on every change).
+
+        Written here rather than by Pillow (``Image.save(format="png")``), which tries
+        adaptive filters on every row and takes four times as long for the same size
+        on this mostly white figure; the bytes are a plain RGBA PNG any viewer reads.
+        """
+        import struct  # only when a figure is sent
+        import zlib  # as above
+
+        rgba = np.asarray(self._canvas.buffer_rgba())
+        h, w, _ = rgba.shape
+        rows = np.empty((h, 1 + 4 * w), dtype=np.uint8)
+        rows[:, 0] = 0  # filter type 0 ("none") before each row
+        rows[:, 1:] = rgba.reshape(h, -1)
+
+        def chunk(tag: bytes, data: bytes) -> bytes:
+            return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+
+        return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0))
+                + chunk(b"IDAT", zlib.compress(rows.tobytes(), 1)) + chunk(b"IEND", b""))
+
+    @staticmethod
+    def caption(result: TunerResult) -> str:
+        """What the curves show: the design, its verdict and the twin's load case, one line."""
+        s = result.settings
+        return (f"λ = {s.lam:g}, n1 = {s.n1} ({'safe' if result.safe else 'UNSAFE'}); "
+                f"twin {s.orientation}, {s.load_kg:g} kg; step {s.step_mm:g} mm from {s.start_mm:g} mm")
+
+    def _position_range(self, result: TunerResult) -> tuple:
+        """The position axis: kept while the curves fit and fill half of it, else fitted anew."""
+        s = result.settings
+        curves = np.concatenate([result.twin.position_mm, result.linear.position_mm,
+                                 [s.start_mm, s.start_mm + s.step_mm]])
+        curves = np.clip(curves[np.isfinite(curves)], -STROKE_MM, 2 * STROKE_MM)  # an unstable run: clipped
+        lo, hi = float(curves.min()), float(curves.max())
+        if self._key is not None:
+            a, b = self._key[1]
+            if a <= lo and hi <= b and hi - lo >= 0.5 * (b - a):
+                return a, b
+        pad = max(0.08 * (hi - lo), 1.0)
+        unit = 10.0 ** np.floor(np.log10(hi - lo + 2 * pad)) / 10  # round outward to a tidy value
+        return float(np.floor((lo - pad) / unit) * unit), float(np.ceil((hi + pad) / unit) * unit)
+
+    def _show_grid(self, result: TunerResult) -> None:
+        g = result.grid
+        table = g.pivot(index="n1", columns="lam", values="iae_mm_s")
+        passed = g.pivot(index="n1", columns="lam", values="gate_pass").astype(bool)
+        z = np.where(passed.to_numpy(), table.to_numpy(dtype=float), np.nan)
+        lams, n1s = table.columns.to_numpy(dtype=float), table.index.to_numpy(dtype=float)
+        # imshow, not pcolormesh: the grid is regular
+        dl, dn = (lams[1] - lams[0] if lams.size > 1 else 0.05), (n1s[1] - n1s[0] if n1s.size > 1 else 1.0)
+        self._image.set_data(z)
+        self._image.set_extent((lams[0] - dl / 2, lams[-1] + dl / 2, n1s[0] - dn / 2, n1s[-1] + dn / 2))
+        finite = z[np.isfinite(z)]
+        if finite.size:
+            self._image.set_clim(float(finite.min()), float(finite.max()))
+        for line, choice in ((self._paper, result.paper_choice), (self._best, result.grid_choice)):
+            line.set_data(*(([choice[0]], [choice[1]]) if choice is not None else ([], [])))
+        self._ax_g.set_xlim(lams[0] - dl / 2, lams[-1] + dl / 2)
+        self._ax_g.set_ylim(n1s[0] - dn / 2, n1s[-1] + dn / 2)
+        self._grid = g
+
+
+def tuner_figure(result: TunerResult):
+    """Draw a :class:`TunerResult` in a new :class:`TunerFigure`; return its figure.
 
     Parameters
     ----------
     result : TunerResult
-    fig : matplotlib.figure.Figure or None
-        Drawn into (cleared first); None: a new figure.
 
     Returns
     -------
     matplotlib.figure.Figure
-        Top left: position (twin, linear model, setpoint); bottom left: command;
-        right: IAE over λ and n1 of the designs that pass the gate (blank: refused),
-        with the paper's choice (square), the grid's (triangle) and the current point (cross).
+        As :attr:`TunerFigure.figure`, titled with :meth:`TunerFigure.caption`
+        (``savefig`` draws every artist).
     """
-    from matplotlib.figure import Figure  # no pyplot: no backend, no global state
-
-    if fig is None:
-        fig = Figure(figsize=(11, 5.5))
-    fig.clear()
-    gs = fig.add_gridspec(2, 2, width_ratios=(1.5, 1))
-    ax_y, ax_u = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0])
-    ax_g = fig.add_subplot(gs[:, 1])
-    s = result.settings
-    tw, li = result.twin, result.linear
-    ax_y.plot(tw.time_s, tw.setpoint_mm, color="0.5", ls=":", lw=1.2, label="setpoint")
-    ax_y.plot(tw.time_s, tw.position_mm, color="k", lw=1.3, label=f"twin ({s.orientation}, {s.load_kg:g} kg)")
-    ax_y.plot(li.time_s, li.position_mm, color="tab:orange", lw=1.1, ls="--", label="linear model")
-    status = "safe" if result.safe else "UNSAFE"
-    ax_y.set(title=f"λ = {s.lam:g}, n1 = {s.n1} ({status}): position", ylabel="position (mm)")
-    ax_y.legend(fontsize=8, loc="best")
-    ax_u.plot(tw.time_s, tw.u_pwm, color="k", lw=0.9, label="twin")
-    ax_u.plot(li.time_s, li.u_pwm, color="tab:orange", lw=0.9, ls="--", label="linear model")
-    ax_u.set(title="command", xlabel="time (s)", ylabel="u (PWM counts)")
-    g = result.grid
-    table = g.pivot(index="n1", columns="lam", values="iae_mm_s")
-    passed = g.pivot(index="n1", columns="lam", values="gate_pass").astype(bool)
-    z = np.where(passed.to_numpy(), table.to_numpy(dtype=float), np.nan)
-    lams, n1s = table.columns.to_numpy(dtype=float), table.index.to_numpy(dtype=float)
-    # imshow, not pcolormesh: the grid is regular and the panel redraws it on every moved control
-    dl, dn = (lams[1] - lams[0] if lams.size > 1 else 0.05), (n1s[1] - n1s[0] if n1s.size > 1 else 1.0)
-    mesh = ax_g.imshow(z, origin="lower", aspect="auto", cmap="viridis", interpolation="nearest",
-                       extent=(lams[0] - dl / 2, lams[-1] + dl / 2, n1s[0] - dn / 2, n1s[-1] + dn / 2))
-    fig.colorbar(mesh, ax=ax_g, label="IAE (mm·s), designs passing the gate")
-    for choice, marker, label in ((result.paper_choice, "s", "paper's choice"),
-                                  (result.grid_choice, "^", "grid's choice (least IAE, no overshoot)")):
-        if choice is not None:
-            ax_g.plot(*choice, marker=marker, ms=9, mfc="none", mec="magenta", mew=1.8, ls="none", label=label)
-    ax_g.plot(s.lam, s.n1, marker="x", ms=10, color="tab:red", mew=2, ls="none", label="current")
-    ax_g.set(title="λ/n1 grid", xlabel="λ", ylabel="n1 (samples)")
-    ax_g.legend(fontsize=7, loc="upper left")
-    # a fixed layout, not tight_layout: it measures every text and costs more than the drawing
-    fig.subplots_adjust(left=0.07, right=0.97, bottom=0.1, top=0.94, wspace=0.25, hspace=0.35)
-    return fig
+    fig = TunerFigure()
+    fig.update(result)
+    fig.figure.suptitle(TunerFigure.caption(result), fontsize=10)
+    fig.figure.subplots_adjust(top=0.9)
+    return fig.figure
 
 
 def write_tuned_gains(model, settings: TunerSettings, path, *, force: bool = False,

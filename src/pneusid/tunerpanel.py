@@ -14,8 +14,7 @@ from pneusid.constants import ORIENTATIONS, STROKE_MM
 from pneusid.errors import PneusidError
 from pneusid.metrics import format_metric
 from pneusid.cases import LOADS_KG
-from pneusid.tuner import (TunerSettings, tune, tuner_figure, tuner_grid, write_tuned_gains,
-                           write_tuned_header)
+from pneusid.tuner import Tuner, TunerFigure, TunerSettings, write_tuned_gains, write_tuned_header
 
 __all__ = ["APP_NOTEBOOK", "APP_ENV", "TunerPanel", "tuner_panel", "app_panel"]
 
@@ -26,23 +25,17 @@ APP_NOTEBOOK = Path(__file__).parent / "templates" / "tuner_app.ipynb"
 APP_ENV = {"model": "PNEUSID_APP_MODEL", "rig": "PNEUSID_APP_RIG", "output_dir": "PNEUSID_APP_OUTPUT_DIR"}
 
 
-def _png(fig) -> bytes:
-    """PNG bytes of a pyplot-free figure: shown the same in JupyterLab and Voilà, no backend needed."""
-    import io  # only when a figure is drawn
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=72)
-    return buf.getvalue()
-
-
 class TunerPanel:
     """Controls, figure and texts of the tuner; see :func:`tuner_panel`."""
 
-    def __init__(self, model, *, rig=None, model_file=None, output_dir: Path = Path(".")):
+    def __init__(self, model, *, rig=None, model_file=None, output_dir: Path = Path("."),
+                 start: TunerSettings | None = None):
         import ipywidgets as w  # a heavy optional dependency (the notebook extra)
 
-        self.model, self.rig, self.model_file = model, rig, model_file
-        d = TunerSettings()
+        self.model, self.model_file = model, model_file
+        self.tuner = Tuner(model, rig=rig)
+        self.rig = self.tuner.rig
+        d = self.start = _start(self.tuner) if start is None else start
         lay = {"style": {"description_width": "150px"}, "layout": w.Layout(width="420px")}
         c = self.controls = {
             "lam": w.FloatSlider(value=d.lam, min=0.05, max=0.99, step=0.05, readout_format=".2f",
@@ -69,7 +62,13 @@ class TunerPanel:
             widget.add_class("pneusid-tuner-control")
         self.verdict = w.HTML(layout=w.Layout(width="100%"))
         self.verdict.add_class("pneusid-tuner-verdict")
-        self.figure = w.Output(layout=w.Layout(width="100%"))
+        # A kept figure sent as PNG bytes to an Image widget (see TunerFigure for why not ipympl
+        # or bqplot): the same in JupyterLab and Voilà, no front-end extension to serve.
+        self._figure = TunerFigure()
+        self.caption = w.HTML()
+        self.caption.add_class("pneusid-tuner-caption")
+        self.figure = w.Image(format="png", layout=w.Layout(width="100%", max_width="1100px"))
+        self.figure.add_class("pneusid-tuner-figure")
         self.path = w.Text(value=str(Path(output_dir) / "gains.json"), description="gains file", **lay)
         self.force = w.Checkbox(value=False, description="force: write an unsafe design, marked unsafe", **lay)
         self.write_button = w.Button(description="write gains.json", button_style="primary")
@@ -78,7 +77,6 @@ class TunerPanel:
         self.message.add_class("pneusid-tuner-message")
         self.write_button.on_click(lambda _: self.write_gains())
         self.header_button.on_click(lambda _: self.write_header())
-        self._grid_key = self._grid = None
         self.result = None
         self._syncing = False
         c["lam"].observe(self._on_grid_lam, names="value")
@@ -87,7 +85,8 @@ class TunerPanel:
             if name not in ("lam", "lam_free"):
                 widget.observe(self._on_change, names="value")
         actions = w.VBox([self.path, self.force, w.HBox([self.write_button, self.header_button]), self.message])
-        self.widget = w.VBox([w.HBox([w.VBox(list(c.values())), w.VBox([self.verdict, actions])]), self.figure])
+        self.widget = w.VBox([w.HBox([w.VBox(list(c.values())), w.VBox([self.verdict, actions])]),
+                              self.caption, self.figure])
         self.widget.add_class("pneusid-tuner")
         self.update()
 
@@ -113,18 +112,11 @@ class TunerPanel:
     def _on_change(self, _change) -> None:
         self.update()
 
-    def _grid_for(self, s: TunerSettings):
-        key = (s.observer_poles, abs(s.step_mm))
-        if key != self._grid_key:  # the map depends on these only: once per change, not per moved λ
-            self._grid, self._grid_key = tuner_grid(self.model, observer_poles=s.observer_poles,
-                                                    step_mm=s.step_mm), key
-        return self._grid
-
     def update(self) -> None:
         """Recompute from the controls and redraw the figure and texts."""
         try:
             s = self.settings()
-            self.result = tune(self.model, s, rig=self.rig, grid=self._grid_for(s))
+            self.result = self.tuner.tune(s)
         except (PneusidError, ValueError) as exc:
             self.result = None
             self.verdict.value = f'<b class="pneusid-tuner-error">not computed: {html.escape(str(exc))}</b>'
@@ -137,11 +129,9 @@ class TunerPanel:
         finally:
             self._syncing = False
         self.verdict.value = self._texts()
-        self.figure.clear_output(wait=True)
-        with self.figure:
-            from IPython.display import Image, display  # optional dependency, with ipywidgets
-
-            display(Image(data=_png(tuner_figure(self.result))))
+        self._figure.update(self.result)
+        self.figure.value = self._figure.png()
+        self.caption.value = f"<b>{html.escape(TunerFigure.caption(self.result))}</b>"
 
     def _texts(self) -> str:
         r = self.result
@@ -191,7 +181,15 @@ class TunerPanel:
         return path
 
 
-def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".") -> TunerPanel:
+def _start(tuner: Tuner) -> TunerSettings:
+    """Where the panel starts: notebook 03's selected design of the model (the paper's rule at
+    :data:`pneusid.reproduction.PAPER_LAM`, :func:`pneusid.tuner.grid_choices`), else the paper's own."""
+    default = TunerSettings()
+    choice = tuner.choices(default)[0]
+    return default if choice is None else TunerSettings(lam=choice[0], n1=choice[1])
+
+
+def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".", start=None) -> TunerPanel:
     """The tuner as an ipywidgets panel; display ``.widget``.
 
     Parameters
@@ -203,6 +201,11 @@ def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".") -> Tun
         Recorded in the written gains' provenance.
     output_dir : path-like, keyword-only
         Default folder of the written gains JSON and C header.
+    start : pneusid.tuner.TunerSettings or None, keyword-only
+        What the controls show first (notebook 03 passes its selected design);
+        None: the design notebook 03 selects for `model` by default, the paper's
+        rule at λ = :data:`pneusid.reproduction.PAPER_LAM`
+        (:func:`pneusid.tuner.grid_choices`).
 
     Returns
     -------
@@ -220,7 +223,7 @@ def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".") -> Tun
         from pneusid.ident.modelfile import PAPER_EQ1  # only for the default model
 
         model = PAPER_EQ1
-    return TunerPanel(model, rig=rig, model_file=model_file, output_dir=Path(output_dir))
+    return TunerPanel(model, rig=rig, model_file=model_file, output_dir=Path(output_dir), start=start)
 
 
 def app_panel(environ) -> TunerPanel:
