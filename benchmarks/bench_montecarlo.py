@@ -12,7 +12,7 @@ paper's 8 load cases × 125 draws of the twin's parameters
    ``PFCOController.step`` and ``Rig.step`` per sample, then the metrics --
    and against ``simulate.closed_loop`` + ``metrics.run_step_metrics`` (the
    path of ``run_load_cases``).
-3. ``montecarlo.evaluate`` with its default process pool over the cores.
+3. ``montecarlo.evaluate_scenarios`` with its default process pool over the cores.
 
 The loops are timed on every 20th scenario (50 of 1000) and scaled to 1000,
 as printed. Each figure is the best of 3 alternating repeats (the machine is
@@ -33,7 +33,7 @@ import time
 import numpy as np
 
 from pneusid.metrics import batch_step_metrics, run_step_metrics
-from pneusid.montecarlo import ScenarioSet, closed_loop_batch, evaluate
+from pneusid.montecarlo import ScenarioSet, closed_loop_batch, evaluate_scenarios
 from pneusid.rig import Rig, RigParameters
 from pneusid.rig.batch import BatchRig, _kernel
 from pneusid.calibration import paper_gains
@@ -146,9 +146,9 @@ def main() -> None:
     print(f"               against simulate.closed_loop + run_step_metrics {t['loop logs']:6.2f} s: "
           f"ratio {t['loop logs'] / t['batch closed']:5.1f}x")
     t0 = time.perf_counter()
-    res = evaluate([gains], scen, duration_s=DURATION_S, chunk_size=500)
+    res = evaluate_scenarios([gains], scen, duration_s=DURATION_S, chunk_size=500)
     wall = time.perf_counter() - t0
-    print(f"  evaluate, {res.conditions['executor']}, {res.conditions['n_chunks']} chunks: {wall:6.2f} s "
+    print(f"  evaluate_scenarios, {res.conditions['executor']}, {res.conditions['n_chunks']} chunks: {wall:6.2f} s "
           f"(ratio {t['loop closed'] / wall:5.1f}x the closed loop's loop on one core; starting the pool "
           f"included)")
     print(f"  after: {_load()}")

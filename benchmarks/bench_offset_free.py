@@ -19,7 +19,7 @@ With ``--gains GAINS.json --model MODEL.json`` (e.g. ``reports/gains.json`` and
 ``reports/model.json`` of ``pneusid run``) today's PFC-O is that gains file instead, and
 both offset-free designs are built on that model with its λ and n1.
 
-Every case runs :func:`pneusid.loadcases.compare` (the single 100 mm step of
+Every case runs :func:`pneusid.loadcases.compare_designs` (the single 100 mm step of
 ``run_load_cases``, 5 s, seed 0, :data:`pneusid.loadcases.METRIC_OPTIONS`), and
 :func:`pneusid.loadcases.offset_free_targets` computes each target from the table.
 
@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from pneusid.gains import design_gains
-from pneusid.loadcases import METRIC_OPTIONS, PAPER_TABLE4_VERTICAL, compare, offset_free_targets, target_rates
+from pneusid.loadcases import METRIC_OPTIONS, PAPER_TABLE4_VERTICAL, compare_designs, offset_free_targets, target_rates
 from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.observer import PAPER_OBSERVER_POLES
 from pneusid.calibration import paper_gains
@@ -79,7 +79,7 @@ def sweep() -> pd.DataFrame:
     for k, (poles, dp, band) in enumerate(grid):
         g = design_gains(PAPER_EQ1, lam=LAM, n1=N1, observer_poles=poles, disturbance_observer=True,
                          disturbance_pole=dp, hold_band_mm=band)
-        t = compare({"x": g}, loads_kg=[0.0, 10.0])
+        t = compare_designs({"x": g}, loads_kg=[0.0, 10.0])
         h0 = t[(t.load_kg == 0.0) & (t.orientation == "horizontal")].iloc[0]
         v10 = t[(t.load_kg == 10.0) & (t.orientation == "vertical")].iloc[0]
         rows.append({"observer_poles": poles, "disturbance_pole": dp, "hold_band_mm": band,
@@ -103,8 +103,8 @@ def main() -> None:
     print(f"metric definitions: {METRIC_OPTIONS.as_dict()}")
     t0 = time.perf_counter()
     d = designs(args.gains, args.model)
-    # one run of every twin; draw 0 is the nominal twin (bit for bit compare(d), tests/test_offset_free.py)
-    many = compare(d, n_draws=max(args.draws, 1), seed=0)
+    # one run of every twin; draw 0 is the nominal twin (bit for bit compare_designs(d), tests/test_offset_free.py)
+    many = compare_designs(d, n_draws=max(args.draws, 1), seed=0)
     table = many[many["draw"] == 0]
     seconds = time.perf_counter() - t0
     for name, g in d.items():

@@ -119,7 +119,7 @@ def test_design_says_whether_each_feature_at_its_defaults_is_worse_than_plain_an
 
     from pneusid.fitness import NO_WORSE_ESS_POINTS, NO_WORSE_IAE_RATIO
     from pneusid.ident.modelfile import read_model
-    from pneusid.loadcases import compare
+    from pneusid.loadcases import compare_designs
 
     assert main(["design", "--model", str(pipeline_model_file), "--lam", "0.95", "--n1", "3", *options,
                  "--json"]) == 0
@@ -129,7 +129,7 @@ def test_design_says_whether_each_feature_at_its_defaults_is_worse_than_plain_an
     model = read_model(pipeline_model_file)
     kw = {"disturbance observer": {"disturbance_observer": True}, "hold band": {"hold_band_mm": 0.5},
           "input compensation": {"input_compensation": True}}[feature]
-    t = compare({"plain": design_gains(model, lam=0.95, n1=3), "feature": design_gains(model, lam=0.95, n1=3, **kw)},
+    t = compare_designs({"plain": design_gains(model, lam=0.95, n1=3), "feature": design_gains(model, lam=0.95, n1=3, **kw)},
                 n_draws=20)
     t = t[t["reachable"]]
     worse_cases = []

@@ -233,3 +233,12 @@ def test_bad_types(gains):
         run_load_cases(gains, single_duration_s="5")
     with pytest.raises(TypeError, match="result must be a LoadCaseResult"):
         write_runs({}, "unused")
+
+
+def test_the_old_name_compare_still_works_for_one_release_and_names_the_new_one():
+    import pneusid.loadcases as lc
+
+    with pytest.warns(DeprecationWarning, match=r"pneusid\.loadcases\.compare is deprecated: "
+                                                 r"call it pneusid\.loadcases\.compare_designs"):
+        old = lc.compare
+    assert old is lc.compare_designs and "compare" not in lc.__all__

@@ -21,7 +21,7 @@ from pneusid.montecarlo import (
     ParameterSpread,
     ScenarioSet,
     closed_loop_batch,
-    evaluate,
+    evaluate_scenarios,
 )
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
@@ -165,14 +165,14 @@ class TestScenarios:
             ScenarioSet(rig="rig.json")
 
 
-# --------------------------------------------------------------- evaluate
+# --------------------------------------------------------------- evaluate_scenarios
 _SMALL = dict(load_cases=[(0.0, "horizontal"), (10.0, "vertical")], n_draws=2, seed=5)
 
 
 @pytest.fixture(scope="module")
 def reference(designs):
     """2 designs × 4 scenarios × 1 s, in this process, one chunk per pair."""
-    return evaluate(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=1,
+    return evaluate_scenarios(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=1,
                     executor=cf.ThreadPoolExecutor(1))
 
 
@@ -185,13 +185,13 @@ def _same(a, b) -> None:
 class TestEvaluate:
     def test_chunking_does_not_change_the_results(self, designs, reference):
         for size in (3, 8, 1000):
-            _same(evaluate(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=size,
+            _same(evaluate_scenarios(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=size,
                            executor=cf.ThreadPoolExecutor(2)), reference)
         assert reference.values().shape == (2, 4) and reference.conditions["n_chunks"] == 8
 
     def test_default_process_pool(self, designs, reference):
         seen = []
-        res = evaluate(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=4,
+        res = evaluate_scenarios(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=4,
                        progress=lambda done, total, chunk, seconds: seen.append((done, total, len(chunk))))
         _same(res, reference)
         assert res.conditions["executor"].startswith("ProcessPoolExecutor")
@@ -199,7 +199,7 @@ class TestEvaluate:
 
     def test_progress_lines_are_logged_not_printed(self, designs, capsys, caplog):
         with caplog.at_level("INFO", logger="pneusid"):
-            res = evaluate(designs[:1], ScenarioSet(load_cases=[(1.0, "horizontal")]), duration_s=0.2,
+            res = evaluate_scenarios(designs[:1], ScenarioSet(load_cases=[(1.0, "horizontal")]), duration_s=0.2,
                            progress=True)
         assert [r.getMessage()[:36] for r in caplog.records] == ["montecarlo: chunk 1/1 done (1 runs, "]
         assert capsys.readouterr().out == ""  # the library never prints
@@ -217,10 +217,10 @@ class TestEvaluate:
         except Exception as exc:  # pragma: no cover - depends on the machine
             pytest.skip(f"a Dask LocalCluster could not start on loopback: {exc}")
         with cluster, distributed.Client(cluster) as client:
-            res = evaluate(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=3, client=client)
+            res = evaluate_scenarios(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=3, client=client)
             _same(res, reference)
             assert res.conditions["executor"].startswith("dask tcp://127.0.0.1")
-            by_address = evaluate(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=5,
+            by_address = evaluate_scenarios(designs, ScenarioSet(**_SMALL), duration_s=1.0, chunk_size=5,
                                   client=cluster.scheduler_address)
             _same(by_address, reference)
 
@@ -228,7 +228,7 @@ class TestEvaluate:
         # Draw 0 of a set is the nominal twin with the set's seed: the runs of
         # run_load_cases, so their IAE must be its IAE exactly.
         cases = [(10.0, "horizontal"), (10.0, "vertical")]
-        res = evaluate([paper_gains()], ScenarioSet(load_cases=cases, seed=0), duration_s=2.0)
+        res = evaluate_scenarios([paper_gains()], ScenarioSet(load_cases=cases, seed=0), duration_s=2.0)
         table = run_load_cases(paper_gains(), loads_kg=[10.0], single_duration_s=2.0,
                                profiles=("single-step",)).table
         for j, (load, orient) in enumerate(cases):
@@ -250,18 +250,30 @@ class TestEvaluate:
     def test_bad_input(self, designs):
         s = ScenarioSet(load_cases=[(0.0, "horizontal")])
         with pytest.raises(ParameterError, match=r"give executor= or client=, not both"):
-            evaluate(designs, s, executor=cf.ThreadPoolExecutor(1), client="tcp://127.0.0.1:1")
+            evaluate_scenarios(designs, s, executor=cf.ThreadPoolExecutor(1), client="tcp://127.0.0.1:1")
         with pytest.raises(ParameterError, match=r"client must be a distributed.Client or a scheduler address such as 'tcp://HOST:PORT'; got 'localhost:8786'"):
-            evaluate(designs, s, client="localhost:8786")
+            evaluate_scenarios(designs, s, client="localhost:8786")
         with pytest.raises(ParameterTypeError, match=r"executor must be a concurrent.futures.Executor; got 4"):
-            evaluate(designs, s, executor=4)
+            evaluate_scenarios(designs, s, executor=4)
         with pytest.raises(ParameterError, match=r"chunk_size must be an integer >= 1; got 0"):
-            evaluate(designs, s, chunk_size=0)
+            evaluate_scenarios(designs, s, chunk_size=0)
         with pytest.raises(ParameterError, match=r"step_mm \(mm\) must be a finite number > 0 and <= 200"):
-            evaluate(designs, s, step_mm=250.0)
+            evaluate_scenarios(designs, s, step_mm=250.0)
         with pytest.raises(ParameterError, match=r"designs must hold at least one controller; got none"):
-            evaluate([], s)
+            evaluate_scenarios([], s)
         with pytest.raises(ParameterTypeError, match=r"scenarios must be a pneusid.montecarlo.ScenarioSet"):
-            evaluate(designs, [s])
+            evaluate_scenarios(designs, [s])
         with pytest.raises(ParameterTypeError, match=r"progress must be None, True or a callable; got 'yes'"):
-            evaluate(designs, s, progress="yes")
+            evaluate_scenarios(designs, s, progress="yes")
+
+
+def test_the_old_name_evaluate_still_works_for_one_release_and_names_the_new_one():
+    import pneusid.montecarlo as mc
+
+    with pytest.warns(DeprecationWarning, match=r"pneusid\.montecarlo\.evaluate is deprecated: "
+                                                 r"call it pneusid\.montecarlo\.evaluate_scenarios"):
+        from pneusid.montecarlo import evaluate
+    assert evaluate is evaluate_scenarios
+    assert "evaluate" not in mc.__all__
+    with pytest.raises(AttributeError, match="has no attribute 'no_such_thing'"):
+        mc.no_such_thing  # noqa: B018

@@ -60,10 +60,23 @@ def test_ambiguous_names_are_ambiguous_and_refused_with_the_way_round():
     for name in pneusid.AMBIGUOUS:
         owners = {id(getattr(m, name)) for m in modules if name in getattr(m, "__all__", ())}
         assert len(owners) >= 2 or name in pneusid._SUBMODULES, name
-    with pytest.raises(AttributeError, match=r"pneusid.<module>.compare"):
-        pneusid.compare  # noqa: B018
+    with pytest.raises(AttributeError, match=r"pneusid.<module>.FORMAT"):
+        pneusid.FORMAT  # noqa: B018
     with pytest.raises(AttributeError, match="has no attribute 'no_such_thing'"):
         pneusid.no_such_thing  # noqa: B018
+
+
+def test_distinct_things_have_distinct_names():
+    # MATLAB's compare (model against data) and the tuning grid's evaluate own the short names;
+    # designs side by side on the load cases and designs on Monte Carlo scenarios say so
+    from pneusid.ident.result import compare
+    from pneusid.loadcases import compare_designs
+    from pneusid.montecarlo import evaluate_scenarios
+    from pneusid.tuning import evaluate
+
+    assert pneusid.compare is compare and pneusid.evaluate is evaluate
+    assert pneusid.compare_designs is compare_designs and pneusid.evaluate_scenarios is evaluate_scenarios
+    assert not {"compare", "evaluate"} & pneusid.AMBIGUOUS
 
 
 def test_every_module_is_an_attribute_and_no_public_name_hides_one():
@@ -78,7 +91,7 @@ def test_the_namespace_reads_as_python_control_does():
     from pneusid.rig import Rig
 
     assert pneusid.arx is arx and pneusid.Rig is Rig
-    assert pneusid.loadcases.compare is importlib.import_module("pneusid.loadcases").compare
+    assert pneusid.loadcases.compare_designs is importlib.import_module("pneusid.loadcases").compare_designs
     assert {"arx", "design_pfc", "read_log", "read_gains", "design_gains", "Rig", "loadcases"} <= set(dir(pneusid))
     assert pneusid.__version__ == _fresh("import pneusid; print(pneusid.__version__)").strip()
 

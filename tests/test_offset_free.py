@@ -375,7 +375,7 @@ class TestGainsAndLoadCases:
 
     def test_load_cases_run_an_offset_free_gains_file(self, tmp_path, design, dist_observer):
         from pneusid.gains import build_gains, write_gains
-        from pneusid.loadcases import compare, run_load_cases
+        from pneusid.loadcases import compare_designs, run_load_cases
 
         path = write_gains(tmp_path / "g.json",
                            build_gains(design, dist_observer, model=PAPER_EQ1, hold_band_mm=0.5))
@@ -383,8 +383,8 @@ class TestGainsAndLoadCases:
                              profiles=["single-step"])
         assert res.conditions["disturbance_observer"] and res.conditions["hold_band_mm"] == 0.5
         assert res.conditions["controller"].startswith("offset-free PFC-O")
-        # compare() runs the same runs through the batch kernel: the same indices, bit for bit
-        t = compare({"of": path}, loads_kg=[0.0, 10.0], orientations=["vertical"], duration_s=2.0)
+        # compare_designs() runs the same runs through the batch kernel: the same indices, bit for bit
+        t = compare_designs({"of": path}, loads_kg=[0.0, 10.0], orientations=["vertical"], duration_s=2.0)
         for col in ("iae_mm_s", "steady_state_error_percent", "settling_time_s", "u_rms_settled_pwm"):
             np.testing.assert_array_equal(bits(t[col].to_numpy()), bits(res.table[col].to_numpy()), err_msg=col)
 
@@ -406,16 +406,16 @@ class TestGainsAndLoadCases:
             offset_free_targets(pd.DataFrame(rows), baseline="a", candidate="c")
 
     def test_compare_over_draws(self, design, dist_observer):
-        from pneusid.loadcases import compare
+        from pneusid.loadcases import compare_designs
         from pneusid.montecarlo import ScenarioSet, full_command
 
         g = {"of": (design, dist_observer)}
         kw = dict(loads_kg=[0.0, 10.0], orientations=["vertical"], duration_s=2.0)
-        one = compare(g, **kw)
-        three = compare(g, n_draws=3, seed=4, **kw)
+        one = compare_designs(g, **kw)
+        three = compare_designs(g, n_draws=3, seed=4, **kw)
         assert three["draw"].tolist() == [0, 0, 1, 1, 2, 2] and one["draw"].tolist() == [0, 0]
         # draw 0 is the nominal twin, with the seed: the same runs as n_draws=1 with that seed
-        nominal = compare(g, seed=4, **kw)
+        nominal = compare_designs(g, seed=4, **kw)
         for col in ("iae_mm_s", "steady_state_error_percent", "u_rms_settled_pwm"):
             np.testing.assert_array_equal(bits(three[col].to_numpy()[:2]), bits(nominal[col].to_numpy()), err_msg=col)
         # the drawn twins differ from the nominal one
@@ -425,7 +425,7 @@ class TestGainsAndLoadCases:
         assert three["reachable"].tolist() == full_command(s, duration_s=2.0).reachable.tolist()
         assert three["reachable"].tolist()[:2] == [True, False]  # 10 kg does not settle in 2 s
         with pytest.raises(ParameterError, match="n_draws must be"):
-            compare(g, n_draws=0, **kw)
+            compare_designs(g, n_draws=0, **kw)
 
     def test_target_rates_count_each_draw_on_its_own(self):
         import pandas as pd

@@ -12,7 +12,7 @@ from bitwise import bits
 from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.gains import gains_verdict
 from pneusid.ident.modelfile import PAPER_EQ1
-from pneusid.montecarlo import ScenarioSet, evaluate, full_command
+from pneusid.montecarlo import ScenarioSet, evaluate_scenarios, full_command
 from pneusid.observer import design_observer
 from pneusid.pfc import design_pfc
 from pneusid.rig import paper_twin
@@ -44,7 +44,7 @@ class TestRobust:
         # evaluated on the same scenarios; its worst IAE is the reported objective.
         d = design_pfc(PAPER_EQ1, lam=threaded.lam, n1=threaded.n1)
         o = design_observer(d.A, d.C, robust_observer_poles(threaded.observer_pole, 3))
-        ev = evaluate([(d, o)], ScenarioSet(**_SMALL), duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        ev = evaluate_scenarios([(d, o)], ScenarioSet(**_SMALL), duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
         assert threaded.reachable.all()
         assert threaded.objective == float(ev.values("iae_mm_s").max())
         assert threaded.objective == threaded.history["objective"].iloc[-1]
@@ -112,11 +112,11 @@ class TestRobust:
         assert res.objective_name == "worst relative"
         assert res.objective == float((res.evaluation.values("iae_mm_s")[0] / bound).max()) and res.objective >= 1.0
         # the same objective for another design on the same scenarios
-        paper = evaluate([paper_gains()], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        paper = evaluate_scenarios([paper_gains()], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
         assert res.objective_of(paper)[0] == float((paper.values("iae_mm_s")[0] / bound).max())
         assert threaded.objective_of(paper)[0] == float(paper.worst()[0])
         with pytest.raises(ParameterError, match=r"objective_of needs an evaluation on the scenarios of this search"):
-            res.objective_of(evaluate([paper_gains()], ScenarioSet(load_cases=[(0.0, "horizontal")]), duration_s=0.5))
+            res.objective_of(evaluate_scenarios([paper_gains()], ScenarioSet(load_cases=[(0.0, "horizontal")]), duration_s=0.5))
 
     def test_offset_free_search_includes_the_disturbance_pole(self):
         s = ScenarioSet(load_cases=[(0.0, "horizontal"), (5.0, "vertical")])
@@ -134,7 +134,7 @@ class TestRobust:
         with pytest.raises(ParameterError, match=r"disturbance_pole needs disturbance_observer=True"):
             robust(PAPER_EQ1, replace(_SEARCH, disturbance_pole=0.8), scenarios=s)
         # the objective is the offset-free controller's own runs
-        ev = evaluate([res.gains], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        ev = evaluate_scenarios([res.gains], s, duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
         assert res.objective == float(ev.worst()[0])
 
     def test_hold_band_searched_and_the_chatter_constraint(self):
@@ -166,7 +166,7 @@ class TestRobust:
         assert RobustSettings().max_u_sign_changes == "paper"
         row = select(tune_grid(PAPER_EQ1, chosen_lam=0.95, duration_s=2.0), "paper")
         paper = design_gains(PAPER_EQ1, lam=float(row["lam"]), n1=int(row["n1"]), observer_poles=PAPER_OBSERVER_POLES)
-        ev = evaluate([paper], ScenarioSet(**_SMALL), duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
+        ev = evaluate_scenarios([paper], ScenarioSet(**_SMALL), duration_s=2.0, executor=cf.ThreadPoolExecutor(1))
         count = int(np.nan_to_num(ev.values("u_sign_changes_settled")).max())
         assert threaded.conditions["max_u_sign_changes"] == count
         assert threaded.conditions["chatter_bound"].startswith(
@@ -226,7 +226,7 @@ class TestFullCommand:
         for lam, n1 in ((0.6, 6), (0.9, 3), (0.97, 3)):
             d = design_pfc(PAPER_EQ1, lam=lam, n1=n1)
             designs.append((d, design_observer(d.A, d.C, (0.05, 0.04, 0.001))))
-        iae = evaluate(designs + [paper_gains()], s, duration_s=5.0, executor=cf.ThreadPoolExecutor(1)).values()
+        iae = evaluate_scenarios(designs + [paper_gains()], s, duration_s=5.0, executor=cf.ThreadPoolExecutor(1)).values()
         assert bound.reachable.tolist() == [True] * 8 + [False]  # draw 2 cannot lift 10 kg
         assert bound.iae_lower_bound_mm_s[-1] == 500.0 and (iae[:, -1] == 500.0).all()
         assert (iae >= bound.iae_lower_bound_mm_s[None, :] - 1e-9).all()
@@ -262,10 +262,10 @@ class TestRobustTargets:
             robust_targets(pd.concat([t, t.iloc[:1].assign(design="short")]), baseline="today", candidate="short")
 
     def test_the_robust_design_through_the_load_case_comparison(self, threaded):
-        # loadcases.compare (the §1 engineer's, = run_load_cases) takes the robust Gains as any design
-        from pneusid.loadcases import compare, run_load_cases
+        # loadcases.compare_designs (the §1 engineer's, = run_load_cases) takes the robust Gains as any design
+        from pneusid.loadcases import compare_designs, run_load_cases
 
-        t = compare({"robust": threaded.gains}, loads_kg=[0.0], orientations=["horizontal"], duration_s=2.0,
+        t = compare_designs({"robust": threaded.gains}, loads_kg=[0.0], orientations=["horizontal"], duration_s=2.0,
                     rig=paper_twin())
         ref = run_load_cases(threaded.gains, loads_kg=[0.0], orientations=["horizontal"], single_duration_s=2.0,
                              profiles=("single-step",), rig=paper_twin()).table

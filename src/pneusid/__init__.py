@@ -6,11 +6,10 @@ One namespace, as python-control's ``control.tf``: ``pneusid.read_log``,
 ``pneusid.write_c_header``, ``pneusid.Rig``, ... Each public name of the stage modules
 below is reachable here, and its module is imported on first use (PEP 562), so
 ``import pneusid`` and ``pneusid --help`` load none of numpy, scipy or python-control.
-A few names mean different things in different modules (``compare``: MATLAB's
-model-against-data plot in :mod:`pneusid.ident`, designs side by side in
-:mod:`pneusid.loadcases`; ``evaluate``; ``simulate``, also a module; the file-format
-``FORMAT`` and ``VERSION``): those stay with their module (:data:`AMBIGUOUS`). Every
-module is reachable as an attribute too (``pneusid.loadcases.compare``).
+A few names mean different things in different modules (``simulate``, also a module;
+the file-format ``FORMAT`` and ``VERSION``): those stay with their module
+(:data:`AMBIGUOUS`). Every module is reachable as an attribute too
+(``pneusid.loadcases.compare_designs``).
 
 Stages, one module or subpackage each: ``logs`` (raw experiment logs) → ``excitation``
 (continuous-step design, PWM comparator) → ``ident`` (ARX, OE, Hammerstein, NARX,
@@ -52,7 +51,7 @@ _EXPORTS = {
         "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
         "Verdict", "judge", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
         "orders_of", "read_model", "write_model", "model_to_dict", "RIG_OUTPUT_UNIT", "require_rig_output_unit",
-        "compare_figure", "resid_figure",
+        "compare", "compare_figure", "resid_figure",
         "pole_zero_figure", "write_plots", "PLOT_FILES", "SsResult", "N4sidEstimate", "n4sid", "ss"
     ),
     "pneusid.model": (
@@ -89,7 +88,7 @@ _EXPORTS = {
     ),
     "pneusid.faults": ("FAULT_KINDS", "SensorFault"),
     "pneusid.tuning": (
-        "DEFAULT_LAM_VALUES", "RULES", "OBJECTIVES", "tune_grid", "select", "rank",
+        "DEFAULT_LAM_VALUES", "RULES", "OBJECTIVES", "evaluate", "tune_grid", "select", "rank",
         "objective_values", "optimise", "OptimiseResult", "ROBUST_REFUSED_PENALTY_MM_S",
         "ROBUST_LAM_BOUNDS", "ROBUST_OBSERVER_POLE_BOUNDS", "ROBUST_DISTURBANCE_POLE_BOUNDS",
         "ROBUST_HOLD_BAND_BOUNDS", "robust_observer_poles", "RobustSettings", "RobustProgress",
@@ -111,11 +110,11 @@ _EXPORTS = {
     ),
     "pneusid.loadcases": (
         "PROFILES", "METRIC_OPTIONS", "LoadCaseResult", "run_load_cases", "run_pi_baseline", "loading_effects", "run_id", "write_runs",
-        "OFFSET_FREE_TARGETS", "offset_free_targets", "target_rates"
+        "compare_designs", "OFFSET_FREE_TARGETS", "offset_free_targets", "target_rates"
     ),
     "pneusid.montecarlo": (
         "DISTRIBUTIONS", "ParameterSpread", "DEFAULT_SPREADS", "Scenario", "ScenarioSet",
-        "BatchClosedLoop", "closed_loop_batch", "Chunk", "Evaluation", "DEFAULT_CHUNK_SIZE",
+        "BatchClosedLoop", "closed_loop_batch", "Chunk", "Evaluation", "evaluate_scenarios", "DEFAULT_CHUNK_SIZE",
         "MAX_DRAWS", "SCHEDULER_PROBE_TIMEOUT_S", "scheduler_address", "executor_for", "FullCommand",
         "full_command"
     ),
@@ -168,8 +167,8 @@ _EXPORTS = {
     ),
 }
 #: Names that mean different things in different modules, or that name a module: reach them
-#: through their module (``pneusid.ident.compare``, ``pneusid.loadcases.compare``, ...).
-AMBIGUOUS = frozenset({"compare", "evaluate", "simulate", "FORMAT", "VERSION"})
+#: through their module (``pneusid.ident.simulate``, ``pneusid.gains.FORMAT``, ...).
+AMBIGUOUS = frozenset({"simulate", "FORMAT", "VERSION"})
 #: Modules and subpackages reachable as attributes (``pneusid.loadcases``), imported on first use.
 _SUBMODULES = frozenset({
     "faults",

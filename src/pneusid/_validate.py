@@ -62,6 +62,7 @@ __all__ = [
     "progress",
     "readonly",
     "renamed",
+    "renamed_attribute",
 ]
 
 
@@ -571,3 +572,49 @@ def renamed(value: Any, name: str, old_value: Any, old_name: str) -> Any:
     what = " (the sample time in seconds)" if name == "ts_s" else ""
     warnings.warn(f"{old_name}= is deprecated: call it {name}={what}", DeprecationWarning, stacklevel=3)
     return old_value
+
+
+def renamed_attribute(module: str, name: str, renamed: dict[str, str], namespace: dict[str, Any]) -> Any:
+    """The object a module's old public `name` now goes by, with a DeprecationWarning
+    naming the new one: the body of that module's ``__getattr__`` (PEP 562) for one
+    release after a rename; any other name raises the usual ``AttributeError``.
+
+    Parameters
+    ----------
+    module : str
+        The module's ``__name__``.
+    name : str
+        The attribute asked for.
+    renamed : dict of str to str
+        Old name → new name.
+    namespace : dict
+        The module's ``globals()``, holding the new names.
+
+    Returns
+    -------
+    object
+        ``namespace[renamed[name]]``.
+
+    Raises
+    ------
+    AttributeError
+        `name` is not an old name.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as seen:
+    ...     warnings.simplefilter("always")
+    ...     renamed_attribute("pkg.mod", "go", {"go": "run"}, {"run": len}) is len, str(seen[0].message)
+    (True, 'pkg.mod.go is deprecated: call it pkg.mod.run')
+    >>> renamed_attribute("pkg.mod", "stop", {"go": "run"}, {"run": len})
+    Traceback (most recent call last):
+    ...
+    AttributeError: module 'pkg.mod' has no attribute 'stop'
+    """
+    if name not in renamed:
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+    # stacklevel 3: past this helper and the module's __getattr__, to the line that used the old name
+    warnings.warn(f"{module}.{name} is deprecated: call it {module}.{renamed[name]}", DeprecationWarning,
+                  stacklevel=3)
+    return namespace[renamed[name]]

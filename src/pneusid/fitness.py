@@ -30,7 +30,7 @@ from pneusid import _validate as v
 from pneusid import montecarlo as mc
 from pneusid.errors import ParameterError
 from pneusid.gains import build_gains
-from pneusid.loadcases import LOAD_CASES, compare
+from pneusid.loadcases import LOAD_CASES, compare_designs
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, reached_setpoint
 from pneusid.observer import design_observer
 from pneusid.rig import PAPER_TWIN_FILE, read_rig
@@ -162,7 +162,7 @@ def check_load_cases(
     Parameters
     ----------
     designs : sequence of Gains, PFCOController or (PfcDesign, ObserverDesign)
-        As :func:`pneusid.montecarlo.evaluate` takes them (all of one order per chunk).
+        As :func:`pneusid.montecarlo.evaluate_scenarios` takes them (all of one order per chunk).
     rig : pneusid.rig.RigFile, RigParameters, path-like or None, keyword-only
         The twin; None: the shipped one, calibrated to the paper's tables.
     load_cases : sequence of LoadCase or (load_kg, orientation), keyword-only
@@ -172,7 +172,7 @@ def check_load_cases(
     options : MetricOptions, keyword-only
         Its ``settling_threshold`` is the band (default ±2 %).
     executor, client : keyword-only
-        As :func:`pneusid.montecarlo.evaluate` (default: this process or a local pool).
+        As :func:`pneusid.montecarlo.evaluate_scenarios` (default: this process or a local pool).
 
     Returns
     -------
@@ -182,7 +182,7 @@ def check_load_cases(
     Raises
     ------
     ParameterError
-        As :func:`pneusid.montecarlo.evaluate` (no designs, bad step or duration, ...).
+        As :func:`pneusid.montecarlo.evaluate_scenarios` (no designs, bad step or duration, ...).
 
     Examples
     --------
@@ -202,7 +202,7 @@ def check_load_cases(
         params, twin = rig.parameters, rig.path.name
     v.instance(options, "options", MetricOptions)
     scenarios = mc.ScenarioSet(load_cases=load_cases, rig=params, n_draws=1)
-    ev = mc.evaluate(list(designs), scenarios, step_mm=step_mm, duration_s=duration_s, options=options,
+    ev = mc.evaluate_scenarios(list(designs), scenarios, step_mm=step_mm, duration_s=duration_s, options=options,
                      executor=executor, client=client)
     m = ev.metrics
     reached = reached_setpoint(m.rise_time_s, m.settling_time_s)
@@ -307,7 +307,7 @@ def compare_with_plain(gains, *, rig=None, n_draws: int = NO_WORSE_DRAWS, seed: 
                        duration_s: float = DEFAULT_DURATION_S) -> FeatureCost:
     """Is a design with optional law features no worse than without them, on the twin?
 
-    Both designs run the 8 load cases on `n_draws` twins (:func:`pneusid.loadcases.compare`:
+    Both designs run the 8 load cases on `n_draws` twins (:func:`pneusid.loadcases.compare_designs`:
     the nominal twin and draws of its parameters); per case the median and the worst of
     the reachable draws are compared, for IAE and the steady-state error (magnitude). A
     case is worse when either figure of the feature exceeds plain PFC-O's by more than
@@ -318,7 +318,7 @@ def compare_with_plain(gains, *, rig=None, n_draws: int = NO_WORSE_DRAWS, seed: 
     gains : pneusid.gains.Gains
         With at least one feature on (:func:`features_text`).
     rig, n_draws, seed, duration_s : keyword-only
-        As :func:`pneusid.loadcases.compare`.
+        As :func:`pneusid.loadcases.compare_designs`.
 
     Returns
     -------
@@ -333,8 +333,8 @@ def compare_with_plain(gains, *, rig=None, n_draws: int = NO_WORSE_DRAWS, seed: 
     if not what:
         raise ParameterError("gains has no optional law feature on (disturbance observer, hold band, input "
                              "compensation): nothing to compare with plain PFC-O")
-    t = compare({"plain": plain_of(gains), "feature": gains}, rig=rig, n_draws=n_draws, seed=seed,
-                duration_s=duration_s)
+    t = compare_designs({"plain": plain_of(gains), "feature": gains}, rig=rig, n_draws=n_draws, seed=seed,
+                        duration_s=duration_s)
     t = t[t["reachable"]].assign(ess=lambda d: d["steady_state_error_percent"].abs(),
                                  case=lambda d: [f"{x:g} kg {o}" for x, o in zip(d["load_kg"], d["orientation"])])
     rows = []

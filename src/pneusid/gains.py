@@ -414,7 +414,7 @@ def design_gains(
     `disturbance_observer` :func:`pneusid.observer.design_disturbance_observer`),
     then :func:`build_gains` (the design gate and the margins). Write it with
     ``write_gains(path, g)``; run it with ``g.controller()`` or pass it
-    to :func:`pneusid.montecarlo.evaluate`.
+    to :func:`pneusid.montecarlo.evaluate_scenarios`.
 
     Parameters
     ----------

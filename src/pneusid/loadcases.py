@@ -51,7 +51,7 @@ from pneusid.controllers import PIController
 from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.gains import as_gains, refuse_unsafe
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, multistep_metrics, run_step_metrics
-from pneusid.montecarlo import ScenarioSet, evaluate, full_command
+from pneusid.montecarlo import ScenarioSet, evaluate_scenarios, full_command
 from pneusid.reproduction import PAPER_PI_KI, PAPER_PI_KP
 from pneusid.rig import PAPER_TWIN_FILE, Rig, RigParameters, parameters_hash, read_rig
 from pneusid.runstore import publish_runs
@@ -73,7 +73,7 @@ __all__ = [
     "loading_effects",
     "run_id",
     "write_runs",
-    "compare",
+    "compare_designs",
     "OFFSET_FREE_TARGETS",
     "offset_free_targets",
     "target_rates",
@@ -497,7 +497,7 @@ def write_runs(result: LoadCaseResult, directory) -> tuple[Path, ...]:
 
 
 # --------------------------------------------------------------------------- comparing designs
-def compare(
+def compare_designs(
     designs,
     *,
     loads_kg=LOADS_KG,
@@ -512,7 +512,7 @@ def compare(
 
     Each design runs the single 100 mm step of :func:`run_load_cases` on every
     case, with the same rig, seed and metric definitions (:data:`METRIC_OPTIONS`),
-    through :func:`pneusid.montecarlo.evaluate` on the nominal twin (the batch
+    through :func:`pneusid.montecarlo.evaluate_scenarios` on the nominal twin (the batch
     kernel, bit for bit :func:`run_load_cases`' runs; one chunk per design, in
     this process). Today's PFC-O and the offset-free PFC-O compare like for like.
 
@@ -557,9 +557,9 @@ def compare(
     --------
     >>> from pneusid.gains import design_gains
     >>> from pneusid.ident.modelfile import PAPER_EQ1
-    >>> t = compare({"today": design_gains(PAPER_EQ1, lam=0.95, n1=2),
-    ...              "offset-free": design_gains(PAPER_EQ1, lam=0.95, n1=2, disturbance_observer=True)},
-    ...             loads_kg=[10.0], orientations=["vertical"], duration_s=1.0)
+    >>> t = compare_designs({"today": design_gains(PAPER_EQ1, lam=0.95, n1=2),
+    ...                      "offset-free": design_gains(PAPER_EQ1, lam=0.95, n1=2, disturbance_observer=True)},
+    ...                     loads_kg=[10.0], orientations=["vertical"], duration_s=1.0)
     >>> t[["design", "load_kg", "orientation"]].to_numpy().tolist()
     [['today', 10.0, 'vertical'], ['offset-free', 10.0, 'vertical']]
     """
@@ -579,8 +579,8 @@ def compare(
             g = as_gains(design)
             refuse_unsafe(g, what="compare its load cases")
             design = g.controller()
-        result = evaluate([design], scenarios, step_mm=step, duration_s=duration_s, options=METRIC_OPTIONS,
-                          chunk_size=len(scenarios))
+        result = evaluate_scenarios([design], scenarios, step_mm=step, duration_s=duration_s,
+                                    options=METRIC_OPTIONS, chunk_size=len(scenarios))
         metrics = result.metrics.as_dict()
         for j in range(len(scenarios)):
             s = scenarios.scenario(j)
@@ -590,7 +590,7 @@ def compare(
 
 
 def target_rates(table: pd.DataFrame, targets, *, baseline: str, candidate: str) -> pd.DataFrame:
-    """How often each target holds over the twins of a :func:`compare` table with several draws.
+    """How often each target holds over the twins of a :func:`compare_designs` table with several draws.
 
     A target met on the nominal twin alone may hold by chance: where a rod
     sticks (static friction) decides a steady-state error, and a slightly
@@ -601,7 +601,7 @@ def target_rates(table: pd.DataFrame, targets, *, baseline: str, candidate: str)
     Parameters
     ----------
     table : pandas.DataFrame
-        From :func:`compare` (with its ``draw`` column), holding `baseline`
+        From :func:`compare_designs` (with its ``draw`` column), holding `baseline`
         and `candidate`.
     targets : callable
         ``targets(rows, baseline=, candidate=)`` giving one row per target
@@ -628,7 +628,7 @@ def target_rates(table: pd.DataFrame, targets, *, baseline: str, candidate: str)
     ------
     ParameterError
         `table` without one of the columns ``draw, load_kg, orientation,
-        reachable`` of :func:`compare`, or what `targets` raises.
+        reachable`` of :func:`compare_designs`, or what `targets` raises.
 
     Examples
     --------
@@ -644,7 +644,7 @@ def target_rates(table: pd.DataFrame, targets, *, baseline: str, candidate: str)
     """
     missing = [c for c in ("draw", "load_kg", "orientation", "reachable") if c not in getattr(table, "columns", ())]
     if missing:
-        raise ParameterError(f"table must be a compare() table; it has no column {missing[0]!r}")
+        raise ParameterError(f"table must be a compare_designs() table; it has no column {missing[0]!r}")
     # the targets name their case by LoadCase.label(): the same key here
     reach = {(int(r.draw), LoadCase(r.load_kg, r.orientation).label()): bool(r.reachable)
              for r in table[["draw", "load_kg", "orientation", "reachable"]].itertuples()}
@@ -681,12 +681,12 @@ OFFSET_FREE_TARGETS = (
 
 
 def offset_free_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.DataFrame:
-    """The offset-free PFC-O's targets, computed from a :func:`compare` table: today's vs the offset-free figures.
+    """The offset-free PFC-O's targets, computed from a :func:`compare_designs` table: today's vs the offset-free figures.
 
     Parameters
     ----------
     table : pandas.DataFrame
-        From :func:`compare`, holding the designs `baseline` and `candidate`
+        From :func:`compare_designs`, holding the designs `baseline` and `candidate`
         and the cases 0 kg horizontal and 10 kg vertical.
     baseline, candidate : str, keyword-only
         Names of today's PFC-O and of the offset-free design in `table`.
@@ -725,3 +725,13 @@ def offset_free_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -
         rows.append({"target": name, "case": LoadCase(load, orientation).label(), "metric": metric,
                      "baseline": b, "candidate": c, "required": required, "met": bool(met)})
     return pd.DataFrame(rows)
+
+
+# --------------------------------------------------------------------------- old names
+#: Names this module's functions went by, kept for one release with a DeprecationWarning.
+_RENAMED = {"compare": "compare_designs"}
+
+
+def __getattr__(name: str):
+    """An old name still works (PEP 562), warning with its new one."""
+    return v.renamed_attribute(__name__, name, _RENAMED, globals())

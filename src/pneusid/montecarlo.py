@@ -16,7 +16,7 @@ seed -- and give me the step metrics per (design, scenario)*.
   :class:`pneusid.controllers.PFCOController` as masks. Run i equals
   ``closed_loop(controllers[i], Rig(params[i], seed=seeds[i]), ...)`` bit for
   bit (``tests/test_montecarlo.py``).
-- :func:`evaluate` cuts the (design, scenario) pairs into fixed chunks and
+- :func:`evaluate_scenarios` cuts the (design, scenario) pairs into fixed chunks and
   hands them to a ``concurrent.futures.Executor``: by default a local process
   pool over the cores, or a Dask cluster (``client=`` a
   ``distributed.Client`` or a scheduler address ``"tcp://HOST:PORT"``). Every
@@ -69,7 +69,7 @@ __all__ = [
     "closed_loop_batch",
     "Chunk",
     "Evaluation",
-    "evaluate",
+    "evaluate_scenarios",
     "DEFAULT_CHUNK_SIZE",
     "MAX_DRAWS",
     "SCHEDULER_PROBE_TIMEOUT_S",
@@ -709,7 +709,7 @@ def _run_chunk(task: _Task) -> _ChunkResult:
     return _ChunkResult(task.chunk, metrics, runs.n_faults, time.perf_counter() - t0)
 
 
-# --------------------------------------------------------------------------- evaluate
+# --------------------------------------------------------------------------- evaluate_scenarios
 @dataclass(frozen=True)
 class Evaluation:
     """Step metrics of every (design, scenario) pair.
@@ -832,7 +832,7 @@ def scheduler_address(value, name: str = "client", *, probe: bool = True) -> str
 
 
 def executor_for(executor, client, n_chunks: int):
-    """Where chunks of work run: the one place the executor is chosen (:func:`evaluate`
+    """Where chunks of work run: the one place the executor is chosen (:func:`evaluate_scenarios`
     and the robust tuning of :mod:`pneusid.tuning` both use it).
 
     Parameters
@@ -894,7 +894,7 @@ def executor_for(executor, client, n_chunks: int):
     return pool, f"ProcessPoolExecutor({workers})", pool
 
 
-def evaluate(
+def evaluate_scenarios(
     designs,
     scenarios: ScenarioSet,
     *,
@@ -954,7 +954,7 @@ def evaluate(
     --------
     >>> from pneusid.calibration import paper_gains
     >>> s = ScenarioSet(load_cases=[(10.0, "vertical")], n_draws=2)
-    >>> res = evaluate([paper_gains()], s, duration_s=1.0)
+    >>> res = evaluate_scenarios([paper_gains()], s, duration_s=1.0)
     >>> res.values("iae_mm_s").shape, res.n_faults.tolist()
     ((1, 2), [[0, 0]])
     """
@@ -1005,7 +1005,7 @@ def evaluate(
     n_faults = np.concatenate([res.n_faults for res in results]).reshape(n_designs, n_sc)
     n_faults.setflags(write=False)
     if n_faults.any():
-        warnings.warn(f"evaluate: {int(np.count_nonzero(n_faults))} of {n_faults.size} runs had sensor "
+        warnings.warn(f"evaluate_scenarios: {int(np.count_nonzero(n_faults))} of {n_faults.size} runs had sensor "
                       "faults (commanded 0 there); see Evaluation.n_faults", SensorFaultWarning, stacklevel=2)
     conditions = {"step_mm": step, "duration_s": float(duration_s), "chunk_size": size,
                   "n_chunks": len(chunks), "executor": where, "seconds": time.perf_counter() - t0,
@@ -1058,7 +1058,7 @@ def full_command(
     ----------
     scenarios : ScenarioSet
     step_mm, duration_s : float, keyword-only
-        As :func:`evaluate`.
+        As :func:`evaluate_scenarios`.
     options : MetricOptions, keyword-only
         Its ``settling_threshold`` sets the band; IAE by the rectangle rule.
 
@@ -1090,3 +1090,13 @@ def full_command(
     reached = (Y >= step * (1.0 - options.settling_threshold)).any(axis=1)
     bound = rig.ts_s * np.maximum(step - Y, 0.0).sum(axis=1)
     return FullCommand(reachable=reached, iae_lower_bound_mm_s=bound, position_mm=Y)
+
+
+# --------------------------------------------------------------------------- old names
+#: Names this module's functions went by, kept for one release with a DeprecationWarning.
+_RENAMED = {"evaluate": "evaluate_scenarios"}
+
+
+def __getattr__(name: str):
+    """An old name still works (PEP 562), warning with its new one."""
+    return v.renamed_attribute(__name__, name, _RENAMED, globals())

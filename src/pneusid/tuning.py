@@ -850,7 +850,7 @@ class RobustResult:
         """The same objective for the designs of another evaluation on the same scenarios.
 
         E.g. the paper rule's worst IAE beside the robust design's:
-        ``res.objective_of(montecarlo.evaluate([paper], res.evaluation.scenarios))``.
+        ``res.objective_of(montecarlo.evaluate_scenarios([paper], res.evaluation.scenarios))``.
         """
         if len(evaluation.scenarios) != len(self.evaluation.scenarios) or \
                 evaluation.scenarios != self.evaluation.scenarios:
@@ -938,7 +938,7 @@ class RobustSettings:
         chatter than the design the search is meant to improve on; the count and
         its source are stated in ``conditions["chatter_bound"]``. None: no constraint.
     step_mm, duration_s, options, chunk_size
-        As :func:`pneusid.montecarlo.evaluate` (chunk size None: its
+        As :func:`pneusid.montecarlo.evaluate_scenarios` (chunk size None: its
         :data:`~pneusid.montecarlo.DEFAULT_CHUNK_SIZE`).
     form : str or None
         Realisation of the model (:func:`pneusid.pfc.realize`).
@@ -1203,7 +1203,7 @@ class _Search:
         s = self.settings
         on_chunk = None if self.progress is None else (
             lambda done, total, chunk, seconds: self.progress(self._event(done, total)))
-        return mc.evaluate(designs, self.scenarios, step_mm=s.step_mm, duration_s=s.duration_s, options=s.options,
+        return mc.evaluate_scenarios(designs, self.scenarios, step_mm=s.step_mm, duration_s=s.duration_s, options=s.options,
                            chunk_size=self.chunk_size, executor=self.pool, progress=on_chunk)
 
     def _objective(self, iae: np.ndarray) -> np.ndarray:
@@ -1339,7 +1339,7 @@ def robust(
     ``table`` and ``conditions``.
 
     Every generation's designs run on every scenario through
-    :func:`pneusid.montecarlo.evaluate`, cut into chunks of ``settings.chunk_size``
+    :func:`pneusid.montecarlo.evaluate_scenarios`, cut into chunks of ``settings.chunk_size``
     (design, scenario) pairs on one executor for the whole search; every
     result depends on its design and scenario alone, so the search, and its
     result, are the same on any executor.
@@ -1363,7 +1363,7 @@ def robust(
         The nominal twin of the default set (default the shipped calibrated
         twin, :func:`pneusid.rig.paper_twin`).
     executor, client : keyword-only
-        As :func:`pneusid.montecarlo.evaluate`; the default executor is one
+        As :func:`pneusid.montecarlo.evaluate_scenarios`; the default executor is one
         local process pool over the cores, opened once for the whole search.
     progress : callable or None, keyword-only
         Called with a :class:`RobustProgress` after each chunk of simulations
@@ -1452,7 +1452,7 @@ def _chatter_bound(model, settings: RobustSettings, scenarios, bound, pool, chun
             f"none: the paper rule, its reference, admits no design on this model ({exc})")
     paper = design_gains(model, lam=float(row["lam"]), n1=int(row["n1"]), observer_poles=poles,
                          form=settings.form or "observable", margins=False)
-    ev = mc.evaluate([paper], scenarios, step_mm=settings.step_mm, duration_s=settings.duration_s,
+    ev = mc.evaluate_scenarios([paper], scenarios, step_mm=settings.step_mm, duration_s=settings.duration_s,
                      options=settings.options, chunk_size=chunk_size, executor=pool)
     count = int(_sign_changes(ev, bound.reachable)[0])
     return dataclasses.replace(settings, max_u_sign_changes=count), (
@@ -1499,14 +1499,14 @@ ROBUST_TARGETS = (
 
 
 def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.DataFrame:
-    """The robust design's targets, computed from a :func:`pneusid.loadcases.compare` table.
+    """The robust design's targets, computed from a :func:`pneusid.loadcases.compare_designs` table.
 
     The sibling of :func:`pneusid.loadcases.offset_free_targets` (same
     columns): the candidate's worst IAE over the cases of `table` at most
     0.85 × the baseline's worst (at least 15 % below), and in every case its
     IAE at most 1.05 × the baseline's there (shown for the case where the
     ratio is largest). A table with a ``reachable`` column (:func:`pneusid.
-    loadcases.compare`) is judged on its reachable cases only, as
+    loadcases.compare_designs`) is judged on its reachable cases only, as
     :func:`robust` leaves out the scenarios full command cannot settle (their
     IAE is the same for every design).
 

@@ -263,7 +263,7 @@ def _robust(args: argparse.Namespace) -> int:
     from pneusid.gains import write_gains
     from pneusid.law import MAX_HOLD_BAND_MM
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS
-    from pneusid.montecarlo import MAX_DRAWS, ScenarioSet, evaluate, scheduler_address
+    from pneusid.montecarlo import MAX_DRAWS, ScenarioSet, evaluate_scenarios, scheduler_address
     from pneusid.tuning import RobustSettings, robust
 
     # every option checked, by the name typed, before any work
@@ -341,7 +341,7 @@ def _robust(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     paper = _paper_rule(model, args, poles, step, duration)
-    paper_ev = evaluate([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
+    paper_ev = evaluate_scenarios([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
                         chunk_size=chunk or 1000, client=args.scheduler)
     paper_iae = paper_ev.values("iae_mm_s")[0]
     seconds = time.perf_counter() - t0
