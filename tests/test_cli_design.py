@@ -139,3 +139,49 @@ def test_design_offset_free_bad_options_name_the_option(model_json, capsys, extr
     rc = main(["design", "--model", str(model_json), "--lam", "0.95", "--n1", "2", *extra])
     assert rc == 2
     assert re.search(message, capsys.readouterr().err)
+
+
+# ----------------------------------------------------------- λ checked once, at the edge
+def test_a_bad_lam_names_the_option_typed_and_the_library_argument(model_json, capsys):
+    from pneusid.errors import ParameterError, ParameterTypeError
+
+    for bad in ("0", "1", "-0.5", "nan"):
+        assert main(["design", "--model", str(model_json), "--lam", bad, "--n1", "2"]) == 2
+        err = capsys.readouterr().err
+        assert re.search(r"^pneusid design: error: --lam must be a finite number > 0 and < 1; got ", err), err
+    # the library's own edge names its keyword
+    with pytest.raises(ParameterError, match=r"^lam must be a finite number > 0 and < 1; got 1\.0$"):
+        design_pfc(PAPER_EQ1, lam=1.0, n1=2)
+    with pytest.raises(ParameterTypeError, match=r"^lam must be a real number; got '0\.9' \(str\)$"):
+        design_pfc(PAPER_EQ1, lam="0.9", n1=2)
+
+
+def test_lam_is_checked_once_from_pneusid_design_to_the_c_header(tmp_path, model_json, capsys):
+    # design -> gains file -> C header: one check of λ (design_pfc's), none by the CLI, build_gains,
+    # write_gains or codegen; the gains file read back is the header's own edge (its schema)
+    from unittest import mock
+
+    import pneusid.pfc
+
+    gains, header = tmp_path / "gains.json", tmp_path / "pfco.h"
+    with mock.patch.object(pneusid.pfc, "lam_value", wraps=pneusid.pfc.lam_value) as check:
+        assert main(["design", "--model", str(model_json), "--lam", "0.95", "--n1", "2", "-o", str(gains)]) == 0
+        assert check.call_count == 1 and check.call_args.args == (0.95,)
+        assert main(["codegen", "--gains", str(gains), "-o", str(header)]) == 0
+        assert check.call_count == 1
+    assert "0.95" in gains.read_text() and header.is_file()
+
+
+def test_option_names_renames_only_the_mapped_argument():
+    from pneusid.cli._common import option_names
+    from pneusid.errors import ParameterError, ParameterTypeError
+
+    with pytest.raises(ParameterTypeError, match=r"^--lam must be a real number"):
+        with option_names(lam="--lam"):
+            raise ParameterTypeError("lam must be a real number; got '1' (str)")
+    with pytest.raises(ParameterError, match=r"^--lam-values\[2\] must be"):
+        with option_names(lam_values="--lam-values"):
+            raise ParameterError("lam_values[2] must be a finite number > 0 and < 1; got 1.0")
+    with pytest.raises(ParameterError, match=r"^lam_tolerance must be"):  # another argument: as raised
+        with option_names(lam="--lam"):
+            raise ParameterError("lam_tolerance must be a finite number > 0; got 0.0")

@@ -52,6 +52,7 @@ __all__ = [
     "prediction_matrices",
     "pfc_gains",
     "closed_loop_poles",
+    "lam_value",
     "check_lam",
     "check_horizon",
     "design_pfc",
@@ -240,9 +241,42 @@ def _as_statespace(model) -> control.StateSpace:
     return sys
 
 
+def lam_value(lam, name: str = "lam") -> float:
+    """λ of eq. (7), one number in the open interval (0, 1): the rule every check of λ follows.
+
+    Parameters
+    ----------
+    lam : float
+        The reference-trajectory factor (per sample).
+    name : str
+        Its name in the message (a keyword, or the option typed: ``"--lam"``).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ParameterError
+        Not finite, or outside (0, 1).
+    ParameterTypeError
+        Not a real number.
+
+    Examples
+    --------
+    >>> lam_value(0.95)
+    0.95
+    >>> lam_value(1.0, "--lam")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: --lam must be a finite number > 0 and < 1; got 1.0
+    """
+    return v.real(lam, name, minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
+
+
 def check_lam(lam, name: str = "lam") -> np.ndarray:
-    """λ of eq. (7), each in the open interval (0, 1), as a float array (a
-    scalar gives one entry); the message names the first bad entry.
+    """λ of eq. (7), each in the open interval (0, 1) (:func:`lam_value`), as a
+    float array (a scalar gives one entry); the message names the first bad entry.
 
     >>> check_lam([0.5, 0.95]).tolist()
     [0.5, 0.95]
@@ -255,8 +289,7 @@ def check_lam(lam, name: str = "lam") -> np.ndarray:
     bad = np.flatnonzero(~((arr > 0) & (arr < 1)))
     if bad.size:
         i = int(bad[0])
-        v.real(float(arr[i]), name if np.ndim(lam) == 0 else f"{name}[{i}]", minimum=0.0,
-               maximum=1.0, include_minimum=False, include_maximum=False)
+        lam_value(float(arr[i]), name if np.ndim(lam) == 0 else f"{name}[{i}]")
     return arr
 
 
@@ -580,8 +613,9 @@ def design_pfc(
     >>> round(float(d.K[0]), 9), round(d.beta, 9), d.closed_loop_poles.round(9)
     (-0.6, 0.4, array([0.8]))
     """
-    # the one check of each input on the way to the law (pfc_gains checks its own)
-    lam = v.real(lam, "lam", minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
+    # the one check of each input on the way to the law, here at the public edge: design_gains,
+    # build_gains, write_gains and the C header take the design as built (pfc_gains checks its own)
+    lam = lam_value(lam)
     n1 = int(check_horizon(n1, "n1")[0])
     n2 = None if n2 is None else int(check_horizon(n2, "n2")[0])
     if n2 is not None and n2 <= n1:

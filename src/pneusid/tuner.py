@@ -27,6 +27,7 @@ from pneusid import _validate as v
 from pneusid.constants import ORIENTATIONS, STROKE_MM
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, run_step_metrics
 from pneusid.observer import DEFAULT_DISTURBANCE_POLE, PAPER_OBSERVER_POLES
+from pneusid.pfc import lam_value
 
 __all__ = ["TunerSettings", "TunerResult", "tune", "tuner_grid", "tuner_figure",
            "write_tuned_gains", "write_tuned_header"]
@@ -85,8 +86,7 @@ class TunerSettings:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: store the checked, converted values
-        set_(self, "lam", v.real(self.lam, "lam", minimum=0.0, maximum=1.0, include_minimum=False,
-                                 include_maximum=False))
+        set_(self, "lam", lam_value(self.lam))
         set_(self, "n1", v.integer(self.n1, "n1", minimum=1))
         set_(self, "observer_poles", tuple(float(p) for p in v.vector(self.observer_poles, "observer_poles")))
         set_(self, "offset_free", v.flag(self.offset_free, "offset_free"))

@@ -12,6 +12,7 @@ so ``pneusid --help`` stays light.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,7 @@ __all__ = [
     "step_mm",
     "duration_s",
     "lam",
+    "option_names",
     "coincidence_point",
     "u_limit",
     "observer_poles",
@@ -231,10 +233,43 @@ def duration_s(value: Any, option: str, *, ts_s: float, max_samples: int) -> flo
 
 
 def lam(value: Any, option: str) -> float:
-    """λ of the reference trajectory (eq. 7), 0 < λ < 1."""
-    from pneusid import _validate as v
+    """λ of the reference trajectory (eq. 7), 0 < λ < 1 (:func:`pneusid.pfc.lam_value`), for a
+    command whose library call does not check it at its edge; ``pneusid design`` leaves it to
+    ``design_pfc`` (:func:`option_names`)."""
+    from pneusid.pfc import lam_value
 
-    return v.real(value, option, minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
+    return lam_value(value, option)
+
+
+@contextlib.contextmanager
+def option_names(**options: str):
+    """Inside, a library check of one of the arguments `options` maps names the option instead.
+
+    The library checks each argument once, at its public edge, and its message starts with
+    the argument's name (``lam must be a finite number > 0 and < 1; got 1.5``, every check
+    of :mod:`pneusid._validate`); a command that passes an option through unchecked wraps
+    the call so the user reads the option they typed (``--lam must be ...``).
+
+    Parameters
+    ----------
+    **options : str
+        Argument name → command-line option (``lam="--lam"``).
+
+    Raises
+    ------
+    ParameterError
+        The library's, of the same class, its message naming the option.
+    """
+    from pneusid.errors import ParameterError
+
+    try:
+        yield
+    except ParameterError as exc:
+        text = str(exc)
+        for argument, option in options.items():
+            if text.startswith(f"{argument} ") or text.startswith(f"{argument}["):
+                raise type(exc)(option + text[len(argument):]) from None
+        raise
 
 
 def coincidence_point(value: Any, option: str, *, minimum: int = 1) -> int:

@@ -54,7 +54,6 @@ def _design(args: argparse.Namespace) -> int:
     from pneusid.gains import design_gains, write_gains
     from pneusid.pfc import realize
 
-    lam = common.lam(args.lam, "--lam")
     n1 = common.coincidence_point(args.n1, "--n1")
     n2 = None if args.n2 is None else common.coincidence_point(args.n2, "--n2", minimum=n1 + 1)
     u_limit = common.u_limit(args.u_limit)
@@ -67,12 +66,14 @@ def _design(args: argparse.Namespace) -> int:
     model = common.read_model_option(args.model)
     common.check_compensation(model, args.model, offset_free)
     poles = common.observer_poles(args.observer_poles, realize(model, form=args.form).nstates)
-    gains = design_gains(model, lam=lam, n1=n1, n2=n2, form=args.form, observer_poles=poles, u_limit=u_limit,
-                         provenance={"model_file": args.model}, force=args.force, limits=limits, **offset_free)
+    with common.option_names(lam="--lam"):  # λ is checked once, by design_pfc
+        gains = design_gains(model, lam=args.lam, n1=n1, n2=n2, form=args.form, observer_poles=poles,
+                             u_limit=u_limit, provenance={"model_file": args.model}, force=args.force,
+                             limits=limits, **offset_free)
     design, observer, verdict, robustness = gains.design, gains.observer, gains.verdict, gains.robustness
     if not verdict.safe and not gains.forced:
         raise UnsafeDesignError(
-            f"design lambda = {lam:g}, n1 = {n1} on {args.model} refused: " + "; ".join(verdict.reasons)
+            f"design lambda = {design.lam:g}, n1 = {n1} on {args.model} refused: " + "; ".join(verdict.reasons)
             + "; choose another lambda/n1 (pneusid tune), or --force to write it marked unsafe"
         )
     cases = cost = None
