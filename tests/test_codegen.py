@@ -562,8 +562,20 @@ def test_cli_codegen_check_skips_without_a_compiler(monkeypatch, capsys, tmp_pat
     monkeypatch.setenv("PATH", str(tmp_path))  # no cc, no gcc
     rc = main(["codegen", "--gains", STUDY_GAINS, "--check"])
     captured = capsys.readouterr()
-    assert rc == 0 and "SKIPPED, nothing checked: no C compiler" in captured.err
+    # 77, the conventional "skipped": neither a pass a script could trust nor a failure
+    assert rc == 77 and "SKIPPED, nothing checked: no C compiler" in captured.err and "exit status 77" in captured.err
     assert "PASS" not in captured.out
+    out = tmp_path / "pfco_gains.h"
+    assert main(["codegen", "--gains", STUDY_GAINS, "--check", "--json", "-o", str(out)]) == 77
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["status"] == "skipped" and f"{out} not written" in captured.err
+    assert not out.exists()
+
+
+def test_cli_codegen_help_documents_the_skipped_exit_status(capsys):
+    with pytest.raises(SystemExit):
+        main(["codegen", "--help"])
+    assert re.search(r"exits\s+77\s+\(skipped", capsys.readouterr().out)
 
 
 def test_cli_codegen_check_options_need_check(capsys):

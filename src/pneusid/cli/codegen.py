@@ -6,9 +6,13 @@ import argparse
 
 from pneusid.cli import _common as common
 
-__all__ = ["HELP", "register"]
+__all__ = ["HELP", "EXIT_SKIPPED", "register"]
 
 HELP = "write the PFC-O controller of a gains JSON as a C99 header"
+
+#: Exit status of ``--check`` when no C compiler is found: the conventional "skipped" code
+#: (automake's test driver, CTest's SKIP_RETURN_CODE), neither a pass (0) nor a failure (1).
+EXIT_SKIPPED = 77
 
 
 def register(subparsers) -> None:
@@ -43,7 +47,9 @@ def register(subparsers) -> None:
         "-Wextra -Werror), runs it in closed loop against the twin on a step, a multi-step and a start-up "
         "at rest at 100 mm, beside the Python controller, and exits 1 on any difference beyond the "
         "tolerance (double: none; float: 0.5 PWM, 2 mm); -o is then written only if the check passes. "
-        "Without a compiler it says so and exits 0 (nothing checked).")
+        f"Without a compiler it says so and exits {EXIT_SKIPPED} (skipped: nothing checked, -o not written), "
+        "the code test drivers (automake, CTest's SKIP_RETURN_CODE) read as a skip, so a script or CI job "
+        "cannot take an unchecked header for a checked one.")
     check.add_argument("--check", action="store_true", help="compile and check the header against the twin")
     check.add_argument("--rig", default=None, metavar="RIG.json",
                        help="the twin to check against (default: the shipped twin)")
@@ -105,10 +111,12 @@ def _check(args: argparse.Namespace, gains) -> int | None:
     try:
         compiler = find_compiler()
     except CompilerNotFoundError as exc:
-        print(f"pneusid codegen --check: SKIPPED, nothing checked: {exc}", file=sys.stderr)
+        print(f"pneusid codegen --check: SKIPPED, nothing checked: {exc}"
+              + ("" if args.output is None else f"; {args.output} not written")
+              + f" (exit status {EXIT_SKIPPED})", file=sys.stderr)
         if args.json:
             common.print_json({"status": "skipped", "reason": str(exc)})
-        return 0
+        return EXIT_SKIPPED
     twin = args.rig or "the shipped twin"
     if args.json:
         result = check_controller(gains, rig=args.rig, real=args.real, prefix=args.prefix, load_kg=load,
