@@ -16,6 +16,7 @@ its caches), with the ratio.
 
 from __future__ import annotations
 
+import asyncio
 import io
 import os
 import time
@@ -29,6 +30,10 @@ MOVES = (("lam", 0.9), ("lam", 0.85), ("load_kg", 5.0), ("lam", 0.8), ("n1", 3),
          ("load_kg", 1.0), ("lam", 0.7), ("n1", 2), ("lam", 0.65), ("load_kg", 10.0), ("lam", 0.6),
          ("orientation", "vertical"), ("lam", 0.55), ("n1", 4), ("lam", 0.5), ("load_kg", 0.0),
          ("lam", 0.45), ("orientation", "horizontal"), ("lam", 0.4))
+
+
+#: The pause a person makes between two moves of a slider, in the second pass (s).
+PAUSE_S = 1.5
 
 
 def _stats(times) -> str:
@@ -50,12 +55,14 @@ def main() -> None:
     print(f"panel built (twin read, lambda/n1 map, first design and figure): {time.perf_counter() - t0:.2f} s")
     png = panel.figure.value
     by_kind: dict[str, list] = {}
+    results = []
     for name, value in MOVES:
         t0 = time.perf_counter()
         panel.controls[name].value = value  # the observers run the update before this returns
         dt = time.perf_counter() - t0
         assert panel.figure.value != png and panel.result is not None, f"{name} = {value} did not redraw"
         png = panel.figure.value
+        results.append(panel.result)
         by_kind.setdefault(f"{name} (new design)" if name in ("lam", "n1") else f"{name} (same design)",
                            []).append(dt)
     every = [t for times in by_kind.values() for t in times]
@@ -63,6 +70,27 @@ def main() -> None:
     for kind, times in by_kind.items():
         print(f"  {kind:<24} {_stats(times)}")
     print(f"panel, every move        {_stats(every)}")
+    drawn = []
+    for res in results:  # the kept figure alone: what a widget-native plot could save at most
+        t0 = time.perf_counter()
+        panel._figure.update(res)
+        panel._figure.png()
+        drawn.append(time.perf_counter() - t0)
+    print(f"  of which the kept figure (blit + PNG): median {1e3 * float(np.median(drawn)):5.1f} ms")
+
+    # a person pausing between moves: the panel computes the neighbours while idle (an event loop runs)
+    async def paused() -> list:
+        out = []
+        panel.update()  # as the last move would have, had an event loop run: queues its neighbours
+        for value in (0.35, 0.3, 0.25, 0.3, 0.35, 0.4):  # one grid step at a time, down and up again
+            await asyncio.sleep(PAUSE_S)
+            t0 = time.perf_counter()
+            panel.controls["lam"].value = value
+            out.append(time.perf_counter() - t0)
+        return out
+
+    print(f"λ one grid step after a {PAUSE_S:g} s pause (its design and runs computed while idle):")
+    print(f"  {'λ (prefetched)':<24} {_stats(asyncio.run(paused()))}")
 
     # the peer, in the same process: tune() from scratch and a figure drawn and saved anew per move
     s = panel.result.settings

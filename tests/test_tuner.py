@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import asyncio
 import io
+import time
 
 import control
 import numpy as np
@@ -176,3 +178,34 @@ def test_panel_starts_where_it_is_told():
     start = TunerSettings(lam=0.85, n1=3, load_kg=5.0, step_mm=50.0)
     p = tuner_panel(start=start)
     assert p.result.settings == start and p.controls["lam"].value == pytest.approx(0.85)
+
+
+def test_panel_computes_the_next_moves_while_idle(monkeypatch):
+    pytest.importorskip("ipywidgets", reason="the panel needs ipywidgets (the notebook extra)")
+    from pneusid.tunerpanel import tuner_panel
+
+    p = tuner_panel(start=TunerSettings(lam=0.8, n1=3, duration_s=1.0))
+    around = p.neighbours(p.result.settings)
+    assert {(n.lam, n.n1) for n in around} == {(0.75, 3), (0.85, 3), (0.8, 4), (0.8, 2)}
+    assert not any(p.tuner.kept(n) for n in around)  # no event loop ran: nothing was idle
+
+    async def idle_then_move():
+        p.update()
+        deadline = time.monotonic() + 120
+        while not all(p.tuner.kept(n) for n in around) and time.monotonic() < deadline:
+            await asyncio.sleep(0.05)
+        assert all(p.tuner.kept(n) for n in around)
+
+        def computed(*args, **kwargs):
+            raise AssertionError("a kept design or run was computed again")
+
+        with monkeypatch.context() as m:
+            m.setattr("pneusid.tuner._design", computed)
+            m.setattr("pneusid.tuner._run", computed)
+            p.controls["lam"].value = 0.75  # kept: shown without computing it again
+        assert p.result.settings.lam == 0.75 and "not computed" not in p.verdict.value
+
+    asyncio.run(idle_then_move())
+    want = tune(PAPER_EQ1, TunerSettings(lam=0.75, n1=3, duration_s=1.0), grid=p.result.grid)
+    np.testing.assert_array_equal(p.result.twin.position_mm, want.twin.position_mm)
+    assert p.result.margins_text() == want.margins_text()

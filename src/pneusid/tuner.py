@@ -253,6 +253,9 @@ class _Recent:
             self._items.popitem(last=False)
         return value
 
+    def __contains__(self, key) -> bool:
+        return key in self._items
+
 
 class Tuner:
     """:func:`tune` for one model and twin, keeping what a moved control leaves unchanged.
@@ -294,6 +297,12 @@ class Tuner:
         """The :func:`tuner_grid` of `settings` (computed once per observer poles and step size)."""
         return self._map(settings)[0]
 
+    def kept(self, settings: TunerSettings) -> bool:
+        """True when :meth:`tune` of `settings` finds its design and both runs kept (computes none)."""
+        design_key, step_key = _keys(settings)
+        return (design_key in self._designs and ("linear", *step_key) in self._runs
+                and ("twin", *step_key, settings.load_kg, settings.orientation) in self._runs)
+
     def choices(self, settings: TunerSettings) -> tuple:
         """:func:`grid_choices` of :meth:`grid`: ``(paper_choice, grid_choice)``."""
         return self._map(settings)[1:]
@@ -307,22 +316,8 @@ class Tuner:
 
     def tune(self, settings: TunerSettings, *, grid: pd.DataFrame | None = None) -> TunerResult:
         """As :func:`tune` (`grid` None: this tuner's map of the settings)."""
-        from pneusid.errors import ParameterError  # start-up time: the plants load on first use
-        from pneusid.simulate import LinearPlant, single_step  # start-up time, as above
-
         s = v.instance(settings, "settings", TunerSettings)
-        design_key = tuple(sorted(s.design_options().items()))
-        gains, margins = self._designs.get(design_key, lambda: _design(self.model, s))
-        rig = self.rig
-        if abs(rig.ts_s - gains.design.ts_s) > 1e-9 * gains.design.ts_s:
-            raise ParameterError(f"rig: the twin samples at Ts = {rig.ts_s:g} s but the model at "
-                                 f"Ts = {gains.design.ts_s:g} s; calibrate the twin at the model's sample time")
-        step_key = (design_key, s.step_mm, s.start_mm, s.duration_s)
-        r = single_step(s.step_mm, duration_s=s.duration_s, ts_s=rig.ts_s, initial_mm=s.start_mm)
-        linear = self._runs.get(("linear", *step_key), lambda: _run(
-            gains, LinearPlant(gains.model, u_limit=gains.u_limit), r, s, name="linear"))
-        twin = self._runs.get(("twin", *step_key, s.load_kg, s.orientation), lambda: _run(
-            gains, rig, r, s, name="twin", load_kg=s.load_kg, orientation=s.orientation))
+        (gains, margins), linear, twin = (piece() for piece in self.pieces(s))
         if grid is None:
             grid, paper_choice, grid_choice = self._map(s)
         else:
@@ -332,6 +327,46 @@ class Tuner:
             twin_metrics=twin[1], linear_metrics=linear[1],
             definitions={k: DEFAULT_METRIC_OPTIONS.definition(k) for k in _METRICS},
             grid=grid, paper_choice=paper_choice, grid_choice=grid_choice)
+
+    def pieces(self, settings: TunerSettings) -> tuple:
+        """The three parts of :meth:`tune` -- the design, the linear model's run, the twin's -- as
+        functions that compute each (or return it kept), in that order.
+
+        :meth:`tune` calls them in turn; the panel calls them one at a time while it is idle, for
+        the settings a next move likely reaches, so that moving there costs only the figure.
+        """
+        from pneusid.errors import ParameterError  # start-up time: the plants load on first use
+        from pneusid.simulate import LinearPlant, single_step  # start-up time, as above
+
+        s, rig = settings, self.rig
+        design_key, step_key = _keys(s)
+
+        def design():
+            gains, margins = self._designs.get(design_key, lambda: _design(self.model, s))
+            if abs(rig.ts_s - gains.design.ts_s) > 1e-9 * gains.design.ts_s:
+                raise ParameterError(f"rig: the twin samples at Ts = {rig.ts_s:g} s but the model at "
+                                     f"Ts = {gains.design.ts_s:g} s; calibrate the twin at the model's sample time")
+            return gains, margins
+
+        def setpoint():
+            return single_step(s.step_mm, duration_s=s.duration_s, ts_s=rig.ts_s, initial_mm=s.start_mm)
+
+        def linear():
+            gains = design()[0]
+            return self._runs.get(("linear", *step_key), lambda: _run(
+                gains, LinearPlant(gains.model, u_limit=gains.u_limit), setpoint(), s, name="linear"))
+
+        def twin():
+            return self._runs.get(("twin", *step_key, s.load_kg, s.orientation), lambda: _run(
+                design()[0], rig, setpoint(), s, name="twin", load_kg=s.load_kg, orientation=s.orientation))
+
+        return design, linear, twin
+
+
+def _keys(s: TunerSettings) -> tuple:
+    """What a design depends on, and what a run on the linear model does (the twin's adds the load case)."""
+    design_key = tuple(sorted(s.design_options().items()))
+    return design_key, (design_key, s.step_mm, s.start_mm, s.duration_s)
 
 
 def _run(gains, plant, r, s: TunerSettings, *, name: str, load_kg: float = 0.0,
@@ -393,12 +428,13 @@ class TunerFigure:
     it shows behind the curves changes -- the λ/n1 map (new observer poles or step size),
     the time span, the position range -- and kept as a background (Agg's
     ``copy_from_bbox``); a moved λ, n1 or load case restores that background and draws
-    only the changing artists on it (the curves, the current point, the titles:
-    matplotlib's blitting). Matplotlib and not a widget-native plot (bqplot): the
-    blitted update plus the PNG costs a few milliseconds beside the tens the design
-    and the two runs take (``benchmarks/bench_tuner.py`` prints both), and the same
-    code draws the static figure a notebook saves -- no second plotting library, no
-    browser-side extension that Voilà must serve.
+    only the changing artists on it (the curves and the current point: matplotlib's
+    blitting). Matplotlib and not a widget-native plot (bqplot, which would send the
+    arrays and let the browser draw): measured by ``benchmarks/bench_tuner.py``, the
+    blitted update with its PNG takes about 10 ms of a move's 100-300 ms (the
+    design, its margins and the two runs take the rest), so a second plotting
+    library, and a browser-side extension that Voilà must serve, would save little;
+    and the same code draws the static figure a notebook saves.
 
     Parameters
     ----------

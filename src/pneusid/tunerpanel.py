@@ -7,6 +7,8 @@ and show what :func:`pneusid.tuner.tune` returns.
 
 from __future__ import annotations
 
+import asyncio
+import dataclasses
 import html
 from pathlib import Path
 
@@ -20,6 +22,11 @@ __all__ = ["APP_NOTEBOOK", "APP_ENV", "TunerPanel", "tuner_panel", "app_panel"]
 
 #: The notebook ``pneusid app`` serves through Voilà (package data).
 APP_NOTEBOOK = Path(__file__).parent / "templates" / "tuner_app.ipynb"
+
+#: Idle time after an update before the panel computes the designs a next move likely reaches (s).
+PREFETCH_DELAY_S = 0.05
+#: Pause between two pieces of that idle work (s), in which a moved control is taken first.
+PREFETCH_GAP_S = 0.02
 
 #: Environment variables through which ``pneusid app`` hands its files to the served kernel.
 APP_ENV = {"model": "PNEUSID_APP_MODEL", "rig": "PNEUSID_APP_RIG", "output_dir": "PNEUSID_APP_OUTPUT_DIR"}
@@ -79,6 +86,7 @@ class TunerPanel:
         self.header_button.on_click(lambda _: self.write_header())
         self.result = None
         self._syncing = False
+        self._prefetching = 0  # the generation of the idle work queued (a newer update drops older work)
         c["lam"].observe(self._on_grid_lam, names="value")
         c["lam_free"].observe(self._on_change, names="value")
         for name, widget in c.items():
@@ -103,7 +111,8 @@ class TunerPanel:
                              offset_free=c["offset_free"].value, disturbance_pole=c["disturbance_pole"].value,
                              hold_band_mm=c["hold_band_mm"].value, input_compensation=c["input_compensation"].value,
                              load_kg=float(c["load_kg"].value), orientation=c["orientation"].value,
-                             step_mm=c["step_mm"].value, start_mm=c["start_mm"].value)
+                             step_mm=c["step_mm"].value, start_mm=c["start_mm"].value,
+                             duration_s=self.start.duration_s)  # no control: as the panel started
 
     def _on_grid_lam(self, change) -> None:
         if not self._syncing:  # the grid slider sets the free λ, which updates
@@ -132,6 +141,48 @@ class TunerPanel:
         self._figure.update(self.result)
         self.figure.value = self._figure.png()
         self.caption.value = f"<b>{html.escape(TunerFigure.caption(self.result))}</b>"
+        self._prefetch(s)
+
+    def neighbours(self, s: TunerSettings) -> list:
+        """The settings one move of the λ slider (a 0.05 step) or of n1 reaches from `s`."""
+        out = []
+        for change in ({"lam": round(s.lam - 0.05, 2)}, {"lam": round(s.lam + 0.05, 2)},
+                       {"n1": s.n1 + 1}, {"n1": s.n1 - 1}):
+            try:
+                out.append(dataclasses.replace(s, **change))
+            except PneusidError:  # beyond the range of λ or n1
+                pass
+        return out
+
+    def _prefetch(self, s: TunerSettings) -> None:
+        """While the kernel is idle, compute the designs and runs of :meth:`neighbours`, one piece per turn.
+
+        A moved slider mostly goes one step: its design and runs are then kept already and
+        the move costs only the figure. The pieces (:meth:`pneusid.tuner.Tuner.pieces`) run
+        as callbacks of the kernel's event loop, one at a time, so a control moved meanwhile
+        waits for one piece at most, and its update drops the rest. Without a running event
+        loop (a script, a test) nothing is idle and nothing is queued.
+        """
+        self._prefetching += 1
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            return
+        generation = self._prefetching
+        queue = [piece for n in self.neighbours(s) for piece in self.tuner.pieces(n)]
+
+        def next_piece() -> None:
+            if generation != self._prefetching or not queue:
+                return
+            try:
+                queue.pop(0)()
+            except (PneusidError, ValueError):  # refused here, so shown as refused when moved to
+                pass
+            # a pause, not call_soon: the kernel takes a few turns of the loop to read and
+            # dispatch a message that arrived meanwhile, and it must come first
+            loop.call_later(PREFETCH_GAP_S, next_piece)
+
+        loop.call_later(PREFETCH_DELAY_S, next_piece)
 
     def _texts(self) -> str:
         r = self.result
