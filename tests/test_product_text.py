@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-#: "issue 12", "Issue #9", "issues 8", "issue-12", "SPEC §1", across a line break too.
-PROCESS_WORDS = re.compile(r"\bissues?\s*#?\s*[0-9]+|\bissue-[0-9]+|\bSPEC\s*§", re.IGNORECASE)
+#: "issue 12", "Issue #9", "issues 8", "issue-12", "SPEC §1", "SPEC section 3", across a line break too.
+PROCESS_WORDS = re.compile(r"\bissues?\s*#?\s*[0-9]+|\bissue-[0-9]+|\bSPEC(?:\.md)?\s*(?:§|section\b|sec\.)", re.IGNORECASE)
 
 
 def _shipped_files() -> list[Path]:
@@ -61,7 +61,7 @@ def test_no_process_words_in_the_product():
 
 @pytest.mark.parametrize("text", [
     "the targets of issue 12", "Issue #9", "(issue\n  11's target)", "issue-12 targets", "SPEC §1",
-    "spec § 3",
+    "spec § 3", "SPEC section 3", "SPEC.md section 2",
 ])
 def test_the_check_catches_each_form(tmp_path, text):
     f = tmp_path / "m.py"
@@ -72,6 +72,6 @@ def test_the_check_catches_each_form(tmp_path, text):
     assert len(_hits(f, tmp_path)) == 1 and len(_hits(nb, tmp_path)) == 1
 
 
-@pytest.mark.parametrize("text", ["tissue 3", "issued 2 warnings", "the offset-free targets", "§ 4.1"])
+@pytest.mark.parametrize("text", ["tissue 3", "issued 2 warnings", "the offset-free targets", "§ 4.1", "a special section 3"])
 def test_the_check_lets_ordinary_words_pass(text):
     assert PROCESS_WORDS.search(text) is None

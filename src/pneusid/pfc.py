@@ -17,7 +17,7 @@ eq. (6), y(k+n1) = P x(k) + H u(k), into eq. (9) and solving for u gives instead
 so K = (C A^n1 - lambda^n1 C) / H_n1 and beta = (1 - lambda^n1) / H_n1: the
 printed signs of the P x and r terms are slipped, and the measured output y(k)
 of eq. (7) enters K only through y = C x. This module implements the form
-derived here (SPEC section 3).
+derived here.
 
 A discrepancy with the paper
 ----------------------------
@@ -452,7 +452,7 @@ def pfc_gains(A, B, C, lam, n1, n2=None) -> PfcGains:
 
     This is the one implementation of the law: :func:`design_pfc` and
     :func:`pneusid.tuning.tune_grid` both call it. For designs i with
-    coincidence point n = n1_i, from eqs. (6)-(9) (SPEC section 3):
+    coincidence point n = n1_i, from eqs. (6)-(9) with the signs derived in the module's docstring:
 
         K_i = (C A^n - lam_i^n C) / H_n,    beta_i = (1 - lam_i^n) / H_n;
 
@@ -568,7 +568,7 @@ def design_pfc(
     n2: int | None = None,
     form: str | None = "observable",
 ) -> PfcDesign:
-    """PFC law for one (or two) coincidence points (eqs. 7-12, SPEC section 3).
+    """PFC law for one (or two) coincidence points (eqs. 7-12, signs as derived in the module's docstring).
 
     One coincidence point n1:
 
