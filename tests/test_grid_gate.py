@@ -10,8 +10,11 @@ one-design gate :func:`pneusid.gate.check_design` and the one-design margins
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
+
+from pneusid import law
 
 from pneusid.errors import DesignError
 from pneusid.gate import check_design
@@ -21,8 +24,9 @@ from pneusid.pfc import design_pfc
 from pneusid.robustness import delay_margin, loop_robustness, margins, sensitivity_peak
 from pneusid.tuning import tune_grid
 
-# The delay margin of :func:`margins` refines the same crossovers from a grid 8 times
-# finer; both bisect to ~1e-15 rad, so they agree far inside this relative tolerance.
+# The delay margin of :func:`margins` refines the same crossovers from a grid 32 times
+# finer; both converge to ~1e-12 rad by Newton's method, so they agree far inside this
+# relative tolerance.
 MARGIN_RTOL = 1e-9
 
 
@@ -83,12 +87,31 @@ def test_every_margin_is_the_one_design_margin(grid, one_by_one):
                                    rtol=MARGIN_RTOL)
         m = margins(d, obs)
         np.testing.assert_allclose(grid["ms"][i], m.ms, rtol=MARGIN_RTOL)
-        ours, full = float(grid["delay_margin_samples"][i]), m.delay_margin_samples
-        # margins() caps the crossover figure by the first whole number of samples that
-        # destabilises the loop (where |L| >= 1 at the Nyquist frequency); the gate's
-        # delay_margin does not: the two agree, or the full one is that whole number, below
-        if not np.isclose(ours, full, rtol=MARGIN_RTOL):
-            assert float(full).is_integer() and full < ours, (grid["lam"][i], grid["n1"][i], ours, full)
+        # one definition: the whole-sample cap where |L| >= 1 at the Nyquist frequency too
+        np.testing.assert_allclose(grid["delay_margin_samples"][i], m.delay_margin_samples, rtol=MARGIN_RTOL)
+
+
+def _radius_with_delay(d, obs, samples):
+    """Largest closed-loop pole modulus with `samples` of extra input delay, on a loop
+    assembled here with python-control from the law's matrices (plant, then compensator)."""
+    m = law.matrices(d, obs)
+    plant = control.ss(d.A, np.reshape(d.B, (-1, 1)), np.reshape(d.C, (1, -1)), 0.0, d.ts_s)
+    comp = control.ss(m.A - np.outer(m.B, m.K) - np.outer(m.Kob, m.C), m.Kob[:, None], m.K[None, :], 0.0, d.ts_s)
+    L = control.series(control.ss(control.tf([1], [1] + [0] * samples, d.ts_s)), plant, comp) if samples else \
+        control.series(plant, comp)
+    return max(abs(np.linalg.eigvals(L.A - L.B @ L.C)))
+
+
+def test_a_whole_sample_margin_is_the_delay_that_destabilises(grid, one_by_one):
+    # where the grid's margin is a whole number of samples (the cap), that delay makes
+    # the closed loop unstable and one sample less does not
+    whole = [i for i, item in enumerate(one_by_one)
+             if item is not None and grid["stable"][i] and float(grid["delay_margin_samples"][i]).is_integer()]
+    assert whole  # the grid of the paper's model has such designs
+    for i in whole:
+        d, obs, _ = one_by_one[i]
+        dm = int(grid["delay_margin_samples"][i])
+        assert _radius_with_delay(d, obs, dm) >= 1.0 > _radius_with_delay(d, obs, dm - 1), (grid["lam"][i], grid["n1"][i])
 
 
 def test_one_sweep_gives_the_figures_of_the_two_functions(grid, one_by_one):

@@ -73,10 +73,14 @@ LOOPS = ("pfc-o", "state-feedback")
 #: Systems*, sec. 12.2: Ms in 1.2-2; Ms <= 2 guarantees GM >= 2, PM >= 29°).
 MS_GUIDELINE = 2.0
 
-# Frequency grid of sensitivity_peak: points over (0, π] in θ = ω Ts, then a
-# golden-section refinement around each design's largest sample.
-_N_THETA = 1024
-_REFINE_STEPS = 40
+# The frequency grid of the sweeps (sensitivity_peak, delay_margin, loop_robustness): cells
+# of π/_N_THETA over [0, π] in θ = ω Ts that bracket every gain crossover and every local
+# maximum of |S|, each then refined by a few safeguarded Newton steps (to _NEWTON_TOL rad,
+# at most _NEWTON_MAX_STEPS, the fallback bisection included). Two crossovers, or a peak
+# of |S|, closer together than one cell are taken for none (or one).
+_N_THETA = 256
+_NEWTON_TOL = 1e-12
+_NEWTON_MAX_STEPS = 60
 
 
 @dataclass(frozen=True)
@@ -114,7 +118,7 @@ class Margins:
         loop do not describe robustness).
     crossing_method : {"sweep", "poly", "frd"} or None
         How the crossings were found: "sweep", this module's frequency sweep
-        refined by bisection with the gain margins confirmed by closed-loop
+        refined by Newton's method with the gain margins confirmed by closed-loop
         eigenvalues; "poly" and "frd", python-control's polynomial roots or its
         frequency grid (files written before the sweep); None: not recorded.
     gain_margin_lower : float or None
@@ -245,86 +249,118 @@ def loop_transfer(design, observer=None) -> control.StateSpace:
     return control.ss(A_L, b_L[:, None], c_L[None, :], 0.0, float(design.ts_s))
 
 
+@dataclass(frozen=True)
+class _Loops:
+    """The return difference T(z) = 1 + L(z) of every design, as its roots.
+
+    By the matrix determinant lemma, 1 + c_L (zI - A_L)^-1 b_L = det(zI - A_L + b_L c_L)
+    / det(zI - A_L) for the loop's state space (:func:`_loop_state_space`), so
+
+        T(z) = prod_i (z - zeros_i) / prod_i (z - poles_i),    S = 1 / T,   L = T - 1,
+
+    the zeros the closed-loop poles (eig(A - B K) and, with an observer, eig(A_c - Kob C_c):
+    separation) and the poles those of the open loop (eig(A) and, with an observer, the
+    compensator's eig(A_c - B_c K_c - Kob C_c)); both monic of one degree, as L is strictly
+    proper. Written with roots so that every design, frequency and derivative is one
+    array operation (d/dθ log|z - r| = Re(j z / (z - r)) on z = e^{jθ}). Each group of
+    roots is one array (m, k) per design or (k,) shared by all designs.
+    """
+
+    zeros: tuple
+    poles: tuple
+    m: int
+
+    def rows(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The zeros (R, nz) and poles (R, np) of the designs `rows` (R,), one row each."""
+        def gather(groups):
+            return np.concatenate([g[rows] if g.ndim == 2 else np.broadcast_to(g, (rows.size, g.size))
+                                   for g in groups], axis=1)
+        return gather(self.zeros), gather(self.poles)
+
+
+def _eig(X: np.ndarray) -> np.ndarray:
+    return np.linalg.eigvals(X).astype(complex)
+
+
+def _loop_roots(A, B, C, K, L, disturbance=False) -> _Loops:
+    """:class:`_Loops` of every design (rows of K, and of Kob = L when 2-D).
+
+    With `disturbance` the compensator's A, B, C, K are the augmented ones of
+    :func:`pneusid.law.augment` (K_a = [K, 1], Kob of n + 1 entries); the plant keeps its
+    n states.
+    """
+    m = K.shape[0]
+    zeros = (_eig(A[None] - B[None, :, None] * K[:, None, :]),)
+    if L is None:
+        return _Loops(zeros=zeros, poles=(_eig(A),), m=m)
+    Ac, Bc, Cc = law.augment(A, B, C) if disturbance else (A, B, C)
+    Kc = np.hstack([K, np.ones((m, 1))]) if disturbance else K
+    observer = _eig(Ac - np.outer(L, Cc)) if L.ndim == 1 else _eig(Ac[None] - L[:, :, None] * Cc[None, None, :])
+    Lm = np.broadcast_to(L, (m, L.shape[-1]))
+    M = Ac[None] - Bc[None, :, None] * Kc[:, None, :] - Lm[:, :, None] * Cc[None, None, :]
+    return _Loops(zeros=zeros + (observer,), poles=(_eig(A), _eig(M)), m=m)
+
+
 def _monic_poly(roots: np.ndarray) -> np.ndarray:
     """Coefficients (highest power first) of prod (z - r), batched over the leading axes."""
     c = np.ones(roots.shape[:-1] + (1,), dtype=complex)
     for k in range(roots.shape[-1]):
-        r = roots[..., k:k + 1]
         c = np.concatenate([c, np.zeros_like(c[..., :1])], axis=-1) - np.concatenate(
-            [np.zeros_like(c[..., :1]), c * r], axis=-1)
+            [np.zeros_like(c[..., :1]), c * roots[..., k:k + 1]], axis=-1)
     return c
 
 
-def _polyval(c: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Horner's rule: coefficient rows c (..., d+1) at z, broadcast against c[..., 0:1]
-    (z of shape (W,) for all rows, or (m, 1) for one point per row)."""
-    out = c[..., :1] + 0 * z
-    for j in range(1, c.shape[-1]):
-        out = out * z + c[..., j:j + 1]
+def _on_circle(c: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Polynomials with coefficient rows c (m, d+1) at z = e^{jθ} of a grid θ (W,): (m, W).
+
+    The coefficients are those of characteristic polynomials of real matrices, so real
+    (their imaginary parts are eigenvalue round-off): p(e^{jθ}) = Σ c_k cos kθ + j Σ c_k
+    sin kθ is one real product with a table of cos and sin, where Horner's rule or the
+    product over the roots makes complex temporaries of the size (m, W). ``einsum``, not
+    ``@``: a threaded BLAS product of this size spends more time starting its threads on a
+    busy machine than multiplying.
+    """
+    k_theta = np.arange(c.shape[-1] - 1, -1, -1)[:, None] * theta[None, :]
+    re_im = np.einsum("mk,kw->mw", np.ascontiguousarray(c.real), np.hstack([np.cos(k_theta), np.sin(k_theta)]))
+    out = np.empty((c.shape[0], theta.size), dtype=complex)
+    out.real, out.imag = re_im[:, :theta.size], re_im[:, theta.size:]
     return out
 
 
-def _char(X: np.ndarray) -> np.ndarray:
-    """det(zI - X) as coefficients, batched over leading axes of X."""
-    return _monic_poly(np.linalg.eigvals(X).astype(complex))
+def _return_difference_on_grid(loops: _Loops, theta: np.ndarray) -> np.ndarray:
+    """T(e^{jθ}) = 1 + L of every design on the grid θ (W,): shape (m, W), for bracketing
+    (the refinements evaluate T from the roots, :func:`_factors`)."""
+    z = np.exp(1j * theta)
+    own = {}
+    shared = np.ones(theta.size, dtype=complex)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for key, group, power in (("zeros", loops.zeros, 1), ("poles", loops.poles, -1)):
+            mine = [g for g in group if g.ndim == 2]
+            for g in group:
+                if g.ndim == 1:
+                    shared *= np.prod(z[:, None] - g[None, :], axis=1) ** power
+            own[key] = (_on_circle(_monic_poly(np.concatenate(mine, axis=1)), theta) if mine
+                        else np.ones((loops.m, theta.size), dtype=complex))
+        return shared * own["zeros"] / own["poles"]
 
 
-def _loop_polynomials(A, B, C, K, L, disturbance=False):
-    """The characteristic polynomials that give L(z) of every design (rows of K, and of
-    Kob = L when 2-D), computed once.
-
-    Written with characteristic polynomials so that all designs and all
-    frequencies are one array operation. By the matrix determinant lemma
-    1 + q (zI - X)^-1 p = det(zI - X + p q) / det(zI - X), so the state-feedback
-    loop is K (zI - A)^-1 B = det(zI - (A - B K)) / det(zI - A) - 1; for the PFC-O
-    loop F = det(zI - (M - Kob K)) / det(zI - M) - 1 with M = A - B K - Kob C,
-    G = det(zI - (A - B C)) / det(zI - A) - 1, and L = F G. With `disturbance`
-    the compensator's A, B, C, K are the augmented ones of :func:`pneusid.law.augment`
-    (K_a = [K, 1], Kob of n + 1 entries); G stays the plant's.
-    """
-    m = K.shape[0]
-    pa = _char(A)
-    if L is None:
-        return ("state-feedback", pa, _char(A[None] - B[None, :, None] * K[:, None, :]))
-    Ac, Bc, Cc = law.augment(A, B, C) if disturbance else (A, B, C)
-    Kc = np.hstack([K, np.ones((m, 1))]) if disturbance else K
-    Lm = np.broadcast_to(L, (m, L.shape[-1])) if L.ndim == 1 else L
-    M = Ac[None] - Bc[None, :, None] * Kc[:, None, :] - Lm[:, :, None] * Cc[None, None, :]
-    return ("pfc-o", pa, _char(A - np.outer(B, C)), _char(M), _char(M - Lm[:, :, None] * Kc[:, None, :]))
+def _factors(zeros: np.ndarray, poles: np.ndarray, theta: np.ndarray):
+    """z = e^{jθ} at one point θ (R,) per row of the roots (:meth:`_Loops.rows`), and the
+    factors z - zeros (R, nz), z - poles (R, np) of T there."""
+    z = np.exp(1j * theta)
+    return z, z[:, None] - zeros, z[:, None] - poles
 
 
-def _loop_at(polys, z):
-    """L(z) from :func:`_loop_polynomials`, at z (see :func:`_polyval`)."""
-    if polys[0] == "state-feedback":
-        _, pa, pc = polys
-        return _polyval(pc, z) / _polyval(pa, z) - 1.0
-    _, pa, pg, p0, p1 = polys
-    g = _polyval(pg, z) / _polyval(pa, z) - 1.0
-    return (_polyval(p1, z) / _polyval(p0, z) - 1.0) * g
+def _return_difference_at(zeros: np.ndarray, poles: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """T at z = e^{jθ}, one point θ (R,) per row of the roots, from the roots."""
+    _, dz, dp = _factors(zeros, poles, theta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.prod(dz, axis=1) / np.prod(dp, axis=1)
 
 
-def _on_grid(c: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Coefficient rows c (..., d+1) at z = e^{jθ} for every θ of a grid (W,).
-
-    The coefficients are those of characteristic polynomials of real matrices, so
-    real (their imaginary parts are eigenvalue round-off): p(e^{jθ}) = Σ c_k cos kθ
-    + j Σ c_k sin kθ is one real matrix product with a table of cos and sin, where
-    Horner's rule makes 2d complex temporaries of the size (m, W).
-    """
-    d = c.shape[-1] - 1
-    k_theta = np.arange(d, -1, -1)[:, None] * theta[None, :]
-    out = np.real(c) @ np.hstack([np.cos(k_theta), np.sin(k_theta)])
-    return out[..., :theta.size] + 1j * out[..., theta.size:]
-
-
-def _loop_on_grid(polys, theta: np.ndarray) -> np.ndarray:
-    """L(e^{jθ}) of every design on the grid θ (W,): shape (m, W) (see :func:`_loop_at`)."""
-    if polys[0] == "state-feedback":
-        _, pa, pc = polys
-        return _on_grid(pc, theta) / _on_grid(pa, theta) - 1.0
-    _, pa, pg, p0, p1 = polys
-    g = _on_grid(pg, theta) / _on_grid(pa, theta) - 1.0
-    return (_on_grid(p1, theta) / _on_grid(p0, theta) - 1.0) * g
+def _loop_at(loops: _Loops, rows: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """L(e^{jθ}) = T - 1 at one point θ (R,) per design of `rows` (R,)."""
+    return _return_difference_at(*loops.rows(rows), theta) - 1.0
 
 
 def _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance=False):
@@ -340,10 +376,10 @@ def _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance=False):
     return A, B, C, K, L, v.positive(ts_s, "ts_s")
 
 
-_THETA = np.linspace(np.pi / _N_THETA, np.pi, _N_THETA)
-# The finer grid of one design's margins (:func:`margins`), where the cost of 8 times the
+_THETA = np.linspace(0.0, np.pi, _N_THETA + 1)
+# The finer grid of one design's margins (:func:`margins`), where the cost of 32 times the
 # points is nothing: two crossings closer than one of its steps would be taken for none.
-_THETA_FINE = np.linspace(np.pi / (8 * _N_THETA), np.pi, 8 * _N_THETA)
+_THETA_FINE = np.linspace(0.0, np.pi, 32 * _N_THETA + 1)
 
 
 def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
@@ -373,10 +409,13 @@ def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = F
 
     Notes
     -----
-    |S| is evaluated on 1024 points of θ = ωTs in (0, π], then the largest
-    sample of each design is refined by golden-section search between its
-    neighbours; a design whose closed loop is unstable still gets a number
-    (its Ms says nothing of robustness: check stability first).
+    |S| = |1 / T| with T = 1 + L the return difference, the ratio of the closed-loop
+    and open-loop characteristic polynomials (matrix determinant lemma), evaluated from
+    their roots. It is sampled on 257 points of θ = ωTs over [0, π]; every local maximum
+    of the samples (θ = 0 and π included) is refined by safeguarded Newton steps on
+    d/dθ log|S| within its neighbouring cells, and the largest is Ms (never below the
+    largest sample). A design whose closed loop is unstable still gets a number (its Ms
+    says nothing of robustness: check stability first).
 
     Examples
     --------
@@ -390,8 +429,8 @@ def sensitivity_peak(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = F
     True
     """
     A, B, C, K, L, ts = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
-    polys = _loop_polynomials(A, B, C, K, L, disturbance)
-    return _peak(polys, _loop_on_grid(polys, _THETA), ts)
+    loops = _loop_roots(A, B, C, K, L, disturbance)
+    return _peak(loops, _THETA, _return_difference_on_grid(loops, _THETA), ts)
 
 
 def delay_margin(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False) -> np.ndarray:
@@ -415,11 +454,13 @@ def delay_margin(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
 
     Notes
     -----
-    Where |L| >= 1 at the Nyquist frequency a whole-sample delay may destabilise the
-    loop before the crossovers say (:func:`margins` checks those by eigenvalues).
-    The crossovers are the sign changes of |L| - 1 on the 1024-point grid of
-    :func:`sensitivity_peak`, each refined by bisection; two crossovers closer
-    together than one grid step (π/1024 rad per sample) would be missed.
+    Where |L| >= 1 at the Nyquist frequency (and the loop is stable) a whole-sample
+    delay may destabilise the loop before the crossovers say: the margin is then capped
+    by the first whole number of samples with which the closed-loop eigenvalues leave
+    the unit circle, as :func:`margins` does (one definition, :func:`_delay_margin`).
+    The crossovers are the sign changes of |L| - 1 on the 257-point grid of
+    :func:`sensitivity_peak`, each refined by safeguarded Newton steps on log|L|; two
+    crossovers closer together than one grid step (π/256 rad per sample) would be missed.
 
     Examples
     --------
@@ -432,43 +473,191 @@ def delay_margin(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
     True
     """
     A, B, C, K, L, _ = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
-    polys = _loop_polynomials(A, B, C, K, L, disturbance)
-    return _delay_margin(polys, _loop_on_grid(polys, _THETA))
+    loops = _loop_roots(A, B, C, K, L, disturbance)
+    T = _return_difference_on_grid(loops, _THETA)
+    return _delay_margin(loops, _loop_state_space(A, B, C, K, L, disturbance),
+                         _gain_crossovers(loops, _THETA, T))
 
 
-def _peak(polys, Lw: np.ndarray, ts: float):
-    """Ms and its frequency of every design from L on the grid :data:`_THETA` (`Lw`, (m, W)),
-    refined per design (the body of :func:`sensitivity_peak`)."""
-    def s_at(theta):  # |S| at one point per design
-        return 1.0 / np.abs(1.0 + _loop_at(polys, np.exp(1j * theta)[:, None])[:, 0])
+def _newton_in_brackets(f, lo, hi, x, *, negative_at_lo=None):
+    """Safeguarded Newton steps (Numerical Recipes' ``rtsafe``) on every bracket at once.
 
-    s = 1.0 / np.abs(1.0 + Lw)
-    i = np.argmax(s, axis=1)
-    lo = _THETA[np.maximum(i - 1, 0)]
-    hi = _THETA[np.minimum(i + 1, _N_THETA - 1)]
-    best_t, best_s = _THETA[i], s[np.arange(s.shape[0]), i]
-    # Golden-section search by hand: scipy.optimize.minimize_scalar refines one function
-    # of one variable at a time; this refines the peak of every design at once.
-    g = (math.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(_REFINE_STEPS):
-        t1, t2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        s1, s2 = s_at(t1), s_at(t2)
-        left = s1 > s2
-        hi = np.where(left, t2, hi)
-        lo = np.where(left, lo, t1)
-        for t, sv in ((t1, s1), (t2, s2)):
-            better = sv > best_s
-            best_s = np.where(better, sv, best_s)
-            best_t = np.where(better, t, best_t)
-    return best_s, best_t / ts
+    `f(x)` gives (g, g') at the points x (R,): the function whose root is sought in
+    [lo, hi] and its derivative. `negative_at_lo` (R,) of bool: whether g(lo) < 0 (a sign
+    change in the bracket, kept by the sign of g); None for the maximum of a function
+    whose derivative g is (decreasing through its root; the bracket kept by g > 0 on its
+    left, and only uphill Newton steps taken).
+    A Newton step that leaves the bracket, or does not exist, is a bisection. Stops when
+    every step is below :data:`_NEWTON_TOL` (quadratic convergence: a few steps from a
+    grid cell) or after :data:`_NEWTON_MAX_STEPS`. Returns the points and the last (g, g').
+    """
+    for _ in range(_NEWTON_MAX_STEPS):
+        g, dg = f(x)
+        left = (g < 0) == negative_at_lo if negative_at_lo is not None else g > 0
+        lo, hi = np.where(left, x, lo), np.where(left, hi, x)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            delta = g / dg
+        step = x - delta
+        # a converged point may sit on its bracket's edge, where the last step is round-off
+        ok = np.isfinite(step) & (((step > lo) & (step < hi)) | (np.abs(delta) <= _NEWTON_TOL))
+        if negative_at_lo is None:
+            ok &= dg < 0  # toward a maximum only
+        x_new = np.where(ok, step, 0.5 * (lo + hi))
+        done = np.all(np.abs(x_new - x) <= _NEWTON_TOL)
+        x = x_new
+        if done:
+            break
+    return x
 
 
-def _delay_margin(polys, Lw: np.ndarray) -> np.ndarray:
-    """The delay margin (samples) of every design from L on the grid :data:`_THETA`
-    (`Lw`, (m, W)), crossovers refined per design (the body of :func:`delay_margin`)."""
-    rows, theta_c, L_c = _gain_crossovers(polys, _THETA, Lw)
-    out = np.full(Lw.shape[0], np.inf)
-    np.minimum.at(out, rows, _lag_rad(L_c) / theta_c)
+def _peak(loops: _Loops, theta: np.ndarray, T: np.ndarray, ts: float):
+    """Ms and its frequency of every design from T on the grid `theta` (`T`, (m, W)): every
+    local maximum of |S| on the grid (θ = 0 and π included, where |S| is even) refined by
+    Newton's method on d/dθ log|S| in the cells either side, the largest kept."""
+    with np.errstate(divide="ignore"):
+        s = 1.0 / np.abs(T)
+    ext = np.concatenate([s[:, 1:2], s, s[:, -2:-1]], axis=1)  # |S| is even about 0 and π
+    rows, cols = np.nonzero((s >= ext[:, :-2]) & (s >= ext[:, 2:]))
+    lo = theta[np.maximum(cols - 1, 0)]
+    hi = theta[np.minimum(cols + 1, theta.size - 1)]
+    zeros, poles = loops.rows(rows)
+
+    def slope(t):  # d/dθ and d²/dθ² of log|S| = Σ log|z - poles| - Σ log|z - zeros|
+        z, dz, dp = _factors(zeros, poles, t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            iz, ip = 1.0 / dz, 1.0 / dp
+        g = np.real(1j * z * (np.sum(ip, axis=1) - np.sum(iz, axis=1)))
+        dg = np.real(z * (np.sum(poles * ip * ip, axis=1) - np.sum(zeros * iz * iz, axis=1)))
+        return g, dg
+
+    # start at the vertex of the parabola through log|S| at the three samples
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y0, y1, y2 = (np.log(ext[rows, cols + k]) for k in range(3))
+        shift = 0.5 * (y0 - y2) / (y0 - 2.0 * y1 + y2)
+    step = theta[1] - theta[0]
+    start = theta[cols] + np.where(np.isfinite(shift), np.clip(shift, -0.5, 0.5), 0.0) * step
+    t = _newton_in_brackets(slope, lo, hi, np.clip(start, lo, hi))
+    with np.errstate(divide="ignore"):
+        s_t = 1.0 / np.abs(_return_difference_at(zeros, poles, t))
+    # a step that did not climb leaves the grid's own sample, so Ms is never below it
+    better = s_t > s[rows, cols]
+    t, s_t = np.where(better, t, theta[cols]), np.where(better, s_t, s[rows, cols])
+    ms, w = np.full(loops.m, np.nan), np.full(loops.m, np.nan)
+    order = np.lexsort((-s_t, rows))  # by design, largest first
+    first = order[np.r_[True, rows[order][1:] != rows[order][:-1]]] if rows.size else order
+    ms[rows[first]], w[rows[first]] = s_t[first], t[first] / ts
+    return ms, w
+
+
+def _gain_crossovers(loops: _Loops, theta: np.ndarray, T: np.ndarray):
+    """Rows, θ and L of every gain crossover |L(e^{jθ})| = 1 of the designs, from T on the
+    grid `theta`: the cells where |L| - 1 changes sign, each refined by Newton's method on
+    log|L| (safeguarded by the cell)."""
+    with np.errstate(invalid="ignore"):
+        below = np.abs(T - 1.0) < 1.0
+    rows, cols = np.nonzero(below[:, :-1] != below[:, 1:])
+    zeros, poles = loops.rows(rows)
+
+    def log_gain(t):  # log|L| and its derivative Re(L'/L), L' = dT/dθ = T jz (Σ 1/dz - Σ 1/dp)
+        z, dz, dp = _factors(zeros, poles, t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            T_t = np.prod(dz, axis=1) / np.prod(dp, axis=1)
+            L_t = T_t - 1.0
+            dL = T_t * 1j * z * (np.sum(1.0 / dz, axis=1) - np.sum(1.0 / dp, axis=1))
+            return np.log(np.abs(L_t)), np.real(dL / L_t)
+
+    # start where log|L| interpolated linearly across the cell is 0
+    lo, hi = theta[cols], theta[cols + 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        h_lo, h_hi = np.log(np.abs(T[rows, cols] - 1.0)), np.log(np.abs(T[rows, cols + 1] - 1.0))
+        start = lo + (hi - lo) * h_lo / (h_lo - h_hi)
+    start = np.where(np.isfinite(start) & (start > lo) & (start < hi), start, 0.5 * (lo + hi))
+    theta_c = _newton_in_brackets(log_gain, lo, hi, start, negative_at_lo=below[rows, cols])
+    return rows, theta_c, _return_difference_at(zeros, poles, theta_c) - 1.0
+
+
+def _lag_rad(L_c: np.ndarray) -> np.ndarray:
+    """Clockwise angle (rad, in [0, 2π)) that turns L onto -1: the delay e^{-jθd} turns
+    L clockwise, so an extra delay of lag/θ samples puts that point of L on -1."""
+    return np.mod(np.angle(L_c) - np.pi, 2.0 * np.pi)
+
+
+def _loop_state_space(A, B, C, K, L, disturbance=False):
+    """A state space (A_L, b_L, c_L) of every design's L(z) = c_L (zI - A_L)^-1 b_L.
+
+    State feedback: (A, B, K). PFC-O: the plant's state x and the compensator's
+    x̂ (augmented with d̂ for a disturbance observer), fed by the plant input u,
+
+        A_L = [[A, 0], [Kob C, A_c - B_c K_c - Kob C_c]],  b_L = [B; 0],  c_L = [0, K_c],
+
+    a realisation that is not reduced, so A_L - b_L c_L is the closed loop with
+    every mode of the real one (:func:`pneusid.law.closed_loop_matrices`),
+    and A_L - k b_L c_L the closed loop with the loop gain scaled by k.
+
+    Returns
+    -------
+    A_L : ndarray, shape (m, N, N)
+    b_L : ndarray, shape (N,)
+    c_L : ndarray, shape (m, N)
+    """
+    m, n = K.shape
+    if L is None:
+        return np.broadcast_to(A, (m, n, n)), B, K
+    Ac, Bc, Cc = law.augment(A, B, C) if disturbance else (A, B, C)
+    Kc = np.hstack([K, np.ones((m, 1))]) if disturbance else K
+    Lm = np.broadcast_to(L, (m, L.shape[-1]))
+    N = Bc.size
+    A_L = np.zeros((m, n + N, n + N))
+    A_L[:, :n, :n] = A
+    A_L[:, n:, :n] = Lm[:, :, None] * C[None, None, :]
+    A_L[:, n:, n:] = Ac[None] - Bc[None, :, None] * Kc[:, None, :] - Lm[:, :, None] * Cc[None, None, :]
+    return A_L, np.concatenate([B, np.zeros(N)]), np.hstack([np.zeros((m, n)), Kc])
+
+
+def _first_destabilising_delay(A_L, b_L, c_L, up_to: np.ndarray) -> np.ndarray:
+    """The least whole number of samples d <= up_to of extra input delay z^-d with which the
+    closed loop (A_L (R, N, N), b_L (N,), c_L (R, N)) of each loop is unstable, as floats
+    (inf: none), all loops at once for each d."""
+    R, n = c_L.shape
+    out = np.full(R, np.inf)
+    for d in range(1, int(up_to.max(initial=0)) + 1):
+        live = np.nonzero((up_to >= d) & ~np.isfinite(out))[0]
+        if live.size == 0:
+            break
+        # the delay line of d samples in front of the plant input: u_L(k) = w(k - d)
+        M = np.zeros((live.size, n + d, n + d))
+        M[:, :n, :n] = A_L[live]
+        M[:, :n, n + d - 1] = b_L
+        M[:, n, :n] = -c_L[live]  # negative feedback into the line
+        M[:, n + 1:, n:n + d - 1] = np.eye(d - 1)
+        unstable = np.max(np.abs(np.linalg.eigvals(M)), axis=1) >= 1.0
+        out[live[unstable]] = float(d)
+    return out
+
+
+def _delay_margin(loops: _Loops, state_space, crossovers) -> np.ndarray:
+    """The delay margin (samples) of every design from its gain crossovers (`crossovers`,
+    the rows, θ and L of :func:`_gain_crossovers`): the least lag/θ over them, then, for a
+    stable loop with |L| >= 1 at the Nyquist frequency, capped by the first whole number of
+    samples that destabilises it (the one definition of :func:`delay_margin`,
+    :func:`loop_robustness` and :func:`margins`).
+
+    There the turn e^{-jθd} of a fractional delay d is no discrete system (e^{-jπd} is not
+    real), so the crossover argument no longer bounds whole-sample delays; the closed-loop
+    eigenvalues with the delay line do.
+    """
+    rows, theta_c, L_c = crossovers
+    out = np.full(loops.m, np.inf)
+    with np.errstate(divide="ignore"):
+        np.minimum.at(out, rows, _lag_rad(L_c) / theta_c)
+    every = np.arange(loops.m)
+    zeros, poles = loops.rows(every)
+    stable = np.all(np.abs(zeros) < 1.0, axis=1)
+    nyquist = np.abs(_return_difference_at(zeros, poles, np.full(loops.m, np.pi)) - 1.0)
+    cap = np.nonzero(stable & np.isfinite(out) & (nyquist >= 1.0))[0]
+    if cap.size:
+        A_L, b_L, c_L = state_space
+        out[cap] = np.minimum(out[cap], _first_destabilising_delay(A_L[cap], b_L, c_L[cap], np.ceil(out[cap])))
     return out
 
 
@@ -507,32 +696,18 @@ def loop_robustness(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = Fa
     True
     """
     A, B, C, K, L, ts = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
-    polys = _loop_polynomials(A, B, C, K, L, disturbance)
-    Lw = _loop_on_grid(polys, _THETA)
-    ms, w = _peak(polys, Lw, ts)
-    return ms, w, _delay_margin(polys, Lw)
+    loops = _loop_roots(A, B, C, K, L, disturbance)
+    T = _return_difference_on_grid(loops, _THETA)
+    ms, w = _peak(loops, _THETA, T, ts)
+    return ms, w, _delay_margin(loops, _loop_state_space(A, B, C, K, L, disturbance),
+                                _gain_crossovers(loops, _THETA, T))
 
 
 def _loop_matrices(design, observer=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A state space (A_L, b_L, c_L) of L(z) = c_L (zI - A_L)^-1 b_L (module docstring).
-
-    State feedback: (A, B, K). PFC-O: the plant's state x and the compensator's
-    x̂ (augmented with d̂ for a disturbance observer), fed by the plant input u,
-
-        A_L = [[A, 0], [Kob C, A_c - B_c K_c - Kob C_c]],  b_L = [B; 0],  c_L = [0, K_c],
-
-    a realisation that is not reduced, so A_L - b_L c_L is the closed loop with
-    every mode of the real one (:func:`pneusid.controllers.closed_loop_matrices`),
-    and A_L - k b_L c_L the closed loop with the loop gain scaled by k.
-    """
-    A, B, C, K, L, _ = _matrices(design, observer)
-    if L is None:
-        return A, B, K
-    m = law.matrices(design, observer)
-    n, N = B.size, m.B.size
-    A_L = np.block([[A, np.zeros((n, N))],
-                    [np.outer(L, C), m.A - np.outer(m.B, m.K) - np.outer(L, m.C)]])
-    return A_L, np.concatenate([B, np.zeros(N)]), np.concatenate([np.zeros(n), m.K])
+    """The state space (A_L, b_L, c_L) of :func:`_loop_state_space` of one design."""
+    A, B, C, K, L, dist = _matrices(design, observer)
+    A_L, b_L, c_L = _loop_state_space(A, B, C, K[None, :], L, dist)
+    return A_L[0], b_L, c_L[0]
 
 
 def _stable_with_gain(A_L: np.ndarray, b_L: np.ndarray, c_L: np.ndarray, k: float) -> bool:
@@ -540,41 +715,22 @@ def _stable_with_gain(A_L: np.ndarray, b_L: np.ndarray, c_L: np.ndarray, k: floa
     return bool(np.max(np.abs(np.linalg.eigvals(A_L - k * np.outer(b_L, c_L)))) < 1.0)
 
 
-def _sign_changes(values: np.ndarray, evaluate, theta: np.ndarray):
-    """Every sign change of `values` (m, W) along the grid `theta`, refined by bisection.
+def _phase_crossovers(loops: _Loops, theta: np.ndarray, T: np.ndarray):
+    """Rows and θ of every sign change of Im L on the grid `theta` (T on it, (m, W)), each
+    refined by Newton's method on Im L (safeguarded by the cell); a sign change through a
+    pole of L is among them (the caller checks that L is real there)."""
+    negative = T.imag < 0  # Im L = Im T
+    rows, cols = np.nonzero(negative[:, :-1] != negative[:, 1:])
+    zeros, poles = loops.rows(rows)
 
-    `evaluate(rows, t)` gives the function at one point t[i] for design rows[i].
-    Returns (rows, theta) of the roots, all designs at once.
-    """
-    rows, cols = np.nonzero(np.sign(values[:, :-1]) * np.sign(values[:, 1:]) < 0)
+    def imag(t):  # Im L and Im dL/dθ, dL/dθ = T jz (Σ 1/dz - Σ 1/dp)
+        z, dz, dp = _factors(zeros, poles, t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            T_t = np.prod(dz, axis=1) / np.prod(dp, axis=1)
+        return T_t.imag, np.imag(T_t * 1j * z * (np.sum(1.0 / dz, axis=1) - np.sum(1.0 / dp, axis=1)))
+
     lo, hi = theta[cols], theta[cols + 1]
-    f_lo = values[rows, cols]
-    for _ in range(_REFINE_STEPS):  # bisection of every root at once
-        mid = 0.5 * (lo + hi)
-        f_mid = evaluate(rows, mid)
-        same = np.sign(f_mid) == np.sign(f_lo)
-        lo, f_lo = np.where(same, mid, lo), np.where(same, f_mid, f_lo)
-        hi = np.where(same, hi, mid)
-    return rows, 0.5 * (lo + hi)
-
-
-def _rows_of(polys, rows):
-    """The polynomials of :func:`_loop_polynomials` of the designs `rows`, one per row."""
-    return (polys[0],) + tuple(p[rows] if p.ndim > 1 else p for p in polys[1:])
-
-
-def _gain_crossovers(polys, theta: np.ndarray, Lw: np.ndarray):
-    """Rows, θ and L of every gain crossover |L(e^{jθ})| = 1 on the grid, refined."""
-    def at(rows, t):
-        return _loop_at(_rows_of(polys, rows), np.exp(1j * t)[:, None])[:, 0]
-    rows, theta_c = _sign_changes(np.abs(Lw) - 1.0, lambda r, t: np.abs(at(r, t)) - 1.0, theta)
-    return rows, theta_c, at(rows, theta_c)
-
-
-def _lag_rad(L_c: np.ndarray) -> np.ndarray:
-    """Clockwise angle (rad, in [0, 2π)) that turns L onto -1: the delay e^{-jθd} turns
-    L clockwise, so an extra delay of lag/θ samples puts that point of L on -1."""
-    return np.mod(np.angle(L_c) - np.pi, 2.0 * np.pi)
+    return rows, _newton_in_brackets(imag, lo, hi, 0.5 * (lo + hi), negative_at_lo=negative[rows, cols])
 
 
 def margins(design, observer=None) -> Margins:
@@ -620,37 +776,37 @@ def margins(design, observer=None) -> Margins:
     """
     A, B, C, K, L, dist = _matrices(design, observer)
     ts = float(design.ts_s)
-    polys = _loop_polynomials(A, B, C, K[None, :], L, dist)
+    loops = _loop_roots(A, B, C, K[None, :], L, dist)
+    state_space = _loop_state_space(A, B, C, K[None, :], L, dist)
     theta = _THETA_FINE
-    Lw = _loop_on_grid(polys, theta)  # (1, W)
+    T = _return_difference_on_grid(loops, theta)  # (1, W)
 
     # gain crossovers: the phase margin is the angle from L to -1 at each, the delay
-    # margin the delay that turns the first of them onto -1
-    _, theta_c, L_c = _gain_crossovers(polys, theta, Lw)
+    # margin the delay that turns the first of them onto -1 (:func:`_delay_margin`)
+    crossovers = _gain_crossovers(loops, theta, T)
+    _, theta_c, L_c = crossovers
     pm_each = 180.0 - np.abs(np.angle(L_c, deg=True))
     gain_crossovers = tuple((float(t / ts), float(p)) for t, p in zip(theta_c, pm_each))
     if theta_c.size:
         j = int(np.argmin(pm_each))
         pm, w_pm = float(pm_each[j]), float(theta_c[j] / ts)
-        dm = float(np.min(_lag_rad(L_c) / theta_c))
     else:
-        pm, w_pm, dm = math.inf, math.nan, math.inf
+        pm, w_pm = math.inf, math.nan
+    dm = float(_delay_margin(loops, state_space, crossovers)[0])
 
-    # phase crossovers: Im L = 0 with Re L < 0, and both ends of the circle where L is real
-    def imag_at(rows, t):
-        return _loop_at(_rows_of(polys, rows), np.exp(1j * t)[:, None])[:, 0].imag
-    _, theta_p = _sign_changes(Lw.imag, imag_at, theta)
-    L_p = _loop_at(polys, np.exp(1j * theta_p)[None, :])[0] if theta_p.size else np.zeros(0, complex)
+    # phase crossovers: Im L = 0 with Re L < 0 inside the circle's half (the sweep), and
+    # both ends of it, where L is real
+    rows_p, theta_p = _phase_crossovers(loops, theta[1:-1], T[:, 1:-1])
+    L_p = _loop_at(loops, rows_p, theta_p)
     # a sign change of Im L through a pole is no crossing: L is real at a true one
     real = np.abs(L_p.imag) <= 1e-6 * np.abs(L_p)
     theta_p, L_p = theta_p[real], L_p[real].real
     loop = _loop_matrices(design, observer)
     open_poles = np.linalg.eigvals(loop[0])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ends = _loop_at(polys, np.array([1.0 + 0j, -1.0 + 0j]))[0].real  # z = 1 (ω = 0), z = -1
+    ends = _loop_at(loops, np.zeros(2, dtype=int), np.array([0.0, math.pi])).real  # z = 1 (ω = 0), z = -1
     for t_end, z_end, value in zip((0.0, math.pi), (1.0, -1.0), ends):
         # L is infinite at an open-loop pole on the circle (an integrator at z = 1), which
-        # the polynomials from computed eigenvalues only approach: that end is no crossing
+        # the roots from computed eigenvalues only approach: that end is no crossing
         if np.isfinite(value) and np.min(np.abs(open_poles - z_end)) > 1e-6:
             near = np.abs(theta_p - t_end) < 1e-9  # the same crossing found by the sweep
             theta_p = np.append(theta_p[~near], t_end)
@@ -666,12 +822,6 @@ def margins(design, observer=None) -> Margins:
     if L is not None:
         m = law.matrices(design, observer)
         stable = stable and bool(np.all(np.abs(np.linalg.eigvals(m.A - np.outer(L, m.C))) < 1.0))
-    if stable and math.isfinite(dm) and abs(_loop_at(polys, np.array([-1.0 + 0j]))[0, 0]) >= 1.0:
-        # |L| >= 1 at the Nyquist frequency: the turn e^{-jθd} of a fractional delay d is no
-        # discrete system there (e^{-jπd} is not real), so the crossover argument no longer
-        # bounds whole-sample delays; the first whole number of samples that destabilises the
-        # closed loop (eigenvalues) caps the margin
-        dm = min(dm, _first_destabilising_delay(loop, math.ceil(dm)))
     (gm, w_gm), (gm_lower, w_lower) = _gain_margins(loop, theta_p / ts, k_p,
                                                     confirm=stable)
     ms, w_ms = sensitivity_peak(A, B, C, K[None, :], L, ts_s=ts, disturbance=dist)
@@ -683,24 +833,6 @@ def margins(design, observer=None) -> Margins:
         crossing_method="sweep", gain_margin_lower=gm_lower, lower_phase_crossover_rad_s=w_lower,
         gain_crossovers=gain_crossovers, phase_crossovers=phase_crossovers,
     )
-
-
-def _first_destabilising_delay(loop, up_to: int) -> float:
-    """The least whole number of samples d <= up_to of extra input delay z^-d with which the
-    closed loop of `loop` (A_L, b_L, c_L) is unstable, as a float (inf: none)."""
-    A_L, b_L, c_L = loop
-    n = A_L.shape[0]
-    for d in range(1, up_to + 1):
-        # the delay line of d samples in front of the plant input: u_L(k) = w(k - d)
-        N = n + d
-        M = np.zeros((N, N))
-        M[:n, :n] = A_L
-        M[:n, n + d - 1] = b_L
-        M[n, :n] = -c_L  # negative feedback into the line
-        M[n + 1:, n:n + d - 1] = np.eye(d - 1)
-        if np.max(np.abs(np.linalg.eigvals(M))) >= 1.0:
-            return float(d)
-    return math.inf
 
 
 def _gain_margins(loop, w_rad_s: np.ndarray, k: np.ndarray, *, confirm: bool):
