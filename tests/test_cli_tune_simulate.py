@@ -183,3 +183,25 @@ def test_simulate_start_outside_the_stroke_is_refused(files, argv, message, tmp_
     assert main(["simulate", "--gains", str(gains), "--plant", "rig", *argv, "--plot", str(png)]) == 2
     assert message in capsys.readouterr().err
     assert not png.exists()
+
+
+@pytest.mark.parametrize("bad", ["1.5", "0", "nan"])
+def test_tune_bad_lam_chosen_names_the_option(files, capsys, bad):
+    model, _ = files
+    assert main(["tune", "--model", str(model), "--n1-max", "3", "--lam-chosen", bad]) == 2
+    assert "--lam-chosen must be a finite number > 0 and < 1" in capsys.readouterr().err
+
+
+def test_tune_grid_checks_each_lambda_once():
+    """tune_grid checks its λ grid and chosen λ once each, at its edge; the law it runs them
+    through (pfc.checked_law) does not check them again."""
+    from unittest import mock
+
+    import pneusid.pfc
+    import pneusid.tuning
+
+    with mock.patch.object(pneusid.tuning, "check_lam", wraps=pneusid.tuning.check_lam) as edge, \
+            mock.patch.object(pneusid.pfc, "check_lam", wraps=pneusid.pfc.check_lam) as inner:
+        df = tune_grid(PAPER_EQ1, n1_max=3, duration_s=2.0)
+    assert [c.args[1] for c in edge.call_args_list] == ["lam_values", "chosen_lam"]
+    assert inner.call_count == 0 and len(df) == 19 * 3

@@ -60,7 +60,7 @@ _EXPORTS = {
     ),
     "pneusid.pfc": (
         "FORMS", "MAX_HORIZON", "PAPER_EQ1_CLOSED_LOOP_POLES", "PfcDesign", "PfcGains", "realize",
-        "prediction_matrices", "pfc_gains", "closed_loop_poles", "lam_value", "check_lam", "check_horizon",
+        "prediction_matrices", "pfc_gains", "checked_law", "closed_loop_poles", "lam_value", "check_lam", "check_horizon",
         "design_pfc", "MAX_STATES", "model_states", "check_order"
     ),
     "pneusid.observer": (

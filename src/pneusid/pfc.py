@@ -51,6 +51,7 @@ __all__ = [
     "realize",
     "prediction_matrices",
     "pfc_gains",
+    "checked_law",
     "closed_loop_poles",
     "lam_value",
     "check_lam",
@@ -514,12 +515,12 @@ def pfc_gains(A, B, C, lam, n1, n2=None) -> PfcGains:
             raise ParameterError(
                 f"n2 must be greater than n1 = {int(points[0][i])}; got n2 = {int(points[1][i])}"
             )
-    return _law(A, B, C, lam, points)
+    return checked_law(A, B, C, lam, points)
 
 
-def _law(A, B, C, lam: np.ndarray, points: list) -> PfcGains:
-    """The law of :func:`pfc_gains` on inputs already checked there or by
-    :func:`design_pfc` (each public function checks its own once): float
+def checked_law(A, B, C, lam: np.ndarray, points: list) -> PfcGains:
+    """The law of :func:`pfc_gains` on inputs already checked at a public edge (:func:`pfc_gains`,
+    :func:`design_pfc`, :func:`pneusid.tuning.tune_grid`; each checks its own once): float
     matrices, λ in (0, 1) and one array of coincidence points per point, all of one length."""
     P, H, size = _horizon(A, B, C, int(max(p.max() for p in points)))
     m = lam.size
@@ -624,7 +625,7 @@ def design_pfc(
     A = np.asarray(sys.A, dtype=float)
     B = np.asarray(sys.B, dtype=float).reshape(-1)
     C = np.asarray(sys.C, dtype=float).reshape(-1)
-    g = _law(A, B, C, np.array([lam]), [np.array([n1])] + ([] if n2 is None else [np.array([n2])]))
+    g = checked_law(A, B, C, np.array([lam]), [np.array([n1])] + ([] if n2 is None else [np.array([n2])]))
     if g.refusal[0] is not None:
         raise DesignError(g.refusal[0])
     poles = real_if_real(closed_loop_poles(A, B, g.K)[0])

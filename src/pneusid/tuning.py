@@ -47,7 +47,7 @@ from pneusid.loadcases import LOAD_CASES, LoadCase
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES, ringing
-from pneusid.pfc import FORMS, MAX_HORIZON, check_horizon, check_lam, pfc_gains, realize
+from pneusid.pfc import FORMS, MAX_HORIZON, check_horizon, check_lam, checked_law, realize
 from pneusid.poles import closed_loop_poles
 from pneusid.robustness import loop_robustness, sensitivity_peak
 from pneusid.simulate import pfco_batch
@@ -119,7 +119,9 @@ def _setup(model, observer_poles, duration_s, form) -> _Setup:
 
 # --------------------------------------------------------------------------- core
 def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> pd.DataFrame:
-    g = pfc_gains(s.A, s.B, s.C, lam, n1)  # the one PFC law (eq. 12), as design_pfc
+    """The designs' table on inputs checked once by the public caller (:func:`evaluate`,
+    :func:`tune_grid`)."""
+    g = checked_law(s.A, s.B, s.C, lam, [n1])  # the one PFC law (eq. 12), as design_pfc
     authority = g.authority
     n = s.A.shape[0]
     m = g.lam.size
@@ -218,6 +220,14 @@ def evaluate(
     n1 = check_horizon(n1, "n1")
     if n1.shape != lam.shape:
         raise ParameterError(f"lam and n1 must have the same length; got {lam.size} and {n1.size}")
+    return _checked_evaluate(model, lam, n1, chosen_lam=chosen_lam, observer_poles=observer_poles,
+                             step_mm=step_mm, duration_s=duration_s, u_limit=u_limit, form=form,
+                             options=options)
+
+
+def _checked_evaluate(model, lam, n1, *, chosen_lam, observer_poles, step_mm, duration_s, u_limit, form,
+                      options) -> pd.DataFrame:
+    """:func:`_evaluate` after checking the arguments both public functions share (once each)."""
     return _evaluate(_setup(model, observer_poles, duration_s, form), lam, n1,
                      chosen_lam=check_lam(chosen_lam, "chosen_lam")[0],
                      step_mm=v.real(step_mm, "step_mm"), u_limit=v.positive(u_limit, "u_limit"),
@@ -310,9 +320,9 @@ def tune_grid(
     lam = check_lam(lam_values, "lam_values")
     n1_max = v.integer(n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON)
     L, N1 = np.meshgrid(lam, np.arange(1, n1_max + 1), indexing="ij")
-    return evaluate(model, L.ravel(), N1.ravel(), chosen_lam=chosen_lam,
-                    observer_poles=observer_poles, step_mm=step_mm, duration_s=duration_s,
-                    u_limit=u_limit, form=form, options=options)
+    return _checked_evaluate(model, L.ravel(), N1.ravel(), chosen_lam=chosen_lam,
+                             observer_poles=observer_poles, step_mm=step_mm, duration_s=duration_s,
+                             u_limit=u_limit, form=form, options=options)
 
 
 def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:

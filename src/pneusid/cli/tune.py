@@ -124,7 +124,7 @@ def _tune(args: argparse.Namespace) -> int:
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS, format_metric
     from pneusid.tuning import rank, tune_grid
 
-    lam_chosen = common.lam(args.lam_chosen, "--lam-chosen")
+    lam_chosen = args.lam_chosen  # checked once, by tune_grid (its message names --lam-chosen)
     n1_max = common.coincidence_point(args.n1_max, "--n1-max")
     step = common.step_mm(args.step)
     top_n = v.integer(args.top, "--top", minimum=1)
@@ -138,8 +138,9 @@ def _tune(args: argparse.Namespace) -> int:
     duration = common.duration_s(args.duration, "--duration", ts_s=model.ts_s,
                                  max_samples=common.MAX_TUNE_SAMPLES)
     poles = common.observer_poles(args.observer_poles, len(model.transfer_function().poles()))
-    df = tune_grid(model, n1_max=n1_max, chosen_lam=lam_chosen, observer_poles=poles,
-                   step_mm=step, duration_s=duration, options=DEFAULT_METRIC_OPTIONS)
+    with common.option_names(chosen_lam="--lam-chosen"):
+        df = tune_grid(model, n1_max=n1_max, chosen_lam=lam_chosen, observer_poles=poles,
+                       step_mm=step, duration_s=duration, options=DEFAULT_METRIC_OPTIONS)
     ranked = rank(df, args.rule, chosen_lam=lam_chosen, max_ms=max_ms, **limits)
     cases = note = None
     if case_options is not None:  # the rule's candidates on the load cases: the first that gets there wins
@@ -230,10 +231,11 @@ def _paper_rule(model, args, poles, step, duration):
     from pneusid.pfc import design_pfc
     from pneusid.tuning import rank, tune_grid
 
-    lam_chosen = common.lam(args.lam_chosen, "--lam-chosen")
+    lam_chosen = args.lam_chosen  # checked once, by tune_grid (its message names --lam-chosen)
     n1_max = common.coincidence_point(args.n1_max, "--n1-max")
-    df = tune_grid(model, n1_max=n1_max, chosen_lam=lam_chosen, observer_poles=poles, step_mm=step,
-                   duration_s=duration)
+    with common.option_names(chosen_lam="--lam-chosen"):
+        df = tune_grid(model, n1_max=n1_max, chosen_lam=lam_chosen, observer_poles=poles, step_mm=step,
+                       duration_s=duration)
     row = rank(df, args.rule, chosen_lam=lam_chosen).iloc[0]
     design = design_pfc(model, lam=float(row["lam"]), n1=int(row["n1"]))
     return design, design_observer(design.A, design.C, poles)
