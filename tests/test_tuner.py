@@ -186,7 +186,10 @@ def test_panel_computes_the_next_moves_while_idle(monkeypatch):
 
     p = tuner_panel(start=TunerSettings(lam=0.8, n1=3, duration_s=1.0))
     around = p.neighbours(p.result.settings)
-    assert {(n.lam, n.n1) for n in around} == {(0.75, 3), (0.85, 3), (0.8, 4), (0.8, 2)}
+    assert [(n.lam, n.n1, n.load_kg, n.orientation) for n in around] == [
+        (0.75, 3, 0.0, "horizontal"), (0.85, 3, 0.0, "horizontal"), (0.8, 4, 0.0, "horizontal"),
+        (0.8, 2, 0.0, "horizontal"), (0.8, 3, 1.0, "horizontal"), (0.8, 3, 5.0, "horizontal"),
+        (0.8, 3, 10.0, "horizontal"), (0.8, 3, 0.0, "vertical")]
     assert not any(p.tuner.kept(n) for n in around)  # no event loop ran: nothing was idle
 
     async def idle_then_move():

@@ -144,10 +144,14 @@ class TunerPanel:
         self._prefetch(s)
 
     def neighbours(self, s: TunerSettings) -> list:
-        """The settings one move of the λ slider (a 0.05 step) or of n1 reaches from `s`."""
+        """The settings one move reaches from `s`: the λ slider one 0.05 step, n1 one step (a new
+        design each), then the other load cases and the other mounting (the twin's run only)."""
         out = []
+        other = [o for o in ORIENTATIONS if o != s.orientation]
         for change in ({"lam": round(s.lam - 0.05, 2)}, {"lam": round(s.lam + 0.05, 2)},
-                       {"n1": s.n1 + 1}, {"n1": s.n1 - 1}):
+                       {"n1": s.n1 + 1}, {"n1": s.n1 - 1},
+                       *({"load_kg": float(m)} for m in LOADS_KG if float(m) != s.load_kg),
+                       *({"orientation": o} for o in other)):
             try:
                 out.append(dataclasses.replace(s, **change))
             except PneusidError:  # beyond the range of λ or n1
