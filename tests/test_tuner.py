@@ -13,7 +13,7 @@ import pytest
 from pneusid.errors import ParameterError, UnsafeDesignError
 from pneusid.gains import design_gains, read_gains
 from pneusid.ident.modelfile import PAPER_EQ1
-from pneusid.metrics import run_step_metrics
+from pneusid.metrics import format_metric, run_step_metrics
 from pneusid.reproduction import PAPER_LAM
 from pneusid.rig import PAPER_TWIN_FILE, Rig
 from pneusid.robustness import MS_GUIDELINE, loop_transfer
@@ -175,9 +175,17 @@ def test_panel_starts_where_it_is_told():
     pytest.importorskip("ipywidgets", reason="the panel needs ipywidgets (the notebook extra)")
     from pneusid.tunerpanel import tuner_panel
 
-    start = TunerSettings(lam=0.85, n1=3, load_kg=5.0, step_mm=50.0)
+    start = TunerSettings(lam=0.85, n1=3, load_kg=5.0, step_mm=50.0, duration_s=2.0)
     p = tuner_panel(start=start)
     assert p.result.settings == start and p.controls["lam"].value == pytest.approx(0.85)
+    # another design and load: today's design is listed beside it, put to the same test
+    p.controls["lam"].value = 0.9
+    p.controls["load_kg"].value = 10.0
+    today = tune(PAPER_EQ1, TunerSettings(lam=0.85, n1=3, load_kg=10.0, step_mm=50.0, duration_s=2.0),
+                 grid=p.result.grid)
+    assert p.today.settings == today.settings and p.result.settings.lam == 0.9
+    assert format_metric("iae_mm_s", today.twin_metrics.iae_mm_s, definition=False) in p.verdict.value
+    assert "today's design (λ = 0.85, n1 = 3)" in p.verdict.value
 
 
 def test_panel_computes_the_next_moves_while_idle(monkeypatch):

@@ -22,6 +22,7 @@ through Voilà); :func:`tuner_figure` draws a result.
 from __future__ import annotations
 
 import os
+import dataclasses
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +40,10 @@ from pneusid.robustness import MS_GUIDELINE
 
 __all__ = ["TunerSettings", "TunerResult", "Tuner", "TunerFigure", "tune", "tuner_grid", "grid_choices",
            "tuner_figure", "write_tuned_gains", "write_tuned_header"]
+
+#: The fields of :class:`TunerSettings` that make the design (the rest are the test it is put to).
+_DESIGN_FIELDS = ("lam", "n1", "observer_poles", "offset_free", "disturbance_pole", "hold_band_mm",
+                  "input_compensation")
 
 #: Metrics the panel lists, with their labels.
 _METRICS = {
@@ -124,6 +129,11 @@ class TunerSettings:
                     disturbance_observer=self.offset_free, disturbance_pole=self.disturbance_pole,
                     hold_band_mm=self.hold_band_mm, input_compensation=self.input_compensation)
 
+    def with_design_of(self, other: "TunerSettings") -> "TunerSettings":
+        """These settings' load case, step and duration with the design of `other` (its λ, n1,
+        observer and options): the same test of another design."""
+        return dataclasses.replace(self, **{name: getattr(other, name) for name in _DESIGN_FIELDS})
+
 
 @dataclass(frozen=True, eq=False)
 class TunerResult:
@@ -187,12 +197,15 @@ class TunerResult:
         return (f"GM {m.gain_margin_db:.2f} dB, PM {m.phase_margin_deg:.1f}°, "
                 f"delay margin {m.delay_margin_samples:.2f} samples, Ms {m.ms:.3f}")
 
+    def metric_rows(self) -> list:
+        """The listed step metrics: ``(field, label, twin, linear model, definition)`` per metric."""
+        return [(key, label, getattr(self.twin_metrics, key), getattr(self.linear_metrics, key),
+                 self.definitions[key]) for key, label in _METRICS.items()]
+
     def metrics_table(self) -> pd.DataFrame:
-        """The listed step metrics of both runs, with the definition each used."""
-        rows = [{"metric": label, "twin": getattr(self.twin_metrics, key),
-                 "linear model": getattr(self.linear_metrics, key), "definition": self.definitions[key]}
-                for key, label in _METRICS.items()]
-        return pd.DataFrame(rows)
+        """The listed step metrics of both runs, with the definition each used (:meth:`metric_rows`)."""
+        return pd.DataFrame([{"metric": label, "twin": twin, "linear model": linear, "definition": definition}
+                             for _, label, twin, linear, definition in self.metric_rows()])
 
 
 def tuner_grid(model, *, observer_poles=PAPER_OBSERVER_POLES, step_mm: float = 100.0) -> pd.DataFrame:

@@ -84,7 +84,7 @@ class TunerPanel:
         self.message.add_class("pneusid-tuner-message")
         self.write_button.on_click(lambda _: self.write_gains())
         self.header_button.on_click(lambda _: self.write_header())
-        self.result = None
+        self.result = self.today = None
         self._syncing = False
         self._prefetching = 0  # the generation of the idle work queued (a newer update drops older work)
         c["lam"].observe(self._on_grid_lam, names="value")
@@ -126,6 +126,8 @@ class TunerPanel:
         try:
             s = self.settings()
             self.result = self.tuner.tune(s)
+            # today's design -- where the panel started -- put to the same test, for its metrics
+            self.today = self.tuner.tune(s.with_design_of(self.start))
         except (PneusidError, ValueError) as exc:
             self.result = None
             self.verdict.value = f'<b class="pneusid-tuner-error">not computed: {html.escape(str(exc))}</b>'
@@ -153,10 +155,13 @@ class TunerPanel:
                        *({"load_kg": float(m)} for m in LOADS_KG if float(m) != s.load_kg),
                        *({"orientation": o} for o in other)):
             try:
-                out.append(dataclasses.replace(s, **change))
+                n = dataclasses.replace(s, **change)
             except PneusidError:  # beyond the range of λ or n1
-                pass
-        return out
+                continue
+            out.append(n)
+            if "lam" not in change and "n1" not in change:  # a new test: today's design put to it too
+                out.append(n.with_design_of(self.start))
+        return list(dict.fromkeys(out))  # today's design may be the current one
 
     def _prefetch(self, s: TunerSettings) -> None:
         """While the kernel is idle, compute the designs and runs of :meth:`neighbours`, one piece per turn.
@@ -192,13 +197,15 @@ class TunerPanel:
         r = self.result
         status = "SAFE" if r.safe else "UNSAFE"
         verdict = html.escape(r.verdict_text())
+        today = [row[2] for row in self.today.metric_rows()]
         rows = "".join(
-            f"<tr><td>{html.escape(row.metric)}</td>"
-            f"<td>{html.escape(format_metric(key, getattr(r.twin_metrics, key), definition=False))}</td>"
-            f"<td>{html.escape(format_metric(key, getattr(r.linear_metrics, key), definition=False))}</td>"
-            f"<td><i>{html.escape(row.definition)}</i></td></tr>"
-            for key, row in zip(("rise_time_s", "settling_time_s", "overshoot_percent",
-                                 "steady_state_error_percent", "iae_mm_s"), r.metrics_table().itertuples()))
+            f"<tr><td>{html.escape(label)}</td>"
+            f"<td>{html.escape(format_metric(key, twin, definition=False))}</td>"
+            f"<td>{html.escape(format_metric(key, linear, definition=False))}</td>"
+            f"<td>{html.escape(format_metric(key, was, definition=False))}</td>"
+            f"<td><i>{html.escape(definition)}</i></td></tr>"
+            for (key, label, twin, linear, definition), was in zip(r.metric_rows(), today))
+        t = self.today.settings
         choices = (f"paper's choice λ = {r.paper_choice[0]:g}, n1 = {r.paper_choice[1]}" if r.paper_choice
                    else "paper's rule: no design passes")
         choices += ("; grid's choice (least IAE, no overshoot) "
@@ -208,6 +215,7 @@ class TunerPanel:
                 f'<span class="pneusid-tuner-margins">{html.escape(r.margins_text())}</span><br>'
                 f'<span>{html.escape(choices)}</span>'
                 f'<table class="pneusid-tuner-metrics"><tr><th></th><th>twin</th><th>linear model</th>'
+                f'<th>today\'s design (λ = {t.lam:g}, n1 = {t.n1}), twin</th>'
                 f'<th>definition</th></tr>{rows}</table></div>')
 
     # ---------------------------------------------------------------- actions
