@@ -147,3 +147,25 @@ def test_batch_with_initial_observer_error_matches_object_loop(pfco):
     np.testing.assert_allclose(run.u_pwm[0], u_ref, atol=1e-9)
     np.testing.assert_allclose(run.position_mm[0], y_ref, atol=1e-9)
     assert np.abs(run.u_pwm[1] - run.u_pwm[0]).max() > 1.0  # the error mattered
+
+
+def test_the_compiled_batch_loop_is_the_law_run_as_python(pfco):
+    # pfco_batch runs pneusid.law.saturated_loop compiled by numba; the same function run
+    # by CPython gives the same bits (saturated at the start, an initial observer error)
+    from pneusid import law
+
+    d, obs = pfco
+    K = np.vstack([d.K, 1.3 * d.K, 0.7 * d.K])
+    beta = np.array([d.beta, 1.3 * d.beta, 0.7 * d.beta])
+    r = single_step(100.0, duration_s=0.6)
+    xhat0 = np.array([[3.0, -1.0, 0.5], [0.0, 0.0, 0.0], [-2.0, 0.5, 0.0]])
+    run = pfco_batch(d.A, d.B, d.C, K, beta, obs.Kob, r, xhat0=xhat0)
+    assert np.abs(run.u_pwm).max() == 255.0  # the saturation is exercised
+    e, F = -xhat0, d.A[None] - obs.Kob[None, :, None] * d.C[None, None, :]
+    E = np.empty((r.size, 3, 3))
+    for k in range(r.size):
+        E[k], e = e.T, np.einsum("ijl,il->ij", F, e)
+    y, u = np.empty((3, r.size)), np.empty((3, r.size))
+    law.saturated_loop(d.A, d.B, d.C, K, beta, r, 255.0, np.zeros((3, 3)), E, y, u)
+    np.testing.assert_array_equal(run.position_mm, y)
+    np.testing.assert_array_equal(run.u_pwm, u)

@@ -94,7 +94,8 @@ import numpy as np
 
 from pneusid import _validate as v
 
-__all__ = ["MAX_HOLD_BAND_MM", "dot", "unsaturated_command", "saturate", "advance", "observe", "predict", "augment",
+__all__ = ["MAX_HOLD_BAND_MM", "dot", "unsaturated_command", "saturate", "saturate_value", "saturated_loop",
+           "advance", "observe", "predict", "augment",
            "LawMatrices", "matrices", "closed_loop_matrices", "input_map", "input_inverse", "hold",
            "start_gains", "start_state", "clamp", "restart_input"]
 
@@ -143,6 +144,18 @@ def saturate(v: Any, u_limit: float, *, out: np.ndarray | None = None) -> Any:
     """
     if isinstance(v, np.ndarray):
         return np.clip(v, -u_limit, u_limit, out=out)
+    return saturate_value(v, u_limit)
+
+
+def saturate_value(v: float, u_limit: float) -> float:
+    """One command clipped to [-u_limit, u_limit]: :func:`saturate` of a float, in a form
+    numba compiles too (the batch kernel :func:`saturated_loop`).
+
+    Examples
+    --------
+    >>> saturate_value(300.0, 255.0), saturate_value(-300.0, 255.0), saturate_value(12.5, 255.0)
+    (255.0, -255.0, 12.5)
+    """
     return u_limit if v > u_limit else (-u_limit if v < -u_limit else v)
 
 
@@ -206,6 +219,64 @@ def observe(A: Sequence, B: Sequence, C: Sequence, Kob: Sequence, xhat: Sequence
     """
     e = y - dot(C, xhat)
     return [dot(A[i], xhat) + B[i] * u + Kob[i] * e for i in range(len(B))]
+
+
+def saturated_loop(A, B, C, K, beta, r, u_limit, x0, error, y_out, u_out) -> None:
+    """Saturated PFC-O closed loops of many designs on one linear model, sample by sample.
+
+    The kernel of :func:`pneusid.simulate.pfco_batch`, which compiles it with numba
+    (every function it calls is in this module, so its disk cache follows their
+    source); it runs as plain Python too, to the same bits. Per design i and sample k::
+
+        y(k) = dot(C, x),  u(k) = saturate_value(unsaturated_command(K_i, beta_i, x̂, r(k)), u_limit),
+        x ← A x + B u(k)   (row by row, as :func:`advance`)
+
+    with the estimate x̂ = x - e(k): plant and observer share (A, B), so the
+    estimation error e = x - x̂ obeys e(k+1) = (A - Kob C) e(k) whatever u is
+    (eq. 14) and the observer of eq. (13) needs no state of its own; e(k) is
+    ``error[k, :, i]`` for the first ``error.shape[0]`` samples and 0 after (an
+    empty `error`: a start at rest, x̂ = x).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B, C : ndarray, shape (n,)
+    K : ndarray, shape (m, n)
+    beta : ndarray, shape (m,)
+    r : ndarray, shape (N,)
+        Setpoint.
+    u_limit : float
+    x0 : ndarray, shape (m, n)
+        Initial plant states.
+    error : ndarray, shape (N_e, n, m)
+        Estimation errors x - x̂ of the first N_e samples.
+    y_out, u_out : ndarray, shape (m, N)
+        Filled with the output and the saturated command.
+
+    Examples
+    --------
+    >>> y, u = np.empty((1, 3)), np.empty((1, 3))
+    >>> saturated_loop(np.array([[0.5]]), np.array([0.5]), np.array([1.0]), np.array([[0.6]]),
+    ...                np.array([0.4]), np.ones(3), 10.0, np.zeros((1, 1)), np.zeros((0, 1, 1)), y, u)
+    >>> y.round(12).tolist(), u.round(12).tolist()
+    ([[0.0, 0.2, 0.24]], [[0.4, 0.28, 0.256]])
+    """
+    m, N = u_out.shape
+    n = B.shape[0]
+    x, nxt, xhat = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(m):
+        K_i, beta_i = K[i], beta[i]
+        for j in range(n):
+            x[j] = x0[i, j]
+        for k in range(N):
+            for j in range(n):
+                xhat[j] = x[j] - error[k, j, i] if k < error.shape[0] else x[j]
+            u = saturate_value(unsaturated_command(K_i, beta_i, xhat, r[k]), u_limit)
+            y_out[i, k] = dot(C, x)
+            u_out[i, k] = u
+            for a in range(n):
+                nxt[a] = dot(A[a], x) + B[a] * u
+            x, nxt = nxt, x
 
 
 def predict(A: Sequence, xhat: Sequence) -> list:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -402,6 +403,26 @@ def _per_design(name, value, m, n) -> np.ndarray:
     return v.matrix(arr, name, rows=m, cols=n)
 
 
+@lru_cache(maxsize=1)
+def _saturated_loop():
+    """:func:`pneusid.law.saturated_loop` compiled by numba (once per process, cached on disk).
+
+    The law's functions it calls are registered as compilable where they are (numba's
+    ``register_jitable``), so the compiled loop runs their source as written; they and
+    the loop are all in ``law.py``, which keys the disk cache, so an edit of any
+    invalidates it (numba does not follow calls into other files). numba is imported
+    here, not with the module, so that a CLI command that never simulates a batch
+    loads no compiler.
+    """
+    # numba: its compiler loaded when the kernel is first built (docstring)
+    import numba
+    from numba.extending import register_jitable
+
+    for fn in (law.dot, law.unsaturated_command, law.saturate_value):
+        register_jitable(fn)
+    return numba.njit(cache=True)(law.saturated_loop)
+
+
 def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = TS_S,
                u_limit: float = PWM_LIMIT, x0=None, xhat0=None) -> BatchRun:
     """Saturated PFC-O closed loops of many designs on one linear model at once.
@@ -414,12 +435,13 @@ def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = TS_S,
         x̂(k+1) = A x̂(k) + B u(k) + Kob_i (y(k) - C x̂(k))
         x(k+1)  = A x(k) + B u(k)
 
-    The command is :mod:`pneusid.law` itself (``unsaturated_command`` and
-    ``saturate``, the functions the runtime controller calls), applied to the
-    states of all designs at once; the observer update is eq. (13) of the same
-    law, carried through the estimation error (see the comment in the code).
-    One Python loop over samples (the saturation makes the loop nonlinear, so
-    it cannot be a filter), numpy over designs.
+    The loop is :func:`pneusid.law.saturated_loop`, compiled by numba (once per
+    process, cached on disk): the law's own ``unsaturated_command`` and
+    ``saturate_value``, the functions the runtime controller calls, with the
+    observer update of eq. (13) carried through the estimation error. The
+    saturation makes the loop nonlinear, so it cannot be a filter; compiled, the
+    loop over designs and samples costs about what one numpy operation per sample
+    would.
 
     Parameters
     ----------
@@ -474,34 +496,17 @@ def pfco_batch(A, B, C, K, beta, Kob, setpoint_mm, *, ts_s: float = TS_S,
     ts = v.positive(ts_s, "ts_s")
     N = r.size
 
-    # The law of pneusid.law on arrays: a state is held as (n, n_designs), so
-    # law.dot(K^T, x̂) runs over the n states with one numpy row per state.
-    # Its observer, eq. (13), is carried without a second state: plant and
-    # observer share (A, B), so the estimation error e = x - x̂ obeys
-    # e(k+1) = (A - Kob C) e(k) whatever u is (eq. 14), and
-    #   x̂(k+1) = (A x̂ + B u) + Kob (y - C x̂)   with y = C x
-    # is exactly x(k+1) - e(k+1). So x̂(k) = x(k) - e(k), e computed ahead
-    # (and zero -- x̂ = x -- from the default rest start), and the loop carries
-    # only H[k] = [x(k); u(k)], shape (n + 1, n_designs): per sample the
-    # law's command on x̂(k), then one (n, n+1) matmul for the model.
-    E = None
+    # The observer's estimation error e = x - x̂ (law.saturated_loop) is computed ahead,
+    # only for a start away from rest: it decays at the observer poles, whatever u is.
     e = x0 - xhat0  # (m, n)
+    E = np.zeros((0, n, m))
     if np.any(e != 0):
         F = A[None] - Kob[:, :, None] * C[None, None, :]  # per design A - Kob_i C
         E = np.empty((N, n, m))
-        for k in range(N):  # only for a non-zero initial error; decays at the observer poles
+        for k in range(N):
             E[k] = e.T
             e = np.einsum("ijl,il->ij", F, e)
-    M = np.hstack([A, B[:, None]])  # x(k+1) = M [x(k); u(k)]
-    KT = np.ascontiguousarray(K.T)
-    H = np.empty((N, n + 1, m))
-    H[0, :n] = x0.T
-    for k in range(N):
-        h = H[k]
-        xhat = h[:n] if E is None else h[:n] - E[k]
-        law.saturate(law.unsaturated_command(KT, beta, xhat, r[k]), ul, out=h[n])
-        if k + 1 < N:
-            np.matmul(M, h, out=H[k + 1, :n])
-    Y = np.einsum("j,kjm->mk", C, H[:, :n])
-    U = H[:, n].T.copy()
+    Y, U = np.empty((m, N)), np.empty((m, N))
+    _saturated_loop()(A, B, C, np.ascontiguousarray(K), np.ascontiguousarray(beta), r, ul,
+                      np.ascontiguousarray(x0), E, Y, U)
     return BatchRun(time_s=np.arange(N) * ts, setpoint_mm=r, position_mm=Y, u_pwm=U)

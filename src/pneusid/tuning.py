@@ -92,6 +92,9 @@ _OVERSHOOT_PENALTY = 1000.0
 _UNSTABLE_PENALTY = 1e9
 # Overshoot below this (percent) counts as none (round-off of a monotone response).
 _OVERSHOOT_TOL = 1e-6
+# Designs simulated and measured together by the grid: 64 responses of 1800 samples,
+# position and command, are about 1.8 MB, which a processor's cache holds between passes.
+_BLOCK = 64
 
 
 @dataclass(frozen=True)
@@ -129,13 +132,15 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> p
     dominant = poles[:, 0]
     r = np.full(s.n_samples, float(step_mm))
     metrics = {f: np.full(m, np.nan) for f in StepMetrics.__dataclass_fields__}
-    if authority.any():
-        run = pfco_batch(s.A, s.B, s.C, g.K[authority], g.beta[authority], s.Kob, r,
-                         ts_s=s.ts_s, u_limit=u_limit)
-        res = batch_step_metrics(run.time_s, run.position_mm, r_final=float(step_mm),
-                                 u=run.u_pwm, options=options)
+    rows = np.nonzero(authority)[0]
+    for start in range(0, rows.size, _BLOCK):
+        # a block of designs at a time: its responses stay in the processor's cache from the
+        # simulation through the metrics' passes (each metric is row by row, so the same bits)
+        block = rows[start:start + _BLOCK]
+        run = pfco_batch(s.A, s.B, s.C, g.K[block], g.beta[block], s.Kob, r, ts_s=s.ts_s, u_limit=u_limit)
+        res = batch_step_metrics(run.time_s, run.position_mm, r_final=float(step_mm), u=run.u_pwm, options=options)
         for f, val in res.as_dict().items():
-            metrics[f][authority] = val
+            metrics[f][block] = val
     cols = {"lam": g.lam, "n1": g.n1}
     cols.update({f"K_{i + 1}": g.K[:, i] for i in range(n)})
     cols["beta"] = g.beta
