@@ -4,8 +4,10 @@ The records and their splits are :mod:`pneusid.ident.benchmarksets` (cascaded
 tanks, EMPS, Silverbox; read from ``shared/data/benchmarks`` beside the
 checkout, or ``$PNEUSID_BENCHMARK_DATA``). For each structure
 (:mod:`pneusid.ident.search`) every candidate order is fitted on the training
-part and the one of least simulation RMSE on the selection part is kept; only
-that model is run on the test record, scored as the publications score it: the
+part and the one of least simulation RMSE on the selection part is kept; that
+candidate is fitted again on the whole estimation record (as the published
+baselines make their final estimate once the order is chosen) and only that
+model is run on the test record, scored as the publications score it: the
 free-run RMSE after the state-initialisation window.
 
 The published figures of the same class (Champneys, Beintema, Toth, Schoukens,
@@ -66,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
             if "integrator" in structure and name not in INTEGRATING:
                 continue
             progress = (lambda line: print("   ", line, file=sys.stderr)) if args.verbose else None
-            result = search(structure, data.train, data.select, n_init=data.n_init, progress=progress)
+            result = search(structure, data.train, data.select, n_init=data.n_init, refit=data.estimation,
+                            progress=progress)
             test = benchmarksets.simulation_rmse(result.model, data.test, data.n_init)
             kept.append(result)
             cls = _published_class(structure)

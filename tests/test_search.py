@@ -35,7 +35,9 @@ def test_the_kept_candidate_is_the_least_selection_rmse():
 
 def test_rank_orders_by_the_selection_score():
     train, select = _record(2, 1500), _record(3, 800)
-    results = [search(s, train, select, n_init=20, max_order=3) for s in ("arx-integrator", "arx")]
+    # max_order 2: an integrating model with three B coefficients could cancel its pole at
+    # z = 1 by a zero there and represent this stable system exactly
+    results = [search(s, train, select, n_init=20, max_order=2) for s in ("arx-integrator", "arx")]
     ranked = rank(results)
     assert [r.select_rmse for r in ranked] == sorted(r.select_rmse for r in results)
     assert ranked[0].structure == "arx"  # a stable system: the imposed integrator loses

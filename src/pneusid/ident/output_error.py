@@ -453,6 +453,9 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: LinearBlock, ts_s: float, *,
         n_eval += nfev
         converged = bool(status > 0)
     f = _from_w(best)
+    if not block.stable(f):  # a reflection coefficient tanh(w) that rounded to 1
+        raise IdentificationError(f"oe: the search ended with a pole on the unit circle (nf={block.nf}, "
+                                  f"nb={block.nb}, nk={block.nk}); the data do not support that many poles")
     lin, e = problem.solve(f)
     nb = block.nb
     b = lin[:nb]

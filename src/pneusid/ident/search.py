@@ -5,7 +5,11 @@ The rule every structure follows (the protocol of the published benchmarks,
 :mod:`pneusid.ident.benchmarksets`): fit on ``train``, score the free run on
 ``select`` after its first ``n_init`` samples (the state fitted on those
 alone, :func:`pneusid.ident.benchmarksets.simulation_rmse`), keep the least.
-The test record plays no part. :func:`rank` orders the kept models of several
+The test record plays no part. With ``refit`` the kept candidate is then fitted
+again on the whole estimation record (training and selection parts), as the
+published baselines make their final estimate once the orders are chosen
+(Champneys et al. 2024: "obtained through validation, final estimate on full
+training+val dataset"). :func:`rank` orders the kept models of several
 structures by the same score.
 """
 
@@ -37,6 +41,21 @@ _MEAN = {"detrend": "mean"}
 SEARCH_STRUCTURES = ("arx", "oe", "ss", "arx-integrator", "oe-integrator", "hammerstein-integrator", "narx")
 
 
+def _arx_integrator_refined(d: IdData, na: int, nb: int, nk: int) -> Any:
+    """The integrating ARX polynomials ``A_d(q) (1 - q^-1) y = B(q) u`` refined on the
+    simulation error (MATLAB ``arxOptions('Focus', 'simulation')``).
+
+    Why not the least-squares fit alone: it minimises the one-step error of the
+    increments, which weights the high frequencies; on a finely sampled
+    integrating record (EMPS, 1 kHz) its free run then drifts. The refinement is
+    the output-error search of the same orders, started from that ARX estimate
+    (its first start), so its free-run error on the training data is never
+    above the ARX model's; the model is the output-error form of those
+    polynomials (structure "oe"), with the integrator kept at z = 1.
+    """
+    return oe(d, nf=na, nb=nb, nk=nk, integrator=True, **_MEAN)
+
+
 @dataclass(frozen=True)
 class Candidate:
     """One structure and order to try: a label and the fit on (training) data."""
@@ -61,11 +80,11 @@ def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
                     out.append(Candidate(f"[{na} {nb} {nk}]", lambda d, o=(na, nb, nk): arx(d, na=o[0], nb=o[1],
                                                                                               nk=o[2], **_MEAN)))
     elif structure == "arx-integrator":
-        for na in range(0, min(6, max_order) + 1):
-            for nb in range(1, min(6, max_order) + 1):
+        for na in range(0, min(3, max_order) + 1):
+            for nb in range(1, min(3, max_order) + 1):
                 for nk in (0, 1):
-                    out.append(Candidate(f"[{na} {nb} {nk}]", lambda d, o=(na, nb, nk): arx(
-                        d, na=o[0], nb=o[1], nk=o[2], integrator=True, **_MEAN)))
+                    out.append(Candidate(f"[{na} {nb} {nk}]", lambda d, o=(na, nb, nk): _arx_integrator_refined(
+                        d, *o)))
     elif structure == "oe":
         for n in range(1, min(4, max_order) + 1):
             for nk in (0, 1):
@@ -98,15 +117,18 @@ class SearchResult:
     structure, label : str
         The structure and the kept candidate's orders.
     model : IdentifiedModel
-        Fitted on the training part.
+        Fitted on the training part, or on the `refit` data when given.
     select_rmse : float
-        Its simulation RMSE on the selection part (the score it was kept by).
+        The simulation RMSE on the selection part of its fit on the training
+        part (the score it was kept by).
     fit_time_s : float
-        Wall time of its own fit.
+        Wall time of the kept model's own fit (the refit when there is one).
     search_time_s : float
         Wall time of the whole search (every candidate fitted and scored).
     scores : dict
         Selection RMSE by candidate label (inf for one that failed or diverged).
+    refitted : bool
+        Whether `model` is the refit on the whole estimation record.
     """
 
     structure: str
@@ -116,10 +138,11 @@ class SearchResult:
     fit_time_s: float
     search_time_s: float
     scores: dict = field(default_factory=dict)
+    refitted: bool = False
 
 
 def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_order: int = 10,
-           progress: Callable[[str], None] | None = None) -> SearchResult:
+           refit: IdData | None = None, progress: Callable[[str], None] | None = None) -> SearchResult:
     """Fit every candidate of `structure` on `train`; keep the least simulation RMSE on `select`.
 
     Parameters
@@ -131,6 +154,9 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
         Samples of `select` that initialise the state (not scored).
     max_order : int, keyword-only
         No candidate order above it (default 10; see :func:`candidates`).
+    refit : IdData, keyword-only, optional
+        The data the kept candidate is fitted on again once chosen (the whole
+        estimation record, training then selection part); None keeps the fit on `train`.
     progress : callable, keyword-only, optional
         Called with one line per candidate.
 
@@ -161,8 +187,13 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
             best = (score, cand.label, model, fit_time)
     if best is None:
         raise IdentificationError(f"{structure}: no candidate could be fitted on the training data")
-    return SearchResult(structure=structure, label=best[1], model=best[2], select_rmse=best[0], fit_time_s=best[3],
-                        search_time_s=time.perf_counter() - start, scores=scores)
+    score, label, model, fit_time = best
+    if refit is not None:
+        t0 = time.perf_counter()
+        model = next(c for c in candidates(structure, max_order=max_order) if c.label == label).fit(refit)
+        fit_time = time.perf_counter() - t0
+    return SearchResult(structure=structure, label=label, model=model, select_rmse=score, fit_time_s=fit_time,
+                        search_time_s=time.perf_counter() - start, scores=scores, refitted=refit is not None)
 
 
 def rank(results: list[SearchResult]) -> list[SearchResult]:
