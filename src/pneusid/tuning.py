@@ -47,7 +47,7 @@ from pneusid.loadcases import LOAD_CASES, LoadCase
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, StepMetrics, batch_step_metrics
 from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEFAULT_MIN_DELAY_MARGIN_SAMPLES, ringing
-from pneusid.pfc import FORMS, MAX_HORIZON, check_horizon, check_lam, pfc_gains, realize
+from pneusid.pfc import FORMS, MAX_HORIZON, check_horizon, check_lam, checked_law, realize
 from pneusid.poles import closed_loop_poles
 from pneusid.robustness import loop_robustness, sensitivity_peak
 from pneusid.simulate import pfco_batch
@@ -119,7 +119,9 @@ def _setup(model, observer_poles, duration_s, form) -> _Setup:
 
 # --------------------------------------------------------------------------- core
 def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> pd.DataFrame:
-    g = pfc_gains(s.A, s.B, s.C, lam, n1)  # the one PFC law (eq. 12), as design_pfc
+    """The designs' table on inputs checked once by the public caller (:func:`evaluate`,
+    :func:`tune_grid`)."""
+    g = checked_law(s.A, s.B, s.C, lam, [n1])  # the one PFC law (eq. 12), as design_pfc
     authority = g.authority
     n = s.A.shape[0]
     m = g.lam.size
@@ -218,6 +220,14 @@ def evaluate(
     n1 = check_horizon(n1, "n1")
     if n1.shape != lam.shape:
         raise ParameterError(f"lam and n1 must have the same length; got {lam.size} and {n1.size}")
+    return _checked_evaluate(model, lam, n1, chosen_lam=chosen_lam, observer_poles=observer_poles,
+                             step_mm=step_mm, duration_s=duration_s, u_limit=u_limit, form=form,
+                             options=options)
+
+
+def _checked_evaluate(model, lam, n1, *, chosen_lam, observer_poles, step_mm, duration_s, u_limit, form,
+                      options) -> pd.DataFrame:
+    """:func:`_evaluate` after checking the arguments both public functions share (once each)."""
     return _evaluate(_setup(model, observer_poles, duration_s, form), lam, n1,
                      chosen_lam=check_lam(chosen_lam, "chosen_lam")[0],
                      step_mm=v.real(step_mm, "step_mm"), u_limit=v.positive(u_limit, "u_limit"),
@@ -310,9 +320,9 @@ def tune_grid(
     lam = check_lam(lam_values, "lam_values")
     n1_max = v.integer(n1_max, "n1_max", minimum=1, maximum=MAX_HORIZON)
     L, N1 = np.meshgrid(lam, np.arange(1, n1_max + 1), indexing="ij")
-    return evaluate(model, L.ravel(), N1.ravel(), chosen_lam=chosen_lam,
-                    observer_poles=observer_poles, step_mm=step_mm, duration_s=duration_s,
-                    u_limit=u_limit, form=form, options=options)
+    return _checked_evaluate(model, L.ravel(), N1.ravel(), chosen_lam=chosen_lam,
+                             observer_poles=observer_poles, step_mm=step_mm, duration_s=duration_s,
+                             u_limit=u_limit, form=form, options=options)
 
 
 def _ringing(df: pd.DataFrame, max_modulus: float) -> np.ndarray:
@@ -850,7 +860,7 @@ class RobustResult:
         """The same objective for the designs of another evaluation on the same scenarios.
 
         E.g. the paper rule's worst IAE beside the robust design's:
-        ``res.objective_of(montecarlo.evaluate([paper], res.evaluation.scenarios))``.
+        ``res.objective_of(montecarlo.evaluate_scenarios([paper], res.evaluation.scenarios))``.
         """
         if len(evaluation.scenarios) != len(self.evaluation.scenarios) or \
                 evaluation.scenarios != self.evaluation.scenarios:
@@ -938,7 +948,7 @@ class RobustSettings:
         chatter than the design the search is meant to improve on; the count and
         its source are stated in ``conditions["chatter_bound"]``. None: no constraint.
     step_mm, duration_s, options, chunk_size
-        As :func:`pneusid.montecarlo.evaluate` (chunk size None: its
+        As :func:`pneusid.montecarlo.evaluate_scenarios` (chunk size None: its
         :data:`~pneusid.montecarlo.DEFAULT_CHUNK_SIZE`).
     form : str or None
         Realisation of the model (:func:`pneusid.pfc.realize`).
@@ -1203,7 +1213,7 @@ class _Search:
         s = self.settings
         on_chunk = None if self.progress is None else (
             lambda done, total, chunk, seconds: self.progress(self._event(done, total)))
-        return mc.evaluate(designs, self.scenarios, step_mm=s.step_mm, duration_s=s.duration_s, options=s.options,
+        return mc.evaluate_scenarios(designs, self.scenarios, step_mm=s.step_mm, duration_s=s.duration_s, options=s.options,
                            chunk_size=self.chunk_size, executor=self.pool, progress=on_chunk)
 
     def _objective(self, iae: np.ndarray) -> np.ndarray:
@@ -1339,7 +1349,7 @@ def robust(
     ``table`` and ``conditions``.
 
     Every generation's designs run on every scenario through
-    :func:`pneusid.montecarlo.evaluate`, cut into chunks of ``settings.chunk_size``
+    :func:`pneusid.montecarlo.evaluate_scenarios`, cut into chunks of ``settings.chunk_size``
     (design, scenario) pairs on one executor for the whole search; every
     result depends on its design and scenario alone, so the search, and its
     result, are the same on any executor.
@@ -1363,7 +1373,7 @@ def robust(
         The nominal twin of the default set (default the shipped calibrated
         twin, :func:`pneusid.rig.paper_twin`).
     executor, client : keyword-only
-        As :func:`pneusid.montecarlo.evaluate`; the default executor is one
+        As :func:`pneusid.montecarlo.evaluate_scenarios`; the default executor is one
         local process pool over the cores, opened once for the whole search.
     progress : callable or None, keyword-only
         Called with a :class:`RobustProgress` after each chunk of simulations
@@ -1452,7 +1462,7 @@ def _chatter_bound(model, settings: RobustSettings, scenarios, bound, pool, chun
             f"none: the paper rule, its reference, admits no design on this model ({exc})")
     paper = design_gains(model, lam=float(row["lam"]), n1=int(row["n1"]), observer_poles=poles,
                          form=settings.form or "observable", margins=False)
-    ev = mc.evaluate([paper], scenarios, step_mm=settings.step_mm, duration_s=settings.duration_s,
+    ev = mc.evaluate_scenarios([paper], scenarios, step_mm=settings.step_mm, duration_s=settings.duration_s,
                      options=settings.options, chunk_size=chunk_size, executor=pool)
     count = int(_sign_changes(ev, bound.reachable)[0])
     return dataclasses.replace(settings, max_u_sign_changes=count), (
@@ -1499,14 +1509,14 @@ ROBUST_TARGETS = (
 
 
 def robust_targets(table: pd.DataFrame, *, baseline: str, candidate: str) -> pd.DataFrame:
-    """The robust design's targets, computed from a :func:`pneusid.loadcases.compare` table.
+    """The robust design's targets, computed from a :func:`pneusid.loadcases.compare_designs` table.
 
     The sibling of :func:`pneusid.loadcases.offset_free_targets` (same
     columns): the candidate's worst IAE over the cases of `table` at most
     0.85 × the baseline's worst (at least 15 % below), and in every case its
     IAE at most 1.05 × the baseline's there (shown for the case where the
     ratio is largest). A table with a ``reachable`` column (:func:`pneusid.
-    loadcases.compare`) is judged on its reachable cases only, as
+    loadcases.compare_designs`) is judged on its reachable cases only, as
     :func:`robust` leaves out the scenarios full command cannot settle (their
     IAE is the same for every design).
 
