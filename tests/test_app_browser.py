@@ -3,10 +3,23 @@
 Headless Debian Chromium driven by playwright, with the launch flags of the report test. The
 page's verdict, margins and metrics must be what :func:`pneusid.tuner.tune` computes for the
 same settings; an unsafe λ shows the refusal; "write gains.json" writes a file
-:func:`pneusid.gains.read_gains` accepts; the page logs no console errors.
+:func:`pneusid.gains.read_gains` accepts; the page logs no console errors. Notebook 03
+opened in ``jupyter lab`` (on a temporary copy: JupyterLab writes checkpoints and a
+workspace) shows the same panel in its tuner cell, and moving λ there redraws it.
 """
 
 from __future__ import annotations
+
+import os
+import re
+import secrets
+import shutil
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
 
 import pytest
 
@@ -14,7 +27,7 @@ from pneusid.gains import read_gains
 from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.metrics import format_metric
 from pneusid.tuner import TunerSettings, tune, tuner_grid
-from test_app import start_app, stop
+from test_app import free_port, start_app, stop
 from test_report_browser import CHROMIUM_ARGS, _chromium
 
 pytest.importorskip("voila", reason="pneusid app needs voila (the notebook extra)")
@@ -103,3 +116,132 @@ def test_app_in_chromium(tmp_path):
     finally:
         stop(proc)
     assert not errors, errors
+
+
+# --------------------------------------------------------------------------- notebook 03 in JupyterLab
+NOTEBOOK_03 = Path(__file__).parents[1] / "notebooks" / "03_pfc_o_tuning.ipynb"
+
+
+def start_jupyterlab(tmp_path: Path, notebook: Path):
+    """Start ``jupyter lab`` on a free loopback port with a fresh token, on a copy of `notebook`.
+
+    Everything JupyterLab and the kernel write — the notebook's autosaves and
+    ``.ipynb_checkpoints``, the workspace, user settings, the runtime files, the
+    IPython history, the notebook's report folder — goes under `tmp_path`, never into the
+    repository. Returns (process, URL of the notebook with the token).
+    """
+    root, home = tmp_path / "lab", tmp_path / "jupyter"
+    root.mkdir()
+    shutil.copy2(notebook, root / notebook.name)
+    settings = home / "settings" / "@jupyterlab"
+    # the news and update checks would call the network; a person answers the pop-up, the test says no
+    (settings / "apputils-extension").mkdir(parents=True)
+    (settings / "apputils-extension" / "notification.jupyterlab-settings").write_text(
+        '{"fetchNews": "false", "checkForUpdates": false}')
+    # every cell kept in the page (by default JupyterLab detaches the cells scrolled out of view)
+    (settings / "notebook-extension").mkdir()
+    (settings / "notebook-extension" / "tracker.jupyterlab-settings").write_text('{"windowingMode": "none"}')
+    port, token = free_port(), secrets.token_urlsafe(24)
+    env = {k: v for k, v in os.environ.items() if k not in ("MPLBACKEND", "PNEUSID_HEADLESS")}  # as a person's
+    env.update(PYTHONPATH=str(Path(__file__).parents[1] / "src"), PNEUSID_REPORT_DIR=str(tmp_path / "reports"),
+               PNEUSID_DATA_DIR=str(Path(__file__).parents[1] / "data" / "experiments"),
+               JUPYTER_CONFIG_DIR=str(home / "config"), JUPYTER_DATA_DIR=str(home / "data"),
+               JUPYTER_RUNTIME_DIR=str(home / "runtime"), IPYTHONDIR=str(home / "ipython"))
+    cmd = [sys.executable, "-m", "jupyterlab", "--no-browser", "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={port}",
+           "--ServerApp.port_retries=0", f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={root}",
+           f"--LabApp.workspaces_dir={home / 'workspaces'}", f"--LabApp.user_settings_dir={home / 'settings'}"]
+    if hasattr(os, "geteuid") and os.geteuid() == 0:  # a CI container runs as root; JupyterLab refuses without it
+        cmd.append("--allow-root")
+    log = (tmp_path / "jupyterlab.log").open("w")
+    proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status?token={token}", timeout=5):
+                return proc, f"http://127.0.0.1:{port}/lab/tree/{notebook.name}?token={token}"
+        except (urllib.error.URLError, ConnectionError, TimeoutError):
+            time.sleep(0.3)
+    stop(proc)
+    pytest.fail(f"jupyter lab did not answer within 60 s (exit code {proc.returncode}); "
+                f"its log: {tmp_path / 'jupyterlab.log'}")
+
+
+def _run_cell(page, cell) -> None:
+    """Select `cell` by a click in its margin and run it with Ctrl+Enter (run, stay on the cell)."""
+    cell.locator(".jp-InputPrompt").click()
+    page.keyboard.press("Control+Enter")
+
+
+def test_notebook_03_tuner_in_jupyterlab(tmp_path):
+    """Notebook 03 opened in JupyterLab: its tuner cell renders the live panel, and moving λ redraws it.
+
+    Run are the cells the tuner needs — the parameters, the model, the tuner — not the whole
+    notebook (the grid figures and the optimiser take most of a minute; nbval runs them). With
+    no ``model.json`` in its report folder the notebook uses the paper's eq. (1), and says so;
+    the panel must show what :func:`pneusid.tuner.tune` computes on that model.
+    """
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (pip install -e '.[test]')")
+    pytest.importorskip("jupyterlab", reason="JupyterLab is not installed (the notebook extra)")
+    executable = _chromium()
+    if executable is None:
+        pytest.skip("no Chromium on this machine (apt-get install chromium)")
+    before = NOTEBOOK_03.read_bytes()
+    proc, url = start_jupyterlab(tmp_path, NOTEBOOK_03)
+    errors = []
+    try:
+        with sync_api.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": 1400, "height": 1100})
+            page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
+            page.on("pageerror", lambda exc: errors.append(str(exc)))
+            page.on("requestfailed", lambda req: errors.append(f"request failed: {req.url}"))
+            page.goto(url, timeout=60_000)
+            cells = page.locator(".jp-Notebook .jp-CodeCell")
+            cells.first.wait_for(timeout=60_000)
+            needed = [cells.first, cells.filter(has_text="MODEL_PATH = REPORT_DIR").first,
+                      cells.filter(has_text="tuner_panel(").last]
+            needed[-1].wait_for(timeout=60_000)  # the whole notebook on the page
+            page.locator(".jp-StatusBar-TextItem", has_text="Idle").wait_for(timeout=60_000)  # its kernel up
+            for cell in needed:
+                _run_cell(page, cell)
+            tuner = page.locator(".pneusid-tuner")
+            tuner.locator(".pneusid-tuner-status").wait_for(timeout=90_000)
+            for cell in needed:  # each ran to its end: an execution count, no traceback or warning
+                cell.locator(".jp-InputPrompt", has_text=re.compile(r"\[\d+\]")).wait_for(timeout=30_000)
+            stderr = page.locator(".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr']")
+            assert stderr.count() == 0, stderr.all_inner_texts()
+            assert "model: the paper's eq. (1)" in needed[1].inner_text()
+
+            def shown() -> TunerSettings:  # the λ and n1 the controls show (the panel chooses where to start)
+                lam = float(_control(tuner, "λ (free)", "input").input_value())
+                n1 = int(_control(tuner, "n1 (samples)", ".widget-readout").inner_text())
+                return TunerSettings(lam=lam, n1=n1)
+
+            grid = tuner_grid(PAPER_EQ1)
+            start = tune(PAPER_EQ1, shown(), grid=grid)
+            _wait_text(page, ".pneusid-tuner-margins", start.margins_text())
+            assert tuner.locator(".pneusid-tuner-status").inner_text() == ("SAFE" if start.safe else "UNSAFE")
+            figure = tuner.locator("img").first.get_attribute("src")
+            tuner.scroll_into_view_if_needed()
+            page.screenshot(path=str(tmp_path / "jupyterlab-tuner-start.png"))
+
+            # the λ slider one grid step down by keyboard, as a person moving its handle
+            handle = _control(tuner, "λ (grid steps)", ".noUi-handle")
+            handle.focus()
+            handle.press("ArrowLeft")
+            page.wait_for_function("s => document.querySelector('.pneusid-tuner img').src !== s", arg=figure,
+                                   timeout=30_000)
+            moved = tune(PAPER_EQ1, shown(), grid=grid)
+            assert moved.settings.lam < start.settings.lam
+            assert moved.margins_text() != start.margins_text()
+            _wait_text(page, ".pneusid-tuner-margins", moved.margins_text())
+            assert f"lambda={moved.settings.lam:g}," in tuner.locator(".pneusid-tuner-reasons").inner_text()
+            page.screenshot(path=str(tmp_path / "jupyterlab-tuner-moved.png"))
+            assert stderr.count() == 0, stderr.all_inner_texts()
+            browser.close()
+    finally:
+        stopped = stop(proc)
+    assert stopped, "jupyter lab did not stop on its signal"
+    assert not errors, errors
+    assert NOTEBOOK_03.read_bytes() == before and not (NOTEBOOK_03.parent / ".ipynb_checkpoints").exists()
