@@ -17,7 +17,7 @@ eq. (6), y(k+n1) = P x(k) + H u(k), into eq. (9) and solving for u gives instead
 so K = (C A^n1 - lambda^n1 C) / H_n1 and beta = (1 - lambda^n1) / H_n1: the
 printed signs of the P x and r terms are slipped, and the measured output y(k)
 of eq. (7) enters K only through y = C x. This module implements the form
-derived here (SPEC section 3).
+derived here.
 
 A discrepancy with the paper
 ----------------------------
@@ -51,7 +51,9 @@ __all__ = [
     "realize",
     "prediction_matrices",
     "pfc_gains",
+    "checked_law",
     "closed_loop_poles",
+    "lam_value",
     "check_lam",
     "check_horizon",
     "design_pfc",
@@ -240,9 +242,42 @@ def _as_statespace(model) -> control.StateSpace:
     return sys
 
 
+def lam_value(lam, name: str = "lam") -> float:
+    """λ of eq. (7), one number in the open interval (0, 1): the rule every check of λ follows.
+
+    Parameters
+    ----------
+    lam : float
+        The reference-trajectory factor (per sample).
+    name : str
+        Its name in the message (a keyword, or the option typed: ``"--lam"``).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ParameterError
+        Not finite, or outside (0, 1).
+    ParameterTypeError
+        Not a real number.
+
+    Examples
+    --------
+    >>> lam_value(0.95)
+    0.95
+    >>> lam_value(1.0, "--lam")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.ParameterError: --lam must be a finite number > 0 and < 1; got 1.0
+    """
+    return v.real(lam, name, minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
+
+
 def check_lam(lam, name: str = "lam") -> np.ndarray:
-    """λ of eq. (7), each in the open interval (0, 1), as a float array (a
-    scalar gives one entry); the message names the first bad entry.
+    """λ of eq. (7), each in the open interval (0, 1) (:func:`lam_value`), as a
+    float array (a scalar gives one entry); the message names the first bad entry.
 
     >>> check_lam([0.5, 0.95]).tolist()
     [0.5, 0.95]
@@ -255,8 +290,7 @@ def check_lam(lam, name: str = "lam") -> np.ndarray:
     bad = np.flatnonzero(~((arr > 0) & (arr < 1)))
     if bad.size:
         i = int(bad[0])
-        v.real(float(arr[i]), name if np.ndim(lam) == 0 else f"{name}[{i}]", minimum=0.0,
-               maximum=1.0, include_minimum=False, include_maximum=False)
+        lam_value(float(arr[i]), name if np.ndim(lam) == 0 else f"{name}[{i}]")
     return arr
 
 
@@ -419,7 +453,7 @@ def pfc_gains(A, B, C, lam, n1, n2=None) -> PfcGains:
 
     This is the one implementation of the law: :func:`design_pfc` and
     :func:`pneusid.tuning.tune_grid` both call it. For designs i with
-    coincidence point n = n1_i, from eqs. (6)-(9) (SPEC section 3):
+    coincidence point n = n1_i, from eqs. (6)-(9) with the signs derived in the module's docstring:
 
         K_i = (C A^n - lam_i^n C) / H_n,    beta_i = (1 - lam_i^n) / H_n;
 
@@ -481,12 +515,12 @@ def pfc_gains(A, B, C, lam, n1, n2=None) -> PfcGains:
             raise ParameterError(
                 f"n2 must be greater than n1 = {int(points[0][i])}; got n2 = {int(points[1][i])}"
             )
-    return _law(A, B, C, lam, points)
+    return checked_law(A, B, C, lam, points)
 
 
-def _law(A, B, C, lam: np.ndarray, points: list) -> PfcGains:
-    """The law of :func:`pfc_gains` on inputs already checked there or by
-    :func:`design_pfc` (each public function checks its own once): float
+def checked_law(A, B, C, lam: np.ndarray, points: list) -> PfcGains:
+    """The law of :func:`pfc_gains` on inputs already checked at a public edge (:func:`pfc_gains`,
+    :func:`design_pfc`, :func:`pneusid.tuning.tune_grid`; each checks its own once): float
     matrices, λ in (0, 1) and one array of coincidence points per point, all of one length."""
     P, H, size = _horizon(A, B, C, int(max(p.max() for p in points)))
     m = lam.size
@@ -535,7 +569,7 @@ def design_pfc(
     n2: int | None = None,
     form: str | None = "observable",
 ) -> PfcDesign:
-    """PFC law for one (or two) coincidence points (eqs. 7-12, SPEC section 3).
+    """PFC law for one (or two) coincidence points (eqs. 7-12, signs as derived in the module's docstring).
 
     One coincidence point n1:
 
@@ -580,8 +614,9 @@ def design_pfc(
     >>> round(float(d.K[0]), 9), round(d.beta, 9), d.closed_loop_poles.round(9)
     (-0.6, 0.4, array([0.8]))
     """
-    # the one check of each input on the way to the law (pfc_gains checks its own)
-    lam = v.real(lam, "lam", minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
+    # the one check of each input on the way to the law, here at the public edge: design_gains,
+    # build_gains, write_gains and the C header take the design as built (pfc_gains checks its own)
+    lam = lam_value(lam)
     n1 = int(check_horizon(n1, "n1")[0])
     n2 = None if n2 is None else int(check_horizon(n2, "n2")[0])
     if n2 is not None and n2 <= n1:
@@ -590,7 +625,7 @@ def design_pfc(
     A = np.asarray(sys.A, dtype=float)
     B = np.asarray(sys.B, dtype=float).reshape(-1)
     C = np.asarray(sys.C, dtype=float).reshape(-1)
-    g = _law(A, B, C, np.array([lam]), [np.array([n1])] + ([] if n2 is None else [np.array([n2])]))
+    g = checked_law(A, B, C, np.array([lam]), [np.array([n1])] + ([] if n2 is None else [np.array([n2])]))
     if g.refusal[0] is not None:
         raise DesignError(g.refusal[0])
     poles = real_if_real(closed_loop_poles(A, B, g.K)[0])
