@@ -167,19 +167,12 @@ def start_jupyterlab(tmp_path: Path, notebook: Path):
                 f"its log: {tmp_path / 'jupyterlab.log'}")
 
 
-def _run_cell(page, cell) -> None:
-    """Select `cell` by a click in its margin and run it with Ctrl+Enter (run, stay on the cell)."""
-    cell.locator(".jp-InputPrompt").click()
-    page.keyboard.press("Control+Enter")
-
-
 def test_notebook_03_tuner_in_jupyterlab(tmp_path):
-    """Notebook 03 opened in JupyterLab: its tuner cell renders the live panel, and moving λ redraws it.
+    """Notebook 03 opened in JupyterLab, Run → Run All Cells: the tuner cell renders the live
+    panel at the design the notebook selected, and moving λ redraws it.
 
-    Run are the cells the tuner needs — the parameters, the model, the tuner — not the whole
-    notebook (the grid figures and the optimiser take most of a minute; nbval runs them). With
-    no ``model.json`` in its report folder the notebook uses the paper's eq. (1), and says so;
-    the panel must show what :func:`pneusid.tuner.tune` computes on that model.
+    With no ``model.json`` in its report folder the notebook uses the paper's eq. (1), and says
+    so; the panel must show what :func:`pneusid.tuner.tune` computes on that model.
     """
     sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (pip install -e '.[test]')")
     pytest.importorskip("jupyterlab", reason="JupyterLab is not installed (the notebook extra)")
@@ -199,19 +192,19 @@ def test_notebook_03_tuner_in_jupyterlab(tmp_path):
             page.goto(url, timeout=60_000)
             cells = page.locator(".jp-Notebook .jp-CodeCell")
             cells.first.wait_for(timeout=60_000)
-            needed = [cells.first, cells.filter(has_text="MODEL_PATH = REPORT_DIR").first,
-                      cells.filter(has_text="tuner_panel(").last]
-            needed[-1].wait_for(timeout=60_000)  # the whole notebook on the page
+            cells.filter(has_text="tuner_panel(").last.wait_for(timeout=60_000)  # the whole notebook on the page
             page.locator(".jp-StatusBar-TextItem", has_text="Idle").wait_for(timeout=60_000)  # its kernel up
-            for cell in needed:
-                _run_cell(page, cell)
+            page.locator(".lm-MenuBar-itemLabel", has_text=re.compile("^Run$")).click()
+            page.locator(".lm-Menu-itemLabel", has_text=re.compile("^Run All Cells$")).click()
             tuner = page.locator(".pneusid-tuner")
-            tuner.locator(".pneusid-tuner-status").wait_for(timeout=90_000)
-            for cell in needed:  # each ran to its end: an execution count, no traceback or warning
-                cell.locator(".jp-InputPrompt", has_text=re.compile(r"\[\d+\]")).wait_for(timeout=30_000)
             stderr = page.locator(".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr']")
+            tuner.locator(".pneusid-tuner-status").or_(stderr).first.wait_for(timeout=180_000)  # a traceback: at once
             assert stderr.count() == 0, stderr.all_inner_texts()
-            assert "model: the paper's eq. (1)" in needed[1].inner_text()
+            # every cell ran to its end: an execution count each, no traceback or warning anywhere
+            page.wait_for_function("""() => [...document.querySelectorAll('.jp-Notebook .jp-CodeCell .jp-InputPrompt')]
+                                       .every(e => /^\\[\\d+\\]:$/.test(e.textContent.trim()))""", timeout=30_000)
+            assert stderr.count() == 0, stderr.all_inner_texts()
+            assert page.locator(".jp-OutputArea-output", has_text="model: the paper's eq. (1)").count() >= 1
 
             def shown() -> TunerSettings:  # the λ and n1 the controls show (the panel chooses where to start)
                 lam = float(_control(tuner, "λ (free)", "input").input_value())
@@ -220,6 +213,9 @@ def test_notebook_03_tuner_in_jupyterlab(tmp_path):
 
             grid = tuner_grid(PAPER_EQ1)
             start = tune(PAPER_EQ1, shown(), grid=grid)
+            selected = re.search(r"rule '\w+': lambda = ([\d.]+), n1 = (\d+)",  # the notebook's checked output
+                                 page.locator(".jp-OutputArea-output", has_text="closed-loop poles").inner_text())
+            assert (start.settings.lam, start.settings.n1) == (float(selected[1]), int(selected[2]))  # opens there
             _wait_text(page, ".pneusid-tuner-margins", start.margins_text())
             assert tuner.locator(".pneusid-tuner-status").inner_text() == ("SAFE" if start.safe else "UNSAFE")
             figure = tuner.locator("img").first.get_attribute("src")
