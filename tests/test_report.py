@@ -1,6 +1,7 @@
 """The report index: summary computed from the report's own files, links that resolve."""
 
 import dataclasses
+import html
 import re
 from html.parser import HTMLParser
 from pathlib import Path
@@ -11,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+import scipy.signal
 
 from pneusid.gains import build_gains, read_gains, write_gains
 from pneusid.ident.modelfile import PAPER_EQ1, read_model, write_model
@@ -20,6 +22,7 @@ from pneusid.report import (
     GAINS_FILE,
     LOAD_CASES_STEM,
     MODEL_FILE,
+    STRUCTURE_RANKING_STEM,
     save_figure,
     save_table,
     summarise,
@@ -171,3 +174,29 @@ def test_the_card_lists_each_failed_residual_test_with_its_numbers_and_excuse(tm
     import html
 
     assert html.escape(line) in page
+
+
+def test_the_model_section_ranks_the_structures_by_the_stated_rule(tmp_path):
+    from pneusid.ident.iddata import IdData
+    from pneusid.ident.search import rank_structures
+
+    def model_section() -> str:
+        return write_index(folder).read_text().split('<section id="model">')[1].split("</section>")[0]
+
+    folder = _report(tmp_path)
+    assert "Notebook 02 ranked no structures in this run." in model_section()
+    rng = np.random.default_rng(7)
+    u = rng.standard_normal(1600)
+    y = 5.0 + scipy.signal.lfilter([0.0, 0.8], [1.0, -0.9], u)  # a first-order system, noise-free
+    data = [IdData(u=u[:1000], y=y[:1000], ts_s=0.01), IdData(u=u[1000:], y=y[1000:], ts_s=0.01)]
+    ranking = rank_structures(*data, structures=("arx-integrator", "arx"), max_order=1)
+    save_table(ranking.table().assign(rule=ranking.rule), folder, STRUCTURE_RANKING_STEM)
+    model = model_section()
+    assert f"ranked by <b>{html.escape(ranking.rule)}</b>" in model
+    body = model.split("Every structure, ranked on the same data")[1]
+    rows = re.findall(r'<tr><td class="l">(\d+)</td><td class="l">([^<]+)</td><td class="l">([^<]+)</td>'
+                      r'<td class="">([^<]+)</td>', body)
+    assert rows == [(str(i + 1), r.structure, r.label, f"{r.select_rmse:.3g}") for i, r in enumerate(ranking.results)]
+    assert rows[0][1] == "arx"  # the exact structure first: a stable system, the imposed integrator loses
+    assert "Not ranked in this run: oe, ss, oe-integrator, hammerstein-integrator, narx" in body
+    assert "Figure 02_compare_all.png was not produced in this run." in body

@@ -126,3 +126,21 @@ def test_load_cases_section_shows_the_four_design_table_and_the_targets(browser,
     assert page.query_selector("section#load-cases img[src='figures/07_robust_iae.png']")
     assert errors == []
     page.close()
+
+
+def test_model_section_shows_the_structures_ranked(browser, report):
+    import pandas as pd
+
+    page, errors = _open(browser, report / "index.html")
+    ranking = pd.read_csv(report / "structure_ranking.csv")  # what notebook 02 ranked
+    assert list(ranking["validation_rmse"]) == sorted(ranking["validation_rmse"])  # best first, by the rule
+    tables = page.eval_on_selector_all(
+        "section#model table", "ts => ts.map(t => [...t.rows].map(r => [...r.cells].map(c => c.innerText.trim())))")
+    shown = next(t for t in tables if t[0][:3] == ["rank", "structure", "orders"])
+    assert [r[:3] for r in shown[1:]] == [[str(k), s, o] for k, s, o in ranking[["rank", "structure", "orders"]].itertuples(
+        index=False)]
+    assert f"ranked by {ranking['rule'].iloc[0]}" in page.inner_text("section#model")
+    width = page.eval_on_selector("section#model img[src='figures/02_compare_all.png']", "e => e.naturalWidth")
+    assert width > 0
+    assert errors == []
+    page.close()

@@ -47,6 +47,7 @@ __all__ = [
     "PI_BASELINE_STEM",
     "LOADING_EFFECTS_STEM",
     "DESIGN_ALTERNATIVES_STEM",
+    "STRUCTURE_RANKING_STEM",
     "LOAD_CASES_CONDITIONS_FILE",
     "MEASURED_RUNS_STEM",
     "MEASURED_ERRORS_STEM",
@@ -74,6 +75,8 @@ LOAD_CASES_STEM = "load_cases"
 PI_BASELINE_STEM = "load_cases_pi"
 LOADING_EFFECTS_STEM = "loading_effects"
 DESIGN_ALTERNATIVES_STEM = "design_alternatives"
+#: Notebook 02: every structure's kept model on the same data, ranked (a column says by which rule).
+STRUCTURE_RANKING_STEM = "structure_ranking"
 LOAD_CASES_CONDITIONS_FILE = "load_cases_conditions.json"
 #: Notebook 04: the measured closed-loop runs of the data folder beside the twin's and the
 #: model's prediction (:mod:`pneusid.checkrun`): step metrics side by side, and the position
@@ -90,6 +93,7 @@ ROBUST_STUDY_FILE = "robust_study.json"
 #: The figures the notebooks write under ``figures/`` that the index shows, by role.
 FIGURES = {
     "order": "02_order_selection.png", "compare": "02_validation.png", "resid": "02_residuals.png",
+    "compare_all": "02_compare_all.png",
     "grid": "03_lambda_n1_grid.png", "poles": "03_poles.png", "model_step": "03_step_pfco_vs_pi.png",
     "responses": "04_responses.png", "force": "04_force_multi_step.png",
     "table1": "05_table1_responses.png", "robust": "07_robust_iae.png",
@@ -478,7 +482,28 @@ def _model_section(doc: _Doc, data_dir) -> str:
         + doc.figure("compare", "MATLAB compare: measured vs free-run simulated output on the validation run")
         + doc.figure("resid", "MATLAB resid: residual auto-correlation and input-residual cross-correlation, 99 % bands")
         + doc.figure("order", "Order selection (arxstruc/selstruc): validation loss and AIC against the number of parameters")
+        + "<h3>Every structure, ranked on the same data</h3>" + _structure_ranking(doc, m.output_unit)
     )
+
+
+def _structure_ranking(doc: _Doc, unit: str) -> str:
+    t = doc.table(STRUCTURE_RANKING_STEM)
+    if t is None:
+        return "<p>Notebook 02 ranked no structures in this run.</p>"
+    # the ident package: loaded by the part that needs it (report and pipeline load numpy only)
+    from pneusid.ident.search import SEARCH_STRUCTURES
+
+    rule = str(t["rule"].iloc[0]) if len(t) and "rule" in t else "?"
+    rows = [[str(int(r.rank)), _e(r.structure), _e(r.orders), _num(r.validation_rmse, ".3g"),
+             _num(r.validation_fit_percent, ".1f"), _num(r.fit_time_s, ".2f"), _e(r.verdict)] for r in t.itertuples()]
+    left_out = [s for s in SEARCH_STRUCTURES if s not in set(t["structure"])]
+    return (f"<p>Each structure's orders searched on the estimation run, the one of least free-run RMSE on the "
+            f"validation run kept; ranked by <b>{_e(rule)}</b>.</p>"
+            + _rows(["rank", "structure", "orders", f"validation RMSE ({unit})", "validation fit % (MATLAB compare)",
+                     "fit time (s)", "verdict on the estimation data"], rows, left=3)
+            + (f"<p>Not ranked in this run: {_e(', '.join(left_out))} (notebook 02 says why).</p>" if left_out else "")
+            + doc.figure("compare_all", "Every structure's kept model: measured and free-run simulated output on the "
+                                        "validation run"))
 
 
 def _design_section(doc: _Doc, gains) -> str:

@@ -366,27 +366,16 @@ def _identify(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------- --structure all
 
-#: Validation samples that initialise each free run in --structure all (not scored).
-_ALL_INIT_SAMPLES = 20
-#: Highest order any structure's search tries in --structure all.
-_ALL_MAX_ORDER = 4
-
-
 def _identify_all(args, data, validation, output, plot_dir, inputs) -> int:
     """Every structure's search on the same data, one table ranked by validation RMSE, the best written."""
     import sys
 
     from pneusid.ident.modelfile import write_model
-    from pneusid.ident.result import compare
-    from pneusid.ident.search import SEARCH_STRUCTURES, rank, search
+    from pneusid.ident.search import rank_structures
 
-    n_init = min(_ALL_INIT_SAMPLES, len(validation) // 10)
-    results = []
-    for structure in SEARCH_STRUCTURES:
-        results.append(search(structure, data, validation, n_init=n_init, max_order=_ALL_MAX_ORDER,
-                              progress=None if args.json else lambda line: print(line, file=sys.stderr)))
-    ranked = rank(results)
-    best = ranked[0]
+    ranking = rank_structures(data, validation,
+                              progress=None if args.json else lambda line: print(line, file=sys.stderr))
+    best = ranking.best
     provenance = {"input_column": data.input_name, "output_column": data.output_name}
     path = write_model(output, best.model, logs=[d.path for d in inputs], provenance=provenance, overwrite=True)
     plots = {}
@@ -394,18 +383,11 @@ def _identify_all(args, data, validation, output, plot_dir, inputs) -> int:
         from pneusid._files import save_figure
         from pneusid.ident.plot import compare_figure
 
-        fig = compare_figure(validation.u, validation.y, {f"{r.structure} {r.label}": r.model for r in ranked},
+        fig = compare_figure(validation.u, validation.y, {f"{r.structure} {r.label}": r.model for r in ranking.results},
                              title="Every structure's kept model on the validation data")
         plots["compare_all"] = str(save_figure(fig, plot_dir / "compare_all.png"))
-    rows = [{
-        "rank": i + 1, "structure": r.structure, "orders": r.label,
-        "validation_rmse": r.select_rmse,
-        "validation_fit_percent": compare(r.model, validation.u, validation.y),
-        "fit_time_s": r.fit_time_s, "search_time_s": r.search_time_s, "verdict": r.model.verdict.status,
-    } for i, r in enumerate(ranked)]
-    summary = {"rule": f"least free-run RMSE on the validation data after its first {n_init} samples (which "
-                       "fit the initial state); each structure's orders searched the same way",
-               "ranking": rows, "model_file": str(path), "plots": plots, "unit": data.output_unit}
+    rows = ranking.table().to_dict(orient="records")
+    summary = {"rule": ranking.rule, "ranking": rows, "model_file": str(path), "plots": plots, "unit": data.output_unit}
     if args.json:
         common.print_json(summary)
         return 0

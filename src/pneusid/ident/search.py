@@ -10,7 +10,9 @@ again on the whole estimation record (training and selection parts), as the
 published baselines make their final estimate once the orders are chosen
 (Champneys et al. 2024: "obtained through validation, final estimate on full
 training+val dataset"). :func:`rank` orders the kept models of several
-structures by the same score.
+structures by the same score; :func:`rank_structures` runs every structure's
+search on the same data and ranks them (``pneusid identify --structure all``,
+notebook 02, the report).
 """
 
 from __future__ import annotations
@@ -20,16 +22,21 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from pneusid.errors import IdentificationError, ParameterError
+import pandas as pd
+
+from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
 from pneusid.ident.benchmarksets import simulation_rmse
 from pneusid.ident.block_oriented import hammerstein
-from pneusid.ident.iddata import IdData
+from pneusid.ident.data import is_runlog
+from pneusid.ident.iddata import IdData, from_log
 from pneusid.ident.output_error import oe
 from pneusid.ident.polynomial_narx import narx
 from pneusid.ident.regression import arx
+from pneusid.ident.result import compare
 from pneusid.ident.state_space import ss
 
-__all__ = ["SEARCH_STRUCTURES", "Candidate", "SearchResult", "candidates", "search", "rank"]
+__all__ = ["SEARCH_STRUCTURES", "RANK_INIT_SAMPLES", "RANK_MAX_ORDER", "Candidate", "SearchResult",
+           "StructureRanking", "candidates", "search", "rank", "rank_structures"]
 
 # Every candidate is fitted on data less the training part's mean (the model
 # keeps it as its operating point): a linear model through the origin would
@@ -39,6 +46,11 @@ _MEAN = {"detrend": "mean"}
 
 #: The structures :func:`search` knows, in the order a table lists them.
 SEARCH_STRUCTURES = ("arx", "oe", "ss", "arx-integrator", "oe-integrator", "hammerstein-integrator", "narx")
+#: Selection samples that initialise each free run in :func:`rank_structures` (not scored;
+#: at most a tenth of the selection data).
+RANK_INIT_SAMPLES = 20
+#: Highest order any structure's search tries in :func:`rank_structures` by default.
+RANK_MAX_ORDER = 4
 
 
 def _arx_integrator_refined(d: IdData, na: int, nb: int, nk: int) -> Any:
@@ -199,3 +211,103 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
 def rank(results: list[SearchResult]) -> list[SearchResult]:
     """The kept models of several structures, best selection RMSE first (the stated rule)."""
     return sorted(results, key=lambda r: r.select_rmse)
+
+
+@dataclass(frozen=True, eq=False)
+class StructureRanking:
+    """Every structure's kept model on the same data, best first by :attr:`rule`.
+
+    Attributes
+    ----------
+    results : tuple of SearchResult
+        Best first (:func:`rank`).
+    fit_percent : tuple of float
+        Free-run fit of each on the selection data, % (MATLAB ``compare``, initial
+        state estimated), in the order of `results`.
+    rule : str
+        The ranking rule, in words.
+    n_init : int
+        Selection samples that fit each free run's initial state (not scored).
+    unit : str
+        The output's unit (of the RMSE).
+    """
+
+    results: tuple
+    fit_percent: tuple
+    rule: str
+    n_init: int
+    unit: str
+
+    @property
+    def best(self) -> SearchResult:
+        """The first of the ranking."""
+        return self.results[0]
+
+    def table(self) -> pd.DataFrame:
+        """One row per structure, best first: rank, structure, orders, validation_rmse (in
+        :attr:`unit`), validation_fit_percent, fit_time_s, search_time_s, verdict."""
+        return pd.DataFrame([{
+            "rank": i + 1, "structure": r.structure, "orders": r.label, "validation_rmse": r.select_rmse,
+            "validation_fit_percent": fit, "fit_time_s": r.fit_time_s, "search_time_s": r.search_time_s,
+            "verdict": r.model.verdict.status,
+        } for i, (r, fit) in enumerate(zip(self.results, self.fit_percent))])
+
+
+def _as_iddata(data: Any, name: str) -> IdData:
+    if is_runlog(data):
+        return from_log(data)
+    if not isinstance(data, IdData):
+        raise ParameterTypeError(f"{name} must be an IdData or a RunLog; got {type(data).__name__}")
+    return data
+
+
+def rank_structures(train: IdData, select: IdData, *, structures=SEARCH_STRUCTURES, max_order: int = RANK_MAX_ORDER,
+                    n_init: int | None = None, progress: Callable[[str], None] | None = None) -> StructureRanking:
+    """Search every structure's orders on the same data and rank the kept models.
+
+    Each structure's candidates are fitted on `train` and the one of least
+    free-run RMSE on `select` is kept (:func:`search`); the kept models are then
+    ordered by that same RMSE (:func:`rank`).
+
+    Parameters
+    ----------
+    train, select : IdData or RunLog
+        Estimation and selection (validation) data (a rig log as :func:`from_log` reads it).
+    structures : sequence of str, keyword-only
+        Names of :data:`SEARCH_STRUCTURES` (default all of them).
+    max_order : int, keyword-only
+        No candidate order above it (:func:`candidates`).
+    n_init : int, keyword-only, optional
+        Selection samples that fit the initial state; default
+        :data:`RANK_INIT_SAMPLES`, at most a tenth of `select`.
+    progress : callable, keyword-only, optional
+        Called with one line per candidate.
+
+    Returns
+    -------
+    StructureRanking
+
+    Raises
+    ------
+    ParameterTypeError
+        `train` or `select` neither an IdData nor a RunLog.
+    ParameterError
+        An unknown structure, or none.
+    IdentificationError
+        A structure none of whose candidates could be fitted.
+    """
+    train, select = (_as_iddata(d, name) for d, name in ((train, "train"), (select, "select")))
+    structures = tuple(structures)
+    if not structures:
+        raise ParameterError(f"structures must name at least one of {', '.join(map(repr, SEARCH_STRUCTURES))}")
+    for name in structures:
+        if name not in SEARCH_STRUCTURES:
+            raise ParameterError(f"structures: {name!r} is not one of {', '.join(map(repr, SEARCH_STRUCTURES))}")
+    if n_init is None:
+        n_init = min(RANK_INIT_SAMPLES, len(select) // 10)
+    ranked = tuple(rank([search(s, train, select, n_init=n_init, max_order=max_order, progress=progress)
+                         for s in structures]))
+    rule = (f"least free-run RMSE on the validation data after its first {n_init} samples (which fit the initial "
+            "state); each structure's orders searched the same way")
+    return StructureRanking(results=ranked, fit_percent=tuple(compare(r.model, select.u, select.y) for r in ranked),
+                            rule=rule, n_init=n_init, unit=select.output_unit)
