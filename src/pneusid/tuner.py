@@ -489,9 +489,11 @@ class TunerFigure:
         self._u_twin, = ax_u.plot([], [], color="k", lw=0.9, label="twin", **line)
         self._u_lin, = ax_u.plot([], [], color="tab:orange", lw=0.9, ls="--", label="linear model", **line)
         ax_y.set(title="position: twin and linear model", ylabel="position (mm)")
-        ax_y.legend(fontsize=8, loc="lower right")
         ax_u.set(title="command", xlabel="time (s)", ylabel="u (PWM counts)")
-        ax_u.legend(fontsize=8, loc="lower right")
+        # one legend for both, below them: inside an axes the curves, drawn after the
+        # kept background, would cover it
+        fig.legend(handles=[self._setpoint, self._y_twin, self._y_lin], loc="lower left", ncol=3, fontsize=8,
+                   bbox_to_anchor=(0.07, 0.0), frameon=False)
         self._image = ax_g.imshow(np.full((1, 1), np.nan), origin="lower", aspect="auto", cmap="viridis",
                                   interpolation="nearest")
         fig.colorbar(self._image, ax=ax_g, label="IAE (mm·s), designs passing the gate")
@@ -500,7 +502,7 @@ class TunerFigure:
         self._best, = ax_g.plot([], [], marker="^", label="grid's choice (least IAE, no overshoot)", **mark)
         self._current, = ax_g.plot([], [], marker="x", ms=10, color="tab:red", mew=2, ls="none",
                                    label="current", animated=True)
-        ax_g.set(title="λ/n1 grid", xlabel="λ", ylabel="n1 (samples)")
+        ax_g.set(title="λ/n1 grid", xlabel="λ (reference-trajectory factor per sample)", ylabel="n1 (samples)")
         ax_g.legend(fontsize=7, loc="upper left")
         # The titles stay: drawing a changed text costs more than all the curves (glyph
         # layout and rendering), so λ, n1, the verdict and the load case go in
@@ -508,7 +510,7 @@ class TunerFigure:
         self._animated = ((ax_y, (self._setpoint, self._y_twin, self._y_lin)),
                           (ax_u, (self._u_twin, self._u_lin)), (ax_g, (self._current,)))
         # a fixed layout, not tight_layout: it measures every text and costs more than the drawing
-        fig.subplots_adjust(left=0.07, right=0.97, bottom=0.1, top=0.94, wspace=0.25, hspace=0.35)
+        fig.subplots_adjust(left=0.07, right=0.97, bottom=0.16, top=0.94, wspace=0.25, hspace=0.35)
         self._grid = self._key = self._background = None
         self.full_draws = 0
 
