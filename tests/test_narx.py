@@ -38,7 +38,8 @@ def test_coefficients_equal_sysidentpys_own_fit():
     ours = narx(u, y, 0.01)
     theirs = _sysidentpy(u, y)
     assert ours.codes == tuple(tuple(int(c) for c in row) for row in theirs.final_model)
-    np.testing.assert_array_equal(ours.parameters, theirs.theta.ravel())
+    # ours is fitted on u, y over their RMS and converted back (the same least squares, better conditioned)
+    np.testing.assert_allclose(ours.parameters, theirs.theta.ravel(), rtol=1e-9, atol=1e-14)
     # and the true terms are among the chosen ones, with their coefficients within 4 std
     truth = {(1001, 0): 0.5, (2001, 0): 0.3, (2001, 1001): 0.1, (2002, 2002): -0.05}
     for code, value in truth.items():
@@ -84,7 +85,73 @@ def test_bad_input_names_the_option():
     u, y = _data(3, n=300)
     with pytest.raises(ParameterError, match=r"degree must be an integer >= 1; got 0"):
         narx(u, y, 0.01, degree=0)
-    with pytest.raises(ParameterError, match=r"criterion must be one of 'aic', 'aicc', 'bic', 'fpe', 'lilc'; got 'mdl'"):
+    with pytest.raises(ParameterError, match=r"criterion must be one of 'aic', 'aicc', 'bic', 'fpe', 'lilc', "
+                       r"'simulation'; got 'mdl'"):
         narx(u, y, 0.01, criterion="mdl")
     with pytest.raises(ParameterError, match=r"ylag must be an integer >= 1; got 0"):
         narx(u, y, 0.01, ylag=0)
+
+
+def test_compiled_free_run_is_sysidentpys_predict():
+    from pneusid.ident.polynomial_narx import _free_run
+
+    u, y = _data(4, n=800)
+    est = _sysidentpy(u, y, ylag=3, xlag=2, degree=3, n=12)
+    theirs = est.predict(X=u.reshape(-1, 1), y=y.reshape(-1, 1)).ravel()
+    codes = [tuple(int(c) for c in row) for row in est.final_model]
+    ours = _free_run(codes, est.theta.ravel(), u, y, est.max_lag)
+    np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-14)
+
+
+def test_terms_by_simulation_keep_sysidentpys_fit_of_that_many_terms():
+    from sysidentpy.basis_function import Polynomial
+    from sysidentpy.model_structure_selection import FROLS
+    from sysidentpy.parameter_estimation import LeastSquares
+
+    from pneusid.ident.benchmarksets import simulation_rmse
+    from pneusid.ident.iddata import IdData
+
+    u, y = _data(5, n=2400)
+    train, val = slice(0, 1600), slice(1600, None)
+    m = narx(u[train], y[train], 0.01, ylag=2, xlag=2, degree=2, criterion="simulation", max_terms=12,
+             validation=(u[val], y[val]), n_init=10)
+    k = len(m.terms)
+    assert len(m.selection_rmse) == 12 and m.selection_rmse[k - 1] == min(m.selection_rmse)
+    # the kept model is sysidentpy's FROLS fit with n_terms = k
+    est = FROLS(order_selection=False, n_terms=k, ylag=2, xlag=2, estimator=LeastSquares(),
+                basis_function=Polynomial(degree=2))
+    est.fit(X=u[train].reshape(-1, 1), y=y[train].reshape(-1, 1))
+    assert m.codes == tuple(tuple(int(c) for c in row) for row in est.final_model)
+    np.testing.assert_allclose(m.parameters, est.theta.ravel(), rtol=1e-9, atol=1e-14)
+    # its score is the benchmark's free-run RMSE (sysidentpy's predict) on the validation data
+    data = IdData(u=u[val], y=y[val], ts_s=0.01)
+    assert simulation_rmse(m, data, 10) == pytest.approx(m.selection_rmse[k - 1], rel=1e-9)
+    # the true model has four terms; the free run keeps at least them and simulates to the noise level
+    assert k >= 4 and m.selection_rmse[k - 1] < 0.03
+
+
+def test_nk_zero_puts_the_current_input_in_the_terms():
+    rng = np.random.default_rng(6)
+    n = 2000
+    u, e = rng.uniform(-1, 1, n), 0.01 * rng.standard_normal(n)
+    y = np.zeros(n)
+    for k in range(1, n):  # the output answers to the input of the same sample
+        y[k] = 0.6 * y[k - 1] + 0.4 * u[k] + 0.1 * u[k] * y[k - 1] + e[k]
+    half = n // 2
+    kw = dict(ylag=1, xlag=1, degree=2, criterion="simulation", max_terms=6, validation=(u[half:], y[half:]))
+    now = narx(u[:half], y[:half], 0.01, nk=0, **kw)
+    late = narx(u[:half], y[:half], 0.01, nk=1, **kw)
+    coef = dict(zip(now.terms, now.parameters))
+    assert coef["x1(k)"] == pytest.approx(0.4, abs=0.01) and coef["x1(k)y(k-1)"] == pytest.approx(0.1, abs=0.01)
+    u0, y0 = now.operating_point  # the feed-through b0 = dF/du(k) there
+    b0 = coef["x1(k)"] + coef["x1(k)y(k-1)"] * y0 + 2 * coef.get("x1(k)^2", 0.0) * u0
+    assert now.model.b[0] == pytest.approx(b0, rel=1e-10)
+    assert min(now.selection_rmse) < 0.05 < min(late.selection_rmse)
+
+
+def test_simulation_criterion_needs_validation_data():
+    u, y = _data(7, n=300)
+    with pytest.raises(ParameterError, match=r"criterion='simulation' .* pass validation= or split="):
+        narx(u, y, 0.01, criterion="simulation")
+    with pytest.raises(ParameterError, match=r"nk must be an integer >= 0 and <= 1; got 2"):
+        narx(u, y, 0.01, nk=2)

@@ -33,16 +33,25 @@ __all__ = ["SEARCH_STRUCTURES", "Candidate", "SearchResult", "candidates", "sear
 # same way, by the training data's mean and spread).
 _MEAN = {"detrend": "mean"}
 
+#: Most FROLS-ranked terms a NARX candidate keeps (the free run on the selection part picks how many).
+_NARX_TERMS = 30
+
 #: The structures :func:`search` knows, in the order a table lists them.
 SEARCH_STRUCTURES = ("arx", "oe", "ss", "arx-integrator", "oe-integrator", "hammerstein-integrator", "narx")
 
 
 @dataclass(frozen=True)
 class Candidate:
-    """One structure and order to try: a label and the fit on (training) data."""
+    """One structure and order to try: a label and the fit on (training) data.
+
+    With ``on_select`` the fit also chooses on the selection part (it is called
+    ``fit(train, select, n_init)``): a NARX picks its number of terms by the free
+    run there, the same score :func:`search` keeps candidates by.
+    """
 
     label: str
-    fit: Callable[[IdData], Any]
+    fit: Callable[..., Any]
+    on_select: bool = False
 
 
 def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
@@ -80,10 +89,17 @@ def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
         for n in range(1, min(6, max_order) + 1):
             out.append(Candidate(f"order {n}", lambda d, n=n: ss(d, order=n, **_MEAN)))
     elif structure == "narx":
+        # FROLS ranks the terms by one-step error; how many of them to keep is chosen by the free run
+        # on the selection part (an oversampled record's least one-step error simulates badly). nk 0
+        # lets the input act within the sample (the Silverbox and cascaded-tanks records need u(k)).
         for lag in (2, 3, 4):
             for degree in (2, 3):
-                out.append(Candidate(f"lags {lag}/{lag}, degree {degree}", lambda d, o=(lag, degree): narx(
-                    d, ylag=o[0], xlag=o[0], degree=o[1], **_MEAN)))
+                for nk in (1, 0):
+                    out.append(Candidate(f"lags {lag}/{lag}, degree {degree}, nk {nk}",
+                                         lambda d, s, n, o=(lag, degree, nk): narx(
+                                             d, ylag=o[0], xlag=o[0], degree=o[1], nk=o[2], validation=s,
+                                             criterion="simulation", max_terms=_NARX_TERMS, n_init=n, **_MEAN),
+                                         on_select=True))
     else:
         raise ParameterError(f"structure must be one of {', '.join(map(repr, SEARCH_STRUCTURES))}; got {structure!r}")
     return out
@@ -148,7 +164,7 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
     for cand in candidates(structure, max_order=max_order):
         t0 = time.perf_counter()
         try:
-            model = cand.fit(train)
+            model = cand.fit(train, select, n_init) if cand.on_select else cand.fit(train)
         except IdentificationError:
             scores[cand.label] = math.inf
             continue
