@@ -7,6 +7,8 @@ and show what :func:`pneusid.tuner.tune` returns.
 
 from __future__ import annotations
 
+import asyncio
+import dataclasses
 import html
 from pathlib import Path
 
@@ -14,35 +16,33 @@ from pneusid.constants import ORIENTATIONS, STROKE_MM
 from pneusid.errors import PneusidError
 from pneusid.metrics import format_metric
 from pneusid.cases import LOADS_KG
-from pneusid.tuner import (TunerSettings, tune, tuner_figure, tuner_grid, write_tuned_gains,
-                           write_tuned_header)
+from pneusid.tuner import Tuner, TunerFigure, TunerSettings, write_tuned_gains, write_tuned_header
 
 __all__ = ["APP_NOTEBOOK", "APP_ENV", "TunerPanel", "tuner_panel", "app_panel"]
 
 #: The notebook ``pneusid app`` serves through Voilà (package data).
 APP_NOTEBOOK = Path(__file__).parent / "templates" / "tuner_app.ipynb"
 
+#: Idle time after an update before the panel computes the designs a next move likely reaches (s).
+PREFETCH_DELAY_S = 0.05
+#: Pause between two pieces of that idle work (s), in which a moved control is taken first.
+PREFETCH_GAP_S = 0.02
+
 #: Environment variables through which ``pneusid app`` hands its files to the served kernel.
 APP_ENV = {"model": "PNEUSID_APP_MODEL", "rig": "PNEUSID_APP_RIG", "output_dir": "PNEUSID_APP_OUTPUT_DIR"}
-
-
-def _png(fig) -> bytes:
-    """PNG bytes of a pyplot-free figure: shown the same in JupyterLab and Voilà, no backend needed."""
-    import io  # only when a figure is drawn
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=72)
-    return buf.getvalue()
 
 
 class TunerPanel:
     """Controls, figure and texts of the tuner; see :func:`tuner_panel`."""
 
-    def __init__(self, model, *, rig=None, model_file=None, output_dir: Path = Path(".")):
+    def __init__(self, model, *, rig=None, model_file=None, output_dir: Path = Path("."),
+                 start: TunerSettings | None = None):
         import ipywidgets as w  # a heavy optional dependency (the notebook extra)
 
-        self.model, self.rig, self.model_file = model, rig, model_file
-        d = TunerSettings()
+        self.model, self.model_file = model, model_file
+        self.tuner = Tuner(model, rig=rig)
+        self.rig = self.tuner.rig
+        d = self.start = _start(self.tuner) if start is None else start
         lay = {"style": {"description_width": "150px"}, "layout": w.Layout(width="420px")}
         c = self.controls = {
             "lam": w.FloatSlider(value=d.lam, min=0.05, max=0.99, step=0.05, readout_format=".2f",
@@ -69,7 +69,13 @@ class TunerPanel:
             widget.add_class("pneusid-tuner-control")
         self.verdict = w.HTML(layout=w.Layout(width="100%"))
         self.verdict.add_class("pneusid-tuner-verdict")
-        self.figure = w.Output(layout=w.Layout(width="100%"))
+        # A kept figure sent as PNG bytes to an Image widget (see TunerFigure for why not ipympl
+        # or bqplot): the same in JupyterLab and Voilà, no front-end extension to serve.
+        self._figure = TunerFigure()
+        self.caption = w.HTML()
+        self.caption.add_class("pneusid-tuner-caption")
+        self.figure = w.Image(format="png", layout=w.Layout(width="100%", max_width="1100px"))
+        self.figure.add_class("pneusid-tuner-figure")
         self.path = w.Text(value=str(Path(output_dir) / "gains.json"), description="gains file", **lay)
         self.force = w.Checkbox(value=False, description="force: write an unsafe design, marked unsafe", **lay)
         self.write_button = w.Button(description="write gains.json", button_style="primary")
@@ -78,16 +84,17 @@ class TunerPanel:
         self.message.add_class("pneusid-tuner-message")
         self.write_button.on_click(lambda _: self.write_gains())
         self.header_button.on_click(lambda _: self.write_header())
-        self._grid_key = self._grid = None
         self.result = None
         self._syncing = False
+        self._prefetching = 0  # the generation of the idle work queued (a newer update drops older work)
         c["lam"].observe(self._on_grid_lam, names="value")
         c["lam_free"].observe(self._on_change, names="value")
         for name, widget in c.items():
             if name not in ("lam", "lam_free"):
                 widget.observe(self._on_change, names="value")
         actions = w.VBox([self.path, self.force, w.HBox([self.write_button, self.header_button]), self.message])
-        self.widget = w.VBox([w.HBox([w.VBox(list(c.values())), w.VBox([self.verdict, actions])]), self.figure])
+        self.widget = w.VBox([w.HBox([w.VBox(list(c.values())), w.VBox([self.verdict, actions])]),
+                              self.caption, self.figure])
         self.widget.add_class("pneusid-tuner")
         self.update()
 
@@ -104,7 +111,8 @@ class TunerPanel:
                              offset_free=c["offset_free"].value, disturbance_pole=c["disturbance_pole"].value,
                              hold_band_mm=c["hold_band_mm"].value, input_compensation=c["input_compensation"].value,
                              load_kg=float(c["load_kg"].value), orientation=c["orientation"].value,
-                             step_mm=c["step_mm"].value, start_mm=c["start_mm"].value)
+                             step_mm=c["step_mm"].value, start_mm=c["start_mm"].value,
+                             duration_s=self.start.duration_s)  # no control: as the panel started
 
     def _on_grid_lam(self, change) -> None:
         if not self._syncing:  # the grid slider sets the free λ, which updates
@@ -113,18 +121,11 @@ class TunerPanel:
     def _on_change(self, _change) -> None:
         self.update()
 
-    def _grid_for(self, s: TunerSettings):
-        key = (s.observer_poles, abs(s.step_mm))
-        if key != self._grid_key:  # the map depends on these only: once per change, not per moved λ
-            self._grid, self._grid_key = tuner_grid(self.model, observer_poles=s.observer_poles,
-                                                    step_mm=s.step_mm), key
-        return self._grid
-
     def update(self) -> None:
         """Recompute from the controls and redraw the figure and texts."""
         try:
             s = self.settings()
-            self.result = tune(self.model, s, rig=self.rig, grid=self._grid_for(s))
+            self.result = self.tuner.tune(s)
         except (PneusidError, ValueError) as exc:
             self.result = None
             self.verdict.value = f'<b class="pneusid-tuner-error">not computed: {html.escape(str(exc))}</b>'
@@ -137,11 +138,55 @@ class TunerPanel:
         finally:
             self._syncing = False
         self.verdict.value = self._texts()
-        self.figure.clear_output(wait=True)
-        with self.figure:
-            from IPython.display import Image, display  # optional dependency, with ipywidgets
+        self._figure.update(self.result)
+        self.figure.value = self._figure.png()
+        self.caption.value = f"<b>{html.escape(TunerFigure.caption(self.result))}</b>"
+        self._prefetch(s)
 
-            display(Image(data=_png(tuner_figure(self.result))))
+    def neighbours(self, s: TunerSettings) -> list:
+        """The settings one move reaches from `s`: the λ slider one 0.05 step, n1 one step (a new
+        design each), then the other load cases and the other mounting (the twin's run only)."""
+        out = []
+        other = [o for o in ORIENTATIONS if o != s.orientation]
+        for change in ({"lam": round(s.lam - 0.05, 2)}, {"lam": round(s.lam + 0.05, 2)},
+                       {"n1": s.n1 + 1}, {"n1": s.n1 - 1},
+                       *({"load_kg": float(m)} for m in LOADS_KG if float(m) != s.load_kg),
+                       *({"orientation": o} for o in other)):
+            try:
+                out.append(dataclasses.replace(s, **change))
+            except PneusidError:  # beyond the range of λ or n1
+                pass
+        return out
+
+    def _prefetch(self, s: TunerSettings) -> None:
+        """While the kernel is idle, compute the designs and runs of :meth:`neighbours`, one piece per turn.
+
+        A moved slider mostly goes one step: its design and runs are then kept already and
+        the move costs only the figure. The pieces (:meth:`pneusid.tuner.Tuner.pieces`) run
+        as callbacks of the kernel's event loop, one at a time, so a control moved meanwhile
+        waits for one piece at most, and its update drops the rest. Without a running event
+        loop (a script, a test) nothing is idle and nothing is queued.
+        """
+        self._prefetching += 1
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            return
+        generation = self._prefetching
+        queue = [piece for n in self.neighbours(s) for piece in self.tuner.pieces(n)]
+
+        def next_piece() -> None:
+            if generation != self._prefetching or not queue:
+                return
+            try:
+                queue.pop(0)()
+            except (PneusidError, ValueError):  # refused here, so shown as refused when moved to
+                pass
+            # a pause, not call_soon: the kernel takes a few turns of the loop to read and
+            # dispatch a message that arrived meanwhile, and it must come first
+            loop.call_later(PREFETCH_GAP_S, next_piece)
+
+        loop.call_later(PREFETCH_DELAY_S, next_piece)
 
     def _texts(self) -> str:
         r = self.result
@@ -191,7 +236,15 @@ class TunerPanel:
         return path
 
 
-def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".") -> TunerPanel:
+def _start(tuner: Tuner) -> TunerSettings:
+    """Where the panel starts: notebook 03's selected design of the model (the paper's rule at
+    :data:`pneusid.reproduction.PAPER_LAM`, :func:`pneusid.tuner.grid_choices`), else the paper's own."""
+    default = TunerSettings()
+    choice = tuner.choices(default)[0]
+    return default if choice is None else TunerSettings(lam=choice[0], n1=choice[1])
+
+
+def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".", start=None) -> TunerPanel:
     """The tuner as an ipywidgets panel; display ``.widget``.
 
     Parameters
@@ -203,6 +256,11 @@ def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".") -> Tun
         Recorded in the written gains' provenance.
     output_dir : path-like, keyword-only
         Default folder of the written gains JSON and C header.
+    start : pneusid.tuner.TunerSettings or None, keyword-only
+        What the controls show first (notebook 03 passes its selected design);
+        None: the design notebook 03 selects for `model` by default, the paper's
+        rule at λ = :data:`pneusid.reproduction.PAPER_LAM`
+        (:func:`pneusid.tuner.grid_choices`).
 
     Returns
     -------
@@ -220,7 +278,7 @@ def tuner_panel(model=None, *, rig=None, model_file=None, output_dir=".") -> Tun
         from pneusid.ident.modelfile import PAPER_EQ1  # only for the default model
 
         model = PAPER_EQ1
-    return TunerPanel(model, rig=rig, model_file=model_file, output_dir=Path(output_dir))
+    return TunerPanel(model, rig=rig, model_file=model_file, output_dir=Path(output_dir), start=start)
 
 
 def app_panel(environ) -> TunerPanel:
