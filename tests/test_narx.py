@@ -155,3 +155,47 @@ def test_simulation_criterion_needs_validation_data():
         narx(u, y, 0.01, criterion="simulation")
     with pytest.raises(ParameterError, match=r"nk must be an integer >= 0 and <= 1; got 2"):
         narx(u, y, 0.01, nk=2)
+
+
+def test_terms_from_keeps_the_terms_and_refits_their_coefficients():
+    u, y = _data(8, n=2400)
+    kept = narx(u[:1200], y[:1200], 0.01, criterion="simulation", max_terms=10, validation=(u[1200:1800], y[1200:1800]))
+    again = narx(u, y, 0.01, terms_from=kept)
+    assert again.codes == kept.codes and (again.ylag, again.nk, again.degree) == (kept.ylag, kept.nk, kept.degree)
+    # least squares on the kept terms over the whole record (our term matrix, checked against sysidentpy above)
+    k0 = max(again.ylag, again.xlag)
+    psi = _term_matrix(again.codes, u, y, k0)
+    np.testing.assert_allclose(again.parameters, np.linalg.lstsq(psi, y[k0:], rcond=None)[0], rtol=1e-8)
+
+
+
+def _silverbox():
+    from pneusid.ident import benchmarksets
+
+    folder = benchmarksets.find_folder()
+    if folder is None or not (folder / "silverbox_SNLS80mV.csv.gz").is_file():
+        pytest.skip("the Silverbox record is absent (no shared/data/benchmarks beside the checkout, nor "
+                    "$PNEUSID_BENCHMARK_DATA)")
+    return benchmarksets.load("Silverbox", folder)
+
+
+def test_on_a_silverbox_slice_the_narx_simulates_the_next_slice_far_better_than_the_arx():
+    """The Silverbox is a Duffing oscillator (a cubic spring): the NARX whose terms the free run
+    chose on the slice after its training slice simulates the slice after that with a fraction of
+    the best ARX's error; the same lags with the input delayed a sample (nk = 1) lose most of it."""
+    from pneusid.ident.benchmarksets import simulation_rmse
+    from pneusid.ident.iddata import IdData
+    from pneusid.ident.regression import arx
+
+    sb = _silverbox()
+    u, y = sb.train.u, sb.train.y
+    part = lambda a, b: IdData(u=u[a:b], y=y[a:b], ts_s=sb.train.ts_s)  # noqa: E731
+    train, select, after = part(0, 4000), part(4000, 6000), part(6000, 9000)
+    kw = dict(ylag=3, xlag=3, degree=3, criterion="simulation", max_terms=20, n_init=50, detrend="mean")
+    now = narx(train, validation=select, nk=0, **kw)
+    late = narx(train, validation=select, nk=1, **kw)
+    linear = min(simulation_rmse(arx(train, na=n, nb=n, nk=k, detrend="mean"), after, 50)
+                 for n in (2, 3, 4) for k in (0, 1))
+    ours = simulation_rmse(now, after, 50)
+    assert ours < 0.25 * linear, (ours, linear)
+    assert ours < 0.5 * simulation_rmse(late, after, 50)

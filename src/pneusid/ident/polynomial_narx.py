@@ -289,8 +289,8 @@ def _linearise(codes, theta: np.ndarray, u0: float, y0: float, ylag: int, xlag: 
 
 
 def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 2, degree: int = 2, nk: int = 1,
-         criterion: str = "aic", max_terms: int = 15, n_init: int | None = None, detrend: str | None = None,
-         validation: Any = None, split: float | None = None, prediction_horizon: int = 1,
+         criterion: str = "aic", max_terms: int = 15, n_init: int | None = None,
+         terms_from: NarxResult | None = None, detrend: str | None = None, validation: Any = None, split: float | None = None, prediction_horizon: int = 1,
          max_lag: int = DEFAULT_MAX_LAG, ts: Any = None) -> NarxResult:
     """Estimate a polynomial NARX model with sysidentpy's FROLS.
 
@@ -318,6 +318,10 @@ def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 
         With ``criterion="simulation"``: validation samples not scored (the free
         run starts from the first ``max(ylag, xlag)`` measured outputs; default
         that many).
+    terms_from : NarxResult, keyword-only, optional
+        Keep that model's terms (and its lags, degree and input delay) and
+        estimate only their coefficients on these data: the final estimate on
+        the whole estimation record once the structure has been chosen.
     detrend : {None, "mean", "linear"}, keyword-only
         The estimation data's trend, removed from both data sets.
     validation, split, prediction_horizon, max_lag : keyword-only
@@ -350,6 +354,10 @@ def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("narx(log, ts_s): with a RunLog or IdData pass the options by keyword")
     data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
+    if terms_from is not None:
+        v.instance(terms_from, "terms_from", NarxResult)
+        ylag, xlag, degree, nk, criterion = (terms_from.ylag, terms_from.xlag, terms_from.degree, terms_from.nk,
+                                             terms_from.criterion)
     ylag = v.integer(ylag, "ylag", minimum=1)
     xlag = v.integer(xlag, "xlag", minimum=1)
     degree = v.integer(degree, "degree", minimum=1)
@@ -358,7 +366,7 @@ def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 
     max_terms = v.integer(max_terms, "max_terms", minimum=1)
     if n_init is not None:
         n_init = v.integer(n_init, "n_init", minimum=0)
-    if criterion == "simulation" and val_pair is None:
+    if criterion == "simulation" and val_pair is None and terms_from is None:
         raise ParameterError("criterion='simulation' chooses the number of terms by the free run on validation "
                              "data; pass validation= or split=")
     prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
@@ -386,7 +394,10 @@ def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 
     su, sy = (su if su > 0 else 1.0), (sy if sy > 0 else 1.0)
     n_candidates = math.comb(ylag + xlag + degree, degree)  # the constant and every product up to `degree`
     n_rank = min(max_terms, n_candidates)
-    if criterion == "simulation":
+    if terms_from is not None:  # one term is enough for sysidentpy to set the estimator up; the terms are replaced
+        est = FROLS(order_selection=False, n_terms=1, ylag=ylag, xlag=xlag, estimator=LeastSquares(),
+                    basis_function=Polynomial(degree=degree))
+    elif criterion == "simulation":
         est = FROLS(order_selection=False, n_terms=n_rank, ylag=ylag, xlag=xlag, estimator=LeastSquares(),
                     basis_function=Polynomial(degree=degree))
     else:
@@ -398,7 +409,13 @@ def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 
         est.fit(X=(xd / su).reshape(-1, 1), y=(yd / sy).reshape(-1, 1))
     k0 = int(est.max_lag)
     scores: tuple[float, ...] = ()
-    if criterion == "simulation":
+    if terms_from is not None:
+        fixed = np.asarray(terms_from._estimator.final_model).copy()
+        psi_s = _term_matrix([tuple(int(c) for c in row) for row in fixed], xd / su, yd / sy, k0)
+        est.final_model, est.n_terms = fixed, fixed.shape[0]
+        est.theta = np.asarray(est.estimator.optimize(psi_s, (yd / sy)[k0:].reshape(-1, 1)), dtype=float)
+        est.err = np.asarray(terms_from._estimator.err)[: fixed.shape[0]]  # the ranking's, shown by results()
+    elif criterion == "simulation":
         est, scores = _by_simulation(est, xd / su, yd / sy, _input_of(val_data[0], nk) / su, val_data[1] / sy,
                                      k0 if n_init is None else max(n_init, k0), scale=sy)
     codes = tuple(tuple(int(c) for c in row) for row in np.asarray(est.final_model))
@@ -454,7 +471,10 @@ def _by_simulation(est, x: np.ndarray, y: np.ndarray, x_val: np.ndarray, y_val: 
     target = y[k0:].reshape(-1, 1)
     scores, thetas = [], []
     for k in range(1, len(codes) + 1):
-        theta = np.asarray(est.estimator.optimize(psi[:, :k], target), dtype=float).ravel()
+        with warnings.catch_warnings():
+            # sysidentpy's rank check of each prefix; a dependent prefix simulates like the shorter one
+            warnings.filterwarnings("ignore", message="Psi matrix might have linearly dependent rows")
+            theta = np.asarray(est.estimator.optimize(psi[:, :k], target), dtype=float).ravel()
         e = (y_val - _free_run(codes[:k], theta, x_val, y_val, k0))[n_init:]
         with np.errstate(over="ignore", invalid="ignore"):
             rmse = float(np.sqrt(np.mean(e * e))) * scale

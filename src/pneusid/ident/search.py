@@ -65,12 +65,15 @@ class Candidate:
 
     With ``on_select`` the fit also chooses on the selection part (it is called
     ``fit(train, select, n_init)``): a NARX picks its number of terms by the free
-    run there, the same score :func:`search` keeps candidates by.
+    run there, the same score :func:`search` keeps candidates by. ``refit(kept,
+    data)``, when given, is its final estimate on other data with the structure
+    it chose (the NARX's terms); without it the refit is ``fit(data)``.
     """
 
     label: str
     fit: Callable[..., Any]
     on_select: bool = False
+    refit: Callable[[Any, IdData], Any] | None = None
 
 
 def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
@@ -118,7 +121,8 @@ def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
                                          lambda d, s, n, o=(lag, degree, nk): narx(
                                              d, ylag=o[0], xlag=o[0], degree=o[1], nk=o[2], validation=s,
                                              criterion="simulation", max_terms=_NARX_TERMS, n_init=n, **_MEAN),
-                                         on_select=True))
+                                         on_select=True,
+                                         refit=lambda kept, d: narx(d, terms_from=kept, **_MEAN)))
     else:
         raise ParameterError(f"structure must be one of {', '.join(map(repr, SEARCH_STRUCTURES))}; got {structure!r}")
     return out
@@ -206,7 +210,8 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
     score, label, model, fit_time = best
     if refit is not None:
         t0 = time.perf_counter()
-        model = next(c for c in candidates(structure, max_order=max_order) if c.label == label).fit(refit)
+        kept = next(c for c in candidates(structure, max_order=max_order) if c.label == label)
+        model = kept.fit(refit) if kept.refit is None else kept.refit(model, refit)
         fit_time = time.perf_counter() - t0
     return SearchResult(structure=structure, label=label, model=model, select_rmse=score, fit_time_s=fit_time,
                         search_time_s=time.perf_counter() - start, scores=scores, refitted=refit is not None)
