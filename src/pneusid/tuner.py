@@ -287,6 +287,13 @@ class Tuner:
     keep : int, keyword-only
         How many designs and runs are kept (the least recently used go first).
 
+    Raises
+    ------
+    RigFileError
+        A rig file that cannot be read (:func:`pneusid.rig.read_rig`).
+    ParameterError
+        `keep` below 1; from :meth:`tune`, as :func:`tune`.
+
     Examples
     --------
     >>> from pneusid.ident.modelfile import PAPER_EQ1
