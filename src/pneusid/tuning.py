@@ -141,8 +141,8 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> p
         block = rows[start:start + _BLOCK]
         run = pfco_batch(s.A, s.B, s.C, g.K[block], g.beta[block], s.Kob, r, ts_s=s.ts_s, u_limit=u_limit)
         res = batch_step_metrics(run.time_s, run.position_mm, r_final=float(step_mm), u=run.u_pwm, options=options)
-        for f, val in res.as_dict().items():
-            metrics[f][block] = val
+        for f in metrics:  # the fields themselves: as_dict() would deep-copy every array
+            metrics[f][block] = getattr(res, f)
     cols = {"lam": g.lam, "n1": g.n1}
     cols.update({f"K_{i + 1}": g.K[:, i] for i in range(n)})
     cols["beta"] = g.beta
