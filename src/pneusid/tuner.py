@@ -22,6 +22,7 @@ through Voilà); :func:`tuner_figure` draws a result.
 from __future__ import annotations
 
 import os
+import dataclasses
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +40,10 @@ from pneusid.robustness import MS_GUIDELINE
 
 __all__ = ["TunerSettings", "TunerResult", "Tuner", "TunerFigure", "tune", "tuner_grid", "grid_choices",
            "tuner_figure", "write_tuned_gains", "write_tuned_header"]
+
+#: The fields of :class:`TunerSettings` that make the design (the rest are the test it is put to).
+_DESIGN_FIELDS = ("lam", "n1", "observer_poles", "offset_free", "disturbance_pole", "hold_band_mm",
+                  "input_compensation")
 
 #: Metrics the panel lists, with their labels.
 _METRICS = {
@@ -124,6 +129,11 @@ class TunerSettings:
                     disturbance_observer=self.offset_free, disturbance_pole=self.disturbance_pole,
                     hold_band_mm=self.hold_band_mm, input_compensation=self.input_compensation)
 
+    def with_design_of(self, other: "TunerSettings") -> "TunerSettings":
+        """These settings' load case, step and duration with the design of `other` (its λ, n1,
+        observer and options): the same test of another design."""
+        return dataclasses.replace(self, **{name: getattr(other, name) for name in _DESIGN_FIELDS})
+
 
 @dataclass(frozen=True, eq=False)
 class TunerResult:
@@ -187,12 +197,15 @@ class TunerResult:
         return (f"GM {m.gain_margin_db:.2f} dB, PM {m.phase_margin_deg:.1f}°, "
                 f"delay margin {m.delay_margin_samples:.2f} samples, Ms {m.ms:.3f}")
 
+    def metric_rows(self) -> list:
+        """The listed step metrics: ``(field, label, twin, linear model, definition)`` per metric."""
+        return [(key, label, getattr(self.twin_metrics, key), getattr(self.linear_metrics, key),
+                 self.definitions[key]) for key, label in _METRICS.items()]
+
     def metrics_table(self) -> pd.DataFrame:
-        """The listed step metrics of both runs, with the definition each used."""
-        rows = [{"metric": label, "twin": getattr(self.twin_metrics, key),
-                 "linear model": getattr(self.linear_metrics, key), "definition": self.definitions[key]}
-                for key, label in _METRICS.items()]
-        return pd.DataFrame(rows)
+        """The listed step metrics of both runs, with the definition each used (:meth:`metric_rows`)."""
+        return pd.DataFrame([{"metric": label, "twin": twin, "linear model": linear, "definition": definition}
+                             for _, label, twin, linear, definition in self.metric_rows()])
 
 
 def tuner_grid(model, *, observer_poles=PAPER_OBSERVER_POLES, step_mm: float = 100.0) -> pd.DataFrame:
@@ -476,9 +489,11 @@ class TunerFigure:
         self._u_twin, = ax_u.plot([], [], color="k", lw=0.9, label="twin", **line)
         self._u_lin, = ax_u.plot([], [], color="tab:orange", lw=0.9, ls="--", label="linear model", **line)
         ax_y.set(title="position: twin and linear model", ylabel="position (mm)")
-        ax_y.legend(fontsize=8, loc="lower right")
         ax_u.set(title="command", xlabel="time (s)", ylabel="u (PWM counts)")
-        ax_u.legend(fontsize=8, loc="lower right")
+        # one legend for both, below them: inside an axes the curves, drawn after the
+        # kept background, would cover it
+        fig.legend(handles=[self._setpoint, self._y_twin, self._y_lin], loc="lower left", ncol=3, fontsize=8,
+                   bbox_to_anchor=(0.07, 0.0), frameon=False)
         self._image = ax_g.imshow(np.full((1, 1), np.nan), origin="lower", aspect="auto", cmap="viridis",
                                   interpolation="nearest")
         fig.colorbar(self._image, ax=ax_g, label="IAE (mm·s), designs passing the gate")
@@ -487,7 +502,7 @@ class TunerFigure:
         self._best, = ax_g.plot([], [], marker="^", label="grid's choice (least IAE, no overshoot)", **mark)
         self._current, = ax_g.plot([], [], marker="x", ms=10, color="tab:red", mew=2, ls="none",
                                    label="current", animated=True)
-        ax_g.set(title="λ/n1 grid", xlabel="λ", ylabel="n1 (samples)")
+        ax_g.set(title="λ/n1 grid", xlabel="λ (reference-trajectory factor per sample)", ylabel="n1 (samples)")
         ax_g.legend(fontsize=7, loc="upper left")
         # The titles stay: drawing a changed text costs more than all the curves (glyph
         # layout and rendering), so λ, n1, the verdict and the load case go in
@@ -495,7 +510,7 @@ class TunerFigure:
         self._animated = ((ax_y, (self._setpoint, self._y_twin, self._y_lin)),
                           (ax_u, (self._u_twin, self._u_lin)), (ax_g, (self._current,)))
         # a fixed layout, not tight_layout: it measures every text and costs more than the drawing
-        fig.subplots_adjust(left=0.07, right=0.97, bottom=0.1, top=0.94, wspace=0.25, hspace=0.35)
+        fig.subplots_adjust(left=0.07, right=0.97, bottom=0.16, top=0.94, wspace=0.25, hspace=0.35)
         self._grid = self._key = self._background = None
         self.full_draws = 0
 
