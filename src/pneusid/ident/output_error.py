@@ -22,16 +22,20 @@ the simulation from rest (the position the record starts from).
 The search (:func:`_fit_oe`) is separable least squares (variable projection,
 Golub & Pereyra 1973): for a fixed F, ``b``, ``y0`` and the initial state enter
 linearly and are one regression, so only F's ``nf`` numbers are searched, by
-Levenberg-Marquardt (:func:`scipy.optimize.least_squares`, ``method="lm"``)
-over its reflection coefficients ``k = tanh(w)`` (Schur-Cohn: every w is a
-stable F, and the integrator stays exactly at z = 1 outside the search).
+Levenberg-Marquardt (:func:`scipy.optimize.least_squares`, ``method="lm"``).
 Several starts, as MATLAB's ``oe`` starts from ARX and IV estimates: the ARX
 estimate of the same orders, its refined instrumental-variable iterations, the
 ARX estimates one and two orders up reduced to their nf slowest poles, and the
-ARX poles pulled inside radius 0.9. Each start gets a few iterations, the best
-goes on to convergence; Levenberg-Marquardt only accepts steps that lower the
-cost, so the result is never worse than its best start, and at a stable ARX
-start the regression alone already gives a free run at least as good as the ARX
+ARX poles pulled inside radius 0.9. Every start's cost is one regression; the
+few of least cost get a few iterations over F's reflection coefficients
+``k = tanh(w)`` (Schur-Cohn: every w is a stable F, and the integrator stays
+exactly at z = 1 outside the search), and the best goes on to convergence,
+over the reflection coordinates while they make progress and then over F's
+coefficients (a step to an unstable F refused): near a slow pole the
+reflection coordinates flatten out and the search would crawl for hundreds of
+steps. Levenberg-Marquardt only accepts steps that lower the cost, so the
+result is never worse than its best start, and at a stable ARX start the
+regression alone already gives a free run at least as good as the ARX
 model's own.
 
 The output-error Hammerstein model of :mod:`pneusid.ident.block_oriented`,
@@ -78,8 +82,13 @@ from pneusid.model import Offsets, PolynomialModel
 
 __all__ = ["OeResult", "oe"]
 
-# Levenberg-Marquardt iterations given to every start before the best goes on alone.
+# The starts of least cost that are scouted, and the Levenberg-Marquardt
+# iterations each scout gets before the best goes on alone.
+_SCOUTED_STARTS = 3
 _SCOUT_ITERATIONS = 8
+# The relative gain of a step below which the search leaves the reflection
+# coordinates for F's coefficients (see _fit_oe).
+_HANDOVER_TOLERANCE = 1e-4
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -152,22 +161,11 @@ class OeResult(IdentifiedModel):
 # ---------------------------------------------------------------------------
 
 
-def _from_reflection(k: np.ndarray) -> np.ndarray:
-    """The monic polynomial in q^-1 with reflection coefficients `k` (Levinson step-up).
-
-    Its roots are inside the unit circle exactly when every ``|k_m| < 1``
-    (Schur-Cohn), which is why the fit searches over ``k = tanh(w)``: every w
-    is a stable F, and Levenberg-Marquardt needs no constraint.
-    """
-    a = np.ones(1)
-    for km in k:
-        a = np.concatenate([a, [0.0]]) + km * np.concatenate([[0.0], a[::-1]])
-    return a
-
-
 def _to_reflection(a: np.ndarray) -> np.ndarray | None:
     """The reflection coefficients of a monic polynomial (Levinson step-down), or
-    None when a root is on or outside the unit circle."""
+    None when a root is on or outside the unit circle: the exact stability test
+    (Schur-Cohn: every root inside exactly when every ``|k_m| < 1``), which root
+    finding cannot make for a pole within 1e-9 of the circle."""
     a = np.asarray(a, dtype=float)
     k = np.empty(a.size - 1)
     for m in range(a.size - 1, 0, -1):
@@ -179,6 +177,14 @@ def _to_reflection(a: np.ndarray) -> np.ndarray | None:
     return k
 
 
+def _from_reflection(k: np.ndarray) -> np.ndarray:
+    """The monic polynomial in q^-1 with reflection coefficients `k` (Levinson step-up)."""
+    a = np.ones(1)
+    for km in k:
+        a = np.concatenate([a, [0.0]]) + km * np.concatenate([[0.0], a[::-1]])
+    return a
+
+
 # The reflection coefficients are k = _K_LIMIT tanh(w), so |k| < 1 and F is
 # stable even where tanh rounds to 1. A slow pole has |k| close to 1 (the ARX
 # start of a near-integrator at 0.99996 has k1 = -0.9999999), so the limit
@@ -187,107 +193,13 @@ _K_LIMIT = 1.0 - 1e-13
 
 
 def _to_w(f: np.ndarray) -> np.ndarray:
-    """Unconstrained coordinates w = arctanh(k) of a stable monic F (unstable roots reflected first)."""
-    k = _to_reflection(f)
-    if k is None:
-        k = _to_reflection(reflect(f))
-    return np.arctanh(np.clip(k / _K_LIMIT, -1.0 + 1e-16, 1.0 - 1e-16))
+    """Unconstrained coordinates w = arctanh(k) of a stable monic F."""
+    return np.arctanh(np.clip(_to_reflection(f) / _K_LIMIT, -1.0 + 1e-16, 1.0 - 1e-16))
 
 
 def _from_w(w: np.ndarray) -> np.ndarray:
-    """The stable monic F of the search coordinates w (inverse of :func:`_to_w`)."""
+    """The stable monic F of the coordinates w (inverse of :func:`_to_w`)."""
     return _from_reflection(_K_LIMIT * np.tanh(w))
-
-
-class _SeparableOe:
-    """The OE simulation error as a function of F alone (variable projection,
-    Golub & Pereyra 1973; Ljung 2nd ed. section 10.1).
-
-    For a fixed F the simulated output ``y0 + B/(F I) u`` plus the free
-    response of the initial filter state is linear in ``(b, y0, z0)``, so those
-    are the least-squares solution of one regression whose columns are
-    ``q^-(nk+j) u/(F I)``, the constant, and the free responses
-    ``q^-i h`` (h the impulse response of ``1/(F I)``, as the figures' initial
-    state fit :func:`pneusid.ident.simulation.simulate` uses them). What is left for the
-    nonlinear search is F: ``nf`` numbers, in the reflection coordinates
-    ``w`` of :func:`_from_reflection`, so every step is a stable F.
-    """
-
-    def __init__(self, u: np.ndarray, y: np.ndarray, nf: int, nb: int, nk: int, integrator: bool,
-                 estimate_initial: bool):
-        self.u, self.y = u, y
-        self.nf, self.nb, self.nk, self.integrator = nf, nb, nk, integrator
-        self.estimate_initial = estimate_initial
-        n_den = nf + 1 + int(integrator)
-        self.n_state = max(n_den, nk + nb) - 1 if estimate_initial else 0
-
-    def denominator(self, f: np.ndarray) -> np.ndarray:
-        return np.convolve(f, [1.0, -1.0]) if self.integrator else f
-
-    def columns(self, f: np.ndarray) -> tuple[np.ndarray, int]:
-        """The regression matrix [b columns, y0 column, initial-state columns] for F, and
-        how many of its first rows the initial-state columns live in."""
-        den = self.denominator(f)
-        n = self.u.shape[0]
-        w = scipy.signal.lfilter([1.0], den, self.u)
-        cols = [shift(w, self.nk + j) for j in range(self.nb)]
-        # With an integrator the free responses hold the constant: y0 is the
-        # start's own, fitted afterwards (see _fit_offset).
-        if self.has_offset:
-            cols.append(np.ones(n))
-        if self.n_state:
-            a_full = np.concatenate([den, np.zeros(self.n_state + 1 - den.size)])
-            h = impulse_response(a_full, n)
-            rows = min(n, h.size + self.n_state)
-            for i in range(self.n_state):
-                col = np.zeros(n)
-                m = min(h.size, rows - i)
-                col[i:i + m] = h[:m]
-                cols.append(col)
-        return np.column_stack(cols)
-
-    def solve(self, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(the linear parameters, the simulation error y - y_hat) for F."""
-        phi = self.columns(f)
-        if not np.all(np.isfinite(phi)):
-            return np.zeros(phi.shape[1]), np.full(self.y.shape[0], np.inf)
-        theta = _least_squares(phi, self.y)
-        return theta, self.y - phi @ theta
-
-    @property
-    def has_offset(self) -> bool:
-        """Whether y0 is a column (with an integrator the free responses hold the constant)."""
-        return not (self.integrator and self.n_state > 0)
-
-    def residuals(self, w: np.ndarray) -> np.ndarray:
-        return self.solve(_from_w(w))[1]
-
-    def jacobian(self, w: np.ndarray) -> np.ndarray:
-        """d e / d w, Kaufman's approximation of the variable-projection Jacobian
-        (Kaufman 1975; Golub & Pereyra 2003 section 3): ``P_perp d(phi theta)/d f``.
-
-        Every column of phi but the constant is a signal filtered by 1/(F I), so
-        ``d (phi theta) / d f_i = -q^-i y_lin / F`` with ``y_lin`` the fitted
-        output less its offset: nf shifts of one filtered signal. The chain to
-        w through the reflection coefficients is a small nf x nf matrix, by
-        central differences (polynomial arithmetic only)."""
-        f = _from_w(w)
-        phi = self.columns(f)
-        theta = _least_squares(phi, self.y)
-        y_lin = phi @ theta
-        if self.has_offset:
-            y_lin = y_lin - theta[self.nb]
-        g = scipy.signal.lfilter([1.0], f, y_lin)
-        d = np.column_stack([-shift(g, i) for i in range(1, self.nf + 1)])  # d y_hat / d f
-        d_perp = d - phi @ _least_squares(phi, d)                            # d e / d f = -P_perp d y_hat / d f
-        h = 1e-7
-        dfdw = np.column_stack([(_from_w(w + h * e_j)[1:] - _from_w(w - h * e_j)[1:]) / (2 * h)
-                                for e_j in np.eye(w.size)])
-        return -d_perp @ dfdw
-
-    def cost(self, f: np.ndarray) -> float:
-        e = self.solve(f)[1]
-        return float(e @ e)
 
 
 def numerator_for(u: np.ndarray, y: np.ndarray, f: np.ndarray, nb: int, nk: int) -> np.ndarray:
@@ -306,28 +218,158 @@ def numerator_for(u: np.ndarray, y: np.ndarray, f: np.ndarray, nb: int, nk: int)
 _GRAM_CUTOFF = 1e-13
 
 
-def _least_squares(phi: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """min ||y - phi theta|| (minimum norm where undetermined) by the column-scaled
-    normal equations with one step of refinement (semi-normal equations).
+class _Projection:
+    """The least-squares fit of y on the columns phi, kept for the Jacobian:
+    theta, the residual, and the pseudo-inverse of the column-scaled Gram matrix.
 
-    Why not LAPACK's least-squares drivers: on a few columns and many rows the
-    Gram matrix is one matrix product, tens of times faster, and the search
-    solves this regression at every step."""
-    scale = np.sqrt(np.einsum("ij,ij->j", phi, phi))  # column norms, without norm()'s temporaries
-    scale = np.where(scale > 0, scale, 1.0)
-    ps = phi / scale
-    lam, vec = np.linalg.eigh(ps.T @ ps)
-    keep = lam > _GRAM_CUTOFF * lam[-1]
-    vk = vec[:, keep]
+    Solved by the column-scaled normal equations with one step of refinement
+    (semi-normal equations); the eigenvalues of the scaled Gram matrix below
+    ``_GRAM_CUTOFF`` of the largest are directions the data do not determine
+    (a slow free response and the constant, say), left out as a truncated SVD
+    would. Why not LAPACK's least-squares drivers: on a few columns and many
+    rows the Gram matrix is one matrix product, tens of times faster, and the
+    search solves this regression at every step."""
 
-    inv = lam[keep] if y.ndim == 1 else lam[keep][:, None]
+    def __init__(self, phi: np.ndarray, y: np.ndarray, gram: np.ndarray | None = None):
+        gram = phi.T @ phi if gram is None else gram
+        scale = np.sqrt(np.diag(gram))
+        self.scale = np.where(scale > 0, scale, 1.0)
+        lam, vec = np.linalg.eigh(gram / np.outer(self.scale, self.scale))
+        keep = lam > _GRAM_CUTOFF * lam[-1]
+        self._vk, self._lam = vec[:, keep], lam[keep]
+        self.phi = phi
+        theta = self.gram_solve(phi.T @ y)
+        r = y - phi @ theta
+        step = self.gram_solve(phi.T @ r)
+        self.theta = theta + step
+        self.residual = r - phi @ step
 
-    def pinv_solve(rhs):
-        return vk @ ((vk.T @ rhs) / inv)
+    def gram_solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``(phi^T phi)^+ rhs`` for ``rhs = phi^T x`` (one or several columns)."""
+        s = self.scale if rhs.ndim == 1 else self.scale[:, None]
+        lam = self._lam if rhs.ndim == 1 else self._lam[:, None]
+        return (self._vk @ ((self._vk.T @ (rhs / s)) / lam)) / s
 
-    theta = pinv_solve(ps.T @ y)
-    theta += pinv_solve(ps.T @ (y - ps @ theta))
-    return theta / (scale if y.ndim == 1 else scale[:, None])
+
+def _delays(x: np.ndarray, first: int, count: int) -> np.ndarray:
+    """The (N, count) matrix of ``q^-(first + j) x``, j = 0..count-1 (zeros before the record):
+    one strided view of the zero-padded signal, copied once."""
+    n = x.shape[0]
+    padded = np.concatenate([np.zeros(first + count - 1), x])
+    return np.lib.stride_tricks.sliding_window_view(padded, count)[:n, ::-1]
+
+
+class _SeparableOe:
+    """The OE simulation error as a function of F alone (variable projection,
+    Golub & Pereyra 1973; Ljung 2nd ed. section 10.1).
+
+    For a fixed F the simulated output ``y0 + B/(F I) u`` plus the free
+    response of the initial filter state is linear in ``(b, y0, z0)``, so those
+    are the least-squares solution of one regression whose columns are
+    ``q^-(nk+j) u/(F I)``, the constant, and the free responses
+    ``q^-i h`` (h the impulse response of ``1/(F I)``, as the figures' initial
+    state fit :func:`pneusid.ident.simulation.simulate` uses them). What is left for the
+    nonlinear search is F: ``nf`` numbers, its coefficients ``x = f[1:]``
+    (:meth:`residuals`, :meth:`jacobian`) or its reflection coordinates ``w``
+    (:meth:`residuals_w`, :meth:`jacobian_w`; every w a stable F).
+
+    Levenberg-Marquardt asks for the residuals and then the Jacobian at the
+    same point: the regression of the last point is kept for it.
+    """
+
+    def __init__(self, u: np.ndarray, y: np.ndarray, nf: int, nb: int, nk: int, integrator: bool,
+                 estimate_initial: bool):
+        self.u, self.y = u, y
+        self.nf, self.nb, self.nk, self.integrator = nf, nb, nk, integrator
+        self.estimate_initial = estimate_initial
+        n_den = nf + 1 + int(integrator)
+        self.n_state = max(n_den, nk + nb) - 1 if estimate_initial else 0
+        self.n_evaluations = 0
+        self._last: tuple[bytes, _Projection] | None = None
+
+    def denominator(self, f: np.ndarray) -> np.ndarray:
+        return np.convolve(f, [1.0, -1.0]) if self.integrator else f
+
+    @property
+    def has_offset(self) -> bool:
+        """Whether y0 is a column (with an integrator the free responses hold the constant)."""
+        return not (self.integrator and self.n_state > 0)
+
+    def columns(self, f: np.ndarray) -> np.ndarray:
+        """The regression matrix [b columns, y0 column, initial-state columns] for F."""
+        den = self.denominator(f)
+        n = self.u.shape[0]
+        nb, off = self.nb, int(self.has_offset)
+        phi = np.empty((n, nb + off + self.n_state))
+        phi[:, :nb] = _delays(scipy.signal.lfilter([1.0], den, self.u), self.nk, nb)
+        # With an integrator the free responses hold the constant: y0 is the
+        # start's own, fitted afterwards (see _fit_oe).
+        if off:
+            phi[:, nb] = 1.0
+        if self.n_state:
+            a_full = np.concatenate([den, np.zeros(self.n_state + 1 - den.size)])
+            h = impulse_response(a_full, n)
+            rows = min(n, h.size + self.n_state)
+            block = phi[:, nb + off:]
+            block[rows:] = 0.0   # the free responses have decayed there
+            block[:rows] = _delays(np.concatenate([h, np.zeros(rows - h.size)])[:rows], 0, self.n_state)
+        return phi
+
+    def projection(self, f: np.ndarray) -> _Projection | None:
+        """The regression for F, or None when its columns are not finite."""
+        phi = self.columns(f)
+        gram = phi.T @ phi
+        if not np.all(np.isfinite(gram)):  # a column that is not finite makes its diagonal entry so
+            return None
+        return _Projection(phi, self.y, gram)
+
+    def solve(self, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(the linear parameters, the simulation error y - y_hat) for F."""
+        proj = self.projection(f)
+        if proj is None:
+            return np.zeros(self.nb + int(self.has_offset) + self.n_state), np.full(self.y.shape[0], np.inf)
+        return proj.theta, proj.residual
+
+    def _at(self, x: np.ndarray) -> _Projection | None:
+        key = x.tobytes()
+        if self._last is None or self._last[0] != key:
+            self.n_evaluations += 1
+            f = np.concatenate([[1.0], x])
+            self._last = (key, self.projection(f) if _to_reflection(f) is not None else None)
+        return self._last[1]
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        """The simulation error at ``F = [1, x]``; infinite where F is not stable (or
+        its simulation not finite), which Levenberg-Marquardt refuses as a step."""
+        proj = self._at(x)
+        return np.full(self.y.shape[0], np.inf) if proj is None else proj.residual
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """d e / d f, Kaufman's approximation of the variable-projection Jacobian
+        (Kaufman 1975; Golub & Pereyra 2003 section 3): ``P_perp d(phi theta)/d f``.
+
+        Every column of phi but the constant is a signal filtered by 1/(F I), so
+        ``d (phi theta) / d f_i = -q^-i y_lin / F`` with ``y_lin`` the fitted
+        output less its offset: nf shifts of one filtered signal."""
+        proj = self._at(x)
+        y_lin = self.y - proj.residual
+        if self.has_offset:
+            y_lin = y_lin - proj.theta[self.nb]
+        d = _delays(scipy.signal.lfilter([1.0], np.concatenate([[1.0], x]), y_lin), 1, self.nf)  # -d y_hat/d f
+        phi = proj.phi
+        return d - phi @ proj.gram_solve(phi.T @ d)                       # d e / d f = P_perp (-d y_hat / d f)
+
+    def residuals_w(self, w: np.ndarray) -> np.ndarray:
+        """:meth:`residuals` in the reflection coordinates w (every w a stable F)."""
+        return self.residuals(_from_w(w)[1:])
+
+    def jacobian_w(self, w: np.ndarray) -> np.ndarray:
+        """:meth:`jacobian` chained to w; d f / d w, a small nf x nf matrix, by
+        central differences (polynomial arithmetic only)."""
+        h = 1e-7
+        dfdw = np.column_stack([(_from_w(w + h * e_j)[1:] - _from_w(w - h * e_j)[1:]) / (2 * h)
+                                for e_j in np.eye(w.size)])
+        return self.jacobian(_from_w(w)[1:]) @ dfdw
 
 
 def _iv_start(u: np.ndarray, y: np.ndarray, f: np.ndarray, b: np.ndarray, nf: int, nb: int, nk: int,
@@ -412,47 +454,82 @@ def _starts(u: np.ndarray, y: np.ndarray, block: LinearBlock, ts_s: float) -> di
     return starts
 
 
+def _stable_start(f: np.ndarray) -> np.ndarray:
+    """A starting F made stable: roots outside the unit circle reflected into it
+    (:func:`pneusid.ident.pem.reflect`), any left on it pulled in to radius 0.98."""
+    if _to_reflection(f) is None:
+        f = reflect(f)
+    if _to_reflection(f) is None:
+        f = np.real(np.poly(0.98 * np.roots(f)))
+    return f
+
+
 def _fit_oe(u: np.ndarray, y: np.ndarray, block: LinearBlock, ts_s: float, *,
             estimate_initial: bool, extra_starts: dict | None = None) -> _OeFit:
     """Minimise the simulation error ``||y - y0 - B/(F I) u - free response||`` from several starts.
 
-    Each start is refined by Levenberg-Marquardt (:func:`scipy.optimize.least_squares`,
-    ``method="lm"``) over F's reflection coordinates, b, y0 and the initial state
-    being solved exactly at every F (:class:`_SeparableOe`); the estimate kept is
-    the one of least cost over all starts, and no start is left worse than it
-    began (Levenberg-Marquardt accepts only steps that lower the cost).
+    Every start's cost is evaluated first (one regression each); the
+    ``_SCOUTED_STARTS`` of least cost get ``_SCOUT_ITERATIONS`` of
+    Levenberg-Marquardt (:func:`scipy.optimize.least_squares`, ``method="lm"``)
+    over F's reflection coordinates, and the best of them goes on to
+    convergence (the module docstring says how); b, y0 and the initial state
+    are solved exactly at every F (:class:`_SeparableOe`). Levenberg-Marquardt
+    accepts only steps that lower the cost, so the estimate is never worse
+    than the best start.
     """
     import scipy.optimize  # heavy; only the fit needs it
 
     problem = _SeparableOe(u, y, block.nf, block.nb, block.nk, block.integrator, estimate_initial)
     starts = {**(extra_starts or {}), **_starts(u, y, block, ts_s)}
+    start_costs: dict = {}
     if block.nf == 0:  # no poles to search: one regression
-        best, best_name, n_eval, converged, start_costs = np.empty(0), "fir", 0, True, {}
+        f, best_name, converged = np.ones(1), "fir", True
     else:
-        def refine(w0, budget):
-            sol = scipy.optimize.least_squares(problem.residuals, w0, jac=problem.jacobian, method="lm",
-                                               x_scale="jac",
-                                               ftol=TOLERANCE, xtol=TOLERANCE, gtol=TOLERANCE,
-                                               max_nfev=budget * (block.nf + 1))
-            return sol.x, float(np.sum(problem.residuals(sol.x) ** 2)), int(sol.nfev), sol.status
-
-        # Every start a few iterations, then the best one to convergence.
-        start_costs, tried, n_eval = {}, [], 0
+        scored = []
         for name, f0 in starts.items():
-            w0 = _to_w(f0)
-            start_costs[name] = float(np.sum(problem.residuals(w0) ** 2))
-            if not math.isfinite(start_costs[name]):
-                continue
-            w, cost, nfev, _ = refine(w0, _SCOUT_ITERATIONS)
-            n_eval += nfev
-            tried.append((cost, name, w))
-        if not tried:
+            x0 = _stable_start(np.asarray(f0, dtype=float))[1:]
+            e0 = problem.residuals(x0)
+            start_costs[name] = float(e0 @ e0)
+            if math.isfinite(start_costs[name]):
+                scored.append((start_costs[name], name, x0))
+        if not scored:
             raise IdentificationError("oe: every start of the search simulates to a non-finite output")
-        _, best_name, w = min(tried, key=lambda t: t[0])
-        best, _, nfev, status = refine(w, MAX_EVALUATIONS)
-        n_eval += nfev
-        converged = bool(status > 0)
-    f = _from_w(best)
+        scored.sort(key=lambda t: t[0])
+
+        def lm(fun, jac, x0, budget, tolerance=TOLERANCE):
+            sol = scipy.optimize.least_squares(fun, x0, jac=jac, method="lm", x_scale="jac", ftol=tolerance,
+                                               xtol=TOLERANCE, gtol=TOLERANCE, max_nfev=budget)
+            e = fun(sol.x)
+            return float(e @ e), sol.x, sol.status > 0
+
+        def in_w(x):
+            return _to_w(np.concatenate([[1.0], x]))
+
+        # The scouts: a few iterations in the reflection coordinates, where every
+        # step is stable and a pole can walk along the circle's edge.
+        scouts = []
+        for _, name, x0 in scored[:_SCOUTED_STARTS]:
+            cost, w, _ = lm(problem.residuals_w, problem.jacobian_w, in_w(x0), _SCOUT_ITERATIONS * (block.nf + 1))
+            scouts.append((cost, name, _from_w(w)[1:]))
+        cost, best_name, x = min(scouts, key=lambda t: t[0])
+        # The best on in the reflection coordinates until a step gains less than
+        # _HANDOVER_TOLERANCE of the cost, then to convergence in F's coefficients:
+        # near a slow interior pole (a reflection coefficient near 1) the
+        # reflection coordinates flatten out and Levenberg-Marquardt crawls
+        # (hundreds of steps, each gaining 1e-6 of the cost), where in the
+        # coefficients it converges in tens. Where that stops on its budget, the
+        # reflection coordinates carry on.
+        cost_w, w, _ = lm(problem.residuals_w, problem.jacobian_w, in_w(x), MAX_EVALUATIONS, _HANDOVER_TOLERANCE)
+        if cost_w <= cost:
+            cost, x = cost_w, _from_w(w)[1:]
+        cost_f, x_f, converged = lm(problem.residuals, problem.jacobian, x, MAX_EVALUATIONS)
+        if cost_f <= cost:
+            cost, x = cost_f, x_f
+        if not converged:
+            cost_w, w, converged = lm(problem.residuals_w, problem.jacobian_w, in_w(x), MAX_EVALUATIONS)
+            if cost_w <= cost:
+                cost, x = cost_w, _from_w(w)[1:]
+        f = np.concatenate([[1.0], x])
     lin, e = problem.solve(f)
     nb = block.nb
     b = lin[:nb]
@@ -464,7 +541,8 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: LinearBlock, ts_s: float, *,
         theta[-1] = float(np.mean(y - block.output(theta, u)))
     covariance, sigma2, cond = _oe_covariance(problem, f, lin, e, has_y0, block, theta, u, y)
     return _OeFit(theta=theta, covariance=covariance, noise_variance=sigma2, condition_number=cond,
-                  n_evaluations=n_eval, converged=converged, start=best_name, start_costs=start_costs)
+                  n_evaluations=problem.n_evaluations, converged=converged, start=best_name,
+                  start_costs=start_costs)
 
 
 def _oe_covariance(problem, f, lin, e, has_y0, block, theta, u, y):
