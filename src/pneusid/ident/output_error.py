@@ -530,6 +530,9 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: LinearBlock, ts_s: float, *,
             if cost_w <= cost:
                 cost, x = cost_w, _from_w(w)[1:]
         f = np.concatenate([[1.0], x])
+    if not block.stable(f):  # a pole that root finding puts on the circle (tanh(w) rounded to 1)
+        raise IdentificationError(f"oe: the search ended with a pole on the unit circle (nf={block.nf}, "
+                                  f"nb={block.nb}, nk={block.nk}); the data do not support that many poles")
     lin, e = problem.solve(f)
     nb = block.nb
     b = lin[:nb]
