@@ -227,3 +227,22 @@ def test_structure_all_needs_validation_data(tmp_path, capsys):
     assert "--structure all ranks the structures on validation data: give --validate" in capsys.readouterr().err
     assert main(["identify", str(est), "--structure", "all", "--validate", str(est), "--na", "2"]) == 2
     assert "--na does not apply to --structure all" in capsys.readouterr().err
+
+
+def test_narx_with_validation_data_keeps_the_terms_whose_free_run_is_best(tmp_path, capsys):
+    from pneusid.ident.polynomial_narx import narx
+
+    est = _write_log(tmp_path / "est.csv", seed=11, n=1500)
+    val = _write_log(tmp_path / "val.csv", seed=12, n=800)
+    out = tmp_path / "m.json"
+    assert main(["identify", str(est), "--structure", "narx", "--na", "2", "--nb", "2", "--nk", "0", "--degree",
+                 "2", "--validate", str(val), "--detrend", "mean", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "nk=0" in text and "their number by the validation free run" in text
+    ref = narx(read_log(est), ylag=2, xlag=2, nk=0, degree=2, criterion="simulation", validation=read_log(val),
+               detrend="mean")
+    m = read_model(out)
+    assert m.narx["terms"] == list(ref.terms)
+    np.testing.assert_allclose(m.narx["coefficients"], ref.parameters, rtol=1e-12)
+    assert main(["identify", str(est), "--structure", "narx", "--nk", "2"]) == 2
+    assert "--nk must be an integer >= 0 and <= 1; got 2" in capsys.readouterr().err

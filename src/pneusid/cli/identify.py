@@ -70,7 +70,7 @@ def register(subparsers) -> None:
     p.add_argument("--na", type=int, help="number of (free) poles: >= 1 for arx, >= 0 with an integrator or for "
                    "oe; for narx the output lags")
     p.add_argument("--nb", type=int, help="number of B coefficients (>= 1); for narx the input lags")
-    p.add_argument("--nk", type=int, help="input delay in samples (>= 0)")
+    p.add_argument("--nk", type=int, help="input delay in samples (>= 0; for narx 0 or 1, default 1)")
     p.add_argument("--integrator", action="store_true",
                    help="oe, hammerstein: impose a pole at z = 1 (a position output)")
     p.add_argument("--intercept", action="store_true",
@@ -124,6 +124,8 @@ def _check_options(args: argparse.Namespace) -> None:
         v.integer(args.na if args.na is not None else 2, "--na", minimum=1)
         v.integer(args.nb if args.nb is not None else 2, "--nb", minimum=1)
         v.integer(args.degree, "--degree", minimum=1)
+        if args.nk is not None:
+            v.integer(args.nk, "--nk", minimum=0, maximum=1)
     elif args.structure == "ss":
         if args.orders is not None and given:
             raise ParameterError(f"give --orders auto or --na (the state order), not both (got --{given[0]} too)")
@@ -209,7 +211,11 @@ def _fit(data, validation, args, horizon):
     if s == "narx":
         from pneusid.ident.polynomial_narx import narx
 
-        return narx(data, ylag=args.na or 2, xlag=args.nb or 2, degree=args.degree, **common_kw), None
+        # with validation data the number of terms is the one whose free run there is best (an
+        # information criterion on the one-step error can keep terms that simulate badly)
+        criterion = "aic" if validation is None else "simulation"
+        return narx(data, ylag=args.na or 2, xlag=args.nb or 2, degree=args.degree,
+                    nk=1 if args.nk is None else args.nk, criterion=criterion, **common_kw), None
     if s == "ss":
         from pneusid.ident.state_space import ss
 
@@ -277,7 +283,9 @@ def _table(s: dict, result) -> str:
     o = s["orders"]
     structure = f"{s['structure']}(na={o['na']}, nb={o['nb']}, nk={o['nk']})"
     if s["structure"] == "narx":
-        structure = f"narx(ylag={o['na']}, xlag={o['nb']}, degree={result.degree}): {len(result.terms)} terms by FROLS"
+        how = "their number by the validation free run" if result.criterion == "simulation" else result.criterion
+        structure = (f"narx(ylag={o['na']}, xlag={o['nb']}, nk={result.nk}, degree={result.degree}): "
+                     f"{len(result.terms)} terms by FROLS, {how}")
     rows = [("structure", f"{structure}, Ts = {s['ts']:g} s")]
     if s["orders_search"]:
         rows.append(("orders", s["orders_search"]))
