@@ -37,12 +37,12 @@ GRID_TARGET_RATIO = 85.0
 STEP_MM = 100.0
 
 
-def _best_of(fn, repeats):
+def _best_of(fn, repeats, clock=time.perf_counter):
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return min(times)
 
 
@@ -59,6 +59,9 @@ def main() -> None:
     ours_kernel = _best_of(lambda: pfco_batch(A, B, C, K, beta, obs.Kob, r), 5)
     ours_grid = _best_of(lambda: tune_grid(PAPER_EQ1, n1_max=N1_MAX), 5)
     ours_gate = _best_of(lambda: loop_robustness(A, B, C, K, obs.Kob, ts_s=designs[0].ts_s), 5)
+    # the processor time of this process alone: on a busy machine the wall time above also
+    # holds the time spent waiting for a core
+    ours_grid_cpu = _best_of(lambda: tune_grid(PAPER_EQ1, n1_max=N1_MAX), 5, clock=time.process_time)
 
     def peer():
         out = np.empty((len(designs), N_SAMPLES))
@@ -74,6 +77,7 @@ def main() -> None:
     print(f"ours  pfco_batch (saturated PFC-O, batch)      : {ours_kernel:.4f} s")
     print(f"ours  tune_grid (grid with gate: gains+poles+batch+metrics+gate): {ours_grid:.4f} s")
     print(f"ours  of which Ms + delay margin of all 570 (loop_robustness)   : {ours_gate:.4f} s")
+    print(f"ours  tune_grid processor time of this process (no wait for a core): {ours_grid_cpu:.4f} s")
     print(f"peer  loop of control.forced_response (linear) : {peer_time:.4f} s")
     print(f"ratio peer / pfco_batch : {peer_time / ours_kernel:.1f}x")
     print(f"ratio peer / tune_grid  : {peer_time / ours_grid:.1f}x")
