@@ -7,7 +7,7 @@ a PSO global search).
 
 Every design of the grid is evaluated by simulating the *saturated* closed
 loop -- PFC-O with its observer, the command clipped to ±u_limit and the
-clipped value fed to the observer -- on the linear model, all designs in one
+clipped value fed to the observer -- on the linear model, 64 designs to a
 batch (:func:`pneusid.simulate.pfco_batch`), and measured with
 :func:`pneusid.metrics.batch_step_metrics` under one
 :class:`pneusid.metrics.MetricOptions` (default
