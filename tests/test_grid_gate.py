@@ -123,3 +123,19 @@ def test_one_sweep_gives_the_figures_of_the_two_functions(grid, one_by_one):
     np.testing.assert_array_equal(ms, ms2)
     np.testing.assert_array_equal(w, w2)
     np.testing.assert_array_equal(dm, delay_margin(d0.A, d0.B, d0.C, K, obs.Kob, ts_s=d0.ts_s))
+
+
+def test_the_sweep_takes_the_closed_loop_poles_the_grid_has(grid, one_by_one):
+    from pneusid.errors import ParameterError
+    from pneusid.poles import closed_loop_poles
+
+    items = [it for it in one_by_one if it is not None]
+    d0, obs = items[0][0], items[0][1]
+    K = np.array([it[0].K for it in items])
+    own = loop_robustness(d0.A, d0.B, d0.C, K, obs.Kob, ts_s=d0.ts_s)
+    given = loop_robustness(d0.A, d0.B, d0.C, K, obs.Kob, ts_s=d0.ts_s,
+                            closed_loop_poles=closed_loop_poles(d0.A, d0.B, K))  # sorted, not eig's order
+    for a, b in zip(own, given):
+        np.testing.assert_allclose(b, a, rtol=MARGIN_RTOL)
+    with pytest.raises(ParameterError, match="closed_loop_poles must have the shape of K"):
+        loop_robustness(d0.A, d0.B, d0.C, K, obs.Kob, ts_s=d0.ts_s, closed_loop_poles=np.zeros((2, 3)))

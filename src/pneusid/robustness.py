@@ -282,15 +282,15 @@ def _eig(X: np.ndarray) -> np.ndarray:
     return np.linalg.eigvals(X).astype(complex)
 
 
-def _loop_roots(A, B, C, K, L, disturbance=False) -> _Loops:
+def _loop_roots(A, B, C, K, L, disturbance=False, pfc_poles=None) -> _Loops:
     """:class:`_Loops` of every design (rows of K, and of Kob = L when 2-D).
 
     With `disturbance` the compensator's A, B, C, K are the augmented ones of
     :func:`pneusid.law.augment` (K_a = [K, 1], Kob of n + 1 entries); the plant keeps its
-    n states.
+    n states. `pfc_poles`: eig(A - B K) of the designs (m, n) when known already.
     """
     m = K.shape[0]
-    zeros = (_eig(A[None] - B[None, :, None] * K[:, None, :]),)
+    zeros = (_eig(A[None] - B[None, :, None] * K[:, None, :]) if pfc_poles is None else pfc_poles,)
     if L is None:
         return _Loops(zeros=zeros, poles=(_eig(A),), m=m)
     Ac, Bc, Cc = law.augment(A, B, C) if disturbance else (A, B, C)
@@ -661,18 +661,23 @@ def _delay_margin(loops: _Loops, state_space, crossovers) -> np.ndarray:
     return out
 
 
-def loop_robustness(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def loop_robustness(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = False,
+                    closed_loop_poles=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ms, its frequency and the delay margin of many designs, from one frequency sweep.
 
     The same figures as :func:`sensitivity_peak` and :func:`delay_margin`, bit for
-    bit, for half the work: the loop polynomials and L on the common grid are
-    computed once for both (the tuning grid's gate, :func:`pneusid.tuning.tune_grid`).
+    bit, for half the work: the roots of the return difference and its values on the
+    common grid are computed once for both (the tuning grid's gate,
+    :func:`pneusid.tuning.tune_grid`).
 
     Parameters
     ----------
     A, B, C, K, Kob, ts_s, disturbance
         As :func:`sensitivity_peak`.
+    closed_loop_poles : array_like of complex, shape (m, n), keyword-only
+        eig(A - B K) of the designs when the caller has them already (the tuning grid,
+        from :func:`pneusid.poles.closed_loop_poles`); None: computed here. Their order
+        does not matter; the figures then agree with the two functions' to round-off.
 
     Returns
     -------
@@ -684,7 +689,7 @@ def loop_robustness(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = Fa
     Raises
     ------
     ParameterError
-        As :func:`sensitivity_peak`.
+        As :func:`sensitivity_peak`; `closed_loop_poles` of another shape than K.
 
     Examples
     --------
@@ -696,7 +701,12 @@ def loop_robustness(A, B, C, K, Kob=None, *, ts_s: float, disturbance: bool = Fa
     True
     """
     A, B, C, K, L, ts = _as_loop_arguments(A, B, C, K, Kob, ts_s, disturbance)
-    loops = _loop_roots(A, B, C, K, L, disturbance)
+    if closed_loop_poles is not None:
+        closed_loop_poles = np.asarray(closed_loop_poles, dtype=complex)
+        if closed_loop_poles.shape != K.shape:
+            raise ParameterError(f"closed_loop_poles must have the shape of K, {K.shape} (eig(A - B K) of each "
+                                 f"design); got {closed_loop_poles.shape}")
+    loops = _loop_roots(A, B, C, K, L, disturbance, closed_loop_poles)
     T = _return_difference_on_grid(loops, _THETA)
     ms, w = _peak(loops, _THETA, T, ts)
     return ms, w, _delay_margin(loops, _loop_state_space(A, B, C, K, L, disturbance),

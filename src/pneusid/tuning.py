@@ -163,8 +163,9 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> p
     ms, dm = np.full(m, np.nan), np.full(m, np.nan)
     if stable.any():  # Ms and the delay margin of the PFC-O loop at the plant input (pneusid.robustness)
         # one frequency sweep of every stable design gives both (the figures of
-        # sensitivity_peak and delay_margin, bit for bit)
-        ms[stable], _, dm[stable] = loop_robustness(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s)
+        # sensitivity_peak and delay_margin, to round-off), from the poles found above
+        ms[stable], _, dm[stable] = loop_robustness(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s,
+                                                    closed_loop_poles=poles[stable])
     cols["ms"] = ms
     cols["delay_margin_samples"] = dm
     cols["gate_pass"] = (stable & ~ringing_rows & (np.abs(dominant - g.lam) <= DEFAULT_LAM_TOLERANCE)
