@@ -1,5 +1,7 @@
 """Tests of pneusid.ident.search: the kept candidate is the least selection RMSE of the
-grid (each score recomputed here), the test record plays no part, ranking, bad input."""
+grid (each score recomputed here), the test record plays no part, the refit on the whole
+estimation record, ranking, bad input; on the real EMPS record (read from shared/ beside the
+checkout, skipped where absent) the structures with an imposed integrator against plain ARX."""
 
 from __future__ import annotations
 
@@ -8,8 +10,10 @@ import pytest
 import scipy.signal
 
 from pneusid.errors import ParameterError
+from pneusid.ident import benchmarksets
 from pneusid.ident.benchmarksets import simulation_rmse
 from pneusid.ident.iddata import IdData
+from pneusid.ident.regression import arx
 from pneusid.ident.search import candidates, rank, search
 
 
@@ -33,6 +37,19 @@ def test_the_kept_candidate_is_the_least_selection_rmse():
     assert len(result.scores) == len(candidates("arx", max_order=4)) == 4 * 4 * 2
 
 
+def test_the_refit_is_the_kept_candidate_fitted_on_the_given_record():
+    train, select = _record(4, 1500), _record(5, 800)
+    whole = IdData(u=np.concatenate([train.u, select.u]), y=np.concatenate([train.y, select.y]), ts_s=0.01)
+    kept = search("arx", train, select, n_init=20, max_order=3)
+    refitted = search("arx", train, select, n_init=20, max_order=3, refit=whole)
+    assert refitted.label == kept.label and refitted.select_rmse == kept.select_rmse  # chosen the same way
+    assert refitted.refitted and not kept.refitted
+    na, nb, nk = (int(x) for x in kept.label.strip("[]").split())
+    direct = arx(whole, na=na, nb=nb, nk=nk, detrend="mean")
+    np.testing.assert_allclose(refitted.model.parameters, direct.parameters, rtol=1e-12)
+    assert not np.allclose(kept.model.parameters, direct.parameters, rtol=1e-6)
+
+
 def test_rank_orders_by_the_selection_score():
     train, select = _record(2, 1500), _record(3, 800)
     # max_order 2: an integrating model with three B coefficients could cancel its pole at
@@ -46,3 +63,31 @@ def test_rank_orders_by_the_selection_score():
 def test_unknown_structure_is_named():
     with pytest.raises(ParameterError, match=r"structure must be one of 'arx', .*; got 'armax'"):
         candidates("armax")
+
+
+FOLDER = benchmarksets.find_folder()
+needs_records = pytest.mark.skipif(FOLDER is None, reason="the benchmark records are absent (no "
+                                   "shared/data/benchmarks beside the checkout, nor $PNEUSID_BENCHMARK_DATA)")
+
+
+@needs_records
+def test_on_emps_the_imposed_integrator_simulates_at_least_as_well_as_plain_arx():
+    # EMPS (a real positioning rig, 1 kHz): its position integrates its speed, so a model
+    # with the integrator imposed must not lose to plain ARX on the selection part; the
+    # least-squares integrating ARX (one-step error of the increments) does lose, which is
+    # why arx-integrator refines it on the simulation error
+    emps = benchmarksets.load("EMPS", FOLDER)
+    train, select, n_init = emps.train, emps.select, emps.n_init
+    plain = search("arx", train, select, n_init=n_init, max_order=3)
+    by_label = {c.label: c for c in candidates("arx-integrator", max_order=3)}
+    refined = by_label["[1 2 1]"].fit(train)
+    least_squares = arx(train, na=1, nb=2, nk=1, integrator=True, detrend="mean")
+    hammer = {c.label: c for c in candidates("hammerstein-integrator", max_order=1)}["[1 1 1]"].fit(train)
+    scores = {name: simulation_rmse(m, select, n_init) for name, m in
+              (("refined", refined), ("least squares", least_squares), ("hammerstein", hammer))}
+    assert scores["refined"] <= plain.select_rmse, (scores, plain.label, plain.select_rmse)
+    assert scores["hammerstein"] <= plain.select_rmse, (scores, plain.label, plain.select_rmse)
+    assert scores["refined"] < scores["least squares"]
+    # the refinement never leaves the estimation data's free run worse than its ARX start
+    assert refined.estimation.fit_percent >= least_squares.estimation.fit_percent
+    assert refined.model.integrator and np.isclose(np.polyval(refined.a[::-1], 1.0), 0.0)
