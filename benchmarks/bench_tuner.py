@@ -4,8 +4,8 @@ A slider feels live when the figure follows it within about 150 ms. This moves t
 controls of :func:`pneusid.tunerpanel.tuner_panel` as a user does -- the λ slider
 through grid steps not seen before (a new design and both runs each time), n1, and
 the load case (the twin's run only) -- and times each move from the control's new
-value to the panel's new figure bytes (the Image widget's value) and texts, which
-is everything the kernel does before the front end shows it. It prints the median
+value to the panel's new figure bytes (the Image widget's value, sent to the browser
+as it is set), and to the end of the update (the verdict, margins and metrics after it). It prints the median
 and the 90th percentile against the target, per kind of move and in all, and
 beside them, in the same process, the peer: the same moves through :func:`tune`
 and a figure drawn anew and saved as PNG (the panel before it kept its figure and
@@ -54,22 +54,27 @@ def main() -> None:
     panel = tuner_panel(PAPER_EQ1)
     print(f"panel built (twin read, lambda/n1 map, first design and figure): {time.perf_counter() - t0:.2f} s")
     png = panel.figure.value
+    shown: list = []  # when the figure widget got its new bytes (it sends them to the browser then)
+    panel.figure.observe(lambda _: shown.append(time.perf_counter()), names="value")
     by_kind: dict[str, list] = {}
-    results = []
+    results, complete = [], []
     for name, value in MOVES:
+        shown.clear()
         t0 = time.perf_counter()
         panel.controls[name].value = value  # the observers run the update before this returns
-        dt = time.perf_counter() - t0
+        complete.append(time.perf_counter() - t0)
         assert panel.figure.value != png and panel.result is not None, f"{name} = {value} did not redraw"
         png = panel.figure.value
         results.append(panel.result)
         by_kind.setdefault(f"{name} (new design)" if name in ("lam", "n1") else f"{name} (same design)",
-                           []).append(dt)
+                           []).append(shown[0] - t0)
     every = [t for times in by_kind.values() for t in times]
     print(f"figure full draws: {panel._figure.full_draws} of {len(MOVES) + 1} updates (the rest blitted)")
     for kind, times in by_kind.items():
         print(f"  {kind:<24} {_stats(times)}")
     print(f"panel, every move        {_stats(every)}")
+    print(f"  texts too (verdict, margins, metrics with today's design): median "
+          f"{1e3 * float(np.median(complete)):5.1f} ms, p90 {1e3 * float(np.percentile(complete, 90)):5.1f} ms")
     drawn = []
     for res in results:  # the kept figure alone: what a widget-native plot could save at most
         t0 = time.perf_counter()
@@ -84,9 +89,10 @@ def main() -> None:
         panel.update()  # as the last move would have, had an event loop run: queues its neighbours
         for value in (0.35, 0.3, 0.25, 0.3, 0.35, 0.4):  # one grid step at a time, down and up again
             await asyncio.sleep(PAUSE_S)
+            shown.clear()
             t0 = time.perf_counter()
             panel.controls["lam"].value = value
-            out.append(time.perf_counter() - t0)
+            out.append(shown[0] - t0)
         return out
 
     print(f"λ one grid step after a {PAUSE_S:g} s pause (its design and runs computed while idle):")

@@ -122,12 +122,15 @@ class TunerPanel:
         self.update()
 
     def update(self) -> None:
-        """Recompute from the controls and redraw the figure and texts."""
+        """Recompute from the controls and redraw the figure and texts.
+
+        The figure goes first (a widget sends its new value as it is set), then the verdict,
+        margins and metrics; today's design put to a new test -- a new load case -- is
+        computed last, its column shown as pending until then.
+        """
         try:
             s = self.settings()
             self.result = self.tuner.tune(s)
-            # today's design -- where the panel started -- put to the same test, for its metrics
-            self.today = self.tuner.tune(s.with_design_of(self.start))
         except (PneusidError, ValueError) as exc:
             self.result = None
             self.verdict.value = f'<b class="pneusid-tuner-error">not computed: {html.escape(str(exc))}</b>'
@@ -139,10 +142,19 @@ class TunerPanel:
                 self.controls["lam"].value = grid_lam
         finally:
             self._syncing = False
-        self.verdict.value = self._texts()
         self._figure.update(self.result)
         self.figure.value = self._figure.png()
         self.caption.value = f"<b>{html.escape(TunerFigure.caption(self.result))}</b>"
+        # today's design -- where the panel started -- put to the same test, for its metrics
+        today = s.with_design_of(self.start)
+        self.today = self.tuner.tune(today) if self.tuner.kept(today) else None
+        self.verdict.value = self._texts()
+        if self.today is None:
+            try:
+                self.today = self.tuner.tune(today)
+            except (PneusidError, ValueError):  # a start the panel could not compute: its column stays empty
+                return
+            self.verdict.value = self._texts()
         self._prefetch(s)
 
     def neighbours(self, s: TunerSettings) -> list:
@@ -197,15 +209,16 @@ class TunerPanel:
         r = self.result
         status = "SAFE" if r.safe else "UNSAFE"
         verdict = html.escape(r.verdict_text())
-        today = [row[2] for row in self.today.metric_rows()]
+        today = ([None] * len(r.metric_rows()) if self.today is None
+                 else [row[2] for row in self.today.metric_rows()])
         rows = "".join(
             f"<tr><td>{html.escape(label)}</td>"
             f"<td>{html.escape(format_metric(key, twin, definition=False))}</td>"
             f"<td>{html.escape(format_metric(key, linear, definition=False))}</td>"
-            f"<td>{html.escape(format_metric(key, was, definition=False))}</td>"
+            f"<td>{'…' if was is None else html.escape(format_metric(key, was, definition=False))}</td>"
             f"<td><i>{html.escape(definition)}</i></td></tr>"
             for (key, label, twin, linear, definition), was in zip(r.metric_rows(), today))
-        t = self.today.settings
+        t = self.start
         choices = (f"paper's choice λ = {r.paper_choice[0]:g}, n1 = {r.paper_choice[1]}" if r.paper_choice
                    else "paper's rule: no design passes")
         choices += ("; grid's choice (least IAE, no overshoot) "
