@@ -451,10 +451,10 @@ class TunerFigure:
     only the changing artists on it (the curves and the current point: matplotlib's
     blitting). Matplotlib and not a widget-native plot (bqplot, which would send the
     arrays and let the browser draw): measured by ``benchmarks/bench_tuner.py``, the
-    blitted update with its PNG takes about 10 ms of a move's 100-300 ms (the
-    design, its margins and the two runs take the rest), so a second plotting
-    library, and a browser-side extension that Voilà must serve, would save little;
-    and the same code draws the static figure a notebook saves.
+    blitted update with its PNG is 10-20 % of a move to a new design (the design,
+    its margins and the two runs take the rest), the most another plot could save,
+    which does not pay for a second plotting library and a browser-side extension
+    that Voilà must serve; and the same code draws the static figure a notebook saves.
 
     Parameters
     ----------
