@@ -7,7 +7,7 @@ a PSO global search).
 
 Every design of the grid is evaluated by simulating the *saturated* closed
 loop -- PFC-O with its observer, the command clipped to ±u_limit and the
-clipped value fed to the observer -- on the linear model, all designs in one
+clipped value fed to the observer -- on the linear model, 64 designs to a
 batch (:func:`pneusid.simulate.pfco_batch`), and measured with
 :func:`pneusid.metrics.batch_step_metrics` under one
 :class:`pneusid.metrics.MetricOptions` (default
@@ -141,8 +141,8 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> p
         block = rows[start:start + _BLOCK]
         run = pfco_batch(s.A, s.B, s.C, g.K[block], g.beta[block], s.Kob, r, ts_s=s.ts_s, u_limit=u_limit)
         res = batch_step_metrics(run.time_s, run.position_mm, r_final=float(step_mm), u=run.u_pwm, options=options)
-        for f, val in res.as_dict().items():
-            metrics[f][block] = val
+        for f in metrics:  # the fields themselves: as_dict() would deep-copy every array
+            metrics[f][block] = getattr(res, f)
     cols = {"lam": g.lam, "n1": g.n1}
     cols.update({f"K_{i + 1}": g.K[:, i] for i in range(n)})
     cols["beta"] = g.beta
@@ -163,8 +163,9 @@ def _evaluate(s: _Setup, lam, n1, *, chosen_lam, step_mm, u_limit, options) -> p
     ms, dm = np.full(m, np.nan), np.full(m, np.nan)
     if stable.any():  # Ms and the delay margin of the PFC-O loop at the plant input (pneusid.robustness)
         # one frequency sweep of every stable design gives both (the figures of
-        # sensitivity_peak and delay_margin, bit for bit)
-        ms[stable], _, dm[stable] = loop_robustness(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s)
+        # sensitivity_peak and delay_margin, to round-off), from the poles found above
+        ms[stable], _, dm[stable] = loop_robustness(s.A, s.B, s.C, g.K[stable], s.Kob, ts_s=s.ts_s,
+                                                    closed_loop_poles=poles[stable])
     cols["ms"] = ms
     cols["delay_margin_samples"] = dm
     cols["gate_pass"] = (stable & ~ringing_rows & (np.abs(dominant - g.lam) <= DEFAULT_LAM_TOLERANCE)
