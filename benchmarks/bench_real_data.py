@@ -15,7 +15,9 @@ Rogers, "Baseline Results for Selected Nonlinear System Identification
 Benchmarks", arXiv:2405.10779, 2024, its results table): a linear structure is
 compared with their LTI state-space result (and ARX also with their LTI ARX),
 a NARX with their polynomial NARX. Targets: ratio <= 1 (at least as good),
-ARX within 5 % of the published ARX, each fit under 60 s (linear ones 5 s);
+ARX within 5 % of the published ARX, each fit under 60 s (linear ones 5 s:
+every candidate's fit in the search and the refit, "slowest fit s" against
+its target, the kept model's own in "fit s", the whole search in "search s");
 on EMPS, the structures with an imposed integrator at least as good as plain
 ARX. A target not met is printed as such, never tuned on the test record.
 
@@ -24,11 +26,20 @@ Run: ``.venv/bin/python benchmarks/bench_real_data.py [--only EMPS] [--structure
 
 from __future__ import annotations
 
-import argparse
-import sys
+import os
 
-from pneusid.ident import benchmarksets
-from pneusid.ident.search import SEARCH_STRUCTURES, rank, search
+# One BLAS thread, as bench_identify.py: the fits' products are tall and a few
+# columns wide, where OpenBLAS's thread pool gains nothing and, on this shared
+# 2-core machine, stalls (a 52 000 x 9 matrix-vector product: 0.9 ms on one
+# thread, 33 ms on two with the other cores busy). Override by setting the
+# variable before running.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+
+from pneusid.ident import benchmarksets  # noqa: E402
+from pneusid.ident.search import SEARCH_STRUCTURES, rank, search  # noqa: E402
 
 #: Published test RMSE (Champneys et al. 2024, results table), in the records' units.
 PUBLISHED = {
@@ -43,6 +54,10 @@ INTEGRATING = {"EMPS"}
 
 def _published_class(structure: str) -> str:
     return "pNARX" if structure == "narx" else "LTI SS"
+
+
+def _fit_target_s(structure: str) -> float:
+    return ANY_TARGET_S if structure.startswith(("narx", "hammerstein")) else LINEAR_TARGET_S
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,22 +90,23 @@ def main(argv: list[str] | None = None) -> int:
             cls = _published_class(structure)
             published = PUBLISHED[name][cls]
             rows.append((name, f"{structure} {result.label}", result.select_rmse, test, cls, published,
-                         test / published, result.fit_time_s, result.search_time_s, data.unit))
+                         test / published, result.fit_time_s, result.search_time_s, data.unit,
+                         result.slowest_fit_s, _fit_target_s(structure)))
             if structure == "arx":
                 rows.append((name, f"{structure} {result.label}", result.select_rmse, test, "LTI ARX",
                              PUBLISHED[name]["LTI ARX"], test / PUBLISHED[name]["LTI ARX"], result.fit_time_s,
-                             result.search_time_s, data.unit))
+                             result.search_time_s, data.unit, result.slowest_fit_s, _fit_target_s(structure)))
             print(f"{name}: {structure} {result.label} test RMSE {test:.4g} {data.unit} "
                   f"(search {result.search_time_s:.1f} s)", file=sys.stderr, flush=True)
         ranked = rank(kept)
         print(f"{name}: ranked by selection RMSE: " + ", ".join(f"{r.structure} {r.select_rmse:.4g}"
                                                                   for r in ranked), file=sys.stderr)
     header = ("data set", "structure (kept on the selection part)", "select RMSE", "test RMSE", "published",
-              "ratio", "fit s", "search s")
+              "ratio", "fit s", "slowest fit s / target", "search s")
     table = [header]
-    for name, label, sel, test, cls, pub, ratio, fit_s, search_s, unit in rows:
+    for name, label, sel, test, cls, pub, ratio, fit_s, search_s, unit, slowest_s, target_s in rows:
         table.append((name, label, f"{sel:.4g} {unit}", f"{test:.4g} {unit}", f"{cls} {pub:g} {unit}",
-                      f"{ratio:.3f}", f"{fit_s:.2f}", f"{search_s:.1f}"))
+                      f"{ratio:.3f}", f"{fit_s:.2f}", f"{slowest_s:.2f} / {target_s:g}", f"{search_s:.1f}"))
     widths = [max(len(r[i]) for r in table) for i in range(len(header))]
     for r in table:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
@@ -117,9 +133,12 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"{name}: {r[1].split()[0]} at least as good as plain ARX on test: "
                           f"{'met' if ok else 'NOT met'} ({r[3]:.4g} vs {arx_rows[0][3]:.4g})")
         for r in own:
-            limit = ANY_TARGET_S if r[1].startswith(("narx", "hammerstein")) else LINEAR_TARGET_S
-            if r[7] > limit:
-                print(f"{name}: {r[1]} fit {r[7]:.1f} s over the {limit:g} s target")
+            if r[4] == "LTI ARX":
+                continue  # the same search as its LTI SS row
+            print(f"{name}: {r[1].split()[0]} every fit under {r[11]:g} s: {'met' if r[10] <= r[11] else 'NOT met'} "
+                  f"(slowest {r[10]:.2f} s, the kept model's {r[7]:.2f} s)")
+    print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores; "
+          f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
     return 0
 
 

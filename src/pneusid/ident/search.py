@@ -149,6 +149,9 @@ class SearchResult:
         Selection RMSE by candidate label (inf for one that failed or diverged).
     refitted : bool
         Whether `model` is the refit on the whole estimation record.
+    fit_times_s : dict
+        Wall time of each candidate's fit on the training part, by label (the
+        fit-time target holds for every one of them, as for the refit).
     """
 
     structure: str
@@ -159,6 +162,12 @@ class SearchResult:
     search_time_s: float
     scores: dict = field(default_factory=dict)
     refitted: bool = False
+    fit_times_s: dict = field(default_factory=dict)
+
+    @property
+    def slowest_fit_s(self) -> float:
+        """The longest single fit of the search (a candidate's, or the refit)."""
+        return max([self.fit_time_s, *self.fit_times_s.values()])
 
 
 def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_order: int = 10,
@@ -190,7 +199,7 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
         No candidate could be fitted.
     """
     start = time.perf_counter()
-    best, scores = None, {}
+    best, scores, fit_times = None, {}, {}
     for cand in candidates(structure, max_order=max_order):
         t0 = time.perf_counter()
         try:
@@ -198,7 +207,7 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
         except IdentificationError:
             scores[cand.label] = math.inf
             continue
-        fit_time = time.perf_counter() - t0
+        fit_time = fit_times[cand.label] = time.perf_counter() - t0
         score = simulation_rmse(model, select, n_init)
         scores[cand.label] = score
         if progress is not None:
@@ -214,7 +223,8 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
         model = kept.fit(refit) if kept.refit is None else kept.refit(model, refit)
         fit_time = time.perf_counter() - t0
     return SearchResult(structure=structure, label=label, model=model, select_rmse=score, fit_time_s=fit_time,
-                        search_time_s=time.perf_counter() - start, scores=scores, refitted=refit is not None)
+                        search_time_s=time.perf_counter() - start, scores=scores, refitted=refit is not None,
+                        fit_times_s=fit_times)
 
 
 def rank(results: list[SearchResult]) -> list[SearchResult]:
