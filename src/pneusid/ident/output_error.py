@@ -218,6 +218,40 @@ def numerator_for(u: np.ndarray, y: np.ndarray, f: np.ndarray, nb: int, nk: int)
 _GRAM_CUTOFF = 1e-13
 
 
+class _Columns:
+    """The regression matrix of one F, ``phi = [long, head]``: the columns that live
+    on the whole record (b's filtered inputs and the constant) and the free
+    responses of the initial state, which are zero after their first ``rows``
+    samples (a stable F's impulse response decays) and are kept only there.
+    Its products skip those zeros: on a long record (Silverbox, 52 000 samples)
+    they are most of the matrix."""
+
+    def __init__(self, long: np.ndarray, head: np.ndarray):
+        self.long, self.head = long, head
+        self.n_long, self.rows = long.shape[1], head.shape[0]
+
+    def gram(self) -> np.ndarray:
+        """``phi^T phi``."""
+        lh = self.long[:self.rows].T @ self.head
+        return np.block([[self.long.T @ self.long, lh], [lh.T, self.head.T @ self.head]])
+
+    def rmatvec(self, x: np.ndarray) -> np.ndarray:
+        """``phi^T x`` (x one signal or a matrix of them)."""
+        return np.concatenate([self.long.T @ x, self.head.T @ x[:self.rows]])
+
+    def matvec(self, theta: np.ndarray) -> np.ndarray:
+        """``phi theta`` (theta one parameter vector or a matrix of them)."""
+        out = self.long @ theta[:self.n_long]
+        out[:self.rows] += self.head @ theta[self.n_long:]
+        return out
+
+    def dense(self) -> np.ndarray:
+        """phi itself (the covariance at the optimum needs it)."""
+        head = np.zeros((self.long.shape[0], self.head.shape[1]))
+        head[:self.rows] = self.head
+        return np.hstack([self.long, head])
+
+
 class _Projection:
     """The least-squares fit of y on the columns phi, kept for the Jacobian:
     theta, the residual, and the pseudo-inverse of the column-scaled Gram matrix.
@@ -230,19 +264,18 @@ class _Projection:
     rows the Gram matrix is one matrix product, tens of times faster, and the
     search solves this regression at every step."""
 
-    def __init__(self, phi: np.ndarray, y: np.ndarray, gram: np.ndarray | None = None):
-        gram = phi.T @ phi if gram is None else gram
+    def __init__(self, phi: _Columns, y: np.ndarray, gram: np.ndarray):
         scale = np.sqrt(np.diag(gram))
         self.scale = np.where(scale > 0, scale, 1.0)
         lam, vec = np.linalg.eigh(gram / np.outer(self.scale, self.scale))
         keep = lam > _GRAM_CUTOFF * lam[-1]
         self._vk, self._lam = vec[:, keep], lam[keep]
         self.phi = phi
-        theta = self.gram_solve(phi.T @ y)
-        r = y - phi @ theta
-        step = self.gram_solve(phi.T @ r)
+        theta = self.gram_solve(phi.rmatvec(y))
+        r = y - phi.matvec(theta)
+        step = self.gram_solve(phi.rmatvec(r))
         self.theta = theta + step
-        self.residual = r - phi @ step
+        self.residual = r - phi.matvec(step)
 
     def gram_solve(self, rhs: np.ndarray) -> np.ndarray:
         """``(phi^T phi)^+ rhs`` for ``rhs = phi^T x`` (one or several columns)."""
@@ -256,7 +289,7 @@ def _delays(x: np.ndarray, first: int, count: int) -> np.ndarray:
     one strided view of the zero-padded signal, copied once."""
     n = x.shape[0]
     padded = np.concatenate([np.zeros(first + count - 1), x])
-    return np.lib.stride_tricks.sliding_window_view(padded, count)[:n, ::-1]
+    return np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(padded, count)[:n, ::-1])
 
 
 class _SeparableOe:
@@ -295,30 +328,28 @@ class _SeparableOe:
         """Whether y0 is a column (with an integrator the free responses hold the constant)."""
         return not (self.integrator and self.n_state > 0)
 
-    def columns(self, f: np.ndarray) -> np.ndarray:
+    def columns(self, f: np.ndarray) -> _Columns:
         """The regression matrix [b columns, y0 column, initial-state columns] for F."""
         den = self.denominator(f)
         n = self.u.shape[0]
         nb, off = self.nb, int(self.has_offset)
-        phi = np.empty((n, nb + off + self.n_state))
-        phi[:, :nb] = _delays(scipy.signal.lfilter([1.0], den, self.u), self.nk, nb)
+        long = np.empty((n, nb + off))
+        long[:, :nb] = _delays(scipy.signal.lfilter([1.0], den, self.u), self.nk, nb)
         # With an integrator the free responses hold the constant: y0 is the
         # start's own, fitted afterwards (see _fit_oe).
         if off:
-            phi[:, nb] = 1.0
-        if self.n_state:
-            a_full = np.concatenate([den, np.zeros(self.n_state + 1 - den.size)])
-            h = impulse_response(a_full, n)
-            rows = min(n, h.size + self.n_state)
-            block = phi[:, nb + off:]
-            block[rows:] = 0.0   # the free responses have decayed there
-            block[:rows] = _delays(np.concatenate([h, np.zeros(rows - h.size)])[:rows], 0, self.n_state)
-        return phi
+            long[:, nb] = 1.0
+        if not self.n_state:
+            return _Columns(long, np.zeros((0, 0)))
+        a_full = np.concatenate([den, np.zeros(self.n_state + 1 - den.size)])
+        h = impulse_response(a_full, n)
+        rows = min(n, h.size + self.n_state)  # the free responses have decayed after these
+        return _Columns(long, _delays(np.concatenate([h, np.zeros(rows - h.size)]), 0, self.n_state))
 
     def projection(self, f: np.ndarray) -> _Projection | None:
         """The regression for F, or None when its columns are not finite."""
         phi = self.columns(f)
-        gram = phi.T @ phi
+        gram = phi.gram()
         if not np.all(np.isfinite(gram)):  # a column that is not finite makes its diagonal entry so
             return None
         return _Projection(phi, self.y, gram)
@@ -356,8 +387,7 @@ class _SeparableOe:
         if self.has_offset:
             y_lin = y_lin - proj.theta[self.nb]
         d = _delays(scipy.signal.lfilter([1.0], np.concatenate([[1.0], x]), y_lin), 1, self.nf)  # -d y_hat/d f
-        phi = proj.phi
-        return d - phi @ proj.gram_solve(phi.T @ d)                       # d e / d f = P_perp (-d y_hat / d f)
+        return d - proj.phi.matvec(proj.gram_solve(proj.phi.rmatvec(d)))  # d e / d f = P_perp (-d y_hat / d f)
 
     def residuals_w(self, w: np.ndarray) -> np.ndarray:
         """:meth:`residuals` in the reflection coordinates w (every w a stable F)."""
@@ -554,14 +584,14 @@ def _oe_covariance(problem, f, lin, e, has_y0, block, theta, u, y):
     the marginal covariance of the ones reported). The columns of F by central
     differences at fixed linear parameters; the others are the regression's."""
     nf = block.nf
-    phi = problem.columns(f)
+    phi = problem.columns(f).dense()
     cols = []
     for i in range(1, nf + 1):
         h = 1e-6 * max(1.0, abs(f[i]))
         fp, fm = f.copy(), f.copy()
         fp[i] += h
         fm[i] -= h
-        cols.append((problem.columns(fp) @ lin - problem.columns(fm) @ lin) / (2 * h))
+        cols.append((problem.columns(fp).matvec(lin) - problem.columns(fm).matvec(lin)) / (2 * h))
     jac = np.column_stack(cols + [phi]) if cols else phi
     covariance, sigma2, cond = jacobian_covariance(jac, e)
     k = nf + block.nb + int(has_y0)
