@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
@@ -455,7 +456,7 @@ def _by_simulation(est, x: np.ndarray, y: np.ndarray, x_val: np.ndarray, y_val: 
     `est` is a FROLS fitted with ``n_terms`` = the most terms; the model of its
     first k terms is sysidentpy's FROLS fit with ``n_terms=k`` (the forward
     selection is greedy: its first k picks do not depend on how many follow),
-    its coefficients sysidentpy's estimator on those k columns.
+    its coefficients the least squares on those k columns.
 
     Returns
     -------
@@ -469,12 +470,21 @@ def _by_simulation(est, x: np.ndarray, y: np.ndarray, x_val: np.ndarray, y_val: 
     codes = [tuple(int(c) for c in row) for row in ranked]
     psi = _term_matrix(codes, x, y, k0)
     target = y[k0:].reshape(-1, 1)
+    # The least squares of every prefix from one QR of the ranked columns: the first k columns of Q R
+    # are the first k terms, so theta_k = R[:k, :k]^-1 (Q^T y)[:k] -- the solution sysidentpy's
+    # estimator gives (a test checks it), without its SVD rank check and a fresh solve per prefix
+    # (on the Silverbox record those were a third of a candidate's fit).
+    q, r = np.linalg.qr(psi)
+    qty = q.T @ target[:, 0]
+    tiny = np.finfo(float).eps * max(psi.shape) * abs(r[0, 0])
     scores, thetas = [], []
     for k in range(1, len(codes) + 1):
-        with warnings.catch_warnings():
-            # sysidentpy's rank check of each prefix; a dependent prefix simulates like the shorter one
-            warnings.filterwarnings("ignore", message="Psi matrix might have linearly dependent rows")
-            theta = np.asarray(est.estimator.optimize(psi[:, :k], target), dtype=float).ravel()
+        if abs(r[k - 1, k - 1]) > tiny:
+            theta = scipy.linalg.solve_triangular(r[:k, :k], qty[:k])
+        else:  # a prefix whose last column depends on the others: sysidentpy's minimum-norm solution
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="Psi matrix might have linearly dependent rows")
+                theta = np.asarray(est.estimator.optimize(psi[:, :k], target), dtype=float).ravel()
         e = (y_val - _free_run(codes[:k], theta, x_val, y_val, k0))[n_init:]
         with np.errstate(over="ignore", invalid="ignore"):
             rmse = float(np.sqrt(np.mean(e * e))) * scale
