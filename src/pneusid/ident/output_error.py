@@ -348,8 +348,9 @@ class _SeparableOe:
 
     def projection(self, f: np.ndarray) -> _Projection | None:
         """The regression for F, or None when its columns are not finite."""
-        phi = self.columns(f)
-        gram = phi.gram()
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverged F's columns: refused below
+            phi = self.columns(f)
+            gram = phi.gram()
         if not np.all(np.isfinite(gram)):  # a column that is not finite makes its diagonal entry so
             return None
         return _Projection(phi, self.y, gram)
