@@ -107,6 +107,8 @@ def test_kept_tuner_gives_what_tune_gives(grid):
         assert got.twin_metrics.iae_mm_s == want.twin_metrics.iae_mm_s
         assert (got.paper_choice, got.grid_choice) == (want.paper_choice, want.grid_choice)
     assert t.choices(settings[0]) == (want.paper_choice, want.grid_choice)
+    drawn = t.tune(settings[0], margins=False)  # what the panel draws before the margins
+    assert drawn.margins is None and drawn.twin is t.tune(settings[0]).twin
 
 
 def _pixels(png: bytes) -> np.ndarray:
@@ -213,6 +215,7 @@ def test_panel_computes_the_next_moves_while_idle(monkeypatch):
         with monkeypatch.context() as m:
             m.setattr("pneusid.tuner._design", computed)
             m.setattr("pneusid.tuner._run", computed)
+            m.setattr("pneusid.tuner._margins", computed)
             p.controls["lam"].value = 0.75  # kept: shown without computing it again
         assert p.result.settings.lam == 0.75 and "not computed" not in p.verdict.value
 

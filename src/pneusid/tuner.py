@@ -146,7 +146,8 @@ class TunerResult:
         The design, gated (not forced: an unsafe design keeps its "unsafe" verdict).
     margins : pneusid.robustness.Margins
         :func:`pneusid.robustness.margins` of the PFC-O loop at the plant input
-        (the loop the panel lists; ``gains.robustness`` is left empty).
+        (the loop the panel lists; ``gains.robustness`` is left empty); None from
+        ``Tuner.tune(..., margins=False)``.
     twin, linear : pneusid.logs.RunLog
         The step on the rig twin (with the load case) and on the linear model
         (an unsafe design is still simulated, so its step can be seen).
@@ -243,12 +244,17 @@ def _choice(grid: pd.DataFrame, rule: str, **options):
 
 
 def _design(model, settings: TunerSettings):
-    """The gated design and the margins of its PFC-O loop (only that loop: the panel lists no other)."""
+    """The gated design, without the margins (:func:`_margins`: the figure does not need them)."""
     from pneusid.gains import design_gains  # start-up time: gains pulls in python-control
-    from pneusid.robustness import margins  # start-up time, as above
 
-    gains = design_gains(model, provenance={"source": "pneusid tuner"}, margins=False, **settings.design_options())
-    return gains, margins(gains.design, gains.observer)
+    return design_gains(model, provenance={"source": "pneusid tuner"}, margins=False, **settings.design_options())
+
+
+def _margins(gains):
+    """The margins of the PFC-O loop (only that loop: the panel lists no other)."""
+    from pneusid.robustness import margins  # start-up time, as _design
+
+    return margins(gains.design, gains.observer)
 
 
 class _Recent:
@@ -311,7 +317,8 @@ class Tuner:
             rig = Rig.from_file(PAPER_TWIN_FILE if rig is None else rig)
         self.model, self.rig = model, rig
         keep = v.integer(keep, "keep", minimum=1)
-        self._designs, self._runs, self._maps = _Recent(keep), _Recent(keep), _Recent(4)
+        self._designs, self._margins, self._runs = _Recent(keep), _Recent(keep), _Recent(keep)
+        self._maps = _Recent(4)
 
     def grid(self, settings: TunerSettings) -> pd.DataFrame:
         """The :func:`tuner_grid` of `settings` (computed once per observer poles and step size)."""
@@ -320,7 +327,7 @@ class Tuner:
     def kept(self, settings: TunerSettings) -> bool:
         """True when :meth:`tune` of `settings` finds its design and both runs kept (computes none)."""
         design_key, step_key = _keys(settings)
-        return (design_key in self._designs and ("linear", *step_key) in self._runs
+        return (design_key in self._designs and design_key in self._margins and ("linear", *step_key) in self._runs
                 and ("twin", *step_key, settings.load_kg, settings.orientation) in self._runs)
 
     def choices(self, settings: TunerSettings) -> tuple:
@@ -334,10 +341,17 @@ class Tuner:
 
         return self._maps.get((settings.observer_poles, abs(settings.step_mm)), make)
 
-    def tune(self, settings: TunerSettings, *, grid: pd.DataFrame | None = None) -> TunerResult:
-        """As :func:`tune` (`grid` None: this tuner's map of the settings)."""
+    def tune(self, settings: TunerSettings, *, grid: pd.DataFrame | None = None,
+             margins: bool = True) -> TunerResult:
+        """As :func:`tune` (`grid` None: this tuner's map of the settings).
+
+        `margins` False leaves ``TunerResult.margins`` None: the panel draws the figure, which
+        needs none, before it computes them for the texts.
+        """
         s = v.instance(settings, "settings", TunerSettings)
-        (gains, margins), linear, twin = (piece() for piece in self.pieces(s))
+        design, linear, twin, loop = self.pieces(s)
+        gains, linear, twin = design(), linear(), twin()
+        margins = loop() if v.flag(margins, "margins") else None
         if grid is None:
             grid, paper_choice, grid_choice = self._map(s)
         else:
@@ -349,8 +363,8 @@ class Tuner:
             grid=grid, paper_choice=paper_choice, grid_choice=grid_choice)
 
     def pieces(self, settings: TunerSettings) -> tuple:
-        """The three parts of :meth:`tune` -- the design, the linear model's run, the twin's -- as
-        functions that compute each (or return it kept), in that order.
+        """The parts of :meth:`tune` -- the design, the linear model's run, the twin's, the
+        margins -- as functions that compute each (or return it kept), in that order.
 
         :meth:`tune` calls them in turn; the panel calls them one at a time while it is idle, for
         the settings a next move likely reaches, so that moving there costs only the figure.
@@ -362,25 +376,28 @@ class Tuner:
         design_key, step_key = _keys(s)
 
         def design():
-            gains, margins = self._designs.get(design_key, lambda: _design(self.model, s))
+            gains = self._designs.get(design_key, lambda: _design(self.model, s))
             if abs(rig.ts_s - gains.design.ts_s) > 1e-9 * gains.design.ts_s:
                 raise ParameterError(f"rig: the twin samples at Ts = {rig.ts_s:g} s but the model at "
                                      f"Ts = {gains.design.ts_s:g} s; calibrate the twin at the model's sample time")
-            return gains, margins
+            return gains
 
         def setpoint():
             return single_step(s.step_mm, duration_s=s.duration_s, ts_s=rig.ts_s, initial_mm=s.start_mm)
 
         def linear():
-            gains = design()[0]
+            gains = design()
             return self._runs.get(("linear", *step_key), lambda: _run(
                 gains, LinearPlant(gains.model, u_limit=gains.u_limit), setpoint(), s, name="linear"))
 
         def twin():
             return self._runs.get(("twin", *step_key, s.load_kg, s.orientation), lambda: _run(
-                design()[0], rig, setpoint(), s, name="twin", load_kg=s.load_kg, orientation=s.orientation))
+                design(), rig, setpoint(), s, name="twin", load_kg=s.load_kg, orientation=s.orientation))
 
-        return design, linear, twin
+        def loop_margins():
+            return self._margins.get(design_key, lambda: _margins(design()))
+
+        return design, linear, twin, loop_margins
 
 
 def _keys(s: TunerSettings) -> tuple:

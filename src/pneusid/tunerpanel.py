@@ -130,7 +130,7 @@ class TunerPanel:
         """
         try:
             s = self.settings()
-            self.result = self.tuner.tune(s)
+            drawn = self.tuner.tune(s, margins=False)  # all the figure needs
         except (PneusidError, ValueError) as exc:
             self.result = None
             self.verdict.value = f'<b class="pneusid-tuner-error">not computed: {html.escape(str(exc))}</b>'
@@ -142,9 +142,10 @@ class TunerPanel:
                 self.controls["lam"].value = grid_lam
         finally:
             self._syncing = False
-        self._figure.update(self.result)
+        self._figure.update(drawn)
         self.figure.value = self._figure.png()
-        self.caption.value = f"<b>{html.escape(TunerFigure.caption(self.result))}</b>"
+        self.caption.value = f"<b>{html.escape(TunerFigure.caption(drawn))}</b>"
+        self.result = self.tuner.tune(s)  # the margins too, for the texts
         # today's design -- where the panel started -- put to the same test, for its metrics
         today = s.with_design_of(self.start)
         self.today = self.tuner.tune(today) if self.tuner.kept(today) else None
@@ -153,8 +154,9 @@ class TunerPanel:
             try:
                 self.today = self.tuner.tune(today)
             except (PneusidError, ValueError):  # a start the panel could not compute: its column stays empty
-                return
-            self.verdict.value = self._texts()
+                pass
+            else:
+                self.verdict.value = self._texts()
         self._prefetch(s)
 
     def neighbours(self, s: TunerSettings) -> list:
