@@ -489,7 +489,7 @@ def _newton_in_brackets(f, lo, hi, x, *, negative_at_lo=None):
     left, and only uphill Newton steps taken).
     A Newton step that leaves the bracket, or does not exist, is a bisection. Stops when
     every step is below :data:`_NEWTON_TOL` (quadratic convergence: a few steps from a
-    grid cell) or after :data:`_NEWTON_MAX_STEPS`. Returns the points and the last (g, g').
+    grid cell) or after :data:`_NEWTON_MAX_STEPS`. Returns the points.
     """
     for _ in range(_NEWTON_MAX_STEPS):
         g, dg = f(x)
