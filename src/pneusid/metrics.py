@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import pandas as pd
@@ -343,27 +344,102 @@ def _as_per_response(name: str, value, n_responses: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- helpers
-def _first_at_or_above(z: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
-    """Index of the first sample with z >= level per row, and whether there is one."""
-    hit = z >= level
-    return np.argmax(hit, axis=1), hit.any(axis=1)
+def _row_passes(t, Y, y0, step, R, U, lo, hi, thr, rectangle, index_out, value_out) -> None:
+    """Every per-sample pass of the step metrics, one row (response) at a time.
+
+    The kernel of :func:`batch_step_metrics`, compiled by numba (:func:`_compiled_row_passes`);
+    it runs as plain Python too, to the same bits. One sweep of a row reads each sample once
+    (with ``z = (y - y_initial) / Δ`` formed as the module docstring defines it) where the
+    numpy form made some twenty passes over the whole (responses, samples) array; the sums
+    run in sample order, so a row's figures do not depend on the batch it is measured in.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+    Y : ndarray, shape (m, n)
+    y0, step : ndarray, shape (m,)
+        ``y_initial`` and ``Δ = r_final - y_initial`` per row.
+    R : ndarray, shape (1 or m, 1 or n)
+        Setpoint signal of the error integrals.
+    U : ndarray, shape (m, n) or (0, 0)
+        Input; empty when none was given.
+    lo, hi, thr : float
+        Rise limits and settling half-band.
+    rectangle : bool
+        Whether to form the IAE and ISE by the rectangle rule (else they are left 0).
+    index_out : ndarray of int, shape (m, 3)
+        Filled with the first sample with z ≥ lo, the first with z ≥ hi (-1 when none) and the
+        last sample with ``|z - 1| ≥ thr`` (-1 when none).
+    value_out : ndarray, shape (m, 7)
+        Filled with max z, ``Σ|e_k|·dt_k``, ``Σe_k²·dt_k`` (``dt_{n-1} = t[-1] - t[-2]``),
+        ``Σ|u_k|·dt_k``, ``max|u_k|``, the number of k ≥ s + 1 with ``u_k u_{k-1} < 0`` and
+        ``Σ_{k≥s} u_k²`` (s the settling sample, the one after the last outside the band).
+    """
+    m, n = Y.shape
+    last_dt = t[n - 1] - t[n - 2]
+    for i in range(m):
+        y0_i, step_i = y0[i], step[i]
+        ri = i if R.shape[0] > 1 else 0
+        z_max = -np.inf
+        i_lo, i_hi, last_out = -1, -1, -1
+        iae, ise = 0.0, 0.0
+        for k in range(n):
+            z = (Y[i, k] - y0_i) / step_i
+            if z > z_max:
+                z_max = z
+            if i_lo < 0 and z >= lo:
+                i_lo = k
+            if i_hi < 0 and z >= hi:
+                i_hi = k
+            if abs(z - 1.0) >= thr:
+                last_out = k
+            if rectangle:
+                dt = t[k + 1] - t[k] if k < n - 1 else last_dt
+                e = R[ri, k if R.shape[1] > 1 else 0] - Y[i, k]
+                iae += abs(e) * dt
+                ise += e * e * dt
+        index_out[i, 0], index_out[i, 1], index_out[i, 2] = i_lo, i_hi, last_out
+        value_out[i, 0], value_out[i, 1], value_out[i, 2] = z_max, iae, ise
+        if U.shape[0] > 0:
+            settled = last_out + 1
+            effort, peak, flips, sum_sq = 0.0, 0.0, 0.0, 0.0
+            for k in range(n):
+                u = U[i, k]
+                dt = t[k + 1] - t[k] if k < n - 1 else last_dt
+                effort += abs(u) * dt
+                if abs(u) > peak:
+                    peak = abs(u)
+                if k >= settled:
+                    sum_sq += u * u
+                    if k > settled and u * U[i, k - 1] < 0:
+                        flips += 1.0
+            value_out[i, 3], value_out[i, 4], value_out[i, 5], value_out[i, 6] = effort, peak, flips, sum_sq
 
 
-def _crossing_time(t, z, idx, found, level, interpolate):
-    rows = np.arange(z.shape[0])
+@lru_cache(maxsize=1)
+def _compiled_row_passes():
+    """:func:`_row_passes` compiled by numba (once per process, cached on disk).
+
+    The kernel is self-contained in this module, which keys numba's disk cache, so an edit
+    of it recompiles. numba is imported here, not with the module, so that a command that
+    measures no step loads no compiler.
+    """
+    # numba: its compiler loaded when the kernel is first built (docstring)
+    import numba
+
+    return numba.njit(cache=True)(_row_passes)
+
+
+def _crossing_time(t, Y, y0, step, idx, found, level, interpolate):
+    # idx: the first sample at or above `level` (0 where none is found)
     t_cross = np.where(found, t[idx], np.nan)
     if interpolate:
+        rows = np.arange(Y.shape[0])
         prev = np.maximum(idx - 1, 0)
-        z0, z1 = z[rows, prev], z[rows, idx]
+        z0, z1 = (Y[rows, prev] - y0) / step, (Y[rows, idx] - y0) / step
         frac = np.where((idx > 0) & (z1 != z0), (level - z0) / np.where(z1 != z0, z1 - z0, 1.0), 0.0)
         t_cross = np.where(found & (idx > 0), t[prev] + frac * (t[idx] - t[prev]), t_cross)
     return t_cross
-
-
-def _integrate(t, e, integration):
-    if integration == "trapezoid":
-        return np.trapezoid(e, t, axis=1)
-    return np.sum(e[:, :-1] * np.diff(t), axis=1) + e[:, -1] * (t[-1] - t[-2])
 
 
 # --------------------------------------------------------------------------- API
@@ -431,36 +507,6 @@ def batch_step_metrics(
     if np.any(step == 0):
         raise PneusidError("r_final equals y_initial: a step of size 0 has no step metrics")
     interpolate = opts.method == "interpolate"
-    z = (Y - y0[:, None]) / step[:, None]
-
-    overshoot = np.maximum(z.max(axis=1) - 1.0, 0.0) * 100.0
-
-    i_lo, f_lo = _first_at_or_above(z, lo)
-    i_hi, f_hi = _first_at_or_above(z, hi)
-    rise = _crossing_time(t, z, i_hi, f_hi, hi, interpolate) - _crossing_time(
-        t, z, i_lo, f_lo, lo, interpolate
-    )
-
-    # Settling: the sample after the last one outside the band (step_info).
-    outside = np.abs(z - 1.0) >= thr
-    any_out = outside.any(axis=1)
-    last_out = n - 1 - np.argmax(outside[:, ::-1], axis=1)
-    settled_idx = np.where(any_out, last_out + 1, 0)
-    ok = settled_idx < n
-    rows = np.arange(m)
-    t_settle = np.where(ok, t[np.minimum(settled_idx, n - 1)], np.nan)
-    if interpolate:
-        # Interpolate the last exit between the last outside and the first inside sample.
-        j0, j1 = np.minimum(last_out, n - 1), np.minimum(last_out + 1, n - 1)
-        d0 = np.abs(z[rows, j0] - 1.0) - thr
-        d1 = np.abs(z[rows, j1] - 1.0) - thr
-        frac = np.where(d0 != d1, d0 / np.where(d0 != d1, d0 - d1, 1.0), 0.0)
-        t_interp = t[j0] + np.clip(frac, 0.0, 1.0) * (t[j1] - t[j0])
-        t_settle = np.where(any_out & ok, t_interp, t_settle)
-    settling = t_settle - t[0]
-
-    ess = np.abs(rf - Y[:, -ss_window:].mean(axis=1)) / np.abs(step) * 100.0
-
     if r is None:
         R = rf[:, None]
     else:
@@ -469,9 +515,48 @@ def batch_step_metrics(
             R = R[np.newaxis, :]
         if R.shape[-1] != n or R.shape[0] not in (1, m) or not np.all(np.isfinite(R)):
             raise PneusidError(f"r must be finite with shape ({n},) or ({m}, {n}); got {np.shape(r)}")
-    e = R - Y
-    iae = _integrate(t, np.abs(e), opts.integration)
-    ise = _integrate(t, e * e, opts.integration)
+    if u is None:
+        U = np.empty((0, 0))
+    else:
+        U = _as_responses("u", u, n)
+        if U.shape[0] != m:
+            raise PneusidError(f"u must have {m} rows like y; got {U.shape[0]}")
+    rectangle = opts.integration == "rectangle"
+    # one sweep per row of z = (y - y_initial) / Δ, the error and the input (_row_passes)
+    index, value = np.empty((m, 3), dtype=np.int64), np.zeros((m, 7))
+    _compiled_row_passes()(t, Y, y0, step, np.ascontiguousarray(R), U, lo, hi, thr, rectangle, index, value)
+
+    overshoot = np.maximum(value[:, 0] - 1.0, 0.0) * 100.0
+
+    f_lo, f_hi = index[:, 0] >= 0, index[:, 1] >= 0
+    i_lo, i_hi = np.where(f_lo, index[:, 0], 0), np.where(f_hi, index[:, 1], 0)
+    rise = (_crossing_time(t, Y, y0, step, i_hi, f_hi, hi, interpolate)
+            - _crossing_time(t, Y, y0, step, i_lo, f_lo, lo, interpolate))
+
+    # Settling: the sample after the last one outside the band (step_info).
+    any_out = index[:, 2] >= 0
+    last_out = np.where(any_out, index[:, 2], n - 1)
+    settled_idx = np.where(any_out, last_out + 1, 0)
+    ok = settled_idx < n
+    rows = np.arange(m)
+    t_settle = np.where(ok, t[np.minimum(settled_idx, n - 1)], np.nan)
+    if interpolate:
+        # Interpolate the last exit between the last outside and the first inside sample.
+        j0, j1 = np.minimum(last_out, n - 1), np.minimum(last_out + 1, n - 1)
+        d0 = np.abs((Y[rows, j0] - y0) / step - 1.0) - thr
+        d1 = np.abs((Y[rows, j1] - y0) / step - 1.0) - thr
+        frac = np.where(d0 != d1, d0 / np.where(d0 != d1, d0 - d1, 1.0), 0.0)
+        t_interp = t[j0] + np.clip(frac, 0.0, 1.0) * (t[j1] - t[j0])
+        t_settle = np.where(any_out & ok, t_interp, t_settle)
+    settling = t_settle - t[0]
+
+    ess = np.abs(rf - Y[:, -ss_window:].mean(axis=1)) / np.abs(step) * 100.0
+
+    if rectangle:  # Ts·Σ|e_k| and Ts·Σe_k², summed in the row sweep
+        iae, ise = value[:, 1], value[:, 2]
+    else:
+        e = R - Y
+        iae, ise = np.trapezoid(np.abs(e), t, axis=1), np.trapezoid(e * e, t, axis=1)
 
     if u is None:
         effort = np.full(m, np.nan)
@@ -479,21 +564,12 @@ def batch_step_metrics(
         chatter = np.full(m, np.nan)
         rms_settled = np.full(m, np.nan)
     else:
-        U = _as_responses("u", u, n)
-        if U.shape[0] != m:
-            raise PneusidError(f"u must have {m} rows like y; got {U.shape[0]}")
-        dt = np.append(np.diff(t), t[-1] - t[-2])
-        # A row sum, not `|U| @ dt`: BLAS blocks a matrix-vector product by the
-        # number of rows, so a run's effort would change in its last bits with
-        # the batch it is measured in (pneusid.montecarlo needs it not to).
-        effort = np.sum(np.abs(U) * dt, axis=1)
-        peak_u = np.abs(U).max(axis=1)
-        # chatter once settled: samples from settled_idx on (a mask per row)
-        after = np.arange(n)[None, :] >= settled_idx[:, None]
-        flips = (U[:, 1:] * U[:, :-1] < 0) & after[:, :-1]  # u_k u_{k-1} < 0, k-1 >= settled
-        count = np.maximum(after.sum(axis=1), 1)
-        chatter = np.where(ok, flips.sum(axis=1), np.nan).astype(float)
-        rms_settled = np.where(ok, np.sqrt(np.sum(np.where(after, U * U, 0.0), axis=1) / count), np.nan)
+        # the input is held between samples: Σ|u_k|·dt_k with dt_{n-1} = t[-1] - t[-2] (row sweep)
+        effort, peak_u = value[:, 3], value[:, 4]
+        # chatter once settled: the samples from settled_idx on
+        count = np.maximum(n - settled_idx, 1)
+        chatter = np.where(ok, value[:, 5], np.nan)
+        rms_settled = np.where(ok, np.sqrt(value[:, 6] / count), np.nan)
 
     return StepMetrics(
         overshoot_percent=overshoot,
