@@ -115,7 +115,7 @@ class OeResult(IdentifiedModel):
     condition_number : float
         Of the column-scaled Jacobian at the optimum.
     n_evaluations : int
-        Cost evaluations of the minimisation.
+        Cost evaluations of the search (one regression each, the starts' included).
     converged : bool
         Whether least_squares stopped on its tolerances (else on its budget).
     start : str
