@@ -537,10 +537,12 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: LinearBlock, ts_s: float, *,
             return _to_w(np.concatenate([[1.0], x]))
 
         # The scouts: a few iterations in the reflection coordinates, where every
-        # step is stable and a pole can walk along the circle's edge.
+        # step is stable and a pole can walk along the circle's edge; a scout
+        # whose steps gain less than _HANDOVER_TOLERANCE of its cost stops there.
         scouts = []
         for _, name, x0 in scored[:_SCOUTED_STARTS]:
-            cost, w, _ = lm(problem.residuals_w, problem.jacobian_w, in_w(x0), _SCOUT_ITERATIONS * (block.nf + 1))
+            cost, w, _ = lm(problem.residuals_w, problem.jacobian_w, in_w(x0), _SCOUT_ITERATIONS * (block.nf + 1),
+                            _HANDOVER_TOLERANCE)
             scouts.append((cost, name, _from_w(w)[1:]))
         cost, best_name, x = min(scouts, key=lambda t: t[0])
         # The best on in the reflection coordinates until a step gains less than
