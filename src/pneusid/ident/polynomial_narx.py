@@ -407,6 +407,9 @@ def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 
     with warnings.catch_warnings(), np.errstate(divide="ignore", invalid="ignore"):
         # sysidentpy evaluates log(0) for candidate term counts that fit exactly; it picks the finite minimum
         warnings.simplefilter("ignore", RuntimeWarning)
+        if criterion == "simulation" or terms_from is not None:
+            # its least squares on all the ranked terms (or on one) is discarded: the terms kept are refitted
+            warnings.filterwarnings("ignore", message="Psi matrix might have linearly dependent rows")
         est.fit(X=(xd / su).reshape(-1, 1), y=(yd / sy).reshape(-1, 1))
     k0 = int(est.max_lag)
     scores: tuple[float, ...] = ()
