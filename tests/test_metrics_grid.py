@@ -19,7 +19,7 @@ from pneusid.pfc import design_pfc
 from pneusid.simulate import pfco_batch
 from pneusid.tuning import tune_grid
 
-# Ours are sums in sample order of 1800 terms: within 1800 roundings of the exact sum.
+# Ours are pairwise sums of 1800 terms (numpy's order): far within 1e-12 of the exact sum.
 SUM_RTOL = 1e-12
 
 
@@ -87,3 +87,11 @@ def test_a_response_measures_the_same_alone_and_in_any_batch(grid):
             np.testing.assert_array_equal(whole[f][k], value)
             np.testing.assert_array_equal(rev[f][len(df) - 1 - k], value)
             np.testing.assert_array_equal(df[f].iloc[k], value)
+
+
+@pytest.mark.parametrize("n", [1, 7, 8, 9, 127, 128, 129, 1000, 1799, 1800, 4097])
+def test_the_sweep_sums_as_np_sum_does_bit_for_bit(n):
+    from pneusid.metrics import _pairwise_sum
+
+    x = np.random.default_rng(n).normal(size=n) * np.exp(np.random.default_rng(n + 1).normal(size=n) * 5)
+    assert _pairwise_sum(x, n) == np.sum(x)

@@ -344,14 +344,87 @@ def _as_per_response(name: str, value, n_responses: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- helpers
+# numpy's pairwise summation (PW_BLOCKSIZE 128, eight accumulators per block), the order in
+# which np.sum adds a contiguous row: written out so that the compiled sweep's sums are those
+# of np.sum bit for bit (a plain running sum drifts by ~1e-13 over 1800 samples, enough to turn
+# an exact figure such as 500.0 mm·s into 500.0000000000001).
+_PW_BLOCK = 128
+
+
+def _block_sum(a, lo, n):
+    """Sum of ``a[lo:lo + n]``, n ≤ 128, in numpy's order (eight interleaved accumulators)."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - n % 8:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+def _pairwise_sum(a, n):
+    """``np.sum(a[:n])`` bit for bit: numpy's recursive halving, with an explicit stack.
+
+    Examples
+    --------
+    >>> x = np.random.default_rng(0).normal(size=1799) * 1e3
+    >>> bool(_pairwise_sum(x, x.size) == np.sum(x))
+    True
+    """
+    depth = 64  # halving 2**63 samples to blocks of 128 takes 57 levels
+    lo_s, n_s, stage = np.zeros(depth, np.int64), np.zeros(depth, np.int64), np.zeros(depth, np.int64)
+    left = np.zeros(depth)
+    sp, ret = 0, 0.0
+    n_s[0] = n
+    while sp >= 0:
+        lo, k = lo_s[sp], n_s[sp]
+        if k <= _PW_BLOCK:
+            ret = _block_sum(a, lo, k)
+            sp -= 1
+            continue
+        half = k // 2
+        half -= half % 8
+        if stage[sp] == 0:  # the first half
+            stage[sp] = 1
+            sp += 1
+            lo_s[sp], n_s[sp], stage[sp] = lo, half, 0
+        elif stage[sp] == 1:  # the first half's sum is in; the second half
+            left[sp] = ret
+            stage[sp] = 2
+            sp += 1
+            lo_s[sp], n_s[sp], stage[sp] = lo + half, k - half, 0
+        else:
+            ret = left[sp] + ret
+            sp -= 1
+    return ret
+
+
 def _row_passes(t, Y, y0, step, R, U, lo, hi, thr, rectangle, index_out, value_out) -> None:
     """Every per-sample pass of the step metrics, one row (response) at a time.
 
     The kernel of :func:`batch_step_metrics`, compiled by numba (:func:`_compiled_row_passes`);
     it runs as plain Python too, to the same bits. One sweep of a row reads each sample once
     (with ``z = (y - y_initial) / Δ`` formed as the module docstring defines it) where the
-    numpy form made some twenty passes over the whole (responses, samples) array; the sums
-    run in sample order, so a row's figures do not depend on the batch it is measured in.
+    numpy form made some twenty passes over the whole (responses, samples) array. The sums
+    are numpy's pairwise sums of the row's terms (:func:`_pairwise_sum`), so a row's figures
+    are those of ``np.sum`` and do not depend on the batch it is measured in.
 
     Parameters
     ----------
@@ -371,18 +444,19 @@ def _row_passes(t, Y, y0, step, R, U, lo, hi, thr, rectangle, index_out, value_o
         Filled with the first sample with z ≥ lo, the first with z ≥ hi (-1 when none) and the
         last sample with ``|z - 1| ≥ thr`` (-1 when none).
     value_out : ndarray, shape (m, 7)
-        Filled with max z, ``Σ|e_k|·dt_k``, ``Σe_k²·dt_k`` (``dt_{n-1} = t[-1] - t[-2]``),
-        ``Σ|u_k|·dt_k``, ``max|u_k|``, the number of k ≥ s + 1 with ``u_k u_{k-1} < 0`` and
-        ``Σ_{k≥s} u_k²`` (s the settling sample, the one after the last outside the band).
+        Filled with max z, ``Σ_{k<n-1} |e_k|·dt_k + |e_{n-1}|·dt_{n-1}``, the same of ``e_k²``
+        (``dt_k = t[k+1] - t[k]``, ``dt_{n-1} = t[-1] - t[-2]``), ``Σ|u_k|·dt_k``,
+        ``max|u_k|``, the number of k ≥ s + 1 with ``u_k u_{k-1} < 0`` and ``Σ_{k≥s} u_k²``
+        (s the settling sample, the one after the last outside the band).
     """
     m, n = Y.shape
     last_dt = t[n - 1] - t[n - 2]
+    abs_terms, sq_terms = np.empty(n), np.empty(n)
     for i in range(m):
         y0_i, step_i = y0[i], step[i]
         ri = i if R.shape[0] > 1 else 0
         z_max = -np.inf
         i_lo, i_hi, last_out = -1, -1, -1
-        iae, ise = 0.0, 0.0
         for k in range(n):
             z = (Y[i, k] - y0_i) / step_i
             if z > z_max:
@@ -394,39 +468,47 @@ def _row_passes(t, Y, y0, step, R, U, lo, hi, thr, rectangle, index_out, value_o
             if abs(z - 1.0) >= thr:
                 last_out = k
             if rectangle:
-                dt = t[k + 1] - t[k] if k < n - 1 else last_dt
                 e = R[ri, k if R.shape[1] > 1 else 0] - Y[i, k]
-                iae += abs(e) * dt
-                ise += e * e * dt
+                dt = t[k + 1] - t[k] if k < n - 1 else last_dt
+                abs_terms[k] = abs(e) * dt
+                sq_terms[k] = e * e * dt
         index_out[i, 0], index_out[i, 1], index_out[i, 2] = i_lo, i_hi, last_out
-        value_out[i, 0], value_out[i, 1], value_out[i, 2] = z_max, iae, ise
+        value_out[i, 0] = z_max
+        if rectangle:
+            value_out[i, 1] = _pairwise_sum(abs_terms, n - 1) + abs_terms[n - 1]
+            value_out[i, 2] = _pairwise_sum(sq_terms, n - 1) + sq_terms[n - 1]
         if U.shape[0] > 0:
             settled = last_out + 1
-            effort, peak, flips, sum_sq = 0.0, 0.0, 0.0, 0.0
+            peak, flips = 0.0, 0.0
             for k in range(n):
                 u = U[i, k]
                 dt = t[k + 1] - t[k] if k < n - 1 else last_dt
-                effort += abs(u) * dt
+                abs_terms[k] = abs(u) * dt
+                sq_terms[k] = u * u if k >= settled else 0.0
                 if abs(u) > peak:
                     peak = abs(u)
-                if k >= settled:
-                    sum_sq += u * u
-                    if k > settled and u * U[i, k - 1] < 0:
-                        flips += 1.0
-            value_out[i, 3], value_out[i, 4], value_out[i, 5], value_out[i, 6] = effort, peak, flips, sum_sq
+                if k > settled and u * U[i, k - 1] < 0:
+                    flips += 1.0
+            value_out[i, 3] = _pairwise_sum(abs_terms, n)
+            value_out[i, 4], value_out[i, 5] = peak, flips
+            value_out[i, 6] = _pairwise_sum(sq_terms, n)
 
 
 @lru_cache(maxsize=1)
 def _compiled_row_passes():
     """:func:`_row_passes` compiled by numba (once per process, cached on disk).
 
-    The kernel is self-contained in this module, which keys numba's disk cache, so an edit
-    of it recompiles. numba is imported here, not with the module, so that a command that
+    The summation helpers it calls are registered as compilable where they are (numba's
+    ``register_jitable``); they and the kernel are all in this module, which keys numba's
+    disk cache, so an edit of any recompiles. numba is imported here, not with the module, so that a command that
     measures no step loads no compiler.
     """
     # numba: its compiler loaded when the kernel is first built (docstring)
     import numba
+    from numba.extending import register_jitable
 
+    for fn in (_block_sum, _pairwise_sum):
+        register_jitable(fn)
     return numba.njit(cache=True)(_row_passes)
 
 
