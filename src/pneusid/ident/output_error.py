@@ -53,6 +53,7 @@ from typing import Any, Callable
 
 import numpy as np
 import scipy.signal
+from threadpoolctl import threadpool_limits
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
@@ -685,7 +686,12 @@ def estimate_oe(data, val_pair, block: LinearBlock, *, detrend, initial: str, pr
     trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
     extra = extra_starts(ud, yd) if extra_starts is not None else None
-    fit = _fit_oe(ud, yd, block, data.ts_s, estimate_initial=initial == "estimate", extra_starts=extra)
+    # One BLAS thread for the search: its products are tall and at most a few tens
+    # of columns wide, memory-bound, where a thread pool gains nothing; on a shared
+    # machine OpenBLAS's pool then stalls on every product (Silverbox OE(4,4) took
+    # 4x to 10x longer with two threads on the 2-core machine whose other core was busy).
+    with threadpool_limits(limits=1, user_api="blas"):
+        fit = _fit_oe(ud, yd, block, data.ts_s, estimate_initial=initial == "estimate", extra_starts=extra)
     covariance, sigma2, cond = fit.covariance, fit.noise_variance, fit.condition_number
     f, den, b = block.polynomials(fit.theta)
     dy = float(fit.theta[-1])

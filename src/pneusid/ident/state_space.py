@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 import scipy.signal
+from threadpoolctl import threadpool_limits
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
@@ -137,7 +138,8 @@ def n4sid(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int | None = 
     su, sy = _scale(u), _scale(y)
     hu, hy = _block_hankel(u / su, 2 * i, j), _block_hankel(y / sy, 2 * i, j)
     stacked = np.vstack([hu[i:], hu[:i], hy[:i], hy[i:]])  # [U_f; U_p; Y_p; Y_f]
-    lower = np.linalg.qr(stacked.T, mode="r").T / np.sqrt(j)  # the L of the LQ factorisation
+    with threadpool_limits(limits=1, user_api="blas"):  # a tall, thin factorisation (see estimate_oe)
+        lower = np.linalg.qr(stacked.T, mode="r").T / np.sqrt(j)  # the L of the LQ factorisation
     l32 = lower[3 * i:, i:3 * i]
     left, singular, _ = np.linalg.svd(l32)
     gamma = left[:, :order] * np.sqrt(singular[:order])
@@ -146,7 +148,8 @@ def n4sid(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int | None = 
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(C))):
         raise IdentificationError(f"n4sid: the order-{order} realisation is not finite")
     a = np.real(np.poly(np.linalg.eigvals(A)))
-    b = numerator_for(u, y, a, order, 1)
+    with threadpool_limits(limits=1, user_api="blas"):  # the regression over the record (see estimate_oe)
+        b = numerator_for(u, y, a, order, 1)
     # B of the realisation (A, C) with this transfer function: the observable canonical
     # form's B, mapped by the similarity that takes its (A, C) to ours
     with warnings.catch_warnings():
