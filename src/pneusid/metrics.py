@@ -450,44 +450,55 @@ def _row_passes(t, Y, y0, step, R, U, lo, hi, thr, rectangle, index_out, value_o
         (s the settling sample, the one after the last outside the band).
     """
     m, n = Y.shape
-    last_dt = t[n - 1] - t[n - 2]
+    dt = np.empty(n)  # dt_k = t[k+1] - t[k], the last held for t[-1] - t[-2]
+    for k in range(n - 1):
+        dt[k] = t[k + 1] - t[k]
+    dt[n - 1] = t[n - 1] - t[n - 2]
     abs_terms, sq_terms = np.empty(n), np.empty(n)
+    r_rows, r_cols = R.shape[0] > 1, R.shape[1] > 1
+    # simple loops, one quantity each: the compiler vectorises them (the same operations in
+    # the same order, so the same bits as one loop doing everything)
     for i in range(m):
         y0_i, step_i = y0[i], step[i]
-        ri = i if R.shape[0] > 1 else 0
+        ri = i if r_rows else 0
         z_max = -np.inf
         i_lo, i_hi, last_out = -1, -1, -1
         for k in range(n):
             z = (Y[i, k] - y0_i) / step_i
             if z > z_max:
                 z_max = z
-            if i_lo < 0 and z >= lo:
-                i_lo = k
-            if i_hi < 0 and z >= hi:
-                i_hi = k
             if abs(z - 1.0) >= thr:
                 last_out = k
-            if rectangle:
-                e = R[ri, k if R.shape[1] > 1 else 0] - Y[i, k]
-                dt = t[k + 1] - t[k] if k < n - 1 else last_dt
-                abs_terms[k] = abs(e) * dt
-                sq_terms[k] = e * e * dt
+        for k in range(n):
+            if (Y[i, k] - y0_i) / step_i >= lo:
+                i_lo = k
+                break
+        for k in range(n):
+            if (Y[i, k] - y0_i) / step_i >= hi:
+                i_hi = k
+                break
         index_out[i, 0], index_out[i, 1], index_out[i, 2] = i_lo, i_hi, last_out
         value_out[i, 0] = z_max
         if rectangle:
+            for k in range(n):
+                e = R[ri, k if r_cols else 0] - Y[i, k]
+                abs_terms[k] = abs(e) * dt[k]
+                sq_terms[k] = e * e * dt[k]
             value_out[i, 1] = _pairwise_sum(abs_terms, n - 1) + abs_terms[n - 1]
             value_out[i, 2] = _pairwise_sum(sq_terms, n - 1) + sq_terms[n - 1]
         if U.shape[0] > 0:
             settled = last_out + 1
             peak, flips = 0.0, 0.0
             for k in range(n):
-                u = U[i, k]
-                dt = t[k + 1] - t[k] if k < n - 1 else last_dt
-                abs_terms[k] = abs(u) * dt
-                sq_terms[k] = u * u if k >= settled else 0.0
-                if abs(u) > peak:
-                    peak = abs(u)
-                if k > settled and u * U[i, k - 1] < 0:
+                abs_terms[k] = abs(U[i, k]) * dt[k]
+            for k in range(n):
+                peak = max(peak, abs(U[i, k]))
+            for k in range(n):
+                sq_terms[k] = 0.0
+            for k in range(settled, n):
+                sq_terms[k] = U[i, k] * U[i, k]
+            for k in range(settled + 1, n):
+                if U[i, k] * U[i, k - 1] < 0:
                     flips += 1.0
             value_out[i, 3] = _pairwise_sum(abs_terms, n)
             value_out[i, 4], value_out[i, 5] = peak, flips
