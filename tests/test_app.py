@@ -29,13 +29,23 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def as_in_a_terminal() -> None:
+    """For Popen's preexec_fn: Ctrl-C's signal at its default disposition, as in a terminal.
+
+    A job a non-interactive shell starts in the background (``.ci/run &``, ``nohup``) has
+    SIGINT ignored, and its children inherit that, so a server started from such a test
+    run would never see the Ctrl-C the test sends; a person's terminal does not do that.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_app(tmp_path: Path, *args: str):
     """Start ``pneusid app`` on a free loopback port; return (process, printed URL) once it answers."""
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
     proc = subprocess.Popen([sys.executable, "-m", "pneusid", "app", "--port", str(port), "--output-dir",
                              str(tmp_path), *args], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            text=True, env=env, start_new_session=True)
+                            text=True, env=env, start_new_session=True, preexec_fn=as_in_a_terminal)
     line = proc.stdout.readline()
     match = re.search(r"(http://127\.0\.0\.1:\d+/\?token=\S+)", line)
     assert match, f"no URL printed: {line!r}"

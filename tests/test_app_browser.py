@@ -27,7 +27,7 @@ from pneusid.gains import read_gains
 from pneusid.ident.modelfile import PAPER_EQ1
 from pneusid.metrics import format_metric
 from pneusid.tuner import TunerSettings, tune, tuner_grid
-from test_app import free_port, start_app, stop
+from test_app import as_in_a_terminal, free_port, start_app, stop
 from test_report_browser import CHROMIUM_ARGS, _chromium
 
 pytest.importorskip("voila", reason="pneusid app needs voila (the notebook extra)")
@@ -154,7 +154,7 @@ def start_jupyterlab(tmp_path: Path, notebook: Path):
         cmd.append("--allow-root")
     log = (tmp_path / "jupyterlab.log").open("w")
     proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=as_in_a_terminal)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
         try:
