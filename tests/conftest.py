@@ -17,6 +17,20 @@ from pneusid.observer import PAPER_OBSERVER_POLES, design_observer
 from pneusid.pfc import design_pfc
 
 
+@pytest.fixture(scope="session")
+def benchmark_folder():
+    """The folder of the real benchmark records (EMPS, cascaded tanks, Silverbox), read in place
+    from shared/ beside the checkout (or $PNEUSID_BENCHMARK_DATA), never copied into the project;
+    the test is skipped, saying why, where they are absent."""
+    from pneusid.ident import benchmarksets
+
+    folder = benchmarksets.find_folder()
+    if folder is None:
+        pytest.skip(f"the benchmark records are absent (no shared/data/benchmarks beside the checkout, "
+                    f"nor ${benchmarksets.FOLDER_VARIABLE})")
+    return folder
+
+
 @pytest.fixture(scope="module")
 def design():
     """The paper's PFC design on eq. (1): λ = 0.95, n1 = 2."""

@@ -13,21 +13,15 @@ from pneusid.ident import benchmarksets
 from pneusid.ident.regression import arx
 from pneusid.ident.simulation import simulate
 
-FOLDER = benchmarksets.find_folder()
-needs_records = pytest.mark.skipif(FOLDER is None, reason="the benchmark records are absent (no "
-                                   "shared/data/benchmarks beside the checkout, nor $PNEUSID_BENCHMARK_DATA)")
-
-
-@needs_records
-def test_the_published_splits():
-    tanks = benchmarksets.load("cascaded tanks", FOLDER)
+def test_the_published_splits(benchmark_folder):
+    tanks = benchmarksets.load("cascaded tanks", benchmark_folder)
     assert (len(tanks.train), len(tanks.select), len(tanks.test), tanks.n_init) == (700, 324, 1024, 50)
     assert tanks.train.ts_s == 4.0 and tanks.unit == "V"
-    emps = benchmarksets.load("EMPS", FOLDER)
+    emps = benchmarksets.load("EMPS", benchmark_folder)
     assert len(emps.train) + len(emps.select) == len(emps.test) == 24841 and emps.n_init == 20
     assert emps.train.ts_s == pytest.approx(1e-3) and emps.unit == "mm"
     assert -0.1 < emps.train.y.min() and 200.0 < emps.train.y.max() < 246.6  # qm 0 .. 0.2465 m, read in mm
-    sb = benchmarksets.load("Silverbox", FOLDER)
+    sb = benchmarksets.load("Silverbox", benchmark_folder)
     n = 127400 - 40650
     assert len(sb.train) + len(sb.select) == int(0.75 * n) and len(sb.test) == n - int(0.75 * n)
     assert sb.train.ts_s == pytest.approx(1 / 610.35) and sb.unit == "mV"

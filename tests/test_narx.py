@@ -169,17 +169,15 @@ def test_terms_from_keeps_the_terms_and_refits_their_coefficients():
 
 
 
-def _silverbox():
+def _silverbox(folder):
     from pneusid.ident import benchmarksets
 
-    folder = benchmarksets.find_folder()
-    if folder is None or not (folder / "silverbox_SNLS80mV.csv.gz").is_file():
-        pytest.skip("the Silverbox record is absent (no shared/data/benchmarks beside the checkout, nor "
-                    "$PNEUSID_BENCHMARK_DATA)")
+    if not (folder / "silverbox_SNLS80mV.csv.gz").is_file():
+        pytest.skip(f"the Silverbox record (silverbox_SNLS80mV.csv.gz) is absent from {folder}")
     return benchmarksets.load("Silverbox", folder)
 
 
-def test_on_a_silverbox_slice_the_narx_simulates_the_next_slice_far_better_than_the_arx():
+def test_on_a_silverbox_slice_the_narx_simulates_the_next_slice_far_better_than_the_arx(benchmark_folder):
     """The Silverbox is a Duffing oscillator (a cubic spring): the NARX whose terms the free run
     chose on the slice after its training slice simulates the slice after that with a fraction of
     the best ARX's error; the same lags with the input delayed a sample (nk = 1) lose most of it."""
@@ -187,7 +185,7 @@ def test_on_a_silverbox_slice_the_narx_simulates_the_next_slice_far_better_than_
     from pneusid.ident.iddata import IdData
     from pneusid.ident.regression import arx
 
-    sb = _silverbox()
+    sb = _silverbox(benchmark_folder)
     u, y = sb.train.u, sb.train.y
     part = lambda a, b: IdData(u=u[a:b], y=y[a:b], ts_s=sb.train.ts_s)  # noqa: E731
     train, select, after = part(0, 4000), part(4000, 6000), part(6000, 9000)

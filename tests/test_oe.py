@@ -124,14 +124,10 @@ def test_bad_input_names_the_argument():
 # ---------------------------------------------------------------------------
 
 _LOGS = sorted((Path(__file__).resolve().parents[1] / "data" / "experiments").glob("identification_*.csv"))
-_BENCHMARKS = benchmarksets.find_folder()
 
 
-def _benchmark_slice(name):
-    if _BENCHMARKS is None:
-        pytest.skip(f"the benchmark records are absent (no shared/data/benchmarks beside the checkout, "
-                    f"nor ${benchmarksets.FOLDER_VARIABLE})")
-    data = benchmarksets.load(name, _BENCHMARKS).estimation
+def _benchmark_slice(name, folder):
+    data = benchmarksets.load(name, folder).estimation
     n = {"cascaded tanks": len(data), "EMPS": 4000, "Silverbox": 4000}[name]
     return data.u[:n], data.y[:n], data.ts_s
 
@@ -149,8 +145,8 @@ def test_oe_simulation_fit_is_never_below_its_arx_start_on_the_rig_logs(log, ord
 @pytest.mark.parametrize("name, orders", [("cascaded tanks", (2, 2, 1, False)), ("cascaded tanks", (3, 3, 1, False)),
                                           ("EMPS", (2, 2, 1, False)), ("EMPS", (1, 2, 1, True)),
                                           ("Silverbox", (2, 2, 1, False))])
-def test_oe_simulation_fit_is_never_below_its_arx_start_on_the_benchmark_records(name, orders):
-    _assert_oe_not_below_arx(*_benchmark_slice(name), *orders)
+def test_oe_simulation_fit_is_never_below_its_arx_start_on_the_benchmark_records(name, orders, benchmark_folder):
+    _assert_oe_not_below_arx(*_benchmark_slice(name, benchmark_folder), *orders)
 
 
 def _assert_oe_not_below_arx(u, y, ts, na, nb, nk, integrator):

@@ -98,18 +98,12 @@ def test_rank_structures_takes_a_rig_log_and_names_bad_input():
         rank_structures(log, np.zeros(10))
 
 
-FOLDER = benchmarksets.find_folder()
-needs_records = pytest.mark.skipif(FOLDER is None, reason="the benchmark records are absent (no "
-                                   "shared/data/benchmarks beside the checkout, nor $PNEUSID_BENCHMARK_DATA)")
-
-
-@needs_records
-def test_on_emps_the_imposed_integrator_simulates_at_least_as_well_as_plain_arx():
+def test_on_emps_the_imposed_integrator_simulates_at_least_as_well_as_plain_arx(benchmark_folder):
     # EMPS (a real positioning rig, 1 kHz): its position integrates its speed, so a model
     # with the integrator imposed must not lose to plain ARX on the selection part; the
     # least-squares integrating ARX (one-step error of the increments) does lose, which is
     # why arx-integrator refines it on the simulation error
-    emps = benchmarksets.load("EMPS", FOLDER)
+    emps = benchmarksets.load("EMPS", benchmark_folder)
     train, select, n_init = emps.train, emps.select, emps.n_init
     plain = search("arx", train, select, n_init=n_init, max_order=3)
     by_label = {c.label: c for c in candidates("arx-integrator", max_order=3)}
