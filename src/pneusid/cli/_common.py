@@ -36,7 +36,6 @@ __all__ = [
     "output_path",
     "step_mm",
     "duration_s",
-    "lam",
     "option_names",
     "coincidence_point",
     "u_limit",
@@ -230,15 +229,6 @@ def duration_s(value: Any, option: str, *, ts_s: float, max_samples: int) -> flo
         raise ParameterError(f"{option} must cover at least 2 samples (>= {2 * ts_s:g} s at Ts = {ts_s:g} s); "
                              f"got {d:g}")
     return d
-
-
-def lam(value: Any, option: str) -> float:
-    """λ of the reference trajectory (eq. 7), 0 < λ < 1 (:func:`pneusid.pfc.lam_value`), for a
-    command whose library call does not check it at its edge; ``pneusid design`` leaves it to
-    ``design_pfc`` (:func:`option_names`)."""
-    from pneusid.pfc import lam_value
-
-    return lam_value(value, option)
 
 
 @contextlib.contextmanager

@@ -225,16 +225,15 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
         if progress is not None:
             progress(f"{structure} {cand.label}: selection RMSE {score:.4g} ({fit_time:.2f} s)")
         if best is None or score < best[0]:
-            best = (score, cand.label, model, fit_time)
+            best = (score, cand, model, fit_time)
     if best is None:
         raise IdentificationError(f"{structure}: no candidate could be fitted on the training data")
-    score, label, model, fit_time = best
+    score, kept, model, fit_time = best
     if refit is not None:
         t0 = time.perf_counter()
-        kept = next(c for c in candidates(structure, max_order=max_order) if c.label == label)
         model = kept.fit(refit) if kept.refit is None else kept.refit(model, refit)
         fit_time = time.perf_counter() - t0
-    return SearchResult(structure=structure, label=label, model=model, select_rmse=score, fit_time_s=fit_time,
+    return SearchResult(structure=structure, label=kept.label, model=model, select_rmse=score, fit_time_s=fit_time,
                         search_time_s=time.perf_counter() - start, scores=scores, refitted=refit is not None,
                         fit_times_s=fit_times)
 
