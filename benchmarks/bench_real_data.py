@@ -14,7 +14,8 @@ The published figures of the same class (Champneys, Beintema, Toth, Schoukens,
 Rogers, "Baseline Results for Selected Nonlinear System Identification
 Benchmarks", arXiv:2405.10779, 2024, its results table): a linear structure is
 compared with their LTI state-space result (and ARX also with their LTI ARX),
-a NARX with their polynomial NARX. Targets: ratio <= 1 (at least as good),
+a nonlinear one (NARX, Hammerstein, the friction integrator) with their
+polynomial NARX, and on EMPS also with the best result of their table (SOTA). Targets: ratio <= 1 (at least as good),
 ARX within 5 % of the published ARX, each fit under 60 s (linear ones 5 s:
 every candidate's fit in the search and the refit, "slowest fit s" against
 its target, the kept model's own in "fit s", the whole search in "search s");
@@ -44,20 +45,22 @@ from pneusid.ident.search import SEARCH_STRUCTURES, rank, search  # noqa: E402
 #: Published test RMSE (Champneys et al. 2024, results table), in the records' units.
 PUBLISHED = {
     "cascaded tanks": {"LTI ARX": 0.685, "LTI SS": 0.588, "pNARX": 0.413},
-    "EMPS": {"LTI ARX": 12.6, "LTI SS": 5.53, "pNARX": 5.17},
+    "EMPS": {"LTI ARX": 12.6, "LTI SS": 5.53, "pNARX": 5.17, "SOTA": 2.64},
     "Silverbox": {"LTI ARX": 6.95, "LTI SS": 6.96, "pNARX": 0.640},
 }
 LINEAR_TARGET_S, ANY_TARGET_S = 5.0, 60.0
 # Structures run on an integrating record only (EMPS: a rod's position integrates its speed).
 INTEGRATING = {"EMPS"}
+# The nonlinear structures (the others are linear: their class is LTI SS, their fit target 5 s).
+NONLINEAR = ("narx", "hammerstein", "friction")
 
 
 def _published_class(structure: str) -> str:
-    return "pNARX" if structure == "narx" else "LTI SS"
+    return "pNARX" if structure.startswith(NONLINEAR) else "LTI SS"
 
 
 def _fit_target_s(structure: str) -> float:
-    return ANY_TARGET_S if structure.startswith(("narx", "hammerstein")) else LINEAR_TARGET_S
+    return ANY_TARGET_S if structure.startswith(NONLINEAR) else LINEAR_TARGET_S
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -92,9 +95,11 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((name, f"{structure} {result.label}", result.select_rmse, test, cls, published,
                          test / published, result.fit_time_s, result.search_time_s, data.unit,
                          result.slowest_fit_s, _fit_target_s(structure)))
-            if structure == "arx":
-                rows.append((name, f"{structure} {result.label}", result.select_rmse, test, "LTI ARX",
-                             PUBLISHED[name]["LTI ARX"], test / PUBLISHED[name]["LTI ARX"], result.fit_time_s,
+            extra = ["LTI ARX"] if structure == "arx" else []
+            extra += ["SOTA"] if structure.startswith(NONLINEAR) and "SOTA" in PUBLISHED[name] else []
+            for other in extra:
+                rows.append((name, f"{structure} {result.label}", result.select_rmse, test, other,
+                             PUBLISHED[name][other], test / PUBLISHED[name][other], result.fit_time_s,
                              result.search_time_s, data.unit, result.slowest_fit_s, _fit_target_s(structure)))
             print(f"{name}: {structure} {result.label} test RMSE {test:.4g} {data.unit} "
                   f"(search {result.search_time_s:.1f} s)", file=sys.stderr, flush=True)
@@ -114,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     for name in {r[0] for r in rows}:
         own = [r for r in rows if r[0] == name]
-        linear = [r for r in own if not r[1].startswith(("narx", "hammerstein")) and r[4] == "LTI SS"]
+        linear = [r for r in own if not r[1].startswith(NONLINEAR) and r[4] == "LTI SS"]
         if linear:
             best_linear = min(linear, key=lambda r: r[2])  # chosen on the selection part
             print(f"{name}: best linear by selection ({best_linear[1]}) test {best_linear[3]:.4g} vs LTI SS "
@@ -124,17 +129,20 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{name}: ARX within 5 % of the published LTI ARX: {'met' if r[6] <= 1.05 else 'NOT met'} "
                       f"(ratio {r[6]:.3f})")
             if r[4] == "pNARX":
-                print(f"{name}: NARX <= published pNARX: {'met' if r[6] <= 1 else 'NOT met'} (ratio {r[6]:.3f})")
+                print(f"{name}: {r[1].split()[0]} <= published pNARX: {'met' if r[6] <= 1 else 'NOT met'} "
+                      f"(ratio {r[6]:.3f})")
+            if r[4] == "SOTA":
+                print(f"{name}: {r[1].split()[0]} vs the table's best (SOTA {r[5]:g}): ratio {r[6]:.3f}")
         if name in INTEGRATING:
             arx_rows = [r for r in own if r[1].startswith("arx ") and r[4] == "LTI SS"]
             for r in own:
-                if "integrator" in r[1] and arx_rows:
+                if "integrator" in r[1] and arx_rows and r[4] != "SOTA":
                     ok = r[3] <= arx_rows[0][3]
                     print(f"{name}: {r[1].split()[0]} at least as good as plain ARX on test: "
                           f"{'met' if ok else 'NOT met'} ({r[3]:.4g} vs {arx_rows[0][3]:.4g})")
         for r in own:
-            if r[4] == "LTI ARX":
-                continue  # the same search as its LTI SS row
+            if r[4] in ("LTI ARX", "SOTA"):
+                continue  # the same search as its first row
             print(f"{name}: {r[1].split()[0]} every fit under {r[11]:g} s: {'met' if r[10] <= r[11] else 'NOT met'} "
                   f"(slowest {r[10]:.2f} s, the kept model's {r[7]:.2f} s)")
     print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores; "

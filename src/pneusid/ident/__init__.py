@@ -26,6 +26,8 @@ the order the stage runs:
   model (:func:`n4sid`, :func:`ss`);
 - :mod:`~pneusid.ident.block_oriented` -- the Hammerstein model, a static input
   nonlinearity in front of an OE or ARX block (:func:`hammerstein`);
+- :mod:`~pneusid.ident.friction` -- a positioning rod with Coulomb and viscous friction on
+  its simulated speed, the integrator's Lur'e model (:func:`friction_integrator`);
 - :mod:`~pneusid.ident.polynomial_narx` -- polynomial NARX by sysidentpy's
   FROLS (:func:`narx`);
 - :mod:`~pneusid.ident.assessment` -- the same figures for a model from
@@ -68,6 +70,7 @@ _EXPORTS = {
     "output_error": ("OeResult", "oe"),
     "state_space": ("SsResult", "N4sidEstimate", "n4sid", "ss"),
     "block_oriented": ("LINEAR_BLOCKS", "HammersteinResult", "hammerstein"),
+    "friction": ("FrictionResult", "friction_integrator"),
     "polynomial_narx": ("CRITERIA", "NarxResult", "narx"),
     "assessment": ("StepVelocity", "assess", "step_velocity"),
     "verdict": ("FIT_ACCEPT_PERCENT", "FIT_REJECT_PERCENT", "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT",

@@ -262,7 +262,10 @@ def simulation_rmse(result: Any, data: IdData, n_init: int) -> float:
 
     Polynomial structures (ARX, OE, state space, Hammerstein) start from the
     state fitted on the first `n_init` samples (:func:`window_free_run`); a
-    NARX from its first ``max_lag`` measured outputs (``max_lag <= n_init``).
+    NARX from its first ``max_lag`` measured outputs (``max_lag <= n_init``);
+    the friction integrator from the position and speed fitted on the first
+    `n_init` samples (its ``free_run_from``: the friction makes the state
+    enter nonlinearly).
     A free run that diverges scores ``inf``.
 
     Parameters
@@ -279,6 +282,8 @@ def simulation_rmse(result: Any, data: IdData, n_init: int) -> float:
     ud, yd = result.deviations(data.u, data.y)
     if result.structure == "narx":
         sim = result.simulate_deviations(ud, yd)
+    elif result.structure == "friction-integrator":
+        sim = result.free_run_from(ud, yd, n_init)
     else:
         v = result.nonlinearity(ud) if result.nonlinearity is not None else ud
         sim = window_free_run(result.a, result.b, v, yd, n_init)

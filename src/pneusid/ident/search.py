@@ -28,6 +28,7 @@ from pneusid.errors import IdentificationError, ParameterError, ParameterTypeErr
 from pneusid.ident.benchmarksets import simulation_rmse
 from pneusid.ident.block_oriented import hammerstein
 from pneusid.ident.data import is_runlog
+from pneusid.ident.friction import friction_integrator
 from pneusid.ident.iddata import IdData, from_log
 from pneusid.ident.output_error import oe
 from pneusid.ident.polynomial_narx import narx
@@ -48,7 +49,8 @@ _MEAN = {"detrend": "mean"}
 _NARX_TERMS = 30
 
 #: The structures :func:`search` knows, in the order a table lists them.
-SEARCH_STRUCTURES = ("arx", "oe", "ss", "arx-integrator", "oe-integrator", "hammerstein-integrator", "narx")
+SEARCH_STRUCTURES = ("arx", "oe", "ss", "arx-integrator", "oe-integrator", "hammerstein-integrator",
+                     "friction-integrator", "narx")
 #: Selection samples that initialise each free run in :func:`rank_structures` (not scored;
 #: at most a tenth of the selection data).
 RANK_INIT_SAMPLES = 20
@@ -119,6 +121,11 @@ def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
     elif structure == "hammerstein-integrator":
         for n in range(1, min(3, max_order) + 1):
             out.append(Candidate(f"[{n} {n} 1]", lambda d, n=n: hammerstein(d, na=n, nb=n, nk=1, integrator=True, **_MEAN)))
+    elif structure == "friction-integrator":
+        # the rod's speed pole with Coulomb friction on the simulated speed; nb: the drive's own lag.
+        # No detrending: the input offset and the Coulomb level are in the input's own units
+        for nb in range(1, min(3, max_order) + 1):
+            out.append(Candidate(f"[1 {nb} 1]", lambda d, nb=nb: friction_integrator(d, nb=nb)))
     elif structure == "ss":
         for n in range(1, min(6, max_order) + 1):
             out.append(Candidate(f"order {n}", lambda d, n=n: ss(d, order=n, **_MEAN)))
