@@ -4,6 +4,8 @@ against the whole-record initial-state fit, the score of an exact model, bad inp
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.signal
@@ -60,3 +62,38 @@ def test_bad_input_names_what_is_missing(tmp_path):
     (tmp_path / "cascaded_tanks_dataBenchmark.csv").write_text("uEst,yEst\n1,2\n")
     with pytest.raises(LogFormatError, match=r"no column 'uVal'; the header has 'uEst', 'yEst'"):
         benchmarksets.load("cascaded tanks", tmp_path)
+
+
+def _unstable_record(n=5000):
+    # |z| = 1.25: the impulse response overflows after about 3200 samples
+    rng = np.random.default_rng(2)
+    u = rng.standard_normal(n)
+    return np.array([1.0, -1.25]), np.array([0.0, 1.0]), u, u.copy()
+
+
+def test_a_diverging_free_run_is_nan_and_never_reaches_lapack(capfd):
+    a, b, u, y = _unstable_record()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.isnan(simulate(a, b, u, initial="estimate", y=y)).all()
+        assert np.isnan(benchmarksets.window_free_run(a, b, u, y, 20)).all()
+    assert capfd.readouterr() == ("", "")   # no LAPACK message ("DLASCL ... illegal value")
+
+
+def test_a_candidate_whose_free_run_diverges_scores_inf_silently(capfd):
+    # An ARX fitted on a short stretch of an unstable system (pole 1.2, recovered) and scored
+    # on a long record: its window free run overflows (RuntimeWarnings in the matmul and the
+    # square, once printed by bench_real_data) on the way to the score inf.
+    from pneusid.ident.iddata import IdData
+
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(4000)
+    m = arx(u[:60], scipy.signal.lfilter([0.0, 1.0], [1.0, -1.2], u[:60]), 1, 1, 1, 0.01)
+    assert np.abs(m.poles).max() > 1.1   # the case the test is about
+    data = IdData(u=u, y=scipy.signal.lfilter([0.0, 1.0], [1.0, -0.9], u), ts_s=0.01, input_unit="V",
+                  output_unit="V")
+    capfd.readouterr()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert benchmarksets.simulation_rmse(m, data, 20) == np.inf
+    assert capfd.readouterr() == ("", "")

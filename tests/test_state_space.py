@@ -77,3 +77,18 @@ def test_bad_input_names_the_argument():
         ss(u, y, 0, 0.01)
     with pytest.raises(TypeError, match="unexpected keyword"):
         ss(u, y, 2, 0.01, detrnd="mean")
+
+
+def test_an_unstable_subspace_start_is_scored_minus_inf_and_lapack_never_sees_it(benchmark_folder, capfd):
+    # EMPS (a real integrating rig), the training part: N4SID's order-6 realisation has a pole at
+    # |z| = 1.25, so its free run overflows. That start was once handed to LAPACK with NaN columns,
+    # which printed "DLASCL parameter number 4 had an illegal value" on the terminal.
+    from pneusid.ident import benchmarksets
+
+    data = benchmarksets.load("EMPS", benchmark_folder)
+    m = ss(data.train, order=6, detrend="mean")
+    assert np.max(np.abs(np.roots(m.n4sid_estimate.a))) > 1.0   # the case the test is about
+    assert m.n4sid_fit_percent == -np.inf                          # a diverged free run fits nothing
+    assert np.isfinite(m.estimation.fit_percent)                   # the refinement started elsewhere
+    out, err = capfd.readouterr()
+    assert (out, err) == ("", "")

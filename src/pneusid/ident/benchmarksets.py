@@ -241,6 +241,7 @@ def window_free_run(a: Any, b: Any, v: np.ndarray, y: np.ndarray, n_init: int) -
     Returns
     -------
     ndarray, shape (N,)
+        NaN throughout when the model's impulse response diverges within the record.
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     n = v.shape[0]
@@ -251,6 +252,8 @@ def window_free_run(a: Any, b: Any, v: np.ndarray, y: np.ndarray, n_init: int) -
     a_full = np.concatenate([a, np.zeros(n_state + 1 - a.size)])
     with np.errstate(over="ignore", invalid="ignore"):
         h = impulse_response(a_full, n)
+    if not np.all(np.isfinite(h)):  # diverged (NaN): no initial state fits it, and LAPACK must not see it
+        return np.full(n, np.nan)
     h = np.concatenate([h, np.zeros(n - h.size)])
     cols = np.column_stack([np.concatenate([np.zeros(i), h[:n - i]]) for i in range(n_state)])
     z0, *_ = np.linalg.lstsq(cols[:n_init], (y - forced)[:n_init], rcond=None)
@@ -277,11 +280,13 @@ def simulation_rmse(result: Any, data: IdData, n_init: int) -> float:
         In the output's unit.
     """
     ud, yd = result.deviations(data.u, data.y)
-    if result.structure == "narx":
-        sim = result.simulate_deviations(ud, yd)
-    else:
-        v = result.nonlinearity(ud) if result.nonlinearity is not None else ud
-        sim = window_free_run(result.a, result.b, v, yd, n_init)
-    e = (yd - sim)[n_init:]
-    value = float(np.sqrt(np.mean(e * e)))
+    # a candidate whose free run diverges overflows on the way: that is judged here (inf), silently
+    with np.errstate(over="ignore", invalid="ignore"):
+        if result.structure == "narx":
+            sim = result.simulate_deviations(ud, yd)
+        else:
+            v = result.nonlinearity(ud) if result.nonlinearity is not None else ud
+            sim = window_free_run(result.a, result.b, v, yd, n_init)
+        e = (yd - sim)[n_init:]
+        value = float(np.sqrt(np.mean(e * e)))
     return value if math.isfinite(value) else math.inf

@@ -73,6 +73,11 @@ def _initial_state_fit(a: np.ndarray, b: np.ndarray, u: np.ndarray, y: np.ndarra
     h = impulse_response(a_full, n)
     rows = min(n, h.size + n_state)
     target = (y - forced)[:rows]
+    # An unstable model's free run overflows (impulse_response then returns NaN): no initial
+    # state makes it fit, and LAPACK must not see the non-finite columns (it prints to the
+    # terminal and raises). The free run is returned as diverged, which fit_percent scores -inf.
+    if not (np.all(np.isfinite(h)) and np.all(np.isfinite(target))):
+        return np.full(n, np.nan)
     cols = []
     for i in range(n_state):  # h delayed by i samples, zero where it has decayed
         col = np.zeros(rows)
@@ -113,6 +118,8 @@ def simulate(a: Any, b: Any, u: Any, *, initial: str = "zero", y: Any = None) ->
     Returns
     -------
     ndarray, shape (N,)
+        With ``initial="estimate"``, NaN throughout when the model's free run
+        diverges (an unstable model: no initial state fits it).
 
     Examples
     --------

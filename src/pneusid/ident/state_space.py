@@ -29,7 +29,6 @@ free-run fit kept beside it.
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
@@ -282,10 +281,8 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts_s: Any = None, *, orders: 
 
     def refine(n: int) -> SsResult:
         est = estimates[n]
-        try:
-            n4sid_fit = fit_percent(yd, simulate_arrays(est.a, est.b, ud, initial, yd))
-        except np.linalg.LinAlgError:  # an unstable subspace model's free run overflows: no fit to speak of
-            n4sid_fit = -math.inf
+        # an unstable subspace model's free run diverges: its fit is -inf (the refinement starts elsewhere too)
+        n4sid_fit = fit_percent(yd, simulate_arrays(est.a, est.b, ud, initial, yd))
         return estimate_oe(data, val_pair, LinearBlock(n, n, 1, False), **options,
                          extra_starts=lambda uu, yy: {"n4sid": est.a}, structure="ss", result_type=SsResult,
                          order=n, order_rule=rule, singular_values=singular, n4sid_estimate=est,
