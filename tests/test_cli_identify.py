@@ -246,3 +246,31 @@ def test_narx_with_validation_data_keeps_the_terms_whose_free_run_is_best(tmp_pa
     np.testing.assert_allclose(m.narx["coefficients"], ref.parameters, rtol=1e-12)
     assert main(["identify", str(est), "--structure", "narx", "--nk", "2"]) == 2
     assert "--nk must be an integer >= 0 and <= 1; got 2" in capsys.readouterr().err
+
+
+def test_friction_integrator_from_a_foreign_csv(tmp_path, capsys):
+    # a rod with 0.5 V of Coulomb friction and a 0.2 V offset, written as a DAQ would (time, volts, mm)
+    import pandas as pd
+
+    from pneusid.ident.friction import free_run
+
+    rng = np.random.default_rng(31)
+    u = np.repeat(rng.uniform(-3.0, 3.0, 41), 100)[:4000]
+    y = np.empty(u.size)
+    free_run(np.array([0.99, 0.01, 0.5, 0.2, 0.0, 0.0]), 1, u, y, np.empty((0, 6)))
+    pd.DataFrame({"t": np.arange(u.size) * 0.001, "vir": u, "pos": y + 0.01 * rng.standard_normal(u.size)}).to_csv(
+        tmp_path / "rod.csv", index=False)
+    out = tmp_path / "rod.json"
+    assert main(["identify", str(tmp_path / "rod.csv"), "--input-col", "vir", "--output-col", "pos", "--time-col", "t",
+                 "--input-unit", "V", "--output-unit", "mm", "--structure", "friction-integrator", "--json",
+                 "-o", str(out)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["structure"] == "friction-integrator" and s["orders"] == {"na": 1, "nb": 1, "nk": 1}
+    assert s["friction"]["coulomb_level"] == pytest.approx(0.5, abs=0.01)
+    assert s["friction"]["input_offset"] == pytest.approx(0.2, abs=0.01)
+    written = read_model(out)  # the linear block (what design uses) and the friction parameters
+    assert written.integrator and written.offsets.u0 == pytest.approx(0.2, abs=0.01)
+    assert written.parameters["names"] == ["a", "b1", "uc", "u0", "y0"]
+    assert main(["identify", str(tmp_path / "rod.csv"), "--input-col", "vir", "--output-col", "pos",
+                 "--structure", "friction-integrator", "--na", "2", "-o", str(out), "--force"]) == 2
+    assert "--na does not apply to friction-integrator" in capsys.readouterr().err

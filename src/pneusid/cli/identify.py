@@ -9,10 +9,12 @@ from pneusid.cli import _common as common
 
 __all__ = ["HELP", "STRUCTURES", "register"]
 
-HELP = "fit an ARX, integrating ARX, OE, state-space, NARX or Hammerstein model; print its figures and verdict; write the model JSON"
+HELP = ("fit an ARX, integrating ARX, OE, state-space, NARX, Hammerstein or friction-integrator model; print its "
+        "figures and verdict; write the model JSON")
 
-#: The choices of --structure (pneusid.model.STRUCTURES, without importing numpy at start-up).
-STRUCTURES = ("arx", "arx-integrator", "oe", "ss", "narx", "hammerstein", "all")
+#: The choices of --structure (pneusid.model.STRUCTURES, without importing numpy at start-up, and the
+#: friction integrator, whose model file holds its linear block).
+STRUCTURES = ("arx", "arx-integrator", "oe", "ss", "narx", "hammerstein", "friction-integrator", "all")
 # The order grid of --orders auto (MATLAB arxstruc/selstruc).
 _GRID_NA, _GRID_NB, _GRID_NK = range(1, 7), range(1, 7), range(0, 4)
 _RULES = ("aic", "mdl", "fit")
@@ -59,7 +61,10 @@ def register(subparsers) -> None:
     p.add_argument("--structure", choices=STRUCTURES, default="arx",
                    help="model structure (default arx); arx-integrator imposes a pole at z = 1 and fits the "
                    "increments; oe and hammerstein fit the simulation error; ss is N4SID then the same "
-                   "prediction-error refinement (MATLAB n4sid/ssest), its order --na or --orders auto; all: "
+                   "prediction-error refinement (MATLAB n4sid/ssest), its order --na or --orders auto; "
+                   "friction-integrator: a positioning rod, its speed pole with Coulomb friction on the simulated "
+                   "speed and an input offset (--nb the drive's coefficients, default 1; the model file holds the "
+                   "linear block and the friction parameters); all: "
                    "every structure's orders searched on the estimation data, ranked by the free-run RMSE on "
                    "--validate, the best written")
     p.add_argument("--orders", choices=("auto",), help="'auto': choose na, nb, nk by the ARX order search "
@@ -126,6 +131,13 @@ def _check_options(args: argparse.Namespace) -> None:
         v.integer(args.degree, "--degree", minimum=1)
         if args.nk is not None:
             v.integer(args.nk, "--nk", minimum=0, maximum=1)
+    elif args.structure == "friction-integrator":
+        extra = (["--orders"] if args.orders is not None else []) + [f"--{o}" for o in ("na", "nk")
+                                                                      if getattr(args, o) is not None]
+        if extra:
+            raise ParameterError(f"{extra[0]} does not apply to friction-integrator: it has one speed pole and nk = 1; "
+                                 "give --nb (the drive's coefficients, default 1) only")
+        v.integer(args.nb if args.nb is not None else 1, "--nb", minimum=1)
     elif args.structure == "ss":
         if args.orders is not None and given:
             raise ParameterError(f"give --orders auto or --na (the state order), not both (got --{given[0]} too)")
@@ -226,6 +238,10 @@ def _fit(data, validation, args, horizon):
                 " (" + ", ".join(f"{n}: {fit:.1f} %" for n, fit in result.order_fits.items()) + ")"
                 if result.order_fits else "")
         return result, line
+    if s == "friction-integrator":
+        from pneusid.ident.friction import friction_integrator
+
+        return friction_integrator(data, nb=args.nb or 1, **common_kw), None
     line = None
     if args.orders == "auto":
         na, nb, nk, line = _auto_orders(data, validation, args)
@@ -264,6 +280,9 @@ def _summary(result, model_file: str, orders_line: str | None, plots: dict) -> d
             "deadband_negative": result.nonlinearity.deadband_negative,
             "gain_positive": result.nonlinearity.gain_positive,
             "gain_negative": result.nonlinearity.gain_negative},
+        "friction": None if not hasattr(result, "coulomb_level") else {
+            "coulomb_level": result.coulomb_level, "input_offset": result.input_offset,
+            "viscous_pole": result.viscous_pole, "speed_gain": result.speed_gain},
         "parameters": dict(zip(result.parameter_names, result.parameters)),
         "std_errors": dict(zip(result.parameter_names, result.std_errors)),
         "figures_on": result.figures_data,
@@ -295,6 +314,10 @@ def _table(s: dict, result) -> str:
         ("operating point", f"u0 = {s['offsets']['u0']:.4g} {result.input_unit}, y0 = {s['offsets']['y0']:.4g} "
                             f"{result.output_unit}"),
     ]
+    if s.get("friction"):
+        f = s["friction"]
+        rows.append(("friction", f"Coulomb level {f['coulomb_level']:.4g} {result.input_unit}, input offset "
+                                 f"{f['input_offset']:.4g} {result.input_unit}, viscous pole {f['viscous_pole']:.6g}"))
     if s["nonlinearity"]:
         f = s["nonlinearity"]
         rows.append(("input map", f"deadband +{f['deadband_positive']:.3g} / -{f['deadband_negative']:.3g}, "

@@ -48,7 +48,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.optimize
@@ -217,6 +217,10 @@ class FrictionResult(IdentifiedModel):
     def structure(self) -> str:
         """"friction-integrator" (the linear block in ``model`` is labelled "oe")."""
         return STRUCTURE
+
+    #: Orders as an output-error model's ``[nf nb nk]``: one speed pole, the input acting after one sample.
+    nf: ClassVar[int] = 1
+    nk: ClassVar[int] = 1
 
     @property
     def parameter_names(self) -> list[str]:
