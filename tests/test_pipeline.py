@@ -167,3 +167,47 @@ def test_a_lane_of_notebooks_shares_one_kernel_from_a_clean_slate(folders):
     assert read["cwd_2"] == str(nbs.resolve()) and read["count_2"] == read["count_1"]
     assert read["warned_1"] == read["warned_2"] == "1"  # shown again, as in a fresh kernel
     assert [r.name for r in result.notebooks] == ["01_first", "02_second"]
+
+
+def test_the_kernels_run_one_blas_thread_unless_told_otherwise(folders, monkeypatch):
+    # two kernels share the cores: OpenBLAS's thread per core only spins against the other kernel
+    nbs, data, out = folders
+    probe = ("import os, pathlib\n"
+             f"pathlib.Path(os.environ[{ENV_REPORT_DIR!r}], 'blas.txt').write_text("
+             "os.environ.get('OPENBLAS_NUM_THREADS', 'unset'))")
+    _notebook(nbs / "01_probe.ipynb", probe)
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    run_pipeline(notebooks_dir=nbs, data_dir=data, report_dir=out, progress=None, jobs=1)
+    assert (out / "blas.txt").read_text() == "1"
+    assert "OPENBLAS_NUM_THREADS" not in __import__("os").environ   # the parent's environment as it was
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")                # a choice already made is kept
+    run_pipeline(notebooks_dir=nbs, data_dir=data, report_dir=out, progress=None, jobs=1)
+    assert (out / "blas.txt").read_text() == "2"
+
+
+def test_a_kept_exporter_writes_the_bytes_a_new_one_writes(tmp_path):
+    # the pages are exported by two exporters built once (their templates compiled once); each page
+    # must be what a new exporter makes of that notebook, whatever was exported before it
+    from nbconvert import HTMLExporter
+
+    from pneusid.pipeline import _export_html, _page
+
+    def executed(text, image):
+        nb = nbformat.v4.new_notebook()
+        cell = nbformat.v4.new_code_cell(f"print({text!r})", execution_count=1)
+        cell.outputs = [nbformat.v4.new_output("stream", name="stdout", text=text + "\n"),
+                        nbformat.v4.new_output("display_data", data={"image/png": image, "text/plain": "<Figure>"})]
+        nb.cells = [nbformat.v4.new_markdown_cell(f"# {text}"), cell]
+        return nb
+
+    nbs = [executed("first", "iVBORw0KGgo="), executed("second", "iVBORw0KGgoAAAANSUhEUg==")]
+    for round_ in range(2):
+        for i, nb in enumerate(nbs):
+            for code in (False, True):
+                page = _export_html(nb, tmp_path / f"{round_}_{i}_{code}.html", code=code).read_text()
+                fresh = HTMLExporter(template_name="lab", mathjax_url="", require_js_url="",
+                                     exclude_input=not code, exclude_input_prompt=not code,
+                                     exclude_output_prompt=not code)
+                body, _ = fresh.from_notebook_node(nb)
+                assert page == _page(body, banner=None)
+                assert ("first", "second")[i] in page

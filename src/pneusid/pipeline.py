@@ -59,6 +59,7 @@ __all__ = [
     "ENV_RIG_FILE",
     "ENV_KEEP_GOING",
     "ENV_HEADLESS",
+    "KERNEL_BLAS_THREADS",
     "NOTEBOOK_GLOB",
     "NOTEBOOK_TOOLING",
     "SIDE_NOTEBOOKS",
@@ -186,6 +187,26 @@ def _environment(**values: str) -> Iterator[None]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+#: BLAS threads of each kernel, unless the environment already sets them. The pipeline runs two
+#: kernels at once (on this project's 2-core machines) and the notebooks' matrix products are small:
+#: OpenBLAS's default, a thread per core that spins while it waits for work, only burns the core the
+#: other kernel needs (measured on a whole run: the kernels' CPU time 39 s -> 30 s, every file of
+#: the report the same bytes). The benchmarks run with OPENBLAS_NUM_THREADS=1 for the same reason.
+KERNEL_BLAS_THREADS = {"OPENBLAS_NUM_THREADS": "1"}
+
+
+def _kernel_environment(data_dir, report_dir, rig_file, keep_going: bool) -> dict[str, str]:
+    """What a notebook's kernel inherits (see :func:`run_notebook`), as environment variables."""
+    return {
+        ENV_DATA_DIR: str(Path(data_dir).resolve()),
+        ENV_REPORT_DIR: str(Path(report_dir).resolve()),
+        ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
+        ENV_KEEP_GOING: "1" if keep_going else "0",
+        ENV_HEADLESS: "1",
+        **{name: os.environ.get(name, value) for name, value in KERNEL_BLAS_THREADS.items()},
+    }
 
 
 def _first_line(source: str) -> str:
@@ -350,14 +371,7 @@ def run_notebook(
                                     f"{content.get('ename', 'no reply')}: {content.get('evalue', '')}")
 
         client.on_notebook_start = clean_slate
-    env = {
-        ENV_DATA_DIR: str(Path(data_dir).resolve()),
-        ENV_REPORT_DIR: str(Path(report_dir).resolve()),
-        ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
-        ENV_KEEP_GOING: "1" if keep_going else "0",
-        ENV_HEADLESS: "1",
-    }
-    with _environment(**env):
+    with _environment(**_kernel_environment(data_dir, report_dir, rig_file, keep_going)):
         try:
             client.execute()
         except (CellExecutionError, CellTimeoutError) as exc:
@@ -568,20 +582,30 @@ def _page(body: str, *, banner: str | None) -> str:
     return head + sep + rest[:tag_end] + nav + rest[tag_end:]
 
 
+#: The two HTML exporters (pages without and with the code), built on first use and kept: building
+#: one loads and compiles its templates, half the time of an export. An export keeps nothing of
+#: the notebook before (nbconvert keys what it keeps by notebook name and overwrites it); the lock
+#: keeps two runs in one process from exporting with one exporter at once.
+_EXPORTERS: dict[bool, object] = {}
+_EXPORT_LOCK = threading.Lock()
+
+
 def _export_html(nb, target: Path, *, code: bool = True, banner: str | None = None) -> Path:
     # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     from nbconvert import HTMLExporter
 
-    # no script from the network (require.js, MathJax): the report opens offline
-    exporter = HTMLExporter(template_name="lab", mathjax_url="", require_js_url="",
-                            exclude_input=not code, exclude_input_prompt=not code,
-                            exclude_output_prompt=not code)
     # A live widget (the tuner) cannot run in a static page, and its state would make the page
     # load the widget renderer from the network: the page shows the widget's text instead.
     if "widgets" in nb.metadata:
         nb = copy.deepcopy(nb)
         del nb.metadata["widgets"]
-    body, _ = exporter.from_notebook_node(nb)
+    with _EXPORT_LOCK:
+        if code not in _EXPORTERS:
+            # no script from the network (require.js, MathJax): the report opens offline
+            _EXPORTERS[code] = HTMLExporter(template_name="lab", mathjax_url="", require_js_url="",
+                                            exclude_input=not code, exclude_input_prompt=not code,
+                                            exclude_output_prompt=not code)
+        body, _ = _EXPORTERS[code].from_notebook_node(nb)
     return atomic_write_text(target, _page(body, banner=banner))
 
 
@@ -771,9 +795,7 @@ def run_pipeline(
     # rest run in order, each gate checked right after the notebook that wrote the file.
     side = [p for p in notebooks if p.stem in SIDE_NOTEBOOKS] if jobs > 1 else []
     chain = [p for p in notebooks if p not in side]
-    env = {ENV_DATA_DIR: str(data.resolve()), ENV_REPORT_DIR: str(report.resolve()),
-           ENV_RIG_FILE: "" if rig_file is None else str(Path(rig_file).resolve()),
-           ENV_KEEP_GOING: "1" if keep_going else "0", ENV_HEADLESS: "1"}
+    env = _kernel_environment(data, report, rig_file, keep_going)
     def export(path: Path, nb, banner):
         html = _export_html(nb, report / "notebooks" / f"{path.stem}.html", code=False, banner=banner)
         code_html = _export_html(nb, report / "notebooks" / f"{path.stem}.code.html", code=True, banner=banner)
