@@ -21,7 +21,16 @@ its target, the kept model's own in "fit s", the whole search in "search s");
 on EMPS, the structures with an imposed integrator at least as good as plain
 ARX. A target not met is printed as such, never tuned on the test record.
 
-Run: ``.venv/bin/python benchmarks/bench_real_data.py [--only EMPS] [--structures arx,oe]``
+Two kinds of line are diagnostics, labelled so and never used to choose: the
+least test RMSE of any candidate of a structure's grid, each refitted on the
+estimation record (the floor the choice on the selection part could reach at
+best: ``--floor``, the linear structures by default); and, on the cascaded
+tanks, the publication's own ARX and polynomial-NARX procedure replicated on
+the CSV record and on its input rebuilt from the multisine lines
+(:mod:`pneusid.ident.published_baselines`: the CSV rounds the input to five
+significant digits, the publication read the full-precision MATLAB file).
+
+Run: ``.venv/bin/python benchmarks/bench_real_data.py [--only EMPS] [--structures arx,oe] [--floor all]``
 """
 
 from __future__ import annotations
@@ -36,10 +45,14 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
+import time  # noqa: E402
 
-from pneusid.ident import benchmarksets  # noqa: E402
-from pneusid.ident.search import SEARCH_STRUCTURES, rank, search  # noqa: E402
+from pneusid.errors import IdentificationError  # noqa: E402
+from pneusid.ident import benchmarksets, published_baselines  # noqa: E402
+from pneusid.ident.search import SEARCH_STRUCTURES, candidates, rank, search  # noqa: E402
 
 #: Published test RMSE (Champneys et al. 2024, results table), in the records' units.
 PUBLISHED = {
@@ -56,8 +69,51 @@ def _published_class(structure: str) -> str:
     return "pNARX" if structure == "narx" else "LTI SS"
 
 
+def _is_linear(structure: str) -> bool:
+    return not structure.startswith(("narx", "hammerstein"))
+
+
 def _fit_target_s(structure: str) -> float:
-    return ANY_TARGET_S if structure.startswith(("narx", "hammerstein")) else LINEAR_TARGET_S
+    return LINEAR_TARGET_S if _is_linear(structure) else ANY_TARGET_S
+
+
+def grid_floor(structure: str, data: benchmarksets.BenchmarkSet) -> tuple[float, str, float]:
+    """Diagnostic, never used to choose: the least test RMSE of any candidate of `structure`'s
+    grid refitted on the estimation record (a NARX's terms chosen as in the search, on the
+    selection part). Returns (RMSE, that candidate's label, seconds taken)."""
+    t0 = time.perf_counter()
+    best = (math.inf, "none could be fitted")
+    for cand in candidates(structure):
+        try:
+            chosen = cand.fit_on(data.train, data.select, data.n_init) if cand.on_select else None
+            model = cand.refit_on(chosen, data.estimation)
+        except IdentificationError:
+            continue
+        best = min(best, (benchmarksets.simulation_rmse(model, data.test, data.n_init), cand.label))
+    return best[0], best[1], time.perf_counter() - t0
+
+
+#: The publication's stored result for the cascaded tanks (its lags and ARX coefficients), in the benchmark folder.
+TANKS_PUBLISHED_ARX = "cascaded_tanks_champneys_arx_result.json"
+
+
+def _published_replication_lines(data: benchmarksets.BenchmarkSet, folder) -> list[str]:
+    """Diagnostic lines: the publication's ARX / pNARX procedure on the CSV input and on the rebuilt input."""
+    path = folder / TANKS_PUBLISHED_ARX
+    if not path.is_file():
+        return [f"{data.name}: (diagnostic) {path} absent: the publication's procedure not replicated"]
+    stored = json.loads(path.read_text(encoding="utf-8"))
+    lags = dict(input_lags=tuple(stored["lags_u"]), output_lags=tuple(stored["lags_y"]))
+    pub = PUBLISHED[data.name]
+    lines = []
+    for rebuilt, what in ((False, "the CSV input (5 significant digits)"),
+                          (True, "the input rebuilt from its multisine lines")):
+        r = published_baselines.replicate(data, rebuild_input=rebuilt, **lags)
+        lines.append(f"{data.name}: (diagnostic, never used to choose) the publication's own procedure on {what}: "
+                     f"ARX {r.arx_test_rmse:.4g} {data.unit} (published {pub['LTI ARX']:g}), pNARX order {r.order} "
+                     f"{r.test_rmse:.4g} {data.unit} (published {pub['pNARX']:g}); RMSE from sample "
+                     f"{max(max(r.input_lags), max(r.output_lags))} as theirs")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--structures", default=",".join(SEARCH_STRUCTURES),
                    help="comma-separated structures (default: all)")
     p.add_argument("--verbose", action="store_true", help="print every candidate's selection score")
+    p.add_argument("--floor", choices=("linear", "all", "none"), default="linear",
+                   help="structures whose grid floor (diagnostic: the least test RMSE of any candidate refitted "
+                        "on the estimation record) is printed; default the linear ones")
     args = p.parse_args(argv)
     folder = benchmarksets.find_folder()
     if folder is None:
@@ -73,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
               f"${benchmarksets.FOLDER_VARIABLE}); nothing measured")
         return 0
     structures = [s for s in args.structures.split(",") if s]
-    rows = []
+    rows, diagnostics = [], []
     for name in benchmarksets.BENCHMARKS:
         if args.only and name != args.only:
             continue
@@ -98,6 +157,14 @@ def main(argv: list[str] | None = None) -> int:
                              result.search_time_s, data.unit, result.slowest_fit_s, _fit_target_s(structure)))
             print(f"{name}: {structure} {result.label} test RMSE {test:.4g} {data.unit} "
                   f"(search {result.search_time_s:.1f} s)", file=sys.stderr, flush=True)
+            if args.floor == "all" or (args.floor == "linear" and _is_linear(structure)):
+                floor, label, took = grid_floor(structure, data)
+                diagnostics.append(f"{name}: {structure} (diagnostic, never used to choose) least test RMSE of any "
+                                   f"candidate of its grid refitted on the estimation record: {floor:.4g} "
+                                   f"{data.unit} ({label}; kept by selection {test:.4g}; {cls} {published:g}; "
+                                   f"{took:.1f} s)")
+        if name == "cascaded tanks":
+            diagnostics.extend(_published_replication_lines(data, folder))
         ranked = rank(kept)
         print(f"{name}: ranked by selection RMSE: " + ", ".join(f"{r.structure} {r.select_rmse:.4g}"
                                                                   for r in ranked), file=sys.stderr)
@@ -114,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     for name in {r[0] for r in rows}:
         own = [r for r in rows if r[0] == name]
-        linear = [r for r in own if not r[1].startswith(("narx", "hammerstein")) and r[4] == "LTI SS"]
+        linear = [r for r in own if _is_linear(r[1]) and r[4] == "LTI SS"]
         if linear:
             best_linear = min(linear, key=lambda r: r[2])  # chosen on the selection part
             print(f"{name}: best linear by selection ({best_linear[1]}) test {best_linear[3]:.4g} vs LTI SS "
@@ -137,6 +204,10 @@ def main(argv: list[str] | None = None) -> int:
                 continue  # the same search as its LTI SS row
             print(f"{name}: {r[1].split()[0]} every fit under {r[11]:g} s: {'met' if r[10] <= r[11] else 'NOT met'} "
                   f"(slowest {r[10]:.2f} s, the kept model's {r[7]:.2f} s)")
+    if diagnostics:
+        print()
+    for line in diagnostics:
+        print(line)
     print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores; "
           f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
     return 0

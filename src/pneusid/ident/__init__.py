@@ -78,7 +78,7 @@ _EXPORTS = {
     "plot": ("compare_figure", "resid_figure", "pole_zero_figure", "write_plots", "PLOT_FILES"),
 }
 #: Modules reachable as attributes but not re-exported (their names are generic: ``load``, ``search``).
-_OWN_NAMESPACE = ("benchmarksets", "search")
+_OWN_NAMESPACE = ("benchmarksets", "published_baselines", "search")
 
 _MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
 _SUBMODULES = frozenset((*_EXPORTS, *_OWN_NAMESPACE))

@@ -87,6 +87,14 @@ class Candidate:
     on_select: bool = False
     refit: Callable[[Any, IdData], Any] | None = None
 
+    def fit_on(self, train: IdData, select: IdData, n_init: int) -> Any:
+        """Its fit on `train` (choosing on `select` after `n_init` samples when :attr:`on_select`)."""
+        return self.fit(train, select, n_init) if self.on_select else self.fit(train)
+
+    def refit_on(self, model: Any, data: IdData) -> Any:
+        """Its final estimate on `data` with the structure `model` (its fit on the training part) chose."""
+        return self.fit(data) if self.refit is None else self.refit(model, data)
+
 
 def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
     """The grid of one structure (its orders, lags, degrees), no order above `max_order`.
@@ -215,7 +223,7 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
     for cand in candidates(structure, max_order=max_order):
         t0 = time.perf_counter()
         try:
-            model = cand.fit(train, select, n_init) if cand.on_select else cand.fit(train)
+            model = cand.fit_on(train, select, n_init)
         except IdentificationError:
             scores[cand.label] = math.inf
             continue
@@ -231,7 +239,7 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
     score, kept, model, fit_time = best
     if refit is not None:
         t0 = time.perf_counter()
-        model = kept.fit(refit) if kept.refit is None else kept.refit(model, refit)
+        model = kept.refit_on(model, refit)
         fit_time = time.perf_counter() - t0
     return SearchResult(structure=structure, label=kept.label, model=model, select_rmse=score, fit_time_s=fit_time,
                         search_time_s=time.perf_counter() - start, scores=scores, refitted=refit is not None,
