@@ -37,6 +37,9 @@ the order the stage runs:
 - :mod:`~pneusid.ident.benchmarksets` -- published real-data benchmarks (cascaded
   tanks, EMPS, Silverbox) read with their protocols, to score the estimators on;
   reached through its module (``load``, ``find_folder`` ... are not re-exported);
+- :mod:`~pneusid.ident.published_baselines` -- the publication's own ARX and polynomial-NARX
+  procedure replicated on a benchmark record, a diagnostic of the record and protocol
+  (``replicate``, ``periodic_input``), also reached through its module;
 - :mod:`~pneusid.ident.search` -- the structure and order search on held-out data by
   the benchmarks' protocol, also reached through its module (``search``, ``rank``).
 

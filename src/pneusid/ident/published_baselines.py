@@ -108,9 +108,12 @@ def periodic_input(u: np.ndarray, *, floor_factor: float = 10.0) -> np.ndarray:
 
     Examples
     --------
-    >>> k = np.arange(1024)
-    >>> exact = 3.0 + 0.5 * np.sin(2 * np.pi * 7 * k / 1024)
-    >>> float(np.abs(periodic_input(np.round(exact, 3)) - exact).max()) < 1e-4
+    Twelve lines of random phase, rounded to three decimals:
+
+    >>> k, phase = np.arange(1024), np.random.default_rng(0).uniform(0, 2 * np.pi, 12)
+    >>> exact = 3.0 + sum(0.2 * np.cos(2 * np.pi * (i + 1) * k / 1024 + p) for i, p in enumerate(phase))
+    >>> rounded = np.round(exact, 3)
+    >>> bool(np.std(periodic_input(rounded) - exact) < 0.3 * np.std(rounded - exact))
     True
     """
     u = v.signal(u, "u", min_samples=8)
