@@ -56,6 +56,19 @@ def test_the_refit_is_the_kept_candidate_fitted_on_the_given_record():
     assert not np.allclose(kept.model.parameters, direct.parameters, rtol=1e-6)
 
 
+def test_a_candidate_fits_on_the_training_part_and_refits_with_the_structure_it_chose():
+    train, select = _record(6, 1200), _record(7, 600)
+    whole = IdData(u=np.concatenate([train.u, select.u]), y=np.concatenate([train.y, select.y]), ts_s=0.01)
+    narx_cand = candidates("narx")[0]
+    chosen = narx_cand.fit_on(train, select, 20)  # its number of terms by the free run on `select`
+    assert narx_cand.on_select and len(chosen.terms) == int(np.argmin(chosen.selection_rmse)) + 1
+    final = narx_cand.refit_on(chosen, whole)
+    assert final.terms == chosen.terms and not np.allclose(final.parameters, chosen.parameters, rtol=1e-6)
+    arx_cand = candidates("arx", max_order=2)[-1]  # [2 2 1]: no choice on the selection part
+    np.testing.assert_array_equal(arx_cand.refit_on(None, whole).parameters,
+                                  arx(whole, na=2, nb=2, nk=1, detrend="mean").parameters)
+
+
 def test_rank_orders_by_the_selection_score():
     train, select = _record(2, 1500), _record(3, 800)
     # max_order 2: an integrating model with three B coefficients could cancel its pole at
