@@ -26,6 +26,8 @@ the order the stage runs:
   model (:func:`n4sid`, :func:`ss`);
 - :mod:`~pneusid.ident.block_oriented` -- the Hammerstein model, a static input
   nonlinearity in front of an OE or ARX block (:func:`hammerstein`);
+- :mod:`~pneusid.ident.friction` -- a positioning rod with Coulomb and viscous friction on
+  its simulated speed, the integrator's Lur'e model (:func:`friction_integrator`);
 - :mod:`~pneusid.ident.polynomial_narx` -- polynomial NARX by sysidentpy's
   FROLS (:func:`narx`);
 - :mod:`~pneusid.ident.assessment` -- the same figures for a model from
@@ -37,6 +39,9 @@ the order the stage runs:
 - :mod:`~pneusid.ident.benchmarksets` -- published real-data benchmarks (cascaded
   tanks, EMPS, Silverbox) read with their protocols, to score the estimators on;
   reached through its module (``load``, ``find_folder`` ... are not re-exported);
+- :mod:`~pneusid.ident.published_baselines` -- the publication's own ARX and polynomial-NARX
+  procedure replicated on a benchmark record, a diagnostic of the record and protocol
+  (``replicate``, ``periodic_input``), also reached through its module;
 - :mod:`~pneusid.ident.search` -- the structure and order search on held-out data by
   the benchmarks' protocol, also reached through its module (``search``, ``rank``).
 
@@ -68,6 +73,7 @@ _EXPORTS = {
     "output_error": ("OeResult", "oe"),
     "state_space": ("SsResult", "N4sidEstimate", "n4sid", "ss"),
     "block_oriented": ("LINEAR_BLOCKS", "HammersteinResult", "hammerstein"),
+    "friction": ("FrictionResult", "friction_integrator"),
     "polynomial_narx": ("CRITERIA", "NarxResult", "narx"),
     "assessment": ("StepVelocity", "assess", "step_velocity"),
     "verdict": ("FIT_ACCEPT_PERCENT", "FIT_REJECT_PERCENT", "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT",
@@ -78,7 +84,7 @@ _EXPORTS = {
     "plot": ("compare_figure", "resid_figure", "pole_zero_figure", "write_plots", "PLOT_FILES"),
 }
 #: Modules reachable as attributes but not re-exported (their names are generic: ``load``, ``search``).
-_OWN_NAMESPACE = ("benchmarksets", "search")
+_OWN_NAMESPACE = ("benchmarksets", "published_baselines", "search")
 
 _MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
 _SUBMODULES = frozenset((*_EXPORTS, *_OWN_NAMESPACE))

@@ -28,6 +28,7 @@ from pneusid.errors import IdentificationError, ParameterError, ParameterTypeErr
 from pneusid.ident.benchmarksets import simulation_rmse
 from pneusid.ident.block_oriented import hammerstein
 from pneusid.ident.data import is_runlog
+from pneusid.ident.friction import friction_integrator
 from pneusid.ident.iddata import IdData, from_log
 from pneusid.ident.output_error import oe
 from pneusid.ident.polynomial_narx import narx
@@ -48,7 +49,8 @@ _MEAN = {"detrend": "mean"}
 _NARX_TERMS = 30
 
 #: The structures :func:`search` knows, in the order a table lists them.
-SEARCH_STRUCTURES = ("arx", "oe", "ss", "arx-integrator", "oe-integrator", "hammerstein-integrator", "narx")
+SEARCH_STRUCTURES = ("arx", "oe", "ss", "arx-integrator", "oe-integrator", "hammerstein-integrator",
+                     "friction-integrator", "narx")
 #: Selection samples that initialise each free run in :func:`rank_structures` (not scored;
 #: at most a tenth of the selection data).
 RANK_INIT_SAMPLES = 20
@@ -87,6 +89,14 @@ class Candidate:
     on_select: bool = False
     refit: Callable[[Any, IdData], Any] | None = None
 
+    def fit_on(self, train: IdData, select: IdData, n_init: int) -> Any:
+        """Its fit on `train` (choosing on `select` after `n_init` samples when :attr:`on_select`)."""
+        return self.fit(train, select, n_init) if self.on_select else self.fit(train)
+
+    def refit_on(self, model: Any, data: IdData) -> Any:
+        """Its final estimate on `data` with the structure `model` (its fit on the training part) chose."""
+        return self.fit(data) if self.refit is None else self.refit(model, data)
+
 
 def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
     """The grid of one structure (its orders, lags, degrees), no order above `max_order`.
@@ -119,6 +129,11 @@ def candidates(structure: str, *, max_order: int = 10) -> list[Candidate]:
     elif structure == "hammerstein-integrator":
         for n in range(1, min(3, max_order) + 1):
             out.append(Candidate(f"[{n} {n} 1]", lambda d, n=n: hammerstein(d, na=n, nb=n, nk=1, integrator=True, **_MEAN)))
+    elif structure == "friction-integrator":
+        # the rod's speed pole with Coulomb friction on the simulated speed; nb: the drive's own lag.
+        # No detrending: the input offset and the Coulomb level are in the input's own units
+        for nb in range(1, min(3, max_order) + 1):
+            out.append(Candidate(f"[1 {nb} 1]", lambda d, nb=nb: friction_integrator(d, nb=nb)))
     elif structure == "ss":
         for n in range(1, min(6, max_order) + 1):
             out.append(Candidate(f"order {n}", lambda d, n=n: ss(d, order=n, **_MEAN)))
@@ -215,7 +230,7 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
     for cand in candidates(structure, max_order=max_order):
         t0 = time.perf_counter()
         try:
-            model = cand.fit(train, select, n_init) if cand.on_select else cand.fit(train)
+            model = cand.fit_on(train, select, n_init)
         except IdentificationError:
             scores[cand.label] = math.inf
             continue
@@ -231,7 +246,7 @@ def search(structure: str, train: IdData, select: IdData, *, n_init: int, max_or
     score, kept, model, fit_time = best
     if refit is not None:
         t0 = time.perf_counter()
-        model = kept.fit(refit) if kept.refit is None else kept.refit(model, refit)
+        model = kept.refit_on(model, refit)
         fit_time = time.perf_counter() - t0
     return SearchResult(structure=structure, label=kept.label, model=model, select_rmse=score, fit_time_s=fit_time,
                         search_time_s=time.perf_counter() - start, scores=scores, refitted=refit is not None,
