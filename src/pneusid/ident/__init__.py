@@ -39,6 +39,9 @@ the order the stage runs:
 - :mod:`~pneusid.ident.benchmarksets` -- published real-data benchmarks (cascaded
   tanks, EMPS, Silverbox) read with their protocols, to score the estimators on;
   reached through its module (``load``, ``find_folder`` ... are not re-exported);
+- :mod:`~pneusid.ident.published_baselines` -- the publication's own ARX and polynomial-NARX
+  procedure replicated on a benchmark record, a diagnostic of the record and protocol
+  (``replicate``, ``periodic_input``), also reached through its module;
 - :mod:`~pneusid.ident.search` -- the structure and order search on held-out data by
   the benchmarks' protocol, also reached through its module (``search``, ``rank``).
 
@@ -81,7 +84,7 @@ _EXPORTS = {
     "plot": ("compare_figure", "resid_figure", "pole_zero_figure", "write_plots", "PLOT_FILES"),
 }
 #: Modules reachable as attributes but not re-exported (their names are generic: ``load``, ``search``).
-_OWN_NAMESPACE = ("benchmarksets", "search")
+_OWN_NAMESPACE = ("benchmarksets", "published_baselines", "search")
 
 _MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
 _SUBMODULES = frozenset((*_EXPORTS, *_OWN_NAMESPACE))
