@@ -20,7 +20,11 @@ ARX within 5 % of the published ARX, each fit under 60 s (linear ones 5 s:
 every candidate's fit in the search and the refit, "slowest fit s" against
 its target, the kept model's own in "fit s", the whole search in "search s");
 on EMPS, the structures with an imposed integrator at least as good as plain
-ARX. A target not met is printed as such, never tuned on the test record.
+ARX. A target not met is printed as such, never tuned on the test record (the
+README's "Identification on real measured data" says what was measured for each:
+on EMPS the Hammerstein model's input deadband takes the rod's Coulomb friction
+for an input threshold; the friction integrator, whose friction opposes the
+simulated speed, is the structure for a friction-dominated rod).
 
 Two kinds of line are diagnostics, labelled so and never used to choose: the
 least test RMSE of any candidate of a structure's grid, each refitted on the
