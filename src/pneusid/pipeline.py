@@ -192,8 +192,9 @@ def _environment(**values: str) -> Iterator[None]:
 #: BLAS threads of each kernel, unless the environment already sets them. The pipeline runs two
 #: kernels at once (on this project's 2-core machines) and the notebooks' matrix products are small:
 #: OpenBLAS's default, a thread per core that spins while it waits for work, only burns the core the
-#: other kernel needs (measured on a whole run: the kernels' CPU time 39 s -> 30 s, every file of
-#: the report the same bytes). The benchmarks run with OPENBLAS_NUM_THREADS=1 for the same reason.
+#: other kernel needs (measured on whole runs, the same bytes in every report file: the kernels'
+#: CPU time 33 s with two threads each, 30 s with one). The benchmarks run with
+#: OPENBLAS_NUM_THREADS=1 for the same reason.
 KERNEL_BLAS_THREADS = {"OPENBLAS_NUM_THREADS": "1"}
 
 
@@ -610,10 +611,14 @@ def _export_html(nb, target: Path, *, code: bool = True, banner: str | None = No
 
 
 def _warm_up() -> None:
-    """Import what the gates and the export use (:func:`run_pipeline`)."""
+    """Import what the gates, the export and the index use (:func:`run_pipeline`): the index is
+    written after the last notebook, and its first call would import them there (0.4 s)."""
     import nbconvert  # noqa: F401
 
     import pneusid.gains  # noqa: F401
+    import pneusid.ident.modelfile  # noqa: F401
+    import pneusid.ident.search  # noqa: F401
+    import pneusid.loadcases  # noqa: F401
     import pneusid.report  # noqa: F401
 
 
