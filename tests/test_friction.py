@@ -129,7 +129,9 @@ def test_a_one_way_record_fixes_the_coulomb_level_and_says_so():
     free_run(np.array([0.99, 0.01, 0.5, 0.0, 0.0, 0.0]), 1, u, y, np.empty((0, 6)))
     m = friction_integrator(u, y + 0.001 * rng.standard_normal(u.size), 1, 0.01)
     assert m.coulomb_level == 0.0 and "Coulomb level not estimated" in m.notes[0]
+    assert m.parameter_names == ["a", "b1", "u0", "y0"]  # uc is not an estimate
     assert "Coulomb level not estimated" in " ".join(m.verdict.reasons)
+    assert m.verdict.checks["conditioning"].details["parameter"] != "uc"
 
 
 def test_on_emps_the_friction_integrator_beats_plain_arx(benchmark_folder):

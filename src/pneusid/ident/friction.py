@@ -55,7 +55,7 @@ import scipy.optimize
 import scipy.signal
 
 from pneusid import _validate as v
-from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
+from pneusid.errors import IdentificationError, ParameterTypeError
 from pneusid.ident.data import check_excitation, estimation_and_validation, is_iddata, is_runlog, model_units, trend_of
 from pneusid.ident.pem import jacobian_covariance
 from pneusid.ident.result import IdentifiedModel
@@ -189,7 +189,8 @@ class FrictionResult(IdentifiedModel):
     nb : int
         Coefficients of B (1: the drive acts at once on the speed).
     parameters : ndarray, shape (nb + 3,)
-        ``[a, b1..b_nb, uc, u0, y0]`` (:attr:`parameter_names`).
+        ``[a, b1..b_nb, uc, u0, y0]`` (:attr:`parameter_names`; without ``uc``
+        when the data cannot determine it, see `notes`).
     viscous_pole : float
         ``a``, the speed's pole (``exp(-Ts F_v / M)`` of a rod of mass M).
     coulomb_level : float
@@ -210,6 +211,7 @@ class FrictionResult(IdentifiedModel):
     n_evaluations: int
     converged: bool
     notes: tuple[str, ...] = ()
+    _names: tuple[str, ...] = field(default=(), repr=False)
 
     whiteness_applies = False
 
@@ -224,28 +226,36 @@ class FrictionResult(IdentifiedModel):
 
     @property
     def parameter_names(self) -> list[str]:
-        """``a``, ``b1..``, ``uc``, ``u0``, ``y0``."""
-        return ["a"] + [f"b{j}" for j in range(1, self.nb + 1)] + ["uc", "u0", "y0"]
+        """``a``, ``b1..``, ``uc`` (when estimated), ``u0``, ``y0``."""
+        return list(self._names)
+
+    def _value(self, name: str) -> float:
+        names = self.parameter_names
+        return float(self.parameters[names.index(name)]) if name in names else 0.0
 
     @property
     def viscous_pole(self) -> float:
+        """``a``, the speed's pole (``exp(-Ts F_v / M)``)."""
         return float(self.parameters[0])
 
     @property
     def speed_gain(self) -> float:
-        return float(np.sum(self.parameters[1:self.nb + 1]))
+        """``B(1)``: output units per sample gained each sample per input unit."""
+        return float(np.sum(self.parameters[1:self.nb + 1]))  # a, then b1..b_nb
 
     @property
     def coulomb_level(self) -> float:
-        return float(self.parameters[self.nb + 1])
+        """``uc``, the Coulomb friction in input units (``F_c / K``; 0 when not estimated)."""
+        return self._value("uc")
 
     @property
     def input_offset(self) -> float:
+        """``u0`` in the input's measured units (the model's operating-point input)."""
         return float(self.offsets.u0)
 
     def _theta(self, y0: float, v0: float) -> np.ndarray:
         """The kernel's parameters on deviations (``u0`` already removed by :meth:`deviations`)."""
-        return np.concatenate([self.parameters[:self.nb + 2], [0.0, y0, v0]])
+        return np.concatenate([self.parameters[:self.nb + 1], [self.coulomb_level, 0.0, y0, v0]])
 
     def _initial_state(self, u: np.ndarray, y: np.ndarray, n: int) -> tuple[float, float]:
         """(y0, v0) of least squared simulation error on the first `n` samples (n >= 2), from
@@ -434,16 +444,18 @@ def friction_integrator(u: Any, y: Any = None, nb: Any = 1, ts_s: Any = None, *,
     model = PolynomialModel(np.convolve([1.0, -a], [1.0, -1.0]), np.concatenate([[0.0], b]), data.ts_s,
                             structure="oe", output_error=True, integrator=True,
                             offsets=Offsets(trend.u_offset + u0, trend.y_offset + y0), **model_units(data))
-    keep = np.r_[0:nb + 4]  # the parameters reported: [a, b.., uc, u0, y0]; v0 is the record's state
-    names_free = np.flatnonzero(free)
+    # the parameters reported: the estimated ones of [a, b.., uc, u0, y0] (v0 is the record's state, not the model's)
+    names = ["a"] + [f"b{j}" for j in range(1, nb + 1)] + ["uc", "u0", "y0", "v0"]
+    keep = [i for i in range(n_theta - 1) if free[i]]
     cov_full = np.zeros((n_theta, n_theta))
-    cov_full[np.ix_(names_free, names_free)] = covariance
+    cov_full[np.ix_(free, free)] = covariance
     val_data = None
     if val_pair is not None:
         vu, vy = trend.remove(*val_pair)
         val_data = (vu - u0, vy - y0)
     return FrictionResult(
         model=model, nb=nb, parameters=theta[keep], covariance=cov_full[np.ix_(keep, keep)], noise_variance=sigma2,
+        _names=tuple(names[i] for i in keep),
         trend=trend, validation_trend=trend if val_pair is not None else None, condition_number=cond,
         initial_speed=float(v0), n_evaluations=int(sol.nfev), converged=bool(sol.status > 0), notes=notes,
         estimation_deviations=(ud - u0, yd - y0, sol.fun * -1.0), validation_deviations=val_data,

@@ -4,6 +4,7 @@
 (:class:`~pneusid.ident.regression.ArxResult`,
 :class:`~pneusid.ident.output_error.OeResult`,
 :class:`~pneusid.ident.block_oriented.HammersteinResult`,
+:class:`~pneusid.ident.friction.FrictionResult`,
 :class:`~pneusid.ident.polynomial_narx.NarxResult`): the model, the estimate and
 its covariance, the figures on the estimation and validation data, and the
 verdict (:mod:`pneusid.ident.verdict`).
