@@ -270,3 +270,29 @@ class TestRobustTargets:
         ref = run_load_cases(threaded.gains, loads_kg=[0.0], orientations=["horizontal"], single_duration_s=2.0,
                              profiles=("single-step",), rig=paper_twin()).table
         assert t["iae_mm_s"].tolist() == ref["iae_mm_s"].tolist()
+
+
+def test_robust_checks_its_settings_once_not_every_generation():
+    """robust's settings are checked once, at their edge (RobustSettings), and its setpoint is built
+    once; the batch of every generation runs through montecarlo.evaluate_checked, which trusts
+    them (montecarlo.evaluate_scenarios, the public edge, checks its own once per call)."""
+    from unittest import mock
+
+    import pneusid._validate as v
+    import pneusid.montecarlo as mc
+    import pneusid.tuning as tuning
+
+    settings = RobustSettings(popsize=2, maxiter=2, duration_s=1.0, chunk_size=4, seed=1)  # the edge's checks
+    scenarios = ScenarioSet(load_cases=[(0.0, "horizontal")], n_draws=1, seed=3)
+    with mock.patch.object(v, "real", wraps=v.real) as real, \
+            mock.patch.object(v, "integer", wraps=v.integer) as integer, \
+            mock.patch.object(tuning, "single_step", wraps=tuning.single_step) as setpoints, \
+            mock.patch.object(mc, "evaluate_checked", wraps=mc.evaluate_checked) as batches:
+        robust(PAPER_EQ1, settings, scenarios=scenarios)
+    named = lambda calls, name: [c for c in calls if str(c.args[1]).split(" ")[0] == name]  # noqa: E731
+    assert batches.call_count >= settings.maxiter + 2   # the first population, each generation, the choice
+    assert setpoints.call_count == 1
+    # what robust does once per search, each a public function with its own edge: the full-command
+    # screen (montecarlo.full_command) and the paper rule's grid of the chatter bound (tune_grid)
+    assert [c.args[1] for c in named(real.call_args_list, "step_mm")] == ["step_mm (mm)", "step_mm"]
+    assert named(integer.call_args_list, "chunk_size") == []

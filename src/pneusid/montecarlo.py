@@ -70,6 +70,7 @@ __all__ = [
     "Chunk",
     "Evaluation",
     "evaluate_scenarios",
+    "evaluate_checked",
     "DEFAULT_CHUNK_SIZE",
     "MAX_DRAWS",
     "SCHEDULER_PROBE_TIMEOUT_S",
@@ -959,16 +960,55 @@ def evaluate_scenarios(
     ((1, 2), [[0, 0]])
     """
     v.instance(scenarios, "scenarios", ScenarioSet)
-    law_all = _law_arrays(designs, "designs")
-    n_designs = law_all.beta.size
     step = v.real(step_mm, "step_mm (mm)", minimum=0.0, maximum=STROKE_MM, include_minimum=False)
     r = single_step(step, duration_s=duration_s, ts_s=scenarios.rig.ts_s)
     v.instance(options, "options", MetricOptions)
     size = v.integer(chunk_size, "chunk_size", minimum=1)
     report = v.progress(progress, line=lambda done, total, chunk, seconds: (
         f"montecarlo: chunk {done}/{total} done ({len(chunk)} runs, {seconds:.2f} s)"))
+    return evaluate_checked(designs, scenarios, r, step_mm=step, duration_s=float(duration_s), options=options,
+                            chunk_size=size, executor=executor, client=client, progress=report)
+
+
+def evaluate_checked(designs, scenarios: ScenarioSet, setpoint_mm: np.ndarray, *, step_mm: float,
+                     duration_s: float, options: MetricOptions, chunk_size: int, executor=None, client=None,
+                     progress=None) -> Evaluation:
+    """:func:`evaluate_scenarios` on arguments already checked at a public edge.
+
+    :func:`evaluate_scenarios` checks its own once; :func:`pneusid.tuning.robust`, which
+    evaluates a batch of designs every generation, checks the step, run length, metric
+    options and chunk size once (:class:`pneusid.tuning.RobustSettings`) and builds the
+    setpoint once. The designs are converted (and their orders and ``u_limit`` checked) here,
+    since every call brings new ones.
+
+    Parameters
+    ----------
+    designs : sequence of PFCOController, Gains or (PfcDesign, ObserverDesign)
+    scenarios : ScenarioSet
+    setpoint_mm : ndarray, shape (n_samples,)
+        The single step of `step_mm` over `duration_s` (:func:`pneusid.simulate.single_step`).
+    step_mm, duration_s : float, keyword-only
+        The step and run length the setpoint was built from (recorded in the conditions).
+    options : MetricOptions, keyword-only
+    chunk_size : int, keyword-only
+    executor, client : keyword-only
+        As :func:`evaluate_scenarios`.
+    progress : callable or None, keyword-only
+        ``progress(done, total, chunk, seconds)`` after each chunk.
+
+    Returns
+    -------
+    Evaluation
+
+    Raises
+    ------
+    pneusid.errors.ParameterError, pneusid.errors.ParameterTypeError
+        Bad designs (as :func:`evaluate_scenarios`), or both `executor` and `client`.
+    """
+    law_all = _law_arrays(designs, "designs")
+    n_designs = law_all.beta.size
     n_sc = len(scenarios)
-    chunks = _chunks(n_designs * n_sc, size)
+    chunks = _chunks(n_designs * n_sc, chunk_size)
     all_sc = [scenarios.scenario(i) for i in range(n_sc)]
 
     def task(c: Chunk) -> _Task:
@@ -976,7 +1016,7 @@ def evaluate_scenarios(
         d, s = np.divmod(pairs, n_sc)
         sc = [all_sc[i] for i in s.tolist()]
         return _Task(c, law_all.take(d), tuple(x.params for x in sc), tuple(x.seed for x in sc),
-                     tuple(x.load_kg for x in sc), tuple(x.orientation for x in sc), r, options)
+                     tuple(x.load_kg for x in sc), tuple(x.orientation for x in sc), setpoint_mm, options)
 
     pool, where, owned = executor_for(executor, client, len(chunks))
     t0 = time.perf_counter()
@@ -985,14 +1025,14 @@ def evaluate_scenarios(
         if pool is None:
             for c in chunks:
                 results.append(_run_chunk(task(c)))
-                if report:
-                    report(len(results), len(chunks), c, results[-1].seconds)
+                if progress:
+                    progress(len(results), len(chunks), c, results[-1].seconds)
         else:
             futures = [pool.submit(_run_chunk, task(c)) for c in chunks]
             for fut in cf.as_completed(futures):
                 results.append(fut.result())
-                if report:
-                    report(len(results), len(chunks), results[-1].chunk, results[-1].seconds)
+                if progress:
+                    progress(len(results), len(chunks), results[-1].chunk, results[-1].seconds)
     finally:
         if owned is not None:
             (owned.shutdown if isinstance(owned, cf.Executor) else owned.close)()
@@ -1006,8 +1046,8 @@ def evaluate_scenarios(
     n_faults.setflags(write=False)
     if n_faults.any():
         warnings.warn(f"evaluate_scenarios: {int(np.count_nonzero(n_faults))} of {n_faults.size} runs had sensor "
-                      "faults (commanded 0 there); see Evaluation.n_faults", SensorFaultWarning, stacklevel=2)
-    conditions = {"step_mm": step, "duration_s": float(duration_s), "chunk_size": size,
+                      "faults (commanded 0 there); see Evaluation.n_faults", SensorFaultWarning, stacklevel=3)
+    conditions = {"step_mm": step_mm, "duration_s": duration_s, "chunk_size": chunk_size,
                   "n_chunks": len(chunks), "executor": where, "seconds": time.perf_counter() - t0,
                   "metric_definitions": options.describe(), "scenarios": scenarios.describe()}
     return Evaluation(StepMetrics(**fields), n_faults, scenarios, options, conditions)

@@ -28,7 +28,7 @@ the one chosen λ (``dist_to_chosen_lam``).
 from __future__ import annotations
 
 import concurrent.futures as cf
-import dataclasses
+import copy
 import time
 import warnings
 from dataclasses import dataclass, replace
@@ -40,7 +40,7 @@ import scipy.optimize
 
 from pneusid import _validate as v, montecarlo as mc
 from pneusid import montecarlo as mc
-from pneusid.constants import PWM_LIMIT
+from pneusid.constants import PWM_LIMIT, STROKE_MM
 from pneusid.errors import DesignError, ParameterError, ParameterTypeError
 from pneusid.gains import design_gains
 from pneusid.loadcases import LOAD_CASES, LoadCase
@@ -50,7 +50,7 @@ from pneusid.gate import DEFAULT_LAM_TOLERANCE, DEFAULT_MAX_RINGING_MODULUS, DEF
 from pneusid.pfc import FORMS, MAX_HORIZON, check_horizon, check_lam, checked_law, realize
 from pneusid.poles import closed_loop_poles
 from pneusid.robustness import loop_robustness, sensitivity_peak
-from pneusid.simulate import pfco_batch
+from pneusid.simulate import pfco_batch, single_step
 
 __all__ = [
     "DEFAULT_LAM_VALUES",
@@ -1043,7 +1043,7 @@ class RobustSettings:
             put("max_u_sign_changes", v.integer(self.max_u_sign_changes, "max_u_sign_changes", minimum=0))
         if self.max_ms is not None:
             put("max_ms", v.real(self.max_ms, "max_ms", minimum=1.0))
-        put("step_mm", v.real(self.step_mm, "step_mm (mm)", minimum=0.0, include_minimum=False))
+        put("step_mm", v.real(self.step_mm, "step_mm (mm)", minimum=0.0, maximum=STROKE_MM, include_minimum=False))
         put("duration_s", v.positive(self.duration_s, "duration_s (s)"))
         if self.form is not None:
             v.choice(self.form, "form", FORMS)
@@ -1054,6 +1054,13 @@ class RobustSettings:
         put("maxiter", v.integer(self.maxiter, "maxiter", minimum=1))
         put("tol", v.positive(self.tol, "tol"))
         put("input_compensation", v.flag(self.input_compensation, "input_compensation"))
+
+    def _with_chatter_bound(self, count: int | None) -> "RobustSettings":
+        """A copy with ``max_u_sign_changes="paper"`` resolved to the count :func:`robust` measured
+        (or None): the other fields were checked when this one was built, and are not again."""
+        resolved = copy.copy(self)
+        object.__setattr__(resolved, "max_u_sign_changes", count)
+        return resolved
 
     @property
     def quantile(self) -> float | None:
@@ -1190,9 +1197,11 @@ class _Search:
     """One robust search: the steps of :func:`robust` (evaluate a generation, end it,
     choose, report) over the state they share -- the counts, the history, the clock."""
 
-    def __init__(self, model, settings: RobustSettings, scenarios, bound, *, n_states, pool, chunk_size, progress):
+    def __init__(self, model, settings: RobustSettings, scenarios, bound, *, n_states, pool, chunk_size, progress,
+                 setpoint_mm):
         self.model, self.settings, self.scenarios, self.bound = model, settings, scenarios, bound
         self.n_states, self.pool, self.chunk_size, self.progress = n_states, pool, chunk_size, progress
+        self.setpoint_mm = setpoint_mm
         self.count = {"designs": 0, "refused": 0, "chatter": 0}
         self.history: list[dict] = []
         self.batch = 0
@@ -1219,8 +1228,10 @@ class _Search:
         s = self.settings
         on_chunk = None if self.progress is None else (
             lambda done, total, chunk, seconds: self.progress(self._event(done, total)))
-        return mc.evaluate_scenarios(designs, self.scenarios, step_mm=s.step_mm, duration_s=s.duration_s, options=s.options,
-                           chunk_size=self.chunk_size, executor=self.pool, progress=on_chunk)
+        # the settings were checked once (RobustSettings), the setpoint built once (robust): not every batch
+        return mc.evaluate_checked(designs, self.scenarios, self.setpoint_mm, step_mm=s.step_mm, duration_s=s.duration_s,
+                                   options=s.options, chunk_size=self.chunk_size, executor=self.pool,
+                                   progress=on_chunk)
 
     def _objective(self, iae: np.ndarray) -> np.ndarray:
         return _robust_objective(iae, self.bound, self.settings.quantile, self.settings.relative)
@@ -1426,10 +1437,11 @@ def robust(
     size = mc.DEFAULT_CHUNK_SIZE if settings.chunk_size is None else settings.chunk_size
     n_chunks = -(-settings.popsize * len(settings.bounds) * len(scenarios) // size)
     pool, where, owned = mc.executor_for(executor, client, n_chunks)
+    setpoint = single_step(settings.step_mm, duration_s=settings.duration_s, ts_s=scenarios.rig.ts_s)
     try:
-        settings, chatter_bound = _chatter_bound(model, settings, scenarios, bound, pool, size)
+        settings, chatter_bound = _chatter_bound(model, settings, scenarios, bound, pool, size, setpoint)
         search = _Search(model, settings, scenarios, bound, n_states=n_states, pool=pool, chunk_size=size,
-                         progress=progress)
+                         progress=progress, setpoint_mm=setpoint)
         search.chatter_bound = chatter_bound
         res = _differential_evolution(search.evaluate_generation, settings.bounds, settings.integrality,
                                       seed=settings.seed, maxiter=settings.maxiter, popsize=settings.popsize,
@@ -1447,7 +1459,7 @@ def robust(
 ROBUST_CHATTER_REFERENCE = {"rule": "paper", "chosen_lam": 0.95}
 
 
-def _chatter_bound(model, settings: RobustSettings, scenarios, bound, pool, chunk_size):
+def _chatter_bound(model, settings: RobustSettings, scenarios, bound, pool, chunk_size, setpoint_mm):
     """`settings` with ``max_u_sign_changes="paper"`` resolved to the paper rule's count on
     these scenarios, and the sentence that states the bound (for the study's conditions)."""
     if settings.max_u_sign_changes is None:
@@ -1464,14 +1476,15 @@ def _chatter_bound(model, settings: RobustSettings, scenarios, bound, pool, chun
     try:
         row = select(grid, ROBUST_CHATTER_REFERENCE["rule"])
     except DesignError as exc:
-        return dataclasses.replace(settings, max_u_sign_changes=None), (
+        return settings._with_chatter_bound(None), (
             f"none: the paper rule, its reference, admits no design on this model ({exc})")
     paper = design_gains(model, lam=float(row["lam"]), n1=int(row["n1"]), observer_poles=poles,
                          form=settings.form or "observable", margins=False)
-    ev = mc.evaluate_scenarios([paper], scenarios, step_mm=settings.step_mm, duration_s=settings.duration_s,
-                     options=settings.options, chunk_size=chunk_size, executor=pool)
+    ev = mc.evaluate_checked([paper], scenarios, setpoint_mm, step_mm=settings.step_mm,
+                             duration_s=settings.duration_s, options=settings.options, chunk_size=chunk_size,
+                             executor=pool)
     count = int(_sign_changes(ev, bound.reachable)[0])
-    return dataclasses.replace(settings, max_u_sign_changes=count), (
+    return settings._with_chatter_bound(count), (
         f"at most {count} u sign changes after settling in any reachable scenario: the count of the paper rule's "
         f"design (lambda = {float(row['lam']):g}, n1 = {int(row['n1'])}, observer poles "
         f"{', '.join(f'{p:g}' for p in poles)}) on the same scenarios")
