@@ -133,6 +133,32 @@ def test_tune_robust_text(files, capsys):
     assert "10.0    vertical" in out
 
 
+def test_tune_robust_checks_each_search_option_once(files, capsys):
+    """pneusid tune --robust hands its search options to the library unchecked: RobustSettings and
+    ScenarioSet check each once, at their edge (their messages name the option typed), and the
+    search does not check them again each generation."""
+    from unittest import mock
+
+    import pneusid._validate as v
+
+    model, _ = files
+    capsys.readouterr()
+    with mock.patch.object(v, "integer", wraps=v.integer) as integer, \
+            mock.patch.object(v, "real", wraps=v.real) as real:
+        assert main(["tune", "--robust", "--model", str(model), "--scenarios", "1", "--popsize", "1",
+                     "--maxiter", "1", "--chunk-size", "8", "--max-ms", "2.5", "--quantile", "0.9"]) == 0
+    names = [str(c.args[1]) for c in integer.call_args_list + real.call_args_list]
+    # one check each: RobustSettings (popsize, maxiter, max_ms, objective), ScenarioSet (n_draws); the
+    # chunk size once more by the one other library call it goes to (the paper rule's evaluate_scenarios)
+    for name in ("popsize", "maxiter", "max_ms", "objective", "n_draws"):
+        assert names.count(name) == 1, (name, names.count(name))
+    assert names.count("chunk_size") == 2
+    assert not [n for n in names if n in ("--popsize", "--maxiter", "--chunk-size", "--max-ms", "--quantile",
+                                          "--scenarios", "--seed", "--n1-max")]
+    # the search options the library is given are those typed
+    assert "quantile 0.9 IAE" in capsys.readouterr().out
+
+
 def test_tune_robust_on_a_dask_scheduler_gives_the_local_result(files, capsys, local_cluster):
     model, _ = files
     argv = ["tune", "--robust", "--model", str(model), "--scenarios", "1", "--popsize", "1", "--maxiter", "2",

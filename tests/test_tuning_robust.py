@@ -191,7 +191,7 @@ class TestRobust:
 
     @pytest.mark.parametrize("settings, match", [
         (dict(objective="median"), r"objective must be 'worst' or a quantile q with 0 < q < 1; got 'median'"),
-        (dict(objective=1.5), r"objective \(a quantile\) must be a finite number > 0 and < 1; got 1.5"),
+        (dict(objective=1.5), r"objective must be a finite number > 0 and < 1; got 1.5"),
         (dict(lam_bounds=(0.9, 0.5)), r"lam_bounds must satisfy 0 < low < high < 1; got \(0.9, 0.5\)"),
         (dict(observer_pole_bounds=(0.1, 1.0)), r"observer_pole_bounds must satisfy 0 < low < high < 1"),
         (dict(n1_max=0), r"n1_max must be an integer >= 1"),

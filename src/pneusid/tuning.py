@@ -1015,7 +1015,7 @@ class RobustSettings:
                 raise ParameterError(f"objective must be 'worst' or a quantile q with 0 < q < 1; "
                                      f"got {self.objective!r}")
         else:
-            put("objective", v.real(self.objective, "objective (a quantile)", minimum=0.0, maximum=1.0,
+            put("objective", v.real(self.objective, "objective", minimum=0.0, maximum=1.0,
                                     include_minimum=False, include_maximum=False))
         put("relative", v.flag(self.relative, "relative"))
         put("seed", v.seed(self.seed))

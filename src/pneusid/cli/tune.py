@@ -232,9 +232,8 @@ def _paper_rule(model, args, poles, step, duration):
     from pneusid.tuning import rank, tune_grid
 
     lam_chosen = args.lam_chosen  # checked once, by tune_grid (its message names --lam-chosen)
-    n1_max = common.coincidence_point(args.n1_max, "--n1-max")
-    with common.option_names(chosen_lam="--lam-chosen"):
-        df = tune_grid(model, n1_max=n1_max, chosen_lam=lam_chosen, observer_poles=poles, step_mm=step,
+    with common.option_names(chosen_lam="--lam-chosen", n1_max="--n1-max"):  # n1_max: by tune_grid too
+        df = tune_grid(model, n1_max=args.n1_max, chosen_lam=lam_chosen, observer_poles=poles, step_mm=step,
                        duration_s=duration)
     row = rank(df, args.rule, chosen_lam=lam_chosen).iloc[0]
     design = design_pfc(model, lam=float(row["lam"]), n1=int(row["n1"]))
@@ -265,7 +264,7 @@ def _robust(args: argparse.Namespace) -> int:
     from pneusid.gains import write_gains
     from pneusid.law import MAX_HOLD_BAND_MM
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS
-    from pneusid.montecarlo import MAX_DRAWS, ScenarioSet, evaluate_scenarios, scheduler_address
+    from pneusid.montecarlo import ScenarioSet, evaluate_scenarios, scheduler_address
     from pneusid.tuning import RobustSettings, robust
 
     # every option checked, by the name typed, before any work
@@ -280,16 +279,8 @@ def _robust(args: argparse.Namespace) -> int:
                                  f"design; the robust search holds the gate at its defaults ({key} = "
                                  f"{defaults[key]:g})")
     step = common.step_mm(args.step)
-    n1_max = common.coincidence_point(args.n1_max, "--n1-max")
-    n_draws = v.integer(_ROBUST_SCENARIOS if args.scenarios is None else args.scenarios, "--scenarios", minimum=1,
-                        maximum=MAX_DRAWS)
-    seed = v.seed(0 if args.seed is None else args.seed, "--seed")
-    objective = "worst" if args.quantile is None else v.real(
-        args.quantile, "--quantile", minimum=0.0, maximum=1.0, include_minimum=False, include_maximum=False)
-    popsize = v.integer(_ROBUST_POPSIZE if args.popsize is None else args.popsize, "--popsize", minimum=1)
-    maxiter = v.integer(_ROBUST_MAXITER if args.maxiter is None else args.maxiter, "--maxiter", minimum=1)
-    chunk = None if args.chunk_size is None else v.integer(args.chunk_size, "--chunk-size", minimum=1)
-    max_ms = 2.0 if args.max_ms is None else v.real(args.max_ms, "--max-ms", minimum=1.0)
+    n_draws = _ROBUST_SCENARIOS if args.scenarios is None else args.scenarios  # checked by ScenarioSet
+    seed = 0 if args.seed is None else args.seed
     if args.scheduler is not None:
         scheduler_address(args.scheduler, "--scheduler", probe=False)  # reached below, after the cheap checks
     output = common.output_path(args.output, "-o")
@@ -309,7 +300,21 @@ def _robust(args: argparse.Namespace) -> int:
         except ValueError:
             raise ParameterError(f"--max-sign-changes must be an integer >= 0, 'paper' or 'none'; "
                                  f"got {args.max_sign_changes!r}") from None
-        max_changes = v.integer(count, "--max-sign-changes", minimum=0)
+        max_changes = count  # checked by RobustSettings
+    # The search's options are checked once, by RobustSettings (its messages name the options typed),
+    # before any file is read.
+    with common.option_names(objective="--quantile", seed="--seed", n1_max="--n1-max", max_ms="--max-ms",
+                             chunk_size="--chunk-size", popsize="--popsize", maxiter="--maxiter",
+                             max_u_sign_changes="--max-sign-changes"):
+        settings = RobustSettings(
+            objective="worst" if args.quantile is None else args.quantile, relative=args.relative,
+            disturbance_observer=args.disturbance_observer,
+            disturbance_pole=None if args.disturbance_pole is None else command_options["disturbance_pole"],
+            n1_max=args.n1_max, hold_band_mm=hold_band, hold_band_bounds=hold_search,
+            input_compensation=command_options["input_compensation"],
+            max_ms=2.0 if args.max_ms is None else args.max_ms, max_u_sign_changes=max_changes, step_mm=step,
+            chunk_size=args.chunk_size, popsize=_ROBUST_POPSIZE if args.popsize is None else args.popsize,
+            maxiter=_ROBUST_MAXITER if args.maxiter is None else args.maxiter, seed=seed)
     from pneusid.rig import PAPER_TWIN_FILE, read_rig
 
     rig_file = args.rig or PAPER_TWIN_FILE
@@ -324,16 +329,10 @@ def _robust(args: argparse.Namespace) -> int:
                              "model's sample time")
     duration = common.duration_s(args.duration, "--duration", ts_s=model.ts_s, max_samples=common.MAX_TUNE_SAMPLES)
     poles = common.observer_poles(args.observer_poles, len(model.transfer_function().poles()))
-    scenarios = ScenarioSet(rig=rig.parameters, n_draws=n_draws, seed=seed)
+    with common.option_names(n_draws="--scenarios", seed="--seed"):
+        scenarios = ScenarioSet(rig=rig.parameters, n_draws=n_draws, seed=seed)
     if args.scheduler is not None:
         scheduler_address(args.scheduler, "--scheduler")  # refused at once if nothing listens there
-
-    settings = RobustSettings(
-        objective=objective, relative=args.relative, disturbance_observer=args.disturbance_observer,
-        disturbance_pole=None if args.disturbance_pole is None else command_options["disturbance_pole"],
-        n1_max=n1_max, hold_band_mm=hold_band, hold_band_bounds=hold_search,
-        input_compensation=command_options["input_compensation"], max_ms=max_ms, max_u_sign_changes=max_changes,
-        step_mm=step, chunk_size=chunk, popsize=popsize, maxiter=maxiter, seed=seed)
 
     t0 = time.perf_counter()
     # progress on stdout, or on stderr when stdout carries the JSON
@@ -344,7 +343,7 @@ def _robust(args: argparse.Namespace) -> int:
         bar.close()
     paper = _paper_rule(model, args, poles, step, duration)
     paper_ev = evaluate_scenarios([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
-                        chunk_size=chunk or 1000, client=args.scheduler)
+                        chunk_size=settings.chunk_size or 1000, client=args.scheduler)
     paper_iae = paper_ev.values("iae_mm_s")[0]
     seconds = time.perf_counter() - t0
     table = res.table.copy()
@@ -388,7 +387,8 @@ def _robust(args: argparse.Namespace) -> int:
     bound = c["max_u_sign_changes"]
     over = "" if bound is None else f", {c['over_chatter']} over {bound} u sign changes after settling"
     print(f"  objective: {res.objective_name} IAE ({unit}) of a {step:g} mm step over {c['duration_s']:g} s; "
-          f"{res.n_evaluations} designs simulated, {res.n_refused} refused by the gate (max Ms {max_ms:g}){over}, "
+          f"{res.n_evaluations} designs simulated, {res.n_refused} refused by the gate "
+          f"(max Ms {settings.max_ms:g}){over}, "
           f"{seconds:.1f} s on {c['executor']}")
     print(f"  chatter bound: {c['chatter_bound']}")
     print(f"chosen: {res.gains.label}: lambda = {res.lam:.4f}, n1 = {res.n1}, observer poles = "
