@@ -33,7 +33,9 @@ best: ``--floor``, the linear structures by default); and, on the cascaded
 tanks, the publication's own ARX and polynomial-NARX procedure replicated on
 the CSV record and on its input rebuilt from the multisine lines
 (:mod:`pneusid.ident.published_baselines`: the CSV rounds the input to five
-significant digits, the publication read the full-precision MATLAB file).
+significant digits, the publication read the full-precision MATLAB file); on
+EMPS, the reference grey box (its published mass, frictions and offset) as a
+friction integrator, scored as the kept models are.
 
 Run: ``.venv/bin/python benchmarks/bench_real_data.py [--only EMPS] [--structures arx,oe] [--floor all]``
 """
@@ -50,14 +52,18 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
+import numpy as np  # noqa: E402
+
 from pneusid.errors import IdentificationError  # noqa: E402
 from pneusid.ident import benchmarksets, published_baselines  # noqa: E402
 from pneusid.ident.search import SEARCH_STRUCTURES, candidates, rank, search  # noqa: E402
+from pneusid.model import Offsets  # noqa: E402
 
 #: Published test RMSE (Champneys et al. 2024, results table), in the records' units.
 PUBLISHED = {
@@ -98,6 +104,34 @@ def grid_floor(structure: str, data: benchmarksets.BenchmarkSet) -> tuple[float,
             continue
         best = min(best, (benchmarksets.simulation_rmse(model, data.test, data.n_init), cand.label))
     return best[0], best[1], time.perf_counter() - t0
+
+
+#: The EMPS reference grey box (Janot, Gautier, Brunot 2019, IDIM-LS, sect. 3.4): mass kg, viscous
+#: friction N s/m, Coulomb friction N, offset N, and the drive's force per controller volt N/V.
+EMPS_REFERENCE = {"mass_kg": 95.1089, "viscous_n_s_per_m": 203.5034, "coulomb_n": 20.3935, "offset_n": -3.1648,
+                  "force_per_v": 35.15}
+
+
+def _emps_reference_line(kept, data: benchmarksets.BenchmarkSet) -> str:
+    """Diagnostic line: the EMPS reference grey box in the friction integrator's form
+    (``a = exp(-Ts Fv / M)``, ``B(1) = Ts^2 K / M`` in mm, ``uc = Fc / K``, ``u0 = offset / K``),
+    scored on the test record as every kept model is (its state fitted on the window)."""
+    model = kept.model
+    if model.nb != 1 or len(model.parameters) != 5:
+        return f"{data.name}: (diagnostic) the reference grey box is shown beside a kept friction-integrator [1 1 1] only"
+    r, ts = EMPS_REFERENCE, data.test.ts_s
+    a = math.exp(-ts * r["viscous_n_s_per_m"] / r["mass_kg"])
+    b = ts ** 2 * r["force_per_v"] / r["mass_kg"] * 1000.0  # the record's position is in mm
+    uc, u0 = r["coulomb_n"] / r["force_per_v"], r["offset_n"] / r["force_per_v"]
+    linear = dataclasses.replace(model.model, a=[1.0, -1.0 - a, a], b=[0.0, b],
+                                 offsets=Offsets(u0, model.offsets.y0))
+    reference = dataclasses.replace(model, model=linear,
+                                    parameters=np.array([a, b, uc, u0 - model.trend.u_offset, 0.0]))
+    test = benchmarksets.simulation_rmse(reference, data.test, data.n_init)
+    return (f"{data.name}: (diagnostic, never used to choose) the reference grey box (IDIM-LS: a {a:.6f}, B(1) "
+            f"{b:.4g}, uc {uc:.4g} V, u0 {u0:.4g} V) as a friction integrator: test {test:.4g} {data.unit} (the kept "
+            f"one's fit: a {model.viscous_pole:.6f}, B(1) {model.speed_gain:.4g}, uc {model.coulomb_level:.4g} V, "
+            f"u0 {model.input_offset:.4g} V)")
 
 
 #: The publication's stored result for the cascaded tanks (its lags and ARX coefficients), in the benchmark folder.
@@ -174,6 +208,8 @@ def main(argv: list[str] | None = None) -> int:
                                    f"{took:.1f} s)")
         if name == "cascaded tanks":
             diagnostics.extend(_published_replication_lines(data, folder))
+        diagnostics.extend(_emps_reference_line(r, data) for r in kept
+                           if name == "EMPS" and r.structure == "friction-integrator")
         ranked = rank(kept)
         print(f"{name}: ranked by selection RMSE: " + ", ".join(f"{r.structure} {r.select_rmse:.4g}"
                                                                   for r in ranked), file=sys.stderr)
