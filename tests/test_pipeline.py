@@ -211,3 +211,24 @@ def test_a_kept_exporter_writes_the_bytes_a_new_one_writes(tmp_path):
                 body, _ = fresh.from_notebook_node(nb)
                 assert page == _page(body, banner=None)
                 assert ("first", "second")[i] in page
+
+
+def test_notebooks_of_one_kernel_read_only_their_own_outputs(folders):
+    # the lane's notebooks share one kernel client (SharedKernel): each must get exactly its own
+    # outputs, none left on the channels by the notebook before (a print, a display, a late stream)
+    from pneusid.pipeline import SharedKernel, run_notebook
+
+    nbs, data, out = folders
+    _notebook(nbs / "01_a.ipynb", "print('a1')", "import sys\n_ = sys.stdout.write('a2'), sys.stderr.write('a3')",
+              "from IPython.display import display; display('a4')")
+    _notebook(nbs / "02_b.ipynb", "print('b1')", "1 + 1")
+    with SharedKernel(cwd=nbs) as kernel:
+        runs = [run_notebook(nbs / name, data_dir=data, report_dir=out, kernel=kernel)
+                for name in ("01_a.ipynb", "02_b.ipynb", "01_a.ipynb")]
+
+    def texts(nb):
+        return [o.get("text", "") or str(o.get("data", {}).get("text/plain", "")) for c in nb.cells for o in c.outputs]
+
+    assert texts(runs[0]) == texts(runs[2]) == ["a1\n", "a2", "a3", "'a4'"]
+    assert texts(runs[1]) == ["b1\n", "2"]
+    assert [c.execution_count for c in runs[1].cells] == [1, 2]

@@ -242,7 +242,7 @@ get_ipython().execution_count = 1
 
 
 class SharedKernel:
-    """One Jupyter kernel that runs several notebooks in turn (a context manager).
+    """One Jupyter kernel, and one client of it, that run several notebooks in turn (a context manager).
 
     Starting a kernel and importing the numerical stack in it (numpy, scipy, pandas,
     matplotlib, python-control, numba's compiled twin) take a few seconds per notebook,
@@ -274,6 +274,7 @@ class SharedKernel:
         self.cwd = Path(cwd)
         self.startup_timeout_s = v.positive(startup_timeout_s, "startup_timeout_s")
         self.manager = None
+        self.client = None
 
     def __enter__(self) -> "SharedKernel":
         # nbclient's own kernel manager (what it would start for each notebook), started once
@@ -282,12 +283,27 @@ class SharedKernel:
 
         self.manager = AsyncKernelManager(kernel_name="python3")
         run_sync(self.manager.start_kernel)(extra_arguments=list(_KERNEL_ARGUMENTS), cwd=str(self.cwd))
+        # One client for every notebook, where nbclient would make one for each: a new client
+        # waits until its new IOPub subscription receives (measured: 0.2 s of the 0.5 s before a
+        # notebook's first cell); nbclient uses the client it is given and matches every reply
+        # and output to its request by message id, so nothing of the notebook before is read.
+        self.client = self.manager.client()
+        self.client.start_channels()
+        self.client.allow_stdin = False
+        try:
+            run_sync(self.client.wait_for_ready)(timeout=self.startup_timeout_s)
+        except BaseException:
+            self.__exit__()
+            raise
         return self
 
     def __exit__(self, *exc) -> None:
         # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
         from jupyter_core.utils import run_sync
 
+        if self.client is not None:
+            self.client.stop_channels()
+            self.client = None
         if self.manager is not None:
             run_sync(self.manager.shutdown_kernel)(now=True)
             self.manager = None
@@ -338,6 +354,7 @@ def run_notebook(
     """
     # the notebook extra (nbformat, nbclient, nbconvert, jupyter): the core library imports without it
     import nbformat
+    from jupyter_core.utils import run_sync
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError, CellTimeoutError
 
@@ -361,8 +378,11 @@ def run_notebook(
         extra_arguments=list(_KERNEL_ARGUMENTS),
         km=None if kernel is None else kernel.manager,
     )
+    execute = client.execute
     if kernel is not None:
-        async def clean_slate(notebook):  # nbclient hook: the client is connected, no cell has run
+        client.kc = kernel.client  # nbclient then starts no client of its own (SharedKernel)
+
+        async def clean_slate_then_execute():
             msg_id = client.kc.execute(_CLEAN_SLATE.format(cwd=str(path.parent.resolve())), silent=True,
                                        store_history=False)
             reply = await client.async_wait_for_reply(msg_id)
@@ -370,11 +390,12 @@ def run_notebook(
                 content = {} if reply is None else reply["content"]
                 raise PipelineError(f"notebook {path.name}: the shared kernel could not be reset: "
                                     f"{content.get('ename', 'no reply')}: {content.get('evalue', '')}")
+            return await client.async_execute()
 
-        client.on_notebook_start = clean_slate
+        execute = run_sync(clean_slate_then_execute)
     with _environment(**_kernel_environment(data_dir, report_dir, rig_file, keep_going)):
         try:
-            client.execute()
+            execute()
         except (CellExecutionError, CellTimeoutError) as exc:
             where = ""
             if "index" in failed:
@@ -386,9 +407,6 @@ def run_notebook(
                 hint = ("; no design fit for the target: pneusid run --keep-going finishes the report with "
                         "the design marked unsafe")
             raise PipelineError(f"notebook {path.name} failed{where}: {ename}: {evalue}{hint}") from None
-        finally:
-            if kernel is not None and client.kc is not None:
-                client.kc.stop_channels()  # the client is this notebook's; the kernel goes on
     return nb
 
 
