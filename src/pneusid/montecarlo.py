@@ -70,7 +70,6 @@ __all__ = [
     "Chunk",
     "Evaluation",
     "evaluate_scenarios",
-    "evaluate_checked",
     "DEFAULT_CHUNK_SIZE",
     "MAX_DRAWS",
     "SCHEDULER_PROBE_TIMEOUT_S",
