@@ -57,3 +57,26 @@ def test_every_defect_is_named(tmp_path):
         read_csv_data(p, input_col="a", output_col="b", ts_s=0.0)
     with pytest.raises(LogFormatError, match=r"data: input and output have 3 and 2 samples"):
         IdData(u=[1.0, 2.0, 3.0], y=[1.0, 2.0], ts_s=0.1)
+
+
+def test_sample_time_of_rounded_stamps_is_their_span_over_the_intervals(tmp_path):
+    # a 1 kHz DAQ whose clock is stored as float32: single intervals scatter by the rounding
+    t = (np.arange(5000) * 1e-3).astype(np.float32).astype(float)
+    assert abs(np.median(np.diff(t)) / 1e-3 - 1) > 1e-5  # the median interval carries the rounding (7e-5)
+    rng = np.random.default_rng(1)
+    u = rng.standard_normal(t.size)
+    p = _csv(tmp_path / "daq.csv", ["time_s", "u", "y"], zip((repr(float(x)) for x in t), u, np.cumsum(u)))
+    # the span errs by at most half a float32 step of the last stamp over 4999 intervals (5e-8)
+    assert read_csv_data(p, input_col="u", output_col="y").ts_s == pytest.approx(1e-3, rel=5e-8)
+
+
+def test_two_records_of_one_daq_agree_on_their_sample_time(benchmark_folder):
+    # the EMPS records (real, read in place): the medians of diff(t) are 0.99998 and 1.00001 ms,
+    # which refused the pulse record as validation data of the other
+    from pneusid.ident.iddata import read_mat_data
+
+    est, val = (read_mat_data(benchmark_folder / "emps" / name, input_col="vir", output_col="qm", time_col="t",
+                              output_unit="m") for name in ("DATA_EMPS.mat", "DATA_EMPS_PULSES.mat"))
+    assert est.ts_s == pytest.approx(1e-3, rel=1e-9) and val.ts_s == pytest.approx(est.ts_s, rel=1e-9)
+    m = arx(est, na=2, nb=2, nk=1, validation=val, detrend="mean")  # accepted as validation data
+    assert m.validation is not None and m.validation_trend is not None

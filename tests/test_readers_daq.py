@@ -79,8 +79,9 @@ def test_emps_benchmark_reads_in_mm():
     np.testing.assert_allclose(d.y, raw["qm"].ravel() * 1e3)
     np.testing.assert_array_equal(d.u, raw["vir"].ravel())
     assert d.output_unit == "mm"
-    assert d.ts_s == pytest.approx(float(np.median(np.diff(raw["t"].ravel()))))
-    assert d.ts_s == pytest.approx(1e-3, rel=1e-3)  # the benchmark's 1 kHz
+    t = raw["t"].ravel()
+    assert d.ts_s == (t[-1] - t[0]) / (t.size - 1)  # the span over the intervals (rounded stamps)
+    assert d.ts_s == pytest.approx(1e-3, rel=1e-9)  # the benchmark's 1 kHz
 
 
 # --------------------------------------------------------------------------- LabVIEW .tdms

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from pneusid.errors import LogFormatError
-from pneusid.ident.iddata import IdData
+from pneusid.ident.iddata import IdData, sample_time_of_stamps
 from pneusid.ident.simulation import impulse_response
 from pneusid._lfilter import lfilter
 
@@ -159,7 +159,7 @@ def emps(folder: str | os.PathLike) -> BenchmarkSet:
                                                                                "DATA_EMPS_PULSES.mat")
     est, test = scipy.io.loadmat(est_path), scipy.io.loadmat(test_path)
     t = _mat_signal(est_path, est, "t")
-    ts = float((t[-1] - t[0]) / (t.size - 1))  # the stamps are rounded to single precision; their span is not
+    ts = sample_time_of_stamps(str(est_path), "t", t)
     names, units = ("vir", "qm"), ("V", "mm")
     u, y = _mat_signal(est_path, est, "vir"), 1000.0 * _mat_signal(est_path, est, "qm")
     half = u.size // 2

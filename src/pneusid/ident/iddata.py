@@ -147,17 +147,41 @@ def _time_factor(time_unit: str) -> float:
     return TIME_UNITS[time_unit]
 
 
-def _sample_time(label: str, time_name: str, t_s: np.ndarray) -> float:
-    """The one sample time of a time column (s), or a message naming the irregular interval."""
+def sample_time_of_stamps(label: str, time_name: str, t_s: np.ndarray) -> float:
+    """The one sample time of a time column: the mean interval, first to last stamp.
+
+    Parameters
+    ----------
+    label : str
+        What the column is read from (the file), for the message.
+    time_name : str
+        The column's name.
+    t_s : ndarray, shape (N,)
+        The stamps in s.
+
+    Returns
+    -------
+    float
+        In s.
+
+    Raises
+    ------
+    LogFormatError
+        Fewer than two stamps, or an interval more than 5 % from the mean (named by its row).
+    """
     if t_s.size < 2:
         raise LogFormatError(f"{label}: time {time_name!r} has {t_s.size} sample(s); expected at least 2")
     dt = np.diff(t_s)
-    ts_s = float(np.median(dt))
+    # The mean interval, not the median: time stamps are rounded (a float32 clock, a fixed number
+    # of digits), so single intervals scatter by the rounding while the span over the whole record
+    # does not. Two files of the same 1 kHz DAQ then agree to the last digits (the EMPS records'
+    # medians of diff(t) are 0.99998 and 1.00001 ms; their spans give 1 ms for both).
+    ts_s = float((t_s[-1] - t_s[0]) / (t_s.size - 1))
     if ts_s <= 0 or np.any(np.abs(dt - ts_s) > _TIME_JITTER * ts_s):
         row = int(np.argmax(np.abs(dt - ts_s))) + 2
         raise LogFormatError(
             f"{label}: column {time_name!r} is not sampled at one rate (interval at data row {row} is "
-            f"{dt[row - 2]!r} s against the median {ts_s!r} s); give --ts or resample the record "
+            f"{dt[row - 2]!r} s against the mean interval {ts_s!r} s); give --ts or resample the record "
             "(or --time-unit if the column is not in s)"
         )
     return ts_s
@@ -179,7 +203,7 @@ def _assemble(label: str, p: Path, u: np.ndarray, y: np.ndarray, *, ts_s: float 
             raise LogFormatError(
                 f"{label}: no sample time: give --ts (seconds) or a time {what} (--time-col)"
                 + (f" (no {what} {time_col!r}; {found})" if time_col else f" ({found})"))
-        ts_s = _sample_time(label, *time)
+        ts_s = sample_time_of_stamps(label, *time)
     return IdData(u=u * in_scale, y=y * out_scale, ts_s=ts_s, path=p, input_name=input_col,
                   output_name=output_col, input_unit=in_unit, output_unit=out_unit)
 
@@ -306,7 +330,7 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
         Columns of the input u and the output y.
     ts_s : float, keyword-only, optional
         Sample time in s. When not given, it is measured from `time_col`
-        (the median interval; the intervals must agree within 5 %).
+        (the mean interval, first to last stamp; every interval must agree with it within 5 %).
         ``ts=``, its old name, is still accepted (with a DeprecationWarning).
     time_col : str, keyword-only, optional
         The time column used when `ts_s` is not given; default the first of
