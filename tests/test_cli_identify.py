@@ -274,3 +274,36 @@ def test_friction_integrator_from_a_foreign_csv(tmp_path, capsys):
     assert main(["identify", str(tmp_path / "rod.csv"), "--input-col", "vir", "--output-col", "pos",
                  "--structure", "friction-integrator", "--na", "2", "-o", str(out), "--force"]) == 2
     assert "--na does not apply to friction-integrator" in capsys.readouterr().err
+
+
+def test_validation_columns_named_otherwise_in_the_same_file(tmp_path, capsys):
+    # a benchmark file holding both records (the cascaded tanks' uEst, yEst, uVal, yVal)
+    rng = np.random.default_rng(3)
+    u_est, u_val = rng.standard_normal(800), rng.standard_normal(800)
+    noise = lambda: 0.01 * rng.standard_normal(800)  # noqa: E731
+    y_est = scipy.signal.lfilter([0.0, 0.5], [1.0, -0.8], u_est) + noise()
+    y_val = scipy.signal.lfilter([0.0, 0.5], [1.0, -0.8], u_val) + noise()
+    both = tmp_path / "bench.csv"
+    both.write_text("uEst,uVal,yEst,yVal\n" + "".join(f"{a:.17g},{b:.17g},{c:.17g},{d:.17g}\n" for a, b, c, d in
+                                                      zip(u_est, u_val, y_est, y_val)))
+    out = tmp_path / "m.json"
+    args = ["identify", str(both), "--input-col", "uEst", "--output-col", "yEst", "--ts", "4", "--na", "1", "--nb", "1",
+            "--nk", "1", "--validate", str(both), "--validate-input-col", "uVal", "--validate-output-col", "yVal",
+            "--json", "-o", str(out)]
+    assert main(args) == 0
+    s = json.loads(capsys.readouterr().out)
+    ref = arx(u_est, y_est, 1, 1, 1, 4.0, validation=(u_val, y_val))
+    np.testing.assert_allclose(s["a"], ref.a, rtol=1e-12)
+    assert s["figures_on"] == "validation"
+    assert s["validation_fit_percent"] == pytest.approx(ref.validation.fit_percent, rel=1e-12)
+    prov = read_model(out).provenance
+    assert (prov["input_column"], prov["validation_input_column"], prov["validation_output_column"]) == (
+        "uEst", "uVal", "yVal")
+    # a misspelt validation column is named by the option that gave it
+    assert main(args[:-5] + ["--validate-output-col", "yval", "--json", "-o", str(out), "--force"]) == 2
+    err = capsys.readouterr().err
+    assert "no column 'yval' (--validate-output-col)" in err and "bench.csv" in err
+    # the option needs foreign validation data
+    assert main(["identify", str(both), "--input-col", "uEst", "--output-col", "yEst", "--ts", "4",
+                 "--validate-input-col", "uVal"]) == 2
+    assert "--validate-input-col names a column of foreign validation data: give --validate" in capsys.readouterr().err

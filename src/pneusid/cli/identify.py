@@ -84,6 +84,11 @@ def register(subparsers) -> None:
                    help="hammerstein: the linear block after the input map (default oe)")
     p.add_argument("--degree", type=int, default=2, help="narx: degree of the polynomial (default 2)")
     p.add_argument("--validate", metavar="VAL.csv", help="validation data (the same format and columns)")
+    p.add_argument("--validate-input-col", metavar="U", dest="validate_input_col",
+                   help="input column of the validation data when it is named otherwise (a benchmark file "
+                        "holding both records: uVal beside uEst); default --input-col")
+    p.add_argument("--validate-output-col", metavar="Y", dest="validate_output_col",
+                   help="output column of the validation data (yVal beside yEst); default --output-col")
     p.add_argument("--detrend", choices=("none", "mean", "linear"), default="none",
                    help="remove the estimation data's mean or line from both data sets (default: none)")
     p.add_argument("--horizon", type=int, default=1,
@@ -113,6 +118,10 @@ def _check_options(args: argparse.Namespace) -> None:
         if extra:
             raise ParameterError(f"--{extra[0].replace('_', '-')} applies to foreign data read by --input-col and "
                                  "--output-col; a pneusid raw log has its own columns and units")
+    renamed = [o for o in ("validate_input_col", "validate_output_col") if getattr(args, o) is not None]
+    if renamed and (args.validate is None or args.input_col is None):
+        raise ParameterError(f"--{renamed[0].replace('_', '-')} names a column of foreign validation data: give "
+                             "--validate and the estimation data's --input-col/--output-col too")
     given = [o for o in ("na", "nb", "nk") if getattr(args, o) is not None]
     if args.structure == "all":
         if args.validate is None:
@@ -180,15 +189,32 @@ def _check_horizon(horizon: int, n_samples: int, label: str, which: str) -> int:
     return h
 
 
-def _read(path: str, args: argparse.Namespace):
-    """IdData from a raw log (u_pwm -> position_mm) or, with --input-col/--output-col, from a CSV, .mat or .tdms."""
-    from pneusid.errors import ParameterError
+def _read(path: str, args: argparse.Namespace, *, validation: bool = False):
+    """IdData from a raw log (u_pwm -> position_mm) or, with --input-col/--output-col, from a CSV, .mat or .tdms
+    (the validation data's columns renamed by --validate-input-col/--validate-output-col when given)."""
+    from pneusid.errors import LogFormatError, ParameterError
     from pneusid.ident.iddata import from_log, read_data
 
     if args.input_col is not None:
-        return read_data(path, input_col=args.input_col, output_col=args.output_col, ts_s=args.ts,
-                         time_col=args.time_col, time_unit=args.time_unit, input_unit=args.input_unit,
-                         output_unit=args.output_unit, sep=args.sep, skip_rows=args.skip_rows, group=args.group)
+        input_col, output_col, renamed = args.input_col, args.output_col, {}
+        if validation:
+            input_col = args.validate_input_col or input_col
+            output_col = args.validate_output_col or output_col
+            renamed = {f"--{o}": f"--validate-{o}" for o, given in (("input-col", args.validate_input_col),
+                                                                     ("output-col", args.validate_output_col))
+                       if given is not None}
+        try:
+            return read_data(path, input_col=input_col, output_col=output_col, ts_s=args.ts,
+                             time_col=args.time_col, time_unit=args.time_unit, input_unit=args.input_unit,
+                             output_unit=args.output_unit, sep=args.sep, skip_rows=args.skip_rows, group=args.group)
+        except LogFormatError as exc:
+            # the reader names the column by the option that usually gives it; here another one did
+            text = str(exc)
+            for option, typed in renamed.items():
+                text = text.replace(f"({option})", f"({typed})")
+            if text == str(exc):
+                raise
+            raise LogFormatError(text) from None
     if Path(path).suffix.lower() in (".mat", ".tdms"):
         raise ParameterError(f"{path}: a {Path(path).suffix} file is foreign data: name its input and output with "
                              "--input-col and --output-col")
@@ -369,7 +395,7 @@ def _identify(args: argparse.Namespace) -> int:
     inputs = [data]
     validation = None
     if args.validate:
-        validation = _read(args.validate, args)
+        validation = _read(args.validate, args, validation=True)
         inputs.append(validation)
     figures_on = data if validation is None else validation
     horizon = _check_horizon(args.horizon, len(figures_on), str(figures_on.path),
@@ -379,7 +405,7 @@ def _identify(args: argparse.Namespace) -> int:
     result, orders_line = _fit(data, validation, args, horizon)
     from pneusid.ident.modelfile import write_model
 
-    provenance = {"input_column": data.input_name, "output_column": data.output_name}
+    provenance = _provenance(data, validation)
     path = write_model(output, result, logs=[d.path for d in inputs], provenance=provenance,
                        overwrite=True)
     plots = {}
@@ -395,6 +421,15 @@ def _identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _provenance(data, validation) -> dict:
+    """The columns the model was fitted on (and judged on, when the validation data name theirs otherwise)."""
+    out = {"input_column": data.input_name, "output_column": data.output_name}
+    if validation is not None and (validation.input_name, validation.output_name) != (data.input_name,
+                                                                                       data.output_name):
+        out.update(validation_input_column=validation.input_name, validation_output_column=validation.output_name)
+    return out
+
+
 # --------------------------------------------------------------------------- --structure all
 
 def _identify_all(args, data, validation, output, plot_dir, inputs) -> int:
@@ -407,7 +442,7 @@ def _identify_all(args, data, validation, output, plot_dir, inputs) -> int:
     ranking = rank_structures(data, validation,
                               progress=None if args.json else lambda line: print(line, file=sys.stderr))
     best = ranking.best
-    provenance = {"input_column": data.input_name, "output_column": data.output_name}
+    provenance = _provenance(data, validation)
     path = write_model(output, best.model, logs=[d.path for d in inputs], provenance=provenance, overwrite=True)
     plots = {}
     if plot_dir is not None:
