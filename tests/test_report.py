@@ -198,5 +198,5 @@ def test_the_model_section_ranks_the_structures_by_the_stated_rule(tmp_path):
                       r'<td class="">([^<]+)</td>', body)
     assert rows == [(str(i + 1), r.structure, r.label, f"{r.select_rmse:.3g}") for i, r in enumerate(ranking.results)]
     assert rows[0][1] == "arx"  # the exact structure first: a stable system, the imposed integrator loses
-    assert "Not ranked in this run: oe, ss, oe-integrator, hammerstein-integrator, narx" in body
+    assert "Not ranked in this run: oe, ss, oe-integrator, hammerstein-integrator, friction-integrator, narx" in body
     assert "Figure 02_compare_all.png was not produced in this run." in body
