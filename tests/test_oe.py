@@ -162,3 +162,13 @@ def _assert_oe_not_below_arx(u, y, ts, na, nb, nk, integrator):
         assert abs(np.sum(m.a)) < 1e-12 * np.sum(np.abs(m.a))
     # the figure is the free run from the estimated initial state, as compare() scores it
     assert compare(m, u, y) == pytest.approx(m.estimation.fit_percent, abs=1e-6)
+
+
+def test_a_search_that_rounds_onto_the_unit_circle_ends_without_a_crash(benchmark_folder):
+    # the cascaded tanks (real, read in place) with an integrator imposed on a plant that has none:
+    # the search in reflection coordinates rounds F onto the circle (tanh(w) = 1) and handed that
+    # start to the search in F's coefficients, whose residuals there are infinite (it raised
+    # AttributeError from the Jacobian, and `pneusid identify --structure all` showed a traceback)
+    tanks = benchmarksets.load("cascaded tanks", benchmark_folder)
+    m = oe(tanks.estimation, nf=3, nb=1, nk=0, integrator=True, detrend="mean")
+    assert np.all(np.isfinite(m.parameters)) and m.verdict.status == "reject"  # a poor model, said so

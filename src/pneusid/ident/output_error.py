@@ -529,6 +529,11 @@ def _fit_oe(u: np.ndarray, y: np.ndarray, block: LinearBlock, ts_s: float, *,
         scored.sort(key=lambda t: t[0])
 
         def lm(fun, jac, x0, budget, tolerance=TOLERANCE):
+            e0 = fun(x0)
+            if not np.all(np.isfinite(e0)):
+                # a start on the unit circle (reflection coordinates rounded to tanh(w) = 1, then handed to
+                # the search in F's coefficients): no step from there; the estimate stays where it was
+                return math.inf, x0, False
             sol = scipy.optimize.least_squares(fun, x0, jac=jac, method="lm", x_scale="jac", ftol=tolerance,
                                                xtol=TOLERANCE, gtol=TOLERANCE, max_nfev=budget)
             e = fun(sol.x)
