@@ -304,3 +304,22 @@ def test_reset_at_a_reading_starts_at_rest_there():
         c.reset(x0=[0.0], position_mm=1.0, u_pwm=1.0)
     with pytest.raises(ParameterError, match="u_pwm"):
         c.reset(position_mm=1.0, u_pwm=300.0)
+
+
+def test_a_lasting_fault_warns_once_and_records_every_sample(design, observer):
+    c = PFCOController(design, observer)
+    c.reset(position_mm=0.0)
+    c.step(0.0, 10.0)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        for _ in range(50):  # a sensor lost for 50 samples
+            assert c.step(float("nan"), 10.0) == 0.0
+        c.step(float("inf"), 10.0)  # the same kind of fault: still one warning
+        c.step(500.0, 10.0)  # another kind (beyond the stroke): warned
+        assert c.step(0.0, 10.0) > 0.0  # a good reading ends the fault: control resumes
+        c.step(float("nan"), 10.0)  # a new fault after it: warned
+    messages = [str(w.message) for w in rec if issubclass(w.category, SensorFaultWarning)]
+    assert [m.split(":")[1].strip() for m in messages] == ["sensor fault at sample 1", "sensor fault at sample 52",
+                                                            "sensor fault at sample 54"]
+    assert "not warned again" in messages[0]
+    assert [k for k, _ in c.faults] == list(range(1, 53)) + [54]

@@ -26,7 +26,8 @@ Sensor faults (the safe state)
     model, and the rod, move); that fault lasts until the reading moves.
     The controller then commands 0.0 -- both valves shut, the rod holds --
     never a full-open valve, records ``(sample index, reason)`` in ``.faults``,
-    and warns :class:`pneusid.errors.SensorFaultWarning`. The fault does not
+    and warns :class:`pneusid.errors.SensorFaultWarning` when the fault begins
+    (once, not at every sample it lasts; again if its kind changes). The fault does not
     latch: the next good measurement resumes control. During a fault the PI
     integrator is frozen, and the internal model / observer advances with the
     command actually applied (0) and without the (bad) measurement. The PFC-O
@@ -51,6 +52,7 @@ Offset-free PFC-O
 from __future__ import annotations
 
 import math
+import re
 import warnings
 from dataclasses import dataclass
 
@@ -225,6 +227,11 @@ class InputCompensation:
             ("deadband_positive", "deadband_negative", "gain_positive", "gain_negative"), nl.parameters))}
 
 
+def _fault_kind(reason: str) -> str:
+    """A fault's reason without its numbers: the same kind of fault from one sample to the next."""
+    return re.sub(r"[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?|nan|inf)", "#", reason)
+
+
 class _Guarded:
     """Saturation, sensor-fault detection and fault bookkeeping shared by all."""
 
@@ -328,15 +335,21 @@ class _Guarded:
         return None
 
     def _fault(self, reason: str) -> float:
+        # One warning when a fault begins (or changes kind), not one per sample: a frozen sensor
+        # over a 10 s run at 100 Hz would otherwise print a thousand lines; every sample is in .faults.
+        last = self._faults[-1] if self._faults else None
+        continues = last is not None and last[0] == self._k - 1 and _fault_kind(last[1]) == _fault_kind(reason)
         self._faults.append((self._k, reason))
         self._since_good += 1
-        # stacklevel=3: the warning points at the caller of step(), not here
-        warnings.warn(
-            f"{type(self).__name__}: sensor fault at sample {self._k}: {reason}; "
-            "commanding 0 (both valves shut)",
-            SensorFaultWarning,
-            stacklevel=3,
-        )
+        if not continues:
+            # stacklevel=3: the warning points at the caller of step(), not here
+            warnings.warn(
+                f"{type(self).__name__}: sensor fault at sample {self._k}: {reason}; "
+                "commanding 0 (both valves shut) until a good reading (its further samples are recorded "
+                "in .faults, not warned again)",
+                SensorFaultWarning,
+                stacklevel=3,
+            )
         return 0.0
 
     def _saturate(self, u: float) -> float:
