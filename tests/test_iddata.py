@@ -80,3 +80,47 @@ def test_two_records_of_one_daq_agree_on_their_sample_time(benchmark_folder):
     assert est.ts_s == pytest.approx(1e-3, rel=1e-9) and val.ts_s == pytest.approx(est.ts_s, rel=1e-9)
     m = arx(est, na=2, nb=2, nk=1, validation=val, detrend="mean")  # accepted as validation data
     assert m.validation is not None and m.validation_trend is not None
+
+
+@pytest.mark.parametrize("kind", ["gzip", "bz2", "lzma"])
+def test_a_compressed_csv_reads_as_its_text(tmp_path, kind):
+    import importlib
+
+    rows = [(0.01 * k, float(k % 3), 0.5 * k) for k in range(50)]
+    plain = _csv(tmp_path / "plain.csv", ["time_s", "u", "y"], rows)
+    packed = tmp_path / "log.csv.z"  # the name does not matter: the first bytes say what it is
+    packed.write_bytes(importlib.import_module(kind).compress(plain.read_bytes()))
+    a, b = (read_csv_data(p, input_col="u", output_col="y") for p in (plain, packed))
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.y, b.y)
+    assert a.ts_s == b.ts_s
+
+
+def test_a_broken_or_archived_csv_is_named(tmp_path):
+    import gzip
+    import zipfile
+
+    cut = tmp_path / "cut.csv.gz"
+    whole = gzip.compress(b"t,u,y\n" + bytes(range(256)) * 40)  # cut in half: the stream ends before its end marker
+    cut.write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(LogFormatError, match=r"cut\.csv\.gz: a gzip-compressed file that does not decompress"):
+        read_csv_data(cut, input_col="u", output_col="y", ts_s=1.0)
+    with zipfile.ZipFile(tmp_path / "logs.zip", "w") as z:
+        z.writestr("a.csv", "u,y\n1,2\n")
+    with pytest.raises(LogFormatError, match=r"logs\.zip: a zip archive .* extract the CSV"):
+        read_csv_data(tmp_path / "logs.zip", input_col="u", output_col="y", ts_s=1.0)
+
+
+def test_a_separator_at_the_end_of_every_row_shifts_no_column(tmp_path):
+    # ROS bag exports end each data row with a comma: pandas alone takes the first column for the
+    # index and every name then labels its right neighbour's values
+    p = tmp_path / "ros.csv"
+    p.write_text("t,u,y\n" + "".join(f"{0.01 * k:.2f},{k % 3},{10 + k}," + "\n" for k in range(20)))
+    d = read_csv_data(p, input_col="u", output_col="y", time_col="t")
+    np.testing.assert_array_equal(d.u, [k % 3 for k in range(20)])
+    np.testing.assert_array_equal(d.y, [10 + k for k in range(20)])
+    assert d.ts_s == pytest.approx(0.01)
+    # a value past the last name would be lost: refused, the row named
+    p.write_text("t,u,y\n" + "".join(f"{0.01 * k:.2f},{k % 3},{10 + k},{k}\n" for k in range(20)))
+    with pytest.raises(LogFormatError, match=r"ros\.csv, row 1: 4 fields, but the header names 3 columns"):
+        read_csv_data(p, input_col="u", output_col="y", time_col="t")

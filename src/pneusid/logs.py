@@ -35,6 +35,7 @@ import io
 import math
 import os
 import re
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
@@ -960,12 +961,31 @@ def read_csv_cells(label: str, text: str, *, as_text: bool, sep: str = ",") -> p
     """
     options = dict(dtype=str, keep_default_na=False, na_filter=False) if as_text else {}
     try:
-        raw = pd.read_csv(io.StringIO(text), skip_blank_lines=True, sep=sep, **options)
+        # index_col=False: rows with one field more than the header (a separator at the end of each
+        # line, as ROS bag exports and some DAQs write) would otherwise make pandas take the first
+        # column for the index and shift every name onto the next column's values, silently
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", pd.errors.ParserWarning)
+            raw = pd.read_csv(io.StringIO(text), skip_blank_lines=True, sep=sep, index_col=False, **options)
     except (pd.errors.ParserError, ValueError) as exc:
         raise LogFormatError(f"{label}: not a readable CSV: {exc}") from None
+    if any(issubclass(w.category, pd.errors.ParserWarning) for w in caught):
+        _refuse_data_beyond_the_header(label, text, sep, len(raw.columns))
     if len(raw) == 0:
         raise LogFormatError(f"{label}: empty file (a header but no data rows)")
     return raw
+
+
+def _refuse_data_beyond_the_header(label: str, text: str, sep: str, n_names: int) -> None:
+    """Fields past the header's names are allowed only empty (a trailing separator); a value there
+    would be lost, so the row that holds one is named."""
+    lines = [line for line in text.splitlines() if line.strip()][1:]
+    rows = ([line.split() for line in lines] if sep == r"\s+" else csv.reader(lines, delimiter=sep))
+    for i, fields in enumerate(rows):
+        if any(f.strip() for f in fields[n_names:]):
+            raise LogFormatError(f"{label}, row {i + 1}: {len(fields)} fields, but the header names {n_names} "
+                                 "columns; expected one value per named column (a value past the last name "
+                                 "would be lost)")
 
 
 def _read_fast(label: str, text: str) -> pd.DataFrame | None:

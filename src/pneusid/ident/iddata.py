@@ -181,7 +181,7 @@ def sample_time_of_stamps(label: str, time_name: str, t_s: np.ndarray) -> float:
         row = int(np.argmax(np.abs(dt - ts_s))) + 2
         raise LogFormatError(
             f"{label}: column {time_name!r} is not sampled at one rate (interval at data row {row} is "
-            f"{dt[row - 2]!r} s against the mean interval {ts_s!r} s); give --ts or resample the record "
+            f"{float(dt[row - 2])!r} s against the mean interval {ts_s!r} s); give --ts or resample the record "
             "(or --time-unit if the column is not in s)"
         )
     return ts_s
@@ -316,6 +316,30 @@ def _column_row(lines: list[str], sep: str, names: tuple[str, ...]) -> int:
     return int(text_rows[-1]) if text_rows.size else 0
 
 
+# Compressed CSVs as DAQs and ROS bag exports write them: the stdlib decompressors, chosen by the
+# file's first bytes (not its name), so a renamed file reads too.
+_COMPRESSED = ((b"\x1f\x8b", "gzip"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"))
+
+
+def _csv_bytes(label: str, p: Path) -> bytes:
+    """The bytes of a CSV file, decompressed when it is gzip, bzip2 or xz."""
+    raw = p.read_bytes()
+    if raw.startswith(b"PK\x03\x04"):
+        raise LogFormatError(f"{label}: a zip archive (it may hold several files); extract the CSV and read that")
+    for magic, kind in _COMPRESSED:
+        if raw.startswith(magic):
+            import bz2
+            import gzip
+            import lzma
+
+            try:
+                return {"gzip": gzip.decompress, "bz2": bz2.decompress, "xz": lzma.decompress}[kind](raw)
+            except (OSError, EOFError, lzma.LZMAError, ValueError) as exc:
+                raise LogFormatError(f"{label}: a {kind}-compressed file that does not decompress ({exc}); "
+                                     "expected a complete compressed CSV") from None
+    return raw
+
+
 def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, ts_s: float | None = None,
                   time_col: str | None = None, time_unit: str = "s", input_unit: str | None = None,
                   output_unit: str | None = None, sep: str | None = None, skip_rows: int | None = None,
@@ -325,7 +349,7 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     Parameters
     ----------
     path : path-like
-        The CSV file.
+        The CSV file; gzip, bzip2 or xz compressed (``.csv.gz`` ...) is decompressed on reading.
     input_col, output_col : str, keyword-only
         Columns of the input u and the output y.
     ts_s : float, keyword-only, optional
@@ -385,7 +409,7 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     sep = "\t" if sep in ("\\t", "tab") else sep
     if sep is not None and (not isinstance(sep, str) or len(sep) != 1):
         raise ParameterError(f"--sep {sep!r}: expected one character (',', ';', a tab, '|' or ' ')")
-    text = decode_text(label, p.read_bytes())
+    text = decode_text(label, _csv_bytes(label, p))
     if not text.strip():
         raise LogFormatError(f"{label}: empty file (expected a header row and data rows)")
     lines = text.splitlines()
