@@ -124,3 +124,26 @@ def test_a_separator_at_the_end_of_every_row_shifts_no_column(tmp_path):
     p.write_text("t,u,y\n" + "".join(f"{0.01 * k:.2f},{k % 3},{10 + k},{k}\n" for k in range(20)))
     with pytest.raises(LogFormatError, match=r"ros\.csv, row 1: 4 fields, but the header names 3 columns"):
         read_csv_data(p, input_col="u", output_col="y", time_col="t")
+
+
+def test_a_file_without_a_column_row_names_its_columns_by_number(tmp_path):
+    # DaISy's records and MATLAB's save -ascii: numbers only, here tab-separated with a tab and CR at each end
+    rng = np.random.default_rng(2)
+    m = rng.standard_normal((40, 3))
+    p = tmp_path / "record.dat"
+    p.write_bytes("".join("\t".join(f"  {x:.7e}" for x in row) + "\t\r\n" for row in m).encode())
+    d = read_csv_data(p, input_col="1", output_col="3", ts_s=0.1)
+    np.testing.assert_allclose(d.u, m[:, 0], rtol=1e-7)
+    np.testing.assert_allclose(d.y, m[:, 2], rtol=1e-7)
+    assert len(d) == 40  # the first line is data, not a header
+    with pytest.raises(LogFormatError, match=r"record\.dat: no column '4' \(--output-col\); the file has no column "
+                                             r"row, so its 3 columns are named by number: '1', '2', '3'"):
+        read_csv_data(p, input_col="1", output_col="4", ts_s=0.1)
+
+
+def test_a_daisy_record_reads_as_matlab_loads_it(benchmark_folder):
+    path = benchmark_folder / "daisy" / "ballbeam.dat"  # real, read in place
+    d = read_csv_data(path, input_col="1", output_col="2", ts_s=0.1)
+    ref = np.loadtxt(path)
+    np.testing.assert_array_equal(d.u, ref[:, 0])
+    np.testing.assert_array_equal(d.y, ref[:, 1])

@@ -344,7 +344,8 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
                   time_col: str | None = None, time_unit: str = "s", input_unit: str | None = None,
                   output_unit: str | None = None, sep: str | None = None, skip_rows: int | None = None,
                   ts: float | None = None) -> IdData:
-    """Read identification data from any UTF-8 CSV with a column row (MATLAB ``iddata(y, u, Ts)``).
+    """Read identification data from any UTF-8 CSV (MATLAB ``iddata(y, u, Ts)``); without a column row
+    (numbers only) its columns are named 1, 2, ... (1-based, as MATLAB's ``data(:, k)``).
 
     Parameters
     ----------
@@ -421,15 +422,28 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
         if skip_rows >= len(lines):
             raise ParameterError(f"--skip-rows {skip_rows}: {label} has {len(lines)} lines; expected fewer "
                                  "lines skipped than the file has")
-    body = "\n".join(lines[skip_rows:])
+    written = _split(lines[skip_rows], sep)
+    headerless = bool(lines[skip_rows].strip()) and all(_is_number(c) for c in written if c)
+    if headerless:
+        # no column row (DaISy records, MATLAB's save -ascii): the columns are named by their
+        # number, 1-based as MATLAB's data(:, k)
+        while written and not written[-1]:
+            written = written[:-1]  # a separator at the end of the row names no column
+        written = [str(k) for k in range(1, len(written) + 1)]
+        column_row = (" " if sep == " " else sep).join(written)
+        body = "\n".join([column_row, *lines[skip_rows:]])
+    else:
+        body = "\n".join(lines[skip_rows:])
     frame = read_csv_cells(label, body, as_text=True, sep=r"\s+" if sep == " " else sep)
     header = [str(c).strip() for c in frame.columns]
     frame.columns = header
     listed = ", ".join(repr(c) for c in header)
     where_header = f" (column row at line {skip_rows + 1})" if skip_rows else ""
     # pandas renames a repeated name ('y', 'y.1'); the header row as written tells them apart
-    written = _split(lines[skip_rows], sep)
     for col, option in ((input_col, "--input-col"), (output_col, "--output-col")):
+        if col not in header and headerless:
+            raise LogFormatError(f"{label}: no column {col!r} ({option}); the file has no column row, so its "
+                                 f"{len(header)} columns are named by number: {listed} (1-based)")
         if col not in header:
             raise LogFormatError(f"{label}: no column {col!r} ({option}); the header{where_header} has {listed}")
         where = [i + 1 for i, name in enumerate(written) if name.strip() == col]
