@@ -328,9 +328,9 @@ def _csv_bytes(label: str, p: Path) -> bytes:
         raise LogFormatError(f"{label}: a zip archive (it may hold several files); extract the CSV and read that")
     for magic, kind in _COMPRESSED:
         if raw.startswith(magic):
-            import bz2
-            import gzip
-            import lzma
+            import bz2  # the decompressors: loaded for a compressed file only (start-up of the CLI)
+            import gzip  # (as above)
+            import lzma  # (as above)
 
             try:
                 return {"gzip": gzip.decompress, "bz2": bz2.decompress, "xz": lzma.decompress}[kind](raw)
