@@ -20,9 +20,9 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid.constants import PWM_LIMIT
 from pneusid.errors import ParameterError
-from pneusid.ident.data import DETREND_KINDS, as_pair, remove_trend
+from pneusid.ident.data import DETREND_KINDS, as_pair, check_figure_options, remove_trend
 from pneusid.ident.result import IdentifiedModel
-from pneusid.ident.simulation import INITIAL_CONDITIONS, simulate
+from pneusid.ident.simulation import simulate
 from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, polynomial_figures
 from pneusid.model import as_model
 
@@ -125,9 +125,7 @@ def assess(model: Any, u: Any, y: Any = None, *, detrend: str | None = None,
     m = as_model(model)
     uu, yy = _as_data(u, y)
     v.choice(detrend, "detrend", _DETRENDS)
-    v.choice(initial, "initial", INITIAL_CONDITIONS)
-    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    max_lag = v.integer(max_lag, "max_lag", minimum=1)
+    prediction_horizon, max_lag = check_figure_options(prediction_horizon, initial, max_lag)
     if isinstance(model, IdentifiedModel):
         uu, yy = model.deviations(uu, yy)
     else:

@@ -48,7 +48,8 @@ import scipy.signal
 from pneusid import _validate as v
 from pneusid.errors import ParameterError, ParameterTypeError
 from pneusid.ident.data import (
-    check_excitation,
+    check_figure_options,
+    check_records,
     estimation_and_validation,
     is_iddata,
     is_runlog,
@@ -58,7 +59,7 @@ from pneusid.ident.data import (
 from pneusid.ident.least_squares import first_row, increments, solve_regression
 from pneusid.ident.pem import LinearBlock, check_orders, check_size, jacobian_covariance, pem_fit
 from pneusid.ident.result import IdentifiedModel
-from pneusid.ident.simulation import INITIAL_CONDITIONS, one_step_errors, predict, simulate
+from pneusid.ident.simulation import one_step_errors, predict, simulate
 from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, polynomial_figures
 from pneusid.model import InputNonlinearity, Offsets, PolynomialModel
 
@@ -298,12 +299,8 @@ def hammerstein(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any =
     if not integrator and na == 0 and linear == "arx":
         raise ParameterError("na must be an integer >= 1 for an ARX block without an integrator; got 0")
     v.choice(linear, "linear", LINEAR_BLOCKS)
-    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    v.choice(initial, "initial", INITIAL_CONDITIONS)
-    max_lag = v.integer(max_lag, "max_lag", minimum=1)
-    check_excitation(data.u, data.y, "data")
-    if val_pair is not None:
-        check_excitation(*val_pair, "validation")
+    prediction_horizon, max_lag = check_figure_options(prediction_horizon, initial, max_lag)
+    check_records(data, val_pair)
     trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
     nl = _Nonlinearity(ud, deadband)

@@ -196,6 +196,45 @@ def model_units(data: Data) -> dict:
     return out
 
 
+#: The free run's initial conditions (:func:`pneusid.ident.simulation.simulate`'s ``initial``).
+INITIAL_CONDITIONS = ("estimate", "zero", "data")
+
+
+def check_figure_options(prediction_horizon: Any, initial: Any, max_lag: Any) -> tuple[int, int]:
+    """The figures' options every estimator takes, checked once at its edge.
+
+    Parameters
+    ----------
+    prediction_horizon : int
+        k of the k-step prediction fit (>= 1).
+    initial : str or None
+        The free run's initial conditions, one of :data:`INITIAL_CONDITIONS`; None for a
+        structure whose free run has no such choice (a NARX starts from measured outputs).
+    max_lag : int
+        Lags of the residual tests (>= 1).
+
+    Returns
+    -------
+    (prediction_horizon, max_lag) : tuple of int
+
+    Raises
+    ------
+    ParameterError, ParameterTypeError
+        Naming the option.
+    """
+    horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
+    if initial is not None:
+        v.choice(initial, "initial", INITIAL_CONDITIONS)
+    return horizon, v.integer(max_lag, "max_lag", minimum=1)
+
+
+def check_records(data: Any, val_pair: tuple[np.ndarray, np.ndarray] | None) -> None:
+    """:func:`check_excitation` of the estimation data and, when given, the validation pair."""
+    check_excitation(data.u, data.y, "data")
+    if val_pair is not None:
+        check_excitation(*val_pair, "validation")
+
+
 def check_excitation(u: np.ndarray, y: np.ndarray, name: str) -> None:
     """Refuse a constant input (not persistently exciting) or a constant output (nothing to fit).
 

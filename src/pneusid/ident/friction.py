@@ -56,10 +56,17 @@ import scipy.signal
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
-from pneusid.ident.data import check_excitation, estimation_and_validation, is_iddata, is_runlog, model_units, trend_of
+from pneusid.ident.data import (
+    check_figure_options,
+    check_records,
+    estimation_and_validation,
+    is_iddata,
+    is_runlog,
+    model_units,
+    trend_of,
+)
 from pneusid.ident.pem import jacobian_covariance
 from pneusid.ident.result import IdentifiedModel
-from pneusid.ident.simulation import INITIAL_CONDITIONS
 from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, figures_of
 from pneusid.model import Offsets, PolynomialModel
 
@@ -397,12 +404,8 @@ def friction_integrator(u: Any, y: Any = None, nb: Any = 1, ts_s: Any = None, *,
         raise ParameterTypeError("friction_integrator(data, ...): with a RunLog or IdData pass nb by keyword")
     data, val_pair = estimation_and_validation(u, y, ts_s, validation, split)
     nb = v.integer(nb, "nb", minimum=1)
-    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    v.choice(initial, "initial", INITIAL_CONDITIONS)
-    max_lag = v.integer(max_lag, "max_lag", minimum=1)
-    check_excitation(data.u, data.y, "data")
-    if val_pair is not None:
-        check_excitation(*val_pair, "validation")
+    prediction_horizon, max_lag = check_figure_options(prediction_horizon, initial, max_lag)
+    check_records(data, val_pair)
     n_theta = nb + 5
     if data.u.shape[0] < 10 * n_theta:
         raise IdentificationError(f"data: {data.u.shape[0]} samples are too few for a friction integrator with "

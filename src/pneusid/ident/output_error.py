@@ -59,6 +59,7 @@ from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
 from pneusid.ident.data import (
     check_excitation,
+    check_figure_options,
     estimation_and_validation,
     is_iddata,
     is_runlog,
@@ -77,7 +78,7 @@ from pneusid.ident.pem import (
 )
 from pneusid.ident.regression import arx
 from pneusid.ident.result import IdentifiedModel
-from pneusid.ident.simulation import INITIAL_CONDITIONS, impulse_response, simulate
+from pneusid.ident.simulation import impulse_response, simulate
 from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, polynomial_figures
 from pneusid.model import Offsets, PolynomialModel
 
@@ -669,9 +670,7 @@ def oe(u: Any, y: Any = None, nf: Any = None, nb: Any = None, nk: Any = None, ts
         raise ParameterTypeError("oe(log, ...): with a RunLog or IdData pass nf, nb, nk by keyword")
     data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
     nf, nb, nk, integrator = check_orders(nf, nb, nk, integrator)
-    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    v.choice(initial, "initial", INITIAL_CONDITIONS)
-    max_lag = v.integer(max_lag, "max_lag", minimum=1)
+    prediction_horizon, max_lag = check_figure_options(prediction_horizon, initial, max_lag)
     block = LinearBlock(nf, nb, nk, integrator)
     check_size(data.u.shape[0], block.size, "data")
     check_excitation(data.u, data.y, "data")

@@ -53,7 +53,8 @@ import scipy.linalg
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
 from pneusid.ident.data import (
-    check_excitation,
+    check_figure_options,
+    check_records,
     estimation_and_validation,
     is_iddata,
     is_runlog,
@@ -370,11 +371,8 @@ def narx(u: Any, y: Any = None, ts_s: Any = None, *, ylag: int = 2, xlag: int = 
     if criterion == "simulation" and val_pair is None and terms_from is None:
         raise ParameterError("criterion='simulation' chooses the number of terms by the free run on validation "
                              "data; pass validation= or split=")
-    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    max_lag = v.integer(max_lag, "max_lag", minimum=1)
-    check_excitation(data.u, data.y, "data")
-    if val_pair is not None:
-        check_excitation(*val_pair, "validation")
+    prediction_horizon, max_lag = check_figure_options(prediction_horizon, None, max_lag)
+    check_records(data, val_pair)
     k0 = max(ylag, xlag)
     for name, n in (("data", data.u.shape[0]), ("validation", None if val_pair is None else val_pair[0].shape[0])):
         if n is not None and n - k0 <= 2 * max_terms:

@@ -41,10 +41,18 @@ import scipy.linalg
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
-from pneusid.ident.data import check_excitation, estimation_and_validation, is_iddata, is_runlog, model_units, trend_of
+from pneusid.ident.data import (
+    check_excitation,
+    check_figure_options,
+    estimation_and_validation,
+    is_iddata,
+    is_runlog,
+    model_units,
+    trend_of,
+)
 from pneusid.ident.least_squares import first_row, increments, solve_regression
 from pneusid.ident.result import IdentifiedModel
-from pneusid.ident.simulation import INITIAL_CONDITIONS, one_step_errors, predict, simulate
+from pneusid.ident.simulation import one_step_errors, predict, simulate
 from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, polynomial_figures
 from pneusid.model import Offsets, PolynomialModel
 
@@ -233,9 +241,7 @@ def arx(u: Any, y: Any = None, na: Any = None, nb: Any = None, nk: Any = None,
     na = v.integer(na, "na", minimum=0 if integrator else 1)
     nb = v.integer(nb, "nb", minimum=1)
     nk = v.integer(nk, "nk", minimum=0)
-    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    v.choice(initial, "initial", INITIAL_CONDITIONS)
-    max_lag = v.integer(max_lag, "max_lag", minimum=1)
+    prediction_horizon, max_lag = check_figure_options(prediction_horizon, initial, max_lag)
     uu, yy = data.u, data.y
 
     orders = f"na={na}, nb={nb}, nk={nk}" + (" with an integrator" if integrator else "")

@@ -17,15 +17,11 @@ import numpy as np
 from pneusid import _validate as v
 from pneusid._lfilter import lfilter
 from pneusid.errors import ParameterError, ParameterTypeError
-from pneusid.ident.data import as_pair, as_signal
+from pneusid.ident.data import INITIAL_CONDITIONS, as_pair, as_signal
 from pneusid.ident.least_squares import TSQR_BLOCK_ROWS, r_factor_blocked
 from pneusid.model import polynomials
 
 __all__ = ["simulate", "predict"]
-
-#: The free run's initial conditions (:func:`simulate`'s ``initial``).
-INITIAL_CONDITIONS = ("estimate", "zero", "data")
-
 
 # An impulse response that has decayed below this (relative to its peak) is
 # taken as zero from there on: the rest would only be subnormal numbers, whose

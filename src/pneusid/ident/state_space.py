@@ -41,8 +41,15 @@ from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
 from pneusid.ident.output_error import OeResult, estimate_oe, numerator_for
 from pneusid.ident.pem import LinearBlock, check_size
-from pneusid.ident.data import check_excitation, estimation_and_validation, is_iddata, is_runlog, trend_of
-from pneusid.ident.simulation import INITIAL_CONDITIONS, simulate_arrays
+from pneusid.ident.data import (
+    check_figure_options,
+    check_records,
+    estimation_and_validation,
+    is_iddata,
+    is_runlog,
+    trend_of,
+)
+from pneusid.ident.simulation import simulate_arrays
 from pneusid.ident.validation import DEFAULT_MAX_LAG, fit_percent
 
 __all__ = ["SsResult", "N4sidEstimate", "n4sid", "ss"]
@@ -257,9 +264,7 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts_s: Any = None, *, orders: 
     if (is_runlog(u) or is_iddata(u)) and y is not None and not hasattr(y, "__len__"):
         raise ParameterTypeError("ss(log, ...): with a RunLog or IdData pass the order by keyword")
     data, val_pair = estimation_and_validation(u, y, v.renamed(ts_s, "ts_s", ts, "ts"), validation, split)
-    prediction_horizon = v.integer(prediction_horizon, "prediction_horizon", minimum=1)
-    v.choice(initial, "initial", INITIAL_CONDITIONS)
-    max_lag = v.integer(max_lag, "max_lag", minimum=1)
+    prediction_horizon, max_lag = check_figure_options(prediction_horizon, initial, max_lag)
     if isinstance(order, str):
         if order != "auto":
             raise ParameterError(f"order must be an integer >= 1 or 'auto'; got {order!r}")
@@ -268,9 +273,7 @@ def ss(u: Any, y: Any = None, order: Any = "auto", ts_s: Any = None, *, orders: 
             raise ParameterError("orders must name at least one order >= 1; got none")
     else:
         candidates = np.array([v.integer(order, "order", minimum=1)])
-    check_excitation(data.u, data.y, "data")
-    if val_pair is not None:
-        check_excitation(*val_pair, "validation")
+    check_records(data, val_pair)
     check_size(data.u.shape[0], 2 * int(candidates.max()) + 1, "data")
     trend = trend_of(data.u, data.y, detrend)
     ud, yd = trend.remove(data.u, data.y)
