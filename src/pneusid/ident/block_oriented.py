@@ -47,15 +47,8 @@ import scipy.signal
 
 from pneusid import _validate as v
 from pneusid.errors import ParameterError, ParameterTypeError
-from pneusid.ident.data import (
-    check_figure_options,
-    check_records,
-    estimation_and_validation,
-    is_iddata,
-    is_runlog,
-    model_units,
-    trend_of,
-)
+from pneusid.ident.data import (check_figure_options, check_records, estimation_and_validation, is_iddata, is_runlog,
+    model_units, trend_of)
 from pneusid.ident.least_squares import first_row, increments, solve_regression
 from pneusid.ident.pem import LinearBlock, check_orders, check_size, jacobian_covariance, pem_fit
 from pneusid.ident.result import IdentifiedModel

@@ -57,15 +57,8 @@ from threadpoolctl import threadpool_limits
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
-from pneusid.ident.data import (
-    check_excitation,
-    check_figure_options,
-    estimation_and_validation,
-    is_iddata,
-    is_runlog,
-    model_units,
-    trend_of,
-)
+from pneusid.ident.data import (check_excitation, check_figure_options, estimation_and_validation, is_iddata,
+    is_runlog, model_units, trend_of)
 from pneusid.ident.pem import (
     MAX_EVALUATIONS,
     TOLERANCE,

@@ -52,15 +52,8 @@ import scipy.linalg
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
-from pneusid.ident.data import (
-    check_figure_options,
-    check_records,
-    estimation_and_validation,
-    is_iddata,
-    is_runlog,
-    model_units,
-    trend_of,
-)
+from pneusid.ident.data import (check_figure_options, check_records, estimation_and_validation, is_iddata, is_runlog,
+    model_units, trend_of)
 from pneusid.ident.result import IdentifiedModel
 from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, figures_of
 from pneusid.model import Offsets, PolynomialModel

@@ -41,15 +41,8 @@ import scipy.linalg
 
 from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterTypeError
-from pneusid.ident.data import (
-    check_excitation,
-    check_figure_options,
-    estimation_and_validation,
-    is_iddata,
-    is_runlog,
-    model_units,
-    trend_of,
-)
+from pneusid.ident.data import (check_excitation, check_figure_options, estimation_and_validation, is_iddata,
+    is_runlog, model_units, trend_of)
 from pneusid.ident.least_squares import first_row, increments, solve_regression
 from pneusid.ident.result import IdentifiedModel
 from pneusid.ident.simulation import one_step_errors, predict, simulate

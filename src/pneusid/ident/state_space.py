@@ -41,14 +41,8 @@ from pneusid import _validate as v
 from pneusid.errors import IdentificationError, ParameterError, ParameterTypeError
 from pneusid.ident.output_error import OeResult, estimate_oe, numerator_for
 from pneusid.ident.pem import LinearBlock, check_size
-from pneusid.ident.data import (
-    check_figure_options,
-    check_records,
-    estimation_and_validation,
-    is_iddata,
-    is_runlog,
-    trend_of,
-)
+from pneusid.ident.data import (check_figure_options, check_records, estimation_and_validation, is_iddata, is_runlog,
+    trend_of)
 from pneusid.ident.simulation import simulate_arrays
 from pneusid.ident.validation import DEFAULT_MAX_LAG, fit_percent
 
