@@ -362,8 +362,8 @@ CASES = [
      r"0\.01 s"),
     ("simulate-rig-other-ts", ["simulate", "--gains", "{root}/gains.json", "--plant", "rig", "--rig",
                                "{root}/slow.rig.json"],
-     r"--rig .*slow\.rig\.json: the twin samples at Ts = 0\.02 s but --gains .*gains\.json was designed at "
-     r"Ts = 0\.01 s"),
+     r"--gains .*gains\.json cannot run on --rig .*slow\.rig\.json: the design samples at Ts = 0\.01 s and the "
+     r"twin slow\.rig\.json at 0\.02 s"),
     ("rig-calibrate-payload-on-0kg", ["rig", "calibrate", "{root}/data/" + ID_LOG, "--params",
                                       "payload_friction_n_per_n", "-o", "{root}/r.json"],
      r"payload_friction_n_per_n cannot be determined from these logs: it acts only on a horizontal log with a "

@@ -156,3 +156,39 @@ def test_design_says_whether_each_feature_at_its_defaults_is_worse_than_plain_an
             assert f"  - {name}: " in text
     else:
         assert "no worse in any case" in text
+
+
+def test_a_design_of_another_plant_is_not_run_on_the_twin(tmp_path, capsys):
+    # a positioning rig at 1 kHz driven in volts (the EMPS benchmark's kind): a valid design for that
+    # plant, which the 10 ms pneumatic twin in PWM counts would run meaninglessly
+    import numpy as np
+
+    from pneusid.errors import ParameterError
+    from pneusid.fitness import twin_mismatch
+    from pneusid.ident.modelfile import PAPER_EQ1
+    from pneusid.model import PolynomialModel
+
+    a = np.convolve([1.0, -1.0], [1.0, -0.9978])
+    fast = PolynomialModel(a, [0.0, 3.7e-4], 0.001, input_unit="V")
+    volts = PolynomialModel(PAPER_EQ1.a, PAPER_EQ1.b, PAPER_EQ1.ts_s, input_unit="V")
+    g_fast = design_gains(fast, lam=0.99, n1=5, observer_poles=[0.9, 0.9])
+    g_volts = design_gains(volts, lam=0.95, n1=2)
+    assert twin_mismatch(g_fast) == "the design samples at Ts = 0.001 s and the twin paper_twin.rig.json at 0.01 s"
+    assert twin_mismatch(g_volts) == "the model's input is in 'V' and the twin paper_twin.rig.json takes PWM counts"
+    assert twin_mismatch(design_gains(PAPER_EQ1, lam=0.95, n1=2)) is None
+    with pytest.raises(ParameterError, match=r"designs\[0\] cannot run on the twin: the design samples at Ts = 0\.001"):
+        check_load_cases([g_fast])
+    # the batched loop refuses a law at another sample time whatever it is given as
+    from pneusid import montecarlo as mc
+
+    with pytest.raises(ParameterError, match=r"designs\[0\] was designed at Ts = 0\.001 s but the twin samples at "
+                                             r"Ts = 0\.01 s"):
+        mc.evaluate_scenarios([(g_fast.design, g_fast.observer)], mc.ScenarioSet(n_draws=1), duration_s=1.0)
+    # the command line designs it and says why the load cases were not run
+    model = write_model(tmp_path / "fast.json", fast)
+    assert main(["design", "--model", str(model), "--lam", "0.99", "--n1", "5", "--observer-poles", "0.9", "0.9",
+                 "-o", str(tmp_path / "g.json")]) == 0
+    out = capsys.readouterr().out
+    assert "saturation ±255 V" in out
+    assert ("load cases: not run: the design samples at Ts = 0.001 s and the twin paper_twin.rig.json at 0.01 s; "
+            "give --rig a twin of the plant the model is of, or --no-load-cases") in out

@@ -73,7 +73,7 @@ _EXPORTS = {
     ),
     "pneusid.fitness": (
         "DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases",
-        "NO_WORSE_IAE_RATIO", "NO_WORSE_ESS_POINTS", "NO_WORSE_DRAWS", "FeatureCost", "features_text",
+        "twin_of", "twin_mismatch", "NO_WORSE_IAE_RATIO", "NO_WORSE_ESS_POINTS", "NO_WORSE_DRAWS", "FeatureCost", "features_text",
         "plain_of", "compare_with_plain"
     ),
     "pneusid.robustness": (

@@ -29,14 +29,16 @@ import pandas as pd
 from pneusid import _validate as v
 from pneusid import montecarlo as mc
 from pneusid.errors import ParameterError
-from pneusid.gains import build_gains
+from pneusid.gains import Gains, build_gains
 from pneusid.loadcases import LOAD_CASES, compare_designs
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, reached_setpoint
+from pneusid.model import PolynomialModel
 from pneusid.observer import design_observer
 from pneusid.rig import PAPER_TWIN_FILE, read_rig
 from pneusid.rig.parameters import RigParameters
 
-__all__ = ["DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases",
+__all__ = ["DEFAULT_STEP_MM", "DEFAULT_DURATION_S", "CaseFitness", "LoadCaseVerdict", "check_load_cases", "twin_of",
+           "twin_mismatch",
            "NO_WORSE_IAE_RATIO", "NO_WORSE_ESS_POINTS", "NO_WORSE_DRAWS", "FeatureCost", "features_text",
            "plain_of", "compare_with_plain"]
 
@@ -146,6 +148,49 @@ class LoadCaseVerdict:
                            "settling_time_s": c.settling_time_s, "iae_mm_s": c.iae_mm_s} for c in self.cases]}
 
 
+#: The twin's command unit: a model's default input unit, the rig's PWM counts.
+TWIN_INPUT_UNIT = PolynomialModel.input_unit
+
+
+def twin_of(rig=None) -> tuple[RigParameters, str]:
+    """The twin's parameters and its name: `rig` a RigFile, RigParameters or path, None the shipped one."""
+    if rig is None or not isinstance(rig, RigParameters) and not hasattr(rig, "parameters"):
+        rig_file = read_rig(PAPER_TWIN_FILE if rig is None else rig)
+        return rig_file.parameters, rig_file.path.name
+    if isinstance(rig, RigParameters):
+        return rig, "the given twin"
+    return rig.parameters, rig.path.name
+
+
+def twin_mismatch(gains, rig=None) -> str | None:
+    """Why `gains` cannot run on the twin, or None: the twin runs a design of its own rig only.
+
+    A model identified on another plant (the EMPS benchmark's 1 ms, volts) designs a valid law for
+    that plant, but the pneumatic twin at 10 ms and PWM counts would run it meaninglessly: its
+    load cases would all report "not fit" for a reason that has nothing to do with the design.
+
+    Parameters
+    ----------
+    gains : pneusid.gains.Gains
+    rig : keyword, as :func:`check_load_cases`
+
+    Returns
+    -------
+    str or None
+        The reason, naming both sample times or both units.
+    """
+    return _mismatch(gains, *twin_of(rig))
+
+
+def _mismatch(gains, params: RigParameters, twin: str) -> str | None:
+    ts, unit = float(gains.design.ts_s), gains.model.input_unit
+    if abs(ts - params.ts_s) > 1e-9 * params.ts_s:
+        return f"the design samples at Ts = {ts:g} s and the twin {twin} at {params.ts_s:g} s"
+    if unit != TWIN_INPUT_UNIT:
+        return f"the model's input is in {unit!r} and the twin {twin} takes {TWIN_INPUT_UNIT}"
+    return None
+
+
 def check_load_cases(
     designs,
     *,
@@ -193,13 +238,11 @@ def check_load_cases(
     >>> verdict.fit, verdict.cases[0].case
     (True, '0 kg horizontal')
     """
-    if rig is None or not isinstance(rig, RigParameters) and not hasattr(rig, "parameters"):
-        rig_file = read_rig(PAPER_TWIN_FILE if rig is None else rig)
-        params, twin = rig_file.parameters, rig_file.path.name
-    elif isinstance(rig, RigParameters):
-        params, twin = rig, "the given twin"
-    else:
-        params, twin = rig.parameters, rig.path.name
+    params, twin = twin_of(rig)
+    for i, g in enumerate(designs if isinstance(designs, (list, tuple)) else ()):
+        reason = _mismatch(g, params, twin) if isinstance(g, Gains) else None
+        if reason is not None:
+            raise ParameterError(f"designs[{i}] cannot run on the twin: {reason}")
     v.instance(options, "options", MetricOptions)
     scenarios = mc.ScenarioSet(load_cases=load_cases, rig=params, n_draws=1)
     ev = mc.evaluate_scenarios(list(designs), scenarios, step_mm=step_mm, duration_s=duration_s, options=options,

@@ -423,7 +423,9 @@ def _as_controller(item, name: str):
         f"(PfcDesign, ObserverDesign) pair; got {v.describe(item)}")
 
 
-def _law_arrays(controllers, name: str = "controllers") -> _LawArrays:
+def _law_arrays(controllers, name: str = "controllers", *, ts_s: float | None = None,
+                where: str = "the twin") -> _LawArrays:
+    """The controllers' laws stacked for the batched loop; with `ts_s`, each must sample at it."""
     if isinstance(controllers, _LawArrays):
         return controllers
     if isinstance(controllers, (str, bytes)) or not isinstance(controllers, Sequence):
@@ -445,6 +447,13 @@ def _law_arrays(controllers, name: str = "controllers") -> _LawArrays:
             raise ParameterError(
                 f"{name}[{i}] has {c.n_states} states and {name}[0] {n}; one batch runs "
                 "controllers of one order")
+        if ts_s is not None and abs(c.ts_s - ts_s) > 1e-9 * ts_s:
+            # a law runs at the sample time it was designed for: its gains and observer mean
+            # nothing at another (a 1 ms design on a 10 ms twin)
+            raise ParameterError(
+                f"{name}[{i}] was designed at Ts = {c.ts_s:g} s but {where} samples at Ts = {ts_s:g} s; run "
+                "a design on the twin of its own rig (identify and design at the twin's sample time, or "
+                "calibrate a twin of the rig the design is for)")
         if c.u_limit > PWM_LIMIT:
             raise ParameterError(
                 f"{name}[{i}].u_limit must be <= {PWM_LIMIT:g} PWM counts, the rig's command "
@@ -616,7 +625,7 @@ def closed_loop_batch(
     ((2, 200), True)
     """
     v.instance(rig, "rig", BatchRig)
-    L = _law_arrays(controllers)
+    L = _law_arrays(controllers, ts_s=rig.ts_s, where="the batched rig")
     m = rig.n_rigs
     if L.beta.size != m:
         raise ParameterError(f"controllers must hold one controller per rig ({m}); got {L.beta.size}")
@@ -1004,7 +1013,7 @@ def evaluate_checked(designs, scenarios: ScenarioSet, setpoint_mm: np.ndarray, *
     pneusid.errors.ParameterError, pneusid.errors.ParameterTypeError
         Bad designs (as :func:`evaluate_scenarios`), or both `executor` and `client`.
     """
-    law_all = _law_arrays(designs, "designs")
+    law_all = _law_arrays(designs, "designs", ts_s=scenarios.rig.ts_s, where="the twin")
     n_designs = law_all.beta.size
     n_sc = len(scenarios)
     chunks = _chunks(n_designs * n_sc, chunk_size)

@@ -76,8 +76,12 @@ def _design(args: argparse.Namespace) -> int:
             f"design lambda = {design.lam:g}, n1 = {n1} on {args.model} refused: " + "; ".join(verdict.reasons)
             + "; choose another lambda/n1 (pneusid tune), or --force to write it marked unsafe"
         )
-    cases = cost = None
+    cases = cost = not_run = None
     if case_options is not None and verdict.safe:  # an unsafe design is not run on the twin
+        from pneusid.fitness import twin_mismatch
+
+        not_run = twin_mismatch(gains, args.rig)
+    if case_options is not None and verdict.safe and not_run is None:
         from pneusid.fitness import check_load_cases, compare_with_plain, features_text
 
         (cases,) = check_load_cases([gains], rig=args.rig, options=case_options)
@@ -106,6 +110,7 @@ def _design(args: argparse.Namespace) -> int:
             "verdict": {"status": verdict.status, "reasons": list(verdict.reasons), "forced": gains.forced,
                         "thresholds": limits},
             "load_cases": None if cases is None else cases.as_dict(),
+            "load_cases_not_run": not_run,
             "against_plain_pfco": None if cost is None else {
                 "features": cost.features, "no_worse": cost.no_worse, "n_draws": cost.n_draws,
                 "cases": cost.table.to_dict("records")},
@@ -116,7 +121,7 @@ def _design(args: argparse.Namespace) -> int:
         n2_text = "" if design.n2 is None else f", n2 = {design.n2}"
         what = "offset-free PFC-O" if observer.disturbance else "PFC-O"
         print(f"{what} design for {args.model} ({design.form} realisation, Ts = {design.ts_s:g} s)")
-        print(f"  lambda = {design.lam:g}, n1 = {design.n1}{n2_text}, saturation ±{u_limit:g} PWM counts")
+        print(f"  lambda = {design.lam:g}, n1 = {design.n1}{n2_text}, saturation ±{u_limit:g} {gains.model.input_unit}")
         print(f"  K = [{', '.join(f'{v:.6g}' for v in design.K)}]")
         print(f"  beta = {design.beta:.6g}")
         print(f"  closed-loop poles eig(A - B K) = {common.poles_text(design.closed_loop_poles)}")
@@ -137,6 +142,9 @@ def _design(args: argparse.Namespace) -> int:
         for line in common.margins_lines(robustness) + common.verdict_lines(verdict, forced=gains.forced,
                                                                           load_cases=cases):
             print(line)
+        if not_run is not None:
+            print(f"  load cases: not run: {not_run}; give --rig a twin of the plant the model is of, or "
+                  "--no-load-cases")
         if cost is not None:
             for line in cost.lines():
                 print(f"  {line}")

@@ -126,14 +126,17 @@ def _simulate(args: argparse.Namespace) -> int:
         from pneusid.ident.modelfile import require_rig_output_unit
 
         require_rig_output_unit(gains.model.output_unit, f"--gains {args.gains}", doing="the rig twin")
-        plant = Rig.from_file(args.rig or PAPER_TWIN_FILE, seed=seed)
-        if abs(plant.ts_s - gains.design.ts_s) > 1e-9 * gains.design.ts_s:
+        from pneusid.fitness import twin_mismatch
+
+        reason = twin_mismatch(gains, args.rig)
+        if reason is not None:
             from pneusid.errors import ParameterError
 
             raise ParameterError(
-                f"--rig {args.rig or PAPER_TWIN_FILE}: the twin samples at Ts = {plant.ts_s:g} s but --gains "
-                f"{args.gains} was designed at Ts = {gains.design.ts_s:g} s; design for the rig's sample time "
-                "(identify and design on its logs) or calibrate the twin at the design's")
+                f"--gains {args.gains} cannot run on --rig {args.rig or PAPER_TWIN_FILE}: {reason}; design for the "
+                "rig's sample time and command (identify and design on its logs) or calibrate a twin of the "
+                "plant the design is for")
+        plant = Rig.from_file(args.rig or PAPER_TWIN_FILE, seed=seed)
     r = single_step(step, duration_s=duration, ts_s=plant.ts_s, initial_mm=start)
     if not args.force_unsafe:
         from pneusid.gains import refuse_unsafe
