@@ -253,3 +253,26 @@ def test_a_model_not_in_mm_is_refused_by_design_simulate_and_codegen(tmp_path, c
     assert main(["codegen", "--gains", str(bad), "-o", str(tmp_path / "x.h")]) == 2
     assert "the model's output is in 'um', expected mm" in capsys.readouterr().err
     assert not (tmp_path / "x.h").exists()
+
+
+def test_a_model_commanded_in_volts_is_refused_by_codegen(tmp_path, capsys):
+    # the C header saturates at ±255 PWM counts: a drive commanded in volts would be flashed with a 255 V limit
+    from pneusid.cli import main
+
+    y_mm = scipy.signal.lfilter([0.0, 0.05], [1.0, -0.95], U)
+    csv_path = tmp_path / "drive.csv"
+    csv_path.write_text("u,pos\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(U, y_mm)))
+    fit = ["--na", "1", "--nb", "1", "--nk", "1", "--ts", "0.01", "--output-unit", "mm"]
+    for unit in ("V", "PWM"):
+        assert main(["identify", str(csv_path), "--input-col", "u", "--output-col", "pos", "--input-unit", unit,
+                     *fit, "-o", str(tmp_path / f"{unit}.json"), "--json"]) == 0
+        assert main(["design", "--lam", "0.95", "--n1", "2", "--observer-poles", "0.3", "--no-load-cases",
+                     "--model", str(tmp_path / f"{unit}.json"), "-o", str(tmp_path / f"g_{unit}.json")]) == 0
+    capsys.readouterr()
+    assert main(["codegen", "--gains", str(tmp_path / "g_V.json"), "-o", str(tmp_path / "v.h")]) == 2
+    err = capsys.readouterr().err
+    assert "g_V.json: the model's input is in 'V', expected PWM counts (the rig's command, in which the C header " \
+           "works" in err and "--input-unit PWM" in err
+    assert not (tmp_path / "v.h").exists()
+    assert main(["codegen", "--gains", str(tmp_path / "g_PWM.json"), "-o", str(tmp_path / "pwm.h")]) == 0
+    assert (tmp_path / "pwm.h").is_file()

@@ -50,7 +50,8 @@ _EXPORTS = {
         "CRITERIA", "NarxResult", "narx", "StepVelocity", "assess", "step_velocity", "FIT_ACCEPT_PERCENT", "FIT_REJECT_PERCENT",
         "RESIDUAL_EFFECT_PERCENT", "RELATIVE_STD_LIMIT", "CONDITION_LIMIT", "STATUSES", "Check",
         "Verdict", "judge", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
-        "orders_of", "read_model", "write_model", "model_to_dict", "RIG_OUTPUT_UNIT", "require_rig_output_unit",
+        "orders_of", "read_model", "write_model", "model_to_dict", "RIG_OUTPUT_UNIT", "require_rig_output_unit", "RIG_INPUT_UNIT",
+        "require_rig_input_unit",
         "compare", "compare_figure", "resid_figure",
         "pole_zero_figure", "write_plots", "PLOT_FILES", "SsResult", "N4sidEstimate", "n4sid", "ss"
     ),

@@ -65,7 +65,7 @@ from pneusid.constants import DUTY_MAX
 from pneusid.errors import CodegenError, ParameterError, ParameterTypeError
 from pneusid.excitation import GUARD_CODES, GuardedPlayer
 from pneusid.gains import as_gains, read_gains, refuse_unsafe
-from pneusid.ident.modelfile import require_rig_output_unit
+from pneusid.ident.modelfile import require_rig_input_unit, require_rig_output_unit
 
 __all__ = ["REALS", "FAULT_CODES", "TEMPLATE", "EXCITATION_TEMPLATE", "c_header", "write_c_header",
            "excitation_header"]
@@ -227,7 +227,8 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
     UnsafeDesignError
         The gains' verdict is "unsafe" and `allow_unsafe` is False.
     DesignError
-        The gains' model output is not in mm (the unit of the header's fault limits).
+        The gains' model output is not in mm (the unit of the header's fault limits), or its input
+        not in PWM counts (the unit of its saturation and frozen-sensor threshold).
     CodegenError
         `prefix` is not a C identifier starting with a letter.
     ParameterError
@@ -263,6 +264,7 @@ def c_header(gains, *, prefix: str = "pfco", real: str = "double", allow_unsafe:
         refuse_unsafe(g, what="generate C", force="pneusid codegen --force-unsafe (allow_unsafe=True)")
     # the speed, jump, sensor and setpoint limits below are in mm: a model in another unit trips them
     require_rig_output_unit(g.model.output_unit, f"gains {g.path or '(object)'}", doing="the C header's fault limits")
+    require_rig_input_unit(g.model.input_unit, f"gains {g.path or '(object)'}", doing="the C header")
     if g.path is not None and Path(g.path).is_file():
         base = Path.cwd() if relative_to is None else Path(relative_to)
         shown = Path(os.path.relpath(Path(g.path).resolve(), base.resolve())).as_posix()

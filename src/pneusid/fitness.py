@@ -30,9 +30,9 @@ from pneusid import _validate as v
 from pneusid import montecarlo as mc
 from pneusid.errors import ParameterError
 from pneusid.gains import Gains, build_gains
+from pneusid.ident.modelfile import RIG_INPUT_UNIT
 from pneusid.loadcases import LOAD_CASES, compare_designs
 from pneusid.metrics import DEFAULT_METRIC_OPTIONS, MetricOptions, reached_setpoint
-from pneusid.model import PolynomialModel
 from pneusid.observer import design_observer
 from pneusid.rig import PAPER_TWIN_FILE, read_rig
 from pneusid.rig.parameters import RigParameters
@@ -148,10 +148,6 @@ class LoadCaseVerdict:
                            "settling_time_s": c.settling_time_s, "iae_mm_s": c.iae_mm_s} for c in self.cases]}
 
 
-#: The twin's command unit: a model's default input unit, the rig's PWM counts.
-TWIN_INPUT_UNIT = PolynomialModel.input_unit
-
-
 def twin_of(rig=None) -> tuple[RigParameters, str]:
     """The twin's parameters and its name: `rig` a RigFile, RigParameters or path, None the shipped one."""
     if rig is None or not isinstance(rig, RigParameters) and not hasattr(rig, "parameters"):
@@ -186,8 +182,8 @@ def _mismatch(gains, params: RigParameters, twin: str) -> str | None:
     ts, unit = float(gains.design.ts_s), gains.model.input_unit
     if abs(ts - params.ts_s) > 1e-9 * params.ts_s:
         return f"the design samples at Ts = {ts:g} s and the twin {twin} at {params.ts_s:g} s"
-    if unit != TWIN_INPUT_UNIT:
-        return f"the model's input is in {unit!r} and the twin {twin} takes {TWIN_INPUT_UNIT}"
+    if unit != RIG_INPUT_UNIT:
+        return f"the model's input is in {unit!r} and the twin {twin} takes {RIG_INPUT_UNIT}"
     return None
 
 

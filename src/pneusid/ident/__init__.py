@@ -80,7 +80,7 @@ _EXPORTS = {
                 "CONDITION_LIMIT", "STATUSES", "Check", "Verdict", "judge"),
     "modelfile": ("FORMAT", "VERSION", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict",
                   "orders_of", "read_model", "write_model", "model_to_dict", "RIG_OUTPUT_UNIT",
-                  "require_rig_output_unit"),
+                  "require_rig_output_unit", "RIG_INPUT_UNIT", "require_rig_input_unit"),
     "plot": ("compare_figure", "resid_figure", "pole_zero_figure", "write_plots", "PLOT_FILES"),
 }
 #: Modules reachable as attributes but not re-exported (their names are generic: ``load``, ``search``).

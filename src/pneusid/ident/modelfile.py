@@ -45,10 +45,13 @@ from pneusid.ident.verdict import Verdict
 from pneusid.model import ComposedModel, InputNonlinearity, Offsets, PolynomialModel, as_model
 
 __all__ = ["FORMAT", "VERSION", "READABLE_VERSIONS", "ModelFile", "PAPER_EQ1", "figures_to_dict", "orders_of", "read_model", "write_model",
-           "model_to_dict", "RIG_OUTPUT_UNIT", "require_rig_output_unit"]
+           "model_to_dict", "RIG_OUTPUT_UNIT", "require_rig_output_unit", "RIG_INPUT_UNIT", "require_rig_input_unit"]
 
 #: The unit of the rig's position, in which design, the twin and the C header's limits work.
 RIG_OUTPUT_UNIT = "mm"
+#: The unit of the rig's command (a model's default input unit): the twin and the C header's
+#: saturation and frozen-sensor threshold are in it.
+RIG_INPUT_UNIT = PolynomialModel.input_unit
 
 FORMAT = "pneusid-model"
 VERSION = 2
@@ -445,6 +448,41 @@ def require_rig_output_unit(output_unit: str, where: str, *, doing: str) -> None
         raise DesignError(f"{where}: the model's output is in {output_unit!r}, expected {RIG_OUTPUT_UNIT} (the "
                           f"rig's position unit, in which {doing} works); identify it again with --output-unit "
                           "um (or m): positions are then stored in mm")
+
+
+def require_rig_input_unit(input_unit: str, where: str, *, doing: str) -> None:
+    """Refuse a model whose input is not the rig's PWM command before `doing` uses it.
+
+    The C header saturates at ±255 PWM counts and takes a reading for frozen while the command
+    stays at 100 PWM or more: a law for a drive commanded in volts would be flashed with a
+    255 V limit.
+
+    Parameters
+    ----------
+    input_unit : str
+        The model's input unit (``units.input`` of its file).
+    where : str
+        What names the model in the message.
+    doing : str, keyword-only
+        What refuses it.
+
+    Raises
+    ------
+    DesignError
+        `input_unit` is not :data:`RIG_INPUT_UNIT`.
+
+    Examples
+    --------
+    >>> require_rig_input_unit("PWM counts", "--gains g.json", doing="the C header")
+    >>> require_rig_input_unit("V", "--gains g.json", doing="the C header")
+    Traceback (most recent call last):
+    ...
+    pneusid.errors.DesignError: --gains g.json: the model's input is in 'V', expected PWM counts (the rig's command, in which the C header works: its saturation ±255, its frozen-sensor threshold); identify on the PWM command (--input-unit PWM)
+    """
+    if input_unit != RIG_INPUT_UNIT:
+        raise DesignError(f"{where}: the model's input is in {input_unit!r}, expected {RIG_INPUT_UNIT} (the rig's "
+                          f"command, in which {doing} works: its saturation ±255, its frozen-sensor threshold); "
+                          "identify on the PWM command (--input-unit PWM)")
 
 
 # --------------------------------------------------------------------------- helpers
