@@ -192,29 +192,20 @@ def _check_horizon(horizon: int, n_samples: int, label: str, which: str) -> int:
 def _read(path: str, args: argparse.Namespace, *, validation: bool = False):
     """IdData from a raw log (u_pwm -> position_mm) or, with --input-col/--output-col, from a CSV, .mat or .tdms
     (the validation data's columns renamed by --validate-input-col/--validate-output-col when given)."""
-    from pneusid.errors import LogFormatError, ParameterError
-    from pneusid.ident.iddata import from_log, read_data
+    from pneusid.errors import ParameterError
+    from pneusid.ident.iddata import COLUMN_OPTIONS, from_log, read_data
 
     if args.input_col is not None:
-        input_col, output_col, renamed = args.input_col, args.output_col, {}
-        if validation:
-            input_col = args.validate_input_col or input_col
-            output_col = args.validate_output_col or output_col
-            renamed = {f"--{o}": f"--validate-{o}" for o, given in (("input-col", args.validate_input_col),
-                                                                     ("output-col", args.validate_output_col))
-                       if given is not None}
-        try:
-            return read_data(path, input_col=input_col, output_col=output_col, ts_s=args.ts,
-                             time_col=args.time_col, time_unit=args.time_unit, input_unit=args.input_unit,
-                             output_unit=args.output_unit, sep=args.sep, skip_rows=args.skip_rows, group=args.group)
-        except LogFormatError as exc:
-            # the reader names the column by the option that usually gives it; here another one did
-            text = str(exc)
-            for option, typed in renamed.items():
-                text = text.replace(f"({option})", f"({typed})")
-            if text == str(exc):
-                raise
-            raise LogFormatError(text) from None
+        input_col, output_col, options = args.input_col, args.output_col, COLUMN_OPTIONS
+        if validation:  # the validation record's columns, when named otherwise, and the options that named them
+            if args.validate_input_col is not None:
+                input_col, options = args.validate_input_col, ("--validate-input-col", options[1])
+            if args.validate_output_col is not None:
+                output_col, options = args.validate_output_col, (options[0], "--validate-output-col")
+        return read_data(path, input_col=input_col, output_col=output_col, ts_s=args.ts,
+                         time_col=args.time_col, time_unit=args.time_unit, input_unit=args.input_unit,
+                         output_unit=args.output_unit, sep=args.sep, skip_rows=args.skip_rows, group=args.group,
+                         column_options=options)
     if Path(path).suffix.lower() in (".mat", ".tdms"):
         raise ParameterError(f"{path}: a {Path(path).suffix} file is foreign data: name its input and output with "
                              "--input-col and --output-col")

@@ -215,8 +215,12 @@ def _check_path(path: str | os.PathLike) -> Path:
     return p
 
 
-def _check_names(input_col: Any, output_col: Any) -> None:
-    for value, option in ((input_col, "--input-col"), (output_col, "--output-col")):
+#: The options that name the input and output columns, as the readers' messages name them.
+COLUMN_OPTIONS = ("--input-col", "--output-col")
+
+
+def _check_names(input_col: Any, output_col: Any, options: tuple[str, str]) -> None:
+    for value, option in zip((input_col, output_col), options):
         if not isinstance(value, str) or not value:
             raise LogFormatError(f"{option} must name a column; got {value!r}")
 
@@ -224,7 +228,7 @@ def _check_names(input_col: Any, output_col: Any) -> None:
 def read_data(path: str | os.PathLike, *, input_col: str, output_col: str, ts_s: float | None = None,
               time_col: str | None = None, time_unit: str = "s", input_unit: str | None = None,
               output_unit: str | None = None, sep: str | None = None, skip_rows: int | None = None,
-              group: str | None = None) -> IdData:
+              group: str | None = None, column_options: tuple[str, str] = COLUMN_OPTIONS) -> IdData:
     """Identification data from what a DAQ writes: a CSV, a MATLAB ``.mat`` or a LabVIEW ``.tdms`` file.
 
     The reader is chosen by the suffix: ``.mat`` (:func:`read_mat_data`), ``.tdms``
@@ -250,6 +254,9 @@ def read_data(path: str | os.PathLike, *, input_col: str, output_col: str, ts_s:
         CSV only: lines before the column row (default detected).
     group : str, keyword-only, optional
         TDMS only: the group holding the channels (needed when several have them).
+    column_options : (str, str), keyword-only
+        The options that named the input and output, for the messages (default
+        :data:`COLUMN_OPTIONS`; the validation data's own when they name theirs otherwise).
 
     Returns
     -------
@@ -273,14 +280,15 @@ def read_data(path: str | os.PathLike, *, input_col: str, output_col: str, ts_s:
                 raise ParameterError(f"--group applies to a .tdms file; {path} is a .mat file")
             return read_mat_data(path, input_col=input_col, output_col=output_col, ts_s=ts_s,
                                  time_col=time_col, time_unit=time_unit, input_unit=input_unit,
-                                 output_unit=output_unit)
+                                 output_unit=output_unit, column_options=column_options)
         return read_tdms_data(path, input_col=input_col, output_col=output_col, ts_s=ts_s, time_col=time_col,
-                              time_unit=time_unit, input_unit=input_unit, output_unit=output_unit, group=group)
+                              time_unit=time_unit, input_unit=input_unit, output_unit=output_unit, group=group,
+                              column_options=column_options)
     if group is not None:
         raise ParameterError(f"--group applies to a .tdms file; {path} is read as a CSV")
     return read_csv_data(path, input_col=input_col, output_col=output_col, ts_s=ts_s, time_col=time_col,
                          time_unit=time_unit, input_unit=input_unit, output_unit=output_unit, sep=sep,
-                         skip_rows=skip_rows)
+                         skip_rows=skip_rows, column_options=column_options)
 
 
 def _is_number(cell: str) -> bool:
@@ -328,9 +336,10 @@ def _csv_bytes(label: str, p: Path) -> bytes:
         raise LogFormatError(f"{label}: a zip archive (it may hold several files); extract the CSV and read that")
     for magic, kind in _COMPRESSED:
         if raw.startswith(magic):
-            import bz2  # the decompressors: loaded for a compressed file only (start-up of the CLI)
-            import gzip  # (as above)
-            import lzma  # (as above)
+            # the decompressors: loaded for a compressed file only (start-up of the CLI)
+            import bz2
+            import gzip
+            import lzma
 
             try:
                 return {"gzip": gzip.decompress, "bz2": bz2.decompress, "xz": lzma.decompress}[kind](raw)
@@ -343,7 +352,7 @@ def _csv_bytes(label: str, p: Path) -> bytes:
 def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, ts_s: float | None = None,
                   time_col: str | None = None, time_unit: str = "s", input_unit: str | None = None,
                   output_unit: str | None = None, sep: str | None = None, skip_rows: int | None = None,
-                  ts: float | None = None) -> IdData:
+                  ts: float | None = None, column_options: tuple[str, str] = COLUMN_OPTIONS) -> IdData:
     """Read identification data from any UTF-8 CSV (MATLAB ``iddata(y, u, Ts)``); without a column row
     (numbers only) its columns are named 1, 2, ... (1-based, as MATLAB's ``data(:, k)``).
 
@@ -353,6 +362,8 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
         The CSV file; gzip, bzip2 or xz compressed (``.csv.gz`` ...) is decompressed on reading.
     input_col, output_col : str, keyword-only
         Columns of the input u and the output y.
+    column_options : (str, str), keyword-only
+        The options that named the columns, for the messages (as :func:`read_data`).
     ts_s : float, keyword-only, optional
         Sample time in s. When not given, it is measured from `time_col`
         (the mean interval, first to last stamp; every interval must agree with it within 5 %).
@@ -402,7 +413,7 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     """
     p = _check_path(path)
     label = str(p)
-    _check_names(input_col, output_col)
+    _check_names(input_col, output_col, column_options)
     ts_s = v.renamed(ts_s, "ts_s", ts, "ts")
     ts_s = None if ts_s is None else v.positive(ts_s, "--ts")
     t_scale = _time_factor(time_unit)
@@ -440,7 +451,7 @@ def read_csv_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     listed = ", ".join(repr(c) for c in header)
     where_header = f" (column row at line {skip_rows + 1})" if skip_rows else ""
     # pandas renames a repeated name ('y', 'y.1'); the header row as written tells them apart
-    for col, option in ((input_col, "--input-col"), (output_col, "--output-col")):
+    for col, option in zip((input_col, output_col), column_options):
         if col not in header and headerless:
             raise LogFormatError(f"{label}: no column {col!r} ({option}); the file has no column row, so its "
                                  f"{len(header)} columns are named by number: {listed} (1-based)")
@@ -520,7 +531,7 @@ def _mat_vector(label: str, variables: dict[str, Any], spec: str, option: str) -
 
 def read_mat_data(path: str | os.PathLike, *, input_col: str, output_col: str, ts_s: float | None = None,
                   time_col: str | None = None, time_unit: str = "s", input_unit: str | None = None,
-                  output_unit: str | None = None) -> IdData:
+                  output_unit: str | None = None, column_options: tuple[str, str] = COLUMN_OPTIONS) -> IdData:
     """Identification data from a MATLAB ``.mat`` file (v4-v7 by ``scipy.io.loadmat``, v7.3 by ``h5py``).
 
     Parameters
@@ -529,6 +540,8 @@ def read_mat_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     input_col, output_col : str, keyword-only
         Variables of the input and output: a vector, or a column of a matrix as
         ``NAME[:,k]`` (0-based) or ``NAME(:,k)`` (1-based, as MATLAB writes it).
+    column_options : (str, str), keyword-only
+        The options that named the columns, for the messages (as :func:`read_data`).
     ts_s : float, keyword-only, optional
         Sample time in s; else measured from the time variable.
     time_col : str, keyword-only, optional
@@ -561,12 +574,12 @@ def read_mat_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
     """
     p = _check_path(path)
     label = str(p)
-    _check_names(input_col, output_col)
+    _check_names(input_col, output_col, column_options)
     ts_s = None if ts_s is None else v.positive(ts_s, "--ts")
     t_scale = _time_factor(time_unit)
     variables = _mat_variables(label, p)
-    u = _mat_vector(label, variables, input_col, "--input-col")
-    y = _mat_vector(label, variables, output_col, "--output-col")
+    u = _mat_vector(label, variables, input_col, column_options[0])
+    y = _mat_vector(label, variables, output_col, column_options[1])
     time = None
     if ts_s is None:
         name = time_col if time_col is not None else next((c for c in _TIME_NAMES if c in variables), None)
@@ -582,7 +595,8 @@ def read_mat_data(path: str | os.PathLike, *, input_col: str, output_col: str, t
 
 def read_tdms_data(path: str | os.PathLike, *, input_col: str, output_col: str, ts_s: float | None = None,
                    time_col: str | None = None, time_unit: str = "s", input_unit: str | None = None,
-                   output_unit: str | None = None, group: str | None = None) -> IdData:
+                   output_unit: str | None = None, group: str | None = None,
+                   column_options: tuple[str, str] = COLUMN_OPTIONS) -> IdData:
     """Identification data from a LabVIEW ``.tdms`` file (read by npTDMS).
 
     Parameters
@@ -590,6 +604,8 @@ def read_tdms_data(path: str | os.PathLike, *, input_col: str, output_col: str, 
     path : path-like
     input_col, output_col : str, keyword-only
         Channels of the input and output.
+    column_options : (str, str), keyword-only
+        The options that named the columns, for the messages (as :func:`read_data`).
     ts_s : float, keyword-only, optional
         Sample time in s; else the output channel's ``wf_increment`` (a LabVIEW
         waveform), else measured from the time channel.
@@ -618,7 +634,7 @@ def read_tdms_data(path: str | os.PathLike, *, input_col: str, output_col: str, 
 
     p = _check_path(path)
     label = str(p)
-    _check_names(input_col, output_col)
+    _check_names(input_col, output_col, column_options)
     ts_s = None if ts_s is None else v.positive(ts_s, "--ts")
     t_scale = _time_factor(time_unit)
     try:
@@ -656,8 +672,8 @@ def read_tdms_data(path: str | os.PathLike, *, input_col: str, output_col: str, 
                                  "expected a finite number")
         return vec
 
-    u = vector(input_col, "--input-col")
-    y = vector(output_col, "--output-col")
+    u = vector(input_col, column_options[0])
+    y = vector(output_col, column_options[1])
     time = None
     if ts_s is None:
         name = time_col if time_col is not None else next((c for c in _TIME_NAMES if c in channels), None)
