@@ -65,12 +65,7 @@ from pneusid.ident import benchmarksets, published_baselines  # noqa: E402
 from pneusid.ident.search import SEARCH_STRUCTURES, candidates, rank, search  # noqa: E402
 from pneusid.model import Offsets  # noqa: E402
 
-#: Published test RMSE (Champneys et al. 2024, results table), in the records' units.
-PUBLISHED = {
-    "cascaded tanks": {"LTI ARX": 0.685, "LTI SS": 0.588, "pNARX": 0.413},
-    "EMPS": {"LTI ARX": 12.6, "LTI SS": 5.53, "pNARX": 5.17, "SOTA": 2.64},
-    "Silverbox": {"LTI ARX": 6.95, "LTI SS": 6.96, "pNARX": 0.640},
-}
+PUBLISHED = benchmarksets.PUBLISHED
 LINEAR_TARGET_S, ANY_TARGET_S = 5.0, 60.0
 # Structures run on an integrating record only (EMPS: a rod's position integrates its speed).
 INTEGRATING = {"EMPS"}
@@ -108,8 +103,6 @@ def grid_floor(structure: str, data: benchmarksets.BenchmarkSet) -> tuple[float,
 
 #: The EMPS reference grey box (Janot, Gautier, Brunot 2019, IDIM-LS, sect. 3.4): mass kg, viscous
 #: friction N s/m, Coulomb friction N, offset N, and the drive's force per controller volt N/V.
-EMPS_REFERENCE = {"mass_kg": 95.1089, "viscous_n_s_per_m": 203.5034, "coulomb_n": 20.3935, "offset_n": -3.1648,
-                  "force_per_v": 35.15}
 
 
 def _emps_reference_line(kept, data: benchmarksets.BenchmarkSet) -> str:
@@ -119,10 +112,7 @@ def _emps_reference_line(kept, data: benchmarksets.BenchmarkSet) -> str:
     model = kept.model
     if model.nb != 1 or len(model.parameters) != 5:
         return f"{data.name}: (diagnostic) the reference grey box is shown beside a kept friction-integrator [1 1 1] only"
-    r, ts = EMPS_REFERENCE, data.test.ts_s
-    a = math.exp(-ts * r["viscous_n_s_per_m"] / r["mass_kg"])
-    b = ts ** 2 * r["force_per_v"] / r["mass_kg"] * 1000.0  # the record's position is in mm
-    uc, u0 = r["coulomb_n"] / r["force_per_v"], r["offset_n"] / r["force_per_v"]
+    a, b, uc, u0 = benchmarksets.emps_reference_friction(data.test.ts_s)
     linear = dataclasses.replace(model.model, a=[1.0, -1.0 - a, a], b=[0.0, b],
                                  offsets=Offsets(u0, model.offsets.y0))
     reference = dataclasses.replace(model, model=linear,

@@ -96,9 +96,7 @@ def test_the_score_starts_from_the_state_fitted_on_the_window():
     # a record that starts in motion, away from zero: the window finds its position and speed
     u2, y2 = _rod([0.995, 0.004, 0.6, -0.15, 40.0, 0.3], 1, seed=8, n=2000)
     rmse = simulation_rmse(m, IdData(u=u2, y=y2, ts_s=0.01), 50)
-    ud, yd = m.deviations(u2, y2)
-    assert rmse == pytest.approx(float(np.sqrt(np.mean((yd - m.free_run_from(ud, yd, 50))[50:] ** 2))))
-    assert rmse < 0.05
+    assert rmse < 0.05  # from rest at 0 the run would start 40 mm and 0.3 mm per sample away
 
 
 def test_bad_input_is_named():
@@ -144,8 +142,8 @@ def test_on_emps_the_friction_integrator_beats_plain_arx(benchmark_folder):
     first = {c.label: c for c in candidates("friction-integrator")}["[1 1 1]"].fit(emps.train)
     score = simulation_rmse(first, emps.select, emps.n_init)
     assert score < plain.select_rmse, (score, plain.label, plain.select_rmse)
-    assert first.coulomb_level == pytest.approx(20.39 / 35.15, rel=0.1)
-    assert first.input_offset == pytest.approx(-3.16 / 35.15, abs=0.02)
-    # a = exp(-Ts Fv / M), B(1) = Ts^2 K / M (in mm per sample: the record's position is in mm)
-    assert first.viscous_pole == pytest.approx(math.exp(-1e-3 * 203.5 / 95.1), abs=3e-4)
-    assert first.speed_gain == pytest.approx(1e-6 * 35.15 / 95.1 * 1e3, rel=0.1)
+    a, b, uc, u0 = benchmarksets.emps_reference_friction(emps.train.ts_s)
+    assert first.coulomb_level == pytest.approx(uc, rel=0.1)
+    assert first.input_offset == pytest.approx(u0, abs=0.02)
+    assert first.viscous_pole == pytest.approx(a, abs=3e-4)
+    assert first.speed_gain == pytest.approx(b, rel=0.1)

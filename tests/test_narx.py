@@ -93,7 +93,7 @@ def test_bad_input_names_the_option():
 
 
 def test_compiled_free_run_is_sysidentpys_predict():
-    from pneusid.ident.polynomial_narx import _free_run
+    from pneusid.ident.polynomial_narx import _free_run, _input_of
 
     u, y = _data(4, n=800)
     est = _sysidentpy(u, y, ylag=3, xlag=2, degree=3, n=12)
@@ -101,6 +101,12 @@ def test_compiled_free_run_is_sysidentpys_predict():
     codes = [tuple(int(c) for c in row) for row in est.final_model]
     ours = _free_run(codes, est.theta.ravel(), u, y, est.max_lag)
     np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-14)
+    # and a fitted model's free run (what its figures and every search score use) is sysidentpy's too
+    for nk in (1, 0):
+        m = narx(u, y, 0.01, ylag=2, xlag=2, degree=2, nk=nk, detrend="mean")
+        ud, yd = m.deviations(u, y)
+        theirs = m._estimator.predict(X=_input_of(ud, nk).reshape(-1, 1), y=yd.reshape(-1, 1)).ravel()[: yd.size]
+        np.testing.assert_allclose(m.simulate_deviations(ud, yd), theirs, rtol=1e-10, atol=1e-10)
 
 
 def test_terms_by_simulation_keep_sysidentpys_fit_of_that_many_terms():

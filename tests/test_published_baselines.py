@@ -47,7 +47,8 @@ def test_on_the_rebuilt_tanks_input_the_procedure_gives_the_authors_own_arx_and_
     alpha = np.asarray(stored["alpha"])  # their coefficients, some 1e5 (lagged band-limited input)
     assert np.linalg.norm(r.arx_parameters - alpha) < 1e-3 * np.linalg.norm(alpha)
     assert r.arx_test_rmse == pytest.approx(stored["test_MPO_rmse_V"], abs=1e-3)
-    assert r.order == 3 and r.test_rmse == pytest.approx(0.413, abs=1e-3)  # the published table's pNARX
+    published = benchmarksets.PUBLISHED["cascaded tanks"]["pNARX"]
+    assert r.order == 3 and r.test_rmse == pytest.approx(published, abs=1e-3)  # the published table's pNARX
     # the CSV's rounded input gives another least-squares solution and worse test figures
     csv = published_baselines.replicate(tanks, **lags)
     assert np.linalg.norm(csv.arx_parameters - alpha) > 0.5 * np.linalg.norm(alpha)

@@ -39,9 +39,10 @@ import numpy as np
 from pneusid.errors import LogFormatError
 from pneusid.ident.iddata import IdData, sample_time_of_stamps
 from pneusid.ident.simulation import impulse_response
+from pneusid.ident.validation import rmse_or_inf
 from pneusid._lfilter import lfilter
 
-__all__ = ["BenchmarkSet", "BENCHMARKS", "find_folder", "load", "cascaded_tanks", "emps", "silverbox",
+__all__ = ["BenchmarkSet", "BENCHMARKS", "PUBLISHED", "EMPS_REFERENCE", "emps_reference_friction", "find_folder", "load", "cascaded_tanks", "emps", "silverbox",
            "window_free_run", "simulation_rmse"]
 
 #: The environment variable that names the benchmark folder, when it is not beside the checkout.
@@ -202,6 +203,31 @@ def silverbox(folder: str | os.PathLike) -> BenchmarkSet:
         n_init=50, unit="mV")
 
 
+#: Published test RMSE of each record (Champneys, Beintema, Toth, Schoukens, Rogers,
+#: arXiv:2405.10779, 2024, its results table), in the records' units; "SOTA" the table's best.
+PUBLISHED = {
+    "cascaded tanks": {"LTI ARX": 0.685, "LTI SS": 0.588, "pNARX": 0.413},
+    "EMPS": {"LTI ARX": 12.6, "LTI SS": 5.53, "pNARX": 5.17, "SOTA": 2.64},
+    "Silverbox": {"LTI ARX": 6.95, "LTI SS": 6.96, "pNARX": 0.640},
+}
+
+#: The EMPS reference grey box (Janot, Gautier, Brunot 2019, IDIM-LS): mass, viscous and Coulomb
+#: friction, force offset, and the drive's force per volt of ``vir``.
+EMPS_REFERENCE = {"mass_kg": 95.1089, "viscous_n_s_per_m": 203.5034, "coulomb_n": 20.3935, "offset_n": -3.1648,
+                  "force_per_v": 35.15}
+
+
+def emps_reference_friction(ts_s: float) -> tuple[float, float, float, float]:
+    """The EMPS reference grey box in the friction integrator's discrete form at `ts_s`
+    (:mod:`pneusid.ident.friction`): ``(a, B(1), uc, u0)`` with ``a = exp(-Ts Fv / M)``,
+    ``B(1) = Ts^2 K / M`` in mm (the record's position unit), ``uc = Fc / K`` and
+    ``u0 = offset / K`` in V."""
+    r = EMPS_REFERENCE
+    a = math.exp(-ts_s * r["viscous_n_s_per_m"] / r["mass_kg"])
+    b = ts_s ** 2 * r["force_per_v"] / r["mass_kg"] * 1000.0
+    return a, b, r["coulomb_n"] / r["force_per_v"], r["offset_n"] / r["force_per_v"]
+
+
 #: The loaders by name.
 BENCHMARKS = {"cascaded tanks": cascaded_tanks, "EMPS": emps, "Silverbox": silverbox}
 
@@ -287,11 +313,9 @@ def simulation_rmse(result: Any, data: IdData, n_init: int) -> float:
     with np.errstate(over="ignore", invalid="ignore"):
         if result.structure == "narx":
             sim = result.simulate_deviations(ud, yd)
-        elif result.structure == "friction-integrator":
+        elif hasattr(result, "free_run_from"):  # a structure that fits its own state on the window
             sim = result.free_run_from(ud, yd, n_init)
         else:
             v = result.nonlinearity(ud) if result.nonlinearity is not None else ud
             sim = window_free_run(result.a, result.b, v, yd, n_init)
-        e = (yd - sim)[n_init:]
-        value = float(np.sqrt(np.mean(e * e)))
-    return value if math.isfinite(value) else math.inf
+    return rmse_or_inf((yd - sim)[n_init:])

@@ -67,7 +67,6 @@ from pneusid.ident.pem import (
     check_size,
     jacobian_covariance,
     reflect,
-    shift,
 )
 from pneusid.ident.regression import arx
 from pneusid.ident.result import IdentifiedModel

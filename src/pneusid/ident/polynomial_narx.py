@@ -55,7 +55,7 @@ from pneusid.errors import IdentificationError, ParameterError, ParameterTypeErr
 from pneusid.ident.data import (check_figure_options, check_records, estimation_and_validation, is_iddata, is_runlog,
     model_units, trend_of)
 from pneusid.ident.result import IdentifiedModel
-from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, figures_of
+from pneusid.ident.validation import DEFAULT_MAX_LAG, Figures, figures_of, rmse_or_inf
 from pneusid.model import Offsets, PolynomialModel
 
 __all__ = ["CRITERIA", "NarxResult", "narx"]
@@ -137,14 +137,11 @@ class NarxResult(IdentifiedModel):
                           max_lag=self.figure_options["max_lag"])
 
     def simulate_deviations(self, u: np.ndarray, y: np.ndarray, *, initial: str = "data") -> np.ndarray:
-        """sysidentpy's free run, from the first ``max_lag`` measured outputs (a NARX's
-        only initial condition; `initial` is accepted for the common interface)."""
-        with warnings.catch_warnings(), np.errstate(over="ignore", invalid="ignore"):
-            warnings.simplefilter("ignore", RuntimeWarning)  # a diverging free run is judged by its fit
-            # the whole measured y is passed only so that sysidentpy takes its compiled-style
-            # path; its free run reads y[:max_lag] alone either way
-            out = self._estimator.predict(X=_input_of(u, self.nk).reshape(-1, 1), y=y.reshape(-1, 1))
-        return np.asarray(out, dtype=float).ravel()[: y.shape[0]]
+        """The free run from the first ``max_lag`` measured outputs (a NARX's only initial
+        condition; `initial` is accepted for the common interface): sysidentpy's ``predict``
+        recursion compiled (:func:`_free_run`, held equal to it by a test), since every
+        candidate of a search is scored by it; a diverging run ends in inf or nan."""
+        return _free_run(self.codes, self.parameters, _input_of(u, self.nk), y, self.max_lag)
 
     def predict_deviations(self, u: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
         """sysidentpy's k-step-ahead prediction."""
@@ -479,10 +476,7 @@ def _by_simulation(est, x: np.ndarray, y: np.ndarray, x_val: np.ndarray, y_val: 
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message="Psi matrix might have linearly dependent rows")
                 theta = np.asarray(est.estimator.optimize(psi[:, :k], target), dtype=float).ravel()
-        e = (y_val - _free_run(codes[:k], theta, x_val, y_val, k0))[n_init:]
-        with np.errstate(over="ignore", invalid="ignore"):
-            rmse = float(np.sqrt(np.mean(e * e))) * scale
-        scores.append(rmse if math.isfinite(rmse) else math.inf)
+        scores.append(rmse_or_inf((y_val - _free_run(codes[:k], theta, x_val, y_val, k0))[n_init:]) * scale)
         thetas.append(theta)
     best = int(np.argmin(scores))
     est.final_model = ranked[: best + 1]

@@ -46,6 +46,7 @@ from pneusid.errors import ParameterError
 from pneusid.ident.benchmarksets import BenchmarkSet
 from pneusid.ident.iddata import IdData
 from pneusid.ident.polynomial_narx import _free_run, _term_matrix
+from pneusid.ident.validation import rmse_or_inf
 
 __all__ = ["PUBLISHED_ORDERS", "PublishedReplication", "periodic_input", "replicate"]
 
@@ -151,12 +152,6 @@ def _aic(e: np.ndarray, k: int) -> float:
     return 2 * k + e.size * math.log(rss / (e.size - k))
 
 
-def _rmse(e: np.ndarray) -> float:
-    with np.errstate(over="ignore", invalid="ignore"):
-        value = float(np.sqrt(np.mean(e * e)))
-    return value if math.isfinite(value) else math.inf
-
-
 def replicate(record: BenchmarkSet, *, input_lags: tuple[int, ...], output_lags: tuple[int, ...],
               orders: tuple[int, ...] = PUBLISHED_ORDERS, rebuild_input: bool = False) -> PublishedReplication:
     """Run the publication's ARX and polynomial-NARX order choice on `record` (module docstring).
@@ -209,8 +204,8 @@ def replicate(record: BenchmarkSet, *, input_lags: tuple[int, ...], output_lags:
 
     k0 = max(max(input_lags), max(output_lags))
     arx_codes = _codes(input_lags, output_lags, 1)
-    arx_theta, _ = scored(arx_codes, k0)
-    arx_test = _rmse(_free_run_error(arx_codes, arx_theta, *parts["test"], k0, sd_y))
+    arx_theta = _fit(arx_codes, *parts["train"], k0)
+    arx_test = rmse_or_inf(_free_run_error(arx_codes, arx_theta, *parts["test"], k0, sd_y))
     aic_by_order, best = {}, (math.inf, 1, arx_test)
     for order in orders:
         codes = _codes(input_lags, output_lags, order)
@@ -219,7 +214,7 @@ def replicate(record: BenchmarkSet, *, input_lags: tuple[int, ...], output_lags:
             continue  # their search skips an order whose selection run holds nan or inf
         aic_by_order[order] = aic
         if aic < best[0]:
-            best = (aic, order, _rmse(_free_run_error(codes, theta, *parts["test"], k0, sd_y)))
+            best = (aic, order, rmse_or_inf(_free_run_error(codes, theta, *parts["test"], k0, sd_y)))
     return PublishedReplication(input_lags=input_lags, output_lags=output_lags,
                                 arx_parameters=v.readonly(arx_theta), arx_test_rmse=arx_test,
                                 order=best[1], aic_by_order=aic_by_order, test_rmse=best[2])

@@ -188,6 +188,14 @@ class Figures:
         return self.criteria.aic
 
 
+def rmse_or_inf(e: np.ndarray) -> float:
+    """The RMS of the errors `e`; inf when it is not finite (a free run that diverged), silently:
+    the score a search keeps candidates by."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        value = float(np.sqrt(np.mean(e * e)))
+    return value if math.isfinite(value) else math.inf
+
+
 def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
     """Normalised-RMSE fit in percent, MATLAB ``compare``/``goodnessOfFit('NRMSE')``:
     ``100 (1 - ||y - y_hat|| / ||y - mean(y)||)``.
