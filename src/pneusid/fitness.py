@@ -21,6 +21,7 @@ rule) and runs them in one batch.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -235,7 +236,9 @@ def check_load_cases(
     (True, '0 kg horizontal')
     """
     params, twin = twin_of(rig)
-    for i, g in enumerate(designs if isinstance(designs, (list, tuple)) else ()):
+    if isinstance(designs, Iterable) and not isinstance(designs, (str, bytes)):
+        designs = list(designs)  # a generator too; evaluate_scenarios checks what it holds
+    for i, g in enumerate(designs if isinstance(designs, list) else ()):
         reason = _mismatch(g, params, twin) if isinstance(g, Gains) else None
         if reason is not None:
             raise ParameterError(f"designs[{i}] cannot run on the twin: {reason}")

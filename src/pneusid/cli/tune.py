@@ -264,7 +264,7 @@ def _robust(args: argparse.Namespace) -> int:
     from pneusid.gains import write_gains
     from pneusid.law import MAX_HOLD_BAND_MM
     from pneusid.metrics import DEFAULT_METRIC_OPTIONS
-    from pneusid.montecarlo import ScenarioSet, evaluate_scenarios, scheduler_address
+    from pneusid.montecarlo import DEFAULT_CHUNK_SIZE, ScenarioSet, evaluate_scenarios, scheduler_address
     from pneusid.tuning import RobustSettings, robust
 
     # every option checked, by the name typed, before any work
@@ -343,7 +343,7 @@ def _robust(args: argparse.Namespace) -> int:
         bar.close()
     paper = _paper_rule(model, args, poles, step, duration)
     paper_ev = evaluate_scenarios([paper], scenarios, step_mm=step, duration_s=res.conditions["duration_s"],
-                        chunk_size=settings.chunk_size or 1000, client=args.scheduler)
+                        chunk_size=settings.chunk_size or DEFAULT_CHUNK_SIZE, client=args.scheduler)
     paper_iae = paper_ev.values("iae_mm_s")[0]
     seconds = time.perf_counter() - t0
     table = res.table.copy()
