@@ -178,7 +178,7 @@ def test_the_card_lists_each_failed_residual_test_with_its_numbers_and_excuse(tm
 
 def test_the_model_section_ranks_the_structures_by_the_stated_rule(tmp_path):
     from pneusid.ident.iddata import IdData
-    from pneusid.ident.search import rank_structures
+    from pneusid.ident.search import SEARCH_STRUCTURES, rank_structures
 
     def model_section() -> str:
         return write_index(folder).read_text().split('<section id="model">')[1].split("</section>")[0]
@@ -198,5 +198,6 @@ def test_the_model_section_ranks_the_structures_by_the_stated_rule(tmp_path):
                       r'<td class="">([^<]+)</td>', body)
     assert rows == [(str(i + 1), r.structure, r.label, f"{r.select_rmse:.3g}") for i, r in enumerate(ranking.results)]
     assert rows[0][1] == "arx"  # the exact structure first: a stable system, the imposed integrator loses
-    assert "Not ranked in this run: oe, ss, oe-integrator, hammerstein-integrator, friction-integrator, narx" in body
+    unranked = ", ".join(s for s in SEARCH_STRUCTURES if s not in ("arx-integrator", "arx"))
+    assert f"Not ranked in this run: {unranked}" in body
     assert "Figure 02_compare_all.png was not produced in this run." in body

@@ -127,12 +127,12 @@ def test_kept_figure_blits_what_a_full_draw_shows(grid):
     assert kept.full_draws == 1
     fresh = TunerFigure()
     fresh.update(b)
-    assert fresh._key[1] == kept._key[1]  # the same position range, so the same background
+    assert fresh._y_range == kept._y_range  # the same position range, so the same background
     np.testing.assert_array_equal(_pixels(kept.png()), _pixels(fresh.png()))
     assert not np.array_equal(_pixels(first), _pixels(kept.png()))
     # a step elsewhere in the stroke moves the position axis: drawn in full again
     kept.update(tune(PAPER_EQ1, TunerSettings(lam=0.85, duration_s=1.0, step_mm=-40.0, start_mm=150.0), grid=grid))
-    assert kept.full_draws == 2 and 100.0 < kept._key[1][0] < 110.0 + 1e-9
+    assert kept.full_draws == 2 and 100.0 < kept._y_range[0] < 110.0 + 1e-9
     assert "λ = 0.85, n1 = 2 (safe)" in TunerFigure.caption(b) and "5 kg" in TunerFigure.caption(b)
 
 
@@ -154,7 +154,7 @@ def test_panel_controls_drive_the_result(tmp_path):
     # it starts at notebook 03's selected design, not at a typed-in one
     assert (p.result.settings.lam, p.result.settings.n1) == p.tuner.choices(p.result.settings)[0]
     assert p.result.safe and 'data-safe="true"' in p.verdict.value
-    assert _pixels(p.figure.value).shape[2] == 4 and "λ = 0.95" in p.caption.value
+    assert _pixels(p.figure.value).shape[2] == 4 and f"λ = {p.result.settings.lam:g}" in p.caption.value
     p.controls["lam"].value = 0.6
     assert p.controls["lam_free"].value == 0.6 and p.result.settings.lam == 0.6
     p.controls["load_kg"].value = 5.0

@@ -320,10 +320,6 @@ class Tuner:
         self._designs, self._margins, self._runs = _Recent(keep), _Recent(keep), _Recent(keep)
         self._maps = _Recent(4)
 
-    def grid(self, settings: TunerSettings) -> pd.DataFrame:
-        """The :func:`tuner_grid` of `settings` (computed once per observer poles and step size)."""
-        return self._map(settings)[0]
-
     def kept(self, settings: TunerSettings) -> bool:
         """True when :meth:`tune` of `settings` finds its design and both runs kept (computes none)."""
         design_key, step_key = _keys(settings)
@@ -535,11 +531,24 @@ class TunerFigure:
                           (ax_u, (self._u_twin, self._u_lin)), (ax_g, (self._current,)))
         # a fixed layout, not tight_layout: it measures every text and costs more than the drawing
         fig.subplots_adjust(left=0.07, right=0.97, bottom=0.16, top=0.94, wspace=0.25, hspace=0.35)
-        self._grid = self._key = self._background = None
+        self._grid = self._key = self._background = self._y_range = None
         self.full_draws = 0
 
     def update(self, result: TunerResult) -> None:
         """Show `result`: a full draw when the background changes, else the changing artists only."""
+        if self._prepare(result) or self._background is None:
+            self._canvas.draw()  # everything but the animated artists
+            self._background = self._canvas.copy_from_bbox(self.figure.bbox)
+            self.full_draws += 1
+        else:
+            self._canvas.restore_region(self._background)
+        for ax, artists in self._animated:
+            for artist in artists:
+                ax.draw_artist(artist)
+
+    def _prepare(self, result: TunerResult) -> bool:
+        """Set every artist's data, and the grid and limits when they change (then True: the
+        background must be drawn again); nothing is drawn here."""
         s = result.settings
         tw, li = result.twin, result.linear
         t = tw.time_s
@@ -551,23 +560,17 @@ class TunerFigure:
         self._current.set_data([s.lam], [s.n1])
         y_range = self._position_range(result)
         u_span = 1.08 * float(result.gains.u_limit)  # the command is saturated: its axis never moves
-        key = (id(result.grid), y_range, float(t[-1]), u_span)
-        if key != self._key or self._background is None:
-            if result.grid is not self._grid:
-                self._show_grid(result)
-            self._ax_y.set_xlim(0.0, float(t[-1]))
-            self._ax_u.set_xlim(0.0, float(t[-1]))
-            self._ax_y.set_ylim(*y_range)
-            self._ax_u.set_ylim(-u_span, u_span)
-            self._canvas.draw()  # everything but the animated artists
-            self._background = self._canvas.copy_from_bbox(self.figure.bbox)
-            self._key = key
-            self.full_draws += 1
-        else:
-            self._canvas.restore_region(self._background)
-        for ax, artists in self._animated:
-            for artist in artists:
-                ax.draw_artist(artist)
+        key = (y_range, float(t[-1]), u_span)
+        if key == self._key and result.grid is self._grid:
+            return False
+        if result.grid is not self._grid:
+            self._show_grid(result)
+        self._ax_y.set_xlim(0.0, float(t[-1]))
+        self._ax_u.set_xlim(0.0, float(t[-1]))
+        self._ax_y.set_ylim(*y_range)
+        self._ax_u.set_ylim(-u_span, u_span)
+        self._key, self._y_range = key, y_range
+        return True
 
     def png(self) -> bytes:
         """The figure as shown, as PNG bytes (unfiltered rows, fast zlib: it is re-sent on every change).
@@ -605,8 +608,8 @@ class TunerFigure:
                                  [s.start_mm, s.start_mm + s.step_mm]])
         curves = np.clip(curves[np.isfinite(curves)], -STROKE_MM, 2 * STROKE_MM)  # an unstable run: clipped
         lo, hi = float(curves.min()), float(curves.max())
-        if self._key is not None:
-            a, b = self._key[1]
+        if self._y_range is not None:
+            a, b = self._y_range
             if a <= lo and hi <= b and hi - lo >= 0.5 * (b - a):
                 return a, b
         pad = max(0.08 * (hi - lo), 1.0)
@@ -647,7 +650,7 @@ def tuner_figure(result: TunerResult):
         (``savefig`` draws every artist).
     """
     fig = TunerFigure()
-    fig.update(result)
+    fig._prepare(result)  # the artists set, not drawn: whoever saves or shows the figure draws it once
     fig.figure.suptitle(TunerFigure.caption(result), fontsize=10)
     fig.figure.subplots_adjust(top=0.9)
     return fig.figure

@@ -41,7 +41,6 @@ class TunerPanel:
 
         self.model, self.model_file = model, model_file
         self.tuner = Tuner(model, rig=rig)
-        self.rig = self.tuner.rig
         d = self.start = _start(self.tuner) if start is None else start
         lay = {"style": {"description_width": "150px"}, "layout": w.Layout(width="420px")}
         c = self.controls = {
